@@ -1,0 +1,245 @@
+//! Per-element geometric quantities of a shape. Each formula exists once,
+//! here; every other module (validation, metrics, interpolators) calls
+//! these. Functions that run per frame write into caller-owned slices so
+//! that evaluation allocates nothing.
+//!
+//! Sign conventions (DESIGN.md §3): faces are counter-clockwise seen from
+//! outside; the dihedral angle is the signed *bending* angle between the
+//! two face normals about the edge tangent oriented counter-clockwise in
+//! the first face — positive at a convex edge, negative at a reflex edge,
+//! zero for coplanar faces.
+
+pub mod vector;
+
+use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
+use vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
+
+/// Newell's vector of a polygon: its direction is the face normal and its
+/// length twice the area, for any planar polygon, convex or not; for a
+/// slightly non-planar polygon it is the normal of the best-fitting plane
+/// in Newell's sense (independent of the starting vertex).
+#[inline]
+pub fn newell_vector(connectivity: &Connectivity, positions: &[Vec3], f: FaceId) -> Vec3 {
+    let ring = connectivity.face_vertices(f);
+    if ring.len() == 3 {
+        let (a, b, c) = (
+            positions[ring[0] as usize],
+            positions[ring[1] as usize],
+            positions[ring[2] as usize],
+        );
+        return cross(sub(b, a), sub(c, a));
+    }
+    // Relative to the first vertex: exact under translation and far better
+    // conditioned for a face far from the origin.
+    let origin = positions[ring[0] as usize];
+    let mut sum = [0.0; 3];
+    for i in 1..ring.len() - 1 {
+        let p = sub(positions[ring[i] as usize], origin);
+        let q = sub(positions[ring[i + 1] as usize], origin);
+        sum = add(sum, cross(p, q));
+    }
+    sum
+}
+
+/// Unit outward normal of every face, shape (F,).
+pub fn face_normals(connectivity: &Connectivity, positions: &[Vec3], out: &mut [Vec3]) {
+    for (f, n) in out.iter_mut().enumerate() {
+        *n = normalize(newell_vector(connectivity, positions, FaceId::new(f)));
+    }
+}
+
+/// Area of every face.
+pub fn face_areas(connectivity: &Connectivity, positions: &[Vec3], out: &mut [f64]) {
+    for (f, a) in out.iter_mut().enumerate() {
+        *a = 0.5 * norm(newell_vector(connectivity, positions, FaceId::new(f)));
+    }
+}
+
+/// The vector along half-edge `h`, from its origin to its target.
+#[inline]
+pub fn halfedge_vector(connectivity: &Connectivity, positions: &[Vec3], h: HalfedgeId) -> Vec3 {
+    sub(
+        positions[connectivity.target(h).index()],
+        positions[connectivity.origin(h).index()],
+    )
+}
+
+/// Length of every edge.
+pub fn edge_lengths(connectivity: &Connectivity, positions: &[Vec3], out: &mut [f64]) {
+    for (e, l) in out.iter_mut().enumerate() {
+        let h = connectivity.edge_halfedge(EdgeId::new(e));
+        *l = norm(halfedge_vector(connectivity, positions, h));
+    }
+}
+
+/// The signed bending angle `l_{b,a}` across the edge of half-edge `h`,
+/// with b = face of `h` and a = face of its twin: the angle of the rotation
+/// about `T_{b,a}` (the unit tangent of `h`, counter-clockwise in b) that
+/// takes `N_b` to `N_a` (thesis Eq. 5.2). Symmetric: both half-edges of an
+/// edge give the same value.
+#[inline]
+pub fn dihedral_angle(
+    connectivity: &Connectivity,
+    positions: &[Vec3],
+    face_normals: &[Vec3],
+    h: HalfedgeId,
+) -> f64 {
+    let tangent = normalize(halfedge_vector(connectivity, positions, h));
+    let nb = face_normals[connectivity.face(h).index()];
+    let na = face_normals[connectivity.face(connectivity.twin(h)).index()];
+    dot(cross(nb, na), tangent).atan2(dot(nb, na))
+}
+
+/// Signed dihedral (bending) angle of every edge, in radians in (−π, π].
+pub fn dihedral_angles(
+    connectivity: &Connectivity,
+    positions: &[Vec3],
+    face_normals: &[Vec3],
+    out: &mut [f64],
+) {
+    for (e, l) in out.iter_mut().enumerate() {
+        let h = connectivity.edge_halfedge(EdgeId::new(e));
+        *l = dihedral_angle(connectivity, positions, face_normals, h);
+    }
+}
+
+/// Interior angle of every face corner, indexed by half-edge (the corner at
+/// the origin of `h` in the face of `h`), in radians in (0, 2π): above π at
+/// a reflex corner of a non-convex face.
+pub fn interior_angles(
+    connectivity: &Connectivity,
+    positions: &[Vec3],
+    face_normals: &[Vec3],
+    out: &mut [f64],
+) {
+    for (h, angle) in out.iter_mut().enumerate() {
+        let h = HalfedgeId::new(h);
+        let to_next = halfedge_vector(connectivity, positions, h);
+        let to_prev = scale(
+            halfedge_vector(connectivity, positions, connectivity.prev(h)),
+            -1.0,
+        );
+        let n = face_normals[connectivity.face(h).index()];
+        let a = dot(cross(to_next, to_prev), n).atan2(dot(to_next, to_prev));
+        *angle = if a <= 0.0 {
+            a + std::f64::consts::TAU
+        } else {
+            a
+        };
+    }
+}
+
+/// Outface normal `e_{b,a} = T_{b,a} × N_b` of every half-edge: the unit
+/// vector in face b's plane, perpendicular to the edge, pointing out of b
+/// across it (b = the face of the half-edge).
+pub fn outface_normals(
+    connectivity: &Connectivity,
+    positions: &[Vec3],
+    face_normals: &[Vec3],
+    out: &mut [Vec3],
+) {
+    for (h, e) in out.iter_mut().enumerate() {
+        let h = HalfedgeId::new(h);
+        let tangent = normalize(halfedge_vector(connectivity, positions, h));
+        *e = cross(tangent, face_normals[connectivity.face(h).index()]);
+    }
+}
+
+/// Signed volume and volume centroid of the closed surface, from the
+/// tetrahedra that fan each face from its first vertex to a reference
+/// point. The reference is the first vertex, so both are exactly
+/// translation covariant and well conditioned far from the origin.
+pub fn volume_and_centroid(connectivity: &Connectivity, positions: &[Vec3]) -> (f64, Vec3) {
+    let reference = positions[0];
+    let mut six_volume = 0.0;
+    let mut moment = [0.0; 3];
+    for f in 0..connectivity.face_count() {
+        let ring = connectivity.face_vertices(FaceId::new(f));
+        let p0 = sub(positions[ring[0] as usize], reference);
+        for i in 1..ring.len() - 1 {
+            let p = sub(positions[ring[i] as usize], reference);
+            let q = sub(positions[ring[i + 1] as usize], reference);
+            let v = dot(p0, cross(p, q));
+            six_volume += v;
+            moment = add(moment, scale(add(add(p0, p), q), v));
+        }
+    }
+    let volume = six_volume / 6.0;
+    let centroid = if six_volume != 0.0 {
+        add(reference, scale(moment, 1.0 / (4.0 * six_volume)))
+    } else {
+        reference
+    };
+    (volume, centroid)
+}
+
+/// Signed volume enclosed by the surface.
+pub fn volume(connectivity: &Connectivity, positions: &[Vec3]) -> f64 {
+    volume_and_centroid(connectivity, positions).0
+}
+
+/// Total surface area.
+pub fn surface_area(connectivity: &Connectivity, positions: &[Vec3]) -> f64 {
+    (0..connectivity.face_count())
+        .map(|f| 0.5 * norm(newell_vector(connectivity, positions, FaceId::new(f))))
+        .sum()
+}
+
+/// Largest distance between two vertices of face `f`.
+pub fn face_diameter(connectivity: &Connectivity, positions: &[Vec3], f: FaceId) -> f64 {
+    let ring = connectivity.face_vertices(f);
+    let mut d2: f64 = 0.0;
+    for (i, &a) in ring.iter().enumerate() {
+        for &b in &ring[i + 1..] {
+            let d = sub(positions[a as usize], positions[b as usize]);
+            d2 = d2.max(dot(d, d));
+        }
+    }
+    d2.sqrt()
+}
+
+/// Non-planarity of face `f`: the largest distance of its vertices from its
+/// best-fit plane (through the vertex mean, normal to Newell's vector),
+/// divided by the face's diameter. Zero for every triangle.
+pub fn face_nonplanarity(connectivity: &Connectivity, positions: &[Vec3], f: FaceId) -> f64 {
+    let ring = connectivity.face_vertices(f);
+    if ring.len() == 3 {
+        return 0.0;
+    }
+    let n = normalize(newell_vector(connectivity, positions, f));
+    let mut mean = [0.0; 3];
+    for &v in ring {
+        mean = add(mean, positions[v as usize]);
+    }
+    mean = scale(mean, 1.0 / ring.len() as f64);
+    let off = ring
+        .iter()
+        .map(|&v| dot(n, sub(positions[v as usize], mean)).abs())
+        .fold(0.0, f64::max);
+    let diameter = face_diameter(connectivity, positions, f);
+    if diameter > 0.0 {
+        off / diameter
+    } else {
+        0.0
+    }
+}
+
+/// Non-planarity of every face (see [`face_nonplanarity`]).
+pub fn face_nonplanarities(connectivity: &Connectivity, positions: &[Vec3], out: &mut [f64]) {
+    for (f, x) in out.iter_mut().enumerate() {
+        *x = face_nonplanarity(connectivity, positions, FaceId::new(f));
+    }
+}
+
+/// Axis-aligned bounding box (min, max).
+pub fn bounding_box(positions: &[Vec3]) -> (Vec3, Vec3) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in positions {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    (lo, hi)
+}

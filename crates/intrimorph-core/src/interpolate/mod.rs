@@ -1,0 +1,131 @@
+//! Interpolation methods. Every method is split into a *plan*, built once
+//! for a pair (A, B) with a correspondence and holding everything that does
+//! not depend on t, and an allocation-free `evaluate_into(t, out)`. Frames
+//! at different t are independent and are evaluated in parallel.
+
+mod linear;
+
+pub use linear::LinearPlan;
+
+use crate::geometry::vector::Vec3;
+use crate::mesh::{Connectivity, Mesh, MeshError};
+use rayon::prelude::*;
+use std::fmt;
+use std::str::FromStr;
+use std::sync::Arc;
+
+/// The interpolation methods the engine offers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Method {
+    /// The linear vertex path (thesis ch. 2.3.1 a), the baseline.
+    Linear,
+}
+
+impl Method {
+    pub const ALL: &'static [Method] = &[Method::Linear];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Linear => "linear",
+        }
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Method::ALL
+            .iter()
+            .copied()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<_> = Method::ALL.iter().map(|m| m.name()).collect();
+                format!(
+                    "unknown method '{s}': choose one of {}",
+                    names.join(", ")
+                )
+            })
+    }
+}
+
+/// Two shapes on one connectivity: the one-to-one correspondence of
+/// identical connectivity (vertex i of A goes to vertex i of B).
+#[derive(Debug, Clone)]
+pub struct MorphPair {
+    pub a: Arc<Mesh>,
+    pub b: Arc<Mesh>,
+}
+
+impl MorphPair {
+    pub fn new(a: Arc<Mesh>, b: Arc<Mesh>) -> Result<MorphPair, MeshError> {
+        let (ca, cb) = (a.connectivity(), b.connectivity());
+        if !Arc::ptr_eq(ca, cb) && ca != cb {
+            return Err(MeshError::ConnectivityMismatch {
+                reason: describe_mismatch(ca, cb),
+            });
+        }
+        Ok(MorphPair { a, b })
+    }
+
+    pub fn connectivity(&self) -> &Arc<Connectivity> {
+        self.a.connectivity()
+    }
+}
+
+fn describe_mismatch(a: &Connectivity, b: &Connectivity) -> String {
+    if a.vertex_count() != b.vertex_count() || a.face_count() != b.face_count() {
+        return format!(
+            "A has {} vertices and {} faces, B has {} vertices and {} faces",
+            a.vertex_count(),
+            a.face_count(),
+            b.vertex_count(),
+            b.face_count()
+        );
+    }
+    for f in 0..a.face_count() {
+        let face = crate::mesh::FaceId::new(f);
+        if a.face_vertices(face) != b.face_vertices(face) {
+            return format!(
+                "face {face} is {:?} in A but {:?} in B",
+                a.face_vertices(face),
+                b.face_vertices(face)
+            );
+        }
+    }
+    "the faces are the same but the connectivity differs".to_string()
+}
+
+/// A planned interpolation: `evaluate_into` writes the in-between M(t).
+pub trait Interpolator: Send + Sync {
+    fn method(&self) -> Method;
+    fn connectivity(&self) -> &Arc<Connectivity>;
+    /// Writes the vertex positions of M(t) into `out` (one per vertex).
+    /// Allocates nothing. t = 0 gives A and t = 1 gives B exactly.
+    fn evaluate_into(&self, t: f64, out: &mut [Vec3]);
+}
+
+/// Plans `method` for `pair`.
+pub fn plan(method: Method, pair: &MorphPair) -> Box<dyn Interpolator> {
+    match method {
+        Method::Linear => Box::new(LinearPlan::new(pair)),
+    }
+}
+
+/// Evaluates every t of `ts` into consecutive blocks of `out`
+/// (`ts.len() × V` positions), frames in parallel.
+pub fn evaluate_frames(interpolator: &dyn Interpolator, ts: &[f64], out: &mut [Vec3]) {
+    let v = interpolator.connectivity().vertex_count();
+    assert_eq!(out.len(), ts.len() * v, "output holds ts.len() × V positions");
+    if v == 0 {
+        return;
+    }
+    out.par_chunks_mut(v)
+        .zip(ts.par_iter())
+        .for_each(|(frame, &t)| interpolator.evaluate_into(t, frame));
+}
