@@ -1,1 +1,319 @@
-use pyo3::prelude::*; #[pymodule] fn _core(_m: &Bound<PyModule>) -> PyResult<()> {Ok(())}
+//! Thin PyO3 wrappers around intrimorph-core: numpy in and out, errors
+//! mapped to the Python exception hierarchy of `intrimorph.errors`, the
+//! GIL released for all work that scales with mesh size. No algorithm
+//! lives here.
+
+use intrimorph_core::geometry::vector::Vec3;
+use intrimorph_core::interpolate::{self, Interpolator, Method, MorphPair};
+use intrimorph_core::mesh::{triangulate_faces, Mesh, MeshError};
+use intrimorph_core::metrics::MetricsPlan;
+use numpy::ndarray::{Array1, Array2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::{PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::sync::Arc;
+
+/// Raises the `intrimorph.errors` exception for a core mesh error.
+fn mesh_error(py: Python<'_>, error: MeshError) -> PyErr {
+    let raised = py.import("intrimorph.errors").and_then(|module| {
+        module
+            .getattr("_from_core")?
+            .call1((error.rule(), error.to_string()))
+    });
+    match raised {
+        Ok(instance) => PyErr::from_value(instance),
+        Err(e) => e,
+    }
+}
+
+fn to_positions(array: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Vec3>> {
+    let view = array.as_array();
+    if view.ncols() != 3 {
+        return Err(PyValueError::new_err(format!(
+            "positions must have shape (n, 3), got (n, {})",
+            view.ncols()
+        )));
+    }
+    Ok(view.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect())
+}
+
+fn vec3_array<'py>(py: Python<'py>, values: &[Vec3]) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_vec((values.len(), 3), values.as_flattened().to_vec())
+        .expect("n × 3 values")
+        .into_pyarray(py)
+}
+
+fn f64_array<'py>(py: Python<'py>, values: &[f64]) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, values)
+}
+
+/// A validated mesh held by the engine (wrapped by `intrimorph.Mesh`).
+#[pyclass(name = "CoreMesh", module = "intrimorph._core", frozen)]
+struct CoreMesh {
+    inner: Arc<Mesh>,
+}
+
+#[pymethods]
+impl CoreMesh {
+    /// Builds and validates a mesh; returns (mesh, flipped).
+    #[staticmethod]
+    fn build(
+        py: Python<'_>,
+        positions: PyReadonlyArray2<'_, f64>,
+        face_offsets: PyReadonlyArray1<'_, i64>,
+        face_vertices: PyReadonlyArray1<'_, i64>,
+    ) -> PyResult<(CoreMesh, bool)> {
+        let positions = to_positions(&positions)?;
+        let offsets = face_offsets.as_array().to_vec();
+        let vertices = face_vertices.as_array().to_vec();
+        let built = py.detach(move || Mesh::from_csr(positions, &offsets, &vertices));
+        match built {
+            Ok((mesh, report)) => Ok((
+                CoreMesh {
+                    inner: Arc::new(mesh),
+                },
+                report.flipped,
+            )),
+            Err(e) => Err(mesh_error(py, e)),
+        }
+    }
+
+    /// The same connectivity with other positions (geometric checks only).
+    fn with_positions(&self, py: Python<'_>, positions: PyReadonlyArray2<'_, f64>) -> PyResult<CoreMesh> {
+        let positions = to_positions(&positions)?;
+        let connectivity = self.inner.connectivity().clone();
+        match py.detach(move || Mesh::with_connectivity(connectivity, positions)) {
+            Ok(mesh) => Ok(CoreMesh {
+                inner: Arc::new(mesh),
+            }),
+            Err(e) => Err(mesh_error(py, e)),
+        }
+    }
+
+    fn same_connectivity(&self, other: &CoreMesh) -> bool {
+        let (a, b) = (self.inner.connectivity(), other.inner.connectivity());
+        Arc::ptr_eq(a, b) || a == b
+    }
+
+    #[getter]
+    fn vertex_count(&self) -> usize {
+        self.inner.vertex_count()
+    }
+    #[getter]
+    fn face_count(&self) -> usize {
+        self.inner.face_count()
+    }
+    #[getter]
+    fn edge_count(&self) -> usize {
+        self.inner.edge_count()
+    }
+    #[getter]
+    fn halfedge_count(&self) -> usize {
+        self.inner.connectivity().halfedge_count()
+    }
+    #[getter]
+    fn euler_characteristic(&self) -> i64 {
+        self.inner.connectivity().euler_characteristic()
+    }
+    #[getter]
+    fn volume(&self) -> f64 {
+        self.inner.volume()
+    }
+    #[getter]
+    fn surface_area(&self) -> f64 {
+        self.inner.surface_area()
+    }
+    #[getter]
+    fn centroid(&self) -> (f64, f64, f64) {
+        let c = self.inner.centroid();
+        (c[0], c[1], c[2])
+    }
+    fn positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        vec3_array(py, self.inner.positions())
+    }
+    fn face_offsets<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        let c = self.inner.connectivity();
+        Array1::from_iter(c.face_offsets().iter().map(|&o| o as i64)).into_pyarray(py)
+    }
+    fn face_vertices<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        let c = self.inner.connectivity();
+        Array1::from_iter(c.all_face_vertices().iter().map(|&v| v as i64)).into_pyarray(py)
+    }
+    /// (E, 2) vertex pairs, smaller index first.
+    fn edges<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        let c = self.inner.connectivity();
+        let mut flat = Vec::with_capacity(2 * c.edge_count());
+        for e in 0..c.edge_count() {
+            let (a, b) = c.edge_vertices(intrimorph_core::EdgeId::new(e));
+            flat.push(a.0 as i64);
+            flat.push(b.0 as i64);
+        }
+        Array2::from_shape_vec((c.edge_count(), 2), flat)
+            .expect("E × 2")
+            .into_pyarray(py)
+    }
+    /// (E, 2) faces of each edge: the face of the edge's half-edge that
+    /// starts at the smaller vertex, then the other face.
+    fn edge_faces<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        let c = self.inner.connectivity();
+        let mut flat = Vec::with_capacity(2 * c.edge_count());
+        for e in 0..c.edge_count() {
+            let h = c.edge_halfedge(intrimorph_core::EdgeId::new(e));
+            flat.push(c.face(h).0 as i64);
+            flat.push(c.face(c.twin(h)).0 as i64);
+        }
+        Array2::from_shape_vec((c.edge_count(), 2), flat)
+            .expect("E × 2")
+            .into_pyarray(py)
+    }
+    fn face_normals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let m = &self.inner;
+        vec3_array(py, py.detach(|| m.face_normals()))
+    }
+    fn face_areas<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let m = &self.inner;
+        f64_array(py, py.detach(|| m.face_areas()))
+    }
+    fn edge_lengths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let m = &self.inner;
+        f64_array(py, py.detach(|| m.edge_lengths()))
+    }
+    fn dihedral_angles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let m = &self.inner;
+        f64_array(py, py.detach(|| m.dihedral_angles()))
+    }
+    fn interior_angles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let m = &self.inner;
+        f64_array(py, py.detach(|| m.interior_angles()))
+    }
+    fn outface_normals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let m = &self.inner;
+        vec3_array(py, py.detach(|| m.outface_normals()))
+    }
+    fn face_nonplanarities<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let m = &self.inner;
+        f64_array(py, py.detach(|| m.face_nonplanarities()))
+    }
+
+    /// Splits the faces where `split` is true into triangles (chosen in this
+    /// mesh's positions); returns (face_offsets, face_vertices, source_face).
+    fn triangulate<'py>(
+        &self,
+        py: Python<'py>,
+        split: PyReadonlyArray1<'_, bool>,
+    ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>)> {
+        let split = split.as_array().to_vec();
+        if split.len() != self.inner.face_count() {
+            return Err(PyValueError::new_err(format!(
+                "split must have one entry per face ({}), got {}",
+                self.inner.face_count(),
+                split.len()
+            )));
+        }
+        let m = &self.inner;
+        let t = py.detach(|| triangulate_faces(m.connectivity(), m.positions(), &split));
+        let source: Vec<i64> = t.source_face.iter().map(|&f| f as i64).collect();
+        Ok((
+            t.face_offsets.into_pyarray(py),
+            t.face_vertices.into_pyarray(py),
+            source.into_pyarray(py),
+        ))
+    }
+}
+
+/// A planned morph of one pair by one method.
+#[pyclass(name = "CorePlan", module = "intrimorph._core", frozen)]
+struct CorePlan {
+    interpolator: Box<dyn Interpolator>,
+    metrics: MetricsPlan,
+}
+
+#[pymethods]
+impl CorePlan {
+    #[new]
+    fn new(py: Python<'_>, a: &CoreMesh, b: &CoreMesh, method: &str) -> PyResult<CorePlan> {
+        let method: Method = method.parse().map_err(PyValueError::new_err)?;
+        let pair = MorphPair::new(a.inner.clone(), b.inner.clone()).map_err(|e| mesh_error(py, e))?;
+        Ok(py.detach(|| CorePlan {
+            interpolator: interpolate::plan(method, &pair),
+            metrics: MetricsPlan::new(&pair),
+        }))
+    }
+
+    #[getter]
+    fn method(&self) -> &'static str {
+        self.interpolator.method().name()
+    }
+
+    /// Vertex positions of M(t), (V, 3).
+    fn evaluate<'py>(&self, py: Python<'py>, t: f64) -> Bound<'py, PyArray2<f64>> {
+        let v = self.interpolator.connectivity().vertex_count();
+        let mut out = vec![[0.0; 3]; v];
+        py.detach(|| self.interpolator.evaluate_into(t, &mut out));
+        vec3_array(py, &out)
+    }
+
+    /// Vertex positions for every t, (N, V, 3), frames in parallel.
+    fn evaluate_frames<'py>(&self, py: Python<'py>, ts: PyReadonlyArray1<'_, f64>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let ts = ts.as_array().to_vec();
+        let v = self.interpolator.connectivity().vertex_count();
+        let out = PyArray3::<f64>::zeros(py, [ts.len(), v, 3], false);
+        {
+            let mut guard = out.readwrite();
+            let flat = guard.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
+            let frames: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
+            let interpolator = &*self.interpolator;
+            py.detach(|| interpolate::evaluate_frames(interpolator, &ts, frames));
+        }
+        Ok(out)
+    }
+
+    /// Per-frame metrics of frames (N, V, 3) at times ts (N,): a list of
+    /// dicts with the keys of metrics.json.
+    fn measure<'py>(
+        &self,
+        py: Python<'py>,
+        ts: PyReadonlyArray1<'_, f64>,
+        frames: numpy::PyReadonlyArray3<'_, f64>,
+    ) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        let ts = ts.as_array().to_vec();
+        let flat = frames.as_slice().map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let v = self.interpolator.connectivity().vertex_count();
+        if flat.len() != ts.len() * v * 3 {
+            return Err(PyValueError::new_err("frames must have shape (len(ts), V, 3)"));
+        }
+        let positions: &[Vec3] = flat.as_chunks::<3>().0;
+        let metrics = &self.metrics;
+        let measured = py.detach(|| metrics.measure_frames(&ts, positions));
+        measured
+            .iter()
+            .map(|m| {
+                let d = PyDict::new(py);
+                d.set_item("t", m.t)?;
+                d.set_item("volume", m.volume)?;
+                d.set_item("volume_lerp", m.volume_lerp)?;
+                d.set_item("area", m.area)?;
+                d.set_item("mean_edge_error", m.mean_edge_error)?;
+                d.set_item("mean_dihedral_error", m.mean_dihedral_error)?;
+                d.set_item("max_face_nonplanarity", m.max_face_nonplanarity)?;
+                Ok(d)
+            })
+            .collect()
+    }
+}
+
+/// Names of the interpolation methods the engine offers.
+#[pyfunction]
+fn methods() -> Vec<&'static str> {
+    Method::ALL.iter().map(|m| m.name()).collect()
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<CoreMesh>()?;
+    m.add_class::<CorePlan>()?;
+    m.add_function(wrap_pyfunction!(methods, m)?)?;
+    m.add("DEFAULT_PLANARITY_TOLERANCE", intrimorph_core::mesh::DEFAULT_PLANARITY_TOLERANCE)?;
+    Ok(())
+}

@@ -1,0 +1,61 @@
+"""intrimorph: morph closed genus-zero polyhedral meshes by interpolating intrinsic shape
+parameters (dihedral angles, outface angles, edge lengths, interior angles) instead of
+vertex positions.
+
+Quick start::
+
+    import intrimorph as im
+    a, b = im.load("rest.obj"), im.load("pose.obj")
+    morph = im.Morph(a, b, method="linear")
+    frames = morph.frames(im.frame_times(11))     # (11, V, 3) float64
+    im.write_morph(morph, "out", frames=11)         # OBJ frames, morph.glb, metrics.json
+"""
+
+from __future__ import annotations
+
+from .errors import (
+    ConnectivityMismatchError,
+    CorrespondenceError,
+    IntrimorphError,
+    IntrimorphWarning,
+    InvalidMeshError,
+    MeshFormatError,
+    NonPlanarWarning,
+    OrientationWarning,
+    TriangulationWarning,
+)
+from .examples import EXAMPLES, Example, load_example
+from .export import write_glb, write_metrics, write_morph
+from .io import load, load_poses, save
+from .mesh import PLANARITY_TOLERANCE, Mesh
+from .morph import DEFAULT_METHOD, METHODS, Morph, frame_times, morph
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DEFAULT_METHOD",
+    "EXAMPLES",
+    "METHODS",
+    "PLANARITY_TOLERANCE",
+    "ConnectivityMismatchError",
+    "CorrespondenceError",
+    "Example",
+    "IntrimorphError",
+    "IntrimorphWarning",
+    "InvalidMeshError",
+    "Mesh",
+    "MeshFormatError",
+    "Morph",
+    "NonPlanarWarning",
+    "OrientationWarning",
+    "TriangulationWarning",
+    "frame_times",
+    "load",
+    "load_example",
+    "load_poses",
+    "morph",
+    "save",
+    "write_glb",
+    "write_metrics",
+    "write_morph",
+]

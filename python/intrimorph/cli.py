@@ -1,0 +1,251 @@
+"""The ``intrimorph`` command.
+
+Exit codes: 0 success, 2 bad input (an unreadable file, an invalid mesh, wrong usage) with
+one clear line on standard error and no traceback, 1 for a check that ran and failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, TextIO
+
+from . import __version__
+from .errors import IntrimorphError, MeshFormatError
+from .examples import EXAMPLES, load_example
+from .export import Progress, write_morph
+from .io import load, load_poses
+from .mesh import PLANARITY_TOLERANCE, Mesh
+from .morph import DEFAULT_METHOD, METHODS, Morph
+
+
+class UsageError(IntrimorphError):
+    """A command line that names no valid input or option."""
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "run"):
+        parser.print_help(sys.stderr)
+        return 2
+    with _warnings_to_stderr():
+        try:
+            result: int = args.run(args)
+            return result
+        except IntrimorphError as error:
+            print(f"intrimorph: error: {error}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print("intrimorph: interrupted", file=sys.stderr)
+            return 130
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="intrimorph",
+        description="Morph closed genus-zero polyhedral meshes by interpolating intrinsic "
+        "shape parameters.",
+    )
+    parser.add_argument("--version", action="version", version=f"intrimorph {__version__}")
+    commands = parser.add_subparsers(title="commands", metavar="COMMAND")
+
+    def reading_options(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--weld", action="store_true",
+                       help="merge vertices at identical positions (files split at seams)")
+        p.add_argument("--weld-tolerance", type=float, default=0.0, metavar="D",
+                       help="with --weld: merge vertices within this distance (grid of "
+                       "spacing D); default 0, exact")
+
+    info = commands.add_parser("info", help="counts, face sizes, genus, volume, bounding box")
+    info.add_argument("mesh", metavar="MESH", help="mesh file (FILE#K: pose K of a glTF)")
+    reading_options(info)
+    info.set_defaults(run=_info)
+
+    validate = commands.add_parser("validate", help="check meshes; exit 2 if any is invalid")
+    validate.add_argument("meshes", metavar="MESH", nargs="+")
+    reading_options(validate)
+    validate.add_argument("--planarity-tolerance", type=float, default=PLANARITY_TOLERANCE,
+                          metavar="X", help="report faces off their plane by more than X of "
+                          f"their diameter (default {PLANARITY_TOLERANCE:g})")
+    validate.set_defaults(run=_validate)
+
+    morph = commands.add_parser("morph", help="morph A into B and write frames, GLB, metrics")
+    morph.add_argument("a", metavar="A", help="start mesh (FILE#K: pose K of a glTF)")
+    morph.add_argument("b", metavar="B", help="end mesh, same connectivity as A")
+    morph.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
+    morph.add_argument("--frames", type=int, default=11, metavar="N",
+                       help="number of frames, t = k/(N-1) (default 11)")
+    morph.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
+                       help=f"interpolation method (default {DEFAULT_METHOD})")
+    morph.add_argument("--triangulate", choices=("nonplanar", "all", "none"),
+                       default="nonplanar", help="which polygons to split into triangles "
+                       "before morphing (default: the non-planar ones)")
+    morph.add_argument("--planarity-tolerance", type=float, default=PLANARITY_TOLERANCE,
+                       metavar="X")
+    morph.add_argument("--fps", type=float, default=10.0, help="GLB animation frame rate")
+    morph.add_argument("--strip", action="store_true", help="also write strip.png")
+    morph.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    reading_options(morph)
+    morph.set_defaults(run=_morph)
+
+    demo = commands.add_parser("demo", help="run every built-in example")
+    demo.add_argument("-o", "--output", default="intrimorph-demo", metavar="DIR",
+                      help="output folder (default ./intrimorph-demo)")
+    demo.add_argument("--frames", type=int, default=11, metavar="N")
+    demo.add_argument("--method", choices=METHODS, default=None,
+                      help="only this method (default: every method)")
+    demo.add_argument("-q", "--quiet", action="store_true")
+    demo.set_defaults(run=_demo)
+    return parser
+
+
+# ---- commands ----------------------------------------------------------------------------
+
+
+def _load(spec: str, args: argparse.Namespace) -> Mesh:
+    path, _, pose = spec.rpartition("#") if "#" in spec else (spec, "", "")
+    if pose:
+        if not pose.isdigit():
+            raise UsageError(f"{spec}: the pose after '#' must be a number")
+        poses = load_poses(path, weld=args.weld, weld_tolerance=args.weld_tolerance)
+        if int(pose) >= len(poses):
+            raise UsageError(f"{spec}: the file has {len(poses)} poses (0 to {len(poses) - 1})")
+        return poses[int(pose)]
+    return load(spec, weld=args.weld, weld_tolerance=args.weld_tolerance)
+
+
+def _info(args: argparse.Namespace) -> int:
+    mesh = _load(args.mesh, args)
+    lo, hi = mesh.bounding_box
+    histogram = ", ".join(f"{size}-gons: {count}" if size > 4 else
+                          f"{('triangles', 'quads')[size - 3]}: {count}"
+                          for size, count in mesh.face_size_histogram().items())
+    nonplanar = mesh.nonplanar_faces()
+    lines = [
+        f"{args.mesh}",
+        f"  vertices {mesh.vertex_count}, edges {mesh.edge_count}, faces {mesh.face_count}",
+        f"  faces by size: {histogram}",
+        f"  Euler characteristic {mesh.euler_characteristic}, genus {mesh.genus}",
+        "  closed: yes, manifold: yes, consistently oriented: yes, connected: yes",
+        f"  volume {mesh.volume:.9g}, surface area {mesh.surface_area:.9g}",
+        f"  centroid {_vector(mesh.centroid)}",
+        f"  bounding box {_vector(lo)} to {_vector(hi)}",
+        f"  non-planar faces (> {PLANARITY_TOLERANCE:g}): {len(nonplanar)}"
+        + (f", worst {mesh.face_nonplanarity.max():.3g}" if len(nonplanar) else ""),
+    ]
+    print("\n".join(lines))
+    return 0
+
+
+def _vector(v: Any) -> str:
+    return "(" + ", ".join(f"{x:.6g}" for x in v) + ")"
+
+
+def _validate(args: argparse.Namespace) -> int:
+    failures = 0
+    for spec in args.meshes:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                mesh = _load(spec, args)
+            except IntrimorphError as error:
+                failures += 1
+                message = str(error)
+                print(message if message.startswith(spec) else f"{spec}: {message}",
+                      file=sys.stderr)
+                continue
+            mesh.warn_nonplanar(args.planarity_tolerance)
+        for warning in caught:
+            print(f"warning: {warning.message}", file=sys.stderr)
+        print(f"{spec}: valid ({mesh.vertex_count} vertices, {mesh.face_count} faces)")
+    return 2 if failures else 0
+
+
+def _morph(args: argparse.Namespace) -> int:
+    if args.frames < 2:
+        raise UsageError(f"--frames must be at least 2, got {args.frames}")
+    output = Path(args.output)
+    with _progress(args.quiet) as progress:
+        a = _load(args.a, args)
+        b = _load(args.b, args)
+        plan = Morph(a, b, method=args.method, triangulate=args.triangulate,
+                     planarity_tolerance=args.planarity_tolerance)
+        progress("plan", 1, 1)
+        write_morph(plan, output, args.frames, strip=args.strip, frames_per_second=args.fps,
+                    progress=progress, title=f"{args.method}: {Path(args.a).name} → "
+                    f"{Path(args.b).name}")
+    if not args.quiet:
+        print(f"wrote {args.frames} frames, morph.glb and metrics.json to {output}")
+    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    root = Path(args.output)
+    methods = [args.method] if args.method else list(METHODS)
+    with _progress(args.quiet) as progress:
+        for name in EXAMPLES:
+            example = load_example(name)
+            for method in methods:
+                plan = Morph(example.a, example.b, method=method)
+                write_morph(plan, root / name / method, args.frames, strip=True,
+                            title=f"{example.title} — {method}", progress=progress, up="z")
+            progress(f"example {name}", 1, 1)
+    if not args.quiet:
+        print(f"wrote {len(EXAMPLES)} examples ({', '.join(EXAMPLES)}) × "
+              f"{len(methods)} method(s) to {root}")
+    return 0
+
+
+# ---- terminal helpers ------------------------------------------------------------------
+
+
+@contextmanager
+def _progress(quiet: bool, stream: TextIO | None = None) -> Iterator[Progress]:
+    """A progress callback: a rich progress display on a terminal, silent when piped or
+    with --quiet."""
+    stream = stream or sys.stderr
+    if quiet or not stream.isatty():
+        yield lambda stage, done, total: None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TaskID, TextColumn
+
+    tasks: dict[str, TaskID] = {}
+    with Progress(TextColumn("{task.description}"), BarColumn(),
+                  TextColumn("{task.completed}/{task.total}"),
+                  console=Console(file=stream), transient=True) as bar:
+
+        def update(stage: str, done: int, total: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=total)
+            bar.update(tasks[stage], completed=done, total=total)
+
+        yield update
+
+
+@contextmanager
+def _warnings_to_stderr() -> Iterator[None]:
+    """Warnings as one plain line each ("intrimorph: warning: ..."), no source lines."""
+    previous: Callable[..., None] = warnings.showwarning
+
+    def show(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+             file: TextIO | None = None, line: str | None = None) -> None:
+        print(f"intrimorph: warning: {message}", file=sys.stderr)
+
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = previous
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
+
+
+__all__ = ["MeshFormatError", "main"]

@@ -1,0 +1,145 @@
+"""The exceptions and warnings of intrimorph.
+
+Every error names the file (when there is one), the element and the rule it
+breaks. All errors derive from :class:`IntrimorphError`, so a caller can catch
+that one class; the subclasses say what went wrong.
+"""
+
+from __future__ import annotations
+
+
+class IntrimorphError(Exception):
+    """Base class of every error intrimorph raises on purpose."""
+
+
+class MeshFormatError(IntrimorphError):
+    """A file that cannot be read as a mesh: missing, empty, truncated, or malformed."""
+
+
+class InvalidMeshError(IntrimorphError):
+    """A mesh that is not a valid closed, connected, oriented genus-zero polyhedron.
+
+    ``rule`` is a stable machine-readable name of the broken rule (e.g.
+    ``"non_manifold_edge"``); the message names the element.
+    """
+
+    rule: str = "invalid_mesh"
+
+    def __init__(self, message: str, rule: str | None = None) -> None:
+        super().__init__(message)
+        if rule is not None:
+            self.rule = rule
+
+    def with_source(self, source: str) -> InvalidMeshError:
+        """The same error with the file or object it came from in front of the message."""
+        error = type(self)(f"{source}: {self}", self.rule)
+        return error
+
+
+class EmptyMeshError(InvalidMeshError):
+    rule = "empty"
+
+
+class NonFiniteCoordinateError(InvalidMeshError):
+    rule = "non_finite_coordinate"
+
+
+class FaceIndexError(InvalidMeshError):
+    rule = "face_index_out_of_range"
+
+
+class FaceTooSmallError(InvalidMeshError):
+    rule = "face_too_few_vertices"
+
+
+class RepeatedVertexError(InvalidMeshError):
+    rule = "repeated_vertex_in_face"
+
+
+class NonManifoldEdgeError(InvalidMeshError):
+    rule = "non_manifold_edge"
+
+
+class NonManifoldVertexError(InvalidMeshError):
+    rule = "non_manifold_vertex"
+
+
+class InconsistentOrientationError(InvalidMeshError):
+    rule = "inconsistent_orientation"
+
+
+class OpenSurfaceError(InvalidMeshError):
+    rule = "open_boundary"
+
+
+class UnreferencedVertexError(InvalidMeshError):
+    rule = "unreferenced_vertex"
+
+
+class VertexValenceError(InvalidMeshError):
+    rule = "vertex_too_few_faces"
+
+
+class DisconnectedMeshError(InvalidMeshError):
+    rule = "disconnected"
+
+
+class GenusError(InvalidMeshError):
+    rule = "wrong_genus"
+
+
+class DegenerateFaceError(InvalidMeshError):
+    rule = "degenerate_face"
+
+
+class ConnectivityMismatchError(IntrimorphError):
+    """Two meshes that must share connectivity (a one-to-one correspondence) do not."""
+
+
+class CorrespondenceError(IntrimorphError):
+    """A correspondence between two meshes that is missing or invalid."""
+
+
+class IntrimorphWarning(UserWarning):
+    """Base class of intrimorph's warnings: something was changed or noticed, not rejected."""
+
+
+class OrientationWarning(IntrimorphWarning):
+    """The mesh had negative volume; every face was reversed."""
+
+
+class NonPlanarWarning(IntrimorphWarning):
+    """Some polygon faces are off their best-fit plane."""
+
+
+class TriangulationWarning(IntrimorphWarning):
+    """Faces were split into triangles before morphing."""
+
+
+_BY_RULE: dict[str, type[InvalidMeshError]] = {
+    cls.rule: cls
+    for cls in (
+        EmptyMeshError,
+        NonFiniteCoordinateError,
+        FaceIndexError,
+        FaceTooSmallError,
+        RepeatedVertexError,
+        NonManifoldEdgeError,
+        NonManifoldVertexError,
+        InconsistentOrientationError,
+        OpenSurfaceError,
+        UnreferencedVertexError,
+        VertexValenceError,
+        DisconnectedMeshError,
+        GenusError,
+        DegenerateFaceError,
+    )
+}
+
+
+def _from_core(rule: str, message: str) -> IntrimorphError:
+    """Builds the exception for an error of the native engine (called from Rust)."""
+    if rule == "connectivity_mismatch":
+        return ConnectivityMismatchError(message)
+    cls = _BY_RULE.get(rule, InvalidMeshError)
+    return cls(message, rule)

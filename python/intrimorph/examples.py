@@ -1,0 +1,256 @@
+"""Built-in example pairs, each with identical connectivity: the thesis's experiments.
+
+* ``tetrahedra`` — a tetrahedron and a turned (180°), slightly stretched copy
+  (thesis Figs. 2.4 and 6.3): the linear vertex path turns it inside out on the way.
+* ``horns`` — two solids whose horns bend to opposite sides (Fig. 6.6).
+* ``figure`` — an articulated figure (torso, head, two arms, two legs) in two poses:
+  the body turned one way and one arm turned the other (Figs. 6.4–6.7).
+
+All are closed genus-zero polygon meshes: the tetrahedra are triangles, the others
+mostly planar quads (joint segments of the figure are triangles, so that every quad stays
+planar in both poses).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .mesh import FloatArray, Mesh
+
+
+@dataclass(frozen=True)
+class Example:
+    """A named pair of meshes with identical connectivity."""
+
+    name: str
+    title: str
+    description: str
+    a: Mesh
+    b: Mesh
+
+
+def rotation(axis: Sequence[float], angle: float) -> FloatArray:
+    """(3, 3) float64 rotation by ``angle`` radians about ``axis`` (right-handed)."""
+    k = np.asarray(axis, dtype=np.float64)
+    k = k / np.linalg.norm(k)
+    cross = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(angle) * cross + (1 - np.cos(angle)) * cross @ cross
+
+
+def tetrahedra() -> Example:
+    """Thesis Figs. 2.4/6.3. B is A turned by 180° about the vertical axis and stretched
+    by 20 % along x: the two directions across the axis collapse at different times on the
+    linear path (t = 1/2.2 and t = 1/2), and between them the in-between is mirrored —
+    its signed volume is negative."""
+    a = np.array([[1.0, 1.0, 1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0]])
+    a = a @ rotation([1, 2, 0], 0.3).T  # no vertex on the turning axis
+    faces = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]
+    b = (a * [1.2, 1.0, 1.0]) @ rotation([0, 0, 1], np.pi).T + [0.5, 0.0, 0.0]
+    return Example(
+        "tetrahedra",
+        "Tetrahedra 180° apart",
+        "A tetrahedron and a copy turned by 180° and stretched by 20 % (thesis Fig. 2.4).",
+        Mesh.from_faces(a, faces, name="tetrahedra A"),
+        Mesh.from_faces(b, faces, name="tetrahedra B"),
+    )
+
+
+class _Builder:
+    """Vertices and faces of a closed surface under construction."""
+
+    def __init__(self) -> None:
+        self.points: list[FloatArray] = []
+        self.faces: list[list[int]] = []
+
+    def add_point(self, p: Sequence[float] | FloatArray) -> int:
+        self.points.append(np.asarray(p, dtype=np.float64))
+        return len(self.points) - 1
+
+    def add_ring(self, ring: FloatArray) -> list[int]:
+        return [self.add_point(p) for p in ring]
+
+    def bridge(self, lower: Sequence[int], upper: Sequence[int], triangles: bool = False) -> None:
+        """Side faces between two rings, both counter-clockwise about the direction from
+        ``lower`` to ``upper``: quads, or two triangles each."""
+        n = len(lower)
+        for i in range(n):
+            j = (i + 1) % n
+            if triangles:
+                self.faces.append([lower[i], lower[j], upper[j]])
+                self.faces.append([lower[i], upper[j], upper[i]])
+            else:
+                self.faces.append([lower[i], lower[j], upper[j], upper[i]])
+
+    def positions(self) -> FloatArray:
+        return np.array(self.points)
+
+
+def _square(center: FloatArray, u: FloatArray, w: FloatArray, hu: float, hw: float) -> FloatArray:
+    """Four corners counter-clockwise about u × w."""
+    return np.array([center + su * hu * u + sw * hw * w
+                     for su, sw in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+
+
+def horns() -> Example:
+    """Thesis Fig. 6.6: a block with a horn that bends to +x in A and to −x in B."""
+
+    def solid(bend: float) -> tuple[FloatArray, list[list[int]]]:
+        builder = _Builder()
+        x, y, z = np.eye(3)
+        rings: list[list[int]] = []
+        for height in (0.0, 1.0, 2.0):  # the block
+            rings.append(builder.add_ring(_square(height * z, x, y, 1.5, 1.0)))
+        # The horn: its spine leaves the block's top and turns by 90° towards ±x.
+        segments, length = 6, 0.7
+        point = 2.0 * z
+        for k in range(1, segments + 1):
+            angle = bend * (k - 0.5) / segments * (np.pi / 2)
+            direction = np.sin(angle) * x + np.cos(angle) * z
+            point = point + length * direction
+            tilt = bend * k / segments * (np.pi / 2)
+            u = np.cos(tilt) * x - np.sin(tilt) * z  # the ring's frame turns with the spine
+            # Tapered in the bending direction only: with a constant width along y
+            # every side face of the horn stays planar.
+            half = 0.6 * (1 - 0.8 * k / segments) + 0.1
+            if k == 1:  # the horn's root, in the block's top face
+                rings.append(builder.add_ring(_square(2.0 * z, x, y, 0.7, 0.4)))
+            rings.append(builder.add_ring(_square(point, u, y, half, 0.4)))
+        builder.faces.append(rings[0][::-1])
+        for lower, upper in zip(rings[:2], rings[1:3], strict=True):
+            builder.bridge(lower, upper)
+        # The block's top: an outer ring around the horn's root, as four quads.
+        outer, inner = rings[2], rings[3]
+        for i in range(4):
+            j = (i + 1) % 4
+            builder.faces.append([outer[i], outer[j], inner[j], inner[i]])
+        for lower, upper in zip(rings[3:-1], rings[4:], strict=True):
+            builder.bridge(lower, upper)
+        builder.faces.append(rings[-1])
+        return builder.positions(), builder.faces
+
+    pa, faces = solid(+1.0)
+    pb, faces_b = solid(-1.0)
+    assert faces == faces_b
+    return Example(
+        "horns",
+        "Horns bent to opposite sides",
+        "A block whose horn bends one way morphing into one whose horn bends the other way "
+        "(thesis Fig. 6.6).",
+        Mesh.from_faces(pa, faces, name="horns A"),
+        Mesh.from_faces(pb, faces, name="horns B"),
+    )
+
+
+def _grid_box(xs: Sequence[float], ys: Sequence[float], zs: Sequence[float],
+              builder: _Builder) -> dict[tuple[int, int, int], int]:
+    """The surface of a box cut by the planes at ``xs``, ``ys``, ``zs`` into quads."""
+    index: dict[tuple[int, int, int], int] = {}
+
+    def vertex(i: int, j: int, k: int) -> int:
+        if (i, j, k) not in index:
+            index[(i, j, k)] = builder.add_point([xs[i], ys[j], zs[k]])
+        return index[(i, j, k)]
+
+    nx, ny, nz = len(xs) - 1, len(ys) - 1, len(zs) - 1
+    centre = np.array([np.mean(xs), np.mean(ys), np.mean(zs)])
+    for axis in range(3):
+        for end in (0, (nx, ny, nz)[axis]):
+            other = [a for a in range(3) if a != axis]
+            counts = [(nx, ny, nz)[a] for a in other]
+            for p in range(counts[0]):
+                for q in range(counts[1]):
+                    corners = []
+                    for dp, dq in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                        ijk = [0, 0, 0]
+                        ijk[axis] = end
+                        ijk[other[0]] = p + dp
+                        ijk[other[1]] = q + dq
+                        corners.append(vertex(*ijk))
+                    pts = np.array([builder.points[c] for c in corners])
+                    normal = np.cross(pts[1] - pts[0], pts[2] - pts[0])
+                    if normal @ (pts.mean(axis=0) - centre) < 0:
+                        corners = corners[::-1]
+                    builder.faces.append(corners)
+    return index
+
+
+def _extrude(builder: _Builder, face: list[int], steps: Sequence[tuple[float, float, bool]]
+             ) -> list[list[int]]:
+    """Replaces ``face`` by a limb: for each step (length, scale, triangles) a new ring
+    moved along the face normal and scaled about its centre; returns the rings."""
+    builder.faces.remove(face)
+    ring = face
+    pts = np.array([builder.points[v] for v in face])
+    normal = np.cross(pts[1] - pts[0], pts[2] - pts[0])
+    normal /= np.linalg.norm(normal)
+    centre = pts.mean(axis=0)
+    rings = [face]
+    offset, scale = 0.0, 1.0
+    for length, factor, triangles in steps:
+        offset += length
+        scale *= factor
+        new = builder.add_ring(centre + offset * normal + scale * (pts - centre))
+        builder.bridge(ring, new, triangles)
+        rings.append(new)
+        ring = new
+    builder.faces.append(ring)
+    return rings
+
+
+def figure() -> Example:
+    """Thesis Figs. 6.4–6.7: an articulated figure. In B the whole body is turned by 90°
+    about the vertical axis and the right arm is swung by −90° at the shoulder, the other
+    way."""
+    builder = _Builder()
+    xs, ys, zs = [-1.5, -0.5, 0.5, 1.5], [-0.6, 0.6], [0.0, 1.4, 3.0, 4.0]
+    index = _grid_box(xs, ys, zs, builder)
+
+    def face_with(corners: set[tuple[int, int, int]]) -> list[int]:
+        wanted = {index[c] for c in corners}
+        return next(f for f in builder.faces if set(f) == wanted)
+
+    arm = [(0.7, 0.75, False), (0.3, 1.0, True), (1.2, 0.9, False), (1.0, 0.85, False)]
+    right_arm = _extrude(builder, face_with({(3, 0, 2), (3, 1, 2), (3, 1, 3), (3, 0, 3)}), arm)
+    _extrude(builder, face_with({(0, 0, 2), (0, 1, 2), (0, 1, 3), (0, 0, 3)}), arm)
+    head = [(0.3, 0.6, False), (0.2, 1.6, False), (1.0, 1.1, False), (0.2, 0.7, False)]
+    _extrude(builder, face_with({(1, 0, 3), (2, 0, 3), (2, 1, 3), (1, 1, 3)}), head)
+    leg = [(1.4, 0.9, False), (1.4, 0.9, False), (0.4, 1.1, False)]
+    _extrude(builder, face_with({(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)}), leg)
+    _extrude(builder, face_with({(2, 0, 0), (3, 0, 0), (3, 1, 0), (2, 1, 0)}), leg)
+    rest = builder.positions()
+    faces = builder.faces
+
+    posed = rest.copy()
+    shoulder = rest[right_arm[1]].mean(axis=0)
+    moving = np.concatenate([right_arm[k] for k in range(2, len(right_arm))])
+    posed[moving] = (rest[moving] - shoulder) @ rotation([0, 0, 1], -np.pi / 2).T + shoulder
+    posed = posed @ rotation([0, 0, 1], np.pi / 2).T + [0.0, 0.0, 0.5]
+    return Example(
+        "figure",
+        "Articulated figure: body one way, arm the other",
+        "A figure whose body turns by 90° while its right arm swings by 90° the other way "
+        "(thesis Figs. 6.4–6.7).",
+        Mesh.from_faces(rest, faces, name="figure A"),
+        Mesh.from_faces(posed, faces, name="figure B"),
+    )
+
+
+#: Every built-in example, by name.
+EXAMPLES: dict[str, Callable[[], Example]] = {
+    "tetrahedra": tetrahedra,
+    "horns": horns,
+    "figure": figure,
+}
+
+
+def load_example(name: str) -> Example:
+    """The built-in example called ``name`` (one of :data:`EXAMPLES`)."""
+    try:
+        return EXAMPLES[name]()
+    except KeyError:
+        raise ValueError(
+            f"unknown example '{name}': choose one of {', '.join(EXAMPLES)}"
+        ) from None

@@ -1,0 +1,131 @@
+"""Planning and evaluating a morph between two meshes.
+
+A :class:`Morph` is planned once for a pair (A, B) and a method; evaluating it at any
+t in [0, 1] is cheap and allocation-free in the engine, and many t are evaluated in
+parallel. t = 0 gives A and t = 1 gives B exactly.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from . import _core
+from .errors import ConnectivityMismatchError, TriangulationWarning
+from .mesh import PLANARITY_TOLERANCE, FloatArray, Mesh, TriangulateMode
+
+#: Names of the interpolation methods, in the order they are documented.
+METHODS: tuple[str, ...] = tuple(_core.methods())
+DEFAULT_METHOD = "linear"
+
+
+def frame_times(count: int) -> FloatArray:
+    """(count,) float64 times ``k / (count − 1)``: exactly 0 first and exactly 1 last."""
+    if count < 2:
+        raise ValueError(f"a morph needs at least 2 frames, got {count}")
+    return np.array([k / (count - 1) for k in range(count)], dtype=np.float64)
+
+
+class Morph:
+    """A planned morph from ``a`` to ``b``.
+
+    ``a`` and ``b`` must share connectivity (vertex i of A corresponds to vertex i of B).
+    ``method``: one of :data:`METHODS`. ``triangulate``: which polygon faces to split into
+    triangles before morphing: ``"nonplanar"`` (default: the faces off their plane by more
+    than ``planarity_tolerance`` in A or in B, whose intrinsic parameters are undefined),
+    ``"all"`` or ``"none"``. Splitting warns with a :class:`TriangulationWarning`.
+    """
+
+    def __init__(
+        self,
+        a: Mesh,
+        b: Mesh,
+        *,
+        method: str = DEFAULT_METHOD,
+        triangulate: TriangulateMode = "nonplanar",
+        planarity_tolerance: float = PLANARITY_TOLERANCE,
+    ) -> None:
+        if method not in METHODS:
+            raise ValueError(f"unknown method '{method}': choose one of {', '.join(METHODS)}")
+        if not a.same_connectivity(b):
+            raise ConnectivityMismatchError(
+                f"{a.name} ({a.vertex_count} vertices, {a.face_count} faces) and {b.name} "
+                f"({b.vertex_count} vertices, {b.face_count} faces) do not share "
+                "connectivity: a one-to-one morph needs the same faces on the same vertices"
+            )
+        self.method = method
+        self.split_faces = 0
+        a, b = self._split(a, b, triangulate, planarity_tolerance)
+        self.a = a
+        self.b = b
+        self._plan = _core.CorePlan(a._core, b._core, method)
+
+    def _split(
+        self, a: Mesh, b: Mesh, mode: TriangulateMode, tolerance: float
+    ) -> tuple[Mesh, Mesh]:
+        if mode == "none":
+            return a, b
+        if mode == "all":
+            mask = a.face_sizes > 3
+        elif mode == "nonplanar":
+            mask = (a.face_nonplanarity > tolerance) | (b.face_nonplanarity > tolerance)
+        else:
+            raise ValueError(f"triangulate must be 'nonplanar', 'all' or 'none', got {mode!r}")
+        count = int(mask.sum())
+        if count == 0:
+            return a, b
+        split_a, _ = a.triangulated(mask)
+        split_b = Mesh.from_faces(b.positions, (split_a.face_offsets, split_a.face_vertices),
+                                  name=b.name)
+        self.split_faces = count
+        reason = "" if mode == "all" else f" (off their plane by more than {tolerance:g})"
+        warnings.warn(
+            f"split {count} polygon faces{reason} into triangles before morphing: "
+            f"{a.face_count} faces became {split_a.face_count}",
+            TriangulationWarning,
+            stacklevel=2,
+        )
+        return split_a, split_b
+
+    @property
+    def vertex_count(self) -> int:
+        return self.a.vertex_count
+
+    def evaluate(self, t: float) -> FloatArray:
+        """(V, 3) float64 vertex positions of the in-between at time ``t``."""
+        return self._plan.evaluate(float(t))  # type: ignore[no-any-return]
+
+    def frames(self, times: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """(N, V, 3) float64 vertex positions at each of the (N,) ``times``, in parallel."""
+        ts = np.ascontiguousarray(times, dtype=np.float64).reshape(-1)
+        return self._plan.evaluate_frames(ts)  # type: ignore[no-any-return]
+
+    def mesh_at(self, t: float) -> Mesh:
+        """The in-between at time ``t`` as a :class:`Mesh` (same connectivity as A)."""
+        return self.a.with_positions(self.evaluate(t), name=f"{self.method} t={t:g}")
+
+    def metrics(
+        self, times: npt.ArrayLike, frames: npt.NDArray[np.float64] | None = None
+    ) -> list[dict[str, Any]]:
+        """Per-frame measures (the ``frames`` entries of metrics.json) at ``times``.
+
+        ``frames``: (N, V, 3) positions from :meth:`frames`, computed when omitted. Keys:
+        ``t``, ``volume``, ``volume_lerp`` ((1−t)·vol(A) + t·vol(B)), ``area``,
+        ``mean_edge_error`` (mean relative difference of edge lengths from their lerp),
+        ``mean_dihedral_error`` (mean |bend(t) − lerp(bend)|, radians),
+        ``max_face_nonplanarity``.
+        """
+        ts = np.ascontiguousarray(times, dtype=np.float64).reshape(-1)
+        positions = self.frames(ts) if frames is None else np.ascontiguousarray(frames)
+        return list(self._plan.measure(ts, positions))
+
+
+def morph(
+    a: Mesh, b: Mesh, frames: int = 11, *, method: str = DEFAULT_METHOD
+) -> npt.NDArray[np.float64]:
+    """Convenience: (frames, V, 3) positions of the morph from ``a`` to ``b`` at
+    t = k / (frames − 1)."""
+    return Morph(a, b, method=method).frames(frame_times(frames))
