@@ -55,11 +55,19 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(title="commands", metavar="COMMAND")
 
     def reading_options(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--weld", action="store_true",
-                       help="merge vertices at identical positions (files split at seams)")
-        p.add_argument("--weld-tolerance", type=float, default=0.0, metavar="D",
-                       help="with --weld: merge vertices within this distance (grid of "
-                       "spacing D); default 0, exact")
+        p.add_argument(
+            "--weld",
+            action="store_true",
+            help="merge vertices at identical positions (files split at seams)",
+        )
+        p.add_argument(
+            "--weld-tolerance",
+            type=float,
+            default=0.0,
+            metavar="D",
+            help="with --weld: merge vertices within this distance (grid of "
+            "spacing D); default 0, exact",
+        )
 
     info = commands.add_parser("info", help="counts, face sizes, genus, volume, bounding box")
     info.add_argument("mesh", metavar="MESH", help="mesh file (FILE#K: pose K of a glTF)")
@@ -69,24 +77,43 @@ def _parser() -> argparse.ArgumentParser:
     validate = commands.add_parser("validate", help="check meshes; exit 2 if any is invalid")
     validate.add_argument("meshes", metavar="MESH", nargs="+")
     reading_options(validate)
-    validate.add_argument("--planarity-tolerance", type=float, default=PLANARITY_TOLERANCE,
-                          metavar="X", help="report faces off their plane by more than X of "
-                          f"their diameter (default {PLANARITY_TOLERANCE:g})")
+    validate.add_argument(
+        "--planarity-tolerance",
+        type=float,
+        default=PLANARITY_TOLERANCE,
+        metavar="X",
+        help="report faces off their plane by more than X of "
+        f"their diameter (default {PLANARITY_TOLERANCE:g})",
+    )
     validate.set_defaults(run=_validate)
 
     morph = commands.add_parser("morph", help="morph A into B and write frames, GLB, metrics")
     morph.add_argument("a", metavar="A", help="start mesh (FILE#K: pose K of a glTF)")
     morph.add_argument("b", metavar="B", help="end mesh, same connectivity as A")
     morph.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
-    morph.add_argument("--frames", type=int, default=11, metavar="N",
-                       help="number of frames, t = k/(N-1) (default 11)")
-    morph.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
-                       help=f"interpolation method (default {DEFAULT_METHOD})")
-    morph.add_argument("--triangulate", choices=("nonplanar", "all", "none"),
-                       default="nonplanar", help="which polygons to split into triangles "
-                       "before morphing (default: the non-planar ones)")
-    morph.add_argument("--planarity-tolerance", type=float, default=PLANARITY_TOLERANCE,
-                       metavar="X")
+    morph.add_argument(
+        "--frames",
+        type=int,
+        default=11,
+        metavar="N",
+        help="number of frames, t = k/(N-1) (default 11)",
+    )
+    morph.add_argument(
+        "--method",
+        choices=METHODS,
+        default=DEFAULT_METHOD,
+        help=f"interpolation method (default {DEFAULT_METHOD})",
+    )
+    morph.add_argument(
+        "--triangulate",
+        choices=("nonplanar", "all", "none"),
+        default="nonplanar",
+        help="which polygons to split into triangles "
+        "before morphing (default: the non-planar ones)",
+    )
+    morph.add_argument(
+        "--planarity-tolerance", type=float, default=PLANARITY_TOLERANCE, metavar="X"
+    )
     morph.add_argument("--fps", type=float, default=10.0, help="GLB animation frame rate")
     morph.add_argument("--strip", action="store_true", help="also write strip.png")
     morph.add_argument("-q", "--quiet", action="store_true", help="no progress display")
@@ -94,11 +121,17 @@ def _parser() -> argparse.ArgumentParser:
     morph.set_defaults(run=_morph)
 
     demo = commands.add_parser("demo", help="run every built-in example")
-    demo.add_argument("-o", "--output", default="intrimorph-demo", metavar="DIR",
-                      help="output folder (default ./intrimorph-demo)")
+    demo.add_argument(
+        "-o",
+        "--output",
+        default="intrimorph-demo",
+        metavar="DIR",
+        help="output folder (default ./intrimorph-demo)",
+    )
     demo.add_argument("--frames", type=int, default=11, metavar="N")
-    demo.add_argument("--method", choices=METHODS, default=None,
-                      help="only this method (default: every method)")
+    demo.add_argument(
+        "--method", choices=METHODS, default=None, help="only this method (default: every method)"
+    )
     demo.add_argument("-q", "--quiet", action="store_true")
     demo.set_defaults(run=_demo)
     return parser
@@ -122,9 +155,10 @@ def _load(spec: str, args: argparse.Namespace) -> Mesh:
 def _info(args: argparse.Namespace) -> int:
     mesh = _load(args.mesh, args)
     lo, hi = mesh.bounding_box
-    histogram = ", ".join(f"{size}-gons: {count}" if size > 4 else
-                          f"{('triangles', 'quads')[size - 3]}: {count}"
-                          for size, count in mesh.face_size_histogram().items())
+    histogram = ", ".join(
+        f"{size}-gons: {count}" if size > 4 else f"{('triangles', 'quads')[size - 3]}: {count}"
+        for size, count in mesh.face_size_histogram().items()
+    )
     nonplanar = mesh.nonplanar_faces()
     lines = [
         f"{args.mesh}",
@@ -156,8 +190,9 @@ def _validate(args: argparse.Namespace) -> int:
             except IntrimorphError as error:
                 failures += 1
                 message = str(error)
-                print(message if message.startswith(spec) else f"{spec}: {message}",
-                      file=sys.stderr)
+                print(
+                    message if message.startswith(spec) else f"{spec}: {message}", file=sys.stderr
+                )
                 continue
             mesh.warn_nonplanar(args.planarity_tolerance)
         for warning in caught:
@@ -173,12 +208,23 @@ def _morph(args: argparse.Namespace) -> int:
     with _progress(args.quiet) as progress:
         a = _load(args.a, args)
         b = _load(args.b, args)
-        plan = Morph(a, b, method=args.method, triangulate=args.triangulate,
-                     planarity_tolerance=args.planarity_tolerance)
+        plan = Morph(
+            a,
+            b,
+            method=args.method,
+            triangulate=args.triangulate,
+            planarity_tolerance=args.planarity_tolerance,
+        )
         progress("plan", 1, 1)
-        write_morph(plan, output, args.frames, strip=args.strip, frames_per_second=args.fps,
-                    progress=progress, title=f"{args.method}: {Path(args.a).name} → "
-                    f"{Path(args.b).name}")
+        write_morph(
+            plan,
+            output,
+            args.frames,
+            strip=args.strip,
+            frames_per_second=args.fps,
+            progress=progress,
+            title=f"{args.method}: {Path(args.a).name} → {Path(args.b).name}",
+        )
     if not args.quiet:
         print(f"wrote {args.frames} frames, morph.glb and metrics.json to {output}")
     return 0
@@ -192,12 +238,21 @@ def _demo(args: argparse.Namespace) -> int:
             example = load_example(name)
             for method in methods:
                 plan = Morph(example.a, example.b, method=method)
-                write_morph(plan, root / name / method, args.frames, strip=True,
-                            title=f"{example.title} — {method}", progress=progress, up="z")
+                write_morph(
+                    plan,
+                    root / name / method,
+                    args.frames,
+                    strip=True,
+                    title=f"{example.title} — {method}",
+                    progress=progress,
+                    up="z",
+                )
             progress(f"example {name}", 1, 1)
     if not args.quiet:
-        print(f"wrote {len(EXAMPLES)} examples ({', '.join(EXAMPLES)}) × "
-              f"{len(methods)} method(s) to {root}")
+        print(
+            f"wrote {len(EXAMPLES)} examples ({', '.join(EXAMPLES)}) × "
+            f"{len(methods)} method(s) to {root}"
+        )
     return 0
 
 
@@ -216,9 +271,13 @@ def _progress(quiet: bool, stream: TextIO | None = None) -> Iterator[Progress]:
     from rich.progress import BarColumn, Progress, TaskID, TextColumn
 
     tasks: dict[str, TaskID] = {}
-    with Progress(TextColumn("{task.description}"), BarColumn(),
-                  TextColumn("{task.completed}/{task.total}"),
-                  console=Console(file=stream), transient=True) as bar:
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        console=Console(file=stream),
+        transient=True,
+    ) as bar:
 
         def update(stage: str, done: int, total: int) -> None:
             if stage not in tasks:
@@ -233,8 +292,14 @@ def _warnings_to_stderr() -> Iterator[None]:
     """Warnings as one plain line each ("intrimorph: warning: ..."), no source lines."""
     previous: Callable[..., None] = warnings.showwarning
 
-    def show(message: Warning | str, category: type[Warning], filename: str, lineno: int,
-             file: TextIO | None = None, line: str | None = None) -> None:
+    def show(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
         print(f"intrimorph: warning: {message}", file=sys.stderr)
 
     warnings.showwarning = show

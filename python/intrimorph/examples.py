@@ -37,7 +37,8 @@ def rotation(axis: Sequence[float], angle: float) -> FloatArray:
     k = np.asarray(axis, dtype=np.float64)
     k = k / np.linalg.norm(k)
     cross = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(angle) * cross + (1 - np.cos(angle)) * cross @ cross
+    matrix: FloatArray = np.eye(3) + np.sin(angle) * cross + (1 - np.cos(angle)) * cross @ cross
+    return matrix
 
 
 def tetrahedra() -> Example:
@@ -90,8 +91,9 @@ class _Builder:
 
 def _square(center: FloatArray, u: FloatArray, w: FloatArray, hu: float, hw: float) -> FloatArray:
     """Four corners counter-clockwise about u × w."""
-    return np.array([center + su * hu * u + sw * hw * w
-                     for su, sw in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+    return np.array(
+        [center + su * hu * u + sw * hw * w for su, sw in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    )
 
 
 def horns() -> Example:
@@ -144,8 +146,9 @@ def horns() -> Example:
     )
 
 
-def _grid_box(xs: Sequence[float], ys: Sequence[float], zs: Sequence[float],
-              builder: _Builder) -> dict[tuple[int, int, int], int]:
+def _grid_box(
+    xs: Sequence[float], ys: Sequence[float], zs: Sequence[float], builder: _Builder
+) -> dict[tuple[int, int, int], int]:
     """The surface of a box cut by the planes at ``xs``, ``ys``, ``zs`` into quads."""
     index: dict[tuple[int, int, int], int] = {}
 
@@ -177,8 +180,9 @@ def _grid_box(xs: Sequence[float], ys: Sequence[float], zs: Sequence[float],
     return index
 
 
-def _extrude(builder: _Builder, face: list[int], steps: Sequence[tuple[float, float, bool]]
-             ) -> list[list[int]]:
+def _extrude(
+    builder: _Builder, face: list[int], steps: Sequence[tuple[float, float, bool]]
+) -> list[list[int]]:
     """Replaces ``face`` by a limb: for each step (length, scale, triangles) a new ring
     moved along the face normal and scaled about its centre; returns the rings."""
     builder.faces.remove(face)
@@ -251,6 +255,4 @@ def load_example(name: str) -> Example:
     try:
         return EXAMPLES[name]()
     except KeyError:
-        raise ValueError(
-            f"unknown example '{name}': choose one of {', '.join(EXAMPLES)}"
-        ) from None
+        raise ValueError(f"unknown example '{name}': choose one of {', '.join(EXAMPLES)}") from None

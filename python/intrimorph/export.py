@@ -121,13 +121,15 @@ def write_glb(
     views: list[BufferView] = []
     accessors: list[Accessor] = []
 
-    def add(array: npt.NDArray[Any], kind: str, component: int, target: int | None,
-            bounds: bool = False) -> int:
+    def add(
+        array: npt.NDArray[Any], kind: str, component: int, target: int | None, bounds: bool = False
+    ) -> int:
         while len(blob) % 4:
             blob.append(0)
         data = np.ascontiguousarray(array).tobytes()
-        views.append(BufferView(buffer=0, byteOffset=len(blob), byteLength=len(data),
-                                target=target))
+        views.append(
+            BufferView(buffer=0, byteOffset=len(blob), byteLength=len(data), target=target)
+        )
         blob.extend(data)
         accessor = Accessor(
             bufferView=len(views) - 1,
@@ -142,10 +144,16 @@ def write_glb(
         accessors.append(accessor)
         return len(accessors) - 1
 
-    index_accessor = add(indices, pygltflib.SCALAR, pygltflib.UNSIGNED_INT,
-                         pygltflib.ELEMENT_ARRAY_BUFFER, bounds=True)
-    position_accessor = add(base, pygltflib.VEC3, pygltflib.FLOAT, pygltflib.ARRAY_BUFFER,
-                            bounds=True)
+    index_accessor = add(
+        indices,
+        pygltflib.SCALAR,
+        pygltflib.UNSIGNED_INT,
+        pygltflib.ELEMENT_ARRAY_BUFFER,
+        bounds=True,
+    )
+    position_accessor = add(
+        base, pygltflib.VEC3, pygltflib.FLOAT, pygltflib.ARRAY_BUFFER, bounds=True
+    )
     target_accessors = [
         add(delta, pygltflib.VEC3, pygltflib.FLOAT, pygltflib.ARRAY_BUFFER, bounds=True)
         for delta in targets
@@ -178,10 +186,18 @@ def write_glb(
         animations=[
             Animation(
                 name=f"{name} ({count} frames)",
-                samplers=[AnimationSampler(input=time_accessor, output=weight_accessor,
-                                           interpolation=pygltflib.ANIM_STEP)],
-                channels=[AnimationChannel(sampler=0,
-                                           target=AnimationChannelTarget(node=0, path="weights"))],
+                samplers=[
+                    AnimationSampler(
+                        input=time_accessor,
+                        output=weight_accessor,
+                        interpolation=pygltflib.ANIM_STEP,
+                    )
+                ],
+                channels=[
+                    AnimationChannel(
+                        sampler=0, target=AnimationChannelTarget(node=0, path="weights")
+                    )
+                ],
             )
         ],
     )
@@ -225,19 +241,33 @@ def write_morph(
         document.update(extra_metrics)
     with atomic_directory(Path(directory)) as staging:
         write_frames(staging, morph_plan.a, positions, progress=progress)
-        write_glb(staging / "morph.glb", morph_plan.a, positions,
-                  frames_per_second=frames_per_second, name=morph_plan.method)
+        write_glb(
+            staging / "morph.glb",
+            morph_plan.a,
+            positions,
+            frames_per_second=frames_per_second,
+            name=morph_plan.method,
+        )
         if progress:
             progress("glb", 1, 1)
-        write_metrics(staging / "metrics.json", morph_plan.method, measured,
-                      {k: v for k, v in document.items() if k not in ("method", "n_frames",
-                                                                       "frames")})
+        write_metrics(
+            staging / "metrics.json",
+            morph_plan.method,
+            measured,
+            {k: v for k, v in document.items() if k not in ("method", "n_frames", "frames")},
+        )
         if strip:
             from .render import render_strip
 
             strip_times = frame_times(6)
-            render_strip(staging / "strip.png", morph_plan.a, morph_plan.frames(strip_times),
-                         strip_times.tolist(), title=title, up=up)
+            render_strip(
+                staging / "strip.png",
+                morph_plan.a,
+                morph_plan.frames(strip_times),
+                strip_times.tolist(),
+                title=title,
+                up=up,
+            )
             if progress:
                 progress("strip", 1, 1)
     return document

@@ -19,6 +19,7 @@ that is the format's definition of an edge, not a heuristic.
 from __future__ import annotations
 
 import base64
+import io
 import os
 import tempfile
 import warnings
@@ -41,9 +42,7 @@ RawMesh = tuple[FloatArray, IndexArray, IndexArray]
 # ---- public API ---------------------------------------------------------------------
 
 
-def load(
-    path: str | os.PathLike[str], *, weld: bool = False, weld_tolerance: float = 0.0
-) -> Mesh:
+def load(path: str | os.PathLike[str], *, weld: bool = False, weld_tolerance: float = 0.0) -> Mesh:
     """Reads and validates a mesh file.
 
     ``weld``: merge vertices at identical positions (within ``weld_tolerance``, an
@@ -187,7 +186,8 @@ def _build(
         if welded:
             raise NonManifoldVertexError(
                 f"{error}; welding merged coincident vertices that belong to separate "
-                "parts of the surface", error.rule
+                "parts of the surface",
+                error.rule,
             ) from None
         raise
     except InvalidMeshError as error:
@@ -224,7 +224,10 @@ def _read_meshio(path: Path) -> RawMesh:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            mesh = meshio.read(path)
+            if path.suffix.lower() == ".obj":
+                mesh = meshio.read(_obj_geometry(path), file_format="obj")
+            else:
+                mesh = meshio.read(path)
     except Exception as error:  # meshio raises many kinds; all mean "cannot read"
         reason = str(error).strip() or type(error).__name__
         raise MeshFormatError(f"{path}: cannot read the file: {reason}") from None
@@ -246,6 +249,21 @@ def _read_meshio(path: Path) -> RawMesh:
     np.cumsum(sizes, out=offsets[1:])
     indices = np.concatenate([b.reshape(-1) for b in blocks])
     return positions, offsets, indices
+
+
+def _obj_geometry(path: Path) -> io.StringIO:
+    """The OBJ text without texture coordinates, normals and parameter-space vertices.
+
+    meshio attaches ``vt``/``vn`` to vertices and refuses files where their counts differ
+    (as in most textured meshes, e.g. Keenan Crane's spot). Intrimorph morphs shape only,
+    so those lines are dropped; face entries ``v/vt/vn`` keep their vertex index.
+    """
+    kept = []
+    with path.open(encoding="utf-8", errors="replace") as handle:
+        for line in handle:
+            if not line.startswith(("vt", "vn", "vp")):
+                kept.append(line)
+    return io.StringIO("".join(kept))
 
 
 def _write_meshio(
@@ -318,16 +336,14 @@ def _read_off(path: Path) -> RawMesh:
             f"{path}: the file is truncated: the header announces {vertex_count} vertices and "
             f"{face_count} faces, but only {len(body)} data lines follow"
         )
+    rows = [line.split() for line in body[:vertex_count]]
+    short = next((i for i, row in enumerate(rows) if len(row) < 3), None)
+    if short is not None:
+        raise MeshFormatError(f"{path}: vertex {short} has fewer than 3 coordinates")
     try:
-        positions = np.array(
-            [[float(x) for x in line.split()[:3]] for line in body[:vertex_count]],
-            dtype=np.float64,
-        )
+        positions = np.array([[float(x) for x in row[:3]] for row in rows], dtype=np.float64)
     except ValueError as error:
         raise MeshFormatError(f"{path}: a vertex line is not numeric: {error}") from None
-    if vertex_count and positions.shape != (vertex_count, 3):
-        bad = next(i for i, line in enumerate(body[:vertex_count]) if len(line.split()) < 3)
-        raise MeshFormatError(f"{path}: vertex {bad} has fewer than 3 coordinates")
     offsets = np.zeros(face_count + 1, dtype=np.int64)
     faces: list[int] = []
     for f, line in enumerate(body[vertex_count : vertex_count + face_count]):
@@ -406,9 +422,14 @@ def _read_gltf(path: Path) -> tuple[list[FloatArray], IndexArray, IndexArray]:
                 "(truncated file)"
             )
         raw = np.ndarray(
-            (acc.count, width), dtype=dtype, buffer=data, offset=start, strides=(stride, dtype.itemsize)
+            (acc.count, width),
+            dtype=dtype,
+            buffer=data,
+            offset=start,
+            strides=(stride, dtype.itemsize),
         )
-        return raw.astype(np.float64)
+        values: npt.NDArray[np.float64] = raw.astype(np.float64)
+        return values
 
     scene_index = gltf.scene if gltf.scene is not None else 0
     if not gltf.scenes:
@@ -473,7 +494,7 @@ def _gltf_buffer(gltf: object, path: Path, index: int) -> bytes:
             return base64.b64decode(uri.split(",", 1)[1])
         except (ValueError, IndexError):
             raise MeshFormatError(f"{path}: buffer {index} has a malformed data URI") from None
-    file = path.parent / uri
+    file = path.parent / str(uri)
     if not file.is_file():
         raise MeshFormatError(f"{path}: buffer {index} refers to missing file '{uri}'")
     return file.read_bytes()
@@ -482,7 +503,8 @@ def _gltf_buffer(gltf: object, path: Path, index: int) -> bytes:
 def _node_matrix(node: object) -> npt.NDArray[np.float64]:
     matrix = getattr(node, "matrix", None)
     if matrix:
-        return np.array(matrix, dtype=np.float64).reshape(4, 4).T  # column-major
+        given: npt.NDArray[np.float64] = np.array(matrix, dtype=np.float64).reshape(4, 4).T
+        return given  # glTF matrices are column-major
     t = np.array(getattr(node, "translation", None) or [0.0, 0.0, 0.0])
     x, y, z, w = getattr(node, "rotation", None) or [0.0, 0.0, 0.0, 1.0]
     s = np.array(getattr(node, "scale", None) or [1.0, 1.0, 1.0])

@@ -78,8 +78,9 @@ class Morph:
         if count == 0:
             return a, b
         split_a, _ = a.triangulated(mask)
-        split_b = Mesh.from_faces(b.positions, (split_a.face_offsets, split_a.face_vertices),
-                                  name=b.name)
+        split_b = Mesh.from_faces(
+            b.positions, (split_a.face_offsets, split_a.face_vertices), name=b.name
+        )
         self.split_faces = count
         reason = "" if mode == "all" else f" (off their plane by more than {tolerance:g})"
         warnings.warn(

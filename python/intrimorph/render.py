@@ -57,21 +57,25 @@ def render_strip(
     ring = mesh.face_vertices
     faces = [ring[offsets[f] : offsets[f + 1]] for f in range(mesh.face_count)]
 
-    figure = plt.figure(figsize=(panel_size * column_count, panel_size * row_count + 0.4),
-                        dpi=100)
+    figure = plt.figure(figsize=(panel_size * column_count, panel_size * row_count + 0.4), dpi=100)
     for r in range(row_count):
         for c in range(column_count):
-            axes = figure.add_subplot(row_count, column_count, r * column_count + c + 1,
-                                      projection="3d")
+            axes = figure.add_subplot(
+                row_count, column_count, r * column_count + c + 1, projection="3d"
+            )
             positions = grid[r, c]
             polygons = [positions[f] for f in faces]
             normals = _normals(positions, faces)
             shade = 0.25 + 0.75 * np.clip(normals @ _LIGHT, 0.0, 1.0)
-            colours = np.c_[0.35 + 0.5 * shade, 0.45 + 0.45 * shade, 0.85 * shade + 0.1,
-                            np.ones(len(faces))]
-            collection = Poly3DCollection(polygons, facecolors=np.clip(colours, 0, 1),
-                                          edgecolors=(0, 0, 0, 0.25),
-                                          linewidths=0.2 if len(faces) < 3000 else 0.0)
+            colours = np.c_[
+                0.35 + 0.5 * shade, 0.45 + 0.45 * shade, 0.85 * shade + 0.1, np.ones(len(faces))
+            ]
+            collection = Poly3DCollection(
+                polygons,
+                facecolors=np.clip(colours, 0, 1),
+                edgecolors=(0, 0, 0, 0.25),
+                linewidths=0.2 if len(faces) < 3000 else 0.0,
+            )
             axes.add_collection3d(collection)
             for set_limits, k in ((axes.set_xlim, 0), (axes.set_ylim, 1), (axes.set_zlim, 2)):
                 set_limits(centre[k] - radius, centre[k] + radius)
@@ -84,15 +88,17 @@ def render_strip(
             axes.set_title(label, fontsize=9)
     if title:
         figure.suptitle(title, fontsize=11)
-    figure.subplots_adjust(left=0, right=1, bottom=0, top=0.85 if title else 0.92,
-                           wspace=0, hspace=0.1)
+    figure.subplots_adjust(
+        left=0, right=1, bottom=0, top=0.85 if title else 0.92, wspace=0, hspace=0.1
+    )
     with atomic_path(path) as temporary:
         figure.savefig(temporary, format="png")
     plt.close(figure)
 
 
-def _normals(positions: npt.NDArray[np.float64],
-             faces: Sequence[npt.NDArray[np.int64]]) -> npt.NDArray[np.float64]:
+def _normals(
+    positions: npt.NDArray[np.float64], faces: Sequence[npt.NDArray[np.int64]]
+) -> npt.NDArray[np.float64]:
     out = np.zeros((len(faces), 3))
     for k, face in enumerate(faces):
         p = positions[face]

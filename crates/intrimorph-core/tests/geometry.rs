@@ -1,3 +1,4 @@
+#![allow(clippy::needless_range_loop)]
 //! Every quantity against closed-form values on regular solids.
 mod common;
 
@@ -12,7 +13,10 @@ fn close(a: f64, b: f64) -> bool {
 #[test]
 fn cube_quantities() {
     let m = cube();
-    assert_eq!((m.vertex_count(), m.edge_count(), m.face_count()), (8, 12, 6));
+    assert_eq!(
+        (m.vertex_count(), m.edge_count(), m.face_count()),
+        (8, 12, 6)
+    );
     assert_eq!(m.connectivity().euler_characteristic(), 2);
     assert!(close(m.volume(), 1.0));
     assert!(close(m.surface_area(), 6.0));
@@ -34,7 +38,9 @@ fn cube_quantities() {
 }
 
 fn face_centre(m: &intrimorph_core::Mesh, f: usize) -> [f64; 3] {
-    let ring = m.connectivity().face_vertices(intrimorph_core::FaceId::new(f));
+    let ring = m
+        .connectivity()
+        .face_vertices(intrimorph_core::FaceId::new(f));
     let mut c = [0.0; 3];
     for &v in ring {
         for k in 0..3 {
@@ -54,9 +60,15 @@ fn outface_normals_point_out_of_the_face_across_the_edge() {
         assert!(close(norm(e), 1.0));
         let f = c.face(h).index();
         let n = m.face_normals()[f];
-        assert!(dot(e, n).abs() < 1e-15, "outface normal leaves the face plane");
+        assert!(
+            dot(e, n).abs() < 1e-15,
+            "outface normal leaves the face plane"
+        );
         let midpoint: Vec<f64> = (0..3)
-            .map(|k| 0.5 * (m.positions()[c.origin(h).index()][k] + m.positions()[c.target(h).index()][k]))
+            .map(|k| {
+                0.5 * (m.positions()[c.origin(h).index()][k]
+                    + m.positions()[c.target(h).index()][k])
+            })
             .collect();
         let outward = sub([midpoint[0], midpoint[1], midpoint[2]], face_centre(&m, f));
         assert!(dot(e, outward) > 0.0);
@@ -146,7 +158,10 @@ fn quantities_are_translation_invariant_and_volume_scales() {
     let m = build(moved, &CUBE_FACES);
     assert!((m.volume() - 1.0).abs() < 1e-12);
     assert!((m.centroid()[0] - (shift[0] + 0.5)).abs() < 1e-9);
-    let scaled: Vec<_> = cube_positions().iter().map(|p| p.map(|x| 3.0 * x)).collect();
+    let scaled: Vec<_> = cube_positions()
+        .iter()
+        .map(|p| p.map(|x| 3.0 * x))
+        .collect();
     assert!(close(build(scaled, &CUBE_FACES).volume(), 27.0));
 }
 

@@ -46,7 +46,10 @@ fn face_index_out_of_range() {
     assert_eq!(rule, "face_index_out_of_range");
     assert!(msg.contains("face f2") && msg.contains("index 9"), "{msg}");
     faces[2] = &[0, 1, -1, 4];
-    assert_eq!(rule_of(try_build(cube_positions(), &faces)).0, "face_index_out_of_range");
+    assert_eq!(
+        rule_of(try_build(cube_positions(), &faces)).0,
+        "face_index_out_of_range"
+    );
 }
 
 #[test]
@@ -76,7 +79,10 @@ fn edge_with_three_faces() {
     faces.push(&[0, 1, 4]);
     let (rule, msg) = rule_of(try_build(p, &faces));
     assert_eq!(rule, "non_manifold_edge");
-    assert!(msg.contains("edge v0\u{2013}v1 has 3 faces: not a manifold"), "{msg}");
+    assert!(
+        msg.contains("edge v0\u{2013}v1 has 3 faces: not a manifold"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -85,7 +91,10 @@ fn open_surface() {
     let (rule, msg) = rule_of(try_build(cube_positions(), faces));
     assert_eq!(rule, "open_boundary");
     assert!(msg.contains("only one face"), "{msg}");
-    assert!(!msg.contains("weld"), "no coincident vertices, no weld hint: {msg}");
+    assert!(
+        !msg.contains("weld"),
+        "no coincident vertices, no weld hint: {msg}"
+    );
 }
 
 #[test]
@@ -97,13 +106,20 @@ fn open_surface_split_at_seams_suggests_welding() {
     faces[1] = &[8, 9, 10, 11];
     let (rule, msg) = rule_of(try_build(p, &faces));
     assert_eq!(rule, "open_boundary");
-    assert!(msg.contains("4 vertices share their position") && msg.contains("--weld"), "{msg}");
+    assert!(
+        msg.contains("4 vertices share their position") && msg.contains("--weld"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn two_components() {
     let mut p = tetrahedron_positions();
-    p.extend(tetrahedron_positions().iter().map(|q| [q[0] + 5.0, q[1], q[2]]));
+    p.extend(
+        tetrahedron_positions()
+            .iter()
+            .map(|q| [q[0] + 5.0, q[1], q[2]]),
+    );
     let shifted: Vec<Vec<i64>> = TETRAHEDRON_FACES
         .iter()
         .map(|f| f.iter().map(|&i| i + 4).collect())
@@ -166,7 +182,13 @@ fn zero_area_face() {
         [1., 0., 1.],
         [0.5, 0., 1.],
     ];
-    let faces: [&[i64]; 5] = [&[0, 2, 1], &[3, 4, 5], &[0, 1, 4, 3], &[1, 2, 5, 4], &[2, 0, 3, 5]];
+    let faces: [&[i64]; 5] = [
+        &[0, 2, 1],
+        &[3, 4, 5],
+        &[0, 1, 4, 3],
+        &[1, 2, 5, 4],
+        &[2, 0, 3, 5],
+    ];
     let (rule, msg) = rule_of(try_build(p, &faces));
     assert_eq!(rule, "degenerate_face");
     assert!(msg.contains("face f1 has zero area"), "{msg}");
@@ -177,7 +199,11 @@ fn pinched_vertex() {
     // Two tetrahedra sharing one vertex (v0): closed, every edge has two
     // faces, but v0's faces form two fans.
     let mut p = tetrahedron_positions();
-    p.extend(tetrahedron_positions()[1..].iter().map(|q| [2.0 - q[0], 2.0 - q[1], 2.0 - q[2]]));
+    p.extend(
+        tetrahedron_positions()[1..]
+            .iter()
+            .map(|q| [2.0 - q[0], 2.0 - q[1], 2.0 - q[2]]),
+    );
     let mut faces: Vec<Vec<i64>> = TETRAHEDRON_FACES.iter().map(|f| f.to_vec()).collect();
     for f in TETRAHEDRON_FACES {
         // Point reflection keeps orientation reversed: swap two entries.
@@ -187,7 +213,10 @@ fn pinched_vertex() {
     let refs: Vec<&[i64]> = faces.iter().map(|f| f.as_slice()).collect();
     let (rule, msg) = rule_of(try_build(p, &refs));
     assert_eq!(rule, "non_manifold_vertex");
-    assert!(msg.contains("vertex v0 is pinched") && msg.contains("2 separate fans"), "{msg}");
+    assert!(
+        msg.contains("vertex v0 is pinched") && msg.contains("2 separate fans"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -234,11 +263,15 @@ fn negative_volume_is_flipped_not_rejected() {
 #[test]
 fn malformed_offsets() {
     assert_eq!(
-        Mesh::from_csr(cube_positions(), &[0, 3, 2], &[0, 1, 2]).unwrap_err().rule(),
+        Mesh::from_csr(cube_positions(), &[0, 3, 2], &[0, 1, 2])
+            .unwrap_err()
+            .rule(),
         "face_offsets"
     );
     assert_eq!(
-        Mesh::from_csr(cube_positions(), &[0, 3], &[0, 1, 2, 3]).unwrap_err().rule(),
+        Mesh::from_csr(cube_positions(), &[0, 3], &[0, 1, 2, 3])
+            .unwrap_err()
+            .rule(),
         "face_offsets"
     );
 }

@@ -8,8 +8,10 @@ use intrimorph_core::interpolate::{self, Interpolator, Method, MorphPair};
 use intrimorph_core::mesh::{triangulate_faces, Mesh, MeshError};
 use intrimorph_core::metrics::MetricsPlan;
 use numpy::ndarray::{Array1, Array2};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::{PyValueError};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::Arc;
@@ -35,7 +37,11 @@ fn to_positions(array: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Vec3>> {
             view.ncols()
         )));
     }
-    Ok(view.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect())
+    Ok(view
+        .rows()
+        .into_iter()
+        .map(|r| [r[0], r[1], r[2]])
+        .collect())
 }
 
 fn vec3_array<'py>(py: Python<'py>, values: &[Vec3]) -> Bound<'py, PyArray2<f64>> {
@@ -47,6 +53,12 @@ fn vec3_array<'py>(py: Python<'py>, values: &[Vec3]) -> Bound<'py, PyArray2<f64>
 fn f64_array<'py>(py: Python<'py>, values: &[f64]) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, values)
 }
+
+type IndexArrays<'py> = (
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+);
 
 /// A validated mesh held by the engine (wrapped by `intrimorph.Mesh`).
 #[pyclass(name = "CoreMesh", module = "intrimorph._core", frozen)]
@@ -80,7 +92,11 @@ impl CoreMesh {
     }
 
     /// The same connectivity with other positions (geometric checks only).
-    fn with_positions(&self, py: Python<'_>, positions: PyReadonlyArray2<'_, f64>) -> PyResult<CoreMesh> {
+    fn with_positions(
+        &self,
+        py: Python<'_>,
+        positions: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<CoreMesh> {
         let positions = to_positions(&positions)?;
         let connectivity = self.inner.connectivity().clone();
         match py.detach(move || Mesh::with_connectivity(connectivity, positions)) {
@@ -202,7 +218,7 @@ impl CoreMesh {
         &self,
         py: Python<'py>,
         split: PyReadonlyArray1<'_, bool>,
-    ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>)> {
+    ) -> PyResult<IndexArrays<'py>> {
         let split = split.as_array().to_vec();
         if split.len() != self.inner.face_count() {
             return Err(PyValueError::new_err(format!(
@@ -234,7 +250,8 @@ impl CorePlan {
     #[new]
     fn new(py: Python<'_>, a: &CoreMesh, b: &CoreMesh, method: &str) -> PyResult<CorePlan> {
         let method: Method = method.parse().map_err(PyValueError::new_err)?;
-        let pair = MorphPair::new(a.inner.clone(), b.inner.clone()).map_err(|e| mesh_error(py, e))?;
+        let pair =
+            MorphPair::new(a.inner.clone(), b.inner.clone()).map_err(|e| mesh_error(py, e))?;
         Ok(py.detach(|| CorePlan {
             interpolator: interpolate::plan(method, &pair),
             metrics: MetricsPlan::new(&pair),
@@ -255,13 +272,19 @@ impl CorePlan {
     }
 
     /// Vertex positions for every t, (N, V, 3), frames in parallel.
-    fn evaluate_frames<'py>(&self, py: Python<'py>, ts: PyReadonlyArray1<'_, f64>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    fn evaluate_frames<'py>(
+        &self,
+        py: Python<'py>,
+        ts: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let ts = ts.as_array().to_vec();
         let v = self.interpolator.connectivity().vertex_count();
         let out = PyArray3::<f64>::zeros(py, [ts.len(), v, 3], false);
         {
             let mut guard = out.readwrite();
-            let flat = guard.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
+            let flat = guard
+                .as_slice_mut()
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
             let frames: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
             let interpolator = &*self.interpolator;
             py.detach(|| interpolate::evaluate_frames(interpolator, &ts, frames));
@@ -278,10 +301,14 @@ impl CorePlan {
         frames: numpy::PyReadonlyArray3<'_, f64>,
     ) -> PyResult<Vec<Bound<'py, PyDict>>> {
         let ts = ts.as_array().to_vec();
-        let flat = frames.as_slice().map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let flat = frames
+            .as_slice()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
         let v = self.interpolator.connectivity().vertex_count();
         if flat.len() != ts.len() * v * 3 {
-            return Err(PyValueError::new_err("frames must have shape (len(ts), V, 3)"));
+            return Err(PyValueError::new_err(
+                "frames must have shape (len(ts), V, 3)",
+            ));
         }
         let positions: &[Vec3] = flat.as_chunks::<3>().0;
         let metrics = &self.metrics;
@@ -314,6 +341,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CoreMesh>()?;
     m.add_class::<CorePlan>()?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
-    m.add("DEFAULT_PLANARITY_TOLERANCE", intrimorph_core::mesh::DEFAULT_PLANARITY_TOLERANCE)?;
+    m.add(
+        "DEFAULT_PLANARITY_TOLERANCE",
+        intrimorph_core::mesh::DEFAULT_PLANARITY_TOLERANCE,
+    )?;
     Ok(())
 }

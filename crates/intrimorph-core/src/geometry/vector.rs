@@ -51,9 +51,15 @@ pub fn lerp(a: Vec3, b: Vec3, t: f64) -> Vec3 {
         lerp_scalar(a[2], b[2], t),
     ]
 }
-/// `(1 − t) a + t b` written so that t = 0 gives `a` and t = 1 gives `b`
-/// bit for bit (the endpoints of every morph are the inputs exactly).
+/// `(1 − t) a + t b`, exact where it matters: t = 0 gives `a` and t = 1 gives
+/// `b` bit for bit (the endpoints of every morph are the inputs), and `a == b`
+/// gives `a` for every t (identity preserving without rounding).
 #[inline]
 pub fn lerp_scalar(a: f64, b: f64, t: f64) -> f64 {
-    (1.0 - t) * a + t * b
+    let d = b - a;
+    if t < 0.5 {
+        a + t * d
+    } else {
+        b - (1.0 - t) * d
+    }
 }

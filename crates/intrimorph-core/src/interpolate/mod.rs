@@ -46,10 +46,7 @@ impl FromStr for Method {
             .find(|m| m.name() == s)
             .ok_or_else(|| {
                 let names: Vec<_> = Method::ALL.iter().map(|m| m.name()).collect();
-                format!(
-                    "unknown method '{s}': choose one of {}",
-                    names.join(", ")
-                )
+                format!("unknown method '{s}': choose one of {}", names.join(", "))
             })
     }
 }
@@ -121,7 +118,11 @@ pub fn plan(method: Method, pair: &MorphPair) -> Box<dyn Interpolator> {
 /// (`ts.len() × V` positions), frames in parallel.
 pub fn evaluate_frames(interpolator: &dyn Interpolator, ts: &[f64], out: &mut [Vec3]) {
     let v = interpolator.connectivity().vertex_count();
-    assert_eq!(out.len(), ts.len() * v, "output holds ts.len() × V positions");
+    assert_eq!(
+        out.len(),
+        ts.len() * v,
+        "output holds ts.len() × V positions"
+    );
     if v == 0 {
         return;
     }

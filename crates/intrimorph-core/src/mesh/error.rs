@@ -22,7 +22,9 @@ pub enum MeshError {
     #[error("vertex {vertex} has a non-finite coordinate ({value}): coordinates must be finite")]
     NonFiniteCoordinate { vertex: VertexId, value: f64 },
 
-    #[error("face {face} refers to vertex index {index}, but there are only {vertex_count} vertices")]
+    #[error(
+        "face {face} refers to vertex index {index}, but there are only {vertex_count} vertices"
+    )]
     FaceIndexOutOfRange {
         face: FaceId,
         index: i64,

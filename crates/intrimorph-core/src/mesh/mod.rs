@@ -63,24 +63,22 @@ impl Mesh {
         face_vertices: &[i64],
     ) -> Result<(Mesh, BuildReport), MeshError> {
         check_finite(&positions)?;
-        let connectivity =
-            Connectivity::from_csr(positions.len(), face_offsets, face_vertices).map_err(|e| {
-                match e {
-                    MeshError::OpenBoundary {
-                        a,
-                        b,
-                        face,
-                        more,
-                        hint: _,
-                    } => MeshError::OpenBoundary {
-                        a,
-                        b,
-                        face,
-                        more,
-                        hint: Hint(seam_hint(&positions)),
-                    },
-                    other => other,
-                }
+        let connectivity = Connectivity::from_csr(positions.len(), face_offsets, face_vertices)
+            .map_err(|e| match e {
+                MeshError::OpenBoundary {
+                    a,
+                    b,
+                    face,
+                    more,
+                    hint: _,
+                } => MeshError::OpenBoundary {
+                    a,
+                    b,
+                    face,
+                    more,
+                    hint: Hint(seam_hint(&positions)),
+                },
+                other => other,
             })?;
         let mesh = Mesh::with_connectivity(Arc::new(connectivity), positions)?;
         if mesh.volume() < 0.0 {

@@ -34,10 +34,10 @@ pub fn triangulate_faces(
     let mut face_vertices = Vec::with_capacity(connectivity.halfedge_count());
     let mut source_face = Vec::with_capacity(connectivity.face_count());
     let mut split_faces = 0;
-    for f in 0..connectivity.face_count() {
+    for (f, &split_face) in split.iter().enumerate().take(connectivity.face_count()) {
         let face = FaceId::new(f);
         let ring = connectivity.face_vertices(face);
-        if !split[f] || ring.len() == 3 {
+        if !split_face || ring.len() == 3 {
             face_vertices.extend(ring.iter().map(|&v| v as i64));
             face_offsets.push(face_vertices.len() as i64);
             source_face.push(f as u32);
@@ -78,7 +78,10 @@ fn polygon_triangles(
     }
     // Project to the plane and ear-clip.
     let u = normalize(sub(point(1), point(0)));
-    let u = normalize(sub(u, crate::geometry::vector::scale(normal, dot(u, normal))));
+    let u = normalize(sub(
+        u,
+        crate::geometry::vector::scale(normal, dot(u, normal)),
+    ));
     let w = cross(normal, u);
     let mut flat = Vec::with_capacity(2 * k);
     for i in 0..k {

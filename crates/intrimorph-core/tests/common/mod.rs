@@ -15,7 +15,9 @@ pub fn csr(faces: &[&[i64]]) -> (Vec<i64>, Vec<i64>) {
 
 pub fn build(positions: Vec<Vec3>, faces: &[&[i64]]) -> Mesh {
     let (o, v) = csr(faces);
-    Mesh::from_csr(positions, &o, &v).expect("valid test mesh").0
+    Mesh::from_csr(positions, &o, &v)
+        .expect("valid test mesh")
+        .0
 }
 
 /// Unit cube [0, 1]³ as six counter-clockwise quads.

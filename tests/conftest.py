@@ -1,0 +1,117 @@
+"""Shared fixtures: closed-form solids, random valid meshes, the public test data."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+DATA = Path(os.environ.get("INTRIMORPH_TEST_DATA", REPO.parent / "shared" / "data"))
+
+
+def data_file(*parts: str) -> Path:
+    """A file of the public test data, or a skip with the reason when it is absent."""
+    path = DATA.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f"public test data not found at {path} (set INTRIMORPH_TEST_DATA)")
+    return path
+
+
+CUBE_POSITIONS = np.array(
+    [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]],
+    dtype=np.float64,
+)
+CUBE_FACES = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+
+TETRAHEDRON_POSITIONS = np.array(
+    [[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=np.float64
+)
+TETRAHEDRON_FACES = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]
+
+OCTAHEDRON_POSITIONS = np.array(
+    [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.float64
+)
+OCTAHEDRON_FACES = [
+    [0, 2, 4],
+    [2, 1, 4],
+    [1, 3, 4],
+    [3, 0, 4],
+    [2, 0, 5],
+    [1, 2, 5],
+    [3, 1, 5],
+    [0, 3, 5],
+]
+
+
+def write_obj(path: Path, positions: np.ndarray, faces: list[list[int]]) -> Path:
+    lines = [f"v {p[0]!r} {p[1]!r} {p[2]!r}" for p in np.asarray(positions, dtype=float).tolist()]
+    lines += ["f " + " ".join(str(i + 1) for i in face) for face in faces]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def random_convex_mesh(
+    rng: np.random.Generator, count: int = 30
+) -> tuple[np.ndarray, list[list[int]]]:
+    """Triangulated convex hull of random points on an ellipsoid-ish cloud."""
+    from scipy.spatial import ConvexHull
+
+    points = rng.normal(size=(count, 3)) * rng.uniform(0.5, 2.0, size=3)
+    hull = ConvexHull(points)
+    used = np.unique(hull.simplices)
+    remap = -np.ones(count, dtype=int)
+    remap[used] = np.arange(len(used))
+    faces = []
+    centre = points[used].mean(axis=0)
+    for tri in hull.simplices:
+        a, b, c = points[tri]
+        if np.cross(b - a, c - a) @ (a - centre) < 0:
+            tri = tri[[0, 2, 1]]
+        faces.append(remap[tri].tolist())
+    return points[used], faces
+
+
+def random_star_mesh(
+    rng: np.random.Generator, count: int = 40
+) -> tuple[np.ndarray, list[list[int]]]:
+    """A non-convex star-shaped mesh: a convex hull of directions with random radii, so
+    that it has reflex edges."""
+    directions = rng.normal(size=(count, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    unit, faces = random_convex_mesh_from(directions)
+    radii = rng.uniform(0.6, 1.4, size=len(unit))
+    return unit * radii[:, None], faces
+
+
+def random_convex_mesh_from(points: np.ndarray) -> tuple[np.ndarray, list[list[int]]]:
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(points)
+    faces = []
+    for tri in hull.simplices:
+        a, b, c = points[tri]
+        if np.cross(b - a, c - a) @ a < 0:
+            tri = tri[[0, 2, 1]]
+        faces.append(tri.tolist())
+    return points, faces
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261213)
