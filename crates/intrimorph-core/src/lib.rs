@@ -5,6 +5,7 @@
 
 pub mod geometry;
 pub mod interpolate;
+pub mod intrinsic;
 pub mod mesh;
 pub mod metrics;
 

@@ -9,6 +9,7 @@
 //! the first face — positive at a convex edge, negative at a reflex edge,
 //! zero for coplanar faces.
 
+pub mod rotation;
 pub mod vector;
 
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};

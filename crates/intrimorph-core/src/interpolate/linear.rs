@@ -2,7 +2,7 @@
 //! The baseline every per-vertex morph uses; it shrinks and can turn a
 //! shape inside out when parts rotate (thesis Fig. 2.4).
 
-use super::{Interpolator, Method, MorphPair};
+use super::{Interpolator, Method, MorphPair, Workspace};
 use crate::geometry::vector::{lerp_scalar, Vec3};
 use crate::mesh::Connectivity;
 use std::sync::Arc;
@@ -30,7 +30,7 @@ impl Interpolator for LinearPlan {
     fn connectivity(&self) -> &Arc<Connectivity> {
         &self.connectivity
     }
-    fn evaluate_into(&self, t: f64, out: &mut [Vec3]) {
+    fn evaluate_with(&self, t: f64, _workspace: &mut Workspace, out: &mut [Vec3]) {
         let out = out.as_flattened_mut();
         for ((o, &a), &b) in out.iter_mut().zip(&self.a).zip(&self.b) {
             *o = lerp_scalar(a, b, t);

@@ -4,8 +4,11 @@
 //! at different t are independent and are evaluated in parallel.
 
 mod linear;
+mod propagation;
+mod two_phase;
 
 pub use linear::LinearPlan;
+pub use two_phase::{TwoPhaseForm, TwoPhasePlan};
 
 use crate::geometry::vector::Vec3;
 use crate::mesh::{Connectivity, Mesh, MeshError};
@@ -19,14 +22,21 @@ use std::sync::Arc;
 pub enum Method {
     /// The linear vertex path (thesis ch. 2.3.1 a), the baseline.
     Linear,
+    /// Two-phase intrinsic interpolation exactly as the thesis gives it
+    /// (ch. 5.2 and 6): normals, then vertices, breadth first.
+    TwoPhase,
+    /// The same propagation carrying a full frame per face (DESIGN.md §4.2).
+    TwoPhaseFrames,
 }
 
 impl Method {
-    pub const ALL: &'static [Method] = &[Method::Linear];
+    pub const ALL: &'static [Method] = &[Method::Linear, Method::TwoPhase, Method::TwoPhaseFrames];
 
     pub fn name(self) -> &'static str {
         match self {
             Method::Linear => "linear",
+            Method::TwoPhase => "two-phase",
+            Method::TwoPhaseFrames => "two-phase-frames",
         }
     }
 }
@@ -98,19 +108,35 @@ fn describe_mismatch(a: &Connectivity, b: &Connectivity) -> String {
     "the faces are the same but the connectivity differs".to_string()
 }
 
-/// A planned interpolation: `evaluate_into` writes the in-between M(t).
+/// Scratch memory of one evaluation, made once per thread by
+/// [`Interpolator::workspace`] so that evaluating allocates nothing.
+pub type Workspace = Box<dyn std::any::Any + Send>;
+
+/// A planned interpolation: `evaluate_with` writes the in-between M(t).
 pub trait Interpolator: Send + Sync {
     fn method(&self) -> Method;
     fn connectivity(&self) -> &Arc<Connectivity>;
-    /// Writes the vertex positions of M(t) into `out` (one per vertex).
-    /// Allocates nothing. t = 0 gives A and t = 1 gives B exactly.
-    fn evaluate_into(&self, t: f64, out: &mut [Vec3]);
+    /// Fresh scratch memory for [`Interpolator::evaluate_with`].
+    fn workspace(&self) -> Workspace {
+        Box::new(())
+    }
+    /// Writes the vertex positions of M(t) into `out` (one per vertex),
+    /// using `workspace` from [`Interpolator::workspace`]; allocates nothing.
+    /// t = 0 gives A and t = 1 gives B exactly.
+    fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]);
+    /// One evaluation with its own workspace.
+    fn evaluate_into(&self, t: f64, out: &mut [Vec3]) {
+        let mut workspace = self.workspace();
+        self.evaluate_with(t, &mut workspace, out);
+    }
 }
 
 /// Plans `method` for `pair`.
 pub fn plan(method: Method, pair: &MorphPair) -> Box<dyn Interpolator> {
     match method {
         Method::Linear => Box::new(LinearPlan::new(pair)),
+        Method::TwoPhase => Box::new(TwoPhasePlan::new(pair, TwoPhaseForm::Thesis)),
+        Method::TwoPhaseFrames => Box::new(TwoPhasePlan::new(pair, TwoPhaseForm::Frames)),
     }
 }
 
@@ -126,7 +152,8 @@ pub fn evaluate_frames(interpolator: &dyn Interpolator, ts: &[f64], out: &mut [V
     if v == 0 {
         return;
     }
-    out.par_chunks_mut(v)
-        .zip(ts.par_iter())
-        .for_each(|(frame, &t)| interpolator.evaluate_into(t, frame));
+    out.par_chunks_mut(v).zip(ts.par_iter()).for_each_init(
+        || interpolator.workspace(),
+        |workspace, (frame, &t)| interpolator.evaluate_with(t, workspace, frame),
+    );
 }

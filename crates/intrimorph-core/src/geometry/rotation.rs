@@ -1,0 +1,161 @@
+//! Rotations: about an axis (Rodrigues), and the shortest rotational motion
+//! between two orthonormal frames (the thesis's K(t), §5.2.1).
+
+use super::vector::{add, cross, dot, norm, scale, Vec3};
+
+/// `R_axis(angle) v` for a unit `axis` (right-handed).
+#[inline]
+pub fn rotate(axis: Vec3, angle: f64, v: Vec3) -> Vec3 {
+    let (s, c) = angle.sin_cos();
+    add(
+        add(scale(v, c), scale(cross(axis, v), s)),
+        scale(axis, dot(axis, v) * (1.0 - c)),
+    )
+}
+
+/// A 3 × 3 matrix as three columns.
+pub type Matrix3 = [Vec3; 3];
+
+/// `m v` for a matrix stored as columns.
+#[inline]
+pub fn apply(m: &Matrix3, v: Vec3) -> Vec3 {
+    add(add(scale(m[0], v[0]), scale(m[1], v[1])), scale(m[2], v[2]))
+}
+
+/// The rotation `K` about one fixed axis, by an angle in [0, π], with
+/// `K F^A = F^B` for two right-handed orthonormal frames (as columns).
+/// `at(t)` gives K(t): K(0) = I, K(1) = K.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameMotion {
+    axis: Vec3,
+    angle: f64,
+}
+
+impl FrameMotion {
+    pub fn between(from: &Matrix3, to: &Matrix3) -> FrameMotion {
+        // K = to · fromᵀ, so K[i][j] = Σ_k to_k[i] from_k[j].
+        let mut k = [[0.0; 3]; 3];
+        for (i, row) in k.iter_mut().enumerate() {
+            for (j, entry) in row.iter_mut().enumerate() {
+                *entry = (0..3).map(|c| to[c][i] * from[c][j]).sum();
+            }
+        }
+        let (w, x, y, z) = quaternion(&k);
+        let vector = [x, y, z];
+        let sine = norm(vector);
+        if sine < 1e-300 {
+            return FrameMotion {
+                axis: [0.0, 0.0, 1.0],
+                angle: 0.0,
+            };
+        }
+        // q and −q are the same rotation; w ≥ 0 picks the angle in [0, π].
+        let (w, vector) = if w < 0.0 {
+            (-w, scale(vector, -1.0))
+        } else {
+            (w, vector)
+        };
+        FrameMotion {
+            axis: scale(vector, 1.0 / norm(vector)),
+            angle: 2.0 * sine.atan2(w),
+        }
+    }
+
+    /// K(t) applied to `v`.
+    #[inline]
+    pub fn apply(&self, t: f64, v: Vec3) -> Vec3 {
+        rotate(self.axis, t * self.angle, v)
+    }
+
+    pub fn angle(&self) -> f64 {
+        self.angle
+    }
+}
+
+/// Unit quaternion (w, x, y, z) of a rotation matrix given by rows
+/// (Shepperd's method: divide by the largest of the four candidates).
+fn quaternion(m: &[[f64; 3]; 3]) -> (f64, f64, f64, f64) {
+    let trace = m[0][0] + m[1][1] + m[2][2];
+    let candidates = [trace, m[0][0], m[1][1], m[2][2]];
+    let largest = (0..4)
+        .max_by(|&a, &b| candidates[a].total_cmp(&candidates[b]))
+        .unwrap_or(0);
+    let (w, x, y, z) = match largest {
+        0 => {
+            let s = (1.0 + trace).max(0.0).sqrt() * 2.0;
+            (
+                0.25 * s,
+                (m[2][1] - m[1][2]) / s,
+                (m[0][2] - m[2][0]) / s,
+                (m[1][0] - m[0][1]) / s,
+            )
+        }
+        1 => {
+            let s = (1.0 + m[0][0] - m[1][1] - m[2][2]).max(0.0).sqrt() * 2.0;
+            (
+                (m[2][1] - m[1][2]) / s,
+                0.25 * s,
+                (m[0][1] + m[1][0]) / s,
+                (m[0][2] + m[2][0]) / s,
+            )
+        }
+        2 => {
+            let s = (1.0 + m[1][1] - m[0][0] - m[2][2]).max(0.0).sqrt() * 2.0;
+            (
+                (m[0][2] - m[2][0]) / s,
+                (m[0][1] + m[1][0]) / s,
+                0.25 * s,
+                (m[1][2] + m[2][1]) / s,
+            )
+        }
+        _ => {
+            let s = (1.0 + m[2][2] - m[0][0] - m[1][1]).max(0.0).sqrt() * 2.0;
+            (
+                (m[1][0] - m[0][1]) / s,
+                (m[0][2] + m[2][0]) / s,
+                (m[1][2] + m[2][1]) / s,
+                0.25 * s,
+            )
+        }
+    };
+    let n = (w * w + x * x + y * y + z * z).sqrt();
+    (w / n, x / n, y / n, z / n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(axis: Vec3, angle: f64) -> Matrix3 {
+        [
+            rotate(axis, angle, [1.0, 0.0, 0.0]),
+            rotate(axis, angle, [0.0, 1.0, 0.0]),
+            rotate(axis, angle, [0.0, 0.0, 1.0]),
+        ]
+    }
+
+    #[test]
+    fn motion_between_frames_recovers_axis_and_angle() {
+        let axis = {
+            let a = [0.3, -0.5, 0.8];
+            scale(a, 1.0 / norm(a))
+        };
+        for angle in [0.0, 1e-9, 0.3, 2.0, 3.1, std::f64::consts::PI - 1e-9] {
+            let from = frame([1.0, 1.0, 0.0].map(|x: f64| x / 2f64.sqrt()), 0.7);
+            let to = [
+                rotate(axis, angle, from[0]),
+                rotate(axis, angle, from[1]),
+                rotate(axis, angle, from[2]),
+            ];
+            let motion = FrameMotion::between(&from, &to);
+            assert!((motion.angle() - angle).abs() < 1e-9, "{angle}");
+            for c in 0..3 {
+                let moved = motion.apply(1.0, from[c]);
+                for k in 0..3 {
+                    assert!((moved[k] - to[c][k]).abs() < 1e-12);
+                }
+                assert_eq!(motion.apply(0.0, from[c]), from[c]);
+            }
+        }
+    }
+}

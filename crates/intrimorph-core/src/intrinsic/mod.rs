@@ -1,0 +1,123 @@
+//! The intrinsic shape parameters of the two ends of a morph and their
+//! interpolation in t (thesis Eqs. 5.5, 5.6, 6.3, 6.4). This is the one
+//! place where these quantities are defined for the interpolators.
+//!
+//! Per edge: the signed dihedral (bending) angle `l` and the length `l̃`.
+//! Per face corner (indexed by the half-edge leaving the corner's vertex):
+//! the interior angle `α` in (0, 2π), from which follow
+//! * the outface angle (Eq. 5.1) at that corner of face b, taking the
+//!   outface normal across the incoming edge to the one across the outgoing
+//!   edge about `N_b`: `θ = π − α` (the reverse direction is `−θ`);
+//! * the signed interior angle of Eq. 6.1: `θ̃ = −α` when c → b → a runs
+//!   counter-clockwise around the face, `+α` otherwise;
+//! * the turning angle of each half-edge within its face: the rotation about
+//!   the face normal from the face's first half-edge to it,
+//!   `φ(h_k) = Σ_{j=1..k} (π − α_j)`, which places every edge of a face in a
+//!   frame carried by the face (DESIGN.md §4.2, the frame form).
+//!
+//! All are linear in t. Dihedral angles live on a circle and are
+//! interpolated along the difference wrapped into (−π, π].
+
+use crate::mesh::{FaceId, HalfedgeId, Mesh};
+use crate::metrics::angle_difference;
+use std::f64::consts::PI;
+
+/// The intrinsic parameters of one shape.
+#[derive(Debug, Clone)]
+pub struct IntrinsicParameters {
+    pub dihedral_angle: Vec<f64>,
+    pub edge_length: Vec<f64>,
+    pub interior_angle: Vec<f64>,
+    pub turning_angle: Vec<f64>,
+}
+
+impl IntrinsicParameters {
+    pub fn of(mesh: &Mesh) -> IntrinsicParameters {
+        let c = mesh.connectivity();
+        let interior = mesh.interior_angles().to_vec();
+        let mut turning = vec![0.0; c.halfedge_count()];
+        for f in 0..c.face_count() {
+            let range = c.face_range(FaceId::new(f));
+            let mut phi = 0.0;
+            for h in range.start + 1..range.end {
+                phi += PI - interior[h];
+                turning[h] = phi;
+            }
+        }
+        IntrinsicParameters {
+            dihedral_angle: mesh.dihedral_angles().to_vec(),
+            edge_length: mesh.edge_lengths().to_vec(),
+            interior_angle: interior,
+            turning_angle: turning,
+        }
+    }
+}
+
+/// The parameters of both ends, interpolated at any t.
+#[derive(Debug, Clone)]
+pub struct PairParameters {
+    pub a: IntrinsicParameters,
+    pub b: IntrinsicParameters,
+    /// `B − A` of each dihedral angle, wrapped into (−π, π].
+    dihedral_change: Vec<f64>,
+}
+
+impl PairParameters {
+    pub fn new(a: &Mesh, b: &Mesh) -> PairParameters {
+        let a = IntrinsicParameters::of(a);
+        let b = IntrinsicParameters::of(b);
+        let dihedral_change = a
+            .dihedral_angle
+            .iter()
+            .zip(&b.dihedral_angle)
+            .map(|(&x, &y)| angle_difference(x, y))
+            .collect();
+        PairParameters {
+            a,
+            b,
+            dihedral_change,
+        }
+    }
+
+    /// `l(t)` of an edge (Eq. 5.6, along the shorter way round).
+    #[inline]
+    pub fn dihedral_angle(&self, edge: usize, t: f64) -> f64 {
+        self.a.dihedral_angle[edge] + t * self.dihedral_change[edge]
+    }
+
+    /// `l̃(t)` of an edge (Eq. 6.4).
+    #[inline]
+    pub fn edge_length(&self, edge: usize, t: f64) -> f64 {
+        lerp(self.a.edge_length[edge], self.b.edge_length[edge], t)
+    }
+
+    /// `α(t)` of a face corner.
+    #[inline]
+    pub fn interior_angle(&self, corner: HalfedgeId, t: f64) -> f64 {
+        let h = corner.index();
+        lerp(self.a.interior_angle[h], self.b.interior_angle[h], t)
+    }
+
+    /// The outface angle `θ(t) = π − α(t)` at a face corner (Eq. 5.5).
+    #[inline]
+    pub fn outface_angle(&self, corner: HalfedgeId, t: f64) -> f64 {
+        PI - self.interior_angle(corner, t)
+    }
+
+    /// `φ(t)` of a half-edge within its face.
+    #[inline]
+    pub fn turning_angle(&self, h: HalfedgeId, t: f64) -> f64 {
+        let h = h.index();
+        lerp(self.a.turning_angle[h], self.b.turning_angle[h], t)
+    }
+
+    /// The dihedral angles' change from A to B, wrapped, per edge.
+    pub fn dihedral_change(&self) -> &[f64] {
+        &self.dihedral_change
+    }
+}
+
+#[inline]
+fn lerp(a: f64, b: f64, t: f64) -> f64 {
+    crate::geometry::vector::lerp_scalar(a, b, t)
+}
