@@ -95,9 +95,16 @@ class Morph:
     def vertex_count(self) -> int:
         return self.a.vertex_count
 
-    def evaluate(self, t: float) -> FloatArray:
-        """(V, 3) float64 vertex positions of the in-between at time ``t``."""
-        return self._plan.evaluate(float(t))  # type: ignore[no-any-return]
+    def evaluate(self, t: float, out: FloatArray | None = None) -> FloatArray:
+        """(V, 3) float64 vertex positions of the in-between at time ``t``.
+
+        ``out``: an optional C-contiguous (V, 3) float64 array to write into (no
+        allocation per call); it is returned.
+        """
+        if out is None:
+            out = np.empty((self.vertex_count, 3), dtype=np.float64)
+        self._plan.evaluate_into(float(t), out)
+        return out
 
     def frames(self, times: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """(N, V, 3) float64 vertex positions at each of the (N,) ``times``, in parallel."""

@@ -4,7 +4,7 @@
 //! lives here.
 
 use intrimorph_core::geometry::vector::Vec3;
-use intrimorph_core::interpolate::{self, Interpolator, Method, MorphPair};
+use intrimorph_core::interpolate::{self, Interpolator, Method, MorphPair, Workspace};
 use intrimorph_core::mesh::{triangulate_faces, Mesh, MeshError};
 use intrimorph_core::metrics::MetricsPlan;
 use numpy::ndarray::{Array1, Array2};
@@ -243,6 +243,8 @@ impl CoreMesh {
 struct CorePlan {
     interpolator: Box<dyn Interpolator>,
     metrics: MetricsPlan,
+    /// Scratch memory kept between single evaluations (made on first use).
+    workspace: std::sync::Mutex<Option<Workspace>>,
 }
 
 #[pymethods]
@@ -255,6 +257,7 @@ impl CorePlan {
         Ok(py.detach(|| CorePlan {
             interpolator: interpolate::plan(method, &pair),
             metrics: MetricsPlan::new(&pair),
+            workspace: std::sync::Mutex::new(None),
         }))
     }
 
@@ -263,12 +266,38 @@ impl CorePlan {
         self.interpolator.method().name()
     }
 
-    /// Vertex positions of M(t), (V, 3).
-    fn evaluate<'py>(&self, py: Python<'py>, t: f64) -> Bound<'py, PyArray2<f64>> {
+    /// Writes the vertex positions of M(t) into `out`, a C-contiguous (V, 3)
+    /// float64 array.
+    fn evaluate_into(
+        &self,
+        py: Python<'_>,
+        t: f64,
+        out: &Bound<'_, PyArray2<f64>>,
+    ) -> PyResult<()> {
         let v = self.interpolator.connectivity().vertex_count();
-        let mut out = vec![[0.0; 3]; v];
-        py.detach(|| self.interpolator.evaluate_into(t, &mut out));
-        vec3_array(py, &out)
+        let mut guard = out.readwrite();
+        let flat = guard.as_slice_mut().map_err(|_| {
+            PyValueError::new_err("out must be a C-contiguous (V, 3) float64 array")
+        })?;
+        if flat.len() != 3 * v {
+            return Err(PyValueError::new_err(format!(
+                "out must have shape ({v}, 3)"
+            )));
+        }
+        let positions: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
+        let interpolator = &*self.interpolator;
+        let workspace = &self.workspace;
+        py.detach(|| {
+            // A concurrent caller makes its own workspace instead of waiting.
+            match workspace.try_lock() {
+                Ok(mut cached) => {
+                    let scratch = cached.get_or_insert_with(|| interpolator.workspace());
+                    interpolator.evaluate_with(t, scratch, positions);
+                }
+                Err(_) => interpolator.evaluate_into(t, positions),
+            }
+        });
+        Ok(())
     }
 
     /// Vertex positions for every t, (N, V, 3), frames in parallel.

@@ -10,6 +10,7 @@
 //! zero for coplanar faces.
 
 pub mod rotation;
+pub mod trig;
 pub mod vector;
 
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};

@@ -7,10 +7,23 @@ use super::vector::{add, cross, dot, norm, scale, Vec3};
 #[inline]
 pub fn rotate(axis: Vec3, angle: f64, v: Vec3) -> Vec3 {
     let (s, c) = angle.sin_cos();
+    rotate_by(axis, c, s, v)
+}
+
+/// [`rotate`] with the angle given by its cosine and sine.
+#[inline]
+pub fn rotate_by(axis: Vec3, cos: f64, sin: f64, v: Vec3) -> Vec3 {
     add(
-        add(scale(v, c), scale(cross(axis, v), s)),
-        scale(axis, dot(axis, v) * (1.0 - c)),
+        add(scale(v, cos), scale(cross(axis, v), sin)),
+        scale(axis, dot(axis, v) * (1.0 - cos)),
     )
+}
+
+/// [`rotate`] for a `v` perpendicular to the unit `axis` (the common case:
+/// in-plane vectors about a face normal, a normal about an edge tangent).
+#[inline]
+pub fn rotate_perpendicular(axis: Vec3, cos: f64, sin: f64, v: Vec3) -> Vec3 {
+    add(scale(v, cos), scale(cross(axis, v), sin))
 }
 
 /// A 3 × 3 matrix as three columns.

@@ -41,9 +41,9 @@
 
 use super::propagation::{breadth_first, Propagation};
 use super::{Interpolator, Method, MorphPair, Workspace};
-use crate::geometry::rotation::{rotate, FrameMotion, Matrix3};
+use crate::geometry::rotation::{rotate, rotate_by, rotate_perpendicular, FrameMotion, Matrix3};
 use crate::geometry::vector::{add, cross, dot, lerp, norm, normalize, scale, sub, Vec3};
-use crate::geometry::{self, halfedge_vector};
+use crate::geometry::{self, halfedge_vector, trig};
 use crate::intrinsic::PairParameters;
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, VertexId};
 use std::sync::Arc;
@@ -59,8 +59,8 @@ pub enum TwoPhaseForm {
 struct FacePair {
     b: u32,
     c: u32,
-    /// The half-edge of b on the edge b–a.
-    halfedge_ba: u32,
+    edge_ba: u32,
+    edge_bc: u32,
     /// The half-edge of b on the edge b–c.
     halfedge_bc: u32,
     /// The corner of b at the shared vertex (its interior angle).
@@ -77,6 +77,7 @@ struct FaceLink {
     /// The half-edge of b on the shared edge, and its twin in a.
     halfedge_b: u32,
     halfedge_a: u32,
+    edge: u32,
 }
 
 /// Thesis phase 2: vertex a from computed vertices c, b consecutive with a
@@ -135,9 +136,69 @@ pub struct TwoPhasePlan {
     normals_a: Vec<Vec3>,
 }
 
+/// The interpolated values of one edge at the frame's t, packed together
+/// because the pairs read them together from scattered edges.
+#[derive(Debug, Clone, Copy, Default)]
+struct EdgeValues {
+    /// l(t), cos l(t), sin l(t), l̃(t).
+    bend: f64,
+    cos: f64,
+    sin: f64,
+    length: f64,
+}
+
+/// Per-evaluation memory: the results of phase 1 and, computed once per
+/// frame, the interpolated parameters with the cosine and sine of every
+/// angle (each is used by several pairs).
 struct Scratch {
     normals: Vec<Vec3>,
     directions: Vec<Vec3>,
+    edges: Vec<EdgeValues>,
+    /// Per corner: (cos, sin) of α(t) (thesis form) or of the half-edge's
+    /// turning angle φ(t) (frame form).
+    corners: Vec<[f64; 2]>,
+    /// Staging for the vectorised cosines and sines.
+    angle: Vec<f64>,
+    cos: Vec<f64>,
+    sin: Vec<f64>,
+}
+
+impl Scratch {
+    fn fill(&mut self, form: TwoPhaseForm, p: &PairParameters, t: f64) {
+        let edges = self.edges.len();
+        for e in 0..edges {
+            self.angle[e] = p.dihedral_angle(e, t);
+        }
+        trig::cos_sin(
+            &self.angle[..edges],
+            &mut self.cos[..edges],
+            &mut self.sin[..edges],
+        );
+        for (e, values) in self.edges.iter_mut().enumerate() {
+            *values = EdgeValues {
+                bend: self.angle[e],
+                cos: self.cos[e],
+                sin: self.sin[e],
+                length: p.edge_length(e, t),
+            };
+        }
+        let corners = self.corners.len();
+        for h in 0..corners {
+            let corner = HalfedgeId::new(h);
+            self.angle[h] = match form {
+                TwoPhaseForm::Thesis => p.interior_angle(corner, t),
+                TwoPhaseForm::Frames => p.turning_angle(corner, t),
+            };
+        }
+        trig::cos_sin(
+            &self.angle[..corners],
+            &mut self.cos[..corners],
+            &mut self.sin[..corners],
+        );
+        for (h, values) in self.corners.iter_mut().enumerate() {
+            *values = [self.cos[h], self.sin[h]];
+        }
+    }
 }
 
 impl TwoPhasePlan {
@@ -203,30 +264,36 @@ impl TwoPhasePlan {
         }
     }
 
-    /// Phase 1, thesis form: unit normals of every face into `normals`.
-    fn thesis_normals(&self, t: f64, faces: &Propagation<FacePair>, normals: &mut [Vec3]) {
+    /// Phase 1, thesis form: unit normals of every face into `scratch.normals`.
+    fn thesis_normals(&self, t: f64, faces: &Propagation<FacePair>, scratch: &mut Scratch) {
         let c = &*self.connectivity;
-        let p = &self.parameters;
         let h01 = self.start;
+        let e01_index = c.edge(h01).index();
         let n0 = self.motion.apply(t, self.first_frame[0]);
         let e01 = self.motion.apply(t, self.first_frame[1]);
-        let l01 = p.dihedral_angle(c.edge(h01).index(), t);
+        let normals = &mut scratch.normals;
         normals[c.face(h01).index()] = n0;
-        normals[c.face(c.twin(h01)).index()] = rotate(cross(n0, e01), l01, n0);
+        normals[c.face(c.twin(h01)).index()] = rotate_perpendicular(
+            cross(n0, e01),
+            scratch.edges[e01_index].cos,
+            scratch.edges[e01_index].sin,
+            n0,
+        );
         for (k, &a) in faces.order.iter().enumerate() {
             let mut weighted = [0.0; 3];
             let mut plain = [0.0; 3];
             for pair in faces.pairs_of(k) {
                 let nb = normals[pair.b as usize];
                 let nc = normals[pair.c as usize];
-                let l_bc = p.dihedral_angle(c.edge(HalfedgeId(pair.halfedge_bc)).index(), t);
-                let l_ba = p.dihedral_angle(c.edge(HalfedgeId(pair.halfedge_ba)).index(), t);
-                let tangent_bc = self.tangent_from_normals(pair, nb, nc, l_bc);
+                let ba = scratch.edges[pair.edge_ba as usize];
+                let bc = scratch.edges[pair.edge_bc as usize];
+                let tangent_bc = self.tangent_from_normals(pair, nb, nc, bc.sin);
                 let e_bc = cross(tangent_bc, nb);
-                let theta = pair.sign * p.outface_angle(HalfedgeId(pair.corner), t);
-                let e_ba = rotate(nb, theta, e_bc);
-                let candidate = rotate(cross(nb, e_ba), l_ba, nb);
-                let w = l_bc.abs() / l_ba.abs().max(1e-9);
+                // θ = ±(π − α): cos θ = −cos α, sin θ = ±sin α.
+                let [cos_alpha, sin_alpha] = scratch.corners[pair.corner as usize];
+                let e_ba = rotate_perpendicular(nb, -cos_alpha, pair.sign * sin_alpha, e_bc);
+                let candidate = rotate_perpendicular(cross(nb, e_ba), ba.cos, ba.sin, nb);
+                let w = bc.bend.abs() / ba.bend.abs().max(1e-9);
                 weighted = add(weighted, scale(candidate, w));
                 plain = add(plain, candidate);
             }
@@ -240,12 +307,12 @@ impl TwoPhasePlan {
 
     /// `T_{b,c}` from the normals (`N_b × N_c / sin l_bc`, Eq. 5.2), or the
     /// coplanar guard.
-    fn tangent_from_normals(&self, pair: &FacePair, nb: Vec3, nc: Vec3, l_bc: f64) -> Vec3 {
+    fn tangent_from_normals(&self, pair: &FacePair, nb: Vec3, nc: Vec3, sin_bc: f64) -> Vec3 {
         let c = &*self.connectivity;
         let product = cross(nb, nc);
         let length = norm(product);
         if length > 1e-9 {
-            let sign = if l_bc.sin() < 0.0 { -1.0 } else { 1.0 };
+            let sign = if sin_bc < 0.0 { -1.0 } else { 1.0 };
             return scale(product, sign / length);
         }
         let h = HalfedgeId(pair.halfedge_bc);
@@ -264,41 +331,39 @@ impl TwoPhasePlan {
     }
 
     /// Phase 1, frame form: normals and first-half-edge directions.
-    fn frames(
-        &self,
-        t: f64,
-        faces: &Propagation<FaceLink>,
-        normals: &mut [Vec3],
-        directions: &mut [Vec3],
-    ) {
+    fn frames(&self, t: f64, faces: &Propagation<FaceLink>, scratch: &mut Scratch) {
         let c = &*self.connectivity;
-        let p = &self.parameters;
         let h01 = self.start;
         let n0 = self.motion.apply(t, self.first_frame[0]);
         let tangent = self.motion.apply(t, self.first_frame[2]);
         let f0 = c.face(h01).index();
-        normals[f0] = n0;
-        directions[f0] = rotate(n0, -p.turning_angle(h01, t), tangent);
+        let turn = &scratch.corners;
+        let [cos0, sin0] = turn[h01.index()];
+        scratch.normals[f0] = n0;
+        scratch.directions[f0] = rotate_perpendicular(n0, cos0, -sin0, tangent);
         for (k, &a) in faces.order.iter().enumerate() {
             let mut n_sum = [0.0; 3];
             let mut u_sum = [0.0; 3];
             for link in faces.pairs_of(k) {
-                let nb = normals[link.b as usize];
-                let hb = HalfedgeId(link.halfedge_b);
-                let tangent = rotate(nb, p.turning_angle(hb, t), directions[link.b as usize]);
-                let l = p.dihedral_angle(c.edge(hb).index(), t);
-                let na = rotate(tangent, l, nb);
-                let ua = rotate(
-                    na,
-                    -p.turning_angle(HalfedgeId(link.halfedge_a), t),
-                    scale(tangent, -1.0),
+                let b = link.b as usize;
+                let nb = scratch.normals[b];
+                let (hb, ha, e) = (
+                    link.halfedge_b as usize,
+                    link.halfedge_a as usize,
+                    link.edge as usize,
                 );
+                let [cos_b, sin_b] = turn[hb];
+                let tangent = rotate_perpendicular(nb, cos_b, sin_b, scratch.directions[b]);
+                let bend = scratch.edges[e];
+                let na = rotate_perpendicular(tangent, bend.cos, bend.sin, nb);
+                let [cos_a, sin_a] = turn[ha];
+                let ua = rotate_perpendicular(na, cos_a, -sin_a, scale(tangent, -1.0));
                 n_sum = add(n_sum, na);
                 u_sum = add(u_sum, ua);
             }
             let n = normalize(n_sum);
-            normals[a as usize] = n;
-            directions[a as usize] = normalize(sub(u_sum, scale(n, dot(u_sum, n))));
+            scratch.normals[a as usize] = n;
+            scratch.directions[a as usize] = normalize(sub(u_sum, scale(n, dot(u_sum, n))));
         }
     }
 
@@ -306,18 +371,17 @@ impl TwoPhasePlan {
         &self,
         t: f64,
         vertices: &Propagation<VertexPair>,
-        normals: &[Vec3],
+        scratch: &Scratch,
         out: &mut [Vec3],
     ) {
         let c = &*self.connectivity;
-        let p = &self.parameters;
         let h01 = self.start;
-        let n0 = normals[c.face(h01).index()];
+        let n0 = scratch.normals[c.face(h01).index()];
         let e01 = self.motion.apply(t, self.first_frame[1]);
         out[c.origin(h01).index()] = [0.0; 3];
         out[c.target(h01).index()] = scale(
             normalize(cross(n0, e01)),
-            p.edge_length(c.edge(h01).index(), t),
+            scratch.edges[c.edge(h01).index()].length,
         );
         for (k, &a) in vertices.order.iter().enumerate() {
             let mut sum = [0.0; 3];
@@ -325,14 +389,17 @@ impl TwoPhasePlan {
             for pair in vertices.pairs_of(k) {
                 let vb = out[pair.b as usize];
                 let e_bc = normalize(sub(out[pair.c as usize], vb));
-                let theta = pair.sign * p.interior_angle(HalfedgeId(pair.corner), t);
-                let l_ba = p.edge_length(pair.edge_ba as usize, t);
-                let candidate = add(
-                    vb,
-                    scale(rotate(normals[pair.face as usize], theta, e_bc), l_ba),
+                let [cos_alpha, sin_alpha] = scratch.corners[pair.corner as usize];
+                // θ̃ = ±α (Eq. 6.1); e_bc need not lie in the face's plane here.
+                let direction = rotate_by(
+                    scratch.normals[pair.face as usize],
+                    cos_alpha,
+                    pair.sign * sin_alpha,
+                    e_bc,
                 );
-                let w = p.edge_length(pair.edge_bc as usize, t) / l_ba;
-                sum = add(sum, scale(candidate, w));
+                let l_ba = scratch.edges[pair.edge_ba as usize].length;
+                let w = scratch.edges[pair.edge_bc as usize].length / l_ba;
+                sum = add(sum, scale(add(vb, scale(direction, l_ba)), w));
                 weights += w;
             }
             out[a as usize] = scale(sum, 1.0 / weights);
@@ -341,23 +408,22 @@ impl TwoPhasePlan {
 
     fn frame_vertices(
         &self,
-        t: f64,
         vertices: &Propagation<VertexLink>,
-        normals: &[Vec3],
-        directions: &[Vec3],
+        scratch: &Scratch,
         out: &mut [Vec3],
     ) {
         let c = &*self.connectivity;
-        let p = &self.parameters;
         out[c.origin(self.start).index()] = [0.0; 3];
         for (k, &a) in vertices.order.iter().enumerate() {
             let links = vertices.pairs_of(k);
             let mut sum = [0.0; 3];
             for link in links {
                 let f = link.face as usize;
-                let h = HalfedgeId(link.halfedge);
-                let along = rotate(normals[f], p.turning_angle(h, t), directions[f]);
-                let step = scale(along, link.sign * p.edge_length(link.edge as usize, t));
+                let h = link.halfedge as usize;
+                let [cos, sin] = scratch.corners[h];
+                let along =
+                    rotate_perpendicular(scratch.normals[f], cos, sin, scratch.directions[f]);
+                let step = scale(along, link.sign * scratch.edges[link.edge as usize].length);
                 sum = add(sum, add(out[link.b as usize], step));
             }
             out[a as usize] = scale(sum, 1.0 / links.len() as f64);
@@ -378,10 +444,16 @@ impl Interpolator for TwoPhasePlan {
     }
 
     fn workspace(&self) -> Workspace {
-        let faces = self.connectivity.face_count();
+        let c = &*self.connectivity;
+        let (faces, edges, corners) = (c.face_count(), c.edge_count(), c.halfedge_count());
         Box::new(Scratch {
             normals: vec![[0.0; 3]; faces],
             directions: vec![[0.0; 3]; faces],
+            edges: vec![EdgeValues::default(); edges],
+            corners: vec![[0.0; 2]; corners],
+            angle: vec![0.0; corners.max(edges)],
+            cos: vec![0.0; corners.max(edges)],
+            sin: vec![0.0; corners.max(edges)],
         })
     }
 
@@ -397,14 +469,15 @@ impl Interpolator for TwoPhasePlan {
         let scratch = workspace
             .downcast_mut::<Scratch>()
             .expect("a workspace made by this plan");
+        scratch.fill(self.form, &self.parameters, t);
         match &self.phases {
             Phases::Thesis { faces, vertices } => {
-                self.thesis_normals(t, faces, &mut scratch.normals);
-                self.thesis_vertices(t, vertices, &scratch.normals, out);
+                self.thesis_normals(t, faces, scratch);
+                self.thesis_vertices(t, vertices, scratch, out);
             }
             Phases::Frames { faces, vertices } => {
-                self.frames(t, faces, &mut scratch.normals, &mut scratch.directions);
-                self.frame_vertices(t, vertices, &scratch.normals, &scratch.directions, out);
+                self.frames(t, faces, scratch);
+                self.frame_vertices(vertices, scratch, out);
             }
         }
         let (_, centroid) = geometry::volume_and_centroid(&self.connectivity, out);
@@ -456,7 +529,8 @@ fn thesis_face_pairs(c: &Connectivity, a: u32, done: &[bool], out: &mut Vec<Face
                 out.push(FacePair {
                     b,
                     c: other,
-                    halfedge_ba: h.0,
+                    edge_ba: c.edge(h).0,
+                    edge_bc: c.edge(across_c).0,
                     halfedge_bc: across_c.0,
                     corner: corner.0,
                     sign,
@@ -476,6 +550,7 @@ fn frame_face_links(c: &Connectivity, a: u32, done: &[bool], out: &mut Vec<FaceL
                 b,
                 halfedge_b: h.0,
                 halfedge_a: g.0,
+                edge: c.edge(h).0,
             });
         }
     }
