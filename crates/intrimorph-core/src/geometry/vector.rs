@@ -42,6 +42,18 @@ pub fn normalize(a: Vec3) -> Vec3 {
         [0.0; 3]
     }
 }
+/// `a / |a|` with one square root and no division on the path (the
+/// propagating interpolators are bound by this latency); zero stays zero.
+#[inline]
+pub fn normalize_fast(a: Vec3) -> Vec3 {
+    let squared = dot(a, a);
+    if squared > 0.0 {
+        scale(a, squared.sqrt().recip())
+    } else {
+        [0.0; 3]
+    }
+}
+
 /// `(1 − t) a + t b`, exact at both ends.
 #[inline]
 pub fn lerp(a: Vec3, b: Vec3, t: f64) -> Vec3 {

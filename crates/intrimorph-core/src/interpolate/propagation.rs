@@ -15,13 +15,6 @@ pub struct Propagation<P> {
     pub pairs: Vec<P>,
 }
 
-impl<P> Propagation<P> {
-    #[inline]
-    pub fn pairs_of(&self, k: usize) -> &[P] {
-        &self.pairs[self.offsets[k] as usize..self.offsets[k + 1] as usize]
-    }
-}
-
 /// Builds the order. `neighbours(a, out)` lists the elements next to `a`;
 /// `candidates(a, computed, out)` lists the pairs that can compute `a` from
 /// already computed elements.

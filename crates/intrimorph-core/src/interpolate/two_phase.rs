@@ -42,7 +42,9 @@
 use super::propagation::{breadth_first, Propagation};
 use super::{Interpolator, Method, MorphPair, Workspace};
 use crate::geometry::rotation::{rotate, rotate_by, rotate_perpendicular, FrameMotion, Matrix3};
-use crate::geometry::vector::{add, cross, dot, lerp, norm, normalize, scale, sub, Vec3};
+use crate::geometry::vector::{
+    add, cross, dot, lerp, norm, normalize, normalize_fast, scale, sub, Vec3,
+};
 use crate::geometry::{self, halfedge_vector, trig};
 use crate::intrinsic::PairParameters;
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, VertexId};
@@ -53,6 +55,8 @@ pub enum TwoPhaseForm {
     Thesis,
     Frames,
 }
+
+// ---- topology of the propagation (found once, by element id) -------------------
 
 /// Thesis phase 1: face a from the computed pair (c, b) around a vertex.
 #[derive(Debug, Clone, Copy)]
@@ -107,14 +111,136 @@ struct VertexLink {
     edge: u32,
 }
 
+// ---- the plan, laid out for evaluation ------------------------------------------
+//
+// Evaluation walks the computation order once per phase. Elements are kept
+// in *slots* (their position in the order), so the elements a step reads were
+// computed shortly before and are still in cache, and every step's
+// parameters sit in streams in step order: one frame reads the plan
+// front to back.
+
+/// One interpolated parameter per step: `a + t · delta` (angles along the
+/// wrapped difference where they live on a circle).
+#[derive(Debug, Clone, Default)]
+struct Stream {
+    a: Vec<f64>,
+    delta: Vec<f64>,
+}
+
+impl Stream {
+    fn push(&mut self, a: f64, b: f64) {
+        self.a.push(a);
+        self.delta.push(b - a);
+    }
+    fn push_delta(&mut self, a: f64, delta: f64) {
+        self.a.push(a);
+        self.delta.push(delta);
+    }
+    #[inline]
+    fn at(&self, t: f64, out: &mut [f64]) {
+        for ((o, &a), &d) in out.iter_mut().zip(&self.a).zip(&self.delta) {
+            *o = a + t * d;
+        }
+    }
+    fn len(&self) -> usize {
+        self.a.len()
+    }
+}
+
+/// Where the steps of each element of the order are: element `k` of the
+/// order (slot `seeds + k`) is computed from steps `offsets[k]..offsets[k+1]`.
+#[derive(Debug, Clone, Default)]
+struct Schedule {
+    /// Element id per slot (seeds first).
+    element: Vec<u32>,
+    offsets: Vec<u32>,
+}
+
+impl Schedule {
+    fn new<P>(seeds: &[u32], propagation: &Propagation<P>) -> (Schedule, Vec<u32>) {
+        let mut element = seeds.to_vec();
+        element.extend_from_slice(&propagation.order);
+        let mut slot = vec![u32::MAX; element.len()];
+        for (s, &e) in element.iter().enumerate() {
+            slot[e as usize] = s as u32;
+        }
+        (
+            Schedule {
+                element,
+                offsets: propagation.offsets.clone(),
+            },
+            slot,
+        )
+    }
+    #[inline]
+    fn steps(&self, k: usize) -> std::ops::Range<usize> {
+        self.offsets[k] as usize..self.offsets[k + 1] as usize
+    }
+    fn computed(&self) -> usize {
+        self.offsets.len() - 1
+    }
+}
+
+/// Thesis phase 1 steps (Eqs. 5.3, 5.4, 6.6).
+#[derive(Debug, Clone, Default)]
+struct ThesisFaceSteps {
+    schedule: Schedule,
+    /// Slots of b and c.
+    b: Vec<u32>,
+    c: Vec<u32>,
+    /// ±1: the direction of the outface angle.
+    sign: Vec<f64>,
+    interior: Stream,
+    bend_ba: Stream,
+    bend_bc: Stream,
+    /// For the coplanar guard: the half-edge of b on b–c, and b's face id.
+    halfedge_bc: Vec<u32>,
+    face_b: Vec<u32>,
+}
+
+/// Thesis phase 2 steps (Eqs. 6.2, 6.5).
+#[derive(Debug, Clone, Default)]
+struct ThesisVertexSteps {
+    schedule: Schedule,
+    b: Vec<u32>,
+    c: Vec<u32>,
+    /// Slot of the face in phase 1's order.
+    face: Vec<u32>,
+    sign: Vec<f64>,
+    interior: Stream,
+    length_ba: Stream,
+    length_bc: Stream,
+}
+
+/// Frame form phase 1 steps.
+#[derive(Debug, Clone, Default)]
+struct FrameFaceSteps {
+    schedule: Schedule,
+    b: Vec<u32>,
+    turn_b: Stream,
+    bend: Stream,
+    turn_a: Stream,
+}
+
+/// Frame form phase 2 steps.
+#[derive(Debug, Clone, Default)]
+struct FrameVertexSteps {
+    schedule: Schedule,
+    b: Vec<u32>,
+    face: Vec<u32>,
+    turn: Stream,
+    /// The signed step length along the half-edge's direction.
+    length: Stream,
+}
+
 enum Phases {
     Thesis {
-        faces: Propagation<FacePair>,
-        vertices: Propagation<VertexPair>,
+        faces: ThesisFaceSteps,
+        vertices: ThesisVertexSteps,
     },
     Frames {
-        faces: Propagation<FaceLink>,
-        vertices: Propagation<VertexLink>,
+        faces: FrameFaceSteps,
+        vertices: FrameVertexSteps,
     },
 }
 
@@ -136,68 +262,43 @@ pub struct TwoPhasePlan {
     normals_a: Vec<Vec3>,
 }
 
-/// The interpolated values of one edge at the frame's t, packed together
-/// because the pairs read them together from scattered edges.
-#[derive(Debug, Clone, Copy, Default)]
-struct EdgeValues {
-    /// l(t), cos l(t), sin l(t), l̃(t).
-    bend: f64,
-    cos: f64,
-    sin: f64,
-    length: f64,
-}
-
-/// Per-evaluation memory: the results of phase 1 and, computed once per
-/// frame, the interpolated parameters with the cosine and sine of every
-/// angle (each is used by several pairs).
+/// Per-evaluation memory: elements by slot, and each step's interpolated
+/// angles with their cosines and sines (computed in one vectorised pass).
 struct Scratch {
     normals: Vec<Vec3>,
     directions: Vec<Vec3>,
-    edges: Vec<EdgeValues>,
-    /// Per corner: (cos, sin) of α(t) (thesis form) or of the half-edge's
-    /// turning angle φ(t) (frame form).
-    corners: Vec<[f64; 2]>,
-    /// Staging for the vectorised cosines and sines.
-    angle: Vec<f64>,
-    cos: Vec<f64>,
-    sin: Vec<f64>,
+    positions: Vec<Vec3>,
+    /// Three angle channels per step, with cosine and sine, and one more
+    /// value channel (a length or a weight).
+    angle: [Vec<f64>; 3],
+    cos: [Vec<f64>; 3],
+    sin: [Vec<f64>; 3],
+    value: [Vec<f64>; 2],
 }
 
 impl Scratch {
-    fn fill(&mut self, form: TwoPhaseForm, p: &PairParameters, t: f64) {
-        let edges = self.edges.len();
-        for e in 0..edges {
-            self.angle[e] = p.dihedral_angle(e, t);
+    fn new(faces: usize, vertices: usize, steps: usize) -> Scratch {
+        let buffer = || vec![0.0; steps];
+        Scratch {
+            normals: vec![[0.0; 3]; faces],
+            directions: vec![[0.0; 3]; faces],
+            positions: vec![[0.0; 3]; vertices],
+            angle: [buffer(), buffer(), buffer()],
+            cos: [buffer(), buffer(), buffer()],
+            sin: [buffer(), buffer(), buffer()],
+            value: [buffer(), buffer()],
         }
+    }
+
+    /// Interpolates `stream` into angle channel `k` and takes cos and sin.
+    fn trig(&mut self, k: usize, stream: &Stream, t: f64) {
+        let n = stream.len();
+        stream.at(t, &mut self.angle[k][..n]);
         trig::cos_sin(
-            &self.angle[..edges],
-            &mut self.cos[..edges],
-            &mut self.sin[..edges],
+            &self.angle[k][..n],
+            &mut self.cos[k][..n],
+            &mut self.sin[k][..n],
         );
-        for (e, values) in self.edges.iter_mut().enumerate() {
-            *values = EdgeValues {
-                bend: self.angle[e],
-                cos: self.cos[e],
-                sin: self.sin[e],
-                length: p.edge_length(e, t),
-            };
-        }
-        let corners = self.corners.len();
-        for h in 0..corners {
-            let corner = HalfedgeId::new(h);
-            self.angle[h] = match form {
-                TwoPhaseForm::Thesis => p.interior_angle(corner, t),
-                TwoPhaseForm::Frames => p.turning_angle(corner, t),
-            };
-        }
-        trig::cos_sin(
-            &self.angle[..corners],
-            &mut self.cos[..corners],
-            &mut self.sin[..corners],
-        );
-        for (h, values) in self.corners.iter_mut().enumerate() {
-            *values = [self.cos[h], self.sin[h]];
-        }
     }
 }
 
@@ -219,34 +320,40 @@ impl TwoPhasePlan {
         let v0 = c.origin(start).0;
         let v1 = c.target(start).0;
         let phases = match form {
-            TwoPhaseForm::Thesis => Phases::Thesis {
-                faces: breadth_first(
+            TwoPhaseForm::Thesis => {
+                let faces = breadth_first(
                     c.face_count(),
                     &[f0, f1],
                     |a, out| face_neighbours(c, a, out),
                     |a, done, out| thesis_face_pairs(c, a, done, out),
-                ),
-                vertices: breadth_first(
+                );
+                let vertices = breadth_first(
                     c.vertex_count(),
                     &[v0, v1],
                     |a, out| vertex_neighbours(c, a, out),
                     |a, done, out| thesis_vertex_pairs(c, a, done, out),
-                ),
-            },
-            TwoPhaseForm::Frames => Phases::Frames {
-                faces: breadth_first(
+                );
+                let (faces, face_slot) = thesis_face_steps(&parameters, &[f0, f1], &faces);
+                let vertices = thesis_vertex_steps(&parameters, &[v0, v1], &vertices, &face_slot);
+                Phases::Thesis { faces, vertices }
+            }
+            TwoPhaseForm::Frames => {
+                let faces = breadth_first(
                     c.face_count(),
                     &[f0],
                     |a, out| face_neighbours(c, a, out),
                     |a, done, out| frame_face_links(c, a, done, out),
-                ),
-                vertices: breadth_first(
+                );
+                let vertices = breadth_first(
                     c.vertex_count(),
                     &[v0],
                     |a, out| vertex_neighbours(c, a, out),
                     |a, done, out| frame_vertex_links(c, a, done, out),
-                ),
-            },
+                );
+                let (faces, face_slot) = frame_face_steps(&parameters, &[f0], &faces);
+                let vertices = frame_vertex_steps(&parameters, &[v0], &vertices, &face_slot);
+                Phases::Frames { faces, vertices }
+            }
         };
         TwoPhasePlan {
             form,
@@ -264,60 +371,69 @@ impl TwoPhasePlan {
         }
     }
 
-    /// Phase 1, thesis form: unit normals of every face into `scratch.normals`.
-    fn thesis_normals(&self, t: f64, faces: &Propagation<FacePair>, scratch: &mut Scratch) {
+    /// Phase 1, thesis form: unit normals by face slot.
+    fn thesis_normals(&self, t: f64, steps: &ThesisFaceSteps, scratch: &mut Scratch) {
         let c = &*self.connectivity;
+        let p = &self.parameters;
         let h01 = self.start;
-        let e01_index = c.edge(h01).index();
         let n0 = self.motion.apply(t, self.first_frame[0]);
         let e01 = self.motion.apply(t, self.first_frame[1]);
-        let normals = &mut scratch.normals;
-        normals[c.face(h01).index()] = n0;
-        normals[c.face(c.twin(h01)).index()] = rotate_perpendicular(
-            cross(n0, e01),
-            scratch.edges[e01_index].cos,
-            scratch.edges[e01_index].sin,
-            n0,
-        );
-        for (k, &a) in faces.order.iter().enumerate() {
+        scratch.normals[0] = n0;
+        scratch.normals[1] = rotate(cross(n0, e01), p.dihedral_angle(c.edge(h01).index(), t), n0);
+        scratch.trig(0, &steps.interior, t);
+        scratch.trig(1, &steps.bend_ba, t);
+        scratch.trig(2, &steps.bend_bc, t);
+        let Scratch {
+            normals,
+            cos,
+            sin,
+            angle,
+            ..
+        } = scratch;
+        let seeds = 2;
+        for k in 0..steps.schedule.computed() {
             let mut weighted = [0.0; 3];
             let mut plain = [0.0; 3];
-            for pair in faces.pairs_of(k) {
-                let nb = normals[pair.b as usize];
-                let nc = normals[pair.c as usize];
-                let ba = scratch.edges[pair.edge_ba as usize];
-                let bc = scratch.edges[pair.edge_bc as usize];
-                let tangent_bc = self.tangent_from_normals(pair, nb, nc, bc.sin);
+            for i in steps.schedule.steps(k) {
+                let nb = normals[steps.b[i] as usize];
+                let nc = normals[steps.c[i] as usize];
+                let sign_bc = if sin[2][i] < 0.0 { -1.0 } else { 1.0 };
+                let tangent_bc = self.tangent_from_normals(steps, i, nb, nc, sign_bc);
                 let e_bc = cross(tangent_bc, nb);
                 // θ = ±(π − α): cos θ = −cos α, sin θ = ±sin α.
-                let [cos_alpha, sin_alpha] = scratch.corners[pair.corner as usize];
-                let e_ba = rotate_perpendicular(nb, -cos_alpha, pair.sign * sin_alpha, e_bc);
-                let candidate = rotate_perpendicular(cross(nb, e_ba), ba.cos, ba.sin, nb);
-                let w = bc.bend.abs() / ba.bend.abs().max(1e-9);
+                let e_ba = rotate_perpendicular(nb, -cos[0][i], steps.sign[i] * sin[0][i], e_bc);
+                let candidate = rotate_perpendicular(cross(nb, e_ba), cos[1][i], sin[1][i], nb);
+                let w = angle[2][i].abs() / angle[1][i].abs().max(1e-9);
                 weighted = add(weighted, scale(candidate, w));
                 plain = add(plain, candidate);
             }
-            normals[a as usize] = if norm(weighted) > 1e-12 {
-                normalize(weighted)
+            normals[seeds + k] = if dot(weighted, weighted) > 1e-24 {
+                normalize_fast(weighted)
             } else {
-                normalize(plain)
+                normalize_fast(plain)
             };
         }
     }
 
     /// `T_{b,c}` from the normals (`N_b × N_c / sin l_bc`, Eq. 5.2), or the
     /// coplanar guard.
-    fn tangent_from_normals(&self, pair: &FacePair, nb: Vec3, nc: Vec3, sin_bc: f64) -> Vec3 {
-        let c = &*self.connectivity;
+    fn tangent_from_normals(
+        &self,
+        steps: &ThesisFaceSteps,
+        i: usize,
+        nb: Vec3,
+        nc: Vec3,
+        sign_bc: f64,
+    ) -> Vec3 {
         let product = cross(nb, nc);
-        let length = norm(product);
-        if length > 1e-9 {
-            let sign = if sin_bc < 0.0 { -1.0 } else { 1.0 };
-            return scale(product, sign / length);
+        let squared = dot(product, product);
+        if squared > 1e-18 {
+            return scale(product, sign_bc * squared.sqrt().recip());
         }
-        let h = HalfedgeId(pair.halfedge_bc);
+        let c = &*self.connectivity;
+        let h = HalfedgeId(steps.halfedge_bc[i]);
         let tangent_a = normalize(halfedge_vector(c, &self.positions_a, h));
-        let na = self.normals_a[pair.b as usize];
+        let na = self.normals_a[steps.face_b[i] as usize];
         let axis = cross(na, nb);
         let s = norm(axis);
         if s < 1e-15 {
@@ -330,103 +446,123 @@ impl TwoPhasePlan {
         rotate(scale(axis, 1.0 / s), s.atan2(dot(na, nb)), tangent_a)
     }
 
-    /// Phase 1, frame form: normals and first-half-edge directions.
-    fn frames(&self, t: f64, faces: &Propagation<FaceLink>, scratch: &mut Scratch) {
-        let c = &*self.connectivity;
+    /// Phase 1, frame form: normals and first-half-edge directions by slot.
+    fn frames(&self, t: f64, steps: &FrameFaceSteps, scratch: &mut Scratch) {
+        let p = &self.parameters;
         let h01 = self.start;
         let n0 = self.motion.apply(t, self.first_frame[0]);
         let tangent = self.motion.apply(t, self.first_frame[2]);
-        let f0 = c.face(h01).index();
-        let turn = &scratch.corners;
-        let [cos0, sin0] = turn[h01.index()];
-        scratch.normals[f0] = n0;
-        scratch.directions[f0] = rotate_perpendicular(n0, cos0, -sin0, tangent);
-        for (k, &a) in faces.order.iter().enumerate() {
+        scratch.normals[0] = n0;
+        scratch.directions[0] = rotate(n0, -p.turning_angle(h01, t), tangent);
+        scratch.trig(0, &steps.turn_b, t);
+        scratch.trig(1, &steps.bend, t);
+        scratch.trig(2, &steps.turn_a, t);
+        let Scratch {
+            normals,
+            directions,
+            cos,
+            sin,
+            ..
+        } = scratch;
+        for k in 0..steps.schedule.computed() {
             let mut n_sum = [0.0; 3];
             let mut u_sum = [0.0; 3];
-            for link in faces.pairs_of(k) {
-                let b = link.b as usize;
-                let nb = scratch.normals[b];
-                let (hb, ha, e) = (
-                    link.halfedge_b as usize,
-                    link.halfedge_a as usize,
-                    link.edge as usize,
-                );
-                let [cos_b, sin_b] = turn[hb];
-                let tangent = rotate_perpendicular(nb, cos_b, sin_b, scratch.directions[b]);
-                let bend = scratch.edges[e];
-                let na = rotate_perpendicular(tangent, bend.cos, bend.sin, nb);
-                let [cos_a, sin_a] = turn[ha];
-                let ua = rotate_perpendicular(na, cos_a, -sin_a, scale(tangent, -1.0));
+            for i in steps.schedule.steps(k) {
+                let b = steps.b[i] as usize;
+                let nb = normals[b];
+                let tangent = rotate_perpendicular(nb, cos[0][i], sin[0][i], directions[b]);
+                let na = rotate_perpendicular(tangent, cos[1][i], sin[1][i], nb);
+                let ua = rotate_perpendicular(na, cos[2][i], -sin[2][i], scale(tangent, -1.0));
                 n_sum = add(n_sum, na);
                 u_sum = add(u_sum, ua);
             }
-            let n = normalize(n_sum);
-            scratch.normals[a as usize] = n;
-            scratch.directions[a as usize] = normalize(sub(u_sum, scale(n, dot(u_sum, n))));
+            let n = normalize_fast(n_sum);
+            normals[1 + k] = n;
+            directions[1 + k] = normalize_fast(sub(u_sum, scale(n, dot(u_sum, n))));
         }
     }
 
-    fn thesis_vertices(
-        &self,
-        t: f64,
-        vertices: &Propagation<VertexPair>,
-        scratch: &Scratch,
-        out: &mut [Vec3],
-    ) {
+    /// Phase 2, thesis form: positions by vertex slot.
+    fn thesis_vertices(&self, t: f64, steps: &ThesisVertexSteps, scratch: &mut Scratch) {
         let c = &*self.connectivity;
+        let p = &self.parameters;
         let h01 = self.start;
-        let n0 = scratch.normals[c.face(h01).index()];
+        let n0 = scratch.normals[0];
         let e01 = self.motion.apply(t, self.first_frame[1]);
-        out[c.origin(h01).index()] = [0.0; 3];
-        out[c.target(h01).index()] = scale(
+        scratch.positions[0] = [0.0; 3];
+        scratch.positions[1] = scale(
             normalize(cross(n0, e01)),
-            scratch.edges[c.edge(h01).index()].length,
+            p.edge_length(c.edge(h01).index(), t),
         );
-        for (k, &a) in vertices.order.iter().enumerate() {
+        scratch.trig(0, &steps.interior, t);
+        let n = steps.length_ba.len();
+        steps.length_ba.at(t, &mut scratch.value[0][..n]);
+        steps.length_bc.at(t, &mut scratch.value[1][..n]);
+        let Scratch {
+            normals,
+            positions,
+            cos,
+            sin,
+            value,
+            ..
+        } = scratch;
+        for k in 0..steps.schedule.computed() {
             let mut sum = [0.0; 3];
             let mut weights = 0.0;
-            for pair in vertices.pairs_of(k) {
-                let vb = out[pair.b as usize];
-                let e_bc = normalize(sub(out[pair.c as usize], vb));
-                let [cos_alpha, sin_alpha] = scratch.corners[pair.corner as usize];
+            for i in steps.schedule.steps(k) {
+                let vb = positions[steps.b[i] as usize];
+                let e_bc = normalize_fast(sub(positions[steps.c[i] as usize], vb));
                 // θ̃ = ±α (Eq. 6.1); e_bc need not lie in the face's plane here.
                 let direction = rotate_by(
-                    scratch.normals[pair.face as usize],
-                    cos_alpha,
-                    pair.sign * sin_alpha,
+                    normals[steps.face[i] as usize],
+                    cos[0][i],
+                    steps.sign[i] * sin[0][i],
                     e_bc,
                 );
-                let l_ba = scratch.edges[pair.edge_ba as usize].length;
-                let w = scratch.edges[pair.edge_bc as usize].length / l_ba;
+                let l_ba = value[0][i];
+                let w = value[1][i] / l_ba;
                 sum = add(sum, scale(add(vb, scale(direction, l_ba)), w));
                 weights += w;
             }
-            out[a as usize] = scale(sum, 1.0 / weights);
+            positions[2 + k] = scale(sum, 1.0 / weights);
         }
     }
 
-    fn frame_vertices(
-        &self,
-        vertices: &Propagation<VertexLink>,
-        scratch: &Scratch,
-        out: &mut [Vec3],
-    ) {
-        let c = &*self.connectivity;
-        out[c.origin(self.start).index()] = [0.0; 3];
-        for (k, &a) in vertices.order.iter().enumerate() {
-            let links = vertices.pairs_of(k);
+    /// Phase 2, frame form: positions by vertex slot.
+    fn frame_vertices(&self, t: f64, steps: &FrameVertexSteps, scratch: &mut Scratch) {
+        scratch.positions[0] = [0.0; 3];
+        scratch.trig(0, &steps.turn, t);
+        let n = steps.length.len();
+        steps.length.at(t, &mut scratch.value[0][..n]);
+        let Scratch {
+            normals,
+            directions,
+            positions,
+            cos,
+            sin,
+            value,
+            ..
+        } = scratch;
+        for k in 0..steps.schedule.computed() {
+            let range = steps.schedule.steps(k);
+            let count = range.len() as f64;
             let mut sum = [0.0; 3];
-            for link in links {
-                let f = link.face as usize;
-                let h = link.halfedge as usize;
-                let [cos, sin] = scratch.corners[h];
-                let along =
-                    rotate_perpendicular(scratch.normals[f], cos, sin, scratch.directions[f]);
-                let step = scale(along, link.sign * scratch.edges[link.edge as usize].length);
-                sum = add(sum, add(out[link.b as usize], step));
+            for i in range {
+                let f = steps.face[i] as usize;
+                let along = rotate_perpendicular(normals[f], cos[0][i], sin[0][i], directions[f]);
+                sum = add(
+                    sum,
+                    add(positions[steps.b[i] as usize], scale(along, value[0][i])),
+                );
             }
-            out[a as usize] = scale(sum, 1.0 / links.len() as f64);
+            positions[1 + k] = scale(sum, 1.0 / count);
+        }
+    }
+
+    fn vertex_schedule(&self) -> &Schedule {
+        match &self.phases {
+            Phases::Thesis { vertices, .. } => &vertices.schedule,
+            Phases::Frames { vertices, .. } => &vertices.schedule,
         }
     }
 }
@@ -445,16 +581,11 @@ impl Interpolator for TwoPhasePlan {
 
     fn workspace(&self) -> Workspace {
         let c = &*self.connectivity;
-        let (faces, edges, corners) = (c.face_count(), c.edge_count(), c.halfedge_count());
-        Box::new(Scratch {
-            normals: vec![[0.0; 3]; faces],
-            directions: vec![[0.0; 3]; faces],
-            edges: vec![EdgeValues::default(); edges],
-            corners: vec![[0.0; 2]; corners],
-            angle: vec![0.0; corners.max(edges)],
-            cos: vec![0.0; corners.max(edges)],
-            sin: vec![0.0; corners.max(edges)],
-        })
+        let steps = match &self.phases {
+            Phases::Thesis { faces, vertices } => faces.b.len().max(vertices.b.len()),
+            Phases::Frames { faces, vertices } => faces.b.len().max(vertices.b.len()),
+        };
+        Box::new(Scratch::new(c.face_count(), c.vertex_count(), steps))
     }
 
     fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
@@ -469,16 +600,18 @@ impl Interpolator for TwoPhasePlan {
         let scratch = workspace
             .downcast_mut::<Scratch>()
             .expect("a workspace made by this plan");
-        scratch.fill(self.form, &self.parameters, t);
         match &self.phases {
             Phases::Thesis { faces, vertices } => {
                 self.thesis_normals(t, faces, scratch);
-                self.thesis_vertices(t, vertices, scratch, out);
+                self.thesis_vertices(t, vertices, scratch);
             }
             Phases::Frames { faces, vertices } => {
                 self.frames(t, faces, scratch);
-                self.frame_vertices(vertices, scratch, out);
+                self.frame_vertices(t, vertices, scratch);
             }
+        }
+        for (slot, &v) in self.vertex_schedule().element.iter().enumerate() {
+            out[v as usize] = scratch.positions[slot];
         }
         let (_, centroid) = geometry::volume_and_centroid(&self.connectivity, out);
         let shift = sub(lerp(self.centroid_a, self.centroid_b, t), centroid);
@@ -486,6 +619,124 @@ impl Interpolator for TwoPhasePlan {
             *v = add(*v, shift);
         }
     }
+}
+
+// ---- from topology to streams ----------------------------------------------------
+
+fn thesis_face_steps(
+    p: &PairParameters,
+    seeds: &[u32],
+    propagation: &Propagation<FacePair>,
+) -> (ThesisFaceSteps, Vec<u32>) {
+    let (schedule, slot) = Schedule::new(seeds, propagation);
+    let mut steps = ThesisFaceSteps {
+        schedule,
+        ..Default::default()
+    };
+    for pair in &propagation.pairs {
+        steps.b.push(slot[pair.b as usize]);
+        steps.c.push(slot[pair.c as usize]);
+        steps.sign.push(pair.sign);
+        let corner = pair.corner as usize;
+        steps
+            .interior
+            .push(p.a.interior_angle[corner], p.b.interior_angle[corner]);
+        let (ba, bc) = (pair.edge_ba as usize, pair.edge_bc as usize);
+        steps
+            .bend_ba
+            .push_delta(p.a.dihedral_angle[ba], p.dihedral_change()[ba]);
+        steps
+            .bend_bc
+            .push_delta(p.a.dihedral_angle[bc], p.dihedral_change()[bc]);
+        steps.halfedge_bc.push(pair.halfedge_bc);
+        steps.face_b.push(pair.b);
+    }
+    (steps, slot)
+}
+
+fn thesis_vertex_steps(
+    p: &PairParameters,
+    seeds: &[u32],
+    propagation: &Propagation<VertexPair>,
+    face_slot: &[u32],
+) -> ThesisVertexSteps {
+    let (schedule, slot) = Schedule::new(seeds, propagation);
+    let mut steps = ThesisVertexSteps {
+        schedule,
+        ..Default::default()
+    };
+    for pair in &propagation.pairs {
+        steps.b.push(slot[pair.b as usize]);
+        steps.c.push(slot[pair.c as usize]);
+        steps.face.push(face_slot[pair.face as usize]);
+        steps.sign.push(pair.sign);
+        let corner = pair.corner as usize;
+        steps
+            .interior
+            .push(p.a.interior_angle[corner], p.b.interior_angle[corner]);
+        let (ba, bc) = (pair.edge_ba as usize, pair.edge_bc as usize);
+        steps
+            .length_ba
+            .push(p.a.edge_length[ba], p.b.edge_length[ba]);
+        steps
+            .length_bc
+            .push(p.a.edge_length[bc], p.b.edge_length[bc]);
+    }
+    steps
+}
+
+fn frame_face_steps(
+    p: &PairParameters,
+    seeds: &[u32],
+    propagation: &Propagation<FaceLink>,
+) -> (FrameFaceSteps, Vec<u32>) {
+    let (schedule, slot) = Schedule::new(seeds, propagation);
+    let mut steps = FrameFaceSteps {
+        schedule,
+        ..Default::default()
+    };
+    for link in &propagation.pairs {
+        steps.b.push(slot[link.b as usize]);
+        let (hb, ha, e) = (
+            link.halfedge_b as usize,
+            link.halfedge_a as usize,
+            link.edge as usize,
+        );
+        steps
+            .turn_b
+            .push(p.a.turning_angle[hb], p.b.turning_angle[hb]);
+        steps
+            .bend
+            .push_delta(p.a.dihedral_angle[e], p.dihedral_change()[e]);
+        steps
+            .turn_a
+            .push(p.a.turning_angle[ha], p.b.turning_angle[ha]);
+    }
+    (steps, slot)
+}
+
+fn frame_vertex_steps(
+    p: &PairParameters,
+    seeds: &[u32],
+    propagation: &Propagation<VertexLink>,
+    face_slot: &[u32],
+) -> FrameVertexSteps {
+    let (schedule, slot) = Schedule::new(seeds, propagation);
+    let mut steps = FrameVertexSteps {
+        schedule,
+        ..Default::default()
+    };
+    for link in &propagation.pairs {
+        steps.b.push(slot[link.b as usize]);
+        steps.face.push(face_slot[link.face as usize]);
+        let (h, e) = (link.halfedge as usize, link.edge as usize);
+        steps.turn.push(p.a.turning_angle[h], p.b.turning_angle[h]);
+        steps.length.push(
+            link.sign * p.a.edge_length[e],
+            link.sign * p.b.edge_length[e],
+        );
+    }
+    steps
 }
 
 /// The start edge (thesis §5.2.1): maximal `min(l^A, l^B)`, ties (within
