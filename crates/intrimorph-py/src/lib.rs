@@ -242,7 +242,10 @@ impl CoreMesh {
 #[pyclass(name = "CorePlan", module = "intrimorph._core", frozen)]
 struct CorePlan {
     interpolator: Box<dyn Interpolator>,
-    metrics: MetricsPlan,
+    pair: MorphPair,
+    /// The references of the metrics, made on first use (a plan that is
+    /// only evaluated does not pay for them).
+    metrics: std::sync::OnceLock<MetricsPlan>,
     /// Scratch memory kept between single evaluations (made on first use).
     workspace: std::sync::Mutex<Option<Workspace>>,
 }
@@ -256,7 +259,8 @@ impl CorePlan {
             MorphPair::new(a.inner.clone(), b.inner.clone()).map_err(|e| mesh_error(py, e))?;
         Ok(py.detach(|| CorePlan {
             interpolator: interpolate::plan(method, &pair),
-            metrics: MetricsPlan::new(&pair),
+            pair,
+            metrics: std::sync::OnceLock::new(),
             workspace: std::sync::Mutex::new(None),
         }))
     }
@@ -340,8 +344,12 @@ impl CorePlan {
             ));
         }
         let positions: &[Vec3] = flat.as_chunks::<3>().0;
-        let metrics = &self.metrics;
-        let measured = py.detach(|| metrics.measure_frames(&ts, positions));
+        let (metrics, pair) = (&self.metrics, &self.pair);
+        let measured = py.detach(|| {
+            metrics
+                .get_or_init(|| MetricsPlan::new(pair))
+                .measure_frames(&ts, positions)
+        });
         measured
             .iter()
             .map(|m| {

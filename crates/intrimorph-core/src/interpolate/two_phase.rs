@@ -48,6 +48,7 @@ use crate::geometry::vector::{
 use crate::geometry::{self, halfedge_vector, trig};
 use crate::intrinsic::PairParameters;
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, VertexId};
+use std::f64::consts::PI;
 use std::sync::Arc;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -137,6 +138,16 @@ impl Stream {
         self.delta.push(delta);
     }
     #[inline]
+    fn value(&self, t: f64) -> f64 {
+        self.a[0] + t * self.delta[0]
+    }
+    fn with_capacity(n: usize) -> Stream {
+        Stream {
+            a: Vec::with_capacity(n),
+            delta: Vec::with_capacity(n),
+        }
+    }
+    #[inline]
     fn at(&self, t: f64, out: &mut [f64]) {
         for ((o, &a), &d) in out.iter_mut().zip(&self.a).zip(&self.delta) {
             *o = a + t * d;
@@ -188,9 +199,8 @@ struct ThesisFaceSteps {
     /// Slots of b and c.
     b: Vec<u32>,
     c: Vec<u32>,
-    /// ±1: the direction of the outface angle.
-    sign: Vec<f64>,
-    interior: Stream,
+    /// The signed outface angle θ = ±(π − α) at b (Eq. 5.5).
+    outface: Stream,
     bend_ba: Stream,
     bend_bc: Stream,
     /// For the coplanar guard: the half-edge of b on b–c, and b's face id.
@@ -206,7 +216,7 @@ struct ThesisVertexSteps {
     c: Vec<u32>,
     /// Slot of the face in phase 1's order.
     face: Vec<u32>,
-    sign: Vec<f64>,
+    /// The signed interior angle θ̃ = ±α at b (Eq. 6.3).
     interior: Stream,
     length_ba: Stream,
     length_bc: Stream,
@@ -247,9 +257,11 @@ enum Phases {
 pub struct TwoPhasePlan {
     form: TwoPhaseForm,
     connectivity: Arc<Connectivity>,
-    parameters: PairParameters,
-    /// The start edge's half-edge in f0, running v0 → v1.
-    start: HalfedgeId,
+    /// The start edge's dihedral angle, length and turning angle in f0, as
+    /// one-element streams.
+    start_bend: Stream,
+    start_length: Stream,
+    start_turn: Stream,
     /// F^A = {N0, e01, N0 × e01} and the motion K(t) taking it to F^B.
     first_frame: Matrix3,
     motion: FrameMotion,
@@ -355,11 +367,25 @@ impl TwoPhasePlan {
                 Phases::Frames { faces, vertices }
             }
         };
+        let e01 = c.edge(start).index();
+        let mut start_bend = Stream::default();
+        start_bend.push_delta(
+            parameters.a.dihedral_angle[e01],
+            parameters.dihedral_change()[e01],
+        );
+        let mut start_length = Stream::default();
+        start_length.push(parameters.a.edge_length[e01], parameters.b.edge_length[e01]);
+        let mut start_turn = Stream::default();
+        start_turn.push(
+            parameters.a.turning_angle[start.index()],
+            parameters.b.turning_angle[start.index()],
+        );
         TwoPhasePlan {
             form,
             connectivity: connectivity.clone(),
-            parameters,
-            start,
+            start_bend,
+            start_length,
+            start_turn,
             first_frame,
             motion,
             phases,
@@ -373,14 +399,11 @@ impl TwoPhasePlan {
 
     /// Phase 1, thesis form: unit normals by face slot.
     fn thesis_normals(&self, t: f64, steps: &ThesisFaceSteps, scratch: &mut Scratch) {
-        let c = &*self.connectivity;
-        let p = &self.parameters;
-        let h01 = self.start;
         let n0 = self.motion.apply(t, self.first_frame[0]);
         let e01 = self.motion.apply(t, self.first_frame[1]);
         scratch.normals[0] = n0;
-        scratch.normals[1] = rotate(cross(n0, e01), p.dihedral_angle(c.edge(h01).index(), t), n0);
-        scratch.trig(0, &steps.interior, t);
+        scratch.normals[1] = rotate(cross(n0, e01), self.start_bend.value(t), n0);
+        scratch.trig(0, &steps.outface, t);
         scratch.trig(1, &steps.bend_ba, t);
         scratch.trig(2, &steps.bend_bc, t);
         let Scratch {
@@ -400,8 +423,7 @@ impl TwoPhasePlan {
                 let sign_bc = if sin[2][i] < 0.0 { -1.0 } else { 1.0 };
                 let tangent_bc = self.tangent_from_normals(steps, i, nb, nc, sign_bc);
                 let e_bc = cross(tangent_bc, nb);
-                // θ = ±(π − α): cos θ = −cos α, sin θ = ±sin α.
-                let e_ba = rotate_perpendicular(nb, -cos[0][i], steps.sign[i] * sin[0][i], e_bc);
+                let e_ba = rotate_perpendicular(nb, cos[0][i], sin[0][i], e_bc);
                 let candidate = rotate_perpendicular(cross(nb, e_ba), cos[1][i], sin[1][i], nb);
                 let w = angle[2][i].abs() / angle[1][i].abs().max(1e-9);
                 weighted = add(weighted, scale(candidate, w));
@@ -448,12 +470,10 @@ impl TwoPhasePlan {
 
     /// Phase 1, frame form: normals and first-half-edge directions by slot.
     fn frames(&self, t: f64, steps: &FrameFaceSteps, scratch: &mut Scratch) {
-        let p = &self.parameters;
-        let h01 = self.start;
         let n0 = self.motion.apply(t, self.first_frame[0]);
         let tangent = self.motion.apply(t, self.first_frame[2]);
         scratch.normals[0] = n0;
-        scratch.directions[0] = rotate(n0, -p.turning_angle(h01, t), tangent);
+        scratch.directions[0] = rotate(n0, -self.start_turn.value(t), tangent);
         scratch.trig(0, &steps.turn_b, t);
         scratch.trig(1, &steps.bend, t);
         scratch.trig(2, &steps.turn_a, t);
@@ -484,16 +504,10 @@ impl TwoPhasePlan {
 
     /// Phase 2, thesis form: positions by vertex slot.
     fn thesis_vertices(&self, t: f64, steps: &ThesisVertexSteps, scratch: &mut Scratch) {
-        let c = &*self.connectivity;
-        let p = &self.parameters;
-        let h01 = self.start;
         let n0 = scratch.normals[0];
         let e01 = self.motion.apply(t, self.first_frame[1]);
         scratch.positions[0] = [0.0; 3];
-        scratch.positions[1] = scale(
-            normalize(cross(n0, e01)),
-            p.edge_length(c.edge(h01).index(), t),
-        );
+        scratch.positions[1] = scale(normalize(cross(n0, e01)), self.start_length.value(t));
         scratch.trig(0, &steps.interior, t);
         let n = steps.length_ba.len();
         steps.length_ba.at(t, &mut scratch.value[0][..n]);
@@ -513,12 +527,8 @@ impl TwoPhasePlan {
                 let vb = positions[steps.b[i] as usize];
                 let e_bc = normalize_fast(sub(positions[steps.c[i] as usize], vb));
                 // θ̃ = ±α (Eq. 6.1); e_bc need not lie in the face's plane here.
-                let direction = rotate_by(
-                    normals[steps.face[i] as usize],
-                    cos[0][i],
-                    steps.sign[i] * sin[0][i],
-                    e_bc,
-                );
+                let direction =
+                    rotate_by(normals[steps.face[i] as usize], cos[0][i], sin[0][i], e_bc);
                 let l_ba = value[0][i];
                 let w = value[1][i] / l_ba;
                 sum = add(sum, scale(add(vb, scale(direction, l_ba)), w));
@@ -629,18 +639,26 @@ fn thesis_face_steps(
     propagation: &Propagation<FacePair>,
 ) -> (ThesisFaceSteps, Vec<u32>) {
     let (schedule, slot) = Schedule::new(seeds, propagation);
+    let n = propagation.pairs.len();
     let mut steps = ThesisFaceSteps {
         schedule,
-        ..Default::default()
+        b: Vec::with_capacity(n),
+        c: Vec::with_capacity(n),
+        outface: Stream::with_capacity(n),
+        bend_ba: Stream::with_capacity(n),
+        bend_bc: Stream::with_capacity(n),
+        halfedge_bc: Vec::with_capacity(n),
+        face_b: Vec::with_capacity(n),
     };
     for pair in &propagation.pairs {
         steps.b.push(slot[pair.b as usize]);
         steps.c.push(slot[pair.c as usize]);
-        steps.sign.push(pair.sign);
         let corner = pair.corner as usize;
-        steps
-            .interior
-            .push(p.a.interior_angle[corner], p.b.interior_angle[corner]);
+        let outface = |alpha: f64| pair.sign * (PI - alpha);
+        steps.outface.push(
+            outface(p.a.interior_angle[corner]),
+            outface(p.b.interior_angle[corner]),
+        );
         let (ba, bc) = (pair.edge_ba as usize, pair.edge_bc as usize);
         steps
             .bend_ba
@@ -661,19 +679,25 @@ fn thesis_vertex_steps(
     face_slot: &[u32],
 ) -> ThesisVertexSteps {
     let (schedule, slot) = Schedule::new(seeds, propagation);
+    let n = propagation.pairs.len();
     let mut steps = ThesisVertexSteps {
         schedule,
-        ..Default::default()
+        b: Vec::with_capacity(n),
+        c: Vec::with_capacity(n),
+        face: Vec::with_capacity(n),
+        interior: Stream::with_capacity(n),
+        length_ba: Stream::with_capacity(n),
+        length_bc: Stream::with_capacity(n),
     };
     for pair in &propagation.pairs {
         steps.b.push(slot[pair.b as usize]);
         steps.c.push(slot[pair.c as usize]);
         steps.face.push(face_slot[pair.face as usize]);
-        steps.sign.push(pair.sign);
         let corner = pair.corner as usize;
-        steps
-            .interior
-            .push(p.a.interior_angle[corner], p.b.interior_angle[corner]);
+        steps.interior.push(
+            pair.sign * p.a.interior_angle[corner],
+            pair.sign * p.b.interior_angle[corner],
+        );
         let (ba, bc) = (pair.edge_ba as usize, pair.edge_bc as usize);
         steps
             .length_ba
@@ -691,9 +715,13 @@ fn frame_face_steps(
     propagation: &Propagation<FaceLink>,
 ) -> (FrameFaceSteps, Vec<u32>) {
     let (schedule, slot) = Schedule::new(seeds, propagation);
+    let n = propagation.pairs.len();
     let mut steps = FrameFaceSteps {
         schedule,
-        ..Default::default()
+        b: Vec::with_capacity(n),
+        turn_b: Stream::with_capacity(n),
+        bend: Stream::with_capacity(n),
+        turn_a: Stream::with_capacity(n),
     };
     for link in &propagation.pairs {
         steps.b.push(slot[link.b as usize]);
@@ -722,9 +750,13 @@ fn frame_vertex_steps(
     face_slot: &[u32],
 ) -> FrameVertexSteps {
     let (schedule, slot) = Schedule::new(seeds, propagation);
+    let n = propagation.pairs.len();
     let mut steps = FrameVertexSteps {
         schedule,
-        ..Default::default()
+        b: Vec::with_capacity(n),
+        face: Vec::with_capacity(n),
+        turn: Stream::with_capacity(n),
+        length: Stream::with_capacity(n),
     };
     for link in &propagation.pairs {
         steps.b.push(slot[link.b as usize]);

@@ -1,0 +1,145 @@
+"""Benchmark of the interpolators: plan time, evaluate time per frame, peak memory, and
+the ratio of each to the linear vertex path measured in the same run.
+
+Usage: python benchmarks/bench_interpolators.py [--methods two-phase,two-phase-frames]
+                                                [--max-faces N] [--json PATH]
+
+Meshes: subdivided icospheres (1.3k to 1.3M faces) and spot subdivided by Loop steps
+(5.9k to 1.5M faces; skipped when the public data is absent), each against a twisted,
+stretched copy of itself. Every mesh and method runs in a fresh subprocess, so peak memory
+(VmHWM, above the process after loading its arrays) is that plan's alone. One engine thread
+(RAYON_NUM_THREADS=1): the targets are per core. Times are medians.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+DATA = Path(os.environ.get("INTRIMORPH_TEST_DATA", REPO.parent / "shared" / "data"))
+
+CHILD = r"""
+import json, statistics, sys, time
+import numpy as np
+import intrimorph as im
+
+def high_water():
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024
+
+prefix, method, repeats = sys.argv[1], sys.argv[2], int(sys.argv[3])
+a_points = np.load(prefix + ".a.npy"); b_points = np.load(prefix + ".b.npy")
+faces = np.load(prefix + ".faces.npy")
+a = im.Mesh.from_faces(a_points, faces)
+b = a.with_positions(b_points)
+a.face_normals, b.face_normals  # inputs' own quantities are not the plan's cost
+baseline = high_water()
+start = time.perf_counter()
+morph = im.Morph(a, b, method=method)
+plan = time.perf_counter() - start
+out = np.empty((a.vertex_count, 3))
+morph.evaluate(0.5, out)  # first call makes the workspace
+peak = high_water()
+times = []
+for k in range(repeats):
+    t = (k + 0.5) / repeats
+    start = time.perf_counter()
+    morph.evaluate(t, out)
+    times.append(time.perf_counter() - start)
+metrics = morph.metrics([0.5])[0]
+print(json.dumps({"plan_s": plan, "evaluate_s": statistics.median(times),
+                  "peak_bytes_per_face": (peak - baseline) / a.face_count,
+                  "finite": bool(np.isfinite(out).all()),
+                  "edge_error_t05": metrics["mean_edge_error"]}))
+"""
+
+
+def twisted(points):  # noqa: ANN001, ANN201 - numpy in, numpy out
+    import numpy as np
+
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    height = (points[:, 2] - lo[2]) / max(hi[2] - lo[2], 1e-12)
+    angle = 1.2 * height
+    x, y = points[:, 0], points[:, 1]
+    return np.c_[x * np.cos(angle) - y * np.sin(angle), x * np.sin(angle) + y * np.cos(angle),
+                 points[:, 2] * 1.25]
+
+
+def meshes(max_faces: int):  # noqa: ANN201
+    import numpy as np
+    import trimesh
+
+    for subdivisions in range(3, 9):
+        sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
+        if len(sphere.faces) > max_faces:
+            break
+        yield f"icosphere-{subdivisions}", np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    spot = DATA / "spot" / "spot_triangulated.obj"
+    if spot.exists():
+        import intrimorph as im
+
+        mesh = im.load(spot)
+        vertices, faces = np.array(mesh.positions), mesh.face_vertices.reshape(-1, 3)
+        for level in range(5):
+            if len(faces) > max_faces:
+                break
+            yield f"spot-loop{level}", vertices, faces
+            vertices, faces = trimesh.remesh.subdivide_loop(vertices, faces, iterations=1)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--methods", default="two-phase,two-phase-frames")
+    parser.add_argument("--max-faces", type=int, default=1_600_000)
+    parser.add_argument("--repeats", type=int, default=9)
+    parser.add_argument("--json", type=Path,
+                        default=Path(__file__).parent / "results" / "interpolators.json")
+    args = parser.parse_args()
+    import numpy as np
+
+    methods = ["linear", *[m for m in args.methods.split(",") if m != "linear"]]
+    environment = {**os.environ, "RAYON_NUM_THREADS": "1"}
+    rows = []
+    header = (f"{'mesh':>14} {'faces':>8} {'method':>17} {'plan ms':>9} {'eval ms':>8} "
+              f"{'B/face':>7} {'plan/lin':>8} {'eval/lin':>8} {'edge err':>9}")
+    print(header)
+    print("-" * len(header))
+    with tempfile.TemporaryDirectory() as scratch:
+        for name, vertices, faces in meshes(args.max_faces):
+            prefix = str(Path(scratch) / name)
+            np.save(prefix + ".a.npy", np.ascontiguousarray(vertices, dtype=np.float64))
+            np.save(prefix + ".b.npy", twisted(np.asarray(vertices, dtype=np.float64)))
+            np.save(prefix + ".faces.npy", np.ascontiguousarray(faces, dtype=np.int64))
+            linear = None
+            for method in methods:
+                result = subprocess.run([sys.executable, "-c", CHILD, prefix, method,
+                                         str(args.repeats)], capture_output=True, text=True,
+                                        env=environment, check=True)
+                row = {"mesh": name, "faces": len(faces), "method": method,
+                       **json.loads(result.stdout)}
+                if method == "linear":
+                    linear = row
+                row["plan_ratio_to_linear"] = row["plan_s"] / linear["plan_s"]
+                row["evaluate_ratio_to_linear"] = row["evaluate_s"] / linear["evaluate_s"]
+                rows.append(row)
+                print(f"{name:>14} {row['faces']:>8} {method:>17} {row['plan_s'] * 1e3:>9.1f} "
+                      f"{row['evaluate_s'] * 1e3:>8.2f} {row['peak_bytes_per_face']:>7.0f} "
+                      f"{row['plan_ratio_to_linear']:>8.1f} "
+                      f"{row['evaluate_ratio_to_linear']:>8.1f} "
+                      f"{100 * row['edge_error_t05']:>8.3f}%", flush=True)
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps({"benchmark": "interpolators", "rows": rows}, indent=2) + "\n")
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
