@@ -8,6 +8,9 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+
+import intrimorph as im
+
 from conftest import (
     CUBE_FACES,
     CUBE_POSITIONS,
@@ -19,8 +22,6 @@ from conftest import (
     random_rotation,
     random_star_mesh,
 )
-
-import intrimorph as im
 
 INTRINSIC_METHODS = ["two-phase", "two-phase-frames"]
 TIMES = [0.13, 0.5, 0.81]

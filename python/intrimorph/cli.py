@@ -14,6 +14,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TextIO
 
+import numpy as np
+
 from . import __version__
 from .errors import IntrimorphError, MeshFormatError
 from .examples import EXAMPLES, load_example
@@ -231,11 +233,15 @@ def _morph(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
+    from .morph import frame_times
+    from .render import render_strip
+
     root = Path(args.output)
     methods = [args.method] if args.method else list(METHODS)
     with _progress(args.quiet) as progress:
         for name in EXAMPLES:
             example = load_example(name)
+            rows = []
             for method in methods:
                 plan = Morph(example.a, example.b, method=method)
                 write_morph(
@@ -247,6 +253,16 @@ def _demo(args: argparse.Namespace) -> int:
                     progress=progress,
                     up="z",
                 )
+                rows.append(plan.frames(frame_times(6)))
+            # All methods side by side, one row each, as in the thesis's figures.
+            render_strip(
+                root / name / "comparison.png",
+                plan.a,
+                np.stack(rows),
+                frame_times(6).tolist(),
+                rows=methods,
+                title=example.title,
+            )
             progress(f"example {name}", 1, 1)
     if not args.quiet:
         print(
