@@ -69,8 +69,11 @@ def twisted(points):  # noqa: ANN001, ANN201 - numpy in, numpy out
     height = (points[:, 2] - lo[2]) / max(hi[2] - lo[2], 1e-12)
     angle = 1.2 * height
     x, y = points[:, 0], points[:, 1]
-    return np.c_[x * np.cos(angle) - y * np.sin(angle), x * np.sin(angle) + y * np.cos(angle),
-                 points[:, 2] * 1.25]
+    return np.c_[
+        x * np.cos(angle) - y * np.sin(angle),
+        x * np.sin(angle) + y * np.cos(angle),
+        points[:, 2] * 1.25,
+    ]
 
 
 def meshes(max_faces: int):  # noqa: ANN201
@@ -100,16 +103,19 @@ def main() -> int:
     parser.add_argument("--methods", default="two-phase,two-phase-frames")
     parser.add_argument("--max-faces", type=int, default=1_600_000)
     parser.add_argument("--repeats", type=int, default=9)
-    parser.add_argument("--json", type=Path,
-                        default=Path(__file__).parent / "results" / "interpolators.json")
+    parser.add_argument(
+        "--json", type=Path, default=Path(__file__).parent / "results" / "interpolators.json"
+    )
     args = parser.parse_args()
     import numpy as np
 
     methods = ["linear", *[m for m in args.methods.split(",") if m != "linear"]]
     environment = {**os.environ, "RAYON_NUM_THREADS": "1"}
     rows = []
-    header = (f"{'mesh':>14} {'faces':>8} {'method':>17} {'plan ms':>9} {'eval ms':>8} "
-              f"{'B/face':>7} {'plan/lin':>8} {'eval/lin':>8} {'edge err':>9}")
+    header = (
+        f"{'mesh':>14} {'faces':>8} {'method':>17} {'plan ms':>9} {'eval ms':>8} "
+        f"{'B/face':>7} {'plan/lin':>8} {'eval/lin':>8} {'edge err':>9}"
+    )
     print(header)
     print("-" * len(header))
     with tempfile.TemporaryDirectory() as scratch:
@@ -120,21 +126,32 @@ def main() -> int:
             np.save(prefix + ".faces.npy", np.ascontiguousarray(faces, dtype=np.int64))
             linear = None
             for method in methods:
-                result = subprocess.run([sys.executable, "-c", CHILD, prefix, method,
-                                         str(args.repeats)], capture_output=True, text=True,
-                                        env=environment, check=True)
-                row = {"mesh": name, "faces": len(faces), "method": method,
-                       **json.loads(result.stdout)}
+                result = subprocess.run(
+                    [sys.executable, "-c", CHILD, prefix, method, str(args.repeats)],
+                    capture_output=True,
+                    text=True,
+                    env=environment,
+                    check=True,
+                )
+                row = {
+                    "mesh": name,
+                    "faces": len(faces),
+                    "method": method,
+                    **json.loads(result.stdout),
+                }
                 if method == "linear":
                     linear = row
                 row["plan_ratio_to_linear"] = row["plan_s"] / linear["plan_s"]
                 row["evaluate_ratio_to_linear"] = row["evaluate_s"] / linear["evaluate_s"]
                 rows.append(row)
-                print(f"{name:>14} {row['faces']:>8} {method:>17} {row['plan_s'] * 1e3:>9.1f} "
-                      f"{row['evaluate_s'] * 1e3:>8.2f} {row['peak_bytes_per_face']:>7.0f} "
-                      f"{row['plan_ratio_to_linear']:>8.1f} "
-                      f"{row['evaluate_ratio_to_linear']:>8.1f} "
-                      f"{100 * row['edge_error_t05']:>8.3f}%", flush=True)
+                print(
+                    f"{name:>14} {row['faces']:>8} {method:>17} {row['plan_s'] * 1e3:>9.1f} "
+                    f"{row['evaluate_s'] * 1e3:>8.2f} {row['peak_bytes_per_face']:>7.0f} "
+                    f"{row['plan_ratio_to_linear']:>8.1f} "
+                    f"{row['evaluate_ratio_to_linear']:>8.1f} "
+                    f"{100 * row['edge_error_t05']:>8.3f}%",
+                    flush=True,
+                )
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({"benchmark": "interpolators", "rows": rows}, indent=2) + "\n")
     print(f"wrote {args.json}")

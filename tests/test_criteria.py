@@ -93,8 +93,11 @@ def mesh_pairs(count: int = 56) -> Iterator[tuple[str, im.Mesh, im.Mesh]]:
         # every dihedral ties, so the start must be chosen by topology.
         yield name, a, a.with_positions(affine_copy(points, rng))
         yield f"{name} turned", a, a.with_positions(points @ random_rotation(rng).T)
+    for name in im.EXAMPLES:  # coplanar faces (figure, horns), ties (regular shapes)
+        example = im.load_example(name)
+        yield f"example {name}", example.a, example.b
     makers = [random_convex_mesh, random_star_mesh, prism, l_prism]
-    for k in range(count - 2 * len(fixed)):
+    for k in range(count - 2 * len(fixed) - len(im.EXAMPLES)):
         maker = makers[k % len(makers)]
         points, faces = maker(rng)
         a = im.Mesh.from_faces(points, faces, name=f"{maker.__name__} {k}")
@@ -173,8 +176,9 @@ def test_translation_and_rotation_invariant(method: str) -> None:
             b.with_positions(b.positions @ rb.T + xb),
             method,
         ).frames(TIMES)
-        translated = plan(a.with_positions(a.positions + xa),
-                          b.with_positions(b.positions + xb), method).frames(TIMES)
+        translated = plan(
+            a.with_positions(a.positions + xa), b.with_positions(b.positions + xb), method
+        ).frames(TIMES)
         for i, t in enumerate(TIMES):
             error = rigid_alignment_error(moved[i], reference[i])
             assert error <= 1e-9 * scale, f"{name} rotated, t={t}: {error:.3e}"

@@ -80,7 +80,7 @@ def test_metrics_against_hand_computed_values() -> None:
     a = im.Mesh.from_faces(CUBE_POSITIONS, CUBE_FACES)
     b = a.with_positions(CUBE_POSITIONS * 3.0)
     m = im.Morph(a, b).metrics([0.5])[0]
-    assert set(m) == METRIC_KEYS
+    assert METRIC_KEYS <= set(m)
     assert m["volume"] == pytest.approx(8.0)  # edge 2
     assert m["volume_lerp"] == pytest.approx(14.0)  # (1 + 27) / 2
     assert m["area"] == pytest.approx(24.0)
@@ -186,7 +186,7 @@ def test_morph_cli_on_cheburashka(tmp_path: Path) -> None:
     assert document["method"] == "linear" and document["n_frames"] == 11
     assert len(document["frames"]) == 11
     for k, frame in enumerate(document["frames"]):
-        assert set(frame) == METRIC_KEYS
+        assert METRIC_KEYS <= set(frame)
         assert frame["t"] == k / 10
         assert all(np.isfinite(v) for v in frame.values())
     assert document["frames"][0]["mean_edge_error"] == 0.0

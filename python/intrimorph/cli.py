@@ -122,6 +122,47 @@ def _parser() -> argparse.ArgumentParser:
     reading_options(morph)
     morph.set_defaults(run=_morph)
 
+    compare = commands.add_parser(
+        "compare", help="run several methods on one pair; metrics, plots, strips, HTML"
+    )
+    compare.add_argument("a", metavar="A")
+    compare.add_argument("b", metavar="B")
+    compare.add_argument("-o", "--output", required=True, metavar="OUT")
+    compare.add_argument(
+        "--methods",
+        default=",".join(METHODS),
+        help=f"comma-separated (default {','.join(METHODS)})",
+    )
+    compare.add_argument("--frames", type=int, default=11, metavar="N")
+    compare.add_argument(
+        "--up",
+        choices=("y", "z"),
+        default="y",
+        help="the axis drawn upwards in the strips (default y)",
+    )
+    compare.add_argument("-q", "--quiet", action="store_true")
+    reading_options(compare)
+    compare.set_defaults(run=_compare)
+
+    check = commands.add_parser(
+        "check", help="identity, translation and rotation invariance errors of a method"
+    )
+    check.add_argument("a", metavar="A")
+    check.add_argument("b", metavar="B")
+    check.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD)
+    check.add_argument("--trials", type=int, default=5, metavar="K")
+    check.add_argument(
+        "--tolerance",
+        type=float,
+        default=1e-9,
+        metavar="X",
+        help="largest error, relative to the bounding-box diagonal, that "
+        "passes (default 1e-9); exit 1 above it",
+    )
+    check.add_argument("-q", "--quiet", action="store_true")
+    reading_options(check)
+    check.set_defaults(run=_check)
+
     demo = commands.add_parser("demo", help="run every built-in example")
     demo.add_argument(
         "-o",
@@ -230,6 +271,57 @@ def _morph(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"wrote {args.frames} frames, morph.glb and metrics.json to {output}")
     return 0
+
+
+def _methods(text: str) -> list[str]:
+    methods = [m.strip() for m in text.split(",") if m.strip()]
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown or not methods:
+        raise UsageError(
+            f"unknown method(s) {', '.join(unknown) or '(none given)'}: choose from "
+            f"{', '.join(METHODS)}"
+        )
+    return methods
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from .report import compare
+
+    if args.frames < 2:
+        raise UsageError(f"--frames must be at least 2, got {args.frames}")
+    methods = _methods(args.methods)
+    with _progress(args.quiet) as progress:
+        a, b = _load(args.a, args), _load(args.b, args)
+        compare(
+            a,
+            b,
+            methods,
+            Path(args.output),
+            frames=args.frames,
+            progress=progress,
+            title=f"{Path(args.a).name} → {Path(args.b).name}",
+            up=args.up,
+        )
+    if not args.quiet:
+        print(f"wrote the comparison of {', '.join(methods)} to {args.output}/index.html")
+    return 0
+
+
+def _check(args: argparse.Namespace) -> int:
+    from .report import check
+
+    with _progress(args.quiet) as progress:
+        a, b = _load(args.a, args), _load(args.b, args)
+        errors = check(a, b, args.method, trials=args.trials, progress=progress)
+    failed = [name for name, value in errors.items() if value > args.tolerance]
+    print(
+        f"{'criterion':<12} {'error':>10}  (relative to the bounding-box diagonal, "
+        f"{args.trials} trials, tolerance {args.tolerance:g})"
+    )
+    for name, value in errors.items():
+        verdict = "FAIL" if name in failed else "ok"
+        print(f"{name:<12} {value:>10.3e}  {verdict}")
+    return 1 if failed else 0
 
 
 def _demo(args: argparse.Namespace) -> int:

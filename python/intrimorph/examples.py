@@ -206,7 +206,7 @@ def _extrude(
 
 def figure() -> Example:
     """Thesis Figs. 6.4–6.7: an articulated figure. In B the whole body is turned by 90°
-    about the vertical axis and the right arm is swung by −90° at the shoulder, the other
+    about the vertical axis and the right arm is swung by −60° at the shoulder, the other
     way."""
     builder = _Builder()
     xs, ys, zs = [-1.5, -0.5, 0.5, 1.5], [-0.6, 0.6], [0.0, 1.4, 3.0, 4.0]
@@ -216,7 +216,7 @@ def figure() -> Example:
         wanted = {index[c] for c in corners}
         return next(f for f in builder.faces if set(f) == wanted)
 
-    arm = [(0.7, 0.75, False), (0.3, 1.0, True), (1.2, 0.9, False), (1.0, 0.85, False)]
+    arm = [(0.7, 0.75, False), (1.0, 1.0, True), (1.2, 0.9, False), (1.0, 0.85, False)]
     right_arm = _extrude(builder, face_with({(3, 0, 2), (3, 1, 2), (3, 1, 3), (3, 0, 3)}), arm)
     _extrude(builder, face_with({(0, 0, 2), (0, 1, 2), (0, 1, 3), (0, 0, 3)}), arm)
     head = [(0.3, 0.6, False), (0.2, 1.6, False), (1.0, 1.1, False), (0.2, 0.7, False)]
@@ -230,12 +230,12 @@ def figure() -> Example:
     posed = rest.copy()
     shoulder = rest[right_arm[1]].mean(axis=0)
     moving = np.concatenate([right_arm[k] for k in range(2, len(right_arm))])
-    posed[moving] = (rest[moving] - shoulder) @ rotation([0, 0, 1], -np.pi / 2).T + shoulder
+    posed[moving] = (rest[moving] - shoulder) @ rotation([0, 0, 1], -np.radians(60)).T + shoulder
     posed = posed @ rotation([0, 0, 1], np.pi / 2).T + [0.0, 0.0, 0.5]
     return Example(
         "figure",
         "Articulated figure: body one way, arm the other",
-        "A figure whose body turns by 90° while its right arm swings by 90° the other way "
+        "A figure whose body turns by 90° while its right arm swings by 60° the other way "
         "(thesis Figs. 6.4–6.7).",
         Mesh.from_faces(rest, faces, name="figure A"),
         Mesh.from_faces(posed, faces, name="figure B"),

@@ -292,6 +292,12 @@ class Mesh:
         core, _ = _core.CoreMesh.build(self.positions, offsets, indices)
         return Mesh(core, self.name), source  # type: ignore[return-value]
 
+    def self_intersections(self) -> IndexArray:
+        """(k, 2) int64 pairs of faces (smaller index first) that intersect other than
+        where they meet: exact predicates; touching counts, sharing an edge or vertex
+        does not."""
+        return self._core.self_intersections()  # type: ignore[return-value]
+
     def face_size_histogram(self) -> dict[int, int]:
         """Number of faces of each size, e.g. ``{3: 120, 4: 6}``."""
         sizes, counts = np.unique(self.face_sizes, return_counts=True)

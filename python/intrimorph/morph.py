@@ -116,19 +116,30 @@ class Morph:
         return self.a.with_positions(self.evaluate(t), name=f"{self.method} t={t:g}")
 
     def metrics(
-        self, times: npt.ArrayLike, frames: npt.NDArray[np.float64] | None = None
+        self,
+        times: npt.ArrayLike,
+        frames: npt.NDArray[np.float64] | None = None,
+        *,
+        self_intersections: bool = False,
+        closure: bool = False,
     ) -> list[dict[str, Any]]:
         """Per-frame measures (the ``frames`` entries of metrics.json) at ``times``.
 
         ``frames``: (N, V, 3) positions from :meth:`frames`, computed when omitted. Keys:
-        ``t``, ``volume``, ``volume_lerp`` ((1−t)·vol(A) + t·vol(B)), ``area``,
-        ``mean_edge_error`` (mean relative difference of edge lengths from their lerp),
-        ``mean_dihedral_error`` (mean |bend(t) − lerp(bend)|, radians),
-        ``max_face_nonplanarity``.
+        ``t``, ``volume``, ``volume_lerp`` ((1−t)·vol(A) + t·vol(B)), ``volume_ratio``,
+        ``area``, ``mean_edge_error`` / ``max_edge_error`` (relative difference of edge
+        lengths from their lerp), ``mean_dihedral_error`` / ``max_dihedral_error``
+        (|bend(t) − lerp(bend)|, radians), ``mean_interior_angle_error`` /
+        ``max_interior_angle_error`` (radians), ``max_face_nonplanarity``. With
+        ``self_intersections``: ``self_intersections``, the number of face pairs that
+        intersect other than where they meet. With ``closure``: ``closure_normal_mean`` /
+        ``_max`` (radians) and ``closure_vertex_mean`` / ``_max`` (over the mean edge
+        length), the spread of the candidates an averaging method combines (None for
+        methods that do not average).
         """
         ts = np.ascontiguousarray(times, dtype=np.float64).reshape(-1)
         positions = self.frames(ts) if frames is None else np.ascontiguousarray(frames)
-        return list(self._plan.measure(ts, positions))
+        return list(self._plan.measure(ts, positions, self_intersections, closure))
 
 
 def morph(

@@ -4,9 +4,10 @@
 //! lives here.
 
 use intrimorph_core::geometry::vector::Vec3;
+use intrimorph_core::interpolate::Closure;
 use intrimorph_core::interpolate::{self, Interpolator, Method, MorphPair, Workspace};
 use intrimorph_core::mesh::{triangulate_faces, Mesh, MeshError};
-use intrimorph_core::metrics::MetricsPlan;
+use intrimorph_core::metrics::{intersections, MeasureOptions, MetricsPlan};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
@@ -212,6 +213,20 @@ impl CoreMesh {
         f64_array(py, py.detach(|| m.face_nonplanarities()))
     }
 
+    /// (k, 2) face pairs that intersect other than where they meet.
+    fn self_intersections<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        let m = &self.inner;
+        let pairs =
+            py.detach(|| intersections::intersecting_face_pairs(m.connectivity(), m.positions()));
+        let flat: Vec<i64> = pairs
+            .iter()
+            .flat_map(|&(a, b)| [a as i64, b as i64])
+            .collect();
+        Array2::from_shape_vec((pairs.len(), 2), flat)
+            .expect("k × 2")
+            .into_pyarray(py)
+    }
+
     /// Splits the faces where `split` is true into triangles (chosen in this
     /// mesh's positions); returns (face_offsets, face_vertices, source_face).
     fn triangulate<'py>(
@@ -326,12 +341,17 @@ impl CorePlan {
     }
 
     /// Per-frame metrics of frames (N, V, 3) at times ts (N,): a list of
-    /// dicts with the keys of metrics.json.
+    /// dicts with the keys of metrics.json. `self_intersections` adds the
+    /// count of self-intersecting face pairs, `closure` the closure error of
+    /// averaging methods (None for the others).
+    #[pyo3(signature = (ts, frames, self_intersections=false, closure=false))]
     fn measure<'py>(
         &self,
         py: Python<'py>,
         ts: PyReadonlyArray1<'_, f64>,
         frames: numpy::PyReadonlyArray3<'_, f64>,
+        self_intersections: bool,
+        closure: bool,
     ) -> PyResult<Vec<Bound<'py, PyDict>>> {
         let ts = ts.as_array().to_vec();
         let flat = frames
@@ -344,23 +364,46 @@ impl CorePlan {
             ));
         }
         let positions: &[Vec3] = flat.as_chunks::<3>().0;
-        let (metrics, pair) = (&self.metrics, &self.pair);
-        let measured = py.detach(|| {
-            metrics
+        let (metrics, pair, interpolator) = (&self.metrics, &self.pair, &*self.interpolator);
+        let options = MeasureOptions { self_intersections };
+        let (measured, closures) = py.detach(|| {
+            let measured = metrics
                 .get_or_init(|| MetricsPlan::new(pair))
-                .measure_frames(&ts, positions)
+                .measure_frames(&ts, positions, options);
+            let closures: Vec<Option<Closure>> = if closure {
+                ts.iter().map(|&t| interpolator.closure(t)).collect()
+            } else {
+                vec![None; ts.len()]
+            };
+            (measured, closures)
         });
         measured
             .iter()
-            .map(|m| {
+            .zip(&closures)
+            .map(|(m, c)| {
                 let d = PyDict::new(py);
                 d.set_item("t", m.t)?;
                 d.set_item("volume", m.volume)?;
                 d.set_item("volume_lerp", m.volume_lerp)?;
+                d.set_item("volume_ratio", m.volume_ratio())?;
                 d.set_item("area", m.area)?;
                 d.set_item("mean_edge_error", m.mean_edge_error)?;
+                d.set_item("max_edge_error", m.max_edge_error)?;
                 d.set_item("mean_dihedral_error", m.mean_dihedral_error)?;
+                d.set_item("max_dihedral_error", m.max_dihedral_error)?;
+                d.set_item("mean_interior_angle_error", m.mean_interior_angle_error)?;
+                d.set_item("max_interior_angle_error", m.max_interior_angle_error)?;
                 d.set_item("max_face_nonplanarity", m.max_face_nonplanarity)?;
+                if let Some(count) = m.self_intersections {
+                    d.set_item("self_intersections", count)?;
+                }
+                if closure {
+                    let value = |f: fn(&Closure) -> f64| c.as_ref().map(f);
+                    d.set_item("closure_normal_mean", value(|c| c.normal_mean))?;
+                    d.set_item("closure_normal_max", value(|c| c.normal_max))?;
+                    d.set_item("closure_vertex_mean", value(|c| c.vertex_mean))?;
+                    d.set_item("closure_vertex_max", value(|c| c.vertex_max))?;
+                }
                 Ok(d)
             })
             .collect()

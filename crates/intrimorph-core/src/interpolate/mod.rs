@@ -108,6 +108,18 @@ fn describe_mismatch(a: &Connectivity, b: &Connectivity) -> String {
     "the faces are the same but the connectivity differs".to_string()
 }
 
+/// How far the candidates that an averaging interpolator combines disagree
+/// (DESIGN.md §5): around each averaged normal, the mean and largest angle
+/// (radians); around each averaged vertex, the mean and largest distance over
+/// the mean interpolated edge length.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Closure {
+    pub normal_mean: f64,
+    pub normal_max: f64,
+    pub vertex_mean: f64,
+    pub vertex_max: f64,
+}
+
 /// Scratch memory of one evaluation, made once per thread by
 /// [`Interpolator::workspace`] so that evaluating allocates nothing.
 pub type Workspace = Box<dyn std::any::Any + Send>;
@@ -124,6 +136,11 @@ pub trait Interpolator: Send + Sync {
     /// using `workspace` from [`Interpolator::workspace`]; allocates nothing.
     /// t = 0 gives A and t = 1 gives B exactly.
     fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]);
+    /// The closure error at t, for methods that average candidates; `None`
+    /// for the others.
+    fn closure(&self, _t: f64) -> Option<Closure> {
+        None
+    }
     /// One evaluation with its own workspace.
     fn evaluate_into(&self, t: f64, out: &mut [Vec3]) {
         let mut workspace = self.workspace();

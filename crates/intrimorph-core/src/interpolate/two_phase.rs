@@ -16,9 +16,11 @@
 //!   thesis divides by zero: the weight `|l_bc| / |l_ba|` takes
 //!   `max(|l_ba|, 1e-9)` as denominator (and equal weights when every `l_bc`
 //!   is 0); where `N_b` and `N_c` are parallel (coplanar faces) `e_{b,c}` is
-//!   undefined, and A's edge tangent carried by the shortest arc from `N_b^A`
-//!   to `N_b(t)` stands in for it (this guard alone is not rotation
-//!   invariant; it acts only on coplanar neighbours).
+//!   undefined from the normals; there the tangent is taken from face b
+//!   itself: each face keeps the direction of the edge it was reached
+//!   through, and the edge b–c is that direction turned about `N_b` by the
+//!   interpolated turning angle between the two edges in b. Intrinsic like
+//!   the rest, so the guard keeps every invariance.
 //!
 //! * [`TwoPhaseForm::Frames`] — each face carries an orthonormal frame
 //!   (`N` and the direction `u` of its first half-edge); crossing an edge is
@@ -40,12 +42,12 @@
 //! t = 1 the inputs are returned exactly.
 
 use super::propagation::{breadth_first, Propagation};
-use super::{Interpolator, Method, MorphPair, Workspace};
+use super::{Closure, Interpolator, Method, MorphPair, Workspace};
 use crate::geometry::rotation::{rotate, rotate_by, rotate_perpendicular, FrameMotion, Matrix3};
 use crate::geometry::vector::{
-    add, cross, dot, lerp, norm, normalize, normalize_fast, scale, sub, Vec3,
+    add, cross, dot, lerp, lerp_scalar, norm, normalize, normalize_fast, scale, sub, Vec3,
 };
-use crate::geometry::{self, halfedge_vector, trig};
+use crate::geometry::{self, trig};
 use crate::intrinsic::PairParameters;
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, VertexId};
 use std::f64::consts::PI;
@@ -66,6 +68,8 @@ struct FacePair {
     c: u32,
     edge_ba: u32,
     edge_bc: u32,
+    /// The half-edge of b on the edge b–a.
+    halfedge_ba: u32,
     /// The half-edge of b on the edge b–c.
     halfedge_bc: u32,
     /// The corner of b at the shared vertex (its interior angle).
@@ -203,9 +207,9 @@ struct ThesisFaceSteps {
     outface: Stream,
     bend_ba: Stream,
     bend_bc: Stream,
-    /// For the coplanar guard: the half-edge of b on b–c, and b's face id.
-    halfedge_bc: Vec<u32>,
-    face_b: Vec<u32>,
+    /// For the coplanar guard: the turning angle in b from b's reference
+    /// edge to the edge b–c.
+    guard_turn: Stream,
 }
 
 /// Thesis phase 2 steps (Eqs. 6.2, 6.5).
@@ -270,8 +274,8 @@ pub struct TwoPhasePlan {
     centroid_b: Vec3,
     positions_a: Vec<Vec3>,
     positions_b: Vec<Vec3>,
-    /// A's face normals, for the coplanar guard of the thesis form.
-    normals_a: Vec<Vec3>,
+    /// Mean edge length of A and of B: the unit of the vertex closure.
+    mean_edge_length: (f64, f64),
 }
 
 /// Per-evaluation memory: elements by slot, and each step's interpolated
@@ -286,6 +290,8 @@ struct Scratch {
     cos: [Vec<f64>; 3],
     sin: [Vec<f64>; 3],
     value: [Vec<f64>; 2],
+    /// Collected only by [`Interpolator::closure`].
+    closure: Option<ClosureAccumulator>,
 }
 
 impl Scratch {
@@ -299,6 +305,7 @@ impl Scratch {
             cos: [buffer(), buffer(), buffer()],
             sin: [buffer(), buffer(), buffer()],
             value: [buffer(), buffer()],
+            closure: None,
         }
     }
 
@@ -345,7 +352,7 @@ impl TwoPhasePlan {
                     |a, out| vertex_neighbours(c, a, out),
                     |a, done, out| thesis_vertex_pairs(c, a, done, out),
                 );
-                let (faces, face_slot) = thesis_face_steps(&parameters, &[f0, f1], &faces);
+                let (faces, face_slot) = thesis_face_steps(c, &parameters, start, &faces);
                 let vertices = thesis_vertex_steps(&parameters, &[v0, v1], &vertices, &face_slot);
                 Phases::Thesis { faces, vertices }
             }
@@ -393,7 +400,7 @@ impl TwoPhasePlan {
             centroid_b: pair.b.centroid(),
             positions_a: pair.a.positions().to_vec(),
             positions_b: pair.b.positions().to_vec(),
-            normals_a: pair.a.face_normals().to_vec(),
+            mean_edge_length: (mean(pair.a.edge_lengths()), mean(pair.b.edge_lengths())),
         }
     }
 
@@ -401,71 +408,54 @@ impl TwoPhasePlan {
     fn thesis_normals(&self, t: f64, steps: &ThesisFaceSteps, scratch: &mut Scratch) {
         let n0 = self.motion.apply(t, self.first_frame[0]);
         let e01 = self.motion.apply(t, self.first_frame[1]);
+        let tangent01 = cross(n0, e01);
         scratch.normals[0] = n0;
-        scratch.normals[1] = rotate(cross(n0, e01), self.start_bend.value(t), n0);
+        scratch.normals[1] = rotate(tangent01, self.start_bend.value(t), n0);
+        // Reference edges: h01 in f0 and its twin in f1.
+        scratch.directions[0] = tangent01;
+        scratch.directions[1] = scale(tangent01, -1.0);
         scratch.trig(0, &steps.outface, t);
         scratch.trig(1, &steps.bend_ba, t);
         scratch.trig(2, &steps.bend_bc, t);
         let Scratch {
             normals,
+            directions,
             cos,
             sin,
             angle,
+            closure,
             ..
         } = scratch;
         let seeds = 2;
         for k in 0..steps.schedule.computed() {
             let mut weighted = [0.0; 3];
             let mut plain = [0.0; 3];
+            let mut reached_through = [0.0; 3];
             for i in steps.schedule.steps(k) {
-                let nb = normals[steps.b[i] as usize];
-                let nc = normals[steps.c[i] as usize];
-                let sign_bc = if sin[2][i] < 0.0 { -1.0 } else { 1.0 };
-                let tangent_bc = self.tangent_from_normals(steps, i, nb, nc, sign_bc);
-                let e_bc = cross(tangent_bc, nb);
-                let e_ba = rotate_perpendicular(nb, cos[0][i], sin[0][i], e_bc);
-                let candidate = rotate_perpendicular(cross(nb, e_ba), cos[1][i], sin[1][i], nb);
-                let w = angle[2][i].abs() / angle[1][i].abs().max(1e-9);
+                let (candidate, w, tangent_ba) =
+                    thesis_face_candidate(steps, i, t, normals, directions, cos, sin, angle);
+                if i == steps.schedule.steps(k).start {
+                    reached_through = scale(tangent_ba, -1.0);
+                }
                 weighted = add(weighted, scale(candidate, w));
                 plain = add(plain, candidate);
             }
-            normals[seeds + k] = if dot(weighted, weighted) > 1e-24 {
+            let n = if dot(weighted, weighted) > 1e-24 {
                 normalize_fast(weighted)
             } else {
                 normalize_fast(plain)
             };
+            normals[seeds + k] = n;
+            directions[seeds + k] =
+                normalize_fast(sub(reached_through, scale(n, dot(reached_through, n))));
+            if let Some(acc) = closure {
+                for i in steps.schedule.steps(k) {
+                    let (candidate, _, _) =
+                        thesis_face_candidate(steps, i, t, normals, directions, cos, sin, angle);
+                    acc.add_normal(candidate, n);
+                }
+            }
         }
-    }
-
-    /// `T_{b,c}` from the normals (`N_b × N_c / sin l_bc`, Eq. 5.2), or the
-    /// coplanar guard.
-    fn tangent_from_normals(
-        &self,
-        steps: &ThesisFaceSteps,
-        i: usize,
-        nb: Vec3,
-        nc: Vec3,
-        sign_bc: f64,
-    ) -> Vec3 {
-        let product = cross(nb, nc);
-        let squared = dot(product, product);
-        if squared > 1e-18 {
-            return scale(product, sign_bc * squared.sqrt().recip());
-        }
-        let c = &*self.connectivity;
-        let h = HalfedgeId(steps.halfedge_bc[i]);
-        let tangent_a = normalize(halfedge_vector(c, &self.positions_a, h));
-        let na = self.normals_a[steps.face_b[i] as usize];
-        let axis = cross(na, nb);
-        let s = norm(axis);
-        if s < 1e-15 {
-            return if dot(na, nb) > 0.0 {
-                tangent_a
-            } else {
-                scale(tangent_a, -1.0)
-            };
-        }
-        rotate(scale(axis, 1.0 / s), s.atan2(dot(na, nb)), tangent_a)
     }
 
     /// Phase 1, frame form: normals and first-half-edge directions by slot.
@@ -482,23 +472,26 @@ impl TwoPhasePlan {
             directions,
             cos,
             sin,
+            closure,
             ..
         } = scratch;
         for k in 0..steps.schedule.computed() {
             let mut n_sum = [0.0; 3];
             let mut u_sum = [0.0; 3];
             for i in steps.schedule.steps(k) {
-                let b = steps.b[i] as usize;
-                let nb = normals[b];
-                let tangent = rotate_perpendicular(nb, cos[0][i], sin[0][i], directions[b]);
-                let na = rotate_perpendicular(tangent, cos[1][i], sin[1][i], nb);
-                let ua = rotate_perpendicular(na, cos[2][i], -sin[2][i], scale(tangent, -1.0));
+                let (na, ua) = frame_face_candidate(steps, i, normals, directions, cos, sin);
                 n_sum = add(n_sum, na);
                 u_sum = add(u_sum, ua);
             }
             let n = normalize_fast(n_sum);
             normals[1 + k] = n;
             directions[1 + k] = normalize_fast(sub(u_sum, scale(n, dot(u_sum, n))));
+            if let Some(acc) = closure {
+                for i in steps.schedule.steps(k) {
+                    let (na, _) = frame_face_candidate(steps, i, normals, directions, cos, sin);
+                    acc.add_normal(na, n);
+                }
+            }
         }
     }
 
@@ -518,23 +511,27 @@ impl TwoPhasePlan {
             cos,
             sin,
             value,
+            closure,
             ..
         } = scratch;
         for k in 0..steps.schedule.computed() {
             let mut sum = [0.0; 3];
             let mut weights = 0.0;
             for i in steps.schedule.steps(k) {
-                let vb = positions[steps.b[i] as usize];
-                let e_bc = normalize_fast(sub(positions[steps.c[i] as usize], vb));
-                // θ̃ = ±α (Eq. 6.1); e_bc need not lie in the face's plane here.
-                let direction =
-                    rotate_by(normals[steps.face[i] as usize], cos[0][i], sin[0][i], e_bc);
-                let l_ba = value[0][i];
-                let w = value[1][i] / l_ba;
-                sum = add(sum, scale(add(vb, scale(direction, l_ba)), w));
+                let (candidate, w) =
+                    thesis_vertex_candidate(steps, i, normals, positions, cos, sin, value);
+                sum = add(sum, scale(candidate, w));
                 weights += w;
             }
-            positions[2 + k] = scale(sum, 1.0 / weights);
+            let v = scale(sum, 1.0 / weights);
+            positions[2 + k] = v;
+            if let Some(acc) = closure {
+                for i in steps.schedule.steps(k) {
+                    let (candidate, _) =
+                        thesis_vertex_candidate(steps, i, normals, positions, cos, sin, value);
+                    acc.add_vertex(candidate, v);
+                }
+            }
         }
     }
 
@@ -551,21 +548,42 @@ impl TwoPhasePlan {
             cos,
             sin,
             value,
+            closure,
             ..
         } = scratch;
         for k in 0..steps.schedule.computed() {
             let range = steps.schedule.steps(k);
             let count = range.len() as f64;
             let mut sum = [0.0; 3];
-            for i in range {
-                let f = steps.face[i] as usize;
-                let along = rotate_perpendicular(normals[f], cos[0][i], sin[0][i], directions[f]);
-                sum = add(
-                    sum,
-                    add(positions[steps.b[i] as usize], scale(along, value[0][i])),
+            for i in range.clone() {
+                let candidate = frame_vertex_candidate(
+                    steps, i, normals, directions, positions, cos, sin, value,
                 );
+                sum = add(sum, candidate);
             }
-            positions[1 + k] = scale(sum, 1.0 / count);
+            let v = scale(sum, 1.0 / count);
+            positions[1 + k] = v;
+            if let Some(acc) = closure {
+                for i in range {
+                    let candidate = frame_vertex_candidate(
+                        steps, i, normals, directions, positions, cos, sin, value,
+                    );
+                    acc.add_vertex(candidate, v);
+                }
+            }
+        }
+    }
+
+    fn propagate(&self, t: f64, scratch: &mut Scratch) {
+        match &self.phases {
+            Phases::Thesis { faces, vertices } => {
+                self.thesis_normals(t, faces, scratch);
+                self.thesis_vertices(t, vertices, scratch);
+            }
+            Phases::Frames { faces, vertices } => {
+                self.frames(t, faces, scratch);
+                self.frame_vertices(t, vertices, scratch);
+            }
         }
     }
 
@@ -574,6 +592,129 @@ impl TwoPhasePlan {
             Phases::Thesis { vertices, .. } => &vertices.schedule,
             Phases::Frames { vertices, .. } => &vertices.schedule,
         }
+    }
+}
+
+/// Eqs. 5.3–5.4 for step `i`: a candidate normal, its weight (Eq. 6.6), and
+/// the tangent `T_{b,a}` it turned about.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn thesis_face_candidate(
+    steps: &ThesisFaceSteps,
+    i: usize,
+    t: f64,
+    normals: &[Vec3],
+    directions: &[Vec3],
+    cos: &[Vec<f64>; 3],
+    sin: &[Vec<f64>; 3],
+    angle: &[Vec<f64>; 3],
+) -> (Vec3, f64, Vec3) {
+    let b = steps.b[i] as usize;
+    let nb = normals[b];
+    let nc = normals[steps.c[i] as usize];
+    // T_{b,c} = N_b × N_c / sin l_bc (Eq. 5.2), unless b and c are coplanar.
+    let product = cross(nb, nc);
+    let squared = dot(product, product);
+    let tangent_bc = if squared > 1e-18 {
+        let sign_bc = if sin[2][i] < 0.0 { -1.0 } else { 1.0 };
+        scale(product, sign_bc * squared.sqrt().recip())
+    } else {
+        let (s, c) = (steps.guard_turn.a[i] + t * steps.guard_turn.delta[i]).sin_cos();
+        rotate_perpendicular(nb, c, s, directions[b])
+    };
+    let e_bc = cross(tangent_bc, nb);
+    let e_ba = rotate_perpendicular(nb, cos[0][i], sin[0][i], e_bc);
+    let tangent_ba = cross(nb, e_ba);
+    let candidate = rotate_perpendicular(tangent_ba, cos[1][i], sin[1][i], nb);
+    (
+        candidate,
+        angle[2][i].abs() / angle[1][i].abs().max(1e-9),
+        tangent_ba,
+    )
+}
+
+/// A face's candidate frame from computed neighbour b (step `i`): the edge
+/// placed in b by its turning angle, bent by the dihedral angle, and the
+/// first half-edge of a placed back by a's turning angle.
+#[inline(always)]
+fn frame_face_candidate(
+    steps: &FrameFaceSteps,
+    i: usize,
+    normals: &[Vec3],
+    directions: &[Vec3],
+    cos: &[Vec<f64>; 3],
+    sin: &[Vec<f64>; 3],
+) -> (Vec3, Vec3) {
+    let b = steps.b[i] as usize;
+    let nb = normals[b];
+    let tangent = rotate_perpendicular(nb, cos[0][i], sin[0][i], directions[b]);
+    let na = rotate_perpendicular(tangent, cos[1][i], sin[1][i], nb);
+    let ua = rotate_perpendicular(na, cos[2][i], -sin[2][i], scale(tangent, -1.0));
+    (na, ua)
+}
+
+/// Eq. 6.2 for step `i`: a candidate position and its weight (Eq. 6.5).
+#[inline(always)]
+fn thesis_vertex_candidate(
+    steps: &ThesisVertexSteps,
+    i: usize,
+    normals: &[Vec3],
+    positions: &[Vec3],
+    cos: &[Vec<f64>; 3],
+    sin: &[Vec<f64>; 3],
+    value: &[Vec<f64>; 2],
+) -> (Vec3, f64) {
+    let vb = positions[steps.b[i] as usize];
+    let e_bc = normalize_fast(sub(positions[steps.c[i] as usize], vb));
+    // θ̃ = ±α (Eq. 6.1); e_bc need not lie in the face's plane here.
+    let direction = rotate_by(normals[steps.face[i] as usize], cos[0][i], sin[0][i], e_bc);
+    let l_ba = value[0][i];
+    (add(vb, scale(direction, l_ba)), value[1][i] / l_ba)
+}
+
+/// A vertex's candidate from computed neighbour b along a half-edge of one
+/// of the faces of their edge, placed in that face's frame.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn frame_vertex_candidate(
+    steps: &FrameVertexSteps,
+    i: usize,
+    normals: &[Vec3],
+    directions: &[Vec3],
+    positions: &[Vec3],
+    cos: &[Vec<f64>; 3],
+    sin: &[Vec<f64>; 3],
+    value: &[Vec<f64>; 2],
+) -> Vec3 {
+    let f = steps.face[i] as usize;
+    let along = rotate_perpendicular(normals[f], cos[0][i], sin[0][i], directions[f]);
+    add(positions[steps.b[i] as usize], scale(along, value[0][i]))
+}
+
+/// Spread of the candidates around each averaged normal (angles) and
+/// vertex (distances), summed over one evaluation.
+#[derive(Debug, Clone, Copy, Default)]
+struct ClosureAccumulator {
+    normal_sum: f64,
+    normal_max: f64,
+    normals: usize,
+    vertex_sum: f64,
+    vertex_max: f64,
+    vertices: usize,
+}
+
+impl ClosureAccumulator {
+    fn add_normal(&mut self, candidate: Vec3, average: Vec3) {
+        let angle = norm(cross(candidate, average)).atan2(dot(candidate, average));
+        self.normal_sum += angle;
+        self.normal_max = self.normal_max.max(angle);
+        self.normals += 1;
+    }
+    fn add_vertex(&mut self, candidate: Vec3, average: Vec3) {
+        let distance = norm(sub(candidate, average));
+        self.vertex_sum += distance;
+        self.vertex_max = self.vertex_max.max(distance);
+        self.vertices += 1;
     }
 }
 
@@ -598,6 +739,22 @@ impl Interpolator for TwoPhasePlan {
         Box::new(Scratch::new(c.face_count(), c.vertex_count(), steps))
     }
 
+    fn closure(&self, t: f64) -> Option<Closure> {
+        let mut workspace = self.workspace();
+        let scratch = workspace.downcast_mut::<Scratch>()?;
+        scratch.closure = Some(ClosureAccumulator::default());
+        self.propagate(t, scratch);
+        let acc = scratch.closure.take()?;
+        let length = lerp_scalar(self.mean_edge_length.0, self.mean_edge_length.1, t);
+        let mean = |sum: f64, n: usize| if n > 0 { sum / n as f64 } else { 0.0 };
+        Some(Closure {
+            normal_mean: mean(acc.normal_sum, acc.normals),
+            normal_max: acc.normal_max,
+            vertex_mean: mean(acc.vertex_sum, acc.vertices) / length,
+            vertex_max: acc.vertex_max / length,
+        })
+    }
+
     fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
         if t == 0.0 || t == 1.0 {
             out.copy_from_slice(if t == 0.0 {
@@ -610,16 +767,7 @@ impl Interpolator for TwoPhasePlan {
         let scratch = workspace
             .downcast_mut::<Scratch>()
             .expect("a workspace made by this plan");
-        match &self.phases {
-            Phases::Thesis { faces, vertices } => {
-                self.thesis_normals(t, faces, scratch);
-                self.thesis_vertices(t, vertices, scratch);
-            }
-            Phases::Frames { faces, vertices } => {
-                self.frames(t, faces, scratch);
-                self.frame_vertices(t, vertices, scratch);
-            }
-        }
+        self.propagate(t, scratch);
         for (slot, &v) in self.vertex_schedule().element.iter().enumerate() {
             out[v as usize] = scratch.positions[slot];
         }
@@ -631,14 +779,29 @@ impl Interpolator for TwoPhasePlan {
     }
 }
 
+fn mean(values: &[f64]) -> f64 {
+    values.iter().sum::<f64>() / values.len().max(1) as f64
+}
+
 // ---- from topology to streams ----------------------------------------------------
 
 fn thesis_face_steps(
+    c: &Connectivity,
     p: &PairParameters,
-    seeds: &[u32],
+    start: HalfedgeId,
     propagation: &Propagation<FacePair>,
 ) -> (ThesisFaceSteps, Vec<u32>) {
-    let (schedule, slot) = Schedule::new(seeds, propagation);
+    let seeds = [c.face(start).0, c.face(c.twin(start)).0];
+    let (schedule, slot) = Schedule::new(&seeds, propagation);
+    // Each face's reference edge: the one it is reached through (for the
+    // seeds, the start edge).
+    let mut reference = vec![u32::MAX; c.face_count()];
+    reference[seeds[0] as usize] = start.0;
+    reference[seeds[1] as usize] = c.twin(start).0;
+    for (k, &a) in propagation.order.iter().enumerate() {
+        let first = &propagation.pairs[propagation.offsets[k] as usize];
+        reference[a as usize] = c.twin(HalfedgeId(first.halfedge_ba)).0;
+    }
     let n = propagation.pairs.len();
     let mut steps = ThesisFaceSteps {
         schedule,
@@ -647,8 +810,7 @@ fn thesis_face_steps(
         outface: Stream::with_capacity(n),
         bend_ba: Stream::with_capacity(n),
         bend_bc: Stream::with_capacity(n),
-        halfedge_bc: Vec::with_capacity(n),
-        face_b: Vec::with_capacity(n),
+        guard_turn: Stream::with_capacity(n),
     };
     for pair in &propagation.pairs {
         steps.b.push(slot[pair.b as usize]);
@@ -666,8 +828,14 @@ fn thesis_face_steps(
         steps
             .bend_bc
             .push_delta(p.a.dihedral_angle[bc], p.dihedral_change()[bc]);
-        steps.halfedge_bc.push(pair.halfedge_bc);
-        steps.face_b.push(pair.b);
+        let (to, from) = (
+            pair.halfedge_bc as usize,
+            reference[pair.b as usize] as usize,
+        );
+        steps.guard_turn.push(
+            p.a.turning_angle[to] - p.a.turning_angle[from],
+            p.b.turning_angle[to] - p.b.turning_angle[from],
+        );
     }
     (steps, slot)
 }
@@ -814,6 +982,7 @@ fn thesis_face_pairs(c: &Connectivity, a: u32, done: &[bool], out: &mut Vec<Face
                     c: other,
                     edge_ba: c.edge(h).0,
                     edge_bc: c.edge(across_c).0,
+                    halfedge_ba: h.0,
                     halfedge_bc: across_c.0,
                     corner: corner.0,
                     sign,

@@ -9,7 +9,7 @@ mod triangulate;
 pub use connectivity::Connectivity;
 pub use error::{Hint, MeshError, More};
 pub use ids::{EdgeId, FaceId, HalfedgeId, VertexId};
-pub use triangulate::{triangulate_faces, Triangulation};
+pub use triangulate::{ring_triangles, triangulate_faces, Triangulation};
 
 use crate::geometry::{self, vector::Vec3};
 use std::sync::{Arc, OnceLock};

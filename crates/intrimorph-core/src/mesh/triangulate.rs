@@ -4,10 +4,7 @@
 //! polygon whole.
 
 use super::{Connectivity, FaceId};
-use crate::geometry::{
-    newell_vector,
-    vector::{cross, dot, normalize, sub, Vec3},
-};
+use crate::geometry::vector::{cross, dot, normalize, sub, Vec3};
 
 /// New faces in CSR form, with the original face of every new face.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,10 +62,29 @@ fn polygon_triangles(
     positions: &[Vec3],
     face: FaceId,
 ) -> Vec<[usize; 3]> {
-    let ring = connectivity.face_vertices(face);
+    let ring: Vec<Vec3> = connectivity
+        .face_vertices(face)
+        .iter()
+        .map(|&v| positions[v as usize])
+        .collect();
+    ring_triangles(&ring)
+}
+
+/// Triangles of a polygon given by its corner points in order, as triples of
+/// corner indices: a fan from the first corner when the polygon is convex
+/// about its Newell normal, else ear clipping (earcut) in its best-fit plane.
+pub fn ring_triangles(ring: &[Vec3]) -> Vec<[usize; 3]> {
     let k = ring.len();
-    let normal = normalize(newell_vector(connectivity, positions, face));
-    let point = |i: usize| positions[ring[i % k] as usize];
+    if k == 3 {
+        return vec![[0, 1, 2]];
+    }
+    let mut newell = [0.0; 3];
+    for i in 1..k - 1 {
+        let c = cross(sub(ring[i], ring[0]), sub(ring[i + 1], ring[0]));
+        newell = [newell[0] + c[0], newell[1] + c[1], newell[2] + c[2]];
+    }
+    let normal = normalize(newell);
+    let point = |i: usize| ring[i % k];
     let convex = (0..k).all(|i| {
         let turn = cross(sub(point(i + 1), point(i)), sub(point(i + 2), point(i + 1)));
         dot(turn, normal) > 0.0

@@ -3,6 +3,8 @@
 //! bending angles are from the lerp of A's and B's, its volume against the
 //! lerp of the end volumes, its area and its faces' planarity.
 
+pub mod intersections;
+
 use crate::geometry::{self, vector::Vec3};
 use crate::interpolate::MorphPair;
 use crate::mesh::Connectivity;
@@ -34,13 +36,34 @@ pub struct FrameMetrics {
     /// `(1 − t) vol(A) + t vol(B)`.
     pub volume_lerp: f64,
     pub area: f64,
-    /// Mean over edges of |len(t) − lerp(len)| / lerp(len).
+    /// Over edges, |len(t) − lerp(len)| / lerp(len): mean and largest.
     pub mean_edge_error: f64,
-    /// Mean over edges of |bend(t) − lerp(bend)|, radians.
+    pub max_edge_error: f64,
+    /// Over edges, |bend(t) − lerp(bend)| in radians: mean and largest.
     pub mean_dihedral_error: f64,
+    pub max_dihedral_error: f64,
+    /// Over face corners, |α(t) − lerp(α)| in radians: mean and largest.
+    pub mean_interior_angle_error: f64,
+    pub max_interior_angle_error: f64,
     /// Largest face non-planarity (distance from the best-fit plane over
     /// the face diameter).
     pub max_face_nonplanarity: f64,
+    /// Pairs of faces that intersect other than where they meet, when asked.
+    pub self_intersections: Option<usize>,
+}
+
+impl FrameMetrics {
+    /// `volume / volume_lerp`.
+    pub fn volume_ratio(&self) -> f64 {
+        self.volume / self.volume_lerp
+    }
+}
+
+/// What to measure beyond the O(E) quantities.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct MeasureOptions {
+    /// Count self-intersecting face pairs (O(F log F)).
+    pub self_intersections: bool,
 }
 
 /// The t-independent references of a pair, computed once.
@@ -52,6 +75,8 @@ pub struct MetricsPlan {
     lengths_b: Vec<f64>,
     dihedrals_a: Vec<f64>,
     dihedrals_b: Vec<f64>,
+    interior_a: Vec<f64>,
+    interior_b: Vec<f64>,
 }
 
 impl MetricsPlan {
@@ -64,61 +89,87 @@ impl MetricsPlan {
             lengths_b: pair.b.edge_lengths().to_vec(),
             dihedrals_a: pair.a.dihedral_angles().to_vec(),
             dihedrals_b: pair.b.dihedral_angles().to_vec(),
+            interior_a: pair.a.interior_angles().to_vec(),
+            interior_b: pair.b.interior_angles().to_vec(),
         }
     }
 
     /// Measures one in-between at time `t`.
-    pub fn measure(&self, t: f64, positions: &[Vec3]) -> FrameMetrics {
+    pub fn measure(&self, t: f64, positions: &[Vec3], options: MeasureOptions) -> FrameMetrics {
         let c = &*self.connectivity;
+        let lerp = geometry::vector::lerp_scalar;
         let (volume, _) = geometry::volume_and_centroid(c, positions);
         let mut normals = vec![[0.0; 3]; c.face_count()];
         geometry::face_normals(c, positions, &mut normals);
-        let mut lengths = vec![0.0; c.edge_count()];
-        geometry::edge_lengths(c, positions, &mut lengths);
-        let mut dihedrals = vec![0.0; c.edge_count()];
-        geometry::dihedral_angles(c, positions, &normals, &mut dihedrals);
-        let edges = c.edge_count() as f64;
-        let mean_edge_error = lengths
-            .iter()
-            .zip(self.lengths_a.iter().zip(&self.lengths_b))
-            .map(|(&l, (&a, &b))| {
-                let expected = geometry::vector::lerp_scalar(a, b, t);
-                (l - expected).abs() / expected
-            })
-            .sum::<f64>()
-            / edges;
-        let mean_dihedral_error = dihedrals
-            .iter()
-            .zip(self.dihedrals_a.iter().zip(&self.dihedrals_b))
-            .map(|(&l, (&a, &b))| angle_difference(lerp_angle(a, b, t), l).abs())
-            .sum::<f64>()
-            / edges;
-        let mut max_face_nonplanarity: f64 = 0.0;
-        for f in 0..c.face_count() {
-            max_face_nonplanarity = max_face_nonplanarity.max(geometry::face_nonplanarity(
-                c,
-                positions,
-                crate::mesh::FaceId::new(f),
-            ));
-        }
+        let mut values = vec![0.0; c.edge_count()];
+        geometry::edge_lengths(c, positions, &mut values);
+        let (mean_edge_error, max_edge_error) = mean_and_max(
+            values
+                .iter()
+                .zip(self.lengths_a.iter().zip(&self.lengths_b))
+                .map(|(&l, (&a, &b))| {
+                    let expected = lerp(a, b, t);
+                    (l - expected).abs() / expected
+                }),
+        );
+        geometry::dihedral_angles(c, positions, &normals, &mut values);
+        let (mean_dihedral_error, max_dihedral_error) = mean_and_max(
+            values
+                .iter()
+                .zip(self.dihedrals_a.iter().zip(&self.dihedrals_b))
+                .map(|(&l, (&a, &b))| angle_difference(lerp_angle(a, b, t), l).abs()),
+        );
+        let mut corners = vec![0.0; c.halfedge_count()];
+        geometry::interior_angles(c, positions, &normals, &mut corners);
+        let (mean_interior_angle_error, max_interior_angle_error) = mean_and_max(
+            corners
+                .iter()
+                .zip(self.interior_a.iter().zip(&self.interior_b))
+                .map(|(&x, (&a, &b))| (x - lerp(a, b, t)).abs()),
+        );
+        let max_face_nonplanarity = (0..c.face_count())
+            .map(|f| geometry::face_nonplanarity(c, positions, crate::mesh::FaceId::new(f)))
+            .fold(0.0, f64::max);
         FrameMetrics {
             t,
             volume,
-            volume_lerp: geometry::vector::lerp_scalar(self.volume_a, self.volume_b, t),
+            volume_lerp: lerp(self.volume_a, self.volume_b, t),
             area: geometry::surface_area(c, positions),
             mean_edge_error,
+            max_edge_error,
             mean_dihedral_error,
+            max_dihedral_error,
+            mean_interior_angle_error,
+            max_interior_angle_error,
             max_face_nonplanarity,
+            self_intersections: options
+                .self_intersections
+                .then(|| intersections::self_intersecting_face_pairs(c, positions)),
         }
     }
 
     /// Measures consecutive frames (`ts.len() × V` positions) in parallel.
-    pub fn measure_frames(&self, ts: &[f64], frames: &[Vec3]) -> Vec<FrameMetrics> {
+    pub fn measure_frames(
+        &self,
+        ts: &[f64],
+        frames: &[Vec3],
+        options: MeasureOptions,
+    ) -> Vec<FrameMetrics> {
         let v = self.connectivity.vertex_count();
         frames
             .par_chunks(v)
             .zip(ts.par_iter())
-            .map(|(frame, &t)| self.measure(t, frame))
+            .map(|(frame, &t)| self.measure(t, frame, options))
             .collect()
     }
+}
+
+fn mean_and_max(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut sum, mut max, mut n) = (0.0, 0.0f64, 0usize);
+    for x in values {
+        sum += x;
+        max = max.max(x);
+        n += 1;
+    }
+    (if n > 0 { sum / n as f64 } else { 0.0 }, max)
 }

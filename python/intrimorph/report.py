@@ -1,0 +1,315 @@
+"""Comparing methods on one pair: metrics for every method on the same t samples, CSV,
+plots of every metric against t, strips, and a self-contained HTML page (DESIGN.md §5).
+
+Also the criteria check of ch. 3.2: random rigid motions of the inputs and the identity,
+translation and rotation invariance errors of a method.
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import json
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .export import atomic_directory
+from .mesh import Mesh
+from .morph import Morph, frame_times
+
+Progress = Callable[[str, int, int], None]
+
+#: Metric keys with what they mean, in report order; "worst" says whether larger or
+#: further from 1 is worse.
+METRICS: dict[str, tuple[str, str]] = {
+    "volume_ratio": ("volume / lerp of the end volumes", "from_one"),
+    "volume": ("signed volume", "none"),
+    "area": ("surface area", "none"),
+    "mean_edge_error": ("mean relative edge-length error", "max"),
+    "max_edge_error": ("largest relative edge-length error", "max"),
+    "mean_dihedral_error": ("mean dihedral error (rad)", "max"),
+    "max_dihedral_error": ("largest dihedral error (rad)", "max"),
+    "mean_interior_angle_error": ("mean interior-angle error (rad)", "max"),
+    "max_interior_angle_error": ("largest interior-angle error (rad)", "max"),
+    "max_face_nonplanarity": ("largest face non-planarity", "max"),
+    "self_intersections": ("self-intersecting face pairs", "max"),
+    "closure_normal_mean": ("mean closure error of normals (rad)", "max"),
+    "closure_normal_max": ("largest closure error of normals (rad)", "max"),
+    "closure_vertex_mean": ("mean closure error of vertices (/ edge)", "max"),
+    "closure_vertex_max": ("largest closure error of vertices (/ edge)", "max"),
+}
+
+
+def worst(values: Sequence[float | None], kind: str) -> float | None:
+    """The worst of a metric's values over the frames (None when undefined)."""
+    present = [v for v in values if v is not None and math.isfinite(v)]
+    if not present or kind == "none":
+        return None
+    if kind == "from_one":
+        return max(present, key=lambda v: abs(v - 1.0))
+    return max(present)
+
+
+def compare(
+    a: Mesh,
+    b: Mesh,
+    methods: Sequence[str],
+    output: Path,
+    *,
+    frames: int = 11,
+    progress: Progress | None = None,
+    title: str | None = None,
+    up: str = "y",
+) -> dict[str, Any]:
+    """Runs every method on the same t samples and writes, atomically, ``metrics.json``,
+    ``metrics.csv``, ``plot_<metric>.png`` for each metric, ``strip_<method>.png``,
+    ``comparison.png`` (one row per method) and ``index.html``. Returns the document."""
+    from .render import render_strip
+
+    times = frame_times(frames)
+    strip_times = frame_times(6)
+    results: dict[str, list[dict[str, Any]]] = {}
+    strips = []
+    plan = None
+    for k, method in enumerate(methods):
+        plan = Morph(a, b, method=method)
+        positions = plan.frames(times)
+        results[method] = plan.metrics(times, positions, self_intersections=True, closure=True)
+        strips.append(plan.frames(strip_times))
+        if progress:
+            progress("methods", k + 1, len(methods))
+    assert plan is not None
+    table = {
+        method: {key: worst([f.get(key) for f in rows], kind) for key, (_, kind) in METRICS.items()}
+        for method, rows in results.items()
+    }
+    document: dict[str, Any] = {
+        "a": a.name,
+        "b": b.name,
+        "n_frames": frames,
+        "methods": list(methods),
+        "frames": results,
+        "worst": table,
+    }
+    with atomic_directory(output) as staging:
+        (staging / "metrics.json").write_text(
+            json.dumps(_jsonable(document), indent=2, allow_nan=False) + "\n"
+        )
+        _write_csv(staging / "metrics.csv", results)
+        plots = _plot_metrics(staging, results)
+        if progress:
+            progress("plots", 1, 1)
+        for method, strip in zip(methods, strips, strict=True):
+            render_strip(
+                staging / f"strip_{method}.png",
+                plan.a,
+                strip,
+                strip_times.tolist(),
+                title=f"{method}",
+                up=up,
+            )
+        render_strip(
+            staging / "comparison.png",
+            plan.a,
+            np.stack(strips),
+            strip_times.tolist(),
+            rows=list(methods),
+            title=title,
+            up=up,
+        )
+        if progress:
+            progress("strips", 1, 1)
+        (staging / "index.html").write_text(_html(document, plots, methods, title))
+    return document
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _write_csv(path: Path, results: dict[str, list[dict[str, Any]]]) -> None:
+    keys = ["t", *METRICS, "volume_lerp"]
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["method", *keys])
+        for method, rows in results.items():
+            for row in rows:
+                writer.writerow([method, *["" if row.get(k) is None else row.get(k) for k in keys]])
+
+
+def _plot_metrics(directory: Path, results: dict[str, list[dict[str, Any]]]) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = []
+    for key, (label, _) in METRICS.items():
+        if all(row.get(key) is None for rows in results.values() for row in rows):
+            continue
+        figure, axes = plt.subplots(figsize=(5, 3.2), dpi=100)
+        for method, rows in results.items():
+            ts = [r["t"] for r in rows if r.get(key) is not None]
+            values = [r[key] for r in rows if r.get(key) is not None]
+            if values:
+                axes.plot(ts, values, marker="o", markersize=3, label=method)
+        axes.set_xlabel("t")
+        axes.set_title(label, fontsize=10)
+        axes.grid(alpha=0.3)
+        axes.legend(fontsize=8)
+        figure.tight_layout()
+        name = f"plot_{key}.png"
+        figure.savefig(directory / name)
+        plt.close(figure)
+        names.append(name)
+    return names
+
+
+def _format(value: float | None) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, int) or float(value).is_integer() and abs(value) < 1e9:
+        return f"{value:g}"
+    return f"{value:.4g}"
+
+
+def _html(
+    document: dict[str, Any], plots: list[str], methods: Sequence[str], title: str | None
+) -> str:
+    heading = html.escape(title or f"{document['a']} → {document['b']}")
+    header = "".join(f"<th>{html.escape(m)}</th>" for m in methods)
+    rows = []
+    for key, (label, kind) in METRICS.items():
+        if kind == "none":
+            continue
+        cells = "".join(f"<td>{_format(document['worst'][m][key])}</td>" for m in methods)
+        rows.append(
+            f"<tr><th scope='row' title='{html.escape(key)}'>{html.escape(label)}</th>{cells}</tr>"
+        )
+    images = "\n".join(
+        f"<figure><img src='{html.escape(p)}' alt='{html.escape(p)}'></figure>" for p in plots
+    )
+    strips = "\n".join(
+        f"<figure><img src='strip_{html.escape(m)}.png' alt='strip {html.escape(m)}'>"
+        f"<figcaption>{html.escape(m)}</figcaption></figure>"
+        for m in methods
+    )
+    return f"""<!doctype html>
+<html lang="en"><head><meta charset="utf-8">
+<title>intrimorph compare — {heading}</title>
+<style>
+body {{ font: 14px/1.4 system-ui, sans-serif; margin: 1.5em; color: #222; }}
+table {{ border-collapse: collapse; margin: 1em 0; }}
+th, td {{ border: 1px solid #ccc; padding: 0.3em 0.7em; text-align: right; }}
+th[scope=row] {{ text-align: left; font-weight: normal; }}
+.plots {{ display: flex; flex-wrap: wrap; gap: 0.5em; }}
+figure {{ margin: 0.3em; }} img {{ max-width: 100%; }}
+</style></head>
+<body>
+<h1>{heading}</h1>
+<p>{document["n_frames"]} frames at t = k/{document["n_frames"] - 1}.
+A: {html.escape(document["a"])}; B: {html.escape(document["b"])}.</p>
+<h2>Worst value of each metric over the frames</h2>
+<table id="worst"><thead><tr><th>metric</th>{header}</tr></thead>
+<tbody>{"".join(rows)}</tbody></table>
+<h2>In-betweens</h2>
+<figure><img src="comparison.png" alt="comparison"></figure>
+{strips}
+<h2>Metrics against t</h2>
+<div class="plots">{images}</div>
+<p>Data: <a href="metrics.json">metrics.json</a>, <a href="metrics.csv">metrics.csv</a>.</p>
+</body></html>
+"""
+
+
+# ---- the criteria check (ch. 3.2) -------------------------------------------------------
+
+
+def random_rotation(rng: np.random.Generator) -> npt.NDArray[np.float64]:
+    """A uniformly random rotation matrix (3, 3)."""
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def rigid_alignment_error(moving: npt.NDArray[np.float64], fixed: npt.NDArray[np.float64]) -> float:
+    """Largest distance after the best rigid motion of ``moving`` onto ``fixed``
+    (Kabsch)."""
+    mc, fc = moving.mean(axis=0), fixed.mean(axis=0)
+    u, _, vt = np.linalg.svd((moving - mc).T @ (fixed - fc))
+    d = np.sign(np.linalg.det(u @ vt)) or 1.0
+    rotation = (u @ np.diag([1.0, 1.0, d]) @ vt).T
+    return float(np.abs((moving - mc) @ rotation.T + fc - fixed).max())
+
+
+def check(
+    a: Mesh,
+    b: Mesh,
+    method: str,
+    *,
+    trials: int = 5,
+    times: Sequence[float] = (0.25, 0.5, 0.75),
+    seed: int = 0,
+    progress: Progress | None = None,
+) -> dict[str, float]:
+    """The criteria errors of ``method`` on (A, B), relative to the bounding-box diagonal
+    of both inputs, the largest over ``trials`` random rigid motions (half turns
+    included) and ``times``: ``identity`` (A → A against A), ``translation`` and
+    ``rotation`` (moving the inputs moves the in-between rigidly)."""
+    rng = np.random.default_rng(seed)
+    both = np.vstack([a.positions, b.positions])
+    scale = float(np.linalg.norm(both.max(axis=0) - both.min(axis=0))) or 1.0
+    ts = np.asarray(times, dtype=np.float64)
+    reference = Morph(a, b, method=method).frames(ts)
+    identity = Morph(a, a, method=method).frames(ts)
+    errors = {
+        "identity": float(np.abs(identity - a.positions).max()) / scale,
+        "translation": 0.0,
+        "rotation": 0.0,
+    }
+    for trial in range(trials):
+        xa, xb = rng.normal(size=3) * scale, rng.normal(size=3) * scale
+        moved = Morph(
+            a.with_positions(a.positions + xa), b.with_positions(b.positions + xb), method=method
+        ).frames(ts)
+        shift = (1 - ts)[:, None, None] * xa + ts[:, None, None] * xb
+        errors["translation"] = max(
+            errors["translation"], float(np.abs(moved - shift - reference).max()) / scale
+        )
+        if trial % 2:
+            from .examples import rotation
+
+            ra = rotation(rng.normal(size=3).tolist(), np.pi)
+            rb = rotation(rng.normal(size=3).tolist(), np.pi)
+        else:
+            ra, rb = random_rotation(rng), random_rotation(rng)
+        turned = Morph(
+            a.with_positions(a.positions @ ra.T),
+            b.with_positions(b.positions @ rb.T),
+            method=method,
+        ).frames(ts)
+        for k in range(len(ts)):
+            errors["rotation"] = max(
+                errors["rotation"], rigid_alignment_error(turned[k], reference[k]) / scale
+            )
+        if progress:
+            progress("trials", trial + 1, trials)
+    return errors
