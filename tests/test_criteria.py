@@ -23,7 +23,7 @@ from conftest import (
     random_star_mesh,
 )
 
-INTRINSIC_METHODS = ["two-phase", "two-phase-frames"]
+INTRINSIC_METHODS = ["two-phase", "two-phase-frames", "intrinsic"]
 TIMES = [0.13, 0.5, 0.81]
 
 
@@ -185,6 +185,47 @@ def test_translation_and_rotation_invariant(method: str) -> None:
             shift = (1 - t) * xa + t * xb
             error = np.abs(translated[i] - shift - reference[i]).max()
             assert error <= 1e-9 * scale, f"{name} translated, t={t}: {error:.3e}"
+
+
+def relabelled(mesh: im.Mesh, vertex_order: np.ndarray, face_order: np.ndarray) -> im.Mesh:
+    """The same surface with vertex k moved to position k of ``vertex_order``'s inverse and
+    faces listed in ``face_order``, each starting at a different corner."""
+    inverse = np.empty_like(vertex_order)
+    inverse[vertex_order] = np.arange(len(vertex_order))
+    all_faces = mesh.faces
+    faces = [all_faces[f] for f in face_order]
+    faces = [
+        [int(inverse[v]) for v in f[k % len(f) :] + f[: k % len(f)]] for k, f in enumerate(faces)
+    ]
+    return im.Mesh.from_faces(mesh.positions[vertex_order], faces, name=mesh.name)
+
+
+@pytest.mark.parametrize("name", ["cheburashka"])
+def test_intrinsic_is_independent_of_labels(name: str) -> None:
+    """Relabelling the vertices and faces of both inputs by one random permutation gives
+    the same in-betweens (relabelled) for `intrinsic`; `two-phase` changes."""
+    from conftest import data_file
+
+    if name == "figure":
+        example = im.load_example("figure")
+        a, b = example.a, example.b
+    else:
+        a = im.load(data_file("cheburashka-poses", "cheburashka.obj"))
+        b = im.load(data_file("cheburashka-poses", "cheburashka__cheburashka-01.obj"))
+    rng = np.random.default_rng(5)
+    vertex_order = rng.permutation(a.vertex_count)
+    face_order = rng.permutation(a.face_count)
+    a2, b2 = relabelled(a, vertex_order, face_order), relabelled(b, vertex_order, face_order)
+    scale = diagonal(np.vstack([a.positions, b.positions]))
+    changes = {}
+    for method in ("intrinsic", "two-phase"):
+        original = plan(a, b, method).frames(TIMES)
+        again = plan(a2, b2, method).frames(TIMES)
+        changes[method] = float(np.abs(again - original[:, vertex_order]).max()) / scale
+    assert changes["intrinsic"] <= 1e-9, changes
+    print(f"relabelling changes (relative): {changes}")
+    if name == "cheburashka":
+        assert changes["two-phase"] > 1e-3, "the thesis's propagation depends on the order"
 
 
 def test_linear_is_not_rotation_invariant() -> None:

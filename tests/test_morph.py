@@ -52,7 +52,7 @@ def test_linear_endpoints_are_the_inputs_bit_for_bit(rng: np.random.Generator) -
 def test_linear_is_identity_preserving(rng: np.random.Generator) -> None:
     points, faces = random_star_mesh(rng)
     a = im.Mesh.from_faces(points, faces)
-    frames = im.Morph(a, a).frames(np.linspace(0, 1, 7))
+    frames = im.Morph(a, a, method="linear").frames(np.linspace(0, 1, 7))
     assert all(np.array_equal(f, a.positions) for f in frames)
 
 
@@ -60,7 +60,7 @@ def test_parallel_frames_equal_single_evaluations(rng: np.random.Generator) -> N
     points, faces = random_star_mesh(rng, 200)
     a = im.Mesh.from_faces(points, faces)
     b = a.with_positions(points * 1.5)
-    morph = im.Morph(a, b)
+    morph = im.Morph(a, b, method="linear")
     times = rng.uniform(size=64)
     frames = morph.frames(times)
     for t, frame in zip(times, frames, strict=True):
@@ -69,7 +69,7 @@ def test_parallel_frames_equal_single_evaluations(rng: np.random.Generator) -> N
 
 def test_linear_turns_the_thesis_tetrahedra_inside_out() -> None:
     example = im.load_example("tetrahedra")
-    metrics = im.Morph(example.a, example.b).metrics(np.linspace(0, 1, 101))
+    metrics = im.Morph(example.a, example.b, method="linear").metrics(np.linspace(0, 1, 101))
     volumes = np.array([m["volume"] for m in metrics])
     assert volumes.min() <= 0, "the linear path must invert the turned tetrahedron"
     assert volumes[0] == pytest.approx(example.a.volume)
@@ -79,7 +79,7 @@ def test_linear_turns_the_thesis_tetrahedra_inside_out() -> None:
 def test_metrics_against_hand_computed_values() -> None:
     a = im.Mesh.from_faces(CUBE_POSITIONS, CUBE_FACES)
     b = a.with_positions(CUBE_POSITIONS * 3.0)
-    m = im.Morph(a, b).metrics([0.5])[0]
+    m = im.Morph(a, b, method="linear").metrics([0.5])[0]
     assert METRIC_KEYS <= set(m)
     assert m["volume"] == pytest.approx(8.0)  # edge 2
     assert m["volume_lerp"] == pytest.approx(14.0)  # (1 + 27) / 2
@@ -96,7 +96,7 @@ def test_edge_error_of_a_twisted_box() -> None:
     twisted = CUBE_POSITIONS.copy()
     twisted[4:, :2] = (twisted[4:, :2] - 0.5) @ np.array([[0.0, -1.0], [1.0, 0.0]]).T + 0.5
     b = a.with_positions(twisted)
-    metrics = im.Morph(a, b, triangulate="none").metrics([0.0, 0.5, 1.0])
+    metrics = im.Morph(a, b, triangulate="none", method="linear").metrics([0.0, 0.5, 1.0])
     assert metrics[0]["mean_edge_error"] == 0.0 and metrics[2]["mean_edge_error"] == 0.0
     side_lerp = (1 + np.sqrt(2)) / 2
     top_error = 1 - 1 / np.sqrt(2)
@@ -183,7 +183,8 @@ def test_morph_cli_on_cheburashka(tmp_path: Path) -> None:
     assert sum(len(g.vertices) for g in scene.geometry.values()) == mesh_a.vertex_count
     assert len(im.load_poses(out / "morph.glb")) == 12
     document = json.loads((out / "metrics.json").read_text())
-    assert document["method"] == "linear" and document["n_frames"] == 11
+    assert document["method"] == im.DEFAULT_METHOD == "intrinsic"
+    assert document["n_frames"] == 11
     assert len(document["frames"]) == 11
     for k, frame in enumerate(document["frames"]):
         assert METRIC_KEYS <= set(frame)
@@ -191,7 +192,7 @@ def test_morph_cli_on_cheburashka(tmp_path: Path) -> None:
         assert all(np.isfinite(v) for v in frame.values())
     assert document["frames"][0]["mean_edge_error"] == 0.0
     assert document["frames"][-1]["mean_edge_error"] == 0.0
-    assert document["frames"][5]["mean_edge_error"] > 0
+    assert 0 < document["frames"][5]["mean_edge_error"] < 0.01
     assert document["frames"][0]["volume"] == pytest.approx(mesh_a.volume, rel=1e-12)
 
 

@@ -50,7 +50,7 @@ def test_bent_prism_dihedral_and_angle_errors() -> None:
     h1, h2, t = 0.5, 3.0, 0.5
     a = im.Mesh.from_faces(*prism(h1))
     b = a.with_positions(prism(h2)[0])
-    metrics = im.Morph(a, b).metrics([t])[0]
+    metrics = im.Morph(a, b, method="linear").metrics([t])[0]
 
     def bends(h: float) -> tuple[float, float]:
         apex = 2 * np.arctan(1.0 / h)  # interior angle at the apex
@@ -76,7 +76,7 @@ def test_bent_prism_dihedral_and_angle_errors() -> None:
 def test_scaled_cube_volume_ratio() -> None:
     a = im.Mesh.from_faces(CUBE_POSITIONS, CUBE_FACES)
     b = a.with_positions(CUBE_POSITIONS * 2.0)
-    for m in im.Morph(a, b).metrics([0.0, 0.25, 1.0]):
+    for m in im.Morph(a, b, method="linear").metrics([0.0, 0.25, 1.0]):
         side = 1 + m["t"]
         assert m["volume_ratio"] == pytest.approx(side**3 / (1 + 7 * m["t"]), rel=1e-12)
 
@@ -86,7 +86,7 @@ def test_tilted_cube_face_non_planarity() -> None:
     tilted = CUBE_POSITIONS.copy()
     tilted[6, 2] = 1.2
     b = a.with_positions(tilted)
-    m = im.Morph(a, b, triangulate="none").metrics([1.0])[0]
+    m = im.Morph(a, b, triangulate="none", method="linear").metrics([1.0])[0]
     assert m["max_face_nonplanarity"] == pytest.approx(
         0.049507377148833756 / np.sqrt(2.04), rel=1e-9
     )
@@ -193,7 +193,7 @@ def test_smpl_template_self_intersections_are_real() -> None:
 
 def test_linear_tetrahedra_report_the_inversion() -> None:
     example = im.load_example("tetrahedra")
-    metrics = im.Morph(example.a, example.b).metrics(
+    metrics = im.Morph(example.a, example.b, method="linear").metrics(
         np.linspace(0, 1, 101), self_intersections=True
     )
     assert min(m["volume"] for m in metrics) <= 0
@@ -208,7 +208,7 @@ def test_closure_error_is_zero_for_identity_and_reported_only_by_averaging_metho
         assert same["closure_normal_max"] < 1e-12 and same["closure_vertex_max"] < 1e-12
         moved = im.Morph(example.a, example.b, method=method).metrics([0.5], closure=True)[0]
         assert moved["closure_normal_max"] > 1e-6 and moved["closure_vertex_mean"] > 0
-    linear = im.Morph(example.a, example.b).metrics([0.5], closure=True)[0]
+    linear = im.Morph(example.a, example.b, method="linear").metrics([0.5], closure=True)[0]
     assert linear["closure_normal_mean"] is None
 
 

@@ -19,7 +19,9 @@ from .mesh import PLANARITY_TOLERANCE, FloatArray, Mesh, TriangulateMode
 
 #: Names of the interpolation methods, in the order they are documented.
 METHODS: tuple[str, ...] = tuple(_core.methods())
-DEFAULT_METHOD = "linear"
+#: The product's default: order-independent reconstruction from the interpolated
+#: intrinsic parameters (DESIGN.md §4.7).
+DEFAULT_METHOD = "intrinsic"
 
 
 def frame_times(count: int) -> FloatArray:

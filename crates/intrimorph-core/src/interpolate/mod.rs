@@ -6,6 +6,7 @@
 mod linear;
 mod propagation;
 mod two_phase;
+mod vertex_solve;
 
 pub use linear::LinearPlan;
 pub use two_phase::{TwoPhaseForm, TwoPhasePlan};
@@ -27,16 +28,25 @@ pub enum Method {
     TwoPhase,
     /// The same propagation carrying a full frame per face (DESIGN.md §4.2).
     TwoPhaseFrames,
+    /// Order-independent reconstruction from the interpolated parameters
+    /// (DESIGN.md §4.7): tree frames, vertices by a global least squares.
+    Intrinsic,
 }
 
 impl Method {
-    pub const ALL: &'static [Method] = &[Method::Linear, Method::TwoPhase, Method::TwoPhaseFrames];
+    pub const ALL: &'static [Method] = &[
+        Method::Linear,
+        Method::TwoPhase,
+        Method::TwoPhaseFrames,
+        Method::Intrinsic,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
             Method::Linear => "linear",
             Method::TwoPhase => "two-phase",
             Method::TwoPhaseFrames => "two-phase-frames",
+            Method::Intrinsic => "intrinsic",
         }
     }
 }
@@ -154,6 +164,7 @@ pub fn plan(method: Method, pair: &MorphPair) -> Box<dyn Interpolator> {
         Method::Linear => Box::new(LinearPlan::new(pair)),
         Method::TwoPhase => Box::new(TwoPhasePlan::new(pair, TwoPhaseForm::Thesis)),
         Method::TwoPhaseFrames => Box::new(TwoPhasePlan::new(pair, TwoPhaseForm::Frames)),
+        Method::Intrinsic => Box::new(TwoPhasePlan::new(pair, TwoPhaseForm::Intrinsic)),
     }
 }
 

@@ -42,6 +42,7 @@
 //! t = 1 the inputs are returned exactly.
 
 use super::propagation::{breadth_first, Propagation};
+use super::vertex_solve::VertexSolve;
 use super::{Closure, Interpolator, Method, MorphPair, Workspace};
 use crate::geometry::rotation::{rotate, rotate_by, rotate_perpendicular, FrameMotion, Matrix3};
 use crate::geometry::vector::{
@@ -57,6 +58,11 @@ use std::sync::Arc;
 pub enum TwoPhaseForm {
     Thesis,
     Frames,
+    /// Beyond the thesis (DESIGN.md §4.7): frames along a minimum spanning
+    /// tree of the face graph (edge cost: the dihedral angle's change from A
+    /// to B), all vertices at once in least squares, orientation fixed by the
+    /// interpolated best rotation from A.
+    Intrinsic,
 }
 
 // ---- topology of the propagation (found once, by element id) -------------------
@@ -247,7 +253,31 @@ struct FrameVertexSteps {
     length: Stream,
 }
 
+/// Per edge, the two predictions of its vector, one from each face's frame.
+#[derive(Debug, Clone, Default)]
+struct EdgeSteps {
+    /// Face slots of the edge's first half-edge (u → v) and of its twin.
+    face_h: Vec<u32>,
+    face_g: Vec<u32>,
+    turn_h: Stream,
+    turn_g: Stream,
+    length: Stream,
+}
+
+/// Fixes the in-between's orientation without reference to labels: its best
+/// rotation from A (Kabsch) is the fraction t of A's best rotation to B.
+struct Orientation {
+    centered_a: Vec<Vec3>,
+    motion: FrameMotion,
+}
+
 enum Phases {
+    Intrinsic {
+        faces: FrameFaceSteps,
+        edges: EdgeSteps,
+        solve: Box<VertexSolve>,
+        orientation: Orientation,
+    },
     Thesis {
         faces: ThesisFaceSteps,
         vertices: ThesisVertexSteps,
@@ -292,6 +322,9 @@ struct Scratch {
     value: [Vec<f64>; 2],
     /// Collected only by [`Interpolator::closure`].
     closure: Option<ClosureAccumulator>,
+    /// The intrinsic form's edge vectors and right-hand side.
+    edge_vectors: Vec<Vec3>,
+    rhs: Option<faer::Mat<f64>>,
 }
 
 impl Scratch {
@@ -306,6 +339,8 @@ impl Scratch {
             sin: [buffer(), buffer(), buffer()],
             value: [buffer(), buffer()],
             closure: None,
+            edge_vectors: Vec::new(),
+            rhs: None,
         }
     }
 
@@ -355,6 +390,27 @@ impl TwoPhasePlan {
                 let (faces, face_slot) = thesis_face_steps(c, &parameters, start, &faces);
                 let vertices = thesis_vertex_steps(&parameters, &[v0, v1], &vertices, &face_slot);
                 Phases::Thesis { faces, vertices }
+            }
+            TwoPhaseForm::Intrinsic => {
+                let tree = spanning_tree(c, &parameters);
+                let faces = breadth_first(
+                    c.face_count(),
+                    &[f0],
+                    |a, out| tree_neighbours(c, &tree, a, out),
+                    |a, done, out| {
+                        frame_face_links(c, a, done, out);
+                        out.retain(|link| tree[link.edge as usize]);
+                    },
+                );
+                let (faces, face_slot) = frame_face_steps(&parameters, &[f0], &faces);
+                let edges = edge_steps(c, &parameters, &face_slot);
+                let orientation = Orientation::new(pair.a.positions(), pair.b.positions());
+                Phases::Intrinsic {
+                    faces,
+                    edges,
+                    solve: Box::new(VertexSolve::new(c)),
+                    orientation,
+                }
             }
             TwoPhaseForm::Frames => {
                 let faces = breadth_first(
@@ -584,6 +640,7 @@ impl TwoPhasePlan {
                 self.frames(t, faces, scratch);
                 self.frame_vertices(t, vertices, scratch);
             }
+            Phases::Intrinsic { faces, .. } => self.frames(t, faces, scratch),
         }
     }
 
@@ -591,7 +648,46 @@ impl TwoPhasePlan {
         match &self.phases {
             Phases::Thesis { vertices, .. } => &vertices.schedule,
             Phases::Frames { vertices, .. } => &vertices.schedule,
+            Phases::Intrinsic { .. } => {
+                unreachable!("the intrinsic form places vertices by solving")
+            }
         }
+    }
+
+    /// The intrinsic form after its frames: edge vectors from both faces'
+    /// frames, the global solve, then orientation and placement.
+    fn solve_vertices(
+        &self,
+        t: f64,
+        edges: &EdgeSteps,
+        solve: &VertexSolve,
+        orientation: &Orientation,
+        scratch: &mut Scratch,
+        out: &mut [Vec3],
+    ) {
+        scratch.trig(0, &edges.turn_h, t);
+        scratch.trig(1, &edges.turn_g, t);
+        let n = edges.length.len();
+        edges.length.at(t, &mut scratch.value[0][..n]);
+        let Scratch {
+            normals,
+            directions,
+            cos,
+            sin,
+            value,
+            edge_vectors,
+            rhs,
+            ..
+        } = scratch;
+        for (e, d) in edge_vectors.iter_mut().enumerate() {
+            let (f, g) = (edges.face_h[e] as usize, edges.face_g[e] as usize);
+            let along_h = rotate_perpendicular(normals[f], cos[0][e], sin[0][e], directions[f]);
+            let along_g = rotate_perpendicular(normals[g], cos[1][e], sin[1][e], directions[g]);
+            *d = scale(sub(along_h, along_g), 0.5 * value[0][e]);
+        }
+        let rhs = rhs.as_mut().expect("a workspace made by this plan");
+        solve.solve(edge_vectors, rhs, out);
+        orientation.apply(t, out);
     }
 }
 
@@ -723,6 +819,7 @@ impl Interpolator for TwoPhasePlan {
         match self.form {
             TwoPhaseForm::Thesis => Method::TwoPhase,
             TwoPhaseForm::Frames => Method::TwoPhaseFrames,
+            TwoPhaseForm::Intrinsic => Method::Intrinsic,
         }
     }
 
@@ -735,11 +832,24 @@ impl Interpolator for TwoPhasePlan {
         let steps = match &self.phases {
             Phases::Thesis { faces, vertices } => faces.b.len().max(vertices.b.len()),
             Phases::Frames { faces, vertices } => faces.b.len().max(vertices.b.len()),
+            Phases::Intrinsic { faces, solve, .. } => {
+                let mut scratch = Scratch::new(
+                    c.face_count(),
+                    c.vertex_count(),
+                    faces.b.len().max(c.edge_count()),
+                );
+                scratch.edge_vectors = vec![[0.0; 3]; c.edge_count()];
+                scratch.rhs = Some(solve.rhs());
+                return Box::new(scratch);
+            }
         };
         Box::new(Scratch::new(c.face_count(), c.vertex_count(), steps))
     }
 
     fn closure(&self, t: f64) -> Option<Closure> {
+        if self.form == TwoPhaseForm::Intrinsic {
+            return None; // one candidate per face and a solve: nothing to spread
+        }
         let mut workspace = self.workspace();
         let scratch = workspace.downcast_mut::<Scratch>()?;
         scratch.closure = Some(ClosureAccumulator::default());
@@ -768,8 +878,18 @@ impl Interpolator for TwoPhasePlan {
             .downcast_mut::<Scratch>()
             .expect("a workspace made by this plan");
         self.propagate(t, scratch);
-        for (slot, &v) in self.vertex_schedule().element.iter().enumerate() {
-            out[v as usize] = scratch.positions[slot];
+        if let Phases::Intrinsic {
+            edges,
+            solve,
+            orientation,
+            ..
+        } = &self.phases
+        {
+            self.solve_vertices(t, edges, solve, orientation, scratch, out);
+        } else {
+            for (slot, &v) in self.vertex_schedule().element.iter().enumerate() {
+                out[v as usize] = scratch.positions[slot];
+            }
         }
         let (_, centroid) = geometry::volume_and_centroid(&self.connectivity, out);
         let shift = sub(lerp(self.centroid_a, self.centroid_b, t), centroid);
@@ -1067,6 +1187,128 @@ fn frame_vertex_links(c: &Connectivity, a: u32, done: &[bool], out: &mut Vec<Ver
                 sign: 1.0,
                 edge: c.edge(prev).0,
             });
+        }
+    }
+}
+
+/// A minimum spanning tree of the face graph (Kruskal): edge cost is the
+/// size of the dihedral angle's change from A to B, ties to the lower edge
+/// index. Returns whether each edge is in the tree.
+fn spanning_tree(c: &Connectivity, p: &PairParameters) -> Vec<bool> {
+    let mut order: Vec<u32> = (0..c.edge_count() as u32).collect();
+    let cost = |e: u32| p.dihedral_change()[e as usize].abs();
+    order.sort_by(|&x, &y| cost(x).total_cmp(&cost(y)).then(x.cmp(&y)));
+    let mut parent: Vec<u32> = (0..c.face_count() as u32).collect();
+    fn root(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            let up = parent[parent[x as usize] as usize];
+            parent[x as usize] = up;
+            x = up;
+        }
+        x
+    }
+    let mut tree = vec![false; c.edge_count()];
+    for e in order {
+        let h = c.edge_halfedge(EdgeId(e));
+        let (a, b) = (c.face(h).0, c.face(c.twin(h)).0);
+        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+        if ra != rb {
+            parent[ra as usize] = rb;
+            tree[e as usize] = true;
+        }
+    }
+    tree
+}
+
+fn tree_neighbours(c: &Connectivity, tree: &[bool], a: u32, out: &mut Vec<u32>) {
+    for h in c.face_range(FaceId(a)) {
+        let h = HalfedgeId::new(h);
+        if tree[c.edge(h).index()] {
+            out.push(c.face(c.twin(h)).0);
+        }
+    }
+}
+
+fn edge_steps(c: &Connectivity, p: &PairParameters, face_slot: &[u32]) -> EdgeSteps {
+    let n = c.edge_count();
+    let mut steps = EdgeSteps {
+        face_h: Vec::with_capacity(n),
+        face_g: Vec::with_capacity(n),
+        turn_h: Stream::with_capacity(n),
+        turn_g: Stream::with_capacity(n),
+        length: Stream::with_capacity(n),
+    };
+    for e in 0..n {
+        let h = c.edge_halfedge(EdgeId::new(e));
+        let g = c.twin(h);
+        steps.face_h.push(face_slot[c.face(h).index()]);
+        steps.face_g.push(face_slot[c.face(g).index()]);
+        steps
+            .turn_h
+            .push(p.a.turning_angle[h.index()], p.b.turning_angle[h.index()]);
+        steps
+            .turn_g
+            .push(p.a.turning_angle[g.index()], p.b.turning_angle[g.index()]);
+        steps.length.push(p.a.edge_length[e], p.b.edge_length[e]);
+    }
+    steps
+}
+
+fn centered(points: &[Vec3]) -> (Vec<Vec3>, Vec3) {
+    let mut mean = [0.0; 3];
+    for p in points {
+        mean = add(mean, *p);
+    }
+    let mean = scale(mean, 1.0 / points.len().max(1) as f64);
+    (points.iter().map(|&p| sub(p, mean)).collect(), mean)
+}
+
+/// The rotation R minimising Σ |R a_i − m_i|² (Kabsch), as columns.
+fn best_rotation(a: &[Vec3], m: &[Vec3]) -> Matrix3 {
+    let h = faer::Mat::<f64>::from_fn(3, 3, |i, j| {
+        a.iter().zip(m).map(|(p, q)| p[i] * q[j]).sum::<f64>()
+    });
+    let svd = h.svd().expect("the SVD of a 3 × 3 matrix");
+    let (u, v) = (svd.U(), svd.V());
+    let mut r = [[0.0; 3]; 3]; // r[col][row]
+    let det = |x: faer::MatRef<'_, f64>| {
+        x[(0, 0)] * (x[(1, 1)] * x[(2, 2)] - x[(1, 2)] * x[(2, 1)])
+            - x[(0, 1)] * (x[(1, 0)] * x[(2, 2)] - x[(1, 2)] * x[(2, 0)])
+            + x[(0, 2)] * (x[(1, 0)] * x[(2, 1)] - x[(1, 1)] * x[(2, 0)])
+    };
+    let d = if det(u) * det(v) < 0.0 { -1.0 } else { 1.0 };
+    for (col, column) in r.iter_mut().enumerate() {
+        for (row, entry) in column.iter_mut().enumerate() {
+            // R = V diag(1, 1, d) Uᵀ
+            *entry = (0..3)
+                .map(|k| v[(row, k)] * if k == 2 { d } else { 1.0 } * u[(col, k)])
+                .sum();
+        }
+    }
+    r
+}
+
+impl Orientation {
+    fn new(a: &[Vec3], b: &[Vec3]) -> Orientation {
+        let (centered_a, _) = centered(a);
+        let (centered_b, _) = centered(b);
+        let q = best_rotation(&centered_a, &centered_b);
+        let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        Orientation {
+            motion: FrameMotion::between(&identity, &q),
+            centered_a,
+        }
+    }
+
+    /// Turns `out` (any position) so that its best rotation from A is the
+    /// fraction t of A's best rotation to B.
+    fn apply(&self, t: f64, out: &mut [Vec3]) {
+        let (m, _) = centered(out);
+        let r = best_rotation(&self.centered_a, &m);
+        for (p, q) in out.iter_mut().zip(&m) {
+            // Rᵀ q, then K(t).
+            let back = [dot(r[0], *q), dot(r[1], *q), dot(r[2], *q)];
+            *p = self.motion.apply(t, back);
         }
     }
 }

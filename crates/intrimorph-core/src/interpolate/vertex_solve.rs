@@ -1,0 +1,113 @@
+//! All vertex positions at once, in least squares, from per-edge vectors
+//! (DESIGN.md §4.7): minimise Σ_e |x_v − x_u − d_e|² over the edges e = (u, v).
+//! The normal equations' matrix is the graph Laplacian, which does not depend
+//! on t: it is factored once in the plan (faer's sparse Cholesky) and each
+//! frame only back-substitutes. The Laplacian is singular along translations;
+//! one vertex is held at the origin (the others follow, and the caller places
+//! the whole shape), which leaves the differences — the shape — independent of
+//! which vertex that is.
+
+use crate::geometry::vector::Vec3;
+use crate::mesh::{Connectivity, EdgeId};
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Mat, Side};
+
+pub struct VertexSolve {
+    /// The two vertices (origin, target) of every edge's first half-edge.
+    ends: Vec<[u32; 2]>,
+    llt: Llt<usize, f64>,
+    /// Row of each vertex in the reduced system (`usize::MAX` for the held one).
+    row: Vec<usize>,
+    held: usize,
+}
+
+impl VertexSolve {
+    pub fn new(c: &Connectivity) -> VertexSolve {
+        let held = 0;
+        let mut row = vec![usize::MAX; c.vertex_count()];
+        let mut next = 0;
+        for (v, r) in row.iter_mut().enumerate() {
+            if v != held {
+                *r = next;
+                next += 1;
+            }
+        }
+        let ends: Vec<[u32; 2]> = (0..c.edge_count())
+            .map(|e| {
+                let (u, v) = c.edge_vertices(EdgeId::new(e));
+                [u.0, v.0]
+            })
+            .collect();
+        let mut triplets = Vec::with_capacity(3 * ends.len());
+        let mut degree = vec![0.0; next];
+        for &[u, v] in &ends {
+            let (ru, rv) = (row[u as usize], row[v as usize]);
+            if ru != usize::MAX {
+                degree[ru] += 1.0;
+            }
+            if rv != usize::MAX {
+                degree[rv] += 1.0;
+            }
+            if ru != usize::MAX && rv != usize::MAX {
+                // Lower triangle only: the factorisation reads one side.
+                triplets.push(Triplet::new(ru.max(rv), ru.min(rv), -1.0));
+            }
+        }
+        triplets.extend(
+            degree
+                .iter()
+                .enumerate()
+                .map(|(r, &d)| Triplet::new(r, r, d)),
+        );
+        let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(next, next, &triplets)
+            .expect("a Laplacian is a valid sparse matrix");
+        let symbolic = SymbolicLlt::try_new(matrix.symbolic(), Side::Lower)
+            .expect("symbolic Cholesky of a Laplacian");
+        let llt = Llt::try_new_with_symbolic(symbolic, matrix.as_ref(), Side::Lower)
+            .expect("a connected mesh's reduced Laplacian is positive definite");
+        VertexSolve {
+            ends,
+            llt,
+            row,
+            held,
+        }
+    }
+
+    /// A right-hand side for [`VertexSolve::solve`]: (V − 1) × 3.
+    pub fn rhs(&self) -> Mat<f64> {
+        Mat::zeros(self.row.len() - 1, 3)
+    }
+
+    /// Positions whose edge vectors best match `edge_vectors` (one per edge,
+    /// from the edge's first vertex to its second), with the held vertex at
+    /// the origin. `rhs` is scratch from [`VertexSolve::rhs`].
+    pub fn solve(&self, edge_vectors: &[Vec3], rhs: &mut Mat<f64>, out: &mut [Vec3]) {
+        for j in 0..3 {
+            for i in 0..rhs.nrows() {
+                rhs[(i, j)] = 0.0;
+            }
+        }
+        for (&[u, v], d) in self.ends.iter().zip(edge_vectors) {
+            let (ru, rv) = (self.row[u as usize], self.row[v as usize]);
+            for k in 0..3 {
+                if rv != usize::MAX {
+                    rhs[(rv, k)] += d[k];
+                }
+                if ru != usize::MAX {
+                    rhs[(ru, k)] -= d[k];
+                }
+            }
+        }
+        self.llt.solve_in_place(rhs.as_mut());
+        for (v, p) in out.iter_mut().enumerate() {
+            let r = self.row[v];
+            *p = if v == self.held {
+                [0.0; 3]
+            } else {
+                [rhs[(r, 0)], rhs[(r, 1)], rhs[(r, 2)]]
+            };
+        }
+    }
+}
