@@ -100,7 +100,7 @@ def meshes(max_faces: int):  # noqa: ANN201
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--methods", default="two-phase,two-phase-frames")
+    parser.add_argument("--methods", default="two-phase,two-phase-frames,intrinsic")
     parser.add_argument("--max-faces", type=int, default=1_600_000)
     parser.add_argument("--repeats", type=int, default=9)
     parser.add_argument(
