@@ -323,7 +323,7 @@ def test_check_cli(tmp_path: Path) -> None:
     a, b = tmp_path / "a.obj", tmp_path / "b.obj"
     im.save(example.a, a)
     im.save(example.b, b)
-    good = run("check", str(a), str(b), "--method", "two-phase-frames", "--trials", "3")
+    good = run("check", str(a), str(b), "--trials", "3")  # the default method, intrinsic
     assert good.returncode == 0, good.stdout + good.stderr
     values = {line.split()[0]: float(line.split()[1]) for line in good.stdout.splitlines()[1:]}
     assert set(values) == {"identity", "translation", "rotation"}
