@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from intrimorph.report import random_rotation  # noqa: F401  (shared with the tests)
+
 REPO = Path(__file__).resolve().parent.parent
 DATA = Path(os.environ.get("INTRIMORPH_TEST_DATA", REPO.parent / "shared" / "data"))
 
@@ -51,19 +53,6 @@ def write_obj(path: Path, positions: np.ndarray, faces: list[list[int]]) -> Path
     lines += ["f " + " ".join(str(i + 1) for i in face) for face in faces]
     path.write_text("\n".join(lines) + "\n")
     return path
-
-
-def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    q = rng.normal(size=4)
-    q /= np.linalg.norm(q)
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def random_convex_mesh(

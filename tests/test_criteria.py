@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import intrimorph as im
+from intrimorph.report import rigid_alignment_error
 
 from conftest import (
     CUBE_FACES,
@@ -115,16 +116,6 @@ PAIRS = list(mesh_pairs())
 
 def diagonal(points: np.ndarray) -> float:
     return float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
-
-
-def rigid_alignment_error(moving: np.ndarray, fixed: np.ndarray) -> float:
-    """Largest distance after the optimal rigid motion of ``moving`` onto ``fixed``."""
-    mc, fc = moving.mean(axis=0), fixed.mean(axis=0)
-    u, _, vt = np.linalg.svd((moving - mc).T @ (fixed - fc))
-    d = np.sign(np.linalg.det(u @ vt))
-    rotation = (u @ np.diag([1, 1, d]) @ vt).T
-    aligned = (moving - mc) @ rotation.T + fc
-    return float(np.abs(aligned - fixed).max())
 
 
 def plan(a: im.Mesh, b: im.Mesh, method: str) -> im.Morph:
