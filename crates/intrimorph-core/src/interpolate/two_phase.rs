@@ -42,7 +42,7 @@
 //! t = 1 the inputs are returned exactly.
 
 use super::propagation::{breadth_first, Propagation};
-use super::vertex_solve::VertexSolve;
+use super::vertex_solve::{SolveScratch, VertexSolve};
 use super::{Closure, Interpolator, Method, MorphPair, Workspace};
 use crate::geometry::rotation::{rotate, rotate_by, rotate_perpendicular, FrameMotion, Matrix3};
 use crate::geometry::vector::{
@@ -324,7 +324,7 @@ struct Scratch {
     closure: Option<ClosureAccumulator>,
     /// The intrinsic form's edge vectors and right-hand side.
     edge_vectors: Vec<Vec3>,
-    rhs: Option<faer::Mat<f64>>,
+    solve: Option<SolveScratch>,
 }
 
 impl Scratch {
@@ -340,7 +340,7 @@ impl Scratch {
             value: [buffer(), buffer()],
             closure: None,
             edge_vectors: Vec::new(),
-            rhs: None,
+            solve: None,
         }
     }
 
@@ -676,7 +676,7 @@ impl TwoPhasePlan {
             sin,
             value,
             edge_vectors,
-            rhs,
+            solve: solve_scratch,
             ..
         } = scratch;
         for (e, d) in edge_vectors.iter_mut().enumerate() {
@@ -685,8 +685,10 @@ impl TwoPhasePlan {
             let along_g = rotate_perpendicular(normals[g], cos[1][e], sin[1][e], directions[g]);
             *d = scale(sub(along_h, along_g), 0.5 * value[0][e]);
         }
-        let rhs = rhs.as_mut().expect("a workspace made by this plan");
-        solve.solve(edge_vectors, rhs, out);
+        let solve_scratch = solve_scratch
+            .as_mut()
+            .expect("a workspace made by this plan");
+        solve.solve(edge_vectors, solve_scratch, out);
         orientation.apply(t, out);
     }
 }
@@ -839,7 +841,7 @@ impl Interpolator for TwoPhasePlan {
                     faces.b.len().max(c.edge_count()),
                 );
                 scratch.edge_vectors = vec![[0.0; 3]; c.edge_count()];
-                scratch.rhs = Some(solve.rhs());
+                scratch.solve = Some(solve.scratch());
                 return Box::new(scratch);
             }
         };

@@ -9,15 +9,23 @@
 
 use crate::geometry::vector::Vec3;
 use crate::mesh::{Connectivity, EdgeId};
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
 use faer::sparse::{SparseColMat, Triplet};
-use faer::{Mat, Side};
+use faer::{Conj, Mat, Par, Side};
+
+/// The scratch of one solve, kept in the interpolator's workspace so that a
+/// frame allocates nothing.
+pub struct SolveScratch {
+    rhs: Mat<f64>,
+    stack: MemBuffer,
+}
 
 pub struct VertexSolve {
     /// The two vertices (origin, target) of every edge's first half-edge.
     ends: Vec<[u32; 2]>,
-    llt: Llt<usize, f64>,
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
     /// Row of each vertex in the reduced system (`usize::MAX` for the held one).
     row: Vec<usize>,
     held: usize,
@@ -63,27 +71,51 @@ impl VertexSolve {
         );
         let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(next, next, &triplets)
             .expect("a Laplacian is a valid sparse matrix");
-        let symbolic = SymbolicLlt::try_new(matrix.symbolic(), Side::Lower)
-            .expect("symbolic Cholesky of a Laplacian");
-        let llt = Llt::try_new_with_symbolic(symbolic, matrix.as_ref(), Side::Lower)
+        let symbolic = factorize_symbolic_cholesky(
+            matrix.symbolic(),
+            Side::Lower,
+            Default::default(),
+            Default::default(),
+        )
+        .expect("symbolic Cholesky of a Laplacian");
+        let mut values = vec![0.0; symbolic.len_val()];
+        let mut stack = MemBuffer::new(
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+        );
+        symbolic
+            .factorize_numeric_llt(
+                &mut values,
+                matrix.as_ref(),
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut stack),
+                Default::default(),
+            )
             .expect("a connected mesh's reduced Laplacian is positive definite");
         VertexSolve {
             ends,
-            llt,
+            symbolic,
+            values,
             row,
             held,
         }
     }
 
-    /// A right-hand side for [`VertexSolve::solve`]: (V − 1) × 3.
-    pub fn rhs(&self) -> Mat<f64> {
-        Mat::zeros(self.row.len() - 1, 3)
+    /// Scratch for [`VertexSolve::solve`]: a (V − 1) × 3 right-hand side and
+    /// the back-substitution's stack.
+    pub fn scratch(&self) -> SolveScratch {
+        SolveScratch {
+            rhs: Mat::zeros(self.row.len() - 1, 3),
+            stack: MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(3, Par::Seq)),
+        }
     }
 
     /// Positions whose edge vectors best match `edge_vectors` (one per edge,
     /// from the edge's first vertex to its second), with the held vertex at
-    /// the origin. `rhs` is scratch from [`VertexSolve::rhs`].
-    pub fn solve(&self, edge_vectors: &[Vec3], rhs: &mut Mat<f64>, out: &mut [Vec3]) {
+    /// the origin, using `scratch` from [`VertexSolve::scratch`].
+    pub fn solve(&self, edge_vectors: &[Vec3], scratch: &mut SolveScratch, out: &mut [Vec3]) {
+        let rhs = &mut scratch.rhs;
         for j in 0..3 {
             for i in 0..rhs.nrows() {
                 rhs[(i, j)] = 0.0;
@@ -100,7 +132,12 @@ impl VertexSolve {
                 }
             }
         }
-        self.llt.solve_in_place(rhs.as_mut());
+        LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+            Conj::No,
+            rhs.as_mut(),
+            Par::Seq,
+            MemStack::new(&mut scratch.stack),
+        );
         for (v, p) in out.iter_mut().enumerate() {
             let r = self.row[v];
             *p = if v == self.held {
