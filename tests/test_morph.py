@@ -106,6 +106,15 @@ def test_edge_error_of_a_twisted_box() -> None:
     assert metrics[1]["max_face_nonplanarity"] > 0.01  # the side quads twist
 
 
+def test_refinement_brings_edges_closer_to_their_lerped_lengths() -> None:
+    a = im.load(data_file("cheburashka-poses", "cheburashka.obj"))
+    b = im.load(data_file("cheburashka-poses", "cheburashka__cheburashka-04.obj"))
+    errors = [im.Morph(a, b, refine=k).metrics([0.5])[0]["mean_edge_error"] for k in (0, 2, 4)]
+    assert errors[0] > errors[1] > errors[2]
+    with pytest.raises(ValueError, match="refine"):
+        im.Morph(a, b, refine=-1)
+
+
 def test_different_connectivity_is_refused() -> None:
     a = im.Mesh.from_faces(CUBE_POSITIONS, CUBE_FACES)
     b = im.load_example("tetrahedra").a

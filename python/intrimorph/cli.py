@@ -117,6 +117,13 @@ def _parser() -> argparse.ArgumentParser:
         "--planarity-tolerance", type=float, default=PLANARITY_TOLERANCE, metavar="X"
     )
     morph.add_argument("--fps", type=float, default=10.0, help="GLB animation frame rate")
+    morph.add_argument(
+        "--refine",
+        type=int,
+        default=0,
+        metavar="K",
+        help="intrinsic: K local/global refinement steps per frame (default 0)",
+    )
     morph.add_argument("--strip", action="store_true", help="also write strip.png")
     morph.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     reading_options(morph)
@@ -257,6 +264,7 @@ def _morph(args: argparse.Namespace) -> int:
             method=args.method,
             triangulate=args.triangulate,
             planarity_tolerance=args.planarity_tolerance,
+            refine=args.refine,
         )
         progress("plan", 1, 1)
         write_morph(

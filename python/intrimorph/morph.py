@@ -39,6 +39,9 @@ class Morph:
     triangles before morphing: ``"nonplanar"`` (default: the faces off their plane by more
     than ``planarity_tolerance`` in A or in B, whose intrinsic parameters are undefined),
     ``"all"`` or ``"none"``. Splitting warns with a :class:`TriangulationWarning`.
+    ``refine``: for ``intrinsic``, local/global refinement steps per frame towards the lerped
+    edge lengths and angles (as-rigid-as-possible energy of every face against its
+    interpolated shape, reusing the factorisation); ignored by the other methods.
     """
 
     def __init__(
@@ -49,6 +52,7 @@ class Morph:
         method: str = DEFAULT_METHOD,
         triangulate: TriangulateMode = "nonplanar",
         planarity_tolerance: float = PLANARITY_TOLERANCE,
+        refine: int = 0,
     ) -> None:
         if method not in METHODS:
             raise ValueError(f"unknown method '{method}': choose one of {', '.join(METHODS)}")
@@ -63,7 +67,10 @@ class Morph:
         a, b = self._split(a, b, triangulate, planarity_tolerance)
         self.a = a
         self.b = b
-        self._plan = _core.CorePlan(a._core, b._core, method)
+        if refine < 0:
+            raise ValueError(f"refine must be 0 or more, got {refine}")
+        self.refine = refine
+        self._plan = _core.CorePlan(a._core, b._core, method, refine)
 
     def _split(
         self, a: Mesh, b: Mesh, mode: TriangulateMode, tolerance: float

@@ -268,12 +268,20 @@ struct CorePlan {
 #[pymethods]
 impl CorePlan {
     #[new]
-    fn new(py: Python<'_>, a: &CoreMesh, b: &CoreMesh, method: &str) -> PyResult<CorePlan> {
+    #[pyo3(signature = (a, b, method, refine=0))]
+    fn new(
+        py: Python<'_>,
+        a: &CoreMesh,
+        b: &CoreMesh,
+        method: &str,
+        refine: usize,
+    ) -> PyResult<CorePlan> {
         let method: Method = method.parse().map_err(PyValueError::new_err)?;
+        let options = interpolate::PlanOptions { refine };
         let pair =
             MorphPair::new(a.inner.clone(), b.inner.clone()).map_err(|e| mesh_error(py, e))?;
         Ok(py.detach(|| CorePlan {
-            interpolator: interpolate::plan(method, &pair),
+            interpolator: interpolate::plan_with(method, &pair, options),
             pair,
             metrics: std::sync::OnceLock::new(),
             workspace: std::sync::Mutex::new(None),

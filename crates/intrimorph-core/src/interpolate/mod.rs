@@ -158,13 +158,26 @@ pub trait Interpolator: Send + Sync {
     }
 }
 
+/// Options of a plan that some methods take.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PlanOptions {
+    /// `intrinsic`: local/global refinement steps after the first solve.
+    pub refine: usize,
+}
+
 /// Plans `method` for `pair`.
 pub fn plan(method: Method, pair: &MorphPair) -> Box<dyn Interpolator> {
+    plan_with(method, pair, PlanOptions::default())
+}
+
+/// Plans `method` for `pair` with `options`.
+pub fn plan_with(method: Method, pair: &MorphPair, options: PlanOptions) -> Box<dyn Interpolator> {
+    let two_phase = |form| Box::new(TwoPhasePlan::new(pair, form, options));
     match method {
         Method::Linear => Box::new(LinearPlan::new(pair)),
-        Method::TwoPhase => Box::new(TwoPhasePlan::new(pair, TwoPhaseForm::Thesis)),
-        Method::TwoPhaseFrames => Box::new(TwoPhasePlan::new(pair, TwoPhaseForm::Frames)),
-        Method::Intrinsic => Box::new(TwoPhasePlan::new(pair, TwoPhaseForm::Intrinsic)),
+        Method::TwoPhase => two_phase(TwoPhaseForm::Thesis),
+        Method::TwoPhaseFrames => two_phase(TwoPhaseForm::Frames),
+        Method::Intrinsic => two_phase(TwoPhaseForm::Intrinsic),
     }
 }
 

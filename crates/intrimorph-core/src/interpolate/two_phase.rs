@@ -43,7 +43,7 @@
 
 use super::propagation::{breadth_first, Propagation};
 use super::vertex_solve::{SolveScratch, VertexSolve};
-use super::{Closure, Interpolator, Method, MorphPair, Workspace};
+use super::{Closure, Interpolator, Method, MorphPair, PlanOptions, Workspace};
 use crate::geometry::rotation::{rotate, rotate_by, rotate_perpendicular, FrameMotion, Matrix3};
 use crate::geometry::vector::{
     add, cross, dot, lerp, lerp_scalar, norm, normalize, normalize_fast, scale, sub, Vec3,
@@ -306,6 +306,8 @@ pub struct TwoPhasePlan {
     positions_b: Vec<Vec3>,
     /// Mean edge length of A and of B: the unit of the vertex closure.
     mean_edge_length: (f64, f64),
+    /// `intrinsic` only: local/global refinement steps per frame.
+    refine: usize,
 }
 
 /// Per-evaluation memory: elements by slot, and each step's interpolated
@@ -325,6 +327,8 @@ struct Scratch {
     /// The intrinsic form's edge vectors and right-hand side.
     edge_vectors: Vec<Vec3>,
     solve: Option<SolveScratch>,
+    /// Per face: Σ p·q and Σ N·(p × q) of the refinement's local step.
+    procrustes: Vec<[f64; 2]>,
 }
 
 impl Scratch {
@@ -341,6 +345,7 @@ impl Scratch {
             closure: None,
             edge_vectors: Vec::new(),
             solve: None,
+            procrustes: Vec::new(),
         }
     }
 
@@ -357,7 +362,7 @@ impl Scratch {
 }
 
 impl TwoPhasePlan {
-    pub fn new(pair: &MorphPair, form: TwoPhaseForm) -> TwoPhasePlan {
+    pub fn new(pair: &MorphPair, form: TwoPhaseForm, options: PlanOptions) -> TwoPhasePlan {
         let connectivity = pair.connectivity().clone();
         let c = &*connectivity;
         let parameters = PairParameters::new(&pair.a, &pair.b);
@@ -457,6 +462,11 @@ impl TwoPhasePlan {
             positions_a: pair.a.positions().to_vec(),
             positions_b: pair.b.positions().to_vec(),
             mean_edge_length: (mean(pair.a.edge_lengths()), mean(pair.b.edge_lengths())),
+            refine: if form == TwoPhaseForm::Intrinsic {
+                options.refine
+            } else {
+                0
+            },
         }
     }
 
@@ -655,7 +665,18 @@ impl TwoPhasePlan {
     }
 
     /// The intrinsic form after its frames: edge vectors from both faces'
-    /// frames, the global solve, then orientation and placement.
+    /// frames, the global solve, `refine` local/global steps, then the
+    /// orientation (placement follows in `evaluate_with`).
+    ///
+    /// Refinement minimises E(x, R) = Σ_f Σ_{h ∈ f} |R_f p_h − (x_head(h) − x_tail(h))|²,
+    /// the as-rigid-as-possible energy of every face against its ideal shape
+    /// p_h (interpolated lengths and turning angles, equal weights), by
+    /// alternating a local step — each face's frame refitted to the current
+    /// positions: its normal from Newell's vector, its in-plane direction by
+    /// the closed-form 2-D Procrustes angle — and the global step, the same
+    /// prefactored solve as the first. Every step is built from intrinsic
+    /// quantities and current positions only, so the invariances and the
+    /// independence from labels hold after refinement too.
     fn solve_vertices(
         &self,
         t: f64,
@@ -669,6 +690,36 @@ impl TwoPhasePlan {
         scratch.trig(1, &edges.turn_g, t);
         let n = edges.length.len();
         edges.length.at(t, &mut scratch.value[0][..n]);
+        self.edge_vectors_from_frames(edges, scratch);
+        {
+            let Scratch {
+                edge_vectors,
+                solve: solve_scratch,
+                ..
+            } = scratch;
+            let solve_scratch = solve_scratch
+                .as_mut()
+                .expect("a workspace made by this plan");
+            solve.solve(edge_vectors, solve_scratch, out);
+        }
+        for _ in 0..self.refine {
+            self.refit_frames(edges, scratch, out);
+            self.edge_vectors_from_frames(edges, scratch);
+            let Scratch {
+                edge_vectors,
+                solve: solve_scratch,
+                ..
+            } = scratch;
+            let solve_scratch = solve_scratch
+                .as_mut()
+                .expect("a workspace made by this plan");
+            solve.solve(edge_vectors, solve_scratch, out);
+        }
+        orientation.apply(t, out);
+    }
+
+    /// Each edge's vector, the mean of its two faces' predictions.
+    fn edge_vectors_from_frames(&self, edges: &EdgeSteps, scratch: &mut Scratch) {
         let Scratch {
             normals,
             directions,
@@ -676,7 +727,6 @@ impl TwoPhasePlan {
             sin,
             value,
             edge_vectors,
-            solve: solve_scratch,
             ..
         } = scratch;
         for (e, d) in edge_vectors.iter_mut().enumerate() {
@@ -685,11 +735,58 @@ impl TwoPhasePlan {
             let along_g = rotate_perpendicular(normals[g], cos[1][e], sin[1][e], directions[g]);
             *d = scale(sub(along_h, along_g), 0.5 * value[0][e]);
         }
-        let solve_scratch = solve_scratch
-            .as_mut()
-            .expect("a workspace made by this plan");
-        solve.solve(edge_vectors, solve_scratch, out);
-        orientation.apply(t, out);
+    }
+
+    /// The local step: every face's frame refitted to the positions `x`.
+    fn refit_frames(&self, edges: &EdgeSteps, scratch: &mut Scratch, x: &[Vec3]) {
+        let c = &*self.connectivity;
+        let faces = match &self.phases {
+            Phases::Intrinsic { faces, .. } => faces,
+            _ => unreachable!("refinement belongs to the intrinsic form"),
+        };
+        let Scratch {
+            normals,
+            directions,
+            cos,
+            sin,
+            value,
+            procrustes,
+            ..
+        } = scratch;
+        for (slot, &face) in faces.schedule.element.iter().enumerate() {
+            let n = normalize_fast(geometry::newell_vector(c, x, FaceId(face)));
+            let u = directions[slot];
+            normals[slot] = n;
+            directions[slot] = normalize_fast(sub(u, scale(n, dot(u, n))));
+            procrustes[slot] = [0.0; 2];
+        }
+        for e in 0..edges.face_h.len() {
+            let h = c.edge_halfedge(EdgeId::new(e));
+            let vector = sub(x[c.target(h).index()], x[c.origin(h).index()]);
+            let sides = [
+                (edges.face_h[e] as usize, cos[0][e], sin[0][e], vector),
+                (
+                    edges.face_g[e] as usize,
+                    cos[1][e],
+                    sin[1][e],
+                    scale(vector, -1.0),
+                ),
+            ];
+            for (f, cos_turn, sin_turn, current) in sides {
+                let ideal = scale(
+                    rotate_perpendicular(normals[f], cos_turn, sin_turn, directions[f]),
+                    value[0][e],
+                );
+                let n = normals[f];
+                let q = sub(current, scale(n, dot(current, n)));
+                procrustes[f][0] += dot(ideal, q);
+                procrustes[f][1] += dot(n, cross(ideal, q));
+            }
+        }
+        for (slot, sums) in procrustes.iter().enumerate() {
+            let angle = sums[1].atan2(sums[0]);
+            directions[slot] = rotate(normals[slot], angle, directions[slot]);
+        }
     }
 }
 
@@ -842,6 +939,7 @@ impl Interpolator for TwoPhasePlan {
                 );
                 scratch.edge_vectors = vec![[0.0; 3]; c.edge_count()];
                 scratch.solve = Some(solve.scratch());
+                scratch.procrustes = vec![[0.0; 2]; c.face_count()];
                 return Box::new(scratch);
             }
         };
