@@ -147,6 +147,13 @@ def _parser() -> argparse.ArgumentParser:
         default="y",
         help="the axis drawn upwards in the strips (default y)",
     )
+    compare.add_argument(
+        "--refine",
+        type=int,
+        default=0,
+        metavar="K",
+        help="intrinsic: K local/global refinement steps per frame",
+    )
     compare.add_argument("-q", "--quiet", action="store_true")
     reading_options(compare)
     compare.set_defaults(run=_compare)
@@ -165,6 +172,13 @@ def _parser() -> argparse.ArgumentParser:
         metavar="X",
         help="largest error, relative to the bounding-box diagonal, that "
         "passes (default 1e-9); exit 1 above it",
+    )
+    check.add_argument(
+        "--refine",
+        type=int,
+        default=0,
+        metavar="K",
+        help="intrinsic: K local/global refinement steps per frame",
     )
     check.add_argument("-q", "--quiet", action="store_true")
     reading_options(check)
@@ -309,6 +323,7 @@ def _compare(args: argparse.Namespace) -> int:
             progress=progress,
             title=f"{Path(args.a).name} → {Path(args.b).name}",
             up=args.up,
+            refine=args.refine,
         )
     if not args.quiet:
         print(f"wrote the comparison of {', '.join(methods)} to {args.output}/index.html")
@@ -320,7 +335,7 @@ def _check(args: argparse.Namespace) -> int:
 
     with _progress(args.quiet) as progress:
         a, b = _load(args.a, args), _load(args.b, args)
-        errors = check(a, b, args.method, trials=args.trials, progress=progress)
+        errors = check(a, b, args.method, trials=args.trials, progress=progress, refine=args.refine)
     failed = [name for name, value in errors.items() if value > args.tolerance]
     print(
         f"{'criterion':<12} {'error':>10}  (relative to the bounding-box diagonal, "

@@ -65,6 +65,7 @@ def compare(
     progress: Progress | None = None,
     title: str | None = None,
     up: str = "y",
+    refine: int = 0,
 ) -> dict[str, Any]:
     """Runs every method on the same t samples and writes, atomically, ``metrics.json``,
     ``metrics.csv``, ``plot_<metric>.png`` for each metric, ``strip_<method>.png``,
@@ -77,7 +78,7 @@ def compare(
     strips = []
     plan = None
     for k, method in enumerate(methods):
-        plan = Morph(a, b, method=method)
+        plan = Morph(a, b, method=method, refine=refine)
         positions = plan.frames(times)
         results[method] = plan.metrics(times, positions, self_intersections=True, closure=True)
         strips.append(plan.frames(strip_times))
@@ -269,6 +270,7 @@ def check(
     times: Sequence[float] = (0.25, 0.5, 0.75),
     seed: int = 0,
     progress: Progress | None = None,
+    refine: int = 0,
 ) -> dict[str, float]:
     """The criteria errors of ``method`` on (A, B), relative to the bounding-box diagonal
     of both inputs, the largest over ``trials`` random rigid motions (half turns
@@ -278,8 +280,8 @@ def check(
     both = np.vstack([a.positions, b.positions])
     scale = float(np.linalg.norm(both.max(axis=0) - both.min(axis=0))) or 1.0
     ts = np.asarray(times, dtype=np.float64)
-    reference = Morph(a, b, method=method).frames(ts)
-    identity = Morph(a, a, method=method).frames(ts)
+    reference = Morph(a, b, method=method, refine=refine).frames(ts)
+    identity = Morph(a, a, method=method, refine=refine).frames(ts)
     errors = {
         "identity": float(np.abs(identity - a.positions).max()) / scale,
         "translation": 0.0,
@@ -288,7 +290,10 @@ def check(
     for trial in range(trials):
         xa, xb = rng.normal(size=3) * scale, rng.normal(size=3) * scale
         moved = Morph(
-            a.with_positions(a.positions + xa), b.with_positions(b.positions + xb), method=method
+            a.with_positions(a.positions + xa),
+            b.with_positions(b.positions + xb),
+            method=method,
+            refine=refine,
         ).frames(ts)
         shift = (1 - ts)[:, None, None] * xa + ts[:, None, None] * xb
         errors["translation"] = max(
@@ -305,6 +310,7 @@ def check(
             a.with_positions(a.positions @ ra.T),
             b.with_positions(b.positions @ rb.T),
             method=method,
+            refine=refine,
         ).frames(ts)
         for k in range(len(ts)):
             errors["rotation"] = max(
