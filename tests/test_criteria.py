@@ -24,7 +24,7 @@ from conftest import (
     random_star_mesh,
 )
 
-INTRINSIC_METHODS = ["two-phase", "two-phase-frames", "intrinsic", "intrinsic+refine"]
+INTRINSIC_METHODS = ["two-phase", "two-phase-frames", "intrinsic", "intrinsic+refine", "dg-blend"]
 TIMES = [0.13, 0.5, 0.81]
 
 
@@ -211,11 +211,11 @@ def test_intrinsic_is_independent_of_labels(name: str) -> None:
     a2, b2 = relabelled(a, vertex_order, face_order), relabelled(b, vertex_order, face_order)
     scale = diagonal(np.vstack([a.positions, b.positions]))
     changes = {}
-    for method in ("intrinsic", "intrinsic+refine", "two-phase"):
+    for method in ("intrinsic", "intrinsic+refine", "dg-blend", "two-phase"):
         original = plan(a, b, method).frames(TIMES)
         again = plan(a2, b2, method).frames(TIMES)
         changes[method] = float(np.abs(again - original[:, vertex_order]).max()) / scale
-    assert changes["intrinsic"] <= 1e-9 and changes["intrinsic+refine"] <= 1e-9, changes
+    assert max(changes[m] for m in ("intrinsic", "intrinsic+refine", "dg-blend")) <= 1e-9, changes
     print(f"relabelling changes (relative): {changes}")
     if name == "cheburashka":
         assert changes["two-phase"] > 1e-3, "the thesis's propagation depends on the order"

@@ -83,6 +83,11 @@ impl FrameMotion {
     pub fn angle(&self) -> f64 {
         self.angle
     }
+
+    /// The fixed axis (unit) and the whole angle in [0, π].
+    pub fn axis_angle(&self) -> (Vec3, f64) {
+        (self.axis, self.angle)
+    }
 }
 
 /// Unit quaternion (w, x, y, z) of a rotation matrix given by rows

@@ -3,7 +3,9 @@
 //! not depend on t, and an allocation-free `evaluate_into(t, out)`. Frames
 //! at different t are independent and are evaluated in parallel.
 
+mod dg_blend;
 mod linear;
+mod orientation;
 mod propagation;
 mod two_phase;
 mod vertex_solve;
@@ -31,6 +33,9 @@ pub enum Method {
     /// Order-independent reconstruction from the interpolated parameters
     /// (DESIGN.md §4.7): tree frames, vertices by a global least squares.
     Intrinsic,
+    /// The deformation-gradient blend: per-face rotations slerped, stretches
+    /// lerped, positions from the same prefactored solve (the usual baseline).
+    DgBlend,
 }
 
 impl Method {
@@ -39,6 +44,7 @@ impl Method {
         Method::TwoPhase,
         Method::TwoPhaseFrames,
         Method::Intrinsic,
+        Method::DgBlend,
     ];
 
     pub fn name(self) -> &'static str {
@@ -47,6 +53,7 @@ impl Method {
             Method::TwoPhase => "two-phase",
             Method::TwoPhaseFrames => "two-phase-frames",
             Method::Intrinsic => "intrinsic",
+            Method::DgBlend => "dg-blend",
         }
     }
 }
@@ -178,6 +185,7 @@ pub fn plan_with(method: Method, pair: &MorphPair, options: PlanOptions) -> Box<
         Method::TwoPhase => two_phase(TwoPhaseForm::Thesis),
         Method::TwoPhaseFrames => two_phase(TwoPhaseForm::Frames),
         Method::Intrinsic => two_phase(TwoPhaseForm::Intrinsic),
+        Method::DgBlend => Box::new(dg_blend::DgBlendPlan::new(pair)),
     }
 }
 

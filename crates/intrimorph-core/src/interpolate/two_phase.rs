@@ -41,6 +41,7 @@
 //! but no drift of the whole shape towards the side v0 is on. At t = 0 and
 //! t = 1 the inputs are returned exactly.
 
+use super::orientation::Orientation;
 use super::propagation::{breadth_first, Propagation};
 use super::vertex_solve::{SolveScratch, VertexSolve};
 use super::{Closure, Interpolator, Method, MorphPair, PlanOptions, Workspace};
@@ -262,13 +263,6 @@ struct EdgeSteps {
     turn_h: Stream,
     turn_g: Stream,
     length: Stream,
-}
-
-/// Fixes the in-between's orientation without reference to labels: its best
-/// rotation from A (Kabsch) is the fraction t of A's best rotation to B.
-struct Orientation {
-    centered_a: Vec<Vec3>,
-    motion: FrameMotion,
 }
 
 enum Phases {
@@ -1352,63 +1346,4 @@ fn edge_steps(c: &Connectivity, p: &PairParameters, face_slot: &[u32]) -> EdgeSt
         steps.length.push(p.a.edge_length[e], p.b.edge_length[e]);
     }
     steps
-}
-
-fn centered(points: &[Vec3]) -> (Vec<Vec3>, Vec3) {
-    let mut mean = [0.0; 3];
-    for p in points {
-        mean = add(mean, *p);
-    }
-    let mean = scale(mean, 1.0 / points.len().max(1) as f64);
-    (points.iter().map(|&p| sub(p, mean)).collect(), mean)
-}
-
-/// The rotation R minimising Σ |R a_i − m_i|² (Kabsch), as columns.
-fn best_rotation(a: &[Vec3], m: &[Vec3]) -> Matrix3 {
-    let h = faer::Mat::<f64>::from_fn(3, 3, |i, j| {
-        a.iter().zip(m).map(|(p, q)| p[i] * q[j]).sum::<f64>()
-    });
-    let svd = h.svd().expect("the SVD of a 3 × 3 matrix");
-    let (u, v) = (svd.U(), svd.V());
-    let mut r = [[0.0; 3]; 3]; // r[col][row]
-    let det = |x: faer::MatRef<'_, f64>| {
-        x[(0, 0)] * (x[(1, 1)] * x[(2, 2)] - x[(1, 2)] * x[(2, 1)])
-            - x[(0, 1)] * (x[(1, 0)] * x[(2, 2)] - x[(1, 2)] * x[(2, 0)])
-            + x[(0, 2)] * (x[(1, 0)] * x[(2, 1)] - x[(1, 1)] * x[(2, 0)])
-    };
-    let d = if det(u) * det(v) < 0.0 { -1.0 } else { 1.0 };
-    for (col, column) in r.iter_mut().enumerate() {
-        for (row, entry) in column.iter_mut().enumerate() {
-            // R = V diag(1, 1, d) Uᵀ
-            *entry = (0..3)
-                .map(|k| v[(row, k)] * if k == 2 { d } else { 1.0 } * u[(col, k)])
-                .sum();
-        }
-    }
-    r
-}
-
-impl Orientation {
-    fn new(a: &[Vec3], b: &[Vec3]) -> Orientation {
-        let (centered_a, _) = centered(a);
-        let (centered_b, _) = centered(b);
-        let q = best_rotation(&centered_a, &centered_b);
-        let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-        Orientation {
-            motion: FrameMotion::between(&identity, &q),
-            centered_a,
-        }
-    }
-
-    /// Turns `out` (any position) so that its best rotation from A is the
-    /// fraction t of A's best rotation to B.
-    fn apply(&self, t: f64, out: &mut [Vec3]) {
-        let (m, _) = centered(out);
-        let r = best_rotation(&self.centered_a, &m);
-        for (p, q) in out.iter_mut().zip(&m) {
-            // Rᵀ q, then K(t).
-            let back = [dot(r[0], *q), dot(r[1], *q), dot(r[2], *q)];
-            *p = self.motion.apply(t, back);
-        }
-    }
 }

@@ -1,0 +1,73 @@
+//! The in-between's orientation, fixed without reference to labels or to a
+//! start element: its best rotation from A (Kabsch) is the fraction t of A's
+//! best rotation to B. Shared by the methods that reconstruct a shape up to
+//! a rigid motion (`intrinsic`, `dg-blend`).
+
+use crate::geometry::rotation::{FrameMotion, Matrix3};
+use crate::geometry::vector::{add, dot, scale, sub, Vec3};
+
+/// Fixes the in-between's orientation without reference to labels: its best
+/// rotation from A (Kabsch) is the fraction t of A's best rotation to B.
+pub(super) struct Orientation {
+    centered_a: Vec<Vec3>,
+    pub(super) motion: FrameMotion,
+}
+
+pub(super) fn centered(points: &[Vec3]) -> (Vec<Vec3>, Vec3) {
+    let mut mean = [0.0; 3];
+    for p in points {
+        mean = add(mean, *p);
+    }
+    let mean = scale(mean, 1.0 / points.len().max(1) as f64);
+    (points.iter().map(|&p| sub(p, mean)).collect(), mean)
+}
+
+/// The rotation R minimising Σ |R a_i − m_i|² (Kabsch), as columns.
+pub(super) fn best_rotation(a: &[Vec3], m: &[Vec3]) -> Matrix3 {
+    let h = faer::Mat::<f64>::from_fn(3, 3, |i, j| {
+        a.iter().zip(m).map(|(p, q)| p[i] * q[j]).sum::<f64>()
+    });
+    let svd = h.svd().expect("the SVD of a 3 × 3 matrix");
+    let (u, v) = (svd.U(), svd.V());
+    let mut r = [[0.0; 3]; 3]; // r[col][row]
+    let det = |x: faer::MatRef<'_, f64>| {
+        x[(0, 0)] * (x[(1, 1)] * x[(2, 2)] - x[(1, 2)] * x[(2, 1)])
+            - x[(0, 1)] * (x[(1, 0)] * x[(2, 2)] - x[(1, 2)] * x[(2, 0)])
+            + x[(0, 2)] * (x[(1, 0)] * x[(2, 1)] - x[(1, 1)] * x[(2, 0)])
+    };
+    let d = if det(u) * det(v) < 0.0 { -1.0 } else { 1.0 };
+    for (col, column) in r.iter_mut().enumerate() {
+        for (row, entry) in column.iter_mut().enumerate() {
+            // R = V diag(1, 1, d) Uᵀ
+            *entry = (0..3)
+                .map(|k| v[(row, k)] * if k == 2 { d } else { 1.0 } * u[(col, k)])
+                .sum();
+        }
+    }
+    r
+}
+
+impl Orientation {
+    pub(super) fn new(a: &[Vec3], b: &[Vec3]) -> Orientation {
+        let (centered_a, _) = centered(a);
+        let (centered_b, _) = centered(b);
+        let q = best_rotation(&centered_a, &centered_b);
+        let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        Orientation {
+            motion: FrameMotion::between(&identity, &q),
+            centered_a,
+        }
+    }
+
+    /// Turns `out` (any position) so that its best rotation from A is the
+    /// fraction t of A's best rotation to B.
+    pub(super) fn apply(&self, t: f64, out: &mut [Vec3]) {
+        let (m, _) = centered(out);
+        let r = best_rotation(&self.centered_a, &m);
+        for (p, q) in out.iter_mut().zip(&m) {
+            // Rᵀ q, then K(t).
+            let back = [dot(r[0], *q), dot(r[1], *q), dot(r[2], *q)];
+            *p = self.motion.apply(t, back);
+        }
+    }
+}
