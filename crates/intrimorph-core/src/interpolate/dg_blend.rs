@@ -9,11 +9,11 @@
 //! gradients are taken and restored by the shared orientation rule, so the
 //! blend is translation and rotation invariant; it depends on no labels.
 
-use super::orientation::{best_rotation, centered, Orientation};
+use super::orientation::{best_rotation, centered, polar, Orientation};
 use super::vertex_solve::{SolveScratch, VertexSolve};
-use super::{Interpolator, Method, MorphPair, Workspace};
+use super::{copy_end, place_at_lerped_centroid, Interpolator, Method, MorphPair, Workspace};
 use crate::geometry::rotation::{rotate_by, FrameMotion};
-use crate::geometry::vector::{add, cross, dot, lerp, scale, sub, Vec3};
+use crate::geometry::vector::{add, cross, dot, lerp, scale, Vec3};
 use crate::geometry::{self, trig};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
 use std::sync::Arc;
@@ -68,33 +68,6 @@ fn inverse(m: &Columns) -> Columns {
 
 fn mat_mul(a: &Columns, b: &Columns) -> Columns {
     [mat_vec(a, b[0]), mat_vec(a, b[1]), mat_vec(a, b[2])]
-}
-
-/// Polar decomposition G = R S (R a rotation, S symmetric) through faer's
-/// SVD: G = U Σ Vᵀ, R = U D Vᵀ, S = V D Σ Vᵀ with D = diag(1, 1, det(U Vᵀ)).
-fn polar(g: &Columns) -> (Columns, Columns) {
-    let m = faer::Mat::<f64>::from_fn(3, 3, |i, j| g[j][i]);
-    let svd = m.svd().expect("the SVD of a 3 × 3 matrix");
-    let (u, v, s) = (svd.U(), svd.V(), svd.S());
-    let det3 = |x: faer::MatRef<'_, f64>| {
-        x[(0, 0)] * (x[(1, 1)] * x[(2, 2)] - x[(1, 2)] * x[(2, 1)])
-            - x[(0, 1)] * (x[(1, 0)] * x[(2, 2)] - x[(1, 2)] * x[(2, 0)])
-            + x[(0, 2)] * (x[(1, 0)] * x[(2, 1)] - x[(1, 1)] * x[(2, 0)])
-    };
-    let d = if det3(u) * det3(v) < 0.0 { -1.0 } else { 1.0 };
-    let sign = |k: usize| if k == 2 { d } else { 1.0 };
-    let sigma = |k: usize| s.column_vector()[k];
-    let mut r = [[0.0; 3]; 3];
-    let mut stretch = [[0.0; 3]; 3];
-    for j in 0..3 {
-        for i in 0..3 {
-            r[j][i] = (0..3).map(|k| u[(i, k)] * sign(k) * v[(j, k)]).sum();
-            stretch[j][i] = (0..3)
-                .map(|k| v[(i, k)] * sign(k) * sigma(k) * v[(j, k)])
-                .sum();
-        }
-    }
-    (r, stretch)
 }
 
 impl DgBlendPlan {
@@ -172,12 +145,7 @@ impl Interpolator for DgBlendPlan {
     }
 
     fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
-        if t == 0.0 || t == 1.0 {
-            out.copy_from_slice(if t == 0.0 {
-                &self.positions_a
-            } else {
-                &self.positions_b
-            });
+        if copy_end(t, &self.positions_a, &self.positions_b, out) {
             return;
         }
         let s = workspace
@@ -203,10 +171,6 @@ impl Interpolator for DgBlendPlan {
         self.solve.solve(&vectors, &mut s.solve, out);
         s.edge_vectors = vectors;
         self.orientation.apply(t, out);
-        let (_, centroid) = geometry::volume_and_centroid(c, out);
-        let shift = sub(lerp(self.centroid_a, self.centroid_b, t), centroid);
-        for v in out.iter_mut() {
-            *v = add(*v, shift);
-        }
+        place_at_lerped_centroid(c, self.centroid_a, self.centroid_b, t, out);
     }
 }

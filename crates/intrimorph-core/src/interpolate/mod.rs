@@ -189,6 +189,34 @@ pub fn plan_with(method: Method, pair: &MorphPair, options: PlanOptions) -> Box<
     }
 }
 
+/// The inputs themselves at the ends: writes A at t = 0 and B at t = 1, bit for
+/// bit, and says whether it did.
+pub(crate) fn copy_end(t: f64, a: &[Vec3], b: &[Vec3], out: &mut [Vec3]) -> bool {
+    match t {
+        0.0 => out.copy_from_slice(a),
+        1.0 => out.copy_from_slice(b),
+        _ => return false,
+    }
+    true
+}
+
+/// Translates `positions` so that their volume centroid is the lerp of the
+/// ends' (translation invariance without a distinguished vertex).
+pub(crate) fn place_at_lerped_centroid(
+    connectivity: &Connectivity,
+    centroid_a: Vec3,
+    centroid_b: Vec3,
+    t: f64,
+    positions: &mut [Vec3],
+) {
+    use crate::geometry::vector::{add, lerp, sub};
+    let (_, centroid) = crate::geometry::volume_and_centroid(connectivity, positions);
+    let shift = sub(lerp(centroid_a, centroid_b, t), centroid);
+    for p in positions.iter_mut() {
+        *p = add(*p, shift);
+    }
+}
+
 /// Evaluates every t of `ts` into consecutive blocks of `out`
 /// (`ts.len() × V` positions), frames in parallel.
 pub fn evaluate_frames(interpolator: &dyn Interpolator, ts: &[f64], out: &mut [Vec3]) {

@@ -22,29 +22,44 @@ pub(super) fn centered(points: &[Vec3]) -> (Vec<Vec3>, Vec3) {
     (points.iter().map(|&p| sub(p, mean)).collect(), mean)
 }
 
-/// The rotation R minimising Σ |R a_i − m_i|² (Kabsch), as columns.
+/// The rotation R minimising Σ |R a_i − m_i|² (Kabsch), as columns: the
+/// rotation of the polar decomposition of Σ m_i a_iᵀ.
 pub(super) fn best_rotation(a: &[Vec3], m: &[Vec3]) -> Matrix3 {
-    let h = faer::Mat::<f64>::from_fn(3, 3, |i, j| {
-        a.iter().zip(m).map(|(p, q)| p[i] * q[j]).sum::<f64>()
-    });
-    let svd = h.svd().expect("the SVD of a 3 × 3 matrix");
-    let (u, v) = (svd.U(), svd.V());
-    let mut r = [[0.0; 3]; 3]; // r[col][row]
+    let mut correlation = [[0.0; 3]; 3]; // columns
+    for (p, q) in a.iter().zip(m) {
+        for (j, column) in correlation.iter_mut().enumerate() {
+            *column = add(*column, scale(*q, p[j]));
+        }
+    }
+    polar(&correlation).0
+}
+
+/// Polar decomposition G = R S (R a rotation, S symmetric; matrices as
+/// columns) through faer's SVD: G = U Σ Vᵀ, R = U D Vᵀ, S = V D Σ Vᵀ with
+/// D = diag(1, 1, det(U Vᵀ)).
+pub(super) fn polar(g: &Matrix3) -> (Matrix3, Matrix3) {
+    let m = faer::Mat::<f64>::from_fn(3, 3, |i, j| g[j][i]);
+    let svd = m.svd().expect("the SVD of a 3 × 3 matrix");
+    let (u, v, s) = (svd.U(), svd.V(), svd.S());
     let det = |x: faer::MatRef<'_, f64>| {
         x[(0, 0)] * (x[(1, 1)] * x[(2, 2)] - x[(1, 2)] * x[(2, 1)])
             - x[(0, 1)] * (x[(1, 0)] * x[(2, 2)] - x[(1, 2)] * x[(2, 0)])
             + x[(0, 2)] * (x[(1, 0)] * x[(2, 1)] - x[(1, 1)] * x[(2, 0)])
     };
     let d = if det(u) * det(v) < 0.0 { -1.0 } else { 1.0 };
-    for (col, column) in r.iter_mut().enumerate() {
-        for (row, entry) in column.iter_mut().enumerate() {
-            // R = V diag(1, 1, d) Uᵀ
-            *entry = (0..3)
-                .map(|k| v[(row, k)] * if k == 2 { d } else { 1.0 } * u[(col, k)])
+    let sign = |k: usize| if k == 2 { d } else { 1.0 };
+    let sigma = |k: usize| s.column_vector()[k];
+    let mut r = [[0.0; 3]; 3];
+    let mut stretch = [[0.0; 3]; 3];
+    for j in 0..3 {
+        for i in 0..3 {
+            r[j][i] = (0..3).map(|k| u[(i, k)] * sign(k) * v[(j, k)]).sum();
+            stretch[j][i] = (0..3)
+                .map(|k| v[(i, k)] * sign(k) * sigma(k) * v[(j, k)])
                 .sum();
         }
     }
-    r
+    (r, stretch)
 }
 
 impl Orientation {

@@ -44,10 +44,13 @@
 use super::orientation::Orientation;
 use super::propagation::{breadth_first, Propagation};
 use super::vertex_solve::{SolveScratch, VertexSolve};
-use super::{Closure, Interpolator, Method, MorphPair, PlanOptions, Workspace};
+use super::{
+    copy_end, place_at_lerped_centroid, Closure, Interpolator, Method, MorphPair, PlanOptions,
+    Workspace,
+};
 use crate::geometry::rotation::{rotate, rotate_by, rotate_perpendicular, FrameMotion, Matrix3};
 use crate::geometry::vector::{
-    add, cross, dot, lerp, lerp_scalar, norm, normalize, normalize_fast, scale, sub, Vec3,
+    add, cross, dot, lerp_scalar, norm, normalize, normalize_fast, scale, sub, Vec3,
 };
 use crate::geometry::{self, trig};
 use crate::intrinsic::PairParameters;
@@ -960,12 +963,7 @@ impl Interpolator for TwoPhasePlan {
     }
 
     fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
-        if t == 0.0 || t == 1.0 {
-            out.copy_from_slice(if t == 0.0 {
-                &self.positions_a
-            } else {
-                &self.positions_b
-            });
+        if copy_end(t, &self.positions_a, &self.positions_b, out) {
             return;
         }
         let scratch = workspace
@@ -985,11 +983,7 @@ impl Interpolator for TwoPhasePlan {
                 out[v as usize] = scratch.positions[slot];
             }
         }
-        let (_, centroid) = geometry::volume_and_centroid(&self.connectivity, out);
-        let shift = sub(lerp(self.centroid_a, self.centroid_b, t), centroid);
-        for v in out.iter_mut() {
-            *v = add(*v, shift);
-        }
+        place_at_lerped_centroid(&self.connectivity, self.centroid_a, self.centroid_b, t, out);
     }
 }
 
