@@ -71,6 +71,15 @@ def _parser() -> argparse.ArgumentParser:
             "spacing D); default 0, exact",
         )
 
+    def refine_option(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "--refine",
+            type=int,
+            default=0,
+            metavar="K",
+            help="intrinsic: K local/global refinement steps per frame (default 0)",
+        )
+
     info = commands.add_parser("info", help="counts, face sizes, genus, volume, bounding box")
     info.add_argument("mesh", metavar="MESH", help="mesh file (FILE#K: pose K of a glTF)")
     reading_options(info)
@@ -117,13 +126,7 @@ def _parser() -> argparse.ArgumentParser:
         "--planarity-tolerance", type=float, default=PLANARITY_TOLERANCE, metavar="X"
     )
     morph.add_argument("--fps", type=float, default=10.0, help="GLB animation frame rate")
-    morph.add_argument(
-        "--refine",
-        type=int,
-        default=0,
-        metavar="K",
-        help="intrinsic: K local/global refinement steps per frame (default 0)",
-    )
+    refine_option(morph)
     morph.add_argument("--strip", action="store_true", help="also write strip.png")
     morph.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     reading_options(morph)
@@ -147,13 +150,7 @@ def _parser() -> argparse.ArgumentParser:
         default="y",
         help="the axis drawn upwards in the strips (default y)",
     )
-    compare.add_argument(
-        "--refine",
-        type=int,
-        default=0,
-        metavar="K",
-        help="intrinsic: K local/global refinement steps per frame",
-    )
+    refine_option(compare)
     compare.add_argument("-q", "--quiet", action="store_true")
     reading_options(compare)
     compare.set_defaults(run=_compare)
@@ -173,13 +170,7 @@ def _parser() -> argparse.ArgumentParser:
         help="largest error, relative to the bounding-box diagonal, that "
         "passes (default 1e-9); exit 1 above it",
     )
-    check.add_argument(
-        "--refine",
-        type=int,
-        default=0,
-        metavar="K",
-        help="intrinsic: K local/global refinement steps per frame",
-    )
+    refine_option(check)
     check.add_argument("-q", "--quiet", action="store_true")
     reading_options(check)
     check.set_defaults(run=_check)
