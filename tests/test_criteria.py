@@ -215,8 +215,8 @@ def test_intrinsic_is_independent_of_labels(name: str) -> None:
         original = plan(a, b, method).frames(TIMES)
         again = plan(a2, b2, method).frames(TIMES)
         changes[method] = float(np.abs(again - original[:, vertex_order]).max()) / scale
-    assert max(changes[m] for m in ("intrinsic", "intrinsic+refine", "dg-blend")) <= 1e-9, changes
     print(f"relabelling changes (relative): {changes}")
+    assert max(changes[m] for m in ("intrinsic", "intrinsic+refine", "dg-blend")) <= 1e-9, changes
     if name == "cheburashka":
         assert changes["two-phase"] > 1e-3, "the thesis's propagation depends on the order"
 

@@ -77,7 +77,8 @@ def _parser() -> argparse.ArgumentParser:
             type=int,
             default=0,
             metavar="K",
-            help="intrinsic: K local/global refinement steps per frame (default 0)",
+            help="intrinsic: K Gauss-Newton steps per frame towards the lerped edge lengths and "
+            "dihedral angles (default 0)",
         )
 
     info = commands.add_parser("info", help="counts, face sizes, genus, volume, bounding box")

@@ -39,9 +39,8 @@ class Morph:
     triangles before morphing: ``"nonplanar"`` (default: the faces off their plane by more
     than ``planarity_tolerance`` in A or in B, whose intrinsic parameters are undefined),
     ``"all"`` or ``"none"``. Splitting warns with a :class:`TriangulationWarning`.
-    ``refine``: for ``intrinsic``, local/global refinement steps per frame towards the lerped
-    edge lengths and angles (as-rigid-as-possible energy of every face against its
-    interpolated shape, reusing the factorisation); ignored by the other methods.
+    ``refine``: for ``intrinsic``, damped Gauss–Newton steps per frame towards the lerped edge
+    lengths (relative errors) and dihedral angles (weight 0.1); ignored by the other methods.
     """
 
     def __init__(

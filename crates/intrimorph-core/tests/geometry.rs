@@ -178,3 +178,71 @@ fn non_planarity_of_a_tilted_quad() {
     // The side faces through the lifted corner stay planar.
     assert_eq!(m.nonplanar_faces(1e-4), vec![intrimorph_core::FaceId(1)]);
 }
+
+/// A small deterministic generator: the tests need varied, reproducible
+/// configurations, not statistical quality.
+fn jitter(state: &mut u64) -> f64 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    ((*state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+}
+
+#[test]
+fn dihedral_of_points_matches_the_mesh_and_its_gradient_matches_finite_differences() {
+    use intrimorph_core::geometry::dihedral_angle_with_gradient;
+    use intrimorph_core::mesh::{EdgeId, HalfedgeId};
+    let mut state = 7;
+    for base in [octahedron(), tetrahedron()] {
+        for _ in 0..20 {
+            let positions: Vec<[f64; 3]> = base
+                .positions()
+                .iter()
+                .map(|p| [0, 1, 2].map(|k| p[k] + 0.3 * jitter(&mut state)))
+                .collect();
+            let mesh = intrimorph_core::Mesh::with_connectivity(
+                base.connectivity().clone(),
+                positions.clone(),
+            )
+            .unwrap();
+            let c = mesh.connectivity();
+            for e in 0..c.edge_count() {
+                let h = c.edge_halfedge(EdgeId::new(e));
+                let g = c.twin(h);
+                let index = |h: HalfedgeId| c.target(h).index();
+                let ids = [
+                    c.origin(h).index(),
+                    c.target(h).index(),
+                    index(c.next(h)),
+                    index(c.next(g)),
+                ];
+                let points = ids.map(|i| positions[i]);
+                let (angle, gradient) =
+                    dihedral_angle_with_gradient(points[0], points[1], points[2], points[3]);
+                assert!(
+                    (angle - mesh.dihedral_angles()[e]).abs() < 1e-12,
+                    "edge {e}: {angle} against {}",
+                    mesh.dihedral_angles()[e]
+                );
+                let step = 1e-6;
+                for (i, g) in gradient.iter().enumerate() {
+                    for k in 0..3 {
+                        let mut moved = points;
+                        moved[i][k] += step;
+                        let plus =
+                            dihedral_angle_with_gradient(moved[0], moved[1], moved[2], moved[3]).0;
+                        moved[i][k] -= 2.0 * step;
+                        let minus =
+                            dihedral_angle_with_gradient(moved[0], moved[1], moved[2], moved[3]).0;
+                        let numeric = (plus - minus) / (2.0 * step);
+                        assert!(
+                            (numeric - g[k]).abs() < 1e-6 * (1.0 + g[k].abs()),
+                            "edge {e}, point {i}, axis {k}: {numeric} against {}",
+                            g[k]
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

@@ -92,6 +92,36 @@ pub fn dihedral_angle(
     dot(cross(nb, na), tangent).atan2(dot(nb, na))
 }
 
+/// The bending angle of the edge u → v between the triangles (u, v, p) and
+/// (v, u, q) — the value of [`dihedral_angle`] for that configuration — and
+/// its gradient with respect to u, v, p and q. The gradient is the classic
+/// closed form (Bridson et al. 2003): the far vertices move the angle along
+/// their face normals over their heights, and the edge's vertices take the
+/// opposite of those, split by where p and q project onto the edge, so that
+/// the four sum to zero (translation) and the angle ignores rotations.
+/// Degenerate triangles give a zero gradient.
+#[inline]
+pub fn dihedral_angle_with_gradient(u: Vec3, v: Vec3, p: Vec3, q: Vec3) -> (f64, [Vec3; 4]) {
+    let e = sub(v, u);
+    let e2 = dot(e, e);
+    let nb = cross(e, sub(p, u)); // |nb| = 2 area(u, v, p), outward
+    let na = cross(sub(u, v), sub(q, v));
+    let (nb2, na2) = (dot(nb, nb), dot(na, na));
+    let length = e2.sqrt();
+    let angle = dot(cross(nb, na), e).atan2(length * dot(nb, na));
+    if nb2 == 0.0 || na2 == 0.0 || e2 == 0.0 {
+        return (angle, [[0.0; 3]; 4]);
+    }
+    // Lifting p along its face's normal folds the edge towards a valley.
+    let gp = scale(nb, -length / nb2);
+    let gq = scale(na, -length / na2);
+    let sp = dot(sub(p, u), e) / e2;
+    let sq = dot(sub(q, u), e) / e2;
+    let gu = add(scale(gp, sp - 1.0), scale(gq, sq - 1.0));
+    let gv = add(scale(gp, -sp), scale(gq, -sq));
+    (angle, [gu, gv, gp, gq])
+}
+
 /// Signed dihedral (bending) angle of every edge, in radians in (−π, π].
 pub fn dihedral_angles(
     connectivity: &Connectivity,

@@ -114,7 +114,7 @@ impl DgBlendPlan {
             axis,
             angle,
             stretch,
-            solve: VertexSolve::new(c),
+            solve: VertexSolve::new(c, None),
             orientation: Orientation::new(pa, pb),
             positions_a: pa.to_vec(),
             positions_b: pb.to_vec(),

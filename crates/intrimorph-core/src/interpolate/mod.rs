@@ -4,13 +4,17 @@
 //! at different t are independent and are evaluated in parallel.
 
 mod dg_blend;
+mod intrinsic;
 mod linear;
 mod orientation;
 mod propagation;
+mod refine;
 mod two_phase;
 mod vertex_solve;
 
+pub use intrinsic::IntrinsicPlan;
 pub use linear::LinearPlan;
+pub use refine::DIHEDRAL_WEIGHT;
 pub use two_phase::{TwoPhaseForm, TwoPhasePlan};
 
 use crate::geometry::vector::Vec3;
@@ -168,7 +172,7 @@ pub trait Interpolator: Send + Sync {
 /// Options of a plan that some methods take.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct PlanOptions {
-    /// `intrinsic`: local/global refinement steps after the first solve.
+    /// `intrinsic`: Gauss–Newton refinement steps after the first solve.
     pub refine: usize,
 }
 
@@ -179,12 +183,12 @@ pub fn plan(method: Method, pair: &MorphPair) -> Box<dyn Interpolator> {
 
 /// Plans `method` for `pair` with `options`.
 pub fn plan_with(method: Method, pair: &MorphPair, options: PlanOptions) -> Box<dyn Interpolator> {
-    let two_phase = |form| Box::new(TwoPhasePlan::new(pair, form, options));
+    let two_phase = |form| Box::new(TwoPhasePlan::new(pair, form));
     match method {
         Method::Linear => Box::new(LinearPlan::new(pair)),
         Method::TwoPhase => two_phase(TwoPhaseForm::Thesis),
         Method::TwoPhaseFrames => two_phase(TwoPhaseForm::Frames),
-        Method::Intrinsic => two_phase(TwoPhaseForm::Intrinsic),
+        Method::Intrinsic => Box::new(IntrinsicPlan::new(pair, options.refine)),
         Method::DgBlend => Box::new(dg_blend::DgBlendPlan::new(pair)),
     }
 }

@@ -41,18 +41,15 @@
 //! but no drift of the whole shape towards the side v0 is on. At t = 0 and
 //! t = 1 the inputs are returned exactly.
 
-use super::orientation::Orientation;
 use super::propagation::{breadth_first, Propagation};
-use super::vertex_solve::{SolveScratch, VertexSolve};
 use super::{
-    copy_end, place_at_lerped_centroid, Closure, Interpolator, Method, MorphPair, PlanOptions,
-    Workspace,
+    copy_end, place_at_lerped_centroid, Closure, Interpolator, Method, MorphPair, Workspace,
 };
 use crate::geometry::rotation::{rotate, rotate_by, rotate_perpendicular, FrameMotion, Matrix3};
+use crate::geometry::trig;
 use crate::geometry::vector::{
     add, cross, dot, lerp_scalar, norm, normalize, normalize_fast, scale, sub, Vec3,
 };
-use crate::geometry::{self, trig};
 use crate::intrinsic::PairParameters;
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, VertexId};
 use std::f64::consts::PI;
@@ -62,11 +59,6 @@ use std::sync::Arc;
 pub enum TwoPhaseForm {
     Thesis,
     Frames,
-    /// Beyond the thesis (DESIGN.md §4.7): frames along a minimum spanning
-    /// tree of the face graph (edge cost: the dihedral angle's change from A
-    /// to B), all vertices at once in least squares, orientation fixed by the
-    /// interpolated best rotation from A.
-    Intrinsic,
 }
 
 // ---- topology of the propagation (found once, by element id) -------------------
@@ -257,24 +249,7 @@ struct FrameVertexSteps {
     length: Stream,
 }
 
-/// Per edge, the two predictions of its vector, one from each face's frame.
-#[derive(Debug, Clone, Default)]
-struct EdgeSteps {
-    /// Face slots of the edge's first half-edge (u → v) and of its twin.
-    face_h: Vec<u32>,
-    face_g: Vec<u32>,
-    turn_h: Stream,
-    turn_g: Stream,
-    length: Stream,
-}
-
 enum Phases {
-    Intrinsic {
-        faces: FrameFaceSteps,
-        edges: EdgeSteps,
-        solve: Box<VertexSolve>,
-        orientation: Orientation,
-    },
     Thesis {
         faces: ThesisFaceSteps,
         vertices: ThesisVertexSteps,
@@ -303,8 +278,6 @@ pub struct TwoPhasePlan {
     positions_b: Vec<Vec3>,
     /// Mean edge length of A and of B: the unit of the vertex closure.
     mean_edge_length: (f64, f64),
-    /// `intrinsic` only: local/global refinement steps per frame.
-    refine: usize,
 }
 
 /// Per-evaluation memory: elements by slot, and each step's interpolated
@@ -321,11 +294,6 @@ struct Scratch {
     value: [Vec<f64>; 2],
     /// Collected only by [`Interpolator::closure`].
     closure: Option<ClosureAccumulator>,
-    /// The intrinsic form's edge vectors and right-hand side.
-    edge_vectors: Vec<Vec3>,
-    solve: Option<SolveScratch>,
-    /// Per face: Σ p·q and Σ N·(p × q) of the refinement's local step.
-    procrustes: Vec<[f64; 2]>,
 }
 
 impl Scratch {
@@ -340,9 +308,6 @@ impl Scratch {
             sin: [buffer(), buffer(), buffer()],
             value: [buffer(), buffer()],
             closure: None,
-            edge_vectors: Vec::new(),
-            solve: None,
-            procrustes: Vec::new(),
         }
     }
 
@@ -359,7 +324,7 @@ impl Scratch {
 }
 
 impl TwoPhasePlan {
-    pub fn new(pair: &MorphPair, form: TwoPhaseForm, options: PlanOptions) -> TwoPhasePlan {
+    pub fn new(pair: &MorphPair, form: TwoPhaseForm) -> TwoPhasePlan {
         let connectivity = pair.connectivity().clone();
         let c = &*connectivity;
         let parameters = PairParameters::new(&pair.a, &pair.b);
@@ -392,27 +357,6 @@ impl TwoPhasePlan {
                 let (faces, face_slot) = thesis_face_steps(c, &parameters, start, &faces);
                 let vertices = thesis_vertex_steps(&parameters, &[v0, v1], &vertices, &face_slot);
                 Phases::Thesis { faces, vertices }
-            }
-            TwoPhaseForm::Intrinsic => {
-                let tree = spanning_tree(c, &parameters);
-                let faces = breadth_first(
-                    c.face_count(),
-                    &[f0],
-                    |a, out| tree_neighbours(c, &tree, a, out),
-                    |a, done, out| {
-                        frame_face_links(c, a, done, out);
-                        out.retain(|link| tree[link.edge as usize]);
-                    },
-                );
-                let (faces, face_slot) = frame_face_steps(&parameters, &[f0], &faces);
-                let edges = edge_steps(c, &parameters, &face_slot);
-                let orientation = Orientation::new(pair.a.positions(), pair.b.positions());
-                Phases::Intrinsic {
-                    faces,
-                    edges,
-                    solve: Box::new(VertexSolve::new(c)),
-                    orientation,
-                }
             }
             TwoPhaseForm::Frames => {
                 let faces = breadth_first(
@@ -459,11 +403,6 @@ impl TwoPhasePlan {
             positions_a: pair.a.positions().to_vec(),
             positions_b: pair.b.positions().to_vec(),
             mean_edge_length: (mean(pair.a.edge_lengths()), mean(pair.b.edge_lengths())),
-            refine: if form == TwoPhaseForm::Intrinsic {
-                options.refine
-            } else {
-                0
-            },
         }
     }
 
@@ -647,7 +586,6 @@ impl TwoPhasePlan {
                 self.frames(t, faces, scratch);
                 self.frame_vertices(t, vertices, scratch);
             }
-            Phases::Intrinsic { faces, .. } => self.frames(t, faces, scratch),
         }
     }
 
@@ -655,134 +593,6 @@ impl TwoPhasePlan {
         match &self.phases {
             Phases::Thesis { vertices, .. } => &vertices.schedule,
             Phases::Frames { vertices, .. } => &vertices.schedule,
-            Phases::Intrinsic { .. } => {
-                unreachable!("the intrinsic form places vertices by solving")
-            }
-        }
-    }
-
-    /// The intrinsic form after its frames: edge vectors from both faces'
-    /// frames, the global solve, `refine` local/global steps, then the
-    /// orientation (placement follows in `evaluate_with`).
-    ///
-    /// Refinement minimises E(x, R) = Σ_f Σ_{h ∈ f} |R_f p_h − (x_head(h) − x_tail(h))|²,
-    /// the as-rigid-as-possible energy of every face against its ideal shape
-    /// p_h (interpolated lengths and turning angles, equal weights), by
-    /// alternating a local step — each face's frame refitted to the current
-    /// positions: its normal from Newell's vector, its in-plane direction by
-    /// the closed-form 2-D Procrustes angle — and the global step, the same
-    /// prefactored solve as the first. Every step is built from intrinsic
-    /// quantities and current positions only, so the invariances and the
-    /// independence from labels hold after refinement too.
-    fn solve_vertices(
-        &self,
-        t: f64,
-        edges: &EdgeSteps,
-        solve: &VertexSolve,
-        orientation: &Orientation,
-        scratch: &mut Scratch,
-        out: &mut [Vec3],
-    ) {
-        scratch.trig(0, &edges.turn_h, t);
-        scratch.trig(1, &edges.turn_g, t);
-        let n = edges.length.len();
-        edges.length.at(t, &mut scratch.value[0][..n]);
-        self.edge_vectors_from_frames(edges, scratch);
-        {
-            let Scratch {
-                edge_vectors,
-                solve: solve_scratch,
-                ..
-            } = scratch;
-            let solve_scratch = solve_scratch
-                .as_mut()
-                .expect("a workspace made by this plan");
-            solve.solve(edge_vectors, solve_scratch, out);
-        }
-        for _ in 0..self.refine {
-            self.refit_frames(edges, scratch, out);
-            self.edge_vectors_from_frames(edges, scratch);
-            let Scratch {
-                edge_vectors,
-                solve: solve_scratch,
-                ..
-            } = scratch;
-            let solve_scratch = solve_scratch
-                .as_mut()
-                .expect("a workspace made by this plan");
-            solve.solve(edge_vectors, solve_scratch, out);
-        }
-        orientation.apply(t, out);
-    }
-
-    /// Each edge's vector, the mean of its two faces' predictions.
-    fn edge_vectors_from_frames(&self, edges: &EdgeSteps, scratch: &mut Scratch) {
-        let Scratch {
-            normals,
-            directions,
-            cos,
-            sin,
-            value,
-            edge_vectors,
-            ..
-        } = scratch;
-        for (e, d) in edge_vectors.iter_mut().enumerate() {
-            let (f, g) = (edges.face_h[e] as usize, edges.face_g[e] as usize);
-            let along_h = rotate_perpendicular(normals[f], cos[0][e], sin[0][e], directions[f]);
-            let along_g = rotate_perpendicular(normals[g], cos[1][e], sin[1][e], directions[g]);
-            *d = scale(sub(along_h, along_g), 0.5 * value[0][e]);
-        }
-    }
-
-    /// The local step: every face's frame refitted to the positions `x`.
-    fn refit_frames(&self, edges: &EdgeSteps, scratch: &mut Scratch, x: &[Vec3]) {
-        let c = &*self.connectivity;
-        let faces = match &self.phases {
-            Phases::Intrinsic { faces, .. } => faces,
-            _ => unreachable!("refinement belongs to the intrinsic form"),
-        };
-        let Scratch {
-            normals,
-            directions,
-            cos,
-            sin,
-            value,
-            procrustes,
-            ..
-        } = scratch;
-        for (slot, &face) in faces.schedule.element.iter().enumerate() {
-            let n = normalize_fast(geometry::newell_vector(c, x, FaceId(face)));
-            let u = directions[slot];
-            normals[slot] = n;
-            directions[slot] = normalize_fast(sub(u, scale(n, dot(u, n))));
-            procrustes[slot] = [0.0; 2];
-        }
-        for e in 0..edges.face_h.len() {
-            let h = c.edge_halfedge(EdgeId::new(e));
-            let vector = sub(x[c.target(h).index()], x[c.origin(h).index()]);
-            let sides = [
-                (edges.face_h[e] as usize, cos[0][e], sin[0][e], vector),
-                (
-                    edges.face_g[e] as usize,
-                    cos[1][e],
-                    sin[1][e],
-                    scale(vector, -1.0),
-                ),
-            ];
-            for (f, cos_turn, sin_turn, current) in sides {
-                let ideal = scale(
-                    rotate_perpendicular(normals[f], cos_turn, sin_turn, directions[f]),
-                    value[0][e],
-                );
-                let n = normals[f];
-                let q = sub(current, scale(n, dot(current, n)));
-                procrustes[f][0] += dot(ideal, q);
-                procrustes[f][1] += dot(n, cross(ideal, q));
-            }
-        }
-        for (slot, sums) in procrustes.iter().enumerate() {
-            let angle = sums[1].atan2(sums[0]);
-            directions[slot] = rotate(normals[slot], angle, directions[slot]);
         }
     }
 }
@@ -915,7 +725,6 @@ impl Interpolator for TwoPhasePlan {
         match self.form {
             TwoPhaseForm::Thesis => Method::TwoPhase,
             TwoPhaseForm::Frames => Method::TwoPhaseFrames,
-            TwoPhaseForm::Intrinsic => Method::Intrinsic,
         }
     }
 
@@ -928,25 +737,11 @@ impl Interpolator for TwoPhasePlan {
         let steps = match &self.phases {
             Phases::Thesis { faces, vertices } => faces.b.len().max(vertices.b.len()),
             Phases::Frames { faces, vertices } => faces.b.len().max(vertices.b.len()),
-            Phases::Intrinsic { faces, solve, .. } => {
-                let mut scratch = Scratch::new(
-                    c.face_count(),
-                    c.vertex_count(),
-                    faces.b.len().max(c.edge_count()),
-                );
-                scratch.edge_vectors = vec![[0.0; 3]; c.edge_count()];
-                scratch.solve = Some(solve.scratch());
-                scratch.procrustes = vec![[0.0; 2]; c.face_count()];
-                return Box::new(scratch);
-            }
         };
         Box::new(Scratch::new(c.face_count(), c.vertex_count(), steps))
     }
 
     fn closure(&self, t: f64) -> Option<Closure> {
-        if self.form == TwoPhaseForm::Intrinsic {
-            return None; // one candidate per face and a solve: nothing to spread
-        }
         let mut workspace = self.workspace();
         let scratch = workspace.downcast_mut::<Scratch>()?;
         scratch.closure = Some(ClosureAccumulator::default());
@@ -970,18 +765,8 @@ impl Interpolator for TwoPhasePlan {
             .downcast_mut::<Scratch>()
             .expect("a workspace made by this plan");
         self.propagate(t, scratch);
-        if let Phases::Intrinsic {
-            edges,
-            solve,
-            orientation,
-            ..
-        } = &self.phases
-        {
-            self.solve_vertices(t, edges, solve, orientation, scratch, out);
-        } else {
-            for (slot, &v) in self.vertex_schedule().element.iter().enumerate() {
-                out[v as usize] = scratch.positions[slot];
-            }
+        for (slot, &v) in self.vertex_schedule().element.iter().enumerate() {
+            out[v as usize] = scratch.positions[slot];
         }
         place_at_lerped_centroid(&self.connectivity, self.centroid_a, self.centroid_b, t, out);
     }
@@ -1277,67 +1062,4 @@ fn frame_vertex_links(c: &Connectivity, a: u32, done: &[bool], out: &mut Vec<Ver
             });
         }
     }
-}
-
-/// A minimum spanning tree of the face graph (Kruskal): edge cost is the
-/// size of the dihedral angle's change from A to B, ties to the lower edge
-/// index. Returns whether each edge is in the tree.
-fn spanning_tree(c: &Connectivity, p: &PairParameters) -> Vec<bool> {
-    let mut order: Vec<u32> = (0..c.edge_count() as u32).collect();
-    let cost = |e: u32| p.dihedral_change()[e as usize].abs();
-    order.sort_by(|&x, &y| cost(x).total_cmp(&cost(y)).then(x.cmp(&y)));
-    let mut parent: Vec<u32> = (0..c.face_count() as u32).collect();
-    fn root(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            let up = parent[parent[x as usize] as usize];
-            parent[x as usize] = up;
-            x = up;
-        }
-        x
-    }
-    let mut tree = vec![false; c.edge_count()];
-    for e in order {
-        let h = c.edge_halfedge(EdgeId(e));
-        let (a, b) = (c.face(h).0, c.face(c.twin(h)).0);
-        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
-        if ra != rb {
-            parent[ra as usize] = rb;
-            tree[e as usize] = true;
-        }
-    }
-    tree
-}
-
-fn tree_neighbours(c: &Connectivity, tree: &[bool], a: u32, out: &mut Vec<u32>) {
-    for h in c.face_range(FaceId(a)) {
-        let h = HalfedgeId::new(h);
-        if tree[c.edge(h).index()] {
-            out.push(c.face(c.twin(h)).0);
-        }
-    }
-}
-
-fn edge_steps(c: &Connectivity, p: &PairParameters, face_slot: &[u32]) -> EdgeSteps {
-    let n = c.edge_count();
-    let mut steps = EdgeSteps {
-        face_h: Vec::with_capacity(n),
-        face_g: Vec::with_capacity(n),
-        turn_h: Stream::with_capacity(n),
-        turn_g: Stream::with_capacity(n),
-        length: Stream::with_capacity(n),
-    };
-    for e in 0..n {
-        let h = c.edge_halfedge(EdgeId::new(e));
-        let g = c.twin(h);
-        steps.face_h.push(face_slot[c.face(h).index()]);
-        steps.face_g.push(face_slot[c.face(g).index()]);
-        steps
-            .turn_h
-            .push(p.a.turning_angle[h.index()], p.b.turning_angle[h.index()]);
-        steps
-            .turn_g
-            .push(p.a.turning_angle[g.index()], p.b.turning_angle[g.index()]);
-        steps.length.push(p.a.edge_length[e], p.b.edge_length[e]);
-    }
-    steps
 }

@@ -29,12 +29,43 @@ pub struct VertexSolve {
     /// Row of each vertex in the reduced system (`usize::MAX` for the held one).
     row: Vec<usize>,
     held: usize,
+    /// Each edge's weight in the least squares.
+    weight: Vec<f64>,
 }
 
 impl VertexSolve {
-    pub fn new(c: &Connectivity) -> VertexSolve {
+    /// The solve over the mesh's vertices and edges, with the edge weights
+    /// `weight` (one per edge, positive; `None` for equal weights). The
+    /// weights are part of the factored matrix, so they cannot depend on t.
+    pub fn new(c: &Connectivity, weight: Option<Vec<f64>>) -> VertexSolve {
+        let ends: Vec<[u32; 2]> = (0..c.edge_count())
+            .map(|e| {
+                let (u, v) = c.edge_vertices(EdgeId::new(e));
+                [u.0, v.0]
+            })
+            .collect();
+        VertexSolve::on_graph(c.vertex_count(), ends, weight)
+    }
+
+    /// The same least squares over the dual graph: one node per face, one
+    /// link per edge from the face of its first half-edge to the face of the
+    /// twin (for quantities carried by faces, such as frame corrections).
+    pub fn on_faces(c: &Connectivity, weight: Option<Vec<f64>>) -> VertexSolve {
+        let ends: Vec<[u32; 2]> = (0..c.edge_count())
+            .map(|e| {
+                let h = c.edge_halfedge(EdgeId::new(e));
+                [c.face(h).0, c.face(c.twin(h)).0]
+            })
+            .collect();
+        VertexSolve::on_graph(c.face_count(), ends, weight)
+    }
+
+    /// Minimise Σ_k w_k |x_j − x_i − d_k|² over the links k = (i, j) of a
+    /// connected graph with `nodes` nodes.
+    fn on_graph(nodes: usize, ends: Vec<[u32; 2]>, weight: Option<Vec<f64>>) -> VertexSolve {
+        let weight = weight.unwrap_or_else(|| vec![1.0; ends.len()]);
         let held = 0;
-        let mut row = vec![usize::MAX; c.vertex_count()];
+        let mut row = vec![usize::MAX; nodes];
         let mut next = 0;
         for (v, r) in row.iter_mut().enumerate() {
             if v != held {
@@ -42,25 +73,19 @@ impl VertexSolve {
                 next += 1;
             }
         }
-        let ends: Vec<[u32; 2]> = (0..c.edge_count())
-            .map(|e| {
-                let (u, v) = c.edge_vertices(EdgeId::new(e));
-                [u.0, v.0]
-            })
-            .collect();
         let mut triplets = Vec::with_capacity(3 * ends.len());
         let mut degree = vec![0.0; next];
-        for &[u, v] in &ends {
+        for (&[u, v], &w) in ends.iter().zip(&weight) {
             let (ru, rv) = (row[u as usize], row[v as usize]);
             if ru != usize::MAX {
-                degree[ru] += 1.0;
+                degree[ru] += w;
             }
             if rv != usize::MAX {
-                degree[rv] += 1.0;
+                degree[rv] += w;
             }
             if ru != usize::MAX && rv != usize::MAX {
                 // Lower triangle only: the factorisation reads one side.
-                triplets.push(Triplet::new(ru.max(rv), ru.min(rv), -1.0));
+                triplets.push(Triplet::new(ru.max(rv), ru.min(rv), -w));
             }
         }
         triplets.extend(
@@ -99,6 +124,7 @@ impl VertexSolve {
             values,
             row,
             held,
+            weight,
         }
     }
 
@@ -121,8 +147,9 @@ impl VertexSolve {
                 rhs[(i, j)] = 0.0;
             }
         }
-        for (&[u, v], d) in self.ends.iter().zip(edge_vectors) {
+        for ((&[u, v], d), &w) in self.ends.iter().zip(edge_vectors).zip(&self.weight) {
             let (ru, rv) = (self.row[u as usize], self.row[v as usize]);
+            let d = [w * d[0], w * d[1], w * d[2]];
             for k in 0..3 {
                 if rv != usize::MAX {
                     rhs[(rv, k)] += d[k];

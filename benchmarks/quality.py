@@ -1,0 +1,116 @@
+"""Quality of the in-betweens on the public pose pairs and the built-in figure: mean
+relative edge-length error against the lerped lengths, mean dihedral error, volume ratio
+to the lerp of the end volumes and self-intersecting face pairs, at t = 0.25, 0.5, 0.75,
+for every method (and ``intrinsic`` with refinement), with the time per frame.
+
+Usage: python benchmarks/quality.py [--methods linear,dg-blend,two-phase,intrinsic]
+                                    [--refine 4] [--pairs cheb01,smpl] [--json PATH]
+
+Pairs: cheburashka rest pose → poses 01, 04, 08 and SMPL man → woman from the public
+data (skipped when absent), and the built-in articulated figure. One engine thread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+DATA = Path(os.environ.get("INTRIMORPH_TEST_DATA", REPO.parent / "shared" / "data"))
+TIMES = (0.25, 0.5, 0.75)
+
+
+def pairs(selected: set[str] | None):  # noqa: ANN201 - yields (name, a, b)
+    import intrimorph as im
+    from intrimorph.examples import load_example
+
+    cheb = DATA / "cheburashka-poses"
+    candidates = [
+        ("cheb01", cheb / "cheburashka.obj", cheb / "cheburashka__cheburashka-01.obj"),
+        ("cheb04", cheb / "cheburashka.obj", cheb / "cheburashka__cheburashka-04.obj"),
+        ("cheb08", cheb / "cheburashka.obj", cheb / "cheburashka__cheburashka-08.obj"),
+        (
+            "smpl",
+            DATA / "smpl-man-woman" / "human_man.obj",
+            DATA / "smpl-man-woman" / "human_woman.obj",
+        ),
+    ]
+    for name, a, b in candidates:
+        if (selected is None or name in selected) and a.exists() and b.exists():
+            yield name, im.load(a), im.load(b)
+    if selected is None or "figure" in selected:
+        example = load_example("figure")
+        yield "figure", example.a, example.b
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--methods", default="linear,dg-blend,two-phase,intrinsic")
+    parser.add_argument("--refine", type=int, default=4, help="0 to skip the refined run")
+    parser.add_argument("--pairs", default=None, help="comma-separated subset")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--json", type=Path, default=Path(__file__).parent / "results" / "quality.json"
+    )
+    args = parser.parse_args()
+    os.environ.setdefault("RAYON_NUM_THREADS", "1")
+    import warnings
+
+    import intrimorph as im
+
+    runs = [(m, 0) for m in args.methods.split(",")]
+    if args.refine > 0:
+        runs.append(("intrinsic", args.refine))
+    selected = set(args.pairs.split(",")) if args.pairs else None
+    header = (
+        f"{'pair':>7} {'method':>14} {'edge % t=.25/.5/.75':>22} {'dihedral rad':>13} "
+        f"{'vol ratio':>9} {'self-int':>12} {'ms/frame':>9}"
+    )
+    print(header)
+    print("-" * len(header))
+    rows = []
+    for name, a, b in pairs(selected):
+        ends = [len(a.self_intersections()), len(b.self_intersections())]
+        for method, refine in runs:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                morph = im.Morph(a, b, method=method, refine=refine)
+            out = morph.evaluate(0.5)
+            times = []
+            for k in range(args.repeats):
+                start = time.perf_counter()
+                morph.evaluate(0.3 + 0.4 * k / max(args.repeats - 1, 1), out)
+                times.append(time.perf_counter() - start)
+            metrics = morph.metrics(list(TIMES), self_intersections=True)
+            label = method if refine == 0 else f"{method}+r{refine}"
+            row = {
+                "pair": name,
+                "method": label,
+                "ends_self_intersections": ends,
+                "ms_per_frame": 1e3 * statistics.median(times),
+                "frames": metrics,
+            }
+            rows.append(row)
+            edge = "/".join(f"{100 * f['mean_edge_error']:.3f}" for f in metrics)
+            print(
+                f"{name:>7} {label:>14} {edge:>22} "
+                f"{metrics[1]['mean_dihedral_error']:>13.4f} "
+                f"{metrics[1]['volume_ratio']:>9.4f} "
+                f"{'/'.join(str(f['self_intersections']) for f in metrics):>12} "
+                f"{row['ms_per_frame']:>9.2f}",
+                flush=True,
+            )
+        print(f"{'':>7} ends' self-intersections: {ends[0]} / {ends[1]}")
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps({"benchmark": "quality", "rows": rows}, indent=2) + "\n")
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,496 @@
+//! `intrimorph`'s default, beyond the thesis (DESIGN.md §4.7): the in-between
+//! reconstructed from the thesis's interpolated intrinsic parameters without
+//! its breadth-first order dependence.
+//!
+//! 1. **Face shapes.** Every triangle takes the shape of its lerped edge
+//!    lengths (law of cosines; a lerp of two triangles' lengths always
+//!    satisfies the triangle inequality), so each face's ideal shape closes
+//!    and has exactly the interpolated lengths. A polygon with more corners
+//!    is not fixed by its lengths: it takes its lerped interior angles.
+//! 2. **Face frames** along a minimum spanning tree of the face graph whose
+//!    edge cost is the change of the dihedral angle from A to B: crossing a
+//!    tree edge is the rotation made of the edge's turning angle in the
+//!    parent face, the interpolated dihedral angle, and its turning angle in
+//!    the child. The interpolated transitions around a cycle need not close;
+//!    the tree keeps the folding edges (large change) out of the paths.
+//! 3. **Vertices** all at once, in least squares, from the edge vectors (the
+//!    mean of the two faces' predictions, each the face's frame turned by the
+//!    turning angle, times the lerped length), each edge weighted by
+//!    `1 / (l^A l^B)` so that the solve weighs relative errors. The matrix is
+//!    the weighted graph Laplacian: factored once in the plan.
+//! 4. Optionally, `refine` Gauss–Newton steps on the lerped lengths and
+//!    dihedral angles (see [`super::refine`]).
+//! 5. **Rigid motion** by rules that name no element: the best rotation from
+//!    A (Kabsch) is the fraction t of A's best rotation to B, and the volume
+//!    centroid is the lerp of the ends'. So identity, both invariances and
+//!    exact endpoints hold, and relabelling changes nothing but rounding
+//!    (the tree's ties are broken by edge index; they matter only where
+//!    tied edges have transitions that fail to close).
+
+use super::orientation::Orientation;
+use super::refine::{RefineScratch, Refinement};
+use super::vertex_solve::{SolveScratch, VertexSolve};
+use super::{copy_end, place_at_lerped_centroid, Interpolator, Method, MorphPair, Workspace};
+use crate::geometry::rotation::rotate_perpendicular;
+use crate::geometry::trig;
+use crate::geometry::vector::{add, cross, dot, normalize_fast, scale, sub, Vec3};
+use crate::intrinsic::PairParameters;
+use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
+use std::collections::VecDeque;
+use std::sync::Arc;
+
+/// Scale (radians) of the dihedral change above which an edge's equation
+/// loses weight as `1 / (1 + (Δ/σ)²)` (DESIGN.md §4.7): slivers that fold
+/// far cannot have all their interpolated angles met.
+const FOLD_SCALE: f64 = 0.3;
+
+/// Dihedral changes closer than this (radians) count as equal for the tree.
+const TIE: f64 = 1e-9;
+
+/// One step of the frame propagation: `child` from `parent` across `edge`.
+#[derive(Debug, Clone, Copy)]
+struct TreeStep {
+    parent: u32,
+    child: u32,
+    /// The shared edge's half-edge in the parent and its twin in the child.
+    halfedge_parent: u32,
+    halfedge_child: u32,
+}
+
+pub struct IntrinsicPlan {
+    connectivity: Arc<Connectivity>,
+    /// Per edge, lerped: length (A, B − A).
+    length_a: Vec<f64>,
+    length_delta: Vec<f64>,
+    /// Triangles by their first half-edge; polygon corners by half-edge, with
+    /// their turning angle (A, B − A).
+    triangles: Vec<u32>,
+    polygon_halfedges: Vec<u32>,
+    polygon_turn_a: Vec<f64>,
+    polygon_turn_delta: Vec<f64>,
+    /// Per edge, the dihedral angle (A, wrapped B − A).
+    bend_a: Vec<f64>,
+    bend_delta: Vec<f64>,
+    /// Breadth-first over the tree from `root`.
+    root: u32,
+    root_frame: (Vec3, Vec3),
+    steps: Vec<TreeStep>,
+    /// The frame synchronisation's face-graph solve, and the edges off the
+    /// tree (the only ones with a residual after it).
+    frame_solve: VertexSolve,
+    off_tree: Vec<u32>,
+    solve: VertexSolve,
+    refinement: Option<Refinement>,
+    orientation: Orientation,
+    positions_a: Vec<Vec3>,
+    positions_b: Vec<Vec3>,
+    centroid_a: Vec3,
+    centroid_b: Vec3,
+}
+
+/// Per-evaluation memory, made once per thread.
+pub(super) struct Scratch {
+    length: Vec<f64>,
+    /// Cosine and sine of every half-edge's turning angle in its face.
+    turn_cos: Vec<f64>,
+    turn_sin: Vec<f64>,
+    angle: Vec<f64>,
+    cos: Vec<f64>,
+    sin: Vec<f64>,
+    /// Per edge: the dihedral angle with its cosine and sine, and the frame
+    /// synchronisation's residual rotation.
+    bend: Vec<f64>,
+    bend_cos: Vec<f64>,
+    bend_sin: Vec<f64>,
+    corrections: Vec<Vec3>,
+    /// Per face: the frame and the synchronisation's rotation.
+    normals: Vec<Vec3>,
+    directions: Vec<Vec3>,
+    rotations: Vec<Vec3>,
+    frame_scratch: SolveScratch,
+    edge_vectors: Vec<Vec3>,
+    solve: SolveScratch,
+    refine: Option<RefineScratch>,
+}
+
+impl IntrinsicPlan {
+    pub fn new(pair: &MorphPair, refine: usize) -> IntrinsicPlan {
+        let connectivity = pair.connectivity().clone();
+        let c = &*connectivity;
+        let parameters = PairParameters::new(&pair.a, &pair.b);
+        let p = &parameters;
+        let mut triangles = Vec::new();
+        let mut polygon_halfedges = Vec::new();
+        for f in 0..c.face_count() {
+            let range = c.face_range(FaceId::new(f));
+            if range.len() == 3 {
+                triangles.push(range.start as u32);
+            } else {
+                polygon_halfedges.extend(range.map(|h| h as u32));
+            }
+        }
+        let turn = |h: &u32| {
+            let h = *h as usize;
+            (
+                p.a.turning_angle[h],
+                p.b.turning_angle[h] - p.a.turning_angle[h],
+            )
+        };
+        let (polygon_turn_a, polygon_turn_delta) = polygon_halfedges.iter().map(turn).unzip();
+        let root = 0u32;
+        let tree = spanning_tree(c, p);
+        let steps = tree_steps(c, &tree, root);
+        let off_tree = (0..c.edge_count() as u32)
+            .filter(|&e| !tree[e as usize])
+            .collect();
+        let bend_a = p.a.dihedral_angle.clone();
+        let bend_delta = p.dihedral_change().to_vec();
+        let fold_weights = bend_delta
+            .iter()
+            .map(|d: &f64| 1.0 / (1.0 + (d / FOLD_SCALE).powi(2)))
+            .collect();
+        let root_frame = {
+            let h = c.face_range(FaceId(root)).start;
+            let direction =
+                crate::geometry::halfedge_vector(c, pair.a.positions(), HalfedgeId::new(h));
+            let n = pair.a.face_normals()[root as usize];
+            (n, crate::geometry::vector::normalize(direction))
+        };
+        let (length_a, length_delta) =
+            p.a.edge_length
+                .iter()
+                .zip(&p.b.edge_length)
+                .map(|(&a, &b)| (a, b - a))
+                .unzip();
+        IntrinsicPlan {
+            connectivity: connectivity.clone(),
+            length_a,
+            length_delta,
+            triangles,
+            polygon_halfedges,
+            polygon_turn_a,
+            polygon_turn_delta,
+            root,
+            root_frame,
+            steps,
+            bend_a,
+            bend_delta,
+            frame_solve: VertexSolve::on_faces(c, Some(fold_weights)),
+            off_tree,
+            solve: VertexSolve::new(c, Some(relative_weights(p))),
+            refinement: (refine > 0).then(|| Refinement::new(pair, refine)),
+            orientation: Orientation::new(pair.a.positions(), pair.b.positions()),
+            positions_a: pair.a.positions().to_vec(),
+            positions_b: pair.b.positions().to_vec(),
+            centroid_a: pair.a.centroid(),
+            centroid_b: pair.b.centroid(),
+        }
+    }
+
+    /// Step 1: every half-edge's turning angle (cosine, sine) and every
+    /// edge's length at t.
+    fn face_shapes(&self, t: f64, s: &mut Scratch) {
+        let c = &*self.connectivity;
+        for ((l, &a), &d) in s
+            .length
+            .iter_mut()
+            .zip(&self.length_a)
+            .zip(&self.length_delta)
+        {
+            *l = a + t * d;
+        }
+        for &h0 in &self.triangles {
+            let h = [h0 as usize, h0 as usize + 1, h0 as usize + 2];
+            let l = h.map(|h| s.length[c.edge(HalfedgeId::new(h)).index()]);
+            let area4 = triangle_area4(l);
+            let [c1, s1] = corner(l[0], l[1], l[2], area4);
+            let [c2, s2] = corner(l[1], l[2], l[0], area4);
+            // Turning by the exterior angle π − α: (−cos α, sin α).
+            let (e1, e2) = ([-c1, s1], [-c2, s2]);
+            s.turn_cos[h[0]] = 1.0;
+            s.turn_sin[h[0]] = 0.0;
+            s.turn_cos[h[1]] = e1[0];
+            s.turn_sin[h[1]] = e1[1];
+            s.turn_cos[h[2]] = e1[0] * e2[0] - e1[1] * e2[1];
+            s.turn_sin[h[2]] = e1[0] * e2[1] + e1[1] * e2[0];
+        }
+        let n = self.polygon_halfedges.len();
+        if n > 0 {
+            for ((x, &a), &d) in s.angle[..n]
+                .iter_mut()
+                .zip(&self.polygon_turn_a)
+                .zip(&self.polygon_turn_delta)
+            {
+                *x = a + t * d;
+            }
+            trig::cos_sin(&s.angle[..n], &mut s.cos[..n], &mut s.sin[..n]);
+            for (k, &h) in self.polygon_halfedges.iter().enumerate() {
+                s.turn_cos[h as usize] = s.cos[k];
+                s.turn_sin[h as usize] = s.sin[k];
+            }
+        }
+    }
+
+    /// Step 2: every face's frame (unit normal, unit direction of its first
+    /// half-edge), the root's from A (the orientation is fixed at the end).
+    fn frames(&self, t: f64, s: &mut Scratch) {
+        let c = &*self.connectivity;
+        for ((x, &a), &d) in s.bend.iter_mut().zip(&self.bend_a).zip(&self.bend_delta) {
+            *x = a + t * d;
+        }
+        trig::cos_sin(&s.bend, &mut s.bend_cos, &mut s.bend_sin);
+        s.normals[self.root as usize] = self.root_frame.0;
+        s.directions[self.root as usize] = self.root_frame.1;
+        for step in &self.steps {
+            let (b, a) = (step.parent as usize, step.child as usize);
+            let e = c.edge(HalfedgeId(step.halfedge_parent)).index();
+            let (na, ua) = cross_edge(
+                s,
+                (s.normals[b], s.directions[b]),
+                step.halfedge_parent as usize,
+                step.halfedge_child as usize,
+                e,
+            );
+            s.normals[a] = na;
+            s.directions[a] = ua;
+        }
+        self.synchronise(s);
+    }
+
+    /// One Gauss–Newton step of frame synchronisation: every edge's residual
+    /// rotation (from the twin face's frame to the one its neighbour
+    /// predicts across the edge, both in world coordinates) and, from all of
+    /// them in least squares, one small rotation per face — on the face
+    /// graph's Laplacian, factored in the plan, with the folding edges
+    /// weighted down. The tree's frames are exact along the tree and
+    /// inconsistent across the other edges; this spreads the inconsistency
+    /// over the whole mesh instead.
+    ///
+    /// One step, not a loop to convergence: it takes the in-between most of
+    /// the way (further steps change the quality metrics in the fourth
+    /// digit) at a third of the cost of the whole evaluation. What is left
+    /// of the tree is its choice among exact ties of the dihedral change (a
+    /// symmetric shape), which further steps shrink by ~0.4 each.
+    fn synchronise(&self, s: &mut Scratch) {
+        let c = &*self.connectivity;
+        // Right after the tree, tree edges are exact: only the others have a
+        // residual; the tree edges' stay zero from the workspace's creation.
+        for &e in &self.off_tree {
+            let e = e as usize;
+            let h = c.edge_halfedge(EdgeId::new(e));
+            let g = c.twin(h);
+            let (f, k) = (c.face(h).index(), c.face(g).index());
+            let (n, u) = cross_edge(s, (s.normals[f], s.directions[f]), h.index(), g.index(), e);
+            let (m, w) = (s.normals[k], s.directions[k]);
+            // ½ Σ current × predicted over the frames' three axes: the
+            // rotation vector taking the one to the other, to first order.
+            let third = cross(cross(m, w), cross(n, u));
+            s.corrections[e] = scale(add(add(cross(m, n), cross(w, u)), third), 0.5);
+        }
+        self.frame_solve
+            .solve(&s.corrections, &mut s.frame_scratch, &mut s.rotations);
+        // The solve holds one face still; any constant can be added. Taking
+        // the mean out fixes that freedom without naming a face (the
+        // corrections are composed per face, so the constant is not a mere
+        // global rotation: it would leak the held face into the shape).
+        let mut mean = [0.0; 3];
+        for omega in &s.rotations {
+            mean = add(mean, *omega);
+        }
+        let mean = scale(mean, 1.0 / s.rotations.len().max(1) as f64);
+        for (f, omega) in s.rotations.iter().enumerate() {
+            let omega = &sub(*omega, mean);
+            // The rotation with Gibbs vector ω/2 (Cayley): exactly a rotation,
+            // by 2·atan(|ω|/2) ≈ |ω| about ω, without trigonometry.
+            let a = scale(*omega, 0.5);
+            let factor = 2.0 / (1.0 + dot(a, a));
+            let turn = |v: Vec3| add(v, scale(cross(a, add(v, cross(a, v))), factor));
+            let n = normalize_fast(turn(s.normals[f]));
+            let u = turn(s.directions[f]);
+            s.normals[f] = n;
+            s.directions[f] = normalize_fast(sub(u, scale(n, dot(u, n))));
+        }
+    }
+
+    /// Step 3's right-hand side: each edge's vector, the mean of its two
+    /// faces' predictions.
+    fn edge_vectors(&self, s: &mut Scratch) {
+        let c = &*self.connectivity;
+        for (e, d) in s.edge_vectors.iter_mut().enumerate() {
+            let h = c.edge_halfedge(EdgeId::new(e));
+            let g = c.twin(h);
+            let along = |h: HalfedgeId| {
+                let f = c.face(h).index();
+                let i = h.index();
+                rotate_perpendicular(s.normals[f], s.turn_cos[i], s.turn_sin[i], s.directions[f])
+            };
+            *d = scale(sub(along(h), along(g)), 0.5 * s.length[e]);
+        }
+    }
+}
+
+/// The frame of the face across edge `e` from the frame `(n, u)` of the face
+/// of half-edge `h` (`g` its twin): the edge's turning angle in the first
+/// face, the dihedral angle, the twin's turning angle in the second.
+#[inline]
+fn cross_edge(s: &Scratch, (n, u): (Vec3, Vec3), h: usize, g: usize, e: usize) -> (Vec3, Vec3) {
+    let tangent = rotate_perpendicular(n, s.turn_cos[h], s.turn_sin[h], u);
+    // Each crossing scales a deviation from unit length by more than one:
+    // without renormalising, rounding grows without bound along a deep tree.
+    let m = normalize_fast(rotate_perpendicular(
+        tangent,
+        s.bend_cos[e],
+        s.bend_sin[e],
+        n,
+    ));
+    let w = rotate_perpendicular(m, s.turn_cos[g], -s.turn_sin[g], scale(tangent, -1.0));
+    (m, normalize_fast(sub(w, scale(m, dot(w, m)))))
+}
+
+/// `(cos α, sin α)` of the triangle corner between sides `x` and `y`
+/// opposite side `z`, given four times the triangle's area.
+#[inline]
+fn corner(x: f64, y: f64, z: f64, area4: f64) -> [f64; 2] {
+    let cos = x * x + y * y - z * z;
+    let norm = (cos * cos + area4 * area4).sqrt();
+    if norm > 0.0 {
+        [cos / norm, area4 / norm]
+    } else {
+        [1.0, 0.0]
+    }
+}
+
+/// Four times the area of a triangle with sides `l`, by Kahan's formula
+/// (accurate for needles and slivers); 0 for sides that violate the
+/// triangle inequality by rounding.
+#[inline]
+fn triangle_area4(l: [f64; 3]) -> f64 {
+    let (high, low) = (l[0].max(l[1]), l[0].min(l[1]));
+    let (a, c) = (high.max(l[2]), low.min(l[2]));
+    let b = low.max(high.min(l[2]));
+    let product = (a + (b + c)) * (c - (a - b)) * (c + (a - b)) * (a + (b - c));
+    product.max(0.0).sqrt()
+}
+
+/// Edge weights of the vertex solve: `1 / (l^A l^B)`, so that the least
+/// squares weighs each edge's relative error (what a mesh's short edges
+/// need), with a weight that does not depend on t.
+fn relative_weights(p: &PairParameters) -> Vec<f64> {
+    let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len().max(1) as f64;
+    let floor = 1e-12 * mean(&p.a.edge_length) * mean(&p.b.edge_length);
+    p.a.edge_length
+        .iter()
+        .zip(&p.b.edge_length)
+        .map(|(a, b)| 1.0 / (a * b).max(floor).max(f64::MIN_POSITIVE))
+        .collect()
+}
+
+/// Kruskal's minimum spanning tree of the face graph, edge cost the
+/// dihedral angle's change from A to B in steps of [`TIE`] (ties by edge
+/// index). Costs equal up to rounding — every edge of a rigid part has a
+/// change of ~1e-16, which a rotated copy of the input rounds differently —
+/// must tie, or the tree, and with it the in-between, would turn with noise.
+fn spanning_tree(c: &Connectivity, p: &PairParameters) -> Vec<bool> {
+    let mut order: Vec<u32> = (0..c.edge_count() as u32).collect();
+    let cost = |e: u32| (p.dihedral_change()[e as usize].abs() / TIE).round() as u64;
+    order.sort_by_key(|&e| (cost(e), e));
+    let mut parent: Vec<u32> = (0..c.face_count() as u32).collect();
+    fn root(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            let up = parent[parent[x as usize] as usize];
+            parent[x as usize] = up;
+            x = up;
+        }
+        x
+    }
+    let mut tree = vec![false; c.edge_count()];
+    for e in order {
+        let h = c.edge_halfedge(EdgeId(e));
+        let (a, b) = (c.face(h).0, c.face(c.twin(h)).0);
+        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+        if ra != rb {
+            parent[ra as usize] = rb;
+            tree[e as usize] = true;
+        }
+    }
+    tree
+}
+
+/// The tree's edges breadth first from `root`, each as a step from the face
+/// already reached to the new one.
+fn tree_steps(c: &Connectivity, tree: &[bool], root: u32) -> Vec<TreeStep> {
+    let mut reached = vec![false; c.face_count()];
+    let mut queue = VecDeque::from([root]);
+    reached[root as usize] = true;
+    let mut steps = Vec::with_capacity(c.face_count().saturating_sub(1));
+    while let Some(b) = queue.pop_front() {
+        for h in c.face_range(FaceId(b)) {
+            let h = HalfedgeId::new(h);
+            let g = c.twin(h);
+            let a = c.face(g).0;
+            if tree[c.edge(h).index()] && !reached[a as usize] {
+                reached[a as usize] = true;
+                queue.push_back(a);
+                steps.push(TreeStep {
+                    parent: b,
+                    child: a,
+                    halfedge_parent: h.0,
+                    halfedge_child: g.0,
+                });
+            }
+        }
+    }
+    steps
+}
+
+impl Interpolator for IntrinsicPlan {
+    fn method(&self) -> Method {
+        Method::Intrinsic
+    }
+
+    fn connectivity(&self) -> &Arc<Connectivity> {
+        &self.connectivity
+    }
+
+    fn workspace(&self) -> Workspace {
+        let c = &*self.connectivity;
+        let channel = self.polygon_halfedges.len();
+        Box::new(Scratch {
+            length: vec![0.0; c.edge_count()],
+            turn_cos: vec![0.0; c.halfedge_count()],
+            turn_sin: vec![0.0; c.halfedge_count()],
+            angle: vec![0.0; channel],
+            cos: vec![0.0; channel],
+            sin: vec![0.0; channel],
+            bend: vec![0.0; c.edge_count()],
+            bend_cos: vec![0.0; c.edge_count()],
+            bend_sin: vec![0.0; c.edge_count()],
+            corrections: vec![[0.0; 3]; c.edge_count()],
+            normals: vec![[0.0; 3]; c.face_count()],
+            directions: vec![[0.0; 3]; c.face_count()],
+            rotations: vec![[0.0; 3]; c.face_count()],
+            frame_scratch: self.frame_solve.scratch(),
+            edge_vectors: vec![[0.0; 3]; c.edge_count()],
+            solve: self.solve.scratch(),
+            refine: self.refinement.as_ref().map(Refinement::scratch),
+        })
+    }
+
+    fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
+        if copy_end(t, &self.positions_a, &self.positions_b, out) {
+            return;
+        }
+        let s = workspace
+            .downcast_mut::<Scratch>()
+            .expect("a workspace made by this plan");
+        self.face_shapes(t, s);
+        self.frames(t, s);
+        self.edge_vectors(s);
+        self.solve.solve(&s.edge_vectors, &mut s.solve, out);
+        if let (Some(refinement), Some(scratch)) = (&self.refinement, &mut s.refine) {
+            refinement.run(t, scratch, out);
+        }
+        self.orientation.apply(t, out);
+        place_at_lerped_centroid(&self.connectivity, self.centroid_a, self.centroid_b, t, out);
+    }
+}

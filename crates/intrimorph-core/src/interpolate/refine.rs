@@ -1,0 +1,395 @@
+//! `intrinsic --refine K`: K Gauss–Newton steps that pull the in-between
+//! towards the interpolated intrinsic parameters themselves (DESIGN.md §4.7).
+//!
+//! Energy, over the edges of the mesh (polygons fanned into triangles for
+//! this purpose; the diagonals count as edges with lerped lengths and lerped
+//! dihedral angles, ≈ 0, which keeps the polygons flat):
+//!
+//! `E(x) = Σ_e ((|x_v − x_u| − l̃_e(t)) / l̃_e(t))² + w² Σ_e wrap(θ_e(x) − l_e(t))²`
+//!
+//! — relative length errors (what the quality metric measures) and the
+//! dihedral errors with weight w = [`DIHEDRAL_WEIGHT`]: with weight 1 the
+//! residuals of sliver triangles, whose dihedral angles are ill-conditioned,
+//! dominate and the steps stall; the dihedral term is there to keep each
+//! fold on its side, the lengths do the shaping.
+//!
+//! Each step solves `(JᵀJ + λ D) δ = −Jᵀr` with *isotropic per-vertex*
+//! damping — D's 3 × 3 block of a vertex is the mean of its JᵀJ block's
+//! diagonal times the identity — so that the step turns with the shape
+//! (per-axis damping would break rotation invariance), then halves the step
+//! until the energy decreases. The sparsity of JᵀJ (vertex pairs sharing an
+//! edge or facing each other across one) is fixed: its symbolic Cholesky
+//! factorisation is done once in the plan, each step only refactors the
+//! values (faer's supernodal LLᵀ). Every quantity is intrinsic or relative,
+//! so the step is label free and commutes with rigid motions.
+
+use super::MorphPair;
+use crate::geometry::dihedral_angle_with_gradient;
+use crate::geometry::vector::{norm, scale, sub, Vec3};
+use crate::mesh::{triangulate_faces, Connectivity, EdgeId, HalfedgeId};
+use crate::metrics::angle_difference;
+use dyn_stack::{MemBuffer, MemStack};
+use faer::perm::PermRef;
+use faer::sparse::linalg::amd;
+use faer::sparse::linalg::cholesky::SymmetricOrdering;
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
+use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
+use faer::{Conj, Mat, Par, Side};
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// Weight of the dihedral residuals against the relative length residuals.
+pub const DIHEDRAL_WEIGHT: f64 = 0.1;
+/// Scale of the dihedral change from A to B (radians) above which an
+/// edge's dihedral residual loses weight as `1 / (1 + (Δ/σ)²)`: edges that
+/// fold far are the slivers whose interpolated angles cannot all be met.
+const FOLD_SCALE: f64 = 0.3;
+/// Levenberg–Marquardt damping, relative to each vertex's own curvature.
+const DAMPING: f64 = 1e-3;
+/// Step halvings tried before a step is given up.
+const HALVINGS: usize = 4;
+
+/// Where one 3 × 3 block of the lower triangle sits in the values array:
+/// the position of its first row in each of its three columns (the rows of
+/// a column are consecutive).
+type BlockColumns = [u32; 3];
+
+pub(super) struct Refinement {
+    iterations: usize,
+    /// Per edge of the triangulation: u, v (the edge), p, q (the far
+    /// vertices of the triangles on its left and right).
+    ends: Vec<[u32; 4]>,
+    length_a: Vec<f64>,
+    length_delta: Vec<f64>,
+    bend_a: Vec<f64>,
+    bend_delta: Vec<f64>,
+    /// Per edge, the dihedral residual's weight.
+    bend_weight: Vec<f64>,
+    /// Per edge, the blocks of the pairs (u,v), (u,p), (u,q), (v,p), (v,q),
+    /// (p,q), and per vertex its diagonal block.
+    pair_blocks: Vec<[u32; 6]>,
+    blocks: Vec<BlockColumns>,
+    diagonal: Vec<BlockColumns>,
+    pattern: SymbolicSparseColMat<usize>,
+    symbolic: SymbolicCholesky<usize>,
+}
+
+/// One evaluation's memory for [`Refinement::run`].
+pub(super) struct RefineScratch {
+    values: Vec<f64>,
+    factor: Vec<f64>,
+    rhs: Mat<f64>,
+    trial: Vec<Vec3>,
+    stack: MemBuffer,
+}
+
+const PAIRS: [(usize, usize); 6] = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
+
+impl Refinement {
+    pub(super) fn new(pair: &MorphPair, iterations: usize) -> Refinement {
+        let c = pair.connectivity();
+        let triangulated: Arc<Connectivity> =
+            if (0..c.face_count()).all(|f| c.face_degree(crate::mesh::FaceId::new(f)) == 3) {
+                c.clone()
+            } else {
+                let split = vec![true; c.face_count()];
+                let t = triangulate_faces(c, pair.a.positions(), &split);
+                Arc::new(
+                    Connectivity::from_csr(c.vertex_count(), &t.face_offsets, &t.face_vertices)
+                        .expect("a triangulation of a valid mesh is valid"),
+                )
+            };
+        let t = &*triangulated;
+        let (pa, pb) = (pair.a.positions(), pair.b.positions());
+        let mut ends = Vec::with_capacity(t.edge_count());
+        let (mut length_a, mut length_delta) = (Vec::new(), Vec::new());
+        let (mut bend_a, mut bend_delta) = (Vec::new(), Vec::new());
+        for e in 0..t.edge_count() {
+            let h = t.edge_halfedge(EdgeId::new(e));
+            let far = |h: HalfedgeId| t.target(t.next(h)).0;
+            let ids = [t.origin(h).0, t.target(h).0, far(h), far(t.twin(h))];
+            let length = |x: &[Vec3]| norm(sub(x[ids[1] as usize], x[ids[0] as usize]));
+            let bend = |x: &[Vec3]| {
+                let [u, v, p, q] = ids.map(|i| x[i as usize]);
+                dihedral_angle_with_gradient(u, v, p, q).0
+            };
+            length_a.push(length(pa));
+            length_delta.push(length(pb) - length(pa));
+            bend_a.push(bend(pa));
+            bend_delta.push(angle_difference(bend(pa), bend(pb)));
+            ends.push(ids);
+        }
+        // The block pattern: one block per distinct vertex pair, lower triangle.
+        let mut block_of: HashMap<(u32, u32), u32> = HashMap::new();
+        let mut block_pairs: Vec<(u32, u32)> = Vec::new();
+        let pair_blocks: Vec<[u32; 6]> = ends
+            .iter()
+            .map(|ids| {
+                PAIRS.map(|(i, j)| {
+                    let (x, y) = (ids[i], ids[j]);
+                    let key = (x.max(y), x.min(y));
+                    *block_of.entry(key).or_insert_with(|| {
+                        block_pairs.push(key);
+                        (block_pairs.len() - 1) as u32
+                    })
+                })
+            })
+            .collect();
+        let n = 3 * c.vertex_count();
+        let mut triplets = Vec::with_capacity(6 * c.vertex_count() + 9 * block_pairs.len());
+        for v in 0..c.vertex_count() {
+            for b in 0..3 {
+                for a in b..3 {
+                    triplets.push(Triplet::new(3 * v + a, 3 * v + b, 0.0));
+                }
+            }
+        }
+        for &(hi, lo) in &block_pairs {
+            for b in 0..3 {
+                for a in 0..3 {
+                    triplets.push(Triplet::new(3 * hi as usize + a, 3 * lo as usize + b, 0.0));
+                }
+            }
+        }
+        let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
+            .expect("a valid sparse pattern");
+        let pattern = matrix.symbolic().to_owned().expect("pattern memory");
+        let position = |row: usize, col: usize| -> u32 {
+            let start = pattern.col_ptr()[col];
+            let rows = &pattern.row_idx()[start..pattern.col_ptr()[col + 1]];
+            (start + rows.binary_search(&row).expect("an entry of the pattern")) as u32
+        };
+        let blocks = block_pairs
+            .iter()
+            .map(|&(hi, lo)| [0, 1, 2].map(|b| position(3 * hi as usize, 3 * lo as usize + b)))
+            .collect();
+        let diagonal = (0..c.vertex_count())
+            .map(|v| [0, 1, 2].map(|b| position(3 * v + b, 3 * v + b)))
+            .collect();
+        let (forward, inverse) = vertex_ordering(c.vertex_count(), &block_pairs);
+        let symbolic = factorize_symbolic_cholesky(
+            pattern.as_ref(),
+            Side::Lower,
+            SymmetricOrdering::Custom(PermRef::new_checked(&forward, &inverse, n)),
+            Default::default(),
+        )
+        .expect("symbolic Cholesky of the refinement's pattern");
+        Refinement {
+            iterations,
+            ends,
+            length_a,
+            length_delta,
+            bend_a,
+            bend_weight: bend_delta
+                .iter()
+                .map(|d| DIHEDRAL_WEIGHT / (1.0 + (d / FOLD_SCALE).powi(2)))
+                .collect(),
+            bend_delta,
+            pair_blocks,
+            blocks,
+            diagonal,
+            pattern,
+            symbolic,
+        }
+    }
+
+    pub(super) fn scratch(&self) -> RefineScratch {
+        let n = self.pattern.nrows();
+        let stack = MemBuffer::new(
+            self.symbolic
+                .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+                .or(self.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq)),
+        );
+        RefineScratch {
+            values: vec![0.0; self.pattern.row_idx().len()],
+            factor: vec![0.0; self.symbolic.len_val()],
+            rhs: Mat::zeros(n, 1),
+            trial: vec![[0.0; 3]; n / 3],
+            stack,
+        }
+    }
+
+    /// The energy at `x` and t; with `gradient`, also Jᵀr into it, and with
+    /// `matrix`, also JᵀJ (lower triangle, in the pattern's order).
+    fn energy(
+        &self,
+        t: f64,
+        x: &[Vec3],
+        mut gradient: Option<&mut Mat<f64>>,
+        mut matrix: Option<&mut [f64]>,
+    ) -> f64 {
+        if let Some(g) = gradient.as_mut() {
+            for i in 0..g.nrows() {
+                g[(i, 0)] = 0.0;
+            }
+        }
+        if let Some(values) = matrix.as_mut() {
+            values.fill(0.0);
+        }
+        let mut energy = 0.0;
+        for (e, ids) in self.ends.iter().enumerate() {
+            let [u, v, p, q] = ids.map(|i| x[i as usize]);
+            let target = self.length_a[e] + t * self.length_delta[e];
+            let d = sub(v, u);
+            let length = norm(d);
+            let r_length = (length - target) / target;
+            let (angle, g) = dihedral_angle_with_gradient(u, v, p, q);
+            let w = self.bend_weight[e];
+            let r_bend = w * angle_difference(self.bend_a[e] + t * self.bend_delta[e], angle);
+            energy += r_length * r_length + r_bend * r_bend;
+            if gradient.is_none() && matrix.is_none() {
+                continue;
+            }
+            let along = if length > 0.0 {
+                scale(d, 1.0 / (length * target))
+            } else {
+                [0.0; 3]
+            };
+            // Jacobian rows of this edge's two residuals, by its four vertices.
+            let rows = [
+                ([scale(along, -1.0), along, [0.0; 3], [0.0; 3]], r_length),
+                (g.map(|gi| scale(gi, w)), r_bend),
+            ];
+            if let Some(gradient) = gradient.as_mut() {
+                for (row, r) in &rows {
+                    for (i, gi) in row.iter().enumerate() {
+                        let base = 3 * ids[i] as usize;
+                        for a in 0..3 {
+                            gradient[(base + a, 0)] += gi[a] * r;
+                        }
+                    }
+                }
+            }
+            let Some(values) = matrix.as_mut() else {
+                continue;
+            };
+            for (row, _) in &rows {
+                for (i, gi) in row.iter().enumerate() {
+                    let diagonal = &self.diagonal[ids[i] as usize];
+                    for b in 0..3 {
+                        for a in b..3 {
+                            values[diagonal[b] as usize + a - b] += gi[a] * gi[b];
+                        }
+                    }
+                }
+                for (k, &(i, j)) in PAIRS.iter().enumerate() {
+                    let (hi, lo) = if ids[i] > ids[j] { (i, j) } else { (j, i) };
+                    if ids[hi] == ids[lo] {
+                        continue;
+                    }
+                    let block = &self.blocks[self.pair_blocks[e][k] as usize];
+                    for b in 0..3 {
+                        for a in 0..3 {
+                            values[block[b] as usize + a] += row[hi][a] * row[lo][b];
+                        }
+                    }
+                }
+            }
+        }
+        energy
+    }
+
+    /// Factors `JᵀJ + λ D` at `x` into the scratch; false if it is not
+    /// positive definite (then nothing is refined).
+    fn factor(&self, t: f64, x: &[Vec3], s: &mut RefineScratch) -> bool {
+        self.energy(t, x, None, Some(&mut s.values));
+        let curvature = |d: &BlockColumns, values: &[f64]| {
+            (0..3).map(|b| values[d[b] as usize]).sum::<f64>() / 3.0
+        };
+        let floor = 1e-12
+            * self
+                .diagonal
+                .iter()
+                .map(|d| curvature(d, &s.values))
+                .sum::<f64>()
+            / self.diagonal.len().max(1) as f64;
+        for d in &self.diagonal {
+            let add = DAMPING * curvature(d, &s.values) + floor;
+            for &position in d {
+                s.values[position as usize] += add;
+            }
+        }
+        let matrix = SparseColMatRef::new(self.pattern.as_ref(), &s.values);
+        self.symbolic
+            .factorize_numeric_llt(
+                &mut s.factor,
+                matrix,
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut s.stack),
+                Default::default(),
+            )
+            .is_ok()
+    }
+
+    /// `iterations` damped Gauss–Newton steps from `x`, in place. The normal
+    /// matrix is assembled and factored at the first iterate only and reused
+    /// by the later steps (the chord form of Gauss–Newton): one factorisation
+    /// per frame, each step a gradient, a back-substitution and a line search.
+    pub(super) fn run(&self, t: f64, s: &mut RefineScratch, x: &mut [Vec3]) {
+        if !self.factor(t, x, s) {
+            return;
+        }
+        for _ in 0..self.iterations {
+            let energy = self.energy(t, x, Some(&mut s.rhs), None);
+            LltRef::new(&self.symbolic, &s.factor).solve_in_place_with_conj(
+                Conj::No,
+                s.rhs.as_mut(),
+                Par::Seq,
+                MemStack::new(&mut s.stack),
+            );
+            let mut step = 1.0;
+            let mut accepted = false;
+            for _ in 0..=HALVINGS {
+                for (v, (p, y)) in x.iter().zip(s.trial.iter_mut()).enumerate() {
+                    let delta = [0, 1, 2].map(|a| s.rhs[(3 * v + a, 0)]);
+                    *y = sub(*p, scale(delta, step));
+                }
+                if self.energy(t, &s.trial, None, None) < energy {
+                    accepted = true;
+                    break;
+                }
+                step *= 0.5;
+            }
+            if !accepted {
+                return;
+            }
+            x.copy_from_slice(&s.trial);
+        }
+    }
+}
+
+/// A fill-reducing order (approximate minimum degree) of the *vertex* graph,
+/// expanded to the three coordinates of each vertex: it keeps a vertex's
+/// coordinates together, so the factor's supernodes are at least 3 wide.
+fn vertex_ordering(vertices: usize, pairs: &[(u32, u32)]) -> (Vec<usize>, Vec<usize>) {
+    let mut triplets: Vec<Triplet<usize, usize, f64>> =
+        (0..vertices).map(|v| Triplet::new(v, v, 0.0)).collect();
+    triplets.extend(
+        pairs
+            .iter()
+            .map(|&(hi, lo)| Triplet::new(hi as usize, lo as usize, 0.0)),
+    );
+    let graph = SparseColMat::<usize, f64>::try_new_from_triplets(vertices, vertices, &triplets)
+        .expect("a valid vertex graph");
+    let mut forward = vec![0usize; vertices];
+    let mut inverse = vec![0usize; vertices];
+    let nnz = graph.symbolic().row_idx().len();
+    let mut memory = MemBuffer::new(amd::order_scratch::<usize>(vertices, nnz));
+    let flops = amd::order(
+        &mut forward,
+        &mut inverse,
+        graph.symbolic(),
+        Default::default(),
+        MemStack::new(&mut memory),
+    )
+    .expect("an ordering of the vertex graph");
+    let _ = flops;
+    let expand = |p: &[usize]| -> Vec<usize> {
+        p.iter()
+            .flat_map(|&v| [3 * v, 3 * v + 1, 3 * v + 2])
+            .collect()
+    };
+    (expand(&forward), expand(&inverse))
+}
