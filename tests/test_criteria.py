@@ -263,3 +263,31 @@ def test_real_poses_give_finite_in_betweens(method: str) -> None:
     b = im.load(data_file("smpl-man-woman", "human_woman.obj"))
     frames = plan(a, b, method).frames([0.25, 0.5, 0.75])
     assert np.isfinite(frames).all()
+
+
+@pytest.mark.parametrize(
+    ("pose", "bound"),
+    [
+        (("cheburashka-poses", "cheburashka.obj", "cheburashka__cheburashka-01.obj"), 0.0035),
+        (("cheburashka-poses", "cheburashka.obj", "cheburashka__cheburashka-08.obj"), 0.0035),
+        (("smpl-man-woman", "human_man.obj", "human_woman.obj"), 0.001),
+    ],
+)
+def test_intrinsic_quality_on_public_pose_pairs(pose: tuple[str, str, str], bound: float) -> None:
+    """Issue #5's quality bar at t = 0.25, 0.5, 0.75: mean relative edge error within the
+    bound and below `dg-blend`'s on every frame, and refinement lowers it further."""
+    from conftest import data_file
+
+    folder, first, second = pose
+    a, b = im.load(data_file(folder, first)), im.load(data_file(folder, second))
+    times = [0.25, 0.5, 0.75]
+
+    def errors(method: str, refine: int = 0) -> list[float]:
+        morph = im.Morph(a, b, method=method, refine=refine)
+        return [frame["mean_edge_error"] for frame in morph.metrics(times)]
+
+    intrinsic, baseline, refined = errors("intrinsic"), errors("dg-blend"), errors("intrinsic", 2)
+    for t, ours, theirs, better in zip(times, intrinsic, baseline, refined, strict=True):
+        assert ours <= bound, f"t={t}: {ours:.5f} > {bound}"
+        assert ours < theirs, f"t={t}: intrinsic {ours:.5f} ≥ dg-blend {theirs:.5f}"
+        assert better < 0.7 * ours, f"t={t}: refined {better:.5f} against {ours:.5f}"

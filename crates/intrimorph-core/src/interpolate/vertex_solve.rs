@@ -10,7 +10,10 @@
 use crate::geometry::vector::Vec3;
 use crate::mesh::{Connectivity, EdgeId};
 use dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+};
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Conj, Mat, Par, Side};
 
@@ -96,13 +99,17 @@ impl VertexSolve {
         );
         let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(next, next, &triplets)
             .expect("a Laplacian is a valid sparse matrix");
-        let symbolic = factorize_symbolic_cholesky(
-            matrix.symbolic(),
-            Side::Lower,
-            Default::default(),
-            Default::default(),
-        )
-        .expect("symbolic Cholesky of a Laplacian");
+        // Simplicial: with three right-hand sides, the supernodal solve spends
+        // its time copying blocks in and out of its dense kernels; the plain
+        // sparse triangular solves are faster per frame (measured), and the
+        // slower one-off numeric factorisation is the plan's.
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+            ..Default::default()
+        };
+        let symbolic =
+            factorize_symbolic_cholesky(matrix.symbolic(), Side::Lower, Default::default(), params)
+                .expect("symbolic Cholesky of a Laplacian");
         let mut values = vec![0.0; symbolic.len_val()];
         let mut stack = MemBuffer::new(
             symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
