@@ -272,3 +272,27 @@ def test_examples_are_valid_pairs() -> None:
         assert len(example.a.nonplanar_faces()) == 0 and len(example.b.nonplanar_faces()) == 0
     figure = im.load_example("figure")
     assert figure.a.face_size_histogram()[4] > 50, "the figure is a polygon (quad) surface"
+
+
+def test_frames_report_progress_in_chunks_and_can_be_cancelled(tmp_path: Path) -> None:
+    example = im.load_example("figure")
+    morph = im.Morph(example.a, example.b, method="intrinsic")
+    times = np.linspace(0.0, 1.0, 41)
+    calls: list[tuple[str, int, int]] = []
+    chunked = morph.frames(times, progress=lambda *call: calls.append(call))
+    assert np.array_equal(chunked, morph.frames(times))
+    done = [d for _, d, _ in calls]
+    assert done == sorted(done) and done[-1] == len(times) and len(calls) >= 1
+    assert {(stage, total) for stage, _, total in calls} == {("evaluate", len(times))}
+
+    class Stop(Exception):
+        pass
+
+    def cancel(stage: str, done: int, total: int) -> None:
+        raise Stop
+
+    target = tmp_path / "cancelled"
+    with pytest.raises(Stop):
+        im.write_morph(morph, target, frames=41, progress=cancel)
+    assert not target.exists()
+    assert list(tmp_path.iterdir()) == [], "nothing partial is left behind"

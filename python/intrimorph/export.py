@@ -228,9 +228,7 @@ def write_morph(
     from .morph import frame_times
 
     times = frame_times(frames)
-    positions = morph_plan.frames(times)
-    if progress:
-        progress("evaluate", 1, 1)
+    positions = morph_plan.frames(times, progress=progress)
     measured = morph_plan.metrics(times, positions)
     document: dict[str, Any] = {
         "method": morph_plan.method,

@@ -7,7 +7,9 @@ parallel. t = 0 gives A and t = 1 gives B exactly.
 
 from __future__ import annotations
 
+import os
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -114,10 +116,30 @@ class Morph:
         self._plan.evaluate_into(float(t), out)
         return out
 
-    def frames(self, times: npt.ArrayLike) -> npt.NDArray[np.float64]:
-        """(N, V, 3) float64 vertex positions at each of the (N,) ``times``, in parallel."""
+    def frames(
+        self,
+        times: npt.ArrayLike,
+        *,
+        progress: Callable[[str, int, int], None] | None = None,
+    ) -> npt.NDArray[np.float64]:
+        """(N, V, 3) float64 vertex positions at each of the (N,) ``times``, in parallel.
+
+        With ``progress``, the frames are evaluated in chunks of a few per engine thread and
+        ``progress("evaluate", done, N)`` is called after each: a long run reports as it
+        goes, and it can be cancelled between chunks — by Ctrl-C (KeyboardInterrupt) or by
+        raising from ``progress`` — within one chunk's time (the engine itself does not stop
+        mid-chunk). The result is the same as without chunks, bit for bit.
+        """
         ts = np.ascontiguousarray(times, dtype=np.float64).reshape(-1)
-        return self._plan.evaluate_frames(ts)  # type: ignore[no-any-return]
+        if progress is None:
+            return self._plan.evaluate_frames(ts)  # type: ignore[no-any-return]
+        out = np.empty((len(ts), self.vertex_count, 3), dtype=np.float64)
+        chunk = max(1, 2 * (os.cpu_count() or 1))
+        for start in range(0, len(ts), chunk):
+            stop = min(start + chunk, len(ts))
+            out[start:stop] = self._plan.evaluate_frames(ts[start:stop])
+            progress("evaluate", stop, len(ts))
+        return out
 
     def mesh_at(self, t: float) -> Mesh:
         """The in-between at time ``t`` as a :class:`Mesh` (same connectivity as A)."""
