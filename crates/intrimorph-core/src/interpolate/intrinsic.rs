@@ -30,7 +30,10 @@
 use super::orientation::Orientation;
 use super::refine::{RefineScratch, Refinement};
 use super::vertex_solve::{SolveScratch, VertexSolve};
-use super::{copy_end, place_at_lerped_centroid, Interpolator, Method, MorphPair, Workspace};
+use super::{
+    copy_end, fold_weight, mean, place_at_lerped_centroid, Interpolator, Method, MorphPair,
+    Workspace,
+};
 use crate::geometry::rotation::rotate_perpendicular;
 use crate::geometry::trig;
 use crate::geometry::vector::{add, cross, dot, normalize_fast, scale, sub, Vec3};
@@ -38,11 +41,6 @@ use crate::intrinsic::PairParameters;
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
 use std::collections::VecDeque;
 use std::sync::Arc;
-
-/// Scale (radians) of the dihedral change above which an edge's equation
-/// loses weight as `1 / (1 + (Δ/σ)²)` (DESIGN.md §4.7): slivers that fold
-/// far cannot have all their interpolated angles met.
-const FOLD_SCALE: f64 = 0.3;
 
 /// Dihedral changes closer than this (radians) count as equal for the tree.
 const TIE: f64 = 1e-9;
@@ -145,10 +143,7 @@ impl IntrinsicPlan {
             .collect();
         let bend_a = p.a.dihedral_angle.clone();
         let bend_delta = p.dihedral_change().to_vec();
-        let fold_weights = bend_delta
-            .iter()
-            .map(|d: &f64| 1.0 / (1.0 + (d / FOLD_SCALE).powi(2)))
-            .collect();
+        let fold_weights = bend_delta.iter().map(|&d| fold_weight(d)).collect();
         let root_frame = {
             let h = c.face_range(FaceId(root)).start;
             let direction =
@@ -293,13 +288,13 @@ impl IntrinsicPlan {
         // the mean out fixes that freedom without naming a face (the
         // corrections are composed per face, so the constant is not a mere
         // global rotation: it would leak the held face into the shape).
-        let mut mean = [0.0; 3];
+        let mut gauge = [0.0; 3];
         for omega in &s.rotations {
-            mean = add(mean, *omega);
+            gauge = add(gauge, *omega);
         }
-        let mean = scale(mean, 1.0 / s.rotations.len().max(1) as f64);
+        let gauge = scale(gauge, 1.0 / s.rotations.len().max(1) as f64);
         for (f, omega) in s.rotations.iter().enumerate() {
-            let omega = &sub(*omega, mean);
+            let omega = &sub(*omega, gauge);
             // The rotation with Gibbs vector ω/2 (Cayley): exactly a rotation,
             // by 2·atan(|ω|/2) ≈ |ω| about ω, without trigonometry.
             let a = scale(*omega, 0.5);
@@ -376,7 +371,6 @@ fn triangle_area4(l: [f64; 3]) -> f64 {
 /// squares weighs each edge's relative error (what a mesh's short edges
 /// need), with a weight that does not depend on t.
 fn relative_weights(p: &PairParameters) -> Vec<f64> {
-    let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len().max(1) as f64;
     let floor = 1e-12 * mean(&p.a.edge_length) * mean(&p.b.edge_length);
     p.a.edge_length
         .iter()

@@ -193,6 +193,22 @@ pub fn plan_with(method: Method, pair: &MorphPair, options: PlanOptions) -> Box<
     }
 }
 
+/// Scale (radians) of the dihedral change from A to B above which an edge's
+/// equations lose weight (DESIGN.md §4.7).
+const FOLD_SCALE: f64 = 0.3;
+
+/// `1 / (1 + (Δ/σ)²)` of an edge whose dihedral angle changes by `change`
+/// from A to B: slivers that fold far cannot have all their interpolated
+/// angles met, so they must not dominate a least squares. t-independent.
+pub(crate) fn fold_weight(change: f64) -> f64 {
+    1.0 / (1.0 + (change / FOLD_SCALE).powi(2))
+}
+
+/// The mean of `values` (0 for none).
+pub(crate) fn mean(values: &[f64]) -> f64 {
+    values.iter().sum::<f64>() / values.len().max(1) as f64
+}
+
 /// The inputs themselves at the ends: writes A at t = 0 and B at t = 1, bit for
 /// bit, and says whether it did.
 pub(crate) fn copy_end(t: f64, a: &[Vec3], b: &[Vec3], out: &mut [Vec3]) -> bool {

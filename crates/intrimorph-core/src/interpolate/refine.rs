@@ -23,7 +23,7 @@
 //! values (faer's supernodal LLᵀ). Every quantity is intrinsic or relative,
 //! so the step is label free and commutes with rigid motions.
 
-use super::MorphPair;
+use super::{fold_weight, MorphPair};
 use crate::geometry::dihedral_angle_with_gradient;
 use crate::geometry::vector::{norm, scale, sub, Vec3};
 use crate::mesh::{triangulate_faces, Connectivity, EdgeId, HalfedgeId};
@@ -40,10 +40,6 @@ use std::sync::Arc;
 
 /// Weight of the dihedral residuals against the relative length residuals.
 pub const DIHEDRAL_WEIGHT: f64 = 0.1;
-/// Scale of the dihedral change from A to B (radians) above which an
-/// edge's dihedral residual loses weight as `1 / (1 + (Δ/σ)²)`: edges that
-/// fold far are the slivers whose interpolated angles cannot all be met.
-const FOLD_SCALE: f64 = 0.3;
 /// Levenberg–Marquardt damping, relative to each vertex's own curvature.
 const DAMPING: f64 = 1e-3;
 /// Step halvings tried before a step is given up.
@@ -182,7 +178,7 @@ impl Refinement {
             bend_a,
             bend_weight: bend_delta
                 .iter()
-                .map(|d| DIHEDRAL_WEIGHT / (1.0 + (d / FOLD_SCALE).powi(2)))
+                .map(|&d| DIHEDRAL_WEIGHT * fold_weight(d))
                 .collect(),
             bend_delta,
             pair_blocks,
@@ -289,10 +285,11 @@ impl Refinement {
         energy
     }
 
-    /// Factors `JᵀJ + λ D` at `x` into the scratch; false if it is not
+    /// Factors `JᵀJ + λ D` at `x` into the scratch, leaving Jᵀr in its
+    /// right-hand side; the energy at `x`, or `None` if the matrix is not
     /// positive definite (then nothing is refined).
-    fn factor(&self, t: f64, x: &[Vec3], s: &mut RefineScratch) -> bool {
-        self.energy(t, x, None, Some(&mut s.values));
+    fn factor(&self, t: f64, x: &[Vec3], s: &mut RefineScratch) -> Option<f64> {
+        let energy = self.energy(t, x, Some(&mut s.rhs), Some(&mut s.values));
         let curvature = |d: &BlockColumns, values: &[f64]| {
             (0..3).map(|b| values[d[b] as usize]).sum::<f64>() / 3.0
         };
@@ -320,7 +317,8 @@ impl Refinement {
                 MemStack::new(&mut s.stack),
                 Default::default(),
             )
-            .is_ok()
+            .ok()
+            .map(|_| energy)
     }
 
     /// `iterations` damped Gauss–Newton steps from `x`, in place. The normal
@@ -328,11 +326,13 @@ impl Refinement {
     /// by the later steps (the chord form of Gauss–Newton): one factorisation
     /// per frame, each step a gradient, a back-substitution and a line search.
     pub(super) fn run(&self, t: f64, s: &mut RefineScratch, x: &mut [Vec3]) {
-        if !self.factor(t, x, s) {
+        let Some(mut energy) = self.factor(t, x, s) else {
             return;
-        }
-        for _ in 0..self.iterations {
-            let energy = self.energy(t, x, Some(&mut s.rhs), None);
+        };
+        for k in 0..self.iterations {
+            if k > 0 {
+                energy = self.energy(t, x, Some(&mut s.rhs), None);
+            }
             LltRef::new(&self.symbolic, &s.factor).solve_in_place_with_conj(
                 Conj::No,
                 s.rhs.as_mut(),

@@ -43,7 +43,7 @@
 
 use super::propagation::{breadth_first, Propagation};
 use super::{
-    copy_end, place_at_lerped_centroid, Closure, Interpolator, Method, MorphPair, Workspace,
+    copy_end, mean, place_at_lerped_centroid, Closure, Interpolator, Method, MorphPair, Workspace,
 };
 use crate::geometry::rotation::{rotate, rotate_by, rotate_perpendicular, FrameMotion, Matrix3};
 use crate::geometry::trig;
@@ -770,10 +770,6 @@ impl Interpolator for TwoPhasePlan {
         }
         place_at_lerped_centroid(&self.connectivity, self.centroid_a, self.centroid_b, t, out);
     }
-}
-
-fn mean(values: &[f64]) -> f64 {
-    values.iter().sum::<f64>() / values.len().max(1) as f64
 }
 
 // ---- from topology to streams ----------------------------------------------------
