@@ -36,7 +36,7 @@ use super::{
 };
 use crate::geometry::rotation::rotate_perpendicular;
 use crate::geometry::trig;
-use crate::geometry::vector::{add, cross, dot, normalize_fast, scale, sub, Vec3};
+use crate::geometry::vector::{add, cross, dot, renormalize, scale, sub, Vec3};
 use crate::intrinsic::PairParameters;
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
 use std::collections::VecDeque;
@@ -53,6 +53,19 @@ struct TreeStep {
     /// The shared edge's half-edge in the parent and its twin in the child.
     halfedge_parent: u32,
     halfedge_child: u32,
+    edge: u32,
+}
+
+/// An edge with its two sides, gathered in the plan so that the per-frame
+/// loops read one record instead of chasing the connectivity four times.
+#[derive(Debug, Clone, Copy)]
+struct EdgeSides {
+    /// The edge's first half-edge and its twin.
+    halfedge: u32,
+    twin: u32,
+    /// Their faces.
+    face: u32,
+    twin_face: u32,
 }
 
 pub struct IntrinsicPlan {
@@ -63,6 +76,7 @@ pub struct IntrinsicPlan {
     /// Triangles by their first half-edge; polygon corners by half-edge, with
     /// their turning angle (A, B − A).
     triangles: Vec<u32>,
+    triangle_edges: Vec<[u32; 3]>,
     polygon_halfedges: Vec<u32>,
     polygon_turn_a: Vec<f64>,
     polygon_turn_delta: Vec<f64>,
@@ -77,6 +91,7 @@ pub struct IntrinsicPlan {
     /// tree (the only ones with a residual after it).
     frame_solve: VertexSolve,
     off_tree: Vec<u32>,
+    sides: Vec<EdgeSides>,
     solve: VertexSolve,
     refinement: Option<Refinement>,
     orientation: Orientation,
@@ -90,8 +105,7 @@ pub struct IntrinsicPlan {
 pub(super) struct Scratch {
     length: Vec<f64>,
     /// Cosine and sine of every half-edge's turning angle in its face.
-    turn_cos: Vec<f64>,
-    turn_sin: Vec<f64>,
+    turn: Vec<[f64; 2]>,
     angle: Vec<f64>,
     cos: Vec<f64>,
     sin: Vec<f64>,
@@ -161,6 +175,10 @@ impl IntrinsicPlan {
             connectivity: connectivity.clone(),
             length_a,
             length_delta,
+            triangle_edges: triangles
+                .iter()
+                .map(|&h| [0, 1, 2].map(|k| c.edge(HalfedgeId(h + k)).0))
+                .collect(),
             triangles,
             polygon_halfedges,
             polygon_turn_a,
@@ -172,6 +190,18 @@ impl IntrinsicPlan {
             bend_delta,
             frame_solve: VertexSolve::on_faces(c, Some(fold_weights)),
             off_tree,
+            sides: (0..c.edge_count())
+                .map(|e| {
+                    let h = c.edge_halfedge(EdgeId::new(e));
+                    let g = c.twin(h);
+                    EdgeSides {
+                        halfedge: h.0,
+                        twin: g.0,
+                        face: c.face(h).0,
+                        twin_face: c.face(g).0,
+                    }
+                })
+                .collect(),
             solve: VertexSolve::new(c, Some(relative_weights(p))),
             refinement: (refine > 0).then(|| Refinement::new(pair, refine)),
             orientation: Orientation::new(pair.a.positions(), pair.b.positions()),
@@ -185,7 +215,6 @@ impl IntrinsicPlan {
     /// Step 1: every half-edge's turning angle (cosine, sine) and every
     /// edge's length at t.
     fn face_shapes(&self, t: f64, s: &mut Scratch) {
-        let c = &*self.connectivity;
         for ((l, &a), &d) in s
             .length
             .iter_mut()
@@ -194,20 +223,17 @@ impl IntrinsicPlan {
         {
             *l = a + t * d;
         }
-        for &h0 in &self.triangles {
+        for (&h0, edges) in self.triangles.iter().zip(&self.triangle_edges) {
             let h = [h0 as usize, h0 as usize + 1, h0 as usize + 2];
-            let l = h.map(|h| s.length[c.edge(HalfedgeId::new(h)).index()]);
+            let l = edges.map(|e| s.length[e as usize]);
             let area4 = triangle_area4(l);
             let [c1, s1] = corner(l[0], l[1], l[2], area4);
             let [c2, s2] = corner(l[1], l[2], l[0], area4);
             // Turning by the exterior angle π − α: (−cos α, sin α).
             let (e1, e2) = ([-c1, s1], [-c2, s2]);
-            s.turn_cos[h[0]] = 1.0;
-            s.turn_sin[h[0]] = 0.0;
-            s.turn_cos[h[1]] = e1[0];
-            s.turn_sin[h[1]] = e1[1];
-            s.turn_cos[h[2]] = e1[0] * e2[0] - e1[1] * e2[1];
-            s.turn_sin[h[2]] = e1[0] * e2[1] + e1[1] * e2[0];
+            s.turn[h[0]] = [1.0, 0.0];
+            s.turn[h[1]] = e1;
+            s.turn[h[2]] = [e1[0] * e2[0] - e1[1] * e2[1], e1[0] * e2[1] + e1[1] * e2[0]];
         }
         let n = self.polygon_halfedges.len();
         if n > 0 {
@@ -220,8 +246,7 @@ impl IntrinsicPlan {
             }
             trig::cos_sin(&s.angle[..n], &mut s.cos[..n], &mut s.sin[..n]);
             for (k, &h) in self.polygon_halfedges.iter().enumerate() {
-                s.turn_cos[h as usize] = s.cos[k];
-                s.turn_sin[h as usize] = s.sin[k];
+                s.turn[h as usize] = [s.cos[k], s.sin[k]];
             }
         }
     }
@@ -229,7 +254,6 @@ impl IntrinsicPlan {
     /// Step 2: every face's frame (unit normal, unit direction of its first
     /// half-edge), the root's from A (the orientation is fixed at the end).
     fn frames(&self, t: f64, s: &mut Scratch) {
-        let c = &*self.connectivity;
         for ((x, &a), &d) in s.bend.iter_mut().zip(&self.bend_a).zip(&self.bend_delta) {
             *x = a + t * d;
         }
@@ -238,13 +262,12 @@ impl IntrinsicPlan {
         s.directions[self.root as usize] = self.root_frame.1;
         for step in &self.steps {
             let (b, a) = (step.parent as usize, step.child as usize);
-            let e = c.edge(HalfedgeId(step.halfedge_parent)).index();
             let (na, ua) = cross_edge(
                 s,
                 (s.normals[b], s.directions[b]),
                 step.halfedge_parent as usize,
                 step.halfedge_child as usize,
-                e,
+                step.edge as usize,
             );
             s.normals[a] = na;
             s.directions[a] = ua;
@@ -267,15 +290,14 @@ impl IntrinsicPlan {
     /// of the tree is its choice among exact ties of the dihedral change (a
     /// symmetric shape), which further steps shrink by ~0.4 each.
     fn synchronise(&self, s: &mut Scratch) {
-        let c = &*self.connectivity;
         // Right after the tree, tree edges are exact: only the others have a
         // residual; the tree edges' stay zero from the workspace's creation.
         for &e in &self.off_tree {
             let e = e as usize;
-            let h = c.edge_halfedge(EdgeId::new(e));
-            let g = c.twin(h);
-            let (f, k) = (c.face(h).index(), c.face(g).index());
-            let (n, u) = cross_edge(s, (s.normals[f], s.directions[f]), h.index(), g.index(), e);
+            let sides = self.sides[e];
+            let (f, k) = (sides.face as usize, sides.twin_face as usize);
+            let (h, g) = (sides.halfedge as usize, sides.twin as usize);
+            let (n, u) = cross_edge(s, (s.normals[f], s.directions[f]), h, g, e);
             let (m, w) = (s.normals[k], s.directions[k]);
             // ½ Σ current × predicted over the frames' three axes: the
             // rotation vector taking the one to the other, to first order.
@@ -300,26 +322,26 @@ impl IntrinsicPlan {
             let a = scale(*omega, 0.5);
             let factor = 2.0 / (1.0 + dot(a, a));
             let turn = |v: Vec3| add(v, scale(cross(a, add(v, cross(a, v))), factor));
-            let n = normalize_fast(turn(s.normals[f]));
+            let n = renormalize(turn(s.normals[f]));
             let u = turn(s.directions[f]);
             s.normals[f] = n;
-            s.directions[f] = normalize_fast(sub(u, scale(n, dot(u, n))));
+            s.directions[f] = renormalize(sub(u, scale(n, dot(u, n))));
         }
     }
 
     /// Step 3's right-hand side: each edge's vector, the mean of its two
     /// faces' predictions.
     fn edge_vectors(&self, s: &mut Scratch) {
-        let c = &*self.connectivity;
-        for (e, d) in s.edge_vectors.iter_mut().enumerate() {
-            let h = c.edge_halfedge(EdgeId::new(e));
-            let g = c.twin(h);
-            let along = |h: HalfedgeId| {
-                let f = c.face(h).index();
-                let i = h.index();
-                rotate_perpendicular(s.normals[f], s.turn_cos[i], s.turn_sin[i], s.directions[f])
+        for ((d, sides), &length) in s.edge_vectors.iter_mut().zip(&self.sides).zip(&s.length) {
+            let along = |h: u32, f: u32| {
+                let ([cos, sin], f) = (s.turn[h as usize], f as usize);
+                rotate_perpendicular(s.normals[f], cos, sin, s.directions[f])
             };
-            *d = scale(sub(along(h), along(g)), 0.5 * s.length[e]);
+            let (h, g) = (
+                along(sides.halfedge, sides.face),
+                along(sides.twin, sides.twin_face),
+            );
+            *d = scale(sub(h, g), 0.5 * length);
         }
     }
 }
@@ -329,27 +351,31 @@ impl IntrinsicPlan {
 /// face, the dihedral angle, the twin's turning angle in the second.
 #[inline]
 fn cross_edge(s: &Scratch, (n, u): (Vec3, Vec3), h: usize, g: usize, e: usize) -> (Vec3, Vec3) {
-    let tangent = rotate_perpendicular(n, s.turn_cos[h], s.turn_sin[h], u);
+    let [cos, sin] = s.turn[h];
+    let tangent = rotate_perpendicular(n, cos, sin, u);
     // Each crossing scales a deviation from unit length by more than one:
     // without renormalising, rounding grows without bound along a deep tree.
-    let m = normalize_fast(rotate_perpendicular(
+    let m = renormalize(rotate_perpendicular(
         tangent,
         s.bend_cos[e],
         s.bend_sin[e],
         n,
     ));
-    let w = rotate_perpendicular(m, s.turn_cos[g], -s.turn_sin[g], scale(tangent, -1.0));
-    (m, normalize_fast(sub(w, scale(m, dot(w, m)))))
+    let [cos, sin] = s.turn[g];
+    let w = rotate_perpendicular(m, cos, -sin, scale(tangent, -1.0));
+    (m, renormalize(sub(w, scale(m, dot(w, m)))))
 }
 
 /// `(cos α, sin α)` of the triangle corner between sides `x` and `y`
-/// opposite side `z`, given four times the triangle's area.
+/// opposite side `z`, given four times the triangle's area: the law of
+/// cosines and `sin α = 2·area / (x y)`. No square root: `2xy` is exactly the
+/// norm of `(x² + y² − z², 4·area)` for a triangle.
 #[inline]
 fn corner(x: f64, y: f64, z: f64, area4: f64) -> [f64; 2] {
-    let cos = x * x + y * y - z * z;
-    let norm = (cos * cos + area4 * area4).sqrt();
+    let norm = 2.0 * x * y;
     if norm > 0.0 {
-        [cos / norm, area4 / norm]
+        let inverse = norm.recip();
+        [(x * x + y * y - z * z) * inverse, area4 * inverse]
     } else {
         [1.0, 0.0]
     }
@@ -430,6 +456,7 @@ fn tree_steps(c: &Connectivity, tree: &[bool], root: u32) -> Vec<TreeStep> {
                     child: a,
                     halfedge_parent: h.0,
                     halfedge_child: g.0,
+                    edge: c.edge(h).0,
                 });
             }
         }
@@ -451,8 +478,7 @@ impl Interpolator for IntrinsicPlan {
         let channel = self.polygon_halfedges.len();
         Box::new(Scratch {
             length: vec![0.0; c.edge_count()],
-            turn_cos: vec![0.0; c.halfedge_count()],
-            turn_sin: vec![0.0; c.halfedge_count()],
+            turn: vec![[0.0; 2]; c.halfedge_count()],
             angle: vec![0.0; channel],
             cos: vec![0.0; channel],
             sin: vec![0.0; channel],

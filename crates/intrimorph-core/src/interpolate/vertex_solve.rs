@@ -7,7 +7,7 @@
 //! the whole shape), which leaves the differences — the shape — independent of
 //! which vertex that is.
 
-use crate::geometry::vector::Vec3;
+use crate::geometry::vector::{add, scale, sub, Vec3};
 use crate::mesh::{Connectivity, EdgeId};
 use dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::cholesky::{
@@ -20,6 +20,9 @@ use faer::{Conj, Mat, Par, Side};
 /// The scratch of one solve, kept in the interpolator's workspace so that a
 /// frame allocates nothing.
 pub struct SolveScratch {
+    /// Per node, Σ ± w d over its links (interleaved: one cache line per
+    /// node while scattering in link order).
+    gathered: Vec<Vec3>,
     rhs: Mat<f64>,
     stack: MemBuffer,
 }
@@ -29,9 +32,9 @@ pub struct VertexSolve {
     ends: Vec<[u32; 2]>,
     symbolic: SymbolicCholesky<usize>,
     values: Vec<f64>,
-    /// Row of each vertex in the reduced system (`usize::MAX` for the held one).
-    row: Vec<usize>,
-    held: usize,
+    /// Nodes; node 0 is held, node `v > 0` is row `v − 1` of the reduced
+    /// system.
+    nodes: usize,
     /// Each edge's weight in the least squares.
     weight: Vec<f64>,
 }
@@ -67,19 +70,13 @@ impl VertexSolve {
     /// connected graph with `nodes` nodes.
     fn on_graph(nodes: usize, ends: Vec<[u32; 2]>, weight: Option<Vec<f64>>) -> VertexSolve {
         let weight = weight.unwrap_or_else(|| vec![1.0; ends.len()]);
-        let held = 0;
-        let mut row = vec![usize::MAX; nodes];
-        let mut next = 0;
-        for (v, r) in row.iter_mut().enumerate() {
-            if v != held {
-                *r = next;
-                next += 1;
-            }
-        }
+        // Node 0 maps to usize::MAX: held, not a row.
+        let row = |v: u32| (v as usize).wrapping_sub(1);
+        let next = nodes - 1;
         let mut triplets = Vec::with_capacity(3 * ends.len());
         let mut degree = vec![0.0; next];
         for (&[u, v], &w) in ends.iter().zip(&weight) {
-            let (ru, rv) = (row[u as usize], row[v as usize]);
+            let (ru, rv) = (row(u), row(v));
             if ru != usize::MAX {
                 degree[ru] += w;
             }
@@ -129,8 +126,7 @@ impl VertexSolve {
             ends,
             symbolic,
             values,
-            row,
-            held,
+            nodes,
             weight,
         }
     }
@@ -139,7 +135,8 @@ impl VertexSolve {
     /// the back-substitution's stack.
     pub fn scratch(&self) -> SolveScratch {
         SolveScratch {
-            rhs: Mat::zeros(self.row.len() - 1, 3),
+            gathered: vec![[0.0; 3]; self.nodes],
+            rhs: Mat::zeros(self.nodes - 1, 3),
             stack: MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(3, Par::Seq)),
         }
     }
@@ -148,22 +145,17 @@ impl VertexSolve {
     /// from the edge's first vertex to its second), with the held vertex at
     /// the origin, using `scratch` from [`VertexSolve::scratch`].
     pub fn solve(&self, edge_vectors: &[Vec3], scratch: &mut SolveScratch, out: &mut [Vec3]) {
-        let rhs = &mut scratch.rhs;
-        for j in 0..3 {
-            for i in 0..rhs.nrows() {
-                rhs[(i, j)] = 0.0;
-            }
-        }
+        let gathered = &mut scratch.gathered;
+        gathered.fill([0.0; 3]);
         for ((&[u, v], d), &w) in self.ends.iter().zip(edge_vectors).zip(&self.weight) {
-            let (ru, rv) = (self.row[u as usize], self.row[v as usize]);
-            let d = [w * d[0], w * d[1], w * d[2]];
-            for k in 0..3 {
-                if rv != usize::MAX {
-                    rhs[(rv, k)] += d[k];
-                }
-                if ru != usize::MAX {
-                    rhs[(ru, k)] -= d[k];
-                }
+            let d = scale(*d, w);
+            gathered[v as usize] = add(gathered[v as usize], d);
+            gathered[u as usize] = sub(gathered[u as usize], d);
+        }
+        let rhs = &mut scratch.rhs;
+        for k in 0..3 {
+            for (x, g) in rhs.col_as_slice_mut(k).iter_mut().zip(&gathered[1..]) {
+                *x = g[k];
             }
         }
         LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
@@ -172,13 +164,14 @@ impl VertexSolve {
             Par::Seq,
             MemStack::new(&mut scratch.stack),
         );
-        for (v, p) in out.iter_mut().enumerate() {
-            let r = self.row[v];
-            *p = if v == self.held {
-                [0.0; 3]
-            } else {
-                [rhs[(r, 0)], rhs[(r, 1)], rhs[(r, 2)]]
-            };
+        out[0] = [0.0; 3];
+        let (x, y, z) = (
+            rhs.col_as_slice(0),
+            rhs.col_as_slice(1),
+            rhs.col_as_slice(2),
+        );
+        for (((p, &x), &y), &z) in out[1..].iter_mut().zip(x).zip(y).zip(z) {
+            *p = [x, y, z];
         }
     }
 }
