@@ -29,10 +29,10 @@ use crate::geometry::vector::{norm, scale, sub, Vec3};
 use crate::mesh::{triangulate_faces, Connectivity, EdgeId, HalfedgeId};
 use crate::metrics::angle_difference;
 use dyn_stack::{MemBuffer, MemStack};
-use faer::perm::PermRef;
 use faer::sparse::linalg::amd;
-use faer::sparse::linalg::cholesky::SymmetricOrdering;
 use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
+use faer::sparse::linalg::cholesky::{CholeskySymbolicParams, SymmetricOrdering};
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
 use faer::{Conj, Mat, Par, Side};
 use std::collections::HashMap;
@@ -42,6 +42,8 @@ use std::sync::Arc;
 pub const DIHEDRAL_WEIGHT: f64 = 0.1;
 /// Levenberg–Marquardt damping, relative to each vertex's own curvature.
 const DAMPING: f64 = 1e-3;
+/// Steps taken with one factorisation before the matrix is refactored.
+const STEPS_PER_FACTORISATION: usize = 4;
 /// Step halvings tried before a step is given up.
 const HALVINGS: usize = 4;
 
@@ -66,6 +68,9 @@ pub(super) struct Refinement {
     pair_blocks: Vec<[u32; 6]>,
     blocks: Vec<BlockColumns>,
     diagonal: Vec<BlockColumns>,
+    /// Each vertex's place in the system: the fill-reducing order is built
+    /// into the pattern, so the factorisation never permutes per frame.
+    slot: Vec<u32>,
     pattern: SymbolicSparseColMat<usize>,
     symbolic: SymbolicCholesky<usize>,
 }
@@ -76,6 +81,8 @@ pub(super) struct RefineScratch {
     factor: Vec<f64>,
     rhs: Mat<f64>,
     trial: Vec<Vec3>,
+    /// Jᵀr at the trial point: an accepted trial's is the next step's.
+    trial_gradient: Mat<f64>,
     stack: MemBuffer,
 }
 
@@ -115,14 +122,25 @@ impl Refinement {
             bend_delta.push(angle_difference(bend(pa), bend(pb)));
             ends.push(ids);
         }
-        // The block pattern: one block per distinct vertex pair, lower triangle.
+        let slot = {
+            let mut pairs: Vec<(u32, u32)> = ends
+                .iter()
+                .flat_map(|ids| PAIRS.map(|(i, j)| (ids[i].max(ids[j]), ids[i].min(ids[j]))))
+                .filter(|(x, y)| x != y)
+                .collect();
+            pairs.sort_unstable();
+            pairs.dedup();
+            vertex_ordering(c.vertex_count(), &pairs)
+        };
+        // The block pattern: one block per distinct vertex pair, lower
+        // triangle, in slot numbering.
         let mut block_of: HashMap<(u32, u32), u32> = HashMap::new();
         let mut block_pairs: Vec<(u32, u32)> = Vec::new();
         let pair_blocks: Vec<[u32; 6]> = ends
             .iter()
             .map(|ids| {
                 PAIRS.map(|(i, j)| {
-                    let (x, y) = (ids[i], ids[j]);
+                    let (x, y) = (slot[ids[i] as usize], slot[ids[j] as usize]);
                     let key = (x.max(y), x.min(y));
                     *block_of.entry(key).or_insert_with(|| {
                         block_pairs.push(key);
@@ -159,15 +177,27 @@ impl Refinement {
             .iter()
             .map(|&(hi, lo)| [0, 1, 2].map(|b| position(3 * hi as usize, 3 * lo as usize + b)))
             .collect();
-        let diagonal = (0..c.vertex_count())
-            .map(|v| [0, 1, 2].map(|b| position(3 * v + b, 3 * v + b)))
+        let diagonal = slot
+            .iter()
+            .map(|&r| [0, 1, 2].map(|b| position(3 * r as usize + b, 3 * r as usize + b)))
             .collect();
-        let (forward, inverse) = vertex_ordering(c.vertex_count(), &block_pairs);
+        // With the identity order faer's analysis reads the upper triangle
+        // (whatever side is named), so it gets the transposed pattern; the
+        // supernodal numeric factorisation reads the lower values as they are.
+        let upper: Vec<Triplet<usize, usize, f64>> = triplets
+            .iter()
+            .map(|x| Triplet::new(x.col, x.row, 0.0))
+            .collect();
+        let upper = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &upper)
+            .expect("a valid sparse pattern");
         let symbolic = factorize_symbolic_cholesky(
-            pattern.as_ref(),
-            Side::Lower,
-            SymmetricOrdering::Custom(PermRef::new_checked(&forward, &inverse, n)),
-            Default::default(),
+            upper.symbolic(),
+            Side::Upper,
+            SymmetricOrdering::Identity,
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+                ..Default::default()
+            },
         )
         .expect("symbolic Cholesky of the refinement's pattern");
         Refinement {
@@ -184,6 +214,7 @@ impl Refinement {
             pair_blocks,
             blocks,
             diagonal,
+            slot,
             pattern,
             symbolic,
         }
@@ -201,6 +232,7 @@ impl Refinement {
             factor: vec![0.0; self.symbolic.len_val()],
             rhs: Mat::zeros(n, 1),
             trial: vec![[0.0; 3]; n / 3],
+            trial_gradient: Mat::zeros(n, 1),
             stack,
         }
     }
@@ -249,7 +281,7 @@ impl Refinement {
             if let Some(gradient) = gradient.as_mut() {
                 for (row, r) in &rows {
                     for (i, gi) in row.iter().enumerate() {
-                        let base = 3 * ids[i] as usize;
+                        let base = 3 * self.slot[ids[i] as usize] as usize;
                         for a in 0..3 {
                             gradient[(base + a, 0)] += gi[a] * r;
                         }
@@ -268,9 +300,10 @@ impl Refinement {
                         }
                     }
                 }
+                let slots = ids.map(|v| self.slot[v as usize]);
                 for (k, &(i, j)) in PAIRS.iter().enumerate() {
-                    let (hi, lo) = if ids[i] > ids[j] { (i, j) } else { (j, i) };
-                    if ids[hi] == ids[lo] {
+                    let (hi, lo) = if slots[i] > slots[j] { (i, j) } else { (j, i) };
+                    if slots[hi] == slots[lo] {
                         continue;
                     }
                     let block = &self.blocks[self.pair_blocks[e][k] as usize];
@@ -329,9 +362,16 @@ impl Refinement {
         let Some(mut energy) = self.factor(t, x, s) else {
             return;
         };
-        for k in 0..self.iterations {
-            if k > 0 {
-                energy = self.energy(t, x, Some(&mut s.rhs), None);
+        let mut fresh = true;
+        let mut since_factorisation = 0;
+        let mut k = 0;
+        while k < self.iterations {
+            if since_factorisation == STEPS_PER_FACTORISATION && !fresh {
+                match self.factor(t, x, s) {
+                    Some(e) => energy = e,
+                    None => return,
+                }
+                (fresh, since_factorisation) = (true, 0);
             }
             LltRef::new(&self.symbolic, &s.factor).solve_in_place_with_conj(
                 Conj::No,
@@ -342,28 +382,46 @@ impl Refinement {
             let mut step = 1.0;
             let mut accepted = false;
             for _ in 0..=HALVINGS {
-                for (v, (p, y)) in x.iter().zip(s.trial.iter_mut()).enumerate() {
-                    let delta = [0, 1, 2].map(|a| s.rhs[(3 * v + a, 0)]);
+                for ((p, y), &r) in x.iter().zip(s.trial.iter_mut()).zip(&self.slot) {
+                    let delta = [0, 1, 2].map(|a| s.rhs[(3 * r as usize + a, 0)]);
                     *y = sub(*p, scale(delta, step));
                 }
-                if self.energy(t, &s.trial, None, None) < energy {
+                // The first trial is nearly always taken: its gradient comes
+                // with its energy, for the next step.
+                let trial_energy = self.energy(t, &s.trial, Some(&mut s.trial_gradient), None);
+                if trial_energy < energy {
+                    energy = trial_energy;
                     accepted = true;
                     break;
                 }
                 step *= 0.5;
             }
             if !accepted {
-                return;
+                if fresh {
+                    return;
+                }
+                // A stale matrix's step failed: refactor here and retry.
+                match self.factor(t, x, s) {
+                    Some(e) => energy = e,
+                    None => return,
+                }
+                (fresh, since_factorisation) = (true, 0);
+                continue;
             }
             x.copy_from_slice(&s.trial);
+            std::mem::swap(&mut s.rhs, &mut s.trial_gradient);
+            fresh = false;
+            since_factorisation += 1;
+            k += 1;
         }
     }
 }
 
 /// A fill-reducing order (approximate minimum degree) of the *vertex* graph,
-/// expanded to the three coordinates of each vertex: it keeps a vertex's
-/// coordinates together, so the factor's supernodes are at least 3 wide.
-fn vertex_ordering(vertices: usize, pairs: &[(u32, u32)]) -> (Vec<usize>, Vec<usize>) {
+/// as each vertex's place: numbering the unknowns `3 · place + axis` keeps a
+/// vertex's coordinates together, so the factor's supernodes are at least 3
+/// wide.
+fn vertex_ordering(vertices: usize, pairs: &[(u32, u32)]) -> Vec<u32> {
     let mut triplets: Vec<Triplet<usize, usize, f64>> =
         (0..vertices).map(|v| Triplet::new(v, v, 0.0)).collect();
     triplets.extend(
@@ -386,10 +444,5 @@ fn vertex_ordering(vertices: usize, pairs: &[(u32, u32)]) -> (Vec<usize>, Vec<us
     )
     .expect("an ordering of the vertex graph");
     let _ = flops;
-    let expand = |p: &[usize]| -> Vec<usize> {
-        p.iter()
-            .flat_map(|&v| [3 * v, 3 * v + 1, 3 * v + 2])
-            .collect()
-    };
-    (expand(&forward), expand(&inverse))
+    inverse.iter().map(|&r| r as u32).collect()
 }
