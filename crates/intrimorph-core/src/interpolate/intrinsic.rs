@@ -171,6 +171,12 @@ impl IntrinsicPlan {
                 .zip(&p.b.edge_length)
                 .map(|(&a, &b)| (a, b - a))
                 .unzip();
+        let vertex_weights = relative_weights(p);
+        // The factorisations are the plan's peak memory: the parameters are
+        // no longer needed by then.
+        drop(parameters);
+        let frame_solve = VertexSolve::on_faces(c, Some(fold_weights));
+        let solve = VertexSolve::new(c, Some(vertex_weights));
         IntrinsicPlan {
             connectivity: connectivity.clone(),
             length_a,
@@ -188,7 +194,7 @@ impl IntrinsicPlan {
             steps,
             bend_a,
             bend_delta,
-            frame_solve: VertexSolve::on_faces(c, Some(fold_weights)),
+            frame_solve,
             off_tree,
             sides: (0..c.edge_count())
                 .map(|e| {
@@ -202,7 +208,7 @@ impl IntrinsicPlan {
                     }
                 })
                 .collect(),
-            solve: VertexSolve::new(c, Some(relative_weights(p))),
+            solve,
             refinement: (refine > 0).then(|| Refinement::new(pair, refine)),
             orientation: Orientation::new(pair.a.positions(), pair.b.positions()),
             positions_a: pair.a.positions().to_vec(),

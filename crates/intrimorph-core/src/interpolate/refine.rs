@@ -23,13 +23,13 @@
 //! values (faer's supernodal LLᵀ). Every quantity is intrinsic or relative,
 //! so the step is label free and commutes with rigid motions.
 
+use super::vertex_solve::fill_reducing_slots;
 use super::{fold_weight, MorphPair};
 use crate::geometry::dihedral_angle_with_gradient;
 use crate::geometry::vector::{norm, scale, sub, Vec3};
 use crate::mesh::{triangulate_faces, Connectivity, EdgeId, HalfedgeId};
 use crate::metrics::angle_difference;
 use dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
 use faer::sparse::linalg::cholesky::{CholeskySymbolicParams, SymmetricOrdering};
 use faer::sparse::linalg::SupernodalThreshold;
@@ -130,7 +130,9 @@ impl Refinement {
                 .collect();
             pairs.sort_unstable();
             pairs.dedup();
-            vertex_ordering(c.vertex_count(), &pairs)
+            // Numbering the unknowns `3 · place + axis` keeps a vertex's
+            // coordinates together: the factor's supernodes are ≥ 3 wide.
+            fill_reducing_slots(c.vertex_count(), &pairs)
         };
         // The block pattern: one block per distinct vertex pair, lower
         // triangle, in slot numbering.
@@ -415,34 +417,4 @@ impl Refinement {
             k += 1;
         }
     }
-}
-
-/// A fill-reducing order (approximate minimum degree) of the *vertex* graph,
-/// as each vertex's place: numbering the unknowns `3 · place + axis` keeps a
-/// vertex's coordinates together, so the factor's supernodes are at least 3
-/// wide.
-fn vertex_ordering(vertices: usize, pairs: &[(u32, u32)]) -> Vec<u32> {
-    let mut triplets: Vec<Triplet<usize, usize, f64>> =
-        (0..vertices).map(|v| Triplet::new(v, v, 0.0)).collect();
-    triplets.extend(
-        pairs
-            .iter()
-            .map(|&(hi, lo)| Triplet::new(hi as usize, lo as usize, 0.0)),
-    );
-    let graph = SparseColMat::<usize, f64>::try_new_from_triplets(vertices, vertices, &triplets)
-        .expect("a valid vertex graph");
-    let mut forward = vec![0usize; vertices];
-    let mut inverse = vec![0usize; vertices];
-    let nnz = graph.symbolic().row_idx().len();
-    let mut memory = MemBuffer::new(amd::order_scratch::<usize>(vertices, nnz));
-    let flops = amd::order(
-        &mut forward,
-        &mut inverse,
-        graph.symbolic(),
-        Default::default(),
-        MemStack::new(&mut memory),
-    )
-    .expect("an ordering of the vertex graph");
-    let _ = flops;
-    inverse.iter().map(|&r| r as u32).collect()
 }
