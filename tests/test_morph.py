@@ -257,6 +257,11 @@ def test_demo_writes_every_example(tmp_path: Path) -> None:
     for name in im.EXAMPLES:
         for method in im.METHODS:
             folder = tmp_path / "demo" / name / method
+            if method.startswith("fag-") and name in ("horns", "figure"):
+                # Flat box sides: the face planes do not fix their inner vertices.
+                assert f"{name}: left out {method} does not apply" in result.stderr
+                assert not folder.exists()
+                continue
             assert len(list(folder.glob("frame_*.obj"))) == 11
             assert (folder / "morph.glb").stat().st_size > 0
             assert json.loads((folder / "metrics.json").read_text())["n_frames"] == 11

@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -243,8 +244,15 @@ def test_compare_on_examples(name: str, tmp_path: Path) -> None:
     from intrimorph.report import compare
 
     out = tmp_path / name
-    compare(example.a, example.b, list(im.METHODS), out, frames=5, up="z")
-    document = check_compare_output(out, list(im.METHODS))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        compare(example.a, example.b, list(im.METHODS), out, frames=5, up="z")
+    # The plane methods do not apply where flat box sides hold vertices.
+    skipped = {"fag-edi", "fag-egi"} if name in ("horns", "figure") else set()
+    assert {
+        str(w.message).split()[2] for w in caught if w.category is im.MethodSkippedWarning
+    } == skipped
+    document = check_compare_output(out, [m for m in im.METHODS if m not in skipped])
     if name == "tetrahedra":
         assert document["worst"]["linear"]["volume_ratio"] <= 0.05
 
@@ -283,7 +291,8 @@ def test_compare_page_renders_in_headless_chromium(tmp_path: Path) -> None:
     from intrimorph.report import compare
 
     out = tmp_path / "page"
-    compare(example.a, example.b, list(im.METHODS), out, frames=5, up="z")
+    methods = [m for m in im.METHODS if not m.startswith("fag-")]  # flat sides: they do not apply
+    compare(example.a, example.b, methods, out, frames=5, up="z")
     ARTIFACTS.mkdir(exist_ok=True)
     with playwright.sync_playwright() as p:
         browser = p.chromium.launch(
@@ -307,12 +316,12 @@ def test_compare_page_renders_in_headless_chromium(tmp_path: Path) -> None:
         images = page.eval_on_selector_all(
             "img", "els => els.map(e => [e.getAttribute('src'), e.complete, e.naturalWidth])"
         )
-        assert len(images) >= 4 + len(im.METHODS)
+        assert len(images) >= 4 + len(methods)
         assert all(done and width > 0 for _, done, width in images), images
         rows = page.eval_on_selector_all("#worst tbody tr", "rows => rows.length")
         assert rows >= 10
         header = page.inner_text("#worst thead")
-        assert all(m in header for m in im.METHODS)
+        assert all(m in header for m in methods)
         page.screenshot(path=str(ARTIFACTS / "compare-page.png"), full_page=True)
         browser.close()
     assert not errors, errors

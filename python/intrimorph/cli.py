@@ -17,7 +17,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from . import __version__
-from .errors import IntrimorphError, MeshFormatError
+from .errors import IntrimorphError, MeshFormatError, MethodNotApplicableError
 from .examples import EXAMPLES, load_example
 from .export import Progress, write_morph
 from .io import load, load_poses
@@ -71,7 +71,7 @@ def _parser() -> argparse.ArgumentParser:
             "spacing D); default 0, exact",
         )
 
-    def refine_option(p: argparse.ArgumentParser) -> None:
+    def method_options(p: argparse.ArgumentParser) -> None:
         p.add_argument(
             "--refine",
             type=int,
@@ -79,6 +79,13 @@ def _parser() -> argparse.ArgumentParser:
             metavar="K",
             help="intrinsic: K Gauss-Newton steps per frame towards the lerped edge lengths and "
             "dihedral angles (default 0)",
+        )
+        p.add_argument(
+            "--normals",
+            choices=("frames", "thesis"),
+            default="frames",
+            help="fag-edi, fag-egi: face normals from the frame form of the FAG interpolation "
+            "(default) or the thesis's rule",
         )
 
     info = commands.add_parser("info", help="counts, face sizes, genus, volume, bounding box")
@@ -127,7 +134,7 @@ def _parser() -> argparse.ArgumentParser:
         "--planarity-tolerance", type=float, default=PLANARITY_TOLERANCE, metavar="X"
     )
     morph.add_argument("--fps", type=float, default=10.0, help="GLB animation frame rate")
-    refine_option(morph)
+    method_options(morph)
     morph.add_argument("--strip", action="store_true", help="also write strip.png")
     morph.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     reading_options(morph)
@@ -151,7 +158,7 @@ def _parser() -> argparse.ArgumentParser:
         default="y",
         help="the axis drawn upwards in the strips (default y)",
     )
-    refine_option(compare)
+    method_options(compare)
     compare.add_argument("-q", "--quiet", action="store_true")
     reading_options(compare)
     compare.set_defaults(run=_compare)
@@ -171,7 +178,7 @@ def _parser() -> argparse.ArgumentParser:
         help="largest error, relative to the bounding-box diagonal, that "
         "passes (default 1e-9); exit 1 above it",
     )
-    refine_option(check)
+    method_options(check)
     check.add_argument("-q", "--quiet", action="store_true")
     reading_options(check)
     check.set_defaults(run=_check)
@@ -271,6 +278,7 @@ def _morph(args: argparse.Namespace) -> int:
             triangulate=args.triangulate,
             planarity_tolerance=args.planarity_tolerance,
             refine=args.refine,
+            normals=args.normals,
         )
         progress("plan", 1, 1)
         write_morph(
@@ -316,6 +324,7 @@ def _compare(args: argparse.Namespace) -> int:
             title=f"{Path(args.a).name} → {Path(args.b).name}",
             up=args.up,
             refine=args.refine,
+            normals=args.normals,
         )
     if not args.quiet:
         print(f"wrote the comparison of {', '.join(methods)} to {args.output}/index.html")
@@ -327,7 +336,15 @@ def _check(args: argparse.Namespace) -> int:
 
     with _progress(args.quiet) as progress:
         a, b = _load(args.a, args), _load(args.b, args)
-        errors = check(a, b, args.method, trials=args.trials, progress=progress, refine=args.refine)
+        errors = check(
+            a,
+            b,
+            args.method,
+            trials=args.trials,
+            progress=progress,
+            refine=args.refine,
+            normals=args.normals,
+        )
     failed = [name for name, value in errors.items() if value > args.tolerance]
     print(
         f"{'criterion':<12} {'error':>10}  (relative to the bounding-box diagonal, "
@@ -348,9 +365,16 @@ def _demo(args: argparse.Namespace) -> int:
     with _progress(args.quiet) as progress:
         for name in EXAMPLES:
             example = load_example(name)
-            rows = []
+            rows, shown = [], []
             for method in methods:
-                plan = Morph(example.a, example.b, method=method)
+                try:
+                    plan = Morph(example.a, example.b, method=method)
+                except MethodNotApplicableError as error:
+                    # Part of what the demo shows: where a thesis method does not apply.
+                    if not args.quiet:
+                        print(f"{name}: left out {error}", file=sys.stderr)
+                    continue
+                shown.append(method)
                 write_morph(
                     plan,
                     root / name / method,
@@ -367,7 +391,7 @@ def _demo(args: argparse.Namespace) -> int:
                 plan.a,
                 np.stack(rows),
                 frame_times(6).tolist(),
-                rows=methods,
+                rows=shown,
                 title=example.title,
             )
             progress(f"example {name}", 1, 1)

@@ -100,6 +100,12 @@ class CorrespondenceError(IntrimorphError):
     """A correspondence between two meshes that is missing or invalid."""
 
 
+class MethodNotApplicableError(IntrimorphError):
+    """The chosen method cannot morph this pair (e.g. ``fag-egi`` with a non-convex face,
+    or ``fag-edi`` with a vertex inside a flat region, which its face planes do not fix).
+    The message names the element and a method that does apply."""
+
+
 class IntrimorphWarning(UserWarning):
     """Base class of intrimorph's warnings: something was changed or noticed, not rejected."""
 
@@ -114,6 +120,15 @@ class NonPlanarWarning(IntrimorphWarning):
 
 class TriangulationWarning(IntrimorphWarning):
     """Faces were split into triangles before morphing."""
+
+
+class ConvergenceWarning(IntrimorphWarning):
+    """An iterative method (``fag-egi``'s area fit) stopped short of its tolerance at some
+    frames; the metrics record how far (``area_residual_max``)."""
+
+
+class MethodSkippedWarning(IntrimorphWarning):
+    """A method of a comparison or demo does not apply to a pair and was left out."""
 
 
 _BY_RULE: dict[str, type[InvalidMeshError]] = {
@@ -141,5 +156,7 @@ def _from_core(rule: str, message: str) -> IntrimorphError:
     """Builds the exception for an error of the native engine (called from Rust)."""
     if rule == "connectivity_mismatch":
         return ConnectivityMismatchError(message)
+    if rule == "method_not_applicable":
+        return MethodNotApplicableError(message)
     cls = _BY_RULE.get(rule, InvalidMeshError)
     return cls(message, rule)

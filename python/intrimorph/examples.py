@@ -59,6 +59,45 @@ def tetrahedra() -> Example:
     )
 
 
+def cubes() -> Example:
+    """Thesis Fig. 5.7: a cube, each side cut into two triangles, and a copy stretched
+    along one diagonal, squashed along another and turned. Cut sides put vertices on four
+    to six faces: the connected EDI's in-between planes then no longer meet at common
+    points (the vertex defects), while both ends are exact."""
+    corners = [[x, y, z] for z in (-1.0, 1.0) for y in (-1.0, 1.0) for x in (-1.0, 1.0)]
+    a = np.array(corners)
+    quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [1, 3, 7, 5], [3, 2, 6, 7], [2, 0, 4, 6]]
+    faces = [f for q in quads for f in ([q[0], q[1], q[2]], [q[0], q[2], q[3]])]
+    u, w = np.array([1.0, 1.0, 0.0]) / np.sqrt(2), np.array([0.0, 1.0, -1.0]) / np.sqrt(2)
+    stretch = np.eye(3) + 0.7 * np.outer(u, u) - 0.4 * np.outer(w, w)
+    b = a @ stretch.T @ rotation([1, 0, 2], 1.9).T + [3.0, 0.0, 0.0]
+    return Example(
+        "cubes",
+        "Cube to a turned, stretched cube",
+        "A cube with triangulated sides and a turned, unevenly stretched copy (thesis Fig. 5.7).",
+        Mesh.from_faces(a, faces, name="cubes A"),
+        Mesh.from_faces(b, faces, name="cubes B"),
+    )
+
+
+def octahedra() -> Example:
+    """A regular octahedron and a copy stretched unevenly along its axes and turned: every
+    vertex lies on four faces, so the connected EDI shows vertex defects in between."""
+    a = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0], [0, -1.0, 0], [0, 0, 1.0], [0, 0, -1.0]])
+    faces = [
+        [0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4],
+        [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5],
+    ]  # fmt: skip
+    b = (a * [1.6, 1.0, 0.6] + [0.0, 0.3, 0.0] * np.abs(a[:, [0]])) @ rotation([0, 1, 1], 2.0).T
+    return Example(
+        "octahedra",
+        "Octahedron to a stretched, turned octahedron",
+        "A regular octahedron and an unevenly stretched, turned copy (vertices on 4 faces).",
+        Mesh.from_faces(a, faces, name="octahedra A"),
+        Mesh.from_faces(b, faces, name="octahedra B"),
+    )
+
+
 class _Builder:
     """Vertices and faces of a closed surface under construction."""
 
@@ -245,6 +284,8 @@ def figure() -> Example:
 #: Every built-in example, by name.
 EXAMPLES: dict[str, Callable[[], Example]] = {
     "tetrahedra": tetrahedra,
+    "cubes": cubes,
+    "octahedra": octahedra,
     "horns": horns,
     "figure": figure,
 }

@@ -10,6 +10,7 @@ import json
 import os
 import shutil
 import tempfile
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -206,6 +207,22 @@ def write_glb(
         gltf.save_binary(str(temporary))
 
 
+def _warn_unconverged(method: str, measured: list[dict[str, Any]]) -> None:
+    """Says which frames an iterative fit left short of its tolerance (never silently)."""
+    short = [m for m in measured if m.get("area_converged") is False]
+    if short:
+        from .errors import ConvergenceWarning
+
+        worst = max(short, key=lambda m: m["area_residual_max"])
+        warnings.warn(
+            f"{method}: the area fit did not converge at {len(short)} of {len(measured)} "
+            f"frames (worst at t={worst['t']:.3g}: relative area residual "
+            f"{worst['area_residual_max']:.2e}); those frames are the closest polyhedra found",
+            ConvergenceWarning,
+            stacklevel=3,
+        )
+
+
 def write_morph(
     morph_plan: Morph,
     directory: str | os.PathLike[str],
@@ -229,7 +246,10 @@ def write_morph(
 
     times = frame_times(frames)
     positions = morph_plan.frames(times, progress=progress)
-    measured = morph_plan.metrics(times, positions)
+    # The plane-based methods' defects are part of what they produce (thesis Fig. 5.7).
+    plane_based = morph_plan.method in ("fag-edi", "fag-egi")
+    measured = morph_plan.metrics(times, positions, closure=plane_based)
+    _warn_unconverged(morph_plan.method, measured)
     document: dict[str, Any] = {
         "method": morph_plan.method,
         "n_frames": frames,

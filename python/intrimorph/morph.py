@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -18,6 +18,9 @@ import numpy.typing as npt
 from . import _core
 from .errors import ConnectivityMismatchError, TriangulationWarning
 from .mesh import PLANARITY_TOLERANCE, FloatArray, Mesh, TriangulateMode
+
+#: Which form of the FAG interpolation gives ``fag-edi``'s and ``fag-egi``'s normals.
+NormalsForm = Literal["frames", "thesis"]
 
 #: Names of the interpolation methods, in the order they are documented.
 METHODS: tuple[str, ...] = tuple(_core.methods())
@@ -43,6 +46,11 @@ class Morph:
     ``"all"`` or ``"none"``. Splitting warns with a :class:`TriangulationWarning`.
     ``refine``: for ``intrinsic``, damped Gauss–Newton steps per frame towards the lerped edge
     lengths (relative errors) and dihedral angles (weight 0.1); ignored by the other methods.
+    ``normals``: for ``fag-edi`` and ``fag-egi``, which form of the FAG interpolation gives
+    the face normals: ``"frames"`` (default; defined on coplanar faces too) or ``"thesis"``
+    (the thesis's rule, Eqs. 5.3–5.4); ignored by the other methods.
+
+    Raises :class:`MethodNotApplicableError` when the method cannot morph this pair.
     """
 
     def __init__(
@@ -54,6 +62,7 @@ class Morph:
         triangulate: TriangulateMode = "nonplanar",
         planarity_tolerance: float = PLANARITY_TOLERANCE,
         refine: int = 0,
+        normals: NormalsForm = "frames",
     ) -> None:
         if method not in METHODS:
             raise ValueError(f"unknown method '{method}': choose one of {', '.join(METHODS)}")
@@ -71,7 +80,10 @@ class Morph:
         if refine < 0:
             raise ValueError(f"refine must be 0 or more, got {refine}")
         self.refine = refine
-        self._plan = _core.CorePlan(a._core, b._core, method, refine)
+        if normals not in ("frames", "thesis"):
+            raise ValueError(f"normals must be 'frames' or 'thesis', got {normals!r}")
+        self.normals = normals
+        self._plan = _core.CorePlan(a._core, b._core, method, refine, normals)
 
     def _split(
         self, a: Mesh, b: Mesh, mode: TriangulateMode, tolerance: float
@@ -165,7 +177,11 @@ class Morph:
         intersect other than where they meet. With ``closure``: ``closure_normal_mean`` /
         ``_max`` (radians) and ``closure_vertex_mean`` / ``_max`` (over the mean edge
         length), the spread of the candidates an averaging method combines (None for
-        methods that do not average).
+        methods that do not average); and ``vertex_defect_mean`` / ``_max`` (root mean
+        square distance of a vertex from the planes of its faces, over the mean edge
+        length: the thesis's Fig. 5.7 defects) for ``fag-edi`` and ``fag-egi``, with
+        ``area_residual_mean`` / ``_max`` (relative) and ``area_converged`` for ``fag-egi``
+        (None for the other methods).
         """
         ts = np.ascontiguousarray(times, dtype=np.float64).reshape(-1)
         positions = self.frames(ts) if frames is None else np.ascontiguousarray(frames)

@@ -11,6 +11,7 @@ import csv
 import html
 import json
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -18,9 +19,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from .errors import MethodNotApplicableError, MethodSkippedWarning
 from .export import atomic_directory
 from .mesh import Mesh
-from .morph import Morph, frame_times
+from .morph import Morph, NormalsForm, frame_times
 
 Progress = Callable[[str, int, int], None]
 
@@ -42,6 +44,11 @@ METRICS: dict[str, tuple[str, str]] = {
     "closure_normal_max": ("largest closure error of normals (rad)", "max"),
     "closure_vertex_mean": ("mean closure error of vertices (/ edge)", "max"),
     "closure_vertex_max": ("largest closure error of vertices (/ edge)", "max"),
+    "vertex_defect_mean": ("mean vertex defect: distance from its planes (/ edge)", "max"),
+    "vertex_defect_max": ("largest vertex defect (/ edge)", "max"),
+    "area_residual_mean": ("mean relative face-area residual (fag-egi)", "max"),
+    "area_residual_max": ("largest relative face-area residual (fag-egi)", "max"),
+    "area_closure_change": ("largest relative change closing the lerped areas", "max"),
 }
 
 
@@ -66,6 +73,7 @@ def compare(
     title: str | None = None,
     up: str = "y",
     refine: int = 0,
+    normals: NormalsForm = "frames",
 ) -> dict[str, Any]:
     """Runs every method on the same t samples and writes, atomically, ``metrics.json``,
     ``metrics.csv``, ``plot_<metric>.png`` for each metric, ``strip_<method>.png``,
@@ -77,14 +85,24 @@ def compare(
     results: dict[str, list[dict[str, Any]]] = {}
     strips = []
     plan = None
+    skipped: dict[str, str] = {}
     for k, method in enumerate(methods):
-        plan = Morph(a, b, method=method, refine=refine)
+        try:
+            plan = Morph(a, b, method=method, refine=refine, normals=normals)
+        except MethodNotApplicableError as error:
+            if len(methods) == 1:
+                raise
+            skipped[method] = str(error)
+            warnings.warn(f"left out {error}", MethodSkippedWarning, stacklevel=2)
+            continue
         positions = plan.frames(times)
         results[method] = plan.metrics(times, positions, self_intersections=True, closure=True)
         strips.append(plan.frames(strip_times))
         if progress:
             progress("methods", k + 1, len(methods))
-    assert plan is not None
+    if plan is None:
+        raise MethodNotApplicableError("no method applies: " + "; ".join(skipped.values()))
+    methods = [m for m in methods if m not in skipped]
     table = {
         method: {key: worst([f.get(key) for f in rows], kind) for key, (_, kind) in METRICS.items()}
         for method, rows in results.items()
@@ -96,6 +114,7 @@ def compare(
         "methods": list(methods),
         "frames": results,
         "worst": table,
+        "skipped": skipped,
     }
     with atomic_directory(output) as staging:
         (staging / "metrics.json").write_text(
@@ -271,6 +290,7 @@ def check(
     seed: int = 0,
     progress: Progress | None = None,
     refine: int = 0,
+    normals: NormalsForm = "frames",
 ) -> dict[str, float]:
     """The criteria errors of ``method`` on (A, B), relative to the bounding-box diagonal
     of both inputs, the largest over ``trials`` random rigid motions (half turns
@@ -280,8 +300,12 @@ def check(
     both = np.vstack([a.positions, b.positions])
     scale = float(np.linalg.norm(both.max(axis=0) - both.min(axis=0))) or 1.0
     ts = np.asarray(times, dtype=np.float64)
-    reference = Morph(a, b, method=method, refine=refine).frames(ts)
-    identity = Morph(a, a, method=method, refine=refine).frames(ts)
+
+    def morph(x: Mesh, y: Mesh) -> Morph:
+        return Morph(x, y, method=method, refine=refine, normals=normals)
+
+    reference = morph(a, b).frames(ts)
+    identity = morph(a, a).frames(ts)
     errors = {
         "identity": float(np.abs(identity - a.positions).max()) / scale,
         "translation": 0.0,
@@ -289,11 +313,8 @@ def check(
     }
     for trial in range(trials):
         xa, xb = rng.normal(size=3) * scale, rng.normal(size=3) * scale
-        moved = Morph(
-            a.with_positions(a.positions + xa),
-            b.with_positions(b.positions + xb),
-            method=method,
-            refine=refine,
+        moved = morph(
+            a.with_positions(a.positions + xa), b.with_positions(b.positions + xb)
         ).frames(ts)
         shift = (1 - ts)[:, None, None] * xa + ts[:, None, None] * xb
         errors["translation"] = max(
@@ -306,11 +327,8 @@ def check(
             rb = rotation(rng.normal(size=3).tolist(), np.pi)
         else:
             ra, rb = random_rotation(rng), random_rotation(rng)
-        turned = Morph(
-            a.with_positions(a.positions @ ra.T),
-            b.with_positions(b.positions @ rb.T),
-            method=method,
-            refine=refine,
+        turned = morph(
+            a.with_positions(a.positions @ ra.T), b.with_positions(b.positions @ rb.T)
         ).frames(ts)
         for k in range(len(ts)):
             errors["rotation"] = max(

@@ -4,8 +4,8 @@
 //! lives here.
 
 use intrimorph_core::geometry::vector::Vec3;
-use intrimorph_core::interpolate::Closure;
 use intrimorph_core::interpolate::{self, Interpolator, Method, MorphPair, Workspace};
+use intrimorph_core::interpolate::{Closure, Defects, TwoPhaseForm};
 use intrimorph_core::mesh::{triangulate_faces, Mesh, MeshError};
 use intrimorph_core::metrics::{intersections, MeasureOptions, MetricsPlan};
 use numpy::ndarray::{Array1, Array2};
@@ -268,24 +268,37 @@ struct CorePlan {
 #[pymethods]
 impl CorePlan {
     #[new]
-    #[pyo3(signature = (a, b, method, refine=0))]
+    #[pyo3(signature = (a, b, method, refine=0, normals="frames"))]
     fn new(
         py: Python<'_>,
         a: &CoreMesh,
         b: &CoreMesh,
         method: &str,
         refine: usize,
+        normals: &str,
     ) -> PyResult<CorePlan> {
         let method: Method = method.parse().map_err(PyValueError::new_err)?;
-        let options = interpolate::PlanOptions { refine };
+        let normals = match normals {
+            "frames" => TwoPhaseForm::Frames,
+            "thesis" => TwoPhaseForm::Thesis,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "unknown normals '{other}': choose frames or thesis"
+                )))
+            }
+        };
+        let options = interpolate::PlanOptions { refine, normals };
         let pair =
             MorphPair::new(a.inner.clone(), b.inner.clone()).map_err(|e| mesh_error(py, e))?;
-        Ok(py.detach(|| CorePlan {
-            interpolator: interpolate::plan_with(method, &pair, options),
+        let interpolator = py
+            .detach(|| interpolate::plan_with(method, &pair, options))
+            .map_err(|e| mesh_error(py, e))?;
+        Ok(CorePlan {
+            interpolator,
             pair,
             metrics: std::sync::OnceLock::new(),
             workspace: std::sync::Mutex::new(None),
-        }))
+        })
     }
 
     #[getter]
@@ -351,7 +364,8 @@ impl CorePlan {
     /// Per-frame metrics of frames (N, V, 3) at times ts (N,): a list of
     /// dicts with the keys of metrics.json. `self_intersections` adds the
     /// count of self-intersecting face pairs, `closure` the closure error of
-    /// averaging methods (None for the others).
+    /// averaging methods and the plane defects of the plane-based ones (None
+    /// for the others).
     #[pyo3(signature = (ts, frames, self_intersections=false, closure=false))]
     fn measure<'py>(
         &self,
@@ -374,7 +388,7 @@ impl CorePlan {
         let positions: &[Vec3] = flat.as_chunks::<3>().0;
         let (metrics, pair, interpolator) = (&self.metrics, &self.pair, &*self.interpolator);
         let options = MeasureOptions { self_intersections };
-        let (measured, closures) = py.detach(|| {
+        let (measured, closures, defects) = py.detach(|| {
             let measured = metrics
                 .get_or_init(|| MetricsPlan::new(pair))
                 .measure_frames(&ts, positions, options);
@@ -383,12 +397,18 @@ impl CorePlan {
             } else {
                 vec![None; ts.len()]
             };
-            (measured, closures)
+            let defects: Vec<Option<Defects>> = if closure {
+                ts.iter().map(|&t| interpolator.defects(t)).collect()
+            } else {
+                vec![None; ts.len()]
+            };
+            (measured, closures, defects)
         });
         measured
             .iter()
             .zip(&closures)
-            .map(|(m, c)| {
+            .zip(&defects)
+            .map(|((m, c), defect)| {
                 let d = PyDict::new(py);
                 d.set_item("t", m.t)?;
                 d.set_item("volume", m.volume)?;
@@ -411,6 +431,18 @@ impl CorePlan {
                     d.set_item("closure_normal_max", value(|c| c.normal_max))?;
                     d.set_item("closure_vertex_mean", value(|c| c.vertex_mean))?;
                     d.set_item("closure_vertex_max", value(|c| c.vertex_max))?;
+                    let value = |f: fn(&Defects) -> f64| defect.as_ref().map(f);
+                    d.set_item("vertex_defect_mean", value(|d| d.vertex_mean))?;
+                    d.set_item("vertex_defect_max", value(|d| d.vertex_max))?;
+                    let value = |f: fn(&Defects) -> Option<f64>| defect.as_ref().and_then(f);
+                    d.set_item("area_residual_mean", value(|d| d.area_mean))?;
+                    d.set_item("area_residual_max", value(|d| d.area_max))?;
+                    d.set_item("area_closure_change", value(|d| d.area_correction))?;
+                    let converged = defect
+                        .as_ref()
+                        .filter(|d| d.area_max.is_some())
+                        .map(|d| d.converged);
+                    d.set_item("area_converged", converged)?;
                 }
                 Ok(d)
             })

@@ -7,6 +7,7 @@ mod dg_blend;
 mod intrinsic;
 mod linear;
 mod orientation;
+mod planes;
 mod propagation;
 mod refine;
 mod two_phase;
@@ -14,6 +15,7 @@ mod vertex_solve;
 
 pub use intrinsic::IntrinsicPlan;
 pub use linear::LinearPlan;
+pub use planes::{FaceScalar, PlanePlan, AREA_CONVERGED, AREA_SETTLED};
 pub use refine::DIHEDRAL_WEIGHT;
 pub use two_phase::{TwoPhaseForm, TwoPhasePlan};
 
@@ -40,6 +42,12 @@ pub enum Method {
     /// The deformation-gradient blend: per-face rotations slerped, stretches
     /// lerped, positions from the same prefactored solve (the usual baseline).
     DgBlend,
+    /// The connected EDI (thesis ch. 5.3): FAG normals, lerped distances
+    /// from the centre of gravity, vertices from the planes.
+    FagEdi,
+    /// The connected EGI (thesis ch. 5.4): FAG normals, lerped areas, plane
+    /// offsets by Gauss–Newton.
+    FagEgi,
 }
 
 impl Method {
@@ -49,6 +57,8 @@ impl Method {
         Method::TwoPhaseFrames,
         Method::Intrinsic,
         Method::DgBlend,
+        Method::FagEdi,
+        Method::FagEgi,
     ];
 
     pub fn name(self) -> &'static str {
@@ -58,6 +68,8 @@ impl Method {
             Method::TwoPhaseFrames => "two-phase-frames",
             Method::Intrinsic => "intrinsic",
             Method::DgBlend => "dg-blend",
+            Method::FagEdi => "fag-edi",
+            Method::FagEgi => "fag-egi",
         }
     }
 }
@@ -141,6 +153,28 @@ pub struct Closure {
     pub vertex_max: f64,
 }
 
+/// How far a plane-based in-between (`fag-edi`, `fag-egi`) is from being a
+/// polyhedron with the interpolated data: per vertex, the root mean square
+/// distance from the planes of its faces over the lerped mean edge length
+/// (mean, max; the thesis's Fig. 5.7 defects); for `fag-egi`, the relative
+/// area residual per face (mean, max) against the closed lerped areas, the
+/// largest relative change that closed them (Minkowski's Σ A N = 0), and
+/// whether the Gauss–Newton reached [`AREA_CONVERGED`], or settled at a
+/// least-squares minimum within [`AREA_SETTLED`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Defects {
+    pub vertex_mean: f64,
+    pub vertex_max: f64,
+    pub area_mean: Option<f64>,
+    pub area_max: Option<f64>,
+    pub area_correction: Option<f64>,
+    pub converged: bool,
+}
+
+/// Normalised determinant (det / (trace/3)³ of Σ N Nᵀ) below which a
+/// vertex's face planes count as not fixing it.
+pub(crate) const FACE_SPAN_TOLERANCE: f64 = 1e-9;
+
 /// Scratch memory of one evaluation, made once per thread by
 /// [`Interpolator::workspace`] so that evaluating allocates nothing.
 pub type Workspace = Box<dyn std::any::Any + Send>;
@@ -162,6 +196,11 @@ pub trait Interpolator: Send + Sync {
     fn closure(&self, _t: f64) -> Option<Closure> {
         None
     }
+    /// The plane defects at t, for the plane-based methods; `None` for the
+    /// others.
+    fn defects(&self, _t: f64) -> Option<Defects> {
+        None
+    }
     /// One evaluation with its own workspace.
     fn evaluate_into(&self, t: f64, out: &mut [Vec3]) {
         let mut workspace = self.workspace();
@@ -170,27 +209,47 @@ pub trait Interpolator: Send + Sync {
 }
 
 /// Options of a plan that some methods take.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct PlanOptions {
     /// `intrinsic`: Gauss–Newton refinement steps after the first solve.
     pub refine: usize,
+    /// `fag-edi`, `fag-egi`: which form of the FAG interpolation gives the
+    /// normals (default: the frame form, defined on coplanar faces too).
+    pub normals: TwoPhaseForm,
+}
+
+impl Default for PlanOptions {
+    fn default() -> Self {
+        PlanOptions {
+            refine: 0,
+            normals: TwoPhaseForm::Frames,
+        }
+    }
 }
 
 /// Plans `method` for `pair`.
-pub fn plan(method: Method, pair: &MorphPair) -> Box<dyn Interpolator> {
+pub fn plan(method: Method, pair: &MorphPair) -> Result<Box<dyn Interpolator>, MeshError> {
     plan_with(method, pair, PlanOptions::default())
 }
 
-/// Plans `method` for `pair` with `options`.
-pub fn plan_with(method: Method, pair: &MorphPair, options: PlanOptions) -> Box<dyn Interpolator> {
+/// Plans `method` for `pair` with `options`; an error when the method does
+/// not apply to the pair (e.g. `fag-egi` with a non-convex face).
+pub fn plan_with(
+    method: Method,
+    pair: &MorphPair,
+    options: PlanOptions,
+) -> Result<Box<dyn Interpolator>, MeshError> {
     let two_phase = |form| Box::new(TwoPhasePlan::new(pair, form));
-    match method {
+    let planes = |scalar| PlanePlan::new(pair, scalar, options.normals).map(Box::new);
+    Ok(match method {
         Method::Linear => Box::new(LinearPlan::new(pair)),
         Method::TwoPhase => two_phase(TwoPhaseForm::Thesis),
         Method::TwoPhaseFrames => two_phase(TwoPhaseForm::Frames),
         Method::Intrinsic => Box::new(IntrinsicPlan::new(pair, options.refine)),
         Method::DgBlend => Box::new(dg_blend::DgBlendPlan::new(pair)),
-    }
+        Method::FagEdi => planes(FaceScalar::Distance)?,
+        Method::FagEgi => planes(FaceScalar::Area)?,
+    })
 }
 
 /// Scale (radians) of the dihedral change from A to B above which an edge's

@@ -325,6 +325,37 @@ impl Scratch {
 
 impl TwoPhasePlan {
     pub fn new(pair: &MorphPair, form: TwoPhaseForm) -> TwoPhasePlan {
+        TwoPhasePlan::build(pair, form, true)
+    }
+
+    /// Phase 1 alone (for methods that rebuild the vertices their own way,
+    /// from planes): [`TwoPhasePlan::face_normals`] works, evaluating does not.
+    pub(super) fn normals_only(pair: &MorphPair, form: TwoPhaseForm) -> TwoPhasePlan {
+        TwoPhasePlan::build(pair, form, false)
+    }
+
+    /// Each face's unit normal at t (phase 1), by face, using a workspace
+    /// from [`Interpolator::workspace`].
+    pub(super) fn face_normals(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
+        let scratch = workspace
+            .downcast_mut::<Scratch>()
+            .expect("a workspace made by this plan");
+        let schedule = match &self.phases {
+            Phases::Thesis { faces, .. } => {
+                self.thesis_normals(t, faces, scratch);
+                &faces.schedule
+            }
+            Phases::Frames { faces, .. } => {
+                self.frames(t, faces, scratch);
+                &faces.schedule
+            }
+        };
+        for (slot, &f) in schedule.element.iter().enumerate() {
+            out[f as usize] = scratch.normals[slot];
+        }
+    }
+
+    fn build(pair: &MorphPair, form: TwoPhaseForm, with_vertices: bool) -> TwoPhasePlan {
         let connectivity = pair.connectivity().clone();
         let c = &*connectivity;
         let parameters = PairParameters::new(&pair.a, &pair.b);
@@ -348,14 +379,18 @@ impl TwoPhasePlan {
                     |a, out| face_neighbours(c, a, out),
                     |a, done, out| thesis_face_pairs(c, a, done, out),
                 );
-                let vertices = breadth_first(
-                    c.vertex_count(),
-                    &[v0, v1],
-                    |a, out| vertex_neighbours(c, a, out),
-                    |a, done, out| thesis_vertex_pairs(c, a, done, out),
-                );
                 let (faces, face_slot) = thesis_face_steps(c, &parameters, start, &faces);
-                let vertices = thesis_vertex_steps(&parameters, &[v0, v1], &vertices, &face_slot);
+                let vertices = if with_vertices {
+                    let vertices = breadth_first(
+                        c.vertex_count(),
+                        &[v0, v1],
+                        |a, out| vertex_neighbours(c, a, out),
+                        |a, done, out| thesis_vertex_pairs(c, a, done, out),
+                    );
+                    thesis_vertex_steps(&parameters, &[v0, v1], &vertices, &face_slot)
+                } else {
+                    ThesisVertexSteps::default()
+                };
                 Phases::Thesis { faces, vertices }
             }
             TwoPhaseForm::Frames => {
@@ -365,14 +400,18 @@ impl TwoPhasePlan {
                     |a, out| face_neighbours(c, a, out),
                     |a, done, out| frame_face_links(c, a, done, out),
                 );
-                let vertices = breadth_first(
-                    c.vertex_count(),
-                    &[v0],
-                    |a, out| vertex_neighbours(c, a, out),
-                    |a, done, out| frame_vertex_links(c, a, done, out),
-                );
                 let (faces, face_slot) = frame_face_steps(&parameters, &[f0], &faces);
-                let vertices = frame_vertex_steps(&parameters, &[v0], &vertices, &face_slot);
+                let vertices = if with_vertices {
+                    let vertices = breadth_first(
+                        c.vertex_count(),
+                        &[v0],
+                        |a, out| vertex_neighbours(c, a, out),
+                        |a, done, out| frame_vertex_links(c, a, done, out),
+                    );
+                    frame_vertex_steps(&parameters, &[v0], &vertices, &face_slot)
+                } else {
+                    FrameVertexSteps::default()
+                };
                 Phases::Frames { faces, vertices }
             }
         };

@@ -96,6 +96,12 @@ pub enum MeshError {
 
     #[error("the meshes do not share connectivity: {reason}")]
     ConnectivityMismatch { reason: String },
+
+    #[error("{method} does not apply: {reason}")]
+    MethodNotApplicable {
+        method: &'static str,
+        reason: String,
+    },
 }
 
 impl MeshError {
@@ -121,6 +127,7 @@ impl MeshError {
             MeshError::WrongGenus { .. } => "wrong_genus",
             MeshError::DegenerateFace { .. } => "degenerate_face",
             MeshError::ConnectivityMismatch { .. } => "connectivity_mismatch",
+            MeshError::MethodNotApplicable { .. } => "method_not_applicable",
         }
     }
 }
