@@ -104,6 +104,9 @@ def main() -> int:
     parser.add_argument("--max-faces", type=int, default=1_600_000)
     parser.add_argument("--repeats", type=int, default=9)
     parser.add_argument(
+        "--max-egi-faces", type=int, default=25_000, help="largest mesh fag-egi runs on"
+    )
+    parser.add_argument(
         "--json", type=Path, default=Path(__file__).parent / "results" / "interpolators.json"
     )
     args = parser.parse_args()
@@ -126,13 +129,21 @@ def main() -> int:
             np.save(prefix + ".faces.npy", np.ascontiguousarray(faces, dtype=np.int64))
             linear = None
             for method in methods:
+                if method == "fag-egi" and len(faces) > args.max_egi_faces:
+                    continue  # seconds to minutes per frame: one factorisation per iteration
                 result = subprocess.run(
                     [sys.executable, "-c", CHILD, prefix, method, str(args.repeats)],
                     capture_output=True,
                     text=True,
                     env=environment,
-                    check=True,
                 )
+                if result.returncode != 0 and "does not apply" in result.stderr:
+                    reason = result.stderr.strip().splitlines()[-1].split(": ", 1)[-1]
+                    print(f"{name:>14} {len(faces):>8} {method:>17}  n/a: {reason[:60]}")
+                    rows.append({"mesh": name, "faces": len(faces), "method": method,
+                                 "not_applicable": reason})  # fmt: skip
+                    continue
+                result.check_returncode()
                 row = {
                     "mesh": name,
                     "faces": len(faces),
