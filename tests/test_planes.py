@@ -223,6 +223,8 @@ def test_compare_leaves_out_methods_that_do_not_apply(tmp_path: Path) -> None:
     with pytest.warns(im.MethodSkippedWarning, match="fag-egi does not apply"):
         document = compare(horns.a, horns.b, ["intrinsic", "fag-egi"], tmp_path / "cmp", frames=3)
     assert document["methods"] == ["intrinsic"] and "fag-egi" in document["skipped"]
+    page = (tmp_path / "cmp" / "index.html").read_text()
+    assert "Left out" in page and "fag-egi</code>: fag-egi does not apply" in page
 
 
 def test_write_morph_records_the_defects(tmp_path: Path) -> None:

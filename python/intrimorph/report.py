@@ -225,6 +225,15 @@ def _html(
         f"<figcaption>{html.escape(m)}</figcaption></figure>"
         for m in methods
     )
+    skipped = "".join(
+        f"<li><code>{html.escape(m)}</code>: {html.escape(reason)}</li>"
+        for m, reason in document.get("skipped", {}).items()
+    )
+    skipped = (
+        f"<p>Left out (they do not apply to this pair):</p><ul id='skipped'>{skipped}</ul>"
+        if skipped
+        else ""
+    )
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8">
 <title>intrimorph compare — {heading}</title>
@@ -240,6 +249,7 @@ figure {{ margin: 0.3em; }} img {{ max-width: 100%; }}
 <h1>{heading}</h1>
 <p>{document["n_frames"]} frames at t = k/{document["n_frames"] - 1}.
 A: {html.escape(document["a"])}; B: {html.escape(document["b"])}.</p>
+{skipped}
 <h2>Worst value of each metric over the frames</h2>
 <table id="worst"><thead><tr><th>metric</th>{header}</tr></thead>
 <tbody>{"".join(rows)}</tbody></table>
