@@ -3,6 +3,7 @@
 //! polyhedral models"). Pure Rust: no Python types; the PyO3 binding crate
 //! wraps it.
 
+pub mod correspondence;
 pub mod geometry;
 pub mod interpolate;
 pub mod intrinsic;
