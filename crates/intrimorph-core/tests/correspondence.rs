@@ -102,7 +102,7 @@ fn surface_points_on_edges_and_in_faces_are_valid() {
 }
 
 fn expect_rule(result: Result<Correspondence, CorrespondenceError>, rule: &str, text: &str) {
-    let error = result.err().expect("refused");
+    let error = result.expect_err("refused");
     assert_eq!(error.rule(), rule, "{error}");
     assert!(error.to_string().contains(text), "{error}");
 }
