@@ -13,6 +13,7 @@ Quick start::
 
 from __future__ import annotations
 
+from .correspondence import Correspondence, mesh_hash
 from .errors import (
     ConnectivityMismatchError,
     ConvergenceWarning,
@@ -41,6 +42,7 @@ __all__ = [
     "METHODS",
     "PLANARITY_TOLERANCE",
     "ConnectivityMismatchError",
+    "Correspondence",
     "ConvergenceWarning",
     "CorrespondenceError",
     "Example",
@@ -59,6 +61,7 @@ __all__ = [
     "load",
     "load_example",
     "load_poses",
+    "mesh_hash",
     "morph",
     "save",
     "write_glb",

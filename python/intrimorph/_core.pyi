@@ -64,3 +64,17 @@ class CorePlan:
         self_intersections: bool = False,
         closure: bool = False,
     ) -> list[dict[str, float | int | bool | None]]: ...
+
+class CoreCorrespondence:
+    def __init__(
+        self,
+        vertex_count: int,
+        face_offsets: npt.NDArray[np.int64],
+        face_vertices: npt.NDArray[np.int64],
+        to_a: list[tuple[object, ...]],
+        to_b: list[tuple[object, ...]],
+        a: CoreMesh,
+        b: CoreMesh,
+    ) -> None: ...
+    def positions(self, side: str) -> npt.NDArray[np.float64]: ...
+    def super_graph(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...

@@ -104,6 +104,12 @@ def _parser() -> argparse.ArgumentParser:
         help="report faces off their plane by more than X of "
         f"their diameter (default {PLANARITY_TOLERANCE:g})",
     )
+    validate.add_argument(
+        "--correspondence",
+        metavar="FILE",
+        help="with two meshes A B: also check this correspondence file against them "
+        "(the four conditions of thesis 4.2.1)",
+    )
     validate.set_defaults(run=_validate)
 
     morph = commands.add_parser("morph", help="morph A into B and write frames, GLB, metrics")
@@ -244,7 +250,10 @@ def _vector(v: Any) -> str:
 
 
 def _validate(args: argparse.Namespace) -> int:
+    if args.correspondence and len(args.meshes) != 2:
+        raise UsageError("--correspondence needs exactly two meshes, A and B")
     failures = 0
+    loaded = []
     for spec in args.meshes:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -261,6 +270,15 @@ def _validate(args: argparse.Namespace) -> int:
         for warning in caught:
             print(f"warning: {warning.message}", file=sys.stderr)
         print(f"{spec}: valid ({mesh.vertex_count} vertices, {mesh.face_count} faces)")
+        loaded.append(mesh)
+    if args.correspondence and not failures:
+        from .correspondence import Correspondence
+
+        correspondence = Correspondence.load(args.correspondence, *loaded)
+        print(
+            f"{args.correspondence}: valid correspondence (super-graph of "
+            f"{correspondence.vertex_count} vertices and {len(correspondence.faces)} faces)"
+        )
     return 2 if failures else 0
 
 

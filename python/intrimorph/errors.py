@@ -97,7 +97,19 @@ class ConnectivityMismatchError(IntrimorphError):
 
 
 class CorrespondenceError(IntrimorphError):
-    """A correspondence between two meshes that is missing or invalid."""
+    """A correspondence between two meshes that is missing or invalid.
+
+    ``rule`` names what is broken: ``onto``, ``edge_image``, ``edge_coverage``,
+    ``face_image`` (the four conditions of thesis §4.2.1), ``super_graph``, ``map_length``,
+    ``surface_point``, or for files ``format`` and ``mesh_hash``.
+    """
+
+    rule: str = "correspondence"
+
+    def __init__(self, message: str, rule: str | None = None) -> None:
+        super().__init__(message)
+        if rule is not None:
+            self.rule = rule
 
 
 class MethodNotApplicableError(IntrimorphError):
@@ -150,6 +162,11 @@ _BY_RULE: dict[str, type[InvalidMeshError]] = {
         DegenerateFaceError,
     )
 }
+
+
+def _correspondence_from_core(rule: str, message: str) -> CorrespondenceError:
+    """Builds the exception for a correspondence the native engine refused (from Rust)."""
+    return CorrespondenceError(message, rule)
 
 
 def _from_core(rule: str, message: str) -> IntrimorphError:

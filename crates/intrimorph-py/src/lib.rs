@@ -3,10 +3,11 @@
 //! GIL released for all work that scales with mesh size. No algorithm
 //! lives here.
 
+use intrimorph_core::correspondence::{Correspondence, CorrespondenceError, Side, SurfacePoint};
 use intrimorph_core::geometry::vector::Vec3;
 use intrimorph_core::interpolate::{self, Interpolator, Method, MorphPair, Workspace};
 use intrimorph_core::interpolate::{Closure, Defects, TwoPhaseForm};
-use intrimorph_core::mesh::{triangulate_faces, Mesh, MeshError};
+use intrimorph_core::mesh::{triangulate_faces, FaceId, Mesh, MeshError, VertexId};
 use intrimorph_core::metrics::{intersections, MeasureOptions, MetricsPlan};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{
@@ -450,6 +451,120 @@ impl CorePlan {
     }
 }
 
+/// Raises `intrimorph.errors.CorrespondenceError` for a core correspondence error.
+fn correspondence_error(py: Python<'_>, error: CorrespondenceError) -> PyErr {
+    let raised = py.import("intrimorph.errors").and_then(|module| {
+        module
+            .getattr("_correspondence_from_core")?
+            .call1((error.rule(), error.to_string()))
+    });
+    match raised {
+        Ok(instance) => PyErr::from_value(instance),
+        Err(e) => e,
+    }
+}
+
+/// A surface point from its Python form: ("vertex", v), ("edge", from, to,
+/// s) or ("face", f, [weights]).
+fn surface_point(item: &Bound<'_, PyAny>) -> PyResult<SurfacePoint> {
+    let kind: String = item.get_item(0)?.extract()?;
+    Ok(match kind.as_str() {
+        "vertex" => SurfacePoint::Vertex(VertexId(item.get_item(1)?.extract()?)),
+        "edge" => SurfacePoint::Edge {
+            from: VertexId(item.get_item(1)?.extract()?),
+            to: VertexId(item.get_item(2)?.extract()?),
+            s: item.get_item(3)?.extract()?,
+        },
+        "face" => SurfacePoint::Face {
+            face: FaceId(item.get_item(1)?.extract()?),
+            weights: item.get_item(2)?.extract()?,
+        },
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "unknown surface point kind '{other}': vertex, edge or face"
+            )))
+        }
+    })
+}
+
+/// A validated general correspondence (wrapped by
+/// `intrimorph.Correspondence`).
+#[pyclass(name = "CoreCorrespondence", module = "intrimorph._core", frozen)]
+struct CoreCorrespondence {
+    inner: Correspondence,
+    a: Arc<Mesh>,
+    b: Arc<Mesh>,
+}
+
+#[pymethods]
+impl CoreCorrespondence {
+    /// Checks the super-graph (vertex count and faces as CSR) and both maps
+    /// (lists of surface points, one per super-graph vertex).
+    #[new]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        vertex_count: usize,
+        face_offsets: PyReadonlyArray1<'_, i64>,
+        face_vertices: PyReadonlyArray1<'_, i64>,
+        to_a: Vec<Bound<'_, PyAny>>,
+        to_b: Vec<Bound<'_, PyAny>>,
+        a: &CoreMesh,
+        b: &CoreMesh,
+    ) -> PyResult<CoreCorrespondence> {
+        let offsets = face_offsets.as_array().to_vec();
+        let vertices = face_vertices.as_array().to_vec();
+        let to_a = to_a
+            .iter()
+            .map(surface_point)
+            .collect::<PyResult<Vec<_>>>()?;
+        let to_b = to_b
+            .iter()
+            .map(surface_point)
+            .collect::<PyResult<Vec<_>>>()?;
+        let (ma, mb) = (a.inner.clone(), b.inner.clone());
+        let built = py.detach(|| {
+            Correspondence::new(vertex_count, &offsets, &vertices, to_a, to_b, &ma, &mb)
+        });
+        match built {
+            Ok(inner) => Ok(CoreCorrespondence {
+                inner,
+                a: ma,
+                b: mb,
+            }),
+            Err(e) => Err(correspondence_error(py, e)),
+        }
+    }
+
+    /// (M, 3) float64: the super-graph's vertices on A ("a") or on B ("b").
+    fn positions<'py>(&self, py: Python<'py>, side: &str) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let positions = match side {
+            "a" => self.inner.positions(Side::A, &self.a),
+            "b" => self.inner.positions(Side::B, &self.b),
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "side must be 'a' or 'b', got {other:?}"
+                )))
+            }
+        };
+        Ok(vec3_array(py, &positions))
+    }
+
+    /// The super-graph's face offsets and face vertices (int64 CSR).
+    fn super_graph<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>) {
+        let c = self.inner.super_graph();
+        let offsets: Vec<i64> = c.face_offsets().iter().map(|&o| o as i64).collect();
+        let vertices: Vec<i64> = c.all_face_vertices().iter().map(|&v| v as i64).collect();
+        (
+            numpy::PyArray1::from_vec(py, offsets),
+            numpy::PyArray1::from_vec(py, vertices),
+        )
+    }
+}
+
 /// Names of the interpolation methods the engine offers.
 #[pyfunction]
 fn methods() -> Vec<&'static str> {
@@ -460,6 +575,7 @@ fn methods() -> Vec<&'static str> {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CoreMesh>()?;
     m.add_class::<CorePlan>()?;
+    m.add_class::<CoreCorrespondence>()?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
     m.add(
         "DEFAULT_PLANARITY_TOLERANCE",

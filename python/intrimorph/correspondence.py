@@ -1,0 +1,214 @@
+"""General correspondences between meshes of different connectivity (thesis ch. 4.2,
+DESIGN.md §4.5): a super-graph M — its own closed genus-zero polygon mesh — and two maps
+from M's vertices to points of A's and B's surfaces.
+
+A point is a vertex, a point on an edge or a point inside a face:
+
+* ``("vertex", v)``
+* ``("edge", u, w, s)`` — at ``(1 − s)·x_u + s·x_w`` on the edge u–w, 0 < s < 1
+* ``("face", f, [w_0, …])`` — ``Σ w_k x_k`` over face f's corners in order, weights ≥ 0
+  summing to 1
+
+The engine checks M and the four conditions of §4.2.1 for both maps (onto; every M edge
+maps to an edge, into a face or to a point; every edge of A and B is covered; every M face
+maps into a face with the same orientation, or to an edge or a vertex), and refuses a
+broken one with a :class:`CorrespondenceError` naming the condition and the element.
+
+The file format (JSON, ``"format": "intrimorph-correspondence"``, ``"version": 1``)::
+
+    {
+      "format": "intrimorph-correspondence", "version": 1,
+      "a": {"sha256": "…", "vertices": 8, "faces": 6},
+      "b": {"sha256": "…", "vertices": 5, "faces": 5},
+      "super_graph": {"vertices": 8, "faces": [[0, 3, 2, 1], …]},
+      "to_a": [{"vertex": 0}, {"edge": [1, 2], "s": 0.25}, {"face": 3, "weights": […]}, …],
+      "to_b": [...]
+    }
+
+``sha256`` is the content hash of a mesh (its float64 positions, then its int64 face
+offsets and face vertices, little-endian): a file refers to its pair by content, so it
+is refused for any other pair.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from .errors import CorrespondenceError
+from .io import atomic_path
+from .mesh import FloatArray, Mesh
+
+FORMAT = "intrimorph-correspondence"
+VERSION = 1
+
+#: One surface point: ("vertex", v), ("edge", u, w, s) or ("face", f, [weights]).
+SurfacePoint = tuple[Any, ...]
+
+
+def mesh_hash(mesh: Mesh) -> str:
+    """The content hash of a mesh: sha256 of its positions (float64), face offsets and
+    face vertices (int64), little-endian, as hexadecimal."""
+    digest = hashlib.sha256()
+    digest.update(np.ascontiguousarray(mesh.positions, dtype="<f8").tobytes())
+    digest.update(np.ascontiguousarray(mesh.face_offsets, dtype="<i8").tobytes())
+    digest.update(np.ascontiguousarray(mesh.face_vertices, dtype="<i8").tobytes())
+    return digest.hexdigest()
+
+
+class Correspondence:
+    """A validated general correspondence between ``a`` and ``b``.
+
+    ``faces``: the super-graph's faces, lists of vertex indices counter-clockwise seen
+    from outside. ``to_a``, ``to_b``: one surface point per super-graph vertex.
+    """
+
+    def __init__(
+        self,
+        a: Mesh,
+        b: Mesh,
+        faces: Sequence[Sequence[int]],
+        to_a: Sequence[SurfacePoint],
+        to_b: Sequence[SurfacePoint],
+    ) -> None:
+        offsets = np.cumsum([0, *[len(f) for f in faces]]).astype(np.int64)
+        corners = np.array([v for f in faces for v in f], dtype=np.int64)
+        vertex_count = len(to_a)
+        self.a, self.b = a, b
+        self.to_a = [_normalised(p) for p in to_a]
+        self.to_b = [_normalised(p) for p in to_b]
+        self._core = _core.CoreCorrespondence(
+            vertex_count, offsets, corners, self.to_a, self.to_b, a._core, b._core
+        )
+        self.faces = [list(map(int, f)) for f in faces]
+
+    @classmethod
+    def by_collapse(cls, a: Mesh, b: Mesh, to_b: Sequence[int]) -> Correspondence:
+        """The correspondence of B made from A by collapses: the super-graph is A itself
+        (mapped to A by the identity) and ``to_b[v]`` is the vertex of B that vertex v of
+        A collapses into (edges of A whose ends meet collapse to a vertex, faces to an edge
+        or a vertex). Refused with the broken condition when B is not such a collapse."""
+        if len(to_b) != a.vertex_count:
+            raise CorrespondenceError(
+                f"to_b has {len(to_b)} entries but A has {a.vertex_count} vertices", "map_length"
+            )
+        identity = [("vertex", v) for v in range(a.vertex_count)]
+        return cls(a, b, a.faces, identity, [("vertex", int(w)) for w in to_b])
+
+    @property
+    def vertex_count(self) -> int:
+        """Number of super-graph vertices."""
+        return len(self.to_a)
+
+    def positions(self, side: str) -> FloatArray:
+        """(M, 3) float64: the super-graph's vertices on A (``"a"``) or B (``"b"``) — the
+        node values of M_A and M_B."""
+        return self._core.positions(side)
+
+    def to_json(self) -> dict[str, Any]:
+        """The file's document (see the module's description)."""
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "a": _describe(self.a),
+            "b": _describe(self.b),
+            "super_graph": {"vertices": self.vertex_count, "faces": self.faces},
+            "to_a": [_point_json(p) for p in self.to_a],
+            "to_b": [_point_json(p) for p in self.to_b],
+        }
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Writes the correspondence file atomically."""
+        with atomic_path(Path(path)) as temporary:
+            temporary.write_text(json.dumps(self.to_json(), indent=1) + "\n")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str], a: Mesh, b: Mesh) -> Correspondence:
+        """Reads a correspondence file for the pair (``a``, ``b``): refused with a
+        :class:`CorrespondenceError` when it is malformed, of another version, made for
+        other meshes, or invalid."""
+        source = Path(path)
+        try:
+            document = json.loads(source.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise CorrespondenceError(f"{source}: cannot read: {error}", "format") from None
+        try:
+            return cls.from_json(document, a, b)
+        except CorrespondenceError as error:
+            raise CorrespondenceError(f"{source}: {error}", error.rule) from None
+
+    @classmethod
+    def from_json(cls, document: Any, a: Mesh, b: Mesh) -> Correspondence:
+        """The correspondence of a parsed file's document, checked as :meth:`load` does."""
+        if not isinstance(document, dict) or document.get("format") != FORMAT:
+            raise CorrespondenceError(f"not an {FORMAT} file", "format")
+        if document.get("version") != VERSION:
+            raise CorrespondenceError(
+                f"version {document.get('version')!r} is not supported (this is version {VERSION})",
+                "format",
+            )
+        for side, mesh in (("a", a), ("b", b)):
+            expected = (document.get(side) or {}).get("sha256")
+            if expected != mesh_hash(mesh):
+                raise CorrespondenceError(
+                    f"the file was made for another {side.upper()} ({mesh.name} has content "
+                    f"hash {mesh_hash(mesh)[:12]}…, the file names {str(expected)[:12]}…)",
+                    "mesh_hash",
+                )
+        try:
+            graph = document["super_graph"]
+            faces = graph["faces"]
+            to_a = [_point_from_json(p) for p in document["to_a"]]
+            to_b = [_point_from_json(p) for p in document["to_b"]]
+            if graph["vertices"] != len(to_a):
+                raise CorrespondenceError(
+                    f"super_graph.vertices is {graph['vertices']} but to_a has {len(to_a)} points",
+                    "format",
+                )
+        except (KeyError, TypeError, ValueError) as error:
+            raise CorrespondenceError(f"malformed file: {error!r}", "format") from None
+        return cls(a, b, faces, to_a, to_b)
+
+
+def _describe(mesh: Mesh) -> dict[str, Any]:
+    return {"sha256": mesh_hash(mesh), "vertices": mesh.vertex_count, "faces": mesh.face_count}
+
+
+def _normalised(point: SurfacePoint) -> SurfacePoint:
+    kind = point[0]
+    if kind == "vertex":
+        return ("vertex", int(point[1]))
+    if kind == "edge":
+        return ("edge", int(point[1]), int(point[2]), float(point[3]))
+    if kind == "face":
+        return ("face", int(point[1]), [float(w) for w in point[2]])
+    raise CorrespondenceError(f"unknown surface point {point!r}", "surface_point")
+
+
+def _point_json(point: SurfacePoint) -> dict[str, Any]:
+    if point[0] == "vertex":
+        return {"vertex": point[1]}
+    if point[0] == "edge":
+        return {"edge": [point[1], point[2]], "s": point[3]}
+    return {"face": point[1], "weights": point[2]}
+
+
+def _point_from_json(item: dict[str, Any]) -> SurfacePoint:
+    if "vertex" in item:
+        return ("vertex", int(item["vertex"]))
+    if "edge" in item:
+        u, w = item["edge"]
+        return ("edge", int(u), int(w), float(item["s"]))
+    if "face" in item:
+        return ("face", int(item["face"]), [float(x) for x in item["weights"]])
+    raise ValueError(f"a surface point needs 'vertex', 'edge' or 'face': {item!r}")
+
+
+__all__ = ["FORMAT", "VERSION", "Correspondence", "SurfacePoint", "mesh_hash"]

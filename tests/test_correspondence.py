@@ -1,0 +1,106 @@
+"""General correspondences from Python and the CLI: the file round-trips, names its pair
+by content, and every refusal carries the rule it breaks (thesis §4.2.1)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import intrimorph as im
+
+from conftest import CUBE_FACES, CUBE_POSITIONS
+
+
+def pyramid() -> im.Mesh:
+    """A square pyramid over the cube's bottom face."""
+    points = np.vstack([CUBE_POSITIONS[:4], CUBE_POSITIONS[4:].mean(axis=0) + [0, 0, 0.2]])
+    sides = [[a, b, 4] for a, b in ((0, 1), (1, 2), (2, 3), (3, 0))]
+    return im.Mesh.from_faces(points, [CUBE_FACES[0], *sides])
+
+
+def cube() -> im.Mesh:
+    return im.Mesh.from_faces(CUBE_POSITIONS, CUBE_FACES)
+
+
+def apex_collapse(c: im.Mesh, p: im.Mesh) -> im.Correspondence:
+    return im.Correspondence.by_collapse(c, p, [0, 1, 2, 3, 4, 4, 4, 4])
+
+
+def test_a_collapse_round_trips_through_its_file(tmp_path: Path) -> None:
+    c, p = cube(), pyramid()
+    correspondence = apex_collapse(c, p)
+    path = tmp_path / "corr.json"
+    correspondence.save(path)
+    document = json.loads(path.read_text())
+    assert document["format"] == "intrimorph-correspondence" and document["version"] == 1
+    assert document["a"]["sha256"] == im.mesh_hash(c)
+    again = im.Correspondence.load(path, c, p)
+    assert again.to_b == correspondence.to_b and again.faces == correspondence.faces
+    np.testing.assert_array_equal(again.positions("b")[4:], np.tile(p.positions[4], (4, 1)))
+    np.testing.assert_array_equal(again.positions("a"), c.positions)
+
+
+def test_a_file_is_refused_for_another_pair_or_version(tmp_path: Path) -> None:
+    c, p = cube(), pyramid()
+    path = tmp_path / "corr.json"
+    apex_collapse(c, p).save(path)
+    moved = c.with_positions(c.positions + 1e-9)
+    with pytest.raises(im.CorrespondenceError, match="made for another A") as error:
+        im.Correspondence.load(path, moved, p)
+    assert error.value.rule == "mesh_hash"
+    document = json.loads(path.read_text())
+    document["version"] = 2
+    path.write_text(json.dumps(document))
+    with pytest.raises(im.CorrespondenceError, match="version 2 is not supported"):
+        im.Correspondence.load(path, c, p)
+    path.write_text("{")
+    with pytest.raises(im.CorrespondenceError, match="cannot read") as error:
+        im.Correspondence.load(path, c, p)
+    assert error.value.rule == "format"
+
+
+@pytest.mark.parametrize(
+    ("to_b", "rule", "fragment"),
+    [
+        ([0, 1, 2, 3, 4, 4, 4, 1], "edge_image", r"condition 2 \(edge image\) fails for B"),
+        ([0, 1, 2, 2, 4, 4, 4, 4], "onto", "vertex v3 of B is the image of no"),
+        ([0, 1, 2, 3, 4, 4, 4], "map_length", "A has 8 vertices"),
+    ],
+)
+def test_broken_collapses_name_their_condition(to_b: list[int], rule: str, fragment: str) -> None:
+    with pytest.raises(im.CorrespondenceError, match=fragment) as error:
+        im.Correspondence.by_collapse(cube(), pyramid(), to_b)
+    assert error.value.rule == rule
+
+
+def test_surface_points_place_super_graph_vertices_on_the_surface() -> None:
+    c = cube()
+    # Split the bottom face (0, 3, 2, 1) into four triangles around a point inside it.
+    faces = [f for f in CUBE_FACES[1:]] + [[0, 3, 8], [3, 2, 8], [2, 1, 8], [1, 0, 8]]
+    to_a = [("vertex", v) for v in range(8)] + [("face", 0, [0.25, 0.25, 0.25, 0.25])]
+    correspondence = im.Correspondence(c, c, faces, to_a, to_a)
+    np.testing.assert_allclose(correspondence.positions("a")[8], [0.5, 0.5, 0.0])
+    with pytest.raises(im.CorrespondenceError, match="sum to 1") as error:
+        im.Correspondence(c, c, faces, to_a[:8] + [("face", 0, [0.5, 0.5, 0.5, 0.5])], to_a)
+    assert error.value.rule == "surface_point"
+
+
+def test_cli_validates_a_correspondence_file(tmp_path: Path) -> None:
+    c, p = cube(), pyramid()
+    a_path, b_path, corr = tmp_path / "a.obj", tmp_path / "b.obj", tmp_path / "corr.json"
+    im.save(c, a_path)
+    im.save(p, b_path)
+    apex_collapse(im.load(a_path), im.load(b_path)).save(corr)
+    run = [sys.executable, "-m", "intrimorph.cli", "validate", str(a_path), str(b_path)]
+    ok = subprocess.run([*run, "--correspondence", str(corr)], capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    assert "valid correspondence (super-graph of 8 vertices and 6 faces)" in ok.stdout
+    swapped = [sys.executable, "-m", "intrimorph.cli", "validate", str(b_path), str(a_path)]
+    bad = subprocess.run([*swapped, "--correspondence", str(corr)], capture_output=True, text=True)
+    assert bad.returncode == 2 and "made for another A" in bad.stderr
+    assert "Traceback" not in bad.stderr
