@@ -13,7 +13,7 @@ Quick start::
 
 from __future__ import annotations
 
-from .correspondence import Correspondence, mesh_hash
+from .correspondence import Correspondence, MatchResult, match, mesh_hash
 from .errors import (
     ConnectivityMismatchError,
     ConvergenceWarning,
@@ -43,6 +43,7 @@ __all__ = [
     "PLANARITY_TOLERANCE",
     "ConnectivityMismatchError",
     "Correspondence",
+    "MatchResult",
     "ConvergenceWarning",
     "CorrespondenceError",
     "Example",
@@ -61,6 +62,7 @@ __all__ = [
     "load",
     "load_example",
     "load_poses",
+    "match",
     "mesh_hash",
     "morph",
     "save",

@@ -141,6 +141,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     morph.add_argument("--fps", type=float, default=10.0, help="GLB animation frame rate")
     method_options(morph)
+    morph.add_argument(
+        "--correspondence",
+        metavar="FILE|search",
+        help="a correspondence file (from `match` or the API), or 'search' for the exact "
+        "search (EGI metric); default: vertex i of A is vertex i of B",
+    )
     morph.add_argument("--strip", action="store_true", help="also write strip.png")
     morph.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     reading_options(morph)
@@ -188,6 +194,27 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("-q", "--quiet", action="store_true")
     reading_options(check)
     check.set_defaults(run=_check)
+
+    matching = commands.add_parser(
+        "match",
+        help="exact search for the least-work one-to-one correspondence (thesis ch. 7)",
+    )
+    matching.add_argument("a", metavar="A")
+    matching.add_argument("b", metavar="B", help="topologically equivalent to A")
+    matching.add_argument("-o", "--output", required=True, metavar="FILE", help="correspondence")
+    matching.add_argument("--metric", choices=("egi", "edi"), default="egi")
+    for name, default, what in (
+        ("omega", 1.0, "area"),
+        ("b", 1.0, "interior-angle bending"),
+        ("s", 0.0, "edge stretching"),
+        ("d", 1.0, "dihedral bending"),
+        ("p", 1.0, "face sliding (EDI)"),
+    ):
+        matching.add_argument(
+            f"--k-{name}", type=float, default=default, help=f"stiffness of {what} ({default:g})"
+        )
+    reading_options(matching)
+    matching.set_defaults(run=_match)
 
     demo = commands.add_parser("demo", help="run every built-in example")
     demo.add_argument(
@@ -289,6 +316,14 @@ def _morph(args: argparse.Namespace) -> int:
     with _progress(args.quiet) as progress:
         a = _load(args.a, args)
         b = _load(args.b, args)
+        if args.correspondence == "search":
+            from .correspondence import match
+
+            b = match(a, b).relabelled_b()
+        elif args.correspondence:
+            from .correspondence import Correspondence
+
+            a, b = Correspondence.load(args.correspondence, a, b).one_to_one_pair()
         plan = Morph(
             a,
             b,
@@ -322,6 +357,29 @@ def _methods(text: str) -> list[str]:
             f"{', '.join(METHODS)}"
         )
     return methods
+
+
+def _match(args: argparse.Namespace) -> int:
+    from .correspondence import match
+
+    a, b = _load(args.a, args), _load(args.b, args)
+    found = match(
+        a,
+        b,
+        metric=args.metric,
+        k_omega=args.k_omega,
+        k_b=args.k_b,
+        k_s=args.k_s,
+        k_d=args.k_d,
+        k_p=args.k_p,
+    )
+    found.correspondence().save(args.output)
+    print(
+        f"best W_{args.metric.upper()} = {found.work:.6g} over {found.isomorphisms} "
+        f"orientation-preserving isomorphism(s) ({found.candidates} candidate start(s)); "
+        f"wrote {args.output}"
+    )
+    return 0
 
 
 def _compare(args: argparse.Namespace) -> int:

@@ -112,6 +112,25 @@ class Correspondence:
         node values of M_A and M_B."""
         return self._core.positions(side)
 
+    def one_to_one_pair(self) -> tuple[Mesh, Mesh]:
+        """M_A and M_B as two meshes on the super-graph's connectivity, when the
+        correspondence is one-to-one (every point a vertex, both maps bijective): then
+        any method morphs them. Collapses and surface points need the interpolation
+        under a general correspondence (thesis ch. 6.5), which is not available yet:
+        :class:`CorrespondenceError` (rule ``not_one_to_one``) says so."""
+        for side, points, mesh in (("A", self.to_a, self.a), ("B", self.to_b, self.b)):
+            targets = [p[1] for p in points if p[0] == "vertex"]
+            if len(targets) != len(points) or len(set(targets)) != mesh.vertex_count:
+                raise CorrespondenceError(
+                    f"the map to {side} collapses elements or uses surface points: morphing "
+                    "under such a general correspondence (thesis ch. 6.5) is not available "
+                    "yet; one-to-one correspondences (permutations of the vertices) are",
+                    "not_one_to_one",
+                )
+        a = Mesh.from_faces(self.positions("a"), self.faces, name=self.a.name)
+        b = Mesh.from_faces(self.positions("b"), self.faces, name=self.b.name)
+        return a, b
+
     def to_json(self) -> dict[str, Any]:
         """The file's document (see the module's description)."""
         return {
@@ -212,3 +231,68 @@ def _point_from_json(item: dict[str, Any]) -> SurfacePoint:
 
 
 __all__ = ["FORMAT", "VERSION", "Correspondence", "SurfacePoint", "mesh_hash"]
+
+
+class MatchResult:
+    """What :func:`match` found: ``vertex_maps`` (each (V,) int64, vertex v of A ↦ vertex
+    of B), their ``works`` (least first), the number of orientation-preserving
+    ``isomorphisms`` examined and of start ``candidates`` tried."""
+
+    def __init__(
+        self,
+        a: Mesh,
+        b: Mesh,
+        vertex_maps: list[np.ndarray],
+        works: list[float],
+        isomorphisms: int,
+        candidates: int,
+    ) -> None:
+        self.a, self.b = a, b
+        self.vertex_maps, self.works = vertex_maps, works
+        self.isomorphisms, self.candidates = isomorphisms, candidates
+
+    @property
+    def vertex_map(self) -> np.ndarray:
+        """(V,) int64: the best match."""
+        return self.vertex_maps[0]
+
+    @property
+    def work(self) -> float:
+        return self.works[0]
+
+    def relabelled_b(self) -> Mesh:
+        """B on A's connectivity through the best match (vertex v of the result is B's
+        vertex ``vertex_map[v]``): morph A into it one-to-one."""
+        return self.a.with_positions(self.b.positions[self.vertex_map])
+
+    def correspondence(self) -> Correspondence:
+        """The best match as a correspondence file's content (super-graph = A)."""
+        return Correspondence.by_collapse(self.a, self.b, self.vertex_map.tolist())
+
+
+def match(
+    a: Mesh,
+    b: Mesh,
+    *,
+    metric: str = "egi",
+    k_omega: float = 1.0,
+    k_b: float = 1.0,
+    k_s: float = 0.0,
+    k_d: float = 1.0,
+    k_p: float = 1.0,
+    k: int = 1,
+) -> MatchResult:
+    """The exact correspondence search of thesis ch. 7: every orientation-preserving
+    isomorphism between A's and B's oriented plane graphs, scored by ``metric`` —
+    ``"egi"`` (Σ k_ω|Δarea| + Σ k_b|Δinterior angle| + Σ k_d|Δdihedral| + Σ k_s|Δlength|)
+    or ``"edi"`` (the same with k_p|Δdistance from the centroid| per face instead of the
+    areas); the ``k`` least-work matches. A mirror image is never matched. Inputs that are
+    not topologically equivalent raise :class:`CorrespondenceError` (rule
+    ``not_equivalent``): they need a general correspondence."""
+    found, isomorphisms, candidates = _core.search(
+        a._core, b._core, metric, (k_omega, k_b, k_s, k_d, k_p), k
+    )
+    return MatchResult(a, b, [m for m, _ in found], [w for _, w in found], isomorphisms, candidates)
+
+
+__all__ += ["MatchResult", "match"]

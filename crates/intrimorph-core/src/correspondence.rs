@@ -97,6 +97,9 @@ pub enum CorrespondenceError {
         reason: String,
     },
 
+    #[error("{0}")]
+    NotEquivalent(String),
+
     #[error("condition 4 (face image) fails for {side}: super-graph face {face} {reason}")]
     FaceImage {
         side: Side,
@@ -116,6 +119,7 @@ impl CorrespondenceError {
             CorrespondenceError::EdgeImage { .. } => "edge_image",
             CorrespondenceError::EdgeCoverage { .. } => "edge_coverage",
             CorrespondenceError::FaceImage { .. } => "face_image",
+            CorrespondenceError::NotEquivalent(_) => "not_equivalent",
         }
     }
 }

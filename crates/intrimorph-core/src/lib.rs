@@ -9,6 +9,7 @@ pub mod interpolate;
 pub mod intrinsic;
 pub mod mesh;
 pub mod metrics;
+pub mod search;
 
 pub use geometry::vector::Vec3;
 pub use interpolate::{evaluate_frames, plan, Interpolator, Method, MorphPair};

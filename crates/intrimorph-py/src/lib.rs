@@ -9,6 +9,7 @@ use intrimorph_core::interpolate::{self, Interpolator, Method, MorphPair, Worksp
 use intrimorph_core::interpolate::{Closure, Defects, TwoPhaseForm};
 use intrimorph_core::mesh::{triangulate_faces, FaceId, Mesh, MeshError, VertexId};
 use intrimorph_core::metrics::{intersections, MeasureOptions, MetricsPlan};
+use intrimorph_core::search::{ShapeMetric, Stiffness};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
@@ -565,6 +566,63 @@ impl CoreCorrespondence {
     }
 }
 
+/// The best matches (vertex map, work), the isomorphisms examined and the
+/// start candidates tried.
+type SearchFound<'py> = (Vec<(Bound<'py, PyArray1<i64>>, f64)>, usize, usize);
+
+/// The exact correspondence search (thesis ch. 7): every orientation-preserving
+/// isomorphism from A to B scored by `metric` ("egi" or "edi") with the
+/// stiffnesses (area, bend, stretch, dihedral, distance); returns
+/// (best: list of (vertex_map int64 (V,), work), isomorphisms, candidates).
+#[pyfunction]
+#[pyo3(signature = (a, b, metric, stiffness, k=1))]
+fn search<'py>(
+    py: Python<'py>,
+    a: &CoreMesh,
+    b: &CoreMesh,
+    metric: &str,
+    stiffness: (f64, f64, f64, f64, f64),
+    k: usize,
+) -> PyResult<SearchFound<'py>> {
+    let metric = match metric {
+        "egi" => ShapeMetric::Egi,
+        "edi" => ShapeMetric::Edi,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "unknown metric '{other}': egi or edi"
+            )))
+        }
+    };
+    let (area, bend, stretch, dihedral, distance) = stiffness;
+    let stiffness = Stiffness {
+        area,
+        bend,
+        stretch,
+        dihedral,
+        distance,
+    };
+    let (ma, mb) = (a.inner.clone(), b.inner.clone());
+    let result = py.detach(|| intrimorph_core::search::search(&ma, &mb, metric, stiffness, k));
+    match result {
+        Ok(found) => Ok((
+            found
+                .best
+                .into_iter()
+                .map(|m| {
+                    let map: Vec<i64> = m.vertex_map.iter().map(|&v| v as i64).collect();
+                    (numpy::PyArray1::from_vec(py, map), m.work)
+                })
+                .collect(),
+            found.isomorphisms,
+            found.candidates,
+        )),
+        Err(e) => Err(correspondence_error(
+            py,
+            CorrespondenceError::NotEquivalent(e.to_string()),
+        )),
+    }
+}
+
 /// Names of the interpolation methods the engine offers.
 #[pyfunction]
 fn methods() -> Vec<&'static str> {
@@ -577,6 +635,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CorePlan>()?;
     m.add_class::<CoreCorrespondence>()?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
+    m.add_function(wrap_pyfunction!(search, m)?)?;
     m.add(
         "DEFAULT_PLANARITY_TOLERANCE",
         intrimorph_core::mesh::DEFAULT_PLANARITY_TOLERANCE,

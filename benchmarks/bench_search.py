@@ -1,0 +1,116 @@
+"""Benchmark of the exact correspondence search (thesis ch. 7): a mesh against a
+relabelled, rotated copy of itself — irregular (Loop-subdivided spot) and highly
+symmetric (geodesic icospheres) — with the time, the isomorphisms examined, the start
+candidates tried and the peak memory per edge. One engine thread, medians of 3.
+
+Usage: python benchmarks/bench_search.py [--max-faces N] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+DATA = Path(os.environ.get("INTRIMORPH_TEST_DATA", REPO.parent / "shared" / "data"))
+
+CHILD = r"""
+import json, statistics, sys, time
+import numpy as np
+import intrimorph as im
+
+def high_water():
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024
+
+prefix = sys.argv[1]
+points = np.load(prefix + ".points.npy"); faces = np.load(prefix + ".faces.npy")
+a = im.Mesh.from_faces(points, faces)
+rng = np.random.default_rng(0)
+order = rng.permutation(a.vertex_count)
+inverse = np.empty_like(order); inverse[order] = np.arange(len(order))
+q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+q *= np.sign(np.linalg.det(q))
+b = im.Mesh.from_faces(points[order] @ q.T, inverse[faces][rng.permutation(len(faces))])
+a.face_areas, b.face_areas
+baseline = high_water()
+times = []
+for _ in range(3):
+    start = time.perf_counter()
+    found = im.match(a, b)
+    times.append(time.perf_counter() - start)
+edges = a.vertex_count + a.face_count - 2
+print(json.dumps({"seconds": statistics.median(times), "isomorphisms": found.isomorphisms,
+                  "candidates": found.candidates, "work": found.work,
+                  "exact": bool((found.vertex_map == inverse).all()),
+                  "peak_bytes_per_edge": (high_water() - baseline) / edges}))
+"""
+
+
+def meshes(max_faces: int):  # noqa: ANN201
+    import numpy as np
+    import trimesh
+
+    for subdivisions in range(4, 8):
+        sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
+        if len(sphere.faces) > max_faces:
+            break
+        yield f"icosphere-{subdivisions}", np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    spot = DATA / "spot" / "spot_triangulated.obj"
+    if spot.exists():
+        import intrimorph as im
+
+        mesh = im.load(spot)
+        vertices, faces = np.array(mesh.positions), mesh.face_vertices.reshape(-1, 3)
+        for level in range(4):
+            if len(faces) > max_faces:
+                break
+            yield f"spot-loop{level}", vertices, faces
+            vertices, faces = trimesh.remesh.subdivide_loop(vertices, faces, iterations=1)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--max-faces", type=int, default=400_000)
+    parser.add_argument(
+        "--json", type=Path, default=Path(__file__).parent / "results" / "search.json"
+    )
+    args = parser.parse_args()
+    import numpy as np
+
+    rows = []
+    print(f"{'mesh':>14} {'faces':>8} {'seconds':>8} {'isos':>5} {'starts':>7} {'B/edge':>7}")
+    with tempfile.TemporaryDirectory() as scratch:
+        for name, points, faces in meshes(args.max_faces):
+            prefix = str(Path(scratch) / name)
+            np.save(prefix + ".points.npy", np.ascontiguousarray(points, dtype=np.float64))
+            np.save(prefix + ".faces.npy", np.ascontiguousarray(faces, dtype=np.int64))
+            result = subprocess.run(
+                [sys.executable, "-c", CHILD, prefix],
+                capture_output=True,
+                text=True,
+                env={**os.environ, "RAYON_NUM_THREADS": "1"},
+                check=True,
+            )
+            row = {"mesh": name, "faces": len(faces), **json.loads(result.stdout)}
+            rows.append(row)
+            print(
+                f"{name:>14} {len(faces):>8} {row['seconds']:>8.3f} {row['isomorphisms']:>5} "
+                f"{row['candidates']:>7} {row['peak_bytes_per_edge']:>7.0f}"
+                + ("" if row["exact"] else "  (found another zero-work match)")
+            )
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(rows, indent=2) + "\n")
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
