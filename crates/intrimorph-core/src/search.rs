@@ -21,7 +21,6 @@
 //! (+ Σ W_S)` (§7.1.2–7.1.3; the thesis's sums have no W_S, so `k_s` is 0 by
 //! default).
 
-use crate::geometry::vector::{dot, sub};
 use crate::mesh::{Connectivity, FaceId, HalfedgeId, Mesh, VertexId};
 use crate::metrics::angle_difference;
 use thiserror::Error;
@@ -91,14 +90,12 @@ struct Shape {
 
 impl Shape {
     fn of(mesh: &Mesh) -> Shape {
-        let c = mesh.connectivity();
-        let centre = mesh.centroid();
-        let distance = (0..c.face_count())
-            .map(|f| {
-                let v = c.face_vertices(FaceId::new(f))[0] as usize;
-                dot(mesh.face_normals()[f], sub(mesh.positions()[v], centre))
-            })
-            .collect();
+        let distance = crate::geometry::face_distances(
+            mesh.connectivity(),
+            mesh.positions(),
+            mesh.face_normals(),
+            mesh.centroid(),
+        );
         Shape {
             area: mesh.face_areas().to_vec(),
             distance,

@@ -275,3 +275,23 @@ pub fn bounding_box(positions: &[Vec3]) -> (Vec3, Vec3) {
     }
     (lo, hi)
 }
+
+/// Every face's perpendicular distance from `centre` (the connected EDI's μ,
+/// thesis Def. 4.6): its normal dotted with its mean vertex minus the centre.
+pub fn face_distances(
+    connectivity: &Connectivity,
+    positions: &[Vec3],
+    normals: &[Vec3],
+    centre: Vec3,
+) -> Vec<f64> {
+    (0..connectivity.face_count())
+        .map(|f| {
+            let vertices = connectivity.face_vertices(FaceId::new(f));
+            let sum = vertices
+                .iter()
+                .fold([0.0; 3], |s, &v| vector::add(s, positions[v as usize]));
+            let point = vector::scale(sum, 1.0 / vertices.len() as f64);
+            vector::dot(normals[f], vector::sub(point, centre))
+        })
+        .collect()
+}

@@ -32,6 +32,7 @@
 use super::two_phase::{TwoPhaseForm, TwoPhasePlan};
 use super::{copy_end, mean, place_at_lerped_centroid, Defects, Interpolator, Method, MorphPair};
 use super::{Workspace, FACE_SPAN_TOLERANCE};
+use crate::geometry::face_distances;
 use crate::geometry::vector::{add, cross, dot, lerp, lerp_scalar, scale, sub, Vec3};
 use crate::mesh::{Connectivity, FaceId, MeshError, VertexId};
 use dyn_stack::{MemBuffer, MemStack};
@@ -171,18 +172,8 @@ impl PlanePlan {
                 check_convex_faces(method, side, c, mesh.positions(), mesh.face_normals())?;
             }
         }
-        let distances = |mesh: &crate::mesh::Mesh| -> Vec<f64> {
-            let centre = mesh.centroid();
-            (0..c.face_count())
-                .map(|f| {
-                    let vertices = c.face_vertices(FaceId::new(f));
-                    let sum = vertices
-                        .iter()
-                        .fold([0.0; 3], |s, &v| add(s, mesh.positions()[v as usize]));
-                    let point = scale(sum, 1.0 / vertices.len() as f64);
-                    dot(mesh.face_normals()[f], sub(point, centre))
-                })
-                .collect()
+        let distances = |mesh: &crate::mesh::Mesh| {
+            face_distances(c, mesh.positions(), mesh.face_normals(), mesh.centroid())
         };
         let (distance_a, distance_b) = (distances(&pair.a), distances(&pair.b));
         let distance_delta = distance_b
