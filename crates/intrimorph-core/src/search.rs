@@ -156,8 +156,13 @@ fn work_of(
 }
 
 /// Every half-edge's colour: face degree and origin valence, refined by the
-/// colours of `next` and `twin` until the number of colours stops growing.
-/// The same function on both meshes, so equal structure gets equal colours.
+/// colours of `next` and `twin`. The same function on both meshes, so equal
+/// structure gets equal colours. Refining stops when the colours stop
+/// splitting, when A's rarest colour is unique (one start to try: nothing to
+/// gain), or when the rarest colour has not shrunk for [`PATIENCE`] rounds
+/// (a symmetric mesh: its rarest class is an orbit of the symmetry, and the
+/// rounds to full stability grow with the diameter). Colours only prune: the
+/// growth checks every map, so stopping early is never wrong.
 fn colours(a: &Connectivity, b: &Connectivity) -> (Vec<u64>, Vec<u64>) {
     let start = |c: &Connectivity| -> Vec<u64> {
         (0..c.halfedge_count())
@@ -180,27 +185,42 @@ fn colours(a: &Connectivity, b: &Connectivity) -> (Vec<u64>, Vec<u64>) {
             .collect()
     };
     // Colours are already well-mixed 64-bit values: they hash as themselves.
-    let mut seen: std::collections::HashSet<u64, IdentityHash> =
-        std::collections::HashSet::with_capacity_and_hasher(
+    let mut seen: std::collections::HashMap<u64, (u32, u32), IdentityHash> =
+        std::collections::HashMap::with_capacity_and_hasher(
             a.halfedge_count() + b.halfedge_count(),
             IdentityHash,
         );
-    let mut distinct = |x: &[u64], y: &[u64]| {
+    // (distinct colours over both, size of A's rarest colour)
+    let mut census = |x: &[u64], y: &[u64]| {
         seen.clear();
-        seen.extend(x.iter().chain(y).copied());
-        seen.len()
+        for &c in x {
+            seen.entry(c).or_default().0 += 1;
+        }
+        for &c in y {
+            seen.entry(c).or_default().1 += 1;
+        }
+        let rarest = seen.values().filter(|n| n.0 > 0).map(|n| n.0).min();
+        (seen.len(), rarest.unwrap_or(0))
     };
     let (mut x, mut y) = (start(a), start(b));
-    let mut count = distinct(&x, &y);
+    let (mut count, mut rarest) = census(&x, &y);
+    let mut stale = 0;
     loop {
+        if rarest <= 1 || stale >= PATIENCE {
+            return (x, y);
+        }
         let (nx, ny) = (refine(a, &x), refine(b, &y));
-        let next = distinct(&nx, &ny);
+        let (next, next_rarest) = census(&nx, &ny);
         if next <= count {
             return (x, y);
         }
-        (x, y, count) = (nx, ny, next);
+        stale = if next_rarest < rarest { 0 } else { stale + 1 };
+        (x, y, count, rarest) = (nx, ny, next, next_rarest);
     }
 }
+
+/// Refinement rounds without a smaller rarest colour before refining stops.
+const PATIENCE: usize = 8;
 
 /// A hasher that passes a well-mixed `u64` through.
 #[derive(Clone, Copy, Default)]
