@@ -104,3 +104,66 @@ def test_cli_validates_a_correspondence_file(tmp_path: Path) -> None:
     bad = subprocess.run([*swapped, "--correspondence", str(corr)], capture_output=True, text=True)
     assert bad.returncode == 2 and "made for another A" in bad.stderr
     assert "Traceback" not in bad.stderr
+
+
+def collapsed_copy(mesh: im.Mesh, rng: np.random.Generator) -> tuple[im.Mesh, list[int]] | None:
+    """B made from ``mesh`` by collapsing one random edge (v into u, u at the midpoint),
+    then moved by a random affine map; with the collapse map. None when the collapse is not
+    valid (a pinch, a vertex left on two faces)."""
+    edges = mesh.edges
+    u, v = (int(x) for x in edges[rng.integers(len(edges))])
+    keep = [w for w in range(mesh.vertex_count) if w != v]
+    index = {w: k for k, w in enumerate(keep)}
+    to_b = [index[u] if w == v else index[w] for w in range(mesh.vertex_count)]
+    faces = [[to_b[w] for w in f] for f in mesh.faces]
+    faces = [f for f in faces if len(set(f)) == len(f)]
+    points = mesh.positions[keep].copy()
+    points[index[u]] = (mesh.positions[u] + mesh.positions[v]) / 2
+    points = points @ (np.eye(3) + rng.normal(size=(3, 3)) * 0.2).T
+    try:
+        return im.Mesh.from_faces(points, faces), to_b
+    except im.IntrimorphError:
+        return None
+
+
+@pytest.mark.parametrize("method", ["linear", "intrinsic"])
+def test_morphs_under_collapses_are_exact_at_the_ends_and_invariant(method: str) -> None:
+    from conftest import random_convex_mesh, random_rotation, random_star_mesh
+
+    rng = np.random.default_rng(12)
+    checked = 0
+    for k in range(30):
+        points, faces = (random_convex_mesh if k % 2 else random_star_mesh)(rng)
+        a = im.Mesh.from_faces(points, faces)
+        made = collapsed_copy(a, rng)
+        if made is None:
+            continue
+        b, to_b = made
+        correspondence = im.Correspondence.by_collapse(a, b, to_b)
+        times = [0.0, 0.3, 0.7, 1.0]
+        frames = im.Morph.general(correspondence, method=method).frames(times)
+        assert np.isfinite(frames).all()
+        assert np.array_equal(frames[0], a.positions)
+        assert np.array_equal(frames[-1], b.positions[to_b])
+        scale = np.ptp(np.vstack([a.positions, b.positions]), axis=0).max()
+        ra, rb = random_rotation(rng), random_rotation(rng)
+        xa, xb = rng.normal(size=3) * 5, rng.normal(size=3) * 5
+        moved_a = a.with_positions(a.positions @ ra.T + xa)
+        moved_b = b.with_positions(b.positions @ rb.T + xb)
+        moved = im.Morph.general(
+            im.Correspondence.by_collapse(moved_a, moved_b, to_b), method=method
+        ).frames(times)
+        if method == "intrinsic":  # linear is not rotation invariant, by design
+            for i in (1, 2):
+                error = im.report.rigid_alignment_error(moved[i], frames[i])
+                assert error <= 1e-9 * scale, (k, error)
+        checked += 1
+    assert checked >= 15
+
+
+def test_methods_not_yet_available_under_collapses_say_so() -> None:
+    c, p = cube(), pyramid()
+    with pytest.raises(im.MethodNotApplicableError, match="only linear and intrinsic"):
+        im.Morph.general(apex_collapse(c, p), method="two-phase")
+    with pytest.raises(im.MethodNotApplicableError, match="triangle super-graph"):
+        im.Morph.general(apex_collapse(c, p), method="intrinsic")

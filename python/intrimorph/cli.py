@@ -320,19 +320,30 @@ def _morph(args: argparse.Namespace) -> int:
             from .correspondence import match
 
             b = match(a, b).relabelled_b()
-        elif args.correspondence:
+        general = None
+        if args.correspondence and args.correspondence != "search":
             from .correspondence import Correspondence
+            from .errors import CorrespondenceError
 
-            a, b = Correspondence.load(args.correspondence, a, b).one_to_one_pair()
-        plan = Morph(
-            a,
-            b,
-            method=args.method,
-            triangulate=args.triangulate,
-            planarity_tolerance=args.planarity_tolerance,
-            refine=args.refine,
-            normals=args.normals,
-        )
+            correspondence = Correspondence.load(args.correspondence, a, b)
+            try:
+                a, b = correspondence.one_to_one_pair()
+            except CorrespondenceError:
+                general = correspondence  # collapses or surface points
+        if general is not None:
+            if args.refine:
+                raise UsageError("--refine is not available under a general correspondence yet")
+            plan = Morph.general(general, method=args.method)
+        else:
+            plan = Morph(
+                a,
+                b,
+                method=args.method,
+                triangulate=args.triangulate,
+                planarity_tolerance=args.planarity_tolerance,
+                refine=args.refine,
+                normals=args.normals,
+            )
         progress("plan", 1, 1)
         write_morph(
             plan,

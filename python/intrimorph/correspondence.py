@@ -120,7 +120,8 @@ class Correspondence:
         :class:`CorrespondenceError` (rule ``not_one_to_one``) says so."""
         for side, points, mesh in (("A", self.to_a, self.a), ("B", self.to_b, self.b)):
             targets = [p[1] for p in points if p[0] == "vertex"]
-            if len(targets) != len(points) or len(set(targets)) != mesh.vertex_count:
+            bijective = len(set(targets)) == len(targets) == len(points) == mesh.vertex_count
+            if not bijective:
                 raise CorrespondenceError(
                     f"the map to {side} collapses elements or uses surface points: morphing "
                     "under such a general correspondence (thesis ch. 6.5) is not available "

@@ -7,6 +7,7 @@ when everything is written, so a failed run leaves nothing partial behind.
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -76,7 +77,19 @@ def write_metrics(
     if extra:
         document.update(extra)
     with atomic_path(path) as temporary:
-        temporary.write_text(json.dumps(document, indent=2, allow_nan=False) + "\n")
+        temporary.write_text(json.dumps(jsonable(document), indent=2, allow_nan=False) + "\n")
+
+
+def jsonable(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by None (JSON has no NaN): a metric
+    that is undefined at a frame, e.g. of a face collapsed there."""
+    if isinstance(value, dict):
+        return {k: jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def write_glb(

@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Callable
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -18,6 +18,9 @@ import numpy.typing as npt
 from . import _core
 from .errors import ConnectivityMismatchError, TriangulationWarning
 from .mesh import PLANARITY_TOLERANCE, FloatArray, Mesh, TriangulateMode
+
+if TYPE_CHECKING:
+    from .correspondence import Correspondence
 
 #: Which form of the FAG interpolation gives ``fag-edi``'s and ``fag-egi``'s normals.
 NormalsForm = Literal["frames", "thesis"]
@@ -84,6 +87,24 @@ class Morph:
             raise ValueError(f"normals must be 'frames' or 'thesis', got {normals!r}")
         self.normals = normals
         self._plan = _core.CorePlan(a._core, b._core, method, refine, normals)
+
+    @classmethod
+    def general(cls, correspondence: Correspondence, *, method: str = DEFAULT_METHOD) -> Morph:
+        """A morph under a general correspondence (thesis ch. 6.5): from the super-graph's
+        node values on A (M_A) to those on B (M_B), on the super-graph's connectivity, with
+        the normals of faces that collapse on one side approximated from the other. So far
+        ``linear`` and ``intrinsic`` (triangle super-graphs, no refinement); other methods
+        raise :class:`MethodNotApplicableError`. t = 0 gives M_A and t = 1 gives M_B
+        exactly (collapsed elements at their collapsed positions)."""
+        if method not in METHODS:
+            raise ValueError(f"unknown method '{method}': choose one of {', '.join(METHODS)}")
+        morph = cls.__new__(cls)
+        morph.method, morph.split_faces, morph.refine, morph.normals = method, 0, 0, "frames"
+        morph._plan = _core.CorePlan.general(correspondence._core, method)
+        start, end = morph._plan.ends()
+        morph.a = Mesh(start, name=correspondence.a.name)
+        morph.b = Mesh(end, name=correspondence.b.name)
+        return morph
 
     def _split(
         self, a: Mesh, b: Mesh, mode: TriangulateMode, tolerance: float

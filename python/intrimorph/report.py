@@ -20,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import MethodNotApplicableError, MethodSkippedWarning
-from .export import atomic_directory
+from .export import atomic_directory, jsonable
 from .mesh import Mesh
 from .morph import Morph, NormalsForm, frame_times
 
@@ -118,7 +118,7 @@ def compare(
     }
     with atomic_directory(output) as staging:
         (staging / "metrics.json").write_text(
-            json.dumps(_jsonable(document), indent=2, allow_nan=False) + "\n"
+            json.dumps(jsonable(document), indent=2, allow_nan=False) + "\n"
         )
         _write_csv(staging / "metrics.csv", results)
         plots = _plot_metrics(staging, results)
@@ -146,16 +146,6 @@ def compare(
             progress("strips", 1, 1)
         (staging / "index.html").write_text(_html(document, plots, methods, title))
     return document
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def _write_csv(path: Path, results: dict[str, list[dict[str, Any]]]) -> None:

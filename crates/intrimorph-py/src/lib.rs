@@ -303,6 +303,46 @@ impl CorePlan {
         })
     }
 
+    /// A plan under a general correspondence: between the super-graph's
+    /// node values on A and on B (thesis ch. 6.5).
+    #[staticmethod]
+    #[pyo3(signature = (correspondence, method, refine=0))]
+    fn general(
+        py: Python<'_>,
+        correspondence: &CoreCorrespondence,
+        method: &str,
+        refine: usize,
+    ) -> PyResult<CorePlan> {
+        let method: Method = method.parse().map_err(PyValueError::new_err)?;
+        let options = interpolate::PlanOptions {
+            refine,
+            ..Default::default()
+        };
+        let (c, a, b) = (&correspondence.inner, &correspondence.a, &correspondence.b);
+        let interpolator = py
+            .detach(|| interpolate::plan_general(method, c, a, b, options))
+            .map_err(|e| mesh_error(py, e))?;
+        let pair = interpolate::general_pair(c, a, b, method).map_err(|e| mesh_error(py, e))?;
+        Ok(CorePlan {
+            interpolator,
+            pair,
+            metrics: std::sync::OnceLock::new(),
+            workspace: std::sync::Mutex::new(None),
+        })
+    }
+
+    /// The start and end node values (M_A, M_B) on the plan's connectivity.
+    fn ends(&self) -> (CoreMesh, CoreMesh) {
+        (
+            CoreMesh {
+                inner: self.pair.a.clone(),
+            },
+            CoreMesh {
+                inner: self.pair.b.clone(),
+            },
+        )
+    }
+
     #[getter]
     fn method(&self) -> &'static str {
         self.interpolator.method().name()

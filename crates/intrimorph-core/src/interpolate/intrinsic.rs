@@ -149,7 +149,15 @@ impl IntrinsicPlan {
             )
         };
         let (polygon_turn_a, polygon_turn_delta) = polygon_halfedges.iter().map(turn).unzip();
-        let root = 0u32;
+        // The first face with a defined frame in A (face 0 unless a general
+        // correspondence collapses it there).
+        let root = (0..c.face_count())
+            .find(|&f| {
+                let h = HalfedgeId::new(c.face_range(FaceId::new(f)).start);
+                let d = crate::geometry::halfedge_vector(c, pair.a.positions(), h);
+                pair.a.face_areas()[f] > 0.0 && dot(d, d) > 0.0
+            })
+            .unwrap_or(0) as u32;
         let tree = spanning_tree(c, p);
         let steps = tree_steps(c, &tree, root);
         let off_tree = (0..c.edge_count() as u32)
@@ -402,12 +410,16 @@ fn triangle_area4(l: [f64; 3]) -> f64 {
 /// Edge weights of the vertex solve: `1 / (l^A l^B)`, so that the least
 /// squares weighs each edge's relative error (what a mesh's short edges
 /// need), with a weight that does not depend on t.
+///
+/// Each length is floored at 1e-3 of its side's mean, so that an edge a
+/// general correspondence collapses (length 0 on one side) cannot make the
+/// Laplacian ill-conditioned.
 fn relative_weights(p: &PairParameters) -> Vec<f64> {
-    let floor = 1e-12 * mean(&p.a.edge_length) * mean(&p.b.edge_length);
+    let (floor_a, floor_b) = (1e-3 * mean(&p.a.edge_length), 1e-3 * mean(&p.b.edge_length));
     p.a.edge_length
         .iter()
         .zip(&p.b.edge_length)
-        .map(|(a, b)| 1.0 / (a * b).max(floor).max(f64::MIN_POSITIVE))
+        .map(|(a, b)| 1.0 / (a.max(floor_a) * b.max(floor_b)).max(f64::MIN_POSITIVE))
         .collect()
 }
 

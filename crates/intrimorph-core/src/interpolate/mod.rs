@@ -4,6 +4,7 @@
 //! at different t are independent and are evaluated in parallel.
 
 mod dg_blend;
+mod general;
 mod intrinsic;
 mod linear;
 mod orientation;
@@ -13,6 +14,7 @@ mod refine;
 mod two_phase;
 mod vertex_solve;
 
+pub use general::{general_pair, plan_general};
 pub use intrinsic::IntrinsicPlan;
 pub use linear::LinearPlan;
 pub use planes::{FaceScalar, PlanePlan, AREA_CONVERGED, AREA_SETTLED};

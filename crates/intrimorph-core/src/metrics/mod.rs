@@ -107,9 +107,10 @@ impl MetricsPlan {
             values
                 .iter()
                 .zip(self.lengths_a.iter().zip(&self.lengths_b))
-                .map(|(&l, (&a, &b))| {
+                .filter_map(|(&l, (&a, &b))| {
+                    // An edge collapsed at this end has no relative error.
                     let expected = lerp(a, b, t);
-                    (l - expected).abs() / expected
+                    (expected > 0.0).then(|| (l - expected).abs() / expected)
                 }),
         );
         geometry::dihedral_angles(c, positions, &normals, &mut values);

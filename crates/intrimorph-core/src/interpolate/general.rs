@@ -1,0 +1,202 @@
+//! Interpolation under a general correspondence (thesis ch. 6.5–6.6,
+//! DESIGN.md §4.5): the super-graph M carries the node values of A (M_A) and
+//! of B (M_B). Faces of M may collapse on one side (to an edge or a vertex),
+//! where their normals are undefined; they are approximated from the other
+//! side (§6.5.2): the neighbour's frame on the other side, carried to this
+//! side by the rotation between the neighbour's two frames, turns the other
+//! side's normal of the collapsed face into this side's. Every value so made
+//! is intrinsic (it turns with the shape), so the criteria hold, and at t = 0
+//! and 1 the plans return M_A and M_B themselves. A dihedral angle about an
+//! edge that collapses to a point is taken from the other side.
+//!
+//! Supported: `linear` and `intrinsic` (without refinement) on triangle
+//! super-graphs — `intrinsic` shapes triangles from their lerped lengths, so
+//! nothing else is needed from a collapsed side.
+
+use super::{Interpolator, IntrinsicPlan, LinearPlan, Method, MorphPair, PlanOptions};
+use crate::correspondence::{Correspondence, Side};
+use crate::geometry::newell_vector;
+use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
+use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, Mesh, MeshError};
+use std::sync::Arc;
+
+/// Faces of relative area below this (against the mean squared edge
+/// length of the side) count as collapsed.
+const COLLAPSED: f64 = 1e-12;
+
+/// Plans `method` between M_A and M_B.
+pub fn plan_general(
+    method: Method,
+    correspondence: &Correspondence,
+    a: &Mesh,
+    b: &Mesh,
+    options: PlanOptions,
+) -> Result<Box<dyn Interpolator>, MeshError> {
+    let not_yet = |reason: &str| MeshError::MethodNotApplicable {
+        method: method.name(),
+        reason: format!("under a general correspondence {reason}"),
+    };
+    match method {
+        Method::Linear | Method::Intrinsic => {}
+        _ => return Err(not_yet("only linear and intrinsic are available so far")),
+    }
+    if options.refine > 0 {
+        return Err(not_yet("refinement is not available yet"));
+    }
+    let m = correspondence.super_graph().clone();
+    if method == Method::Intrinsic
+        && (0..m.face_count()).any(|f| m.face_degree(FaceId::new(f)) != 3)
+    {
+        return Err(not_yet(
+            "intrinsic needs a triangle super-graph (triangulate M)",
+        ));
+    }
+    let pair = general_pair(correspondence, a, b, method)?;
+    Ok(match method {
+        Method::Linear => Box::new(LinearPlan::new(&pair)),
+        _ => Box::new(IntrinsicPlan::new(&pair, 0)),
+    })
+}
+
+/// M_A and M_B as a pair on the super-graph's connectivity, with the
+/// normals and dihedral angles of collapsed faces approximated.
+pub fn general_pair(
+    correspondence: &Correspondence,
+    a: &Mesh,
+    b: &Mesh,
+    method: Method,
+) -> Result<MorphPair, MeshError> {
+    let m = correspondence.super_graph().clone();
+    let xa = correspondence.positions(Side::A, a);
+    let xb = correspondence.positions(Side::B, b);
+    let (ma, mb) = approximated_pair(&m, xa, xb, method)?;
+    MorphPair::new(Arc::new(ma), Arc::new(mb))
+}
+
+/// One side's face normals, with collapsed faces marked.
+fn normals(c: &Connectivity, x: &[Vec3]) -> (Vec<Vec3>, Vec<bool>) {
+    let lengths: f64 = (0..c.edge_count())
+        .map(|e| {
+            let (u, v) = c.edge_vertices(EdgeId::new(e));
+            norm(sub(x[v.index()], x[u.index()]))
+        })
+        .sum();
+    let scale2 = (lengths / c.edge_count().max(1) as f64).powi(2);
+    let mut collapsed = vec![false; c.face_count()];
+    let normals = (0..c.face_count())
+        .map(|f| {
+            let n = newell_vector(c, x, FaceId::new(f));
+            // |newell| is twice the area.
+            collapsed[f] = 0.5 * norm(n) <= COLLAPSED * scale2;
+            if collapsed[f] {
+                [0.0; 3]
+            } else {
+                normalize(n)
+            }
+        })
+        .collect();
+    (normals, collapsed)
+}
+
+/// The orthonormal frame of face `f` on one side: its normal and the
+/// direction of its first half-edge that is not collapsed on either side.
+fn frame(c: &Connectivity, x: &[Vec3], other: &[Vec3], n: Vec3, f: usize) -> Option<[Vec3; 3]> {
+    for h in c.face_range(FaceId::new(f)) {
+        let h = HalfedgeId::new(h);
+        let along = |p: &[Vec3]| sub(p[c.target(h).index()], p[c.origin(h).index()]);
+        let (d, e) = (along(x), along(other));
+        if norm(d) > 0.0 && norm(e) > 0.0 {
+            let u = normalize(sub(d, scale(n, dot(d, n))));
+            if norm(u) > 0.0 {
+                return Some([n, u, cross(n, u)]);
+            }
+        }
+    }
+    None
+}
+
+/// Both sides with collapsed faces' normals (and the dihedral angles at
+/// them) approximated from the other side.
+fn approximated_pair(
+    c: &Arc<Connectivity>,
+    xa: Vec<Vec3>,
+    xb: Vec<Vec3>,
+    method: Method,
+) -> Result<(Mesh, Mesh), MeshError> {
+    let (mut na, ca) = normals(c, &xa);
+    let (mut nb, cb) = normals(c, &xb);
+    if let Some(f) = (0..c.face_count()).find(|&f| ca[f] && cb[f]) {
+        return Err(MeshError::MethodNotApplicable {
+            method: method.name(),
+            reason: format!(
+                "super-graph face {} collapses on both sides: simplify the super-graph (collapse it in M)",
+                FaceId::new(f)
+            ),
+        });
+    }
+    approximate(c, &xa, &xb, &mut na, &ca, &nb);
+    approximate(c, &xb, &xa, &mut nb, &cb, &na);
+    let bends = |x: &[Vec3], n: &[Vec3], other: (&[Vec3], &[Vec3])| -> Vec<f64> {
+        (0..c.edge_count())
+            .map(|e| {
+                let h = c.edge_halfedge(EdgeId::new(e));
+                let tangent = sub(x[c.target(h).index()], x[c.origin(h).index()]);
+                let (x, n) = if norm(tangent) > 0.0 { (x, n) } else { other };
+                crate::geometry::dihedral_angle(c, x, n, h)
+            })
+            .collect()
+    };
+    let (ba, bb) = (bends(&xa, &na, (&xb, &nb)), bends(&xb, &nb, (&xa, &na)));
+    Ok((
+        Mesh::collapsed(c.clone(), xa, na, ba),
+        Mesh::collapsed(c.clone(), xb, nb, bb),
+    ))
+}
+
+/// Fills the normals of this side's collapsed faces (thesis §6.5.2), breadth
+/// first from the faces defined on both sides.
+fn approximate(
+    c: &Connectivity,
+    x: &[Vec3],
+    other_x: &[Vec3],
+    normals: &mut [Vec3],
+    collapsed: &[bool],
+    other_normals: &[Vec3],
+) {
+    let mut known: Vec<bool> = collapsed.iter().map(|&k| !k).collect();
+    loop {
+        let mut progress = false;
+        for f in 0..c.face_count() {
+            if known[f] {
+                continue;
+            }
+            let mut sum = [0.0; 3];
+            for h in c.face_range(FaceId::new(f)) {
+                let g = c.face(c.twin(HalfedgeId::new(h))).index();
+                if !known[g] {
+                    continue;
+                }
+                let here = frame(c, x, other_x, normals[g], g);
+                let there = frame(c, other_x, x, other_normals[g], g);
+                if let (Some(p), Some(q)) = (here, there) {
+                    // R = P Qᵀ takes the other side's frame of g to this one's.
+                    let v = other_normals[f];
+                    let local = [dot(q[0], v), dot(q[1], v), dot(q[2], v)];
+                    let turned = add(
+                        add(scale(p[0], local[0]), scale(p[1], local[1])),
+                        scale(p[2], local[2]),
+                    );
+                    sum = add(sum, turned);
+                }
+            }
+            if norm(sum) > 0.0 {
+                normals[f] = normalize(sum);
+                known[f] = true;
+                progress = true;
+            }
+        }
+        if !progress {
+            return;
+        }
+    }
+}
