@@ -167,3 +167,16 @@ def test_methods_not_yet_available_under_collapses_say_so() -> None:
         im.Morph.general(apex_collapse(c, p), method="two-phase")
     with pytest.raises(im.MethodNotApplicableError, match="triangle super-graph"):
         im.Morph.general(apex_collapse(c, p), method="intrinsic")
+
+
+def test_the_turned_apex_inverts_the_linear_path_but_not_intrinsic() -> None:
+    """Thesis Fig. 6.10: under the collapse to an upside-down pyramid the linear path turns
+    inside out around t = 1/3; `intrinsic` keeps a positive volume all the way."""
+    example = im.examples.GENERAL_EXAMPLES["cube-to-turned-apex"]()
+    times = np.linspace(0, 1, 101)
+    correspondence = example.correspondence()
+    linear = [m["volume"] for m in im.Morph.general(correspondence, method="linear").metrics(times)]
+    inverted = [t for t, v in zip(times, linear, strict=True) if v <= 0]
+    assert inverted and 0.2 <= min(inverted) <= 0.4, inverted
+    intrinsic = im.Morph.general(correspondence, method="intrinsic").metrics(times)
+    assert min(m["volume"] for m in intrinsic) > 0

@@ -267,6 +267,11 @@ def test_demo_writes_every_example(tmp_path: Path) -> None:
             assert json.loads((folder / "metrics.json").read_text())["n_frames"] == 11
             png = (folder / "strip.png").read_bytes()
             assert png.startswith(b"\x89PNG")
+    for name in im.examples.GENERAL_EXAMPLES:  # general correspondences: linear, intrinsic
+        for method in ("linear", "intrinsic"):
+            folder = tmp_path / "demo" / name / method
+            assert len(list(folder.glob("frame_*.obj"))) == 11
+        assert (tmp_path / "demo" / name / "comparison.png").read_bytes().startswith(b"\x89PNG")
 
 
 def test_examples_are_valid_pairs() -> None:

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import __version__
 from .errors import IntrimorphError, MeshFormatError, MethodNotApplicableError
-from .examples import EXAMPLES, load_example
+from .examples import EXAMPLES, GENERAL_EXAMPLES, load_example
 from .export import Progress, write_morph
 from .io import load, load_poses
 from .mesh import PLANARITY_TOLERANCE, Mesh
@@ -482,10 +482,39 @@ def _demo(args: argparse.Namespace) -> int:
                 title=example.title,
             )
             progress(f"example {name}", 1, 1)
+        # General correspondences (thesis Figs. 6.8–6.10): the methods available there.
+        for name, make in GENERAL_EXAMPLES.items():
+            general = make()
+            rows, shown = [], []
+            for method in methods:
+                try:
+                    plan = Morph.general(general.correspondence(), method=method)
+                except MethodNotApplicableError:
+                    continue
+                shown.append(method)
+                write_morph(
+                    plan,
+                    root / name / method,
+                    args.frames,
+                    strip=True,
+                    title=f"{general.title} — {method}",
+                    progress=progress,
+                    up="z",
+                )
+                rows.append(plan.frames(frame_times(6)))
+            render_strip(
+                root / name / "comparison.png",
+                plan.a,
+                np.stack(rows),
+                frame_times(6).tolist(),
+                rows=shown,
+                title=general.title,
+            )
+            progress(f"example {name}", 1, 1)
     if not args.quiet:
         print(
-            f"wrote {len(EXAMPLES)} examples ({', '.join(EXAMPLES)}) × "
-            f"{len(methods)} method(s) to {root}"
+            f"wrote {len(EXAMPLES) + len(GENERAL_EXAMPLES)} examples "
+            f"({', '.join([*EXAMPLES, *GENERAL_EXAMPLES])}) × {len(methods)} method(s) to {root}"
         )
     return 0
 

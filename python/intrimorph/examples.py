@@ -15,10 +15,14 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .mesh import FloatArray, Mesh
+
+if TYPE_CHECKING:
+    from .correspondence import Correspondence
 
 
 @dataclass(frozen=True)
@@ -288,6 +292,74 @@ EXAMPLES: dict[str, Callable[[], Example]] = {
     "octahedra": octahedra,
     "horns": horns,
     "figure": figure,
+}
+
+
+@dataclass(frozen=True)
+class GeneralExample:
+    """A named pair of meshes of different connectivity with their correspondence."""
+
+    name: str
+    title: str
+    description: str
+    a: Mesh
+    b: Mesh
+    #: For B made from A by collapses: the vertex of B each vertex of A goes to.
+    to_b: tuple[int, ...]
+
+    def correspondence(self) -> Correspondence:
+        from .correspondence import Correspondence
+
+        return Correspondence.by_collapse(self.a, self.b, list(self.to_b))
+
+
+def _cube_to_apex(turn: float, size: float, name: str, title: str, text: str) -> GeneralExample:
+    corners = [[x, y, z] for z in (-1.0, 1.0) for y in (-1.0, 1.0) for x in (-1.0, 1.0)]
+    a = np.array(corners)
+    quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [1, 3, 7, 5], [3, 2, 6, 7], [2, 0, 4, 6]]
+    faces = [f for q in quads for f in ([q[0], q[1], q[2]], [q[0], q[2], q[3]])]
+    to_b = (0, 1, 2, 3, 4, 4, 4, 4)
+    apex = np.vstack([a[:4] * [1.2, 1.2, 1.0], [0.0, 0.0, 1.6]]) * size
+    b = apex @ rotation([1.0, 0.3, 0.0], turn).T + [4.0 * size, 0.0, 0.0]
+    pyramid = [[to_b[v] for v in f] for f in faces if len({to_b[v] for v in f}) == 3]
+    return GeneralExample(
+        name,
+        title,
+        text,
+        Mesh.from_faces(a, faces, name=f"{name} A"),
+        Mesh.from_faces(b, pyramid, name=f"{name} B"),
+        to_b,
+    )
+
+
+def cube_to_apex() -> GeneralExample:
+    """Thesis Fig. 6.8: a cube whose top face collapses to the apex of a square pyramid
+    (a general correspondence: the top's four vertices go to one)."""
+    return _cube_to_apex(
+        0.0,
+        1.0,
+        "cube-to-apex",
+        "Cube to square pyramid (top collapses to the apex)",
+        "The cube's top face collapses to the pyramid's apex (thesis Fig. 6.8).",
+    )
+
+
+def cube_to_turned_apex() -> GeneralExample:
+    """Thesis Fig. 6.10: the same collapse to a pyramid twice the size turned upside down:
+    the linear path turns inside out near t = 1/3 (negative volume), ``intrinsic`` turns."""
+    return _cube_to_apex(
+        np.pi,
+        2.0,
+        "cube-to-turned-apex",
+        "Cube to a turned pyramid (linear inverts)",
+        "The top collapses to the apex of a larger, upside-down pyramid (thesis Fig. 6.10).",
+    )
+
+
+#: The built-in examples of general correspondences, by name.
+GENERAL_EXAMPLES: dict[str, Callable[[], GeneralExample]] = {
+    "cube-to-apex": cube_to_apex,
+    "cube-to-turned-apex": cube_to_turned_apex,
 }
 
 
