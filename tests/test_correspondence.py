@@ -180,3 +180,44 @@ def test_the_turned_apex_inverts_the_linear_path_but_not_intrinsic() -> None:
     assert inverted and 0.2 <= min(inverted) <= 0.4, inverted
     intrinsic = im.Morph.general(correspondence, method="intrinsic").metrics(times)
     assert min(m["volume"] for m in intrinsic) > 0
+
+
+@pytest.mark.parametrize(
+    ("mesh", "fraction"),
+    [("spot", 0.1), ("spot", 0.01), ("cheburashka", 0.1)],
+)
+def test_levels_of_detail_are_valid_and_morph(mesh: str, fraction: float) -> None:
+    from conftest import data_file
+
+    path = (
+        data_file("spot", "spot_triangulated.obj")
+        if mesh == "spot"
+        else data_file("cheburashka-poses", "cheburashka.obj")
+    )
+    a = im.load(path)
+    target = max(4, int(a.face_count * fraction))
+    simplified, correspondence = im.simplify(a, faces=target)  # both validated on the way
+    assert target - 2 <= simplified.face_count <= target
+    assert simplified.euler_characteristic == 2
+    for method in ("linear", "intrinsic"):
+        frames = im.Morph.general(correspondence, method=method).frames([0.0, 0.5, 1.0])
+        assert np.isfinite(frames).all()
+        assert np.array_equal(frames[0], a.positions)
+        assert np.array_equal(frames[-1], simplified.positions[correspondence.vertex_map_b()])
+
+
+def test_cli_lod_writes_mesh_correspondence_and_morph(tmp_path: Path) -> None:
+    from conftest import data_file
+
+    source = data_file("spot", "spot_triangulated.obj")
+    out = tmp_path / "lod"
+    result = subprocess.run(
+        [sys.executable, "-m", "intrimorph.cli", "lod", str(source), "--faces", "586",
+         "-o", str(out), "-q", "--frames", "3"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    simplified = im.load(out / "simplified.obj")
+    assert simplified.face_count <= 586
+    im.Correspondence.load(out / "correspondence.json", im.load(source), simplified)
+    assert len(list((out / "morph").glob("frame_*.obj"))) == 3

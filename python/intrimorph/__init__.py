@@ -13,7 +13,7 @@ Quick start::
 
 from __future__ import annotations
 
-from .correspondence import Correspondence, MatchResult, match, mesh_hash
+from .correspondence import Correspondence, MatchResult, match, mesh_hash, simplify
 from .errors import (
     ConnectivityMismatchError,
     ConvergenceWarning,
@@ -66,6 +66,7 @@ __all__ = [
     "mesh_hash",
     "morph",
     "save",
+    "simplify",
     "write_glb",
     "write_metrics",
     "write_morph",

@@ -89,3 +89,6 @@ def search(
     stiffness: tuple[float, float, float, float, float],
     k: int = 1,
 ) -> tuple[list[tuple[npt.NDArray[np.int64], float]], int, int]: ...
+def simplify(
+    mesh: CoreMesh, target_faces: int
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...

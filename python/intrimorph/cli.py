@@ -216,6 +216,25 @@ def _parser() -> argparse.ArgumentParser:
     reading_options(matching)
     matching.set_defaults(run=_match)
 
+    lod = commands.add_parser(
+        "lod", help="simplify a triangle mesh and morph it into its level of detail"
+    )
+    lod.add_argument("a", metavar="A", help="triangle mesh")
+    lod.add_argument("--faces", type=int, required=True, metavar="N", help="at most N faces")
+    lod.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
+    lod.add_argument(
+        "--method",
+        choices=("linear", "intrinsic"),
+        default="linear",
+        help="linear (default: a level of detail does not rotate, and measured on spot and "
+        "cheburashka linear keeps the volume within 3 %% where intrinsic loses up to 47 %%) "
+        "or intrinsic",
+    )
+    lod.add_argument("--frames", type=int, default=11, metavar="N")
+    lod.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    reading_options(lod)
+    lod.set_defaults(run=_lod)
+
     demo = commands.add_parser("demo", help="run every built-in example")
     demo.add_argument(
         "-o",
@@ -368,6 +387,35 @@ def _methods(text: str) -> list[str]:
             f"{', '.join(METHODS)}"
         )
     return methods
+
+
+def _lod(args: argparse.Namespace) -> int:
+    from .correspondence import simplify
+    from .export import atomic_directory
+    from .io import save
+
+    if args.frames < 2:
+        raise UsageError(f"--frames must be at least 2, got {args.frames}")
+    if args.faces < 4:
+        raise UsageError(f"--faces must be at least 4, got {args.faces}")
+    with _progress(args.quiet) as progress:
+        a = _load(args.a, args)
+        simplified, correspondence = simplify(a, faces=args.faces)
+        progress("simplify", 1, 1)
+        plan = Morph.general(correspondence, method=args.method)
+        with atomic_directory(Path(args.output)) as staging:
+            save(simplified, staging / "simplified.obj")
+            correspondence.save(staging / "correspondence.json")
+            write_morph(
+                plan, staging / "morph", args.frames, progress=progress, title=f"LOD {args.method}"
+            )
+    if not args.quiet:
+        print(
+            f"wrote {args.output}/simplified.obj ({simplified.face_count} faces, "
+            f"{simplified.vertex_count} vertices), correspondence.json and morph/ "
+            f"({args.frames} frames, {args.method})"
+        )
+    return 0
 
 
 def _match(args: argparse.Namespace) -> int:

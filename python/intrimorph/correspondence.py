@@ -102,6 +102,13 @@ class Correspondence:
         identity = [("vertex", v) for v in range(a.vertex_count)]
         return cls(a, b, a.faces, identity, [("vertex", int(w)) for w in to_b])
 
+    def vertex_map_b(self) -> np.ndarray:
+        """(M,) int64: the vertex of B each super-graph vertex goes to (a correspondence
+        whose map to B has only vertex points)."""
+        if any(p[0] != "vertex" for p in self.to_b):
+            raise CorrespondenceError("the map to B has surface points", "not_vertex_map")
+        return np.array([p[1] for p in self.to_b], dtype=np.int64)
+
     @property
     def vertex_count(self) -> int:
         """Number of super-graph vertices."""
@@ -297,3 +304,19 @@ def match(
 
 
 __all__ += ["MatchResult", "match"]
+
+
+def simplify(mesh: Mesh, *, faces: int) -> tuple[Mesh, Correspondence]:
+    """A level of detail of a triangle mesh: edge collapses by the quadric error metric
+    (Garland–Heckbert) down to at most ``faces`` faces, each keeping a valid closed
+    genus-zero mesh (link condition, no face turned over, every vertex on ≥ 3 faces).
+    Returns the simplified mesh and the collapse correspondence from ``mesh`` to it, which
+    :meth:`Morph.general` morphs (a "geomorph")."""
+    if faces < 4:
+        raise ValueError(f"a closed mesh needs at least 4 faces, got {faces}")
+    positions, triangles, vertex_map = _core.simplify(mesh._core, faces)
+    simplified = Mesh.from_faces(positions, triangles, name=f"{mesh.name} ({len(triangles)} faces)")
+    return simplified, Correspondence.by_collapse(mesh, simplified, vertex_map.tolist())
+
+
+__all__ += ["simplify"]

@@ -10,6 +10,7 @@ pub mod intrinsic;
 pub mod mesh;
 pub mod metrics;
 pub mod search;
+pub mod simplify;
 
 pub use geometry::vector::Vec3;
 pub use interpolate::{evaluate_frames, plan, Interpolator, Method, MorphPair};

@@ -663,6 +663,41 @@ fn search<'py>(
     }
 }
 
+/// A simplified mesh's positions and faces, and where each input vertex went.
+type Simplified<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<i64>>,
+    Bound<'py, PyArray1<i64>>,
+);
+
+/// Quadric-error simplification to at most `target_faces` triangles:
+/// (positions (V', 3), faces (F', 3) int64, vertex_map (V,) int64 — where each
+/// input vertex went).
+#[pyfunction]
+fn simplify<'py>(
+    py: Python<'py>,
+    mesh: &CoreMesh,
+    target_faces: usize,
+) -> PyResult<Simplified<'py>> {
+    let inner = mesh.inner.clone();
+    let result = py
+        .detach(|| intrimorph_core::simplify::simplify(&inner, target_faces))
+        .map_err(|e| mesh_error(py, e))?;
+    let faces: Vec<Vec<i64>> = result
+        .faces
+        .iter()
+        .map(|t| t.iter().map(|&v| v as i64).collect())
+        .collect();
+    let faces =
+        numpy::PyArray2::from_vec2(py, &faces).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let map: Vec<i64> = result.vertex_map.iter().map(|&v| v as i64).collect();
+    Ok((
+        vec3_array(py, &result.positions),
+        faces,
+        numpy::PyArray1::from_vec(py, map),
+    ))
+}
+
 /// Names of the interpolation methods the engine offers.
 #[pyfunction]
 fn methods() -> Vec<&'static str> {
@@ -676,6 +711,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CoreCorrespondence>()?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
     m.add_function(wrap_pyfunction!(search, m)?)?;
+    m.add_function(wrap_pyfunction!(simplify, m)?)?;
     m.add(
         "DEFAULT_PLANARITY_TOLERANCE",
         intrimorph_core::mesh::DEFAULT_PLANARITY_TOLERANCE,
