@@ -74,12 +74,15 @@ class Correspondence:
         self,
         a: Mesh,
         b: Mesh,
-        faces: Sequence[Sequence[int]],
+        faces: Sequence[Sequence[int]] | tuple[np.ndarray, np.ndarray],
         to_a: Sequence[SurfacePoint],
         to_b: Sequence[SurfacePoint],
     ) -> None:
-        offsets = np.cumsum([0, *[len(f) for f in faces]]).astype(np.int64)
-        corners = np.array([v for f in faces for v in f], dtype=np.int64)
+        if isinstance(faces, tuple) and len(faces) == 2 and isinstance(faces[0], np.ndarray):
+            offsets, corners = (np.ascontiguousarray(x, dtype=np.int64) for x in faces)
+        else:
+            offsets = np.cumsum([0, *[len(f) for f in faces]]).astype(np.int64)
+            corners = np.array([v for f in faces for v in f], dtype=np.int64)
         vertex_count = len(to_a)
         self.a, self.b = a, b
         self.to_a = [_normalised(p) for p in to_a]
@@ -87,7 +90,13 @@ class Correspondence:
         self._core = _core.CoreCorrespondence(
             vertex_count, offsets, corners, self.to_a, self.to_b, a._core, b._core
         )
-        self.faces = [list(map(int, f)) for f in faces]
+        self._offsets, self._corners = offsets, corners
+
+    @property
+    def faces(self) -> list[list[int]]:
+        """The super-graph's faces, lists of vertex indices."""
+        offsets, corners = self._offsets.tolist(), self._corners.tolist()
+        return [corners[offsets[k] : offsets[k + 1]] for k in range(len(offsets) - 1)]
 
     @classmethod
     def by_collapse(cls, a: Mesh, b: Mesh, to_b: Sequence[int]) -> Correspondence:
@@ -100,7 +109,8 @@ class Correspondence:
                 f"to_b has {len(to_b)} entries but A has {a.vertex_count} vertices", "map_length"
             )
         identity = [("vertex", v) for v in range(a.vertex_count)]
-        return cls(a, b, a.faces, identity, [("vertex", int(w)) for w in to_b])
+        faces = (a.face_offsets, a.face_vertices)
+        return cls(a, b, faces, identity, [("vertex", int(w)) for w in to_b])
 
     def vertex_map_b(self) -> np.ndarray:
         """(M,) int64: the vertex of B each super-graph vertex goes to (a correspondence

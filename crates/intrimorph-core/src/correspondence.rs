@@ -21,7 +21,6 @@
 use crate::geometry::newell_vector;
 use crate::geometry::vector::{add, cross, dot, scale, sub, Vec3};
 use crate::mesh::{Connectivity, EdgeId, FaceId, Mesh, MeshError, VertexId};
-use std::collections::HashMap;
 use std::sync::Arc;
 use thiserror::Error;
 
@@ -248,7 +247,8 @@ fn validate_map(
         });
     }
     // 2. Edge images, collecting the stretches of target edges they cover.
-    let mut along: HashMap<u32, Vec<(f64, f64)>> = HashMap::new();
+    // (target edge, from, to): the stretches of target edges covered.
+    let mut along: Vec<(u32, f64, f64)> = Vec::with_capacity(m.edge_count());
     for e in 0..m.edge_count() {
         let (p, q) = m.edge_vertices(EdgeId::new(e));
         let (cp, cq) = (cells[p.index()], cells[q.index()]);
@@ -273,7 +273,7 @@ fn validate_map(
                 parameter(c, &map[q.index()], edge),
             );
             if s != t {
-                along.entry(edge).or_default().push((s.min(t), s.max(t)));
+                along.push((edge, s.min(t), s.max(t)));
             }
             continue;
         }
@@ -285,16 +285,21 @@ fn validate_map(
         )));
     }
     // 3. Edge coverage.
+    along.sort_unstable_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)));
+    let mut next = 0;
     for e in 0..c.edge_count() {
         let (u, v) = c.edge_vertices(EdgeId::new(e));
-        let mut stretches = along.remove(&(e as u32)).unwrap_or_default();
-        stretches.sort_by(|x, y| x.0.total_cmp(&y.0));
+        let first = next;
+        while next < along.len() && along[next].0 == e as u32 {
+            next += 1;
+        }
+        let stretches = &along[first..next];
         let mut reached = 0.0f64;
-        for (s, t) in &stretches {
-            if *s > reached + 1e-12 {
+        for &(_, s, t) in stretches {
+            if s > reached + 1e-12 {
                 break;
             }
-            reached = reached.max(*t);
+            reached = reached.max(t);
         }
         if reached < 1.0 - 1e-12 {
             let reason = if stretches.is_empty() {
