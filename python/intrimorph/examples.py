@@ -356,9 +356,42 @@ def cube_to_turned_apex() -> GeneralExample:
     )
 
 
+def l_prism_reflex_collapse() -> GeneralExample:
+    """Thesis Fig. 6.9, at a concave edge: an L-shaped prism (sides cut into triangles)
+    whose reflex vertical edge collapses to a point in B, which is also turned by 90°: the
+    faces on that edge are approximated next to a reflex (concave) dihedral angle."""
+    w = 0.6
+    corners = [[0.0, 0.0], [2.0, 0.0], [2.0, w], [w, w], [w, 2.0], [0.0, 2.0]]
+    points = np.array([[x, y, z] for z in (0.0, 1.0) for x, y in corners])
+    faces = [[5, 4, 3, 2, 1, 0], [6, 7, 8, 9, 10, 11]]
+    for i in range(6):
+        j = (i + 1) % 6
+        faces += [[i, j, j + 6], [i, j + 6, i + 6]]
+    # Fan the caps from the reflex corner (3 below, 9 above) so both stay valid.
+    faces[0:2] = [[3, 2, 1], [3, 1, 0], [3, 0, 5], [3, 5, 4], [9, 10, 11], [9, 11, 6], [9, 6, 7],
+                  [9, 7, 8]]  # fmt: skip
+    a = Mesh.from_faces(points, faces, name="l-prism A")
+    keep = [v for v in range(len(points)) if v != 9]
+    index = {v: k for k, v in enumerate(keep)}
+    to_b = tuple(index[3] if v == 9 else index[v] for v in range(len(points)))
+    b_points = points[keep].copy()
+    b_points[index[3]] = [w, w, 0.5]
+    b_points = b_points @ rotation([0.0, 1.0, 0.0], np.pi / 2).T + [4.0, 0.0, 0.0]
+    b_faces = [[to_b[v] for v in f] for f in faces if len({to_b[v] for v in f}) == 3]
+    return GeneralExample(
+        "l-prism-reflex-collapse",
+        "L-prism whose reflex edge collapses (turned)",
+        "The reflex vertical edge of an L-prism collapses to a point (thesis Fig. 6.9).",
+        a,
+        Mesh.from_faces(b_points, b_faces, name="l-prism B"),
+        to_b,
+    )
+
+
 #: The built-in examples of general correspondences, by name.
 GENERAL_EXAMPLES: dict[str, Callable[[], GeneralExample]] = {
     "cube-to-apex": cube_to_apex,
+    "l-prism-reflex-collapse": l_prism_reflex_collapse,
     "cube-to-turned-apex": cube_to_turned_apex,
 }
 
