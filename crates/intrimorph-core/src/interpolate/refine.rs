@@ -23,16 +23,14 @@
 //! values (faer's supernodal LLᵀ). Every quantity is intrinsic or relative,
 //! so the step is label free and commutes with rigid motions.
 
-use super::vertex_solve::fill_reducing_slots;
+use super::vertex_solve::{fill_reducing_slots, presorted_symbolic};
 use super::{fold_weight, MorphPair};
 use crate::geometry::dihedral_angle_with_gradient;
 use crate::geometry::vector::{norm, scale, sub, Vec3};
 use crate::mesh::{triangulate_faces, Connectivity, EdgeId, HalfedgeId};
 use crate::metrics::angle_difference;
 use dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
-use faer::sparse::linalg::cholesky::{CholeskySymbolicParams, SymmetricOrdering};
-use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky};
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
 use faer::{Conj, Mat, Par, Side};
 use std::collections::HashMap;
@@ -183,25 +181,7 @@ impl Refinement {
             .iter()
             .map(|&r| [0, 1, 2].map(|b| position(3 * r as usize + b, 3 * r as usize + b)))
             .collect();
-        // With the identity order faer's analysis reads the upper triangle
-        // (whatever side is named), so it gets the transposed pattern; the
-        // supernodal numeric factorisation reads the lower values as they are.
-        let upper: Vec<Triplet<usize, usize, f64>> = triplets
-            .iter()
-            .map(|x| Triplet::new(x.col, x.row, 0.0))
-            .collect();
-        let upper = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &upper)
-            .expect("a valid sparse pattern");
-        let symbolic = factorize_symbolic_cholesky(
-            upper.symbolic(),
-            Side::Upper,
-            SymmetricOrdering::Identity,
-            CholeskySymbolicParams {
-                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
-                ..Default::default()
-            },
-        )
-        .expect("symbolic Cholesky of the refinement's pattern");
+        let symbolic = presorted_symbolic(&matrix);
         Refinement {
             iterations,
             ends,

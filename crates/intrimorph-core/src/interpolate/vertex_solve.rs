@@ -12,7 +12,8 @@ use crate::mesh::{Connectivity, EdgeId};
 use dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholeskyRaw, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw,
+    SymmetricOrdering,
 };
 use faer::sparse::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_lower_triangular_transpose_in_place,
@@ -166,22 +167,7 @@ impl VertexSolve {
 /// numeric factorisation, unpacked into a plain sparse L whose columns start
 /// with their diagonal.
 fn supernodal_factor(lower: &SparseColMat<usize, f64>) -> SparseColMat<usize, f64> {
-    let upper = lower
-        .as_ref()
-        .transpose()
-        .to_col_major()
-        .expect("memory for the transposed pattern");
-    let symbolic = factorize_symbolic_cholesky(
-        upper.symbolic(),
-        Side::Upper,
-        SymmetricOrdering::Identity,
-        CholeskySymbolicParams {
-            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
-            ..Default::default()
-        },
-    )
-    .expect("symbolic Cholesky of a Laplacian");
-    drop(upper);
+    let symbolic = presorted_symbolic(lower);
     let mut values = vec![0.0; symbolic.len_val()];
     let mut stack =
         MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
@@ -226,6 +212,29 @@ fn supernodal_factor(lower: &SparseColMat<usize, f64>) -> SparseColMat<usize, f6
     }
     let pattern = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
     SparseColMat::new(pattern, entries)
+}
+
+/// The supernodal symbolic Cholesky of a symmetric matrix given by its lower
+/// triangle whose rows are already in a fill-reducing order. With the
+/// identity order faer's analysis reads the upper triangle whatever side is
+/// named, so it gets the transposed pattern; the supernodal numeric
+/// factorisation then reads the lower values as they are, without permuting.
+pub(super) fn presorted_symbolic(lower: &SparseColMat<usize, f64>) -> SymbolicCholesky<usize> {
+    let upper = lower
+        .as_ref()
+        .transpose()
+        .to_col_major()
+        .expect("memory for the transposed pattern");
+    factorize_symbolic_cholesky(
+        upper.symbolic(),
+        Side::Upper,
+        SymmetricOrdering::Identity,
+        CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..Default::default()
+        },
+    )
+    .expect("symbolic Cholesky of a symmetric pattern")
 }
 
 /// A fill-reducing order (approximate minimum degree) of a graph with
