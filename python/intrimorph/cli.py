@@ -11,8 +11,9 @@ import sys
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from functools import partial
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -23,6 +24,9 @@ from .export import Progress, write_morph
 from .io import load, load_poses
 from .mesh import PLANARITY_TOLERANCE, Mesh
 from .morph import DEFAULT_METHOD, METHODS, Morph
+
+if TYPE_CHECKING:
+    from .correspondence import Correspondence
 
 
 class UsageError(IntrimorphError):
@@ -492,79 +496,97 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from .morph import frame_times
-    from .render import render_strip
-
     root = Path(args.output)
     methods = [args.method] if args.method else list(METHODS)
     with _progress(args.quiet) as progress:
         for name in EXAMPLES:
             example = load_example(name)
-            rows, shown = [], []
-            for method in methods:
-                try:
-                    plan = Morph(example.a, example.b, method=method)
-                except MethodNotApplicableError as error:
-                    # Part of what the demo shows: where a thesis method does not apply.
-                    if not args.quiet:
-                        print(f"{name}: left out {error}", file=sys.stderr)
-                    continue
-                shown.append(method)
-                write_morph(
-                    plan,
-                    root / name / method,
-                    args.frames,
-                    strip=True,
-                    title=f"{example.title} — {method}",
-                    progress=progress,
-                    up="z",
-                )
-                rows.append(plan.frames(frame_times(6)))
-            # All methods side by side, one row each, as in the thesis's figures.
-            render_strip(
-                root / name / "comparison.png",
-                plan.a,
-                np.stack(rows),
-                frame_times(6).tolist(),
-                rows=shown,
-                title=example.title,
+            _demo_example(
+                name,
+                example.title,
+                partial(_one_to_one_plan, example.a, example.b),
+                methods,
+                root,
+                args,
+                progress,
+                # Part of what the demo shows: where a thesis method does not apply.
+                say_left_out=True,
             )
-            progress(f"example {name}", 1, 1)
         # General correspondences (thesis Figs. 6.8–6.10): the methods available there.
         for name, make in GENERAL_EXAMPLES.items():
             general = make()
-            rows, shown = [], []
-            for method in methods:
-                try:
-                    plan = Morph.general(general.correspondence(), method=method)
-                except MethodNotApplicableError:
-                    continue
-                shown.append(method)
-                write_morph(
-                    plan,
-                    root / name / method,
-                    args.frames,
-                    strip=True,
-                    title=f"{general.title} — {method}",
-                    progress=progress,
-                    up="z",
-                )
-                rows.append(plan.frames(frame_times(6)))
-            render_strip(
-                root / name / "comparison.png",
-                plan.a,
-                np.stack(rows),
-                frame_times(6).tolist(),
-                rows=shown,
-                title=general.title,
+            _demo_example(
+                name,
+                general.title,
+                partial(_general_plan, general.correspondence()),
+                methods,
+                root,
+                args,
+                progress,
+                say_left_out=False,
             )
-            progress(f"example {name}", 1, 1)
     if not args.quiet:
         print(
             f"wrote {len(EXAMPLES) + len(GENERAL_EXAMPLES)} examples "
             f"({', '.join([*EXAMPLES, *GENERAL_EXAMPLES])}) × {len(methods)} method(s) to {root}"
         )
     return 0
+
+
+def _one_to_one_plan(a: Mesh, b: Mesh, method: str) -> Morph:
+    return Morph(a, b, method=method)
+
+
+def _general_plan(correspondence: Correspondence, method: str) -> Morph:
+    return Morph.general(correspondence, method=method)
+
+
+def _demo_example(
+    name: str,
+    title: str,
+    plan_for: Callable[[str], Morph],
+    methods: Sequence[str],
+    root: Path,
+    args: argparse.Namespace,
+    progress: Progress,
+    *,
+    say_left_out: bool,
+) -> None:
+    """One example's folder: every method that applies (outputs and strip), and all of
+    them side by side, one row each, as in the thesis's figures."""
+    from .morph import frame_times
+    from .render import render_strip
+
+    rows, shown = [], []
+    plan = None
+    for method in methods:
+        try:
+            plan = plan_for(method)
+        except MethodNotApplicableError as error:
+            if say_left_out and not args.quiet:
+                print(f"{name}: left out {error}", file=sys.stderr)
+            continue
+        shown.append(method)
+        write_morph(
+            plan,
+            root / name / method,
+            args.frames,
+            strip=True,
+            title=f"{title} — {method}",
+            progress=progress,
+            up="z",
+        )
+        rows.append(plan.frames(frame_times(6)))
+    if plan is not None:
+        render_strip(
+            root / name / "comparison.png",
+            plan.a,
+            np.stack(rows),
+            frame_times(6).tolist(),
+            rows=shown,
+            title=title,
+        )
+    progress(f"example {name}", 1, 1)
 
 
 # ---- terminal helpers ------------------------------------------------------------------
