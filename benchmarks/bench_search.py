@@ -16,9 +16,6 @@ import sys
 import tempfile
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
-DATA = Path(os.environ.get("INTRIMORPH_TEST_DATA", REPO.parent / "shared" / "data"))
-
 CHILD = r"""
 import json, statistics, sys, time
 import numpy as np
@@ -54,28 +51,6 @@ print(json.dumps({"seconds": statistics.median(times), "isomorphisms": found.iso
 """
 
 
-def meshes(max_faces: int):  # noqa: ANN201
-    import numpy as np
-    import trimesh
-
-    for subdivisions in range(4, 8):
-        sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
-        if len(sphere.faces) > max_faces:
-            break
-        yield f"icosphere-{subdivisions}", np.asarray(sphere.vertices), np.asarray(sphere.faces)
-    spot = DATA / "spot" / "spot_triangulated.obj"
-    if spot.exists():
-        import intrimorph as im
-
-        mesh = im.load(spot)
-        vertices, faces = np.array(mesh.positions), mesh.face_vertices.reshape(-1, 3)
-        for level in range(4):
-            if len(faces) > max_faces:
-                break
-            yield f"spot-loop{level}", vertices, faces
-            vertices, faces = trimesh.remesh.subdivide_loop(vertices, faces, iterations=1)
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--max-faces", type=int, default=400_000)
@@ -84,6 +59,7 @@ def main() -> int:
     )
     args = parser.parse_args()
     import numpy as np
+    from bench_interpolators import meshes  # the same icospheres and subdivided spot
 
     rows = []
     print(f"{'mesh':>14} {'faces':>8} {'seconds':>8} {'isos':>5} {'starts':>7} {'B/edge':>7}")
