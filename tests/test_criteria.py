@@ -4,7 +4,7 @@ rigid motions: identity preserving, endpoints exact, translation and rotation in
 from __future__ import annotations
 
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
@@ -151,33 +151,45 @@ def test_endpoints_exact(method: str) -> None:
         assert np.array_equal(morph.evaluate(1.0), b.positions), name
 
 
+def assert_moves_rigidly(
+    name: str,
+    a: im.Mesh,
+    b: im.Mesh,
+    make: Callable[[im.Mesh, im.Mesh], im.Morph],
+    rng: np.random.Generator,
+    half_turns: bool,
+    scale: float,
+) -> None:
+    """Moving A and B by rigid motions (exact half turns when ``half_turns``) moves every
+    in-between rigidly, and translating them translates it by the lerp, to 1e-9·scale."""
+    reference = make(a, b).frames(TIMES)
+    if half_turns:
+        ra = rotation_about(rng.normal(size=3), np.pi)
+        rb = rotation_about(rng.normal(size=3), np.pi)
+    else:
+        ra, rb = random_rotation(rng), random_rotation(rng)
+    xa, xb = rng.normal(size=3) * 10, rng.normal(size=3) * 10
+    moved = make(
+        a.with_positions(a.positions @ ra.T + xa), b.with_positions(b.positions @ rb.T + xb)
+    ).frames(TIMES)
+    translated = make(
+        a.with_positions(a.positions + xa), b.with_positions(b.positions + xb)
+    ).frames(TIMES)
+    for i, t in enumerate(TIMES):
+        error = rigid_alignment_error(moved[i], reference[i])
+        assert error <= 1e-9 * scale, f"{name} rotated, t={t}: {error:.3e}"
+        shift = (1 - t) * xa + t * xb
+        error = np.abs(translated[i] - shift - reference[i]).max()
+        assert error <= 1e-9 * scale, f"{name} translated, t={t}: {error:.3e}"
+
+
 @pytest.mark.parametrize("method", INTRINSIC_METHODS)
 def test_translation_and_rotation_invariant(method: str) -> None:
     rng = np.random.default_rng(11)
     for k, (name, a, b) in enumerate(PAIRS):
-        reference = plan(a, b, method).frames(TIMES)
         scale = diagonal(np.vstack([a.positions, b.positions]))
         # Random motions, and exact half turns every third pair.
-        if k % 3 == 0:
-            ra = rotation_about(rng.normal(size=3), np.pi)
-            rb = rotation_about(rng.normal(size=3), np.pi)
-        else:
-            ra, rb = random_rotation(rng), random_rotation(rng)
-        xa, xb = rng.normal(size=3) * 10, rng.normal(size=3) * 10
-        moved = plan(
-            a.with_positions(a.positions @ ra.T + xa),
-            b.with_positions(b.positions @ rb.T + xb),
-            method,
-        ).frames(TIMES)
-        translated = plan(
-            a.with_positions(a.positions + xa), b.with_positions(b.positions + xb), method
-        ).frames(TIMES)
-        for i, t in enumerate(TIMES):
-            error = rigid_alignment_error(moved[i], reference[i])
-            assert error <= 1e-9 * scale, f"{name} rotated, t={t}: {error:.3e}"
-            shift = (1 - t) * xa + t * xb
-            error = np.abs(translated[i] - shift - reference[i]).max()
-            assert error <= 1e-9 * scale, f"{name} translated, t={t}: {error:.3e}"
+        assert_moves_rigidly(name, a, b, lambda x, y: plan(x, y, method), rng, k % 3 == 0, scale)
 
 
 def relabelled(mesh: im.Mesh, vertex_order: np.ndarray, face_order: np.ndarray) -> im.Mesh:

@@ -10,12 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_criteria import PAIRS, TIMES, diagonal
+from test_criteria import PAIRS, TIMES, assert_moves_rigidly, diagonal
 
 import intrimorph as im
-from intrimorph.report import rigid_alignment_error
 
-from conftest import random_convex_mesh, random_rotation
+from conftest import random_convex_mesh
 
 #: Each method with each source of normals.
 PLANE_METHODS = [("fag-edi", "frames"), ("fag-edi", "thesis"), ("fag-egi", "frames")]
@@ -92,30 +91,11 @@ def test_translation_and_rotation_invariant(method_pairs: tuple[str, str, list])
     method, normals, pairs = method_pairs
     rng = np.random.default_rng(17)
     for k, (name, a, b) in enumerate(pairs):
-        reference = plan(a, b, method, normals).frames(TIMES)
         condition = max(vertex_condition(a), vertex_condition(b))
         scale = diagonal(np.vstack([a.positions, b.positions])) * (1e4 if condition > 1e4 else 1)
-        if k % 3 == 0:
-            ra = im.examples.rotation(rng.normal(size=3), np.pi)
-            rb = im.examples.rotation(rng.normal(size=3), np.pi)
-        else:
-            ra, rb = random_rotation(rng), random_rotation(rng)
-        xa, xb = rng.normal(size=3) * 10, rng.normal(size=3) * 10
-        moved = plan(
-            a.with_positions(a.positions @ ra.T + xa),
-            b.with_positions(b.positions @ rb.T + xb),
-            method,
-            normals,
-        ).frames(TIMES)
-        translated = plan(
-            a.with_positions(a.positions + xa), b.with_positions(b.positions + xb), method, normals
-        ).frames(TIMES)
-        for i, t in enumerate(TIMES):
-            error = rigid_alignment_error(moved[i], reference[i])
-            assert error <= 1e-9 * scale, f"{name} rotated, t={t}: {error:.3e}"
-            shift = (1 - t) * xa + t * xb
-            error = np.abs(translated[i] - shift - reference[i]).max()
-            assert error <= 1e-9 * scale, f"{name} translated, t={t}: {error:.3e}"
+        assert_moves_rigidly(
+            name, a, b, lambda x, y: plan(x, y, method, normals), rng, k % 3 == 0, scale
+        )
 
 
 @pytest.mark.parametrize("method", ["fag-edi", "fag-egi"])
