@@ -66,14 +66,7 @@ fn a_cube_whose_top_collapses_to_an_apex_is_valid() {
 fn surface_points_on_edges_and_in_faces_are_valid() {
     let t = tetrahedron();
     // m4 inside face 0 (0, 1, 2), which M splits into three triangles.
-    let faces: [&[i64]; 6] = [
-        &[0, 1, 4],
-        &[1, 2, 4],
-        &[2, 0, 4],
-        &[0, 3, 1],
-        &[0, 2, 3],
-        &[1, 3, 2],
-    ];
+    let faces = FACE_SPLIT;
     let mut inside = identity(4);
     inside.push(SurfacePoint::Face {
         face: FaceId(0),
@@ -82,14 +75,7 @@ fn surface_points_on_edges_and_in_faces_are_valid() {
     correspond(&faces, 5, inside.clone(), inside, &t, &t).expect("a point inside a face");
     // m4 a quarter along edge 1–0, joined to the far corners of both faces
     // on that edge (a super-graph vertex needs three faces, like any mesh's).
-    let faces: [&[i64]; 6] = [
-        &[0, 4, 2],
-        &[4, 1, 2],
-        &[0, 3, 4],
-        &[4, 3, 1],
-        &[0, 2, 3],
-        &[1, 3, 2],
-    ];
+    let faces = EDGE_SPLIT;
     let mut on_edge = identity(4);
     on_edge.push(SurfacePoint::Edge {
         from: VertexId(1),
@@ -100,6 +86,27 @@ fn surface_points_on_edges_and_in_faces_are_valid() {
     let x = c.positions(intrimorph_core::correspondence::Side::A, &t);
     assert_eq!(x[4], [1.0, -0.5, -0.5]);
 }
+
+/// The tetrahedron with vertex m4 on edge 0–1, joined to the far corners of
+/// both faces on that edge (a super-graph vertex needs three faces, like any
+/// mesh's).
+const EDGE_SPLIT: [&[i64]; 6] = [
+    &[0, 4, 2],
+    &[4, 1, 2],
+    &[0, 3, 4],
+    &[4, 3, 1],
+    &[0, 2, 3],
+    &[1, 3, 2],
+];
+/// The tetrahedron with vertex m4 inside face 0 (0, 1, 2), split in three.
+const FACE_SPLIT: [&[i64]; 6] = [
+    &[0, 1, 4],
+    &[1, 2, 4],
+    &[2, 0, 4],
+    &[0, 3, 1],
+    &[0, 2, 3],
+    &[1, 3, 2],
+];
 
 fn expect_rule(result: Result<Correspondence, CorrespondenceError>, rule: &str, text: &str) {
     let error = result.expect_err("refused");
@@ -160,14 +167,7 @@ fn bad_super_graphs_and_bad_points_are_refused() {
         "map_length",
         "3 points, but the super-graph has 4 vertices",
     );
-    let faces: [&[i64]; 6] = [
-        &[0, 4, 2],
-        &[4, 1, 2],
-        &[0, 3, 4],
-        &[4, 3, 1],
-        &[0, 2, 3],
-        &[1, 3, 2],
-    ];
+    let faces = EDGE_SPLIT;
     let mut on_edge = identity(4);
     on_edge.push(SurfacePoint::Edge {
         from: VertexId(0),
@@ -179,14 +179,7 @@ fn bad_super_graphs_and_bad_points_are_refused() {
         "surface_point",
         "strictly between 0 and 1",
     );
-    let faces: [&[i64]; 6] = [
-        &[0, 1, 4],
-        &[1, 2, 4],
-        &[2, 0, 4],
-        &[0, 3, 1],
-        &[0, 2, 3],
-        &[1, 3, 2],
-    ];
+    let faces = FACE_SPLIT;
     let mut inside = identity(4);
     inside.push(SurfacePoint::Face {
         face: FaceId(0),
