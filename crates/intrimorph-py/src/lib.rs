@@ -319,10 +319,9 @@ impl CorePlan {
             ..Default::default()
         };
         let (c, a, b) = (&correspondence.inner, &correspondence.a, &correspondence.b);
-        let interpolator = py
+        let (interpolator, pair) = py
             .detach(|| interpolate::plan_general(method, c, a, b, options))
             .map_err(|e| mesh_error(py, e))?;
-        let pair = interpolate::general_pair(c, a, b, method).map_err(|e| mesh_error(py, e))?;
         Ok(CorePlan {
             interpolator,
             pair,

@@ -24,14 +24,15 @@ use std::sync::Arc;
 /// length of the side) count as collapsed.
 const COLLAPSED: f64 = 1e-12;
 
-/// Plans `method` between M_A and M_B.
+/// Plans `method` between M_A and M_B; returns the plan and the pair it was
+/// made for (the references of its metrics).
 pub fn plan_general(
     method: Method,
     correspondence: &Correspondence,
     a: &Mesh,
     b: &Mesh,
     options: PlanOptions,
-) -> Result<Box<dyn Interpolator>, MeshError> {
+) -> Result<(Box<dyn Interpolator>, MorphPair), MeshError> {
     let not_yet = |reason: &str| MeshError::MethodNotApplicable {
         method: method.name(),
         reason: format!("under a general correspondence {reason}"),
@@ -52,15 +53,16 @@ pub fn plan_general(
         ));
     }
     let pair = general_pair(correspondence, a, b, method)?;
-    Ok(match method {
+    let plan: Box<dyn Interpolator> = match method {
         Method::Linear => Box::new(LinearPlan::new(&pair)),
         _ => Box::new(IntrinsicPlan::new(&pair, 0)),
-    })
+    };
+    Ok((plan, pair))
 }
 
 /// M_A and M_B as a pair on the super-graph's connectivity, with the
 /// normals and dihedral angles of collapsed faces approximated.
-pub fn general_pair(
+fn general_pair(
     correspondence: &Correspondence,
     a: &Mesh,
     b: &Mesh,

@@ -14,7 +14,7 @@ mod refine;
 mod two_phase;
 mod vertex_solve;
 
-pub use general::{general_pair, plan_general};
+pub use general::plan_general;
 pub use intrinsic::IntrinsicPlan;
 pub use linear::LinearPlan;
 pub use planes::{FaceScalar, PlanePlan, AREA_CONVERGED, AREA_SETTLED};
