@@ -164,3 +164,17 @@ def test_morph_with_a_searched_correspondence_equals_the_true_one(tmp_path: Path
     assert via_file.returncode == 0, via_file.stderr
     middle_file = im.load(tmp_path / "f" / "frame_0001.obj").positions
     np.testing.assert_allclose(middle_file, middle_searched, atol=1e-9 * diagonal(a.positions))
+
+
+def test_cli_match_refuses_different_topology_with_exit_2(tmp_path: Path) -> None:
+    cube, octahedron = tmp_path / "cube.obj", tmp_path / "octahedron.obj"
+    im.save(im.Mesh.from_faces(CUBE_POSITIONS, CUBE_FACES), cube)
+    im.save(im.Mesh.from_faces(OCTAHEDRON_POSITIONS, OCTAHEDRON_FACES), octahedron)
+    result = subprocess.run(
+        [sys.executable, "-m", "intrimorph.cli", "match", str(cube), str(octahedron),
+         "-o", str(tmp_path / "corr.json")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode == 2
+    assert "not topologically equivalent" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "corr.json").exists()
