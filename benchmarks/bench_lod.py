@@ -1,7 +1,11 @@
 """Benchmark of levels of detail: quadric-error simplification of Loop-subdivided spot
 (5.9 k to 375 k faces) to 1 % of its faces and to 1 k faces, and the validation of the
 resulting collapse correspondence (the four conditions of thesis 4.2.1) per 100 k
-super-graph edges. One engine thread, medians of 3.
+super-graph edges. One engine thread, medians of 3. Then the quality of the morphs from
+spot and the cheburashka rest pose to their 10 % and 1 % levels of detail, per method:
+volume ratio against the lerp of the ends' volumes, mean relative edge error, mean
+dihedral error and self-intersections at t = 0.25, 0.5, 0.75, and whether any value
+is NaN.
 
 Usage: python benchmarks/bench_lod.py [--max-faces N] [--json PATH]
 """
@@ -15,6 +19,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parent.parent
 DATA = Path(os.environ.get("INTRIMORPH_TEST_DATA", REPO.parent / "shared" / "data"))
@@ -66,10 +71,57 @@ def main() -> int:
                 f"{row['simplify_s']:>10.3f} {row['validate_s_per_100k_edges']:>22.3f}"
             )
         vertices, faces = trimesh.remesh.subdivide_loop(vertices, faces, iterations=1)
+    quality = lod_quality(im)
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(rows, indent=2) + "\n")
+    args.json.write_text(json.dumps({"speed": rows, "quality": quality}, indent=2) + "\n")
     print(f"wrote {args.json}")
     return 0
+
+
+QUALITY_METHODS = ("linear", "two-phase", "two-phase-frames", "intrinsic")
+QUALITY_TIMES = (0.25, 0.5, 0.75)
+
+
+def lod_quality(im: Any) -> list[dict[str, Any]]:
+    import numpy as np
+
+    sources = {
+        "spot": DATA / "spot" / "spot_triangulated.obj",
+        "cheburashka": DATA / "cheburashka-poses" / "cheburashka.obj",
+    }
+    rows: list[dict[str, Any]] = []
+    print(
+        f"\n{'mesh':>12} {'level':>6} {'method':>17} {'t':>5} {'volume ratio':>12} "
+        f"{'edge err':>9} {'dihedral':>9} {'self-int':>8} {'NaN':>4}"
+    )
+    for name, path in sources.items():
+        mesh = im.load(path)
+        for fraction in (0.1, 0.01):
+            _, correspondence = im.simplify(mesh, faces=max(4, int(mesh.face_count * fraction)))
+            for method in QUALITY_METHODS:
+                morph = im.Morph.general(correspondence, method=method)
+                frames = morph.frames(list(QUALITY_TIMES))
+                metrics = morph.metrics(list(QUALITY_TIMES), frames, self_intersections=True)
+                for m in metrics:
+                    row = {
+                        "mesh": name,
+                        "level": fraction,
+                        "method": method,
+                        "t": m["t"],
+                        "volume_ratio": m["volume_ratio"],
+                        "mean_edge_error": m["mean_edge_error"],
+                        "mean_dihedral_error": m["mean_dihedral_error"],
+                        "self_intersections": m["self_intersections"],
+                        "nan": bool(not np.isfinite(frames).all()),
+                    }
+                    rows.append(row)
+                    print(
+                        f"{name:>12} {fraction:>6.0%} {method:>17} {row['t']:>5.2f} "
+                        f"{row['volume_ratio']:>12.4f} {row['mean_edge_error']:>9.4f} "
+                        f"{row['mean_dihedral_error']:>9.4f} {row['self_intersections']:>8} "
+                        f"{'yes' if row['nan'] else 'no':>4}"
+                    )
+    return rows
 
 
 if __name__ == "__main__":

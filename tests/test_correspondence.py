@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import intrimorph as im
+from intrimorph.correspondence import SurfacePoint
 
 from conftest import CUBE_FACES, CUBE_POSITIONS
 
@@ -126,8 +127,19 @@ def collapsed_copy(mesh: im.Mesh, rng: np.random.Generator) -> tuple[im.Mesh, li
         return None
 
 
-@pytest.mark.parametrize("method", ["linear", "intrinsic"])
-def test_morphs_under_collapses_are_exact_at_the_ends_and_invariant(method: str) -> None:
+GENERAL_METHODS = [
+    ("linear", 0),
+    ("two-phase", 0),
+    ("two-phase-frames", 0),
+    ("intrinsic", 0),
+    ("intrinsic", 2),
+]
+
+
+@pytest.mark.parametrize(("method", "refine"), GENERAL_METHODS)
+def test_morphs_under_collapses_are_exact_at_the_ends_and_invariant(
+    method: str, refine: int
+) -> None:
     from conftest import random_convex_mesh, random_rotation, random_star_mesh
 
     rng = np.random.default_rng(12)
@@ -141,7 +153,7 @@ def test_morphs_under_collapses_are_exact_at_the_ends_and_invariant(method: str)
         b, to_b = made
         correspondence = im.Correspondence.by_collapse(a, b, to_b)
         times = [0.0, 0.3, 0.7, 1.0]
-        frames = im.Morph.general(correspondence, method=method).frames(times)
+        frames = im.Morph.general(correspondence, method=method, refine=refine).frames(times)
         assert np.isfinite(frames).all()
         assert np.array_equal(frames[0], a.positions)
         assert np.array_equal(frames[-1], b.positions[to_b])
@@ -151,9 +163,9 @@ def test_morphs_under_collapses_are_exact_at_the_ends_and_invariant(method: str)
         moved_a = a.with_positions(a.positions @ ra.T + xa)
         moved_b = b.with_positions(b.positions @ rb.T + xb)
         moved = im.Morph.general(
-            im.Correspondence.by_collapse(moved_a, moved_b, to_b), method=method
+            im.Correspondence.by_collapse(moved_a, moved_b, to_b), method=method, refine=refine
         ).frames(times)
-        if method == "intrinsic":  # linear is not rotation invariant, by design
+        if method != "linear":  # linear is not rotation invariant, by design
             for i in (1, 2):
                 error = im.report.rigid_alignment_error(moved[i], frames[i])
                 assert error <= 1e-9 * scale, (k, error)
@@ -161,10 +173,77 @@ def test_morphs_under_collapses_are_exact_at_the_ends_and_invariant(method: str)
     assert checked >= 15
 
 
-def test_methods_not_yet_available_under_collapses_say_so() -> None:
+def refined_super_graph(
+    mesh: im.Mesh, rng: np.random.Generator, splits: int = 12
+) -> tuple[list[list[int]], list[SurfacePoint]]:
+    """A super-graph of the triangle mesh ``mesh`` with vertices at random points of it:
+    each split puts a new vertex inside a random edge of the original mesh (splitting the
+    two triangles at it) or inside a random triangle (fanning it into three)."""
+    faces = [list(map(int, f)) for f in mesh.faces]
+    points: list[SurfacePoint] = [("vertex", v) for v in range(mesh.vertex_count)]
+    original = {frozenset(e): None for e in map(tuple, mesh.edges.tolist())}
+    for _ in range(splits):
+        w = len(points)
+        if rng.random() < 0.5:
+            k = int(rng.integers(len(faces)))
+            weights = rng.dirichlet([2.0, 2.0, 2.0])
+            # Only faces of the original mesh can host a face point.
+            if k >= mesh.face_count or faces[k] != list(map(int, mesh.faces[k])):
+                continue
+            a, b, c = faces[k]
+            faces[k : k + 1] = [[a, b, w], [b, c, w], [c, a, w]]
+            # The split face moved; keep original face indices valid by appending.
+            faces.append(faces.pop(k + 2))
+            faces.append(faces.pop(k + 1))
+            points.append(("face", k, weights.tolist()))
+        else:
+            u, v = (int(x) for x in mesh.edges[rng.integers(len(mesh.edges))])
+            sides = [f for f in faces if u in f and v in f and _adjacent(f, u, v)]
+            if len(sides) != 2 or frozenset((u, v)) not in original:
+                continue
+            for f in sides:
+                i = f.index(u)
+                first, second = (u, v) if f[(i + 1) % 3] == v else (v, u)
+                x = next(z for z in f if z not in (u, v))
+                faces.remove(f)
+                faces += [[first, w, x], [w, second, x]]
+            del original[frozenset((u, v))]
+            points.append(("edge", u, v, float(rng.uniform(0.2, 0.8))))
+    return faces, points
+
+
+def _adjacent(face: list[int], u: int, v: int) -> bool:
+    i = face.index(u)
+    return v in (face[(i + 1) % 3], face[(i - 1) % 3])
+
+
+@pytest.mark.parametrize(("method", "refine"), GENERAL_METHODS)
+def test_surface_points_keep_identity_and_ends_exact(method: str, refine: int) -> None:
+    """A → A through a super-graph with vertices inside A's edges and faces: nothing is
+    degenerate, so every in-between is M_A itself (identity preserving, thesis §3.2)."""
+    from conftest import random_convex_mesh, random_star_mesh
+
+    rng = np.random.default_rng(5)
+    for k in range(12):
+        points, faces = (random_convex_mesh if k % 2 else random_star_mesh)(rng)
+        a = im.Mesh.from_faces(points, faces)
+        super_faces, surface = refined_super_graph(a, rng)
+        correspondence = im.Correspondence(a, a, super_faces, surface, surface)
+        assert correspondence.vertex_count > a.vertex_count
+        expected = correspondence.positions("a")
+        frames = im.Morph.general(correspondence, method=method, refine=refine).frames(
+            [0.0, 0.3, 0.7, 1.0]
+        )
+        scale = float(np.linalg.norm(np.ptp(expected, axis=0)))
+        assert np.array_equal(frames[0], expected) and np.array_equal(frames[-1], expected)
+        for frame in frames[1:-1]:
+            assert np.abs(frame - expected).max() <= 1e-9 * scale, (k, method)
+
+
+def test_methods_not_available_under_collapses_say_so() -> None:
     c, p = cube(), pyramid()
-    with pytest.raises(im.MethodNotApplicableError, match="only linear and intrinsic"):
-        im.Morph.general(apex_collapse(c, p), method="two-phase")
+    with pytest.raises(im.MethodNotApplicableError, match="only linear, two-phase"):
+        im.Morph.general(apex_collapse(c, p), method="fag-edi")
     with pytest.raises(im.MethodNotApplicableError, match="triangle super-graph"):
         im.Morph.general(apex_collapse(c, p), method="intrinsic")
 
@@ -221,3 +300,17 @@ def test_cli_lod_writes_mesh_correspondence_and_morph(tmp_path: Path) -> None:
     assert simplified.face_count <= 586
     im.Correspondence.load(out / "correspondence.json", im.load(source), simplified)
     assert len(list((out / "morph").glob("frame_*.obj"))) == 3
+    compared = tmp_path / "compare"
+    result = subprocess.run(
+        [sys.executable, "-m", "intrimorph.cli", "compare", str(source),
+         str(out / "simplified.obj"), "--correspondence", str(out / "correspondence.json"),
+         "--methods", "linear,two-phase,intrinsic,fag-edi", "--frames", "3", "-q",
+         "-o", str(compared)],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    document = json.loads((compared / "metrics.json").read_text())
+    assert document["methods"] == ["linear", "two-phase", "intrinsic"]
+    assert "fag-edi" in document["skipped"]
+    for rows in document["frames"].values():
+        assert all(np.isfinite(row["volume_ratio"]) for row in rows)

@@ -145,12 +145,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     morph.add_argument("--fps", type=float, default=10.0, help="GLB animation frame rate")
     method_options(morph)
-    morph.add_argument(
-        "--correspondence",
-        metavar="FILE|search",
-        help="a correspondence file (from `match` or the API), or 'search' for the exact "
-        "search (EGI metric); default: vertex i of A is vertex i of B",
-    )
+    correspondence_option(morph)
     morph.add_argument("--strip", action="store_true", help="also write strip.png")
     morph.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     reading_options(morph)
@@ -175,6 +170,7 @@ def _parser() -> argparse.ArgumentParser:
         help="the axis drawn upwards in the strips (default y)",
     )
     method_options(compare)
+    correspondence_option(compare)
     compare.add_argument("-q", "--quiet", action="store_true")
     reading_options(compare)
     compare.set_defaults(run=_compare)
@@ -228,11 +224,12 @@ def _parser() -> argparse.ArgumentParser:
     lod.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
     lod.add_argument(
         "--method",
-        choices=("linear", "intrinsic"),
+        choices=("linear", "intrinsic", "two-phase", "two-phase-frames"),
         default="linear",
         help="linear (default: a level of detail does not rotate, and measured on spot and "
-        "cheburashka linear keeps the volume within 3 %% where intrinsic loses up to 47 %%) "
-        "or intrinsic",
+        "cheburashka at 10 %% and 1 %% linear keeps the volume within 3 %% where intrinsic "
+        "loses up to 47 %% and the two-phase methods drift by more than the shape), "
+        "intrinsic, two-phase or two-phase-frames",
     )
     lod.add_argument("--frames", type=int, default=11, metavar="N")
     lod.add_argument("-q", "--quiet", action="store_true", help="no progress display")
@@ -337,26 +334,9 @@ def _morph(args: argparse.Namespace) -> int:
         raise UsageError(f"--frames must be at least 2, got {args.frames}")
     output = Path(args.output)
     with _progress(args.quiet) as progress:
-        a = _load(args.a, args)
-        b = _load(args.b, args)
-        if args.correspondence == "search":
-            from .correspondence import match
-
-            b = match(a, b).relabelled_b()
-        general = None
-        if args.correspondence and args.correspondence != "search":
-            from .correspondence import Correspondence
-            from .errors import CorrespondenceError
-
-            correspondence = Correspondence.load(args.correspondence, a, b)
-            try:
-                a, b = correspondence.one_to_one_pair()
-            except CorrespondenceError:
-                general = correspondence  # collapses or surface points
+        a, b, general = _pair(args)
         if general is not None:
-            if args.refine:
-                raise UsageError("--refine is not available under a general correspondence yet")
-            plan = Morph.general(general, method=args.method)
+            plan = Morph.general(general, method=args.method, refine=args.refine)
         else:
             plan = Morph(
                 a,
@@ -380,6 +360,37 @@ def _morph(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"wrote {args.frames} frames, morph.glb and metrics.json to {output}")
     return 0
+
+
+def correspondence_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--correspondence",
+        metavar="FILE|search",
+        help="a correspondence file (from `match`, `lod` or the API; collapses and surface "
+        "points allowed), or 'search' for the exact search (EGI metric); default: vertex i "
+        "of A is vertex i of B",
+    )
+
+
+def _pair(args: argparse.Namespace) -> tuple[Mesh, Mesh, Correspondence | None]:
+    """A and B as --correspondence says: a one-to-one pair on one connectivity, or the
+    general correspondence (collapses, surface points) to morph under."""
+    a = _load(args.a, args)
+    b = _load(args.b, args)
+    if args.correspondence == "search":
+        from .correspondence import match
+
+        return a, match(a, b).relabelled_b(), None
+    if args.correspondence:
+        from .correspondence import Correspondence
+        from .errors import CorrespondenceError
+
+        correspondence = Correspondence.load(args.correspondence, a, b)
+        try:
+            a, b = correspondence.one_to_one_pair()
+        except CorrespondenceError:
+            return a, b, correspondence  # collapses or surface points
+    return a, b, None
 
 
 def _methods(text: str) -> list[str]:
@@ -452,12 +463,13 @@ def _compare(args: argparse.Namespace) -> int:
         raise UsageError(f"--frames must be at least 2, got {args.frames}")
     methods = _methods(args.methods)
     with _progress(args.quiet) as progress:
-        a, b = _load(args.a, args), _load(args.b, args)
+        a, b, general = _pair(args)
         compare(
             a,
             b,
             methods,
             Path(args.output),
+            correspondence=general,
             frames=args.frames,
             progress=progress,
             title=f"{Path(args.a).name} → {Path(args.b).name}",

@@ -89,18 +89,23 @@ class Morph:
         self._plan = _core.CorePlan(a._core, b._core, method, refine, normals)
 
     @classmethod
-    def general(cls, correspondence: Correspondence, *, method: str = DEFAULT_METHOD) -> Morph:
+    def general(
+        cls, correspondence: Correspondence, *, method: str = DEFAULT_METHOD, refine: int = 0
+    ) -> Morph:
         """A morph under a general correspondence (thesis ch. 6.5): from the super-graph's
         node values on A (M_A) to those on B (M_B), on the super-graph's connectivity, with
-        the normals of faces that collapse on one side approximated from the other. So far
-        ``linear`` and ``intrinsic`` (triangle super-graphs, no refinement); other methods
-        raise :class:`MethodNotApplicableError`. t = 0 gives M_A and t = 1 gives M_B
-        exactly (collapsed elements at their collapsed positions)."""
+        the normals and angles of elements that collapse on one side approximated from the
+        other. Methods: ``linear``, ``two-phase``, ``two-phase-frames`` and ``intrinsic``
+        (triangle super-graphs; ``refine`` Gauss–Newton steps); the others raise
+        :class:`MethodNotApplicableError`. t = 0 gives M_A and t = 1 gives M_B exactly
+        (collapsed elements at their collapsed positions)."""
         if method not in METHODS:
             raise ValueError(f"unknown method '{method}': choose one of {', '.join(METHODS)}")
+        if refine < 0:
+            raise ValueError(f"refine must be at least 0, got {refine}")
         morph = cls.__new__(cls)
-        morph.method, morph.split_faces, morph.refine, morph.normals = method, 0, 0, "frames"
-        morph._plan = _core.CorePlan.general(correspondence._core, method)
+        morph.method, morph.split_faces, morph.refine, morph.normals = method, 0, refine, "frames"
+        morph._plan = _core.CorePlan.general(correspondence._core, method, refine)
         start, end = morph._plan.ends()
         morph.a = Mesh(start, name=correspondence.a.name)
         morph.b = Mesh(end, name=correspondence.b.name)

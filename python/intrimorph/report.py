@@ -14,7 +14,7 @@ import math
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -23,6 +23,9 @@ from .errors import MethodNotApplicableError, MethodSkippedWarning
 from .export import atomic_directory, jsonable
 from .mesh import Mesh
 from .morph import Morph, NormalsForm, frame_times
+
+if TYPE_CHECKING:
+    from .correspondence import Correspondence
 
 Progress = Callable[[str, int, int], None]
 
@@ -74,10 +77,13 @@ def compare(
     up: str = "y",
     refine: int = 0,
     normals: NormalsForm = "frames",
+    correspondence: Correspondence | None = None,
 ) -> dict[str, Any]:
     """Runs every method on the same t samples and writes, atomically, ``metrics.json``,
     ``metrics.csv``, ``plot_<metric>.png`` for each metric, ``strip_<method>.png``,
-    ``comparison.png`` (one row per method) and ``index.html``. Returns the document."""
+    ``comparison.png`` (one row per method) and ``index.html``. Returns the document.
+    With ``correspondence`` (a general one between ``a`` and ``b``) the methods morph
+    under it (:meth:`Morph.general`); those that do not apply there are left out."""
     from .render import render_strip
 
     times = frame_times(frames)
@@ -88,7 +94,10 @@ def compare(
     skipped: dict[str, str] = {}
     for k, method in enumerate(methods):
         try:
-            plan = Morph(a, b, method=method, refine=refine, normals=normals)
+            if correspondence is None:
+                plan = Morph(a, b, method=method, refine=refine, normals=normals)
+            else:
+                plan = Morph.general(correspondence, method=method, refine=refine)
         except MethodNotApplicableError as error:
             if len(methods) == 1:
                 raise

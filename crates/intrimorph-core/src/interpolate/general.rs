@@ -9,14 +9,25 @@
 //! and 1 the plans return M_A and M_B themselves. A dihedral angle about an
 //! edge that collapses to a point is taken from the other side.
 //!
-//! Supported: `linear` and `intrinsic` (without refinement) on triangle
-//! super-graphs — `intrinsic` shapes triangles from their lerped lengths, so
-//! nothing else is needed from a collapsed side.
+//! Interior angles at a corner whose edge collapses to a point are undefined
+//! too: the face's angle sum `(n − 2)π` less its defined angles is shared
+//! among them in proportion to the other side's angles there, so every face
+//! keeps its angle sum (a corner of a face flattened onto a segment is 0 or
+//! π, by the direction of its edges). With these, `two-phase` and
+//! `two-phase-frames` run unchanged; their start edge is one that is defined
+//! on both sides.
+//!
+//! Supported: `linear`, `two-phase`, `two-phase-frames`, and `intrinsic`
+//! (with refinement) on triangle super-graphs — `intrinsic` shapes triangles
+//! from their lerped lengths, so it needs nothing from a collapsed side.
 
-use super::{Interpolator, IntrinsicPlan, LinearPlan, Method, MorphPair, PlanOptions};
+use super::{
+    Interpolator, IntrinsicPlan, LinearPlan, Method, MorphPair, PlanOptions, TwoPhaseForm,
+    TwoPhasePlan,
+};
 use crate::correspondence::{Correspondence, Side};
-use crate::geometry::newell_vector;
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
+use crate::geometry::{halfedge_vector, interior_angles, newell_vector};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, Mesh, MeshError};
 use std::sync::Arc;
 
@@ -38,11 +49,12 @@ pub fn plan_general(
         reason: format!("under a general correspondence {reason}"),
     };
     match method {
-        Method::Linear | Method::Intrinsic => {}
-        _ => return Err(not_yet("only linear and intrinsic are available so far")),
-    }
-    if options.refine > 0 {
-        return Err(not_yet("refinement is not available yet"));
+        Method::Linear | Method::Intrinsic | Method::TwoPhase | Method::TwoPhaseFrames => {}
+        _ => {
+            return Err(not_yet(
+                "only linear, two-phase, two-phase-frames and intrinsic are available",
+            ))
+        }
     }
     let m = correspondence.super_graph().clone();
     if method == Method::Intrinsic
@@ -55,7 +67,9 @@ pub fn plan_general(
     let pair = general_pair(correspondence, a, b, method)?;
     let plan: Box<dyn Interpolator> = match method {
         Method::Linear => Box::new(LinearPlan::new(&pair)),
-        _ => Box::new(IntrinsicPlan::new(&pair, 0)),
+        Method::TwoPhase => Box::new(TwoPhasePlan::new(&pair, TwoPhaseForm::Thesis)),
+        Method::TwoPhaseFrames => Box::new(TwoPhasePlan::new(&pair, TwoPhaseForm::Frames)),
+        _ => Box::new(IntrinsicPlan::new(&pair, options.refine)),
     };
     Ok((plan, pair))
 }
@@ -149,10 +163,88 @@ fn approximated_pair(
             .collect()
     };
     let (ba, bb) = (bends(&xa, &na, (&xb, &nb)), bends(&xb, &nb, (&xa, &na)));
+    let corners_a = Corners::measure(c, &xa, &na, &ca);
+    let corners_b = Corners::measure(c, &xb, &nb, &cb);
+    let (aa, ab) = (
+        corners_a.completed(c, &corners_b),
+        corners_b.completed(c, &corners_a),
+    );
     Ok((
-        Mesh::collapsed(c.clone(), xa, na, ba),
-        Mesh::collapsed(c.clone(), xb, nb, bb),
+        Mesh::collapsed(c.clone(), xa, na, ba, aa),
+        Mesh::collapsed(c.clone(), xb, nb, bb, ab),
     ))
+}
+
+/// One side's interior angles (by corner half-edge), with the corners
+/// whose edges collapse to a point marked undefined.
+struct Corners {
+    angle: Vec<f64>,
+    undefined: Vec<bool>,
+}
+
+impl Corners {
+    fn measure(c: &Connectivity, x: &[Vec3], normals: &[Vec3], collapsed: &[bool]) -> Corners {
+        let mut angle = vec![0.0; c.halfedge_count()];
+        interior_angles(c, x, normals, &mut angle);
+        let lengths: Vec<f64> = (0..c.halfedge_count())
+            .map(|h| norm(halfedge_vector(c, x, HalfedgeId::new(h))))
+            .collect();
+        let tiny = COLLAPSED * lengths.iter().sum::<f64>() / lengths.len().max(1) as f64;
+        let mut undefined = vec![false; c.halfedge_count()];
+        for h in 0..c.halfedge_count() {
+            let corner = HalfedgeId::new(h);
+            let previous = c.prev(corner);
+            undefined[h] = lengths[h] <= tiny || lengths[previous.index()] <= tiny;
+            if collapsed[c.face(corner).index()] && !undefined[h] {
+                // Flattened onto a segment: the edges point the same way (0) or apart (π).
+                let along = dot(
+                    halfedge_vector(c, x, corner),
+                    halfedge_vector(c, x, previous),
+                );
+                angle[h] = if along > 0.0 {
+                    std::f64::consts::PI
+                } else {
+                    0.0
+                };
+            }
+        }
+        Corners { angle, undefined }
+    }
+
+    /// The angles with the undefined ones filled from `other`, keeping
+    /// every face's angle sum.
+    fn completed(&self, c: &Connectivity, other: &Corners) -> Vec<f64> {
+        let mut angle = self.angle.clone();
+        for f in 0..c.face_count() {
+            let range = c.face_range(FaceId::new(f));
+            let missing: Vec<usize> = range.clone().filter(|&h| self.undefined[h]).collect();
+            if missing.is_empty() {
+                continue;
+            }
+            let defined: f64 = range
+                .clone()
+                .filter(|&h| !self.undefined[h])
+                .map(|h| self.angle[h])
+                .sum();
+            let remainder = (range.len() as f64 - 2.0) * std::f64::consts::PI - defined;
+            let share = |h: usize| {
+                if other.undefined[h] {
+                    0.0
+                } else {
+                    other.angle[h]
+                }
+            };
+            let total: f64 = missing.iter().map(|&h| share(h)).sum();
+            for &h in &missing {
+                angle[h] = if total > 0.0 {
+                    remainder * share(h) / total
+                } else {
+                    remainder / missing.len() as f64
+                };
+            }
+        }
+        angle
+    }
 }
 
 /// Fills the normals of this side's collapsed faces (thesis §6.5.2), breadth

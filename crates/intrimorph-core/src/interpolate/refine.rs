@@ -102,6 +102,10 @@ impl Refinement {
             };
         let t = &*triangulated;
         let (pa, pb) = (pair.a.positions(), pair.b.positions());
+        // On the pair's own triangles the ends' dihedral angles are the
+        // pair's: under a general correspondence those of collapsed faces
+        // are approximated (DESIGN.md §4.5), not measured from a sliver.
+        let own = Arc::ptr_eq(&triangulated, c);
         let mut ends = Vec::with_capacity(t.edge_count());
         let (mut length_a, mut length_delta) = (Vec::new(), Vec::new());
         let (mut bend_a, mut bend_delta) = (Vec::new(), Vec::new());
@@ -114,10 +118,15 @@ impl Refinement {
                 let [u, v, p, q] = ids.map(|i| x[i as usize]);
                 dihedral_angle_with_gradient(u, v, p, q).0
             };
+            let (start, end) = if own {
+                (pair.a.dihedral_angles()[e], pair.b.dihedral_angles()[e])
+            } else {
+                (bend(pa), bend(pb))
+            };
             length_a.push(length(pa));
             length_delta.push(length(pb) - length(pa));
-            bend_a.push(bend(pa));
-            bend_delta.push(angle_difference(bend(pa), bend(pb)));
+            bend_a.push(start);
+            bend_delta.push(angle_difference(start, end));
             ends.push(ids);
         }
         let slot = {

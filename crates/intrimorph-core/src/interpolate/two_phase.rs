@@ -359,7 +359,7 @@ impl TwoPhasePlan {
         let connectivity = pair.connectivity().clone();
         let c = &*connectivity;
         let parameters = PairParameters::new(&pair.a, &pair.b);
-        let start = start_halfedge(c, &parameters);
+        let start = start_halfedge(c, pair, &parameters);
         let first = |mesh: &crate::mesh::Mesh| -> Matrix3 {
             let n = mesh.face_normals()[c.face(start).index()];
             let e = mesh.outface_normals()[start.index()];
@@ -969,8 +969,24 @@ fn frame_vertex_steps(
 
 /// The start edge (thesis §5.2.1): maximal `min(l^A, l^B)`, ties (within
 /// 1e-9 rad) to the lowest edge index; its half-edge from the smaller vertex.
-fn start_halfedge(c: &Connectivity, p: &PairParameters) -> HalfedgeId {
-    let score = |e: usize| p.a.dihedral_angle[e].min(p.b.dihedral_angle[e]);
+/// Only edges defined on both sides compete — of positive length, between
+/// faces that are not degenerate against it — which every edge of a valid
+/// mesh is; under a general correspondence the first frame must not be an
+/// approximated one.
+fn start_halfedge(c: &Connectivity, pair: &MorphPair, p: &PairParameters) -> HalfedgeId {
+    let defined = |mesh: &crate::mesh::Mesh, e: usize| {
+        let h = c.edge_halfedge(EdgeId::new(e));
+        let (areas, length) = (mesh.face_areas(), mesh.edge_lengths()[e]);
+        let least = crate::mesh::DEGENERATE_RELATIVE_AREA * length * length;
+        length > 0.0 && areas[c.face(h).index()] > least && areas[c.face(c.twin(h)).index()] > least
+    };
+    let score = |e: usize| {
+        if defined(&pair.a, e) && defined(&pair.b, e) {
+            p.a.dihedral_angle[e].min(p.b.dihedral_angle[e])
+        } else {
+            f64::NEG_INFINITY
+        }
+    };
     let best = (0..c.edge_count())
         .map(score)
         .fold(f64::NEG_INFINITY, f64::max);

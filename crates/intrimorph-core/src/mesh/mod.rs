@@ -112,18 +112,20 @@ impl Mesh {
     }
 
     /// A super-graph's node values (M_A or M_B of a general correspondence):
-    /// faces may be collapsed, so their normals and the dihedral angles at
-    /// them are given, approximated from the other side (thesis §6.5.2);
-    /// everything else is measured as usual.
+    /// faces may be collapsed, so their normals, the dihedral angles at them
+    /// and the interior angles are given, approximated from the other side
+    /// (thesis §6.5.2); everything else is measured as usual.
     pub(crate) fn collapsed(
         connectivity: Arc<Connectivity>,
         positions: Vec<Vec3>,
         face_normals: Vec<Vec3>,
         dihedral_angles: Vec<f64>,
+        interior_angles: Vec<f64>,
     ) -> Mesh {
         let mesh = Mesh::unchecked(connectivity, positions);
         let _ = mesh.face_normals.set(face_normals);
         let _ = mesh.dihedral_angles.set(dihedral_angles);
+        let _ = mesh.interior_angles.set(interior_angles);
         mesh
     }
 
