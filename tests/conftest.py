@@ -48,6 +48,25 @@ OCTAHEDRON_FACES = [
 ]
 
 
+ARTIFACTS = REPO / "test-artifacts"
+
+
+def chromium_or_skip() -> str:
+    """The Chromium the browser tests drive; CI must have one (``.ci/run`` installs
+    Debian's), elsewhere the test is skipped."""
+    import pytest
+
+    from intrimorph.viewer import chromium_path
+
+    found = chromium_path()
+    if found is None:
+        if os.environ.get("CI"):
+            pytest.fail("CI must install Debian's chromium (see .ci/run)")
+        pytest.skip("chromium is not installed")
+    pytest.importorskip("playwright.sync_api")
+    return found
+
+
 def write_obj(path: Path, positions: np.ndarray, faces: list[list[int]]) -> Path:
     lines = [f"v {p[0]!r} {p[1]!r} {p[2]!r}" for p in np.asarray(positions, dtype=float).tolist()]
     lines += ["f " + " ".join(str(i + 1) for i in face) for face in faces]

@@ -4,8 +4,6 @@
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import subprocess
 import sys
 import warnings
@@ -17,15 +15,14 @@ import pytest
 import intrimorph as im
 
 from conftest import (
+    ARTIFACTS,
     CUBE_FACES,
     CUBE_POSITIONS,
     OCTAHEDRON_FACES,
     OCTAHEDRON_POSITIONS,
-    REPO,
+    chromium_or_skip,
     data_file,
 )
-
-ARTIFACTS = REPO / "test-artifacts"
 
 
 def run(*args: str) -> subprocess.CompletedProcess[str]:
@@ -276,17 +273,12 @@ def test_compare_rejects_unknown_methods(tmp_path: Path) -> None:
     assert not (tmp_path / "x").exists()
 
 
-def chromium() -> str | None:
-    return shutil.which("chromium") or shutil.which("chromium-browser")
-
-
 def test_compare_page_renders_in_headless_chromium(tmp_path: Path) -> None:
-    browser_path = chromium()
-    if browser_path is None:
-        if os.environ.get("CI"):
-            pytest.fail("CI must install Debian's chromium (see .ci/run)")
-        pytest.skip("chromium is not installed")
-    playwright = pytest.importorskip("playwright.sync_api")
+    from playwright.sync_api import sync_playwright
+
+    from intrimorph.viewer import CHROMIUM_FLAGS
+
+    browser_path = chromium_or_skip()
     example = im.load_example("figure")
     from intrimorph.report import compare
 
@@ -294,20 +286,8 @@ def test_compare_page_renders_in_headless_chromium(tmp_path: Path) -> None:
     methods = [m for m in im.METHODS if not m.startswith("fag-")]  # flat sides: they do not apply
     compare(example.a, example.b, methods, out, frames=5, up="z")
     ARTIFACTS.mkdir(exist_ok=True)
-    with playwright.sync_playwright() as p:
-        browser = p.chromium.launch(
-            executable_path=browser_path,
-            args=[
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--disable-quic",
-                "--no-first-run",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
-            ],
-        )
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=browser_path, args=CHROMIUM_FLAGS)
         page = browser.new_page(viewport={"width": 1200, "height": 900})
         errors: list[str] = []
         page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)

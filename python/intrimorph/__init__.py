@@ -27,12 +27,15 @@ from .errors import (
     NonPlanarWarning,
     OrientationWarning,
     TriangulationWarning,
+    VideoError,
+    ViewerNotBuiltError,
 )
 from .examples import EXAMPLES, Example, load_example
 from .export import write_glb, write_metrics, write_morph
 from .io import load, load_poses, save
 from .mesh import PLANARITY_TOLERANCE, Mesh
 from .morph import DEFAULT_METHOD, METHODS, Morph, frame_times, morph
+from .viewer import write_video, write_viewer
 
 __version__ = "0.1.0"
 
@@ -58,6 +61,8 @@ __all__ = [
     "NonPlanarWarning",
     "OrientationWarning",
     "TriangulationWarning",
+    "VideoError",
+    "ViewerNotBuiltError",
     "frame_times",
     "load",
     "load_example",
@@ -70,4 +75,6 @@ __all__ = [
     "write_glb",
     "write_metrics",
     "write_morph",
+    "write_video",
+    "write_viewer",
 ]

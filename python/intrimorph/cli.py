@@ -92,6 +92,20 @@ def _parser() -> argparse.ArgumentParser:
             "(default) or the thesis's rule",
         )
 
+    def video_options(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "--video",
+            metavar="FILE",
+            help="also write a video (.mp4 or .gif), rendered by the viewer in headless Chromium",
+        )
+        p.add_argument(
+            "--size",
+            type=_size,
+            default=(640, 480),
+            metavar="WxH",
+            help="video size in pixels, all panes together (default 640x480)",
+        )
+
     info = commands.add_parser("info", help="counts, face sizes, genus, volume, bounding box")
     info.add_argument("mesh", metavar="MESH", help="mesh file (FILE#K: pose K of a glTF)")
     reading_options(info)
@@ -147,6 +161,10 @@ def _parser() -> argparse.ArgumentParser:
     method_options(morph)
     correspondence_option(morph)
     morph.add_argument("--strip", action="store_true", help="also write strip.png")
+    morph.add_argument(
+        "--html", action="store_true", help="also write morph.html, the interactive viewer"
+    )
+    video_options(morph)
     morph.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     reading_options(morph)
     morph.set_defaults(run=_morph)
@@ -174,6 +192,29 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("-q", "--quiet", action="store_true")
     reading_options(compare)
     compare.set_defaults(run=_compare)
+
+    view = commands.add_parser(
+        "view", help="one self-contained HTML page to watch the morph, methods side by side"
+    )
+    view.add_argument("a", metavar="A")
+    view.add_argument("b", metavar="B")
+    view.add_argument("-o", "--output", required=True, metavar="FILE.html")
+    view.add_argument(
+        "--methods",
+        default=f"{DEFAULT_METHOD},linear",
+        help=f"comma-separated, one pane each (default {DEFAULT_METHOD},linear)",
+    )
+    view.add_argument("--frames", type=int, default=30, metavar="N")
+    view.add_argument("--fps", type=float, default=10.0, help="play and video frame rate")
+    view.add_argument(
+        "--up", choices=("y", "z"), default="y", help="the axis shown upwards (default y)"
+    )
+    method_options(view)
+    correspondence_option(view)
+    video_options(view)
+    view.add_argument("-q", "--quiet", action="store_true")
+    reading_options(view)
+    view.set_defaults(run=_view)
 
     check = commands.add_parser(
         "check", help="identity, translation and rotation invariance errors of a method"
@@ -247,6 +288,9 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--frames", type=int, default=11, metavar="N")
     demo.add_argument(
         "--method", choices=METHODS, default=None, help="only this method (default: every method)"
+    )
+    demo.add_argument(
+        "--no-video", action="store_true", help="viewer pages only, no MP4 per example"
     )
     demo.add_argument("-q", "--quiet", action="store_true")
     demo.set_defaults(run=_demo)
@@ -333,6 +377,10 @@ def _morph(args: argparse.Namespace) -> int:
     if args.frames < 2:
         raise UsageError(f"--frames must be at least 2, got {args.frames}")
     output = Path(args.output)
+    if args.video:
+        from .viewer import video_suffix
+
+        video_suffix(Path(args.video))
     with _progress(args.quiet) as progress:
         a, b, general = _pair(args)
         if general is not None:
@@ -348,6 +396,7 @@ def _morph(args: argparse.Namespace) -> int:
                 normals=args.normals,
             )
         progress("plan", 1, 1)
+        title = f"{args.method}: {Path(args.a).name} → {Path(args.b).name}"
         write_morph(
             plan,
             output,
@@ -355,10 +404,60 @@ def _morph(args: argparse.Namespace) -> int:
             strip=args.strip,
             frames_per_second=args.fps,
             progress=progress,
-            title=f"{args.method}: {Path(args.a).name} → {Path(args.b).name}",
+            title=title,
+            html=args.html,
         )
+        if args.video:
+            from .viewer import write_video
+
+            write_video(
+                args.video, [plan], args.frames, size=args.size,
+                frames_per_second=args.fps, title=title, progress=progress,
+            )  # fmt: skip
     if not args.quiet:
-        print(f"wrote {args.frames} frames, morph.glb and metrics.json to {output}")
+        extra = ", morph.html" if args.html else ""
+        video = f" and {args.video}" if args.video else ""
+        print(f"wrote {args.frames} frames, morph.glb{extra} and metrics.json to {output}{video}")
+    return 0
+
+
+def _size(text: str) -> tuple[int, int]:
+    width, _, height = text.lower().partition("x")
+    if not (width.isdigit() and height.isdigit()) or min(int(width), int(height)) < 16:
+        raise argparse.ArgumentTypeError(f"a size is WIDTHxHEIGHT of at least 16, got {text!r}")
+    return int(width), int(height)
+
+
+def _view(args: argparse.Namespace) -> int:
+    from .viewer import video_suffix, write_video, write_viewer
+
+    if args.frames < 2:
+        raise UsageError(f"--frames must be at least 2, got {args.frames}")
+    methods = _methods(args.methods)
+    if args.video:
+        video_suffix(Path(args.video))
+    with _progress(args.quiet) as progress:
+        a, b, general = _pair(args)
+        plans = []
+        for method in methods:
+            if general is None:
+                plans.append(Morph(a, b, method=method, refine=args.refine, normals=args.normals))
+            else:
+                plans.append(Morph.general(general, method=method, refine=args.refine))
+        progress("plan", 1, 1)
+        title = f"{Path(args.a).name} → {Path(args.b).name}"
+        write_viewer(
+            args.output, plans, args.frames, title=title, up=args.up,
+            frames_per_second=args.fps, progress=progress,
+        )  # fmt: skip
+        if args.video:
+            write_video(
+                args.video, plans, args.frames, size=args.size, up=args.up,
+                frames_per_second=args.fps, title=title, progress=progress,
+            )  # fmt: skip
+    if not args.quiet:
+        video = f" and {args.video}" if args.video else ""
+        print(f"wrote the viewer of {', '.join(methods)} to {args.output}{video}")
     return 0
 
 
@@ -598,7 +697,46 @@ def _demo_example(
             rows=shown,
             title=title,
         )
+        _demo_viewer(name, title, [plan_for(m) for m in shown], root, args, progress)
     progress(f"example {name}", 1, 1)
+
+
+def _demo_viewer(
+    name: str,
+    title: str,
+    plans: Sequence[Morph],
+    root: Path,
+    args: argparse.Namespace,
+    progress: Progress,
+) -> None:
+    """The example's viewer page and, where a Chromium is found, its video: every method
+    side by side."""
+    from .errors import IntrimorphError, ViewerNotBuiltError
+    from .viewer import write_video, write_viewer
+
+    try:
+        write_viewer(root / name / "viewer.html", plans, args.frames, title=title, up="z")
+    except ViewerNotBuiltError as error:
+        _say_once(args, f"viewer pages left out: {error}")
+        return
+    if getattr(args, "no_video", False):
+        return
+    size = (min(1680, 240 * len(plans)), 260)
+    try:
+        write_video(
+            root / name / "morph.mp4", plans, args.frames, size=size, up="z", title=title,
+            progress=progress,
+        )  # fmt: skip
+    except IntrimorphError as error:
+        _say_once(args, f"videos left out: {error}")
+        args.no_video = True
+
+
+def _say_once(args: argparse.Namespace, message: str) -> None:
+    said: set[str] = args.__dict__.setdefault("said", set())
+    if message not in said and not args.quiet:
+        print(f"intrimorph demo: {message}", file=sys.stderr)
+    said.add(message)
 
 
 # ---- terminal helpers ------------------------------------------------------------------

@@ -118,6 +118,16 @@ class MethodNotApplicableError(IntrimorphError):
     The message names the element and a method that does apply."""
 
 
+class ViewerNotBuiltError(IntrimorphError):
+    """This installation has no HTML viewer bundle (a source install without Node.js);
+    the message says how to build it."""
+
+
+class VideoError(IntrimorphError):
+    """A video cannot be made here: no Chromium, a missing optional dependency, an
+    unknown container or a failing encoder."""
+
+
 class IntrimorphWarning(UserWarning):
     """Base class of intrimorph's warnings: something was changed or noticed, not rejected."""
 

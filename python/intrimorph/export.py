@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .io import atomic_path, write_raw
+from .io import atomic_path, give_default_mode, write_raw
 from .mesh import Mesh
 from .morph import Morph
 
@@ -35,6 +35,7 @@ def atomic_directory(path: Path) -> Iterator[Path]:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{path.name}-", dir=path.parent))
+    give_default_mode(staging)
     try:
         yield staging
     except BaseException:
@@ -247,13 +248,14 @@ def write_morph(
     progress: Progress | None = None,
     extra_metrics: dict[str, Any] | None = None,
     up: str = "y",
+    html: bool = False,
 ) -> dict[str, Any]:
     """Writes a morph's outputs into ``directory``, atomically.
 
     ``frame_0000.obj`` … ``frame_{N-1}.obj`` at t = k / (N − 1), ``morph.glb`` (one morph
-    target per frame and an animation stepping through them), ``metrics.json``, and with
-    ``strip`` a ``strip.png`` of six in-betweens (``up``: the axis drawn upwards).
-    Returns the metrics document.
+    target per frame and an animation stepping through them), ``metrics.json``, with
+    ``strip`` a ``strip.png`` of six in-betweens (``up``: the axis drawn upwards), and
+    with ``html`` the viewer page ``morph.html``. Returns the metrics document.
     """
     from .morph import frame_times
 
@@ -301,4 +303,11 @@ def write_morph(
             )
             if progress:
                 progress("strip", 1, 1)
+        if html:
+            from .viewer import write_viewer
+
+            write_viewer(
+                staging / "morph.html", [morph_plan], frames, title=title or morph_plan.method,
+                up=up, frames_per_second=frames_per_second, positions=[positions],
+            )  # fmt: skip
     return document

@@ -136,6 +136,14 @@ def write_raw(path: Path, positions: FloatArray, offsets: IndexArray, indices: I
             _write_meshio(temporary, suffix, positions, offsets, indices)
 
 
+def give_default_mode(path: Path) -> None:
+    """mkstemp and mkdtemp make private files (0600) and folders (0700); an output gets
+    the mode any new file or folder would (the umask's)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(path, (0o777 if path.is_dir() else 0o666) & ~mask)
+
+
 @contextmanager
 def atomic_path(path: Path) -> Iterator[Path]:
     """Yields a temporary path next to ``path``; renames it to ``path`` on success and
@@ -144,6 +152,7 @@ def atomic_path(path: Path) -> Iterator[Path]:
     handle, name = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=path.suffix, dir=path.parent)
     os.close(handle)
     temporary = Path(name)
+    give_default_mode(temporary)
     try:
         yield temporary
         os.replace(temporary, path)

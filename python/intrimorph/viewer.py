@@ -1,0 +1,354 @@
+"""The interactive morph viewer and video export.
+
+:func:`write_viewer` writes one self-contained HTML file: the bundled viewer (three.js,
+built from the ``viewer/`` sub-project into ``intrimorph/_viewer/viewer.js``) and the
+morph's data, so that it opens from disk with no network. One WebGL pane per method on
+one orbit camera, a time slider with play/pause, the frame's metrics and a plot of each
+metric against t.
+
+The data is compact: one triangle index array (uint32), and per method its positions
+quantised to uint16 per coordinate over the bounding box of every frame of every method
+(a step of 1/65535 of the box, far below a pixel), base64-encoded in script tags. Only
+positions change between frames.
+
+:func:`write_video` renders the same page offscreen in headless Chromium (through
+Playwright, which drives a Chromium that is already installed: Debian's ``chromium``, or
+the one named by ``INTRIMORPH_CHROMIUM``) and encodes the frames with imageio (MP4
+through imageio-ffmpeg's ffmpeg, GIF through Pillow): the video looks exactly like the
+page.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import os
+import shutil
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import VideoError, ViewerNotBuiltError
+from .export import Progress, jsonable
+from .io import atomic_path
+
+if TYPE_CHECKING:
+    from .morph import Morph
+
+#: The metrics each frame shows (and the page plots), in this order.
+SHOWN_METRICS = ("volume_ratio", "mean_edge_error", "self_intersections")
+
+_BUILD_HINT = (
+    "build it with Node.js: `npm ci && npm run build` in the viewer/ folder of the source "
+    "tree, then reinstall (`pip install .`)"
+)
+
+#: How Chromium runs headless here: software WebGL (SwiftShader), no background traffic.
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--use-angle=swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+def viewer_bundle() -> str:
+    """The bundled viewer's JavaScript; :class:`ViewerNotBuiltError` when it was not built."""
+    asset = resources.files("intrimorph").joinpath("_viewer").joinpath("viewer.js")
+    if not asset.is_file():
+        raise ViewerNotBuiltError(
+            f"the HTML viewer is not built in this installation: {_BUILD_HINT}"
+        )
+    return asset.read_text(encoding="utf-8")
+
+
+def render_triangles(morph: Morph) -> npt.NDArray[np.uint32]:
+    """(T, 3) uint32: the morph's faces split into triangles for drawing (polygons by the
+    engine's triangulation of A; the split is for display only)."""
+    mesh = morph.a
+    if bool((mesh.face_sizes == 3).all()):
+        triangles = mesh.face_vertices
+    else:
+        _, triangles, _ = mesh._core.triangulate(np.ones(mesh.face_count, dtype=bool))
+    return np.ascontiguousarray(np.asarray(triangles).reshape(-1, 3), dtype=np.uint32)
+
+
+def quantisation_box(frames: Sequence[npt.NDArray[np.float64]]) -> tuple[np.ndarray, np.ndarray]:
+    """The origin and (3,) step of the uint16 grid over every position of ``frames``."""
+    lo = np.min([f.reshape(-1, 3).min(axis=0) for f in frames], axis=0)
+    hi = np.max([f.reshape(-1, 3).max(axis=0) for f in frames], axis=0)
+    extent = np.maximum(hi - lo, 1e-12 * max(1.0, float(np.abs(hi).max())))
+    return lo, extent / 65535.0
+
+
+def quantise(
+    positions: npt.NDArray[np.float64], origin: np.ndarray, step: np.ndarray
+) -> npt.NDArray[np.uint16]:
+    """(N, V, 3) positions as uint16 on the grid ``origin + step · k``."""
+    grid = np.rint((positions - origin) / step)
+    quantised: npt.NDArray[np.uint16] = np.clip(grid, 0, 65535).astype("<u2")
+    return quantised
+
+
+def viewer_document(
+    morphs: Sequence[Morph],
+    times: npt.NDArray[np.float64],
+    *,
+    title: str,
+    up: str = "y",
+    frames_per_second: float = 10.0,
+    progress: Progress | None = None,
+    positions: Sequence[npt.NDArray[np.float64]] | None = None,
+) -> tuple[dict[str, Any], dict[str, bytes]]:
+    """The page's metadata and binary blobs for ``morphs`` (one per method, all on the
+    same connectivity) at ``times``; ``positions``: their (N, V, 3) frames when already
+    evaluated."""
+    if not morphs:
+        raise ValueError("the viewer needs at least one morph")
+    if up not in ("y", "z"):
+        raise ValueError(f"up must be 'y' or 'z', got {up!r}")
+    if positions is None:
+        positions = [morph.frames(times) for morph in morphs]
+    metrics = []
+    for k, (morph, frames) in enumerate(zip(morphs, positions, strict=True)):
+        rows = morph.metrics(times, frames, self_intersections=True)
+        metrics.append([{key: row.get(key) for key in ("t", *SHOWN_METRICS)} for row in rows])
+        if progress:
+            progress("methods", k + 1, len(morphs))
+    origin, step = quantisation_box(positions)
+    blobs = {"triangles": render_triangles(morphs[0]).tobytes()}
+    methods = []
+    for morph, frames, rows in zip(morphs, positions, metrics, strict=True):
+        name = f"positions-{morph.method}"
+        blobs[name] = quantise(frames, origin, step).tobytes()
+        methods.append({"name": morph.method, "positions": name, "metrics": rows})
+    meta = {
+        "format": "intrimorph-viewer",
+        "version": 1,
+        "title": title,
+        "up": up,
+        "times": [float(t) for t in times],
+        "vertex_count": morphs[0].a.vertex_count,
+        "frames_per_second": frames_per_second,
+        "box": {"origin": origin.tolist(), "step": step.tolist()},
+        "methods": methods,
+    }
+    return meta, blobs
+
+
+def page_html(meta: dict[str, Any], blobs: dict[str, bytes], bundle: str) -> str:
+    """The self-contained page."""
+    # "</" must not appear inside a script element; JSON allows escaping the slash.
+    meta_json = json.dumps(jsonable(meta), allow_nan=False).replace("</", "<\\/")
+    blob_tags = "\n".join(
+        f'<script class="intrimorph-blob" data-name="{html.escape(name)}" '
+        f'type="application/octet-stream">{base64.b64encode(data).decode("ascii")}</script>'
+        for name, data in blobs.items()
+    )
+    return f"""<!doctype html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>{html.escape(meta["title"])}</title>
+<style>
+body {{ font-family: system-ui, sans-serif; margin: 12px; color: #222; background: #fafafa; }}
+h1 {{ font-size: 1.1rem; margin: 0 0 8px; }}
+#panes {{ display: flex; gap: 8px; width: 100%; }}
+.pane {{ position: relative; background: #fff; border: 1px solid #ddd; }}
+.pane canvas {{ display: block; }}
+.pane-label {{ position: absolute; left: 6px; top: 4px; font-weight: 600; font-size: 0.85rem;
+  pointer-events: none; }}
+#controls {{ display: flex; align-items: center; gap: 10px; margin: 10px 0; }}
+#time {{ flex: 1; }}
+#time-label {{ font-variant-numeric: tabular-nums; min-width: 15em; }}
+#frame-metrics {{ border-collapse: collapse; font-size: 0.85rem; margin-bottom: 10px; }}
+#frame-metrics td, #frame-metrics th {{ border: 1px solid #ddd; padding: 2px 8px;
+  text-align: right; font-variant-numeric: tabular-nums; }}
+#plots {{ display: flex; flex-wrap: wrap; gap: 12px; }}
+.plot {{ margin: 0; }} .plot figcaption {{ font-size: 0.8rem; }}
+.viewer-error {{ color: #b00; font-weight: 600; }}
+</style>
+<script id="intrimorph-meta" type="application/json">{meta_json}</script>
+{blob_tags}
+</head>
+<body>
+<div id="app"></div>
+<script>{bundle}</script>
+</body>
+</html>
+"""
+
+
+def write_viewer(
+    path: str | os.PathLike[str],
+    morphs: Sequence[Morph],
+    frames: int = 30,
+    *,
+    title: str | None = None,
+    up: str = "y",
+    frames_per_second: float = 10.0,
+    progress: Progress | None = None,
+    positions: Sequence[npt.NDArray[np.float64]] | None = None,
+) -> Path:
+    """Writes the viewer page for ``morphs`` (one per method, same connectivity) with
+    ``frames`` frames at t = k / (frames − 1), atomically. Returns the path.
+    ``positions``: the morphs' (frames, V, 3) frames when already evaluated."""
+    from .morph import frame_times
+
+    bundle = viewer_bundle()  # fail before any work when it is missing
+    times = frame_times(frames)
+    meta, blobs = viewer_document(
+        morphs,
+        times,
+        title=title or " vs ".join(m.method for m in morphs),
+        up=up,
+        frames_per_second=frames_per_second,
+        progress=progress,
+        positions=positions,
+    )
+    target = Path(path)
+    with atomic_path(target) as temporary:
+        temporary.write_text(page_html(meta, blobs, bundle), encoding="utf-8")
+    return target
+
+
+def chromium_path() -> str | None:
+    """The Chromium to drive: ``INTRIMORPH_CHROMIUM``, else the first of chromium,
+    chromium-browser, google-chrome on the PATH; None when there is none."""
+    named = os.environ.get("INTRIMORPH_CHROMIUM")
+    if named:
+        return named
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        found = shutil.which(name)
+        if found:
+            return found
+    return None
+
+
+@contextmanager
+def open_page(page_path: Path, size: tuple[int, int]) -> Iterator[Any]:
+    """A headless Chromium page showing the viewer page at ``page_path``, ready."""
+    try:
+        from playwright.sync_api import Error as PlaywrightError
+        from playwright.sync_api import sync_playwright
+    except ImportError as error:
+        raise VideoError(
+            "video export needs Playwright: pip install 'intrimorph[video]'"
+        ) from error
+    executable = chromium_path()
+    if executable is None:
+        raise VideoError(
+            "video export needs a Chromium: install Debian's chromium (apt-get install "
+            "chromium) or set INTRIMORPH_CHROMIUM to a Chromium or Chrome executable"
+        )
+    width, height = size
+    try:
+        with sync_playwright() as playwright:
+            browser = playwright.chromium.launch(executable_path=executable, args=CHROMIUM_FLAGS)
+            try:
+                page = browser.new_page(viewport={"width": width, "height": height})
+                page.goto(page_path.resolve().as_uri())
+                page.wait_for_function("document.body.dataset.ready !== undefined")
+                if page.evaluate("document.body.dataset.ready") != "1":
+                    raise VideoError(f"the viewer did not start: {page.inner_text('#app')}")
+                yield page
+            finally:
+                browser.close()
+    except PlaywrightError as error:
+        raise VideoError(f"headless Chromium failed: {error}") from error
+
+
+def render_frames(page_path: Path, size: tuple[int, int]) -> list[npt.NDArray[np.uint8]]:
+    """Every frame of the viewer page as an RGB image of the panes (H, W, 3) uint8."""
+    import io
+
+    from PIL import Image
+
+    images = []
+    with open_page(page_path, size) as page:
+        count = int(page.evaluate("window.intrimorphViewer.frameCount"))
+        # The panes alone, side by side: the video shows the shapes, not the controls.
+        page.add_style_tag(
+            content="h1, #controls, #frame-metrics, #plots { display: none !important; }"
+            " body { margin: 0; background: #fff; } .pane { border: none; }"
+        )
+        page.evaluate("document.body.classList.add('video-mode'); window.intrimorphViewer.layout()")
+        panes = page.locator("#panes")
+        for k in range(count):
+            page.evaluate(f"window.intrimorphViewer.setFrame({k})")
+            png = panes.screenshot(type="png")
+            images.append(np.asarray(Image.open(io.BytesIO(png)).convert("RGB")))
+    return images
+
+
+def video_suffix(path: Path) -> str:
+    """``.mp4`` or ``.gif``, from the name; :class:`VideoError` for anything else."""
+    suffix = path.suffix.lower()
+    if suffix not in (".mp4", ".gif"):
+        raise VideoError(f"{path}: a video is .mp4 or .gif, not {suffix or 'no extension'}")
+    return suffix
+
+
+def write_video(
+    path: str | os.PathLike[str],
+    morphs: Sequence[Morph],
+    frames: int = 30,
+    *,
+    size: tuple[int, int] = (640, 480),
+    frames_per_second: float = 10.0,
+    up: str = "y",
+    title: str | None = None,
+    progress: Progress | None = None,
+) -> Path:
+    """Writes an MP4 (``.mp4``) or GIF (``.gif``) of ``morphs`` side by side, ``frames``
+    frames at ``frames_per_second``, rendered by the viewer in headless Chromium in a
+    window of ``size`` (width, height) pixels; atomically. Returns the path."""
+    import tempfile
+
+    target = Path(path)
+    suffix = video_suffix(target)
+    try:
+        import imageio.v3 as iio
+    except ImportError as error:
+        raise VideoError("video export needs imageio: pip install 'intrimorph[video]'") from error
+    with tempfile.TemporaryDirectory(prefix="intrimorph-video-") as folder:
+        page = Path(folder) / "page.html"
+        write_viewer(
+            page, morphs, frames, title=title, up=up, frames_per_second=frames_per_second,
+            progress=progress,
+        )  # fmt: skip
+        images = render_frames(page, size)
+        if progress:
+            progress("render", len(images), len(images))
+        # Codecs want even sizes; the panes' box can be odd.
+        height, width = (d - d % 2 for d in images[0].shape[:2])
+        stack = np.stack([image[:height, :width] for image in images])
+        with atomic_path(target) as temporary:
+            if suffix == ".mp4":
+                try:
+                    iio.imwrite(
+                        temporary, stack, extension=".mp4", plugin="FFMPEG",
+                        fps=frames_per_second, codec="libx264", macro_block_size=1,
+                        ffmpeg_log_level="error",
+                    )  # fmt: skip
+                except (ImportError, RuntimeError) as error:
+                    raise VideoError(f"{target}: MP4 encoding failed: {error}") from error
+            else:
+                iio.imwrite(
+                    temporary, stack, extension=".gif", plugin="pillow",
+                    duration=1000.0 / frames_per_second, loop=0,
+                )  # fmt: skip
+    return target
