@@ -267,11 +267,21 @@ def test_demo_writes_every_example(tmp_path: Path) -> None:
             assert json.loads((folder / "metrics.json").read_text())["n_frames"] == 11
             png = (folder / "strip.png").read_bytes()
             assert png.startswith(b"\x89PNG")
-    for name in im.examples.GENERAL_EXAMPLES:  # general correspondences: linear, intrinsic
-        for method in ("linear", "intrinsic"):
+    for name in im.examples.GENERAL_EXAMPLES:  # general correspondences
+        for method in ("linear", "two-phase", "two-phase-frames", "intrinsic"):
             folder = tmp_path / "demo" / name / method
             assert len(list(folder.glob("frame_*.obj"))) == 11
         assert (tmp_path / "demo" / name / "comparison.png").read_bytes().startswith(b"\x89PNG")
+    # Every example also has its viewer page and, with a Chromium, its video.
+    from intrimorph.viewer import chromium_path
+
+    for name in [*im.EXAMPLES, *im.examples.GENERAL_EXAMPLES]:
+        page = (tmp_path / "demo" / name / "viewer.html").read_text()
+        assert 'id="intrimorph-meta"' in page
+        if chromium_path() is not None:
+            assert (tmp_path / "demo" / name / "morph.mp4").stat().st_size > 1000
+        else:
+            assert "videos left out" in result.stderr
 
 
 def test_examples_are_valid_pairs() -> None:
