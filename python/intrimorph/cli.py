@@ -21,7 +21,7 @@ from . import __version__
 from .errors import IntrimorphError, MeshFormatError, MethodNotApplicableError
 from .examples import EXAMPLES, GENERAL_EXAMPLES, load_example
 from .export import Progress, write_morph
-from .io import load, load_poses
+from .io import load_spec
 from .mesh import PLANARITY_TOLERANCE, Mesh
 from .morph import DEFAULT_METHOD, METHODS, Morph
 
@@ -216,6 +216,33 @@ def _parser() -> argparse.ArgumentParser:
     reading_options(view)
     view.set_defaults(run=_view)
 
+    batch = commands.add_parser(
+        "batch", help="many morphs from a manifest on Dask: resumable, fault tolerant"
+    )
+    batch.add_argument("manifest", metavar="MANIFEST", help="jobs: .csv or .jsonl")
+    batch.add_argument("-o", "--output", required=True, metavar="OUT")
+    batch.add_argument(
+        "--scheduler",
+        default="local",
+        metavar="local|ADDRESS",
+        help="'local' (default): a cluster of worker processes on this machine; or the "
+        "address of a running Dask scheduler (e.g. tcp://host:8786)",
+    )
+    batch.add_argument(
+        "--workers", type=int, default=None, metavar="N", help="local worker processes"
+    )
+    batch.add_argument(
+        "--retries", type=int, default=2, metavar="K", help="extra attempts per job (2)"
+    )
+    batch.add_argument(
+        "--shared-filesystem",
+        action="store_true",
+        help="the workers see the client's files: they read inputs and write outputs by "
+        "path instead of receiving and sending bytes",
+    )
+    batch.add_argument("-q", "--quiet", action="store_true")
+    batch.set_defaults(run=_batch)
+
     check = commands.add_parser(
         "check", help="identity, translation and rotation invariance errors of a method"
     )
@@ -301,15 +328,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _load(spec: str, args: argparse.Namespace) -> Mesh:
-    path, _, pose = spec.rpartition("#") if "#" in spec else (spec, "", "")
-    if pose:
-        if not pose.isdigit():
-            raise UsageError(f"{spec}: the pose after '#' must be a number")
-        poses = load_poses(path, weld=args.weld, weld_tolerance=args.weld_tolerance)
-        if int(pose) >= len(poses):
-            raise UsageError(f"{spec}: the file has {len(poses)} poses (0 to {len(poses) - 1})")
-        return poses[int(pose)]
-    return load(spec, weld=args.weld, weld_tolerance=args.weld_tolerance)
+    return load_spec(spec, weld=args.weld, weld_tolerance=args.weld_tolerance)
 
 
 def _info(args: argparse.Namespace) -> int:
@@ -579,6 +598,52 @@ def _compare(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"wrote the comparison of {', '.join(methods)} to {args.output}/index.html")
     return 0
+
+
+def _batch(args: argparse.Namespace) -> int:
+    from .batch import batch, read_manifest
+
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {args.workers}")
+    if args.retries < 0:
+        raise UsageError(f"--retries must be 0 or more, got {args.retries}")
+    jobs = read_manifest(args.manifest)
+    client = None
+    if args.scheduler != "local":
+        try:
+            from distributed import Client
+        except ImportError as error:
+            raise UsageError("batches run on Dask: pip install 'intrimorph[batch]'") from error
+        try:
+            client = Client(args.scheduler, timeout="10s")
+        except OSError as error:
+            raise UsageError(
+                f"cannot reach the Dask scheduler {args.scheduler}: {error}"
+            ) from error
+
+    def dashboard(link: str) -> None:
+        if not args.quiet:
+            print(f"Dask dashboard: {link}", file=sys.stderr)
+
+    try:
+        with _progress(args.quiet) as progress:
+            summary = batch(
+                jobs, args.output, client=client, workers=args.workers, retries=args.retries,
+                shared_filesystem=args.shared_filesystem, progress=progress,
+                on_dashboard=dashboard,
+            )  # fmt: skip
+    finally:
+        if client is not None:
+            client.close()
+    counts = summary.status_counts()
+    if not args.quiet:
+        told = ", ".join(f"{n} {status}" for status, n in sorted(counts.items()))
+        where = Path(args.output) / "batch.json"
+        print(f"{len(summary.rows)} jobs ({told}) in {summary.seconds:.1f} s: {where}")
+        for row in summary.rows:
+            if row["status"] == "failed":
+                print(f"  {row['name']}: {row.get('error')}", file=sys.stderr)
+    return 1 if counts.get("failed") else 0
 
 
 def _check(args: argparse.Namespace) -> int:

@@ -249,21 +249,24 @@ def write_morph(
     extra_metrics: dict[str, Any] | None = None,
     up: str = "y",
     html: bool = False,
+    times: Sequence[float] | None = None,
 ) -> dict[str, Any]:
     """Writes a morph's outputs into ``directory``, atomically.
 
     ``frame_0000.obj`` … ``frame_{N-1}.obj`` at t = k / (N − 1), ``morph.glb`` (one morph
     target per frame and an animation stepping through them), ``metrics.json``, with
     ``strip`` a ``strip.png`` of six in-betweens (``up``: the axis drawn upwards), and
-    with ``html`` the viewer page ``morph.html``. Returns the metrics document.
+    with ``html`` the viewer page ``morph.html``. ``times``: the frames' t values instead
+    of ``frames`` evenly spaced ones. Returns the metrics document.
     """
     from .morph import frame_times
 
-    times = frame_times(frames)
-    positions = morph_plan.frames(times, progress=progress)
+    at = frame_times(frames) if times is None else np.asarray(times, dtype=np.float64)
+    frames = len(at)
+    positions = morph_plan.frames(at, progress=progress)
     # The plane-based methods' defects are part of what they produce (thesis Fig. 5.7).
     plane_based = morph_plan.method in ("fag-edi", "fag-egi")
-    measured = morph_plan.metrics(times, positions, closure=plane_based)
+    measured = morph_plan.metrics(at, positions, closure=plane_based)
     _warn_unconverged(morph_plan.method, measured)
     document: dict[str, Any] = {
         "method": morph_plan.method,
@@ -309,5 +312,6 @@ def write_morph(
             write_viewer(
                 staging / "morph.html", [morph_plan], frames, title=title or morph_plan.method,
                 up=up, frames_per_second=frames_per_second, positions=[positions],
+                times=at.tolist(),
             )  # fmt: skip
     return document

@@ -54,6 +54,20 @@ def load(path: str | os.PathLike[str], *, weld: bool = False, weld_tolerance: fl
     return _validated(path, positions, offsets, indices, weld, weld_tolerance)
 
 
+def load_spec(spec: str, *, weld: bool = False, weld_tolerance: float = 0.0) -> Mesh:
+    """A mesh named as on the command line: ``FILE``, or ``FILE#K`` for pose K of a file
+    with several poses (:func:`load_poses`)."""
+    path, _, pose = spec.rpartition("#") if "#" in spec else (spec, "", "")
+    if not pose:
+        return load(spec, weld=weld, weld_tolerance=weld_tolerance)
+    if not pose.isdigit():
+        raise MeshFormatError(f"{spec}: the pose after '#' must be a number")
+    poses = load_poses(path, weld=weld, weld_tolerance=weld_tolerance)
+    if int(pose) >= len(poses):
+        raise MeshFormatError(f"{spec}: the file has {len(poses)} poses (0 to {len(poses) - 1})")
+    return poses[int(pose)]
+
+
 def load_poses(
     path: str | os.PathLike[str], *, weld: bool = False, weld_tolerance: float = 0.0
 ) -> list[Mesh]:
@@ -298,6 +312,16 @@ def _write_meshio(
             meshio.write(path, mesh, file_format="ply", binary=True)
         else:
             meshio.write(path, mesh, file_format="obj")
+            _drop_timestamp(path)
+
+
+def _drop_timestamp(path: Path) -> None:
+    """meshio heads an OBJ with the time of writing; without it the same mesh gives the
+    same bytes (reproducible outputs, resumable batches)."""
+    data = path.read_bytes()
+    head, _, rest = data.partition(b"\n")
+    if head.startswith(b"# Created by meshio") and b", " in head:
+        path.write_bytes(head.rsplit(b", ", 1)[0] + b"\n" + rest)
 
 
 # ---- OFF ---------------------------------------------------------------------------------

@@ -104,7 +104,7 @@ def quantise(
 
 def viewer_document(
     morphs: Sequence[Morph],
-    times: npt.NDArray[np.float64],
+    times: npt.ArrayLike,
     *,
     title: str,
     up: str = "y",
@@ -119,11 +119,12 @@ def viewer_document(
         raise ValueError("the viewer needs at least one morph")
     if up not in ("y", "z"):
         raise ValueError(f"up must be 'y' or 'z', got {up!r}")
+    at = np.asarray(times, dtype=np.float64)
     if positions is None:
-        positions = [morph.frames(times) for morph in morphs]
+        positions = [morph.frames(at) for morph in morphs]
     metrics = []
     for k, (morph, frames) in enumerate(zip(morphs, positions, strict=True)):
-        rows = morph.metrics(times, frames, self_intersections=True)
+        rows = morph.metrics(at, frames, self_intersections=True)
         metrics.append([{key: row.get(key) for key in ("t", *SHOWN_METRICS)} for row in rows])
         if progress:
             progress("methods", k + 1, len(morphs))
@@ -139,7 +140,7 @@ def viewer_document(
         "version": 1,
         "title": title,
         "up": up,
-        "times": [float(t) for t in times],
+        "times": [float(t) for t in at],
         "vertex_count": morphs[0].a.vertex_count,
         "frames_per_second": frames_per_second,
         "box": {"origin": origin.tolist(), "step": step.tolist()},
@@ -202,17 +203,18 @@ def write_viewer(
     frames_per_second: float = 10.0,
     progress: Progress | None = None,
     positions: Sequence[npt.NDArray[np.float64]] | None = None,
+    times: Sequence[float] | None = None,
 ) -> Path:
     """Writes the viewer page for ``morphs`` (one per method, same connectivity) with
-    ``frames`` frames at t = k / (frames − 1), atomically. Returns the path.
-    ``positions``: the morphs' (frames, V, 3) frames when already evaluated."""
+    ``frames`` frames at t = k / (frames − 1), or at ``times``, atomically. Returns the
+    path. ``positions``: the morphs' (frames, V, 3) frames when already evaluated."""
     from .morph import frame_times
 
     bundle = viewer_bundle()  # fail before any work when it is missing
-    times = frame_times(frames)
+    at = frame_times(frames) if times is None else np.asarray(times, dtype=np.float64)
     meta, blobs = viewer_document(
         morphs,
-        times,
+        at,
         title=title or " vs ".join(m.method for m in morphs),
         up=up,
         frames_per_second=frames_per_second,

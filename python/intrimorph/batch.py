@@ -1,0 +1,692 @@
+"""Batches of morphs on Dask (``dask.distributed``): many pairs, on this machine's cores
+or on a cluster the user already has, resumable and with nothing lost when a worker dies.
+
+A job is one morph: A, B, a method, frames (or t values) and options, and a name; its
+outputs (those of ``intrimorph morph``: OBJ frames, ``morph.glb``, ``metrics.json``, and
+optionally ``morph.html`` and a video) go to ``OUT/<name>/``, with ``job.json``: the job,
+its key, and the SHA-256 of every output file.
+
+* **Where the work happens.** Planning and evaluation run on the workers. By default the
+  client reads each job's input files and sends their bytes, and the worker sends the
+  output files' bytes back; the client writes them. So the workers need intrimorph, not
+  the client's file system. With ``shared_filesystem=True`` (CLI ``--shared-filesystem``)
+  the workers read the inputs and write the outputs themselves, by path.
+* **Atomic.** A job folder appears complete or not at all: outputs are written to a
+  temporary folder next to it and renamed into place (``OUT/.staging`` when the workers
+  write). The summary, ``OUT/batch.json`` and ``OUT/batch.csv``, is rewritten atomically
+  after every job, so an interrupted batch leaves a true one.
+* **Resumable.** A job's key is the SHA-256 of the intrimorph version, its options and
+  the content of its input files. A rerun skips (status ``cached``) every job whose
+  folder has the same key and whose output files all still have their recorded hashes.
+* **Fault tolerant.** An invalid input or a method that does not apply fails its own job
+  (status ``failed``, the clear error message, no folder) and never the batch; it is
+  recorded (``OUT/.failed/<name>.json``) so that a rerun with the same inputs reports it
+  without running it again, and runs it once the inputs change. Other
+  errors are retried up to ``retries`` times. A worker that dies loses only its running
+  job, which the scheduler runs again elsewhere (Dask reschedules the tasks of a lost
+  worker up to ``distributed.scheduler.allowed-failures`` times, then the job fails with
+  that message). Every job appears exactly once in the summary.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import os
+import shutil
+import signal
+import tempfile
+import time
+import uuid
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from .errors import IntrimorphError
+
+#: The summary's columns, in order (batch.csv).
+SUMMARY_COLUMNS = (
+    "name",
+    "status",
+    "method",
+    "frames",
+    "seconds",
+    "plan_s",
+    "evaluate_and_write_s",
+    "volume_ratio_min",
+    "volume_ratio_max",
+    "mean_edge_error_max",
+    "worker",
+    "error",
+)
+
+_NAME_RULE = "letters, digits, '-', '_' and '.', not starting with '.'"
+
+
+class ManifestError(IntrimorphError):
+    """A batch manifest that cannot be read: the message names the file, the line and
+    the field."""
+
+
+@dataclass(frozen=True)
+class Job:
+    """One morph of a batch. ``a``, ``b``: mesh files (``FILE#K`` for pose K of a glTF);
+    ``times``: t values instead of ``frames`` evenly spaced ones; ``video``: ``"mp4"``
+    or ``"gif"``; ``kill_worker_once``: fault injection for testing a deployment — the
+    first time the job runs and this path does not exist, the worker creates it and
+    kills its own process (SIGKILL)."""
+
+    name: str
+    a: str
+    b: str
+    method: str = "intrinsic"
+    frames: int = 11
+    times: tuple[float, ...] | None = None
+    refine: int = 0
+    normals: str = "frames"
+    weld: bool = False
+    weld_tolerance: float = 0.0
+    correspondence: str | None = None
+    html: bool = False
+    video: str | None = None
+    kill_worker_once: str | None = field(default=None, compare=False)
+
+    def options(self) -> dict[str, Any]:
+        """Everything but the name and the inputs that decides the outputs."""
+        skip = {"name", "a", "b", "correspondence", "kill_worker_once"}
+        return {k: v for k, v in asdict(self).items() if k not in skip}
+
+    def input_specs(self) -> dict[str, str]:
+        specs = {"a": self.a, "b": self.b}
+        if self.correspondence:
+            specs["correspondence"] = self.correspondence
+        return specs
+
+
+def check_job(job: Job, where: str = "") -> None:
+    """Refuses a job that cannot run, naming ``where`` it came from and the field."""
+    from .morph import METHODS
+
+    prefix = f"{where}: " if where else ""
+    name = job.name
+    if not name or name.startswith(".") or any(not (c.isalnum() or c in "-_.") for c in name):
+        raise ManifestError(f"{prefix}name {name!r}: a job name has {_NAME_RULE}")
+    if job.method not in METHODS:
+        raise ManifestError(f"{prefix}method {job.method!r}: choose one of {', '.join(METHODS)}")
+    if job.times is None and job.frames < 2:
+        raise ManifestError(f"{prefix}frames {job.frames}: a morph needs at least 2")
+    if job.times is not None and (
+        len(job.times) < 1 or any(not 0.0 <= t <= 1.0 for t in job.times)
+    ):
+        raise ManifestError(f"{prefix}times: one or more values in [0, 1]")
+    if job.refine < 0:
+        raise ManifestError(f"{prefix}refine {job.refine}: must be 0 or more")
+    if job.normals not in ("frames", "thesis"):
+        raise ManifestError(f"{prefix}normals {job.normals!r}: 'frames' or 'thesis'")
+    if job.video not in (None, "mp4", "gif"):
+        raise ManifestError(f"{prefix}video {job.video!r}: 'mp4' or 'gif'")
+
+
+# ---- manifests ------------------------------------------------------------------------
+
+_FIELDS = {f.name: f for f in fields(Job)}
+
+
+def read_manifest(path: str | os.PathLike[str]) -> list[Job]:
+    """The jobs of a manifest: CSV (a header row naming Job's fields; ``times`` as
+    numbers separated by spaces or ';') or JSON lines (``.jsonl``/``.ndjson``: one
+    object per line). Relative paths are relative to the manifest's folder. Refused with
+    the line and the field named when anything is wrong; names must be unique."""
+    manifest = Path(path)
+    if manifest.suffix.lower() not in (".csv", ".jsonl", ".ndjson"):
+        raise ManifestError(f"{manifest}: a manifest is .csv, .jsonl or .ndjson")
+    try:
+        text = manifest.read_text(encoding="utf-8")
+    except OSError as error:
+        raise ManifestError(f"{manifest}: cannot read the manifest: {error.strerror}") from error
+    if manifest.suffix.lower() in (".jsonl", ".ndjson"):
+        rows = []
+        for number, line in enumerate(text.splitlines(), start=1):
+            if not line.strip():
+                continue
+            try:
+                item = json.loads(line)
+            except json.JSONDecodeError as error:
+                raise ManifestError(f"{manifest}:{number}: not JSON: {error.msg}") from error
+            if not isinstance(item, dict):
+                raise ManifestError(f"{manifest}:{number}: a job is a JSON object")
+            rows.append((number, item))
+    else:
+        reader = csv.DictReader(io.StringIO(text))
+        rows = [
+            (number, {k: v for k, v in row.items() if v not in (None, "")})
+            for number, row in enumerate(reader, start=2)
+        ]
+    jobs = [_job(item, manifest, number) for number, item in rows]
+    seen: dict[str, int] = {}
+    for (number, _), job in zip(rows, jobs, strict=True):
+        if job.name in seen:
+            raise ManifestError(
+                f"{manifest}:{number}: name {job.name!r} is also the job of line {seen[job.name]}"
+            )
+        seen[job.name] = number
+    if not jobs:
+        raise ManifestError(f"{manifest}: the manifest has no jobs")
+    return jobs
+
+
+def _job(item: dict[str, Any], manifest: Path, number: int) -> Job:
+    where = f"{manifest}:{number}"
+    unknown = sorted(set(item) - set(_FIELDS))
+    if unknown:
+        raise ManifestError(f"{where}: unknown field {unknown[0]!r}; fields: {', '.join(_FIELDS)}")
+    for required in ("name", "a", "b"):
+        if required not in item:
+            raise ManifestError(f"{where}: the field {required!r} is missing")
+    values: dict[str, Any] = {}
+    for key, raw in item.items():
+        try:
+            values[key] = _field_value(key, raw)
+        except (TypeError, ValueError) as error:
+            raise ManifestError(f"{where}: {key} {raw!r}: {error}") from error
+    base = manifest.parent
+    for key in ("a", "b", "correspondence"):
+        if values.get(key):
+            values[key] = _resolved(str(values[key]), base)
+    job = Job(**values)
+    check_job(job, where)
+    return job
+
+
+def _field_value(key: str, raw: Any) -> Any:
+    if key in ("frames", "refine"):
+        if isinstance(raw, bool) or float(raw) != int(float(raw)):
+            raise ValueError("a whole number")
+        return int(float(raw))
+    if key == "weld_tolerance":
+        return float(raw)
+    if key in ("weld", "html"):
+        if isinstance(raw, bool):
+            return raw
+        text = str(raw).strip().lower()
+        if text not in ("true", "false", "1", "0", "yes", "no"):
+            raise ValueError("true or false")
+        return text in ("true", "1", "yes")
+    if key == "times":
+        values = raw if isinstance(raw, list) else str(raw).replace(";", " ").split()
+        return tuple(float(v) for v in values)
+    return str(raw)
+
+
+def _resolved(spec: str, base: Path) -> str:
+    path, hash_, pose = spec.partition("#")
+    full = Path(path) if Path(path).is_absolute() else base / path
+    return f"{full}{hash_}{pose}"
+
+
+# ---- keys and verification -----------------------------------------------------------
+
+
+def _input_files(spec: str) -> list[Path]:
+    """The files a mesh spec reads: the file, and for a .gltf its relative buffers."""
+    path = Path(spec.partition("#")[0])
+    files = [path]
+    if path.suffix.lower() == ".gltf":
+        try:
+            document = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return files  # the reader names the problem
+        for buffer in document.get("buffers", []) + document.get("images", []):
+            uri = buffer.get("uri", "")
+            if uri and not uri.startswith("data:") and "://" not in uri:
+                files.append(path.parent / uri)
+    return files
+
+
+def _digest(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def job_key(job: Job, contents: dict[str, dict[str, bytes]]) -> str:
+    """SHA-256 of the intrimorph version, the job's options and its inputs' content."""
+    from . import __version__
+
+    digest = hashlib.sha256()
+    digest.update(json.dumps({"v": __version__, **job.options()}, sort_keys=True).encode())
+    for role in sorted(contents):
+        digest.update(role.encode())
+        for name in sorted(contents[role]):
+            digest.update(name.encode() + b"\0" + _digest(contents[role][name]).encode())
+    return digest.hexdigest()
+
+
+def read_inputs(job: Job) -> dict[str, dict[str, bytes]]:
+    """Per role (a, b, correspondence): file name → bytes (a missing file is left out;
+    the worker's reader names it)."""
+    contents: dict[str, dict[str, bytes]] = {}
+    for role, spec in job.input_specs().items():
+        files = {}
+        main = Path(spec.partition("#")[0])
+        for path in _input_files(spec):
+            try:
+                files[str(path.relative_to(main.parent))] = path.read_bytes()
+            except OSError:
+                continue
+        contents[role] = files
+    return contents
+
+
+def completed(folder: Path, key: str) -> dict[str, Any] | None:
+    """The recorded job of ``folder`` when its key is ``key`` and every output file
+    still has its recorded hash; None otherwise."""
+    try:
+        record = json.loads((folder / "job.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict) or record.get("key") != key:
+        return None
+    recorded = record.get("files")
+    if not isinstance(recorded, dict) or not recorded:
+        return None
+    for name, digest in recorded.items():
+        try:
+            if _digest((folder / name).read_bytes()) != digest:
+                return None
+        except OSError:
+            return None
+    return record
+
+
+# ---- the work, on a worker ------------------------------------------------------------
+
+
+def run_job(
+    job: Job,
+    contents: dict[str, dict[str, bytes]] | None,
+    staging_root: str | None,
+) -> dict[str, Any]:
+    """Runs one job (on a worker). ``contents``: the inputs' bytes, or None to read the
+    job's paths. Writes the outputs into a fresh temporary folder; returns them as bytes,
+    or with ``staging_root`` (a shared file system) leaves them in a folder under it and
+    returns its path. Errors of the input (IntrimorphError) are the job's result; any
+    other exception propagates, for the scheduler to retry."""
+    if job.kill_worker_once and not os.path.exists(job.kill_worker_once):
+        Path(job.kill_worker_once).write_text("killed once\n")
+        os.kill(os.getpid(), signal.SIGKILL)
+    started = time.perf_counter()
+    worker = _worker_address()
+    with tempfile.TemporaryDirectory(prefix="intrimorph-job-") as scratch:
+        try:
+            specs = _materialised(job, contents, Path(scratch) / "inputs")
+            result = _morph(job, specs, Path(scratch) / "outputs", staging_root)
+        except IntrimorphError as error:
+            return {
+                "status": "failed",
+                "error": str(error),
+                "worker": worker,
+                "seconds": time.perf_counter() - started,
+            }
+    result.update(worker=worker, seconds=time.perf_counter() - started)
+    return result
+
+
+def _worker_address() -> str:
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return "local"
+
+
+def _materialised(
+    job: Job, contents: dict[str, dict[str, bytes]] | None, folder: Path
+) -> dict[str, str]:
+    """The job's input specs, pointing into ``folder`` where the bytes were written."""
+    specs = job.input_specs()
+    if contents is None:
+        return specs
+    for role, spec in specs.items():
+        path, hash_, pose = spec.partition("#")
+        place = folder / role
+        place.mkdir(parents=True)
+        for name, data in contents.get(role, {}).items():
+            target = place / name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(data)
+        specs[role] = f"{place / Path(path).name}{hash_}{pose}"
+    return specs
+
+
+def _morph(
+    job: Job, specs: dict[str, str], outputs: Path, staging_root: str | None
+) -> dict[str, Any]:
+    from .correspondence import Correspondence
+    from .errors import CorrespondenceError
+    from .export import write_morph
+    from .io import load_spec
+    from .morph import Morph
+
+    start = time.perf_counter()
+    a = load_spec(specs["a"], weld=job.weld, weld_tolerance=job.weld_tolerance)
+    b = load_spec(specs["b"], weld=job.weld, weld_tolerance=job.weld_tolerance)
+    general = None
+    if "correspondence" in specs:
+        correspondence = Correspondence.load(specs["correspondence"], a, b)
+        try:
+            a, b = correspondence.one_to_one_pair()
+        except CorrespondenceError:
+            general = correspondence
+    if general is not None:
+        plan = Morph.general(general, method=job.method, refine=job.refine)
+    else:
+        plan = Morph(a, b, method=job.method, refine=job.refine, normals=job.normals)  # type: ignore[arg-type]
+    planned = time.perf_counter()
+    title = f"{job.method}: {Path(job.a).name} → {Path(job.b).name}"
+    target = (
+        outputs if staging_root is None else Path(staging_root) / f"{job.name}-{uuid.uuid4().hex}"
+    )
+    document = write_morph(
+        plan, target, job.frames, title=title, html=job.html,
+        times=list(job.times) if job.times is not None else None,
+    )  # fmt: skip
+    if job.video:
+        from .viewer import write_video
+
+        write_video(target / f"morph.{job.video}", [plan], len(document["frames"]), title=title)
+    written = time.perf_counter()
+    rows = document["frames"]
+    ratios = [r["volume_ratio"] for r in rows if r.get("volume_ratio") is not None]
+    errors = [r["mean_edge_error"] for r in rows if r.get("mean_edge_error") is not None]
+    files = sorted(p for p in target.rglob("*") if p.is_file())
+    result: dict[str, Any] = {
+        "status": "done",
+        "frames": len(rows),
+        "plan_s": planned - start,
+        "evaluate_and_write_s": written - planned,
+        "volume_ratio_min": min(ratios) if ratios else None,
+        "volume_ratio_max": max(ratios) if ratios else None,
+        "mean_edge_error_max": max(errors) if errors else None,
+    }
+    if staging_root is None:
+        result["files"] = {str(p.relative_to(target)): p.read_bytes() for p in files}
+    else:
+        result["folder"] = str(target)
+        result["hashes"] = {str(p.relative_to(target)): _digest(p.read_bytes()) for p in files}
+    return result
+
+
+# ---- the client -----------------------------------------------------------------------
+
+
+@dataclass
+class BatchSummary:
+    """What a batch did: one row per job (``SUMMARY_COLUMNS``), in manifest order, and
+    the wall time."""
+
+    rows: list[dict[str, Any]]
+    seconds: float
+    output: Path
+
+    def status_counts(self) -> dict[str, int]:
+        counts: dict[str, int] = {}
+        for row in self.rows:
+            counts[row["status"]] = counts.get(row["status"], 0) + 1
+        return counts
+
+
+def batch(
+    jobs: Iterable[Job],
+    output: str | os.PathLike[str],
+    *,
+    client: Any = None,
+    workers: int | None = None,
+    retries: int = 2,
+    shared_filesystem: bool = False,
+    progress: Callable[[str, int, int], None] | None = None,
+    on_dashboard: Callable[[str], None] | None = None,
+) -> BatchSummary:
+    """Runs ``jobs`` on Dask and writes their folders and the summary under ``output``.
+
+    ``client``: a ``distributed.Client`` to run on; by default a ``LocalCluster`` of
+    ``workers`` processes (default: the cores, at most 8), one thread each, is started
+    and closed. Jobs already complete under ``output`` are not run again (status
+    ``cached``). ``retries``: extra attempts for a job that raised something other than
+    an input error. ``progress("jobs", done, total)`` after every job; ``on_dashboard``
+    gets the Dask dashboard's address when there is one. Returns the summary, also
+    written to ``output/batch.json`` and ``output/batch.csv``.
+    """
+    job_list = list(jobs)
+    for job in job_list:
+        check_job(job)
+    names = [job.name for job in job_list]
+    if len(set(names)) != len(names):
+        duplicate = next(n for n in names if names.count(n) > 1)
+        raise ManifestError(f"two jobs are named {duplicate!r}")
+    root = Path(output)
+    root.mkdir(parents=True, exist_ok=True)
+    staging = root / ".staging"
+    shutil.rmtree(staging, ignore_errors=True)  # left by a worker that died last time
+    started = time.perf_counter()
+    rows: dict[str, dict[str, Any]] = {}
+    pending: list[tuple[Job, str, dict[str, dict[str, bytes]]]] = []
+    for job in job_list:
+        contents = read_inputs(job)
+        key = job_key(job, contents)
+        record = completed(root / job.name, key)
+        if record is not None:
+            rows[job.name] = {**record.get("summary", {}), "status": "cached", "name": job.name}
+            continue
+        failure = _recorded_failure(root, job, key)
+        if failure is not None:
+            rows[job.name] = failure
+            continue
+        pending.append((job, key, contents))
+    done = len(rows)
+    if progress:
+        progress("jobs", done, len(job_list))
+
+    def summary() -> BatchSummary:
+        ordered = [rows[n] for n in names if n in rows]
+        return BatchSummary(ordered, time.perf_counter() - started, root)
+
+    try:
+        if pending:
+            with _client(client, workers, on_dashboard) as dask_client:
+                from distributed import as_completed
+
+                futures = {}
+                for job, key, contents in pending:
+                    if shared_filesystem:
+                        staging.mkdir(exist_ok=True)
+                    future = dask_client.submit(
+                        run_job,
+                        job,
+                        None if shared_filesystem else contents,
+                        str(staging) if shared_filesystem else None,
+                        key=f"intrimorph-{job.name}-{key[:12]}-{uuid.uuid4().hex[:8]}",
+                        retries=retries,
+                        pure=False,
+                    )
+                    futures[future] = (job, key)
+                for future in as_completed(futures):
+                    job, key = futures[future]
+                    rows[job.name] = _finish(job, key, future, root)
+                    done += 1
+                    _write_summary(summary())
+                    if progress:
+                        progress("jobs", done, len(job_list))
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+        _write_summary(summary())
+    return summary()
+
+
+@contextmanager
+def _client(
+    client: Any, workers: int | None, on_dashboard: Callable[[str], None] | None
+) -> Iterator[Any]:
+    if client is not None:
+        _say_dashboard(client, on_dashboard)
+        yield client
+        return
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as error:
+        raise IntrimorphError(
+            "batches run on Dask: pip install 'intrimorph[batch]' (dask[distributed])"
+        ) from error
+    import logging
+
+    count = workers or min(8, os.cpu_count() or 1)
+    try:
+        import bokeh  # noqa: F401  (the dashboard needs it)
+
+        dashboard: str | None = "127.0.0.1:0"
+    except ImportError:
+        dashboard = None
+    with (
+        LocalCluster(
+            n_workers=count,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=dashboard,
+            silence_logs=logging.ERROR,
+            # One engine thread per worker: the workers are the parallelism.
+            env={"RAYON_NUM_THREADS": "1"},
+        ) as cluster,
+        Client(cluster) as local,
+    ):
+        if dashboard is not None:
+            _say_dashboard(local, on_dashboard)
+        yield local
+
+
+def _say_dashboard(client: Any, on_dashboard: Callable[[str], None] | None) -> None:
+    link = getattr(client, "dashboard_link", None)
+    if on_dashboard and link:
+        on_dashboard(str(link))
+
+
+def _finish(job: Job, key: str, future: Any, root: Path) -> dict[str, Any]:
+    """The job's summary row; its folder written when it succeeded."""
+    from .export import atomic_directory
+
+    row: dict[str, Any] = {"name": job.name, "method": job.method}
+    try:
+        result = future.result()
+    except Exception as error:  # the scheduler gave up: retries spent or workers lost
+        return {**row, "status": "failed", "error": f"{type(error).__name__}: {error}"}
+    row.update({k: v for k, v in result.items() if k in SUMMARY_COLUMNS})
+    if result["status"] != "done":
+        _record_failure(root, job, key, row)
+        return row
+    (root / FAILURES / f"{job.name}.json").unlink(missing_ok=True)
+    folder = root / job.name
+    if "files" in result:
+        files: dict[str, bytes] = result["files"]
+        with atomic_directory(folder) as temporary:
+            for name, data in files.items():
+                target = temporary / name
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes(data)
+            _write_record(temporary, job, key, {n: _digest(d) for n, d in files.items()}, row)
+    else:
+        produced = Path(result["folder"])
+        _write_record(produced, job, key, result["hashes"], row)
+        with atomic_directory(folder) as temporary:
+            temporary.rmdir()
+            os.replace(produced, temporary)
+    return row
+
+
+#: Under the output folder: one file per job whose input was refused, with its key, so
+#: that a rerun with the same inputs reports the failure again without running it.
+FAILURES = ".failed"
+
+
+def _record_failure(root: Path, job: Job, key: str, row: dict[str, Any]) -> None:
+    from .io import atomic_path
+
+    (root / FAILURES).mkdir(exist_ok=True)
+    with atomic_path(root / FAILURES / f"{job.name}.json") as temporary:
+        temporary.write_text(json.dumps({"key": key, "summary": row}) + "\n", encoding="utf-8")
+
+
+def _recorded_failure(root: Path, job: Job, key: str) -> dict[str, Any] | None:
+    try:
+        record = json.loads((root / FAILURES / f"{job.name}.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict) or record.get("key") != key:
+        return None
+    return {**record.get("summary", {}), "name": job.name, "status": "failed", "cached": True}
+
+
+def _write_record(
+    folder: Path, job: Job, key: str, hashes: dict[str, str], row: dict[str, Any]
+) -> None:
+    record = {
+        "format": "intrimorph-batch-job",
+        "version": 1,
+        "key": key,
+        "job": {k: v for k, v in asdict(job).items() if k != "kill_worker_once"},
+        "files": hashes,
+        "summary": row,
+    }
+    (folder / "job.json").write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+
+
+def _write_summary(summary: BatchSummary) -> None:
+    from .export import jsonable
+    from .io import atomic_path
+
+    document = {
+        "format": "intrimorph-batch",
+        "version": 1,
+        "seconds": summary.seconds,
+        "counts": summary.status_counts(),
+        "jobs": summary.rows,
+    }
+    with atomic_path(summary.output / "batch.json") as temporary:
+        temporary.write_text(json.dumps(jsonable(document), indent=2) + "\n", encoding="utf-8")
+    with atomic_path(summary.output / "batch.csv") as temporary:
+        with temporary.open("w", newline="", encoding="utf-8") as handle:
+            writer = csv.DictWriter(handle, fieldnames=SUMMARY_COLUMNS, extrasaction="ignore")
+            writer.writeheader()
+            for row in summary.rows:
+                writer.writerow({k: _cell(row.get(k)) for k in SUMMARY_COLUMNS})
+
+
+def _cell(value: Any) -> Any:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return "" if value is None else value
+
+
+def run_serially(jobs: Sequence[Job], output: str | os.PathLike[str]) -> BatchSummary:
+    """The same jobs one after another in this process, without Dask (the reference a
+    batch is compared with: same outputs, bit for bit). Not for jobs with
+    ``kill_worker_once``: the process they would kill is this one."""
+
+    class Done:
+        def __init__(self, value: dict[str, Any]) -> None:
+            self.value = value
+
+        def result(self) -> dict[str, Any]:
+            return self.value
+
+    root = Path(output)
+    root.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    rows = []
+    for job in jobs:
+        contents = read_inputs(job)
+        rows.append(_finish(job, job_key(job, contents), Done(run_job(job, contents, None)), root))
+    result = BatchSummary(rows, time.perf_counter() - started, root)
+    _write_summary(result)
+    return result

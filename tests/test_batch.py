@@ -1,0 +1,255 @@
+"""Batches on Dask: a LocalCluster of 2 workers runs a manifest of 20+ jobs from the
+public meshes and the built-in examples with the same outputs, bit for bit, as each job
+alone; invalid inputs fail their jobs only; a worker killed mid-batch loses nothing; an
+interrupted batch resumes with only the missing jobs."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+import intrimorph as im
+from intrimorph.batch import Job, batch, completed, read_manifest
+
+from conftest import DATA, write_obj
+
+distributed = pytest.importorskip("distributed")
+
+CHEBURASHKA = DATA / "cheburashka-poses"
+SMPL = DATA / "smpl-man-woman"
+
+
+@pytest.fixture(scope="module")
+def client() -> Iterator[object]:
+    import logging
+
+    with (
+        distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+            env={"RAYON_NUM_THREADS": "1"},
+        ) as cluster,
+        distributed.Client(cluster) as dask_client,
+    ):
+        yield dask_client
+
+
+def example_files(folder: Path) -> list[tuple[str, Path, Path]]:
+    pairs = []
+    for name in im.EXAMPLES:
+        example = im.load_example(name)
+        a, b = folder / f"{name}-a.obj", folder / f"{name}-b.obj"
+        im.save(example.a, a)
+        im.save(example.b, b)
+        pairs.append((name, a, b))
+    return pairs
+
+
+def manifest_jobs(folder: Path) -> list[Job]:
+    """20 jobs: cheburashka rest → 3 poses and SMPL man → woman with two methods, the 5
+    built-in examples with two methods, and 2 invalid inputs."""
+    if not (CHEBURASHKA / "cheburashka.obj").exists():
+        pytest.skip(f"public test meshes not found under {DATA}")
+    jobs = []
+    rest = str(CHEBURASHKA / "cheburashka.obj")
+    for pose in ("01", "04", "08"):
+        target = str(CHEBURASHKA / f"cheburashka__cheburashka-{pose}.obj")
+        for method in ("intrinsic", "linear"):
+            jobs.append(Job(f"cheb{pose}-{method}", rest, target, method=method, frames=5))
+    for method in ("intrinsic", "linear"):
+        jobs.append(
+            Job(f"smpl-{method}", str(SMPL / "human_man.obj"), str(SMPL / "human_woman.obj"),
+                method=method, frames=4)
+        )  # fmt: skip
+    for name, a, b in example_files(folder):
+        jobs.append(Job(f"{name}-intrinsic", str(a), str(b), frames=6))
+        times = (0.0, 0.25, 0.5, 1.0)
+        jobs.append(Job(f"{name}-two-phase", str(a), str(b), method="two-phase", times=times))
+    # Two invalid inputs: an edge with three faces, and a file that is not a mesh.
+    bad = write_obj(
+        folder / "fin.obj",
+        im.load_example("tetrahedra").a.positions.tolist() + [[0.3, 0.3, 2.0]],
+        [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2], [0, 1, 4]],
+    )
+    garbage = folder / "garbage.obj"
+    garbage.write_text("v 1 2\nf 1 2 x\n")
+    tetra = str(folder / "tetrahedra-a.obj")
+    jobs.append(Job("invalid-fin", str(bad), tetra))
+    jobs.append(Job("invalid-garbage", tetra, str(garbage)))
+    assert len(jobs) >= 20
+    return jobs
+
+
+def alone(job: Job, folder: Path) -> Path:
+    """The job run by itself, through the public API."""
+    morph = im.Morph(im.load(job.a), im.load(job.b), method=job.method)
+    title = f"{job.method}: {Path(job.a).name} → {Path(job.b).name}"
+    im.write_morph(morph, folder, job.frames, title=title, times=job.times)
+    return folder
+
+
+def output_files(folder: Path) -> dict[str, bytes]:
+    return {
+        str(p.relative_to(folder)): p.read_bytes()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and p.name != "job.json"
+    }
+
+
+def assert_no_partial_folders(out: Path, jobs: list[Job]) -> None:
+    by_name = {job.name: job for job in jobs}
+    for entry in out.iterdir():
+        if entry.is_file():
+            assert entry.name in ("batch.json", "batch.csv"), entry
+            continue
+        if entry.name == ".failed":
+            continue
+        assert entry.name in by_name, f"unexpected folder {entry.name}"
+        record = json.loads((entry / "job.json").read_text())
+        assert completed(entry, record["key"]) is not None, entry
+
+
+def test_a_batch_matches_each_job_alone_and_reports_invalid_inputs(
+    tmp_path: Path, client: object
+) -> None:
+    jobs = manifest_jobs(tmp_path)
+    out = tmp_path / "out"
+    seen: list[int] = []
+    summary = batch(jobs, out, client=client, progress=lambda stage, done, total: seen.append(done))
+    assert [row["name"] for row in summary.rows] == [job.name for job in jobs]
+    assert seen[-1] == len(jobs)
+    statuses = {row["name"]: row["status"] for row in summary.rows}
+    failed = {name for name, status in statuses.items() if status == "failed"}
+    assert failed == {"invalid-fin", "invalid-garbage"}
+    errors = {row["name"]: row["error"] for row in summary.rows if row["status"] == "failed"}
+    assert "fin.obj" in errors["invalid-fin"] and "3 faces" in errors["invalid-fin"]
+    assert "garbage.obj" in errors["invalid-garbage"]
+    assert not (out / "invalid-fin").exists()
+    for job in jobs:
+        if job.name in failed:
+            continue
+        reference = output_files(alone(job, tmp_path / "alone" / job.name))
+        assert output_files(out / job.name) == reference, job.name  # bit for bit
+    document = json.loads((out / "batch.json").read_text())
+    assert document["counts"] == {"done": len(jobs) - 2, "failed": 2}
+    header = (out / "batch.csv").read_text().splitlines()[0]
+    assert header.startswith("name,status,method,frames,seconds")
+    assert_no_partial_folders(out, jobs)
+    # A rerun runs nothing: complete jobs are verified, refused inputs remembered.
+    again = batch(jobs, out, client=client)
+    assert again.status_counts() == {"cached": len(jobs) - 2, "failed": 2}
+    assert all(row.get("cached") for row in again.rows if row["status"] == "failed")
+
+
+def test_a_killed_worker_loses_nothing(tmp_path: Path, client: object) -> None:
+    jobs = [job for job in manifest_jobs(tmp_path) if not job.name.startswith("invalid")]
+    marker = tmp_path / "killed"
+    # The fifth job kills the worker running it, once; the scheduler runs it again.
+    victim = jobs[4]
+    jobs[4] = Job(**{**victim.__dict__, "kill_worker_once": str(marker)})
+    out = tmp_path / "out"
+    summary = batch(jobs, out, client=client)
+    assert marker.exists()
+    names = [row["name"] for row in summary.rows]
+    assert sorted(names) == sorted(job.name for job in jobs)  # each exactly once
+    assert summary.status_counts() == {"done": len(jobs)}
+    assert_no_partial_folders(out, jobs)
+    rerun = batch(jobs, out, client=client)
+    assert rerun.status_counts() == {"cached": len(jobs)}
+
+
+def test_an_interrupted_batch_resumes_with_only_the_missing_jobs(
+    tmp_path: Path, client: object
+) -> None:
+    jobs = [job for job in manifest_jobs(tmp_path) if not job.name.startswith("invalid")]
+    out = tmp_path / "out"
+
+    def interrupt(stage: str, done: int, total: int) -> None:
+        if done >= 6:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        batch(jobs, out, client=client, progress=interrupt)
+    assert_no_partial_folders(out, jobs)
+    first = json.loads((out / "batch.json").read_text())
+    finished = {row["name"] for row in first["jobs"] if row["status"] == "done"}
+    assert 6 <= len(finished) < len(jobs)
+    resumed = batch(jobs, out, client=client)
+    statuses = {row["name"]: row["status"] for row in resumed.rows}
+    assert {n for n, s in statuses.items() if s == "cached"} == finished
+    assert {n for n, s in statuses.items() if s == "done"} == {j.name for j in jobs} - finished
+
+
+def test_a_changed_input_runs_again(tmp_path: Path, client: object) -> None:
+    example = im.load_example("cubes")
+    a, b = tmp_path / "a.obj", tmp_path / "b.obj"
+    im.save(example.a, a)
+    im.save(example.b, b)
+    jobs = [Job("cubes", str(a), str(b), frames=3)]
+    out = tmp_path / "out"
+    assert batch(jobs, out, client=client).status_counts() == {"done": 1}
+    im.save(example.b.with_positions(example.b.positions * 2), b)
+    assert batch(jobs, out, client=client).status_counts() == {"done": 1}
+    (out / "cubes" / "frame_0001.obj").write_text("tampered\n")
+    assert batch(jobs, out, client=client).status_counts() == {"done": 1}
+
+
+def test_manifests_in_csv_and_json_lines_and_their_errors(tmp_path: Path) -> None:
+    (tmp_path / "meshes").mkdir()
+    csv_manifest = tmp_path / "jobs.csv"
+    csv_manifest.write_text(
+        "name,a,b,method,frames,times,html\n"
+        "one,meshes/a.obj,meshes/b.obj,linear,5,,\n"
+        "two,meshes/a.obj,meshes/b.obj,,,0 0.5;1,true\n"
+    )
+    jobs = read_manifest(csv_manifest)
+    assert jobs[0] == Job("one", str(tmp_path / "meshes/a.obj"), str(tmp_path / "meshes/b.obj"),
+                          method="linear", frames=5)  # fmt: skip
+    assert jobs[1].times == (0.0, 0.5, 1.0) and jobs[1].html and jobs[1].method == "intrinsic"
+    lines = tmp_path / "jobs.jsonl"
+    lines.write_text('{"name": "x", "a": "/m/a.glb#1", "b": "b.obj", "times": [0, 1]}\n\n')
+    (job,) = read_manifest(lines)
+    assert job.a == "/m/a.glb#1" and job.b == str(tmp_path / "b.obj")
+    cases = {
+        "name,a,b,colour\nx,a,b,red\n": "jobs.csv:2: unknown field 'colour'",
+        "name,a\nx,a\n": "jobs.csv:2: the field 'b' is missing",
+        "name,a,b,frames\nx,a,b,1\n": "frames 1: a morph needs at least 2",
+        "name,a,b,frames\nx,a,b,2.5\n": "frames '2.5': a whole number",
+        "name,a,b,method\nx,a,b,magic\n": "method 'magic': choose one of",
+        "name,a,b\nx/y,a,b\n": "name 'x/y'",
+        "name,a,b\nx,a,b\nx,c,d\n": "jobs.csv:3: name 'x' is also the job of line 2",
+        "name,a,b\n": "has no jobs",
+    }
+    for text, message in cases.items():
+        csv_manifest.write_text(text)
+        with pytest.raises(im.IntrimorphError, match=message.replace("(", r"\(")):
+            read_manifest(csv_manifest)
+
+
+def test_cli_batch_runs_a_manifest_and_exits_1_when_a_job_failed(tmp_path: Path) -> None:
+    (name, a, b), *_ = example_files(tmp_path)
+    manifest = tmp_path / "jobs.jsonl"
+    manifest.write_text(
+        json.dumps({"name": "ok", "a": a.name, "b": b.name, "frames": 3}) + "\n"
+        + json.dumps({"name": "missing", "a": "nowhere.obj", "b": b.name}) + "\n"
+    )  # fmt: skip
+    out = tmp_path / "out"
+    run = [sys.executable, "-m", "intrimorph.cli", "batch", str(manifest), "-o", str(out)]
+    result = subprocess.run([*run, "--workers", "2"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1, result.stderr
+    assert "2 jobs (1 done, 1 failed)" in result.stdout
+    assert "missing: " in result.stderr and "nowhere.obj" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert len(list((out / "ok").glob("frame_*.obj"))) == 3
+    bad = subprocess.run(
+        [*run[:-3], str(tmp_path / "jobs.txt"), "-o", str(out)], capture_output=True, text=True
+    )
+    assert bad.returncode == 2 and "a manifest is .csv, .jsonl or .ndjson" in bad.stderr
