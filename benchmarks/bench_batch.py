@@ -25,7 +25,7 @@ DATA = Path(os.environ.get("INTRIMORPH_TEST_DATA", REPO.parent / "shared" / "dat
 
 
 def jobs() -> list:
-    from intrimorph.batch import Job
+    from intrimorph.batching import Job
 
     rest = str(DATA / "cheburashka-poses" / "cheburashka.obj")
     pairs = [
@@ -54,7 +54,7 @@ def main() -> int:
     os.environ["RAYON_NUM_THREADS"] = "1"
     from distributed import Client, LocalCluster
 
-    from intrimorph.batch import batch, run_serially
+    from intrimorph.batching import batch, run_serially
 
     job_list = jobs()
     timings: dict[str, list[float]] = {"serial": [], "1 worker": [], "2 workers": []}
@@ -73,7 +73,10 @@ def main() -> int:
                 ) as cluster, Client(cluster) as client:  # fmt: skip
                     client.wait_for_workers(workers)
                     started = time.perf_counter()
-                    summary = batch(job_list, Path(folder) / label, client=client)
+                    # This machine's cluster: the workers write their outputs themselves.
+                    summary = batch(
+                        job_list, Path(folder) / label, client=client, shared_filesystem=True
+                    )
                     finished = time.perf_counter()
                 assert summary.status_counts() == {"done": len(job_list)}, summary.status_counts()
                 starts[label].append(started - start)

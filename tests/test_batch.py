@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 import intrimorph as im
-from intrimorph.batch import Job, batch, completed, read_manifest
+from intrimorph.batching import Job, batch, completed, read_manifest
 
 from conftest import DATA, write_obj
 
@@ -156,8 +156,10 @@ def test_a_killed_worker_loses_nothing(tmp_path: Path, client: object) -> None:
     victim = jobs[4]
     jobs[4] = Job(**{**victim.__dict__, "kill_worker_once": str(marker)})
     out = tmp_path / "out"
-    summary = batch(jobs, out, client=client)
+    # The workers write their own outputs here: a dying one leaves only staging behind.
+    summary = batch(jobs, out, client=client, shared_filesystem=True)
     assert marker.exists()
+    assert not (out / ".staging").exists()
     names = [row["name"] for row in summary.rows]
     assert sorted(names) == sorted(job.name for job in jobs)  # each exactly once
     assert summary.status_counts() == {"done": len(jobs)}

@@ -13,6 +13,7 @@ Quick start::
 
 from __future__ import annotations
 
+from .batching import BatchSummary, Job, batch, read_manifest
 from .correspondence import Correspondence, MatchResult, match, mesh_hash, simplify
 from .errors import (
     ConnectivityMismatchError,
@@ -40,6 +41,10 @@ from .viewer import write_video, write_viewer
 __version__ = "0.1.0"
 
 __all__ = [
+    "BatchSummary",
+    "Job",
+    "batch",
+    "read_manifest",
     "DEFAULT_METHOD",
     "EXAMPLES",
     "METHODS",

@@ -237,8 +237,9 @@ def _parser() -> argparse.ArgumentParser:
     batch.add_argument(
         "--shared-filesystem",
         action="store_true",
-        help="the workers see the client's files: they read inputs and write outputs by "
-        "path instead of receiving and sending bytes",
+        help="the workers of --scheduler ADDRESS see the client's files: they read inputs "
+        "and write outputs by path instead of receiving and sending bytes (always so on "
+        "the local cluster)",
     )
     batch.add_argument("-q", "--quiet", action="store_true")
     batch.set_defaults(run=_batch)
@@ -601,7 +602,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _batch(args: argparse.Namespace) -> int:
-    from .batch import batch, read_manifest
+    from .batching import batch, read_manifest
 
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be at least 1, got {args.workers}")
@@ -629,7 +630,7 @@ def _batch(args: argparse.Namespace) -> int:
         with _progress(args.quiet) as progress:
             summary = batch(
                 jobs, args.output, client=client, workers=args.workers, retries=args.retries,
-                shared_filesystem=args.shared_filesystem, progress=progress,
+                shared_filesystem=args.shared_filesystem or client is None, progress=progress,
                 on_dashboard=dashboard,
             )  # fmt: skip
     finally:

@@ -6,11 +6,13 @@ outputs (those of ``intrimorph morph``: OBJ frames, ``morph.glb``, ``metrics.jso
 optionally ``morph.html`` and a video) go to ``OUT/<name>/``, with ``job.json``: the job,
 its key, and the SHA-256 of every output file.
 
-* **Where the work happens.** Planning and evaluation run on the workers. By default the
-  client reads each job's input files and sends their bytes, and the worker sends the
-  output files' bytes back; the client writes them. So the workers need intrimorph, not
-  the client's file system. With ``shared_filesystem=True`` (CLI ``--shared-filesystem``)
-  the workers read the inputs and write the outputs themselves, by path.
+* **Where the work happens.** Planning and evaluation run on the workers. On a cluster
+  given by its scheduler's address, the client reads each job's input files and sends
+  their bytes, and the worker sends the output files' bytes back; the client writes them.
+  So the workers need intrimorph, not the client's file system. With
+  ``shared_filesystem=True`` (CLI ``--shared-filesystem``), and always on the local
+  cluster (the same machine), the workers read the inputs and write the outputs
+  themselves, by path; the client only renames finished folders into place.
 * **Atomic.** A job folder appears complete or not at all: outputs are written to a
   temporary folder next to it and renamed into place (``OUT/.staging`` when the workers
   write). The summary, ``OUT/batch.json`` and ``OUT/batch.csv``, is rewritten atomically
@@ -26,6 +28,8 @@ its key, and the SHA-256 of every output file.
   job, which the scheduler runs again elsewhere (Dask reschedules the tasks of a lost
   worker up to ``distributed.scheduler.allowed-failures`` times, then the job fails with
   that message). Every job appears exactly once in the summary.
+* **Order.** Jobs are started largest first (input size × frames), so that the batch
+  does not end waiting on one big job.
 """
 
 from __future__ import annotations
@@ -446,7 +450,7 @@ def batch(
     client: Any = None,
     workers: int | None = None,
     retries: int = 2,
-    shared_filesystem: bool = False,
+    shared_filesystem: bool | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     on_dashboard: Callable[[str], None] | None = None,
 ) -> BatchSummary:
@@ -456,7 +460,10 @@ def batch(
     ``workers`` processes (default: the cores, at most 8), one thread each, is started
     and closed. Jobs already complete under ``output`` are not run again (status
     ``cached``). ``retries``: extra attempts for a job that raised something other than
-    an input error. ``progress("jobs", done, total)`` after every job; ``on_dashboard``
+    an input error. ``shared_filesystem``: whether the workers see this machine's files
+    (then they read inputs and write outputs by path, not bytes); by default true for
+    the LocalCluster this function starts, false for a given ``client``.
+    ``progress("jobs", done, total)`` after every job; ``on_dashboard``
     gets the Dask dashboard's address when there is one. Returns the summary, also
     written to ``output/batch.json`` and ``output/batch.csv``.
     """
@@ -467,6 +474,8 @@ def batch(
     if len(set(names)) != len(names):
         duplicate = next(n for n in names if names.count(n) > 1)
         raise ManifestError(f"two jobs are named {duplicate!r}")
+    if shared_filesystem is None:
+        shared_filesystem = client is None
     root = Path(output)
     root.mkdir(parents=True, exist_ok=True)
     staging = root / ".staging"
@@ -511,6 +520,7 @@ def batch(
                         key=f"intrimorph-{job.name}-{key[:12]}-{uuid.uuid4().hex[:8]}",
                         retries=retries,
                         pure=False,
+                        priority=_estimated_work(job, contents),
                     )
                     futures[future] = (job, key)
                 for future in as_completed(futures):
@@ -524,6 +534,14 @@ def batch(
         shutil.rmtree(staging, ignore_errors=True)
         _write_summary(summary())
     return summary()
+
+
+def _estimated_work(job: Job, contents: dict[str, dict[str, bytes]]) -> int:
+    """A job's size, for the largest-first order that keeps a batch's tail short: its
+    input bytes times its frames (work is about linear in both)."""
+    size = sum(len(data) for files in contents.values() for data in files.values())
+    frames = len(job.times) if job.times is not None else job.frames
+    return size * frames
 
 
 @contextmanager
