@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import os
 import statistics
 import sys
@@ -52,9 +51,7 @@ def main() -> int:
     )
     args = parser.parse_args()
     os.environ["RAYON_NUM_THREADS"] = "1"
-    from distributed import Client, LocalCluster
-
-    from intrimorph.batching import batch, run_serially
+    from intrimorph.batching import batch, local_client, run_serially
 
     job_list = jobs()
     timings: dict[str, list[float]] = {"serial": [], "1 worker": [], "2 workers": []}
@@ -66,11 +63,7 @@ def main() -> int:
             timings["serial"].append(time.perf_counter() - start)
             for workers, label in ((1, "1 worker"), (2, "2 workers")):
                 start = time.perf_counter()
-                with LocalCluster(
-                    n_workers=workers, threads_per_worker=1, processes=True,
-                    dashboard_address=None, silence_logs=logging.ERROR,
-                    env={"RAYON_NUM_THREADS": "1"},
-                ) as cluster, Client(cluster) as client:  # fmt: skip
+                with local_client(workers) as client:
                     client.wait_for_workers(workers)
                     started = time.perf_counter()
                     # This machine's cluster: the workers write their outputs themselves.

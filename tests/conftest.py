@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -65,6 +68,30 @@ def chromium_or_skip() -> str:
         pytest.skip("chromium is not installed")
     pytest.importorskip("playwright.sync_api")
     return found
+
+
+@contextmanager
+def browser_page(path: Path, width: int, height: int) -> Iterator[tuple[Any, list[str]]]:
+    """A headless Chromium page opened on the local file ``path`` (file://), and the
+    list that collects its console errors and uncaught exceptions from the start; the
+    test is skipped where there is no Chromium (failed on CI)."""
+    executable = chromium_or_skip()
+    from playwright.sync_api import sync_playwright
+
+    from intrimorph.viewer import CHROMIUM_FLAGS
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=executable, args=CHROMIUM_FLAGS)
+        page = browser.new_page(viewport={"width": width, "height": height})
+        errors: list[str] = []
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(path.as_uri())
+        try:
+            yield page, errors
+        finally:
+            browser.close()
 
 
 def write_obj(path: Path, positions: np.ndarray, faces: list[list[int]]) -> Path:

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 import intrimorph as im
-from intrimorph.batching import Job, batch, completed, read_manifest
+from intrimorph.batching import Job, batch, completed, local_client, read_manifest
 
 from conftest import DATA, write_obj
 
@@ -26,19 +26,7 @@ SMPL = DATA / "smpl-man-woman"
 
 @pytest.fixture(scope="module")
 def client() -> Iterator[object]:
-    import logging
-
-    with (
-        distributed.LocalCluster(
-            n_workers=2,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-            env={"RAYON_NUM_THREADS": "1"},
-        ) as cluster,
-        distributed.Client(cluster) as dask_client,
-    ):
+    with local_client(2) as dask_client:
         yield dask_client
 
 

@@ -20,7 +20,7 @@ from conftest import (
     CUBE_POSITIONS,
     OCTAHEDRON_FACES,
     OCTAHEDRON_POSITIONS,
-    chromium_or_skip,
+    browser_page,
     data_file,
 )
 
@@ -274,24 +274,13 @@ def test_compare_rejects_unknown_methods(tmp_path: Path) -> None:
 
 
 def test_compare_page_renders_in_headless_chromium(tmp_path: Path) -> None:
-    from playwright.sync_api import sync_playwright
-
-    from intrimorph.viewer import CHROMIUM_FLAGS
-
-    browser_path = chromium_or_skip()
     example = im.load_example("figure")
     from intrimorph.report import compare
 
     out = tmp_path / "page"
     methods = [m for m in im.METHODS if not m.startswith("fag-")]  # flat sides: they do not apply
     compare(example.a, example.b, methods, out, frames=5, up="z")
-    ARTIFACTS.mkdir(exist_ok=True)
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=browser_path, args=CHROMIUM_FLAGS)
-        page = browser.new_page(viewport={"width": 1200, "height": 900})
-        errors: list[str] = []
-        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-        page.goto((out / "index.html").as_uri())
+    with browser_page(out / "index.html", 1200, 900) as (page, errors):
         page.wait_for_load_state("load")
         images = page.eval_on_selector_all(
             "img", "els => els.map(e => [e.getAttribute('src'), e.complete, e.naturalWidth])"
@@ -303,7 +292,6 @@ def test_compare_page_renders_in_headless_chromium(tmp_path: Path) -> None:
         header = page.inner_text("#worst thead")
         assert all(m in header for m in methods)
         page.screenshot(path=str(ARTIFACTS / "compare-page.png"), full_page=True)
-        browser.close()
     assert not errors, errors
 
 

@@ -17,9 +17,8 @@ import pytest
 
 import intrimorph as im
 from intrimorph.errors import VideoError, ViewerNotBuiltError
-from intrimorph.viewer import CHROMIUM_FLAGS
 
-from conftest import ARTIFACTS, CUBE_FACES, CUBE_POSITIONS, chromium_or_skip
+from conftest import ARTIFACTS, CUBE_FACES, CUBE_POSITIONS, browser_page, chromium_or_skip
 
 
 def boxes() -> tuple[im.Mesh, im.Mesh]:
@@ -90,21 +89,11 @@ def non_white_fraction(png: bytes) -> float:
 def test_the_page_renders_from_file_with_every_pane_and_follows_the_slider(
     tmp_path: Path,
 ) -> None:
-    from playwright.sync_api import sync_playwright
-
-    browser_path = chromium_or_skip()
     example = im.load_example("figure")
     methods = ["intrinsic", "linear", "two-phase", "dg-blend"]
     morphs = [im.Morph(example.a, example.b, method=m) for m in methods]
     page_path = im.viewer.write_viewer(tmp_path / "figure.html", morphs, 11, up="z")
-    ARTIFACTS.mkdir(exist_ok=True)
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=browser_path, args=CHROMIUM_FLAGS)
-        page = browser.new_page(viewport={"width": 1400, "height": 900})
-        errors: list[str] = []
-        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-        page.on("pageerror", lambda e: errors.append(str(e)))
-        page.goto(page_path.as_uri())
+    with browser_page(page_path, 1400, 900) as (page, errors):
         assert page.url.startswith("file://")
         page.wait_for_function("document.body.dataset.ready !== undefined")
         assert page.evaluate("document.body.dataset.ready") == "1", page.inner_text("#app")
@@ -132,7 +121,6 @@ def test_the_page_renders_from_file_with_every_pane_and_follows_the_slider(
         # Play runs to the end.
         page.click("#play")
         page.wait_for_function("document.getElementById('time').value === '10'", timeout=10000)
-        browser.close()
     assert not errors, errors
 
 

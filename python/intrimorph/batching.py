@@ -369,26 +369,21 @@ def _materialised(
 def _morph(
     job: Job, specs: dict[str, str], outputs: Path, staging_root: str | None
 ) -> dict[str, Any]:
-    from .correspondence import Correspondence
-    from .errors import CorrespondenceError
+    from .correspondence import pair_under
     from .export import write_morph
     from .io import load_spec
-    from .morph import Morph
+    from .morph import plan_morph
 
     start = time.perf_counter()
     a = load_spec(specs["a"], weld=job.weld, weld_tolerance=job.weld_tolerance)
     b = load_spec(specs["b"], weld=job.weld, weld_tolerance=job.weld_tolerance)
     general = None
     if "correspondence" in specs:
-        correspondence = Correspondence.load(specs["correspondence"], a, b)
-        try:
-            a, b = correspondence.one_to_one_pair()
-        except CorrespondenceError:
-            general = correspondence
-    if general is not None:
-        plan = Morph.general(general, method=job.method, refine=job.refine)
-    else:
-        plan = Morph(a, b, method=job.method, refine=job.refine, normals=job.normals)  # type: ignore[arg-type]
+        a, b, general = pair_under(specs["correspondence"], a, b)
+    plan = plan_morph(
+        a, b, job.method, correspondence=general, refine=job.refine,
+        normals=job.normals,  # type: ignore[arg-type]
+    )  # fmt: skip
     planned = time.perf_counter()
     title = f"{job.method}: {Path(job.a).name} → {Path(job.b).name}"
     target = (
@@ -553,6 +548,23 @@ def _client(
         yield client
         return
     try:
+        import bokeh  # noqa: F401  (the dashboard needs it)
+
+        dashboard = True
+    except ImportError:
+        dashboard = False
+    with local_client(workers, dashboard=dashboard) as local:
+        if dashboard:
+            _say_dashboard(local, on_dashboard)
+        yield local
+
+
+@contextmanager
+def local_client(workers: int | None = None, *, dashboard: bool = False) -> Iterator[Any]:
+    """A ``distributed.Client`` of a LocalCluster on this machine: ``workers`` processes
+    (default: the cores, at most 8) of one thread each, with one engine thread each —
+    the workers are the parallelism. Closed on exit."""
+    try:
         from distributed import Client, LocalCluster
     except ImportError as error:
         raise IntrimorphError(
@@ -560,28 +572,18 @@ def _client(
         ) from error
     import logging
 
-    count = workers or min(8, os.cpu_count() or 1)
-    try:
-        import bokeh  # noqa: F401  (the dashboard needs it)
-
-        dashboard: str | None = "127.0.0.1:0"
-    except ImportError:
-        dashboard = None
     with (
         LocalCluster(
-            n_workers=count,
+            n_workers=workers or min(8, os.cpu_count() or 1),
             threads_per_worker=1,
             processes=True,
-            dashboard_address=dashboard,
+            dashboard_address="127.0.0.1:0" if dashboard else None,
             silence_logs=logging.ERROR,
-            # One engine thread per worker: the workers are the parallelism.
             env={"RAYON_NUM_THREADS": "1"},
         ) as cluster,
-        Client(cluster) as local,
+        Client(cluster) as client,
     ):
-        if dashboard is not None:
-            _say_dashboard(local, on_dashboard)
-        yield local
+        yield client
 
 
 def _say_dashboard(client: Any, on_dashboard: Callable[[str], None] | None) -> None:

@@ -23,7 +23,7 @@ from .examples import EXAMPLES, GENERAL_EXAMPLES, load_example
 from .export import Progress, write_morph
 from .io import load_spec
 from .mesh import PLANARITY_TOLERANCE, Mesh
-from .morph import DEFAULT_METHOD, METHODS, Morph
+from .morph import DEFAULT_METHOD, METHODS, Morph, plan_morph
 
 if TYPE_CHECKING:
     from .correspondence import Correspondence
@@ -393,28 +393,31 @@ def _validate(args: argparse.Namespace) -> int:
     return 2 if failures else 0
 
 
-def _morph(args: argparse.Namespace) -> int:
+def _check_frames_and_video(args: argparse.Namespace) -> None:
+    """Refuses, before any work, what would fail at the end."""
     if args.frames < 2:
         raise UsageError(f"--frames must be at least 2, got {args.frames}")
-    output = Path(args.output)
     if args.video:
         from .viewer import video_suffix
 
         video_suffix(Path(args.video))
+
+
+def _morph(args: argparse.Namespace) -> int:
+    _check_frames_and_video(args)
+    output = Path(args.output)
     with _progress(args.quiet) as progress:
         a, b, general = _pair(args)
-        if general is not None:
-            plan = Morph.general(general, method=args.method, refine=args.refine)
-        else:
-            plan = Morph(
-                a,
-                b,
-                method=args.method,
-                triangulate=args.triangulate,
-                planarity_tolerance=args.planarity_tolerance,
-                refine=args.refine,
-                normals=args.normals,
-            )
+        plan = plan_morph(
+            a,
+            b,
+            args.method,
+            correspondence=general,
+            refine=args.refine,
+            normals=args.normals,
+            triangulate=args.triangulate,
+            planarity_tolerance=args.planarity_tolerance,
+        )
         progress("plan", 1, 1)
         title = f"{args.method}: {Path(args.a).name} → {Path(args.b).name}"
         write_morph(
@@ -449,21 +452,18 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def _view(args: argparse.Namespace) -> int:
-    from .viewer import video_suffix, write_video, write_viewer
+    from .viewer import write_video, write_viewer
 
-    if args.frames < 2:
-        raise UsageError(f"--frames must be at least 2, got {args.frames}")
+    _check_frames_and_video(args)
     methods = _methods(args.methods)
-    if args.video:
-        video_suffix(Path(args.video))
     with _progress(args.quiet) as progress:
         a, b, general = _pair(args)
-        plans = []
-        for method in methods:
-            if general is None:
-                plans.append(Morph(a, b, method=method, refine=args.refine, normals=args.normals))
-            else:
-                plans.append(Morph.general(general, method=method, refine=args.refine))
+        plans = [
+            plan_morph(
+                a, b, method, correspondence=general, refine=args.refine, normals=args.normals
+            )
+            for method in methods
+        ]
         progress("plan", 1, 1)
         title = f"{Path(args.a).name} → {Path(args.b).name}"
         write_viewer(
@@ -501,14 +501,9 @@ def _pair(args: argparse.Namespace) -> tuple[Mesh, Mesh, Correspondence | None]:
 
         return a, match(a, b).relabelled_b(), None
     if args.correspondence:
-        from .correspondence import Correspondence
-        from .errors import CorrespondenceError
+        from .correspondence import pair_under
 
-        correspondence = Correspondence.load(args.correspondence, a, b)
-        try:
-            a, b = correspondence.one_to_one_pair()
-        except CorrespondenceError:
-            return a, b, correspondence  # collapses or surface points
+        return pair_under(args.correspondence, a, b)
     return a, b, None
 
 

@@ -214,6 +214,20 @@ class Correspondence:
         return cls(a, b, faces, to_a, to_b)
 
 
+def pair_under(
+    path: str | os.PathLike[str], a: Mesh, b: Mesh
+) -> tuple[Mesh, Mesh, Correspondence | None]:
+    """What to morph with the correspondence file ``path`` between ``a`` and ``b``: a
+    one-to-one pair on one connectivity (and None), or ``a``, ``b`` and the general
+    correspondence (collapses, surface points) to morph under."""
+    correspondence = Correspondence.load(path, a, b)
+    try:
+        one, other = correspondence.one_to_one_pair()
+    except CorrespondenceError:
+        return a, b, correspondence
+    return one, other, None
+
+
 def _describe(mesh: Mesh) -> dict[str, Any]:
     return {"sha256": mesh_hash(mesh), "vertices": mesh.vertex_count, "faces": mesh.face_count}
 

@@ -214,6 +214,24 @@ class Morph:
         return list(self._plan.measure(ts, positions, self_intersections, closure))
 
 
+def plan_morph(
+    a: Mesh,
+    b: Mesh,
+    method: str,
+    *,
+    correspondence: Correspondence | None = None,
+    refine: int = 0,
+    normals: NormalsForm = "frames",
+    **options: Any,
+) -> Morph:
+    """``Morph(a, b, ...)``, or under ``correspondence`` (a general one between them)
+    ``Morph.general(...)``, where the one-to-one options (``options``, ``normals``) do
+    not apply."""
+    if correspondence is None:
+        return Morph(a, b, method=method, refine=refine, normals=normals, **options)
+    return Morph.general(correspondence, method=method, refine=refine)
+
+
 def morph(
     a: Mesh, b: Mesh, frames: int = 11, *, method: str = DEFAULT_METHOD
 ) -> npt.NDArray[np.float64]:

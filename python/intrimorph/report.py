@@ -22,7 +22,7 @@ import numpy.typing as npt
 from .errors import MethodNotApplicableError, MethodSkippedWarning
 from .export import atomic_directory, jsonable
 from .mesh import Mesh
-from .morph import Morph, NormalsForm, frame_times
+from .morph import Morph, NormalsForm, frame_times, plan_morph
 
 if TYPE_CHECKING:
     from .correspondence import Correspondence
@@ -94,10 +94,9 @@ def compare(
     skipped: dict[str, str] = {}
     for k, method in enumerate(methods):
         try:
-            if correspondence is None:
-                plan = Morph(a, b, method=method, refine=refine, normals=normals)
-            else:
-                plan = Morph.general(correspondence, method=method, refine=refine)
+            plan = plan_morph(
+                a, b, method, correspondence=correspondence, refine=refine, normals=normals
+            )
         except MethodNotApplicableError as error:
             if len(methods) == 1:
                 raise
