@@ -13,15 +13,20 @@
 //! dominate and the steps stall; the dihedral term is there to keep each
 //! fold on its side, the lengths do the shaping.
 //!
-//! Each step solves `(JᵀJ + λ D) δ = −Jᵀr` with *isotropic per-vertex*
-//! damping — D's 3 × 3 block of a vertex is the mean of its JᵀJ block's
-//! diagonal times the identity — so that the step turns with the shape
-//! (per-axis damping would break rotation invariance), then halves the step
-//! until the energy decreases. The sparsity of JᵀJ (vertex pairs sharing an
-//! edge or facing each other across one) is fixed: its symbolic Cholesky
-//! factorisation is done once in the plan, each step only refactors the
-//! values (faer's supernodal LLᵀ). Every quantity is intrinsic or relative,
-//! so the step is label free and commutes with rigid motions.
+//! Each step solves `(H + λ D) δ = −Jᵀr`, where H is JᵀJ with the coupling of
+//! the far vertices of each edge's dihedral residual lumped onto their
+//! diagonal blocks (see [`PAIRS`]: H ≥ JᵀJ, so H is positive definite with
+//! the mesh's edge graph as its pattern, and it factors in 40 % of the time
+//! of JᵀJ), with *isotropic per-vertex* damping — D's 3 × 3 block of a
+//! vertex is the mean of its H block's diagonal times the identity — so that
+//! the step turns with the shape (per-axis damping would break rotation
+//! invariance), then halves the step until the energy decreases. Being an
+//! upper bound, H needs little damping (λ = 1e-6; measured on cheburashka 01
+//! at t = 0.5, 1e-3 left 0.107 % edge error after 4 steps, 1e-6 0.090 %).
+//! The pattern is fixed: its symbolic Cholesky factorisation is done once in
+//! the plan, each factorisation only computes the values (faer's supernodal
+//! LLᵀ). Every quantity is intrinsic or relative, so the step is label free
+//! and commutes with rigid motions.
 
 use super::vertex_solve::{fill_reducing_slots, presorted_symbolic};
 use super::{fold_weight, MorphPair};
@@ -39,7 +44,7 @@ use std::sync::Arc;
 /// Weight of the dihedral residuals against the relative length residuals.
 pub const DIHEDRAL_WEIGHT: f64 = 0.1;
 /// Levenberg–Marquardt damping, relative to each vertex's own curvature.
-const DAMPING: f64 = 1e-3;
+const DAMPING: f64 = 1e-6;
 /// Steps taken with one factorisation before the matrix is refactored.
 const STEPS_PER_FACTORISATION: usize = 4;
 /// Step halvings tried before a step is given up.
@@ -63,7 +68,7 @@ pub(super) struct Refinement {
     bend_weight: Vec<f64>,
     /// Per edge, the blocks of the pairs (u,v), (u,p), (u,q), (v,p), (v,q),
     /// (p,q), and per vertex its diagonal block.
-    pair_blocks: Vec<[u32; 6]>,
+    pair_blocks: Vec<[u32; 5]>,
     blocks: Vec<BlockColumns>,
     diagonal: Vec<BlockColumns>,
     /// Each vertex's place in the system: the fill-reducing order is built
@@ -84,7 +89,17 @@ pub(super) struct RefineScratch {
     stack: MemBuffer,
 }
 
-const PAIRS: [(usize, usize); 6] = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
+/// The vertex pairs of an edge's residuals that the normal matrix couples:
+/// the edge (u, v) and its two triangles' sides. The far vertices p and q
+/// are not neighbours; their block of the dihedral term, `g_p g_qᵀ`, is
+/// left out and their diagonal blocks take `(1 + a) g_p g_pᵀ` and
+/// `(1 + 1/a) g_q g_qᵀ` instead of `g_p g_pᵀ`, `g_q g_qᵀ`, with
+/// a = |g_q| / |g_p| (the tightest such split: what is added over the full
+/// 2 × 2 block is `(√a g_p − g_q/√a)(√a g_p − g_q/√a)ᵀ` ≥ 0), so the matrix
+/// stays positive definite and bounds the true one from above. Its pattern is then the mesh's edge graph: on cheburashka (6.7 k
+/// vertices) 1.6 M entries in the factor instead of 3.5 M, 18 ms to factor
+/// instead of 50.
+const PAIRS: [(usize, usize); 5] = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3)];
 
 impl Refinement {
     pub(super) fn new(pair: &MorphPair, iterations: usize) -> Refinement {
@@ -145,7 +160,7 @@ impl Refinement {
         // triangle, in slot numbering.
         let mut block_of: HashMap<(u32, u32), u32> = HashMap::new();
         let mut block_pairs: Vec<(u32, u32)> = Vec::new();
-        let pair_blocks: Vec<[u32; 6]> = ends
+        let pair_blocks: Vec<[u32; 5]> = ends
             .iter()
             .map(|ids| {
                 PAIRS.map(|(i, j)| {
@@ -282,12 +297,21 @@ impl Refinement {
             let Some(values) = matrix.as_mut() else {
                 continue;
             };
-            for (row, _) in &rows {
+            // The bend row's far vertices: their coupling lumped (PAIRS), with
+            // the tightest split, a = |g_q| / |g_p|.
+            let (np, nq) = (norm(rows[1].0[2]), norm(rows[1].0[3]));
+            let ratio = if np > 0.0 && nq > 0.0 { nq / np } else { 1.0 };
+            for (k, (row, _)) in rows.iter().enumerate() {
                 for (i, gi) in row.iter().enumerate() {
                     let diagonal = &self.diagonal[ids[i] as usize];
+                    let lump = match (k, i) {
+                        (1, 2) => 1.0 + ratio,
+                        (1, 3) => 1.0 + 1.0 / ratio,
+                        _ => 1.0,
+                    };
                     for b in 0..3 {
                         for a in b..3 {
-                            values[diagonal[b] as usize + a - b] += gi[a] * gi[b];
+                            values[diagonal[b] as usize + a - b] += lump * gi[a] * gi[b];
                         }
                     }
                 }
