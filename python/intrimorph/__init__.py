@@ -36,6 +36,7 @@ from .export import write_glb, write_metrics, write_morph
 from .io import load, load_poses, save
 from .mesh import PLANARITY_TOLERANCE, Mesh
 from .morph import DEFAULT_METHOD, METHODS, Morph, frame_times, morph
+from .spherical import SphereEmbedding, embed_on_sphere, sphere_validity
 from .viewer import write_video, write_viewer
 
 __version__ = "0.1.0"
@@ -77,6 +78,9 @@ __all__ = [
     "morph",
     "save",
     "simplify",
+    "SphereEmbedding",
+    "embed_on_sphere",
+    "sphere_validity",
     "write_glb",
     "write_metrics",
     "write_morph",

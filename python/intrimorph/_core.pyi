@@ -92,3 +92,9 @@ def search(
 def simplify(
     mesh: CoreMesh, target_faces: int
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...
+def sphere_embedding(
+    mesh: CoreMesh,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.int64], int, int]: ...
+def sphere_validity(
+    points: npt.NDArray[np.float64], triangles: npt.NDArray[np.int64]
+) -> tuple[int, int, float, float, float]: ...

@@ -4,6 +4,7 @@
 //! wraps it.
 
 pub mod correspondence;
+pub mod embedding;
 pub mod geometry;
 pub mod interpolate;
 pub mod intrinsic;

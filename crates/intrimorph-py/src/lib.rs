@@ -697,6 +697,80 @@ fn simplify<'py>(
     ))
 }
 
+type Embedded<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    u32,
+    u32,
+);
+
+/// The Tutte start of the bijective spherical embedding: (points (V+1, 3),
+/// triangles (T, 3) int64, source_face (T,) int64, start_face, steiner).
+#[pyfunction]
+fn sphere_embedding<'py>(py: Python<'py>, mesh: &CoreMesh) -> PyResult<Embedded<'py>> {
+    let inner = mesh.inner.clone();
+    let result = py
+        .detach(|| {
+            intrimorph_core::embedding::tutte_embedding(inner.connectivity(), inner.positions())
+        })
+        .map_err(|e| mesh_error(py, e))?;
+    Ok((
+        vec3_array(py, &result.points),
+        triangle_array(py, &result.triangles)?,
+        numpy::PyArray1::from_vec(py, result.source_face.iter().map(|&f| f as i64).collect()),
+        result.start_face,
+        result.steiner,
+    ))
+}
+
+/// The validity predicate of a sphere triangulation: (inverted, first
+/// inverted triangle or -1, degree, smallest and largest area over the mean).
+#[pyfunction]
+fn sphere_validity(
+    points: PyReadonlyArray2<'_, f64>,
+    triangles: PyReadonlyArray2<'_, i64>,
+) -> PyResult<(usize, i64, f64, f64, f64)> {
+    let points = to_positions(&points)?;
+    let triangles = triangles.as_array();
+    if triangles.ncols() != 3 {
+        return Err(PyValueError::new_err("triangles must have shape (T, 3)"));
+    }
+    let mut list = Vec::with_capacity(triangles.nrows());
+    for row in triangles.rows() {
+        let mut t = [0u32; 3];
+        for (k, &v) in row.iter().enumerate() {
+            if v < 0 || v as usize >= points.len() {
+                return Err(PyValueError::new_err(format!(
+                    "triangle vertex {v} is not one of the {} points",
+                    points.len()
+                )));
+            }
+            t[k] = v as u32;
+        }
+        list.push(t);
+    }
+    let v = intrimorph_core::embedding::validity(&points, &list);
+    Ok((
+        v.inverted,
+        v.first_inverted.map_or(-1, |f| f as i64),
+        v.degree,
+        v.min_area_ratio,
+        v.max_area_ratio,
+    ))
+}
+
+fn triangle_array<'py>(
+    py: Python<'py>,
+    triangles: &[[u32; 3]],
+) -> PyResult<Bound<'py, PyArray2<i64>>> {
+    let rows: Vec<Vec<i64>> = triangles
+        .iter()
+        .map(|t| t.iter().map(|&v| v as i64).collect())
+        .collect();
+    numpy::PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
 /// Names of the interpolation methods the engine offers.
 #[pyfunction]
 fn methods() -> Vec<&'static str> {
@@ -711,6 +785,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(methods, m)?)?;
     m.add_function(wrap_pyfunction!(search, m)?)?;
     m.add_function(wrap_pyfunction!(simplify, m)?)?;
+    m.add_function(wrap_pyfunction!(sphere_embedding, m)?)?;
+    m.add_function(wrap_pyfunction!(sphere_validity, m)?)?;
     m.add(
         "DEFAULT_PLANARITY_TOLERANCE",
         intrimorph_core::mesh::DEFAULT_PLANARITY_TOLERANCE,

@@ -1,0 +1,43 @@
+//! The Tutte start of the spherical embedding and its validity predicate.
+mod common;
+
+use common::*;
+use intrimorph_core::embedding::{orientation, spherical_area, tutte_embedding, validity};
+
+#[test]
+fn orientation_is_positive_for_counter_clockwise_seen_from_outside() {
+    let (a, b, c) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
+    assert!(orientation(a, b, c) > 0.0);
+    assert!(orientation(a, c, b) < 0.0);
+    // Scale invariant: only directions matter.
+    assert!(orientation([5.0, 0.0, 0.0], [0.0, 0.1, 0.0], c) > 0.0);
+    // An octant is an eighth of the sphere.
+    let octant = spherical_area(a, b, c);
+    assert!((octant - std::f64::consts::PI / 2.0).abs() < 1e-14);
+    assert!((spherical_area(a, c, b) + octant).abs() < 1e-14);
+}
+
+#[test]
+fn regular_solids_embed_bijectively_with_a_steiner_vertex() {
+    for mesh in [tetrahedron(), cube(), octahedron()] {
+        let c = mesh.connectivity();
+        let embedding = tutte_embedding(c, mesh.positions()).expect("a valid start");
+        let verdict = validity(&embedding.points, &embedding.triangles);
+        assert!(verdict.is_bijective(), "{verdict:?}");
+        assert_eq!(embedding.points.len(), c.vertex_count() + 1);
+        assert_eq!(embedding.steiner as usize, c.vertex_count());
+        let triangles: usize = (0..c.face_count())
+            .map(|f| c.face_degree(intrimorph_core::FaceId::new(f)) - 2)
+            .sum();
+        assert_eq!(embedding.triangles.len(), triangles + 2);
+        // Mirroring every point turns every triangle over.
+        let mirrored: Vec<_> = embedding
+            .points
+            .iter()
+            .map(|p| [p[0], -p[1], p[2]])
+            .collect();
+        let flipped = validity(&mirrored, &embedding.triangles);
+        assert_eq!(flipped.inverted, embedding.triangles.len());
+        assert!(!flipped.is_bijective());
+    }
+}

@@ -1,0 +1,81 @@
+"""Bijective spherical embeddings: the first step of morphing meshes of different
+connectivity (DESIGN-different-connectivity.md §1).
+
+:func:`embed_on_sphere` gives the Tutte start: polygons split into triangles, the face at
+the middle of a longest path of the face graph on an equilateral triangle around the
+origin, every other vertex at the average of its neighbours (one sparse Cholesky solve),
+lifted to the plane z = 1 (straight edges become great arcs) and the start face
+stellated with a Steiner vertex at (0, 0, −1). Tutte's theorem makes it bijective; the
+validity predicate (:func:`sphere_validity`: every triangle positive by the exact
+``orient3d``, signed spherical areas summing to 4π) checks it all the same. Such starts
+are crowded far from the start face (``min_area_ratio``); improving the distribution
+under the predicate is the next step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from . import _core
+from .mesh import Mesh
+
+
+@dataclass(frozen=True)
+class SphereValidity:
+    """The validity predicate's verdict: ``inverted`` triangles (det ≤ 0, exactly) and the
+    first of them (−1 for none), ``degree`` (Σ signed spherical areas / 4π), and the
+    smallest and largest spherical area over the mean (crowding)."""
+
+    inverted: int
+    first_inverted: int
+    degree: float
+    min_area_ratio: float
+    max_area_ratio: float
+
+    @property
+    def bijective(self) -> bool:
+        return self.inverted == 0 and abs(self.degree - 1.0) < 1e-6
+
+
+@dataclass(frozen=True)
+class SphereEmbedding:
+    """``points``: (V + 1, 3) float64 sphere points of any positive length (the mesh's
+    vertices, then the Steiner vertex); ``triangles``: (T, 3) int64, counter-clockwise
+    seen from outside; ``source_face``: (T,) int64, the mesh face each triangle lies in;
+    ``start_face``: the triangle that went to the outer triangle; ``steiner``: the
+    Steiner vertex's index."""
+
+    points: npt.NDArray[np.float64]
+    triangles: npt.NDArray[np.int64]
+    source_face: npt.NDArray[np.int64]
+    start_face: int
+    steiner: int
+
+    def unit_points(self) -> npt.NDArray[np.float64]:
+        """(V + 1, 3) float64: the points normalised onto the unit sphere."""
+        return self.points / np.linalg.norm(self.points, axis=1, keepdims=True)
+
+    def validity(self) -> SphereValidity:
+        return sphere_validity(self.points, self.triangles)
+
+
+def embed_on_sphere(mesh: Mesh) -> SphereEmbedding:
+    """The Tutte start of ``mesh``'s bijective spherical embedding (checked by the
+    validity predicate; :class:`MethodNotApplicableError` if floating point broke it)."""
+    points, triangles, source, start, steiner = _core.sphere_embedding(mesh._core)
+    return SphereEmbedding(points, triangles, source, int(start), int(steiner))
+
+
+def sphere_validity(points: npt.ArrayLike, triangles: npt.ArrayLike) -> SphereValidity:
+    """The validity predicate on (T, 3) int ``triangles`` over (N, 3) float ``points``."""
+    result = _core.sphere_validity(
+        np.ascontiguousarray(points, dtype=np.float64),
+        np.ascontiguousarray(triangles, dtype=np.int64),
+    )
+    return SphereValidity(*result)
+
+
+__all__ = ["SphereEmbedding", "SphereValidity", "embed_on_sphere", "sphere_validity"]

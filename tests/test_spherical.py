@@ -1,0 +1,149 @@
+"""The Tutte start of the bijective spherical embedding, judged by the validity predicate
+(every triangle positive by the exact orient3d, spherical areas summing to 4π): on every
+public mesh, the built-in examples, random convex and star-shaped meshes and capsules."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import intrimorph as im
+
+from conftest import DATA, random_convex_mesh, random_star_mesh
+
+OCTAHEDRON = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+# Counter-clockwise seen from outside: det[a, b, c] > 0.
+OCTAHEDRON_TRIANGLES = np.array(
+    [[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]]
+)
+
+
+def test_the_predicate_pins_its_sign_convention_and_counts_the_degree() -> None:
+    good = im.sphere_validity(OCTAHEDRON, OCTAHEDRON_TRIANGLES)
+    assert good.bijective and good.inverted == 0 and good.degree == pytest.approx(1.0)
+    assert good.min_area_ratio == pytest.approx(1.0) and good.max_area_ratio == pytest.approx(1.0)
+    # Any positive scale of a point changes nothing: the predicate is scale invariant.
+    scaled = OCTAHEDRON * np.array([[3.0], [0.5], [7.0], [1.0], [2.0], [0.1]])
+    assert im.sphere_validity(scaled, OCTAHEDRON_TRIANGLES).bijective
+    reversed_ = im.sphere_validity(OCTAHEDRON, OCTAHEDRON_TRIANGLES[:, ::-1])
+    assert reversed_.inverted == 8 and reversed_.degree == pytest.approx(-1.0)
+    # A point pulled through the sphere folds its triangles over.
+    folded = OCTAHEDRON.copy()
+    folded[4] = [0.1, 0.1, -0.5]
+    verdict = im.sphere_validity(folded, OCTAHEDRON_TRIANGLES)
+    assert not verdict.bijective and verdict.inverted >= 1 and verdict.first_inverted >= 0
+    # Covering the sphere twice with positive triangles is caught by the degree.
+    twice = np.vstack([OCTAHEDRON_TRIANGLES, OCTAHEDRON_TRIANGLES])
+    double = im.sphere_validity(OCTAHEDRON, twice)
+    assert double.inverted == 0 and not double.bijective and double.degree == pytest.approx(2.0)
+    with pytest.raises(ValueError, match="not one of the 6 points"):
+        im.sphere_validity(OCTAHEDRON, [[0, 1, 9]])
+
+
+def assert_embeds(mesh: im.Mesh) -> im.SphereEmbedding:
+    embedding = im.embed_on_sphere(mesh)
+    verdict = embedding.validity()
+    assert verdict.bijective, (mesh.name, verdict)
+    assert len(embedding.points) == mesh.vertex_count + 1
+    assert embedding.steiner == mesh.vertex_count
+    triangles_of_faces = int((mesh.face_sizes - 2).sum())
+    assert len(embedding.triangles) == triangles_of_faces + 2  # the start face stellated
+    # A closed triangulated sphere: V − E + F = 2, every edge in two triangles.
+    edges = np.sort(embedding.triangles[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    assert (counts == 2).all()
+    assert len(embedding.points) - len(unique) + len(embedding.triangles) == 2
+    assert set(np.unique(embedding.source_face)) == set(range(mesh.face_count))
+    assert np.isfinite(embedding.points).all()
+    return embedding
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        "spot/spot_triangulated.obj",
+        "spot/spot_quadrangulated.obj",
+        "spot/spot_control_mesh.obj",
+        "cheburashka-poses/cheburashka.obj",
+        "cheburashka-poses/cheburashka__cheburashka-01.obj",
+        "smpl-man-woman/human_man.obj",
+        "smpl-man-woman/human_woman.obj",
+    ],
+)
+def test_every_public_mesh_embeds_bijectively(path: str) -> None:
+    if not (DATA / path).exists():
+        pytest.skip(f"{path} not found under {DATA}")
+    assert_embeds(im.load(DATA / path))
+
+
+def test_built_in_examples_and_random_meshes_embed_bijectively() -> None:
+    for name in im.EXAMPLES:
+        example = im.load_example(name)
+        assert_embeds(example.a)
+        assert_embeds(example.b)
+    rng = np.random.default_rng(3)
+    for k in range(30):
+        points, faces = (random_convex_mesh if k % 2 else random_star_mesh)(rng)
+        assert_embeds(im.Mesh.from_faces(points, faces))
+
+
+def capsule(ratio: int, around: int = 16) -> im.Mesh:
+    """A capsule of radius 1 and cylinder length 2·ratio with edges of about equal length
+    everywhere (rings along it as far apart as points around it): the long protrusion
+    that crowds a Tutte start."""
+    step = 2 * np.pi / around
+    angles = np.arange(around) * step
+    # Ring heights and radii: the bottom cap, the cylinder, the top cap.
+    polar = np.arange(1, around // 4) * step
+    heights = [*(-ratio - np.cos(polar)), *np.arange(-ratio, ratio + 1e-9, step)]
+    radii = [*np.sin(polar), *np.ones(len(heights) - len(polar))]
+    heights += [ratio + np.cos(p) for p in polar[::-1]]
+    radii += list(np.sin(polar[::-1]))
+    order = np.argsort(heights, kind="stable")
+    rings = [np.column_stack([radii[i] * np.cos(angles), radii[i] * np.sin(angles),
+                              np.full(around, heights[i])]) for i in order]  # fmt: skip
+    count = len(rings) * around
+    points = np.vstack(
+        [*rings, [0, 0, min(heights) - 0.5 * step], [0, 0, max(heights) + 0.5 * step]]
+    )
+    faces = []
+    for i in range(len(rings) - 1):
+        for j in range(around):
+            a, b = i * around + j, i * around + (j + 1) % around
+            faces += [[a, b, b + around], [a, b + around, a + around]]
+    top = (len(rings) - 1) * around
+    for j in range(around):
+        faces.append([count, (j + 1) % around, j])
+        faces.append([count + 1, top + j, top + (j + 1) % around])
+    return im.Mesh.from_faces(points, faces, name=f"capsule {ratio}")
+
+
+@pytest.mark.parametrize("ratio", [2, 8, 32])
+def test_capsules_embed_bijectively_up_to_length_32_radii(ratio: int) -> None:
+    mesh = capsule(ratio)
+    embedding = assert_embeds(mesh)
+    # Valid, but crowded: the area spread is what the improvement step is for.
+    assert embedding.validity().min_area_ratio < 1e-2
+
+
+def test_a_start_too_crowded_for_floating_point_is_refused_never_returned() -> None:
+    """At length/radius 64 the Tutte start may lose its faces below f64 resolution; then
+    the predicate fails and the embedding is refused with the reason (the coarse-to-fine
+    fallback is the planned remedy), never handed on invalid."""
+    mesh = capsule(64)
+    try:
+        embedding = im.embed_on_sphere(mesh)
+    except im.MethodNotApplicableError as error:
+        assert "too crowded" in str(error)
+    else:
+        assert embedding.validity().bijective
+
+
+def test_the_start_face_goes_around_the_origin() -> None:
+    example = im.load_example("figure")
+    embedding = im.embed_on_sphere(example.a)
+    # The Steiner vertex is the south pole; every mesh vertex lies on z = 1.
+    assert np.array_equal(embedding.points[embedding.steiner], [0.0, 0.0, -1.0])
+    assert (embedding.points[:-1, 2] == 1.0).all()
+    unit = embedding.unit_points()
+    np.testing.assert_allclose(np.linalg.norm(unit, axis=1), 1.0)
