@@ -56,7 +56,10 @@ class SphereEmbedding:
 
     def unit_points(self) -> npt.NDArray[np.float64]:
         """(V + 1, 3) float64: the points normalised onto the unit sphere."""
-        return self.points / np.linalg.norm(self.points, axis=1, keepdims=True)
+        unit: npt.NDArray[np.float64] = self.points / np.linalg.norm(
+            self.points, axis=1, keepdims=True
+        )
+        return unit
 
     def validity(self) -> SphereValidity:
         return sphere_validity(self.points, self.triangles)
