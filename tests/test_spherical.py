@@ -40,8 +40,8 @@ def test_the_predicate_pins_its_sign_convention_and_counts_the_degree() -> None:
         im.sphere_validity(OCTAHEDRON, [[0, 1, 9]])
 
 
-def assert_embeds(mesh: im.Mesh) -> im.SphereEmbedding:
-    embedding = im.embed_on_sphere(mesh)
+def assert_embeds(mesh: im.Mesh, improve: int = 0) -> im.SphereEmbedding:
+    embedding = im.embed_on_sphere(mesh, improve=improve)
     verdict = embedding.validity()
     assert verdict.bijective, (mesh.name, verdict)
     assert len(embedding.points) == mesh.vertex_count + 1
@@ -55,6 +55,9 @@ def assert_embeds(mesh: im.Mesh) -> im.SphereEmbedding:
     assert len(embedding.points) - len(unique) + len(embedding.triangles) == 2
     assert set(np.unique(embedding.source_face)) == set(range(mesh.face_count))
     assert np.isfinite(embedding.points).all()
+    if improve:
+        assert embedding.energy_after <= embedding.energy_before
+        np.testing.assert_allclose(np.linalg.norm(embedding.points, axis=1), 1.0)
     return embedding
 
 
@@ -73,18 +76,32 @@ def assert_embeds(mesh: im.Mesh) -> im.SphereEmbedding:
 def test_every_public_mesh_embeds_bijectively(path: str) -> None:
     if not (DATA / path).exists():
         pytest.skip(f"{path} not found under {DATA}")
-    assert_embeds(im.load(DATA / path))
+    mesh = im.load(DATA / path)
+    assert_embeds(mesh)
+    assert_embeds(mesh, improve=60)  # every accepted step bijective, the energy lower
+
+
+def test_the_improvement_spreads_spot_evenly() -> None:
+    path = DATA / "spot" / "spot_triangulated.obj"
+    if not path.exists():
+        pytest.skip(f"{path} not found")
+    verdict = im.embed_on_sphere(im.load(path)).validity()
+    assert verdict.bijective
+    assert verdict.min_area_ratio > 1e-3 and verdict.max_area_ratio < 10  # start: 1e-8, 1800
 
 
 def test_built_in_examples_and_random_meshes_embed_bijectively() -> None:
     for name in im.EXAMPLES:
         example = im.load_example(name)
-        assert_embeds(example.a)
-        assert_embeds(example.b)
+        for improve in (0, 60):
+            assert_embeds(example.a, improve)
+            assert_embeds(example.b, improve)
     rng = np.random.default_rng(3)
     for k in range(30):
         points, faces = (random_convex_mesh if k % 2 else random_star_mesh)(rng)
-        assert_embeds(im.Mesh.from_faces(points, faces))
+        mesh = im.Mesh.from_faces(points, faces)
+        assert_embeds(mesh)
+        assert_embeds(mesh, improve=60)
 
 
 def capsule(ratio: int, around: int = 16) -> im.Mesh:
@@ -124,6 +141,7 @@ def test_capsules_embed_bijectively_up_to_length_32_radii(ratio: int) -> None:
     embedding = assert_embeds(mesh)
     # Valid, but crowded: the area spread is what the improvement step is for.
     assert embedding.validity().min_area_ratio < 1e-2
+    assert_embeds(mesh, improve=60)
 
 
 def test_a_start_too_crowded_for_floating_point_is_refused_never_returned() -> None:
@@ -132,7 +150,7 @@ def test_a_start_too_crowded_for_floating_point_is_refused_never_returned() -> N
     fallback is the planned remedy), never handed on invalid."""
     mesh = capsule(64)
     try:
-        embedding = im.embed_on_sphere(mesh)
+        embedding = im.embed_on_sphere(mesh, improve=0)
     except im.MethodNotApplicableError as error:
         assert "too crowded" in str(error)
     else:
@@ -141,7 +159,7 @@ def test_a_start_too_crowded_for_floating_point_is_refused_never_returned() -> N
 
 def test_the_start_face_goes_around_the_origin() -> None:
     example = im.load_example("figure")
-    embedding = im.embed_on_sphere(example.a)
+    embedding = im.embed_on_sphere(example.a, improve=0)
     # The Steiner vertex is the south pole; every mesh vertex lies on z = 1.
     assert np.array_equal(embedding.points[embedding.steiner], [0.0, 0.0, -1.0])
     assert (embedding.points[:-1, 2] == 1.0).all()

@@ -93,8 +93,15 @@ def simplify(
     mesh: CoreMesh, target_faces: int
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...
 def sphere_embedding(
-    mesh: CoreMesh,
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.int64], int, int]: ...
+    mesh: CoreMesh, iterations: int = 0
+) -> tuple[
+    npt.NDArray[np.float64],
+    npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+    int,
+    int,
+    tuple[int, float, float],
+]: ...
 def sphere_validity(
     points: npt.NDArray[np.float64], triangles: npt.NDArray[np.int64]
 ) -> tuple[int, int, float, float, float]: ...

@@ -8,8 +8,11 @@ lifted to the plane z = 1 (straight edges become great arcs) and the start face
 stellated with a Steiner vertex at (0, 0, −1). Tutte's theorem makes it bijective; the
 validity predicate (:func:`sphere_validity`: every triangle positive by the exact
 ``orient3d``, signed spherical areas summing to 4π) checks it all the same. Such starts
-are crowded far from the start face (``min_area_ratio``); improving the distribution
-under the predicate is the next step.
+are crowded far from the start face (``min_area_ratio``); the improvement then spreads
+them: the Möbius dilation about the north pole of least energy, then Newton-like steps
+on the conformal (MIPS) and area distortion of the map from each mesh triangle to its
+chord triangle, each step halved until the energy decreases and the predicate holds, so
+every accepted iterate is bijective.
 """
 
 from __future__ import annotations
@@ -21,6 +24,9 @@ import numpy.typing as npt
 
 from . import _core
 from .mesh import Mesh
+
+#: Improvement steps by default (DESIGN-different-connectivity.md §1: at most 60).
+IMPROVE_ITERATIONS = 60
 
 
 @dataclass(frozen=True)
@@ -53,6 +59,9 @@ class SphereEmbedding:
     source_face: npt.NDArray[np.int64]
     start_face: int
     steiner: int
+    iterations: int = 0
+    energy_before: float = float("nan")
+    energy_after: float = float("nan")
 
     def unit_points(self) -> npt.NDArray[np.float64]:
         """(V + 1, 3) float64: the points normalised onto the unit sphere."""
@@ -65,11 +74,19 @@ class SphereEmbedding:
         return sphere_validity(self.points, self.triangles)
 
 
-def embed_on_sphere(mesh: Mesh) -> SphereEmbedding:
-    """The Tutte start of ``mesh``'s bijective spherical embedding (checked by the
-    validity predicate; :class:`MethodNotApplicableError` if floating point broke it)."""
-    points, triangles, source, start, steiner = _core.sphere_embedding(mesh._core)
-    return SphereEmbedding(points, triangles, source, int(start), int(steiner))
+def embed_on_sphere(mesh: Mesh, *, improve: int = IMPROVE_ITERATIONS) -> SphereEmbedding:
+    """``mesh``'s bijective spherical embedding: the Tutte start (checked by the validity
+    predicate; :class:`MethodNotApplicableError` if floating point broke it), then at most
+    ``improve`` improvement steps, each accepted only if the predicate still holds (0:
+    the start itself, on the plane z = 1; otherwise the points are unit vectors).
+    ``iterations``, ``energy_before`` and ``energy_after`` report the improvement."""
+    if improve < 0:
+        raise ValueError(f"improve must be 0 or more, got {improve}")
+    points, triangles, source, start, steiner, report = _core.sphere_embedding(mesh._core, improve)
+    done, before, after = report
+    return SphereEmbedding(
+        points, triangles, source, int(start), int(steiner), int(done), before, after
+    )
 
 
 def sphere_validity(points: npt.ArrayLike, triangles: npt.ArrayLike) -> SphereValidity:

@@ -139,7 +139,11 @@ class Plot {
       }
     }
     if (!Number.isFinite(lo)) lo = hi = 0;
-    if (hi - lo < 1e-12) { lo -= 0.5; hi += 0.5; }
+    // Counts (self-intersections) stay whole numbers on the axis.
+    const counts = this.methods.every((m) => m.metrics.every((r) => Number.isInteger(r[this.key] ?? 0)));
+    if (hi - lo < 1e-12) {
+      if (counts) { hi = lo + 1; } else { lo -= 0.5; hi += 0.5; }
+    }
     const t0 = this.times[0], t1 = this.times[this.times.length - 1] || 1;
     const x = (t) => left + ((t - t0) / (t1 - t0 || 1)) * (width - left - right);
     const y = (v) => top + (1 - (v - lo) / (hi - lo)) * (height - top - bottom);

@@ -26,13 +26,32 @@
 //! the origin is inside T.
 //!
 //! Such starts are valid but crowded (faces far from f0 shrink
-//! geometrically); the improvement under the predicate and the
-//! coarse-to-fine fallback for long protrusions come next (issue: different
-//! connectivity).
+//! geometrically). [`improve`] spreads them under the predicate (E2); the
+//! coarse-to-fine fallback for long protrusions comes next (issue:
+//! different connectivity).
+//!
+//! **Improvement (E2).** The energy of the map from each mesh triangle (the
+//! mesh scaled to area 4π; the Steiner vertex stands for the start face's
+//! centroid) to its chord triangle on the unit sphere is
+//! `E_t = A_t D_t / (2 a_t) + (A_t + a_t) ln²(a_t / A_t)`: the conformal
+//! (MIPS) distortion over the mesh triangle — D_t the Dirichlet energy,
+//! ½ Σ cot θ_e |Δq_e|² with the mesh's angles, A_t the mesh area, a_t the
+//! chord area — plus the area distortion over both triangles, so that a
+//! small mesh triangle spread over a large cap costs as much as a large one
+//! crowded into a point; both are barriers at a_t = 0. First the start is
+//! balanced by the Möbius dilation about the north pole of least energy
+//! (crowding sits at the north, the Steiner triangles fill the south). Then
+//! each iteration moves every point in its tangent plane by one Newton-like
+//! step on a positive semi-definite proxy of the Hessian (each triangle's
+//! Dirichlet Hessian times A_t/(2 a_t), plus the rank-one area curvature
+//! c_t ∂a ∂aᵀ; one sparse Cholesky on a fixed pattern), normalises back onto
+//! the sphere, and halves the step until the energy decreases *and* the
+//! validity predicate holds: every accepted iterate is bijective.
 
-use crate::geometry::vector::{cross, dot, norm, Vec3};
+use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 use crate::mesh::{triangulate_faces, Connectivity, EdgeId, FaceId, HalfedgeId, MeshError};
 use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Mat, Side};
 use robust::{orient3d, Coord3D};
@@ -281,4 +300,428 @@ fn tutte_positions(t: &Connectivity, corners: &[u32]) -> Result<Vec<[f64; 2]>, M
         }
     }
     Ok(positions)
+}
+
+/// What [`improve`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Improvement {
+    pub iterations: usize,
+    pub energy_before: f64,
+    pub energy_after: f64,
+}
+
+/// The weight of a triangle's Dirichlet Hessian in the proxy is capped here:
+/// beyond it the proxy's conditioning, not its accuracy, limits the step.
+const PROXY_WEIGHT_CAP: f64 = 1e12;
+/// Weight of the area term against the conformal (MIPS) term.
+const AREA_WEIGHT: f64 = 1.0;
+/// Relative energy decrease below which the improvement stops.
+const STALLED: f64 = 1e-5;
+/// Largest move of a point per iteration, in radians.
+const LARGEST_TURN: f64 = 0.5;
+/// Step halvings tried before an iteration gives up.
+const HALVINGS: usize = 40;
+
+/// One mesh triangle's part of the energy: the cotangents of its angles
+/// (opposite its edges (1,2), (2,0), (0,1)) and its area, on the mesh
+/// scaled to area 4π.
+#[derive(Debug, Clone, Copy)]
+struct Reference {
+    cot: [f64; 3],
+    area: f64,
+}
+
+/// Spreads `embedding` on the sphere under the validity predicate (E2):
+/// at most `iterations` reweighted-Laplacian steps; `reference` holds the
+/// mesh's positions (one per mesh vertex). The points end on the unit
+/// sphere, bijective.
+pub fn improve(
+    embedding: &mut SphereEmbedding,
+    reference: &[Vec3],
+    iterations: usize,
+) -> Improvement {
+    let references = references(embedding, reference);
+    let n = embedding.points.len();
+    let unit: Vec<Vec3> = embedding.points.iter().map(|&p| normalize(p)).collect();
+    let triangles = &embedding.triangles;
+    let before = total_energy(&unit, triangles, &references);
+    let mut x = balanced(&unit, triangles, &references, embedding.steiner as usize);
+    let mut energy = total_energy(&x, triangles, &references);
+    // The proxy's pattern: every vertex pair of a triangle, 2 × 2 blocks.
+    let mut pairs: Vec<(usize, usize)> = triangles
+        .iter()
+        .flat_map(|t| {
+            [(0, 1), (1, 2), (2, 0)].map(|(i, j)| {
+                let (a, b) = (t[i] as usize, t[j] as usize);
+                (a.max(b), a.min(b))
+            })
+        })
+        .collect();
+    pairs.sort_unstable();
+    pairs.dedup();
+    let mut symbolic: Option<SymbolicLlt<usize>> = None;
+    let mut done = 0;
+    for _ in 0..iterations {
+        let basis: Vec<[Vec3; 2]> = x.iter().map(|&p| tangent_basis(p)).collect();
+        let (gradient, weights, curvature) = gradient_and_weights(&x, triangles, &references);
+        // Proxy H = Σ_t w_t Hess(D_t), reduced to the tangent planes.
+        let mut coefficient = vec![0.0; pairs.len()];
+        let mut diagonal = vec![0.0; n];
+        for (t, r) in triangles
+            .iter()
+            .zip(&references)
+            .enumerate()
+            .map(|(k, (t, r))| (t, (r, weights[k])))
+        {
+            let (r, w) = r;
+            for (e, &(i, j)) in [(1usize, 2usize), (2, 0), (0, 1)].iter().enumerate() {
+                let c = w * r.cot[e];
+                let (a, b) = (t[i] as usize, t[j] as usize);
+                diagonal[a] += c;
+                diagonal[b] += c;
+                let key = (a.max(b), a.min(b));
+                let k = pairs.binary_search(&key).expect("a pair of the pattern");
+                coefficient[k] -= c;
+            }
+        }
+        let regular = 1e-9 * diagonal.iter().map(|d| d.abs()).sum::<f64>() / n as f64;
+        let mut triplets = Vec::with_capacity(3 * n + 4 * pairs.len());
+        for (v, &sum) in diagonal.iter().enumerate() {
+            // A little Levenberg–Marquardt damping on each vertex's own stiffness.
+            let d = sum * (1.0 + 1e-3) + regular;
+            triplets.push(Triplet::new(2 * v, 2 * v, d));
+            triplets.push(Triplet::new(2 * v + 1, 2 * v + 1, d));
+        }
+        for (k, &(hi, lo)) in pairs.iter().enumerate() {
+            let c = coefficient[k];
+            for a in 0..2 {
+                for b in 0..2 {
+                    triplets.push(Triplet::new(
+                        2 * hi + a,
+                        2 * lo + b,
+                        c * dot(basis[hi][a], basis[lo][b]),
+                    ));
+                }
+            }
+        }
+        // The rank-one part c (∂a)(∂a)ᵀ of each triangle, in tangent coordinates.
+        for (t, (c, area_gradient)) in triangles.iter().zip(&curvature) {
+            let reduced: Vec<[f64; 2]> = (0..3)
+                .map(|i| {
+                    let b = &basis[t[i] as usize];
+                    [dot(b[0], area_gradient[i]), dot(b[1], area_gradient[i])]
+                })
+                .collect();
+            for i in 0..3 {
+                for j in 0..3 {
+                    let (vi, vj) = (t[i] as usize, t[j] as usize);
+                    if vi < vj {
+                        continue;
+                    }
+                    for a in 0..2 {
+                        for b in 0..2 {
+                            if vi == vj && b > a {
+                                continue;
+                            }
+                            triplets.push(Triplet::new(
+                                2 * vi + a,
+                                2 * vj + b,
+                                c * reduced[i][a] * reduced[j][b],
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        let Ok(matrix) = SparseColMat::<usize, f64>::try_new_from_triplets(2 * n, 2 * n, &triplets)
+        else {
+            break;
+        };
+        if symbolic.is_none() {
+            symbolic = SymbolicLlt::try_new(matrix.symbolic(), Side::Lower).ok();
+        }
+        let Some(pattern) = symbolic.clone() else {
+            break;
+        };
+        let Ok(factor) = Llt::try_new_with_symbolic(pattern, matrix.as_ref(), Side::Lower) else {
+            break;
+        };
+        let mut rhs = Mat::<f64>::zeros(2 * n, 1);
+        for v in 0..n {
+            rhs[(2 * v, 0)] = -dot(gradient[v], basis[v][0]);
+            rhs[(2 * v + 1, 0)] = -dot(gradient[v], basis[v][1]);
+        }
+        let step = factor.solve(&rhs);
+        let largest = (0..n)
+            .map(|v| step[(2 * v, 0)].hypot(step[(2 * v + 1, 0)]))
+            .fold(0.0, f64::max);
+        let mut alpha = if largest > LARGEST_TURN {
+            LARGEST_TURN / largest
+        } else {
+            1.0
+        };
+        let mut accepted = None;
+        for _ in 0..HALVINGS {
+            let trial: Vec<Vec3> = (0..n)
+                .map(|v| {
+                    let d = add(
+                        scale(basis[v][0], step[(2 * v, 0)]),
+                        scale(basis[v][1], step[(2 * v + 1, 0)]),
+                    );
+                    normalize(add(x[v], scale(d, alpha)))
+                })
+                .collect();
+            let e = total_energy(&trial, triangles, &references);
+            if e < energy && validity(&trial, triangles).is_bijective() {
+                accepted = Some((trial, e));
+                break;
+            }
+            alpha *= 0.5;
+        }
+        let Some((trial, e)) = accepted else { break };
+        let decrease = (energy - e) / energy;
+        x = trial;
+        energy = e;
+        done += 1;
+        if decrease < STALLED {
+            break;
+        }
+    }
+    embedding.points = x;
+    Improvement {
+        iterations: done,
+        energy_before: before,
+        energy_after: energy,
+    }
+}
+
+/// The Tutte start crowds the mesh towards the north pole (the centre of
+/// T) and leaves the start face's Steiner triangles most of the south. A
+/// Möbius dilation about the north pole — stereographic projection from the
+/// south pole, scaling by s, back — spreads the north and shrinks the south;
+/// it keeps the Steiner vertex at the south pole. The s of least energy among
+/// 2^k, k = 0…16, whose result passes the validity predicate, is taken.
+fn balanced(
+    unit: &[Vec3],
+    triangles: &[[u32; 3]],
+    references: &[Reference],
+    steiner: usize,
+) -> Vec<Vec3> {
+    let dilated = |s: f64| -> Vec<Vec3> {
+        unit.iter()
+            .enumerate()
+            .map(|(v, p)| {
+                if v == steiner || p[2] <= -1.0 {
+                    return [0.0, 0.0, -1.0];
+                }
+                let (x, y) = (s * p[0] / (1.0 + p[2]), s * p[1] / (1.0 + p[2]));
+                let r2 = x * x + y * y;
+                [
+                    2.0 * x / (1.0 + r2),
+                    2.0 * y / (1.0 + r2),
+                    (1.0 - r2) / (1.0 + r2),
+                ]
+            })
+            .collect()
+    };
+    let mut best = (total_energy(unit, triangles, references), unit.to_vec());
+    for k in 1..=16 {
+        let trial = dilated(f64::powi(2.0, k));
+        let e = total_energy(&trial, triangles, references);
+        if e < best.0 && validity(&trial, triangles).is_bijective() {
+            best = (e, trial);
+        }
+    }
+    best.1
+}
+
+/// An orthonormal basis of the tangent plane at the unit point `p`.
+fn tangent_basis(p: Vec3) -> [Vec3; 2] {
+    let helper = if p[0].abs() < 0.9 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let u = normalize(cross(p, helper));
+    [u, cross(p, u)]
+}
+
+/// Each triangle's reference cotangents and area, the mesh scaled to area
+/// 4π; the Steiner vertex at the start face's centroid.
+fn references(embedding: &SphereEmbedding, reference: &[Vec3]) -> Vec<Reference> {
+    let steiner = embedding.steiner as usize;
+    let mut around = Vec::new();
+    for t in &embedding.triangles {
+        for &v in t {
+            if v as usize != steiner && t.contains(&embedding.steiner) && !around.contains(&v) {
+                around.push(v);
+            }
+        }
+    }
+    let centre = scale(
+        around
+            .iter()
+            .fold([0.0; 3], |s, &v| add(s, reference[v as usize])),
+        1.0 / around.len().max(1) as f64,
+    );
+    let at = |v: u32| {
+        if v as usize == steiner {
+            centre
+        } else {
+            reference[v as usize]
+        }
+    };
+    let raw: Vec<(Vec3, Vec3, Vec3)> = embedding
+        .triangles
+        .iter()
+        .map(|t| (at(t[0]), at(t[1]), at(t[2])))
+        .collect();
+    let area = |(a, b, c): &(Vec3, Vec3, Vec3)| 0.5 * norm(cross(sub(*b, *a), sub(*c, *a)));
+    let total: f64 = raw.iter().map(area).sum();
+    let s2 = 4.0 * std::f64::consts::PI / total.max(f64::MIN_POSITIVE);
+    raw.iter()
+        .map(|tri| {
+            let (a, b, c) = *tri;
+            let cot = |o: Vec3, p: Vec3, q: Vec3| {
+                let (u, v) = (sub(p, o), sub(q, o));
+                dot(u, v) / norm(cross(u, v)).max(f64::MIN_POSITIVE)
+            };
+            Reference {
+                // Opposite edges (1,2), (2,0), (0,1): the angles at 0, 1, 2.
+                cot: [cot(a, b, c), cot(b, c, a), cot(c, a, b)],
+                area: area(tri) * s2,
+            }
+        })
+        .collect()
+}
+
+/// `(D_t, a_t)` of triangle `t` on the points `x`: its Dirichlet energy and
+/// chord area.
+fn dirichlet_and_area(x: &[Vec3], t: &[u32; 3], r: &Reference) -> (f64, f64, Vec3) {
+    let [p0, p1, p2] = t.map(|v| x[v as usize]);
+    let edges = [sub(p2, p1), sub(p0, p2), sub(p1, p0)];
+    let dirichlet = 0.5
+        * (0..3)
+            .map(|e| r.cot[e] * dot(edges[e], edges[e]))
+            .sum::<f64>();
+    let normal = cross(sub(p1, p0), sub(p2, p0));
+    (dirichlet, 0.5 * norm(normal), normal)
+}
+
+fn total_energy(x: &[Vec3], triangles: &[[u32; 3]], references: &[Reference]) -> f64 {
+    triangles
+        .iter()
+        .zip(references)
+        .map(|(t, r)| {
+            let (d, a, _) = dirichlet_and_area(x, t, r);
+            if a <= 0.0 {
+                f64::INFINITY
+            } else {
+                let log = (a / r.area).ln();
+                r.area * d / (2.0 * a) + AREA_WEIGHT * (r.area + a) * log * log
+            }
+        })
+        .sum()
+}
+
+/// The energy's gradient by point, and each triangle's proxy weight.
+type AreaCurvature = (f64, [Vec3; 3]);
+
+fn gradient_and_weights(
+    x: &[Vec3],
+    triangles: &[[u32; 3]],
+    references: &[Reference],
+) -> (Vec<Vec3>, Vec<f64>, Vec<AreaCurvature>) {
+    let mut gradient = vec![[0.0; 3]; x.len()];
+    let mut weights = Vec::with_capacity(triangles.len());
+    let mut curvature = Vec::with_capacity(triangles.len());
+    for (t, r) in triangles.iter().zip(references) {
+        let (d, a, normal) = dirichlet_and_area(x, t, r);
+        // E_t = A D / 2a + k (A + a) ln²(a / A):
+        // ∂E = A/2a ∂D + (−A D/2a² + k ln²(a/A) + 2k (A + a) ln(a/A)/a) ∂a.
+        let w = r.area / (2.0 * a);
+        weights.push(w.min(PROXY_WEIGHT_CAP));
+        let log = (a / r.area).ln();
+        let along_area =
+            -r.area * d / (2.0 * a * a) + AREA_WEIGHT * (log * log + 2.0 * (r.area + a) * log / a);
+        // The energy's second derivative along a (positive: the area term's
+        // is (2k/a)(1 + A/a + L(1 − A/a)) with L = ln(a/A), the MIPS term's
+        // A D / a³), for the proxy's rank-one part (∂a)(∂a)ᵀ.
+        let ratio = r.area / a;
+        let second =
+            2.0 * AREA_WEIGHT / a * (1.0 + ratio + log * (1.0 - ratio)) + r.area * d / (a * a * a);
+        let n = scale(normal, 1.0 / norm(normal));
+        let p = t.map(|v| x[v as usize]);
+        let mut area_gradient = [[0.0; 3]; 3];
+        for i in 0..3 {
+            let (j, k) = ((i + 1) % 3, (i + 2) % 3);
+            // Edges at i: (i, j) is opposite k, (i, k) opposite j.
+            let dirichlet = add(
+                scale(sub(p[i], p[j]), r.cot[k]),
+                scale(sub(p[i], p[k]), r.cot[j]),
+            );
+            let area = scale(cross(n, sub(p[k], p[j])), 0.5);
+            area_gradient[i] = area;
+            let g = add(scale(dirichlet, w), scale(area, along_area));
+            let v = t[i] as usize;
+            gradient[v] = add(gradient[v], g);
+        }
+        curvature.push((second.min(PROXY_WEIGHT_CAP * w.max(1.0)), area_gradient));
+    }
+    (gradient, weights, curvature)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_energy_gradient_matches_finite_differences() {
+        let x: Vec<Vec3> = [
+            [1.0, 0.1, 0.0],
+            [-1.0, 0.0, 0.2],
+            [0.1, 1.0, 0.0],
+            [0.0, -1.0, -0.1],
+            [0.2, 0.0, 1.0],
+            [0.0, 0.1, -1.0],
+        ]
+        .iter()
+        .map(|&p| normalize(p))
+        .collect();
+        let triangles = [
+            [0, 2, 4],
+            [2, 1, 4],
+            [1, 3, 4],
+            [3, 0, 4],
+            [2, 0, 5],
+            [1, 2, 5],
+            [3, 1, 5],
+            [0, 3, 5],
+        ];
+        let references: Vec<Reference> = (0..8)
+            .map(|k| Reference {
+                cot: [0.5 + 0.1 * k as f64, 0.7, -0.2 + 0.05 * k as f64],
+                area: 0.3 + 0.02 * k as f64,
+            })
+            .collect();
+        let (gradient, _, _) = gradient_and_weights(&x, &triangles, &references);
+        let h = 1e-7;
+        for v in 0..x.len() {
+            for a in 0..3 {
+                let mut plus = x.clone();
+                let mut minus = x.clone();
+                plus[v][a] += h;
+                minus[v][a] -= h;
+                let numeric = (total_energy(&plus, &triangles, &references)
+                    - total_energy(&minus, &triangles, &references))
+                    / (2.0 * h);
+                let scale = 1.0 + numeric.abs();
+                assert!(
+                    (numeric - gradient[v][a]).abs() < 1e-5 * scale,
+                    "v{v}[{a}]: {numeric} against {}",
+                    gradient[v][a]
+                );
+            }
+        }
+    }
 }

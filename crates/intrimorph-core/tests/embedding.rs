@@ -41,3 +41,18 @@ fn regular_solids_embed_bijectively_with_a_steiner_vertex() {
         assert!(!flipped.is_bijective());
     }
 }
+
+#[test]
+fn improvement_lowers_the_energy_and_keeps_the_embedding_bijective() {
+    use intrimorph_core::embedding::improve;
+    for mesh in [tetrahedron(), cube(), octahedron()] {
+        let mut embedding = tutte_embedding(mesh.connectivity(), mesh.positions()).unwrap();
+        let report = improve(&mut embedding, mesh.positions(), 30);
+        assert!(report.energy_after <= report.energy_before, "{report:?}");
+        assert!(validity(&embedding.points, &embedding.triangles).is_bijective());
+        for p in &embedding.points {
+            let length = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+            assert!((length - 1.0).abs() < 1e-12);
+        }
+    }
+}

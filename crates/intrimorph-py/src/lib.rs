@@ -703,16 +703,32 @@ type Embedded<'py> = (
     Bound<'py, PyArray1<i64>>,
     u32,
     u32,
+    (usize, f64, f64),
 );
 
-/// The Tutte start of the bijective spherical embedding: (points (V+1, 3),
-/// triangles (T, 3) int64, source_face (T,) int64, start_face, steiner).
+/// The bijective spherical embedding: the Tutte start, then at most
+/// `iterations` improvement steps under the validity predicate. (points
+/// (V+1, 3), triangles (T, 3) int64, source_face (T,) int64, start_face,
+/// steiner, (iterations done, energy before, energy after)).
 #[pyfunction]
-fn sphere_embedding<'py>(py: Python<'py>, mesh: &CoreMesh) -> PyResult<Embedded<'py>> {
+#[pyo3(signature = (mesh, iterations=0))]
+fn sphere_embedding<'py>(
+    py: Python<'py>,
+    mesh: &CoreMesh,
+    iterations: usize,
+) -> PyResult<Embedded<'py>> {
+    use intrimorph_core::embedding;
     let inner = mesh.inner.clone();
-    let result = py
+    let (result, report) = py
         .detach(|| {
-            intrimorph_core::embedding::tutte_embedding(inner.connectivity(), inner.positions())
+            let mut start = embedding::tutte_embedding(inner.connectivity(), inner.positions())?;
+            let report = if iterations > 0 {
+                let r = embedding::improve(&mut start, inner.positions(), iterations);
+                (r.iterations, r.energy_before, r.energy_after)
+            } else {
+                (0, f64::NAN, f64::NAN)
+            };
+            Ok::<_, intrimorph_core::MeshError>((start, report))
         })
         .map_err(|e| mesh_error(py, e))?;
     Ok((
@@ -721,6 +737,7 @@ fn sphere_embedding<'py>(py: Python<'py>, mesh: &CoreMesh) -> PyResult<Embedded<
         numpy::PyArray1::from_vec(py, result.source_face.iter().map(|&f| f as i64).collect()),
         result.start_face,
         result.steiner,
+        report,
     ))
 }
 
