@@ -319,6 +319,8 @@ const AREA_WEIGHT: f64 = 1.0;
 const STALLED: f64 = 1e-5;
 /// Largest move of a point per iteration, in radians.
 const LARGEST_TURN: f64 = 0.5;
+/// Rounds of holding back the vertices of turned-over triangles per step.
+const FREEZE_ROUNDS: usize = 4;
 /// Step halvings tried before an iteration gives up.
 const HALVINGS: usize = 40;
 
@@ -461,21 +463,48 @@ pub fn improve(
             1.0
         };
         let mut accepted = None;
+        let mut frozen = vec![false; n];
         for _ in 0..HALVINGS {
-            let trial: Vec<Vec3> = (0..n)
-                .map(|v| {
-                    let d = add(
-                        scale(basis[v][0], step[(2 * v, 0)]),
-                        scale(basis[v][1], step[(2 * v + 1, 0)]),
-                    );
-                    normalize(add(x[v], scale(d, alpha)))
-                })
-                .collect();
-            let e = total_energy(&trial, triangles, &references);
-            if e < energy && validity(&trial, triangles).is_bijective() {
-                accepted = Some((trial, e));
-                break;
+            // A step that turns triangles over holds their vertices back and
+            // is tried again at the same length, so that one tight spot does
+            // not shorten the step of the whole mesh.
+            let mut found = None;
+            for _ in 0..FREEZE_ROUNDS {
+                let trial: Vec<Vec3> = (0..n)
+                    .map(|v| {
+                        if frozen[v] {
+                            return x[v];
+                        }
+                        let d = add(
+                            scale(basis[v][0], step[(2 * v, 0)]),
+                            scale(basis[v][1], step[(2 * v + 1, 0)]),
+                        );
+                        normalize(add(x[v], scale(d, alpha)))
+                    })
+                    .collect();
+                let mut flipped = false;
+                for t in triangles {
+                    let [a, b, c] = t.map(|v| trial[v as usize]);
+                    if orientation(a, b, c) <= 0.0 {
+                        flipped = true;
+                        for &v in t {
+                            frozen[v as usize] = true;
+                        }
+                    }
+                }
+                if !flipped {
+                    found = Some(trial);
+                    break;
+                }
             }
+            if let Some(trial) = found {
+                let e = total_energy(&trial, triangles, &references);
+                if e < energy && validity(&trial, triangles).is_bijective() {
+                    accepted = Some((trial, e));
+                    break;
+                }
+            }
+            frozen.fill(false);
             alpha *= 0.5;
         }
         let Some((trial, e)) = accepted else { break };
@@ -500,7 +529,7 @@ pub fn improve(
 /// Möbius dilation about the north pole — stereographic projection from the
 /// south pole, scaling by s, back — spreads the north and shrinks the south;
 /// it keeps the Steiner vertex at the south pole. The s of least energy among
-/// 2^k, k = 0…16, whose result passes the validity predicate, is taken.
+/// 2^(k/2), k = 0…32, whose result passes the validity predicate, is taken.
 fn balanced(
     unit: &[Vec3],
     triangles: &[[u32; 3]],
@@ -525,8 +554,8 @@ fn balanced(
             .collect()
     };
     let mut best = (total_energy(unit, triangles, references), unit.to_vec());
-    for k in 1..=16 {
-        let trial = dilated(f64::powi(2.0, k));
+    for k in 1..=32 {
+        let trial = dilated(f64::powf(2.0, 0.5 * k as f64));
         let e = total_energy(&trial, triangles, references);
         if e < best.0 && validity(&trial, triangles).is_bijective() {
             best = (e, trial);
