@@ -52,7 +52,7 @@ use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3
 use crate::mesh::{triangulate_faces, Connectivity, EdgeId, FaceId, HalfedgeId, MeshError};
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
 use faer::{Mat, Side};
 use robust::{orient3d, Coord3D};
 use std::collections::{HashSet, VecDeque};
@@ -361,7 +361,14 @@ pub fn improve(
         .collect();
     pairs.sort_unstable();
     pairs.dedup();
-    let mut symbolic: Option<SymbolicLlt<usize>> = None;
+    let Some(mut proxy) = ProxyPattern::new(n, &pairs) else {
+        embedding.points = x;
+        return Improvement {
+            iterations: 0,
+            energy_before: before,
+            energy_after: energy,
+        };
+    };
     let mut done = 0;
     for _ in 0..iterations {
         let basis: Vec<[Vec3; 2]> = x.iter().map(|&p| tangent_basis(p)).collect();
@@ -387,65 +394,57 @@ pub fn improve(
             }
         }
         let regular = 1e-9 * diagonal.iter().map(|d| d.abs()).sum::<f64>() / n as f64;
-        let mut triplets = Vec::with_capacity(3 * n + 4 * pairs.len());
+        let values = &mut proxy.values;
+        values.fill(0.0);
         for (v, &sum) in diagonal.iter().enumerate() {
             // A little Levenberg–Marquardt damping on each vertex's own stiffness.
             let d = sum * (1.0 + 1e-3) + regular;
-            triplets.push(Triplet::new(2 * v, 2 * v, d));
-            triplets.push(Triplet::new(2 * v + 1, 2 * v + 1, d));
+            values[proxy.diagonal[v][0] as usize] += d;
+            values[proxy.diagonal[v][2] as usize] += d;
         }
         for (k, &(hi, lo)) in pairs.iter().enumerate() {
             let c = coefficient[k];
             for a in 0..2 {
                 for b in 0..2 {
-                    triplets.push(Triplet::new(
-                        2 * hi + a,
-                        2 * lo + b,
-                        c * dot(basis[hi][a], basis[lo][b]),
-                    ));
+                    values[proxy.pair[k][2 * a + b] as usize] +=
+                        c * dot(basis[hi][a], basis[lo][b]);
                 }
             }
         }
         // The rank-one part c (∂a)(∂a)ᵀ of each triangle, in tangent coordinates.
         for (t, (c, area_gradient)) in triangles.iter().zip(&curvature) {
-            let reduced: Vec<[f64; 2]> = (0..3)
-                .map(|i| {
-                    let b = &basis[t[i] as usize];
-                    [dot(b[0], area_gradient[i]), dot(b[1], area_gradient[i])]
-                })
-                .collect();
+            let reduced: [[f64; 2]; 3] = [0, 1, 2].map(|i| {
+                let b = &basis[t[i] as usize];
+                [dot(b[0], area_gradient[i]), dot(b[1], area_gradient[i])]
+            });
             for i in 0..3 {
                 for j in 0..3 {
                     let (vi, vj) = (t[i] as usize, t[j] as usize);
                     if vi < vj {
                         continue;
                     }
+                    if vi == vj {
+                        let d = &proxy.diagonal[vi];
+                        values[d[0] as usize] += c * reduced[i][0] * reduced[j][0];
+                        values[d[1] as usize] += c * reduced[i][1] * reduced[j][0];
+                        values[d[2] as usize] += c * reduced[i][1] * reduced[j][1];
+                        continue;
+                    }
+                    let k = pairs
+                        .binary_search(&(vi, vj))
+                        .expect("a pair of the pattern");
                     for a in 0..2 {
                         for b in 0..2 {
-                            if vi == vj && b > a {
-                                continue;
-                            }
-                            triplets.push(Triplet::new(
-                                2 * vi + a,
-                                2 * vj + b,
-                                c * reduced[i][a] * reduced[j][b],
-                            ));
+                            values[proxy.pair[k][2 * a + b] as usize] +=
+                                c * reduced[i][a] * reduced[j][b];
                         }
                     }
                 }
             }
         }
-        let Ok(matrix) = SparseColMat::<usize, f64>::try_new_from_triplets(2 * n, 2 * n, &triplets)
+        let matrix = SparseColMatRef::new(proxy.pattern.as_ref(), &proxy.values);
+        let Ok(factor) = Llt::try_new_with_symbolic(proxy.symbolic.clone(), matrix, Side::Lower)
         else {
-            break;
-        };
-        if symbolic.is_none() {
-            symbolic = SymbolicLlt::try_new(matrix.symbolic(), Side::Lower).ok();
-        }
-        let Some(pattern) = symbolic.clone() else {
-            break;
-        };
-        let Ok(factor) = Llt::try_new_with_symbolic(pattern, matrix.as_ref(), Side::Lower) else {
             break;
         };
         let mut rhs = Mat::<f64>::zeros(2 * n, 1);
@@ -562,6 +561,63 @@ fn balanced(
         }
     }
     best.1
+}
+
+/// The proxy matrix's fixed lower-triangle pattern in 2 × 2 blocks (one per
+/// vertex and one per vertex pair of a triangle), where each block's
+/// entries sit in the values array, and its symbolic factorisation.
+struct ProxyPattern {
+    pattern: SymbolicSparseColMat<usize>,
+    symbolic: SymbolicLlt<usize>,
+    values: Vec<f64>,
+    /// Per vertex: (0,0), (1,0), (1,1) of its diagonal block.
+    diagonal: Vec<[u32; 3]>,
+    /// Per pair (hi, lo): (a, b) at 2a + b.
+    pair: Vec<[u32; 4]>,
+}
+
+impl ProxyPattern {
+    fn new(n: usize, pairs: &[(usize, usize)]) -> Option<ProxyPattern> {
+        let mut triplets = Vec::with_capacity(3 * n + 4 * pairs.len());
+        for v in 0..n {
+            for (a, b) in [(0, 0), (1, 0), (1, 1)] {
+                triplets.push(Triplet::new(2 * v + a, 2 * v + b, 0.0));
+            }
+        }
+        for &(hi, lo) in pairs {
+            for a in 0..2 {
+                for b in 0..2 {
+                    triplets.push(Triplet::new(2 * hi + a, 2 * lo + b, 0.0));
+                }
+            }
+        }
+        let matrix =
+            SparseColMat::<usize, f64>::try_new_from_triplets(2 * n, 2 * n, &triplets).ok()?;
+        let pattern = matrix.symbolic().to_owned().ok()?;
+        let position = |row: usize, col: usize| -> u32 {
+            let start = pattern.col_ptr()[col];
+            let rows = &pattern.row_idx()[start..pattern.col_ptr()[col + 1]];
+            (start + rows.binary_search(&row).expect("an entry of the pattern")) as u32
+        };
+        let diagonal = (0..n)
+            .map(|v| [(0, 0), (1, 0), (1, 1)].map(|(a, b)| position(2 * v + a, 2 * v + b)))
+            .collect();
+        let pair = pairs
+            .iter()
+            .map(|&(hi, lo)| {
+                [(0, 0), (0, 1), (1, 0), (1, 1)].map(|(a, b)| position(2 * hi + a, 2 * lo + b))
+            })
+            .collect();
+        let symbolic = SymbolicLlt::try_new(pattern.as_ref(), Side::Lower).ok()?;
+        let values = vec![0.0; pattern.row_idx().len()];
+        Some(ProxyPattern {
+            pattern,
+            symbolic,
+            values,
+            diagonal,
+            pair,
+        })
+    }
 }
 
 /// An orthonormal basis of the tangent plane at the unit point `p`.
