@@ -21,11 +21,15 @@ use std::sync::Arc;
 
 /// Raises the `intrimorph.errors` exception for a core mesh error.
 fn mesh_error(py: Python<'_>, error: MeshError) -> PyErr {
-    let raised = py.import("intrimorph.errors").and_then(|module| {
-        module
-            .getattr("_from_core")?
-            .call1((error.rule(), error.to_string()))
-    });
+    python_error(py, "_from_core", error.rule(), error.to_string())
+}
+
+/// The exception that the factory `factory` of `intrimorph.errors` makes for
+/// the broken `rule` and its message (or the error of getting there).
+fn python_error(py: Python<'_>, factory: &str, rule: &str, message: String) -> PyErr {
+    let raised = py
+        .import("intrimorph.errors")
+        .and_then(|module| module.getattr(factory)?.call1((rule, message)));
     match raised {
         Ok(instance) => PyErr::from_value(instance),
         Err(e) => e,
@@ -493,15 +497,12 @@ impl CorePlan {
 
 /// Raises `intrimorph.errors.CorrespondenceError` for a core correspondence error.
 fn correspondence_error(py: Python<'_>, error: CorrespondenceError) -> PyErr {
-    let raised = py.import("intrimorph.errors").and_then(|module| {
-        module
-            .getattr("_correspondence_from_core")?
-            .call1((error.rule(), error.to_string()))
-    });
-    match raised {
-        Ok(instance) => PyErr::from_value(instance),
-        Err(e) => e,
-    }
+    python_error(
+        py,
+        "_correspondence_from_core",
+        error.rule(),
+        error.to_string(),
+    )
 }
 
 /// A surface point from its Python form: ("vertex", v), ("edge", from, to,
@@ -682,17 +683,10 @@ fn simplify<'py>(
     let result = py
         .detach(|| intrimorph_core::simplify::simplify(&inner, target_faces))
         .map_err(|e| mesh_error(py, e))?;
-    let faces: Vec<Vec<i64>> = result
-        .faces
-        .iter()
-        .map(|t| t.iter().map(|&v| v as i64).collect())
-        .collect();
-    let faces =
-        numpy::PyArray2::from_vec2(py, &faces).map_err(|e| PyValueError::new_err(e.to_string()))?;
     let map: Vec<i64> = result.vertex_map.iter().map(|&v| v as i64).collect();
     Ok((
         vec3_array(py, &result.positions),
-        faces,
+        triangle_array(py, &result.faces)?,
         numpy::PyArray1::from_vec(py, map),
     ))
 }
