@@ -11,7 +11,6 @@ Usage: python benchmarks/bench_batch.py [--repeats N] [--json PATH]
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import sys
@@ -19,8 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
-DATA = Path(os.environ.get("INTRIMORPH_TEST_DATA", REPO.parent / "shared" / "data"))
+from common import DATA, json_option, write_results
 
 
 def jobs() -> list:
@@ -46,9 +44,7 @@ def jobs() -> list:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument(
-        "--json", type=Path, default=Path(__file__).parent / "results" / "batch.json"
-    )
+    json_option(parser, "batch")
     args = parser.parse_args()
     os.environ["RAYON_NUM_THREADS"] = "1"
     from intrimorph.batching import batch, local_client, run_serially
@@ -97,9 +93,7 @@ def main() -> int:
         f"({result['speedup_two_workers_with_start']:.2f}× with the cluster's start, "
         f"{start_two:.2f} s); overhead per job {result['overhead_per_job_s'] * 1000:.0f} ms"
     )
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {args.json}")
+    write_results(args.json, result)
     return 0
 
 

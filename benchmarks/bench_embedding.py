@@ -10,16 +10,14 @@ Usage: python benchmarks/bench_embedding.py [--json PATH]
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parent.parent
-DATA = Path(os.environ.get("INTRIMORPH_TEST_DATA", REPO.parent / "shared" / "data"))
+from common import DATA, json_option, write_results
+
 PUBLIC = [
     "spot/spot_control_mesh.obj",
     "spot/spot_triangulated.obj",
@@ -41,8 +39,7 @@ def ellipsoid(im: Any, levels: int) -> Any:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    results = Path(__file__).parent / "results"
-    parser.add_argument("--json", type=Path, default=results / "embedding.json")
+    json_option(parser, "embedding")
     args = parser.parse_args()
     os.environ["RAYON_NUM_THREADS"] = "1"
     import intrimorph as im
@@ -82,9 +79,7 @@ def main() -> int:
             f"{improved.iterations:>3} {before.min_area_ratio:>8.1e}/{before.max_area_ratio:<9.3g} "
             f"{after.min_area_ratio:>8.1e}/{after.max_area_ratio:<9.3g}"
         )
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(rows, indent=2) + "\n")
-    print(f"wrote {args.json}")
+    write_results(args.json, rows)
     return 0
 
 

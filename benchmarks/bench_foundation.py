@@ -18,6 +18,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from common import json_option, write_results
+
 CHILD = r"""
 import json, statistics, sys, time
 import numpy as np
@@ -73,9 +75,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--max-faces", type=int, default=1_400_000)
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument(
-        "--json", type=Path, default=Path(__file__).parent / "results" / "foundation.json"
-    )
+    json_option(parser, "foundation")
     args = parser.parse_args()
     import numpy as np
     import trimesh
@@ -111,9 +111,7 @@ def main() -> int:
             f"{r['build_peak_bytes_per_face']:>11.0f} {r['linear_evaluate_s'] * 1e6:>10.1f} "
             f"{r['numpy_lerp_s'] * 1e6:>9.1f} {r['ratio_to_numpy_lerp']:>6.2f}"
         )
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps({"benchmark": "foundation", "rows": rows}, indent=2) + "\n")
-    print(f"wrote {args.json}")
+    write_results(args.json, {"benchmark": "foundation", "rows": rows})
     return 0
 
 

@@ -21,8 +21,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
-DATA = Path(os.environ.get("INTRIMORPH_TEST_DATA", REPO.parent / "shared" / "data"))
+from common import DATA, json_option, write_results
 
 CHILD = r"""
 import json, statistics, sys, time
@@ -106,9 +105,7 @@ def main() -> int:
     parser.add_argument(
         "--max-egi-faces", type=int, default=25_000, help="largest mesh fag-egi runs on"
     )
-    parser.add_argument(
-        "--json", type=Path, default=Path(__file__).parent / "results" / "interpolators.json"
-    )
+    json_option(parser, "interpolators")
     args = parser.parse_args()
     import numpy as np
 
@@ -163,9 +160,7 @@ def main() -> int:
                     f"{100 * row['edge_error_t05']:>8.3f}%",
                     flush=True,
                 )
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps({"benchmark": "interpolators", "rows": rows}, indent=2) + "\n")
-    print(f"wrote {args.json}")
+    write_results(args.json, {"benchmark": "interpolators", "rows": rows})
     return 0
 
 

@@ -13,22 +13,19 @@ Usage: python benchmarks/bench_lod.py [--max-faces N] [--json PATH]
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parent.parent
-DATA = Path(os.environ.get("INTRIMORPH_TEST_DATA", REPO.parent / "shared" / "data"))
+from common import DATA, json_option, write_results
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--max-faces", type=int, default=400_000)
-    parser.add_argument("--json", type=Path, default=Path(__file__).parent / "results" / "lod.json")
+    json_option(parser, "lod")
     args = parser.parse_args()
     os.environ["RAYON_NUM_THREADS"] = "1"
     import numpy as np
@@ -72,9 +69,7 @@ def main() -> int:
             )
         vertices, faces = trimesh.remesh.subdivide_loop(vertices, faces, iterations=1)
     quality = lod_quality(im)
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps({"speed": rows, "quality": quality}, indent=2) + "\n")
-    print(f"wrote {args.json}")
+    write_results(args.json, {"speed": rows, "quality": quality})
     return 0
 
 

@@ -9,19 +9,17 @@ Prints a table and writes JSON (default benchmarks/results/metrics.json). Median
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
-from pathlib import Path
+
+from common import json_option, write_results
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--max-faces", type=int, default=1_400_000)
-    parser.add_argument(
-        "--json", type=Path, default=Path(__file__).parent / "results" / "metrics.json"
-    )
+    json_option(parser, "metrics")
     args = parser.parse_args()
     import numpy as np
     import trimesh
@@ -65,9 +63,7 @@ def main() -> int:
             f"{row['metrics_s']:>15.3f} {row['linear_evaluate_s']:>14.4f}",
             flush=True,
         )
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps({"benchmark": "metrics", "rows": rows}, indent=2) + "\n")
-    print(f"wrote {args.json}")
+    write_results(args.json, {"benchmark": "metrics", "rows": rows})
     return 0
 
 

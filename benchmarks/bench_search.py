@@ -16,6 +16,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from common import json_option, write_results
+
 CHILD = r"""
 import json, statistics, sys, time
 import numpy as np
@@ -54,9 +56,7 @@ print(json.dumps({"seconds": statistics.median(times), "isomorphisms": found.iso
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--max-faces", type=int, default=400_000)
-    parser.add_argument(
-        "--json", type=Path, default=Path(__file__).parent / "results" / "search.json"
-    )
+    json_option(parser, "search")
     args = parser.parse_args()
     import numpy as np
     from bench_interpolators import meshes  # the same icospheres and subdivided spot
@@ -82,9 +82,7 @@ def main() -> int:
                 f"{row['candidates']:>7} {row['peak_bytes_per_edge']:>7.0f}"
                 + ("" if row["exact"] else "  (found another zero-work match)")
             )
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(rows, indent=2) + "\n")
-    print(f"wrote {args.json}")
+    write_results(args.json, rows)
     return 0
 
 

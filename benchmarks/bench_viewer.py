@@ -12,8 +12,6 @@ Usage: python benchmarks/bench_viewer.py [--json PATH]
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import statistics
 import sys
 import tempfile
@@ -21,8 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parent.parent
-DATA = Path(os.environ.get("INTRIMORPH_TEST_DATA", REPO.parent / "shared" / "data"))
+from common import DATA, json_option, write_results
 
 
 def twisted(im: Any, mesh: Any) -> Any:
@@ -74,9 +71,7 @@ def load_seconds(page_path: Path) -> float:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--json", type=Path, default=Path(__file__).parent / "results" / "viewer.json"
-    )
+    json_option(parser, "viewer")
     args = parser.parse_args()
     import intrimorph as im
 
@@ -104,9 +99,7 @@ def main() -> int:
                     f"{name:>20} {a.face_count:>7} {','.join(methods):>18} "
                     f"{row['megabytes']:>7.2f} {written:>8.2f} {row['load_s']:>7.2f}"
                 )
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(rows, indent=2) + "\n")
-    print(f"wrote {args.json}")
+    write_results(args.json, rows)
     return 0
 
 

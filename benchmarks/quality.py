@@ -13,15 +13,13 @@ data (skipped when absent), and the built-in articulated figure. One engine thre
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import sys
 import time
-from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
-DATA = Path(os.environ.get("INTRIMORPH_TEST_DATA", REPO.parent / "shared" / "data"))
+from common import DATA, json_option, write_results
+
 TIMES = (0.25, 0.5, 0.75)
 
 
@@ -54,9 +52,7 @@ def main() -> int:
     parser.add_argument("--refine", type=int, default=4, help="0 to skip the refined run")
     parser.add_argument("--pairs", default=None, help="comma-separated subset")
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument(
-        "--json", type=Path, default=Path(__file__).parent / "results" / "quality.json"
-    )
+    json_option(parser, "quality")
     args = parser.parse_args()
     os.environ.setdefault("RAYON_NUM_THREADS", "1")
     import warnings
@@ -106,9 +102,7 @@ def main() -> int:
                 flush=True,
             )
         print(f"{'':>7} ends' self-intersections: {ends[0]} / {ends[1]}")
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps({"benchmark": "quality", "rows": rows}, indent=2) + "\n")
-    print(f"wrote {args.json}")
+    write_results(args.json, {"benchmark": "quality", "rows": rows})
     return 0
 
 
