@@ -55,7 +55,7 @@ use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
 use faer::{Mat, Side};
 use robust::{orient3d, Coord3D};
-use std::collections::{HashSet, VecDeque};
+use std::collections::VecDeque;
 
 /// A triangulation of the sphere: the mesh's triangles with polygons split
 /// and the start face stellated, and a point for each of its vertices.
@@ -91,8 +91,24 @@ pub struct Validity {
 impl Validity {
     /// Bijective: no triangle inverted or flat, and degree 1.
     pub fn is_bijective(&self) -> bool {
-        self.inverted == 0 && (self.degree - 1.0).abs() < 1e-6
+        self.inverted == 0 && (self.degree - 1.0).abs() < DEGREE_TOLERANCE
     }
+}
+
+/// How far Σ signed spherical areas / 4π may be from 1 in floating point.
+const DEGREE_TOLERANCE: f64 = 1e-6;
+
+/// Σ signed spherical areas / 4π of `triangles` over `points`: 1 for a
+/// single covering of the sphere.
+fn degree(points: &[Vec3], triangles: &[[u32; 3]]) -> f64 {
+    let total: f64 = triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|v| points[v as usize]);
+            spherical_area(a, b, c)
+        })
+        .sum();
+    total / (4.0 * std::f64::consts::PI)
 }
 
 /// `orient3d(a, b, c, 0)`: the sign of det[a, b, c], exactly (positive when
@@ -262,13 +278,9 @@ fn tutte_positions(t: &Connectivity, corners: &[u32]) -> Result<Vec<[f64; 2]>, M
     let unknowns = unknowns as usize;
     let mut triplets = Vec::new();
     let mut rhs = Mat::<f64>::zeros(unknowns, 2);
-    let mut seen = HashSet::new();
     for e in 0..t.edge_count() {
         let (u, v) = t.edge_vertices(EdgeId::new(e));
         let (u, v) = (u.index(), v.index());
-        if !seen.insert((u.min(v), u.max(v))) {
-            continue;
-        }
         for (i, j) in [(u, v), (v, u)] {
             if row[i] == u32::MAX {
                 continue;
@@ -496,9 +508,11 @@ pub fn improve(
                     break;
                 }
             }
+            // No triangle turned over (checked exactly above): bijective
+            // iff it still covers the sphere once.
             if let Some(trial) = found {
                 let e = total_energy(&trial, triangles, &references);
-                if e < energy && validity(&trial, triangles).is_bijective() {
+                if e < energy && (degree(&trial, triangles) - 1.0).abs() < DEGREE_TOLERANCE {
                     accepted = Some((trial, e));
                     break;
                 }
