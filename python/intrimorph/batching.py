@@ -503,10 +503,10 @@ def batch(
             with _client(client, workers, on_dashboard) as dask_client:
                 from distributed import as_completed
 
+                if shared_filesystem:
+                    staging.mkdir(exist_ok=True)
                 futures = {}
                 for job, key, contents in pending:
-                    if shared_filesystem:
-                        staging.mkdir(exist_ok=True)
                     future = dask_client.submit(
                         run_job,
                         job,
