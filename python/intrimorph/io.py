@@ -19,6 +19,7 @@ that is the format's definition of an edge, not a heuristic.
 from __future__ import annotations
 
 import base64
+import functools
 import io
 import os
 import tempfile
@@ -26,6 +27,7 @@ import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 import numpy.typing as npt
@@ -153,9 +155,15 @@ def write_raw(path: Path, positions: FloatArray, offsets: IndexArray, indices: I
 def give_default_mode(path: Path) -> None:
     """mkstemp and mkdtemp make private files (0600) and folders (0700); an output gets
     the mode any new file or folder would (the umask's)."""
+    os.chmod(path, (0o777 if path.is_dir() else 0o666) & ~_umask())
+
+
+@functools.cache
+def _umask() -> int:
+    # Reading the umask means setting it: done once, not around every output.
     mask = os.umask(0)
     os.umask(mask)
-    os.chmod(path, (0o777 if path.is_dir() else 0o666) & ~mask)
+    return mask
 
 
 @contextmanager
@@ -311,17 +319,25 @@ def _write_meshio(
         if suffix == ".ply":
             meshio.write(path, mesh, file_format="ply", binary=True)
         else:
-            meshio.write(path, mesh, file_format="obj")
-            _drop_timestamp(path)
+            with path.open("w") as handle:
+                meshio.obj.write(_Untimed(handle), mesh)
 
 
-def _drop_timestamp(path: Path) -> None:
-    """meshio heads an OBJ with the time of writing; without it the same mesh gives the
-    same bytes (reproducible outputs, resumable batches)."""
-    data = path.read_bytes()
-    head, _, rest = data.partition(b"\n")
-    if head.startswith(b"# Created by meshio") and b", " in head:
-        path.write_bytes(head.rsplit(b", ", 1)[0] + b"\n" + rest)
+class _Untimed:
+    """A text file for meshio's OBJ writer that drops the time of writing from the header
+    it writes first: the same mesh then gives the same bytes (reproducible outputs,
+    resumable batches)."""
+
+    def __init__(self, handle: TextIO) -> None:
+        self.handle = handle
+        self.first = True
+
+    def write(self, text: str) -> int:
+        if self.first:
+            self.first = False
+            if text.startswith("# Created by meshio") and ", " in text:
+                text = text.rsplit(", ", 1)[0] + "\n"
+        return self.handle.write(text)
 
 
 # ---- OFF ---------------------------------------------------------------------------------
