@@ -729,8 +729,7 @@ def _demo_example(
     from .morph import frame_times
     from .render import render_strip
 
-    rows, shown = [], []
-    plan = None
+    rows, plans = [], []
     for method in methods:
         try:
             plan = plan_for(method)
@@ -738,7 +737,7 @@ def _demo_example(
             if say_left_out and not args.quiet:
                 print(f"{name}: left out {error}", file=sys.stderr)
             continue
-        shown.append(method)
+        plans.append(plan)
         write_morph(
             plan,
             root / name / method,
@@ -749,16 +748,16 @@ def _demo_example(
             up="z",
         )
         rows.append(plan.frames(frame_times(6)))
-    if plan is not None:
+    if plans:
         render_strip(
             root / name / "comparison.png",
-            plan.a,
+            plans[0].a,
             np.stack(rows),
             frame_times(6).tolist(),
-            rows=shown,
+            rows=[p.method for p in plans],
             title=title,
         )
-        _demo_viewer(name, title, [plan_for(m) for m in shown], root, args, progress)
+        _demo_viewer(name, title, plans, root, args, progress)
     progress(f"example {name}", 1, 1)
 
 
@@ -773,10 +772,11 @@ def _demo_viewer(
     """The example's viewer page and, where a Chromium is found, its video: every method
     side by side."""
     from .errors import IntrimorphError, ViewerNotBuiltError
-    from .viewer import write_video, write_viewer
+    from .viewer import render_video, write_viewer
 
+    page = root / name / "viewer.html"
     try:
-        write_viewer(root / name / "viewer.html", plans, args.frames, title=title, up="z")
+        write_viewer(page, plans, args.frames, title=title, up="z")
     except ViewerNotBuiltError as error:
         _say_once(args, f"viewer pages left out: {error}")
         return
@@ -784,10 +784,8 @@ def _demo_viewer(
         return
     size = (min(1680, 240 * len(plans)), 260)
     try:
-        write_video(
-            root / name / "morph.mp4", plans, args.frames, size=size, up="z", title=title,
-            progress=progress,
-        )  # fmt: skip
+        # The video is the page just written, rendered: nothing is evaluated again.
+        render_video(page, root / name / "morph.mp4", size=size, progress=progress)
     except IntrimorphError as error:
         _say_once(args, f"videos left out: {error}")
         args.no_video = True

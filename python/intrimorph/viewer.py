@@ -320,37 +320,52 @@ def write_video(
     window of ``size`` (width, height) pixels; atomically. Returns the path."""
     import tempfile
 
-    target = Path(path)
-    suffix = video_suffix(target)
-    try:
-        import imageio.v3 as iio
-    except ImportError as error:
-        raise VideoError("video export needs imageio: pip install 'intrimorph[video]'") from error
+    video_suffix(Path(path))  # refused before any work
     with tempfile.TemporaryDirectory(prefix="intrimorph-video-") as folder:
         page = Path(folder) / "page.html"
         write_viewer(
             page, morphs, frames, title=title, up=up, frames_per_second=frames_per_second,
             progress=progress,
         )  # fmt: skip
-        images = render_frames(page, size)
-        if progress:
-            progress("render", len(images), len(images))
-        # Codecs want even sizes; the panes' box can be odd.
-        height, width = (d - d % 2 for d in images[0].shape[:2])
-        stack = np.stack([image[:height, :width] for image in images])
-        with atomic_path(target) as temporary:
-            if suffix == ".mp4":
-                try:
-                    iio.imwrite(
-                        temporary, stack, extension=".mp4", plugin="FFMPEG",
-                        fps=frames_per_second, codec="libx264", macro_block_size=1,
-                        ffmpeg_log_level="error",
-                    )  # fmt: skip
-                except (ImportError, RuntimeError) as error:
-                    raise VideoError(f"{target}: MP4 encoding failed: {error}") from error
-            else:
+        return render_video(page, path, size=size, frames_per_second=frames_per_second,
+                            progress=progress)  # fmt: skip
+
+
+def render_video(
+    page: Path,
+    path: str | os.PathLike[str],
+    *,
+    size: tuple[int, int] = (640, 480),
+    frames_per_second: float = 10.0,
+    progress: Progress | None = None,
+) -> Path:
+    """Writes the MP4 or GIF of a viewer ``page`` written by :func:`write_viewer`, every
+    frame it holds, atomically. Returns the path."""
+    target = Path(path)
+    suffix = video_suffix(target)
+    try:
+        import imageio.v3 as iio
+    except ImportError as error:
+        raise VideoError("video export needs imageio: pip install 'intrimorph[video]'") from error
+    images = render_frames(page, size)
+    if progress:
+        progress("render", len(images), len(images))
+    # Codecs want even sizes; the panes' box can be odd.
+    height, width = (d - d % 2 for d in images[0].shape[:2])
+    stack = np.stack([image[:height, :width] for image in images])
+    with atomic_path(target) as temporary:
+        if suffix == ".mp4":
+            try:
                 iio.imwrite(
-                    temporary, stack, extension=".gif", plugin="pillow",
-                    duration=1000.0 / frames_per_second, loop=0,
+                    temporary, stack, extension=".mp4", plugin="FFMPEG",
+                    fps=frames_per_second, codec="libx264", macro_block_size=1,
+                    ffmpeg_log_level="error",
                 )  # fmt: skip
+            except (ImportError, RuntimeError) as error:
+                raise VideoError(f"{target}: MP4 encoding failed: {error}") from error
+        else:
+            iio.imwrite(
+                temporary, stack, extension=".gif", plugin="pillow",
+                duration=1000.0 / frames_per_second, loop=0,
+            )  # fmt: skip
     return target
