@@ -12,27 +12,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-from common import json_option, write_results
+from common import child_environment, json_option, write_results
 
 CHILD = r"""
 import json, statistics, sys, time
 import numpy as np
 import intrimorph as im
-
-def high_water_bytes():
-    # VmHWM belongs to this process image; ru_maxrss would carry the parent's peak
-    # across exec on Linux.
-    with open("/proc/self/status") as status:
-        for line in status:
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) * 1024
-    raise RuntimeError("no VmHWM in /proc/self/status")
+from common import high_water_bytes
 
 positions, faces = np.load(sys.argv[1] + ".positions.npy"), np.load(sys.argv[1] + ".faces.npy")
 repeats = int(sys.argv[2])
@@ -80,7 +71,7 @@ def main() -> int:
     import numpy as np
     import trimesh
 
-    environment = {**os.environ, "RAYON_NUM_THREADS": "1"}
+    environment = child_environment()
     rows = []
     with tempfile.TemporaryDirectory() as scratch:
         for subdivisions in range(2, 9):

@@ -15,24 +15,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-from common import DATA, json_option, write_results
+from common import DATA, child_environment, json_option, write_results
 
 CHILD = r"""
 import json, statistics, sys, time
 import numpy as np
 import intrimorph as im
-
-def high_water():
-    with open("/proc/self/status") as status:
-        for line in status:
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) * 1024
+from common import high_water_bytes
 
 prefix, method, repeats = sys.argv[1], sys.argv[2], int(sys.argv[3])
 a_points = np.load(prefix + ".a.npy"); b_points = np.load(prefix + ".b.npy")
@@ -40,13 +34,13 @@ faces = np.load(prefix + ".faces.npy")
 a = im.Mesh.from_faces(a_points, faces)
 b = a.with_positions(b_points)
 a.face_normals, b.face_normals  # inputs' own quantities are not the plan's cost
-baseline = high_water()
+baseline = high_water_bytes()
 start = time.perf_counter()
 morph = im.Morph(a, b, method=method)
 plan = time.perf_counter() - start
 out = np.empty((a.vertex_count, 3))
 morph.evaluate(0.5, out)  # first call makes the workspace
-peak = high_water()
+peak = high_water_bytes()
 times = []
 for k in range(repeats):
     t = (k + 0.5) / repeats
@@ -110,7 +104,7 @@ def main() -> int:
     import numpy as np
 
     methods = ["linear", *[m for m in args.methods.split(",") if m != "linear"]]
-    environment = {**os.environ, "RAYON_NUM_THREADS": "1"}
+    environment = child_environment()
     rows = []
     header = (
         f"{'mesh':>14} {'faces':>8} {'method':>17} {'plan ms':>9} {'eval ms':>8} "

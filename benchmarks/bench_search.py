@@ -10,24 +10,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-from common import json_option, write_results
+from common import child_environment, json_option, write_results
 
 CHILD = r"""
 import json, statistics, sys, time
 import numpy as np
 import intrimorph as im
-
-def high_water():
-    with open("/proc/self/status") as status:
-        for line in status:
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) * 1024
+from common import high_water_bytes
 
 prefix = sys.argv[1]
 points = np.load(prefix + ".points.npy"); faces = np.load(prefix + ".faces.npy")
@@ -39,7 +33,7 @@ q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
 q *= np.sign(np.linalg.det(q))
 b = im.Mesh.from_faces(points[order] @ q.T, inverse[faces][rng.permutation(len(faces))])
 a.face_areas, b.face_areas
-baseline = high_water()
+baseline = high_water_bytes()
 times = []
 for _ in range(3):
     start = time.perf_counter()
@@ -49,7 +43,7 @@ edges = a.vertex_count + a.face_count - 2
 print(json.dumps({"seconds": statistics.median(times), "isomorphisms": found.isomorphisms,
                   "candidates": found.candidates, "work": found.work,
                   "exact": bool((found.vertex_map == inverse).all()),
-                  "peak_bytes_per_edge": (high_water() - baseline) / edges}))
+                  "peak_bytes_per_edge": (high_water_bytes() - baseline) / edges}))
 """
 
 
@@ -72,7 +66,7 @@ def main() -> int:
                 [sys.executable, "-c", CHILD, prefix],
                 capture_output=True,
                 text=True,
-                env={**os.environ, "RAYON_NUM_THREADS": "1"},
+                env=child_environment(),
                 check=True,
             )
             row = {"mesh": name, "faces": len(faces), **json.loads(result.stdout)}

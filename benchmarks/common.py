@@ -24,3 +24,21 @@ def write_results(path: Path, document: Any) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(document, indent=2) + "\n")
     print(f"wrote {path}")
+
+
+def high_water_bytes() -> int:
+    """This process's peak resident memory. VmHWM belongs to the process image;
+    ru_maxrss would carry the parent's peak across exec on Linux."""
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024
+    raise RuntimeError("no VmHWM in /proc/self/status")
+
+
+def child_environment() -> dict[str, str]:
+    """The environment of a measured child process (``python -c CODE``): one engine
+    thread, and this folder importable, for ``from common import high_water_bytes``."""
+    here = str(Path(__file__).resolve().parent)
+    path = os.pathsep.join(p for p in (here, os.environ.get("PYTHONPATH", "")) if p)
+    return {**os.environ, "RAYON_NUM_THREADS": "1", "PYTHONPATH": path}
