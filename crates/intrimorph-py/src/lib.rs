@@ -271,6 +271,18 @@ struct CorePlan {
     workspace: std::sync::Mutex<Option<Workspace>>,
 }
 
+impl CorePlan {
+    /// A plan of `interpolator` for `pair`, the metrics and scratch made later.
+    fn from_parts(interpolator: Box<dyn Interpolator>, pair: MorphPair) -> CorePlan {
+        CorePlan {
+            interpolator,
+            pair,
+            metrics: std::sync::OnceLock::new(),
+            workspace: std::sync::Mutex::new(None),
+        }
+    }
+}
+
 #[pymethods]
 impl CorePlan {
     #[new]
@@ -299,12 +311,7 @@ impl CorePlan {
         let interpolator = py
             .detach(|| interpolate::plan_with(method, &pair, options))
             .map_err(|e| mesh_error(py, e))?;
-        Ok(CorePlan {
-            interpolator,
-            pair,
-            metrics: std::sync::OnceLock::new(),
-            workspace: std::sync::Mutex::new(None),
-        })
+        Ok(CorePlan::from_parts(interpolator, pair))
     }
 
     /// A plan under a general correspondence: between the super-graph's
@@ -326,12 +333,7 @@ impl CorePlan {
         let (interpolator, pair) = py
             .detach(|| interpolate::plan_general(method, c, a, b, options))
             .map_err(|e| mesh_error(py, e))?;
-        Ok(CorePlan {
-            interpolator,
-            pair,
-            metrics: std::sync::OnceLock::new(),
-            workspace: std::sync::Mutex::new(None),
-        })
+        Ok(CorePlan::from_parts(interpolator, pair))
     }
 
     /// The start and end node values (M_A, M_B) on the plan's connectivity.
