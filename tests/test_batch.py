@@ -215,6 +215,11 @@ def test_manifests_in_csv_and_json_lines_and_their_errors(tmp_path: Path) -> Non
         "name,a,b,frames\nx,a,b,2.5\n": "frames '2.5': a whole number",
         "name,a,b,method\nx,a,b,magic\n": "method 'magic': choose one of",
         "name,a,b\nx/y,a,b\n": "name 'x/y'",
+        "name,a,b,times\nx,a,b,0 1.5\n": "times: one or more values in",
+        "name,a,b,refine\nx,a,b,-1\n": "refine -1: must be 0 or more",
+        "name,a,b,normals\nx,a,b,sideways\n": "normals 'sideways'",
+        "name,a,b,video\nx,a,b,avi\n": "video 'avi'",
+        "name,a,b,html\nx,a,b,maybe\n": "html 'maybe': true or false",
         "name,a,b\nx,a,b\nx,c,d\n": "jobs.csv:3: name 'x' is also the job of line 2",
         "name,a,b\n": "has no jobs",
     }
@@ -243,3 +248,9 @@ def test_cli_batch_runs_a_manifest_and_exits_1_when_a_job_failed(tmp_path: Path)
         [*run[:-3], str(tmp_path / "jobs.txt"), "-o", str(out)], capture_output=True, text=True
     )
     assert bad.returncode == 2 and "a manifest is .csv, .jsonl or .ndjson" in bad.stderr
+    for option, value, message in (
+        ("--workers", "0", "--workers must be at least 1"),
+        ("--retries", "-1", "--retries must be 0 or more"),
+    ):
+        refused = subprocess.run([*run, option, value], capture_output=True, text=True)
+        assert refused.returncode == 2 and message in refused.stderr, refused.stderr

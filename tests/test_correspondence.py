@@ -246,6 +246,10 @@ def test_methods_not_available_under_collapses_say_so() -> None:
         im.Morph.general(apex_collapse(c, p), method="fag-edi")
     with pytest.raises(im.MethodNotApplicableError, match="triangle super-graph"):
         im.Morph.general(apex_collapse(c, p), method="intrinsic")
+    with pytest.raises(ValueError, match="refine must be at least 0"):
+        im.Morph.general(apex_collapse(c, p), method="two-phase", refine=-1)
+    with pytest.raises(ValueError, match="unknown method 'magic'"):
+        im.Morph.general(apex_collapse(c, p), method="magic")
 
 
 def test_the_turned_apex_inverts_the_linear_path_but_not_intrinsic() -> None:

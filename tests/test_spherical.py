@@ -165,3 +165,8 @@ def test_the_start_face_goes_around_the_origin() -> None:
     assert (embedding.points[:-1, 2] == 1.0).all()
     unit = embedding.unit_points()
     np.testing.assert_allclose(np.linalg.norm(unit, axis=1), 1.0)
+
+
+def test_a_negative_improvement_count_is_refused() -> None:
+    with pytest.raises(ValueError, match="improve must be 0 or more"):
+        im.embed_on_sphere(im.load_example("cubes").a, improve=-1)
