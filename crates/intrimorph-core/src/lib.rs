@@ -3,6 +3,7 @@
 //! polyhedral models"). Pure Rust: no Python types; the PyO3 binding crate
 //! wraps it.
 
+pub mod common;
 pub mod correspondence;
 pub mod embedding;
 pub mod geometry;
@@ -10,6 +11,7 @@ pub mod interpolate;
 pub mod intrinsic;
 pub mod mesh;
 pub mod metrics;
+pub mod overlay;
 pub mod search;
 pub mod simplify;
 

@@ -1,0 +1,222 @@
+//! The common mesh of two meshes of different connectivity
+//! (DESIGN-different-connectivity.md §3): the overlay M of their spherical
+//! embeddings, with every M vertex placed on A's and on B's surface by
+//! central-projection barycentrics — a B vertex inside A's triangle
+//! (p₁, p₂, p₃) gets λᵢ ∝ det[v, pⱼ, pₖ], a crossing of A's edge (a, b) with
+//! B's edge (c, d) gets μ = det[c, d, a] / (det[c, d, a] − det[c, d, b]).
+//! Central projection maps great arcs inside a triangle to straight
+//! segments, so every M face is a planar convex polygon inside one face of A
+//! and one face of B: M(0) is A and M(1) is B, with A's and B's vertices
+//! exactly (they are vertex points).
+//!
+//! The Steiner vertex of an embedding stands for the centroid of its start
+//! triangle; a point on one of its triangles is a point of that triangle.
+//! Points on a polygon's diagonal are face points.
+
+use crate::correspondence::{Correspondence, CorrespondenceError, SurfacePoint};
+use crate::embedding::{orientation, SphereEmbedding};
+use crate::geometry::vector::Vec3;
+use crate::mesh::{FaceId, Mesh, VertexId};
+use crate::overlay::{Origin, Overlay};
+
+/// How points of one side's sphere triangulation become points of its mesh.
+struct Surface<'a> {
+    mesh: &'a Mesh,
+    embedding: &'a SphereEmbedding,
+    points: &'a [Vec3],
+    /// The start triangle's corners (the Steiner vertex's neighbours).
+    start_corners: [u32; 3],
+    start_face: u32,
+}
+
+impl<'a> Surface<'a> {
+    fn new(mesh: &'a Mesh, embedding: &'a SphereEmbedding, points: &'a [Vec3]) -> Surface<'a> {
+        let s = embedding.steiner;
+        let mut corners = Vec::with_capacity(3);
+        let mut start_face = embedding.source_face[0];
+        for (t, tri) in embedding.triangles.iter().enumerate() {
+            if tri.contains(&s) {
+                start_face = embedding.source_face[t];
+                for &v in tri {
+                    if v != s && !corners.contains(&v) {
+                        corners.push(v);
+                    }
+                }
+            }
+        }
+        let start_corners = [corners[0], corners[1], corners[2]];
+        Surface {
+            mesh,
+            embedding,
+            points,
+            start_corners,
+            start_face,
+        }
+    }
+
+    /// Adds `weight` times the triangulation vertex `v` to `weights` over
+    /// `face`'s corners.
+    fn spread(&self, face: u32, v: u32, weight: f64, weights: &mut [f64]) {
+        let corners = self.mesh.connectivity().face_vertices(FaceId(face));
+        let mut put = |u: u32, w: f64| {
+            let k = corners
+                .iter()
+                .position(|&x| x == u)
+                .expect("a triangle's corner is its face's corner");
+            weights[k] += w;
+        };
+        if v == self.embedding.steiner {
+            for &u in &self.start_corners {
+                put(u, weight / 3.0);
+            }
+        } else {
+            put(v, weight);
+        }
+    }
+
+    fn face_point(&self, face: u32, terms: &[(u32, f64)]) -> SurfacePoint {
+        let degree = self.mesh.connectivity().face_degree(FaceId(face));
+        let mut weights = vec![0.0; degree];
+        for &(v, w) in terms {
+            self.spread(face, v, w, &mut weights);
+        }
+        let sum: f64 = weights.iter().sum();
+        weights.iter_mut().for_each(|w| *w /= sum);
+        SurfacePoint::Face {
+            face: FaceId(face),
+            weights,
+        }
+    }
+
+    fn vertex(&self, v: u32) -> SurfacePoint {
+        if v == self.embedding.steiner {
+            self.face_point(self.start_face, &[(v, 1.0)])
+        } else {
+            SurfacePoint::Vertex(VertexId(v))
+        }
+    }
+
+    /// The point of sphere point `x` inside triangle `t`.
+    fn in_triangle(&self, t: u32, x: Vec3) -> SurfacePoint {
+        let tri = self.embedding.triangles[t as usize];
+        let p = tri.map(|v| self.points[v as usize]);
+        let terms: Vec<(u32, f64)> = (0..3)
+            .map(|k| {
+                let weight = orientation(x, p[(k + 1) % 3], p[(k + 2) % 3]).max(0.0);
+                (tri[k], weight)
+            })
+            .collect();
+        self.face_point(self.embedding.source_face[t as usize], &terms)
+    }
+
+    /// The point at parameter `mu` from `u` to `v` along the triangulation
+    /// edge between them, whose two triangles lie in faces `left`, `right`.
+    fn on_edge(&self, u: u32, v: u32, mu: f64, faces: [u32; 2]) -> SurfacePoint {
+        let s = self.embedding.steiner;
+        let mu = mu.clamp(f64::EPSILON, 1.0 - f64::EPSILON);
+        if faces[0] != faces[1] && u != s && v != s {
+            SurfacePoint::Edge {
+                from: VertexId(u),
+                to: VertexId(v),
+                s: mu,
+            }
+        } else {
+            self.face_point(faces[0], &[(u, 1.0 - mu), (v, mu)])
+        }
+    }
+}
+
+/// The triangles on both sides of each edge of a triangulation, by the
+/// edges' ends (as [`Overlay::a_edges`] lists them).
+fn edge_faces(embedding: &SphereEmbedding, edges: &[[u32; 2]]) -> Vec<[u32; 2]> {
+    let mut by_ends = std::collections::HashMap::with_capacity(embedding.triangles.len() * 3);
+    for (t, tri) in embedding.triangles.iter().enumerate() {
+        for k in 0..3 {
+            by_ends.insert((tri[k], tri[(k + 1) % 3]), embedding.source_face[t]);
+        }
+    }
+    edges
+        .iter()
+        .map(|&[u, v]| [by_ends[&(u, v)], by_ends[&(v, u)]])
+        .collect()
+}
+
+/// The common mesh of `a` and `b` from the overlay of their embeddings, as a
+/// validated general correspondence (the super-graph is M).
+pub fn common_mesh(
+    overlay: &Overlay,
+    a: &Mesh,
+    a_embedding: &SphereEmbedding,
+    b: &Mesh,
+    b_embedding: &SphereEmbedding,
+) -> Result<Correspondence, CorrespondenceError> {
+    let (to_a, to_b) = surface_points(overlay, a, a_embedding, b, b_embedding);
+    let offsets: Vec<i64> = overlay.face_offsets.iter().map(|&o| o as i64).collect();
+    let corners: Vec<i64> = overlay.face_vertices.iter().map(|&v| v as i64).collect();
+    Correspondence::new(overlay.vertices.len(), &offsets, &corners, to_a, to_b, a, b)
+}
+
+/// Every M vertex's point on A and on B.
+pub fn surface_points(
+    overlay: &Overlay,
+    a: &Mesh,
+    a_embedding: &SphereEmbedding,
+    b: &Mesh,
+    b_embedding: &SphereEmbedding,
+) -> (Vec<SurfacePoint>, Vec<SurfacePoint>) {
+    let sa = Surface::new(a, a_embedding, &overlay.a_points);
+    let sb = Surface::new(b, b_embedding, &overlay.b_points);
+    let a_faces = edge_faces(a_embedding, &overlay.a_edges);
+    let b_faces = edge_faces(b_embedding, &overlay.b_edges);
+    // The adaptive determinants: their signs are exact, so μ lies in [0, 1].
+    let det = orientation;
+    let mut to_a = Vec::with_capacity(overlay.vertices.len());
+    let mut to_b = Vec::with_capacity(overlay.vertices.len());
+    for origin in &overlay.vertices {
+        let (pa, pb) = match *origin {
+            Origin::A {
+                vertex,
+                b_vertex,
+                b_triangle,
+            } => (
+                sa.vertex(vertex),
+                match b_vertex {
+                    Some(w) => sb.vertex(w),
+                    None => sb.in_triangle(b_triangle, overlay.a_points[vertex as usize]),
+                },
+            ),
+            Origin::B { vertex, a_triangle } => (
+                sa.in_triangle(a_triangle, overlay.b_points[vertex as usize]),
+                sb.vertex(vertex),
+            ),
+            Origin::Crossing { a_edge, b_edge } => {
+                let [p, q] = overlay.a_edges[a_edge as usize];
+                let [c, d] = overlay.b_edges[b_edge as usize];
+                let (xp, xq) = (overlay.a_points[p as usize], overlay.a_points[q as usize]);
+                let (xc, xd) = (overlay.b_points[c as usize], overlay.b_points[d as usize]);
+                let (dp, dq) = (det(xc, xd, xp), det(xc, xd, xq));
+                let (dc, dd) = (det(xp, xq, xc), det(xp, xq, xd));
+                (
+                    sa.on_edge(p, q, crossing_parameter(dp, dq), a_faces[a_edge as usize]),
+                    sb.on_edge(c, d, crossing_parameter(dc, dd), b_faces[b_edge as usize]),
+                )
+            }
+        };
+        to_a.push(pa);
+        to_b.push(pb);
+    }
+    (to_a, to_b)
+}
+
+/// μ = d_p / (d_p − d_q) for the signed distances of an edge's ends from
+/// the other edge's plane. Both are zero only where the two edges overlap on
+/// one great circle, where the crossing exists only under the symbolic
+/// perturbation: it is put at the middle (such inputs are synthetic; the
+/// alignment's rotation makes them vanish).
+fn crossing_parameter(dp: f64, dq: f64) -> f64 {
+    if dp == dq {
+        0.5
+    } else {
+        dp / (dp - dq)
+    }
+}
