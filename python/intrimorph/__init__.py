@@ -19,6 +19,7 @@ from .errors import (
     ConnectivityMismatchError,
     ConvergenceWarning,
     CorrespondenceError,
+    EmbeddingError,
     IntrimorphError,
     IntrimorphWarning,
     InvalidMeshError,
@@ -36,7 +37,7 @@ from .export import write_glb, write_metrics, write_morph
 from .io import load, load_poses, save
 from .mesh import PLANARITY_TOLERANCE, Mesh
 from .morph import DEFAULT_METHOD, METHODS, Morph, frame_times, morph
-from .spherical import SphereEmbedding, embed_on_sphere, sphere_validity
+from .spherical import CommonMesh, SphereEmbedding, correspond, embed_on_sphere, sphere_validity
 from .viewer import write_video, write_viewer
 
 __version__ = "0.1.0"
@@ -55,6 +56,9 @@ __all__ = [
     "MatchResult",
     "ConvergenceWarning",
     "CorrespondenceError",
+    "EmbeddingError",
+    "CommonMesh",
+    "correspond",
     "Example",
     "IntrimorphError",
     "IntrimorphWarning",

@@ -1,5 +1,7 @@
 """Type stubs of the native engine (private: use the facade in ``intrimorph``)."""
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
@@ -105,3 +107,13 @@ def sphere_embedding(
 def sphere_validity(
     points: npt.NDArray[np.float64], triangles: npt.NDArray[np.int64]
 ) -> tuple[int, int, float, float, float]: ...
+def correspond(
+    a: CoreMesh, b: CoreMesh, iterations: int
+) -> tuple[
+    CoreCorrespondence,
+    npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+    list[tuple[Any, ...]],
+    list[tuple[Any, ...]],
+    dict[str, Any],
+]: ...

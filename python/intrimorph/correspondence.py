@@ -92,6 +92,25 @@ class Correspondence:
         )
         self._offsets, self._corners = offsets, corners
 
+    @classmethod
+    def _from_core(
+        cls,
+        a: Mesh,
+        b: Mesh,
+        core: Any,
+        offsets: np.ndarray,
+        corners: np.ndarray,
+        to_a: list[SurfacePoint],
+        to_b: list[SurfacePoint],
+    ) -> Correspondence:
+        """A correspondence the engine built and validated itself."""
+        self = cls.__new__(cls)
+        self.a, self.b = a, b
+        self.to_a, self.to_b = to_a, to_b
+        self._core = core
+        self._offsets, self._corners = offsets, corners
+        return self
+
     @property
     def faces(self) -> list[list[int]]:
         """The super-graph's faces, lists of vertex indices."""

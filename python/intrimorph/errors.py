@@ -118,6 +118,12 @@ class MethodNotApplicableError(IntrimorphError):
     The message names the element and a method that does apply."""
 
 
+class EmbeddingError(IntrimorphError):
+    """A mesh's spherical embedding could not be made (or kept) bijective: floating point
+    ran out on an extremely crowded start (long protrusions). The message names the mesh
+    and the step."""
+
+
 class ViewerNotBuiltError(IntrimorphError):
     """This installation has no HTML viewer bundle (a source install without Node.js);
     the message says how to build it."""
@@ -177,6 +183,11 @@ _BY_RULE: dict[str, type[InvalidMeshError]] = {
 def _correspondence_from_core(rule: str, message: str) -> CorrespondenceError:
     """Builds the exception for a correspondence the native engine refused (from Rust)."""
     return CorrespondenceError(message, rule)
+
+
+def _embedding_from_core(rule: str, message: str) -> EmbeddingError:
+    """Builds the exception for an embedding the native engine could not make."""
+    return EmbeddingError(message)
 
 
 def _from_core(rule: str, message: str) -> IntrimorphError:

@@ -18,11 +18,13 @@ every accepted iterate is bijective.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from . import _core
+from .correspondence import Correspondence
 from .mesh import Mesh
 
 #: Improvement steps by default (DESIGN-different-connectivity.md §1: at most 60).
@@ -98,4 +100,51 @@ def sphere_validity(points: npt.ArrayLike, triangles: npt.ArrayLike) -> SphereVa
     return SphereValidity(*result)
 
 
-__all__ = ["SphereEmbedding", "SphereValidity", "embed_on_sphere", "sphere_validity"]
+@dataclass(frozen=True)
+class CommonMesh:
+    """What :func:`correspond` built: ``correspondence`` (its super-graph is the common
+    mesh M; ``correspondence.positions("a")`` and ``("b")`` are M_A and M_B, (N, 3)
+    float64), and ``report``: seconds per step (``embedding_seconds`` for A and B,
+    ``alignment_seconds``, ``overlay_seconds``, ``common_mesh_seconds``), the sphere
+    ``rotation`` applied to B's embedding (3 × 3 rows) and its ``rotation_degrees``, each
+    embedding's ``min_area_ratio``, the number of ``crossings``, ``merged_vertices``,
+    and M's ``vertices`` and ``faces``."""
+
+    correspondence: Correspondence
+    report: dict[str, Any]
+
+    @property
+    def faces(self) -> list[list[int]]:
+        """M's faces, lists of vertex indices counter-clockwise seen from outside."""
+        return self.correspondence.faces
+
+    def positions(self, side: str) -> npt.NDArray[np.float64]:
+        """(N, 3) float64: M's vertices on A (``"a"``, M_A) or on B (``"b"``, M_B)."""
+        return self.correspondence.positions(side)
+
+
+def correspond(a: Mesh, b: Mesh, *, improve: int = IMPROVE_ITERATIONS) -> CommonMesh:
+    """The common mesh of ``a`` and ``b``, closed genus-zero meshes of any connectivity
+    (DESIGN-different-connectivity.md): both embedded on the sphere (:func:`embed_on_sphere`,
+    in parallel), B's embedding turned by the rotation that best matches the two shapes'
+    first-order spherical moments (Kabsch), then the exact overlay of the two spherical
+    triangulations. Every face of M lies in one face of A and one face of B; M's vertices
+    are placed on both by central-projection barycentrics, so M_A is exactly A (A's
+    vertices bitwise) and M_B exactly B. Every interpolator runs on the result
+    (``Morph.general``). :class:`EmbeddingError` when an embedding cannot stay bijective;
+    :class:`CorrespondenceError` (rule ``overlay``) for an inconsistent overlay."""
+    if improve < 0:
+        raise ValueError(f"improve must be 0 or more, got {improve}")
+    core, offsets, corners, to_a, to_b, report = _core.correspond(a._core, b._core, improve)
+    correspondence = Correspondence._from_core(a, b, core, offsets, corners, to_a, to_b)
+    return CommonMesh(correspondence, dict(report))
+
+
+__all__ = [
+    "CommonMesh",
+    "SphereEmbedding",
+    "SphereValidity",
+    "correspond",
+    "embed_on_sphere",
+    "sphere_validity",
+]

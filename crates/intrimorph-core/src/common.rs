@@ -15,7 +15,7 @@
 
 use crate::correspondence::{Correspondence, CorrespondenceError, SurfacePoint};
 use crate::embedding::{orientation, SphereEmbedding};
-use crate::geometry::vector::Vec3;
+use crate::geometry::vector::{dot, Vec3};
 use crate::mesh::{FaceId, Mesh, VertexId};
 use crate::overlay::{Origin, Overlay};
 
@@ -153,7 +153,16 @@ pub fn common_mesh(
     let (to_a, to_b) = surface_points(overlay, a, a_embedding, b, b_embedding);
     let offsets: Vec<i64> = overlay.face_offsets.iter().map(|&o| o as i64).collect();
     let corners: Vec<i64> = overlay.face_vertices.iter().map(|&v| v as i64).collect();
-    Correspondence::new(overlay.vertices.len(), &offsets, &corners, to_a, to_b, a, b)
+    Correspondence::checked(
+        overlay.vertices.len(),
+        &offsets,
+        &corners,
+        to_a,
+        to_b,
+        a,
+        b,
+        true,
+    )
 }
 
 /// Every M vertex's point on A and on B.
@@ -219,4 +228,194 @@ fn crossing_parameter(dp: f64, dq: f64) -> f64 {
     } else {
         dp / (dp - dq)
     }
+}
+
+/// Why a common mesh could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CommonError {
+    #[error("mesh {side}: its spherical embedding failed: {error}")]
+    Embedding {
+        side: char,
+        error: crate::mesh::MeshError,
+    },
+    #[error("mesh {side}: its spherical embedding is not bijective after {step}: {detail}")]
+    NotBijective {
+        side: char,
+        step: &'static str,
+        detail: String,
+    },
+    #[error(transparent)]
+    Overlay(#[from] crate::overlay::OverlayError),
+    #[error(transparent)]
+    Correspondence(#[from] CorrespondenceError),
+}
+
+/// What building a common mesh did and how long each step took (seconds).
+#[derive(Debug, Clone, Default)]
+pub struct CommonReport {
+    pub embedding_seconds: [f64; 2],
+    pub alignment_seconds: f64,
+    pub overlay_seconds: f64,
+    pub common_mesh_seconds: f64,
+    /// The sphere rotation applied to B's embedding (rows), and its angle.
+    pub rotation: [[f64; 3]; 3],
+    pub rotation_degrees: f64,
+    /// Smallest spherical area over the mean, A's and B's embeddings.
+    pub min_area_ratio: [f64; 2],
+    pub crossings: usize,
+    pub merged_vertices: usize,
+    pub vertices: usize,
+    pub faces: usize,
+}
+
+/// The spherical embedding of `mesh`: the Tutte start, then at most
+/// `iterations` improvement steps, checked by the validity predicate.
+fn embed(mesh: &Mesh, iterations: usize, side: char) -> Result<SphereEmbedding, CommonError> {
+    let mut embedding = crate::embedding::tutte_embedding(mesh.connectivity(), mesh.positions())
+        .map_err(|error| CommonError::Embedding { side, error })?;
+    if iterations > 0 {
+        crate::embedding::improve(&mut embedding, mesh.positions(), iterations);
+    }
+    check_bijective(
+        &embedding.points,
+        &embedding.triangles,
+        side,
+        "the improvement",
+    )?;
+    Ok(embedding)
+}
+
+fn check_bijective(
+    points: &[Vec3],
+    triangles: &[[u32; 3]],
+    side: char,
+    step: &'static str,
+) -> Result<crate::embedding::Validity, CommonError> {
+    let verdict = crate::embedding::validity(points, triangles);
+    if verdict.is_bijective() {
+        Ok(verdict)
+    } else {
+        Err(CommonError::NotBijective {
+            side,
+            step,
+            detail: format!(
+                "{} inverted triangles (the first t{}), degree {}",
+                verdict.inverted,
+                verdict.first_inverted.unwrap_or(0),
+                verdict.degree
+            ),
+        })
+    }
+}
+
+/// Σ over the embedding's triangles of spherical area × (mesh point − the
+/// mesh's area centroid) × (sphere point)ᵀ at the triangle's centroid: the
+/// first-order spherical-harmonic coefficients of the shape, as three rows
+/// (one per mesh coordinate). Rotating the embedding by R turns it into C Rᵀ.
+fn shape_moments(mesh: &Mesh, embedding: &SphereEmbedding) -> [Vec3; 3] {
+    let place = |v: u32| -> Vec3 {
+        if v == embedding.steiner {
+            [0.0; 3] // replaced by the start triangle's centroid below
+        } else {
+            mesh.positions()[v as usize]
+        }
+    };
+    let start: Vec<u32> = embedding
+        .triangles
+        .iter()
+        .filter(|t| t.contains(&embedding.steiner))
+        .flat_map(|t| t.iter().copied())
+        .filter(|&v| v != embedding.steiner)
+        .collect();
+    let steiner_position = crate::geometry::vector::scale(
+        start
+            .iter()
+            .fold([0.0; 3], |s, &v| crate::geometry::vector::add(s, place(v))),
+        1.0 / start.len() as f64,
+    );
+    let position = |v: u32| {
+        if v == embedding.steiner {
+            steiner_position
+        } else {
+            place(v)
+        }
+    };
+    let mut total_area = 0.0;
+    let mut centroid = [0.0; 3];
+    let mut samples = Vec::with_capacity(embedding.triangles.len());
+    for t in &embedding.triangles {
+        let s = t.map(|v| embedding.points[v as usize]);
+        let unit = s.map(crate::geometry::vector::normalize);
+        let area = crate::embedding::spherical_area(unit[0], unit[1], unit[2]);
+        let p = t.map(position);
+        let mean = |x: [Vec3; 3]| [0, 1, 2].map(|i| (x[0][i] + x[1][i] + x[2][i]) / 3.0);
+        let (pc, sc) = (mean(p), crate::geometry::vector::normalize(mean(unit)));
+        total_area += area;
+        centroid = crate::geometry::vector::add(centroid, crate::geometry::vector::scale(pc, area));
+        samples.push((area, pc, sc));
+    }
+    let centroid = crate::geometry::vector::scale(centroid, 1.0 / total_area);
+    let mut rows = [[0.0; 3]; 3];
+    for (area, pc, sc) in samples {
+        let d = crate::geometry::vector::sub(pc, centroid);
+        for i in 0..3 {
+            for j in 0..3 {
+                rows[i][j] += area * d[i] * sc[j];
+            }
+        }
+    }
+    rows
+}
+
+/// The rotation of B's embedding that best matches its shape moments to A's
+/// (Kabsch on the moments' rows: C_B Rᵀ ≈ C_A), as rows.
+fn sphere_rotation(a: &[Vec3; 3], b: &[Vec3; 3]) -> [[f64; 3]; 3] {
+    let columns = crate::interpolate::orientation::best_rotation(b, a);
+    [0, 1, 2].map(|i| [columns[0][i], columns[1][i], columns[2][i]])
+}
+
+/// The common mesh of `a` and `b`, meshes of any connectivity: both embedded
+/// on the sphere (with `iterations` improvement steps each, in parallel), B's
+/// embedding turned by the rotation matching their shapes, the exact
+/// overlay, and M with its positions on both.
+pub fn correspond(
+    a: &Mesh,
+    b: &Mesh,
+    iterations: usize,
+) -> Result<(Correspondence, CommonReport), CommonError> {
+    let mut report = CommonReport::default();
+    let timed = |f: &dyn Fn() -> Result<SphereEmbedding, CommonError>| {
+        let start = std::time::Instant::now();
+        f().map(|e| (e, start.elapsed().as_secs_f64()))
+    };
+    let (ea, eb) = rayon::join(
+        || timed(&|| embed(a, iterations, 'A')),
+        || timed(&|| embed(b, iterations, 'B')),
+    );
+    let ((ea, ta), (mut eb, tb)) = (ea?, eb?);
+    report.embedding_seconds = [ta, tb];
+    let start = std::time::Instant::now();
+    let rotation = sphere_rotation(&shape_moments(a, &ea), &shape_moments(b, &eb));
+    for p in &mut eb.points {
+        let unit = crate::geometry::vector::normalize(*p);
+        *p = rotation.map(|row| dot(row, unit));
+    }
+    let trace = rotation[0][0] + rotation[1][1] + rotation[2][2];
+    report.rotation = rotation;
+    report.rotation_degrees = ((trace - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
+    let va = check_bijective(&ea.points, &ea.triangles, 'A', "the alignment")?;
+    let vb = check_bijective(&eb.points, &eb.triangles, 'B', "the alignment")?;
+    report.min_area_ratio = [va.min_area_ratio, vb.min_area_ratio];
+    report.alignment_seconds = start.elapsed().as_secs_f64();
+    let start = std::time::Instant::now();
+    let m = crate::overlay::overlay(&ea.points, &ea.triangles, &eb.points, &eb.triangles)?;
+    report.overlay_seconds = start.elapsed().as_secs_f64();
+    let start = std::time::Instant::now();
+    let correspondence = common_mesh(&m, a, &ea, b, &eb)?;
+    report.common_mesh_seconds = start.elapsed().as_secs_f64();
+    report.crossings = m.crossings;
+    report.merged_vertices = m.merged_vertices;
+    report.vertices = m.vertices.len();
+    report.faces = m.face_offsets.len() - 1;
+    Ok((correspondence, report))
 }

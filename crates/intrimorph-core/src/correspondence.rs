@@ -12,7 +12,8 @@
 //! 1. **onto**: every vertex of the target is the image of an M vertex;
 //! 2. **edge image**: every M edge maps onto (part of) an edge, into one
 //!    face, or collapses to a point — two M vertices mapped to vertices must
-//!    map to one vertex or to the two ends of an edge;
+//!    map to one vertex, to the two ends of an edge, or to two corners of a
+//!    polygon (a diagonal, inside the face);
 //! 3. **edge coverage**: every edge of the target is covered by the images of
 //!    M edges;
 //! 4. **face image**: every M face maps into one face of the target with the
@@ -152,10 +153,38 @@ impl Correspondence {
         a: &Mesh,
         b: &Mesh,
     ) -> Result<Correspondence, CorrespondenceError> {
+        Correspondence::checked(
+            vertex_count,
+            face_offsets,
+            face_vertices,
+            to_a,
+            to_b,
+            a,
+            b,
+            false,
+        )
+    }
+
+    /// As [`Correspondence::new`], but an M face may map onto a region too
+    /// small to orient in floating point (not onto a reversed one): a common
+    /// refinement built by exact predicates has such faces where one side is
+    /// far finer than the other, and they are sound (their orientation is
+    /// decided exactly, on the sphere).
+    #[allow(clippy::too_many_arguments)]
+    pub fn checked(
+        vertex_count: usize,
+        face_offsets: &[i64],
+        face_vertices: &[i64],
+        to_a: Vec<SurfacePoint>,
+        to_b: Vec<SurfacePoint>,
+        a: &Mesh,
+        b: &Mesh,
+        tiny_faces: bool,
+    ) -> Result<Correspondence, CorrespondenceError> {
         let super_graph = Connectivity::from_csr(vertex_count, face_offsets, face_vertices)
             .map_err(CorrespondenceError::SuperGraph)?;
-        validate_map(&super_graph, &to_a, a, Side::A)?;
-        validate_map(&super_graph, &to_b, b, Side::B)?;
+        validate_map(&super_graph, &to_a, a, Side::A, tiny_faces)?;
+        validate_map(&super_graph, &to_b, b, Side::B, tiny_faces)?;
         Ok(Correspondence {
             super_graph: Arc::new(super_graph),
             to_a,
@@ -213,6 +242,7 @@ fn validate_map(
     map: &[SurfacePoint],
     mesh: &Mesh,
     side: Side,
+    tiny_faces: bool,
 ) -> Result<(), CorrespondenceError> {
     let c = &**mesh.connectivity();
     if map.len() != m.vertex_count() {
@@ -259,9 +289,10 @@ fn validate_map(
             reason,
         };
         if let (Cell::Vertex(u), Cell::Vertex(v)) = (cp, cq) {
-            if u != v && edge_between(c, u, v).is_none() {
+            // Two corners of one polygon: a diagonal, inside the face.
+            if u != v && edge_between(c, u, v).is_none() && common_face(c, &[cp, cq]).is_none() {
                 return Err(fail(format!(
-                    "maps to {} and {}, which are neither one vertex nor the ends of an edge of {side}",
+                    "maps to {} and {}, which are neither one vertex, the ends of an edge, nor corners of one face of {side}",
                     VertexId(u),
                     VertexId(v)
                 )));
@@ -356,7 +387,13 @@ fn validate_map(
         }
         let normal = newell_vector(c, x, FaceId(target));
         let signed = dot(area, normal);
-        if signed <= 1e-12 * dot(normal, normal) {
+        let floor = 1e-12 * dot(normal, normal);
+        let refused = if tiny_faces {
+            signed < -floor
+        } else {
+            signed <= floor
+        };
+        if refused {
             let how = if signed < 0.0 {
                 "with the opposite orientation"
             } else {

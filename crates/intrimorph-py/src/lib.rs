@@ -608,6 +608,87 @@ impl CoreCorrespondence {
     }
 }
 
+/// A surface point in its Python form (the inverse of [`surface_point`]).
+fn surface_point_object<'py>(py: Python<'py>, point: &SurfacePoint) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match point {
+        SurfacePoint::Vertex(v) => ("vertex", v.0).into_pyobject(py)?.into_any(),
+        SurfacePoint::Edge { from, to, s } => {
+            ("edge", from.0, to.0, *s).into_pyobject(py)?.into_any()
+        }
+        SurfacePoint::Face { face, weights } => ("face", face.0, weights.clone())
+            .into_pyobject(py)?
+            .into_any(),
+    })
+}
+
+type Corresponded<'py> = (
+    CoreCorrespondence,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Vec<Bound<'py, PyAny>>,
+    Vec<Bound<'py, PyAny>>,
+    Bound<'py, pyo3::types::PyDict>,
+);
+
+/// The common mesh of two meshes of any connectivity (embedding, alignment,
+/// exact overlay): the correspondence, its faces (CSR), both maps in their
+/// Python form, and a report of the steps.
+#[pyfunction]
+fn correspond<'py>(
+    py: Python<'py>,
+    a: &CoreMesh,
+    b: &CoreMesh,
+    iterations: usize,
+) -> PyResult<Corresponded<'py>> {
+    use intrimorph_core::common::{self, CommonError};
+    let (ma, mb) = (a.inner.clone(), b.inner.clone());
+    let built = py.detach(|| common::correspond(&ma, &mb, iterations));
+    let (inner, report) = built.map_err(|e| match e {
+        CommonError::Correspondence(c) => correspondence_error(py, c),
+        CommonError::Overlay(o) => {
+            python_error(py, "_correspondence_from_core", "overlay", o.to_string())
+        }
+        other => python_error(py, "_embedding_from_core", "embedding", other.to_string()),
+    })?;
+    let c = inner.super_graph();
+    let offsets: Vec<i64> = c.face_offsets().iter().map(|&o| o as i64).collect();
+    let vertices: Vec<i64> = c.all_face_vertices().iter().map(|&v| v as i64).collect();
+    let to_a = inner
+        .map(Side::A)
+        .iter()
+        .map(|p| surface_point_object(py, p))
+        .collect::<PyResult<Vec<_>>>()?;
+    let to_b = inner
+        .map(Side::B)
+        .iter()
+        .map(|p| surface_point_object(py, p))
+        .collect::<PyResult<Vec<_>>>()?;
+    let dict = pyo3::types::PyDict::new(py);
+    dict.set_item("embedding_seconds", report.embedding_seconds.to_vec())?;
+    dict.set_item("alignment_seconds", report.alignment_seconds)?;
+    dict.set_item("overlay_seconds", report.overlay_seconds)?;
+    dict.set_item("common_mesh_seconds", report.common_mesh_seconds)?;
+    dict.set_item("rotation", report.rotation.map(|r| r.to_vec()).to_vec())?;
+    dict.set_item("rotation_degrees", report.rotation_degrees)?;
+    dict.set_item("min_area_ratio", report.min_area_ratio.to_vec())?;
+    dict.set_item("crossings", report.crossings)?;
+    dict.set_item("merged_vertices", report.merged_vertices)?;
+    dict.set_item("vertices", report.vertices)?;
+    dict.set_item("faces", report.faces)?;
+    Ok((
+        CoreCorrespondence {
+            inner,
+            a: ma,
+            b: mb,
+        },
+        numpy::PyArray1::from_vec(py, offsets),
+        numpy::PyArray1::from_vec(py, vertices),
+        to_a,
+        to_b,
+        dict,
+    ))
+}
+
 /// The best matches (vertex map, work), the isomorphisms examined and the
 /// start candidates tried.
 type SearchFound<'py> = (Vec<(Bound<'py, PyArray1<i64>>, f64)>, usize, usize);
@@ -795,6 +876,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CoreMesh>()?;
     m.add_class::<CorePlan>()?;
     m.add_class::<CoreCorrespondence>()?;
+    m.add_function(wrap_pyfunction!(correspond, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
     m.add_function(wrap_pyfunction!(search, m)?)?;
     m.add_function(wrap_pyfunction!(simplify, m)?)?;

@@ -7,7 +7,7 @@ mod dg_blend;
 mod general;
 mod intrinsic;
 mod linear;
-mod orientation;
+pub(crate) mod orientation;
 mod planes;
 mod propagation;
 mod refine;

@@ -24,7 +24,7 @@ pub(super) fn centered(points: &[Vec3]) -> (Vec<Vec3>, Vec3) {
 
 /// The rotation R minimising Σ |R a_i − m_i|² (Kabsch), as columns: the
 /// rotation of the polar decomposition of Σ m_i a_iᵀ.
-pub(super) fn best_rotation(a: &[Vec3], m: &[Vec3]) -> Matrix3 {
+pub(crate) fn best_rotation(a: &[Vec3], m: &[Vec3]) -> Matrix3 {
     let mut correlation = [[0.0; 3]; 3]; // columns
     for (p, q) in a.iter().zip(m) {
         for (j, column) in correlation.iter_mut().enumerate() {
