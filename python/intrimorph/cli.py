@@ -285,6 +285,21 @@ def _parser() -> argparse.ArgumentParser:
     reading_options(matching)
     matching.set_defaults(run=_match)
 
+    corresponding = commands.add_parser(
+        "correspond",
+        help="build the correspondence of two meshes of different connectivity (spherical "
+        "embedding, alignment, exact overlay) and write it for reuse",
+    )
+    corresponding.add_argument("a", metavar="A")
+    corresponding.add_argument("b", metavar="B", help="any connectivity, closed genus zero")
+    corresponding.add_argument(
+        "-o", "--output", required=True, metavar="FILE", help="correspondence file (JSON)"
+    )
+    improve_option(corresponding)
+    corresponding.add_argument("-q", "--quiet", action="store_true")
+    reading_options(corresponding)
+    corresponding.set_defaults(run=_correspond)
+
     lod = commands.add_parser(
         "lod", help="simplify a triangle mesh and morph it into its level of detail"
     )
@@ -485,10 +500,49 @@ def correspondence_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--correspondence",
         metavar="FILE|search",
-        help="a correspondence file (from `match`, `lod` or the API; collapses and surface "
-        "points allowed), or 'search' for the exact search (EGI metric); default: vertex i "
-        "of A is vertex i of B",
+        help="a correspondence file (from `match`, `correspond`, `lod` or the API; collapses "
+        "and surface points allowed), or 'search' for the exact search (EGI metric); "
+        "default: vertex i of A is vertex i of B when A and B share connectivity, otherwise "
+        "the correspondence `correspond` builds",
     )
+    improve_option(parser)
+
+
+def improve_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--improve",
+        type=int,
+        default=60,
+        metavar="N",
+        help="for meshes of different connectivity: improvement steps of each spherical "
+        "embedding (default 60; 0 keeps the Tutte start)",
+    )
+
+
+def _build_correspondence(args: argparse.Namespace, a: Mesh, b: Mesh) -> Correspondence:
+    from .spherical import correspond
+
+    if args.improve < 0:
+        raise UsageError(f"--improve must be 0 or more, got {args.improve}")
+    if not args.quiet:
+        print(
+            f"{a.name or 'A'} ({a.vertex_count} vertices) and {b.name or 'B'} "
+            f"({b.vertex_count} vertices) have different connectivity: building their "
+            "correspondence (spherical embeddings, alignment, exact overlay)",
+            file=sys.stderr,
+        )
+    common = correspond(a, b, improve=args.improve)
+    report = common.report
+    if not args.quiet:
+        seconds = sum(report["embedding_seconds"]) / 2 + sum(
+            report[k] for k in ("alignment_seconds", "overlay_seconds", "common_mesh_seconds")
+        )
+        print(
+            f"common mesh: {report['vertices']} vertices, {report['faces']} faces, "
+            f"{report['crossings']} edge crossings ({seconds:.2f} s)",
+            file=sys.stderr,
+        )
+    return common.correspondence
 
 
 def _pair(args: argparse.Namespace) -> tuple[Mesh, Mesh, Correspondence | None]:
@@ -504,7 +558,18 @@ def _pair(args: argparse.Namespace) -> tuple[Mesh, Mesh, Correspondence | None]:
         from .correspondence import pair_under
 
         return pair_under(args.correspondence, a, b)
+    if not a.same_connectivity(b):
+        return a, b, _build_correspondence(args, a, b)
     return a, b, None
+
+
+def _correspond(args: argparse.Namespace) -> int:
+    a, b = _load(args.a, args), _load(args.b, args)
+    correspondence = _build_correspondence(args, a, b)
+    correspondence.save(args.output)
+    if not args.quiet:
+        print(f"wrote {args.output}", file=sys.stderr)
+    return 0
 
 
 def _methods(text: str) -> list[str]:

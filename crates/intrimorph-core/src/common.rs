@@ -142,7 +142,8 @@ fn edge_faces(embedding: &SphereEmbedding, edges: &[[u32; 2]]) -> Vec<[u32; 2]> 
 }
 
 /// The common mesh of `a` and `b` from the overlay of their embeddings, as a
-/// validated general correspondence (the super-graph is M).
+/// validated general correspondence (the super-graph is M, its faces split
+/// into triangles).
 pub fn common_mesh(
     overlay: &Overlay,
     a: &Mesh,
@@ -151,8 +152,19 @@ pub fn common_mesh(
     b_embedding: &SphereEmbedding,
 ) -> Result<Correspondence, CorrespondenceError> {
     let (to_a, to_b) = surface_points(overlay, a, a_embedding, b, b_embedding);
-    let offsets: Vec<i64> = overlay.face_offsets.iter().map(|&o| o as i64).collect();
-    let corners: Vec<i64> = overlay.face_vertices.iter().map(|&v| v as i64).collect();
+    // M's faces are strictly convex in both images (the intersection of two
+    // triangles, mapped by central projection), so a fan splits them into
+    // triangles, which the intrinsic methods need.
+    let mut offsets = vec![0i64];
+    let mut corners = Vec::with_capacity(3 * overlay.face_vertices.len());
+    for f in 0..overlay.face_offsets.len() - 1 {
+        let ring = &overlay.face_vertices
+            [overlay.face_offsets[f] as usize..overlay.face_offsets[f + 1] as usize];
+        for i in 1..ring.len() - 1 {
+            corners.extend([ring[0], ring[i], ring[i + 1]].map(|v| v as i64));
+            offsets.push(corners.len() as i64);
+        }
+    }
     Correspondence::checked(
         overlay.vertices.len(),
         &offsets,
@@ -416,6 +428,6 @@ pub fn correspond(
     report.crossings = m.crossings;
     report.merged_vertices = m.merged_vertices;
     report.vertices = m.vertices.len();
-    report.faces = m.face_offsets.len() - 1;
+    report.faces = correspondence.super_graph().face_count();
     Ok((correspondence, report))
 }

@@ -165,11 +165,13 @@ impl Correspondence {
         )
     }
 
-    /// As [`Correspondence::new`], but an M face may map onto a region too
-    /// small to orient in floating point (not onto a reversed one): a common
-    /// refinement built by exact predicates has such faces where one side is
-    /// far finer than the other, and they are sound (their orientation is
-    /// decided exactly, on the sphere).
+    /// As [`Correspondence::new`]; with `oriented` (a common refinement
+    /// built by exact predicates, whose faces' orientation was decided on the
+    /// sphere) the face-image condition checks only that every face maps into
+    /// one face: in floating point such faces can be too small to orient
+    /// where one side is far finer than the other, and in a non-planar
+    /// polygon the triangle a face lies in can face away from the polygon's
+    /// mean normal.
     #[allow(clippy::too_many_arguments)]
     pub fn checked(
         vertex_count: usize,
@@ -179,12 +181,12 @@ impl Correspondence {
         to_b: Vec<SurfacePoint>,
         a: &Mesh,
         b: &Mesh,
-        tiny_faces: bool,
+        oriented: bool,
     ) -> Result<Correspondence, CorrespondenceError> {
         let super_graph = Connectivity::from_csr(vertex_count, face_offsets, face_vertices)
             .map_err(CorrespondenceError::SuperGraph)?;
-        validate_map(&super_graph, &to_a, a, Side::A, tiny_faces)?;
-        validate_map(&super_graph, &to_b, b, Side::B, tiny_faces)?;
+        validate_map(&super_graph, &to_a, a, Side::A, oriented)?;
+        validate_map(&super_graph, &to_b, b, Side::B, oriented)?;
         Ok(Correspondence {
             super_graph: Arc::new(super_graph),
             to_a,
@@ -242,7 +244,7 @@ fn validate_map(
     map: &[SurfacePoint],
     mesh: &Mesh,
     side: Side,
-    tiny_faces: bool,
+    oriented: bool,
 ) -> Result<(), CorrespondenceError> {
     let c = &**mesh.connectivity();
     if map.len() != m.vertex_count() {
@@ -372,6 +374,9 @@ fn validate_map(
                 "spreads over more than one face of {side}: it must map into one face, or collapse to an edge or a vertex"
             )));
         };
+        if oriented {
+            continue;
+        }
         // Orientation: the image polygon turns the way the target face does.
         let points: Vec<Vec3> = m
             .face_vertices(face)
@@ -387,13 +392,7 @@ fn validate_map(
         }
         let normal = newell_vector(c, x, FaceId(target));
         let signed = dot(area, normal);
-        let floor = 1e-12 * dot(normal, normal);
-        let refused = if tiny_faces {
-            signed < -floor
-        } else {
-            signed <= floor
-        };
-        if refused {
+        if signed <= 1e-12 * dot(normal, normal) {
             let how = if signed < 0.0 {
                 "with the opposite orientation"
             } else {

@@ -517,7 +517,6 @@ pub fn improve(
                     break;
                 }
             }
-            frozen.fill(false);
             alpha *= 0.5;
         }
         let Some((trial, e)) = accepted else { break };

@@ -27,13 +27,6 @@ fn rotate(points: &[Vec3], axis: Vec3, angle: f64) -> Vec<Vec3> {
 /// M's sphere point of every vertex (a crossing by the intersection of its
 /// two great circles), for checking areas.
 fn sphere_points(m: &Overlay) -> Vec<Vec3> {
-    let cross = |a: Vec3, b: Vec3| {
-        [
-            a[1] * b[2] - a[2] * b[1],
-            a[2] * b[0] - a[0] * b[2],
-            a[0] * b[1] - a[1] * b[0],
-        ]
-    };
     m.vertices
         .iter()
         .map(|o| match *o {
