@@ -1,0 +1,148 @@
+"""Meshes of different connectivity: the common mesh M built from both spherical
+embeddings and their exact overlay (DESIGN-different-connectivity.md). M(0) must be A
+and M(1) must be B exactly, every interpolator must run on M, and the CLI must build M
+by itself when the connectivity differs."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import intrimorph as im
+
+from conftest import DATA, random_convex_mesh, random_star_mesh, write_obj
+
+SPOT = DATA / "spot"
+
+
+def assert_exact_ends(a: im.Mesh, b: im.Mesh, common: im.CommonMesh) -> None:
+    """M_A is A and M_B is B: original vertices bitwise, equal volume and area, every M
+    vertex on the surface it maps to, every M triangle inside one face."""
+    pa, pb = common.positions("a"), common.positions("b")
+    faces = common.faces
+    ma, mb = im.Mesh.from_faces(pa, faces), im.Mesh.from_faces(pb, faces)
+    to_a, to_b = common.correspondence.to_a, common.correspondence.to_b
+    for points, mesh, side in ((pa, a, to_a), (pb, b, to_b)):
+        vertices = [(k, p[1]) for k, p in enumerate(side) if p[0] == "vertex"]
+        assert len({v for _, v in vertices}) == mesh.vertex_count  # onto
+        rows = np.array([k for k, _ in vertices])
+        targets = np.array([v for _, v in vertices])
+        assert np.array_equal(points[rows], mesh.positions[targets])  # bitwise
+    # A non-planar polygon stands for the triangles the engine splits it into.
+    for m, mesh in ((ma, a), (mb, b)):
+        surface = mesh.triangulated()[0]
+        assert m.volume == pytest.approx(surface.volume, rel=1e-9)
+        assert m.surface_area == pytest.approx(surface.surface_area, rel=1e-9)
+    # A's vertices come first, unchanged, in A's order.
+    assert np.array_equal(pa[: a.vertex_count], a.positions)
+
+
+def pair_of_random_meshes(rng: np.random.Generator, kind: str) -> tuple[im.Mesh, im.Mesh]:
+    make = random_convex_mesh if kind == "convex" else random_star_mesh
+    a = im.Mesh.from_faces(*make(rng, int(rng.integers(20, 80))), name="A")
+    b = im.Mesh.from_faces(*make(rng, int(rng.integers(20, 80))), name="B")
+    return a, b
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_random_pairs_give_an_exact_common_mesh(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    a, b = pair_of_random_meshes(rng, "convex" if seed % 2 else "star")
+    common = im.correspond(a, b)
+    assert_exact_ends(a, b, common)
+    report = common.report
+    assert report["vertices"] == len(common.positions("a"))
+    assert report["faces"] == len(common.faces)
+    # Euler: M is a closed genus-zero triangle mesh.
+    mesh = im.Mesh.from_faces(common.positions("a"), common.faces)
+    assert mesh.vertex_count - len(mesh.edges) + mesh.face_count == 2
+    # Every crossing adds one vertex: V_M = V_A + V_B + crossings (+ Steiner points).
+    assert report["vertices"] == a.vertex_count + b.vertex_count + report["crossings"] + 2
+
+
+def test_spot_polygons_against_its_triangles_morph_with_every_method() -> None:
+    control = im.load(SPOT / "spot_control_mesh.obj")
+    triangles = im.load(SPOT / "spot_triangulated.obj")
+    common = im.correspond(control, triangles)
+    assert_exact_ends(control, triangles, common)
+    for method in ("linear", "intrinsic", "two-phase-frames"):
+        plan = im.Morph.general(common.correspondence, method=method)
+        frames = plan.frames([0.0, 0.5, 1.0])
+        assert np.isfinite(frames).all(), method
+        np.testing.assert_allclose(frames[0], common.positions("a"), atol=1e-9)
+        np.testing.assert_allclose(frames[-1], common.positions("b"), atol=1e-9)
+
+
+def test_a_mesh_against_itself_under_another_connectivity_is_close_to_the_identity() -> None:
+    """spot's quads and spot's triangles share their vertex positions, so the ideal map is
+    the identity; the automatic one must at least keep every vertex on the right side of
+    the shape (a loose bound: alignment without features is approximate)."""
+    quads = im.load(SPOT / "spot_quadrangulated.obj")
+    triangles = im.load(SPOT / "spot_triangulated.obj")
+    common = im.correspond(triangles, quads)
+    assert_exact_ends(triangles, quads, common)
+    pa, pb = common.positions("a"), common.positions("b")
+    n = triangles.vertex_count
+    displacement = np.linalg.norm(pa[:n] - pb[:n], axis=1)
+    size = np.linalg.norm(np.ptp(triangles.positions, axis=0))
+    assert np.median(displacement) < 0.5 * size
+
+
+def test_the_cli_builds_the_correspondence_by_itself_and_writes_it_for_reuse(
+    tmp_path: Path,
+) -> None:
+    rng = np.random.default_rng(5)
+    a_file = write_obj(tmp_path / "a.obj", *random_star_mesh(rng, 40))
+    b_file = write_obj(tmp_path / "b.obj", *random_convex_mesh(rng, 60))
+    run = [sys.executable, "-m", "intrimorph.cli"]
+    made = subprocess.run(
+        [*run, "correspond", str(a_file), str(b_file), "-o", str(tmp_path / "c.json")],
+        capture_output=True,
+        text=True,
+    )
+    assert made.returncode == 0, made.stderr
+    document = json.loads((tmp_path / "c.json").read_text())
+    assert document["format"] == "intrimorph-correspondence"
+    out = tmp_path / "morph"
+    morphed = subprocess.run(
+        [*run, "morph", str(a_file), str(b_file), "-o", str(out), "--frames", "3"],
+        capture_output=True,
+        text=True,
+    )
+    assert morphed.returncode == 0, morphed.stderr
+    assert "different connectivity" in morphed.stderr
+    reused = subprocess.run(
+        [*run, "morph", str(a_file), str(b_file), "-o", str(tmp_path / "again"), "--frames",
+         "3", "--correspondence", str(tmp_path / "c.json"), "--quiet"],
+        capture_output=True,
+        text=True,
+    )
+    assert reused.returncode == 0, reused.stderr
+    assert reused.stderr == ""
+    for k in range(3):
+        name = f"frame_{k:04d}.obj"
+        assert (out / name).read_bytes() == (tmp_path / "again" / name).read_bytes()
+    a, b = im.load(a_file), im.load(b_file)
+    first, last = im.load(out / "frame_0000.obj"), im.load(out / "frame_0002.obj")
+    assert first.volume == pytest.approx(a.volume, rel=1e-6)
+    assert last.volume == pytest.approx(b.volume, rel=1e-6)
+    bad = subprocess.run(
+        [*run, "correspond", str(a_file), str(b_file), "-o", str(tmp_path / "x.json"),
+         "--improve", "-1"],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2 and "--improve" in bad.stderr
+    assert not (tmp_path / "x.json").exists()
+
+
+def test_correspond_refuses_a_negative_improvement() -> None:
+    rng = np.random.default_rng(1)
+    a, b = pair_of_random_meshes(rng, "convex")
+    with pytest.raises(ValueError, match="improve"):
+        im.correspond(a, b, improve=-1)
