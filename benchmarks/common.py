@@ -36,9 +36,10 @@ def high_water_bytes() -> int:
     raise RuntimeError("no VmHWM in /proc/self/status")
 
 
-def child_environment() -> dict[str, str]:
-    """The environment of a measured child process (``python -c CODE``): one engine
-    thread, and this folder importable, for ``from common import high_water_bytes``."""
+def child_environment(threads: int = 1) -> dict[str, str]:
+    """The environment of a measured child process (``python -c CODE``): ``threads``
+    engine threads (one by default), and this folder importable, for ``from common
+    import high_water_bytes``."""
     here = str(Path(__file__).resolve().parent)
     path = os.pathsep.join(p for p in (here, os.environ.get("PYTHONPATH", "")) if p)
-    return {**os.environ, "RAYON_NUM_THREADS": "1", "PYTHONPATH": path}
+    return {**os.environ, "RAYON_NUM_THREADS": str(threads), "PYTHONPATH": path}

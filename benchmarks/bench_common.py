@@ -1,0 +1,125 @@
+"""Benchmark of the common mesh of two meshes of different connectivity
+(DESIGN-different-connectivity.md §5): time of each step (both embeddings, run in
+parallel; alignment; exact overlay; M and its positions), M's size, the crossings
+against 6.6·√(V_A·V_B), and the peak memory of the whole plan, each pair in a fresh
+child process. Two engine threads (the targets are for 2 cores).
+
+Pairs: an icosphere against a convex hull of random points, spot (subdivided once)
+against an icosphere, at 10 k + 10 k vertices, and two random hulls at 100 k + 100 k.
+
+Usage: python benchmarks/bench_common.py [--json PATH] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from typing import Any
+
+from common import DATA, child_environment, high_water_bytes, json_option, write_results
+
+PAIRS = [
+    ("icosphere-5", "hull-10k"),
+    ("spot-subdivided", "icosphere-5"),
+    ("hull-100k", "hull-100k-b"),
+]
+
+
+def make(im: Any, name: str) -> Any:
+    import numpy as np
+    import trimesh
+
+    if name.startswith("icosphere-"):
+        sphere = trimesh.creation.icosphere(subdivisions=int(name.split("-")[1]))
+        return im.Mesh.from_faces(sphere.vertices, sphere.faces, name=name)
+    if name.startswith("hull-"):
+        from scipy.spatial import ConvexHull
+
+        count = 10_000 if "10k" in name else 100_000
+        rng = np.random.default_rng(7 if name.endswith("-b") else 3)
+        points = rng.normal(size=(count, 3))
+        points /= np.linalg.norm(points, axis=1, keepdims=True)
+        hull = ConvexHull(points)
+        faces = hull.simplices.copy()
+        flip = np.einsum("ij,ij->i", np.cross(points[faces[:, 1]] - points[faces[:, 0]],
+                                              points[faces[:, 2]] - points[faces[:, 0]]),
+                         points[faces[:, 0]]) < 0  # fmt: skip
+        faces[flip] = faces[flip][:, ::-1]
+        return im.Mesh.from_faces(points, faces, name=name)
+    if name == "spot-subdivided":
+        spot = im.load(DATA / "spot" / "spot_triangulated.obj")
+        triangles = spot.face_vertices.reshape(-1, 3)
+        vertices, faces = trimesh.remesh.subdivide(spot.positions, triangles)
+        return im.Mesh.from_faces(vertices, faces, name=name)
+    raise ValueError(name)
+
+
+def child(a_name: str, b_name: str) -> dict[str, Any]:
+    import intrimorph as im
+
+    a, b = make(im, a_name), make(im, b_name)
+    start = time.perf_counter()
+    common = im.correspond(a, b)
+    total = time.perf_counter() - start
+    report = common.report
+    expected = 6.6 * (a.vertex_count * b.vertex_count) ** 0.5
+    return {
+        "a": a_name,
+        "b": b_name,
+        "a_vertices": a.vertex_count,
+        "b_vertices": b.vertex_count,
+        "embedding_a_s": report["embedding_seconds"][0],
+        "embedding_b_s": report["embedding_seconds"][1],
+        "alignment_s": report["alignment_seconds"],
+        "overlay_s": report["overlay_seconds"],
+        "common_mesh_s": report["common_mesh_seconds"],
+        "plan_s": total,
+        "m_vertices": report["vertices"],
+        "m_triangles": report["faces"],
+        "crossings": report["crossings"],
+        "crossings_over_buffon": report["crossings"] / expected,
+        "min_area_ratio": report["min_area_ratio"],
+        "peak_bytes": high_water_bytes(),
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    json_option(parser, "common")
+    parser.add_argument("--quick", action="store_true", help="only the 10 k pairs")
+    parser.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        print(json.dumps(child(*args.child)))
+        return 0
+    rows = []
+    print(
+        f"{'A':>16} {'B':>12} {'V_A':>7} {'V_B':>7} {'emb A':>6} {'emb B':>6} {'align':>6} "
+        f"{'overlay':>7} {'M':>6} {'plan s':>7} {'MB':>6} {'V_M':>8} {'K/6.6√':>7}"
+    )
+    for a_name, b_name in PAIRS[:2] if args.quick else PAIRS:
+        done = subprocess.run(
+            [sys.executable, __file__, "--child", a_name, b_name],
+            capture_output=True,
+            text=True,
+            env=child_environment(threads=2),
+            check=True,
+        )
+        row = json.loads(done.stdout.strip().splitlines()[-1])
+        rows.append(row)
+        print(
+            f"{a_name:>16} {b_name:>12} {row['a_vertices']:>7} {row['b_vertices']:>7} "
+            f"{row['embedding_a_s']:>6.2f} {row['embedding_b_s']:>6.2f} "
+            f"{row['alignment_s']:>6.3f} {row['overlay_s']:>7.3f} {row['common_mesh_s']:>6.3f} "
+            f"{row['plan_s']:>7.2f} {row['peak_bytes'] / 2**20:>6.0f} {row['m_vertices']:>8} "
+            f"{row['crossings_over_buffon']:>7.3f}"
+        )
+    write_results(args.json, rows)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
