@@ -95,7 +95,7 @@ def simplify(
     mesh: CoreMesh, target_faces: int
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...
 def sphere_embedding(
-    mesh: CoreMesh, iterations: int = 0
+    mesh: CoreMesh, iterations: int = 0, start: str = "tutte"
 ) -> tuple[
     npt.NDArray[np.float64],
     npt.NDArray[np.int64],

@@ -76,7 +76,9 @@ class SphereEmbedding:
         return sphere_validity(self.points, self.triangles)
 
 
-def embed_on_sphere(mesh: Mesh, *, improve: int = IMPROVE_ITERATIONS) -> SphereEmbedding:
+def embed_on_sphere(
+    mesh: Mesh, *, improve: int = IMPROVE_ITERATIONS, start: str = "best"
+) -> SphereEmbedding:
     """``mesh``'s bijective spherical embedding: the Tutte start (checked by the validity
     predicate; :class:`MethodNotApplicableError` if floating point broke it), then at most
     ``improve`` improvement steps, each accepted only if the predicate still holds (0:
@@ -84,10 +86,12 @@ def embed_on_sphere(mesh: Mesh, *, improve: int = IMPROVE_ITERATIONS) -> SphereE
     ``iterations``, ``energy_before`` and ``energy_after`` report the improvement."""
     if improve < 0:
         raise ValueError(f"improve must be 0 or more, got {improve}")
-    points, triangles, source, start, steiner, report = _core.sphere_embedding(mesh._core, improve)
+    points, triangles, source, first, steiner, report = _core.sphere_embedding(
+        mesh._core, improve, start
+    )
     done, before, after = report
     return SphereEmbedding(
-        points, triangles, source, int(start), int(steiner), int(done), before, after
+        points, triangles, source, int(first), int(steiner), int(done), before, after
     )
 
 

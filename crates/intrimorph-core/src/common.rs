@@ -280,14 +280,17 @@ pub struct CommonReport {
     pub faces: usize,
 }
 
-/// The spherical embedding of `mesh`: the Tutte start, then at most
-/// `iterations` improvement steps, checked by the validity predicate.
+/// The spherical embedding of `mesh`: the better of the Tutte and the
+/// coarse-to-fine starts after at most `iterations` improvement steps each,
+/// checked by the validity predicate.
 fn embed(mesh: &Mesh, iterations: usize, side: char) -> Result<SphereEmbedding, CommonError> {
-    let mut embedding = crate::embedding::tutte_embedding(mesh.connectivity(), mesh.positions())
-        .map_err(|error| CommonError::Embedding { side, error })?;
-    if iterations > 0 {
-        crate::embedding::improve(&mut embedding, mesh.positions(), iterations);
-    }
+    let (embedding, _) = crate::embedding::embed(
+        mesh.connectivity(),
+        mesh.positions(),
+        crate::embedding::Start::Best,
+        iterations,
+    )
+    .map_err(|error| CommonError::Embedding { side, error })?;
     check_bijective(
         &embedding.points,
         &embedding.triangles,

@@ -181,31 +181,14 @@ pub fn tutte_embedding(c: &Connectivity, reference: &[Vec3]) -> Result<SphereEmb
     let start = central_face(&t);
     let corners: Vec<u32> = t.face_vertices(FaceId::new(start as usize)).to_vec();
     let planar = tutte_positions(&t, &corners)?;
-    let steiner = c.vertex_count() as u32;
-    let mut points: Vec<Vec3> = planar.iter().map(|p| [p[0], p[1], 1.0]).collect();
-    points.push([0.0, 0.0, -1.0]);
-    let mut triangles = Vec::with_capacity(t.face_count() + 2);
-    let mut source_face = Vec::with_capacity(t.face_count() + 2);
-    for f in 0..t.face_count() {
-        let ring = t.face_vertices(FaceId::new(f));
-        let source = triangulation.source_face[f];
-        if f == start as usize {
-            for k in 0..3 {
-                triangles.push([ring[k], ring[(k + 1) % 3], steiner]);
-                source_face.push(source);
-            }
-        } else {
-            triangles.push([ring[0], ring[1], ring[2]]);
-            source_face.push(source);
-        }
-    }
-    let embedding = SphereEmbedding {
+    let points: Vec<Vec3> = planar.iter().map(|p| [p[0], p[1], 1.0]).collect();
+    let embedding = stellated(
+        &t,
+        &triangulation.source_face,
+        start,
         points,
-        triangles,
-        source_face,
-        start_face: start,
-        steiner,
-    };
+        [0.0, 0.0, -1.0],
+    );
     let verdict = validity(&embedding.points, &embedding.triangles);
     if !verdict.is_bijective() {
         return Err(not_embeddable(format!(
@@ -214,6 +197,41 @@ pub fn tutte_embedding(c: &Connectivity, reference: &[Vec3]) -> Result<SphereEmb
         )));
     }
     Ok(embedding)
+}
+
+/// The embedding of the triangulation `t` (each triangle in mesh face
+/// `source`) at `points`, with triangle `start` stellated by a Steiner vertex
+/// at `steiner_point`.
+pub(crate) fn stellated(
+    t: &Connectivity,
+    source: &[u32],
+    start: u32,
+    mut points: Vec<Vec3>,
+    steiner_point: Vec3,
+) -> SphereEmbedding {
+    let steiner = points.len() as u32;
+    points.push(steiner_point);
+    let mut triangles = Vec::with_capacity(t.face_count() + 2);
+    let mut source_face = Vec::with_capacity(t.face_count() + 2);
+    for (f, &from) in source.iter().enumerate().take(t.face_count()) {
+        let ring = t.face_vertices(FaceId::new(f));
+        if f == start as usize {
+            for k in 0..3 {
+                triangles.push([ring[k], ring[(k + 1) % 3], steiner]);
+                source_face.push(from);
+            }
+        } else {
+            triangles.push([ring[0], ring[1], ring[2]]);
+            source_face.push(from);
+        }
+    }
+    SphereEmbedding {
+        points,
+        triangles,
+        source_face,
+        start_face: start,
+        steiner,
+    }
 }
 
 fn not_embeddable(reason: String) -> MeshError {
@@ -819,6 +837,63 @@ mod tests {
                     "v{v}[{a}]: {numeric} against {}",
                     gradient[v][a]
                 );
+            }
+        }
+    }
+}
+
+/// How a spherical embedding starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Start {
+    /// Tutte's (E1).
+    Tutte,
+    /// Coarse to fine (E3).
+    CoarseToFine,
+    /// Both, improved, keeping the one of lower energy.
+    Best,
+}
+
+/// The bijective spherical embedding of `c` from `start`, improved by at
+/// most `iterations` steps, and what the improvement did.
+pub fn embed(
+    c: &Connectivity,
+    reference: &[Vec3],
+    start: Start,
+    iterations: usize,
+) -> Result<(SphereEmbedding, Improvement), MeshError> {
+    let improved = |mut e: SphereEmbedding| {
+        let report = if iterations > 0 {
+            improve(&mut e, reference, iterations)
+        } else {
+            Improvement {
+                iterations: 0,
+                energy_before: f64::NAN,
+                energy_after: f64::NAN,
+            }
+        };
+        (e, report)
+    };
+    let coarse = || {
+        crate::coarse_to_fine::coarse_to_fine_embedding(c, reference).map(|mut e| {
+            crate::coarse_to_fine::steiner_to_south_pole(&mut e);
+            improved(e)
+        })
+    };
+    match start {
+        Start::Tutte => tutte_embedding(c, reference).map(improved),
+        Start::CoarseToFine => coarse(),
+        Start::Best => {
+            let tutte = tutte_embedding(c, reference).map(improved);
+            let fine = coarse();
+            match (tutte, fine) {
+                (Ok(x), Ok(y)) => Ok(if y.1.energy_after < x.1.energy_after {
+                    y
+                } else {
+                    x
+                }),
+                (Ok(x), Err(_)) => Ok(x),
+                (Err(_), Ok(y)) => Ok(y),
+                (Err(e), Err(_)) => Err(e),
             }
         }
     }

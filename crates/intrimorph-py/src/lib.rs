@@ -788,24 +788,33 @@ type Embedded<'py> = (
 /// (V+1, 3), triangles (T, 3) int64, source_face (T,) int64, start_face,
 /// steiner, (iterations done, energy before, energy after)).
 #[pyfunction]
-#[pyo3(signature = (mesh, iterations=0))]
+#[pyo3(signature = (mesh, iterations=0, start="tutte"))]
 fn sphere_embedding<'py>(
     py: Python<'py>,
     mesh: &CoreMesh,
     iterations: usize,
+    start: &str,
 ) -> PyResult<Embedded<'py>> {
-    use intrimorph_core::embedding;
+    use intrimorph_core::embedding::{self, Start};
+    let start = match start {
+        "tutte" => Start::Tutte,
+        "coarse-to-fine" => Start::CoarseToFine,
+        "best" => Start::Best,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "unknown start {other:?}: tutte, coarse-to-fine or best"
+            )))
+        }
+    };
     let inner = mesh.inner.clone();
     let (result, report) = py
         .detach(|| {
-            let mut start = embedding::tutte_embedding(inner.connectivity(), inner.positions())?;
-            let report = if iterations > 0 {
-                let r = embedding::improve(&mut start, inner.positions(), iterations);
-                (r.iterations, r.energy_before, r.energy_after)
-            } else {
-                (0, f64::NAN, f64::NAN)
-            };
-            Ok::<_, intrimorph_core::MeshError>((start, report))
+            let (e, r) =
+                embedding::embed(inner.connectivity(), inner.positions(), start, iterations)?;
+            Ok::<_, intrimorph_core::MeshError>((
+                e,
+                (r.iterations, r.energy_before, r.energy_after),
+            ))
         })
         .map_err(|e| mesh_error(py, e))?;
     Ok((
