@@ -141,12 +141,32 @@ def test_validate_reports_every_file_and_exit_zero_when_all_are_valid(tmp_path: 
     assert len(result.stderr.strip().splitlines()) == 2
 
 
-def test_morph_of_meshes_with_different_connectivity_fails_cleanly(tmp_path: Path) -> None:
+def test_morph_of_meshes_with_different_connectivity_builds_their_correspondence(
+    tmp_path: Path,
+) -> None:
     cube = write_obj(tmp_path / "cube.obj", CUBE_POSITIONS, CUBE_FACES)
     tet = write_obj(tmp_path / "tet.obj", TETRAHEDRON_POSITIONS, TETRAHEDRON_FACES)
-    result = run("morph", str(cube), str(tet), "-o", str(tmp_path / "out"))
-    assert result.returncode == 2 and "do not share connectivity" in result.stderr
-    assert not (tmp_path / "out").exists()
+    result = run("morph", str(cube), str(tet), "-o", str(tmp_path / "out"), "--frames", "3")
+    assert result.returncode == 0, result.stderr
+    assert "different connectivity" in result.stderr
+    assert (tmp_path / "out" / "frame_0002.obj").exists()
+    # Bad features: exit 2, one line naming the rule, nothing written.
+    for features, message in (
+        (["--feature", "0:0", "--feature", "1:0"], "both use vertex 0 of B"),
+        (["--feature", "9:0"], "vertex 9 is not a vertex of A"),
+        (["--feature", "0-1"], "expected I:J"),
+    ):
+        out = tmp_path / "bad"
+        result = run("morph", str(cube), str(tet), "-o", str(out), *features)
+        assert result.returncode == 2, (features, result.stderr)
+        assert message in result.stderr and "Traceback" not in result.stderr
+        assert not out.exists()
+    features_file = tmp_path / "features.json"
+    features_file.write_text("{not json")
+    result = run("correspond", str(cube), str(tet), "-o", str(tmp_path / "c.json"),
+                 "--features", str(features_file))  # fmt: skip
+    assert result.returncode == 2 and "features.json" in result.stderr
+    assert not (tmp_path / "c.json").exists()
 
 
 def test_missing_file_and_unknown_format(tmp_path: Path) -> None:

@@ -108,7 +108,7 @@ def sphere_validity(
     points: npt.NDArray[np.float64], triangles: npt.NDArray[np.int64]
 ) -> tuple[int, int, float, float, float]: ...
 def correspond(
-    a: CoreMesh, b: CoreMesh, iterations: int
+    a: CoreMesh, b: CoreMesh, iterations: int, features: list[tuple[int, int]] = ...
 ) -> tuple[
     CoreCorrespondence,
     npt.NDArray[np.int64],

@@ -7,6 +7,7 @@ one clear line on standard error and no traceback, 1 for a check that ran and fa
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import warnings
 from collections.abc import Callable, Iterator, Sequence
@@ -509,14 +510,49 @@ def correspondence_option(parser: argparse.ArgumentParser) -> None:
 
 
 def improve_option(parser: argparse.ArgumentParser) -> None:
+    """The options of a correspondence built for meshes of different connectivity."""
     parser.add_argument(
         "--improve",
         type=int,
         default=60,
         metavar="N",
         help="for meshes of different connectivity: improvement steps of each spherical "
-        "embedding (default 60; 0 keeps the Tutte start)",
+        "embedding (default 60; 0 keeps the starts)",
     )
+    parser.add_argument(
+        "--feature",
+        action="append",
+        default=[],
+        metavar="I:J",
+        help="for meshes of different connectivity: vertex I of A must become vertex J of "
+        "B (repeatable)",
+    )
+    parser.add_argument(
+        "--features",
+        metavar="FILE",
+        help="a JSON file of feature pairs [[I, J], ...], added to --feature",
+    )
+
+
+def _features(args: argparse.Namespace) -> list[tuple[int, int]]:
+    pairs: list[tuple[int, int]] = []
+    for text in args.feature:
+        try:
+            i, j = (int(x) for x in text.split(":"))
+        except ValueError:
+            raise UsageError(f"--feature {text!r}: expected I:J, two vertex indices") from None
+        pairs.append((i, j))
+    if args.features:
+        try:
+            document = json.loads(Path(args.features).read_text())
+            pairs += [(int(i), int(j)) for i, j in document]
+        except OSError as error:
+            raise UsageError(f"{args.features}: {error.strerror}") from None
+        except (ValueError, TypeError) as error:
+            raise UsageError(
+                f"{args.features}: expected a JSON list of [I, J] pairs ({error})"
+            ) from None
+    return pairs
 
 
 def _build_correspondence(args: argparse.Namespace, a: Mesh, b: Mesh) -> Correspondence:
@@ -531,7 +567,7 @@ def _build_correspondence(args: argparse.Namespace, a: Mesh, b: Mesh) -> Corresp
             "correspondence (spherical embeddings, alignment, exact overlay)",
             file=sys.stderr,
         )
-    common = correspond(a, b, improve=args.improve)
+    common = correspond(a, b, improve=args.improve, features=_features(args))
     report = common.report
     if not args.quiet:
         seconds = sum(report["embedding_seconds"]) / 2 + sum(

@@ -17,6 +17,7 @@ every accepted iterate is bijective.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,6 +26,7 @@ import numpy.typing as npt
 
 from . import _core
 from .correspondence import Correspondence
+from .errors import CorrespondenceError
 from .mesh import Mesh
 
 #: Improvement steps by default (DESIGN-different-connectivity.md §1: at most 60).
@@ -127,19 +129,37 @@ class CommonMesh:
         return self.correspondence.positions(side)
 
 
-def correspond(a: Mesh, b: Mesh, *, improve: int = IMPROVE_ITERATIONS) -> CommonMesh:
+def correspond(
+    a: Mesh,
+    b: Mesh,
+    *,
+    features: Sequence[tuple[int, int]] = (),
+    improve: int = IMPROVE_ITERATIONS,
+) -> CommonMesh:
     """The common mesh of ``a`` and ``b``, closed genus-zero meshes of any connectivity
     (DESIGN-different-connectivity.md): both embedded on the sphere (:func:`embed_on_sphere`,
-    in parallel), B's embedding turned by the rotation that best matches the two shapes'
-    first-order spherical moments (Kabsch), then the exact overlay of the two spherical
-    triangulations. Every face of M lies in one face of A and one face of B; M's vertices
+    in parallel); B's embedding turned onto A's — B's shape may be given turned (the
+    shape rotation is the identity or one between the principal axes, whichever brings
+    the shapes nearest), the sphere rotation is the closed form from the shapes'
+    first-order spherical moments or the Kabsch fit of nearest vertices, whichever lands
+    B's vertices nearer A's — and with ``features`` ((vertex of A, vertex of B) pairs)
+    warped in steps, each checked by the validity predicate, until every B feature sits
+    on its A feature exactly; then the exact overlay of the two spherical triangulations. Every face of M lies in one face of A and one face of B; M's vertices
     are placed on both by central-projection barycentrics, so M_A is exactly A (A's
     vertices bitwise) and M_B exactly B. Every interpolator runs on the result
     (``Morph.general``). :class:`EmbeddingError` when an embedding cannot stay bijective;
-    :class:`CorrespondenceError` (rule ``overlay``) for an inconsistent overlay."""
+    :class:`CorrespondenceError` with rule ``feature`` for features out of range, on one
+    vertex twice, mirrored (their triples turn opposite ways on A and B) or unreachable
+    without folding, rule ``overlay`` for an inconsistent overlay. The M vertex of a
+    feature pair is A's vertex at t = 0 and B's at t = 1."""
     if improve < 0:
         raise ValueError(f"improve must be 0 or more, got {improve}")
-    core, offsets, corners, to_a, to_b, report = _core.correspond(a._core, b._core, improve)
+    pairs = [(int(i), int(j)) for i, j in features]
+    if any(i < 0 or j < 0 for i, j in pairs):
+        raise CorrespondenceError(f"feature vertices must be 0 or more: {pairs}", "feature")
+    core, offsets, corners, to_a, to_b, report = _core.correspond(
+        a._core, b._core, improve, pairs
+    )
     correspondence = Correspondence._from_core(a, b, core, offsets, corners, to_a, to_b)
     return CommonMesh(correspondence, dict(report))
 

@@ -15,7 +15,7 @@
 
 use crate::correspondence::{Correspondence, CorrespondenceError, SurfacePoint};
 use crate::embedding::{orientation, SphereEmbedding};
-use crate::geometry::vector::{dot, Vec3};
+use crate::geometry::vector::Vec3;
 use crate::mesh::{FaceId, Mesh, VertexId};
 use crate::overlay::{Origin, Overlay};
 
@@ -257,6 +257,8 @@ pub enum CommonError {
         detail: String,
     },
     #[error(transparent)]
+    Feature(#[from] crate::align::FeatureError),
+    #[error(transparent)]
     Overlay(#[from] crate::overlay::OverlayError),
     #[error(transparent)]
     Correspondence(#[from] CorrespondenceError),
@@ -272,6 +274,12 @@ pub struct CommonReport {
     /// The sphere rotation applied to B's embedding (rows), and its angle.
     pub rotation: [[f64; 3]; 3],
     pub rotation_degrees: f64,
+    /// The rotation found between the shapes (Q x_A ≈ x_B, rows), its angle,
+    /// what fixed the sphere rotation, and the feature warp's steps.
+    pub shape_rotation: [[f64; 3]; 3],
+    pub shape_rotation_degrees: f64,
+    pub rotation_from: &'static str,
+    pub warp_steps: usize,
     /// Smallest spherical area over the mean, A's and B's embeddings.
     pub min_area_ratio: [f64; 2],
     pub crossings: usize,
@@ -323,81 +331,18 @@ fn check_bijective(
     }
 }
 
-/// Σ over the embedding's triangles of spherical area × (mesh point − the
-/// mesh's area centroid) × (sphere point)ᵀ at the triangle's centroid: the
-/// first-order spherical-harmonic coefficients of the shape, as three rows
-/// (one per mesh coordinate). Rotating the embedding by R turns it into C Rᵀ.
-fn shape_moments(mesh: &Mesh, embedding: &SphereEmbedding) -> [Vec3; 3] {
-    let place = |v: u32| -> Vec3 {
-        if v == embedding.steiner {
-            [0.0; 3] // replaced by the start triangle's centroid below
-        } else {
-            mesh.positions()[v as usize]
-        }
-    };
-    let start: Vec<u32> = embedding
-        .triangles
-        .iter()
-        .filter(|t| t.contains(&embedding.steiner))
-        .flat_map(|t| t.iter().copied())
-        .filter(|&v| v != embedding.steiner)
-        .collect();
-    let steiner_position = crate::geometry::vector::scale(
-        start
-            .iter()
-            .fold([0.0; 3], |s, &v| crate::geometry::vector::add(s, place(v))),
-        1.0 / start.len() as f64,
-    );
-    let position = |v: u32| {
-        if v == embedding.steiner {
-            steiner_position
-        } else {
-            place(v)
-        }
-    };
-    let mut total_area = 0.0;
-    let mut centroid = [0.0; 3];
-    let mut samples = Vec::with_capacity(embedding.triangles.len());
-    for t in &embedding.triangles {
-        let s = t.map(|v| embedding.points[v as usize]);
-        let unit = s.map(crate::geometry::vector::normalize);
-        let area = crate::embedding::spherical_area(unit[0], unit[1], unit[2]);
-        let p = t.map(position);
-        let mean = |x: [Vec3; 3]| [0, 1, 2].map(|i| (x[0][i] + x[1][i] + x[2][i]) / 3.0);
-        let (pc, sc) = (mean(p), crate::geometry::vector::normalize(mean(unit)));
-        total_area += area;
-        centroid = crate::geometry::vector::add(centroid, crate::geometry::vector::scale(pc, area));
-        samples.push((area, pc, sc));
-    }
-    let centroid = crate::geometry::vector::scale(centroid, 1.0 / total_area);
-    let mut rows = [[0.0; 3]; 3];
-    for (area, pc, sc) in samples {
-        let d = crate::geometry::vector::sub(pc, centroid);
-        for i in 0..3 {
-            for j in 0..3 {
-                rows[i][j] += area * d[i] * sc[j];
-            }
-        }
-    }
-    rows
-}
-
-/// The rotation of B's embedding that best matches its shape moments to A's
-/// (Kabsch on the moments' rows: C_B Rᵀ ≈ C_A), as rows.
-fn sphere_rotation(a: &[Vec3; 3], b: &[Vec3; 3]) -> [[f64; 3]; 3] {
-    let columns = crate::interpolate::orientation::best_rotation(b, a);
-    [0, 1, 2].map(|i| [columns[0][i], columns[1][i], columns[2][i]])
-}
-
 /// The common mesh of `a` and `b`, meshes of any connectivity: both embedded
 /// on the sphere (with `iterations` improvement steps each, in parallel), B's
-/// embedding turned by the rotation matching their shapes, the exact
-/// overlay, and M with its positions on both.
+/// embedding aligned to A's ([`crate::align`]: turned, and warped onto the
+/// feature pairs (vertex of A, vertex of B) if any), the exact overlay, and
+/// M with its positions on both.
 pub fn correspond(
     a: &Mesh,
     b: &Mesh,
     iterations: usize,
+    features: &[(u32, u32)],
 ) -> Result<(Correspondence, CommonReport), CommonError> {
+    crate::align::check_features(features, a.vertex_count(), b.vertex_count())?;
     let mut report = CommonReport::default();
     let timed = |f: &dyn Fn() -> Result<SphereEmbedding, CommonError>| {
         let start = std::time::Instant::now();
@@ -410,14 +355,17 @@ pub fn correspond(
     let ((ea, ta), (mut eb, tb)) = (ea?, eb?);
     report.embedding_seconds = [ta, tb];
     let start = std::time::Instant::now();
-    let rotation = sphere_rotation(&shape_moments(a, &ea), &shape_moments(b, &eb));
-    for p in &mut eb.points {
-        let unit = crate::geometry::vector::normalize(*p);
-        *p = rotation.map(|row| dot(row, unit));
-    }
-    let trace = rotation[0][0] + rotation[1][1] + rotation[2][2];
-    report.rotation = rotation;
-    report.rotation_degrees = ((trace - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
+    let alignment = crate::align::align(a, &ea, b, &mut eb, features)?;
+    let angle = |r: &crate::align::Rows| {
+        let trace = r[0][0] + r[1][1] + r[2][2];
+        ((trace - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees()
+    };
+    report.rotation = alignment.sphere_rotation;
+    report.rotation_degrees = angle(&alignment.sphere_rotation);
+    report.shape_rotation = alignment.shape_rotation;
+    report.shape_rotation_degrees = angle(&alignment.shape_rotation);
+    report.rotation_from = alignment.chosen;
+    report.warp_steps = alignment.warp_steps;
     let va = check_bijective(&ea.points, &ea.triangles, 'A', "the alignment")?;
     let vb = check_bijective(&eb.points, &eb.triangles, 'B', "the alignment")?;
     report.min_area_ratio = [va.min_area_ratio, vb.min_area_ratio];

@@ -3,6 +3,7 @@
 //! polyhedral models"). Pure Rust: no Python types; the PyO3 binding crate
 //! wraps it.
 
+pub mod align;
 pub mod coarse_to_fine;
 pub mod common;
 pub mod correspondence;

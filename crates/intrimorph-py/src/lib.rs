@@ -634,15 +634,17 @@ type Corresponded<'py> = (
 /// exact overlay): the correspondence, its faces (CSR), both maps in their
 /// Python form, and a report of the steps.
 #[pyfunction]
+#[pyo3(signature = (a, b, iterations, features=Vec::new()))]
 fn correspond<'py>(
     py: Python<'py>,
     a: &CoreMesh,
     b: &CoreMesh,
     iterations: usize,
+    features: Vec<(u32, u32)>,
 ) -> PyResult<Corresponded<'py>> {
     use intrimorph_core::common::{self, CommonError};
     let (ma, mb) = (a.inner.clone(), b.inner.clone());
-    let built = py.detach(|| common::correspond(&ma, &mb, iterations));
+    let built = py.detach(|| common::correspond(&ma, &mb, iterations, &features));
     let (inner, report) = built.map_err(|e| match e {
         CommonError::Correspondence(c) => correspondence_error(py, c),
         CommonError::Overlay(o) => {
@@ -670,6 +672,13 @@ fn correspond<'py>(
     dict.set_item("common_mesh_seconds", report.common_mesh_seconds)?;
     dict.set_item("rotation", report.rotation.map(|r| r.to_vec()).to_vec())?;
     dict.set_item("rotation_degrees", report.rotation_degrees)?;
+    dict.set_item(
+        "shape_rotation",
+        report.shape_rotation.map(|r| r.to_vec()).to_vec(),
+    )?;
+    dict.set_item("shape_rotation_degrees", report.shape_rotation_degrees)?;
+    dict.set_item("rotation_from", report.rotation_from)?;
+    dict.set_item("warp_steps", report.warp_steps)?;
     dict.set_item("min_area_ratio", report.min_area_ratio.to_vec())?;
     dict.set_item("crossings", report.crossings)?;
     dict.set_item("merged_vertices", report.merged_vertices)?;

@@ -1,0 +1,542 @@
+//! Alignment of B's spherical embedding to A's
+//! (DESIGN-different-connectivity.md §2), before their overlay.
+//!
+//! **Shapes.** B may be given turned: the shape rotation Q is the identity
+//! or one of the four proper rotations between the two shapes' principal
+//! axes, whichever brings B's vertices nearest A's (symmetric mean
+//! nearest-vertex distance over up to [`SAMPLES`] vertices, sizes
+//! normalised); the identity is kept unless another is clearly nearer, so
+//! that shapes given in one frame stay in it.
+//!
+//! **Spheres.** Two candidates for the sphere rotation R: the closed form
+//! from the shapes' first spherical moments C = Σ area · x sᵀ (rotating an
+//! embedding by R turns C into C Rᵀ, so R is the Kabsch rotation between
+//! the rows of C_B and C_A), and the Kabsch rotation taking each sampled B
+//! vertex's sphere point to the sphere point of the A vertex nearest it in
+//! space. The one under which B's sampled vertices land nearer, in space, to
+//! the A vertex nearest them on the sphere is kept.
+//!
+//! **Features.** Vertex pairs (i of A, j of B) that must correspond: after
+//! the rotation best fitting them, B's feature points move onto A's in
+//! steps — the features along great arcs, every other point by the harmonic
+//! extension of their displacements (the uniform Laplacian, factored once)
+//! — each step halved until the validity predicate holds, so that the
+//! warped embedding is still bijective (a composition of bijections). At the
+//! end each B feature point is A's bit for bit, so the overlay merges them:
+//! the common mesh has a vertex that is A's vertex at t = 0 and B's at t = 1.
+
+use crate::embedding::{orientation, validity, SphereEmbedding};
+use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
+use crate::mesh::Mesh;
+use faer::linalg::solvers::Solve;
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Mat, Side};
+
+/// Vertices sampled for distances (evenly through the vertex list).
+const SAMPLES: usize = 1500;
+/// Warp steps towards the features.
+const WARP_STEPS: usize = 8;
+
+/// Rows of a 3 × 3 matrix.
+pub type Rows = [[f64; 3]; 3];
+
+/// What the alignment found.
+#[derive(Debug, Clone)]
+pub struct Alignment {
+    /// The rotation applied to B's sphere points (rows).
+    pub sphere_rotation: Rows,
+    /// The rotation found between the shapes (rows): Q x_A ≈ x_B.
+    pub shape_rotation: Rows,
+    /// Which sphere rotation won: "moments" or "nearest".
+    pub chosen: &'static str,
+    /// Warp steps taken (halvings included) to bring the features together.
+    pub warp_steps: usize,
+}
+
+/// Why features cannot be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FeatureError {
+    #[error("feature {index}: vertex {vertex} is not a vertex of {side} ({count} vertices)")]
+    OutOfRange {
+        index: usize,
+        side: char,
+        vertex: u32,
+        count: usize,
+    },
+    #[error("features {first} and {second} both use vertex {vertex} of {side}")]
+    Collision {
+        first: usize,
+        second: usize,
+        side: char,
+        vertex: u32,
+    },
+    #[error(
+        "features {0}, {1} and {2} run counter-clockwise on one mesh and clockwise on the other: the picks are mirrored"
+    )]
+    Mirrored(usize, usize, usize),
+    #[error("the embedding could not be warped onto the features without folding (do the features' paths cross?)")]
+    Folded,
+}
+
+fn apply(r: &Rows, p: Vec3) -> Vec3 {
+    r.map(|row| dot(row, p))
+}
+
+fn transpose(r: &Rows) -> Rows {
+    [0, 1, 2].map(|i| [r[0][i], r[1][i], r[2][i]])
+}
+
+fn product(a: &Rows, b: &Rows) -> Rows {
+    [0, 1, 2].map(|i| [0, 1, 2].map(|j| (0..3).map(|k| a[i][k] * b[k][j]).sum()))
+}
+
+const IDENTITY: Rows = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+/// The rotation R (rows) minimising Σ |R p − q|².
+fn kabsch(p: &[Vec3], q: &[Vec3]) -> Rows {
+    let columns = crate::interpolate::orientation::best_rotation(p, q);
+    transpose(&columns)
+}
+
+/// Evenly spaced vertex indices, at most [`SAMPLES`].
+fn sample(count: usize) -> Vec<usize> {
+    let step = count.div_ceil(SAMPLES).max(1);
+    (0..count).step_by(step).collect()
+}
+
+/// The area centroid of a mesh's vertices and their RMS radius about it.
+fn centred(mesh: &Mesh) -> Vec<Vec3> {
+    let x = mesh.positions();
+    let mean = scale(
+        x.iter().fold([0.0; 3], |s, &p| add(s, p)),
+        1.0 / x.len() as f64,
+    );
+    let radius = (x
+        .iter()
+        .map(|&p| dot(sub(p, mean), sub(p, mean)))
+        .sum::<f64>()
+        / x.len() as f64)
+        .sqrt()
+        .max(f64::MIN_POSITIVE);
+    x.iter()
+        .map(|&p| scale(sub(p, mean), 1.0 / radius))
+        .collect()
+}
+
+fn nearest(points: &[Vec3], candidates: &[usize], p: Vec3) -> usize {
+    *candidates
+        .iter()
+        .min_by(|&&i, &&j| {
+            let (a, b) = (sub(points[i], p), sub(points[j], p));
+            dot(a, a).total_cmp(&dot(b, b))
+        })
+        .expect("samples are not empty")
+}
+
+/// Symmetric mean nearest-sample distance between two centred point sets.
+fn chamfer(a: &[Vec3], sa: &[usize], b: &[Vec3], sb: &[usize]) -> f64 {
+    let one = |x: &[Vec3], sx: &[usize], y: &[Vec3], sy: &[usize]| {
+        sx.iter()
+            .map(|&i| norm(sub(x[i], y[nearest(y, sy, x[i])])))
+            .sum::<f64>()
+            / sx.len() as f64
+    };
+    0.5 * (one(a, sa, b, sb) + one(b, sb, a, sa))
+}
+
+/// The principal axes of centred points (columns of the rows' transpose:
+/// `axes[k]` is the k-th axis), largest spread first.
+fn principal_axes(x: &[Vec3]) -> [Vec3; 3] {
+    let mut covariance = [[0.0; 3]; 3];
+    for p in x {
+        for i in 0..3 {
+            for j in 0..3 {
+                covariance[i][j] += p[i] * p[j];
+            }
+        }
+    }
+    let m = Mat::<f64>::from_fn(3, 3, |i, j| covariance[i][j]);
+    let svd = m.svd().expect("the SVD of a 3 × 3 matrix");
+    let u = svd.U();
+    [0, 1, 2].map(|k| [u[(0, k)], u[(1, k)], u[(2, k)]])
+}
+
+/// Q with Q x_A ≈ x_B (rows), and the centred A points turned by it.
+fn shape_rotation(xa: &[Vec3], xb: &[Vec3]) -> Rows {
+    let (sa, sb) = (sample(xa.len()), sample(xb.len()));
+    let (ea, eb) = (principal_axes(xa), principal_axes(xb));
+    let mut best = (chamfer(xa, &sa, xb, &sb), IDENTITY);
+    let identity_distance = best.0;
+    for signs in [[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]] {
+        // Axes k of A go to ±axes k of B; the third sign makes it proper.
+        let mut q = [[0.0; 3]; 3];
+        let third = {
+            let c = cross(eb[0], eb[1]);
+            let d = cross(ea[0], ea[1]);
+            signs[0] * signs[1] * dot(c, eb[2]) * dot(d, ea[2])
+        };
+        let s = [signs[0], signs[1], third.signum()];
+        for (k, &sign) in s.iter().enumerate() {
+            for (i, row) in q.iter_mut().enumerate() {
+                for (j, value) in row.iter_mut().enumerate() {
+                    *value += sign * eb[k][i] * ea[k][j];
+                }
+            }
+        }
+        let turned: Vec<Vec3> = xa.iter().map(|&p| apply(&q, p)).collect();
+        let distance = chamfer(&turned, &sa, xb, &sb);
+        if distance < best.0 {
+            best = (distance, q);
+        }
+    }
+    // Keep the given frame unless another is clearly nearer.
+    if best.0 < 0.7 * identity_distance {
+        best.1
+    } else {
+        IDENTITY
+    }
+}
+
+/// Σ spherical area × x sᵀ over the embedding's triangles (x centred mesh
+/// points, the Steiner vertex at its start triangle's centroid), as rows.
+fn moments(x: &[Vec3], embedding: &SphereEmbedding) -> Rows {
+    let s = embedding.steiner;
+    let start: Vec<u32> = embedding
+        .triangles
+        .iter()
+        .filter(|t| t.contains(&s))
+        .flat_map(|t| t.iter().copied())
+        .filter(|&v| v != s)
+        .collect();
+    let steiner_position = scale(
+        start
+            .iter()
+            .fold([0.0; 3], |sum, &v| add(sum, x[v as usize])),
+        1.0 / start.len() as f64,
+    );
+    let position = |v: u32| {
+        if v == s {
+            steiner_position
+        } else {
+            x[v as usize]
+        }
+    };
+    let mut rows = [[0.0; 3]; 3];
+    for t in &embedding.triangles {
+        let unit = t.map(|v| normalize(embedding.points[v as usize]));
+        let area = crate::embedding::spherical_area(unit[0], unit[1], unit[2]);
+        let p = t.map(position);
+        let pc = [0, 1, 2].map(|i| (p[0][i] + p[1][i] + p[2][i]) / 3.0);
+        let sc = normalize(add(add(unit[0], unit[1]), unit[2]));
+        for i in 0..3 {
+            for j in 0..3 {
+                rows[i][j] += area * pc[i] * sc[j];
+            }
+        }
+    }
+    rows
+}
+
+/// How far, in space, B's sampled vertices land from the A vertex nearest
+/// them on the sphere once B's sphere is turned by `r`.
+fn landing_distance(
+    xa: &[Vec3],
+    ua: &[Vec3],
+    sa: &[usize],
+    xb: &[Vec3],
+    ub: &[Vec3],
+    sb: &[usize],
+    r: &Rows,
+) -> f64 {
+    sb.iter()
+        .map(|&j| {
+            let s = apply(r, ub[j]);
+            let i = *sa
+                .iter()
+                .max_by(|&&i, &&k| dot(ua[i], s).total_cmp(&dot(ua[k], s)))
+                .expect("samples are not empty");
+            norm(sub(xa[i], xb[j]))
+        })
+        .sum::<f64>()
+        / sb.len() as f64
+}
+
+/// Checks the feature pairs against both meshes.
+pub fn check_features(
+    features: &[(u32, u32)],
+    a_vertices: usize,
+    b_vertices: usize,
+) -> Result<(), FeatureError> {
+    for (index, &(i, j)) in features.iter().enumerate() {
+        for (side, vertex, count) in [('A', i, a_vertices), ('B', j, b_vertices)] {
+            if vertex as usize >= count {
+                return Err(FeatureError::OutOfRange {
+                    index,
+                    side,
+                    vertex,
+                    count,
+                });
+            }
+        }
+        for (other, &(k, l)) in features.iter().enumerate().take(index) {
+            for (side, x, y) in [('A', i, k), ('B', j, l)] {
+                if x == y {
+                    return Err(FeatureError::Collision {
+                        first: other,
+                        second: index,
+                        side,
+                        vertex: x,
+                    });
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Turns (and with features, warps) B's embedding onto A's.
+pub fn align(
+    a: &Mesh,
+    a_embedding: &SphereEmbedding,
+    b: &Mesh,
+    b_embedding: &mut SphereEmbedding,
+    features: &[(u32, u32)],
+) -> Result<Alignment, FeatureError> {
+    check_features(features, a.vertex_count(), b.vertex_count())?;
+    let xa = centred(a);
+    let xb_given = centred(b);
+    let q = shape_rotation(&xa, &xb_given);
+    // B's points in A's frame.
+    let qt = transpose(&q);
+    let xb: Vec<Vec3> = xb_given.iter().map(|&p| apply(&qt, p)).collect();
+    let ua: Vec<Vec3> = a_embedding.points.iter().map(|&p| normalize(p)).collect();
+    let ub: Vec<Vec3> = b_embedding.points.iter().map(|&p| normalize(p)).collect();
+    let (sa, sb) = (sample(a.vertex_count()), sample(b.vertex_count()));
+    let (mut r, mut chosen) = if features.len() >= 2 {
+        let p: Vec<Vec3> = features.iter().map(|&(_, j)| ub[j as usize]).collect();
+        let t: Vec<Vec3> = features.iter().map(|&(i, _)| ua[i as usize]).collect();
+        (kabsch(&p, &t), "features")
+    } else {
+        let (ma, mb) = (moments(&xa, a_embedding), moments(&xb, b_embedding));
+        let by_moments = kabsch(&mb, &ma);
+        let pairs: Vec<(Vec3, Vec3)> = sb
+            .iter()
+            .map(|&j| (ub[j], ua[nearest(&xa, &sa, xb[j])]))
+            .collect();
+        let (p, t): (Vec<Vec3>, Vec<Vec3>) = pairs.into_iter().unzip();
+        let by_nearest = kabsch(&p, &t);
+        let distance = |r: &Rows| landing_distance(&xa, &ua, &sa, &xb, &ub, &sb, r);
+        if distance(&by_nearest) < distance(&by_moments) {
+            (by_nearest, "nearest")
+        } else {
+            (by_moments, "moments")
+        }
+    };
+    if features.len() == 1 {
+        // The least rotation taking the one feature onto its target, after r.
+        let (i, j) = features[0];
+        let from = apply(&r, ub[j as usize]);
+        let to = ua[i as usize];
+        let axis = cross(from, to);
+        let (sin, cos) = (norm(axis), dot(from, to));
+        if sin > 1e-15 {
+            let k = scale(axis, 1.0 / sin);
+            let turn = [0, 1, 2].map(|c| {
+                let e = [0, 1, 2].map(|x| if x == c { 1.0 } else { 0.0 });
+                crate::geometry::rotation::rotate_by(k, cos, sin, e)
+            });
+            // Columns are the images of the basis vectors.
+            r = product(&transpose(&turn), &r);
+        }
+        chosen = "feature";
+    }
+    for p in &mut b_embedding.points {
+        *p = apply(&r, normalize(*p));
+    }
+    let mut warp_steps = 0;
+    if !features.is_empty() {
+        check_mirrored(features, &ua, &b_embedding.points)?;
+        warp_steps = warp(b_embedding, features, &ua, &a_embedding.points)?;
+    }
+    Ok(Alignment {
+        sphere_rotation: r,
+        shape_rotation: q,
+        chosen,
+        warp_steps,
+    })
+}
+
+/// Mirrored picks: the features' most open triple turns one way on A's
+/// sphere and the other on B's.
+fn check_mirrored(features: &[(u32, u32)], ua: &[Vec3], ub: &[Vec3]) -> Result<(), FeatureError> {
+    if features.len() < 3 {
+        return Ok(());
+    }
+    let mut best = (0.0, (0, 1, 2));
+    let k = features.len();
+    for x in 0..k {
+        for y in x + 1..k {
+            for z in y + 1..k {
+                let d = orientation(
+                    ua[features[x].0 as usize],
+                    ua[features[y].0 as usize],
+                    ua[features[z].0 as usize],
+                );
+                if d.abs() > f64::abs(best.0) {
+                    best = (d, (x, y, z));
+                }
+            }
+        }
+    }
+    let (d, (x, y, z)) = best;
+    let e = orientation(
+        ub[features[x].1 as usize],
+        ub[features[y].1 as usize],
+        ub[features[z].1 as usize],
+    );
+    if d * e < 0.0 {
+        return Err(FeatureError::Mirrored(x, y, z));
+    }
+    Ok(())
+}
+
+/// Moves B's feature points onto A's (`ua[i]`) in steps, every other point
+/// by the harmonic extension of the features' displacements, each step
+/// halved until the embedding is still bijective, and finally puts them on
+/// `a_points` bit for bit. Returns the steps taken.
+fn warp(
+    embedding: &mut SphereEmbedding,
+    features: &[(u32, u32)],
+    ua: &[Vec3],
+    a_points: &[Vec3],
+) -> Result<usize, FeatureError> {
+    let n = embedding.points.len();
+    let mut fixed = vec![usize::MAX; n];
+    for (k, &(_, j)) in features.iter().enumerate() {
+        fixed[j as usize] = k;
+    }
+    let mut row = vec![usize::MAX; n];
+    let mut unknowns = 0;
+    for v in 0..n {
+        if fixed[v] == usize::MAX {
+            row[v] = unknowns;
+            unknowns += 1;
+        }
+    }
+    // The uniform Laplacian over the free vertices, and each free vertex's
+    // fixed neighbours (their displacement goes to the right-hand side).
+    let mut edges: Vec<(usize, usize)> = embedding
+        .triangles
+        .iter()
+        .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+        .map(|(a, b)| (a.min(b) as usize, a.max(b) as usize))
+        .collect();
+    edges.sort_unstable();
+    edges.dedup();
+    let mut triplets = Vec::new();
+    let mut pinned: Vec<(usize, usize)> = Vec::new(); // (row, feature)
+    for &(u, v) in &edges {
+        for (i, j) in [(u, v), (v, u)] {
+            if row[i] == usize::MAX {
+                continue;
+            }
+            triplets.push(Triplet::new(row[i], row[i], 1.0));
+            if row[j] == usize::MAX {
+                pinned.push((row[i], fixed[j]));
+            } else if row[j] < row[i] {
+                triplets.push(Triplet::new(row[i], row[j], -1.0));
+            }
+        }
+    }
+    let factor = if unknowns > 0 {
+        let matrix =
+            SparseColMat::<usize, f64>::try_new_from_triplets(unknowns, unknowns, &triplets)
+                .map_err(|_| FeatureError::Folded)?;
+        Some(
+            matrix
+                .sp_cholesky(Side::Lower)
+                .map_err(|_| FeatureError::Folded)?,
+        )
+    } else {
+        None
+    };
+    let targets: Vec<Vec3> = features.iter().map(|&(i, _)| ua[i as usize]).collect();
+    let mut steps = 0;
+    let mut done = 0.0f64;
+    let mut fraction = 1.0 / WARP_STEPS as f64;
+    while done < 1.0 {
+        let step = fraction.min(1.0 - done);
+        // Where the features go in this step: along their great arcs, the
+        // share `step / (1 − done)` of what is left.
+        let share = step / (1.0 - done);
+        let moves: Vec<Vec3> = features
+            .iter()
+            .zip(&targets)
+            .map(|(&(_, j), &target)| {
+                let here = normalize(embedding.points[j as usize]);
+                sub(slerp(here, target, share), here)
+            })
+            .collect();
+        let mut rhs = Mat::<f64>::zeros(unknowns, 3);
+        for &(r, k) in &pinned {
+            for c in 0..3 {
+                rhs[(r, c)] += moves[k][c];
+            }
+        }
+        let solution = factor.as_ref().map(|f| f.solve(&rhs));
+        let trial: Vec<Vec3> = (0..n)
+            .map(|v| {
+                let p = normalize(embedding.points[v]);
+                if fixed[v] != usize::MAX {
+                    let k = fixed[v];
+                    if share >= 1.0 {
+                        targets[k]
+                    } else {
+                        normalize(add(p, moves[k]))
+                    }
+                } else {
+                    let s = solution.as_ref().expect("free vertices have a solve");
+                    let d = [s[(row[v], 0)], s[(row[v], 1)], s[(row[v], 2)]];
+                    normalize(add(p, d))
+                }
+            })
+            .collect();
+        steps += 1;
+        if validity(&trial, &embedding.triangles).is_bijective() {
+            embedding.points = trial;
+            done += step;
+            if share >= 1.0 {
+                done = 1.0;
+            }
+        } else {
+            fraction *= 0.5;
+            if fraction < 1e-4 {
+                return Err(FeatureError::Folded);
+            }
+        }
+        if steps > 400 {
+            return Err(FeatureError::Folded);
+        }
+    }
+    // Bit for bit onto A's points as stored, so that the overlay, which
+    // normalises both sides alike, sees one point.
+    for &(i, j) in features {
+        embedding.points[j as usize] = a_points[i as usize];
+    }
+    if !validity(&embedding.points, &embedding.triangles).is_bijective() {
+        return Err(FeatureError::Folded);
+    }
+    Ok(steps)
+}
+
+fn slerp(a: Vec3, b: Vec3, t: f64) -> Vec3 {
+    let angle = dot(a, b).clamp(-1.0, 1.0).acos();
+    if angle < 1e-12 {
+        return b;
+    }
+    let s = angle.sin();
+    normalize(add(
+        scale(a, ((1.0 - t) * angle).sin() / s),
+        scale(b, (t * angle).sin() / s),
+    ))
+}
