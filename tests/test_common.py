@@ -117,8 +117,19 @@ def test_the_cli_builds_the_correspondence_by_itself_and_writes_it_for_reuse(
     assert morphed.returncode == 0, morphed.stderr
     assert "different connectivity" in morphed.stderr
     reused = subprocess.run(
-        [*run, "morph", str(a_file), str(b_file), "-o", str(tmp_path / "again"), "--frames",
-         "3", "--correspondence", str(tmp_path / "c.json"), "--quiet"],
+        [
+            *run,
+            "morph",
+            str(a_file),
+            str(b_file),
+            "-o",
+            str(tmp_path / "again"),
+            "--frames",
+            "3",
+            "--correspondence",
+            str(tmp_path / "c.json"),
+            "--quiet",
+        ],
         capture_output=True,
         text=True,
     )
@@ -132,8 +143,16 @@ def test_the_cli_builds_the_correspondence_by_itself_and_writes_it_for_reuse(
     assert first.volume == pytest.approx(a.volume, rel=1e-6)
     assert last.volume == pytest.approx(b.volume, rel=1e-6)
     bad = subprocess.run(
-        [*run, "correspond", str(a_file), str(b_file), "-o", str(tmp_path / "x.json"),
-         "--improve", "-1"],
+        [
+            *run,
+            "correspond",
+            str(a_file),
+            str(b_file),
+            "-o",
+            str(tmp_path / "x.json"),
+            "--improve",
+            "-1",
+        ],
         capture_output=True,
         text=True,
     )
@@ -146,3 +165,75 @@ def test_correspond_refuses_a_negative_improvement() -> None:
     a, b = pair_of_random_meshes(rng, "convex")
     with pytest.raises(ValueError, match="improve"):
         im.correspond(a, b, improve=-1)
+
+
+def mean_edge(mesh: im.Mesh) -> float:
+    edges = mesh.edges
+    return float(
+        np.linalg.norm(mesh.positions[edges[:, 0]] - mesh.positions[edges[:, 1]], axis=1).mean()
+    )
+
+
+@pytest.mark.parametrize("count", [1, 3, 10])
+def test_features_land_exactly(count: int) -> None:
+    triangles = im.load(SPOT / "spot_triangulated.obj")
+    quads = im.load(SPOT / "spot_quadrangulated.obj")
+    rng = np.random.default_rng(count)
+    picks = rng.choice(triangles.vertex_count, count, replace=False)
+    # The two share vertex positions and order: vertex i of one is vertex i of the other.
+    features = [(int(i), int(i)) for i in picks]
+    common = im.correspond(triangles, quads, features=features)
+    assert_exact_ends(triangles, quads, common)
+    to_a, to_b = common.correspondence.to_a, common.correspondence.to_b
+    pa, pb = common.positions("a"), common.positions("b")
+    for i, j in features:
+        rows = [m for m, p in enumerate(to_a) if p == ("vertex", i)]
+        assert len(rows) == 1
+        assert to_b[rows[0]] == ("vertex", j)
+        assert np.array_equal(pa[rows[0]], triangles.positions[i])
+        assert np.array_equal(pb[rows[0]], quads.positions[j])
+    # The ideal map is the identity: A's vertices land within an edge of themselves.
+    n = triangles.vertex_count
+    displacement = np.linalg.norm(pa[:n] - pb[:n], axis=1) / mean_edge(triangles)
+    assert np.median(displacement) < 1.0
+
+
+def test_bad_features_are_refused_with_the_rule() -> None:
+    rng = np.random.default_rng(3)
+    a, b = pair_of_random_meshes(rng, "convex")
+    for features, message in (
+        ([(0, 0), (0, 1)], "both use vertex 0 of A"),
+        ([(a.vertex_count, 0)], f"vertex {a.vertex_count} is not a vertex of A"),
+        ([(-1, 0)], "0 or more"),
+    ):
+        with pytest.raises(im.CorrespondenceError, match=message) as caught:
+            im.correspond(a, b, features=features)
+        assert caught.value.rule == "feature"
+    # Three picks of a mesh against itself in the wrong turning order are mirrored.
+    triangles = im.load(SPOT / "spot_triangulated.obj")
+    quads = im.load(SPOT / "spot_quadrangulated.obj")
+    picks = [100, 1400, 2500]
+    swapped = [(100, 1400), (1400, 100), (2500, 2500)]
+    im.correspond(triangles, quads, features=[(i, i) for i in picks])
+    with pytest.raises(im.CorrespondenceError, match="mirrored"):
+        im.correspond(triangles, quads, features=swapped)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_turned_remeshing_is_found_turned(seed: int) -> None:
+    """B = spot's quads turned by a random rotation Q: the shape rotation found is Q
+    within 5°, and turned back, A's vertices land near themselves."""
+    from scipy.spatial.transform import Rotation
+
+    triangles = im.load(SPOT / "spot_triangulated.obj")
+    quads = im.load(SPOT / "spot_quadrangulated.obj")
+    turn = Rotation.random(random_state=seed).as_matrix()
+    turned = quads.with_positions(quads.positions @ turn.T)
+    common = im.correspond(triangles, turned)
+    found = np.array(common.report["shape_rotation"])
+    error = np.degrees(np.arccos(np.clip((np.trace(found.T @ turn) - 1) / 2, -1, 1)))
+    assert error < 5.0
+    n = triangles.vertex_count
+    pa, pb = common.positions("a"), common.positions("b")
+    displacement = np.linalg.norm(pa[:n] - pb[:n] @ turn, axis=1) / mean_edge(triangles)
+    assert np.median(displacement) < 2.0

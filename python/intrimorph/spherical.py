@@ -144,7 +144,8 @@ def correspond(
     first-order spherical moments or the Kabsch fit of nearest vertices, whichever lands
     B's vertices nearer A's — and with ``features`` ((vertex of A, vertex of B) pairs)
     warped in steps, each checked by the validity predicate, until every B feature sits
-    on its A feature exactly; then the exact overlay of the two spherical triangulations. Every face of M lies in one face of A and one face of B; M's vertices
+    on its A feature exactly; then the exact overlay of the two spherical triangulations.
+    Every face of M lies in one face of A and one face of B; M's vertices
     are placed on both by central-projection barycentrics, so M_A is exactly A (A's
     vertices bitwise) and M_B exactly B. Every interpolator runs on the result
     (``Morph.general``). :class:`EmbeddingError` when an embedding cannot stay bijective;
@@ -157,9 +158,7 @@ def correspond(
     pairs = [(int(i), int(j)) for i, j in features]
     if any(i < 0 or j < 0 for i, j in pairs):
         raise CorrespondenceError(f"feature vertices must be 0 or more: {pairs}", "feature")
-    core, offsets, corners, to_a, to_b, report = _core.correspond(
-        a._core, b._core, improve, pairs
-    )
+    core, offsets, corners, to_a, to_b, report = _core.correspond(a._core, b._core, improve, pairs)
     correspondence = Correspondence._from_core(a, b, core, offsets, corners, to_a, to_b)
     return CommonMesh(correspondence, dict(report))
 

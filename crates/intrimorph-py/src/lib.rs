@@ -650,6 +650,9 @@ fn correspond<'py>(
         CommonError::Overlay(o) => {
             python_error(py, "_correspondence_from_core", "overlay", o.to_string())
         }
+        CommonError::Feature(f) => {
+            python_error(py, "_correspondence_from_core", "feature", f.to_string())
+        }
         other => python_error(py, "_embedding_from_core", "embedding", other.to_string()),
     })?;
     let c = inner.super_graph();
