@@ -68,7 +68,9 @@ def test_a_file_is_refused_for_another_pair_or_version(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("to_b", "rule", "fragment"),
     [
-        ([0, 1, 2, 3, 4, 4, 4, 1], "edge_image", r"condition 2 \(edge image\) fails for B"),
+        # Edge 1–7 of the cube goes to the pyramid's base diagonal (inside a face), but
+        # then the pyramid's edge 3–4 is covered by nothing.
+        ([0, 1, 2, 3, 4, 4, 4, 1], "edge_coverage", r"edge v3–v4 of B is the image of no"),
         ([0, 1, 2, 2, 4, 4, 4, 4], "onto", "vertex v3 of B is the image of no"),
         ([0, 1, 2, 3, 4, 4, 4], "map_length", "A has 8 vertices"),
     ],
@@ -77,6 +79,14 @@ def test_broken_collapses_name_their_condition(to_b: list[int], rule: str, fragm
     with pytest.raises(im.CorrespondenceError, match=fragment) as error:
         im.Correspondence.by_collapse(cube(), pyramid(), to_b)
     assert error.value.rule == rule
+
+
+def test_an_edge_onto_two_corners_of_no_common_face_breaks_condition_2() -> None:
+    # Swapping vertices 1 and 6 sends edge 0–1 to opposite corners of the cube.
+    with pytest.raises(im.CorrespondenceError, match=r"condition 2 \(edge image\)") as error:
+        im.Correspondence.by_collapse(cube(), cube(), [0, 6, 2, 3, 4, 5, 1, 7])
+    assert error.value.rule == "edge_image"
+    assert "nor corners of one face" in str(error.value)
 
 
 def test_surface_points_place_super_graph_vertices_on_the_surface() -> None:

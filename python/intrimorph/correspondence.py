@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from .errors import CorrespondenceError
+from .errors import CorrespondenceError, InvalidMeshError
 from .io import atomic_path
 from .mesh import FloatArray, Mesh
 
@@ -149,23 +149,30 @@ class Correspondence:
         return self._core.positions(side)
 
     def one_to_one_pair(self) -> tuple[Mesh, Mesh]:
-        """M_A and M_B as two meshes on the super-graph's connectivity, when the
-        correspondence is one-to-one (every point a vertex, both maps bijective): then
-        any method morphs them. Collapses and surface points need the interpolation
-        under a general correspondence (thesis ch. 6.5), which is not available yet:
-        :class:`CorrespondenceError` (rule ``not_one_to_one``) says so."""
-        for side, points, mesh in (("A", self.to_a, self.a), ("B", self.to_b, self.b)):
-            targets = [p[1] for p in points if p[0] == "vertex"]
-            bijective = len(set(targets)) == len(targets) == len(points) == mesh.vertex_count
-            if not bijective:
+        """M_A and M_B as two meshes on the super-graph's connectivity, when nothing
+        collapses: no two super-graph vertices map to one point of A or of B (a permutation
+        of the vertices, or a common refinement such as :func:`intrimorph.correspond`
+        builds, whose vertices are vertex, edge and face points), and both meshes are
+        valid (no degenerate face). Then any method morphs them, as a one-to-one pair.
+        Otherwise :class:`CorrespondenceError` (rule ``not_one_to_one``): collapses need
+        the interpolation under a general correspondence (:meth:`Morph.general`)."""
+        for side, points in (("A", self.to_a), ("B", self.to_b)):
+            keys = {_point_key(p) for p in points}
+            if len(keys) != len(points):
                 raise CorrespondenceError(
-                    f"the map to {side} collapses elements or uses surface points: morphing "
-                    "under such a general correspondence (thesis ch. 6.5) is not available "
-                    "yet; one-to-one correspondences (permutations of the vertices) are",
+                    f"the map to {side} collapses elements (two super-graph vertices map to "
+                    "one point): morph under it with Morph.general",
                     "not_one_to_one",
                 )
-        a = Mesh.from_faces(self.positions("a"), self.faces, name=self.a.name)
-        b = Mesh.from_faces(self.positions("b"), self.faces, name=self.b.name)
+        try:
+            a = Mesh.from_faces(self.positions("a"), self.faces, name=self.a.name)
+            b = Mesh.from_faces(self.positions("b"), self.faces, name=self.b.name)
+        except InvalidMeshError as error:
+            raise CorrespondenceError(
+                f"M_A and M_B are not two valid meshes ({error}): morph under the "
+                "correspondence with Morph.general",
+                "not_one_to_one",
+            ) from None
         return a, b
 
     def to_json(self) -> dict[str, Any]:
@@ -260,6 +267,16 @@ def _normalised(point: SurfacePoint) -> SurfacePoint:
     if kind == "face":
         return ("face", int(point[1]), [float(w) for w in point[2]])
     raise CorrespondenceError(f"unknown surface point {point!r}", "surface_point")
+
+
+def _point_key(point: SurfacePoint) -> tuple[Any, ...]:
+    """A hashable form of a surface point (an edge point from either end is one point)."""
+    if point[0] == "edge":
+        u, w, s = point[1], point[2], point[3]
+        return ("edge", u, w, s) if u < w else ("edge", w, u, 1.0 - s)
+    if point[0] == "face":
+        return ("face", point[1], tuple(point[2]))
+    return tuple(point)
 
 
 def _point_json(point: SurfacePoint) -> dict[str, Any]:
