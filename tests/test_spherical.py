@@ -144,17 +144,27 @@ def test_capsules_embed_bijectively_up_to_length_32_radii(ratio: int) -> None:
     assert_embeds(mesh, improve=60)
 
 
-def test_a_start_too_crowded_for_floating_point_is_refused_never_returned() -> None:
-    """At length/radius 64 the Tutte start may lose its faces below f64 resolution; then
-    the predicate fails and the embedding is refused with the reason (the coarse-to-fine
-    fallback is the planned remedy), never handed on invalid."""
+def test_a_start_too_crowded_for_floating_point_falls_back_to_coarse_to_fine() -> None:
+    """At length/radius 64 the Tutte start loses its faces below f64 resolution: the
+    predicate fails and that start is refused with the reason, never handed on invalid;
+    the coarse-to-fine start (collapses to a tetrahedron, re-insertion inside each ring's
+    kernel) embeds it, and the default takes it."""
     mesh = capsule(64)
-    try:
-        embedding = im.embed_on_sphere(mesh, improve=0)
-    except im.MethodNotApplicableError as error:
-        assert "too crowded" in str(error)
-    else:
-        assert embedding.validity().bijective
+    with pytest.raises(im.MethodNotApplicableError, match="too crowded"):
+        im.embed_on_sphere(mesh, improve=0, start="tutte")
+    for start in ("coarse-to-fine", "best"):
+        embedding = im.embed_on_sphere(mesh, start=start)
+        assert embedding.validity().bijective, start
+    with pytest.raises(ValueError, match="unknown start"):
+        im.embed_on_sphere(mesh, start="planar")
+
+
+@pytest.mark.parametrize("start", ["tutte", "coarse-to-fine"])
+def test_both_starts_embed_every_public_mesh(start: str) -> None:
+    for path in sorted(DATA.glob("*/*.obj")):
+        mesh = im.load(path)
+        embedding = im.embed_on_sphere(mesh, improve=10, start=start)
+        assert embedding.validity().bijective, (start, path.name)
 
 
 def test_the_start_face_goes_around_the_origin() -> None:

@@ -20,6 +20,18 @@ struct Collapse {
     ring: Vec<u32>,
 }
 
+/// How each level is relaxed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Relaxation {
+    /// Towards the neighbours' average: a harmonic map,
+    /// which keeps near-isometric pairs (one surface, two meshings) alike,
+    /// but crowds long protrusions exponentially.
+    Uniform,
+    /// Towards the triangles too large on the sphere for their part of the
+    /// surface: protrusions are not crowded.
+    AreaWeighted,
+}
+
 /// Relaxation sweeps after each round of re-insertions.
 const SWEEPS: usize = 3;
 
@@ -29,6 +41,7 @@ const SWEEPS: usize = 3;
 pub fn coarse_to_fine_embedding(
     c: &Connectivity,
     reference: &[Vec3],
+    relaxation: Relaxation,
 ) -> Result<SphereEmbedding, MeshError> {
     let split = vec![true; c.face_count()];
     let triangulation = triangulate_faces(c, reference, &split);
@@ -119,7 +132,7 @@ pub fn coarse_to_fine_embedding(
             present[step.v as usize] = true;
         }
         for _ in 0..SWEEPS {
-            relax(&mut points, &rings, &present);
+            relax(&mut points, &rings, &present, reference, relaxation);
             centre(&mut points, &rings, &present);
         }
     }
@@ -305,19 +318,41 @@ fn restore(rings: &mut [Vec<u32>], step: &Collapse) {
     rings[v as usize] = ring.clone();
 }
 
-/// One sweep moving every present vertex towards the average of its
-/// neighbours, as far (halving up to 8 times) as its triangles stay positive.
-fn relax(points: &mut [Vec3], rings: &[Vec<u32>], present: &[bool]) {
+/// One sweep moving every present vertex towards the centroids of its
+/// triangles — with [`Relaxation::AreaWeighted`] weighted by their sphere
+/// area over their area on the mesh (`reference`) — as far (halving up to
+/// 8 times) as its triangles stay positive.
+fn relax(
+    points: &mut [Vec3],
+    rings: &[Vec<u32>],
+    present: &[bool],
+    reference: &[Vec3],
+    relaxation: Relaxation,
+) {
     for v in 0..points.len() {
         if !present[v] {
             continue;
         }
         let ring = &rings[v];
-        let target = normalize(
-            ring.iter()
-                .fold([0.0; 3], |s, &w| add(s, points[w as usize])),
-        );
         let here = points[v];
+        let mut sum = [0.0; 3];
+        for i in 0..ring.len() {
+            let (a, b) = (ring[i] as usize, ring[(i + 1) % ring.len()] as usize);
+            sum = match relaxation {
+                // The neighbours' average.
+                Relaxation::Uniform => add(sum, points[a]),
+                Relaxation::AreaWeighted => {
+                    let on_sphere = norm(cross(sub(points[a], here), sub(points[b], here)));
+                    let on_mesh = norm(cross(
+                        sub(reference[a], reference[v]),
+                        sub(reference[b], reference[v]),
+                    ));
+                    let weight = (on_sphere / on_mesh.max(f64::MIN_POSITIVE)).clamp(1e-12, 1e12);
+                    add(sum, scale(add(add(here, points[a]), points[b]), weight))
+                }
+            };
+        }
+        let target = normalize(sum);
         let mut fraction = 1.0;
         for _ in 0..8 {
             let candidate = normalize(add(scale(here, 1.0 - fraction), scale(target, fraction)));

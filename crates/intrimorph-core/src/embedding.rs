@@ -358,7 +358,7 @@ const HALVINGS: usize = 40;
 /// (opposite its edges (1,2), (2,0), (0,1)) and its area, on the mesh
 /// scaled to area 4π.
 #[derive(Debug, Clone, Copy)]
-struct Reference {
+pub(crate) struct Reference {
     cot: [f64; 3],
     area: f64,
 }
@@ -373,12 +373,30 @@ pub fn improve(
     iterations: usize,
 ) -> Improvement {
     let references = references(embedding, reference);
-    let n = embedding.points.len();
     let unit: Vec<Vec3> = embedding.points.iter().map(|&p| normalize(p)).collect();
     let triangles = &embedding.triangles;
     let before = total_energy(&unit, triangles, &references);
     let mut x = balanced(&unit, triangles, &references, embedding.steiner as usize);
-    let mut energy = total_energy(&x, triangles, &references);
+    let (done, energy) = newton(&mut x, triangles, &references, iterations);
+    embedding.points = x;
+    Improvement {
+        iterations: done,
+        energy_before: before,
+        energy_after: energy,
+    }
+}
+
+/// At most `iterations` Newton-like steps on the energy of the unit points
+/// `x` (every triangle positive), each halved until the energy decreases
+/// and the validity predicate holds. Returns the steps taken and the energy.
+pub(crate) fn newton(
+    x: &mut Vec<Vec3>,
+    triangles: &[[u32; 3]],
+    references: &[Reference],
+    iterations: usize,
+) -> (usize, f64) {
+    let n = x.len();
+    let mut energy = total_energy(x, triangles, references);
     // The proxy's pattern: every vertex pair of a triangle, 2 × 2 blocks.
     let mut pairs: Vec<(usize, usize)> = triangles
         .iter()
@@ -392,23 +410,18 @@ pub fn improve(
     pairs.sort_unstable();
     pairs.dedup();
     let Some(mut proxy) = ProxyPattern::new(n, &pairs) else {
-        embedding.points = x;
-        return Improvement {
-            iterations: 0,
-            energy_before: before,
-            energy_after: energy,
-        };
+        return (0, energy);
     };
     let mut done = 0;
     for _ in 0..iterations {
         let basis: Vec<[Vec3; 2]> = x.iter().map(|&p| tangent_basis(p)).collect();
-        let (gradient, weights, curvature) = gradient_and_weights(&x, triangles, &references);
+        let (gradient, weights, curvature) = gradient_and_weights(x, triangles, references);
         // Proxy H = Σ_t w_t Hess(D_t), reduced to the tangent planes.
         let mut coefficient = vec![0.0; pairs.len()];
         let mut diagonal = vec![0.0; n];
         for (t, r) in triangles
             .iter()
-            .zip(&references)
+            .zip(references)
             .enumerate()
             .map(|(k, (t, r))| (t, (r, weights[k])))
         {
@@ -529,7 +542,7 @@ pub fn improve(
             // No triangle turned over (checked exactly above): bijective
             // iff it still covers the sphere once.
             if let Some(trial) = found {
-                let e = total_energy(&trial, triangles, &references);
+                let e = total_energy(&trial, triangles, references);
                 if e < energy && (degree(&trial, triangles) - 1.0).abs() < DEGREE_TOLERANCE {
                     accepted = Some((trial, e));
                     break;
@@ -539,19 +552,14 @@ pub fn improve(
         }
         let Some((trial, e)) = accepted else { break };
         let decrease = (energy - e) / energy;
-        x = trial;
+        *x = trial;
         energy = e;
         done += 1;
         if decrease < STALLED {
             break;
         }
     }
-    embedding.points = x;
-    Improvement {
-        iterations: done,
-        energy_before: before,
-        energy_after: energy,
-    }
+    (done, energy)
 }
 
 /// The Tutte start crowds the mesh towards the north pole (the centre of
@@ -687,8 +695,16 @@ fn references(embedding: &SphereEmbedding, reference: &[Vec3]) -> Vec<Reference>
             reference[v as usize]
         }
     };
-    let raw: Vec<(Vec3, Vec3, Vec3)> = embedding
-        .triangles
+    reference_triangles(&embedding.triangles, at)
+}
+
+/// Each triangle's reference (cotangents and area) at the positions `at`,
+/// the whole scaled to area 4π.
+pub(crate) fn reference_triangles(
+    triangles: &[[u32; 3]],
+    at: impl Fn(u32) -> Vec3,
+) -> Vec<Reference> {
+    let raw: Vec<(Vec3, Vec3, Vec3)> = triangles
         .iter()
         .map(|t| (at(t[0]), at(t[1]), at(t[2])))
         .collect();
@@ -847,9 +863,10 @@ mod tests {
 pub enum Start {
     /// Tutte's (E1).
     Tutte,
-    /// Coarse to fine (E3).
+    /// Coarse to fine (E3), each level relaxed by area.
     CoarseToFine,
-    /// Both, improved, keeping the one of lower energy.
+    /// Tutte's and coarse to fine with both relaxations, each improved,
+    /// keeping the one of lowest energy.
     Best,
 }
 
@@ -873,28 +890,31 @@ pub fn embed(
         };
         (e, report)
     };
-    let coarse = || {
-        crate::coarse_to_fine::coarse_to_fine_embedding(c, reference).map(|mut e| {
-            crate::coarse_to_fine::steiner_to_south_pole(&mut e);
+    use crate::coarse_to_fine::{coarse_to_fine_embedding, steiner_to_south_pole, Relaxation};
+    let coarse = |relaxation| {
+        coarse_to_fine_embedding(c, reference, relaxation).map(|mut e| {
+            steiner_to_south_pole(&mut e);
             improved(e)
         })
     };
     match start {
         Start::Tutte => tutte_embedding(c, reference).map(improved),
-        Start::CoarseToFine => coarse(),
+        Start::CoarseToFine => coarse(Relaxation::AreaWeighted),
         Start::Best => {
-            let tutte = tutte_embedding(c, reference).map(improved);
-            let fine = coarse();
-            match (tutte, fine) {
-                (Ok(x), Ok(y)) => Ok(if y.1.energy_after < x.1.energy_after {
-                    y
-                } else {
-                    x
-                }),
-                (Ok(x), Err(_)) => Ok(x),
-                (Err(_), Ok(y)) => Ok(y),
-                (Err(e), Err(_)) => Err(e),
+            // Tutte's start first: among equals it is kept.
+            let mut best = tutte_embedding(c, reference).map(improved);
+            for relaxation in [Relaxation::Uniform, Relaxation::AreaWeighted] {
+                if let Ok(other) = coarse(relaxation) {
+                    let better = match &best {
+                        Ok(current) => other.1.energy_after < current.1.energy_after,
+                        Err(_) => true,
+                    };
+                    if better {
+                        best = Ok(other);
+                    }
+                }
             }
+            best
         }
     }
 }

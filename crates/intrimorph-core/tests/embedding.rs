@@ -56,3 +56,42 @@ fn improvement_lowers_the_energy_and_keeps_the_embedding_bijective() {
         }
     }
 }
+
+#[test]
+fn coarse_to_fine_embeds_bijectively_and_either_start_can_be_chosen() {
+    use intrimorph_core::coarse_to_fine::{coarse_to_fine_embedding, Relaxation};
+    use intrimorph_core::embedding::{embed, Start};
+    let (points, triangles) = icosphere(3);
+    let faces: Vec<Vec<i64>> = triangles
+        .iter()
+        .map(|t| t.iter().map(|&v| v as i64).collect())
+        .collect();
+    let face_refs: Vec<&[i64]> = faces.iter().map(|f| f.as_slice()).collect();
+    // Stretched, so that the mesh is not its own embedding.
+    let stretched: Vec<_> = points
+        .iter()
+        .map(|p| [3.0 * p[0], p[1], 0.5 * p[2]])
+        .collect();
+    let ellipsoid = build(stretched, &face_refs);
+    for mesh in [tetrahedron(), cube(), octahedron(), ellipsoid] {
+        let c = mesh.connectivity();
+        for relaxation in [Relaxation::Uniform, Relaxation::AreaWeighted] {
+            let start =
+                coarse_to_fine_embedding(c, mesh.positions(), relaxation).expect("a valid start");
+            assert!(validity(&start.points, &start.triangles).is_bijective());
+            assert_eq!(start.points.len(), c.vertex_count() + 1);
+        }
+        for how in [Start::Tutte, Start::CoarseToFine, Start::Best] {
+            let (e, report) = embed(c, mesh.positions(), how, 20).unwrap();
+            assert!(validity(&e.points, &e.triangles).is_bijective(), "{how:?}");
+            assert!(
+                report.energy_after <= report.energy_before,
+                "{how:?} {report:?}"
+            );
+        }
+        // The best start is never worse than either.
+        let energy = |how| embed(c, mesh.positions(), how, 20).unwrap().1.energy_after;
+        let best = energy(Start::Best);
+        assert!(best <= energy(Start::Tutte) && best <= energy(Start::CoarseToFine));
+    }
+}
