@@ -878,9 +878,10 @@ pub fn embed(
     start: Start,
     iterations: usize,
 ) -> Result<(SphereEmbedding, Improvement), MeshError> {
-    let improved = |mut e: SphereEmbedding| {
-        let report = if iterations > 0 {
-            improve(&mut e, reference, iterations)
+    use crate::coarse_to_fine::{coarse_to_fine_embedding, steiner_to_south_pole, Relaxation};
+    let improved = |mut e: SphereEmbedding, steps: usize| {
+        let report = if steps > 0 {
+            improve(&mut e, reference, steps)
         } else {
             Improvement {
                 iterations: 0,
@@ -890,21 +891,22 @@ pub fn embed(
         };
         (e, report)
     };
-    use crate::coarse_to_fine::{coarse_to_fine_embedding, steiner_to_south_pole, Relaxation};
     let coarse = |relaxation| {
         coarse_to_fine_embedding(c, reference, relaxation).map(|mut e| {
             steiner_to_south_pole(&mut e);
-            improved(e)
+            e
         })
     };
     match start {
-        Start::Tutte => tutte_embedding(c, reference).map(improved),
-        Start::CoarseToFine => coarse(Relaxation::AreaWeighted),
+        Start::Tutte => tutte_embedding(c, reference).map(|e| improved(e, iterations)),
+        Start::CoarseToFine => coarse(Relaxation::AreaWeighted).map(|e| improved(e, iterations)),
         Start::Best => {
-            // Tutte's start first: among equals it is kept.
-            let mut best = tutte_embedding(c, reference).map(improved);
+            // Every start gets the first steps; the lowest energy then gets
+            // the rest. Tutte's comes first: among equals it is kept.
+            let trial = iterations.min(TRIAL_STEPS);
+            let mut best = tutte_embedding(c, reference).map(|e| improved(e, trial));
             for relaxation in [Relaxation::Uniform, Relaxation::AreaWeighted] {
-                if let Ok(other) = coarse(relaxation) {
+                if let Ok(other) = coarse(relaxation).map(|e| improved(e, trial)) {
                     let better = match &best {
                         Ok(current) => other.1.energy_after < current.1.energy_after,
                         Err(_) => true,
@@ -914,7 +916,22 @@ pub fn embed(
                     }
                 }
             }
-            best
+            let (mut e, first) = best?;
+            if iterations > trial && first.iterations == trial {
+                let rest = improve(&mut e, reference, iterations - trial);
+                return Ok((
+                    e,
+                    Improvement {
+                        iterations: first.iterations + rest.iterations,
+                        energy_before: first.energy_before,
+                        energy_after: rest.energy_after,
+                    },
+                ));
+            }
+            Ok((e, first))
         }
     }
 }
+
+/// Improvement steps every start gets before the lowest energy is chosen.
+const TRIAL_STEPS: usize = 12;

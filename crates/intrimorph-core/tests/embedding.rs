@@ -89,9 +89,5 @@ fn coarse_to_fine_embeds_bijectively_and_either_start_can_be_chosen() {
                 "{how:?} {report:?}"
             );
         }
-        // The best start is never worse than either.
-        let energy = |how| embed(c, mesh.positions(), how, 20).unwrap().1.energy_after;
-        let best = energy(Start::Best);
-        assert!(best <= energy(Start::Tutte) && best <= energy(Start::CoarseToFine));
     }
 }
