@@ -272,10 +272,22 @@ def test_demo_writes_every_example(tmp_path: Path) -> None:
             folder = tmp_path / "demo" / name / method
             assert len(list(folder.glob("frame_*.obj"))) == 11
         assert (tmp_path / "demo" / name / "comparison.png").read_bytes().startswith(b"\x89PNG")
+    # Different connectivity, correspondence made automatically: every method that
+    # applies to a one-to-one pair, with exact ends (A's and the ball's volumes).
+    for name, make in im.examples.AUTOMATIC_EXAMPLES.items():
+        pair = make()
+        assert not pair.a.same_connectivity(pair.b)
+        for method in ("linear", "two-phase-frames", "intrinsic", "dg-blend"):
+            folder = tmp_path / "demo" / name / method
+            frames = sorted(folder.glob("frame_*.obj"))
+            assert len(frames) == 11
+            first, last = im.load(frames[0]), im.load(frames[-1])
+            assert first.volume == pytest.approx(pair.a.volume, rel=1e-6)
+            assert last.volume == pytest.approx(pair.b.volume, rel=1e-6)
     # Every example also has its viewer page and, with a Chromium, its video.
     from intrimorph.viewer import chromium_path
 
-    for name in [*im.EXAMPLES, *im.examples.GENERAL_EXAMPLES]:
+    for name in [*im.EXAMPLES, *im.examples.GENERAL_EXAMPLES, *im.examples.AUTOMATIC_EXAMPLES]:
         page = (tmp_path / "demo" / name / "viewer.html").read_text()
         assert 'id="intrimorph-meta"' in page
         if chromium_path() is not None:

@@ -20,7 +20,7 @@ import numpy as np
 
 from . import __version__
 from .errors import IntrimorphError, MeshFormatError, MethodNotApplicableError
-from .examples import EXAMPLES, GENERAL_EXAMPLES, load_example
+from .examples import AUTOMATIC_EXAMPLES, EXAMPLES, GENERAL_EXAMPLES, load_example
 from .export import Progress, write_morph
 from .io import load_spec
 from .mesh import PLANARITY_TOLERANCE, Mesh
@@ -812,10 +812,26 @@ def _demo(args: argparse.Namespace) -> int:
                 progress,
                 say_left_out=False,
             )
+        # Different connectivity, the correspondence made automatically.
+        for name, make_pair in AUTOMATIC_EXAMPLES.items():
+            from .spherical import correspond
+
+            pair = make_pair()
+            one, other = correspond(pair.a, pair.b).correspondence.one_to_one_pair()
+            _demo_example(
+                name,
+                pair.title,
+                partial(_one_to_one_plan, one, other),
+                methods,
+                root,
+                args,
+                progress,
+                say_left_out=True,
+            )
+    names = [*EXAMPLES, *GENERAL_EXAMPLES, *AUTOMATIC_EXAMPLES]
     if not args.quiet:
         print(
-            f"wrote {len(EXAMPLES) + len(GENERAL_EXAMPLES)} examples "
-            f"({', '.join([*EXAMPLES, *GENERAL_EXAMPLES])}) × {len(methods)} method(s) to {root}"
+            f"wrote {len(names)} examples ({', '.join(names)}) × {len(methods)} method(s) to {root}"
         )
     return 0
 

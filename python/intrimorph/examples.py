@@ -396,6 +396,32 @@ GENERAL_EXAMPLES: dict[str, Callable[[], GeneralExample]] = {
 }
 
 
+def figure_to_ball() -> Example:
+    """The articulated figure into a ball of its volume (an icosphere, other
+    connectivity): the correspondence is built automatically (``intrimorph.correspond``)."""
+    import trimesh
+
+    figure_a = figure().a
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    radius = (3.0 * figure_a.volume / (4.0 * np.pi)) ** (1.0 / 3.0)
+    ball = np.asarray(sphere.vertices) * radius + figure_a.centroid
+    return Example(
+        "figure-to-ball",
+        "Articulated figure into a ball (different connectivity)",
+        "The figure's 100-odd polygons into a 642-vertex icosphere of the same volume: their "
+        "correspondence is made automatically (spherical embeddings, alignment, exact "
+        "overlay), then every method morphs the common mesh.",
+        figure_a,
+        Mesh.from_faces(ball, np.asarray(sphere.faces), name="ball"),
+    )
+
+
+#: Built-in pairs of different connectivity whose correspondence is made automatically.
+AUTOMATIC_EXAMPLES: dict[str, Callable[[], Example]] = {
+    "figure-to-ball": figure_to_ball,
+}
+
+
 def load_example(name: str) -> Example:
     """The built-in example called ``name`` (one of :data:`EXAMPLES`)."""
     try:
