@@ -42,8 +42,9 @@ def example_files(folder: Path) -> list[tuple[str, Path, Path]]:
 
 
 def manifest_jobs(folder: Path) -> list[Job]:
-    """20 jobs: cheburashka rest → 3 poses and SMPL man → woman with two methods, the 5
-    built-in examples with two methods, and 2 invalid inputs."""
+    """21 jobs: cheburashka rest → 3 poses and SMPL man → woman with two methods, the 5
+    built-in examples with two methods, the figure into a ball (different connectivity),
+    and 2 invalid inputs."""
     if not (CHEBURASHKA / "cheburashka.obj").exists():
         pytest.skip(f"public test meshes not found under {DATA}")
     jobs = []
@@ -61,6 +62,12 @@ def manifest_jobs(folder: Path) -> list[Job]:
         jobs.append(Job(f"{name}-intrinsic", str(a), str(b), frames=6))
         times = (0.0, 0.25, 0.5, 1.0)
         jobs.append(Job(f"{name}-two-phase", str(a), str(b), method="two-phase", times=times))
+    # Different connectivity: the correspondence is made in the job.
+    figure = im.examples.figure_to_ball()
+    im.save(figure.a, folder / "figure.obj")
+    im.save(figure.b, folder / "ball.obj")
+    figure_files = (str(folder / "figure.obj"), str(folder / "ball.obj"))
+    jobs.append(Job("figure-to-ball", *figure_files, frames=4))
     # Two invalid inputs: an edge with three faces, and a file that is not a mesh.
     bad = write_obj(
         folder / "fin.obj",
@@ -77,8 +84,15 @@ def manifest_jobs(folder: Path) -> list[Job]:
 
 
 def alone(job: Job, folder: Path) -> Path:
-    """The job run by itself, through the public API."""
-    morph = im.Morph(im.load(job.a), im.load(job.b), method=job.method)
+    """The job run by itself, through the public API (the correspondence made
+    automatically for meshes of different connectivity)."""
+    from intrimorph.spherical import pair_for
+
+    a, b, general = pair_for(im.load(job.a), im.load(job.b))
+    if general is not None:
+        morph = im.Morph.general(general, method=job.method)
+    else:
+        morph = im.Morph(a, b, method=job.method)
     title = f"{job.method}: {Path(job.a).name} → {Path(job.b).name}"
     im.write_morph(morph, folder, job.frames, title=title, times=job.times)
     return folder

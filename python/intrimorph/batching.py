@@ -377,9 +377,13 @@ def _morph(
     start = time.perf_counter()
     a = load_spec(specs["a"], weld=job.weld, weld_tolerance=job.weld_tolerance)
     b = load_spec(specs["b"], weld=job.weld, weld_tolerance=job.weld_tolerance)
-    general = None
     if "correspondence" in specs:
         a, b, general = pair_under(specs["correspondence"], a, b)
+    else:
+        # Different connectivity: the correspondence is made here (deterministic).
+        from .spherical import pair_for
+
+        a, b, general = pair_for(a, b)
     plan = plan_morph(
         a, b, job.method, correspondence=general, refine=job.refine,
         normals=job.normals,  # type: ignore[arg-type]

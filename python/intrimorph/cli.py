@@ -595,22 +595,10 @@ def _pair(args: argparse.Namespace) -> tuple[Mesh, Mesh, Correspondence | None]:
 
         return pair_under(args.correspondence, a, b)
     if not a.same_connectivity(b):
-        return _under(_build_correspondence(args, a, b), a, b)
+        from .spherical import under
+
+        return under(_build_correspondence(args, a, b), a, b)
     return a, b, None
-
-
-def _under(
-    correspondence: Correspondence, a: Mesh, b: Mesh
-) -> tuple[Mesh, Mesh, Correspondence | None]:
-    """M_A and M_B as a one-to-one pair when nothing collapses (every method applies),
-    otherwise A, B and the general correspondence."""
-    from .errors import CorrespondenceError
-
-    try:
-        one, other = correspondence.one_to_one_pair()
-    except CorrespondenceError:
-        return a, b, correspondence
-    return one, other, None
 
 
 def _correspond(args: argparse.Namespace) -> int:

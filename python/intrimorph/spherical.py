@@ -163,11 +163,37 @@ def correspond(
     return CommonMesh(correspondence, dict(report))
 
 
+def pair_for(
+    a: Mesh, b: Mesh, *, features: Sequence[tuple[int, int]] = (), improve: int = IMPROVE_ITERATIONS
+) -> tuple[Mesh, Mesh, Correspondence | None]:
+    """What to morph from ``a`` to ``b``: the pair itself when they share connectivity;
+    otherwise their common mesh (:func:`correspond`) as the one-to-one pair (M_A, M_B)
+    when nothing collapses (every method applies), or ``a``, ``b`` and the
+    correspondence to morph under (:meth:`Morph.general`)."""
+    if a.same_connectivity(b):
+        return a, b, None
+    return under(correspond(a, b, features=features, improve=improve).correspondence, a, b)
+
+
+def under(
+    correspondence: Correspondence, a: Mesh, b: Mesh
+) -> tuple[Mesh, Mesh, Correspondence | None]:
+    """M_A and M_B as a one-to-one pair when nothing collapses, otherwise ``a``, ``b``
+    and the general correspondence."""
+    try:
+        one, other = correspondence.one_to_one_pair()
+    except CorrespondenceError:
+        return a, b, correspondence
+    return one, other, None
+
+
 __all__ = [
     "CommonMesh",
     "SphereEmbedding",
     "SphereValidity",
     "correspond",
     "embed_on_sphere",
+    "pair_for",
     "sphere_validity",
+    "under",
 ]
