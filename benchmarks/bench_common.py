@@ -2,7 +2,9 @@
 (DESIGN-different-connectivity.md §5): time of each step (both embeddings, run in
 parallel; alignment; exact overlay; M and its positions), M's size, the crossings
 against 6.6·√(V_A·V_B), and the peak memory of the whole plan, each pair in a fresh
-child process. Two engine threads (the targets are for 2 cores).
+child process; then what `intrimorph morph A B` does next, the default method's plan on
+M_A → M_B and one frame, with the peak memory after it. Two engine threads (the targets
+are for 2 cores).
 
 Pairs: an icosphere against a convex hull of random points, spot (subdivided once)
 against an icosphere, at 10 k + 10 k vertices, and two random hulls at 100 k + 100 k.
@@ -65,6 +67,13 @@ def child(a_name: str, b_name: str) -> dict[str, Any]:
     common = im.correspond(a, b)
     total = time.perf_counter() - start
     report = common.report
+    correspondence_peak = high_water_bytes()
+    # What `intrimorph morph A B` plans next: the default method on M_A → M_B.
+    start = time.perf_counter()
+    one, other = common.correspondence.one_to_one_pair()
+    plan = im.Morph(one, other)
+    plan.evaluate(0.5)
+    morph_plan = time.perf_counter() - start
     expected = 6.6 * (a.vertex_count * b.vertex_count) ** 0.5
     return {
         "a": a_name,
@@ -82,7 +91,9 @@ def child(a_name: str, b_name: str) -> dict[str, Any]:
         "crossings": report["crossings"],
         "crossings_over_buffon": report["crossings"] / expected,
         "min_area_ratio": report["min_area_ratio"],
-        "peak_bytes": high_water_bytes(),
+        "peak_bytes": correspondence_peak,
+        "morph_plan_s": morph_plan,
+        "morph_peak_bytes": high_water_bytes(),
     }
 
 
@@ -98,7 +109,8 @@ def main() -> int:
     rows = []
     print(
         f"{'A':>16} {'B':>12} {'V_A':>7} {'V_B':>7} {'emb A':>6} {'emb B':>6} {'align':>6} "
-        f"{'overlay':>7} {'M':>6} {'plan s':>7} {'MB':>6} {'V_M':>8} {'K/6.6√':>7}"
+        f"{'overlay':>7} {'M':>6} {'plan s':>7} {'MB':>6} {'V_M':>8} {'K/6.6√':>7} "
+        f"{'+morph s':>8} {'MB':>6}"
     )
     for a_name, b_name in PAIRS[:2] if args.quick else PAIRS:
         done = subprocess.run(
@@ -115,7 +127,8 @@ def main() -> int:
             f"{row['embedding_a_s']:>6.2f} {row['embedding_b_s']:>6.2f} "
             f"{row['alignment_s']:>6.3f} {row['overlay_s']:>7.3f} {row['common_mesh_s']:>6.3f} "
             f"{row['plan_s']:>7.2f} {row['peak_bytes'] / 2**20:>6.0f} {row['m_vertices']:>8} "
-            f"{row['crossings_over_buffon']:>7.3f}"
+            f"{row['crossings_over_buffon']:>7.3f} {row['morph_plan_s']:>8.2f} "
+            f"{row['morph_peak_bytes'] / 2**20:>6.0f}"
         )
     write_results(args.json, rows)
     return 0
