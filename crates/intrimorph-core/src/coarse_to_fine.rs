@@ -9,7 +9,7 @@
 //! vertex is moved towards the average of its neighbours as far as its
 //! triangles stay positive, so that each level starts spread out.
 
-use crate::embedding::{orientation, validity, SphereEmbedding};
+use crate::embedding::{orientation, SphereEmbedding};
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 use crate::mesh::{triangulate_faces, Connectivity, FaceId, MeshError};
 
@@ -139,9 +139,11 @@ pub fn coarse_to_fine_embedding(
     stellated(&t, &triangulation.source_face, points)
 }
 
+const METHOD: &str = "coarse-to-fine spherical embedding";
+
 fn fail(reason: String) -> MeshError {
     MeshError::MethodNotApplicable {
-        method: "coarse-to-fine spherical embedding",
+        method: METHOD,
         reason,
     }
 }
@@ -432,14 +434,9 @@ fn stellated(
             .fold([0.0; 3], |s, &v| add(s, points[v as usize])),
     );
     let embedding = crate::embedding::stellated(t, source, start as u32, points, centroid);
-    let verdict = validity(&embedding.points, &embedding.triangles);
-    if !verdict.is_bijective() {
-        return Err(fail(format!(
-            "the result is not bijective ({} inverted triangles, degree {:.6})",
-            verdict.inverted, verdict.degree
-        )));
-    }
-    Ok(embedding)
+    crate::embedding::bijective_or_refused(embedding, METHOD, |what| {
+        format!("the result is {what}")
+    })
 }
 
 /// Turns `embedding` so that its Steiner vertex is at the south pole, where

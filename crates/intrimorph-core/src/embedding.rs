@@ -189,14 +189,30 @@ pub fn tutte_embedding(c: &Connectivity, reference: &[Vec3]) -> Result<SphereEmb
         points,
         [0.0, 0.0, -1.0],
     );
+    bijective_or_refused(embedding, "spherical embedding", |what| {
+        format!("the Tutte start is {what}: the mesh is too crowded for it")
+    })
+}
+
+/// `embedding` if the validity predicate holds, otherwise the refusal of
+/// `method` whose reason `why` words (given "not bijective in floating point
+/// (… inverted triangles, degree …)").
+pub(crate) fn bijective_or_refused(
+    embedding: SphereEmbedding,
+    method: &'static str,
+    why: impl FnOnce(String) -> String,
+) -> Result<SphereEmbedding, MeshError> {
     let verdict = validity(&embedding.points, &embedding.triangles);
-    if !verdict.is_bijective() {
-        return Err(not_embeddable(format!(
-            "the Tutte start is not bijective in floating point ({} inverted triangles, degree {:.6}): the mesh is too crowded for it",
-            verdict.inverted, verdict.degree
-        )));
+    if verdict.is_bijective() {
+        return Ok(embedding);
     }
-    Ok(embedding)
+    Err(MeshError::MethodNotApplicable {
+        method,
+        reason: why(format!(
+            "not bijective in floating point ({} inverted triangles, degree {:.6})",
+            verdict.inverted, verdict.degree
+        )),
+    })
 }
 
 /// The embedding of the triangulation `t` (each triangle in mesh face
