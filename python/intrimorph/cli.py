@@ -19,7 +19,12 @@ from typing import TYPE_CHECKING, Any, TextIO
 import numpy as np
 
 from . import __version__
-from .errors import IntrimorphError, MeshFormatError, MethodNotApplicableError
+from .errors import (
+    IntrimorphError,
+    IntrimorphWarning,
+    MeshFormatError,
+    MethodNotApplicableError,
+)
 from .examples import AUTOMATIC_EXAMPLES, EXAMPLES, GENERAL_EXAMPLES, load_example
 from .export import Progress, write_morph
 from .io import load_spec
@@ -555,6 +560,10 @@ def _features(args: argparse.Namespace) -> list[tuple[int, int]]:
     return pairs
 
 
+#: Common meshes with more vertices than this are reported as large.
+LARGE_COMMON_MESH = 500_000
+
+
 def _build_correspondence(args: argparse.Namespace, a: Mesh, b: Mesh) -> Correspondence:
     from .spherical import correspond
 
@@ -567,7 +576,14 @@ def _build_correspondence(args: argparse.Namespace, a: Mesh, b: Mesh) -> Corresp
             "correspondence (spherical embeddings, alignment, exact overlay)",
             file=sys.stderr,
         )
-    common = correspond(a, b, improve=args.improve, features=_features(args))
+    features = _features(args)
+    if not args.quiet and sys.stderr.isatty():
+        from rich.console import Console
+
+        with Console(file=sys.stderr).status("spherical embeddings, alignment, overlay…"):
+            common = correspond(a, b, improve=args.improve, features=features)
+    else:
+        common = correspond(a, b, improve=args.improve, features=features)
     report = common.report
     if not args.quiet:
         seconds = sum(report["embedding_seconds"]) / 2 + sum(
@@ -577,6 +593,14 @@ def _build_correspondence(args: argparse.Namespace, a: Mesh, b: Mesh) -> Corresp
             f"common mesh: {report['vertices']} vertices, {report['faces']} faces, "
             f"{report['crossings']} edge crossings ({seconds:.2f} s)",
             file=sys.stderr,
+        )
+    if report["vertices"] > LARGE_COMMON_MESH:
+        warnings.warn(
+            f"the common mesh is large ({report['vertices']} vertices, {report['faces']} "
+            "triangles, about 9 times the inputs together): its morph needs about "
+            f"{2 * report['faces'] // 1000} MB and planning it takes a while",
+            IntrimorphWarning,
+            stacklevel=2,
         )
     return common.correspondence
 
