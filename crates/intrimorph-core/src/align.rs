@@ -356,7 +356,45 @@ pub fn align(
     let mut warp_steps = 0;
     if !features.is_empty() {
         check_mirrored(features, &ua, &b_embedding.points)?;
-        warp_steps = warp(b_embedding, features, &ua, &a_embedding.points)?;
+        // Three features: the Möbius map taking them onto A's exactly, where it
+        // keeps every triangle positive (it keeps circles, not great arcs),
+        // else the warp. More: the warp, and where it folds, the Möbius map
+        // of the most open triple first, then the warp.
+        let triple = (features.len() >= 3).then(|| most_open_triple(features, &ua));
+        let mobius = |points: &[Vec3]| {
+            triple
+                .as_ref()
+                .map(|t| mobius_onto(points, t, &ua))
+                .filter(|moved| validity(moved, &b_embedding.triangles).is_bijective())
+        };
+        if features.len() == 3 {
+            if let Some(points) = mobius(&b_embedding.points) {
+                b_embedding.points = points;
+                for &(i, j) in features {
+                    b_embedding.points[j as usize] = a_embedding.points[i as usize];
+                }
+                if !validity(&b_embedding.points, &b_embedding.triangles).is_bijective() {
+                    return Err(FeatureError::Folded);
+                }
+                chosen = "features (Möbius)";
+            } else {
+                warp_steps = warp(b_embedding, features, &ua, &a_embedding.points)?;
+            }
+        } else {
+            let mut plain = b_embedding.clone();
+            match warp(&mut plain, features, &ua, &a_embedding.points) {
+                Ok(steps) => {
+                    *b_embedding = plain;
+                    warp_steps = steps;
+                }
+                Err(error) => {
+                    let points = mobius(&b_embedding.points).ok_or(error)?;
+                    b_embedding.points = points;
+                    warp_steps = warp(b_embedding, features, &ua, &a_embedding.points)?;
+                    chosen = "features (Möbius, then warp)";
+                }
+            }
+        }
     }
     Ok(Alignment {
         sphere_rotation: r,
@@ -366,35 +404,41 @@ pub fn align(
     })
 }
 
-/// Mirrored picks: the features' most open triple turns one way on A's
-/// sphere and the other on B's.
+/// Mirrored picks: most of the features' triples (weighted by how open they
+/// are on A's sphere) turn one way on A's sphere and the other on B's. One
+/// thin triple can turn either way under an honest map; a mirror turns them
+/// all.
 fn check_mirrored(features: &[(u32, u32)], ua: &[Vec3], ub: &[Vec3]) -> Result<(), FeatureError> {
     if features.len() < 3 {
         return Ok(());
     }
-    let mut best = (0.0, (0, 1, 2));
     let k = features.len();
+    let (mut agree, mut disagree) = (0.0, 0.0);
+    let mut worst = (0.0, (0, 1, 2));
     for x in 0..k {
         for y in x + 1..k {
             for z in y + 1..k {
-                let d = orientation(
-                    ua[features[x].0 as usize],
-                    ua[features[y].0 as usize],
-                    ua[features[z].0 as usize],
-                );
-                if d.abs() > f64::abs(best.0) {
-                    best = (d, (x, y, z));
+                let on = |u: &[Vec3], side: fn(&(u32, u32)) -> u32| {
+                    orientation(
+                        u[side(&features[x]) as usize],
+                        u[side(&features[y]) as usize],
+                        u[side(&features[z]) as usize],
+                    )
+                };
+                let (d, e) = (on(ua, |f| f.0), on(ub, |f| f.1));
+                if d * e > 0.0 {
+                    agree += d.abs();
+                } else {
+                    disagree += d.abs();
+                    if d.abs() > worst.0 {
+                        worst = (d.abs(), (x, y, z));
+                    }
                 }
             }
         }
     }
-    let (d, (x, y, z)) = best;
-    let e = orientation(
-        ub[features[x].1 as usize],
-        ub[features[y].1 as usize],
-        ub[features[z].1 as usize],
-    );
-    if d * e < 0.0 {
+    if disagree > agree {
+        let (_, (x, y, z)) = worst;
         return Err(FeatureError::Mirrored(x, y, z));
     }
     Ok(())
@@ -527,6 +571,134 @@ fn warp(
         return Err(FeatureError::Folded);
     }
     Ok(steps)
+}
+
+/// The three features spanning the largest triangle on A's sphere.
+fn most_open_triple(features: &[(u32, u32)], ua: &[Vec3]) -> Vec<(u32, u32)> {
+    let k = features.len();
+    let mut best = (f64::NEG_INFINITY, [0, 1, 2]);
+    for x in 0..k {
+        for y in x + 1..k {
+            for z in y + 1..k {
+                let d = orientation(
+                    ua[features[x].0 as usize],
+                    ua[features[y].0 as usize],
+                    ua[features[z].0 as usize],
+                )
+                .abs();
+                if d > best.0 {
+                    best = (d, [x, y, z]);
+                }
+            }
+        }
+    }
+    best.1.iter().map(|&i| features[i]).collect()
+}
+
+/// A complex number as (re, im).
+type Complex = (f64, f64);
+
+fn c_mul(a: Complex, b: Complex) -> Complex {
+    (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0)
+}
+
+fn c_div(a: Complex, b: Complex) -> Complex {
+    let d = b.0 * b.0 + b.1 * b.1;
+    ((a.0 * b.0 + a.1 * b.1) / d, (a.1 * b.0 - a.0 * b.1) / d)
+}
+
+fn c_sub(a: Complex, b: Complex) -> Complex {
+    (a.0 - b.0, a.1 - b.1)
+}
+
+/// The Möbius map of the plane taking z₁, z₂, z₃ to 0, 1, ∞, as the
+/// coefficients (a, b, c, d) of (a z + b) / (c z + d).
+fn to_standard(z: [Complex; 3]) -> [Complex; 4] {
+    let k = c_sub(z[1], z[2]);
+    let l = c_sub(z[1], z[0]);
+    // (z − z₁)(z₂ − z₃) / ((z − z₃)(z₂ − z₁))
+    [
+        k,
+        c_mul((-z[0].0, -z[0].1), k),
+        l,
+        c_mul((-z[2].0, -z[2].1), l),
+    ]
+}
+
+/// The unit points `points` moved by the Möbius map of the sphere taking B's
+/// feature points (`features[k].1`) onto A's (`ua[features[k].0]`): the
+/// stereographic projection (from a pole none of them is at), the map of
+/// the plane through the cross-ratio, and back.
+fn mobius_onto(points: &[Vec3], features: &[(u32, u32)], ua: &[Vec3]) -> Vec<Vec3> {
+    // Project from the pole farthest from every feature point.
+    let features_points: Vec<Vec3> = features
+        .iter()
+        .flat_map(|&(i, j)| [ua[i as usize], normalize(points[j as usize])])
+        .collect();
+    let pole = [
+        [0.0, 0.0, 1.0],
+        [0.0, 0.0, -1.0],
+        [1.0, 0.0, 0.0],
+        [-1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, -1.0, 0.0],
+    ]
+    .into_iter()
+    .max_by(|p, q| {
+        let nearest = |x: &Vec3| {
+            features_points
+                .iter()
+                .map(|f| dot(*f, *x))
+                .fold(-1.0, f64::max)
+        };
+        nearest(q).total_cmp(&nearest(p))
+    })
+    .expect("six poles");
+    // A frame with the pole as its third axis.
+    let helper = if pole[0].abs() < 0.5 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let e1 = normalize(cross(helper, pole));
+    let e2 = cross(pole, e1);
+    let project = |p: Vec3| -> Complex {
+        let p = normalize(p);
+        let h = 1.0 - dot(p, pole);
+        (dot(p, e1) / h, dot(p, e2) / h)
+    };
+    let lift = |w: Complex| -> Vec3 {
+        let r2 = w.0 * w.0 + w.1 * w.1;
+        let s = 1.0 / (1.0 + r2);
+        add(
+            add(scale(e1, 2.0 * w.0 * s), scale(e2, 2.0 * w.1 * s)),
+            scale(pole, (r2 - 1.0) * s),
+        )
+    };
+    let from = [0, 1, 2].map(|k| project(points[features[k].1 as usize]));
+    let to = [0, 1, 2].map(|k| project(ua[features[k].0 as usize]));
+    // T_to⁻¹ ∘ T_from as one matrix: [[s, −q], [−r, p]] · [[a, b], [c, d]], so
+    // that no feature passes through ∞.
+    let [a, b, c, d] = to_standard(from);
+    let [p, q, r, s] = to_standard(to);
+    let add_c = |x: Complex, y: Complex| (x.0 + y.0, x.1 + y.1);
+    let m = [
+        c_sub(c_mul(s, a), c_mul(q, c)),
+        c_sub(c_mul(s, b), c_mul(q, d)),
+        c_sub(c_mul(p, c), c_mul(r, a)),
+        c_sub(c_mul(p, d), c_mul(r, b)),
+    ];
+    points
+        .iter()
+        .map(|&x| {
+            let z = project(x);
+            let denominator = add_c(c_mul(m[2], z), m[3]);
+            if denominator.0 == 0.0 && denominator.1 == 0.0 {
+                return pole;
+            }
+            lift(c_div(add_c(c_mul(m[0], z), m[1]), denominator))
+        })
+        .collect()
 }
 
 fn slerp(a: Vec3, b: Vec3, t: f64) -> Vec3 {
