@@ -254,6 +254,17 @@ fn insert(points: &mut [Vec3], rings: &mut [Vec<u32>], step: &Collapse) -> Resul
         .iter()
         .map(|&w| norm(sub(points[w as usize], pu)))
         .fold(f64::INFINITY, f64::min);
+    // The ring's average first (inside the kernel of most rings, and far from
+    // making needles); else next to u, nearer and nearer.
+    let average = normalize(
+        ring.iter()
+            .fold([0.0; 3], |s, &w| add(s, points[w as usize])),
+    );
+    if positive_star(points, ring, average) {
+        points[step.v as usize] = average;
+        restore(rings, step);
+        return Ok(());
+    }
     let mut offset = 0.25 * reach;
     for _ in 0..200 {
         let candidate = normalize(add(pu, scale(direction, offset)));
