@@ -712,3 +712,67 @@ fn slerp(a: Vec3, b: Vec3, t: f64) -> Vec3 {
         scale(b, (t * angle).sin() / s),
     ))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit(p: Vec3) -> Vec3 {
+        normalize(p)
+    }
+
+    #[test]
+    fn the_mobius_map_takes_three_points_onto_three_and_keeps_orientation() {
+        let from = [
+            unit([1.0, 0.2, 0.1]),
+            unit([-0.3, 1.0, 0.4]),
+            unit([0.1, -0.5, 1.0]),
+        ];
+        let to = [
+            unit([0.2, 1.0, -0.3]),
+            unit([-0.7, 0.3, 0.9]),
+            unit([1.0, -0.1, 0.6]),
+        ];
+        // Same turning on both sides, as a map that is not mirrored needs.
+        assert_eq!(
+            orientation(from[0], from[1], from[2]) > 0.0,
+            orientation(to[0], to[1], to[2]) > 0.0
+        );
+        // Small triangles around other points: a Möbius map (unlike its mirror)
+        // keeps their orientation.
+        let mut points: Vec<Vec3> = from.to_vec();
+        for centre in [[0.3, 0.3, 0.3], [-1.0, -0.2, -0.1], [0.0, 0.1, -1.0]] {
+            let c = unit(centre);
+            let (e1, e2) = (
+                unit(cross(c, [0.0, 0.0, 1.0])),
+                unit(cross(c, unit(cross(c, [0.0, 0.0, 1.0])))),
+            );
+            for k in 0..3 {
+                let angle = k as f64 * 2.0 * std::f64::consts::PI / 3.0;
+                points.push(unit(add(
+                    c,
+                    scale(add(scale(e1, angle.cos()), scale(e2, angle.sin())), 1e-3),
+                )));
+            }
+        }
+        let features: Vec<(u32, u32)> = (0..3).map(|k| (k as u32, k as u32)).collect();
+        let moved = mobius_onto(&points, &features, &to);
+        for k in 0..3 {
+            assert!(norm(sub(moved[k], to[k])) < 1e-12, "{k}: {:?}", moved[k]);
+        }
+        for p in &moved {
+            assert!((norm(*p) - 1.0).abs() < 1e-12);
+        }
+        for t in 0..3 {
+            let i = 3 + 3 * t;
+            let before = orientation(points[i], points[i + 1], points[i + 2]);
+            let after = orientation(moved[i], moved[i + 1], moved[i + 2]);
+            assert!(before * after > 0.0, "triangle {t} turned over");
+        }
+        // The identity when the points are already there.
+        let same = mobius_onto(&points, &features, &from);
+        for (p, q) in same.iter().zip(&points) {
+            assert!(norm(sub(*p, *q)) < 1e-12);
+        }
+    }
+}
