@@ -11,7 +11,7 @@
 
 use crate::embedding::{orientation, SphereEmbedding};
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
-use crate::mesh::{triangulate_faces, Connectivity, FaceId, MeshError};
+use crate::mesh::{Connectivity, FaceId, MeshError};
 
 /// One half-edge collapse: `v` went into `u`; `ring` is v's ring then,
 /// counter-clockwise, starting with u.
@@ -43,16 +43,22 @@ pub fn coarse_to_fine_embedding(
     reference: &[Vec3],
     relaxation: Relaxation,
 ) -> Result<SphereEmbedding, MeshError> {
-    let split = vec![true; c.face_count()];
-    let triangulation = triangulate_faces(c, reference, &split);
-    let t = Connectivity::from_csr(
-        c.vertex_count(),
-        &triangulation.face_offsets,
-        &triangulation.face_vertices,
+    coarse_to_fine_on(
+        &crate::embedding::split_into_triangles(c, reference)?,
+        reference,
+        relaxation,
     )
-    .map_err(|error| fail(format!("splitting the polygons failed ({error})")))?;
+}
+
+/// [`coarse_to_fine_embedding`] of a mesh already split into triangles.
+pub(crate) fn coarse_to_fine_on(
+    triangles: &crate::embedding::Triangles,
+    reference: &[Vec3],
+    relaxation: Relaxation,
+) -> Result<SphereEmbedding, MeshError> {
+    let t = &triangles.connectivity;
     let n = t.vertex_count();
-    let mut rings = counter_clockwise_rings(&t);
+    let mut rings = counter_clockwise_rings(t);
     let mut alive = vec![true; n];
     let mut remaining = n;
     let mut rounds: Vec<Vec<Collapse>> = Vec::new();
@@ -136,7 +142,7 @@ pub fn coarse_to_fine_embedding(
             centre(&mut points, &rings, &present);
         }
     }
-    stellated(&t, &triangulation.source_face, points)
+    stellated(t, &triangles.source_face, points)
 }
 
 const METHOD: &str = "coarse-to-fine spherical embedding";

@@ -166,9 +166,24 @@ pub fn validity(points: &[Vec3], triangles: &[[u32; 3]]) -> Validity {
 /// the check fails (which Tutte's theorem rules out in exact arithmetic, and
 /// floating point can break on extremely crowded meshes).
 pub fn tutte_embedding(c: &Connectivity, reference: &[Vec3]) -> Result<SphereEmbedding, MeshError> {
+    tutte_on(&split_into_triangles(c, reference)?)
+}
+
+/// A mesh with its polygons split into triangles in their plane, and the
+/// mesh face of each triangle: what every start embeds.
+pub(crate) struct Triangles {
+    pub(crate) connectivity: Connectivity,
+    pub(crate) source_face: Vec<u32>,
+}
+
+/// `c`'s faces split into triangles in their plane (positions `reference`).
+pub(crate) fn split_into_triangles(
+    c: &Connectivity,
+    reference: &[Vec3],
+) -> Result<Triangles, MeshError> {
     let split = vec![true; c.face_count()];
     let triangulation = triangulate_faces(c, reference, &split);
-    let t = Connectivity::from_csr(
+    let connectivity = Connectivity::from_csr(
         c.vertex_count(),
         &triangulation.face_offsets,
         &triangulation.face_vertices,
@@ -178,17 +193,19 @@ pub fn tutte_embedding(c: &Connectivity, reference: &[Vec3]) -> Result<SphereEmb
             "splitting the polygons into triangles failed ({error}): a diagonal duplicates an edge"
         ))
     })?;
-    let start = central_face(&t);
+    Ok(Triangles {
+        connectivity,
+        source_face: triangulation.source_face,
+    })
+}
+
+fn tutte_on(triangles: &Triangles) -> Result<SphereEmbedding, MeshError> {
+    let t = &triangles.connectivity;
+    let start = central_face(t);
     let corners: Vec<u32> = t.face_vertices(FaceId::new(start as usize)).to_vec();
-    let planar = tutte_positions(&t, &corners)?;
+    let planar = tutte_positions(t, &corners)?;
     let points: Vec<Vec3> = planar.iter().map(|p| [p[0], p[1], 1.0]).collect();
-    let embedding = stellated(
-        &t,
-        &triangulation.source_face,
-        start,
-        points,
-        [0.0, 0.0, -1.0],
-    );
+    let embedding = stellated(t, &triangles.source_face, start, points, [0.0, 0.0, -1.0]);
     bijective_or_refused(embedding, "spherical embedding", |what| {
         format!("the Tutte start is {what}: the mesh is too crowded for it")
     })
@@ -894,7 +911,9 @@ pub fn embed(
     start: Start,
     iterations: usize,
 ) -> Result<(SphereEmbedding, Improvement), MeshError> {
-    use crate::coarse_to_fine::{coarse_to_fine_embedding, steiner_to_south_pole, Relaxation};
+    use crate::coarse_to_fine::{coarse_to_fine_on, steiner_to_south_pole, Relaxation};
+    // Split once: every start embeds the same triangles.
+    let triangles = split_into_triangles(c, reference)?;
     let improved = |mut e: SphereEmbedding, steps: usize| {
         let report = if steps > 0 {
             improve(&mut e, reference, steps)
@@ -908,19 +927,19 @@ pub fn embed(
         (e, report)
     };
     let coarse = |relaxation| {
-        coarse_to_fine_embedding(c, reference, relaxation).map(|mut e| {
+        coarse_to_fine_on(&triangles, reference, relaxation).map(|mut e| {
             steiner_to_south_pole(&mut e);
             e
         })
     };
     match start {
-        Start::Tutte => tutte_embedding(c, reference).map(|e| improved(e, iterations)),
+        Start::Tutte => tutte_on(&triangles).map(|e| improved(e, iterations)),
         Start::CoarseToFine => coarse(Relaxation::AreaWeighted).map(|e| improved(e, iterations)),
         Start::Best => {
             // Every start gets the first steps; the lowest energy then gets
             // the rest. Tutte's comes first: among equals it is kept.
             let trial = iterations.min(TRIAL_STEPS);
-            let mut best = tutte_embedding(c, reference).map(|e| improved(e, trial));
+            let mut best = tutte_on(&triangles).map(|e| improved(e, trial));
             for relaxation in [Relaxation::Uniform, Relaxation::AreaWeighted] {
                 if let Ok(other) = coarse(relaxation).map(|e| improved(e, trial)) {
                     let better = match &best {
