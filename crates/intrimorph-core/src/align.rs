@@ -200,32 +200,12 @@ fn shape_rotation(xa: &[Vec3], xb: &[Vec3]) -> Rows {
 /// Σ spherical area × x sᵀ over the embedding's triangles (x centred mesh
 /// points, the Steiner vertex at its start triangle's centroid), as rows.
 fn moments(x: &[Vec3], embedding: &SphereEmbedding) -> Rows {
-    let s = embedding.steiner;
-    let start: Vec<u32> = embedding
-        .triangles
-        .iter()
-        .filter(|t| t.contains(&s))
-        .flat_map(|t| t.iter().copied())
-        .filter(|&v| v != s)
-        .collect();
-    let steiner_position = scale(
-        start
-            .iter()
-            .fold([0.0; 3], |sum, &v| add(sum, x[v as usize])),
-        1.0 / start.len() as f64,
-    );
-    let position = |v: u32| {
-        if v == s {
-            steiner_position
-        } else {
-            x[v as usize]
-        }
-    };
+    let position = embedding.placement(x);
     let mut rows = [[0.0; 3]; 3];
     for t in &embedding.triangles {
         let unit = t.map(|v| normalize(embedding.points[v as usize]));
         let area = crate::embedding::spherical_area(unit[0], unit[1], unit[2]);
-        let p = t.map(position);
+        let p = t.map(&position);
         let pc = [0, 1, 2].map(|i| (p[0][i] + p[1][i] + p[2][i]) / 3.0);
         let sc = normalize(add(add(unit[0], unit[1]), unit[2]));
         for i in 0..3 {

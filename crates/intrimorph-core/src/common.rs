@@ -31,20 +31,7 @@ struct Surface<'a> {
 
 impl<'a> Surface<'a> {
     fn new(mesh: &'a Mesh, embedding: &'a SphereEmbedding, points: &'a [Vec3]) -> Surface<'a> {
-        let s = embedding.steiner;
-        let mut corners = Vec::with_capacity(3);
-        let mut start_face = embedding.source_face[0];
-        for (t, tri) in embedding.triangles.iter().enumerate() {
-            if tri.contains(&s) {
-                start_face = embedding.source_face[t];
-                for &v in tri {
-                    if v != s && !corners.contains(&v) {
-                        corners.push(v);
-                    }
-                }
-            }
-        }
-        let start_corners = [corners[0], corners[1], corners[2]];
+        let (start_corners, start_face) = embedding.start_corners();
         Surface {
             mesh,
             embedding,

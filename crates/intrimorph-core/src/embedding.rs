@@ -75,6 +75,48 @@ pub struct SphereEmbedding {
     pub steiner: u32,
 }
 
+impl SphereEmbedding {
+    /// The start triangle's corners (the Steiner vertex's neighbours) and
+    /// the mesh face the start triangle lies in.
+    pub fn start_corners(&self) -> ([u32; 3], u32) {
+        let s = self.steiner;
+        let mut corners = Vec::with_capacity(3);
+        let mut face = self.source_face[0];
+        for (t, triangle) in self.triangles.iter().enumerate() {
+            if triangle.contains(&s) {
+                face = self.source_face[t];
+                for &v in triangle {
+                    if v != s && !corners.contains(&v) {
+                        corners.push(v);
+                    }
+                }
+            }
+        }
+        ([corners[0], corners[1], corners[2]], face)
+    }
+
+    /// Where each vertex of the embedding sits on the mesh at `positions`:
+    /// a mesh vertex at its position, the Steiner vertex at the centroid of
+    /// the start triangle.
+    pub fn placement<'a>(&self, positions: &'a [Vec3]) -> impl Fn(u32) -> Vec3 + 'a {
+        let (corners, _) = self.start_corners();
+        let centre = scale(
+            corners
+                .iter()
+                .fold([0.0; 3], |sum, &v| add(sum, positions[v as usize])),
+            1.0 / 3.0,
+        );
+        let steiner = self.steiner;
+        move |v| {
+            if v == steiner {
+                centre
+            } else {
+                positions[v as usize]
+            }
+        }
+    }
+}
+
 /// The validity predicate's verdict on an embedding, and how crowded it is.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Validity {
@@ -706,29 +748,7 @@ fn tangent_basis(p: Vec3) -> [Vec3; 2] {
 /// Each triangle's reference cotangents and area, the mesh scaled to area
 /// 4π; the Steiner vertex at the start face's centroid.
 fn references(embedding: &SphereEmbedding, reference: &[Vec3]) -> Vec<Reference> {
-    let steiner = embedding.steiner as usize;
-    let mut around = Vec::new();
-    for t in &embedding.triangles {
-        for &v in t {
-            if v as usize != steiner && t.contains(&embedding.steiner) && !around.contains(&v) {
-                around.push(v);
-            }
-        }
-    }
-    let centre = scale(
-        around
-            .iter()
-            .fold([0.0; 3], |s, &v| add(s, reference[v as usize])),
-        1.0 / around.len().max(1) as f64,
-    );
-    let at = |v: u32| {
-        if v as usize == steiner {
-            centre
-        } else {
-            reference[v as usize]
-        }
-    };
-    reference_triangles(&embedding.triangles, at)
+    reference_triangles(&embedding.triangles, embedding.placement(reference))
 }
 
 /// Each triangle's reference (cotangents and area) at the positions `at`,
