@@ -246,7 +246,15 @@ def pair_under(
     """What to morph with the correspondence file ``path`` between ``a`` and ``b``: a
     one-to-one pair on one connectivity (and None), or ``a``, ``b`` and the general
     correspondence (collapses, surface points) to morph under."""
-    correspondence = Correspondence.load(path, a, b)
+    return under(Correspondence.load(path, a, b), a, b)
+
+
+def under(
+    correspondence: Correspondence, a: Mesh, b: Mesh
+) -> tuple[Mesh, Mesh, Correspondence | None]:
+    """What to morph under ``correspondence`` between ``a`` and ``b``: M_A and M_B as a
+    one-to-one pair when nothing collapses (every method applies), otherwise ``a``, ``b``
+    and the general correspondence (:meth:`Morph.general`)."""
     try:
         one, other = correspondence.one_to_one_pair()
     except CorrespondenceError:

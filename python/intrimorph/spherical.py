@@ -25,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
-from .correspondence import Correspondence
+from .correspondence import Correspondence, under
 from .errors import CorrespondenceError
 from .mesh import Mesh
 
@@ -173,18 +173,6 @@ def pair_for(
     if a.same_connectivity(b):
         return a, b, None
     return under(correspond(a, b, features=features, improve=improve).correspondence, a, b)
-
-
-def under(
-    correspondence: Correspondence, a: Mesh, b: Mesh
-) -> tuple[Mesh, Mesh, Correspondence | None]:
-    """M_A and M_B as a one-to-one pair when nothing collapses, otherwise ``a``, ``b``
-    and the general correspondence."""
-    try:
-        one, other = correspondence.one_to_one_pair()
-    except CorrespondenceError:
-        return a, b, correspondence
-    return one, other, None
 
 
 __all__ = [
