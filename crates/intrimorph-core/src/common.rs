@@ -113,18 +113,11 @@ impl<'a> Surface<'a> {
     }
 }
 
-/// The triangles on both sides of each edge of a triangulation, by the
-/// edges' ends (as [`Overlay::a_edges`] lists them).
-fn edge_faces(embedding: &SphereEmbedding, edges: &[[u32; 2]]) -> Vec<[u32; 2]> {
-    let mut by_ends = std::collections::HashMap::with_capacity(embedding.triangles.len() * 3);
-    for (t, tri) in embedding.triangles.iter().enumerate() {
-        for k in 0..3 {
-            by_ends.insert((tri[k], tri[(k + 1) % 3]), embedding.source_face[t]);
-        }
-    }
-    edges
+/// The mesh faces left and right of each edge of a triangulation.
+fn edge_faces(embedding: &SphereEmbedding, edge_triangles: &[[u32; 2]]) -> Vec<[u32; 2]> {
+    edge_triangles
         .iter()
-        .map(|&[u, v]| [by_ends[&(u, v)], by_ends[&(v, u)]])
+        .map(|sides| sides.map(|t| embedding.source_face[t as usize]))
         .collect()
 }
 
@@ -174,8 +167,8 @@ pub fn surface_points(
 ) -> (Vec<SurfacePoint>, Vec<SurfacePoint>) {
     let sa = Surface::new(a, a_embedding, &overlay.a_points);
     let sb = Surface::new(b, b_embedding, &overlay.b_points);
-    let a_faces = edge_faces(a_embedding, &overlay.a_edges);
-    let b_faces = edge_faces(b_embedding, &overlay.b_edges);
+    let a_faces = edge_faces(a_embedding, &overlay.a_edge_triangles);
+    let b_faces = edge_faces(b_embedding, &overlay.b_edge_triangles);
     // The adaptive determinants: their signs are exact, so μ lies in [0, 1].
     let det = orientation;
     let mut to_a = Vec::with_capacity(overlay.vertices.len());

@@ -59,9 +59,12 @@ pub struct Overlay {
     pub face_vertices: Vec<u32>,
     /// For each M face, the A triangle and the B triangle it lies in.
     pub face_triangles: Vec<[u32; 2]>,
-    /// The edges of A's and B's triangulations, each as its two ends.
+    /// The edges of A's and B's triangulations, each as its two ends, and
+    /// the triangles left and right of it (from its first end).
     pub a_edges: Vec<[u32; 2]>,
     pub b_edges: Vec<[u32; 2]>,
+    pub a_edge_triangles: Vec<[u32; 2]>,
+    pub b_edge_triangles: Vec<[u32; 2]>,
     /// The number of crossings (edge pairs meeting at an interior point).
     pub crossings: usize,
     /// The number of B vertices merged with A vertices, and of shared edges.
@@ -161,6 +164,8 @@ struct Side {
     /// The undirected edge id of local edge k.
     edge_of: Vec<[u32; 3]>,
     edges: Vec<[u32; 2]>,
+    /// The triangles left and right of each edge (from its first end).
+    edge_triangles: Vec<[u32; 2]>,
     /// One (triangle, corner) at each vertex.
     corner: Vec<(u32, u8)>,
 }
@@ -198,6 +203,7 @@ impl Side {
         let mut across = vec![[u32::MAX; 3]; triangles.len()];
         let mut edge_of = vec![[u32::MAX; 3]; triangles.len()];
         let mut edges = Vec::with_capacity(triangles.len() * 3 / 2);
+        let mut edge_triangles = Vec::with_capacity(triangles.len() * 3 / 2);
         for (t, tri) in triangles.iter().enumerate() {
             for k in 0..3 {
                 let (u, v) = (tri[k], tri[(k + 1) % 3]);
@@ -208,6 +214,7 @@ impl Side {
                 if edge_of[t][k] == u32::MAX {
                     let id = edges.len() as u32;
                     edges.push([u, v]);
+                    edge_triangles.push([t as u32, s]);
                     edge_of[t][k] = id;
                     edge_of[s as usize][j as usize] = id;
                 }
@@ -219,6 +226,7 @@ impl Side {
             across,
             edge_of,
             edges,
+            edge_triangles,
             corner,
         })
     }
@@ -747,6 +755,8 @@ fn build(
         face_triangles,
         a_edges: a.edges.clone(),
         b_edges: b.edges.clone(),
+        a_edge_triangles: a.edge_triangles.clone(),
+        b_edge_triangles: b.edge_triangles.clone(),
         crossings: from_b,
         merged_vertices: b_to_a.iter().filter(|m| m.is_some()).count(),
         shared_edges,
@@ -758,12 +768,8 @@ fn build(
 /// The triangles left and right of `side`'s edge `e` (from its first end
 /// to its second).
 fn left_right(side: &Side, e: u32) -> (u32, u32) {
-    let [u, _] = side.edges[e as usize];
-    let (t, k) = side
-        .star(u)
-        .find(|&(t, k)| side.edge_of[t as usize][k] == e)
-        .expect("an edge is in its end's star");
-    (t, side.across[t as usize][k])
+    let [left, right] = side.edge_triangles[e as usize];
+    (left, right)
 }
 
 /// The B triangle that the first piece of A's edge (leaving `v`, forward or
