@@ -267,16 +267,14 @@ enum Place {
 
 /// One traced edge: the other side's edges it crosses in order, the
 /// triangles its pieces lie in (one more than the crossings), and where it
-/// ends. `shared` is the other side's edge when the two coincide. At a
-/// merged end, the first (last) piece is the wedge the edge leaves (arrives)
-/// through.
+/// ends. `shared` is the other side's edge when the two coincide. The last
+/// piece holds the end: at a merged end, the first (last) piece is the wedge
+/// the edge leaves (arrives) through.
 #[derive(Debug, Clone, Default)]
 struct Trace {
     crossed: Vec<u32>,
     pieces: Vec<u32>,
     shared: Option<u32>,
-    /// The triangle holding the end, for an end not merged.
-    end: Option<Place>,
 }
 
 /// Traces the arc from `u` to `v` (points not on `side` unless merged with
@@ -308,14 +306,12 @@ fn trace(side: &Side, from: Place, u: Vec3, v: Vec3, v_at: Option<u32>) -> Trace
                 .expect("a direction at a vertex lies in one wedge of its star");
             let tri = side.triangles[t as usize];
             let opposite = (k + 1) % 3;
+            out.pieces.push(t);
             if v_at.is_none()
                 && perturbed_sign(side.point(tri[opposite]), side.point(tri[(k + 2) % 3]), v) > 0
             {
-                out.pieces.push(t);
-                out.end = Some(Place::Inside(t));
                 return out;
             }
-            out.pieces.push(t);
             out.crossed.push(side.edge_of[t as usize][opposite]);
             let next = side.across[t as usize][opposite];
             (next, Some(entry_edge(side, next, t)))
@@ -325,7 +321,6 @@ fn trace(side: &Side, from: Place, u: Vec3, v: Vec3, v_at: Option<u32>) -> Trace
             out.pieces.push(t);
             if let Some(w) = v_at {
                 if tri.contains(&w) {
-                    out.end = Some(Place::Inside(t));
                     return out;
                 }
             }
@@ -334,7 +329,6 @@ fn trace(side: &Side, from: Place, u: Vec3, v: Vec3, v_at: Option<u32>) -> Trace
                     perturbed_sign(side.point(tri[k]), side.point(tri[(k + 1) % 3]), v) > 0
                 })
             {
-                out.end = Some(Place::Inside(t));
                 return out;
             }
             let k = (0..3)
@@ -354,7 +348,6 @@ fn trace(side: &Side, from: Place, u: Vec3, v: Vec3, v_at: Option<u32>) -> Trace
         out.pieces.push(t);
         let w = tri[(kk + 2) % 3];
         if v_at == Some(w) {
-            out.end = Some(Place::Inside(t));
             return out;
         }
         let (p, q, x) = (
@@ -363,7 +356,6 @@ fn trace(side: &Side, from: Place, u: Vec3, v: Vec3, v_at: Option<u32>) -> Trace
             side.point(w),
         );
         if v_at.is_none() && perturbed_sign(q, x, v) > 0 && perturbed_sign(x, p, v) > 0 {
-            out.end = Some(Place::Inside(t));
             return out;
         }
         let exit = if perturbed_sign(u, v, x) > 0 {
@@ -392,10 +384,10 @@ fn locate(side: &Side, x: Vec3) -> u32 {
         .max_by(|&i, &j| dot(side.point(i), x).total_cmp(&dot(side.point(j), x)))
         .expect("a triangulation has points");
     let traced = trace(side, Place::AtVertex(nearest), side.point(nearest), x, None);
-    match traced.end {
-        Some(Place::Inside(t)) => t,
-        _ => unreachable!("a walk to an unmerged point ends inside a triangle"),
-    }
+    *traced
+        .pieces
+        .last()
+        .expect("a walk to an unmerged point ends inside a triangle")
 }
 
 /// Traces every edge of `from` through `onto`, in breadth-first order from
@@ -437,10 +429,10 @@ fn trace_all(from: &Side, onto: &Side, merged: &[Option<u32>]) -> (Vec<Trace>, V
                 );
                 if !seen[v as usize] {
                     if merged[v as usize].is_none() {
-                        match traced.end {
-                            Some(Place::Inside(t)) => location[v as usize] = t,
-                            _ => unreachable!("a trace to an unmerged vertex ends inside"),
-                        }
+                        location[v as usize] = *traced
+                            .pieces
+                            .last()
+                            .expect("a trace to an unmerged vertex ends inside a triangle");
                     }
                     seen[v as usize] = true;
                     queue.push_back(v);
