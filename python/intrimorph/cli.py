@@ -9,9 +9,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
@@ -577,18 +578,17 @@ def _build_correspondence(args: argparse.Namespace, a: Mesh, b: Mesh) -> Corresp
             file=sys.stderr,
         )
     features = _features(args)
+    status: AbstractContextManager[Any] = nullcontext()
     if not args.quiet and sys.stderr.isatty():
         from rich.console import Console
 
-        with Console(file=sys.stderr).status("spherical embeddings, alignment, overlay…"):
-            common = correspond(a, b, improve=args.improve, features=features)
-    else:
+        status = Console(file=sys.stderr).status("spherical embeddings, alignment, overlay…")
+    start = time.perf_counter()
+    with status:
         common = correspond(a, b, improve=args.improve, features=features)
+    seconds = time.perf_counter() - start
     report = common.report
     if not args.quiet:
-        seconds = sum(report["embedding_seconds"]) / 2 + sum(
-            report[k] for k in ("alignment_seconds", "overlay_seconds", "common_mesh_seconds")
-        )
         print(
             f"common mesh: {report['vertices']} vertices, {report['faces']} faces, "
             f"{report['crossings']} edge crossings ({seconds:.2f} s)",
