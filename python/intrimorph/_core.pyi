@@ -108,7 +108,11 @@ def sphere_validity(
     points: npt.NDArray[np.float64], triangles: npt.NDArray[np.int64]
 ) -> tuple[int, int, float, float, float]: ...
 def correspond(
-    a: CoreMesh, b: CoreMesh, iterations: int, features: list[tuple[int, int]] = ...
+    a: CoreMesh,
+    b: CoreMesh,
+    iterations: int,
+    features: list[tuple[int, int]] = ...,
+    snap: float | None = None,
 ) -> tuple[
     CoreCorrespondence,
     npt.NDArray[np.int64],

@@ -114,7 +114,8 @@ class CommonMesh:
     ``alignment_seconds``, ``overlay_seconds``, ``common_mesh_seconds``), the sphere
     ``rotation`` applied to B's embedding (3 × 3 rows) and its ``rotation_degrees``, each
     embedding's ``min_area_ratio``, the number of ``crossings``, ``merged_vertices``,
-    and M's ``vertices`` and ``faces``."""
+    and M's ``vertices`` and ``faces``; with snapping, ``snapped_vertices`` and
+    ``repaired_vertices`` (on A and on B) and ``contracted_vertices``."""
 
     correspondence: Correspondence
     report: dict[str, Any]
@@ -135,6 +136,8 @@ def correspond(
     *,
     features: Sequence[tuple[int, int]] = (),
     improve: int = IMPROVE_ITERATIONS,
+    snap: float | None = None,
+    compact: bool = False,
 ) -> CommonMesh:
     """The common mesh of ``a`` and ``b``, closed genus-zero meshes of any connectivity
     (DESIGN-different-connectivity.md): both embedded on the sphere (:func:`embed_on_sphere`,
@@ -152,19 +155,45 @@ def correspond(
     :class:`CorrespondenceError` with rule ``feature`` for features out of range, on one
     vertex twice, mirrored (their triples turn opposite ways on A and B) or unreachable
     without folding, rule ``overlay`` for an inconsistent overlay. The M vertex of a
-    feature pair is A's vertex at t = 0 and B's at t = 1."""
+    feature pair is A's vertex at t = 0 and B's at t = 1.
+
+    M is exact by default: about nine times the vertices of A and B together, with
+    slivers where crossings fall near vertices. ``snap=ε`` (0 < ε ≤ 1) moves, on each
+    side separately, every point within ε of a corner of its edge (its parameter) or face
+    (1 − its largest barycentric weight) onto that corner, and contracts the M edges
+    collapsed on both sides: M_A still lies on A and M_B on B, some faces collapse (the
+    thesis's degenerate elements, approximated from the other side by
+    :meth:`Morph.general`), and a face whose snapped image would be flipped or too flat
+    keeps its exact points. ``compact=True`` snaps every point (ε = 1): the thesis's
+    super-graph of vertex-to-vertex maps, about the size of A and B together. Snapped
+    correspondences collapse elements, so they morph under :meth:`Morph.general`
+    (``linear``, ``two-phase``, ``two-phase-frames``, ``intrinsic``)."""
     if improve < 0:
         raise ValueError(f"improve must be 0 or more, got {improve}")
+    if compact and snap is not None:
+        raise ValueError("give snap or compact, not both (compact is snap=1)")
+    if compact:
+        snap = 1.0
+    if snap is not None and not 0.0 < snap <= 1.0:
+        raise ValueError(f"snap must lie in (0, 1] (1 snaps everything), got {snap}")
     pairs = [(int(i), int(j)) for i, j in features]
     if any(i < 0 or j < 0 for i, j in pairs):
         raise CorrespondenceError(f"feature vertices must be 0 or more: {pairs}", "feature")
-    core, offsets, corners, to_a, to_b, report = _core.correspond(a._core, b._core, improve, pairs)
+    core, offsets, corners, to_a, to_b, report = _core.correspond(
+        a._core, b._core, improve, pairs, snap
+    )
     correspondence = Correspondence._from_core(a, b, core, offsets, corners, to_a, to_b)
     return CommonMesh(correspondence, dict(report))
 
 
 def pair_for(
-    a: Mesh, b: Mesh, *, features: Sequence[tuple[int, int]] = (), improve: int = IMPROVE_ITERATIONS
+    a: Mesh,
+    b: Mesh,
+    *,
+    features: Sequence[tuple[int, int]] = (),
+    improve: int = IMPROVE_ITERATIONS,
+    snap: float | None = None,
+    compact: bool = False,
 ) -> tuple[Mesh, Mesh, Correspondence | None]:
     """What to morph from ``a`` to ``b``: the pair itself when they share connectivity;
     otherwise their common mesh (:func:`correspond`) as the one-to-one pair (M_A, M_B)
@@ -172,7 +201,8 @@ def pair_for(
     correspondence to morph under (:meth:`Morph.general`)."""
     if a.same_connectivity(b):
         return a, b, None
-    return under(correspond(a, b, features=features, improve=improve).correspondence, a, b)
+    common = correspond(a, b, features=features, improve=improve, snap=snap, compact=compact)
+    return under(common.correspondence, a, b)
 
 
 __all__ = [

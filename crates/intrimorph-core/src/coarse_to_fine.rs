@@ -157,9 +157,20 @@ fn fail(reason: String) -> MeshError {
 /// Every vertex's neighbours, counter-clockwise seen from outside: in a
 /// triangle (v, a, b), b follows a.
 fn counter_clockwise_rings(t: &Connectivity) -> Vec<Vec<u32>> {
-    let mut next: Vec<Vec<(u32, u32)>> = vec![Vec::new(); t.vertex_count()];
-    for f in 0..t.face_count() {
-        let ring = t.face_vertices(FaceId::new(f));
+    let triangles: Vec<[u32; 3]> = (0..t.face_count())
+        .map(|f| {
+            let ring = t.face_vertices(FaceId::new(f));
+            [ring[0], ring[1], ring[2]]
+        })
+        .collect();
+    rings_of_triangles(t.vertex_count(), &triangles)
+}
+
+/// Each vertex's neighbours, counter-clockwise, in a closed manifold
+/// triangle mesh.
+pub(crate) fn rings_of_triangles(vertex_count: usize, triangles: &[[u32; 3]]) -> Vec<Vec<u32>> {
+    let mut next: Vec<Vec<(u32, u32)>> = vec![Vec::new(); vertex_count];
+    for ring in triangles {
         for k in 0..3 {
             next[ring[k] as usize].push((ring[(k + 1) % 3], ring[(k + 2) % 3]));
         }
@@ -167,7 +178,9 @@ fn counter_clockwise_rings(t: &Connectivity) -> Vec<Vec<u32>> {
     next.iter()
         .map(|pairs| {
             let mut ring = Vec::with_capacity(pairs.len());
-            let mut current = pairs[0].0;
+            let Some(&(mut current, _)) = pairs.first() else {
+                return ring;
+            };
             for _ in 0..pairs.len() {
                 ring.push(current);
                 current = pairs
@@ -187,14 +200,14 @@ fn shortest(reference: &[Vec3], ring: &[u32], v: u32) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-fn rotated_to(ring: &[u32], u: u32) -> Vec<u32> {
+pub(crate) fn rotated_to(ring: &[u32], u: u32) -> Vec<u32> {
     let k = ring.iter().position(|&x| x == u).expect("u is in v's ring");
     ring[k..].iter().chain(&ring[..k]).copied().collect()
 }
 
 /// The link condition (u and v share exactly the two neighbours of their
 /// edge), and no vertex left with fewer than three neighbours.
-fn collapsible(rings: &[Vec<u32>], v: u32, u: u32) -> bool {
+pub(crate) fn collapsible(rings: &[Vec<u32>], v: u32, u: u32) -> bool {
     let (rv, ru) = (&rings[v as usize], &rings[u as usize]);
     let common = rv.iter().filter(|w| ru.contains(w)).count();
     if common != 2 {
@@ -206,7 +219,7 @@ fn collapsible(rings: &[Vec<u32>], v: u32, u: u32) -> bool {
 }
 
 /// Collapses v into u = ring[0] (ring: v's ring from u, counter-clockwise).
-fn collapse(rings: &mut [Vec<u32>], v: u32, ring: &[u32]) {
+pub(crate) fn collapse(rings: &mut [Vec<u32>], v: u32, ring: &[u32]) {
     let u = ring[0];
     let k = ring.len();
     let (first, last) = (ring[1], ring[k - 1]);

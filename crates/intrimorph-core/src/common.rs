@@ -18,6 +18,7 @@ use crate::embedding::{orientation, SphereEmbedding};
 use crate::geometry::vector::Vec3;
 use crate::mesh::{FaceId, Mesh, VertexId};
 use crate::overlay::{Origin, Overlay};
+use crate::snap::{SnapSide, Snapping};
 
 /// How points of one side's sphere triangulation become points of its mesh.
 struct Surface<'a> {
@@ -123,38 +124,54 @@ fn edge_faces(embedding: &SphereEmbedding, edge_triangles: &[[u32; 2]]) -> Vec<[
 
 /// The common mesh of `a` and `b` from the overlay of their embeddings, as a
 /// validated general correspondence (the super-graph is M, its faces split
-/// into triangles).
+/// into triangles); with `snap` = Some(ε), its points snapped within ε and
+/// edges collapsed on both sides contracted ([`crate::snap`]).
 pub fn common_mesh(
     overlay: &Overlay,
     a: &Mesh,
     a_embedding: &SphereEmbedding,
     b: &Mesh,
     b_embedding: &SphereEmbedding,
-) -> Result<Correspondence, CorrespondenceError> {
+    snap: Option<f64>,
+) -> Result<(Correspondence, Option<Snapping>), CorrespondenceError> {
     let (to_a, to_b) = surface_points(overlay, a, a_embedding, b, b_embedding);
     // M's faces are strictly convex in both images (the intersection of two
     // triangles, mapped by central projection), so a fan splits them into
     // triangles, which the intrinsic methods need.
-    let mut offsets = vec![0i64];
-    let mut corners = Vec::with_capacity(3 * overlay.face_vertices.len());
+    let mut triangles = Vec::with_capacity(overlay.face_vertices.len());
+    let mut containing = Vec::with_capacity(overlay.face_vertices.len());
     for f in 0..overlay.face_offsets.len() - 1 {
         let ring = &overlay.face_vertices
             [overlay.face_offsets[f] as usize..overlay.face_offsets[f + 1] as usize];
         for i in 1..ring.len() - 1 {
-            corners.extend([ring[0], ring[i], ring[i + 1]].map(|v| v as i64));
-            offsets.push(corners.len() as i64);
+            triangles.push([ring[0], ring[i], ring[i + 1]]);
+            containing.push(overlay.face_triangles[f]);
         }
     }
-    Correspondence::checked(
-        overlay.vertices.len(),
-        &offsets,
-        &corners,
-        to_a,
-        to_b,
-        a,
-        b,
-        true,
-    )
+    let (vertex_count, triangles, to_a, to_b, snapping) = match snap {
+        None => (overlay.vertices.len(), triangles, to_a, to_b, None),
+        Some(epsilon) => {
+            let side = |mesh, embedding, exact, k: usize| {
+                let (homes, reference_normals) =
+                    crate::snap::references(mesh, embedding, containing.iter().map(|t| t[k]));
+                SnapSide {
+                    mesh,
+                    homes,
+                    reference_normals,
+                    exact,
+                }
+            };
+            let sides = [side(a, a_embedding, to_a, 0), side(b, b_embedding, to_b, 1)];
+            let (faces, [to_a, to_b], snapping) =
+                crate::snap::snap(overlay.vertices.len(), triangles, sides, epsilon);
+            (to_a.len(), faces, to_a, to_b, Some(snapping))
+        }
+    };
+    let offsets: Vec<i64> = (0..=triangles.len() as i64).map(|k| 3 * k).collect();
+    let corners: Vec<i64> = triangles.iter().flatten().map(|&v| v as i64).collect();
+    let correspondence =
+        Correspondence::checked(vertex_count, &offsets, &corners, to_a, to_b, a, b, true)?;
+    Ok((correspondence, snapping))
 }
 
 /// Every M vertex's point on A and on B.
@@ -266,6 +283,8 @@ pub struct CommonReport {
     pub merged_vertices: usize,
     pub vertices: usize,
     pub faces: usize,
+    /// What snapping did, when asked for.
+    pub snapping: Option<Snapping>,
 }
 
 /// The spherical embedding of `mesh`: the better of the Tutte and the
@@ -315,12 +334,14 @@ fn check_bijective(
 /// on the sphere (with `iterations` improvement steps each, in parallel), B's
 /// embedding aligned to A's ([`crate::align`]: turned, and warped onto the
 /// feature pairs (vertex of A, vertex of B) if any), the exact overlay, and
-/// M with its positions on both.
+/// M with its positions on both; with `snap` = Some(ε), M snapped within ε
+/// (1: the compact super-graph).
 pub fn correspond(
     a: &Mesh,
     b: &Mesh,
     iterations: usize,
     features: &[(u32, u32)],
+    snap: Option<f64>,
 ) -> Result<(Correspondence, CommonReport), CommonError> {
     crate::align::check_features(features, a.vertex_count(), b.vertex_count())?;
     let mut report = CommonReport::default();
@@ -354,11 +375,12 @@ pub fn correspond(
     let m = crate::overlay::overlay(&ea.points, &ea.triangles, &eb.points, &eb.triangles)?;
     report.overlay_seconds = start.elapsed().as_secs_f64();
     let start = std::time::Instant::now();
-    let correspondence = common_mesh(&m, a, &ea, b, &eb)?;
+    let (correspondence, snapping) = common_mesh(&m, a, &ea, b, &eb, snap)?;
+    report.snapping = snapping;
     report.common_mesh_seconds = start.elapsed().as_secs_f64();
     report.crossings = m.crossings;
     report.merged_vertices = m.merged_vertices;
-    report.vertices = m.vertices.len();
+    report.vertices = correspondence.super_graph().vertex_count();
     report.faces = correspondence.super_graph().face_count();
     Ok((correspondence, report))
 }

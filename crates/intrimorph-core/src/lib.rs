@@ -16,6 +16,7 @@ pub mod metrics;
 pub mod overlay;
 pub mod search;
 pub mod simplify;
+pub mod snap;
 
 pub use geometry::vector::Vec3;
 pub use interpolate::{evaluate_frames, plan, Interpolator, Method, MorphPair};

@@ -634,17 +634,25 @@ type Corresponded<'py> = (
 /// exact overlay): the correspondence, its faces (CSR), both maps in their
 /// Python form, and a report of the steps.
 #[pyfunction]
-#[pyo3(signature = (a, b, iterations, features=Vec::new()))]
+#[pyo3(signature = (a, b, iterations, features=Vec::new(), snap=None))]
 fn correspond<'py>(
     py: Python<'py>,
     a: &CoreMesh,
     b: &CoreMesh,
     iterations: usize,
     features: Vec<(u32, u32)>,
+    snap: Option<f64>,
 ) -> PyResult<Corresponded<'py>> {
     use intrimorph_core::common::{self, CommonError};
+    if let Some(epsilon) = snap {
+        if !(epsilon > 0.0 && epsilon <= 1.0) {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "snap must lie in (0, 1] (a fraction of an edge; 1 snaps everything), got {epsilon}"
+            )));
+        }
+    }
     let (ma, mb) = (a.inner.clone(), b.inner.clone());
-    let built = py.detach(|| common::correspond(&ma, &mb, iterations, &features));
+    let built = py.detach(|| common::correspond(&ma, &mb, iterations, &features, snap));
     let (inner, report) = built.map_err(|e| match e {
         CommonError::Correspondence(c) => correspondence_error(py, c),
         CommonError::Overlay(o) => {
@@ -687,6 +695,13 @@ fn correspond<'py>(
     dict.set_item("merged_vertices", report.merged_vertices)?;
     dict.set_item("vertices", report.vertices)?;
     dict.set_item("faces", report.faces)?;
+    if let Some(snapping) = &report.snapping {
+        dict.set_item("snapped_vertices", snapping.snapped.to_vec())?;
+        dict.set_item("repaired_vertices", snapping.repaired.to_vec())?;
+        dict.set_item("contracted_vertices", snapping.contracted)?;
+        dict.set_item("snap_flips", snapping.flips)?;
+        dict.set_item("snap_rounds", snapping.rounds)?;
+    }
     Ok((
         CoreCorrespondence {
             inner,
