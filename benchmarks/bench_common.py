@@ -7,7 +7,9 @@ M_A → M_B and one frame, with the peak memory after it. Two engine threads (th
 are for 2 cores).
 
 Pairs: an icosphere against a convex hull of random points, spot (subdivided once)
-against an icosphere, at 10 k + 10 k vertices, and two random hulls at 100 k + 100 k.
+against an icosphere, at 10 k + 10 k vertices, and two random hulls at 100 k + 100 k; each
+with the exact overlay and with the compact super-graph (`--compact`), whose morph is the
+general plan (`Morph.general`).
 
 Usage: python benchmarks/bench_common.py [--json PATH] [--quick]
 """
@@ -59,25 +61,28 @@ def make(im: Any, name: str) -> Any:
     raise ValueError(name)
 
 
-def child(a_name: str, b_name: str) -> dict[str, Any]:
+def child(a_name: str, b_name: str, mode: str) -> dict[str, Any]:
     import intrimorph as im
 
     a, b = make(im, a_name), make(im, b_name)
     start = time.perf_counter()
-    common = im.correspond(a, b)
+    common = im.correspond(a, b, compact=mode == "compact")
     total = time.perf_counter() - start
     report = common.report
     correspondence_peak = high_water_bytes()
     # What `intrimorph morph A B` plans next: the default method on M_A → M_B.
     start = time.perf_counter()
-    one, other = common.correspondence.one_to_one_pair()
-    plan = im.Morph(one, other)
+    if mode == "compact":
+        plan = im.Morph.general(common.correspondence)
+    else:
+        plan = im.Morph(*common.correspondence.one_to_one_pair())
     plan.evaluate(0.5)
     morph_plan = time.perf_counter() - start
     expected = 6.6 * (a.vertex_count * b.vertex_count) ** 0.5
     return {
         "a": a_name,
         "b": b_name,
+        "mode": mode,
         "a_vertices": a.vertex_count,
         "b_vertices": b.vertex_count,
         "embedding_a_s": report["embedding_seconds"][0],
@@ -101,20 +106,22 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     json_option(parser, "common")
     parser.add_argument("--quick", action="store_true", help="only the 10 k pairs")
-    parser.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
+    parser.add_argument("--child", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
         print(json.dumps(child(*args.child)))
         return 0
     rows = []
     print(
-        f"{'A':>16} {'B':>12} {'V_A':>7} {'V_B':>7} {'emb A':>6} {'emb B':>6} {'align':>6} "
+        f"{'A':>16} {'B':>12} {'mode':>7} {'V_A':>7} {'V_B':>7} {'emb A':>6} {'emb B':>6} "
+        f"{'align':>6} "
         f"{'overlay':>7} {'M':>6} {'plan s':>7} {'MB':>6} {'V_M':>8} {'K/6.6√':>7} "
         f"{'+morph s':>8} {'MB':>6}"
     )
-    for a_name, b_name in PAIRS[:2] if args.quick else PAIRS:
+    runs = [(a, b, mode) for a, b in PAIRS for mode in ("exact", "compact")]
+    for a_name, b_name, mode in runs[:4] if args.quick else runs:
         done = subprocess.run(
-            [sys.executable, __file__, "--child", a_name, b_name],
+            [sys.executable, __file__, "--child", a_name, b_name, mode],
             capture_output=True,
             text=True,
             env=child_environment(threads=2),
@@ -123,7 +130,7 @@ def main() -> int:
         row = json.loads(done.stdout.strip().splitlines()[-1])
         rows.append(row)
         print(
-            f"{a_name:>16} {b_name:>12} {row['a_vertices']:>7} {row['b_vertices']:>7} "
+            f"{a_name:>16} {b_name:>12} {mode:>7} {row['a_vertices']:>7} {row['b_vertices']:>7} "
             f"{row['embedding_a_s']:>6.2f} {row['embedding_b_s']:>6.2f} "
             f"{row['alignment_s']:>6.3f} {row['overlay_s']:>7.3f} {row['common_mesh_s']:>6.3f} "
             f"{row['plan_s']:>7.2f} {row['peak_bytes'] / 2**20:>6.0f} {row['m_vertices']:>8} "

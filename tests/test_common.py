@@ -237,3 +237,121 @@ def test_a_turned_remeshing_is_found_turned(seed: int) -> None:
     pa, pb = common.positions("a"), common.positions("b")
     displacement = np.linalg.norm(pa[:n] - pb[:n] @ turn, axis=1) / mean_edge(triangles)
     assert np.median(displacement) < 2.0
+
+
+def triangle_volume_and_area(positions: np.ndarray, faces: list[list[int]]) -> tuple[float, float]:
+    """Signed volume and area of a closed triangle mesh, degenerate triangles allowed."""
+    t = np.asarray(faces)
+    p, q, r = positions[t[:, 0]], positions[t[:, 1]], positions[t[:, 2]]
+    volume = float(np.einsum("ij,ij->i", p, np.cross(q, r)).sum() / 6.0)
+    area = float(0.5 * np.linalg.norm(np.cross(q - p, r - p), axis=1).sum())
+    return volume, area
+
+
+def assert_on_both_surfaces(a: im.Mesh, b: im.Mesh, common: im.CommonMesh) -> None:
+    """A snapped M: A's vertices first, in A's order, bitwise; every A and B vertex the
+    image of an M vertex; M_A with A's volume and area, M_B with B's (degenerate faces
+    add nothing)."""
+    pa, pb = common.positions("a"), common.positions("b")
+    assert np.array_equal(pa[: a.vertex_count], a.positions)
+    for points, mesh, side in (
+        (pa, a, common.correspondence.to_a),
+        (pb, b, common.correspondence.to_b),
+    ):
+        rows = [k for k, p in enumerate(side) if p[0] == "vertex"]
+        targets = [p[1] for p in side if p[0] == "vertex"]
+        assert set(targets) == set(range(mesh.vertex_count))  # onto
+        assert np.array_equal(points[rows], mesh.positions[targets])  # bitwise
+        surface = mesh.triangulated()[0]
+        volume, area = triangle_volume_and_area(points, common.faces)
+        assert volume == pytest.approx(surface.volume, rel=1e-9)
+        assert area == pytest.approx(surface.surface_area, rel=1e-9)
+
+
+@pytest.mark.parametrize("snap", [0.05, 0.3, 1.0])
+@pytest.mark.parametrize("seed", range(4))
+def test_snapped_common_meshes_stay_on_both_surfaces_and_shrink(seed: int, snap: float) -> None:
+    rng = np.random.default_rng(100 + seed)
+    a, b = pair_of_random_meshes(rng, "convex" if seed % 2 else "star")
+    exact = im.correspond(a, b)
+    snapped = im.correspond(a, b, snap=snap)
+    assert_on_both_surfaces(a, b, snapped)
+    report = snapped.report
+    assert report["vertices"] == len(snapped.positions("a"))
+    assert report["vertices"] == exact.report["vertices"] - report["contracted_vertices"]
+    assert report["vertices"] < exact.report["vertices"]
+    # Euler: still a closed genus-zero triangle mesh.
+    edges = {tuple(sorted((f[k], f[k - 1]))) for f in snapped.faces for k in range(3)}
+    assert report["vertices"] - len(edges) + len(snapped.faces) == 2
+
+
+def test_compact_spot_is_about_the_size_of_both_inputs_and_morphs_smoothly() -> None:
+    quads = im.load(SPOT / "spot_quadrangulated.obj")
+    triangles = im.load(SPOT / "spot_triangulated.obj")
+    exact = im.correspond(quads, triangles)
+    compact = im.correspond(quads, triangles, compact=True)
+    assert_on_both_surfaces(quads, triangles, compact)
+    inputs = quads.vertex_count + triangles.vertex_count
+    assert compact.report["vertices"] < 0.5 * exact.report["vertices"]
+    assert compact.report["vertices"] < 2 * inputs
+    size = float(np.linalg.norm(np.ptp(quads.positions, axis=0)))
+    pa, pb = compact.positions("a"), compact.positions("b")
+    for method in ("linear", "intrinsic"):
+        plan = im.Morph.general(compact.correspondence, method=method)
+        frames = plan.frames([0.0, 1e-7, 0.5, 1 - 1e-7, 1.0])
+        assert np.isfinite(frames).all(), method
+        assert np.array_equal(frames[0], pa) and np.array_equal(frames[-1], pb), method
+        # No jump next to the ends: the approximated normals of collapsed faces agree
+        # with the shapes there (a needle or a bend about a collapsed edge would not).
+        assert np.abs(frames[1] - pa).max() < 1e-4 * size, method
+        assert np.abs(frames[3] - pb).max() < 1e-4 * size, method
+    # The same surface twice: the in-between keeps its volume (loosely: degenerate faces
+    # take lerped lengths that no surface has).
+    middle = im.Morph.general(compact.correspondence, method="intrinsic").metrics([0.5])[0]
+    assert 0.8 < middle["volume_ratio"] < 1.2
+
+
+def test_snap_and_compact_are_checked() -> None:
+    rng = np.random.default_rng(3)
+    a, b = pair_of_random_meshes(rng, "convex")
+    for bad in (0.0, -0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="snap"):
+            im.correspond(a, b, snap=bad)
+    with pytest.raises(ValueError, match="not both"):
+        im.correspond(a, b, snap=0.1, compact=True)
+
+
+def test_the_cli_snaps_and_compacts(tmp_path: Path) -> None:
+    rng = np.random.default_rng(8)
+    a_file = write_obj(tmp_path / "a.obj", *random_star_mesh(rng, 40))
+    b_file = write_obj(tmp_path / "b.obj", *random_convex_mesh(rng, 60))
+    run = [sys.executable, "-m", "intrimorph.cli"]
+    made = subprocess.run(
+        [*run, "correspond", str(a_file), str(b_file), "--compact", "-o", str(tmp_path / "c.json")],
+        capture_output=True,
+        text=True,
+    )
+    assert made.returncode == 0, made.stderr
+    assert "compact" in made.stderr and "contracted" in made.stderr
+    a, b = im.load(a_file), im.load(b_file)
+    loaded = im.Correspondence.load(tmp_path / "c.json", a, b)
+    assert loaded.vertex_count < im.correspond(a, b).report["vertices"]
+    for extra in (["--correspondence", str(tmp_path / "c.json")], ["--snap", "0.2"]):
+        out = tmp_path / f"morph{len(extra[1])}"
+        morphed = subprocess.run(
+            [*run, "morph", str(a_file), str(b_file), "-o", str(out), "--frames", "3", *extra],
+            capture_output=True,
+            text=True,
+        )
+        assert morphed.returncode == 0, morphed.stderr
+        # Frames of a snapped M have degenerate faces at the ends: files, not meshes.
+        assert (out / "frame_0000.obj").stat().st_size > 0
+    for bad in (["--snap", "0"], ["--snap", "2"], ["--snap", "0.1", "--compact"]):
+        refused = subprocess.run(
+            [*run, "correspond", str(a_file), str(b_file), "-o", str(tmp_path / "x.json"), *bad],
+            capture_output=True,
+            text=True,
+        )
+        assert refused.returncode == 2, bad
+        assert "Traceback" not in refused.stderr
+        assert not (tmp_path / "x.json").exists()

@@ -80,9 +80,10 @@ class ManifestError(IntrimorphError):
 class Job:
     """One morph of a batch. ``a``, ``b``: mesh files (``FILE#K`` for pose K of a glTF);
     ``times``: t values instead of ``frames`` evenly spaced ones; ``video``: ``"mp4"``
-    or ``"gif"``; ``kill_worker_once``: fault injection for testing a deployment — the
-    first time the job runs and this path does not exist, the worker creates it and
-    kills its own process (SIGKILL)."""
+    or ``"gif"``; ``snap``: for inputs of different connectivity, the common mesh snapped
+    within it (1: compact; see :func:`intrimorph.correspond`); ``kill_worker_once``: fault
+    injection for testing a deployment — the first time the job runs and this path does
+    not exist, the worker creates it and kills its own process (SIGKILL)."""
 
     name: str
     a: str
@@ -95,6 +96,7 @@ class Job:
     weld: bool = False
     weld_tolerance: float = 0.0
     correspondence: str | None = None
+    snap: float | None = None
     html: bool = False
     video: str | None = None
     kill_worker_once: str | None = field(default=None, compare=False)
@@ -131,6 +133,8 @@ def check_job(job: Job, where: str = "") -> None:
         raise ManifestError(f"{prefix}refine {job.refine}: must be 0 or more")
     if job.normals not in ("frames", "thesis"):
         raise ManifestError(f"{prefix}normals {job.normals!r}: 'frames' or 'thesis'")
+    if job.snap is not None and not 0.0 < job.snap <= 1.0:
+        raise ManifestError(f"{prefix}snap {job.snap}: must lie in (0, 1] (1: compact)")
     if job.video not in (None, "mp4", "gif"):
         raise ManifestError(f"{prefix}video {job.video!r}: 'mp4' or 'gif'")
 
@@ -211,7 +215,7 @@ def _field_value(key: str, raw: Any) -> Any:
         if isinstance(raw, bool) or float(raw) != int(float(raw)):
             raise ValueError("a whole number")
         return int(float(raw))
-    if key == "weld_tolerance":
+    if key in ("weld_tolerance", "snap"):
         return float(raw)
     if key in ("weld", "html"):
         if isinstance(raw, bool):
@@ -383,7 +387,7 @@ def _morph(
         # Different connectivity: the correspondence is made here (deterministic).
         from .spherical import pair_for
 
-        a, b, general = pair_for(a, b)
+        a, b, general = pair_for(a, b, snap=job.snap)
     plan = plan_morph(
         a, b, job.method, correspondence=general, refine=job.refine,
         normals=job.normals,  # type: ignore[arg-type]

@@ -538,6 +538,22 @@ def improve_option(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="a JSON file of feature pairs [[I, J], ...], added to --feature",
     )
+    size = parser.add_mutually_exclusive_group()
+    size.add_argument(
+        "--snap",
+        type=float,
+        metavar="EPS",
+        help="for meshes of different connectivity: move each point of the common mesh "
+        "within EPS (a fraction of its edge, 0 < EPS ≤ 1) of a corner onto it, on each side "
+        "separately, and contract what collapses on both: fewer vertices and slivers, some "
+        "faces degenerate at one end (default: the exact overlay)",
+    )
+    size.add_argument(
+        "--compact",
+        action="store_true",
+        help="for meshes of different connectivity: snap every point (--snap 1), the "
+        "thesis's super-graph of vertex-to-vertex maps, about the size of A and B together",
+    )
 
 
 def _features(args: argparse.Namespace) -> list[tuple[int, int]]:
@@ -570,11 +586,15 @@ def _build_correspondence(args: argparse.Namespace, a: Mesh, b: Mesh) -> Corresp
 
     if args.improve < 0:
         raise UsageError(f"--improve must be 0 or more, got {args.improve}")
+    if args.snap is not None and not 0.0 < args.snap <= 1.0:
+        raise UsageError(f"--snap must lie in (0, 1] (1 snaps everything), got {args.snap}")
+    snap = 1.0 if args.compact else args.snap
+    mode = "exact overlay" if snap is None else "compact" if snap == 1.0 else f"snapped {snap:g}"
     if not args.quiet:
         print(
             f"{a.name or 'A'} ({a.vertex_count} vertices) and {b.name or 'B'} "
             f"({b.vertex_count} vertices) have different connectivity: building their "
-            "correspondence (spherical embeddings, alignment, exact overlay)",
+            f"correspondence (spherical embeddings, alignment, {mode})",
             file=sys.stderr,
         )
     features = _features(args)
@@ -585,20 +605,30 @@ def _build_correspondence(args: argparse.Namespace, a: Mesh, b: Mesh) -> Corresp
         status = Console(file=sys.stderr).status("spherical embeddings, alignment, overlay…")
     start = time.perf_counter()
     with status:
-        common = correspond(a, b, improve=args.improve, features=features)
+        common = correspond(a, b, improve=args.improve, features=features, snap=snap)
     seconds = time.perf_counter() - start
     report = common.report
     if not args.quiet:
+        snapped = ""
+        if snap is not None:
+            snapped = (
+                f", {report['contracted_vertices']} vertices contracted, "
+                f"{sum(report['repaired_vertices'])} points kept exact"
+            )
         print(
             f"common mesh: {report['vertices']} vertices, {report['faces']} faces, "
-            f"{report['crossings']} edge crossings ({seconds:.2f} s)",
+            f"{report['crossings']} edge crossings{snapped} ({seconds:.2f} s)",
             file=sys.stderr,
         )
     if report["vertices"] > LARGE_COMMON_MESH:
+        hint = "; --compact makes it about the size of the inputs together" if snap is None else ""
         warnings.warn(
             f"the common mesh is large ({report['vertices']} vertices, {report['faces']} "
-            "triangles, about 9 times the inputs together): its morph needs about "
-            f"{2 * report['faces'] // 1000} MB and planning it takes a while",
+            "triangles): its morph needs about "
+            f"{2 * report['faces'] // 1000} MB and planning it takes a while"
+            + (
+                "; --compact makes it about the size of the inputs together" if snap is None else ""
+            ),
             IntrimorphWarning,
             stacklevel=2,
         )

@@ -17,7 +17,8 @@
 //! 3. **edge coverage**: every edge of the target is covered by the images of
 //!    M edges;
 //! 4. **face image**: every M face maps into one face of the target with the
-//!    same orientation, or collapses to an edge or a vertex.
+//!    same orientation, or collapses to an edge, a vertex, or a segment
+//!    inside one face (an image of no area).
 
 use crate::geometry::newell_vector;
 use crate::geometry::vector::{add, cross, dot, scale, sub, Vec3};
@@ -390,16 +391,14 @@ fn validate_map(
                 cross(sub(points[i], points[0]), sub(points[i + 1], points[0])),
             );
         }
+        // An image of no area (a segment inside the face: a snapped common
+        // mesh's faces with two corners on one point) collapses; only a
+        // clearly reversed one is refused.
         let normal = newell_vector(c, x, FaceId(target));
         let signed = dot(area, normal);
-        if signed <= 1e-12 * dot(normal, normal) {
-            let how = if signed < 0.0 {
-                "with the opposite orientation"
-            } else {
-                "onto a degenerate region"
-            };
+        if signed < -1e-12 * dot(normal, normal) {
             return Err(fail(format!(
-                "maps into face {} of {side} {how}",
+                "maps into face {} of {side} with the opposite orientation",
                 FaceId(target)
             )));
         }

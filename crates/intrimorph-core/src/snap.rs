@@ -53,9 +53,17 @@ pub struct Snapping {
 /// triangulation it lies in, on the mesh), and each M vertex's exact point.
 pub struct SnapSide<'a> {
     pub mesh: &'a Mesh,
-    pub homes: Vec<u32>,
+    pub homes: Vec<Home>,
     pub reference_normals: Vec<Vec3>,
     pub exact: Vec<SurfacePoint>,
+}
+
+/// Where an M triangle lies on one side: a mesh face, and the triangle of
+/// its split (three of its corners).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Home {
+    pub face: u32,
+    pub corners: [u32; 3],
 }
 
 /// M's triangles as snapping changes them (flips), with each one's face and
@@ -63,9 +71,11 @@ pub struct SnapSide<'a> {
 #[derive(Clone)]
 struct Faces {
     triangles: Vec<[u32; 3]>,
-    homes: [Vec<u32>; 2],
+    homes: [Vec<Home>; 2],
     normals: [Vec<Vec3>; 2],
     incident: Vec<Vec<u32>>,
+    /// Made by a flip (not the overlay's): checked even where exact.
+    flipped: Vec<bool>,
 }
 
 impl Faces {
@@ -93,6 +103,7 @@ impl Faces {
             self.incident[v as usize].push(f);
         }
         self.triangles[f as usize] = triangle;
+        self.flipped[f as usize] = true;
     }
 }
 
@@ -122,6 +133,7 @@ pub fn snap(
     });
     let original = Faces {
         incident: incidence(vertex_count, &triangles),
+        flipped: vec![false; triangles.len()],
         triangles,
         homes: [0, 1].map(|s| std::mem::take(&mut sides[s].homes)),
         normals: [0, 1].map(|s| std::mem::take(&mut sides[s].reference_normals)),
@@ -152,9 +164,33 @@ pub fn snap(
         for (f, face) in faces.triangles.iter().enumerate() {
             let fine = view.fine(&faces, f, &active);
             for s in 0..2 {
-                if !fine[s] || !view.inside(s, face, faces.homes[s][f], &active) {
+                if !fine[s] || !view.inside(s, face, &faces.homes[s][f], &active) {
                     wrong = true;
                     face.iter().for_each(|&v| exact[s][v as usize] = true);
+                }
+            }
+        }
+        // A vertex whose faces all collapse on one side, at a point apart
+        // from every neighbour's there, is a needle: its direction would
+        // come from approximated normals alone.
+        for (s, side_exact) in exact.iter_mut().enumerate() {
+            for v in 0..vertex_count as u32 {
+                let star = &faces.incident[v as usize];
+                let flat = star
+                    .iter()
+                    .all(|&f| view.collapsed(s, &faces.triangles[f as usize], &active));
+                let apart = || {
+                    star.iter()
+                        .flat_map(|&f| faces.triangles[f as usize])
+                        .all(|u| u == v || view.image(s, u, &active) != view.image(s, v, &active))
+                };
+                if flat && apart() {
+                    wrong = true;
+                    for &f in star {
+                        faces.triangles[f as usize]
+                            .iter()
+                            .for_each(|&u| side_exact[u as usize] = true);
+                    }
                 }
             }
         }
@@ -308,17 +344,19 @@ impl View<'_, '_> {
         self.collapsed(0, face, active) && self.collapsed(1, face, active)
     }
 
-    /// The face's snapped image on side `s` is flipped or too flat to
-    /// orient (a face with no snapped vertex there is the overlay's, right
-    /// by construction).
+    /// The face's image on side `s` is flipped or too flat to orient. An
+    /// overlay face (not `flipped` into being) with no snapped vertex there
+    /// is right by construction.
     fn misshapen(
         &self,
         s: usize,
         face: &[u32; 3],
         reference: Vec3,
         active: &[Vec<bool>; 2],
+        flipped: bool,
     ) -> bool {
-        if !face.iter().any(|&v| active[s][v as usize]) || self.collapsed(s, face, active) {
+        let snapped = face.iter().any(|&v| active[s][v as usize]);
+        if !(snapped || flipped) || self.collapsed(s, face, active) {
             return false;
         }
         let p = face.map(|v| self.position(s, v, active));
@@ -326,22 +364,34 @@ impl View<'_, '_> {
         dot(area, reference) <= FLAT * dot(reference, reference)
     }
 
-    /// Every image of the face lies in the closure of mesh face `home`.
-    fn inside(&self, s: usize, face: &[u32; 3], home: u32, active: &[Vec<bool>; 2]) -> bool {
+    /// Every image of the face lies in the closure of `home`: a triangle of
+    /// a mesh face's split (a non-planar polygon stands for its triangles).
+    fn inside(&self, s: usize, face: &[u32; 3], home: &Home, active: &[Vec<bool>; 2]) -> bool {
         let corners = self.sides[s]
             .mesh
             .connectivity()
-            .face_vertices(FaceId(home));
+            .face_vertices(FaceId(home.face));
         let n = corners.len();
+        let ours = |w: u32| home.corners.contains(&w);
         face.iter().all(|&v| match self.image(s, v, active) {
-            Image::Vertex(w) => corners.contains(&w),
+            Image::Vertex(w) => ours(w),
             Image::Exact(_) => match &self.sides[s].exact[v as usize] {
-                SurfacePoint::Vertex(w) => corners.contains(&w.0),
-                SurfacePoint::Edge { from, to, .. } => (0..n).any(|k| {
-                    let (x, y) = (corners[k], corners[(k + 1) % n]);
-                    (x, y) == (from.0, to.0) || (x, y) == (to.0, from.0)
-                }),
-                SurfacePoint::Face { face, .. } => face.0 == home,
+                SurfacePoint::Vertex(w) => ours(w.0),
+                SurfacePoint::Edge { from, to, .. } => {
+                    ours(from.0)
+                        && ours(to.0)
+                        && (0..n).any(|k| {
+                            let (x, y) = (corners[k], corners[(k + 1) % n]);
+                            (x, y) == (from.0, to.0) || (x, y) == (to.0, from.0)
+                        })
+                }
+                SurfacePoint::Face { face, weights } => {
+                    face.0 == home.face
+                        && corners
+                            .iter()
+                            .zip(weights)
+                            .all(|(&c, &w)| w == 0.0 || ours(c))
+                }
             },
         })
     }
@@ -352,7 +402,8 @@ impl View<'_, '_> {
     fn fine(&self, faces: &Faces, f: usize, active: &[Vec<bool>; 2]) -> [bool; 2] {
         let face = &faces.triangles[f];
         let both = self.collapsed_on_both(face, active) && !self.vanishes(face, active);
-        [0, 1].map(|s| !both && !self.misshapen(s, face, faces.normals[s][f], active))
+        let flipped = faces.flipped[f];
+        [0, 1].map(|s| !both && !self.misshapen(s, face, faces.normals[s][f], active, flipped))
     }
 }
 
@@ -430,7 +481,8 @@ fn flip(view: &View<'_, '_>, faces: &mut Faces, f: u32, active: &[Vec<bool>; 2])
             let both = view.collapsed_on_both(t, active) && !view.vanishes(t, active);
             !both
                 && (0..2).all(|s| {
-                    view.inside(s, t, homes[s], active) && !view.misshapen(s, t, normals[s], active)
+                    view.inside(s, t, &homes[s], active)
+                        && !view.misshapen(s, t, normals[s], active, true)
                 })
         });
         if !good {
@@ -476,10 +528,11 @@ fn contract(
             if !alive[v as usize] {
                 continue;
             }
+            // Into a lower index, so that A's vertices stay first, in order.
             let Some(u) = rings[v as usize]
                 .iter()
                 .copied()
-                .find(|&u| same(u, v) && crate::coarse_to_fine::collapsible(&rings, v, u))
+                .find(|&u| u < v && same(u, v) && crate::coarse_to_fine::collapsible(&rings, v, u))
             else {
                 continue;
             };
@@ -541,22 +594,31 @@ fn finish(
     (faces, points, report)
 }
 
-/// Each M triangle's face on one side and its reference normal: of the
+/// Each M triangle's home on one side and its reference normal: of the
 /// triangle of the side's sphere triangulation it lies in, placed on the
-/// mesh (the Steiner vertex at its start triangle's centroid).
+/// mesh (the Steiner vertex at its start triangle's centroid, its
+/// triangles standing for the start triangle).
 pub fn references(
     mesh: &Mesh,
     embedding: &crate::embedding::SphereEmbedding,
     containing: impl Iterator<Item = u32>,
-) -> (Vec<u32>, Vec<Vec3>) {
+) -> (Vec<Home>, Vec<Vec3>) {
     let place = embedding.placement(mesh.positions());
+    let (start, _) = embedding.start_corners();
     containing
         .map(|t| {
-            let p = embedding.triangles[t as usize].map(&place);
-            (
-                embedding.source_face[t as usize],
-                cross(sub(p[1], p[0]), sub(p[2], p[0])),
-            )
+            let triangle = embedding.triangles[t as usize];
+            let p = triangle.map(&place);
+            let corners = if triangle.contains(&embedding.steiner) {
+                start
+            } else {
+                triangle
+            };
+            let home = Home {
+                face: embedding.source_face[t as usize],
+                corners,
+            };
+            (home, cross(sub(p[1], p[0]), sub(p[2], p[0])))
         })
         .unzip()
 }

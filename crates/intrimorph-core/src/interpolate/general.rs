@@ -150,8 +150,23 @@ fn approximated_pair(
             ),
         });
     }
-    approximate(c, &xa, &xb, &mut na, &ca, &nb);
-    approximate(c, &xb, &xa, &mut nb, &cb, &na);
+    // Alternately: a face collapsed on A next only to faces collapsed on B
+    // gets its normal once B's are filled.
+    let (mut ka, mut kb): (Vec<bool>, Vec<bool>) = (
+        ca.iter().map(|&k| !k).collect(),
+        cb.iter().map(|&k| !k).collect(),
+    );
+    loop {
+        let on_a = approximate(c, (&xa, &mut na, &mut ka), (&xb, &nb, &kb));
+        let on_b = approximate(c, (&xb, &mut nb, &mut kb), (&xa, &na, &ka));
+        if !on_a && !on_b {
+            break;
+        }
+    }
+    // Faces out of reach of the other side's help (every neighbour
+    // collapsed on one side or the other): the mean of their neighbours'.
+    spread_normals(c, &xa, &mut na, &mut ka);
+    spread_normals(c, &xb, &mut nb, &mut kb);
     let bends = |x: &[Vec3], n: &[Vec3], other: (&[Vec3], &[Vec3])| -> Vec<f64> {
         (0..c.edge_count())
             .map(|e| {
@@ -247,27 +262,25 @@ impl Corners {
     }
 }
 
-/// Fills the normals of this side's collapsed faces (thesis §6.5.2), breadth
-/// first from the faces defined on both sides.
+/// Fills the normals of this side's collapsed faces (thesis §6.5.2) from
+/// their neighbours known on both sides, breadth first; says whether it
+/// filled any.
 fn approximate(
     c: &Connectivity,
-    x: &[Vec3],
-    other_x: &[Vec3],
-    normals: &mut [Vec3],
-    collapsed: &[bool],
-    other_normals: &[Vec3],
-) {
-    let mut known: Vec<bool> = collapsed.iter().map(|&k| !k).collect();
+    (x, normals, known): (&[Vec3], &mut [Vec3], &mut [bool]),
+    (other_x, other_normals, other_known): (&[Vec3], &[Vec3], &[bool]),
+) -> bool {
+    let mut any = false;
     loop {
         let mut progress = false;
         for f in 0..c.face_count() {
-            if known[f] {
+            if known[f] || !other_known[f] {
                 continue;
             }
             let mut sum = [0.0; 3];
             for h in c.face_range(FaceId::new(f)) {
                 let g = c.face(c.twin(HalfedgeId::new(h))).index();
-                if !known[g] {
+                if !known[g] || !other_known[g] {
                     continue;
                 }
                 let here = frame(c, x, other_x, normals[g], g);
@@ -283,13 +296,80 @@ fn approximate(
                     sum = add(sum, turned);
                 }
             }
-            if norm(sum) > 0.0 {
-                normals[f] = normalize(sum);
+            if let Some(n) = across_segment(c, x, f, sum) {
+                normals[f] = n;
                 known[f] = true;
                 progress = true;
             }
         }
         if !progress {
+            return any;
+        }
+        any = true;
+    }
+}
+
+/// `sum`, made perpendicular to the segment face `f` is flattened onto (if
+/// it is) and normalised: a face flattened onto a segment bends about it,
+/// or the bends on either side of it would not add up to the bend across
+/// it. None for a zero vector.
+fn across_segment(c: &Connectivity, x: &[Vec3], f: usize, mut sum: Vec3) -> Option<Vec3> {
+    let segment = c
+        .face_range(FaceId::new(f))
+        .map(|h| halfedge_vector(c, x, HalfedgeId::new(h)))
+        .fold([0.0; 3], |longest, d| {
+            if dot(d, d) > dot(longest, longest) {
+                d
+            } else {
+                longest
+            }
+        });
+    if dot(segment, segment) > 0.0 {
+        let d = normalize(segment);
+        sum = sub(sum, scale(d, dot(sum, d)));
+    }
+    (norm(sum) > 0.0).then(|| normalize(sum))
+}
+
+/// The normals still unknown: the mean of their known neighbours', until
+/// every face has one (a face with none known nearby keeps +z's direction
+/// made perpendicular to it: it is a point or a segment on this side, so
+/// nothing reads its normal but its own bends).
+fn spread_normals(c: &Connectivity, x: &[Vec3], normals: &mut [Vec3], known: &mut [bool]) {
+    loop {
+        let mut progress = false;
+        let mut left = false;
+        for f in 0..c.face_count() {
+            if known[f] {
+                continue;
+            }
+            let sum = c
+                .face_range(FaceId::new(f))
+                .map(|h| c.face(c.twin(HalfedgeId::new(h))).index())
+                .filter(|&g| known[g])
+                .fold([0.0; 3], |sum, g| add(sum, normals[g]));
+            match across_segment(c, x, f, sum) {
+                Some(n) => {
+                    normals[f] = n;
+                    known[f] = true;
+                    progress = true;
+                }
+                None => left = true,
+            }
+        }
+        if !left {
+            return;
+        }
+        if !progress {
+            for f in 0..c.face_count() {
+                if known[f] {
+                    continue;
+                }
+                normals[f] = across_segment(c, x, f, [0.0, 0.0, 1.0])
+                    .or_else(|| across_segment(c, x, f, [1.0, 0.0, 0.0]))
+                    .expect("one of two axes is off any segment");
+                known[f] = true;
+            }
             return;
         }
     }

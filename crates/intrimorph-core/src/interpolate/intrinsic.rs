@@ -16,7 +16,8 @@
 //! 3. **Vertices** all at once, in least squares, from the edge vectors (the
 //!    mean of the two faces' predictions, each the face's frame turned by the
 //!    turning angle, times the lerped length), each edge weighted by
-//!    `1 / (l^A l^B)` so that the solve weighs relative errors. The matrix is
+//!    `1 / l̄²` (l̄ its mean length at the ends) so that the solve weighs
+//!    relative errors. The matrix is
 //!    the weighted graph Laplacian: factored once in the plan.
 //! 4. Optionally, `refine` Gauss–Newton steps on the lerped lengths and
 //!    dihedral angles (see [`super::refine`]).
@@ -41,6 +42,10 @@ use crate::intrinsic::PairParameters;
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
 use std::collections::VecDeque;
 use std::sync::Arc;
+
+/// The synchronisation's weight of an edge collapsed on one side (not 0:
+/// the face graph's Laplacian must stay connected).
+const COLLAPSED_WEIGHT: f64 = 1e-6;
 
 /// Dihedral changes closer than this (radians) count as equal for the tree.
 const TIE: f64 = 1e-9;
@@ -158,14 +163,28 @@ impl IntrinsicPlan {
                 pair.a.face_areas()[f] > 0.0 && dot(d, d) > 0.0
             })
             .unwrap_or(0) as u32;
-        let tree = spanning_tree(c, p);
+        let collapsed = collapsed_edges(p);
+        let tree = spanning_tree(c, p, &collapsed);
         let steps = tree_steps(c, &tree, root);
         let off_tree = (0..c.edge_count() as u32)
             .filter(|&e| !tree[e as usize])
             .collect();
         let bend_a = p.a.dihedral_angle.clone();
         let bend_delta = p.dihedral_change().to_vec();
-        let fold_weights = bend_delta.iter().map(|&d| fold_weight(d)).collect();
+        // An edge collapsed to a point on one side has no direction there:
+        // its transition is made of filled-in angles and the other side's
+        // bend, so the synchronisation must not believe it.
+        let fold_weights = bend_delta
+            .iter()
+            .zip(&collapsed)
+            .map(|(&d, &gone)| {
+                if gone {
+                    COLLAPSED_WEIGHT
+                } else {
+                    fold_weight(d)
+                }
+            })
+            .collect();
         let root_frame = {
             let h = c.face_range(FaceId(root)).start;
             let direction =
@@ -407,31 +426,44 @@ fn triangle_area4(l: [f64; 3]) -> f64 {
     product.max(0.0).sqrt()
 }
 
-/// Edge weights of the vertex solve: `1 / (l^A l^B)`, so that the least
-/// squares weighs each edge's relative error (what a mesh's short edges
-/// need), with a weight that does not depend on t.
-///
-/// Each length is floored at 1e-3 of its side's mean, so that an edge a
-/// general correspondence collapses (length 0 on one side) cannot make the
-/// Laplacian ill-conditioned.
+/// Edge weights of the vertex solve: `1 / l̄²` for the mean `l̄` of the
+/// edge's lengths at both ends, so that the least squares weighs each
+/// edge's relative error (what a mesh's short edges need), with a weight
+/// that does not depend on t. The mean, not the geometric mean: an edge
+/// that a general correspondence collapses (length 0 on one side) then
+/// weighs as its other side says, where `1 / (l^A l^B)` would let it
+/// dominate the solve.
 fn relative_weights(p: &PairParameters) -> Vec<f64> {
-    let (floor_a, floor_b) = (1e-3 * mean(&p.a.edge_length), 1e-3 * mean(&p.b.edge_length));
     p.a.edge_length
         .iter()
         .zip(&p.b.edge_length)
-        .map(|(a, b)| 1.0 / (a.max(floor_a) * b.max(floor_b)).max(f64::MIN_POSITIVE))
+        .map(|(a, b)| 1.0 / (0.25 * (a + b) * (a + b)).max(f64::MIN_POSITIVE))
         .collect()
 }
 
-/// Kruskal's minimum spanning tree of the face graph, edge cost the
-/// dihedral angle's change from A to B in steps of [`TIE`] (ties by edge
+/// The edges a general correspondence collapses to a point on one side
+/// (length at most 1e-12 of that side's mean).
+fn collapsed_edges(p: &PairParameters) -> Vec<bool> {
+    let (tiny_a, tiny_b) = (
+        1e-12 * mean(&p.a.edge_length),
+        1e-12 * mean(&p.b.edge_length),
+    );
+    p.a.edge_length
+        .iter()
+        .zip(&p.b.edge_length)
+        .map(|(&a, &b)| a <= tiny_a || b <= tiny_b)
+        .collect()
+}
+
+/// Kruskal's minimum spanning tree of the face graph, collapsed edges last,
+/// edge cost the dihedral angle's change from A to B in steps of [`TIE`] (ties by edge
 /// index). Costs equal up to rounding — every edge of a rigid part has a
 /// change of ~1e-16, which a rotated copy of the input rounds differently —
 /// must tie, or the tree, and with it the in-between, would turn with noise.
-fn spanning_tree(c: &Connectivity, p: &PairParameters) -> Vec<bool> {
+fn spanning_tree(c: &Connectivity, p: &PairParameters, collapsed: &[bool]) -> Vec<bool> {
     let mut order: Vec<u32> = (0..c.edge_count() as u32).collect();
     let cost = |e: u32| (p.dihedral_change()[e as usize].abs() / TIE).round() as u64;
-    order.sort_by_key(|&e| (cost(e), e));
+    order.sort_by_key(|&e| (collapsed[e as usize], cost(e), e));
     let mut parent: Vec<u32> = (0..c.face_count() as u32).collect();
     fn root(parent: &mut [u32], mut x: u32) -> u32 {
         while parent[x as usize] != x {
