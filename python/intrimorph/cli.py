@@ -625,10 +625,7 @@ def _build_correspondence(args: argparse.Namespace, a: Mesh, b: Mesh) -> Corresp
         warnings.warn(
             f"the common mesh is large ({report['vertices']} vertices, {report['faces']} "
             "triangles): its morph needs about "
-            f"{2 * report['faces'] // 1000} MB and planning it takes a while"
-            + (
-                "; --compact makes it about the size of the inputs together" if snap is None else ""
-            ),
+            f"{2 * report['faces'] // 1000} MB and planning it takes a while{hint}",
             IntrimorphWarning,
             stacklevel=2,
         )
