@@ -207,6 +207,15 @@ pub fn snap(
             .flatten()
             .copied()
             .collect();
+        // The frames of the in-between propagate across edges of non-zero
+        // length on both sides; a region reachable only across edges that
+        // collapse on one side would take its frames at that end from
+        // collapsed faces. Every region but the largest goes back.
+        let stuck = if stuck.is_empty() {
+            pockets(&view, &contraction.faces, &active)
+        } else {
+            stuck
+        };
         if stuck.is_empty() || last {
             report.snapped = [0, 1].map(|s| active[s].iter().filter(|&&a| a).count());
             report.repaired = [0, 1]
@@ -220,6 +229,54 @@ pub fn snap(
             }
         }
     }
+}
+
+/// The vertices of the faces outside the largest region of faces joined
+/// across edges of non-zero length on both sides (faces with no such edge —
+/// a point at one end — belong to none and need none).
+fn pockets(view: &View<'_, '_>, faces: &[[u32; 3]], active: &[Vec<bool>; 2]) -> Vec<u32> {
+    let apart =
+        |u: u32, v: u32| (0..2).all(|s| view.image(s, u, active) != view.image(s, v, active));
+    let mut across = std::collections::HashMap::with_capacity(3 * faces.len());
+    for (f, face) in faces.iter().enumerate() {
+        for k in 0..3 {
+            across.insert((face[k], face[(k + 1) % 3]), f as u32);
+        }
+    }
+    let mut region = vec![u32::MAX; faces.len()];
+    let mut sizes = Vec::new();
+    for start in 0..faces.len() {
+        if region[start] != u32::MAX {
+            continue;
+        }
+        let label = sizes.len() as u32;
+        let mut size = 0usize;
+        let mut stack = vec![start as u32];
+        region[start] = label;
+        while let Some(f) = stack.pop() {
+            size += 1;
+            let face = faces[f as usize];
+            for k in 0..3 {
+                let (u, v) = (face[k], face[(k + 1) % 3]);
+                if !apart(u, v) {
+                    continue;
+                }
+                let g = across[&(v, u)] as usize;
+                if region[g] == u32::MAX {
+                    region[g] = label;
+                    stack.push(g as u32);
+                }
+            }
+        }
+        sizes.push(size);
+    }
+    let largest = (0..sizes.len()).max_by_key(|&k| sizes[k]).unwrap_or(0) as u32;
+    faces
+        .iter()
+        .zip(&region)
+        .filter(|&(face, &r)| r != largest && (0..3).any(|k| apart(face[k], face[(k + 1) % 3])))
+        .flat_map(|(face, _)| face.iter().copied())
+        .collect()
 }
 
 /// The corner a point snaps to within `epsilon`: an edge point's nearer

@@ -138,9 +138,17 @@ impl IntrinsicPlan {
         let p = &parameters;
         let mut triangles = Vec::new();
         let mut polygon_halfedges = Vec::new();
+        // A triangle flat at one end (a general correspondence's collapsed
+        // face) takes its lerped angles, as a polygon does: the shape of its
+        // lerped lengths would open like √t, its area jumping from 0.
+        let flat = |mesh: &crate::mesh::Mesh, lengths: &[f64], f: usize| {
+            mesh.face_areas()[f] <= 1e-12 * mean(lengths).powi(2)
+        };
         for f in 0..c.face_count() {
             let range = c.face_range(FaceId::new(f));
-            if range.len() == 3 {
+            let collapsed =
+                flat(&pair.a, &p.a.edge_length, f) || flat(&pair.b, &p.b.edge_length, f);
+            if range.len() == 3 && !collapsed {
                 triangles.push(range.start as u32);
             } else {
                 polygon_halfedges.extend(range.map(|h| h as u32));
