@@ -74,8 +74,10 @@ struct Faces {
     homes: [Vec<Home>; 2],
     normals: [Vec<Vec3>; 2],
     incident: Vec<Vec<u32>>,
-    /// Made by a flip (not the overlay's): checked even where exact.
+    /// Made by a flip (not the overlay's): checked even where exact; and
+    /// the other face of its flip.
     flipped: Vec<bool>,
+    partner: Vec<u32>,
 }
 
 impl Faces {
@@ -104,6 +106,22 @@ impl Faces {
         }
         self.triangles[f as usize] = triangle;
         self.flipped[f as usize] = true;
+    }
+
+    /// Undoes the flip that made face `f`: it and its partner are the
+    /// overlay's again.
+    fn unflip(&mut self, f: u32, original: &Faces) {
+        let g = self.partner[f as usize];
+        for h in [f, g] {
+            self.set(h, original.triangles[h as usize]);
+            let k = h as usize;
+            self.flipped[k] = false;
+            self.partner[k] = u32::MAX;
+            for s in 0..2 {
+                self.homes[s][k] = original.homes[s][k];
+                self.normals[s][k] = original.normals[s][k];
+            }
+        }
     }
 }
 
@@ -134,6 +152,7 @@ pub fn snap(
     let original = Faces {
         incident: incidence(vertex_count, &triangles),
         flipped: vec![false; triangles.len()],
+        partner: vec![u32::MAX; triangles.len()],
         triangles,
         homes: [0, 1].map(|s| std::mem::take(&mut sides[s].homes)),
         normals: [0, 1].map(|s| std::mem::take(&mut sides[s].reference_normals)),
@@ -159,7 +178,14 @@ pub fn snap(
         });
         report.flips = 0;
         let mut worklist: Vec<u32> = (0..faces.triangles.len() as u32).collect();
-        repair(&view, &mut faces, &mut active, &mut worklist, &mut report);
+        repair(
+            &view,
+            &original,
+            &mut faces,
+            &mut active,
+            &mut worklist,
+            &mut report,
+        );
         let mut wrong = false;
         for (f, face) in faces.triangles.iter().enumerate() {
             let fine = view.fine(&faces, f, &active);
@@ -486,6 +512,7 @@ fn unsnap(
 /// fails.
 fn repair(
     view: &View<'_, '_>,
+    original: &Faces,
     faces: &mut Faces,
     active: &mut [Vec<bool>; 2],
     worklist: &mut Vec<u32>,
@@ -493,6 +520,20 @@ fn repair(
 ) {
     while let Some(f) = worklist.pop() {
         let fine = view.fine(faces, f as usize, active);
+        let k = f as usize;
+        if faces.flipped[k] {
+            // A repair since the flip can have spoilt it: then the overlay's
+            // two faces come back, to be repaired as they are.
+            let inside =
+                (0..2).all(|s| view.inside(s, &faces.triangles[k], &faces.homes[s][k], active));
+            if fine != [true, true] || !inside {
+                let g = faces.partner[k];
+                faces.unflip(f, original);
+                report.flips -= 1;
+                worklist.extend([f, g]);
+                continue;
+            }
+        }
         if fine == [true, true] {
             continue;
         }
@@ -515,6 +556,10 @@ fn flip(view: &View<'_, '_>, faces: &mut Faces, f: u32, active: &[Vec<bool>; 2])
         let Some(g) = faces.across(f, a, b) else {
             continue;
         };
+        // Only the overlay's faces flip, so that a flip can be undone.
+        if faces.flipped[f as usize] || faces.flipped[g as usize] {
+            continue;
+        }
         let other = faces.triangles[g as usize];
         let z = *other
             .iter()
@@ -547,6 +592,8 @@ fn flip(view: &View<'_, '_>, faces: &mut Faces, f: u32, active: &[Vec<bool>; 2])
         }
         faces.set(f, new[0]);
         faces.set(g, new[1]);
+        faces.partner[f as usize] = g;
+        faces.partner[g as usize] = f;
         for s in 0..2 {
             for h in [f, g] {
                 faces.homes[s][h as usize] = homes[s];
