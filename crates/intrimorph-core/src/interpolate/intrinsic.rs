@@ -141,13 +141,10 @@ impl IntrinsicPlan {
         // A triangle flat at one end (a general correspondence's collapsed
         // face) takes its lerped angles, as a polygon does: the shape of its
         // lerped lengths would open like √t, its area jumping from 0.
-        let flat = |mesh: &crate::mesh::Mesh, lengths: &[f64], f: usize| {
-            mesh.face_areas()[f] <= 1e-12 * mean(lengths).powi(2)
-        };
+        let tiny = [&p.a, &p.b].map(|side| 1e-12 * mean(&side.edge_length).powi(2));
         for f in 0..c.face_count() {
             let range = c.face_range(FaceId::new(f));
-            let collapsed =
-                flat(&pair.a, &p.a.edge_length, f) || flat(&pair.b, &p.b.edge_length, f);
+            let collapsed = pair.a.face_areas()[f] <= tiny[0] || pair.b.face_areas()[f] <= tiny[1];
             if range.len() == 3 && !collapsed {
                 triangles.push(range.start as u32);
             } else {
