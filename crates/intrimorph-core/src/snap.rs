@@ -377,22 +377,27 @@ impl View<'_, '_> {
         }
     }
 
-    /// The corners of the side's mesh an image is a combination of.
-    fn support(&self, s: usize, v: u32, active: &[Vec<bool>; 2], into: &mut Vec<u32>) {
+    /// Calls `add` with each corner of the side's mesh that an image is a
+    /// combination of, until it says stop.
+    fn support(
+        &self,
+        s: usize,
+        v: u32,
+        active: &[Vec<bool>; 2],
+        add: &mut impl FnMut(u32) -> bool,
+    ) -> bool {
         match self.image(s, v, active) {
-            Image::Vertex(w) => into.push(w),
+            Image::Vertex(w) => add(w),
             Image::Exact(_) => match &self.sides[s].exact[v as usize] {
-                SurfacePoint::Vertex(w) => into.push(w.0),
-                SurfacePoint::Edge { from, to, .. } => into.extend([from.0, to.0]),
+                SurfacePoint::Vertex(w) => add(w.0),
+                SurfacePoint::Edge { from, to, .. } => add(from.0) && add(to.0),
                 SurfacePoint::Face { face, weights } => {
                     let corners = self.sides[s].mesh.connectivity().face_vertices(*face);
-                    into.extend(
-                        corners
-                            .iter()
-                            .zip(weights)
-                            .filter(|(_, &w)| w > 0.0)
-                            .map(|(&c, _)| c),
-                    );
+                    corners
+                        .iter()
+                        .zip(weights)
+                        .filter(|(_, &w)| w > 0.0)
+                        .all(|(&c, _)| add(c))
                 }
             },
         }
@@ -405,13 +410,21 @@ impl View<'_, '_> {
         if images[0] == images[1] || images[1] == images[2] || images[2] == images[0] {
             return true;
         }
-        let mut support = Vec::with_capacity(9);
-        for &v in face {
-            self.support(s, v, active, &mut support);
-        }
-        support.sort_unstable();
-        support.dedup();
-        support.len() <= 2
+        // Allocation-free: this runs for every face many times over.
+        let mut distinct = [u32::MAX; 2];
+        let mut count = 0;
+        let mut add = |c: u32| {
+            if distinct[..count].contains(&c) {
+                return true;
+            }
+            if count == 2 {
+                return false;
+            }
+            distinct[count] = c;
+            count += 1;
+            true
+        };
+        face.iter().all(|&v| self.support(s, v, active, &mut add))
     }
 
     /// Contracting one of the face's edges removes it: both ends have one
