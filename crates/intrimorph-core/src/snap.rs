@@ -497,9 +497,15 @@ impl View<'_, '_> {
     /// removes it.
     fn fine(&self, faces: &Faces, f: usize, active: &[Vec<bool>; 2]) -> [bool; 2] {
         let face = &faces.triangles[f];
-        let both = self.collapsed_on_both(face, active) && !self.vanishes(face, active);
         let flipped = faces.flipped[f];
-        [0, 1].map(|s| !both && !self.misshapen(s, face, faces.normals[s][f], active, flipped))
+        let mut fine =
+            [0, 1].map(|s| !self.misshapen(s, face, faces.normals[s][f], active, flipped));
+        if self.collapsed_on_both(face, active) && !self.vanishes(face, active) {
+            // One side's exact points suffice: the side that loses fewer.
+            let snapped = |s: usize| face.iter().filter(|&&v| active[s][v as usize]).count();
+            fine[if snapped(0) < snapped(1) { 0 } else { 1 }] = false;
+        }
+        fine
     }
 }
 
