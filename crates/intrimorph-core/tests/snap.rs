@@ -67,6 +67,23 @@ fn snapping_shrinks_the_common_mesh_and_keeps_every_vertex() {
             assert_eq!(out, xb, "{method:?} at t = 1");
             plan.evaluate_into(0.5, &mut out);
             assert!(out.iter().flatten().all(|x| x.is_finite()), "{method:?}");
+            // No jump next to the ends: collapsed faces' approximated
+            // normals and the frames across collapsed edges agree with the
+            // shapes there.
+            if method != Method::TwoPhaseFrames {
+                for (t, end) in [(1e-7, &xa), (1.0 - 1e-7, &xb)] {
+                    plan.evaluate_into(t, &mut out);
+                    let jump = out
+                        .iter()
+                        .zip(end.iter())
+                        .map(|(p, q)| (0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f64::max))
+                        .fold(0.0, f64::max);
+                    assert!(
+                        jump < 1e-4,
+                        "{method:?} ε = {epsilon}: jump {jump:e} at t = {t}"
+                    );
+                }
+            }
         }
     }
     // Compact: every M vertex maps to vertices on both sides, except where a
