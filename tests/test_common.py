@@ -198,6 +198,21 @@ def test_features_land_exactly(count: int) -> None:
     assert np.median(displacement) < 1.0
 
 
+def test_features_land_exactly_in_a_compact_mesh() -> None:
+    """A feature pair is one M vertex at a vertex on both sides: snapping leaves it, and
+    contractions keep its index (A's vertices come first)."""
+    triangles = im.load(SPOT / "spot_triangulated.obj")
+    quads = im.load(SPOT / "spot_quadrangulated.obj")
+    picks = np.random.default_rng(11).choice(triangles.vertex_count, 10, replace=False)
+    features = [(int(i), int(i)) for i in picks]
+    common = im.correspond(triangles, quads, features=features, compact=True)
+    assert_on_both_surfaces(triangles, quads, common)
+    to_b = common.correspondence.to_b
+    for i, j in features:
+        assert common.correspondence.to_a[i] == ("vertex", i)
+        assert to_b[i] == ("vertex", j)
+
+
 def test_bad_features_are_refused_with_the_rule() -> None:
     rng = np.random.default_rng(3)
     a, b = pair_of_random_meshes(rng, "convex")
