@@ -17,11 +17,20 @@
 //! centre, or a snapped image is numerically flat. A face is checked on both
 //! sides and, where its image is flipped or too flat to orient, or it
 //! collapses on both sides (no normal to take from the other side) and does
-//! not vanish by a contraction, its vertices keep their exact points there
-//! ("refine locally where condition 4 fails"). Contractions that would break
-//! the manifold (the link condition) are not made; the faces they leave
-//! collapsed on both sides send their vertices back to their exact points,
-//! and the whole is redone: the exact overlay is always valid, so it ends.
+//! not vanish by a contraction, it is repaired ("refine locally where
+//! condition 4 fails"): by an edge flip whose two faces are right on both
+//! sides and inside one triangle of each side's split, undone if a later
+//! repair spoils it; otherwise its vertices keep their exact points there
+//! (for a face collapsed on both sides, on the side that loses fewer).
+//!
+//! Then the whole is checked, and what fails goes back to exact points and
+//! is repaired again, round after round: a needle (a vertex whose faces all
+//! collapse at one end, apart from its neighbours: its direction would come
+//! from approximated normals alone), the faces that contractions refused by
+//! the link condition leave collapsed on both sides, and pockets (regions
+//! reachable only across edges collapsed on one side, whose frames the
+//! in-between would take from collapsed faces there). Each round only sends
+//! points back, and the exact overlay is always valid, so it ends.
 
 use crate::correspondence::SurfacePoint;
 use crate::geometry::vector::{cross, dot, sub, Vec3};
@@ -162,44 +171,44 @@ pub fn snap(
         targets: &targets,
         positions: &positions,
     };
-    // Each round starts from the overlay's faces; vertices whose faces a
-    // round left wrong stay exact in the next (a flip made early can be
-    // spoilt by a later repair, so repairs are not undone one by one).
-    let mut exact = [vec![false; vertex_count], vec![false; vertex_count]];
+    // Rounds go on from where the last one stopped: what a check finds
+    // wrong goes back to exact points, and only the faces around it are
+    // repaired again (a flip a repair spoils is undone by the repair).
+    let mut faces = original.clone();
+    let mut active: [Vec<bool>; 2] =
+        [0, 1].map(|s| targets[s].iter().map(|t| t.is_some()).collect());
     let mut report = Snapping::default();
+    let mut worklist: Vec<u32> = (0..faces.triangles.len() as u32).collect();
     loop {
         report.rounds += 1;
-        let last = report.rounds == ROUNDS;
-        let mut faces = original.clone();
-        let mut active: [Vec<bool>; 2] = [0, 1].map(|s| {
-            (0..vertex_count)
-                .map(|v| !last && targets[s][v].is_some() && !exact[s][v])
-                .collect()
-        });
-        report.flips = 0;
-        let mut worklist: Vec<u32> = (0..faces.triangles.len() as u32).collect();
-        repair(
-            &view,
-            &original,
-            &mut faces,
-            &mut active,
-            &mut worklist,
-            &mut report,
-        );
-        let mut wrong = false;
+        if report.rounds > ROUNDS {
+            // Give up snapping: the exact overlay is always valid.
+            faces = original.clone();
+            active = [vec![false; vertex_count], vec![false; vertex_count]];
+            report.flips = 0;
+        } else {
+            repair(
+                &view,
+                &original,
+                &mut faces,
+                &mut active,
+                &mut worklist,
+                &mut report,
+            );
+        }
+        let mut back: [Vec<u32>; 2] = [Vec::new(), Vec::new()];
         for (f, face) in faces.triangles.iter().enumerate() {
             let fine = view.fine(&faces, f, &active);
             for s in 0..2 {
                 if !fine[s] || !view.inside(s, face, &faces.homes[s][f], &active) {
-                    wrong = true;
-                    face.iter().for_each(|&v| exact[s][v as usize] = true);
+                    back[s].extend(face);
                 }
             }
         }
         // A vertex whose faces all collapse on one side, at a point apart
         // from every neighbour's there, is a needle: its direction would
         // come from approximated normals alone.
-        for (s, side_exact) in exact.iter_mut().enumerate() {
+        for (s, side_back) in back.iter_mut().enumerate() {
             for v in 0..vertex_count as u32 {
                 let star = &faces.incident[v as usize];
                 let flat = star
@@ -211,21 +220,29 @@ pub fn snap(
                         .all(|u| u == v || view.image(s, u, &active) != view.image(s, v, &active))
                 };
                 if flat && apart() {
-                    wrong = true;
                     for &f in star {
-                        faces.triangles[f as usize]
-                            .iter()
-                            .for_each(|&u| side_exact[u as usize] = true);
+                        side_back.extend(faces.triangles[f as usize]);
                     }
                 }
             }
         }
-        if wrong && !last {
+        if back.iter().any(|b| !b.is_empty()) && report.rounds <= ROUNDS {
+            let mut changed = false;
+            for (s, vertices) in back.iter().enumerate() {
+                for &v in vertices {
+                    changed |= active[s][v as usize];
+                    unsnap(&faces, &mut active, v, [s == 0, s == 1], &mut worklist);
+                }
+            }
+            if !changed {
+                // Wrong, with nothing left to send back: the exact overlay.
+                report.rounds = ROUNDS;
+            }
             continue;
         }
         let contraction = contract(&view, vertex_count, &faces.triangles, &active);
         // Faces left collapsed on both sides by contractions the link
-        // condition refused: their groups stay exact in the next round.
+        // condition refused: their groups go back.
         let stuck: Vec<u32> = contraction
             .faces
             .iter()
@@ -242,7 +259,7 @@ pub fn snap(
         } else {
             stuck
         };
-        if stuck.is_empty() || last {
+        if stuck.is_empty() || report.rounds > ROUNDS {
             report.snapped = [0, 1].map(|s| active[s].iter().filter(|&&a| a).count());
             report.repaired = [0, 1]
                 .map(|s| targets[s].iter().filter(|t| t.is_some()).count() - report.snapped[s]);
@@ -250,8 +267,7 @@ pub fn snap(
         }
         for &group in &stuck {
             for &v in &contraction.members[group as usize] {
-                exact[0][v as usize] = true;
-                exact[1][v as usize] = true;
+                unsnap(&faces, &mut active, v, [true, true], &mut worklist);
             }
         }
     }
