@@ -394,6 +394,11 @@ def _morph(
     )  # fmt: skip
     planned = time.perf_counter()
     title = f"{job.method}: {Path(job.a).name} → {Path(job.b).name}"
+    if staging_root is not None and not Path(staging_root).is_dir():
+        # A recomputation the scheduler started after the batch ended (the result of a
+        # killed worker, lost): the batch removed its staging folder, so nothing is
+        # written, and no folder is made again.
+        raise RuntimeError(f"{job.name}: the batch has ended; nothing written")
     target = (
         outputs if staging_root is None else Path(staging_root) / f"{job.name}-{uuid.uuid4().hex}"
     )
@@ -529,6 +534,9 @@ def batch(
                 for future in as_completed(futures):
                     job, key = futures[future]
                     rows[job.name] = _finish(job, key, future, root)
+                    # Released at once: a result the scheduler loses later (a worker
+                    # killed) is then not computed again behind the batch's back.
+                    future.release()
                     done += 1
                     _write_summary(summary())
                     if progress:
