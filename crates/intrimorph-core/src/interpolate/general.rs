@@ -23,17 +23,13 @@
 
 use super::{
     Interpolator, IntrinsicPlan, LinearPlan, Method, MorphPair, PlanOptions, TwoPhaseForm,
-    TwoPhasePlan,
+    TwoPhasePlan, COLLAPSED,
 };
 use crate::correspondence::{Correspondence, Side};
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 use crate::geometry::{halfedge_vector, interior_angles, newell_vector};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, Mesh, MeshError};
 use std::sync::Arc;
-
-/// Faces of relative area below this (against the mean squared edge
-/// length of the side) count as collapsed.
-const COLLAPSED: f64 = 1e-12;
 
 /// Plans `method` between M_A and M_B; returns the plan and the pair it was
 /// made for (the references of its metrics).

@@ -33,7 +33,7 @@ use super::refine::{RefineScratch, Refinement};
 use super::vertex_solve::{SolveScratch, VertexSolve};
 use super::{
     copy_end, fold_weight, mean, place_at_lerped_centroid, Interpolator, Method, MorphPair,
-    Workspace,
+    Workspace, COLLAPSED,
 };
 use crate::geometry::rotation::rotate_perpendicular;
 use crate::geometry::trig;
@@ -141,7 +141,7 @@ impl IntrinsicPlan {
         // A triangle flat at one end (a general correspondence's collapsed
         // face) takes its lerped angles, as a polygon does: the shape of its
         // lerped lengths would open like √t, its area jumping from 0.
-        let tiny = [&p.a, &p.b].map(|side| 1e-12 * mean(&side.edge_length).powi(2));
+        let tiny = [&p.a, &p.b].map(|side| COLLAPSED * mean(&side.edge_length).powi(2));
         for f in 0..c.face_count() {
             let range = c.face_range(FaceId::new(f));
             let collapsed = pair.a.face_areas()[f] <= tiny[0] || pair.b.face_areas()[f] <= tiny[1];
@@ -447,11 +447,11 @@ fn relative_weights(p: &PairParameters) -> Vec<f64> {
 }
 
 /// The edges a general correspondence collapses to a point on one side
-/// (length at most 1e-12 of that side's mean).
+/// (length at most [`COLLAPSED`] of that side's mean).
 fn collapsed_edges(p: &PairParameters) -> Vec<bool> {
     let (tiny_a, tiny_b) = (
-        1e-12 * mean(&p.a.edge_length),
-        1e-12 * mean(&p.b.edge_length),
+        COLLAPSED * mean(&p.a.edge_length),
+        COLLAPSED * mean(&p.b.edge_length),
     );
     p.a.edge_length
         .iter()

@@ -258,6 +258,11 @@ pub fn plan_with(
 /// equations lose weight (DESIGN.md §4.7).
 const FOLD_SCALE: f64 = 0.3;
 
+/// A general correspondence's degenerate elements: edges at most this long
+/// (against the mean edge length of their side) and faces at most this large
+/// (against its square) count as collapsed there.
+pub(crate) const COLLAPSED: f64 = 1e-12;
+
 /// `1 / (1 + (Δ/σ)²)` of an edge whose dihedral angle changes by `change`
 /// from A to B: slivers that fold far cannot have all their interpolated
 /// angles met, so they must not dominate a least squares. t-independent.
