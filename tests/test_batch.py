@@ -232,6 +232,7 @@ def test_manifests_in_csv_and_json_lines_and_their_errors(tmp_path: Path) -> Non
         "name,a,b,times\nx,a,b,0 1.5\n": "times: one or more values in",
         "name,a,b,refine\nx,a,b,-1\n": "refine -1: must be 0 or more",
         "name,a,b,normals\nx,a,b,sideways\n": "normals 'sideways'",
+        "name,a,b,snap\nx,a,b,1.5\n": "jobs.csv:2: snap must lie in (0, 1]",
         "name,a,b,video\nx,a,b,avi\n": "video 'avi'",
         "name,a,b,html\nx,a,b,maybe\n": "html 'maybe': true or false",
         "name,a,b\nx,a,b\nx,c,d\n": "jobs.csv:3: name 'x' is also the job of line 2",

@@ -116,6 +116,7 @@ class Job:
 def check_job(job: Job, where: str = "") -> None:
     """Refuses a job that cannot run, naming ``where`` it came from and the field."""
     from .morph import METHODS
+    from .spherical import snap_fraction
 
     prefix = f"{where}: " if where else ""
     name = job.name
@@ -133,8 +134,10 @@ def check_job(job: Job, where: str = "") -> None:
         raise ManifestError(f"{prefix}refine {job.refine}: must be 0 or more")
     if job.normals not in ("frames", "thesis"):
         raise ManifestError(f"{prefix}normals {job.normals!r}: 'frames' or 'thesis'")
-    if job.snap is not None and not 0.0 < job.snap <= 1.0:
-        raise ManifestError(f"{prefix}snap {job.snap}: must lie in (0, 1] (1: compact)")
+    try:
+        snap_fraction(job.snap)
+    except ValueError as error:
+        raise ManifestError(f"{prefix}{error}") from None
     if job.video not in (None, "mp4", "gif"):
         raise ManifestError(f"{prefix}video {job.video!r}: 'mp4' or 'gif'")
 

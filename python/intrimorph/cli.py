@@ -582,13 +582,14 @@ LARGE_COMMON_MESH = 500_000
 
 
 def _build_correspondence(args: argparse.Namespace, a: Mesh, b: Mesh) -> Correspondence:
-    from .spherical import correspond
+    from .spherical import correspond, snap_fraction
 
     if args.improve < 0:
         raise UsageError(f"--improve must be 0 or more, got {args.improve}")
-    if args.snap is not None and not 0.0 < args.snap <= 1.0:
-        raise UsageError(f"--snap must lie in (0, 1] (1 snaps everything), got {args.snap}")
-    snap = 1.0 if args.compact else args.snap
+    try:
+        snap = snap_fraction(args.snap, args.compact)
+    except ValueError as error:
+        raise UsageError(f"--{error}") from None
     mode = "exact overlay" if snap is None else "compact" if snap == 1.0 else f"snapped {snap:g}"
     if not args.quiet:
         print(

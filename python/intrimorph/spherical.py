@@ -170,12 +170,7 @@ def correspond(
     (``linear``, ``two-phase``, ``two-phase-frames``, ``intrinsic``)."""
     if improve < 0:
         raise ValueError(f"improve must be 0 or more, got {improve}")
-    if compact and snap is not None:
-        raise ValueError("give snap or compact, not both (compact is snap=1)")
-    if compact:
-        snap = 1.0
-    if snap is not None and not 0.0 < snap <= 1.0:
-        raise ValueError(f"snap must lie in (0, 1] (1 snaps everything), got {snap}")
+    snap = snap_fraction(snap, compact)
     pairs = [(int(i), int(j)) for i, j in features]
     if any(i < 0 or j < 0 for i, j in pairs):
         raise CorrespondenceError(f"feature vertices must be 0 or more: {pairs}", "feature")
@@ -184,6 +179,18 @@ def correspond(
     )
     correspondence = Correspondence._from_core(a, b, core, offsets, corners, to_a, to_b)
     return CommonMesh(correspondence, dict(report))
+
+
+def snap_fraction(snap: float | None, compact: bool = False) -> float | None:
+    """The snapping fraction ``snap`` and ``compact`` ask for (None: the exact overlay;
+    compact is 1), checked: :class:`ValueError` outside (0, 1] or for both at once."""
+    if compact and snap is not None:
+        raise ValueError("give snap or compact, not both (compact is snap=1)")
+    if compact:
+        return 1.0
+    if snap is not None and not 0.0 < snap <= 1.0:
+        raise ValueError(f"snap must lie in (0, 1] (1 snaps everything), got {snap}")
+    return snap
 
 
 def pair_for(
