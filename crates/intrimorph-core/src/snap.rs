@@ -446,10 +446,12 @@ impl View<'_, '_> {
     /// Contracting one of the face's edges removes it: both ends have one
     /// image on both sides.
     fn vanishes(&self, face: &[u32; 3], active: &[Vec<bool>; 2]) -> bool {
-        (0..3).any(|k| {
-            let (u, v) = (face[k], face[(k + 1) % 3]);
-            (0..2).all(|s| self.image(s, u, active) == self.image(s, v, active))
-        })
+        (0..3).any(|k| self.together(face[k], face[(k + 1) % 3], active))
+    }
+
+    /// `u` and `v` have one image on both sides: their edge contracts.
+    fn together(&self, u: u32, v: u32, active: &[Vec<bool>; 2]) -> bool {
+        (0..2).all(|s| self.image(s, u, active) == self.image(s, v, active))
     }
 
     fn collapsed_on_both(&self, face: &[u32; 3], active: &[Vec<bool>; 2]) -> bool {
@@ -658,8 +660,6 @@ fn contract(
     let mut rings = crate::coarse_to_fine::rings_of_triangles(vertex_count, triangles);
     let mut members: Vec<Vec<u32>> = (0..vertex_count as u32).map(|v| vec![v]).collect();
     let mut alive = vec![true; vertex_count];
-    let same =
-        |u: u32, v: u32| (0..2).all(|s| view.image(s, u, active) == view.image(s, v, active));
     let mut progress = true;
     while progress {
         progress = false;
@@ -668,11 +668,11 @@ fn contract(
                 continue;
             }
             // Into a lower index, so that A's vertices stay first, in order.
-            let Some(u) = rings[v as usize]
-                .iter()
-                .copied()
-                .find(|&u| u < v && same(u, v) && crate::coarse_to_fine::collapsible(&rings, v, u))
-            else {
+            let Some(u) = rings[v as usize].iter().copied().find(|&u| {
+                u < v
+                    && view.together(u, v, active)
+                    && crate::coarse_to_fine::collapsible(&rings, v, u)
+            }) else {
                 continue;
             };
             let ring = crate::coarse_to_fine::rotated_to(&rings[v as usize], u);
