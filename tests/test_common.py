@@ -368,5 +368,5 @@ def test_the_cli_snaps_and_compacts(tmp_path: Path) -> None:
             text=True,
         )
         assert refused.returncode == 2, bad
-        assert "Traceback" not in refused.stderr
+        assert "snap" in refused.stderr and "Traceback" not in refused.stderr
         assert not (tmp_path / "x.json").exists()
