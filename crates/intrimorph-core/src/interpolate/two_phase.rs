@@ -106,15 +106,14 @@ struct VertexPair {
     edge_bc: u32,
 }
 
-/// Frame form phase 2: vertex a from computed neighbour b along a half-edge
-/// of `face` between them.
+/// Frame form phase 2: vertex a from computed neighbour b, placed along
+/// the half-edge b → a in one face of their edge and back along a → b in
+/// the other.
 #[derive(Debug, Clone, Copy)]
 struct VertexLink {
     b: u32,
-    face: u32,
-    halfedge: u32,
-    /// +1 when the half-edge runs b → a, −1 when it runs a → b.
-    sign: f64,
+    along: u32,
+    against: u32,
     edge: u32,
 }
 
@@ -228,26 +227,53 @@ struct ThesisVertexSteps {
     length_bc: Stream,
 }
 
-/// Frame form phase 1 steps.
+/// Frame form phase 1 steps. The half-edges of the face in slot `s` have
+/// the *corner slots* `corners[s]..corners[s + 1]` (in the face's order), so
+/// a block of consecutive faces owns one range of corners.
 #[derive(Debug, Clone, Default)]
 struct FrameFaceSteps {
     schedule: Schedule,
+    corners: Vec<u32>,
+    /// Per corner slot: the turning angle of its half-edge in its face.
+    turn: Stream,
+    /// Per step: b's slot, the corner slots of the shared edge in b and in
+    /// a, and the edge's dihedral angle.
     b: Vec<u32>,
-    turn_b: Stream,
+    corner_b: Vec<u32>,
+    corner_a: Vec<u32>,
     bend: Stream,
-    turn_a: Stream,
+    /// The most corners and steps of one block of faces.
+    block_corners: usize,
+    block_steps: usize,
+    /// Sizes (powers of two) of the rings that hold the normals by face slot
+    /// and the edge directions by corner slot: an element is read only
+    /// shortly after it is computed, so a ring that stays in cache replaces
+    /// arrays of the whole mesh that would be written back to memory.
+    face_ring: usize,
+    corner_ring: usize,
 }
 
-/// Frame form phase 2 steps.
+/// Frame form phase 2 links.
 #[derive(Debug, Clone, Default)]
 struct FrameVertexSteps {
     schedule: Schedule,
+    /// Per link: b's vertex id (positions are written to the output as they
+    /// are computed and read back from it).
     b: Vec<u32>,
-    face: Vec<u32>,
-    turn: Stream,
-    /// The signed step length along the half-edge's direction.
+    /// Corner slots of the half-edges b → a and a → b.
+    along: Vec<u32>,
+    against: Vec<u32>,
     length: Stream,
+    /// Per computed vertex: how many face slots must be done before it
+    /// (one more than the last face slot its links read).
+    ready: Vec<u32>,
 }
+
+/// Faces per block of the frame form. A block's cosines and sines are taken
+/// in one vectorised pass into buffers that stay in the first-level cache,
+/// and the vertices that only need the faces done so far are placed right
+/// after it, while those faces' edge directions are still in cache.
+const FACE_BLOCK: usize = 256;
 
 enum Phases {
     Thesis {
@@ -285,6 +311,8 @@ pub struct TwoPhasePlan {
 struct Scratch {
     normals: Vec<Vec3>,
     directions: Vec<Vec3>,
+    /// Frame form: each half-edge's direction, in a ring by corner slot.
+    edge_directions: Vec<Vec3>,
     positions: Vec<Vec3>,
     /// Three angle channels per step, with cosine and sine, and one more
     /// value channel (a length or a weight).
@@ -297,11 +325,12 @@ struct Scratch {
 }
 
 impl Scratch {
-    fn new(faces: usize, vertices: usize, steps: usize) -> Scratch {
+    fn new(faces: usize, vertices: usize, corners: usize, steps: usize) -> Scratch {
         let buffer = || vec![0.0; steps];
         Scratch {
             normals: vec![[0.0; 3]; faces],
             directions: vec![[0.0; 3]; faces],
+            edge_directions: vec![[0.0; 3]; corners],
             positions: vec![[0.0; 3]; vertices],
             angle: [buffer(), buffer(), buffer()],
             cos: [buffer(), buffer(), buffer()],
@@ -346,8 +375,8 @@ impl TwoPhasePlan {
                 &faces.schedule
             }
             Phases::Frames { faces, .. } => {
-                self.frames(t, faces, scratch);
-                &faces.schedule
+                self.frames(t, faces, None, Some(out), scratch);
+                return;
             }
         };
         for (slot, &f) in schedule.element.iter().enumerate() {
@@ -400,7 +429,7 @@ impl TwoPhasePlan {
                     |a, out| face_neighbours(c, a, out),
                     |a, done, out| frame_face_links(c, a, done, out),
                 );
-                let (faces, face_slot) = frame_face_steps(&parameters, &[f0], &faces);
+                let (mut faces, corner_slot) = frame_face_steps(c, &parameters, &[f0], &faces);
                 let vertices = if with_vertices {
                     let vertices = breadth_first(
                         c.vertex_count(),
@@ -408,10 +437,18 @@ impl TwoPhasePlan {
                         |a, out| vertex_neighbours(c, a, out),
                         |a, done, out| frame_vertex_links(c, a, done, out),
                     );
-                    frame_vertex_steps(&parameters, &[v0], &vertices, &face_slot)
+                    Some(frame_vertex_steps(
+                        &parameters,
+                        &[v0],
+                        &vertices,
+                        &faces,
+                        &corner_slot,
+                    ))
                 } else {
-                    FrameVertexSteps::default()
+                    None
                 };
+                size_rings(&mut faces, vertices.as_ref());
+                let vertices = vertices.unwrap_or_default();
                 Phases::Frames { faces, vertices }
             }
         };
@@ -499,39 +536,131 @@ impl TwoPhasePlan {
         }
     }
 
-    /// Phase 1, frame form: normals and first-half-edge directions by slot.
-    fn frames(&self, t: f64, steps: &FrameFaceSteps, scratch: &mut Scratch) {
+    /// Frame form, both phases, block by block of faces, each block
+    /// followed by the vertices that need no later face: positions into
+    /// `vertices`' output by vertex id, and normals into `normals_out` by
+    /// face id when given.
+    fn frames(
+        &self,
+        t: f64,
+        faces: &FrameFaceSteps,
+        mut vertices: Option<(&FrameVertexSteps, &mut [Vec3])>,
+        mut normals_out: Option<&mut [Vec3]>,
+        scratch: &mut Scratch,
+    ) {
         let n0 = self.motion.apply(t, self.first_frame[0]);
         let tangent = self.motion.apply(t, self.first_frame[2]);
-        scratch.normals[0] = n0;
-        scratch.directions[0] = rotate(n0, -self.start_turn.value(t), tangent);
-        scratch.trig(0, &steps.turn_b, t);
-        scratch.trig(1, &steps.bend, t);
-        scratch.trig(2, &steps.turn_a, t);
+        let u0 = rotate(n0, -self.start_turn.value(t), tangent);
         let Scratch {
             normals,
-            directions,
+            edge_directions,
             cos,
             sin,
             closure,
             ..
         } = scratch;
-        for k in 0..steps.schedule.computed() {
-            let mut n_sum = [0.0; 3];
-            let mut u_sum = [0.0; 3];
-            for i in steps.schedule.steps(k) {
-                let (na, ua) = frame_face_candidate(steps, i, normals, directions, cos, sin);
-                n_sum = add(n_sum, na);
-                u_sum = add(u_sum, ua);
-            }
-            let n = normalize_fast(n_sum);
-            normals[1 + k] = n;
-            directions[1 + k] = normalize_fast(sub(u_sum, scale(n, dot(u_sum, n))));
-            if let Some(acc) = closure {
-                for i in steps.schedule.steps(k) {
-                    let (na, _) = frame_face_candidate(steps, i, normals, directions, cos, sin);
-                    acc.add_normal(na, n);
+        let rings = Rings {
+            face: faces.face_ring - 1,
+            corner: faces.corner_ring - 1,
+        };
+        normals[0] = n0;
+        if let Some((v, out)) = &mut vertices {
+            out[v.schedule.element[0] as usize] = [0.0; 3];
+        }
+        let face_count = faces.schedule.element.len();
+        let mut next_vertex = 0;
+        for start in (0..face_count).step_by(FACE_BLOCK) {
+            let end = (start + FACE_BLOCK).min(face_count);
+            let block = Block::of(faces, start, end);
+            let (corners, steps) = (block.corners.clone(), block.steps.clone());
+            trig::cos_sin_lerp(
+                &faces.turn.a[corners.clone()],
+                &faces.turn.delta[corners.clone()],
+                t,
+                &mut cos[0][..corners.len()],
+                &mut sin[0][..corners.len()],
+            );
+            trig::cos_sin_lerp(
+                &faces.bend.a[steps.clone()],
+                &faces.bend.delta[steps.clone()],
+                t,
+                &mut cos[1][..steps.len()],
+                &mut sin[1][..steps.len()],
+            );
+            for slot in start..end {
+                let u = if slot == 0 {
+                    u0
+                } else {
+                    let k = slot - 1;
+                    let mut n_sum = [0.0; 3];
+                    let mut u_sum = [0.0; 3];
+                    for i in faces.schedule.steps(k) {
+                        let (na, ua) = frame_face_candidate(
+                            faces,
+                            &block,
+                            rings,
+                            i,
+                            normals,
+                            edge_directions,
+                            cos,
+                            sin,
+                        );
+                        n_sum = add(n_sum, na);
+                        u_sum = add(u_sum, ua);
+                    }
+                    let n = normalize_fast(n_sum);
+                    normals[slot & rings.face] = n;
+                    if let Some(acc) = closure {
+                        for i in faces.schedule.steps(k) {
+                            let (na, _) = frame_face_candidate(
+                                faces,
+                                &block,
+                                rings,
+                                i,
+                                normals,
+                                edge_directions,
+                                cos,
+                                sin,
+                            );
+                            acc.add_normal(na, n);
+                        }
+                    }
+                    normalize_fast(sub(u_sum, scale(n, dot(u_sum, n))))
+                };
+                let n = normals[slot & rings.face];
+                if let Some(out) = &mut normals_out {
+                    out[faces.schedule.element[slot] as usize] = n;
                 }
+                for corner in faces.corners[slot] as usize..faces.corners[slot + 1] as usize {
+                    let j = corner - corners.start;
+                    edge_directions[corner & rings.corner] =
+                        rotate_perpendicular(n, cos[0][j], sin[0][j], u);
+                }
+            }
+            let Some((vertices, out)) = &mut vertices else {
+                continue;
+            };
+            while next_vertex < vertices.schedule.computed()
+                && vertices.ready[next_vertex] as usize <= end
+            {
+                let k = next_vertex;
+                let mut sum = [0.0; 3];
+                for i in vertices.schedule.steps(k) {
+                    let (along, against) =
+                        frame_vertex_candidates(vertices, rings, i, t, edge_directions, out);
+                    sum = add(sum, add(along, against));
+                }
+                let v = scale(sum, 0.5 / vertices.schedule.steps(k).len() as f64);
+                out[vertices.schedule.element[1 + k] as usize] = v;
+                if let Some(acc) = closure {
+                    for i in vertices.schedule.steps(k) {
+                        let (along, against) =
+                            frame_vertex_candidates(vertices, rings, i, t, edge_directions, out);
+                        acc.add_vertex(along, v);
+                        acc.add_vertex(against, v);
+                    }
+                }
+                next_vertex += 1;
             }
         }
     }
@@ -576,62 +705,20 @@ impl TwoPhasePlan {
         }
     }
 
-    /// Phase 2, frame form: positions by vertex slot.
-    fn frame_vertices(&self, t: f64, steps: &FrameVertexSteps, scratch: &mut Scratch) {
-        scratch.positions[0] = [0.0; 3];
-        scratch.trig(0, &steps.turn, t);
-        let n = steps.length.len();
-        steps.length.at(t, &mut scratch.value[0][..n]);
-        let Scratch {
-            normals,
-            directions,
-            positions,
-            cos,
-            sin,
-            value,
-            closure,
-            ..
-        } = scratch;
-        for k in 0..steps.schedule.computed() {
-            let range = steps.schedule.steps(k);
-            let count = range.len() as f64;
-            let mut sum = [0.0; 3];
-            for i in range.clone() {
-                let candidate = frame_vertex_candidate(
-                    steps, i, normals, directions, positions, cos, sin, value,
-                );
-                sum = add(sum, candidate);
-            }
-            let v = scale(sum, 1.0 / count);
-            positions[1 + k] = v;
-            if let Some(acc) = closure {
-                for i in range {
-                    let candidate = frame_vertex_candidate(
-                        steps, i, normals, directions, positions, cos, sin, value,
-                    );
-                    acc.add_vertex(candidate, v);
-                }
-            }
-        }
-    }
-
-    fn propagate(&self, t: f64, scratch: &mut Scratch) {
+    /// Both phases: the positions by vertex id into `out`, not yet placed
+    /// at the lerped centroid.
+    fn propagate(&self, t: f64, scratch: &mut Scratch, out: &mut [Vec3]) {
         match &self.phases {
             Phases::Thesis { faces, vertices } => {
                 self.thesis_normals(t, faces, scratch);
                 self.thesis_vertices(t, vertices, scratch);
+                for (slot, &v) in vertices.schedule.element.iter().enumerate() {
+                    out[v as usize] = scratch.positions[slot];
+                }
             }
             Phases::Frames { faces, vertices } => {
-                self.frames(t, faces, scratch);
-                self.frame_vertices(t, vertices, scratch);
+                self.frames(t, faces, Some((vertices, out)), None, scratch);
             }
-        }
-    }
-
-    fn vertex_schedule(&self) -> &Schedule {
-        match &self.phases {
-            Phases::Thesis { vertices, .. } => &vertices.schedule,
-            Phases::Frames { vertices, .. } => &vertices.schedule,
         }
     }
 }
@@ -674,23 +761,52 @@ fn thesis_face_candidate(
     )
 }
 
-/// A face's candidate frame from computed neighbour b (step `i`): the edge
-/// placed in b by its turning angle, bent by the dihedral angle, and the
-/// first half-edge of a placed back by a's turning angle.
+/// Masks of the frame form's rings (their sizes less one).
+#[derive(Clone, Copy)]
+struct Rings {
+    face: usize,
+    corner: usize,
+}
+
+/// The corners and steps of a block of face slots, and where the block's
+/// cosines and sines of each start.
+struct Block {
+    corners: std::ops::Range<usize>,
+    steps: std::ops::Range<usize>,
+}
+
+impl Block {
+    fn of(faces: &FrameFaceSteps, start: usize, end: usize) -> Block {
+        // Slot 0 is the seed: computed slot s has steps offsets[s − 1]..offsets[s].
+        let first_step = |slot: usize| faces.schedule.offsets[slot.max(1) - 1] as usize;
+        Block {
+            corners: faces.corners[start] as usize..faces.corners[end] as usize,
+            steps: first_step(start)..first_step(end),
+        }
+    }
+}
+
+/// A face's candidate frame from computed neighbour b (step `i`): the
+/// shared edge's direction in b, bent about it by the dihedral angle, and
+/// the first half-edge of a placed back by the edge's turning angle in a.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn frame_face_candidate(
     steps: &FrameFaceSteps,
+    block: &Block,
+    rings: Rings,
     i: usize,
     normals: &[Vec3],
-    directions: &[Vec3],
+    edge_directions: &[Vec3],
     cos: &[Vec<f64>; 3],
     sin: &[Vec<f64>; 3],
 ) -> (Vec3, Vec3) {
-    let b = steps.b[i] as usize;
-    let nb = normals[b];
-    let tangent = rotate_perpendicular(nb, cos[0][i], sin[0][i], directions[b]);
-    let na = rotate_perpendicular(tangent, cos[1][i], sin[1][i], nb);
-    let ua = rotate_perpendicular(na, cos[2][i], -sin[2][i], scale(tangent, -1.0));
+    let nb = normals[steps.b[i] as usize & rings.face];
+    let tangent = edge_directions[steps.corner_b[i] as usize & rings.corner];
+    let j = i - block.steps.start;
+    let na = rotate_perpendicular(tangent, cos[1][j], sin[1][j], nb);
+    let c = steps.corner_a[i] as usize - block.corners.start;
+    let ua = rotate_perpendicular(na, cos[0][c], -sin[0][c], scale(tangent, -1.0));
     (na, ua)
 }
 
@@ -713,23 +829,24 @@ fn thesis_vertex_candidate(
     (add(vb, scale(direction, l_ba)), value[1][i] / l_ba)
 }
 
-/// A vertex's candidate from computed neighbour b along a half-edge of one
-/// of the faces of their edge, placed in that face's frame.
+/// A vertex's two candidates from computed neighbour b (link `i`): along
+/// the edge's half-edge b → a in one face and back along a → b in the other.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn frame_vertex_candidate(
+fn frame_vertex_candidates(
     steps: &FrameVertexSteps,
+    rings: Rings,
     i: usize,
-    normals: &[Vec3],
-    directions: &[Vec3],
+    t: f64,
+    edge_directions: &[Vec3],
     positions: &[Vec3],
-    cos: &[Vec<f64>; 3],
-    sin: &[Vec<f64>; 3],
-    value: &[Vec<f64>; 2],
-) -> Vec3 {
-    let f = steps.face[i] as usize;
-    let along = rotate_perpendicular(normals[f], cos[0][i], sin[0][i], directions[f]);
-    add(positions[steps.b[i] as usize], scale(along, value[0][i]))
+) -> (Vec3, Vec3) {
+    let vb = positions[steps.b[i] as usize];
+    let length = steps.length.a[i] + t * steps.length.delta[i];
+    let direction = |corner: u32| edge_directions[corner as usize & rings.corner];
+    (
+        add(vb, scale(direction(steps.along[i]), length)),
+        sub(vb, scale(direction(steps.against[i]), length)),
+    )
 }
 
 /// Spread of the candidates around each averaged normal (angles) and
@@ -773,18 +890,29 @@ impl Interpolator for TwoPhasePlan {
 
     fn workspace(&self) -> Workspace {
         let c = &*self.connectivity;
-        let steps = match &self.phases {
-            Phases::Thesis { faces, vertices } => faces.b.len().max(vertices.b.len()),
-            Phases::Frames { faces, vertices } => faces.b.len().max(vertices.b.len()),
+        let scratch = match &self.phases {
+            Phases::Thesis { faces, vertices } => Scratch::new(
+                c.face_count(),
+                c.vertex_count(),
+                0,
+                faces.b.len().max(vertices.b.len()),
+            ),
+            Phases::Frames { faces, .. } => Scratch::new(
+                faces.face_ring,
+                0,
+                faces.corner_ring,
+                faces.block_corners.max(faces.block_steps),
+            ),
         };
-        Box::new(Scratch::new(c.face_count(), c.vertex_count(), steps))
+        Box::new(scratch)
     }
 
     fn closure(&self, t: f64) -> Option<Closure> {
         let mut workspace = self.workspace();
         let scratch = workspace.downcast_mut::<Scratch>()?;
         scratch.closure = Some(ClosureAccumulator::default());
-        self.propagate(t, scratch);
+        let mut positions = vec![[0.0; 3]; self.connectivity.vertex_count()];
+        self.propagate(t, scratch, &mut positions);
         let acc = scratch.closure.take()?;
         let length = lerp_scalar(self.mean_edge_length.0, self.mean_edge_length.1, t);
         let mean = |sum: f64, n: usize| if n > 0 { sum / n as f64 } else { 0.0 };
@@ -803,10 +931,7 @@ impl Interpolator for TwoPhasePlan {
         let scratch = workspace
             .downcast_mut::<Scratch>()
             .expect("a workspace made by this plan");
-        self.propagate(t, scratch);
-        for (slot, &v) in self.vertex_schedule().element.iter().enumerate() {
-            out[v as usize] = scratch.positions[slot];
-        }
+        self.propagate(t, scratch, out);
         place_at_lerped_centroid(&self.connectivity, self.centroid_a, self.centroid_b, t, out);
     }
 }
@@ -905,66 +1030,130 @@ fn thesis_vertex_steps(
     steps
 }
 
+/// The frame form's face steps, and the corner slot of every half-edge.
 fn frame_face_steps(
+    c: &Connectivity,
     p: &PairParameters,
     seeds: &[u32],
     propagation: &Propagation<FaceLink>,
 ) -> (FrameFaceSteps, Vec<u32>) {
     let (schedule, slot) = Schedule::new(seeds, propagation);
+    let mut corners = Vec::with_capacity(schedule.element.len() + 1);
+    corners.push(0u32);
+    let mut corner_slot = vec![0u32; c.halfedge_count()];
+    let mut turn = Stream::with_capacity(c.halfedge_count());
+    for &f in &schedule.element {
+        for h in c.face_range(FaceId(f)) {
+            corner_slot[h] = turn.len() as u32;
+            turn.push(p.a.turning_angle[h], p.b.turning_angle[h]);
+        }
+        corners.push(turn.len() as u32);
+    }
     let n = propagation.pairs.len();
     let mut steps = FrameFaceSteps {
         schedule,
+        corners,
+        turn,
         b: Vec::with_capacity(n),
-        turn_b: Stream::with_capacity(n),
+        corner_b: Vec::with_capacity(n),
+        corner_a: Vec::with_capacity(n),
         bend: Stream::with_capacity(n),
-        turn_a: Stream::with_capacity(n),
+        block_corners: 0,
+        block_steps: 0,
+        face_ring: 0,
+        corner_ring: 0,
     };
     for link in &propagation.pairs {
         steps.b.push(slot[link.b as usize]);
-        let (hb, ha, e) = (
-            link.halfedge_b as usize,
-            link.halfedge_a as usize,
-            link.edge as usize,
-        );
-        steps
-            .turn_b
-            .push(p.a.turning_angle[hb], p.b.turning_angle[hb]);
+        steps.corner_b.push(corner_slot[link.halfedge_b as usize]);
+        steps.corner_a.push(corner_slot[link.halfedge_a as usize]);
+        let e = link.edge as usize;
         steps
             .bend
             .push_delta(p.a.dihedral_angle[e], p.dihedral_change()[e]);
-        steps
-            .turn_a
-            .push(p.a.turning_angle[ha], p.b.turning_angle[ha]);
     }
-    (steps, slot)
+    let face_count = steps.schedule.element.len();
+    for start in (0..face_count).step_by(FACE_BLOCK) {
+        let block = Block::of(&steps, start, (start + FACE_BLOCK).min(face_count));
+        steps.block_corners = steps.block_corners.max(block.corners.len());
+        steps.block_steps = steps.block_steps.max(block.steps.len());
+    }
+    (steps, corner_slot)
 }
 
 fn frame_vertex_steps(
     p: &PairParameters,
     seeds: &[u32],
     propagation: &Propagation<VertexLink>,
-    face_slot: &[u32],
+    faces: &FrameFaceSteps,
+    corner_slot: &[u32],
 ) -> FrameVertexSteps {
-    let (schedule, slot) = Schedule::new(seeds, propagation);
+    let (schedule, _) = Schedule::new(seeds, propagation);
+    // The face slot owning each corner slot.
+    let mut corner_face = vec![0u32; faces.turn.len()];
+    for (s, range) in faces.corners.windows(2).enumerate() {
+        corner_face[range[0] as usize..range[1] as usize].fill(s as u32);
+    }
     let n = propagation.pairs.len();
     let mut steps = FrameVertexSteps {
         schedule,
         b: Vec::with_capacity(n),
-        face: Vec::with_capacity(n),
-        turn: Stream::with_capacity(n),
+        along: Vec::with_capacity(n),
+        against: Vec::with_capacity(n),
         length: Stream::with_capacity(n),
+        ready: Vec::with_capacity(propagation.order.len()),
     };
     for link in &propagation.pairs {
-        steps.b.push(slot[link.b as usize]);
-        steps.face.push(face_slot[link.face as usize]);
-        let (h, e) = (link.halfedge as usize, link.edge as usize);
-        steps.turn.push(p.a.turning_angle[h], p.b.turning_angle[h]);
-        steps.length.push(
-            link.sign * p.a.edge_length[e],
-            link.sign * p.b.edge_length[e],
-        );
+        steps.b.push(link.b);
+        steps.along.push(corner_slot[link.along as usize]);
+        steps.against.push(corner_slot[link.against as usize]);
+        let e = link.edge as usize;
+        steps.length.push(p.a.edge_length[e], p.b.edge_length[e]);
+    }
+    for k in 0..steps.schedule.computed() {
+        let last = steps
+            .schedule
+            .steps(k)
+            .flat_map(|i| [steps.along[i], steps.against[i]])
+            .map(|corner| corner_face[corner as usize])
+            .max()
+            .unwrap_or(0);
+        steps.ready.push(last + 1);
     }
     steps
+}
+
+/// Sizes the frame form's rings: for every read, the elements computed
+/// since the one read (plus the one being computed) must fit.
+fn size_rings(faces: &mut FrameFaceSteps, vertices: Option<&FrameVertexSteps>) {
+    let face_count = faces.schedule.element.len();
+    let (mut face_lag, mut corner_lag) = (1usize, 1usize);
+    for slot in 1..face_count {
+        for i in faces.schedule.steps(slot - 1) {
+            face_lag = face_lag.max(slot + 1 - faces.b[i] as usize);
+            let written = faces.corners[slot + 1] as usize;
+            corner_lag = corner_lag.max(written - faces.corner_b[i] as usize);
+        }
+    }
+    if let Some(v) = vertices {
+        // Vertex k is placed after the block that makes it ready, and no
+        // earlier than the vertex before it.
+        let mut after = 0usize;
+        for k in 0..v.schedule.computed() {
+            let ready = v.ready[k] as usize;
+            if ready > after {
+                after = (ready.div_ceil(FACE_BLOCK) * FACE_BLOCK).min(face_count);
+            }
+            let written = faces.corners[after] as usize;
+            for i in v.schedule.steps(k) {
+                for corner in [v.along[i], v.against[i]] {
+                    corner_lag = corner_lag.max(written - corner as usize);
+                }
+            }
+        }
+    }
+    faces.face_ring = face_lag.next_power_of_two();
+    faces.corner_ring = corner_lag.next_power_of_two();
 }
 
 /// The start edge (thesis §5.2.1): maximal `min(l^A, l^B)`, ties (within
@@ -1090,26 +1279,13 @@ fn thesis_vertex_pairs(c: &Connectivity, a: u32, done: &[bool], out: &mut Vec<Ve
 
 fn frame_vertex_links(c: &Connectivity, a: u32, done: &[bool], out: &mut Vec<VertexLink>) {
     for h in c.outgoing(VertexId(a)) {
-        // h runs a → b in its face; prev(h) runs b' → a in the same face.
         let b = c.target(h).0;
         if done[b as usize] {
             out.push(VertexLink {
                 b,
-                face: c.face(h).0,
-                halfedge: h.0,
-                sign: -1.0,
+                along: c.twin(h).0,
+                against: h.0,
                 edge: c.edge(h).0,
-            });
-        }
-        let prev = c.prev(h);
-        let b = c.origin(prev).0;
-        if done[b as usize] {
-            out.push(VertexLink {
-                b,
-                face: c.face(prev).0,
-                halfedge: prev.0,
-                sign: 1.0,
-                edge: c.edge(prev).0,
             });
         }
     }
