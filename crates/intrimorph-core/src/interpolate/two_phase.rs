@@ -41,7 +41,7 @@
 //! but no drift of the whole shape towards the side v0 is on. At t = 0 and
 //! t = 1 the inputs are returned exactly.
 
-use super::propagation::{breadth_first, Propagation};
+use super::propagation::{breadth_first, by_level, Propagation};
 use super::{
     copy_end, mean, place_at_lerped_centroid, Closure, Interpolator, Method, MorphPair, Workspace,
 };
@@ -53,6 +53,7 @@ use crate::geometry::vector::{
 use crate::intrinsic::PairParameters;
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, VertexId};
 use std::f64::consts::PI;
+use std::ops::Range;
 use std::sync::Arc;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -119,11 +120,17 @@ struct VertexLink {
 
 // ---- the plan, laid out for evaluation ------------------------------------------
 //
-// Evaluation walks the computation order once per phase. Elements are kept
-// in *slots* (their position in the order), so the elements a step reads were
-// computed shortly before and are still in cache, and every step's
-// parameters sit in streams in step order: one frame reads the plan
-// front to back.
+// Evaluation walks the faces in their order of computation, in blocks.
+// Elements are kept by *slot* (their position in the order) and every step's
+// parameters sit in streams in step order, so one frame reads the plan front
+// to back. A block's cosines and sines are taken in one vectorised pass into
+// buffers that stay in the first-level cache, and right after a block the
+// vertices are placed that need no later face, while those faces are still in
+// cache. What later steps read of a face (its normal, its corners' cosines
+// and sines or directions) is kept in rings sized in the plan to the longest
+// distance between writing and reading: arrays of the whole mesh would be
+// written back to memory every frame, and memory traffic was most of a
+// frame's time.
 
 /// One interpolated parameter per step: `a + t · delta` (angles along the
 /// wrapped difference where they live on a circle).
@@ -142,9 +149,9 @@ impl Stream {
         self.a.push(a);
         self.delta.push(delta);
     }
-    #[inline]
-    fn value(&self, t: f64) -> f64 {
-        self.a[0] + t * self.delta[0]
+    #[inline(always)]
+    fn get(&self, i: usize, t: f64) -> f64 {
+        self.a[i] + t * self.delta[i]
     }
     fn with_capacity(n: usize) -> Stream {
         Stream {
@@ -152,14 +159,20 @@ impl Stream {
             delta: Vec::with_capacity(n),
         }
     }
-    #[inline]
-    fn at(&self, t: f64, out: &mut [f64]) {
-        for ((o, &a), &d) in out.iter_mut().zip(&self.a).zip(&self.delta) {
-            *o = a + t * d;
-        }
-    }
     fn len(&self) -> usize {
         self.a.len()
+    }
+    /// Cosines and sines of the entries in `range`, into the front of `cos`
+    /// and `sin`.
+    fn cos_sin(&self, range: Range<usize>, t: f64, cos: &mut [f64], sin: &mut [f64]) {
+        let n = range.len();
+        trig::cos_sin_lerp(
+            &self.a[range.clone()],
+            &self.delta[range],
+            t,
+            &mut cos[..n],
+            &mut sin[..n],
+        );
     }
 }
 
@@ -189,24 +202,225 @@ impl Schedule {
         )
     }
     #[inline]
-    fn steps(&self, k: usize) -> std::ops::Range<usize> {
+    fn steps(&self, k: usize) -> Range<usize> {
         self.offsets[k] as usize..self.offsets[k + 1] as usize
     }
     fn computed(&self) -> usize {
-        self.offsets.len() - 1
+        self.offsets.len().saturating_sub(1)
+    }
+    fn seeds(&self) -> usize {
+        self.element.len() - self.computed()
+    }
+    /// The first step of the slots from `slot` on.
+    fn first_step(&self, slot: usize) -> usize {
+        self.offsets[slot.max(self.seeds()) - self.seeds()] as usize
     }
 }
 
-/// Thesis phase 1 steps (Eqs. 5.3, 5.4, 6.6).
+/// Faces per block.
+const FACE_BLOCK: usize = 256;
+
+/// Elements per window of the reordering by level.
+const LEVEL_WINDOW: usize = 4096;
+
+/// Phase 1's layout, the same in both forms. The corners (half-edges) of the
+/// face in slot `s` have the *corner slots* `corners[s]..corners[s + 1]`, in
+/// the face's order, so a block of faces owns one range of corners.
+#[derive(Debug, Clone, Default)]
+struct FaceLayout {
+    schedule: Schedule,
+    corners: Vec<u32>,
+    /// Per corner slot, the angle whose cosine and sine the form needs: the
+    /// interior angle (thesis form) or the half-edge's turning angle in its
+    /// face (frame form).
+    corner_angle: Stream,
+    /// Per step: the dihedral angle of the edge crossed into the face.
+    bend: Stream,
+    /// The most corners and steps of one block.
+    window_corners: usize,
+    window_steps: usize,
+    /// Ring sizes (powers of two) by face slot and by corner slot.
+    face_ring: usize,
+    corner_ring: usize,
+    /// The first slot of each block, and the face count last. A block lies
+    /// within one level, so its faces do not depend on each other.
+    block_starts: Vec<u32>,
+}
+
+/// The faces, corners and steps of one block, and the corners and steps of
+/// its window (whose cosines and sines are taken together, in one pass).
+struct Block {
+    faces: Range<usize>,
+    steps: Range<usize>,
+    window: usize,
+    window_corners: Range<usize>,
+    window_steps: Range<usize>,
+}
+
+impl FaceLayout {
+    /// The order's layout and the slot of every face and of every corner;
+    /// `corner_angle(h)` gives a corner's angle on A and on B.
+    fn new<P>(
+        c: &Connectivity,
+        seeds: &[u32],
+        propagation: &Propagation<P>,
+        levels: &[u64],
+        corner_angle: impl Fn(usize) -> (f64, f64),
+    ) -> (FaceLayout, Vec<u32>, Vec<u32>) {
+        let (schedule, face_slot) = Schedule::new(seeds, propagation);
+        let mut corners = Vec::with_capacity(schedule.element.len() + 1);
+        corners.push(0u32);
+        let mut corner_slot = vec![0u32; c.halfedge_count()];
+        let mut angles = Stream::with_capacity(c.halfedge_count());
+        for &f in &schedule.element {
+            for h in c.face_range(FaceId(f)) {
+                corner_slot[h] = angles.len() as u32;
+                let (a, b) = corner_angle(h);
+                angles.push(a, b);
+            }
+            corners.push(angles.len() as u32);
+        }
+        // Blocks: the seeds, then each level in pieces of at most FACE_BLOCK.
+        let mut block_starts = vec![0u32];
+        let mut start = seeds.len();
+        for (k, &level) in levels.iter().enumerate() {
+            let slot = seeds.len() + k;
+            if level != levels[k.saturating_sub(1)] || k == 0 || slot - start == FACE_BLOCK {
+                block_starts.push(slot as u32);
+                start = slot;
+            }
+        }
+        block_starts.push(schedule.element.len() as u32);
+        block_starts.dedup();
+        let layout = FaceLayout {
+            schedule,
+            corners,
+            corner_angle: angles,
+            bend: Stream::with_capacity(propagation.pairs.len()),
+            block_starts,
+            ..FaceLayout::default()
+        };
+        (layout, face_slot, corner_slot)
+    }
+
+    fn face_count(&self) -> usize {
+        self.schedule.element.len()
+    }
+
+    fn block(&self, index: usize) -> Block {
+        let (start, end) = (
+            self.block_starts[index] as usize,
+            self.block_starts[index + 1] as usize,
+        );
+        let seeds = self.schedule.seeds();
+        let window = start.saturating_sub(seeds) / LEVEL_WINDOW;
+        let window_start = if window == 0 {
+            0
+        } else {
+            seeds + window * LEVEL_WINDOW
+        };
+        let window_end = (seeds + (window + 1) * LEVEL_WINDOW).min(self.face_count());
+        let steps =
+            |from: usize, to: usize| self.schedule.first_step(from)..self.schedule.first_step(to);
+        Block {
+            faces: start..end,
+            steps: steps(start, end),
+            window,
+            window_corners: self.corners[window_start] as usize..self.corners[window_end] as usize,
+            window_steps: steps(window_start, window_end),
+        }
+    }
+
+    fn blocks(&self) -> impl Iterator<Item = Block> + '_ {
+        (0..self.block_starts.len() - 1).map(|index| self.block(index))
+    }
+
+    /// The end of the block that holds face slot `slot - 1`: the faces done
+    /// when a vertex needing the first `slot` faces is placed.
+    fn block_end(&self, slot: usize) -> usize {
+        let ends = &self.block_starts[1..];
+        ends[ends.partition_point(|&end| (end as usize) < slot)] as usize
+    }
+
+    /// The face slot of every corner slot.
+    fn corner_faces(&self) -> Vec<u32> {
+        let mut face = vec![0u32; self.corner_angle.len()];
+        for (s, range) in self.corners.windows(2).enumerate() {
+            face[range[0] as usize..range[1] as usize].fill(s as u32);
+        }
+        face
+    }
+
+    fn size_blocks(&mut self) {
+        for block in self.blocks().collect::<Vec<_>>() {
+            self.window_corners = self.window_corners.max(block.window_corners.len());
+            self.window_steps = self.window_steps.max(block.window_steps.len());
+        }
+    }
+
+    fn rings(&self) -> Rings {
+        Rings {
+            face: self.face_ring - 1,
+            corner: self.corner_ring - 1,
+        }
+    }
+}
+
+/// The longest distances back in the order that reads reach, for sizing the
+/// rings: reading element `read` when `written` elements are written needs a
+/// ring of at least `written − read`.
+#[derive(Default)]
+struct Lags {
+    face: usize,
+    corner: usize,
+}
+
+impl Lags {
+    fn face(&mut self, written: usize, read: u32) {
+        self.face = self.face.max(written - read as usize);
+    }
+    fn corner(&mut self, written: usize, read: u32) {
+        self.corner = self.corner.max(written - read as usize);
+    }
+    fn size(self, layout: &mut FaceLayout) {
+        layout.face_ring = self.face.max(1).next_power_of_two();
+        layout.corner_ring = self.corner.max(1).next_power_of_two();
+    }
+}
+
+/// Masks of the rings (their sizes less one).
+#[derive(Clone, Copy)]
+struct Rings {
+    face: usize,
+    corner: usize,
+}
+
+/// The faces done when each computed vertex is placed: right after the block
+/// that makes it ready, and no earlier than the vertex before it.
+fn placements<'a>(layout: &'a FaceLayout, ready: &'a [u32]) -> impl Iterator<Item = usize> + 'a {
+    let mut after = 0usize;
+    ready.iter().map(move |&r| {
+        if r as usize > after {
+            after = layout.block_end(r as usize);
+        }
+        after
+    })
+}
+
+/// Thesis phase 1 steps (Eqs. 5.3, 5.4, 6.6). The layout's corner angle is
+/// the interior angle α, its bend the dihedral angle of the edge b–a.
 #[derive(Debug, Clone, Default)]
 struct ThesisFaceSteps {
-    schedule: Schedule,
+    layout: FaceLayout,
     /// Slots of b and c.
     b: Vec<u32>,
     c: Vec<u32>,
-    /// The signed outface angle θ = ±(π − α) at b (Eq. 5.5).
-    outface: Stream,
-    bend_ba: Stream,
+    /// The corner slot of b at the vertex b, c and a share.
+    corner: Vec<u32>,
+    /// The outface angle at that corner is θ = π − α when c is across the
+    /// corner's incoming edge and a across its outgoing edge, −θ when
+    /// `reversed` (Eq. 5.5).
+    reversed: Vec<bool>,
     bend_bc: Stream,
     /// For the coplanar guard: the turning angle in b from b's reference
     /// edge to the edge b–c.
@@ -217,64 +431,48 @@ struct ThesisFaceSteps {
 #[derive(Debug, Clone, Default)]
 struct ThesisVertexSteps {
     schedule: Schedule,
+    /// Vertex ids of b and c (positions are written to the output as they
+    /// are computed and read back from it).
     b: Vec<u32>,
     c: Vec<u32>,
-    /// Slot of the face in phase 1's order.
+    /// Slot of the face, and corner slot of b in it.
     face: Vec<u32>,
-    /// The signed interior angle θ̃ = ±α at b (Eq. 6.3).
-    interior: Stream,
+    corner: Vec<u32>,
+    /// θ̃ = −α when c → b → a runs counter-clockwise, +α otherwise (Eq. 6.3).
+    counter_clockwise: Vec<bool>,
     length_ba: Stream,
     length_bc: Stream,
+    /// Per computed vertex: how many face slots must be done before it.
+    ready: Vec<u32>,
 }
 
-/// Frame form phase 1 steps. The half-edges of the face in slot `s` have
-/// the *corner slots* `corners[s]..corners[s + 1]` (in the face's order), so
-/// a block of consecutive faces owns one range of corners.
+/// Frame form phase 1 steps. The layout's corner angle is the turning
+/// angle, its bend the dihedral angle of the shared edge.
 #[derive(Debug, Clone, Default)]
 struct FrameFaceSteps {
-    schedule: Schedule,
-    corners: Vec<u32>,
-    /// Per corner slot: the turning angle of its half-edge in its face.
-    turn: Stream,
-    /// Per step: b's slot, the corner slots of the shared edge in b and in
-    /// a, and the edge's dihedral angle.
+    layout: FaceLayout,
+    /// Per step: b's slot and the corner slots of the shared edge in b and a.
     b: Vec<u32>,
     corner_b: Vec<u32>,
     corner_a: Vec<u32>,
-    bend: Stream,
-    /// The most corners and steps of one block of faces.
-    block_corners: usize,
-    block_steps: usize,
-    /// Sizes (powers of two) of the rings that hold the normals by face slot
-    /// and the edge directions by corner slot: an element is read only
-    /// shortly after it is computed, so a ring that stays in cache replaces
-    /// arrays of the whole mesh that would be written back to memory.
-    face_ring: usize,
-    corner_ring: usize,
 }
 
 /// Frame form phase 2 links.
 #[derive(Debug, Clone, Default)]
 struct FrameVertexSteps {
     schedule: Schedule,
-    /// Per link: b's vertex id (positions are written to the output as they
-    /// are computed and read back from it).
+    /// Per link: b's vertex id, and the corner slots of the half-edges
+    /// b → a and a → b.
     b: Vec<u32>,
-    /// Corner slots of the half-edges b → a and a → b.
     along: Vec<u32>,
     against: Vec<u32>,
     length: Stream,
-    /// Per computed vertex: how many face slots must be done before it
-    /// (one more than the last face slot its links read).
+    /// Per computed vertex: how many face slots must be done before it.
     ready: Vec<u32>,
 }
 
-/// Faces per block of the frame form. A block's cosines and sines are taken
-/// in one vectorised pass into buffers that stay in the first-level cache,
-/// and the vertices that only need the faces done so far are placed right
-/// after it, while those faces' edge directions are still in cache.
-const FACE_BLOCK: usize = 256;
-
+// One per plan, so the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
 enum Phases {
     Thesis {
         faces: ThesisFaceSteps,
@@ -284,6 +482,15 @@ enum Phases {
         faces: FrameFaceSteps,
         vertices: FrameVertexSteps,
     },
+}
+
+impl Phases {
+    fn layout(&self) -> &FaceLayout {
+        match self {
+            Phases::Thesis { faces, .. } => &faces.layout,
+            Phases::Frames { faces, .. } => &faces.layout,
+        }
+    }
 }
 
 pub struct TwoPhasePlan {
@@ -306,49 +513,66 @@ pub struct TwoPhasePlan {
     mean_edge_length: (f64, f64),
 }
 
-/// Per-evaluation memory: elements by slot, and each step's interpolated
-/// angles with their cosines and sines (computed in one vectorised pass).
+/// Per-evaluation memory: the rings, and one block's cosines and sines of
+/// its corners' angles (channel 0) and of its steps' bends (channel 1).
 struct Scratch {
+    /// Normals by face slot.
     normals: Vec<Vec3>,
+    /// Thesis form: each face's reference edge direction, by face slot.
     directions: Vec<Vec3>,
-    /// Frame form: each half-edge's direction, in a ring by corner slot.
+    /// Frame form: each half-edge's direction, by corner slot.
     edge_directions: Vec<Vec3>,
-    positions: Vec<Vec3>,
-    /// Three angle channels per step, with cosine and sine, and one more
-    /// value channel (a length or a weight).
-    angle: [Vec<f64>; 3],
-    cos: [Vec<f64>; 3],
-    sin: [Vec<f64>; 3],
-    value: [Vec<f64>; 2],
+    /// Thesis form: each corner's cos α and sin α, by corner slot.
+    corner_cos: Vec<f64>,
+    corner_sin: Vec<f64>,
+    cos: [Vec<f64>; 2],
+    sin: [Vec<f64>; 2],
+    /// One block's candidates, by step: the faces of a block do not depend
+    /// on each other, so all its steps are computed first, in a loop whose
+    /// iterations the processor overlaps, then each face from its own.
+    candidates: Vec<Vec3>,
+    tangents: Vec<Vec3>,
+    weights: Vec<f64>,
     /// Collected only by [`Interpolator::closure`].
     closure: Option<ClosureAccumulator>,
 }
 
 impl Scratch {
-    fn new(faces: usize, vertices: usize, corners: usize, steps: usize) -> Scratch {
-        let buffer = || vec![0.0; steps];
+    fn new(layout: &FaceLayout, form: TwoPhaseForm) -> Scratch {
+        let thesis = form == TwoPhaseForm::Thesis;
+        let ring = |n: usize, used: bool| if used { n } else { 0 };
+        let corner_ring = |used| vec![0.0; ring(layout.corner_ring, used)];
         Scratch {
-            normals: vec![[0.0; 3]; faces],
-            directions: vec![[0.0; 3]; faces],
-            edge_directions: vec![[0.0; 3]; corners],
-            positions: vec![[0.0; 3]; vertices],
-            angle: [buffer(), buffer(), buffer()],
-            cos: [buffer(), buffer(), buffer()],
-            sin: [buffer(), buffer(), buffer()],
-            value: [buffer(), buffer()],
+            normals: vec![[0.0; 3]; layout.face_ring],
+            directions: vec![[0.0; 3]; ring(layout.face_ring, thesis)],
+            edge_directions: vec![[0.0; 3]; ring(layout.corner_ring, !thesis)],
+            corner_cos: corner_ring(thesis),
+            corner_sin: corner_ring(thesis),
+            cos: [
+                vec![0.0; layout.window_corners],
+                vec![0.0; layout.window_steps],
+            ],
+            sin: [
+                vec![0.0; layout.window_corners],
+                vec![0.0; layout.window_steps],
+            ],
+            candidates: vec![[0.0; 3]; layout.window_steps],
+            tangents: vec![[0.0; 3]; ring(layout.window_steps, thesis)],
+            weights: vec![0.0; ring(layout.window_steps, thesis)],
             closure: None,
         }
     }
 
-    /// Interpolates `stream` into angle channel `k` and takes cos and sin.
-    fn trig(&mut self, k: usize, stream: &Stream, t: f64) {
-        let n = stream.len();
-        stream.at(t, &mut self.angle[k][..n]);
-        trig::cos_sin(
-            &self.angle[k][..n],
-            &mut self.cos[k][..n],
-            &mut self.sin[k][..n],
-        );
+    /// The cosines and sines of the block's window.
+    fn window_trig(&mut self, layout: &FaceLayout, block: &Block, t: f64) {
+        let [cos_corners, cos_steps] = &mut self.cos;
+        let [sin_corners, sin_steps] = &mut self.sin;
+        layout
+            .corner_angle
+            .cos_sin(block.window_corners.clone(), t, cos_corners, sin_corners);
+        layout
+            .bend
+            .cos_sin(block.window_steps.clone(), t, cos_steps, sin_steps);
     }
 }
 
@@ -369,18 +593,9 @@ impl TwoPhasePlan {
         let scratch = workspace
             .downcast_mut::<Scratch>()
             .expect("a workspace made by this plan");
-        let schedule = match &self.phases {
-            Phases::Thesis { faces, .. } => {
-                self.thesis_normals(t, faces, scratch);
-                &faces.schedule
-            }
-            Phases::Frames { faces, .. } => {
-                self.frames(t, faces, None, Some(out), scratch);
-                return;
-            }
-        };
-        for (slot, &f) in schedule.element.iter().enumerate() {
-            out[f as usize] = scratch.normals[slot];
+        match &self.phases {
+            Phases::Thesis { faces, .. } => self.thesis(t, faces, None, Some(out), scratch),
+            Phases::Frames { faces, .. } => self.frames(t, faces, None, Some(out), scratch),
         }
     }
 
@@ -408,18 +623,21 @@ impl TwoPhasePlan {
                     |a, out| face_neighbours(c, a, out),
                     |a, done, out| thesis_face_pairs(c, a, done, out),
                 );
-                let (faces, face_slot) = thesis_face_steps(c, &parameters, start, &faces);
-                let vertices = if with_vertices {
+                let (faces, levels) =
+                    by_level(&faces, c.face_count(), LEVEL_WINDOW, |p| [p.b, p.c]);
+                let (mut faces, face_slot, corner_slot) =
+                    thesis_face_steps(c, &parameters, start, &faces, &levels);
+                let vertices = with_vertices.then(|| {
                     let vertices = breadth_first(
                         c.vertex_count(),
                         &[v0, v1],
                         |a, out| vertex_neighbours(c, a, out),
                         |a, done, out| thesis_vertex_pairs(c, a, done, out),
                     );
-                    thesis_vertex_steps(&parameters, &[v0, v1], &vertices, &face_slot)
-                } else {
-                    ThesisVertexSteps::default()
-                };
+                    thesis_vertex_steps(&parameters, &[v0, v1], &vertices, &face_slot, &corner_slot)
+                });
+                size_thesis_rings(&mut faces, vertices.as_ref());
+                let vertices = vertices.unwrap_or_default();
                 Phases::Thesis { faces, vertices }
             }
             TwoPhaseForm::Frames => {
@@ -429,25 +647,20 @@ impl TwoPhasePlan {
                     |a, out| face_neighbours(c, a, out),
                     |a, done, out| frame_face_links(c, a, done, out),
                 );
-                let (mut faces, corner_slot) = frame_face_steps(c, &parameters, &[f0], &faces);
-                let vertices = if with_vertices {
+                let (faces, levels) =
+                    by_level(&faces, c.face_count(), LEVEL_WINDOW, |p| [p.b, p.b]);
+                let (mut faces, corner_slot) =
+                    frame_face_steps(c, &parameters, &[f0], &faces, &levels);
+                let vertices = with_vertices.then(|| {
                     let vertices = breadth_first(
                         c.vertex_count(),
                         &[v0],
                         |a, out| vertex_neighbours(c, a, out),
                         |a, done, out| frame_vertex_links(c, a, done, out),
                     );
-                    Some(frame_vertex_steps(
-                        &parameters,
-                        &[v0],
-                        &vertices,
-                        &faces,
-                        &corner_slot,
-                    ))
-                } else {
-                    None
-                };
-                size_rings(&mut faces, vertices.as_ref());
+                    frame_vertex_steps(&parameters, &[v0], &vertices, &faces, &corner_slot)
+                });
+                size_frame_rings(&mut faces, vertices.as_ref());
                 let vertices = vertices.unwrap_or_default();
                 Phases::Frames { faces, vertices }
             }
@@ -482,63 +695,135 @@ impl TwoPhasePlan {
         }
     }
 
-    /// Phase 1, thesis form: unit normals by face slot.
-    fn thesis_normals(&self, t: f64, steps: &ThesisFaceSteps, scratch: &mut Scratch) {
+    /// Thesis form, both phases (phase 2 when `vertices` holds the steps
+    /// and the output, positions by vertex id); normals into `normals_out`
+    /// by face id when given.
+    fn thesis(
+        &self,
+        t: f64,
+        faces: &ThesisFaceSteps,
+        mut vertices: Option<(&ThesisVertexSteps, &mut [Vec3])>,
+        mut normals_out: Option<&mut [Vec3]>,
+        scratch: &mut Scratch,
+    ) {
+        let layout = &faces.layout;
+        let rings = layout.rings();
         let n0 = self.motion.apply(t, self.first_frame[0]);
         let e01 = self.motion.apply(t, self.first_frame[1]);
         let tangent01 = cross(n0, e01);
         scratch.normals[0] = n0;
-        scratch.normals[1] = rotate(tangent01, self.start_bend.value(t), n0);
+        scratch.normals[1 & rings.face] = rotate(tangent01, self.start_bend.get(0, t), n0);
         // Reference edges: h01 in f0 and its twin in f1.
         scratch.directions[0] = tangent01;
-        scratch.directions[1] = scale(tangent01, -1.0);
-        scratch.trig(0, &steps.outface, t);
-        scratch.trig(1, &steps.bend_ba, t);
-        scratch.trig(2, &steps.bend_bc, t);
-        let Scratch {
-            normals,
-            directions,
-            cos,
-            sin,
-            angle,
-            closure,
-            ..
-        } = scratch;
-        let seeds = 2;
-        for k in 0..steps.schedule.computed() {
-            let mut weighted = [0.0; 3];
-            let mut plain = [0.0; 3];
-            let mut reached_through = [0.0; 3];
-            for i in steps.schedule.steps(k) {
-                let (candidate, w, tangent_ba) =
-                    thesis_face_candidate(steps, i, t, normals, directions, cos, sin, angle);
-                if i == steps.schedule.steps(k).start {
-                    reached_through = scale(tangent_ba, -1.0);
-                }
-                weighted = add(weighted, scale(candidate, w));
-                plain = add(plain, candidate);
+        scratch.directions[1 & rings.face] = scale(tangent01, -1.0);
+        if let Some((v, out)) = &mut vertices {
+            let seeds = &v.schedule.element;
+            out[seeds[0] as usize] = [0.0; 3];
+            out[seeds[1] as usize] = scale(normalize(tangent01), self.start_length.get(0, t));
+        }
+        let seeds = layout.schedule.seeds();
+        let mut next_vertex = 0;
+        let mut window = usize::MAX;
+        for block in layout.blocks() {
+            let new_window = block.window != window;
+            if new_window {
+                scratch.window_trig(layout, &block, t);
+                window = block.window;
             }
-            let n = if dot(weighted, weighted) > 1e-24 {
-                normalize_fast(weighted)
-            } else {
-                normalize_fast(plain)
-            };
-            normals[seeds + k] = n;
-            directions[seeds + k] =
-                normalize_fast(sub(reached_through, scale(n, dot(reached_through, n))));
-            if let Some(acc) = closure {
-                for i in steps.schedule.steps(k) {
-                    let (candidate, _, _) =
-                        thesis_face_candidate(steps, i, t, normals, directions, cos, sin, angle);
-                    acc.add_normal(candidate, n);
+            let Scratch {
+                normals,
+                directions,
+                corner_cos,
+                corner_sin,
+                cos,
+                sin,
+                candidates,
+                tangents,
+                weights,
+                closure,
+                ..
+            } = &mut *scratch;
+            if new_window {
+                for (j, corner) in block.window_corners.clone().enumerate() {
+                    corner_cos[corner & rings.corner] = cos[0][j];
+                    corner_sin[corner & rings.corner] = sin[0][j];
                 }
+            }
+            let angles = ThesisAngles {
+                block: &block,
+                rings,
+                t,
+                corner_cos,
+                corner_sin,
+                bend_cos: &cos[1],
+                bend_sin: &sin[1],
+            };
+            for i in block.steps.clone() {
+                let j = i - block.window_steps.start;
+                (candidates[j], weights[j], tangents[j]) =
+                    thesis_face_candidate(faces, &angles, i, normals, directions);
+            }
+            for slot in block.faces.clone() {
+                if slot >= seeds {
+                    let steps = layout.schedule.steps(slot - seeds);
+                    let base = block.window_steps.start;
+                    let local = steps.start - base..steps.end - base;
+                    let mut weighted = [0.0; 3];
+                    let mut plain = [0.0; 3];
+                    for j in local.clone() {
+                        weighted = add(weighted, scale(candidates[j], weights[j]));
+                        plain = add(plain, candidates[j]);
+                    }
+                    let reached_through = scale(tangents[local.start], -1.0);
+                    let n = if dot(weighted, weighted) > 1e-24 {
+                        normalize_fast(weighted)
+                    } else {
+                        normalize_fast(plain)
+                    };
+                    normals[slot & rings.face] = n;
+                    directions[slot & rings.face] =
+                        normalize_fast(sub(reached_through, scale(n, dot(reached_through, n))));
+                    if let Some(acc) = closure {
+                        for &candidate in &candidates[local] {
+                            acc.add_normal(candidate, n);
+                        }
+                    }
+                }
+                if let Some(out) = &mut normals_out {
+                    out[layout.schedule.element[slot] as usize] = normals[slot & rings.face];
+                }
+            }
+            let Some((vertices, out)) = &mut vertices else {
+                continue;
+            };
+            while next_vertex < vertices.schedule.computed()
+                && vertices.ready[next_vertex] as usize <= block.faces.end
+            {
+                let k = next_vertex;
+                let mut sum = [0.0; 3];
+                let mut weights = 0.0;
+                for i in vertices.schedule.steps(k) {
+                    let (candidate, w) =
+                        thesis_vertex_candidate(vertices, &angles, i, normals, out);
+                    sum = add(sum, scale(candidate, w));
+                    weights += w;
+                }
+                let v = scale(sum, 1.0 / weights);
+                out[vertices.schedule.element[2 + k] as usize] = v;
+                if let Some(acc) = closure {
+                    for i in vertices.schedule.steps(k) {
+                        let (candidate, _) =
+                            thesis_vertex_candidate(vertices, &angles, i, normals, out);
+                        acc.add_vertex(candidate, v);
+                    }
+                }
+                next_vertex += 1;
             }
         }
     }
 
-    /// Frame form, both phases, block by block of faces, each block
-    /// followed by the vertices that need no later face: positions into
-    /// `vertices`' output by vertex id, and normals into `normals_out` by
+    /// Frame form, both phases (phase 2 when `vertices` holds the steps and
+    /// the output, positions by vertex id); normals into `normals_out` by
     /// face id when given.
     fn frames(
         &self,
@@ -548,53 +833,38 @@ impl TwoPhasePlan {
         mut normals_out: Option<&mut [Vec3]>,
         scratch: &mut Scratch,
     ) {
+        let layout = &faces.layout;
+        let rings = layout.rings();
         let n0 = self.motion.apply(t, self.first_frame[0]);
         let tangent = self.motion.apply(t, self.first_frame[2]);
-        let u0 = rotate(n0, -self.start_turn.value(t), tangent);
-        let Scratch {
-            normals,
-            edge_directions,
-            cos,
-            sin,
-            closure,
-            ..
-        } = scratch;
-        let rings = Rings {
-            face: faces.face_ring - 1,
-            corner: faces.corner_ring - 1,
-        };
-        normals[0] = n0;
+        let u0 = rotate(n0, -self.start_turn.get(0, t), tangent);
+        scratch.normals[0] = n0;
         if let Some((v, out)) = &mut vertices {
             out[v.schedule.element[0] as usize] = [0.0; 3];
         }
-        let face_count = faces.schedule.element.len();
         let mut next_vertex = 0;
-        for start in (0..face_count).step_by(FACE_BLOCK) {
-            let end = (start + FACE_BLOCK).min(face_count);
-            let block = Block::of(faces, start, end);
-            let (corners, steps) = (block.corners.clone(), block.steps.clone());
-            trig::cos_sin_lerp(
-                &faces.turn.a[corners.clone()],
-                &faces.turn.delta[corners.clone()],
-                t,
-                &mut cos[0][..corners.len()],
-                &mut sin[0][..corners.len()],
-            );
-            trig::cos_sin_lerp(
-                &faces.bend.a[steps.clone()],
-                &faces.bend.delta[steps.clone()],
-                t,
-                &mut cos[1][..steps.len()],
-                &mut sin[1][..steps.len()],
-            );
-            for slot in start..end {
+        let mut window = usize::MAX;
+        for block in layout.blocks() {
+            if block.window != window {
+                scratch.window_trig(layout, &block, t);
+                window = block.window;
+            }
+            let Scratch {
+                normals,
+                edge_directions,
+                cos,
+                sin,
+                closure,
+                ..
+            } = &mut *scratch;
+            for slot in block.faces.clone() {
                 let u = if slot == 0 {
                     u0
                 } else {
-                    let k = slot - 1;
+                    let steps = layout.schedule.steps(slot - 1);
                     let mut n_sum = [0.0; 3];
                     let mut u_sum = [0.0; 3];
-                    for i in faces.schedule.steps(k) {
+                    for i in steps.clone() {
                         let (na, ua) = frame_face_candidate(
                             faces,
                             &block,
@@ -611,7 +881,7 @@ impl TwoPhasePlan {
                     let n = normalize_fast(n_sum);
                     normals[slot & rings.face] = n;
                     if let Some(acc) = closure {
-                        for i in faces.schedule.steps(k) {
+                        for i in steps {
                             let (na, _) = frame_face_candidate(
                                 faces,
                                 &block,
@@ -629,19 +899,22 @@ impl TwoPhasePlan {
                 };
                 let n = normals[slot & rings.face];
                 if let Some(out) = &mut normals_out {
-                    out[faces.schedule.element[slot] as usize] = n;
+                    out[layout.schedule.element[slot] as usize] = n;
                 }
-                for corner in faces.corners[slot] as usize..faces.corners[slot + 1] as usize {
-                    let j = corner - corners.start;
+                // Each half-edge: u turned about n by its turning angle.
+                let v = cross(n, u);
+                let corners = layout.corners[slot] as usize..layout.corners[slot + 1] as usize;
+                for corner in corners {
+                    let j = corner - block.window_corners.start;
                     edge_directions[corner & rings.corner] =
-                        rotate_perpendicular(n, cos[0][j], sin[0][j], u);
+                        add(scale(u, cos[0][j]), scale(v, sin[0][j]));
                 }
             }
             let Some((vertices, out)) = &mut vertices else {
                 continue;
             };
             while next_vertex < vertices.schedule.computed()
-                && vertices.ready[next_vertex] as usize <= end
+                && vertices.ready[next_vertex] as usize <= block.faces.end
             {
                 let k = next_vertex;
                 let mut sum = [0.0; 3];
@@ -665,125 +938,109 @@ impl TwoPhasePlan {
         }
     }
 
-    /// Phase 2, thesis form: positions by vertex slot.
-    fn thesis_vertices(&self, t: f64, steps: &ThesisVertexSteps, scratch: &mut Scratch) {
-        let n0 = scratch.normals[0];
-        let e01 = self.motion.apply(t, self.first_frame[1]);
-        scratch.positions[0] = [0.0; 3];
-        scratch.positions[1] = scale(normalize(cross(n0, e01)), self.start_length.value(t));
-        scratch.trig(0, &steps.interior, t);
-        let n = steps.length_ba.len();
-        steps.length_ba.at(t, &mut scratch.value[0][..n]);
-        steps.length_bc.at(t, &mut scratch.value[1][..n]);
-        let Scratch {
-            normals,
-            positions,
-            cos,
-            sin,
-            value,
-            closure,
-            ..
-        } = scratch;
-        for k in 0..steps.schedule.computed() {
-            let mut sum = [0.0; 3];
-            let mut weights = 0.0;
-            for i in steps.schedule.steps(k) {
-                let (candidate, w) =
-                    thesis_vertex_candidate(steps, i, normals, positions, cos, sin, value);
-                sum = add(sum, scale(candidate, w));
-                weights += w;
-            }
-            let v = scale(sum, 1.0 / weights);
-            positions[2 + k] = v;
-            if let Some(acc) = closure {
-                for i in steps.schedule.steps(k) {
-                    let (candidate, _) =
-                        thesis_vertex_candidate(steps, i, normals, positions, cos, sin, value);
-                    acc.add_vertex(candidate, v);
-                }
-            }
-        }
-    }
-
     /// Both phases: the positions by vertex id into `out`, not yet placed
     /// at the lerped centroid.
     fn propagate(&self, t: f64, scratch: &mut Scratch, out: &mut [Vec3]) {
         match &self.phases {
             Phases::Thesis { faces, vertices } => {
-                self.thesis_normals(t, faces, scratch);
-                self.thesis_vertices(t, vertices, scratch);
-                for (slot, &v) in vertices.schedule.element.iter().enumerate() {
-                    out[v as usize] = scratch.positions[slot];
-                }
+                self.thesis(t, faces, Some((vertices, out)), None, scratch)
             }
             Phases::Frames { faces, vertices } => {
-                self.frames(t, faces, Some((vertices, out)), None, scratch);
+                self.frames(t, faces, Some((vertices, out)), None, scratch)
             }
         }
     }
+}
+
+/// What the thesis form's steps read of one block's angles: the corners'
+/// cosines and sines from their ring, the steps' bends from the block.
+struct ThesisAngles<'a> {
+    block: &'a Block,
+    rings: Rings,
+    t: f64,
+    corner_cos: &'a [f64],
+    corner_sin: &'a [f64],
+    bend_cos: &'a [f64],
+    bend_sin: &'a [f64],
+}
+
+impl ThesisAngles<'_> {
+    /// cos α and sin α of a corner.
+    #[inline(always)]
+    fn corner(&self, corner: u32) -> (f64, f64) {
+        let k = corner as usize & self.rings.corner;
+        (self.corner_cos[k], self.corner_sin[k])
+    }
+}
+
+/// Whether sin x < 0 for |x| < 3π (a dihedral angle in (−π, π] moved by a
+/// wrapped change in (−π, π]): x brought into [−π, π) is negative. (The thesis's
+/// sign of sin l_bc, without a sine; it differs from the computed sine only
+/// at x = ±π exactly, where b and c fold onto each other and the coplanar
+/// guard decides instead.)
+#[inline(always)]
+fn sine_is_negative(x: f64) -> bool {
+    const TURN: f64 = 2.0 * PI;
+    let wrapped = if x >= PI {
+        x - TURN
+    } else if x < -PI {
+        x + TURN
+    } else {
+        x
+    };
+    wrapped < 0.0
 }
 
 /// Eqs. 5.3–5.4 for step `i`: a candidate normal, its weight (Eq. 6.6), and
 /// the tangent `T_{b,a}` it turned about.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn thesis_face_candidate(
     steps: &ThesisFaceSteps,
+    angles: &ThesisAngles,
     i: usize,
-    t: f64,
     normals: &[Vec3],
     directions: &[Vec3],
-    cos: &[Vec<f64>; 3],
-    sin: &[Vec<f64>; 3],
-    angle: &[Vec<f64>; 3],
 ) -> (Vec3, f64, Vec3) {
-    let b = steps.b[i] as usize;
+    let t = angles.t;
+    let b = steps.b[i] as usize & angles.rings.face;
     let nb = normals[b];
-    let nc = normals[steps.c[i] as usize];
+    let nc = normals[steps.c[i] as usize & angles.rings.face];
+    let bend_bc = steps.bend_bc.get(i, t);
     // T_{b,c} = N_b × N_c / sin l_bc (Eq. 5.2), unless b and c are coplanar.
     let product = cross(nb, nc);
     let squared = dot(product, product);
     let tangent_bc = if squared > 1e-18 {
-        let sign_bc = if sin[2][i] < 0.0 { -1.0 } else { 1.0 };
+        let sign_bc = if sine_is_negative(bend_bc) { -1.0 } else { 1.0 };
         scale(product, sign_bc * squared.sqrt().recip())
     } else {
-        let (s, c) = (steps.guard_turn.a[i] + t * steps.guard_turn.delta[i]).sin_cos();
+        let (s, c) = steps.guard_turn.get(i, t).sin_cos();
         rotate_perpendicular(nb, c, s, directions[b])
     };
     let e_bc = cross(tangent_bc, nb);
-    let e_ba = rotate_perpendicular(nb, cos[0][i], sin[0][i], e_bc);
-    let tangent_ba = cross(nb, e_ba);
-    let candidate = rotate_perpendicular(tangent_ba, cos[1][i], sin[1][i], nb);
+    // θ = ±(π − α): cos θ = −cos α, sin θ = ±sin α.
+    let (cos_alpha, sin_alpha) = angles.corner(steps.corner[i]);
+    let sin_theta = if steps.reversed[i] {
+        -sin_alpha
+    } else {
+        sin_alpha
+    };
+    // Eq. 5.3, e_ba = e_bc turned by θ about N_b, and Eq. 5.4, N_b turned
+    // by l_ba about T_ba = N_b × e_ba, written out on the orthonormal frame
+    // {T_bc, e_bc, N_b} (N_b × e_bc = T_bc, T_ba × N_b = e_ba): no further
+    // cross products.
+    let e_ba = add(scale(e_bc, -cos_alpha), scale(tangent_bc, sin_theta));
+    let tangent_ba = sub(scale(tangent_bc, -cos_alpha), scale(e_bc, sin_theta));
+    let j = i - angles.block.window_steps.start;
+    let candidate = add(
+        scale(nb, angles.bend_cos[j]),
+        scale(e_ba, angles.bend_sin[j]),
+    );
+    let bend_ba = steps.layout.bend.get(i, t);
     (
         candidate,
-        angle[2][i].abs() / angle[1][i].abs().max(1e-9),
+        bend_bc.abs() / bend_ba.abs().max(1e-9),
         tangent_ba,
     )
-}
-
-/// Masks of the frame form's rings (their sizes less one).
-#[derive(Clone, Copy)]
-struct Rings {
-    face: usize,
-    corner: usize,
-}
-
-/// The corners and steps of a block of face slots, and where the block's
-/// cosines and sines of each start.
-struct Block {
-    corners: std::ops::Range<usize>,
-    steps: std::ops::Range<usize>,
-}
-
-impl Block {
-    fn of(faces: &FrameFaceSteps, start: usize, end: usize) -> Block {
-        // Slot 0 is the seed: computed slot s has steps offsets[s − 1]..offsets[s].
-        let first_step = |slot: usize| faces.schedule.offsets[slot.max(1) - 1] as usize;
-        Block {
-            corners: faces.corners[start] as usize..faces.corners[end] as usize,
-            steps: first_step(start)..first_step(end),
-        }
-    }
 }
 
 /// A face's candidate frame from computed neighbour b (step `i`): the
@@ -798,15 +1055,25 @@ fn frame_face_candidate(
     i: usize,
     normals: &[Vec3],
     edge_directions: &[Vec3],
-    cos: &[Vec<f64>; 3],
-    sin: &[Vec<f64>; 3],
+    cos: &[Vec<f64>; 2],
+    sin: &[Vec<f64>; 2],
 ) -> (Vec3, Vec3) {
     let nb = normals[steps.b[i] as usize & rings.face];
     let tangent = edge_directions[steps.corner_b[i] as usize & rings.corner];
-    let j = i - block.steps.start;
-    let na = rotate_perpendicular(tangent, cos[1][j], sin[1][j], nb);
-    let c = steps.corner_a[i] as usize - block.corners.start;
-    let ua = rotate_perpendicular(na, cos[0][c], -sin[0][c], scale(tangent, -1.0));
+    let j = i - block.window_steps.start;
+    let (cos_bend, sin_bend) = (cos[1][j], sin[1][j]);
+    let c = steps.corner_a[i] as usize - block.window_corners.start;
+    let (cos_turn, sin_turn) = (cos[0][c], sin[0][c]);
+    // N_b turned by the bend about the edge, and a's first half-edge: the
+    // edge's reverse turned back by its turning angle in a about N_a, both
+    // written out on the orthonormal frame {tangent, w = tangent × N_b, N_b}
+    // (w × tangent = N_b, N_b × tangent = −w).
+    let w = cross(tangent, nb);
+    let na = add(scale(nb, cos_bend), scale(w, sin_bend));
+    let ua = add(
+        scale(tangent, -cos_turn),
+        scale(sub(scale(nb, sin_bend), scale(w, cos_bend)), sin_turn),
+    );
     (na, ua)
 }
 
@@ -814,19 +1081,28 @@ fn frame_face_candidate(
 #[inline(always)]
 fn thesis_vertex_candidate(
     steps: &ThesisVertexSteps,
+    angles: &ThesisAngles,
     i: usize,
     normals: &[Vec3],
     positions: &[Vec3],
-    cos: &[Vec<f64>; 3],
-    sin: &[Vec<f64>; 3],
-    value: &[Vec<f64>; 2],
 ) -> (Vec3, f64) {
+    let t = angles.t;
     let vb = positions[steps.b[i] as usize];
     let e_bc = normalize_fast(sub(positions[steps.c[i] as usize], vb));
     // θ̃ = ±α (Eq. 6.1); e_bc need not lie in the face's plane here.
-    let direction = rotate_by(normals[steps.face[i] as usize], cos[0][i], sin[0][i], e_bc);
-    let l_ba = value[0][i];
-    (add(vb, scale(direction, l_ba)), value[1][i] / l_ba)
+    let (cos_alpha, sin_alpha) = angles.corner(steps.corner[i]);
+    let sin_theta = if steps.counter_clockwise[i] {
+        -sin_alpha
+    } else {
+        sin_alpha
+    };
+    let normal = normals[steps.face[i] as usize & angles.rings.face];
+    let direction = rotate_by(normal, cos_alpha, sin_theta, e_bc);
+    let l_ba = steps.length_ba.get(i, t);
+    (
+        add(vb, scale(direction, l_ba)),
+        steps.length_bc.get(i, t) / l_ba,
+    )
 }
 
 /// A vertex's two candidates from computed neighbour b (link `i`): along
@@ -841,7 +1117,7 @@ fn frame_vertex_candidates(
     positions: &[Vec3],
 ) -> (Vec3, Vec3) {
     let vb = positions[steps.b[i] as usize];
-    let length = steps.length.a[i] + t * steps.length.delta[i];
+    let length = steps.length.get(i, t);
     let direction = |corner: u32| edge_directions[corner as usize & rings.corner];
     (
         add(vb, scale(direction(steps.along[i]), length)),
@@ -889,22 +1165,7 @@ impl Interpolator for TwoPhasePlan {
     }
 
     fn workspace(&self) -> Workspace {
-        let c = &*self.connectivity;
-        let scratch = match &self.phases {
-            Phases::Thesis { faces, vertices } => Scratch::new(
-                c.face_count(),
-                c.vertex_count(),
-                0,
-                faces.b.len().max(vertices.b.len()),
-            ),
-            Phases::Frames { faces, .. } => Scratch::new(
-                faces.face_ring,
-                0,
-                faces.corner_ring,
-                faces.block_corners.max(faces.block_steps),
-            ),
-        };
-        Box::new(scratch)
+        Box::new(Scratch::new(self.phases.layout(), self.form))
     }
 
     fn closure(&self, t: f64) -> Option<Closure> {
@@ -938,14 +1199,18 @@ impl Interpolator for TwoPhasePlan {
 
 // ---- from topology to streams ----------------------------------------------------
 
+/// The thesis form's face steps, the slot of every face and of every corner.
 fn thesis_face_steps(
     c: &Connectivity,
     p: &PairParameters,
     start: HalfedgeId,
     propagation: &Propagation<FacePair>,
-) -> (ThesisFaceSteps, Vec<u32>) {
+    levels: &[u64],
+) -> (ThesisFaceSteps, Vec<u32>, Vec<u32>) {
     let seeds = [c.face(start).0, c.face(c.twin(start)).0];
-    let (schedule, slot) = Schedule::new(&seeds, propagation);
+    let (layout, slot, corner_slot) = FaceLayout::new(c, &seeds, propagation, levels, |h| {
+        (p.a.interior_angle[h], p.b.interior_angle[h])
+    });
     // Each face's reference edge: the one it is reached through (for the
     // seeds, the start edge).
     let mut reference = vec![u32::MAX; c.face_count()];
@@ -957,26 +1222,23 @@ fn thesis_face_steps(
     }
     let n = propagation.pairs.len();
     let mut steps = ThesisFaceSteps {
-        schedule,
+        layout,
         b: Vec::with_capacity(n),
         c: Vec::with_capacity(n),
-        outface: Stream::with_capacity(n),
-        bend_ba: Stream::with_capacity(n),
+        corner: Vec::with_capacity(n),
+        reversed: Vec::with_capacity(n),
         bend_bc: Stream::with_capacity(n),
         guard_turn: Stream::with_capacity(n),
     };
     for pair in &propagation.pairs {
         steps.b.push(slot[pair.b as usize]);
         steps.c.push(slot[pair.c as usize]);
-        let corner = pair.corner as usize;
-        let outface = |alpha: f64| pair.sign * (PI - alpha);
-        steps.outface.push(
-            outface(p.a.interior_angle[corner]),
-            outface(p.b.interior_angle[corner]),
-        );
+        steps.corner.push(corner_slot[pair.corner as usize]);
+        steps.reversed.push(pair.sign < 0.0);
         let (ba, bc) = (pair.edge_ba as usize, pair.edge_bc as usize);
         steps
-            .bend_ba
+            .layout
+            .bend
             .push_delta(p.a.dihedral_angle[ba], p.dihedral_change()[ba]);
         steps
             .bend_bc
@@ -990,7 +1252,8 @@ fn thesis_face_steps(
             p.b.turning_angle[to] - p.b.turning_angle[from],
         );
     }
-    (steps, slot)
+    steps.layout.size_blocks();
+    (steps, slot, corner_slot)
 }
 
 fn thesis_vertex_steps(
@@ -998,27 +1261,27 @@ fn thesis_vertex_steps(
     seeds: &[u32],
     propagation: &Propagation<VertexPair>,
     face_slot: &[u32],
+    corner_slot: &[u32],
 ) -> ThesisVertexSteps {
-    let (schedule, slot) = Schedule::new(seeds, propagation);
+    let (schedule, _) = Schedule::new(seeds, propagation);
     let n = propagation.pairs.len();
     let mut steps = ThesisVertexSteps {
         schedule,
         b: Vec::with_capacity(n),
         c: Vec::with_capacity(n),
         face: Vec::with_capacity(n),
-        interior: Stream::with_capacity(n),
+        corner: Vec::with_capacity(n),
+        counter_clockwise: Vec::with_capacity(n),
         length_ba: Stream::with_capacity(n),
         length_bc: Stream::with_capacity(n),
+        ready: Vec::with_capacity(propagation.order.len()),
     };
     for pair in &propagation.pairs {
-        steps.b.push(slot[pair.b as usize]);
-        steps.c.push(slot[pair.c as usize]);
+        steps.b.push(pair.b);
+        steps.c.push(pair.c);
         steps.face.push(face_slot[pair.face as usize]);
-        let corner = pair.corner as usize;
-        steps.interior.push(
-            pair.sign * p.a.interior_angle[corner],
-            pair.sign * p.b.interior_angle[corner],
-        );
+        steps.corner.push(corner_slot[pair.corner as usize]);
+        steps.counter_clockwise.push(pair.sign < 0.0);
         let (ba, bc) = (pair.edge_ba as usize, pair.edge_bc as usize);
         steps
             .length_ba
@@ -1026,6 +1289,10 @@ fn thesis_vertex_steps(
         steps
             .length_bc
             .push(p.a.edge_length[bc], p.b.edge_length[bc]);
+    }
+    for k in 0..steps.schedule.computed() {
+        let last = steps.schedule.steps(k).map(|i| steps.face[i]).max();
+        steps.ready.push(last.unwrap_or(0) + 1);
     }
     steps
 }
@@ -1036,32 +1303,17 @@ fn frame_face_steps(
     p: &PairParameters,
     seeds: &[u32],
     propagation: &Propagation<FaceLink>,
+    levels: &[u64],
 ) -> (FrameFaceSteps, Vec<u32>) {
-    let (schedule, slot) = Schedule::new(seeds, propagation);
-    let mut corners = Vec::with_capacity(schedule.element.len() + 1);
-    corners.push(0u32);
-    let mut corner_slot = vec![0u32; c.halfedge_count()];
-    let mut turn = Stream::with_capacity(c.halfedge_count());
-    for &f in &schedule.element {
-        for h in c.face_range(FaceId(f)) {
-            corner_slot[h] = turn.len() as u32;
-            turn.push(p.a.turning_angle[h], p.b.turning_angle[h]);
-        }
-        corners.push(turn.len() as u32);
-    }
+    let (layout, slot, corner_slot) = FaceLayout::new(c, seeds, propagation, levels, |h| {
+        (p.a.turning_angle[h], p.b.turning_angle[h])
+    });
     let n = propagation.pairs.len();
     let mut steps = FrameFaceSteps {
-        schedule,
-        corners,
-        turn,
+        layout,
         b: Vec::with_capacity(n),
         corner_b: Vec::with_capacity(n),
         corner_a: Vec::with_capacity(n),
-        bend: Stream::with_capacity(n),
-        block_corners: 0,
-        block_steps: 0,
-        face_ring: 0,
-        corner_ring: 0,
     };
     for link in &propagation.pairs {
         steps.b.push(slot[link.b as usize]);
@@ -1069,15 +1321,11 @@ fn frame_face_steps(
         steps.corner_a.push(corner_slot[link.halfedge_a as usize]);
         let e = link.edge as usize;
         steps
+            .layout
             .bend
             .push_delta(p.a.dihedral_angle[e], p.dihedral_change()[e]);
     }
-    let face_count = steps.schedule.element.len();
-    for start in (0..face_count).step_by(FACE_BLOCK) {
-        let block = Block::of(&steps, start, (start + FACE_BLOCK).min(face_count));
-        steps.block_corners = steps.block_corners.max(block.corners.len());
-        steps.block_steps = steps.block_steps.max(block.steps.len());
-    }
+    steps.layout.size_blocks();
     (steps, corner_slot)
 }
 
@@ -1089,11 +1337,7 @@ fn frame_vertex_steps(
     corner_slot: &[u32],
 ) -> FrameVertexSteps {
     let (schedule, _) = Schedule::new(seeds, propagation);
-    // The face slot owning each corner slot.
-    let mut corner_face = vec![0u32; faces.turn.len()];
-    for (s, range) in faces.corners.windows(2).enumerate() {
-        corner_face[range[0] as usize..range[1] as usize].fill(s as u32);
-    }
+    let corner_face = faces.layout.corner_faces();
     let n = propagation.pairs.len();
     let mut steps = FrameVertexSteps {
         schedule,
@@ -1116,44 +1360,64 @@ fn frame_vertex_steps(
             .steps(k)
             .flat_map(|i| [steps.along[i], steps.against[i]])
             .map(|corner| corner_face[corner as usize])
-            .max()
-            .unwrap_or(0);
-        steps.ready.push(last + 1);
+            .max();
+        steps.ready.push(last.unwrap_or(0) + 1);
     }
     steps
 }
 
-/// Sizes the frame form's rings: for every read, the elements computed
-/// since the one read (plus the one being computed) must fit.
-fn size_rings(faces: &mut FrameFaceSteps, vertices: Option<&FrameVertexSteps>) {
-    let face_count = faces.schedule.element.len();
-    let (mut face_lag, mut corner_lag) = (1usize, 1usize);
-    for slot in 1..face_count {
-        for i in faces.schedule.steps(slot - 1) {
-            face_lag = face_lag.max(slot + 1 - faces.b[i] as usize);
-            let written = faces.corners[slot + 1] as usize;
-            corner_lag = corner_lag.max(written - faces.corner_b[i] as usize);
+/// The thesis form's rings: a face step reads the normals of b and c (and
+/// b's reference direction) before its own are written, and b's corner,
+/// whose cosine and sine were written with b's block; a vertex reads its
+/// face's normal and corner when it is placed.
+fn size_thesis_rings(faces: &mut ThesisFaceSteps, vertices: Option<&ThesisVertexSteps>) {
+    let layout = &faces.layout;
+    let mut lags = Lags::default();
+    let seeds = layout.schedule.seeds();
+    for block in layout.blocks() {
+        let written = block.window_corners.end;
+        for slot in block.faces.start.max(seeds)..block.faces.end {
+            for i in layout.schedule.steps(slot - seeds) {
+                lags.face(slot + 1, faces.b[i]);
+                lags.face(slot + 1, faces.c[i]);
+                lags.corner(written, faces.corner[i]);
+            }
         }
     }
     if let Some(v) = vertices {
-        // Vertex k is placed after the block that makes it ready, and no
-        // earlier than the vertex before it.
-        let mut after = 0usize;
-        for k in 0..v.schedule.computed() {
-            let ready = v.ready[k] as usize;
-            if ready > after {
-                after = (ready.div_ceil(FACE_BLOCK) * FACE_BLOCK).min(face_count);
-            }
-            let written = faces.corners[after] as usize;
+        lags.face(1, 0); // v1 from f0's normal, before any block
+        for (k, after) in placements(layout, &v.ready).enumerate() {
             for i in v.schedule.steps(k) {
-                for corner in [v.along[i], v.against[i]] {
-                    corner_lag = corner_lag.max(written - corner as usize);
-                }
+                lags.face(after, v.face[i]);
+                lags.corner(layout.corners[after] as usize, v.corner[i]);
             }
         }
     }
-    faces.face_ring = face_lag.next_power_of_two();
-    faces.corner_ring = corner_lag.next_power_of_two();
+    lags.size(&mut faces.layout);
+}
+
+/// The frame form's rings: a face step reads b's normal and the shared
+/// edge's direction in b; a vertex reads its links' edge directions when it
+/// is placed.
+fn size_frame_rings(faces: &mut FrameFaceSteps, vertices: Option<&FrameVertexSteps>) {
+    let layout = &faces.layout;
+    let mut lags = Lags::default();
+    for slot in 1..layout.face_count() {
+        for i in layout.schedule.steps(slot - 1) {
+            lags.face(slot + 1, faces.b[i]);
+            lags.corner(layout.corners[slot + 1] as usize, faces.corner_b[i]);
+        }
+    }
+    if let Some(v) = vertices {
+        for (k, after) in placements(layout, &v.ready).enumerate() {
+            let written = layout.corners[after] as usize;
+            for i in v.schedule.steps(k) {
+                lags.corner(written, v.along[i]);
+                lags.corner(written, v.against[i]);
+            }
+        }
+    }
+    lags.size(&mut faces.layout);
 }
 
 /// The start edge (thesis §5.2.1): maximal `min(l^A, l^B)`, ties (within
@@ -1287,6 +1551,94 @@ fn frame_vertex_links(c: &Connectivity, a: u32, done: &[bool], out: &mut Vec<Ver
                 against: h.0,
                 edge: c.edge(h).0,
             });
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::Mesh;
+
+    /// A latitude–longitude sphere of triangles, `rings` × `segments`, and
+    /// the same sphere twisted about its axis and stretched.
+    fn sphere_pair(rings: usize, segments: usize) -> MorphPair {
+        let mut points = vec![[0.0, 0.0, 1.0]];
+        for i in 1..rings {
+            let polar = PI * i as f64 / rings as f64;
+            for j in 0..segments {
+                let azimuth = 2.0 * PI * j as f64 / segments as f64;
+                let (s, c) = azimuth.sin_cos();
+                points.push([polar.sin() * c, polar.sin() * s, polar.cos()]);
+            }
+        }
+        points.push([0.0, 0.0, -1.0]);
+        let south = points.len() as i64 - 1;
+        let at = |i: usize, j: usize| (1 + (i - 1) * segments + j % segments) as i64;
+        let mut faces = Vec::new();
+        for j in 0..segments {
+            faces.extend([0, at(1, j), at(1, j + 1)]);
+            faces.extend([south, at(rings - 1, j + 1), at(rings - 1, j)]);
+            for i in 1..rings - 1 {
+                faces.extend([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                faces.extend([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+        let offsets: Vec<i64> = (0..=faces.len() / 3).map(|k| 3 * k as i64).collect();
+        let (a, _) = Mesh::from_csr(points.clone(), &offsets, &faces).unwrap();
+        let twisted = points
+            .iter()
+            .map(|&[x, y, z]| {
+                let (s, c) = (1.1 * z).sin_cos();
+                [x * c - y * s, x * s + y * c, 1.3 * z]
+            })
+            .collect();
+        let b = Mesh::with_connectivity(a.connectivity().clone(), twisted).unwrap();
+        MorphPair::new(Arc::new(a), Arc::new(b)).unwrap()
+    }
+
+    fn whole_rings(plan: &mut TwoPhasePlan) {
+        let layout = match &mut plan.phases {
+            Phases::Thesis { faces, .. } => &mut faces.layout,
+            Phases::Frames { faces, .. } => &mut faces.layout,
+        };
+        layout.face_ring = layout.face_count().next_power_of_two();
+        layout.corner_ring = layout.corner_angle.len().next_power_of_two();
+    }
+
+    /// The rings are sized in the plan to what is read; a ring too small
+    /// would overwrite a normal or a direction before its last reader. On a
+    /// mesh large enough for the rings to wrap, the result is the same to the
+    /// bit as with arrays of the whole mesh.
+    #[test]
+    fn rings_give_the_same_result_as_whole_arrays() {
+        let pair = sphere_pair(60, 120);
+        let faces = pair.connectivity().face_count();
+        for form in [TwoPhaseForm::Thesis, TwoPhaseForm::Frames] {
+            let ringed = TwoPhasePlan::new(&pair, form);
+            let layout = ringed.phases.layout();
+            assert!(
+                layout.face_ring < faces,
+                "{form:?}: the face ring does not wrap"
+            );
+            assert!(
+                layout.corner_ring < 3 * faces,
+                "{form:?}: the corner ring does not wrap"
+            );
+            let mut whole = TwoPhasePlan::new(&pair, form);
+            whole_rings(&mut whole);
+            let n = pair.a.vertex_count();
+            for t in [0.3, 0.7] {
+                let (mut x, mut y) = (vec![[0.0; 3]; n], vec![[0.0; 3]; n]);
+                ringed.evaluate_into(t, &mut x);
+                whole.evaluate_into(t, &mut y);
+                assert_eq!(x, y, "{form:?} at t = {t}");
+                let (mut m, mut w) = (vec![[0.0; 3]; faces], vec![[0.0; 3]; faces]);
+                ringed.face_normals(t, &mut ringed.workspace(), &mut m);
+                whole.face_normals(t, &mut whole.workspace(), &mut w);
+                assert_eq!(m, w, "{form:?} normals at t = {t}");
+                assert!(x.iter().flatten().all(|v| v.is_finite()));
+            }
         }
     }
 }
