@@ -159,9 +159,6 @@ impl Stream {
             delta: Vec::with_capacity(n),
         }
     }
-    fn len(&self) -> usize {
-        self.a.len()
-    }
     /// Cosines and sines of the entries in `range`, into the front of `cos`
     /// and `sin`.
     fn cos_sin(&self, range: Range<usize>, t: f64, cos: &mut [f64], sin: &mut [f64]) {
@@ -232,8 +229,11 @@ struct FaceLayout {
     corners: Vec<u32>,
     /// Per corner slot, the angle whose cosine and sine the form needs: the
     /// interior angle (thesis form) or the half-edge's turning angle in its
-    /// face (frame form).
+    /// face (frame form). The frame form leaves out each face's first corner,
+    /// whose turning angle is 0 (a third of a triangle mesh's corners):
+    /// corner `c` of the face in slot `s` is then entry `c − s − 1`.
     corner_angle: Stream,
+    skips_first: bool,
     /// Per step: the dihedral angle of the edge crossed into the face.
     bend: Stream,
     /// The most corners and steps of one block.
@@ -265,6 +265,7 @@ impl FaceLayout {
         seeds: &[u32],
         propagation: &Propagation<P>,
         levels: &[u64],
+        skips_first: bool,
         corner_angle: impl Fn(usize) -> (f64, f64),
     ) -> (FaceLayout, Vec<u32>, Vec<u32>) {
         let (schedule, face_slot) = Schedule::new(seeds, propagation);
@@ -272,13 +273,18 @@ impl FaceLayout {
         corners.push(0u32);
         let mut corner_slot = vec![0u32; c.halfedge_count()];
         let mut angles = Stream::with_capacity(c.halfedge_count());
+        let mut next = 0u32;
         for &f in &schedule.element {
-            for h in c.face_range(FaceId(f)) {
-                corner_slot[h] = angles.len() as u32;
-                let (a, b) = corner_angle(h);
-                angles.push(a, b);
+            let range = c.face_range(FaceId(f));
+            for h in range.clone() {
+                corner_slot[h] = next;
+                next += 1;
+                if !(skips_first && h == range.start) {
+                    let (a, b) = corner_angle(h);
+                    angles.push(a, b);
+                }
             }
-            corners.push(angles.len() as u32);
+            corners.push(next);
         }
         // Blocks: the seeds, then each level in pieces of at most FACE_BLOCK.
         let mut block_starts = vec![0u32];
@@ -296,6 +302,7 @@ impl FaceLayout {
             schedule,
             corners,
             corner_angle: angles,
+            skips_first,
             bend: Stream::with_capacity(propagation.pairs.len()),
             block_starts,
             ..FaceLayout::default()
@@ -326,7 +333,7 @@ impl FaceLayout {
             faces: start..end,
             steps: steps(start, end),
             window,
-            window_corners: self.corners[window_start] as usize..self.corners[window_end] as usize,
+            window_corners: self.stored(window_start)..self.stored(window_end),
             window_steps: steps(window_start, window_end),
         }
     }
@@ -342,9 +349,19 @@ impl FaceLayout {
         ends[ends.partition_point(|&end| (end as usize) < slot)] as usize
     }
 
+    /// The entry of `corner_angle` where the corners of face slot `slot`
+    /// begin (the first kept one).
+    fn stored(&self, slot: usize) -> usize {
+        self.corners[slot] as usize - if self.skips_first { slot } else { 0 }
+    }
+
+    fn corner_count(&self) -> usize {
+        *self.corners.last().unwrap_or(&0) as usize
+    }
+
     /// The face slot of every corner slot.
     fn corner_faces(&self) -> Vec<u32> {
-        let mut face = vec![0u32; self.corner_angle.len()];
+        let mut face = vec![0u32; self.corner_count()];
         for (s, range) in self.corners.windows(2).enumerate() {
             face[range[0] as usize..range[1] as usize].fill(s as u32);
         }
@@ -451,10 +468,12 @@ struct ThesisVertexSteps {
 #[derive(Debug, Clone, Default)]
 struct FrameFaceSteps {
     layout: FaceLayout,
-    /// Per step: b's slot and the corner slots of the shared edge in b and a.
+    /// Per step: b's slot, the corner slot of the shared edge in b, and one
+    /// more than the entry of its turning angle in a (0 when that is a's
+    /// first corner, whose turning angle is 0).
     b: Vec<u32>,
     corner_b: Vec<u32>,
-    corner_a: Vec<u32>,
+    turn_a: Vec<u32>,
 }
 
 /// Frame form phase 2 links.
@@ -549,11 +568,11 @@ impl Scratch {
             corner_cos: corner_ring(thesis),
             corner_sin: corner_ring(thesis),
             cos: [
-                vec![0.0; layout.window_corners],
+                vec![0.0; layout.window_corners + 1],
                 vec![0.0; layout.window_steps],
             ],
             sin: [
-                vec![0.0; layout.window_corners],
+                vec![0.0; layout.window_corners + 1],
                 vec![0.0; layout.window_steps],
             ],
             candidates: vec![[0.0; 3]; layout.window_steps],
@@ -563,13 +582,18 @@ impl Scratch {
         }
     }
 
-    /// The cosines and sines of the block's window.
+    /// The cosines and sines of the block's window. Those of the corners
+    /// start at entry 1: entry 0 is the angle 0 of the corners left out.
     fn window_trig(&mut self, layout: &FaceLayout, block: &Block, t: f64) {
         let [cos_corners, cos_steps] = &mut self.cos;
         let [sin_corners, sin_steps] = &mut self.sin;
-        layout
-            .corner_angle
-            .cos_sin(block.window_corners.clone(), t, cos_corners, sin_corners);
+        (cos_corners[0], sin_corners[0]) = (1.0, 0.0);
+        layout.corner_angle.cos_sin(
+            block.window_corners.clone(),
+            t,
+            &mut cos_corners[1..],
+            &mut sin_corners[1..],
+        );
         layout
             .bend
             .cos_sin(block.window_steps.clone(), t, cos_steps, sin_steps);
@@ -745,8 +769,8 @@ impl TwoPhasePlan {
             } = &mut *scratch;
             if new_window {
                 for (j, corner) in block.window_corners.clone().enumerate() {
-                    corner_cos[corner & rings.corner] = cos[0][j];
-                    corner_sin[corner & rings.corner] = sin[0][j];
+                    corner_cos[corner & rings.corner] = cos[0][j + 1];
+                    corner_sin[corner & rings.corner] = sin[0][j + 1];
                 }
             }
             let angles = ThesisAngles {
@@ -901,11 +925,13 @@ impl TwoPhasePlan {
                 if let Some(out) = &mut normals_out {
                     out[layout.schedule.element[slot] as usize] = n;
                 }
-                // Each half-edge: u turned about n by its turning angle.
+                // Each half-edge: u turned about n by its turning angle (the
+                // first is u).
                 let v = cross(n, u);
                 let corners = layout.corners[slot] as usize..layout.corners[slot + 1] as usize;
-                for corner in corners {
-                    let j = corner - block.window_corners.start;
+                edge_directions[corners.start & rings.corner] = u;
+                let first = layout.stored(slot) - block.window_corners.start + 1;
+                for (j, corner) in (first..).zip(corners.start + 1..corners.end) {
                     edge_directions[corner & rings.corner] =
                         add(scale(u, cos[0][j]), scale(v, sin[0][j]));
                 }
@@ -1062,7 +1088,12 @@ fn frame_face_candidate(
     let tangent = edge_directions[steps.corner_b[i] as usize & rings.corner];
     let j = i - block.window_steps.start;
     let (cos_bend, sin_bend) = (cos[1][j], sin[1][j]);
-    let c = steps.corner_a[i] as usize - block.window_corners.start;
+    let turn_a = steps.turn_a[i] as usize;
+    let c = if turn_a == 0 {
+        0
+    } else {
+        turn_a - block.window_corners.start
+    };
     let (cos_turn, sin_turn) = (cos[0][c], sin[0][c]);
     // N_b turned by the bend about the edge, and a's first half-edge: the
     // edge's reverse turned back by its turning angle in a about N_a, both
@@ -1208,7 +1239,7 @@ fn thesis_face_steps(
     levels: &[u64],
 ) -> (ThesisFaceSteps, Vec<u32>, Vec<u32>) {
     let seeds = [c.face(start).0, c.face(c.twin(start)).0];
-    let (layout, slot, corner_slot) = FaceLayout::new(c, &seeds, propagation, levels, |h| {
+    let (layout, slot, corner_slot) = FaceLayout::new(c, &seeds, propagation, levels, false, |h| {
         (p.a.interior_angle[h], p.b.interior_angle[h])
     });
     // Each face's reference edge: the one it is reached through (for the
@@ -1305,7 +1336,7 @@ fn frame_face_steps(
     propagation: &Propagation<FaceLink>,
     levels: &[u64],
 ) -> (FrameFaceSteps, Vec<u32>) {
-    let (layout, slot, corner_slot) = FaceLayout::new(c, seeds, propagation, levels, |h| {
+    let (layout, slot, corner_slot) = FaceLayout::new(c, seeds, propagation, levels, true, |h| {
         (p.a.turning_angle[h], p.b.turning_angle[h])
     });
     let n = propagation.pairs.len();
@@ -1313,12 +1344,16 @@ fn frame_face_steps(
         layout,
         b: Vec::with_capacity(n),
         corner_b: Vec::with_capacity(n),
-        corner_a: Vec::with_capacity(n),
+        turn_a: Vec::with_capacity(n),
     };
     for link in &propagation.pairs {
         steps.b.push(slot[link.b as usize]);
         steps.corner_b.push(corner_slot[link.halfedge_b as usize]);
-        steps.corner_a.push(corner_slot[link.halfedge_a as usize]);
+        let a = c.face(HalfedgeId(link.halfedge_a));
+        let first = c.face_range(a).start == link.halfedge_a as usize;
+        // Entry of ha = its corner slot less the faces up to and with a.
+        let entry = corner_slot[link.halfedge_a as usize] - slot[a.index()];
+        steps.turn_a.push(if first { 0 } else { entry });
         let e = link.edge as usize;
         steps
             .layout
@@ -1603,7 +1638,7 @@ mod tests {
             Phases::Frames { faces, .. } => &mut faces.layout,
         };
         layout.face_ring = layout.face_count().next_power_of_two();
-        layout.corner_ring = layout.corner_angle.len().next_power_of_two();
+        layout.corner_ring = layout.corner_count().next_power_of_two();
     }
 
     /// The rings are sized in the plan to what is read; a ring too small
