@@ -93,7 +93,7 @@ pub fn breadth_first<P>(
 /// Returns the reordered propagation and, per element of the new order, its
 /// group (window and level), ascending.
 pub fn by_level<P: Clone>(
-    propagation: &Propagation<P>,
+    propagation: Propagation<P>,
     count: usize,
     window: usize,
     sources: impl Fn(&P) -> [u32; 2],
@@ -174,7 +174,7 @@ mod tests {
         let count = 5000;
         let original = chained(count);
         for window in [1, 7, 64, 4096] {
-            let (reordered, groups) = by_level(&original, count as usize, window, |&p| p);
+            let (reordered, groups) = by_level(original.clone(), count as usize, window, |&p| p);
             let pairs_of = |p: &Propagation<[u32; 2]>| {
                 let mut all: Vec<(u32, Vec<[u32; 2]>)> = (0..p.order.len())
                     .map(|k| {

@@ -647,8 +647,7 @@ impl TwoPhasePlan {
                     |a, out| face_neighbours(c, a, out),
                     |a, done, out| thesis_face_pairs(c, a, done, out),
                 );
-                let (faces, levels) =
-                    by_level(&faces, c.face_count(), LEVEL_WINDOW, |p| [p.b, p.c]);
+                let (faces, levels) = by_level(faces, c.face_count(), LEVEL_WINDOW, |p| [p.b, p.c]);
                 let (mut faces, face_slot, corner_slot) =
                     thesis_face_steps(c, &parameters, start, &faces, &levels);
                 let vertices = with_vertices.then(|| {
@@ -671,8 +670,7 @@ impl TwoPhasePlan {
                     |a, out| face_neighbours(c, a, out),
                     |a, done, out| frame_face_links(c, a, done, out),
                 );
-                let (faces, levels) =
-                    by_level(&faces, c.face_count(), LEVEL_WINDOW, |p| [p.b, p.b]);
+                let (faces, levels) = by_level(faces, c.face_count(), LEVEL_WINDOW, |p| [p.b, p.b]);
                 let (mut faces, corner_slot) =
                     frame_face_steps(c, &parameters, &[f0], &faces, &levels);
                 let vertices = with_vertices.then(|| {
