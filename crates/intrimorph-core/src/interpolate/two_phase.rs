@@ -40,6 +40,14 @@
 //! end centroids (instead of the thesis's lerped v0): the same invariances,
 //! but no drift of the whole shape towards the side v0 is on. At t = 0 and
 //! t = 1 the inputs are returned exactly.
+//!
+//! The breadth-first order decides which candidates each element averages;
+//! evaluation may take the elements in any order that computes every
+//! element's sources first, and gets the same values to the bit. It takes
+//! them by level within windows of that order ([`by_level`]), in blocks of
+//! faces that do not depend on each other, with each block's cosines and
+//! sines taken in one vectorised pass and what later steps read kept in
+//! rings that stay in cache (see "the plan, laid out for evaluation").
 
 use super::propagation::{breadth_first, by_level, Propagation};
 use super::{
