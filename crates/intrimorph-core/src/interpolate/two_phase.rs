@@ -1598,35 +1598,14 @@ fn frame_vertex_links(c: &Connectivity, a: u32, done: &[bool], out: &mut Vec<Ver
 
 #[cfg(test)]
 mod tests {
+    use super::super::test_meshes::sphere;
     use super::*;
     use crate::mesh::Mesh;
 
-    /// A latitude–longitude sphere of triangles, `rings` × `segments`, and
-    /// the same sphere twisted about its axis and stretched.
+    /// A round sphere, and the same twisted about its axis and stretched.
     fn sphere_pair(rings: usize, segments: usize) -> MorphPair {
-        let mut points = vec![[0.0, 0.0, 1.0]];
-        for i in 1..rings {
-            let polar = PI * i as f64 / rings as f64;
-            for j in 0..segments {
-                let azimuth = 2.0 * PI * j as f64 / segments as f64;
-                let (s, c) = azimuth.sin_cos();
-                points.push([polar.sin() * c, polar.sin() * s, polar.cos()]);
-            }
-        }
-        points.push([0.0, 0.0, -1.0]);
-        let south = points.len() as i64 - 1;
-        let at = |i: usize, j: usize| (1 + (i - 1) * segments + j % segments) as i64;
-        let mut faces = Vec::new();
-        for j in 0..segments {
-            faces.extend([0, at(1, j), at(1, j + 1)]);
-            faces.extend([south, at(rings - 1, j + 1), at(rings - 1, j)]);
-            for i in 1..rings - 1 {
-                faces.extend([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
-                faces.extend([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
-            }
-        }
-        let offsets: Vec<i64> = (0..=faces.len() / 3).map(|k| 3 * k as i64).collect();
-        let (a, _) = Mesh::from_csr(points.clone(), &offsets, &faces).unwrap();
+        let (c, points) = sphere(rings, segments, 0.0);
+        let c = Arc::new(c);
         let twisted = points
             .iter()
             .map(|&[x, y, z]| {
@@ -1634,7 +1613,8 @@ mod tests {
                 [x * c - y * s, x * s + y * c, 1.3 * z]
             })
             .collect();
-        let b = Mesh::with_connectivity(a.connectivity().clone(), twisted).unwrap();
+        let a = Mesh::with_connectivity(c.clone(), points).unwrap();
+        let b = Mesh::with_connectivity(c, twisted).unwrap();
         MorphPair::new(Arc::new(a), Arc::new(b)).unwrap()
     }
 
@@ -1660,7 +1640,8 @@ mod tests {
             let layout = ringed.phases.layout();
             assert!(
                 layout.face_ring < faces,
-                "{form:?}: the face ring does not wrap"
+                "{form:?}: the face ring ({}) does not wrap ({faces} faces)",
+                layout.face_ring
             );
             assert!(
                 layout.corner_ring < 3 * faces,

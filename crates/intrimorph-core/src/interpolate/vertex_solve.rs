@@ -267,48 +267,12 @@ pub(super) fn fill_reducing_slots(nodes: usize, pairs: &[(u32, u32)]) -> Vec<u32
 
 #[cfg(test)]
 mod tests {
+    use super::super::test_meshes::sphere;
     use super::*;
-
-    /// A closed triangulated sphere of `rings` × `segments` (poles at the
-    /// ends): big enough for the factorisation to form real supernodes.
-    fn sphere(rings: usize, segments: usize) -> (Connectivity, Vec<Vec3>) {
-        let mut positions = vec![[0.0, 0.0, 1.0]];
-        for r in 1..rings {
-            let polar = std::f64::consts::PI * r as f64 / rings as f64;
-            for s in 0..segments {
-                let azimuth = std::f64::consts::TAU * s as f64 / segments as f64;
-                let wobble = 1.0 + 0.1 * ((3 * r + 7 * s) % 5) as f64;
-                positions.push([
-                    wobble * polar.sin() * azimuth.cos(),
-                    wobble * polar.sin() * azimuth.sin(),
-                    polar.cos(),
-                ]);
-            }
-        }
-        positions.push([0.0, 0.0, -1.0]);
-        let south = (positions.len() - 1) as i64;
-        let ring = |r: usize, s: usize| (1 + (r - 1) * segments + s % segments) as i64;
-        let mut faces = Vec::new();
-        for s in 0..segments {
-            faces.push([0, ring(1, s), ring(1, s + 1)]);
-            faces.push([south, ring(rings - 1, s + 1), ring(rings - 1, s)]);
-            for r in 1..rings - 1 {
-                let (a, b) = (ring(r, s), ring(r, s + 1));
-                let (c, d) = (ring(r + 1, s), ring(r + 1, s + 1));
-                faces.push([a, c, d]);
-                faces.push([a, d, b]);
-            }
-        }
-        let offsets: Vec<i64> = (0..=faces.len() as i64).map(|f| 3 * f).collect();
-        let vertices: Vec<i64> = faces.concat();
-        let c =
-            Connectivity::from_csr(positions.len(), &offsets, &vertices).expect("a valid sphere");
-        (c, positions)
-    }
 
     #[test]
     fn consistent_edge_vectors_give_back_the_shape_for_any_weights() {
-        let (c, x) = sphere(40, 60);
+        let (c, x) = sphere(40, 60, 0.1);
         let d: Vec<Vec3> = (0..c.edge_count())
             .map(|e| {
                 let (u, v) = c.edge_vertices(EdgeId::new(e));
