@@ -222,10 +222,16 @@ impl Schedule {
     }
 }
 
-/// Faces per block.
+/// Faces per block at most. The vertices that are ready are placed after
+/// each block, so smaller blocks keep what they read closer to when it was
+/// written (smaller rings).
 const FACE_BLOCK: usize = 256;
 
-/// Elements per window of the reordering by level.
+/// Elements per window. The reordering by level stays within a window (so
+/// the order stays local), and a window's cosines and sines are taken in one
+/// pass into buffers that hold its corners and steps (about 0.4 MB at 4096
+/// triangles, in the second-level cache). Larger windows give more faces per
+/// level; at 94 k faces 1024 and 4096 measured alike within the noise.
 const LEVEL_WINDOW: usize = 4096;
 
 /// Phase 1's layout, the same in both forms. The corners (half-edges) of the
