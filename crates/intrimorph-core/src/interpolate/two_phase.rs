@@ -811,14 +811,14 @@ impl TwoPhasePlan {
                         plain = add(plain, candidates[j]);
                     }
                     let reached_through = scale(tangents[local.start], -1.0);
-                    let n = if dot(weighted, weighted) > 1e-24 {
-                        normalize_fast(weighted)
+                    let sum = if dot(weighted, weighted) > 1e-24 {
+                        weighted
                     } else {
-                        normalize_fast(plain)
+                        plain
                     };
+                    let (n, direction) = orthonormal_pair(sum, reached_through);
                     normals[slot & rings.face] = n;
-                    directions[slot & rings.face] =
-                        normalize_fast(sub(reached_through, scale(n, dot(reached_through, n))));
+                    directions[slot & rings.face] = direction;
                     if let Some(acc) = closure {
                         for &candidate in &candidates[local] {
                             acc.add_normal(candidate, n);
@@ -914,7 +914,7 @@ impl TwoPhasePlan {
                         n_sum = add(n_sum, na);
                         u_sum = add(u_sum, ua);
                     }
-                    let n = normalize_fast(n_sum);
+                    let (n, u) = orthonormal_pair(n_sum, u_sum);
                     normals[slot & rings.face] = n;
                     if let Some(acc) = closure {
                         for i in steps {
@@ -931,7 +931,7 @@ impl TwoPhasePlan {
                             acc.add_normal(na, n);
                         }
                     }
-                    normalize_fast(sub(u_sum, scale(n, dot(u_sum, n))))
+                    u
                 };
                 let n = normals[slot & rings.face];
                 if let Some(out) = &mut normals_out {
@@ -1079,6 +1079,16 @@ fn thesis_face_candidate(
         bend_bc.abs() / bend_ba.abs().max(1e-9),
         tangent_ba,
     )
+}
+
+/// `n` along `n_sum` and `u` along the part of `u_sum` perpendicular to it,
+/// both of unit length. The perpendicular part is taken from the sums as
+/// they are (scaled by |n_sum|²), so its length does not wait for `n`.
+#[inline(always)]
+fn orthonormal_pair(n_sum: Vec3, u_sum: Vec3) -> (Vec3, Vec3) {
+    let squared = dot(n_sum, n_sum);
+    let perpendicular = sub(scale(u_sum, squared), scale(n_sum, dot(u_sum, n_sum)));
+    (normalize_fast(n_sum), normalize_fast(perpendicular))
 }
 
 /// A face's candidate frame from computed neighbour b (step `i`): the
