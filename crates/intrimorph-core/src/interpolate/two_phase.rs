@@ -426,6 +426,16 @@ struct Rings {
     corner: usize,
 }
 
+/// The computed vertices from `*next` on that `faces_done` faces make ready
+/// (their `ready` at most that), in order; `*next` moves past them.
+fn ready_vertices(ready: &[u32], next: &mut usize, faces_done: usize) -> Range<usize> {
+    let start = *next;
+    while *next < ready.len() && ready[*next] as usize <= faces_done {
+        *next += 1;
+    }
+    start..*next
+}
+
 /// The faces done when each computed vertex is placed: right after the block
 /// that makes it ready, and no earlier than the vertex before it.
 fn placements<'a>(layout: &'a FaceLayout, ready: &'a [u32]) -> impl Iterator<Item = usize> + 'a {
@@ -560,9 +570,10 @@ struct Scratch {
     corner_sin: Vec<f64>,
     cos: [Vec<f64>; 2],
     sin: [Vec<f64>; 2],
-    /// One block's candidates, by step: the faces of a block do not depend
-    /// on each other, so all its steps are computed first, in a loop whose
-    /// iterations the processor overlaps, then each face from its own.
+    /// Thesis form: one block's candidates, by step of the window: the faces
+    /// of a block do not depend on each other, so all its steps are computed
+    /// first, in a loop whose iterations the processor overlaps, then each
+    /// face from its own.
     candidates: Vec<Vec3>,
     tangents: Vec<Vec3>,
     weights: Vec<f64>,
@@ -589,16 +600,28 @@ impl Scratch {
                 vec![0.0; layout.window_corners + 1],
                 vec![0.0; layout.window_steps],
             ],
-            candidates: vec![[0.0; 3]; layout.window_steps],
+            candidates: vec![[0.0; 3]; ring(layout.window_steps, thesis)],
             tangents: vec![[0.0; 3]; ring(layout.window_steps, thesis)],
             weights: vec![0.0; ring(layout.window_steps, thesis)],
             closure: None,
         }
     }
 
-    /// The cosines and sines of the block's window. Those of the corners
-    /// start at entry 1: entry 0 is the angle 0 of the corners left out.
-    fn window_trig(&mut self, layout: &FaceLayout, block: &Block, t: f64) {
+    /// The cosines and sines of the block's window, unless `current` is
+    /// that window already (then nothing is done and false returned). Those
+    /// of the corners start at entry 1: entry 0 is the angle 0 of the
+    /// corners left out.
+    fn window_trig(
+        &mut self,
+        layout: &FaceLayout,
+        block: &Block,
+        t: f64,
+        current: &mut usize,
+    ) -> bool {
+        if block.window == *current {
+            return false;
+        }
+        *current = block.window;
         let [cos_corners, cos_steps] = &mut self.cos;
         let [sin_corners, sin_steps] = &mut self.sin;
         (cos_corners[0], sin_corners[0]) = (1.0, 0.0);
@@ -611,6 +634,7 @@ impl Scratch {
         layout
             .bend
             .cos_sin(block.window_steps.clone(), t, cos_steps, sin_steps);
+        true
     }
 }
 
@@ -761,11 +785,7 @@ impl TwoPhasePlan {
         let mut next_vertex = 0;
         let mut window = usize::MAX;
         for block in layout.blocks() {
-            let new_window = block.window != window;
-            if new_window {
-                scratch.window_trig(layout, &block, t);
-                window = block.window;
-            }
+            let new_window = scratch.window_trig(layout, &block, t, &mut window);
             let Scratch {
                 normals,
                 directions,
@@ -832,19 +852,16 @@ impl TwoPhasePlan {
             let Some((vertices, out)) = &mut vertices else {
                 continue;
             };
-            while next_vertex < vertices.schedule.computed()
-                && vertices.ready[next_vertex] as usize <= block.faces.end
-            {
-                let k = next_vertex;
+            for k in ready_vertices(&vertices.ready, &mut next_vertex, block.faces.end) {
                 let mut sum = [0.0; 3];
-                let mut weights = 0.0;
+                let mut total_weight = 0.0;
                 for i in vertices.schedule.steps(k) {
                     let (candidate, w) =
                         thesis_vertex_candidate(vertices, &angles, i, normals, out);
                     sum = add(sum, scale(candidate, w));
-                    weights += w;
+                    total_weight += w;
                 }
-                let v = scale(sum, 1.0 / weights);
+                let v = scale(sum, 1.0 / total_weight);
                 out[vertices.schedule.element[2 + k] as usize] = v;
                 if let Some(acc) = closure {
                     for i in vertices.schedule.steps(k) {
@@ -853,7 +870,6 @@ impl TwoPhasePlan {
                         acc.add_vertex(candidate, v);
                     }
                 }
-                next_vertex += 1;
             }
         }
     }
@@ -881,10 +897,7 @@ impl TwoPhasePlan {
         let mut next_vertex = 0;
         let mut window = usize::MAX;
         for block in layout.blocks() {
-            if block.window != window {
-                scratch.window_trig(layout, &block, t);
-                window = block.window;
-            }
+            scratch.window_trig(layout, &block, t, &mut window);
             let Scratch {
                 normals,
                 edge_directions,
@@ -951,10 +964,7 @@ impl TwoPhasePlan {
             let Some((vertices, out)) = &mut vertices else {
                 continue;
             };
-            while next_vertex < vertices.schedule.computed()
-                && vertices.ready[next_vertex] as usize <= block.faces.end
-            {
-                let k = next_vertex;
+            for k in ready_vertices(&vertices.ready, &mut next_vertex, block.faces.end) {
                 let mut sum = [0.0; 3];
                 for i in vertices.schedule.steps(k) {
                     let (along, against) =
@@ -971,7 +981,6 @@ impl TwoPhasePlan {
                         acc.add_vertex(against, v);
                     }
                 }
-                next_vertex += 1;
             }
         }
     }
