@@ -9,6 +9,7 @@
 //! the first face — positive at a convex edge, negative at a reflex edge,
 //! zero for coplanar faces.
 
+pub mod lanes;
 pub mod rotation;
 pub mod trig;
 pub mod vector;

@@ -53,6 +53,9 @@ use super::propagation::{breadth_first, by_level, Propagation};
 use super::{
     copy_end, mean, place_at_lerped_centroid, Closure, Interpolator, Method, MorphPair, Workspace,
 };
+use crate::geometry::lanes::{
+    self, cross3, dot3, scale3, scale_add3, sine_is_negative, sub3, Lanes, Triple,
+};
 use crate::geometry::rotation::{rotate, rotate_by, rotate_perpendicular, FrameMotion, Matrix3};
 use crate::geometry::trig;
 use crate::geometry::vector::{
@@ -60,7 +63,6 @@ use crate::geometry::vector::{
 };
 use crate::intrinsic::PairParameters;
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, VertexId};
-use std::f64::consts::PI;
 use std::ops::Range;
 use std::sync::Arc;
 
@@ -448,6 +450,16 @@ fn placements<'a>(layout: &'a FaceLayout, ready: &'a [u32]) -> impl Iterator<Ite
     })
 }
 
+/// The top bit of a corner slot in a step: the sign of the angle taken
+/// there (slots stay below 2³¹, checked in the plan), so that lanes of steps
+/// get the sign with the index.
+const FLAG: u32 = 1 << 31;
+
+fn flagged(slot: u32, flag: bool) -> u32 {
+    assert!(slot < FLAG, "more than 2^31 corners");
+    slot | if flag { FLAG } else { 0 }
+}
+
 /// Thesis phase 1 steps (Eqs. 5.3, 5.4, 6.6). The layout's corner angle is
 /// the interior angle α, its bend the dihedral angle of the edge b–a.
 #[derive(Debug, Clone, Default)]
@@ -456,12 +468,10 @@ struct ThesisFaceSteps {
     /// Slots of b and c.
     b: Vec<u32>,
     c: Vec<u32>,
-    /// The corner slot of b at the vertex b, c and a share.
+    /// The corner slot of b at the vertex b, c and a share, with [`FLAG`]
+    /// set when the outface angle there is −θ: θ = π − α when c is across
+    /// the corner's incoming edge and a across its outgoing edge (Eq. 5.5).
     corner: Vec<u32>,
-    /// The outface angle at that corner is θ = π − α when c is across the
-    /// corner's incoming edge and a across its outgoing edge, −θ when
-    /// `reversed` (Eq. 5.5).
-    reversed: Vec<bool>,
     bend_bc: Stream,
     /// For the coplanar guard: the turning angle in b from b's reference
     /// edge to the edge b–c.
@@ -559,9 +569,14 @@ pub struct TwoPhasePlan {
 /// Per-evaluation memory: the rings, and one block's cosines and sines of
 /// its corners' angles (channel 0) and of its steps' bends (channel 1).
 struct Scratch {
-    /// Normals by face slot.
+    /// Frame form: normals by face slot.
     normals: Vec<Vec3>,
-    /// Thesis form: each face's reference edge direction, by face slot.
+    /// Thesis form: normals by face slot, one array per coordinate (lanes
+    /// of steps gather them).
+    normal_coordinates: [Vec<f64>; 3],
+    /// Thesis form: the tangent each face was reached through, by face slot
+    /// (the coplanar guard's reference direction, made perpendicular to the
+    /// face's normal when it is used).
     directions: Vec<Vec3>,
     /// Frame form: each half-edge's direction, by corner slot.
     edge_directions: Vec<Vec3>,
@@ -570,15 +585,46 @@ struct Scratch {
     corner_sin: Vec<f64>,
     cos: [Vec<f64>; 2],
     sin: [Vec<f64>; 2],
-    /// Thesis form: one block's candidates, by step of the window: the faces
-    /// of a block do not depend on each other, so all its steps are computed
-    /// first, in a loop whose iterations the processor overlaps, then each
-    /// face from its own.
-    candidates: Vec<Vec3>,
-    tangents: Vec<Vec3>,
-    weights: Vec<f64>,
+    /// Thesis form: one block's steps, by step of the window: the faces of
+    /// a block do not depend on each other, so all its steps are computed
+    /// first, in lanes, then each face from its own.
+    steps: ThesisStepResults,
+    /// Whether the thesis form may use eight-lane vectors (where the CPU
+    /// has them; tests turn it off to compare with plain lanes).
+    wide: bool,
     /// Collected only by [`Interpolator::closure`].
     closure: Option<ClosureAccumulator>,
+}
+
+/// What each thesis face step gives, one array per coordinate: the
+/// candidate normal, its weight, the tangent `T_{b,a}` it turned about, and
+/// `|N_b × N_c|²` (the coplanar guard decides from it).
+#[derive(Default)]
+struct ThesisStepResults {
+    candidate: [Vec<f64>; 3],
+    weight: Vec<f64>,
+    tangent: [Vec<f64>; 3],
+    squared: Vec<f64>,
+}
+
+impl ThesisStepResults {
+    fn new(n: usize) -> ThesisStepResults {
+        let coordinates = || [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        ThesisStepResults {
+            candidate: coordinates(),
+            weight: vec![0.0; n],
+            tangent: coordinates(),
+            squared: vec![0.0; n],
+        }
+    }
+    fn candidate(&self, j: usize) -> Vec3 {
+        let [x, y, z] = &self.candidate;
+        [x[j], y[j], z[j]]
+    }
+    fn tangent(&self, j: usize) -> Vec3 {
+        let [x, y, z] = &self.tangent;
+        [x[j], y[j], z[j]]
+    }
 }
 
 impl Scratch {
@@ -586,8 +632,10 @@ impl Scratch {
         let thesis = form == TwoPhaseForm::Thesis;
         let ring = |n: usize, used: bool| if used { n } else { 0 };
         let corner_ring = |used| vec![0.0; ring(layout.corner_ring, used)];
+        let face_ring = || vec![0.0; ring(layout.face_ring, thesis)];
         Scratch {
-            normals: vec![[0.0; 3]; layout.face_ring],
+            normals: vec![[0.0; 3]; ring(layout.face_ring, !thesis)],
+            normal_coordinates: [face_ring(), face_ring(), face_ring()],
             directions: vec![[0.0; 3]; ring(layout.face_ring, thesis)],
             edge_directions: vec![[0.0; 3]; ring(layout.corner_ring, !thesis)],
             corner_cos: corner_ring(thesis),
@@ -600,9 +648,8 @@ impl Scratch {
                 vec![0.0; layout.window_corners + 1],
                 vec![0.0; layout.window_steps],
             ],
-            candidates: vec![[0.0; 3]; ring(layout.window_steps, thesis)],
-            tangents: vec![[0.0; 3]; ring(layout.window_steps, thesis)],
-            weights: vec![0.0; ring(layout.window_steps, thesis)],
+            steps: ThesisStepResults::new(ring(layout.window_steps, thesis)),
+            wide: true,
             closure: None,
         }
     }
@@ -757,8 +804,38 @@ impl TwoPhasePlan {
 
     /// Thesis form, both phases (phase 2 when `vertices` holds the steps
     /// and the output, positions by vertex id); normals into `normals_out`
-    /// by face id when given.
+    /// by face id when given. In eight-lane vectors where the CPU has them.
     fn thesis(
+        &self,
+        t: f64,
+        faces: &ThesisFaceSteps,
+        vertices: Option<(&ThesisVertexSteps, &mut [Vec3])>,
+        normals_out: Option<&mut [Vec3]>,
+        scratch: &mut Scratch,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if scratch.wide && lanes::wide_lanes_available() {
+            #[target_feature(enable = "avx512f,avx512vl,avx512dq,fma")]
+            fn wide(
+                plan: &TwoPhasePlan,
+                t: f64,
+                faces: &ThesisFaceSteps,
+                vertices: Option<(&ThesisVertexSteps, &mut [Vec3])>,
+                normals_out: Option<&mut [Vec3]>,
+                scratch: &mut Scratch,
+            ) {
+                plan.thesis_in::<lanes::Wide>(t, faces, vertices, normals_out, scratch);
+            }
+            // SAFETY: the CPU has the features, checked just above.
+            unsafe { wide(self, t, faces, vertices, normals_out, scratch) };
+            return;
+        }
+        self.thesis_in::<f64>(t, faces, vertices, normals_out, scratch);
+    }
+
+    /// [`TwoPhasePlan::thesis`] with the face steps in lanes `L`.
+    #[inline(always)]
+    fn thesis_in<L: Lanes>(
         &self,
         t: f64,
         faces: &ThesisFaceSteps,
@@ -771,8 +848,13 @@ impl TwoPhasePlan {
         let n0 = self.motion.apply(t, self.first_frame[0]);
         let e01 = self.motion.apply(t, self.first_frame[1]);
         let tangent01 = cross(n0, e01);
-        scratch.normals[0] = n0;
-        scratch.normals[1 & rings.face] = rotate(tangent01, self.start_bend.get(0, t), n0);
+        let normals = &mut scratch.normal_coordinates;
+        set_coordinates(normals, 0, n0);
+        set_coordinates(
+            normals,
+            1 & rings.face,
+            rotate(tangent01, self.start_bend.get(0, t), n0),
+        );
         // Reference edges: h01 in f0 and its twin in f1.
         scratch.directions[0] = tangent01;
         scratch.directions[1 & rings.face] = scale(tangent01, -1.0);
@@ -787,15 +869,13 @@ impl TwoPhasePlan {
         for block in layout.blocks() {
             let new_window = scratch.window_trig(layout, &block, t, &mut window);
             let Scratch {
-                normals,
+                normal_coordinates: normals,
                 directions,
                 corner_cos,
                 corner_sin,
                 cos,
                 sin,
-                candidates,
-                tangents,
-                weights,
+                steps,
                 closure,
                 ..
             } = &mut *scratch;
@@ -814,39 +894,49 @@ impl TwoPhasePlan {
                 bend_cos: &cos[1],
                 bend_sin: &sin[1],
             };
-            for i in block.steps.clone() {
-                let j = i - block.window_steps.start;
-                (candidates[j], weights[j], tangents[j]) =
-                    thesis_face_candidate(faces, &angles, i, normals, directions);
+            let mut i = block.steps.start;
+            while i + L::WIDTH <= block.steps.end {
+                // SAFETY: steps i..i + WIDTH are in the block (so in every
+                // stream, and in the window's buffers), ring indices masked.
+                unsafe { thesis_face_lanes::<L>(faces, &angles, i, normals, steps) };
+                i += L::WIDTH;
+            }
+            for i in i..block.steps.end {
+                // SAFETY: as above, one step.
+                unsafe { thesis_face_lanes::<f64>(faces, &angles, i, normals, steps) };
             }
             for slot in block.faces.clone() {
                 if slot >= seeds {
-                    let steps = layout.schedule.steps(slot - seeds);
+                    let range = layout.schedule.steps(slot - seeds);
                     let base = block.window_steps.start;
-                    let local = steps.start - base..steps.end - base;
+                    let local = range.start - base..range.end - base;
                     let mut weighted = [0.0; 3];
                     let mut plain = [0.0; 3];
-                    for j in local.clone() {
-                        weighted = add(weighted, scale(candidates[j], weights[j]));
-                        plain = add(plain, candidates[j]);
+                    for (i, j) in range.zip(local.clone()) {
+                        if steps.squared[j] <= COPLANAR {
+                            coplanar_guard(faces, &angles, i, normals, directions, steps);
+                        }
+                        let candidate = steps.candidate(j);
+                        weighted = add(weighted, scale(candidate, steps.weight[j]));
+                        plain = add(plain, candidate);
                     }
-                    let reached_through = scale(tangents[local.start], -1.0);
                     let sum = if dot(weighted, weighted) > 1e-24 {
                         weighted
                     } else {
                         plain
                     };
-                    let (n, direction) = orthonormal_pair(sum, reached_through);
-                    normals[slot & rings.face] = n;
-                    directions[slot & rings.face] = direction;
+                    let n = normalize_fast(sum);
+                    set_coordinates(normals, slot & rings.face, n);
+                    directions[slot & rings.face] = scale(steps.tangent(local.start), -1.0);
                     if let Some(acc) = closure {
-                        for &candidate in &candidates[local] {
-                            acc.add_normal(candidate, n);
+                        for j in local {
+                            acc.add_normal(steps.candidate(j), n);
                         }
                     }
                 }
                 if let Some(out) = &mut normals_out {
-                    out[layout.schedule.element[slot] as usize] = normals[slot & rings.face];
+                    out[layout.schedule.element[slot] as usize] =
+                        coordinates(normals, slot & rings.face);
                 }
             }
             let Some((vertices, out)) = &mut vertices else {
@@ -1020,74 +1110,140 @@ impl ThesisAngles<'_> {
     }
 }
 
-/// Whether sin x < 0 for |x| < 3π (a dihedral angle in (−π, π] moved by a
-/// wrapped change in (−π, π]): x brought into [−π, π) is negative. (The thesis's
-/// sign of sin l_bc, without a sine; it differs from the computed sine only
-/// at x = ±π exactly, where b and c fold onto each other and the coplanar
-/// guard decides instead.)
-#[inline(always)]
-fn sine_is_negative(x: f64) -> bool {
-    const TURN: f64 = 2.0 * PI;
-    let wrapped = if x >= PI {
-        x - TURN
-    } else if x < -PI {
-        x + TURN
-    } else {
-        x
-    };
-    wrapped < 0.0
+/// `|N_b × N_c|²` at or below which faces b and c count as coplanar: the
+/// tangent of their edge is then taken from b's reference direction.
+const COPLANAR: f64 = 1e-18;
+
+fn set_coordinates(coordinates: &mut [Vec<f64>; 3], k: usize, v: Vec3) {
+    for (axis, value) in coordinates.iter_mut().zip(v) {
+        axis[k] = value;
+    }
 }
 
-/// Eqs. 5.3–5.4 for step `i`: a candidate normal, its weight (Eq. 6.6), and
-/// the tangent `T_{b,a}` it turned about.
+fn coordinates(coordinates: &[Vec<f64>; 3], k: usize) -> Vec3 {
+    [coordinates[0][k], coordinates[1][k], coordinates[2][k]]
+}
+
+/// Eqs. 5.3–5.4 and the weight of Eq. 6.6 for the `L::WIDTH` steps from
+/// `i`, into their entries of `out`. `T_{b,c} = N_b × N_c / sin l_bc`
+/// (Eq. 5.2) is taken of unit length with the sign of sin l_bc; where b and
+/// c are coplanar (`|N_b × N_c|²` at most [`COPLANAR`]) the lanes are
+/// redone by [`coplanar_guard`].
+///
+/// # Safety
+/// Steps `i..i + L::WIDTH` lie in the block of `angles`.
 #[inline(always)]
-fn thesis_face_candidate(
+unsafe fn thesis_face_lanes<L: Lanes>(
     steps: &ThesisFaceSteps,
     angles: &ThesisAngles,
     i: usize,
-    normals: &[Vec3],
-    directions: &[Vec3],
-) -> (Vec3, f64, Vec3) {
-    let t = angles.t;
-    let b = steps.b[i] as usize & angles.rings.face;
-    let nb = normals[b];
-    let nc = normals[steps.c[i] as usize & angles.rings.face];
-    let bend_bc = steps.bend_bc.get(i, t);
-    // T_{b,c} = N_b × N_c / sin l_bc (Eq. 5.2), unless b and c are coplanar.
-    let product = cross(nb, nc);
-    let squared = dot(product, product);
-    let tangent_bc = if squared > 1e-18 {
-        let sign_bc = if sine_is_negative(bend_bc) { -1.0 } else { 1.0 };
-        scale(product, sign_bc * squared.sqrt().recip())
-    } else {
-        let (s, c) = steps.guard_turn.get(i, t).sin_cos();
-        rotate_perpendicular(nb, c, s, directions[b])
+    normals: &[Vec<f64>; 3],
+    out: &mut ThesisStepResults,
+) {
+    let t = L::splat(angles.t);
+    let j = i - angles.block.window_steps.start;
+    let lerp = |stream: &Stream| {
+        // SAFETY: i + WIDTH ≤ the stream's length (the caller's contract).
+        unsafe {
+            L::load(stream.delta.as_ptr().add(i)).mul_add(t, L::load(stream.a.as_ptr().add(i)))
+        }
     };
-    let e_bc = cross(tangent_bc, nb);
-    // θ = ±(π − α): cos θ = −cos α, sin θ = ±sin α.
-    let (cos_alpha, sin_alpha) = angles.corner(steps.corner[i]);
-    let sin_theta = if steps.reversed[i] {
+    // SAFETY: the caller's contract; indices are taken within the rings.
+    unsafe {
+        let normal = |slots: &[u32]| {
+            let (k, _) = L::load_index(slots.as_ptr().add(i), angles.rings.face as u32);
+            normals.each_ref().map(|axis| L::gather(axis.as_ptr(), k))
+        };
+        let nb = normal(&steps.b);
+        let nc = normal(&steps.c);
+        let (corner, reversed) =
+            L::load_index(steps.corner.as_ptr().add(i), angles.rings.corner as u32);
+        let cos_alpha = L::gather(angles.corner_cos.as_ptr(), corner);
+        let sin_theta = L::gather(angles.corner_sin.as_ptr(), corner).negate_where(reversed);
+        let bend_bc = lerp(&steps.bend_bc);
+        let product = cross3(nb, nc);
+        let squared = dot3(product, product);
+        let tangent_bc = scale3(
+            product,
+            squared
+                .reciprocal_sqrt()
+                .negate_where(sine_is_negative(bend_bc)),
+        );
+        let cos_bend = L::load(angles.bend_cos.as_ptr().add(j));
+        let sin_bend = L::load(angles.bend_sin.as_ptr().add(j));
+        let (candidate, tangent_ba) =
+            turn_and_bend(nb, tangent_bc, cos_alpha, sin_theta, cos_bend, sin_bend);
+        let bend_ba = lerp(&steps.layout.bend);
+        let weight = bend_bc
+            .abs()
+            .mul(bend_ba.abs().max(L::splat(1e-9)).reciprocal());
+        for axis in 0..3 {
+            candidate[axis].store(out.candidate[axis].as_mut_ptr().add(j));
+            tangent_ba[axis].store(out.tangent[axis].as_mut_ptr().add(j));
+        }
+        weight.store(out.weight.as_mut_ptr().add(j));
+        squared.store(out.squared.as_mut_ptr().add(j));
+    }
+}
+
+/// Eq. 5.3, `e_ba = e_bc` turned by θ about `N_b`, and Eq. 5.4, `N_b`
+/// turned by `l_ba` about `T_ba = N_b × e_ba`, written out on the
+/// orthonormal frame {T_bc, e_bc, N_b} (N_b × e_bc = T_bc, T_ba × N_b = e_ba,
+/// θ = ±(π − α): cos θ = −cos α): the candidate normal and `T_ba`.
+#[inline(always)]
+fn turn_and_bend<L: Lanes>(
+    nb: Triple<L>,
+    tangent_bc: Triple<L>,
+    cos_alpha: L,
+    sin_theta: L,
+    cos_bend: L,
+    sin_bend: L,
+) -> (Triple<L>, Triple<L>) {
+    let e_bc = cross3(tangent_bc, nb);
+    let minus_cos = L::splat(0.0).sub(cos_alpha);
+    let e_ba = scale_add3(e_bc, minus_cos, scale3(tangent_bc, sin_theta));
+    let tangent_ba = sub3(scale3(tangent_bc, minus_cos), scale3(e_bc, sin_theta));
+    let candidate = scale_add3(nb, cos_bend, scale3(e_ba, sin_bend));
+    (candidate, tangent_ba)
+}
+
+/// Step `i` again where faces b and c are coplanar: the tangent of the edge
+/// b–c is b's reference direction (made perpendicular to `N_b`) turned about
+/// `N_b` by the interpolated turning angle between the two edges in b.
+fn coplanar_guard(
+    steps: &ThesisFaceSteps,
+    angles: &ThesisAngles,
+    i: usize,
+    normals: &[Vec<f64>; 3],
+    directions: &[Vec3],
+    out: &mut ThesisStepResults,
+) {
+    let b = steps.b[i] as usize & angles.rings.face;
+    let nb = coordinates(normals, b);
+    let reference = directions[b];
+    let reference = normalize_fast(sub(reference, scale(nb, dot(reference, nb))));
+    let (s, c) = steps.guard_turn.get(i, angles.t).sin_cos();
+    let tangent_bc = rotate_perpendicular(nb, c, s, reference);
+    let corner = steps.corner[i];
+    let (cos_alpha, sin_alpha) = angles.corner(corner & !FLAG);
+    let sin_theta = if corner & FLAG != 0 {
         -sin_alpha
     } else {
         sin_alpha
     };
-    // Eq. 5.3, e_ba = e_bc turned by θ about N_b, and Eq. 5.4, N_b turned
-    // by l_ba about T_ba = N_b × e_ba, written out on the orthonormal frame
-    // {T_bc, e_bc, N_b} (N_b × e_bc = T_bc, T_ba × N_b = e_ba): no further
-    // cross products.
-    let e_ba = add(scale(e_bc, -cos_alpha), scale(tangent_bc, sin_theta));
-    let tangent_ba = sub(scale(tangent_bc, -cos_alpha), scale(e_bc, sin_theta));
     let j = i - angles.block.window_steps.start;
-    let candidate = add(
-        scale(nb, angles.bend_cos[j]),
-        scale(e_ba, angles.bend_sin[j]),
+    let (candidate, tangent_ba) = turn_and_bend::<f64>(
+        nb,
+        tangent_bc,
+        cos_alpha,
+        sin_theta,
+        angles.bend_cos[j],
+        angles.bend_sin[j],
     );
-    let bend_ba = steps.layout.bend.get(i, t);
-    (
-        candidate,
-        bend_bc.abs() / bend_ba.abs().max(1e-9),
-        tangent_ba,
-    )
+    for axis in 0..3 {
+        out.candidate[axis][j] = candidate[axis];
+        out.tangent[axis][j] = tangent_ba[axis];
+    }
 }
 
 /// `n` along `n_sum` and `u` along the part of `u_sum` perpendicular to it,
@@ -1145,7 +1301,7 @@ fn thesis_vertex_candidate(
     steps: &ThesisVertexSteps,
     angles: &ThesisAngles,
     i: usize,
-    normals: &[Vec3],
+    normals: &[Vec<f64>; 3],
     positions: &[Vec3],
 ) -> (Vec3, f64) {
     let t = angles.t;
@@ -1158,7 +1314,7 @@ fn thesis_vertex_candidate(
     } else {
         sin_alpha
     };
-    let normal = normals[steps.face[i] as usize & angles.rings.face];
+    let normal = coordinates(normals, steps.face[i] as usize & angles.rings.face);
     let direction = rotate_by(normal, cos_alpha, sin_theta, e_bc);
     let l_ba = steps.length_ba.get(i, t);
     (
@@ -1288,15 +1444,15 @@ fn thesis_face_steps(
         b: Vec::with_capacity(n),
         c: Vec::with_capacity(n),
         corner: Vec::with_capacity(n),
-        reversed: Vec::with_capacity(n),
         bend_bc: Stream::with_capacity(n),
         guard_turn: Stream::with_capacity(n),
     };
     for pair in &propagation.pairs {
         steps.b.push(slot[pair.b as usize]);
         steps.c.push(slot[pair.c as usize]);
-        steps.corner.push(corner_slot[pair.corner as usize]);
-        steps.reversed.push(pair.sign < 0.0);
+        steps
+            .corner
+            .push(flagged(corner_slot[pair.corner as usize], pair.sign < 0.0));
         let (ba, bc) = (pair.edge_ba as usize, pair.edge_bc as usize);
         steps
             .layout
@@ -1446,7 +1602,7 @@ fn size_thesis_rings(faces: &mut ThesisFaceSteps, vertices: Option<&ThesisVertex
             for i in layout.schedule.steps(slot - seeds) {
                 lags.face(slot + 1, faces.b[i]);
                 lags.face(slot + 1, faces.c[i]);
-                lags.corner(written, faces.corner[i]);
+                lags.corner(written, faces.corner[i] & !FLAG);
             }
         }
     }
@@ -1641,6 +1797,57 @@ mod tests {
         let a = Mesh::with_connectivity(c.clone(), points).unwrap();
         let b = Mesh::with_connectivity(c, twisted).unwrap();
         MorphPair::new(Arc::new(a), Arc::new(b)).unwrap()
+    }
+
+    /// A sphere pushed out onto a cube (flat sides: neighbouring faces
+    /// coplanar at both ends, where the thesis form's guard decides), and
+    /// the same stretched.
+    fn cube_pair(rings: usize, segments: usize) -> MorphPair {
+        let (c, points) = sphere(rings, segments, 0.0);
+        let c = Arc::new(c);
+        let cube: Vec<Vec3> = points
+            .iter()
+            .map(|&p| scale(p, 1.0 / p.iter().fold(0.0f64, |m, x| m.max(x.abs()))))
+            .collect();
+        let stretched = cube
+            .iter()
+            .map(|&[x, y, z]| [x, 1.2 * y, 0.8 * z])
+            .collect();
+        let a = Mesh::with_connectivity(c.clone(), cube).unwrap();
+        let b = Mesh::with_connectivity(c, stretched).unwrap();
+        MorphPair::new(Arc::new(a), Arc::new(b)).unwrap()
+    }
+
+    /// The thesis form's steps in eight-lane vectors (where the CPU has
+    /// them) give what plain lanes give: up to rounding on a smooth mesh.
+    /// On flat sides the normals drift apart by rounding, so `N_b × N_c`
+    /// points anywhere (1e-11 to 1e-6 rad between neighbours on this cube)
+    /// and the guard takes over at a threshold that rounding moves steps
+    /// across: the thesis's rule is ill-conditioned there, and the two agree
+    /// only to about 1e-7.
+    #[test]
+    fn wide_lanes_give_what_plain_lanes_give() {
+        for (pair, tolerance) in [(sphere_pair(30, 60), 1e-11), (cube_pair(30, 60), 1e-5)] {
+            let plan = TwoPhasePlan::new(&pair, TwoPhaseForm::Thesis);
+            let n = pair.a.vertex_count();
+            for t in [0.25, 0.5, 0.9] {
+                let mut results = Vec::new();
+                for wide in [false, true] {
+                    let mut workspace = plan.workspace();
+                    workspace.downcast_mut::<Scratch>().unwrap().wide = wide;
+                    let mut out = vec![[0.0; 3]; n];
+                    plan.evaluate_with(t, &mut workspace, &mut out);
+                    results.push(out);
+                }
+                let largest = results[0]
+                    .iter()
+                    .zip(&results[1])
+                    .map(|(p, w)| norm(sub(*p, *w)))
+                    .fold(0.0, f64::max);
+                assert!(largest < tolerance, "t = {t}: lanes differ by {largest}");
+                assert!(results[1].iter().flatten().all(|v| v.is_finite()));
+            }
+        }
     }
 
     fn whole_rings(plan: &mut TwoPhasePlan) {

@@ -1,0 +1,391 @@
+//! Arithmetic on several doubles at once, so that a kernel is written once
+//! and runs either on plain `f64` (one lane, exact square roots and
+//! divisions) or on AVX-512 vectors (eight lanes, chosen at run time: wheels
+//! are built for baseline x86-64). The propagating interpolators spend most
+//! of a frame in short formulas over many independent steps; written on
+//! lanes, eight steps take about the instructions of one.
+//!
+//! Every operation is `#[inline(always)]`: the eight-lane form is only
+//! used inside a function compiled with `#[target_feature(enable =
+//! "avx512f,avx512vl,avx512dq,fma")]`, called after
+//! [`wide_lanes_available`], where the intrinsics inline.
+
+/// `WIDTH` doubles, and the masks and indices that go with them.
+pub trait Lanes: Copy {
+    const WIDTH: usize;
+    type Mask: Copy;
+    type Index: Copy;
+    /// # Safety
+    /// `p` is valid for `WIDTH` reads.
+    unsafe fn load(p: *const f64) -> Self;
+    /// # Safety
+    /// `p` is valid for `WIDTH` writes.
+    unsafe fn store(self, p: *mut f64);
+    /// `WIDTH` indices from `p`, each taken `& ring` (a power of two less
+    /// one, below 2³¹), and whether its top bit was set (a flag the plan
+    /// keeps there).
+    ///
+    /// # Safety
+    /// `p` is valid for `WIDTH` reads.
+    unsafe fn load_index(p: *const u32, ring: u32) -> (Self::Index, Self::Mask);
+    /// `base[index]` in each lane.
+    ///
+    /// # Safety
+    /// `base` is valid for reads at every index.
+    unsafe fn gather(base: *const f64, index: Self::Index) -> Self;
+    fn splat(x: f64) -> Self;
+    fn add(self, other: Self) -> Self;
+    fn sub(self, other: Self) -> Self;
+    fn mul(self, other: Self) -> Self;
+    /// `self · b + c`, fused in the vector form.
+    fn mul_add(self, b: Self, c: Self) -> Self;
+    fn abs(self) -> Self;
+    fn max(self, other: Self) -> Self;
+    fn less(self, other: Self) -> Self::Mask;
+    fn mask_xor(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// `−self` in the lanes of `mask`.
+    fn negate_where(self, mask: Self::Mask) -> Self;
+    /// `a` in the lanes of `mask`, `b` elsewhere.
+    fn select(mask: Self::Mask, a: Self, b: Self) -> Self;
+    /// `1 / √self` (the vector form: an estimate and two Newton steps, to
+    /// about 1 ulp).
+    fn reciprocal_sqrt(self) -> Self;
+    /// `1 / self` (the vector form: an estimate and two Newton steps).
+    fn reciprocal(self) -> Self;
+}
+
+impl Lanes for f64 {
+    const WIDTH: usize = 1;
+    type Mask = bool;
+    type Index = usize;
+    #[inline(always)]
+    unsafe fn load(p: *const f64) -> f64 {
+        // SAFETY: the caller's contract.
+        unsafe { p.read() }
+    }
+    #[inline(always)]
+    unsafe fn store(self, p: *mut f64) {
+        // SAFETY: the caller's contract.
+        unsafe { p.write(self) }
+    }
+    #[inline(always)]
+    unsafe fn load_index(p: *const u32, ring: u32) -> (usize, bool) {
+        // SAFETY: the caller's contract.
+        let raw = unsafe { p.read() };
+        ((raw & ring) as usize, raw >> 31 != 0)
+    }
+    #[inline(always)]
+    unsafe fn gather(base: *const f64, index: usize) -> f64 {
+        // SAFETY: the caller's contract.
+        unsafe { base.add(index).read() }
+    }
+    #[inline(always)]
+    fn splat(x: f64) -> f64 {
+        x
+    }
+    #[inline(always)]
+    fn add(self, other: f64) -> f64 {
+        self + other
+    }
+    #[inline(always)]
+    fn sub(self, other: f64) -> f64 {
+        self - other
+    }
+    #[inline(always)]
+    fn mul(self, other: f64) -> f64 {
+        self * other
+    }
+    #[inline(always)]
+    fn mul_add(self, b: f64, c: f64) -> f64 {
+        // Not `f64::mul_add`: without the instruction that is a libm call.
+        self * b + c
+    }
+    #[inline(always)]
+    fn abs(self) -> f64 {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn max(self, other: f64) -> f64 {
+        f64::max(self, other)
+    }
+    #[inline(always)]
+    fn less(self, other: f64) -> bool {
+        self < other
+    }
+    #[inline(always)]
+    fn mask_xor(a: bool, b: bool) -> bool {
+        a ^ b
+    }
+    #[inline(always)]
+    fn negate_where(self, mask: bool) -> f64 {
+        if mask {
+            -self
+        } else {
+            self
+        }
+    }
+    #[inline(always)]
+    fn select(mask: bool, a: f64, b: f64) -> f64 {
+        if mask {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline(always)]
+    fn reciprocal_sqrt(self) -> f64 {
+        self.sqrt().recip()
+    }
+    #[inline(always)]
+    fn reciprocal(self) -> f64 {
+        self.recip()
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub use wide::Wide;
+
+#[cfg(target_arch = "x86_64")]
+mod wide {
+    use super::Lanes;
+    use std::arch::x86_64::*;
+
+    /// Eight lanes of AVX-512, for functions compiled with its features.
+    #[derive(Clone, Copy)]
+    pub struct Wide(__m512d);
+
+    // SAFETY (every block below): a `Wide` only exists inside a function
+    // compiled with AVX-512F, VL, DQ and FMA on a CPU that has them
+    // (`wide_lanes_available` checks); pointer contracts are the caller's.
+    impl Lanes for Wide {
+        const WIDTH: usize = 8;
+        type Mask = __mmask8;
+        type Index = __m256i;
+        #[inline(always)]
+        unsafe fn load(p: *const f64) -> Wide {
+            unsafe { Wide(_mm512_loadu_pd(p)) }
+        }
+        #[inline(always)]
+        unsafe fn store(self, p: *mut f64) {
+            unsafe { _mm512_storeu_pd(p, self.0) }
+        }
+        #[inline(always)]
+        unsafe fn load_index(p: *const u32, ring: u32) -> (__m256i, __mmask8) {
+            unsafe {
+                let raw = _mm256_loadu_si256(p as *const __m256i);
+                let flags = _mm256_movepi32_mask(raw);
+                (_mm256_and_si256(raw, _mm256_set1_epi32(ring as i32)), flags)
+            }
+        }
+        #[inline(always)]
+        unsafe fn gather(base: *const f64, index: __m256i) -> Wide {
+            unsafe { Wide(_mm512_i32gather_pd::<8>(index, base)) }
+        }
+        #[inline(always)]
+        fn splat(x: f64) -> Wide {
+            unsafe { Wide(_mm512_set1_pd(x)) }
+        }
+        #[inline(always)]
+        fn add(self, other: Wide) -> Wide {
+            unsafe { Wide(_mm512_add_pd(self.0, other.0)) }
+        }
+        #[inline(always)]
+        fn sub(self, other: Wide) -> Wide {
+            unsafe { Wide(_mm512_sub_pd(self.0, other.0)) }
+        }
+        #[inline(always)]
+        fn mul(self, other: Wide) -> Wide {
+            unsafe { Wide(_mm512_mul_pd(self.0, other.0)) }
+        }
+        #[inline(always)]
+        fn mul_add(self, b: Wide, c: Wide) -> Wide {
+            unsafe { Wide(_mm512_fmadd_pd(self.0, b.0, c.0)) }
+        }
+        #[inline(always)]
+        fn abs(self) -> Wide {
+            unsafe { Wide(_mm512_abs_pd(self.0)) }
+        }
+        #[inline(always)]
+        fn max(self, other: Wide) -> Wide {
+            unsafe { Wide(_mm512_max_pd(self.0, other.0)) }
+        }
+        #[inline(always)]
+        fn less(self, other: Wide) -> __mmask8 {
+            unsafe { _mm512_cmp_pd_mask::<_CMP_LT_OQ>(self.0, other.0) }
+        }
+        #[inline(always)]
+        fn mask_xor(a: __mmask8, b: __mmask8) -> __mmask8 {
+            a ^ b
+        }
+        #[inline(always)]
+        fn negate_where(self, mask: __mmask8) -> Wide {
+            unsafe {
+                Wide(_mm512_mask_sub_pd(
+                    self.0,
+                    mask,
+                    _mm512_setzero_pd(),
+                    self.0,
+                ))
+            }
+        }
+        #[inline(always)]
+        fn select(mask: __mmask8, a: Wide, b: Wide) -> Wide {
+            unsafe { Wide(_mm512_mask_blend_pd(mask, b.0, a.0)) }
+        }
+        #[inline(always)]
+        fn reciprocal_sqrt(self) -> Wide {
+            unsafe {
+                let x = self.0;
+                let half = _mm512_mul_pd(x, _mm512_set1_pd(-0.5));
+                let mut y = _mm512_rsqrt14_pd(x);
+                // y ← y + y (1/2 − x y²/2): 14 → 28 → 56 bits.
+                for _ in 0..2 {
+                    let r = _mm512_fmadd_pd(_mm512_mul_pd(half, y), y, _mm512_set1_pd(0.5));
+                    y = _mm512_fmadd_pd(y, r, y);
+                }
+                Wide(y)
+            }
+        }
+        #[inline(always)]
+        fn reciprocal(self) -> Wide {
+            unsafe {
+                let x = self.0;
+                let one = _mm512_set1_pd(1.0);
+                let mut y = _mm512_rcp14_pd(x);
+                // y ← y + y (1 − x y): 14 → 28 → 56 bits.
+                for _ in 0..2 {
+                    let e = _mm512_fnmadd_pd(x, y, one);
+                    y = _mm512_fmadd_pd(y, e, y);
+                }
+                Wide(y)
+            }
+        }
+    }
+}
+
+/// Whether the eight-lane form runs on this CPU.
+pub fn wide_lanes_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx512f")
+            && std::is_x86_feature_detected!("avx512vl")
+            && std::is_x86_feature_detected!("avx512dq")
+            && std::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Whether sin x < 0, for |x| < 3π (a dihedral angle in (−π, π] moved by a
+/// wrapped change in (−π, π]): x brought into [−π, π) is negative, which is
+/// the parity of how many of −2π, −π, 0, π, 2π lie above x.
+#[inline(always)]
+pub fn sine_is_negative<L: Lanes>(x: L) -> L::Mask {
+    use std::f64::consts::PI;
+    let above = |threshold: f64| x.less(L::splat(threshold));
+    let mut parity = above(-2.0 * PI);
+    for threshold in [-PI, 0.0, PI, 2.0 * PI] {
+        parity = L::mask_xor(parity, above(threshold));
+    }
+    parity
+}
+
+/// Three lanes-wide coordinates: a vector per lane.
+pub type Triple<L> = [L; 3];
+
+#[inline(always)]
+pub fn add3<L: Lanes>(a: Triple<L>, b: Triple<L>) -> Triple<L> {
+    [a[0].add(b[0]), a[1].add(b[1]), a[2].add(b[2])]
+}
+#[inline(always)]
+pub fn sub3<L: Lanes>(a: Triple<L>, b: Triple<L>) -> Triple<L> {
+    [a[0].sub(b[0]), a[1].sub(b[1]), a[2].sub(b[2])]
+}
+#[inline(always)]
+pub fn scale3<L: Lanes>(a: Triple<L>, s: L) -> Triple<L> {
+    [a[0].mul(s), a[1].mul(s), a[2].mul(s)]
+}
+/// `a · s + b`.
+#[inline(always)]
+pub fn scale_add3<L: Lanes>(a: Triple<L>, s: L, b: Triple<L>) -> Triple<L> {
+    [
+        a[0].mul_add(s, b[0]),
+        a[1].mul_add(s, b[1]),
+        a[2].mul_add(s, b[2]),
+    ]
+}
+#[inline(always)]
+pub fn dot3<L: Lanes>(a: Triple<L>, b: Triple<L>) -> L {
+    a[0].mul(b[0]).add(a[1].mul(b[1])).add(a[2].mul(b[2]))
+}
+#[inline(always)]
+pub fn cross3<L: Lanes>(a: Triple<L>, b: Triple<L>) -> Triple<L> {
+    [
+        a[1].mul(b[2]).sub(a[2].mul(b[1])),
+        a[2].mul(b[0]).sub(a[0].mul(b[2])),
+        a[0].mul(b[1]).sub(a[1].mul(b[0])),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sine_sign_by_parity_matches_the_sine() {
+        let mut x = -3.0 * std::f64::consts::PI + 1e-3;
+        while x < 3.0 * std::f64::consts::PI {
+            let expected = x.sin() < 0.0;
+            if x.sin().abs() > 1e-12 {
+                assert_eq!(sine_is_negative::<f64>(x), expected, "x = {x}");
+            }
+            x += 0.01;
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn wide_lanes_agree_with_plain_ones() {
+        if !wide_lanes_available() {
+            return;
+        }
+        #[inline(always)]
+        fn kernel<L: Lanes>(input: &[f64], index: &[u32], out: &mut [f64]) {
+            let mut i = 0;
+            while i + L::WIDTH <= input.len() {
+                // SAFETY: i + WIDTH ≤ len for every slice, indices below 16.
+                unsafe {
+                    let x = L::load(input.as_ptr().add(i));
+                    let (k, flag) = L::load_index(index.as_ptr().add(i), 15);
+                    let g = L::gather(input.as_ptr(), k).negate_where(flag);
+                    let r = x
+                        .abs()
+                        .reciprocal_sqrt()
+                        .add(x.abs().max(L::splat(1e-3)).reciprocal())
+                        .add(g);
+                    let r = L::select(sine_is_negative(x), r, r.mul(L::splat(2.0)));
+                    r.store(out.as_mut_ptr().add(i));
+                }
+                i += L::WIDTH;
+            }
+        }
+        let input: Vec<f64> = (0..64).map(|k| (k as f64 - 31.5) * 0.29).collect();
+        let index: Vec<u32> = (0..64u32)
+            .map(|k| ((k * 7) % 16) | if k % 3 == 0 { 1 << 31 } else { 0 })
+            .collect();
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,fma")]
+        fn wide_kernel(input: &[f64], index: &[u32], out: &mut [f64]) {
+            kernel::<Wide>(input, index, out)
+        }
+        let mut plain = vec![0.0; 64];
+        let mut wide = vec![0.0; 64];
+        kernel::<f64>(&input, &index, &mut plain);
+        // SAFETY: the CPU has the features, checked above.
+        unsafe { wide_kernel(&input, &index, &mut wide) };
+        for (p, w) in plain.iter().zip(&wide) {
+            assert!((p - w).abs() <= 4e-16 * p.abs(), "{p} against {w}");
+        }
+    }
+}
