@@ -33,6 +33,27 @@ pub trait Lanes: Copy {
     /// # Safety
     /// `base` is valid for reads at every index.
     unsafe fn gather(base: *const f64, index: Self::Index) -> Self;
+    /// `base[index]` in the lanes of `mask`, 0 elsewhere.
+    ///
+    /// # Safety
+    /// `base` is valid for reads at the indices of those lanes.
+    unsafe fn gather_where(base: *const f64, index: Self::Index, mask: Self::Mask) -> Self;
+    /// `base[index] = self` in each lane (indices distinct).
+    ///
+    /// # Safety
+    /// `base` is valid for writes at every index.
+    unsafe fn scatter(self, base: *mut f64, index: Self::Index);
+    /// `WIDTH` indices from `p` as they are.
+    ///
+    /// # Safety
+    /// `p` is valid for `WIDTH` reads.
+    unsafe fn load_indices(p: *const u32) -> Self::Index;
+    /// `(first + lane) & ring` in each lane.
+    fn consecutive(first: usize, ring: usize) -> Self::Index;
+    /// `index + k` in each lane (wrapping, as 32-bit integers).
+    fn offset(index: Self::Index, k: i32) -> Self::Index;
+    /// Whether `a < b` in each lane (unsigned).
+    fn index_less(a: Self::Index, b: Self::Index) -> Self::Mask;
     fn splat(x: f64) -> Self;
     fn add(self, other: Self) -> Self;
     fn sub(self, other: Self) -> Self;
@@ -78,6 +99,37 @@ impl Lanes for f64 {
     unsafe fn gather(base: *const f64, index: usize) -> f64 {
         // SAFETY: the caller's contract.
         unsafe { base.add(index).read() }
+    }
+    #[inline(always)]
+    unsafe fn gather_where(base: *const f64, index: usize, mask: bool) -> f64 {
+        // SAFETY: the caller's contract.
+        if mask {
+            unsafe { base.add(index).read() }
+        } else {
+            0.0
+        }
+    }
+    #[inline(always)]
+    unsafe fn scatter(self, base: *mut f64, index: usize) {
+        // SAFETY: the caller's contract.
+        unsafe { base.add(index).write(self) }
+    }
+    #[inline(always)]
+    unsafe fn load_indices(p: *const u32) -> usize {
+        // SAFETY: the caller's contract.
+        unsafe { p.read() as usize }
+    }
+    #[inline(always)]
+    fn consecutive(first: usize, ring: usize) -> usize {
+        first & ring
+    }
+    #[inline(always)]
+    fn offset(index: usize, k: i32) -> usize {
+        (index as u32).wrapping_add(k as u32) as usize
+    }
+    #[inline(always)]
+    fn index_less(a: usize, b: usize) -> bool {
+        a < b
     }
     #[inline(always)]
     fn splat(x: f64) -> f64 {
@@ -180,6 +232,41 @@ mod wide {
         #[inline(always)]
         unsafe fn gather(base: *const f64, index: __m256i) -> Wide {
             unsafe { Wide(_mm512_i32gather_pd::<8>(index, base)) }
+        }
+        #[inline(always)]
+        unsafe fn gather_where(base: *const f64, index: __m256i, mask: __mmask8) -> Wide {
+            unsafe {
+                Wide(_mm512_mask_i32gather_pd::<8>(
+                    _mm512_setzero_pd(),
+                    mask,
+                    index,
+                    base,
+                ))
+            }
+        }
+        #[inline(always)]
+        unsafe fn scatter(self, base: *mut f64, index: __m256i) {
+            unsafe { _mm512_i32scatter_pd::<8>(base, index, self.0) }
+        }
+        #[inline(always)]
+        unsafe fn load_indices(p: *const u32) -> __m256i {
+            unsafe { _mm256_loadu_si256(p as *const __m256i) }
+        }
+        #[inline(always)]
+        fn consecutive(first: usize, ring: usize) -> __m256i {
+            unsafe {
+                let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+                let index = _mm256_add_epi32(_mm256_set1_epi32(first as i32), lanes);
+                _mm256_and_si256(index, _mm256_set1_epi32(ring as i32))
+            }
+        }
+        #[inline(always)]
+        fn offset(index: __m256i, k: i32) -> __m256i {
+            unsafe { _mm256_add_epi32(index, _mm256_set1_epi32(k)) }
+        }
+        #[inline(always)]
+        fn index_less(a: __m256i, b: __m256i) -> __mmask8 {
+            unsafe { _mm256_cmplt_epu32_mask(a, b) }
         }
         #[inline(always)]
         fn splat(x: f64) -> Wide {
@@ -314,6 +401,15 @@ pub fn scale_add3<L: Lanes>(a: Triple<L>, s: L, b: Triple<L>) -> Triple<L> {
         a[0].mul_add(s, b[0]),
         a[1].mul_add(s, b[1]),
         a[2].mul_add(s, b[2]),
+    ]
+}
+/// `a` in the lanes of `mask`, `b` elsewhere.
+#[inline(always)]
+pub fn select3<L: Lanes>(mask: L::Mask, a: Triple<L>, b: Triple<L>) -> Triple<L> {
+    [
+        L::select(mask, a[0], b[0]),
+        L::select(mask, a[1], b[1]),
+        L::select(mask, a[2], b[2]),
     ]
 }
 #[inline(always)]

@@ -54,7 +54,7 @@ use super::{
     copy_end, mean, place_at_lerped_centroid, Closure, Interpolator, Method, MorphPair, Workspace,
 };
 use crate::geometry::lanes::{
-    self, cross3, dot3, scale3, scale_add3, sine_is_negative, sub3, Lanes, Triple,
+    self, add3, cross3, dot3, scale3, scale_add3, select3, sine_is_negative, sub3, Lanes, Triple,
 };
 use crate::geometry::rotation::{rotate, rotate_by, rotate_perpendicular, FrameMotion, Matrix3};
 use crate::geometry::trig;
@@ -576,8 +576,8 @@ struct Scratch {
     normal_coordinates: [Vec<f64>; 3],
     /// Thesis form: the tangent each face was reached through, by face slot
     /// (the coplanar guard's reference direction, made perpendicular to the
-    /// face's normal when it is used).
-    directions: Vec<Vec3>,
+    /// face's normal when it is used), one array per coordinate.
+    directions: [Vec<f64>; 3],
     /// Frame form: each half-edge's direction, by corner slot.
     edge_directions: Vec<Vec3>,
     /// Thesis form: each corner's cos α and sin α, by corner slot.
@@ -621,10 +621,6 @@ impl ThesisStepResults {
         let [x, y, z] = &self.candidate;
         [x[j], y[j], z[j]]
     }
-    fn tangent(&self, j: usize) -> Vec3 {
-        let [x, y, z] = &self.tangent;
-        [x[j], y[j], z[j]]
-    }
 }
 
 impl Scratch {
@@ -636,7 +632,7 @@ impl Scratch {
         Scratch {
             normals: vec![[0.0; 3]; ring(layout.face_ring, !thesis)],
             normal_coordinates: [face_ring(), face_ring(), face_ring()],
-            directions: vec![[0.0; 3]; ring(layout.face_ring, thesis)],
+            directions: [face_ring(), face_ring(), face_ring()],
             edge_directions: vec![[0.0; 3]; ring(layout.corner_ring, !thesis)],
             corner_cos: corner_ring(thesis),
             corner_sin: corner_ring(thesis),
@@ -856,8 +852,12 @@ impl TwoPhasePlan {
             rotate(tangent01, self.start_bend.get(0, t), n0),
         );
         // Reference edges: h01 in f0 and its twin in f1.
-        scratch.directions[0] = tangent01;
-        scratch.directions[1 & rings.face] = scale(tangent01, -1.0);
+        set_coordinates(&mut scratch.directions, 0, tangent01);
+        set_coordinates(
+            &mut scratch.directions,
+            1 & rings.face,
+            scale(tangent01, -1.0),
+        );
         if let Some((v, out)) = &mut vertices {
             let seeds = &v.schedule.element;
             out[seeds[0] as usize] = [0.0; 3];
@@ -905,38 +905,37 @@ impl TwoPhasePlan {
                 // SAFETY: as above, one step.
                 unsafe { thesis_face_lanes::<f64>(faces, &angles, i, normals, steps) };
             }
-            for slot in block.faces.clone() {
-                if slot >= seeds {
-                    let range = layout.schedule.steps(slot - seeds);
-                    let base = block.window_steps.start;
-                    let local = range.start - base..range.end - base;
-                    let mut weighted = [0.0; 3];
-                    let mut plain = [0.0; 3];
-                    for (i, j) in range.zip(local.clone()) {
-                        if steps.squared[j] <= COPLANAR {
-                            coplanar_guard(faces, &angles, i, normals, directions, steps);
-                        }
-                        let candidate = steps.candidate(j);
-                        weighted = add(weighted, scale(candidate, steps.weight[j]));
-                        plain = add(plain, candidate);
-                    }
-                    let sum = if dot(weighted, weighted) > 1e-24 {
-                        weighted
-                    } else {
-                        plain
-                    };
-                    let n = normalize_fast(sum);
-                    set_coordinates(normals, slot & rings.face, n);
-                    directions[slot & rings.face] = scale(steps.tangent(local.start), -1.0);
-                    if let Some(acc) = closure {
-                        for j in local {
-                            acc.add_normal(steps.candidate(j), n);
-                        }
-                    }
+            let base = block.window_steps.start;
+            for i in block.steps.clone() {
+                if steps.squared[i - base] <= COPLANAR {
+                    coplanar_guard(faces, &angles, i, normals, directions, steps);
                 }
-                if let Some(out) = &mut normals_out {
-                    out[layout.schedule.element[slot] as usize] =
-                        coordinates(normals, slot & rings.face);
+            }
+            let mut slot = block.faces.start.max(seeds);
+            while slot + L::WIDTH <= block.faces.end {
+                // SAFETY: the slots are computed faces of the block.
+                unsafe {
+                    thesis_face_average::<L>(layout, &block, slot, steps, normals, directions)
+                };
+                slot += L::WIDTH;
+            }
+            for slot in slot..block.faces.end {
+                // SAFETY: as above, one face.
+                unsafe {
+                    thesis_face_average::<f64>(layout, &block, slot, steps, normals, directions)
+                };
+            }
+            if normals_out.is_some() || closure.is_some() {
+                for slot in block.faces.clone() {
+                    let n = coordinates(normals, slot & rings.face);
+                    if let (Some(acc), true) = (&mut *closure, slot >= seeds) {
+                        for i in layout.schedule.steps(slot - seeds) {
+                            acc.add_normal(steps.candidate(i - base), n);
+                        }
+                    }
+                    if let Some(out) = &mut normals_out {
+                        out[layout.schedule.element[slot] as usize] = n;
+                    }
                 }
             }
             let Some((vertices, out)) = &mut vertices else {
@@ -1186,6 +1185,64 @@ unsafe fn thesis_face_lanes<L: Lanes>(
     }
 }
 
+/// The faces of the `L::WIDTH` slots from `slot`: each one's normal, the
+/// weighted mean of its candidates (Eq. 6.6; their plain mean where every
+/// weight is 0), and its reference direction, the reverse of the tangent
+/// its first step turned about.
+///
+/// # Safety
+/// The slots are computed faces of `block`.
+#[inline(always)]
+unsafe fn thesis_face_average<L: Lanes>(
+    layout: &FaceLayout,
+    block: &Block,
+    slot: usize,
+    steps: &ThesisStepResults,
+    normals: &mut [Vec<f64>; 3],
+    directions: &mut [Vec<f64>; 3],
+) {
+    let k = slot - layout.schedule.seeds();
+    let offsets = &layout.schedule.offsets[k..k + L::WIDTH + 1];
+    let most = offsets.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0);
+    // SAFETY: the caller's contract: every face's steps are in the block's
+    // window, the slots in the rings.
+    unsafe {
+        let start = L::load_indices(offsets.as_ptr());
+        let end = L::load_indices(offsets.as_ptr().add(1));
+        let local = L::offset(start, -(block.window_steps.start as i32));
+        let zero = L::splat(0.0);
+        let mut weighted = [zero; 3];
+        let mut plain = [zero; 3];
+        for m in 0..most as i32 {
+            let on = L::index_less(L::offset(start, m), end);
+            let index = L::offset(local, m);
+            let candidate = steps
+                .candidate
+                .each_ref()
+                .map(|axis| L::gather_where(axis.as_ptr(), index, on));
+            let weight = L::gather_where(steps.weight.as_ptr(), index, on);
+            weighted = scale_add3(candidate, weight, weighted);
+            plain = add3(plain, candidate);
+        }
+        let sum = select3(
+            L::splat(1e-24).less(dot3(weighted, weighted)),
+            weighted,
+            plain,
+        );
+        let squared = dot3(sum, sum);
+        let normal = scale3(
+            sum,
+            L::select(zero.less(squared), squared.reciprocal_sqrt(), zero),
+        );
+        let to = L::consecutive(slot, layout.face_ring - 1);
+        for axis in 0..3 {
+            normal[axis].scatter(normals[axis].as_mut_ptr(), to);
+            let tangent = L::gather(steps.tangent[axis].as_ptr(), local);
+            zero.sub(tangent).scatter(directions[axis].as_mut_ptr(), to);
+        }
+    }
+}
+
 /// Eq. 5.3, `e_ba = e_bc` turned by θ about `N_b`, and Eq. 5.4, `N_b`
 /// turned by `l_ba` about `T_ba = N_b × e_ba`, written out on the
 /// orthonormal frame {T_bc, e_bc, N_b} (N_b × e_bc = T_bc, T_ba × N_b = e_ba,
@@ -1215,12 +1272,12 @@ fn coplanar_guard(
     angles: &ThesisAngles,
     i: usize,
     normals: &[Vec<f64>; 3],
-    directions: &[Vec3],
+    directions: &[Vec<f64>; 3],
     out: &mut ThesisStepResults,
 ) {
     let b = steps.b[i] as usize & angles.rings.face;
     let nb = coordinates(normals, b);
-    let reference = directions[b];
+    let reference = coordinates(directions, b);
     let reference = normalize_fast(sub(reference, scale(nb, dot(reference, nb))));
     let (s, c) = steps.guard_turn.get(i, angles.t).sin_cos();
     let tangent_bc = rotate_perpendicular(nb, c, s, reference);
