@@ -1,7 +1,8 @@
 //! Rotations: about an axis (Rodrigues), and the shortest rotational motion
 //! between two orthonormal frames (the thesis's K(t), §5.2.1).
 
-use super::vector::{add, cross, dot, norm, scale, Vec3};
+use super::lanes::{add3, cross3, dot3, scale3, Lanes, Triple};
+use super::vector::{add, cross, norm, scale, Vec3};
 
 /// `R_axis(angle) v` for a unit `axis` (right-handed).
 #[inline]
@@ -10,12 +11,13 @@ pub fn rotate(axis: Vec3, angle: f64, v: Vec3) -> Vec3 {
     rotate_by(axis, c, s, v)
 }
 
-/// [`rotate`] with the angle given by its cosine and sine.
-#[inline]
-pub fn rotate_by(axis: Vec3, cos: f64, sin: f64, v: Vec3) -> Vec3 {
-    add(
-        add(scale(v, cos), scale(cross(axis, v), sin)),
-        scale(axis, dot(axis, v) * (1.0 - cos)),
+/// [`rotate`] with the angle given by its cosine and sine (in lanes: on
+/// `Vec3` it is plain `f64` arithmetic).
+#[inline(always)]
+pub fn rotate_by<L: Lanes>(axis: Triple<L>, cos: L, sin: L, v: Triple<L>) -> Triple<L> {
+    add3(
+        add3(scale3(v, cos), scale3(cross3(axis, v), sin)),
+        scale3(axis, dot3(axis, v).mul(L::splat(1.0).sub(cos))),
     )
 }
 

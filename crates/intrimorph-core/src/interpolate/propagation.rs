@@ -79,7 +79,8 @@ pub fn breadth_first<P>(
 }
 
 /// The same propagation, reordered so that runs of elements do not depend on
-/// each other. The order is cut into windows of `window` elements; within a
+/// each other. The order is cut into windows (`window(k)` is the window of
+/// the element at position `k`, never less than the one before); within a
 /// window an element's level is one more than the highest level of the
 /// elements of the same window that its pairs read (`sources`), and each
 /// window is sorted by level, stably. Every element keeps its pairs, and
@@ -95,15 +96,18 @@ pub fn breadth_first<P>(
 pub fn by_level<P: Clone>(
     propagation: Propagation<P>,
     count: usize,
-    window: usize,
+    window: impl Fn(usize) -> u32,
     sources: impl Fn(&P) -> [u32; 2],
 ) -> (Propagation<P>, Vec<u64>) {
     let mut position = vec![u32::MAX; count];
     let mut level = vec![0u32; count];
     let mut keys = Vec::with_capacity(propagation.order.len());
+    let mut start = 0u32;
     for (k, &a) in propagation.order.iter().enumerate() {
         let range = propagation.offsets[k] as usize..propagation.offsets[k + 1] as usize;
-        let start = (k - k % window) as u32;
+        if k > 0 && window(k) != window(k - 1) {
+            start = k as u32;
+        }
         let l = propagation.pairs[range]
             .iter()
             .flat_map(&sources)
@@ -113,7 +117,7 @@ pub fn by_level<P: Clone>(
             .unwrap_or(0);
         position[a as usize] = k as u32;
         level[a as usize] = l;
-        keys.push(((k / window) as u64) << 32 | l as u64);
+        keys.push((window(k) as u64) << 32 | l as u64);
     }
     let mut ranks: Vec<usize> = (0..propagation.order.len()).collect();
     ranks.sort_by_key(|&k| keys[k]);
@@ -174,7 +178,12 @@ mod tests {
         let count = 5000;
         let original = chained(count);
         for window in [1, 7, 64, 4096] {
-            let (reordered, groups) = by_level(original.clone(), count as usize, window, |&p| p);
+            let (reordered, groups) = by_level(
+                original.clone(),
+                count as usize,
+                |k| (k / window) as u32,
+                |&p| p,
+            );
             let pairs_of = |p: &Propagation<[u32; 2]>| {
                 let mut all: Vec<(u32, Vec<[u32; 2]>)> = (0..p.order.len())
                     .map(|k| {

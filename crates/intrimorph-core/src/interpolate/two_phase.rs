@@ -478,24 +478,35 @@ struct ThesisFaceSteps {
     guard_turn: Stream,
 }
 
-/// Thesis phase 2 steps (Eqs. 6.2, 6.5).
+/// Thesis phase 2 steps (Eqs. 6.2, 6.5). The vertices placed after one
+/// block of faces are ordered by level ([`by_level`]), so each level's steps
+/// are computed together, in lanes. Each stream holds [`LANE_PADDING`]
+/// entries more (valid indices), read by lanes past a level's last step.
 #[derive(Debug, Clone, Default)]
 struct ThesisVertexSteps {
     schedule: Schedule,
-    /// Vertex ids of b and c (positions are written to the output as they
-    /// are computed and read back from it).
+    /// Three times the vertex ids of b and c: the offsets of their
+    /// coordinates in the output, where positions are written as they are
+    /// computed and gathered from.
     b: Vec<u32>,
     c: Vec<u32>,
-    /// Slot of the face, and corner slot of b in it.
+    /// Slot of the face, and corner slot of b in it with [`FLAG`] set when
+    /// c → b → a runs counter-clockwise: θ̃ = −α then, +α otherwise (Eq. 6.3).
     face: Vec<u32>,
     corner: Vec<u32>,
-    /// θ̃ = −α when c → b → a runs counter-clockwise, +α otherwise (Eq. 6.3).
-    counter_clockwise: Vec<bool>,
     length_ba: Stream,
     length_bc: Stream,
-    /// Per computed vertex: how many face slots must be done before it.
-    ready: Vec<u32>,
+    /// Per block of faces: how many computed vertices are placed by its end.
+    placed: Vec<u32>,
+    /// The first vertex of each level (by position in the order), and the
+    /// count of computed vertices last.
+    levels: Vec<u32>,
+    /// The most steps of one level.
+    level_steps: usize,
 }
+
+/// Entries past the end of per-step streams that lanes may read.
+const LANE_PADDING: usize = 8;
 
 /// Frame form phase 1 steps. The layout's corner angle is the turning
 /// angle, its bend the dihedral angle of the shared edge.
@@ -589,6 +600,9 @@ struct Scratch {
     /// a block do not depend on each other, so all its steps are computed
     /// first, in lanes, then each face from its own.
     steps: ThesisStepResults,
+    /// Thesis form: one level's vertex steps, candidate positions and their
+    /// weights.
+    vertex_steps: ThesisStepResults,
     /// Whether the thesis form may use eight-lane vectors (where the CPU
     /// has them; tests turn it off to compare with plain lanes).
     wide: bool,
@@ -624,8 +638,12 @@ impl ThesisStepResults {
 }
 
 impl Scratch {
-    fn new(layout: &FaceLayout, form: TwoPhaseForm) -> Scratch {
-        let thesis = form == TwoPhaseForm::Thesis;
+    fn new(phases: &Phases) -> Scratch {
+        let layout = phases.layout();
+        let (thesis, level_steps) = match phases {
+            Phases::Thesis { vertices, .. } => (true, vertices.level_steps + LANE_PADDING),
+            Phases::Frames { .. } => (false, 0),
+        };
         let ring = |n: usize, used: bool| if used { n } else { 0 };
         let corner_ring = |used| vec![0.0; ring(layout.corner_ring, used)];
         let face_ring = || vec![0.0; ring(layout.face_ring, thesis)];
@@ -645,6 +663,7 @@ impl Scratch {
                 vec![0.0; layout.window_steps],
             ],
             steps: ThesisStepResults::new(ring(layout.window_steps, thesis)),
+            vertex_steps: ThesisStepResults::new(level_steps),
             wide: true,
             closure: None,
         }
@@ -720,6 +739,7 @@ impl TwoPhasePlan {
         let f1 = c.face(c.twin(start)).0;
         let v0 = c.origin(start).0;
         let v1 = c.target(start).0;
+        let in_window = |k: usize| (k / LEVEL_WINDOW) as u32;
         let phases = match form {
             TwoPhaseForm::Thesis => {
                 let faces = breadth_first(
@@ -728,7 +748,7 @@ impl TwoPhasePlan {
                     |a, out| face_neighbours(c, a, out),
                     |a, done, out| thesis_face_pairs(c, a, done, out),
                 );
-                let (faces, levels) = by_level(faces, c.face_count(), LEVEL_WINDOW, |p| [p.b, p.c]);
+                let (faces, levels) = by_level(faces, c.face_count(), in_window, |p| [p.b, p.c]);
                 let (mut faces, face_slot, corner_slot) =
                     thesis_face_steps(c, &parameters, start, &faces, &levels);
                 let vertices = with_vertices.then(|| {
@@ -738,7 +758,19 @@ impl TwoPhasePlan {
                         |a, out| vertex_neighbours(c, a, out),
                         |a, done, out| thesis_vertex_pairs(c, a, done, out),
                     );
-                    thesis_vertex_steps(&parameters, &[v0, v1], &vertices, &face_slot, &corner_slot)
+                    let batch = thesis_vertex_batches(&faces.layout, &vertices, &face_slot);
+                    let (vertices, levels) =
+                        by_level(vertices, c.vertex_count(), |k| batch[k], |p| [p.b, p.c]);
+                    let blocks = faces.layout.block_starts.len() - 1;
+                    thesis_vertex_steps(
+                        &parameters,
+                        &[v0, v1],
+                        &vertices,
+                        &levels,
+                        blocks,
+                        &face_slot,
+                        &corner_slot,
+                    )
                 });
                 size_thesis_rings(&mut faces, vertices.as_ref());
                 let vertices = vertices.unwrap_or_default();
@@ -751,7 +783,7 @@ impl TwoPhasePlan {
                     |a, out| face_neighbours(c, a, out),
                     |a, done, out| frame_face_links(c, a, done, out),
                 );
-                let (faces, levels) = by_level(faces, c.face_count(), LEVEL_WINDOW, |p| [p.b, p.b]);
+                let (faces, levels) = by_level(faces, c.face_count(), in_window, |p| [p.b, p.b]);
                 let (mut faces, corner_slot) =
                     frame_face_steps(c, &parameters, &[f0], &faces, &levels);
                 let vertices = with_vertices.then(|| {
@@ -864,9 +896,9 @@ impl TwoPhasePlan {
             out[seeds[1] as usize] = scale(normalize(tangent01), self.start_length.get(0, t));
         }
         let seeds = layout.schedule.seeds();
-        let mut next_vertex = 0;
+        let mut next_level = 0;
         let mut window = usize::MAX;
-        for block in layout.blocks() {
+        for (block_index, block) in layout.blocks().enumerate() {
             let new_window = scratch.window_trig(layout, &block, t, &mut window);
             let Scratch {
                 normal_coordinates: normals,
@@ -876,6 +908,7 @@ impl TwoPhasePlan {
                 cos,
                 sin,
                 steps,
+                vertex_steps,
                 closure,
                 ..
             } = &mut *scratch;
@@ -941,22 +974,50 @@ impl TwoPhasePlan {
             let Some((vertices, out)) = &mut vertices else {
                 continue;
             };
-            for k in ready_vertices(&vertices.ready, &mut next_vertex, block.faces.end) {
-                let mut sum = [0.0; 3];
-                let mut total_weight = 0.0;
-                for i in vertices.schedule.steps(k) {
-                    let (candidate, w) =
-                        thesis_vertex_candidate(vertices, &angles, i, normals, out);
-                    sum = add(sum, scale(candidate, w));
-                    total_weight += w;
+            let placed = vertices.placed[block_index] as usize;
+            while next_level + 1 < vertices.levels.len()
+                && (vertices.levels[next_level] as usize) < placed
+            {
+                let members =
+                    vertices.levels[next_level] as usize..vertices.levels[next_level + 1] as usize;
+                next_level += 1;
+                let offsets = &vertices.schedule.offsets;
+                let first = offsets[members.start] as usize;
+                let positions = out.as_ptr().cast::<f64>();
+                let mut i = first;
+                while i < offsets[members.end] as usize {
+                    // SAFETY: the streams hold LANE_PADDING entries past the
+                    // last step, the results as many past the most steps of
+                    // a level; indices are vertices' coordinates and ring
+                    // slots; the positions are not written meanwhile.
+                    unsafe {
+                        thesis_vertex_lanes::<L>(
+                            vertices,
+                            &angles,
+                            i,
+                            i - first,
+                            normals,
+                            positions,
+                            vertex_steps,
+                        )
+                    };
+                    i += L::WIDTH;
                 }
-                let v = scale(sum, 1.0 / total_weight);
-                out[vertices.schedule.element[2 + k] as usize] = v;
-                if let Some(acc) = closure {
-                    for i in vertices.schedule.steps(k) {
-                        let (candidate, _) =
-                            thesis_vertex_candidate(vertices, &angles, i, normals, out);
-                        acc.add_vertex(candidate, v);
+                for k in members {
+                    let local = offsets[k] as usize - first..offsets[k + 1] as usize - first;
+                    let mut sum = [0.0; 3];
+                    let mut total_weight = 0.0;
+                    for j in local.clone() {
+                        let w = vertex_steps.weight[j];
+                        sum = add(sum, scale(vertex_steps.candidate(j), w));
+                        total_weight += w;
+                    }
+                    let v = scale(sum, 1.0 / total_weight);
+                    out[vertices.schedule.element[2 + k] as usize] = v;
+                    if let Some(acc) = closure {
+                        for j in local {
+                            acc.add_vertex(vertex_steps.candidate(j), v);
+                        }
                     }
                 }
             }
@@ -1352,32 +1413,60 @@ fn frame_face_candidate(
     (na, ua)
 }
 
-/// Eq. 6.2 for step `i`: a candidate position and its weight (Eq. 6.5).
+/// Eq. 6.2 for the `L::WIDTH` vertex steps from `i`: each candidate
+/// position `v_b + l̃_ba R_N(θ̃) e_bc` and its weight `l̃_bc / l̃_ba` (Eq. 6.5),
+/// into the entries from `j` of `out`. `e_bc` is the unit direction from
+/// the computed b to the computed c, which need not lie in the face's plane.
+///
+/// # Safety
+/// Steps `i..i + L::WIDTH` are in the streams (with their padding), entries
+/// `j..j + L::WIDTH` in `out`; `positions` holds every vertex's coordinates.
 #[inline(always)]
-fn thesis_vertex_candidate(
+unsafe fn thesis_vertex_lanes<L: Lanes>(
     steps: &ThesisVertexSteps,
     angles: &ThesisAngles,
     i: usize,
+    j: usize,
     normals: &[Vec<f64>; 3],
-    positions: &[Vec3],
-) -> (Vec3, f64) {
-    let t = angles.t;
-    let vb = positions[steps.b[i] as usize];
-    let e_bc = normalize_fast(sub(positions[steps.c[i] as usize], vb));
-    // θ̃ = ±α (Eq. 6.1); e_bc need not lie in the face's plane here.
-    let (cos_alpha, sin_alpha) = angles.corner(steps.corner[i]);
-    let sin_theta = if steps.counter_clockwise[i] {
-        -sin_alpha
-    } else {
-        sin_alpha
-    };
-    let normal = coordinates(normals, steps.face[i] as usize & angles.rings.face);
-    let direction = rotate_by(normal, cos_alpha, sin_theta, e_bc);
-    let l_ba = steps.length_ba.get(i, t);
-    (
-        add(vb, scale(direction, l_ba)),
-        steps.length_bc.get(i, t) / l_ba,
-    )
+    positions: *const f64,
+    out: &mut ThesisStepResults,
+) {
+    let t = L::splat(angles.t);
+    let zero = L::splat(0.0);
+    // SAFETY: the caller's contract; indices are taken within the rings.
+    unsafe {
+        let lerp = |stream: &Stream| {
+            L::load(stream.delta.as_ptr().add(i)).mul_add(t, L::load(stream.a.as_ptr().add(i)))
+        };
+        let position = |vertices: &[u32]| {
+            let (k, _) = L::load_index(vertices.as_ptr().add(i), !FLAG);
+            [0, 1, 2].map(|axis| L::gather(positions.add(axis), k))
+        };
+        let vb = position(&steps.b);
+        let e = sub3(position(&steps.c), vb);
+        let squared = dot3(e, e);
+        let e_bc = scale3(
+            e,
+            L::select(zero.less(squared), squared.reciprocal_sqrt(), zero),
+        );
+        let (face, _) = L::load_index(steps.face.as_ptr().add(i), angles.rings.face as u32);
+        let normal = normals
+            .each_ref()
+            .map(|axis| L::gather(axis.as_ptr(), face));
+        let (corner, counter_clockwise) =
+            L::load_index(steps.corner.as_ptr().add(i), angles.rings.corner as u32);
+        let cos_alpha = L::gather(angles.corner_cos.as_ptr(), corner);
+        let sin_theta =
+            L::gather(angles.corner_sin.as_ptr(), corner).negate_where(counter_clockwise);
+        let direction = rotate_by(normal, cos_alpha, sin_theta, e_bc);
+        let l_ba = lerp(&steps.length_ba);
+        let candidate = scale_add3(direction, l_ba, vb);
+        let weight = lerp(&steps.length_bc).mul(l_ba.reciprocal());
+        for (value, axis) in candidate.into_iter().zip(&mut out.candidate) {
+            value.store(axis.as_mut_ptr().add(j));
+        }
+        weight.store(out.weight.as_mut_ptr().add(j));
+    }
 }
 
 /// A vertex's two candidates from computed neighbour b (link `i`): along
@@ -1440,7 +1529,7 @@ impl Interpolator for TwoPhasePlan {
     }
 
     fn workspace(&self) -> Workspace {
-        Box::new(Scratch::new(self.phases.layout(), self.form))
+        Box::new(Scratch::new(&self.phases))
     }
 
     fn closure(&self, t: f64) -> Option<Closure> {
@@ -1531,32 +1620,69 @@ fn thesis_face_steps(
     (steps, slot, corner_slot)
 }
 
+/// Per computed vertex (by position in the order), the block of faces
+/// after which it is placed: the first by whose end every face its steps
+/// read is done, and no earlier than the vertex before it.
+fn thesis_vertex_batches(
+    layout: &FaceLayout,
+    propagation: &Propagation<VertexPair>,
+    face_slot: &[u32],
+) -> Vec<u32> {
+    let ready: Vec<u32> = propagation
+        .offsets
+        .windows(2)
+        .map(|range| {
+            let pairs = &propagation.pairs[range[0] as usize..range[1] as usize];
+            let last = pairs.iter().map(|p| face_slot[p.face as usize]).max();
+            last.unwrap_or(0) + 1
+        })
+        .collect();
+    let mut batch = vec![0u32; ready.len()];
+    let mut next = 0;
+    for (index, block) in layout.blocks().enumerate() {
+        for k in ready_vertices(&ready, &mut next, block.faces.end) {
+            batch[k] = index as u32;
+        }
+    }
+    batch
+}
+
+/// The thesis form's vertex steps from the propagation ordered by level
+/// within batches (`levels`: per position, batch and level, ascending).
 fn thesis_vertex_steps(
     p: &PairParameters,
     seeds: &[u32],
     propagation: &Propagation<VertexPair>,
+    levels: &[u64],
+    blocks: usize,
     face_slot: &[u32],
     corner_slot: &[u32],
 ) -> ThesisVertexSteps {
     let (schedule, _) = Schedule::new(seeds, propagation);
-    let n = propagation.pairs.len();
+    let n = propagation.pairs.len() + LANE_PADDING;
     let mut steps = ThesisVertexSteps {
         schedule,
         b: Vec::with_capacity(n),
         c: Vec::with_capacity(n),
         face: Vec::with_capacity(n),
         corner: Vec::with_capacity(n),
-        counter_clockwise: Vec::with_capacity(n),
         length_ba: Stream::with_capacity(n),
         length_bc: Stream::with_capacity(n),
-        ready: Vec::with_capacity(propagation.order.len()),
+        placed: vec![0; blocks],
+        levels: Vec::new(),
+        level_steps: 0,
+    };
+    let coordinates = |v: u32| {
+        assert!(v < FLAG / 3, "more than 2^31 / 3 vertices");
+        3 * v
     };
     for pair in &propagation.pairs {
-        steps.b.push(pair.b);
-        steps.c.push(pair.c);
+        steps.b.push(coordinates(pair.b));
+        steps.c.push(coordinates(pair.c));
         steps.face.push(face_slot[pair.face as usize]);
-        steps.corner.push(corner_slot[pair.corner as usize]);
-        steps.counter_clockwise.push(pair.sign < 0.0);
+        steps
+            .corner
+            .push(flagged(corner_slot[pair.corner as usize], pair.sign < 0.0));
         let (ba, bc) = (pair.edge_ba as usize, pair.edge_bc as usize);
         steps
             .length_ba
@@ -1565,10 +1691,34 @@ fn thesis_vertex_steps(
             .length_bc
             .push(p.a.edge_length[bc], p.b.edge_length[bc]);
     }
-    for k in 0..steps.schedule.computed() {
-        let last = steps.schedule.steps(k).map(|i| steps.face[i]).max();
-        steps.ready.push(last.unwrap_or(0) + 1);
+    for _ in 0..LANE_PADDING {
+        steps.b.push(0);
+        steps.c.push(0);
+        steps.face.push(0);
+        steps.corner.push(0);
+        steps.length_ba.push(1.0, 1.0);
+        steps.length_bc.push(1.0, 1.0);
     }
+    for (k, &group) in levels.iter().enumerate() {
+        if k == 0 || group != levels[k - 1] {
+            steps.levels.push(k as u32);
+        }
+        // Every block from this vertex's batch on has it placed.
+        steps.placed[(group >> 32) as usize] = k as u32 + 1;
+    }
+    steps.levels.push(levels.len() as u32);
+    for b in 1..blocks {
+        steps.placed[b] = steps.placed[b].max(steps.placed[b - 1]);
+    }
+    steps.level_steps = steps
+        .levels
+        .windows(2)
+        .map(|w| {
+            steps.schedule.first_step(2 + w[1] as usize)
+                - steps.schedule.first_step(2 + w[0] as usize)
+        })
+        .max()
+        .unwrap_or(0);
     steps
 }
 
@@ -1665,11 +1815,15 @@ fn size_thesis_rings(faces: &mut ThesisFaceSteps, vertices: Option<&ThesisVertex
     }
     if let Some(v) = vertices {
         lags.face(1, 0); // v1 from f0's normal, before any block
-        for (k, after) in placements(layout, &v.ready).enumerate() {
-            for i in v.schedule.steps(k) {
+        let mut first = 0;
+        for (index, block) in layout.blocks().enumerate() {
+            let placed = v.placed[index] as usize;
+            let after = block.faces.end;
+            for i in v.schedule.first_step(2 + first)..v.schedule.first_step(2 + placed) {
                 lags.face(after, v.face[i]);
-                lags.corner(layout.corners[after] as usize, v.corner[i]);
+                lags.corner(layout.corners[after] as usize, v.corner[i] & !FLAG);
             }
+            first = placed;
         }
     }
     lags.size(&mut faces.layout);
