@@ -655,11 +655,11 @@ impl Scratch {
             corner_cos: corner_ring(thesis),
             corner_sin: corner_ring(thesis),
             cos: [
-                vec![0.0; layout.window_corners + 1],
+                vec![0.0; ring(layout.window_corners + 1, !thesis)],
                 vec![0.0; layout.window_steps],
             ],
             sin: [
-                vec![0.0; layout.window_corners + 1],
+                vec![0.0; ring(layout.window_corners + 1, !thesis)],
                 vec![0.0; layout.window_steps],
             ],
             steps: ThesisStepResults::new(ring(layout.window_steps, thesis)),
@@ -670,33 +670,36 @@ impl Scratch {
     }
 
     /// The cosines and sines of the block's window, unless `current` is
-    /// that window already (then nothing is done and false returned). Those
-    /// of the corners start at entry 1: entry 0 is the angle 0 of the
-    /// corners left out.
-    fn window_trig(
-        &mut self,
-        layout: &FaceLayout,
-        block: &Block,
-        t: f64,
-        current: &mut usize,
-    ) -> bool {
+    /// that window already. Those of the corners go to the corner ring where
+    /// the form keeps one (the thesis form), and otherwise to the window's
+    /// buffer from entry 1: entry 0 is the angle 0 of the corners left out.
+    fn window_trig(&mut self, layout: &FaceLayout, block: &Block, t: f64, current: &mut usize) {
         if block.window == *current {
-            return false;
+            return;
         }
         *current = block.window;
         let [cos_corners, cos_steps] = &mut self.cos;
         let [sin_corners, sin_steps] = &mut self.sin;
-        (cos_corners[0], sin_corners[0]) = (1.0, 0.0);
-        layout.corner_angle.cos_sin(
-            block.window_corners.clone(),
-            t,
-            &mut cos_corners[1..],
-            &mut sin_corners[1..],
-        );
+        let corners = block.window_corners.clone();
+        if self.corner_cos.is_empty() {
+            (cos_corners[0], sin_corners[0]) = (1.0, 0.0);
+            let (cos, sin) = (&mut cos_corners[1..], &mut sin_corners[1..]);
+            layout.corner_angle.cos_sin(corners, t, cos, sin);
+        } else {
+            // In two pieces where the window wraps around the ring (which
+            // is at least a window long).
+            let mask = layout.corner_ring - 1;
+            let at = corners.start & mask;
+            let split = corners.start + (layout.corner_ring - at).min(corners.len());
+            let (cos, sin) = (&mut self.corner_cos, &mut self.corner_sin);
+            layout
+                .corner_angle
+                .cos_sin(corners.start..split, t, &mut cos[at..], &mut sin[at..]);
+            layout.corner_angle.cos_sin(split..corners.end, t, cos, sin);
+        }
         layout
             .bend
             .cos_sin(block.window_steps.clone(), t, cos_steps, sin_steps);
-        true
     }
 }
 
@@ -899,7 +902,7 @@ impl TwoPhasePlan {
         let mut next_level = 0;
         let mut window = usize::MAX;
         for (block_index, block) in layout.blocks().enumerate() {
-            let new_window = scratch.window_trig(layout, &block, t, &mut window);
+            scratch.window_trig(layout, &block, t, &mut window);
             let Scratch {
                 normal_coordinates: normals,
                 directions,
@@ -912,12 +915,6 @@ impl TwoPhasePlan {
                 closure,
                 ..
             } = &mut *scratch;
-            if new_window {
-                for (j, corner) in block.window_corners.clone().enumerate() {
-                    corner_cos[corner & rings.corner] = cos[0][j + 1];
-                    corner_sin[corner & rings.corner] = sin[0][j + 1];
-                }
-            }
             let angles = ThesisAngles {
                 block: &block,
                 rings,
@@ -1826,6 +1823,8 @@ fn size_thesis_rings(faces: &mut ThesisFaceSteps, vertices: Option<&ThesisVertex
             first = placed;
         }
     }
+    // A window's corners are written into the ring at once.
+    lags.corner = lags.corner.max(layout.window_corners);
     lags.size(&mut faces.layout);
 }
 
