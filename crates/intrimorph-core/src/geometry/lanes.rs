@@ -73,6 +73,8 @@ pub trait Lanes: Copy {
     fn reciprocal_sqrt(self) -> Self;
     /// `1 / self` (the vector form: an estimate and two Newton steps).
     fn reciprocal(self) -> Self;
+    /// The sum of the lanes.
+    fn sum(self) -> f64;
 }
 
 impl Lanes for f64 {
@@ -191,6 +193,10 @@ impl Lanes for f64 {
     #[inline(always)]
     fn reciprocal(self) -> f64 {
         self.recip()
+    }
+    #[inline(always)]
+    fn sum(self) -> f64 {
+        self
     }
 }
 
@@ -347,6 +353,10 @@ mod wide {
                 Wide(y)
             }
         }
+        #[inline(always)]
+        fn sum(self) -> f64 {
+            unsafe { _mm512_reduce_add_pd(self.0) }
+        }
     }
 }
 
@@ -448,7 +458,10 @@ mod tests {
             return;
         }
         #[inline(always)]
-        fn kernel<L: Lanes>(input: &[f64], index: &[u32], out: &mut [f64]) {
+        fn kernel<L: Lanes>(input: &[f64], index: &[u32], out: &mut [f64]) -> f64 {
+            let mut total = 0.0;
+            // Position k + 1 where k is odd: `position < limit` there.
+            let limit: Vec<u32> = (0..64).map(|k| k + k % 2).collect();
             let mut i = 0;
             while i + L::WIDTH <= input.len() {
                 // SAFETY: i + WIDTH ≤ len for every slice, indices below 16.
@@ -462,26 +475,36 @@ mod tests {
                         .add(x.abs().max(L::splat(1e-3)).reciprocal())
                         .add(g);
                     let r = L::select(sine_is_negative(x), r, r.mul(L::splat(2.0)));
-                    r.store(out.as_mut_ptr().add(i));
+                    // The odd positions gather their right neighbour, and
+                    // the result is written 8 places on (and summed).
+                    let position = L::consecutive(i, 63);
+                    let odd = L::index_less(position, L::load_indices(limit.as_ptr().add(i)));
+                    let neighbour = L::gather_where(input.as_ptr(), L::offset(position, 1), odd);
+                    let r = r.add(neighbour);
+                    total += r.sum();
+                    r.scatter(out.as_mut_ptr(), L::consecutive(i + 8, 63));
                 }
                 i += L::WIDTH;
             }
+            total
         }
         let input: Vec<f64> = (0..64).map(|k| (k as f64 - 31.5) * 0.29).collect();
         let index: Vec<u32> = (0..64u32)
             .map(|k| ((k * 7) % 16) | if k % 3 == 0 { 1 << 31 } else { 0 })
             .collect();
         #[target_feature(enable = "avx512f,avx512vl,avx512dq,fma")]
-        fn wide_kernel(input: &[f64], index: &[u32], out: &mut [f64]) {
+        fn wide_kernel(input: &[f64], index: &[u32], out: &mut [f64]) -> f64 {
             kernel::<Wide>(input, index, out)
         }
         let mut plain = vec![0.0; 64];
         let mut wide = vec![0.0; 64];
-        kernel::<f64>(&input, &index, &mut plain);
+        let plain_total = kernel::<f64>(&input, &index, &mut plain);
         // SAFETY: the CPU has the features, checked above.
-        unsafe { wide_kernel(&input, &index, &mut wide) };
+        let wide_total = unsafe { wide_kernel(&input, &index, &mut wide) };
+        assert!((plain_total - wide_total).abs() <= 1e-13 * plain_total.abs());
         for (p, w) in plain.iter().zip(&wide) {
-            assert!((p - w).abs() <= 4e-16 * p.abs(), "{p} against {w}");
+            // A few ulp of the terms (up to about 30), which partly cancel.
+            assert!((p - w).abs() <= 1e-14, "{p} against {w}");
         }
     }
 }

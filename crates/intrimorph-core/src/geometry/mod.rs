@@ -15,6 +15,8 @@ pub mod trig;
 pub mod vector;
 
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
+use lanes::{add3, cross3, dot3, scale3, sub3, Lanes, Triple};
+use std::ops::Range;
 use vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 
 /// Newell's vector of a polygon: its direction is the face normal and its
@@ -192,11 +194,24 @@ pub fn volume_and_centroid(connectivity: &Connectivity, positions: &[Vec3]) -> (
         for i in 1..ring.len() - 1 {
             let p = sub(positions[ring[i] as usize], reference);
             let q = sub(positions[ring[i + 1] as usize], reference);
-            let v = dot(p0, cross(p, q));
+            let (v, m) = fan_moment::<f64>(p0, p, q);
             six_volume += v;
-            moment = add(moment, scale(add(add(p0, p), q), v));
+            moment = add(moment, m);
         }
     }
+    volume_and_centroid_from(reference, six_volume, moment)
+}
+
+/// One fan tetrahedron (corners relative to the reference): six times its
+/// signed volume, and that times the sum of its corners (4 × its centroid,
+/// the reference at 0).
+#[inline(always)]
+fn fan_moment<L: Lanes>(p0: Triple<L>, p: Triple<L>, q: Triple<L>) -> (L, Triple<L>) {
+    let v = dot3(p0, cross3(p, q));
+    (v, scale3(add3(add3(p0, p), q), v))
+}
+
+fn volume_and_centroid_from(reference: Vec3, six_volume: f64, moment: Vec3) -> (f64, Vec3) {
     let volume = six_volume / 6.0;
     let centroid = if six_volume != 0.0 {
         add(reference, scale(moment, 1.0 / (4.0 * six_volume)))
@@ -204,6 +219,103 @@ pub fn volume_and_centroid(connectivity: &Connectivity, positions: &[Vec3]) -> (
         reference
     };
     (volume, centroid)
+}
+
+/// The fan triangles of every face, laid out for lanes: for each, the
+/// offsets (3 × vertex id) of its three corners' coordinates. For the
+/// volume centroid of every frame of an interpolator, where it is a tenth of
+/// the time.
+#[derive(Debug, Clone, Default)]
+pub struct FanTriangles {
+    corners: [Vec<u32>; 3],
+    vertex_count: usize,
+}
+
+impl FanTriangles {
+    pub fn new(connectivity: &Connectivity) -> FanTriangles {
+        assert!(
+            connectivity.vertex_count() < (1 << 31) / 3,
+            "more than 2^31 / 3 vertices"
+        );
+        let mut corners: [Vec<u32>; 3] = Default::default();
+        for f in 0..connectivity.face_count() {
+            let ring = connectivity.face_vertices(FaceId::new(f));
+            for i in 1..ring.len() - 1 {
+                for (corner, v) in corners.iter_mut().zip([ring[0], ring[i], ring[i + 1]]) {
+                    corner.push(3 * v);
+                }
+            }
+        }
+        FanTriangles {
+            corners,
+            vertex_count: connectivity.vertex_count(),
+        }
+    }
+
+    /// [`volume_and_centroid`] of `positions` (same connectivity), in
+    /// eight-lane vectors where the CPU has them.
+    pub fn volume_and_centroid(&self, positions: &[Vec3]) -> (f64, Vec3) {
+        #[cfg(target_arch = "x86_64")]
+        if lanes::wide_lanes_available() {
+            #[target_feature(enable = "avx512f,avx512vl,avx512dq,fma")]
+            fn wide(fan: &FanTriangles, positions: &[Vec3]) -> (f64, Vec3) {
+                fan.volume_and_centroid_in::<lanes::Wide>(positions)
+            }
+            // SAFETY: the CPU has the features, checked just above.
+            return unsafe { wide(self, positions) };
+        }
+        self.volume_and_centroid_in::<f64>(positions)
+    }
+
+    #[inline(always)]
+    fn volume_and_centroid_in<L: Lanes>(&self, positions: &[Vec3]) -> (f64, Vec3) {
+        let count = self.corners[0].len();
+        assert_eq!(
+            positions.len(),
+            self.vertex_count,
+            "positions of this connectivity"
+        );
+        let reference = positions[0];
+        let wide = count - count % L::WIDTH;
+        // SAFETY: both ranges are within the triangles, and every offset is
+        // that of a vertex of the connectivity (checked above).
+        let (v0, m0) = unsafe { self.sums::<L>(positions, 0..wide) };
+        let (v1, m1) = unsafe { self.sums::<f64>(positions, wide..count) };
+        volume_and_centroid_from(reference, v0 + v1, add(m0, m1))
+    }
+
+    /// The sums of [`fan_moment`] over the triangles of `range`, whose
+    /// length is a multiple of `L::WIDTH`.
+    ///
+    /// # Safety
+    /// `range` is within the triangles, the offsets within `positions`.
+    #[inline(always)]
+    unsafe fn sums<L: Lanes>(&self, positions: &[Vec3], range: Range<usize>) -> (f64, Vec3) {
+        let base = positions.as_ptr().cast::<f64>();
+        let origin = positions[0].map(L::splat);
+        let mut six_volume = L::splat(0.0);
+        let mut moment = [L::splat(0.0); 3];
+        for i in range.step_by(L::WIDTH) {
+            // (Written without closures: those are not always inlined, and
+            // outside the function with the features an intrinsic is a call.)
+            let mut corners = [[L::splat(0.0); 3]; 3];
+            for (point, corner) in corners.iter_mut().zip(&self.corners) {
+                // SAFETY: the caller's contract.
+                unsafe {
+                    let (k, _) = L::load_index(corner.as_ptr().add(i), u32::MAX);
+                    for (axis, coordinate) in point.iter_mut().enumerate() {
+                        *coordinate = L::gather(base.add(axis), k);
+                    }
+                }
+                *point = sub3(*point, origin);
+            }
+            let [p0, p, q] = corners;
+            let (v, m) = fan_moment(p0, p, q);
+            six_volume = six_volume.add(v);
+            moment = add3(moment, m);
+        }
+        (six_volume.sum(), moment.map(L::sum))
+    }
 }
 
 /// Signed volume enclosed by the surface.
@@ -295,4 +407,52 @@ pub fn face_distances(
             vector::dot(normals[f], vector::sub(point, centre))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::interpolate::test_meshes::sphere;
+
+    fn assert_same_volume_and_centroid(c: &Connectivity, positions: &[Vec3]) {
+        let (volume, centroid) = volume_and_centroid(c, positions);
+        let (fan_volume, fan_centroid) = FanTriangles::new(c).volume_and_centroid(positions);
+        assert!((volume - fan_volume).abs() <= 1e-12 * volume.abs());
+        assert!(norm(sub(centroid, fan_centroid)) <= 1e-12 * (1.0 + norm(centroid)));
+    }
+
+    /// The fan in lanes (eight at a time where the CPU has them, the rest
+    /// one by one) sums what the plain loop sums, for triangles and for
+    /// larger faces, near and far from the origin.
+    #[test]
+    fn fan_triangles_give_the_volume_and_centroid() {
+        let (c, points) = sphere(13, 17, 0.05);
+        for shift in [[0.0; 3], [300.0, -20.0, 7.0]] {
+            let moved: Vec<Vec3> = points.iter().map(|&p| add(p, shift)).collect();
+            assert_same_volume_and_centroid(&c, &moved);
+        }
+        let cube: Vec<Vec3> = (0..8)
+            .map(|k| {
+                [
+                    (k & 1) as f64,
+                    (k >> 1 & 1) as f64 * 2.0,
+                    (k >> 2) as f64 * 3.0,
+                ]
+            })
+            .collect();
+        let faces = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ];
+        let offsets: Vec<i64> = (0..=6).map(|f| 4 * f).collect();
+        let c = Connectivity::from_csr(8, &offsets, &faces.concat()).expect("a valid cube");
+        let (volume, centroid) = FanTriangles::new(&c).volume_and_centroid(&cube);
+        assert!((volume - 6.0).abs() < 1e-12, "volume {volume}");
+        assert!(norm(sub(centroid, [0.5, 1.0, 1.5])) < 1e-12);
+        assert_same_volume_and_centroid(&c, &cube);
+    }
 }

@@ -11,7 +11,7 @@
 
 use super::orientation::{best_rotation, centered, polar, Orientation};
 use super::vertex_solve::{SolveScratch, VertexSolve};
-use super::{copy_end, place_at_lerped_centroid, Interpolator, Method, MorphPair, Workspace};
+use super::{copy_end, Interpolator, LerpedCentroid, Method, MorphPair, Workspace};
 use crate::geometry::rotation::{rotate_by, FrameMotion};
 use crate::geometry::vector::{add, cross, dot, lerp, scale, Vec3};
 use crate::geometry::{self, trig};
@@ -28,8 +28,7 @@ pub struct DgBlendPlan {
     orientation: Orientation,
     positions_a: Vec<Vec3>,
     positions_b: Vec<Vec3>,
-    centroid_a: Vec3,
-    centroid_b: Vec3,
+    centroid: LerpedCentroid,
 }
 
 struct Scratch {
@@ -118,8 +117,7 @@ impl DgBlendPlan {
             orientation: Orientation::new(pa, pb),
             positions_a: pa.to_vec(),
             positions_b: pb.to_vec(),
-            centroid_a: pair.a.centroid(),
-            centroid_b: pair.b.centroid(),
+            centroid: LerpedCentroid::new(pair),
         }
     }
 }
@@ -171,6 +169,6 @@ impl Interpolator for DgBlendPlan {
         self.solve.solve(&vectors, &mut s.solve, out);
         s.edge_vectors = vectors;
         self.orientation.apply(t, out);
-        place_at_lerped_centroid(c, self.centroid_a, self.centroid_b, t, out);
+        self.centroid.place(t, out);
     }
 }

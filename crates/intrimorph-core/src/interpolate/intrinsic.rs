@@ -32,8 +32,8 @@ use super::orientation::Orientation;
 use super::refine::{RefineScratch, Refinement};
 use super::vertex_solve::{SolveScratch, VertexSolve};
 use super::{
-    copy_end, fold_weight, mean, place_at_lerped_centroid, Interpolator, Method, MorphPair,
-    Workspace, COLLAPSED,
+    copy_end, fold_weight, mean, Interpolator, LerpedCentroid, Method, MorphPair, Workspace,
+    COLLAPSED,
 };
 use crate::geometry::rotation::rotate_perpendicular;
 use crate::geometry::trig;
@@ -102,8 +102,7 @@ pub struct IntrinsicPlan {
     orientation: Orientation,
     positions_a: Vec<Vec3>,
     positions_b: Vec<Vec3>,
-    centroid_a: Vec3,
-    centroid_b: Vec3,
+    centroid: LerpedCentroid,
 }
 
 /// Per-evaluation memory, made once per thread.
@@ -245,8 +244,7 @@ impl IntrinsicPlan {
             orientation: Orientation::new(pair.a.positions(), pair.b.positions()),
             positions_a: pair.a.positions().to_vec(),
             positions_b: pair.b.positions().to_vec(),
-            centroid_a: pair.a.centroid(),
-            centroid_b: pair.b.centroid(),
+            centroid: LerpedCentroid::new(pair),
         }
     }
 
@@ -566,6 +564,6 @@ impl Interpolator for IntrinsicPlan {
             refinement.run(t, scratch, out);
         }
         self.orientation.apply(t, out);
-        place_at_lerped_centroid(&self.connectivity, self.centroid_a, self.centroid_b, t, out);
+        self.centroid.place(t, out);
     }
 }

@@ -286,20 +286,32 @@ pub(crate) fn copy_end(t: f64, a: &[Vec3], b: &[Vec3], out: &mut [Vec3]) -> bool
     true
 }
 
-/// Translates `positions` so that their volume centroid is the lerp of the
-/// ends' (translation invariance without a distinguished vertex).
-pub(crate) fn place_at_lerped_centroid(
-    connectivity: &Connectivity,
-    centroid_a: Vec3,
-    centroid_b: Vec3,
-    t: f64,
-    positions: &mut [Vec3],
-) {
-    use crate::geometry::vector::{add, lerp, sub};
-    let (_, centroid) = crate::geometry::volume_and_centroid(connectivity, positions);
-    let shift = sub(lerp(centroid_a, centroid_b, t), centroid);
-    for p in positions.iter_mut() {
-        *p = add(*p, shift);
+/// The lerp of the ends' volume centroids, where every in-between is put
+/// (translation invariance without a distinguished vertex).
+#[derive(Debug, Clone)]
+pub(crate) struct LerpedCentroid {
+    pub a: Vec3,
+    pub b: Vec3,
+    fan: crate::geometry::FanTriangles,
+}
+
+impl LerpedCentroid {
+    pub fn new(pair: &MorphPair) -> LerpedCentroid {
+        LerpedCentroid {
+            a: pair.a.centroid(),
+            b: pair.b.centroid(),
+            fan: crate::geometry::FanTriangles::new(pair.connectivity()),
+        }
+    }
+
+    /// Translates `positions` so that their volume centroid is the lerp.
+    pub fn place(&self, t: f64, positions: &mut [Vec3]) {
+        use crate::geometry::vector::{add, lerp, sub};
+        let (_, centroid) = self.fan.volume_and_centroid(positions);
+        let shift = sub(lerp(self.a, self.b, t), centroid);
+        for p in positions.iter_mut() {
+            *p = add(*p, shift);
+        }
     }
 }
 

@@ -30,7 +30,7 @@
 //! here, so identity, both invariances and exact ends hold.
 
 use super::two_phase::{TwoPhaseForm, TwoPhasePlan};
-use super::{copy_end, mean, place_at_lerped_centroid, Defects, Interpolator, Method, MorphPair};
+use super::{copy_end, mean, Defects, Interpolator, LerpedCentroid, Method, MorphPair};
 use super::{Workspace, FACE_SPAN_TOLERANCE};
 use crate::geometry::face_distances;
 use crate::geometry::vector::{add, cross, dot, lerp, lerp_scalar, scale, sub, Vec3};
@@ -91,8 +91,7 @@ pub struct PlanePlan {
     vertex_face_offsets: Vec<u32>,
     vertex_faces: Vec<u32>,
     areas: Option<AreaSolve>,
-    centroid_a: Vec3,
-    centroid_b: Vec3,
+    centroid: LerpedCentroid,
     positions_a: Vec<Vec3>,
     positions_b: Vec<Vec3>,
     mean_edge_length: (f64, f64),
@@ -201,8 +200,7 @@ impl PlanePlan {
             vertex_face_offsets,
             vertex_faces,
             areas,
-            centroid_a: pair.a.centroid(),
-            centroid_b: pair.b.centroid(),
+            centroid: LerpedCentroid::new(pair),
             positions_a: pair.a.positions().to_vec(),
             positions_b: pair.b.positions().to_vec(),
             mean_edge_length: (mean(pair.a.edge_lengths()), mean(pair.b.edge_lengths())),
@@ -219,7 +217,7 @@ impl PlanePlan {
     fn planes(&self, t: f64, s: &mut Scratch) {
         self.normals
             .face_normals(t, &mut s.normals_workspace, &mut s.normals);
-        s.centre = lerp(self.centroid_a, self.centroid_b, t);
+        s.centre = lerp(self.centroid.a, self.centroid.b, t);
         for (f, d) in s.offsets.iter_mut().enumerate() {
             *d = self.distance_a[f] + t * self.distance_delta[f];
         }
@@ -737,7 +735,7 @@ impl Interpolator for PlanePlan {
             .downcast_mut::<Scratch>()
             .expect("a workspace made by this plan");
         self.run(t, s, out);
-        place_at_lerped_centroid(&self.connectivity, self.centroid_a, self.centroid_b, t, out);
+        self.centroid.place(t, out);
     }
 
     /// The vertex defects (distance of each vertex from the planes of its

@@ -50,9 +50,7 @@
 //! rings that stay in cache (see "the plan, laid out for evaluation").
 
 use super::propagation::{breadth_first, by_level, Propagation};
-use super::{
-    copy_end, mean, place_at_lerped_centroid, Closure, Interpolator, Method, MorphPair, Workspace,
-};
+use super::{copy_end, mean, Closure, Interpolator, LerpedCentroid, Method, MorphPair, Workspace};
 use crate::geometry::lanes::{
     self, add3, cross3, dot3, scale3, scale_add3, select3, sine_is_negative, sub3, Lanes, Triple,
 };
@@ -569,8 +567,7 @@ pub struct TwoPhasePlan {
     first_frame: Matrix3,
     motion: FrameMotion,
     phases: Phases,
-    centroid_a: Vec3,
-    centroid_b: Vec3,
+    centroid: LerpedCentroid,
     positions_a: Vec<Vec3>,
     positions_b: Vec<Vec3>,
     /// Mean edge length of A and of B: the unit of the vertex closure.
@@ -825,8 +822,7 @@ impl TwoPhasePlan {
             first_frame,
             motion,
             phases,
-            centroid_a: pair.a.centroid(),
-            centroid_b: pair.b.centroid(),
+            centroid: LerpedCentroid::new(pair),
             positions_a: pair.a.positions().to_vec(),
             positions_b: pair.b.positions().to_vec(),
             mean_edge_length: (mean(pair.a.edge_lengths()), mean(pair.b.edge_lengths())),
@@ -1554,7 +1550,7 @@ impl Interpolator for TwoPhasePlan {
             .downcast_mut::<Scratch>()
             .expect("a workspace made by this plan");
         self.propagate(t, scratch, out);
-        place_at_lerped_centroid(&self.connectivity, self.centroid_a, self.centroid_b, t, out);
+        self.centroid.place(t, out);
     }
 }
 
