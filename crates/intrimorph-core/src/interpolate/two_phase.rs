@@ -979,6 +979,22 @@ impl TwoPhasePlan {
                 let positions = out.as_ptr().cast::<f64>();
                 let mut i = first;
                 while i < offsets[members.end] as usize {
+                        // SAFETY: as below.
+                        unsafe {
+                            thesis_vertex_lanes::<f64>(
+                                vertices,
+                                &angles,
+                                i,
+                                i - first,
+                                normals,
+                                positions,
+                                vertex_steps,
+                            )
+                        };
+                        i += 1;
+                    }
+                }
+                while i < offsets[members.end] as usize {
                     // SAFETY: the streams hold LANE_PADDING entries past the
                     // last step, the results as many past the most steps of
                     // a level; indices are vertices' coordinates and ring
@@ -1288,11 +1304,19 @@ unsafe fn thesis_face_average<L: Lanes>(
             sum,
             L::select(zero.less(squared), squared.reciprocal_sqrt(), zero),
         );
-        let to = L::consecutive(slot, layout.face_ring - 1);
+        let mask = layout.face_ring - 1;
+        let at = slot & mask;
+        let to = L::consecutive(slot, mask);
         for axis in 0..3 {
-            normal[axis].scatter(normals[axis].as_mut_ptr(), to);
-            let tangent = L::gather(steps.tangent[axis].as_ptr(), local);
-            zero.sub(tangent).scatter(directions[axis].as_mut_ptr(), to);
+            let direction = zero.sub(L::gather(steps.tangent[axis].as_ptr(), local));
+            // Stored as they are unless the slots wrap around the ring.
+            if at + L::WIDTH <= layout.face_ring {
+                normal[axis].store(normals[axis].as_mut_ptr().add(at));
+                direction.store(directions[axis].as_mut_ptr().add(at));
+            } else {
+                normal[axis].scatter(normals[axis].as_mut_ptr(), to);
+                direction.scatter(directions[axis].as_mut_ptr(), to);
+            }
         }
     }
 }
@@ -1438,10 +1462,6 @@ unsafe fn thesis_vertex_lanes<L: Lanes>(
         let vb = position(&steps.b);
         let e = sub3(position(&steps.c), vb);
         let squared = dot3(e, e);
-        let e_bc = scale3(
-            e,
-            L::select(zero.less(squared), squared.reciprocal_sqrt(), zero),
-        );
         let (face, _) = L::load_index(steps.face.as_ptr().add(i), angles.rings.face as u32);
         let normal = normals
             .each_ref()
@@ -1451,9 +1471,12 @@ unsafe fn thesis_vertex_lanes<L: Lanes>(
         let cos_alpha = L::gather(angles.corner_cos.as_ptr(), corner);
         let sin_theta =
             L::gather(angles.corner_sin.as_ptr(), corner).negate_where(counter_clockwise);
-        let direction = rotate_by(normal, cos_alpha, sin_theta, e_bc);
+        // R e_bc = R e / |e| (R is linear): the rotation need not wait for
+        // the length, which is on the path from one vertex to the next.
+        let turned = rotate_by(normal, cos_alpha, sin_theta, e);
         let l_ba = lerp(&steps.length_ba);
-        let candidate = scale_add3(direction, l_ba, vb);
+        let along = L::select(zero.less(squared), squared.reciprocal_sqrt(), zero).mul(l_ba);
+        let candidate = scale_add3(turned, along, vb);
         let weight = lerp(&steps.length_bc).mul(l_ba.reciprocal());
         for (value, axis) in candidate.into_iter().zip(&mut out.candidate) {
             value.store(axis.as_mut_ptr().add(j));
@@ -1614,8 +1637,12 @@ fn thesis_face_steps(
 }
 
 /// Per computed vertex (by position in the order), the block of faces
-/// after which it is placed: the first by whose end every face its steps
-/// read is done, and no earlier than the vertex before it.
+/// after which it is placed. Vertices go in windows of whole batches (a
+/// batch: those whose faces are all done by the end of one block, in order)
+/// of at least [`VERTEX_WINDOW`] vertices, each window after its last
+/// batch's block: a window is then ordered by level, and on a regular mesh
+/// each vertex of a wave of the breadth-first order depends on the one just
+/// before it, so a level holds about one vertex of each wave in the window.
 fn thesis_vertex_batches(
     layout: &FaceLayout,
     propagation: &Propagation<VertexPair>,
@@ -1631,14 +1658,21 @@ fn thesis_vertex_batches(
         })
         .collect();
     let mut batch = vec![0u32; ready.len()];
-    let mut next = 0;
+    let (mut next, mut window_start) = (0, 0);
+    let blocks = layout.block_starts.len() - 1;
     for (index, block) in layout.blocks().enumerate() {
-        for k in ready_vertices(&ready, &mut next, block.faces.end) {
-            batch[k] = index as u32;
+        ready_vertices(&ready, &mut next, block.faces.end);
+        if next - window_start >= VERTEX_WINDOW || index + 1 == blocks {
+            batch[window_start..next].fill(index as u32);
+            window_start = next;
         }
     }
     batch
 }
+
+/// Vertices per window of the level ordering at least (see
+/// [`thesis_vertex_batches`]).
+const VERTEX_WINDOW: usize = 1024;
 
 /// The thesis form's vertex steps from the propagation ordered by level
 /// within batches (`levels`: per position, batch and level, ascending).
