@@ -979,22 +979,6 @@ impl TwoPhasePlan {
                 let positions = out.as_ptr().cast::<f64>();
                 let mut i = first;
                 while i < offsets[members.end] as usize {
-                        // SAFETY: as below.
-                        unsafe {
-                            thesis_vertex_lanes::<f64>(
-                                vertices,
-                                &angles,
-                                i,
-                                i - first,
-                                normals,
-                                positions,
-                                vertex_steps,
-                            )
-                        };
-                        i += 1;
-                    }
-                }
-                while i < offsets[members.end] as usize {
                     // SAFETY: the streams hold LANE_PADDING entries past the
                     // last step, the results as many past the most steps of
                     // a level; indices are vertices' coordinates and ring
