@@ -389,6 +389,60 @@ pub fn sine_is_negative<L: Lanes>(x: L) -> L::Mask {
     parity
 }
 
+/// The point at `index` of points kept one array per coordinate.
+///
+/// # Safety
+/// Every index is within the three arrays.
+// (Kernels avoid closures and `array::map`, which are not always inlined:
+// outside the function compiled with the features an intrinsic is a call.)
+#[inline(always)]
+pub unsafe fn gather3<L: Lanes>(coordinates: &[Vec<f64>; 3], index: L::Index) -> Triple<L> {
+    // SAFETY: the caller's contract.
+    unsafe {
+        [
+            L::gather(coordinates[0].as_ptr(), index),
+            L::gather(coordinates[1].as_ptr(), index),
+            L::gather(coordinates[2].as_ptr(), index),
+        ]
+    }
+}
+
+/// [`gather3`] in the lanes of `mask`, 0 elsewhere.
+///
+/// # Safety
+/// The indices of those lanes are within the three arrays.
+#[inline(always)]
+pub unsafe fn gather3_where<L: Lanes>(
+    coordinates: &[Vec<f64>; 3],
+    index: L::Index,
+    mask: L::Mask,
+) -> Triple<L> {
+    // SAFETY: the caller's contract.
+    unsafe {
+        [
+            L::gather_where(coordinates[0].as_ptr(), index, mask),
+            L::gather_where(coordinates[1].as_ptr(), index, mask),
+            L::gather_where(coordinates[2].as_ptr(), index, mask),
+        ]
+    }
+}
+
+/// The point at offset `index` (3 × its number) of interleaved points.
+///
+/// # Safety
+/// `base` is valid for reads of the three coordinates at every offset.
+#[inline(always)]
+pub unsafe fn gather_interleaved<L: Lanes>(base: *const f64, index: L::Index) -> Triple<L> {
+    // SAFETY: the caller's contract.
+    unsafe {
+        [
+            L::gather(base, index),
+            L::gather(base.add(1), index),
+            L::gather(base.add(2), index),
+        ]
+    }
+}
+
 /// Three lanes-wide coordinates: a vector per lane.
 pub type Triple<L> = [L; 3];
 

@@ -296,18 +296,13 @@ impl FanTriangles {
         let mut six_volume = L::splat(0.0);
         let mut moment = [L::splat(0.0); 3];
         for i in range.step_by(L::WIDTH) {
-            // (Written without closures: those are not always inlined, and
-            // outside the function with the features an intrinsic is a call.)
             let mut corners = [[L::splat(0.0); 3]; 3];
             for (point, corner) in corners.iter_mut().zip(&self.corners) {
                 // SAFETY: the caller's contract.
                 unsafe {
                     let (k, _) = L::load_index(corner.as_ptr().add(i), u32::MAX);
-                    for (axis, coordinate) in point.iter_mut().enumerate() {
-                        *coordinate = L::gather(base.add(axis), k);
-                    }
+                    *point = sub3(lanes::gather_interleaved(base, k), origin);
                 }
-                *point = sub3(*point, origin);
             }
             let [p0, p, q] = corners;
             let (v, m) = fan_moment(p0, p, q);

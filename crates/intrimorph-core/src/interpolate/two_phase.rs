@@ -52,7 +52,8 @@
 use super::propagation::{breadth_first, by_level, Propagation};
 use super::{copy_end, mean, Closure, Interpolator, LerpedCentroid, Method, MorphPair, Workspace};
 use crate::geometry::lanes::{
-    self, add3, cross3, dot3, scale3, scale_add3, select3, sine_is_negative, sub3, Lanes, Triple,
+    self, add3, cross3, dot3, gather3, gather3_where, gather_interleaved, scale3, scale_add3,
+    select3, sine_is_negative, sub3, Lanes, Triple,
 };
 use crate::geometry::rotation::{rotate, rotate_by, rotate_perpendicular, FrameMotion, Matrix3};
 use crate::geometry::trig;
@@ -977,23 +978,45 @@ impl TwoPhasePlan {
                 let offsets = &vertices.schedule.offsets;
                 let first = offsets[members.start] as usize;
                 let positions = out.as_ptr().cast::<f64>();
+                let end = offsets[members.end] as usize;
+                if members.len() == 1 && end - first <= L::WIDTH && closure.is_none() {
+                    // One vertex whose steps fit in one set of lanes (on a
+                    // regular mesh every vertex depends on the one before it,
+                    // so this is most of them): its weighted mean is summed
+                    // across the lanes, without a round trip through memory.
+                    // SAFETY: as below.
+                    let (candidate, weight) = unsafe {
+                        thesis_vertex_candidates::<L>(vertices, &angles, first, normals, positions)
+                    };
+                    // SAFETY: WIDTH ≤ 8 numbers.
+                    let lanes = unsafe { L::load(LANE_NUMBERS.as_ptr()) };
+                    let on = lanes.less(L::splat((end - first) as f64));
+                    let zero = L::splat(0.0);
+                    // Selected after the product: lanes past the vertex's
+                    // steps may read anything, even NaN.
+                    let weighted = select3(on, scale3(candidate, weight), [zero; 3]);
+                    let sum = [weighted[0].sum(), weighted[1].sum(), weighted[2].sum()];
+                    let total_weight = L::select(on, weight, zero).sum();
+                    let v = scale(sum, 1.0 / total_weight);
+                    out[vertices.schedule.element[2 + members.start] as usize] = v;
+                    continue;
+                }
                 let mut i = first;
-                while i < offsets[members.end] as usize {
+                while i < end {
                     // SAFETY: the streams hold LANE_PADDING entries past the
                     // last step, the results as many past the most steps of
                     // a level; indices are vertices' coordinates and ring
                     // slots; the positions are not written meanwhile.
-                    unsafe {
-                        thesis_vertex_lanes::<L>(
-                            vertices,
-                            &angles,
-                            i,
-                            i - first,
-                            normals,
-                            positions,
-                            vertex_steps,
-                        )
+                    let (candidate, weight) = unsafe {
+                        thesis_vertex_candidates::<L>(vertices, &angles, i, normals, positions)
                     };
+                    let j = i - first;
+                    for (value, axis) in candidate.into_iter().zip(&mut vertex_steps.candidate) {
+                        // SAFETY: j + WIDTH ≤ the results' length.
+                        unsafe { value.store(axis.as_mut_ptr().add(j)) };
+                    }
+                    // SAFETY: as above.
+                    unsafe { weight.store(vertex_steps.weight.as_mut_ptr().add(j)) };
                     i += L::WIDTH;
                 }
                 for k in members {
@@ -1205,7 +1228,7 @@ unsafe fn thesis_face_lanes<L: Lanes>(
     unsafe {
         let normal = |slots: &[u32]| {
             let (k, _) = L::load_index(slots.as_ptr().add(i), angles.rings.face as u32);
-            normals.each_ref().map(|axis| L::gather(axis.as_ptr(), k))
+            gather3::<L>(normals, k)
         };
         let nb = normal(&steps.b);
         let nc = normal(&steps.c);
@@ -1270,10 +1293,7 @@ unsafe fn thesis_face_average<L: Lanes>(
         for m in 0..most as i32 {
             let on = L::index_less(L::offset(start, m), end);
             let index = L::offset(local, m);
-            let candidate = steps
-                .candidate
-                .each_ref()
-                .map(|axis| L::gather_where(axis.as_ptr(), index, on));
+            let candidate = gather3_where(&steps.candidate, index, on);
             let weight = L::gather_where(steps.weight.as_ptr(), index, on);
             weighted = scale_add3(candidate, weight, weighted);
             plain = add3(plain, candidate);
@@ -1415,23 +1435,21 @@ fn frame_face_candidate(
 }
 
 /// Eq. 6.2 for the `L::WIDTH` vertex steps from `i`: each candidate
-/// position `v_b + l̃_ba R_N(θ̃) e_bc` and its weight `l̃_bc / l̃_ba` (Eq. 6.5),
-/// into the entries from `j` of `out`. `e_bc` is the unit direction from
-/// the computed b to the computed c, which need not lie in the face's plane.
+/// position `v_b + l̃_ba R_N(θ̃) e_bc` and its weight `l̃_bc / l̃_ba` (Eq. 6.5).
+/// `e_bc` is the unit direction from the computed b to the computed c, which
+/// need not lie in the face's plane.
 ///
 /// # Safety
-/// Steps `i..i + L::WIDTH` are in the streams (with their padding), entries
-/// `j..j + L::WIDTH` in `out`; `positions` holds every vertex's coordinates.
+/// Steps `i..i + L::WIDTH` are in the streams (with their padding);
+/// `positions` holds every vertex's coordinates.
 #[inline(always)]
-unsafe fn thesis_vertex_lanes<L: Lanes>(
+unsafe fn thesis_vertex_candidates<L: Lanes>(
     steps: &ThesisVertexSteps,
     angles: &ThesisAngles,
     i: usize,
-    j: usize,
     normals: &[Vec<f64>; 3],
     positions: *const f64,
-    out: &mut ThesisStepResults,
-) {
+) -> (Triple<L>, L) {
     let t = L::splat(angles.t);
     let zero = L::splat(0.0);
     // SAFETY: the caller's contract; indices are taken within the rings.
@@ -1441,15 +1459,13 @@ unsafe fn thesis_vertex_lanes<L: Lanes>(
         };
         let position = |vertices: &[u32]| {
             let (k, _) = L::load_index(vertices.as_ptr().add(i), !FLAG);
-            [0, 1, 2].map(|axis| L::gather(positions.add(axis), k))
+            gather_interleaved::<L>(positions, k)
         };
         let vb = position(&steps.b);
         let e = sub3(position(&steps.c), vb);
         let squared = dot3(e, e);
         let (face, _) = L::load_index(steps.face.as_ptr().add(i), angles.rings.face as u32);
-        let normal = normals
-            .each_ref()
-            .map(|axis| L::gather(axis.as_ptr(), face));
+        let normal = gather3(normals, face);
         let (corner, counter_clockwise) =
             L::load_index(steps.corner.as_ptr().add(i), angles.rings.corner as u32);
         let cos_alpha = L::gather(angles.corner_cos.as_ptr(), corner);
@@ -1462,12 +1478,12 @@ unsafe fn thesis_vertex_lanes<L: Lanes>(
         let along = L::select(zero.less(squared), squared.reciprocal_sqrt(), zero).mul(l_ba);
         let candidate = scale_add3(turned, along, vb);
         let weight = lerp(&steps.length_bc).mul(l_ba.reciprocal());
-        for (value, axis) in candidate.into_iter().zip(&mut out.candidate) {
-            value.store(axis.as_mut_ptr().add(j));
-        }
-        weight.store(out.weight.as_mut_ptr().add(j));
+        (candidate, weight)
     }
 }
+
+/// The lanes' numbers, 0 to 7.
+const LANE_NUMBERS: [f64; 8] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
 
 /// A vertex's two candidates from computed neighbour b (link `i`): along
 /// the edge's half-edge b → a in one face and back along a → b in the other.
