@@ -64,6 +64,8 @@ pub trait Lanes: Copy {
     fn max(self, other: Self) -> Self;
     fn less(self, other: Self) -> Self::Mask;
     fn mask_xor(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// Bit `k` set for lane `k` of `mask`.
+    fn mask_bits(mask: Self::Mask) -> u32;
     /// `−self` in the lanes of `mask`.
     fn negate_where(self, mask: Self::Mask) -> Self;
     /// `a` in the lanes of `mask`, `b` elsewhere.
@@ -169,6 +171,10 @@ impl Lanes for f64 {
     #[inline(always)]
     fn mask_xor(a: bool, b: bool) -> bool {
         a ^ b
+    }
+    #[inline(always)]
+    fn mask_bits(mask: bool) -> u32 {
+        mask as u32
     }
     #[inline(always)]
     fn negate_where(self, mask: bool) -> f64 {
@@ -309,6 +315,10 @@ mod wide {
         #[inline(always)]
         fn mask_xor(a: __mmask8, b: __mmask8) -> __mmask8 {
             a ^ b
+        }
+        #[inline(always)]
+        fn mask_bits(mask: __mmask8) -> u32 {
+            mask as u32
         }
         #[inline(always)]
         fn negate_where(self, mask: __mmask8) -> Wide {
@@ -535,7 +545,7 @@ mod tests {
                     let odd = L::index_less(position, L::load_indices(limit.as_ptr().add(i)));
                     let neighbour = L::gather_where(input.as_ptr(), L::offset(position, 1), odd);
                     let r = r.add(neighbour);
-                    total += r.sum();
+                    total += r.sum() + L::mask_bits(odd).count_ones() as f64;
                     r.scatter(out.as_mut_ptr(), L::consecutive(i + 8, 63));
                 }
                 i += L::WIDTH;

@@ -609,14 +609,12 @@ struct Scratch {
 }
 
 /// What each thesis face step gives, one array per coordinate: the
-/// candidate normal, its weight, the tangent `T_{b,a}` it turned about, and
-/// `|N_b × N_c|²` (the coplanar guard decides from it).
+/// candidate normal, its weight, and the tangent `T_{b,a}` it turned about.
 #[derive(Default)]
 struct ThesisStepResults {
     candidate: [Vec<f64>; 3],
     weight: Vec<f64>,
     tangent: [Vec<f64>; 3],
-    squared: Vec<f64>,
 }
 
 impl ThesisStepResults {
@@ -626,7 +624,6 @@ impl ThesisStepResults {
             candidate: coordinates(),
             weight: vec![0.0; n],
             tangent: coordinates(),
-            squared: vec![0.0; n],
         }
     }
     fn candidate(&self, j: usize) -> Vec3 {
@@ -925,19 +922,14 @@ impl TwoPhasePlan {
             while i + L::WIDTH <= block.steps.end {
                 // SAFETY: steps i..i + WIDTH are in the block (so in every
                 // stream, and in the window's buffers), ring indices masked.
-                unsafe { thesis_face_lanes::<L>(faces, &angles, i, normals, steps) };
+                unsafe { thesis_face_lanes::<L>(faces, &angles, i, normals, directions, steps) };
                 i += L::WIDTH;
             }
             for i in i..block.steps.end {
                 // SAFETY: as above, one step.
-                unsafe { thesis_face_lanes::<f64>(faces, &angles, i, normals, steps) };
+                unsafe { thesis_face_lanes::<f64>(faces, &angles, i, normals, directions, steps) };
             }
             let base = block.window_steps.start;
-            for i in block.steps.clone() {
-                if steps.squared[i - base] <= COPLANAR {
-                    coplanar_guard(faces, &angles, i, normals, directions, steps);
-                }
-            }
             let mut slot = block.faces.start.max(seeds);
             while slot + L::WIDTH <= block.faces.end {
                 // SAFETY: the slots are computed faces of the block.
@@ -1203,8 +1195,8 @@ fn coordinates(coordinates: &[Vec<f64>; 3], k: usize) -> Vec3 {
 /// Eqs. 5.3–5.4 and the weight of Eq. 6.6 for the `L::WIDTH` steps from
 /// `i`, into their entries of `out`. `T_{b,c} = N_b × N_c / sin l_bc`
 /// (Eq. 5.2) is taken of unit length with the sign of sin l_bc; where b and
-/// c are coplanar (`|N_b × N_c|²` at most [`COPLANAR`]) the lanes are
-/// redone by [`coplanar_guard`].
+/// c are coplanar (`|N_b × N_c|²` at most [`COPLANAR`]) the step is redone
+/// by [`coplanar_guard`].
 ///
 /// # Safety
 /// Steps `i..i + L::WIDTH` lie in the block of `angles`.
@@ -1214,6 +1206,7 @@ unsafe fn thesis_face_lanes<L: Lanes>(
     angles: &ThesisAngles,
     i: usize,
     normals: &[Vec<f64>; 3],
+    directions: &[Vec<f64>; 3],
     out: &mut ThesisStepResults,
 ) {
     let t = L::splat(angles.t);
@@ -1258,7 +1251,13 @@ unsafe fn thesis_face_lanes<L: Lanes>(
             tangent_ba[axis].store(out.tangent[axis].as_mut_ptr().add(j));
         }
         weight.store(out.weight.as_mut_ptr().add(j));
-        squared.store(out.squared.as_mut_ptr().add(j));
+        // Rare: lanes where squared ≤ COPLANAR (or is NaN).
+        let mut coplanar = !L::mask_bits(L::splat(COPLANAR).less(squared)) & ((1 << L::WIDTH) - 1);
+        while coplanar != 0 {
+            let lane = coplanar.trailing_zeros() as usize;
+            coplanar &= coplanar - 1;
+            coplanar_guard(steps, angles, i + lane, normals, directions, out);
+        }
     }
 }
 
