@@ -15,6 +15,9 @@ pub trait Lanes: Copy {
     const WIDTH: usize;
     type Mask: Copy;
     type Index: Copy;
+    /// Lanes of half the width (or the same, at one), for work that fills
+    /// only half: fewer elements gathered.
+    type Half: Lanes;
     /// # Safety
     /// `p` is valid for `WIDTH` reads.
     unsafe fn load(p: *const f64) -> Self;
@@ -83,6 +86,7 @@ impl Lanes for f64 {
     const WIDTH: usize = 1;
     type Mask = bool;
     type Index = usize;
+    type Half = f64;
     #[inline(always)]
     unsafe fn load(p: *const f64) -> f64 {
         // SAFETY: the caller's contract.
@@ -207,7 +211,7 @@ impl Lanes for f64 {
 }
 
 #[cfg(target_arch = "x86_64")]
-pub use wide::Wide;
+pub use wide::{Half, Wide};
 
 #[cfg(target_arch = "x86_64")]
 mod wide {
@@ -225,6 +229,7 @@ mod wide {
         const WIDTH: usize = 8;
         type Mask = __mmask8;
         type Index = __m256i;
+        type Half = Half;
         #[inline(always)]
         unsafe fn load(p: *const f64) -> Wide {
             unsafe { Wide(_mm512_loadu_pd(p)) }
@@ -366,6 +371,165 @@ mod wide {
         #[inline(always)]
         fn sum(self) -> f64 {
             unsafe { _mm512_reduce_add_pd(self.0) }
+        }
+    }
+
+    /// Four lanes (AVX2 registers, with AVX-512VL masks), under the same
+    /// rule as [`Wide`].
+    #[derive(Clone, Copy)]
+    pub struct Half(__m256d);
+
+    // SAFETY: as for `Wide`.
+    impl Lanes for Half {
+        const WIDTH: usize = 4;
+        type Mask = __mmask8;
+        type Index = __m128i;
+        type Half = Half;
+        #[inline(always)]
+        unsafe fn load(p: *const f64) -> Half {
+            unsafe { Half(_mm256_loadu_pd(p)) }
+        }
+        #[inline(always)]
+        unsafe fn store(self, p: *mut f64) {
+            unsafe { _mm256_storeu_pd(p, self.0) }
+        }
+        #[inline(always)]
+        unsafe fn load_index(p: *const u32, ring: u32) -> (__m128i, __mmask8) {
+            unsafe {
+                let raw = _mm_loadu_si128(p as *const __m128i);
+                let flags = _mm_movepi32_mask(raw);
+                (_mm_and_si128(raw, _mm_set1_epi32(ring as i32)), flags)
+            }
+        }
+        #[inline(always)]
+        unsafe fn gather(base: *const f64, index: __m128i) -> Half {
+            unsafe { Half(_mm256_i32gather_pd::<8>(base, index)) }
+        }
+        #[inline(always)]
+        unsafe fn gather_where(base: *const f64, index: __m128i, mask: __mmask8) -> Half {
+            unsafe {
+                Half(_mm256_mmask_i32gather_pd::<8>(
+                    _mm256_setzero_pd(),
+                    mask,
+                    index,
+                    base,
+                ))
+            }
+        }
+        #[inline(always)]
+        unsafe fn scatter(self, base: *mut f64, index: __m128i) {
+            unsafe { _mm256_i32scatter_pd::<8>(base, index, self.0) }
+        }
+        #[inline(always)]
+        unsafe fn load_indices(p: *const u32) -> __m128i {
+            unsafe { _mm_loadu_si128(p as *const __m128i) }
+        }
+        #[inline(always)]
+        fn consecutive(first: usize, ring: usize) -> __m128i {
+            unsafe {
+                let lanes = _mm_setr_epi32(0, 1, 2, 3);
+                let index = _mm_add_epi32(_mm_set1_epi32(first as i32), lanes);
+                _mm_and_si128(index, _mm_set1_epi32(ring as i32))
+            }
+        }
+        #[inline(always)]
+        fn offset(index: __m128i, k: i32) -> __m128i {
+            unsafe { _mm_add_epi32(index, _mm_set1_epi32(k)) }
+        }
+        #[inline(always)]
+        fn index_less(a: __m128i, b: __m128i) -> __mmask8 {
+            unsafe { _mm_cmplt_epu32_mask(a, b) }
+        }
+        #[inline(always)]
+        fn splat(x: f64) -> Half {
+            unsafe { Half(_mm256_set1_pd(x)) }
+        }
+        #[inline(always)]
+        fn add(self, other: Half) -> Half {
+            unsafe { Half(_mm256_add_pd(self.0, other.0)) }
+        }
+        #[inline(always)]
+        fn sub(self, other: Half) -> Half {
+            unsafe { Half(_mm256_sub_pd(self.0, other.0)) }
+        }
+        #[inline(always)]
+        fn mul(self, other: Half) -> Half {
+            unsafe { Half(_mm256_mul_pd(self.0, other.0)) }
+        }
+        #[inline(always)]
+        fn mul_add(self, b: Half, c: Half) -> Half {
+            unsafe { Half(_mm256_fmadd_pd(self.0, b.0, c.0)) }
+        }
+        #[inline(always)]
+        fn abs(self) -> Half {
+            unsafe { Half(_mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0)) }
+        }
+        #[inline(always)]
+        fn max(self, other: Half) -> Half {
+            unsafe { Half(_mm256_max_pd(self.0, other.0)) }
+        }
+        #[inline(always)]
+        fn less(self, other: Half) -> __mmask8 {
+            unsafe { _mm256_cmp_pd_mask::<_CMP_LT_OQ>(self.0, other.0) }
+        }
+        #[inline(always)]
+        fn mask_xor(a: __mmask8, b: __mmask8) -> __mmask8 {
+            a ^ b
+        }
+        #[inline(always)]
+        fn mask_bits(mask: __mmask8) -> u32 {
+            mask as u32 & 0xf
+        }
+        #[inline(always)]
+        fn negate_where(self, mask: __mmask8) -> Half {
+            unsafe {
+                Half(_mm256_mask_sub_pd(
+                    self.0,
+                    mask,
+                    _mm256_setzero_pd(),
+                    self.0,
+                ))
+            }
+        }
+        #[inline(always)]
+        fn select(mask: __mmask8, a: Half, b: Half) -> Half {
+            unsafe { Half(_mm256_mask_blend_pd(mask, b.0, a.0)) }
+        }
+        #[inline(always)]
+        fn reciprocal_sqrt(self) -> Half {
+            unsafe {
+                let x = self.0;
+                let half = _mm256_mul_pd(x, _mm256_set1_pd(-0.5));
+                let mut y = _mm256_rsqrt14_pd(x);
+                for _ in 0..2 {
+                    let r = _mm256_fmadd_pd(_mm256_mul_pd(half, y), y, _mm256_set1_pd(0.5));
+                    y = _mm256_fmadd_pd(y, r, y);
+                }
+                Half(y)
+            }
+        }
+        #[inline(always)]
+        fn reciprocal(self) -> Half {
+            unsafe {
+                let x = self.0;
+                let one = _mm256_set1_pd(1.0);
+                let mut y = _mm256_rcp14_pd(x);
+                for _ in 0..2 {
+                    let e = _mm256_fnmadd_pd(x, y, one);
+                    y = _mm256_fmadd_pd(y, e, y);
+                }
+                Half(y)
+            }
+        }
+        #[inline(always)]
+        fn sum(self) -> f64 {
+            unsafe {
+                let pair = _mm_add_pd(
+                    _mm256_castpd256_pd128(self.0),
+                    _mm256_extractf128_pd::<1>(self.0),
+                );
+                _mm_cvtsd_f64(_mm_add_sd(pair, _mm_unpackhi_pd(pair, pair)))
+            }
         }
     }
 }
@@ -560,15 +724,24 @@ mod tests {
         fn wide_kernel(input: &[f64], index: &[u32], out: &mut [f64]) -> f64 {
             kernel::<Wide>(input, index, out)
         }
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,fma")]
+        fn half_kernel(input: &[f64], index: &[u32], out: &mut [f64]) -> f64 {
+            kernel::<Half>(input, index, out)
+        }
         let mut plain = vec![0.0; 64];
         let mut wide = vec![0.0; 64];
         let plain_total = kernel::<f64>(&input, &index, &mut plain);
         // SAFETY: the CPU has the features, checked above.
         let wide_total = unsafe { wide_kernel(&input, &index, &mut wide) };
-        assert!((plain_total - wide_total).abs() <= 1e-13 * plain_total.abs());
-        for (p, w) in plain.iter().zip(&wide) {
-            // A few ulp of the terms (up to about 30), which partly cancel.
-            assert!((p - w).abs() <= 1e-14, "{p} against {w}");
+        let mut half = vec![0.0; 64];
+        // SAFETY: as above.
+        let half_total = unsafe { half_kernel(&input, &index, &mut half) };
+        for (total, lanes) in [(wide_total, &wide), (half_total, &half)] {
+            assert!((plain_total - total).abs() <= 1e-13 * plain_total.abs());
+            for (p, w) in plain.iter().zip(lanes) {
+                // A few ulp of the terms (up to about 30), which partly cancel.
+                assert!((p - w).abs() <= 1e-14, "{p} against {w}");
+            }
         }
     }
 }

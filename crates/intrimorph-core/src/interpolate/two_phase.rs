@@ -47,7 +47,11 @@
 //! them by level within windows of that order ([`by_level`]), in blocks of
 //! faces that do not depend on each other, with each block's cosines and
 //! sines taken in one vectorised pass and what later steps read kept in
-//! rings that stay in cache (see "the plan, laid out for evaluation").
+//! rings that stay in cache (see "the plan, laid out for evaluation"). The
+//! thesis form computes a block's steps, its faces' means and each level of
+//! vertices eight at a time in AVX-512 lanes where the CPU has them (one
+//! kernel over [`Lanes`], plain `f64` otherwise; the two agree to rounding,
+//! except where the thesis's rule is ill-conditioned, see the tests).
 
 use super::propagation::{breadth_first, by_level, Propagation};
 use super::{copy_end, mean, Closure, Interpolator, LerpedCentroid, Method, MorphPair, Workspace};
@@ -133,9 +137,10 @@ struct VertexLink {
 // Elements are kept by *slot* (their position in the order) and every step's
 // parameters sit in streams in step order, so one frame reads the plan front
 // to back. A block's cosines and sines are taken in one vectorised pass into
-// buffers that stay in the first-level cache, and right after a block the
-// vertices are placed that need no later face, while those faces are still in
-// cache. What later steps read of a face (its normal, its corners' cosines
+// buffers that stay in the first-level cache, and after a block the vertices
+// are placed that need no later face, while those faces are still in cache
+// (the thesis form: a window of at least VERTEX_WINDOW vertices at a time,
+// ordered by level, so that a level's steps fill lanes). What later steps read of a face (its normal, its corners' cosines
 // and sines or directions) is kept in rings sized in the plan to the longest
 // distance between writing and reading: arrays of the whole mesh would be
 // written back to memory every frame, and memory traffic was most of a
@@ -974,22 +979,18 @@ impl TwoPhasePlan {
                 if members.len() == 1 && end - first <= L::WIDTH && closure.is_none() {
                     // One vertex whose steps fit in one set of lanes (on a
                     // regular mesh every vertex depends on the one before it,
-                    // so this is most of them): its weighted mean is summed
-                    // across the lanes, without a round trip through memory.
+                    // so this is most of them), in half-width lanes where its
+                    // steps fit (fewer elements gathered).
+                    let steps = first..end;
+                    let angles = &angles;
                     // SAFETY: as below.
-                    let (candidate, weight) = unsafe {
-                        thesis_vertex_candidates::<L>(vertices, &angles, first, normals, positions)
+                    let v = unsafe {
+                        if end - first <= <L::Half as Lanes>::WIDTH {
+                            vertex_alone::<L::Half>(vertices, angles, steps, normals, positions)
+                        } else {
+                            vertex_alone::<L>(vertices, angles, steps, normals, positions)
+                        }
                     };
-                    // SAFETY: WIDTH ≤ 8 numbers.
-                    let lanes = unsafe { L::load(LANE_NUMBERS.as_ptr()) };
-                    let on = lanes.less(L::splat((end - first) as f64));
-                    let zero = L::splat(0.0);
-                    // Selected after the product: lanes past the vertex's
-                    // steps may read anything, even NaN.
-                    let weighted = select3(on, scale3(candidate, weight), [zero; 3]);
-                    let sum = [weighted[0].sum(), weighted[1].sum(), weighted[2].sum()];
-                    let total_weight = L::select(on, weight, zero).sum();
-                    let v = scale(sum, 1.0 / total_weight);
                     out[vertices.schedule.element[2 + members.start] as usize] = v;
                     continue;
                 }
@@ -999,16 +1000,12 @@ impl TwoPhasePlan {
                     // last step, the results as many past the most steps of
                     // a level; indices are vertices' coordinates and ring
                     // slots; the positions are not written meanwhile.
-                    let (candidate, weight) = unsafe {
-                        thesis_vertex_candidates::<L>(vertices, &angles, i, normals, positions)
-                    };
-                    let j = i - first;
-                    for (value, axis) in candidate.into_iter().zip(&mut vertex_steps.candidate) {
-                        // SAFETY: j + WIDTH ≤ the results' length.
-                        unsafe { value.store(axis.as_mut_ptr().add(j)) };
+                    unsafe {
+                        let (angles, results) = (&angles, &mut *vertex_steps);
+                        vertex_steps_into::<L>(
+                            vertices, angles, i, first, normals, positions, results,
+                        );
                     }
-                    // SAFETY: as above.
-                    unsafe { weight.store(vertex_steps.weight.as_mut_ptr().add(j)) };
                     i += L::WIDTH;
                 }
                 for k in members {
@@ -1479,6 +1476,62 @@ unsafe fn thesis_vertex_candidates<L: Lanes>(
         let weight = lerp(&steps.length_bc).mul(l_ba.reciprocal());
         (candidate, weight)
     }
+}
+
+/// The candidates and weights of the `L::WIDTH` vertex steps from `i`,
+/// into the results from entry `i − first`.
+///
+/// # Safety
+/// As [`thesis_vertex_candidates`], and the results hold those entries.
+#[inline(always)]
+unsafe fn vertex_steps_into<L: Lanes>(
+    vertices: &ThesisVertexSteps,
+    angles: &ThesisAngles,
+    i: usize,
+    first: usize,
+    normals: &[Vec<f64>; 3],
+    positions: *const f64,
+    results: &mut ThesisStepResults,
+) {
+    let j = i - first;
+    // SAFETY: the caller's contract.
+    unsafe {
+        let (candidate, weight) =
+            thesis_vertex_candidates::<L>(vertices, angles, i, normals, positions);
+        for (value, axis) in candidate.into_iter().zip(&mut results.candidate) {
+            value.store(axis.as_mut_ptr().add(j));
+        }
+        weight.store(results.weight.as_mut_ptr().add(j));
+    }
+}
+
+/// A vertex from its steps (at most `L::WIDTH` of them), its weighted mean
+/// summed across the lanes without a round trip through memory.
+///
+/// # Safety
+/// As [`thesis_vertex_candidates`] for the steps from `steps.start`.
+#[inline(always)]
+unsafe fn vertex_alone<L: Lanes>(
+    vertices: &ThesisVertexSteps,
+    angles: &ThesisAngles,
+    steps: Range<usize>,
+    normals: &[Vec<f64>; 3],
+    positions: *const f64,
+) -> Vec3 {
+    // SAFETY: the caller's contract; WIDTH ≤ 8 numbers.
+    let (candidate, weight, lanes) = unsafe {
+        let (candidate, weight) =
+            thesis_vertex_candidates::<L>(vertices, angles, steps.start, normals, positions);
+        (candidate, weight, L::load(LANE_NUMBERS.as_ptr()))
+    };
+    let on = lanes.less(L::splat(steps.len() as f64));
+    let zero = L::splat(0.0);
+    // Selected after the product: lanes past the vertex's steps may read
+    // anything, even NaN.
+    let weighted = select3(on, scale3(candidate, weight), [zero; 3]);
+    let sum = [weighted[0].sum(), weighted[1].sum(), weighted[2].sum()];
+    let total_weight = L::select(on, weight, zero).sum();
+    scale(sum, 1.0 / total_weight)
 }
 
 /// The lanes' numbers, 0 to 7.
