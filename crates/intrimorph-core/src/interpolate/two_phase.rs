@@ -1897,10 +1897,11 @@ fn size_thesis_rings(faces: &mut ThesisFaceSteps, vertices: Option<&ThesisVertex
         let mut first = 0;
         for (index, block) in layout.blocks().enumerate() {
             let placed = v.placed[index] as usize;
+            // Normals are written block by block, corners a window at a time.
             let after = block.faces.end;
             for i in v.schedule.first_step(2 + first)..v.schedule.first_step(2 + placed) {
                 lags.face(after, v.face[i]);
-                lags.corner(layout.corners[after] as usize, v.corner[i] & !FLAG);
+                lags.corner(block.window_corners.end, v.corner[i] & !FLAG);
             }
             first = placed;
         }
