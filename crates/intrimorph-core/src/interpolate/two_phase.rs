@@ -167,6 +167,15 @@ impl Stream {
     fn get(&self, i: usize, t: f64) -> f64 {
         self.a[i] + t * self.delta[i]
     }
+    /// [`Stream::get`] of the `L::WIDTH` entries from `i`.
+    ///
+    /// # Safety
+    /// `i + L::WIDTH` is at most the stream's length.
+    #[inline(always)]
+    unsafe fn lanes<L: Lanes>(&self, i: usize, t: L) -> L {
+        // SAFETY: the caller's contract.
+        unsafe { L::load(self.delta.as_ptr().add(i)).mul_add(t, L::load(self.a.as_ptr().add(i))) }
+    }
     fn with_capacity(n: usize) -> Stream {
         Stream {
             a: Vec::with_capacity(n),
@@ -1208,12 +1217,6 @@ unsafe fn thesis_face_lanes<L: Lanes>(
 ) {
     let t = L::splat(angles.t);
     let j = i - angles.block.window_steps.start;
-    let lerp = |stream: &Stream| {
-        // SAFETY: i + WIDTH ≤ the stream's length (the caller's contract).
-        unsafe {
-            L::load(stream.delta.as_ptr().add(i)).mul_add(t, L::load(stream.a.as_ptr().add(i)))
-        }
-    };
     // SAFETY: the caller's contract; indices are taken within the rings.
     unsafe {
         let normal = |slots: &[u32]| {
@@ -1226,7 +1229,7 @@ unsafe fn thesis_face_lanes<L: Lanes>(
             L::load_index(steps.corner.as_ptr().add(i), angles.rings.corner as u32);
         let cos_alpha = L::gather(angles.corner_cos.as_ptr(), corner);
         let sin_theta = L::gather(angles.corner_sin.as_ptr(), corner).negate_where(reversed);
-        let bend_bc = lerp(&steps.bend_bc);
+        let bend_bc = steps.bend_bc.lanes(i, t);
         let product = cross3(nb, nc);
         let squared = dot3(product, product);
         let tangent_bc = scale3(
@@ -1239,7 +1242,7 @@ unsafe fn thesis_face_lanes<L: Lanes>(
         let sin_bend = L::load(angles.bend_sin.as_ptr().add(j));
         let (candidate, tangent_ba) =
             turn_and_bend(nb, tangent_bc, cos_alpha, sin_theta, cos_bend, sin_bend);
-        let bend_ba = lerp(&steps.layout.bend);
+        let bend_ba = steps.layout.bend.lanes(i, t);
         let weight = bend_bc
             .abs()
             .mul(bend_ba.abs().max(L::splat(1e-9)).reciprocal());
@@ -1450,9 +1453,6 @@ unsafe fn thesis_vertex_candidates<L: Lanes>(
     let zero = L::splat(0.0);
     // SAFETY: the caller's contract; indices are taken within the rings.
     unsafe {
-        let lerp = |stream: &Stream| {
-            L::load(stream.delta.as_ptr().add(i)).mul_add(t, L::load(stream.a.as_ptr().add(i)))
-        };
         let position = |vertices: &[u32]| {
             let (k, _) = L::load_index(vertices.as_ptr().add(i), !FLAG);
             gather_interleaved::<L>(positions, k)
@@ -1470,10 +1470,10 @@ unsafe fn thesis_vertex_candidates<L: Lanes>(
         // R e_bc = R e / |e| (R is linear): the rotation need not wait for
         // the length, which is on the path from one vertex to the next.
         let turned = rotate_by(normal, cos_alpha, sin_theta, e);
-        let l_ba = lerp(&steps.length_ba);
+        let l_ba = steps.length_ba.lanes(i, t);
         let along = L::select(zero.less(squared), squared.reciprocal_sqrt(), zero).mul(l_ba);
         let candidate = scale_add3(turned, along, vb);
-        let weight = lerp(&steps.length_bc).mul(l_ba.reciprocal());
+        let weight = steps.length_bc.lanes(i, t).mul(l_ba.reciprocal());
         (candidate, weight)
     }
 }
