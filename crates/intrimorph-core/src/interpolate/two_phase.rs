@@ -2143,6 +2143,66 @@ mod tests {
         }
     }
 
+    /// A pose pair from the public data beside the repository, when there.
+    fn public_pair(folder: &str, a: &str, b: &str) -> Option<MorphPair> {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../../shared/data")
+            .join(folder);
+        let load = |name: &str| {
+            let options = tobj::LoadOptions::default();
+            let (models, _) = tobj::load_obj(dir.join(name), &options).ok()?;
+            let mesh = &models.first()?.mesh;
+            let points: Vec<Vec3> = mesh
+                .positions
+                .chunks(3)
+                .map(|p| [p[0], p[1], p[2]])
+                .collect();
+            let faces: Vec<i64> = mesh.indices.iter().map(|&v| v as i64).collect();
+            let arities = if mesh.face_arities.is_empty() {
+                vec![3; faces.len() / 3]
+            } else {
+                mesh.face_arities.clone()
+            };
+            let offsets: Vec<i64> = std::iter::once(0)
+                .chain(arities.iter().scan(0i64, |end, &n| {
+                    *end += n as i64;
+                    Some(*end)
+                }))
+                .collect();
+            Some((points, offsets, faces))
+        };
+        let (points, offsets, faces) = load(a)?;
+        let (pose, _, _) = load(b)?;
+        let (a, _) = Mesh::from_csr(points, &offsets, &faces).ok()?;
+        let b = Mesh::with_connectivity(a.connectivity().clone(), pose).ok()?;
+        MorphPair::new(Arc::new(a), Arc::new(b)).ok()
+    }
+
+    /// On the cheburashka poses the corner ring once came out half the size
+    /// its vertex reads need (sized against the end of a vertex's block, when
+    /// a window's corners are all written at once); on spheres the face
+    /// steps' reads reach further back and hide such a mistake. Skipped
+    /// without the public data.
+    #[test]
+    fn rings_hold_on_the_cheburashka_poses() {
+        let Some(pair) = public_pair(
+            "cheburashka-poses",
+            "cheburashka.obj",
+            "cheburashka__cheburashka-01.obj",
+        ) else {
+            eprintln!("skipped: the public cheburashka poses are not there");
+            return;
+        };
+        let ringed = TwoPhasePlan::new(&pair, TwoPhaseForm::Thesis);
+        let mut whole = TwoPhasePlan::new(&pair, TwoPhaseForm::Thesis);
+        whole_rings(&mut whole);
+        let n = pair.a.vertex_count();
+        let (mut x, mut y) = (vec![[0.0; 3]; n], vec![[0.0; 3]; n]);
+        ringed.evaluate_into(0.5, &mut x);
+        whole.evaluate_into(0.5, &mut y);
+        assert_eq!(x, y);
+    }
+
     fn whole_rings(plan: &mut TwoPhasePlan) {
         let layout = match &mut plan.phases {
             Phases::Thesis { faces, .. } => &mut faces.layout,
