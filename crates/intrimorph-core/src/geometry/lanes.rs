@@ -601,6 +601,13 @@ pub unsafe fn gather3_where<L: Lanes>(
     }
 }
 
+/// The offset of point `v`'s coordinates among interleaved points (3 × `v`),
+/// as [`gather_interleaved`] takes it.
+pub fn interleaved_offset(v: u32) -> u32 {
+    assert!(v < (1 << 31) / 3, "more than 2^31 / 3 points");
+    3 * v
+}
+
 /// The point at offset `index` (3 × its number) of interleaved points.
 ///
 /// # Safety

@@ -233,16 +233,12 @@ pub struct FanTriangles {
 
 impl FanTriangles {
     pub fn new(connectivity: &Connectivity) -> FanTriangles {
-        assert!(
-            connectivity.vertex_count() < (1 << 31) / 3,
-            "more than 2^31 / 3 vertices"
-        );
         let mut corners: [Vec<u32>; 3] = Default::default();
         for f in 0..connectivity.face_count() {
             let ring = connectivity.face_vertices(FaceId::new(f));
             for i in 1..ring.len() - 1 {
                 for (corner, v) in corners.iter_mut().zip([ring[0], ring[i], ring[i + 1]]) {
-                    corner.push(3 * v);
+                    corner.push(lanes::interleaved_offset(v));
                 }
             }
         }

@@ -1727,7 +1727,8 @@ fn thesis_vertex_batches(
 const VERTEX_WINDOW: usize = 1024;
 
 /// The thesis form's vertex steps from the propagation ordered by level
-/// within batches (`levels`: per position, batch and level, ascending).
+/// within windows (`levels`: per position, window and level, ascending; a
+/// window is numbered by the block after which it is placed).
 fn thesis_vertex_steps(
     p: &PairParameters,
     seeds: &[u32],
@@ -1751,13 +1752,9 @@ fn thesis_vertex_steps(
         levels: Vec::new(),
         level_steps: 0,
     };
-    let coordinates = |v: u32| {
-        assert!(v < FLAG / 3, "more than 2^31 / 3 vertices");
-        3 * v
-    };
     for pair in &propagation.pairs {
-        steps.b.push(coordinates(pair.b));
-        steps.c.push(coordinates(pair.c));
+        steps.b.push(lanes::interleaved_offset(pair.b));
+        steps.c.push(lanes::interleaved_offset(pair.c));
         steps.face.push(face_slot[pair.face as usize]);
         steps
             .corner
@@ -1782,7 +1779,7 @@ fn thesis_vertex_steps(
         if k == 0 || group != levels[k - 1] {
             steps.levels.push(k as u32);
         }
-        // Every block from this vertex's batch on has it placed.
+        // Every block from this vertex's window's on has it placed.
         steps.placed[(group >> 32) as usize] = k as u32 + 1;
     }
     steps.levels.push(levels.len() as u32);
