@@ -342,31 +342,11 @@ mod wide {
         }
         #[inline(always)]
         fn reciprocal_sqrt(self) -> Wide {
-            unsafe {
-                let x = self.0;
-                let half = _mm512_mul_pd(x, _mm512_set1_pd(-0.5));
-                let mut y = _mm512_rsqrt14_pd(x);
-                // y ← y + y (1/2 − x y²/2): 14 → 28 → 56 bits.
-                for _ in 0..2 {
-                    let r = _mm512_fmadd_pd(_mm512_mul_pd(half, y), y, _mm512_set1_pd(0.5));
-                    y = _mm512_fmadd_pd(y, r, y);
-                }
-                Wide(y)
-            }
+            super::refine_reciprocal_sqrt(self, unsafe { Wide(_mm512_rsqrt14_pd(self.0)) })
         }
         #[inline(always)]
         fn reciprocal(self) -> Wide {
-            unsafe {
-                let x = self.0;
-                let one = _mm512_set1_pd(1.0);
-                let mut y = _mm512_rcp14_pd(x);
-                // y ← y + y (1 − x y): 14 → 28 → 56 bits.
-                for _ in 0..2 {
-                    let e = _mm512_fnmadd_pd(x, y, one);
-                    y = _mm512_fmadd_pd(y, e, y);
-                }
-                Wide(y)
-            }
+            super::refine_reciprocal(self, unsafe { Wide(_mm512_rcp14_pd(self.0)) })
         }
         #[inline(always)]
         fn sum(self) -> f64 {
@@ -497,29 +477,11 @@ mod wide {
         }
         #[inline(always)]
         fn reciprocal_sqrt(self) -> Half {
-            unsafe {
-                let x = self.0;
-                let half = _mm256_mul_pd(x, _mm256_set1_pd(-0.5));
-                let mut y = _mm256_rsqrt14_pd(x);
-                for _ in 0..2 {
-                    let r = _mm256_fmadd_pd(_mm256_mul_pd(half, y), y, _mm256_set1_pd(0.5));
-                    y = _mm256_fmadd_pd(y, r, y);
-                }
-                Half(y)
-            }
+            super::refine_reciprocal_sqrt(self, unsafe { Half(_mm256_rsqrt14_pd(self.0)) })
         }
         #[inline(always)]
         fn reciprocal(self) -> Half {
-            unsafe {
-                let x = self.0;
-                let one = _mm256_set1_pd(1.0);
-                let mut y = _mm256_rcp14_pd(x);
-                for _ in 0..2 {
-                    let e = _mm256_fnmadd_pd(x, y, one);
-                    y = _mm256_fmadd_pd(y, e, y);
-                }
-                Half(y)
-            }
+            super::refine_reciprocal(self, unsafe { Half(_mm256_rcp14_pd(self.0)) })
         }
         #[inline(always)]
         fn sum(self) -> f64 {
@@ -532,6 +494,30 @@ mod wide {
             }
         }
     }
+}
+
+/// `1 / √x` from an estimate `y` good to 14 bits: two Newton steps
+/// `y ← y + y (1/2 − x y²/2)`, 14 → 28 → 56 bits.
+#[inline(always)]
+fn refine_reciprocal_sqrt<L: Lanes>(x: L, mut y: L) -> L {
+    let half = x.mul(L::splat(-0.5));
+    for _ in 0..2 {
+        let r = half.mul(y).mul_add(y, L::splat(0.5));
+        y = y.mul_add(r, y);
+    }
+    y
+}
+
+/// `1 / x` from an estimate `y` good to 14 bits: two Newton steps
+/// `y ← y + y (1 − x y)`, 14 → 28 → 56 bits.
+#[inline(always)]
+fn refine_reciprocal<L: Lanes>(x: L, mut y: L) -> L {
+    let minus_x = L::splat(0.0).sub(x);
+    for _ in 0..2 {
+        let e = minus_x.mul_add(y, L::splat(1.0));
+        y = y.mul_add(e, y);
+    }
+    y
 }
 
 /// Whether the eight-lane form runs on this CPU.
