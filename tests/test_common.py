@@ -15,9 +15,12 @@ import pytest
 
 import intrimorph as im
 
-from conftest import DATA, random_convex_mesh, random_star_mesh, write_obj
+from conftest import data_file, random_convex_mesh, random_star_mesh, write_obj
 
-SPOT = DATA / "spot"
+
+def spot(name: str) -> Path:
+    """One of spot's public meshes, or a skip with the reason when the data is absent."""
+    return data_file("spot", name)
 
 
 def assert_exact_ends(a: im.Mesh, b: im.Mesh, common: im.CommonMesh) -> None:
@@ -66,8 +69,8 @@ def test_random_pairs_give_an_exact_common_mesh(seed: int) -> None:
 
 
 def test_spot_polygons_against_its_triangles_morph_with_every_method() -> None:
-    control = im.load(SPOT / "spot_control_mesh.obj")
-    triangles = im.load(SPOT / "spot_triangulated.obj")
+    control = im.load(spot("spot_control_mesh.obj"))
+    triangles = im.load(spot("spot_triangulated.obj"))
     common = im.correspond(control, triangles)
     assert_exact_ends(control, triangles, common)
     for method in ("linear", "intrinsic", "two-phase-frames"):
@@ -82,8 +85,8 @@ def test_a_mesh_against_itself_under_another_connectivity_is_close_to_the_identi
     """spot's quads and spot's triangles share their vertex positions, so the ideal map is
     the identity; the automatic one must at least keep every vertex on the right side of
     the shape (a loose bound: alignment without features is approximate)."""
-    quads = im.load(SPOT / "spot_quadrangulated.obj")
-    triangles = im.load(SPOT / "spot_triangulated.obj")
+    quads = im.load(spot("spot_quadrangulated.obj"))
+    triangles = im.load(spot("spot_triangulated.obj"))
     common = im.correspond(triangles, quads)
     assert_exact_ends(triangles, quads, common)
     pa, pb = common.positions("a"), common.positions("b")
@@ -176,8 +179,8 @@ def mean_edge(mesh: im.Mesh) -> float:
 
 @pytest.mark.parametrize("count", [1, 3, 10])
 def test_features_land_exactly(count: int) -> None:
-    triangles = im.load(SPOT / "spot_triangulated.obj")
-    quads = im.load(SPOT / "spot_quadrangulated.obj")
+    triangles = im.load(spot("spot_triangulated.obj"))
+    quads = im.load(spot("spot_quadrangulated.obj"))
     rng = np.random.default_rng(count)
     picks = rng.choice(triangles.vertex_count, count, replace=False)
     # The two share vertex positions and order: vertex i of one is vertex i of the other.
@@ -201,8 +204,8 @@ def test_features_land_exactly(count: int) -> None:
 def test_features_land_exactly_in_a_compact_mesh() -> None:
     """A feature pair is one M vertex at a vertex on both sides: snapping leaves it, and
     contractions keep its index (A's vertices come first)."""
-    triangles = im.load(SPOT / "spot_triangulated.obj")
-    quads = im.load(SPOT / "spot_quadrangulated.obj")
+    triangles = im.load(spot("spot_triangulated.obj"))
+    quads = im.load(spot("spot_quadrangulated.obj"))
     picks = np.random.default_rng(11).choice(triangles.vertex_count, 10, replace=False)
     features = [(int(i), int(i)) for i in picks]
     common = im.correspond(triangles, quads, features=features, compact=True)
@@ -225,8 +228,8 @@ def test_bad_features_are_refused_with_the_rule() -> None:
             im.correspond(a, b, features=features)
         assert caught.value.rule == "feature"
     # Three picks of a mesh against itself in the wrong turning order are mirrored.
-    triangles = im.load(SPOT / "spot_triangulated.obj")
-    quads = im.load(SPOT / "spot_quadrangulated.obj")
+    triangles = im.load(spot("spot_triangulated.obj"))
+    quads = im.load(spot("spot_quadrangulated.obj"))
     picks = [100, 1400, 2500]
     swapped = [(100, 1400), (1400, 100), (2500, 2500)]
     im.correspond(triangles, quads, features=[(i, i) for i in picks])
@@ -240,8 +243,8 @@ def test_a_turned_remeshing_is_found_turned(seed: int) -> None:
     within 5°, and turned back, A's vertices land near themselves."""
     from scipy.spatial.transform import Rotation
 
-    triangles = im.load(SPOT / "spot_triangulated.obj")
-    quads = im.load(SPOT / "spot_quadrangulated.obj")
+    triangles = im.load(spot("spot_triangulated.obj"))
+    quads = im.load(spot("spot_quadrangulated.obj"))
     turn = Rotation.random(random_state=seed).as_matrix()
     turned = quads.with_positions(quads.positions @ turn.T)
     common = im.correspond(triangles, turned)
@@ -301,8 +304,8 @@ def test_snapped_common_meshes_stay_on_both_surfaces_and_shrink(seed: int, snap:
 
 
 def test_compact_spot_is_about_the_size_of_both_inputs_and_morphs_smoothly() -> None:
-    quads = im.load(SPOT / "spot_quadrangulated.obj")
-    triangles = im.load(SPOT / "spot_triangulated.obj")
+    quads = im.load(spot("spot_quadrangulated.obj"))
+    triangles = im.load(spot("spot_triangulated.obj"))
     exact = im.correspond(quads, triangles)
     compact = im.correspond(quads, triangles, compact=True)
     assert_on_both_surfaces(quads, triangles, compact)

@@ -161,7 +161,10 @@ def test_a_start_too_crowded_for_floating_point_falls_back_to_coarse_to_fine() -
 
 @pytest.mark.parametrize("start", ["tutte", "coarse-to-fine"])
 def test_both_starts_embed_every_public_mesh(start: str) -> None:
-    for path in sorted(DATA.glob("*/*.obj")):
+    paths = sorted(DATA.glob("*/*.obj"))
+    if not paths:
+        pytest.skip(f"public test data not found at {DATA} (set INTRIMORPH_TEST_DATA)")
+    for path in paths:
         mesh = im.load(path)
         embedding = im.embed_on_sphere(mesh, improve=10, start=start)
         assert embedding.validity().bijective, (start, path.name)

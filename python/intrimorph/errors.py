@@ -44,6 +44,13 @@ class NonFiniteCoordinateError(InvalidMeshError):
     rule = "non_finite_coordinate"
 
 
+class CoordinateRangeError(InvalidMeshError):
+    """A coordinate outside the range the engine supports (see ``Mesh``: its products, such as
+    volumes, must stay finite)."""
+
+    rule = "coordinate_range"
+
+
 class FaceIndexError(InvalidMeshError):
     rule = "face_index_out_of_range"
 
@@ -134,6 +141,11 @@ class VideoError(IntrimorphError):
     unknown container or a failing encoder."""
 
 
+class InternalError(IntrimorphError):
+    """The engine failed where it should not have (a bug): the message says where; please
+    report it with the inputs. Raised instead of letting a native panic escape."""
+
+
 class IntrimorphWarning(UserWarning):
     """Base class of intrimorph's warnings: something was changed or noticed, not rejected."""
 
@@ -164,6 +176,7 @@ _BY_RULE: dict[str, type[InvalidMeshError]] = {
     for cls in (
         EmptyMeshError,
         NonFiniteCoordinateError,
+        CoordinateRangeError,
         FaceIndexError,
         FaceTooSmallError,
         RepeatedVertexError,
@@ -196,5 +209,7 @@ def _from_core(rule: str, message: str) -> IntrimorphError:
         return ConnectivityMismatchError(message)
     if rule == "method_not_applicable":
         return MethodNotApplicableError(message)
+    if rule == "internal":
+        return InternalError(message)
     cls = _BY_RULE.get(rule, InvalidMeshError)
     return cls(message, rule)

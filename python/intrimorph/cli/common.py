@@ -1,0 +1,309 @@
+"""What the commands share: their common options, loading the inputs (and pairing them
+under a correspondence), progress on a terminal and warnings as plain lines."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import warnings
+from argparse import Namespace
+from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager, contextmanager, nullcontext
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TextIO
+
+from ..errors import IntrimorphError, IntrimorphWarning
+from ..export import Progress
+from ..io import load_spec
+from ..mesh import Mesh
+from ..morph import METHODS
+
+if TYPE_CHECKING:
+    from ..correspondence import Correspondence
+
+
+class UsageError(IntrimorphError):
+    """A command line that names no valid input or option."""
+
+
+def reading_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--weld",
+        action="store_true",
+        help="merge vertices at identical positions (files split at seams)",
+    )
+    p.add_argument(
+        "--weld-tolerance",
+        type=float,
+        default=0.0,
+        metavar="D",
+        help="with --weld: merge vertices within this distance (grid of "
+        "spacing D); default 0, exact",
+    )
+
+
+def method_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--refine",
+        type=int,
+        default=0,
+        metavar="K",
+        help="intrinsic: K Gauss-Newton steps per frame towards the lerped edge lengths and "
+        "dihedral angles (default 0)",
+    )
+    p.add_argument(
+        "--normals",
+        choices=("frames", "thesis"),
+        default="frames",
+        help="fag-edi, fag-egi: face normals from the frame form of the FAG interpolation "
+        "(default) or the thesis's rule",
+    )
+
+
+def video_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--video",
+        metavar="FILE",
+        help="also write a video (.mp4 or .gif), rendered by the viewer in headless Chromium",
+    )
+    p.add_argument(
+        "--size",
+        type=size,
+        default=(640, 480),
+        metavar="WxH",
+        help="video size in pixels, all panes together (default 640x480)",
+    )
+
+
+def correspondence_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--correspondence",
+        metavar="FILE|search",
+        help="a correspondence file (from `match`, `correspond`, `lod` or the API; collapses "
+        "and surface points allowed), or 'search' for the exact search (EGI metric); "
+        "default: vertex i of A is vertex i of B when A and B share connectivity, otherwise "
+        "the correspondence `correspond` builds",
+    )
+    improve_option(parser)
+
+
+def improve_option(parser: argparse.ArgumentParser) -> None:
+    """The options of a correspondence built for meshes of different connectivity."""
+    parser.add_argument(
+        "--improve",
+        type=int,
+        default=60,
+        metavar="N",
+        help="for meshes of different connectivity: improvement steps of each spherical "
+        "embedding (default 60; 0 keeps the starts)",
+    )
+    parser.add_argument(
+        "--feature",
+        action="append",
+        default=[],
+        metavar="I:J",
+        help="for meshes of different connectivity: vertex I of A must become vertex J of "
+        "B (repeatable)",
+    )
+    parser.add_argument(
+        "--features",
+        metavar="FILE",
+        help="a JSON file of feature pairs [[I, J], ...], added to --feature",
+    )
+    size = parser.add_mutually_exclusive_group()
+    size.add_argument(
+        "--snap",
+        type=float,
+        metavar="EPS",
+        help="for meshes of different connectivity: move each point of the common mesh "
+        "within EPS (a fraction of its edge, 0 < EPS ≤ 1) of a corner onto it, on each side "
+        "separately, and contract what collapses on both: fewer vertices and slivers, some "
+        "faces degenerate at one end (default: the exact overlay)",
+    )
+    size.add_argument(
+        "--compact",
+        action="store_true",
+        help="for meshes of different connectivity: snap every point (--snap 1), the "
+        "thesis's super-graph of vertex-to-vertex maps, about the size of A and B together",
+    )
+
+
+def load(spec: str, args: Namespace) -> Mesh:
+    return load_spec(spec, weld=args.weld, weld_tolerance=args.weld_tolerance)
+
+
+def check_frames_and_video(args: Namespace) -> None:
+    """Refuses, before any work, what would fail at the end."""
+    if args.frames < 2:
+        raise UsageError(f"--frames must be at least 2, got {args.frames}")
+    if args.video:
+        from ..viewer import video_suffix
+
+        video_suffix(Path(args.video))
+
+
+def size(text: str) -> tuple[int, int]:
+    width, _, height = text.lower().partition("x")
+    if not (width.isdigit() and height.isdigit()) or min(int(width), int(height)) < 16:
+        raise argparse.ArgumentTypeError(f"a size is WIDTHxHEIGHT of at least 16, got {text!r}")
+    return int(width), int(height)
+
+
+def parse_methods(text: str) -> list[str]:
+    methods = [m.strip() for m in text.split(",") if m.strip()]
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown or not methods:
+        raise UsageError(
+            f"unknown method(s) {', '.join(unknown) or '(none given)'}: choose from "
+            f"{', '.join(METHODS)}"
+        )
+    return methods
+
+
+def parse_features(args: Namespace) -> list[tuple[int, int]]:
+    pairs: list[tuple[int, int]] = []
+    for text in args.feature:
+        try:
+            i, j = (int(x) for x in text.split(":"))
+        except ValueError:
+            raise UsageError(f"--feature {text!r}: expected I:J, two vertex indices") from None
+        pairs.append((i, j))
+    if args.features:
+        try:
+            document = json.loads(Path(args.features).read_text())
+            pairs += [(int(i), int(j)) for i, j in document]
+        except OSError as error:
+            raise UsageError(f"{args.features}: {error.strerror}") from None
+        except (ValueError, TypeError) as error:
+            raise UsageError(
+                f"{args.features}: expected a JSON list of [I, J] pairs ({error})"
+            ) from None
+    return pairs
+
+
+#: Common meshes with more vertices than this are reported as large.
+LARGE_COMMON_MESH = 500_000
+
+
+def build_correspondence(args: Namespace, a: Mesh, b: Mesh) -> Correspondence:
+    from ..spherical import correspond, snap_fraction
+
+    if args.improve < 0:
+        raise UsageError(f"--improve must be 0 or more, got {args.improve}")
+    try:
+        snap = snap_fraction(args.snap, args.compact)
+    except ValueError as error:
+        raise UsageError(f"--{error}") from None
+    mode = "exact overlay" if snap is None else "compact" if snap == 1.0 else f"snapped {snap:g}"
+    if not args.quiet:
+        print(
+            f"{a.name or 'A'} ({a.vertex_count} vertices) and {b.name or 'B'} "
+            f"({b.vertex_count} vertices) have different connectivity: building their "
+            f"correspondence (spherical embeddings, alignment, {mode})",
+            file=sys.stderr,
+        )
+    features = parse_features(args)
+    status: AbstractContextManager[Any] = nullcontext()
+    if not args.quiet and sys.stderr.isatty():
+        from rich.console import Console
+
+        status = Console(file=sys.stderr).status("spherical embeddings, alignment, overlay…")
+    start = time.perf_counter()
+    with status:
+        common = correspond(a, b, improve=args.improve, features=features, snap=snap)
+    seconds = time.perf_counter() - start
+    report = common.report
+    if not args.quiet:
+        snapped = ""
+        if snap is not None:
+            snapped = (
+                f", {report['contracted_vertices']} vertices contracted, "
+                f"{sum(report['repaired_vertices'])} points kept exact"
+            )
+        print(
+            f"common mesh: {report['vertices']} vertices, {report['faces']} faces, "
+            f"{report['crossings']} edge crossings{snapped} ({seconds:.2f} s)",
+            file=sys.stderr,
+        )
+    if report["vertices"] > LARGE_COMMON_MESH:
+        hint = "; --compact makes it about the size of the inputs together" if snap is None else ""
+        warnings.warn(
+            f"the common mesh is large ({report['vertices']} vertices, {report['faces']} "
+            "triangles): its morph needs about "
+            f"{2 * report['faces'] // 1000} MB and planning it takes a while{hint}",
+            IntrimorphWarning,
+            stacklevel=2,
+        )
+    return common.correspondence
+
+
+def pair(args: Namespace) -> tuple[Mesh, Mesh, Correspondence | None]:
+    """A and B as --correspondence says: a one-to-one pair on one connectivity, or the
+    general correspondence (collapses, surface points) to morph under."""
+    a = load(args.a, args)
+    b = load(args.b, args)
+    if args.correspondence == "search":
+        from ..correspondence import match
+
+        return a, match(a, b).relabelled_b(), None
+    if args.correspondence:
+        from ..correspondence import pair_under
+
+        return pair_under(args.correspondence, a, b)
+    if not a.same_connectivity(b):
+        from ..spherical import under
+
+        return under(build_correspondence(args, a, b), a, b)
+    return a, b, None
+
+
+@contextmanager
+def progress_display(quiet: bool, stream: TextIO | None = None) -> Iterator[Progress]:
+    """A progress callback: a rich progress display on a terminal, silent when piped or
+    with --quiet."""
+    stream = stream or sys.stderr
+    if quiet or not stream.isatty():
+        yield lambda stage, done, total: None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TaskID, TextColumn
+
+    tasks: dict[str, TaskID] = {}
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        console=Console(file=stream),
+        transient=True,
+    ) as bar:
+
+        def update(stage: str, done: int, total: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=total)
+            bar.update(tasks[stage], completed=done, total=total)
+
+        yield update
+
+
+@contextmanager
+def warnings_to_stderr() -> Iterator[None]:
+    """Warnings as one plain line each ("intrimorph: warning: ..."), no source lines."""
+    previous: Callable[..., None] = warnings.showwarning
+
+    def show(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
+        print(f"intrimorph: warning: {message}", file=sys.stderr)
+
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = previous

@@ -1,0 +1,70 @@
+"""``intrimorph compare``: several methods on one pair; metrics, plots, strips, HTML."""
+
+from __future__ import annotations
+
+from argparse import Namespace
+from pathlib import Path
+from typing import Any
+
+from ..morph import METHODS
+from .common import (
+    UsageError,
+    correspondence_option,
+    method_options,
+    pair,
+    parse_methods,
+    progress_display,
+    reading_options,
+)
+
+
+def add_parser(commands: Any) -> None:
+    compare = commands.add_parser(
+        "compare", help="run several methods on one pair; metrics, plots, strips, HTML"
+    )
+    compare.add_argument("a", metavar="A")
+    compare.add_argument("b", metavar="B")
+    compare.add_argument("-o", "--output", required=True, metavar="OUT")
+    compare.add_argument(
+        "--methods",
+        default=",".join(METHODS),
+        help=f"comma-separated (default {','.join(METHODS)})",
+    )
+    compare.add_argument("--frames", type=int, default=11, metavar="N")
+    compare.add_argument(
+        "--up",
+        choices=("y", "z"),
+        default="y",
+        help="the axis drawn upwards in the strips (default y)",
+    )
+    method_options(compare)
+    correspondence_option(compare)
+    compare.add_argument("-q", "--quiet", action="store_true")
+    reading_options(compare)
+    compare.set_defaults(run=run)
+
+
+def run(args: Namespace) -> int:
+    from ..report import compare
+
+    if args.frames < 2:
+        raise UsageError(f"--frames must be at least 2, got {args.frames}")
+    methods = parse_methods(args.methods)
+    with progress_display(args.quiet) as progress:
+        a, b, general = pair(args)
+        compare(
+            a,
+            b,
+            methods,
+            Path(args.output),
+            correspondence=general,
+            frames=args.frames,
+            progress=progress,
+            title=f"{Path(args.a).name} → {Path(args.b).name}",
+            up=args.up,
+            refine=args.refine,
+            normals=args.normals,
+        )
+    if not args.quiet:
+        print(f"wrote the comparison of {', '.join(methods)} to {args.output}/index.html")
+    return 0
