@@ -26,7 +26,8 @@ def add_parser(commands: Any) -> None:
     morph.add_argument(
         "b",
         metavar="B",
-        help="end mesh: the same connectivity as A (vertex i is vertex i), or any other closed genus-zero mesh (the correspondence is then built automatically)",
+        help="end mesh: the same connectivity as A (vertex i is vertex i), or any other closed "
+        "genus-zero mesh (the correspondence is then built automatically)",
     )
     morph.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
     morph.add_argument(
