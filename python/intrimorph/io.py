@@ -491,7 +491,7 @@ def _read_ply(path: Path) -> RawMesh:
 
 
 class _PlyListLength(Exception):
-    """The faces are not all of the length tried for a mapped read."""
+    """A mapped read with the faces' length guessed failed (not all faces have it)."""
 
 
 def _ply_data(path: Path, known: dict[str, dict[str, int]]) -> Any:
@@ -509,7 +509,9 @@ def _ply_data(path: Path, known: dict[str, dict[str, int]]) -> Any:
     except OSError as error:
         raise MeshFormatError(f"{path}: cannot read the file: {error.strerror}") from None
     except plyfile.PlyElementParseError as error:
-        if known and error.message == "unexpected list length":
+        if known:
+            # A mapped read of the wrong length fails on the lengths or, when the faces are
+            # shorter, on the file's size: either way the next attempt decides.
             raise _PlyListLength from None
         raise MeshFormatError(f"{path}: cannot read the PLY file: {_reason(error)}") from None
     except Exception as error:  # plyfile's header and number parsing raise several kinds
@@ -633,6 +635,12 @@ def _quoted(text: str) -> str:
     return repr(text if len(text) <= 60 else text[:60] + "…")
 
 
+def _shown(value: Any) -> str:
+    """A value of a parsed file shown in a message, shortened likewise."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:60] + "…"
+
+
 def _write_off(path: Path, positions: FloatArray, offsets: IndexArray, indices: IndexArray) -> None:
     sizes = np.diff(offsets)
     edge_count = int(sizes.sum()) // 2
@@ -736,7 +744,7 @@ class _GltfDocument:
     def whole(self, value: Any, element: str) -> int:
         """A count, offset or length: a whole number ≥ 0."""
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-            raise self.fail(f"{element} is {_quoted(repr(value))}, not a whole number ≥ 0")
+            raise self.fail(f"{element} is {_shown(value)}, not a whole number ≥ 0")
         return value
 
     def item(self, name: str, index: Any, element: str) -> tuple[int, Any]:
@@ -744,8 +752,7 @@ class _GltfDocument:
         items = self.array(name)
         if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(items):
             raise self.fail(
-                f"{element} refers to {name}[{_quoted(repr(index))}], but the file has "
-                f"{len(items)} {name}"
+                f"{element} refers to {name}[{_shown(index)}], but the file has {len(items)} {name}"
             )
         return index, items[index]
 
@@ -799,14 +806,12 @@ class _GltfDocument:
         component = getattr(accessor, "componentType", None)
         if isinstance(component, bool) or component not in _COMPONENT_TYPES:
             raise self.fail(
-                f"{where}.componentType {_quoted(repr(component))} is not one of "
+                f"{where}.componentType {_shown(component)} is not one of "
                 f"{', '.join(map(str, _COMPONENT_TYPES))}"
             )
         shape = getattr(accessor, "type", None)
         if not isinstance(shape, str) or shape not in _TYPE_SIZES:
-            raise self.fail(
-                f"{where}.type {_quoted(repr(shape))} is not one of {', '.join(_TYPE_SIZES)}"
-            )
+            raise self.fail(f"{where}.type {_shown(shape)} is not one of {', '.join(_TYPE_SIZES)}")
         if kind is not None and shape != kind:
             raise self.fail(f"{where} is {shape}, but {element} must be {kind}")
         length = self.whole(getattr(accessor, "count", None), f"{where}.count")
@@ -989,7 +994,7 @@ def _read_gltf(path: Path) -> tuple[list[FloatArray], IndexArray, IndexArray]:
                 element = f"meshes[{mesh_index}].primitives[{p}]"
                 mode = getattr(primitive, "mode", None)
                 if mode is not None and (isinstance(mode, bool) or mode not in _PRIMITIVE_MODES):
-                    raise document.fail(f"{element}.mode {_quoted(repr(mode))} is not 0 to 6")
+                    raise document.fail(f"{element}.mode {_shown(mode)} is not 0 to 6")
                 if mode not in (None, _TRIANGLES):
                     continue  # points, lines and strips are not surfaces we read
                 attributes = getattr(primitive, "attributes", None)
