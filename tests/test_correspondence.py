@@ -4,9 +4,11 @@ by content, and every refusal carries the rule it breaks (thesis §4.2.1)."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -328,3 +330,141 @@ def test_cli_lod_writes_mesh_correspondence_and_morph(tmp_path: Path) -> None:
     assert "fag-edi" in document["skipped"]
     for rows in document["frames"].values():
         assert all(np.isfinite(row["volume_ratio"]) for row in rows)
+
+
+# ---- hostile files: each refusal names the file, the element and the rule --------------
+
+
+def edited_file(tmp_path: Path, change: Any) -> Path:
+    """The cube → pyramid collapse's file with ``change(document)`` applied."""
+    document = apex_collapse(cube(), pyramid()).to_json()
+    change(document)
+    path = tmp_path / "corr.json"
+    path.write_text(json.dumps(document))
+    return path
+
+
+def setter(key: str, index: int | None, value: Any) -> Any:
+    def change(document: dict[str, Any]) -> None:
+        if index is None:
+            document[key] = value
+        else:
+            document[key][index] = value
+
+    return change
+
+
+def faces_set(value: Any) -> Any:
+    def change(document: dict[str, Any]) -> None:
+        document["super_graph"]["faces"] = value
+
+    return change
+
+
+@pytest.mark.parametrize(
+    ("change", "rule", "fragment"),
+    [
+        (setter("to_b", 0, {"vertex": -1}), "surface_point", "to_b[0]: vertex -1 is not one of"),
+        (setter("to_b", 0, {"vertex": 2**70}), "surface_point", "vertex 11805916207174113034"),
+        (setter("to_b", 0, {"vertex": 2**32}), "surface_point", "to_b[0]: vertex 4294967296"),
+        (setter("to_b", 0, {"vertex": 5}), "surface_point", "(a whole number from 0 to 4)"),
+        (setter("to_b", 0, {"vertex": 1.5}), "surface_point", "to_b[0]: vertex 1.5 is not one of"),
+        (setter("to_b", 0, {"vertex": True}), "surface_point", "to_b[0]: vertex True"),
+        (setter("to_b", 0, {"vertex": "0"}), "surface_point", "to_b[0]: vertex '0'"),
+        (setter("to_a", 1, {"edge": [0, 1], "s": "half"}), "surface_point", "s 'half' is not a"),
+        (setter("to_a", 1, {"edge": [0], "s": 0.5}), "format", "to_a[1]: an edge point is"),
+        (setter("to_a", 1, {"edge": [0, 2**40], "s": 0.5}), "surface_point", "to_a[1]: vertex 1"),
+        (setter("to_a", 1, {"face": -3, "weights": [1, 0]}), "surface_point", "to_a[1]: face -3"),
+        (setter("to_a", 1, {"face": 0, "weights": "abc"}), "format", "to_a[1]: a face point is"),
+        (setter("to_a", 1, {"face": 0, "weights": [1, None]}), "surface_point", "weight None"),
+        (setter("to_a", 1, 7), "format", "to_a[1] is 7: a surface point is an object"),
+        (setter("to_a", 1, {"vertex": 0, "face": 1}), "format", "with one of 'vertex'"),
+        (setter("to_a", None, {"vertex": 0}), "format", "to_a must be a list"),
+        (faces_set("abc"), "super_graph", "super_graph.faces must be a list of faces, not 'abc'"),
+        (faces_set({"a": 1}), "super_graph", "super_graph.faces must be a list"),
+        (faces_set(5), "super_graph", "super_graph.faces must be a list of faces, not 5"),
+        (faces_set([[0, 1, 2], "abc"]), "super_graph", "super_graph.faces[1] must be a list"),
+        (faces_set([[0, 1, -1]]), "super_graph", "super_graph.faces[0][2] is -1"),
+        (faces_set([[0, 1, 2**70]]), "super_graph", "faces[0][2] is 1180591620717411303424"),
+        (faces_set([[0, 1, 2.0]]), "super_graph", "super_graph.faces[0][2] is 2.0"),
+        (setter("version", None, True), "format", "version True is not supported"),
+        (setter("version", None, "1"), "format", "version '1' is not supported"),
+        (setter("format", None, "other"), "format", "not an intrimorph-correspondence file"),
+        (setter("a", None, "abc"), "mesh_hash", "made for another A"),
+        (setter("super_graph", None, []), "format", "super_graph must be an object"),
+    ],
+)  # fmt: skip
+def test_malformed_correspondence_files_name_the_element_and_the_rule(
+    change: Any, rule: str, fragment: str, tmp_path: Path
+) -> None:
+    path = edited_file(tmp_path, change)
+    with pytest.raises(im.CorrespondenceError) as caught:
+        im.Correspondence.load(path, cube(), pyramid())
+    message = str(caught.value)
+    assert message.startswith(f"{path}: ") and fragment in message, message
+    assert caught.value.rule == rule and "\n" not in message
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        ('{"format": NaN}', "NaN is not a number JSON allows"),
+        ('{"format": Infinity}', "Infinity is not a number JSON allows"),
+        ('{"format": -Infinity}', "-Infinity is not a number JSON allows"),
+        ('{"format": 1e400}', "the number '1e400' is too large for a float"),
+        ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+        ('{"format": ' + "9" * 5000 + "}", "cannot read"),
+        ("\xff\xfe", "not UTF-8 text"),
+    ],
+)
+def test_unreadable_correspondence_json_is_one_line(
+    text: str, fragment: str, tmp_path: Path
+) -> None:
+    path = tmp_path / "corr.json"
+    path.write_bytes(text.encode("latin-1"))
+    with pytest.raises(im.CorrespondenceError, match=re.escape(fragment)) as caught:
+        im.Correspondence.load(path, cube(), pyramid())
+    assert caught.value.rule == "format" and "\n" not in str(caught.value)
+    assert str(caught.value).startswith(str(path))
+
+
+def test_infinity_in_a_point_is_refused_and_a_directory_says_so(tmp_path: Path) -> None:
+    document = apex_collapse(cube(), pyramid()).to_json()
+    text = json.dumps(document).replace('{"vertex": 1}', '{"edge": [0, 1], "s": Infinity}', 1)
+    path = tmp_path / "corr.json"
+    path.write_text(text)
+    with pytest.raises(im.CorrespondenceError, match="Infinity is not a number"):
+        im.Correspondence.load(path, cube(), pyramid())
+    with pytest.raises(im.CorrespondenceError, match="is a directory"):
+        im.Correspondence.load(tmp_path, cube(), pyramid())
+
+
+def test_the_api_refuses_out_of_range_points_before_the_engine() -> None:
+    """Indices beyond 32 bits overflowed in the engine's conversion (OverflowError)."""
+    c, p = cube(), pyramid()
+    identity = [("vertex", v) for v in range(8)]
+    for bad in (-1, 2**32, 2**70):
+        with pytest.raises(im.CorrespondenceError, match=f"to_b\\[0\\]: vertex {bad}") as caught:
+            im.Correspondence(c, p, c.faces, identity, [("vertex", bad), *identity[1:]])
+        assert caught.value.rule == "surface_point"
+    with pytest.raises(im.CorrespondenceError, match="to_b has 7 entries"):
+        im.Correspondence.by_collapse(c, p, [0] * 7)
+
+
+def test_cli_validate_with_a_hostile_correspondence_exits_2_on_one_line(tmp_path: Path) -> None:
+    c, p = cube(), pyramid()
+    im.save(c, tmp_path / "a.obj")
+    im.save(p, tmp_path / "b.obj")
+    a, b = im.load(tmp_path / "a.obj"), im.load(tmp_path / "b.obj")
+    document = im.Correspondence.by_collapse(a, b, [0, 1, 2, 3, 4, 4, 4, 4]).to_json()
+    document["to_b"][0] = {"vertex": 2**70}
+    path = tmp_path / "corr.json"
+    path.write_text(json.dumps(document))
+    result = subprocess.run(
+        [sys.executable, "-m", "intrimorph.cli", "validate", str(tmp_path / "a.obj"),
+         str(tmp_path / "b.obj"), "--correspondence", str(path)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    errors = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(errors) == 1 and "to_b[0]: vertex 1180591620717411303424" in errors[0]

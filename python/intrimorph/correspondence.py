@@ -78,15 +78,16 @@ class Correspondence:
         to_a: Sequence[SurfacePoint],
         to_b: Sequence[SurfacePoint],
     ) -> None:
+        vertex_count = len(to_a)
         if isinstance(faces, tuple) and len(faces) == 2 and isinstance(faces[0], np.ndarray):
             offsets, corners = (np.ascontiguousarray(x, dtype=np.int64) for x in faces)
         else:
-            offsets = np.cumsum([0, *[len(f) for f in faces]]).astype(np.int64)
-            corners = np.array([v for f in faces for v in f], dtype=np.int64)
-        vertex_count = len(to_a)
+            rings = _faces(faces, vertex_count)
+            offsets = np.cumsum([0, *[len(f) for f in rings]]).astype(np.int64)
+            corners = np.array([v for f in rings for v in f], dtype=np.int64)
         self.a, self.b = a, b
-        self.to_a = [_normalised(p) for p in to_a]
-        self.to_b = [_normalised(p) for p in to_b]
+        self.to_a = _points(to_a, "to_a", a)
+        self.to_b = _points(to_b, "to_b", b)
         self._core = _core.CoreCorrespondence(
             vertex_count, offsets, corners, self.to_a, self.to_b, a._core, b._core
         )
@@ -198,9 +199,27 @@ class Correspondence:
         :class:`CorrespondenceError` when it is malformed, of another version, made for
         other meshes, or invalid."""
         source = Path(path)
+        if source.is_dir():
+            raise CorrespondenceError(
+                f"{source}: is a directory, not a correspondence file", "format"
+            )
         try:
-            document = json.loads(source.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            document = json.loads(
+                source.read_bytes().decode("utf-8"),
+                parse_constant=_refuse_constant,
+                parse_float=_finite_float,
+            )
+        except OSError as error:
+            raise CorrespondenceError(
+                f"{source}: cannot read: {error.strerror}", "format"
+            ) from None
+        except UnicodeDecodeError:
+            raise CorrespondenceError(f"{source}: cannot read: not UTF-8 text", "format") from None
+        except RecursionError:
+            raise CorrespondenceError(
+                f"{source}: cannot read: the JSON is nested too deeply", "format"
+            ) from None
+        except ValueError as error:  # JSONDecodeError, a refused number, too many digits
             raise CorrespondenceError(f"{source}: cannot read: {error}", "format") from None
         try:
             return cls.from_json(document, a, b)
@@ -212,32 +231,40 @@ class Correspondence:
         """The correspondence of a parsed file's document, checked as :meth:`load` does."""
         if not isinstance(document, dict) or document.get("format") != FORMAT:
             raise CorrespondenceError(f"not an {FORMAT} file", "format")
-        if document.get("version") != VERSION:
+        version = document.get("version")
+        if version != VERSION or isinstance(version, bool):
             raise CorrespondenceError(
-                f"version {document.get('version')!r} is not supported (this is version {VERSION})",
+                f"version {_shown(version)} is not supported (this is version {VERSION})",
                 "format",
             )
         for side, mesh in (("a", a), ("b", b)):
-            expected = (document.get(side) or {}).get("sha256")
+            described = document.get(side)
+            expected = described.get("sha256") if isinstance(described, dict) else None
             if expected != mesh_hash(mesh):
                 raise CorrespondenceError(
                     f"the file was made for another {side.upper()} ({mesh.name} has content "
-                    f"hash {mesh_hash(mesh)[:12]}…, the file names {str(expected)[:12]}…)",
+                    f"hash {mesh_hash(mesh)[:12]}…, the file names {_shown(expected)[:14]}…)",
                     "mesh_hash",
                 )
-        try:
-            graph = document["super_graph"]
-            faces = graph["faces"]
-            to_a = [_point_from_json(p) for p in document["to_a"]]
-            to_b = [_point_from_json(p) for p in document["to_b"]]
-            if graph["vertices"] != len(to_a):
-                raise CorrespondenceError(
-                    f"super_graph.vertices is {graph['vertices']} but to_a has {len(to_a)} points",
-                    "format",
-                )
-        except (KeyError, TypeError, ValueError) as error:
-            raise CorrespondenceError(f"malformed file: {error!r}", "format") from None
-        return cls(a, b, faces, to_a, to_b)
+        graph = document.get("super_graph")
+        if not isinstance(graph, dict):
+            raise CorrespondenceError("super_graph must be an object", "format")
+        maps = {}
+        for key in ("to_a", "to_b"):
+            points = document.get(key)
+            if not isinstance(points, list):
+                raise CorrespondenceError(f"{key} must be a list of surface points", "format")
+            maps[key] = [_point_from_json(item, f"{key}[{k}]") for k, item in enumerate(points)]
+        vertices = graph.get("vertices")
+        if isinstance(vertices, bool) or vertices != len(maps["to_a"]):
+            raise CorrespondenceError(
+                f"super_graph.vertices is {_shown(vertices)} but to_a has {len(maps['to_a'])} "
+                "points",
+                "format",
+            )
+        if "faces" not in graph:
+            raise CorrespondenceError("super_graph.faces is missing", "format")
+        return cls(a, b, graph["faces"], maps["to_a"], maps["to_b"])
 
 
 def pair_under(
@@ -266,15 +293,113 @@ def _describe(mesh: Mesh) -> dict[str, Any]:
     return {"sha256": mesh_hash(mesh), "vertices": mesh.vertex_count, "faces": mesh.face_count}
 
 
-def _normalised(point: SurfacePoint) -> SurfacePoint:
-    kind = point[0]
-    if kind == "vertex":
-        return ("vertex", int(point[1]))
-    if kind == "edge":
-        return ("edge", int(point[1]), int(point[2]), float(point[3]))
-    if kind == "face":
-        return ("face", int(point[1]), [float(w) for w in point[2]])
-    raise CorrespondenceError(f"unknown surface point {point!r}", "surface_point")
+def _shown(value: Any) -> str:
+    """A value of a file shown in a message, shortened to keep the message one line."""
+    text = repr(value)
+    return text if len(text) <= 40 else text[:40] + "…"
+
+
+def _refuse_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a number JSON allows (a correspondence holds finite numbers)")
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not np.isfinite(value):
+        raise ValueError(f"the number {_shown(text)} is too large for a float")
+    return value
+
+
+def _is_whole(value: Any) -> bool:
+    return isinstance(value, int | np.integer) and not isinstance(value, bool)
+
+
+def _is_number(value: Any) -> bool:
+    return (
+        isinstance(value, int | float | np.integer | np.floating)
+        and not isinstance(value, bool)
+        and bool(np.isfinite(value))
+    )
+
+
+def _faces(faces: Any, vertex_count: int) -> list[list[int]]:
+    """The super-graph's faces as lists of vertex indices, each checked to be a whole
+    number naming one of the ``vertex_count`` vertices (the engine keeps indices in 32
+    bits: anything else must not reach it)."""
+    if isinstance(faces, str | bytes | dict) or not isinstance(faces, Sequence | np.ndarray):
+        raise CorrespondenceError(
+            f"super_graph.faces must be a list of faces, not {_shown(faces)}", "super_graph"
+        )
+    rings = []
+    for k, face in enumerate(faces):
+        if isinstance(face, str | bytes | dict) or not isinstance(face, Sequence | np.ndarray):
+            raise CorrespondenceError(
+                f"super_graph.faces[{k}] must be a list of vertex indices, not {_shown(face)}",
+                "super_graph",
+            )
+        for j, vertex in enumerate(face):
+            if not _is_whole(vertex) or not 0 <= vertex < vertex_count:
+                raise CorrespondenceError(
+                    f"super_graph.faces[{k}][{j}] is {_shown(vertex)}: a super-graph vertex is "
+                    f"a whole number from 0 to {vertex_count - 1}",
+                    "super_graph",
+                )
+        rings.append([int(vertex) for vertex in face])
+    return rings
+
+
+def _points(points: Sequence[SurfacePoint], key: str, mesh: Mesh) -> list[SurfacePoint]:
+    return [_normalised(point, f"{key}[{k}]", mesh) for k, point in enumerate(points)]
+
+
+def _normalised(point: SurfacePoint, element: str, mesh: Mesh) -> SurfacePoint:
+    """The point with plain ints and floats, after checking that its indices name elements
+    of ``mesh`` and its numbers are finite (the engine checks the geometry: 0 < s < 1,
+    weights ≥ 0 summing to 1, an edge that exists)."""
+
+    def index(value: Any, what: str, count: int) -> int:
+        if not _is_whole(value) or not 0 <= value < count:
+            raise CorrespondenceError(
+                f"{element}: {what} {_shown(value)} is not one of {mesh.name}'s {count} {what}s "
+                f"(a whole number from 0 to {count - 1})",
+                "surface_point",
+            )
+        return int(value)
+
+    def number(value: Any, what: str) -> float:
+        if not _is_number(value):
+            raise CorrespondenceError(
+                f"{element}: {what} {_shown(value)} is not a finite number", "surface_point"
+            )
+        return float(value)
+
+    if not isinstance(point, Sequence) or isinstance(point, str | bytes) or not point:
+        raise CorrespondenceError(
+            f"{element}: unknown surface point {_shown(point)}", "surface_point"
+        )
+    kind, size = point[0], len(point)
+    if kind == "vertex" and size == 2:
+        return ("vertex", index(point[1], "vertex", mesh.vertex_count))
+    if kind == "edge" and size == 4:
+        u = index(point[1], "vertex", mesh.vertex_count)
+        w = index(point[2], "vertex", mesh.vertex_count)
+        return ("edge", u, w, number(point[3], "edge parameter s"))
+    if kind == "face" and size == 3:
+        face = index(point[1], "face", mesh.face_count)
+        weights = point[2]
+        if isinstance(weights, str | bytes | dict) or not isinstance(
+            weights, Sequence | np.ndarray
+        ):
+            raise CorrespondenceError(
+                f"{element}: the weights {_shown(weights)} are not a list of numbers",
+                "surface_point",
+            )
+        return ("face", face, [number(weight, "weight") for weight in weights])
+    raise CorrespondenceError(
+        f"{element}: unknown surface point {_shown(point)}: ('vertex', v), ('edge', u, w, s) "
+        "or ('face', f, [weights])",
+        "surface_point",
+    )
 
 
 def _point_key(point: SurfacePoint) -> tuple[Any, ...]:
@@ -295,15 +420,32 @@ def _point_json(point: SurfacePoint) -> dict[str, Any]:
     return {"face": point[1], "weights": point[2]}
 
 
-def _point_from_json(item: dict[str, Any]) -> SurfacePoint:
-    if "vertex" in item:
-        return ("vertex", int(item["vertex"]))
-    if "edge" in item:
-        u, w = item["edge"]
-        return ("edge", int(u), int(w), float(item["s"]))
-    if "face" in item:
-        return ("face", int(item["face"]), [float(x) for x in item["weights"]])
-    raise ValueError(f"a surface point needs 'vertex', 'edge' or 'face': {item!r}")
+def _point_from_json(item: Any, element: str) -> SurfacePoint:
+    """A surface point of a file, its shape checked (its values are checked against the
+    mesh by :func:`_normalised`)."""
+    kinds = [kind for kind in ("vertex", "edge", "face") if isinstance(item, dict) and kind in item]
+    if len(kinds) != 1:
+        raise CorrespondenceError(
+            f"{element} is {_shown(item)}: a surface point is an object with one of 'vertex', "
+            "'edge' or 'face'",
+            "format",
+        )
+    if kinds[0] == "vertex":
+        return ("vertex", item["vertex"])
+    if kinds[0] == "edge":
+        ends = item["edge"]
+        if not isinstance(ends, list) or len(ends) != 2 or "s" not in item:
+            raise CorrespondenceError(
+                f"{element}: an edge point is {{'edge': [u, w], 's': s}}, not {_shown(item)}",
+                "format",
+            )
+        return ("edge", ends[0], ends[1], item["s"])
+    if not isinstance(item.get("weights"), list):
+        raise CorrespondenceError(
+            f"{element}: a face point is {{'face': f, 'weights': [...]}}, not {_shown(item)}",
+            "format",
+        )
+    return ("face", item["face"], item["weights"])
 
 
 __all__ = ["FORMAT", "VERSION", "Correspondence", "SurfacePoint", "mesh_hash"]
