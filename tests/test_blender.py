@@ -344,6 +344,28 @@ def test_operator_errors_name_the_object_and_create_nothing(bpy: Any) -> None:
 
 
 @needs_bpy
+def test_invoked_in_background_mode_it_runs_at_once(bpy: Any, tmp_path: Path) -> None:
+    example = im.load_example("tetrahedra")
+    im.save(example.a, tmp_path / "a.obj")
+    im.save(example.b, tmp_path / "b.obj")
+    source, target = import_obj(bpy, tmp_path / "a.obj"), import_obj(bpy, tmp_path / "b.obj")
+    select(bpy, source, target)
+    result = bpy.ops.object.intrimorph_morph("INVOKE_DEFAULT", frames=3, method="linear")
+    assert result == {"FINISHED"}
+    assert morph_object(bpy, "a to b").data.shape_keys.key_blocks[-1].name == "frame_0002"
+
+
+@needs_bpy
+def test_the_window_path_uses_blenders_progress_and_timer_api(bpy: Any) -> None:
+    # The modal path needs a window, which background Blender has not: check at least that
+    # every call it makes exists in this Blender's API.
+    manager = set(bpy.types.WindowManager.bl_rna.functions.keys())
+    assert {"progress_begin", "progress_update", "progress_end"} <= manager
+    assert {"event_timer_add", "event_timer_remove", "modal_handler_add"} <= manager
+    assert callable(bpy.types.WorkSpace.status_text_set)
+
+
+@needs_bpy
 def test_the_menu_offers_the_operator(bpy: Any) -> None:
     from intrimorph.blender.addon import menu_entry
 
