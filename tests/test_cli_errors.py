@@ -53,7 +53,9 @@ def bad_meshes(tmp: Path) -> dict[str, tuple[Path, str]]:
     out_of_range[4][2] = 11
     cases["index out of range"] = (
         write_obj(tmp / "range.obj", CUBE_POSITIONS, out_of_range),
-        "face f4 refers to vertex index 11",
+        # The OBJ reader names the line and the file's 1-based index; the validation of
+        # arrays the face and the 0-based vertex.
+        "past the last vertex|face f4 refers to vertex index 11",
     )
     small = [*CUBE_FACES, [0, 1]]
     cases["face with 2 vertices"] = (
@@ -119,7 +121,8 @@ def test_validate_and_morph_reject_bad_input(case: str, tmp_path: Path) -> None:
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1, result.stderr
     assert "Traceback" not in result.stderr
-    assert fragment in lines[0] and str(path) in lines[0], lines[0]
+    assert any(part in lines[0] for part in fragment.split("|")), lines[0]
+    assert lines[0].count(str(path)) == 1, lines[0]
 
     good = write_obj(tmp_path / "good.obj", CUBE_POSITIONS, CUBE_FACES)
     out = tmp_path / "out"

@@ -6,20 +6,20 @@ nothing beyond the package's own dependencies is needed.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 
-from .io import atomic_path
 from .mesh import Mesh
+from .outputs import atomic_file
 
 _LIGHT = np.array([0.4, -0.6, 0.7]) / np.linalg.norm([0.4, -0.6, 0.7])
 
 
 def render_strip(
-    path: Path,
+    path: str | os.PathLike[str],
     mesh: Mesh,
     frames: npt.NDArray[np.float64],
     times: Sequence[float],
@@ -57,7 +57,13 @@ def render_strip(
     ring = mesh.face_vertices
     faces = [ring[offsets[f] : offsets[f + 1]] for f in range(mesh.face_count)]
 
-    figure = plt.figure(figsize=(panel_size * column_count, panel_size * row_count + 0.4), dpi=100)
+    # Bands in inches above the panels, so that the title never meets the t labels
+    # (two lines in a strip with row names), whatever the number of rows.
+    title_band = 0.45 if title else 0.0
+    label_band = 0.55 if rows is not None else 0.35
+    row_gap = label_band if row_count > 1 else 0.0
+    height = panel_size * row_count + title_band + label_band + row_gap * (row_count - 1)
+    figure = plt.figure(figsize=(panel_size * column_count, height), dpi=100)
     for r in range(row_count):
         for c in range(column_count):
             axes = figure.add_subplot(
@@ -87,11 +93,16 @@ def render_strip(
                 label = f"{rows[r]}\n{label}"
             axes.set_title(label, fontsize=9)
     if title:
-        figure.suptitle(title, fontsize=11)
+        figure.suptitle(title, fontsize=11, y=1 - 0.12 / height, va="top")
     figure.subplots_adjust(
-        left=0, right=1, bottom=0, top=0.85 if title else 0.92, wspace=0, hspace=0.1
+        left=0,
+        right=1,
+        bottom=0,
+        top=1 - (title_band + label_band) / height,
+        wspace=0,
+        hspace=row_gap / panel_size,
     )
-    with atomic_path(path) as temporary:
+    with atomic_file(path) as temporary:
         figure.savefig(temporary, format="png")
     plt.close(figure)
 

@@ -11,6 +11,7 @@ import csv
 import html
 import json
 import math
+import os
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -20,9 +21,10 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import MethodNotApplicableError, MethodSkippedWarning
-from .export import atomic_directory, jsonable
+from .export import jsonable
 from .mesh import Mesh
 from .morph import Morph, NormalsForm, frame_times, plan_morph
+from .outputs import atomic_directory
 
 if TYPE_CHECKING:
     from .correspondence import Correspondence
@@ -78,18 +80,25 @@ def compare(
     refine: int = 0,
     normals: NormalsForm = "frames",
     correspondence: Correspondence | None = None,
+    overwrite: bool = False,
+    inputs: Sequence[str | os.PathLike[str]] = (),
 ) -> dict[str, Any]:
-    """Runs every method on the same t samples and writes, atomically, ``metrics.json``,
+    """Runs every method on the same t samples and writes, atomically (the rules of
+    :mod:`intrimorph.outputs`; ``overwrite``, ``inputs``), ``metrics.json``,
     ``metrics.csv``, ``plot_<metric>.png`` for each metric, ``strip_<method>.png``,
     ``comparison.png`` (one row per method) and ``index.html``. Returns the document.
     With ``correspondence`` (a general one between ``a`` and ``b``) the methods morph
     under it (:meth:`Morph.general`); those that do not apply there are left out."""
+    from .export import compute_morph
+    from .outputs import check_output_folder, input_paths
     from .render import render_strip
 
+    sources = input_paths(inputs)
+    check_output_folder(output, sources, overwrite=overwrite)
     times = frame_times(frames)
-    strip_times = frame_times(6)
     results: dict[str, list[dict[str, Any]]] = {}
     strips = []
+    shown: list[int] = []
     plan = None
     skipped: dict[str, str] = {}
     for k, method in enumerate(methods):
@@ -103,9 +112,10 @@ def compare(
             skipped[method] = str(error)
             warnings.warn(f"left out {error}", MethodSkippedWarning, stacklevel=2)
             continue
-        positions = plan.frames(times)
-        results[method] = plan.metrics(times, positions, self_intersections=True, closure=True)
-        strips.append(plan.frames(strip_times))
+        computed = compute_morph(plan, times, self_intersections=True, closure=True)
+        results[method] = computed.metrics
+        shown = computed.nearest_frames(6)
+        strips.append(computed.positions[shown])
         if progress:
             progress("methods", k + 1, len(methods))
     if plan is None:
@@ -124,7 +134,10 @@ def compare(
         "worst": table,
         "skipped": skipped,
     }
-    with atomic_directory(output) as staging:
+    strip_times = times[shown].tolist()
+    with atomic_directory(
+        output, command="compare", overwrite=overwrite, inputs=sources
+    ) as staging:
         (staging / "metrics.json").write_text(
             json.dumps(jsonable(document), indent=2, allow_nan=False) + "\n"
         )
@@ -137,7 +150,7 @@ def compare(
                 staging / f"strip_{method}.png",
                 plan.a,
                 strip,
-                strip_times.tolist(),
+                strip_times,
                 title=f"{method}",
                 up=up,
             )
@@ -145,7 +158,7 @@ def compare(
             staging / "comparison.png",
             plan.a,
             np.stack(strips),
-            strip_times.tolist(),
+            strip_times,
             rows=list(methods),
             title=title,
             up=up,

@@ -23,6 +23,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import math
 import os
 import shutil
 from collections.abc import Iterator, Sequence
@@ -35,8 +36,8 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import VideoError, ViewerNotBuiltError
-from .export import Progress, jsonable
-from .io import atomic_path
+from .export import ComputedMorph, Progress, jsonable
+from .outputs import atomic_file
 
 if TYPE_CHECKING:
     from .morph import Morph
@@ -47,6 +48,11 @@ SHOWN_METRICS = ("volume_ratio", "mean_edge_error", "self_intersections")
 _BUILD_HINT = (
     "build it with Node.js: `npm ci && npm run build` in the viewer/ folder of the source "
     "tree, then reinstall (`pip install .`)"
+)
+
+_NO_CHROMIUM = (
+    "video export needs a Chromium: install Debian's chromium (apt-get install chromium) "
+    "or set INTRIMORPH_CHROMIUM to a Chromium or Chrome executable"
 )
 
 #: How Chromium runs headless here: software WebGL (SwiftShader), no background traffic.
@@ -103,50 +109,64 @@ def quantise(
 
 
 def viewer_document(
-    morphs: Sequence[Morph],
-    times: npt.ArrayLike,
+    computed: Sequence[ComputedMorph],
     *,
     title: str,
     up: str = "y",
     frames_per_second: float = 10.0,
-    progress: Progress | None = None,
-    positions: Sequence[npt.NDArray[np.float64]] | None = None,
 ) -> tuple[dict[str, Any], dict[str, bytes]]:
-    """The page's metadata and binary blobs for ``morphs`` (one per method, all on the
-    same connectivity) at ``times``; ``positions``: their (N, V, 3) frames when already
-    evaluated."""
-    if not morphs:
+    """The page's metadata and binary blobs for ``computed`` (one evaluated morph per
+    method, all on the same connectivity and times)."""
+    if not computed:
         raise ValueError("the viewer needs at least one morph")
     if up not in ("y", "z"):
         raise ValueError(f"up must be 'y' or 'z', got {up!r}")
-    at = np.asarray(times, dtype=np.float64)
-    if positions is None:
-        positions = [morph.frames(at) for morph in morphs]
-    metrics = []
-    for k, (morph, frames) in enumerate(zip(morphs, positions, strict=True)):
-        rows = morph.metrics(at, frames, self_intersections=True)
-        metrics.append([{key: row.get(key) for key in ("t", *SHOWN_METRICS)} for row in rows])
-        if progress:
-            progress("methods", k + 1, len(morphs))
-    origin, step = quantisation_box(positions)
-    blobs = {"triangles": render_triangles(morphs[0]).tobytes()}
+    at = computed[0].times
+    origin, step = quantisation_box([c.positions for c in computed])
+    blobs = {"triangles": render_triangles(computed[0].morph).tobytes()}
     methods = []
-    for morph, frames, rows in zip(morphs, positions, metrics, strict=True):
-        name = f"positions-{morph.method}"
-        blobs[name] = quantise(frames, origin, step).tobytes()
-        methods.append({"name": morph.method, "positions": name, "metrics": rows})
+    for result in computed:
+        name = f"positions-{result.method}"
+        blobs[name] = quantise(result.positions, origin, step).tobytes()
+        rows = [{key: row.get(key) for key in ("t", *SHOWN_METRICS)} for row in result.metrics]
+        methods.append({"name": result.method, "positions": name, "metrics": rows})
     meta = {
         "format": "intrimorph-viewer",
         "version": 1,
         "title": title,
         "up": up,
         "times": [float(t) for t in at],
-        "vertex_count": morphs[0].a.vertex_count,
+        "vertex_count": computed[0].morph.a.vertex_count,
         "frames_per_second": frames_per_second,
         "box": {"origin": origin.tolist(), "step": step.tolist()},
         "methods": methods,
     }
     return meta, blobs
+
+
+def computed_for(
+    morphs: Sequence[Morph],
+    frames: int,
+    times: Sequence[float] | None,
+    computed: Sequence[ComputedMorph] | None,
+    *,
+    self_intersections: bool,
+    progress: Progress | None = None,
+) -> list[ComputedMorph]:
+    """``computed`` when given, else ``morphs`` evaluated and measured once each at
+    ``times`` (or ``frames`` evenly spaced t)."""
+    from .export import compute_morph
+    from .morph import frame_times
+
+    if computed is not None:
+        return list(computed)
+    at = frame_times(frames) if times is None else np.asarray(times, dtype=np.float64)
+    results = []
+    for k, morph in enumerate(morphs):
+        results.append(compute_morph(morph, at, self_intersections=self_intersections))
+        if progress:
+            progress("methods", k + 1, len(morphs))
+    return results
 
 
 def page_html(meta: dict[str, Any], blobs: dict[str, bytes], bundle: str) -> str:
@@ -202,27 +222,30 @@ def write_viewer(
     up: str = "y",
     frames_per_second: float = 10.0,
     progress: Progress | None = None,
-    positions: Sequence[npt.NDArray[np.float64]] | None = None,
     times: Sequence[float] | None = None,
+    computed: Sequence[ComputedMorph] | None = None,
+    inputs: Sequence[str | os.PathLike[str]] = (),
 ) -> Path:
     """Writes the viewer page for ``morphs`` (one per method, same connectivity) with
-    ``frames`` frames at t = k / (frames − 1), or at ``times``, atomically. Returns the
-    path. ``positions``: the morphs' (frames, V, 3) frames when already evaluated."""
-    from .morph import frame_times
+    ``frames`` frames at t = k / (frames − 1), or at ``times``, atomically, never over
+    one of ``inputs``. Returns the path. ``computed``: the morphs already evaluated and
+    measured (:func:`intrimorph.export.compute_morph`, with ``self_intersections``)."""
+    from .outputs import check_output_file, input_paths
 
+    sources = input_paths(inputs)
+    check_output_file(path, sources)
     bundle = viewer_bundle()  # fail before any work when it is missing
-    at = frame_times(frames) if times is None else np.asarray(times, dtype=np.float64)
+    results = computed_for(
+        morphs, frames, times, computed, self_intersections=True, progress=progress
+    )
     meta, blobs = viewer_document(
-        morphs,
-        at,
-        title=title or " vs ".join(m.method for m in morphs),
+        results,
+        title=title or " vs ".join(r.method for r in results),
         up=up,
         frames_per_second=frames_per_second,
-        progress=progress,
-        positions=positions,
     )
     target = Path(path)
-    with atomic_path(target) as temporary:
+    with atomic_file(target, inputs=sources) as temporary:
         temporary.write_text(page_html(meta, blobs, bundle), encoding="utf-8")
     return target
 
@@ -252,10 +275,7 @@ def open_page(page_path: Path, size: tuple[int, int]) -> Iterator[Any]:
         ) from error
     executable = chromium_path()
     if executable is None:
-        raise VideoError(
-            "video export needs a Chromium: install Debian's chromium (apt-get install "
-            "chromium) or set INTRIMORPH_CHROMIUM to a Chromium or Chrome executable"
-        )
+        raise VideoError(_NO_CHROMIUM)
     width, height = size
     try:
         with sync_playwright() as playwright:
@@ -304,6 +324,25 @@ def video_suffix(path: Path) -> str:
     return suffix
 
 
+def check_video(path: str | os.PathLike[str], inputs: Sequence[Path] = ()) -> None:
+    """Refuses, before any work, a video that cannot be made: not .mp4 or .gif, the
+    video packages or Chromium missing, the path an input, a folder, or in a folder that
+    cannot be written. Nothing is created."""
+    from importlib.util import find_spec
+
+    from .outputs import check_output_file
+
+    video_suffix(Path(path))
+    check_output_file(path, inputs)
+    missing = [name for name in ("playwright", "imageio", "imageio_ffmpeg") if not find_spec(name)]
+    if missing:
+        raise VideoError(
+            f"{path}: video export needs {', '.join(missing)}: pip install 'intrimorph[video]'"
+        )
+    if chromium_path() is None:
+        raise VideoError(f"{path}: {_NO_CHROMIUM}")
+
+
 def write_video(
     path: str | os.PathLike[str],
     morphs: Sequence[Morph],
@@ -314,21 +353,39 @@ def write_video(
     up: str = "y",
     title: str | None = None,
     progress: Progress | None = None,
+    times: Sequence[float] | None = None,
+    computed: Sequence[ComputedMorph] | None = None,
+    inputs: Sequence[str | os.PathLike[str]] = (),
 ) -> Path:
     """Writes an MP4 (``.mp4``) or GIF (``.gif``) of ``morphs`` side by side, ``frames``
-    frames at ``frames_per_second``, rendered by the viewer in headless Chromium in a
-    window of ``size`` (width, height) pixels; atomically. Returns the path."""
+    frames (or ``times``) at ``frames_per_second``, rendered by the viewer in headless
+    Chromium in a window of ``size`` (width, height) pixels; atomically, never over one
+    of ``inputs``. ``computed``: the morphs already evaluated. Returns the path."""
     import tempfile
 
-    video_suffix(Path(path))  # refused before any work
+    from .outputs import input_paths
+
+    sources = input_paths(inputs)
+    check_video(path, sources)  # refused before any work
+    _check_rate(frames_per_second)
+    bundle = viewer_bundle()
+    results = computed_for(
+        morphs, frames, times, computed, self_intersections=False, progress=progress
+    )
+    meta, blobs = viewer_document(
+        results, title=title or " vs ".join(r.method for r in results), up=up,
+        frames_per_second=frames_per_second,
+    )  # fmt: skip
     with tempfile.TemporaryDirectory(prefix="intrimorph-video-") as folder:
         page = Path(folder) / "page.html"
-        write_viewer(
-            page, morphs, frames, title=title, up=up, frames_per_second=frames_per_second,
-            progress=progress,
-        )  # fmt: skip
+        page.write_text(page_html(meta, blobs, bundle), encoding="utf-8")
         return render_video(page, path, size=size, frames_per_second=frames_per_second,
-                            progress=progress)  # fmt: skip
+                            progress=progress, inputs=sources)  # fmt: skip
+
+
+def _check_rate(frames_per_second: float) -> None:
+    if not (math.isfinite(frames_per_second) and frames_per_second > 0):
+        raise ValueError(f"frames_per_second must be finite and positive, got {frames_per_second}")
 
 
 def render_video(
@@ -338,22 +395,23 @@ def render_video(
     size: tuple[int, int] = (640, 480),
     frames_per_second: float = 10.0,
     progress: Progress | None = None,
+    inputs: Sequence[Path] = (),
 ) -> Path:
     """Writes the MP4 or GIF of a viewer ``page`` written by :func:`write_viewer`, every
     frame it holds, atomically. Returns the path."""
     target = Path(path)
+    check_video(target, inputs)
+    _check_rate(frames_per_second)
     suffix = video_suffix(target)
-    try:
-        import imageio.v3 as iio
-    except ImportError as error:
-        raise VideoError("video export needs imageio: pip install 'intrimorph[video]'") from error
+    import imageio.v3 as iio
+
     images = render_frames(page, size)
     if progress:
         progress("render", len(images), len(images))
     # Codecs want even sizes; the panes' box can be odd.
     height, width = (d - d % 2 for d in images[0].shape[:2])
     stack = np.stack([image[:height, :width] for image in images])
-    with atomic_path(target) as temporary:
+    with atomic_file(target, inputs=inputs) as temporary:
         if suffix == ".mp4":
             try:
                 iio.imwrite(

@@ -7,7 +7,7 @@ from argparse import Namespace
 from pathlib import Path
 from typing import Any
 
-from .common import UsageError, progress_display
+from .common import UsageError, nonnegative_int, positive_int, progress_display
 
 
 def add_parser(commands: Any) -> None:
@@ -24,10 +24,10 @@ def add_parser(commands: Any) -> None:
         "address of a running Dask scheduler (e.g. tcp://host:8786)",
     )
     batch.add_argument(
-        "--workers", type=int, default=None, metavar="N", help="local worker processes"
+        "--workers", type=positive_int, default=None, metavar="N", help="local worker processes"
     )
     batch.add_argument(
-        "--retries", type=int, default=2, metavar="K", help="extra attempts per job (2)"
+        "--retries", type=nonnegative_int, default=2, metavar="K", help="extra attempts per job (2)"
     )
     batch.add_argument(
         "--shared-filesystem",
@@ -43,11 +43,8 @@ def add_parser(commands: Any) -> None:
 def run(args: Namespace) -> int:
     from ..batching import batch, read_manifest
 
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be at least 1, got {args.workers}")
-    if args.retries < 0:
-        raise UsageError(f"--retries must be 0 or more, got {args.retries}")
     jobs = read_manifest(args.manifest)
+    claim_batch_folder(Path(args.output), [args.manifest, *job_inputs(jobs)])
     client = None
     if args.scheduler != "local":
         try:
@@ -84,3 +81,20 @@ def run(args: Namespace) -> int:
             if row["status"] == "failed":
                 print(f"  {row['name']}: {row.get('error')}", file=sys.stderr)
     return 1 if counts.get("failed") else 0
+
+
+def job_inputs(jobs: list[Any]) -> list[str]:
+    """Every file the jobs read."""
+    return [spec for job in jobs for spec in job.input_specs().values()]
+
+
+def claim_batch_folder(folder: Path, inputs: list[str]) -> None:
+    """A batch adds its jobs to its own folder (a rerun resumes): a new or empty folder
+    is made its own (the marker), one with the marker or a batch's summary is resumed,
+    anything else is refused; nothing may lie on an input."""
+    from ..outputs import MARKER, check_output_folder, input_paths, marker_text
+
+    check_output_folder(folder, input_paths(inputs), overwrite=(folder / "batch.json").is_file())
+    if not (folder / MARKER).exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / MARKER).write_text(marker_text("batch"), encoding="utf-8")

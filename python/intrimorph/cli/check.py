@@ -6,7 +6,14 @@ from argparse import Namespace
 from typing import Any
 
 from ..morph import DEFAULT_METHOD, METHODS
-from .common import load, method_options, progress_display, reading_options
+from .common import (
+    load,
+    method_options,
+    nonnegative_float,
+    positive_int,
+    progress_display,
+    reading_options,
+)
 
 
 def add_parser(commands: Any) -> None:
@@ -16,10 +23,16 @@ def add_parser(commands: Any) -> None:
     check.add_argument("a", metavar="A")
     check.add_argument("b", metavar="B")
     check.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD)
-    check.add_argument("--trials", type=int, default=5, metavar="K")
+    check.add_argument(
+        "--trials",
+        type=positive_int,
+        default=5,
+        metavar="K",
+        help="random rigid motions of the inputs to try, half turns among them (default 5)",
+    )
     check.add_argument(
         "--tolerance",
-        type=float,
+        type=nonnegative_float,
         default=1e-9,
         metavar="X",
         help="largest error, relative to the bounding-box diagonal, that "

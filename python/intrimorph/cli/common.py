@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 import warnings
@@ -17,7 +18,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 from ..errors import IntrimorphError, IntrimorphWarning
 from ..export import Progress
 from ..io import load_spec
-from ..mesh import Mesh
+from ..mesh import PLANARITY_TOLERANCE, Mesh
 from ..morph import METHODS
 
 if TYPE_CHECKING:
@@ -28,6 +29,123 @@ class UsageError(IntrimorphError):
     """A command line that names no valid input or option."""
 
 
+# ---- option values: argparse refuses a bad one, naming the option (exit 2) --------------
+
+#: The most frames a command accepts: far more than any animation needs; the free disk
+#: space is checked as well.
+MOST_FRAMES = 1_000_000
+#: The largest video side, in pixels.
+LARGEST_VIDEO_SIDE = 8192
+
+
+def _number(text: str, kind: type[float] | type[int]) -> float:
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    value = _number(text, float)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be more than 0, got {text}")
+    return value
+
+
+def nonnegative_float(text: str) -> float:
+    value = _number(text, float)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {text}")
+    return value
+
+
+def fraction(text: str) -> float:
+    """A number in (0, 1]."""
+    value = _number(text, float)
+    if not 0 < value <= 1:
+        raise argparse.ArgumentTypeError(f"must be more than 0 and at most 1, got {text}")
+    return value
+
+
+def _integer(text: str, least: int, most: int | None = None) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < least or (most is not None and value > most):
+        bound = f"at least {least}" + (f" and at most {most}" if most is not None else "")
+        raise argparse.ArgumentTypeError(f"must be {bound}, got {text}")
+    return value
+
+
+def nonnegative_int(text: str) -> int:
+    return _integer(text, 0)
+
+
+def positive_int(text: str) -> int:
+    return _integer(text, 1)
+
+
+def frame_count(text: str) -> int:
+    """At least 2 frames (t = 0 and t = 1), at most :data:`MOST_FRAMES`."""
+    return _integer(text, 2, MOST_FRAMES)
+
+
+def face_count(text: str) -> int:
+    """At least 4 faces: the smallest closed polyhedron."""
+    return _integer(text, 4)
+
+
+def frames_option(parser: argparse.ArgumentParser, default: int) -> None:
+    parser.add_argument(
+        "--frames",
+        type=frame_count,
+        default=default,
+        metavar="N",
+        help=f"number of frames, t = k/(N-1), 2 to {MOST_FRAMES} (default {default}); the "
+        "end frames are the inputs exactly",
+    )
+
+
+def fps_option(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument(
+        "--fps", type=positive_float, default=10.0, help=f"{what} (frames per second, default 10)"
+    )
+
+
+def overwrite_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing output folder that intrimorph did not write, with "
+        "everything in it (without it such a folder is refused; a folder intrimorph wrote "
+        "is replaced anyway)",
+    )
+
+
+def planarity_option(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument(
+        "--planarity-tolerance",
+        type=nonnegative_float,
+        default=PLANARITY_TOLERANCE,
+        metavar="X",
+        help=f"{what} off their plane by more than X of their diameter (largest distance of "
+        f"a vertex from the best-fit plane over the face's diameter; default "
+        f"{PLANARITY_TOLERANCE:g})",
+    )
+
+
+def inputs_of(args: Namespace) -> list[str]:
+    """Every file the command line names as an input (outputs must not touch them)."""
+    named = [getattr(args, key, None) for key in ("a", "b", "mesh", "manifest")]
+    named += list(getattr(args, "meshes", None) or [])
+    named += [getattr(args, "correspondence", None), getattr(args, "features", None)]
+    return [str(n) for n in named if n]
+
+
 def reading_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--weld",
@@ -36,7 +154,7 @@ def reading_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--weld-tolerance",
-        type=float,
+        type=nonnegative_float,
         default=0.0,
         metavar="D",
         help="with --weld: merge vertices within this distance (grid of "
@@ -47,7 +165,7 @@ def reading_options(p: argparse.ArgumentParser) -> None:
 def method_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--refine",
-        type=int,
+        type=nonnegative_int,
         default=0,
         metavar="K",
         help="intrinsic: K Gauss-Newton steps per frame towards the lerped edge lengths and "
@@ -93,7 +211,7 @@ def improve_option(parser: argparse.ArgumentParser) -> None:
     """The options of a correspondence built for meshes of different connectivity."""
     parser.add_argument(
         "--improve",
-        type=int,
+        type=nonnegative_int,
         default=60,
         metavar="N",
         help="for meshes of different connectivity: improvement steps of each spherical "
@@ -115,7 +233,7 @@ def improve_option(parser: argparse.ArgumentParser) -> None:
     size = parser.add_mutually_exclusive_group()
     size.add_argument(
         "--snap",
-        type=float,
+        type=fraction,
         metavar="EPS",
         help="for meshes of different connectivity: move each point of the common mesh "
         "within EPS (a fraction of its edge, 0 < EPS ≤ 1) of a corner onto it, on each side "
@@ -134,20 +252,24 @@ def load(spec: str, args: Namespace) -> Mesh:
     return load_spec(spec, weld=args.weld, weld_tolerance=args.weld_tolerance)
 
 
-def check_frames_and_video(args: Namespace) -> None:
-    """Refuses, before any work, what would fail at the end."""
-    if args.frames < 2:
-        raise UsageError(f"--frames must be at least 2, got {args.frames}")
+def check_video_option(args: Namespace) -> None:
+    """Refuses, before any work, a --video that would fail at the end (suffix, Chromium,
+    the video packages, a folder that cannot be written, an input's path)."""
     if args.video:
-        from ..viewer import video_suffix
+        from ..outputs import input_paths
+        from ..viewer import check_video
 
-        video_suffix(Path(args.video))
+        check_video(args.video, input_paths(inputs_of(args)))
 
 
 def size(text: str) -> tuple[int, int]:
     width, _, height = text.lower().partition("x")
-    if not (width.isdigit() and height.isdigit()) or min(int(width), int(height)) < 16:
-        raise argparse.ArgumentTypeError(f"a size is WIDTHxHEIGHT of at least 16, got {text!r}")
+    if not (width.isdigit() and height.isdigit()) or not all(
+        16 <= int(side) <= LARGEST_VIDEO_SIDE for side in (width, height)
+    ):
+        raise argparse.ArgumentTypeError(
+            f"a size is WIDTHxHEIGHT, each 16 to {LARGEST_VIDEO_SIDE}, got {text!r}"
+        )
     return int(width), int(height)
 
 
@@ -190,8 +312,6 @@ LARGE_COMMON_MESH = 500_000
 def build_correspondence(args: Namespace, a: Mesh, b: Mesh) -> Correspondence:
     from ..spherical import correspond, snap_fraction
 
-    if args.improve < 0:
-        raise UsageError(f"--improve must be 0 or more, got {args.improve}")
     try:
         snap = snap_fraction(args.snap, args.compact)
     except ValueError as error:

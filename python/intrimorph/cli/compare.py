@@ -8,9 +8,11 @@ from typing import Any
 
 from ..morph import METHODS
 from .common import (
-    UsageError,
     correspondence_option,
+    frames_option,
+    inputs_of,
     method_options,
+    overwrite_option,
     pair,
     parse_methods,
     progress_display,
@@ -24,13 +26,14 @@ def add_parser(commands: Any) -> None:
     )
     compare.add_argument("a", metavar="A")
     compare.add_argument("b", metavar="B")
-    compare.add_argument("-o", "--output", required=True, metavar="OUT")
+    compare.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
+    overwrite_option(compare)
     compare.add_argument(
         "--methods",
         default=",".join(METHODS),
         help=f"comma-separated (default {','.join(METHODS)})",
     )
-    compare.add_argument("--frames", type=int, default=11, metavar="N")
+    frames_option(compare, 11)
     compare.add_argument(
         "--up",
         choices=("y", "z"),
@@ -45,14 +48,14 @@ def add_parser(commands: Any) -> None:
 
 
 def run(args: Namespace) -> int:
+    from ..outputs import check_output_folder, input_paths
     from ..report import compare
 
-    if args.frames < 2:
-        raise UsageError(f"--frames must be at least 2, got {args.frames}")
+    check_output_folder(args.output, input_paths(inputs_of(args)), overwrite=args.overwrite)
     methods = parse_methods(args.methods)
     with progress_display(args.quiet) as progress:
         a, b, general = pair(args)
-        compare(
+        document = compare(
             a,
             b,
             methods,
@@ -64,7 +67,11 @@ def run(args: Namespace) -> int:
             up=args.up,
             refine=args.refine,
             normals=args.normals,
+            overwrite=args.overwrite,
+            inputs=inputs_of(args),
         )
     if not args.quiet:
-        print(f"wrote the comparison of {', '.join(methods)} to {args.output}/index.html")
+        # Only what was written: the methods that do not apply were left out (and said so).
+        written = ", ".join(document["methods"])
+        print(f"wrote the comparison of {written} to {Path(args.output) / 'index.html'}")
     return 0

@@ -7,7 +7,7 @@ import sys
 from argparse import Namespace
 from typing import Any
 
-from .common import build_correspondence, improve_option, load, reading_options
+from .common import build_correspondence, improve_option, inputs_of, load, reading_options
 
 
 def add_parser(commands: Any) -> None:
@@ -28,6 +28,9 @@ def add_parser(commands: Any) -> None:
 
 
 def run(args: Namespace) -> int:
+    from ..outputs import check_output_file, input_paths
+
+    check_output_file(args.output, input_paths(inputs_of(args)))
     a, b = load(args.a, args), load(args.b, args)
     correspondence = build_correspondence(args, a, b)
     correspondence.save(args.output)

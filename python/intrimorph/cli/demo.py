@@ -13,10 +13,13 @@ import numpy as np
 
 from ..errors import MethodNotApplicableError
 from ..examples import AUTOMATIC_EXAMPLES, EXAMPLES, GENERAL_EXAMPLES, load_example
-from ..export import Progress, write_morph
+from ..export import ComputedMorph, Progress, write_morph
 from ..mesh import Mesh
 from ..morph import METHODS, Morph
-from .common import progress_display
+from .common import frames_option, overwrite_option, progress_display
+
+#: The demo's frames: its videos play them at 10 per second, long enough to watch.
+DEMO_FRAMES = 31
 
 if TYPE_CHECKING:
     from ..correspondence import Correspondence
@@ -31,7 +34,8 @@ def add_parser(commands: Any) -> None:
         metavar="DIR",
         help="output folder (default ./intrimorph-demo)",
     )
-    demo.add_argument("--frames", type=int, default=11, metavar="N")
+    overwrite_option(demo)
+    frames_option(demo, DEMO_FRAMES)
     demo.add_argument(
         "--method", choices=METHODS, default=None, help="only this method (default: every method)"
     )
@@ -43,9 +47,13 @@ def add_parser(commands: Any) -> None:
 
 
 def run(args: Namespace) -> int:
-    root = Path(args.output)
+    from ..outputs import atomic_directory
+
     methods = [args.method] if args.method else list(METHODS)
-    with progress_display(args.quiet) as progress:
+    with (
+        progress_display(args.quiet) as progress,
+        atomic_directory(args.output, command="demo", overwrite=args.overwrite) as root,
+    ):
         for name in EXAMPLES:
             example = load_example(name)
             _demo_example(
@@ -91,7 +99,8 @@ def run(args: Namespace) -> int:
     names = [*EXAMPLES, *GENERAL_EXAMPLES, *AUTOMATIC_EXAMPLES]
     if not args.quiet:
         print(
-            f"wrote {len(names)} examples ({', '.join(names)}) × {len(methods)} method(s) to {root}"
+            f"wrote {len(names)} examples ({', '.join(names)}) × {len(methods)} method(s) to "
+            f"{args.output}"
         )
     return 0
 
@@ -117,10 +126,12 @@ def _demo_example(
 ) -> None:
     """One example's folder: every method that applies (outputs and strip), and all of
     them side by side, one row each, as in the thesis's figures."""
+    from ..export import compute_morph
     from ..morph import frame_times
     from ..render import render_strip
 
-    rows, plans = [], []
+    times = frame_times(args.frames)
+    results = []
     for method in methods:
         try:
             plan = plan_for(method)
@@ -128,34 +139,36 @@ def _demo_example(
             if say_left_out and not args.quiet:
                 print(f"{name}: left out {error}", file=sys.stderr)
             continue
-        plans.append(plan)
+        # One evaluation per method for its outputs, the comparison, the page and the video.
+        computed = compute_morph(plan, times, self_intersections=True, progress=progress)
         write_morph(
             plan,
             root / name / method,
-            args.frames,
             strip=True,
             title=f"{title} — {method}",
             progress=progress,
             up="z",
+            computed=computed,
         )
-        rows.append(plan.frames(frame_times(6)))
-    if plans:
+        results.append(computed)
+    if results:
+        shown = results[0].nearest_frames(6)
         render_strip(
             root / name / "comparison.png",
-            plans[0].a,
-            np.stack(rows),
-            frame_times(6).tolist(),
-            rows=[p.method for p in plans],
+            results[0].morph.a,
+            np.stack([c.positions[shown] for c in results]),
+            times[shown].tolist(),
+            rows=[c.method for c in results],
             title=title,
         )
-        _demo_viewer(name, title, plans, root, args, progress)
+        _demo_viewer(name, title, results, root, args, progress)
     progress(f"example {name}", 1, 1)
 
 
 def _demo_viewer(
     name: str,
     title: str,
-    plans: Sequence[Morph],
+    results: Sequence[ComputedMorph],
     root: Path,
     args: Namespace,
     progress: Progress,
@@ -167,13 +180,13 @@ def _demo_viewer(
 
     page = root / name / "viewer.html"
     try:
-        write_viewer(page, plans, args.frames, title=title, up="z")
+        write_viewer(page, [c.morph for c in results], title=title, up="z", computed=results)
     except ViewerNotBuiltError as error:
         _say_once(args, f"viewer pages left out: {error}")
         return
     if getattr(args, "no_video", False):
         return
-    size = (min(1680, 240 * len(plans)), 260)
+    size = (min(1680, 240 * len(results)), 260)
     try:
         # The video is the page just written, rendered: nothing is evaluated again.
         render_video(page, root / name / "morph.mp4", size=size, progress=progress)

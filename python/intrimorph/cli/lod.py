@@ -1,23 +1,36 @@
-"""``intrimorph lod``: simplify a triangle mesh and morph it into its level of detail."""
+"""``intrimorph lod``: simplify a mesh and morph it into its level of detail."""
 
 from __future__ import annotations
 
+import warnings
 from argparse import Namespace
 from pathlib import Path
 from typing import Any
 
+from ..errors import TriangulationWarning
 from ..export import write_morph
 from ..morph import Morph
-from .common import UsageError, load, progress_display, reading_options
+from .common import (
+    face_count,
+    frames_option,
+    inputs_of,
+    load,
+    overwrite_option,
+    progress_display,
+    reading_options,
+)
 
 
 def add_parser(commands: Any) -> None:
-    lod = commands.add_parser(
-        "lod", help="simplify a triangle mesh and morph it into its level of detail"
+    lod = commands.add_parser("lod", help="simplify a mesh and morph it into its level of detail")
+    lod.add_argument(
+        "a", metavar="A", help="the mesh (polygons are split into triangles first, with a warning)"
     )
-    lod.add_argument("a", metavar="A", help="triangle mesh")
-    lod.add_argument("--faces", type=int, required=True, metavar="N", help="at most N faces")
+    lod.add_argument(
+        "--faces", type=face_count, required=True, metavar="N", help="at most N faces (4 or more)"
+    )
     lod.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
+    overwrite_option(lod)
     lod.add_argument(
         "--method",
         choices=("linear", "intrinsic", "two-phase", "two-phase-frames"),
@@ -27,7 +40,7 @@ def add_parser(commands: Any) -> None:
         "loses up to 47 %% and the two-phase methods drift by more than the shape), "
         "intrinsic, two-phase or two-phase-frames",
     )
-    lod.add_argument("--frames", type=int, default=11, metavar="N")
+    frames_option(lod, 11)
     lod.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     reading_options(lod)
     lod.set_defaults(run=run)
@@ -35,19 +48,30 @@ def add_parser(commands: Any) -> None:
 
 def run(args: Namespace) -> int:
     from ..correspondence import simplify
-    from ..export import atomic_directory
     from ..io import save
+    from ..outputs import atomic_directory, check_output_folder, input_paths
 
-    if args.frames < 2:
-        raise UsageError(f"--frames must be at least 2, got {args.frames}")
-    if args.faces < 4:
-        raise UsageError(f"--faces must be at least 4, got {args.faces}")
+    sources = input_paths(inputs_of(args))
+    check_output_folder(args.output, sources, overwrite=args.overwrite)
     with progress_display(args.quiet) as progress:
         a = load(args.a, args)
+        if bool((a.face_sizes > 3).any()):
+            # Simplification collapses edges of triangles; A's polygons are split in
+            # their plane first (no new vertices), and the morph starts from that.
+            polygons = int((a.face_sizes > 3).sum())
+            a = a.triangulated()[0]
+            warnings.warn(
+                f"{args.a}: split {polygons} polygon faces into triangles before "
+                f"simplifying ({a.face_count} triangles)",
+                TriangulationWarning,
+                stacklevel=1,
+            )
         simplified, correspondence = simplify(a, faces=args.faces)
         progress("simplify", 1, 1)
         plan = Morph.general(correspondence, method=args.method)
-        with atomic_directory(Path(args.output)) as staging:
+        with atomic_directory(
+            args.output, command="lod", overwrite=args.overwrite, inputs=sources
+        ) as staging:
             save(simplified, staging / "simplified.obj")
             correspondence.save(staging / "correspondence.json")
             write_morph(
@@ -55,7 +79,7 @@ def run(args: Namespace) -> int:
             )
     if not args.quiet:
         print(
-            f"wrote {args.output}/simplified.obj ({simplified.face_count} faces, "
+            f"wrote {Path(args.output) / 'simplified.obj'} ({simplified.face_count} faces, "
             f"{simplified.vertex_count} vertices), correspondence.json and morph/ "
             f"({args.frames} frames, {args.method})"
         )

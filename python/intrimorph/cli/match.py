@@ -6,7 +6,7 @@ from __future__ import annotations
 from argparse import Namespace
 from typing import Any
 
-from .common import load, reading_options
+from .common import inputs_of, load, nonnegative_float, reading_options
 
 
 def add_parser(commands: Any) -> None:
@@ -26,7 +26,10 @@ def add_parser(commands: Any) -> None:
         ("p", 1.0, "face sliding (EDI)"),
     ):
         matching.add_argument(
-            f"--k-{name}", type=float, default=default, help=f"stiffness of {what} ({default:g})"
+            f"--k-{name}",
+            type=nonnegative_float,
+            default=default,
+            help=f"stiffness of {what} ({default:g})",
         )
     reading_options(matching)
     matching.set_defaults(run=run)
@@ -34,7 +37,9 @@ def add_parser(commands: Any) -> None:
 
 def run(args: Namespace) -> int:
     from ..correspondence import match
+    from ..outputs import check_output_file, input_paths
 
+    check_output_file(args.output, input_paths(inputs_of(args)))
     a, b = load(args.a, args), load(args.b, args)
     found = match(
         a,

@@ -7,13 +7,17 @@ from pathlib import Path
 from typing import Any
 
 from ..export import write_morph
-from ..mesh import PLANARITY_TOLERANCE
 from ..morph import DEFAULT_METHOD, METHODS, plan_morph
 from .common import (
-    check_frames_and_video,
+    check_video_option,
     correspondence_option,
+    fps_option,
+    frames_option,
+    inputs_of,
     method_options,
+    overwrite_option,
     pair,
+    planarity_option,
     progress_display,
     reading_options,
     video_options,
@@ -30,13 +34,8 @@ def add_parser(commands: Any) -> None:
         "genus-zero mesh (the correspondence is then built automatically)",
     )
     morph.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
-    morph.add_argument(
-        "--frames",
-        type=int,
-        default=11,
-        metavar="N",
-        help="number of frames, t = k/(N-1) (default 11)",
-    )
+    overwrite_option(morph)
+    frames_option(morph, 11)
     morph.add_argument(
         "--method",
         choices=METHODS,
@@ -50,10 +49,8 @@ def add_parser(commands: Any) -> None:
         help="which polygons to split into triangles "
         "before morphing (default: the non-planar ones)",
     )
-    morph.add_argument(
-        "--planarity-tolerance", type=float, default=PLANARITY_TOLERANCE, metavar="X"
-    )
-    morph.add_argument("--fps", type=float, default=10.0, help="GLB animation frame rate")
+    planarity_option(morph, "with --triangulate nonplanar: split the polygons of A or B")
+    fps_option(morph, "GLB animation and video frame rate")
     method_options(morph)
     correspondence_option(morph)
     morph.add_argument("--strip", action="store_true", help="also write strip.png")
@@ -67,7 +64,11 @@ def add_parser(commands: Any) -> None:
 
 
 def run(args: Namespace) -> int:
-    check_frames_and_video(args)
+    from ..outputs import check_output_folder, input_paths
+
+    # Refused before any work: what would fail or destroy something at the end.
+    check_output_folder(args.output, input_paths(inputs_of(args)), overwrite=args.overwrite)
+    check_video_option(args)
     output = Path(args.output)
     with progress_display(args.quiet) as progress:
         a, b, general = pair(args)
@@ -92,16 +93,24 @@ def run(args: Namespace) -> int:
             progress=progress,
             title=title,
             html=args.html,
+            video=args.video,
+            video_size=args.size,
+            overwrite=args.overwrite,
+            inputs=inputs_of(args),
         )
-        if args.video:
-            from ..viewer import write_video
-
-            write_video(
-                args.video, [plan], args.frames, size=args.size,
-                frames_per_second=args.fps, title=title, progress=progress,
-            )  # fmt: skip
     if not args.quiet:
-        extra = ", morph.html" if args.html else ""
-        video = f" and {args.video}" if args.video else ""
-        print(f"wrote {args.frames} frames, morph.glb{extra} and metrics.json to {output}{video}")
+        print(
+            f"wrote {', '.join(_written(args))} to {output}"
+            + (f" and {args.video}" if args.video else "")
+        )
     return 0
+
+
+def _written(args: Namespace) -> list[str]:
+    """What ``morph`` wrote into its folder, as the summary line names it."""
+    written = [f"{args.frames} frames", "morph.glb", "metrics.json"]
+    if args.strip:
+        written.append("strip.png")
+    if args.html:
+        written.append("morph.html")
+    return written

@@ -6,25 +6,18 @@ from __future__ import annotations
 import sys
 import warnings
 from argparse import Namespace
+from pathlib import Path
 from typing import Any
 
 from ..errors import IntrimorphError
-from ..mesh import PLANARITY_TOLERANCE
-from .common import UsageError, load, reading_options
+from .common import UsageError, load, planarity_option, reading_options
 
 
 def add_parser(commands: Any) -> None:
     validate = commands.add_parser("validate", help="check meshes; exit 2 if any is invalid")
     validate.add_argument("meshes", metavar="MESH", nargs="+")
     reading_options(validate)
-    validate.add_argument(
-        "--planarity-tolerance",
-        type=float,
-        default=PLANARITY_TOLERANCE,
-        metavar="X",
-        help="report faces off their plane by more than X of "
-        f"their diameter (default {PLANARITY_TOLERANCE:g})",
-    )
+    planarity_option(validate, "report faces")
     validate.add_argument(
         "--correspondence",
         metavar="FILE",
@@ -46,10 +39,7 @@ def run(args: Namespace) -> int:
                 mesh = load(spec, args)
             except IntrimorphError as error:
                 failures += 1
-                message = str(error)
-                print(
-                    message if message.startswith(spec) else f"{spec}: {message}", file=sys.stderr
-                )
+                print(_naming(spec, str(error)), file=sys.stderr)
                 continue
             mesh.warn_nonplanar(args.planarity_tolerance)
         for warning in caught:
@@ -65,3 +55,11 @@ def run(args: Namespace) -> int:
             f"{correspondence.vertex_count} vertices and {len(correspondence.faces)} faces)"
         )
     return 2 if failures else 0
+
+
+def _naming(spec: str, message: str) -> str:
+    """``message`` naming the file once: most errors name it already (as given, or as
+    ``FILE`` of ``FILE#K``)."""
+    file = spec.rpartition("#")[0] if "#" in spec else spec
+    names = {spec, file, str(Path(file))} - {""}
+    return message if any(name in message for name in names) else f"{spec}: {message}"

@@ -6,10 +6,13 @@ from argparse import Namespace
 from pathlib import Path
 from typing import Any
 
-from ..morph import DEFAULT_METHOD, plan_morph
+from ..morph import DEFAULT_METHOD, frame_times, plan_morph
 from .common import (
-    check_frames_and_video,
+    check_video_option,
     correspondence_option,
+    fps_option,
+    frames_option,
+    inputs_of,
     method_options,
     pair,
     parse_methods,
@@ -31,8 +34,8 @@ def add_parser(commands: Any) -> None:
         default=f"{DEFAULT_METHOD},linear",
         help=f"comma-separated, one pane each (default {DEFAULT_METHOD},linear)",
     )
-    view.add_argument("--frames", type=int, default=30, metavar="N")
-    view.add_argument("--fps", type=float, default=10.0, help="play and video frame rate")
+    frames_option(view, 30)
+    fps_option(view, "play and video frame rate")
     view.add_argument(
         "--up", choices=("y", "z"), default="y", help="the axis shown upwards (default y)"
     )
@@ -45,9 +48,13 @@ def add_parser(commands: Any) -> None:
 
 
 def run(args: Namespace) -> int:
-    from ..viewer import write_video, write_viewer
+    from ..export import viewer_bytes
+    from ..outputs import check_free_space, check_output_file, input_paths
+    from ..viewer import computed_for, write_video, write_viewer
 
-    check_frames_and_video(args)
+    sources = input_paths(inputs_of(args))
+    check_output_file(args.output, sources)
+    check_video_option(args)
     methods = parse_methods(args.methods)
     with progress_display(args.quiet) as progress:
         a, b, general = pair(args)
@@ -59,15 +66,27 @@ def run(args: Namespace) -> int:
         ]
         progress("plan", 1, 1)
         title = f"{Path(args.a).name} → {Path(args.b).name}"
-        write_viewer(
-            args.output, plans, args.frames, title=title, up=args.up,
-            frames_per_second=args.fps, progress=progress,
+        triangles = len(a.face_vertices) - 2 * a.face_count
+        check_free_space(
+            args.output,
+            viewer_bytes(a.vertex_count, triangles, args.frames, len(plans)),
+            f"--frames {args.frames}",
+        )
+        # One evaluation for the page and the video; the video first, as it is the one
+        # that can fail (Chromium), so that a failed run writes nothing.
+        computed = computed_for(
+            plans, args.frames, frame_times(args.frames).tolist(), None,
+            self_intersections=True, progress=progress,
         )  # fmt: skip
         if args.video:
             write_video(
-                args.video, plans, args.frames, size=args.size, up=args.up,
-                frames_per_second=args.fps, title=title, progress=progress,
+                args.video, plans, size=args.size, up=args.up, frames_per_second=args.fps,
+                title=title, progress=progress, computed=computed, inputs=inputs_of(args),
             )  # fmt: skip
+        write_viewer(
+            args.output, plans, title=title, up=args.up, frames_per_second=args.fps,
+            computed=computed, inputs=inputs_of(args),
+        )  # fmt: skip
     if not args.quiet:
         video = f" and {args.video}" if args.video else ""
         print(f"wrote the viewer of {', '.join(methods)} to {args.output}{video}")
