@@ -418,35 +418,48 @@ def test_blenders_extension_tool_accepts_the_zip_and_installs_a_working_add_on(
     assert checked.returncode == 0, checked.stdout + checked.stderr
     assert "error" not in (checked.stdout + checked.stderr).lower()
     # Install it the way Install from Disk does, into a private user folder, in a fresh
-    # Blender that cannot see this checkout's intrimorph: the wheel's must work alone.
+    # Blender that imports intrimorph only from there: the bundled wheel must work alone.
     script = f"""
-import json, os, sys
-from pathlib import Path
-sys.path[:] = [p for p in sys.path if not (Path(p) / "intrimorph").is_dir()
-               or (Path(p) / "bpy").is_dir()]
-import importlib.util
-if importlib.util.find_spec("intrimorph") is not None:
-    print(json.dumps({{"skip": "intrimorph is installed beside bpy"}})); sys.exit(0)
+import importlib.machinery, json, sys
+
+class OnlyTheExtensionsIntrimorph:
+    # However this environment has intrimorph installed, take the extension's own.
+    @staticmethod
+    def find_spec(name, path=None, target=None):
+        if name != "intrimorph":
+            return None
+        bundled = [entry for entry in sys.path if entry.startswith({str(tmp_path / "user")!r})]
+        spec = importlib.machinery.PathFinder.find_spec(name, bundled)
+        if spec is None:
+            raise ImportError("intrimorph is not in the installed extension")
+        return spec
+
+sys.meta_path.insert(0, OnlyTheExtensionsIntrimorph)
 import bpy
 bpy.ops.extensions.package_install_files(
     filepath={str(archive)!r}, repo="user_default", enable_on_install=True)
 import intrimorph
+bpy.ops.mesh.primitive_cube_add()
+bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=1, location=(3, 0, 0))
+bpy.data.objects["Cube"].select_set(True)
+morphed = bpy.ops.object.intrimorph_morph(frames=3, method="linear")
 print(json.dumps({{
     "module": intrimorph.__file__,
-    "operator": hasattr(bpy.types, "OBJECT_OT_intrimorph_morph"),
     "enabled": [name for name in bpy.context.preferences.addons.keys() if "intrimorph" in name],
+    "morphed": sorted(morphed),
+    "keys": len(bpy.data.objects["Cube to Icosphere"].data.shape_keys.key_blocks),
+    "heavy": sorted(set(sys.modules) & {{"meshio", "rich", "matplotlib", "trimesh", "pygltflib"}}),
 }}))
 """
     environment = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
-    environment.pop("PYTHONPATH", None)
     run = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, env=environment,
         timeout=300,
     )  # fmt: skip
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
     report = json.loads(run.stdout.strip().splitlines()[-1])
-    if "skip" in report:
-        pytest.skip(report["skip"])
     assert report["enabled"] == ["bl_ext.user_default.intrimorph"]
-    assert report["operator"] is True
-    assert str(tmp_path / "user") in report["module"]
+    assert str(tmp_path / "user") in report["module"]  # the bundled wheel's intrimorph
+    assert report["morphed"] == ["FINISHED"] and report["keys"] == 3
+    # What the add-on runs needs nothing but numpy, which Blender ships.
+    assert report["heavy"] == []

@@ -5,13 +5,14 @@ keyed so that scene frame k + 1 shows frame k. The add-on (:func:`register`,
 :func:`unregister`) adds the operator ``object.intrimorph_morph`` (Object ▸ Animation ▸
 Intrinsic Morph). Both need Blender's Python module ``bpy`` (``pip install
 'intrimorph[blender]'``, Python 3.11 only) or Blender itself; without it they raise
-:class:`BlenderNotAvailableError`. Importing this package never imports ``bpy``.
+:class:`BlenderNotAvailableError` (:func:`require_bpy` checks early, before any work).
+Importing this package never imports ``bpy``.
 """
 
 from __future__ import annotations
 
 from .blend_file import write_blend
-from .scene import BlenderNotAvailableError
+from .scene import BlenderNotAvailableError, BlenderObjectError, require_bpy
 
 
 def register() -> None:
@@ -28,4 +29,11 @@ def unregister() -> None:
     addon.unregister()
 
 
-__all__ = ["BlenderNotAvailableError", "register", "unregister", "write_blend"]
+__all__ = [
+    "BlenderNotAvailableError",
+    "BlenderObjectError",
+    "register",
+    "require_bpy",
+    "unregister",
+    "write_blend",
+]
