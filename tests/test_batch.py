@@ -5,16 +5,28 @@ interrupted batch resumes with only the missing jobs."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import re
 import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 import intrimorph as im
-from intrimorph.batching import Job, batch, completed, local_client, read_manifest
+from intrimorph.batching import (
+    Job,
+    _finish,
+    _materialised,
+    batch,
+    completed,
+    local_client,
+    read_inputs,
+    read_manifest,
+)
 
 from conftest import DATA, write_obj
 
@@ -151,16 +163,47 @@ def test_a_batch_matches_each_job_alone_and_reports_invalid_inputs(
     assert all(row.get("cached") for row in again.rows if row["status"] == "failed")
 
 
-def test_a_killed_worker_loses_nothing(tmp_path: Path, client: object) -> None:
+class KillOnce(distributed.WorkerPlugin):  # type: ignore[misc]
+    """A Dask worker plugin that kills its worker's process (SIGKILL) when the worker
+    starts a task whose key begins with ``prefix``, the first time only (``marker`` is
+    created then): the fault is injected from the test, not through the product."""
+
+    name = "intrimorph-test-kill-once"
+
+    def __init__(self, prefix: str, marker: str) -> None:
+        self.prefix, self.marker = prefix, marker
+
+    def transition(self, key: object, start: str, finish: str, **kwargs: object) -> None:
+        import os
+        import signal
+
+        if finish == "executing" and str(key).startswith(self.prefix):
+            try:
+                descriptor = os.open(self.marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            except FileExistsError:
+                return  # killed once already
+            os.close(descriptor)
+            os.kill(os.getpid(), signal.SIGKILL)
+
+
+def test_a_killed_worker_loses_nothing(tmp_path: Path, client: Any) -> None:
+    import cloudpickle
+
     jobs = [job for job in manifest_jobs(tmp_path) if not job.name.startswith("invalid")]
     marker = tmp_path / "killed"
     # The fifth job kills the worker running it, once; the scheduler runs it again.
     victim = jobs[4]
-    jobs[4] = Job(**{**victim.__dict__, "kill_worker_once": str(marker)})
-    out = tmp_path / "out"
-    # The workers write their own outputs here: a dying one leaves only staging behind.
-    summary = batch(jobs, out, client=client, shared_filesystem=True)
-    assert marker.exists()
+    # The plugin's class lives in this test module, which the workers cannot import.
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    client.register_plugin(KillOnce(f"intrimorph-{victim.name}-", str(marker)))
+    try:
+        out = tmp_path / "out"
+        # The workers write their own outputs here: a dying one leaves only staging behind.
+        summary = batch(jobs, out, client=client, shared_filesystem=True)
+    finally:
+        client.unregister_worker_plugin(KillOnce.name)
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    assert marker.exists(), "the worker was killed"
     assert not (out / ".staging").exists()
     names = [row["name"] for row in summary.rows]
     assert sorted(names) == sorted(job.name for job in jobs)  # each exactly once
@@ -168,6 +211,11 @@ def test_a_killed_worker_loses_nothing(tmp_path: Path, client: object) -> None:
     assert_no_partial_folders(out, jobs)
     rerun = batch(jobs, out, client=client)
     assert rerun.status_counts() == {"cached": len(jobs)}
+
+
+def test_the_manifest_has_no_test_hooks() -> None:
+    """The fault injection of the test above is not part of the product's input."""
+    assert "kill_worker_once" not in {f.name for f in dataclasses.fields(Job)}
 
 
 def test_an_interrupted_batch_resumes_with_only_the_missing_jobs(
@@ -264,8 +312,126 @@ def test_cli_batch_runs_a_manifest_and_exits_1_when_a_job_failed(tmp_path: Path)
     )
     assert bad.returncode == 2 and "a manifest is .csv, .jsonl or .ndjson" in bad.stderr
     for option, value, message in (
-        ("--workers", "0", "--workers must be at least 1"),
-        ("--retries", "-1", "--retries must be 0 or more"),
+        ("--workers", "0", "--workers:? must be at least 1"),
+        ("--retries", "-1", "--retries:? must be (0 or more|at least 0)"),
     ):
         refused = subprocess.run([*run, option, value], capture_output=True, text=True)
-        assert refused.returncode == 2 and message in refused.stderr, refused.stderr
+        assert refused.returncode == 2 and re.search(message, refused.stderr), refused.stderr
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("name,a,b\nbatch.json,a,b\n", "name 'batch.json': the batch writes its own batch.json"),
+        ("name,a,b\nBATCH.CSV,a,b\n", "the batch writes its own batch.csv"),
+        ("name,a,b\n.failed,a,b\n", "name '.failed': a job name has"),
+        ("name,a,b\n.staging,a,b\n", "name '.staging'"),
+        ("name,a,b\n..,a,b\n", "name '..'"),
+        ("name,a,b\na\\b,a,b\n", "name 'a\\\\b'"),
+        ("name,a,b\n" + "x" * 201 + ",a,b\n", "201 bytes, but a job name has at most 200"),
+        ("name,a,b\n" + "é" * 101 + ",a,b\n", "202 bytes"),
+        ("name,a,b\nx,a,b,extra\n", "jobs.csv:2: more cells than the header has columns"),
+        ("name,a,b,frames\nx,a,b,inf\n", "frames 'inf': a whole number"),
+        ("name,a,b,frames\nx,a,b,nan\n", "frames 'nan': a whole number"),
+        ("name,a,b,weld_tolerance\nx,a,b,nan\n", "weld_tolerance nan: a finite distance"),
+        ("name,a,b,weld_tolerance\nx,a,b,-1\n", "weld_tolerance -1.0: a finite distance"),
+        ("name,a,b,times\nx,a,b,0 nan\n", "times: one or more values in"),
+        ("name,a,b,kill_worker_once\nx,a,b,/tmp/k\n", "unknown field 'kill_worker_once'"),
+    ],
+)
+def test_manifest_names_that_collide_or_are_too_long_and_bad_cells(
+    text: str, message: str, tmp_path: Path
+) -> None:
+    manifest = tmp_path / "jobs.csv"
+    manifest.write_text(text, encoding="utf-8")
+    with pytest.raises(im.IntrimorphError, match=re.escape(message)) as caught:
+        read_manifest(manifest)
+    assert "\n" not in str(caught.value)
+
+
+@pytest.mark.parametrize(
+    ("line", "message"),
+    [
+        ('{"name": "x", "a": "a.obj", "b": "b.obj", "kill_worker_once": "/tmp/k"}',
+         "jobs.jsonl:1: unknown field 'kill_worker_once'"),
+        ('{"name": "x", "a": ["a.obj"], "b": "b.obj"}', "a ['a.obj']: a text"),
+        ('{"name": 5, "a": "a.obj", "b": "b.obj"}', "name 5: a text"),
+        ('{"name": null, "a": "a.obj", "b": "b.obj"}', "the field 'name' is missing"),
+        ('{"name": "x", "a": "a.obj", "b": "b.obj", "frames": 1e999}', "frames inf: a whole"),
+        ('{"name": "x", "a": "a.obj", "b": "b.obj", "frames": NaN}', "NaN is not a number"),
+        ('{"name": "x", "a": "a.obj", "b": "b.obj", "times": [true]}', "times [True]: numbers"),
+        ('{"name": "x", "a": "a.obj", "b": "b.obj", "weld": "maybe"}', "weld 'maybe': true or"),
+        ("[" * 100_000, "jobs.jsonl:1: the JSON is nested too deeply"),
+        ("\udcff", "not UTF-8 text"),
+    ],
+)  # fmt: skip
+def test_json_lines_manifest_values_are_typed(line: str, message: str, tmp_path: Path) -> None:
+    manifest = tmp_path / "jobs.jsonl"
+    manifest.write_bytes(line.encode("utf-8", errors="surrogateescape") + b"\n")
+    with pytest.raises(im.IntrimorphError, match=re.escape(message)) as caught:
+        read_manifest(manifest)
+    assert "\n" not in str(caught.value)
+
+
+def test_null_optional_fields_mean_not_given_and_a_folder_is_no_manifest(tmp_path: Path) -> None:
+    manifest = tmp_path / "jobs.jsonl"
+    manifest.write_text('{"name": "x", "a": "a.obj", "b": "b.obj", "correspondence": null}\n')
+    (job,) = read_manifest(manifest)
+    assert job.correspondence is None
+    folder = tmp_path / "jobs.csv"
+    folder.mkdir()
+    with pytest.raises(im.IntrimorphError, match="is a directory"):
+        read_manifest(folder)
+
+
+def test_a_jobs_inputs_are_its_files_and_the_gltf_buffers_beside_them(tmp_path: Path) -> None:
+    """A glTF's uris that leave its folder are not read by the client (nor shipped to a
+    worker): the reader on the worker refuses them by name."""
+    folder = tmp_path / "model"
+    folder.mkdir()
+    (folder / "cube.bin").write_bytes(b"buffer")
+    (folder / "texture.png").write_bytes(b"image")
+    (tmp_path / "secret.bin").write_bytes(b"TOP-SECRET")
+    document = {
+        "asset": {"version": "2.0"},
+        "buffers": [
+            {"uri": "cube.bin"},
+            {"uri": "/etc/passwd"},
+            {"uri": "../secret.bin"},
+            {"uri": "%2e%2e/secret.bin"},
+            {"uri": "data:application/octet-stream;base64,AAAA"},
+            {"uri": "https://example.org/x.bin"},
+        ],
+        "images": [{"uri": "texture.png"}, {"uri": "../secret.bin"}],
+    }
+    (folder / "scene.gltf").write_text(json.dumps(document))
+    link = folder / "link.gltf"
+    link.write_text(json.dumps({"buffers": [{"uri": "out.bin"}]}))
+    (folder / "out.bin").symlink_to(tmp_path / "secret.bin")
+    job = Job("x", str(folder / "scene.gltf"), str(link))
+    contents = read_inputs(job)
+    assert sorted(contents["a"]) == ["cube.bin", "scene.gltf", "texture.png"]
+    assert sorted(contents["b"]) == ["link.gltf"]
+    assert all(b"TOP-SECRET" not in data for files in contents.values() for data in files.values())
+
+
+@pytest.mark.parametrize("name", ["../escape.obj", "/abs.obj", "a/../../x", "a\\..\\x", "", "a//b"])
+def test_file_names_shipped_between_client_and_workers_stay_in_their_folder(
+    name: str, tmp_path: Path
+) -> None:
+    job = Job("x", str(tmp_path / "a.obj"), str(tmp_path / "b.obj"))
+    contents = {"a": {"a.obj": b"v 0 0 0\n", name: b"evil"}, "b": {"b.obj": b""}}
+    scratch = tmp_path / "scratch"
+    with pytest.raises(im.IntrimorphError, match="refused the file name"):
+        _materialised(job, contents, scratch / "inputs")
+    assert not (tmp_path / "escape.obj").exists() and not (tmp_path / "x").exists()
+
+    class Returned:
+        def result(self) -> dict[str, Any]:
+            return {"status": "done", "files": {"frame_0000.obj": b"", name: b"evil"}}
+
+    out = tmp_path / "out"
+    out.mkdir()
+    with pytest.raises(im.IntrimorphError, match="refused the file name"):
+        _finish(job, "key", Returned(), out)
+    assert sorted(p.name for p in out.iterdir()) == [], "nothing written"

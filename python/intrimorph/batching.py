@@ -38,16 +38,16 @@ import csv
 import hashlib
 import io
 import json
+import math
 import os
 import shutil
-import signal
 import tempfile
 import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field, fields
-from pathlib import Path
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 from .errors import IntrimorphError
@@ -70,6 +70,14 @@ SUMMARY_COLUMNS = (
 
 _NAME_RULE = "letters, digits, '-', '_' and '.', not starting with '.'"
 
+#: The files a batch writes beside the job folders (compared without case: some file
+#: systems ignore it); the hidden ones (.failed, .staging) are excluded by the name rule.
+_RESERVED_NAMES = ("batch.json", "batch.csv")
+
+#: The longest job name, in UTF-8 bytes: a job's staging folder adds 33 characters to it
+#: and the file-name limit of common file systems is 255 bytes.
+NAME_BYTES = 200
+
 
 class ManifestError(IntrimorphError):
     """A batch manifest that cannot be read: the message names the file, the line and
@@ -81,9 +89,7 @@ class Job:
     """One morph of a batch. ``a``, ``b``: mesh files (``FILE#K`` for pose K of a glTF);
     ``times``: t values instead of ``frames`` evenly spaced ones; ``video``: ``"mp4"``
     or ``"gif"``; ``snap``: for inputs of different connectivity, the common mesh snapped
-    within it (1: compact; see :func:`intrimorph.correspond`); ``kill_worker_once``: fault
-    injection for testing a deployment — the first time the job runs and this path does
-    not exist, the worker creates it and kills its own process (SIGKILL)."""
+    within it (1: compact; see :func:`intrimorph.correspond`)."""
 
     name: str
     a: str
@@ -99,11 +105,10 @@ class Job:
     snap: float | None = None
     html: bool = False
     video: str | None = None
-    kill_worker_once: str | None = field(default=None, compare=False)
 
     def options(self) -> dict[str, Any]:
         """Everything but the name and the inputs that decides the outputs."""
-        skip = {"name", "a", "b", "correspondence", "kill_worker_once"}
+        skip = {"name", "a", "b", "correspondence"}
         return {k: v for k, v in asdict(self).items() if k not in skip}
 
     def input_specs(self) -> dict[str, str]:
@@ -121,7 +126,17 @@ def check_job(job: Job, where: str = "") -> None:
     prefix = f"{where}: " if where else ""
     name = job.name
     if not name or name.startswith(".") or any(not (c.isalnum() or c in "-_.") for c in name):
-        raise ManifestError(f"{prefix}name {name!r}: a job name has {_NAME_RULE}")
+        raise ManifestError(f"{prefix}name {_shown(name)}: a job name has {_NAME_RULE}")
+    if name.lower() in _RESERVED_NAMES:
+        raise ManifestError(
+            f"{prefix}name {name!r}: the batch writes its own {name.lower()} there; "
+            "choose another name"
+        )
+    if len(name.encode()) > NAME_BYTES:
+        raise ManifestError(
+            f"{prefix}name {_shown(name)}: {len(name.encode())} bytes, but a job name has at "
+            f"most {NAME_BYTES} (it names folders)"
+        )
     if job.method not in METHODS:
         raise ManifestError(f"{prefix}method {job.method!r}: choose one of {', '.join(METHODS)}")
     if job.times is None and job.frames < 2:
@@ -130,6 +145,8 @@ def check_job(job: Job, where: str = "") -> None:
         len(job.times) < 1 or any(not 0.0 <= t <= 1.0 for t in job.times)
     ):
         raise ManifestError(f"{prefix}times: one or more values in [0, 1]")
+    if not (job.weld_tolerance >= 0 and math.isfinite(job.weld_tolerance)):
+        raise ManifestError(f"{prefix}weld_tolerance {job.weld_tolerance}: a finite distance ≥ 0")
     if job.refine < 0:
         raise ManifestError(f"{prefix}refine {job.refine}: must be 0 or more")
     if job.normals not in ("frames", "thesis"):
@@ -155,28 +172,42 @@ def read_manifest(path: str | os.PathLike[str]) -> list[Job]:
     manifest = Path(path)
     if manifest.suffix.lower() not in (".csv", ".jsonl", ".ndjson"):
         raise ManifestError(f"{manifest}: a manifest is .csv, .jsonl or .ndjson")
+    if manifest.is_dir():
+        raise ManifestError(f"{manifest}: is a directory, not a manifest")
     try:
-        text = manifest.read_text(encoding="utf-8")
+        text = manifest.read_bytes().decode("utf-8")
     except OSError as error:
-        raise ManifestError(f"{manifest}: cannot read the manifest: {error.strerror}") from error
+        raise ManifestError(f"{manifest}: cannot read the manifest: {error.strerror}") from None
+    except UnicodeDecodeError as error:
+        raise ManifestError(f"{manifest}: not UTF-8 text (byte {error.start})") from None
+    rows: list[tuple[int, dict[str, Any]]] = []
     if manifest.suffix.lower() in (".jsonl", ".ndjson"):
-        rows = []
         for number, line in enumerate(text.splitlines(), start=1):
             if not line.strip():
                 continue
             try:
-                item = json.loads(line)
-            except json.JSONDecodeError as error:
-                raise ManifestError(f"{manifest}:{number}: not JSON: {error.msg}") from error
+                item = json.loads(line, parse_constant=_refuse_constant)
+            except RecursionError:
+                raise ManifestError(f"{manifest}:{number}: the JSON is nested too deeply") from None
+            except ValueError as error:  # JSONDecodeError, or a refused constant
+                reason = error.msg if isinstance(error, json.JSONDecodeError) else str(error)
+                raise ManifestError(f"{manifest}:{number}: not JSON: {reason}") from None
             if not isinstance(item, dict):
                 raise ManifestError(f"{manifest}:{number}: a job is a JSON object")
-            rows.append((number, item))
+            # null means "not given", as an empty CSV cell does.
+            rows.append((number, {k: v for k, v in item.items() if v is not None}))
     else:
-        reader = csv.DictReader(io.StringIO(text))
-        rows = [
-            (number, {k: v for k, v in row.items() if v not in (None, "")})
-            for number, row in enumerate(reader, start=2)
-        ]
+        reader = csv.DictReader(io.StringIO(text, newline=""))
+        try:
+            for row in reader:
+                number = reader.line_num
+                if None in row:
+                    raise ManifestError(
+                        f"{manifest}:{number}: more cells than the header has columns"
+                    )
+                rows.append((number, {k: v for k, v in row.items() if v not in (None, "")}))
+        except csv.Error as error:
+            raise ManifestError(f"{manifest}:{reader.line_num}: not CSV: {error}") from None
     jobs = [_job(item, manifest, number) for number, item in rows]
     seen: dict[str, int] = {}
     for (number, _), job in zip(rows, jobs, strict=True):
@@ -202,8 +233,8 @@ def _job(item: dict[str, Any], manifest: Path, number: int) -> Job:
     for key, raw in item.items():
         try:
             values[key] = _field_value(key, raw)
-        except (TypeError, ValueError) as error:
-            raise ManifestError(f"{where}: {key} {raw!r}: {error}") from error
+        except (TypeError, ValueError, OverflowError) as error:
+            raise ManifestError(f"{where}: {key} {_shown(raw)}: {error}") from None
     base = manifest.parent
     for key in ("a", "b", "correspondence"):
         if values.get(key):
@@ -214,23 +245,44 @@ def _job(item: dict[str, Any], manifest: Path, number: int) -> Job:
 
 
 def _field_value(key: str, raw: Any) -> Any:
+    """A manifest cell (text) or JSON value as the field's type; ValueError or TypeError
+    say what the field takes."""
     if key in ("frames", "refine"):
-        if isinstance(raw, bool) or float(raw) != int(float(raw)):
+        if isinstance(raw, bool) or not isinstance(raw, int | float | str):
             raise ValueError("a whole number")
-        return int(float(raw))
+        number = float(raw)
+        if not math.isfinite(number) or number != int(number):
+            raise ValueError("a whole number")
+        return int(number)
     if key in ("weld_tolerance", "snap"):
+        if isinstance(raw, bool) or not isinstance(raw, int | float | str):
+            raise ValueError("a number")
         return float(raw)
     if key in ("weld", "html"):
         if isinstance(raw, bool):
             return raw
         text = str(raw).strip().lower()
-        if text not in ("true", "false", "1", "0", "yes", "no"):
+        if not isinstance(raw, str | int) or text not in ("true", "false", "1", "0", "yes", "no"):
             raise ValueError("true or false")
         return text in ("true", "1", "yes")
     if key == "times":
         values = raw if isinstance(raw, list) else str(raw).replace(";", " ").split()
+        if any(isinstance(v, bool) or not isinstance(v, int | float | str) for v in values):
+            raise ValueError("numbers")
         return tuple(float(v) for v in values)
-    return str(raw)
+    if not isinstance(raw, str):
+        raise ValueError("a text")
+    return raw
+
+
+def _refuse_constant(name: str) -> None:
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
+def _shown(value: Any) -> str:
+    """A value of a manifest shown in a message, shortened to keep the message one line."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:60] + "…"
 
 
 def _resolved(spec: str, base: Path) -> str:
@@ -243,19 +295,48 @@ def _resolved(spec: str, base: Path) -> str:
 
 
 def _input_files(spec: str) -> list[Path]:
-    """The files a mesh spec reads: the file, and for a .gltf its relative buffers."""
+    """The files a mesh spec reads: the file, and for a .gltf the buffers and images it
+    names beside it. A uri the reader would refuse (a URL, an absolute path, one leaving
+    the folder) is not read here either: the worker's reader names it."""
+    from .errors import MeshFormatError
+    from .io import gltf_resource
+
     path = Path(spec.partition("#")[0])
     files = [path]
     if path.suffix.lower() == ".gltf":
         try:
             document = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+        except (OSError, ValueError, RecursionError):
             return files  # the reader names the problem
-        for buffer in document.get("buffers", []) + document.get("images", []):
-            uri = buffer.get("uri", "")
-            if uri and not uri.startswith("data:") and "://" not in uri:
-                files.append(path.parent / uri)
+        if not isinstance(document, dict):
+            return files
+        for kind in ("buffers", "images"):
+            entries = document.get(kind)
+            for index, entry in enumerate(entries if isinstance(entries, list) else []):
+                uri = entry.get("uri") if isinstance(entry, dict) else None
+                if not isinstance(uri, str) or uri.startswith("data:"):
+                    continue
+                try:
+                    files.append(gltf_resource(path, uri, f"{kind}[{index}]"))
+                except MeshFormatError:
+                    continue
     return files
+
+
+def _confined(folder: Path, name: str) -> Path:
+    """``folder / name`` for a file name that came from elsewhere (the client's input
+    names on a worker, a worker's output names on the client), refused unless it is a
+    plain relative path that stays inside ``folder``."""
+    relative = PurePosixPath(name)
+    if (
+        not name
+        or "\\" in name
+        or "\0" in name
+        or relative.is_absolute()
+        or any(part in ("", ".", "..") for part in name.split("/"))
+    ):
+        raise IntrimorphError(f"refused the file name {_shown(name)}: it would leave {folder}")
+    return folder.joinpath(*relative.parts)
 
 
 def _digest(data: bytes) -> str:
@@ -284,7 +365,8 @@ def read_inputs(job: Job) -> dict[str, dict[str, bytes]]:
         main = Path(spec.partition("#")[0])
         for path in _input_files(spec):
             try:
-                files[str(path.relative_to(main.parent))] = path.read_bytes()
+                if path.is_file():  # not a folder, and never a pipe (it would wait)
+                    files[path.relative_to(main.parent).as_posix()] = path.read_bytes()
             except OSError:
                 continue
         contents[role] = files
@@ -325,9 +407,7 @@ def run_job(
     or with ``staging_root`` (a shared file system) leaves them in a folder under it and
     returns its path. Errors of the input (IntrimorphError) are the job's result; any
     other exception propagates, for the scheduler to retry."""
-    if job.kill_worker_once and not os.path.exists(job.kill_worker_once):
-        Path(job.kill_worker_once).write_text("killed once\n")
-        os.kill(os.getpid(), signal.SIGKILL)
+    check_job(job)  # what reaches a worker is checked there too: names become paths
     started = time.perf_counter()
     worker = _worker_address()
     with tempfile.TemporaryDirectory(prefix="intrimorph-job-") as scratch:
@@ -366,7 +446,7 @@ def _materialised(
         place = folder / role
         place.mkdir(parents=True)
         for name, data in contents.get(role, {}).items():
-            target = place / name
+            target = _confined(place, name)
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_bytes(data)
         specs[role] = f"{place / Path(path).name}{hash_}{pose}"
@@ -630,12 +710,15 @@ def _finish(job: Job, key: str, future: Any, root: Path) -> dict[str, Any]:
         files: dict[str, bytes] = result["files"]
         with atomic_directory(folder) as temporary:
             for name, data in files.items():
-                target = temporary / name
+                target = _confined(temporary, name)
                 target.parent.mkdir(parents=True, exist_ok=True)
                 target.write_bytes(data)
             _write_record(temporary, job, key, {n: _digest(d) for n, d in files.items()}, row)
     else:
         produced = Path(result["folder"])
+        if produced.parent != root / ".staging":
+            misplaced = "the worker's outputs are not in the batch's staging folder"
+            return {**row, "status": "failed", "error": misplaced}
         _write_record(produced, job, key, result["hashes"], row)
         with atomic_directory(folder) as temporary:
             temporary.rmdir()
@@ -673,7 +756,7 @@ def _write_record(
         "format": "intrimorph-batch-job",
         "version": 1,
         "key": key,
-        "job": {k: v for k, v in asdict(job).items() if k != "kill_worker_once"},
+        "job": asdict(job),
         "files": hashes,
         "summary": row,
     }
@@ -709,8 +792,7 @@ def _cell(value: Any) -> Any:
 
 def run_serially(jobs: Sequence[Job], output: str | os.PathLike[str]) -> BatchSummary:
     """The same jobs one after another in this process, without Dask (the reference a
-    batch is compared with: same outputs, bit for bit). Not for jobs with
-    ``kill_worker_once``: the process they would kill is this one."""
+    batch is compared with: same outputs, bit for bit)."""
 
     class Done:
         def __init__(self, value: dict[str, Any]) -> None:
