@@ -84,7 +84,7 @@ def manifest_text(wheels: Sequence[Path], platforms: Sequence[str]) -> str:
         f"id = {_toml_string(EXTENSION_ID)}",
         f"version = {_toml_string(__version__)}",
         'name = "Intrinsic Morph"',
-        'tagline = "Morph meshes by interpolating their intrinsic shape, not vertices"',
+        'tagline = "Morph meshes by their intrinsic shape, not vertex by vertex"',
         'maintainer = "intrimorph developers"',
         'type = "add-on"',
         f"blender_version_min = {_toml_string(BLENDER_VERSION_MIN)}",
@@ -189,8 +189,8 @@ def main(arguments: Sequence[str] | None = None) -> int:
         where = f"{error.filename}: " if isinstance(error, OSError) and error.filename else ""
         print(f"intrimorph: error: {where}{detail}", file=sys.stderr)
         return 2
-    checked = "checked by Blender's extension tool" if tool else "not checked (no bpy here)"
-    print(f"wrote {archive} ({checked})")
+    checked = "checked by Blender's extension tool" if tool else "unchecked: no bpy here"
+    print(f"wrote {archive} ({checked}); install it with Blender's Install from Disk")
     return 0
 
 
