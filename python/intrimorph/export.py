@@ -79,6 +79,12 @@ def jsonable(value: Any) -> Any:
 FRAMES_PER_MESH = 256
 
 
+def check_frame_rate(frames_per_second: float) -> None:
+    """:class:`ValueError` unless ``frames_per_second`` is finite and positive."""
+    if not (math.isfinite(frames_per_second) and frames_per_second > 0):
+        raise ValueError(f"frames_per_second must be finite and positive, got {frames_per_second}")
+
+
 def glb_bytes(vertex_count: int, triangle_count: int, frames: int) -> int:
     """About how many bytes :func:`write_glb` writes (positions, targets, indices,
     animation)."""
@@ -123,8 +129,7 @@ def write_glb(
         Sparse,
     )
 
-    if not (math.isfinite(frames_per_second) and frames_per_second > 0):
-        raise ValueError(f"frames_per_second must be finite and positive, got {frames_per_second}")
+    check_frame_rate(frames_per_second)
     triangles = mesh.triangulated()[0] if (mesh.face_sizes > 3).any() else mesh
     count = len(frames)
     base = np.asarray(frames[0], dtype=np.float32)
@@ -397,6 +402,7 @@ def write_morph(
     from .morph import frame_times
     from .outputs import check_free_space, check_output_folder, input_paths
 
+    check_frame_rate(frames_per_second)
     sources = input_paths(inputs)
     check_output_folder(directory, sources, overwrite=overwrite)
     if video is not None:

@@ -23,7 +23,6 @@ from __future__ import annotations
 import base64
 import html
 import json
-import math
 import os
 import shutil
 from collections.abc import Iterator, Sequence
@@ -36,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import VideoError, ViewerNotBuiltError
-from .export import ComputedMorph, Progress, jsonable
+from .export import ComputedMorph, Progress, check_frame_rate, jsonable
 from .outputs import atomic_file
 
 if TYPE_CHECKING:
@@ -367,7 +366,7 @@ def write_video(
 
     sources = input_paths(inputs)
     check_video(path, sources)  # refused before any work
-    _check_rate(frames_per_second)
+    check_frame_rate(frames_per_second)
     bundle = viewer_bundle()
     results = computed_for(
         morphs, frames, times, computed, self_intersections=False, progress=progress
@@ -383,11 +382,6 @@ def write_video(
                             progress=progress, inputs=sources)  # fmt: skip
 
 
-def _check_rate(frames_per_second: float) -> None:
-    if not (math.isfinite(frames_per_second) and frames_per_second > 0):
-        raise ValueError(f"frames_per_second must be finite and positive, got {frames_per_second}")
-
-
 def render_video(
     page: Path,
     path: str | os.PathLike[str],
@@ -401,7 +395,7 @@ def render_video(
     frame it holds, atomically. Returns the path."""
     target = Path(path)
     check_video(target, inputs)
-    _check_rate(frames_per_second)
+    check_frame_rate(frames_per_second)
     suffix = video_suffix(target)
     import imageio.v3 as iio
 
