@@ -1,13 +1,17 @@
 """Reading and writing mesh files.
 
-Formats are read through maintained libraries where one covers them: OBJ, PLY
-(ASCII and binary) and STL through meshio, glTF/GLB through pygltflib. meshio's
-OFF reader takes triangles only and no comments, and no maintained reader keeps
-OFF polygons, so OFF (a plain token stream) is read and written here.
+Formats are read through maintained libraries where one covers them: OBJ through
+meshio (relative indices resolved first), PLY (ASCII and binary, read and written)
+through plyfile, STL through trimesh, glTF/GLB through pygltflib. meshio's OFF reader
+takes triangles only and no comments, and no maintained reader keeps OFF polygons, so
+OFF (a plain token stream) is read and written here.
 
-Every failure raises :class:`~intrimorph.errors.MeshFormatError` (the file cannot be
-read) or a subclass of :class:`~intrimorph.errors.InvalidMeshError` (it reads, but is
-not a valid closed genus-zero mesh), with the file name in the message.
+Hostile input is normal input: every failure raises
+:class:`~intrimorph.errors.MeshFormatError` (the file cannot be read) or a subclass of
+:class:`~intrimorph.errors.InvalidMeshError` (it reads, but is not a valid closed
+genus-zero mesh), one line naming the file, the element (a line, ``face 3``,
+``accessors[7]``) and the rule. Nothing is read but the named file and, for glTF, the
+buffers beside it (:func:`gltf_resource`).
 
 Welding (merging vertices at the same position) is explicit: ``weld=True``. Files
 split at seams (per-vertex UVs or normals, as glTF requires) need it; the error for
@@ -129,11 +133,11 @@ def read_raw(path: Path) -> RawMesh:
     if suffix in (".gltf", ".glb"):
         poses, offsets, indices = _read_gltf(path)
         return poses[0], offsets, indices
-    positions, offsets, indices = _read_meshio(path)
     if suffix == ".stl":
+        positions, offsets, indices = _read_stl(path)
         keep, inverse = _weld_map(positions, 0.0)
-        positions, indices = positions[keep], inverse[indices]
-    return positions, offsets, indices
+        return positions[keep], offsets, inverse[indices]
+    return _read_meshio(path)
 
 
 def _check_file(path: Path) -> None:
@@ -268,7 +272,7 @@ def _weld_map(
     return first[order].astype(np.int64), rank[inverse.reshape(-1)].astype(np.int64)
 
 
-# ---- meshio (OBJ, STL) -----------------------------------------------------------------
+# ---- meshio (OBJ) ---------------------------------------------------------------------
 
 
 def _read_meshio(path: Path) -> RawMesh:
@@ -277,10 +281,7 @@ def _read_meshio(path: Path) -> RawMesh:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            if path.suffix.lower() == ".obj":
-                mesh = meshio.read(_obj_geometry(path), file_format="obj")
-            else:
-                mesh = meshio.read(path)
+            mesh = meshio.read(_obj_geometry(path), file_format="obj")
     except MeshFormatError:
         raise
     except Exception as error:  # meshio raises many kinds; all mean "cannot read"
@@ -421,6 +422,36 @@ class _Untimed:
             if text.startswith("# Created by meshio") and ", " in text:
                 text = text.rsplit(", ", 1)[0] + "\n"
         return self.handle.write(text)
+
+
+# ---- STL ---------------------------------------------------------------------------------
+
+
+def _read_stl(path: Path) -> RawMesh:
+    """ASCII or binary STL through trimesh's reader (meshio's refused the ASCII files
+    trimesh writes, 'solid' with an empty name): three corners per triangle, unjoined."""
+    from trimesh.exchange.stl import load_stl
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            with path.open("rb") as stream:
+                loaded = load_stl(stream)
+    except OSError as error:
+        raise MeshFormatError(f"{path}: cannot read the file: {error.strerror}") from None
+    except Exception as error:  # trimesh's number parsing raises several kinds
+        raise MeshFormatError(f"{path}: cannot read the STL file: {_reason(error)}") from None
+    if "vertices" not in loaded or "faces" not in loaded:
+        raise MeshFormatError(
+            f"{path}: cannot read the STL file: neither ASCII STL nor binary STL of the "
+            "length its triangle count announces"
+        )
+    positions = np.ascontiguousarray(loaded["vertices"], dtype=np.float64).reshape(-1, 3)
+    triangles = np.asarray(loaded["faces"], dtype=np.int64).reshape(-1)
+    if len(triangles) == 0:
+        raise MeshFormatError(f"{path}: the file has no faces")
+    offsets = np.arange(len(triangles) // 3 + 1, dtype=np.int64) * 3
+    return positions, offsets, triangles
 
 
 # ---- PLY ---------------------------------------------------------------------------------
