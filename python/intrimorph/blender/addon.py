@@ -55,12 +55,17 @@ def morph_inputs(operator: Any, context: Any) -> tuple[Mesh, Mesh, str]:
 
 
 class INTRIMORPH_OT_morph(bpy.types.Operator):  # type: ignore[misc]
-    """Morph the selected mesh into the active one (or the active object's Basis into one
-    of its shape keys) by interpolating intrinsic shape parameters; the in-betweens become
-    a new object's animated shape keys"""
+    """The operator: two objects (or a Basis and a shape key) in, a new animated object out.
+    ``execute`` runs at once; ``invoke`` in a window starts a worker thread and a modal
+    timer (progress in the status bar, Esc cancels)."""
 
     bl_idname = "object.intrimorph_morph"
     bl_label = "Intrinsic Morph"
+    bl_description = (
+        "Morph the selected mesh into the active one, or the active object's Basis into a "
+        "shape key, by interpolating intrinsic shape parameters; the in-betweens become a "
+        "new object's animated shape keys"
+    )
     bl_options = {"REGISTER", "UNDO"}
 
     frames: bpy.props.IntProperty(  # type: ignore[valid-type]
