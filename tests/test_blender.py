@@ -48,8 +48,18 @@ def float32_tolerance(reference: npt.NDArray[np.float64]) -> float:
     return 2 * FLOAT32_STEP * max(1.0, float(np.abs(reference).max()))
 
 
+@pytest.fixture(scope="session")
+def blender_user_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Blender's user folder for these tests (it writes a cache there on start): private,
+    so the tests leave the user's own Blender configuration alone."""
+    folder = tmp_path_factory.mktemp("blender-user")
+    if "bpy" not in sys.modules:  # Blender reads it once, on import
+        os.environ.setdefault("BLENDER_USER_RESOURCES", str(folder))
+    return folder
+
+
 @pytest.fixture
-def bpy() -> Iterator[Any]:
+def bpy(blender_user_folder: Path) -> Iterator[Any]:
     """Blender with an empty scene and the add-on registered."""
     if not HAVE_BPY:
         pytest.skip("Blender's Python module bpy is not installed here")
