@@ -348,7 +348,7 @@ def test_operator_errors_name_the_object_and_create_nothing(bpy: Any) -> None:
     with pytest.raises(RuntimeError, match="Cube: has no shape key 'pose'"):
         bpy.ops.object.intrimorph_morph(shape_key="pose")
     select(bpy, plane, cube)
-    with pytest.raises(RuntimeError, match=r"Plane: .*(open|boundary)"):
+    with pytest.raises(RuntimeError, match=r"Plane: .*(open|boundary).*Merge by Distance"):
         bpy.ops.object.intrimorph_morph()
     assert sorted(item.name for item in bpy.data.objects) == ["Cube", "Plane"]
 

@@ -16,7 +16,7 @@ from typing import Any
 
 import bpy  # type: ignore[import-not-found]
 
-from ..errors import IntrimorphError
+from ..errors import IntrimorphError, InvalidMeshError
 from ..mesh import Mesh
 from ..morph import DEFAULT_METHOD, METHODS
 from .job import MorphCancelledError, MorphJob, MorphResult
@@ -49,8 +49,15 @@ def morph_inputs(operator: Any, context: Any) -> tuple[Mesh, Mesh, str]:
             f"key of {active.name} (selected: {len(others) + 1})"
         )
     depsgraph = context.evaluated_depsgraph_get()
-    source = evaluated_mesh(others[0], depsgraph)
-    target = evaluated_mesh(active, depsgraph)
+    try:
+        source = evaluated_mesh(others[0], depsgraph)
+        target = evaluated_mesh(active, depsgraph)
+    except InvalidMeshError as error:
+        if error.rule != "open_boundary":
+            raise
+        # Meshes imported from formats that split vertices at UV seams arrive open.
+        hint = "; if it is split at seams, Merge by Distance (Edit Mode) closes it"
+        raise type(error)(f"{error}{hint}", error.rule) from None
     return source, target, f"{others[0].name} to {active.name}"
 
 
