@@ -131,7 +131,7 @@ class INTRIMORPH_OT_morph(bpy.types.Operator):  # type: ignore[misc]
             return self.execute(context)  # type: ignore[no-any-return]
         try:
             self._running = self._job(context)
-        except IntrimorphError as error:
+        except (IntrimorphError, ValueError) as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         self._running.start()
