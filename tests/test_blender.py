@@ -473,3 +473,100 @@ print(json.dumps({{
     assert report["morphed"] == ["FINISHED"] and report["keys"] == 3
     # What the add-on runs needs nothing but numpy, which Blender ships.
     assert report["heavy"] == []
+
+
+class WindowManagerRecorder:
+    """Stands in for a window's manager and workspace, which background Blender has not,
+    recording the calls of the operator's window path."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, Any]] = []
+
+    def progress_begin(self, low: int, high: int) -> None:
+        self.calls.append(("progress_begin", (low, high)))
+
+    def progress_update(self, value: int) -> None:
+        self.calls.append(("progress_update", value))
+
+    def progress_end(self) -> None:
+        self.calls.append(("progress_end", None))
+
+    def event_timer_add(self, seconds: float, window: Any = None) -> str:
+        self.calls.append(("event_timer_add", seconds))
+        return "timer"
+
+    def event_timer_remove(self, timer: str) -> None:
+        self.calls.append(("event_timer_remove", timer))
+
+    def modal_handler_add(self, operator: Any) -> None:
+        self.calls.append(("modal_handler_add", None))
+
+    def status_text_set(self, text: str | None) -> None:
+        self.calls.append(("status", text))
+
+
+def window_path(bpy: Any, **options: Any) -> tuple[Any, Any, WindowManagerRecorder]:
+    """The operator's window path (``_start``, then ``modal`` on events) driven with the
+    real scene and a recorded window manager."""
+    from types import SimpleNamespace
+
+    from intrimorph.blender.addon import INTRIMORPH_OT_morph
+
+    recorder = WindowManagerRecorder()
+    context = SimpleNamespace(
+        window="window", window_manager=recorder, workspace=recorder,
+        active_object=bpy.context.active_object, selected_objects=bpy.context.selected_objects,
+        evaluated_depsgraph_get=bpy.context.evaluated_depsgraph_get, scene=bpy.context.scene,
+        collection=bpy.context.collection, view_layer=bpy.context.view_layer,
+    )  # fmt: skip
+    reports: list[tuple[str, str]] = []
+    members = {
+        name: getattr(INTRIMORPH_OT_morph, name)
+        for name in ("_start", "modal", "_job", "_show_status", "_stop", "_finish")
+    }
+    operator_type = type("RecordedOperator", (), members)
+    operator = operator_type()
+    operator.__dict__.update(
+        {"frames": 11, "method": "intrinsic", "refine": 0, "shape_key": "", **options}
+    )
+    operator.report = lambda kind, text: reports.append((next(iter(kind)), text))
+    operator.reports = reports
+    return operator, context, recorder
+
+
+@needs_bpy
+def test_window_path_shows_progress_and_finishes_on_the_timer(bpy: Any, tmp_path: Path) -> None:
+    from types import SimpleNamespace
+
+    example = im.load_example("figure")
+    im.save(example.a, tmp_path / "rest.obj")
+    im.save(example.b, tmp_path / "pose.obj")
+    select(bpy, import_obj(bpy, tmp_path / "rest.obj"), import_obj(bpy, tmp_path / "pose.obj"))
+    operator, context, recorder = window_path(bpy, frames=9)
+    assert operator._start(context) == {"RUNNING_MODAL"}
+    assert recorder.calls[0] == ("progress_begin", (0, 9))
+    assert operator._running.wait(timeout=120)
+    assert operator.modal(context, SimpleNamespace(type="MOUSEMOVE")) == {"PASS_THROUGH"}
+    assert operator.modal(context, SimpleNamespace(type="TIMER")) == {"FINISHED"}
+    assert ("progress_end", None) in recorder.calls
+    assert recorder.calls[-1] == ("status", None)  # the status bar is given back
+    created = morph_object(bpy, "rest to pose")
+    assert len(created.data.shape_keys.key_blocks) == 9
+
+
+@needs_bpy
+def test_window_path_cancelled_by_escape_creates_nothing(bpy: Any, tmp_path: Path) -> None:
+    from types import SimpleNamespace
+
+    example = im.load_example("figure")
+    im.save(example.a, tmp_path / "rest.obj")
+    im.save(example.b, tmp_path / "pose.obj")
+    select(bpy, import_obj(bpy, tmp_path / "rest.obj"), import_obj(bpy, tmp_path / "pose.obj"))
+    operator, context, recorder = window_path(bpy, frames=200)
+    assert operator._start(context) == {"RUNNING_MODAL"}
+    assert operator.modal(context, SimpleNamespace(type="ESC")) == {"CANCELLED"}
+    assert operator._running.wait(timeout=120)  # the worker stops; what it made is dropped
+    assert ("event_timer_remove", "timer") in recorder.calls
+    assert recorder.calls[-1] == ("status", None)
+    assert operator.reports == [("WARNING", "Intrinsic Morph cancelled: nothing was created")]
+    assert sorted(item.name for item in bpy.data.objects) == ["pose", "rest"]

@@ -129,6 +129,10 @@ class INTRIMORPH_OT_morph(bpy.types.Operator):  # type: ignore[misc]
     def invoke(self, context: Any, event: Any) -> set[str]:
         if bpy.app.background or context.window is None:
             return self.execute(context)  # type: ignore[no-any-return]
+        return self._start(context)
+
+    def _start(self, context: Any) -> set[str]:
+        """Reads the inputs, starts the worker and the timer that :meth:`modal` answers."""
         try:
             self._running = self._job(context)
         except (IntrimorphError, ValueError) as error:
