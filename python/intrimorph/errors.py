@@ -146,6 +146,16 @@ class InternalError(IntrimorphError):
     report it with the inputs. Raised instead of letting a native panic escape."""
 
 
+class BlenderNotAvailableError(IntrimorphError):
+    """Blender's Python module ``bpy`` cannot be imported here: it is an optional extra for
+    Python 3.11 (``pip install 'intrimorph[blender]'``), or the code runs inside Blender."""
+
+
+class BlenderObjectError(IntrimorphError):
+    """A Blender object that cannot be morphed as asked: not a mesh, or without the shape
+    key named. The message names the object."""
+
+
 class IntrimorphWarning(UserWarning):
     """Base class of intrimorph's warnings: something was changed or noticed, not rejected."""
 

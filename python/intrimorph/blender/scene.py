@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import IntrimorphError
+from ..errors import BlenderNotAvailableError, BlenderObjectError
 from ..mesh import FloatArray, Mesh
 
 #: Scene frame that shows a morph's first frame: Blender's timeline starts at 1.
@@ -21,16 +21,6 @@ FIRST_SCENE_FRAME = 1
 
 #: The shape key holding frame 0 (Blender's name for a mesh's reference key).
 BASIS_KEY = "Basis"
-
-
-class BlenderNotAvailableError(IntrimorphError):
-    """Blender's Python module ``bpy`` cannot be imported here: it is an optional extra for
-    Python 3.11 (``pip install 'intrimorph[blender]'``), or the code runs inside Blender."""
-
-
-class BlenderObjectError(IntrimorphError):
-    """A Blender object that cannot be morphed as asked: not a mesh, or without the shape
-    key named. The message names the object."""
 
 
 def require_bpy() -> ModuleType:
