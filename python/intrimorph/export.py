@@ -411,7 +411,6 @@ def write_morph(
         check_video(video, sources)
     if computed is None:
         at = frame_times(frames) if times is None else np.asarray(times, dtype=np.float64)
-        _check_times(at)
         check_free_space(
             directory,
             morph_output_bytes(morph_plan.a, len(at), html=html),
@@ -474,13 +473,6 @@ def write_morph(
                     computed=[computed], progress=progress, inputs=sources,
                 )  # fmt: skip
     return document
-
-
-def _check_times(times: npt.NDArray[np.float64]) -> None:
-    if len(times) < 2:
-        raise ValueError(f"a morph's outputs need at least 2 frames, got {len(times)}")
-    if not (np.isfinite(times).all() and (times >= 0).all() and (times <= 1).all()):
-        raise ValueError("frame times must be finite and in [0, 1]")
 
 
 def _inside(path: str | os.PathLike[str], directory: str | os.PathLike[str], staging: Path) -> Path:
