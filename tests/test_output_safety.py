@@ -469,3 +469,15 @@ def test_the_demo_videos_last_a_few_seconds() -> None:
 
     frames = _parser().parse_args(["demo"]).frames
     assert frames / 10.0 >= 3.0, "the demo's clips play at 10 frames per second"
+
+
+def test_a_batch_resumes_only_in_its_own_folder(project: Path, tmp_path: Path) -> None:
+    manifest = project / "jobs.csv"
+    manifest.write_text("name,a,b\nstretch,a.obj,b.obj\n")
+    before = snapshot(project)
+    refused(command("batch", str(manifest), "-o", str(project)), "input")
+    theirs = tmp_path / "theirs"
+    theirs.mkdir()
+    (theirs / "results.csv").write_text("mine\n")
+    refused(command("batch", str(manifest), "-o", str(theirs)), "did not write it")
+    assert snapshot(project) == before and (theirs / "results.csv").read_text() == "mine\n"

@@ -133,10 +133,15 @@ def written_by_intrimorph(folder: Path) -> bool:
 
 
 def check_output_folder(
-    path: str | os.PathLike[str], inputs: Iterable[Path] = (), *, overwrite: bool = False
+    path: str | os.PathLike[str],
+    inputs: Iterable[Path] = (),
+    *,
+    overwrite: bool = False,
+    overwrite_named: str = "overwrite=True",
 ) -> None:
     """Refuses, before any work, an output folder that must not be written (the rule in
-    this module's documentation)."""
+    this module's documentation); the message names the way to overwrite as
+    ``overwrite_named`` (the command line's ``--overwrite``)."""
     folder = Path(path)
     target = folder.resolve()
     here = Path.cwd().resolve()
@@ -152,8 +157,8 @@ def check_output_folder(
             raise OutputExistsError(f"{path}: exists and is not a folder; name a folder")
         if not overwrite and not written_by_intrimorph(target):
             raise OutputExistsError(
-                f"{path}: the folder exists and intrimorph did not write it; --overwrite "
-                "(overwrite=True) replaces it with everything in it"
+                f"{path}: the folder exists and intrimorph did not write it; "
+                f"{overwrite_named} replaces it with everything in it"
             )
     _writable_anchor(target, path)
 
@@ -286,6 +291,7 @@ def atomic_directory(
     *,
     command: str = "intrimorph",
     overwrite: bool = False,
+    overwrite_named: str = "overwrite=True",
     inputs: Iterable[Path] = (),
 ) -> Iterator[Path]:
     """Yields an empty folder to write into; on success it becomes ``path`` (with the
@@ -294,7 +300,7 @@ def atomic_directory(
     by :func:`check_output_folder`; on failure nothing is left and ``path`` is as it
     was."""
     inputs = list(inputs)
-    check_output_folder(path, inputs, overwrite=overwrite)
+    check_output_folder(path, inputs, overwrite=overwrite, overwrite_named=overwrite_named)
     target = Path(path).resolve()
     with _staging(target, path) as staging:
         output = staging / "output"
@@ -304,7 +310,7 @@ def atomic_directory(
         if not (output / MARKER).exists():
             (output / MARKER).write_text(marker_text(command), encoding="utf-8")
         # The destination may have changed while the outputs were computed.
-        check_output_folder(path, inputs, overwrite=overwrite)
+        check_output_folder(path, inputs, overwrite=overwrite, overwrite_named=overwrite_named)
         with signals_deferred():
             target.parent.mkdir(parents=True, exist_ok=True)
             if target.exists() or target.is_symlink():

@@ -51,7 +51,12 @@ def run(args: Namespace) -> int:
     from ..outputs import check_output_folder, input_paths
     from ..report import compare
 
-    check_output_folder(args.output, input_paths(inputs_of(args)), overwrite=args.overwrite)
+    check_output_folder(
+        args.output,
+        input_paths(inputs_of(args)),
+        overwrite=args.overwrite,
+        overwrite_named="--overwrite",
+    )
     methods = parse_methods(args.methods)
     with progress_display(args.quiet) as progress:
         a, b, general = pair(args)

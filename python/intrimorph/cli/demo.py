@@ -52,7 +52,9 @@ def run(args: Namespace) -> int:
     methods = [args.method] if args.method else list(METHODS)
     with (
         progress_display(args.quiet) as progress,
-        atomic_directory(args.output, command="demo", overwrite=args.overwrite) as root,
+        atomic_directory(
+            args.output, command="demo", overwrite=args.overwrite, overwrite_named="--overwrite"
+        ) as root,
     ):
         for name in EXAMPLES:
             example = load_example(name)

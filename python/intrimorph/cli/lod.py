@@ -52,7 +52,9 @@ def run(args: Namespace) -> int:
     from ..outputs import atomic_directory, check_output_folder, input_paths
 
     sources = input_paths(inputs_of(args))
-    check_output_folder(args.output, sources, overwrite=args.overwrite)
+    check_output_folder(
+        args.output, sources, overwrite=args.overwrite, overwrite_named="--overwrite"
+    )
     with progress_display(args.quiet) as progress:
         a = load(args.a, args)
         if bool((a.face_sizes > 3).any()):
@@ -70,7 +72,11 @@ def run(args: Namespace) -> int:
         progress("simplify", 1, 1)
         plan = Morph.general(correspondence, method=args.method)
         with atomic_directory(
-            args.output, command="lod", overwrite=args.overwrite, inputs=sources
+            args.output,
+            command="lod",
+            overwrite=args.overwrite,
+            overwrite_named="--overwrite",
+            inputs=sources,
         ) as staging:
             save(simplified, staging / "simplified.obj")
             correspondence.save(staging / "correspondence.json")

@@ -67,7 +67,12 @@ def run(args: Namespace) -> int:
     from ..outputs import check_output_folder, input_paths
 
     # Refused before any work: what would fail or destroy something at the end.
-    check_output_folder(args.output, input_paths(inputs_of(args)), overwrite=args.overwrite)
+    check_output_folder(
+        args.output,
+        input_paths(inputs_of(args)),
+        overwrite=args.overwrite,
+        overwrite_named="--overwrite",
+    )
     check_video_option(args)
     output = Path(args.output)
     with progress_display(args.quiet) as progress:
