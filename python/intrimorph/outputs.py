@@ -8,8 +8,9 @@ The rule, for every command and for the API's writers:
   paths are compared resolved (symlinks followed) and as files (hard links count).
 * An existing output folder is replaced only if intrimorph wrote it: every folder it
   writes holds a small marker file, ``.intrimorph`` (JSON naming the command and the
-  version). An empty folder is used as well. Any other folder is refused, and the message
-  says that ``--overwrite`` replaces it (with everything in it). The current folder, or a
+  version); it is replaced as a whole, files put into it since included. An empty
+  folder is used as well. Any other folder is refused, and the message says that
+  ``--overwrite`` replaces it (with everything in it). The current folder, or a
   folder holding it, is never an output folder. ``batch`` adds jobs to its own folder
   (resuming); it refuses a non-empty folder that it did not write.
 * A single-file output (``view``'s page, ``match``'s and ``correspond``'s file,

@@ -28,12 +28,15 @@ def add_parser(commands: Any) -> None:
 
 
 def run(args: Namespace) -> int:
-    from ..outputs import check_output_file, input_paths
+    from ..outputs import atomic_file, check_output_file, input_paths
 
-    check_output_file(args.output, input_paths(inputs_of(args)))
+    sources = input_paths(inputs_of(args))
+    check_output_file(args.output, sources)
     a, b = load(args.a, args), load(args.b, args)
     correspondence = build_correspondence(args, a, b)
-    correspondence.save(args.output)
+    # Staged by intrimorph's own rule, so that a killed run's file is recognised.
+    with atomic_file(args.output, inputs=sources) as temporary:
+        correspondence.save(temporary)
     if not args.quiet:
         print(f"wrote {args.output}", file=sys.stderr)
     return 0

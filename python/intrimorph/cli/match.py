@@ -37,9 +37,10 @@ def add_parser(commands: Any) -> None:
 
 def run(args: Namespace) -> int:
     from ..correspondence import match
-    from ..outputs import check_output_file, input_paths
+    from ..outputs import atomic_file, check_output_file, input_paths
 
-    check_output_file(args.output, input_paths(inputs_of(args)))
+    sources = input_paths(inputs_of(args))
+    check_output_file(args.output, sources)
     a, b = load(args.a, args), load(args.b, args)
     found = match(
         a,
@@ -51,7 +52,9 @@ def run(args: Namespace) -> int:
         k_d=args.k_d,
         k_p=args.k_p,
     )
-    found.correspondence().save(args.output)
+    # Staged by intrimorph's own rule, so that a killed run's file is recognised.
+    with atomic_file(args.output, inputs=sources) as temporary:
+        found.correspondence().save(temporary)
     print(
         f"best W_{args.metric.upper()} = {found.work:.6g} over {found.isomorphisms} "
         f"orientation-preserving isomorphism(s) ({found.candidates} candidate start(s)); "
