@@ -17,6 +17,7 @@ every accepted iterate is bijective.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -24,7 +25,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from . import _core
+from . import _core, functional_map
 from .correspondence import Correspondence, under
 from .errors import CorrespondenceError
 from .mesh import Mesh
@@ -138,6 +139,7 @@ def correspond(
     improve: int = IMPROVE_ITERATIONS,
     snap: float | None = None,
     compact: bool = False,
+    automatic: bool = True,
 ) -> CommonMesh:
     """The common mesh of ``a`` and ``b``, closed genus-zero meshes of any connectivity
     (DESIGN-different-connectivity.md): both embedded on the sphere (:func:`embed_on_sphere`,
@@ -174,11 +176,54 @@ def correspond(
     pairs = [(int(i), int(j)) for i, j in features]
     if any(i < 0 or j < 0 for i, j in pairs):
         raise CorrespondenceError(f"feature vertices must be 0 or more: {pairs}", "feature")
-    core, offsets, corners, to_a, to_b, report = _core.correspond(
-        a._core, b._core, improve, pairs, snap
-    )
+    attempts: list[list[tuple[int, int]]] = [pairs]
+    found: dict[str, Any] = {}
+    if automatic and functional_map.applies(a, b):
+        attempts, found = _automatic_landmarks(a, b, pairs, improve)
+    for attempt in attempts:
+        try:
+            core, offsets, corners, to_a, to_b, report = _core.correspond(
+                a._core, b._core, improve, attempt, snap
+            )
+        except CorrespondenceError as error:
+            # Landmarks of our own the engine cannot take: fewer, at last only the user's.
+            if attempt is attempts[-1] or error.rule != "feature":
+                raise
+            continue
+        break
     correspondence = Correspondence._from_core(a, b, core, offsets, corners, to_a, to_b)
-    return CommonMesh(correspondence, dict(report))
+    report = dict(report)
+    report.update(found)
+    report["landmarks"] = attempt[len(pairs) :]
+    return CommonMesh(correspondence, report)
+
+
+def _automatic_landmarks(
+    a: Mesh, b: Mesh, pairs: list[tuple[int, int]], improve: int
+) -> tuple[list[list[tuple[int, int]]], dict[str, Any]]:
+    """The feature sets to try, most landmarks first, ending with the user's
+    ``pairs``, and what the functional map found (``map_confidence``, ``map_seconds``,
+    a ``map_warning`` when it is not reliable)."""
+    start = time.perf_counter()
+    mapped = functional_map.pose_map(a, b, pairs or None)
+    found: dict[str, Any] = {"map_confidence": mapped.confidence}
+    attempts = [pairs]
+    if mapped.confidence >= functional_map.MINIMUM_CONFIDENCE:
+        sphere_a = embed_on_sphere(a, improve=improve).unit_points()
+        sphere_b = embed_on_sphere(b, improve=improve).unit_points()
+        candidates = mapped.landmarks(functional_map.LANDMARK_CANDIDATES)
+        chosen = functional_map.choose_landmarks(candidates, sphere_a, sphere_b, pairs)
+        for count in (len(chosen), len(pairs) + 3):
+            if len(pairs) < count <= len(chosen) and chosen[:count] not in attempts:
+                attempts.insert(-1, chosen[:count])
+    else:
+        found["map_warning"] = (
+            f"the automatic correspondence is unreliable (only {mapped.confidence:.0%} of A's "
+            "vertices map back onto themselves): the shapes may not be poses of one "
+            "subject; give matching vertices with --feature I:J"
+        )
+    found["map_seconds"] = time.perf_counter() - start
+    return attempts, found
 
 
 def snap_fraction(snap: float | None, compact: bool = False) -> float | None:
