@@ -9,7 +9,14 @@ relative edge-length error at t = 0.25, 0.5, 0.75 for `linear`, `intrinsic` and
 Pairs: spot's quads ↔ its triangles, spot ↔ an icosphere of the same area, and, when
 gpytoolbox is installed (it is not a dependency), the SMPL man ↔ a remeshed woman.
 
+Then, for each shared truth case of issue 22 (cheburashka rest pose → pose 01 remeshed,
+SMPL man → woman remeshed; the true image of A's vertex i is the original B's vertex i),
+the map error (mean, p95, over B's bounding-box diagonal) of the functional map's vertex
+map and of the whole automatic pipeline (A's vertices through the common mesh), with
+the map's confidence, the landmarks the pipeline took and the times.
+
 Usage: python benchmarks/quality_common.py [--json PATH] [--modes exact,0.05,0.2,compact]
+       [--truth-only]
 """
 
 from __future__ import annotations
@@ -94,13 +101,73 @@ def run(name: str, a: Any, b: Any, mode: str) -> dict[str, Any]:
     return row
 
 
+TRUTH_CASES = {
+    "cheburashka": (
+        "cheburashka-poses/cheburashka.obj",
+        "remeshed/cheburashka-01_remeshed.obj",
+        "cheburashka-poses/cheburashka__cheburashka-01.obj",
+    ),
+    "smpl": (
+        "smpl-man-woman/human_man.obj",
+        "remeshed/human_woman_remeshed.obj",
+        "smpl-man-woman/human_woman.obj",
+    ),
+}
+
+
+def map_error(images: Any, truth: Any) -> tuple[float, float]:
+    """Mean and 95th percentile of |image − truth| over the truth's diagonal."""
+    import numpy as np
+
+    diagonal = float(np.linalg.norm(truth.max(axis=0) - truth.min(axis=0)))
+    error = np.linalg.norm(images - truth, axis=1) / diagonal
+    return float(error.mean()), float(np.percentile(error, 95))
+
+
+def truth_rows() -> list[dict[str, Any]]:
+    """The map errors and times on the truth cases (skipped when the data is absent)."""
+    import intrimorph as im
+    from intrimorph import functional_map
+
+    rows = []
+    print(f"{'truth case':>12} {'step':>9} {'mean%':>6} {'p95%':>6} {'s':>6}  notes")
+    for name, files in TRUTH_CASES.items():
+        if not all((DATA / f).exists() for f in files):
+            print(f"{name:>12} skipped: {DATA} lacks {files}")
+            continue
+        a, b, truth = (im.load(DATA / f) for f in files)
+        start = time.perf_counter()
+        mapped = functional_map.pose_map(a, b)
+        map_seconds = time.perf_counter() - start
+        mean, p95 = map_error(b.positions[mapped.forward], truth.positions)
+        rows.append({"case": name, "step": "vertex map", "mean": mean, "p95": p95,
+                     "seconds": map_seconds, "confidence": mapped.confidence})  # fmt: skip
+        print(f"{name:>12} {'map':>9} {100 * mean:6.2f} {100 * p95:6.2f} {map_seconds:6.1f}"
+              f"  confidence {mapped.confidence:.2f}", flush=True)  # fmt: skip
+        start = time.perf_counter()
+        common = im.correspond(a, b)
+        seconds = time.perf_counter() - start
+        mean, p95 = map_error(common.positions("b")[: a.vertex_count], truth.positions)
+        landmarks = len(common.report.get("landmarks", []))
+        rows.append({"case": name, "step": "pipeline", "mean": mean, "p95": p95,
+                     "seconds": seconds, "landmarks": landmarks})  # fmt: skip
+        print(f"{name:>12} {'pipeline':>9} {100 * mean:6.2f} {100 * p95:6.2f} {seconds:6.1f}"
+              f"  {landmarks} landmarks, map {common.report.get('map_seconds', 0):.1f} s",
+              flush=True)  # fmt: skip
+    return rows
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--modes", default="exact,0.05,0.2,compact")
+    parser.add_argument("--truth-only", action="store_true", help="only the truth cases")
     json_option(parser, "quality_common")
     args = parser.parse_args()
     os.environ.setdefault("RAYON_NUM_THREADS", "2")
-    rows = []
+    rows: list[dict[str, Any]] = []
+    if args.truth_only:
+        write_results(args.json, truth_rows())
+        return 0
     header = f"{'pair':>16} {'mode':>8} {'V_M':>7} {'s':>5} {'disp':>5}"
     for method in METHODS:
         header += f" | {method + ' vol/edge% t=.25 .5 .75':>44}"
@@ -115,6 +182,7 @@ def main() -> int:
                 cells = " ".join(f"{v:.3f}/{100 * e:.2f}" for v, e in row[method])
                 line += f" | {cells:>44}"
             print(line, flush=True)
+    rows += truth_rows()
     write_results(args.json, rows)
     return 0
 

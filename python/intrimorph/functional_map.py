@@ -43,10 +43,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-import scipy.linalg
-import scipy.sparse
-import scipy.sparse.linalg
-from scipy.spatial import cKDTree
+import scipy.linalg  # type: ignore[import-untyped]
+import scipy.sparse  # type: ignore[import-untyped]
+import scipy.sparse.linalg  # type: ignore[import-untyped]
+from scipy.spatial import cKDTree  # type: ignore[import-untyped]
 
 from .mesh import Mesh
 
@@ -97,7 +97,7 @@ class Spectrum:
 def spectrum(mesh: Mesh, count: int = EIGENPAIRS) -> Spectrum:
     """The lowest ``count`` (at most V − 1) eigenpairs of ``mesh`` (polygons split into
     triangles), scaled to unit area."""
-    import robust_laplacian
+    import robust_laplacian  # type: ignore[import-untyped]
 
     triangle_mesh = mesh.triangulated()[0]
     triangles = np.ascontiguousarray(triangle_mesh.face_vertices.reshape(-1, 3), dtype=np.int64)

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from . import _core, functional_map
+from . import _core
 from .correspondence import Correspondence, under
 from .errors import CorrespondenceError
 from .mesh import Mesh
@@ -178,6 +178,9 @@ def correspond(
         raise CorrespondenceError(f"feature vertices must be 0 or more: {pairs}", "feature")
     attempts: list[list[tuple[int, int]]] = [pairs]
     found: dict[str, Any] = {}
+    # Imported here: scipy and robust-laplacian are needed only for the automatic map.
+    from . import functional_map
+
     if automatic and functional_map.applies(a, b):
         attempts, found = _automatic_landmarks(a, b, pairs, improve)
     for attempt in attempts:
@@ -204,6 +207,8 @@ def _automatic_landmarks(
     """The feature sets to try, most landmarks first, ending with the user's
     ``pairs``, and what the functional map found (``map_confidence``, ``map_seconds``,
     a ``map_warning`` when it is not reliable)."""
+    from . import functional_map
+
     start = time.perf_counter()
     mapped = functional_map.pose_map(a, b, pairs or None)
     found: dict[str, Any] = {"map_confidence": mapped.confidence}
