@@ -137,3 +137,30 @@ def test_landmarks_whose_triples_turn_opposite_ways_are_left_out() -> None:
     # Against a mirror image only pairs survive: the first triple already turns over.
     kept = functional_map.choose_landmarks([(0, 0), (1, 1), (2, 2), (3, 3)], sphere, mirrored)
     assert kept == [(0, 0), (1, 1)]
+
+
+def test_dissimilar_shapes_get_a_warning_and_no_landmarks() -> None:
+    """spot against a ball is no pair of poses: the maps do not come back, the report
+    says so with the measured confidence, and only the rigid alignment is used."""
+    trimesh = pytest.importorskip("trimesh")
+    spot = im.load(data_file("spot", "spot_triangulated.obj"))
+    ball = trimesh.creation.icosphere(subdivisions=3)
+    common = im.correspond(spot, im.Mesh.from_faces(ball.vertices, ball.faces))
+    report = common.report
+    assert report["map_confidence"] < functional_map.MINIMUM_CONFIDENCE
+    assert "--feature" in report["map_warning"]
+    assert report["landmarks"] == []
+
+
+def test_small_meshes_keep_the_rigid_alignment() -> None:
+    tetrahedron = im.Mesh.from_faces(
+        [[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]],
+        [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]],
+    )
+    octahedron = im.Mesh.from_faces(
+        [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]],
+        [[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]],
+    )
+    report = im.correspond(tetrahedron, octahedron).report
+    assert "map_confidence" not in report
+    assert report["landmarks"] == []

@@ -390,6 +390,9 @@ LANDMARKS = 8
 MINIMUM_CONFIDENCE = 0.2
 #: Fewer vertices than this on either mesh: too few eigenfunctions for a map.
 MINIMUM_VERTICES = 200
+#: More than this on either mesh: the eigen-solve would dominate (minutes and gigabytes
+#: at 100 k vertices); such pairs keep the rigid alignment (or the user's features).
+MAXIMUM_VERTICES = 30_000
 
 
 def choose_landmarks(
@@ -433,5 +436,6 @@ def choose_landmarks(
 
 
 def applies(a: Mesh, b: Mesh) -> bool:
-    """Whether both meshes are large enough for a functional map."""
-    return min(a.vertex_count, b.vertex_count) >= MINIMUM_VERTICES
+    """Whether both meshes are large enough for a functional map, and small enough."""
+    counts = (a.vertex_count, b.vertex_count)
+    return min(counts) >= MINIMUM_VERTICES and max(counts) <= MAXIMUM_VERTICES

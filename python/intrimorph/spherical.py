@@ -169,7 +169,17 @@ def correspond(
     keeps its exact points. ``compact=True`` snaps every point (ε = 1): the thesis's
     super-graph of vertex-to-vertex maps, about the size of A and B together. Snapped
     correspondences collapse elements, so they morph under :meth:`Morph.general`
-    (``linear``, ``two-phase``, ``two-phase-frames``, ``intrinsic``)."""
+    (``linear``, ``two-phase``, ``two-phase-frames``, ``intrinsic``).
+
+    ``automatic`` (the default), for meshes of 200 to 30 000 vertices: the functional
+    map between the two (:mod:`intrimorph.functional_map`, for poses of one subject)
+    picks landmarks whose forward and backward maps agree and whose triples turn alike
+    on both spheres, and they join the user's ``features``; when the engine cannot
+    take them all (its warp folds), fewer are tried, then only the user's. The report
+    adds ``map_confidence`` (the share of A's vertices that the maps bring back onto
+    themselves), ``map_seconds``, ``landmarks`` (the pairs added) and, below
+    :data:`~intrimorph.functional_map.MINIMUM_CONFIDENCE`, a ``map_warning``: the
+    shapes are not poses of one subject and no landmark is added."""
     if improve < 0:
         raise ValueError(f"improve must be 0 or more, got {improve}")
     snap = snap_fraction(snap, compact)
