@@ -46,7 +46,6 @@ import numpy.typing as npt
 import scipy.linalg  # type: ignore[import-untyped]
 import scipy.sparse  # type: ignore[import-untyped]
 import scipy.sparse.linalg  # type: ignore[import-untyped]
-from scipy.spatial import cKDTree  # type: ignore[import-untyped]
 
 from .mesh import Mesh
 
@@ -69,6 +68,9 @@ WEIGHT_DESCRIPTORS = 0.1
 WEIGHT_LAPLACIAN = 1e-3
 WEIGHT_COMMUTATIVITY = 1.0
 WEIGHT_ORIENTATION = 1.0
+#: Query rows per block of the exhaustive nearest-neighbour search (memory: block ×
+#: points × 8 bytes).
+NEAREST_BLOCK = 1024
 #: A vertex is consistent when its forward-then-backward image lands within this share
 #: of A's bounding-box diagonal.
 CONSISTENCY_TOLERANCE = 0.02
@@ -166,9 +168,17 @@ def orientation_operators(spectrum: Spectrum, descriptors: FloatArray, size: int
         values = descriptors[triangles, column]  # (T, 3)
         gradient = sum(values[:, k, None] * directions[k] for k in range(3)) / areas[:, None]
         rotated = np.cross(normal, gradient)  # (T, 3)
-        face_values = np.einsum("tsc,tc->ts", basis_gradients, rotated) / areas[:, None]
+        face_values = np.matmul(basis_gradients, rotated[:, :, None])[:, :, 0] / areas[:, None]
         operators[column] = corner_sums.T @ (areas[:, None] * face_values)
     return operators
+
+
+def multiplication_operators(spectrum: Spectrum, descriptors: FloatArray, size: int) -> FloatArray:
+    """(p, size, size): multiplication by each descriptor in the first ``size``
+    eigenfunctions (Φᵀ M diag(d) Φ)."""
+    basis = spectrum.vectors[:, :size]
+    weighted = (basis * spectrum.mass[:, None]).T
+    return np.stack([weighted @ (descriptors[:, [k]] * basis) for k in range(descriptors.shape[1])])
 
 
 def _resolvent_mask(source: FloatArray, target: FloatArray, gamma: float = 0.5) -> FloatArray:
@@ -195,13 +205,8 @@ def fit_functional_map(
     size = min(size, source.vectors.shape[1], target.vectors.shape[1])
     a = source.project(source_descriptors, size)
     b = target.project(target_descriptors, size)
-    basis_a, basis_b = source.vectors[:, :size], target.vectors[:, :size]
-    multiply_a = np.einsum(
-        "vi,vp,vj->pij", basis_a * source.mass[:, None], source_descriptors, basis_a
-    )
-    multiply_b = np.einsum(
-        "vi,vp,vj->pij", basis_b * target.mass[:, None], target_descriptors, basis_b
-    )
+    multiply_a = multiplication_operators(source, source_descriptors, size)
+    multiply_b = multiplication_operators(target, target_descriptors, size)
     mask = _resolvent_mask(source.values[:size], target.values[:size])
     operator_pairs = [(multiply_a, multiply_b, WEIGHT_COMMUTATIVITY, False)]
     if orientation:
@@ -249,11 +254,17 @@ def fit_functional_map(
 
 
 def nearest_rows(queries: FloatArray, points: FloatArray) -> IndexArray:
-    """(Q,) int64: for each row of ``queries`` the index of the nearest row of ``points``
-    (exact, by a k-d tree)."""
-    _, index = cKDTree(points).query(queries, workers=-1)
-    result: IndexArray = np.asarray(index, dtype=np.int64)
-    return result
+    """(Q,) int64: for each row of ``queries`` the index of the nearest row of ``points``.
+    Exhaustive, by matrix products in blocks: in a hundred dimensions a k-d tree
+    visits nearly every point anyway, and measured four times slower."""
+    squared = np.einsum("ij,ij->i", points, points)
+    nearest = np.empty(len(queries), dtype=np.int64)
+    for start in range(0, len(queries), NEAREST_BLOCK):
+        block = queries[start : start + NEAREST_BLOCK]
+        nearest[start : start + len(block)] = np.argmin(
+            squared[None, :] - 2 * block @ points.T, axis=1
+        )
+    return nearest
 
 
 def pointwise(
