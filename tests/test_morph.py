@@ -149,6 +149,10 @@ def validate_glb(path: Path, vertex_count: int, frame_count: int) -> None:
     assert len(primitive.targets) == frame_count
     assert len(gltf.meshes[0].weights) == frame_count
     for index, accessor in enumerate(gltf.accessors):
+        if accessor.bufferView is None:
+            # The animation's weights: sparse, one non-zero per keyframe.
+            assert accessor.sparse is not None and accessor.sparse.count == frame_count
+            continue
         view = gltf.bufferViews[accessor.bufferView]
         width = {"SCALAR": 1, "VEC3": 3}[accessor.type]
         size = {5126: 4, 5125: 4}[accessor.componentType] * width * accessor.count
@@ -248,7 +252,16 @@ def test_info_command(tmp_path: Path) -> None:
 
 def test_demo_writes_every_example(tmp_path: Path) -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "intrimorph.cli", "demo", "-o", str(tmp_path / "demo")],
+        [
+            sys.executable,
+            "-m",
+            "intrimorph.cli",
+            "demo",
+            "-o",
+            str(tmp_path / "demo"),
+            "--frames",
+            "11",
+        ],
         capture_output=True,
         text=True,
         timeout=600,
