@@ -209,6 +209,45 @@ def test_blend_round_trip_shows_frame_k_at_scene_frame_k_plus_one(bpy: Any, tmp_
     assert tuple(target.rotation_euler) == pytest.approx((np.pi / 2, 0, 0))
 
 
+def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "intrimorph.cli", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+def test_morph_blend_without_bpy_exits_2_before_any_work(tmp_path: Path) -> None:
+    if HAVE_BPY:
+        pytest.skip("bpy is installed here: the refusal needs an environment without it")
+    example = im.load_example("figure")
+    a, b = tmp_path / "a.obj", tmp_path / "b.obj"
+    im.save(example.a, a)
+    im.save(example.b, b)
+    result = run_cli("morph", str(a), str(b), "-o", str(tmp_path / "out"), "--blend")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "intrimorph[blender]" in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+@needs_bpy
+def test_morph_blend_writes_the_frames_as_shape_keys(bpy: Any, tmp_path: Path) -> None:
+    """``morph --blend``: scene frame k + 1 of morph.blend shows frame_kkkk.obj."""
+    example = im.load_example("figure")
+    a, b = tmp_path / "rest.obj", tmp_path / "pose.obj"
+    im.save(example.a, a)
+    im.save(example.b, b)
+    out = tmp_path / "out"
+    result = run_cli("morph", str(a), str(b), "-o", str(out), "--frames", "5", "--blend", "-q")
+    assert result.returncode == 0, result.stderr
+    bpy.ops.wm.open_mainfile(filepath=str(out / "morph.blend"))
+    scene = bpy.context.scene
+    assert (scene.frame_start, scene.frame_end) == (1, 5)
+    target = scene.objects["rest"]
+    for k in range(5):
+        expected = im.load(out / f"frame_{k:04d}.obj").positions
+        shown = evaluated_positions(bpy, target, k + 1)
+        np.testing.assert_allclose(shown, expected, rtol=0, atol=float32_tolerance(expected))
+
+
 @needs_bpy
 def test_blend_keeps_a_fractional_rate_and_any_number_of_keys(bpy: Any, tmp_path: Path) -> None:
     example = im.load_example("tetrahedra")

@@ -189,3 +189,51 @@ def test_failed_morph_keeps_an_existing_output_folder(tmp_path: Path) -> None:
     bad = bad_meshes(tmp_path)["torus"][0]
     assert run("morph", str(good), str(bad), "-o", str(out)).returncode == 2
     assert sorted(p.name for p in out.iterdir()) == before
+
+
+@pytest.mark.parametrize(
+    ("content", "fragment"),
+    [
+        ("[[0, 99]]", "no vertex v99"),
+        ("[[0, 1180591620717411303424]]", "no vertex v1180591620717411303424"),
+        ("[[-1, 0]]", "item 0"),
+        ("[[0, NaN]]", "not JSON"),
+        ("[[0, Infinity]]", "not JSON"),
+        ("[[0, 1e400]]", "item 0"),
+        ("[[0, 1.5]]", "item 0"),
+        ("[[true, 0]]", "item 0"),
+        ('{"0": 1}', "expected a JSON list"),
+        ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+        ("[[0, 1]", "not JSON"),
+    ],
+)
+def test_bad_feature_files_are_refused_by_their_option(
+    tmp_path: Path, content: str, fragment: str
+) -> None:
+    """Feature pairs are checked before the engine sees them: a 32-bit conversion there
+    would overflow on 2^70, and JSON's NaN or deep nesting escaped as tracebacks."""
+    from conftest import OCTAHEDRON_FACES, OCTAHEDRON_POSITIONS
+
+    a = write_obj(tmp_path / "cube.obj", CUBE_POSITIONS, CUBE_FACES)
+    b = write_obj(tmp_path / "octahedron.obj", OCTAHEDRON_POSITIONS, OCTAHEDRON_FACES)
+    features = tmp_path / "features.json"
+    features.write_text(content)
+    out = tmp_path / "corr.json"
+    result = run("correspond", str(a), str(b), "--features", str(features), "-o", str(out))
+    assert result.returncode == 2, result.stderr
+    assert fragment in result.stderr and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("text", ["0", "0:1:2", "a:b", "-1:0", "0:99"])
+def test_bad_feature_options_are_refused(tmp_path: Path, text: str) -> None:
+    from conftest import OCTAHEDRON_FACES, OCTAHEDRON_POSITIONS
+
+    a = write_obj(tmp_path / "cube.obj", CUBE_POSITIONS, CUBE_FACES)
+    b = write_obj(tmp_path / "octahedron.obj", OCTAHEDRON_POSITIONS, OCTAHEDRON_FACES)
+    out = tmp_path / "corr.json"
+    result = run("correspond", str(a), str(b), f"--feature={text}", "-o", str(out))
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert "feature" in result.stderr
+    assert not out.exists()

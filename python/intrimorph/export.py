@@ -384,6 +384,7 @@ def write_morph(
     overwrite: bool = False,
     inputs: Sequence[str | os.PathLike[str]] = (),
     computed: ComputedMorph | None = None,
+    blend_name: str | None = None,
 ) -> dict[str, Any]:
     """Writes a morph's outputs into ``directory``, atomically (the rules of
     :mod:`intrimorph.outputs`: an existing folder intrimorph did not write is replaced
@@ -393,7 +394,9 @@ def write_morph(
     target per frame and an animation stepping through them), ``metrics.json``, with
     ``strip`` a ``strip.png`` of six in-betweens (``up``: the axis drawn upwards), with
     ``html`` the viewer page ``morph.html``, and with ``video`` an MP4 or GIF of it at
-    that path (``video_size`` pixels). ``times``: the frames' t values instead of
+    that path (``video_size`` pixels), with ``blend_name`` a Blender file ``morph.blend``
+    holding one object of that name whose animated shape keys are the frames (it needs
+    ``bpy``: :func:`intrimorph.blender.write_blend`). ``times``: the frames' t values instead of
     ``frames`` evenly spaced ones; ``computed``: the morph already evaluated and
     measured (:func:`compute_morph`). Every output is made from one evaluation. Refused
     before any work: outputs that would not fit in the free disk space, an impossible
@@ -403,6 +406,10 @@ def write_morph(
     from .outputs import check_free_space, check_output_folder, input_paths
 
     check_frame_rate(frames_per_second)
+    if blend_name is not None:
+        from .blender import require_bpy
+
+        require_bpy()
     sources = input_paths(inputs)
     check_output_folder(directory, sources, overwrite=overwrite)
     if video is not None:
@@ -437,6 +444,15 @@ def write_morph(
         )
         if progress:
             progress("glb", 1, 1)
+        if blend_name is not None:
+            from .blender import write_blend
+
+            write_blend(
+                staging / "morph.blend", computed.morph.a, computed.positions,
+                name=blend_name, frames_per_second=frames_per_second, up=up,
+            )  # fmt: skip
+            if progress:
+                progress("blend", 1, 1)
         write_metrics(
             staging / "metrics.json",
             computed.method,

@@ -11,8 +11,9 @@ Importing this package never imports ``bpy``.
 
 from __future__ import annotations
 
+from ..errors import BlenderNotAvailableError, BlenderObjectError
 from .blend_file import write_blend
-from .scene import BlenderNotAvailableError, BlenderObjectError, require_bpy
+from .scene import require_bpy
 
 
 def register() -> None:

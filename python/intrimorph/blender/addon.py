@@ -16,12 +16,11 @@ from typing import Any
 
 import bpy  # type: ignore[import-not-found]
 
-from ..errors import IntrimorphError, InvalidMeshError
+from ..errors import BlenderObjectError, IntrimorphError, InvalidMeshError
 from ..mesh import Mesh
 from ..morph import DEFAULT_METHOD, METHODS
 from .job import MorphCancelledError, MorphJob, MorphResult
 from .scene import (
-    BlenderObjectError,
     add_morph_object,
     check_frames,
     evaluated_mesh,

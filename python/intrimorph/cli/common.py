@@ -284,24 +284,53 @@ def parse_methods(text: str) -> list[str]:
     return methods
 
 
-def parse_features(args: Namespace) -> list[tuple[int, int]]:
+def parse_features(args: Namespace, a: Mesh, b: Mesh) -> list[tuple[int, int]]:
+    """The feature pairs of ``--feature I:J`` and ``--features FILE``: whole vertex indices of
+    A and of B, checked here so that a bad one is named by its option, not by the engine."""
     pairs: list[tuple[int, int]] = []
     for text in args.feature:
-        try:
-            i, j = (int(x) for x in text.split(":"))
-        except ValueError:
-            raise UsageError(f"--feature {text!r}: expected I:J, two vertex indices") from None
-        pairs.append((i, j))
+        parts = text.split(":")
+        if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
+            raise UsageError(f"--feature {text!r}: expected I:J, two vertex indices")
+        pairs.append((int(parts[0]), int(parts[1])))
     if args.features:
-        try:
-            document = json.loads(Path(args.features).read_text())
-            pairs += [(int(i), int(j)) for i, j in document]
-        except OSError as error:
-            raise UsageError(f"{args.features}: {error.strerror}") from None
-        except (ValueError, TypeError) as error:
-            raise UsageError(
-                f"{args.features}: expected a JSON list of [I, J] pairs ({error})"
-            ) from None
+        pairs += _feature_file(args.features)
+    for i, j in pairs:
+        for index, mesh, side in ((i, a, "A"), (j, b, "B")):
+            if index >= mesh.vertex_count:
+                raise UsageError(
+                    f"feature {i}:{j}: {side} has no vertex v{index} (it has "
+                    f"{mesh.vertex_count} vertices)"
+                )
+    return pairs
+
+
+def _feature_file(path: str) -> list[tuple[int, int]]:
+    def refuse(constant: str) -> None:
+        raise ValueError(f"{constant} is not a vertex index")
+
+    try:
+        document = json.loads(Path(path).read_bytes(), parse_constant=refuse)
+    except IsADirectoryError:
+        raise UsageError(f"--features {path}: is a directory") from None
+    except OSError as error:
+        raise UsageError(f"--features {path}: {error.strerror}") from None
+    except RecursionError:
+        raise UsageError(f"--features {path}: nested too deeply") from None
+    except ValueError as error:  # JSONDecodeError and UnicodeDecodeError among them
+        raise UsageError(f"--features {path}: not JSON ({error})") from None
+    expected = f"--features {path}: expected a JSON list of [I, J] vertex index pairs"
+    if not isinstance(document, list):
+        raise UsageError(expected)
+    pairs = []
+    for k, pair in enumerate(document):
+        if not (
+            isinstance(pair, list)
+            and len(pair) == 2
+            and all(type(x) is int and x >= 0 for x in pair)
+        ):
+            raise UsageError(f"{expected}; item {k} is {json.dumps(pair)[:40]}")
+        pairs.append((pair[0], pair[1]))
     return pairs
 
 
@@ -317,6 +346,7 @@ def build_correspondence(args: Namespace, a: Mesh, b: Mesh) -> Correspondence:
     except ValueError as error:
         raise UsageError(f"--{error}") from None
     mode = "exact overlay" if snap is None else "compact" if snap == 1.0 else f"snapped {snap:g}"
+    features = parse_features(args, a, b)
     if not args.quiet:
         print(
             f"{a.name or 'A'} ({a.vertex_count} vertices) and {b.name or 'B'} "
@@ -324,7 +354,6 @@ def build_correspondence(args: Namespace, a: Mesh, b: Mesh) -> Correspondence:
             f"correspondence (spherical embeddings, alignment, {mode})",
             file=sys.stderr,
         )
-    features = parse_features(args)
     status: AbstractContextManager[Any] = nullcontext()
     if not args.quiet and sys.stderr.isatty():
         from rich.console import Console

@@ -57,6 +57,12 @@ def add_parser(commands: Any) -> None:
     morph.add_argument(
         "--html", action="store_true", help="also write morph.html, the interactive viewer"
     )
+    morph.add_argument(
+        "--blend",
+        action="store_true",
+        help="also write morph.blend: the frames as animated shape keys of one object "
+        "(needs Blender's bpy: pip install 'intrimorph[blender]', CPython 3.11)",
+    )
     video_options(morph)
     morph.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     reading_options(morph)
@@ -74,6 +80,10 @@ def run(args: Namespace) -> int:
         overwrite_named="--overwrite",
     )
     check_video_option(args)
+    if args.blend:
+        from ..blender import require_bpy
+
+        require_bpy()
     output = Path(args.output)
     with progress_display(args.quiet) as progress:
         a, b, general = pair(args)
@@ -102,6 +112,7 @@ def run(args: Namespace) -> int:
             video_size=args.size,
             overwrite=args.overwrite,
             inputs=inputs_of(args),
+            blend_name=Path(args.a.split("#")[0]).stem if args.blend else None,
         )
     if not args.quiet:
         print(
@@ -118,4 +129,6 @@ def _written(args: Namespace) -> list[str]:
         written.append("strip.png")
     if args.html:
         written.append("morph.html")
+    if args.blend:
+        written.append("morph.blend")
     return written
