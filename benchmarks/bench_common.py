@@ -4,7 +4,9 @@ parallel; alignment; exact overlay; M and its positions), M's size, the crossing
 against 6.6·√(V_A·V_B), and the peak memory of the whole plan, each pair in a fresh
 child process; then what `intrimorph morph A B` does next, the default method's plan on
 M_A → M_B and one frame, with the peak memory after it. Two engine threads (the targets
-are for 2 cores).
+are for 2 cores). `map s` is the automatic functional map's share of `plan s` (meshes of
+200 to 30 000 vertices; these pairs are not poses of one subject, so it ends in a
+warning and adds no landmark), `conf` its confidence.
 
 Pairs: an icosphere against a convex hull of random points, spot (subdivided once)
 against an icosphere, at 10 k + 10 k vertices, and two random hulls at 100 k + 100 k; each
@@ -96,6 +98,8 @@ def child(a_name: str, b_name: str, mode: str) -> dict[str, Any]:
         "crossings": report["crossings"],
         "crossings_over_buffon": report["crossings"] / expected,
         "min_area_ratio": report["min_area_ratio"],
+        "map_s": report.get("map_seconds", 0.0),
+        "map_confidence": report.get("map_confidence"),
         "peak_bytes": correspondence_peak,
         "morph_plan_s": morph_plan,
         "morph_peak_bytes": high_water_bytes(),
@@ -116,7 +120,7 @@ def main() -> int:
         f"{'A':>16} {'B':>12} {'mode':>7} {'V_A':>7} {'V_B':>7} {'emb A':>6} {'emb B':>6} "
         f"{'align':>6} "
         f"{'overlay':>7} {'M':>6} {'plan s':>7} {'MB':>6} {'V_M':>8} {'K/6.6√':>7} "
-        f"{'+morph s':>8} {'MB':>6}"
+        f"{'+morph s':>8} {'MB':>6} {'map s':>6} {'conf':>5}"
     )
     runs = [(a, b, mode) for a, b in PAIRS for mode in ("exact", "compact")]
     for a_name, b_name, mode in runs[:4] if args.quick else runs:
@@ -135,7 +139,8 @@ def main() -> int:
             f"{row['alignment_s']:>6.3f} {row['overlay_s']:>7.3f} {row['common_mesh_s']:>6.3f} "
             f"{row['plan_s']:>7.2f} {row['peak_bytes'] / 2**20:>6.0f} {row['m_vertices']:>8} "
             f"{row['crossings_over_buffon']:>7.3f} {row['morph_plan_s']:>8.2f} "
-            f"{row['morph_peak_bytes'] / 2**20:>6.0f}"
+            f"{row['morph_peak_bytes'] / 2**20:>6.0f} {row['map_s']:>6.2f} "
+            + (f"{row['map_confidence']:>5.2f}" if row["map_confidence"] is not None else "    -")
         )
     write_results(args.json, rows)
     return 0
