@@ -122,7 +122,7 @@ def assert_no_partial_folders(out: Path, jobs: list[Job]) -> None:
     by_name = {job.name: job for job in jobs}
     for entry in out.iterdir():
         if entry.is_file():
-            assert entry.name in ("batch.json", "batch.csv"), entry
+            assert entry.name in ("batch.json", "batch.csv", ".intrimorph"), entry
             continue
         if entry.name == ".failed":
             continue

@@ -105,6 +105,7 @@ class Job:
     snap: float | None = None
     html: bool = False
     video: str | None = None
+    blend: bool = False
 
     def options(self) -> dict[str, Any]:
         """Everything but the name and the inputs that decides the outputs."""
@@ -258,7 +259,7 @@ def _field_value(key: str, raw: Any) -> Any:
         if isinstance(raw, bool) or not isinstance(raw, int | float | str):
             raise ValueError("a number")
         return float(raw)
-    if key in ("weld", "html"):
+    if key in ("weld", "html", "blend"):
         if isinstance(raw, bool):
             return raw
         text = str(raw).strip().lower()
@@ -488,11 +489,9 @@ def _morph(
     document = write_morph(
         plan, target, job.frames, title=title, html=job.html,
         times=list(job.times) if job.times is not None else None,
+        video=target / f"morph.{job.video}" if job.video else None,
+        blend_name=Path(job.a.partition("#")[0]).stem if job.blend else None,
     )  # fmt: skip
-    if job.video:
-        from .viewer import write_video
-
-        write_video(target / f"morph.{job.video}", [plan], len(document["frames"]), title=title)
     written = time.perf_counter()
     rows = document["frames"]
     ratios = [r["volume_ratio"] for r in rows if r.get("volume_ratio") is not None]
@@ -568,7 +567,7 @@ def batch(
     if shared_filesystem is None:
         shared_filesystem = client is None
     root = Path(output)
-    root.mkdir(parents=True, exist_ok=True)
+    claim_batch_folder(root, job_inputs(job_list))
     staging = root / ".staging"
     shutil.rmtree(staging, ignore_errors=True)  # left by a worker that died last time
     started = time.perf_counter()
@@ -811,3 +810,33 @@ def run_serially(jobs: Sequence[Job], output: str | os.PathLike[str]) -> BatchSu
     result = BatchSummary(rows, time.perf_counter() - started, root)
     _write_summary(result)
     return result
+
+
+def job_inputs(jobs: Iterable[Job]) -> list[str]:
+    """Every file the jobs read."""
+    return [spec for job in jobs for spec in job.input_specs().values()]
+
+
+def claim_batch_folder(folder: Path, inputs: list[str]) -> None:
+    """A batch adds its jobs to its own folder (a rerun resumes): a new or empty folder
+    is made its own (the marker), one with the marker or a batch's summary is resumed,
+    anything else is refused; nothing may lie on an input."""
+    from .outputs import (
+        MARKER,
+        OutputExistsError,
+        check_output_folder,
+        input_paths,
+        marker_text,
+        written_by_intrimorph,
+    )
+
+    check_output_folder(folder, input_paths(inputs), overwrite=True)
+    ours = (folder / "batch.json").is_file() or not folder.is_dir() or written_by_intrimorph(folder)
+    if not ours:
+        raise OutputExistsError(
+            f"{folder}: the folder exists and intrimorph did not write it; a batch writes into "
+            "a new or empty folder, or resumes in its own"
+        )
+    if not (folder / MARKER).exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / MARKER).write_text(marker_text("batch"), encoding="utf-8")

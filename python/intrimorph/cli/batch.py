@@ -41,7 +41,7 @@ def add_parser(commands: Any) -> None:
 
 
 def run(args: Namespace) -> int:
-    from ..batching import batch, read_manifest
+    from ..batching import batch, claim_batch_folder, job_inputs, read_manifest
 
     jobs = read_manifest(args.manifest)
     claim_batch_folder(Path(args.output), [args.manifest, *job_inputs(jobs)])
@@ -81,33 +81,3 @@ def run(args: Namespace) -> int:
             if row["status"] == "failed":
                 print(f"  {row['name']}: {row.get('error')}", file=sys.stderr)
     return 1 if counts.get("failed") else 0
-
-
-def job_inputs(jobs: list[Any]) -> list[str]:
-    """Every file the jobs read."""
-    return [spec for job in jobs for spec in job.input_specs().values()]
-
-
-def claim_batch_folder(folder: Path, inputs: list[str]) -> None:
-    """A batch adds its jobs to its own folder (a rerun resumes): a new or empty folder
-    is made its own (the marker), one with the marker or a batch's summary is resumed,
-    anything else is refused; nothing may lie on an input."""
-    from ..outputs import (
-        MARKER,
-        OutputExistsError,
-        check_output_folder,
-        input_paths,
-        marker_text,
-        written_by_intrimorph,
-    )
-
-    check_output_folder(folder, input_paths(inputs), overwrite=True)
-    ours = (folder / "batch.json").is_file() or not folder.is_dir() or written_by_intrimorph(folder)
-    if not ours:
-        raise OutputExistsError(
-            f"{folder}: the folder exists and intrimorph did not write it; a batch writes into "
-            "a new or empty folder, or resumes in its own"
-        )
-    if not (folder / MARKER).exists():
-        folder.mkdir(parents=True, exist_ok=True)
-        (folder / MARKER).write_text(marker_text("batch"), encoding="utf-8")
