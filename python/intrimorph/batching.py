@@ -731,10 +731,10 @@ FAILURES = ".failed"
 
 
 def _record_failure(root: Path, job: Job, key: str, row: dict[str, Any]) -> None:
-    from .io import atomic_path
+    from .outputs import atomic_file
 
     (root / FAILURES).mkdir(exist_ok=True)
-    with atomic_path(root / FAILURES / f"{job.name}.json") as temporary:
+    with atomic_file(root / FAILURES / f"{job.name}.json") as temporary:
         temporary.write_text(json.dumps({"key": key, "summary": row}) + "\n", encoding="utf-8")
 
 
@@ -764,7 +764,7 @@ def _write_record(
 
 def _write_summary(summary: BatchSummary) -> None:
     from .export import jsonable
-    from .io import atomic_path
+    from .outputs import atomic_file
 
     document = {
         "format": "intrimorph-batch",
@@ -773,9 +773,9 @@ def _write_summary(summary: BatchSummary) -> None:
         "counts": summary.status_counts(),
         "jobs": summary.rows,
     }
-    with atomic_path(summary.output / "batch.json") as temporary:
+    with atomic_file(summary.output / "batch.json") as temporary:
         temporary.write_text(json.dumps(jsonable(document), indent=2) + "\n", encoding="utf-8")
-    with atomic_path(summary.output / "batch.csv") as temporary:
+    with atomic_file(summary.output / "batch.csv") as temporary:
         with temporary.open("w", newline="", encoding="utf-8") as handle:
             writer = csv.DictWriter(handle, fieldnames=SUMMARY_COLUMNS, extrasaction="ignore")
             writer.writeheader()

@@ -43,8 +43,8 @@ import numpy as np
 
 from . import _core
 from .errors import CorrespondenceError, InvalidMeshError
-from .io import atomic_path
 from .mesh import FloatArray, Mesh
+from .outputs import atomic_file
 
 FORMAT = "intrimorph-correspondence"
 VERSION = 1
@@ -190,7 +190,7 @@ class Correspondence:
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Writes the correspondence file atomically."""
-        with atomic_path(Path(path)) as temporary:
+        with atomic_file(Path(path)) as temporary:
             temporary.write_text(json.dumps(self.to_json(), indent=1) + "\n")
 
     @classmethod

@@ -24,14 +24,10 @@ from __future__ import annotations
 
 import base64
 import binascii
-import functools
 import io
 import os
 import stat
-import tempfile
 import warnings
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path, PurePosixPath
 from typing import Any, TextIO
 
@@ -40,6 +36,7 @@ import numpy.typing as npt
 
 from .errors import InvalidMeshError, MeshFormatError, NonManifoldVertexError
 from .mesh import FloatArray, IndexArray, Mesh
+from .outputs import atomic_file
 
 READ_FORMATS = (".obj", ".off", ".ply", ".stl", ".gltf", ".glb")
 WRITE_FORMATS = (".obj", ".off", ".ply")
@@ -169,44 +166,13 @@ def write_raw(path: Path, positions: FloatArray, offsets: IndexArray, indices: I
         raise MeshFormatError(
             f"{path}: cannot write '{suffix}': intrimorph writes {', '.join(WRITE_FORMATS)}"
         )
-    with atomic_path(path) as temporary:
+    with atomic_file(path) as temporary:
         if suffix == ".off":
             _write_off(temporary, positions, offsets, indices)
         elif suffix == ".ply":
             _write_ply(temporary, positions, offsets, indices)
         else:
             _write_obj(temporary, positions, offsets, indices)
-
-
-def give_default_mode(path: Path) -> None:
-    """mkstemp and mkdtemp make private files (0600) and folders (0700); an output gets
-    the mode any new file or folder would (the umask's)."""
-    os.chmod(path, (0o777 if path.is_dir() else 0o666) & ~_umask())
-
-
-@functools.cache
-def _umask() -> int:
-    # Reading the umask means setting it: done once, not around every output.
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-@contextmanager
-def atomic_path(path: Path) -> Iterator[Path]:
-    """Yields a temporary path next to ``path``; renames it to ``path`` on success and
-    removes it on failure, so that no partial file is ever left under ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, name = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=path.suffix, dir=path.parent)
-    os.close(handle)
-    temporary = Path(name)
-    give_default_mode(temporary)
-    try:
-        yield temporary
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
 
 
 # ---- validation around reading -------------------------------------------------------

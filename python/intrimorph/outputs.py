@@ -27,6 +27,7 @@ The rule, for every command and for the API's writers:
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import re
@@ -274,9 +275,17 @@ def _staging(target: Path, shown: str | os.PathLike[str]) -> Iterator[Path]:
 
 
 def _default_mode(path: Path) -> None:
-    from .io import give_default_mode
+    """mkstemp and mkdtemp make private files (0600) and folders (0700); an output gets
+    the mode any new file or folder would (the umask's)."""
+    os.chmod(path, (0o777 if path.is_dir() else 0o666) & ~_umask())
 
-    give_default_mode(path)
+
+@functools.cache
+def _umask() -> int:
+    # Reading the umask means setting it: done once, not around every output.
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def marker_text(command: str) -> str:

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy.typing as npt
 
-from ..io import atomic_path
 from ..mesh import Mesh
+from ..outputs import atomic_file
 from .scene import FIRST_SCENE_FRAME, add_morph_object, check_frames, require_bpy, set_frame_rate
 
 
@@ -57,7 +57,7 @@ def write_blend(
         scene.frame_start = FIRST_SCENE_FRAME
         scene.frame_end = FIRST_SCENE_FRAME + len(positions) - 1
         scene.frame_current = FIRST_SCENE_FRAME
-        with atomic_path(destination) as temporary:
+        with atomic_file(destination) as temporary:
             # A partial write takes the scene and everything it uses, nothing of the session.
             bpy.data.libraries.write(str(temporary), {scene}, compress=True)
     finally:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..errors import IntrimorphError
-from ..io import atomic_path
+from ..outputs import atomic_file
 
 #: The extension's id: its module name under Blender's ``bl_ext`` and in its zip's name.
 EXTENSION_ID = "intrimorph"
@@ -156,7 +156,7 @@ def build_extension(output: Path, wheel: Path | None = None) -> Path:
             raise PackagingError(f"{wheel}: not an intrimorph wheel")
         platforms = blender_platforms(wheel)
         archive = output / f"{EXTENSION_ID}-{__version__}.zip"
-        with atomic_path(archive) as temporary:
+        with atomic_file(archive) as temporary:
             with zipfile.ZipFile(temporary, "w", compression=zipfile.ZIP_DEFLATED) as bundle:
                 bundle.writestr("blender_manifest.toml", manifest_text([wheel], platforms))
                 bundle.writestr("__init__.py", ENTRY_MODULE)
