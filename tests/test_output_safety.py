@@ -19,7 +19,7 @@ import pytest
 
 import intrimorph as im
 from intrimorph.cli import main
-from intrimorph.outputs import DiskSpaceError, OutputExistsError, OutputIsInputError
+from intrimorph.errors import DiskSpaceError, OutputExistsError, OutputIsInputError
 
 from conftest import CUBE_FACES, CUBE_POSITIONS, chromium_or_skip, write_obj
 

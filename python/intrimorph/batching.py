@@ -821,9 +821,9 @@ def claim_batch_folder(folder: Path, inputs: list[str]) -> None:
     """A batch adds its jobs to its own folder (a rerun resumes): a new or empty folder
     is made its own (the marker), one with the marker or a batch's summary is resumed,
     anything else is refused; nothing may lie on an input."""
+    from .errors import OutputExistsError
     from .outputs import (
         MARKER,
-        OutputExistsError,
         check_output_folder,
         input_paths,
         marker_text,

@@ -156,6 +156,23 @@ class BlenderObjectError(IntrimorphError):
     key named. The message names the object."""
 
 
+class OutputError(IntrimorphError):
+    """An output that would destroy or overwrite something the user did not give up."""
+
+
+class OutputIsInputError(OutputError):
+    """An output path that is, contains or lies inside an input."""
+
+
+class OutputExistsError(OutputError):
+    """An existing folder intrimorph did not write, or a file where a folder goes (or a
+    folder where a file goes)."""
+
+
+class DiskSpaceError(OutputError):
+    """Outputs that would not fit in the free space of their file system."""
+
+
 class IntrimorphWarning(UserWarning):
     """Base class of intrimorph's warnings: something was changed or noticed, not rejected."""
 

@@ -39,7 +39,7 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import IntrimorphError
+from .errors import DiskSpaceError, OutputError, OutputExistsError, OutputIsInputError
 
 #: The marker file in every output folder intrimorph writes.
 MARKER = ".intrimorph"
@@ -49,23 +49,6 @@ _STAGING_NAME = re.compile(r"^\..*\.intrimorph-staging-(?P<token>[0-9a-f]{32})$"
 _SIGNALS = tuple(
     getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name)
 )
-
-
-class OutputError(IntrimorphError):
-    """An output that would destroy or overwrite something the user did not give up."""
-
-
-class OutputIsInputError(OutputError):
-    """An output path that is, contains or lies inside an input."""
-
-
-class OutputExistsError(OutputError):
-    """An existing folder intrimorph did not write, or a file where a folder goes (or a
-    folder where a file goes)."""
-
-
-class DiskSpaceError(OutputError):
-    """Outputs that would not fit in the free space of their file system."""
 
 
 def input_paths(specs: Iterable[str | os.PathLike[str] | None]) -> list[Path]:
