@@ -346,7 +346,7 @@ def _digest(data: bytes) -> str:
 
 def job_key(job: Job, contents: dict[str, dict[str, bytes]]) -> str:
     """SHA-256 of the intrimorph version, the job's options and its inputs' content."""
-    from . import __version__
+    from ._version import __version__
 
     digest = hashlib.sha256()
     digest.update(json.dumps({"v": __version__, **job.options()}, sort_keys=True).encode())
@@ -692,7 +692,7 @@ def _say_dashboard(client: Any, on_dashboard: Callable[[str], None] | None) -> N
 
 def _finish(job: Job, key: str, future: Any, root: Path) -> dict[str, Any]:
     """The job's summary row; its folder written when it succeeded."""
-    from .export import atomic_directory
+    from .outputs import atomic_directory
 
     row: dict[str, Any] = {"name": job.name, "method": job.method}
     try:
@@ -763,7 +763,7 @@ def _write_record(
 
 
 def _write_summary(summary: BatchSummary) -> None:
-    from .export import jsonable
+    from .computed import jsonable
     from .outputs import atomic_file
 
     document = {

@@ -272,7 +272,7 @@ def _umask() -> int:
 
 
 def marker_text(command: str) -> str:
-    from . import __version__
+    from ._version import __version__
 
     document = {"format": "intrimorph-output", "version": 1, "command": command}
     return json.dumps({**document, "intrimorph": __version__}) + "\n"

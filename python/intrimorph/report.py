@@ -20,8 +20,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from .computed import jsonable
 from .errors import MethodNotApplicableError, MethodSkippedWarning
-from .export import jsonable
 from .mesh import Mesh
 from .morph import Morph, NormalsForm, frame_times, plan_morph
 from .outputs import atomic_directory
@@ -89,7 +89,7 @@ def compare(
     ``comparison.png`` (one row per method) and ``index.html``. Returns the document.
     With ``correspondence`` (a general one between ``a`` and ``b``) the methods morph
     under it (:meth:`Morph.general`); those that do not apply there are left out."""
-    from .export import compute_morph
+    from .computed import compute_morph
     from .outputs import check_output_folder, input_paths
     from .render import render_strip
 

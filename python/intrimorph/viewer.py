@@ -34,8 +34,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from .computed import ComputedMorph, Progress, check_frame_rate, jsonable
 from .errors import VideoError, ViewerNotBuiltError
-from .export import ComputedMorph, Progress, check_frame_rate, jsonable
 from .outputs import atomic_file
 
 if TYPE_CHECKING:
@@ -154,7 +154,7 @@ def computed_for(
 ) -> list[ComputedMorph]:
     """``computed`` when given, else ``morphs`` evaluated and measured once each at
     ``times`` (or ``frames`` evenly spaced t)."""
-    from .export import compute_morph
+    from .computed import compute_morph
     from .morph import frame_times
 
     if computed is not None:

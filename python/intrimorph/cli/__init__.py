@@ -16,7 +16,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from types import FrameType
 
-from .. import __version__
+from .._version import __version__
 from ..errors import IntrimorphError, MeshFormatError
 from . import batch, check, compare, correspond, demo, info, lod, match, morph, validate, view
 from .common import UsageError, warnings_to_stderr

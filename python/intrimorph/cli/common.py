@@ -15,8 +15,8 @@ from contextlib import AbstractContextManager, contextmanager, nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
+from ..computed import Progress
 from ..errors import IntrimorphError, IntrimorphWarning
-from ..export import Progress
 from ..io import load_spec
 from ..mesh import PLANARITY_TOLERANCE, Mesh
 from ..morph import METHODS

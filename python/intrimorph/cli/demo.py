@@ -11,9 +11,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..computed import ComputedMorph, Progress
 from ..errors import MethodNotApplicableError
 from ..examples import AUTOMATIC_EXAMPLES, EXAMPLES, GENERAL_EXAMPLES, load_example
-from ..export import ComputedMorph, Progress, write_morph
+from ..export import write_morph
 from ..mesh import Mesh
 from ..morph import METHODS, Morph
 from .common import frames_option, overwrite_option, progress_display
@@ -128,7 +129,7 @@ def _demo_example(
 ) -> None:
     """One example's folder: every method that applies (outputs and strip), and all of
     them side by side, one row each, as in the thesis's figures."""
-    from ..export import compute_morph
+    from ..computed import compute_morph
     from ..morph import frame_times
     from ..render import render_strip
 

@@ -1,0 +1,100 @@
+"""A morph evaluated and measured once (:class:`ComputedMorph`): what every writer takes —
+the frames, the GLB, the metrics, the strip, the viewer and the video — so that nothing is
+evaluated twice, and what the writers share (the progress callback, JSON-safe values, the
+frame-rate rule)."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .morph import Morph
+
+#: ``progress(stage, done, total)``: called as long work advances.
+Progress = Callable[[str, int, int], None]
+
+
+def jsonable(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by None (JSON has no NaN): a metric
+    that is undefined at a frame, e.g. of a face collapsed there."""
+    if isinstance(value, dict):
+        return {k: jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def check_frame_rate(frames_per_second: float) -> None:
+    """:class:`ValueError` unless ``frames_per_second`` is finite and positive."""
+    if not (math.isfinite(frames_per_second) and frames_per_second > 0):
+        raise ValueError(f"frames_per_second must be finite and positive, got {frames_per_second}")
+
+
+@dataclass(frozen=True)
+class ComputedMorph:
+    """A morph evaluated once, what every writer takes (the frames, the GLB, the
+    metrics, the strip, the viewer and the video): nothing is evaluated again."""
+
+    morph: Morph
+    times: npt.NDArray[np.float64]
+    positions: npt.NDArray[np.float64]
+    metrics: list[dict[str, Any]]
+
+    @property
+    def method(self) -> str:
+        return self.morph.method
+
+    def nearest_frames(self, count: int) -> list[int]:
+        """The indices of the frames nearest to ``count`` evenly spaced t (for a strip):
+        every one of them when there are no more than ``count``."""
+        if len(self.times) <= count:
+            return list(range(len(self.times)))
+        wanted = np.linspace(0.0, 1.0, count)
+        picked = np.abs(self.times[None, :] - wanted[:, None]).argmin(axis=1)
+        return sorted({int(k) for k in picked})
+
+
+def compute_morph(
+    morph_plan: Morph,
+    times: npt.ArrayLike,
+    *,
+    self_intersections: bool = False,
+    closure: bool | None = None,
+    progress: Progress | None = None,
+) -> ComputedMorph:
+    """Evaluates ``morph_plan`` at ``times`` and measures every frame, once.
+    ``closure``: the closure metrics (default: for the plane-based methods, whose
+    defects are part of what they produce, thesis Fig. 5.7)."""
+    at = np.ascontiguousarray(times, dtype=np.float64).reshape(-1)
+    positions = morph_plan.frames(at, progress=progress)
+    if closure is None:
+        closure = morph_plan.method in ("fag-edi", "fag-egi")
+    measured = morph_plan.metrics(
+        at, positions, self_intersections=self_intersections, closure=closure
+    )
+    _warn_unconverged(morph_plan.method, measured)
+    return ComputedMorph(morph_plan, at, positions, measured)
+
+
+def _warn_unconverged(method: str, measured: list[dict[str, Any]]) -> None:
+    """Says which frames an iterative fit left short of its tolerance (never silently)."""
+    short = [m for m in measured if m.get("area_converged") is False]
+    if short:
+        from .errors import ConvergenceWarning
+
+        worst = max(short, key=lambda m: m["area_residual_max"])
+        warnings.warn(
+            f"{method}: the area fit did not converge at {len(short)} of {len(measured)} "
+            f"frames (worst at t={worst['t']:.3g}: relative area residual "
+            f"{worst['area_residual_max']:.2e}); those frames are the closest polyhedra found",
+            ConvergenceWarning,
+            stacklevel=3,
+        )
