@@ -13,13 +13,16 @@ Quick start::
 
 from __future__ import annotations
 
+from ._version import __version__ as __version__
 from .batching import BatchSummary, Job, batch, read_manifest
 from .correspondence import Correspondence, MatchResult, match, mesh_hash, simplify
 from .errors import (
     ConnectivityMismatchError,
     ConvergenceWarning,
+    CoordinateRangeError,
     CorrespondenceError,
     EmbeddingError,
+    InternalError,
     IntrimorphError,
     IntrimorphWarning,
     InvalidMeshError,
@@ -35,12 +38,10 @@ from .errors import (
 from .examples import EXAMPLES, Example, load_example
 from .export import write_glb, write_metrics, write_morph
 from .io import load, load_poses, save
-from .mesh import PLANARITY_TOLERANCE, Mesh
+from .mesh import COORDINATE_LIMIT, PLANARITY_TOLERANCE, SMALLEST_EXTENT, Mesh
 from .morph import DEFAULT_METHOD, METHODS, Morph, frame_times, morph
 from .spherical import CommonMesh, SphereEmbedding, correspond, embed_on_sphere, sphere_validity
 from .viewer import write_video, write_viewer
-
-__version__ = "0.1.0"
 
 __all__ = [
     "BatchSummary",
@@ -50,16 +51,20 @@ __all__ = [
     "DEFAULT_METHOD",
     "EXAMPLES",
     "METHODS",
+    "COORDINATE_LIMIT",
     "PLANARITY_TOLERANCE",
+    "SMALLEST_EXTENT",
     "ConnectivityMismatchError",
     "Correspondence",
     "MatchResult",
     "ConvergenceWarning",
+    "CoordinateRangeError",
     "CorrespondenceError",
     "EmbeddingError",
     "CommonMesh",
     "correspond",
     "Example",
+    "InternalError",
     "IntrimorphError",
     "IntrimorphWarning",
     "InvalidMeshError",

@@ -6,6 +6,8 @@ import numpy as np
 import numpy.typing as npt
 
 DEFAULT_PLANARITY_TOLERANCE: float
+COORDINATE_LIMIT: float
+SMALLEST_EXTENT: float
 
 def methods() -> list[str]: ...
 
@@ -121,3 +123,4 @@ def correspond(
     list[tuple[Any, ...]],
     dict[str, Any],
 ]: ...
+def _panic_for_tests(message: str, on_worker: bool) -> None: ...

@@ -31,6 +31,13 @@ FacesLike = Sequence[Sequence[int]] | tuple[npt.ArrayLike, npt.ArrayLike] | npt.
 #: plane divided by the face's diameter.
 PLANARITY_TOLERANCE: float = float(_core.DEFAULT_PLANARITY_TOLERANCE)
 
+#: The supported numeric range: every coordinate finite with |x| ≤ COORDINATE_LIMIT, and
+#: the mesh's bounding-box diagonal at least SMALLEST_EXTENT (a mesh outside it raises
+#: :class:`~intrimorph.errors.CoordinateRangeError`). The algorithms form products of up
+#: to the eighth power of the coordinates, which must neither overflow nor underflow.
+COORDINATE_LIMIT: float = float(_core.COORDINATE_LIMIT)
+SMALLEST_EXTENT: float = float(_core.SMALLEST_EXTENT)
+
 TriangulateMode = Literal["nonplanar", "all", "none"]
 
 
@@ -70,7 +77,9 @@ class Mesh:
     Build one with :meth:`Mesh.from_faces` (or :func:`intrimorph.load`). Raises a
     subclass of :class:`~intrimorph.errors.InvalidMeshError` naming the element and the
     rule when the input is not valid. A mesh whose faces are consistently oriented but
-    whose volume is negative is reversed with an :class:`OrientationWarning`.
+    whose volume is negative is reversed with an :class:`OrientationWarning`. Coordinates
+    must lie within ±:data:`COORDINATE_LIMIT` (1e30) and the mesh must span at least
+    :data:`SMALLEST_EXTENT` (1e-30); otherwise :class:`CoordinateRangeError`.
     """
 
     __slots__ = ("__dict__", "_core", "name")
@@ -114,8 +123,9 @@ class Mesh:
     def with_positions(self, positions: npt.ArrayLike, *, name: str | None = None) -> Mesh:
         """The same connectivity with new (V, 3) float64 positions.
 
-        Only the geometric rules are checked (finite coordinates, no zero-area face); the
-        volume may have either sign (an in-between of a morph may be inside out).
+        Only the geometric rules are checked (finite coordinates in the supported range, no
+        zero-area face); the volume may have either sign (an in-between of a morph may be
+        inside out).
         """
         points = np.ascontiguousarray(positions, dtype=np.float64)
         label = name or self.name
@@ -290,13 +300,13 @@ class Mesh:
         )
         offsets, indices, source = self._core.triangulate(mask)
         core, _ = _core.CoreMesh.build(self.positions, offsets, indices)
-        return Mesh(core, self.name), source  # type: ignore[return-value]
+        return Mesh(core, self.name), source
 
     def self_intersections(self) -> IndexArray:
         """(k, 2) int64 pairs of faces (smaller index first) that intersect other than
         where they meet: exact predicates; touching counts, sharing an edge or vertex
         does not."""
-        return self._core.self_intersections()  # type: ignore[return-value]
+        return self._core.self_intersections()
 
     def face_size_histogram(self) -> dict[int, int]:
         """Number of faces of each size, e.g. ``{3: 120, 4: 6}``."""

@@ -39,6 +39,26 @@ def frame_times(count: int) -> FloatArray:
     return np.array([k / (count - 1) for k in range(count)], dtype=np.float64)
 
 
+def checked_times(times: npt.ArrayLike) -> FloatArray:
+    """``times`` as a contiguous (N,) float64 array, each a finite t in [0, 1].
+
+    The interpolation is defined on [0, 1]: past the ends the angles would be
+    extrapolated, which is not meaningful for every method (a dihedral angle past ±π,
+    lengths below zero). Raises :class:`ValueError` naming the first bad t.
+    """
+    ts = np.ascontiguousarray(times, dtype=np.float64).reshape(-1)
+    bad = ~((ts >= 0.0) & (ts <= 1.0))
+    if bad.any():
+        index = int(np.argmax(bad))
+        value = float(ts[index])
+        reason = "not a finite number" if not np.isfinite(value) else "outside [0, 1]"
+        raise ValueError(
+            f"time t = {value!r} (entry {index}) is {reason}: a morph is evaluated at "
+            "0 ≤ t ≤ 1 (t = 0 gives A, t = 1 gives B)"
+        )
+    return ts
+
+
 class Morph:
     """A planned morph from ``a`` to ``b``.
 
@@ -144,14 +164,16 @@ class Morph:
         return self.a.vertex_count
 
     def evaluate(self, t: float, out: FloatArray | None = None) -> FloatArray:
-        """(V, 3) float64 vertex positions of the in-between at time ``t``.
+        """(V, 3) float64 vertex positions of the in-between at time ``t`` (0 ≤ t ≤ 1,
+        else :class:`ValueError`).
 
         ``out``: an optional C-contiguous (V, 3) float64 array to write into (no
         allocation per call); it is returned.
         """
+        (time,) = checked_times([t])
         if out is None:
             out = np.empty((self.vertex_count, 3), dtype=np.float64)
-        self._plan.evaluate_into(float(t), out)
+        self._plan.evaluate_into(float(time), out)
         return out
 
     def frames(
@@ -162,15 +184,17 @@ class Morph:
     ) -> npt.NDArray[np.float64]:
         """(N, V, 3) float64 vertex positions at each of the (N,) ``times``, in parallel.
 
+        Every t must be finite and in [0, 1] (:class:`ValueError` otherwise).
+
         With ``progress``, the frames are evaluated in chunks of a few per engine thread and
         ``progress("evaluate", done, N)`` is called after each: a long run reports as it
         goes, and it can be cancelled between chunks — by Ctrl-C (KeyboardInterrupt) or by
         raising from ``progress`` — within one chunk's time (the engine itself does not stop
         mid-chunk). The result is the same as without chunks, bit for bit.
         """
-        ts = np.ascontiguousarray(times, dtype=np.float64).reshape(-1)
+        ts = checked_times(times)
         if progress is None:
-            return self._plan.evaluate_frames(ts)  # type: ignore[no-any-return]
+            return self._plan.evaluate_frames(ts)
         out = np.empty((len(ts), self.vertex_count, 3), dtype=np.float64)
         chunk = max(1, 2 * (os.cpu_count() or 1))
         for start in range(0, len(ts), chunk):
@@ -209,7 +233,7 @@ class Morph:
         ``area_residual_mean`` / ``_max`` (relative) and ``area_converged`` for ``fag-egi``
         (None for the other methods).
         """
-        ts = np.ascontiguousarray(times, dtype=np.float64).reshape(-1)
+        ts = checked_times(times)
         positions = self.frames(ts) if frames is None else np.ascontiguousarray(frames)
         return list(self._plan.measure(ts, positions, self_intersections, closure))
 

@@ -155,10 +155,11 @@ fn principal_axes(x: &[Vec3]) -> [Vec3; 3] {
             }
         }
     }
-    let m = Mat::<f64>::from_fn(3, 3, |i, j| covariance[i][j]);
-    let svd = m.svd().expect("the SVD of a 3 × 3 matrix");
-    let u = svd.U();
-    [0, 1, 2].map(|k| [u[(0, k)], u[(1, k)], u[(2, k)]])
+    // Points without an SVD (non-finite) have no axes: the given frame's.
+    match crate::geometry::rotation::svd_3x3(|i, j| covariance[i][j]) {
+        Some((u, _, _)) => [0, 1, 2].map(|k| [u[0][k], u[1][k], u[2][k]]),
+        None => IDENTITY,
+    }
 }
 
 /// Q with Q x_A ≈ x_B (rows), and the centred A points turned by it.

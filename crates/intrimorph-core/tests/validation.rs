@@ -38,6 +38,36 @@ fn non_finite_coordinates() {
     }
 }
 
+/// The supported range: a coordinate beyond ±1e30 names its vertex; a mesh
+/// spanning less than 1e-30 is refused as a whole; the ends of the range
+/// themselves are valid.
+#[test]
+fn coordinates_outside_the_supported_range() {
+    for bad in [1e308, -1e31, 2e30] {
+        let mut p = cube_positions();
+        p[6][2] = bad;
+        let (rule, msg) = rule_of(try_build(p, &CUBE_FACES));
+        assert_eq!(rule, "coordinate_range");
+        assert!(msg.contains("vertex v6") && msg.contains("1e30"), "{msg}");
+    }
+    let tiny: Vec<Vec3> = cube_positions()
+        .iter()
+        .map(|p| p.map(|x| x * 1e-150))
+        .collect();
+    let (rule, msg) = rule_of(try_build(tiny, &CUBE_FACES));
+    assert_eq!(rule, "coordinate_range");
+    assert!(msg.contains("1e-30"), "{msg}");
+    for scale in [0.5e30, 1e-30] {
+        let p: Vec<Vec3> = cube_positions()
+            .iter()
+            .map(|p| p.map(|x| x * scale))
+            .collect();
+        let mesh = try_build(p, &CUBE_FACES).expect("a cube at the end of the range");
+        let expected = scale * scale * scale;
+        assert!((mesh.volume() - expected).abs() <= 1e-12 * expected);
+    }
+}
+
 #[test]
 fn face_index_out_of_range() {
     let mut faces = CUBE_FACES;

@@ -36,6 +36,48 @@ fn python_error(py: Python<'_>, factory: &str, rule: &str, message: String) -> P
     }
 }
 
+/// Where and why the engine's first unreported panic happened (its hook's
+/// record, read by [`guarded`]: the payload alone has no location).
+static LAST_PANIC: std::sync::Mutex<Option<String>> = std::sync::Mutex::new(None);
+
+/// Runs the work of the entry point `entry` and turns a panic in it (on this
+/// thread or on a worker it waits for) into `intrimorph.errors.InternalError`:
+/// a pyo3 `PanicException` derives from `BaseException`, so it would escape
+/// every `except Exception` and end the caller's program.
+fn guarded<T>(py: Python<'_>, entry: &str, work: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(work)) {
+        Ok(result) => result,
+        Err(payload) => {
+            let recorded = LAST_PANIC.lock().ok().and_then(|mut last| last.take());
+            let message = recorded.unwrap_or_else(|| {
+                payload
+                    .downcast_ref::<&str>()
+                    .map(|m| m.to_string())
+                    .or_else(|| payload.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "a panic without a message".to_string())
+            });
+            let message = format!(
+                "internal error in the engine ({entry}): {}. This is a bug in intrimorph: \
+                 please report it with the input files",
+                message.replace('\n', " ")
+            );
+            Err(python_error(py, "_from_core", "internal", message))
+        }
+    }
+}
+
+/// Records a panic's message and location for [`guarded`] instead of
+/// printing it: the caller gets one `InternalError` that says it all. The
+/// first panic is kept until [`guarded`] reports it: a worker's panic is the
+/// cause, a panic that the waiting thread raises about it only follows.
+fn record_panics() {
+    std::panic::set_hook(Box::new(|info| {
+        if let Ok(mut last) = LAST_PANIC.lock() {
+            last.get_or_insert_with(|| info.to_string());
+        }
+    }));
+}
+
 fn to_positions(array: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Vec3>> {
     let view = array.as_array();
     if view.ncols() != 3 {
@@ -83,19 +125,21 @@ impl CoreMesh {
         face_offsets: PyReadonlyArray1<'_, i64>,
         face_vertices: PyReadonlyArray1<'_, i64>,
     ) -> PyResult<(CoreMesh, bool)> {
-        let positions = to_positions(&positions)?;
-        let offsets = face_offsets.as_array().to_vec();
-        let vertices = face_vertices.as_array().to_vec();
-        let built = py.detach(move || Mesh::from_csr(positions, &offsets, &vertices));
-        match built {
-            Ok((mesh, report)) => Ok((
-                CoreMesh {
-                    inner: Arc::new(mesh),
-                },
-                report.flipped,
-            )),
-            Err(e) => Err(mesh_error(py, e)),
-        }
+        guarded(py, "build", || {
+            let positions = to_positions(&positions)?;
+            let offsets = face_offsets.as_array().to_vec();
+            let vertices = face_vertices.as_array().to_vec();
+            let built = py.detach(move || Mesh::from_csr(positions, &offsets, &vertices));
+            match built {
+                Ok((mesh, report)) => Ok((
+                    CoreMesh {
+                        inner: Arc::new(mesh),
+                    },
+                    report.flipped,
+                )),
+                Err(e) => Err(mesh_error(py, e)),
+            }
+        })
     }
 
     /// The same connectivity with other positions (geometric checks only).
@@ -104,133 +148,198 @@ impl CoreMesh {
         py: Python<'_>,
         positions: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<CoreMesh> {
-        let positions = to_positions(&positions)?;
-        let connectivity = self.inner.connectivity().clone();
-        match py.detach(move || Mesh::with_connectivity(connectivity, positions)) {
-            Ok(mesh) => Ok(CoreMesh {
-                inner: Arc::new(mesh),
-            }),
-            Err(e) => Err(mesh_error(py, e)),
-        }
+        guarded(py, "with_positions", || {
+            let positions = to_positions(&positions)?;
+            let connectivity = self.inner.connectivity().clone();
+            match py.detach(move || Mesh::with_connectivity(connectivity, positions)) {
+                Ok(mesh) => Ok(CoreMesh {
+                    inner: Arc::new(mesh),
+                }),
+                Err(e) => Err(mesh_error(py, e)),
+            }
+        })
     }
 
-    fn same_connectivity(&self, other: &CoreMesh) -> bool {
-        let (a, b) = (self.inner.connectivity(), other.inner.connectivity());
-        Arc::ptr_eq(a, b) || a == b
+    fn same_connectivity(&self, py: Python<'_>, other: &CoreMesh) -> PyResult<bool> {
+        guarded(py, "same_connectivity", || {
+            Ok({
+                let (a, b) = (self.inner.connectivity(), other.inner.connectivity());
+                Arc::ptr_eq(a, b) || a == b
+            })
+        })
     }
 
     #[getter]
-    fn vertex_count(&self) -> usize {
-        self.inner.vertex_count()
+    fn vertex_count(&self, py: Python<'_>) -> PyResult<usize> {
+        guarded(py, "vertex_count", || Ok(self.inner.vertex_count()))
     }
     #[getter]
-    fn face_count(&self) -> usize {
-        self.inner.face_count()
+    fn face_count(&self, py: Python<'_>) -> PyResult<usize> {
+        guarded(py, "face_count", || Ok(self.inner.face_count()))
     }
     #[getter]
-    fn edge_count(&self) -> usize {
-        self.inner.edge_count()
+    fn edge_count(&self, py: Python<'_>) -> PyResult<usize> {
+        guarded(py, "edge_count", || Ok(self.inner.edge_count()))
     }
     #[getter]
-    fn halfedge_count(&self) -> usize {
-        self.inner.connectivity().halfedge_count()
+    fn halfedge_count(&self, py: Python<'_>) -> PyResult<usize> {
+        guarded(py, "halfedge_count", || {
+            Ok(self.inner.connectivity().halfedge_count())
+        })
     }
     #[getter]
-    fn euler_characteristic(&self) -> i64 {
-        self.inner.connectivity().euler_characteristic()
+    fn euler_characteristic(&self, py: Python<'_>) -> PyResult<i64> {
+        guarded(py, "euler_characteristic", || {
+            Ok(self.inner.connectivity().euler_characteristic())
+        })
     }
     #[getter]
-    fn volume(&self) -> f64 {
-        self.inner.volume()
+    fn volume(&self, py: Python<'_>) -> PyResult<f64> {
+        guarded(py, "volume", || Ok(self.inner.volume()))
     }
     #[getter]
-    fn surface_area(&self) -> f64 {
-        self.inner.surface_area()
+    fn surface_area(&self, py: Python<'_>) -> PyResult<f64> {
+        guarded(py, "surface_area", || Ok(self.inner.surface_area()))
     }
     #[getter]
-    fn centroid(&self) -> (f64, f64, f64) {
-        let c = self.inner.centroid();
-        (c[0], c[1], c[2])
+    fn centroid(&self, py: Python<'_>) -> PyResult<(f64, f64, f64)> {
+        guarded(py, "centroid", || {
+            Ok({
+                let c = self.inner.centroid();
+                (c[0], c[1], c[2])
+            })
+        })
     }
-    fn positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        vec3_array(py, self.inner.positions())
+    fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        guarded(py, "positions", || {
+            Ok(vec3_array(py, self.inner.positions()))
+        })
     }
-    fn face_offsets<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
-        let c = self.inner.connectivity();
-        Array1::from_iter(c.face_offsets().iter().map(|&o| o as i64)).into_pyarray(py)
+    fn face_offsets<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        guarded(py, "face_offsets", || {
+            Ok({
+                let c = self.inner.connectivity();
+                Array1::from_iter(c.face_offsets().iter().map(|&o| o as i64)).into_pyarray(py)
+            })
+        })
     }
-    fn face_vertices<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
-        let c = self.inner.connectivity();
-        Array1::from_iter(c.all_face_vertices().iter().map(|&v| v as i64)).into_pyarray(py)
+    fn face_vertices<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        guarded(py, "face_vertices", || {
+            Ok({
+                let c = self.inner.connectivity();
+                Array1::from_iter(c.all_face_vertices().iter().map(|&v| v as i64)).into_pyarray(py)
+            })
+        })
     }
     /// (E, 2) vertex pairs, smaller index first.
-    fn edges<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
-        let c = self.inner.connectivity();
-        let mut flat = Vec::with_capacity(2 * c.edge_count());
-        for e in 0..c.edge_count() {
-            let (a, b) = c.edge_vertices(intrimorph_core::EdgeId::new(e));
-            flat.push(a.0 as i64);
-            flat.push(b.0 as i64);
-        }
-        Array2::from_shape_vec((c.edge_count(), 2), flat)
-            .expect("E × 2")
-            .into_pyarray(py)
+    fn edges<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
+        guarded(py, "edges", || {
+            Ok({
+                let c = self.inner.connectivity();
+                let mut flat = Vec::with_capacity(2 * c.edge_count());
+                for e in 0..c.edge_count() {
+                    let (a, b) = c.edge_vertices(intrimorph_core::EdgeId::new(e));
+                    flat.push(a.0 as i64);
+                    flat.push(b.0 as i64);
+                }
+                Array2::from_shape_vec((c.edge_count(), 2), flat)
+                    .expect("E × 2")
+                    .into_pyarray(py)
+            })
+        })
     }
     /// (E, 2) faces of each edge: the face of the edge's half-edge that
     /// starts at the smaller vertex, then the other face.
-    fn edge_faces<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
-        let c = self.inner.connectivity();
-        let mut flat = Vec::with_capacity(2 * c.edge_count());
-        for e in 0..c.edge_count() {
-            let h = c.edge_halfedge(intrimorph_core::EdgeId::new(e));
-            flat.push(c.face(h).0 as i64);
-            flat.push(c.face(c.twin(h)).0 as i64);
-        }
-        Array2::from_shape_vec((c.edge_count(), 2), flat)
-            .expect("E × 2")
-            .into_pyarray(py)
+    fn edge_faces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
+        guarded(py, "edge_faces", || {
+            Ok({
+                let c = self.inner.connectivity();
+                let mut flat = Vec::with_capacity(2 * c.edge_count());
+                for e in 0..c.edge_count() {
+                    let h = c.edge_halfedge(intrimorph_core::EdgeId::new(e));
+                    flat.push(c.face(h).0 as i64);
+                    flat.push(c.face(c.twin(h)).0 as i64);
+                }
+                Array2::from_shape_vec((c.edge_count(), 2), flat)
+                    .expect("E × 2")
+                    .into_pyarray(py)
+            })
+        })
     }
-    fn face_normals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let m = &self.inner;
-        vec3_array(py, py.detach(|| m.face_normals()))
+    fn face_normals<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        guarded(py, "face_normals", || {
+            Ok({
+                let m = &self.inner;
+                vec3_array(py, py.detach(|| m.face_normals()))
+            })
+        })
     }
-    fn face_areas<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let m = &self.inner;
-        f64_array(py, py.detach(|| m.face_areas()))
+    fn face_areas<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guarded(py, "face_areas", || {
+            Ok({
+                let m = &self.inner;
+                f64_array(py, py.detach(|| m.face_areas()))
+            })
+        })
     }
-    fn edge_lengths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let m = &self.inner;
-        f64_array(py, py.detach(|| m.edge_lengths()))
+    fn edge_lengths<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guarded(py, "edge_lengths", || {
+            Ok({
+                let m = &self.inner;
+                f64_array(py, py.detach(|| m.edge_lengths()))
+            })
+        })
     }
-    fn dihedral_angles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let m = &self.inner;
-        f64_array(py, py.detach(|| m.dihedral_angles()))
+    fn dihedral_angles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guarded(py, "dihedral_angles", || {
+            Ok({
+                let m = &self.inner;
+                f64_array(py, py.detach(|| m.dihedral_angles()))
+            })
+        })
     }
-    fn interior_angles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let m = &self.inner;
-        f64_array(py, py.detach(|| m.interior_angles()))
+    fn interior_angles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guarded(py, "interior_angles", || {
+            Ok({
+                let m = &self.inner;
+                f64_array(py, py.detach(|| m.interior_angles()))
+            })
+        })
     }
-    fn outface_normals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let m = &self.inner;
-        vec3_array(py, py.detach(|| m.outface_normals()))
+    fn outface_normals<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        guarded(py, "outface_normals", || {
+            Ok({
+                let m = &self.inner;
+                vec3_array(py, py.detach(|| m.outface_normals()))
+            })
+        })
     }
-    fn face_nonplanarities<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let m = &self.inner;
-        f64_array(py, py.detach(|| m.face_nonplanarities()))
+    fn face_nonplanarities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guarded(py, "face_nonplanarities", || {
+            Ok({
+                let m = &self.inner;
+                f64_array(py, py.detach(|| m.face_nonplanarities()))
+            })
+        })
     }
 
     /// (k, 2) face pairs that intersect other than where they meet.
-    fn self_intersections<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
-        let m = &self.inner;
-        let pairs =
-            py.detach(|| intersections::intersecting_face_pairs(m.connectivity(), m.positions()));
-        let flat: Vec<i64> = pairs
-            .iter()
-            .flat_map(|&(a, b)| [a as i64, b as i64])
-            .collect();
-        Array2::from_shape_vec((pairs.len(), 2), flat)
-            .expect("k × 2")
-            .into_pyarray(py)
+    fn self_intersections<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
+        guarded(py, "self_intersections", || {
+            Ok({
+                let m = &self.inner;
+                let pairs = py.detach(|| {
+                    intersections::intersecting_face_pairs(m.connectivity(), m.positions())
+                });
+                let flat: Vec<i64> = pairs
+                    .iter()
+                    .flat_map(|&(a, b)| [a as i64, b as i64])
+                    .collect();
+                Array2::from_shape_vec((pairs.len(), 2), flat)
+                    .expect("k × 2")
+                    .into_pyarray(py)
+            })
+        })
     }
 
     /// Splits the faces where `split` is true into triangles (chosen in this
@@ -240,22 +349,24 @@ impl CoreMesh {
         py: Python<'py>,
         split: PyReadonlyArray1<'_, bool>,
     ) -> PyResult<IndexArrays<'py>> {
-        let split = split.as_array().to_vec();
-        if split.len() != self.inner.face_count() {
-            return Err(PyValueError::new_err(format!(
-                "split must have one entry per face ({}), got {}",
-                self.inner.face_count(),
-                split.len()
-            )));
-        }
-        let m = &self.inner;
-        let t = py.detach(|| triangulate_faces(m.connectivity(), m.positions(), &split));
-        let source: Vec<i64> = t.source_face.iter().map(|&f| f as i64).collect();
-        Ok((
-            t.face_offsets.into_pyarray(py),
-            t.face_vertices.into_pyarray(py),
-            source.into_pyarray(py),
-        ))
+        guarded(py, "triangulate", || {
+            let split = split.as_array().to_vec();
+            if split.len() != self.inner.face_count() {
+                return Err(PyValueError::new_err(format!(
+                    "split must have one entry per face ({}), got {}",
+                    self.inner.face_count(),
+                    split.len()
+                )));
+            }
+            let m = &self.inner;
+            let t = py.detach(|| triangulate_faces(m.connectivity(), m.positions(), &split));
+            let source: Vec<i64> = t.source_face.iter().map(|&f| f as i64).collect();
+            Ok((
+                t.face_offsets.into_pyarray(py),
+                t.face_vertices.into_pyarray(py),
+                source.into_pyarray(py),
+            ))
+        })
     }
 }
 
@@ -295,23 +406,25 @@ impl CorePlan {
         refine: usize,
         normals: &str,
     ) -> PyResult<CorePlan> {
-        let method: Method = method.parse().map_err(PyValueError::new_err)?;
-        let normals = match normals {
-            "frames" => TwoPhaseForm::Frames,
-            "thesis" => TwoPhaseForm::Thesis,
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "unknown normals '{other}': choose frames or thesis"
-                )))
-            }
-        };
-        let options = interpolate::PlanOptions { refine, normals };
-        let pair =
-            MorphPair::new(a.inner.clone(), b.inner.clone()).map_err(|e| mesh_error(py, e))?;
-        let interpolator = py
-            .detach(|| interpolate::plan_with(method, &pair, options))
-            .map_err(|e| mesh_error(py, e))?;
-        Ok(CorePlan::from_parts(interpolator, pair))
+        guarded(py, "CorePlan.new", || {
+            let method: Method = method.parse().map_err(PyValueError::new_err)?;
+            let normals = match normals {
+                "frames" => TwoPhaseForm::Frames,
+                "thesis" => TwoPhaseForm::Thesis,
+                other => {
+                    return Err(PyValueError::new_err(format!(
+                        "unknown normals '{other}': choose frames or thesis"
+                    )))
+                }
+            };
+            let options = interpolate::PlanOptions { refine, normals };
+            let pair =
+                MorphPair::new(a.inner.clone(), b.inner.clone()).map_err(|e| mesh_error(py, e))?;
+            let interpolator = py
+                .detach(|| interpolate::plan_with(method, &pair, options))
+                .map_err(|e| mesh_error(py, e))?;
+            Ok(CorePlan::from_parts(interpolator, pair))
+        })
     }
 
     /// A plan under a general correspondence: between the super-graph's
@@ -324,33 +437,39 @@ impl CorePlan {
         method: &str,
         refine: usize,
     ) -> PyResult<CorePlan> {
-        let method: Method = method.parse().map_err(PyValueError::new_err)?;
-        let options = interpolate::PlanOptions {
-            refine,
-            ..Default::default()
-        };
-        let (c, a, b) = (&correspondence.inner, &correspondence.a, &correspondence.b);
-        let (interpolator, pair) = py
-            .detach(|| interpolate::plan_general(method, c, a, b, options))
-            .map_err(|e| mesh_error(py, e))?;
-        Ok(CorePlan::from_parts(interpolator, pair))
+        guarded(py, "general", || {
+            let method: Method = method.parse().map_err(PyValueError::new_err)?;
+            let options = interpolate::PlanOptions {
+                refine,
+                ..Default::default()
+            };
+            let (c, a, b) = (&correspondence.inner, &correspondence.a, &correspondence.b);
+            let (interpolator, pair) = py
+                .detach(|| interpolate::plan_general(method, c, a, b, options))
+                .map_err(|e| mesh_error(py, e))?;
+            Ok(CorePlan::from_parts(interpolator, pair))
+        })
     }
 
     /// The start and end node values (M_A, M_B) on the plan's connectivity.
-    fn ends(&self) -> (CoreMesh, CoreMesh) {
-        (
-            CoreMesh {
-                inner: self.pair.a.clone(),
-            },
-            CoreMesh {
-                inner: self.pair.b.clone(),
-            },
-        )
+    fn ends(&self, py: Python<'_>) -> PyResult<(CoreMesh, CoreMesh)> {
+        guarded(py, "ends", || {
+            Ok({
+                (
+                    CoreMesh {
+                        inner: self.pair.a.clone(),
+                    },
+                    CoreMesh {
+                        inner: self.pair.b.clone(),
+                    },
+                )
+            })
+        })
     }
 
     #[getter]
-    fn method(&self) -> &'static str {
-        self.interpolator.method().name()
+    fn method(&self, py: Python<'_>) -> PyResult<&'static str> {
+        guarded(py, "method", || Ok(self.interpolator.method().name()))
     }
 
     /// Writes the vertex positions of M(t) into `out`, a C-contiguous (V, 3)
@@ -361,30 +480,32 @@ impl CorePlan {
         t: f64,
         out: &Bound<'_, PyArray2<f64>>,
     ) -> PyResult<()> {
-        let v = self.interpolator.connectivity().vertex_count();
-        let mut guard = out.readwrite();
-        let flat = guard.as_slice_mut().map_err(|_| {
-            PyValueError::new_err("out must be a C-contiguous (V, 3) float64 array")
-        })?;
-        if flat.len() != 3 * v {
-            return Err(PyValueError::new_err(format!(
-                "out must have shape ({v}, 3)"
-            )));
-        }
-        let positions: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
-        let interpolator = &*self.interpolator;
-        let workspace = &self.workspace;
-        py.detach(|| {
-            // A concurrent caller makes its own workspace instead of waiting.
-            match workspace.try_lock() {
-                Ok(mut cached) => {
-                    let scratch = cached.get_or_insert_with(|| interpolator.workspace());
-                    interpolator.evaluate_with(t, scratch, positions);
-                }
-                Err(_) => interpolator.evaluate_into(t, positions),
+        guarded(py, "evaluate_into", || {
+            let v = self.interpolator.connectivity().vertex_count();
+            let mut guard = out.readwrite();
+            let flat = guard.as_slice_mut().map_err(|_| {
+                PyValueError::new_err("out must be a C-contiguous (V, 3) float64 array")
+            })?;
+            if flat.len() != 3 * v {
+                return Err(PyValueError::new_err(format!(
+                    "out must have shape ({v}, 3)"
+                )));
             }
-        });
-        Ok(())
+            let positions: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
+            let interpolator = &*self.interpolator;
+            let workspace = &self.workspace;
+            py.detach(|| {
+                // A concurrent caller makes its own workspace instead of waiting.
+                match workspace.try_lock() {
+                    Ok(mut cached) => {
+                        let scratch = cached.get_or_insert_with(|| interpolator.workspace());
+                        interpolator.evaluate_with(t, scratch, positions);
+                    }
+                    Err(_) => interpolator.evaluate_into(t, positions),
+                }
+            });
+            Ok(())
+        })
     }
 
     /// Vertex positions for every t, (N, V, 3), frames in parallel.
@@ -393,19 +514,21 @@ impl CorePlan {
         py: Python<'py>,
         ts: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
-        let ts = ts.as_array().to_vec();
-        let v = self.interpolator.connectivity().vertex_count();
-        let out = PyArray3::<f64>::zeros(py, [ts.len(), v, 3], false);
-        {
-            let mut guard = out.readwrite();
-            let flat = guard
-                .as_slice_mut()
-                .map_err(|e| PyValueError::new_err(e.to_string()))?;
-            let frames: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
-            let interpolator = &*self.interpolator;
-            py.detach(|| interpolate::evaluate_frames(interpolator, &ts, frames));
-        }
-        Ok(out)
+        guarded(py, "evaluate_frames", || {
+            let ts = ts.as_array().to_vec();
+            let v = self.interpolator.connectivity().vertex_count();
+            let out = PyArray3::<f64>::zeros(py, [ts.len(), v, 3], false);
+            {
+                let mut guard = out.readwrite();
+                let flat = guard
+                    .as_slice_mut()
+                    .map_err(|e| PyValueError::new_err(e.to_string()))?;
+                let frames: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
+                let interpolator = &*self.interpolator;
+                py.detach(|| interpolate::evaluate_frames(interpolator, &ts, frames));
+            }
+            Ok(out)
+        })
     }
 
     /// Per-frame metrics of frames (N, V, 3) at times ts (N,): a list of
@@ -422,78 +545,80 @@ impl CorePlan {
         self_intersections: bool,
         closure: bool,
     ) -> PyResult<Vec<Bound<'py, PyDict>>> {
-        let ts = ts.as_array().to_vec();
-        let flat = frames
-            .as_slice()
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let v = self.interpolator.connectivity().vertex_count();
-        if flat.len() != ts.len() * v * 3 {
-            return Err(PyValueError::new_err(
-                "frames must have shape (len(ts), V, 3)",
-            ));
-        }
-        let positions: &[Vec3] = flat.as_chunks::<3>().0;
-        let (metrics, pair, interpolator) = (&self.metrics, &self.pair, &*self.interpolator);
-        let options = MeasureOptions { self_intersections };
-        let (measured, closures, defects) = py.detach(|| {
-            let measured = metrics
-                .get_or_init(|| MetricsPlan::new(pair))
-                .measure_frames(&ts, positions, options);
-            let closures: Vec<Option<Closure>> = if closure {
-                ts.iter().map(|&t| interpolator.closure(t)).collect()
-            } else {
-                vec![None; ts.len()]
-            };
-            let defects: Vec<Option<Defects>> = if closure {
-                ts.iter().map(|&t| interpolator.defects(t)).collect()
-            } else {
-                vec![None; ts.len()]
-            };
-            (measured, closures, defects)
-        });
-        measured
-            .iter()
-            .zip(&closures)
-            .zip(&defects)
-            .map(|((m, c), defect)| {
-                let d = PyDict::new(py);
-                d.set_item("t", m.t)?;
-                d.set_item("volume", m.volume)?;
-                d.set_item("volume_lerp", m.volume_lerp)?;
-                d.set_item("volume_ratio", m.volume_ratio())?;
-                d.set_item("area", m.area)?;
-                d.set_item("mean_edge_error", m.mean_edge_error)?;
-                d.set_item("max_edge_error", m.max_edge_error)?;
-                d.set_item("mean_dihedral_error", m.mean_dihedral_error)?;
-                d.set_item("max_dihedral_error", m.max_dihedral_error)?;
-                d.set_item("mean_interior_angle_error", m.mean_interior_angle_error)?;
-                d.set_item("max_interior_angle_error", m.max_interior_angle_error)?;
-                d.set_item("max_face_nonplanarity", m.max_face_nonplanarity)?;
-                if let Some(count) = m.self_intersections {
-                    d.set_item("self_intersections", count)?;
-                }
-                if closure {
-                    let value = |f: fn(&Closure) -> f64| c.as_ref().map(f);
-                    d.set_item("closure_normal_mean", value(|c| c.normal_mean))?;
-                    d.set_item("closure_normal_max", value(|c| c.normal_max))?;
-                    d.set_item("closure_vertex_mean", value(|c| c.vertex_mean))?;
-                    d.set_item("closure_vertex_max", value(|c| c.vertex_max))?;
-                    let value = |f: fn(&Defects) -> f64| defect.as_ref().map(f);
-                    d.set_item("vertex_defect_mean", value(|d| d.vertex_mean))?;
-                    d.set_item("vertex_defect_max", value(|d| d.vertex_max))?;
-                    let value = |f: fn(&Defects) -> Option<f64>| defect.as_ref().and_then(f);
-                    d.set_item("area_residual_mean", value(|d| d.area_mean))?;
-                    d.set_item("area_residual_max", value(|d| d.area_max))?;
-                    d.set_item("area_closure_change", value(|d| d.area_correction))?;
-                    let converged = defect
-                        .as_ref()
-                        .filter(|d| d.area_max.is_some())
-                        .map(|d| d.converged);
-                    d.set_item("area_converged", converged)?;
-                }
-                Ok(d)
-            })
-            .collect()
+        guarded(py, "measure", || {
+            let ts = ts.as_array().to_vec();
+            let flat = frames
+                .as_slice()
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            let v = self.interpolator.connectivity().vertex_count();
+            if flat.len() != ts.len() * v * 3 {
+                return Err(PyValueError::new_err(
+                    "frames must have shape (len(ts), V, 3)",
+                ));
+            }
+            let positions: &[Vec3] = flat.as_chunks::<3>().0;
+            let (metrics, pair, interpolator) = (&self.metrics, &self.pair, &*self.interpolator);
+            let options = MeasureOptions { self_intersections };
+            let (measured, closures, defects) = py.detach(|| {
+                let measured = metrics
+                    .get_or_init(|| MetricsPlan::new(pair))
+                    .measure_frames(&ts, positions, options);
+                let closures: Vec<Option<Closure>> = if closure {
+                    ts.iter().map(|&t| interpolator.closure(t)).collect()
+                } else {
+                    vec![None; ts.len()]
+                };
+                let defects: Vec<Option<Defects>> = if closure {
+                    ts.iter().map(|&t| interpolator.defects(t)).collect()
+                } else {
+                    vec![None; ts.len()]
+                };
+                (measured, closures, defects)
+            });
+            measured
+                .iter()
+                .zip(&closures)
+                .zip(&defects)
+                .map(|((m, c), defect)| {
+                    let d = PyDict::new(py);
+                    d.set_item("t", m.t)?;
+                    d.set_item("volume", m.volume)?;
+                    d.set_item("volume_lerp", m.volume_lerp)?;
+                    d.set_item("volume_ratio", m.volume_ratio())?;
+                    d.set_item("area", m.area)?;
+                    d.set_item("mean_edge_error", m.mean_edge_error)?;
+                    d.set_item("max_edge_error", m.max_edge_error)?;
+                    d.set_item("mean_dihedral_error", m.mean_dihedral_error)?;
+                    d.set_item("max_dihedral_error", m.max_dihedral_error)?;
+                    d.set_item("mean_interior_angle_error", m.mean_interior_angle_error)?;
+                    d.set_item("max_interior_angle_error", m.max_interior_angle_error)?;
+                    d.set_item("max_face_nonplanarity", m.max_face_nonplanarity)?;
+                    if let Some(count) = m.self_intersections {
+                        d.set_item("self_intersections", count)?;
+                    }
+                    if closure {
+                        let value = |f: fn(&Closure) -> f64| c.as_ref().map(f);
+                        d.set_item("closure_normal_mean", value(|c| c.normal_mean))?;
+                        d.set_item("closure_normal_max", value(|c| c.normal_max))?;
+                        d.set_item("closure_vertex_mean", value(|c| c.vertex_mean))?;
+                        d.set_item("closure_vertex_max", value(|c| c.vertex_max))?;
+                        let value = |f: fn(&Defects) -> f64| defect.as_ref().map(f);
+                        d.set_item("vertex_defect_mean", value(|d| d.vertex_mean))?;
+                        d.set_item("vertex_defect_max", value(|d| d.vertex_max))?;
+                        let value = |f: fn(&Defects) -> Option<f64>| defect.as_ref().and_then(f);
+                        d.set_item("area_residual_mean", value(|d| d.area_mean))?;
+                        d.set_item("area_residual_max", value(|d| d.area_max))?;
+                        d.set_item("area_closure_change", value(|d| d.area_correction))?;
+                        let converged = defect
+                            .as_ref()
+                            .filter(|d| d.area_max.is_some())
+                            .map(|d| d.converged);
+                        d.set_item("area_converged", converged)?;
+                    }
+                    Ok(d)
+                })
+                .collect()
+        })
     }
 }
 
@@ -555,56 +680,64 @@ impl CoreCorrespondence {
         a: &CoreMesh,
         b: &CoreMesh,
     ) -> PyResult<CoreCorrespondence> {
-        let offsets = face_offsets.as_array().to_vec();
-        let vertices = face_vertices.as_array().to_vec();
-        let to_a = to_a
-            .iter()
-            .map(surface_point)
-            .collect::<PyResult<Vec<_>>>()?;
-        let to_b = to_b
-            .iter()
-            .map(surface_point)
-            .collect::<PyResult<Vec<_>>>()?;
-        let (ma, mb) = (a.inner.clone(), b.inner.clone());
-        let built = py.detach(|| {
-            Correspondence::new(vertex_count, &offsets, &vertices, to_a, to_b, &ma, &mb)
-        });
-        match built {
-            Ok(inner) => Ok(CoreCorrespondence {
-                inner,
-                a: ma,
-                b: mb,
-            }),
-            Err(e) => Err(correspondence_error(py, e)),
-        }
+        guarded(py, "CoreCorrespondence.new", || {
+            let offsets = face_offsets.as_array().to_vec();
+            let vertices = face_vertices.as_array().to_vec();
+            let to_a = to_a
+                .iter()
+                .map(surface_point)
+                .collect::<PyResult<Vec<_>>>()?;
+            let to_b = to_b
+                .iter()
+                .map(surface_point)
+                .collect::<PyResult<Vec<_>>>()?;
+            let (ma, mb) = (a.inner.clone(), b.inner.clone());
+            let built = py.detach(|| {
+                Correspondence::new(vertex_count, &offsets, &vertices, to_a, to_b, &ma, &mb)
+            });
+            match built {
+                Ok(inner) => Ok(CoreCorrespondence {
+                    inner,
+                    a: ma,
+                    b: mb,
+                }),
+                Err(e) => Err(correspondence_error(py, e)),
+            }
+        })
     }
 
     /// (M, 3) float64: the super-graph's vertices on A ("a") or on B ("b").
     fn positions<'py>(&self, py: Python<'py>, side: &str) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let positions = match side {
-            "a" => self.inner.positions(Side::A, &self.a),
-            "b" => self.inner.positions(Side::B, &self.b),
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "side must be 'a' or 'b', got {other:?}"
-                )))
-            }
-        };
-        Ok(vec3_array(py, &positions))
+        guarded(py, "CoreCorrespondence.positions", || {
+            let positions = match side {
+                "a" => self.inner.positions(Side::A, &self.a),
+                "b" => self.inner.positions(Side::B, &self.b),
+                other => {
+                    return Err(PyValueError::new_err(format!(
+                        "side must be 'a' or 'b', got {other:?}"
+                    )))
+                }
+            };
+            Ok(vec3_array(py, &positions))
+        })
     }
 
     /// The super-graph's face offsets and face vertices (int64 CSR).
     fn super_graph<'py>(
         &self,
         py: Python<'py>,
-    ) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>) {
-        let c = self.inner.super_graph();
-        let offsets: Vec<i64> = c.face_offsets().iter().map(|&o| o as i64).collect();
-        let vertices: Vec<i64> = c.all_face_vertices().iter().map(|&v| v as i64).collect();
-        (
-            numpy::PyArray1::from_vec(py, offsets),
-            numpy::PyArray1::from_vec(py, vertices),
-        )
+    ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>)> {
+        guarded(py, "super_graph", || {
+            Ok({
+                let c = self.inner.super_graph();
+                let offsets: Vec<i64> = c.face_offsets().iter().map(|&o| o as i64).collect();
+                let vertices: Vec<i64> = c.all_face_vertices().iter().map(|&v| v as i64).collect();
+                (
+                    numpy::PyArray1::from_vec(py, offsets),
+                    numpy::PyArray1::from_vec(py, vertices),
+                )
+            })
+        })
     }
 }
 
@@ -643,77 +776,79 @@ fn correspond<'py>(
     features: Vec<(u32, u32)>,
     snap: Option<f64>,
 ) -> PyResult<Corresponded<'py>> {
-    use intrimorph_core::common::{self, CommonError};
-    if let Some(epsilon) = snap {
-        if !(epsilon > 0.0 && epsilon <= 1.0) {
-            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+    guarded(py, "correspond", || {
+        use intrimorph_core::common::{self, CommonError};
+        if let Some(epsilon) = snap {
+            if !(epsilon > 0.0 && epsilon <= 1.0) {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
                 "snap must lie in (0, 1] (a fraction of an edge; 1 snaps everything), got {epsilon}"
             )));
+            }
         }
-    }
-    let (ma, mb) = (a.inner.clone(), b.inner.clone());
-    let built = py.detach(|| common::correspond(&ma, &mb, iterations, &features, snap));
-    let (inner, report) = built.map_err(|e| match e {
-        CommonError::Correspondence(c) => correspondence_error(py, c),
-        CommonError::Overlay(o) => {
-            python_error(py, "_correspondence_from_core", "overlay", o.to_string())
+        let (ma, mb) = (a.inner.clone(), b.inner.clone());
+        let built = py.detach(|| common::correspond(&ma, &mb, iterations, &features, snap));
+        let (inner, report) = built.map_err(|e| match e {
+            CommonError::Correspondence(c) => correspondence_error(py, c),
+            CommonError::Overlay(o) => {
+                python_error(py, "_correspondence_from_core", "overlay", o.to_string())
+            }
+            CommonError::Feature(f) => {
+                python_error(py, "_correspondence_from_core", "feature", f.to_string())
+            }
+            other => python_error(py, "_embedding_from_core", "embedding", other.to_string()),
+        })?;
+        let c = inner.super_graph();
+        let offsets: Vec<i64> = c.face_offsets().iter().map(|&o| o as i64).collect();
+        let vertices: Vec<i64> = c.all_face_vertices().iter().map(|&v| v as i64).collect();
+        let to_a = inner
+            .map(Side::A)
+            .iter()
+            .map(|p| surface_point_object(py, p))
+            .collect::<PyResult<Vec<_>>>()?;
+        let to_b = inner
+            .map(Side::B)
+            .iter()
+            .map(|p| surface_point_object(py, p))
+            .collect::<PyResult<Vec<_>>>()?;
+        let dict = pyo3::types::PyDict::new(py);
+        dict.set_item("embedding_seconds", report.embedding_seconds.to_vec())?;
+        dict.set_item("alignment_seconds", report.alignment_seconds)?;
+        dict.set_item("overlay_seconds", report.overlay_seconds)?;
+        dict.set_item("common_mesh_seconds", report.common_mesh_seconds)?;
+        dict.set_item("rotation", report.rotation.map(|r| r.to_vec()).to_vec())?;
+        dict.set_item("rotation_degrees", report.rotation_degrees)?;
+        dict.set_item(
+            "shape_rotation",
+            report.shape_rotation.map(|r| r.to_vec()).to_vec(),
+        )?;
+        dict.set_item("shape_rotation_degrees", report.shape_rotation_degrees)?;
+        dict.set_item("rotation_from", report.rotation_from)?;
+        dict.set_item("warp_steps", report.warp_steps)?;
+        dict.set_item("min_area_ratio", report.min_area_ratio.to_vec())?;
+        dict.set_item("crossings", report.crossings)?;
+        dict.set_item("merged_vertices", report.merged_vertices)?;
+        dict.set_item("vertices", report.vertices)?;
+        dict.set_item("faces", report.faces)?;
+        if let Some(snapping) = &report.snapping {
+            dict.set_item("snapped_vertices", snapping.snapped.to_vec())?;
+            dict.set_item("repaired_vertices", snapping.repaired.to_vec())?;
+            dict.set_item("contracted_vertices", snapping.contracted)?;
+            dict.set_item("snap_flips", snapping.flips)?;
+            dict.set_item("snap_rounds", snapping.rounds)?;
         }
-        CommonError::Feature(f) => {
-            python_error(py, "_correspondence_from_core", "feature", f.to_string())
-        }
-        other => python_error(py, "_embedding_from_core", "embedding", other.to_string()),
-    })?;
-    let c = inner.super_graph();
-    let offsets: Vec<i64> = c.face_offsets().iter().map(|&o| o as i64).collect();
-    let vertices: Vec<i64> = c.all_face_vertices().iter().map(|&v| v as i64).collect();
-    let to_a = inner
-        .map(Side::A)
-        .iter()
-        .map(|p| surface_point_object(py, p))
-        .collect::<PyResult<Vec<_>>>()?;
-    let to_b = inner
-        .map(Side::B)
-        .iter()
-        .map(|p| surface_point_object(py, p))
-        .collect::<PyResult<Vec<_>>>()?;
-    let dict = pyo3::types::PyDict::new(py);
-    dict.set_item("embedding_seconds", report.embedding_seconds.to_vec())?;
-    dict.set_item("alignment_seconds", report.alignment_seconds)?;
-    dict.set_item("overlay_seconds", report.overlay_seconds)?;
-    dict.set_item("common_mesh_seconds", report.common_mesh_seconds)?;
-    dict.set_item("rotation", report.rotation.map(|r| r.to_vec()).to_vec())?;
-    dict.set_item("rotation_degrees", report.rotation_degrees)?;
-    dict.set_item(
-        "shape_rotation",
-        report.shape_rotation.map(|r| r.to_vec()).to_vec(),
-    )?;
-    dict.set_item("shape_rotation_degrees", report.shape_rotation_degrees)?;
-    dict.set_item("rotation_from", report.rotation_from)?;
-    dict.set_item("warp_steps", report.warp_steps)?;
-    dict.set_item("min_area_ratio", report.min_area_ratio.to_vec())?;
-    dict.set_item("crossings", report.crossings)?;
-    dict.set_item("merged_vertices", report.merged_vertices)?;
-    dict.set_item("vertices", report.vertices)?;
-    dict.set_item("faces", report.faces)?;
-    if let Some(snapping) = &report.snapping {
-        dict.set_item("snapped_vertices", snapping.snapped.to_vec())?;
-        dict.set_item("repaired_vertices", snapping.repaired.to_vec())?;
-        dict.set_item("contracted_vertices", snapping.contracted)?;
-        dict.set_item("snap_flips", snapping.flips)?;
-        dict.set_item("snap_rounds", snapping.rounds)?;
-    }
-    Ok((
-        CoreCorrespondence {
-            inner,
-            a: ma,
-            b: mb,
-        },
-        numpy::PyArray1::from_vec(py, offsets),
-        numpy::PyArray1::from_vec(py, vertices),
-        to_a,
-        to_b,
-        dict,
-    ))
+        Ok((
+            CoreCorrespondence {
+                inner,
+                a: ma,
+                b: mb,
+            },
+            numpy::PyArray1::from_vec(py, offsets),
+            numpy::PyArray1::from_vec(py, vertices),
+            to_a,
+            to_b,
+            dict,
+        ))
+    })
 }
 
 /// The best matches (vertex map, work), the isomorphisms examined and the
@@ -734,43 +869,45 @@ fn search<'py>(
     stiffness: (f64, f64, f64, f64, f64),
     k: usize,
 ) -> PyResult<SearchFound<'py>> {
-    let metric = match metric {
-        "egi" => ShapeMetric::Egi,
-        "edi" => ShapeMetric::Edi,
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "unknown metric '{other}': egi or edi"
-            )))
+    guarded(py, "search", || {
+        let metric = match metric {
+            "egi" => ShapeMetric::Egi,
+            "edi" => ShapeMetric::Edi,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "unknown metric '{other}': egi or edi"
+                )))
+            }
+        };
+        let (area, bend, stretch, dihedral, distance) = stiffness;
+        let stiffness = Stiffness {
+            area,
+            bend,
+            stretch,
+            dihedral,
+            distance,
+        };
+        let (ma, mb) = (a.inner.clone(), b.inner.clone());
+        let result = py.detach(|| intrimorph_core::search::search(&ma, &mb, metric, stiffness, k));
+        match result {
+            Ok(found) => Ok((
+                found
+                    .best
+                    .into_iter()
+                    .map(|m| {
+                        let map: Vec<i64> = m.vertex_map.iter().map(|&v| v as i64).collect();
+                        (numpy::PyArray1::from_vec(py, map), m.work)
+                    })
+                    .collect(),
+                found.isomorphisms,
+                found.candidates,
+            )),
+            Err(e) => Err(correspondence_error(
+                py,
+                CorrespondenceError::NotEquivalent(e.to_string()),
+            )),
         }
-    };
-    let (area, bend, stretch, dihedral, distance) = stiffness;
-    let stiffness = Stiffness {
-        area,
-        bend,
-        stretch,
-        dihedral,
-        distance,
-    };
-    let (ma, mb) = (a.inner.clone(), b.inner.clone());
-    let result = py.detach(|| intrimorph_core::search::search(&ma, &mb, metric, stiffness, k));
-    match result {
-        Ok(found) => Ok((
-            found
-                .best
-                .into_iter()
-                .map(|m| {
-                    let map: Vec<i64> = m.vertex_map.iter().map(|&v| v as i64).collect();
-                    (numpy::PyArray1::from_vec(py, map), m.work)
-                })
-                .collect(),
-            found.isomorphisms,
-            found.candidates,
-        )),
-        Err(e) => Err(correspondence_error(
-            py,
-            CorrespondenceError::NotEquivalent(e.to_string()),
-        )),
-    }
+    })
 }
 
 /// A simplified mesh's positions and faces, and where each input vertex went.
@@ -789,16 +926,18 @@ fn simplify<'py>(
     mesh: &CoreMesh,
     target_faces: usize,
 ) -> PyResult<Simplified<'py>> {
-    let inner = mesh.inner.clone();
-    let result = py
-        .detach(|| intrimorph_core::simplify::simplify(&inner, target_faces))
-        .map_err(|e| mesh_error(py, e))?;
-    let map: Vec<i64> = result.vertex_map.iter().map(|&v| v as i64).collect();
-    Ok((
-        vec3_array(py, &result.positions),
-        triangle_array(py, &result.faces)?,
-        numpy::PyArray1::from_vec(py, map),
-    ))
+    guarded(py, "simplify", || {
+        let inner = mesh.inner.clone();
+        let result = py
+            .detach(|| intrimorph_core::simplify::simplify(&inner, target_faces))
+            .map_err(|e| mesh_error(py, e))?;
+        let map: Vec<i64> = result.vertex_map.iter().map(|&v| v as i64).collect();
+        Ok((
+            vec3_array(py, &result.positions),
+            triangle_array(py, &result.faces)?,
+            numpy::PyArray1::from_vec(py, map),
+        ))
+    })
 }
 
 type Embedded<'py> = (
@@ -822,72 +961,77 @@ fn sphere_embedding<'py>(
     iterations: usize,
     start: &str,
 ) -> PyResult<Embedded<'py>> {
-    use intrimorph_core::embedding::{self, Start};
-    let start = match start {
-        "tutte" => Start::Tutte,
-        "coarse-to-fine" => Start::CoarseToFine,
-        "best" => Start::Best,
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "unknown start {other:?}: tutte, coarse-to-fine or best"
-            )))
-        }
-    };
-    let inner = mesh.inner.clone();
-    let (result, report) = py
-        .detach(|| {
-            let (e, r) =
-                embedding::embed(inner.connectivity(), inner.positions(), start, iterations)?;
-            Ok::<_, intrimorph_core::MeshError>((
-                e,
-                (r.iterations, r.energy_before, r.energy_after),
-            ))
-        })
-        .map_err(|e| mesh_error(py, e))?;
-    Ok((
-        vec3_array(py, &result.points),
-        triangle_array(py, &result.triangles)?,
-        numpy::PyArray1::from_vec(py, result.source_face.iter().map(|&f| f as i64).collect()),
-        result.start_face,
-        result.steiner,
-        report,
-    ))
+    guarded(py, "sphere_embedding", || {
+        use intrimorph_core::embedding::{self, Start};
+        let start = match start {
+            "tutte" => Start::Tutte,
+            "coarse-to-fine" => Start::CoarseToFine,
+            "best" => Start::Best,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "unknown start {other:?}: tutte, coarse-to-fine or best"
+                )))
+            }
+        };
+        let inner = mesh.inner.clone();
+        let (result, report) = py
+            .detach(|| {
+                let (e, r) =
+                    embedding::embed(inner.connectivity(), inner.positions(), start, iterations)?;
+                Ok::<_, intrimorph_core::MeshError>((
+                    e,
+                    (r.iterations, r.energy_before, r.energy_after),
+                ))
+            })
+            .map_err(|e| mesh_error(py, e))?;
+        Ok((
+            vec3_array(py, &result.points),
+            triangle_array(py, &result.triangles)?,
+            numpy::PyArray1::from_vec(py, result.source_face.iter().map(|&f| f as i64).collect()),
+            result.start_face,
+            result.steiner,
+            report,
+        ))
+    })
 }
 
 /// The validity predicate of a sphere triangulation: (inverted, first
 /// inverted triangle or -1, degree, smallest and largest area over the mean).
 #[pyfunction]
 fn sphere_validity(
+    py: Python<'_>,
     points: PyReadonlyArray2<'_, f64>,
     triangles: PyReadonlyArray2<'_, i64>,
 ) -> PyResult<(usize, i64, f64, f64, f64)> {
-    let points = to_positions(&points)?;
-    let triangles = triangles.as_array();
-    if triangles.ncols() != 3 {
-        return Err(PyValueError::new_err("triangles must have shape (T, 3)"));
-    }
-    let mut list = Vec::with_capacity(triangles.nrows());
-    for row in triangles.rows() {
-        let mut t = [0u32; 3];
-        for (k, &v) in row.iter().enumerate() {
-            if v < 0 || v as usize >= points.len() {
-                return Err(PyValueError::new_err(format!(
-                    "triangle vertex {v} is not one of the {} points",
-                    points.len()
-                )));
-            }
-            t[k] = v as u32;
+    guarded(py, "sphere_validity", || {
+        let points = to_positions(&points)?;
+        let triangles = triangles.as_array();
+        if triangles.ncols() != 3 {
+            return Err(PyValueError::new_err("triangles must have shape (T, 3)"));
         }
-        list.push(t);
-    }
-    let v = intrimorph_core::embedding::validity(&points, &list);
-    Ok((
-        v.inverted,
-        v.first_inverted.map_or(-1, |f| f as i64),
-        v.degree,
-        v.min_area_ratio,
-        v.max_area_ratio,
-    ))
+        let mut list = Vec::with_capacity(triangles.nrows());
+        for row in triangles.rows() {
+            let mut t = [0u32; 3];
+            for (k, &v) in row.iter().enumerate() {
+                if v < 0 || v as usize >= points.len() {
+                    return Err(PyValueError::new_err(format!(
+                        "triangle vertex {v} is not one of the {} points",
+                        points.len()
+                    )));
+                }
+                t[k] = v as u32;
+            }
+            list.push(t);
+        }
+        let v = intrimorph_core::embedding::validity(&points, &list);
+        Ok((
+            v.inverted,
+            v.first_inverted.map_or(-1, |f| f as i64),
+            v.degree,
+            v.min_area_ratio,
+            v.max_area_ratio,
+        ))
+    })
 }
 
 fn triangle_array<'py>(
@@ -903,21 +1047,47 @@ fn triangle_array<'py>(
 
 /// Names of the interpolation methods the engine offers.
 #[pyfunction]
-fn methods() -> Vec<&'static str> {
-    Method::ALL.iter().map(|m| m.name()).collect()
+fn methods(py: Python<'_>) -> PyResult<Vec<&'static str>> {
+    guarded(py, "methods", || {
+        Ok(Method::ALL.iter().map(|m| m.name()).collect())
+    })
+}
+
+/// Panics with `message` inside the engine (on a thread it waits for with
+/// `on_worker`), for the tests of [`guarded`]: no valid input is known to
+/// panic, and the conversion must still be shown to work. Not part of the
+/// package's interface.
+#[pyfunction]
+fn _panic_for_tests(py: Python<'_>, message: String, on_worker: bool) -> PyResult<()> {
+    guarded(py, "_panic_for_tests", || {
+        py.detach(|| {
+            if on_worker {
+                std::thread::scope(|scope| {
+                    scope.spawn(|| panic!("{message}"));
+                });
+            } else {
+                panic!("{message}");
+            }
+        });
+        Ok(())
+    })
 }
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    record_panics();
     m.add_class::<CoreMesh>()?;
     m.add_class::<CorePlan>()?;
     m.add_class::<CoreCorrespondence>()?;
     m.add_function(wrap_pyfunction!(correspond, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
+    m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add_function(wrap_pyfunction!(search, m)?)?;
     m.add_function(wrap_pyfunction!(simplify, m)?)?;
     m.add_function(wrap_pyfunction!(sphere_embedding, m)?)?;
     m.add_function(wrap_pyfunction!(sphere_validity, m)?)?;
+    m.add("COORDINATE_LIMIT", intrimorph_core::mesh::COORDINATE_LIMIT)?;
+    m.add("SMALLEST_EXTENT", intrimorph_core::mesh::SMALLEST_EXTENT)?;
     m.add(
         "DEFAULT_PLANARITY_TOLERANCE",
         intrimorph_core::mesh::DEFAULT_PLANARITY_TOLERANCE,

@@ -31,6 +31,35 @@ pub fn rotate_perpendicular(axis: Vec3, cos: f64, sin: f64, v: Vec3) -> Vec3 {
 /// A 3 × 3 matrix as three columns.
 pub type Matrix3 = [Vec3; 3];
 
+/// The singular value decomposition of a 3 × 3 matrix (`entry(i, j)` its
+/// row i, column j), computed on the matrix scaled by a power of two that
+/// brings its largest entry into [1, 2): the scaling is exact, so the
+/// factors are those of the matrix itself and the singular values are
+/// returned unscaled, but faer's iteration never meets entries near
+/// overflow or underflow (where it fails to converge). `None` for a matrix
+/// with a non-finite entry, or if the SVD still fails.
+pub fn svd_3x3(entry: impl Fn(usize, usize) -> f64) -> Option<([[f64; 3]; 3], Vec3, [[f64; 3]; 3])> {
+    let mut largest: f64 = 0.0;
+    for i in 0..3 {
+        for j in 0..3 {
+            largest = largest.max(entry(i, j).abs());
+        }
+    }
+    if !largest.is_finite() {
+        return None;
+    }
+    let factor = if largest > 0.0 {
+        (-largest.log2().floor()).exp2()
+    } else {
+        1.0
+    };
+    let m = faer::Mat::<f64>::from_fn(3, 3, |i, j| entry(i, j) * factor);
+    let svd = m.svd().ok()?;
+    let (u, v, s) = (svd.U(), svd.V(), svd.S().column_vector());
+    let rows = |x: faer::MatRef<'_, f64>| [0, 1, 2].map(|i| [0, 1, 2].map(|j| x[(i, j)]));
+    Some((rows(u), [0, 1, 2].map(|k| s[k] / factor), rows(v)))
+}
+
 /// `m v` for a matrix stored as columns.
 #[inline]
 pub fn apply(m: &Matrix3, v: Vec3) -> Vec3 {

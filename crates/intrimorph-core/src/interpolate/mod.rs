@@ -234,9 +234,65 @@ pub fn plan(method: Method, pair: &MorphPair) -> Result<Box<dyn Interpolator>, M
     plan_with(method, pair, PlanOptions::default())
 }
 
+/// A polygon face whose non-planarity (see
+/// [`crate::geometry::face_nonplanarity`]) exceeds this in A or in B is
+/// morphed as its triangles by the methods that read intrinsic parameters:
+/// those of a non-planar polygon are undefined, and measuring them in its
+/// best-fit plane loses its distance from that plane, so A → A would not give
+/// A (spot's quads, below the user's 1e-4 planarity tolerance: 2.9e-3 of the
+/// diagonal for two-phase). Far above the rounding of a planar face's
+/// measure (≈ 1e-16 of its coordinates over its diameter), so a turned or
+/// moved planar face is never split where the original is not.
+pub const PLANAR_FOR_PARAMETERS: f64 = 1e-12;
+
 /// Plans `method` for `pair` with `options`; an error when the method does
 /// not apply to the pair (e.g. `fag-egi` with a non-convex face).
+///
+/// The methods built on face parameters (all but `linear` and `dg-blend`,
+/// which reproduce any polygon) plan on a copy of the pair whose polygons off
+/// their plane by more than [`PLANAR_FOR_PARAMETERS`] are split into
+/// triangles (the same vertices, so the frames are positions of the pair's
+/// own vertices and keep its faces).
 pub fn plan_with(
+    method: Method,
+    pair: &MorphPair,
+    options: PlanOptions,
+) -> Result<Box<dyn Interpolator>, MeshError> {
+    if !matches!(method, Method::Linear | Method::DgBlend) {
+        if let Some(split) = split_nonplanar(pair) {
+            return plan_faces(method, &split, options);
+        }
+    }
+    plan_faces(method, pair, options)
+}
+
+/// The pair with its polygons off their plane (in A or in B) split into
+/// triangles, chosen in A; `None` when there are none, or when a split would
+/// make a degenerate triangle (the pair is then planned as it is).
+fn split_nonplanar(pair: &MorphPair) -> Option<MorphPair> {
+    let c = pair.connectivity();
+    let (a, b) = (pair.a.face_nonplanarities(), pair.b.face_nonplanarities());
+    let split: Vec<bool> = a
+        .iter()
+        .zip(b)
+        .map(|(&x, &y)| x.max(y) > PLANAR_FOR_PARAMETERS)
+        .collect();
+    if !split.contains(&true) {
+        return None;
+    }
+    let t = crate::mesh::triangulate_faces(c, pair.a.positions(), &split);
+    let connectivity =
+        Arc::new(Connectivity::from_csr(c.vertex_count(), &t.face_offsets, &t.face_vertices).ok()?);
+    let a = Mesh::with_connectivity(connectivity.clone(), pair.a.positions().to_vec()).ok()?;
+    let b = Mesh::with_connectivity(connectivity, pair.b.positions().to_vec()).ok()?;
+    Some(MorphPair {
+        a: Arc::new(a),
+        b: Arc::new(b),
+    })
+}
+
+/// Plans `method` for `pair` as its faces are.
+fn plan_faces(
     method: Method,
     pair: &MorphPair,
     options: PlanOptions,

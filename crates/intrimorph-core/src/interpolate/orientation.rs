@@ -3,7 +3,7 @@
 //! best rotation to B. Shared by the methods that reconstruct a shape up to
 //! a rigid motion (`intrinsic`, `dg-blend`).
 
-use crate::geometry::rotation::{FrameMotion, Matrix3};
+use crate::geometry::rotation::{svd_3x3, FrameMotion, Matrix3};
 use crate::geometry::vector::{add, dot, scale, sub, Vec3};
 
 /// Fixes the in-between's orientation without reference to labels: its best
@@ -35,27 +35,28 @@ pub(crate) fn best_rotation(a: &[Vec3], m: &[Vec3]) -> Matrix3 {
 }
 
 /// Polar decomposition G = R S (R a rotation, S symmetric; matrices as
-/// columns) through faer's SVD: G = U Σ Vᵀ, R = U D Vᵀ, S = V D Σ Vᵀ with
-/// D = diag(1, 1, det(U Vᵀ)).
+/// columns) through the SVD G = U Σ Vᵀ: R = U D Vᵀ, S = V D Σ Vᵀ with
+/// D = diag(1, 1, det(U Vᵀ)). A G without an SVD (a non-finite entry) gives
+/// the identity and S = 0: there is no rotation to take out.
 pub(super) fn polar(g: &Matrix3) -> (Matrix3, Matrix3) {
-    let m = faer::Mat::<f64>::from_fn(3, 3, |i, j| g[j][i]);
-    let svd = m.svd().expect("the SVD of a 3 × 3 matrix");
-    let (u, v, s) = (svd.U(), svd.V(), svd.S());
-    let det = |x: faer::MatRef<'_, f64>| {
-        x[(0, 0)] * (x[(1, 1)] * x[(2, 2)] - x[(1, 2)] * x[(2, 1)])
-            - x[(0, 1)] * (x[(1, 0)] * x[(2, 2)] - x[(1, 2)] * x[(2, 0)])
-            + x[(0, 2)] * (x[(1, 0)] * x[(2, 1)] - x[(1, 1)] * x[(2, 0)])
+    let Some((u, sigma, v)) = svd_3x3(|i, j| g[j][i]) else {
+        let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        return (identity, [[0.0; 3]; 3]);
     };
-    let d = if det(u) * det(v) < 0.0 { -1.0 } else { 1.0 };
+    let det = |x: &[[f64; 3]; 3]| {
+        x[0][0] * (x[1][1] * x[2][2] - x[1][2] * x[2][1])
+            - x[0][1] * (x[1][0] * x[2][2] - x[1][2] * x[2][0])
+            + x[0][2] * (x[1][0] * x[2][1] - x[1][1] * x[2][0])
+    };
+    let d = if det(&u) * det(&v) < 0.0 { -1.0 } else { 1.0 };
     let sign = |k: usize| if k == 2 { d } else { 1.0 };
-    let sigma = |k: usize| s.column_vector()[k];
     let mut r = [[0.0; 3]; 3];
     let mut stretch = [[0.0; 3]; 3];
     for j in 0..3 {
         for i in 0..3 {
-            r[j][i] = (0..3).map(|k| u[(i, k)] * sign(k) * v[(j, k)]).sum();
+            r[j][i] = (0..3).map(|k| u[i][k] * sign(k) * v[j][k]).sum();
             stretch[j][i] = (0..3)
-                .map(|k| v[(i, k)] * sign(k) * sigma(k) * v[(j, k)])
+                .map(|k| v[i][k] * sign(k) * sigma[k] * v[j][k])
                 .sum();
         }
     }

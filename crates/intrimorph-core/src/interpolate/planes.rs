@@ -546,16 +546,26 @@ impl AreaSolve {
 /// (for convex faces Minkowski's theorem then gives one polyhedron); returns
 /// the largest relative change.
 fn close_areas(normals: &[Vec3], areas: &mut [f64]) -> f64 {
+    // The inverse goes through a determinant, the sixth power of the areas
+    // (the twelfth of the coordinates): on areas scaled by a power of two
+    // near 1 / the largest, exactly, it stays in range; the changes do not
+    // depend on the areas' unit.
+    let largest_area = areas.iter().fold(0.0f64, |m, a| m.max(a.abs()));
+    let unit = if largest_area > 0.0 && largest_area.is_finite() {
+        (-largest_area.log2().floor()).exp2()
+    } else {
+        1.0
+    };
     let mut m = [0.0; 6];
     let mut sum = [0.0; 3];
     for (n, &area) in normals.iter().zip(areas.iter()) {
-        m = add6(m, outer(scale(*n, area)));
-        sum = add(sum, scale(*n, area));
+        m = add6(m, outer(scale(*n, area * unit)));
+        sum = add(sum, scale(*n, area * unit));
     }
     let lambda = symmetric_apply(&symmetric_inverse(m), sum);
     let mut largest: f64 = 0.0;
     for (n, area) in normals.iter().zip(areas.iter_mut()) {
-        let change = *area * dot(*n, lambda);
+        let change = *area * unit * dot(*n, lambda);
         largest = largest.max(change.abs());
         *area -= *area * change;
     }

@@ -22,6 +22,16 @@ pub enum MeshError {
     #[error("vertex {vertex} has a non-finite coordinate ({value}): coordinates must be finite")]
     NonFiniteCoordinate { vertex: VertexId, value: f64 },
 
+    #[error("vertex {vertex} has coordinate {value:e}: outside the supported range |x| \u{2264} {limit:e} (the algorithms form products of up to the eighth power of the coordinates, which must stay finite)")]
+    CoordinateOutOfRange {
+        vertex: VertexId,
+        value: f64,
+        limit: f64,
+    },
+
+    #[error("the mesh spans only {extent:e} (its bounding-box diagonal): below the supported smallest size {limit:e} (products of its coordinates would underflow to zero); scale it up")]
+    ExtentTooSmall { extent: f64, limit: f64 },
+
     #[error(
         "face {face} refers to vertex index {index}, but there are only {vertex_count} vertices"
     )]
@@ -114,6 +124,9 @@ impl MeshError {
             MeshError::FaceOffsets { .. } => "face_offsets",
             MeshError::TooLarge { .. } => "too_large",
             MeshError::NonFiniteCoordinate { .. } => "non_finite_coordinate",
+            MeshError::CoordinateOutOfRange { .. } | MeshError::ExtentTooSmall { .. } => {
+                "coordinate_range"
+            }
             MeshError::FaceIndexOutOfRange { .. } => "face_index_out_of_range",
             MeshError::FaceTooFewVertices { .. } => "face_too_few_vertices",
             MeshError::RepeatedVertexInFace { .. } => "repeated_vertex_in_face",

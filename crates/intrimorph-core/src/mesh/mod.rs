@@ -24,6 +24,19 @@ pub const DEGENERATE_RELATIVE_AREA: f64 = 1e-12;
 /// about 5e-5, so the default sits above that.
 pub const DEFAULT_PLANARITY_TOLERANCE: f64 = 1e-4;
 
+/// The largest coordinate magnitude a mesh may have. The algorithms form
+/// products of up to the eighth power of the coordinates (a volume is cubic,
+/// the squared norm of an area vector quartic, a Gauss–Newton normal matrix
+/// of areas squares that again), summed over up to ~1e9 elements: with
+/// |x| ≤ 1e30 the largest stays below 1e250, far from the 1.8e308 where
+/// `f64` overflows.
+pub const COORDINATE_LIMIT: f64 = 1e30;
+
+/// The smallest bounding-box diagonal a mesh may have: the same products
+/// must not underflow (below 2.2e-308 they lose precision, then vanish), and
+/// 1e-30 to the eighth power is 1e-240.
+pub const SMALLEST_EXTENT: f64 = 1e-30;
+
 /// What building a mesh changed or noticed without rejecting it.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct BuildReport {
@@ -62,7 +75,7 @@ impl Mesh {
         face_offsets: &[i64],
         face_vertices: &[i64],
     ) -> Result<(Mesh, BuildReport), MeshError> {
-        check_finite(&positions)?;
+        check_range(&positions)?;
         let connectivity = Connectivity::from_csr(positions.len(), face_offsets, face_vertices)
             .map_err(|e| match e {
                 MeshError::OpenBoundary {
@@ -105,7 +118,7 @@ impl Mesh {
                 ),
             });
         }
-        check_finite(&positions)?;
+        check_range(&positions)?;
         let mesh = Mesh::unchecked(connectivity, positions);
         mesh.check_faces_not_degenerate()?;
         Ok(mesh)
@@ -294,6 +307,34 @@ fn check_finite(positions: &[Vec3]) -> Result<(), MeshError> {
                 value,
             });
         }
+    }
+    Ok(())
+}
+
+/// Finite coordinates within [`COORDINATE_LIMIT`], spanning at least
+/// [`SMALLEST_EXTENT`] (the supported numeric range).
+fn check_range(positions: &[Vec3]) -> Result<(), MeshError> {
+    check_finite(positions)?;
+    for (v, p) in positions.iter().enumerate() {
+        if let Some(&value) = p.iter().find(|x| x.abs() > COORDINATE_LIMIT) {
+            return Err(MeshError::CoordinateOutOfRange {
+                vertex: VertexId::new(v),
+                value,
+                limit: COORDINATE_LIMIT,
+            });
+        }
+    }
+    if positions.is_empty() {
+        return Ok(());
+    }
+    let (low, high) = geometry::bounding_box(positions);
+    let extent = geometry::vector::norm(geometry::vector::sub(high, low));
+    // A mesh of no extent at all is refused as degenerate, face by face.
+    if extent > 0.0 && extent < SMALLEST_EXTENT {
+        return Err(MeshError::ExtentTooSmall {
+            extent,
+            limit: SMALLEST_EXTENT,
+        });
     }
     Ok(())
 }
