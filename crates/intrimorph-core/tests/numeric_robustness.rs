@@ -33,7 +33,12 @@ fn bumpy_quad_sphere(rings: usize, segments: usize, bump: f64) -> Mesh {
         faces.push(vec![0, ring(1, s), ring(1, s + 1)]);
         faces.push(vec![south, ring(rings - 1, s + 1), ring(rings - 1, s)]);
         for r in 1..rings - 1 {
-            faces.push(vec![ring(r, s), ring(r + 1, s), ring(r + 1, s + 1), ring(r, s + 1)]);
+            faces.push(vec![
+                ring(r, s),
+                ring(r + 1, s),
+                ring(r + 1, s + 1),
+                ring(r, s + 1),
+            ]);
         }
     }
     let borrowed: Vec<&[i64]> = faces.iter().map(|f| f.as_slice()).collect();

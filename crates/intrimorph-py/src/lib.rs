@@ -655,6 +655,9 @@ fn surface_point(item: &Bound<'_, PyAny>) -> PyResult<SurfacePoint> {
     })
 }
 
+/// Faces as int64 CSR: offsets and vertices.
+type FacesCsr<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>);
+
 /// A validated general correspondence (wrapped by
 /// `intrimorph.Correspondence`).
 #[pyclass(name = "CoreCorrespondence", module = "intrimorph._core", frozen)]
@@ -723,10 +726,7 @@ impl CoreCorrespondence {
     }
 
     /// The super-graph's face offsets and face vertices (int64 CSR).
-    fn super_graph<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>)> {
+    fn super_graph<'py>(&self, py: Python<'py>) -> PyResult<FacesCsr<'py>> {
         guarded(py, "super_graph", || {
             Ok({
                 let c = self.inner.super_graph();

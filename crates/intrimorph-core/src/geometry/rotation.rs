@@ -31,14 +31,18 @@ pub fn rotate_perpendicular(axis: Vec3, cos: f64, sin: f64, v: Vec3) -> Vec3 {
 /// A 3 × 3 matrix as three columns.
 pub type Matrix3 = [Vec3; 3];
 
+/// A 3 × 3 matrix as three rows.
+pub type Rows3 = [[f64; 3]; 3];
+
 /// The singular value decomposition of a 3 × 3 matrix (`entry(i, j)` its
 /// row i, column j), computed on the matrix scaled by a power of two that
 /// brings its largest entry into [1, 2): the scaling is exact, so the
 /// factors are those of the matrix itself and the singular values are
 /// returned unscaled, but faer's iteration never meets entries near
 /// overflow or underflow (where it fails to converge). `None` for a matrix
-/// with a non-finite entry, or if the SVD still fails.
-pub fn svd_3x3(entry: impl Fn(usize, usize) -> f64) -> Option<([[f64; 3]; 3], Vec3, [[f64; 3]; 3])> {
+/// with a non-finite entry, or if the SVD still fails. Returns (U, the
+/// singular values, V), U and V as rows.
+pub fn svd_3x3(entry: impl Fn(usize, usize) -> f64) -> Option<(Rows3, Vec3, Rows3)> {
     let mut largest: f64 = 0.0;
     for i in 0..3 {
         for j in 0..3 {

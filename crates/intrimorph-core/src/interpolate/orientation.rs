@@ -3,7 +3,7 @@
 //! best rotation to B. Shared by the methods that reconstruct a shape up to
 //! a rigid motion (`intrinsic`, `dg-blend`).
 
-use crate::geometry::rotation::{svd_3x3, FrameMotion, Matrix3};
+use crate::geometry::rotation::{svd_3x3, FrameMotion, Matrix3, Rows3};
 use crate::geometry::vector::{add, dot, scale, sub, Vec3};
 
 /// Fixes the in-between's orientation without reference to labels: its best
@@ -43,7 +43,7 @@ pub(super) fn polar(g: &Matrix3) -> (Matrix3, Matrix3) {
         let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         return (identity, [[0.0; 3]; 3]);
     };
-    let det = |x: &[[f64; 3]; 3]| {
+    let det = |x: &Rows3| {
         x[0][0] * (x[1][1] * x[2][2] - x[1][2] * x[2][1])
             - x[0][1] * (x[1][0] * x[2][2] - x[1][2] * x[2][0])
             + x[0][2] * (x[1][0] * x[2][1] - x[1][1] * x[2][0])
@@ -55,9 +55,7 @@ pub(super) fn polar(g: &Matrix3) -> (Matrix3, Matrix3) {
     for j in 0..3 {
         for i in 0..3 {
             r[j][i] = (0..3).map(|k| u[i][k] * sign(k) * v[j][k]).sum();
-            stretch[j][i] = (0..3)
-                .map(|k| v[i][k] * sign(k) * sigma[k] * v[j][k])
-                .sum();
+            stretch[j][i] = (0..3).map(|k| v[i][k] * sign(k) * sigma[k] * v[j][k]).sum();
         }
     }
     (r, stretch)
