@@ -83,7 +83,9 @@ def guided_case() -> tuple[im.Mesh, im.Mesh, np.ndarray, list[tuple[int, int]], 
     picks = (0, 1123, 5008)
     nearest = [int(np.argmin(np.linalg.norm(b.positions - truth[i], axis=1))) for i in picks]
     features = list(zip(picks, nearest, strict=True))
-    return a, b, truth, features, im.correspond(a, b), im.correspond(a, b, features=features)
+    automatic = im.correspond(a, b, automatic=True)
+    with_features = im.correspond(a, b, features=features, automatic=True)
+    return a, b, truth, features, automatic, with_features
 
 
 def test_user_features_are_honoured_exactly(guided_case: tuple) -> None:
@@ -119,7 +121,7 @@ def test_user_features_improve_the_map_through_the_common_mesh(guided_case: tupl
 @pytest.mark.parametrize("name", sorted(TRUTH_CASES))
 def test_the_automatic_map_through_the_common_mesh_meets_the_targets(name: str) -> None:
     a, b, truth = load_case(name)
-    common = im.correspond(a, b)
+    common = im.correspond(a, b, automatic=True)
     mean, p95 = map_error(common.positions("b")[: a.vertex_count], truth)
     assert mean <= 0.02 and p95 <= 0.05, (mean, p95)
 
@@ -176,7 +178,7 @@ def test_dissimilar_shapes_get_a_warning_and_no_landmarks() -> None:
     trimesh = pytest.importorskip("trimesh")
     spot = im.load(data_file("spot", "spot_triangulated.obj"))
     ball = trimesh.creation.icosphere(subdivisions=3)
-    common = im.correspond(spot, im.Mesh.from_faces(ball.vertices, ball.faces))
+    common = im.correspond(spot, im.Mesh.from_faces(ball.vertices, ball.faces), automatic=True)
     report = common.report
     assert report["map_confidence"] < functional_map.MINIMUM_CONFIDENCE
     assert "--feature" in report["map_warning"]
@@ -192,6 +194,6 @@ def test_small_meshes_keep_the_rigid_alignment() -> None:
         [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]],
         [[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]],
     )
-    report = im.correspond(tetrahedron, octahedron).report
+    report = im.correspond(tetrahedron, octahedron, automatic=True).report
     assert "map_confidence" not in report
     assert report["landmarks"] == []

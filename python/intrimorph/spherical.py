@@ -139,10 +139,10 @@ def correspond(
     improve: int = IMPROVE_ITERATIONS,
     snap: float | None = None,
     compact: bool = False,
-    automatic: bool = True,
+    automatic: bool = False,
 ) -> CommonMesh:
     """The common mesh of ``a`` and ``b``, closed genus-zero meshes of any connectivity
-    (DESIGN-different-connectivity.md): both embedded on the sphere (:func:`embed_on_sphere`,
+    (docs/different-connectivity.md): both embedded on the sphere (:func:`embed_on_sphere`,
     in parallel); B's embedding turned onto A's — B's shape may be given turned (the
     shape rotation is the identity or one between the principal axes, whichever brings
     the shapes nearest), the sphere rotation is the closed form from the shapes'
@@ -171,7 +171,10 @@ def correspond(
     correspondences collapse elements, so they morph under :meth:`Morph.general`
     (``linear``, ``two-phase``, ``two-phase-frames``, ``intrinsic``).
 
-    ``automatic`` (the default), for meshes of 200 to 30 000 vertices: the functional
+    ``automatic`` (off by default: on the truth cases it costs 30–100 s and today the
+    engine's warp takes only three of its landmarks, so it improves the final map only
+    for some pairs — SMPL man to remeshed woman 18.8 % → 7.4 % mean error of the diagonal,
+    cheburashka 9.7 % → 9.9 %), for meshes of 200 to 30 000 vertices: the functional
     map between the two (:mod:`intrimorph.functional_map`, for poses of one subject)
     picks landmarks whose forward and backward maps agree and whose triples turn alike
     on both spheres, and they join the user's ``features``; when the engine cannot
@@ -188,11 +191,12 @@ def correspond(
         raise CorrespondenceError(f"feature vertices must be 0 or more: {pairs}", "feature")
     attempts: list[list[tuple[int, int]]] = [pairs]
     found: dict[str, Any] = {}
-    # Imported here: scipy and robust-laplacian are needed only for the automatic map.
-    from . import functional_map
+    if automatic:
+        # Imported here: scipy and robust-laplacian are needed only for the automatic map.
+        from . import functional_map
 
-    if automatic and functional_map.applies(a, b):
-        attempts, found = _automatic_landmarks(a, b, pairs, improve)
+        if functional_map.applies(a, b):
+            attempts, found = _automatic_landmarks(a, b, pairs, improve)
     for attempt in attempts:
         try:
             core, offsets, corners, to_a, to_b, report = _core.correspond(

@@ -230,6 +230,13 @@ def improve_option(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="a JSON file of feature pairs [[I, J], ...], added to --feature",
     )
+    parser.add_argument(
+        "--automatic-map",
+        action="store_true",
+        help="for meshes of different connectivity that are poses of one subject: fit a "
+        "functional map between them and add its cycle-consistent landmarks to the features "
+        "(slow: about 30 s at 7 k vertices; off by default)",
+    )
     size = parser.add_mutually_exclusive_group()
     size.add_argument(
         "--snap",
@@ -361,7 +368,10 @@ def build_correspondence(args: Namespace, a: Mesh, b: Mesh) -> Correspondence:
         status = Console(file=sys.stderr).status("spherical embeddings, alignment, overlay…")
     start = time.perf_counter()
     with status:
-        common = correspond(a, b, improve=args.improve, features=features, snap=snap)
+        common = correspond(
+            a, b, improve=args.improve, features=features, snap=snap,
+            automatic=args.automatic_map,
+        )  # fmt: skip
     seconds = time.perf_counter() - start
     report = common.report
     if not args.quiet:
@@ -376,6 +386,14 @@ def build_correspondence(args: Namespace, a: Mesh, b: Mesh) -> Correspondence:
             f"{report['crossings']} edge crossings{snapped} ({seconds:.2f} s)",
             file=sys.stderr,
         )
+        if "map_confidence" in report:
+            print(
+                f"automatic map: confidence {report['map_confidence']:.0%}, "
+                f"{len(report['landmarks'])} landmarks used ({report['map_seconds']:.1f} s)",
+                file=sys.stderr,
+            )
+    if "map_warning" in report:
+        warnings.warn(str(report["map_warning"]), IntrimorphWarning, stacklevel=2)
     if report["vertices"] > LARGE_COMMON_MESH:
         hint = "; --compact makes it about the size of the inputs together" if snap is None else ""
         warnings.warn(
