@@ -2,7 +2,9 @@
 mod common;
 
 use common::*;
-use intrimorph_core::embedding::{orientation, spherical_area, tutte_embedding, validity};
+use intrimorph_core::common_mesh::embedding::{
+    orientation, spherical_area, tutte_embedding, validity,
+};
 
 #[test]
 fn orientation_is_positive_for_counter_clockwise_seen_from_outside() {
@@ -44,7 +46,7 @@ fn regular_solids_embed_bijectively_with_a_steiner_vertex() {
 
 #[test]
 fn improvement_lowers_the_energy_and_keeps_the_embedding_bijective() {
-    use intrimorph_core::embedding::improve;
+    use intrimorph_core::common_mesh::embedding::improve;
     for mesh in [tetrahedron(), cube(), octahedron()] {
         let mut embedding = tutte_embedding(mesh.connectivity(), mesh.positions()).unwrap();
         let report = improve(&mut embedding, mesh.positions(), 30);
@@ -59,8 +61,8 @@ fn improvement_lowers_the_energy_and_keeps_the_embedding_bijective() {
 
 #[test]
 fn coarse_to_fine_embeds_bijectively_and_either_start_can_be_chosen() {
-    use intrimorph_core::coarse_to_fine::{coarse_to_fine_embedding, Relaxation};
-    use intrimorph_core::embedding::{embed, Start};
+    use intrimorph_core::common_mesh::coarse_to_fine::{coarse_to_fine_embedding, Relaxation};
+    use intrimorph_core::common_mesh::embedding::{embed, Start};
     let (points, triangles) = icosphere(3);
     let faces: Vec<Vec<i64>> = triangles
         .iter()

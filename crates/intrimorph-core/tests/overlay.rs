@@ -2,8 +2,8 @@
 mod common;
 
 use common::*;
-use intrimorph_core::embedding::{spherical_area, validity};
-use intrimorph_core::overlay::{overlay, perturbed_sign, Origin, Overlay};
+use intrimorph_core::common_mesh::embedding::{spherical_area, validity};
+use intrimorph_core::common_mesh::overlay::{overlay, perturbed_sign, Origin, Overlay};
 use intrimorph_core::Vec3;
 
 fn rotate(points: &[Vec3], axis: Vec3, angle: f64) -> Vec<Vec3> {
@@ -37,7 +37,7 @@ fn sphere_points(m: &Overlay) -> Vec<Vec3> {
                 let [c, d] = m.b_edges[b_edge as usize].map(|v| m.b_points[v as usize]);
                 // Where the plane of (c, d) meets the chord p–q, as the
                 // common mesh places it.
-                let det = intrimorph_core::embedding::orientation;
+                let det = intrimorph_core::common_mesh::embedding::orientation;
                 let (dp, dq) = (det(c, d, p), det(c, d, q));
                 let mu = dp / (dp - dq);
                 [0, 1, 2].map(|i| (1.0 - mu) * p[i] + mu * q[i])

@@ -6,7 +6,7 @@ mod common;
 use common::*;
 use intrimorph_core::geometry::rotation::rotate;
 use intrimorph_core::geometry::vector::{add, cross, norm, normalize, scale, sub, Vec3};
-use intrimorph_core::intrinsic::IntrinsicParameters;
+use intrimorph_core::parameters::IntrinsicParameters;
 use intrimorph_core::{FaceId, HalfedgeId, Mesh};
 
 fn close(a: Vec3, b: Vec3, scale_: f64) {

@@ -1,4 +1,4 @@
-//! Snapped and compact common meshes (`crate::snap`): validated by the
+//! Snapped and compact common meshes (`crate::common_mesh::snap`): validated by the
 //! general-correspondence rules (inside `correspond`), smaller than the
 //! exact overlay, with every input vertex still exact, and morphable by the
 //! general plans with exact ends.
@@ -6,7 +6,7 @@
 mod common;
 
 use common::*;
-use intrimorph_core::common::correspond;
+use intrimorph_core::common_mesh::correspond;
 use intrimorph_core::correspondence::{Side, SurfacePoint};
 use intrimorph_core::interpolate::{plan_general, PlanOptions};
 use intrimorph_core::{Mesh, Method, Vec3};

@@ -3,13 +3,13 @@
 //! GIL released for all work that scales with mesh size. No algorithm
 //! lives here.
 
+use intrimorph_core::correspondence::search::{ShapeMetric, Stiffness};
 use intrimorph_core::correspondence::{Correspondence, CorrespondenceError, Side, SurfacePoint};
 use intrimorph_core::geometry::vector::Vec3;
 use intrimorph_core::interpolate::{self, Interpolator, Method, MorphPair, Workspace};
 use intrimorph_core::interpolate::{Closure, Defects, TwoPhaseForm};
 use intrimorph_core::mesh::{triangulate_faces, FaceId, Mesh, MeshError, VertexId};
 use intrimorph_core::metrics::{intersections, MeasureOptions, MetricsPlan};
-use intrimorph_core::search::{ShapeMetric, Stiffness};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
@@ -643,7 +643,7 @@ fn correspond<'py>(
     features: Vec<(u32, u32)>,
     snap: Option<f64>,
 ) -> PyResult<Corresponded<'py>> {
-    use intrimorph_core::common::{self, CommonError};
+    use intrimorph_core::common_mesh::{self, CommonError};
     if let Some(epsilon) = snap {
         if !(epsilon > 0.0 && epsilon <= 1.0) {
             return Err(pyo3::exceptions::PyValueError::new_err(format!(
@@ -652,7 +652,7 @@ fn correspond<'py>(
         }
     }
     let (ma, mb) = (a.inner.clone(), b.inner.clone());
-    let built = py.detach(|| common::correspond(&ma, &mb, iterations, &features, snap));
+    let built = py.detach(|| common_mesh::correspond(&ma, &mb, iterations, &features, snap));
     let (inner, report) = built.map_err(|e| match e {
         CommonError::Correspondence(c) => correspondence_error(py, c),
         CommonError::Overlay(o) => {
@@ -752,7 +752,8 @@ fn search<'py>(
         distance,
     };
     let (ma, mb) = (a.inner.clone(), b.inner.clone());
-    let result = py.detach(|| intrimorph_core::search::search(&ma, &mb, metric, stiffness, k));
+    let result = py
+        .detach(|| intrimorph_core::correspondence::search::search(&ma, &mb, metric, stiffness, k));
     match result {
         Ok(found) => Ok((
             found
@@ -791,7 +792,7 @@ fn simplify<'py>(
 ) -> PyResult<Simplified<'py>> {
     let inner = mesh.inner.clone();
     let result = py
-        .detach(|| intrimorph_core::simplify::simplify(&inner, target_faces))
+        .detach(|| intrimorph_core::correspondence::simplify::simplify(&inner, target_faces))
         .map_err(|e| mesh_error(py, e))?;
     let map: Vec<i64> = result.vertex_map.iter().map(|&v| v as i64).collect();
     Ok((
@@ -822,7 +823,7 @@ fn sphere_embedding<'py>(
     iterations: usize,
     start: &str,
 ) -> PyResult<Embedded<'py>> {
-    use intrimorph_core::embedding::{self, Start};
+    use intrimorph_core::common_mesh::embedding::{self, Start};
     let start = match start {
         "tutte" => Start::Tutte,
         "coarse-to-fine" => Start::CoarseToFine,
@@ -880,7 +881,7 @@ fn sphere_validity(
         }
         list.push(t);
     }
-    let v = intrimorph_core::embedding::validity(&points, &list);
+    let v = intrimorph_core::common_mesh::embedding::validity(&points, &list);
     Ok((
         v.inverted,
         v.first_inverted.map_or(-1, |f| f as i64),

@@ -38,8 +38,8 @@ use super::{
 use crate::geometry::rotation::rotate_perpendicular;
 use crate::geometry::trig;
 use crate::geometry::vector::{add, cross, dot, renormalize, scale, sub, Vec3};
-use crate::intrinsic::PairParameters;
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
+use crate::parameters::PairParameters;
 use std::collections::VecDeque;
 use std::sync::Arc;
 

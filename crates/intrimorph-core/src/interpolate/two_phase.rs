@@ -64,8 +64,8 @@ use crate::geometry::trig;
 use crate::geometry::vector::{
     add, cross, dot, lerp_scalar, norm, normalize, normalize_fast, scale, sub, Vec3,
 };
-use crate::intrinsic::PairParameters;
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, VertexId};
+use crate::parameters::PairParameters;
 use std::ops::Range;
 use std::sync::Arc;
 

@@ -657,7 +657,7 @@ fn contract(
     triangles: &[[u32; 3]],
     active: &[Vec<bool>; 2],
 ) -> Contraction {
-    let mut rings = crate::coarse_to_fine::rings_of_triangles(vertex_count, triangles);
+    let mut rings = super::coarse_to_fine::rings_of_triangles(vertex_count, triangles);
     let mut members: Vec<Vec<u32>> = (0..vertex_count as u32).map(|v| vec![v]).collect();
     let mut alive = vec![true; vertex_count];
     let mut progress = true;
@@ -671,12 +671,12 @@ fn contract(
             let Some(u) = rings[v as usize].iter().copied().find(|&u| {
                 u < v
                     && view.together(u, v, active)
-                    && crate::coarse_to_fine::collapsible(&rings, v, u)
+                    && super::coarse_to_fine::collapsible(&rings, v, u)
             }) else {
                 continue;
             };
-            let ring = crate::coarse_to_fine::rotated_to(&rings[v as usize], u);
-            crate::coarse_to_fine::collapse(&mut rings, v, &ring);
+            let ring = super::coarse_to_fine::rotated_to(&rings[v as usize], u);
+            super::coarse_to_fine::collapse(&mut rings, v, &ring);
             alive[v as usize] = false;
             let moved = std::mem::take(&mut members[v as usize]);
             members[u as usize].extend(moved);
@@ -739,7 +739,7 @@ fn finish(
 /// triangles standing for the start triangle).
 pub fn references(
     mesh: &Mesh,
-    embedding: &crate::embedding::SphereEmbedding,
+    embedding: &super::embedding::SphereEmbedding,
     containing: impl Iterator<Item = u32>,
 ) -> (Vec<Home>, Vec<Vec3>) {
     let place = embedding.placement(mesh.positions());

@@ -931,7 +931,7 @@ pub fn embed(
     start: Start,
     iterations: usize,
 ) -> Result<(SphereEmbedding, Improvement), MeshError> {
-    use crate::coarse_to_fine::{coarse_to_fine_on, steiner_to_south_pole, Relaxation};
+    use super::coarse_to_fine::{coarse_to_fine_on, steiner_to_south_pole, Relaxation};
     // Split once: every start embeds the same triangles.
     let triangles = split_into_triangles(c, reference)?;
     let improved = |mut e: SphereEmbedding, steps: usize| {

@@ -25,7 +25,7 @@
 //! end each B feature point is A's bit for bit, so the overlay merges them:
 //! the common mesh has a vertex that is A's vertex at t = 0 and B's at t = 1.
 
-use crate::embedding::{orientation, validity, SphereEmbedding};
+use super::embedding::{orientation, validity, SphereEmbedding};
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 use crate::mesh::Mesh;
 use faer::linalg::solvers::Solve;
@@ -204,7 +204,7 @@ fn moments(x: &[Vec3], embedding: &SphereEmbedding) -> Rows {
     let mut rows = [[0.0; 3]; 3];
     for t in &embedding.triangles {
         let unit = t.map(|v| normalize(embedding.points[v as usize]));
-        let area = crate::embedding::spherical_area(unit[0], unit[1], unit[2]);
+        let area = super::embedding::spherical_area(unit[0], unit[1], unit[2]);
         let p = t.map(&position);
         let pc = [0, 1, 2].map(|i| (p[0][i] + p[1][i] + p[2][i]) / 3.0);
         let sc = normalize(add(add(unit[0], unit[1]), unit[2]));

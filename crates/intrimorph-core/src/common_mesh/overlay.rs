@@ -27,7 +27,7 @@
 //! faces follow by next-pointers; each is labelled with the A and B
 //! triangles it lies in.
 
-use crate::embedding::orientation;
+use super::embedding::orientation;
 use crate::geometry::vector::{dot, norm, scale, Vec3};
 use robust::{orient2d, Coord};
 use std::collections::{HashMap, VecDeque};

@@ -13,12 +13,18 @@
 //! triangle; a point on one of its triangles is a point of that triangle.
 //! Points on a polygon's diagonal are face points.
 
+pub mod align;
+pub mod coarse_to_fine;
+pub mod embedding;
+pub mod overlay;
+pub mod snap;
+
 use crate::correspondence::{Correspondence, CorrespondenceError, SurfacePoint};
-use crate::embedding::{orientation, SphereEmbedding};
 use crate::geometry::vector::Vec3;
 use crate::mesh::{FaceId, Mesh, VertexId};
-use crate::overlay::{Origin, Overlay};
-use crate::snap::{SnapSide, Snapping};
+use embedding::{orientation, SphereEmbedding};
+use overlay::{Origin, Overlay};
+use snap::{SnapSide, Snapping};
 
 /// How points of one side's sphere triangulation become points of its mesh.
 struct Surface<'a> {
@@ -125,7 +131,7 @@ fn edge_faces(embedding: &SphereEmbedding, edge_triangles: &[[u32; 2]]) -> Vec<[
 /// The common mesh of `a` and `b` from the overlay of their embeddings, as a
 /// validated general correspondence (the super-graph is M, its faces split
 /// into triangles); with `snap` = Some(ε), its points snapped within ε and
-/// edges collapsed on both sides contracted ([`crate::snap`]).
+/// edges collapsed on both sides contracted ([`snap`]).
 pub fn common_mesh(
     overlay: &Overlay,
     a: &Mesh,
@@ -153,7 +159,7 @@ pub fn common_mesh(
         Some(epsilon) => {
             let side = |mesh, embedding, exact, k: usize| {
                 let (homes, reference_normals) =
-                    crate::snap::references(mesh, embedding, containing.iter().map(|t| t[k]));
+                    snap::references(mesh, embedding, containing.iter().map(|t| t[k]));
                 SnapSide {
                     mesh,
                     homes,
@@ -163,7 +169,7 @@ pub fn common_mesh(
             };
             let sides = [side(a, a_embedding, to_a, 0), side(b, b_embedding, to_b, 1)];
             let (faces, [to_a, to_b], snapping) =
-                crate::snap::snap(overlay.vertices.len(), triangles, sides, epsilon);
+                snap::snap(overlay.vertices.len(), triangles, sides, epsilon);
             (to_a.len(), faces, to_a, to_b, Some(snapping))
         }
     };
@@ -254,9 +260,9 @@ pub enum CommonError {
         detail: String,
     },
     #[error(transparent)]
-    Feature(#[from] crate::align::FeatureError),
+    Feature(#[from] align::FeatureError),
     #[error(transparent)]
-    Overlay(#[from] crate::overlay::OverlayError),
+    Overlay(#[from] overlay::OverlayError),
     #[error(transparent)]
     Correspondence(#[from] CorrespondenceError),
 }
@@ -291,10 +297,10 @@ pub struct CommonReport {
 /// coarse-to-fine starts after at most `iterations` improvement steps each,
 /// checked by the validity predicate.
 fn embed(mesh: &Mesh, iterations: usize, side: char) -> Result<SphereEmbedding, CommonError> {
-    let (embedding, _) = crate::embedding::embed(
+    let (embedding, _) = embedding::embed(
         mesh.connectivity(),
         mesh.positions(),
-        crate::embedding::Start::Best,
+        embedding::Start::Best,
         iterations,
     )
     .map_err(|error| CommonError::Embedding { side, error })?;
@@ -312,8 +318,8 @@ fn check_bijective(
     triangles: &[[u32; 3]],
     side: char,
     step: &'static str,
-) -> Result<crate::embedding::Validity, CommonError> {
-    let verdict = crate::embedding::validity(points, triangles);
+) -> Result<embedding::Validity, CommonError> {
+    let verdict = embedding::validity(points, triangles);
     if verdict.is_bijective() {
         Ok(verdict)
     } else {
@@ -332,7 +338,7 @@ fn check_bijective(
 
 /// The common mesh of `a` and `b`, meshes of any connectivity: both embedded
 /// on the sphere (with `iterations` improvement steps each, in parallel), B's
-/// embedding aligned to A's ([`crate::align`]: turned, and warped onto the
+/// embedding aligned to A's ([`align`]: turned, and warped onto the
 /// feature pairs (vertex of A, vertex of B) if any), the exact overlay, and
 /// M with its positions on both; with `snap` = Some(ε), M snapped within ε
 /// (1: the compact super-graph).
@@ -343,7 +349,7 @@ pub fn correspond(
     features: &[(u32, u32)],
     snap: Option<f64>,
 ) -> Result<(Correspondence, CommonReport), CommonError> {
-    crate::align::check_features(features, a.vertex_count(), b.vertex_count())?;
+    align::check_features(features, a.vertex_count(), b.vertex_count())?;
     let mut report = CommonReport::default();
     let timed = |f: &dyn Fn() -> Result<SphereEmbedding, CommonError>| {
         let start = std::time::Instant::now();
@@ -356,8 +362,8 @@ pub fn correspond(
     let ((ea, ta), (mut eb, tb)) = (ea?, eb?);
     report.embedding_seconds = [ta, tb];
     let start = std::time::Instant::now();
-    let alignment = crate::align::align(a, &ea, b, &mut eb, features)?;
-    let angle = |r: &crate::align::Rows| {
+    let alignment = align::align(a, &ea, b, &mut eb, features)?;
+    let angle = |r: &align::Rows| {
         let trace = r[0][0] + r[1][1] + r[2][2];
         ((trace - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees()
     };
@@ -372,7 +378,7 @@ pub fn correspond(
     report.min_area_ratio = [va.min_area_ratio, vb.min_area_ratio];
     report.alignment_seconds = start.elapsed().as_secs_f64();
     let start = std::time::Instant::now();
-    let m = crate::overlay::overlay(&ea.points, &ea.triangles, &eb.points, &eb.triangles)?;
+    let m = overlay::overlay(&ea.points, &ea.triangles, &eb.points, &eb.triangles)?;
     report.overlay_seconds = start.elapsed().as_secs_f64();
     let start = std::time::Instant::now();
     let (correspondence, snapping) = common_mesh(&m, a, &ea, b, &eb, snap)?;

@@ -20,6 +20,9 @@
 //!    same orientation, or collapses to an edge, a vertex, or a segment
 //!    inside one face (an image of no area).
 
+pub mod search;
+pub mod simplify;
+
 use crate::geometry::newell_vector;
 use crate::geometry::vector::{add, cross, dot, scale, sub, Vec3};
 use crate::mesh::{Connectivity, EdgeId, FaceId, Mesh, MeshError, VertexId};

@@ -9,7 +9,7 @@
 //! vertex is moved towards the average of its neighbours as far as its
 //! triangles stay positive, so that each level starts spread out.
 
-use crate::embedding::{orientation, SphereEmbedding};
+use super::embedding::{orientation, SphereEmbedding};
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 use crate::mesh::{Connectivity, FaceId, MeshError};
 
@@ -36,7 +36,7 @@ pub enum Relaxation {
 const SWEEPS: usize = 3;
 
 /// The coarse-to-fine embedding of `c` (positions `reference` split its
-/// polygons), in the form of [`crate::embedding::tutte_embedding`]'s: the
+/// polygons), in the form of [`super::embedding::tutte_embedding`]'s: the
 /// start triangle stellated by a Steiner vertex at its centroid.
 pub fn coarse_to_fine_embedding(
     c: &Connectivity,
@@ -44,7 +44,7 @@ pub fn coarse_to_fine_embedding(
     relaxation: Relaxation,
 ) -> Result<SphereEmbedding, MeshError> {
     coarse_to_fine_on(
-        &crate::embedding::split_into_triangles(c, reference)?,
+        &super::embedding::split_into_triangles(c, reference)?,
         reference,
         relaxation,
     )
@@ -52,7 +52,7 @@ pub fn coarse_to_fine_embedding(
 
 /// [`coarse_to_fine_embedding`] of a mesh already split into triangles.
 pub(crate) fn coarse_to_fine_on(
-    triangles: &crate::embedding::Triangles,
+    triangles: &super::embedding::Triangles,
     reference: &[Vec3],
     relaxation: Relaxation,
 ) -> Result<SphereEmbedding, MeshError> {
@@ -448,7 +448,7 @@ fn stellated(
 ) -> Result<SphereEmbedding, MeshError> {
     let area = |f: usize| {
         let ring = t.face_vertices(FaceId::new(f));
-        crate::embedding::spherical_area(
+        super::embedding::spherical_area(
             points[ring[0] as usize],
             points[ring[1] as usize],
             points[ring[2] as usize],
@@ -463,14 +463,14 @@ fn stellated(
             .iter()
             .fold([0.0; 3], |s, &v| add(s, points[v as usize])),
     );
-    let embedding = crate::embedding::stellated(t, source, start as u32, points, centroid);
-    crate::embedding::bijective_or_refused(embedding, METHOD, |what| {
+    let embedding = super::embedding::stellated(t, source, start as u32, points, centroid);
+    super::embedding::bijective_or_refused(embedding, METHOD, |what| {
         format!("the result is {what}")
     })
 }
 
 /// Turns `embedding` so that its Steiner vertex is at the south pole, where
-/// [`crate::embedding::improve`]'s Möbius balancing expects it.
+/// [`super::embedding::improve`]'s Möbius balancing expects it.
 pub fn steiner_to_south_pole(embedding: &mut SphereEmbedding) {
     let s = normalize(embedding.points[embedding.steiner as usize]);
     let target = [0.0, 0.0, -1.0];
