@@ -17,7 +17,10 @@ pub mod interpolate;
 pub mod mesh;
 pub mod metrics;
 pub mod parameters;
+#[cfg(test)]
+mod test_meshes;
 
 pub use geometry::vector::Vec3;
-pub use interpolate::{evaluate_frames, plan, Interpolator, Method, MorphPair};
+pub use interpolate::{evaluate_frames, plan, Interpolator, Method};
 pub use mesh::{BuildReport, Connectivity, EdgeId, FaceId, HalfedgeId, Mesh, MeshError, VertexId};
+pub use parameters::MorphPair;

@@ -62,7 +62,7 @@ fn improvement_lowers_the_energy_and_keeps_the_embedding_bijective() {
 #[test]
 fn coarse_to_fine_embeds_bijectively_and_either_start_can_be_chosen() {
     use intrimorph_core::common_mesh::coarse_to_fine::{coarse_to_fine_embedding, Relaxation};
-    use intrimorph_core::common_mesh::embedding::{embed, Start};
+    use intrimorph_core::common_mesh::{embed, Start};
     let (points, triangles) = icosphere(3);
     let faces: Vec<Vec<i64>> = triangles
         .iter()

@@ -6,10 +6,11 @@
 use intrimorph_core::correspondence::search::{ShapeMetric, Stiffness};
 use intrimorph_core::correspondence::{Correspondence, CorrespondenceError, Side, SurfacePoint};
 use intrimorph_core::geometry::vector::Vec3;
-use intrimorph_core::interpolate::{self, Interpolator, Method, MorphPair, Workspace};
+use intrimorph_core::interpolate::{self, Interpolator, Method, Workspace};
 use intrimorph_core::interpolate::{Closure, Defects, TwoPhaseForm};
 use intrimorph_core::mesh::{triangulate_faces, FaceId, Mesh, MeshError, VertexId};
 use intrimorph_core::metrics::{intersections, MeasureOptions, MetricsPlan};
+use intrimorph_core::parameters::MorphPair;
 use numpy::ndarray::{Array1, Array2};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
@@ -823,7 +824,7 @@ fn sphere_embedding<'py>(
     iterations: usize,
     start: &str,
 ) -> PyResult<Embedded<'py>> {
-    use intrimorph_core::common_mesh::embedding::{self, Start};
+    use intrimorph_core::common_mesh::{self, Start};
     let start = match start {
         "tutte" => Start::Tutte,
         "coarse-to-fine" => Start::CoarseToFine,
@@ -838,7 +839,7 @@ fn sphere_embedding<'py>(
     let (result, report) = py
         .detach(|| {
             let (e, r) =
-                embedding::embed(inner.connectivity(), inner.positions(), start, iterations)?;
+                common_mesh::embed(inner.connectivity(), inner.positions(), start, iterations)?;
             Ok::<_, intrimorph_core::MeshError>((
                 e,
                 (r.iterations, r.energy_before, r.energy_after),

@@ -94,7 +94,7 @@ const IDENTITY: Rows = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
 /// The rotation R (rows) minimising Σ |R p − q|².
 fn kabsch(p: &[Vec3], q: &[Vec3]) -> Rows {
-    let columns = crate::interpolate::orientation::best_rotation(p, q);
+    let columns = crate::geometry::rotation::best_rotation(p, q);
     transpose(&columns)
 }
 

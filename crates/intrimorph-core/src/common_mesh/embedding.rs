@@ -241,7 +241,7 @@ pub(crate) fn split_into_triangles(
     })
 }
 
-fn tutte_on(triangles: &Triangles) -> Result<SphereEmbedding, MeshError> {
+pub(crate) fn tutte_on(triangles: &Triangles) -> Result<SphereEmbedding, MeshError> {
     let t = &triangles.connectivity;
     let start = central_face(t);
     let corners: Vec<u32> = t.face_vertices(FaceId::new(start as usize)).to_vec();
@@ -910,83 +910,3 @@ mod tests {
         }
     }
 }
-
-/// How a spherical embedding starts.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Start {
-    /// Tutte's (E1).
-    Tutte,
-    /// Coarse to fine (E3), each level relaxed by area.
-    CoarseToFine,
-    /// Tutte's and coarse to fine with both relaxations, each improved,
-    /// keeping the one of lowest energy.
-    Best,
-}
-
-/// The bijective spherical embedding of `c` from `start`, improved by at
-/// most `iterations` steps, and what the improvement did.
-pub fn embed(
-    c: &Connectivity,
-    reference: &[Vec3],
-    start: Start,
-    iterations: usize,
-) -> Result<(SphereEmbedding, Improvement), MeshError> {
-    use super::coarse_to_fine::{coarse_to_fine_on, steiner_to_south_pole, Relaxation};
-    // Split once: every start embeds the same triangles.
-    let triangles = split_into_triangles(c, reference)?;
-    let improved = |mut e: SphereEmbedding, steps: usize| {
-        let report = if steps > 0 {
-            improve(&mut e, reference, steps)
-        } else {
-            Improvement {
-                iterations: 0,
-                energy_before: f64::NAN,
-                energy_after: f64::NAN,
-            }
-        };
-        (e, report)
-    };
-    let coarse = |relaxation| {
-        coarse_to_fine_on(&triangles, reference, relaxation).map(|mut e| {
-            steiner_to_south_pole(&mut e);
-            e
-        })
-    };
-    match start {
-        Start::Tutte => tutte_on(&triangles).map(|e| improved(e, iterations)),
-        Start::CoarseToFine => coarse(Relaxation::AreaWeighted).map(|e| improved(e, iterations)),
-        Start::Best => {
-            // Every start gets the first steps; the lowest energy then gets
-            // the rest. Tutte's comes first: among equals it is kept.
-            let trial = iterations.min(TRIAL_STEPS);
-            let mut best = tutte_on(&triangles).map(|e| improved(e, trial));
-            for relaxation in [Relaxation::Uniform, Relaxation::AreaWeighted] {
-                if let Ok(other) = coarse(relaxation).map(|e| improved(e, trial)) {
-                    let better = match &best {
-                        Ok(current) => other.1.energy_after < current.1.energy_after,
-                        Err(_) => true,
-                    };
-                    if better {
-                        best = Ok(other);
-                    }
-                }
-            }
-            let (mut e, first) = best?;
-            if iterations > trial && first.iterations == trial {
-                let rest = improve(&mut e, reference, iterations - trial);
-                return Ok((
-                    e,
-                    Improvement {
-                        iterations: first.iterations + rest.iterations,
-                        energy_before: first.energy_before,
-                        energy_after: rest.energy_after,
-                    },
-                ));
-            }
-            Ok((e, first))
-        }
-    }
-}
-
-/// Improvement steps every start gets before the lowest energy is chosen.
-const TRIAL_STEPS: usize = 12;

@@ -21,8 +21,11 @@ pub mod snap;
 
 use crate::correspondence::{Correspondence, CorrespondenceError, SurfacePoint};
 use crate::geometry::vector::Vec3;
-use crate::mesh::{FaceId, Mesh, VertexId};
-use embedding::{orientation, SphereEmbedding};
+use crate::mesh::{Connectivity, FaceId, Mesh, MeshError, VertexId};
+use coarse_to_fine::{coarse_to_fine_on, steiner_to_south_pole, Relaxation};
+use embedding::{
+    improve, orientation, split_into_triangles, tutte_on, Improvement, SphereEmbedding,
+};
 use overlay::{Origin, Overlay};
 use snap::{SnapSide, Snapping};
 
@@ -249,10 +252,7 @@ fn crossing_parameter(dp: f64, dq: f64) -> f64 {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CommonError {
     #[error("mesh {side}: its spherical embedding failed: {error}")]
-    Embedding {
-        side: char,
-        error: crate::mesh::MeshError,
-    },
+    Embedding { side: char, error: MeshError },
     #[error("mesh {side}: its spherical embedding is not bijective after {step}: {detail}")]
     NotBijective {
         side: char,
@@ -296,11 +296,11 @@ pub struct CommonReport {
 /// The spherical embedding of `mesh`: the better of the Tutte and the
 /// coarse-to-fine starts after at most `iterations` improvement steps each,
 /// checked by the validity predicate.
-fn embed(mesh: &Mesh, iterations: usize, side: char) -> Result<SphereEmbedding, CommonError> {
-    let (embedding, _) = embedding::embed(
+fn embed_side(mesh: &Mesh, iterations: usize, side: char) -> Result<SphereEmbedding, CommonError> {
+    let (embedding, _) = embed(
         mesh.connectivity(),
         mesh.positions(),
-        embedding::Start::Best,
+        Start::Best,
         iterations,
     )
     .map_err(|error| CommonError::Embedding { side, error })?;
@@ -356,8 +356,8 @@ pub fn correspond(
         f().map(|e| (e, start.elapsed().as_secs_f64()))
     };
     let (ea, eb) = rayon::join(
-        || timed(&|| embed(a, iterations, 'A')),
-        || timed(&|| embed(b, iterations, 'B')),
+        || timed(&|| embed_side(a, iterations, 'A')),
+        || timed(&|| embed_side(b, iterations, 'B')),
     );
     let ((ea, ta), (mut eb, tb)) = (ea?, eb?);
     report.embedding_seconds = [ta, tb];
@@ -390,3 +390,82 @@ pub fn correspond(
     report.faces = correspondence.super_graph().face_count();
     Ok((correspondence, report))
 }
+
+/// How a spherical embedding starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Start {
+    /// Tutte's (E1).
+    Tutte,
+    /// Coarse to fine (E3), each level relaxed by area.
+    CoarseToFine,
+    /// Tutte's and coarse to fine with both relaxations, each improved,
+    /// keeping the one of lowest energy.
+    Best,
+}
+
+/// The bijective spherical embedding of `c` from `start`, improved by at
+/// most `iterations` steps, and what the improvement did.
+pub fn embed(
+    c: &Connectivity,
+    reference: &[Vec3],
+    start: Start,
+    iterations: usize,
+) -> Result<(SphereEmbedding, Improvement), MeshError> {
+    // Split once: every start embeds the same triangles.
+    let triangles = split_into_triangles(c, reference)?;
+    let improved = |mut e: SphereEmbedding, steps: usize| {
+        let report = if steps > 0 {
+            improve(&mut e, reference, steps)
+        } else {
+            Improvement {
+                iterations: 0,
+                energy_before: f64::NAN,
+                energy_after: f64::NAN,
+            }
+        };
+        (e, report)
+    };
+    let coarse = |relaxation| {
+        coarse_to_fine_on(&triangles, reference, relaxation).map(|mut e| {
+            steiner_to_south_pole(&mut e);
+            e
+        })
+    };
+    match start {
+        Start::Tutte => tutte_on(&triangles).map(|e| improved(e, iterations)),
+        Start::CoarseToFine => coarse(Relaxation::AreaWeighted).map(|e| improved(e, iterations)),
+        Start::Best => {
+            // Every start gets the first steps; the lowest energy then gets
+            // the rest. Tutte's comes first: among equals it is kept.
+            let trial = iterations.min(TRIAL_STEPS);
+            let mut best = tutte_on(&triangles).map(|e| improved(e, trial));
+            for relaxation in [Relaxation::Uniform, Relaxation::AreaWeighted] {
+                if let Ok(other) = coarse(relaxation).map(|e| improved(e, trial)) {
+                    let better = match &best {
+                        Ok(current) => other.1.energy_after < current.1.energy_after,
+                        Err(_) => true,
+                    };
+                    if better {
+                        best = Ok(other);
+                    }
+                }
+            }
+            let (mut e, first) = best?;
+            if iterations > trial && first.iterations == trial {
+                let rest = improve(&mut e, reference, iterations - trial);
+                return Ok((
+                    e,
+                    Improvement {
+                        iterations: first.iterations + rest.iterations,
+                        energy_before: first.energy_before,
+                        energy_after: rest.energy_after,
+                    },
+                ));
+            }
+            Ok((e, first))
+        }
+    }
+}
+
+/// Improvement steps every start gets before the lowest energy is chosen.
+const TRIAL_STEPS: usize = 12;

@@ -21,8 +21,8 @@
 //! (+ Σ W_S)` (§7.1.2–7.1.3; the thesis's sums have no W_S, so `k_s` is 0 by
 //! default).
 
+use crate::geometry::angle::angle_difference;
 use crate::mesh::{Connectivity, FaceId, HalfedgeId, Mesh, VertexId};
-use crate::metrics::angle_difference;
 use thiserror::Error;
 
 /// The user's stiffnesses (Eqs. 7.1–7.4).

@@ -9,12 +9,14 @@
 //! the first face — positive at a convex edge, negative at a reflex edge,
 //! zero for coplanar faces.
 
+pub mod angle;
 pub mod lanes;
 pub mod rotation;
 pub mod trig;
 pub mod vector;
 
-use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
+use crate::mesh::connectivity::Connectivity;
+use crate::mesh::ids::{EdgeId, FaceId, HalfedgeId};
 use lanes::{add3, cross3, dot3, scale3, sub3, Lanes, Triple};
 use std::ops::Range;
 use vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
@@ -403,7 +405,7 @@ pub fn face_distances(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::interpolate::test_meshes::sphere;
+    use crate::test_meshes::sphere;
 
     fn assert_same_volume_and_centroid(c: &Connectivity, positions: &[Vec3]) {
         let (volume, centroid) = volume_and_centroid(c, positions);

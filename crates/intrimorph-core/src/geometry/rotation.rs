@@ -1,8 +1,9 @@
-//! Rotations: about an axis (Rodrigues), and the shortest rotational motion
-//! between two orthonormal frames (the thesis's K(t), §5.2.1).
+//! Rotations: about an axis (Rodrigues), the shortest rotational motion
+//! between two orthonormal frames (the thesis's K(t), §5.2.1), and the best
+//! rotation between two point sets (Kabsch, through the polar decomposition).
 
 use super::lanes::{add3, cross3, dot3, scale3, Lanes, Triple};
-use super::vector::{add, cross, norm, scale, Vec3};
+use super::vector::{add, cross, norm, scale, sub, Vec3};
 
 /// `R_axis(angle) v` for a unit `axis` (right-handed).
 #[inline]
@@ -140,6 +141,56 @@ fn quaternion(m: &[[f64; 3]; 3]) -> (f64, f64, f64, f64) {
     };
     let n = (w * w + x * x + y * y + z * z).sqrt();
     (w / n, x / n, y / n, z / n)
+}
+
+/// The points about their mean, and the mean.
+pub(crate) fn centered(points: &[Vec3]) -> (Vec<Vec3>, Vec3) {
+    let mut mean = [0.0; 3];
+    for p in points {
+        mean = add(mean, *p);
+    }
+    let mean = scale(mean, 1.0 / points.len().max(1) as f64);
+    (points.iter().map(|&p| sub(p, mean)).collect(), mean)
+}
+
+/// The rotation R minimising Σ |R a_i − m_i|² (Kabsch), as columns: the
+/// rotation of the polar decomposition of Σ m_i a_iᵀ.
+pub(crate) fn best_rotation(a: &[Vec3], m: &[Vec3]) -> Matrix3 {
+    let mut correlation = [[0.0; 3]; 3]; // columns
+    for (p, q) in a.iter().zip(m) {
+        for (j, column) in correlation.iter_mut().enumerate() {
+            *column = add(*column, scale(*q, p[j]));
+        }
+    }
+    polar(&correlation).0
+}
+
+/// Polar decomposition G = R S (R a rotation, S symmetric; matrices as
+/// columns) through faer's SVD: G = U Σ Vᵀ, R = U D Vᵀ, S = V D Σ Vᵀ with
+/// D = diag(1, 1, det(U Vᵀ)).
+pub(crate) fn polar(g: &Matrix3) -> (Matrix3, Matrix3) {
+    let m = faer::Mat::<f64>::from_fn(3, 3, |i, j| g[j][i]);
+    let svd = m.svd().expect("the SVD of a 3 × 3 matrix");
+    let (u, v, s) = (svd.U(), svd.V(), svd.S());
+    let det = |x: faer::MatRef<'_, f64>| {
+        x[(0, 0)] * (x[(1, 1)] * x[(2, 2)] - x[(1, 2)] * x[(2, 1)])
+            - x[(0, 1)] * (x[(1, 0)] * x[(2, 2)] - x[(1, 2)] * x[(2, 0)])
+            + x[(0, 2)] * (x[(1, 0)] * x[(2, 1)] - x[(1, 1)] * x[(2, 0)])
+    };
+    let d = if det(u) * det(v) < 0.0 { -1.0 } else { 1.0 };
+    let sign = |k: usize| if k == 2 { d } else { 1.0 };
+    let sigma = |k: usize| s.column_vector()[k];
+    let mut r = [[0.0; 3]; 3];
+    let mut stretch = [[0.0; 3]; 3];
+    for j in 0..3 {
+        for i in 0..3 {
+            r[j][i] = (0..3).map(|k| u[(i, k)] * sign(k) * v[(j, k)]).sum();
+            stretch[j][i] = (0..3)
+                .map(|k| v[(i, k)] * sign(k) * sigma(k) * v[(j, k)])
+                .sum();
+        }
+    }
+    (r, stretch)
 }
 
 #[cfg(test)]

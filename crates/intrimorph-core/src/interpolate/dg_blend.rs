@@ -9,10 +9,10 @@
 //! gradients are taken and restored by the shared orientation rule, so the
 //! blend is translation and rotation invariant; it depends on no labels.
 
-use super::orientation::{best_rotation, centered, polar, Orientation};
+use super::orientation::Orientation;
 use super::vertex_solve::{SolveScratch, VertexSolve};
 use super::{copy_end, Interpolator, LerpedCentroid, Method, MorphPair, Workspace};
-use crate::geometry::rotation::{rotate_by, FrameMotion};
+use crate::geometry::rotation::{best_rotation, centered, polar, rotate_by, FrameMotion};
 use crate::geometry::vector::{add, cross, dot, lerp, scale, Vec3};
 use crate::geometry::{self, trig};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};

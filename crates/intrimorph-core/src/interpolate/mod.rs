@@ -7,7 +7,7 @@ mod dg_blend;
 mod general;
 mod intrinsic;
 mod linear;
-pub(crate) mod orientation;
+mod orientation;
 mod planes;
 mod propagation;
 mod refine;
@@ -22,7 +22,8 @@ pub use refine::DIHEDRAL_WEIGHT;
 pub use two_phase::{TwoPhaseForm, TwoPhasePlan};
 
 use crate::geometry::vector::Vec3;
-use crate::mesh::{Connectivity, Mesh, MeshError};
+use crate::mesh::{Connectivity, MeshError};
+use crate::parameters::MorphPair;
 use rayon::prelude::*;
 use std::fmt;
 use std::str::FromStr;
@@ -94,53 +95,6 @@ impl FromStr for Method {
                 format!("unknown method '{s}': choose one of {}", names.join(", "))
             })
     }
-}
-
-/// Two shapes on one connectivity: the one-to-one correspondence of
-/// identical connectivity (vertex i of A goes to vertex i of B).
-#[derive(Debug, Clone)]
-pub struct MorphPair {
-    pub a: Arc<Mesh>,
-    pub b: Arc<Mesh>,
-}
-
-impl MorphPair {
-    pub fn new(a: Arc<Mesh>, b: Arc<Mesh>) -> Result<MorphPair, MeshError> {
-        let (ca, cb) = (a.connectivity(), b.connectivity());
-        if !Arc::ptr_eq(ca, cb) && ca != cb {
-            return Err(MeshError::ConnectivityMismatch {
-                reason: describe_mismatch(ca, cb),
-            });
-        }
-        Ok(MorphPair { a, b })
-    }
-
-    pub fn connectivity(&self) -> &Arc<Connectivity> {
-        self.a.connectivity()
-    }
-}
-
-fn describe_mismatch(a: &Connectivity, b: &Connectivity) -> String {
-    if a.vertex_count() != b.vertex_count() || a.face_count() != b.face_count() {
-        return format!(
-            "A has {} vertices and {} faces, B has {} vertices and {} faces",
-            a.vertex_count(),
-            a.face_count(),
-            b.vertex_count(),
-            b.face_count()
-        );
-    }
-    for f in 0..a.face_count() {
-        let face = crate::mesh::FaceId::new(f);
-        if a.face_vertices(face) != b.face_vertices(face) {
-            return format!(
-                "face {face} is {:?} in A but {:?} in B",
-                a.face_vertices(face),
-                b.face_vertices(face)
-            );
-        }
-    }
-    "the faces are the same but the connectivity differs".to_string()
 }
 
 /// How far the candidates that an averaging interpolator combines disagree
@@ -331,49 +285,4 @@ pub fn evaluate_frames(interpolator: &dyn Interpolator, ts: &[f64], out: &mut [V
         || interpolator.workspace(),
         |workspace, (frame, &t)| interpolator.evaluate_with(t, workspace, frame),
     );
-}
-
-/// Meshes for the interpolators' unit tests.
-#[cfg(test)]
-pub(crate) mod test_meshes {
-    use crate::geometry::vector::Vec3;
-    use crate::mesh::Connectivity;
-
-    /// A closed triangulated sphere of `rings` × `segments` (poles at the
-    /// ends), of radius 1 + k · `wobble` with k = 0, …, 4 in a pattern
-    /// (irregular enough for a factorisation to form real supernodes).
-    pub fn sphere(rings: usize, segments: usize, wobble: f64) -> (Connectivity, Vec<Vec3>) {
-        let mut positions = vec![[0.0, 0.0, 1.0]];
-        for r in 1..rings {
-            let polar = std::f64::consts::PI * r as f64 / rings as f64;
-            for s in 0..segments {
-                let azimuth = std::f64::consts::TAU * s as f64 / segments as f64;
-                let radius = 1.0 + wobble * ((3 * r + 7 * s) % 5) as f64;
-                positions.push([
-                    radius * polar.sin() * azimuth.cos(),
-                    radius * polar.sin() * azimuth.sin(),
-                    polar.cos(),
-                ]);
-            }
-        }
-        positions.push([0.0, 0.0, -1.0]);
-        let south = (positions.len() - 1) as i64;
-        let ring = |r: usize, s: usize| (1 + (r - 1) * segments + s % segments) as i64;
-        let mut faces = Vec::new();
-        for s in 0..segments {
-            faces.push([0, ring(1, s), ring(1, s + 1)]);
-            faces.push([south, ring(rings - 1, s + 1), ring(rings - 1, s)]);
-            for r in 1..rings - 1 {
-                let (a, b) = (ring(r, s), ring(r, s + 1));
-                let (c, d) = (ring(r + 1, s), ring(r + 1, s + 1));
-                faces.push([a, c, d]);
-                faces.push([a, d, b]);
-            }
-        }
-        let offsets: Vec<i64> = (0..=faces.len() as i64).map(|f| 3 * f).collect();
-        let vertices: Vec<i64> = faces.concat();
-        let c =
-            Connectivity::from_csr(positions.len(), &offsets, &vertices).expect("a valid sphere");
-        (c, positions)
-    }
 }

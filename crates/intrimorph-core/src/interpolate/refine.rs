@@ -30,10 +30,10 @@
 
 use super::vertex_solve::{fill_reducing_slots, presorted_symbolic};
 use super::{fold_weight, MorphPair};
+use crate::geometry::angle::angle_difference;
 use crate::geometry::dihedral_angle_with_gradient;
 use crate::geometry::vector::{norm, scale, sub, Vec3};
 use crate::mesh::{triangulate_faces, Connectivity, EdgeId, HalfedgeId};
-use crate::metrics::angle_difference;
 use dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky};
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};

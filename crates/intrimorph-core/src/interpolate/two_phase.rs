@@ -2069,9 +2069,9 @@ fn frame_vertex_links(c: &Connectivity, a: u32, done: &[bool], out: &mut Vec<Ver
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_meshes::sphere;
     use super::*;
     use crate::mesh::Mesh;
+    use crate::test_meshes::sphere;
 
     /// A round sphere, and the same twisted about its axis and stretched.
     fn sphere_pair(rings: usize, segments: usize) -> MorphPair {

@@ -267,8 +267,8 @@ pub(super) fn fill_reducing_slots(nodes: usize, pairs: &[(u32, u32)]) -> Vec<u32
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_meshes::sphere;
     use super::*;
+    use crate::test_meshes::sphere;
 
     #[test]
     fn consistent_edge_vectors_give_back_the_shape_for_any_weights() {

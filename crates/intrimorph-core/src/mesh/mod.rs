@@ -1,9 +1,9 @@
 //! The mesh model: immutable shared connectivity plus one set of positions,
 //! with per-element quantities computed once, on first use.
 
-mod connectivity;
+pub(crate) mod connectivity;
 mod error;
-mod ids;
+pub(crate) mod ids;
 mod triangulate;
 
 pub use connectivity::Connectivity;

@@ -5,29 +5,12 @@
 
 pub mod intersections;
 
+use crate::geometry::angle::{angle_difference, lerp_angle};
 use crate::geometry::{self, vector::Vec3};
-use crate::interpolate::MorphPair;
 use crate::mesh::Connectivity;
+use crate::parameters::MorphPair;
 use rayon::prelude::*;
-use std::f64::consts::{PI, TAU};
 use std::sync::Arc;
-
-/// The difference `b − a` of two angles, wrapped into (−π, π].
-#[inline]
-pub fn angle_difference(a: f64, b: f64) -> f64 {
-    let d = (b - a).rem_euclid(TAU);
-    if d > PI {
-        d - TAU
-    } else {
-        d
-    }
-}
-
-/// Angle interpolation along the shorter way round the circle.
-#[inline]
-pub fn lerp_angle(a: f64, b: f64, t: f64) -> f64 {
-    a + t * angle_difference(a, b)
-}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FrameMetrics {

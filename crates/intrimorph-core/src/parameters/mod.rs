@@ -18,9 +18,57 @@
 //! All are linear in t. Dihedral angles live on a circle and are
 //! interpolated along the difference wrapped into (−π, π].
 
-use crate::mesh::{FaceId, HalfedgeId, Mesh};
-use crate::metrics::angle_difference;
+use crate::geometry::angle::angle_difference;
+use crate::mesh::{Connectivity, FaceId, HalfedgeId, Mesh, MeshError};
 use std::f64::consts::PI;
+use std::sync::Arc;
+
+/// Two shapes on one connectivity: the one-to-one correspondence of
+/// identical connectivity (vertex i of A goes to vertex i of B).
+#[derive(Debug, Clone)]
+pub struct MorphPair {
+    pub a: Arc<Mesh>,
+    pub b: Arc<Mesh>,
+}
+
+impl MorphPair {
+    pub fn new(a: Arc<Mesh>, b: Arc<Mesh>) -> Result<MorphPair, MeshError> {
+        let (ca, cb) = (a.connectivity(), b.connectivity());
+        if !Arc::ptr_eq(ca, cb) && ca != cb {
+            return Err(MeshError::ConnectivityMismatch {
+                reason: describe_mismatch(ca, cb),
+            });
+        }
+        Ok(MorphPair { a, b })
+    }
+
+    pub fn connectivity(&self) -> &Arc<Connectivity> {
+        self.a.connectivity()
+    }
+}
+
+fn describe_mismatch(a: &Connectivity, b: &Connectivity) -> String {
+    if a.vertex_count() != b.vertex_count() || a.face_count() != b.face_count() {
+        return format!(
+            "A has {} vertices and {} faces, B has {} vertices and {} faces",
+            a.vertex_count(),
+            a.face_count(),
+            b.vertex_count(),
+            b.face_count()
+        );
+    }
+    for f in 0..a.face_count() {
+        let face = crate::mesh::FaceId::new(f);
+        if a.face_vertices(face) != b.face_vertices(face) {
+            return format!(
+                "face {face} is {:?} in A but {:?} in B",
+                a.face_vertices(face),
+                b.face_vertices(face)
+            );
+        }
+    }
+    "the faces are the same but the connectivity differs".to_string()
+}
 
 /// The intrinsic parameters of one shape.
 #[derive(Debug, Clone)]
