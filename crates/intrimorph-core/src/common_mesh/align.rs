@@ -26,6 +26,9 @@
 //! the common mesh has a vertex that is A's vertex at t = 0 and B's at t = 1.
 
 use super::embedding::{orientation, validity, SphereEmbedding};
+use crate::geometry::rotation::{
+    add_outer, apply, best_rotation, product, rotate_by, transpose, Matrix3, IDENTITY,
+};
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 use crate::mesh::Mesh;
 use faer::linalg::solvers::Solve;
@@ -37,16 +40,13 @@ const SAMPLES: usize = 1500;
 /// Warp steps towards the features.
 const WARP_STEPS: usize = 8;
 
-/// Rows of a 3 × 3 matrix.
-pub type Rows = [[f64; 3]; 3];
-
 /// What the alignment found.
 #[derive(Debug, Clone)]
 pub struct Alignment {
-    /// The rotation applied to B's sphere points (rows).
-    pub sphere_rotation: Rows,
-    /// The rotation found between the shapes (rows): Q x_A ≈ x_B.
-    pub shape_rotation: Rows,
+    /// The rotation applied to B's sphere points.
+    pub sphere_rotation: Matrix3,
+    /// The rotation found between the shapes: Q x_A ≈ x_B.
+    pub shape_rotation: Matrix3,
     /// Which sphere rotation won: "moments" or "nearest".
     pub chosen: &'static str,
     /// Warp steps taken (halvings included) to bring the features together.
@@ -76,26 +76,6 @@ pub enum FeatureError {
     Mirrored(usize, usize, usize),
     #[error("the embedding could not be warped onto the features without folding (do the features' paths cross?)")]
     Folded,
-}
-
-fn apply(r: &Rows, p: Vec3) -> Vec3 {
-    r.map(|row| dot(row, p))
-}
-
-fn transpose(r: &Rows) -> Rows {
-    [0, 1, 2].map(|i| [r[0][i], r[1][i], r[2][i]])
-}
-
-fn product(a: &Rows, b: &Rows) -> Rows {
-    [0, 1, 2].map(|i| [0, 1, 2].map(|j| (0..3).map(|k| a[i][k] * b[k][j]).sum()))
-}
-
-const IDENTITY: Rows = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-
-/// The rotation R (rows) minimising Σ |R p − q|².
-fn kabsch(p: &[Vec3], q: &[Vec3]) -> Rows {
-    let columns = crate::geometry::rotation::best_rotation(p, q);
-    transpose(&columns)
 }
 
 /// Evenly spaced vertex indices, at most [`SAMPLES`].
@@ -148,21 +128,17 @@ fn chamfer(a: &[Vec3], sa: &[usize], b: &[Vec3], sb: &[usize]) -> f64 {
 /// `axes[k]` is the k-th axis), largest spread first.
 fn principal_axes(x: &[Vec3]) -> [Vec3; 3] {
     let mut covariance = [[0.0; 3]; 3];
-    for p in x {
-        for i in 0..3 {
-            for j in 0..3 {
-                covariance[i][j] += p[i] * p[j];
-            }
-        }
+    for &p in x {
+        add_outer(&mut covariance, p, p);
     }
-    let m = Mat::<f64>::from_fn(3, 3, |i, j| covariance[i][j]);
+    let m = Mat::<f64>::from_fn(3, 3, |i, j| covariance[j][i]);
     let svd = m.svd().expect("the SVD of a 3 × 3 matrix");
     let u = svd.U();
     [0, 1, 2].map(|k| [u[(0, k)], u[(1, k)], u[(2, k)]])
 }
 
-/// Q with Q x_A ≈ x_B (rows), and the centred A points turned by it.
-fn shape_rotation(xa: &[Vec3], xb: &[Vec3]) -> Rows {
+/// Q with Q x_A ≈ x_B, and the centred A points turned by it.
+fn shape_rotation(xa: &[Vec3], xb: &[Vec3]) -> Matrix3 {
     let (sa, sb) = (sample(xa.len()), sample(xb.len()));
     let (ea, eb) = (principal_axes(xa), principal_axes(xb));
     let mut best = (chamfer(xa, &sa, xb, &sb), IDENTITY);
@@ -177,11 +153,7 @@ fn shape_rotation(xa: &[Vec3], xb: &[Vec3]) -> Rows {
         };
         let s = [signs[0], signs[1], third.signum()];
         for (k, &sign) in s.iter().enumerate() {
-            for (i, row) in q.iter_mut().enumerate() {
-                for (j, value) in row.iter_mut().enumerate() {
-                    *value += sign * eb[k][i] * ea[k][j];
-                }
-            }
+            add_outer(&mut q, scale(eb[k], sign), ea[k]);
         }
         let turned: Vec<Vec3> = xa.iter().map(|&p| apply(&q, p)).collect();
         let distance = chamfer(&turned, &sa, xb, &sb);
@@ -198,8 +170,9 @@ fn shape_rotation(xa: &[Vec3], xb: &[Vec3]) -> Rows {
 }
 
 /// Σ spherical area × x sᵀ over the embedding's triangles (x centred mesh
-/// points, the Steiner vertex at its start triangle's centroid), as rows.
-fn moments(x: &[Vec3], embedding: &SphereEmbedding) -> Rows {
+/// points, the Steiner vertex at its start triangle's centroid): its rows,
+/// as three points for [`best_rotation`].
+fn moments(x: &[Vec3], embedding: &SphereEmbedding) -> [Vec3; 3] {
     let position = embedding.placement(x);
     let mut rows = [[0.0; 3]; 3];
     for t in &embedding.triangles {
@@ -226,7 +199,7 @@ fn landing_distance(
     xb: &[Vec3],
     ub: &[Vec3],
     sb: &[usize],
-    r: &Rows,
+    r: &Matrix3,
 ) -> f64 {
     sb.iter()
         .map(|&j| {
@@ -295,17 +268,17 @@ pub fn align(
     let (mut r, mut chosen) = if features.len() >= 2 {
         let p: Vec<Vec3> = features.iter().map(|&(_, j)| ub[j as usize]).collect();
         let t: Vec<Vec3> = features.iter().map(|&(i, _)| ua[i as usize]).collect();
-        (kabsch(&p, &t), "features")
+        (best_rotation(&p, &t), "features")
     } else {
         let (ma, mb) = (moments(&xa, a_embedding), moments(&xb, b_embedding));
-        let by_moments = kabsch(&mb, &ma);
+        let by_moments = best_rotation(&mb, &ma);
         let pairs: Vec<(Vec3, Vec3)> = sb
             .iter()
             .map(|&j| (ub[j], ua[nearest(&xa, &sa, xb[j])]))
             .collect();
         let (p, t): (Vec<Vec3>, Vec<Vec3>) = pairs.into_iter().unzip();
-        let by_nearest = kabsch(&p, &t);
-        let distance = |r: &Rows| landing_distance(&xa, &ua, &sa, &xb, &ub, &sb, r);
+        let by_nearest = best_rotation(&p, &t);
+        let distance = |r: &Matrix3| landing_distance(&xa, &ua, &sa, &xb, &ub, &sb, r);
         if distance(&by_nearest) < distance(&by_moments) {
             (by_nearest, "nearest")
         } else {
@@ -323,10 +296,9 @@ pub fn align(
             let k = scale(axis, 1.0 / sin);
             let turn = [0, 1, 2].map(|c| {
                 let e = [0, 1, 2].map(|x| if x == c { 1.0 } else { 0.0 });
-                crate::geometry::rotation::rotate_by(k, cos, sin, e)
+                rotate_by(k, cos, sin, e)
             });
-            // Columns are the images of the basis vectors.
-            r = product(&transpose(&turn), &r);
+            r = product(&turn, &r);
         }
         chosen = "feature";
     }

@@ -20,6 +20,7 @@ pub mod overlay;
 pub mod snap;
 
 use crate::correspondence::{Correspondence, CorrespondenceError, SurfacePoint};
+use crate::geometry::rotation::{transpose, Matrix3};
 use crate::geometry::vector::Vec3;
 use crate::mesh::{Connectivity, FaceId, Mesh, MeshError, VertexId};
 use coarse_to_fine::{coarse_to_fine_on, steiner_to_south_pole, Relaxation};
@@ -363,13 +364,13 @@ pub fn correspond(
     report.embedding_seconds = [ta, tb];
     let start = std::time::Instant::now();
     let alignment = align::align(a, &ea, b, &mut eb, features)?;
-    let angle = |r: &align::Rows| {
+    let angle = |r: &Matrix3| {
         let trace = r[0][0] + r[1][1] + r[2][2];
         ((trace - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees()
     };
-    report.rotation = alignment.sphere_rotation;
+    report.rotation = transpose(&alignment.sphere_rotation);
     report.rotation_degrees = angle(&alignment.sphere_rotation);
-    report.shape_rotation = alignment.shape_rotation;
+    report.shape_rotation = transpose(&alignment.shape_rotation);
     report.shape_rotation_degrees = angle(&alignment.shape_rotation);
     report.rotation_from = alignment.chosen;
     report.warp_steps = alignment.warp_steps;

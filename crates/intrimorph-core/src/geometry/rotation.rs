@@ -3,7 +3,7 @@
 //! rotation between two point sets (Kabsch, through the polar decomposition).
 
 use super::lanes::{add3, cross3, dot3, scale3, Lanes, Triple};
-use super::vector::{add, cross, norm, scale, sub, Vec3};
+use super::vector::{add, cross, dot, norm, scale, sub, Vec3};
 
 /// `R_axis(angle) v` for a unit `axis` (right-handed).
 #[inline]
@@ -29,13 +29,49 @@ pub fn rotate_perpendicular(axis: Vec3, cos: f64, sin: f64, v: Vec3) -> Vec3 {
     add(scale(v, cos), scale(cross(axis, v), sin))
 }
 
-/// A 3 × 3 matrix as three columns.
+/// A 3 × 3 matrix as three columns: the crate's one convention (`m[j][i]`
+/// is row i of column j; a frame's columns are its axes).
 pub type Matrix3 = [Vec3; 3];
 
-/// `m v` for a matrix stored as columns.
+pub const IDENTITY: Matrix3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+/// `m v`.
 #[inline]
 pub fn apply(m: &Matrix3, v: Vec3) -> Vec3 {
     add(add(scale(m[0], v[0]), scale(m[1], v[1])), scale(m[2], v[2]))
+}
+
+/// `mᵀ v`: the column-by-column dot products.
+#[inline]
+pub fn apply_transpose(m: &Matrix3, v: Vec3) -> Vec3 {
+    [dot(m[0], v), dot(m[1], v), dot(m[2], v)]
+}
+
+pub fn transpose(m: &Matrix3) -> Matrix3 {
+    [0, 1, 2].map(|i| [m[0][i], m[1][i], m[2][i]])
+}
+
+/// `a b`, each entry summed over k = 0, 1, 2 in that order.
+pub fn product(a: &Matrix3, b: &Matrix3) -> Matrix3 {
+    [apply(a, b[0]), apply(a, b[1]), apply(a, b[2])]
+}
+
+/// `m⁻¹` by cross products over the determinant (no check for a singular
+/// `m`: the callers' matrices are sums of outer products with a normal).
+pub fn inverse(m: &Matrix3) -> Matrix3 {
+    // The inverse's rows are the cross products of the columns over det.
+    let (c0, c1, c2) = (m[0], m[1], m[2]);
+    let det = dot(c0, cross(c1, c2));
+    let rows = [cross(c1, c2), cross(c2, c0), cross(c0, c1)].map(|r| scale(r, 1.0 / det));
+    transpose(&rows)
+}
+
+/// `m += x yᵀ`.
+#[inline]
+pub fn add_outer(m: &mut Matrix3, x: Vec3, y: Vec3) {
+    for (j, column) in m.iter_mut().enumerate() {
+        *column = add(*column, scale(x, y[j]));
+    }
 }
 
 /// The rotation `K` about one fixed axis, by an angle in [0, π], with
@@ -49,13 +85,7 @@ pub struct FrameMotion {
 
 impl FrameMotion {
     pub fn between(from: &Matrix3, to: &Matrix3) -> FrameMotion {
-        // K = to · fromᵀ, so K[i][j] = Σ_k to_k[i] from_k[j].
-        let mut k = [[0.0; 3]; 3];
-        for (i, row) in k.iter_mut().enumerate() {
-            for (j, entry) in row.iter_mut().enumerate() {
-                *entry = (0..3).map(|c| to[c][i] * from[c][j]).sum();
-            }
-        }
+        let k = product(to, &transpose(from));
         let (w, x, y, z) = quaternion(&k);
         let vector = [x, y, z];
         let sine = norm(vector);
@@ -93,9 +123,9 @@ impl FrameMotion {
     }
 }
 
-/// Unit quaternion (w, x, y, z) of a rotation matrix given by rows
+/// Unit quaternion (w, x, y, z) of a rotation matrix
 /// (Shepperd's method: divide by the largest of the four candidates).
-fn quaternion(m: &[[f64; 3]; 3]) -> (f64, f64, f64, f64) {
+fn quaternion(m: &Matrix3) -> (f64, f64, f64, f64) {
     let trace = m[0][0] + m[1][1] + m[2][2];
     let candidates = [trace, m[0][0], m[1][1], m[2][2]];
     let largest = (0..4)
@@ -106,35 +136,35 @@ fn quaternion(m: &[[f64; 3]; 3]) -> (f64, f64, f64, f64) {
             let s = (1.0 + trace).max(0.0).sqrt() * 2.0;
             (
                 0.25 * s,
-                (m[2][1] - m[1][2]) / s,
-                (m[0][2] - m[2][0]) / s,
-                (m[1][0] - m[0][1]) / s,
+                (m[1][2] - m[2][1]) / s,
+                (m[2][0] - m[0][2]) / s,
+                (m[0][1] - m[1][0]) / s,
             )
         }
         1 => {
             let s = (1.0 + m[0][0] - m[1][1] - m[2][2]).max(0.0).sqrt() * 2.0;
             (
-                (m[2][1] - m[1][2]) / s,
+                (m[1][2] - m[2][1]) / s,
                 0.25 * s,
-                (m[0][1] + m[1][0]) / s,
-                (m[0][2] + m[2][0]) / s,
+                (m[1][0] + m[0][1]) / s,
+                (m[2][0] + m[0][2]) / s,
             )
         }
         2 => {
             let s = (1.0 + m[1][1] - m[0][0] - m[2][2]).max(0.0).sqrt() * 2.0;
             (
-                (m[0][2] - m[2][0]) / s,
-                (m[0][1] + m[1][0]) / s,
+                (m[2][0] - m[0][2]) / s,
+                (m[1][0] + m[0][1]) / s,
                 0.25 * s,
-                (m[1][2] + m[2][1]) / s,
+                (m[2][1] + m[1][2]) / s,
             )
         }
         _ => {
             let s = (1.0 + m[2][2] - m[0][0] - m[1][1]).max(0.0).sqrt() * 2.0;
             (
-                (m[1][0] - m[0][1]) / s,
-                (m[0][2] + m[2][0]) / s,
-                (m[1][2] + m[2][1]) / s,
+                (m[0][1] - m[1][0]) / s,
+                (m[2][0] + m[0][2]) / s,
+                (m[2][1] + m[1][2]) / s,
                 0.25 * s,
             )
         }
@@ -153,20 +183,17 @@ pub(crate) fn centered(points: &[Vec3]) -> (Vec<Vec3>, Vec3) {
     (points.iter().map(|&p| sub(p, mean)).collect(), mean)
 }
 
-/// The rotation R minimising Σ |R a_i − m_i|² (Kabsch), as columns: the
-/// rotation of the polar decomposition of Σ m_i a_iᵀ.
+/// The rotation R minimising Σ |R a_i − m_i|² (Kabsch): the rotation of the
+/// polar decomposition of Σ m_i a_iᵀ.
 pub(crate) fn best_rotation(a: &[Vec3], m: &[Vec3]) -> Matrix3 {
-    let mut correlation = [[0.0; 3]; 3]; // columns
+    let mut correlation = [[0.0; 3]; 3];
     for (p, q) in a.iter().zip(m) {
-        for (j, column) in correlation.iter_mut().enumerate() {
-            *column = add(*column, scale(*q, p[j]));
-        }
+        add_outer(&mut correlation, *q, *p);
     }
     polar(&correlation).0
 }
 
-/// Polar decomposition G = R S (R a rotation, S symmetric; matrices as
-/// columns) through faer's SVD: G = U Σ Vᵀ, R = U D Vᵀ, S = V D Σ Vᵀ with
+/// Polar decomposition G = R S (R a rotation, S symmetric) through faer's SVD: G = U Σ Vᵀ, R = U D Vᵀ, S = V D Σ Vᵀ with
 /// D = diag(1, 1, det(U Vᵀ)).
 pub(crate) fn polar(g: &Matrix3) -> (Matrix3, Matrix3) {
     let m = faer::Mat::<f64>::from_fn(3, 3, |i, j| g[j][i]);

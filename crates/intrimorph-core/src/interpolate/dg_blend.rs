@@ -12,18 +12,21 @@
 use super::orientation::Orientation;
 use super::vertex_solve::{SolveScratch, VertexSolve};
 use super::{copy_end, Interpolator, LerpedCentroid, Method, MorphPair, Workspace};
-use crate::geometry::rotation::{best_rotation, centered, polar, rotate_by, FrameMotion};
-use crate::geometry::vector::{add, cross, dot, lerp, scale, Vec3};
+use crate::geometry::rotation::{
+    add_outer, apply, apply_transpose, best_rotation, centered, inverse, polar, product, rotate_by,
+    FrameMotion, Matrix3, IDENTITY,
+};
+use crate::geometry::vector::{add, lerp, scale, Vec3};
 use crate::geometry::{self, trig};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
 use std::sync::Arc;
 
 pub struct DgBlendPlan {
     connectivity: Arc<Connectivity>,
-    /// Per face: the rotation's axis and angle, and the stretch (columns).
+    /// Per face: the rotation's axis and angle, and the stretch.
     axis: Vec<Vec3>,
     angle: Vec<f64>,
-    stretch: Vec<[Vec3; 3]>,
+    stretch: Vec<Matrix3>,
     solve: VertexSolve,
     orientation: Orientation,
     positions_a: Vec<Vec3>,
@@ -39,36 +42,6 @@ struct Scratch {
     solve: SolveScratch,
 }
 
-type Columns = [Vec3; 3];
-
-fn mat_vec(m: &Columns, v: Vec3) -> Vec3 {
-    add(add(scale(m[0], v[0]), scale(m[1], v[1])), scale(m[2], v[2]))
-}
-
-/// `Σ x yᵀ` as columns, accumulated.
-fn add_outer(m: &mut Columns, x: Vec3, y: Vec3) {
-    for (j, column) in m.iter_mut().enumerate() {
-        *column = add(*column, scale(x, y[j]));
-    }
-}
-
-fn inverse(m: &Columns) -> Columns {
-    // Columns c0, c1, c2: the inverse's rows are the cross products over det.
-    let (c0, c1, c2) = (m[0], m[1], m[2]);
-    let det = dot(c0, cross(c1, c2));
-    let rows = [cross(c1, c2), cross(c2, c0), cross(c0, c1)].map(|r| scale(r, 1.0 / det));
-    // Transpose rows into columns.
-    [
-        [rows[0][0], rows[1][0], rows[2][0]],
-        [rows[0][1], rows[1][1], rows[2][1]],
-        [rows[0][2], rows[1][2], rows[2][2]],
-    ]
-}
-
-fn mat_mul(a: &Columns, b: &Columns) -> Columns {
-    [mat_vec(a, b[0]), mat_vec(a, b[1]), mat_vec(a, b[2])]
-}
-
 impl DgBlendPlan {
     pub fn new(pair: &MorphPair) -> DgBlendPlan {
         let connectivity = pair.connectivity().clone();
@@ -78,8 +51,7 @@ impl DgBlendPlan {
         let (cb, _) = centered(pb);
         let q = best_rotation(&ca, &cb);
         // B with A's global orientation: Qᵀ applied to every vector of B.
-        let unturn = |v: Vec3| [dot(q[0], v), dot(q[1], v), dot(q[2], v)];
-        let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let unturn = |v: Vec3| apply_transpose(&q, v);
         let (na, nb) = (pair.a.face_normals(), pair.b.face_normals());
         let (area_a, area_b) = (pair.a.face_areas(), pair.b.face_areas());
         let mut axis = Vec::with_capacity(c.face_count());
@@ -100,9 +72,9 @@ impl DgBlendPlan {
             let n_b = scale(unturn(nb[f]), area_b[f].sqrt());
             add_outer(&mut m_a, n_a, n_a);
             add_outer(&mut m_ba, n_b, n_a);
-            let g = mat_mul(&m_ba, &inverse(&m_a));
+            let g = product(&m_ba, &inverse(&m_a));
             let (r, s) = polar(&g);
-            let motion = FrameMotion::between(&identity, &r);
+            let motion = FrameMotion::between(&IDENTITY, &r);
             let (ax, an) = motion.axis_angle();
             axis.push(ax);
             angle.push(an);
@@ -155,7 +127,7 @@ impl Interpolator for DgBlendPlan {
         }
         trig::cos_sin(&s.angle, &mut s.cos, &mut s.sin);
         let predict = |f: usize, v: Vec3| {
-            let stretched = lerp(v, mat_vec(&self.stretch[f], v), t);
+            let stretched = lerp(v, apply(&self.stretch[f], v), t);
             rotate_by(self.axis[f], s.cos[f], s.sin[f], stretched)
         };
         let mut vectors = std::mem::take(&mut s.edge_vectors);

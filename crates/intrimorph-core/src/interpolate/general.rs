@@ -26,6 +26,7 @@ use super::{
     TwoPhasePlan, COLLAPSED,
 };
 use crate::correspondence::{Correspondence, Side};
+use crate::geometry::rotation::{apply, apply_transpose};
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 use crate::geometry::{halfedge_vector, interior_angles, newell_vector};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, Mesh, MeshError};
@@ -284,12 +285,7 @@ fn approximate(
                 if let (Some(p), Some(q)) = (here, there) {
                     // R = P Qᵀ takes the other side's frame of g to this one's.
                     let v = other_normals[f];
-                    let local = [dot(q[0], v), dot(q[1], v), dot(q[2], v)];
-                    let turned = add(
-                        add(scale(p[0], local[0]), scale(p[1], local[1])),
-                        scale(p[2], local[2]),
-                    );
-                    sum = add(sum, turned);
+                    sum = add(sum, apply(&p, apply_transpose(&q, v)));
                 }
             }
             if let Some(n) = across_segment(c, x, f, sum) {

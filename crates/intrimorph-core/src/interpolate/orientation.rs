@@ -3,8 +3,8 @@
 //! best rotation to B. Shared by the methods that reconstruct a shape up to
 //! a rigid motion (`intrinsic`, `dg-blend`).
 
-use crate::geometry::rotation::{best_rotation, centered, FrameMotion};
-use crate::geometry::vector::{dot, Vec3};
+use crate::geometry::rotation::{apply_transpose, best_rotation, centered, FrameMotion, IDENTITY};
+use crate::geometry::vector::Vec3;
 
 /// Fixes the in-between's orientation without reference to labels: its best
 /// rotation from A (Kabsch) is the fraction t of A's best rotation to B.
@@ -18,9 +18,8 @@ impl Orientation {
         let (centered_a, _) = centered(a);
         let (centered_b, _) = centered(b);
         let q = best_rotation(&centered_a, &centered_b);
-        let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         Orientation {
-            motion: FrameMotion::between(&identity, &q),
+            motion: FrameMotion::between(&IDENTITY, &q),
             centered_a,
         }
     }
@@ -32,7 +31,7 @@ impl Orientation {
         let r = best_rotation(&self.centered_a, &m);
         for (p, q) in out.iter_mut().zip(&m) {
             // Rᵀ q, then K(t).
-            let back = [dot(r[0], *q), dot(r[1], *q), dot(r[2], *q)];
+            let back = apply_transpose(&r, *q);
             *p = self.motion.apply(t, back);
         }
     }
