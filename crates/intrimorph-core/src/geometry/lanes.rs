@@ -522,17 +522,7 @@ fn refine_reciprocal<L: Lanes>(x: L, mut y: L) -> L {
 
 /// Whether the eight-lane form runs on this CPU.
 pub fn wide_lanes_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx512f")
-            && std::is_x86_feature_detected!("avx512vl")
-            && std::is_x86_feature_detected!("avx512dq")
-            && std::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    super::cpu::cpu_features().wide_lanes
 }
 
 /// Whether sin x < 0, for |x| < 3π (a dihedral angle in (−π, π] moved by a

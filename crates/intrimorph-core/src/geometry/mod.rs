@@ -10,6 +10,7 @@
 //! zero for coplanar faces.
 
 pub mod angle;
+pub mod cpu;
 pub mod lanes;
 pub mod rotation;
 pub mod trig;

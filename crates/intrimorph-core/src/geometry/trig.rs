@@ -31,12 +31,13 @@ enum Angles<'a> {
 fn dispatch(angles: Angles, cos: &mut [f64], sin: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma") {
+        let cpu = super::cpu::cpu_features();
+        if cpu.avx512_fma {
             // SAFETY: the CPU has AVX-512F and FMA, checked just above.
             unsafe { cos_sin_avx512(angles, cos, sin) };
             return;
         }
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        if cpu.avx2_fma {
             // SAFETY: the CPU has AVX2 and FMA, checked just above.
             unsafe { cos_sin_avx2(angles, cos, sin) };
             return;
