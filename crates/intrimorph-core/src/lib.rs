@@ -17,6 +17,7 @@ pub mod interpolate;
 pub mod mesh;
 pub mod metrics;
 pub mod parameters;
+mod solve;
 #[cfg(test)]
 mod test_meshes;
 

@@ -10,7 +10,6 @@
 //! blend is translation and rotation invariant; it depends on no labels.
 
 use super::orientation::Orientation;
-use super::vertex_solve::{SolveScratch, VertexSolve};
 use super::{copy_end, Interpolator, LerpedCentroid, Method, MorphPair, Workspace};
 use crate::geometry::rotation::{
     add_outer, apply, apply_transpose, best_rotation, centered, inverse, polar, product, rotate_by,
@@ -19,6 +18,7 @@ use crate::geometry::rotation::{
 use crate::geometry::vector::{add, lerp, scale, Vec3};
 use crate::geometry::{self, trig};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
+use crate::solve::laplacian::{SolveScratch, VertexSolve};
 use std::sync::Arc;
 
 pub struct DgBlendPlan {

@@ -30,7 +30,6 @@
 
 use super::orientation::Orientation;
 use super::refine::{RefineScratch, Refinement};
-use super::vertex_solve::{SolveScratch, VertexSolve};
 use super::{
     copy_end, fold_weight, mean, Interpolator, LerpedCentroid, Method, MorphPair, Workspace,
     COLLAPSED,
@@ -40,6 +39,7 @@ use crate::geometry::trig;
 use crate::geometry::vector::{add, cross, dot, renormalize, scale, sub, Vec3};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
 use crate::parameters::PairParameters;
+use crate::solve::laplacian::{SolveScratch, VertexSolve};
 use std::collections::VecDeque;
 use std::sync::Arc;
 

@@ -12,7 +12,6 @@ mod planes;
 mod propagation;
 mod refine;
 mod two_phase;
-mod vertex_solve;
 
 pub use general::plan_general;
 pub use intrinsic::IntrinsicPlan;

@@ -35,16 +35,14 @@ use super::{Workspace, FACE_SPAN_TOLERANCE};
 use crate::geometry::face_distances;
 use crate::geometry::vector::{add, cross, dot, lerp, lerp_scalar, scale, sub, Vec3};
 use crate::mesh::{Connectivity, FaceId, MeshError, VertexId};
+use crate::solve::cholesky::SparseCholesky;
 use dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering,
-};
 use faer::sparse::linalg::matmul::{
     sparse_sparse_matmul_numeric, sparse_sparse_matmul_numeric_scratch,
     sparse_sparse_matmul_symbolic, SparseMatMulInfo,
 };
 use faer::sparse::{SparseColMatMut, SparseColMatRef, SymbolicSparseColMat};
-use faer::{Accum, Conj, Mat, Par, Side};
+use faer::{Accum, Mat, Par};
 use std::sync::Arc;
 
 /// Which scalar each face carries besides its normal.
@@ -113,7 +111,7 @@ struct AreaSolve {
     normal: SymbolicSparseColMat<usize>,
     product: SparseMatMulInfo,
     diagonal: Vec<u32>,
-    symbolic: SymbolicCholesky<usize>,
+    cholesky: SparseCholesky,
 }
 
 pub(super) struct Scratch {
@@ -397,13 +395,7 @@ impl AreaSolve {
                 (start + rows.binary_search(&f).expect("JᵀJ has its diagonal")) as u32
             })
             .collect();
-        let symbolic = factorize_symbolic_cholesky(
-            normal.as_ref(),
-            Side::Lower,
-            SymmetricOrdering::Amd,
-            Default::default(),
-        )
-        .expect("symbolic Cholesky of JᵀJ");
+        let cholesky = SparseCholesky::ordered(normal.as_ref());
         AreaSolve {
             jacobian_t,
             jacobian,
@@ -413,20 +405,14 @@ impl AreaSolve {
             normal,
             product,
             diagonal,
-            symbolic,
+            cholesky,
         }
     }
 
     fn scratch(&self, faces: usize, vertices: usize) -> AreaScratch {
-        let stack = MemBuffer::new(
-            self.symbolic
-                .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
-                .or(self.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq))
-                .or(sparse_sparse_matmul_numeric_scratch::<usize, f64>(
-                    self.normal.as_ref(),
-                    Par::Seq,
-                )),
-        );
+        let stack = MemBuffer::new(self.cholesky.scratch().or(
+            sparse_sparse_matmul_numeric_scratch::<usize, f64>(self.normal.as_ref(), Par::Seq),
+        ));
         AreaScratch {
             target: vec![0.0; faces],
             residual: vec![0.0; faces],
@@ -435,7 +421,7 @@ impl AreaSolve {
             jacobian_t: vec![0.0; self.jacobian_t.row_idx().len()],
             jacobian: vec![0.0; self.jacobian.row_idx().len()],
             normal: vec![0.0; self.normal.row_idx().len()],
-            factor: vec![0.0; self.symbolic.len_val()],
+            factor: vec![0.0; self.cholesky.factor_len()],
             rhs: Mat::zeros(faces, 1),
             stack,
             worst: 0.0,
@@ -518,23 +504,14 @@ impl AreaSolve {
             }
         }
         let matrix = SparseColMatRef::new(self.normal.as_ref(), &a.normal);
-        self.symbolic
-            .factorize_numeric_llt(
-                &mut a.factor,
-                matrix,
-                Side::Lower,
-                Default::default(),
-                Par::Seq,
-                MemStack::new(&mut a.stack),
-                Default::default(),
-            )
-            .ok()?;
-        LltRef::new(&self.symbolic, &a.factor).solve_in_place_with_conj(
-            Conj::No,
-            a.rhs.as_mut(),
-            Par::Seq,
-            MemStack::new(&mut a.stack),
-        );
+        if !self
+            .cholesky
+            .factorize(&mut a.factor, matrix, MemStack::new(&mut a.stack))
+        {
+            return None;
+        }
+        self.cholesky
+            .solve_in_place(&a.factor, a.rhs.as_mut(), MemStack::new(&mut a.stack));
         Some(())
     }
 }

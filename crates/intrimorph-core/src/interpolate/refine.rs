@@ -28,16 +28,15 @@
 //! LLᵀ). Every quantity is intrinsic or relative, so the step is label free
 //! and commutes with rigid motions.
 
-use super::vertex_solve::{fill_reducing_slots, presorted_symbolic};
 use super::{fold_weight, MorphPair};
 use crate::geometry::angle::angle_difference;
 use crate::geometry::dihedral_angle_with_gradient;
 use crate::geometry::vector::{norm, scale, sub, Vec3};
 use crate::mesh::{triangulate_faces, Connectivity, EdgeId, HalfedgeId};
+use crate::solve::cholesky::{fill_reducing_slots, SparseCholesky};
 use dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky};
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
-use faer::{Conj, Mat, Par, Side};
+use faer::Mat;
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -75,7 +74,7 @@ pub(super) struct Refinement {
     /// into the pattern, so the factorisation never permutes per frame.
     slot: Vec<u32>,
     pattern: SymbolicSparseColMat<usize>,
-    symbolic: SymbolicCholesky<usize>,
+    cholesky: SparseCholesky,
 }
 
 /// One evaluation's memory for [`Refinement::run`].
@@ -205,7 +204,7 @@ impl Refinement {
             .iter()
             .map(|&r| [0, 1, 2].map(|b| position(3 * r as usize + b, 3 * r as usize + b)))
             .collect();
-        let symbolic = presorted_symbolic(&matrix);
+        let cholesky = SparseCholesky::presorted(&matrix);
         Refinement {
             iterations,
             ends,
@@ -222,20 +221,16 @@ impl Refinement {
             diagonal,
             slot,
             pattern,
-            symbolic,
+            cholesky,
         }
     }
 
     pub(super) fn scratch(&self) -> RefineScratch {
         let n = self.pattern.nrows();
-        let stack = MemBuffer::new(
-            self.symbolic
-                .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
-                .or(self.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq)),
-        );
+        let stack = MemBuffer::new(self.cholesky.scratch());
         RefineScratch {
             values: vec![0.0; self.pattern.row_idx().len()],
-            factor: vec![0.0; self.symbolic.len_val()],
+            factor: vec![0.0; self.cholesky.factor_len()],
             rhs: Mat::zeros(n, 1),
             trial: vec![[0.0; 3]; n / 3],
             trial_gradient: Mat::zeros(n, 1),
@@ -355,18 +350,9 @@ impl Refinement {
             }
         }
         let matrix = SparseColMatRef::new(self.pattern.as_ref(), &s.values);
-        self.symbolic
-            .factorize_numeric_llt(
-                &mut s.factor,
-                matrix,
-                Side::Lower,
-                Default::default(),
-                Par::Seq,
-                MemStack::new(&mut s.stack),
-                Default::default(),
-            )
-            .ok()
-            .map(|_| energy)
+        self.cholesky
+            .factorize(&mut s.factor, matrix, MemStack::new(&mut s.stack))
+            .then_some(energy)
     }
 
     /// `iterations` damped Gauss–Newton steps from `x`, in place. The normal
@@ -388,12 +374,8 @@ impl Refinement {
                 }
                 (fresh, since_factorisation) = (true, 0);
             }
-            LltRef::new(&self.symbolic, &s.factor).solve_in_place_with_conj(
-                Conj::No,
-                s.rhs.as_mut(),
-                Par::Seq,
-                MemStack::new(&mut s.stack),
-            );
+            self.cholesky
+                .solve_in_place(&s.factor, s.rhs.as_mut(), MemStack::new(&mut s.stack));
             let mut step = 1.0;
             let mut accepted = false;
             for _ in 0..=HALVINGS {

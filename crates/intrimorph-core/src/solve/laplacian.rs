@@ -7,20 +7,14 @@
 //! the whole shape), which leaves the differences — the shape — independent of
 //! which vertex that is.
 
+use super::cholesky::{fill_reducing_slots, plain_lower_factor};
 use crate::geometry::vector::{add, scale, sub, Vec3};
 use crate::mesh::{Connectivity, EdgeId};
-use dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw,
-    SymmetricOrdering,
-};
 use faer::sparse::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_lower_triangular_transpose_in_place,
 };
-use faer::sparse::linalg::{amd, SupernodalThreshold};
-use faer::sparse::{SparseColMat, SymbolicSparseColMat, Triplet};
-use faer::{Conj, Mat, Par, Side};
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Conj, Mat, Par};
 
 /// The scratch of one solve, kept in the interpolator's workspace so that a
 /// frame allocates nothing.
@@ -105,7 +99,7 @@ impl VertexSolve {
             .expect("a Laplacian is a valid sparse matrix");
         // The plan's peak memory is the factorisation's: no triplets then.
         drop(lower);
-        let factor = supernodal_factor(&matrix);
+        let factor = plain_lower_factor(&matrix);
         VertexSolve {
             ends,
             slot,
@@ -160,109 +154,6 @@ impl VertexSolve {
             };
         }
     }
-}
-
-/// The lower Cholesky factor of a positive definite matrix given by its
-/// lower triangle, already in a fill-reducing order: faer's supernodal
-/// numeric factorisation, unpacked into a plain sparse L whose columns start
-/// with their diagonal.
-fn supernodal_factor(lower: &SparseColMat<usize, f64>) -> SparseColMat<usize, f64> {
-    let symbolic = presorted_symbolic(lower);
-    let mut values = vec![0.0; symbolic.len_val()];
-    let mut stack =
-        MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
-    symbolic
-        .factorize_numeric_llt(
-            &mut values,
-            lower.as_ref(),
-            Side::Lower,
-            Default::default(),
-            Par::Seq,
-            MemStack::new(&mut stack),
-            Default::default(),
-        )
-        .expect("a connected graph's reduced Laplacian is positive definite");
-    let SymbolicCholeskyRaw::Supernodal(supernodal) = symbolic.raw() else {
-        unreachable!("the supernodal form was forced")
-    };
-    let l = SupernodalLltRef::<usize, f64>::new(supernodal, &values);
-    let n = lower.nrows();
-    let mut col_ptr = Vec::with_capacity(n + 1);
-    let mut row_idx = Vec::with_capacity(values.len());
-    let mut entries = Vec::with_capacity(values.len());
-    col_ptr.push(0);
-    for s in 0..supernodal.n_supernodes() {
-        let node = l.supernode(s);
-        let (start, block) = (node.start(), node.val());
-        let width = block.ncols();
-        // Supernodes are amalgamated with explicit zeros (for the dense
-        // kernels); the solves need only L's own entries, so exact zeros
-        // below the diagonal are left out.
-        let rows = (start..start + width).chain(node.pattern().iter().copied());
-        for j in 0..width {
-            for (i, row) in rows.clone().enumerate().skip(j) {
-                let value = block[(i, j)];
-                if i == j || value != 0.0 {
-                    row_idx.push(row);
-                    entries.push(value);
-                }
-            }
-            col_ptr.push(row_idx.len());
-        }
-    }
-    let pattern = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
-    SparseColMat::new(pattern, entries)
-}
-
-/// The supernodal symbolic Cholesky of a symmetric matrix given by its lower
-/// triangle whose rows are already in a fill-reducing order. With the
-/// identity order faer's analysis reads the upper triangle whatever side is
-/// named, so it gets the transposed pattern; the supernodal numeric
-/// factorisation then reads the lower values as they are, without permuting.
-pub(super) fn presorted_symbolic(lower: &SparseColMat<usize, f64>) -> SymbolicCholesky<usize> {
-    let upper = lower
-        .as_ref()
-        .transpose()
-        .to_col_major()
-        .expect("memory for the transposed pattern");
-    factorize_symbolic_cholesky(
-        upper.symbolic(),
-        Side::Upper,
-        SymmetricOrdering::Identity,
-        CholeskySymbolicParams {
-            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
-            ..Default::default()
-        },
-    )
-    .expect("symbolic Cholesky of a symmetric pattern")
-}
-
-/// A fill-reducing order (approximate minimum degree) of a graph with
-/// `nodes` nodes and the links `pairs` (each once, larger index first), as
-/// each node's place in it.
-pub(super) fn fill_reducing_slots(nodes: usize, pairs: &[(u32, u32)]) -> Vec<u32> {
-    let mut triplets: Vec<Triplet<usize, usize, f64>> =
-        (0..nodes).map(|v| Triplet::new(v, v, 0.0)).collect();
-    triplets.extend(
-        pairs
-            .iter()
-            .map(|&(hi, lo)| Triplet::new(hi as usize, lo as usize, 0.0)),
-    );
-    let graph = SparseColMat::<usize, f64>::try_new_from_triplets(nodes, nodes, &triplets)
-        .expect("a valid graph");
-    let mut forward = vec![0usize; nodes];
-    let mut inverse = vec![0usize; nodes];
-    let nnz = graph.symbolic().row_idx().len();
-    let mut memory = MemBuffer::new(amd::order_scratch::<usize>(nodes, nnz));
-    amd::order(
-        &mut forward,
-        &mut inverse,
-        graph.symbolic(),
-        Default::default(),
-        MemStack::new(&mut memory),
-    )
-    .expect("an ordering of the graph");
-    inverse.iter().map(|&r| r as u32).collect()
 }
 
 #[cfg(test)]

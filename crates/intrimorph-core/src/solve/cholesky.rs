@@ -1,0 +1,193 @@
+//! One sparse Cholesky for the crate's symmetric positive definite systems
+//! (faer's): the symbolic analysis once in a plan, then per frame a numeric
+//! factorisation into the caller's values and solves in place, in the
+//! caller's memory, so that a frame allocates nothing.
+
+use dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymbolicCholeskyRaw, SymmetricOrdering,
+};
+use faer::sparse::linalg::{amd, SupernodalThreshold};
+use faer::sparse::{
+    SparseColMat, SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef, Triplet,
+};
+use faer::{Conj, MatMut, Par, Side};
+
+/// The symbolic factorisation of one sparsity pattern (the lower triangle).
+pub(crate) struct SparseCholesky {
+    symbolic: SymbolicCholesky<usize>,
+}
+
+impl SparseCholesky {
+    /// For a matrix whose rows are already in a fill-reducing order (the
+    /// plan built the order into the pattern): supernodal, not permuted.
+    pub(crate) fn presorted(lower: &SparseColMat<usize, f64>) -> SparseCholesky {
+        SparseCholesky {
+            symbolic: presorted_symbolic(lower),
+        }
+    }
+
+    /// For a symmetric pattern in any order (its lower triangle is read):
+    /// ordered by approximate minimum degree.
+    pub(crate) fn ordered(pattern: SymbolicSparseColMatRef<'_, usize>) -> SparseCholesky {
+        let symbolic = factorize_symbolic_cholesky(
+            pattern,
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            Default::default(),
+        )
+        .expect("symbolic Cholesky of a symmetric pattern");
+        SparseCholesky { symbolic }
+    }
+
+    /// How many values a factor holds.
+    pub(crate) fn factor_len(&self) -> usize {
+        self.symbolic.len_val()
+    }
+
+    /// The memory [`SparseCholesky::factorize`] needs.
+    pub(crate) fn factorize_scratch(&self) -> StackReq {
+        self.symbolic
+            .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+    }
+
+    /// The memory [`SparseCholesky::factorize`] and a one-column
+    /// [`SparseCholesky::solve_in_place`] need.
+    pub(crate) fn scratch(&self) -> StackReq {
+        self.factorize_scratch()
+            .or(self.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq))
+    }
+
+    /// Factors `lower` (values on this pattern) into `factor`; whether it
+    /// was positive definite.
+    pub(crate) fn factorize(
+        &self,
+        factor: &mut [f64],
+        lower: SparseColMatRef<'_, usize, f64>,
+        stack: &mut MemStack,
+    ) -> bool {
+        self.symbolic
+            .factorize_numeric_llt(
+                factor,
+                lower,
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                stack,
+                Default::default(),
+            )
+            .is_ok()
+    }
+
+    /// `rhs ← A⁻¹ rhs` with the factor of A from [`SparseCholesky::factorize`].
+    pub(crate) fn solve_in_place(
+        &self,
+        factor: &[f64],
+        rhs: MatMut<'_, f64>,
+        stack: &mut MemStack,
+    ) {
+        LltRef::new(&self.symbolic, factor).solve_in_place_with_conj(
+            Conj::No,
+            rhs,
+            Par::Seq,
+            stack,
+        );
+    }
+}
+
+/// The lower Cholesky factor of a positive definite matrix given by its
+/// lower triangle, already in a fill-reducing order: faer's supernodal
+/// numeric factorisation, unpacked into a plain sparse L whose columns start
+/// with their diagonal.
+pub(crate) fn plain_lower_factor(lower: &SparseColMat<usize, f64>) -> SparseColMat<usize, f64> {
+    let cholesky = SparseCholesky::presorted(lower);
+    let mut values = vec![0.0; cholesky.factor_len()];
+    let mut stack = MemBuffer::new(cholesky.factorize_scratch());
+    assert!(
+        cholesky.factorize(&mut values, lower.as_ref(), MemStack::new(&mut stack)),
+        "a connected graph's reduced Laplacian is positive definite"
+    );
+    let SymbolicCholeskyRaw::Supernodal(supernodal) = cholesky.symbolic.raw() else {
+        unreachable!("the supernodal form was forced")
+    };
+    let l = SupernodalLltRef::<usize, f64>::new(supernodal, &values);
+    let n = lower.nrows();
+    let mut col_ptr = Vec::with_capacity(n + 1);
+    let mut row_idx = Vec::with_capacity(values.len());
+    let mut entries = Vec::with_capacity(values.len());
+    col_ptr.push(0);
+    for s in 0..supernodal.n_supernodes() {
+        let node = l.supernode(s);
+        let (start, block) = (node.start(), node.val());
+        let width = block.ncols();
+        // Supernodes are amalgamated with explicit zeros (for the dense
+        // kernels); the solves need only L's own entries, so exact zeros
+        // below the diagonal are left out.
+        let rows = (start..start + width).chain(node.pattern().iter().copied());
+        for j in 0..width {
+            for (i, row) in rows.clone().enumerate().skip(j) {
+                let value = block[(i, j)];
+                if i == j || value != 0.0 {
+                    row_idx.push(row);
+                    entries.push(value);
+                }
+            }
+            col_ptr.push(row_idx.len());
+        }
+    }
+    let pattern = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+    SparseColMat::new(pattern, entries)
+}
+
+/// The supernodal symbolic Cholesky of a symmetric matrix given by its lower
+/// triangle whose rows are already in a fill-reducing order. With the
+/// identity order faer's analysis reads the upper triangle whatever side is
+/// named, so it gets the transposed pattern; the supernodal numeric
+/// factorisation then reads the lower values as they are, without permuting.
+fn presorted_symbolic(lower: &SparseColMat<usize, f64>) -> SymbolicCholesky<usize> {
+    let upper = lower
+        .as_ref()
+        .transpose()
+        .to_col_major()
+        .expect("memory for the transposed pattern");
+    factorize_symbolic_cholesky(
+        upper.symbolic(),
+        Side::Upper,
+        SymmetricOrdering::Identity,
+        CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..Default::default()
+        },
+    )
+    .expect("symbolic Cholesky of a symmetric pattern")
+}
+
+/// A fill-reducing order (approximate minimum degree) of a graph with
+/// `nodes` nodes and the links `pairs` (each once, larger index first), as
+/// each node's place in it.
+pub(crate) fn fill_reducing_slots(nodes: usize, pairs: &[(u32, u32)]) -> Vec<u32> {
+    let mut triplets: Vec<Triplet<usize, usize, f64>> =
+        (0..nodes).map(|v| Triplet::new(v, v, 0.0)).collect();
+    triplets.extend(
+        pairs
+            .iter()
+            .map(|&(hi, lo)| Triplet::new(hi as usize, lo as usize, 0.0)),
+    );
+    let graph = SparseColMat::<usize, f64>::try_new_from_triplets(nodes, nodes, &triplets)
+        .expect("a valid graph");
+    let mut forward = vec![0usize; nodes];
+    let mut inverse = vec![0usize; nodes];
+    let nnz = graph.symbolic().row_idx().len();
+    let mut memory = MemBuffer::new(amd::order_scratch::<usize>(nodes, nnz));
+    amd::order(
+        &mut forward,
+        &mut inverse,
+        graph.symbolic(),
+        Default::default(),
+        MemStack::new(&mut memory),
+    )
+    .expect("an ordering of the graph");
+    inverse.iter().map(|&r| r as u32).collect()
+}
