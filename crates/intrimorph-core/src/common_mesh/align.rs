@@ -31,9 +31,9 @@ use crate::geometry::rotation::{
 };
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 use crate::mesh::Mesh;
-use faer::linalg::solvers::Solve;
+use crate::solve::cholesky::SparseCholesky;
 use faer::sparse::{SparseColMat, Triplet};
-use faer::{Mat, Side};
+use faer::Mat;
 
 /// Vertices sampled for distances (evenly through the vertex list).
 const SAMPLES: usize = 1500;
@@ -444,18 +444,19 @@ fn warp(
             }
         }
     }
-    let factor = if unknowns > 0 {
+    let system = if unknowns > 0 {
         let matrix =
             SparseColMat::<usize, f64>::try_new_from_triplets(unknowns, unknowns, &triplets)
                 .map_err(|_| FeatureError::Folded)?;
-        Some(
-            matrix
-                .sp_cholesky(Side::Lower)
-                .map_err(|_| FeatureError::Folded)?,
-        )
+        let cholesky = SparseCholesky::ordered(matrix.symbolic());
+        Some((matrix, cholesky))
     } else {
         None
     };
+    let factor = system
+        .as_ref()
+        .map(|(matrix, cholesky)| cholesky.factor(matrix.as_ref()).ok_or(FeatureError::Folded))
+        .transpose()?;
     let targets: Vec<Vec3> = features.iter().map(|&(i, _)| ua[i as usize]).collect();
     let mut steps = 0;
     let mut done = 0.0f64;

@@ -50,10 +50,9 @@
 
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 use crate::mesh::{triangulate_faces, Connectivity, EdgeId, FaceId, HalfedgeId, MeshError};
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use crate::solve::cholesky::SparseCholesky;
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
-use faer::{Mat, Side};
+use faer::Mat;
 use robust::{orient3d, Coord3D};
 use std::collections::VecDeque;
 
@@ -394,9 +393,10 @@ fn tutte_positions(t: &Connectivity, corners: &[u32]) -> Result<Vec<[f64; 2]>, M
     }
     let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(unknowns, unknowns, &triplets)
         .map_err(|_| not_embeddable("the Tutte system could not be assembled".into()))?;
-    let factor = matrix
-        .sp_cholesky(Side::Lower)
-        .map_err(|_| not_embeddable("the Tutte system is not positive definite".into()))?;
+    let cholesky = SparseCholesky::ordered(matrix.symbolic());
+    let factor = cholesky
+        .factor(matrix.as_ref())
+        .ok_or_else(|| not_embeddable("the Tutte system is not positive definite".into()))?;
     let solution = factor.solve(&rhs);
     for v in 0..n {
         if row[v] != u32::MAX {
@@ -561,8 +561,7 @@ pub(crate) fn newton(
             }
         }
         let matrix = SparseColMatRef::new(proxy.pattern.as_ref(), &proxy.values);
-        let Ok(factor) = Llt::try_new_with_symbolic(proxy.symbolic.clone(), matrix, Side::Lower)
-        else {
+        let Some(factor) = proxy.cholesky.factor(matrix) else {
             break;
         };
         let mut rhs = Mat::<f64>::zeros(2 * n, 1);
@@ -682,7 +681,7 @@ fn balanced(
 /// entries sit in the values array, and its symbolic factorisation.
 struct ProxyPattern {
     pattern: SymbolicSparseColMat<usize>,
-    symbolic: SymbolicLlt<usize>,
+    cholesky: SparseCholesky,
     values: Vec<f64>,
     /// Per vertex: (0,0), (1,0), (1,1) of its diagonal block.
     diagonal: Vec<[u32; 3]>,
@@ -722,11 +721,11 @@ impl ProxyPattern {
                 [(0, 0), (0, 1), (1, 0), (1, 1)].map(|(a, b)| position(2 * hi + a, 2 * lo + b))
             })
             .collect();
-        let symbolic = SymbolicLlt::try_new(pattern.as_ref(), Side::Lower).ok()?;
+        let cholesky = SparseCholesky::ordered(pattern.as_ref());
         let values = vec![0.0; pattern.row_idx().len()];
         Some(ProxyPattern {
             pattern,
-            symbolic,
+            cholesky,
             values,
             diagonal,
             pair,

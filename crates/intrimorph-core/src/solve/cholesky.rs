@@ -13,7 +13,7 @@ use faer::sparse::linalg::{amd, SupernodalThreshold};
 use faer::sparse::{
     SparseColMat, SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef, Triplet,
 };
-use faer::{Conj, MatMut, Par, Side};
+use faer::{Conj, Mat, MatMut, Par, Side};
 
 /// The symbolic factorisation of one sparsity pattern (the lower triangle).
 pub(crate) struct SparseCholesky {
@@ -81,6 +81,18 @@ impl SparseCholesky {
             .is_ok()
     }
 
+    /// Factors `lower` into memory of its own: for solves outside a frame's
+    /// loop. `None` when it is not positive definite.
+    pub(crate) fn factor(&self, lower: SparseColMatRef<'_, usize, f64>) -> Option<Factor<'_>> {
+        let mut values = vec![0.0; self.factor_len()];
+        let mut stack = MemBuffer::new(self.factorize_scratch());
+        self.factorize(&mut values, lower, MemStack::new(&mut stack))
+            .then_some(Factor {
+                cholesky: self,
+                values,
+            })
+    }
+
     /// `rhs ← A⁻¹ rhs` with the factor of A from [`SparseCholesky::factorize`].
     pub(crate) fn solve_in_place(
         &self,
@@ -94,6 +106,27 @@ impl SparseCholesky {
             Par::Seq,
             stack,
         );
+    }
+}
+
+/// A factor from [`SparseCholesky::factor`].
+pub(crate) struct Factor<'a> {
+    cholesky: &'a SparseCholesky,
+    values: Vec<f64>,
+}
+
+impl Factor<'_> {
+    /// `A⁻¹ rhs`, every column.
+    pub(crate) fn solve(&self, rhs: &Mat<f64>) -> Mat<f64> {
+        let mut out = rhs.clone();
+        let mut stack = MemBuffer::new(
+            self.cholesky
+                .symbolic
+                .solve_in_place_scratch::<f64>(rhs.ncols(), Par::Seq),
+        );
+        self.cholesky
+            .solve_in_place(&self.values, out.as_mut(), MemStack::new(&mut stack));
+        out
     }
 }
 
