@@ -5,11 +5,12 @@
 
 use intrimorph_core::correspondence::{Correspondence, CorrespondenceError, Side, SurfacePoint};
 use intrimorph_core::geometry::vector::Vec3;
-use intrimorph_core::interpolate::{self, Interpolator, Method, MorphPair, Workspace};
+use intrimorph_core::interpolate::{self, Interpolator, Method, Workspace};
+use intrimorph_core::parameters::MorphPair;
 use intrimorph_core::interpolate::{Closure, Defects, TwoPhaseForm};
 use intrimorph_core::mesh::{triangulate_faces, FaceId, Mesh, MeshError, VertexId};
 use intrimorph_core::metrics::{intersections, MeasureOptions, MetricsPlan};
-use intrimorph_core::search::{ShapeMetric, Stiffness};
+use intrimorph_core::correspondence::search::{ShapeMetric, Stiffness};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
@@ -777,7 +778,7 @@ fn correspond<'py>(
     snap: Option<f64>,
 ) -> PyResult<Corresponded<'py>> {
     guarded(py, "correspond", || {
-        use intrimorph_core::common::{self, CommonError};
+        use intrimorph_core::common_mesh::{self, CommonError};
         if let Some(epsilon) = snap {
             if !(epsilon > 0.0 && epsilon <= 1.0) {
                 return Err(pyo3::exceptions::PyValueError::new_err(format!(
@@ -786,7 +787,7 @@ fn correspond<'py>(
             }
         }
         let (ma, mb) = (a.inner.clone(), b.inner.clone());
-        let built = py.detach(|| common::correspond(&ma, &mb, iterations, &features, snap));
+        let built = py.detach(|| common_mesh::correspond(&ma, &mb, iterations, &features, snap));
         let (inner, report) = built.map_err(|e| match e {
             CommonError::Correspondence(c) => correspondence_error(py, c),
             CommonError::Overlay(o) => {
@@ -888,7 +889,7 @@ fn search<'py>(
             distance,
         };
         let (ma, mb) = (a.inner.clone(), b.inner.clone());
-        let result = py.detach(|| intrimorph_core::search::search(&ma, &mb, metric, stiffness, k));
+        let result = py.detach(|| intrimorph_core::correspondence::search::search(&ma, &mb, metric, stiffness, k));
         match result {
             Ok(found) => Ok((
                 found
@@ -929,7 +930,7 @@ fn simplify<'py>(
     guarded(py, "simplify", || {
         let inner = mesh.inner.clone();
         let result = py
-            .detach(|| intrimorph_core::simplify::simplify(&inner, target_faces))
+            .detach(|| intrimorph_core::correspondence::simplify::simplify(&inner, target_faces))
             .map_err(|e| mesh_error(py, e))?;
         let map: Vec<i64> = result.vertex_map.iter().map(|&v| v as i64).collect();
         Ok((
@@ -962,7 +963,7 @@ fn sphere_embedding<'py>(
     start: &str,
 ) -> PyResult<Embedded<'py>> {
     guarded(py, "sphere_embedding", || {
-        use intrimorph_core::embedding::{self, Start};
+        use intrimorph_core::common_mesh::{self, Start};
         let start = match start {
             "tutte" => Start::Tutte,
             "coarse-to-fine" => Start::CoarseToFine,
@@ -977,7 +978,7 @@ fn sphere_embedding<'py>(
         let (result, report) = py
             .detach(|| {
                 let (e, r) =
-                    embedding::embed(inner.connectivity(), inner.positions(), start, iterations)?;
+                    common_mesh::embed(inner.connectivity(), inner.positions(), start, iterations)?;
                 Ok::<_, intrimorph_core::MeshError>((
                     e,
                     (r.iterations, r.energy_before, r.energy_after),
@@ -1023,7 +1024,7 @@ fn sphere_validity(
             }
             list.push(t);
         }
-        let v = intrimorph_core::embedding::validity(&points, &list);
+        let v = intrimorph_core::common_mesh::embedding::validity(&points, &list);
         Ok((
             v.inverted,
             v.first_inverted.map_or(-1, |f| f as i64),

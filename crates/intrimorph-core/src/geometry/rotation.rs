@@ -1,8 +1,9 @@
-//! Rotations: about an axis (Rodrigues), and the shortest rotational motion
-//! between two orthonormal frames (the thesis's K(t), §5.2.1).
+//! Rotations: about an axis (Rodrigues), the shortest rotational motion
+//! between two orthonormal frames (the thesis's K(t), §5.2.1), and the best
+//! rotation between two point sets (Kabsch, through the polar decomposition).
 
 use super::lanes::{add3, cross3, dot3, scale3, Lanes, Triple};
-use super::vector::{add, cross, norm, scale, Vec3};
+use super::vector::{add, cross, dot, norm, scale, sub, Vec3};
 
 /// `R_axis(angle) v` for a unit `axis` (right-handed).
 #[inline]
@@ -28,46 +29,49 @@ pub fn rotate_perpendicular(axis: Vec3, cos: f64, sin: f64, v: Vec3) -> Vec3 {
     add(scale(v, cos), scale(cross(axis, v), sin))
 }
 
-/// A 3 × 3 matrix as three columns.
+/// A 3 × 3 matrix as three columns: the crate's one convention (`m[j][i]`
+/// is row i of column j; a frame's columns are its axes).
 pub type Matrix3 = [Vec3; 3];
 
-/// A 3 × 3 matrix as three rows.
-pub type Rows3 = [[f64; 3]; 3];
+pub const IDENTITY: Matrix3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
-/// The singular value decomposition of a 3 × 3 matrix (`entry(i, j)` its
-/// row i, column j), computed on the matrix scaled by a power of two that
-/// brings its largest entry into [1, 2): the scaling is exact, so the
-/// factors are those of the matrix itself and the singular values are
-/// returned unscaled, but faer's iteration never meets entries near
-/// overflow or underflow (where it fails to converge). `None` for a matrix
-/// with a non-finite entry, or if the SVD still fails. Returns (U, the
-/// singular values, V), U and V as rows.
-pub fn svd_3x3(entry: impl Fn(usize, usize) -> f64) -> Option<(Rows3, Vec3, Rows3)> {
-    let mut largest: f64 = 0.0;
-    for i in 0..3 {
-        for j in 0..3 {
-            largest = largest.max(entry(i, j).abs());
-        }
-    }
-    if !largest.is_finite() {
-        return None;
-    }
-    let factor = if largest > 0.0 {
-        (-largest.log2().floor()).exp2()
-    } else {
-        1.0
-    };
-    let m = faer::Mat::<f64>::from_fn(3, 3, |i, j| entry(i, j) * factor);
-    let svd = m.svd().ok()?;
-    let (u, v, s) = (svd.U(), svd.V(), svd.S().column_vector());
-    let rows = |x: faer::MatRef<'_, f64>| [0, 1, 2].map(|i| [0, 1, 2].map(|j| x[(i, j)]));
-    Some((rows(u), [0, 1, 2].map(|k| s[k] / factor), rows(v)))
-}
-
-/// `m v` for a matrix stored as columns.
+/// `m v`.
 #[inline]
 pub fn apply(m: &Matrix3, v: Vec3) -> Vec3 {
     add(add(scale(m[0], v[0]), scale(m[1], v[1])), scale(m[2], v[2]))
+}
+
+/// `mᵀ v`: the column-by-column dot products.
+#[inline]
+pub fn apply_transpose(m: &Matrix3, v: Vec3) -> Vec3 {
+    [dot(m[0], v), dot(m[1], v), dot(m[2], v)]
+}
+
+pub fn transpose(m: &Matrix3) -> Matrix3 {
+    [0, 1, 2].map(|i| [m[0][i], m[1][i], m[2][i]])
+}
+
+/// `a b`, each entry summed over k = 0, 1, 2 in that order.
+pub fn product(a: &Matrix3, b: &Matrix3) -> Matrix3 {
+    [apply(a, b[0]), apply(a, b[1]), apply(a, b[2])]
+}
+
+/// `m⁻¹` by cross products over the determinant (no check for a singular
+/// `m`: the callers' matrices are sums of outer products with a normal).
+pub fn inverse(m: &Matrix3) -> Matrix3 {
+    // The inverse's rows are the cross products of the columns over det.
+    let (c0, c1, c2) = (m[0], m[1], m[2]);
+    let det = dot(c0, cross(c1, c2));
+    let rows = [cross(c1, c2), cross(c2, c0), cross(c0, c1)].map(|r| scale(r, 1.0 / det));
+    transpose(&rows)
+}
+
+/// `m += x yᵀ`.
+#[inline]
+pub fn add_outer(m: &mut Matrix3, x: Vec3, y: Vec3) {
+    for (j, column) in m.iter_mut().enumerate() {
+        *column = add(*column, scale(x, y[j]));
+    }
 }
 
 /// The rotation `K` about one fixed axis, by an angle in [0, π], with
@@ -81,13 +85,7 @@ pub struct FrameMotion {
 
 impl FrameMotion {
     pub fn between(from: &Matrix3, to: &Matrix3) -> FrameMotion {
-        // K = to · fromᵀ, so K[i][j] = Σ_k to_k[i] from_k[j].
-        let mut k = [[0.0; 3]; 3];
-        for (i, row) in k.iter_mut().enumerate() {
-            for (j, entry) in row.iter_mut().enumerate() {
-                *entry = (0..3).map(|c| to[c][i] * from[c][j]).sum();
-            }
-        }
+        let k = product(to, &transpose(from));
         let (w, x, y, z) = quaternion(&k);
         let vector = [x, y, z];
         let sine = norm(vector);
@@ -125,9 +123,9 @@ impl FrameMotion {
     }
 }
 
-/// Unit quaternion (w, x, y, z) of a rotation matrix given by rows
+/// Unit quaternion (w, x, y, z) of a rotation matrix
 /// (Shepperd's method: divide by the largest of the four candidates).
-fn quaternion(m: &[[f64; 3]; 3]) -> (f64, f64, f64, f64) {
+fn quaternion(m: &Matrix3) -> (f64, f64, f64, f64) {
     let trace = m[0][0] + m[1][1] + m[2][2];
     let candidates = [trace, m[0][0], m[1][1], m[2][2]];
     let largest = (0..4)
@@ -138,41 +136,118 @@ fn quaternion(m: &[[f64; 3]; 3]) -> (f64, f64, f64, f64) {
             let s = (1.0 + trace).max(0.0).sqrt() * 2.0;
             (
                 0.25 * s,
-                (m[2][1] - m[1][2]) / s,
-                (m[0][2] - m[2][0]) / s,
-                (m[1][0] - m[0][1]) / s,
+                (m[1][2] - m[2][1]) / s,
+                (m[2][0] - m[0][2]) / s,
+                (m[0][1] - m[1][0]) / s,
             )
         }
         1 => {
             let s = (1.0 + m[0][0] - m[1][1] - m[2][2]).max(0.0).sqrt() * 2.0;
             (
-                (m[2][1] - m[1][2]) / s,
+                (m[1][2] - m[2][1]) / s,
                 0.25 * s,
-                (m[0][1] + m[1][0]) / s,
-                (m[0][2] + m[2][0]) / s,
+                (m[1][0] + m[0][1]) / s,
+                (m[2][0] + m[0][2]) / s,
             )
         }
         2 => {
             let s = (1.0 + m[1][1] - m[0][0] - m[2][2]).max(0.0).sqrt() * 2.0;
             (
-                (m[0][2] - m[2][0]) / s,
-                (m[0][1] + m[1][0]) / s,
+                (m[2][0] - m[0][2]) / s,
+                (m[1][0] + m[0][1]) / s,
                 0.25 * s,
-                (m[1][2] + m[2][1]) / s,
+                (m[2][1] + m[1][2]) / s,
             )
         }
         _ => {
             let s = (1.0 + m[2][2] - m[0][0] - m[1][1]).max(0.0).sqrt() * 2.0;
             (
-                (m[1][0] - m[0][1]) / s,
-                (m[0][2] + m[2][0]) / s,
-                (m[1][2] + m[2][1]) / s,
+                (m[0][1] - m[1][0]) / s,
+                (m[2][0] + m[0][2]) / s,
+                (m[2][1] + m[1][2]) / s,
                 0.25 * s,
             )
         }
     };
     let n = (w * w + x * x + y * y + z * z).sqrt();
     (w / n, x / n, y / n, z / n)
+}
+
+/// The points about their mean, and the mean.
+pub(crate) fn centered(points: &[Vec3]) -> (Vec<Vec3>, Vec3) {
+    let mut mean = [0.0; 3];
+    for p in points {
+        mean = add(mean, *p);
+    }
+    let mean = scale(mean, 1.0 / points.len().max(1) as f64);
+    (points.iter().map(|&p| sub(p, mean)).collect(), mean)
+}
+
+/// The rotation R minimising Σ |R a_i − m_i|² (Kabsch): the rotation of the
+/// polar decomposition of Σ m_i a_iᵀ.
+pub(crate) fn best_rotation(a: &[Vec3], m: &[Vec3]) -> Matrix3 {
+    let mut correlation = [[0.0; 3]; 3];
+    for (p, q) in a.iter().zip(m) {
+        add_outer(&mut correlation, *q, *p);
+    }
+    polar(&correlation).0
+}
+
+/// The singular value decomposition of a 3 × 3 matrix (`entry(i, j)` its
+/// row i, column j), computed on the matrix scaled by a power of two that
+/// brings its largest entry into [1, 2): the scaling is exact, so the
+/// factors are those of the matrix itself and the singular values are
+/// returned unscaled, but faer's iteration never meets entries near
+/// overflow or underflow (where it fails to converge). `None` for a matrix
+/// with a non-finite entry, or if the SVD still fails. Returns (U, the
+/// singular values, V), U and V as columns like every [`Matrix3`].
+pub fn svd_3x3(entry: impl Fn(usize, usize) -> f64) -> Option<(Matrix3, Vec3, Matrix3)> {
+    let mut largest: f64 = 0.0;
+    for i in 0..3 {
+        for j in 0..3 {
+            largest = largest.max(entry(i, j).abs());
+        }
+    }
+    if !largest.is_finite() {
+        return None;
+    }
+    let factor = if largest > 0.0 {
+        (-largest.log2().floor()).exp2()
+    } else {
+        1.0
+    };
+    let m = faer::Mat::<f64>::from_fn(3, 3, |i, j| entry(i, j) * factor);
+    let svd = m.svd().ok()?;
+    let (u, v, s) = (svd.U(), svd.V(), svd.S().column_vector());
+    let columns = |x: faer::MatRef<'_, f64>| [0, 1, 2].map(|k| [0, 1, 2].map(|i| x[(i, k)]));
+    Some((columns(u), [0, 1, 2].map(|k| s[k] / factor), columns(v)))
+}
+
+/// Polar decomposition G = R S (R a rotation, S symmetric) through the SVD
+/// G = U Σ Vᵀ: R = U D Vᵀ, S = V D Σ Vᵀ with D = diag(1, 1, det(U Vᵀ)). A G
+/// without an SVD (a non-finite entry) gives the identity and S = 0: there
+/// is no rotation to take out.
+pub(crate) fn polar(g: &Matrix3) -> (Matrix3, Matrix3) {
+    let Some((u, sigma, v)) = svd_3x3(|i, j| g[j][i]) else {
+        return (IDENTITY, [[0.0; 3]; 3]);
+    };
+    // A determinant is that of the transpose: the columns serve as rows.
+    let det = |x: &Matrix3| {
+        x[0][0] * (x[1][1] * x[2][2] - x[1][2] * x[2][1])
+            - x[0][1] * (x[1][0] * x[2][2] - x[1][2] * x[2][0])
+            + x[0][2] * (x[1][0] * x[2][1] - x[1][1] * x[2][0])
+    };
+    let d = if det(&u) * det(&v) < 0.0 { -1.0 } else { 1.0 };
+    let sign = |k: usize| if k == 2 { d } else { 1.0 };
+    let mut r = [[0.0; 3]; 3];
+    let mut stretch = [[0.0; 3]; 3];
+    for j in 0..3 {
+        for i in 0..3 {
+            r[j][i] = (0..3).map(|k| u[k][i] * sign(k) * v[k][j]).sum();
+            stretch[j][i] = (0..3).map(|k| v[k][i] * sign(k) * sigma[k] * v[k][j]).sum();
+        }
+    }
+    (r, stretch)
 }
 
 #[cfg(test)]

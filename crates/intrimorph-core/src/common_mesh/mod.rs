@@ -13,12 +13,22 @@
 //! triangle; a point on one of its triangles is a point of that triangle.
 //! Points on a polygon's diagonal are face points.
 
+pub mod align;
+pub mod coarse_to_fine;
+pub mod embedding;
+pub mod overlay;
+pub mod snap;
+
 use crate::correspondence::{Correspondence, CorrespondenceError, SurfacePoint};
-use crate::embedding::{orientation, SphereEmbedding};
+use crate::geometry::rotation::{transpose, Matrix3};
 use crate::geometry::vector::Vec3;
-use crate::mesh::{FaceId, Mesh, VertexId};
-use crate::overlay::{Origin, Overlay};
-use crate::snap::{SnapSide, Snapping};
+use crate::mesh::{Connectivity, FaceId, Mesh, MeshError, VertexId};
+use coarse_to_fine::{coarse_to_fine_on, steiner_to_south_pole, Relaxation};
+use embedding::{
+    improve, orientation, split_into_triangles, tutte_on, Improvement, SphereEmbedding,
+};
+use overlay::{Origin, Overlay};
+use snap::{SnapSide, Snapping};
 
 /// How points of one side's sphere triangulation become points of its mesh.
 struct Surface<'a> {
@@ -125,7 +135,7 @@ fn edge_faces(embedding: &SphereEmbedding, edge_triangles: &[[u32; 2]]) -> Vec<[
 /// The common mesh of `a` and `b` from the overlay of their embeddings, as a
 /// validated general correspondence (the super-graph is M, its faces split
 /// into triangles); with `snap` = Some(ε), its points snapped within ε and
-/// edges collapsed on both sides contracted ([`crate::snap`]).
+/// edges collapsed on both sides contracted ([`snap`]).
 pub fn common_mesh(
     overlay: &Overlay,
     a: &Mesh,
@@ -153,7 +163,7 @@ pub fn common_mesh(
         Some(epsilon) => {
             let side = |mesh, embedding, exact, k: usize| {
                 let (homes, reference_normals) =
-                    crate::snap::references(mesh, embedding, containing.iter().map(|t| t[k]));
+                    snap::references(mesh, embedding, containing.iter().map(|t| t[k]));
                 SnapSide {
                     mesh,
                     homes,
@@ -163,7 +173,7 @@ pub fn common_mesh(
             };
             let sides = [side(a, a_embedding, to_a, 0), side(b, b_embedding, to_b, 1)];
             let (faces, [to_a, to_b], snapping) =
-                crate::snap::snap(overlay.vertices.len(), triangles, sides, epsilon);
+                snap::snap(overlay.vertices.len(), triangles, sides, epsilon);
             (to_a.len(), faces, to_a, to_b, Some(snapping))
         }
     };
@@ -243,10 +253,7 @@ fn crossing_parameter(dp: f64, dq: f64) -> f64 {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CommonError {
     #[error("mesh {side}: its spherical embedding failed: {error}")]
-    Embedding {
-        side: char,
-        error: crate::mesh::MeshError,
-    },
+    Embedding { side: char, error: MeshError },
     #[error("mesh {side}: its spherical embedding is not bijective after {step}: {detail}")]
     NotBijective {
         side: char,
@@ -254,9 +261,9 @@ pub enum CommonError {
         detail: String,
     },
     #[error(transparent)]
-    Feature(#[from] crate::align::FeatureError),
+    Feature(#[from] align::FeatureError),
     #[error(transparent)]
-    Overlay(#[from] crate::overlay::OverlayError),
+    Overlay(#[from] overlay::OverlayError),
     #[error(transparent)]
     Correspondence(#[from] CorrespondenceError),
 }
@@ -290,11 +297,11 @@ pub struct CommonReport {
 /// The spherical embedding of `mesh`: the better of the Tutte and the
 /// coarse-to-fine starts after at most `iterations` improvement steps each,
 /// checked by the validity predicate.
-fn embed(mesh: &Mesh, iterations: usize, side: char) -> Result<SphereEmbedding, CommonError> {
-    let (embedding, _) = crate::embedding::embed(
+fn embed_side(mesh: &Mesh, iterations: usize, side: char) -> Result<SphereEmbedding, CommonError> {
+    let (embedding, _) = embed(
         mesh.connectivity(),
         mesh.positions(),
-        crate::embedding::Start::Best,
+        Start::Best,
         iterations,
     )
     .map_err(|error| CommonError::Embedding { side, error })?;
@@ -312,8 +319,8 @@ fn check_bijective(
     triangles: &[[u32; 3]],
     side: char,
     step: &'static str,
-) -> Result<crate::embedding::Validity, CommonError> {
-    let verdict = crate::embedding::validity(points, triangles);
+) -> Result<embedding::Validity, CommonError> {
+    let verdict = embedding::validity(points, triangles);
     if verdict.is_bijective() {
         Ok(verdict)
     } else {
@@ -332,7 +339,7 @@ fn check_bijective(
 
 /// The common mesh of `a` and `b`, meshes of any connectivity: both embedded
 /// on the sphere (with `iterations` improvement steps each, in parallel), B's
-/// embedding aligned to A's ([`crate::align`]: turned, and warped onto the
+/// embedding aligned to A's ([`align`]: turned, and warped onto the
 /// feature pairs (vertex of A, vertex of B) if any), the exact overlay, and
 /// M with its positions on both; with `snap` = Some(ε), M snapped within ε
 /// (1: the compact super-graph).
@@ -343,27 +350,27 @@ pub fn correspond(
     features: &[(u32, u32)],
     snap: Option<f64>,
 ) -> Result<(Correspondence, CommonReport), CommonError> {
-    crate::align::check_features(features, a.vertex_count(), b.vertex_count())?;
+    align::check_features(features, a.vertex_count(), b.vertex_count())?;
     let mut report = CommonReport::default();
     let timed = |f: &dyn Fn() -> Result<SphereEmbedding, CommonError>| {
         let start = std::time::Instant::now();
         f().map(|e| (e, start.elapsed().as_secs_f64()))
     };
     let (ea, eb) = rayon::join(
-        || timed(&|| embed(a, iterations, 'A')),
-        || timed(&|| embed(b, iterations, 'B')),
+        || timed(&|| embed_side(a, iterations, 'A')),
+        || timed(&|| embed_side(b, iterations, 'B')),
     );
     let ((ea, ta), (mut eb, tb)) = (ea?, eb?);
     report.embedding_seconds = [ta, tb];
     let start = std::time::Instant::now();
-    let alignment = crate::align::align(a, &ea, b, &mut eb, features)?;
-    let angle = |r: &crate::align::Rows| {
+    let alignment = align::align(a, &ea, b, &mut eb, features)?;
+    let angle = |r: &Matrix3| {
         let trace = r[0][0] + r[1][1] + r[2][2];
         ((trace - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees()
     };
-    report.rotation = alignment.sphere_rotation;
+    report.rotation = transpose(&alignment.sphere_rotation);
     report.rotation_degrees = angle(&alignment.sphere_rotation);
-    report.shape_rotation = alignment.shape_rotation;
+    report.shape_rotation = transpose(&alignment.shape_rotation);
     report.shape_rotation_degrees = angle(&alignment.shape_rotation);
     report.rotation_from = alignment.chosen;
     report.warp_steps = alignment.warp_steps;
@@ -372,7 +379,7 @@ pub fn correspond(
     report.min_area_ratio = [va.min_area_ratio, vb.min_area_ratio];
     report.alignment_seconds = start.elapsed().as_secs_f64();
     let start = std::time::Instant::now();
-    let m = crate::overlay::overlay(&ea.points, &ea.triangles, &eb.points, &eb.triangles)?;
+    let m = overlay::overlay(&ea.points, &ea.triangles, &eb.points, &eb.triangles)?;
     report.overlay_seconds = start.elapsed().as_secs_f64();
     let start = std::time::Instant::now();
     let (correspondence, snapping) = common_mesh(&m, a, &ea, b, &eb, snap)?;
@@ -384,3 +391,82 @@ pub fn correspond(
     report.faces = correspondence.super_graph().face_count();
     Ok((correspondence, report))
 }
+
+/// How a spherical embedding starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Start {
+    /// Tutte's (E1).
+    Tutte,
+    /// Coarse to fine (E3), each level relaxed by area.
+    CoarseToFine,
+    /// Tutte's and coarse to fine with both relaxations, each improved,
+    /// keeping the one of lowest energy.
+    Best,
+}
+
+/// The bijective spherical embedding of `c` from `start`, improved by at
+/// most `iterations` steps, and what the improvement did.
+pub fn embed(
+    c: &Connectivity,
+    reference: &[Vec3],
+    start: Start,
+    iterations: usize,
+) -> Result<(SphereEmbedding, Improvement), MeshError> {
+    // Split once: every start embeds the same triangles.
+    let triangles = split_into_triangles(c, reference)?;
+    let improved = |mut e: SphereEmbedding, steps: usize| {
+        let report = if steps > 0 {
+            improve(&mut e, reference, steps)
+        } else {
+            Improvement {
+                iterations: 0,
+                energy_before: f64::NAN,
+                energy_after: f64::NAN,
+            }
+        };
+        (e, report)
+    };
+    let coarse = |relaxation| {
+        coarse_to_fine_on(&triangles, reference, relaxation).map(|mut e| {
+            steiner_to_south_pole(&mut e);
+            e
+        })
+    };
+    match start {
+        Start::Tutte => tutte_on(&triangles).map(|e| improved(e, iterations)),
+        Start::CoarseToFine => coarse(Relaxation::AreaWeighted).map(|e| improved(e, iterations)),
+        Start::Best => {
+            // Every start gets the first steps; the lowest energy then gets
+            // the rest. Tutte's comes first: among equals it is kept.
+            let trial = iterations.min(TRIAL_STEPS);
+            let mut best = tutte_on(&triangles).map(|e| improved(e, trial));
+            for relaxation in [Relaxation::Uniform, Relaxation::AreaWeighted] {
+                if let Ok(other) = coarse(relaxation).map(|e| improved(e, trial)) {
+                    let better = match &best {
+                        Ok(current) => other.1.energy_after < current.1.energy_after,
+                        Err(_) => true,
+                    };
+                    if better {
+                        best = Ok(other);
+                    }
+                }
+            }
+            let (mut e, first) = best?;
+            if iterations > trial && first.iterations == trial {
+                let rest = improve(&mut e, reference, iterations - trial);
+                return Ok((
+                    e,
+                    Improvement {
+                        iterations: first.iterations + rest.iterations,
+                        energy_before: first.energy_before,
+                        energy_after: rest.energy_after,
+                    },
+                ));
+            }
+            Ok((e, first))
+        }
+    }
+}
+
+/// Improvement steps every start gets before the lowest energy is chosen.
+const TRIAL_STEPS: usize = 12;

@@ -50,10 +50,9 @@
 
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 use crate::mesh::{triangulate_faces, Connectivity, EdgeId, FaceId, HalfedgeId, MeshError};
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use crate::solve::cholesky::SparseCholesky;
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
-use faer::{Mat, Side};
+use faer::Mat;
 use robust::{orient3d, Coord3D};
 use std::collections::VecDeque;
 
@@ -241,7 +240,7 @@ pub(crate) fn split_into_triangles(
     })
 }
 
-fn tutte_on(triangles: &Triangles) -> Result<SphereEmbedding, MeshError> {
+pub(crate) fn tutte_on(triangles: &Triangles) -> Result<SphereEmbedding, MeshError> {
     let t = &triangles.connectivity;
     let start = central_face(t);
     let corners: Vec<u32> = t.face_vertices(FaceId::new(start as usize)).to_vec();
@@ -394,9 +393,10 @@ fn tutte_positions(t: &Connectivity, corners: &[u32]) -> Result<Vec<[f64; 2]>, M
     }
     let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(unknowns, unknowns, &triplets)
         .map_err(|_| not_embeddable("the Tutte system could not be assembled".into()))?;
-    let factor = matrix
-        .sp_cholesky(Side::Lower)
-        .map_err(|_| not_embeddable("the Tutte system is not positive definite".into()))?;
+    let cholesky = SparseCholesky::ordered(matrix.symbolic());
+    let factor = cholesky
+        .factor(matrix.as_ref())
+        .ok_or_else(|| not_embeddable("the Tutte system is not positive definite".into()))?;
     let solution = factor.solve(&rhs);
     for v in 0..n {
         if row[v] != u32::MAX {
@@ -561,8 +561,7 @@ pub(crate) fn newton(
             }
         }
         let matrix = SparseColMatRef::new(proxy.pattern.as_ref(), &proxy.values);
-        let Ok(factor) = Llt::try_new_with_symbolic(proxy.symbolic.clone(), matrix, Side::Lower)
-        else {
+        let Some(factor) = proxy.cholesky.factor(matrix) else {
             break;
         };
         let mut rhs = Mat::<f64>::zeros(2 * n, 1);
@@ -682,7 +681,7 @@ fn balanced(
 /// entries sit in the values array, and its symbolic factorisation.
 struct ProxyPattern {
     pattern: SymbolicSparseColMat<usize>,
-    symbolic: SymbolicLlt<usize>,
+    cholesky: SparseCholesky,
     values: Vec<f64>,
     /// Per vertex: (0,0), (1,0), (1,1) of its diagonal block.
     diagonal: Vec<[u32; 3]>,
@@ -722,11 +721,11 @@ impl ProxyPattern {
                 [(0, 0), (0, 1), (1, 0), (1, 1)].map(|(a, b)| position(2 * hi + a, 2 * lo + b))
             })
             .collect();
-        let symbolic = SymbolicLlt::try_new(pattern.as_ref(), Side::Lower).ok()?;
+        let cholesky = SparseCholesky::ordered(pattern.as_ref());
         let values = vec![0.0; pattern.row_idx().len()];
         Some(ProxyPattern {
             pattern,
-            symbolic,
+            cholesky,
             values,
             diagonal,
             pair,
@@ -910,83 +909,3 @@ mod tests {
         }
     }
 }
-
-/// How a spherical embedding starts.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Start {
-    /// Tutte's (E1).
-    Tutte,
-    /// Coarse to fine (E3), each level relaxed by area.
-    CoarseToFine,
-    /// Tutte's and coarse to fine with both relaxations, each improved,
-    /// keeping the one of lowest energy.
-    Best,
-}
-
-/// The bijective spherical embedding of `c` from `start`, improved by at
-/// most `iterations` steps, and what the improvement did.
-pub fn embed(
-    c: &Connectivity,
-    reference: &[Vec3],
-    start: Start,
-    iterations: usize,
-) -> Result<(SphereEmbedding, Improvement), MeshError> {
-    use crate::coarse_to_fine::{coarse_to_fine_on, steiner_to_south_pole, Relaxation};
-    // Split once: every start embeds the same triangles.
-    let triangles = split_into_triangles(c, reference)?;
-    let improved = |mut e: SphereEmbedding, steps: usize| {
-        let report = if steps > 0 {
-            improve(&mut e, reference, steps)
-        } else {
-            Improvement {
-                iterations: 0,
-                energy_before: f64::NAN,
-                energy_after: f64::NAN,
-            }
-        };
-        (e, report)
-    };
-    let coarse = |relaxation| {
-        coarse_to_fine_on(&triangles, reference, relaxation).map(|mut e| {
-            steiner_to_south_pole(&mut e);
-            e
-        })
-    };
-    match start {
-        Start::Tutte => tutte_on(&triangles).map(|e| improved(e, iterations)),
-        Start::CoarseToFine => coarse(Relaxation::AreaWeighted).map(|e| improved(e, iterations)),
-        Start::Best => {
-            // Every start gets the first steps; the lowest energy then gets
-            // the rest. Tutte's comes first: among equals it is kept.
-            let trial = iterations.min(TRIAL_STEPS);
-            let mut best = tutte_on(&triangles).map(|e| improved(e, trial));
-            for relaxation in [Relaxation::Uniform, Relaxation::AreaWeighted] {
-                if let Ok(other) = coarse(relaxation).map(|e| improved(e, trial)) {
-                    let better = match &best {
-                        Ok(current) => other.1.energy_after < current.1.energy_after,
-                        Err(_) => true,
-                    };
-                    if better {
-                        best = Ok(other);
-                    }
-                }
-            }
-            let (mut e, first) = best?;
-            if iterations > trial && first.iterations == trial {
-                let rest = improve(&mut e, reference, iterations - trial);
-                return Ok((
-                    e,
-                    Improvement {
-                        iterations: first.iterations + rest.iterations,
-                        energy_before: first.energy_before,
-                        energy_after: rest.energy_after,
-                    },
-                ));
-            }
-            Ok((e, first))
-        }
-    }
-}
-
-/// Improvement steps every start gets before the lowest energy is chosen.
-const TRIAL_STEPS: usize = 12;
