@@ -3,14 +3,14 @@
 //! GIL released for all work that scales with mesh size. No algorithm
 //! lives here.
 
+use intrimorph_core::correspondence::search::{ShapeMetric, Stiffness};
 use intrimorph_core::correspondence::{Correspondence, CorrespondenceError, Side, SurfacePoint};
 use intrimorph_core::geometry::vector::Vec3;
 use intrimorph_core::interpolate::{self, Interpolator, Method, Workspace};
-use intrimorph_core::parameters::MorphPair;
 use intrimorph_core::interpolate::{Closure, Defects, TwoPhaseForm};
 use intrimorph_core::mesh::{triangulate_faces, FaceId, Mesh, MeshError, VertexId};
 use intrimorph_core::metrics::{intersections, MeasureOptions, MetricsPlan};
-use intrimorph_core::correspondence::search::{ShapeMetric, Stiffness};
+use intrimorph_core::parameters::MorphPair;
 use numpy::ndarray::{Array1, Array2};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
@@ -889,7 +889,9 @@ fn search<'py>(
             distance,
         };
         let (ma, mb) = (a.inner.clone(), b.inner.clone());
-        let result = py.detach(|| intrimorph_core::correspondence::search::search(&ma, &mb, metric, stiffness, k));
+        let result = py.detach(|| {
+            intrimorph_core::correspondence::search::search(&ma, &mb, metric, stiffness, k)
+        });
         match result {
             Ok(found) => Ok((
                 found
