@@ -6,7 +6,7 @@
 use intrimorph_core::correspondence::{Correspondence, CorrespondenceError, Side, SurfacePoint};
 use intrimorph_core::geometry::vector::Vec3;
 use intrimorph_core::interpolate::{self, Interpolator, Method, MorphPair, Workspace};
-use intrimorph_core::interpolate::{Closure, Defects, TwoPhaseForm};
+use intrimorph_core::interpolate::{Closure, Defects, TwoPhaseForm, VolumeTarget};
 use intrimorph_core::mesh::{triangulate_faces, FaceId, Mesh, MeshError, VertexId};
 use intrimorph_core::metrics::{intersections, MeasureOptions, MetricsPlan};
 use intrimorph_core::search::{ShapeMetric, Stiffness};
@@ -286,7 +286,7 @@ impl CorePlan {
 #[pymethods]
 impl CorePlan {
     #[new]
-    #[pyo3(signature = (a, b, method, refine=0, normals="frames"))]
+    #[pyo3(signature = (a, b, method, refine=0, normals="frames", volume="lerp"))]
     fn new(
         py: Python<'_>,
         a: &CoreMesh,
@@ -294,6 +294,7 @@ impl CorePlan {
         method: &str,
         refine: usize,
         normals: &str,
+        volume: &str,
     ) -> PyResult<CorePlan> {
         let method: Method = method.parse().map_err(PyValueError::new_err)?;
         let normals = match normals {
@@ -305,7 +306,12 @@ impl CorePlan {
                 )))
             }
         };
-        let options = interpolate::PlanOptions { refine, normals };
+        let volume: VolumeTarget = volume.parse().map_err(PyValueError::new_err)?;
+        let options = interpolate::PlanOptions {
+            refine,
+            normals,
+            volume,
+        };
         let pair =
             MorphPair::new(a.inner.clone(), b.inner.clone()).map_err(|e| mesh_error(py, e))?;
         let interpolator = py
@@ -317,16 +323,18 @@ impl CorePlan {
     /// A plan under a general correspondence: between the super-graph's
     /// node values on A and on B (thesis ch. 6.5).
     #[staticmethod]
-    #[pyo3(signature = (correspondence, method, refine=0))]
+    #[pyo3(signature = (correspondence, method, refine=0, volume="lerp"))]
     fn general(
         py: Python<'_>,
         correspondence: &CoreCorrespondence,
         method: &str,
         refine: usize,
+        volume: &str,
     ) -> PyResult<CorePlan> {
         let method: Method = method.parse().map_err(PyValueError::new_err)?;
         let options = interpolate::PlanOptions {
             refine,
+            volume: volume.parse().map_err(PyValueError::new_err)?,
             ..Default::default()
         };
         let (c, a, b) = (&correspondence.inner, &correspondence.a, &correspondence.b);
@@ -354,12 +362,15 @@ impl CorePlan {
     }
 
     /// Writes the vertex positions of M(t) into `out`, a C-contiguous (V, 3)
-    /// float64 array.
+    /// float64 array; with `volume`, the in-between is given that volume
+    /// (plans that correct the volume; the others ignore it).
+    #[pyo3(signature = (t, out, volume=None))]
     fn evaluate_into(
         &self,
         py: Python<'_>,
         t: f64,
         out: &Bound<'_, PyArray2<f64>>,
+        volume: Option<f64>,
     ) -> PyResult<()> {
         let v = self.interpolator.connectivity().vertex_count();
         let mut guard = out.readwrite();
@@ -379,21 +390,37 @@ impl CorePlan {
             match workspace.try_lock() {
                 Ok(mut cached) => {
                     let scratch = cached.get_or_insert_with(|| interpolator.workspace());
-                    interpolator.evaluate_with(t, scratch, positions);
+                    match volume {
+                        Some(v) => interpolator.evaluate_to_volume(t, v, scratch, positions),
+                        None => interpolator.evaluate_with(t, scratch, positions),
+                    }
                 }
-                Err(_) => interpolator.evaluate_into(t, positions),
+                Err(_) => {
+                    let mut scratch = interpolator.workspace();
+                    match volume {
+                        Some(v) => interpolator.evaluate_to_volume(t, v, &mut scratch, positions),
+                        None => interpolator.evaluate_with(t, &mut scratch, positions),
+                    }
+                }
             }
         });
         Ok(())
     }
 
-    /// Vertex positions for every t, (N, V, 3), frames in parallel.
+    /// Vertex positions for every t, (N, V, 3), frames in parallel; with
+    /// `volumes` (N,), each frame is given its volume (as `evaluate_into`).
+    #[pyo3(signature = (ts, volumes=None))]
     fn evaluate_frames<'py>(
         &self,
         py: Python<'py>,
         ts: PyReadonlyArray1<'_, f64>,
+        volumes: Option<PyReadonlyArray1<'_, f64>>,
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let ts = ts.as_array().to_vec();
+        let volumes = volumes.map(|v| v.as_array().to_vec());
+        if volumes.as_ref().is_some_and(|v| v.len() != ts.len()) {
+            return Err(PyValueError::new_err("volumes must have one value per t"));
+        }
         let v = self.interpolator.connectivity().vertex_count();
         let out = PyArray3::<f64>::zeros(py, [ts.len(), v, 3], false);
         {
@@ -403,7 +430,10 @@ impl CorePlan {
                 .map_err(|e| PyValueError::new_err(e.to_string()))?;
             let frames: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
             let interpolator = &*self.interpolator;
-            py.detach(|| interpolate::evaluate_frames(interpolator, &ts, frames));
+            py.detach(|| match &volumes {
+                Some(v) => interpolate::evaluate_frames_to_volumes(interpolator, &ts, v, frames),
+                None => interpolate::evaluate_frames(interpolator, &ts, frames),
+            });
         }
         Ok(out)
     }

@@ -65,7 +65,7 @@ pub fn plan_general(
         Method::Linear => Box::new(LinearPlan::new(&pair)),
         Method::TwoPhase => Box::new(TwoPhasePlan::new(&pair, TwoPhaseForm::Thesis)),
         Method::TwoPhaseFrames => Box::new(TwoPhasePlan::new(&pair, TwoPhaseForm::Frames)),
-        _ => Box::new(IntrinsicPlan::new(&pair, options.refine)),
+        _ => Box::new(IntrinsicPlan::new(&pair, options.refine, options.volume)),
     };
     Ok((plan, pair))
 }

@@ -19,9 +19,12 @@
 //!    `1 / l̄²` (l̄ its mean length at the ends) so that the solve weighs
 //!    relative errors. The matrix is
 //!    the weighted graph Laplacian: factored once in the plan.
-//! 4. Optionally, `refine` Gauss–Newton steps on the lerped lengths and
-//!    dihedral angles (see [`super::refine`]).
-//! 5. **Rigid motion** by rules that name no element: the best rotation from
+//! 4. **Volume**: by default the shape is moved to the lerp of the end
+//!    volumes along the direction that changes the least squares least
+//!    (see [`super::volume`]).
+//! 5. Optionally, `refine` Gauss–Newton steps on the lerped lengths and
+//!    dihedral angles (see [`super::refine`]), kept at the target volume.
+//! 6. **Rigid motion** by rules that name no element: the best rotation from
 //!    A (Kabsch) is the fraction t of A's best rotation to B, and the volume
 //!    centroid is the lerp of the ends'. So identity, both invariances and
 //!    exact endpoints hold, and relabelling changes nothing but rounding
@@ -31,6 +34,9 @@
 use super::orientation::Orientation;
 use super::refine::{RefineScratch, Refinement};
 use super::vertex_solve::{SolveScratch, VertexSolve};
+use super::volume::{
+    Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
+};
 use super::{
     copy_end, fold_weight, mean, Interpolator, LerpedCentroid, Method, MorphPair, Workspace,
     COLLAPSED,
@@ -99,6 +105,8 @@ pub struct IntrinsicPlan {
     sides: Vec<EdgeSides>,
     solve: VertexSolve,
     refinement: Option<Refinement>,
+    /// `None` when the volume is left as the reconstruction gives it.
+    volume: Option<VolumeCorrection>,
     orientation: Orientation,
     positions_a: Vec<Vec3>,
     positions_b: Vec<Vec3>,
@@ -127,10 +135,13 @@ pub(super) struct Scratch {
     edge_vectors: Vec<Vec3>,
     solve: SolveScratch,
     refine: Option<RefineScratch>,
+    /// Per vertex: the volume's gradient and the correction's direction.
+    volume_gradient: Vec<Vec3>,
+    volume_direction: Vec<Vec3>,
 }
 
 impl IntrinsicPlan {
-    pub fn new(pair: &MorphPair, refine: usize) -> IntrinsicPlan {
+    pub fn new(pair: &MorphPair, refine: usize, volume: VolumeTarget) -> IntrinsicPlan {
         let connectivity = pair.connectivity().clone();
         let c = &*connectivity;
         let parameters = PairParameters::new(&pair.a, &pair.b);
@@ -241,6 +252,7 @@ impl IntrinsicPlan {
                 .collect(),
             solve,
             refinement: (refine > 0).then(|| Refinement::new(pair, refine)),
+            volume: (volume != VolumeTarget::Unconstrained).then(|| VolumeCorrection::new(pair)),
             orientation: Orientation::new(pair.a.positions(), pair.b.positions()),
             positions_a: pair.a.positions().to_vec(),
             positions_b: pair.b.positions().to_vec(),
@@ -363,6 +375,22 @@ impl IntrinsicPlan {
             s.normals[f] = n;
             s.directions[f] = renormalize(sub(u, scale(n, dot(u, n))));
         }
+    }
+
+    /// Step 4: the shape moved to the volume `target` along `L⁻¹ ∇V`, the
+    /// direction in which the least squares of step 3 grows least (to first
+    /// order) for a change of volume; L is that solve's matrix, factored.
+    fn correct_volume(
+        &self,
+        volume: &VolumeCorrection,
+        target: Target,
+        s: &mut Scratch,
+        x: &mut [Vec3],
+    ) {
+        volume.gradient(x, &mut s.volume_gradient);
+        self.solve
+            .solve_nodes(&s.volume_gradient, &mut s.solve, &mut s.volume_direction);
+        volume.step_to(x, &s.volume_direction, target);
     }
 
     /// Step 3's right-hand side: each edge's vector, the mean of its two
@@ -546,10 +574,42 @@ impl Interpolator for IntrinsicPlan {
             edge_vectors: vec![[0.0; 3]; c.edge_count()],
             solve: self.solve.scratch(),
             refine: self.refinement.as_ref().map(Refinement::scratch),
+            volume_gradient: vec![[0.0; 3]; c.vertex_count()],
+            volume_direction: vec![[0.0; 3]; c.vertex_count()],
         })
     }
 
     fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
+        let tolerance = if self.refinement.is_some() {
+            REFINED_LERP_TOLERANCE
+        } else {
+            LERP_TOLERANCE
+        };
+        let target = self.volume.as_ref().map(|v| Target {
+            volume: v.lerp(t),
+            tolerance,
+        });
+        self.evaluate_at_volume(t, target, workspace, out);
+    }
+
+    fn evaluate_to_volume(&self, t: f64, volume: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
+        let target = self.volume.as_ref().map(|_| Target {
+            volume,
+            tolerance: 0.0,
+        });
+        self.evaluate_at_volume(t, target, workspace, out);
+    }
+}
+
+impl IntrinsicPlan {
+    /// The in-between at t, moved to the volume `target` where one is given.
+    fn evaluate_at_volume(
+        &self,
+        t: f64,
+        target: Option<Target>,
+        workspace: &mut Workspace,
+        out: &mut [Vec3],
+    ) {
         if copy_end(t, &self.positions_a, &self.positions_b, out) {
             return;
         }
@@ -560,8 +620,12 @@ impl Interpolator for IntrinsicPlan {
         self.frames(t, s);
         self.edge_vectors(s);
         self.solve.solve(&s.edge_vectors, &mut s.solve, out);
+        let volume = self.volume.as_ref().zip(target);
+        if let Some((correction, target)) = volume {
+            self.correct_volume(correction, target, s, out);
+        }
         if let (Some(refinement), Some(scratch)) = (&self.refinement, &mut s.refine) {
-            refinement.run(t, scratch, out);
+            refinement.run(t, scratch, out, volume);
         }
         self.orientation.apply(t, out);
         self.centroid.place(t, out);

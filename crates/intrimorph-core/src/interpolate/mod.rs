@@ -13,6 +13,7 @@ mod propagation;
 mod refine;
 mod two_phase;
 mod vertex_solve;
+mod volume;
 
 pub use general::plan_general;
 pub use intrinsic::IntrinsicPlan;
@@ -20,6 +21,7 @@ pub use linear::LinearPlan;
 pub use planes::{FaceScalar, PlanePlan, AREA_CONVERGED, AREA_SETTLED};
 pub use refine::DIHEDRAL_WEIGHT;
 pub use two_phase::{TwoPhaseForm, TwoPhasePlan};
+pub use volume::VolumeTarget;
 
 use crate::geometry::vector::Vec3;
 use crate::mesh::{Connectivity, Mesh, MeshError};
@@ -193,6 +195,14 @@ pub trait Interpolator: Send + Sync {
     /// using `workspace` from [`Interpolator::workspace`]; allocates nothing.
     /// t = 0 gives A and t = 1 gives B exactly.
     fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]);
+    /// [`Interpolator::evaluate_with`] with the in-between given `volume`
+    /// instead of its plan's target, for the plans that correct the volume
+    /// (`intrinsic` unless planned with [`VolumeTarget::Unconstrained`]);
+    /// the others ignore it. The ends stay the inputs.
+    fn evaluate_to_volume(&self, t: f64, volume: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
+        let _ = volume;
+        self.evaluate_with(t, workspace, out);
+    }
     /// The closure error at t, for methods that average candidates; `None`
     /// for the others.
     fn closure(&self, _t: f64) -> Option<Closure> {
@@ -218,6 +228,8 @@ pub struct PlanOptions {
     /// `fag-edi`, `fag-egi`: which form of the FAG interpolation gives the
     /// normals (default: the frame form, defined on coplanar faces too).
     pub normals: TwoPhaseForm,
+    /// `intrinsic`: the volume the in-betweens are given.
+    pub volume: VolumeTarget,
 }
 
 impl Default for PlanOptions {
@@ -225,6 +237,7 @@ impl Default for PlanOptions {
         PlanOptions {
             refine: 0,
             normals: TwoPhaseForm::Frames,
+            volume: VolumeTarget::Lerp,
         }
     }
 }
@@ -247,7 +260,7 @@ pub fn plan_with(
         Method::Linear => Box::new(LinearPlan::new(pair)),
         Method::TwoPhase => two_phase(TwoPhaseForm::Thesis),
         Method::TwoPhaseFrames => two_phase(TwoPhaseForm::Frames),
-        Method::Intrinsic => Box::new(IntrinsicPlan::new(pair, options.refine)),
+        Method::Intrinsic => Box::new(IntrinsicPlan::new(pair, options.refine, options.volume)),
         Method::DgBlend => Box::new(dg_blend::DgBlendPlan::new(pair)),
         Method::FagEdi => planes(FaceScalar::Distance)?,
         Method::FagEgi => planes(FaceScalar::Area)?,
@@ -331,6 +344,34 @@ pub fn evaluate_frames(interpolator: &dyn Interpolator, ts: &[f64], out: &mut [V
         || interpolator.workspace(),
         |workspace, (frame, &t)| interpolator.evaluate_with(t, workspace, frame),
     );
+}
+
+/// [`evaluate_frames`] with each frame given the volume of the same place in
+/// `volumes` ([`Interpolator::evaluate_to_volume`]).
+pub fn evaluate_frames_to_volumes(
+    interpolator: &dyn Interpolator,
+    ts: &[f64],
+    volumes: &[f64],
+    out: &mut [Vec3],
+) {
+    let v = interpolator.connectivity().vertex_count();
+    assert_eq!(volumes.len(), ts.len(), "one volume per t");
+    assert_eq!(
+        out.len(),
+        ts.len() * v,
+        "output holds ts.len() × V positions"
+    );
+    if v == 0 {
+        return;
+    }
+    out.par_chunks_mut(v)
+        .zip(ts.par_iter().zip(volumes))
+        .for_each_init(
+            || interpolator.workspace(),
+            |workspace, (frame, (&t, &volume))| {
+                interpolator.evaluate_to_volume(t, volume, workspace, frame)
+            },
+        );
 }
 
 /// Meshes for the interpolators' unit tests.

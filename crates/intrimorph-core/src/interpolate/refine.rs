@@ -27,8 +27,16 @@
 //! the plan, each factorisation only computes the values (faer's supernodal
 //! LLᵀ). Every quantity is intrinsic or relative, so the step is label free
 //! and commutes with rigid motions.
+//!
+//! With a target volume, every trial point is moved back onto it along
+//! `H⁻¹ ∇V` (exactly: [`super::volume`]'s cubic), the direction in which the
+//! steps' quadratic model grows least for a change of volume, so that the
+//! steps minimise the energy on the target volume (to first order, the
+//! Lagrange step of the constrained problem). H⁻¹ ∇V costs one
+//! back-substitution per factorisation.
 
 use super::vertex_solve::{fill_reducing_slots, presorted_symbolic};
+use super::volume::{Target, VolumeCorrection};
 use super::{fold_weight, MorphPair};
 use crate::geometry::dihedral_angle_with_gradient;
 use crate::geometry::vector::{norm, scale, sub, Vec3};
@@ -86,6 +94,11 @@ pub(super) struct RefineScratch {
     trial: Vec<Vec3>,
     /// Jᵀr at the trial point: an accepted trial's is the next step's.
     trial_gradient: Mat<f64>,
+    /// Per vertex: the volume's gradient and H⁻¹ of it (with its column for
+    /// the solve), the direction back onto the target volume.
+    volume_gradient: Vec<Vec3>,
+    volume_direction: Vec<Vec3>,
+    volume_rhs: Mat<f64>,
     stack: MemBuffer,
 }
 
@@ -239,6 +252,9 @@ impl Refinement {
             rhs: Mat::zeros(n, 1),
             trial: vec![[0.0; 3]; n / 3],
             trial_gradient: Mat::zeros(n, 1),
+            volume_gradient: vec![[0.0; 3]; n / 3],
+            volume_direction: vec![[0.0; 3]; n / 3],
+            volume_rhs: Mat::zeros(n, 1),
             stack,
         }
     }
@@ -369,12 +385,50 @@ impl Refinement {
             .map(|_| energy)
     }
 
-    /// `iterations` damped Gauss–Newton steps from `x`, in place. The normal
+    /// [`Refinement::factor`], and with a volume to keep, the direction
+    /// back onto it from the new factor.
+    fn factor_keeping(
+        &self,
+        t: f64,
+        x: &[Vec3],
+        s: &mut RefineScratch,
+        volume: Option<(&VolumeCorrection, Target)>,
+    ) -> Option<f64> {
+        let energy = self.factor(t, x, s)?;
+        if let Some((correction, _)) = volume {
+            correction.gradient(x, &mut s.volume_gradient);
+            for (g, &r) in s.volume_gradient.iter().zip(&self.slot) {
+                for (a, &value) in g.iter().enumerate() {
+                    s.volume_rhs[(3 * r as usize + a, 0)] = value;
+                }
+            }
+            LltRef::new(&self.symbolic, &s.factor).solve_in_place_with_conj(
+                Conj::No,
+                s.volume_rhs.as_mut(),
+                Par::Seq,
+                MemStack::new(&mut s.stack),
+            );
+            for (d, &r) in s.volume_direction.iter_mut().zip(&self.slot) {
+                *d = [0, 1, 2].map(|a| s.volume_rhs[(3 * r as usize + a, 0)]);
+            }
+        }
+        Some(energy)
+    }
+
+    /// `iterations` damped Gauss–Newton steps from `x`, in place; with
+    /// `volume` (the correction and its target), each step is taken on the
+    /// target volume, from an `x` already on it. The normal
     /// matrix is assembled and factored at the first iterate only and reused
     /// by the later steps (the chord form of Gauss–Newton): one factorisation
     /// per frame, each step a gradient, a back-substitution and a line search.
-    pub(super) fn run(&self, t: f64, s: &mut RefineScratch, x: &mut [Vec3]) {
-        let Some(mut energy) = self.factor(t, x, s) else {
+    pub(super) fn run(
+        &self,
+        t: f64,
+        s: &mut RefineScratch,
+        x: &mut [Vec3],
+        volume: Option<(&VolumeCorrection, Target)>,
+    ) {
+        let Some(mut energy) = self.factor_keeping(t, x, s, volume) else {
             return;
         };
         let mut fresh = true;
@@ -382,7 +436,7 @@ impl Refinement {
         let mut k = 0;
         while k < self.iterations {
             if since_factorisation == STEPS_PER_FACTORISATION && !fresh {
-                match self.factor(t, x, s) {
+                match self.factor_keeping(t, x, s, volume) {
                     Some(e) => energy = e,
                     None => return,
                 }
@@ -401,6 +455,9 @@ impl Refinement {
                     let delta = [0, 1, 2].map(|a| s.rhs[(3 * r as usize + a, 0)]);
                     *y = sub(*p, scale(delta, step));
                 }
+                if let Some((correction, target)) = volume {
+                    correction.step_to(&mut s.trial, &s.volume_direction, target);
+                }
                 // The first trial is nearly always taken: its gradient comes
                 // with its energy, for the next step.
                 let trial_energy = self.energy(t, &s.trial, Some(&mut s.trial_gradient), None);
@@ -416,7 +473,7 @@ impl Refinement {
                     return;
                 }
                 // A stale matrix's step failed: refactor here and retry.
-                match self.factor(t, x, s) {
+                match self.factor_keeping(t, x, s, volume) {
                     Some(e) => energy = e,
                     None => return,
                 }

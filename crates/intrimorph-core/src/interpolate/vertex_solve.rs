@@ -137,6 +137,23 @@ impl VertexSolve {
             gathered[rv] = add(gathered[rv], d);
             gathered[ru] = sub(gathered[ru], d);
         }
+        self.back_substitute(scratch, out);
+    }
+
+    /// The solution of `L x = b` for a right-hand side `b` given per node
+    /// (summing to zero, as the Laplacian's range does, so that holding a
+    /// node changes the solution only by a constant), with the held node at
+    /// the origin.
+    pub fn solve_nodes(&self, rhs: &[Vec3], scratch: &mut SolveScratch, out: &mut [Vec3]) {
+        for (&r, b) in self.slot.iter().zip(rhs) {
+            scratch.gathered[r as usize] = *b;
+        }
+        self.back_substitute(scratch, out);
+    }
+
+    /// Both triangular solves of the gathered right-hand side, into `out`.
+    fn back_substitute(&self, scratch: &mut SolveScratch, out: &mut [Vec3]) {
+        let gathered = &scratch.gathered;
         let rhs = &mut scratch.rhs;
         for k in 0..3 {
             for (x, g) in rhs.col_as_slice_mut(k).iter_mut().zip(gathered.iter()) {

@@ -1,0 +1,318 @@
+//! Volume-faithful in-betweens (issue 25, DESIGN.md §4.7 step 4): the
+//! reconstruction of `intrinsic` meets the lerped lengths and dihedral angles
+//! but nothing holds its volume, and strongly articulated poses come out too
+//! fat. The correction moves the shape along one direction `d` by the exact
+//! amount `s` that gives it the target volume: the volume of `x + s·d` is a
+//! cubic in `s`, solved for its root nearest 0. The lerp of the ends' volumes
+//! is kept within a band ([`LERP_TOLERANCE`], [`REFINED_LERP_TOLERANCE`]): a
+//! frame inside it is not touched (bit for bit), one outside is moved to the
+//! band's nearest edge; a volume given explicitly is met exactly.
+//!
+//! The direction is the one that changes the vertex least squares least
+//! for a given change of volume (to first order the Lagrange step of the
+//! constrained solve), `d = L⁻¹ ∇V`, with L the solve's Laplacian, already
+//! factored: one more back-substitution per frame. Measured on cheburashka
+//! 04 at t = 0.5 for the exact lerp: mean edge error 0.206 % → 0.341 % with
+//! `L⁻¹ ∇V`, 0.506 % (and ten times the dihedral error) pushing along the
+//! area-weighted normals `∇V` themselves, 0.409 % along `∇V` weighted by
+//! each vertex's A → B length change. Under `--refine`, every Gauss–Newton
+//! trial is projected onto the band along `H⁻¹ ∇V` with the steps' own
+//! matrix H (see [`super::refine`]).
+//!
+//! Every quantity turns and moves with the shape, so identity (A's volume
+//! is its target), both invariances and the exact ends (t = 0 and 1 are the
+//! inputs themselves) hold.
+
+use super::MorphPair;
+use crate::geometry::vector::{add, cross, dot, sub, Vec3};
+use crate::mesh::FaceId;
+
+/// The volume an in-between is given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum VolumeTarget {
+    /// The lerp of the end volumes, `(1 − t)·vol(A) + t·vol(B)`.
+    #[default]
+    Lerp,
+    /// Whatever the reconstruction gives: no correction.
+    Unconstrained,
+}
+
+impl VolumeTarget {
+    pub fn name(self) -> &'static str {
+        match self {
+            VolumeTarget::Lerp => "lerp",
+            VolumeTarget::Unconstrained => "none",
+        }
+    }
+}
+
+impl std::str::FromStr for VolumeTarget {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        [VolumeTarget::Lerp, VolumeTarget::Unconstrained]
+            .into_iter()
+            .find(|v| v.name() == s)
+            .ok_or_else(|| format!("unknown volume '{s}': choose lerp or none"))
+    }
+}
+
+/// How far (relative) the in-between's volume may stay from the lerp of the
+/// ends' before it is corrected: the correction moves the shape only as far
+/// as the nearest edge of this band, because every step towards the target
+/// costs edge-length fidelity (issue 25: on cheburashka 04 at t = 0.5 the
+/// exact lerp raised the mean edge error from 0.206 % to 0.341 %, the band's
+/// edge to 0.215 %). A volume given explicitly (a profile) is met exactly.
+pub(super) const LERP_TOLERANCE: f64 = 0.0125;
+/// The band under `--refine`, whose steps trade less fidelity for volume.
+pub(super) const REFINED_LERP_TOLERANCE: f64 = 0.004;
+
+/// A volume target: the volume, and how far (relative) from it the shape
+/// may stay.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Target {
+    pub volume: f64,
+    pub tolerance: f64,
+}
+
+/// Newton iterations on the volume's cubic (it converges in 2–4 from 0).
+const NEWTON_STEPS: usize = 30;
+
+/// A linear term at most this fraction of the sum of its magnitudes has
+/// cancelled: the direction does not change the volume.
+const CANCELLED: f64 = 1e-9;
+
+/// The surface's fan triangles and the ends' volumes, made in the plan.
+pub(super) struct VolumeCorrection {
+    triangles: Vec<[u32; 3]>,
+    volume_a: f64,
+    volume_b: f64,
+}
+
+impl VolumeCorrection {
+    pub(super) fn new(pair: &MorphPair) -> VolumeCorrection {
+        let c = pair.connectivity();
+        let mut triangles = Vec::with_capacity(2 * c.face_count());
+        for f in 0..c.face_count() {
+            let ring = c.face_vertices(FaceId::new(f));
+            for i in 1..ring.len() - 1 {
+                triangles.push([ring[0], ring[i], ring[i + 1]]);
+            }
+        }
+        VolumeCorrection {
+            triangles,
+            volume_a: pair.a.volume(),
+            volume_b: pair.b.volume(),
+        }
+    }
+
+    /// The lerp of the end volumes at t.
+    pub(super) fn lerp(&self, t: f64) -> f64 {
+        (1.0 - t) * self.volume_a + t * self.volume_b
+    }
+
+    /// Six times the volume's gradient at `x` into `out`: at each vertex the
+    /// sum of its faces' doubled area vectors (the area-weighted normal),
+    /// which names no origin.
+    pub(super) fn gradient(&self, x: &[Vec3], out: &mut [Vec3]) {
+        out.fill([0.0; 3]);
+        for &[i, j, k] in &self.triangles {
+            let (a, b, c) = (x[i as usize], x[j as usize], x[k as usize]);
+            let n = cross(sub(b, a), sub(c, a));
+            for v in [i, j, k] {
+                out[v as usize] = add(out[v as usize], n);
+            }
+        }
+    }
+
+    /// The coefficients of six times the volume of `x + s·d`, a cubic in s
+    /// (lowest degree first), and the sum of the linear term's magnitudes
+    /// (against which a linear term that cancels to rounding is told).
+    fn cubic(&self, x: &[Vec3], d: &[Vec3]) -> ([f64; 4], f64) {
+        // Positions from one of the shape's own points: the volume does not
+        // depend on it, its rounding is that of the shape's size.
+        let origin = x[0];
+        let mut coefficients = [0.0; 4];
+        let mut magnitude = 0.0;
+        for &[i, j, k] in &self.triangles {
+            let [a, b, c] = [i, j, k].map(|v| sub(x[v as usize], origin));
+            let [da, db, dc] = [i, j, k].map(|v| d[v as usize]);
+            let (bc, dbc, bdc, dbdc) = (cross(b, c), cross(db, c), cross(b, dc), cross(db, dc));
+            coefficients[0] += dot(a, bc);
+            let linear = dot(da, bc) + dot(a, add(dbc, bdc));
+            coefficients[1] += linear;
+            magnitude += linear.abs();
+            coefficients[2] += dot(da, add(dbc, bdc)) + dot(a, dbdc);
+            coefficients[3] += dot(da, dbdc);
+        }
+        (coefficients, magnitude)
+    }
+
+    /// Moves `x` to `x + s·d` with the root s nearest 0 of
+    /// `vol(x + s·d) = v`, v the nearest volume within the target's band
+    /// (`x` untouched when it is in the band already); says whether the
+    /// volume is in the band now (not when `d` cannot change the volume).
+    pub(super) fn step_to(&self, x: &mut [Vec3], d: &[Vec3], target: Target) -> bool {
+        let ([c0, c1, c2, c3], magnitude) = self.cubic(x, d);
+        let band = target.tolerance * target.volume.abs();
+        let now = c0 / 6.0;
+        let target = now.clamp(target.volume - band, target.volume + band);
+        if target == now {
+            return true;
+        }
+        // A direction along which the volume does not change to first order
+        // (a translation, say) has no meaningful root near 0.
+        if c1.is_nan() || c1.abs() <= CANCELLED * magnitude {
+            return false;
+        }
+        let residual = |s: f64| c0 - 6.0 * target + s * (c1 + s * (c2 + s * c3));
+        let slope = |s: f64| c1 + s * (2.0 * c2 + s * 3.0 * c3);
+        let mut s = 0.0;
+        let mut converged = false;
+        for _ in 0..NEWTON_STEPS {
+            let change = residual(s) / slope(s);
+            if !change.is_finite() {
+                return false;
+            }
+            s -= change;
+            if change.abs() <= 4.0 * f64::EPSILON * s.abs() {
+                converged = true;
+                break;
+            }
+        }
+        if !converged || !s.is_finite() {
+            return false;
+        }
+        for (p, q) in x.iter_mut().zip(d) {
+            *p = add(*p, [s * q[0], s * q[1], s * q[2]]);
+        }
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_meshes::sphere;
+    use super::*;
+    use crate::geometry::volume;
+    use crate::mesh::Mesh;
+    use std::sync::Arc;
+
+    fn pair() -> (MorphPair, Vec<Vec3>) {
+        let (c, x) = sphere(12, 18, 0.05);
+        let mut offsets = vec![0];
+        let mut vertices = Vec::new();
+        for f in 0..c.face_count() {
+            vertices.extend(c.face_vertices(FaceId::new(f)).iter().map(|&v| v as i64));
+            offsets.push(vertices.len() as i64);
+        }
+        let mesh = |positions: Vec<Vec3>| {
+            let (mesh, _) = Mesh::from_csr(positions, &offsets, &vertices).expect("a sphere");
+            Arc::new(mesh)
+        };
+        let grown: Vec<Vec3> = x.iter().map(|p| p.map(|v| 1.3 * v)).collect();
+        let (a, b) = (mesh(x.clone()), mesh(grown));
+        (MorphPair::new(a, b).expect("one connectivity"), x)
+    }
+
+    #[test]
+    fn the_gradient_is_the_volumes_derivative() {
+        let (pair, x) = pair();
+        let correction = VolumeCorrection::new(&pair);
+        let mut gradient = vec![[0.0; 3]; x.len()];
+        correction.gradient(&x, &mut gradient);
+        let c = pair.connectivity();
+        for (v, axis) in [(0, 2), (5, 0), (40, 1)] {
+            let h = 1e-6;
+            let moved = |sign: f64| {
+                let mut y = x.clone();
+                y[v][axis] += sign * h;
+                volume(c, &y)
+            };
+            let numeric = (moved(1.0) - moved(-1.0)) / (2.0 * h);
+            let analytic = gradient[v][axis] / 6.0;
+            assert!(
+                (numeric - analytic).abs() <= 1e-8,
+                "vertex {v} axis {axis}: {numeric} against {analytic}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_step_reaches_the_target_volume_exactly() {
+        let (pair, x) = pair();
+        let correction = VolumeCorrection::new(&pair);
+        let mut gradient = vec![[0.0; 3]; x.len()];
+        correction.gradient(&x, &mut gradient);
+        for target in [0.5, 1.5, 4.0] {
+            let mut y = x.clone();
+            let goal = target * correction.lerp(0.0);
+            let exact = Target {
+                volume: goal,
+                tolerance: 0.0,
+            };
+            assert!(correction.step_to(&mut y, &gradient, exact));
+            let reached = volume(pair.connectivity(), &y);
+            assert!(
+                (reached / goal - 1.0).abs() < 1e-13,
+                "volume {reached} for {goal}"
+            );
+        }
+        // A direction that cannot change the volume (a translation) is refused.
+        let mut y = x.clone();
+        let shift = vec![[1.0, 2.0, 3.0]; x.len()];
+        let double = Target {
+            volume: 2.0 * correction.lerp(0.0),
+            tolerance: 0.0,
+        };
+        assert!(!correction.step_to(&mut y, &shift, double));
+        assert_eq!(y, x);
+        // Within the band nothing moves; outside, the band's nearest edge is met.
+        let near = Target {
+            volume: 1.01 * correction.lerp(0.0),
+            tolerance: 0.02,
+        };
+        assert!(correction.step_to(&mut y, &gradient, near));
+        assert_eq!(y, x);
+        let far = Target {
+            volume: 1.1 * correction.lerp(0.0),
+            tolerance: 0.02,
+        };
+        assert!(correction.step_to(&mut y, &gradient, far));
+        let reached = volume(pair.connectivity(), &y) / far.volume;
+        assert!((reached - 0.98).abs() < 1e-13, "{reached}");
+    }
+
+    /// Growing a sphere by 1.3: the lerped lengths make a sphere of scale
+    /// 1.15, 5 % below the lerp of the volumes: the in-between is moved to
+    /// the band's edge, a given volume is met exactly, `none` leaves it, and
+    /// the ends stay the inputs.
+    #[test]
+    fn intrinsic_in_betweens_keep_the_target_volume() {
+        use super::super::{Interpolator, IntrinsicPlan};
+        let (pair, x) = pair();
+        let c = pair.connectivity();
+        let lerp = |t: f64| (1.0 - t) * pair.a.volume() + t * pair.b.volume();
+        let mut out = vec![[0.0; 3]; x.len()];
+        for (refine, tolerance) in [(0, LERP_TOLERANCE), (2, REFINED_LERP_TOLERANCE)] {
+            let plan = IntrinsicPlan::new(&pair, refine, VolumeTarget::Lerp);
+            let free = IntrinsicPlan::new(&pair, refine, VolumeTarget::Unconstrained);
+            let mut workspace = plan.workspace();
+            for t in [0.25, 0.5, 0.75] {
+                free.evaluate_into(t, &mut out);
+                let before = volume(c, &out) / lerp(t);
+                assert!(before < 1.0 - 2.0 * tolerance, "t={t}: {before}");
+                plan.evaluate_with(t, &mut workspace, &mut out);
+                let ratio = volume(c, &out) / lerp(t);
+                assert!((ratio - (1.0 - tolerance)).abs() < 1e-12, "t={t}: {ratio}");
+                let given = 0.9 * lerp(t);
+                plan.evaluate_to_volume(t, given, &mut workspace, &mut out);
+                let reached = volume(c, &out) / given;
+                assert!((reached - 1.0).abs() < 1e-12, "t={t}: {reached}");
+            }
+            for (t, end) in [(0.0, &pair.a), (1.0, &pair.b)] {
+                plan.evaluate_to_volume(t, 7.0, &mut workspace, &mut out);
+                assert_eq!(out, end.positions());
+            }
+        }
+    }
+}
