@@ -387,6 +387,9 @@ impl IntrinsicPlan {
         s: &mut Scratch,
         x: &mut [Vec3],
     ) {
+        if volume.holds(x, target) {
+            return;
+        }
         volume.gradient(x, &mut s.volume_gradient);
         self.solve
             .solve_nodes(&s.volume_gradient, &mut s.solve, &mut s.volume_direction);

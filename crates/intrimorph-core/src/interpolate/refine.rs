@@ -33,7 +33,8 @@
 //! steps' quadratic model grows least for a change of volume, so that the
 //! steps minimise the energy on the target volume (to first order, the
 //! Lagrange step of the constrained problem). H⁻¹ ∇V costs one
-//! back-substitution per factorisation.
+//! back-substitution per factorisation, made only when a trial leaves the
+//! band.
 
 use super::vertex_solve::{fill_reducing_slots, presorted_symbolic};
 use super::volume::{Target, VolumeCorrection};
@@ -385,34 +386,24 @@ impl Refinement {
             .map(|_| energy)
     }
 
-    /// [`Refinement::factor`], and with a volume to keep, the direction
-    /// back onto it from the new factor.
-    fn factor_keeping(
-        &self,
-        t: f64,
-        x: &[Vec3],
-        s: &mut RefineScratch,
-        volume: Option<(&VolumeCorrection, Target)>,
-    ) -> Option<f64> {
-        let energy = self.factor(t, x, s)?;
-        if let Some((correction, _)) = volume {
-            correction.gradient(x, &mut s.volume_gradient);
-            for (g, &r) in s.volume_gradient.iter().zip(&self.slot) {
-                for (a, &value) in g.iter().enumerate() {
-                    s.volume_rhs[(3 * r as usize + a, 0)] = value;
-                }
-            }
-            LltRef::new(&self.symbolic, &s.factor).solve_in_place_with_conj(
-                Conj::No,
-                s.volume_rhs.as_mut(),
-                Par::Seq,
-                MemStack::new(&mut s.stack),
-            );
-            for (d, &r) in s.volume_direction.iter_mut().zip(&self.slot) {
-                *d = [0, 1, 2].map(|a| s.volume_rhs[(3 * r as usize + a, 0)]);
+    /// The direction back onto the target volume from `x`, with the
+    /// current factor, into the scratch.
+    fn volume_direction(&self, x: &[Vec3], s: &mut RefineScratch, correction: &VolumeCorrection) {
+        correction.gradient(x, &mut s.volume_gradient);
+        for (g, &r) in s.volume_gradient.iter().zip(&self.slot) {
+            for (a, &value) in g.iter().enumerate() {
+                s.volume_rhs[(3 * r as usize + a, 0)] = value;
             }
         }
-        Some(energy)
+        LltRef::new(&self.symbolic, &s.factor).solve_in_place_with_conj(
+            Conj::No,
+            s.volume_rhs.as_mut(),
+            Par::Seq,
+            MemStack::new(&mut s.stack),
+        );
+        for (d, &r) in s.volume_direction.iter_mut().zip(&self.slot) {
+            *d = [0, 1, 2].map(|a| s.volume_rhs[(3 * r as usize + a, 0)]);
+        }
     }
 
     /// `iterations` damped Gauss–Newton steps from `x`, in place; with
@@ -428,18 +419,20 @@ impl Refinement {
         x: &mut [Vec3],
         volume: Option<(&VolumeCorrection, Target)>,
     ) {
-        let Some(mut energy) = self.factor_keeping(t, x, s, volume) else {
+        let Some(mut energy) = self.factor(t, x, s) else {
             return;
         };
         let mut fresh = true;
+        let mut direction_fresh = false;
         let mut since_factorisation = 0;
         let mut k = 0;
         while k < self.iterations {
             if since_factorisation == STEPS_PER_FACTORISATION && !fresh {
-                match self.factor_keeping(t, x, s, volume) {
+                match self.factor(t, x, s) {
                     Some(e) => energy = e,
                     None => return,
                 }
+                direction_fresh = false;
                 (fresh, since_factorisation) = (true, 0);
             }
             LltRef::new(&self.symbolic, &s.factor).solve_in_place_with_conj(
@@ -456,7 +449,15 @@ impl Refinement {
                     *y = sub(*p, scale(delta, step));
                 }
                 if let Some((correction, target)) = volume {
-                    correction.step_to(&mut s.trial, &s.volume_direction, target);
+                    // The direction is made when a trial first leaves the band
+                    // after a factorisation (most frames never need it).
+                    if !correction.holds(&s.trial, target) {
+                        if !direction_fresh {
+                            self.volume_direction(x, s, correction);
+                            direction_fresh = true;
+                        }
+                        correction.step_to(&mut s.trial, &s.volume_direction, target);
+                    }
                 }
                 // The first trial is nearly always taken: its gradient comes
                 // with its energy, for the next step.
@@ -473,10 +474,11 @@ impl Refinement {
                     return;
                 }
                 // A stale matrix's step failed: refactor here and retry.
-                match self.factor_keeping(t, x, s, volume) {
+                match self.factor(t, x, s) {
                     Some(e) => energy = e,
                     None => return,
                 }
+                direction_fresh = false;
                 (fresh, since_factorisation) = (true, 0);
                 continue;
             }

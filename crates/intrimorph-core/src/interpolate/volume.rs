@@ -110,6 +110,18 @@ impl VolumeCorrection {
         (1.0 - t) * self.volume_a + t * self.volume_b
     }
 
+    /// Whether the volume of `x` is within the target's band already (one
+    /// pass over the faces: cheaper than any correction).
+    pub(super) fn holds(&self, x: &[Vec3], target: Target) -> bool {
+        let origin = x[0];
+        let mut six_volume = 0.0;
+        for &[i, j, k] in &self.triangles {
+            let [a, b, c] = [i, j, k].map(|v| sub(x[v as usize], origin));
+            six_volume += dot(a, cross(b, c));
+        }
+        (six_volume / 6.0 - target.volume).abs() <= target.tolerance * target.volume.abs()
+    }
+
     /// Six times the volume's gradient at `x` into `out`: at each vertex the
     /// sum of its faces' doubled area vectors (the area-weighted normal),
     /// which names no origin.
