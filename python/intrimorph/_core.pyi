@@ -53,15 +53,27 @@ class CoreMesh:
 
 class CorePlan:
     def __init__(
-        self, a: CoreMesh, b: CoreMesh, method: str, refine: int = 0, normals: str = "frames"
+        self,
+        a: CoreMesh,
+        b: CoreMesh,
+        method: str,
+        refine: int = 0,
+        normals: str = "frames",
+        volume: str = "lerp",
     ) -> None: ...
     @staticmethod
-    def general(correspondence: CoreCorrespondence, method: str, refine: int = 0) -> CorePlan: ...
+    def general(
+        correspondence: CoreCorrespondence, method: str, refine: int = 0, volume: str = "lerp"
+    ) -> CorePlan: ...
     def ends(self) -> tuple[CoreMesh, CoreMesh]: ...
     @property
     def method(self) -> str: ...
-    def evaluate_into(self, t: float, out: npt.NDArray[np.float64]) -> None: ...
-    def evaluate_frames(self, ts: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+    def evaluate_into(
+        self, t: float, out: npt.NDArray[np.float64], volume: float | None = None
+    ) -> None: ...
+    def evaluate_frames(
+        self, ts: npt.NDArray[np.float64], volumes: npt.NDArray[np.float64] | None = None
+    ) -> npt.NDArray[np.float64]: ...
     def measure(
         self,
         ts: npt.NDArray[np.float64],

@@ -247,10 +247,10 @@ def _extrude(
     return rings
 
 
-def figure() -> Example:
+def figure(swing: float = 60.0) -> Example:
     """Thesis Figs. 6.4–6.7: an articulated figure. In B the whole body is turned by 90°
-    about the vertical axis and the right arm is swung by −60° at the shoulder, the other
-    way."""
+    about the vertical axis and the right arm is swung by −``swing``° (default 60) at the
+    shoulder, the other way."""
     builder = _Builder()
     xs, ys, zs = [-1.5, -0.5, 0.5, 1.5], [-0.6, 0.6], [0.0, 1.4, 3.0, 4.0]
     index = _grid_box(xs, ys, zs, builder)
@@ -273,15 +273,67 @@ def figure() -> Example:
     posed = rest.copy()
     shoulder = rest[right_arm[1]].mean(axis=0)
     moving = np.concatenate([right_arm[k] for k in range(2, len(right_arm))])
-    posed[moving] = (rest[moving] - shoulder) @ rotation([0, 0, 1], -np.radians(60)).T + shoulder
+    posed[moving] = (rest[moving] - shoulder) @ rotation([0, 0, 1], -np.radians(swing)).T + shoulder
     posed = posed @ rotation([0, 0, 1], np.pi / 2).T + [0.0, 0.0, 0.5]
     return Example(
         "figure",
         "Articulated figure: body one way, arm the other",
-        "A figure whose body turns by 90° while its right arm swings by 60° the other way "
-        "(thesis Figs. 6.4–6.7).",
+        f"A figure whose body turns by 90° while its right arm swings by {swing:g}° the other "
+        "way (thesis Figs. 6.4–6.7).",
         Mesh.from_faces(rest, faces, name="figure A"),
         Mesh.from_faces(posed, faces, name="figure B"),
+    )
+
+
+def bent_capsule(bend: float = 150.0, segments: int = 24, rings: int = 48) -> Example:
+    """A triangulated capsule (radius 0.5, cylinder 6 long between hemispherical caps),
+    straight in A and in B bent by ``bend``° over its middle third: the middle's axis
+    becomes a circular arc of its own length, each cross-section staying perpendicular to
+    it (the inner side shortened, the outer stretched, the volume kept). A strongly
+    articulated pair with a smooth joint."""
+    radius, length = 0.5, 6.0
+    cap_rings = segments // 4
+    builder = _Builder()
+    angles = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    circle = np.stack([np.cos(angles), np.sin(angles), np.zeros(segments)], axis=1)
+    south = builder.add_point([0.0, 0.0, -radius])
+    ring_ids: list[list[int]] = []
+    heights = [
+        *(-radius * np.cos(np.pi / 2 * k / cap_rings) for k in range(1, cap_rings)),
+        *np.linspace(0.0, length, rings + 1),
+        *(length + radius * np.sin(np.pi / 2 * k / cap_rings) for k in range(1, cap_rings)),
+    ]
+    for z in heights:
+        below, above = min(z, 0.0), max(z - length, 0.0)
+        cap = below if below < 0 else above
+        scale = np.sqrt(max(radius**2 - cap**2, 0.0))
+        ring = circle * scale + [0.0, 0.0, z]
+        ring_ids.append(builder.add_ring(ring))
+    north = builder.add_point([0.0, 0.0, length + radius])
+    for i in range(segments):
+        j = (i + 1) % segments
+        builder.faces.append([south, ring_ids[0][j], ring_ids[0][i]])
+        builder.faces.append([north, ring_ids[-1][i], ring_ids[-1][j]])
+    for lower, upper in zip(ring_ids[:-1], ring_ids[1:], strict=True):
+        builder.bridge(lower, upper, triangles=True)
+    straight = builder.positions()
+    start, end = length / 3.0, 2.0 * length / 3.0
+    curvature = np.radians(bend) / (end - start)
+    bent = straight.copy()
+    for k, (x, y, z) in enumerate(straight):
+        arc = np.clip(z, start, end) - start
+        angle = curvature * arc
+        axis = np.array([(1.0 - np.cos(angle)) / curvature, 0.0, start + np.sin(angle) / curvature])
+        tangent = np.array([np.sin(angle), 0.0, np.cos(angle)])
+        normal = np.array([np.cos(angle), 0.0, -np.sin(angle)])
+        beyond = z - np.clip(z, start, end)  # along the straight part past the joint
+        bent[k] = axis + x * normal + [0.0, y, 0.0] + beyond * tangent
+    return Example(
+        "bent-capsule",
+        f"Capsule bent by {bend:g}°",
+        f"A straight capsule into one bent by {bend:g}° over its middle third.",
+        Mesh.from_faces(straight, builder.faces, name="capsule A"),
+        Mesh.from_faces(bent, builder.faces, name="capsule B"),
     )
 
 

@@ -25,6 +25,11 @@ if TYPE_CHECKING:
 #: Which form of the FAG interpolation gives ``fag-edi``'s and ``fag-egi``'s normals.
 NormalsForm = Literal["frames", "thesis"]
 
+#: The volume an ``intrinsic`` in-between is given (DESIGN.md §4.7): ``"lerp"`` (the lerp
+#: of the end volumes), ``"none"`` (as the reconstruction gives it), or a function of t
+#: returning the target volume.
+VolumeProfile = Literal["lerp", "none"] | Callable[[float], float]
+
 #: Names of the interpolation methods, in the order they are documented.
 METHODS: tuple[str, ...] = tuple(_core.methods())
 #: The product's default: order-independent reconstruction from the interpolated
@@ -52,6 +57,12 @@ class Morph:
     ``normals``: for ``fag-edi`` and ``fag-egi``, which form of the FAG interpolation gives
     the face normals: ``"frames"`` (default; defined on coplanar faces too) or ``"thesis"``
     (the thesis's rule, Eqs. 5.3–5.4); ignored by the other methods.
+    ``volume``: for ``intrinsic`` (with or without ``refine``), the volume of each
+    in-between: ``"lerp"`` (default: within 1.25 % — 0.4 % with ``refine`` — of
+    ``(1 − t)·vol(A) + t·vol(B)``; a frame outside is moved to the band's edge by a smooth
+    correction, one inside is untouched), ``"none"`` (the reconstruction's own, bit for bit
+    as before the correction), or a function of t returning the target volume, met
+    exactly (called once per frame; the ends stay A and B); ignored by the other methods.
 
     Raises :class:`MethodNotApplicableError` when the method cannot morph this pair.
     """
@@ -66,6 +77,7 @@ class Morph:
         planarity_tolerance: float = PLANARITY_TOLERANCE,
         refine: int = 0,
         normals: NormalsForm = "frames",
+        volume: VolumeProfile = "lerp",
     ) -> None:
         if method not in METHODS:
             raise ValueError(f"unknown method '{method}': choose one of {', '.join(METHODS)}")
@@ -86,17 +98,24 @@ class Morph:
         if normals not in ("frames", "thesis"):
             raise ValueError(f"normals must be 'frames' or 'thesis', got {normals!r}")
         self.normals = normals
-        self._plan = _core.CorePlan(a._core, b._core, method, refine, normals)
+        self.volume, core_volume = _volume_option(volume)
+        self._plan = _core.CorePlan(a._core, b._core, method, refine, normals, core_volume)
 
     @classmethod
     def general(
-        cls, correspondence: Correspondence, *, method: str = DEFAULT_METHOD, refine: int = 0
+        cls,
+        correspondence: Correspondence,
+        *,
+        method: str = DEFAULT_METHOD,
+        refine: int = 0,
+        volume: VolumeProfile = "lerp",
     ) -> Morph:
         """A morph under a general correspondence (thesis ch. 6.5): from the super-graph's
         node values on A (M_A) to those on B (M_B), on the super-graph's connectivity, with
         the normals and angles of elements that collapse on one side approximated from the
         other. Methods: ``linear``, ``two-phase``, ``two-phase-frames`` and ``intrinsic``
-        (triangle super-graphs; ``refine`` Gauss–Newton steps); the others raise
+        (triangle super-graphs; ``refine`` Gauss–Newton steps, ``volume`` as for
+        :class:`Morph`); the others raise
         :class:`MethodNotApplicableError`. t = 0 gives M_A and t = 1 gives M_B exactly
         (collapsed elements at their collapsed positions)."""
         if method not in METHODS:
@@ -105,7 +124,8 @@ class Morph:
             raise ValueError(f"refine must be at least 0, got {refine}")
         morph = cls.__new__(cls)
         morph.method, morph.split_faces, morph.refine, morph.normals = method, 0, refine, "frames"
-        morph._plan = _core.CorePlan.general(correspondence._core, method, refine)
+        morph.volume, core_volume = _volume_option(volume)
+        morph._plan = _core.CorePlan.general(correspondence._core, method, refine, core_volume)
         start, end = morph._plan.ends()
         morph.a = Mesh(start, name=correspondence.a.name)
         morph.b = Mesh(end, name=correspondence.b.name)
@@ -151,7 +171,11 @@ class Morph:
         """
         if out is None:
             out = np.empty((self.vertex_count, 3), dtype=np.float64)
-        self._plan.evaluate_into(float(t), out)
+        t = float(t)
+        if callable(self.volume):
+            self._plan.evaluate_into(t, out, _target_volume(self.volume, t))
+        else:
+            self._plan.evaluate_into(t, out)
         return out
 
     def frames(
@@ -169,13 +193,18 @@ class Morph:
         mid-chunk). The result is the same as without chunks, bit for bit.
         """
         ts = np.ascontiguousarray(times, dtype=np.float64).reshape(-1)
+        volumes = None
+        if callable(self.volume):
+            profile = self.volume
+            volumes = np.array([_target_volume(profile, float(t)) for t in ts], dtype=np.float64)
         if progress is None:
-            return self._plan.evaluate_frames(ts)  # type: ignore[no-any-return]
+            return self._plan.evaluate_frames(ts, volumes)  # type: ignore[no-any-return]
         out = np.empty((len(ts), self.vertex_count, 3), dtype=np.float64)
         chunk = max(1, 2 * (os.cpu_count() or 1))
         for start in range(0, len(ts), chunk):
             stop = min(start + chunk, len(ts))
-            out[start:stop] = self._plan.evaluate_frames(ts[start:stop])
+            part = None if volumes is None else volumes[start:stop]
+            out[start:stop] = self._plan.evaluate_frames(ts[start:stop], part)
             progress("evaluate", stop, len(ts))
         return out
 
@@ -214,6 +243,28 @@ class Morph:
         return list(self._plan.measure(ts, positions, self_intersections, closure))
 
 
+def _volume_option(volume: VolumeProfile) -> tuple[VolumeProfile, str]:
+    """The checked ``volume`` option and the engine's name for it (a function's targets
+    are handed over frame by frame, on a plan that corrects the volume)."""
+    if callable(volume):
+        return volume, "lerp"
+    if volume not in ("lerp", "none"):
+        raise ValueError(f"volume must be 'lerp', 'none' or a function of t, got {volume!r}")
+    return volume, volume
+
+
+def _target_volume(profile: Callable[[float], float], t: float) -> float:
+    """``profile(t)`` as a finite float, or a ValueError naming t."""
+    value = profile(t)
+    try:
+        target = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"volume function returned {value!r} at t={t:g}: not a number") from None
+    if not np.isfinite(target):
+        raise ValueError(f"volume function returned {target} at t={t:g}: not finite")
+    return target
+
+
 def plan_morph(
     a: Mesh,
     b: Mesh,
@@ -222,14 +273,15 @@ def plan_morph(
     correspondence: Correspondence | None = None,
     refine: int = 0,
     normals: NormalsForm = "frames",
+    volume: VolumeProfile = "lerp",
     **options: Any,
 ) -> Morph:
     """``Morph(a, b, ...)``, or under ``correspondence`` (a general one between them)
     ``Morph.general(...)``, where the one-to-one options (``options``, ``normals``) do
     not apply."""
     if correspondence is None:
-        return Morph(a, b, method=method, refine=refine, normals=normals, **options)
-    return Morph.general(correspondence, method=method, refine=refine)
+        return Morph(a, b, method=method, refine=refine, normals=normals, volume=volume, **options)
+    return Morph.general(correspondence, method=method, refine=refine, volume=volume)
 
 
 def morph(

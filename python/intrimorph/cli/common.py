@@ -172,6 +172,13 @@ def method_options(p: argparse.ArgumentParser) -> None:
         "dihedral angles (default 0)",
     )
     p.add_argument(
+        "--volume",
+        choices=("lerp", "none"),
+        default="lerp",
+        help="intrinsic: keep each in-between's volume within 1.25 %% (0.4 %% with --refine) "
+        "of the lerp of the end volumes (default), or leave it as the reconstruction gives it",
+    )
+    p.add_argument(
         "--normals",
         choices=("frames", "thesis"),
         default="frames",
