@@ -79,6 +79,7 @@ def run(args: Namespace) -> int:
             correspondence=general,
             refine=args.refine,
             normals=args.normals,
+            volume=args.volume,
             triangulate=args.triangulate,
             planarity_tolerance=args.planarity_tolerance,
         )

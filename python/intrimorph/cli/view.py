@@ -60,7 +60,13 @@ def run(args: Namespace) -> int:
         a, b, general = pair(args)
         plans = [
             plan_morph(
-                a, b, method, correspondence=general, refine=args.refine, normals=args.normals
+                a,
+                b,
+                method,
+                correspondence=general,
+                refine=args.refine,
+                normals=args.normals,
+                volume=args.volume,
             )
             for method in methods
         ]
