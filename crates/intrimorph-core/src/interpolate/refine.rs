@@ -27,7 +27,16 @@
 //! the plan, each factorisation only computes the values (faer's supernodal
 //! LLᵀ). Every quantity is intrinsic or relative, so the step is label free
 //! and commutes with rigid motions.
+//!
+//! With a target volume, every trial point is moved back onto it along
+//! `H⁻¹ ∇V` (exactly: [`super::volume`]'s cubic), the direction in which the
+//! steps' quadratic model grows least for a change of volume, so that the
+//! steps minimise the energy on the target volume (to first order, the
+//! Lagrange step of the constrained problem). H⁻¹ ∇V costs one
+//! back-substitution per factorisation, made only when a trial leaves the
+//! band.
 
+use super::volume::{Target, VolumeCorrection};
 use super::{fold_weight, MorphPair};
 use crate::geometry::angle::angle_difference;
 use crate::geometry::dihedral_angle_with_gradient;
@@ -85,6 +94,11 @@ pub(super) struct RefineScratch {
     trial: Vec<Vec3>,
     /// Jᵀr at the trial point: an accepted trial's is the next step's.
     trial_gradient: Mat<f64>,
+    /// Per vertex: the volume's gradient and H⁻¹ of it (with its column for
+    /// the solve), the direction back onto the target volume.
+    volume_gradient: Vec<Vec3>,
+    volume_direction: Vec<Vec3>,
+    volume_rhs: Mat<f64>,
     stack: MemBuffer,
 }
 
@@ -234,6 +248,9 @@ impl Refinement {
             rhs: Mat::zeros(n, 1),
             trial: vec![[0.0; 3]; n / 3],
             trial_gradient: Mat::zeros(n, 1),
+            volume_gradient: vec![[0.0; 3]; n / 3],
+            volume_direction: vec![[0.0; 3]; n / 3],
+            volume_rhs: Mat::zeros(n, 1),
             stack,
         }
     }
@@ -355,15 +372,43 @@ impl Refinement {
             .then_some(energy)
     }
 
-    /// `iterations` damped Gauss–Newton steps from `x`, in place. The normal
+    /// The direction back onto the target volume from `x`, with the
+    /// current factor, into the scratch.
+    fn volume_direction(&self, x: &[Vec3], s: &mut RefineScratch, correction: &VolumeCorrection) {
+        correction.gradient(x, &mut s.volume_gradient);
+        for (g, &r) in s.volume_gradient.iter().zip(&self.slot) {
+            for (a, &value) in g.iter().enumerate() {
+                s.volume_rhs[(3 * r as usize + a, 0)] = value;
+            }
+        }
+        self.cholesky.solve_in_place(
+            &s.factor,
+            s.volume_rhs.as_mut(),
+            MemStack::new(&mut s.stack),
+        );
+        for (d, &r) in s.volume_direction.iter_mut().zip(&self.slot) {
+            *d = [0, 1, 2].map(|a| s.volume_rhs[(3 * r as usize + a, 0)]);
+        }
+    }
+
+    /// `iterations` damped Gauss–Newton steps from `x`, in place; with
+    /// `volume` (the correction and its target), each step is taken on the
+    /// target volume, from an `x` already on it. The normal
     /// matrix is assembled and factored at the first iterate only and reused
     /// by the later steps (the chord form of Gauss–Newton): one factorisation
     /// per frame, each step a gradient, a back-substitution and a line search.
-    pub(super) fn run(&self, t: f64, s: &mut RefineScratch, x: &mut [Vec3]) {
+    pub(super) fn run(
+        &self,
+        t: f64,
+        s: &mut RefineScratch,
+        x: &mut [Vec3],
+        volume: Option<(&VolumeCorrection, Target)>,
+    ) {
         let Some(mut energy) = self.factor(t, x, s) else {
             return;
         };
         let mut fresh = true;
+        let mut direction_fresh = false;
         let mut since_factorisation = 0;
         let mut k = 0;
         while k < self.iterations {
@@ -372,6 +417,7 @@ impl Refinement {
                     Some(e) => energy = e,
                     None => return,
                 }
+                direction_fresh = false;
                 (fresh, since_factorisation) = (true, 0);
             }
             self.cholesky
@@ -382,6 +428,17 @@ impl Refinement {
                 for ((p, y), &r) in x.iter().zip(s.trial.iter_mut()).zip(&self.slot) {
                     let delta = [0, 1, 2].map(|a| s.rhs[(3 * r as usize + a, 0)]);
                     *y = sub(*p, scale(delta, step));
+                }
+                if let Some((correction, target)) = volume {
+                    // The direction is made when a trial first leaves the band
+                    // after a factorisation (most frames never need it).
+                    if !correction.holds(&s.trial, target) {
+                        if !direction_fresh {
+                            self.volume_direction(x, s, correction);
+                            direction_fresh = true;
+                        }
+                        correction.step_to(&mut s.trial, &s.volume_direction, target);
+                    }
                 }
                 // The first trial is nearly always taken: its gradient comes
                 // with its energy, for the next step.
@@ -402,6 +459,7 @@ impl Refinement {
                     Some(e) => energy = e,
                     None => return,
                 }
+                direction_fresh = false;
                 (fresh, since_factorisation) = (true, 0);
                 continue;
             }
