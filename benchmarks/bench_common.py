@@ -1,5 +1,5 @@
 """Benchmark of the common mesh of two meshes of different connectivity
-(DESIGN-different-connectivity.md §5): time of each step (both embeddings, run in
+(docs/different-connectivity.md §6): time of each step (both embeddings, run in
 parallel; alignment; exact overlay; M and its positions), M's size, the crossings
 against 6.6·√(V_A·V_B), and the peak memory of the whole plan, each pair in a fresh
 child process; then what `intrimorph morph A B` does next, the default method's plan on

@@ -1,5 +1,5 @@
 """Meshes of different connectivity: the common mesh M built from both spherical
-embeddings and their exact overlay (DESIGN-different-connectivity.md). M(0) must be A
+embeddings and their exact overlay (docs/different-connectivity.md §4). M(0) must be A
 and M(1) must be B exactly, every interpolator must run on M, and the CLI must build M
 by itself when the connectivity differs."""
 

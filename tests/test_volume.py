@@ -103,7 +103,7 @@ def test_ends_are_the_inputs(volume: str) -> None:
 @pytest.mark.parametrize("refine", [0, 3])
 def test_rigid_motions_and_labels_change_nothing_but_rounding(refine: int) -> None:
     # Noise breaks the capsule's symmetry, whose exact ties of the frame tree would
-    # otherwise depend on the labels (DESIGN.md §4.7).
+    # otherwise depend on the labels (docs/design.md §4.7).
     a, b = grown_capsule()
     noise = np.random.default_rng(9).normal(scale=0.01, size=a.positions.shape)
     a, b = a.with_positions(a.positions + noise), b.with_positions(b.positions + noise)

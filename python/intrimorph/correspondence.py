@@ -1,5 +1,5 @@
 """General correspondences between meshes of different connectivity (thesis ch. 4.2,
-DESIGN.md §4.5): a super-graph M — its own closed genus-zero polygon mesh — and two maps
+docs/design.md §4.5): a super-graph M — its own closed genus-zero polygon mesh — and two maps
 from M's vertices to points of A's and B's surfaces.
 
 A point is a vertex, a point on an edge or a point inside a face:

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 #: Which form of the FAG interpolation gives ``fag-edi``'s and ``fag-egi``'s normals.
 NormalsForm = Literal["frames", "thesis"]
 
-#: The volume an ``intrinsic`` in-between is given (DESIGN.md §4.7): ``"lerp"`` (the lerp
+#: The volume an ``intrinsic`` in-between is given (docs/design.md §4.7): ``"lerp"`` (the lerp
 #: of the end volumes), ``"none"`` (as the reconstruction gives it), or a function of t
 #: returning the target volume.
 VolumeProfile = Literal["lerp", "none"] | Callable[[float], float]
@@ -33,7 +33,7 @@ VolumeProfile = Literal["lerp", "none"] | Callable[[float], float]
 #: Names of the interpolation methods, in the order they are documented.
 METHODS: tuple[str, ...] = tuple(_core.methods())
 #: The product's default: order-independent reconstruction from the interpolated
-#: intrinsic parameters (DESIGN.md §4.7).
+#: intrinsic parameters (docs/design.md §4.7).
 DEFAULT_METHOD = "intrinsic"
 
 

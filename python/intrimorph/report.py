@@ -1,5 +1,5 @@
 """Comparing methods on one pair: metrics for every method on the same t samples, CSV,
-plots of every metric against t, strips, and a self-contained HTML page (DESIGN.md §5).
+plots of every metric against t, strips, and a self-contained HTML page (docs/design.md §5).
 
 Also the criteria check of ch. 3.2: random rigid motions of the inputs and the identity,
 translation and rotation invariance errors of a method.

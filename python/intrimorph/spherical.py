@@ -1,5 +1,5 @@
 """Bijective spherical embeddings: the first step of morphing meshes of different
-connectivity (DESIGN-different-connectivity.md §1).
+connectivity (docs/different-connectivity.md §1).
 
 :func:`embed_on_sphere` gives the Tutte start: polygons split into triangles, the face at
 the middle of a longest path of the face graph on an equilateral triangle around the
@@ -30,7 +30,7 @@ from .correspondence import Correspondence, under
 from .errors import CorrespondenceError
 from .mesh import Mesh
 
-#: Improvement steps by default (DESIGN-different-connectivity.md §1: at most 60).
+#: Improvement steps by default (docs/different-connectivity.md §1.4: at most 60).
 IMPROVE_ITERATIONS = 60
 
 

@@ -1,6 +1,6 @@
 //! Eqs. 5.1, 5.2 and 6.1 evaluated with a mesh's own intrinsic parameters
 //! reproduce its outface normals, face normals and vertices: the single test
-//! that catches every sign error (DESIGN.md §3).
+//! that catches every sign error (docs/design.md §3.7).
 mod common;
 
 use common::*;

@@ -1,5 +1,5 @@
 //! Alignment of B's spherical embedding to A's
-//! (DESIGN-different-connectivity.md §2), before their overlay.
+//! (docs/different-connectivity.md §2), before their overlay.
 //!
 //! **Shapes.** B may be given turned: the shape rotation Q is the identity
 //! or one of the four proper rotations between the two shapes' principal

@@ -1,5 +1,5 @@
-//! The coarse-to-fine spherical embedding (DESIGN-different-connectivity.md
-//! §1, E3, after Praun–Hoppe): where the Tutte start is crowded beyond what
+//! The coarse-to-fine spherical embedding (docs/different-connectivity.md
+//! §1.3, after Praun–Hoppe): where the Tutte start is crowded beyond what
 //! its improvement can undo (random hulls, long protrusions), the mesh is
 //! simplified by half-edge collapses down to a tetrahedron, the tetrahedron
 //! is put on the sphere, and the vertices come back in reverse order, each

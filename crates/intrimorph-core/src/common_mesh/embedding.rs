@@ -1,5 +1,5 @@
 //! Bijective spherical embedding, the first step of morphing meshes of
-//! different connectivity (DESIGN-different-connectivity.md §1, E1).
+//! different connectivity (docs/different-connectivity.md §1).
 //!
 //! Sphere points are 3-vectors of any positive length: every predicate here
 //! (the sign of det[a, b, c]) is scale invariant, so nothing is normalised
@@ -27,8 +27,8 @@
 //!
 //! Such starts are valid but crowded (faces far from f0 shrink
 //! geometrically). [`improve`] spreads them under the predicate (E2); the
-//! coarse-to-fine fallback for long protrusions comes next (issue:
-//! different connectivity).
+//! coarse-to-fine start (docs/different-connectivity.md §1.3) is the other,
+//! and `embed` keeps the better one (§1.5).
 //!
 //! **Improvement (E2).** The energy of the map from each mesh triangle (the
 //! mesh scaled to area 4π; the Steiner vertex stands for the start face's

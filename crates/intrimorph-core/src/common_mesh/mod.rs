@@ -1,5 +1,5 @@
 //! The common mesh of two meshes of different connectivity
-//! (DESIGN-different-connectivity.md §3): the overlay M of their spherical
+//! (docs/different-connectivity.md §4): the overlay M of their spherical
 //! embeddings, with every M vertex placed on A's and on B's surface by
 //! central-projection barycentrics — a B vertex inside A's triangle
 //! (p₁, p₂, p₃) gets λᵢ ∝ det[v, pⱼ, pₖ], a crossing of A's edge (a, b) with

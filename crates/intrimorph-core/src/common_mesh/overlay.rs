@@ -1,5 +1,5 @@
 //! The exact overlay of two spherical triangulations
-//! (DESIGN-different-connectivity.md §3): the common refinement M whose
+//! (docs/different-connectivity.md §3): the common refinement M whose
 //! every face lies in one triangle of A and one triangle of B.
 //!
 //! **Predicates only on stored input points.** Every decision is the sign

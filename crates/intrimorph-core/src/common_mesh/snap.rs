@@ -1,4 +1,4 @@
-//! Smaller common meshes (DESIGN-different-connectivity.md §3): the exact
+//! Smaller common meshes (docs/different-connectivity.md §5): the exact
 //! overlay's M has about nine times the vertices of A and B together, most
 //! of them crossings, and its crossings near a vertex make slivers. Snapping
 //! moves an M vertex's point on one side onto the nearest corner of the cell

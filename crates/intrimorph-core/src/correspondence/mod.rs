@@ -1,4 +1,4 @@
-//! General correspondences (thesis ch. 4.2, DESIGN.md §4.5): a super-graph M
+//! General correspondences (thesis ch. 4.2, docs/design.md §4.5): a super-graph M
 //! — its own closed genus-zero polygon mesh — with two maps from M's
 //! vertices to the surfaces of A and of B.
 //!

@@ -1,4 +1,4 @@
-//! Correspondence search (thesis ch. 7, DESIGN.md §4.6): the work-based shape
+//! Correspondence search (thesis ch. 7, docs/design.md §4.6): the work-based shape
 //! metrics `W_EGI` and `W_EDI`, and an exact search over every one-to-one
 //! correspondence of two topologically equivalent meshes — which the thesis
 //! left unimplemented.

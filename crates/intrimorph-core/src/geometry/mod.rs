@@ -3,7 +3,7 @@
 //! these. Functions that run per frame write into caller-owned slices so
 //! that evaluation allocates nothing.
 //!
-//! Sign conventions (DESIGN.md §3): faces are counter-clockwise seen from
+//! Sign conventions (docs/design.md §3.6): faces are counter-clockwise seen from
 //! outside; the dihedral angle is the signed *bending* angle between the
 //! two face normals about the edge tangent oriented counter-clockwise in
 //! the first face — positive at a convex edge, negative at a reflex edge,

@@ -1,5 +1,5 @@
 //! Interpolation under a general correspondence (thesis ch. 6.5–6.6,
-//! DESIGN.md §4.5): the super-graph M carries the node values of A (M_A) and
+//! docs/design.md §4.5): the super-graph M carries the node values of A (M_A) and
 //! of B (M_B). Faces of M may collapse on one side (to an edge or a vertex),
 //! where their normals are undefined; they are approximated from the other
 //! side (§6.5.2): the neighbour's frame on the other side, carried to this

@@ -1,4 +1,4 @@
-//! `intrimorph`'s default, beyond the thesis (DESIGN.md §4.7): the in-between
+//! `intrimorph`'s default, beyond the thesis (docs/design.md §4.7): the in-between
 //! reconstructed from the thesis's interpolated intrinsic parameters without
 //! its breadth-first order dependence.
 //!

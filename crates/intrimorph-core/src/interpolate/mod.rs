@@ -38,10 +38,10 @@ pub enum Method {
     /// Two-phase intrinsic interpolation exactly as the thesis gives it
     /// (ch. 5.2 and 6): normals, then vertices, breadth first.
     TwoPhase,
-    /// The same propagation carrying a full frame per face (DESIGN.md §4.2).
+    /// The same propagation carrying a full frame per face (docs/design.md §4.2).
     TwoPhaseFrames,
     /// Order-independent reconstruction from the interpolated parameters
-    /// (DESIGN.md §4.7): tree frames, vertices by a global least squares.
+    /// (docs/design.md §4.7): tree frames, vertices by a global least squares.
     Intrinsic,
     /// The deformation-gradient blend: per-face rotations slerped, stretches
     /// lerped, positions from the same prefactored solve (the usual baseline).
@@ -99,7 +99,7 @@ impl FromStr for Method {
 }
 
 /// How far the candidates that an averaging interpolator combines disagree
-/// (DESIGN.md §5): around each averaged normal, the mean and largest angle
+/// (docs/design.md §5): around each averaged normal, the mean and largest angle
 /// (radians); around each averaged vertex, the mean and largest distance over
 /// the mean interpolated edge length.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -277,7 +277,7 @@ fn plan_faces(
 }
 
 /// Scale (radians) of the dihedral change from A to B above which an edge's
-/// equations lose weight (DESIGN.md §4.7).
+/// equations lose weight (docs/design.md §4.7).
 const FOLD_SCALE: f64 = 0.3;
 
 /// A general correspondence's degenerate elements: edges at most this long

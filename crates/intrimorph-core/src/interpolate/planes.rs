@@ -1,4 +1,4 @@
-//! The thesis's chapter 5 schemes (DESIGN.md §4.3): the in-between rebuilt
+//! The thesis's chapter 5 schemes (docs/design.md §4.3): the in-between rebuilt
 //! from the FAG interpolation's face normals plus one scalar per face.
 //!
 //! * **`fag-edi`** (connected EDI, ch. 5.3): the perpendicular distance μ_i

@@ -1,5 +1,5 @@
 //! `intrinsic --refine K`: K Gauss–Newton steps that pull the in-between
-//! towards the interpolated intrinsic parameters themselves (DESIGN.md §4.7).
+//! towards the interpolated intrinsic parameters themselves (docs/design.md §4.8).
 //!
 //! Energy, over the edges of the mesh (polygons fanned into triangles for
 //! this purpose; the diagonals count as edges with lerped lengths and lerped
@@ -132,7 +132,7 @@ impl Refinement {
         let (pa, pb) = (pair.a.positions(), pair.b.positions());
         // On the pair's own triangles the ends' dihedral angles are the
         // pair's: under a general correspondence those of collapsed faces
-        // are approximated (DESIGN.md §4.5), not measured from a sliver.
+        // are approximated (docs/design.md §4.5), not measured from a sliver.
         let own = Arc::ptr_eq(&triangulated, c);
         let mut ends = Vec::with_capacity(t.edge_count());
         let (mut length_a, mut length_delta) = (Vec::new(), Vec::new());

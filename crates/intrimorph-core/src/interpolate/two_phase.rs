@@ -34,7 +34,7 @@
 //! `min(l^A, l^B)` (values within 1e-9 rad count as ties, broken by the
 //! lowest edge index, so rotated copies pick the same edge), the first frame
 //! `{N0, e01, N0 × e01}` moves by the shortest rotation K(t) with K(1) F^A =
-//! F^B (DESIGN.md §4.2: K(t) moves the whole frame, so `N0(t) = K(t) N0^A`),
+//! F^B (docs/design.md §4.2: K(t) moves the whole frame, so `N0(t) = K(t) N0^A`),
 //! `v0` is put at the origin and `v1 = v0 + l̃01(t) T01(t)`. Finally the
 //! in-between is translated so that its volume centroid is the lerp of the
 //! end centroids (instead of the thesis's lerped v0): the same invariances,

@@ -1,4 +1,4 @@
-//! Volume-faithful in-betweens (issue 25, DESIGN.md §4.7 step 4): the
+//! Volume-faithful in-betweens (issue 25, docs/design.md §4.7 step 4): the
 //! reconstruction of `intrinsic` meets the lerped lengths and dihedral angles
 //! but nothing holds its volume, and strongly articulated poses come out too
 //! fat. The correction moves the shape along one direction `d` by the exact

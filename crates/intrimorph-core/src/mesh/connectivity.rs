@@ -28,7 +28,7 @@ impl Connectivity {
     /// Builds and validates the connectivity from CSR face arrays:
     /// `face_offsets` (F + 1 entries, starting at 0) and `face_vertices`
     /// (the vertex indices of all faces, concatenated, counter-clockwise seen
-    /// from outside). Every topological rule of DESIGN.md §3 is checked here;
+    /// from outside). Every topological rule of docs/design.md §3.4 is checked here;
     /// the first broken rule is returned, with a count of like offenders.
     pub fn from_csr(
         vertex_count: usize,

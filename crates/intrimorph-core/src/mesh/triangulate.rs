@@ -1,6 +1,6 @@
 //! Splitting chosen polygon faces into triangles. The intrinsic parameters
 //! of a non-planar polygon are not defined, so morphing splits exactly the
-//! faces that are off their plane (DESIGN.md §3) and keeps every other
+//! faces that are off their plane (docs/design.md §3.5) and keeps every other
 //! polygon whole.
 
 use super::{Connectivity, FaceId};

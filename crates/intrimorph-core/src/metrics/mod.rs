@@ -1,5 +1,5 @@
 //! Measures of an in-between M(t) against the interpolated intrinsic
-//! parameters of the ends (DESIGN.md §5): how far its edge lengths and
+//! parameters of the ends (docs/design.md §5): how far its edge lengths and
 //! bending angles are from the lerp of A's and B's, its volume against the
 //! lerp of the end volumes, its area and its faces' planarity.
 

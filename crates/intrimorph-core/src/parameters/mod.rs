@@ -13,7 +13,7 @@
 //! * the turning angle of each half-edge within its face: the rotation about
 //!   the face normal from the face's first half-edge to it,
 //!   `φ(h_k) = Σ_{j=1..k} (π − α_j)`, which places every edge of a face in a
-//!   frame carried by the face (DESIGN.md §4.2, the frame form).
+//!   frame carried by the face (docs/design.md §4.2, the frame form).
 //!
 //! All are linear in t. Dihedral angles live on a circle and are
 //! interpolated along the difference wrapped into (−π, π].

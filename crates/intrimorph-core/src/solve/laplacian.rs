@@ -1,5 +1,5 @@
 //! All vertex positions at once, in least squares, from per-edge vectors
-//! (DESIGN.md §4.7): minimise Σ_e |x_v − x_u − d_e|² over the edges e = (u, v).
+//! (docs/design.md §4.7): minimise Σ_e |x_v − x_u − d_e|² over the edges e = (u, v).
 //! The normal equations' matrix is the graph Laplacian, which does not depend
 //! on t: it is factored once in the plan (faer's sparse Cholesky) and each
 //! frame only back-substitutes. The Laplacian is singular along translations;
