@@ -61,6 +61,7 @@ def test_random_pairs_give_an_exact_common_mesh(seed: int) -> None:
     report = common.report
     assert report["vertices"] == len(common.positions("a"))
     assert report["faces"] == len(common.faces)
+    assert common.faces.shape == (report["faces"], 3) and common.faces.dtype == np.int64
     # Euler: M is a closed genus-zero triangle mesh.
     mesh = im.Mesh.from_faces(common.positions("a"), common.faces)
     assert mesh.vertex_count - len(mesh.edges) + mesh.face_count == 2

@@ -122,9 +122,10 @@ class CommonMesh:
     report: dict[str, Any]
 
     @property
-    def faces(self) -> list[list[int]]:
-        """M's faces, lists of vertex indices counter-clockwise seen from outside."""
-        return self.correspondence.faces
+    def faces(self) -> npt.NDArray[np.int64]:
+        """(F, 3) int64: M's triangles (every face of the common mesh is one), vertex
+        indices counter-clockwise seen from outside."""
+        return np.asarray(self.correspondence.faces, dtype=np.int64).reshape(-1, 3)
 
     def positions(self, side: str) -> npt.NDArray[np.float64]:
         """(N, 3) float64: M's vertices on A (``"a"``, M_A) or on B (``"b"``, M_B)."""
