@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -153,6 +154,16 @@ def test_times_outside_the_unit_interval_are_refused(bad: float) -> None:
         morph.metrics([bad])
     with pytest.raises(ValueError):
         morph.frames([bad], progress=lambda *_: None)
+
+
+def test_write_morph_refuses_times_outside_the_unit_interval_writing_nothing(
+    tmp_path: Path,
+) -> None:
+    cube = im.Mesh.from_faces(CUBE_POSITIONS, CUBE_FACES)
+    morph = im.Morph(cube, cube.with_positions(CUBE_POSITIONS * 2.0))
+    with pytest.raises(ValueError, match="outside"):
+        im.write_morph(morph, tmp_path / "out", times=[0.0, 2.0])
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_the_ends_of_the_unit_interval_are_accepted() -> None:

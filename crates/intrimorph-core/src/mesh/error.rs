@@ -29,7 +29,7 @@ pub enum MeshError {
         limit: f64,
     },
 
-    #[error("the mesh spans only {extent:e} (its bounding-box diagonal): below the supported smallest size {limit:e} (products of its coordinates would underflow to zero); scale it up")]
+    #[error("the mesh spans only {extent:.3e} (its bounding-box diagonal): below the supported smallest size {limit:e} (products of its coordinates would underflow to zero); scale it up")]
     ExtentTooSmall { extent: f64, limit: f64 },
 
     #[error(
