@@ -9,7 +9,8 @@ use intrimorph_core::geometry::vector::Vec3;
 use intrimorph_core::interpolate::{self, Interpolator, Method, Workspace};
 use intrimorph_core::interpolate::{Closure, Defects, TwoPhaseForm, VolumeTarget};
 use intrimorph_core::mesh::{triangulate_faces, FaceId, Mesh, MeshError, VertexId};
-use intrimorph_core::metrics::{intersections, MeasureOptions, MetricsPlan};
+use intrimorph_core::metrics::{intersections, keys, MeasureOptions, MetricsPlan};
+use intrimorph_core::metrics::{MetricRole, Worst, METRIC_KEYS};
 use intrimorph_core::parameters::MorphPair;
 use numpy::ndarray::{Array1, Array2};
 use numpy::{
@@ -608,39 +609,39 @@ impl CorePlan {
                 .zip(&defects)
                 .map(|((m, c), defect)| {
                     let d = PyDict::new(py);
-                    d.set_item("t", m.t)?;
-                    d.set_item("volume", m.volume)?;
-                    d.set_item("volume_lerp", m.volume_lerp)?;
-                    d.set_item("volume_ratio", m.volume_ratio())?;
-                    d.set_item("area", m.area)?;
-                    d.set_item("mean_edge_error", m.mean_edge_error)?;
-                    d.set_item("max_edge_error", m.max_edge_error)?;
-                    d.set_item("mean_dihedral_error", m.mean_dihedral_error)?;
-                    d.set_item("max_dihedral_error", m.max_dihedral_error)?;
-                    d.set_item("mean_interior_angle_error", m.mean_interior_angle_error)?;
-                    d.set_item("max_interior_angle_error", m.max_interior_angle_error)?;
-                    d.set_item("max_face_nonplanarity", m.max_face_nonplanarity)?;
+                    d.set_item(keys::T, m.t)?;
+                    d.set_item(keys::VOLUME, m.volume)?;
+                    d.set_item(keys::VOLUME_LERP, m.volume_lerp)?;
+                    d.set_item(keys::VOLUME_RATIO, m.volume_ratio())?;
+                    d.set_item(keys::AREA, m.area)?;
+                    d.set_item(keys::MEAN_EDGE_ERROR, m.mean_edge_error)?;
+                    d.set_item(keys::MAX_EDGE_ERROR, m.max_edge_error)?;
+                    d.set_item(keys::MEAN_DIHEDRAL_ERROR, m.mean_dihedral_error)?;
+                    d.set_item(keys::MAX_DIHEDRAL_ERROR, m.max_dihedral_error)?;
+                    d.set_item(keys::MEAN_INTERIOR_ANGLE_ERROR, m.mean_interior_angle_error)?;
+                    d.set_item(keys::MAX_INTERIOR_ANGLE_ERROR, m.max_interior_angle_error)?;
+                    d.set_item(keys::MAX_FACE_NONPLANARITY, m.max_face_nonplanarity)?;
                     if let Some(count) = m.self_intersections {
-                        d.set_item("self_intersections", count)?;
+                        d.set_item(keys::SELF_INTERSECTIONS, count)?;
                     }
                     if closure {
                         let value = |f: fn(&Closure) -> f64| c.as_ref().map(f);
-                        d.set_item("closure_normal_mean", value(|c| c.normal_mean))?;
-                        d.set_item("closure_normal_max", value(|c| c.normal_max))?;
-                        d.set_item("closure_vertex_mean", value(|c| c.vertex_mean))?;
-                        d.set_item("closure_vertex_max", value(|c| c.vertex_max))?;
+                        d.set_item(keys::CLOSURE_NORMAL_MEAN, value(|c| c.normal_mean))?;
+                        d.set_item(keys::CLOSURE_NORMAL_MAX, value(|c| c.normal_max))?;
+                        d.set_item(keys::CLOSURE_VERTEX_MEAN, value(|c| c.vertex_mean))?;
+                        d.set_item(keys::CLOSURE_VERTEX_MAX, value(|c| c.vertex_max))?;
                         let value = |f: fn(&Defects) -> f64| defect.as_ref().map(f);
-                        d.set_item("vertex_defect_mean", value(|d| d.vertex_mean))?;
-                        d.set_item("vertex_defect_max", value(|d| d.vertex_max))?;
+                        d.set_item(keys::VERTEX_DEFECT_MEAN, value(|d| d.vertex_mean))?;
+                        d.set_item(keys::VERTEX_DEFECT_MAX, value(|d| d.vertex_max))?;
                         let value = |f: fn(&Defects) -> Option<f64>| defect.as_ref().and_then(f);
-                        d.set_item("area_residual_mean", value(|d| d.area_mean))?;
-                        d.set_item("area_residual_max", value(|d| d.area_max))?;
-                        d.set_item("area_closure_change", value(|d| d.area_correction))?;
+                        d.set_item(keys::AREA_RESIDUAL_MEAN, value(|d| d.area_mean))?;
+                        d.set_item(keys::AREA_RESIDUAL_MAX, value(|d| d.area_max))?;
+                        d.set_item(keys::AREA_CLOSURE_CHANGE, value(|d| d.area_correction))?;
                         let converged = defect
                             .as_ref()
                             .filter(|d| d.area_max.is_some())
                             .map(|d| d.converged);
-                        d.set_item("area_converged", converged)?;
+                        d.set_item(keys::AREA_CONVERGED, converged)?;
                     }
                     Ok(d)
                 })
@@ -1082,6 +1083,66 @@ fn methods(py: Python<'_>) -> PyResult<Vec<&'static str>> {
     })
 }
 
+/// The metric keys of [`CorePlan::measure`]'s dicts: per key a dict of its
+/// description, unit, role ("time", "compared", "reference", "flag") and which
+/// value over the frames is the worst ("unranked", "largest",
+/// "furthest_from_one"), in the order a report lists them.
+#[pyfunction]
+fn metric_keys(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
+    guarded(py, "metric_keys", || {
+        METRIC_KEYS
+            .iter()
+            .map(|entry| {
+                let d = PyDict::new(py);
+                d.set_item("key", entry.key)?;
+                d.set_item("description", entry.description)?;
+                d.set_item("unit", entry.unit)?;
+                d.set_item(
+                    "role",
+                    match entry.role {
+                        MetricRole::Time => "time",
+                        MetricRole::Compared => "compared",
+                        MetricRole::Reference => "reference",
+                        MetricRole::Flag => "flag",
+                    },
+                )?;
+                d.set_item(
+                    "worst",
+                    match entry.worst {
+                        Worst::Unranked => "unranked",
+                        Worst::Largest => "largest",
+                        Worst::FurthestFromOne => "furthest_from_one",
+                    },
+                )?;
+                Ok(d)
+            })
+            .collect()
+    })
+}
+
+/// Per method name, what it takes and reports (see
+/// `intrimorph_core::interpolate::Capabilities`), in the order of [`methods`].
+#[pyfunction]
+fn method_capabilities(py: Python<'_>) -> PyResult<Vec<(&'static str, Bound<'_, PyDict>)>> {
+    guarded(py, "method_capabilities", || {
+        Method::ALL
+            .iter()
+            .map(|&method| {
+                let c = method.capabilities();
+                let d = PyDict::new(py);
+                d.set_item("general_correspondence", c.general_correspondence)?;
+                d.set_item("any_polygon", c.any_polygon)?;
+                d.set_item("refine", c.refine)?;
+                d.set_item("normals", c.normals)?;
+                d.set_item("volume", c.volume)?;
+                d.set_item("closure", c.closure)?;
+                d.set_item("defects", c.defects)?;
+                Ok((method.name(), d))
+            })
+            .collect()
+    })
+}
+
 /// Panics with `message` inside the engine (on a thread it waits for with
 /// `on_worker`), for the tests of [`guarded`]: no valid input is known to
 /// panic, and the conversion must still be shown to work. Not part of the
@@ -1110,6 +1171,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CoreCorrespondence>()?;
     m.add_function(wrap_pyfunction!(correspond, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
+    m.add_function(wrap_pyfunction!(metric_keys, m)?)?;
+    m.add_function(wrap_pyfunction!(method_capabilities, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add_function(wrap_pyfunction!(search, m)?)?;
     m.add_function(wrap_pyfunction!(simplify, m)?)?;

@@ -78,6 +78,70 @@ impl Method {
     }
 }
 
+/// What a method takes and what it reports: the one table the binding, the
+/// Python facade, the CLI and the writers read instead of branching on names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Capabilities {
+    /// Morphs under a general correspondence ([`plan_general`]; `intrinsic`
+    /// there needs a triangle super-graph).
+    pub general_correspondence: bool,
+    /// Reproduces any polygon, planar or not, so its non-planar polygons are
+    /// never split into triangles (the others read face parameters, which a
+    /// non-planar polygon does not have).
+    pub any_polygon: bool,
+    /// Takes [`PlanOptions::refine`].
+    pub refine: bool,
+    /// Takes [`PlanOptions::normals`].
+    pub normals: bool,
+    /// Takes [`PlanOptions::volume`].
+    pub volume: bool,
+    /// Reports [`Interpolator::closure`] (it averages candidates).
+    pub closure: bool,
+    /// Reports [`Interpolator::defects`] (it builds the in-between from planes).
+    pub defects: bool,
+}
+
+impl Method {
+    pub const fn capabilities(self) -> Capabilities {
+        let none = Capabilities {
+            general_correspondence: false,
+            any_polygon: false,
+            refine: false,
+            normals: false,
+            volume: false,
+            closure: false,
+            defects: false,
+        };
+        match self {
+            Method::Linear => Capabilities {
+                general_correspondence: true,
+                any_polygon: true,
+                ..none
+            },
+            Method::TwoPhase | Method::TwoPhaseFrames => Capabilities {
+                general_correspondence: true,
+                closure: true,
+                ..none
+            },
+            Method::Intrinsic => Capabilities {
+                general_correspondence: true,
+                refine: true,
+                volume: true,
+                ..none
+            },
+            Method::DgBlend => Capabilities {
+                any_polygon: true,
+                ..none
+            },
+            Method::FagEdi | Method::FagEgi => Capabilities {
+                normals: true,
+                defects: true,
+                ..none
+            },
+        }
+    }
+}
+
 impl fmt::Display for Method {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
@@ -224,7 +288,7 @@ pub fn plan_with(
     pair: &MorphPair,
     options: PlanOptions,
 ) -> Result<Box<dyn Interpolator>, MeshError> {
-    if !matches!(method, Method::Linear | Method::DgBlend) {
+    if !method.capabilities().any_polygon {
         if let Some(split) = split_nonplanar(pair) {
             return plan_faces(method, &split, options);
         }

@@ -42,6 +42,234 @@ impl FrameMetrics {
     }
 }
 
+/// The keys of a frame's metrics (metrics.json, the binding's dicts), each
+/// spelled here only.
+pub mod keys {
+    pub const T: &str = "t";
+    pub const VOLUME_RATIO: &str = "volume_ratio";
+    pub const VOLUME: &str = "volume";
+    pub const AREA: &str = "area";
+    pub const MEAN_EDGE_ERROR: &str = "mean_edge_error";
+    pub const MAX_EDGE_ERROR: &str = "max_edge_error";
+    pub const MEAN_DIHEDRAL_ERROR: &str = "mean_dihedral_error";
+    pub const MAX_DIHEDRAL_ERROR: &str = "max_dihedral_error";
+    pub const MEAN_INTERIOR_ANGLE_ERROR: &str = "mean_interior_angle_error";
+    pub const MAX_INTERIOR_ANGLE_ERROR: &str = "max_interior_angle_error";
+    pub const MAX_FACE_NONPLANARITY: &str = "max_face_nonplanarity";
+    pub const SELF_INTERSECTIONS: &str = "self_intersections";
+    pub const CLOSURE_NORMAL_MEAN: &str = "closure_normal_mean";
+    pub const CLOSURE_NORMAL_MAX: &str = "closure_normal_max";
+    pub const CLOSURE_VERTEX_MEAN: &str = "closure_vertex_mean";
+    pub const CLOSURE_VERTEX_MAX: &str = "closure_vertex_max";
+    pub const VERTEX_DEFECT_MEAN: &str = "vertex_defect_mean";
+    pub const VERTEX_DEFECT_MAX: &str = "vertex_defect_max";
+    pub const AREA_RESIDUAL_MEAN: &str = "area_residual_mean";
+    pub const AREA_RESIDUAL_MAX: &str = "area_residual_max";
+    pub const AREA_CLOSURE_CHANGE: &str = "area_closure_change";
+    pub const VOLUME_LERP: &str = "volume_lerp";
+    pub const AREA_CONVERGED: &str = "area_converged";
+}
+
+/// What a metric is to the writers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MetricRole {
+    /// The frame's time.
+    Time,
+    /// A measure of the in-between that a comparison ranks and plots.
+    Compared,
+    /// A reference the measures are taken against.
+    Reference,
+    /// A yes/no (or undefined) state of the frame.
+    Flag,
+}
+
+/// Which of a metric's values over the frames is the worst.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Worst {
+    /// None: larger is not worse (a volume, an area).
+    Unranked,
+    Largest,
+    /// The one furthest from 1 (a ratio).
+    FurthestFromOne,
+}
+
+/// One metric key with what it means.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MetricKey {
+    pub key: &'static str,
+    pub description: &'static str,
+    /// "1" for a pure number; "face diameter", "edge length": what it is
+    /// measured in.
+    pub unit: &'static str,
+    pub role: MetricRole,
+    pub worst: Worst,
+}
+
+/// Every key a frame's metrics can have, in the order a report lists them.
+pub const METRIC_KEYS: &[MetricKey] = &[
+    MetricKey {
+        key: keys::T,
+        description: "time of the in-between, 0 at A and 1 at B",
+        unit: "1",
+        role: MetricRole::Time,
+        worst: Worst::Unranked,
+    },
+    MetricKey {
+        key: keys::VOLUME_RATIO,
+        description: "volume / lerp of the end volumes",
+        unit: "1",
+        role: MetricRole::Compared,
+        worst: Worst::FurthestFromOne,
+    },
+    MetricKey {
+        key: keys::VOLUME,
+        description: "signed volume",
+        unit: "length³",
+        role: MetricRole::Compared,
+        worst: Worst::Unranked,
+    },
+    MetricKey {
+        key: keys::AREA,
+        description: "surface area",
+        unit: "length²",
+        role: MetricRole::Compared,
+        worst: Worst::Unranked,
+    },
+    MetricKey {
+        key: keys::MEAN_EDGE_ERROR,
+        description: "mean relative edge-length error",
+        unit: "1",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::MAX_EDGE_ERROR,
+        description: "largest relative edge-length error",
+        unit: "1",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::MEAN_DIHEDRAL_ERROR,
+        description: "mean dihedral error (rad)",
+        unit: "rad",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::MAX_DIHEDRAL_ERROR,
+        description: "largest dihedral error (rad)",
+        unit: "rad",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::MEAN_INTERIOR_ANGLE_ERROR,
+        description: "mean interior-angle error (rad)",
+        unit: "rad",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::MAX_INTERIOR_ANGLE_ERROR,
+        description: "largest interior-angle error (rad)",
+        unit: "rad",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::MAX_FACE_NONPLANARITY,
+        description: "largest face non-planarity",
+        unit: "face diameter",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::SELF_INTERSECTIONS,
+        description: "self-intersecting face pairs",
+        unit: "count",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::CLOSURE_NORMAL_MEAN,
+        description: "mean closure error of normals (rad)",
+        unit: "rad",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::CLOSURE_NORMAL_MAX,
+        description: "largest closure error of normals (rad)",
+        unit: "rad",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::CLOSURE_VERTEX_MEAN,
+        description: "mean closure error of vertices (/ edge)",
+        unit: "edge length",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::CLOSURE_VERTEX_MAX,
+        description: "largest closure error of vertices (/ edge)",
+        unit: "edge length",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::VERTEX_DEFECT_MEAN,
+        description: "mean vertex defect: distance from its planes (/ edge)",
+        unit: "edge length",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::VERTEX_DEFECT_MAX,
+        description: "largest vertex defect (/ edge)",
+        unit: "edge length",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::AREA_RESIDUAL_MEAN,
+        description: "mean relative face-area residual (fag-egi)",
+        unit: "1",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::AREA_RESIDUAL_MAX,
+        description: "largest relative face-area residual (fag-egi)",
+        unit: "1",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::AREA_CLOSURE_CHANGE,
+        description: "largest relative change closing the lerped areas",
+        unit: "1",
+        role: MetricRole::Compared,
+        worst: Worst::Largest,
+    },
+    MetricKey {
+        key: keys::VOLUME_LERP,
+        description: "lerp of the end volumes",
+        unit: "length³",
+        role: MetricRole::Reference,
+        worst: Worst::Unranked,
+    },
+    MetricKey {
+        key: keys::AREA_CONVERGED,
+        description: "whether the area fit reached its tolerance (fag-egi)",
+        unit: "flag",
+        role: MetricRole::Flag,
+        worst: Worst::Unranked,
+    },
+];
+
 /// What to measure beyond the O(E) quantities.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct MeasureOptions {
