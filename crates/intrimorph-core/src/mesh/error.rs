@@ -1,5 +1,5 @@
 //! Why a mesh is not a valid closed genus-zero polyhedron (thesis Def. 2.1
-//! plus what the algorithms assume, DESIGN.md §3). Every variant names the
+//! plus what the algorithms assume, docs/design.md §3.4). Every variant names the
 //! element that breaks the rule, so a user can find it in their file.
 
 use super::ids::{FaceId, VertexId};
