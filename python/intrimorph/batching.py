@@ -52,6 +52,14 @@ from typing import Any
 
 from .errors import IntrimorphError
 
+#: The frame metrics (keys of :data:`intrimorph.computed.METRIC`) a job's summary
+#: reduces over its frames, and how: column ``<key>_<reduction>``.
+SUMMARISED_METRICS: dict[str, tuple[str, ...]] = {
+    "volume_ratio": ("min", "max"),
+    "mean_edge_error": ("max",),
+}
+_REDUCTIONS: dict[str, Callable[[list[float]], float]] = {"min": min, "max": max}
+
 #: The summary's columns, in order (batch.csv).
 SUMMARY_COLUMNS = (
     "name",
@@ -61,9 +69,11 @@ SUMMARY_COLUMNS = (
     "seconds",
     "plan_s",
     "evaluate_and_write_s",
-    "volume_ratio_min",
-    "volume_ratio_max",
-    "mean_edge_error_max",
+    *(
+        f"{key}_{reduction}"
+        for key, reductions in SUMMARISED_METRICS.items()
+        for reduction in reductions
+    ),
     "worker",
     "error",
 )
@@ -494,18 +504,17 @@ def _morph(
     )  # fmt: skip
     written = time.perf_counter()
     rows = document["frames"]
-    ratios = [r["volume_ratio"] for r in rows if r.get("volume_ratio") is not None]
-    errors = [r["mean_edge_error"] for r in rows if r.get("mean_edge_error") is not None]
     files = sorted(p for p in target.rglob("*") if p.is_file())
     result: dict[str, Any] = {
         "status": "done",
         "frames": len(rows),
         "plan_s": planned - start,
         "evaluate_and_write_s": written - planned,
-        "volume_ratio_min": min(ratios) if ratios else None,
-        "volume_ratio_max": max(ratios) if ratios else None,
-        "mean_edge_error_max": max(errors) if errors else None,
     }
+    for key, reductions in SUMMARISED_METRICS.items():
+        values = [r[key] for r in rows if r.get(key) is not None]
+        for reduction in reductions:
+            result[f"{key}_{reduction}"] = _REDUCTIONS[reduction](values) if values else None
     if staging_root is None:
         result["files"] = {str(p.relative_to(target)): p.read_bytes() for p in files}
     else:

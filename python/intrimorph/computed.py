@@ -14,10 +14,36 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .morph import Morph
+from . import _core
+from .morph import CAPABILITIES, Morph
 
 #: ``progress(stage, done, total)``: called as long work advances.
 Progress = Callable[[str, int, int], None]
+
+
+@dataclass(frozen=True)
+class MetricKey:
+    """One key of a frame's metrics (metrics.json, :meth:`Morph.metrics`), from the
+    engine's one table."""
+
+    key: str
+    description: str
+    #: What it is measured in: ``"1"`` for a pure number, ``"rad"``, ``"edge length"``…
+    unit: str
+    #: ``"time"``, ``"compared"`` (a measure a comparison ranks and plots),
+    #: ``"reference"`` (what the measures are taken against) or ``"flag"``.
+    role: str
+    #: Which value over the frames is the worst: ``"largest"``, ``"furthest_from_one"``
+    #: or ``"unranked"``.
+    worst: str
+
+
+#: Every key a frame's metrics can have, in the order a report lists them.
+METRIC_KEYS: tuple[MetricKey, ...] = tuple(MetricKey(**entry) for entry in _core.metric_keys())
+#: :data:`METRIC_KEYS` by key.
+METRIC: dict[str, MetricKey] = {entry.key: entry for entry in METRIC_KEYS}
+#: The key of a frame's time.
+TIME_KEY: str = next(entry.key for entry in METRIC_KEYS if entry.role == "time")
 
 
 def jsonable(value: Any) -> Any:
@@ -71,12 +97,12 @@ def compute_morph(
     progress: Progress | None = None,
 ) -> ComputedMorph:
     """Evaluates ``morph_plan`` at ``times`` and measures every frame, once.
-    ``closure``: the closure metrics (default: for the plane-based methods, whose
-    defects are part of what they produce, thesis Fig. 5.7)."""
+    ``closure``: the closure metrics (default: for the methods that report the defects
+    of their planes, which are part of what they produce, thesis Fig. 5.7)."""
     at = np.ascontiguousarray(times, dtype=np.float64).reshape(-1)
     positions = morph_plan.frames(at, progress=progress)
     if closure is None:
-        closure = morph_plan.method in ("fag-edi", "fag-egi")
+        closure = CAPABILITIES[morph_plan.method].defects
     measured = morph_plan.metrics(
         at, positions, self_intersections=self_intersections, closure=closure
     )

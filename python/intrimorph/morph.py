@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -32,6 +33,45 @@ VolumeProfile = Literal["lerp", "none"] | Callable[[float], float]
 
 #: Names of the interpolation methods, in the order they are documented.
 METHODS: tuple[str, ...] = tuple(_core.methods())
+
+
+@dataclass(frozen=True)
+class MethodCapabilities:
+    """What a method takes and reports, from the engine's one table (read this instead
+    of naming methods)."""
+
+    #: Morphs under a general correspondence (:meth:`Morph.general`; ``intrinsic``
+    #: there needs a triangle super-graph); the others raise
+    #: :class:`~intrimorph.errors.MethodNotApplicableError` there.
+    general_correspondence: bool
+    #: Reproduces any polygon, so its non-planar polygons are never split for it.
+    any_polygon: bool
+    #: Takes ``refine``.
+    refine: bool
+    #: Takes ``normals``.
+    normals: bool
+    #: Takes ``volume``.
+    volume: bool
+    #: Reports the closure error of the candidates it averages.
+    closure: bool
+    #: Reports the defects of the planes it builds the in-between from.
+    defects: bool
+
+
+#: Per method name, in the order of :data:`METHODS`, what it takes and reports.
+CAPABILITIES: dict[str, MethodCapabilities] = {
+    name: MethodCapabilities(**flags) for name, flags in _core.method_capabilities()
+}
+
+
+def methods_with(capability: str) -> tuple[str, ...]:
+    """The methods, in the order of :data:`METHODS`, that have ``capability`` (a field
+    of :class:`MethodCapabilities`)."""
+    if capability not in MethodCapabilities.__dataclass_fields__:
+        raise ValueError(f"unknown capability {capability!r}")
+    return tuple(name for name, c in CAPABILITIES.items() if getattr(c, capability))
+
+
 #: The product's default: order-independent reconstruction from the interpolated
 #: intrinsic parameters (docs/design.md §4.7).
 DEFAULT_METHOD = "intrinsic"
@@ -133,8 +173,8 @@ class Morph:
         """A morph under a general correspondence (thesis ch. 6.5): from the super-graph's
         node values on A (M_A) to those on B (M_B), on the super-graph's connectivity, with
         the normals and angles of elements that collapse on one side approximated from the
-        other. Methods: ``linear``, ``two-phase``, ``two-phase-frames`` and ``intrinsic``
-        (triangle super-graphs; ``refine`` Gauss–Newton steps, ``volume`` as for
+        other. Methods: those of ``methods_with("general_correspondence")`` (``intrinsic``
+        on triangle super-graphs; ``refine`` Gauss–Newton steps, ``volume`` as for
         :class:`Morph`); the others raise
         :class:`MethodNotApplicableError`. t = 0 gives M_A and t = 1 gives M_B exactly
         (collapsed elements at their collapsed positions)."""

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from .computed import jsonable
+from .computed import METRIC_KEYS, jsonable
 from .errors import MethodNotApplicableError, MethodSkippedWarning
 from .mesh import Mesh
 from .morph import Morph, NormalsForm, frame_times, plan_morph
@@ -31,38 +31,21 @@ if TYPE_CHECKING:
 
 Progress = Callable[[str, int, int], None]
 
-#: Metric keys with what they mean, in report order; "worst" says whether larger or
-#: further from 1 is worse.
+#: The metrics a comparison ranks and plots, in report order, with what they mean and
+#: which of their values is the worst (the engine's table, :data:`METRIC_KEYS`).
 METRICS: dict[str, tuple[str, str]] = {
-    "volume_ratio": ("volume / lerp of the end volumes", "from_one"),
-    "volume": ("signed volume", "none"),
-    "area": ("surface area", "none"),
-    "mean_edge_error": ("mean relative edge-length error", "max"),
-    "max_edge_error": ("largest relative edge-length error", "max"),
-    "mean_dihedral_error": ("mean dihedral error (rad)", "max"),
-    "max_dihedral_error": ("largest dihedral error (rad)", "max"),
-    "mean_interior_angle_error": ("mean interior-angle error (rad)", "max"),
-    "max_interior_angle_error": ("largest interior-angle error (rad)", "max"),
-    "max_face_nonplanarity": ("largest face non-planarity", "max"),
-    "self_intersections": ("self-intersecting face pairs", "max"),
-    "closure_normal_mean": ("mean closure error of normals (rad)", "max"),
-    "closure_normal_max": ("largest closure error of normals (rad)", "max"),
-    "closure_vertex_mean": ("mean closure error of vertices (/ edge)", "max"),
-    "closure_vertex_max": ("largest closure error of vertices (/ edge)", "max"),
-    "vertex_defect_mean": ("mean vertex defect: distance from its planes (/ edge)", "max"),
-    "vertex_defect_max": ("largest vertex defect (/ edge)", "max"),
-    "area_residual_mean": ("mean relative face-area residual (fag-egi)", "max"),
-    "area_residual_max": ("largest relative face-area residual (fag-egi)", "max"),
-    "area_closure_change": ("largest relative change closing the lerped areas", "max"),
+    entry.key: (entry.description, entry.worst) for entry in METRIC_KEYS if entry.role == "compared"
 }
+#: The columns of metrics.csv after the method: every key but the flags.
+CSV_KEYS: tuple[str, ...] = tuple(entry.key for entry in METRIC_KEYS if entry.role != "flag")
 
 
 def worst(values: Sequence[float | None], kind: str) -> float | None:
     """The worst of a metric's values over the frames (None when undefined)."""
     present = [v for v in values if v is not None and math.isfinite(v)]
-    if not present or kind == "none":
+    if not present or kind == "unranked":
         return None
-    if kind == "from_one":
+    if kind == "furthest_from_one":
         return max(present, key=lambda v: abs(v - 1.0))
     return max(present)
 
@@ -170,7 +153,7 @@ def compare(
 
 
 def _write_csv(path: Path, results: dict[str, list[dict[str, Any]]]) -> None:
-    keys = ["t", *METRICS, "volume_lerp"]
+    keys = CSV_KEYS
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["method", *keys])
@@ -222,7 +205,7 @@ def _html(
     header = "".join(f"<th>{html.escape(m)}</th>" for m in methods)
     rows = []
     for key, (label, kind) in METRICS.items():
-        if kind == "none":
+        if kind == "unranked":
             continue
         cells = "".join(f"<td>{_format(document['worst'][m][key])}</td>" for m in methods)
         rows.append(

@@ -34,14 +34,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from .computed import ComputedMorph, Progress, check_frame_rate, jsonable
+from .computed import METRIC, TIME_KEY, ComputedMorph, Progress, check_frame_rate, jsonable
 from .errors import VideoError, ViewerNotBuiltError
 from .outputs import atomic_file
 
 if TYPE_CHECKING:
     from .morph import Morph
 
-#: The metrics each frame shows (and the page plots), in this order.
+#: The metrics each frame shows (and the page plots), in this order; the page takes them
+#: with their descriptions from its data, so the viewer's script names none.
 SHOWN_METRICS = ("volume_ratio", "mean_edge_error", "self_intersections")
 
 _BUILD_HINT = (
@@ -127,7 +128,7 @@ def viewer_document(
     for result in computed:
         name = f"positions-{result.method}"
         blobs[name] = quantise(result.positions, origin, step).tobytes()
-        rows = [{key: row.get(key) for key in ("t", *SHOWN_METRICS)} for row in result.metrics]
+        rows = [{key: row.get(key) for key in (TIME_KEY, *SHOWN_METRICS)} for row in result.metrics]
         methods.append({"name": result.method, "positions": name, "metrics": rows})
     meta = {
         "format": "intrimorph-viewer",
@@ -139,6 +140,7 @@ def viewer_document(
         "frames_per_second": frames_per_second,
         "box": {"origin": origin.tolist(), "step": step.tolist()},
         "methods": methods,
+        "plotted": [[key, METRIC[key].description] for key in SHOWN_METRICS],
     }
     return meta, blobs
 

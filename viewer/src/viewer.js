@@ -4,7 +4,8 @@
 // The page embeds everything (this bundle, the data), so it opens from file:// with no
 // network. Data, written by intrimorph.viewer:
 //   <script id="intrimorph-meta" type="application/json">: title, up axis, times, the
-//     methods with their metrics per frame, the quantisation box, blob names;
+//     methods with their metrics per frame, the [key, description] of each metric to
+//     show ("plotted"), the quantisation box, blob names;
 //   <script class="intrimorph-blob" data-name=… type="application/octet-stream">: base64
 //     of little-endian arrays — "triangles" (uint32, 3 per triangle), and per method its
 //     positions as uint16 per coordinate, frame after frame, quantised to the box.
@@ -14,11 +15,6 @@ import * as THREE from "three";
 import { OrbitControls } from "three/examples/jsm/controls/OrbitControls.js";
 
 const COLORS = ["#4e79a7", "#e15759", "#59a14f", "#f28e2b", "#b07aa1", "#76b7b2", "#edc948"];
-const PLOTTED = [
-  ["volume_ratio", "volume / lerped volume"],
-  ["mean_edge_error", "mean relative edge error"],
-  ["self_intersections", "self-intersecting face pairs"],
-];
 
 function decodeBase64(text) {
   const clean = text.replace(/\s+/g, "");
@@ -203,6 +199,8 @@ function start() {
   const blobs = readBlobs();
   const triangles = new Uint32Array(blobs.triangles);
   const times = meta.times;
+  // [key, description] of each metric shown, chosen by the page's writer.
+  const plotted = meta.plotted;
   const frameCount = times.length;
   const app = document.getElementById("app");
   const title = element("h1", {}, meta.title);
@@ -232,7 +230,7 @@ function start() {
 
   const header = element("tr");
   header.append(element("th", {}, "method"));
-  for (const [, text] of PLOTTED) header.append(element("th", {}, text));
+  for (const [, text] of plotted) header.append(element("th", {}, text));
   const thead = element("thead");
   thead.append(header);
   const tbody = element("tbody");
@@ -242,12 +240,12 @@ function start() {
     const name = element("td", {}, m.name);
     name.style.color = COLORS[k % COLORS.length];
     row.append(name);
-    const values = PLOTTED.map(() => element("td"));
+    const values = plotted.map(() => element("td"));
     row.append(...values);
     tbody.append(row);
     return values;
   });
-  const plotList = PLOTTED.map(([key, text]) => new Plot(plots, key, text, methodData, times));
+  const plotList = plotted.map(([key, text]) => new Plot(plots, key, text, methodData, times));
 
   let frame = 0;
   const renderAll = () => paneList.forEach((p) => p.render());
@@ -274,7 +272,7 @@ function start() {
     paneList.forEach((p) => p.show(p.method.quantised, frame, meta.box));
     cells.forEach((values, k) => {
       const row = methodData[k].metrics[frame] || {};
-      PLOTTED.forEach(([key], j) => { values[j].textContent = formatValue(row[key]); });
+      plotted.forEach(([key], j) => { values[j].textContent = formatValue(row[key]); });
     });
     plotList.forEach((p) => p.draw(frame));
     renderAll();

@@ -19,7 +19,7 @@ from ..computed import Progress
 from ..errors import IntrimorphError, IntrimorphWarning
 from ..io import load_spec
 from ..mesh import PLANARITY_TOLERANCE, Mesh
-from ..morph import METHODS
+from ..morph import METHODS, methods_with
 
 if TYPE_CHECKING:
     from ..correspondence import Correspondence
@@ -168,22 +168,23 @@ def method_options(p: argparse.ArgumentParser) -> None:
         type=nonnegative_int,
         default=0,
         metavar="K",
-        help="intrinsic: K Gauss-Newton steps per frame towards the lerped edge lengths and "
-        "dihedral angles (default 0)",
+        help=f"{', '.join(methods_with('refine'))}: K Gauss-Newton steps per frame towards "
+        "the lerped edge lengths and dihedral angles (default 0)",
     )
     p.add_argument(
         "--volume",
         choices=("lerp", "none"),
         default="lerp",
-        help="intrinsic: keep each in-between's volume within 1.25 %% (0.4 %% with --refine) "
-        "of the lerp of the end volumes (default), or leave it as the reconstruction gives it",
+        help=f"{', '.join(methods_with('volume'))}: keep each in-between's volume within "
+        "1.25 %% (0.4 %% with --refine) of the lerp of the end volumes (default), or leave it "
+        "as the reconstruction gives it",
     )
     p.add_argument(
         "--normals",
         choices=("frames", "thesis"),
         default="frames",
-        help="fag-edi, fag-egi: face normals from the frame form of the FAG interpolation "
-        "(default) or the thesis's rule",
+        help=f"{', '.join(methods_with('normals'))}: face normals from the frame form of the "
+        "FAG interpolation (default) or the thesis's rule",
     )
 
 

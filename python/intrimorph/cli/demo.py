@@ -16,7 +16,7 @@ from ..errors import MethodNotApplicableError
 from ..examples import AUTOMATIC_EXAMPLES, EXAMPLES, GENERAL_EXAMPLES, load_example
 from ..export import write_morph
 from ..mesh import Mesh
-from ..morph import METHODS, Morph
+from ..morph import CAPABILITIES, METHODS, Morph
 from .common import frames_option, overwrite_option, progress_display
 
 #: The demo's frames: its videos play them at 10 per second, long enough to watch.
@@ -77,7 +77,7 @@ def run(args: Namespace) -> int:
                 name,
                 general.title,
                 partial(_general_plan, general.correspondence()),
-                methods,
+                [m for m in methods if CAPABILITIES[m].general_correspondence],
                 root,
                 args,
                 progress,

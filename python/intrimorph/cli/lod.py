@@ -9,7 +9,7 @@ from typing import Any
 
 from ..errors import TriangulationWarning
 from ..export import write_morph
-from ..morph import Morph
+from ..morph import Morph, methods_with
 from .common import (
     face_count,
     frames_option,
@@ -33,12 +33,13 @@ def add_parser(commands: Any) -> None:
     overwrite_option(lod)
     lod.add_argument(
         "--method",
-        choices=("linear", "intrinsic", "two-phase", "two-phase-frames"),
+        # A level of detail is a general correspondence to the original.
+        choices=methods_with("general_correspondence"),
         default="linear",
         help="linear (default: a level of detail does not rotate, and measured on spot and "
         "cheburashka at 10 %% and 1 %% linear keeps the volume within 3 %% where intrinsic "
-        "loses up to 47 %% and the two-phase methods drift by more than the shape), "
-        "intrinsic, two-phase or two-phase-frames",
+        "loses up to 47 %% and the two-phase methods drift by more than the shape), or one of "
+        + ", ".join(m for m in methods_with("general_correspondence") if m != "linear"),
     )
     frames_option(lod, 11)
     lod.add_argument("-q", "--quiet", action="store_true", help="no progress display")
