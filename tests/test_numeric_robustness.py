@@ -180,9 +180,9 @@ def test_the_ends_of_the_unit_interval_are_accepted() -> None:
 #: `two-phase` follows the thesis's rule, which rebuilds an edge's outface normal from
 #: the cross product of two neighbouring face normals: where they are nearly coplanar
 #: (a polygon's triangles, folded by its small non-planarity) that loses the digits the
-#: fold angle lacks. The plane methods reconstruct each vertex from its faces' planes, a
-#: least squares as ill-conditioned as those planes are near parallel.
-IDENTITY_BOUNDS = {"two-phase": 1e-8, "fag-edi": 1e-8, "fag-egi": 1e-8}
+#: fold angle lacks. (The plane methods' vertex fit was biased by its regularisation, 1e-9
+#: of the diagonal on smooth meshes, until one step of iterative refinement took it out.)
+IDENTITY_BOUNDS = {"two-phase": 1e-8}
 
 
 def assert_identity(errors: dict[str, float]) -> None:

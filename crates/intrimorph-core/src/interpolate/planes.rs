@@ -246,7 +246,17 @@ impl PlanePlan {
             for &f in self.faces_of(v) {
                 b = add(b, scale(normals[f as usize], offsets[f as usize]));
             }
-            *x = add(centre, symmetric_apply(&inverse[v], b));
+            let y = symmetric_apply(&inverse[v], b);
+            // One step of iterative refinement on the planes' own residuals takes out
+            // the Tikhonov term's bias (relative 1e-14 / the fit's smallest eigenvalue,
+            // 1e-9 of the diagonal on smooth meshes), so that A → A gives A; where the
+            // fit is degenerate the step stays as bounded as the first.
+            let mut residual = [0.0; 3];
+            for &f in self.faces_of(v) {
+                let n = normals[f as usize];
+                residual = add(residual, scale(n, offsets[f as usize] - dot(n, y)));
+            }
+            *x = add(centre, add(y, symmetric_apply(&inverse[v], residual)));
         }
     }
 
