@@ -385,3 +385,23 @@ fn mean_and_max(values: impl Iterator<Item = f64>) -> (f64, f64) {
     }
     (if n > 0 { sum / n as f64 } else { 0.0 }, max)
 }
+
+#[cfg(test)]
+mod key_table {
+    use super::*;
+
+    #[test]
+    fn keys_are_unique_and_the_time_comes_first() {
+        let mut seen = std::collections::HashSet::new();
+        assert!(METRIC_KEYS.iter().all(|entry| seen.insert(entry.key)));
+        assert_eq!(METRIC_KEYS[0].key, keys::T);
+        assert_eq!(METRIC_KEYS[0].role, MetricRole::Time);
+        assert_eq!(
+            METRIC_KEYS
+                .iter()
+                .filter(|entry| entry.role == MetricRole::Time)
+                .count(),
+            1
+        );
+    }
+}
