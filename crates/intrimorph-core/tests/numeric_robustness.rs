@@ -45,11 +45,6 @@ fn bumpy_quad_sphere(rings: usize, segments: usize, bump: f64) -> Mesh {
     build(positions, &borrowed)
 }
 
-fn diagonal(points: &[Vec3]) -> f64 {
-    let (lo, hi) = intrimorph_core::geometry::bounding_box(points);
-    intrimorph_core::geometry::vector::norm(intrimorph_core::geometry::vector::sub(hi, lo))
-}
-
 fn frames(method: Method, a: &Mesh, b: &Mesh, ts: &[f64]) -> Vec<Vec3> {
     let pair = MorphPair::new(Arc::new(a.clone()), Arc::new(b.clone())).expect("one connectivity");
     let plan = plan_with(method, &pair, PlanOptions::default()).expect("the method applies");

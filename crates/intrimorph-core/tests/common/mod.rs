@@ -193,3 +193,165 @@ pub fn cube_sphere(n: usize) -> (Vec<Vec3>, Vec<[u32; 3]>) {
     }
     (points, triangles)
 }
+
+/// A triangular prism: two triangles (0, 1, 2 below, 3, 4, 5 above) joined
+/// by three quads, counter-clockwise seen from outside.
+pub fn prism_positions() -> Vec<Vec3> {
+    let h = 3f64.sqrt() / 2.0;
+    vec![
+        [0., 0., 0.],
+        [1., 0., 0.],
+        [0.5, h, 0.],
+        [0., 0., 1.5],
+        [1., 0., 1.5],
+        [0.5, h, 1.5],
+    ]
+}
+pub const PRISM_FACES: [&[i64]; 5] = [
+    &[0, 2, 1],
+    &[3, 4, 5],
+    &[0, 1, 4, 3],
+    &[1, 2, 5, 4],
+    &[2, 0, 3, 5],
+];
+pub fn prism() -> Mesh {
+    build(prism_positions(), &PRISM_FACES)
+}
+
+/// A closed triangulated sphere of `rings` × `segments` (poles at the ends)
+/// whose vertex `i` sits at radius `radii[i % radii.len()]`: a star-shaped
+/// solid, valid for any positive radii (the same connectivity for every
+/// choice, so two choices are a pair).
+pub fn star_sphere(rings: usize, segments: usize, radii: &[f64]) -> Mesh {
+    let mut directions: Vec<Vec3> = vec![[0.0, 0.0, 1.0]];
+    for r in 1..rings {
+        let polar = std::f64::consts::PI * r as f64 / rings as f64;
+        for s in 0..segments {
+            let azimuth = std::f64::consts::TAU * s as f64 / segments as f64;
+            directions.push([
+                polar.sin() * azimuth.cos(),
+                polar.sin() * azimuth.sin(),
+                polar.cos(),
+            ]);
+        }
+    }
+    directions.push([0.0, 0.0, -1.0]);
+    let south = (directions.len() - 1) as i64;
+    let ring = |r: usize, s: usize| (1 + (r - 1) * segments + s % segments) as i64;
+    let mut faces: Vec<[i64; 3]> = Vec::new();
+    for s in 0..segments {
+        faces.push([0, ring(1, s), ring(1, s + 1)]);
+        faces.push([south, ring(rings - 1, s + 1), ring(rings - 1, s)]);
+        for r in 1..rings - 1 {
+            let (a, b) = (ring(r, s), ring(r, s + 1));
+            let (c, d) = (ring(r + 1, s), ring(r + 1, s + 1));
+            faces.push([a, c, d]);
+            faces.push([a, d, b]);
+        }
+    }
+    let positions = directions
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let radius = radii[i % radii.len()];
+            [radius * d[0], radius * d[1], radius * d[2]]
+        })
+        .collect();
+    let borrowed: Vec<&[i64]> = faces.iter().map(|f| f.as_slice()).collect();
+    build(positions, &borrowed)
+}
+
+/// A rigid motion `x ↦ R x + d`.
+#[derive(Debug, Clone, Copy)]
+pub struct RigidMotion {
+    pub rotation: [[f64; 3]; 3],
+    pub translation: Vec3,
+}
+
+impl RigidMotion {
+    /// The rotation of the unit quaternion along `q` (any non-zero 4-vector)
+    /// followed by the translation `translation`.
+    pub fn from_quaternion(q: [f64; 4], translation: Vec3) -> RigidMotion {
+        let length = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let [w, x, y, z] = q.map(|c| c / length);
+        RigidMotion {
+            rotation: [
+                [
+                    1. - 2. * (y * y + z * z),
+                    2. * (x * y - w * z),
+                    2. * (x * z + w * y),
+                ],
+                [
+                    2. * (x * y + w * z),
+                    1. - 2. * (x * x + z * z),
+                    2. * (y * z - w * x),
+                ],
+                [
+                    2. * (x * z - w * y),
+                    2. * (y * z + w * x),
+                    1. - 2. * (x * x + y * y),
+                ],
+            ],
+            translation,
+        }
+    }
+
+    pub fn apply(&self, p: Vec3) -> Vec3 {
+        let r = &self.rotation;
+        std::array::from_fn(|i| {
+            r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2] + self.translation[i]
+        })
+    }
+
+    pub fn apply_all(&self, points: &[Vec3]) -> Vec<Vec3> {
+        points.iter().map(|&p| self.apply(p)).collect()
+    }
+
+    /// `mesh` moved, on the same connectivity.
+    pub fn moved(&self, mesh: &Mesh) -> Mesh {
+        Mesh::with_connectivity(
+            mesh.connectivity().clone(),
+            self.apply_all(mesh.positions()),
+        )
+        .expect("a rigid motion keeps a mesh valid")
+    }
+}
+
+/// The largest distance between corresponding points.
+pub fn largest_distance(p: &[Vec3], q: &[Vec3]) -> f64 {
+    assert_eq!(p.len(), q.len());
+    p.iter()
+        .zip(q)
+        .map(|(a, b)| {
+            let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The diagonal of the bounding box of `points`.
+pub fn diagonal(points: &[Vec3]) -> f64 {
+    let (lo, hi) = intrimorph_core::geometry::bounding_box(points);
+    intrimorph_core::geometry::vector::norm(intrimorph_core::geometry::vector::sub(hi, lo))
+}
+
+/// A bitwise comparison of two point lists (−0 and +0 differ, NaN equals
+/// itself), for the promises of exact ends.
+pub fn bitwise_equal(p: &[Vec3], q: &[Vec3]) -> bool {
+    p.len() == q.len()
+        && p.iter()
+            .zip(q)
+            .all(|(a, b)| (0..3).all(|i| a[i].to_bits() == b[i].to_bits()))
+}
+
+/// A property test's configuration: `cases` random inputs from a fixed seed
+/// (the same inputs on every run, so a failure is reproducible and the run
+/// time bounded), with nothing written to disk.
+pub fn seeded(cases: u32) -> proptest::test_runner::Config {
+    proptest::test_runner::Config {
+        cases,
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(23),
+        ..proptest::test_runner::Config::default()
+    }
+}

@@ -1,0 +1,182 @@
+//! The thesis's criteria as properties over random inputs, for the plans
+//! built on the intrinsic parameters (`intrinsic`, with and without
+//! refinement and volume correction, and `dg-blend`) and for the plans under
+//! a general correspondence: the ends are the inputs bit for bit, A → A gives
+//! A at every t, and a rigid motion of both ends moves every in-between by
+//! the same motion.
+mod common;
+
+use common::*;
+use intrimorph_core::correspondence::{Correspondence, Side, SurfacePoint};
+use intrimorph_core::interpolate::{plan_general, plan_with, PlanOptions, VolumeTarget};
+use intrimorph_core::{Interpolator, Mesh, Method, MorphPair, Vec3, VertexId};
+use proptest::prelude::*;
+use std::sync::Arc;
+
+const RINGS: usize = 4;
+const SEGMENTS: usize = 6;
+/// Distances that rounding may leave, over the shape's diagonal.
+const ROUNDING: f64 = 1e-9;
+
+/// The plans of one connectivity that the properties are asked of.
+fn options() -> Vec<(Method, PlanOptions)> {
+    let volume_free = PlanOptions {
+        volume: VolumeTarget::Unconstrained,
+        ..PlanOptions::default()
+    };
+    let refined = PlanOptions {
+        refine: 3,
+        ..PlanOptions::default()
+    };
+    vec![
+        (Method::Intrinsic, PlanOptions::default()),
+        (Method::Intrinsic, volume_free),
+        (Method::Intrinsic, refined),
+        (Method::DgBlend, PlanOptions::default()),
+    ]
+}
+
+fn evaluate(plan: &dyn Interpolator, t: f64) -> Vec<Vec3> {
+    let mut out = vec![[f64::NAN; 3]; plan.connectivity().vertex_count()];
+    plan.evaluate_into(t, &mut out);
+    out
+}
+
+fn planned(method: Method, options: PlanOptions, a: &Mesh, b: &Mesh) -> Box<dyn Interpolator> {
+    let pair = MorphPair::new(Arc::new(a.clone()), Arc::new(b.clone())).expect("one connectivity");
+    plan_with(method, &pair, options).expect("the method applies to star-shaped triangle meshes")
+}
+
+/// Vertex radii of a star-shaped sphere: bumpy, but far from folding.
+fn radii() -> impl Strategy<Value = Vec<f64>> {
+    prop::collection::vec(0.75f64..1.25, 7..=11)
+}
+
+fn motion() -> impl Strategy<Value = RigidMotion> {
+    (
+        prop::array::uniform4(-1.0f64..1.0),
+        prop::array::uniform3(-5.0f64..5.0),
+    )
+        .prop_filter("a quaternion with a direction", |(q, _)| {
+            q.iter().map(|x| x * x).sum::<f64>() > 1e-2
+        })
+        .prop_map(|(q, d)| RigidMotion::from_quaternion(q, d))
+}
+
+/// Interior times, and a few that are special to a lerp.
+fn time() -> impl Strategy<Value = f64> {
+    prop_oneof![0.001f64..0.999, Just(0.5), Just(0.25)]
+}
+
+proptest! {
+    #![proptest_config(seeded(24))]
+
+    #[test]
+    fn the_ends_are_the_inputs_bit_for_bit(a in radii(), b in radii(), motion in motion()) {
+        let a = star_sphere(RINGS, SEGMENTS, &a);
+        let b = motion.moved(&star_sphere(RINGS, SEGMENTS, &b));
+        for (method, options) in options() {
+            let plan = planned(method, options, &a, &b);
+            prop_assert!(bitwise_equal(&evaluate(&*plan, 0.0), a.positions()), "{method} at 0");
+            prop_assert!(bitwise_equal(&evaluate(&*plan, 1.0), b.positions()), "{method} at 1");
+        }
+    }
+
+    #[test]
+    fn a_to_a_gives_a(a in radii(), motion in motion(), t in time()) {
+        let a = motion.moved(&star_sphere(RINGS, SEGMENTS, &a));
+        let size = diagonal(a.positions());
+        for (method, options) in options() {
+            let plan = planned(method, options, &a, &a);
+            let off = largest_distance(&evaluate(&*plan, t), a.positions());
+            prop_assert!(off <= ROUNDING * size, "{method} {options:?} at {t}: {off}");
+        }
+    }
+
+    #[test]
+    fn a_rigid_motion_of_both_ends_moves_every_in_between(
+        a in radii(),
+        b in radii(),
+        relative in motion(),
+        motion in motion(),
+        t in time(),
+    ) {
+        let a = star_sphere(RINGS, SEGMENTS, &a);
+        let b = relative.moved(&star_sphere(RINGS, SEGMENTS, &b));
+        let (moved_a, moved_b) = (motion.moved(&a), motion.moved(&b));
+        let size = diagonal(a.positions());
+        for (method, options) in options() {
+            let expected = motion.apply_all(&evaluate(&*planned(method, options, &a, &b), t));
+            let got = evaluate(&*planned(method, options, &moved_a, &moved_b), t);
+            let off = largest_distance(&got, &expected);
+            prop_assert!(off <= ROUNDING * size, "{method} {options:?} at {t}: {off}");
+        }
+    }
+
+    #[test]
+    fn general_plans_keep_the_criteria(
+        a in prop::collection::vec(prop::array::uniform3(-0.25f64..0.25), 4),
+        b in prop::collection::vec(prop::array::uniform3(-0.25f64..0.25), 4),
+        along in 0.1f64..0.9,
+        motion in motion(),
+        t in time(),
+    ) {
+        let a = jittered_tetrahedron(&a);
+        let b = jittered_tetrahedron(&b);
+        let (moved_a, moved_b) = (motion.moved(&a), motion.moved(&b));
+        let size = diagonal(a.positions());
+        for method in [Method::Linear, Method::TwoPhase, Method::TwoPhaseFrames, Method::Intrinsic] {
+            let (plan, _) = general(method, &a, &b, along);
+            let at_a = split_edge_correspondence(&a, &b, along).positions(Side::A, &a);
+            let at_b = split_edge_correspondence(&a, &b, along).positions(Side::B, &b);
+            prop_assert!(bitwise_equal(&evaluate(&*plan, 0.0), &at_a), "{method} at 0");
+            prop_assert!(bitwise_equal(&evaluate(&*plan, 1.0), &at_b), "{method} at 1");
+
+            let (itself, _) = general(method, &a, &a, along);
+            let off = largest_distance(&evaluate(&*itself, t), &at_a);
+            prop_assert!(off <= ROUNDING * size, "{method}: A → A at {t} is off by {off}");
+
+            let (moved, _) = general(method, &moved_a, &moved_b, along);
+            let expected = motion.apply_all(&evaluate(&*plan, t));
+            let off = largest_distance(&evaluate(&*moved, t), &expected);
+            prop_assert!(off <= ROUNDING * size, "{method}: moved at {t} is off by {off}");
+        }
+    }
+}
+
+fn jittered_tetrahedron(offsets: &[Vec3]) -> Mesh {
+    let positions = tetrahedron_positions()
+        .iter()
+        .zip(offsets)
+        .map(|(p, d)| [p[0] + d[0], p[1] + d[1], p[2] + d[2]])
+        .collect();
+    build(positions, &TETRAHEDRON_FACES)
+}
+
+/// The tetrahedron's super-graph with vertex m4 on edge 0–1 at `along` on
+/// both sides, joined to the far corners of both faces on that edge.
+fn split_edge_correspondence(a: &Mesh, b: &Mesh, along: f64) -> Correspondence {
+    const EDGE_SPLIT: [&[i64]; 6] = [
+        &[0, 4, 2],
+        &[4, 1, 2],
+        &[0, 3, 4],
+        &[4, 3, 1],
+        &[0, 2, 3],
+        &[1, 3, 2],
+    ];
+    let mut map: Vec<SurfacePoint> = (0..4).map(|v| SurfacePoint::Vertex(VertexId(v))).collect();
+    map.push(SurfacePoint::Edge {
+        from: VertexId(0),
+        to: VertexId(1),
+        s: along,
+    });
+    let (offsets, corners) = csr(&EDGE_SPLIT);
+    Correspondence::new(5, &offsets, &corners, map.clone(), map, a, b)
+        .expect("a point on an edge is a valid correspondence")
+}
+
+fn general(method: Method, a: &Mesh, b: &Mesh, along: f64) -> (Box<dyn Interpolator>, MorphPair) {
+    let correspondence = split_edge_correspondence(a, b, along);
+    plan_general(method, &correspondence, a, b, PlanOptions::default())
+        .expect("the method applies under a triangle super-graph")
+}
