@@ -156,7 +156,7 @@ def test_morph_of_meshes_with_different_connectivity_builds_their_correspondence
     # Bad features: exit 2, one line naming the rule, nothing written.
     for features, message in (
         (["--feature", "0:0", "--feature", "1:0"], "both use vertex 0 of B"),
-        (["--feature", "9:0"], "vertex 9 is not a vertex of A"),
+        (["--feature", "9:0"], "A has no vertex v9"),
         (["--feature", "0-1"], "expected I:J"),
     ):
         out = tmp_path / "bad"
