@@ -107,7 +107,37 @@ def compute_morph(
         at, positions, self_intersections=self_intersections, closure=closure
     )
     _warn_unconverged(morph_plan.method, measured)
+    _warn_drifted(morph_plan.method, measured)
     return ComputedMorph(morph_plan, at, positions, measured)
+
+
+#: A propagating method's in-between whose mean relative edge-length error against the
+#: lerped lengths exceeds this has drifted (``intrinsic`` stays below 0.3 % on the public pose
+#: pairs, the breadth-first methods reach 10–110 % on them).
+DRIFT_EDGE_ERROR = 0.05
+
+
+def _warn_drifted(method: str, measured: list[dict[str, Any]]) -> None:
+    """Says when a breadth-first propagation's closure errors piled up into a drift (never
+    silently garbage), with the number, and what to use instead."""
+    if not CAPABILITIES[method].closure:
+        return
+    errors = [(m.get("mean_edge_error"), m["t"]) for m in measured]
+    finite = [(e, t) for e, t in errors if e is not None and math.isfinite(e)]
+    if not finite:
+        return
+    worst, at = max(finite)
+    if worst > DRIFT_EDGE_ERROR:
+        from .errors import DriftWarning
+
+        warnings.warn(
+            f"{method} drifted: its mean edge-length error against the lerped lengths reaches "
+            f"{worst:.1%} (at t={at:.3g}); the breadth-first propagation piles up its closure "
+            "errors on dense meshes. The default method, intrinsic, reconstructs the same "
+            "interpolated parameters without that order dependence",
+            DriftWarning,
+            stacklevel=3,
+        )
 
 
 def _warn_unconverged(method: str, measured: list[dict[str, Any]]) -> None:

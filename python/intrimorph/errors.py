@@ -194,6 +194,11 @@ class ConvergenceWarning(IntrimorphWarning):
     frames; the metrics record how far (``area_residual_max``)."""
 
 
+class DriftWarning(IntrimorphWarning):
+    """A breadth-first propagation (``two-phase``, ``two-phase-frames``) drifted far from the
+    interpolated parameters it propagates: its in-betweens are not the shapes they describe."""
+
+
 class MethodSkippedWarning(IntrimorphWarning):
     """A method of a comparison or demo does not apply to a pair and was left out."""
 
