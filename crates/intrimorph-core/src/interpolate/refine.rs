@@ -471,3 +471,149 @@ impl Refinement {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::Mesh;
+    use crate::test_meshes::sphere;
+
+    /// A bumpy sphere and a stretched, bumpier one on its connectivity.
+    fn pair() -> MorphPair {
+        let (c, x) = sphere(6, 9, 0.04);
+        let (_, y) = sphere(6, 9, 0.1);
+        let c = Arc::new(c);
+        let stretched = y.iter().map(|p| [1.3 * p[0], 0.8 * p[1], p[2]]).collect();
+        let mesh =
+            |positions| Arc::new(Mesh::with_connectivity(c.clone(), positions).expect("a sphere"));
+        MorphPair::new(mesh(x), mesh(stretched)).expect("one connectivity")
+    }
+
+    /// The linear path at t, moved off it a little so that every residual
+    /// is non-zero.
+    fn start(pair: &MorphPair, t: f64) -> Vec<Vec3> {
+        let (a, b) = (pair.a.positions(), pair.b.positions());
+        a.iter()
+            .zip(b)
+            .enumerate()
+            .map(|(v, (p, q))| {
+                let wobble = 0.02 * ((7 * v) % 5) as f64 - 0.04;
+                std::array::from_fn(|i| p[i] + t * (q[i] - p[i]) + wobble * (i as f64 - 1.0))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_ends_have_no_energy() {
+        let pair = pair();
+        let refinement = Refinement::new(&pair, 1);
+        assert!(refinement.energy(0.0, pair.a.positions(), None, None) < 1e-24);
+        assert!(refinement.energy(1.0, pair.b.positions(), None, None) < 1e-24);
+        assert!(refinement.energy(0.5, pair.a.positions(), None, None) > 1e-3);
+    }
+
+    /// Jᵀr is half the energy's gradient (E = Σ r²): compared with central
+    /// differences on every coordinate of a few vertices.
+    #[test]
+    fn the_gradient_is_half_the_energys_derivative() {
+        let pair = pair();
+        let refinement = Refinement::new(&pair, 1);
+        let t = 0.4;
+        let x = start(&pair, t);
+        let mut gradient = Mat::zeros(3 * x.len(), 1);
+        refinement.energy(t, &x, Some(&mut gradient), None);
+        let h = 1e-6;
+        for v in [0, 7, 23, x.len() - 1] {
+            for axis in 0..3 {
+                let moved = |sign: f64| {
+                    let mut y = x.clone();
+                    y[v][axis] += sign * h;
+                    refinement.energy(t, &y, None, None)
+                };
+                let numeric = (moved(1.0) - moved(-1.0)) / (2.0 * h);
+                let analytic = 2.0 * gradient[(3 * refinement.slot[v] as usize + axis, 0)];
+                assert!(
+                    (numeric - analytic).abs() <= 1e-6 * analytic.abs().max(1.0),
+                    "vertex {v} axis {axis}: {numeric} against {analytic}"
+                );
+            }
+        }
+    }
+
+    /// Every accepted step lowers the energy, so more steps never give more
+    /// energy, and the first step already gives less.
+    #[test]
+    fn the_energy_decreases_with_every_step() {
+        let pair = pair();
+        for t in [0.3, 0.5, 0.8] {
+            let x = start(&pair, t);
+            let mut previous = Refinement::new(&pair, 1).energy(t, &x, None, None);
+            let initial = previous;
+            for iterations in 1..=6 {
+                let refinement = Refinement::new(&pair, iterations);
+                let mut s = refinement.scratch();
+                let mut y = x.clone();
+                refinement.run(t, &mut s, &mut y, None);
+                let energy = refinement.energy(t, &y, None, None);
+                assert!(
+                    energy <= previous,
+                    "t = {t}, {iterations} steps: {energy} > {previous}"
+                );
+                previous = energy;
+            }
+            assert!(previous < 0.5 * initial, "t = {t}: {initial} -> {previous}");
+        }
+    }
+
+    /// The lumped normal matrix bounds JᵀJ from above: for any direction d,
+    /// dᵀ H d ≥ |J d|². At A and t = 0 every residual is 0, so there the
+    /// energy's second difference along d is exactly 2 |J d|² (to O(h²)).
+    #[test]
+    fn the_lumped_matrix_bounds_the_gauss_newton_matrix() {
+        let pair = pair();
+        let refinement = Refinement::new(&pair, 1);
+        let t = 0.0;
+        let x = pair.a.positions().to_vec();
+        let mut s = refinement.scratch();
+        refinement.energy(t, &x, Some(&mut s.rhs), Some(&mut s.values));
+        let matrix = SparseColMatRef::new(refinement.pattern.as_ref(), &s.values);
+        for seed in 0..4u64 {
+            let d: Vec<f64> = (0..3 * x.len())
+                .map(|i| (((i as u64 + 1) * (seed + 3) * 2654435761) % 1000) as f64 / 500.0 - 1.0)
+                .collect();
+            // dᵀ H d from the lower triangle.
+            let mut quadratic = 0.0;
+            for col in 0..matrix.ncols() {
+                let rows = matrix.row_idx_of_col_raw(col);
+                let values = matrix.val_of_col(col);
+                for (&row, &value) in rows.iter().zip(values) {
+                    let both = if row == col { 1.0 } else { 2.0 };
+                    quadratic += both * value * d[row] * d[col];
+                }
+            }
+            let h = 1e-5;
+            let moved = |sign: f64| {
+                let y: Vec<Vec3> = x
+                    .iter()
+                    .enumerate()
+                    .map(|(v, p)| {
+                        let r = 3 * refinement.slot[v] as usize;
+                        [0, 1, 2].map(|a| p[a] + sign * h * d[r + a])
+                    })
+                    .collect();
+                refinement.energy(t, &y, None, None)
+            };
+            let jd_squared = (moved(1.0) + moved(-1.0)) / (2.0 * h * h);
+            assert!(jd_squared > 0.0, "direction {seed} moves the residuals");
+            assert!(
+                quadratic >= jd_squared * (1.0 - 1e-6),
+                "direction {seed}: dᵀHd = {quadratic} < |Jd|² = {jd_squared}"
+            );
+            // The lumping adds only the far vertices' split: within a few times.
+            assert!(
+                quadratic <= 4.0 * jd_squared,
+                "direction {seed}: dᵀHd = {quadratic}, |Jd|² = {jd_squared}"
+            );
+        }
+    }
+}
