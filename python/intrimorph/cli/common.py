@@ -146,6 +146,28 @@ def inputs_of(args: Namespace) -> list[str]:
     return [str(n) for n in named if n]
 
 
+def checked_output_folder(args: Namespace) -> list[Path]:
+    """Refuses, before any work, an output folder that must not be written (the rule of
+    :mod:`intrimorph.outputs`); returns the inputs, resolved, for the writers."""
+    from ..outputs import check_output_folder, input_paths
+
+    sources = input_paths(inputs_of(args))
+    check_output_folder(
+        args.output, sources, overwrite=args.overwrite, overwrite_named="--overwrite"
+    )
+    return sources
+
+
+def checked_output_file(args: Namespace) -> list[Path]:
+    """Refuses, before any work, a single-file output that is an input or a folder;
+    returns the inputs, resolved, for the writer."""
+    from ..outputs import check_output_file, input_paths
+
+    sources = input_paths(inputs_of(args))
+    check_output_file(args.output, sources)
+    return sources
+
+
 def reading_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--weld",

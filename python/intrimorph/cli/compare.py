@@ -8,6 +8,7 @@ from typing import Any
 
 from ..morph import METHODS
 from .common import (
+    checked_output_folder,
     correspondence_option,
     frames_option,
     inputs_of,
@@ -48,15 +49,9 @@ def add_parser(commands: Any) -> None:
 
 
 def run(args: Namespace) -> int:
-    from ..outputs import check_output_folder, input_paths
     from ..report import compare
 
-    check_output_folder(
-        args.output,
-        input_paths(inputs_of(args)),
-        overwrite=args.overwrite,
-        overwrite_named="--overwrite",
-    )
+    checked_output_folder(args)
     methods = parse_methods(args.methods)
     with progress_display(args.quiet) as progress:
         a, b, general = pair(args)

@@ -7,7 +7,7 @@ import sys
 from argparse import Namespace
 from typing import Any
 
-from .common import build_correspondence, improve_option, inputs_of, load, reading_options
+from .common import build_correspondence, checked_output_file, improve_option, load, reading_options
 
 
 def add_parser(commands: Any) -> None:
@@ -28,10 +28,9 @@ def add_parser(commands: Any) -> None:
 
 
 def run(args: Namespace) -> int:
-    from ..outputs import atomic_file, check_output_file, input_paths
+    from ..outputs import atomic_file
 
-    sources = input_paths(inputs_of(args))
-    check_output_file(args.output, sources)
+    sources = checked_output_file(args)
     a, b = load(args.a, args), load(args.b, args)
     correspondence = build_correspondence(args, a, b)
     # Staged by intrimorph's own rule, so that a killed run's file is recognised.

@@ -11,9 +11,9 @@ from ..errors import TriangulationWarning
 from ..export import write_morph
 from ..morph import Morph, methods_with
 from .common import (
+    checked_output_folder,
     face_count,
     frames_option,
-    inputs_of,
     load,
     overwrite_option,
     progress_display,
@@ -50,12 +50,9 @@ def add_parser(commands: Any) -> None:
 def run(args: Namespace) -> int:
     from ..correspondence import simplify
     from ..io import save
-    from ..outputs import atomic_directory, check_output_folder, input_paths
+    from ..outputs import atomic_directory
 
-    sources = input_paths(inputs_of(args))
-    check_output_folder(
-        args.output, sources, overwrite=args.overwrite, overwrite_named="--overwrite"
-    )
+    sources = checked_output_folder(args)
     with progress_display(args.quiet) as progress:
         a = load(args.a, args)
         if bool((a.face_sizes > 3).any()):

@@ -6,7 +6,7 @@ from __future__ import annotations
 from argparse import Namespace
 from typing import Any
 
-from .common import inputs_of, load, nonnegative_float, reading_options
+from .common import checked_output_file, load, nonnegative_float, reading_options
 
 
 def add_parser(commands: Any) -> None:
@@ -37,10 +37,9 @@ def add_parser(commands: Any) -> None:
 
 def run(args: Namespace) -> int:
     from ..correspondence import match
-    from ..outputs import atomic_file, check_output_file, input_paths
+    from ..outputs import atomic_file
 
-    sources = input_paths(inputs_of(args))
-    check_output_file(args.output, sources)
+    sources = checked_output_file(args)
     a, b = load(args.a, args), load(args.b, args)
     found = match(
         a,

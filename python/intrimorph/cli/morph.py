@@ -10,6 +10,7 @@ from ..export import write_morph
 from ..morph import DEFAULT_METHOD, METHODS, plan_morph
 from .common import (
     check_video_option,
+    checked_output_folder,
     correspondence_option,
     fps_option,
     frames_option,
@@ -70,15 +71,8 @@ def add_parser(commands: Any) -> None:
 
 
 def run(args: Namespace) -> int:
-    from ..outputs import check_output_folder, input_paths
-
     # Refused before any work: what would fail or destroy something at the end.
-    check_output_folder(
-        args.output,
-        input_paths(inputs_of(args)),
-        overwrite=args.overwrite,
-        overwrite_named="--overwrite",
-    )
+    checked_output_folder(args)
     check_video_option(args)
     if args.blend:
         from ..blender import require_bpy

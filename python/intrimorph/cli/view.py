@@ -9,6 +9,7 @@ from typing import Any
 from ..morph import DEFAULT_METHOD, frame_times, plan_morph
 from .common import (
     check_video_option,
+    checked_output_file,
     correspondence_option,
     fps_option,
     frames_option,
@@ -49,11 +50,10 @@ def add_parser(commands: Any) -> None:
 
 def run(args: Namespace) -> int:
     from ..export import viewer_bytes
-    from ..outputs import check_free_space, check_output_file, input_paths
+    from ..outputs import check_free_space
     from ..viewer import computed_for, write_video, write_viewer
 
-    sources = input_paths(inputs_of(args))
-    check_output_file(args.output, sources)
+    checked_output_file(args)
     check_video_option(args)
     methods = parse_methods(args.methods)
     with progress_display(args.quiet) as progress:
