@@ -87,27 +87,6 @@ fn surface_points_on_edges_and_in_faces_are_valid() {
     assert_eq!(x[4], [1.0, -0.5, -0.5]);
 }
 
-/// The tetrahedron with vertex m4 on edge 0–1, joined to the far corners of
-/// both faces on that edge (a super-graph vertex needs three faces, like any
-/// mesh's).
-const EDGE_SPLIT: [&[i64]; 6] = [
-    &[0, 4, 2],
-    &[4, 1, 2],
-    &[0, 3, 4],
-    &[4, 3, 1],
-    &[0, 2, 3],
-    &[1, 3, 2],
-];
-/// The tetrahedron with vertex m4 inside face 0 (0, 1, 2), split in three.
-const FACE_SPLIT: [&[i64]; 6] = [
-    &[0, 1, 4],
-    &[1, 2, 4],
-    &[2, 0, 4],
-    &[0, 3, 1],
-    &[0, 2, 3],
-    &[1, 3, 2],
-];
-
 fn expect_rule(result: Result<Correspondence, CorrespondenceError>, rule: &str, text: &str) {
     let error = result.expect_err("refused");
     assert_eq!(error.rule(), rule, "{error}");

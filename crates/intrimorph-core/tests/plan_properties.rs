@@ -156,14 +156,6 @@ fn jittered_tetrahedron(offsets: &[Vec3]) -> Mesh {
 /// The tetrahedron's super-graph with vertex m4 on edge 0–1 at `along` on
 /// both sides, joined to the far corners of both faces on that edge.
 fn split_edge_correspondence(a: &Mesh, b: &Mesh, along: f64) -> Correspondence {
-    const EDGE_SPLIT: [&[i64]; 6] = [
-        &[0, 4, 2],
-        &[4, 1, 2],
-        &[0, 3, 4],
-        &[4, 3, 1],
-        &[0, 2, 3],
-        &[1, 3, 2],
-    ];
     let mut map: Vec<SurfacePoint> = (0..4).map(|v| SurfacePoint::Vertex(VertexId(v))).collect();
     map.push(SurfacePoint::Edge {
         from: VertexId(0),

@@ -212,14 +212,7 @@ fn zero_area_face() {
         [1., 0., 1.],
         [0.5, 0., 1.],
     ];
-    let faces: [&[i64]; 5] = [
-        &[0, 2, 1],
-        &[3, 4, 5],
-        &[0, 1, 4, 3],
-        &[1, 2, 5, 4],
-        &[2, 0, 3, 5],
-    ];
-    let (rule, msg) = rule_of(try_build(p, &faces));
+    let (rule, msg) = rule_of(try_build(p, &PRISM_FACES));
     assert_eq!(rule, "degenerate_face");
     assert!(msg.contains("face f1 has zero area"), "{msg}");
 }

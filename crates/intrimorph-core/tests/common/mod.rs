@@ -54,6 +54,27 @@ pub fn tetrahedron() -> Mesh {
     build(tetrahedron_positions(), &TETRAHEDRON_FACES)
 }
 
+/// The tetrahedron with vertex m4 on edge 0–1, joined to the far corners of
+/// both faces on that edge (a super-graph vertex needs three faces, like any
+/// mesh's).
+pub const EDGE_SPLIT: [&[i64]; 6] = [
+    &[0, 4, 2],
+    &[4, 1, 2],
+    &[0, 3, 4],
+    &[4, 3, 1],
+    &[0, 2, 3],
+    &[1, 3, 2],
+];
+/// The tetrahedron with vertex m4 inside face 0 (0, 1, 2), split in three.
+pub const FACE_SPLIT: [&[i64]; 6] = [
+    &[0, 1, 4],
+    &[1, 2, 4],
+    &[2, 0, 4],
+    &[0, 3, 1],
+    &[0, 2, 3],
+    &[1, 3, 2],
+];
+
 /// Regular octahedron with vertices at ±1 on the axes.
 pub fn octahedron() -> Mesh {
     let p = vec![
