@@ -404,19 +404,9 @@ impl LerpedCentroid {
 /// Evaluates every t of `ts` into consecutive blocks of `out`
 /// (`ts.len() × V` positions), frames in parallel.
 pub fn evaluate_frames(interpolator: &dyn Interpolator, ts: &[f64], out: &mut [Vec3]) {
-    let v = interpolator.connectivity().vertex_count();
-    assert_eq!(
-        out.len(),
-        ts.len() * v,
-        "output holds ts.len() × V positions"
-    );
-    if v == 0 {
-        return;
-    }
-    out.par_chunks_mut(v).zip(ts.par_iter()).for_each_init(
-        || interpolator.workspace(),
-        |workspace, (frame, &t)| interpolator.evaluate_with(t, workspace, frame),
-    );
+    frames_in_parallel(interpolator, ts.len(), out, |workspace, k, frame| {
+        interpolator.evaluate_with(ts[k], workspace, frame)
+    });
 }
 
 /// [`evaluate_frames`] with each frame given the volume of the same place in
@@ -427,22 +417,27 @@ pub fn evaluate_frames_to_volumes(
     volumes: &[f64],
     out: &mut [Vec3],
 ) {
-    let v = interpolator.connectivity().vertex_count();
     assert_eq!(volumes.len(), ts.len(), "one volume per t");
-    assert_eq!(
-        out.len(),
-        ts.len() * v,
-        "output holds ts.len() × V positions"
-    );
+    frames_in_parallel(interpolator, ts.len(), out, |workspace, k, frame| {
+        interpolator.evaluate_to_volume(ts[k], volumes[k], workspace, frame)
+    });
+}
+
+/// Runs `evaluate(workspace, k, frame)` for frames k = 0, … of `out` in
+/// parallel, one workspace per worker.
+fn frames_in_parallel(
+    interpolator: &dyn Interpolator,
+    frames: usize,
+    out: &mut [Vec3],
+    evaluate: impl Fn(&mut Workspace, usize, &mut [Vec3]) + Sync,
+) {
+    let v = interpolator.connectivity().vertex_count();
+    assert_eq!(out.len(), frames * v, "output holds ts.len() × V positions");
     if v == 0 {
         return;
     }
-    out.par_chunks_mut(v)
-        .zip(ts.par_iter().zip(volumes))
-        .for_each_init(
-            || interpolator.workspace(),
-            |workspace, (frame, (&t, &volume))| {
-                interpolator.evaluate_to_volume(t, volume, workspace, frame)
-            },
-        );
+    out.par_chunks_mut(v).enumerate().for_each_init(
+        || interpolator.workspace(),
+        |workspace, (k, frame)| evaluate(workspace, k, frame),
+    );
 }
