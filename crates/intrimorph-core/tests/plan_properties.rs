@@ -9,6 +9,7 @@ mod common;
 use common::*;
 use intrimorph_core::correspondence::{Correspondence, Side, SurfacePoint};
 use intrimorph_core::interpolate::{plan_general, plan_with, PlanOptions, VolumeTarget};
+use intrimorph_core::metrics::{MeasureOptions, MetricsPlan};
 use intrimorph_core::{Interpolator, Mesh, Method, MorphPair, Vec3, VertexId};
 use proptest::prelude::*;
 use std::sync::Arc;
@@ -110,6 +111,23 @@ proptest! {
             let got = evaluate(&*planned(method, options, &moved_a, &moved_b), t);
             let off = largest_distance(&got, &expected);
             prop_assert!(off <= ROUNDING * size, "{method} {options:?} at {t}: {off}");
+        }
+    }
+
+    /// B a rigid motion of A: every parameter is constant, so every
+    /// in-between is A moved (its edge lengths, bends and corner angles A's).
+    #[test]
+    fn a_rigid_pair_morphs_rigidly(a in radii(), motion in motion(), t in time()) {
+        let a = star_sphere(RINGS, SEGMENTS, &a);
+        let b = motion.moved(&a);
+        let pair = MorphPair::new(Arc::new(a.clone()), Arc::new(b.clone())).expect("one connectivity");
+        let metrics = MetricsPlan::new(&pair);
+        for (method, options) in options() {
+            let frame = evaluate(&*planned(method, options, &a, &b), t);
+            let measured = metrics.measure(t, &frame, MeasureOptions::default());
+            prop_assert!(measured.max_edge_error <= ROUNDING, "{method} {options:?} at {t}: {measured:?}");
+            prop_assert!(measured.max_dihedral_error <= ROUNDING, "{method} {options:?} at {t}: {measured:?}");
+            prop_assert!(measured.max_interior_angle_error <= ROUNDING, "{method} {options:?} at {t}: {measured:?}");
         }
     }
 
