@@ -131,6 +131,28 @@ proptest! {
         }
     }
 
+    /// B is A scaled by s about the origin: dg-blend's stretch is s I and
+    /// intrinsic's lengths are s times A's with the same angles, so M(t) is A
+    /// scaled by 1 − t + t s (with the volume free; the volume's lerp instead
+    /// is met within its band of 1.25 %).
+    #[test]
+    fn a_scaled_pair_morphs_by_scaling(a in radii(), s in 0.3f64..3.0, t in time()) {
+        let a = star_sphere(RINGS, SEGMENTS, &a);
+        let scaled = a.positions().iter().map(|p| p.map(|x| s * x)).collect();
+        let b = Mesh::with_connectivity(a.connectivity().clone(), scaled).expect("a scaled mesh");
+        let factor = 1.0 - t + t * s;
+        let expected: Vec<Vec3> = a.positions().iter().map(|p| p.map(|x| factor * x)).collect();
+        let volume_free = PlanOptions { volume: VolumeTarget::Unconstrained, ..PlanOptions::default() };
+        for (method, options) in [(Method::DgBlend, PlanOptions::default()), (Method::Intrinsic, volume_free)] {
+            let off = largest_distance(&evaluate(&*planned(method, options, &a, &b), t), &expected);
+            prop_assert!(off <= ROUNDING * diagonal(&expected), "{method} at {t}: {off}");
+        }
+        let pair = MorphPair::new(Arc::new(a.clone()), Arc::new(b.clone())).expect("one connectivity");
+        let frame = evaluate(&*planned(Method::Intrinsic, PlanOptions::default(), &a, &b), t);
+        let ratio = MetricsPlan::new(&pair).measure(t, &frame, MeasureOptions::default()).volume_ratio();
+        prop_assert!((ratio - 1.0).abs() <= 0.0125 + 1e-12, "intrinsic at {t}: volume ratio {ratio}");
+    }
+
     #[test]
     fn general_plans_keep_the_criteria(
         a in prop::collection::vec(prop::array::uniform3(-0.25f64..0.25), 4),
