@@ -3,41 +3,14 @@
 
 use super::super::propagation::Propagation;
 use super::layout::{
-    placements, ready_vertices, Block, FaceLayout, FaceLink, Lags, Rings, Schedule, Stream,
-    VertexLink,
+    placements, ready_vertices, Block, FaceLayout, FaceLink, FrameFaceSteps, FrameVertexSteps,
+    Lags, Rings, Schedule, Stream, VertexLink,
 };
 use super::{Scratch, TwoPhasePlan};
 use crate::geometry::rotation::rotate;
 use crate::geometry::vector::{add, cross, dot, normalize_fast, scale, sub, Vec3};
 use crate::mesh::{Connectivity, HalfedgeId};
 use crate::parameters::PairParameters;
-
-/// Frame form phase 1 steps. The layout's corner angle is the turning
-/// angle, its bend the dihedral angle of the shared edge.
-#[derive(Debug, Clone, Default)]
-pub(super) struct FrameFaceSteps {
-    pub(super) layout: FaceLayout,
-    /// Per step: b's slot, the corner slot of the shared edge in b, and one
-    /// more than the entry of its turning angle in a (0 when that is a's
-    /// first corner, whose turning angle is 0).
-    pub(super) b: Vec<u32>,
-    pub(super) corner_b: Vec<u32>,
-    pub(super) turn_a: Vec<u32>,
-}
-
-/// Frame form phase 2 links.
-#[derive(Debug, Clone, Default)]
-pub(super) struct FrameVertexSteps {
-    pub(super) schedule: Schedule,
-    /// Per link: b's vertex id, and the corner slots of the half-edges
-    /// b → a and a → b.
-    pub(super) b: Vec<u32>,
-    pub(super) along: Vec<u32>,
-    pub(super) against: Vec<u32>,
-    pub(super) length: Stream,
-    /// Per computed vertex: how many face slots must be done before it.
-    pub(super) ready: Vec<u32>,
-}
 
 impl TwoPhasePlan {
     /// Frame form, both phases (phase 2 when `vertices` holds the steps and

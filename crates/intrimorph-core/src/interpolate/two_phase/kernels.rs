@@ -1,12 +1,12 @@
 //! The thesis form's lane kernels, every `unsafe` one of the two-phase
 //! plan: Eqs. 5.3–5.4 with the weight of Eq. 6.6 for lanes of face steps,
 //! the faces' weighted means, and Eq. 6.2 with the weight of Eq. 6.5 for
-//! lanes of vertex steps. Each is generic over [`Lanes`] (plain `f64` or
-//! eight-lane AVX-512 vectors); their safety contracts are about the
-//! indices they read and write without bounds checks.
+//! lanes of vertex steps, and [`ThesisAngles`], what they read of a block's
+//! angles. Each is generic over [`Lanes`] (plain `f64` or eight-lane AVX-512
+//! vectors); their safety contracts are about the indices they read and
+//! write without bounds checks.
 
-use super::layout::{Block, FaceLayout, Stream, FLAG};
-use super::thesis::{ThesisAngles, ThesisFaceSteps, ThesisVertexSteps};
+use super::layout::{Block, FaceLayout, Rings, Stream, ThesisFaceSteps, ThesisVertexSteps, FLAG};
 use super::ThesisStepResults;
 use crate::geometry::lanes::{
     add3, cross3, dot3, gather3, gather3_where, gather_interleaved, scale3, scale_add3, select3,
@@ -15,6 +15,27 @@ use crate::geometry::lanes::{
 use crate::geometry::rotation::{rotate_by, rotate_perpendicular};
 use crate::geometry::vector::{dot, normalize_fast, scale, sub, Vec3};
 use std::ops::Range;
+
+/// What the thesis form's steps read of one block's angles: the corners'
+/// cosines and sines from their ring, the steps' bends from the block.
+pub(super) struct ThesisAngles<'a> {
+    pub(super) block: &'a Block,
+    pub(super) rings: Rings,
+    pub(super) t: f64,
+    pub(super) corner_cos: &'a [f64],
+    pub(super) corner_sin: &'a [f64],
+    pub(super) bend_cos: &'a [f64],
+    pub(super) bend_sin: &'a [f64],
+}
+
+impl ThesisAngles<'_> {
+    /// cos α and sin α of a corner.
+    #[inline(always)]
+    pub(super) fn corner(&self, corner: u32) -> (f64, f64) {
+        let k = corner as usize & self.rings.corner;
+        (self.corner_cos[k], self.corner_sin[k])
+    }
+}
 
 impl Stream {
     /// [`Stream::get`] of the `L::WIDTH` entries from `i`.

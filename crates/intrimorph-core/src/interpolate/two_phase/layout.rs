@@ -2,7 +2,8 @@
 //! computed elements each face and vertex is rebuilt from (pairs for the
 //! thesis form, links for the frame form), the streams of interpolated
 //! parameters, the schedule of the breadth-first order, the face layout in
-//! blocks and windows, the ring sizes, and the start half-edge.
+//! blocks and windows, the ring sizes, each form's steps as they are laid
+//! out (built in `thesis.rs` and `frames.rs`), and the start half-edge.
 
 use super::super::propagation::Propagation;
 use super::super::MorphPair;
@@ -401,6 +402,78 @@ pub(super) fn flagged(slot: u32, flag: bool) -> u32 {
 
 /// Entries past the end of per-step streams that lanes may read.
 pub(super) const LANE_PADDING: usize = 8;
+
+/// Thesis phase 1 steps (Eqs. 5.3, 5.4, 6.6). The layout's corner angle is
+/// the interior angle α, its bend the dihedral angle of the edge b–a.
+#[derive(Debug, Clone, Default)]
+pub(super) struct ThesisFaceSteps {
+    pub(super) layout: FaceLayout,
+    /// Slots of b and c.
+    pub(super) b: Vec<u32>,
+    pub(super) c: Vec<u32>,
+    /// The corner slot of b at the vertex b, c and a share, with [`FLAG`]
+    /// set when the outface angle there is −θ: θ = π − α when c is across
+    /// the corner's incoming edge and a across its outgoing edge (Eq. 5.5).
+    pub(super) corner: Vec<u32>,
+    pub(super) bend_bc: Stream,
+    /// For the coplanar guard: the turning angle in b from b's reference
+    /// edge to the edge b–c.
+    pub(super) guard_turn: Stream,
+}
+
+/// Thesis phase 2 steps (Eqs. 6.2, 6.5). The vertices placed after one
+/// block of faces are ordered by level ([`by_level`](super::super::propagation::by_level)), so each level's steps
+/// are computed together, in lanes. Each stream holds [`LANE_PADDING`]
+/// entries more (valid indices), read by lanes past a level's last step.
+#[derive(Debug, Clone, Default)]
+pub(super) struct ThesisVertexSteps {
+    pub(super) schedule: Schedule,
+    /// Three times the vertex ids of b and c: the offsets of their
+    /// coordinates in the output, where positions are written as they are
+    /// computed and gathered from.
+    pub(super) b: Vec<u32>,
+    pub(super) c: Vec<u32>,
+    /// Slot of the face, and corner slot of b in it with [`FLAG`] set when
+    /// c → b → a runs counter-clockwise: θ̃ = −α then, +α otherwise (Eq. 6.3).
+    pub(super) face: Vec<u32>,
+    pub(super) corner: Vec<u32>,
+    pub(super) length_ba: Stream,
+    pub(super) length_bc: Stream,
+    /// Per block of faces: how many computed vertices are placed by its end.
+    pub(super) placed: Vec<u32>,
+    /// The first vertex of each level (by position in the order), and the
+    /// count of computed vertices last.
+    pub(super) levels: Vec<u32>,
+    /// The most steps of one level.
+    pub(super) level_steps: usize,
+}
+
+/// Frame form phase 1 steps. The layout's corner angle is the turning
+/// angle, its bend the dihedral angle of the shared edge.
+#[derive(Debug, Clone, Default)]
+pub(super) struct FrameFaceSteps {
+    pub(super) layout: FaceLayout,
+    /// Per step: b's slot, the corner slot of the shared edge in b, and one
+    /// more than the entry of its turning angle in a (0 when that is a's
+    /// first corner, whose turning angle is 0).
+    pub(super) b: Vec<u32>,
+    pub(super) corner_b: Vec<u32>,
+    pub(super) turn_a: Vec<u32>,
+}
+
+/// Frame form phase 2 links.
+#[derive(Debug, Clone, Default)]
+pub(super) struct FrameVertexSteps {
+    pub(super) schedule: Schedule,
+    /// Per link: b's vertex id, and the corner slots of the half-edges
+    /// b → a and a → b.
+    pub(super) b: Vec<u32>,
+    pub(super) along: Vec<u32>,
+    pub(super) against: Vec<u32>,
+    pub(super) length: Stream,
+    /// Per computed vertex: how many face slots must be done before it.
+    pub(super) ready: Vec<u32>,
+}
 
 /// The start edge (thesis §5.2.1): maximal `min(l^A, l^B)`, ties (within
 /// 1e-9 rad) to the lowest edge index; its half-edge from the smaller vertex.

@@ -55,10 +55,10 @@
 //! see the tests).
 //!
 //! The folder: [`layout`] finds the topology (which computed elements each
-//! element is rebuilt from) and lays the plan out in streams, blocks and
-//! rings; [`thesis`] and [`frames`] build each form's steps and evaluate
-//! them; [`kernels`] holds the thesis form's lane kernels, every `unsafe`
-//! function of the plan; `reference.rs` (tests only) is the same method in
+//! element is rebuilt from) and holds the plan's layout: streams, schedule,
+//! blocks, rings and each form's steps; [`thesis`] and [`frames`] build
+//! each form's steps and evaluate them; [`kernels`] holds the thesis form's
+//! lane kernels and what they read, every `unsafe` function of the plan; `reference.rs` (tests only) is the same method in
 //! plain scalar code, the spec the plan is tested against.
 
 #[cfg(test)]
@@ -76,18 +76,14 @@ use crate::geometry::rotation::{FrameMotion, Matrix3};
 use crate::geometry::vector::{cross, dot, lerp_scalar, norm, sub, Vec3};
 use crate::mesh::Connectivity;
 use crate::parameters::PairParameters;
-use frames::{
-    frame_face_steps, frame_vertex_steps, size_frame_rings, FrameFaceSteps, FrameVertexSteps,
-};
+use frames::{frame_face_steps, frame_vertex_steps, size_frame_rings};
 use layout::{
     face_neighbours, frame_face_links, frame_vertex_links, start_halfedge, thesis_face_pairs,
-    thesis_vertex_pairs, vertex_neighbours, Block, FaceLayout, Stream, LANE_PADDING, LEVEL_WINDOW,
+    thesis_vertex_pairs, vertex_neighbours, Block, FaceLayout, FrameFaceSteps, FrameVertexSteps,
+    Stream, ThesisFaceSteps, ThesisVertexSteps, LANE_PADDING, LEVEL_WINDOW,
 };
 use std::sync::Arc;
-use thesis::{
-    size_thesis_rings, thesis_face_steps, thesis_vertex_batches, thesis_vertex_steps,
-    ThesisFaceSteps, ThesisVertexSteps,
-};
+use thesis::{size_thesis_rings, thesis_face_steps, thesis_vertex_batches, thesis_vertex_steps};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TwoPhaseForm {

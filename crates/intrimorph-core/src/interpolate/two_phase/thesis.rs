@@ -6,11 +6,11 @@
 use super::super::propagation::Propagation;
 use super::kernels::{
     coordinates, set_coordinates, thesis_face_average, thesis_face_lanes, vertex_alone,
-    vertex_steps_into,
+    vertex_steps_into, ThesisAngles,
 };
 use super::layout::{
-    flagged, ready_vertices, Block, FaceLayout, FacePair, Lags, Rings, Schedule, Stream,
-    VertexPair, FLAG, LANE_PADDING,
+    flagged, ready_vertices, FaceLayout, FacePair, Lags, Schedule, Stream, ThesisFaceSteps,
+    ThesisVertexSteps, VertexPair, FLAG, LANE_PADDING,
 };
 use super::{Scratch, TwoPhasePlan};
 use crate::geometry::lanes::{self, Lanes};
@@ -18,51 +18,6 @@ use crate::geometry::rotation::rotate;
 use crate::geometry::vector::{add, cross, normalize, scale, Vec3};
 use crate::mesh::{Connectivity, HalfedgeId};
 use crate::parameters::PairParameters;
-
-/// Thesis phase 1 steps (Eqs. 5.3, 5.4, 6.6). The layout's corner angle is
-/// the interior angle α, its bend the dihedral angle of the edge b–a.
-#[derive(Debug, Clone, Default)]
-pub(super) struct ThesisFaceSteps {
-    pub(super) layout: FaceLayout,
-    /// Slots of b and c.
-    pub(super) b: Vec<u32>,
-    pub(super) c: Vec<u32>,
-    /// The corner slot of b at the vertex b, c and a share, with [`FLAG`]
-    /// set when the outface angle there is −θ: θ = π − α when c is across
-    /// the corner's incoming edge and a across its outgoing edge (Eq. 5.5).
-    pub(super) corner: Vec<u32>,
-    pub(super) bend_bc: Stream,
-    /// For the coplanar guard: the turning angle in b from b's reference
-    /// edge to the edge b–c.
-    pub(super) guard_turn: Stream,
-}
-
-/// Thesis phase 2 steps (Eqs. 6.2, 6.5). The vertices placed after one
-/// block of faces are ordered by level ([`by_level`](super::super::propagation::by_level)), so each level's steps
-/// are computed together, in lanes. Each stream holds [`LANE_PADDING`]
-/// entries more (valid indices), read by lanes past a level's last step.
-#[derive(Debug, Clone, Default)]
-pub(super) struct ThesisVertexSteps {
-    pub(super) schedule: Schedule,
-    /// Three times the vertex ids of b and c: the offsets of their
-    /// coordinates in the output, where positions are written as they are
-    /// computed and gathered from.
-    pub(super) b: Vec<u32>,
-    pub(super) c: Vec<u32>,
-    /// Slot of the face, and corner slot of b in it with [`FLAG`] set when
-    /// c → b → a runs counter-clockwise: θ̃ = −α then, +α otherwise (Eq. 6.3).
-    pub(super) face: Vec<u32>,
-    pub(super) corner: Vec<u32>,
-    pub(super) length_ba: Stream,
-    pub(super) length_bc: Stream,
-    /// Per block of faces: how many computed vertices are placed by its end.
-    pub(super) placed: Vec<u32>,
-    /// The first vertex of each level (by position in the order), and the
-    /// count of computed vertices last.
-    pub(super) levels: Vec<u32>,
-    /// The most steps of one level.
-    pub(super) level_steps: usize,
-}
 
 impl TwoPhasePlan {
     /// Thesis form, both phases (phase 2 when `vertices` holds the steps
@@ -262,27 +217,6 @@ impl TwoPhasePlan {
                 }
             }
         }
-    }
-}
-
-/// What the thesis form's steps read of one block's angles: the corners'
-/// cosines and sines from their ring, the steps' bends from the block.
-pub(super) struct ThesisAngles<'a> {
-    pub(super) block: &'a Block,
-    pub(super) rings: Rings,
-    pub(super) t: f64,
-    pub(super) corner_cos: &'a [f64],
-    pub(super) corner_sin: &'a [f64],
-    pub(super) bend_cos: &'a [f64],
-    pub(super) bend_sin: &'a [f64],
-}
-
-impl ThesisAngles<'_> {
-    /// cos α and sin α of a corner.
-    #[inline(always)]
-    pub(super) fn corner(&self, corner: u32) -> (f64, f64) {
-        let k = corner as usize & self.rings.corner;
-        (self.corner_cos[k], self.corner_sin[k])
     }
 }
 
