@@ -45,7 +45,7 @@ use crate::geometry::trig;
 use crate::geometry::vector::{add, cross, dot, renormalize, scale, sub, Vec3};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
 use crate::parameters::PairParameters;
-use crate::solve::laplacian::{SolveScratch, VertexSolve};
+use crate::solve::laplacian::{GraphOrdering, SolveScratch, VertexSolve};
 use std::collections::VecDeque;
 use std::sync::Arc;
 
@@ -217,8 +217,15 @@ impl IntrinsicPlan {
         // The factorisations are the plan's peak memory: the parameters are
         // no longer needed by then.
         drop(parameters);
-        let frame_solve = VertexSolve::on_faces(c, Some(fold_weights));
-        let solve = VertexSolve::new(c, Some(vertex_weights));
+        // The two orderings at once (little memory); the factorisations one
+        // after the other, since they are the plan's peak memory: the vertex
+        // graph's first, as its factorisation needs the most memory while
+        // it runs (fill per row ~105 against the face graph's ~45 at 1.3 M
+        // faces), so that it runs before the other factor is held.
+        let (face_ordering, vertex_ordering) =
+            rayon::join(|| GraphOrdering::faces(c), || GraphOrdering::vertices(c));
+        let solve = VertexSolve::on_graph(vertex_ordering, Some(vertex_weights));
+        let frame_solve = VertexSolve::on_graph(face_ordering, Some(fold_weights));
         IntrinsicPlan {
             connectivity: connectivity.clone(),
             length_a,

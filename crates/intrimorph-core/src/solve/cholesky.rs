@@ -133,8 +133,11 @@ impl Factor<'_> {
 /// The lower Cholesky factor of a positive definite matrix given by its
 /// lower triangle, already in a fill-reducing order: faer's supernodal
 /// numeric factorisation, unpacked into a plain sparse L whose columns start
-/// with their diagonal.
-pub(crate) fn plain_lower_factor(lower: &SparseColMat<usize, f64>) -> SparseColMat<usize, f64> {
+/// with their diagonal. Its indices are 32-bit: a third less memory than
+/// `usize` ones, and the per-frame triangular solves, which stream the whole
+/// factor, read that much less (at 1.3 M faces the two factors hold 128 M
+/// entries; a factor past 2³² entries would not fit in memory anyway).
+pub(crate) fn plain_lower_factor(lower: &SparseColMat<usize, f64>) -> SparseColMat<u32, f64> {
     let cholesky = SparseCholesky::presorted(lower);
     let mut values = vec![0.0; cholesky.factor_len()];
     let mut stack = MemBuffer::new(cholesky.factorize_scratch());
@@ -147,8 +150,9 @@ pub(crate) fn plain_lower_factor(lower: &SparseColMat<usize, f64>) -> SparseColM
     };
     let l = SupernodalLltRef::<usize, f64>::new(supernodal, &values);
     let n = lower.nrows();
-    let mut col_ptr = Vec::with_capacity(n + 1);
-    let mut row_idx = Vec::with_capacity(values.len());
+    let index = |k: usize| u32::try_from(k).expect("a factor with fewer than 2³² entries");
+    let mut col_ptr: Vec<u32> = Vec::with_capacity(n + 1);
+    let mut row_idx: Vec<u32> = Vec::with_capacity(values.len());
     let mut entries = Vec::with_capacity(values.len());
     col_ptr.push(0);
     for s in 0..supernodal.n_supernodes() {
@@ -163,11 +167,11 @@ pub(crate) fn plain_lower_factor(lower: &SparseColMat<usize, f64>) -> SparseColM
             for (i, row) in rows.clone().enumerate().skip(j) {
                 let value = block[(i, j)];
                 if i == j || value != 0.0 {
-                    row_idx.push(row);
+                    row_idx.push(index(row));
                     entries.push(value);
                 }
             }
-            col_ptr.push(row_idx.len());
+            col_ptr.push(index(row_idx.len()));
         }
     }
     let pattern = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);

@@ -14,7 +14,7 @@ use faer::sparse::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_lower_triangular_transpose_in_place,
 };
 use faer::sparse::{SparseColMat, Triplet};
-use faer::{Conj, Mat, Par};
+use faer::{Conj, Mat, MatMut, Par};
 
 /// The scratch of one solve, kept in the interpolator's workspace so that a
 /// frame allocates nothing.
@@ -36,46 +36,45 @@ pub struct VertexSolve {
     weight: Vec<f64>,
     /// The Cholesky factor L of the reduced Laplacian, as a plain sparse
     /// lower-triangular matrix (diagonal first in each column).
-    factor: SparseColMat<usize, f64>,
+    factor: SparseColMat<u32, f64>,
 }
 
-impl VertexSolve {
-    /// The solve over the mesh's vertices and edges, with the edge weights
-    /// `weight` (one per edge, positive; `None` for equal weights). The
-    /// weights are part of the factored matrix, so they cannot depend on t.
-    pub fn new(c: &Connectivity, weight: Option<Vec<f64>>) -> VertexSolve {
+/// A graph's links and a fill-reducing order of its nodes: the part of a
+/// [`VertexSolve`] that needs no weights, so that the plan can order two
+/// graphs at once (the ordering is a third of a factorisation's time and
+/// needs little memory, unlike the factorisation).
+pub struct GraphOrdering {
+    ends: Vec<[u32; 2]>,
+    slot: Vec<u32>,
+}
+
+impl GraphOrdering {
+    /// The mesh's vertices and edges.
+    pub fn vertices(c: &Connectivity) -> GraphOrdering {
         let ends: Vec<[u32; 2]> = (0..c.edge_count())
             .map(|e| {
                 let (u, v) = c.edge_vertices(EdgeId::new(e));
                 [u.0, v.0]
             })
             .collect();
-        VertexSolve::on_graph(c.vertex_count(), ends, weight)
+        GraphOrdering::new(c.vertex_count(), ends)
     }
 
-    /// The same least squares over the dual graph: one node per face, one
-    /// link per edge from the face of its first half-edge to the face of the
-    /// twin (for quantities carried by faces, such as frame corrections).
-    pub fn on_faces(c: &Connectivity, weight: Option<Vec<f64>>) -> VertexSolve {
+    /// The dual graph: one node per face, one link per edge from the face of
+    /// its first half-edge to the face of the twin.
+    pub fn faces(c: &Connectivity) -> GraphOrdering {
         let ends: Vec<[u32; 2]> = (0..c.edge_count())
             .map(|e| {
                 let h = c.edge_halfedge(EdgeId::new(e));
                 [c.face(h).0, c.face(c.twin(h)).0]
             })
             .collect();
-        VertexSolve::on_graph(c.face_count(), ends, weight)
+        GraphOrdering::new(c.face_count(), ends)
     }
 
-    /// Minimise Σ_k w_k |x_j − x_i − d_k|² over the links k = (i, j) of a
-    /// connected graph with `nodes` nodes.
-    ///
-    /// The factorisation is faer's supernodal Cholesky (dense kernels: the
-    /// plan's cost), unpacked once into a plain sparse L, because per frame
-    /// the simplicial triangular solves with three right-hand sides are
-    /// faster than the supernodal ones (measured). The fill-reducing order
-    /// is built into the rows, so neither step permutes.
-    fn on_graph(nodes: usize, ends: Vec<[u32; 2]>, weight: Option<Vec<f64>>) -> VertexSolve {
-        let weight = weight.unwrap_or_else(|| vec![1.0; ends.len()]);
+    /// Each node's row in the system reduced by node 0 (which is held), in
+    /// a fill-reducing order; node 0 gets the row past the end.
+    fn new(nodes: usize, ends: Vec<[u32; 2]>) -> GraphOrdering {
         let rows = nodes - 1;
         let reduced: Vec<(u32, u32)> = ends
             .iter()
@@ -84,6 +83,31 @@ impl VertexSolve {
             .collect();
         let mut slot = vec![rows as u32];
         slot.extend(fill_reducing_slots(rows, &reduced));
+        GraphOrdering { ends, slot }
+    }
+}
+
+impl VertexSolve {
+    /// The solve over the mesh's vertices and edges, with the edge weights
+    /// `weight` (one per edge, positive; `None` for equal weights). The
+    /// weights are part of the factored matrix, so they cannot depend on t.
+    pub fn new(c: &Connectivity, weight: Option<Vec<f64>>) -> VertexSolve {
+        VertexSolve::on_graph(GraphOrdering::vertices(c), weight)
+    }
+
+    /// Minimise Σ_k w_k |x_j − x_i − d_k|² over the links k = (i, j) of a
+    /// connected, ordered graph (for quantities carried by faces, such as
+    /// frame corrections, [`GraphOrdering::faces`]).
+    ///
+    /// The factorisation is faer's supernodal Cholesky (dense kernels: the
+    /// plan's cost), unpacked once into a plain sparse L, because per frame
+    /// the simplicial triangular solves with three right-hand sides are
+    /// faster than the supernodal ones (measured). The fill-reducing order
+    /// is built into the rows, so neither step permutes.
+    pub fn on_graph(ordering: GraphOrdering, weight: Option<Vec<f64>>) -> VertexSolve {
+        let GraphOrdering { ends, slot } = ordering;
+        let weight = weight.unwrap_or_else(|| vec![1.0; ends.len()]);
+        let rows = slot.len() - 1;
         let mut lower = Vec::with_capacity(ends.len() + rows);
         let mut degree = vec![0.0; rows + 1];
         for (&[u, v], &w) in ends.iter().zip(&weight) {
@@ -155,8 +179,21 @@ impl VertexSolve {
             }
         }
         let factor = self.factor.as_ref();
-        solve_lower_triangular_in_place(factor, Conj::No, rhs.as_mut(), Par::Seq);
-        solve_lower_triangular_transpose_in_place(factor, Conj::No, rhs.as_mut(), Par::Seq);
+        let substitute = |mut columns: MatMut<'_, f64>| {
+            solve_lower_triangular_in_place(factor, Conj::No, columns.as_mut(), Par::Seq);
+            solve_lower_triangular_transpose_in_place(factor, Conj::No, columns, Par::Seq);
+        };
+        // The columns are independent (each is substituted alone, in the
+        // same order of operations either way, so the result is the same to
+        // the bit): with a second thread, x and y on one, z on the other.
+        // On one thread all three in one pass over the factor, which is what
+        // bounds a solve at a million faces (memory, not arithmetic).
+        if rayon::current_num_threads() > 1 {
+            let (xy, z) = rhs.as_mut().split_at_col_mut(2);
+            rayon::join(|| substitute(xy), || substitute(z));
+        } else {
+            substitute(rhs.as_mut());
+        }
         let (x, y, z) = (
             rhs.col_as_slice(0),
             rhs.col_as_slice(1),
