@@ -2,13 +2,18 @@
 the ratio of each to the linear vertex path measured in the same run.
 
 Usage: python benchmarks/bench_interpolators.py [--methods two-phase,two-phase-frames]
-                                                [--max-faces N] [--json PATH]
+                                                [--max-faces N] [--threads N]
+                                                [--frames N] [--json PATH]
 
 Meshes: subdivided icospheres (1.3k to 1.3M faces) and spot subdivided by Loop steps
 (5.9k to 1.5M faces; skipped when the public data is absent), each against a twisted,
 stretched copy of itself. Every mesh and method runs in a fresh subprocess, so peak memory
-(VmHWM, above the process after loading its arrays) is that plan's alone. One engine thread
-(RAYON_NUM_THREADS=1): the targets are per core. Times are medians.
+is that plan's alone: per face above the process after loading its arrays, and the whole
+process's (inputs, plan and one frame's workspace; VmHWM). One engine thread by default
+(RAYON_NUM_THREADS=1: the targets are per core); ``--threads 2`` shows what a second core
+gives a single frame (its independent parts) and a batch of ``--frames`` frames (frames in
+parallel, ``Morph.frames``). Times are medians; the per-frame CPU time (all threads) is
+given too, since on a shared machine it varies less with the load than the wall time.
 """
 
 from __future__ import annotations
@@ -28,7 +33,8 @@ import numpy as np
 import intrimorph as im
 from common import high_water_bytes
 
-prefix, method, repeats = sys.argv[1], sys.argv[2], int(sys.argv[3])
+prefix, method = sys.argv[1], sys.argv[2]
+repeats, frame_count = int(sys.argv[3]), int(sys.argv[4])
 a_points = np.load(prefix + ".a.npy"); b_points = np.load(prefix + ".b.npy")
 faces = np.load(prefix + ".faces.npy")
 a = im.Mesh.from_faces(a_points, faces)
@@ -41,15 +47,22 @@ plan = time.perf_counter() - start
 out = np.empty((a.vertex_count, 3))
 morph.evaluate(0.5, out)  # first call makes the workspace
 peak = high_water_bytes()
-times = []
+times, cpu_times = [], []
 for k in range(repeats):
     t = (k + 0.5) / repeats
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     morph.evaluate(t, out)
     times.append(time.perf_counter() - start)
+    cpu_times.append(time.process_time() - cpu_start)
+start = time.perf_counter()
+morph.frames(np.linspace(0.0, 1.0, frame_count + 2)[1:-1])  # interior frames: no copied ends
+throughput = frame_count / (time.perf_counter() - start)
 metrics = morph.metrics([0.5])[0]
 print(json.dumps({"plan_s": plan, "evaluate_s": statistics.median(times),
+                  "evaluate_cpu_s": statistics.median(cpu_times),
+                  "frames_per_s": throughput,
                   "peak_bytes_per_face": (peak - baseline) / a.face_count,
+                  "peak_bytes": peak,
                   "finite": bool(np.isfinite(out).all()),
                   "edge_error_t05": metrics["mean_edge_error"]}))
 """
@@ -96,6 +109,8 @@ def main() -> int:
     parser.add_argument("--methods", default="two-phase,two-phase-frames,intrinsic")
     parser.add_argument("--max-faces", type=int, default=1_600_000)
     parser.add_argument("--repeats", type=int, default=9)
+    parser.add_argument("--threads", type=int, default=1, help="engine threads (rayon)")
+    parser.add_argument("--frames", type=int, default=30, help="frames of the throughput run")
     parser.add_argument(
         "--max-egi-faces", type=int, default=25_000, help="largest mesh fag-egi runs on"
     )
@@ -104,11 +119,13 @@ def main() -> int:
     import numpy as np
 
     methods = ["linear", *[m for m in args.methods.split(",") if m != "linear"]]
-    environment = child_environment()
+    environment = child_environment(args.threads)
+    counts = [str(args.repeats), str(args.frames)]
     rows = []
     header = (
         f"{'mesh':>14} {'faces':>8} {'method':>17} {'plan ms':>9} {'eval ms':>8} "
-        f"{'B/face':>7} {'plan/lin':>8} {'eval/lin':>8} {'edge err':>9}"
+        f"{'cpu ms':>8} {'frame/s':>8} {'B/face':>7} {'peak GB':>7} {'plan/lin':>8} "
+        f"{'eval/lin':>8} {'edge err':>9}"
     )
     print(header)
     print("-" * len(header))
@@ -123,7 +140,7 @@ def main() -> int:
                 if method == "fag-egi" and len(faces) > args.max_egi_faces:
                     continue  # seconds to minutes per frame: one factorisation per iteration
                 result = subprocess.run(
-                    [sys.executable, "-c", CHILD, prefix, method, str(args.repeats)],
+                    [sys.executable, "-c", CHILD, prefix, method, *counts],
                     capture_output=True,
                     text=True,
                     env=environment,
@@ -148,13 +165,16 @@ def main() -> int:
                 rows.append(row)
                 print(
                     f"{name:>14} {row['faces']:>8} {method:>17} {row['plan_s'] * 1e3:>9.1f} "
-                    f"{row['evaluate_s'] * 1e3:>8.2f} {row['peak_bytes_per_face']:>7.0f} "
+                    f"{row['evaluate_s'] * 1e3:>8.2f} {row['evaluate_cpu_s'] * 1e3:>8.2f} "
+                    f"{row['frames_per_s']:>8.1f} {row['peak_bytes_per_face']:>7.0f} "
+                    f"{row['peak_bytes'] / 1e9:>7.2f} "
                     f"{row['plan_ratio_to_linear']:>8.1f} "
                     f"{row['evaluate_ratio_to_linear']:>8.1f} "
                     f"{100 * row['edge_error_t05']:>8.3f}%",
                     flush=True,
                 )
-    write_results(args.json, {"benchmark": "interpolators", "rows": rows})
+    document = {"benchmark": "interpolators", "threads": args.threads, "frames": args.frames}
+    write_results(args.json, {**document, "rows": rows})
     return 0
 
 
