@@ -14,7 +14,7 @@ use faer::sparse::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_lower_triangular_transpose_in_place,
 };
 use faer::sparse::{SparseColMat, Triplet};
-use faer::{Conj, Mat, MatMut, Par};
+use faer::{Conj, Mat, Par};
 
 /// The scratch of one solve, kept in the interpolator's workspace so that a
 /// frame allocates nothing.
@@ -179,21 +179,13 @@ impl VertexSolve {
             }
         }
         let factor = self.factor.as_ref();
-        let substitute = |mut columns: MatMut<'_, f64>| {
-            solve_lower_triangular_in_place(factor, Conj::No, columns.as_mut(), Par::Seq);
-            solve_lower_triangular_transpose_in_place(factor, Conj::No, columns, Par::Seq);
-        };
-        // The columns are independent (each is substituted alone, in the
-        // same order of operations either way, so the result is the same to
-        // the bit): with a second thread, x and y on one, z on the other.
-        // On one thread all three in one pass over the factor, which is what
-        // bounds a solve at a million faces (memory, not arithmetic).
-        if rayon::current_num_threads() > 1 {
-            let (xy, z) = rhs.as_mut().split_at_col_mut(2);
-            rayon::join(|| substitute(xy), || substitute(z));
-        } else {
-            substitute(rhs.as_mut());
-        }
+        // All three columns in one pass over the factor, which is what bounds
+        // a solve at a million faces (memory, not arithmetic): splitting the
+        // columns over two threads streams the factor twice and was slower
+        // (328 k faces: 0.27-0.30 s per frame on one thread, 0.37-0.40 s on
+        // two, on a shared two-core machine).
+        solve_lower_triangular_in_place(factor, Conj::No, rhs.as_mut(), Par::Seq);
+        solve_lower_triangular_transpose_in_place(factor, Conj::No, rhs.as_mut(), Par::Seq);
         let (x, y, z) = (
             rhs.col_as_slice(0),
             rhs.col_as_slice(1),
