@@ -6,6 +6,8 @@ diagonal."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -13,6 +15,14 @@ import intrimorph as im
 from intrimorph import functional_map
 
 from conftest import data_file
+
+#: The truth cases fit the map on 7 k-vertex pairs, 30-100 s each on two cores (10 minutes for
+#: this file): they run with INTRIMORPH_SLOW_TESTS=1 (benchmarks/quality_common.py reports
+#: the same map errors), the rest of the file always.
+slow = pytest.mark.skipif(
+    not os.environ.get("INTRIMORPH_SLOW_TESTS"),
+    reason="the automatic map on the truth cases takes minutes: set INTRIMORPH_SLOW_TESTS=1",
+)
 
 TRUTH_CASES = {
     "cheburashka": (
@@ -47,6 +57,7 @@ def mapped_case(request: pytest.FixtureRequest) -> tuple[str, im.Mesh, im.Mesh, 
     return request.param, a, b, truth, functional_map.pose_map(a, b)
 
 
+@slow
 def test_the_vertex_map_meets_the_error_targets_on_the_truth_cases(mapped_case: tuple) -> None:
     name, a, b, truth, mapped = mapped_case
     mean, p95 = map_error(b.positions[mapped.forward], truth)
@@ -58,6 +69,7 @@ def test_the_vertex_map_meets_the_error_targets_on_the_truth_cases(mapped_case: 
     assert mapped.confidence >= 0.5, (name, mapped.confidence)
 
 
+@slow
 def test_landmarks_are_spread_and_consistent(mapped_case: tuple) -> None:
     name, a, b, truth, mapped = mapped_case
     landmarks = mapped.landmarks(20)
@@ -88,6 +100,7 @@ def guided_case() -> tuple[im.Mesh, im.Mesh, np.ndarray, list[tuple[int, int]], 
     return a, b, truth, features, automatic, with_features
 
 
+@slow
 def test_user_features_are_honoured_exactly(guided_case: tuple) -> None:
     a, b, truth, features, plain, guided = guided_case
     on_b = guided.positions("b")
@@ -97,6 +110,7 @@ def test_user_features_are_honoured_exactly(guided_case: tuple) -> None:
     assert plain.report["map_confidence"] >= functional_map.MINIMUM_CONFIDENCE
 
 
+@slow
 @pytest.mark.xfail(
     strict=True,
     reason="issue 22: the engine's alignment takes only three landmarks (its Möbius map); "
@@ -112,6 +126,7 @@ def test_user_features_improve_the_map_through_the_common_mesh(guided_case: tupl
     assert with_features <= 0.02, with_features
 
 
+@slow
 @pytest.mark.xfail(
     strict=True,
     reason="issue 22: the vertex map meets the targets, but the engine takes only three "
