@@ -133,8 +133,8 @@ def _warn_drifted(method: str, measured: list[dict[str, Any]]) -> None:
         warnings.warn(
             f"{method} drifted: its mean edge-length error against the lerped lengths reaches "
             f"{worst:.1%} (at t={at:.3g}); the breadth-first propagation piles up its closure "
-            "errors on dense meshes. The default method, intrinsic, reconstructs the same "
-            "interpolated parameters without that order dependence",
+            "errors (on dense meshes, under collapses). The default method, intrinsic, "
+            "rebuilds the same interpolated parameters without that order dependence",
             DriftWarning,
             stacklevel=3,
         )
