@@ -1,0 +1,201 @@
+//! The common mesh of two meshes of any connectivity and its spherical embeddings.
+
+use crate::arrays::{to_positions, triangle_array, vec3_array};
+use crate::correspondence::{surface_point_object, CoreCorrespondence};
+use crate::errors::{correspondence_error, guarded, mesh_error, python_error};
+use crate::mesh::CoreMesh;
+use intrimorph_core::correspondence::Side;
+use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+pub(crate) type Corresponded<'py> = (
+    CoreCorrespondence,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Vec<Bound<'py, PyAny>>,
+    Vec<Bound<'py, PyAny>>,
+    Bound<'py, pyo3::types::PyDict>,
+);
+
+/// The common mesh of two meshes of any connectivity (embedding, alignment,
+/// exact overlay): the correspondence, its faces (CSR), both maps in their
+/// Python form, and a report of the steps.
+#[pyfunction]
+#[pyo3(signature = (a, b, iterations, features=Vec::new(), snap=None))]
+pub(crate) fn correspond<'py>(
+    py: Python<'py>,
+    a: &CoreMesh,
+    b: &CoreMesh,
+    iterations: usize,
+    features: Vec<(u32, u32)>,
+    snap: Option<f64>,
+) -> PyResult<Corresponded<'py>> {
+    guarded(py, "correspond", || {
+        use intrimorph_core::common_mesh::{self, CommonError};
+        if let Some(epsilon) = snap {
+            if !(epsilon > 0.0 && epsilon <= 1.0) {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "snap must lie in (0, 1] (a fraction of an edge; 1 snaps everything), got {epsilon}"
+            )));
+            }
+        }
+        let (ma, mb) = (a.inner.clone(), b.inner.clone());
+        let built = py.detach(|| common_mesh::correspond(&ma, &mb, iterations, &features, snap));
+        let (inner, report) = built.map_err(|e| match e {
+            CommonError::Correspondence(c) => correspondence_error(py, c),
+            CommonError::Overlay(o) => {
+                python_error(py, "_correspondence_from_core", "overlay", o.to_string())
+            }
+            CommonError::Feature(f) => {
+                python_error(py, "_correspondence_from_core", "feature", f.to_string())
+            }
+            other => python_error(py, "_embedding_from_core", "embedding", other.to_string()),
+        })?;
+        let c = inner.super_graph();
+        let offsets: Vec<i64> = c.face_offsets().iter().map(|&o| o as i64).collect();
+        let vertices: Vec<i64> = c.all_face_vertices().iter().map(|&v| v as i64).collect();
+        let to_a = inner
+            .map(Side::A)
+            .iter()
+            .map(|p| surface_point_object(py, p))
+            .collect::<PyResult<Vec<_>>>()?;
+        let to_b = inner
+            .map(Side::B)
+            .iter()
+            .map(|p| surface_point_object(py, p))
+            .collect::<PyResult<Vec<_>>>()?;
+        let dict = pyo3::types::PyDict::new(py);
+        dict.set_item("embedding_seconds", report.embedding_seconds.to_vec())?;
+        dict.set_item("alignment_seconds", report.alignment_seconds)?;
+        dict.set_item("overlay_seconds", report.overlay_seconds)?;
+        dict.set_item("common_mesh_seconds", report.common_mesh_seconds)?;
+        dict.set_item("rotation", report.rotation.map(|r| r.to_vec()).to_vec())?;
+        dict.set_item("rotation_degrees", report.rotation_degrees)?;
+        dict.set_item(
+            "shape_rotation",
+            report.shape_rotation.map(|r| r.to_vec()).to_vec(),
+        )?;
+        dict.set_item("shape_rotation_degrees", report.shape_rotation_degrees)?;
+        dict.set_item("rotation_from", report.rotation_from)?;
+        dict.set_item("warp_steps", report.warp_steps)?;
+        dict.set_item("min_area_ratio", report.min_area_ratio.to_vec())?;
+        dict.set_item("crossings", report.crossings)?;
+        dict.set_item("merged_vertices", report.merged_vertices)?;
+        dict.set_item("vertices", report.vertices)?;
+        dict.set_item("faces", report.faces)?;
+        if let Some(snapping) = &report.snapping {
+            dict.set_item("snapped_vertices", snapping.snapped.to_vec())?;
+            dict.set_item("repaired_vertices", snapping.repaired.to_vec())?;
+            dict.set_item("contracted_vertices", snapping.contracted)?;
+            dict.set_item("snap_flips", snapping.flips)?;
+            dict.set_item("snap_rounds", snapping.rounds)?;
+        }
+        Ok((
+            CoreCorrespondence {
+                inner,
+                a: ma,
+                b: mb,
+            },
+            numpy::PyArray1::from_vec(py, offsets),
+            numpy::PyArray1::from_vec(py, vertices),
+            to_a,
+            to_b,
+            dict,
+        ))
+    })
+}
+
+pub(crate) type Embedded<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    u32,
+    u32,
+    (usize, f64, f64),
+);
+
+/// The bijective spherical embedding: the Tutte start, then at most
+/// `iterations` improvement steps under the validity predicate. (points
+/// (V+1, 3), triangles (T, 3) int64, source_face (T,) int64, start_face,
+/// steiner, (iterations done, energy before, energy after)).
+#[pyfunction]
+#[pyo3(signature = (mesh, iterations=0, start="tutte"))]
+pub(crate) fn sphere_embedding<'py>(
+    py: Python<'py>,
+    mesh: &CoreMesh,
+    iterations: usize,
+    start: &str,
+) -> PyResult<Embedded<'py>> {
+    guarded(py, "sphere_embedding", || {
+        use intrimorph_core::common_mesh::{self, Start};
+        let start = match start {
+            "tutte" => Start::Tutte,
+            "coarse-to-fine" => Start::CoarseToFine,
+            "best" => Start::Best,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "unknown start {other:?}: tutte, coarse-to-fine or best"
+                )))
+            }
+        };
+        let inner = mesh.inner.clone();
+        let (result, report) = py
+            .detach(|| {
+                let (e, r) =
+                    common_mesh::embed(inner.connectivity(), inner.positions(), start, iterations)?;
+                Ok::<_, intrimorph_core::MeshError>((
+                    e,
+                    (r.iterations, r.energy_before, r.energy_after),
+                ))
+            })
+            .map_err(|e| mesh_error(py, e))?;
+        Ok((
+            vec3_array(py, &result.points),
+            triangle_array(py, &result.triangles)?,
+            numpy::PyArray1::from_vec(py, result.source_face.iter().map(|&f| f as i64).collect()),
+            result.start_face,
+            result.steiner,
+            report,
+        ))
+    })
+}
+
+/// The validity predicate of a sphere triangulation: (inverted, first
+/// inverted triangle or -1, degree, smallest and largest area over the mean).
+#[pyfunction]
+pub(crate) fn sphere_validity(
+    py: Python<'_>,
+    points: PyReadonlyArray2<'_, f64>,
+    triangles: PyReadonlyArray2<'_, i64>,
+) -> PyResult<(usize, i64, f64, f64, f64)> {
+    guarded(py, "sphere_validity", || {
+        let points = to_positions(&points)?;
+        let triangles = triangles.as_array();
+        if triangles.ncols() != 3 {
+            return Err(PyValueError::new_err("triangles must have shape (T, 3)"));
+        }
+        let mut list = Vec::with_capacity(triangles.nrows());
+        for row in triangles.rows() {
+            let mut t = [0u32; 3];
+            for (k, &v) in row.iter().enumerate() {
+                if v < 0 || v as usize >= points.len() {
+                    return Err(PyValueError::new_err(format!(
+                        "triangle vertex {v} is not one of the {} points",
+                        points.len()
+                    )));
+                }
+                t[k] = v as u32;
+            }
+            list.push(t);
+        }
+        let v = intrimorph_core::common_mesh::embedding::validity(&points, &list);
+        Ok((
+            v.inverted,
+            v.first_inverted.map_or(-1, |f| f as i64),
+            v.degree,
+            v.min_area_ratio,
+            v.max_area_ratio,
+        ))
+    })
+}
