@@ -467,21 +467,22 @@ def _materialised(
 def _morph(
     job: Job, specs: dict[str, str], outputs: Path, staging_root: str | None
 ) -> dict[str, Any]:
-    from .correspondence import pair_under
     from .export import write_morph
     from .io import load_spec
     from .morph import plan_morph
+    from .pairing import prepare_pair
+    from .spherical import correspond
 
     start = time.perf_counter()
     a = load_spec(specs["a"], weld=job.weld, weld_tolerance=job.weld_tolerance)
     b = load_spec(specs["b"], weld=job.weld, weld_tolerance=job.weld_tolerance)
-    if "correspondence" in specs:
-        a, b, general = pair_under(specs["correspondence"], a, b)
-    else:
-        # Different connectivity: the correspondence is made here (deterministic).
-        from .spherical import pair_for
-
-        a, b, general = pair_for(a, b, snap=job.snap)
+    # Different connectivity without a file: the correspondence is made here (deterministic).
+    a, b, general = prepare_pair(
+        a,
+        b,
+        specs.get("correspondence"),
+        build=lambda a, b: correspond(a, b, snap=job.snap).correspondence,
+    )
     plan = plan_morph(
         a, b, job.method, correspondence=general, refine=job.refine,
         normals=job.normals,  # type: ignore[arg-type]

@@ -267,15 +267,6 @@ class Correspondence:
         return cls(a, b, graph["faces"], maps["to_a"], maps["to_b"])
 
 
-def pair_under(
-    path: str | os.PathLike[str], a: Mesh, b: Mesh
-) -> tuple[Mesh, Mesh, Correspondence | None]:
-    """What to morph with the correspondence file ``path`` between ``a`` and ``b``: a
-    one-to-one pair on one connectivity (and None), or ``a``, ``b`` and the general
-    correspondence (collapses, surface points) to morph under."""
-    return under(Correspondence.load(path, a, b), a, b)
-
-
 def under(
     correspondence: Correspondence, a: Mesh, b: Mesh
 ) -> tuple[Mesh, Mesh, Correspondence | None]:

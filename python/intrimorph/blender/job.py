@@ -16,7 +16,7 @@ import numpy.typing as npt
 from ..errors import IntrimorphError
 from ..mesh import Mesh
 from ..morph import frame_times, plan_morph
-from ..spherical import pair_for
+from ..pairing import prepare_pair
 
 
 class MorphCancelledError(IntrimorphError):
@@ -80,7 +80,7 @@ class MorphJob:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             self._check_cancelled()
-            a, b, correspondence = pair_for(self.a, self.b)
+            a, b, correspondence = prepare_pair(self.a, self.b)
             self._check_cancelled()
             plan = plan_morph(a, b, self.method, correspondence=correspondence, refine=self.refine)
             self.stage = "evaluating"

@@ -23,6 +23,7 @@ from ..morph import METHODS, methods_with
 
 if TYPE_CHECKING:
     from ..correspondence import Correspondence
+    from ..pairing import MorphPair
 
 
 class UsageError(IntrimorphError):
@@ -436,24 +437,16 @@ def build_correspondence(args: Namespace, a: Mesh, b: Mesh) -> Correspondence:
     return common.correspondence
 
 
-def pair(args: Namespace) -> tuple[Mesh, Mesh, Correspondence | None]:
-    """A and B as --correspondence says: a one-to-one pair on one connectivity, or the
-    general correspondence (collapses, surface points) to morph under."""
+def pair(args: Namespace) -> MorphPair:
+    """A and B as --correspondence says (:func:`~intrimorph.pairing.prepare_pair`), the
+    correspondence of meshes of different connectivity built with the command's options."""
+    from ..pairing import prepare_pair
+
     a = load(args.a, args)
     b = load(args.b, args)
-    if args.correspondence == "search":
-        from ..correspondence import match
-
-        return a, match(a, b).relabelled_b(), None
-    if args.correspondence:
-        from ..correspondence import pair_under
-
-        return pair_under(args.correspondence, a, b)
-    if not a.same_connectivity(b):
-        from ..spherical import under
-
-        return under(build_correspondence(args, a, b), a, b)
-    return a, b, None
+    return prepare_pair(
+        a, b, args.correspondence, build=lambda a, b: build_correspondence(args, a, b)
+    )
 
 
 @contextmanager
