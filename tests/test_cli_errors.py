@@ -199,7 +199,7 @@ def test_failed_morph_keeps_an_existing_output_folder(tmp_path: Path) -> None:
         ("[[-1, 0]]", "item 0"),
         ("[[0, NaN]]", "not JSON"),
         ("[[0, Infinity]]", "not JSON"),
-        ("[[0, 1e400]]", "item 0"),
+        ("[[0, 1e400]]", "the number '1e400' is too large"),
         ("[[0, 1.5]]", "item 0"),
         ("[[true, 0]]", "item 0"),
         ('{"0": 1}', "expected a JSON list"),

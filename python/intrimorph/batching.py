@@ -50,6 +50,7 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path, PurePosixPath
 from typing import Any
 
+from . import strict_json
 from .errors import IntrimorphError
 
 #: The frame metrics (keys of :data:`intrimorph.computed.METRIC`) a job's summary
@@ -186,23 +187,20 @@ def read_manifest(path: str | os.PathLike[str]) -> list[Job]:
     if manifest.is_dir():
         raise ManifestError(f"{manifest}: is a directory, not a manifest")
     try:
-        text = manifest.read_bytes().decode("utf-8")
+        text = strict_json.decoded(manifest.read_bytes())
     except OSError as error:
         raise ManifestError(f"{manifest}: cannot read the manifest: {error.strerror}") from None
-    except UnicodeDecodeError as error:
-        raise ManifestError(f"{manifest}: not UTF-8 text (byte {error.start})") from None
+    except strict_json.StrictJsonError as error:
+        raise ManifestError(f"{manifest}: {error}") from None
     rows: list[tuple[int, dict[str, Any]]] = []
     if manifest.suffix.lower() in (".jsonl", ".ndjson"):
         for number, line in enumerate(text.splitlines(), start=1):
             if not line.strip():
                 continue
             try:
-                item = json.loads(line, parse_constant=_refuse_constant)
-            except RecursionError:
-                raise ManifestError(f"{manifest}:{number}: the JSON is nested too deeply") from None
-            except ValueError as error:  # JSONDecodeError, or a refused constant
-                reason = error.msg if isinstance(error, json.JSONDecodeError) else str(error)
-                raise ManifestError(f"{manifest}:{number}: not JSON: {reason}") from None
+                item = strict_json.parse(line)
+            except strict_json.StrictJsonError as error:
+                raise ManifestError(f"{manifest}:{number}: {error}") from None
             if not isinstance(item, dict):
                 raise ManifestError(f"{manifest}:{number}: a job is a JSON object")
             # null means "not given", as an empty CSV cell does.
@@ -284,10 +282,6 @@ def _field_value(key: str, raw: Any) -> Any:
     if not isinstance(raw, str):
         raise ValueError("a text")
     return raw
-
-
-def _refuse_constant(name: str) -> None:
-    raise ValueError(f"{name} is not a number JSON allows")
 
 
 def _shown(value: Any) -> str:

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _core
+from . import _core, strict_json
 from .errors import CorrespondenceError, InvalidMeshError
 from .mesh import FloatArray, Mesh
 from .outputs import atomic_file
@@ -204,22 +204,12 @@ class Correspondence:
                 f"{source}: is a directory, not a correspondence file", "format"
             )
         try:
-            document = json.loads(
-                source.read_bytes().decode("utf-8"),
-                parse_constant=_refuse_constant,
-                parse_float=_finite_float,
-            )
+            document = strict_json.parse(source.read_bytes())
         except OSError as error:
             raise CorrespondenceError(
                 f"{source}: cannot read: {error.strerror}", "format"
             ) from None
-        except UnicodeDecodeError:
-            raise CorrespondenceError(f"{source}: cannot read: not UTF-8 text", "format") from None
-        except RecursionError:
-            raise CorrespondenceError(
-                f"{source}: cannot read: the JSON is nested too deeply", "format"
-            ) from None
-        except ValueError as error:  # JSONDecodeError, a refused number, too many digits
+        except strict_json.StrictJsonError as error:
             raise CorrespondenceError(f"{source}: cannot read: {error}", "format") from None
         try:
             return cls.from_json(document, a, b)
@@ -288,17 +278,6 @@ def _shown(value: Any) -> str:
     """A value of a file shown in a message, shortened to keep the message one line."""
     text = repr(value)
     return text if len(text) <= 40 else text[:40] + "…"
-
-
-def _refuse_constant(name: str) -> float:
-    raise ValueError(f"{name} is not a number JSON allows (a correspondence holds finite numbers)")
-
-
-def _finite_float(text: str) -> float:
-    value = float(text)
-    if not np.isfinite(value):
-        raise ValueError(f"the number {_shown(text)} is too large for a float")
-    return value
 
 
 def _is_whole(value: Any) -> bool:

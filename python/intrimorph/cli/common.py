@@ -344,19 +344,16 @@ def parse_features(args: Namespace, a: Mesh, b: Mesh) -> list[tuple[int, int]]:
 
 
 def _feature_file(path: str) -> list[tuple[int, int]]:
-    def refuse(constant: str) -> None:
-        raise ValueError(f"{constant} is not a vertex index")
+    from ..strict_json import StrictJsonError, parse
 
     try:
-        document = json.loads(Path(path).read_bytes(), parse_constant=refuse)
+        document = parse(Path(path).read_bytes())
     except IsADirectoryError:
         raise UsageError(f"--features {path}: is a directory") from None
     except OSError as error:
         raise UsageError(f"--features {path}: {error.strerror}") from None
-    except RecursionError:
-        raise UsageError(f"--features {path}: nested too deeply") from None
-    except ValueError as error:  # JSONDecodeError and UnicodeDecodeError among them
-        raise UsageError(f"--features {path}: not JSON ({error})") from None
+    except StrictJsonError as error:
+        raise UsageError(f"--features {path}: {error}") from None
     expected = f"--features {path}: expected a JSON list of [I, J] vertex index pairs"
     if not isinstance(document, list):
         raise UsageError(expected)
