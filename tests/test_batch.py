@@ -26,6 +26,7 @@ from intrimorph.batching import (
     local_client,
     read_inputs,
     read_manifest,
+    run_serially,
 )
 
 from conftest import DATA, write_obj
@@ -280,6 +281,7 @@ def test_manifests_in_csv_and_json_lines_and_their_errors(tmp_path: Path) -> Non
         "name,a,b,times\nx,a,b,0 1.5\n": "times: one or more values in",
         "name,a,b,refine\nx,a,b,-1\n": "refine -1: must be 0 or more",
         "name,a,b,normals\nx,a,b,sideways\n": "normals 'sideways'",
+        "name,a,b,volume\nx,a,b,full\n": "volume 'full': 'lerp' or 'none'",
         "name,a,b,snap\nx,a,b,1.5\n": "jobs.csv:2: snap must lie in (0, 1]",
         "name,a,b,video\nx,a,b,avi\n": "video 'avi'",
         "name,a,b,html\nx,a,b,maybe\n": "html 'maybe': true or false",
@@ -436,3 +438,33 @@ def test_file_names_shipped_between_client_and_workers_stay_in_their_folder(
     with pytest.raises(im.IntrimorphError, match="refused the file name"):
         _finish(job, "key", Returned(), out)
     assert sorted(p.name for p in out.iterdir()) == [], "nothing written"
+
+
+def test_a_jobs_volume_field_is_the_morphs_volume_option(tmp_path: Path) -> None:
+    """``volume`` in a manifest is ``morph --volume``: ``none`` gives the in-betweens the
+    reconstruction gives, ``lerp`` (the default) the volume-corrected ones, each bit for
+    bit as the API's morph with that option (on the cubes, whose in-between the
+    reconstruction inflates by 9 %)."""
+    example = im.load_example("cubes")
+    im.save(example.a, tmp_path / "a.obj")
+    im.save(example.b, tmp_path / "b.obj")
+    manifest = tmp_path / "jobs.jsonl"
+    manifest.write_text(
+        json.dumps({"name": "lerp", "a": "a.obj", "b": "b.obj", "frames": 3}) + "\n"
+        + json.dumps({"name": "none", "a": "a.obj", "b": "b.obj", "frames": 3,
+                      "volume": "none"}) + "\n"
+    )  # fmt: skip
+    jobs = read_manifest(manifest)
+    assert [job.volume for job in jobs] == ["lerp", "none"]
+    summary = run_serially(jobs, tmp_path / "out")
+    assert [row["status"] for row in summary.rows] == ["done", "done"], summary.rows
+    a, b = im.load(tmp_path / "a.obj"), im.load(tmp_path / "b.obj")
+    middle = {}
+    for volume in ("lerp", "none"):
+        written = (tmp_path / "out" / volume / "frame_0001.obj").read_bytes()
+        alone = tmp_path / f"alone-{volume}"
+        im.write_morph(im.Morph(a, b, volume=volume), alone, 3)
+        assert written == (alone / "frame_0001.obj").read_bytes(), volume
+        middle[volume] = im.load(tmp_path / "out" / volume / "frame_0001.obj").volume
+    lerped = (a.volume + b.volume) / 2
+    assert abs(middle["lerp"] / lerped - 1) < abs(middle["none"] / lerped - 1)

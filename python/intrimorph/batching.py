@@ -100,7 +100,9 @@ class Job:
     """One morph of a batch. ``a``, ``b``: mesh files (``FILE#K`` for pose K of a glTF);
     ``times``: t values instead of ``frames`` evenly spaced ones; ``video``: ``"mp4"``
     or ``"gif"``; ``snap``: for inputs of different connectivity, the common mesh snapped
-    within it (1: compact; see :func:`intrimorph.correspond`)."""
+    within it (1: compact; see :func:`intrimorph.correspond`); ``volume``: ``"lerp"`` (each
+    in-between's volume kept near the lerp of the end volumes) or ``"none"``, as the CLI's
+    ``--volume``."""
 
     name: str
     a: str
@@ -110,6 +112,7 @@ class Job:
     times: tuple[float, ...] | None = None
     refine: int = 0
     normals: str = "frames"
+    volume: str = "lerp"
     weld: bool = False
     weld_tolerance: float = 0.0
     correspondence: str | None = None
@@ -163,6 +166,8 @@ def check_job(job: Job, where: str = "") -> None:
         raise ManifestError(f"{prefix}refine {job.refine}: must be 0 or more")
     if job.normals not in ("frames", "thesis"):
         raise ManifestError(f"{prefix}normals {job.normals!r}: 'frames' or 'thesis'")
+    if job.volume not in ("lerp", "none"):
+        raise ManifestError(f"{prefix}volume {job.volume!r}: 'lerp' or 'none'")
     try:
         snap_fraction(job.snap)
     except ValueError as error:
@@ -479,7 +484,7 @@ def _morph(
     )
     plan = plan_morph(
         a, b, job.method, correspondence=general, refine=job.refine,
-        normals=job.normals,  # type: ignore[arg-type]
+        normals=job.normals, volume=job.volume,  # type: ignore[arg-type]
     )  # fmt: skip
     planned = time.perf_counter()
     title = f"{job.method}: {Path(job.a).name} → {Path(job.b).name}"
