@@ -14,6 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 import intrimorph as im
@@ -468,3 +469,20 @@ def test_a_jobs_volume_field_is_the_morphs_volume_option(tmp_path: Path) -> None
         middle[volume] = im.load(tmp_path / "out" / volume / "frame_0001.obj").volume
     lerped = (a.volume + b.volume) / 2
     assert abs(middle["lerp"] / lerped - 1) < abs(middle["none"] / lerped - 1)
+
+
+def test_a_job_on_a_file_split_at_seams_is_told_the_manifests_weld_field(
+    tmp_path: Path,
+) -> None:
+    from conftest import CUBE_FACES, CUBE_POSITIONS
+
+    faces = [list(f) for f in CUBE_FACES]
+    faces[1] = [8, 9, 10, 11]
+    seams = write_obj(tmp_path / "seams.obj", np.vstack([CUBE_POSITIONS, CUBE_POSITIONS[4:]]),
+                      faces)  # fmt: skip
+    cube = write_obj(tmp_path / "cube.obj", CUBE_POSITIONS, CUBE_FACES)
+    jobs = [Job("open", str(seams), str(cube)), Job("welded", str(seams), str(cube), weld=True)]
+    rows = run_serially(jobs, tmp_path / "out").rows
+    assert rows[0]["status"] == "failed"
+    assert rows[0]["error"].endswith('weld coincident vertices ("weld": true)'), rows[0]
+    assert rows[1]["status"] == "done", rows[1]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import base64
 import json
 import os
+import re
 import struct
 import subprocess
 import sys
@@ -20,6 +21,12 @@ import intrimorph as im
 from intrimorph.errors import MeshFormatError, NonManifoldVertexError, OpenSurfaceError
 
 from conftest import CUBE_FACES, CUBE_POSITIONS, data_file, random_star_mesh, write_obj
+
+
+def cli(*args: str) -> subprocess.CompletedProcess[str]:
+    """``intrimorph ARGS`` in a new process."""
+    command = [sys.executable, "-m", "intrimorph.cli", *args]
+    return subprocess.run(command, capture_output=True, text=True, timeout=120)
 
 
 def polygon_mesh() -> im.Mesh:
@@ -137,20 +144,42 @@ def test_bad_obj_is_a_format_error(tmp_path: Path) -> None:
         im.load(path)
 
 
-def seam_split_cube(tmp_path: Path) -> Path:
+def seam_split_cube_faces() -> tuple[np.ndarray, list[list[int]]]:
     """The cube with its top face on its own copies of the top vertices."""
     points = np.vstack([CUBE_POSITIONS, CUBE_POSITIONS[4:]])
     faces = [list(f) for f in CUBE_FACES]
     faces[1] = [8, 9, 10, 11]
-    return write_obj(tmp_path / "seams.obj", points, faces)
+    return points, faces
+
+
+def seam_split_cube(tmp_path: Path) -> Path:
+    return write_obj(tmp_path / "seams.obj", *seam_split_cube_faces())
 
 
 def test_open_seam_split_file_suggests_weld_and_weld_fixes_it(tmp_path: Path) -> None:
     path = seam_split_cube(tmp_path)
-    with pytest.raises(OpenSurfaceError, match="--weld"):
+    with pytest.raises(OpenSurfaceError, match=r"weld coincident vertices \(weld=True\)$"):
         im.load(path)
     mesh = im.load(path, weld=True)
     assert mesh.vertex_count == 8 and mesh.volume == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("kind", ["obj", "gltf"])
+def test_the_hint_to_weld_names_the_option_of_the_caller(kind: str, tmp_path: Path) -> None:
+    """Python callers are told ``weld=True``, command-line users ``--weld``; nothing else
+    of the message changes."""
+    path = seam_split_cube(tmp_path) if kind == "obj" else cube_gltf(tmp_path, seams=True)
+    with pytest.raises(OpenSurfaceError) as caught:
+        im.load(path)
+    message = str(caught.value)
+    assert message.endswith("(weld=True)") and "--weld" not in message, message
+    assert caught.value.rule == "open_boundary"
+    result = cli("info", str(path))
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.strip().endswith("(--weld)") and "weld=True" not in result.stderr
+    assert message.replace("(weld=True)", "(--weld)") in result.stderr
+    welded = cli("info", str(path), "--weld")
+    assert welded.returncode == 0, welded.stderr
 
 
 def test_weld_that_pinches_a_vertex_says_so(tmp_path: Path) -> None:
@@ -179,7 +208,7 @@ def test_weld_tolerance(tmp_path: Path) -> None:
 
 def test_gltf_morph_targets_read_as_poses() -> None:
     path = data_file("gltf-morph", "AnimatedMorphCube", "AnimatedMorphCube.gltf")
-    with pytest.raises(OpenSurfaceError, match="--weld"):
+    with pytest.raises(OpenSurfaceError, match=re.escape("(weld=True)")):
         im.load(path)
     poses = im.load_poses(path, weld=True)
     assert len(poses) == 3
@@ -226,8 +255,12 @@ def refused(path: Path, fragment: str) -> MeshFormatError:
     return caught.value
 
 
+def triangles_of(quads: list[list[int]]) -> list[list[int]]:
+    return [t for a, b, c, d in quads for t in ([a, b, c], [a, c, d])]
+
+
 def cube_triangles() -> list[list[int]]:
-    return [t for a, b, c, d in CUBE_FACES for t in ([a, b, c], [a, c, d])]
+    return triangles_of(CUBE_FACES)
 
 
 # PLY
@@ -497,12 +530,7 @@ def test_a_directory_or_a_pipe_given_as_a_mesh_says_what_it_is(tmp_path: Path) -
 
 
 def test_cli_says_a_directory_is_a_directory_on_one_line(tmp_path: Path) -> None:
-    result = subprocess.run(
-        [sys.executable, "-m", "intrimorph.cli", "validate", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = cli("validate", str(tmp_path))
     assert result.returncode == 2
     assert result.stderr.strip().count("\n") == 0 and "is a directory" in result.stderr
 
@@ -516,12 +544,16 @@ def cube_gltf(
     *,
     buffer: str = "data",
     name: str = "cube.gltf",
+    seams: bool = False,
 ) -> Path:
     """The triangulated cube as glTF: positions (float32 VEC3) then indices (uint16), in
     one buffer that is a data URI (``buffer="data"``), a file ``cube.bin`` beside it
-    (``"file"``), or a GLB's binary chunk (``"glb"``); ``change`` edits the document."""
-    positions = CUBE_POSITIONS.astype("<f4").tobytes()
-    indices = np.array(cube_triangles(), dtype="<u2").tobytes()
+    (``"file"``), or a GLB's binary chunk (``"glb"``); ``change`` edits the document.
+    ``seams``: the top face on its own copies of the top vertices, as glTF files split at
+    seams have it."""
+    points, faces = seam_split_cube_faces() if seams else (CUBE_POSITIONS, CUBE_FACES)
+    positions = points.astype("<f4").tobytes()
+    indices = np.array(triangles_of(faces), dtype="<u2").tobytes()
     blob = positions + indices
     document: dict[str, Any] = {
         "asset": {"version": "2.0"},
@@ -530,7 +562,7 @@ def cube_gltf(
         "nodes": [{"mesh": 0}],
         "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
         "accessors": [
-            {"bufferView": 0, "componentType": 5126, "count": 8, "type": "VEC3"},
+            {"bufferView": 0, "componentType": 5126, "count": len(points), "type": "VEC3"},
             {"bufferView": 1, "componentType": 5123, "count": 36, "type": "SCALAR"},
         ],
         "bufferViews": [

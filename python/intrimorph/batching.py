@@ -467,14 +467,15 @@ def _morph(
     job: Job, specs: dict[str, str], outputs: Path, staging_root: str | None
 ) -> dict[str, Any]:
     from .export import write_morph
-    from .io import load_spec
+    from .io import load_spec, weld_option_named
     from .morph import plan_morph
     from .pairing import prepare_pair
     from .spherical import correspond
 
     start = time.perf_counter()
-    a = load_spec(specs["a"], weld=job.weld, weld_tolerance=job.weld_tolerance)
-    b = load_spec(specs["b"], weld=job.weld, weld_tolerance=job.weld_tolerance)
+    with weld_option_named('"weld": true'):
+        a = load_spec(specs["a"], weld=job.weld, weld_tolerance=job.weld_tolerance)
+        b = load_spec(specs["b"], weld=job.weld, weld_tolerance=job.weld_tolerance)
     # Different connectivity without a file: the correspondence is made here (deterministic).
     a, b, general = prepare_pair(
         a,

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 from ..computed import Progress
 from ..errors import IntrimorphError, IntrimorphWarning
-from ..io import load_spec
+from ..io import load_spec, weld_option_named
 from ..mesh import PLANARITY_TOLERANCE, Mesh
 from ..morph import METHODS, methods_with
 
@@ -287,7 +287,8 @@ def improve_option(parser: argparse.ArgumentParser) -> None:
 
 
 def load(spec: str, args: Namespace) -> Mesh:
-    return load_spec(spec, weld=args.weld, weld_tolerance=args.weld_tolerance)
+    with weld_option_named("--weld"):
+        return load_spec(spec, weld=args.weld, weld_tolerance=args.weld_tolerance)
 
 
 def check_video_option(args: Namespace) -> None:

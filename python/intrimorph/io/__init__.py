@@ -35,6 +35,7 @@ from .files import (
 )
 from .gltf import gltf_resource
 from .shared import RawMesh
+from .welding import weld_option_named
 
 __all__ = [
     "READ_FORMATS",
@@ -46,5 +47,6 @@ __all__ = [
     "load_spec",
     "read_raw",
     "save",
+    "weld_option_named",
     "write_raw",
 ]

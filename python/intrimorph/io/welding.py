@@ -3,7 +3,10 @@ mesh, with the errors a weld can cause explained."""
 
 from __future__ import annotations
 
+import re
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +40,7 @@ def build(
     label: str,
 ) -> Mesh:
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), weld_option_named("weld=True"):
             warnings.simplefilter("always")
             return Mesh.from_faces(positions, (offsets, indices), name=label)
     except NonManifoldVertexError as error:
@@ -55,6 +58,25 @@ def build(
                 error.rule,
             ) from None
         raise
+
+
+#: The hint to weld at the end of the engine's message for an open surface whose vertices
+#: share positions (as in a file split at seams), naming the option in parentheses.
+_WELD_HINT = re.compile(r"(weld coincident vertices) \([^()]*\)$")
+
+
+@contextmanager
+def weld_option_named(option: str) -> Iterator[None]:
+    """Within it, the hint to weld of an invalid mesh's error names ``option``, the way
+    the caller asks for welding: ``weld=True`` in Python, ``--weld`` on the command line
+    (the engine's own words), ``"weld": true`` in a batch manifest."""
+    try:
+        yield
+    except InvalidMeshError as error:
+        message, found = _WELD_HINT.subn(rf"\1 ({option})", str(error))
+        if not found:
+            raise
+        raise type(error)(message, error.rule) from None
 
 
 def weld_map(
