@@ -1,7 +1,10 @@
 //! Meshes for the unit tests.
 
+mod uv_sphere;
+
 use crate::geometry::vector::Vec3;
 use crate::mesh::connectivity::Connectivity;
+use uv_sphere::uv_sphere_triangles;
 
 /// A closed triangulated sphere of `rings` × `segments` (poles at the
 /// ends), of radius 1 + k · `wobble` with k = 0, …, 4 in a pattern
@@ -21,19 +24,7 @@ pub fn sphere(rings: usize, segments: usize, wobble: f64) -> (Connectivity, Vec<
         }
     }
     positions.push([0.0, 0.0, -1.0]);
-    let south = (positions.len() - 1) as i64;
-    let ring = |r: usize, s: usize| (1 + (r - 1) * segments + s % segments) as i64;
-    let mut faces = Vec::new();
-    for s in 0..segments {
-        faces.push([0, ring(1, s), ring(1, s + 1)]);
-        faces.push([south, ring(rings - 1, s + 1), ring(rings - 1, s)]);
-        for r in 1..rings - 1 {
-            let (a, b) = (ring(r, s), ring(r, s + 1));
-            let (c, d) = (ring(r + 1, s), ring(r + 1, s + 1));
-            faces.push([a, c, d]);
-            faces.push([a, d, b]);
-        }
-    }
+    let faces = uv_sphere_triangles(rings, segments);
     let offsets: Vec<i64> = (0..=faces.len() as i64).map(|f| 3 * f).collect();
     let vertices: Vec<i64> = faces.concat();
     let c = Connectivity::from_csr(positions.len(), &offsets, &vertices).expect("a valid sphere");

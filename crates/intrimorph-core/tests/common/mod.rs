@@ -1,7 +1,11 @@
 //! Closed-form test solids shared by the integration tests.
 #![allow(dead_code)]
 
+#[path = "../../src/test_meshes/uv_sphere.rs"]
+mod uv_sphere;
+
 use intrimorph_core::{Mesh, Vec3};
+use uv_sphere::uv_sphere_triangles;
 
 pub fn csr(faces: &[&[i64]]) -> (Vec<i64>, Vec<i64>) {
     let mut offsets = vec![0];
@@ -257,19 +261,7 @@ pub fn star_sphere(rings: usize, segments: usize, radii: &[f64]) -> Mesh {
         }
     }
     directions.push([0.0, 0.0, -1.0]);
-    let south = (directions.len() - 1) as i64;
-    let ring = |r: usize, s: usize| (1 + (r - 1) * segments + s % segments) as i64;
-    let mut faces: Vec<[i64; 3]> = Vec::new();
-    for s in 0..segments {
-        faces.push([0, ring(1, s), ring(1, s + 1)]);
-        faces.push([south, ring(rings - 1, s + 1), ring(rings - 1, s)]);
-        for r in 1..rings - 1 {
-            let (a, b) = (ring(r, s), ring(r, s + 1));
-            let (c, d) = (ring(r + 1, s), ring(r + 1, s + 1));
-            faces.push([a, c, d]);
-            faces.push([a, d, b]);
-        }
-    }
+    let faces = uv_sphere_triangles(rings, segments);
     let positions = directions
         .iter()
         .enumerate()

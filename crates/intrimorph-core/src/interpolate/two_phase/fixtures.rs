@@ -77,8 +77,22 @@ pub(super) fn quad_sphere_pair(rings: usize, segments: usize) -> MorphPair {
     MorphPair::new(Arc::new(a), Arc::new(b)).unwrap()
 }
 
+/// Cheburashka's rest pose and pose 01 from the public data, or None (and
+/// the test says it is skipped) when the data is not there.
+pub(super) fn cheburashka_pair() -> Option<MorphPair> {
+    let pair = public_pair(
+        "cheburashka-poses",
+        "cheburashka.obj",
+        "cheburashka__cheburashka-01.obj",
+    );
+    if pair.is_none() {
+        eprintln!("skipped: the public cheburashka poses are not there");
+    }
+    pair
+}
+
 /// A pose pair from the public data beside the repository, when there.
-pub(super) fn public_pair(folder: &str, a: &str, b: &str) -> Option<MorphPair> {
+fn public_pair(folder: &str, a: &str, b: &str) -> Option<MorphPair> {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../../shared/data")
         .join(folder);

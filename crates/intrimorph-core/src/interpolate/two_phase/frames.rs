@@ -50,10 +50,8 @@ impl TwoPhasePlan {
                     u0
                 } else {
                     let steps = layout.schedule.steps(slot - 1);
-                    let mut n_sum = [0.0; 3];
-                    let mut u_sum = [0.0; 3];
-                    for i in steps.clone() {
-                        let (na, ua) = frame_face_candidate(
+                    let candidate = |i| {
+                        frame_face_candidate(
                             faces,
                             &block,
                             rings,
@@ -62,27 +60,25 @@ impl TwoPhasePlan {
                             edge_directions,
                             cos,
                             sin,
-                        );
+                        )
+                    };
+                    let mut n_sum = [0.0; 3];
+                    let mut u_sum = [0.0; 3];
+                    for i in steps.clone() {
+                        let (na, ua) = candidate(i);
                         n_sum = add(n_sum, na);
                         u_sum = add(u_sum, ua);
                     }
                     let (n, u) = orthonormal_pair(n_sum, u_sum);
-                    normals[slot & rings.face] = n;
+                    // The candidates read computed neighbours only (the face
+                    // ring keeps them), so they are the same before and after
+                    // this face's normal is stored.
                     if let Some(acc) = closure {
                         for i in steps {
-                            let (na, _) = frame_face_candidate(
-                                faces,
-                                &block,
-                                rings,
-                                i,
-                                normals,
-                                edge_directions,
-                                cos,
-                                sin,
-                            );
-                            acc.add_normal(na, n);
+                            acc.add_normal(candidate(i).0, n);
                         }
                     }
+                    normals[slot & rings.face] = n;
                     u
                 };
                 let n = normals[slot & rings.face];
@@ -104,22 +100,24 @@ impl TwoPhasePlan {
                 continue;
             };
             for k in ready_vertices(&vertices.ready, &mut next_vertex, block.faces.end) {
+                let candidates =
+                    |i| frame_vertex_candidates(vertices, rings, i, t, edge_directions, out);
                 let mut sum = [0.0; 3];
                 for i in vertices.schedule.steps(k) {
-                    let (along, against) =
-                        frame_vertex_candidates(vertices, rings, i, t, edge_directions, out);
+                    let (along, against) = candidates(i);
                     sum = add(sum, add(along, against));
                 }
                 let v = scale(sum, 0.5 / vertices.schedule.steps(k).len() as f64);
-                out[vertices.schedule.element[1 + k] as usize] = v;
+                // The candidates read computed neighbours only: the same
+                // before and after this vertex is stored.
                 if let Some(acc) = closure {
                     for i in vertices.schedule.steps(k) {
-                        let (along, against) =
-                            frame_vertex_candidates(vertices, rings, i, t, edge_directions, out);
+                        let (along, against) = candidates(i);
                         acc.add_vertex(along, v);
                         acc.add_vertex(against, v);
                     }
                 }
+                out[vertices.schedule.element[1 + k] as usize] = v;
             }
         }
     }

@@ -5,7 +5,7 @@
 //! blocks and windows, the ring sizes, each form's steps as they are laid
 //! out (built in `thesis.rs` and `frames.rs`), and the start half-edge.
 
-use super::super::propagation::Propagation;
+use super::super::propagation::{breadth_first, Propagation};
 use super::super::MorphPair;
 use crate::geometry::trig;
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, VertexId};
@@ -395,9 +395,12 @@ pub(super) fn placements<'a>(
 /// get the sign with the index.
 pub(super) const FLAG: u32 = 1 << 31;
 
-pub(super) fn flagged(slot: u32, flag: bool) -> u32 {
+/// The slot of `corner` (by `corner_slot`) with [`FLAG`] set where the angle
+/// there is taken negative (`sign` < 0).
+pub(super) fn signed_corner(corner_slot: &[u32], corner: u32, sign: f64) -> u32 {
+    let slot = corner_slot[corner as usize];
     assert!(slot < FLAG, "more than 2^31 corners");
-    slot | if flag { FLAG } else { 0 }
+    slot | if sign < 0.0 { FLAG } else { 0 }
 }
 
 /// Entries past the end of per-step streams that lanes may read.
@@ -504,15 +507,38 @@ pub(super) fn start_halfedge(c: &Connectivity, pair: &MorphPair, p: &PairParamet
     c.edge_halfedge(EdgeId::new(edge))
 }
 
-pub(super) fn face_neighbours(c: &Connectivity, a: u32, out: &mut Vec<u32>) {
-    for h in c.face_range(FaceId(a)) {
-        out.push(c.face(c.twin(HalfedgeId::new(h))).0);
-    }
+/// The elements a propagation runs over: faces, across their edges, or
+/// vertices, along them.
+#[derive(Clone, Copy)]
+pub(super) enum Elements {
+    Faces,
+    Vertices,
 }
 
-pub(super) fn vertex_neighbours(c: &Connectivity, a: u32, out: &mut Vec<u32>) {
-    for h in c.outgoing(VertexId(a)) {
-        out.push(c.target(h).0);
+/// The `elements` in breadth-first order from `seeds`, each with the pairs
+/// or links `steps` finds for it among the computed ones.
+pub(super) fn propagation<P>(
+    c: &Connectivity,
+    elements: Elements,
+    seeds: &[u32],
+    steps: impl FnMut(u32, &[bool], &mut Vec<P>),
+) -> Propagation<P> {
+    match elements {
+        Elements::Faces => {
+            let neighbours = |a, out: &mut Vec<u32>| {
+                out.extend(
+                    c.face_range(FaceId(a))
+                        .map(|h| c.face(c.twin(HalfedgeId::new(h))).0),
+                );
+            };
+            breadth_first(c.face_count(), seeds, neighbours, steps)
+        }
+        Elements::Vertices => {
+            let neighbours = |a, out: &mut Vec<u32>| {
+                out.extend(c.outgoing(VertexId(a)).map(|h| c.target(h).0));
+            };
+            breadth_first(c.vertex_count(), seeds, neighbours, steps)
+        }
     }
 }
 

@@ -70,7 +70,7 @@ mod layout;
 mod reference;
 mod thesis;
 
-use super::propagation::{breadth_first, by_level};
+use super::propagation::by_level;
 use super::{copy_end, mean, Closure, Interpolator, LerpedCentroid, Method, MorphPair, Workspace};
 use crate::geometry::rotation::{FrameMotion, Matrix3};
 use crate::geometry::vector::{cross, dot, lerp_scalar, norm, sub, Vec3};
@@ -78,9 +78,9 @@ use crate::mesh::Connectivity;
 use crate::parameters::PairParameters;
 use frames::{frame_face_steps, frame_vertex_steps, size_frame_rings};
 use layout::{
-    face_neighbours, frame_face_links, frame_vertex_links, start_halfedge, thesis_face_pairs,
-    thesis_vertex_pairs, vertex_neighbours, Block, FaceLayout, FrameFaceSteps, FrameVertexSteps,
-    Stream, ThesisFaceSteps, ThesisVertexSteps, LANE_PADDING, LEVEL_WINDOW,
+    frame_face_links, frame_vertex_links, propagation, start_halfedge, thesis_face_pairs,
+    thesis_vertex_pairs, Block, Elements, FaceLayout, FrameFaceSteps, FrameVertexSteps, Stream,
+    ThesisFaceSteps, ThesisVertexSteps, LANE_PADDING, LEVEL_WINDOW,
 };
 use std::sync::Arc;
 use thesis::{size_thesis_rings, thesis_face_steps, thesis_vertex_batches, thesis_vertex_steps};
@@ -294,22 +294,16 @@ impl TwoPhasePlan {
         let in_window = |k: usize| (k / LEVEL_WINDOW) as u32;
         let phases = match form {
             TwoPhaseForm::Thesis => {
-                let faces = breadth_first(
-                    c.face_count(),
-                    &[f0, f1],
-                    |a, out| face_neighbours(c, a, out),
-                    |a, done, out| thesis_face_pairs(c, a, done, out),
-                );
+                let faces = propagation(c, Elements::Faces, &[f0, f1], |a, done, out| {
+                    thesis_face_pairs(c, a, done, out)
+                });
                 let (faces, levels) = by_level(faces, c.face_count(), in_window, |p| [p.b, p.c]);
                 let (mut faces, face_slot, corner_slot) =
                     thesis_face_steps(c, &parameters, start, &faces, &levels);
                 let vertices = with_vertices.then(|| {
-                    let vertices = breadth_first(
-                        c.vertex_count(),
-                        &[v0, v1],
-                        |a, out| vertex_neighbours(c, a, out),
-                        |a, done, out| thesis_vertex_pairs(c, a, done, out),
-                    );
+                    let vertices = propagation(c, Elements::Vertices, &[v0, v1], |a, done, out| {
+                        thesis_vertex_pairs(c, a, done, out)
+                    });
                     let batch = thesis_vertex_batches(&faces.layout, &vertices, &face_slot);
                     let (vertices, levels) =
                         by_level(vertices, c.vertex_count(), |k| batch[k], |p| [p.b, p.c]);
@@ -329,22 +323,16 @@ impl TwoPhasePlan {
                 Phases::Thesis { faces, vertices }
             }
             TwoPhaseForm::Frames => {
-                let faces = breadth_first(
-                    c.face_count(),
-                    &[f0],
-                    |a, out| face_neighbours(c, a, out),
-                    |a, done, out| frame_face_links(c, a, done, out),
-                );
+                let faces = propagation(c, Elements::Faces, &[f0], |a, done, out| {
+                    frame_face_links(c, a, done, out)
+                });
                 let (faces, levels) = by_level(faces, c.face_count(), in_window, |p| [p.b, p.b]);
                 let (mut faces, corner_slot) =
                     frame_face_steps(c, &parameters, &[f0], &faces, &levels);
                 let vertices = with_vertices.then(|| {
-                    let vertices = breadth_first(
-                        c.vertex_count(),
-                        &[v0],
-                        |a, out| vertex_neighbours(c, a, out),
-                        |a, done, out| frame_vertex_links(c, a, done, out),
-                    );
+                    let vertices = propagation(c, Elements::Vertices, &[v0], |a, done, out| {
+                        frame_vertex_links(c, a, done, out)
+                    });
                     frame_vertex_steps(&parameters, &[v0], &vertices, &faces, &corner_slot)
                 });
                 size_frame_rings(&mut faces, vertices.as_ref());
@@ -468,7 +456,7 @@ impl Interpolator for TwoPhasePlan {
 
 #[cfg(test)]
 mod tests {
-    use super::fixtures::{cube_pair, public_pair, sphere_pair};
+    use super::fixtures::{cheburashka_pair, cube_pair, sphere_pair};
     use super::*;
 
     /// The thesis form's steps in eight-lane vectors (where the CPU has
@@ -510,12 +498,7 @@ mod tests {
     /// without the public data.
     #[test]
     fn rings_hold_on_the_cheburashka_poses() {
-        let Some(pair) = public_pair(
-            "cheburashka-poses",
-            "cheburashka.obj",
-            "cheburashka__cheburashka-01.obj",
-        ) else {
-            eprintln!("skipped: the public cheburashka poses are not there");
+        let Some(pair) = cheburashka_pair() else {
             return;
         };
         let ringed = TwoPhasePlan::new(&pair, TwoPhaseForm::Thesis);

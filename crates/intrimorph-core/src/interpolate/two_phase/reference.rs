@@ -13,12 +13,12 @@
 //! multiply-adds in lanes), so the two agree to rounding, carried along the
 //! propagation, not to the bit; the tests below say how far.
 
-use super::super::propagation::{breadth_first, Propagation};
+use super::super::propagation::Propagation;
 use super::super::{copy_end, LerpedCentroid, MorphPair};
 use super::kernels::COPLANAR;
 use super::layout::{
-    face_neighbours, frame_face_links, frame_vertex_links, start_halfedge, thesis_face_pairs,
-    thesis_vertex_pairs, vertex_neighbours,
+    frame_face_links, frame_vertex_links, propagation, start_halfedge, thesis_face_pairs,
+    thesis_vertex_pairs, Elements,
 };
 use super::TwoPhaseForm;
 use crate::geometry::rotation::{rotate, FrameMotion, Matrix3};
@@ -43,9 +43,10 @@ pub(super) fn evaluate(pair: &MorphPair, form: TwoPhaseForm, t: f64) -> (Vec<Vec
     };
     let motion = FrameMotion::between(&frame(&pair.a), &frame(&pair.b));
     let first: Matrix3 = frame(&pair.a).map(|axis| motion.apply(t, axis));
+    let at = Lerped { p: &p, t };
     let mut positions = match form {
-        TwoPhaseForm::Thesis => thesis(c, &p, start, first, t),
-        TwoPhaseForm::Frames => frames(c, &p, start, first, t),
+        TwoPhaseForm::Thesis => thesis(c, &at, start, first),
+        TwoPhaseForm::Frames => frames(c, &at, start, first),
     };
     let normals = positions.split_off(c.vertex_count());
     if !copy_end(t, pair.a.positions(), pair.b.positions(), &mut positions) {
@@ -92,14 +93,7 @@ fn steps_of<P>(propagation: &Propagation<P>, k: usize) -> &[P] {
 }
 
 /// The thesis form: positions, then normals (one vector).
-fn thesis(
-    c: &Connectivity,
-    p: &PairParameters,
-    start: HalfedgeId,
-    first: Matrix3,
-    t: f64,
-) -> Vec<Vec3> {
-    let at = Lerped { p, t };
+fn thesis(c: &Connectivity, at: &Lerped, start: HalfedgeId, first: Matrix3) -> Vec<Vec3> {
     let [n0, e01, _] = first;
     let tangent01 = cross(n0, e01);
     let (f0, f1) = (c.face(start).0, c.face(c.twin(start)).0);
@@ -112,12 +106,9 @@ fn thesis(
     let mut reference = vec![([0.0; 3], 0u32); c.face_count()];
     reference[f0 as usize] = (tangent01, start.0);
     reference[f1 as usize] = (scale(tangent01, -1.0), c.twin(start).0);
-    let faces = breadth_first(
-        c.face_count(),
-        &[f0, f1],
-        |a, out| face_neighbours(c, a, out),
-        |a, done, out| thesis_face_pairs(c, a, done, out),
-    );
+    let faces = propagation(c, Elements::Faces, &[f0, f1], |a, done, out| {
+        thesis_face_pairs(c, a, done, out)
+    });
     for (k, &a) in faces.order.iter().enumerate() {
         let (mut weighted, mut plain) = ([0.0; 3], [0.0; 3]);
         for (j, pair) in steps_of(&faces, k).iter().enumerate() {
@@ -161,12 +152,9 @@ fn thesis(
     let mut position = vec![[0.0; 3]; c.vertex_count()];
     // v1 − v0 along N0 × e01, as long as the lerped edge (§6.2.1).
     position[v1 as usize] = scale(normalize(tangent01), at.length(c.edge(start).0));
-    let vertices = breadth_first(
-        c.vertex_count(),
-        &[v0, v1],
-        |a, out| vertex_neighbours(c, a, out),
-        |a, done, out| thesis_vertex_pairs(c, a, done, out),
-    );
+    let vertices = propagation(c, Elements::Vertices, &[v0, v1], |a, done, out| {
+        thesis_vertex_pairs(c, a, done, out)
+    });
     for (k, &a) in vertices.order.iter().enumerate() {
         let (mut sum, mut total_weight) = ([0.0; 3], 0.0);
         for pair in steps_of(&vertices, k) {
@@ -190,14 +178,7 @@ fn thesis(
 /// The frame form: positions, then normals (one vector). Each face's frame
 /// is its normal and the direction of its first half-edge; every half-edge's
 /// direction is that one turned about the normal by its turning angle.
-fn frames(
-    c: &Connectivity,
-    p: &PairParameters,
-    start: HalfedgeId,
-    first: Matrix3,
-    t: f64,
-) -> Vec<Vec3> {
-    let at = Lerped { p, t };
+fn frames(c: &Connectivity, at: &Lerped, start: HalfedgeId, first: Matrix3) -> Vec<Vec3> {
     let [n0, _, tangent01] = first;
     let f0 = c.face(start).0;
     let mut normal = vec![[0.0; 3]; c.face_count()];
@@ -214,12 +195,9 @@ fn frames(
         rotate(n0, -at.turning(start.0), tangent01),
         &mut direction,
     );
-    let faces = breadth_first(
-        c.face_count(),
-        &[f0],
-        |a, out| face_neighbours(c, a, out),
-        |a, done, out| frame_face_links(c, a, done, out),
-    );
+    let faces = propagation(c, Elements::Faces, &[f0], |a, done, out| {
+        frame_face_links(c, a, done, out)
+    });
     for (k, &a) in faces.order.iter().enumerate() {
         let (mut n_sum, mut u_sum) = ([0.0; 3], [0.0; 3]);
         for link in steps_of(&faces, k) {
@@ -239,12 +217,9 @@ fn frames(
     }
     let v0 = c.origin(start).0;
     let mut position = vec![[0.0; 3]; c.vertex_count()];
-    let vertices = breadth_first(
-        c.vertex_count(),
-        &[v0],
-        |a, out| vertex_neighbours(c, a, out),
-        |a, done, out| frame_vertex_links(c, a, done, out),
-    );
+    let vertices = propagation(c, Elements::Vertices, &[v0], |a, done, out| {
+        frame_vertex_links(c, a, done, out)
+    });
     for (k, &a) in vertices.order.iter().enumerate() {
         let links = steps_of(&vertices, k);
         let mut sum = [0.0; 3];
@@ -267,7 +242,7 @@ fn frames(
 mod tests {
     use super::super::super::{mean, Interpolator};
     use super::super::fixtures::{
-        public_pair, quad_sphere_pair, sphere_pair, stretched_sphere_pair,
+        cheburashka_pair, quad_sphere_pair, sphere_pair, stretched_sphere_pair,
     };
     use super::super::TwoPhasePlan;
     use super::*;
@@ -343,12 +318,7 @@ mod tests {
 
     #[test]
     fn the_plan_follows_the_reference_on_the_cheburashka_poses() {
-        let Some(pair) = public_pair(
-            "cheburashka-poses",
-            "cheburashka.obj",
-            "cheburashka__cheburashka-01.obj",
-        ) else {
-            eprintln!("skipped: the public cheburashka poses are not there");
+        let Some(pair) = cheburashka_pair() else {
             return;
         };
         assert_close("cheburashka", &pair);

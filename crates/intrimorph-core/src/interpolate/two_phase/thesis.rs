@@ -9,7 +9,7 @@ use super::kernels::{
     vertex_steps_into, ThesisAngles,
 };
 use super::layout::{
-    flagged, ready_vertices, FaceLayout, FacePair, Lags, Schedule, Stream, ThesisFaceSteps,
+    ready_vertices, signed_corner, FaceLayout, FacePair, Lags, Schedule, Stream, ThesisFaceSteps,
     ThesisVertexSteps, VertexPair, FLAG, LANE_PADDING,
 };
 use super::{Scratch, TwoPhasePlan};
@@ -253,9 +253,8 @@ pub(super) fn thesis_face_steps(
     for pair in &propagation.pairs {
         steps.b.push(slot[pair.b as usize]);
         steps.c.push(slot[pair.c as usize]);
-        steps
-            .corner
-            .push(flagged(corner_slot[pair.corner as usize], pair.sign < 0.0));
+        let corner = signed_corner(&corner_slot, pair.corner, pair.sign);
+        steps.corner.push(corner);
         let (ba, bc) = (pair.edge_ba as usize, pair.edge_bc as usize);
         steps
             .layout
@@ -345,9 +344,8 @@ pub(super) fn thesis_vertex_steps(
         steps.b.push(lanes::interleaved_offset(pair.b));
         steps.c.push(lanes::interleaved_offset(pair.c));
         steps.face.push(face_slot[pair.face as usize]);
-        steps
-            .corner
-            .push(flagged(corner_slot[pair.corner as usize], pair.sign < 0.0));
+        let corner = signed_corner(corner_slot, pair.corner, pair.sign);
+        steps.corner.push(corner);
         let (ba, bc) = (pair.edge_ba as usize, pair.edge_bc as usize);
         steps
             .length_ba
