@@ -17,12 +17,13 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 from ..computed import Progress
 from ..errors import IntrimorphError, IntrimorphWarning
-from ..io import load_spec
+from ..io import load_spec, weld_option_named
 from ..mesh import PLANARITY_TOLERANCE, Mesh
 from ..morph import METHODS, methods_with
 
 if TYPE_CHECKING:
     from ..correspondence import Correspondence
+    from ..pairing import MorphPair
 
 
 class UsageError(IntrimorphError):
@@ -286,7 +287,8 @@ def improve_option(parser: argparse.ArgumentParser) -> None:
 
 
 def load(spec: str, args: Namespace) -> Mesh:
-    return load_spec(spec, weld=args.weld, weld_tolerance=args.weld_tolerance)
+    with weld_option_named("--weld"):
+        return load_spec(spec, weld=args.weld, weld_tolerance=args.weld_tolerance)
 
 
 def check_video_option(args: Namespace) -> None:
@@ -343,19 +345,16 @@ def parse_features(args: Namespace, a: Mesh, b: Mesh) -> list[tuple[int, int]]:
 
 
 def _feature_file(path: str) -> list[tuple[int, int]]:
-    def refuse(constant: str) -> None:
-        raise ValueError(f"{constant} is not a vertex index")
+    from ..strict_json import StrictJsonError, parse
 
     try:
-        document = json.loads(Path(path).read_bytes(), parse_constant=refuse)
+        document = parse(Path(path).read_bytes())
     except IsADirectoryError:
         raise UsageError(f"--features {path}: is a directory") from None
     except OSError as error:
         raise UsageError(f"--features {path}: {error.strerror}") from None
-    except RecursionError:
-        raise UsageError(f"--features {path}: nested too deeply") from None
-    except ValueError as error:  # JSONDecodeError and UnicodeDecodeError among them
-        raise UsageError(f"--features {path}: not JSON ({error})") from None
+    except StrictJsonError as error:
+        raise UsageError(f"--features {path}: {error}") from None
     expected = f"--features {path}: expected a JSON list of [I, J] vertex index pairs"
     if not isinstance(document, list):
         raise UsageError(expected)
@@ -436,24 +435,16 @@ def build_correspondence(args: Namespace, a: Mesh, b: Mesh) -> Correspondence:
     return common.correspondence
 
 
-def pair(args: Namespace) -> tuple[Mesh, Mesh, Correspondence | None]:
-    """A and B as --correspondence says: a one-to-one pair on one connectivity, or the
-    general correspondence (collapses, surface points) to morph under."""
+def pair(args: Namespace) -> MorphPair:
+    """A and B as --correspondence says (:func:`~intrimorph.pairing.prepare_pair`), the
+    correspondence of meshes of different connectivity built with the command's options."""
+    from ..pairing import prepare_pair
+
     a = load(args.a, args)
     b = load(args.b, args)
-    if args.correspondence == "search":
-        from ..correspondence import match
-
-        return a, match(a, b).relabelled_b(), None
-    if args.correspondence:
-        from ..correspondence import pair_under
-
-        return pair_under(args.correspondence, a, b)
-    if not a.same_connectivity(b):
-        from ..spherical import under
-
-        return under(build_correspondence(args, a, b), a, b)
-    return a, b, None
+    return prepare_pair(
+        a, b, args.correspondence, build=lambda a, b: build_correspondence(args, a, b)
+    )
 
 
 @contextmanager
