@@ -1,5 +1,5 @@
 //! The connectivity of a UV sphere, for the unit tests (`crate::test_meshes`)
-//! and the integration tests (`tests/common`, which include this file by its
+//! and the integration tests (`tests/suite/common`, which include this file by its
 //! path): it uses nothing but the standard library.
 
 /// The triangles of a closed sphere of `rings` × `segments`, outward: vertex

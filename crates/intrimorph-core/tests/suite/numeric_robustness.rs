@@ -1,9 +1,8 @@
 //! The engine's numeric promises: every method gives finite in-betweens over
 //! the whole supported coordinate range, and A → A gives A (the thesis's
 //! identity criterion) on polygon meshes whose faces are off their plane.
-mod common;
 
-use common::*;
+use crate::common::*;
 use intrimorph_core::interpolate::{plan_with, PlanOptions};
 use intrimorph_core::{Mesh, Method, MorphPair, Vec3};
 use std::sync::Arc;

@@ -3,9 +3,8 @@
 //! that carry each face onto a face with the same cyclic order are the
 //! orientation-preserving isomorphisms, and the search must find exactly
 //! these and rank them by the work of each.
-mod common;
 
-use common::*;
+use crate::common::*;
 use intrimorph_core::correspondence::search::{
     isomorphisms, search, work, SearchError, ShapeMetric, Stiffness,
 };

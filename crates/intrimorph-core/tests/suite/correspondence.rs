@@ -2,9 +2,7 @@
 //! accepted, and each of the four conditions of thesis §4.2.1 — and the
 //! super-graph's own validity — is refused with a message naming it.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use intrimorph_core::correspondence::{Correspondence, CorrespondenceError, SurfacePoint};
 use intrimorph_core::{FaceId, Mesh, VertexId};
 

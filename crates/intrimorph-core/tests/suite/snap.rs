@@ -3,9 +3,7 @@
 //! exact overlay, with every input vertex still exact, and morphable by the
 //! general plans with exact ends.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use intrimorph_core::common_mesh::correspond;
 use intrimorph_core::correspondence::{Side, SurfacePoint};
 use intrimorph_core::interpolate::{plan_general, PlanOptions};

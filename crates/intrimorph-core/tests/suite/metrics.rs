@@ -3,9 +3,8 @@
 //! own formulas (the volume by the divergence theorem over the triangles, the
 //! bend as the angle between the normals signed by which side of one
 //! triangle's plane the other's far corner lies, angles by arc cosines).
-mod common;
 
-use common::*;
+use crate::common::*;
 use intrimorph_core::metrics::{MeasureOptions, MetricsPlan};
 use intrimorph_core::{FaceId, Mesh, MorphPair, Vec3};
 use proptest::prelude::*;

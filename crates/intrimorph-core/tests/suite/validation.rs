@@ -1,7 +1,6 @@
 //! One mesh per validation rule, each breaking only that rule.
-mod common;
 
-use common::*;
+use crate::common::*;
 use intrimorph_core::{Mesh, MeshError, Vec3};
 
 fn try_build(positions: Vec<Vec3>, faces: &[&[i64]]) -> Result<Mesh, MeshError> {

@@ -4,9 +4,8 @@
 //! a general correspondence: the ends are the inputs bit for bit, A → A gives
 //! A at every t, and a rigid motion of both ends moves every in-between by
 //! the same motion.
-mod common;
 
-use common::*;
+use crate::common::*;
 use intrimorph_core::correspondence::{Correspondence, Side, SurfacePoint};
 use intrimorph_core::interpolate::{plan_general, plan_with, PlanOptions, VolumeTarget};
 use intrimorph_core::metrics::{MeasureOptions, MetricsPlan};

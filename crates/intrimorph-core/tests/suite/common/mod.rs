@@ -1,7 +1,7 @@
 //! Closed-form test solids shared by the integration tests.
 #![allow(dead_code)]
 
-#[path = "../../src/test_meshes/uv_sphere.rs"]
+#[path = "../../../src/test_meshes/uv_sphere.rs"]
 mod uv_sphere;
 
 use intrimorph_core::{Mesh, Vec3};

@@ -1,8 +1,7 @@
 #![allow(clippy::needless_range_loop)]
 //! Every quantity against closed-form values on regular solids.
-mod common;
 
-use common::*;
+use crate::common::*;
 use intrimorph_core::geometry::vector::{dot, norm, sub};
 use std::f64::consts::{FRAC_PI_2, PI};
 

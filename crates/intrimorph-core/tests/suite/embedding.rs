@@ -1,7 +1,6 @@
 //! The Tutte start of the spherical embedding and its validity predicate.
-mod common;
 
-use common::*;
+use crate::common::*;
 use intrimorph_core::common_mesh::embedding::{
     orientation, spherical_area, tutte_embedding, validity,
 };

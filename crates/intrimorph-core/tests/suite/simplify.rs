@@ -1,9 +1,8 @@
 //! Simplification keeps a valid mesh: the result is a closed genus-zero
 //! triangle mesh facing outwards, it meets the face-count target, and its
 //! collapse map is a valid general correspondence from the input to it.
-mod common;
 
-use common::*;
+use crate::common::*;
 use intrimorph_core::correspondence::simplify::simplify;
 use intrimorph_core::correspondence::{Correspondence, SurfacePoint};
 use intrimorph_core::{Mesh, MeshError, VertexId};

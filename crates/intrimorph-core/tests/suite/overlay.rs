@@ -1,7 +1,6 @@
 //! The exact overlay of two spherical triangulations.
-mod common;
 
-use common::*;
+use crate::common::*;
 use intrimorph_core::common_mesh::embedding::{spherical_area, validity};
 use intrimorph_core::common_mesh::overlay::{overlay, perturbed_sign, Origin, Overlay};
 use intrimorph_core::Vec3;

@@ -1,7 +1,6 @@
 //! Self-intersection counts on constructed cases with known answers.
-mod common;
 
-use common::*;
+use crate::common::*;
 use intrimorph_core::metrics::intersections::{
     intersecting_polygon_pairs, self_intersecting_face_pairs,
 };

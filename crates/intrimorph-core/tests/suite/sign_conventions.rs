@@ -1,9 +1,8 @@
 //! Eqs. 5.1, 5.2 and 6.1 evaluated with a mesh's own intrinsic parameters
 //! reproduce its outface normals, face normals and vertices: the single test
 //! that catches every sign error (docs/design.md §3.7).
-mod common;
 
-use common::*;
+use crate::common::*;
 use intrimorph_core::geometry::rotation::rotate;
 use intrimorph_core::geometry::vector::{add, cross, norm, normalize, scale, sub, Vec3};
 use intrimorph_core::parameters::IntrinsicParameters;
