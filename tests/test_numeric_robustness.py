@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import warnings
 from pathlib import Path
 
@@ -134,7 +135,11 @@ def test_an_engine_panic_is_an_internal_error_not_a_base_exception(on_worker: bo
         assert isinstance(error, InternalError) and isinstance(error, IntrimorphError)
         message = str(error)
         assert "_panic_for_tests" in message and "the index 7 is out of range" in message
-        assert "lib.rs" in message and "report" in message and "\n" not in message
+        assert (
+            re.search(r"crates/intrimorph-py/src/\w+\.rs:\d+", message)
+            and "report" in message
+            and "\n" not in message
+        )
     else:
         pytest.fail("the engine's panic did not arrive as an exception")
 
