@@ -12,8 +12,10 @@ from intrimorph.examples import bent_capsule, figure, rotation
 from intrimorph.morph import Morph
 from intrimorph.report import rigid_alignment_error
 
+from conftest import data_file
+
 TIMES = [0.25, 0.5, 0.75]
-BAND = {0: 0.0125, 4: 0.004}
+BAND = {0: 0.0125, 4: 0.005}
 
 
 def grown_capsule() -> tuple[im.Mesh, im.Mesh]:
@@ -44,10 +46,36 @@ def test_in_betweens_keep_the_lerped_volume(name: str, a: im.Mesh, b: im.Mesh, r
     ratios = volume_ratios(Morph(a, b, refine=refine), TIMES)
     assert np.all(np.abs(ratios - 1) <= band + 1e-12), f"{name}: {ratios}"
     free = volume_ratios(Morph(a, b, refine=refine, volume="none"), TIMES)
-    # Outside the band the correction meets its edge; inside it nothing moves.
     outside = np.abs(free - 1) > band
+    if refine:
+        # The robust steps on the target volume may end inside the band, never further
+        # from the lerp than the free steps.
+        assert np.all(np.abs(ratios - 1)[outside] < np.abs(free - 1)[outside]), (ratios, free)
+        return
+    # Outside the band the correction meets its edge; inside it nothing moves.
     assert np.allclose(ratios[outside], 1 - band * np.sign(1 - free[outside]), atol=1e-12)
     assert np.array_equal(ratios[~outside], free[~outside])
+
+
+def mean_edge_errors(morph: Morph) -> np.ndarray:
+    return np.array([frame["mean_edge_error"] for frame in morph.metrics(TIMES)])
+
+
+@pytest.mark.parametrize("name", ["cheburashka-04", "figure-110", "capsule-150"])
+def test_refined_volume_costs_little_edge_fidelity(name: str) -> None:
+    """Issue 25's refinement target: within 0.5 % of the lerped volume at every t, mean
+    edge error at most 10 % above the refinement without a volume. Cheburashka 04 (its
+    free refinement is 1.3 % too fat at t = 0.5) is the case the plain least squares on
+    the target volume missed: 23 % more edge error at t = 0.5, 31 % at t = 0.75."""
+    if name == "cheburashka-04":
+        a = im.load(data_file("cheburashka-poses", "cheburashka.obj"))
+        b = im.load(data_file("cheburashka-poses", "cheburashka__cheburashka-04.obj"))
+    else:
+        _, a, b = next(pair for pair in articulated() if pair[0] == name)
+    kept, free = Morph(a, b, refine=4), Morph(a, b, refine=4, volume="none")
+    assert np.all(np.abs(volume_ratios(kept, TIMES) - 1) <= BAND[4] + 1e-12)
+    errors, before = mean_edge_errors(kept), mean_edge_errors(free)
+    assert np.all(errors <= 1.1 * before), (errors, before)
 
 
 def test_the_grown_capsule_is_corrected() -> None:

@@ -34,7 +34,11 @@
 //! steps minimise the energy on the target volume (to first order, the
 //! Lagrange step of the constrained problem). H⁻¹ ∇V costs one
 //! back-substitution per factorisation, made only when a trial leaves the
-//! band.
+//! band. The energy is then robust (see [`ROBUST_SCALE`]): the least squares
+//! optimum on the target volume spreads the volume's change over every edge,
+//! and most of the edges were nearly exact (on cheburashka 04 at t = 0.5 the
+//! mean edge error went from 0.065 % to 0.080 %, after 16 steps from 0.047 %
+//! to 0.063 %: the optimum's own cost, not the steps').
 
 use super::volume::{Target, VolumeCorrection};
 use super::{fold_weight, MorphPair};
@@ -57,6 +61,25 @@ const DAMPING: f64 = 1e-6;
 const STEPS_PER_FACTORISATION: usize = 4;
 /// Step halvings tried before a step is given up.
 const HALVINGS: usize = 4;
+/// With a target volume, each length residual r is weighted by
+/// `1 / (1 + |r⁰| / (ROBUST_SCALE · mean |r⁰|))`, r⁰ the residuals where the
+/// steps start (fixed for the frame, so the energy the line search compares
+/// is one function): the least squares of an L1-like loss, which lets the
+/// volume's change go where the lengths are off already instead of spreading
+/// it over the nearly exact edges. Measured on cheburashka 04 (`--refine 4`,
+/// t = .25/.5/.75, mean edge error in %, with dihedral factor 0.7): scale 2
+/// gives 0.049/0.068/0.048, 3 0.047/0.066/0.046, 5 0.045/0.065/0.047 with
+/// a dihedral error 5 % above scale 3's.
+const ROBUST_SCALE: f64 = 3.0;
+/// With a target volume, the dihedral residuals' weight is this fraction of
+/// [`DIHEDRAL_WEIGHT`]: the volume changes mostly by bending (on cheburashka
+/// 04 the edges shrink by only 0.03 % on average for a 0.8 % change of
+/// volume), and the dihedral term is there to keep each fold on its side.
+/// Measured with [`ROBUST_SCALE`] on cheburashka 04 at t = 0.5: factor 1
+/// gives a mean edge error of 0.083 % and a dihedral error of 0.0040 rad,
+/// 0.85 0.075 % and 0.0042, 0.7 0.066 % and 0.0046 (without a volume:
+/// 0.065 % and 0.0040).
+const VOLUME_BEND_FACTOR: f64 = 0.7;
 
 /// Where one 3 × 3 block of the lower triangle sits in the values array:
 /// the position of its first row in each of its three columns (the rows of
@@ -99,6 +122,9 @@ pub(super) struct RefineScratch {
     volume_gradient: Vec<Vec3>,
     volume_direction: Vec<Vec3>,
     volume_rhs: Mat<f64>,
+    /// Per edge, the square root of its length residual's robust weight
+    /// (with a target volume only).
+    robust: Vec<f64>,
     stack: MemBuffer,
 }
 
@@ -251,19 +277,28 @@ impl Refinement {
             volume_gradient: vec![[0.0; 3]; n / 3],
             volume_direction: vec![[0.0; 3]; n / 3],
             volume_rhs: Mat::zeros(n, 1),
+            robust: vec![1.0; self.ends.len()],
             stack,
         }
     }
 
     /// The energy at `x` and t; with `gradient`, also Jᵀr into it, and with
-    /// `matrix`, also JᵀJ (lower triangle, in the pattern's order).
+    /// `matrix`, also JᵀJ (lower triangle, in the pattern's order). With
+    /// `robust` (the square roots of the length residuals' weights), the
+    /// energy of a frame on a target volume.
     fn energy(
         &self,
         t: f64,
         x: &[Vec3],
         mut gradient: Option<&mut Mat<f64>>,
         mut matrix: Option<&mut [f64]>,
+        robust: Option<&[f64]>,
     ) -> f64 {
+        let bend_factor = if robust.is_some() {
+            VOLUME_BEND_FACTOR
+        } else {
+            1.0
+        };
         if let Some(g) = gradient.as_mut() {
             for i in 0..g.nrows() {
                 g[(i, 0)] = 0.0;
@@ -278,16 +313,17 @@ impl Refinement {
             let target = self.length_a[e] + t * self.length_delta[e];
             let d = sub(v, u);
             let length = norm(d);
-            let r_length = (length - target) / target;
+            let weight = robust.map_or(1.0, |r| r[e]);
+            let r_length = weight * (length - target) / target;
             let (angle, g) = dihedral_angle_with_gradient(u, v, p, q);
-            let w = self.bend_weight[e];
+            let w = bend_factor * self.bend_weight[e];
             let r_bend = w * angle_difference(self.bend_a[e] + t * self.bend_delta[e], angle);
             energy += r_length * r_length + r_bend * r_bend;
             if gradient.is_none() && matrix.is_none() {
                 continue;
             }
             let along = if length > 0.0 {
-                scale(d, 1.0 / (length * target))
+                scale(d, weight / (length * target))
             } else {
                 [0.0; 3]
             };
@@ -348,8 +384,9 @@ impl Refinement {
     /// Factors `JᵀJ + λ D` at `x` into the scratch, leaving Jᵀr in its
     /// right-hand side; the energy at `x`, or `None` if the matrix is not
     /// positive definite (then nothing is refined).
-    fn factor(&self, t: f64, x: &[Vec3], s: &mut RefineScratch) -> Option<f64> {
-        let energy = self.energy(t, x, Some(&mut s.rhs), Some(&mut s.values));
+    fn factor(&self, t: f64, x: &[Vec3], s: &mut RefineScratch, robust: bool) -> Option<f64> {
+        let weights = robust.then_some(&s.robust[..]);
+        let energy = self.energy(t, x, Some(&mut s.rhs), Some(&mut s.values), weights);
         let curvature = |d: &BlockColumns, values: &[f64]| {
             (0..3).map(|b| values[d[b] as usize]).sum::<f64>() / 3.0
         };
@@ -370,6 +407,28 @@ impl Refinement {
         self.cholesky
             .factorize(&mut s.factor, matrix, MemStack::new(&mut s.stack))
             .then_some(energy)
+    }
+
+    /// The robust weights' square roots at the start `x` into the scratch
+    /// (see [`ROBUST_SCALE`]; all 1 where every residual is 0).
+    fn robust_weights(&self, t: f64, x: &[Vec3], s: &mut RefineScratch) {
+        let mut total = 0.0;
+        for ((weight, ids), (&a, &delta)) in s
+            .robust
+            .iter_mut()
+            .zip(&self.ends)
+            .zip(self.length_a.iter().zip(&self.length_delta))
+        {
+            let target = a + t * delta;
+            let length = norm(sub(x[ids[1] as usize], x[ids[0] as usize]));
+            *weight = ((length - target) / target).abs();
+            total += *weight;
+        }
+        let scale = ROBUST_SCALE * total / self.ends.len().max(1) as f64;
+        for weight in &mut s.robust {
+            let robust = (scale / (*weight + scale)).sqrt();
+            *weight = if robust.is_finite() { robust } else { 1.0 };
+        }
     }
 
     /// The direction back onto the target volume from `x`, with the
@@ -404,7 +463,11 @@ impl Refinement {
         x: &mut [Vec3],
         volume: Option<(&VolumeCorrection, Target)>,
     ) {
-        let Some(mut energy) = self.factor(t, x, s) else {
+        let robust = volume.is_some();
+        if robust {
+            self.robust_weights(t, x, s);
+        }
+        let Some(mut energy) = self.factor(t, x, s, robust) else {
             return;
         };
         let mut fresh = true;
@@ -413,7 +476,7 @@ impl Refinement {
         let mut k = 0;
         while k < self.iterations {
             if since_factorisation == STEPS_PER_FACTORISATION && !fresh {
-                match self.factor(t, x, s) {
+                match self.factor(t, x, s, robust) {
                     Some(e) => energy = e,
                     None => return,
                 }
@@ -437,12 +500,20 @@ impl Refinement {
                             self.volume_direction(x, s, correction);
                             direction_fresh = true;
                         }
-                        correction.step_to(&mut s.trial, &s.volume_direction, target);
+                        // A trial too far for the projection (its cubic's
+                        // root out of Newton's reach) is not on the target:
+                        // a shorter one is.
+                        if !correction.step_to(&mut s.trial, &s.volume_direction, target) {
+                            step *= 0.5;
+                            continue;
+                        }
                     }
                 }
                 // The first trial is nearly always taken: its gradient comes
                 // with its energy, for the next step.
-                let trial_energy = self.energy(t, &s.trial, Some(&mut s.trial_gradient), None);
+                let weights = robust.then_some(&s.robust[..]);
+                let trial_energy =
+                    self.energy(t, &s.trial, Some(&mut s.trial_gradient), None, weights);
                 if trial_energy < energy {
                     energy = trial_energy;
                     accepted = true;
@@ -455,7 +526,7 @@ impl Refinement {
                     return;
                 }
                 // A stale matrix's step failed: refactor here and retry.
-                match self.factor(t, x, s) {
+                match self.factor(t, x, s, robust) {
                     Some(e) => energy = e,
                     None => return,
                 }
@@ -507,37 +578,55 @@ mod tests {
     fn the_ends_have_no_energy() {
         let pair = pair();
         let refinement = Refinement::new(&pair, 1);
-        assert!(refinement.energy(0.0, pair.a.positions(), None, None) < 1e-24);
-        assert!(refinement.energy(1.0, pair.b.positions(), None, None) < 1e-24);
-        assert!(refinement.energy(0.5, pair.a.positions(), None, None) > 1e-3);
+        assert!(refinement.energy(0.0, pair.a.positions(), None, None, None) < 1e-24);
+        assert!(refinement.energy(1.0, pair.b.positions(), None, None, None) < 1e-24);
+        assert!(refinement.energy(0.5, pair.a.positions(), None, None, None) > 1e-3);
     }
 
     /// Jᵀr is half the energy's gradient (E = Σ r²): compared with central
-    /// differences on every coordinate of a few vertices.
+    /// differences on every coordinate of a few vertices, for the plain
+    /// energy and the robust one of a target volume.
     #[test]
     fn the_gradient_is_half_the_energys_derivative() {
         let pair = pair();
         let refinement = Refinement::new(&pair, 1);
         let t = 0.4;
         let x = start(&pair, t);
-        let mut gradient = Mat::zeros(3 * x.len(), 1);
-        refinement.energy(t, &x, Some(&mut gradient), None);
-        let h = 1e-6;
-        for v in [0, 7, 23, x.len() - 1] {
-            for axis in 0..3 {
-                let moved = |sign: f64| {
-                    let mut y = x.clone();
-                    y[v][axis] += sign * h;
-                    refinement.energy(t, &y, None, None)
-                };
-                let numeric = (moved(1.0) - moved(-1.0)) / (2.0 * h);
-                let analytic = 2.0 * gradient[(3 * refinement.slot[v] as usize + axis, 0)];
-                assert!(
-                    (numeric - analytic).abs() <= 1e-6 * analytic.abs().max(1.0),
-                    "vertex {v} axis {axis}: {numeric} against {analytic}"
-                );
+        let mut s = refinement.scratch();
+        refinement.robust_weights(t, &x, &mut s);
+        assert!(s.robust.iter().all(|&w| w > 0.0 && w <= 1.0));
+        assert!(s.robust.iter().any(|&w| w < 0.9), "the weights differ");
+        for weights in [None, Some(&s.robust[..])] {
+            let mut gradient = Mat::zeros(3 * x.len(), 1);
+            refinement.energy(t, &x, Some(&mut gradient), None, weights);
+            let h = 1e-6;
+            for v in [0, 7, 23, x.len() - 1] {
+                for axis in 0..3 {
+                    let moved = |sign: f64| {
+                        let mut y = x.clone();
+                        y[v][axis] += sign * h;
+                        refinement.energy(t, &y, None, None, weights)
+                    };
+                    let numeric = (moved(1.0) - moved(-1.0)) / (2.0 * h);
+                    let analytic = 2.0 * gradient[(3 * refinement.slot[v] as usize + axis, 0)];
+                    assert!(
+                        (numeric - analytic).abs() <= 1e-6 * analytic.abs().max(1.0),
+                        "vertex {v} axis {axis}: {numeric} against {analytic}"
+                    );
+                }
             }
         }
+    }
+
+    /// Where every length is exact (A at t = 0) the robust weights are all
+    /// 1, not 0 / 0.
+    #[test]
+    fn exact_lengths_have_unit_weights() {
+        let pair = pair();
+        let refinement = Refinement::new(&pair, 1);
+        let mut s = refinement.scratch();
+        refinement.robust_weights(0.0, pair.a.positions(), &mut s);
+        assert!(s.robust.iter().all(|&w| w == 1.0));
     }
 
     /// Every accepted step lowers the energy, so more steps never give more
@@ -547,14 +636,14 @@ mod tests {
         let pair = pair();
         for t in [0.3, 0.5, 0.8] {
             let x = start(&pair, t);
-            let mut previous = Refinement::new(&pair, 1).energy(t, &x, None, None);
+            let mut previous = Refinement::new(&pair, 1).energy(t, &x, None, None, None);
             let initial = previous;
             for iterations in 1..=6 {
                 let refinement = Refinement::new(&pair, iterations);
                 let mut s = refinement.scratch();
                 let mut y = x.clone();
                 refinement.run(t, &mut s, &mut y, None);
-                let energy = refinement.energy(t, &y, None, None);
+                let energy = refinement.energy(t, &y, None, None, None);
                 assert!(
                     energy <= previous,
                     "t = {t}, {iterations} steps: {energy} > {previous}"
@@ -575,7 +664,7 @@ mod tests {
         let t = 0.0;
         let x = pair.a.positions().to_vec();
         let mut s = refinement.scratch();
-        refinement.energy(t, &x, Some(&mut s.rhs), Some(&mut s.values));
+        refinement.energy(t, &x, Some(&mut s.rhs), Some(&mut s.values), None);
         let matrix = SparseColMatRef::new(refinement.pattern.as_ref(), &s.values);
         for seed in 0..4u64 {
             let d: Vec<f64> = (0..3 * x.len())
@@ -601,7 +690,7 @@ mod tests {
                         [0, 1, 2].map(|a| p[a] + sign * h * d[r + a])
                     })
                     .collect();
-                refinement.energy(t, &y, None, None)
+                refinement.energy(t, &y, None, None, None)
             };
             let jd_squared = (moved(1.0) + moved(-1.0)) / (2.0 * h * h);
             assert!(jd_squared > 0.0, "direction {seed} moves the residuals");

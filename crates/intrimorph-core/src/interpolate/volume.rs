@@ -17,7 +17,7 @@
 //! area-weighted normals `∇V` themselves, 0.409 % along `∇V` weighted by
 //! each vertex's A → B length change. Under `--refine`, every Gauss–Newton
 //! trial is projected onto the band along `H⁻¹ ∇V` with the steps' own
-//! matrix H (see [`super::refine`]).
+//! matrix H, and the steps' energy is made robust (see [`super::refine`]).
 //!
 //! Every quantity turns and moves with the shape, so identity (A's volume
 //! is its target), both invariances and the exact ends (t = 0 and 1 are the
@@ -63,8 +63,10 @@ impl std::str::FromStr for VolumeTarget {
 /// exact lerp raised the mean edge error from 0.206 % to 0.341 %, the band's
 /// edge to 0.215 %). A volume given explicitly (a profile) is met exactly.
 pub(super) const LERP_TOLERANCE: f64 = 0.0125;
-/// The band under `--refine`, whose steps trade less fidelity for volume.
-pub(super) const REFINED_LERP_TOLERANCE: f64 = 0.004;
+/// The band under `--refine` (issue 25: within 0.5 %), whose robust steps
+/// (see [`super::refine`]) trade less fidelity for volume: on cheburashka 04
+/// at t = 0.5 the band of 0.4 % cost 5 % more edge error than 0.5 %.
+pub(super) const REFINED_LERP_TOLERANCE: f64 = 0.005;
 
 /// A volume target: the volume, and how far (relative) from it the shape
 /// may stay.
