@@ -309,3 +309,83 @@ def test_check_cli(tmp_path: Path) -> None:
     assert bad.returncode == 1
     rotation_line = next(line for line in bad.stdout.splitlines() if line.startswith("rotation"))
     assert float(rotation_line.split()[1]) > 1e-3 and "FAIL" in rotation_line
+
+
+def grown_capsule_files(folder: Path) -> tuple[Path, Path]:
+    """The capsule bent by 150° and grown by 1.3 as two OBJ files: its uncorrected
+    in-betweens are about 5 % below the lerped volume (tests/test_volume.py)."""
+    from intrimorph.examples import bent_capsule
+
+    example = bent_capsule(150.0)
+    a, b = folder / "a.obj", folder / "b.obj"
+    im.save(example.a, a)
+    im.save(example.b.with_positions(1.3 * example.b.positions), b)
+    return a, b
+
+
+@pytest.mark.parametrize("volume", ["lerp", "none"])
+def test_compare_measures_the_frames_morph_writes(volume: str, tmp_path: Path) -> None:
+    """``compare --volume X`` reports, frame by frame, the volume ratio of the frames that
+    ``morph --volume X`` writes; ``lerp`` keeps intrinsic's within its band, ``none`` does
+    not, and a method without a volume option gives the same either way."""
+    a, b = grown_capsule_files(tmp_path)
+    out = tmp_path / "compare"
+    options = ["--frames", "5", "--volume", volume, "-q"]
+    result = run(
+        "compare", str(a), str(b), "-o", str(out), "--methods", "intrinsic,linear", *options
+    )
+    assert result.returncode == 0, result.stderr
+    document = json.loads((out / "metrics.json").read_text())
+    assert document["volume"] == volume
+    morphed = tmp_path / "morph"
+    result = run("morph", str(a), str(b), "-o", str(morphed), *options)
+    assert result.returncode == 0, result.stderr
+    written = json.loads((morphed / "metrics.json").read_text())["frames"]
+    start, end = im.load(a), im.load(b)
+    reported = [frame["volume_ratio"] for frame in document["frames"]["intrinsic"]]
+    for k, (frame, ratio) in enumerate(zip(written, reported, strict=True)):
+        t = frame["t"]
+        volume_of_file = im.load(morphed / f"frame_{k:04d}.obj").volume
+        lerp = (1 - t) * start.volume + t * end.volume
+        assert ratio == pytest.approx(volume_of_file / lerp, rel=1e-12)
+        assert ratio == pytest.approx(frame["volume_ratio"], rel=1e-12)
+    inner = np.abs(np.array(reported[1:-1]) - 1)
+    if volume == "lerp":
+        assert np.all(inner <= 0.0125 + 1e-12), reported
+    else:
+        assert np.all(inner > 0.02), reported
+    # The other option changes intrinsic's frames and leaves linear's alone.
+    other = "none" if volume == "lerp" else "lerp"
+    options[options.index(volume)] = other
+    result = run(
+        "compare",
+        str(a),
+        str(b),
+        "-o",
+        str(tmp_path / other),
+        "--methods",
+        "intrinsic,linear",
+        *options,
+    )
+    assert result.returncode == 0, result.stderr
+    again = json.loads((tmp_path / other / "metrics.json").read_text())["frames"]
+    assert again["linear"] == document["frames"]["linear"]
+    assert again["intrinsic"] != document["frames"]["intrinsic"]
+
+
+def test_check_takes_the_volume(tmp_path: Path) -> None:
+    """``check --volume X`` checks the frames of ``morph --volume X``: both options pass on
+    the grown capsule (the correction keeps identity and both invariances), and a volume
+    function that is not A's own at A → A shows in the identity error."""
+    from intrimorph.report import check
+
+    a, b = grown_capsule_files(tmp_path)
+    for volume in ("lerp", "none"):
+        result = run("check", str(a), str(b), "--trials", "2", "--volume", volume)
+        assert result.returncode == 0, result.stdout + result.stderr
+        assert f"volume {volume})" in result.stdout.splitlines()[0]
+    start, end = im.load(a), im.load(b)
+    kept = check(start, end, "intrinsic", trials=1)
+    assert kept["identity"] <= 1e-12
+    doubled = check(start, end, "intrinsic", trials=1, volume=lambda t: 2 * start.volume)
+    assert doubled["identity"] > 0.05

@@ -23,7 +23,7 @@ import numpy.typing as npt
 from .computed import METRIC_KEYS, jsonable
 from .errors import MethodNotApplicableError, MethodSkippedWarning
 from .mesh import Mesh
-from .morph import Morph, NormalsForm, frame_times, plan_morph
+from .morph import Morph, NormalsForm, VolumeProfile, frame_times, plan_morph
 from .outputs import atomic_directory
 
 if TYPE_CHECKING:
@@ -62,6 +62,7 @@ def compare(
     up: str = "y",
     refine: int = 0,
     normals: NormalsForm = "frames",
+    volume: VolumeProfile = "lerp",
     correspondence: Correspondence | None = None,
     overwrite: bool = False,
     inputs: Sequence[str | os.PathLike[str]] = (),
@@ -71,7 +72,9 @@ def compare(
     ``metrics.csv``, ``plot_<metric>.png`` for each metric, ``strip_<method>.png``,
     ``comparison.png`` (one row per method) and ``index.html``. Returns the document.
     With ``correspondence`` (a general one between ``a`` and ``b``) the methods morph
-    under it (:meth:`Morph.general`); those that do not apply there are left out."""
+    under it (:meth:`Morph.general`); those that do not apply there are left out.
+    ``refine``, ``normals`` and ``volume`` are :class:`Morph`'s, for the methods that
+    take them: the frames measured are those ``morph`` would write."""
     from .computed import compute_morph
     from .outputs import check_output_folder, input_paths
     from .render import render_strip
@@ -87,7 +90,13 @@ def compare(
     for k, method in enumerate(methods):
         try:
             plan = plan_morph(
-                a, b, method, correspondence=correspondence, refine=refine, normals=normals
+                a,
+                b,
+                method,
+                correspondence=correspondence,
+                refine=refine,
+                normals=normals,
+                volume=volume,
             )
         except MethodNotApplicableError as error:
             if len(methods) == 1:
@@ -112,6 +121,7 @@ def compare(
         "a": a.name,
         "b": b.name,
         "n_frames": frames,
+        "volume": volume if isinstance(volume, str) else "function",
         "methods": list(methods),
         "frames": results,
         "worst": table,
@@ -242,7 +252,8 @@ figure {{ margin: 0.3em; }} img {{ max-width: 100%; }}
 <body>
 <h1>{heading}</h1>
 <p>{document["n_frames"]} frames at t = k/{document["n_frames"] - 1}.
-A: {html.escape(document["a"])}; B: {html.escape(document["b"])}.</p>
+A: {html.escape(document["a"])}; B: {html.escape(document["b"])}.
+Volume (the methods that take it): {html.escape(document["volume"])}.</p>
 {skipped}
 <h2>Worst value of each metric over the frames</h2>
 <table id="worst"><thead><tr><th>metric</th>{header}</tr></thead>
@@ -295,18 +306,20 @@ def check(
     progress: Progress | None = None,
     refine: int = 0,
     normals: NormalsForm = "frames",
+    volume: VolumeProfile = "lerp",
 ) -> dict[str, float]:
     """The criteria errors of ``method`` on (A, B), relative to the bounding-box diagonal
     of both inputs, the largest over ``trials`` random rigid motions (half turns
     included) and ``times``: ``identity`` (A → A against A), ``translation`` and
-    ``rotation`` (moving the inputs moves the in-between rigidly)."""
+    ``rotation`` (moving the inputs moves the in-between rigidly). ``refine``,
+    ``normals`` and ``volume`` are :class:`Morph`'s."""
     rng = np.random.default_rng(seed)
     both = np.vstack([a.positions, b.positions])
     scale = float(np.linalg.norm(both.max(axis=0) - both.min(axis=0))) or 1.0
     ts = np.asarray(times, dtype=np.float64)
 
     def morph(x: Mesh, y: Mesh) -> Morph:
-        return Morph(x, y, method=method, refine=refine, normals=normals)
+        return Morph(x, y, method=method, refine=refine, normals=normals, volume=volume)
 
     reference = morph(a, b).frames(ts)
     identity = morph(a, a).frames(ts)

@@ -57,11 +57,12 @@ def run(args: Namespace) -> int:
             progress=progress,
             refine=args.refine,
             normals=args.normals,
+            volume=args.volume,
         )
     failed = [name for name, value in errors.items() if value > args.tolerance]
     print(
         f"{'criterion':<12} {'error':>10}  (relative to the bounding-box diagonal, "
-        f"{args.trials} trials, tolerance {args.tolerance:g})"
+        f"{args.trials} trials, tolerance {args.tolerance:g}, volume {args.volume})"
     )
     for name, value in errors.items():
         verdict = "FAIL" if name in failed else "ok"

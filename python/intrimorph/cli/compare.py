@@ -67,6 +67,7 @@ def run(args: Namespace) -> int:
             up=args.up,
             refine=args.refine,
             normals=args.normals,
+            volume=args.volume,
             overwrite=args.overwrite,
             inputs=inputs_of(args),
         )
