@@ -33,8 +33,7 @@
 //! steps' quadratic model grows least for a change of volume, so that the
 //! steps minimise the energy on the target volume (to first order, the
 //! Lagrange step of the constrained problem). H⁻¹ ∇V costs one
-//! back-substitution per factorisation, made only when a trial leaves the
-//! band. The energy is then robust (see [`ROBUST_SCALE`]): the least squares
+//! back-substitution per step, made only when a trial leaves the band. The energy is then robust (see [`ROBUST_SCALE`]): the least squares
 //! optimum on the target volume spreads the volume's change over every edge,
 //! and most of the edges were nearly exact (on cheburashka 04 at t = 0.5 the
 //! mean edge error went from 0.065 % to 0.080 %, after 16 steps from 0.047 %
@@ -66,19 +65,21 @@ const HALVINGS: usize = 4;
 /// steps start (fixed for the frame, so the energy the line search compares
 /// is one function): the least squares of an L1-like loss, which lets the
 /// volume's change go where the lengths are off already instead of spreading
-/// it over the nearly exact edges. Measured on cheburashka 04 (`--refine 4`,
-/// t = .25/.5/.75, mean edge error in %, with dihedral factor 0.7): scale 2
-/// gives 0.049/0.068/0.048, 3 0.047/0.066/0.046, 5 0.045/0.065/0.047 with
-/// a dihedral error 5 % above scale 3's.
-const ROBUST_SCALE: f64 = 3.0;
+/// it over the nearly exact edges. Measured with the dihedral factor 0.7
+/// (`--refine 4`, mean edge error in % at t = .25/.5/.75, dihedral error in
+/// rad at t = 0.5): on cheburashka 04 scale 3 gives 0.047/0.066/0.046 and
+/// 0.0046, 10 0.044/0.066/0.045 and 0.0051 (without a volume 0.047/0.065/
+/// 0.053 and 0.0040); on spot's common mesh of its quads and triangles
+/// scale 3 0.208/0.290/0.267, 10 0.185/0.283/0.164 (without 0.177/0.273/
+/// 0.179): only 10 keeps both within 10 % of the free steps' edge error.
+const ROBUST_SCALE: f64 = 10.0;
 /// With a target volume, the dihedral residuals' weight is this fraction of
 /// [`DIHEDRAL_WEIGHT`]: the volume changes mostly by bending (on cheburashka
 /// 04 the edges shrink by only 0.03 % on average for a 0.8 % change of
 /// volume), and the dihedral term is there to keep each fold on its side.
-/// Measured with [`ROBUST_SCALE`] on cheburashka 04 at t = 0.5: factor 1
+/// Measured on cheburashka 04 at t = 0.5 with robust scale 3: factor 1
 /// gives a mean edge error of 0.083 % and a dihedral error of 0.0040 rad,
-/// 0.85 0.075 % and 0.0042, 0.7 0.066 % and 0.0046 (without a volume:
-/// 0.065 % and 0.0040).
+/// 0.85 0.075 % and 0.0042, 0.7 0.066 % and 0.0046.
 const VOLUME_BEND_FACTOR: f64 = 0.7;
 
 /// Where one 3 × 3 block of the lower triangle sits in the values array:
@@ -493,8 +494,8 @@ impl Refinement {
                     *y = sub(*p, scale(delta, step));
                 }
                 if let Some((correction, target)) = volume {
-                    // The direction is made when a trial first leaves the band
-                    // after a factorisation (most frames never need it).
+                    // The direction is made when a step's first trial leaves
+                    // the band (most frames never need it).
                     if !correction.holds(&s.trial, target) {
                         if !direction_fresh {
                             self.volume_direction(x, s, correction);
@@ -536,6 +537,10 @@ impl Refinement {
             }
             x.copy_from_slice(&s.trial);
             std::mem::swap(&mut s.rhs, &mut s.trial_gradient);
+            // The next step projects along H⁻¹∇V at its own start: along the
+            // last one's, a stale factor's step failed on the grown capsule
+            // and cost a refactorisation (13.7 instead of 8.5 ms per frame).
+            direction_fresh = false;
             fresh = false;
             since_factorisation += 1;
             k += 1;
