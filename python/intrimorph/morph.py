@@ -118,7 +118,7 @@ class Morph:
     the face normals: ``"frames"`` (default; defined on coplanar faces too) or ``"thesis"``
     (the thesis's rule, Eqs. 5.3–5.4); ignored by the other methods.
     ``volume``: for ``intrinsic`` (with or without ``refine``), the volume of each
-    in-between: ``"lerp"`` (default: within 1.25 % — 0.4 % with ``refine`` — of
+    in-between: ``"lerp"`` (default: within 1.25 % — 0.5 % with ``refine`` — of
     ``(1 − t)·vol(A) + t·vol(B)``; a frame outside is moved to the band's edge by a smooth
     correction, one inside is untouched), ``"none"`` (the reconstruction's own, bit for bit
     as before the correction), or a function of t returning the target volume, met

@@ -198,7 +198,7 @@ def method_options(p: argparse.ArgumentParser) -> None:
         choices=("lerp", "none"),
         default="lerp",
         help=f"{', '.join(methods_with('volume'))}: keep each in-between's volume within "
-        "1.25 %% (0.4 %% with --refine) of the lerp of the end volumes (default), or leave it "
+        "1.25 %% (0.5 %% with --refine) of the lerp of the end volumes (default), or leave it "
         "as the reconstruction gives it",
     )
     p.add_argument(
