@@ -30,21 +30,28 @@
 //!    exact endpoints hold, and relabelling changes nothing but rounding
 //!    (the tree's ties are broken by edge index; they matter only where
 //!    tied edges have transitions that fail to close).
+//!
+//! Through a keyframe sequence ([`IntrinsicPlan::through`]) the same steps
+//! read the parameters from splines through every key ([`ScalarPath`]); what
+//! a pair takes from its two ends is taken from all keys: the vertex
+//! weights from the mean length over the keys, the tree's cost and the fold
+//! weights from the total |dihedral change| over them, the volume target
+//! and the centroid from the splines of the keys' volumes and centroids, the
+//! orientation from a C¹ curve through key 0's best rotations to each key
+//! (see [`super::orientation`]). Two keys give the pair's plan, bit for bit.
 
+use super::keyframes::{KeyCentroid, KeyPositions};
 use super::orientation::Orientation;
 use super::refine::{RefineScratch, Refinement};
 use super::volume::{
     Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
 };
-use super::{
-    copy_end, fold_weight, mean, Interpolator, LerpedCentroid, Method, MorphPair, Workspace,
-    COLLAPSED,
-};
+use super::{fold_weight, mean, Interpolator, Method, MorphPair, Workspace, COLLAPSED};
 use crate::geometry::rotation::rotate_perpendicular;
 use crate::geometry::trig;
 use crate::geometry::vector::{add, cross, dot, renormalize, scale, sub, Vec3};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
-use crate::parameters::PairParameters;
+use crate::parameters::{IntrinsicParameters, MorphSequence, ScalarPath, Scale};
 use crate::solve::laplacian::{GraphOrdering, SolveScratch, VertexSolve};
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -81,19 +88,16 @@ struct EdgeSides {
 
 pub struct IntrinsicPlan {
     connectivity: Arc<Connectivity>,
-    /// Per edge, lerped: length (A, B − A).
-    length_a: Vec<f64>,
-    length_delta: Vec<f64>,
+    /// Per edge, its length along the keys.
+    length: ScalarPath,
     /// Triangles by their first half-edge; polygon corners by half-edge, with
-    /// their turning angle (A, B − A).
+    /// their turning angle along the keys.
     triangles: Vec<u32>,
     triangle_edges: Vec<[u32; 3]>,
     polygon_halfedges: Vec<u32>,
-    polygon_turn_a: Vec<f64>,
-    polygon_turn_delta: Vec<f64>,
-    /// Per edge, the dihedral angle (A, wrapped B − A).
-    bend_a: Vec<f64>,
-    bend_delta: Vec<f64>,
+    polygon_turn: ScalarPath,
+    /// Per edge, the dihedral angle along the keys (unwrapped).
+    bend: ScalarPath,
     /// Breadth-first over the tree from `root`.
     root: u32,
     root_frame: (Vec3, Vec3),
@@ -107,10 +111,12 @@ pub struct IntrinsicPlan {
     refinement: Option<Refinement>,
     /// `None` when the volume is left as the reconstruction gives it.
     volume: Option<VolumeCorrection>,
+    /// Through more than two keys, the spline of their volumes (a pair's
+    /// target is [`VolumeCorrection::lerp`]).
+    volume_path: Option<ScalarPath>,
     orientation: Orientation,
-    positions_a: Vec<Vec3>,
-    positions_b: Vec<Vec3>,
-    centroid: LerpedCentroid,
+    keys: KeyPositions,
+    centroid: KeyCentroid,
 }
 
 /// Per-evaluation memory, made once per thread.
@@ -142,54 +148,75 @@ pub(super) struct Scratch {
 
 impl IntrinsicPlan {
     pub fn new(pair: &MorphPair, refine: usize, volume: VolumeTarget) -> IntrinsicPlan {
-        let connectivity = pair.connectivity().clone();
+        IntrinsicPlan::through(&MorphSequence::of_pair(pair), refine, volume)
+    }
+
+    /// The plan through every key of `sequence` (two keys: the pair's).
+    pub fn through(sequence: &MorphSequence, refine: usize, volume: VolumeTarget) -> IntrinsicPlan {
+        let connectivity = sequence.connectivity().clone();
         let c = &*connectivity;
-        let parameters = PairParameters::new(&pair.a, &pair.b);
-        let p = &parameters;
+        let times = sequence.times();
+        let keys = sequence.keys();
+        let first = &keys[0];
+        let parameters: Vec<IntrinsicParameters> =
+            keys.iter().map(|k| IntrinsicParameters::of(k)).collect();
         let mut triangles = Vec::new();
         let mut polygon_halfedges = Vec::new();
-        // A triangle flat at one end (a general correspondence's collapsed
-        // face) takes its lerped angles, as a polygon does: the shape of its
-        // lerped lengths would open like √t, its area jumping from 0.
-        let tiny = [&p.a, &p.b].map(|side| COLLAPSED * mean(&side.edge_length).powi(2));
+        // A triangle flat in one key (a general correspondence's collapsed
+        // face) takes its interpolated angles, as a polygon does: the shape
+        // of its interpolated lengths would open like √t, its area jumping
+        // from 0.
+        let tiny: Vec<f64> = parameters
+            .iter()
+            .map(|p| COLLAPSED * mean(&p.edge_length).powi(2))
+            .collect();
         for f in 0..c.face_count() {
             let range = c.face_range(FaceId::new(f));
-            let collapsed = pair.a.face_areas()[f] <= tiny[0] || pair.b.face_areas()[f] <= tiny[1];
+            let collapsed = keys
+                .iter()
+                .zip(&tiny)
+                .any(|(k, &tiny)| k.face_areas()[f] <= tiny);
             if range.len() == 3 && !collapsed {
                 triangles.push(range.start as u32);
             } else {
                 polygon_halfedges.extend(range.map(|h| h as u32));
             }
         }
-        let turn = |h: &u32| {
-            let h = *h as usize;
-            (
-                p.a.turning_angle[h],
-                p.b.turning_angle[h] - p.a.turning_angle[h],
-            )
-        };
-        let (polygon_turn_a, polygon_turn_delta) = polygon_halfedges.iter().map(turn).unzip();
-        // The first face with a defined frame in A (face 0 unless a general
-        // correspondence collapses it there).
+        let turns: Vec<Vec<f64>> = parameters
+            .iter()
+            .map(|p| {
+                polygon_halfedges
+                    .iter()
+                    .map(|&h| p.turning_angle[h as usize])
+                    .collect()
+            })
+            .collect();
+        let polygon_turn = ScalarPath::through(times, &turns, Scale::Linear);
+        // The first face with a defined frame in key 0 (face 0 unless a
+        // general correspondence collapses it there).
         let root = (0..c.face_count())
             .find(|&f| {
                 let h = HalfedgeId::new(c.face_range(FaceId::new(f)).start);
-                let d = crate::geometry::halfedge_vector(c, pair.a.positions(), h);
-                pair.a.face_areas()[f] > 0.0 && dot(d, d) > 0.0
+                let d = crate::geometry::halfedge_vector(c, first.positions(), h);
+                first.face_areas()[f] > 0.0 && dot(d, d) > 0.0
             })
             .unwrap_or(0) as u32;
-        let collapsed = collapsed_edges(p);
-        let tree = spanning_tree(c, p, &collapsed);
+        let bends: Vec<&[f64]> = parameters
+            .iter()
+            .map(|p| p.dihedral_angle.as_slice())
+            .collect();
+        let bend = ScalarPath::through_angles(times, &bends);
+        let collapsed = collapsed_edges(&parameters);
+        let tree = spanning_tree(c, bend.variation(), &collapsed);
         let steps = tree_steps(c, &tree, root);
         let off_tree = (0..c.edge_count() as u32)
             .filter(|&e| !tree[e as usize])
             .collect();
-        let bend_a = p.a.dihedral_angle.clone();
-        let bend_delta = p.dihedral_change().to_vec();
         // An edge collapsed to a point on one side has no direction there:
         // its transition is made of filled-in angles and the other side's
         // bend, so the synchronisation must not believe it.
-        let fold_weights = bend_delta
+        let fold_weights = bend
+            .variation()
             .iter()
             .zip(&collapsed)
             .map(|(&d, &gone)| {
@@ -203,20 +230,16 @@ impl IntrinsicPlan {
         let root_frame = {
             let h = c.face_range(FaceId(root)).start;
             let direction =
-                crate::geometry::halfedge_vector(c, pair.a.positions(), HalfedgeId::new(h));
-            let n = pair.a.face_normals()[root as usize];
+                crate::geometry::halfedge_vector(c, first.positions(), HalfedgeId::new(h));
+            let n = first.face_normals()[root as usize];
             (n, crate::geometry::vector::normalize(direction))
         };
-        let (length_a, length_delta) =
-            p.a.edge_length
-                .iter()
-                .zip(&p.b.edge_length)
-                .map(|(&a, &b)| (a, b - a))
-                .unzip();
-        let vertex_weights = relative_weights(p);
+        let lengths: Vec<Vec<f64>> = parameters.iter().map(|p| p.edge_length.clone()).collect();
+        let length = ScalarPath::through(times, &lengths, Scale::Logarithmic);
+        let vertex_weights = relative_weights(&parameters);
         // The factorisations are the plan's peak memory: the parameters are
         // no longer needed by then.
-        drop(parameters);
+        drop((parameters, lengths, turns));
         // The two orderings at once (little memory); the factorisations one
         // after the other, since they are the plan's peak memory: the vertex
         // graph's first, as its factorisation needs the most memory while
@@ -226,23 +249,25 @@ impl IntrinsicPlan {
             rayon::join(|| GraphOrdering::faces(c), || GraphOrdering::vertices(c));
         let solve = VertexSolve::on_graph(vertex_ordering, Some(vertex_weights));
         let frame_solve = VertexSolve::on_graph(face_ordering, Some(fold_weights));
+        let ends = MorphPair {
+            a: first.clone(),
+            b: keys[keys.len() - 1].clone(),
+        };
+        let positions: Vec<&[Vec3]> = keys.iter().map(|k| k.positions()).collect();
         IntrinsicPlan {
             connectivity: connectivity.clone(),
-            length_a,
-            length_delta,
+            length,
             triangle_edges: triangles
                 .iter()
                 .map(|&h| [0, 1, 2].map(|k| c.edge(HalfedgeId(h + k)).0))
                 .collect(),
             triangles,
             polygon_halfedges,
-            polygon_turn_a,
-            polygon_turn_delta,
+            polygon_turn,
             root,
             root_frame,
             steps,
-            bend_a,
-            bend_delta,
+            bend,
             frame_solve,
             off_tree,
             sides: (0..c.edge_count())
@@ -258,26 +283,22 @@ impl IntrinsicPlan {
                 })
                 .collect(),
             solve,
-            refinement: (refine > 0).then(|| Refinement::new(pair, refine)),
-            volume: (volume != VolumeTarget::Unconstrained).then(|| VolumeCorrection::new(pair)),
-            orientation: Orientation::new(pair.a.positions(), pair.b.positions()),
-            positions_a: pair.a.positions().to_vec(),
-            positions_b: pair.b.positions().to_vec(),
-            centroid: LerpedCentroid::new(pair),
+            refinement: (refine > 0).then(|| Refinement::through(sequence, refine)),
+            volume: (volume != VolumeTarget::Unconstrained).then(|| VolumeCorrection::new(&ends)),
+            volume_path: (keys.len() > 2 && volume != VolumeTarget::Unconstrained).then(|| {
+                let volumes = sequence.per_key(|k| vec![k.volume()]);
+                ScalarPath::through(times, &volumes, Scale::Linear)
+            }),
+            orientation: Orientation::through(times, &positions),
+            keys: KeyPositions::new(sequence),
+            centroid: KeyCentroid::new(sequence),
         }
     }
 
     /// Step 1: every half-edge's turning angle (cosine, sine) and every
     /// edge's length at t.
     fn face_shapes(&self, t: f64, s: &mut Scratch) {
-        for ((l, &a), &d) in s
-            .length
-            .iter_mut()
-            .zip(&self.length_a)
-            .zip(&self.length_delta)
-        {
-            *l = a + t * d;
-        }
+        self.length.evaluate(t, &mut s.length);
         for (&h0, edges) in self.triangles.iter().zip(&self.triangle_edges) {
             let h = [h0 as usize, h0 as usize + 1, h0 as usize + 2];
             let l = edges.map(|e| s.length[e as usize]);
@@ -292,13 +313,7 @@ impl IntrinsicPlan {
         }
         let n = self.polygon_halfedges.len();
         if n > 0 {
-            for ((x, &a), &d) in s.angle[..n]
-                .iter_mut()
-                .zip(&self.polygon_turn_a)
-                .zip(&self.polygon_turn_delta)
-            {
-                *x = a + t * d;
-            }
+            self.polygon_turn.evaluate(t, &mut s.angle[..n]);
             trig::cos_sin(&s.angle[..n], &mut s.cos[..n], &mut s.sin[..n]);
             for (k, &h) in self.polygon_halfedges.iter().enumerate() {
                 s.turn[h as usize] = [s.cos[k], s.sin[k]];
@@ -309,9 +324,7 @@ impl IntrinsicPlan {
     /// Step 2: every face's frame (unit normal, unit direction of its first
     /// half-edge), the root's from A (the orientation is fixed at the end).
     fn frames(&self, t: f64, s: &mut Scratch) {
-        for ((x, &a), &d) in s.bend.iter_mut().zip(&self.bend_a).zip(&self.bend_delta) {
-            *x = a + t * d;
-        }
+        self.bend.evaluate(t, &mut s.bend);
         trig::cos_sin(&s.bend, &mut s.bend_cos, &mut s.bend_sin);
         s.normals[self.root as usize] = self.root_frame.0;
         s.directions[self.root as usize] = self.root_frame.1;
@@ -468,42 +481,46 @@ fn triangle_area4(l: [f64; 3]) -> f64 {
 }
 
 /// Edge weights of the vertex solve: `1 / l̄²` for the mean `l̄` of the
-/// edge's lengths at both ends, so that the least squares weighs each
-/// edge's relative error (what a mesh's short edges need), with a weight
-/// that does not depend on t. The mean, not the geometric mean: an edge
-/// that a general correspondence collapses (length 0 on one side) then
-/// weighs as its other side says, where `1 / (l^A l^B)` would let it
-/// dominate the solve.
-fn relative_weights(p: &PairParameters) -> Vec<f64> {
-    p.a.edge_length
-        .iter()
-        .zip(&p.b.edge_length)
-        .map(|(a, b)| 1.0 / (0.25 * (a + b) * (a + b)).max(f64::MIN_POSITIVE))
+/// edge's lengths over the keys (a pair: at both ends), so that the least
+/// squares weighs each edge's relative error (what a mesh's short edges
+/// need), with a weight that does not depend on t. The mean, not the
+/// geometric mean: an edge that a general correspondence collapses (length
+/// 0 on one side) then weighs as its other side says, where `1 / (l^A l^B)`
+/// would let it dominate the solve.
+fn relative_weights(keys: &[IntrinsicParameters]) -> Vec<f64> {
+    let count = keys.len() as f64;
+    (0..keys[0].edge_length.len())
+        .map(|e| {
+            let l = keys.iter().map(|k| k.edge_length[e]).sum::<f64>() / count;
+            1.0 / (l * l).max(f64::MIN_POSITIVE)
+        })
         .collect()
 }
 
 /// The edges a general correspondence collapses to a point on one side
 /// (length at most [`COLLAPSED`] of that side's mean).
-fn collapsed_edges(p: &PairParameters) -> Vec<bool> {
-    let (tiny_a, tiny_b) = (
-        COLLAPSED * mean(&p.a.edge_length),
-        COLLAPSED * mean(&p.b.edge_length),
-    );
-    p.a.edge_length
+fn collapsed_edges(keys: &[IntrinsicParameters]) -> Vec<bool> {
+    let tiny: Vec<f64> = keys
         .iter()
-        .zip(&p.b.edge_length)
-        .map(|(&a, &b)| a <= tiny_a || b <= tiny_b)
+        .map(|k| COLLAPSED * mean(&k.edge_length))
+        .collect();
+    (0..keys[0].edge_length.len())
+        .map(|e| {
+            keys.iter()
+                .zip(&tiny)
+                .any(|(k, &tiny)| k.edge_length[e] <= tiny)
+        })
         .collect()
 }
 
 /// Kruskal's minimum spanning tree of the face graph, collapsed edges last,
-/// edge cost the dihedral angle's change from A to B in steps of [`TIE`] (ties by edge
-/// index). Costs equal up to rounding — every edge of a rigid part has a
+/// edge cost the dihedral angle's total |change| over the keys (`variation`;
+/// a pair's |B − A|) in steps of [`TIE`] (ties by edge index). Costs equal up to rounding — every edge of a rigid part has a
 /// change of ~1e-16, which a rotated copy of the input rounds differently —
 /// must tie, or the tree, and with it the in-between, would turn with noise.
-fn spanning_tree(c: &Connectivity, p: &PairParameters, collapsed: &[bool]) -> Vec<bool> {
+fn spanning_tree(c: &Connectivity, variation: &[f64], collapsed: &[bool]) -> Vec<bool> {
     let mut order: Vec<u32> = (0..c.edge_count() as u32).collect();
-    let cost = |e: u32| (p.dihedral_change()[e as usize].abs() / TIE).round() as u64;
+    let cost = |e: u32| (variation[e as usize] / TIE).round() as u64;
     order.sort_by_key(|&e| (collapsed[e as usize], cost(e), e));
     let mut parent: Vec<u32> = (0..c.face_count() as u32).collect();
     fn root(parent: &mut [u32], mut x: u32) -> u32 {
@@ -596,7 +613,10 @@ impl Interpolator for IntrinsicPlan {
             LERP_TOLERANCE
         };
         let target = self.volume.as_ref().map(|v| Target {
-            volume: v.lerp(t),
+            volume: match &self.volume_path {
+                Some(path) => path.at(t).value(0),
+                None => v.lerp(t),
+            },
             tolerance,
         });
         self.evaluate_at_volume(t, target, workspace, out);
@@ -620,7 +640,7 @@ impl IntrinsicPlan {
         workspace: &mut Workspace,
         out: &mut [Vec3],
     ) {
-        if copy_end(t, &self.positions_a, &self.positions_b, out) {
+        if self.keys.copy_key(t, out) {
             return;
         }
         let s = workspace

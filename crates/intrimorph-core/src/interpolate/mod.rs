@@ -6,6 +6,7 @@
 mod dg_blend;
 mod general;
 mod intrinsic;
+mod keyframes;
 mod linear;
 mod orientation;
 mod planes;
@@ -16,6 +17,7 @@ mod volume;
 
 pub use general::plan_general;
 pub use intrinsic::IntrinsicPlan;
+pub use keyframes::{plan_sequence, SEQUENCE_METHODS};
 pub use linear::LinearPlan;
 pub use planes::{FaceScalar, PlanePlan, AREA_CONVERGED, AREA_SETTLED};
 pub use refine::DIHEDRAL_WEIGHT;
@@ -23,8 +25,8 @@ pub use two_phase::{TwoPhaseForm, TwoPhasePlan};
 pub use volume::VolumeTarget;
 
 use crate::geometry::vector::Vec3;
-use crate::mesh::{Connectivity, Mesh, MeshError};
-use crate::parameters::MorphPair;
+use crate::mesh::{Connectivity, MeshError};
+use crate::parameters::{MorphPair, MorphSequence};
 use rayon::prelude::*;
 use std::fmt;
 use std::str::FromStr;
@@ -300,25 +302,32 @@ pub fn plan_with(
 /// triangles, chosen in A; `None` when there are none, or when a split would
 /// make a degenerate triangle (the pair is then planned as it is).
 fn split_nonplanar(pair: &MorphPair) -> Option<MorphPair> {
-    let c = pair.connectivity();
-    let (a, b) = (pair.a.face_nonplanarities(), pair.b.face_nonplanarities());
-    let split: Vec<bool> = a
-        .iter()
-        .zip(b)
-        .map(|(&x, &y)| x.max(y) > PLANAR_FOR_PARAMETERS)
-        .collect();
+    let split = split_nonplanar_keys(&MorphSequence::of_pair(pair))?;
+    Some(MorphPair {
+        a: split.keys()[0].clone(),
+        b: split.keys()[1].clone(),
+    })
+}
+
+/// [`split_nonplanar`] of every key of a sequence: the polygons off their
+/// plane in any key, split as in key 0.
+pub(crate) fn split_nonplanar_keys(sequence: &MorphSequence) -> Option<MorphSequence> {
+    let c = sequence.connectivity();
+    let keys = sequence.keys();
+    let mut worst = keys[0].face_nonplanarities().to_vec();
+    for key in &keys[1..] {
+        for (w, &x) in worst.iter_mut().zip(key.face_nonplanarities()) {
+            *w = w.max(x);
+        }
+    }
+    let split: Vec<bool> = worst.iter().map(|&w| w > PLANAR_FOR_PARAMETERS).collect();
     if !split.contains(&true) {
         return None;
     }
-    let t = crate::mesh::triangulate_faces(c, pair.a.positions(), &split);
+    let t = crate::mesh::triangulate_faces(c, keys[0].positions(), &split);
     let connectivity =
         Arc::new(Connectivity::from_csr(c.vertex_count(), &t.face_offsets, &t.face_vertices).ok()?);
-    let a = Mesh::with_connectivity(connectivity.clone(), pair.a.positions().to_vec()).ok()?;
-    let b = Mesh::with_connectivity(connectivity, pair.b.positions().to_vec()).ok()?;
-    Some(MorphPair {
-        a: Arc::new(a),
-        b: Arc::new(b),
-    })
+    sequence.with_connectivity(&connectivity)
 }
 
 /// Plans `method` for `pair` as its faces are.

@@ -36,12 +36,15 @@
 //! back-substitution per factorisation, made only when a trial leaves the
 //! band.
 
+use super::fold_weight;
 use super::volume::{Target, VolumeCorrection};
-use super::{fold_weight, MorphPair};
+#[cfg(test)]
+use super::MorphPair;
 use crate::geometry::angle::angle_difference;
 use crate::geometry::dihedral_angle_with_gradient;
 use crate::geometry::vector::{norm, scale, sub, Vec3};
 use crate::mesh::{triangulate_faces, Connectivity, EdgeId, HalfedgeId};
+use crate::parameters::{MorphSequence, ScalarPath, Scale};
 use crate::solve::cholesky::{fill_reducing_slots, SparseCholesky};
 use dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
@@ -68,10 +71,10 @@ pub(super) struct Refinement {
     /// Per edge of the triangulation: u, v (the edge), p, q (the far
     /// vertices of the triangles on its left and right).
     ends: Vec<[u32; 4]>,
-    length_a: Vec<f64>,
-    length_delta: Vec<f64>,
-    bend_a: Vec<f64>,
-    bend_delta: Vec<f64>,
+    /// Per edge of the triangulation, its target length and dihedral angle
+    /// along the keys.
+    length: ScalarPath,
+    bend: ScalarPath,
     /// Per edge, the dihedral residual's weight.
     bend_weight: Vec<f64>,
     /// Per edge, the blocks of the pairs (u,v), (u,p), (u,q), (v,p), (v,q),
@@ -115,28 +118,35 @@ pub(super) struct RefineScratch {
 const PAIRS: [(usize, usize); 5] = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3)];
 
 impl Refinement {
+    #[cfg(test)]
     pub(super) fn new(pair: &MorphPair, iterations: usize) -> Refinement {
-        let c = pair.connectivity();
+        Refinement::through(&MorphSequence::of_pair(pair), iterations)
+    }
+
+    /// The refinement towards the parameters through every key of
+    /// `sequence` (two keys: the pair's).
+    pub(super) fn through(sequence: &MorphSequence, iterations: usize) -> Refinement {
+        let c = sequence.connectivity();
+        let keys = sequence.keys();
         let triangulated: Arc<Connectivity> =
             if (0..c.face_count()).all(|f| c.face_degree(crate::mesh::FaceId::new(f)) == 3) {
                 c.clone()
             } else {
                 let split = vec![true; c.face_count()];
-                let t = triangulate_faces(c, pair.a.positions(), &split);
+                let t = triangulate_faces(c, keys[0].positions(), &split);
                 Arc::new(
                     Connectivity::from_csr(c.vertex_count(), &t.face_offsets, &t.face_vertices)
                         .expect("a triangulation of a valid mesh is valid"),
                 )
             };
         let t = &*triangulated;
-        let (pa, pb) = (pair.a.positions(), pair.b.positions());
-        // On the pair's own triangles the ends' dihedral angles are the
-        // pair's: under a general correspondence those of collapsed faces
-        // are approximated (docs/design.md §4.5), not measured from a sliver.
+        // On the pair's own triangles the keys' dihedral angles are their
+        // own: under a general correspondence those of collapsed faces are
+        // approximated (docs/design.md §4.5), not measured from a sliver.
         let own = Arc::ptr_eq(&triangulated, c);
         let mut ends = Vec::with_capacity(t.edge_count());
-        let (mut length_a, mut length_delta) = (Vec::new(), Vec::new());
-        let (mut bend_a, mut bend_delta) = (Vec::new(), Vec::new());
+        let mut lengths = vec![Vec::with_capacity(t.edge_count()); keys.len()];
+        let mut bends = vec![Vec::with_capacity(t.edge_count()); keys.len()];
         for e in 0..t.edge_count() {
             let h = t.edge_halfedge(EdgeId::new(e));
             let far = |h: HalfedgeId| t.target(t.next(h)).0;
@@ -146,17 +156,20 @@ impl Refinement {
                 let [u, v, p, q] = ids.map(|i| x[i as usize]);
                 dihedral_angle_with_gradient(u, v, p, q).0
             };
-            let (start, end) = if own {
-                (pair.a.dihedral_angles()[e], pair.b.dihedral_angles()[e])
-            } else {
-                (bend(pa), bend(pb))
-            };
-            length_a.push(length(pa));
-            length_delta.push(length(pb) - length(pa));
-            bend_a.push(start);
-            bend_delta.push(angle_difference(start, end));
+            for (j, key) in keys.iter().enumerate() {
+                lengths[j].push(length(key.positions()));
+                bends[j].push(if own {
+                    key.dihedral_angles()[e]
+                } else {
+                    bend(key.positions())
+                });
+            }
             ends.push(ids);
         }
+        let times = sequence.times();
+        let length = ScalarPath::through(times, &lengths, Scale::Logarithmic);
+        let bends: Vec<&[f64]> = bends.iter().map(Vec::as_slice).collect();
+        let bend = ScalarPath::through_angles(times, &bends);
         let slot = {
             let mut pairs: Vec<(u32, u32)> = ends
                 .iter()
@@ -222,14 +235,13 @@ impl Refinement {
         Refinement {
             iterations,
             ends,
-            length_a,
-            length_delta,
-            bend_a,
-            bend_weight: bend_delta
+            bend_weight: bend
+                .variation()
                 .iter()
                 .map(|&d| DIHEDRAL_WEIGHT * fold_weight(d))
                 .collect(),
-            bend_delta,
+            length,
+            bend,
             pair_blocks,
             blocks,
             diagonal,
@@ -273,15 +285,16 @@ impl Refinement {
             values.fill(0.0);
         }
         let mut energy = 0.0;
+        let (lengths, bends) = (self.length.at(t), self.bend.at(t));
         for (e, ids) in self.ends.iter().enumerate() {
             let [u, v, p, q] = ids.map(|i| x[i as usize]);
-            let target = self.length_a[e] + t * self.length_delta[e];
+            let target = lengths.value(e);
             let d = sub(v, u);
             let length = norm(d);
             let r_length = (length - target) / target;
             let (angle, g) = dihedral_angle_with_gradient(u, v, p, q);
             let w = self.bend_weight[e];
-            let r_bend = w * angle_difference(self.bend_a[e] + t * self.bend_delta[e], angle);
+            let r_bend = w * angle_difference(bends.value(e), angle);
             energy += r_length * r_length + r_bend * r_bend;
             if gradient.is_none() && matrix.is_none() {
                 continue;

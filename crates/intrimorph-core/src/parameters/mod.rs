@@ -18,6 +18,10 @@
 //! All are linear in t. Dihedral angles live on a circle and are
 //! interpolated along the difference wrapped into (−π, π].
 
+mod path;
+
+pub use path::{unwrapped_angles, KeyTimes, PathPoint, ScalarPath, Scale};
+
 use crate::geometry::angle::angle_difference;
 use crate::mesh::{Connectivity, FaceId, HalfedgeId, Mesh, MeshError};
 use std::f64::consts::PI;
@@ -36,7 +40,7 @@ impl MorphPair {
         let (ca, cb) = (a.connectivity(), b.connectivity());
         if !Arc::ptr_eq(ca, cb) && ca != cb {
             return Err(MeshError::ConnectivityMismatch {
-                reason: describe_mismatch(ca, cb),
+                reason: describe_mismatch(ca, cb, ["A", "B"]),
             });
         }
         Ok(MorphPair { a, b })
@@ -47,10 +51,102 @@ impl MorphPair {
     }
 }
 
-fn describe_mismatch(a: &Connectivity, b: &Connectivity) -> String {
+/// Poses on one connectivity at key times: a keyframe sequence (a pair is
+/// the sequence of two keys at 0 and 1).
+#[derive(Debug, Clone)]
+pub struct MorphSequence {
+    keys: Vec<Arc<Mesh>>,
+    times: KeyTimes,
+}
+
+/// Why a sequence cannot be made.
+#[derive(Debug, Clone)]
+pub enum SequenceError {
+    /// A key's connectivity differs from key 0's.
+    Mesh(MeshError),
+    /// The key times break [`KeyTimes::new`]'s rules.
+    Times(String),
+}
+
+impl MorphSequence {
+    /// `keys` at `times` (`None`: j / n); every key must share key 0's
+    /// connectivity.
+    pub fn new(keys: Vec<Arc<Mesh>>, times: Option<Vec<f64>>) -> Result<Self, SequenceError> {
+        let times = match times {
+            Some(times) => {
+                if times.len() != keys.len() {
+                    return Err(SequenceError::Times(format!(
+                        "{} key times for {} keys: give one time per key",
+                        times.len(),
+                        keys.len()
+                    )));
+                }
+                KeyTimes::new(times).map_err(SequenceError::Times)?
+            }
+            None if keys.len() < 2 => {
+                return Err(SequenceError::Times(format!(
+                    "a sequence needs at least 2 keys, got {}",
+                    keys.len()
+                )))
+            }
+            None => KeyTimes::uniform(keys.len()),
+        };
+        for (j, key) in keys.iter().enumerate().skip(1) {
+            let (c0, cj) = (keys[0].connectivity(), key.connectivity());
+            if !Arc::ptr_eq(c0, cj) && c0 != cj {
+                let names = ["key 0".to_string(), format!("key {j}")];
+                return Err(SequenceError::Mesh(MeshError::ConnectivityMismatch {
+                    reason: describe_mismatch(c0, cj, [&names[0], &names[1]]),
+                }));
+            }
+        }
+        Ok(MorphSequence { keys, times })
+    }
+
+    /// The pair as the sequence of its two keys at 0 and 1.
+    pub fn of_pair(pair: &MorphPair) -> MorphSequence {
+        MorphSequence {
+            keys: vec![pair.a.clone(), pair.b.clone()],
+            times: KeyTimes::uniform(2),
+        }
+    }
+
+    pub fn keys(&self) -> &[Arc<Mesh>] {
+        &self.keys
+    }
+
+    pub fn times(&self) -> &KeyTimes {
+        &self.times
+    }
+
+    pub fn connectivity(&self) -> &Arc<Connectivity> {
+        self.keys[0].connectivity()
+    }
+
+    /// The same keys and times on another connectivity of the same
+    /// vertices (`None` if a key is not valid on it).
+    pub fn with_connectivity(&self, connectivity: &Arc<Connectivity>) -> Option<MorphSequence> {
+        let keys = self
+            .keys
+            .iter()
+            .map(|k| Mesh::with_connectivity(connectivity.clone(), k.positions().to_vec()).ok())
+            .collect::<Option<Vec<_>>>()?;
+        Some(MorphSequence {
+            keys: keys.into_iter().map(Arc::new).collect(),
+            times: self.times.clone(),
+        })
+    }
+
+    /// Per key, one value of every scalar that `of` gives.
+    pub fn per_key(&self, of: impl Fn(&Mesh) -> Vec<f64>) -> Vec<Vec<f64>> {
+        self.keys.iter().map(|k| of(k)).collect()
+    }
+}
+
+fn describe_mismatch(a: &Connectivity, b: &Connectivity, [name_a, name_b]: [&str; 2]) -> String {
     if a.vertex_count() != b.vertex_count() || a.face_count() != b.face_count() {
         return format!(
-            "A has {} vertices and {} faces, B has {} vertices and {} faces",
+            "{name_a} has {} vertices and {} faces, {name_b} has {} vertices and {} faces",
             a.vertex_count(),
             a.face_count(),
             b.vertex_count(),
@@ -61,7 +157,7 @@ fn describe_mismatch(a: &Connectivity, b: &Connectivity) -> String {
         let face = crate::mesh::FaceId::new(f);
         if a.face_vertices(face) != b.face_vertices(face) {
             return format!(
-                "face {face} is {:?} in A but {:?} in B",
+                "face {face} is {:?} in {name_a} but {:?} in {name_b}",
                 a.face_vertices(face),
                 b.face_vertices(face)
             );
