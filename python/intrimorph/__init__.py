@@ -9,6 +9,8 @@ Quick start::
     morph = im.Morph(a, b, method="linear")
     frames = morph.frames(im.frame_times(11))     # (11, V, 3) float64
     im.write_morph(morph, "out", frames=11)         # OBJ frames, morph.glb, metrics.json
+    poses = im.Sequence([a, b, im.load("pose2.obj")])  # through every key, C¹
+    frames = poses.frames(21)                       # (21, V, 3): keys at frames 0, 10, 20
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from .export import write_glb, write_metrics, write_morph
 from .io import load, load_poses, save
 from .mesh import COORDINATE_LIMIT, PLANARITY_TOLERANCE, SMALLEST_EXTENT, Mesh
 from .morph import DEFAULT_METHOD, METHODS, Morph, frame_times, morph
+from .sequence import SEQUENCE_METHODS, Sequence
 from .spherical import CommonMesh, SphereEmbedding, correspond, embed_on_sphere, sphere_validity
 from .viewer import write_video, write_viewer
 
@@ -73,6 +76,8 @@ __all__ = [
     "MethodNotApplicableError",
     "MethodSkippedWarning",
     "Morph",
+    "SEQUENCE_METHODS",
+    "Sequence",
     "NonPlanarWarning",
     "OrientationWarning",
     "TriangulationWarning",

@@ -86,6 +86,22 @@ class CorePlan:
         closure: bool = False,
     ) -> list[dict[str, float | int | bool | None]]: ...
 
+class CoreSequence:
+    def __init__(
+        self,
+        keys: list[CoreMesh],
+        times: list[float] | None = None,
+        method: str = "intrinsic",
+        refine: int = 0,
+        volume: str = "lerp",
+    ) -> None: ...
+    @property
+    def method(self) -> str: ...
+    @property
+    def key_times(self) -> list[float]: ...
+    def evaluate_into(self, t: float, out: npt.NDArray[np.float64]) -> None: ...
+    def evaluate_frames(self, ts: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+
 class CoreCorrespondence:
     def __init__(
         self,

@@ -10,6 +10,7 @@ mod errors;
 mod mesh;
 mod plan;
 mod registry;
+mod sequence;
 
 use crate::common_mesh::{correspond, sphere_embedding, sphere_validity};
 use crate::correspondence::{search, simplify, CoreCorrespondence};
@@ -17,6 +18,7 @@ use crate::errors::record_panics;
 use crate::mesh::CoreMesh;
 use crate::plan::CorePlan;
 use crate::registry::{_panic_for_tests, method_capabilities, methods, metric_keys};
+use crate::sequence::CoreSequence;
 use pyo3::prelude::*;
 
 #[pymodule]
@@ -24,6 +26,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     record_panics();
     m.add_class::<CoreMesh>()?;
     m.add_class::<CorePlan>()?;
+    m.add_class::<CoreSequence>()?;
     m.add_class::<CoreCorrespondence>()?;
     m.add_function(wrap_pyfunction!(correspond, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;

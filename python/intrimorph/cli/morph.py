@@ -1,20 +1,24 @@
-"""``intrimorph morph``: morph A into B and write the frames, the GLB and the metrics."""
+"""``intrimorph morph``: morph A into B (or through poses P0 … Pn) and write the frames, the
+GLB and the metrics."""
 
 from __future__ import annotations
 
-from argparse import Namespace
+from argparse import ArgumentTypeError, Namespace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from ..export import write_morph
-from ..morph import DEFAULT_METHOD, METHODS, plan_morph
+from ..morph import DEFAULT_METHOD, METHODS, Morph, plan_morph
+from ..sequence import SEQUENCE_METHODS, Sequence
 from .common import (
+    UsageError,
     check_video_option,
     checked_output_folder,
     correspondence_option,
     fps_option,
     frames_option,
     inputs_of,
+    load,
     method_options,
     overwrite_option,
     pair,
@@ -26,13 +30,22 @@ from .common import (
 
 
 def add_parser(commands: Any) -> None:
-    morph = commands.add_parser("morph", help="morph A into B and write frames, GLB, metrics")
+    morph = commands.add_parser(
+        "morph", help="morph A into B (or through poses P0 … Pn) and write frames, GLB, metrics"
+    )
     morph.add_argument("a", metavar="A", help="start mesh (FILE#K: pose K of a glTF)")
     morph.add_argument(
         "b",
         metavar="B",
         help="end mesh: the same connectivity as A (vertex i is vertex i), or any other closed "
         "genus-zero mesh (the correspondence is then built automatically)",
+    )
+    morph.add_argument(
+        "meshes",
+        nargs="*",
+        metavar="P",
+        help="further poses: a keyframe sequence A, B, P… of one connectivity, morphed along "
+        "a C1 spline through every key (intrinsic, or linear between consecutive keys)",
     )
     morph.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
     overwrite_option(morph)
@@ -66,8 +79,22 @@ def add_parser(commands: Any) -> None:
     )
     video_options(morph)
     morph.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    morph.add_argument(
+        "--key-frames",
+        type=_key_frames,
+        metavar="K0,K1,…",
+        help="a sequence's key frames, 0 first and N-1 last, increasing (default: key j at "
+        "frame j(N-1)/n, which must be whole)",
+    )
     reading_options(morph)
     morph.set_defaults(run=run)
+
+
+def _key_frames(text: str) -> list[int]:
+    try:
+        return [int(part) for part in text.split(",")]
+    except ValueError:
+        raise ArgumentTypeError(f"expected frame numbers K0,K1,…, got {text!r}") from None
 
 
 def run(args: Namespace) -> int:
@@ -79,6 +106,10 @@ def run(args: Namespace) -> int:
 
         require_bpy()
     output = Path(args.output)
+    if args.meshes:
+        return _run_sequence(args, output)
+    if args.key_frames is not None:
+        raise UsageError("--key-frames places the keys of a sequence: give three or more poses")
     with progress_display(args.quiet) as progress:
         a, b, general = pair(args)
         plan = plan_morph(
@@ -127,3 +158,84 @@ def _written(args: Namespace) -> list[str]:
     if args.blend:
         written.append("morph.blend")
     return written
+
+
+def _sequence_times(args: Namespace, keys: int) -> list[float]:
+    """The key times that put every key on a frame: ``--key-frames`` over N − 1, or key j
+    at frame j·(N − 1)/n (refused when that is not whole)."""
+    last = args.frames - 1
+    n = keys - 1
+    frames = args.key_frames
+    if frames is None:
+        if last % n:
+            raise UsageError(
+                f"--frames {args.frames} does not put the {keys} keys on frames (key j at frame "
+                f"j·{last}/{n}): choose N with N − 1 a multiple of {n}, or give --key-frames"
+            )
+        frames = [j * last // n for j in range(keys)]
+    if len(frames) != keys:
+        raise UsageError(f"--key-frames names {len(frames)} frames for {keys} keys")
+    if frames[0] != 0 or frames[-1] != last:
+        raise UsageError(
+            f"--key-frames must start at 0 and end at the last frame {last}, got {frames[0]} "
+            f"to {frames[-1]}"
+        )
+    if any(b <= a for a, b in zip(frames, frames[1:], strict=False)):
+        raise UsageError(f"--key-frames must increase, got {','.join(map(str, frames))}")
+    # k / (N − 1), the very division that gives frame k its t: a key's frame is the key.
+    return [k / last for k in frames]
+
+
+def _run_sequence(args: Namespace, output: Path) -> int:
+    """``morph P0 P1 … Pn``: the keyframe sequence through every pose."""
+    specs = [args.a, args.b, *args.meshes]
+    refused = [
+        ("--correspondence", args.correspondence is not None),
+        ("--triangulate", args.triangulate != "nonplanar"),
+        ("--normals", args.normals != "frames"),
+    ]
+    for option, given in refused:
+        if given:
+            raise UsageError(
+                f"{option} does not apply to a keyframe sequence (every pose must share A's "
+                "connectivity; its non-planar polygons are split for the morph by itself)"
+            )
+    if args.method not in SEQUENCE_METHODS:
+        raise UsageError(
+            f"--method {args.method} does not morph a keyframe sequence: choose "
+            f"{' or '.join(SEQUENCE_METHODS)}"
+        )
+    with progress_display(args.quiet) as progress:
+        keys = [load(spec, args) for spec in specs]
+        times = _sequence_times(args, len(keys))
+        try:
+            sequence = Sequence(
+                keys, times, method=args.method, refine=args.refine, volume=args.volume
+            )
+        except ValueError as error:
+            raise UsageError(str(error)) from None
+        progress("plan", 1, 1)
+        title = f"{args.method}: " + " → ".join(Path(s.split("#")[0]).name for s in specs)
+        # A Sequence has what the writers read of a morph (a, method, frames, metrics).
+        write_morph(
+            cast(Morph, sequence),
+            output,
+            args.frames,
+            strip=args.strip,
+            frames_per_second=args.fps,
+            progress=progress,
+            title=title,
+            html=args.html,
+            video=args.video,
+            video_size=args.size,
+            overwrite=args.overwrite,
+            inputs=inputs_of(args),
+            blend_name=Path(args.a.split("#")[0]).stem if args.blend else None,
+            extra_metrics={"key_times": times, "metrics_reference": "segment lerp"},
+        )
+    if not args.quiet:
+        print(
+            f"wrote {', '.join(_written(args))} through {len(keys)} keys to {output}"
+            + (f" and {args.video}" if args.video else "")
+        )
+    return 0

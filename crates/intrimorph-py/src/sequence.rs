@@ -1,0 +1,114 @@
+//! `CoreSequence`: a planned morph through a keyframe sequence (poses of one
+//! connectivity at key times), its frames.
+
+use crate::errors::{guarded, mesh_error};
+use crate::mesh::CoreMesh;
+use intrimorph_core::geometry::vector::Vec3;
+use intrimorph_core::interpolate::{self, Interpolator, Method, PlanOptions, VolumeTarget};
+use intrimorph_core::parameters::{MorphSequence, SequenceError};
+use numpy::{PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+/// A planned morph through every key of a sequence by one method.
+#[pyclass(name = "CoreSequence", module = "intrimorph._core", frozen)]
+pub(crate) struct CoreSequence {
+    interpolator: Box<dyn Interpolator>,
+    times: Vec<f64>,
+}
+
+#[pymethods]
+impl CoreSequence {
+    #[new]
+    #[pyo3(signature = (keys, times=None, method="intrinsic", refine=0, volume="lerp"))]
+    fn new(
+        py: Python<'_>,
+        keys: Vec<PyRef<'_, CoreMesh>>,
+        times: Option<Vec<f64>>,
+        method: &str,
+        refine: usize,
+        volume: &str,
+    ) -> PyResult<CoreSequence> {
+        guarded(py, "CoreSequence.new", || {
+            let method: Method = method.parse().map_err(PyValueError::new_err)?;
+            let volume: VolumeTarget = volume.parse().map_err(PyValueError::new_err)?;
+            let options = PlanOptions {
+                refine,
+                volume,
+                ..PlanOptions::default()
+            };
+            let keys = keys.iter().map(|k| k.inner.clone()).collect();
+            let sequence = MorphSequence::new(keys, times).map_err(|e| match e {
+                SequenceError::Mesh(e) => mesh_error(py, e),
+                SequenceError::Times(reason) => PyValueError::new_err(reason),
+            })?;
+            let interpolator = py
+                .detach(|| interpolate::plan_sequence(method, &sequence, options))
+                .map_err(|e| mesh_error(py, e))?;
+            Ok(CoreSequence {
+                interpolator,
+                times: sequence.times().as_slice().to_vec(),
+            })
+        })
+    }
+
+    #[getter]
+    fn method(&self, py: Python<'_>) -> PyResult<&'static str> {
+        guarded(py, "method", || Ok(self.interpolator.method().name()))
+    }
+
+    /// The key times, (n + 1,) float64 from 0 to 1.
+    #[getter]
+    fn key_times(&self, py: Python<'_>) -> PyResult<Vec<f64>> {
+        guarded(py, "key_times", || Ok(self.times.clone()))
+    }
+
+    /// Writes the vertex positions at t into `out`, a C-contiguous (V, 3)
+    /// float64 array.
+    fn evaluate_into(
+        &self,
+        py: Python<'_>,
+        t: f64,
+        out: &Bound<'_, PyArray2<f64>>,
+    ) -> PyResult<()> {
+        guarded(py, "evaluate_into", || {
+            let v = self.interpolator.connectivity().vertex_count();
+            let mut guard = out.readwrite();
+            let flat = guard.as_slice_mut().map_err(|_| {
+                PyValueError::new_err("out must be a C-contiguous (V, 3) float64 array")
+            })?;
+            if flat.len() != 3 * v {
+                return Err(PyValueError::new_err(format!(
+                    "out must have shape ({v}, 3)"
+                )));
+            }
+            let positions: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
+            let interpolator = &*self.interpolator;
+            py.detach(|| interpolator.evaluate_into(t, positions));
+            Ok(())
+        })
+    }
+
+    /// Vertex positions for every t, (N, V, 3), frames in parallel.
+    fn evaluate_frames<'py>(
+        &self,
+        py: Python<'py>,
+        ts: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        guarded(py, "evaluate_frames", || {
+            let ts = ts.as_array().to_vec();
+            let v = self.interpolator.connectivity().vertex_count();
+            let out = PyArray3::<f64>::zeros(py, [ts.len(), v, 3], false);
+            {
+                let mut guard = out.readwrite();
+                let flat = guard
+                    .as_slice_mut()
+                    .map_err(|e| PyValueError::new_err(e.to_string()))?;
+                let frames: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
+                let interpolator = &*self.interpolator;
+                py.detach(|| interpolate::evaluate_frames(interpolator, &ts, frames));
+            }
+            Ok(out)
+        })
+    }
+}
