@@ -7,8 +7,8 @@ For every interior key: the velocity jump ``|v⁺ − v⁻| / |v|`` (one-sided d
 step 1e-4 in the sequence's t, a pair's local time scaled to it; |v| the mean of the two
 speeds) of the sequence and of the two separate morphs meeting there (target: the
 sequence's at most half the pairs'), and the time per frame of the sequence against a
-pair's (medians of single evaluations, one engine thread). Needs the public cheburashka
-poses (skips with the reason without them).
+pair's (medians of the CPU time of single evaluations, one engine thread). Needs the
+public cheburashka poses (skips with the reason without them).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import os
 import statistics
 import sys
 import time
+from collections.abc import Callable
 
 os.environ.setdefault("RAYON_NUM_THREADS", "1")
 
@@ -30,7 +31,7 @@ from common import DATA, json_option, write_results  # noqa: E402
 
 POSES = ("cheburashka.obj", *(f"cheburashka__cheburashka-{k}.obj" for k in ("01", "04", "08")))
 STEP = 1e-4
-REPEATS = 5
+REPEATS = 10
 
 
 def velocity_jump(
@@ -40,15 +41,18 @@ def velocity_jump(
     return float(np.linalg.norm(plus - minus) / np.linalg.norm(0.5 * (plus + minus)))
 
 
-def per_frame(evaluate: object, ts: list[float]) -> float:
-    """Median seconds of one evaluation over ``ts``, ``REPEATS`` rounds."""
-    samples = []
+def per_frame(evaluates: list[Callable[[float], object]], ts: list[float]) -> list[float]:
+    """Median CPU seconds (one engine thread: steadier than wall time on a shared machine)
+    of one evaluation over ``ts`` for each of ``evaluates``, interleaved round by round so
+    that a change of the machine's load falls on all of them alike."""
+    samples: list[list[float]] = [[] for _ in evaluates]
     for _ in range(REPEATS):
-        for t in ts:
-            start = time.perf_counter()
-            evaluate(t)  # type: ignore[operator]
-            samples.append(time.perf_counter() - start)
-    return statistics.median(samples)
+        for evaluate, own in zip(evaluates, samples, strict=True):
+            for t in ts:
+                start = time.process_time()
+                evaluate(t)
+                own.append(time.process_time() - start)
+    return [statistics.median(own) for own in samples]
 
 
 def measure(keys: list[im.Mesh], names: list[str], method: str) -> dict[str, object]:
@@ -69,8 +73,7 @@ def measure(keys: list[im.Mesh], names: list[str], method: str) -> dict[str, obj
             {"key": j, "pose": names[j], "sequence_jump": spline, "pairs_jump": separate}
         )
     inner = [0.1, 0.3, 0.45, 0.6, 0.85]
-    sequence_frame = per_frame(sequence.evaluate, inner)
-    pair_frame = per_frame(pairs[0].evaluate, inner)
+    sequence_frame, pair_frame = per_frame([sequence.evaluate, pairs[0].evaluate], inner)
     return {
         "method": method,
         "poses": names,
@@ -91,20 +94,20 @@ def main() -> int:
         print(f"skipped: the cheburashka poses are not in {folder} (set INTRIMORPH_TEST_DATA)")
         return 0
     meshes = [im.load(folder / name) for name in POSES]
-    names = [name.removesuffix(".obj").split("__")[-1] for name in POSES]
+    names = ["rest", "01", "04", "08"]
     results = []
     for count in (3, 4):
         for method in ("intrinsic", "linear"):
             results.append(measure(meshes[:count], names[:count], method))
     print(
-        f"{'method':<10} {'keys':<34} {'key':>4} {'seq jump':>9} {'pairs jump':>10} "
+        f"{'method':<10} {'cheburashka poses':<20} {'key':>4} {'seq jump':>9} {'pairs jump':>10} "
         f"{'ratio':>6} {'ms/frame seq':>12} {'ms/frame pair':>13}"
     )
     for r in results:
         for k in r["interior_keys"]:  # type: ignore[attr-defined]
             ratio = k["sequence_jump"] / k["pairs_jump"]
             print(
-                f"{r['method']:<10} {' → '.join(r['poses']):<34} {k['key']:>4} "  # type: ignore[arg-type]
+                f"{r['method']:<10} {' → '.join(r['poses']):<20} {k['key']:>4} "  # type: ignore[arg-type]
                 f"{k['sequence_jump']:>9.4f} {k['pairs_jump']:>10.4f} {ratio:>6.3f} "
                 f"{1e3 * r['sequence_seconds_per_frame']:>12.1f} "  # type: ignore[operator]
                 f"{1e3 * r['pair_seconds_per_frame']:>13.1f}"  # type: ignore[operator]

@@ -191,7 +191,7 @@ impl IntrinsicPlan {
                     .collect()
             })
             .collect();
-        let polygon_turn = ScalarPath::through(times, &turns, Scale::Linear);
+        let polygon_turn = ScalarPath::through(times, &turns, Scale::Limited);
         // The first face with a defined frame in key 0 (face 0 unless a
         // general correspondence collapses it there).
         let root = (0..c.face_count())
@@ -287,7 +287,7 @@ impl IntrinsicPlan {
             volume: (volume != VolumeTarget::Unconstrained).then(|| VolumeCorrection::new(&ends)),
             volume_path: (keys.len() > 2 && volume != VolumeTarget::Unconstrained).then(|| {
                 let volumes = sequence.per_key(|k| vec![k.volume()]);
-                ScalarPath::through(times, &volumes, Scale::Linear)
+                ScalarPath::through(times, &volumes, Scale::Limited)
             }),
             orientation: Orientation::through(times, &positions),
             keys: KeyPositions::new(sequence),

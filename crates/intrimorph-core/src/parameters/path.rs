@@ -13,12 +13,23 @@
 //!   parabolas. Every slope is linear in the keys' values, so the path
 //!   commutes with any linear map of them (a rotation of rotation vectors or
 //!   centroids, a shift of angles): the criteria's invariances carry over.
+//! * **Overshoot.** A C¹ curve through a flat stretch and a steep one must
+//!   bulge past its keys (on the cheburashka poses, edges up to 4.9 times
+//!   their segment's lerp). For the intrinsic scalars ([`Scale::Limited`],
+//!   [`Scale::Logarithmic`]) each slope is limited as Fritsch and Carlson
+//!   limit it: 0 where the secants on its two sides differ in sign (the key
+//!   is an extremum), and at most 3 times the smaller secant, so that every
+//!   segment between monotone keys stays monotone and within its keys. The
+//!   limit is not linear in the values, so coordinates (centroids, rotation
+//!   vectors: [`Scale::Linear`]) keep the plain slopes, which commute with
+//!   rotations; intrinsic scalars are invariant, so limiting them keeps
+//!   every invariance.
 //! * **Lengths** ([`Scale::Logarithmic`]) are splined in their logarithm: a
-//!   spline may overshoot its keys, and in `log l` an overshoot still gives a
-//!   positive length (a uniform scaling of every key scales the path). Their
-//!   triangles can still break the triangle inequality where the keys bend a
-//!   face hard; the face shapes clamp such a triangle's area at 0 (Kahan's
-//!   formula) instead of failing. Angles and volumes are splined as they are.
+//!   uniform scaling of every key scales the path, and a length stays
+//!   positive. Their triangles can still break the triangle inequality where
+//!   the keys bend a face hard; the face shapes clamp such a triangle's area
+//!   at 0 (Kahan's formula) instead of failing. Angles and volumes are
+//!   splined as they are.
 //!
 //! Dihedral angles live on a circle: the keys' values are unwrapped first,
 //! each key-to-key change wrapped into (−π, π] and accumulated
@@ -101,10 +112,14 @@ impl KeyTimes {
 /// How a scalar is splined between more than two keys.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Scale {
-    /// The values themselves (angles, volumes, coordinates).
+    /// The values themselves with the plain three-point slopes, linear in
+    /// the values (coordinates: centroids, rotation vectors).
     Linear,
-    /// Their logarithm, for positive quantities (lengths); a scalar with a
-    /// key at or below 0 is splined as it is.
+    /// The values themselves with limited slopes (intrinsic scalars:
+    /// angles, volumes).
+    Limited,
+    /// Their logarithm with limited slopes, for positive quantities
+    /// (lengths); a scalar with a key at or below 0 is splined as it is.
     Logarithmic,
 }
 
@@ -169,7 +184,7 @@ impl ScalarPath {
                         .collect()
                 })
                 .collect();
-            let slopes = slopes(times.as_slice(), &values);
+            let slopes = slopes(times.as_slice(), &values, scale != Scale::Linear);
             Form::Spline {
                 values,
                 slopes,
@@ -209,7 +224,7 @@ impl ScalarPath {
                 variation: Vec::new(),
             }
         } else {
-            ScalarPath::through(times, &unwrapped_angles(keys), Scale::Linear)
+            ScalarPath::through(times, &unwrapped_angles(keys), Scale::Limited)
         };
         path.variation = variation;
         path
@@ -306,8 +321,9 @@ impl PathPoint<'_> {
 /// derivative of the parabola through it and its neighbours,
 /// `(h₁ d₀ + h₀ d₁) / (h₀ + h₁)` with `d` the two secants and `h` the two
 /// knot spacings; at an end that parabola's end slope,
-/// `((2h₀ + h₁) d₀ − h₀ d₁) / (h₀ + h₁)` (mirrored at the last key).
-fn slopes(times: &[f64], values: &[Vec<f64>]) -> Vec<Vec<f64>> {
+/// `((2h₀ + h₁) d₀ − h₀ d₁) / (h₀ + h₁)` (mirrored at the last key); with
+/// `limited`, each [`limit`]ed by the secants beside it.
+fn slopes(times: &[f64], values: &[Vec<f64>], limited: bool) -> Vec<Vec<f64>> {
     let n = times.len();
     let secant = |j: usize, i: usize| (values[j + 1][i] - values[j][i]) / (times[j + 1] - times[j]);
     let spacing = |j: usize| times[j + 1] - times[j];
@@ -315,20 +331,39 @@ fn slopes(times: &[f64], values: &[Vec<f64>]) -> Vec<Vec<f64>> {
         .map(|k| {
             (0..values[0].len())
                 .map(|i| {
-                    if k == 0 {
+                    let (slope, left, right) = if k == 0 {
                         let (h0, h1) = (spacing(0), spacing(1));
-                        ((2.0 * h0 + h1) * secant(0, i) - h0 * secant(1, i)) / (h0 + h1)
+                        let (d0, d1) = (secant(0, i), secant(1, i));
+                        (((2.0 * h0 + h1) * d0 - h0 * d1) / (h0 + h1), d0, d0)
                     } else if k == n - 1 {
                         let (h0, h1) = (spacing(n - 3), spacing(n - 2));
-                        ((2.0 * h1 + h0) * secant(n - 2, i) - h1 * secant(n - 3, i)) / (h0 + h1)
+                        let (d0, d1) = (secant(n - 3, i), secant(n - 2, i));
+                        (((2.0 * h1 + h0) * d1 - h1 * d0) / (h0 + h1), d1, d1)
                     } else {
                         let (h0, h1) = (spacing(k - 1), spacing(k));
-                        (h1 * secant(k - 1, i) + h0 * secant(k, i)) / (h0 + h1)
+                        let (d0, d1) = (secant(k - 1, i), secant(k, i));
+                        ((h1 * d0 + h0 * d1) / (h0 + h1), d0, d1)
+                    };
+                    if limited {
+                        limit(slope, left, right)
+                    } else {
+                        slope
                     }
                 })
                 .collect()
         })
         .collect()
+}
+
+/// Fritsch and Carlson's limit of a key's `slope` between the secants `left`
+/// and `right` beside it (at an end, both the end segment's): 0 unless both
+/// have the slope's sign, else at most 3 times the smaller in magnitude.
+fn limit(slope: f64, left: f64, right: f64) -> f64 {
+    if !(slope * left > 0.0 && slope * right > 0.0) {
+        return 0.0;
+    }
+    let bound = 3.0 * left.abs().min(right.abs());
+    slope.clamp(-bound, bound)
 }
 
 /// Angles of every key unwrapped along the keys: key 0's as they are, then
@@ -394,6 +429,34 @@ mod tests {
         let angles = unwrapped_angles(&[&[3.0], &[-3.0]]);
         assert_eq!(angles[1][0], 3.0 + angle_difference(3.0, -3.0));
         assert!((angles[1][0] - (2.0 * std::f64::consts::PI - 3.0)).abs() < 1e-12);
+    }
+
+    /// The limited slopes keep a segment between monotone keys within them:
+    /// a flat stretch then a steep one (where the plain slopes dip below
+    /// the flat keys), and an extremum at a key.
+    #[test]
+    fn limited_slopes_do_not_overshoot() {
+        let knots = times(&[0.0, 0.5, 0.6, 1.0]);
+        let keys: Vec<Vec<f64>> = [1.0, 1.0, 20.0, 2.0].iter().map(|&x| vec![x]).collect();
+        let plain = ScalarPath::through(&knots, &keys, Scale::Linear);
+        let dips = (1..50).any(|k| plain.at(k as f64 / 100.0).value(0) < 1.0);
+        assert!(dips, "the plain slopes overshoot here");
+        for scale in [Scale::Limited, Scale::Logarithmic] {
+            let path = ScalarPath::through(&knots, &keys, scale);
+            for k in 0..=100 {
+                let t = k as f64 / 100.0;
+                let (j, _) = knots.locate(t);
+                let (lo, hi) = (
+                    keys[j][0].min(keys[j + 1][0]),
+                    keys[j][0].max(keys[j + 1][0]),
+                );
+                let x = path.at(t).value(0);
+                assert!(
+                    x >= lo * (1.0 - 1e-12) && x <= hi * (1.0 + 1e-12),
+                    "{scale:?} at {t}: {x}"
+                );
+            }
+        }
     }
 
     /// Through every key; C¹ at the interior keys; a quadratic in t is
