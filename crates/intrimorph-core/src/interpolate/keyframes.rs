@@ -1,49 +1,15 @@
 //! Keyframe sequences (issue 24): poses P0 … Pn of one connectivity at key
-//! times, morphed through every key. `intrinsic` reads its parameters from
+//! times, morphed through every key ([`super::plan_sequence`]): what the
+//! plans share for them. `intrinsic` reads its parameters from
 //! [`crate::parameters::ScalarPath`]s through the keys (C¹ splines), so the
 //! same plan serves pairs and sequences; `linear` blends consecutive keys.
 //! At a key's time the output is that key, bit for bit, and a two-key
 //! sequence is the pair's morph, bit for bit.
 
-use super::{
-    split_nonplanar_keys, Interpolator, IntrinsicPlan, LerpedCentroid, LinearPlan, Method,
-    MorphPair, PlanOptions,
-};
+use super::{LerpedCentroid, MorphPair};
 use crate::geometry::vector::{add, sub, Vec3};
 use crate::geometry::FanTriangles;
-use crate::mesh::MeshError;
 use crate::parameters::{KeyTimes, MorphSequence, ScalarPath, Scale};
-
-/// The methods that morph a sequence.
-pub const SEQUENCE_METHODS: [Method; 2] = [Method::Intrinsic, Method::Linear];
-
-/// Plans `method` through every key of `sequence`; an error naming the
-/// supported methods for any other.
-pub fn plan_sequence(
-    method: Method,
-    sequence: &MorphSequence,
-    options: PlanOptions,
-) -> Result<Box<dyn Interpolator>, MeshError> {
-    match method {
-        Method::Linear => Ok(Box::new(LinearPlan::through(sequence))),
-        Method::Intrinsic => {
-            let split = split_nonplanar_keys(sequence);
-            let keys = split.as_ref().unwrap_or(sequence);
-            Ok(Box::new(IntrinsicPlan::through(
-                keys,
-                options.refine,
-                options.volume,
-            )))
-        }
-        _ => Err(MeshError::MethodNotApplicable {
-            method: method.name(),
-            reason: format!(
-                "through a keyframe sequence only {} are available",
-                SEQUENCE_METHODS.map(Method::name).join(" and ")
-            ),
-        }),
-    }
-}
 
 /// The keys' own positions, written at their times.
 pub(super) struct KeyPositions {

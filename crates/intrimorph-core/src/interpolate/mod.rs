@@ -17,7 +17,6 @@ mod volume;
 
 pub use general::plan_general;
 pub use intrinsic::IntrinsicPlan;
-pub use keyframes::{plan_sequence, SEQUENCE_METHODS};
 pub use linear::LinearPlan;
 pub use planes::{FaceScalar, PlanePlan, AREA_CONVERGED, AREA_SETTLED};
 pub use refine::DIHEDRAL_WEIGHT;
@@ -311,7 +310,7 @@ fn split_nonplanar(pair: &MorphPair) -> Option<MorphPair> {
 
 /// [`split_nonplanar`] of every key of a sequence: the polygons off their
 /// plane in any key, split as in key 0.
-pub(crate) fn split_nonplanar_keys(sequence: &MorphSequence) -> Option<MorphSequence> {
+fn split_nonplanar_keys(sequence: &MorphSequence) -> Option<MorphSequence> {
     let c = sequence.connectivity();
     let keys = sequence.keys();
     let mut worst = keys[0].face_nonplanarities().to_vec();
@@ -328,6 +327,37 @@ pub(crate) fn split_nonplanar_keys(sequence: &MorphSequence) -> Option<MorphSequ
     let connectivity =
         Arc::new(Connectivity::from_csr(c.vertex_count(), &t.face_offsets, &t.face_vertices).ok()?);
     sequence.with_connectivity(&connectivity)
+}
+
+/// The methods that morph a sequence.
+pub const SEQUENCE_METHODS: [Method; 2] = [Method::Intrinsic, Method::Linear];
+
+/// Plans `method` through every key of `sequence`; an error naming the
+/// supported methods for any other.
+pub fn plan_sequence(
+    method: Method,
+    sequence: &MorphSequence,
+    options: PlanOptions,
+) -> Result<Box<dyn Interpolator>, MeshError> {
+    match method {
+        Method::Linear => Ok(Box::new(LinearPlan::through(sequence))),
+        Method::Intrinsic => {
+            let split = split_nonplanar_keys(sequence);
+            let keys = split.as_ref().unwrap_or(sequence);
+            Ok(Box::new(IntrinsicPlan::through(
+                keys,
+                options.refine,
+                options.volume,
+            )))
+        }
+        _ => Err(MeshError::MethodNotApplicable {
+            method: method.name(),
+            reason: format!(
+                "through a keyframe sequence only {} are available",
+                SEQUENCE_METHODS.map(Method::name).join(" and ")
+            ),
+        }),
+    }
 }
 
 /// Plans `method` for `pair` as its faces are.

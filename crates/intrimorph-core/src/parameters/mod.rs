@@ -15,8 +15,11 @@
 //!   `φ(h_k) = Σ_{j=1..k} (π − α_j)`, which places every edge of a face in a
 //!   frame carried by the face (docs/design.md §4.2, the frame form).
 //!
-//! All are linear in t. Dihedral angles live on a circle and are
-//! interpolated along the difference wrapped into (−π, π].
+//! For a pair all are linear in t. Dihedral angles live on a circle and are
+//! interpolated along the difference wrapped into (−π, π]. Through a
+//! keyframe sequence ([`MorphSequence`]) they follow C¹ splines through
+//! every key ([`ScalarPath`], in `path.rs`), which the `intrinsic` plan reads
+//! for pairs and sequences alike.
 
 mod path;
 
