@@ -13,6 +13,7 @@ mod numeric_robustness;
 mod overlay;
 mod plan_properties;
 mod search;
+mod sequence;
 mod sign_conventions;
 mod simplify;
 mod snap;

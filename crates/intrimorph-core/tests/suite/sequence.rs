@@ -3,9 +3,7 @@
 //! frame), exact keys, a two-key sequence equal to the pair's morph bit for
 //! bit, and a velocity that is continuous at the interior keys where two
 //! separate pair morphs jump.
-mod common;
-
-use common::*;
+use crate::common::*;
 use intrimorph_core::interpolate::{plan_sequence, plan_with, PlanOptions, VolumeTarget};
 use intrimorph_core::parameters::MorphSequence;
 use intrimorph_core::{Interpolator, Mesh, Method, MorphPair, Vec3};
