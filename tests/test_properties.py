@@ -19,6 +19,11 @@ from conftest import random_convex_mesh_from, random_rotation
 # at most 4e-15, and 9e-14 for fag-egi, whose plane offsets come from a
 # Gauss–Newton stopped at a tolerance, so a moved input can stop at another iterate).
 ROUNDING = {method: 1e-11 for method in im.METHODS} | {"fag-egi": 1e-9}
+# A `fag-egi` fit that meets no polyhedron (`area_converged` false: lerped areas that no
+# shape with these planes has) stops where its Gauss–Newton settles, a relative decrease of
+# the squared residual of 1e-9 per step: its in-between is defined only to about the square
+# root of that, and rounding of a moved input may stop it one step earlier or later.
+SETTLED_FIT = 1e-5
 
 PROPERTY_SETTINGS = settings(
     max_examples=15,
@@ -112,4 +117,7 @@ def test_a_rigid_motion_of_both_ends_moves_every_in_between(
     for method, morph in morphs(moved(a), moved(b)).items():
         expected = reference[method].evaluate(t) @ rotation.T + shift
         off = largest_distance(morph.evaluate(t), expected)
-        assert off <= ROUNDING[method] * size, f"{method}, {motion}, t={t}: {off / size:.3g}"
+        tolerance = ROUNDING[method]
+        if method == "fag-egi" and not reference[method].metrics([t])[0].get("area_converged", True):
+            tolerance = SETTLED_FIT
+        assert off <= tolerance * size, f"{method}, {motion}, t={t}: {off / size:.3g}"
