@@ -3,13 +3,17 @@
 //! factorisation into the caller's values and solves in place, in the
 //! caller's memory, so that a frame allocates nothing.
 
+use super::dissection::{nested_dissection, Dissected};
 use dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::sparse::linalg::cholesky::simplicial::{
+    prefactorize_symbolic_cholesky, prefactorize_symbolic_cholesky_scratch,
+};
 use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
     SymbolicCholeskyRaw, SymmetricOrdering,
 };
-use faer::sparse::linalg::{amd, SupernodalThreshold};
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{
     SparseColMat, SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef, Triplet,
 };
@@ -201,10 +205,75 @@ fn presorted_symbolic(lower: &SparseColMat<usize, f64>) -> SymbolicCholesky<usiz
     .expect("symbolic Cholesky of a symmetric pattern")
 }
 
-/// A fill-reducing order (approximate minimum degree) of a graph with
-/// `nodes` nodes and the links `pairs` (each once, larger index first), as
-/// each node's place in it.
+/// A fill-reducing order of a graph with `nodes` nodes and the links
+/// `pairs` (each once, larger index first), as each node's place in it, and
+/// the sizes of its outermost cut's two halves ([`Dissected`]; `[0, 0]`
+/// when it has none): nested dissection or approximate minimum degree,
+/// whichever gives the smaller factor, both computed at once. Neither wins
+/// everywhere: on the benchmark's icospheres nested dissection's factors are
+/// 30-45 % smaller at 0.3-1.3 M nodes, on the scanned and sculpted meshes of
+/// the public data (cheburashka, SMPL, and them Loop-subdivided to 0.2 M
+/// faces) minimum degree's are 5-30 % smaller.
+pub(crate) fn fill_reducing_order(nodes: usize, pairs: &[(u32, u32)]) -> Dissected {
+    let ((dissected, dissected_entries), (minimum, minimum_entries)) = rayon::join(
+        || {
+            let dissected = nested_dissection(nodes, pairs);
+            let entries = factor_entries(nodes, pairs, &dissected.slot);
+            (dissected, entries)
+        },
+        || {
+            let slot = minimum_degree_slots(nodes, pairs);
+            let entries = factor_entries(nodes, pairs, &slot);
+            (slot, entries)
+        },
+    );
+    if dissected_entries < minimum_entries {
+        dissected
+    } else {
+        Dissected {
+            slot: minimum,
+            halves: [0, 0],
+        }
+    }
+}
+
+/// [`fill_reducing_order`]'s places alone.
 pub(crate) fn fill_reducing_slots(nodes: usize, pairs: &[(u32, u32)]) -> Vec<u32> {
+    fill_reducing_order(nodes, pairs).slot
+}
+
+/// How many entries the Cholesky factor of the graph's Laplacian has with the
+/// nodes in the places `slot` (from the elimination tree's column counts,
+/// without the factor's structure).
+pub(crate) fn factor_entries(nodes: usize, pairs: &[(u32, u32)], slot: &[u32]) -> usize {
+    let mut upper: Vec<Triplet<usize, usize, f64>> =
+        (0..nodes).map(|v| Triplet::new(v, v, 0.0)).collect();
+    upper.extend(pairs.iter().map(|&(u, v)| {
+        let (x, y) = (slot[u as usize] as usize, slot[v as usize] as usize);
+        Triplet::new(x.min(y), x.max(y), 0.0)
+    }));
+    let pattern = SparseColMat::<usize, f64>::try_new_from_triplets(nodes, nodes, &upper)
+        .expect("a valid graph");
+    drop(upper);
+    let mut tree = vec![0isize; nodes];
+    let mut counts = vec![0usize; nodes];
+    let mut memory = MemBuffer::new(prefactorize_symbolic_cholesky_scratch::<usize>(
+        nodes,
+        pattern.symbolic().row_idx().len(),
+    ));
+    prefactorize_symbolic_cholesky(
+        &mut tree,
+        &mut counts,
+        pattern.symbolic(),
+        MemStack::new(&mut memory),
+    );
+    counts.iter().sum()
+}
+
+/// Approximate minimum degree's order of a graph given as in
+/// [`fill_reducing_slots`].
+pub(crate) fn minimum_degree_slots(nodes: usize, pairs: &[(u32, u32)]) -> Vec<u32> {
+    use faer::sparse::linalg::amd;
     let mut triplets: Vec<Triplet<usize, usize, f64>> =
         (0..nodes).map(|v| Triplet::new(v, v, 0.0)).collect();
     triplets.extend(

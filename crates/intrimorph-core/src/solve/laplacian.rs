@@ -7,23 +7,40 @@
 //! the whole shape), which leaves the differences — the shape — independent of
 //! which vertex that is.
 
-use super::cholesky::{fill_reducing_slots, plain_lower_factor};
+use super::cholesky::{fill_reducing_order, plain_lower_factor};
+use super::dissection::Dissected;
 use crate::geometry::vector::{add, scale, sub, Vec3};
 use crate::mesh::{Connectivity, EdgeId};
 use faer::sparse::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_lower_triangular_transpose_in_place,
 };
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::{SparseColMat, SparseColMatRef, Triplet};
 use faer::{Conj, Mat, Par};
+use std::ops::Range;
 
 /// The scratch of one solve, kept in the interpolator's workspace so that a
 /// frame allocates nothing.
 pub struct SolveScratch {
     /// Per row of the system, Σ ± w d over the node's links (interleaved:
-    /// one cache line per node while scattering in link order); one more
-    /// row collects the held node's, which is dropped.
+    /// one cache line per node while scattering in link order, and the
+    /// triangular solves read a row's three columns at once); one more row
+    /// collects the held node's, which is dropped. Solved in place.
     gathered: Vec<Vec3>,
-    rhs: Mat<f64>,
+    /// The forward substitution's updates of the cut's rows from each half
+    /// (see [`Halves`]), summed after both.
+    cut_updates: [Vec<Vec3>; 2],
+    /// The right-hand side by columns, for a solve without halves.
+    columns: Mat<f64>,
+}
+
+/// The outermost cut of the nested dissection: the rows `0..first_end` and
+/// `first_end..cut_start` do not touch each other in the factor (checked on
+/// it), so both halves of each triangular solve can run at once on the two
+/// cores; only the rows from `cut_start` on are shared.
+#[derive(Debug, Clone, Copy)]
+struct Halves {
+    first_end: usize,
+    cut_start: usize,
 }
 
 pub struct VertexSolve {
@@ -37,6 +54,7 @@ pub struct VertexSolve {
     /// The Cholesky factor L of the reduced Laplacian, as a plain sparse
     /// lower-triangular matrix (diagonal first in each column).
     factor: SparseColMat<u32, f64>,
+    halves: Option<Halves>,
 }
 
 /// A graph's links and a fill-reducing order of its nodes: the part of a
@@ -46,6 +64,8 @@ pub struct VertexSolve {
 pub struct GraphOrdering {
     ends: Vec<[u32; 2]>,
     slot: Vec<u32>,
+    /// The sizes of the outermost cut's two parts, in rows.
+    halves: [usize; 2],
 }
 
 impl GraphOrdering {
@@ -75,15 +95,29 @@ impl GraphOrdering {
     /// Each node's row in the system reduced by node 0 (which is held), in
     /// a fill-reducing order; node 0 gets the row past the end.
     fn new(nodes: usize, ends: Vec<[u32; 2]>) -> GraphOrdering {
+        GraphOrdering::in_order(nodes, ends, fill_reducing_order)
+    }
+
+    /// [`GraphOrdering::new`] with the fill-reducing order `order`.
+    fn in_order(
+        nodes: usize,
+        ends: Vec<[u32; 2]>,
+        order: impl FnOnce(usize, &[(u32, u32)]) -> Dissected,
+    ) -> GraphOrdering {
         let rows = nodes - 1;
         let reduced: Vec<(u32, u32)> = ends
             .iter()
             .filter(|[u, v]| *u != 0 && *v != 0 && u != v)
             .map(|&[u, v]| (u.max(v) - 1, u.min(v) - 1))
             .collect();
+        let dissected = order(rows, &reduced);
         let mut slot = vec![rows as u32];
-        slot.extend(fill_reducing_slots(rows, &reduced));
-        GraphOrdering { ends, slot }
+        slot.extend(dissected.slot);
+        GraphOrdering {
+            ends,
+            slot,
+            halves: dissected.halves,
+        }
     }
 }
 
@@ -105,7 +139,7 @@ impl VertexSolve {
     /// faster than the supernodal ones (measured). The fill-reducing order
     /// is built into the rows, so neither step permutes.
     pub fn on_graph(ordering: GraphOrdering, weight: Option<Vec<f64>>) -> VertexSolve {
-        let GraphOrdering { ends, slot } = ordering;
+        let GraphOrdering { ends, slot, halves } = ordering;
         let weight = weight.unwrap_or_else(|| vec![1.0; ends.len()]);
         let rows = slot.len() - 1;
         let mut lower = Vec::with_capacity(ends.len() + rows);
@@ -124,19 +158,24 @@ impl VertexSolve {
         // The plan's peak memory is the factorisation's: no triplets then.
         drop(lower);
         let factor = plain_lower_factor(&matrix);
+        let halves = independent_halves(factor.as_ref(), halves);
         VertexSolve {
             ends,
             slot,
             weight,
             factor,
+            halves,
         }
     }
 
     /// Scratch for [`VertexSolve::solve`]: the (nodes − 1) × 3 right-hand side.
     pub fn scratch(&self) -> SolveScratch {
+        let rows = self.slot.len() - 1;
+        let cut = self.halves.map_or(0, |h| rows - h.cut_start);
         SolveScratch {
             gathered: vec![[0.0; 3]; self.slot.len()],
-            rhs: Mat::zeros(self.slot.len() - 1, 3),
+            cut_updates: [vec![[0.0; 3]; cut], vec![[0.0; 3]; cut]],
+            columns: Mat::zeros(if self.halves.is_some() { 0 } else { rows }, 3),
         }
     }
 
@@ -170,66 +209,272 @@ impl VertexSolve {
     }
 
     /// Both triangular solves of the gathered right-hand side, into `out`.
+    /// They stream the whole factor, which is what bounds a solve at a
+    /// million faces (memory, not arithmetic): all three columns in one pass
+    /// over it, and the two halves of the outermost cut at once.
     fn back_substitute(&self, scratch: &mut SolveScratch, out: &mut [Vec3]) {
-        let gathered = &scratch.gathered;
-        let rhs = &mut scratch.rhs;
-        for k in 0..3 {
-            for (x, g) in rhs.col_as_slice_mut(k).iter_mut().zip(gathered.iter()) {
-                *x = g[k];
+        let rows = self.slot.len() - 1;
+        let factor = self.factor.as_ref();
+        let x = &mut scratch.gathered[..rows];
+        match self.halves {
+            None => {
+                // faer's triangular solves on the three columns apart, as
+                // before the halves (their results, to the bit, where
+                // minimum degree orders the graph).
+                let rhs = &mut scratch.columns;
+                for k in 0..3 {
+                    for (value, row) in rhs.col_as_slice_mut(k).iter_mut().zip(x.iter()) {
+                        *value = row[k];
+                    }
+                }
+                solve_lower_triangular_in_place(factor, Conj::No, rhs.as_mut(), Par::Seq);
+                solve_lower_triangular_transpose_in_place(factor, Conj::No, rhs.as_mut(), Par::Seq);
+                for (k, column) in [
+                    rhs.col_as_slice(0),
+                    rhs.col_as_slice(1),
+                    rhs.col_as_slice(2),
+                ]
+                .into_iter()
+                .enumerate()
+                {
+                    for (row, &value) in x.iter_mut().zip(column) {
+                        row[k] = value;
+                    }
+                }
+            }
+            Some(Halves {
+                first_end,
+                cut_start,
+            }) => {
+                let [first_updates, second_updates] = &mut scratch.cut_updates;
+                first_updates.fill([0.0; 3]);
+                second_updates.fill([0.0; 3]);
+                {
+                    let (first, rest) = x.split_at_mut(first_end);
+                    let second = &mut rest[..cut_start - first_end];
+                    rayon::join(
+                        || forward(factor, 0..first_end, first, 0, first_updates, cut_start),
+                        || {
+                            let columns = first_end..cut_start;
+                            forward(
+                                factor,
+                                columns,
+                                second,
+                                first_end,
+                                second_updates,
+                                cut_start,
+                            )
+                        },
+                    );
+                }
+                let cut = &mut x[cut_start..];
+                for ((value, a), b) in cut.iter_mut().zip(&*first_updates).zip(&*second_updates) {
+                    *value = add(*value, add(*a, *b));
+                }
+                forward(factor, cut_start..rows, cut, cut_start, &mut [], rows);
+                backward(factor, cut_start..rows, cut, cut_start, &[], rows);
+                let (halves, cut) = x.split_at_mut(cut_start);
+                let (first, second) = halves.split_at_mut(first_end);
+                let cut = &*cut;
+                rayon::join(
+                    || backward(factor, 0..first_end, first, 0, cut, cut_start),
+                    || {
+                        backward(
+                            factor,
+                            first_end..cut_start,
+                            second,
+                            first_end,
+                            cut,
+                            cut_start,
+                        )
+                    },
+                );
             }
         }
-        let factor = self.factor.as_ref();
-        // All three columns in one pass over the factor, which is what bounds
-        // a solve at a million faces (memory, not arithmetic): splitting the
-        // columns over two threads streams the factor twice and was slower
-        // (328 k faces: 0.27-0.30 s per frame on one thread, 0.37-0.40 s on
-        // two, on a shared two-core machine).
-        solve_lower_triangular_in_place(factor, Conj::No, rhs.as_mut(), Par::Seq);
-        solve_lower_triangular_transpose_in_place(factor, Conj::No, rhs.as_mut(), Par::Seq);
-        let (x, y, z) = (
-            rhs.col_as_slice(0),
-            rhs.col_as_slice(1),
-            rhs.col_as_slice(2),
-        );
+        let x = &scratch.gathered[..rows];
         for (p, &r) in out.iter_mut().zip(&self.slot) {
             let r = r as usize;
-            *p = if r < x.len() {
-                [x[r], y[r], z[r]]
-            } else {
-                [0.0; 3]
-            };
+            *p = if r < rows { x[r] } else { [0.0; 3] };
         }
+    }
+}
+
+/// The split of [`GraphOrdering`]'s outermost cut where the factor confirms
+/// it: no column of the first part has a row in the second. `None` for a
+/// graph that was not cut or a part too small to be worth a second thread.
+fn independent_halves(
+    factor: SparseColMatRef<'_, u32, f64>,
+    [first, second]: [usize; 2],
+) -> Option<Halves> {
+    let (first_end, cut_start) = (first, first + second);
+    let col_ptr = factor.symbolic().col_ptr();
+    let row_idx = factor.symbolic().row_idx();
+    let entries = |columns: Range<usize>| (col_ptr[columns.end] - col_ptr[columns.start]) as usize;
+    let smaller = entries(0..first_end).min(entries(first_end..cut_start));
+    let touching = row_idx[..col_ptr[first_end] as usize]
+        .iter()
+        .any(|&r| (first_end..cut_start).contains(&(r as usize)));
+    (first > 0 && second > 0 && smaller >= PARALLEL_ENTRIES && !touching).then_some(Halves {
+        first_end,
+        cut_start,
+    })
+}
+
+/// Halves with fewer factor entries than this are solved one after the
+/// other (a second thread's start would cost more than it saves).
+const PARALLEL_ENTRIES: usize = 20_000;
+
+/// The forward substitution `L y = b` over `columns`, in place: `own` holds
+/// the rows from `own_start` up to `cut_start`, `cut` the rows from there on
+/// (only updated here).
+fn forward(
+    factor: SparseColMatRef<'_, u32, f64>,
+    columns: Range<usize>,
+    own: &mut [Vec3],
+    own_start: usize,
+    cut: &mut [Vec3],
+    cut_start: usize,
+) {
+    let col_ptr = factor.symbolic().col_ptr();
+    let (row_idx, values) = (factor.symbolic().row_idx(), factor.val());
+    for j in columns {
+        let (begin, end) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
+        let diagonal = values[begin];
+        let y = own[j - own_start].map(|b| b / diagonal);
+        own[j - own_start] = y;
+        let (rows, entries) = (&row_idx[begin + 1..end], &values[begin + 1..end]);
+        let split = own_rows(rows, cut_start);
+        for (&i, &l) in rows[..split].iter().zip(&entries[..split]) {
+            let row = &mut own[i as usize - own_start];
+            *row = sub(*row, scale(y, l));
+        }
+        for (&i, &l) in rows[split..].iter().zip(&entries[split..]) {
+            let row = &mut cut[i as usize - cut_start];
+            *row = sub(*row, scale(y, l));
+        }
+    }
+}
+
+/// How many of a column's `rows` (ascending) come before `cut_start`: all
+/// but in the few columns next to the cut.
+#[inline]
+fn own_rows(rows: &[u32], cut_start: usize) -> usize {
+    match rows.last() {
+        Some(&last) if last as usize >= cut_start => {
+            rows.partition_point(|&i| (i as usize) < cut_start)
+        }
+        _ => rows.len(),
+    }
+}
+
+/// The backward substitution `Lᵀ x = y` over `columns` (last first), in
+/// place in `own` (rows from `own_start` up to `cut_start`), reading the
+/// rows from `cut_start` on in `cut`.
+fn backward(
+    factor: SparseColMatRef<'_, u32, f64>,
+    columns: Range<usize>,
+    own: &mut [Vec3],
+    own_start: usize,
+    cut: &[Vec3],
+    cut_start: usize,
+) {
+    let col_ptr = factor.symbolic().col_ptr();
+    let (row_idx, values) = (factor.symbolic().row_idx(), factor.val());
+    for j in columns.rev() {
+        let (begin, end) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
+        let (rows, entries) = (&row_idx[begin + 1..end], &values[begin + 1..end]);
+        let split = own_rows(rows, cut_start);
+        // Two sums, so that each waits on its own additions only.
+        let mut sums = [own[j - own_start], [0.0; 3]];
+        let mut pairs = rows[..split]
+            .chunks_exact(2)
+            .zip(entries[..split].chunks_exact(2));
+        for (i, l) in pairs.by_ref() {
+            sums[0] = sub(sums[0], scale(own[i[0] as usize - own_start], l[0]));
+            sums[1] = sub(sums[1], scale(own[i[1] as usize - own_start], l[1]));
+        }
+        if split % 2 == 1 {
+            let last = split - 1;
+            sums[0] = sub(
+                sums[0],
+                scale(own[rows[last] as usize - own_start], entries[last]),
+            );
+        }
+        for (&i, &l) in rows[split..].iter().zip(&entries[split..]) {
+            sums[1] = sub(sums[1], scale(cut[i as usize - cut_start], l));
+        }
+        let diagonal = values[begin];
+        own[j - own_start] = add(sums[0], sums[1]).map(|s| s / diagonal);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::solve::dissection::nested_dissection;
     use crate::test_meshes::sphere;
 
     #[test]
     fn consistent_edge_vectors_give_back_the_shape_for_any_weights() {
-        let (c, x) = sphere(40, 60, 0.1);
+        for (rings, segments) in [(40, 60), (120, 160)] {
+            let (c, x) = sphere(rings, segments, 0.1);
+            let d: Vec<Vec3> = (0..c.edge_count())
+                .map(|e| {
+                    let (u, v) = c.edge_vertices(EdgeId::new(e));
+                    sub(x[v.index()], x[u.index()])
+                })
+                .collect();
+            let weights = (0..c.edge_count()).map(|e| 0.5 + (e % 7) as f64).collect();
+            for solve in [
+                VertexSolve::new(&c, None),
+                VertexSolve::new(&c, Some(weights)),
+            ] {
+                let mut scratch = solve.scratch();
+                let mut out = vec![[0.0; 3]; x.len()];
+                solve.solve(&d, &mut scratch, &mut out);
+                let worst = x
+                    .iter()
+                    .zip(&out)
+                    .map(|(p, q)| crate::geometry::vector::norm(sub(sub(*p, x[0]), *q)))
+                    .fold(0.0, f64::max);
+                assert!(worst < 1e-11, "largest position error {worst:e}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_halves_give_the_one_pass_solution() {
+        let (c, x) = sphere(120, 160, 0.1);
+        // Inconsistent edge vectors: a least-squares solution, not the shape.
         let d: Vec<Vec3> = (0..c.edge_count())
             .map(|e| {
                 let (u, v) = c.edge_vertices(EdgeId::new(e));
-                sub(x[v.index()], x[u.index()])
+                let wobble = 0.01 * ((e % 13) as f64 - 6.0);
+                add(
+                    sub(x[v.index()], x[u.index()]),
+                    [wobble, -wobble, 0.5 * wobble],
+                )
             })
             .collect();
-        let weights = (0..c.edge_count()).map(|e| 0.5 + (e % 7) as f64).collect();
-        for solve in [
-            VertexSolve::new(&c, None),
-            VertexSolve::new(&c, Some(weights)),
-        ] {
-            let mut scratch = solve.scratch();
+        let dissected = || {
+            let ordering = GraphOrdering::vertices(&c);
+            let ends = ordering.ends;
+            GraphOrdering::in_order(c.vertex_count(), ends, nested_dissection)
+        };
+        let halved = VertexSolve::on_graph(dissected(), None);
+        let mut whole = VertexSolve::on_graph(dissected(), None);
+        whole.halves = None;
+        let solutions = [&halved, &whole].map(|solve| {
             let mut out = vec![[0.0; 3]; x.len()];
-            solve.solve(&d, &mut scratch, &mut out);
-            let worst = x
-                .iter()
-                .zip(&out)
-                .map(|(p, q)| crate::geometry::vector::norm(sub(sub(*p, x[0]), *q)))
-                .fold(0.0, f64::max);
-            assert!(worst < 1e-11, "largest position error {worst:e}");
-        }
+            solve.solve(&d, &mut solve.scratch(), &mut out);
+            out
+        });
+        let worst = solutions[0]
+            .iter()
+            .zip(&solutions[1])
+            .map(|(p, q)| crate::geometry::vector::norm(sub(*p, *q)))
+            .fold(0.0, f64::max);
+        assert!(halved.halves.is_some());
+        assert!(worst < 1e-12, "largest difference {worst:e}");
     }
 }
