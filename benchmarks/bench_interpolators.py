@@ -2,8 +2,8 @@
 the ratio of each to the linear vertex path measured in the same run.
 
 Usage: python benchmarks/bench_interpolators.py [--methods two-phase,two-phase-frames]
-                                                [--max-faces N] [--threads N]
-                                                [--frames N] [--json PATH]
+                                                [--max-faces N] [--meshes icosphere-8]
+                                                [--threads N] [--frames N] [--json PATH]
 
 Meshes: subdivided icospheres (1.3k to 1.3M faces) and spot subdivided by Loop steps
 (5.9k to 1.5M faces; skipped when the public data is absent), each against a twisted,
@@ -108,6 +108,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--methods", default="two-phase,two-phase-frames,intrinsic")
     parser.add_argument("--max-faces", type=int, default=1_600_000)
+    parser.add_argument(
+        "--meshes", default="", help="only these meshes (comma-separated names, e.g. icosphere-8)"
+    )
     parser.add_argument("--repeats", type=int, default=9)
     parser.add_argument("--threads", type=int, default=1, help="engine threads (rayon)")
     parser.add_argument("--frames", type=int, default=30, help="frames of the throughput run")
@@ -130,7 +133,10 @@ def main() -> int:
     print(header)
     print("-" * len(header))
     with tempfile.TemporaryDirectory() as scratch:
+        selected = {m for m in args.meshes.split(",") if m}
         for name, vertices, faces in meshes(args.max_faces):
+            if selected and name not in selected:
+                continue
             prefix = str(Path(scratch) / name)
             np.save(prefix + ".a.npy", np.ascontiguousarray(vertices, dtype=np.float64))
             np.save(prefix + ".b.npy", twisted(np.asarray(vertices, dtype=np.float64)))
