@@ -246,28 +246,40 @@ pub(crate) fn fill_reducing_slots(nodes: usize, pairs: &[(u32, u32)]) -> Vec<u32
 /// nodes in the places `slot` (from the elimination tree's column counts,
 /// without the factor's structure).
 pub(crate) fn factor_entries(nodes: usize, pairs: &[(u32, u32)], slot: &[u32]) -> usize {
-    let mut upper: Vec<Triplet<usize, usize, f64>> =
-        (0..nodes).map(|v| Triplet::new(v, v, 0.0)).collect();
-    upper.extend(pairs.iter().map(|&(u, v)| {
-        let (x, y) = (slot[u as usize] as usize, slot[v as usize] as usize);
-        Triplet::new(x.min(y), x.max(y), 0.0)
-    }));
-    let pattern = SparseColMat::<usize, f64>::try_new_from_triplets(nodes, nodes, &upper)
-        .expect("a valid graph");
-    drop(upper);
-    let mut tree = vec![0isize; nodes];
-    let mut counts = vec![0usize; nodes];
-    let mut memory = MemBuffer::new(prefactorize_symbolic_cholesky_scratch::<usize>(
+    // The upper triangle's pattern by counting (the analysis reads each
+    // column's rows in any order, repeated or not).
+    let upper = |&(u, v): &(u32, u32)| {
+        let (x, y) = (slot[u as usize], slot[v as usize]);
+        (x.min(y), x.max(y))
+    };
+    let mut col_ptr = vec![0u32; nodes + 1];
+    for (row, column) in pairs.iter().map(upper) {
+        if row != column {
+            col_ptr[column as usize + 1] += 1;
+        }
+    }
+    for k in 0..nodes {
+        col_ptr[k + 1] += col_ptr[k];
+    }
+    let mut next = col_ptr.clone();
+    let mut row_idx = vec![0u32; col_ptr[nodes] as usize];
+    for (row, column) in pairs.iter().map(upper) {
+        if row != column {
+            row_idx[next[column as usize] as usize] = row;
+            next[column as usize] += 1;
+        }
+    }
+    drop(next);
+    let pattern =
+        SymbolicSparseColMatRef::new_unsorted_checked(nodes, nodes, &col_ptr, None, &row_idx);
+    let mut tree = vec![0i32; nodes];
+    let mut counts = vec![0u32; nodes];
+    let mut memory = MemBuffer::new(prefactorize_symbolic_cholesky_scratch::<u32>(
         nodes,
-        pattern.symbolic().row_idx().len(),
+        row_idx.len(),
     ));
-    prefactorize_symbolic_cholesky(
-        &mut tree,
-        &mut counts,
-        pattern.symbolic(),
-        MemStack::new(&mut memory),
-    );
-    counts.iter().sum()
+    prefactorize_symbolic_cholesky(&mut tree, &mut counts, pattern, MemStack::new(&mut memory));
+    counts.iter().map(|&c| c as usize).sum()
 }
 
 /// Approximate minimum degree's order of a graph given as in
