@@ -118,16 +118,24 @@ impl Dissection {
         }
         let mut levels = self.search(members[0], label);
         if levels.nodes.len() < members.len() {
-            // Disconnected: each side of the first component on its own.
-            let reached = self.relabel(&levels.nodes);
-            let rest: Vec<u32> = members
-                .into_iter()
-                .filter(|&v| self.label[v as usize] == label)
-                .collect();
-            self.record_halves(levels.nodes.len(), rest.len());
-            self.dissect(levels.nodes, reached);
-            self.dissect(rest, label);
-            return;
+            // Disconnected: one component after the other (a loop, not a
+            // recursion per component: a part may fall into many).
+            let mut rest = members;
+            loop {
+                let component = levels.nodes;
+                let component_label = self.relabel(&component);
+                rest.retain(|&v| self.label[v as usize] == label);
+                self.record_halves(component.len(), rest.len());
+                self.dissect(component, component_label);
+                if rest.is_empty() {
+                    return;
+                }
+                levels = self.search(rest[0], label);
+                if levels.nodes.len() == rest.len() {
+                    self.dissect(rest, label);
+                    return;
+                }
+            }
         }
         for _ in 0..PERIPHERAL_SEARCHES {
             let last = &levels.nodes[levels.start[levels.start.len() - 2]..];
@@ -410,6 +418,18 @@ mod tests {
         assert!(pairs.iter().all(|&(u, v)| part(u) + part(v) != 1));
         let cut = nodes - first - second;
         assert!(cut < 4 * 80, "a cut of {cut} nodes, a ring has 80");
+    }
+
+    #[test]
+    fn many_components_are_ordered_one_after_the_other() {
+        // 3000 separate links: too many components for one recursion each.
+        let pairs: Vec<(u32, u32)> = (0..3000).map(|k| (2 * k + 1, 2 * k)).collect();
+        let Dissected { slot, halves } = nested_dissection(6000, &pairs);
+        assert!(is_permutation(&slot));
+        assert_eq!(halves, [2, 5998]);
+        assert!(pairs
+            .iter()
+            .all(|&(u, v)| slot[u as usize].abs_diff(slot[v as usize]) == 1));
     }
 
     #[test]
