@@ -4,6 +4,7 @@
 //! caller's memory, so that a frame allocates nothing.
 
 use super::dissection::{nested_dissection, Dissected};
+use super::minimum_degree::minimum_degree_slots;
 use dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::sparse::linalg::cholesky::simplicial::{
     prefactorize_symbolic_cholesky, prefactorize_symbolic_cholesky_scratch,
@@ -14,9 +15,7 @@ use faer::sparse::linalg::cholesky::{
     SymbolicCholeskyRaw, SymmetricOrdering,
 };
 use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::{
-    SparseColMat, SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef, Triplet,
-};
+use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
 use faer::{Conj, Mat, MatMut, Par, Side};
 
 /// The symbolic factorisation of one sparsity pattern (the lower triangle).
@@ -280,32 +279,4 @@ pub(crate) fn factor_entries(nodes: usize, pairs: &[(u32, u32)], slot: &[u32]) -
     ));
     prefactorize_symbolic_cholesky(&mut tree, &mut counts, pattern, MemStack::new(&mut memory));
     counts.iter().map(|&c| c as usize).sum()
-}
-
-/// Approximate minimum degree's order of a graph given as in
-/// [`fill_reducing_slots`].
-pub(crate) fn minimum_degree_slots(nodes: usize, pairs: &[(u32, u32)]) -> Vec<u32> {
-    use faer::sparse::linalg::amd;
-    let mut triplets: Vec<Triplet<usize, usize, f64>> =
-        (0..nodes).map(|v| Triplet::new(v, v, 0.0)).collect();
-    triplets.extend(
-        pairs
-            .iter()
-            .map(|&(hi, lo)| Triplet::new(hi as usize, lo as usize, 0.0)),
-    );
-    let graph = SparseColMat::<usize, f64>::try_new_from_triplets(nodes, nodes, &triplets)
-        .expect("a valid graph");
-    let mut forward = vec![0usize; nodes];
-    let mut inverse = vec![0usize; nodes];
-    let nnz = graph.symbolic().row_idx().len();
-    let mut memory = MemBuffer::new(amd::order_scratch::<usize>(nodes, nnz));
-    amd::order(
-        &mut forward,
-        &mut inverse,
-        graph.symbolic(),
-        Default::default(),
-        MemStack::new(&mut memory),
-    )
-    .expect("an ordering of the graph");
-    inverse.iter().map(|&r| r as u32).collect()
 }

@@ -6,3 +6,6 @@
 pub(crate) mod cholesky;
 pub(crate) mod dissection;
 pub(crate) mod laplacian;
+pub(crate) mod minimum_degree;
+#[cfg(test)]
+mod ordering_tests;
