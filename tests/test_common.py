@@ -228,14 +228,107 @@ def test_bad_features_are_refused_with_the_rule() -> None:
         with pytest.raises(im.CorrespondenceError, match=message) as caught:
             im.correspond(a, b, features=features)
         assert caught.value.rule == "feature"
-    # Three picks of a mesh against itself in the wrong turning order are mirrored.
+
+
+def mirror_partners(mesh: im.Mesh, vertices: np.ndarray) -> np.ndarray:
+    """For each of ``vertices``, the vertex nearest its mirror image in x (spot is
+    mirror-symmetric in x)."""
+    mirrored = mesh.positions[vertices] * np.array([-1.0, 1.0, 1.0])
+    distances = np.linalg.norm(mesh.positions[None] - mirrored[:, None], axis=2)
+    partners: np.ndarray = distances.argmin(axis=1)
+    return partners
+
+
+def spread_vertices(mesh: im.Mesh, count: int) -> np.ndarray:
+    """``count`` farthest-point samples of the mesh's vertices, off its mirror plane."""
+    from intrimorph.functional_map import farthest_point_sample
+
+    off_plane = np.flatnonzero(np.abs(mesh.positions[:, 0]) > 0.1)
+    return off_plane[farthest_point_sample(mesh.positions[off_plane], count)]
+
+
+def test_mirrored_features_are_refused_and_three_never_are() -> None:
+    """Spot's triangles against its quads (the same vertices): features on spread
+    vertices pass, the same vertices sent to their mirror partners are mirrored (every
+    neighbouring triple turns over), through the alignment and through a map. Three
+    points of a sphere carry no orientation (a Möbius map takes any three onto any
+    three), so three swapped picks are not refused as mirrored."""
     triangles = im.load(spot("spot_triangulated.obj"))
     quads = im.load(spot("spot_quadrangulated.obj"))
-    picks = [100, 1400, 2500]
-    swapped = [(100, 1400), (1400, 100), (2500, 2500)]
-    im.correspond(triangles, quads, features=[(i, i) for i in picks])
+    picks = spread_vertices(triangles, 6)
+    im.correspond(triangles, quads, features=[(int(i), int(i)) for i in picks])
+    mirrored = [(int(i), int(j)) for i, j in zip(picks, mirror_partners(quads, picks), strict=True)]
+    with pytest.raises(im.CorrespondenceError, match="mirrored") as caught:
+        im.correspond(triangles, quads, features=mirrored)
+    assert caught.value.rule == "feature"
     with pytest.raises(im.CorrespondenceError, match="mirrored"):
+        im.correspond(triangles, quads, features=mirrored, preimages=identity_preimages(triangles))
+    # Swapped, the warp folds on these (their paths cross), but they are not mirrored.
+    swapped = [(100, 1400), (1400, 100), (2500, 2500)]
+    with pytest.raises(im.CorrespondenceError) as caught:
         im.correspond(triangles, quads, features=swapped)
+    assert "mirrored" not in str(caught.value)
+
+
+def identity_preimages(a: im.Mesh) -> tuple[np.ndarray, np.ndarray]:
+    """The map taking B's vertex j to A's vertex j (B shares A's vertices): one of A's
+    triangles around each vertex, all weight on the vertex."""
+    faces = a.triangulated()[0].face_vertices.reshape(-1, 3)
+    first = np.full(a.vertex_count, -1)
+    for f in range(len(faces) - 1, -1, -1):
+        first[faces[f]] = f
+    corners = faces[first]
+    weights = (corners == np.arange(a.vertex_count)[:, None]).astype(float)
+    return corners, weights
+
+
+def test_a_map_is_reproduced_through_the_common_mesh() -> None:
+    """Spot's triangles against its quads through the identity map: B's embedding is
+    A's, so every A vertex lands on itself on B (the quads' diagonals differ from A's
+    triangles, so a few B triangles may need untangling), and the ends stay exact."""
+    triangles = im.load(spot("spot_triangulated.obj"))
+    quads = im.load(spot("spot_quadrangulated.obj"))
+    common = im.correspond(triangles, quads, preimages=identity_preimages(triangles))
+    assert_exact_ends(triangles, quads, common)
+    assert common.report["rotation_from"] == "map"
+    n = triangles.vertex_count
+    landed = np.linalg.norm(common.positions("b")[:n] - triangles.positions, axis=1)
+    # Through the rigid alignment A's vertices land 0.15 mean edge lengths away.
+    assert np.median(landed) <= 1e-9 * mean_edge(triangles)
+    assert landed.mean() <= 0.01 * mean_edge(triangles)
+
+
+def test_a_noisy_map_is_untangled_into_a_bijection_and_features_are_pinned() -> None:
+    """The identity map with every B vertex moved up to a third across a triangle
+    around it turns B triangles over on the sphere: they are untangled (the common mesh
+    is validated, so its embeddings were bijective), A's vertices still land near
+    themselves, and features land exactly."""
+    triangles = im.load(spot("spot_triangulated.obj"))
+    quads = im.load(spot("spot_quadrangulated.obj"))
+    corners, exact = identity_preimages(triangles)
+    rng = np.random.default_rng(5)
+    # Up to a third of the way across one of the vertex's triangles.
+    weights = 2 / 3 * exact + rng.dirichlet([1.0, 1.0, 1.0], size=len(corners)) / 3
+    features = [(int(i), int(i)) for i in spread_vertices(triangles, 5)]
+    common = im.correspond(triangles, quads, features=features, preimages=(corners, weights))
+    report = common.report
+    assert report["inverted_by_map"] > 0 and report["untangled_vertices"] > 0
+    assert_exact_ends(triangles, quads, common)
+    for i, j in features:
+        assert common.correspondence.to_b[i] == ("vertex", j)
+    n = triangles.vertex_count
+    landed = np.linalg.norm(common.positions("b")[:n] - triangles.positions, axis=1)
+    assert np.median(landed) <= mean_edge(triangles)
+
+
+def test_a_map_that_is_not_a_point_of_a_is_refused() -> None:
+    triangles = im.load(spot("spot_triangulated.obj"))
+    quads = im.load(spot("spot_quadrangulated.obj"))
+    corners, weights = identity_preimages(triangles)
+    with pytest.raises(ValueError, match="not a point of A"):
+        im.correspond(triangles, quads, preimages=(corners, -weights))
+    with pytest.raises(ValueError, match="preimages for B's"):
+        im.correspond(triangles, quads, preimages=(corners[1:], weights[1:]))
 
 
 @pytest.mark.parametrize("seed", range(3))

@@ -129,6 +129,7 @@ def correspond(
     iterations: int,
     features: list[tuple[int, int]] = ...,
     snap: float | None = None,
+    preimages: tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]] | None = None,
 ) -> tuple[
     CoreCorrespondence,
     npt.NDArray[np.int64],

@@ -302,13 +302,60 @@ def zoomout(
     those computed), the nearest neighbours on ``samples`` target vertices."""
     size = min(size, source.vectors.shape[1], target.vectors.shape[1])
     rows = farthest_point_sample(target.positions, samples)
-    basis_rows = target.vectors[rows]
+    # The least-squares fits of every round share one QR factorisation: the first
+    # `grow` columns of Q R are Q's first `grow` columns times R's leading block
+    # (one SVD-based lstsq per round took 0.9 s, most of ZoomOut's time).
+    orthonormal, triangular = np.linalg.qr(target.vectors[rows, :size])
     current = c
     while current.shape[0] < size:
         grow = min(current.shape[0] + step, size)
         matched = pointwise(current, source, target, rows)
-        current = scipy.linalg.lstsq(basis_rows[:, :grow], source.vectors[matched, :grow])[0]
+        current = scipy.linalg.solve_triangular(
+            triangular[:grow, :grow], orthonormal[:, :grow].T @ source.vectors[matched, :grow]
+        )
     return current
+
+
+def _rowwise_dot(x: FloatArray, y: FloatArray) -> FloatArray:
+    products: FloatArray = np.einsum("ij,ij->i", x, y)
+    return products
+
+
+def _nearest_in_triangles(
+    embedding: FloatArray, triangles: IndexArray, queries: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """For each row k, the barycentric weights (3,) of the point of triangle
+    ``triangles[k]`` (its corners' rows of ``embedding``) nearest ``queries[k]``, and the
+    squared distance: the plane's nearest point if it lies inside, else the nearest of
+    the three edges' nearest points."""
+    corner = [embedding[triangles[:, c]] for c in range(3)]
+    first, second, offset = corner[1] - corner[0], corner[2] - corner[0], queries - corner[0]
+    ff, fs, ss = (
+        _rowwise_dot(first, first),
+        _rowwise_dot(first, second),
+        _rowwise_dot(second, second),
+    )
+    of, os_ = _rowwise_dot(offset, first), _rowwise_dot(offset, second)
+    determinant = np.maximum(ff * ss - fs * fs, 1e-300)
+    u, v = (ss * of - fs * os_) / determinant, (ff * os_ - fs * of) / determinant
+    options = [np.stack([1 - u - v, u, v], axis=1)]
+    for x, y in ((0, 1), (1, 2), (2, 0)):
+        direction = corner[y] - corner[x]
+        length = np.maximum(_rowwise_dot(direction, direction), 1e-300)
+        along = np.clip(_rowwise_dot(queries - corner[x], direction) / length, 0, 1)
+        option = np.zeros((len(queries), 3))
+        option[:, x], option[:, y] = 1 - along, along
+        options.append(option)
+    best = np.empty((len(queries), 3))
+    best_distance = np.full(len(queries), np.inf)
+    for option in options:
+        point = sum(option[:, c, None] * corner[c] for c in range(3))
+        distance = np.where(
+            (option >= 0).all(axis=1), np.sum(np.square(point - queries), axis=1), np.inf
+        )
+        nearer = distance < best_distance
+        best[nearer], best_distance[nearer] = option[nearer], distance[nearer]
+    return best, best_distance
 
 
 @dataclass(frozen=True)
@@ -327,30 +374,31 @@ class PoseMap:
     source: Spectrum
     target: Spectrum
 
-    def landmarks(
-        self, count: int, tolerance: float = CONSISTENCY_TOLERANCE
-    ) -> list[tuple[int, int]]:
-        """At most ``count`` (A vertex, B vertex) pairs spread over A whose maps agree:
-        farthest-point samples of A's consistent vertices."""
-        consistent = np.flatnonzero(self.cycle_error <= tolerance)
-        if len(consistent) == 0:
-            return []
-        points = self.source.positions[consistent]
-        picked = consistent[farthest_point_sample(points, count)]
-        return [(int(i), int(self.forward[i])) for i in picked]
-
-    def transferred_positions(self, a: Mesh, b: Mesh) -> FloatArray:
-        """B's vertices in A's pose: B's coordinates with their smooth part (the first
-        eigenfunctions) replaced by A's carried over by the functional map, in A's
-        units; B's detail kept so that no triangle degenerates."""
+    def preimages(self) -> tuple[IndexArray, FloatArray]:
+        """Each B vertex's point on A's surface: (V_B, 3) A vertices of one of A's
+        triangles and (V_B, 3) barycentric weights. Of the triangles around the A
+        vertex the map sends to the B vertex (``backward``), the point whose spectral
+        embedding, carried to B by the functional map, is nearest the B vertex's own
+        (a vertex-to-vertex map sends several B vertices to one A vertex and turns a
+        quarter of B's triangles over on the sphere; these points turn 0.4 %)."""
         size = self.to_b.shape[0]
-        basis = self.target.vectors[:, :size]
-        own = basis @ self.target.project(b.positions, size)
-        carried = basis @ (self.to_b @ self.source.project(a.positions, size))
-        transferred: FloatArray = carried + (b.positions - own) * (
-            self.target.scale / self.source.scale
-        )
-        return transferred
+        carried = self.source.vectors[:, :size] @ self.to_b.T
+        queries = self.target.vectors[:, :size]
+        triangles = self.source.triangles
+        # The triangles around each A vertex, as compressed rows.
+        order = np.argsort(triangles.ravel(), kind="stable")
+        counts = np.bincount(triangles.ravel(), minlength=len(carried))
+        offsets = np.concatenate([[0], np.cumsum(counts)])
+        per_vertex = counts[self.backward]
+        owner = np.repeat(np.arange(len(queries)), per_vertex)
+        within = np.arange(len(owner)) - np.repeat(np.cumsum(per_vertex) - per_vertex, per_vertex)
+        candidates = triangles[order[offsets[self.backward][owner] + within] // 3]
+        weights, distance = _nearest_in_triangles(carried, candidates, queries[owner])
+        # The nearest candidate of each B vertex: owners are sorted, so the first of
+        # each run after sorting by (owner, distance).
+        ranked = np.lexsort((distance, owner))
+        first = ranked[np.concatenate([[True], owner[ranked][1:] != owner[ranked][:-1]])]
+        return candidates[first], weights[first]
 
 
 def pose_map(a: Mesh, b: Mesh, features: list[tuple[int, int]] | None = None) -> PoseMap:
@@ -393,10 +441,6 @@ def _landmark_descriptors(
     return normalised
 
 
-#: Consistent farthest-point samples considered as landmarks, and at most how many
-#: are handed to the spherical pipeline.
-LANDMARK_CANDIDATES = 40
-LANDMARKS = 8
 #: Below this confidence the map is not used: the shapes are not poses of one subject.
 MINIMUM_CONFIDENCE = 0.2
 #: Fewer vertices than this on either mesh: too few eigenfunctions for a map.
@@ -404,46 +448,6 @@ MINIMUM_VERTICES = 200
 #: More than this on either mesh: the eigen-solve would dominate (minutes and gigabytes
 #: at 100 k vertices); such pairs keep the rigid alignment (or the user's features).
 MAXIMUM_VERTICES = 30_000
-
-
-def choose_landmarks(
-    candidates: list[tuple[int, int]],
-    sphere_a: FloatArray,
-    sphere_b: FloatArray,
-    given: list[tuple[int, int]] | None = None,
-    count: int = LANDMARKS,
-) -> list[tuple[int, int]]:
-    """Landmarks the spherical pipeline can take: ``given`` pairs first, then the
-    ``candidates`` (A vertex, B vertex) in order, each kept only when every triple it
-    forms with those kept turns the same way on A's sphere points (``sphere_a``, one
-    per vertex) and on B's (``sphere_b``): the alignment refuses triples that turn
-    opposite ways as mirrored picks, and the warp folds on paths that cross. At most
-    ``count`` pairs besides ``given``."""
-    kept = list(given or [])
-    used_a, used_b = {i for i, _ in kept}, {j for _, j in kept}
-    added = 0
-    for i, j in candidates:
-        if added >= count:
-            break
-        if i in used_a or j in used_b:
-            continue
-        agree = True
-        for x in range(len(kept)):
-            for y in range(x + 1, len(kept)):
-                (ix, jx), (iy, jy) = kept[x], kept[y]
-                turn_a = np.linalg.det(np.stack([sphere_a[ix], sphere_a[iy], sphere_a[i]]))
-                turn_b = np.linalg.det(np.stack([sphere_b[jx], sphere_b[jy], sphere_b[j]]))
-                if turn_a * turn_b <= 0:
-                    agree = False
-                    break
-            if not agree:
-                break
-        if agree:
-            kept.append((i, j))
-            used_a.add(i)
-            used_b.add(j)
-            added += 1
-    return kept
 
 
 def applies(a: Mesh, b: Mesh) -> bool:

@@ -27,7 +27,7 @@ import numpy.typing as npt
 
 from . import _core
 from .correspondence import Correspondence, under
-from .errors import CorrespondenceError
+from .errors import CorrespondenceError, EmbeddingError
 from .mesh import Mesh
 
 #: Improvement steps by default (docs/different-connectivity.md §1.4: at most 60).
@@ -141,6 +141,7 @@ def correspond(
     snap: float | None = None,
     compact: bool = False,
     automatic: bool = False,
+    preimages: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
 ) -> CommonMesh:
     """The common mesh of ``a`` and ``b``, closed genus-zero meshes of any connectivity
     (docs/different-connectivity.md): both embedded on the sphere (:func:`embed_on_sphere`,
@@ -156,7 +157,8 @@ def correspond(
     vertices bitwise) and M_B exactly B. Every interpolator runs on the result
     (``Morph.general``). :class:`EmbeddingError` when an embedding cannot stay bijective;
     :class:`CorrespondenceError` with rule ``feature`` for features out of range, on one
-    vertex twice, mirrored (their triples turn opposite ways on A and B) or unreachable
+    vertex twice, mirrored (most neighbouring triples of four or more turn opposite ways
+    on A and B) or unreachable
     without folding, rule ``overlay`` for an inconsistent overlay. The M vertex of a
     feature pair is A's vertex at t = 0 and B's at t = 1.
 
@@ -172,70 +174,79 @@ def correspond(
     correspondences collapse elements, so they morph under :meth:`Morph.general`
     (``linear``, ``two-phase``, ``two-phase-frames``, ``intrinsic``).
 
-    ``automatic`` (off by default: on the truth cases it costs 30–100 s and today the
-    engine's warp takes only three of its landmarks, so it improves the final map only
-    for some pairs — SMPL man to remeshed woman 18.8 % → 7.4 % mean error of the diagonal,
-    cheburashka 9.7 % → 9.9 %), for meshes of 200 to 30 000 vertices: the functional
-    map between the two (:mod:`intrimorph.functional_map`, for poses of one subject)
-    picks landmarks whose forward and backward maps agree and whose triples turn alike
-    on both spheres, and they join the user's ``features``; when the engine cannot
-    take them all (its warp folds), fewer are tried, then only the user's. The report
-    adds ``map_confidence`` (the share of A's vertices that the maps bring back onto
-    themselves), ``map_seconds``, ``landmarks`` (the pairs added) and, below
-    :data:`~intrimorph.functional_map.MINIMUM_CONFIDENCE`, a ``map_warning``: the
-    shapes are not poses of one subject and no landmark is added."""
+    ``automatic`` (off by default: the map takes 10–40 s on a 7 k + 7 k pair), for meshes
+    of 200 to 30 000 vertices that are poses of one subject: the functional map between
+    them (:mod:`intrimorph.functional_map`) gives each B vertex's point on A, B's
+    embedding is A's through that map — every B vertex at its preimage's point of A's
+    embedding, the few triangles the map turns over untangled locally, ``features``
+    pinned (docs/different-connectivity.md §2.4) — and the overlay then reproduces the
+    map instead of a rigid alignment. The report adds ``map_confidence`` (the share of
+    A's vertices that the maps both ways bring back onto themselves), ``map_seconds``,
+    ``map_used``, the untangling's ``inverted_by_map``, ``untangled_vertices`` and
+    ``restored_vertices``, and a ``map_warning`` when the map is not used: below
+    :data:`~intrimorph.functional_map.MINIMUM_CONFIDENCE` (the shapes are not poses of
+    one subject) or when it could not be untangled; then B's own embedding is aligned
+    as without ``automatic``. ``preimages`` (``corners``: (V_B, 3) A vertices of one of
+    A's triangles, ``weights``: (V_B, 3) barycentric weights) is a map of one's own from
+    each B vertex to a point of A, used as the automatic one is (instead of it; an
+    :class:`EmbeddingError` when it cannot be untangled)."""
     if improve < 0:
         raise ValueError(f"improve must be 0 or more, got {improve}")
     snap = snap_fraction(snap, compact)
     pairs = [(int(i), int(j)) for i, j in features]
     if any(i < 0 or j < 0 for i, j in pairs):
         raise CorrespondenceError(f"feature vertices must be 0 or more: {pairs}", "feature")
-    attempts: list[list[tuple[int, int]]] = [pairs]
     found: dict[str, Any] = {}
-    if automatic:
-        # Imported here: scipy and robust-laplacian are needed only for the automatic map.
-        from . import functional_map
+    mapped = None
+    built: tuple[Any, ...] | None = None
+    if preimages is not None:
+        corners, weights = preimages
+        mapped = (
+            np.ascontiguousarray(corners, dtype=np.int64),
+            np.ascontiguousarray(weights, dtype=np.float64),
+        )
+        built = _core.correspond(a._core, b._core, improve, pairs, snap, mapped)
+    else:
+        if automatic:
+            # Imported here: scipy and robust-laplacian are needed only for the automatic map.
+            from . import functional_map
 
-        if functional_map.applies(a, b):
-            attempts, found = _automatic_landmarks(a, b, pairs, improve)
-    for attempt in attempts:
-        try:
-            core, offsets, corners, to_a, to_b, report = _core.correspond(
-                a._core, b._core, improve, attempt, snap
-            )
-        except CorrespondenceError as error:
-            # Landmarks of our own the engine cannot take: fewer, at last only the user's.
-            if attempt is attempts[-1] or error.rule != "feature":
-                raise
-            continue
-        break
-    correspondence = Correspondence._from_core(a, b, core, offsets, corners, to_a, to_b)
+            if functional_map.applies(a, b):
+                mapped, found = _automatic_preimages(a, b, pairs)
+        if mapped is not None:
+            try:
+                built = _core.correspond(a._core, b._core, improve, pairs, snap, mapped)
+            except EmbeddingError as error:
+                found["map_warning"] = (
+                    f"the automatic map could not be made a bijection ({error}); B's own "
+                    "embedding is aligned instead: give matching vertices with --feature I:J"
+                )
+        if "map_confidence" in found:
+            found["map_used"] = built is not None
+        if built is None:
+            built = _core.correspond(a._core, b._core, improve, pairs, snap)
+    core, offsets, corner_list, to_a, to_b, report = built
+    correspondence = Correspondence._from_core(a, b, core, offsets, corner_list, to_a, to_b)
     report = dict(report)
     report.update(found)
-    report["landmarks"] = attempt[len(pairs) :]
     return CommonMesh(correspondence, report)
 
 
-def _automatic_landmarks(
-    a: Mesh, b: Mesh, pairs: list[tuple[int, int]], improve: int
-) -> tuple[list[list[tuple[int, int]]], dict[str, Any]]:
-    """The feature sets to try, most landmarks first, ending with the user's
-    ``pairs``, and what the functional map found (``map_confidence``, ``map_seconds``,
-    a ``map_warning`` when it is not reliable)."""
+def _automatic_preimages(
+    a: Mesh, b: Mesh, pairs: list[tuple[int, int]]
+) -> tuple[tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]] | None, dict[str, Any]]:
+    """Each B vertex's point on A by the functional map (None when the map is not
+    reliable), and what it found (``map_confidence``, ``map_seconds``, a
+    ``map_warning`` when it is not reliable)."""
     from . import functional_map
 
     start = time.perf_counter()
     mapped = functional_map.pose_map(a, b, pairs or None)
     found: dict[str, Any] = {"map_confidence": mapped.confidence}
-    attempts = [pairs]
+    preimages = None
     if mapped.confidence >= functional_map.MINIMUM_CONFIDENCE:
-        sphere_a = embed_on_sphere(a, improve=improve).unit_points()
-        sphere_b = embed_on_sphere(b, improve=improve).unit_points()
-        candidates = mapped.landmarks(functional_map.LANDMARK_CANDIDATES)
-        chosen = functional_map.choose_landmarks(candidates, sphere_a, sphere_b, pairs)
-        for count in (len(chosen), len(pairs) + 3):
-            if len(pairs) < count <= len(chosen) and chosen[:count] not in attempts:
-                attempts.insert(-1, chosen[:count])
+        corners, weights = mapped.preimages()
+        preimages = (np.ascontiguousarray(corners, dtype=np.int64), np.ascontiguousarray(weights))
     else:
         found["map_warning"] = (
             f"the automatic correspondence is unreliable (only {mapped.confidence:.0%} of A's "
@@ -243,7 +254,7 @@ def _automatic_landmarks(
             "subject; give matching vertices with --feature I:J"
         )
     found["map_seconds"] = time.perf_counter() - start
-    return attempts, found
+    return preimages, found
 
 
 def snap_fraction(snap: float | None, compact: bool = False) -> float | None:

@@ -793,9 +793,11 @@ type Corresponded<'py> = (
 
 /// The common mesh of two meshes of any connectivity (embedding, alignment,
 /// exact overlay): the correspondence, its faces (CSR), both maps in their
-/// Python form, and a report of the steps.
+/// Python form, and a report of the steps. With `preimages` ((V_B, 3) int64
+/// A vertices and (V_B, 3) float64 weights: each B vertex's point on A), B's
+/// embedding is A's through that map, untangled, instead of B's own aligned.
 #[pyfunction]
-#[pyo3(signature = (a, b, iterations, features=Vec::new(), snap=None))]
+#[pyo3(signature = (a, b, iterations, features=Vec::new(), snap=None, preimages=None))]
 fn correspond<'py>(
     py: Python<'py>,
     a: &CoreMesh,
@@ -803,6 +805,7 @@ fn correspond<'py>(
     iterations: usize,
     features: Vec<(u32, u32)>,
     snap: Option<f64>,
+    preimages: Option<(PyReadonlyArray2<'py, i64>, PyReadonlyArray2<'py, f64>)>,
 ) -> PyResult<Corresponded<'py>> {
     guarded(py, "correspond", || {
         use intrimorph_core::common_mesh::{self, CommonError};
@@ -814,7 +817,13 @@ fn correspond<'py>(
             }
         }
         let (ma, mb) = (a.inner.clone(), b.inner.clone());
-        let built = py.detach(|| common_mesh::correspond(&ma, &mb, iterations, &features, snap));
+        let preimages = preimages
+            .map(|(corners, weights)| mapped_preimages(&corners, &weights))
+            .transpose()?;
+        let built = py.detach(|| match &preimages {
+            Some(p) => common_mesh::correspond_mapped(&ma, &mb, iterations, &features, snap, p),
+            None => common_mesh::correspond(&ma, &mb, iterations, &features, snap),
+        });
         let (inner, report) = built.map_err(|e| match e {
             CommonError::Correspondence(c) => correspondence_error(py, c),
             CommonError::Overlay(o) => {
@@ -823,6 +832,7 @@ fn correspond<'py>(
             CommonError::Feature(f) => {
                 python_error(py, "_correspondence_from_core", "feature", f.to_string())
             }
+            CommonError::Preimages(detail) => PyValueError::new_err(detail),
             other => python_error(py, "_embedding_from_core", "embedding", other.to_string()),
         })?;
         let c = inner.super_graph();
@@ -864,6 +874,12 @@ fn correspond<'py>(
             dict.set_item("snap_flips", snapping.flips)?;
             dict.set_item("snap_rounds", snapping.rounds)?;
         }
+        if let Some(untangling) = &report.untangling {
+            dict.set_item("inverted_by_map", untangling.inverted)?;
+            dict.set_item("untangled_vertices", untangling.moved)?;
+            dict.set_item("untangling_rounds", untangling.rounds)?;
+            dict.set_item("restored_vertices", untangling.restored)?;
+        }
         Ok((
             CoreCorrespondence {
                 inner,
@@ -877,6 +893,36 @@ fn correspond<'py>(
             dict,
         ))
     })
+}
+
+/// Each B vertex's point on A from (V_B, 3) A vertices and (V_B, 3) weights.
+fn mapped_preimages(
+    corners: &PyReadonlyArray2<'_, i64>,
+    weights: &PyReadonlyArray2<'_, f64>,
+) -> PyResult<Vec<intrimorph_core::common_mesh::mapped::Preimage>> {
+    let (corners, weights) = (corners.as_array(), weights.as_array());
+    if corners.ncols() != 3 || weights.ncols() != 3 || corners.nrows() != weights.nrows() {
+        return Err(PyValueError::new_err(
+            "preimages must be (V_B, 3) corners and (V_B, 3) weights",
+        ));
+    }
+    corners
+        .rows()
+        .into_iter()
+        .zip(weights.rows())
+        .map(|(c, w)| {
+            let mut p = intrimorph_core::common_mesh::mapped::Preimage {
+                corners: [0; 3],
+                weights: [w[0], w[1], w[2]],
+            };
+            for k in 0..3 {
+                p.corners[k] = u32::try_from(c[k]).map_err(|_| {
+                    PyValueError::new_err(format!("preimage corner {} is not a vertex", c[k]))
+                })?;
+            }
+            Ok(p)
+        })
+        .collect()
 }
 
 /// The best matches (vertex map, work), the isomorphisms examined and the

@@ -264,8 +264,8 @@ def improve_option(parser: argparse.ArgumentParser) -> None:
         "--automatic-map",
         action="store_true",
         help="for meshes of different connectivity that are poses of one subject: fit a "
-        "functional map between them and add its cycle-consistent landmarks to the features "
-        "(slow: about 30 s at 7 k vertices; off by default)",
+        "functional map between them and build the common mesh through it "
+        "(10-40 s at 7 k vertices; off by default)",
     )
     size = parser.add_mutually_exclusive_group()
     size.add_argument(
@@ -419,7 +419,7 @@ def build_correspondence(args: Namespace, a: Mesh, b: Mesh) -> Correspondence:
         if "map_confidence" in report:
             print(
                 f"automatic map: confidence {report['map_confidence']:.0%}, "
-                f"{len(report['landmarks'])} landmarks used ({report['map_seconds']:.1f} s)",
+                f"{'used' if report['map_used'] else 'not used'} ({report['map_seconds']:.1f} s)",
                 file=sys.stderr,
             )
     if "map_warning" in report:

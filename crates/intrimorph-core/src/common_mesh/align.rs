@@ -71,7 +71,7 @@ pub enum FeatureError {
         vertex: u32,
     },
     #[error(
-        "features {0}, {1} and {2} run counter-clockwise on one mesh and clockwise on the other: the picks are mirrored"
+        "features {0}, {1} and {2}, neighbours among the features, run counter-clockwise on one mesh and clockwise on the other, as most neighbouring triples do: the picks are mirrored"
     )]
     Mirrored(usize, usize, usize),
     #[error("the embedding could not be warped onto the features without folding (do the features' paths cross?)")]
@@ -357,28 +357,55 @@ pub fn align(
     })
 }
 
-/// Mirrored picks: most of the features' triples (weighted by how open they
-/// are on A's sphere) turn one way on A's sphere and the other on B's. One
-/// thin triple can turn either way under an honest map; a mirror turns them
-/// all.
-fn check_mirrored(features: &[(u32, u32)], ua: &[Vec3], ub: &[Vec3]) -> Result<(), FeatureError> {
-    if features.len() < 3 {
+/// Mirrored picks. Three points of a sphere carry no orientation that an
+/// orientation-preserving map must keep — a Möbius map takes any three onto
+/// any three — so the old test over all triples refused true features
+/// whose triples span large triangles (their sign is arbitrary between two
+/// embeddings) and could not refuse three mirrored ones for a reason. What
+/// such a map keeps, up to its distortion at the features' spacing, is the
+/// turning of *neighbouring* features: the faces of their convex hull on
+/// A's sphere (their spherical Delaunay triangulation), each oriented
+/// outwards. The picks are mirrored when most of those faces, weighted by
+/// how open they are on A, turn the other way at B's points `ub`. With
+/// fewer than four features there is no such face: nothing is refused.
+pub(crate) fn check_mirrored(
+    features: &[(u32, u32)],
+    ua: &[Vec3],
+    ub: &[Vec3],
+) -> Result<(), FeatureError> {
+    let k = features.len();
+    if k < 4 {
         return Ok(());
     }
-    let k = features.len();
+    let on_a: Vec<Vec3> = features
+        .iter()
+        .map(|f| normalize(ua[f.0 as usize]))
+        .collect();
+    let on_b: Vec<Vec3> = features
+        .iter()
+        .map(|f| normalize(ub[f.1 as usize]))
+        .collect();
     let (mut agree, mut disagree) = (0.0, 0.0);
     let mut worst = (0.0, (0, 1, 2));
     for x in 0..k {
         for y in x + 1..k {
             for z in y + 1..k {
-                let on = |u: &[Vec3], side: fn(&(u32, u32)) -> u32| {
-                    orientation(
-                        u[side(&features[x]) as usize],
-                        u[side(&features[y]) as usize],
-                        u[side(&features[z]) as usize],
-                    )
-                };
-                let (d, e) = (on(ua, |f| f.0), on(ub, |f| f.1));
+                let normal = cross(sub(on_a[y], on_a[x]), sub(on_a[z], on_a[x]));
+                let (mut above, mut below) = (false, false);
+                for (w, &p) in on_a.iter().enumerate() {
+                    if w != x && w != y && w != z {
+                        let side = dot(normal, sub(p, on_a[x]));
+                        above |= side > 0.0;
+                        below |= side < 0.0;
+                    }
+                }
+                if above && below {
+                    continue;
+                }
+                // A hull face, turned so that the other features lie behind it.
+                let face = if above { (x, z, y) } else { (x, y, z) };
+                let turn = |u: &[Vec3]| orientation(u[face.0], u[face.1], u[face.2]);
+                let (d, e) = (turn(&on_a), turn(&on_b));
                 if d * e > 0.0 {
                     agree += d.abs();
                 } else {
@@ -401,7 +428,7 @@ fn check_mirrored(features: &[(u32, u32)], ua: &[Vec3], ub: &[Vec3]) -> Result<(
 /// by the harmonic extension of the features' displacements, each step
 /// halved until the embedding is still bijective, and finally puts them on
 /// `a_points` bit for bit. Returns the steps taken.
-fn warp(
+pub(crate) fn warp(
     embedding: &mut SphereEmbedding,
     features: &[(u32, u32)],
     ua: &[Vec3],

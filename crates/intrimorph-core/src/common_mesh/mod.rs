@@ -16,6 +16,7 @@
 pub mod align;
 pub mod coarse_to_fine;
 pub mod embedding;
+pub mod mapped;
 pub mod overlay;
 pub mod snap;
 
@@ -266,6 +267,8 @@ pub enum CommonError {
     Overlay(#[from] overlay::OverlayError),
     #[error(transparent)]
     Correspondence(#[from] CorrespondenceError),
+    #[error("the map onto A: {0}")]
+    Preimages(String),
 }
 
 /// What building a common mesh did and how long each step took (seconds).
@@ -292,6 +295,8 @@ pub struct CommonReport {
     pub faces: usize,
     /// What snapping did, when asked for.
     pub snapping: Option<Snapping>,
+    /// What untangling B's mapped embedding did, when built through a map.
+    pub untangling: Option<mapped::Untangling>,
 }
 
 /// The spherical embedding of `mesh`: the better of the Tutte and the
@@ -378,11 +383,54 @@ pub fn correspond(
     let vb = check_bijective(&eb.points, &eb.triangles, 'B', "the alignment")?;
     report.min_area_ratio = [va.min_area_ratio, vb.min_area_ratio];
     report.alignment_seconds = start.elapsed().as_secs_f64();
+    overlaid(a, &ea, b, &eb, snap, report)
+}
+
+/// The common mesh of `a` and `b` through a map: B's embedding is A's
+/// composed with each B vertex's `preimages` on A ([`mapped`]), untangled
+/// into a bijection, with the `features` pinned; then the exact overlay as
+/// in [`correspond`]. No rotation: B's points are A's sphere's already.
+pub fn correspond_mapped(
+    a: &Mesh,
+    b: &Mesh,
+    iterations: usize,
+    features: &[(u32, u32)],
+    snap: Option<f64>,
+    preimages: &[mapped::Preimage],
+) -> Result<(Correspondence, CommonReport), CommonError> {
+    align::check_features(features, a.vertex_count(), b.vertex_count())?;
+    let mut report = CommonReport::default();
+    let start = std::time::Instant::now();
+    let ea = embed_side(a, iterations, 'A')?;
+    report.embedding_seconds[0] = start.elapsed().as_secs_f64();
+    let start = std::time::Instant::now();
+    let (eb, untangling) = mapped::mapped_embedding(b, &ea, preimages, features)?;
+    report.untangling = Some(untangling);
+    report.rotation = transpose(&crate::geometry::rotation::IDENTITY);
+    report.shape_rotation = report.rotation;
+    report.rotation_from = "map";
+    let va = check_bijective(&ea.points, &ea.triangles, 'A', "the improvement")?;
+    let vb = check_bijective(&eb.points, &eb.triangles, 'B', "the untangling")?;
+    report.min_area_ratio = [va.min_area_ratio, vb.min_area_ratio];
+    report.embedding_seconds[1] = start.elapsed().as_secs_f64();
+    overlaid(a, &ea, b, &eb, snap, report)
+}
+
+/// The exact overlay of two aligned embeddings and M from it, the steps'
+/// times and sizes added to `report`.
+fn overlaid(
+    a: &Mesh,
+    ea: &SphereEmbedding,
+    b: &Mesh,
+    eb: &SphereEmbedding,
+    snap: Option<f64>,
+    mut report: CommonReport,
+) -> Result<(Correspondence, CommonReport), CommonError> {
     let start = std::time::Instant::now();
     let m = overlay::overlay(&ea.points, &ea.triangles, &eb.points, &eb.triangles)?;
     report.overlay_seconds = start.elapsed().as_secs_f64();
     let start = std::time::Instant::now();
-    let (correspondence, snapping) = common_mesh(&m, a, &ea, b, &eb, snap)?;
+    let (correspondence, snapping) = common_mesh(&m, a, ea, b, eb, snap)?;
     report.snapping = snapping;
     report.common_mesh_seconds = start.elapsed().as_secs_f64();
     report.crossings = m.crossings;

@@ -1,0 +1,490 @@
+//! B's spherical embedding through a map onto A
+//! (docs/different-connectivity.md §2.4), instead of B's own embedding
+//! turned onto A's: every B vertex goes to the point of A's embedding where
+//! its preimage on A's surface lies (three A vertices and barycentric
+//! weights, from the automatic map), so the overlay reproduces the map
+//! rather than a rigid alignment of two unrelated embeddings.
+//!
+//! Mapped points are not a bijection: where the map is noisy a few B
+//! triangles turn over. They are untangled locally: the vertices of the
+//! inverted triangles, grown by rings, are placed by Tutte's method in the
+//! gnomonic chart of their region with the region's boundary fixed (central
+//! projection maps great arcs to straight lines, so positive triangles in
+//! the chart are positive on the sphere), the region grown by one more ring
+//! where that still leaves a triangle inverted (a non-convex boundary).
+//! Then every moved vertex is pulled back towards its mapped point as far
+//! as its triangles stay positive, so the untangled regions keep as much of
+//! the map as bijectivity allows. A feature's mapped point is its partner's
+//! point on A's sphere; where the untangling leaves it elsewhere, the
+//! alignment's warp ([`super::align`]) moves it there: B's feature vertex
+//! sits on A's feature point bit for bit.
+
+use super::embedding::{orientation, split_into_triangles, stellated, validity, SphereEmbedding};
+use super::CommonError;
+use crate::geometry::vector::{add, cross, dot, normalize, scale, sub, Vec3};
+use crate::mesh::{FaceId, Mesh};
+use crate::solve::cholesky::SparseCholesky;
+use faer::sparse::{SparseColMat, Triplet};
+use faer::Mat;
+
+/// A point of A's surface: three A vertices of one triangle and barycentric
+/// weights (non-negative, summing to 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Preimage {
+    pub corners: [u32; 3],
+    pub weights: [f64; 3],
+}
+
+/// What the untangling did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Untangling {
+    /// B triangles inverted at the mapped points.
+    pub inverted: usize,
+    /// Vertices the untangling moved, and rounds it took.
+    pub moved: usize,
+    pub rounds: usize,
+    /// Of the moved vertices, how many the pull brought back onto their
+    /// mapped points.
+    pub restored: usize,
+}
+
+/// Untangling rounds before giving up (each frees one more ring).
+const ROUNDS: usize = 40;
+/// Sweeps of the pull towards the mapped points after the untangling.
+const PULL_SWEEPS: usize = 30;
+/// A region is charted only when each boundary point is at least this
+/// cosine from the chart's centre (well inside its hemisphere).
+const CHART_COSINE: f64 = 1e-2;
+
+/// B's bijective spherical embedding from A's (`a_embedding`) and each B
+/// vertex's `preimages` on A; `features` (vertex of A, vertex of B) warped
+/// onto A's points bit for bit.
+pub fn mapped_embedding(
+    b: &Mesh,
+    a_embedding: &SphereEmbedding,
+    preimages: &[Preimage],
+    features: &[(u32, u32)],
+) -> Result<(SphereEmbedding, Untangling), CommonError> {
+    let a_vertices = a_embedding.steiner as usize;
+    if preimages.len() != b.vertex_count() {
+        return Err(CommonError::Preimages(format!(
+            "{} preimages for B's {} vertices",
+            preimages.len(),
+            b.vertex_count()
+        )));
+    }
+    for (j, p) in preimages.iter().enumerate() {
+        let corners_ok = p.corners.iter().all(|&c| (c as usize) < a_vertices);
+        let weights_ok = p.weights.iter().all(|w| w.is_finite() && *w >= 0.0)
+            && p.weights.iter().sum::<f64>() > 0.0;
+        if !corners_ok || !weights_ok {
+            return Err(CommonError::Preimages(format!(
+                "B vertex {j}'s preimage {:?} with weights {:?} is not a point of A ({a_vertices} vertices)",
+                p.corners, p.weights
+            )));
+        }
+    }
+    let split = split_into_triangles(b.connectivity(), b.positions())
+        .map_err(|error| CommonError::Embedding { side: 'B', error })?;
+    let unit_a: Vec<Vec3> = a_embedding.points.iter().map(|&p| normalize(p)).collect();
+    let mut targets: Vec<Vec3> = preimages
+        .iter()
+        .map(|p| {
+            // A preimage at an A vertex is that vertex's point bit for bit,
+            // so the overlay merges the two: a point an ulp away would leave
+            // an M edge of zero length, and faces of zero area, on B.
+            let nonzero: Vec<usize> = (0..3).filter(|&k| p.weights[k] != 0.0).collect();
+            if let [k] = nonzero[..] {
+                return a_embedding.points[p.corners[k] as usize];
+            }
+            normalize((0..3).fold([0.0; 3], |sum, k| {
+                add(sum, scale(unit_a[p.corners[k] as usize], p.weights[k]))
+            }))
+        })
+        .collect();
+    // Features that turn against the map are mirrored picks (or the map is).
+    super::align::check_mirrored(features, &unit_a, &targets)?;
+    for &(i, j) in features {
+        targets[j as usize] = a_embedding.points[i as usize];
+    }
+    // The Steiner vertex stellates a triangle that is positive at the mapped
+    // points, at its centroid: its three triangles are positive too.
+    let t = &split.connectivity;
+    let start = (0..t.face_count())
+        .find(|&f| {
+            let ring = t.face_vertices(FaceId::new(f));
+            orientation(
+                targets[ring[0] as usize],
+                targets[ring[1] as usize],
+                targets[ring[2] as usize],
+            ) > 0.0
+        })
+        .unwrap_or(0);
+    let ring = t.face_vertices(FaceId::new(start));
+    let centre = normalize(
+        ring.iter()
+            .fold([0.0; 3], |sum, &v| add(sum, normalize(targets[v as usize]))),
+    );
+    let mut embedding = stellated(t, &split.source_face, start as u32, targets, centre);
+    let report = untangle(&mut embedding.points, &embedding.triangles).map_err(|detail| {
+        CommonError::NotBijective {
+            side: 'B',
+            step: "the untangling of the mapped embedding",
+            detail,
+        }
+    })?;
+    // A feature is a mapped point like any other (pinned while untangling,
+    // one inside a region folded its neighbours around it); the pull
+    // brings it back bit for bit unless its neighbours block it, and then
+    // the alignment's warp moves it the rest of the way.
+    let away = features
+        .iter()
+        .any(|&(i, j)| embedding.points[j as usize] != a_embedding.points[i as usize]);
+    if away {
+        super::align::warp(&mut embedding, features, &unit_a, &a_embedding.points)?;
+    }
+    Ok((embedding, report))
+}
+
+/// Each vertex's triangles and neighbours, as compressed rows.
+struct Adjacency {
+    triangle_offsets: Vec<usize>,
+    triangles: Vec<u32>,
+    neighbour_offsets: Vec<usize>,
+    neighbours: Vec<u32>,
+}
+
+impl Adjacency {
+    fn new(vertices: usize, triangles: &[[u32; 3]]) -> Adjacency {
+        let mut incident: Vec<Vec<u32>> = vec![Vec::new(); vertices];
+        let mut around: Vec<Vec<u32>> = vec![Vec::new(); vertices];
+        for (k, t) in triangles.iter().enumerate() {
+            for c in 0..3 {
+                incident[t[c] as usize].push(k as u32);
+                around[t[c] as usize].push(t[(c + 1) % 3]);
+                around[t[(c + 1) % 3] as usize].push(t[c]);
+            }
+        }
+        let flatten = |rows: Vec<Vec<u32>>, dedup: bool| {
+            let mut offsets = vec![0];
+            let mut items = Vec::new();
+            for mut row in rows {
+                if dedup {
+                    row.sort_unstable();
+                    row.dedup();
+                }
+                items.extend(row);
+                offsets.push(items.len());
+            }
+            (offsets, items)
+        };
+        let (triangle_offsets, triangles) = flatten(incident, false);
+        let (neighbour_offsets, neighbours) = flatten(around, true);
+        Adjacency {
+            triangle_offsets,
+            triangles,
+            neighbour_offsets,
+            neighbours,
+        }
+    }
+
+    fn triangles_of(&self, v: usize) -> &[u32] {
+        &self.triangles[self.triangle_offsets[v]..self.triangle_offsets[v + 1]]
+    }
+
+    fn neighbours_of(&self, v: usize) -> &[u32] {
+        &self.neighbours[self.neighbour_offsets[v]..self.neighbour_offsets[v + 1]]
+    }
+}
+
+fn positive(points: &[Vec3], t: [u32; 3]) -> bool {
+    orientation(
+        points[t[0] as usize],
+        points[t[1] as usize],
+        points[t[2] as usize],
+    ) > 0.0
+}
+
+/// Makes `points` a bijective embedding of `triangles` (module description),
+/// An error says why it could not.
+pub fn untangle(points: &mut [Vec3], triangles: &[[u32; 3]]) -> Result<Untangling, String> {
+    let n = points.len();
+    let adjacency = Adjacency::new(n, triangles);
+    let targets = points.to_vec();
+    let mut report = Untangling::default();
+    let mut moved = vec![false; n];
+    for round in 0..ROUNDS {
+        let inverted: Vec<usize> = (0..triangles.len())
+            .filter(|&k| !positive(points, triangles[k]))
+            .collect();
+        if round == 0 {
+            report.inverted = inverted.len();
+        }
+        if inverted.is_empty() {
+            break;
+        }
+        report.rounds = round + 1;
+        let mut free = vec![false; n];
+        let mut layer: Vec<u32> = Vec::new();
+        for &k in &inverted {
+            for &v in &triangles[k] {
+                if !free[v as usize] {
+                    free[v as usize] = true;
+                    layer.push(v);
+                }
+            }
+        }
+        // One more ring each round: a region whose boundary was not convex
+        // enough for Tutte's method grows until it is.
+        for _ in 0..=round {
+            let mut next = Vec::new();
+            for &v in &layer {
+                for &u in adjacency.neighbours_of(v as usize) {
+                    if !free[u as usize] {
+                        free[u as usize] = true;
+                        next.push(u);
+                    }
+                }
+            }
+            layer = next;
+        }
+        let mut seen = vec![false; n];
+        for start in 0..n {
+            if !free[start] || seen[start] {
+                continue;
+            }
+            let mut component = vec![start as u32];
+            seen[start] = true;
+            let mut k = 0;
+            while k < component.len() {
+                for &u in adjacency.neighbours_of(component[k] as usize) {
+                    if free[u as usize] && !seen[u as usize] {
+                        seen[u as usize] = true;
+                        component.push(u);
+                    }
+                }
+                k += 1;
+            }
+            // Inverse-distance weights keep the map's scale but, with a
+            // boundary far from convex, fold more often than uniform ones:
+            // the placement leaving fewer of the region's triangles inverted
+            // is kept. Even when that is more than before (the mapped
+            // boundary is noisy, so Tutte's method folds next to it), the
+            // next round untangles the rest from the smoother placement with
+            // a ring more; measured, keeping only improving placements never
+            // converged.
+            let inverted_in = |points: &[Vec3]| {
+                component
+                    .iter()
+                    .flat_map(|&v| adjacency.triangles_of(v as usize))
+                    .filter(|&&k| !positive(points, triangles[k as usize]))
+                    .count()
+            };
+            let mut best: Option<(usize, Weighting)> = None;
+            for weighting in [Weighting::InverseDistance, Weighting::Uniform] {
+                if tutte_region(points, &targets, &adjacency, &free, &component, weighting) {
+                    let count = inverted_in(points);
+                    if best.is_none_or(|(fewest, _)| count < fewest) {
+                        best = Some((count, weighting));
+                    }
+                    if count == 0 {
+                        break;
+                    }
+                }
+            }
+            if let Some((count, weighting)) = best {
+                if count > 0 && weighting == Weighting::InverseDistance {
+                    tutte_region(points, &targets, &adjacency, &free, &component, weighting);
+                }
+                for &v in &component {
+                    moved[v as usize] = true;
+                }
+            }
+        }
+    }
+    if (0..triangles.len()).any(|k| !positive(points, triangles[k])) {
+        return Err(format!(
+            "{} triangles still inverted after {ROUNDS} rounds",
+            (0..triangles.len())
+                .filter(|&k| !positive(points, triangles[k]))
+                .count()
+        ));
+    }
+    let moved: Vec<u32> = (0..n as u32).filter(|&v| moved[v as usize]).collect();
+    report.moved = moved.len();
+    pull(points, &targets, triangles, &adjacency, &moved);
+    report.restored = moved
+        .iter()
+        .filter(|&&v| points[v as usize] == targets[v as usize])
+        .count();
+    let verdict = validity(points, triangles);
+    if !verdict.is_bijective() {
+        return Err(format!(
+            "{} inverted triangles, degree {}",
+            verdict.inverted, verdict.degree
+        ));
+    }
+    Ok(report)
+}
+
+/// The edge weights of Tutte's method in [`tutte_region`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Weighting {
+    InverseDistance,
+    Uniform,
+}
+
+/// Places the `component`'s vertices by Tutte's method in the gnomonic
+/// chart of the region, its boundary fixed. The weights are uniform or the
+/// inverse distances between the mapped points (`targets`): positive, as Tutte's
+/// theorem needs, and in one dimension they reproduce the mapped spacing
+/// exactly, so a region spanning parts that A's embedding crowds (fingers)
+/// and parts it does not keeps each part's scale (uniform weights spread
+/// the crowded part's vertices over the rest). False, leaving the points,
+/// when the boundary does not fit well inside one hemisphere.
+fn tutte_region(
+    points: &mut [Vec3],
+    targets: &[Vec3],
+    adjacency: &Adjacency,
+    free: &[bool],
+    component: &[u32],
+    weighting: Weighting,
+) -> bool {
+    let mut row = std::collections::HashMap::with_capacity(component.len());
+    for (k, &v) in component.iter().enumerate() {
+        row.insert(v, k);
+    }
+    let mut sum = [0.0; 3];
+    let mut boundary = Vec::new();
+    for &v in component {
+        for &u in adjacency.neighbours_of(v as usize) {
+            if !free[u as usize] {
+                boundary.push(u);
+                sum = add(sum, normalize(points[u as usize]));
+            }
+        }
+    }
+    if boundary.is_empty() {
+        return false;
+    }
+    let centre = normalize(sum);
+    if boundary
+        .iter()
+        .any(|&u| dot(normalize(points[u as usize]), centre) < CHART_COSINE)
+    {
+        return false;
+    }
+    let helper = if centre[0].abs() < 0.6 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let e1 = normalize(cross(helper, centre));
+    let e2 = cross(centre, e1);
+    let chart = |p: Vec3| {
+        let height = dot(p, centre);
+        [dot(p, e1) / height, dot(p, e2) / height]
+    };
+    let size = component.len();
+    let mut triplets = Vec::new();
+    let mut rhs = Mat::<f64>::zeros(size, 2);
+    let unit_targets = |v: u32| normalize(targets[v as usize]);
+    let distance = |u: u32, v: u32| {
+        let d = sub(unit_targets(u), unit_targets(v));
+        dot(d, d).sqrt()
+    };
+    // Each edge's weight from both ends' view, so that the matrix is
+    // symmetric: the inverse distance, at most a thousand times the inverse
+    // of the longer end's longest edge (mapped points may coincide).
+    let longest = |v: u32| {
+        adjacency
+            .neighbours_of(v as usize)
+            .iter()
+            .map(|&u| distance(u, v))
+            .fold(0.0f64, f64::max)
+    };
+    let weight = |u: u32, v: u32| {
+        if weighting == Weighting::Uniform {
+            return 1.0;
+        }
+        let floor = 1e-3 * longest(u).max(longest(v));
+        1.0 / distance(u, v).max(floor).max(f64::MIN_POSITIVE)
+    };
+    for (k, &v) in component.iter().enumerate() {
+        for &u in adjacency.neighbours_of(v as usize) {
+            let w = weight(u, v);
+            triplets.push(Triplet::new(k, k, w));
+            match row.get(&u) {
+                Some(&l) if l < k => triplets.push(Triplet::new(k, l, -w)),
+                Some(_) => {}
+                None => {
+                    let x = chart(points[u as usize]);
+                    rhs[(k, 0)] += w * x[0];
+                    rhs[(k, 1)] += w * x[1];
+                }
+            }
+        }
+    }
+    let Ok(matrix) = SparseColMat::<usize, f64>::try_new_from_triplets(size, size, &triplets)
+    else {
+        return false;
+    };
+    let cholesky = SparseCholesky::ordered(matrix.symbolic());
+    let Some(factor) = cholesky.factor(matrix.as_ref()) else {
+        return false;
+    };
+    let solution = factor.solve(&rhs);
+    for (k, &v) in component.iter().enumerate() {
+        points[v as usize] = normalize(add(
+            centre,
+            add(scale(e1, solution[(k, 0)]), scale(e2, solution[(k, 1)])),
+        ));
+    }
+    true
+}
+
+/// Moves each of `vertices` towards its target as far as (in halvings) its
+/// triangles stay positive; a sweep that breaks the embedding's degree is
+/// undone and ends the pull.
+fn pull(
+    points: &mut [Vec3],
+    targets: &[Vec3],
+    triangles: &[[u32; 3]],
+    adjacency: &Adjacency,
+    vertices: &[u32],
+) {
+    for _ in 0..PULL_SWEEPS {
+        let before = points.to_vec();
+        let mut changed = false;
+        for &v in vertices {
+            let v = v as usize;
+            if points[v] == targets[v] {
+                continue;
+            }
+            let here = points[v];
+            for share in [1.0, 0.5, 0.25, 0.125, 0.0625] {
+                points[v] = if share == 1.0 {
+                    targets[v]
+                } else {
+                    normalize(add(scale(here, 1.0 - share), scale(targets[v], share)))
+                };
+                if adjacency
+                    .triangles_of(v)
+                    .iter()
+                    .all(|&k| positive(points, triangles[k as usize]))
+                {
+                    changed = true;
+                    break;
+                }
+                points[v] = here;
+            }
+        }
+        if !validity(points, triangles).is_bijective() {
+            points.copy_from_slice(&before);
+            return;
+        }
+        if !changed {
+            return;
+        }
+    }
+}
