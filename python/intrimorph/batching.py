@@ -50,6 +50,7 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path, PurePosixPath
 from typing import Any
 
+from . import strict_json
 from .errors import IntrimorphError
 
 #: The frame metrics (keys of :data:`intrimorph.computed.METRIC`) a job's summary
@@ -99,7 +100,9 @@ class Job:
     """One morph of a batch. ``a``, ``b``: mesh files (``FILE#K`` for pose K of a glTF);
     ``times``: t values instead of ``frames`` evenly spaced ones; ``video``: ``"mp4"``
     or ``"gif"``; ``snap``: for inputs of different connectivity, the common mesh snapped
-    within it (1: compact; see :func:`intrimorph.correspond`)."""
+    within it (1: compact; see :func:`intrimorph.correspond`); ``volume``: ``"lerp"`` (each
+    in-between's volume kept near the lerp of the end volumes) or ``"none"``, as the CLI's
+    ``--volume``."""
 
     name: str
     a: str
@@ -109,6 +112,7 @@ class Job:
     times: tuple[float, ...] | None = None
     refine: int = 0
     normals: str = "frames"
+    volume: str = "lerp"
     weld: bool = False
     weld_tolerance: float = 0.0
     correspondence: str | None = None
@@ -162,6 +166,8 @@ def check_job(job: Job, where: str = "") -> None:
         raise ManifestError(f"{prefix}refine {job.refine}: must be 0 or more")
     if job.normals not in ("frames", "thesis"):
         raise ManifestError(f"{prefix}normals {job.normals!r}: 'frames' or 'thesis'")
+    if job.volume not in ("lerp", "none"):
+        raise ManifestError(f"{prefix}volume {job.volume!r}: 'lerp' or 'none'")
     try:
         snap_fraction(job.snap)
     except ValueError as error:
@@ -186,23 +192,20 @@ def read_manifest(path: str | os.PathLike[str]) -> list[Job]:
     if manifest.is_dir():
         raise ManifestError(f"{manifest}: is a directory, not a manifest")
     try:
-        text = manifest.read_bytes().decode("utf-8")
+        text = strict_json.decoded(manifest.read_bytes())
     except OSError as error:
         raise ManifestError(f"{manifest}: cannot read the manifest: {error.strerror}") from None
-    except UnicodeDecodeError as error:
-        raise ManifestError(f"{manifest}: not UTF-8 text (byte {error.start})") from None
+    except strict_json.StrictJsonError as error:
+        raise ManifestError(f"{manifest}: {error}") from None
     rows: list[tuple[int, dict[str, Any]]] = []
     if manifest.suffix.lower() in (".jsonl", ".ndjson"):
         for number, line in enumerate(text.splitlines(), start=1):
             if not line.strip():
                 continue
             try:
-                item = json.loads(line, parse_constant=_refuse_constant)
-            except RecursionError:
-                raise ManifestError(f"{manifest}:{number}: the JSON is nested too deeply") from None
-            except ValueError as error:  # JSONDecodeError, or a refused constant
-                reason = error.msg if isinstance(error, json.JSONDecodeError) else str(error)
-                raise ManifestError(f"{manifest}:{number}: not JSON: {reason}") from None
+                item = strict_json.parse(line)
+            except strict_json.StrictJsonError as error:
+                raise ManifestError(f"{manifest}:{number}: {error}") from None
             if not isinstance(item, dict):
                 raise ManifestError(f"{manifest}:{number}: a job is a JSON object")
             # null means "not given", as an empty CSV cell does.
@@ -284,10 +287,6 @@ def _field_value(key: str, raw: Any) -> Any:
     if not isinstance(raw, str):
         raise ValueError("a text")
     return raw
-
-
-def _refuse_constant(name: str) -> None:
-    raise ValueError(f"{name} is not a number JSON allows")
 
 
 def _shown(value: Any) -> str:
@@ -467,24 +466,26 @@ def _materialised(
 def _morph(
     job: Job, specs: dict[str, str], outputs: Path, staging_root: str | None
 ) -> dict[str, Any]:
-    from .correspondence import pair_under
     from .export import write_morph
-    from .io import load_spec
+    from .io import load_spec, weld_option_named
     from .morph import plan_morph
+    from .pairing import prepare_pair
+    from .spherical import correspond
 
     start = time.perf_counter()
-    a = load_spec(specs["a"], weld=job.weld, weld_tolerance=job.weld_tolerance)
-    b = load_spec(specs["b"], weld=job.weld, weld_tolerance=job.weld_tolerance)
-    if "correspondence" in specs:
-        a, b, general = pair_under(specs["correspondence"], a, b)
-    else:
-        # Different connectivity: the correspondence is made here (deterministic).
-        from .spherical import pair_for
-
-        a, b, general = pair_for(a, b, snap=job.snap)
+    with weld_option_named('"weld": true'):
+        a = load_spec(specs["a"], weld=job.weld, weld_tolerance=job.weld_tolerance)
+        b = load_spec(specs["b"], weld=job.weld, weld_tolerance=job.weld_tolerance)
+    # Different connectivity without a file: the correspondence is made here (deterministic).
+    a, b, general = prepare_pair(
+        a,
+        b,
+        specs.get("correspondence"),
+        build=lambda a, b: correspond(a, b, snap=job.snap).correspondence,
+    )
     plan = plan_morph(
         a, b, job.method, correspondence=general, refine=job.refine,
-        normals=job.normals,  # type: ignore[arg-type]
+        normals=job.normals, volume=job.volume,  # type: ignore[arg-type]
     )  # fmt: skip
     planned = time.perf_counter()
     title = f"{job.method}: {Path(job.a).name} → {Path(job.b).name}"
