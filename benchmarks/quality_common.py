@@ -12,8 +12,12 @@ gpytoolbox is installed (it is not a dependency), the SMPL man ↔ a remeshed wo
 Then, for each shared truth case of issue 22 (cheburashka rest pose → pose 01 remeshed,
 SMPL man → woman remeshed; the true image of A's vertex i is the original B's vertex i),
 the map error (mean, p95, over B's bounding-box diagonal) of the functional map's vertex
-map and of the whole automatic pipeline (A's vertices through the common mesh), with
-the map's confidence, the landmarks the pipeline took and the times.
+map, of the whole automatic pipeline (A's vertices through the common mesh built through
+the map) and of the rigid alignment without the map, with the map's confidence, what
+the untangling did and the times; then, on the automatic common mesh, each of `linear`,
+`dg-blend` and `intrinsic` against the one-to-one morph A → original B at t = .25/.5/.75
+(mean and p95 distance of A's vertices after a rigid fit, over the diagonal, and the
+volume ratio): issue 22 part 2's measure.
 
 Usage: python benchmarks/quality_common.py [--json PATH] [--modes exact,0.05,0.2,compact]
        [--truth-only]
@@ -124,8 +128,57 @@ def map_error(images: Any, truth: Any) -> tuple[float, float]:
     return float(error.mean()), float(np.percentile(error, 95))
 
 
+RECONSTRUCTION_METHODS = ("linear", "dg-blend", "intrinsic")
+
+
+def fitted_distance(moving: Any, fixed: Any) -> Any:
+    """Each row's distance from ``fixed`` after the best rigid motion of ``moving``."""
+    import numpy as np
+
+    mc, fc = moving.mean(axis=0), fixed.mean(axis=0)
+    u, _, vt = np.linalg.svd((moving - mc).T @ (fixed - fc))
+    d = np.sign(np.linalg.det(u @ vt)) or 1.0
+    rotation = (u @ np.diag([1.0, 1.0, d]) @ vt).T
+    return np.linalg.norm((moving - mc) @ rotation.T + fc - fixed, axis=1)
+
+
+def reconstruction(a: Any, truth: Any, common: Any) -> dict[str, Any]:
+    """Issue 22 part 2: each method's in-betweens on the common mesh against the
+    one-to-one morph A → original B at the same t: the mean and p95 distance of A's
+    vertices (M's first rows) after a rigid fit, over the diagonal, and the volume ratio."""
+    import numpy as np
+
+    import intrimorph as im
+
+    lower, upper = truth.bounding_box
+    diagonal = float(np.linalg.norm(upper - lower))
+    n = a.vertex_count
+    result: dict[str, Any] = {}
+    for method in RECONSTRUCTION_METHODS:
+        start = time.perf_counter()
+        reference = im.Morph(a, truth, method=method)
+        morph = im.Morph(*common.correspondence.one_to_one_pair(), method=method)
+        expected, frames = reference.frames(list(TIMES)), morph.frames(list(TIMES))
+        cells = []
+        for k, t in enumerate(TIMES):
+            distance = fitted_distance(frames[k][:n], expected[k]) / diagonal
+            volume = im.Mesh.from_faces(frames[k], common.faces).volume
+            reference_volume = a.with_positions(expected[k]).volume
+            cells.append({"t": t, "mean": float(distance.mean()),
+                          "p95": float(np.percentile(distance, 95)),
+                          "volume_ratio": volume / reference_volume})  # fmt: skip
+        result[method] = {"frames": cells, "seconds": time.perf_counter() - start}
+        line = " ".join(
+            f"{100 * c['mean']:.2f}/{100 * c['p95']:.2f}/{c['volume_ratio']:.3f}" for c in cells
+        )
+        print(f"{'':>12} {method:>16}  t=.25 .5 .75 mean%/p95%/volume: {line}", flush=True)
+    return result
+
+
 def truth_rows() -> list[dict[str, Any]]:
-    """The map errors and times on the truth cases (skipped when the data is absent)."""
+    """The map errors and times on the truth cases (skipped when the data is absent): the
+    functional map's vertex map alone, the common mesh through it (automatic), and the
+    common mesh of the rigid alignment (no map) for reference."""
     import intrimorph as im
     from intrimorph import functional_map
 
@@ -144,16 +197,30 @@ def truth_rows() -> list[dict[str, Any]]:
                      "seconds": map_seconds, "confidence": mapped.confidence})  # fmt: skip
         print(f"{name:>12} {'map':>9} {100 * mean:6.2f} {100 * p95:6.2f} {map_seconds:6.1f}"
               f"  confidence {mapped.confidence:.2f}", flush=True)  # fmt: skip
-        start = time.perf_counter()
-        common = im.correspond(a, b)
-        seconds = time.perf_counter() - start
-        mean, p95 = map_error(common.positions("b")[: a.vertex_count], truth.positions)
-        landmarks = len(common.report.get("landmarks", []))
-        rows.append({"case": name, "step": "pipeline", "mean": mean, "p95": p95,
-                     "seconds": seconds, "landmarks": landmarks})  # fmt: skip
-        print(f"{name:>12} {'pipeline':>9} {100 * mean:6.2f} {100 * p95:6.2f} {seconds:6.1f}"
-              f"  {landmarks} landmarks, map {common.report.get('map_seconds', 0):.1f} s",
-              flush=True)  # fmt: skip
+        for step, automatic in (("pipeline", True), ("rigid", False)):
+            start = time.perf_counter()
+            common = im.correspond(a, b, automatic=automatic)
+            seconds = time.perf_counter() - start
+            report = common.report
+            mean, p95 = map_error(common.positions("b")[: a.vertex_count], truth.positions)
+            row = {"case": name, "step": step, "mean": mean, "p95": p95, "seconds": seconds,
+                   "m_vertices": report["vertices"]}  # fmt: skip
+            notes = f"M {report['vertices']} vertices"
+            if automatic:
+                keys = ("map_seconds", "map_used", "inverted_by_map", "untangled_vertices",
+                        "restored_vertices", "embedding_seconds", "overlay_seconds")  # fmt: skip
+                row.update({key: report.get(key) for key in keys})
+                notes += (
+                    f", map {report['map_seconds']:.1f} s (used: {report['map_used']}), "
+                    f"{report.get('inverted_by_map')} B triangles inverted by it, "
+                    f"{report.get('untangled_vertices')} vertices untangled "
+                    f"({report.get('restored_vertices')} back on the map)"
+                )
+            print(f"{name:>12} {step:>9} {100 * mean:6.2f} {100 * p95:6.2f} {seconds:6.1f}"
+                  f"  {notes}", flush=True)  # fmt: skip
+            if automatic:
+                row["reconstruction"] = reconstruction(a, truth, common)
+            rows.append(row)
     return rows
 
 

@@ -39,6 +39,7 @@ libraries that do the numerical work: ``robust-laplacian`` (the Laplacian) and s
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,7 +59,10 @@ EIGENPAIRS = 140
 FIT_SIZE = 30
 #: ZoomOut's final size and step.
 ZOOMOUT_SIZE = 130
-ZOOMOUT_STEP = 4
+#: Measured on the truth cases (map error mean / p95, seconds on two loaded cores): step 4
+#: cheburashka 1.51 % / 5.39 %, 19 s; step 10 1.36 % / 5.10 %, 12 s, SMPL 0.33 % / 0.82 %
+#: (0.31 % / 0.80 % at 4); step 20 on 1000 samples SMPL 0.38 % / 0.97 %.
+ZOOMOUT_STEP = 10
 #: Vertices sampled per mesh for ZoomOut's nearest neighbours (all in the last round).
 ZOOMOUT_SAMPLES = 2000
 #: Wave kernel signature energies.
@@ -401,10 +405,28 @@ class PoseMap:
         return candidates[first], weights[first]
 
 
+def _one_blas_thread() -> contextlib.AbstractContextManager[object]:
+    """BLAS limited to one thread while the map is computed, where threadpoolctl is
+    installed: its products are of small matrices, and OpenBLAS's threads spin while they
+    wait, which on two shared cores made a 2000 × 130 QR take 4 s instead of 0.02 s and
+    the whole map 91 s instead of 19 s (cheburashka)."""
+    try:
+        from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
+    except ImportError:
+        return contextlib.nullcontext()
+    limits: contextlib.AbstractContextManager[object] = threadpool_limits(1, user_api="blas")
+    return limits
+
+
 def pose_map(a: Mesh, b: Mesh, features: list[tuple[int, int]] | None = None) -> PoseMap:
     """The functional maps between ``a`` and ``b`` both ways (module description), and
     the vertex maps and their consistency; ``features`` (A vertex, B vertex) pairs
     given by the user add their distance functions' signatures as descriptors."""
+    with _one_blas_thread():
+        return _pose_map(a, b, features)
+
+
+def _pose_map(a: Mesh, b: Mesh, features: list[tuple[int, int]] | None) -> PoseMap:
     source, target = spectrum(a), spectrum(b)
     descriptors_a, descriptors_b = wave_kernel_signature(source), wave_kernel_signature(target)
     if features:
