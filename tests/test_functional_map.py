@@ -117,11 +117,12 @@ def test_the_automatic_map_through_the_common_mesh_meets_the_targets(name: str) 
     assert p95 <= (0.05 if name == "smpl" else 0.06), (name, p95)
 
 
-def test_the_map_of_a_mirrored_copy_keeps_left_on_the_left() -> None:
+@pytest.fixture(scope="module")
+def mirrored_pair() -> tuple[im.Mesh, im.Mesh, np.ndarray]:
     """Spot is mirror-symmetric in x. A: spot with its left side (x > 0) bulged, a chiral
     feature; B: A mirrored and its vertices relabelled, so its bulge is on the right.
-    The mirror map is an exact isometry and matches bulge to bulge; the orientation-
-    preserving map must keep A's left side on B's left side (x > 0) instead."""
+    The mirror map is an exact isometry and matches bulge to bulge; an orientation-
+    preserving map must keep A's left side (``left``) on B's left side (x > 0) instead."""
     spot = im.load(data_file("spot", "spot_triangulated.obj"))
     positions = spot.positions.copy()
     left = positions[:, 0] > 0.15
@@ -133,10 +134,25 @@ def test_the_map_of_a_mirrored_copy_keeps_left_on_the_left() -> None:
     relabel[order] = np.arange(len(order))
     mirrored = positions[order] * np.array([-1.0, 1.0, 1.0])
     faces = relabel[a.face_vertices.reshape(-1, 3)][:, ::-1]  # mirrored: reverse the faces
-    b = im.Mesh.from_faces(mirrored, faces)
+    return a, im.Mesh.from_faces(mirrored, faces), left
+
+
+def test_the_map_of_a_mirrored_copy_keeps_left_on_the_left(mirrored_pair: tuple) -> None:
+    a, b, left = mirrored_pair
     mapped = functional_map.pose_map(a, b)
     kept = float(np.mean(b.positions[mapped.forward[left], 0] > 0))
     # The mirror map would keep none (measured: 0.81 kept; the bulge is no isometry).
+    assert kept >= 0.75, kept
+
+
+def test_the_common_mesh_through_the_map_keeps_left_on_the_left(mirrored_pair: tuple) -> None:
+    """Through the common mesh too: B's embedding is A's through the map (never its
+    mirror), untangled into a bijection (the common mesh is validated)."""
+    a, b, left = mirrored_pair
+    common = im.correspond(a, b, automatic=True)
+    assert common.report["map_used"] and common.report["rotation_from"] == "map"
+    images = common.positions("b")[: a.vertex_count]
+    kept = float(np.mean(images[left, 0] > 0))
     assert kept >= 0.75, kept
 
 

@@ -59,10 +59,13 @@ EIGENPAIRS = 140
 FIT_SIZE = 30
 #: ZoomOut's final size and step.
 ZOOMOUT_SIZE = 130
-#: Measured on the truth cases (map error mean / p95, seconds on two loaded cores): step 4
-#: cheburashka 1.51 % / 5.39 %, 19 s; step 10 1.36 % / 5.10 %, 12 s, SMPL 0.33 % / 0.82 %
-#: (0.31 % / 0.80 % at 4); step 20 on 1000 samples SMPL 0.38 % / 0.97 %.
-ZOOMOUT_STEP = 10
+#: The step trades the map's time for the common mesh's quality, measured on the truth
+#: cases (map error through the common mesh, mean / p95 of the diagonal; the map alone
+#: hardly changes): SMPL step 4 0.77 % / 3.6 %, step 6 0.98 % / 4.2 %, step 10 1.6 % / 7.0 %
+#: (its vertex map is as good, 0.33 % / 0.82 %, but it inverts the same ~770 B triangles
+#: in larger clusters, so more vertices are untangled away from the map); the map at step
+#: 10 takes 12 s instead of 19 s (cheburashka, one BLAS thread, two loaded cores).
+ZOOMOUT_STEP = 4
 #: Vertices sampled per mesh for ZoomOut's nearest neighbours (all in the last round).
 ZOOMOUT_SAMPLES = 2000
 #: Wave kernel signature energies.

@@ -48,6 +48,9 @@ pub struct Untangling {
     pub restored: usize,
 }
 
+/// How close to an A vertex a preimage is that vertex, and how far inside
+/// its triangle any other is kept ([`mapped_points`]).
+const MARGIN: f64 = 1e-6;
 /// Untangling rounds before giving up (each frees one more ring).
 const ROUNDS: usize = 40;
 /// Sweeps of the pull towards the mapped points after the untangling.
@@ -87,21 +90,7 @@ pub fn mapped_embedding(
     let split = split_into_triangles(b.connectivity(), b.positions())
         .map_err(|error| CommonError::Embedding { side: 'B', error })?;
     let unit_a: Vec<Vec3> = a_embedding.points.iter().map(|&p| normalize(p)).collect();
-    let mut targets: Vec<Vec3> = preimages
-        .iter()
-        .map(|p| {
-            // A preimage at an A vertex is that vertex's point bit for bit,
-            // so the overlay merges the two: a point an ulp away would leave
-            // an M edge of zero length, and faces of zero area, on B.
-            let nonzero: Vec<usize> = (0..3).filter(|&k| p.weights[k] != 0.0).collect();
-            if let [k] = nonzero[..] {
-                return a_embedding.points[p.corners[k] as usize];
-            }
-            normalize((0..3).fold([0.0; 3], |sum, k| {
-                add(sum, scale(unit_a[p.corners[k] as usize], p.weights[k]))
-            }))
-        })
-        .collect();
+    let mut targets = mapped_points(a_embedding, &unit_a, preimages);
     // Features that turn against the map are mirrored picks (or the map is).
     super::align::check_mirrored(features, &unit_a, &targets)?;
     for &(i, j) in features {
@@ -144,6 +133,43 @@ pub fn mapped_embedding(
         super::align::warp(&mut embedding, features, &unit_a, &a_embedding.points)?;
     }
     Ok((embedding, report))
+}
+
+/// Each preimage's point on A's sphere. A preimage within [`MARGIN`] of an
+/// A vertex is that vertex's point bit for bit, so the overlay merges the
+/// two (a point an ulp away would leave an M edge of zero length, two M
+/// vertices at one point of A); only the first B vertex there gets it.
+/// Every other preimage is kept at least [`MARGIN`] (times one more for each
+/// earlier B vertex near the same A vertex) inside its triangle: on an edge
+/// of A, or two at one point, would again leave M vertices at one point.
+fn mapped_points(
+    a_embedding: &SphereEmbedding,
+    unit_a: &[Vec3],
+    preimages: &[Preimage],
+) -> Vec<Vec3> {
+    let mut near_vertex = vec![0u32; unit_a.len()];
+    preimages
+        .iter()
+        .map(|p| {
+            let sum: f64 = p.weights.iter().sum();
+            let weights = p.weights.map(|w| w / sum);
+            let largest = (0..3)
+                .max_by(|&x, &y| weights[x].total_cmp(&weights[y]))
+                .expect("three weights");
+            let corner = p.corners[largest] as usize;
+            if weights[largest] >= 1.0 - MARGIN {
+                near_vertex[corner] += 1;
+                if near_vertex[corner] == 1 {
+                    return a_embedding.points[corner];
+                }
+            }
+            let margin = MARGIN * (1 + near_vertex[corner]) as f64;
+            let kept = weights.map(|w| w.max(margin));
+            normalize((0..3).fold([0.0; 3], |total, k| {
+                add(total, scale(unit_a[p.corners[k] as usize], kept[k]))
+            }))
+        })
+        .collect()
 }
 
 /// Each vertex's triangles and neighbours, as compressed rows.
