@@ -116,8 +116,11 @@ def spectrum(mesh: Mesh, count: int = EIGENPAIRS) -> Spectrum:
     mass = np.asarray(mass_matrix.diagonal(), dtype=np.float64)
     count = max(2, min(count, mesh.vertex_count - 2))
     # Shift-invert just below zero: the Laplacian is singular (the constants).
+    # A fixed start vector: ARPACK's default is random, and the common mesh through the
+    # map is sensitive to the eigenbasis (SMPL 0.73 % to 1.14 % mean error between runs).
+    start = np.random.default_rng(0).standard_normal(mesh.vertex_count)
     values, vectors = scipy.sparse.linalg.eigsh(
-        stiffness.tocsc(), k=count, M=mass_matrix.tocsc(), sigma=-1e-2, which="LM"
+        stiffness.tocsc(), k=count, M=mass_matrix.tocsc(), sigma=-1e-2, which="LM", v0=start
     )
     order = np.argsort(values)
     return Spectrum(
