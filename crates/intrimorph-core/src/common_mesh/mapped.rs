@@ -6,12 +6,13 @@
 //! rather than a rigid alignment of two unrelated embeddings.
 //!
 //! Mapped points are not a bijection: where the map is noisy a few B
-//! triangles turn over. They are untangled locally: the vertices of the
-//! inverted triangles, grown by rings, are placed by Tutte's method in the
-//! gnomonic chart of their region with the region's boundary fixed (central
-//! projection maps great arcs to straight lines, so positive triangles in
-//! the chart are positive on the sphere), the region grown by one more ring
-//! where that still leaves a triangle inverted (a non-convex boundary).
+//! triangles turn over. They are untangled locally, in rounds: the
+//! vertices of the inverted triangles and a ring around them (one more every
+//! eighth round) are placed by Tutte's method in the gnomonic chart of their
+//! region with the region's boundary fixed (central projection maps great
+//! arcs to straight lines, so positive triangles in the chart are positive
+//! on the sphere); what a non-convex boundary leaves inverted is untangled
+//! in the next round from that placement.
 //! Then every moved vertex is pulled back towards its mapped point as far
 //! as its triangles stay positive, so the untangled regions keep as much of
 //! the map as bijectivity allows. A feature's mapped point is its partner's
@@ -51,8 +52,8 @@ pub struct Untangling {
 /// How close to an A vertex a preimage is that vertex, and how far inside
 /// its triangle any other is kept ([`mapped_points`]).
 const MARGIN: f64 = 1e-6;
-/// Untangling rounds before giving up (each frees one more ring).
-const ROUNDS: usize = 40;
+/// Untangling rounds before giving up.
+const ROUNDS: usize = 60;
 /// Sweeps of the pull towards the mapped points after the untangling.
 const PULL_SWEEPS: usize = 30;
 /// A region is charted only when each boundary point is at least this
@@ -260,9 +261,14 @@ pub fn untangle(points: &mut [Vec3], triangles: &[[u32; 3]]) -> Result<Untanglin
                 }
             }
         }
-        // One more ring each round: a region whose boundary was not convex
-        // enough for Tutte's method grows until it is.
-        for _ in 0..=round {
+        // One more ring every eighth round: a region whose boundary was not
+        // convex enough for Tutte's method grows until it is, but slowly, as
+        // most folds come undone from a placement next to them. Measured on
+        // SMPL (608 inverted triangles), a ring more every round moved 2156
+        // vertices off the map (error through the common mesh 1.14 % mean /
+        // 5.55 % p95), every second round 1729 (0.67 % / 2.78 %), every
+        // eighth 1185 (0.58 % / 2.44 %).
+        for _ in 0..=round / 8 {
             let mut next = Vec::new();
             for &v in &layer {
                 for &u in adjacency.neighbours_of(v as usize) {
