@@ -95,7 +95,7 @@ def test_user_features_are_honoured_exactly(guided_case: tuple) -> None:
 @slow
 def test_user_features_improve_the_map_through_the_common_mesh(guided_case: tuple) -> None:
     """True features join the map's descriptors and are honoured exactly: the map
-    through the common mesh gets no worse (measured: 1.52 % → 1.50 % mean)."""
+    through the common mesh gets no worse (measured: 1.51 % / 5.59 % → 1.50 % / 5.52 %)."""
     a, b, truth, features, plain, guided = guided_case
     without, _ = map_error(plain.positions("b")[: a.vertex_count], truth)
     with_features, _ = map_error(guided.positions("b")[: a.vertex_count], truth)
@@ -107,7 +107,7 @@ def test_user_features_improve_the_map_through_the_common_mesh(guided_case: tupl
 @pytest.mark.parametrize("name", sorted(TRUTH_CASES))
 def test_the_automatic_map_through_the_common_mesh_meets_the_targets(name: str) -> None:
     """B's embedding is A's through the map, untangled: the common mesh keeps the
-    map's quality (measured: SMPL 0.77 % mean / 3.6 % p95, cheburashka 1.52 % / 5.6 %,
+    map's quality (measured: SMPL 0.58 % mean / 2.4 % p95, cheburashka 1.51 % / 5.6 %,
     where the map alone slides the head: 5.4 % p95)."""
     a, b, truth = load_case(name)
     common = im.correspond(a, b, automatic=True)

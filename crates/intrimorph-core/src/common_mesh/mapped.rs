@@ -94,6 +94,15 @@ pub fn mapped_embedding(
     let mut targets = mapped_points(a_embedding, &unit_a, preimages);
     // Features that turn against the map are mirrored picks (or the map is).
     super::align::check_mirrored(features, &unit_a, &targets)?;
+    let b_adjacency = Adjacency::new(targets.len(), &split_triangles(&split));
+    for &(i, j) in features {
+        bend_towards(
+            &mut targets,
+            &b_adjacency,
+            j,
+            a_embedding.points[i as usize],
+        );
+    }
     for &(i, j) in features {
         targets[j as usize] = a_embedding.points[i as usize];
     }
@@ -171,6 +180,50 @@ fn mapped_points(
             }))
         })
         .collect()
+}
+
+/// The triangles of a split mesh.
+fn split_triangles(split: &super::embedding::Triangles) -> Vec<[u32; 3]> {
+    let t = &split.connectivity;
+    (0..t.face_count())
+        .map(|f| {
+            let ring = t.face_vertices(FaceId::new(f));
+            [ring[0], ring[1], ring[2]]
+        })
+        .collect()
+}
+
+/// Rings around a feature over which its move onto its partner is spread.
+const FEATURE_RINGS: usize = 10;
+
+/// Moves the mapped points around B vertex `j` with its move onto `to`,
+/// fading out over [`FEATURE_RINGS`] rings: where a feature disagrees with
+/// the map by several edges, its neighbours follow it instead of folding
+/// around it (what that still folds is untangled afterwards).
+fn bend_towards(targets: &mut [Vec3], adjacency: &Adjacency, j: u32, to: Vec3) {
+    let shift = sub(normalize(to), normalize(targets[j as usize]));
+    // Already there: moving by rounding would take points off A's vertices.
+    if dot(shift, shift) < 1e-18 {
+        return;
+    }
+    let mut ring = vec![usize::MAX; targets.len()];
+    ring[j as usize] = 0;
+    let mut layer = vec![j];
+    for r in 0..FEATURE_RINGS {
+        let share = 1.0 - r as f64 / FEATURE_RINGS as f64;
+        let mut next = Vec::new();
+        for &v in &layer {
+            targets[v as usize] =
+                normalize(add(normalize(targets[v as usize]), scale(shift, share)));
+            for &u in adjacency.neighbours_of(v as usize) {
+                if ring[u as usize] == usize::MAX {
+                    ring[u as usize] = r + 1;
+                    next.push(u);
+                }
+            }
+        }
+        layer = next;
+    }
 }
 
 /// Each vertex's triangles and neighbours, as compressed rows.
@@ -517,6 +570,97 @@ fn pull(
         }
         if !changed {
             return;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_meshes::sphere;
+
+    /// A UV sphere's unit points (a bijective embedding) and its triangles.
+    fn embedded_sphere() -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        let (c, positions) = sphere(24, 32, 0.0);
+        let triangles = (0..c.face_count())
+            .map(|f| {
+                let ring = c.face_vertices(FaceId::new(f));
+                [ring[0], ring[1], ring[2]]
+            })
+            .collect();
+        (positions.iter().map(|&p| normalize(p)).collect(), triangles)
+    }
+
+    #[test]
+    fn folds_are_untangled_into_a_bijection_and_the_rest_is_kept() {
+        let (mut points, triangles) = embedded_sphere();
+        let original = points.clone();
+        assert!(validity(&points, &triangles).is_bijective());
+        // Two vertices pushed past a neighbour along their ring: their stars fold.
+        for (v, towards) in [(200usize, 202usize), (500, 497)] {
+            points[v] = normalize(add(scale(original[v], 0.2), scale(original[towards], 0.8)));
+        }
+        let folded = (0..triangles.len())
+            .filter(|&k| !positive(&points, triangles[k]))
+            .count();
+        assert!(folded > 0);
+        let report = untangle(&mut points, &triangles).expect("untangled");
+        assert_eq!(report.inverted, folded);
+        assert!(validity(&points, &triangles).is_bijective());
+        // Far from the folds nothing moved, bit for bit.
+        let unchanged = (0..points.len())
+            .filter(|&v| points[v] == original[v] || points[v] == normalize(original[v]))
+            .count();
+        assert!(report.moved < points.len() / 4, "{report:?}");
+        assert!(unchanged >= points.len() - report.moved);
+    }
+
+    #[test]
+    fn a_bijection_is_left_as_it_is() {
+        let (mut points, triangles) = embedded_sphere();
+        let original = points.clone();
+        let report = untangle(&mut points, &triangles).expect("already bijective");
+        assert_eq!((report.inverted, report.moved), (0, 0));
+        assert_eq!(points, original);
+    }
+
+    #[test]
+    fn preimages_at_a_vertex_take_its_point_once_and_the_others_stay_inside() {
+        let (points, triangles) = embedded_sphere();
+        let embedding = SphereEmbedding {
+            points: points.clone(),
+            triangles: triangles.clone(),
+            source_face: (0..triangles.len() as u32).collect(),
+            start_face: 0,
+            steiner: points.len() as u32,
+        };
+        let corners = triangles[20];
+        let at = |weights| Preimage { corners, weights };
+        let mapped = mapped_points(
+            &embedding,
+            &points,
+            &[
+                at([1.0, 0.0, 0.0]),
+                at([1.0 - 1e-9, 1e-9, 0.0]),
+                at([0.0, 1.0 - 1e-7, 1e-7]),
+                at([0.5, 0.5, 0.0]),
+            ],
+        );
+        let (first, second) = (corners[0] as usize, corners[1] as usize);
+        assert_eq!(mapped[0], points[first]);
+        assert_ne!(mapped[1], points[first]);
+        assert_eq!(mapped[2], points[second]);
+        // Off the edge: strictly inside the triangle, on the sphere.
+        let p = corners.map(|c| points[c as usize]);
+        for m in &mapped[1..2]
+            .iter()
+            .chain(&mapped[3..])
+            .copied()
+            .collect::<Vec<_>>()
+        {
+            for k in 0..3 {
+                assert!(orientation(*m, p[(k + 1) % 3], p[(k + 2) % 3]) > 0.0);
+            }
         }
     }
 }
