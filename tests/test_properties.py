@@ -118,6 +118,7 @@ def test_a_rigid_motion_of_both_ends_moves_every_in_between(
         expected = reference[method].evaluate(t) @ rotation.T + shift
         off = largest_distance(morph.evaluate(t), expected)
         tolerance = ROUNDING[method]
-        if method == "fag-egi" and not reference[method].metrics([t])[0].get("area_converged", True):
+        measured = reference[method].metrics([t])[0]
+        if method == "fag-egi" and not measured.get("area_converged", True):
             tolerance = SETTLED_FIT
         assert off <= tolerance * size, f"{method}, {motion}, t={t}: {off / size:.3g}"
