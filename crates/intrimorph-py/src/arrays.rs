@@ -50,3 +50,19 @@ pub(crate) fn triangle_array<'py>(
         .collect();
     numpy::PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
 }
+
+/// The positions of `flat`, a C-contiguous (V, 3) float64 array's data
+/// (`vertices` = V): the slice that an evaluation writes in place.
+pub(crate) fn positions_out<E>(
+    flat: Result<&mut [f64], E>,
+    vertices: usize,
+) -> PyResult<&mut [Vec3]> {
+    let flat =
+        flat.map_err(|_| PyValueError::new_err("out must be a C-contiguous (V, 3) float64 array"))?;
+    if flat.len() != 3 * vertices {
+        return Err(PyValueError::new_err(format!(
+            "out must have shape ({vertices}, 3)"
+        )));
+    }
+    Ok(flat.as_chunks_mut::<3>().0)
+}

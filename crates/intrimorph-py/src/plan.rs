@@ -1,5 +1,6 @@
 //! `CorePlan`: a planned morph of one pair by one method, its frames and metrics.
 
+use crate::arrays::positions_out;
 use crate::correspondence::CoreCorrespondence;
 use crate::errors::{guarded, mesh_error};
 use crate::mesh::CoreMesh;
@@ -137,15 +138,7 @@ impl CorePlan {
         guarded(py, "evaluate_into", || {
             let v = self.interpolator.connectivity().vertex_count();
             let mut guard = out.readwrite();
-            let flat = guard.as_slice_mut().map_err(|_| {
-                PyValueError::new_err("out must be a C-contiguous (V, 3) float64 array")
-            })?;
-            if flat.len() != 3 * v {
-                return Err(PyValueError::new_err(format!(
-                    "out must have shape ({v}, 3)"
-                )));
-            }
-            let positions: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
+            let positions = positions_out(guard.as_slice_mut(), v)?;
             let interpolator = &*self.interpolator;
             let workspace = &self.workspace;
             py.detach(|| {

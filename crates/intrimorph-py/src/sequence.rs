@@ -1,6 +1,7 @@
 //! `CoreSequence`: a planned morph through a keyframe sequence (poses of one
 //! connectivity at key times), its frames.
 
+use crate::arrays::positions_out;
 use crate::errors::{guarded, mesh_error};
 use crate::mesh::CoreMesh;
 use intrimorph_core::geometry::vector::Vec3;
@@ -74,15 +75,7 @@ impl CoreSequence {
         guarded(py, "evaluate_into", || {
             let v = self.interpolator.connectivity().vertex_count();
             let mut guard = out.readwrite();
-            let flat = guard.as_slice_mut().map_err(|_| {
-                PyValueError::new_err("out must be a C-contiguous (V, 3) float64 array")
-            })?;
-            if flat.len() != 3 * v {
-                return Err(PyValueError::new_err(format!(
-                    "out must have shape ({v}, 3)"
-                )));
-            }
-            let positions: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
+            let positions = positions_out(guard.as_slice_mut(), v)?;
             let interpolator = &*self.interpolator;
             py.detach(|| interpolator.evaluate_into(t, positions));
             Ok(())

@@ -7,6 +7,7 @@ from argparse import ArgumentTypeError, Namespace
 from pathlib import Path
 from typing import Any, cast
 
+from ..computed import Progress
 from ..export import write_morph
 from ..morph import DEFAULT_METHOD, METHODS, Morph, plan_morph
 from ..sequence import SEQUENCE_METHODS, Sequence
@@ -125,21 +126,7 @@ def run(args: Namespace) -> int:
         )
         progress("plan", 1, 1)
         title = f"{args.method}: {Path(args.a).name} → {Path(args.b).name}"
-        write_morph(
-            plan,
-            output,
-            args.frames,
-            strip=args.strip,
-            frames_per_second=args.fps,
-            progress=progress,
-            title=title,
-            html=args.html,
-            video=args.video,
-            video_size=args.size,
-            overwrite=args.overwrite,
-            inputs=inputs_of(args),
-            blend_name=Path(args.a.split("#")[0]).stem if args.blend else None,
-        )
+        _write(args, plan, output, title, progress)
     if not args.quiet:
         print(
             f"wrote {', '.join(_written(args))} to {output}"
@@ -217,25 +204,38 @@ def _run_sequence(args: Namespace, output: Path) -> int:
         progress("plan", 1, 1)
         title = f"{args.method}: " + " → ".join(Path(s.split("#")[0]).name for s in specs)
         # A Sequence has what the writers read of a morph (a, method, frames, metrics).
-        write_morph(
-            cast(Morph, sequence),
-            output,
-            args.frames,
-            strip=args.strip,
-            frames_per_second=args.fps,
-            progress=progress,
-            title=title,
-            html=args.html,
-            video=args.video,
-            video_size=args.size,
-            overwrite=args.overwrite,
-            inputs=inputs_of(args),
-            blend_name=Path(args.a.split("#")[0]).stem if args.blend else None,
-            extra_metrics={"key_times": times, "metrics_reference": "segment lerp"},
-        )
+        extra = {"key_times": times, "metrics_reference": "segment lerp"}
+        _write(args, cast(Morph, sequence), output, title, progress, extra)
     if not args.quiet:
         print(
             f"wrote {', '.join(_written(args))} through {len(keys)} keys to {output}"
             + (f" and {args.video}" if args.video else "")
         )
     return 0
+
+
+def _write(
+    args: Namespace,
+    morph: Morph,
+    output: Path,
+    title: str,
+    progress: Progress,
+    extra_metrics: dict[str, Any] | None = None,
+) -> None:
+    """Writes ``morph``'s frames and every export the options ask for (pairs and sequences)."""
+    write_morph(
+        morph,
+        output,
+        args.frames,
+        strip=args.strip,
+        frames_per_second=args.fps,
+        progress=progress,
+        title=title,
+        html=args.html,
+        video=args.video,
+        video_size=args.size,
+        overwrite=args.overwrite,
+        inputs=inputs_of(args),
+        blend_name=Path(args.a.split("#")[0]).stem if args.blend else None,
+        extra_metrics=extra_metrics,
+    )
