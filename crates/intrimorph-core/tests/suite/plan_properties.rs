@@ -47,22 +47,6 @@ fn planned(method: Method, options: PlanOptions, a: &Mesh, b: &Mesh) -> Box<dyn 
     plan_with(method, &pair, options).expect("the method applies to star-shaped triangle meshes")
 }
 
-/// Vertex radii of a star-shaped sphere: bumpy, but far from folding.
-fn radii() -> impl Strategy<Value = Vec<f64>> {
-    prop::collection::vec(0.75f64..1.25, 7..=11)
-}
-
-fn motion() -> impl Strategy<Value = RigidMotion> {
-    (
-        prop::array::uniform4(-1.0f64..1.0),
-        prop::array::uniform3(-5.0f64..5.0),
-    )
-        .prop_filter("a quaternion with a direction", |(q, _)| {
-            q.iter().map(|x| x * x).sum::<f64>() > 1e-2
-        })
-        .prop_map(|(q, d)| RigidMotion::from_quaternion(q, d))
-}
-
 /// Interior times, and a few that are special to a lerp.
 fn time() -> impl Strategy<Value = f64> {
     prop_oneof![0.001f64..0.999, Just(0.5), Just(0.25)]

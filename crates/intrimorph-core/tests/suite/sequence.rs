@@ -51,21 +51,6 @@ fn evaluate(plan: &dyn Interpolator, t: f64) -> Vec<Vec3> {
     out
 }
 
-fn radii() -> impl Strategy<Value = Vec<f64>> {
-    prop::collection::vec(0.75f64..1.25, 7..=11)
-}
-
-fn motion() -> impl Strategy<Value = RigidMotion> {
-    (
-        prop::array::uniform4(-1.0f64..1.0),
-        prop::array::uniform3(-5.0f64..5.0),
-    )
-        .prop_filter("a quaternion with a direction", |(q, _)| {
-            q.iter().map(|x| x * x).sum::<f64>() > 1e-2
-        })
-        .prop_map(|(q, d)| RigidMotion::from_quaternion(q, d))
-}
-
 /// Three or four keys: star spheres, each turned by its own motion.
 fn keys() -> impl Strategy<Value = Vec<Mesh>> {
     prop::collection::vec((radii(), motion()), 3..=4).prop_map(|keys| {

@@ -5,6 +5,7 @@
 mod uv_sphere;
 
 use intrimorph_core::{Mesh, Vec3};
+use proptest::prelude::*;
 use uv_sphere::uv_sphere_triangles;
 
 pub fn csr(faces: &[&[i64]]) -> (Vec<i64>, Vec<i64>) {
@@ -367,4 +368,21 @@ pub fn seeded(cases: u32) -> proptest::test_runner::Config {
         rng_seed: proptest::test_runner::RngSeed::Fixed(23),
         ..proptest::test_runner::Config::default()
     }
+}
+
+/// Vertex radii of a star-shaped sphere: bumpy, but far from folding.
+pub fn radii() -> impl Strategy<Value = Vec<f64>> {
+    prop::collection::vec(0.75f64..1.25, 7..=11)
+}
+
+/// A rigid motion: a rotation from a random quaternion and a translation.
+pub fn motion() -> impl Strategy<Value = RigidMotion> {
+    (
+        prop::array::uniform4(-1.0f64..1.0),
+        prop::array::uniform3(-5.0f64..5.0),
+    )
+        .prop_filter("a quaternion with a direction", |(q, _)| {
+            q.iter().map(|x| x * x).sum::<f64>() > 1e-2
+        })
+        .prop_map(|(q, d)| RigidMotion::from_quaternion(q, d))
 }
