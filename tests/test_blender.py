@@ -377,6 +377,53 @@ def test_operator_morphs_the_basis_into_a_shape_key(bpy: Any) -> None:
 
 
 @needs_bpy
+def test_operator_morphs_through_every_shape_key_as_a_sequence(bpy: Any) -> None:
+    """Through All Shape Keys: Basis → every key in order, the frames those of
+    `im.Sequence` on the keys (float32, as Blender holds them), each key met at its frame."""
+    example = im.load_example("figure")
+    a, b = example.a.positions, example.b.positions
+    middle = 0.5 * (a + b) + np.array([0.0, 0.0, 0.3])
+    data = bpy.data.meshes.new("keyed")
+    data.from_pydata(a.tolist(), [], example.a.faces)
+    target = bpy.data.objects.new("keyed", data)
+    bpy.context.scene.collection.objects.link(target)
+    target.shape_key_add(name="Basis")
+    for name, positions in (("bent", middle), ("pose", b)):
+        key = target.shape_key_add(name=name)
+        key.data.foreach_set("co", positions.astype(np.float32).ravel())
+    bpy.context.view_layer.update()
+    bpy.context.view_layer.objects.active = target
+    target.select_set(True)
+
+    assert bpy.ops.object.intrimorph_morph(frames=5, all_shape_keys=True) == {"FINISHED"}
+    created = morph_object(bpy, "keyed through its shape keys")
+    keys = [
+        example.a.with_positions(p.astype(np.float32).astype(np.float64)) for p in (a, middle, b)
+    ]
+    expected = im.Sequence(keys).frames(5)
+    for k in range(5):
+        np.testing.assert_allclose(evaluated_positions(bpy, created, 1 + k), expected[k], atol=1e-5)
+    np.testing.assert_allclose(evaluated_positions(bpy, created, 3), keys[1].positions, atol=1e-6)
+
+
+@needs_bpy
+def test_operator_through_shape_keys_needs_a_key_besides_the_basis(bpy: Any) -> None:
+    example = im.load_example("figure")
+    data = bpy.data.meshes.new("plain")
+    data.from_pydata(example.a.positions.tolist(), [], example.a.faces)
+    target = bpy.data.objects.new("plain", data)
+    bpy.context.scene.collection.objects.link(target)
+    target.shape_key_add(name="Basis")
+    bpy.context.view_layer.objects.active = target
+    target.select_set(True)
+    before = set(bpy.data.objects.keys())
+
+    with pytest.raises(RuntimeError, match="at least one other shape key"):
+        bpy.ops.object.intrimorph_morph(all_shape_keys=True)
+    assert set(bpy.data.objects.keys()) == before
+
+
+@needs_bpy
 def test_operator_errors_name_the_object_and_create_nothing(bpy: Any) -> None:
     bpy.ops.mesh.primitive_plane_add()  # open: not a closed surface
     plane = bpy.context.active_object
@@ -566,7 +613,8 @@ def window_path(bpy: Any, **options: Any) -> tuple[Any, Any, WindowManagerRecord
     operator_type = type("RecordedOperator", (), members)
     operator = operator_type()
     operator.__dict__.update(
-        {"frames": 11, "method": "intrinsic", "refine": 0, "shape_key": "", **options}
+        {"frames": 11, "method": "intrinsic", "refine": 0, "shape_key": "", "all_shape_keys": False}
+        | options
     )
     operator.report = lambda kind, text: reports.append((next(iter(kind)), text))
     operator.reports = reports

@@ -2,7 +2,8 @@
 Morph) and its registration.
 
 With two mesh objects selected and the target active, it morphs the other one into the
-active one; with a shape key named, it morphs the active object's Basis into that key. The
+active one; with a shape key named, it morphs the active object's Basis into that key; with
+"Through All Shape Keys", through every shape key in order (a keyframe sequence). The
 in-betweens go to a new object as animated shape keys (``scene.add_morph_object``),
 starting at the scene's first frame. In Blender's window the morph runs in a worker thread
 while a modal timer shows its progress in the status bar; Esc cancels it and leaves
@@ -25,6 +26,7 @@ from .scene import (
     check_frames,
     evaluated_mesh,
     shape_key_meshes,
+    shape_key_sequence,
 )
 
 #: Seconds between two looks at a running morph (progress, Esc).
@@ -33,14 +35,17 @@ POLL_SECONDS = 0.1
 METHOD_ITEMS = [(method, method, f"interpolation method {method}") for method in METHODS]
 
 
-def morph_inputs(operator: Any, context: Any) -> tuple[Mesh, Mesh, str]:
-    """The meshes to morph from and to, and the name of the object that will hold it."""
+def morph_inputs(operator: Any, context: Any) -> tuple[list[Mesh], str]:
+    """The meshes to morph through (the first and last are the ends: two, or more for a
+    keyframe sequence), and the name of the object that will hold the morph."""
     active = context.active_object
     if active is None:
         raise BlenderObjectError("no active object: select a mesh object")
+    if operator.all_shape_keys:
+        return shape_key_sequence(active), f"{active.name} through its shape keys"
     if operator.shape_key:
         basis, key = shape_key_meshes(active, operator.shape_key)
-        return basis, key, f"{active.name} Basis to {operator.shape_key}"
+        return [basis, key], f"{active.name} Basis to {operator.shape_key}"
     others = [item for item in context.selected_objects if item != active]
     if len(others) != 1:
         raise BlenderObjectError(
@@ -57,7 +62,7 @@ def morph_inputs(operator: Any, context: Any) -> tuple[Mesh, Mesh, str]:
         # Meshes imported from formats that split vertices at UV seams arrive open.
         hint = "; if it is split at seams, Merge by Distance (Edit Mode) closes it"
         raise type(error)(f"{error}{hint}", error.rule) from None
-    return source, target, f"{others[0].name} to {active.name}"
+    return [source, target], f"{others[0].name} to {active.name}"
 
 
 class INTRIMORPH_OT_morph(bpy.types.Operator):  # type: ignore[misc]
@@ -98,6 +103,12 @@ class INTRIMORPH_OT_morph(bpy.types.Operator):  # type: ignore[misc]
         "selected object into the active one (empty: two objects)",
         default="",
     )
+    all_shape_keys: bpy.props.BoolProperty(  # type: ignore[valid-type]
+        name="Through All Shape Keys",
+        description="Morph the active object's Basis through every shape key in order, a "
+        "keyframe sequence on a C1 spline of the intrinsic parameters (intrinsic or linear)",
+        default=False,
+    )
 
     @classmethod
     def poll(cls, context: Any) -> bool:
@@ -112,7 +123,9 @@ class INTRIMORPH_OT_morph(bpy.types.Operator):  # type: ignore[misc]
         active = context.active_object
         keys = active.data.shape_keys if active is not None else None
         if keys is not None:
-            layout.prop_search(self, "shape_key", keys, "key_blocks")
+            layout.prop(self, "all_shape_keys")
+            if not self.all_shape_keys:
+                layout.prop_search(self, "shape_key", keys, "key_blocks")
 
     def execute(self, context: Any) -> set[str]:
         """Runs the whole morph at once (scripts, background mode, Adjust Last Operation)."""
@@ -169,8 +182,15 @@ class INTRIMORPH_OT_morph(bpy.types.Operator):  # type: ignore[misc]
         return {"FINISHED"}
 
     def _job(self, context: Any) -> MorphJob:
-        source, target, self._name = morph_inputs(self, context)
-        return MorphJob(source, target, frames=self.frames, method=self.method, refine=self.refine)
+        meshes, self._name = morph_inputs(self, context)
+        return MorphJob(
+            meshes[0],
+            meshes[-1],
+            frames=self.frames,
+            method=self.method,
+            refine=self.refine,
+            through=tuple(meshes[1:-1]),
+        )
 
     def _show_status(self, context: Any) -> None:
         job = self._running

@@ -17,6 +17,7 @@ from ..errors import IntrimorphError
 from ..mesh import Mesh
 from ..morph import frame_times, plan_morph
 from ..pairing import prepare_pair
+from ..sequence import Sequence
 
 
 class MorphCancelledError(IntrimorphError):
@@ -36,17 +37,29 @@ class MorphResult:
 
 class MorphJob:
     """The morph from ``a`` to ``b`` with ``frames`` frames (t = k / (frames − 1)) by
-    ``method``, with ``refine`` Gauss–Newton steps for ``intrinsic``.
+    ``method``, with ``refine`` Gauss–Newton steps for ``intrinsic``; with ``through``
+    (meshes of a's connectivity) the keyframe sequence a → through… → b, its keys at even
+    times (``intrinsic`` or ``linear``).
 
     :meth:`run` computes it here; :meth:`start` in a worker thread, whose progress
     (``stage``, ``done`` of ``total`` frames) the caller polls and which :meth:`cancel`
     stops at the next chunk of frames (a correspondence or plan under way is finished, then
     dropped). Then ``result`` or ``error`` is set and ``finished`` is true."""
 
-    def __init__(self, a: Mesh, b: Mesh, *, frames: int, method: str, refine: int) -> None:
+    def __init__(
+        self,
+        a: Mesh,
+        b: Mesh,
+        *,
+        frames: int,
+        method: str,
+        refine: int,
+        through: tuple[Mesh, ...] = (),
+    ) -> None:
         if frames < 2:
             raise ValueError(f"a morph needs at least 2 frames, got {frames}")
         self.a, self.b = a, b
+        self.through = through
         self.times = frame_times(frames)
         self.method, self.refine = method, refine
         self.stage = "planning"
@@ -80,6 +93,8 @@ class MorphJob:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             self._check_cancelled()
+            if self.through:
+                return self._run_sequence()
             a, b, correspondence = prepare_pair(self.a, self.b)
             self._check_cancelled()
             plan = plan_morph(a, b, self.method, correspondence=correspondence, refine=self.refine)
@@ -94,6 +109,14 @@ class MorphJob:
                 *notes,
             )
         self.result = MorphResult(plan.a, frames, notes)
+        return self.result
+
+    def _run_sequence(self) -> MorphResult:
+        """The keyframe sequence a → through… → b (one connectivity, keys at even times)."""
+        sequence = Sequence([self.a, *self.through, self.b], method=self.method, refine=self.refine)
+        self.stage = "evaluating"
+        frames = sequence.frames(self.times, progress=self._progress)
+        self.result = MorphResult(self.a, frames, ())
         return self.result
 
     def _progress(self, stage: str, done: int, total: int) -> None:

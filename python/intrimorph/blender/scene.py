@@ -185,13 +185,27 @@ def shape_key_meshes(target: Any, key: str) -> tuple[Mesh, Mesh]:
         raise BlenderObjectError(
             f"{target.name}: has no shape key {key!r} (its shape keys: {known})"
         )
-    faces = polygons_of(target.data)
-    count = len(target.data.vertices)
+    return _block_mesh(target, keys.reference_key), _block_mesh(target, keys.key_blocks[key])
 
-    def block_mesh(block: Any) -> Mesh:
-        points = np.empty(count * 3, dtype=np.float32)
-        block.data.foreach_get("co", points)
-        positions = world_positions(points, target.matrix_world)
-        return Mesh.from_faces(positions, faces, name=f"{target.name} ({block.name})")
 
-    return block_mesh(keys.reference_key), block_mesh(keys.key_blocks[key])
+def shape_key_sequence(target: Any) -> list[Mesh]:
+    """A mesh object's reference shape key (Basis) and then every other shape key in the
+    object's order, in world space: the keys of a keyframe sequence."""
+    keys = target.data.shape_keys if target.type == "MESH" else None
+    blocks = [] if keys is None else [b for b in keys.key_blocks if b != keys.reference_key]
+    if keys is None or not blocks:
+        raise BlenderObjectError(
+            f"{target.name}: a morph through its shape keys needs a Basis and at least one "
+            "other shape key"
+        )
+    return [_block_mesh(target, keys.reference_key)] + [_block_mesh(target, b) for b in blocks]
+
+
+def _block_mesh(target: Any, block: Any) -> Mesh:
+    """One shape key of a mesh object as a mesh in world space, on the object's polygons."""
+    points = np.empty(len(target.data.vertices) * 3, dtype=np.float32)
+    block.data.foreach_get("co", points)
+    positions = world_positions(points, target.matrix_world)
+    return Mesh.from_faces(
+        positions, polygons_of(target.data), name=f"{target.name} ({block.name})"
+    )
