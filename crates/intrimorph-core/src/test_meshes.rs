@@ -6,6 +6,19 @@ use crate::geometry::vector::Vec3;
 use crate::mesh::connectivity::Connectivity;
 use uv_sphere::uv_sphere_triangles;
 
+/// The octahedron's triangles on the vertices ±x (0, 1), ±y (2, 3), ±z (4, 5),
+/// counter-clockwise seen from outside.
+pub const OCTAHEDRON_TRIANGLES: [[u32; 3]; 8] = [
+    [0, 2, 4],
+    [2, 1, 4],
+    [1, 3, 4],
+    [3, 0, 4],
+    [2, 0, 5],
+    [1, 2, 5],
+    [3, 1, 5],
+    [0, 3, 5],
+];
+
 /// A closed triangulated sphere of `rings` × `segments` (poles at the
 /// ends), of radius 1 + k · `wobble` with k = 0, …, 4 in a pattern
 /// (irregular enough for a factorisation to form real supernodes).

@@ -2,7 +2,7 @@
 
 use intrimorph_core::geometry::vector::Vec3;
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -65,4 +65,24 @@ pub(crate) fn positions_out<E>(
         )));
     }
     Ok(flat.as_chunks_mut::<3>().0)
+}
+
+/// A new (frames, V, 3) float64 array (`vertices` = V) that `fill` writes, frame after
+/// frame, with the GIL released.
+pub(crate) fn frames_array<'py>(
+    py: Python<'py>,
+    frames: usize,
+    vertices: usize,
+    fill: impl FnOnce(&mut [Vec3]) + Send,
+) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    let out = PyArray3::<f64>::zeros(py, [frames, vertices, 3], false);
+    {
+        let mut guard = out.readwrite();
+        let flat = guard
+            .as_slice_mut()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let positions: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
+        py.detach(|| fill(positions));
+    }
+    Ok(out)
 }

@@ -1,6 +1,6 @@
 //! `CorePlan`: a planned morph of one pair by one method, its frames and metrics.
 
-use crate::arrays::positions_out;
+use crate::arrays::{frames_array, positions_out};
 use crate::correspondence::CoreCorrespondence;
 use crate::errors::{guarded, mesh_error};
 use crate::mesh::CoreMesh;
@@ -174,22 +174,11 @@ impl CorePlan {
                 return Err(PyValueError::new_err("volumes must have one value per t"));
             }
             let v = self.interpolator.connectivity().vertex_count();
-            let out = PyArray3::<f64>::zeros(py, [ts.len(), v, 3], false);
-            {
-                let mut guard = out.readwrite();
-                let flat = guard
-                    .as_slice_mut()
-                    .map_err(|e| PyValueError::new_err(e.to_string()))?;
-                let frames: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
-                let interpolator = &*self.interpolator;
-                py.detach(|| match &volumes {
-                    Some(v) => {
-                        interpolate::evaluate_frames_to_volumes(interpolator, &ts, v, frames)
-                    }
-                    None => interpolate::evaluate_frames(interpolator, &ts, frames),
-                });
-            }
-            Ok(out)
+            let interpolator = &*self.interpolator;
+            frames_array(py, ts.len(), v, |frames| match &volumes {
+                Some(v) => interpolate::evaluate_frames_to_volumes(interpolator, &ts, v, frames),
+                None => interpolate::evaluate_frames(interpolator, &ts, frames),
+            })
         })
     }
 

@@ -1,10 +1,9 @@
 //! `CoreSequence`: a planned morph through a keyframe sequence (poses of one
 //! connectivity at key times), its frames.
 
-use crate::arrays::positions_out;
+use crate::arrays::{frames_array, positions_out};
 use crate::errors::{guarded, mesh_error};
 use crate::mesh::CoreMesh;
-use intrimorph_core::geometry::vector::Vec3;
 use intrimorph_core::interpolate::{self, Interpolator, Method, PlanOptions, VolumeTarget};
 use intrimorph_core::parameters::{MorphSequence, SequenceError};
 use numpy::{PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1};
@@ -91,17 +90,10 @@ impl CoreSequence {
         guarded(py, "evaluate_frames", || {
             let ts = ts.as_array().to_vec();
             let v = self.interpolator.connectivity().vertex_count();
-            let out = PyArray3::<f64>::zeros(py, [ts.len(), v, 3], false);
-            {
-                let mut guard = out.readwrite();
-                let flat = guard
-                    .as_slice_mut()
-                    .map_err(|e| PyValueError::new_err(e.to_string()))?;
-                let frames: &mut [Vec3] = flat.as_chunks_mut::<3>().0;
-                let interpolator = &*self.interpolator;
-                py.detach(|| interpolate::evaluate_frames(interpolator, &ts, frames));
-            }
-            Ok(out)
+            let interpolator = &*self.interpolator;
+            frames_array(py, ts.len(), v, |frames| {
+                interpolate::evaluate_frames(interpolator, &ts, frames)
+            })
         })
     }
 }

@@ -872,16 +872,7 @@ mod tests {
         .iter()
         .map(|&p| normalize(p))
         .collect();
-        let triangles = [
-            [0, 2, 4],
-            [2, 1, 4],
-            [1, 3, 4],
-            [3, 0, 4],
-            [2, 0, 5],
-            [1, 2, 5],
-            [3, 1, 5],
-            [0, 3, 5],
-        ];
+        let triangles = crate::test_meshes::OCTAHEDRON_TRIANGLES;
         let references: Vec<Reference> = (0..8)
             .map(|k| Reference {
                 cot: [0.5 + 0.1 * k as f64, 0.7, -0.2 + 0.05 * k as f64],

@@ -21,16 +21,7 @@ fn vertex_links(rings: usize, segments: usize) -> (usize, Vec<(u32, u32)>) {
 /// The vertex graph of an octahedron whose faces are split in four
 /// `levels` times.
 fn octahedron_links(levels: usize) -> (usize, Vec<(u32, u32)>) {
-    let mut faces: Vec<[u32; 3]> = vec![
-        [0, 2, 4],
-        [2, 1, 4],
-        [1, 3, 4],
-        [3, 0, 4],
-        [2, 0, 5],
-        [1, 2, 5],
-        [3, 1, 5],
-        [0, 3, 5],
-    ];
+    let mut faces: Vec<[u32; 3]> = crate::test_meshes::OCTAHEDRON_TRIANGLES.to_vec();
     let mut nodes = 6u32;
     for _ in 0..levels {
         let mut middle = std::collections::HashMap::new();
