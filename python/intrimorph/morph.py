@@ -261,16 +261,14 @@ class Morph:
         if callable(self.volume):
             profile = self.volume
             volumes = np.array([_target_volume(profile, float(t)) for t in ts], dtype=np.float64)
-        if progress is None:
-            return self._plan.evaluate_frames(ts, volumes)  # type: ignore[no-any-return]
-        out = np.empty((len(ts), self.vertex_count, 3), dtype=np.float64)
-        chunk = max(1, 2 * (os.cpu_count() or 1))
-        for start in range(0, len(ts), chunk):
-            stop = min(start + chunk, len(ts))
-            part = None if volumes is None else volumes[start:stop]
-            out[start:stop] = self._plan.evaluate_frames(ts[start:stop], part)
-            progress("evaluate", stop, len(ts))
-        return out
+        return frames_in_chunks(
+            lambda part: self._plan.evaluate_frames(
+                ts[part], None if volumes is None else volumes[part]
+            ),
+            len(ts),
+            self.vertex_count,
+            progress,
+        )
 
     def mesh_at(self, t: float) -> Mesh:
         """The in-between at time ``t`` as a :class:`Mesh` (same connectivity as A)."""
@@ -305,6 +303,27 @@ class Morph:
         ts = checked_times(times)
         positions = self.frames(ts) if frames is None else np.ascontiguousarray(frames)
         return list(self._plan.measure(ts, positions, self_intersections, closure))
+
+
+def frames_in_chunks(
+    evaluate: Callable[[slice], npt.NDArray[np.float64]],
+    count: int,
+    vertex_count: int,
+    progress: Callable[[str, int, int], None] | None,
+) -> npt.NDArray[np.float64]:
+    """The (count, vertex_count, 3) frames that ``evaluate(part)`` gives for the slice
+    ``part`` of the times: all at once without ``progress``; else in chunks of a few per
+    engine thread, calling ``progress("evaluate", done, count)`` after each (see
+    :meth:`Morph.frames`)."""
+    if progress is None:
+        return evaluate(slice(0, count))
+    out = np.empty((count, vertex_count, 3), dtype=np.float64)
+    chunk = max(1, 2 * (os.cpu_count() or 1))
+    for start in range(0, count, chunk):
+        stop = min(start + chunk, count)
+        out[start:stop] = evaluate(slice(start, stop))
+        progress("evaluate", stop, count)
+    return out
 
 
 def _volume_option(volume: VolumeProfile) -> tuple[VolumeProfile, str]:

@@ -11,7 +11,6 @@ for bit.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from collections.abc import Sequence as Listing
 from typing import Any, Literal
@@ -22,7 +21,7 @@ import numpy.typing as npt
 from . import _core
 from .errors import ConnectivityMismatchError
 from .mesh import FloatArray, Mesh
-from .morph import DEFAULT_METHOD, checked_times, frame_times
+from .morph import DEFAULT_METHOD, checked_times, frame_times, frames_in_chunks
 
 #: The methods that morph a sequence.
 SEQUENCE_METHODS: tuple[str, ...] = ("intrinsic", "linear")
@@ -120,15 +119,9 @@ class Sequence:
         """(N, V, 3) float64 positions at the (N,) ``times`` (or at ``count`` evenly spaced
         t when given an int), in parallel; ``progress`` as for :meth:`Morph.frames`."""
         ts = frame_times(times) if isinstance(times, int) else checked_times(times)
-        if progress is None:
-            return self._plan.evaluate_frames(ts)
-        out = np.empty((len(ts), self.vertex_count, 3), dtype=np.float64)
-        chunk = max(1, 2 * (os.cpu_count() or 1))
-        for start in range(0, len(ts), chunk):
-            stop = min(start + chunk, len(ts))
-            out[start:stop] = self._plan.evaluate_frames(ts[start:stop])
-            progress("evaluate", stop, len(ts))
-        return out
+        return frames_in_chunks(
+            lambda part: self._plan.evaluate_frames(ts[part]), len(ts), self.vertex_count, progress
+        )
 
     def metrics(
         self,
