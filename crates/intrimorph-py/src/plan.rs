@@ -14,6 +14,29 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+/// Scratch memory kept between single evaluations of one plan, made on first
+/// use, so that evaluating one t from Python allocates nothing after the first.
+#[derive(Default)]
+pub(crate) struct CachedWorkspace(std::sync::Mutex<Option<Workspace>>);
+
+impl CachedWorkspace {
+    /// Runs `evaluate` with the cached workspace of `interpolator`; a
+    /// concurrent caller makes its own instead of waiting.
+    pub(crate) fn with(
+        &self,
+        interpolator: &dyn Interpolator,
+        evaluate: impl FnOnce(&mut Workspace),
+    ) {
+        let mut own = None;
+        let mut cached = self.0.try_lock().ok();
+        let scratch = match cached.as_deref_mut() {
+            Some(slot) => slot.get_or_insert_with(|| interpolator.workspace()),
+            None => own.insert(interpolator.workspace()),
+        };
+        evaluate(scratch);
+    }
+}
+
 /// A planned morph of one pair by one method.
 #[pyclass(name = "CorePlan", module = "intrimorph._core", frozen)]
 pub(crate) struct CorePlan {
@@ -23,7 +46,7 @@ pub(crate) struct CorePlan {
     /// only evaluated does not pay for them).
     pub(crate) metrics: std::sync::OnceLock<MetricsPlan>,
     /// Scratch memory kept between single evaluations (made on first use).
-    pub(crate) workspace: std::sync::Mutex<Option<Workspace>>,
+    pub(crate) workspace: CachedWorkspace,
 }
 
 impl CorePlan {
@@ -33,7 +56,7 @@ impl CorePlan {
             interpolator,
             pair,
             metrics: std::sync::OnceLock::new(),
-            workspace: std::sync::Mutex::new(None),
+            workspace: CachedWorkspace::default(),
         }
     }
 }
@@ -140,19 +163,11 @@ impl CorePlan {
             let mut guard = out.readwrite();
             let positions = positions_out(guard.as_slice_mut(), v)?;
             let interpolator = &*self.interpolator;
-            let workspace = &self.workspace;
             py.detach(|| {
-                // A concurrent caller makes its own workspace instead of waiting.
-                let mut own = None;
-                let mut cached = workspace.try_lock().ok();
-                let scratch = match cached.as_deref_mut() {
-                    Some(slot) => slot.get_or_insert_with(|| interpolator.workspace()),
-                    None => own.insert(interpolator.workspace()),
-                };
-                match volume {
+                self.workspace.with(interpolator, |scratch| match volume {
                     Some(v) => interpolator.evaluate_to_volume(t, v, scratch, positions),
                     None => interpolator.evaluate_with(t, scratch, positions),
-                }
+                })
             });
             Ok(())
         })

@@ -4,6 +4,7 @@
 use crate::arrays::{frames_array, positions_out};
 use crate::errors::{guarded, mesh_error};
 use crate::mesh::CoreMesh;
+use crate::plan::CachedWorkspace;
 use intrimorph_core::interpolate::{self, Interpolator, Method, PlanOptions, VolumeTarget};
 use intrimorph_core::parameters::{MorphSequence, SequenceError};
 use numpy::{PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1};
@@ -15,6 +16,8 @@ use pyo3::prelude::*;
 pub(crate) struct CoreSequence {
     interpolator: Box<dyn Interpolator>,
     times: Vec<f64>,
+    /// Scratch memory kept between single evaluations (made on first use).
+    workspace: CachedWorkspace,
 }
 
 #[pymethods]
@@ -48,6 +51,7 @@ impl CoreSequence {
             Ok(CoreSequence {
                 interpolator,
                 times: sequence.times().as_slice().to_vec(),
+                workspace: CachedWorkspace::default(),
             })
         })
     }
@@ -76,7 +80,11 @@ impl CoreSequence {
             let mut guard = out.readwrite();
             let positions = positions_out(guard.as_slice_mut(), v)?;
             let interpolator = &*self.interpolator;
-            py.detach(|| interpolator.evaluate_into(t, positions));
+            py.detach(|| {
+                self.workspace.with(interpolator, |scratch| {
+                    interpolator.evaluate_with(t, scratch, positions)
+                })
+            });
             Ok(())
         })
     }
