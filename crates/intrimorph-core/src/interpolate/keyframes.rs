@@ -6,8 +6,8 @@
 //! At a key's time the output is that key, bit for bit, and a two-key
 //! sequence is the pair's morph, bit for bit.
 
-use super::{LerpedCentroid, MorphPair};
-use crate::geometry::vector::{add, sub, Vec3};
+use super::{move_centroid_to, LerpedCentroid, MorphPair};
+use crate::geometry::vector::Vec3;
 use crate::geometry::FanTriangles;
 use crate::parameters::{KeyTimes, MorphSequence, ScalarPath, Scale};
 
@@ -72,11 +72,7 @@ impl KeyCentroid {
             KeyCentroid::Lerp(lerp) => lerp.place(t, positions),
             KeyCentroid::Spline { path, fan } => {
                 let at = path.at(t);
-                let (_, centroid) = fan.volume_and_centroid(positions);
-                let shift = sub([at.value(0), at.value(1), at.value(2)], centroid);
-                for p in positions.iter_mut() {
-                    *p = add(*p, shift);
-                }
+                move_centroid_to(fan, [at.value(0), at.value(1), at.value(2)], positions);
             }
         }
     }

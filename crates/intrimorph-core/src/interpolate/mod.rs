@@ -431,12 +431,23 @@ impl LerpedCentroid {
 
     /// Translates `positions` so that their volume centroid is the lerp.
     pub fn place(&self, t: f64, positions: &mut [Vec3]) {
-        use crate::geometry::vector::{add, lerp, sub};
-        let (_, centroid) = self.fan.volume_and_centroid(positions);
-        let shift = sub(lerp(self.a, self.b, t), centroid);
-        for p in positions.iter_mut() {
-            *p = add(*p, shift);
-        }
+        let target = crate::geometry::vector::lerp(self.a, self.b, t);
+        move_centroid_to(&self.fan, target, positions);
+    }
+}
+
+/// Translates `positions` (on `fan`'s faces) so that their volume centroid
+/// is `target`.
+pub(crate) fn move_centroid_to(
+    fan: &crate::geometry::FanTriangles,
+    target: Vec3,
+    positions: &mut [Vec3],
+) {
+    use crate::geometry::vector::{add, sub};
+    let (_, centroid) = fan.volume_and_centroid(positions);
+    let shift = sub(target, centroid);
+    for p in positions.iter_mut() {
+        *p = add(*p, shift);
     }
 }
 
