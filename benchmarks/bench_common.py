@@ -10,8 +10,10 @@ warning and adds no landmark), `conf` its confidence.
 
 Pairs: an icosphere against a convex hull of random points, spot (subdivided once)
 against an icosphere, at 10 k + 10 k vertices, and two random hulls at 100 k + 100 k; each
-with the exact overlay and with the compact super-graph (`--compact`), whose morph is the
-general plan (`Morph.general`).
+with the default domain (`domain`: the denser input resampled, docs/different-connectivity.md
+§4.3, its `M` column the resampled domain's step), the exact overlay and the compact
+super-graph (`--compact`), whose morph is the general plan (`Morph.general`); `eval ms` is
+one more frame of the default method.
 
 Usage: python benchmarks/bench_common.py [--json PATH] [--quick]
 """
@@ -68,7 +70,8 @@ def child(a_name: str, b_name: str, mode: str) -> dict[str, Any]:
 
     a, b = make(im, a_name), make(im, b_name)
     start = time.perf_counter()
-    common = im.correspond(a, b, compact=mode == "compact")
+    domain = "resampled" if mode == "domain" else "overlay"
+    common = im.correspond(a, b, compact=mode == "compact", domain=domain)
     total = time.perf_counter() - start
     report = common.report
     correspondence_peak = high_water_bytes()
@@ -76,10 +79,15 @@ def child(a_name: str, b_name: str, mode: str) -> dict[str, Any]:
     start = time.perf_counter()
     if mode == "compact":
         plan = im.Morph.general(common.correspondence)
+    elif common.domain is not None:
+        plan = im.Morph(*common.domain.pair())
     else:
         plan = im.Morph(*common.correspondence.one_to_one_pair())
     plan.evaluate(0.5)
     morph_plan = time.perf_counter() - start
+    start = time.perf_counter()
+    plan.evaluate(0.25)
+    evaluate = time.perf_counter() - start
     expected = 6.6 * (a.vertex_count * b.vertex_count) ** 0.5
     return {
         "a": a_name,
@@ -91,9 +99,9 @@ def child(a_name: str, b_name: str, mode: str) -> dict[str, Any]:
         "embedding_b_s": report["embedding_seconds"][1],
         "alignment_s": report["alignment_seconds"],
         "overlay_s": report["overlay_seconds"],
-        "common_mesh_s": report["common_mesh_seconds"],
+        "common_mesh_s": report["common_mesh_seconds"] + report.get("domain_seconds", 0.0),
         "plan_s": total,
-        "m_vertices": report["vertices"],
+        "m_vertices": common.domain.at_a.vertex_count if common.domain else report["vertices"],
         "m_triangles": report["faces"],
         "crossings": report["crossings"],
         "crossings_over_buffon": report["crossings"] / expected,
@@ -102,6 +110,8 @@ def child(a_name: str, b_name: str, mode: str) -> dict[str, Any]:
         "map_confidence": report.get("map_confidence"),
         "peak_bytes": correspondence_peak,
         "morph_plan_s": morph_plan,
+        "evaluate_s": evaluate,
+        "deviation_max": report.get("deviation_max"),
         "morph_peak_bytes": high_water_bytes(),
     }
 
@@ -120,10 +130,10 @@ def main() -> int:
         f"{'A':>16} {'B':>12} {'mode':>7} {'V_A':>7} {'V_B':>7} {'emb A':>6} {'emb B':>6} "
         f"{'align':>6} "
         f"{'overlay':>7} {'M':>6} {'plan s':>7} {'MB':>6} {'V_M':>8} {'K/6.6√':>7} "
-        f"{'+morph s':>8} {'MB':>6} {'map s':>6} {'conf':>5}"
+        f"{'+morph s':>8} {'eval ms':>7} {'MB':>6} {'map s':>6} {'conf':>5}"
     )
-    runs = [(a, b, mode) for a, b in PAIRS for mode in ("exact", "compact")]
-    for a_name, b_name, mode in runs[:4] if args.quick else runs:
+    runs = [(a, b, mode) for a, b in PAIRS for mode in ("domain", "exact", "compact")]
+    for a_name, b_name, mode in runs[:6] if args.quick else runs:
         done = subprocess.run(
             [sys.executable, __file__, "--child", a_name, b_name, mode],
             capture_output=True,
@@ -139,6 +149,7 @@ def main() -> int:
             f"{row['alignment_s']:>6.3f} {row['overlay_s']:>7.3f} {row['common_mesh_s']:>6.3f} "
             f"{row['plan_s']:>7.2f} {row['peak_bytes'] / 2**20:>6.0f} {row['m_vertices']:>8} "
             f"{row['crossings_over_buffon']:>7.3f} {row['morph_plan_s']:>8.2f} "
+            f"{1000 * row['evaluate_s']:>7.1f} "
             f"{row['morph_peak_bytes'] / 2**20:>6.0f} {row['map_s']:>6.2f} "
             + (f"{row['map_confidence']:>5.2f}" if row["map_confidence"] is not None else "    -")
         )

@@ -5,9 +5,12 @@ super-graph edges. One engine thread, medians of 3. Then the quality of the morp
 spot and the cheburashka rest pose to their 10 % and 1 % levels of detail, per method:
 volume ratio against the lerp of the ends' volumes, mean relative edge error, mean
 dihedral error and self-intersections at t = 0.25, 0.5, 0.75, and whether any value
-is NaN.
+is NaN: under the collapse correspondence (``collapse``, the thesis's geomorph) and on the
+default domain of meshes of different connectivity (``resampled``: the spherical pipeline,
+the finer mesh's connectivity resampled onto the level of detail,
+docs/different-connectivity.md §4.3), with its far end's deviation.
 
-Usage: python benchmarks/bench_lod.py [--max-faces N] [--json PATH]
+Usage: python benchmarks/bench_lod.py [--max-faces N] [--quality-only] [--json PATH]
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from common import DATA, json_option, write_results
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--max-faces", type=int, default=400_000)
+    parser.add_argument("--quality-only", action="store_true", help="only the morphs' quality")
     json_option(parser, "lod")
     args = parser.parse_args()
     os.environ["RAYON_NUM_THREADS"] = "1"
@@ -39,7 +43,7 @@ def main() -> int:
     print(
         f"{'faces':>8} {'target':>7} {'result':>7} {'simplify s':>10} {'validate s/100k edges':>22}"
     )
-    while len(faces) <= args.max_faces:
+    while len(faces) <= args.max_faces and not args.quality_only:
         mesh = im.Mesh.from_faces(vertices, faces)
         for target in (1000, max(4, len(faces) // 100)):
             if target >= len(faces):
@@ -86,21 +90,37 @@ def lod_quality(im: Any) -> list[dict[str, Any]]:
     }
     rows: list[dict[str, Any]] = []
     print(
-        f"\n{'mesh':>12} {'level':>6} {'method':>17} {'t':>5} {'volume ratio':>12} "
-        f"{'edge err':>9} {'dihedral':>9} {'self-int':>8} {'NaN':>4}"
+        f"\n{'mesh':>12} {'level':>6} {'domain':>9} {'method':>17} {'t':>5} "
+        f"{'volume ratio':>12} {'edge err':>9} {'dihedral':>9} {'self-int':>8} {'NaN':>4}"
     )
     for name, path in sources.items():
         mesh = im.load(path)
         for fraction in (0.1, 0.01):
-            _, correspondence = im.simplify(mesh, faces=max(4, int(mesh.face_count * fraction)))
-            for method in QUALITY_METHODS:
-                morph = im.Morph.general(correspondence, method=method)
+            simplified, correspondence = im.simplify(
+                mesh, faces=max(4, int(mesh.face_count * fraction))
+            )
+            common = im.correspond(mesh, simplified)
+            assert common.domain is not None
+            report = common.report
+            print(
+                f"{name:>12} {fraction:>6.0%} resampled: {report['domain_side']}'s connectivity, "
+                f"far end within {100 * report['deviation_mean']:.3f}/"
+                f"{100 * report['deviation_max']:.3f} % mean/max of the diagonal"
+            )
+            for domain, method in [
+                (d, m) for d in ("collapse", "resampled") for m in QUALITY_METHODS
+            ]:
+                if domain == "collapse":
+                    morph = im.Morph.general(correspondence, method=method)
+                else:
+                    morph = im.Morph(*common.domain.pair(), method=method)
                 frames = morph.frames(list(QUALITY_TIMES))
                 metrics = morph.metrics(list(QUALITY_TIMES), frames, self_intersections=True)
                 for m in metrics:
                     row = {
                         "mesh": name,
                         "level": fraction,
+                        "domain": domain,
                         "method": method,
                         "t": m["t"],
                         "volume_ratio": m["volume_ratio"],
@@ -111,7 +131,7 @@ def lod_quality(im: Any) -> list[dict[str, Any]]:
                     }
                     rows.append(row)
                     print(
-                        f"{name:>12} {fraction:>6.0%} {method:>17} {row['t']:>5.2f} "
+                        f"{name:>12} {fraction:>6.0%} {domain:>9} {method:>17} {row['t']:>5.2f} "
                         f"{row['volume_ratio']:>12.4f} {row['mean_edge_error']:>9.4f} "
                         f"{row['mean_dihedral_error']:>9.4f} {row['self_intersections']:>8} "
                         f"{'yes' if row['nan'] else 'no':>4}"

@@ -17,10 +17,18 @@ the map) and of the rigid alignment without the map, with the map's confidence, 
 the untangling did and the times; then, on the automatic common mesh, each of `linear`,
 `dg-blend` and `intrinsic` against the one-to-one morph A → original B at t = .25/.5/.75
 (mean and p95 distance of A's vertices after a rigid fit, over the diagonal, and the
-volume ratio): issue 22 part 2's measure.
+volume ratio): issue 22 part 2's measure, on the overlay (the earlier rows) and on the
+default domain (the denser input resampled, docs/different-connectivity.md §4.3), where it
+adds the shape distance (each in-between vertex's distance to the one-to-one in-between's
+surface after the same fit, mean and p95 over the diagonal) and the self-intersecting face
+pairs against `linear`'s.
 
-Usage: python benchmarks/quality_common.py [--json PATH] [--modes exact,0.05,0.2,compact]
-       [--truth-only]
+The mode ``domain`` (first, the default) morphs the resampled domain; for the pairs of one
+shape (spot quads-tris, spot-remeshed: spot → its midpoint subdivision simplified back to
+spot's size) it adds the in-betweens' mean distance to spot's surface over its diagonal.
+
+Usage: python benchmarks/quality_common.py [--json PATH]
+       [--modes domain,exact,0.05,0.2,compact] [--truth-only]
 """
 
 from __future__ import annotations
@@ -51,6 +59,12 @@ def pairs() -> list[tuple[str, Any, Any]]:
     scale = np.sqrt(triangles.surface_area / sphere.area)
     ball = im.Mesh.from_faces(sphere.vertices * scale, sphere.faces, name="icosphere-4")
     result.append(("spot-sphere", triangles, ball))
+    vertices, faces = trimesh.remesh.subdivide(
+        triangles.positions, triangles.face_vertices.reshape(-1, 3)
+    )
+    fine = im.Mesh.from_faces(vertices, faces)
+    remeshed, _ = im.simplify(fine, faces=triangles.face_count)
+    result.append(("spot-remeshed", triangles, remeshed))
     smpl = DATA / "smpl-man-woman"
     try:
         import gpytoolbox
@@ -83,26 +97,62 @@ def displacement(a: Any, b: Any, correspondence: Any) -> float:
 def run(name: str, a: Any, b: Any, mode: str) -> dict[str, Any]:
     import intrimorph as im
 
-    snap = None if mode == "exact" else 1.0 if mode == "compact" else float(mode)
+    snap = None if mode in ("exact", "domain") else 1.0 if mode == "compact" else float(mode)
     start = time.perf_counter()
-    common = im.correspond(a, b, snap=snap)
+    common = im.correspond(a, b, snap=snap, domain="resampled" if mode == "domain" else "overlay")
     seconds = time.perf_counter() - start
+    domain = common.domain
     row: dict[str, Any] = {
         "pair": name,
         "mode": mode,
-        "m_vertices": common.report["vertices"],
-        "m_triangles": common.report["faces"],
+        "m_vertices": domain.at_a.vertex_count if domain else common.report["vertices"],
+        "m_triangles": domain.at_a.face_count if domain else common.report["faces"],
         "seconds": seconds,
         "displacement": displacement(a, b, common.correspondence) if "quads" in name else None,
     }
+    if domain is not None:
+        keys = ("domain_side", "deviation_mean", "deviation_max", "corners_met", "corners_missed")
+        row.update({key: common.report[key] for key in keys})
     for method in METHODS:
-        if snap is None:
+        if domain is not None:
+            morph = im.Morph(*domain.pair(), method=method)
+        elif snap is None:
             morph = im.Morph(*common.correspondence.one_to_one_pair(), method=method)
         else:
             morph = im.Morph.general(common.correspondence, method=method)
-        metrics = morph.metrics(list(TIMES))
+        frames = morph.frames(list(TIMES))
+        metrics = morph.metrics(list(TIMES), frames)
         row[method] = [(m["volume_ratio"], m["mean_edge_error"]) for m in metrics]
+        if domain is not None and name.startswith("spot") and name != "spot-sphere":
+            row[f"{method}_on_spot"] = [surface_distance(frame, a) for frame in frames]
     return row
+
+
+def surface_distance(points: Any, surface: Any) -> float:
+    """Mean distance of ``points`` to ``surface`` (a mesh), over its diagonal."""
+    import numpy as np
+
+    lower, upper = surface.bounding_box
+    return float(closest_distances(points, surface).mean() / np.linalg.norm(upper - lower))
+
+
+def closest_distances(points: Any, surface: Any, candidates: int = 24) -> Any:
+    """Each point's distance to ``surface`` (a mesh): the nearest of the ``candidates``
+    triangles whose centroids are nearest (a close upper bound on well-shaped meshes)."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    from intrimorph.domain import point_triangle_distances
+
+    triangles = surface.triangulated()[0].face_vertices.reshape(-1, 3)
+    corners = surface.positions[triangles]
+    _, nearest = cKDTree(corners.mean(axis=1)).query(points, k=min(candidates, len(triangles)))
+    flat = nearest.reshape(-1)
+    repeated = np.repeat(points, nearest.shape[1], axis=0)
+    distances = point_triangle_distances(
+        repeated, corners[flat, 0], corners[flat, 1], corners[flat, 2]
+    )
+    return distances.reshape(nearest.shape).min(axis=1)
 
 
 TRUTH_CASES = {
@@ -131,15 +181,22 @@ def map_error(images: Any, truth: Any) -> tuple[float, float]:
 RECONSTRUCTION_METHODS = ("linear", "dg-blend", "intrinsic")
 
 
-def fitted_distance(moving: Any, fixed: Any) -> Any:
-    """Each row's distance from ``fixed`` after the best rigid motion of ``moving``."""
+def rigid_fit(moving: Any, fixed: Any) -> Any:
+    """The best rigid motion of the rows of ``moving`` onto ``fixed``, as a function."""
     import numpy as np
 
     mc, fc = moving.mean(axis=0), fixed.mean(axis=0)
     u, _, vt = np.linalg.svd((moving - mc).T @ (fixed - fc))
     d = np.sign(np.linalg.det(u @ vt)) or 1.0
     rotation = (u @ np.diag([1.0, 1.0, d]) @ vt).T
-    return np.linalg.norm((moving - mc) @ rotation.T + fc - fixed, axis=1)
+    return lambda points: (points - mc) @ rotation.T + fc
+
+
+def fitted_distance(moving: Any, fixed: Any) -> Any:
+    """Each row's distance from ``fixed`` after the best rigid motion of ``moving``."""
+    import numpy as np
+
+    return np.linalg.norm(rigid_fit(moving, fixed)(moving) - fixed, axis=1)
 
 
 def reconstruction(a: Any, truth: Any, common: Any) -> dict[str, Any]:
@@ -175,6 +232,82 @@ def reconstruction(a: Any, truth: Any, common: Any) -> dict[str, Any]:
     return result
 
 
+def a_vertices_in_domain(a: Any, common: Any) -> Any:
+    """(V_A, D) weights: each A vertex as a combination of the resampled domain's vertices
+    (itself when the domain is A's; through the overlay's point on B when it is B's)."""
+    import numpy as np
+    from scipy.sparse import csr_matrix
+
+    domain, n = common.domain, a.vertex_count
+    if domain.side == "a":
+        return csr_matrix((np.ones(n), (np.arange(n), np.arange(n))), shape=(n, n))
+    b = common.correspondence.b
+    offsets, corners = b.face_offsets, b.face_vertices
+    rows, columns, values = [], [], []
+    for row, point in enumerate(common.correspondence.to_a):
+        if point[0] != "vertex":
+            continue
+        target = common.correspondence.to_b[row]
+        if target[0] == "vertex":
+            pairs = [(target[1], 1.0)]
+        elif target[0] == "edge":
+            pairs = [(target[1], 1.0 - target[3]), (target[2], target[3])]
+        else:
+            face = corners[offsets[target[1]] : offsets[target[1] + 1]]
+            pairs = list(zip(face.tolist(), target[2], strict=True))
+        for vertex, weight in pairs:
+            rows.append(point[1])
+            columns.append(vertex)
+            values.append(weight)
+    return csr_matrix((values, (rows, columns)), shape=(n, b.vertex_count))
+
+
+def domain_reconstruction(a: Any, truth: Any, common: Any) -> dict[str, Any]:
+    """Issue 22 part 2 on the resampled domain: each method against the one-to-one morph
+    A → original B at the same t: (i) A's vertices (located in the domain) after a rigid
+    fit, (ii) every in-between vertex's distance to the one-to-one in-between's surface
+    after the same fit, both mean and p95 over the diagonal, the volume ratio and the
+    self-intersecting face pairs."""
+    import numpy as np
+
+    import intrimorph as im
+
+    lower, upper = truth.bounding_box
+    diagonal = float(np.linalg.norm(upper - lower))
+    located = a_vertices_in_domain(a, common)
+    result: dict[str, Any] = {}
+    for method in RECONSTRUCTION_METHODS:
+        start = time.perf_counter()
+        reference = im.Morph(a, truth, method=method)
+        morph = im.Morph(*common.domain.pair(), method=method)
+        expected, frames = reference.frames(list(TIMES)), morph.frames(list(TIMES))
+        metrics = morph.metrics(list(TIMES), frames, self_intersections=True)
+        seconds = time.perf_counter() - start
+        cells = []
+        for k, t in enumerate(TIMES):
+            mine = located @ frames[k]
+            fit = rigid_fit(mine, expected[k])
+            distance = np.linalg.norm(fit(mine) - expected[k], axis=1) / diagonal
+            shape = closest_distances(fit(frames[k]), a.with_positions(expected[k])) / diagonal
+            volume = morph.a.with_positions(frames[k]).volume
+            reference_volume = a.with_positions(expected[k]).volume
+            cells.append({"t": t, "mean": float(distance.mean()),
+                          "p95": float(np.percentile(distance, 95)),
+                          "shape_mean": float(shape.mean()),
+                          "shape_p95": float(np.percentile(shape, 95)),
+                          "volume_ratio": volume / reference_volume,
+                          "self_intersections": metrics[k]["self_intersections"]})  # fmt: skip
+        result[method] = {"frames": cells, "seconds": seconds}
+        line = " ".join(
+            f"{100 * c['mean']:.2f}/{100 * c['p95']:.2f}|{100 * c['shape_mean']:.2f}/"
+            f"{100 * c['shape_p95']:.2f}/{c['volume_ratio']:.3f}/{c['self_intersections']}"
+            for c in cells
+        )
+        print(f"{'domain':>12} {method:>16}  t=.25 .5 .75 vertex mean%/p95% | shape "
+              f"mean%/p95%/volume/self-int: {line}", flush=True)  # fmt: skip
+    return result
+
+
 def truth_rows() -> list[dict[str, Any]]:
     """The map errors and times on the truth cases (skipped when the data is absent): the
     functional map's vertex map alone, the common mesh through it (automatic), and the
@@ -199,7 +332,9 @@ def truth_rows() -> list[dict[str, Any]]:
               f"  confidence {mapped.confidence:.2f}", flush=True)  # fmt: skip
         for step, automatic in (("pipeline", True), ("rigid", False)):
             start = time.perf_counter()
-            common = im.correspond(a, b, automatic=automatic)
+            common = im.correspond(
+                a, b, automatic=automatic, domain=None if automatic else "overlay"
+            )
             seconds = time.perf_counter() - start
             report = common.report
             mean, p95 = map_error(common.positions("b")[: a.vertex_count], truth.positions)
@@ -220,13 +355,23 @@ def truth_rows() -> list[dict[str, Any]]:
                   f"  {notes}", flush=True)  # fmt: skip
             if automatic:
                 row["reconstruction"] = reconstruction(a, truth, common)
+                domain_keys = ("domain_side", "domain_vertices", "deviation_mean",
+                               "deviation_max", "corners_met", "corners_missed",
+                               "turned_triangles", "domain_seconds")  # fmt: skip
+                row.update({key: report[key] for key in domain_keys})
+                print(f"{'domain':>12} {report['domain_side']}'s connectivity, "
+                      f"{report['domain_vertices']} vertices, far end within "
+                      f"{100 * report['deviation_mean']:.2f}/{100 * report['deviation_max']:.2f} "
+                      f"% mean/max, {report['corners_met']} far vertices met "
+                      f"({report['domain_seconds']:.2f} s)", flush=True)  # fmt: skip
+                row["domain_reconstruction"] = domain_reconstruction(a, truth, common)
             rows.append(row)
     return rows
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--modes", default="exact,0.05,0.2,compact")
+    parser.add_argument("--modes", default="domain,exact,0.05,0.2,compact")
     parser.add_argument("--truth-only", action="store_true", help="only the truth cases")
     json_option(parser, "quality_common")
     args = parser.parse_args()
@@ -249,6 +394,16 @@ def main() -> int:
                 cells = " ".join(f"{v:.3f}/{100 * e:.2f}" for v, e in row[method])
                 line += f" | {cells:>44}"
             print(line, flush=True)
+            if mode == "domain":
+                on_spot = " ".join(
+                    f"{method} " + " ".join(f"{100 * d:.3f}" for d in row[f"{method}_on_spot"])
+                    for method in METHODS
+                    if f"{method}_on_spot" in row
+                )
+                print(f"{'':>16} {row['domain_side']}'s connectivity, far end "
+                      f"{100 * row['deviation_mean']:.3f}/{100 * row['deviation_max']:.3f} % "
+                      f"mean/max, {row['corners_met']} met; mean % distance to spot's "
+                      f"surface t=.25 .5 .75: {on_spot or '-'}", flush=True)  # fmt: skip
     rows += truth_rows()
     write_results(args.json, rows)
     return 0

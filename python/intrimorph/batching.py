@@ -100,7 +100,9 @@ class Job:
     """One morph of a batch. ``a``, ``b``: mesh files (``FILE#K`` for pose K of a glTF);
     ``times``: t values instead of ``frames`` evenly spaced ones; ``video``: ``"mp4"``
     or ``"gif"``; ``snap``: for inputs of different connectivity, the common mesh snapped
-    within it (1: compact; see :func:`intrimorph.correspond`); ``volume``: ``"lerp"`` (each
+    within it (1: compact; see :func:`intrimorph.correspond`); ``domain``: for inputs of
+    different connectivity, ``"resampled"`` (the default, or ``"overlay"`` with ``snap``) or
+    ``"overlay"`` (docs/different-connectivity.md §4.3); ``volume``: ``"lerp"`` (each
     in-between's volume kept near the lerp of the end volumes) or ``"none"``, as the CLI's
     ``--volume``."""
 
@@ -117,6 +119,7 @@ class Job:
     weld_tolerance: float = 0.0
     correspondence: str | None = None
     snap: float | None = None
+    domain: str | None = None
     html: bool = False
     video: str | None = None
     blend: bool = False
@@ -135,6 +138,7 @@ class Job:
 
 def check_job(job: Job, where: str = "") -> None:
     """Refuses a job that cannot run, naming ``where`` it came from and the field."""
+    from .domain import domain_for
     from .morph import METHODS
     from .spherical import snap_fraction
 
@@ -169,7 +173,7 @@ def check_job(job: Job, where: str = "") -> None:
     if job.volume not in ("lerp", "none"):
         raise ManifestError(f"{prefix}volume {job.volume!r}: 'lerp' or 'none'")
     try:
-        snap_fraction(job.snap)
+        domain_for(job.domain, snap_fraction(job.snap))
     except ValueError as error:
         raise ManifestError(f"{prefix}{error}") from None
     if job.video not in (None, "mp4", "gif"):
@@ -481,7 +485,7 @@ def _morph(
         a,
         b,
         specs.get("correspondence"),
-        build=lambda a, b: correspond(a, b, snap=job.snap).correspondence,
+        build=lambda a, b: correspond(a, b, snap=job.snap, domain=job.domain),
     )
     plan = plan_morph(
         a, b, job.method, correspondence=general, refine=job.refine,

@@ -27,6 +27,7 @@ import numpy.typing as npt
 
 from . import _core
 from .correspondence import Correspondence, under
+from .domain import RESAMPLED, ResampledDomain, domain_for, resample
 from .errors import CorrespondenceError, EmbeddingError
 from .mesh import Mesh
 
@@ -120,6 +121,16 @@ class CommonMesh:
 
     correspondence: Correspondence
     report: dict[str, Any]
+    #: The resampled domain (``domain="resampled"``), None on the overlay.
+    domain: ResampledDomain | None = None
+
+    def pair(self) -> tuple[Mesh, Mesh, Correspondence | None]:
+        """What to morph: the resampled domain at A and at B (a one-to-one pair), or on
+        the overlay M_A and M_B when nothing collapses, else A, B and the correspondence
+        (:meth:`Morph.general`)."""
+        if self.domain is not None:
+            return self.domain.at_a, self.domain.at_b, None
+        return under(self.correspondence, self.correspondence.a, self.correspondence.b)
 
     @property
     def faces(self) -> npt.NDArray[np.int64]:
@@ -142,6 +153,7 @@ def correspond(
     compact: bool = False,
     automatic: bool = False,
     preimages: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
+    domain: str | None = None,
 ) -> CommonMesh:
     """The common mesh of ``a`` and ``b``, closed genus-zero meshes of any connectivity
     (docs/different-connectivity.md): both embedded on the sphere (:func:`embed_on_sphere`,
@@ -189,10 +201,18 @@ def correspond(
     as without ``automatic``. ``preimages`` (``corners``: (V_B, 3) A vertices of one of
     A's triangles, ``weights``: (V_B, 3) barycentric weights) is a map of one's own from
     each B vertex to a point of A, used as the automatic one is (instead of it; an
-    :class:`EmbeddingError` when it cannot be untangled)."""
+    :class:`EmbeddingError` when it cannot be untangled).
+
+    ``domain`` (docs/different-connectivity.md §4.3): ``"resampled"`` (the default) adds
+    the denser input's connectivity resampled onto the other surface through M
+    (:func:`intrimorph.domain.resample`, ``CommonMesh.domain``, its keys in the report:
+    ``domain_side``, ``deviation_mean``, ``deviation_max``, …), what :meth:`CommonMesh.pair`
+    then morphs; ``"overlay"`` morphs M itself. ``snap`` and ``compact`` act on M and
+    imply the overlay (with ``domain="resampled"`` they are refused, :class:`ValueError`)."""
     if improve < 0:
         raise ValueError(f"improve must be 0 or more, got {improve}")
     snap = snap_fraction(snap, compact)
+    domain = domain_for(domain, snap)
     pairs = [(int(i), int(j)) for i, j in features]
     if any(i < 0 or j < 0 for i, j in pairs):
         raise CorrespondenceError(f"feature vertices must be 0 or more: {pairs}", "feature")
@@ -229,7 +249,11 @@ def correspond(
     correspondence = Correspondence._from_core(a, b, core, offsets, corner_list, to_a, to_b)
     report = dict(report)
     report.update(found)
-    return CommonMesh(correspondence, report)
+    resampled = None
+    if domain == RESAMPLED:
+        resampled = resample(a, b, correspondence)
+        report.update(resampled.report)
+    return CommonMesh(correspondence, report, resampled)
 
 
 def _automatic_preimages(
@@ -277,15 +301,20 @@ def pair_for(
     improve: int = IMPROVE_ITERATIONS,
     snap: float | None = None,
     compact: bool = False,
+    domain: str | None = None,
 ) -> tuple[Mesh, Mesh, Correspondence | None]:
     """What to morph from ``a`` to ``b``: the pair itself when they share connectivity;
-    otherwise their common mesh (:func:`correspond`) as the one-to-one pair (M_A, M_B)
-    when nothing collapses (every method applies), or ``a``, ``b`` and the
-    correspondence to morph under (:meth:`Morph.general`)."""
+    otherwise (:func:`correspond`, :meth:`CommonMesh.pair`) the resampled domain at A and
+    at B by default, or with ``domain="overlay"`` (implied by ``snap`` and ``compact``)
+    the common mesh as the one-to-one pair (M_A, M_B) when nothing collapses (every method
+    applies), else ``a``, ``b`` and the correspondence to morph under
+    (:meth:`Morph.general`)."""
     if a.same_connectivity(b):
         return a, b, None
-    common = correspond(a, b, features=features, improve=improve, snap=snap, compact=compact)
-    return under(common.correspondence, a, b)
+    common = correspond(
+        a, b, features=features, improve=improve, snap=snap, compact=compact, domain=domain
+    )
+    return common.pair()
 
 
 __all__ = [

@@ -24,6 +24,7 @@ from ..morph import METHODS, methods_with
 if TYPE_CHECKING:
     from ..correspondence import Correspondence
     from ..pairing import MorphPair
+    from ..spherical import CommonMesh
 
 
 class UsageError(IntrimorphError):
@@ -235,6 +236,15 @@ def correspondence_option(parser: argparse.ArgumentParser) -> None:
         "default: vertex i of A is vertex i of B when A and B share connectivity, otherwise "
         "the correspondence `correspond` builds",
     )
+    parser.add_argument(
+        "--domain",
+        choices=("resampled", "overlay"),
+        help="for meshes of different connectivity: what is morphed. 'resampled' (the "
+        "default): the connectivity of A (of B when B has more than 1.5 times A's vertices) "
+        "resampled onto the other surface through the correspondence, that end within the "
+        "deviation reported; 'overlay': the exact overlay (exact ends, about nine times the "
+        "vertices, slivers; implied by --snap and --compact)",
+    )
     improve_option(parser)
 
 
@@ -375,13 +385,30 @@ LARGE_COMMON_MESH = 500_000
 
 
 def build_correspondence(args: Namespace, a: Mesh, b: Mesh) -> Correspondence:
+    """The exact overlay's correspondence (snapped as the options say), for `correspond`."""
+    return build_common(args, a, b, domain="overlay").correspondence
+
+
+def build_common(args: Namespace, a: Mesh, b: Mesh, *, domain: str | None) -> CommonMesh:
+    """The common mesh the options ask for, with one line on each step (without --quiet);
+    the domain refused with snapping in one line (:class:`UsageError`)."""
+    from ..domain import RESAMPLED, domain_for
     from ..spherical import correspond, snap_fraction
 
     try:
         snap = snap_fraction(args.snap, args.compact)
     except ValueError as error:
         raise UsageError(f"--{error}") from None
+    try:
+        domain = domain_for(domain, snap)
+    except ValueError:
+        raise UsageError(
+            "--domain resampled: --snap and --compact act on the exact overlay; give "
+            "--domain overlay with them (or leave --domain out)"
+        ) from None
     mode = "exact overlay" if snap is None else "compact" if snap == 1.0 else f"snapped {snap:g}"
+    if domain == RESAMPLED:
+        mode += ", resampled domain"
     features = parse_features(args, a, b)
     if not args.quiet:
         print(
@@ -399,7 +426,7 @@ def build_correspondence(args: Namespace, a: Mesh, b: Mesh) -> Correspondence:
     with status:
         common = correspond(
             a, b, improve=args.improve, features=features, snap=snap,
-            automatic=args.automatic_map,
+            automatic=args.automatic_map, domain=domain,
         )  # fmt: skip
     seconds = time.perf_counter() - start
     report = common.report
@@ -421,9 +448,11 @@ def build_correspondence(args: Namespace, a: Mesh, b: Mesh) -> Correspondence:
                 f"{'used' if report['map_used'] else 'not used'} ({report['map_seconds']:.1f} s)",
                 file=sys.stderr,
             )
+        if domain == RESAMPLED:
+            print(domain_line(a, b, report), file=sys.stderr)
     if "map_warning" in report:
         warnings.warn(str(report["map_warning"]), IntrimorphWarning, stacklevel=2)
-    if report["vertices"] > LARGE_COMMON_MESH:
+    if domain != RESAMPLED and report["vertices"] > LARGE_COMMON_MESH:
         hint = "; --compact makes it about the size of the inputs together" if snap is None else ""
         warnings.warn(
             f"the common mesh is large ({report['vertices']} vertices, {report['faces']} "
@@ -432,7 +461,20 @@ def build_correspondence(args: Namespace, a: Mesh, b: Mesh) -> Correspondence:
             IntrimorphWarning,
             stacklevel=2,
         )
-    return common.correspondence
+    return common
+
+
+def domain_line(a: Mesh, b: Mesh, report: dict[str, Any]) -> str:
+    """The resampled domain in one line: whose connectivity, how far its other end lies
+    from that surface, how many of that mesh's vertices it meets exactly."""
+    near, far = (a, b) if report["domain_side"] == "a" else (b, a)
+    return (
+        f"domain: {near.name or 'the mesh'}'s connectivity ({report['domain_vertices']} "
+        f"vertices) resampled onto {far.name or 'the other'}, within "
+        f"{100 * report['deviation_mean']:.2f} % mean / {100 * report['deviation_max']:.2f} % "
+        f"max of its diagonal, {report['corners_met']} of its {far.vertex_count} vertices "
+        f"met exactly ({report['domain_seconds']:.2f} s)"
+    )
 
 
 def pair(args: Namespace) -> MorphPair:
@@ -442,8 +484,9 @@ def pair(args: Namespace) -> MorphPair:
 
     a = load(args.a, args)
     b = load(args.b, args)
+    domain = getattr(args, "domain", None)
     return prepare_pair(
-        a, b, args.correspondence, build=lambda a, b: build_correspondence(args, a, b)
+        a, b, args.correspondence, build=lambda a, b: build_common(args, a, b, domain=domain)
     )
 
 

@@ -1,0 +1,183 @@
+"""The default domain of meshes of different connectivity: the denser input's connectivity
+resampled onto the other surface through the exact overlay
+(docs/different-connectivity.md §4.3). The domain is at most 2 × max(V_A, V_B) vertices, its
+own end is the input bit for bit, features and moved corners land exactly, no image
+triangle is turned over by the corners, and `--domain overlay` is the overlay as before."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import intrimorph as im
+from intrimorph.batching import Job, ManifestError, check_job
+from intrimorph.domain import DENSER_BY, DEVIATION_WARNING
+
+from conftest import data_file, random_convex_mesh, random_star_mesh, write_obj
+
+
+def random_pair(seed: int, count_a: int, count_b: int) -> tuple[im.Mesh, im.Mesh]:
+    rng = np.random.default_rng(seed)
+    a = im.Mesh.from_faces(*random_star_mesh(rng, count_a), name="A")
+    b = im.Mesh.from_faces(*random_convex_mesh(rng, count_b), name="B")
+    return a, b
+
+
+def far_end_before_corners(common: im.CommonMesh) -> np.ndarray:
+    """Each domain vertex's point on the far surface as the overlay gives it."""
+    side = common.domain.side
+    near = common.correspondence.to_a if side == "a" else common.correspondence.to_b
+    rows = {p[1]: k for k, p in enumerate(near) if p[0] == "vertex"}
+    order = np.array([rows[v] for v in range(len(rows))])
+    return common.positions("b" if side == "a" else "a")[order]
+
+
+def normals(positions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    p = positions[triangles]
+    return np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+
+
+@pytest.mark.parametrize(("seed", "count_a", "count_b"), [(0, 40, 50), (1, 60, 30), (2, 30, 70)])
+def test_the_domain_is_one_input_bit_for_bit_and_small(
+    seed: int, count_a: int, count_b: int
+) -> None:
+    a, b = random_pair(seed, count_a, count_b)
+    common = im.correspond(a, b)
+    domain = common.domain
+    assert domain is not None
+    expected = "b" if b.vertex_count > DENSER_BY * a.vertex_count else "a"
+    assert domain.side == expected == common.report["domain_side"]
+    assert domain.at_a.vertex_count <= 2 * max(a.vertex_count, b.vertex_count)
+    assert domain.at_a.same_connectivity(domain.at_b)
+    frames = im.Morph(*domain.pair(), method="linear").frames([0.0, 1.0])
+    if expected == "a":
+        assert domain.at_a.same_connectivity(a)
+        assert np.array_equal(frames[0], a.positions)
+    else:
+        assert domain.at_b.same_connectivity(b)
+        assert np.array_equal(frames[-1], b.positions)
+    # What pair_for and prepare_pair give by default is this pair.
+    at_a, at_b, general = im.spherical.pair_for(a, b)
+    assert general is None
+    assert np.array_equal(at_a.positions, domain.at_a.positions)
+    assert np.array_equal(at_b.positions, domain.at_b.positions)
+
+
+@pytest.mark.parametrize(("seed", "count_a", "count_b"), [(3, 40, 50), (4, 30, 70)])
+def test_corners_meet_the_far_vertices_without_turning_a_triangle(
+    seed: int, count_a: int, count_b: int
+) -> None:
+    a, b = random_pair(seed, count_a, count_b)
+    common = im.correspond(a, b)
+    domain, report = common.domain, common.report
+    near, far = (a, b) if domain.side == "a" else (b, a)
+    far_end = (domain.at_b if domain.side == "a" else domain.at_a).positions
+    before = far_end_before_corners(common)
+    moved = np.flatnonzero((far_end != before).any(axis=1))
+    far_rows = {tuple(p): j for j, p in enumerate(far.positions)}
+    # Every moved domain vertex sits on a far vertex exactly, each far vertex at most once.
+    met = [far_rows[tuple(far_end[v])] for v in moved]
+    assert len(set(met)) == len(met)
+    assert report["corners_met"] >= len(moved) > 0
+    assert report["corners_met"] + report["corners_missed"] == far.vertex_count
+    triangles = near.triangulated()[0].face_vertices.reshape(-1, 3)
+    dots = np.einsum("ij,ij->i", normals(far_end, triangles), normals(before, triangles))
+    assert (dots > 0).all()
+    assert 0 <= report["deviation_mean"] <= report["deviation_max"]
+
+
+@pytest.mark.parametrize(("count_a", "count_b"), [(40, 50), (30, 70)])
+def test_features_land_exactly(count_a: int, count_b: int) -> None:
+    a, b = random_pair(5, count_a, count_b)
+    # Three features (the Möbius map takes them exactly): A vertices and the B vertex
+    # nearest each in direction.
+    directions = b.positions / np.linalg.norm(b.positions, axis=1, keepdims=True)
+    features = []
+    for i in (0, a.vertex_count // 3, 2 * a.vertex_count // 3):
+        towards = a.positions[i] / np.linalg.norm(a.positions[i])
+        features.append((i, int(np.argmax(directions @ towards))))
+    common = im.correspond(a, b, features=features)
+    domain = common.domain
+    for i, j in features:
+        if domain.side == "a":
+            assert np.array_equal(domain.at_b.positions[i], b.positions[j])
+        else:
+            assert np.array_equal(domain.at_a.positions[j], a.positions[i])
+
+
+def test_two_meshings_of_spot_resample_onto_each_other() -> None:
+    """spot's quads and triangles share their vertex positions: the far end is (nearly)
+    the other mesh's surface, and intrinsic's in-betweens keep spot's volume."""
+    quads = im.load(data_file("spot", "spot_quadrangulated.obj"))
+    triangles = im.load(data_file("spot", "spot_triangulated.obj"))
+    common = im.correspond(quads, triangles)
+    report = common.report
+    assert common.domain.side == "a" and common.domain.at_a is quads
+    assert report["deviation_mean"] < 1e-3 and report["deviation_max"] < DEVIATION_WARNING
+    morph = im.Morph(*common.domain.pair(), method="intrinsic")
+    for m in morph.metrics([0.25, 0.5, 0.75]):
+        assert abs(m["volume_ratio"] - 1.0) < 0.005, m
+
+
+def test_the_overlay_domain_is_the_overlay_as_before() -> None:
+    a, b = random_pair(6, 40, 50)
+    overlay = im.correspond(a, b, domain="overlay")
+    assert overlay.domain is None and "domain_side" not in overlay.report
+    at_a, at_b, general = im.spherical.pair_for(a, b, domain="overlay")
+    assert general is None
+    assert np.array_equal(at_a.positions, overlay.positions("a"))
+    assert np.array_equal(at_b.positions, overlay.positions("b"))
+    resampled = im.correspond(a, b)
+    assert np.array_equal(resampled.positions("b"), overlay.positions("b"))
+    assert at_a.vertex_count > resampled.domain.at_a.vertex_count
+    # Snapping acts on the overlay: it implies it, and is refused with the resampled domain.
+    assert im.correspond(a, b, snap=0.2).domain is None
+    with pytest.raises(ValueError, match="overlay"):
+        im.correspond(a, b, snap=0.2, domain="resampled")
+    with pytest.raises(ValueError, match="domain"):
+        im.correspond(a, b, domain="sphere")
+
+
+def test_a_batch_job_names_its_domain() -> None:
+    check_job(Job("j", "a.obj", "b.obj", domain="overlay"))
+    check_job(Job("j", "a.obj", "b.obj", snap=0.2))
+    for bad in (Job("j", "a.obj", "b.obj", domain="sphere"),
+                Job("j", "a.obj", "b.obj", snap=0.2, domain="resampled")):  # fmt: skip
+        with pytest.raises(ManifestError, match="domain"):
+            check_job(bad)
+
+
+def cli(*arguments: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "intrimorph.cli", *arguments], capture_output=True, text=True
+    )
+
+
+def test_the_cli_reports_the_domain_warns_and_refuses(tmp_path: Path) -> None:
+    a, b = random_pair(7, 40, 55)
+    a_file = write_obj(tmp_path / "a.obj", a.positions, a.faces)
+    b_file = write_obj(tmp_path / "b.obj", b.positions, b.faces)
+    report = im.correspond(im.load(a_file), im.load(b_file)).report
+    out = tmp_path / "morph"
+    morphed = cli("morph", str(a_file), str(b_file), "-o", str(out), "--frames", "3")
+    assert morphed.returncode == 0, morphed.stderr
+    lines = [line for line in morphed.stderr.splitlines() if line.startswith("domain: ")]
+    assert len(lines) == 1 and "resampled onto" in lines[0]
+    assert f"{100 * report['deviation_max']:.2f} % max" in lines[0]
+    warned = "--domain overlay" in morphed.stderr and "intrimorph: warning:" in morphed.stderr
+    assert warned == (report["deviation_max"] > DEVIATION_WARNING)
+    assert warned  # this pair's domain (A's 40 vertices) smooths B's detail
+    first = im.load(out / "frame_0000.obj")
+    assert np.array_equal(first.positions, a.positions)
+    for bad in (["--domain", "resampled", "--snap", "0.1"], ["--domain", "sphere"]):
+        refused = cli("morph", str(a_file), str(b_file), "-o", str(tmp_path / "x"), *bad)
+        assert refused.returncode == 2, bad
+        assert "Traceback" not in refused.stderr
+        # One line: ours, or argparse's after its usage.
+        assert "--domain" in refused.stderr.strip().splitlines()[-1], refused.stderr
+        if "--snap" in bad:
+            assert len(refused.stderr.strip().splitlines()) == 1, refused.stderr
