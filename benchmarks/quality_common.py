@@ -24,7 +24,7 @@ surface after the same fit, mean and p95 over the diagonal) and the self-interse
 pairs against `linear`'s.
 
 The mode ``domain`` (first, the default) morphs the resampled domain; for the pairs of one
-shape (spot quads-tris, spot-remeshed: spot → its midpoint subdivision simplified back to
+shape (spot quads-tris, spot-remeshed: spot → its Loop subdivision simplified back to
 spot's size) it adds the in-betweens' mean distance to spot's surface over its diagonal.
 
 Usage: python benchmarks/quality_common.py [--json PATH]
@@ -59,12 +59,7 @@ def pairs() -> list[tuple[str, Any, Any]]:
     scale = np.sqrt(triangles.surface_area / sphere.area)
     ball = im.Mesh.from_faces(sphere.vertices * scale, sphere.faces, name="icosphere-4")
     result.append(("spot-sphere", triangles, ball))
-    vertices, faces = trimesh.remesh.subdivide(
-        triangles.positions, triangles.face_vertices.reshape(-1, 3)
-    )
-    fine = im.Mesh.from_faces(vertices, faces)
-    remeshed, _ = im.simplify(fine, faces=triangles.face_count)
-    result.append(("spot-remeshed", triangles, remeshed))
+    result.append(("spot-remeshed", triangles, remeshed_spot(triangles)))
     smpl = DATA / "smpl-man-woman"
     try:
         import gpytoolbox
@@ -78,6 +73,21 @@ def pairs() -> list[tuple[str, Any, Any]]:
     )
     result.append(("smpl man-woman'", man, im.Mesh.from_faces(vertices, remeshed)))
     return result
+
+
+def remeshed_spot(spot: Any) -> Any:
+    """Another meshing of spot's surface: Loop-subdivided once, simplified back to spot's
+    faces (quadric error), every vertex then moved onto its nearest point of spot."""
+    import trimesh
+
+    import intrimorph as im
+
+    vertices, faces = trimesh.remesh.subdivide_loop(
+        spot.positions, spot.face_vertices.reshape(-1, 3), iterations=1
+    )
+    simplified, _ = im.simplify(im.Mesh.from_faces(vertices, faces), faces=spot.face_count)
+    on_spot = closest_points(simplified.positions, spot)
+    return simplified.with_positions(on_spot, name="spot remeshed")
 
 
 def displacement(a: Any, b: Any, correspondence: Any) -> float:
@@ -136,23 +146,31 @@ def surface_distance(points: Any, surface: Any) -> float:
     return float(closest_distances(points, surface).mean() / np.linalg.norm(upper - lower))
 
 
-def closest_distances(points: Any, surface: Any, candidates: int = 24) -> Any:
-    """Each point's distance to ``surface`` (a mesh): the nearest of the ``candidates``
-    triangles whose centroids are nearest (a close upper bound on well-shaped meshes)."""
+def closest_points(points: Any, surface: Any, candidates: int = 24) -> Any:
+    """Each point's nearest point of ``surface`` (a mesh), among the ``candidates``
+    triangles whose centroids are nearest (exact enough on well-shaped meshes)."""
     import numpy as np
     from scipy.spatial import cKDTree
 
-    from intrimorph.domain import point_triangle_distances
+    from intrimorph.domain import closest_points_on_triangles
 
     triangles = surface.triangulated()[0].face_vertices.reshape(-1, 3)
     corners = surface.positions[triangles]
     _, nearest = cKDTree(corners.mean(axis=1)).query(points, k=min(candidates, len(triangles)))
     flat = nearest.reshape(-1)
     repeated = np.repeat(points, nearest.shape[1], axis=0)
-    distances = point_triangle_distances(
+    closest = closest_points_on_triangles(
         repeated, corners[flat, 0], corners[flat, 1], corners[flat, 2]
-    )
-    return distances.reshape(nearest.shape).min(axis=1)
+    ).reshape(*nearest.shape, 3)
+    distances = np.linalg.norm(closest - points[:, None, :], axis=2)
+    return closest[np.arange(len(points)), np.argmin(distances, axis=1)]
+
+
+def closest_distances(points: Any, surface: Any) -> Any:
+    """Each point's distance to ``surface`` (a mesh)."""
+    import numpy as np
+
+    return np.linalg.norm(closest_points(points, surface) - points, axis=1)
 
 
 TRUTH_CASES = {

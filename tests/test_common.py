@@ -113,8 +113,10 @@ def test_the_cli_builds_the_correspondence_by_itself_and_writes_it_for_reuse(
     document = json.loads((tmp_path / "c.json").read_text())
     assert document["format"] == "intrimorph-correspondence"
     out = tmp_path / "morph"
+    # The overlay, as the file holds it (the default domain is resampled: tests/test_domain.py).
     morphed = subprocess.run(
-        [*run, "morph", str(a_file), str(b_file), "-o", str(out), "--frames", "3"],
+        [*run, "morph", str(a_file), str(b_file), "-o", str(out), "--frames", "3"]
+        + ["--domain", "overlay"],
         capture_output=True,
         text=True,
     )

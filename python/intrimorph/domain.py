@@ -11,7 +11,8 @@ vertex, so its point on the other surface (the *far end*) is already in the over
 the far mesh's vertices — its corners and feature points — are met exactly where the
 resolution allows: each far vertex moves the domain vertex nearest its mapped point (the
 largest barycentric weight of the domain face it lies in; each domain vertex at most once)
-onto itself, unless that turns an image triangle over. The far end then lies within a
+onto itself, unless that turns an image triangle over (then, or when a nearer far vertex
+has it, the next nearest corner of that face, in rounds). The far end then lies within a
 stated distance of the far surface: the report's ``deviation_mean`` / ``deviation_max``.
 """
 
@@ -99,9 +100,9 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
     far_key = "b" if side == "a" else "a"
     far_end = np.array(correspondence.positions(far_key)[rows], dtype=np.float64)
     triangles = near.triangulated()[0].face_vertices.reshape(-1, 3)
-    chosen, claimed = _nearest_corners(near, [near_points[k] for k in far_rows])
-    met = _move_corners(far_end, far.positions, triangles, chosen, claimed)
-    deviation = _deviations(far_end, triangles, far.positions, chosen)
+    candidates, weights = _corner_candidates(near, [near_points[k] for k in far_rows])
+    met = _move_corners(far_end, far.positions, triangles, candidates, weights)
+    deviation = _deviations(far_end, triangles, far.positions, candidates[:, 0])
     lower, upper = far.bounding_box
     diagonal = float(np.linalg.norm(upper - lower))
     try:
@@ -153,30 +154,31 @@ def _vertex_rows(points: list[SurfacePoint], count: int, name: str) -> IndexArra
     return rows
 
 
-def _nearest_corners(near: Mesh, points: list[SurfacePoint]) -> tuple[IndexArray, IndexArray]:
-    """For each far vertex (its point on the near mesh), the near vertex of largest
-    barycentric weight (``chosen``), and which far vertices claim it (``claimed``, a mask
-    over far vertices): the one of largest weight per near vertex, merged points first."""
+#: How many corners of the domain face a far vertex lies in it may move, nearest first.
+CORNER_CHOICES = 3
+
+
+def _corner_candidates(near: Mesh, points: list[SurfacePoint]) -> tuple[IndexArray, FloatArray]:
+    """For each far vertex (its point on the near mesh), the near vertices of the cell it
+    lies in by decreasing barycentric weight (at most :data:`CORNER_CHOICES`, −1 past the
+    cell's corners) and their weights; a merged point (a vertex point, such as a feature)
+    has its vertex alone, above every weight."""
     offsets, corners = near.face_offsets, near.face_vertices
-    chosen = np.empty(len(points), dtype=np.int64)
-    weight = np.empty(len(points), dtype=np.float64)
+    candidates = np.full((len(points), CORNER_CHOICES), -1, dtype=np.int64)
+    weights = np.full((len(points), CORNER_CHOICES), -np.inf)
     for k, point in enumerate(points):
         if point[0] == "vertex":
-            chosen[k], weight[k] = point[1], 2.0  # merged: above every barycentric weight
-        elif point[0] == "edge":
-            s = point[3]
-            chosen[k], weight[k] = (point[1], 1.0 - s) if s <= 0.5 else (point[2], s)
+            candidates[k, 0], weights[k, 0] = point[1], 2.0
+            continue
+        if point[0] == "edge":
+            cell, cell_weights = [point[1], point[2]], [1.0 - point[3], point[3]]
         else:
-            weights = point[2]
-            best = int(np.argmax(weights))
-            chosen[k] = corners[offsets[point[1]] + best]
-            weight[k] = weights[best]
-    order = np.lexsort((-weight, chosen))
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = chosen[order][1:] != chosen[order][:-1]
-    claimed = np.zeros(len(points), dtype=bool)
-    claimed[order[first]] = True
-    return chosen, claimed
+            cell = corners[offsets[point[1]] : offsets[point[1] + 1]].tolist()
+            cell_weights = point[2]
+        ranked = sorted(zip(cell_weights, cell, strict=True), reverse=True)[:CORNER_CHOICES]
+        for rank, (weight, vertex) in enumerate(ranked):
+            candidates[k, rank], weights[k, rank] = vertex, weight
+    return candidates, weights
 
 
 def _normals(positions: FloatArray, triangles: IndexArray) -> FloatArray:
@@ -195,62 +197,86 @@ def _move_corners(
     far_end: FloatArray,
     far_positions: FloatArray,
     triangles: IndexArray,
-    chosen: IndexArray,
-    claimed: IndexArray,
+    candidates: IndexArray,
+    weights: FloatArray,
 ) -> npt.NDArray[np.bool_]:
-    """Moves each claimed near vertex's far end onto its far vertex (in place), then takes
-    back the moves of every triangle the moves turned over (its normal against the one
-    before), until none is; returns the mask of far vertices met exactly."""
+    """Moves near vertices' far ends onto far vertices (in place), in rounds: in round r
+    every far vertex not yet met claims its r-th nearest corner if no other has it, the
+    claimant of largest weight winning; the round's moves of every triangle they turn over
+    (its normal against the overlay's) are taken back until none is. Returns the mask of
+    far vertices met exactly (moved onto, or merged in the overlay)."""
     before = _normals(far_end, triangles)
     original = far_end.copy()
-    claimants = np.flatnonzero(claimed)
-    vertices = chosen[claimants]
-    far_end[vertices] = far_positions[claimants]
-    moved = np.zeros(len(far_end), dtype=bool)
-    moved[vertices] = True
-    while True:
-        turned = _dot(_normals(far_end, triangles), before) <= 0
-        if not turned.any():
-            break
-        back = np.unique(triangles[turned])
-        back = back[moved[back]]
-        # A triangle turned over with none of its vertices moved cannot be made right here
-        # (it was turned before); it is reported, not resolved.
-        if len(back) == 0:
-            break
-        far_end[back] = original[back]
-        moved[back] = False
-    met = np.zeros(len(chosen), dtype=bool)
-    met[claimants] = moved[vertices] | np.all(original[vertices] == far_positions[claimants], 1)
+    taken = np.zeros(len(far_end), dtype=bool)
+    met = np.zeros(len(candidates), dtype=bool)
+    for rank in range(candidates.shape[1]):
+        vertices = candidates[:, rank]
+        open_ = ~met & (vertices >= 0)
+        open_[open_] &= ~taken[vertices[open_]]
+        claimants = np.flatnonzero(open_)
+        order = np.lexsort((-weights[claimants, rank], vertices[claimants]))
+        claimants = claimants[order]
+        first = np.ones(len(claimants), dtype=bool)
+        first[1:] = vertices[claimants][1:] != vertices[claimants][:-1]
+        claimants = claimants[first]
+        moving = np.zeros(len(far_end), dtype=bool)
+        moving[vertices[claimants]] = True
+        far_end[vertices[claimants]] = far_positions[claimants]
+        while True:
+            turned = _dot(_normals(far_end, triangles), before) <= 0
+            back = np.unique(triangles[turned])
+            back = back[moving[back]]
+            # A triangle turned with none of this round's vertices was turned before
+            # (by the overlay's chords): reported, not resolved here.
+            if len(back) == 0:
+                break
+            far_end[back] = original[back]
+            moving[back] = False
+        kept = claimants[moving[vertices[claimants]]]
+        taken[vertices[kept]] = True
+        met[kept] = True
     return met
+
+
+def closest_points_on_triangles(
+    points: FloatArray, first: FloatArray, second: FloatArray, third: FloatArray
+) -> FloatArray:
+    """(N, 3) float64: each point's nearest point of its triangle (rows of ``first``,
+    ``second``, ``third``): its projection onto the plane where that falls inside, else the
+    nearest point of the nearest side."""
+    normal = np.cross(second - first, third - first)
+    squared = _dot(normal, normal)
+    inside = squared > 0
+    for u, v in ((first, second), (second, third), (third, first)):
+        inside &= _dot(np.cross(v - u, points - u), normal) >= 0
+    height = _dot(points - first, normal) / np.where(squared > 0, squared, 1.0)
+    projected = points - height[:, None] * normal
+    sides = [_closest_on_segments(points, u, v) for u, v in
+             ((first, second), (second, third), (third, first))]  # fmt: skip
+    distances = np.stack([np.linalg.norm(points - side, axis=1) for side in sides])
+    nearest_side = np.take_along_axis(
+        np.stack(sides), np.argmin(distances, axis=0)[None, :, None], axis=0
+    )[0]
+    closest: FloatArray = np.where(inside[:, None], projected, nearest_side)
+    return closest
 
 
 def point_triangle_distances(
     points: FloatArray, first: FloatArray, second: FloatArray, third: FloatArray
 ) -> FloatArray:
-    """(N,) float64: each point's distance to its triangle (rows of ``first``, ``second``,
-    ``third``): to the plane where the projection falls inside, else to the nearest side."""
-    normal = np.cross(second - first, third - first)
-    length = np.linalg.norm(normal, axis=1)
-    inside = np.ones(len(points), dtype=bool)
-    for u, v in ((first, second), (second, third), (third, first)):
-        inside &= _dot(np.cross(v - u, points - u), normal) >= 0
-    plane = np.abs(_dot(points - first, normal)) / np.where(length > 0, length, 1.0)
-    sides = np.minimum(
-        np.minimum(_segment_distances(points, first, second),
-                   _segment_distances(points, second, third)),
-        _segment_distances(points, third, first),
-    )  # fmt: skip
-    distances: FloatArray = np.where(inside & (length > 0), plane, sides)
+    """(N,) float64: each point's distance to its triangle (see
+    :func:`closest_points_on_triangles`)."""
+    closest = closest_points_on_triangles(points, first, second, third)
+    distances: FloatArray = np.linalg.norm(points - closest, axis=1)
     return distances
 
 
-def _segment_distances(points: FloatArray, u: FloatArray, v: FloatArray) -> FloatArray:
+def _closest_on_segments(points: FloatArray, u: FloatArray, v: FloatArray) -> FloatArray:
     direction = v - u
     squared = _dot(direction, direction)
     along = np.clip(_dot(points - u, direction) / np.where(squared > 0, squared, 1.0), 0.0, 1.0)
-    distances: FloatArray = np.linalg.norm(points - (u + along[:, None] * direction), axis=1)
-    return distances
+    closest: FloatArray = u + along[:, None] * direction
+    return closest
 
 
 def _deviations(
@@ -283,6 +309,7 @@ __all__ = [
     "RESAMPLED",
     "ResampledDomain",
     "domain_for",
+    "closest_points_on_triangles",
     "point_triangle_distances",
     "resample",
 ]
