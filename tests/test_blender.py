@@ -151,9 +151,10 @@ def test_job_on_different_connectivity_morphs_on_the_common_mesh() -> None:
     octahedron = im.Mesh.from_faces(OCTAHEDRON_POSITIONS, OCTAHEDRON_FACES, name="octahedron")
     result = MorphJob(cube, octahedron, frames=3, method="linear", refine=0).run()
     assert "different connectivity" in result.notes[0]
-    # The common mesh holds A's vertices first, and B's too, each exact at its own end.
-    np.testing.assert_allclose(result.frames[0][:8], cube.positions, atol=1e-12)
-    assert nearest_distances(octahedron.positions, result.frames[-1]).max() < 1e-12
+    # The default domain is the cube's connectivity (docs/different-connectivity.md §4.3):
+    # the cube bit for bit at t = 0, resampled onto the octahedron (|x| + |y| + |z| = 1) at 1.
+    assert np.array_equal(result.frames[0], cube.positions)
+    assert np.abs(np.abs(result.frames[-1]).sum(axis=1) - 1.0).max() < 1e-12
 
 
 def test_wheel_platforms_in_blender_names() -> None:
@@ -344,9 +345,13 @@ def test_operator_builds_the_correspondence_for_different_connectivity(
     created = morph_object(bpy, "cube to octahedron")
     start = evaluated_positions(bpy, created, 1)
     end = evaluated_positions(bpy, created, 4)
-    assert len(start) > 8 + 6  # the common mesh: both inputs' vertices and the crossings
-    np.testing.assert_allclose(start[:8], world(source, cube.positions), atol=1e-6)
-    assert nearest_distances(world(target, octahedron.positions), end).max() < 1e-6
+    # The default domain: the cube's connectivity resampled onto the octahedron
+    # (docs/different-connectivity.md §4.3), on its surface |x| + |y| + |z| = 1 at the end.
+    assert len(start) == 8
+    np.testing.assert_allclose(start, world(source, cube.positions), atol=1e-6)
+    matrix = np.array(target.matrix_world, dtype=np.float64)
+    local = np.linalg.solve(matrix[:3, :3], (end - matrix[:3, 3]).T).T
+    assert np.abs(np.abs(local).sum(axis=1) - 1.0).max() < 1e-5
 
 
 @needs_bpy
