@@ -86,6 +86,8 @@ def remeshed_spot(spot: Any) -> Any:
         spot.positions, spot.face_vertices.reshape(-1, 3), iterations=1
     )
     simplified, _ = im.simplify(im.Mesh.from_faces(vertices, faces), faces=spot.face_count)
+    from intrimorph.domain import closest_points
+
     on_spot = closest_points(simplified.positions, spot)
     return simplified.with_positions(on_spot, name="spot remeshed")
 
@@ -146,29 +148,11 @@ def surface_distance(points: Any, surface: Any) -> float:
     return float(closest_distances(points, surface).mean() / np.linalg.norm(upper - lower))
 
 
-def closest_points(points: Any, surface: Any, candidates: int = 24) -> Any:
-    """Each point's nearest point of ``surface`` (a mesh), among the ``candidates``
-    triangles whose centroids are nearest (exact enough on well-shaped meshes)."""
-    import numpy as np
-    from scipy.spatial import cKDTree
-
-    from intrimorph.domain import closest_points_on_triangles
-
-    triangles = surface.triangulated()[0].face_vertices.reshape(-1, 3)
-    corners = surface.positions[triangles]
-    _, nearest = cKDTree(corners.mean(axis=1)).query(points, k=min(candidates, len(triangles)))
-    flat = nearest.reshape(-1)
-    repeated = np.repeat(points, nearest.shape[1], axis=0)
-    closest = closest_points_on_triangles(
-        repeated, corners[flat, 0], corners[flat, 1], corners[flat, 2]
-    ).reshape(*nearest.shape, 3)
-    distances = np.linalg.norm(closest - points[:, None, :], axis=2)
-    return closest[np.arange(len(points)), np.argmin(distances, axis=1)]
-
-
 def closest_distances(points: Any, surface: Any) -> Any:
     """Each point's distance to ``surface`` (a mesh)."""
     import numpy as np
+
+    from intrimorph.domain import closest_points
 
     return np.linalg.norm(closest_points(points, surface) - points, axis=1)
 

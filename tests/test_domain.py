@@ -6,6 +6,7 @@ triangle is turned over by the corners, and `--domain overlay` is the overlay as
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -181,3 +182,55 @@ def test_the_cli_reports_the_domain_warns_and_refuses(tmp_path: Path) -> None:
         assert "--domain" in refused.stderr.strip().splitlines()[-1], refused.stderr
         if "--snap" in bad:
             assert len(refused.stderr.strip().splitlines()) == 1, refused.stderr
+
+
+#: The truth cases of issue 22 (A, B remeshed, the original B whose vertex i is A's vertex i).
+TRUTH_CASES = {
+    "cheburashka": (
+        ("cheburashka-poses", "cheburashka.obj"),
+        ("remeshed", "cheburashka-01_remeshed.obj"),
+        ("cheburashka-poses", "cheburashka__cheburashka-01.obj"),
+    ),
+    "smpl": (
+        ("smpl-man-woman", "human_man.obj"),
+        ("remeshed", "human_woman_remeshed.obj"),
+        ("smpl-man-woman", "human_woman.obj"),
+    ),
+}
+
+
+def rigidly_fitted(moving: np.ndarray, fixed: np.ndarray) -> np.ndarray:
+    """``moving`` after the rigid motion that brings it nearest ``fixed`` (Kabsch)."""
+    mc, fc = moving.mean(axis=0), fixed.mean(axis=0)
+    u, _, vt = np.linalg.svd((moving - mc).T @ (fixed - fc))
+    d = np.sign(np.linalg.det(u @ vt)) or 1.0
+    return (moving - mc) @ (u @ np.diag([1.0, 1.0, d]) @ vt) + fc
+
+
+@pytest.mark.skipif(
+    not os.environ.get("INTRIMORPH_SLOW_TESTS"),
+    reason="the automatic map on the truth cases takes minutes: set INTRIMORPH_SLOW_TESTS=1",
+)
+@pytest.mark.parametrize("name", sorted(TRUTH_CASES))
+def test_intrinsic_on_the_default_domain_stays_within_the_one_to_one_morph(name: str) -> None:
+    """Issue 22 part 2: each in-between of the default method on the default domain lies
+    within 0.5 % mean / 1.5 % p95 of the diagonal of the one-to-one in-between's surface
+    (after a rigid fit), volume within 3 % (measured: 0.41 % / 1.38 % at worst)."""
+    from intrimorph.domain import closest_points
+
+    a, b, truth = (im.load(data_file(*parts)) for parts in TRUTH_CASES[name])
+    common = im.correspond(a, b, automatic=True)
+    domain = common.domain
+    assert domain.side == "a" and domain.at_a.vertex_count <= 2 * b.vertex_count
+    lower, upper = truth.bounding_box
+    diagonal = np.linalg.norm(upper - lower)
+    times = [0.25, 0.5, 0.75]
+    expected = im.Morph(a, truth).frames(times)
+    frames = im.Morph(*domain.pair()).frames(times)
+    for k in range(len(times)):
+        fitted = rigidly_fitted(frames[k], expected[k])
+        reference = a.with_positions(expected[k])
+        distance = np.linalg.norm(closest_points(fitted, reference) - fitted, axis=1) / diagonal
+        assert distance.mean() <= 0.005 and np.percentile(distance, 95) <= 0.015, (name, k)
+        volume = a.with_positions(frames[k]).volume / reference.volume
+        assert abs(volume - 1.0) <= 0.03, (name, k, volume)

@@ -271,6 +271,27 @@ def point_triangle_distances(
     return distances
 
 
+def closest_points(points: FloatArray, surface: Mesh, candidates: int = 24) -> FloatArray:
+    """(N, 3) float64: each point's nearest point of ``surface``, among the ``candidates``
+    triangles whose centroids are nearest (exact where the nearest point's triangle is among
+    them: on well-shaped meshes, for points near the surface). For benchmarks and tests."""
+    # Imported here: scipy is needed only for this search.
+    from scipy.spatial import cKDTree
+
+    triangles = surface.triangulated()[0].face_vertices.reshape(-1, 3)
+    corners = surface.positions[triangles]
+    count = min(candidates, len(triangles))
+    _, nearest = cKDTree(corners.mean(axis=1)).query(points, k=count)
+    nearest = np.asarray(nearest).reshape(len(points), count)
+    flat = nearest.reshape(-1)
+    found = closest_points_on_triangles(
+        np.repeat(points, count, axis=0), corners[flat, 0], corners[flat, 1], corners[flat, 2]
+    ).reshape(len(points), count, 3)
+    distances = np.linalg.norm(found - points[:, None, :], axis=2)
+    best: FloatArray = found[np.arange(len(points)), np.argmin(distances, axis=1)]
+    return best
+
+
 def _closest_on_segments(points: FloatArray, u: FloatArray, v: FloatArray) -> FloatArray:
     direction = v - u
     squared = _dot(direction, direction)
@@ -309,6 +330,7 @@ __all__ = [
     "RESAMPLED",
     "ResampledDomain",
     "domain_for",
+    "closest_points",
     "closest_points_on_triangles",
     "point_triangle_distances",
     "resample",
