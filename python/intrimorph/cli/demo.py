@@ -88,7 +88,10 @@ def run(args: Namespace) -> int:
             from ..spherical import correspond
 
             pair = make_pair()
-            one, other = correspond(pair.a, pair.b).correspondence.one_to_one_pair()
+            # The exact overlay, whose ends are the inputs exactly (the default domain
+            # resamples one end: docs/different-connectivity.md §4.3).
+            overlay = correspond(pair.a, pair.b, domain="overlay")
+            one, other = overlay.correspondence.one_to_one_pair()
             _demo_example(
                 name,
                 pair.title,
