@@ -101,10 +101,16 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
     far_end = np.array(correspondence.positions(far_key)[rows], dtype=np.float64)
     triangles = near.triangulated()[0].face_vertices.reshape(-1, 3)
     candidates, weights = _corner_candidates(near, [near_points[k] for k in far_rows])
-    met = _move_corners(far_end, far.positions, triangles, candidates, weights)
-    deviation = _deviations(far_end, triangles, far.positions, candidates[:, 0])
     lower, upper = far.bounding_box
     diagonal = float(np.linalg.norm(upper - lower))
+    # Only far vertices off the resampled surface are worth a corner: moving a domain vertex
+    # onto a far vertex that already lies on it distorts the domain's triangles for nothing.
+    off = (
+        _deviations(far_end, triangles, far.positions, candidates[:, 0])
+        > CORNER_DEVIATION * diagonal
+    )
+    met = _move_corners(far_end, far.positions, triangles, candidates, weights, off)
+    deviation = _deviations(far_end, triangles, far.positions, candidates[:, 0])
     try:
         moved = near.with_positions(far_end, name=far.name)
     except InvalidMeshError as error:
@@ -157,6 +163,13 @@ def _vertex_rows(points: list[SurfacePoint], count: int, name: str) -> IndexArra
 #: How many corners of the domain face a far vertex lies in it may move, nearest first.
 CORNER_CHOICES = 3
 
+#: A far vertex is met by a corner only when it lies farther than this (over the far
+#: mesh's diagonal, half of :data:`DEVIATION_WARNING`) from the resampled surface: corners,
+#: creases, a coarse far mesh. Meeting every far vertex snapped smooth, evenly sampled
+#: surfaces into uneven triangles (spot onto a remeshed spot through the automatic map:
+#: `intrinsic`'s volume 1.002 → 1.0125, its band's edge; 0.1 % here: 1.011).
+CORNER_DEVIATION = 0.005
+
 
 def _corner_candidates(near: Mesh, points: list[SurfacePoint]) -> tuple[IndexArray, FloatArray]:
     """For each far vertex (its point on the near mesh), the near vertices of the cell it
@@ -199,19 +212,22 @@ def _move_corners(
     triangles: IndexArray,
     candidates: IndexArray,
     weights: FloatArray,
+    wanted: npt.NDArray[np.bool_],
 ) -> npt.NDArray[np.bool_]:
     """Moves near vertices' far ends onto far vertices (in place), in rounds: in round r
-    every far vertex not yet met claims its r-th nearest corner if no other has it, the
-    claimant of largest weight winning; the round's moves of every triangle they turn over
+    every ``wanted`` far vertex not yet met claims its r-th nearest corner if no other has
+    it, the claimant of largest weight winning; the round's moves of every triangle they turn over
     (its normal against the overlay's) are taken back until none is. Returns the mask of
     far vertices met exactly (moved onto, or merged in the overlay)."""
     before = _normals(far_end, triangles)
     original = far_end.copy()
     taken = np.zeros(len(far_end), dtype=bool)
-    met = np.zeros(len(candidates), dtype=bool)
+    # Merged points (features) are met already; they keep their domain vertex.
+    met = np.all(original[candidates[:, 0]] == far_positions, axis=1)
+    taken[candidates[met, 0]] = True
     for rank in range(candidates.shape[1]):
         vertices = candidates[:, rank]
-        open_ = ~met & (vertices >= 0)
+        open_ = wanted & ~met & (vertices >= 0)
         open_[open_] &= ~taken[vertices[open_]]
         claimants = np.flatnonzero(open_)
         order = np.lexsort((-weights[claimants, rank], vertices[claimants]))
