@@ -223,7 +223,7 @@ def _move_corners(
     original = far_end.copy()
     taken = np.zeros(len(far_end), dtype=bool)
     # Merged points (features) are met already; they keep their domain vertex.
-    met = np.all(original[candidates[:, 0]] == far_positions, axis=1)
+    met: npt.NDArray[np.bool_] = np.all(original[candidates[:, 0]] == far_positions, axis=1)
     taken[candidates[met, 0]] = True
     for rank in range(candidates.shape[1]):
         vertices = candidates[:, rank]
