@@ -8,11 +8,12 @@ correspondence is kept, but what gets morphed is one input's connectivity: A's (
 A's connectivity, frame 0 is A bit for bit), or B's when B has clearly more vertices
 (:data:`DENSER_BY`; then the last frame is B bit for bit). Each domain vertex is an M
 vertex, so its point on the other surface (the *far end*) is already in the overlay. Then
-the far mesh's vertices — its corners and feature points — are met exactly where the
-resolution allows: each far vertex moves the domain vertex nearest its mapped point (the
-largest barycentric weight of the domain face it lies in; each domain vertex at most once)
-onto itself, unless that turns an image triangle over (then, or when a nearer far vertex
-has it, the next nearest corner of that face, in rounds). The far end then lies within a
+the far mesh's vertices that lie off the resampled surface (its corners and creases,
+:data:`CORNER_DEVIATION`) are met exactly where the resolution allows: each moves the domain
+vertex nearest its mapped point (the largest barycentric weight of the domain face it lies
+in; each domain vertex at most once) onto itself, unless that turns an image triangle over
+(then, or when a nearer far vertex has it, the next nearest corner of that face, in rounds).
+Features are merged in the overlay, so they are met as they are. The far end then lies within a
 stated distance of the far surface: the report's ``deviation_mean`` / ``deviation_max``.
 """
 
