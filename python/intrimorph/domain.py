@@ -116,8 +116,7 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
         moved = near.with_positions(far_end, name=far.name)
     except InvalidMeshError as error:
         raise CorrespondenceError(
-            f"the resampled domain is not a valid mesh on {far.name} ({error}): morph on the "
-            "exact overlay (--domain overlay)",
+            f"the resampled domain is not a valid mesh on {far.name} ({error})",
             "domain",
         ) from None
     at_a, at_b = (a, moved) if side == "a" else (moved, b)
@@ -165,11 +164,13 @@ def _vertex_rows(points: list[SurfacePoint], count: int, name: str) -> IndexArra
 CORNER_CHOICES = 3
 
 #: A far vertex is met by a corner only when it lies farther than this (over the far
-#: mesh's diagonal, half of :data:`DEVIATION_WARNING`) from the resampled surface: corners,
-#: creases, a coarse far mesh. Meeting every far vertex snapped smooth, evenly sampled
-#: surfaces into uneven triangles (spot onto a remeshed spot through the automatic map:
-#: `intrinsic`'s volume 1.002 → 1.0125, its band's edge; 0.1 % here: 1.011).
-CORNER_DEVIATION = 0.005
+#: mesh's diagonal) from the resampled surface: corners, creases, a coarse far mesh.
+#: Meeting every far vertex snapped smooth, evenly sampled surfaces into uneven triangles
+#: (spot onto a remeshed spot through the automatic map: `intrinsic`'s volume 1.0125, its
+#: band's edge; 1.003 with 0.2 %). Measured on the truth cases and that pair for 0, 0.1, 0.2,
+#: 0.3 and 0.5 %: only 0.2 % kept all three within issue 22's targets
+#: (docs/different-connectivity.md §4.3).
+CORNER_DEVIATION = 0.002
 
 
 def _corner_candidates(near: Mesh, points: list[SurfacePoint]) -> tuple[IndexArray, FloatArray]:
@@ -240,7 +241,7 @@ def _move_corners(
         moving[vertices[claimants]] = True
         far_end[vertices[claimants]] = far_positions[claimants]
         while True:
-            turned = _dot(_normals(far_end, triangles), before) <= 0
+            turned = _turned(far_end, triangles, before)
             back = np.unique(triangles[turned])
             back = back[moving[back]]
             # A triangle turned with none of this round's vertices was turned before
@@ -253,6 +254,24 @@ def _move_corners(
         taken[vertices[kept]] = True
         met[kept] = True
     return met
+
+
+#: A triangle whose area over its longest edge squared is below this counts as turned
+#: over (a thousand times the mesh's own degeneracy rule, 1e-12: the far end must stay a
+#: valid mesh).
+FLAT = 1e-9
+
+
+def _turned(
+    positions: FloatArray, triangles: IndexArray, before: FloatArray
+) -> npt.NDArray[np.bool_]:
+    """Triangles facing against their normal ``before``, or too flat to face anywhere."""
+    normals = _normals(positions, triangles)
+    corners = positions[triangles]
+    longest = np.max(np.sum((corners - np.roll(corners, 1, axis=1)) ** 2, axis=2), axis=1)
+    flat = 0.5 * np.linalg.norm(normals, axis=1) <= FLAT * longest
+    turned: npt.NDArray[np.bool_] = (_dot(normals, before) <= 0) | flat
+    return turned
 
 
 def closest_points_on_triangles(

@@ -207,7 +207,8 @@ def correspond(
     the denser input's connectivity resampled onto the other surface through M
     (:func:`intrimorph.domain.resample`, ``CommonMesh.domain``, its keys in the report:
     ``domain_side``, ``deviation_mean``, ``deviation_max``, …), what :meth:`CommonMesh.pair`
-    then morphs; ``"overlay"`` morphs M itself. ``snap`` and ``compact`` act on M and
+    then morphs (where it cannot be made a valid mesh, M with a ``domain_warning``);
+    ``"overlay"`` morphs M itself. ``snap`` and ``compact`` act on M and
     imply the overlay (with ``domain="resampled"`` they are refused, :class:`ValueError`)."""
     if improve < 0:
         raise ValueError(f"improve must be 0 or more, got {improve}")
@@ -251,8 +252,11 @@ def correspond(
     report.update(found)
     resampled = None
     if domain == RESAMPLED:
-        resampled = resample(a, b, correspondence)
-        report.update(resampled.report)
+        try:
+            resampled = resample(a, b, correspondence)
+            report.update(resampled.report)
+        except CorrespondenceError as error:
+            report["domain_warning"] = f"{error}: morphed on the exact overlay instead"
     return CommonMesh(correspondence, report, resampled)
 
 

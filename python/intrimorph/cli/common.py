@@ -448,11 +448,12 @@ def build_common(args: Namespace, a: Mesh, b: Mesh, *, domain: str | None) -> Co
                 f"{'used' if report['map_used'] else 'not used'} ({report['map_seconds']:.1f} s)",
                 file=sys.stderr,
             )
-        if domain == RESAMPLED:
+        if "domain_side" in report:
             print(domain_line(a, b, report), file=sys.stderr)
-    if "map_warning" in report:
-        warnings.warn(str(report["map_warning"]), IntrimorphWarning, stacklevel=2)
-    if domain != RESAMPLED and report["vertices"] > LARGE_COMMON_MESH:
+    for key in ("map_warning", "domain_warning"):
+        if key in report:
+            warnings.warn(str(report[key]), IntrimorphWarning, stacklevel=2)
+    if "domain_side" not in report and report["vertices"] > LARGE_COMMON_MESH:
         hint = "; --compact makes it about the size of the inputs together" if snap is None else ""
         warnings.warn(
             f"the common mesh is large ({report['vertices']} vertices, {report['faces']} "
