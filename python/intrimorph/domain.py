@@ -71,8 +71,8 @@ class ResampledDomain:
     one-to-one pair every method morphs. ``side`` is ``"a"`` or ``"b"``, whose
     connectivity it is (that end is the input bit for bit). ``report``: ``domain_side``,
     ``domain_vertices``, ``domain_faces``, ``corners_met`` (far vertices met exactly:
-    moved corners and merged ones such as features), ``corners_missed`` (far vertices whose
-    nearest domain vertex was taken by a nearer one or would turn a triangle over),
+    moved corners and merged ones such as features), ``corners_missed`` (the others: near
+    the resampled surface already, or whose corners were taken or would turn a triangle over),
     ``deviation_mean`` / ``deviation_max`` (far vertices' distances to the resampled far
     surface over the far mesh's diagonal, an upper bound: the distance to the triangles
     around the domain vertex nearest each), ``turned_triangles`` (far-end triangles facing
