@@ -102,7 +102,7 @@ def child(a_name: str, b_name: str, mode: str) -> dict[str, Any]:
         "common_mesh_s": report["common_mesh_seconds"] + report.get("domain_seconds", 0.0),
         "plan_s": total,
         "m_vertices": common.domain.at_a.vertex_count if common.domain else report["vertices"],
-        "m_triangles": report["faces"],
+        "m_triangles": common.domain.at_a.face_count if common.domain else report["faces"],
         "crossings": report["crossings"],
         "crossings_over_buffon": report["crossings"] / expected,
         "min_area_ratio": report["min_area_ratio"],
