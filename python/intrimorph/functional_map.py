@@ -82,6 +82,19 @@ NEAREST_BLOCK = 1024
 #: of A's bounding-box diagonal.
 CONSISTENCY_TOLERANCE = 0.02
 ORIENT_SIGN = 1.0
+#: The registration of A onto B seeded by the map (:func:`register`), calibrated on the
+#: truth cases: iterations; the data term's weight against the rigidity of A's rings
+#: (0.1: stiffer parts turn as a whole and fit B, 1 kept the slide, 0.01 drifted); the
+#: normals' and the spectral guard's weights in the nearest-point query, in diagonals
+#: (the guard at 0.01 kept the cheburashka slide, at 0.001 let the SMPL woman's body
+#: shape pull the man's vertices off the map: 2.7 % p95); the guard's spectral size;
+#: the look-ahead (1 halved the iterations; 2 diverged).
+REGISTRATION_ITERATIONS = 50
+REGISTRATION_DATA_WEIGHT = 0.1
+REGISTRATION_NORMAL_WEIGHT = 0.05
+REGISTRATION_SPECTRAL_WEIGHT = 0.003
+REGISTRATION_SPECTRAL_SIZE = 30
+REGISTRATION_MOMENTUM = 1.0
 
 
 @dataclass(frozen=True)
@@ -240,25 +253,29 @@ def fit_functional_map(
         typical = max(typical, 1e-300) / size / effective
         weighted.append((ops_a, ops_b, weight / total / typical))
 
-    def normal_operator(flat: FloatArray) -> FloatArray:
-        c = flat.reshape(size, size)
-        result = descriptor_weight * (c @ a) @ a.T + laplacian_weight * mask * c
-        for ops_a, ops_b, weight in weighted:
-            residual = c[None] @ ops_a - ops_b @ c[None]
-            result = result + weight * (
-                (residual @ ops_a.transpose(0, 2, 1)).sum(axis=0)
-                - (ops_b.transpose(0, 2, 1) @ residual).sum(axis=0)
-            )
-        flat_result: FloatArray = result.ravel()
-        return flat_result
-
+    # The energy's normal equations as one (size², size²) matrix on C's row-major
+    # entries (vec(X C Y) = (X ⊗ Yᵀ) vec(C)), solved directly: conjugate gradients on the
+    # operator form took hundreds of iterations over every descriptor's operators.
+    identity = np.eye(size)
+    normal = np.kron(identity, descriptor_weight * (a @ a.T))
+    normal += np.diag(laplacian_weight * mask.ravel())
+    for ops_a, ops_b, weight in weighted:
+        # ‖C A_k − B_k C‖²: I ⊗ Σ A_k A_kᵀ + Σ B_kᵀ B_k ⊗ I − Σ (B_k ⊗ A_k + B_kᵀ ⊗ A_kᵀ).
+        count = len(ops_a)
+        squares_a = np.einsum("kij,klj->il", ops_a, ops_a)
+        squares_b = np.einsum("kji,kjl->il", ops_b, ops_b)
+        cross_terms = (ops_b.reshape(count, -1).T @ ops_a.reshape(count, -1)).reshape(
+            size, size, size, size
+        )
+        cross_terms = cross_terms.transpose(0, 2, 1, 3).reshape(size * size, size * size)
+        normal += weight * (
+            np.kron(identity, squares_a)
+            + np.kron(squares_b, identity)
+            - cross_terms
+            - cross_terms.T
+        )
     right_side = (descriptor_weight * b @ a.T).ravel()
-    linear = scipy.sparse.linalg.LinearOperator((size * size, size * size), matvec=normal_operator)
-    start = np.zeros((size, size))
-    start[0, 0] = np.sign(source.vectors[0, 0] * target.vectors[0, 0])
-    solution, _ = scipy.sparse.linalg.cg(
-        linear, right_side, x0=start.ravel(), rtol=1e-10, maxiter=2000
-    )
+    solution = scipy.linalg.solve(normal, right_side, assume_a="sym")
     fitted: FloatArray = solution.reshape(size, size)
     return fitted
 
@@ -278,14 +295,24 @@ def nearest_rows(queries: FloatArray, points: FloatArray) -> IndexArray:
 
 
 def pointwise(
-    c: FloatArray, source: Spectrum, target: Spectrum, rows: IndexArray | None = None
+    c: FloatArray,
+    source: Spectrum,
+    target: Spectrum,
+    rows: IndexArray | None = None,
+    candidates: IndexArray | None = None,
 ) -> IndexArray:
     """For each target vertex (of ``rows``, all by default), the source vertex C sends
-    to it: the source vertex whose delta, carried by C (row of Φ_A Cᵀ), is nearest the
-    target vertex's (row of Φ_B), as ZoomOut matches them."""
+    to it: the source vertex (of ``candidates``, all by default; the result indexes
+    them) whose delta, carried by C (row of Φ_A Cᵀ), is nearest the target vertex's
+    (row of Φ_B), as ZoomOut matches them."""
     k_target, k_source = c.shape
     queries = target.vectors[:, :k_target] if rows is None else target.vectors[rows, :k_target]
-    return nearest_rows(queries, source.vectors[:, :k_source] @ c.T)
+    points = (
+        source.vectors[:, :k_source]
+        if candidates is None
+        else source.vectors[candidates, :k_source]
+    )
+    return nearest_rows(queries, points @ c.T)
 
 
 def farthest_point_sample(positions: FloatArray, count: int, first: int = 0) -> IndexArray:
@@ -293,10 +320,12 @@ def farthest_point_sample(positions: FloatArray, count: int, first: int = 0) -> 
     count = min(count, len(positions))
     chosen = np.empty(count, dtype=np.int64)
     chosen[0] = first
-    distance = np.linalg.norm(positions - positions[first], axis=1)
+    offset = positions - positions[first]
+    squared = np.einsum("ij,ij->i", offset, offset)
     for k in range(1, count):
-        chosen[k] = int(distance.argmax())
-        distance = np.minimum(distance, np.linalg.norm(positions - positions[chosen[k]], axis=1))
+        chosen[k] = int(squared.argmax())
+        offset = positions - positions[chosen[k]]
+        np.minimum(squared, np.einsum("ij,ij->i", offset, offset), out=squared)
     return chosen
 
 
@@ -304,24 +333,27 @@ def zoomout(
     c: FloatArray,
     source: Spectrum,
     target: Spectrum,
+    source_rows: IndexArray,
+    target_rows: IndexArray,
     size: int = ZOOMOUT_SIZE,
     step: int = ZOOMOUT_STEP,
-    samples: int = ZOOMOUT_SAMPLES,
 ) -> FloatArray:
     """C (source → target) refined by ZoomOut up to ``size`` eigenfunctions (at most
-    those computed), the nearest neighbours on ``samples`` target vertices."""
+    those computed), the nearest neighbours of the ``target_rows`` among the
+    ``source_rows`` (farthest-point samples of each mesh: the full meshes' search was
+    most of the map's time, and the final pointwise map is made at full size)."""
     size = min(size, source.vectors.shape[1], target.vectors.shape[1])
-    rows = farthest_point_sample(target.positions, samples)
     # The least-squares fits of every round share one QR factorisation: the first
     # `grow` columns of Q R are Q's first `grow` columns times R's leading block
     # (one SVD-based lstsq per round took 0.9 s, most of ZoomOut's time).
-    orthonormal, triangular = np.linalg.qr(target.vectors[rows, :size])
+    orthonormal, triangular = np.linalg.qr(target.vectors[target_rows, :size])
+    sampled = source.vectors[source_rows]
     current = c
     while current.shape[0] < size:
         grow = min(current.shape[0] + step, size)
-        matched = pointwise(current, source, target, rows)
+        matched = pointwise(current, source, target, target_rows, source_rows)
         current = scipy.linalg.solve_triangular(
-            triangular[:grow, :grow], orthonormal[:, :grow].T @ source.vectors[matched, :grow]
+            triangular[:grow, :grow], orthonormal[:, :grow].T @ sampled[matched, :grow]
         )
     return current
 
@@ -331,50 +363,219 @@ def _rowwise_dot(x: FloatArray, y: FloatArray) -> FloatArray:
     return products
 
 
-def _nearest_in_triangles(
-    embedding: FloatArray, triangles: IndexArray, queries: FloatArray
+def nearest_in_triangles(
+    points: FloatArray, triangles: IndexArray, queries: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
     """For each row k, the barycentric weights (3,) of the point of triangle
-    ``triangles[k]`` (its corners' rows of ``embedding``) nearest ``queries[k]``, and the
-    squared distance: the plane's nearest point if it lies inside, else the nearest of
-    the three edges' nearest points."""
-    corner = [embedding[triangles[:, c]] for c in range(3)]
-    first, second, offset = corner[1] - corner[0], corner[2] - corner[0], queries - corner[0]
+    ``triangles[k]`` (its corners' rows of ``points``, any dimension) nearest
+    ``queries[k]``, and the squared distance: the plane's nearest point if it lies
+    inside, else the nearest of the three edges' nearest points. Everything follows from
+    six dot products per row (|q − p₀ − u e₁ − v e₂|² is a quadratic in u, v), so the
+    corners are gathered once (the explicit points and distances of every option took
+    most of the preimages' 4–7 s)."""
+    corner = points[triangles[:, 0]]
+    first, second = points[triangles[:, 1]] - corner, points[triangles[:, 2]] - corner
+    offset = queries - corner
+    oo, of, os_ = (
+        _rowwise_dot(offset, offset),
+        _rowwise_dot(offset, first),
+        _rowwise_dot(offset, second),
+    )
     ff, fs, ss = (
         _rowwise_dot(first, first),
         _rowwise_dot(first, second),
         _rowwise_dot(second, second),
     )
-    of, os_ = _rowwise_dot(offset, first), _rowwise_dot(offset, second)
+
+    def squared(u: FloatArray, v: FloatArray) -> FloatArray:
+        distance: FloatArray = (
+            oo - 2 * (u * of + v * os_) + u * u * ff + 2 * u * v * fs + v * v * ss
+        )
+        return distance
+
     determinant = np.maximum(ff * ss - fs * fs, 1e-300)
     u, v = (ss * of - fs * os_) / determinant, (ff * os_ - fs * of) / determinant
-    options = [np.stack([1 - u - v, u, v], axis=1)]
-    for x, y in ((0, 1), (1, 2), (2, 0)):
-        direction = corner[y] - corner[x]
-        length = np.maximum(_rowwise_dot(direction, direction), 1e-300)
-        along = np.clip(_rowwise_dot(queries - corner[x], direction) / length, 0, 1)
-        option = np.zeros((len(queries), 3))
-        option[:, x], option[:, y] = 1 - along, along
-        options.append(option)
-    best = np.empty((len(queries), 3))
-    best_distance = np.full(len(queries), np.inf)
-    for option in options:
-        point = sum(option[:, c, None] * corner[c] for c in range(3))
-        distance = np.where(
-            (option >= 0).all(axis=1), np.sum(np.square(point - queries), axis=1), np.inf
-        )
+    inside = (u >= 0) & (v >= 0) & (1 - u - v >= 0)
+    options = [(u, v, np.where(inside, squared(u, v), np.inf))]
+    zero = np.zeros_like(u)
+    along_first = np.clip(of / np.maximum(ff, 1e-300), 0, 1)
+    along_second = np.clip(os_ / np.maximum(ss, 1e-300), 0, 1)
+    opposite = np.maximum(ss - 2 * fs + ff, 1e-300)
+    along_opposite = np.clip((os_ - of - fs + ff) / opposite, 0, 1)
+    for option_u, option_v in (
+        (along_first, zero),
+        (1 - along_opposite, along_opposite),
+        (zero, along_second),
+    ):
+        options.append((option_u, option_v, squared(option_u, option_v)))
+    best_u, best_v, best_distance = options[0]
+    for option_u, option_v, distance in options[1:]:
         nearer = distance < best_distance
-        best[nearer], best_distance[nearer] = option[nearer], distance[nearer]
-    return best, best_distance
+        best_u = np.where(nearer, option_u, best_u)
+        best_v = np.where(nearer, option_v, best_v)
+        best_distance = np.where(nearer, distance, best_distance)
+    # Rounding may leave 1 − u − v an ulp below zero: weights are non-negative.
+    weights = np.maximum(np.stack([1 - best_u - best_v, best_u, best_v], axis=1), 0.0)
+    weights /= weights.sum(axis=1, keepdims=True)
+    return weights, np.maximum(best_distance, 0.0)
+
+
+def nearest_point_around(
+    points: FloatArray, triangles: IndexArray, vertices: IndexArray, queries: FloatArray
+) -> tuple[IndexArray, FloatArray]:
+    """For each query k, of the triangles around vertex ``vertices[k]``, the point
+    (corners (3,), barycentric weights (3,)) of the surface ``points`` (rows of
+    any dimension) nearest ``queries[k]``."""
+    # The triangles around each vertex, as compressed rows.
+    order = np.argsort(triangles.ravel(), kind="stable")
+    counts = np.bincount(triangles.ravel(), minlength=len(points))
+    offsets = np.concatenate([[0], np.cumsum(counts)])
+    per_query = counts[vertices]
+    owner = np.repeat(np.arange(len(queries)), per_query)
+    within = np.arange(len(owner)) - np.repeat(np.cumsum(per_query) - per_query, per_query)
+    candidates = triangles[order[offsets[vertices][owner] + within] // 3]
+    weights, distance = nearest_in_triangles(points, candidates, queries[owner])
+    # The nearest candidate of each query: owners are sorted, so the first of each run
+    # after sorting by (owner, distance).
+    ranked = np.lexsort((distance, owner))
+    first = ranked[np.concatenate([[True], owner[ranked][1:] != owner[ranked][:-1]])]
+    return candidates[first], weights[first]
+
+
+def vertex_normals(positions: FloatArray, triangles: IndexArray) -> FloatArray:
+    """(V, 3) unit normals: the area-weighted sums of the faces' normals."""
+    face_normals = np.cross(
+        positions[triangles[:, 1]] - positions[triangles[:, 0]],
+        positions[triangles[:, 2]] - positions[triangles[:, 0]],
+    )
+    summed = np.zeros_like(positions)
+    for corner in range(3):
+        summed += np.stack(
+            [
+                np.bincount(triangles[:, corner], face_normals[:, c], len(positions))
+                for c in range(3)
+            ],
+            axis=1,
+        )
+    normals: FloatArray = summed / np.maximum(np.linalg.norm(summed, axis=1, keepdims=True), 1e-300)
+    return normals
+
+
+def _best_rotations(covariances: FloatArray) -> FloatArray:
+    """(V, 3, 3): the rotations R maximising tr(R S) of each covariance S (Kabsch)."""
+    u, _, vt = np.linalg.svd(covariances)
+    rotations: FloatArray = np.transpose(vt, (0, 2, 1)) @ np.transpose(u, (0, 2, 1))
+    reflected = np.linalg.det(rotations) < 0
+    vt[reflected, 2, :] *= -1
+    rotations[reflected] = np.transpose(vt[reflected], (0, 2, 1)) @ np.transpose(
+        u[reflected], (0, 2, 1)
+    )
+    return rotations
+
+
+@dataclass(frozen=True)
+class Registration:
+    """A deformed onto B (:func:`register`): ``positions`` (V_A, 3), ``nearest`` (V_A,)
+    each deformed A vertex's nearest B vertex, and the k-d tree query's ``features`` of
+    the deformed A and of B (position, weighted normal, weighted spectral guard)."""
+
+    positions: FloatArray
+    nearest: IndexArray
+    features_a: FloatArray
+    features_b: FloatArray
+
+
+def register(
+    a: Mesh,
+    b: Mesh,
+    seed: IndexArray,
+    guard_a: FloatArray,
+    guard_b: FloatArray,
+    features: list[tuple[int, int]] | None = None,
+    iterations: int = REGISTRATION_ITERATIONS,
+) -> Registration:
+    """A deformed onto B's surface, seeded by the vertex map ``seed`` (V_A,): an
+    as-rigid-as-possible non-rigid ICP. Each iteration fits A's edges, each vertex's
+    ring turned by its best rotation (Sorkine and Alexa 2007, uniform weights), to the
+    current targets (weight :data:`REGISTRATION_DATA_WEIGHT`), then re-finds each
+    vertex's target: the B vertex nearest in position, normal and the functional map's
+    spectral coordinates (``guard_a`` carried to B, ``guard_b`` B's own: the guard
+    against jumping to a touching part), queried one step ahead (momentum: the targets
+    creep over a slide one edge at a time otherwise). The intrinsic map slides where a
+    pose is no isometry (the cheburashka head turned 25° off the truth); a near-rigid
+    part cannot keep that slide and fit B's surface at once. ``features`` (A vertex,
+    B vertex) keep their targets."""
+    from scipy.spatial import cKDTree  # type: ignore[import-untyped]
+
+    triangles_a = np.ascontiguousarray(
+        a.triangulated()[0].face_vertices.reshape(-1, 3), dtype=np.int64
+    )
+    triangles_b = np.ascontiguousarray(
+        b.triangulated()[0].face_vertices.reshape(-1, 3), dtype=np.int64
+    )
+    rest, target_positions = a.positions, b.positions
+    lower, upper = b.bounding_box
+    diagonal = float(np.linalg.norm(upper - lower))
+    edges = np.unique(np.sort(triangles_a[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    count = len(edges)
+    rows = np.concatenate([np.arange(count), np.arange(count)])
+    difference = scipy.sparse.csr_matrix(
+        (np.concatenate([np.ones(count), -np.ones(count)]), (rows, edges.T.ravel())),
+        shape=(count, len(rest)),
+    )
+    transposed = difference.T.tocsr()
+    endpoints = abs(difference).T.tocsr()
+    system = difference.T @ difference + REGISTRATION_DATA_WEIGHT * scipy.sparse.identity(len(rest))
+    solve = scipy.sparse.linalg.factorized(system.tocsc())
+    rest_edges = difference @ rest
+    # The guard scaled so that the map's typical spectral mismatch weighs
+    # REGISTRATION_SPECTRAL_WEIGHT of the diagonal.
+    mismatch = float(np.sqrt(np.mean(np.sum(np.square(guard_b[seed] - guard_a), axis=1))))
+    guard_scale = REGISTRATION_SPECTRAL_WEIGHT * diagonal / max(mismatch, 1e-300)
+    normal_scale = REGISTRATION_NORMAL_WEIGHT * diagonal
+    features_b = np.hstack(
+        [
+            target_positions,
+            normal_scale * vertex_normals(target_positions, triangles_b),
+            guard_scale * guard_b,
+        ]
+    )
+    tree = cKDTree(features_b)
+    pinned = np.array([i for i, _ in features or []], dtype=np.int64)
+    partners = np.array([j for _, j in features or []], dtype=np.int64)
+    nearest = seed.copy()
+    nearest[pinned] = partners
+    deformed = target_positions[nearest]
+    previous = deformed
+    guard = guard_scale * guard_a
+    for _ in range(iterations):
+        covariances = endpoints @ (
+            rest_edges[:, :, None] * (difference @ deformed)[:, None, :]
+        ).reshape(count, 9)
+        rotations = _best_rotations(covariances.reshape(-1, 3, 3))
+        turned = 0.5 * np.einsum(
+            "eab,eb->ea", rotations[edges[:, 0]] + rotations[edges[:, 1]], rest_edges
+        )
+        right_side = transposed @ turned + REGISTRATION_DATA_WEIGHT * target_positions[nearest]
+        deformed, previous = np.column_stack([solve(right_side[:, c]) for c in range(3)]), deformed
+        ahead = deformed + REGISTRATION_MOMENTUM * (deformed - previous)
+        query = np.hstack([ahead, normal_scale * vertex_normals(ahead, triangles_a), guard])
+        nearest = tree.query(query, workers=2)[1]
+        nearest[pinned] = partners
+    features_a = np.hstack([deformed, normal_scale * vertex_normals(deformed, triangles_a), guard])
+    return Registration(deformed, nearest, features_a, features_b)
 
 
 @dataclass(frozen=True)
 class PoseMap:
     """Vertex maps both ways between two meshes: ``forward`` (V_A,) the B vertex of each
-    A vertex, ``backward`` (V_B,) the A vertex of each B vertex; ``cycle_error`` (V_A,)
-    how far each A vertex's forward-then-backward image lands from it, over A's
-    bounding-box diagonal; ``confidence``: the share of A's vertices within
-    :data:`CONSISTENCY_TOLERANCE`; ``to_b`` (size, size) the functional map A → B."""
+    A vertex, ``backward`` (V_B,) the A vertex of each B vertex (the functional maps'
+    pointwise maps); ``cycle_error`` (V_A,) how far each A vertex's forward-then-backward
+    image lands from it, over A's bounding-box diagonal; ``confidence``: the share of
+    A's vertices within :data:`CONSISTENCY_TOLERANCE`; ``to_b`` (size, size) the
+    functional map A → B; ``registration``: A deformed onto B seeded by ``forward``
+    (:func:`register`; None when not asked for), whose ``nearest`` is the refined
+    vertex map."""
 
     forward: IndexArray
     backward: IndexArray
@@ -383,32 +584,37 @@ class PoseMap:
     to_b: FloatArray
     source: Spectrum
     target: Spectrum
+    registration: Registration | None = None
+
+    @property
+    def vertex_map(self) -> IndexArray:
+        """(V_A,): each A vertex's B vertex, the registration's where there is one."""
+        return self.forward if self.registration is None else self.registration.nearest
 
     def preimages(self) -> tuple[IndexArray, FloatArray]:
         """Each B vertex's point on A's surface: (V_B, 3) A vertices of one of A's
-        triangles and (V_B, 3) barycentric weights. Of the triangles around the A
-        vertex the map sends to the B vertex (``backward``), the point whose spectral
-        embedding, carried to B by the functional map, is nearest the B vertex's own
-        (a vertex-to-vertex map sends several B vertices to one A vertex and turns a
-        quarter of B's triangles over on the sphere; these points turn 0.4 %)."""
+        triangles and (V_B, 3) barycentric weights (a vertex-to-vertex map sends several
+        B vertices to one A vertex and turns a quarter of B's triangles over on the
+        sphere; these points turn 0.4 %). With the registration: the point of the
+        deformed A nearest the B vertex, among the triangles around the deformed A
+        vertex nearest it in the registration's features (position, normal, spectral
+        guard). Without: of the triangles around the A vertex the map sends to the B
+        vertex (``backward``), the point whose spectral embedding, carried to B by the
+        functional map, is nearest the B vertex's own."""
+        triangles = self.source.triangles
+        if self.registration is not None:
+            from scipy.spatial import cKDTree
+
+            registration = self.registration
+            nearest = cKDTree(registration.features_a).query(registration.features_b, workers=2)[1]
+            return nearest_point_around(
+                registration.positions, triangles, nearest, registration.features_b[:, :3]
+            )
         size = self.to_b.shape[0]
         carried = self.source.vectors[:, :size] @ self.to_b.T
-        queries = self.target.vectors[:, :size]
-        triangles = self.source.triangles
-        # The triangles around each A vertex, as compressed rows.
-        order = np.argsort(triangles.ravel(), kind="stable")
-        counts = np.bincount(triangles.ravel(), minlength=len(carried))
-        offsets = np.concatenate([[0], np.cumsum(counts)])
-        per_vertex = counts[self.backward]
-        owner = np.repeat(np.arange(len(queries)), per_vertex)
-        within = np.arange(len(owner)) - np.repeat(np.cumsum(per_vertex) - per_vertex, per_vertex)
-        candidates = triangles[order[offsets[self.backward][owner] + within] // 3]
-        weights, distance = _nearest_in_triangles(carried, candidates, queries[owner])
-        # The nearest candidate of each B vertex: owners are sorted, so the first of
-        # each run after sorting by (owner, distance).
-        ranked = np.lexsort((distance, owner))
-        first = ranked[np.concatenate([[True], owner[ranked][1:] != owner[ranked][:-1]])]
-        return candidates[first], weights[first]
+        return nearest_point_around(
+            carried, triangles, self.backward, self.target.vectors[:, :size]
+        )
 
 
 def _one_blas_thread() -> contextlib.AbstractContextManager[object]:
@@ -424,15 +630,20 @@ def _one_blas_thread() -> contextlib.AbstractContextManager[object]:
     return limits
 
 
-def pose_map(a: Mesh, b: Mesh, features: list[tuple[int, int]] | None = None) -> PoseMap:
-    """The functional maps between ``a`` and ``b`` both ways (module description), and
-    the vertex maps and their consistency; ``features`` (A vertex, B vertex) pairs
-    given by the user add their distance functions' signatures as descriptors."""
+def pose_map(
+    a: Mesh, b: Mesh, features: list[tuple[int, int]] | None = None, registered: bool = True
+) -> PoseMap:
+    """The functional maps between ``a`` and ``b`` both ways (module description), the
+    vertex maps and their consistency, and (``registered``) A deformed onto B seeded by
+    them; ``features`` (A vertex, B vertex) pairs given by the user add their distance
+    functions' signatures as descriptors and keep their targets in the registration."""
     with _one_blas_thread():
-        return _pose_map(a, b, features)
+        return _pose_map(a, b, features, registered)
 
 
-def _pose_map(a: Mesh, b: Mesh, features: list[tuple[int, int]] | None) -> PoseMap:
+def _pose_map(
+    a: Mesh, b: Mesh, features: list[tuple[int, int]] | None, registered: bool
+) -> PoseMap:
     source, target = spectrum(a), spectrum(b)
     descriptors_a, descriptors_b = wave_kernel_signature(source), wave_kernel_signature(target)
     if features:
@@ -440,15 +651,26 @@ def _pose_map(a: Mesh, b: Mesh, features: list[tuple[int, int]] | None) -> PoseM
         extra_b = _landmark_descriptors(target, [j for _, j in features])
         descriptors_a = np.hstack([descriptors_a, extra_a])
         descriptors_b = np.hstack([descriptors_b, extra_b])
-    to_b = zoomout(fit_functional_map(source, target, descriptors_a, descriptors_b), source, target)
-    to_a = zoomout(fit_functional_map(target, source, descriptors_b, descriptors_a), target, source)
+    samples_a = farthest_point_sample(source.positions, ZOOMOUT_SAMPLES)
+    samples_b = farthest_point_sample(target.positions, ZOOMOUT_SAMPLES)
+    fitted_to_b = fit_functional_map(source, target, descriptors_a, descriptors_b)
+    fitted_to_a = fit_functional_map(target, source, descriptors_b, descriptors_a)
+    to_b = zoomout(fitted_to_b, source, target, samples_a, samples_b)
+    to_a = zoomout(fitted_to_a, target, source, samples_b, samples_a)
     backward = pointwise(to_b, source, target)
     forward = pointwise(to_a, target, source)
     lower, upper = a.bounding_box
     diagonal = float(np.linalg.norm(upper - lower))
     cycle = np.linalg.norm(a.positions[backward[forward]] - a.positions, axis=1) / diagonal
     confidence = float(np.mean(cycle <= CONSISTENCY_TOLERANCE))
-    return PoseMap(forward, backward, cycle, confidence, to_b, source, target)
+    registration = None
+    if registered:
+        # The guard: the first spectral coordinates of each A vertex carried to B, and
+        # B's own.
+        size = REGISTRATION_SPECTRAL_SIZE
+        guard_a = source.vectors[:, : to_b.shape[1]] @ to_b[:size].T
+        registration = register(a, b, forward, guard_a, target.vectors[:, :size], features)
+    return PoseMap(forward, backward, cycle, confidence, to_b, source, target, registration)
 
 
 def _landmark_descriptors(
