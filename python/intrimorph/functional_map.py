@@ -54,22 +54,25 @@ FloatArray = npt.NDArray[np.float64]
 IndexArray = npt.NDArray[np.int64]
 
 #: Eigenpairs computed per mesh: ZoomOut's last size and a margin for the descriptors.
-EIGENPAIRS = 140
+EIGENPAIRS = 110
 #: Size of the functional map fitted from descriptors (then refined by ZoomOut).
 FIT_SIZE = 30
-#: ZoomOut's final size and step.
-ZOOMOUT_SIZE = 130
-#: The step trades the map's time for the common mesh's quality, measured on the truth
-#: cases (map error through the common mesh, mean / p95 of the diagonal; the map alone
-#: hardly changes): SMPL step 4 0.77 % / 3.6 %, step 6 0.98 % / 4.2 %, step 10 1.6 % / 7.0 %
-#: (its vertex map is as good, 0.33 % / 0.82 %, but it inverts the same ~770 B triangles
-#: in larger clusters, so more vertices are untangled away from the map); the map at step
-#: 10 takes 12 s instead of 19 s (cheburashka, one BLAS thread, two loaded cores).
+#: ZoomOut's final size and step. The registration (:func:`register`) refines the map in
+#: 3-D, but the SMPL hands need the finer eigenfunctions: at 70 one hand's crowded
+#: fingers untangled far off the map (1.6 % / 10.5 % through the common mesh), at 100
+#: 0.54 % / 2.3 %, at 130 0.58 % / 2.6 % and 1.7 s more.
+ZOOMOUT_SIZE = 100
+#: The step trades the map's time for the common mesh's quality (measured before the
+#: registration, map error through the common mesh, mean / p95 of the diagonal): SMPL
+#: step 4 0.77 % / 3.6 %, step 6 0.98 % / 4.2 %, step 10 1.6 % / 7.0 % (its vertex map is
+#: as good, but it inverts the same B triangles in larger clusters).
 ZOOMOUT_STEP = 4
-#: Vertices sampled per mesh for ZoomOut's nearest neighbours (all in the last round).
+#: Vertices sampled per mesh for ZoomOut's nearest neighbours, on both sides (the
+#: pointwise maps at full size are made once, after ZoomOut); 1000 lost 0.3 % p95 (SMPL).
 ZOOMOUT_SAMPLES = 2000
-#: Wave kernel signature energies.
-DESCRIPTORS = 100
+#: Wave kernel signature energies (100 took twice the fit's time for the same maps after
+#: the registration; the confidence on cheburashka drops from 0.99 to 0.91).
+DESCRIPTORS = 50
 #: Relative weights of the fit's terms (pyfmaps's defaults, the orientation term on).
 WEIGHT_DESCRIPTORS = 0.1
 WEIGHT_LAPLACIAN = 1e-3
@@ -78,6 +81,9 @@ WEIGHT_ORIENTATION = 1.0
 #: Query rows per block of the exhaustive nearest-neighbour search (memory: block ×
 #: points × 8 bytes).
 NEAREST_BLOCK = 1024
+#: Faces per block of the orientation operators' products (memory: block × size² × 8
+#: bytes).
+ORIENTATION_BLOCK = 2048
 #: A vertex is consistent when its forward-then-backward image lands within this share
 #: of A's bounding-box diagonal.
 CONSISTENCY_TOLERANCE = 0.02
@@ -95,6 +101,9 @@ REGISTRATION_NORMAL_WEIGHT = 0.05
 REGISTRATION_SPECTRAL_WEIGHT = 0.003
 REGISTRATION_SPECTRAL_SIZE = 30
 REGISTRATION_MOMENTUM = 1.0
+#: The final steps onto B's surface (:func:`register`): the data term's weight, steps.
+REGISTRATION_SNAP_WEIGHT = 10.0
+REGISTRATION_SNAP_ITERATIONS = 3
 
 
 @dataclass(frozen=True)
@@ -178,22 +187,32 @@ def orientation_operators(spectrum: Spectrum, descriptors: FloatArray, size: int
         axis=1,
     )
     basis = spectrum.vectors[:, :size]
-    # (T, size, 3): the gradient of each basis function on each face, times the area.
-    basis_gradients = sum(
-        basis[triangles[:, k]][:, :, None] * directions[k][:, None, :] for k in range(3)
-    )
     # ⟨n × ∇d, ∇g⟩ averaged onto each face's corners: the operator's (i, j) entry is
-    # Σ_faces ⟨n × ∇d, ∇φ_j⟩ (φ_i summed over the corners) / 3, in the mass inner product
-    # the vertex average's 1 / (vertex area) cancels.
+    # Σ_faces (φ_i summed over the corners) / 3 · ⟨n × ∇d, ∇φ_j⟩ · area; in the mass inner
+    # product the vertex average's 1 / (vertex area) cancels. With the basis gradients
+    # times the area (per axis c, G_c: (T, size)), entry (i, j) of descriptor p is
+    # Σ_c Σ_faces (n × ∇d_p)_c · corner_sum_i · G_c,j: one product of (p, T) by
+    # (T, size²) per axis and block of faces (a loop over descriptors took 0.6 s a mesh).
     corner_sums = basis[triangles].sum(axis=1) / 3.0  # (T, size)
-    operators = np.empty((descriptors.shape[1], size, size))
-    for column in range(descriptors.shape[1]):
-        values = descriptors[triangles, column]  # (T, 3)
-        gradient = sum(values[:, k, None] * directions[k] for k in range(3)) / areas[:, None]
-        rotated = np.cross(normal, gradient)  # (T, 3)
-        face_values = np.matmul(basis_gradients, rotated[:, :, None])[:, :, 0] / areas[:, None]
-        operators[column] = corner_sums.T @ (areas[:, None] * face_values)
-    return operators
+    values = descriptors[triangles]  # (T, 3, p)
+    operators = np.zeros((descriptors.shape[1], size * size))
+    for start in range(0, len(triangles), ORIENTATION_BLOCK):
+        faces = slice(start, start + ORIENTATION_BLOCK)
+        gradient = (
+            sum(values[faces, k, :, None] * directions[k][faces, None, :] for k in range(3))
+            / areas[faces, None, None]
+        )  # (t, p, 3)
+        rotated = np.cross(normal[faces, None, :], gradient)  # (t, p, 3)
+        for c in range(3):
+            basis_gradient: FloatArray = np.add.reduce(
+                [basis[triangles[faces, k]] * directions[k][faces, c, None] for k in range(3)]
+            )
+            products = (corner_sums[faces, :, None] * basis_gradient[:, None, :]).reshape(
+                -1, size * size
+            )
+            operators += rotated[:, :, c].T @ products
+    stacked: FloatArray = operators.reshape(-1, size, size)
+    return stacked
 
 
 def multiplication_operators(spectrum: Spectrum, descriptors: FloatArray, size: int) -> FloatArray:
@@ -284,10 +303,13 @@ def nearest_rows(queries: FloatArray, points: FloatArray) -> IndexArray:
     """(Q,) int64: for each row of ``queries`` the index of the nearest row of ``points``.
     Exhaustive, by matrix products in blocks: in a hundred dimensions a k-d tree
     visits nearly every point anyway, and measured four times slower."""
+    # In single precision: twice the products' speed, and a rounding of 10⁻⁷ of the
+    # embeddings' norms only decides between points that near.
+    points = np.ascontiguousarray(points, dtype=np.float32)
     squared = np.einsum("ij,ij->i", points, points)
     nearest = np.empty(len(queries), dtype=np.int64)
     for start in range(0, len(queries), NEAREST_BLOCK):
-        block = queries[start : start + NEAREST_BLOCK]
+        block = np.asarray(queries[start : start + NEAREST_BLOCK], dtype=np.float32)
         nearest[start : start + len(block)] = np.argmin(
             squared[None, :] - 2 * block @ points.T, axis=1
         )
@@ -526,7 +548,7 @@ def register(
     transposed = difference.T.tocsr()
     endpoints = abs(difference).T.tocsr()
     system = difference.T @ difference + REGISTRATION_DATA_WEIGHT * scipy.sparse.identity(len(rest))
-    solve = scipy.sparse.linalg.factorized(system.tocsc())
+    solve = scipy.sparse.linalg.splu(system.tocsc(), permc_spec="MMD_AT_PLUS_A").solve
     rest_edges = difference @ rest
     # The guard scaled so that the map's typical spectral mismatch weighs
     # REGISTRATION_SPECTRAL_WEIGHT of the diagonal.
@@ -548,18 +570,39 @@ def register(
     deformed = target_positions[nearest]
     previous = deformed
     guard = guard_scale * guard_a
-    for _ in range(iterations):
+
+    def turned_edges(positions: FloatArray) -> FloatArray:
+        """Σ over each vertex's edges of the rest edge turned by its ends' rotations."""
         covariances = endpoints @ (
-            rest_edges[:, :, None] * (difference @ deformed)[:, None, :]
+            rest_edges[:, :, None] * (difference @ positions)[:, None, :]
         ).reshape(count, 9)
         rotations = _best_rotations(covariances.reshape(-1, 3, 3))
         turned = 0.5 * np.einsum(
             "eab,eb->ea", rotations[edges[:, 0]] + rotations[edges[:, 1]], rest_edges
         )
-        right_side = transposed @ turned + REGISTRATION_DATA_WEIGHT * target_positions[nearest]
-        deformed, previous = np.column_stack([solve(right_side[:, c]) for c in range(3)]), deformed
+        summed: FloatArray = transposed @ turned
+        return summed
+
+    for _ in range(iterations):
+        right_side = turned_edges(deformed) + REGISTRATION_DATA_WEIGHT * target_positions[nearest]
+        deformed, previous = solve(right_side), deformed
         ahead = deformed + REGISTRATION_MOMENTUM * (deformed - previous)
         query = np.hstack([ahead, normal_scale * vertex_normals(ahead, triangles_a), guard])
+        nearest = tree.query(query, workers=2)[1]
+        nearest[pinned] = partners
+    # Then onto B's surface: a few steps of a stiff data term towards each vertex's
+    # nearest point of B's triangles (not vertices). The deformed A then lies on B
+    # within a small fraction of an edge, and B's vertices' nearest points on it (the
+    # preimages) do not collapse onto its edges where it ran below B in a concave part
+    # (those collapsed B triangles could not be untangled on cheburashka).
+    system = difference.T @ difference + REGISTRATION_SNAP_WEIGHT * scipy.sparse.identity(len(rest))
+    solve = scipy.sparse.linalg.splu(system.tocsc(), permc_spec="MMD_AT_PLUS_A").solve
+    for _ in range(REGISTRATION_SNAP_ITERATIONS):
+        corners, weights = nearest_point_around(target_positions, triangles_b, nearest, deformed)
+        on_b = np.einsum("vk,vkd->vd", weights, target_positions[corners])
+        on_b[pinned] = target_positions[partners]
+        deformed = solve(turned_edges(deformed) + REGISTRATION_SNAP_WEIGHT * on_b)
+        query = np.hstack([deformed, normal_scale * vertex_normals(deformed, triangles_a), guard])
         nearest = tree.query(query, workers=2)[1]
         nearest[pinned] = partners
     features_a = np.hstack([deformed, normal_scale * vertex_normals(deformed, triangles_a), guard])
@@ -693,6 +736,8 @@ def _landmark_descriptors(
 
 #: Below this confidence the map is not used: the shapes are not poses of one subject.
 MINIMUM_CONFIDENCE = 0.2
+#: Below this confidence the map is used with a warning (the truth cases: 0.91 and 1.00).
+LOW_CONFIDENCE = 0.5
 #: Fewer vertices than this on either mesh: too few eigenfunctions for a map.
 MINIMUM_VERTICES = 200
 #: More than this on either mesh: the eigen-solve would dominate (minutes and gigabytes

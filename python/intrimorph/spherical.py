@@ -140,7 +140,7 @@ def correspond(
     improve: int = IMPROVE_ITERATIONS,
     snap: float | None = None,
     compact: bool = False,
-    automatic: bool = False,
+    automatic: bool = True,
     preimages: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
 ) -> CommonMesh:
     """The common mesh of ``a`` and ``b``, closed genus-zero meshes of any connectivity
@@ -174,9 +174,11 @@ def correspond(
     correspondences collapse elements, so they morph under :meth:`Morph.general`
     (``linear``, ``two-phase``, ``two-phase-frames``, ``intrinsic``).
 
-    ``automatic`` (off by default: the map takes 10–40 s on a 7 k + 7 k pair), for meshes
-    of 200 to 30 000 vertices that are poses of one subject: the functional map between
-    them (:mod:`intrimorph.functional_map`) gives each B vertex's point on A, B's
+    ``automatic`` (on by default; about 5 s of CPU on a 7 k + 7 k pair), for meshes of
+    200 to 30 000 vertices (:func:`~intrimorph.functional_map.applies`; others keep the
+    rigid alignment) that are poses of one subject: the functional map between them,
+    refined by a registration of A onto B (:mod:`intrimorph.functional_map`), gives each
+    B vertex's point on A, B's
     embedding is A's through that map — every B vertex at its preimage's point of A's
     embedding, the few triangles the map turns over untangled locally, ``features``
     pinned (docs/different-connectivity.md §2.4) — and the overlay then reproduces the
@@ -186,7 +188,9 @@ def correspond(
     ``restored_vertices``, and a ``map_warning`` when the map is not used: below
     :data:`~intrimorph.functional_map.MINIMUM_CONFIDENCE` (the shapes are not poses of
     one subject) or when it could not be untangled; then B's own embedding is aligned
-    as without ``automatic``. ``preimages`` (``corners``: (V_B, 3) A vertices of one of
+    as with ``automatic=False`` (the rigid alignment, also for pairs outside
+    ``applies``). The map is used with a ``map_warning`` below
+    :data:`~intrimorph.functional_map.LOW_CONFIDENCE`. ``preimages`` (``corners``: (V_B, 3) A vertices of one of
     A's triangles, ``weights``: (V_B, 3) barycentric weights) is a map of one's own from
     each B vertex to a point of A, used as the automatic one is (instead of it; an
     :class:`EmbeddingError` when it cannot be untangled)."""
@@ -247,6 +251,12 @@ def _automatic_preimages(
     if mapped.confidence >= functional_map.MINIMUM_CONFIDENCE:
         corners, weights = mapped.preimages()
         preimages = (np.ascontiguousarray(corners, dtype=np.int64), np.ascontiguousarray(weights))
+        if mapped.confidence < functional_map.LOW_CONFIDENCE:
+            found["map_warning"] = (
+                f"the automatic correspondence may be unreliable (only {mapped.confidence:.0%} "
+                "of A's vertices map back onto themselves): check the morph, or give "
+                "matching vertices with --feature I:J"
+            )
     else:
         found["map_warning"] = (
             f"the automatic correspondence is unreliable (only {mapped.confidence:.0%} of A's "
