@@ -190,10 +190,11 @@ def correspond(
     one subject) or when it could not be untangled; then B's own embedding is aligned
     as with ``automatic=False`` (the rigid alignment, also for pairs outside
     ``applies``). The map is used with a ``map_warning`` below
-    :data:`~intrimorph.functional_map.LOW_CONFIDENCE`. ``preimages`` (``corners``: (V_B, 3) A vertices of one of
-    A's triangles, ``weights``: (V_B, 3) barycentric weights) is a map of one's own from
-    each B vertex to a point of A, used as the automatic one is (instead of it; an
-    :class:`EmbeddingError` when it cannot be untangled)."""
+    :data:`~intrimorph.functional_map.LOW_CONFIDENCE`. ``preimages`` (``corners``:
+    (V_B, 3) A vertices of one of A's triangles, ``weights``: (V_B, 3) barycentric
+    weights) is a map of one's own from each B vertex to a point of A, used as the
+    automatic one is (instead of it; an :class:`EmbeddingError` when it cannot be
+    untangled)."""
     if improve < 0:
         raise ValueError(f"improve must be 0 or more, got {improve}")
     snap = snap_fraction(snap, compact)
