@@ -12,12 +12,12 @@ gpytoolbox is installed (it is not a dependency), the SMPL man ↔ a remeshed wo
 Then, for each shared truth case of issue 22 (cheburashka rest pose → pose 01 remeshed,
 SMPL man → woman remeshed; the true image of A's vertex i is the original B's vertex i),
 the map error (mean, p95, over B's bounding-box diagonal) of the functional map's vertex
-map, of the whole automatic pipeline (A's vertices through the common mesh built through
-the map) and of the rigid alignment without the map, with the map's confidence, what
-the untangling did and the times; then, on the automatic common mesh, each of `linear`,
-`dg-blend` and `intrinsic` against the one-to-one morph A → original B at t = .25/.5/.75
-(mean and p95 distance of A's vertices after a rigid fit, over the diagonal, and the
-volume ratio): issue 22 part 2's measure.
+map, of that map refined by registering A onto B, of the whole automatic pipeline (A's
+vertices through the common mesh built through the map) and of the rigid alignment
+without the map, with the map's confidence, what the untangling did and the times; then,
+on the automatic common mesh, each of `linear`, `dg-blend` and `intrinsic` against the
+one-to-one morph A → original B at t = .25/.5/.75 (mean and p95 distance of A's vertices
+after a rigid fit, over the diagonal, and the volume ratio): issue 22 part 2's measure.
 
 Usage: python benchmarks/quality_common.py [--json PATH] [--modes exact,0.05,0.2,compact]
        [--truth-only]
@@ -196,7 +196,12 @@ def truth_rows() -> list[dict[str, Any]]:
         rows.append({"case": name, "step": "vertex map", "mean": mean, "p95": p95,
                      "seconds": map_seconds, "confidence": mapped.confidence})  # fmt: skip
         print(f"{name:>12} {'map':>9} {100 * mean:6.2f} {100 * p95:6.2f} {map_seconds:6.1f}"
-              f"  confidence {mapped.confidence:.2f}", flush=True)  # fmt: skip
+              f"  confidence {mapped.confidence:.2f} (functional map alone; the time "
+              "includes the registration)", flush=True)  # fmt: skip
+        mean, p95 = map_error(b.positions[mapped.vertex_map], truth.positions)
+        rows.append({"case": name, "step": "registered", "mean": mean, "p95": p95})
+        print(f"{name:>12} {'registered':>9} {100 * mean:6.2f} {100 * p95:6.2f} {'':>6}"
+              "  A registered onto B, seeded by the map", flush=True)  # fmt: skip
         for step, automatic in (("pipeline", True), ("rigid", False)):
             start = time.perf_counter()
             common = im.correspond(a, b, automatic=automatic)

@@ -7,6 +7,7 @@ diagonal."""
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,11 +15,11 @@ import pytest
 import intrimorph as im
 from intrimorph import functional_map
 
-from conftest import data_file
+from conftest import data_file, write_obj
 
-#: The truth cases fit the map on 7 k-vertex pairs, 30-100 s each on two cores (10 minutes for
-#: this file): they run with INTRIMORPH_SLOW_TESTS=1 (benchmarks/quality_common.py reports
-#: the same map errors), the rest of the file always.
+#: The truth cases fit the map on 7 k-vertex pairs, 5-20 s each on two cores (a few minutes
+#: for this file): they run with INTRIMORPH_SLOW_TESTS=1 (benchmarks/quality_common.py
+#: reports the same map errors), the rest of the file always.
 slow = pytest.mark.skipif(
     not os.environ.get("INTRIMORPH_SLOW_TESTS"),
     reason="the automatic map on the truth cases takes minutes: set INTRIMORPH_SLOW_TESTS=1",
@@ -60,11 +61,11 @@ def mapped_case(request: pytest.FixtureRequest) -> tuple[str, im.Mesh, im.Mesh, 
 @slow
 def test_the_vertex_map_meets_the_error_targets_on_the_truth_cases(mapped_case: tuple) -> None:
     name, a, b, truth, mapped = mapped_case
-    mean, p95 = map_error(b.positions[mapped.forward], truth)
+    mean, p95 = map_error(b.positions[mapped.vertex_map], truth)
     assert mean <= 0.02, (name, mean)
-    # Cheburashka's skinned pose is no isometry (12 % less area): the intrinsic map
-    # slides the head (measured 5.4 %); the issue's 5 % needs 3-D information.
-    assert p95 <= (0.05 if name == "smpl" else 0.06), (name, p95)
+    # Cheburashka's skinned pose is no isometry (12 % less area): the intrinsic map alone
+    # slides the head (5.5 % p95); the registration onto B turns it back (3.1 %).
+    assert p95 <= 0.05, (name, p95)
     # Both poses are of one subject: most vertices come back onto themselves.
     assert mapped.confidence >= 0.5, (name, mapped.confidence)
 
@@ -94,8 +95,8 @@ def test_user_features_are_honoured_exactly(guided_case: tuple) -> None:
 
 @slow
 def test_user_features_improve_the_map_through_the_common_mesh(guided_case: tuple) -> None:
-    """True features join the map's descriptors and are honoured exactly: the map
-    through the common mesh gets no worse (measured: 1.51 % / 5.59 % → 1.50 % / 5.52 %)."""
+    """True features join the map's descriptors, keep their targets in the registration
+    and are honoured exactly: the map through the common mesh gets no worse."""
     a, b, truth, features, plain, guided = guided_case
     without, _ = map_error(plain.positions("b")[: a.vertex_count], truth)
     with_features, _ = map_error(guided.positions("b")[: a.vertex_count], truth)
@@ -106,15 +107,14 @@ def test_user_features_improve_the_map_through_the_common_mesh(guided_case: tupl
 @slow
 @pytest.mark.parametrize("name", sorted(TRUTH_CASES))
 def test_the_automatic_map_through_the_common_mesh_meets_the_targets(name: str) -> None:
-    """B's embedding is A's through the map, untangled: the common mesh keeps the
-    map's quality (measured: SMPL 0.58 % mean / 2.4 % p95, cheburashka 1.51 % / 5.6 %,
-    where the map alone slides the head: 5.4 % p95)."""
+    """B's embedding is A's through the registered map, untangled: the common mesh keeps
+    the map's quality (measured: SMPL 0.54 % mean / 2.3 % p95, cheburashka 0.80 % / 2.8 %)."""
     a, b, truth = load_case(name)
-    common = im.correspond(a, b, automatic=True)
+    common = im.correspond(a, b)  # the automatic map is the default
     assert common.report["map_used"], common.report.get("map_warning")
     mean, p95 = map_error(common.positions("b")[: a.vertex_count], truth)
     assert mean <= 0.02, (name, mean)
-    assert p95 <= (0.05 if name == "smpl" else 0.06), (name, p95)
+    assert p95 <= 0.05, (name, p95)
 
 
 @pytest.fixture(scope="module")
@@ -140,16 +140,18 @@ def mirrored_pair() -> tuple[im.Mesh, im.Mesh, np.ndarray]:
 def test_the_map_of_a_mirrored_copy_keeps_left_on_the_left(mirrored_pair: tuple) -> None:
     a, b, left = mirrored_pair
     mapped = functional_map.pose_map(a, b)
-    kept = float(np.mean(b.positions[mapped.forward[left], 0] > 0))
-    # The mirror map would keep none (measured: 0.81 kept; the bulge is no isometry).
-    assert kept >= 0.75, kept
+    # The mirror map would keep none (measured: 0.81 kept by the functional map; the
+    # bulge is no isometry), and the registration seeded by it must not turn it over.
+    for vertex_map in (mapped.forward, mapped.vertex_map):
+        kept = float(np.mean(b.positions[vertex_map[left], 0] > 0))
+        assert kept >= 0.75, kept
 
 
 def test_the_common_mesh_through_the_map_keeps_left_on_the_left(mirrored_pair: tuple) -> None:
     """Through the common mesh too: B's embedding is A's through the map (never its
     mirror), untangled into a bijection (the common mesh is validated)."""
     a, b, left = mirrored_pair
-    common = im.correspond(a, b, automatic=True)
+    common = im.correspond(a, b)  # the automatic map is the default
     assert common.report["map_used"] and common.report["rotation_from"] == "map"
     images = common.positions("b")[: a.vertex_count]
     kept = float(np.mean(images[left, 0] > 0))
@@ -193,3 +195,145 @@ def test_small_meshes_keep_the_rigid_alignment() -> None:
     )
     report = im.correspond(tetrahedron, octahedron, automatic=True).report
     assert "map_confidence" not in report and "map_used" not in report
+
+
+def explicit_nearest_in_triangles(
+    points: np.ndarray, triangles: np.ndarray, queries: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The reference: the nearest of the plane's point (when inside) and the three edges'
+    nearest points, each point made and measured explicitly (the former search)."""
+    corner = [points[triangles[:, c]] for c in range(3)]
+    first, second, offset = corner[1] - corner[0], corner[2] - corner[0], queries - corner[0]
+    dot = lambda x, y: np.einsum("ij,ij->i", x, y)  # noqa: E731
+    ff, fs, ss = dot(first, first), dot(first, second), dot(second, second)
+    of, os_ = dot(offset, first), dot(offset, second)
+    determinant = ff * ss - fs * fs
+    u, v = (ss * of - fs * os_) / determinant, (ff * os_ - fs * of) / determinant
+    options = [np.stack([1 - u - v, u, v], axis=1)]
+    for x, y in ((0, 1), (1, 2), (2, 0)):
+        direction = corner[y] - corner[x]
+        along = np.clip(dot(queries - corner[x], direction) / dot(direction, direction), 0, 1)
+        option = np.zeros((len(queries), 3))
+        option[:, x], option[:, y] = 1 - along, along
+        options.append(option)
+    best, best_distance = np.zeros((len(queries), 3)), np.full(len(queries), np.inf)
+    for option in options:
+        point = sum(option[:, c, None] * corner[c] for c in range(3))
+        distance = np.where(
+            (option >= 0).all(axis=1), np.sum(np.square(point - queries), axis=1), np.inf
+        )
+        nearer = distance < best_distance
+        best[nearer], best_distance[nearer] = option[nearer], distance[nearer]
+    return best, best_distance
+
+
+@pytest.mark.parametrize("dimension", [3, 12])
+def test_the_nearest_point_in_triangles_is_the_explicit_searchs(dimension: int) -> None:
+    """The preimages' search from six dot products per row gives the explicit search's
+    points: the same weights and squared distances, inside and outside the triangles,
+    in 3-D (the registration) and in spectral dimensions."""
+    rng = np.random.default_rng(dimension)
+    points = rng.standard_normal((300, dimension))
+    triangles = rng.choice(300, size=(2000, 3))
+    distinct = np.array([len(set(t)) == 3 for t in triangles.tolist()])
+    triangles = triangles[distinct]
+    # Queries near the triangles (inside, near edges and corners) and far from them.
+    inside = rng.dirichlet([1.0, 1.0, 1.0], size=len(triangles))
+    near = np.einsum("tk,tkd->td", inside, points[triangles])
+    queries = (
+        near + rng.standard_normal(near.shape) * rng.choice([0.01, 0.5, 3.0], len(near))[:, None]
+    )
+    weights, distance = functional_map.nearest_in_triangles(points, triangles, queries)
+    expected_weights, expected_distance = explicit_nearest_in_triangles(points, triangles, queries)
+    assert (weights >= 0).all()
+    np.testing.assert_allclose(weights.sum(axis=1), 1.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(distance, expected_distance, rtol=1e-9, atol=1e-12)
+    # Where the nearest point is unique the weights agree too (ties between two edges at
+    # a corner give the same point).
+    point = np.einsum("tk,tkd->td", weights, points[triangles])
+    expected_point = np.einsum("tk,tkd->td", expected_weights, points[triangles])
+    np.testing.assert_allclose(point, expected_point, rtol=0, atol=1e-7)
+
+
+@pytest.fixture(scope="module")
+def turned_copy() -> tuple[im.Mesh, im.Mesh, np.ndarray, np.ndarray, object]:
+    """A: spot; B: spot turned by a proper rotation and its vertices relabelled (B's
+    vertex k is A's vertex ``order[k]``): the true map is known exactly."""
+    spot = im.load(data_file("spot", "spot_triangulated.obj"))
+    rng = np.random.default_rng(3)
+    order = rng.permutation(spot.vertex_count)
+    relabel = np.empty_like(order)
+    relabel[order] = np.arange(len(order))
+    angle = 0.7
+    rotation = np.array(
+        [[np.cos(angle), 0, np.sin(angle)], [0, 1, 0], [-np.sin(angle), 0, np.cos(angle)]]
+    )
+    faces = relabel[spot.face_vertices.reshape(-1, 3)]
+    b = im.Mesh.from_faces(spot.positions[order] @ rotation.T, faces)
+    return spot, b, order, rotation, functional_map.pose_map(spot, b)
+
+
+def test_the_registration_recovers_a_turned_relabelled_copy(turned_copy: tuple) -> None:
+    """The true map of a turned copy is an isometry the registration can fit exactly:
+    A's vertices find their own B vertex, and each B vertex's preimage is its own A
+    point (to a small share of the diagonal)."""
+    a, b, order, rotation, mapped = turned_copy
+    relabel = np.empty_like(order)
+    relabel[order] = np.arange(len(order))
+    found = float(np.mean(mapped.vertex_map == relabel))
+    assert found >= 0.95, found
+    corners, weights = mapped.preimages()
+    points = np.einsum("vk,vkd->vd", weights, a.positions[corners])
+    lower, upper = a.bounding_box
+    diagonal = float(np.linalg.norm(upper - lower))
+    error = np.linalg.norm(points - a.positions[order], axis=1) / diagonal
+    assert np.percentile(error, 95) <= 1e-3, np.percentile(error, 95)
+
+
+def test_the_registration_keeps_the_features_targets(turned_copy: tuple) -> None:
+    """A feature's A vertex keeps its B partner as its target and its nearest B vertex,
+    even one the map disagrees with (a neighbour of the true partner)."""
+    a, b, order, rotation, mapped = turned_copy
+    relabel = np.empty_like(order)
+    relabel[order] = np.arange(len(order))
+    size = functional_map.REGISTRATION_SPECTRAL_SIZE
+    guard_a = mapped.source.vectors[:, : mapped.to_b.shape[1]] @ mapped.to_b[:size].T
+    neighbour = int(b.face_vertices.reshape(-1, 3)[np.argmax(
+        (b.face_vertices.reshape(-1, 3) == relabel[100]).any(axis=1))][0])  # fmt: skip
+    if neighbour == relabel[100]:
+        neighbour = int(b.face_vertices.reshape(-1, 3)[np.argmax(
+            (b.face_vertices.reshape(-1, 3) == relabel[100]).any(axis=1))][1])  # fmt: skip
+    features = [(100, neighbour), (2000, int(relabel[2000]))]
+    registration = functional_map.register(
+        a, b, mapped.forward, guard_a, mapped.target.vectors[:, :size], features, iterations=5
+    )
+    for i, j in features:
+        assert registration.nearest[i] == j
+
+
+def test_the_cli_can_turn_the_automatic_map_off(tmp_path: Path) -> None:
+    """--automatic-map is the default and --no-automatic-map turns it off (spot against its
+    turned copy: the report line of the map appears only with it)."""
+    import subprocess
+    import sys
+
+    spot = data_file("spot", "spot_triangulated.obj")
+    turned = tmp_path / "turned.obj"
+    mesh = im.load(spot)
+    angle = 0.7
+    rotation = np.array(
+        [[np.cos(angle), 0, np.sin(angle)], [0, 1, 0], [-np.sin(angle), 0, np.cos(angle)]]
+    )
+    faces = mesh.face_vertices.reshape(-1, 3)[:, [1, 2, 0]]  # another connectivity's labels
+    order = np.random.default_rng(1).permutation(mesh.vertex_count)
+    relabel = np.empty_like(order)
+    relabel[order] = np.arange(len(order))
+    write_obj(turned, mesh.positions[order] @ rotation.T, relabel[faces].tolist())
+    for flag, shown in (([], True), (["--no-automatic-map"], False)):
+        result = subprocess.run(
+            [sys.executable, "-m", "intrimorph.cli", "morph", str(spot), str(turned),
+             "-o", str(tmp_path / f"out{len(flag)}"), "--frames", "2", *flag],
+            capture_output=True, text=True, timeout=600,
+        )  # fmt: skip
+        assert result.returncode == 0, result.stderr
+        assert ("automatic map: confidence" in result.stderr) == shown, result.stderr
