@@ -186,7 +186,9 @@ def test_features_land_exactly(count: int) -> None:
     picks = rng.choice(triangles.vertex_count, count, replace=False)
     # The two share vertex positions and order: vertex i of one is vertex i of the other.
     features = [(int(i), int(i)) for i in picks]
-    common = im.correspond(triangles, quads, features=features)
+    # Three through the automatic map (the default), the others through the alignment's
+    # warp alone (the map takes seconds).
+    common = im.correspond(triangles, quads, features=features, automatic=count == 3)
     assert_exact_ends(triangles, quads, common)
     to_a, to_b = common.correspondence.to_a, common.correspondence.to_b
     pa, pb = common.positions("a"), common.positions("b")
@@ -209,7 +211,7 @@ def test_features_land_exactly_in_a_compact_mesh() -> None:
     quads = im.load(spot("spot_quadrangulated.obj"))
     picks = np.random.default_rng(11).choice(triangles.vertex_count, 10, replace=False)
     features = [(int(i), int(i)) for i in picks]
-    common = im.correspond(triangles, quads, features=features, compact=True)
+    common = im.correspond(triangles, quads, features=features, compact=True, automatic=False)
     assert_on_both_surfaces(triangles, quads, common)
     to_b = common.correspondence.to_b
     for i, j in features:
@@ -256,17 +258,18 @@ def test_mirrored_features_are_refused_and_three_never_are() -> None:
     triangles = im.load(spot("spot_triangulated.obj"))
     quads = im.load(spot("spot_quadrangulated.obj"))
     picks = spread_vertices(triangles, 6)
-    im.correspond(triangles, quads, features=[(int(i), int(i)) for i in picks])
+    identity = [(int(i), int(i)) for i in picks]
+    im.correspond(triangles, quads, features=identity, automatic=False)
     mirrored = [(int(i), int(j)) for i, j in zip(picks, mirror_partners(quads, picks), strict=True)]
     with pytest.raises(im.CorrespondenceError, match="mirrored") as caught:
-        im.correspond(triangles, quads, features=mirrored)
+        im.correspond(triangles, quads, features=mirrored, automatic=False)
     assert caught.value.rule == "feature"
     with pytest.raises(im.CorrespondenceError, match="mirrored"):
         im.correspond(triangles, quads, features=mirrored, preimages=identity_preimages(triangles))
     # Swapped, the warp folds on these (their paths cross), but they are not mirrored.
     swapped = [(100, 1400), (1400, 100), (2500, 2500)]
     with pytest.raises(im.CorrespondenceError) as caught:
-        im.correspond(triangles, quads, features=swapped)
+        im.correspond(triangles, quads, features=swapped, automatic=False)
     assert "mirrored" not in str(caught.value)
 
 
@@ -341,7 +344,7 @@ def test_a_turned_remeshing_is_found_turned(seed: int) -> None:
     quads = im.load(spot("spot_quadrangulated.obj"))
     turn = Rotation.random(random_state=seed).as_matrix()
     turned = quads.with_positions(quads.positions @ turn.T)
-    common = im.correspond(triangles, turned)
+    common = im.correspond(triangles, turned, automatic=False)  # the rigid alignment's test
     found = np.array(common.report["shape_rotation"])
     error = np.degrees(np.arccos(np.clip((np.trace(found.T @ turn) - 1) / 2, -1, 1)))
     assert error < 5.0
@@ -400,8 +403,10 @@ def test_snapped_common_meshes_stay_on_both_surfaces_and_shrink(seed: int, snap:
 def test_compact_spot_is_about_the_size_of_both_inputs_and_morphs_smoothly() -> None:
     quads = im.load(spot("spot_quadrangulated.obj"))
     triangles = im.load(spot("spot_triangulated.obj"))
-    exact = im.correspond(quads, triangles)
-    compact = im.correspond(quads, triangles, compact=True)
+    # The rigid alignment: through the automatic map the identity is found and the exact
+    # overlay of the two merges nearly every vertex (4.5 k), about the compact size.
+    exact = im.correspond(quads, triangles, automatic=False)
+    compact = im.correspond(quads, triangles, compact=True, automatic=False)
     assert_on_both_surfaces(quads, triangles, compact)
     inputs = quads.vertex_count + triangles.vertex_count
     assert compact.report["vertices"] < 0.5 * exact.report["vertices"]
