@@ -548,7 +548,7 @@ def register(
     transposed = difference.T.tocsr()
     endpoints = abs(difference).T.tocsr()
     system = difference.T @ difference + REGISTRATION_DATA_WEIGHT * scipy.sparse.identity(len(rest))
-    solve = scipy.sparse.linalg.splu(system.tocsc(), permc_spec="MMD_AT_PLUS_A").solve
+    solve = scipy.sparse.linalg.splu(system.tocsc()).solve
     rest_edges = difference @ rest
     # The guard scaled so that the map's typical spectral mismatch weighs
     # REGISTRATION_SPECTRAL_WEIGHT of the diagonal.
@@ -596,7 +596,7 @@ def register(
     # preimages) do not collapse onto its edges where it ran below B in a concave part
     # (those collapsed B triangles could not be untangled on cheburashka).
     system = difference.T @ difference + REGISTRATION_SNAP_WEIGHT * scipy.sparse.identity(len(rest))
-    solve = scipy.sparse.linalg.splu(system.tocsc(), permc_spec="MMD_AT_PLUS_A").solve
+    solve = scipy.sparse.linalg.splu(system.tocsc()).solve
     for _ in range(REGISTRATION_SNAP_ITERATIONS):
         corners, weights = nearest_point_around(target_positions, triangles_b, nearest, deformed)
         on_b = np.einsum("vk,vkd->vd", weights, target_positions[corners])
