@@ -268,7 +268,7 @@ def improve_option(parser: argparse.ArgumentParser) -> None:
         help="for meshes of different connectivity that are poses of one subject (200 to "
         "30 000 vertices each): fit a functional map between them, refine it by "
         "registering A onto B, and build the common mesh through it; where the map is "
-        "unreliable it is not used, with a warning (on by default, about 5 s at 7 k "
+        "unreliable it is not used, with a warning (on by default, 5-10 s at 7 k "
         "vertices; --no-automatic-map aligns the spherical embeddings rigidly instead)",
     )
     size = parser.add_mutually_exclusive_group()
