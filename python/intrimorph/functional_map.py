@@ -17,14 +17,19 @@ the functional map C. The steps, each of the field's standard form:
   g ↦ ⟨n × ∇d, ∇g⟩ (Ren et al. 2018): without that term the descriptors are blind to
   left and right and the map of a bilaterally symmetric subject may come out mirrored, or
   twisted in parts (the cheburashka head). The energy is quadratic in C, so it is solved
-  exactly (conjugate gradients on its normal equations) rather than by L-BFGS;
+  exactly (its normal equations, one 900 × 900 system) rather than by L-BFGS;
 * ZoomOut (Melzi et al. 2019): point-to-point map, the map's functional form one size
-  up, repeated up to 130 eigenfunctions, the nearest neighbours searched on a
-  farthest-point sample of each mesh until the last round;
+  up, repeated up to 100 eigenfunctions, the nearest neighbours searched between
+  farthest-point samples of both meshes; the pointwise maps at full size once, after it;
 * both directions are computed; a vertex whose forward then backward image comes back
   near itself is *consistent*: the share of consistent vertices is the map's
-  ``confidence``, and consistent farthest-point samples are the landmarks handed to the
-  spherical pipeline (:func:`intrimorph.correspond`) as features.
+  ``confidence``;
+* the registration (:func:`register`): the map is intrinsic, and where a pose is no
+  isometry it slides coherently (the cheburashka head turned 25° off the truth); A is
+  deformed onto B by an as-rigid-as-possible non-rigid ICP seeded by the map and guarded
+  by its spectral coordinates, and each B vertex's preimage is its nearest point of the
+  deformed A (:meth:`PoseMap.preimages`), handed to the spherical pipeline
+  (:func:`intrimorph.correspond`).
 
 Why not a library for the whole of it: ``pyfmaps`` 1.3.1 implements these terms and was
 measured on the shared truth cases (0.40 % mean / 1.00 % p95 of the diagonal on the SMPL
@@ -34,7 +39,7 @@ for what scipy already does here, its pipeline took 60–90 s per pair on two bu
 ZoomOut round), and its 1.3 API is still renaming things under deprecation warnings. The
 formulas here are the same (its weights' normalisation included), on the two maintained
 libraries that do the numerical work: ``robust-laplacian`` (the Laplacian) and scipy
-(eigen-solve, conjugate gradients, k-d trees).
+(eigen-solve, sparse and dense solves, k-d trees).
 """
 
 from __future__ import annotations
