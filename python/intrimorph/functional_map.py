@@ -239,6 +239,29 @@ def _resolvent_mask(source: FloatArray, target: FloatArray, gamma: float = 0.5) 
     return mask
 
 
+@dataclass(frozen=True)
+class FitTerms:
+    """One mesh's part of the fit (:func:`fit_terms`): its descriptors' first ``size``
+    coefficients (size, p), their multiplication operators and, with the orientation
+    term, their orientation operators (p, size, size)."""
+
+    projected: FloatArray
+    multiplication: FloatArray
+    orientation: FloatArray | None
+
+
+def fit_terms(
+    spectrum: Spectrum, descriptors: FloatArray, size: int, orientation: bool = True
+) -> FitTerms:
+    """The fit's terms of one mesh, the same for both directions (computed once: the
+    orientation operators are most of the fit's time)."""
+    return FitTerms(
+        spectrum.project(descriptors, size),
+        multiplication_operators(spectrum, descriptors, size),
+        orientation_operators(spectrum, descriptors, size) if orientation else None,
+    )
+
+
 def fit_functional_map(
     source: Spectrum,
     target: Spectrum,
@@ -246,20 +269,33 @@ def fit_functional_map(
     target_descriptors: FloatArray,
     size: int = FIT_SIZE,
     orientation: bool = True,
+    terms: tuple[FitTerms, FitTerms] | None = None,
 ) -> FloatArray:
     """(size, size) C taking functions on ``source`` to functions on ``target``: the
-    minimiser of the quadratic energy of the module's description."""
+    minimiser of the quadratic energy of the module's description; ``terms`` (source's,
+    target's), when given, are :func:`fit_terms` of the same descriptors, size and
+    orientation."""
     size = min(size, source.vectors.shape[1], target.vectors.shape[1])
-    a = source.project(source_descriptors, size)
-    b = target.project(target_descriptors, size)
-    multiply_a = multiplication_operators(source, source_descriptors, size)
-    multiply_b = multiplication_operators(target, target_descriptors, size)
+    if terms is None:
+        terms = (
+            fit_terms(source, source_descriptors, size, orientation),
+            fit_terms(target, target_descriptors, size, orientation),
+        )
+    source_terms, target_terms = terms
+    a, b = source_terms.projected, target_terms.projected
     mask = _resolvent_mask(source.values[:size], target.values[:size])
-    operator_pairs = [(multiply_a, multiply_b, WEIGHT_COMMUTATIVITY, False)]
-    if orientation:
-        orient_a = orientation_operators(source, source_descriptors, size)
-        orient_b = orientation_operators(target, target_descriptors, size)
-        operator_pairs.append((orient_a, ORIENT_SIGN * orient_b, WEIGHT_ORIENTATION, True))
+    operator_pairs = [
+        (source_terms.multiplication, target_terms.multiplication, WEIGHT_COMMUTATIVITY, False)
+    ]
+    if source_terms.orientation is not None and target_terms.orientation is not None:
+        operator_pairs.append(
+            (
+                source_terms.orientation,
+                ORIENT_SIGN * target_terms.orientation,
+                WEIGHT_ORIENTATION,
+                True,
+            )
+        )
     # pyfmaps's normalisation: each term divided by its typical size, so that only the
     # weights' ratios matter.
     gram = a[1:].T @ a[1:]
@@ -701,8 +737,17 @@ def _pose_map(
         descriptors_b = np.hstack([descriptors_b, extra_b])
     samples_a = farthest_point_sample(source.positions, ZOOMOUT_SAMPLES)
     samples_b = farthest_point_sample(target.positions, ZOOMOUT_SAMPLES)
-    fitted_to_b = fit_functional_map(source, target, descriptors_a, descriptors_b)
-    fitted_to_a = fit_functional_map(target, source, descriptors_b, descriptors_a)
+    size = min(FIT_SIZE, source.vectors.shape[1], target.vectors.shape[1])
+    terms_a, terms_b = (
+        fit_terms(source, descriptors_a, size),
+        fit_terms(target, descriptors_b, size),
+    )
+    fitted_to_b = fit_functional_map(
+        source, target, descriptors_a, descriptors_b, size, terms=(terms_a, terms_b)
+    )
+    fitted_to_a = fit_functional_map(
+        target, source, descriptors_b, descriptors_a, size, terms=(terms_b, terms_a)
+    )
     to_b = zoomout(fitted_to_b, source, target, samples_a, samples_b)
     to_a = zoomout(fitted_to_a, target, source, samples_b, samples_a)
     backward = pointwise(to_b, source, target)
