@@ -337,3 +337,38 @@ def test_the_cli_can_turn_the_automatic_map_off(tmp_path: Path) -> None:
         )  # fmt: skip
         assert result.returncode == 0, result.stderr
         assert ("automatic map: confidence" in result.stderr) == shown, result.stderr
+
+
+def test_the_functional_maps_own_points_are_tried_when_the_registered_ones_fold(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Where the registered points cannot be untangled, the functional map's own points
+    are tried before the rigid alignment (an asymmetric ellipsoid against its relabelled
+    copy, the registered points scrambled on purpose): the map is still used and A's
+    vertices land on themselves."""
+    trimesh = pytest.importorskip("trimesh")
+    ball = trimesh.creation.icosphere(subdivisions=3)
+    positions = ball.vertices * np.array([1.0, 0.6, 0.4])
+    positions[:, 0] += 0.3 * np.maximum(positions[:, 1], 0) ** 2
+    a = im.Mesh.from_faces(positions, ball.faces)
+    order = np.random.default_rng(2).permutation(len(positions))
+    relabel = np.empty_like(order)
+    relabel[order] = np.arange(len(order))
+    b = im.Mesh.from_faces(positions[order], relabel[ball.faces])
+    assert im.correspond(a, b).report["map_preimages"] == "registered"
+    original = functional_map.PoseMap.preimages
+
+    def scrambled(self: functional_map.PoseMap) -> tuple[np.ndarray, np.ndarray]:
+        corners, weights = original(self)
+        if self.registration is not None:
+            corners = corners[np.random.default_rng(0).permutation(len(corners))]
+        return corners, weights
+
+    monkeypatch.setattr(functional_map.PoseMap, "preimages", scrambled)
+    common = im.correspond(a, b)
+    report = common.report
+    assert report["map_used"] and report["map_preimages"] == "spectral", report
+    assert "map_warning" not in report
+    landed = np.linalg.norm(common.positions("b")[: a.vertex_count] - positions, axis=1)
+    lower, upper = a.bounding_box
+    assert np.median(landed) <= 0.01 * np.linalg.norm(upper - lower)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -184,8 +184,10 @@ def correspond(
     pinned (docs/different-connectivity.md §2.4) — and the overlay then reproduces the
     map instead of a rigid alignment. The report adds ``map_confidence`` (the share of
     A's vertices that the maps both ways bring back onto themselves), ``map_seconds``,
-    ``map_used``, the untangling's ``inverted_by_map``, ``untangled_vertices`` and
-    ``restored_vertices``, and a ``map_warning`` when the map is not used: below
+    ``map_used``, ``map_preimages`` (``"registered"``, or ``"spectral"``: the functional
+    map's own points, where the registered ones could not be untangled), the
+    untangling's ``inverted_by_map``, ``untangled_vertices`` and ``restored_vertices``,
+    and a ``map_warning`` when the map is not used: below
     :data:`~intrimorph.functional_map.MINIMUM_CONFIDENCE` (the shapes are not poses of
     one subject) or when it could not be untangled; then B's own embedding is aligned
     as with ``automatic=False`` (the rigid alignment, also for pairs outside
@@ -217,15 +219,24 @@ def correspond(
             from . import functional_map
 
             if functional_map.applies(a, b):
-                mapped, found = _automatic_preimages(a, b, pairs)
-        if mapped is not None:
-            try:
-                built = _core.correspond(a._core, b._core, improve, pairs, snap, mapped)
-            except EmbeddingError as error:
-                found["map_warning"] = (
-                    f"the automatic map could not be made a bijection ({error}); B's own "
-                    "embedding is aligned instead: give matching vertices with --feature I:J"
-                )
+                candidates, found = _automatic_preimages(a, b, pairs)
+                earlier = found.pop("map_warning", None)
+                failure: EmbeddingError | None = None
+                for kind, points in candidates:
+                    try:
+                        built = _core.correspond(a._core, b._core, improve, pairs, snap, points)
+                        found["map_preimages"] = kind
+                        break
+                    except EmbeddingError as error:
+                        failure = error
+                if built is None and failure is not None:
+                    found["map_warning"] = (
+                        f"the automatic map could not be made a bijection ({failure}); B's "
+                        "own embedding is aligned instead: give matching vertices with "
+                        "--feature I:J"
+                    )
+                elif earlier is not None:
+                    found["map_warning"] = earlier
         if "map_confidence" in found:
             found["map_used"] = built is not None
         if built is None:
@@ -237,21 +248,35 @@ def correspond(
     return CommonMesh(correspondence, report)
 
 
+Preimages = tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]
+
+
 def _automatic_preimages(
     a: Mesh, b: Mesh, pairs: list[tuple[int, int]]
-) -> tuple[tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]] | None, dict[str, Any]]:
-    """Each B vertex's point on A by the functional map (None when the map is not
-    reliable), and what it found (``map_confidence``, ``map_seconds``, a
-    ``map_warning`` when it is not reliable)."""
+) -> tuple[list[tuple[str, Preimages]], dict[str, Any]]:
+    """Each B vertex's point on A by the automatic map, to try in order (none when the
+    map is not reliable): the registered map's (``"registered"``), then the functional
+    map's own (``"spectral"``: coarser, but where the registered points cannot be
+    untangled it still beats the rigid alignment); and what it found
+    (``map_confidence``, ``map_seconds``, a ``map_warning`` when it is not reliable)."""
     from . import functional_map
 
     start = time.perf_counter()
     mapped = functional_map.pose_map(a, b, pairs or None)
     found: dict[str, Any] = {"map_confidence": mapped.confidence}
-    preimages = None
+    preimages: list[tuple[str, Preimages]] = []
     if mapped.confidence >= functional_map.MINIMUM_CONFIDENCE:
-        corners, weights = mapped.preimages()
-        preimages = (np.ascontiguousarray(corners, dtype=np.int64), np.ascontiguousarray(weights))
+        for kind, source in (
+            ("registered", mapped),
+            ("spectral", replace(mapped, registration=None)),
+        ):
+            corners, weights = source.preimages()
+            preimages.append(
+                (
+                    kind,
+                    (np.ascontiguousarray(corners, dtype=np.int64), np.ascontiguousarray(weights)),
+                )
+            )
         if mapped.confidence < functional_map.LOW_CONFIDENCE:
             found["map_warning"] = (
                 f"the automatic correspondence may be unreliable (only {mapped.confidence:.0%} "
