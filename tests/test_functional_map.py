@@ -311,27 +311,34 @@ def test_the_registration_keeps_the_features_targets(turned_copy: tuple) -> None
         assert registration.nearest[i] == j
 
 
+def bumpy_ellipsoid_and_relabelled_copy() -> tuple[im.Mesh, im.Mesh]:
+    """An asymmetric ellipsoid of 642 vertices and its copy with the vertices relabelled
+    (B's vertex k is A's vertex ``order[k]``): small, but above ``applies``' floor."""
+    trimesh = pytest.importorskip("trimesh")
+    ball = trimesh.creation.icosphere(subdivisions=3)
+    positions = ball.vertices * np.array([1.0, 0.6, 0.4])
+    positions[:, 0] += 0.3 * np.maximum(positions[:, 1], 0) ** 2
+    order = np.random.default_rng(2).permutation(len(positions))
+    relabel = np.empty_like(order)
+    relabel[order] = np.arange(len(order))
+    a = im.Mesh.from_faces(positions, ball.faces)
+    return a, im.Mesh.from_faces(positions[order], relabel[ball.faces])
+
+
 def test_the_cli_can_turn_the_automatic_map_off(tmp_path: Path) -> None:
-    """--automatic-map is the default and --no-automatic-map turns it off (spot against its
-    turned copy: the report line of the map appears only with it)."""
+    """--automatic-map is the default and --no-automatic-map turns it off (the report
+    line of the map appears only with it)."""
     import subprocess
     import sys
 
-    spot = data_file("spot", "spot_triangulated.obj")
-    turned = tmp_path / "turned.obj"
-    mesh = im.load(spot)
-    angle = 0.7
-    rotation = np.array(
-        [[np.cos(angle), 0, np.sin(angle)], [0, 1, 0], [-np.sin(angle), 0, np.cos(angle)]]
-    )
-    faces = mesh.face_vertices.reshape(-1, 3)[:, [1, 2, 0]]  # another connectivity's labels
-    order = np.random.default_rng(1).permutation(mesh.vertex_count)
-    relabel = np.empty_like(order)
-    relabel[order] = np.arange(len(order))
-    write_obj(turned, mesh.positions[order] @ rotation.T, relabel[faces].tolist())
+    a, b = bumpy_ellipsoid_and_relabelled_copy()
+    paths = []
+    for name, mesh in (("a", a), ("b", b)):
+        faces = mesh.face_vertices.reshape(-1, 3).tolist()
+        paths.append(str(write_obj(tmp_path / f"{name}.obj", mesh.positions, faces)))
     for flag, shown in (([], True), (["--no-automatic-map"], False)):
         result = subprocess.run(
-            [sys.executable, "-m", "intrimorph.cli", "morph", str(spot), str(turned),
+            [sys.executable, "-m", "intrimorph.cli", "morph", *paths,
              "-o", str(tmp_path / f"out{len(flag)}"), "--frames", "2", *flag],
             capture_output=True, text=True, timeout=600,
         )  # fmt: skip
@@ -346,15 +353,8 @@ def test_the_functional_maps_own_points_are_tried_when_the_registered_ones_fold(
     are tried before the rigid alignment (an asymmetric ellipsoid against its relabelled
     copy, the registered points scrambled on purpose): the map is still used and A's
     vertices land on themselves."""
-    trimesh = pytest.importorskip("trimesh")
-    ball = trimesh.creation.icosphere(subdivisions=3)
-    positions = ball.vertices * np.array([1.0, 0.6, 0.4])
-    positions[:, 0] += 0.3 * np.maximum(positions[:, 1], 0) ** 2
-    a = im.Mesh.from_faces(positions, ball.faces)
-    order = np.random.default_rng(2).permutation(len(positions))
-    relabel = np.empty_like(order)
-    relabel[order] = np.arange(len(order))
-    b = im.Mesh.from_faces(positions[order], relabel[ball.faces])
+    a, b = bumpy_ellipsoid_and_relabelled_copy()
+    positions = a.positions
     assert im.correspond(a, b).report["map_preimages"] == "registered"
     original = functional_map.PoseMap.preimages
 
