@@ -109,6 +109,8 @@ REGISTRATION_MOMENTUM = 1.0
 #: The final steps onto B's surface (:func:`register`): the data term's weight, steps.
 REGISTRATION_SNAP_WEIGHT = 10.0
 REGISTRATION_SNAP_ITERATIONS = 3
+#: A feature's target's weight, in times the others' (:func:`register`).
+REGISTRATION_FEATURE_WEIGHT = 100.0
 
 
 @dataclass(frozen=True)
@@ -588,7 +590,15 @@ def register(
     )
     transposed = difference.T.tocsr()
     endpoints = abs(difference).T.tocsr()
-    system = difference.T @ difference + REGISTRATION_DATA_WEIGHT * scipy.sparse.identity(len(rest))
+    # Features' targets weigh REGISTRATION_FEATURE_WEIGHT times the others', so that a
+    # feature holds against its ring's rigidity (three true cheburashka features, through
+    # the common mesh: 0.89 % / 3.53 % at the common weight, 0.89 % / 3.37 % at 100; without
+    # features 0.80 % / 2.78 %: they change the functional map, the registration's seed).
+    pinned = np.array([i for i, _ in features or []], dtype=np.int64)
+    partners = np.array([j for _, j in features or []], dtype=np.int64)
+    data_weights = np.full(len(rest), REGISTRATION_DATA_WEIGHT)
+    data_weights[pinned] *= REGISTRATION_FEATURE_WEIGHT
+    system = difference.T @ difference + scipy.sparse.diags(data_weights)
     solve = scipy.sparse.linalg.splu(system.tocsc()).solve
     rest_edges = difference @ rest
     # The guard scaled so that the map's typical spectral mismatch weighs
@@ -604,8 +614,6 @@ def register(
         ]
     )
     tree = cKDTree(features_b)
-    pinned = np.array([i for i, _ in features or []], dtype=np.int64)
-    partners = np.array([j for _, j in features or []], dtype=np.int64)
     nearest = seed.copy()
     nearest[pinned] = partners
     deformed = target_positions[nearest]
@@ -625,7 +633,7 @@ def register(
         return summed
 
     for _ in range(iterations):
-        right_side = turned_edges(deformed) + REGISTRATION_DATA_WEIGHT * target_positions[nearest]
+        right_side = turned_edges(deformed) + data_weights[:, None] * target_positions[nearest]
         deformed, previous = solve(right_side), deformed
         ahead = deformed + REGISTRATION_MOMENTUM * (deformed - previous)
         query = np.hstack([ahead, normal_scale * vertex_normals(ahead, triangles_a), guard])
@@ -636,13 +644,14 @@ def register(
     # within a small fraction of an edge, and B's vertices' nearest points on it (the
     # preimages) do not collapse onto its edges where it ran below B in a concave part
     # (those collapsed B triangles could not be untangled on cheburashka).
-    system = difference.T @ difference + REGISTRATION_SNAP_WEIGHT * scipy.sparse.identity(len(rest))
+    data_weights *= REGISTRATION_SNAP_WEIGHT / REGISTRATION_DATA_WEIGHT
+    system = difference.T @ difference + scipy.sparse.diags(data_weights)
     solve = scipy.sparse.linalg.splu(system.tocsc()).solve
     for _ in range(REGISTRATION_SNAP_ITERATIONS):
         corners, weights = nearest_point_around(target_positions, triangles_b, nearest, deformed)
         on_b = np.einsum("vk,vkd->vd", weights, target_positions[corners])
         on_b[pinned] = target_positions[partners]
-        deformed = solve(turned_edges(deformed) + REGISTRATION_SNAP_WEIGHT * on_b)
+        deformed = solve(turned_edges(deformed) + data_weights[:, None] * on_b)
         query = np.hstack([deformed, normal_scale * vertex_normals(deformed, triangles_a), guard])
         nearest = tree.query(query, workers=2)[1]
         nearest[pinned] = partners
