@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -151,7 +151,7 @@ def correspond(
     improve: int = IMPROVE_ITERATIONS,
     snap: float | None = None,
     compact: bool = False,
-    automatic: bool = False,
+    automatic: bool = True,
     preimages: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
     domain: str | None = None,
 ) -> CommonMesh:
@@ -186,22 +186,29 @@ def correspond(
     correspondences collapse elements, so they morph under :meth:`Morph.general`
     (``linear``, ``two-phase``, ``two-phase-frames``, ``intrinsic``).
 
-    ``automatic`` (off by default: the map takes 10–40 s on a 7 k + 7 k pair), for meshes
-    of 200 to 30 000 vertices that are poses of one subject: the functional map between
-    them (:mod:`intrimorph.functional_map`) gives each B vertex's point on A, B's
+    ``automatic`` (on by default; 5–10 s on a 7 k + 7 k pair), for meshes of
+    200 to 30 000 vertices (:func:`~intrimorph.functional_map.applies`; others keep the
+    rigid alignment) that are poses of one subject: the functional map between them,
+    refined by a registration of A onto B (:mod:`intrimorph.functional_map`), gives each
+    B vertex's point on A, B's
     embedding is A's through that map — every B vertex at its preimage's point of A's
     embedding, the few triangles the map turns over untangled locally, ``features``
     pinned (docs/different-connectivity.md §2.4) — and the overlay then reproduces the
     map instead of a rigid alignment. The report adds ``map_confidence`` (the share of
     A's vertices that the maps both ways bring back onto themselves), ``map_seconds``,
-    ``map_used``, the untangling's ``inverted_by_map``, ``untangled_vertices`` and
-    ``restored_vertices``, and a ``map_warning`` when the map is not used: below
+    ``map_used``, ``map_preimages`` (``"registered"``, or ``"spectral"``: the functional
+    map's own points, where the registered ones could not be untangled), the
+    untangling's ``inverted_by_map``, ``untangled_vertices`` and ``restored_vertices``,
+    and a ``map_warning`` when the map is not used: below
     :data:`~intrimorph.functional_map.MINIMUM_CONFIDENCE` (the shapes are not poses of
     one subject) or when it could not be untangled; then B's own embedding is aligned
-    as without ``automatic``. ``preimages`` (``corners``: (V_B, 3) A vertices of one of
-    A's triangles, ``weights``: (V_B, 3) barycentric weights) is a map of one's own from
-    each B vertex to a point of A, used as the automatic one is (instead of it; an
-    :class:`EmbeddingError` when it cannot be untangled).
+    as with ``automatic=False`` (the rigid alignment, also for pairs outside
+    ``applies``). The map is used with a ``map_warning`` below
+    :data:`~intrimorph.functional_map.LOW_CONFIDENCE`. ``preimages`` (``corners``:
+    (V_B, 3) A vertices of one of A's triangles, ``weights``: (V_B, 3) barycentric
+    weights) is a map of one's own from each B vertex to a point of A, used as the
+    automatic one is (instead of it; an :class:`EmbeddingError` when it cannot be
+    untangled).
 
     ``domain`` (docs/different-connectivity.md §4.3): ``"resampled"`` (the default) adds
     the denser input's connectivity resampled onto the other surface through M
@@ -233,15 +240,24 @@ def correspond(
             from . import functional_map
 
             if functional_map.applies(a, b):
-                mapped, found = _automatic_preimages(a, b, pairs)
-        if mapped is not None:
-            try:
-                built = _core.correspond(a._core, b._core, improve, pairs, snap, mapped)
-            except EmbeddingError as error:
-                found["map_warning"] = (
-                    f"the automatic map could not be made a bijection ({error}); B's own "
-                    "embedding is aligned instead: give matching vertices with --feature I:J"
-                )
+                candidates, found = _automatic_preimages(a, b, pairs)
+                earlier = found.pop("map_warning", None)
+                failure: EmbeddingError | None = None
+                for kind, points in candidates:
+                    try:
+                        built = _core.correspond(a._core, b._core, improve, pairs, snap, points)
+                        found["map_preimages"] = kind
+                        break
+                    except EmbeddingError as error:
+                        failure = error
+                if built is None and failure is not None:
+                    found["map_warning"] = (
+                        f"the automatic map could not be made a bijection ({failure}); B's "
+                        "own embedding is aligned instead: give matching vertices with "
+                        "--feature I:J"
+                    )
+                elif earlier is not None:
+                    found["map_warning"] = earlier
         if "map_confidence" in found:
             found["map_used"] = built is not None
         if built is None:
@@ -260,21 +276,41 @@ def correspond(
     return CommonMesh(correspondence, report, resampled)
 
 
+Preimages = tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]
+
+
 def _automatic_preimages(
     a: Mesh, b: Mesh, pairs: list[tuple[int, int]]
-) -> tuple[tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]] | None, dict[str, Any]]:
-    """Each B vertex's point on A by the functional map (None when the map is not
-    reliable), and what it found (``map_confidence``, ``map_seconds``, a
-    ``map_warning`` when it is not reliable)."""
+) -> tuple[list[tuple[str, Preimages]], dict[str, Any]]:
+    """Each B vertex's point on A by the automatic map, to try in order (none when the
+    map is not reliable): the registered map's (``"registered"``), then the functional
+    map's own (``"spectral"``: coarser, but where the registered points cannot be
+    untangled it still beats the rigid alignment); and what it found
+    (``map_confidence``, ``map_seconds``, a ``map_warning`` when it is not reliable)."""
     from . import functional_map
 
     start = time.perf_counter()
     mapped = functional_map.pose_map(a, b, pairs or None)
     found: dict[str, Any] = {"map_confidence": mapped.confidence}
-    preimages = None
+    preimages: list[tuple[str, Preimages]] = []
     if mapped.confidence >= functional_map.MINIMUM_CONFIDENCE:
-        corners, weights = mapped.preimages()
-        preimages = (np.ascontiguousarray(corners, dtype=np.int64), np.ascontiguousarray(weights))
+        for kind, source in (
+            ("registered", mapped),
+            ("spectral", replace(mapped, registration=None)),
+        ):
+            corners, weights = source.preimages()
+            preimages.append(
+                (
+                    kind,
+                    (np.ascontiguousarray(corners, dtype=np.int64), np.ascontiguousarray(weights)),
+                )
+            )
+        if mapped.confidence < functional_map.LOW_CONFIDENCE:
+            found["map_warning"] = (
+                f"the automatic correspondence may be unreliable (only {mapped.confidence:.0%} "
+                "of A's vertices map back onto themselves): check the morph, or give "
+                "matching vertices with --feature I:J"
+            )
     else:
         found["map_warning"] = (
             f"the automatic correspondence is unreliable (only {mapped.confidence:.0%} of A's "
