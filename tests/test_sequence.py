@@ -40,7 +40,23 @@ OPTIONS: list[dict[str, object]] = [
     {"method": "intrinsic", "volume": "none"},
     {"method": "intrinsic", "refine": 2},
     {"method": "linear"},
+    {"method": "two-phase"},
+    {"method": "two-phase-frames"},
+    {"method": "fag-edi"},
+    {"method": "fag-edi", "normals": "thesis"},
+    {"method": "fag-egi"},
 ]
+
+
+def rounding(options: dict[str, object]) -> float:
+    """What rounding may leave of a frame, over the diagonal: ``fag-egi``'s Gauss–Newton
+    stops where it settles, which a moved input may reach one step apart (as for pairs)."""
+    return 1e-6 if options["method"] == "fag-egi" else ROUNDING
+
+
+def test_every_method_but_dg_blend_morphs_sequences() -> None:
+    assert set(im.SEQUENCE_METHODS) == set(im.METHODS) - {"dg-blend"}
+    assert {str(o["method"]) for o in OPTIONS} == set(im.SEQUENCE_METHODS)
 
 
 def random_keys(seed: int, count: int) -> list[im.Mesh]:
@@ -84,7 +100,7 @@ def test_equal_keys_give_that_key_at_every_t(seed: int, t: float) -> None:
     for options in OPTIONS:
         sequence = im.Sequence([key, key, key], **options)  # type: ignore[arg-type]
         off = largest_distance(sequence.evaluate(t), key.positions)
-        assert off <= ROUNDING * diagonal(key.positions), (options, off)
+        assert off <= rounding(options) * diagonal(key.positions), (options, off)
 
 
 @PROPERTY_SETTINGS
@@ -98,7 +114,7 @@ def test_a_rigid_motion_of_every_key_moves_every_frame(seed: int, t: float, coun
         expected = im.Sequence(keys, **options).evaluate(t) @ rotation.T + shift  # type: ignore[arg-type]
         got = im.Sequence(moved, **options).evaluate(t)  # type: ignore[arg-type]
         off = largest_distance(got, expected)
-        assert off <= ROUNDING * diagonal(keys[0].positions), (options, off)
+        assert off <= rounding(options) * diagonal(keys[0].positions), (options, off)
 
 
 @PROPERTY_SETTINGS
@@ -162,8 +178,8 @@ def test_bad_inputs_are_refused(tmp_path: Path) -> None:
         im.Sequence(keys, [0.0, 0.5, 0.9])
     with pytest.raises(ValueError, match="one time per mesh"):
         im.Sequence(keys, [0.0, 1.0])
-    with pytest.raises(ValueError, match="intrinsic, linear"):
-        im.Sequence(keys, method="two-phase")
+    with pytest.raises(ValueError, match="two-phase, two-phase-frames, intrinsic, fag-edi"):
+        im.Sequence(keys, method="dg-blend")
     with pytest.raises(ValueError, match="at least 2"):
         im.Sequence(keys[:1])
     other = random_keys(8, 1)[0]
@@ -192,6 +208,11 @@ def test_the_cli_writes_a_sequence_with_its_keys_on_frames(tmp_path: Path) -> No
     document = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert document["key_times"] == [0.0, 0.5, 1.0]
     assert len(document["frames"]) == 9
+    for method in ("two-phase", "fag-edi"):
+        other = run("morph", *paths, "-o", str(tmp_path / method), "--frames", "5", "--method", method, "-q")
+        assert other.returncode == 0, other.stderr
+        written = im.load(tmp_path / method / "frame_0002.obj")
+        assert np.array_equal(written.positions, keys[1].positions)
     explicit = run(
         "morph", *paths, "-o", str(tmp_path / "k"), "--frames", "8", "--key-frames", "0,2,7", "-q"
     )

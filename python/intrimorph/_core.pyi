@@ -93,6 +93,7 @@ class CoreSequence:
         times: list[float] | None = None,
         method: str = "intrinsic",
         refine: int = 0,
+        normals: str = "frames",
         volume: str = "lerp",
     ) -> None: ...
     @property

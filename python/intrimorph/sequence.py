@@ -2,11 +2,13 @@
 
 A :class:`Sequence` interpolates the intrinsic parameters along a C¹ spline through every
 key (cubic Hermite with three-point slopes on the key times; edge lengths in their
-logarithm, dihedral angles unwrapped along the keys) and reconstructs each frame with the
-default method, passing exactly through every key: at a key's time the frame is that key,
-bit for bit. ``method="linear"`` blends consecutive keys instead (piecewise linear, what
-chained shape keys do: the baseline). A two-key sequence is the pair's :class:`Morph`, bit
-for bit.
+logarithm, dihedral angles unwrapped along the keys) and reconstructs each frame by the
+same methods as a pair (``intrinsic`` by default, ``two-phase``, ``two-phase-frames``,
+``fag-edi``, ``fag-egi``), passing exactly through every key: at a key's time the frame is
+that key, bit for bit. ``method="linear"`` blends consecutive keys instead (piecewise
+linear, what chained shape keys do: the baseline). ``dg-blend`` blends each face's
+deformation from A to B and has no sequence: it is refused. A two-key sequence is the
+pair's :class:`Morph`, bit for bit.
 """
 
 from __future__ import annotations
@@ -21,21 +23,31 @@ import numpy.typing as npt
 from . import _core
 from .errors import ConnectivityMismatchError
 from .mesh import FloatArray, Mesh
-from .morph import DEFAULT_METHOD, checked_times, frame_times, frames_in_chunks
+from .morph import (
+    DEFAULT_METHOD,
+    NormalsForm,
+    checked_times,
+    frame_times,
+    frames_in_chunks,
+    methods_with,
+)
 
-#: The methods that morph a sequence.
-SEQUENCE_METHODS: tuple[str, ...] = ("intrinsic", "linear")
+#: The methods that morph a sequence, from the engine's capability table.
+SEQUENCE_METHODS: tuple[str, ...] = methods_with("sequence")
 
 
 class Sequence:
     """A planned morph through ``meshes`` (n + 1 ≥ 2 poses of one connectivity).
 
     ``times``: the keys' times, strictly increasing from exactly 0 to exactly 1 (default
-    ``j / n``; :class:`ValueError` otherwise). ``method``: ``"intrinsic"`` (default) or
-    ``"linear"``; any other raises :class:`ValueError` naming these. ``refine`` and
-    ``volume`` (``"lerp"``: within the band of :class:`Morph` around the spline of the keys'
-    volumes, or ``"none"``) as for :class:`Morph`'s ``intrinsic``. Meshes that do not share
-    connectivity raise :class:`ConnectivityMismatchError`.
+    ``j / n``; :class:`ValueError` otherwise). ``method``: one of :data:`SEQUENCE_METHODS`
+    (default ``"intrinsic"``); any other raises :class:`ValueError` naming these.
+    ``refine`` and ``volume`` (``"lerp"``: within the band of :class:`Morph` around the
+    spline of the keys' volumes, or ``"none"``) as for :class:`Morph`'s ``intrinsic``;
+    ``normals`` as for its ``fag-edi`` and ``fag-egi``. Meshes that do not share
+    connectivity raise :class:`ConnectivityMismatchError`; a method that does not apply
+    to a key (``fag-egi`` with a non-convex face) raises
+    :class:`~intrimorph.errors.MethodNotApplicableError`.
     """
 
     def __init__(
@@ -45,6 +57,7 @@ class Sequence:
         *,
         method: str = DEFAULT_METHOD,
         refine: int = 0,
+        normals: NormalsForm = "frames",
         volume: Literal["lerp", "none"] = "lerp",
     ) -> None:
         keys = list(meshes)
@@ -57,6 +70,8 @@ class Sequence:
             )
         if refine < 0:
             raise ValueError(f"refine must be 0 or more, got {refine}")
+        if normals not in ("frames", "thesis"):
+            raise ValueError(f"normals must be 'frames' or 'thesis', got {normals!r}")
         if volume not in ("lerp", "none"):
             raise ValueError(f"volume must be 'lerp' or 'none', got {volume!r}")
         for j, key in enumerate(keys[1:], start=1):
@@ -70,10 +85,13 @@ class Sequence:
         key_times = None if times is None else _checked_key_times(times, len(keys))
         self.method = method
         self.refine = refine
+        self.normals = normals
         self.volume = volume
         self.keys = keys
         self.a = keys[0]
-        self._plan = _core.CoreSequence([k._core for k in keys], key_times, method, refine, volume)
+        self._plan = _core.CoreSequence(
+            [k._core for k in keys], key_times, method, refine, normals, volume
+        )
         self._segments: list[_core.CorePlan] | None = None
 
     @property
@@ -137,7 +155,7 @@ class Sequence:
         at the frame's place in it. A spline leaves that lerp by design (it bends through
         the keys), so its edge and angle errors measure how far, not a defect. ``t`` is
         the sequence's time."""
-        del closure  # no sequence method averages candidates
+        del closure  # measured against each segment's linear pair, which has none
         ts = checked_times(times)
         positions = self.frames(ts) if frames is None else np.ascontiguousarray(frames)
         keys = self.key_times

@@ -37,6 +37,34 @@ impl CachedWorkspace {
     }
 }
 
+/// The method and the plan options as Python passes them (names), parsed
+/// once for pairs, general correspondences and sequences; a `ValueError`
+/// naming the choices for an unknown name.
+pub(crate) fn plan_options(
+    method: &str,
+    refine: usize,
+    normals: &str,
+    volume: &str,
+) -> PyResult<(Method, interpolate::PlanOptions)> {
+    let method: Method = method.parse().map_err(PyValueError::new_err)?;
+    let normals = match normals {
+        "frames" => TwoPhaseForm::Frames,
+        "thesis" => TwoPhaseForm::Thesis,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "unknown normals '{other}': choose frames or thesis"
+            )))
+        }
+    };
+    let volume: VolumeTarget = volume.parse().map_err(PyValueError::new_err)?;
+    let options = interpolate::PlanOptions {
+        refine,
+        normals,
+        volume,
+    };
+    Ok((method, options))
+}
+
 /// A planned morph of one pair by one method.
 #[pyclass(name = "CorePlan", module = "intrimorph._core", frozen)]
 pub(crate) struct CorePlan {
@@ -75,22 +103,7 @@ impl CorePlan {
         volume: &str,
     ) -> PyResult<CorePlan> {
         guarded(py, "CorePlan.new", || {
-            let method: Method = method.parse().map_err(PyValueError::new_err)?;
-            let normals = match normals {
-                "frames" => TwoPhaseForm::Frames,
-                "thesis" => TwoPhaseForm::Thesis,
-                other => {
-                    return Err(PyValueError::new_err(format!(
-                        "unknown normals '{other}': choose frames or thesis"
-                    )))
-                }
-            };
-            let volume: VolumeTarget = volume.parse().map_err(PyValueError::new_err)?;
-            let options = interpolate::PlanOptions {
-                refine,
-                normals,
-                volume,
-            };
+            let (method, options) = plan_options(method, refine, normals, volume)?;
             let pair =
                 MorphPair::new(a.inner.clone(), b.inner.clone()).map_err(|e| mesh_error(py, e))?;
             let interpolator = py
@@ -112,12 +125,7 @@ impl CorePlan {
         volume: &str,
     ) -> PyResult<CorePlan> {
         guarded(py, "general", || {
-            let method: Method = method.parse().map_err(PyValueError::new_err)?;
-            let options = interpolate::PlanOptions {
-                refine,
-                volume: volume.parse().map_err(PyValueError::new_err)?,
-                ..Default::default()
-            };
+            let (method, options) = plan_options(method, refine, "frames", volume)?;
             let (c, a, b) = (&correspondence.inner, &correspondence.a, &correspondence.b);
             let (interpolator, pair) = py
                 .detach(|| interpolate::plan_general(method, c, a, b, options))

@@ -4,8 +4,8 @@
 use crate::arrays::{frames_array, positions_out};
 use crate::errors::{guarded, mesh_error};
 use crate::mesh::CoreMesh;
-use crate::plan::CachedWorkspace;
-use intrimorph_core::interpolate::{self, Interpolator, Method, PlanOptions, VolumeTarget};
+use crate::plan::{plan_options, CachedWorkspace};
+use intrimorph_core::interpolate::{self, Interpolator};
 use intrimorph_core::parameters::{MorphSequence, SequenceError};
 use numpy::{PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
@@ -23,23 +23,19 @@ pub(crate) struct CoreSequence {
 #[pymethods]
 impl CoreSequence {
     #[new]
-    #[pyo3(signature = (keys, times=None, method="intrinsic", refine=0, volume="lerp"))]
+    #[pyo3(signature = (keys, times=None, method="intrinsic", refine=0, normals="frames", volume="lerp"))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         keys: Vec<PyRef<'_, CoreMesh>>,
         times: Option<Vec<f64>>,
         method: &str,
         refine: usize,
+        normals: &str,
         volume: &str,
     ) -> PyResult<CoreSequence> {
         guarded(py, "CoreSequence.new", || {
-            let method: Method = method.parse().map_err(PyValueError::new_err)?;
-            let volume: VolumeTarget = volume.parse().map_err(PyValueError::new_err)?;
-            let options = PlanOptions {
-                refine,
-                volume,
-                ..PlanOptions::default()
-            };
+            let (method, options) = plan_options(method, refine, normals, volume)?;
             let keys = keys.iter().map(|k| k.inner.clone()).collect();
             let sequence = MorphSequence::new(keys, times).map_err(|e| match e {
                 SequenceError::Mesh(e) => mesh_error(py, e),

@@ -179,7 +179,6 @@ def _run_sequence(args: Namespace, output: Path) -> int:
     refused = [
         ("--correspondence", args.correspondence is not None),
         ("--triangulate", args.triangulate != "nonplanar"),
-        ("--normals", args.normals != "frames"),
     ]
     for option, given in refused:
         if given:
@@ -190,14 +189,19 @@ def _run_sequence(args: Namespace, output: Path) -> int:
     if args.method not in SEQUENCE_METHODS:
         raise UsageError(
             f"--method {args.method} does not morph a keyframe sequence: choose "
-            f"{' or '.join(SEQUENCE_METHODS)}"
+            f"one of {', '.join(SEQUENCE_METHODS)}"
         )
     with progress_display(args.quiet) as progress:
         keys = [load(spec, args) for spec in specs]
         times = _sequence_times(args, len(keys))
         try:
             sequence = Sequence(
-                keys, times, method=args.method, refine=args.refine, volume=args.volume
+                keys,
+                times,
+                method=args.method,
+                refine=args.refine,
+                normals=args.normals,
+                volume=args.volume,
             )
         except ValueError as error:
             raise UsageError(str(error)) from None

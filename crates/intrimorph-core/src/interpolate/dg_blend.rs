@@ -9,8 +9,9 @@
 //! gradients are taken and restored by the shared orientation rule, so the
 //! blend is translation and rotation invariant; it depends on no labels.
 
+use super::keyframes::KeyPositions;
 use super::orientation::Orientation;
-use super::{copy_end, Interpolator, LerpedCentroid, Method, MorphPair, Workspace};
+use super::{LerpedCentroid, Method, MorphPair, Plan};
 use crate::geometry::rotation::{
     add_outer, apply, apply_transpose, best_rotation, centered, inverse, polar, product, rotate_by,
     FrameMotion, Matrix3, IDENTITY,
@@ -18,6 +19,7 @@ use crate::geometry::rotation::{
 use crate::geometry::vector::{add, lerp, scale, Vec3};
 use crate::geometry::{self, trig};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
+use crate::parameters::MorphSequence;
 use crate::solve::laplacian::{SolveScratch, VertexSolve};
 use std::sync::Arc;
 
@@ -30,11 +32,11 @@ pub struct DgBlendPlan {
     solve: VertexSolve,
     orientation: Orientation,
     positions_a: Vec<Vec3>,
-    positions_b: Vec<Vec3>,
+    keys: KeyPositions,
     centroid: LerpedCentroid,
 }
 
-struct Scratch {
+pub struct Scratch {
     angle: Vec<f64>,
     cos: Vec<f64>,
     sin: Vec<f64>,
@@ -43,6 +45,17 @@ struct Scratch {
 }
 
 impl DgBlendPlan {
+    /// The plan of a pair given as its two-key sequence ([`super::plan_sequence`]
+    /// refuses more keys: a deformation from A to B has no spline).
+    pub fn through(keys: &MorphSequence) -> DgBlendPlan {
+        let keys = keys.keys();
+        assert_eq!(keys.len(), 2, "dg-blend morphs pairs only");
+        DgBlendPlan::new(&MorphPair {
+            a: keys[0].clone(),
+            b: keys[1].clone(),
+        })
+    }
+
     pub fn new(pair: &MorphPair) -> DgBlendPlan {
         let connectivity = pair.connectivity().clone();
         let c = &*connectivity;
@@ -88,13 +101,15 @@ impl DgBlendPlan {
             solve: VertexSolve::new(c, None),
             orientation: Orientation::new(pa, pb),
             positions_a: pa.to_vec(),
-            positions_b: pb.to_vec(),
+            keys: KeyPositions::new(&MorphSequence::of_pair(pair)),
             centroid: LerpedCentroid::new(pair),
         }
     }
 }
 
-impl Interpolator for DgBlendPlan {
+impl Plan for DgBlendPlan {
+    type Scratch = Scratch;
+
     fn method(&self) -> Method {
         Method::DgBlend
     }
@@ -103,24 +118,21 @@ impl Interpolator for DgBlendPlan {
         &self.connectivity
     }
 
-    fn workspace(&self) -> Workspace {
+    fn scratch(&self) -> Scratch {
         let c = &*self.connectivity;
-        Box::new(Scratch {
+        Scratch {
             angle: vec![0.0; c.face_count()],
             cos: vec![0.0; c.face_count()],
             sin: vec![0.0; c.face_count()],
             edge_vectors: vec![[0.0; 3]; c.edge_count()],
             solve: self.solve.scratch(),
-        })
+        }
     }
 
-    fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
-        if copy_end(t, &self.positions_a, &self.positions_b, out) {
+    fn evaluate(&self, t: f64, s: &mut Scratch, out: &mut [Vec3]) {
+        if self.keys.copy_key(t, out) {
             return;
         }
-        let s = workspace
-            .downcast_mut::<Scratch>()
-            .expect("a workspace made by this plan");
         let c = &*self.connectivity;
         for (x, &a) in s.angle.iter_mut().zip(&self.angle) {
             *x = t * a;

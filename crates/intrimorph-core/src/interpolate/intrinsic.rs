@@ -46,7 +46,7 @@ use super::refine::{RefineScratch, Refinement};
 use super::volume::{
     Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
 };
-use super::{fold_weight, mean, Interpolator, Method, MorphPair, Workspace, COLLAPSED};
+use super::{fold_weight, mean, Method, MorphPair, Plan, COLLAPSED};
 use crate::geometry::rotation::rotate_perpendicular;
 use crate::geometry::trig;
 use crate::geometry::vector::{add, cross, dot, renormalize, scale, sub, Vec3};
@@ -120,7 +120,7 @@ pub struct IntrinsicPlan {
 }
 
 /// Per-evaluation memory, made once per thread.
-pub(super) struct Scratch {
+pub struct Scratch {
     length: Vec<f64>,
     /// Cosine and sine of every half-edge's turning angle in its face.
     turn: Vec<[f64; 2]>,
@@ -572,7 +572,9 @@ fn tree_steps(c: &Connectivity, tree: &[bool], root: u32) -> Vec<TreeStep> {
     steps
 }
 
-impl Interpolator for IntrinsicPlan {
+impl Plan for IntrinsicPlan {
+    type Scratch = Scratch;
+
     fn method(&self) -> Method {
         Method::Intrinsic
     }
@@ -581,10 +583,10 @@ impl Interpolator for IntrinsicPlan {
         &self.connectivity
     }
 
-    fn workspace(&self) -> Workspace {
+    fn scratch(&self) -> Scratch {
         let c = &*self.connectivity;
         let channel = self.polygon_halfedges.len();
-        Box::new(Scratch {
+        Scratch {
             length: vec![0.0; c.edge_count()],
             turn: vec![[0.0; 2]; c.halfedge_count()],
             angle: vec![0.0; channel],
@@ -603,10 +605,10 @@ impl Interpolator for IntrinsicPlan {
             refine: self.refinement.as_ref().map(Refinement::scratch),
             volume_gradient: vec![[0.0; 3]; c.vertex_count()],
             volume_direction: vec![[0.0; 3]; c.vertex_count()],
-        })
+        }
     }
 
-    fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
+    fn evaluate(&self, t: f64, scratch: &mut Scratch, out: &mut [Vec3]) {
         let tolerance = if self.refinement.is_some() {
             REFINED_LERP_TOLERANCE
         } else {
@@ -619,15 +621,15 @@ impl Interpolator for IntrinsicPlan {
             },
             tolerance,
         });
-        self.evaluate_at_volume(t, target, workspace, out);
+        self.evaluate_at_volume(t, target, scratch, out);
     }
 
-    fn evaluate_to_volume(&self, t: f64, volume: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
+    fn evaluate_to_volume(&self, t: f64, volume: f64, scratch: &mut Scratch, out: &mut [Vec3]) {
         let target = self.volume.as_ref().map(|_| Target {
             volume,
             tolerance: 0.0,
         });
-        self.evaluate_at_volume(t, target, workspace, out);
+        self.evaluate_at_volume(t, target, scratch, out);
     }
 }
 
@@ -637,15 +639,12 @@ impl IntrinsicPlan {
         &self,
         t: f64,
         target: Option<Target>,
-        workspace: &mut Workspace,
+        s: &mut Scratch,
         out: &mut [Vec3],
     ) {
         if self.keys.copy_key(t, out) {
             return;
         }
-        let s = workspace
-            .downcast_mut::<Scratch>()
-            .expect("a workspace made by this plan");
         self.face_shapes(t, s);
         self.frames(t, s);
         self.edge_vectors(s);

@@ -4,7 +4,7 @@
 //! it is the same blend between consecutive keys, piecewise linear in t:
 //! what chained shape keys (Blender's) do.
 
-use super::{Interpolator, Method, MorphPair, Workspace};
+use super::{Method, MorphPair, Plan};
 use crate::geometry::vector::{lerp_scalar, Vec3};
 use crate::mesh::Connectivity;
 use crate::parameters::{KeyTimes, MorphSequence};
@@ -35,14 +35,16 @@ impl LinearPlan {
     }
 }
 
-impl Interpolator for LinearPlan {
+impl Plan for LinearPlan {
+    type Scratch = ();
     fn method(&self) -> Method {
         Method::Linear
     }
     fn connectivity(&self) -> &Arc<Connectivity> {
         &self.connectivity
     }
-    fn evaluate_with(&self, t: f64, _workspace: &mut Workspace, out: &mut [Vec3]) {
+    fn scratch(&self) {}
+    fn evaluate(&self, t: f64, _scratch: &mut (), out: &mut [Vec3]) {
         let (j, s) = self.times.locate(t);
         let out = out.as_flattened_mut();
         for ((o, &a), &b) in out.iter_mut().zip(&self.keys[j]).zip(&self.keys[j + 1]) {

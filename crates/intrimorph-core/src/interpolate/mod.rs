@@ -15,6 +15,7 @@ mod refine;
 mod two_phase;
 mod volume;
 
+pub use dg_blend::DgBlendPlan;
 pub use general::plan_general;
 pub use intrinsic::IntrinsicPlan;
 pub use linear::LinearPlan;
@@ -100,6 +101,8 @@ pub struct Capabilities {
     pub closure: bool,
     /// Reports [`Interpolator::defects`] (it builds the in-between from planes).
     pub defects: bool,
+    /// Morphs through a keyframe sequence ([`plan_sequence`]).
+    pub sequence: bool,
 }
 
 impl Method {
@@ -112,6 +115,7 @@ impl Method {
             volume: false,
             closure: false,
             defects: false,
+            sequence: true,
         };
         match self {
             Method::Linear => Capabilities {
@@ -132,6 +136,7 @@ impl Method {
             },
             Method::DgBlend => Capabilities {
                 any_polygon: true,
+                sequence: false,
                 ..none
             },
             Method::FagEdi | Method::FagEgi => Capabilities {
@@ -197,44 +202,103 @@ pub struct Defects {
 /// vertex's face planes count as not fixing it.
 pub(crate) const FACE_SPAN_TOLERANCE: f64 = 1e-9;
 
-/// Scratch memory of one evaluation, made once per thread by
-/// [`Interpolator::workspace`] so that evaluating allocates nothing.
-pub type Workspace = Box<dyn std::any::Any + Send>;
+/// One method's plan: everything about a pair (or a sequence) that does not
+/// depend on t, and its evaluation at any t in its own typed scratch memory.
+/// Every plan is an [`Interpolator`] through the one blanket implementation
+/// below, which is where the scratch's type is erased for `dyn` callers.
+pub trait Plan: Send + Sync {
+    /// Per-evaluation memory, made once per thread by [`Plan::scratch`] so
+    /// that evaluating allocates nothing.
+    type Scratch: Send + 'static;
+    fn method(&self) -> Method;
+    fn connectivity(&self) -> &Arc<Connectivity>;
+    fn scratch(&self) -> Self::Scratch;
+    /// Writes the vertex positions of M(t) into `out` (one per vertex);
+    /// allocates nothing. At a key's time (t = 0 and t = 1 for a pair) the
+    /// output is that key exactly.
+    fn evaluate(&self, t: f64, scratch: &mut Self::Scratch, out: &mut [Vec3]);
+    /// [`Plan::evaluate`] with the in-between given `volume` instead of its
+    /// plan's target, for the plans that correct the volume (`intrinsic`
+    /// unless planned with [`VolumeTarget::Unconstrained`]); the others
+    /// ignore it. The keys stay the inputs.
+    fn evaluate_to_volume(
+        &self,
+        t: f64,
+        volume: f64,
+        scratch: &mut Self::Scratch,
+        out: &mut [Vec3],
+    ) {
+        let _ = volume;
+        self.evaluate(t, scratch, out);
+    }
+    /// The closure error at t, for methods that average candidates.
+    fn closure(&self, _t: f64) -> Option<Closure> {
+        None
+    }
+    /// The plane defects at t, for the plane-based methods.
+    fn defects(&self, _t: f64) -> Option<Defects> {
+        None
+    }
+}
 
-/// A planned interpolation: `evaluate_with` writes the in-between M(t).
+/// Scratch memory of one evaluation of a `dyn` [`Interpolator`], made by
+/// [`Interpolator::workspace`]: its plan's [`Plan::Scratch`], type-erased
+/// here and only here.
+pub struct Workspace(Box<dyn std::any::Any + Send>);
+
+impl Workspace {
+    /// The plan's scratch; a workspace of another plan's type is a caller's
+    /// mistake (each plan's workspace comes from that plan).
+    fn of<S: 'static>(&mut self) -> &mut S {
+        self.0
+            .downcast_mut::<S>()
+            .expect("a workspace made by this plan")
+    }
+}
+
+/// A planned interpolation behind `dyn`: `evaluate_with` writes the
+/// in-between M(t). Implemented for every [`Plan`].
 pub trait Interpolator: Send + Sync {
     fn method(&self) -> Method;
     fn connectivity(&self) -> &Arc<Connectivity>;
     /// Fresh scratch memory for [`Interpolator::evaluate_with`].
-    fn workspace(&self) -> Workspace {
-        Box::new(())
-    }
-    /// Writes the vertex positions of M(t) into `out` (one per vertex),
-    /// using `workspace` from [`Interpolator::workspace`]; allocates nothing.
-    /// t = 0 gives A and t = 1 gives B exactly.
+    fn workspace(&self) -> Workspace;
+    /// [`Plan::evaluate`] in `workspace` from [`Interpolator::workspace`].
     fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]);
-    /// [`Interpolator::evaluate_with`] with the in-between given `volume`
-    /// instead of its plan's target, for the plans that correct the volume
-    /// (`intrinsic` unless planned with [`VolumeTarget::Unconstrained`]);
-    /// the others ignore it. The ends stay the inputs.
-    fn evaluate_to_volume(&self, t: f64, volume: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
-        let _ = volume;
-        self.evaluate_with(t, workspace, out);
-    }
-    /// The closure error at t, for methods that average candidates; `None`
-    /// for the others.
-    fn closure(&self, _t: f64) -> Option<Closure> {
-        None
-    }
-    /// The plane defects at t, for the plane-based methods; `None` for the
-    /// others.
-    fn defects(&self, _t: f64) -> Option<Defects> {
-        None
-    }
+    /// [`Plan::evaluate_to_volume`] in `workspace`.
+    fn evaluate_to_volume(&self, t: f64, volume: f64, workspace: &mut Workspace, out: &mut [Vec3]);
+    /// [`Plan::closure`].
+    fn closure(&self, t: f64) -> Option<Closure>;
+    /// [`Plan::defects`].
+    fn defects(&self, t: f64) -> Option<Defects>;
     /// One evaluation with its own workspace.
     fn evaluate_into(&self, t: f64, out: &mut [Vec3]) {
         let mut workspace = self.workspace();
         self.evaluate_with(t, &mut workspace, out);
+    }
+}
+
+impl<P: Plan> Interpolator for P {
+    fn method(&self) -> Method {
+        Plan::method(self)
+    }
+    fn connectivity(&self) -> &Arc<Connectivity> {
+        Plan::connectivity(self)
+    }
+    fn workspace(&self) -> Workspace {
+        Workspace(Box::new(self.scratch()))
+    }
+    fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
+        self.evaluate(t, workspace.of::<P::Scratch>(), out);
+    }
+    fn evaluate_to_volume(&self, t: f64, volume: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
+        Plan::evaluate_to_volume(self, t, volume, workspace.of::<P::Scratch>(), out);
+    }
+    fn closure(&self, t: f64) -> Option<Closure> {
+        Plan::closure(self, t)
+    }
+    fn defects(&self, t: f64) -> Option<Defects> {
+        Plan::defects(self, t)
     }
 }
 
@@ -289,27 +353,53 @@ pub fn plan_with(
     pair: &MorphPair,
     options: PlanOptions,
 ) -> Result<Box<dyn Interpolator>, MeshError> {
+    plan_keys(method, &MorphSequence::of_pair(pair), options)
+}
+
+/// Plans `method` through every key of `sequence` as [`plan_with`] plans a
+/// pair (a two-key sequence gets the pair's plan, bit for bit); an error
+/// naming the methods that take sequences for any other.
+pub fn plan_sequence(
+    method: Method,
+    sequence: &MorphSequence,
+    options: PlanOptions,
+) -> Result<Box<dyn Interpolator>, MeshError> {
+    if !method.capabilities().sequence && sequence.keys().len() > 2 {
+        let names: Vec<_> = Method::ALL
+            .iter()
+            .filter(|m| m.capabilities().sequence)
+            .map(|m| m.name())
+            .collect();
+        return Err(MeshError::MethodNotApplicable {
+            method: method.name(),
+            reason: format!(
+                "it blends each face's deformation from A to B, which has no meaning \
+                 through more than two keys; through a keyframe sequence choose one of {}",
+                names.join(", ")
+            ),
+        });
+    }
+    plan_keys(method, sequence, options)
+}
+
+/// [`plan_faces`] on the keys with their polygons off their plane (in any
+/// key) split into triangles as in key 0, for the methods that read face
+/// parameters; as they are when there are none, or when a split would make
+/// a degenerate triangle.
+fn plan_keys(
+    method: Method,
+    sequence: &MorphSequence,
+    options: PlanOptions,
+) -> Result<Box<dyn Interpolator>, MeshError> {
     if !method.capabilities().any_polygon {
-        if let Some(split) = split_nonplanar(pair) {
+        if let Some(split) = split_nonplanar_keys(sequence) {
             return plan_faces(method, &split, options);
         }
     }
-    plan_faces(method, pair, options)
+    plan_faces(method, sequence, options)
 }
 
-/// The pair with its polygons off their plane (in A or in B) split into
-/// triangles, chosen in A; `None` when there are none, or when a split would
-/// make a degenerate triangle (the pair is then planned as it is).
-fn split_nonplanar(pair: &MorphPair) -> Option<MorphPair> {
-    let split = split_nonplanar_keys(&MorphSequence::of_pair(pair))?;
-    Some(MorphPair {
-        a: split.keys()[0].clone(),
-        b: split.keys()[1].clone(),
-    })
-}
-
-/// [`split_nonplanar`] of every key of a sequence: the polygons off their
-/// plane in any key, split as in key 0.
+/// The polygons off their plane in any key split, as in key 0.
 fn split_nonplanar_keys(sequence: &MorphSequence) -> Option<MorphSequence> {
     let c = sequence.connectivity();
     let keys = sequence.keys();
@@ -329,51 +419,20 @@ fn split_nonplanar_keys(sequence: &MorphSequence) -> Option<MorphSequence> {
     sequence.with_connectivity(&connectivity)
 }
 
-/// The methods that morph a sequence.
-pub const SEQUENCE_METHODS: [Method; 2] = [Method::Intrinsic, Method::Linear];
-
-/// Plans `method` through every key of `sequence`; an error naming the
-/// supported methods for any other.
-pub fn plan_sequence(
-    method: Method,
-    sequence: &MorphSequence,
-    options: PlanOptions,
-) -> Result<Box<dyn Interpolator>, MeshError> {
-    match method {
-        Method::Linear => Ok(Box::new(LinearPlan::through(sequence))),
-        Method::Intrinsic => {
-            let split = split_nonplanar_keys(sequence);
-            let keys = split.as_ref().unwrap_or(sequence);
-            Ok(Box::new(IntrinsicPlan::through(
-                keys,
-                options.refine,
-                options.volume,
-            )))
-        }
-        _ => Err(MeshError::MethodNotApplicable {
-            method: method.name(),
-            reason: format!(
-                "through a keyframe sequence only {} are available",
-                SEQUENCE_METHODS.map(Method::name).join(" and ")
-            ),
-        }),
-    }
-}
-
-/// Plans `method` for `pair` as its faces are.
+/// Plans `method` through the keys as their faces are.
 fn plan_faces(
     method: Method,
-    pair: &MorphPair,
+    keys: &MorphSequence,
     options: PlanOptions,
 ) -> Result<Box<dyn Interpolator>, MeshError> {
-    let two_phase = |form| Box::new(TwoPhasePlan::new(pair, form));
-    let planes = |scalar| PlanePlan::new(pair, scalar, options.normals).map(Box::new);
+    let two_phase = |form| Box::new(TwoPhasePlan::through(keys, form));
+    let planes = |scalar| PlanePlan::through(keys, scalar, options.normals).map(Box::new);
     Ok(match method {
-        Method::Linear => Box::new(LinearPlan::new(pair)),
+        Method::Linear => Box::new(LinearPlan::through(keys)),
         Method::TwoPhase => two_phase(TwoPhaseForm::Thesis),
         Method::TwoPhaseFrames => two_phase(TwoPhaseForm::Frames),
-        Method::Intrinsic => Box::new(IntrinsicPlan::new(pair, options.refine, options.volume)),
-        Method::DgBlend => Box::new(dg_blend::DgBlendPlan::new(pair)),
+        Method::Intrinsic => Box::new(IntrinsicPlan::through(keys, options.refine, options.volume)),
+        Method::DgBlend => Box::new(DgBlendPlan::through(keys)),
         Method::FagEdi => planes(FaceScalar::Distance)?,
         Method::FagEgi => planes(FaceScalar::Area)?,
     })
@@ -398,17 +457,6 @@ pub(crate) fn fold_weight(change: f64) -> f64 {
 /// The mean of `values` (0 for none).
 pub(crate) fn mean(values: &[f64]) -> f64 {
     values.iter().sum::<f64>() / values.len().max(1) as f64
-}
-
-/// The inputs themselves at the ends: writes A at t = 0 and B at t = 1, bit for
-/// bit, and says whether it did.
-pub(crate) fn copy_end(t: f64, a: &[Vec3], b: &[Vec3], out: &mut [Vec3]) -> bool {
-    match t {
-        0.0 => out.copy_from_slice(a),
-        1.0 => out.copy_from_slice(b),
-        _ => return false,
-    }
-    true
 }
 
 /// The lerp of the ends' volume centroids, where every in-between is put

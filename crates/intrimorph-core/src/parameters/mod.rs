@@ -200,7 +200,30 @@ impl IntrinsicParameters {
     }
 }
 
-/// The parameters of both ends, interpolated at any t.
+/// The intrinsic parameters of every key of a sequence (a pair: its two
+/// ends) at their times: what a plan builds its [`ScalarPath`]s from, in
+/// its own order of the elements.
+#[derive(Debug, Clone)]
+pub struct KeyParameters {
+    pub times: KeyTimes,
+    pub keys: Vec<IntrinsicParameters>,
+}
+
+impl KeyParameters {
+    pub fn of(sequence: &MorphSequence) -> KeyParameters {
+        KeyParameters {
+            times: sequence.times().clone(),
+            keys: sequence
+                .keys()
+                .iter()
+                .map(|k| IntrinsicParameters::of(k))
+                .collect(),
+        }
+    }
+}
+
+/// The parameters of both ends, interpolated at any t (the thesis's lerp,
+/// Eqs. 5.6 and 6.4, as the two-phase reference implementation reads it).
 #[derive(Debug, Clone)]
 pub struct PairParameters {
     pub a: IntrinsicParameters,

@@ -38,7 +38,7 @@
 use crate::geometry::angle::angle_difference;
 
 /// Key times: strictly increasing, from exactly 0 to exactly 1.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct KeyTimes(Vec<f64>);
 
 impl KeyTimes {
@@ -137,7 +137,7 @@ enum Form {
 }
 
 /// Scalars (one per element: edge, corner, …) along the keys, evaluated at
-/// any t.
+/// any t. The default holds no scalar.
 #[derive(Debug, Clone)]
 pub struct ScalarPath {
     times: KeyTimes,
@@ -156,6 +156,19 @@ pub struct PathPoint<'a> {
     /// Of the values at keys j and j + 1 and of their slopes (the slopes'
     /// weights scaled by the segment's length).
     weights: [f64; 4],
+}
+
+impl Default for ScalarPath {
+    fn default() -> ScalarPath {
+        ScalarPath {
+            times: KeyTimes::uniform(2),
+            form: Form::Lerp {
+                start: Vec::new(),
+                change: Vec::new(),
+            },
+            variation: Vec::new(),
+        }
+    }
 }
 
 impl ScalarPath {
@@ -245,6 +258,17 @@ impl ScalarPath {
     /// Per scalar, the total |change| from key to key (a pair's |B − A|).
     pub fn variation(&self) -> &[f64] {
         &self.variation
+    }
+
+    /// A pair's path as its start and change per scalar, the value at t being
+    /// `start + t · change` (for kernels that take the lerp in vectors);
+    /// `None` through more keys.
+    #[inline]
+    pub fn lerp_parts(&self) -> Option<(&[f64], &[f64])> {
+        match &self.form {
+            Form::Lerp { start, change } => Some((start, change)),
+            Form::Spline { .. } => None,
+        }
     }
 
     /// The path at t, ready to read scalars from.

@@ -4,7 +4,9 @@
 //! bit, and a velocity that is continuous at the interior keys where two
 //! separate pair morphs jump.
 use crate::common::*;
-use intrimorph_core::interpolate::{plan_sequence, plan_with, PlanOptions, VolumeTarget};
+use intrimorph_core::interpolate::{
+    plan_sequence, plan_with, PlanOptions, TwoPhaseForm, VolumeTarget,
+};
 use intrimorph_core::parameters::MorphSequence;
 use intrimorph_core::{Interpolator, Mesh, Method, MorphPair, Vec3};
 use proptest::prelude::*;
@@ -33,7 +35,28 @@ fn options() -> Vec<(Method, PlanOptions)> {
             },
         ),
         (Method::Linear, PlanOptions::default()),
+        (Method::TwoPhase, PlanOptions::default()),
+        (Method::TwoPhaseFrames, PlanOptions::default()),
+        (Method::FagEdi, PlanOptions::default()),
+        (
+            Method::FagEdi,
+            PlanOptions {
+                normals: TwoPhaseForm::Thesis,
+                ..PlanOptions::default()
+            },
+        ),
+        (Method::FagEgi, PlanOptions::default()),
     ]
+}
+
+/// What rounding may leave of a method's frames, over the shape's diagonal:
+/// `fag-egi`'s Gauss–Newton stops where it settles, which a moved input may
+/// reach one step apart (as for pairs).
+fn rounding(method: Method) -> f64 {
+    match method {
+        Method::FagEgi => 1e-6,
+        _ => ROUNDING,
+    }
 }
 
 fn sequence(keys: &[Mesh], times: Option<Vec<f64>>) -> MorphSequence {
@@ -95,7 +118,7 @@ proptest! {
         let sequence = sequence(&[key.clone(), key.clone(), key.clone(), key.clone()], Some(uneven(4)));
         for (method, options) in options() {
             let off = largest_distance(&evaluate(&*planned(method, options, &sequence), t), key.positions());
-            prop_assert!(off <= ROUNDING * size, "{method} {options:?} at {t}: {off}");
+            prop_assert!(off <= rounding(method) * size, "{method} {options:?} at {t}: {off}");
         }
     }
 
@@ -108,7 +131,7 @@ proptest! {
             let expected = motion.apply_all(&evaluate(&*planned(method, options, &original), t));
             let got = evaluate(&*planned(method, options, &moved), t);
             let off = largest_distance(&got, &expected);
-            prop_assert!(off <= ROUNDING * size, "{method} {options:?} at {t}: {off}");
+            prop_assert!(off <= rounding(method) * size, "{method} {options:?} at {t}: {off}");
         }
     }
 

@@ -29,12 +29,14 @@
 //! its volume centroid at the lerp of the ends', as every solve-based method
 //! here, so identity, both invariances and exact ends hold.
 
-use super::two_phase::{TwoPhaseForm, TwoPhasePlan};
-use super::{copy_end, mean, Defects, Interpolator, LerpedCentroid, Method, MorphPair};
-use super::{Workspace, FACE_SPAN_TOLERANCE};
+use super::keyframes::{KeyCentroid, KeyPositions, KeyScalar};
+use super::two_phase::{self, TwoPhaseForm, TwoPhasePlan};
+use super::FACE_SPAN_TOLERANCE;
+use super::{mean, Defects, Method, MorphPair, Plan};
 use crate::geometry::face_distances;
-use crate::geometry::vector::{add, cross, dot, lerp, lerp_scalar, scale, sub, Vec3};
+use crate::geometry::vector::{add, cross, dot, scale, sub, Vec3};
 use crate::mesh::{Connectivity, FaceId, MeshError, VertexId};
+use crate::parameters::{MorphSequence, ScalarPath, Scale};
 use crate::solve::cholesky::SparseCholesky;
 use dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::matmul::{
@@ -80,19 +82,17 @@ pub struct PlanePlan {
     scalar: FaceScalar,
     connectivity: Arc<Connectivity>,
     normals: TwoPhasePlan,
-    /// Per face: μ (EDI) at A and B − A; for EGI also the area.
-    distance_a: Vec<f64>,
-    distance_delta: Vec<f64>,
-    area_a: Vec<f64>,
-    area_delta: Vec<f64>,
+    /// Per face along the keys: μ (EDI); for EGI also the area (empty for
+    /// EDI).
+    distance: ScalarPath,
+    area: ScalarPath,
     /// The faces of every vertex (CSR).
     vertex_face_offsets: Vec<u32>,
     vertex_faces: Vec<u32>,
     areas: Option<AreaSolve>,
-    centroid: LerpedCentroid,
-    positions_a: Vec<Vec3>,
-    positions_b: Vec<Vec3>,
-    mean_edge_length: (f64, f64),
+    centroid: KeyCentroid,
+    keys: KeyPositions,
+    mean_edge_length: KeyScalar,
 }
 
 /// The pattern of the EGI Gauss–Newton: J (faces × faces: area of f against
@@ -114,8 +114,8 @@ struct AreaSolve {
     cholesky: SparseCholesky,
 }
 
-pub(super) struct Scratch {
-    normals_workspace: Workspace,
+pub struct Scratch {
+    normals_scratch: two_phase::Scratch,
     normals: Vec<Vec3>,
     /// Per face, its plane's distance from `centre`.
     offsets: Vec<f64>,
@@ -150,58 +150,68 @@ impl PlanePlan {
         scalar: FaceScalar,
         form: TwoPhaseForm,
     ) -> Result<PlanePlan, MeshError> {
-        let connectivity = pair.connectivity().clone();
+        PlanePlan::through(&MorphSequence::of_pair(pair), scalar, form)
+    }
+
+    /// The plan through every key of `sequence` (two keys: the pair's): the
+    /// normals from the two-phase plan through the keys, the face scalars
+    /// along their splines; every key must meet the method's conditions.
+    pub fn through(
+        sequence: &MorphSequence,
+        scalar: FaceScalar,
+        form: TwoPhaseForm,
+    ) -> Result<PlanePlan, MeshError> {
+        let connectivity = sequence.connectivity().clone();
         let c = &*connectivity;
         let method = match scalar {
             FaceScalar::Distance => Method::FagEdi,
             FaceScalar::Area => Method::FagEgi,
         };
         let (vertex_face_offsets, vertex_faces) = vertex_face_lists(c);
-        for (side, mesh) in [("A", &pair.a), ("B", &pair.b)] {
+        let keys = sequence.keys();
+        for (j, mesh) in keys.iter().enumerate() {
+            let side = match (keys.len(), j) {
+                (2, 0) => "A".to_string(),
+                (2, _) => "B".to_string(),
+                _ => format!("key {j}"),
+            };
             check_vertices_fixed(
                 method,
-                side,
+                &side,
                 mesh.face_normals(),
                 &vertex_face_offsets,
                 &vertex_faces,
             )?;
             if scalar == FaceScalar::Area {
-                check_convex_faces(method, side, c, mesh.positions(), mesh.face_normals())?;
+                check_convex_faces(method, &side, c, mesh.positions(), mesh.face_normals())?;
             }
         }
-        let distances = |mesh: &crate::mesh::Mesh| {
+        let times = sequence.times();
+        let distances = sequence.per_key(|mesh| {
             face_distances(c, mesh.positions(), mesh.face_normals(), mesh.centroid())
-        };
-        let (distance_a, distance_b) = (distances(&pair.a), distances(&pair.b));
-        let distance_delta = distance_b
-            .iter()
-            .zip(&distance_a)
-            .map(|(b, a)| b - a)
-            .collect();
-        let (area_a, area_delta) = match scalar {
-            FaceScalar::Distance => (Vec::new(), Vec::new()),
-            FaceScalar::Area => {
-                let (a, b) = (pair.a.face_areas(), pair.b.face_areas());
-                (a.to_vec(), b.iter().zip(a).map(|(b, a)| b - a).collect())
-            }
+        });
+        let area = match scalar {
+            FaceScalar::Distance => ScalarPath::default(),
+            FaceScalar::Area => ScalarPath::through(
+                times,
+                &sequence.per_key(|mesh| mesh.face_areas().to_vec()),
+                Scale::Logarithmic,
+            ),
         };
         let areas = (scalar == FaceScalar::Area)
             .then(|| AreaSolve::new(c, &vertex_face_offsets, &vertex_faces));
         Ok(PlanePlan {
             scalar,
             connectivity: connectivity.clone(),
-            normals: TwoPhasePlan::normals_only(pair, form),
-            distance_a,
-            distance_delta,
-            area_a,
-            area_delta,
+            normals: TwoPhasePlan::normals_only(sequence, form),
+            distance: ScalarPath::through(times, &distances, Scale::Limited),
+            area,
             vertex_face_offsets,
             vertex_faces,
             areas,
-            centroid: LerpedCentroid::new(pair),
-            positions_a: pair.a.positions().to_vec(),
-            positions_b: pair.b.positions().to_vec(),
-            mean_edge_length: (mean(pair.a.edge_lengths()), mean(pair.b.edge_lengths())),
+            centroid: KeyCentroid::new(sequence),
+            keys: KeyPositions::new(sequence),
+            mean_edge_length: KeyScalar::new(sequence, |k| mean(k.edge_lengths())),
         })
     }
 
@@ -214,11 +224,9 @@ impl PlanePlan {
     /// lerped centre c(t)) and every vertex's inverse normal matrix.
     fn planes(&self, t: f64, s: &mut Scratch) {
         self.normals
-            .face_normals(t, &mut s.normals_workspace, &mut s.normals);
-        s.centre = lerp(self.centroid.a, self.centroid.b, t);
-        for (f, d) in s.offsets.iter_mut().enumerate() {
-            *d = self.distance_a[f] + t * self.distance_delta[f];
-        }
+            .face_normals(t, &mut s.normals_scratch, &mut s.normals);
+        s.centre = self.centroid.at(t);
+        self.distance.evaluate(t, &mut s.offsets);
         for (v, inverse) in s.inverse.iter_mut().enumerate() {
             let mut m = [0.0; 6];
             for &f in self.faces_of(v) {
@@ -267,9 +275,7 @@ impl PlanePlan {
             return;
         };
         let c = &*self.connectivity;
-        for (f, target) in a.target.iter_mut().enumerate() {
-            *target = self.area_a[f] + t * self.area_delta[f];
-        }
+        self.area.evaluate(t, &mut a.target);
         a.correction = close_areas(&s.normals, &mut a.target);
         let measure = |x: &[Vec3], normals: &[Vec3], target: &[f64], residual: &mut [f64]| {
             let mut energy = 0.0;
@@ -697,7 +703,9 @@ fn symmetric_apply(m: &[f64; 6], v: Vec3) -> Vec3 {
     ]
 }
 
-impl Interpolator for PlanePlan {
+impl Plan for PlanePlan {
+    type Scratch = Scratch;
+
     fn method(&self) -> Method {
         match self.scalar {
             FaceScalar::Distance => Method::FagEdi,
@@ -709,10 +717,10 @@ impl Interpolator for PlanePlan {
         &self.connectivity
     }
 
-    fn workspace(&self) -> Workspace {
+    fn scratch(&self) -> Scratch {
         let c = &*self.connectivity;
-        Box::new(Scratch {
-            normals_workspace: self.normals.workspace(),
+        Scratch {
+            normals_scratch: self.normals.scratch(),
             normals: vec![[0.0; 3]; c.face_count()],
             offsets: vec![0.0; c.face_count()],
             centre: [0.0; 3],
@@ -721,16 +729,13 @@ impl Interpolator for PlanePlan {
                 .areas
                 .as_ref()
                 .map(|a| a.scratch(c.face_count(), c.vertex_count())),
-        })
+        }
     }
 
-    fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
-        if copy_end(t, &self.positions_a, &self.positions_b, out) {
+    fn evaluate(&self, t: f64, s: &mut Scratch, out: &mut [Vec3]) {
+        if self.keys.copy_key(t, out) {
             return;
         }
-        let s = workspace
-            .downcast_mut::<Scratch>()
-            .expect("a workspace made by this plan");
         self.run(t, s, out);
         self.centroid.place(t, out);
     }
@@ -740,10 +745,9 @@ impl Interpolator for PlanePlan {
     /// and, for `fag-egi`, the relative area residuals.
     fn defects(&self, t: f64) -> Option<Defects> {
         let c = &*self.connectivity;
-        let mut workspace = self.workspace();
-        let s = workspace.downcast_mut::<Scratch>()?;
+        let s = &mut self.scratch();
         let mut x = vec![[0.0; 3]; c.vertex_count()];
-        if t == 0.0 || t == 1.0 {
+        if self.keys.is_key(t) {
             // The inputs themselves: their own planes pass through them.
             return Some(Defects {
                 vertex_mean: 0.0,
@@ -755,7 +759,7 @@ impl Interpolator for PlanePlan {
             });
         }
         self.run(t, s, &mut x);
-        let length = lerp_scalar(self.mean_edge_length.0, self.mean_edge_length.1, t);
+        let length = self.mean_edge_length.at(t);
         let (mut sum, mut max) = (0.0, 0.0f64);
         for (v, p) in x.iter().enumerate() {
             let faces = self.faces_of(v);

@@ -122,8 +122,7 @@ fn the_area_fit_finds_the_planes_from_a_wrong_start() {
         let pair = MorphPair::new(solid.clone(), solid.clone()).expect("one connectivity");
         let plan =
             PlanePlan::new(&pair, FaceScalar::Area, TwoPhaseForm::Frames).expect("convex faces");
-        let mut workspace = plan.workspace();
-        let s = workspace.downcast_mut::<Scratch>().expect("this plan's");
+        let s = &mut plan.scratch();
         let mut out = vec![[0.0; 3]; solid.positions().len()];
         plan.planes(0.5, s);
         for (f, d) in s.offsets.iter_mut().enumerate() {

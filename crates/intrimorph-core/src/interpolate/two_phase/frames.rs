@@ -4,13 +4,13 @@
 use super::super::propagation::Propagation;
 use super::layout::{
     placements, ready_vertices, Block, FaceLayout, FaceLink, FrameFaceSteps, FrameVertexSteps,
-    Lags, Rings, Schedule, Stream, VertexLink,
+    Lags, Rings, Schedule, StreamKeys, VertexLink,
 };
 use super::{Scratch, TwoPhasePlan};
 use crate::geometry::rotation::rotate;
 use crate::geometry::vector::{add, cross, dot, normalize_fast, scale, sub, Vec3};
 use crate::mesh::{Connectivity, HalfedgeId};
-use crate::parameters::PairParameters;
+use crate::parameters::{KeyParameters, Scale};
 
 impl TwoPhasePlan {
     /// Frame form, both phases (phase 2 when `vertices` holds the steps and
@@ -26,8 +26,9 @@ impl TwoPhasePlan {
     ) {
         let layout = &faces.layout;
         let rings = layout.rings();
-        let n0 = self.motion.apply(t, self.first_frame[0]);
-        let tangent = self.motion.apply(t, self.first_frame[2]);
+        let (axis, angle) = self.motion.at(t);
+        let n0 = rotate(axis, angle, self.first_frame[0]);
+        let tangent = rotate(axis, angle, self.first_frame[2]);
         let u0 = rotate(n0, -self.start_turn.get(0, t), tangent);
         scratch.normals[0] = n0;
         if let Some((v, out)) = &mut vertices {
@@ -195,14 +196,15 @@ pub(super) fn frame_vertex_candidates(
 /// The frame form's face steps, and the corner slot of every half-edge.
 pub(super) fn frame_face_steps(
     c: &Connectivity,
-    p: &PairParameters,
+    p: &KeyParameters,
     seeds: &[u32],
     propagation: &Propagation<FaceLink>,
     levels: &[u64],
 ) -> (FrameFaceSteps, Vec<u32>) {
-    let (layout, slot, corner_slot) = FaceLayout::new(c, seeds, propagation, levels, true, |h| {
-        (p.a.turning_angle[h], p.b.turning_angle[h])
-    });
+    let (layout, slot, corner_slot) =
+        FaceLayout::new(c, p, seeds, propagation, levels, true, |key, h| {
+            key.turning_angle[h]
+        });
     let n = propagation.pairs.len();
     let mut steps = FrameFaceSteps {
         layout,
@@ -210,6 +212,7 @@ pub(super) fn frame_face_steps(
         corner_b: Vec::with_capacity(n),
         turn_a: Vec::with_capacity(n),
     };
+    let mut bend = StreamKeys::new(p, n);
     for link in &propagation.pairs {
         steps.b.push(slot[link.b as usize]);
         steps.corner_b.push(corner_slot[link.halfedge_b as usize]);
@@ -219,17 +222,15 @@ pub(super) fn frame_face_steps(
         let entry = corner_slot[link.halfedge_a as usize] - slot[a.index()];
         steps.turn_a.push(if first { 0 } else { entry });
         let e = link.edge as usize;
-        steps
-            .layout
-            .bend
-            .push_delta(p.a.dihedral_angle[e], p.dihedral_change()[e]);
+        bend.push(p, |key| key.dihedral_angle[e]);
     }
+    steps.layout.bend = bend.angles(p);
     steps.layout.size_blocks();
     (steps, corner_slot)
 }
 
 pub(super) fn frame_vertex_steps(
-    p: &PairParameters,
+    p: &KeyParameters,
     seeds: &[u32],
     propagation: &Propagation<VertexLink>,
     faces: &FrameFaceSteps,
@@ -243,16 +244,18 @@ pub(super) fn frame_vertex_steps(
         b: Vec::with_capacity(n),
         along: Vec::with_capacity(n),
         against: Vec::with_capacity(n),
-        length: Stream::with_capacity(n),
         ready: Vec::with_capacity(propagation.order.len()),
+        ..FrameVertexSteps::default()
     };
+    let mut length = StreamKeys::new(p, n);
     for link in &propagation.pairs {
         steps.b.push(link.b);
         steps.along.push(corner_slot[link.along as usize]);
         steps.against.push(corner_slot[link.against as usize]);
         let e = link.edge as usize;
-        steps.length.push(p.a.edge_length[e], p.b.edge_length[e]);
+        length.push(p, |key| key.edge_length[e]);
     }
+    steps.length = length.path(p, Scale::Logarithmic);
     for k in 0..steps.schedule.computed() {
         let last = steps
             .schedule

@@ -38,18 +38,38 @@ impl ThesisAngles<'_> {
 }
 
 impl Stream {
-    /// [`Stream::get`] of the `L::WIDTH` entries from `i`.
+    /// [`Stream::get`] of the `L::WIDTH` entries from `i` (`t` splat in
+    /// `lanes`).
     ///
     /// # Safety
     /// `i + L::WIDTH` is at most the stream's length.
     #[inline(always)]
-    pub(super) unsafe fn lanes<L: Lanes>(&self, i: usize, t: L) -> L {
-        // SAFETY: both vectors have the stream's length and the caller
-        // keeps `i + L::WIDTH` within it, so each load reads WIDTH entries of
-        // its vector.
-        unsafe { L::load(self.delta.as_ptr().add(i)).mul_add(t, L::load(self.a.as_ptr().add(i))) }
+    pub(super) unsafe fn lanes<L: Lanes>(&self, i: usize, t: f64, lanes: L) -> L {
+        match self.path.lerp_parts() {
+            // SAFETY: both vectors have the stream's length and the caller
+            // keeps `i + L::WIDTH` within it, so each load reads WIDTH
+            // entries of its vector.
+            Some((a, delta)) => unsafe {
+                L::load(delta.as_ptr().add(i)).mul_add(lanes, L::load(a.as_ptr().add(i)))
+            },
+            None => {
+                // Through more keys: the spline entry by entry (sequences
+                // only; a pair's path is the lerp above).
+                let mut values = [0.0; MOST_LANES];
+                for (k, value) in values.iter_mut().take(L::WIDTH).enumerate() {
+                    *value = self.get(i + k, t);
+                }
+                // SAFETY: `values` holds at least WIDTH entries.
+                unsafe { L::load(values.as_ptr()) }
+            }
+        }
     }
 }
+
+/// The widest lanes' width.
+const MOST_LANES: usize = 8;
+#[cfg(target_arch = "x86_64")]
+const _: () = assert!(crate::geometry::lanes::Wide::WIDTH <= MOST_LANES);
 
 /// `|N_b × N_c|²` at or below which faces b and c count as coplanar: the
 /// tangent of their edge is then taken from b's reference direction.
@@ -100,7 +120,7 @@ pub(super) unsafe fn thesis_face_lanes<L: Lanes>(
             L::load_index(steps.corner.as_ptr().add(i), angles.rings.corner as u32);
         let cos_alpha = L::gather(angles.corner_cos.as_ptr(), corner);
         let sin_theta = L::gather(angles.corner_sin.as_ptr(), corner).negate_where(reversed);
-        let bend_bc = steps.bend_bc.lanes(i, t);
+        let bend_bc = steps.bend_bc.lanes(i, angles.t, t);
         let product = cross3(nb, nc);
         let squared = dot3(product, product);
         let tangent_bc = scale3(
@@ -113,7 +133,7 @@ pub(super) unsafe fn thesis_face_lanes<L: Lanes>(
         let sin_bend = L::load(angles.bend_sin.as_ptr().add(j));
         let (candidate, tangent_ba) =
             turn_and_bend(nb, tangent_bc, cos_alpha, sin_theta, cos_bend, sin_bend);
-        let bend_ba = steps.layout.bend.lanes(i, t);
+        let bend_ba = steps.layout.bend.lanes(i, angles.t, t);
         let weight = bend_bc
             .abs()
             .mul(bend_ba.abs().max(L::splat(1e-9)).reciprocal());
@@ -299,10 +319,10 @@ unsafe fn thesis_vertex_candidates<L: Lanes>(
         // R e_bc = R e / |e| (R is linear): the rotation need not wait for
         // the length, which is on the path from one vertex to the next.
         let turned = rotate_by(normal, cos_alpha, sin_theta, e);
-        let l_ba = steps.length_ba.lanes(i, t);
+        let l_ba = steps.length_ba.lanes(i, angles.t, t);
         let along = L::select(zero.less(squared), squared.reciprocal_sqrt(), zero).mul(l_ba);
         let candidate = scale_add3(turned, along, vb);
-        let weight = steps.length_bc.lanes(i, t).mul(l_ba.reciprocal());
+        let weight = steps.length_bc.lanes(i, angles.t, t).mul(l_ba.reciprocal());
         (candidate, weight)
     }
 }

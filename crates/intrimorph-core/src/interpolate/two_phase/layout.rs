@@ -6,10 +6,9 @@
 //! out (built in `thesis.rs` and `frames.rs`), and the start half-edge.
 
 use super::super::propagation::{breadth_first, Propagation};
-use super::super::MorphPair;
 use crate::geometry::trig;
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, VertexId};
-use crate::parameters::PairParameters;
+use crate::parameters::{IntrinsicParameters, KeyParameters, MorphSequence, ScalarPath, Scale};
 use std::ops::Range;
 
 /// Thesis phase 1: face a from the computed pair (c, b) around a vertex.
@@ -79,44 +78,84 @@ pub(super) struct VertexLink {
 // written back to memory every frame, and memory traffic was most of a
 // frame's time.
 
-/// One interpolated parameter per step: `a + t · delta` (angles along the
-/// wrapped difference where they live on a circle).
+/// One interpolated parameter per step: the [`ScalarPath`] of the steps'
+/// parameter through the keys, in the steps' order (a pair's is the lerp
+/// `a + t · delta`, angles along the wrapped difference).
 #[derive(Debug, Clone, Default)]
 pub(super) struct Stream {
-    pub(super) a: Vec<f64>,
-    pub(super) delta: Vec<f64>,
+    pub(super) path: ScalarPath,
 }
 
 impl Stream {
-    pub(super) fn push(&mut self, a: f64, b: f64) {
-        self.a.push(a);
-        self.delta.push(b - a);
-    }
-    pub(super) fn push_delta(&mut self, a: f64, delta: f64) {
-        self.a.push(a);
-        self.delta.push(delta);
-    }
     #[inline(always)]
     pub(super) fn get(&self, i: usize, t: f64) -> f64 {
-        self.a[i] + t * self.delta[i]
-    }
-    pub(super) fn with_capacity(n: usize) -> Stream {
-        Stream {
-            a: Vec::with_capacity(n),
-            delta: Vec::with_capacity(n),
+        match self.path.lerp_parts() {
+            Some((a, delta)) => a[i] + t * delta[i],
+            None => self.path.at(t).value(i),
         }
     }
     /// Cosines and sines of the entries in `range`, into the front of `cos`
     /// and `sin`.
     pub(super) fn cos_sin(&self, range: Range<usize>, t: f64, cos: &mut [f64], sin: &mut [f64]) {
         let n = range.len();
-        trig::cos_sin_lerp(
-            &self.a[range.clone()],
-            &self.delta[range],
-            t,
-            &mut cos[..n],
-            &mut sin[..n],
-        );
+        match self.path.lerp_parts() {
+            Some((a, delta)) => trig::cos_sin_lerp(
+                &a[range.clone()],
+                &delta[range],
+                t,
+                &mut cos[..n],
+                &mut sin[..n],
+            ),
+            None => {
+                let at = self.path.at(t);
+                for ((i, c), s) in range.zip(&mut cos[..n]).zip(&mut sin[..n]) {
+                    (*s, *c) = at.value(i).sin_cos();
+                }
+            }
+        }
+    }
+}
+
+/// A [`Stream`] while the plan is built: per key, the parameter of every
+/// step so far.
+pub(super) struct StreamKeys {
+    keys: Vec<Vec<f64>>,
+}
+
+impl StreamKeys {
+    pub(super) fn new(p: &KeyParameters, capacity: usize) -> StreamKeys {
+        StreamKeys {
+            keys: p
+                .keys
+                .iter()
+                .map(|_| Vec::with_capacity(capacity))
+                .collect(),
+        }
+    }
+    /// The next step's parameter: `value` of each key's parameters.
+    pub(super) fn push(&mut self, p: &KeyParameters, value: impl Fn(&IntrinsicParameters) -> f64) {
+        for (values, key) in self.keys.iter_mut().zip(&p.keys) {
+            values.push(value(key));
+        }
+    }
+    /// The same value in every key (padding).
+    pub(super) fn push_constant(&mut self, value: f64) {
+        for values in &mut self.keys {
+            values.push(value);
+        }
+    }
+    /// The stream of lengths, angles within a face, …, splined on `scale`.
+    pub(super) fn path(self, p: &KeyParameters, scale: Scale) -> Stream {
+        Stream {
+            path: ScalarPath::through(&p.times, &self.keys, scale),
+        }
+    }
+    /// The stream of dihedral angles (unwrapped along the keys).
+    pub(super) fn angles(self, p: &KeyParameters) -> Stream {
+        let keys: Vec<&[f64]> = self.keys.iter().map(Vec::as_slice).collect();
+        Stream {
+            path: ScalarPath::through_angles(&p.times, &keys),
+        }
     }
 }
 
@@ -212,20 +251,23 @@ pub(super) struct Block {
 
 impl FaceLayout {
     /// The order's layout and the slot of every face and of every corner;
-    /// `corner_angle(h)` gives a corner's angle on A and on B.
+    /// `corner_angle(key, h)` gives a corner's angle in a key. The steps'
+    /// bends are left to the form.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn new<P>(
         c: &Connectivity,
+        p: &KeyParameters,
         seeds: &[u32],
         propagation: &Propagation<P>,
         levels: &[u64],
         skips_first: bool,
-        corner_angle: impl Fn(usize) -> (f64, f64),
+        corner_angle: impl Fn(&IntrinsicParameters, usize) -> f64,
     ) -> (FaceLayout, Vec<u32>, Vec<u32>) {
         let (schedule, face_slot) = Schedule::new(seeds, propagation);
         let mut corners = Vec::with_capacity(schedule.element.len() + 1);
         corners.push(0u32);
         let mut corner_slot = vec![0u32; c.halfedge_count()];
-        let mut angles = Stream::with_capacity(c.halfedge_count());
+        let mut angles = StreamKeys::new(p, c.halfedge_count());
         let mut next = 0u32;
         for &f in &schedule.element {
             let range = c.face_range(FaceId(f));
@@ -233,8 +275,7 @@ impl FaceLayout {
                 corner_slot[h] = next;
                 next += 1;
                 if !(skips_first && h == range.start) {
-                    let (a, b) = corner_angle(h);
-                    angles.push(a, b);
+                    angles.push(p, |key| corner_angle(key, h));
                 }
             }
             corners.push(next);
@@ -254,9 +295,8 @@ impl FaceLayout {
         let layout = FaceLayout {
             schedule,
             corners,
-            corner_angle: angles,
+            corner_angle: angles.path(p, Scale::Limited),
             skips_first,
-            bend: Stream::with_capacity(propagation.pairs.len()),
             block_starts,
             ..FaceLayout::default()
         };
@@ -478,13 +518,18 @@ pub(super) struct FrameVertexSteps {
     pub(super) ready: Vec<u32>,
 }
 
-/// The start edge (thesis §5.2.1): maximal `min(l^A, l^B)`, ties (within
-/// 1e-9 rad) to the lowest edge index; its half-edge from the smaller vertex.
-/// Only edges defined on both sides compete — of positive length, between
+/// The start edge (thesis §5.2.1): maximal `min(l^A, l^B)` (through more
+/// keys, the least over all keys), ties (within 1e-9 rad) to the lowest edge
+/// index; its half-edge from the smaller vertex. Only edges defined in every
+/// key compete — of positive length, between
 /// faces that are not degenerate against it — which every edge of a valid
 /// mesh is; under a general correspondence the first frame must not be an
 /// approximated one.
-pub(super) fn start_halfedge(c: &Connectivity, pair: &MorphPair, p: &PairParameters) -> HalfedgeId {
+pub(super) fn start_halfedge(
+    c: &Connectivity,
+    sequence: &MorphSequence,
+    p: &KeyParameters,
+) -> HalfedgeId {
     let defined = |mesh: &crate::mesh::Mesh, e: usize| {
         let h = c.edge_halfedge(EdgeId::new(e));
         let (areas, length) = (mesh.face_areas(), mesh.edge_lengths()[e]);
@@ -492,8 +537,11 @@ pub(super) fn start_halfedge(c: &Connectivity, pair: &MorphPair, p: &PairParamet
         length > 0.0 && areas[c.face(h).index()] > least && areas[c.face(c.twin(h)).index()] > least
     };
     let score = |e: usize| {
-        if defined(&pair.a, e) && defined(&pair.b, e) {
-            p.a.dihedral_angle[e].min(p.b.dihedral_angle[e])
+        if sequence.keys().iter().all(|key| defined(key, e)) {
+            p.keys
+                .iter()
+                .map(|k| k.dihedral_angle[e])
+                .fold(f64::INFINITY, f64::min)
         } else {
             f64::NEG_INFINITY
         }

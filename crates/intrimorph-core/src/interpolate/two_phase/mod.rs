@@ -70,17 +70,18 @@ mod layout;
 mod reference;
 mod thesis;
 
+use super::keyframes::{KeyCentroid, KeyPositions, KeyScalar, RotationPath};
 use super::propagation::by_level;
-use super::{copy_end, mean, Closure, Interpolator, LerpedCentroid, Method, MorphPair, Workspace};
-use crate::geometry::rotation::{FrameMotion, Matrix3};
-use crate::geometry::vector::{cross, dot, lerp_scalar, norm, sub, Vec3};
+use super::{mean, Closure, Method, MorphPair, Plan};
+use crate::geometry::rotation::Matrix3;
+use crate::geometry::vector::{cross, dot, norm, sub, Vec3};
 use crate::mesh::Connectivity;
-use crate::parameters::PairParameters;
+use crate::parameters::{KeyParameters, MorphSequence, Scale};
 use frames::{frame_face_steps, frame_vertex_steps, size_frame_rings};
 use layout::{
     frame_face_links, frame_vertex_links, propagation, start_halfedge, thesis_face_pairs,
     thesis_vertex_pairs, Block, Elements, FaceLayout, FrameFaceSteps, FrameVertexSteps, Stream,
-    ThesisFaceSteps, ThesisVertexSteps, LANE_PADDING, LEVEL_WINDOW,
+    StreamKeys, ThesisFaceSteps, ThesisVertexSteps, LANE_PADDING, LEVEL_WINDOW,
 };
 use std::sync::Arc;
 use thesis::{size_thesis_rings, thesis_face_steps, thesis_vertex_batches, thesis_vertex_steps};
@@ -121,20 +122,20 @@ pub struct TwoPhasePlan {
     start_bend: Stream,
     start_length: Stream,
     start_turn: Stream,
-    /// F^A = {N0, e01, N0 × e01} and the motion K(t) taking it to F^B.
+    /// F^A = {N0, e01, N0 × e01} and the motion K(t) taking it to F^B
+    /// (through more keys, to each key's first frame at its time).
     first_frame: Matrix3,
-    motion: FrameMotion,
+    motion: RotationPath,
     phases: Phases,
-    centroid: LerpedCentroid,
-    positions_a: Vec<Vec3>,
-    positions_b: Vec<Vec3>,
-    /// Mean edge length of A and of B: the unit of the vertex closure.
-    mean_edge_length: (f64, f64),
+    centroid: KeyCentroid,
+    keys: KeyPositions,
+    /// The mean edge length along the keys: the unit of the vertex closure.
+    mean_edge_length: KeyScalar,
 }
 
 /// Per-evaluation memory: the rings, and one block's cosines and sines of
 /// its corners' angles (channel 0) and of its steps' bends (channel 1).
-struct Scratch {
+pub struct Scratch {
     /// Frame form: normals by face slot.
     normals: Vec<Vec3>,
     /// Thesis form: normals by face slot, one array per coordinate (lanes
@@ -257,36 +258,40 @@ impl Scratch {
 
 impl TwoPhasePlan {
     pub fn new(pair: &MorphPair, form: TwoPhaseForm) -> TwoPhasePlan {
-        TwoPhasePlan::build(pair, form, true)
+        TwoPhasePlan::through(&MorphSequence::of_pair(pair), form)
+    }
+    /// The plan through every key of `sequence` (two keys: the pair's): the
+    /// same propagation on the parameters' splines, the first frame along
+    /// the keys' first frames.
+    pub fn through(sequence: &MorphSequence, form: TwoPhaseForm) -> TwoPhasePlan {
+        TwoPhasePlan::build(sequence, form, true)
     }
     /// Phase 1 alone (for methods that rebuild the vertices their own way,
     /// from planes): [`TwoPhasePlan::face_normals`] works, evaluating does not.
-    pub(super) fn normals_only(pair: &MorphPair, form: TwoPhaseForm) -> TwoPhasePlan {
-        TwoPhasePlan::build(pair, form, false)
+    pub(super) fn normals_only(sequence: &MorphSequence, form: TwoPhaseForm) -> TwoPhasePlan {
+        TwoPhasePlan::build(sequence, form, false)
     }
-    /// Each face's unit normal at t (phase 1), by face, using a workspace
-    /// from [`Interpolator::workspace`].
-    pub(super) fn face_normals(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
-        let scratch = workspace
-            .downcast_mut::<Scratch>()
-            .expect("a workspace made by this plan");
+    /// Each face's unit normal at t (phase 1), by face, in scratch from
+    /// [`Plan::scratch`].
+    pub(super) fn face_normals(&self, t: f64, scratch: &mut Scratch, out: &mut [Vec3]) {
         match &self.phases {
             Phases::Thesis { faces, .. } => self.thesis(t, faces, None, Some(out), scratch),
             Phases::Frames { faces, .. } => self.frames(t, faces, None, Some(out), scratch),
         }
     }
-    fn build(pair: &MorphPair, form: TwoPhaseForm, with_vertices: bool) -> TwoPhasePlan {
-        let connectivity = pair.connectivity().clone();
+    fn build(sequence: &MorphSequence, form: TwoPhaseForm, with_vertices: bool) -> TwoPhasePlan {
+        let connectivity = sequence.connectivity().clone();
         let c = &*connectivity;
-        let parameters = PairParameters::new(&pair.a, &pair.b);
-        let start = start_halfedge(c, pair, &parameters);
+        let parameters = KeyParameters::of(sequence);
+        let start = start_halfedge(c, sequence, &parameters);
         let first = |mesh: &crate::mesh::Mesh| -> Matrix3 {
             let n = mesh.face_normals()[c.face(start).index()];
             let e = mesh.outface_normals()[start.index()];
             [n, e, cross(n, e)]
         };
-        let first_frame = first(&pair.a);
-        let motion = FrameMotion::between(&first_frame, &first(&pair.b));
+        let frames: Vec<Matrix3> = sequence.keys().iter().map(|k| first(k)).collect();
+        let first_frame = frames[0];
+        let motion = RotationPath::through(sequence.times(), &first_frame, &frames);
         let f0 = c.face(start).0;
         let f1 = c.face(c.twin(start)).0;
         let v0 = c.origin(start).0;
@@ -341,18 +346,15 @@ impl TwoPhasePlan {
             }
         };
         let e01 = c.edge(start).index();
-        let mut start_bend = Stream::default();
-        start_bend.push_delta(
-            parameters.a.dihedral_angle[e01],
-            parameters.dihedral_change()[e01],
-        );
-        let mut start_length = Stream::default();
-        start_length.push(parameters.a.edge_length[e01], parameters.b.edge_length[e01]);
-        let mut start_turn = Stream::default();
-        start_turn.push(
-            parameters.a.turning_angle[start.index()],
-            parameters.b.turning_angle[start.index()],
-        );
+        let one = |value: &dyn Fn(&crate::parameters::IntrinsicParameters) -> f64| {
+            let mut keys = StreamKeys::new(&parameters, 1);
+            keys.push(&parameters, value);
+            keys
+        };
+        let start_bend = one(&|key| key.dihedral_angle[e01]).angles(&parameters);
+        let start_length = one(&|key| key.edge_length[e01]).path(&parameters, Scale::Logarithmic);
+        let start_turn =
+            one(&|key| key.turning_angle[start.index()]).path(&parameters, Scale::Limited);
         TwoPhasePlan {
             form,
             connectivity: connectivity.clone(),
@@ -362,10 +364,9 @@ impl TwoPhasePlan {
             first_frame,
             motion,
             phases,
-            centroid: LerpedCentroid::new(pair),
-            positions_a: pair.a.positions().to_vec(),
-            positions_b: pair.b.positions().to_vec(),
-            mean_edge_length: (mean(pair.a.edge_lengths()), mean(pair.b.edge_lengths())),
+            centroid: KeyCentroid::new(sequence),
+            keys: KeyPositions::new(sequence),
+            mean_edge_length: KeyScalar::new(sequence, |k| mean(k.edge_lengths())),
         }
     }
     /// Both phases: the positions by vertex id into `out`, not yet placed
@@ -409,7 +410,9 @@ impl ClosureAccumulator {
     }
 }
 
-impl Interpolator for TwoPhasePlan {
+impl Plan for TwoPhasePlan {
+    type Scratch = Scratch;
+
     fn method(&self) -> Method {
         match self.form {
             TwoPhaseForm::Thesis => Method::TwoPhase,
@@ -421,18 +424,17 @@ impl Interpolator for TwoPhasePlan {
         &self.connectivity
     }
 
-    fn workspace(&self) -> Workspace {
-        Box::new(Scratch::new(&self.phases))
+    fn scratch(&self) -> Scratch {
+        Scratch::new(&self.phases)
     }
 
     fn closure(&self, t: f64) -> Option<Closure> {
-        let mut workspace = self.workspace();
-        let scratch = workspace.downcast_mut::<Scratch>()?;
+        let scratch = &mut self.scratch();
         scratch.closure = Some(ClosureAccumulator::default());
         let mut positions = vec![[0.0; 3]; self.connectivity.vertex_count()];
         self.propagate(t, scratch, &mut positions);
         let acc = scratch.closure.take()?;
-        let length = lerp_scalar(self.mean_edge_length.0, self.mean_edge_length.1, t);
+        let length = self.mean_edge_length.at(t);
         let mean = |sum: f64, n: usize| if n > 0 { sum / n as f64 } else { 0.0 };
         Some(Closure {
             normal_mean: mean(acc.normal_sum, acc.normals),
@@ -442,13 +444,10 @@ impl Interpolator for TwoPhasePlan {
         })
     }
 
-    fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
-        if copy_end(t, &self.positions_a, &self.positions_b, out) {
+    fn evaluate(&self, t: f64, scratch: &mut Scratch, out: &mut [Vec3]) {
+        if self.keys.copy_key(t, out) {
             return;
         }
-        let scratch = workspace
-            .downcast_mut::<Scratch>()
-            .expect("a workspace made by this plan");
         self.propagate(t, scratch, out);
         self.centroid.place(t, out);
     }
@@ -474,10 +473,10 @@ mod tests {
             for t in [0.25, 0.5, 0.9] {
                 let mut results = Vec::new();
                 for wide in [false, true] {
-                    let mut workspace = plan.workspace();
-                    workspace.downcast_mut::<Scratch>().unwrap().wide = wide;
+                    let mut scratch = plan.scratch();
+                    scratch.wide = wide;
                     let mut out = vec![[0.0; 3]; n];
-                    plan.evaluate_with(t, &mut workspace, &mut out);
+                    plan.evaluate(t, &mut scratch, &mut out);
                     results.push(out);
                 }
                 let largest = results[0]
@@ -549,8 +548,8 @@ mod tests {
                 whole.evaluate_into(t, &mut y);
                 assert_eq!(x, y, "{form:?} at t = {t}");
                 let (mut m, mut w) = (vec![[0.0; 3]; faces], vec![[0.0; 3]; faces]);
-                ringed.face_normals(t, &mut ringed.workspace(), &mut m);
-                whole.face_normals(t, &mut whole.workspace(), &mut w);
+                ringed.face_normals(t, &mut ringed.scratch(), &mut m);
+                whole.face_normals(t, &mut whole.scratch(), &mut w);
                 assert_eq!(m, w, "{form:?} normals at t = {t}");
                 assert!(x.iter().flatten().all(|v| v.is_finite()));
             }

@@ -13,8 +13,9 @@
 //! multiply-adds in lanes), so the two agree to rounding, carried along the
 //! propagation, not to the bit; the tests below say how far.
 
+use super::super::keyframes::KeyPositions;
 use super::super::propagation::Propagation;
-use super::super::{copy_end, LerpedCentroid, MorphPair};
+use super::super::{LerpedCentroid, MorphPair};
 use super::kernels::COPLANAR;
 use super::layout::{
     frame_face_links, frame_vertex_links, propagation, start_halfedge, thesis_face_pairs,
@@ -24,7 +25,7 @@ use super::TwoPhaseForm;
 use crate::geometry::rotation::{rotate, FrameMotion, Matrix3};
 use crate::geometry::vector::{add, cross, dot, normalize, scale, sub, Vec3};
 use crate::mesh::{Connectivity, HalfedgeId, Mesh};
-use crate::parameters::PairParameters;
+use crate::parameters::{KeyParameters, MorphSequence, PairParameters};
 use std::f64::consts::PI;
 use std::ops::Range;
 
@@ -34,7 +35,8 @@ use std::ops::Range;
 pub(super) fn evaluate(pair: &MorphPair, form: TwoPhaseForm, t: f64) -> (Vec<Vec3>, Vec<Vec3>) {
     let c = &**pair.connectivity();
     let p = PairParameters::new(&pair.a, &pair.b);
-    let start = start_halfedge(c, pair, &p);
+    let sequence = MorphSequence::of_pair(pair);
+    let start = start_halfedge(c, &sequence, &KeyParameters::of(&sequence));
     // The first frame F = {N0, e01, N0 × e01} moves by K(t), K(1) F^A = F^B.
     let frame = |mesh: &Mesh| -> Matrix3 {
         let n = mesh.face_normals()[c.face(start).index()];
@@ -49,7 +51,7 @@ pub(super) fn evaluate(pair: &MorphPair, form: TwoPhaseForm, t: f64) -> (Vec<Vec
         TwoPhaseForm::Frames => frames(c, &at, start, first),
     };
     let normals = positions.split_off(c.vertex_count());
-    if !copy_end(t, pair.a.positions(), pair.b.positions(), &mut positions) {
+    if !KeyPositions::new(&sequence).copy_key(t, &mut positions) {
         LerpedCentroid::new(pair).place(t, &mut positions);
     }
     (positions, normals)
@@ -277,7 +279,7 @@ mod tests {
             let mut fast = vec![[0.0; 3]; positions.len()];
             plan.evaluate_into(t, &mut fast);
             let mut fast_normals = vec![[0.0; 3]; normals.len()];
-            plan.face_normals(t, &mut plan.workspace(), &mut fast_normals);
+            plan.face_normals(t, &mut plan.scratch(), &mut fast_normals);
             for (x, y) in fast.iter().zip(&positions) {
                 position_gap = position_gap.max(norm(sub(*x, *y)) / unit);
             }

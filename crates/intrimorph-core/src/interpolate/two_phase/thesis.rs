@@ -9,15 +9,15 @@ use super::kernels::{
     vertex_steps_into, ThesisAngles,
 };
 use super::layout::{
-    ready_vertices, signed_corner, FaceLayout, FacePair, Lags, Schedule, Stream, ThesisFaceSteps,
-    ThesisVertexSteps, VertexPair, FLAG, LANE_PADDING,
+    ready_vertices, signed_corner, FaceLayout, FacePair, Lags, Schedule, StreamKeys,
+    ThesisFaceSteps, ThesisVertexSteps, VertexPair, FLAG, LANE_PADDING,
 };
 use super::{Scratch, TwoPhasePlan};
 use crate::geometry::lanes::{self, Lanes};
 use crate::geometry::rotation::rotate;
 use crate::geometry::vector::{add, cross, normalize, scale, Vec3};
 use crate::mesh::{Connectivity, HalfedgeId};
-use crate::parameters::PairParameters;
+use crate::parameters::{KeyParameters, Scale};
 
 impl TwoPhasePlan {
     /// Thesis form, both phases (phase 2 when `vertices` holds the steps
@@ -62,8 +62,9 @@ impl TwoPhasePlan {
     ) {
         let layout = &faces.layout;
         let rings = layout.rings();
-        let n0 = self.motion.apply(t, self.first_frame[0]);
-        let e01 = self.motion.apply(t, self.first_frame[1]);
+        let (axis, angle) = self.motion.at(t);
+        let n0 = rotate(axis, angle, self.first_frame[0]);
+        let e01 = rotate(axis, angle, self.first_frame[1]);
         let tangent01 = cross(n0, e01);
         let normals = &mut scratch.normal_coordinates;
         set_coordinates(normals, 0, n0);
@@ -223,15 +224,16 @@ impl TwoPhasePlan {
 /// The thesis form's face steps, the slot of every face and of every corner.
 pub(super) fn thesis_face_steps(
     c: &Connectivity,
-    p: &PairParameters,
+    p: &KeyParameters,
     start: HalfedgeId,
     propagation: &Propagation<FacePair>,
     levels: &[u64],
 ) -> (ThesisFaceSteps, Vec<u32>, Vec<u32>) {
     let seeds = [c.face(start).0, c.face(c.twin(start)).0];
-    let (layout, slot, corner_slot) = FaceLayout::new(c, &seeds, propagation, levels, false, |h| {
-        (p.a.interior_angle[h], p.b.interior_angle[h])
-    });
+    let (layout, slot, corner_slot) =
+        FaceLayout::new(c, p, &seeds, propagation, levels, false, |key, h| {
+            key.interior_angle[h]
+        });
     // Each face's reference edge: the one it is reached through (for the
     // seeds, the start edge).
     let mut reference = vec![u32::MAX; c.face_count()];
@@ -247,31 +249,30 @@ pub(super) fn thesis_face_steps(
         b: Vec::with_capacity(n),
         c: Vec::with_capacity(n),
         corner: Vec::with_capacity(n),
-        bend_bc: Stream::with_capacity(n),
-        guard_turn: Stream::with_capacity(n),
+        ..ThesisFaceSteps::default()
     };
+    let (mut bend, mut bend_bc, mut guard_turn) = (
+        StreamKeys::new(p, n),
+        StreamKeys::new(p, n),
+        StreamKeys::new(p, n),
+    );
     for pair in &propagation.pairs {
         steps.b.push(slot[pair.b as usize]);
         steps.c.push(slot[pair.c as usize]);
         let corner = signed_corner(&corner_slot, pair.corner, pair.sign);
         steps.corner.push(corner);
         let (ba, bc) = (pair.edge_ba as usize, pair.edge_bc as usize);
-        steps
-            .layout
-            .bend
-            .push_delta(p.a.dihedral_angle[ba], p.dihedral_change()[ba]);
-        steps
-            .bend_bc
-            .push_delta(p.a.dihedral_angle[bc], p.dihedral_change()[bc]);
+        bend.push(p, |key| key.dihedral_angle[ba]);
+        bend_bc.push(p, |key| key.dihedral_angle[bc]);
         let (to, from) = (
             pair.halfedge_bc as usize,
             reference[pair.b as usize] as usize,
         );
-        steps.guard_turn.push(
-            p.a.turning_angle[to] - p.a.turning_angle[from],
-            p.b.turning_angle[to] - p.b.turning_angle[from],
-        );
+        guard_turn.push(p, |key| key.turning_angle[to] - key.turning_angle[from]);
     }
+    steps.layout.bend = bend.angles(p);
+    steps.bend_bc = bend_bc.angles(p);
+    steps.guard_turn = guard_turn.path(p, Scale::Limited);
     steps.layout.size_blocks();
     (steps, slot, corner_slot)
 }
@@ -318,7 +319,7 @@ pub(super) const VERTEX_WINDOW: usize = 1024;
 /// within windows (`levels`: per position, window and level, ascending; a
 /// window is numbered by the block after which it is placed).
 pub(super) fn thesis_vertex_steps(
-    p: &PairParameters,
+    p: &KeyParameters,
     seeds: &[u32],
     propagation: &Propagation<VertexPair>,
     levels: &[u64],
@@ -334,12 +335,10 @@ pub(super) fn thesis_vertex_steps(
         c: Vec::with_capacity(n),
         face: Vec::with_capacity(n),
         corner: Vec::with_capacity(n),
-        length_ba: Stream::with_capacity(n),
-        length_bc: Stream::with_capacity(n),
         placed: vec![0; blocks],
-        levels: Vec::new(),
-        level_steps: 0,
+        ..ThesisVertexSteps::default()
     };
+    let (mut length_ba, mut length_bc) = (StreamKeys::new(p, n), StreamKeys::new(p, n));
     for pair in &propagation.pairs {
         steps.b.push(lanes::interleaved_offset(pair.b));
         steps.c.push(lanes::interleaved_offset(pair.c));
@@ -347,21 +346,19 @@ pub(super) fn thesis_vertex_steps(
         let corner = signed_corner(corner_slot, pair.corner, pair.sign);
         steps.corner.push(corner);
         let (ba, bc) = (pair.edge_ba as usize, pair.edge_bc as usize);
-        steps
-            .length_ba
-            .push(p.a.edge_length[ba], p.b.edge_length[ba]);
-        steps
-            .length_bc
-            .push(p.a.edge_length[bc], p.b.edge_length[bc]);
+        length_ba.push(p, |key| key.edge_length[ba]);
+        length_bc.push(p, |key| key.edge_length[bc]);
     }
     for _ in 0..LANE_PADDING {
         steps.b.push(0);
         steps.c.push(0);
         steps.face.push(0);
         steps.corner.push(0);
-        steps.length_ba.push(1.0, 1.0);
-        steps.length_bc.push(1.0, 1.0);
+        length_ba.push_constant(1.0);
+        length_bc.push_constant(1.0);
     }
+    steps.length_ba = length_ba.path(p, Scale::Logarithmic);
+    steps.length_bc = length_bc.path(p, Scale::Logarithmic);
     for (k, &group) in levels.iter().enumerate() {
         if k == 0 || group != levels[k - 1] {
             steps.levels.push(k as u32);
