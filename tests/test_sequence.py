@@ -209,7 +209,9 @@ def test_the_cli_writes_a_sequence_with_its_keys_on_frames(tmp_path: Path) -> No
     assert document["key_times"] == [0.0, 0.5, 1.0]
     assert len(document["frames"]) == 9
     for method in ("two-phase", "fag-edi"):
-        other = run("morph", *paths, "-o", str(tmp_path / method), "--frames", "5", "--method", method, "-q")
+        other = run(
+            "morph", *paths, "-o", str(tmp_path / method), "--frames", "5", "--method", method, "-q"
+        )
         assert other.returncode == 0, other.stderr
         written = im.load(tmp_path / method / "frame_0002.obj")
         assert np.array_equal(written.positions, keys[1].positions)

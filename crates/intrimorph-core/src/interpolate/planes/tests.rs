@@ -1,6 +1,7 @@
 //! Unit tests of the plane methods (`fag-edi`, `fag-egi`).
 
 use super::*;
+use crate::interpolate::Interpolator;
 use crate::mesh::Mesh;
 
 fn mesh(positions: Vec<Vec3>, faces: &[Vec<i64>]) -> Arc<Mesh> {

@@ -457,6 +457,7 @@ impl Plan for TwoPhasePlan {
 mod tests {
     use super::fixtures::{cheburashka_pair, cube_pair, sphere_pair};
     use super::*;
+    use crate::interpolate::Interpolator;
 
     /// The thesis form's steps in eight-lane vectors (where the CPU has
     /// them) give what plain lanes give: up to rounding on a smooth mesh.

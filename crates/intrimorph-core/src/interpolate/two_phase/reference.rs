@@ -242,7 +242,7 @@ fn frames(c: &Connectivity, at: &Lerped, start: HalfedgeId, first: Matrix3) -> V
 
 #[cfg(test)]
 mod tests {
-    use super::super::super::{mean, Interpolator};
+    use super::super::super::{mean, Interpolator, Plan};
     use super::super::fixtures::{
         cheburashka_pair, quad_sphere_pair, sphere_pair, stretched_sphere_pair,
     };
