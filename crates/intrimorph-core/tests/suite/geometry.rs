@@ -110,24 +110,7 @@ fn regular_octahedron_quantities() {
 
 #[test]
 fn reflex_edges_bend_negatively_and_reflex_corners_exceed_pi() {
-    // An L-shaped prism: the L polygon has one reflex corner, and the prism
-    // one reflex edge.
-    let l: [[f64; 2]; 6] = [[0., 0.], [2., 0.], [2., 1.], [1., 1.], [1., 2.], [0., 2.]];
-    let mut p = Vec::new();
-    for z in [0.0, 1.0] {
-        for q in l {
-            p.push([q[0], q[1], z]);
-        }
-    }
-    let bottom: Vec<i64> = (0..6).rev().collect();
-    let top: Vec<i64> = (6..12).collect();
-    let mut faces: Vec<Vec<i64>> = vec![bottom, top];
-    for i in 0..6i64 {
-        let j = (i + 1) % 6;
-        faces.push(vec![i, j, j + 6, i + 6]);
-    }
-    let refs: Vec<&[i64]> = faces.iter().map(|f| f.as_slice()).collect();
-    let m = build(p, &refs);
+    let m = l_prism(|q, z| [q[0], q[1], z]);
     assert!(close(m.volume(), 3.0));
     let c = m.connectivity();
     let mut negative = 0;

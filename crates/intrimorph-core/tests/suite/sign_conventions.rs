@@ -75,22 +75,7 @@ fn regular_solids_reproduce_themselves() {
 
 #[test]
 fn a_non_convex_prism_reproduces_itself() {
-    let corners: [[f64; 2]; 6] = [[0., 0.], [2., 0.], [2., 1.], [1., 1.], [1., 2.], [0., 2.]];
-    let mut p = Vec::new();
-    for z in [0.0, 1.0] {
-        for q in corners {
-            p.push([q[0] * 0.7 + 0.1 * z, q[1] - 0.3 * z, z * 1.3]);
-        }
-    }
-    let bottom: Vec<i64> = (0..6).rev().collect();
-    let top: Vec<i64> = (6..12).collect();
-    let mut faces: Vec<Vec<i64>> = vec![bottom, top];
-    for i in 0..6i64 {
-        let j = (i + 1) % 6;
-        faces.push(vec![i, j, j + 6, i + 6]);
-    }
-    let refs: Vec<&[i64]> = faces.iter().map(|f| f.as_slice()).collect();
-    let mesh = build(p, &refs);
+    let mesh = l_prism(|q, z| [q[0] * 0.7 + 0.1 * z, q[1] - 0.3 * z, z * 1.3]);
     assert!(mesh.dihedral_angles().iter().any(|&l| l < 0.0));
     check(&mesh);
 }

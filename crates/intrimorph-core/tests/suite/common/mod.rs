@@ -244,6 +244,27 @@ pub fn prism() -> Mesh {
     build(prism_positions(), &PRISM_FACES)
 }
 
+/// An L-shaped prism (the L polygon has one reflex corner, the prism one
+/// reflex edge), its bottom at z = 0 and top at z = 1 placed by `place`
+/// (corner of the L, z).
+pub fn l_prism(place: impl Fn([f64; 2], f64) -> Vec3) -> Mesh {
+    let l: [[f64; 2]; 6] = [[0., 0.], [2., 0.], [2., 1.], [1., 1.], [1., 2.], [0., 2.]];
+    let p = [0.0, 1.0]
+        .iter()
+        .flat_map(|&z| l.iter().map(move |&q| (q, z)))
+        .map(|(q, z)| place(q, z))
+        .collect();
+    let bottom: Vec<i64> = (0..6).rev().collect();
+    let top: Vec<i64> = (6..12).collect();
+    let mut faces: Vec<Vec<i64>> = vec![bottom, top];
+    for i in 0..6i64 {
+        let j = (i + 1) % 6;
+        faces.push(vec![i, j, j + 6, i + 6]);
+    }
+    let refs: Vec<&[i64]> = faces.iter().map(|f| f.as_slice()).collect();
+    build(p, &refs)
+}
+
 /// A closed triangulated sphere of `rings` × `segments` (poles at the ends)
 /// whose vertex `i` sits at radius `radii[i % radii.len()]`: a star-shaped
 /// solid, valid for any positive radii (the same connectivity for every
