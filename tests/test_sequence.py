@@ -45,6 +45,7 @@ OPTIONS: list[dict[str, object]] = [
     {"method": "fag-edi"},
     {"method": "fag-edi", "normals": "thesis"},
     {"method": "fag-egi"},
+    {"method": "dg-blend"},
 ]
 
 
@@ -54,9 +55,9 @@ def rounding(options: dict[str, object]) -> float:
     return 1e-6 if options["method"] == "fag-egi" else ROUNDING
 
 
-def test_every_method_but_dg_blend_morphs_sequences() -> None:
-    assert set(im.SEQUENCE_METHODS) == set(im.METHODS) - {"dg-blend"}
-    assert {str(o["method"]) for o in OPTIONS} == set(im.SEQUENCE_METHODS)
+def test_every_method_is_tested_through_sequences() -> None:
+    assert im.SEQUENCE_METHODS == im.METHODS
+    assert {str(o["method"]) for o in OPTIONS} == set(im.METHODS)
 
 
 def random_keys(seed: int, count: int) -> list[im.Mesh]:
@@ -178,8 +179,8 @@ def test_bad_inputs_are_refused(tmp_path: Path) -> None:
         im.Sequence(keys, [0.0, 0.5, 0.9])
     with pytest.raises(ValueError, match="one time per mesh"):
         im.Sequence(keys, [0.0, 1.0])
-    with pytest.raises(ValueError, match="two-phase, two-phase-frames, intrinsic, fag-edi"):
-        im.Sequence(keys, method="dg-blend")
+    with pytest.raises(ValueError, match="unknown method 'bogus': choose one of linear, two-phase"):
+        im.Sequence(keys, method="bogus")
     with pytest.raises(ValueError, match="at least 2"):
         im.Sequence(keys[:1])
     other = random_keys(8, 1)[0]
@@ -208,7 +209,7 @@ def test_the_cli_writes_a_sequence_with_its_keys_on_frames(tmp_path: Path) -> No
     document = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert document["key_times"] == [0.0, 0.5, 1.0]
     assert len(document["frames"]) == 9
-    for method in ("two-phase", "fag-edi"):
+    for method in ("two-phase", "fag-edi", "dg-blend"):
         other = run(
             "morph", *paths, "-o", str(tmp_path / method), "--frames", "5", "--method", method, "-q"
         )
@@ -230,7 +231,6 @@ def test_the_cli_writes_a_sequence_with_its_keys_on_frames(tmp_path: Path) -> No
         (["--frames", "9", "--key-frames", "0,4"], "names 2 frames for 3 keys"),
         (["--frames", "9", "--key-frames", "0,5,4"], "must start at 0 and end"),
         (["--frames", "9", "--key-frames", "0,8,8"], "must increase"),
-        (["--frames", "9", "--method", "dg-blend"], "does not morph a keyframe sequence"),
         (["--frames", "9", "--correspondence", "search"], "does not apply to a keyframe"),
     ],
 )

@@ -56,8 +56,6 @@ class MethodCapabilities:
     closure: bool
     #: Reports the defects of the planes it builds the in-between from.
     defects: bool
-    #: Morphs through a keyframe sequence (:class:`~intrimorph.Sequence`).
-    sequence: bool
 
 
 #: Per method name, in the order of :data:`METHODS`, what it takes and reports.

@@ -3,12 +3,12 @@
 A :class:`Sequence` interpolates the intrinsic parameters along a C¹ spline through every
 key (cubic Hermite with three-point slopes on the key times; edge lengths in their
 logarithm, dihedral angles unwrapped along the keys) and reconstructs each frame by the
-same methods as a pair (``intrinsic`` by default, ``two-phase``, ``two-phase-frames``,
-``fag-edi``, ``fag-egi``), passing exactly through every key: at a key's time the frame is
-that key, bit for bit. ``method="linear"`` blends consecutive keys instead (piecewise
-linear, what chained shape keys do: the baseline). ``dg-blend`` blends each face's
-deformation from A to B and has no sequence: it is refused. A two-key sequence is the
-pair's :class:`Morph`, bit for bit.
+same methods as a pair (``intrinsic`` by default, every other of :data:`METHODS` too),
+passing exactly through every key: at a key's time the frame is that key, bit for bit.
+``method="linear"`` blends consecutive keys instead (piecewise linear, what chained shape
+keys do: the baseline); ``dg-blend`` splines its own parameters, each face's rotation
+vector and stretch from key 0 to every key. A two-key sequence is the pair's
+:class:`Morph`, bit for bit.
 """
 
 from __future__ import annotations
@@ -25,23 +25,23 @@ from .errors import ConnectivityMismatchError
 from .mesh import FloatArray, Mesh
 from .morph import (
     DEFAULT_METHOD,
+    METHODS,
     NormalsForm,
     checked_times,
     frame_times,
     frames_in_chunks,
-    methods_with,
 )
 
-#: The methods that morph a sequence, from the engine's capability table.
-SEQUENCE_METHODS: tuple[str, ...] = methods_with("sequence")
+#: The methods that morph a sequence: every method.
+SEQUENCE_METHODS: tuple[str, ...] = METHODS
 
 
 class Sequence:
     """A planned morph through ``meshes`` (n + 1 ≥ 2 poses of one connectivity).
 
     ``times``: the keys' times, strictly increasing from exactly 0 to exactly 1 (default
-    ``j / n``; :class:`ValueError` otherwise). ``method``: one of :data:`SEQUENCE_METHODS`
-    (default ``"intrinsic"``); any other raises :class:`ValueError` naming these.
+    ``j / n``; :class:`ValueError` otherwise). ``method``: one of :data:`METHODS` (default
+    ``"intrinsic"``); any other raises :class:`ValueError` naming these.
     ``refine`` and ``volume`` (``"lerp"``: within the band of :class:`Morph` around the
     spline of the keys' volumes, or ``"none"``) as for :class:`Morph`'s ``intrinsic``;
     ``normals`` as for its ``fag-edi`` and ``fag-egi``. Meshes that do not share
@@ -65,8 +65,7 @@ class Sequence:
             raise ValueError(f"a sequence needs at least 2 meshes, got {len(keys)}")
         if method not in SEQUENCE_METHODS:
             raise ValueError(
-                f"method {method!r} does not morph sequences: choose one of "
-                f"{', '.join(SEQUENCE_METHODS)}"
+                f"unknown method {method!r}: choose one of {', '.join(SEQUENCE_METHODS)}"
             )
         if refine < 0:
             raise ValueError(f"refine must be 0 or more, got {refine}")

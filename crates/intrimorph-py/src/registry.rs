@@ -70,7 +70,6 @@ pub(crate) fn method_capabilities(
                 d.set_item("volume", c.volume)?;
                 d.set_item("closure", c.closure)?;
                 d.set_item("defects", c.defects)?;
-                d.set_item("sequence", c.sequence)?;
                 Ok((method.name(), d))
             })
             .collect()

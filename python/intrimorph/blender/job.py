@@ -39,7 +39,7 @@ class MorphJob:
     """The morph from ``a`` to ``b`` with ``frames`` frames (t = k / (frames − 1)) by
     ``method``, with ``refine`` Gauss–Newton steps for ``intrinsic``; with ``through``
     (meshes of a's connectivity) the keyframe sequence a → through… → b, its keys at even
-    times (``intrinsic`` or ``linear``).
+    times (any method).
 
     :meth:`run` computes it here; :meth:`start` in a worker thread, whose progress
     (``stage``, ``done`` of ``total`` frames) the caller polls and which :meth:`cancel`

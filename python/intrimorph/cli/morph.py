@@ -10,7 +10,7 @@ from typing import Any, cast
 from ..computed import Progress
 from ..export import write_morph
 from ..morph import DEFAULT_METHOD, METHODS, Morph, plan_morph
-from ..sequence import SEQUENCE_METHODS, Sequence
+from ..sequence import Sequence
 from .common import (
     UsageError,
     check_video_option,
@@ -186,11 +186,6 @@ def _run_sequence(args: Namespace, output: Path) -> int:
                 f"{option} does not apply to a keyframe sequence (every pose must share A's "
                 "connectivity; its non-planar polygons are split for the morph by itself)"
             )
-    if args.method not in SEQUENCE_METHODS:
-        raise UsageError(
-            f"--method {args.method} does not morph a keyframe sequence: choose "
-            f"one of {', '.join(SEQUENCE_METHODS)}"
-        )
     with progress_display(args.quiet) as progress:
         keys = [load(spec, args) for spec in specs]
         times = _sequence_times(args, len(keys))

@@ -175,3 +175,73 @@ impl KeyCentroid {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::rotation::{rotate, IDENTITY};
+    use crate::geometry::vector::{norm, sub};
+
+    /// The rotation about `axis` by `angle` as a matrix of columns.
+    fn turn(axis: Vec3, angle: f64) -> Matrix3 {
+        IDENTITY.map(|e| rotate(axis, angle, e))
+    }
+
+    fn apart(m: &Matrix3, axis: Vec3, angle: f64) -> f64 {
+        let r = turn(axis, angle);
+        (0..3).map(|k| norm(sub(m[k], r[k]))).fold(0.0, f64::max)
+    }
+
+    /// A pair's path is the fraction t of its one motion; through more keys
+    /// the path meets every key's rotation, taken the short way from the
+    /// previous key even where a rotation vector wraps past π.
+    #[test]
+    fn rotations_meet_every_key() {
+        let axis = [0.0, 0.6, 0.8];
+        let pair = RotationPath::through(
+            &KeyTimes::uniform(2),
+            &IDENTITY,
+            &[IDENTITY, turn(axis, 1.2)],
+        );
+        let (a, angle) = pair.at(0.25);
+        assert!(norm(sub(a, axis)) < 1e-12 && (angle - 0.3).abs() < 1e-12);
+        let angles = [0.0, 1.5, 2.9, 3.5];
+        let frames: Vec<Matrix3> = angles.iter().map(|&x| turn(axis, x)).collect();
+        let times = KeyTimes::new(vec![0.0, 0.2, 0.7, 1.0]).expect("valid times");
+        let path = RotationPath::through(&times, &IDENTITY, &frames);
+        for (&t, &angle) in times.as_slice().iter().zip(&angles) {
+            let (a, x) = path.at(t);
+            assert!(apart(&turn(a, x), axis, angle) < 1e-12, "at {t}");
+        }
+        // Between 2.9 and 3.5 the unwrapped angle runs on past π.
+        let (a, x) = path.at(0.85);
+        assert!(dot(a, axis) > 0.999 && x > 2.9 && x < 3.5, "{a:?} {x}");
+    }
+
+    /// A pair's scalar is `lerp_scalar` of its ends; more keys' their
+    /// spline through each key's value.
+    #[test]
+    fn key_scalars_follow_the_keys() {
+        use crate::mesh::Mesh;
+        use std::sync::Arc;
+        let (connectivity, sphere) = crate::test_meshes::sphere(4, 6, 0.0);
+        let connectivity = Arc::new(connectivity);
+        let scaled = |x: f64| {
+            let positions = sphere.iter().map(|p| scale(*p, x)).collect();
+            Arc::new(Mesh::with_connectivity(connectivity.clone(), positions).expect("valid"))
+        };
+        let times = [0.0, 0.4, 1.0];
+        let keys = vec![scaled(1.0), scaled(2.0), scaled(1.5)];
+        let sequence = MorphSequence::new(keys.clone(), Some(times.to_vec())).expect("keys");
+        let volume = KeyScalar::new(&sequence, |k| k.volume());
+        for (k, &t) in keys.iter().zip(&times) {
+            assert_eq!(volume.at(t), k.volume());
+        }
+        let pair = MorphSequence::new(keys[..2].to_vec(), None).expect("keys");
+        let lerped = KeyScalar::new(&pair, |k| k.volume());
+        assert_eq!(
+            lerped.at(0.3),
+            lerp_scalar(keys[0].volume(), keys[1].volume(), 0.3)
+        );
+    }
+}

@@ -101,8 +101,6 @@ pub struct Capabilities {
     pub closure: bool,
     /// Reports [`Interpolator::defects`] (it builds the in-between from planes).
     pub defects: bool,
-    /// Morphs through a keyframe sequence ([`plan_sequence`]).
-    pub sequence: bool,
 }
 
 impl Method {
@@ -115,7 +113,6 @@ impl Method {
             volume: false,
             closure: false,
             defects: false,
-            sequence: true,
         };
         match self {
             Method::Linear => Capabilities {
@@ -136,7 +133,6 @@ impl Method {
             },
             Method::DgBlend => Capabilities {
                 any_polygon: true,
-                sequence: false,
                 ..none
             },
             Method::FagEdi | Method::FagEgi => Capabilities {
@@ -357,28 +353,13 @@ pub fn plan_with(
 }
 
 /// Plans `method` through every key of `sequence` as [`plan_with`] plans a
-/// pair (a two-key sequence gets the pair's plan, bit for bit); an error
-/// naming the methods that take sequences for any other.
+/// pair (every method morphs sequences; a two-key sequence gets the pair's
+/// plan, bit for bit).
 pub fn plan_sequence(
     method: Method,
     sequence: &MorphSequence,
     options: PlanOptions,
 ) -> Result<Box<dyn Interpolator>, MeshError> {
-    if !method.capabilities().sequence && sequence.keys().len() > 2 {
-        let names: Vec<_> = Method::ALL
-            .iter()
-            .filter(|m| m.capabilities().sequence)
-            .map(|m| m.name())
-            .collect();
-        return Err(MeshError::MethodNotApplicable {
-            method: method.name(),
-            reason: format!(
-                "it blends each face's deformation from A to B, which has no meaning \
-                 through more than two keys; through a keyframe sequence choose one of {}",
-                names.join(", ")
-            ),
-        });
-    }
     plan_keys(method, sequence, options)
 }
 

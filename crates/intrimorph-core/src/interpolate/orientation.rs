@@ -23,11 +23,7 @@ pub(super) struct Orientation {
 }
 
 impl Orientation {
-    pub(super) fn new(a: &[Vec3], b: &[Vec3]) -> Orientation {
-        Orientation::through(&KeyTimes::uniform(2), &[a, b])
-    }
-
-    /// Through the keys' positions at `times` (two keys: [`Orientation::new`]).
+    /// Through the keys' positions at `times` (two keys: a pair, A and B).
     pub(super) fn through(times: &KeyTimes, keys: &[&[Vec3]]) -> Orientation {
         let (centered_a, _) = centered(keys[0]);
         // A pair's motion needs only B's rotation (key 0's is the identity).

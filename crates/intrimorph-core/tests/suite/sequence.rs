@@ -46,7 +46,16 @@ fn options() -> Vec<(Method, PlanOptions)> {
             },
         ),
         (Method::FagEgi, PlanOptions::default()),
+        (Method::DgBlend, PlanOptions::default()),
     ]
+}
+
+/// Every method is asked for the properties.
+#[test]
+fn every_method_is_asked() {
+    for method in Method::ALL {
+        assert!(options().iter().any(|(m, _)| m == method), "{method}");
+    }
 }
 
 /// What rounding may leave of a method's frames, over the shape's diagonal:
