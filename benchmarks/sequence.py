@@ -1,14 +1,16 @@
 """Benchmark of keyframe sequences (issue 24): a sequence through 3 and 4 cheburashka poses
 against separate two-key morphs between the same consecutive keys.
 
-Usage: python benchmarks/sequence.py [--json PATH]
+Usage: python benchmarks/sequence.py [--json PATH] [--methods M,M,...]
 
 For every interior key: the velocity jump ``|v⁺ − v⁻| / |v|`` (one-sided differences of
 step 1e-4 in the sequence's t, a pair's local time scaled to it; |v| the mean of the two
 speeds) of the sequence and of the two separate morphs meeting there (target: the
 sequence's at most half the pairs'), and the time per frame of the sequence against a
-pair's (medians of the CPU time of single evaluations, one engine thread). Needs the
-public cheburashka poses (skips with the reason without them).
+pair's (medians of the CPU time of single evaluations, one engine thread), for every
+method (default) or those given; a method that does not apply to the poses (``fag-*``:
+vertices whose planes do not fix them) is listed with the reason. Needs the public
+cheburashka poses (skips with the reason without them).
 """
 
 from __future__ import annotations
@@ -88,6 +90,9 @@ def measure(keys: list[im.Mesh], names: list[str], method: str) -> dict[str, obj
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     json_option(parser, "sequence")
+    parser.add_argument(
+        "--methods", default=",".join(im.METHODS), help="comma-separated methods to measure"
+    )
     args = parser.parse_args()
     folder = DATA / "cheburashka-poses"
     if not all((folder / name).exists() for name in POSES):
@@ -97,17 +102,20 @@ def main() -> int:
     names = ["rest", "01", "04", "08"]
     results = []
     for count in (3, 4):
-        for method in ("intrinsic", "linear"):
-            results.append(measure(meshes[:count], names[:count], method))
+        for method in args.methods.split(","):
+            try:
+                results.append(measure(meshes[:count], names[:count], method))
+            except im.errors.MethodNotApplicableError as error:
+                print(f"{method}: {error}")
     print(
-        f"{'method':<10} {'cheburashka poses':<20} {'key':>4} {'seq jump':>9} {'pairs jump':>10} "
+        f"{'method':<16} {'cheburashka poses':<20} {'key':>4} {'seq jump':>9} {'pairs jump':>10} "
         f"{'ratio':>6} {'ms/frame seq':>12} {'ms/frame pair':>13}"
     )
     for r in results:
         for k in r["interior_keys"]:  # type: ignore[attr-defined]
             ratio = k["sequence_jump"] / k["pairs_jump"]
             print(
-                f"{r['method']:<10} {' → '.join(r['poses']):<20} {k['key']:>4} "  # type: ignore[arg-type]
+                f"{r['method']:<16} {' → '.join(r['poses']):<20} {k['key']:>4} "  # type: ignore[arg-type]
                 f"{k['sequence_jump']:>9.4f} {k['pairs_jump']:>10.4f} {ratio:>6.3f} "
                 f"{1e3 * r['sequence_seconds_per_frame']:>12.1f} "  # type: ignore[operator]
                 f"{1e3 * r['pair_seconds_per_frame']:>13.1f}"  # type: ignore[operator]

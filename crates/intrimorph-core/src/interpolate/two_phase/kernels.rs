@@ -55,9 +55,10 @@ impl Stream {
             None => {
                 // Through more keys: the spline entry by entry (sequences
                 // only; a pair's path is the lerp above).
+                let at = self.path.at(t);
                 let mut values = [0.0; MOST_LANES];
                 for (k, value) in values.iter_mut().take(L::WIDTH).enumerate() {
-                    *value = self.get(i + k, t);
+                    *value = at.value(i + k);
                 }
                 // SAFETY: `values` holds at least WIDTH entries.
                 unsafe { L::load(values.as_ptr()) }
