@@ -17,7 +17,7 @@
 //! [`Scale::Linear`], which commutes with a rotation of every key). Key 0's
 //! are 0 and I, so a face's prediction at a key is that key's gradient.
 
-use super::keyframes::{KeyCentroid, KeyPositions};
+use super::keyframes::KeyPlacement;
 use super::orientation::Orientation;
 use super::{Method, MorphPair, Plan};
 use crate::geometry::rotation::{
@@ -54,8 +54,7 @@ pub struct DgBlendPlan {
     solve: VertexSolve,
     orientation: Orientation,
     positions_a: Vec<Vec3>,
-    keys: KeyPositions,
-    centroid: KeyCentroid,
+    keys: KeyPlacement,
 }
 
 pub struct Scratch {
@@ -167,8 +166,7 @@ impl DgBlendPlan {
             solve: VertexSolve::new(c, None),
             orientation: Orientation::through(sequence.times(), &positions),
             positions_a: first.positions().to_vec(),
-            keys: KeyPositions::new(sequence),
-            centroid: KeyCentroid::new(sequence),
+            keys: KeyPlacement::new(sequence),
         }
     }
 
@@ -215,9 +213,6 @@ impl Plan for DgBlendPlan {
     }
 
     fn evaluate(&self, t: f64, s: &mut Scratch, out: &mut [Vec3]) {
-        if self.keys.copy_key(t, out) {
-            return;
-        }
         match &self.blend {
             Blend::Pair {
                 axis,
@@ -260,6 +255,9 @@ impl Plan for DgBlendPlan {
         }
         self.solve.solve(&s.edge_vectors, &mut s.solve, out);
         self.orientation.apply(t, out);
-        self.centroid.place(t, out);
+    }
+
+    fn placement(&self) -> Option<&KeyPlacement> {
+        Some(&self.keys)
     }
 }

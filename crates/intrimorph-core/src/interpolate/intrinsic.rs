@@ -40,7 +40,7 @@
 //! orientation from a C¹ curve through key 0's best rotations to each key
 //! (see [`super::orientation`]). Two keys give the pair's plan, bit for bit.
 
-use super::keyframes::{KeyCentroid, KeyPositions};
+use super::keyframes::KeyPlacement;
 use super::orientation::Orientation;
 use super::refine::{RefineScratch, Refinement};
 use super::volume::{
@@ -115,8 +115,7 @@ pub struct IntrinsicPlan {
     /// target is [`VolumeCorrection::lerp`]).
     volume_path: Option<ScalarPath>,
     orientation: Orientation,
-    keys: KeyPositions,
-    centroid: KeyCentroid,
+    keys: KeyPlacement,
 }
 
 /// Per-evaluation memory, made once per thread.
@@ -290,8 +289,7 @@ impl IntrinsicPlan {
                 ScalarPath::through(times, &volumes, Scale::Limited)
             }),
             orientation: Orientation::through(times, &positions),
-            keys: KeyPositions::new(sequence),
-            centroid: KeyCentroid::new(sequence),
+            keys: KeyPlacement::new(sequence),
         }
     }
 
@@ -631,6 +629,10 @@ impl Plan for IntrinsicPlan {
         });
         self.evaluate_at_volume(t, target, scratch, out);
     }
+
+    fn placement(&self) -> Option<&KeyPlacement> {
+        Some(&self.keys)
+    }
 }
 
 impl IntrinsicPlan {
@@ -642,9 +644,6 @@ impl IntrinsicPlan {
         s: &mut Scratch,
         out: &mut [Vec3],
     ) {
-        if self.keys.copy_key(t, out) {
-            return;
-        }
         self.face_shapes(t, s);
         self.frames(t, s);
         self.edge_vectors(s);
@@ -657,6 +656,5 @@ impl IntrinsicPlan {
             refinement.run(t, scratch, out, volume);
         }
         self.orientation.apply(t, out);
-        self.centroid.place(t, out);
     }
 }

@@ -51,6 +51,38 @@ impl KeyPositions {
     }
 }
 
+/// What the one wrapper of every plan built on keys does around its
+/// evaluation (the `Interpolator` of every [`super::Plan`]): at a key's time
+/// the key itself instead, else the evaluated shape with its volume centroid
+/// put on the keys' path.
+pub struct KeyPlacement {
+    positions: KeyPositions,
+    pub(super) centroid: KeyCentroid,
+}
+
+impl KeyPlacement {
+    pub(super) fn new(sequence: &MorphSequence) -> KeyPlacement {
+        KeyPlacement {
+            positions: KeyPositions::new(sequence),
+            centroid: KeyCentroid::new(sequence),
+        }
+    }
+
+    /// Whether t is exactly a key's time.
+    pub(super) fn is_key(&self, t: f64) -> bool {
+        self.positions.is_key(t)
+    }
+
+    /// The key at its time, else `evaluate`'s shape placed.
+    pub(super) fn around(&self, t: f64, out: &mut [Vec3], evaluate: impl FnOnce(&mut [Vec3])) {
+        if self.positions.copy_key(t, out) {
+            return;
+        }
+        evaluate(out);
+        self.centroid.place(t, out);
+    }
+}
+
 /// One scalar of every key along the keys, as the plans' reports take it (a
 /// pair's: [`lerp_scalar`] of its ends; more keys: their limited spline).
 pub(super) enum KeyScalar {

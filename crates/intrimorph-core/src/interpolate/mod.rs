@@ -27,6 +27,7 @@ pub use volume::VolumeTarget;
 use crate::geometry::vector::Vec3;
 use crate::mesh::{Connectivity, MeshError};
 use crate::parameters::{MorphPair, MorphSequence};
+use keyframes::KeyPlacement;
 use rayon::prelude::*;
 use std::fmt;
 use std::str::FromStr;
@@ -209,10 +210,16 @@ pub trait Plan: Send + Sync {
     fn method(&self) -> Method;
     fn connectivity(&self) -> &Arc<Connectivity>;
     fn scratch(&self) -> Self::Scratch;
-    /// Writes the vertex positions of M(t) into `out` (one per vertex);
-    /// allocates nothing. At a key's time (t = 0 and t = 1 for a pair) the
-    /// output is that key exactly.
+    /// Writes the vertex positions of M(t) into `out` (one per vertex),
+    /// before the [`Plan::placement`]; allocates nothing.
     fn evaluate(&self, t: f64, scratch: &mut Self::Scratch, out: &mut [Vec3]);
+    /// The exact keys and the centroid placement that the wrapper does around
+    /// [`Plan::evaluate`]: at a key's time (t = 0 and t = 1 for a pair) the
+    /// output is that key itself; `None` for a plan whose evaluation is
+    /// already both (`linear`).
+    fn placement(&self) -> Option<&KeyPlacement> {
+        None
+    }
     /// [`Plan::evaluate`] with the in-between given `volume` instead of its
     /// plan's target, for the plans that correct the volume (`intrinsic`
     /// unless planned with [`VolumeTarget::Unconstrained`]); the others
@@ -285,16 +292,28 @@ impl<P: Plan> Interpolator for P {
         Workspace(Box::new(self.scratch()))
     }
     fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
-        self.evaluate(t, workspace.of::<P::Scratch>(), out);
+        let scratch = workspace.of::<P::Scratch>();
+        placed(self, t, out, |out| self.evaluate(t, scratch, out));
     }
     fn evaluate_to_volume(&self, t: f64, volume: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
-        Plan::evaluate_to_volume(self, t, volume, workspace.of::<P::Scratch>(), out);
+        let scratch = workspace.of::<P::Scratch>();
+        placed(self, t, out, |out| {
+            Plan::evaluate_to_volume(self, t, volume, scratch, out)
+        });
     }
     fn closure(&self, t: f64) -> Option<Closure> {
         Plan::closure(self, t)
     }
     fn defects(&self, t: f64) -> Option<Defects> {
         Plan::defects(self, t)
+    }
+}
+
+/// `evaluate`'s output with the plan's [`Plan::placement`] around it.
+fn placed<P: Plan>(plan: &P, t: f64, out: &mut [Vec3], evaluate: impl FnOnce(&mut [Vec3])) {
+    match plan.placement() {
+        Some(placement) => placement.around(t, out, evaluate),
+        None => evaluate(out),
     }
 }
 

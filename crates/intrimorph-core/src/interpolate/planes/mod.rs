@@ -29,7 +29,7 @@
 //! its volume centroid at the lerp of the ends', as every solve-based method
 //! here, so identity, both invariances and exact ends hold.
 
-use super::keyframes::{KeyCentroid, KeyPositions, KeyScalar};
+use super::keyframes::{KeyPlacement, KeyScalar};
 use super::two_phase::{self, TwoPhaseForm, TwoPhasePlan};
 use super::FACE_SPAN_TOLERANCE;
 use super::{mean, Defects, Method, MorphPair, Plan};
@@ -90,8 +90,7 @@ pub struct PlanePlan {
     vertex_face_offsets: Vec<u32>,
     vertex_faces: Vec<u32>,
     areas: Option<AreaSolve>,
-    centroid: KeyCentroid,
-    keys: KeyPositions,
+    keys: KeyPlacement,
     mean_edge_length: KeyScalar,
 }
 
@@ -209,8 +208,7 @@ impl PlanePlan {
             vertex_face_offsets,
             vertex_faces,
             areas,
-            centroid: KeyCentroid::new(sequence),
-            keys: KeyPositions::new(sequence),
+            keys: KeyPlacement::new(sequence),
             mean_edge_length: KeyScalar::new(sequence, |k| mean(k.edge_lengths())),
         })
     }
@@ -225,7 +223,7 @@ impl PlanePlan {
     fn planes(&self, t: f64, s: &mut Scratch) {
         self.normals
             .face_normals(t, &mut s.normals_scratch, &mut s.normals);
-        s.centre = self.centroid.at(t);
+        s.centre = self.keys.centroid.at(t);
         self.distance.evaluate(t, &mut s.offsets);
         for (v, inverse) in s.inverse.iter_mut().enumerate() {
             let mut m = [0.0; 6];
@@ -733,11 +731,11 @@ impl Plan for PlanePlan {
     }
 
     fn evaluate(&self, t: f64, s: &mut Scratch, out: &mut [Vec3]) {
-        if self.keys.copy_key(t, out) {
-            return;
-        }
         self.run(t, s, out);
-        self.centroid.place(t, out);
+    }
+
+    fn placement(&self) -> Option<&KeyPlacement> {
+        Some(&self.keys)
     }
 
     /// The vertex defects (distance of each vertex from the planes of its

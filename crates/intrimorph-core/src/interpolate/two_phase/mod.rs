@@ -70,7 +70,7 @@ mod layout;
 mod reference;
 mod thesis;
 
-use super::keyframes::{KeyCentroid, KeyPositions, KeyScalar, RotationPath};
+use super::keyframes::{KeyPlacement, KeyScalar, RotationPath};
 use super::propagation::by_level;
 use super::{mean, Closure, Method, MorphPair, Plan};
 use crate::geometry::rotation::Matrix3;
@@ -127,8 +127,7 @@ pub struct TwoPhasePlan {
     first_frame: Matrix3,
     motion: RotationPath,
     phases: Phases,
-    centroid: KeyCentroid,
-    keys: KeyPositions,
+    keys: KeyPlacement,
     /// The mean edge length along the keys: the unit of the vertex closure.
     mean_edge_length: KeyScalar,
 }
@@ -364,8 +363,7 @@ impl TwoPhasePlan {
             first_frame,
             motion,
             phases,
-            centroid: KeyCentroid::new(sequence),
-            keys: KeyPositions::new(sequence),
+            keys: KeyPlacement::new(sequence),
             mean_edge_length: KeyScalar::new(sequence, |k| mean(k.edge_lengths())),
         }
     }
@@ -445,11 +443,11 @@ impl Plan for TwoPhasePlan {
     }
 
     fn evaluate(&self, t: f64, scratch: &mut Scratch, out: &mut [Vec3]) {
-        if self.keys.copy_key(t, out) {
-            return;
-        }
         self.propagate(t, scratch, out);
-        self.centroid.place(t, out);
+    }
+
+    fn placement(&self) -> Option<&KeyPlacement> {
+        Some(&self.keys)
     }
 }
 
