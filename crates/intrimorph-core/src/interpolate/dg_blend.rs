@@ -17,19 +17,18 @@
 //! [`Scale::Linear`], which commutes with a rotation of every key). Key 0's
 //! are 0 and I, so a face's prediction at a key is that key's gradient.
 
-use super::keyframes::KeyPlacement;
+use super::keyframes::{unwrapped_rotation, KeyPlacement};
 use super::orientation::Orientation;
 use super::{Method, MorphPair, Plan};
 use crate::geometry::rotation::{
     add_outer, apply, apply_transpose, best_rotation, centered, inverse, polar, product, rotate_by,
     FrameMotion, Matrix3, IDENTITY,
 };
-use crate::geometry::vector::{add, dot, lerp, norm, scale, Vec3};
+use crate::geometry::vector::{add, lerp, norm, scale, Vec3};
 use crate::geometry::{self, trig};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, Mesh};
 use crate::parameters::{MorphSequence, ScalarPath, Scale};
 use crate::solve::laplacian::{SolveScratch, VertexSolve};
-use std::f64::consts::TAU;
 use std::sync::Arc;
 
 /// Per face, what the blend interpolates.
@@ -140,14 +139,9 @@ impl DgBlendPlan {
                 let mut rotation = Vec::with_capacity(3 * c.face_count());
                 let mut stretch = Vec::with_capacity(9 * c.face_count());
                 for (f, (r, s)) in gradients.iter().enumerate() {
-                    let (axis, angle) = FrameMotion::between(&IDENTITY, r).axis_angle();
-                    // (angle + 2πk)·axis is the same rotation for every k:
-                    // the one nearest the previous key's keeps the face from
-                    // turning the long way round.
                     let before =
                         previous.map_or([0.0; 3], |p| [p[3 * f], p[3 * f + 1], p[3 * f + 2]]);
-                    let k = ((dot(axis, before) - angle) / TAU).round();
-                    rotation.extend(scale(axis, angle + TAU * k));
+                    rotation.extend(unwrapped_rotation(&IDENTITY, r, before));
                     stretch.extend(s.as_flattened());
                 }
                 rotations.push(rotation);

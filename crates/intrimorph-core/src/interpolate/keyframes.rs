@@ -132,13 +132,8 @@ impl RotationPath {
         }
         let mut vectors: Vec<Vec<f64>> = Vec::with_capacity(to.len());
         for key in to {
-            let (axis, angle) = FrameMotion::between(from, key).axis_angle();
-            // (angle + 2πk)·axis is the same rotation for every k: the one
-            // nearest the previous key's vector keeps the curve from
-            // turning the long way round.
             let previous: Vec3 = vectors.last().map_or([0.0; 3], |v| [v[0], v[1], v[2]]);
-            let k = ((dot(axis, previous) - angle) / TAU).round();
-            vectors.push(scale(axis, angle + TAU * k).to_vec());
+            vectors.push(unwrapped_rotation(from, key, previous).to_vec());
         }
         RotationPath::Spline(ScalarPath::through(times, &vectors, Scale::Linear))
     }
@@ -162,6 +157,15 @@ impl RotationPath {
             }
         }
     }
+}
+
+/// The rotation vector of the motion from `from` to `to` nearest `previous`
+/// (the previous key's): (angle + 2πk)·axis is the same rotation for every
+/// k, and the nearest keeps a spline of them from turning the long way round.
+pub(super) fn unwrapped_rotation(from: &Matrix3, to: &Matrix3, previous: Vec3) -> Vec3 {
+    let (axis, angle) = FrameMotion::between(from, to).axis_angle();
+    let k = ((dot(axis, previous) - angle) / TAU).round();
+    scale(axis, angle + TAU * k)
 }
 
 /// Where every in-between's volume centroid is put: the lerp of a pair's,
