@@ -40,7 +40,24 @@ OPTIONS: list[dict[str, object]] = [
     {"method": "intrinsic", "volume": "none"},
     {"method": "intrinsic", "refine": 2},
     {"method": "linear"},
+    {"method": "two-phase"},
+    {"method": "two-phase-frames"},
+    {"method": "fag-edi"},
+    {"method": "fag-edi", "normals": "thesis"},
+    {"method": "fag-egi"},
+    {"method": "dg-blend"},
 ]
+
+
+def rounding(options: dict[str, object]) -> float:
+    """What rounding may leave of a frame, over the diagonal: ``fag-egi``'s Gauss–Newton
+    stops where it settles, which a moved input may reach one step apart (as for pairs)."""
+    return 1e-6 if options["method"] == "fag-egi" else ROUNDING
+
+
+def test_every_method_is_tested_through_sequences() -> None:
+    assert im.SEQUENCE_METHODS == im.METHODS
+    assert {str(o["method"]) for o in OPTIONS} == set(im.METHODS)
 
 
 def random_keys(seed: int, count: int) -> list[im.Mesh]:
@@ -84,7 +101,7 @@ def test_equal_keys_give_that_key_at_every_t(seed: int, t: float) -> None:
     for options in OPTIONS:
         sequence = im.Sequence([key, key, key], **options)  # type: ignore[arg-type]
         off = largest_distance(sequence.evaluate(t), key.positions)
-        assert off <= ROUNDING * diagonal(key.positions), (options, off)
+        assert off <= rounding(options) * diagonal(key.positions), (options, off)
 
 
 @PROPERTY_SETTINGS
@@ -98,7 +115,7 @@ def test_a_rigid_motion_of_every_key_moves_every_frame(seed: int, t: float, coun
         expected = im.Sequence(keys, **options).evaluate(t) @ rotation.T + shift  # type: ignore[arg-type]
         got = im.Sequence(moved, **options).evaluate(t)  # type: ignore[arg-type]
         off = largest_distance(got, expected)
-        assert off <= ROUNDING * diagonal(keys[0].positions), (options, off)
+        assert off <= rounding(options) * diagonal(keys[0].positions), (options, off)
 
 
 @PROPERTY_SETTINGS
@@ -162,8 +179,8 @@ def test_bad_inputs_are_refused(tmp_path: Path) -> None:
         im.Sequence(keys, [0.0, 0.5, 0.9])
     with pytest.raises(ValueError, match="one time per mesh"):
         im.Sequence(keys, [0.0, 1.0])
-    with pytest.raises(ValueError, match="intrinsic, linear"):
-        im.Sequence(keys, method="two-phase")
+    with pytest.raises(ValueError, match="unknown method 'bogus': choose one of linear, two-phase"):
+        im.Sequence(keys, method="bogus")
     with pytest.raises(ValueError, match="at least 2"):
         im.Sequence(keys[:1])
     other = random_keys(8, 1)[0]
@@ -192,6 +209,13 @@ def test_the_cli_writes_a_sequence_with_its_keys_on_frames(tmp_path: Path) -> No
     document = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert document["key_times"] == [0.0, 0.5, 1.0]
     assert len(document["frames"]) == 9
+    for method in ("two-phase", "fag-edi", "dg-blend"):
+        other = run(
+            "morph", *paths, "-o", str(tmp_path / method), "--frames", "5", "--method", method, "-q"
+        )
+        assert other.returncode == 0, other.stderr
+        written = im.load(tmp_path / method / "frame_0002.obj")
+        assert np.array_equal(written.positions, keys[1].positions)
     explicit = run(
         "morph", *paths, "-o", str(tmp_path / "k"), "--frames", "8", "--key-frames", "0,2,7", "-q"
     )
@@ -207,7 +231,6 @@ def test_the_cli_writes_a_sequence_with_its_keys_on_frames(tmp_path: Path) -> No
         (["--frames", "9", "--key-frames", "0,4"], "names 2 frames for 3 keys"),
         (["--frames", "9", "--key-frames", "0,5,4"], "must start at 0 and end"),
         (["--frames", "9", "--key-frames", "0,8,8"], "must increase"),
-        (["--frames", "9", "--method", "dg-blend"], "does not morph a keyframe sequence"),
         (["--frames", "9", "--correspondence", "search"], "does not apply to a keyframe"),
     ],
 )

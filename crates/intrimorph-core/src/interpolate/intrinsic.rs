@@ -40,13 +40,13 @@
 //! orientation from a C¹ curve through key 0's best rotations to each key
 //! (see [`super::orientation`]). Two keys give the pair's plan, bit for bit.
 
-use super::keyframes::{KeyCentroid, KeyPositions};
+use super::keyframes::KeyPlacement;
 use super::orientation::Orientation;
 use super::refine::{RefineScratch, Refinement};
 use super::volume::{
     Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
 };
-use super::{fold_weight, mean, Interpolator, Method, MorphPair, Workspace, COLLAPSED};
+use super::{fold_weight, mean, Method, MorphPair, Plan, COLLAPSED};
 use crate::geometry::rotation::rotate_perpendicular;
 use crate::geometry::trig;
 use crate::geometry::vector::{add, cross, dot, renormalize, scale, sub, Vec3};
@@ -115,12 +115,11 @@ pub struct IntrinsicPlan {
     /// target is [`VolumeCorrection::lerp`]).
     volume_path: Option<ScalarPath>,
     orientation: Orientation,
-    keys: KeyPositions,
-    centroid: KeyCentroid,
+    keys: KeyPlacement,
 }
 
 /// Per-evaluation memory, made once per thread.
-pub(super) struct Scratch {
+pub struct Scratch {
     length: Vec<f64>,
     /// Cosine and sine of every half-edge's turning angle in its face.
     turn: Vec<[f64; 2]>,
@@ -290,8 +289,7 @@ impl IntrinsicPlan {
                 ScalarPath::through(times, &volumes, Scale::Limited)
             }),
             orientation: Orientation::through(times, &positions),
-            keys: KeyPositions::new(sequence),
-            centroid: KeyCentroid::new(sequence),
+            keys: KeyPlacement::new(sequence),
         }
     }
 
@@ -572,7 +570,9 @@ fn tree_steps(c: &Connectivity, tree: &[bool], root: u32) -> Vec<TreeStep> {
     steps
 }
 
-impl Interpolator for IntrinsicPlan {
+impl Plan for IntrinsicPlan {
+    type Scratch = Scratch;
+
     fn method(&self) -> Method {
         Method::Intrinsic
     }
@@ -581,10 +581,10 @@ impl Interpolator for IntrinsicPlan {
         &self.connectivity
     }
 
-    fn workspace(&self) -> Workspace {
+    fn scratch(&self) -> Scratch {
         let c = &*self.connectivity;
         let channel = self.polygon_halfedges.len();
-        Box::new(Scratch {
+        Scratch {
             length: vec![0.0; c.edge_count()],
             turn: vec![[0.0; 2]; c.halfedge_count()],
             angle: vec![0.0; channel],
@@ -603,10 +603,10 @@ impl Interpolator for IntrinsicPlan {
             refine: self.refinement.as_ref().map(Refinement::scratch),
             volume_gradient: vec![[0.0; 3]; c.vertex_count()],
             volume_direction: vec![[0.0; 3]; c.vertex_count()],
-        })
+        }
     }
 
-    fn evaluate_with(&self, t: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
+    fn evaluate(&self, t: f64, scratch: &mut Scratch, out: &mut [Vec3]) {
         let tolerance = if self.refinement.is_some() {
             REFINED_LERP_TOLERANCE
         } else {
@@ -619,15 +619,19 @@ impl Interpolator for IntrinsicPlan {
             },
             tolerance,
         });
-        self.evaluate_at_volume(t, target, workspace, out);
+        self.evaluate_at_volume(t, target, scratch, out);
     }
 
-    fn evaluate_to_volume(&self, t: f64, volume: f64, workspace: &mut Workspace, out: &mut [Vec3]) {
+    fn evaluate_to_volume(&self, t: f64, volume: f64, scratch: &mut Scratch, out: &mut [Vec3]) {
         let target = self.volume.as_ref().map(|_| Target {
             volume,
             tolerance: 0.0,
         });
-        self.evaluate_at_volume(t, target, workspace, out);
+        self.evaluate_at_volume(t, target, scratch, out);
+    }
+
+    fn placement(&self) -> Option<&KeyPlacement> {
+        Some(&self.keys)
     }
 }
 
@@ -637,15 +641,9 @@ impl IntrinsicPlan {
         &self,
         t: f64,
         target: Option<Target>,
-        workspace: &mut Workspace,
+        s: &mut Scratch,
         out: &mut [Vec3],
     ) {
-        if self.keys.copy_key(t, out) {
-            return;
-        }
-        let s = workspace
-            .downcast_mut::<Scratch>()
-            .expect("a workspace made by this plan");
         self.face_shapes(t, s);
         self.frames(t, s);
         self.edge_vectors(s);
@@ -658,6 +656,5 @@ impl IntrinsicPlan {
             refinement.run(t, scratch, out, volume);
         }
         self.orientation.apply(t, out);
-        self.centroid.place(t, out);
     }
 }
