@@ -42,6 +42,7 @@
 
 use super::keyframes::{KeyCentroid, KeyPositions};
 use super::orientation::Orientation;
+use super::pieces::{pieces, pieces2, pieces3, split_by, PIECE};
 use super::refine::{RefineScratch, Refinement};
 use super::volume::{
     Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
@@ -98,10 +99,11 @@ pub struct IntrinsicPlan {
     polygon_turn: ScalarPath,
     /// Per edge, the dihedral angle along the keys (unwrapped).
     bend: ScalarPath,
-    /// Breadth-first over the tree from `root`.
+    /// Over the tree from `root`, in three runs (see [`StepRuns`]).
     root: u32,
     root_frame: (Vec3, Vec3),
     steps: Vec<TreeStep>,
+    runs: StepRuns,
     /// The frame synchronisation's face-graph solve, and the edges off the
     /// tree (the only ones with a residual after it).
     frame_solve: VertexSolve,
@@ -208,7 +210,7 @@ impl IntrinsicPlan {
         let bend = ScalarPath::through_angles(times, &bends);
         let collapsed = collapsed_edges(&parameters);
         let tree = spanning_tree(c, bend.variation(), &collapsed);
-        let steps = tree_steps(c, &tree, root);
+        let (steps, runs) = in_two_runs(tree_steps(c, &tree, root), c.face_count());
         let off_tree = (0..c.edge_count() as u32)
             .filter(|&e| !tree[e as usize])
             .collect();
@@ -267,6 +269,7 @@ impl IntrinsicPlan {
             root,
             root_frame,
             steps,
+            runs,
             bend,
             frame_solve,
             off_tree,
@@ -298,19 +301,34 @@ impl IntrinsicPlan {
     /// Step 1: every half-edge's turning angle (cosine, sine) and every
     /// edge's length at t.
     fn face_shapes(&self, t: f64, s: &mut Scratch) {
-        self.length.evaluate(t, &mut s.length);
-        for (&h0, edges) in self.triangles.iter().zip(&self.triangle_edges) {
-            let h = [h0 as usize, h0 as usize + 1, h0 as usize + 2];
-            let l = edges.map(|e| s.length[e as usize]);
-            let area4 = triangle_area4(l);
-            let [c1, s1] = corner(l[0], l[1], l[2], area4);
-            let [c2, s2] = corner(l[1], l[2], l[0], area4);
-            // Turning by the exterior angle π − α: (−cos α, sin α).
-            let (e1, e2) = ([-c1, s1], [-c2, s2]);
-            s.turn[h[0]] = [1.0, 0.0];
-            s.turn[h[1]] = e1;
-            s.turn[h[2]] = [e1[0] * e2[0] - e1[1] * e2[1], e1[0] * e2[1] + e1[1] * e2[0]];
-        }
+        evaluate_path(&self.length, t, &mut s.length);
+        let length = &s.length;
+        // Triangle k writes the turns of its three half-edges from
+        // `triangles[k]` on, in ascending order.
+        split_by(
+            0..self.triangles.len(),
+            &mut s.turn,
+            0,
+            &|k| self.triangles[k] as usize,
+            &|triangles, turn, start| {
+                let range = triangles.clone();
+                for (&h0, edges) in self.triangles[range]
+                    .iter()
+                    .zip(&self.triangle_edges[triangles])
+                {
+                    let h = h0 as usize - start;
+                    let l = edges.map(|e| length[e as usize]);
+                    let area4 = triangle_area4(l);
+                    let [c1, s1] = corner(l[0], l[1], l[2], area4);
+                    let [c2, s2] = corner(l[1], l[2], l[0], area4);
+                    // Turning by the exterior angle π − α: (−cos α, sin α).
+                    let (e1, e2) = ([-c1, s1], [-c2, s2]);
+                    turn[h] = [1.0, 0.0];
+                    turn[h + 1] = e1;
+                    turn[h + 2] = [e1[0] * e2[0] - e1[1] * e2[1], e1[0] * e2[1] + e1[1] * e2[0]];
+                }
+            },
+        );
         let n = self.polygon_halfedges.len();
         if n > 0 {
             self.polygon_turn.evaluate(t, &mut s.angle[..n]);
@@ -324,21 +342,50 @@ impl IntrinsicPlan {
     /// Step 2: every face's frame (unit normal, unit direction of its first
     /// half-edge), the root's from A (the orientation is fixed at the end).
     fn frames(&self, t: f64, s: &mut Scratch) {
-        self.bend.evaluate(t, &mut s.bend);
-        trig::cos_sin(&s.bend, &mut s.bend_cos, &mut s.bend_sin);
+        let point = self.bend.at(t);
+        pieces3(
+            &mut s.bend,
+            &mut s.bend_cos,
+            &mut s.bend_sin,
+            |first, bend, cos, sin| {
+                for (k, x) in bend.iter_mut().enumerate() {
+                    *x = point.value(first + k);
+                }
+                trig::cos_sin(bend, cos, sin);
+            },
+        );
         s.normals[self.root as usize] = self.root_frame.0;
         s.directions[self.root as usize] = self.root_frame.1;
-        for step in &self.steps {
-            let (b, a) = (step.parent as usize, step.child as usize);
-            let (na, ua) = cross_edge(
-                s,
-                (s.normals[b], s.directions[b]),
-                step.halfedge_parent as usize,
-                step.halfedge_child as usize,
-                step.edge as usize,
-            );
-            s.normals[a] = na;
-            s.directions[a] = ua;
+        let crossing = Crossing {
+            turn: &s.turn,
+            bend_cos: &s.bend_cos,
+            bend_sin: &s.bend_sin,
+        };
+        let frames = FramePointers {
+            normals: s.normals.as_mut_ptr(),
+            directions: s.directions.as_mut_ptr(),
+        };
+        let StepRuns {
+            path_end,
+            inside_end,
+        } = self.runs;
+        let (path, rest) = self.steps.split_at(path_end);
+        let (inside, outside) = rest.split_at(inside_end - path_end);
+        // SAFETY: every step's faces are faces of the mesh (the plan's tree),
+        // so both pointers stay inside `normals` and `directions`, which are
+        // not otherwise touched until the runs end. The two runs at once
+        // write disjoint faces and read only faces of their own run or of
+        // the path, which is done before they start ([`StepRuns`]).
+        unsafe {
+            frames.run(&crossing, path);
+            if inside.is_empty() {
+                frames.run(&crossing, outside);
+            } else {
+                rayon::join(
+                    || frames.run(&crossing, inside),
+                    || frames.run(&crossing, outside),
+                );
+            }
         }
         self.synchronise(s);
     }
@@ -360,18 +407,33 @@ impl IntrinsicPlan {
     fn synchronise(&self, s: &mut Scratch) {
         // Right after the tree, tree edges are exact: only the others have a
         // residual; the tree edges' stay zero from the workspace's creation.
-        for &e in &self.off_tree {
-            let e = e as usize;
-            let sides = self.sides[e];
-            let (f, k) = (sides.face as usize, sides.twin_face as usize);
-            let (h, g) = (sides.halfedge as usize, sides.twin as usize);
-            let (n, u) = cross_edge(s, (s.normals[f], s.directions[f]), h, g, e);
-            let (m, w) = (s.normals[k], s.directions[k]);
-            // ½ Σ current × predicted over the frames' three axes: the
-            // rotation vector taking the one to the other, to first order.
-            let third = cross(cross(m, w), cross(n, u));
-            s.corrections[e] = scale(add(add(cross(m, n), cross(w, u)), third), 0.5);
-        }
+        let crossing = Crossing {
+            turn: &s.turn,
+            bend_cos: &s.bend_cos,
+            bend_sin: &s.bend_sin,
+        };
+        let (normals, directions) = (&s.normals, &s.directions);
+        split_by(
+            0..self.off_tree.len(),
+            &mut s.corrections,
+            0,
+            &|k| self.off_tree[k] as usize,
+            &|edges, corrections, start| {
+                for &e in &self.off_tree[edges] {
+                    let e = e as usize;
+                    let sides = self.sides[e];
+                    let (f, k) = (sides.face as usize, sides.twin_face as usize);
+                    let (h, g) = (sides.halfedge as usize, sides.twin as usize);
+                    let (n, u) = crossing.cross((normals[f], directions[f]), h, g, e);
+                    let (m, w) = (normals[k], directions[k]);
+                    // ½ Σ current × predicted over the frames' three axes:
+                    // the rotation vector taking the one to the other, to
+                    // first order.
+                    let third = cross(cross(m, w), cross(n, u));
+                    corrections[e - start] = scale(add(add(cross(m, n), cross(w, u)), third), 0.5);
+                }
+            },
+        );
         self.frame_solve
             .solve(&s.corrections, &mut s.frame_scratch, &mut s.rotations);
         // The solve holds one face still; any constant can be added. Taking
@@ -383,18 +445,27 @@ impl IntrinsicPlan {
             gauge = add(gauge, *omega);
         }
         let gauge = scale(gauge, 1.0 / s.rotations.len().max(1) as f64);
-        for (f, omega) in s.rotations.iter().enumerate() {
-            let omega = &sub(*omega, gauge);
-            // The rotation with Gibbs vector ω/2 (Cayley): exactly a rotation,
-            // by 2·atan(|ω|/2) ≈ |ω| about ω, without trigonometry.
-            let a = scale(*omega, 0.5);
-            let factor = 2.0 / (1.0 + dot(a, a));
-            let turn = |v: Vec3| add(v, scale(cross(a, add(v, cross(a, v))), factor));
-            let n = renormalize(turn(s.normals[f]));
-            let u = turn(s.directions[f]);
-            s.normals[f] = n;
-            s.directions[f] = renormalize(sub(u, scale(n, dot(u, n))));
-        }
+        let rotations = &s.rotations;
+        pieces2(
+            &mut s.normals,
+            &mut s.directions,
+            |first, normals, directions| {
+                let faces = normals.iter_mut().zip(directions.iter_mut());
+                for ((normal, direction), omega) in faces.zip(&rotations[first..]) {
+                    let omega = &sub(*omega, gauge);
+                    // The rotation with Gibbs vector ω/2 (Cayley): exactly a
+                    // rotation, by 2·atan(|ω|/2) ≈ |ω| about ω, without
+                    // trigonometry.
+                    let a = scale(*omega, 0.5);
+                    let factor = 2.0 / (1.0 + dot(a, a));
+                    let turn = |v: Vec3| add(v, scale(cross(a, add(v, cross(a, v))), factor));
+                    let n = renormalize(turn(*normal));
+                    let u = turn(*direction);
+                    *normal = n;
+                    *direction = renormalize(sub(u, scale(n, dot(u, n))));
+                }
+            },
+        );
     }
 
     /// Step 4: the shape moved to the volume `target` along `L⁻¹ ∇V`, the
@@ -419,38 +490,182 @@ impl IntrinsicPlan {
     /// Step 3's right-hand side: each edge's vector, the mean of its two
     /// faces' predictions.
     fn edge_vectors(&self, s: &mut Scratch) {
-        for ((d, sides), &length) in s.edge_vectors.iter_mut().zip(&self.sides).zip(&s.length) {
-            let along = |h: u32, f: u32| {
-                let ([cos, sin], f) = (s.turn[h as usize], f as usize);
-                rotate_perpendicular(s.normals[f], cos, sin, s.directions[f])
-            };
-            let (h, g) = (
-                along(sides.halfedge, sides.face),
-                along(sides.twin, sides.twin_face),
+        let (turn, normals, directions) = (&s.turn, &s.normals, &s.directions);
+        let along = |h: u32, f: u32| {
+            let ([cos, sin], f) = (turn[h as usize], f as usize);
+            rotate_perpendicular(normals[f], cos, sin, directions[f])
+        };
+        let length = &s.length;
+        pieces(&mut s.edge_vectors, |first, vectors| {
+            let edges = self.sides[first..].iter().zip(&length[first..]);
+            for (d, (sides, &length)) in vectors.iter_mut().zip(edges) {
+                let (h, g) = (
+                    along(sides.halfedge, sides.face),
+                    along(sides.twin, sides.twin_face),
+                );
+                *d = scale(sub(h, g), 0.5 * length);
+            }
+        });
+    }
+}
+
+/// Every scalar of `path` at t into `out`, in pieces at once on a large mesh
+/// (each scalar as [`ScalarPath::evaluate`] computes it).
+fn evaluate_path(path: &ScalarPath, t: f64, out: &mut [f64]) {
+    if out.len() < 2 * PIECE {
+        path.evaluate(t, out);
+    } else {
+        let point = path.at(t);
+        pieces(out, |first, piece| {
+            for (k, x) in piece.iter_mut().enumerate() {
+                *x = point.value(first + k);
+            }
+        });
+    }
+}
+
+/// What crossing an edge reads of a frame's evaluation: the turning angles
+/// and the dihedral angles.
+struct Crossing<'a> {
+    turn: &'a [[f64; 2]],
+    bend_cos: &'a [f64],
+    bend_sin: &'a [f64],
+}
+
+impl Crossing<'_> {
+    /// The frame of the face across edge `e` from the frame `(n, u)` of the
+    /// face of half-edge `h` (`g` its twin): the edge's turning angle in the
+    /// first face, the dihedral angle, the twin's turning angle in the
+    /// second.
+    #[inline]
+    fn cross(&self, (n, u): (Vec3, Vec3), h: usize, g: usize, e: usize) -> (Vec3, Vec3) {
+        let [cos, sin] = self.turn[h];
+        let tangent = rotate_perpendicular(n, cos, sin, u);
+        // Each crossing scales a deviation from unit length by more than
+        // one: without renormalising, rounding grows without bound along a
+        // deep tree.
+        let m = renormalize(rotate_perpendicular(
+            tangent,
+            self.bend_cos[e],
+            self.bend_sin[e],
+            n,
+        ));
+        let [cos, sin] = self.turn[g];
+        let w = rotate_perpendicular(m, cos, -sin, scale(tangent, -1.0));
+        (m, renormalize(sub(w, scale(m, dot(w, m)))))
+    }
+}
+
+/// The per-face frames, written by two runs of tree steps at once.
+#[derive(Clone, Copy)]
+struct FramePointers {
+    normals: *mut Vec3,
+    directions: *mut Vec3,
+}
+
+// SAFETY: shared between the two runs of [`IntrinsicPlan::frames`] only,
+// which write disjoint faces (see [`StepRuns`]).
+unsafe impl Send for FramePointers {}
+unsafe impl Sync for FramePointers {}
+
+impl FramePointers {
+    /// Each step's child frame from its parent's, in order.
+    ///
+    /// # Safety
+    /// Every face of `steps` is an index into both arrays, every parent's
+    /// frame is written before (by an earlier step or run), and no other
+    /// thread writes or reads the children's frames meanwhile.
+    unsafe fn run(self, crossing: &Crossing, steps: &[TreeStep]) {
+        for step in steps {
+            let (b, a) = (step.parent as usize, step.child as usize);
+            let parent = (*self.normals.add(b), *self.directions.add(b));
+            let (n, u) = crossing.cross(
+                parent,
+                step.halfedge_parent as usize,
+                step.halfedge_child as usize,
+                step.edge as usize,
             );
-            *d = scale(sub(h, g), 0.5 * length);
+            *self.normals.add(a) = n;
+            *self.directions.add(a) = u;
         }
     }
 }
 
-/// The frame of the face across edge `e` from the frame `(n, u)` of the face
-/// of half-edge `h` (`g` its twin): the edge's turning angle in the first
-/// face, the dihedral angle, the twin's turning angle in the second.
-#[inline]
-fn cross_edge(s: &Scratch, (n, u): (Vec3, Vec3), h: usize, g: usize, e: usize) -> (Vec3, Vec3) {
-    let [cos, sin] = s.turn[h];
-    let tangent = rotate_perpendicular(n, cos, sin, u);
-    // Each crossing scales a deviation from unit length by more than one:
-    // without renormalising, rounding grows without bound along a deep tree.
-    let m = renormalize(rotate_perpendicular(
-        tangent,
-        s.bend_cos[e],
-        s.bend_sin[e],
-        n,
-    ));
-    let [cos, sin] = s.turn[g];
-    let w = rotate_perpendicular(m, cos, -sin, scale(tangent, -1.0));
-    (m, renormalize(sub(w, scale(m, dot(w, m)))))
+/// Where the plan's tree steps split into runs: `..path_end` the path from
+/// the root to the face whose subtree holds about half the faces, then up to
+/// `inside_end` the rest of that subtree, then everything else. After the
+/// path, the two other runs read only their own frames and the path's, so
+/// they run at once; every face's frame is computed as in one breadth-first
+/// run, to the bit. A small mesh has one run (`path_end == inside_end`, all
+/// steps).
+#[derive(Debug, Clone, Copy)]
+struct StepRuns {
+    path_end: usize,
+    inside_end: usize,
+}
+
+/// The breadth-first `steps` reordered into [`StepRuns`].
+fn in_two_runs(steps: Vec<TreeStep>, face_count: usize) -> (Vec<TreeStep>, StepRuns) {
+    if steps.len() < 4 * PIECE {
+        let all = steps.len();
+        let runs = StepRuns {
+            path_end: all,
+            inside_end: all,
+        };
+        return (steps, runs);
+    }
+    let mut size = vec![1u32; face_count];
+    let mut step_to = vec![u32::MAX; face_count];
+    for (k, step) in steps.iter().enumerate().rev() {
+        size[step.parent as usize] += size[step.child as usize];
+        step_to[step.child as usize] = k as u32;
+    }
+    let total = (steps.len() + 1) as i64;
+    let middle = steps
+        .iter()
+        .map(|step| step.child)
+        .min_by_key(|&f| (2 * size[f as usize] as i64 - total).abs())
+        .expect("a tree of many steps");
+    let mut on_path = vec![false; steps.len()];
+    let mut face = middle;
+    while step_to[face as usize] != u32::MAX {
+        let k = step_to[face as usize] as usize;
+        on_path[k] = true;
+        face = steps[k].parent;
+    }
+    let mut inside = vec![false; face_count];
+    inside[middle as usize] = true;
+    for step in &steps {
+        if inside[step.parent as usize] {
+            inside[step.child as usize] = true;
+        }
+    }
+    let run = |k: usize, step: &TreeStep| {
+        if on_path[k] {
+            0
+        } else if inside[step.child as usize] {
+            1
+        } else {
+            2
+        }
+    };
+    let mut ordered = Vec::with_capacity(steps.len());
+    let mut ends = [0; 3];
+    for (which, end) in ends.iter_mut().enumerate() {
+        ordered.extend(
+            steps
+                .iter()
+                .enumerate()
+                .filter(|&(k, step)| run(k, step) == which)
+                .map(|(_, step)| *step),
+        );
+        *end = ordered.len();
+    }
+    let runs = StepRuns {
+        path_end: ends[0],
+        inside_end: ends[1],
+    };
+    (ordered, runs)
 }
 
 /// `(cos α, sin α)` of the triangle corner between sides `x` and `y`

@@ -9,6 +9,7 @@ mod intrinsic;
 mod keyframes;
 mod linear;
 mod orientation;
+mod pieces;
 mod planes;
 mod propagation;
 mod refine;
