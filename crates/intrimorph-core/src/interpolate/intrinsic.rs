@@ -54,6 +54,7 @@ use crate::geometry::vector::{add, cross, dot, renormalize, scale, sub, Vec3};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
 use crate::parameters::{IntrinsicParameters, MorphSequence, ScalarPath, Scale};
 use crate::solve::laplacian::{GraphOrdering, SolveScratch, VertexSolve};
+use rayon::prelude::*;
 use std::collections::VecDeque;
 use std::sync::Arc;
 
@@ -160,8 +161,10 @@ impl IntrinsicPlan {
         let times = sequence.times();
         let keys = sequence.keys();
         let first = &keys[0];
-        let parameters: Vec<IntrinsicParameters> =
-            keys.iter().map(|k| IntrinsicParameters::of(k)).collect();
+        let parameters: Vec<IntrinsicParameters> = keys
+            .par_iter()
+            .map(|k| IntrinsicParameters::of(k))
+            .collect();
         let mut triangles = Vec::new();
         let mut polygon_halfedges = Vec::new();
         // A triangle flat in one key (a general correspondence's collapsed
@@ -736,7 +739,8 @@ fn collapsed_edges(keys: &[IntrinsicParameters]) -> Vec<bool> {
 fn spanning_tree(c: &Connectivity, variation: &[f64], collapsed: &[bool]) -> Vec<bool> {
     let mut order: Vec<u32> = (0..c.edge_count() as u32).collect();
     let cost = |e: u32| (variation[e as usize] / TIE).round() as u64;
-    order.sort_by_key(|&e| (collapsed[e as usize], cost(e), e));
+    // The keys are distinct (they end with the edge): any sort gives one order.
+    order.sort_unstable_by_key(|&e| (collapsed[e as usize], cost(e), e));
     let mut parent: Vec<u32> = (0..c.face_count() as u32).collect();
     fn root(parent: &mut [u32], mut x: u32) -> u32 {
         while parent[x as usize] != x {

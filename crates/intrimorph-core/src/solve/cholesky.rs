@@ -212,8 +212,12 @@ fn presorted_symbolic(lower: &SparseColMat<usize, f64>) -> SymbolicCholesky<usiz
 /// everywhere: on the benchmark's icospheres nested dissection's factors are
 /// 30-45 % smaller at 0.3-1.3 M nodes, on the scanned and sculpted meshes of
 /// the public data (cheburashka, SMPL, and them Loop-subdivided to 0.2 M
-/// faces) minimum degree's are 5-30 % smaller.
+/// faces) minimum degree's are 5-30 % smaller. Past
+/// [`DISSECTION_ONLY_NODES`] nested dissection alone.
 pub(crate) fn fill_reducing_order(nodes: usize, pairs: &[(u32, u32)]) -> Dissected {
+    if nodes > DISSECTION_ONLY_NODES {
+        return nested_dissection(nodes, pairs);
+    }
     let ((dissected, dissected_entries), (minimum, minimum_entries)) = rayon::join(
         || {
             let dissected = nested_dissection(nodes, pairs);
@@ -235,6 +239,13 @@ pub(crate) fn fill_reducing_order(nodes: usize, pairs: &[(u32, u32)]) -> Dissect
         }
     }
 }
+
+/// Graphs with more nodes than this are ordered by nested dissection without
+/// computing minimum degree's order to compare: its advantage grows with the
+/// graph (a surface's separators have O(√n) nodes), it won on every mesh
+/// measured past 0.3 M nodes, and minimum degree's order with its column
+/// counts was a fifth of the plan's time at 1.31 M faces.
+const DISSECTION_ONLY_NODES: usize = 400_000;
 
 /// [`fill_reducing_order`]'s places alone.
 pub(crate) fn fill_reducing_slots(nodes: usize, pairs: &[(u32, u32)]) -> Vec<u32> {
