@@ -13,7 +13,8 @@ process's (inputs, plan and one frame's workspace; VmHWM). One engine thread by 
 (RAYON_NUM_THREADS=1: the targets are per core); ``--threads 2`` shows what a second core
 gives a single frame (its independent parts) and a batch of ``--frames`` frames (frames in
 parallel, ``Morph.frames``). Times are medians; the per-frame CPU time (all threads) is
-given too, since on a shared machine it varies less with the load than the wall time.
+given too (and the plan's), since on a shared machine it varies less with the load than the
+wall time.
 """
 
 from __future__ import annotations
@@ -41,9 +42,9 @@ a = im.Mesh.from_faces(a_points, faces)
 b = a.with_positions(b_points)
 a.face_normals, b.face_normals  # inputs' own quantities are not the plan's cost
 baseline = high_water_bytes()
-start = time.perf_counter()
+start, cpu_start = time.perf_counter(), time.process_time()
 morph = im.Morph(a, b, method=method)
-plan = time.perf_counter() - start
+plan, plan_cpu = time.perf_counter() - start, time.process_time() - cpu_start
 out = np.empty((a.vertex_count, 3))
 morph.evaluate(0.5, out)  # first call makes the workspace
 peak = high_water_bytes()
@@ -58,7 +59,7 @@ start = time.perf_counter()
 morph.frames(np.linspace(0.0, 1.0, frame_count + 2)[1:-1])  # interior frames: no copied ends
 throughput = frame_count / (time.perf_counter() - start)
 metrics = morph.metrics([0.5])[0]
-print(json.dumps({"plan_s": plan, "evaluate_s": statistics.median(times),
+print(json.dumps({"plan_s": plan, "plan_cpu_s": plan_cpu, "evaluate_s": statistics.median(times),
                   "evaluate_cpu_s": statistics.median(cpu_times),
                   "frames_per_s": throughput,
                   "peak_bytes_per_face": (peak - baseline) / a.face_count,
@@ -126,7 +127,7 @@ def main() -> int:
     counts = [str(args.repeats), str(args.frames)]
     rows = []
     header = (
-        f"{'mesh':>14} {'faces':>8} {'method':>17} {'plan ms':>9} {'eval ms':>8} "
+        f"{'mesh':>14} {'faces':>8} {'method':>17} {'plan ms':>9} {'plan cpu':>9} {'eval ms':>8} "
         f"{'cpu ms':>8} {'frame/s':>8} {'B/face':>7} {'peak GB':>7} {'plan/lin':>8} "
         f"{'eval/lin':>8} {'edge err':>9}"
     )
@@ -171,6 +172,7 @@ def main() -> int:
                 rows.append(row)
                 print(
                     f"{name:>14} {row['faces']:>8} {method:>17} {row['plan_s'] * 1e3:>9.1f} "
+                    f"{row['plan_cpu_s'] * 1e3:>9.1f} "
                     f"{row['evaluate_s'] * 1e3:>8.2f} {row['evaluate_cpu_s'] * 1e3:>8.2f} "
                     f"{row['frames_per_s']:>8.1f} {row['peak_bytes_per_face']:>7.0f} "
                     f"{row['peak_bytes'] / 1e9:>7.2f} "
