@@ -9,7 +9,6 @@ use dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::sparse::linalg::cholesky::simplicial::{
     prefactorize_symbolic_cholesky, prefactorize_symbolic_cholesky_scratch,
 };
-use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
     SymbolicCholeskyRaw, SymmetricOrdering,
@@ -148,35 +147,49 @@ pub(crate) fn plain_lower_factor(lower: &SparseColMat<usize, f64>) -> SparseColM
         cholesky.factorize(&mut values, lower.as_ref(), MemStack::new(&mut stack)),
         "a connected graph's reduced Laplacian is positive definite"
     );
+    drop(stack);
     let SymbolicCholeskyRaw::Supernodal(supernodal) = cholesky.symbolic.raw() else {
         unreachable!("the supernodal form was forced")
     };
-    let l = SupernodalLltRef::<usize, f64>::new(supernodal, &values);
     let n = lower.nrows();
     let index = |k: usize| u32::try_from(k).expect("a factor with fewer than 2³² entries");
     let mut col_ptr: Vec<u32> = Vec::with_capacity(n + 1);
     let mut row_idx: Vec<u32> = Vec::with_capacity(values.len());
-    let mut entries = Vec::with_capacity(values.len());
     col_ptr.push(0);
+    // L's entries are written over faer's values, front to back: a
+    // supernode's entries never reach past its own start there (unpacking
+    // only drops values), and it is read from a copy. So the plan holds the
+    // factor's values once, not twice, while it unpacks.
+    let value_start = supernodal.col_ptr_for_val();
+    let mut block = Vec::new();
+    let mut written = 0;
     for s in 0..supernodal.n_supernodes() {
-        let node = l.supernode(s);
-        let (start, block) = (node.start(), node.val());
-        let width = block.ncols();
+        let node = supernodal.supernode(s);
+        let (start, pattern) = (node.start(), node.pattern());
+        let width = supernodal.supernode_end()[s] - start;
+        let height = width + pattern.len();
+        block.clear();
+        block.extend_from_slice(&values[value_start[s]..value_start[s + 1]]);
         // Supernodes are amalgamated with explicit zeros (for the dense
         // kernels); the solves need only L's own entries, so exact zeros
         // below the diagonal are left out.
-        let rows = (start..start + width).chain(node.pattern().iter().copied());
+        let rows = (start..start + width).chain(pattern.iter().copied());
         for j in 0..width {
             for (i, row) in rows.clone().enumerate().skip(j) {
-                let value = block[(i, j)];
+                let value = block[j * height + i];
                 if i == j || value != 0.0 {
                     row_idx.push(index(row));
-                    entries.push(value);
+                    values[written] = value;
+                    written += 1;
                 }
             }
             col_ptr.push(index(row_idx.len()));
         }
     }
+    drop(block);
+    values.truncate(written);
+    values.shrink_to_fit();
+    let entries = values;
     let pattern = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
     SparseColMat::new(pattern, entries)
 }
