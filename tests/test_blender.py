@@ -249,6 +249,41 @@ def test_morph_blend_writes_the_frames_as_shape_keys(bpy: Any, tmp_path: Path) -
 
 
 @needs_bpy
+def test_morph_blend_of_a_sequence_meets_every_key_at_its_scene_frame(
+    bpy: Any, tmp_path: Path
+) -> None:
+    """``morph P0 P1 P2 --frames 9 --blend``: a shape key per frame after the Basis, scene
+    frame k + 1 showing frame_kkkk.obj, and key j at scene frame 4j + 1."""
+    example = im.load_example("figure")
+    turned = example.a.positions @ np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]).T + 0.5
+    keys = [example.a, example.b, example.a.with_positions(turned)]
+    paths = [tmp_path / f"p{j}.obj" for j in range(3)]
+    for key, path in zip(keys, paths, strict=True):
+        im.save(key, path)
+    out = tmp_path / "out"
+    result = run_cli("morph", *map(str, paths), "-o", str(out), "--frames", "9", "--blend", "-q")
+    assert result.returncode == 0, result.stderr
+    bpy.ops.wm.open_mainfile(filepath=str(out / "morph.blend"))
+    scene = bpy.context.scene
+    assert (scene.frame_start, scene.frame_end) == (1, 9)
+    target = scene.objects["p0"]
+    assert polygons(target) == example.a.faces
+    assert [block.name for block in target.data.shape_keys.key_blocks] == [
+        "Basis",
+        *(f"frame_{k:04d}" for k in range(1, 9)),
+    ]
+    for k in range(9):
+        expected = im.load(out / f"frame_{k:04d}.obj").positions
+        shown = evaluated_positions(bpy, target, k + 1)
+        np.testing.assert_allclose(shown, expected, rtol=0, atol=float32_tolerance(expected))
+    for j, key in enumerate(keys):
+        shown = evaluated_positions(bpy, target, 4 * j + 1)
+        np.testing.assert_allclose(
+            shown, key.positions, rtol=0, atol=float32_tolerance(key.positions)
+        )
+
+
+@needs_bpy
 def test_blend_keeps_a_fractional_rate_and_any_number_of_keys(bpy: Any, tmp_path: Path) -> None:
     example = im.load_example("tetrahedra")
     poses = np.stack([example.a.positions * (1 + 0.05 * k) for k in range(23)])
