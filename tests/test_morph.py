@@ -250,6 +250,12 @@ def test_info_command(tmp_path: Path) -> None:
     assert "volume 1" in result.stdout
 
 
+#: The demo's test writes 3 frames of every example (the ends and t = 0.5): what it
+#: checks does not depend on the count, and its strips, OBJ frames and videos cost
+#: about as many frames as they show.
+DEMO_TEST_FRAMES = 3
+
+
 def test_demo_writes_every_example(tmp_path: Path) -> None:
     result = subprocess.run(
         [
@@ -260,7 +266,7 @@ def test_demo_writes_every_example(tmp_path: Path) -> None:
             "-o",
             str(tmp_path / "demo"),
             "--frames",
-            "11",
+            str(DEMO_TEST_FRAMES),
         ],
         capture_output=True,
         text=True,
@@ -275,15 +281,15 @@ def test_demo_writes_every_example(tmp_path: Path) -> None:
                 assert f"{name}: left out {method} does not apply" in result.stderr
                 assert not folder.exists()
                 continue
-            assert len(list(folder.glob("frame_*.obj"))) == 11
+            assert len(list(folder.glob("frame_*.obj"))) == DEMO_TEST_FRAMES
             assert (folder / "morph.glb").stat().st_size > 0
-            assert json.loads((folder / "metrics.json").read_text())["n_frames"] == 11
+            assert json.loads((folder / "metrics.json").read_text())["n_frames"] == DEMO_TEST_FRAMES
             png = (folder / "strip.png").read_bytes()
             assert png.startswith(b"\x89PNG")
     for name in im.examples.GENERAL_EXAMPLES:  # general correspondences
         for method in ("linear", "two-phase", "two-phase-frames", "intrinsic"):
             folder = tmp_path / "demo" / name / method
-            assert len(list(folder.glob("frame_*.obj"))) == 11
+            assert len(list(folder.glob("frame_*.obj"))) == DEMO_TEST_FRAMES
         assert (tmp_path / "demo" / name / "comparison.png").read_bytes().startswith(b"\x89PNG")
     # Different connectivity, correspondence made automatically: every method that
     # applies to a one-to-one pair, with exact ends (A's and the ball's volumes).
@@ -293,7 +299,7 @@ def test_demo_writes_every_example(tmp_path: Path) -> None:
         for method in ("linear", "two-phase-frames", "intrinsic", "dg-blend"):
             folder = tmp_path / "demo" / name / method
             frames = sorted(folder.glob("frame_*.obj"))
-            assert len(frames) == 11
+            assert len(frames) == DEMO_TEST_FRAMES
             first, last = im.load(frames[0]), im.load(frames[-1])
             assert first.volume == pytest.approx(pair.a.volume, rel=1e-6)
             assert last.volume == pytest.approx(pair.b.volume, rel=1e-6)

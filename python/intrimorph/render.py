@@ -110,10 +110,15 @@ def render_strip(
 def _normals(
     positions: npt.NDArray[np.float64], faces: Sequence[npt.NDArray[np.int64]]
 ) -> npt.NDArray[np.float64]:
+    """Each face's unit normal (the sum of its fan's cross products; 0 where that is 0).
+    Faces of one size are done together: one panel of a strip is thousands of faces."""
     out = np.zeros((len(faces), 3))
-    for k, face in enumerate(faces):
-        p = positions[face]
-        n = np.cross(p[1:-1] - p[0], p[2:] - p[0]).sum(axis=0)
-        length = np.linalg.norm(n)
-        out[k] = n / length if length > 0 else n
+    sizes = np.fromiter((len(face) for face in faces), dtype=np.int64, count=len(faces))
+    for size in np.unique(sizes):
+        which = np.flatnonzero(sizes == size)
+        p = positions[np.stack([faces[k] for k in which.tolist()])]
+        n = np.cross(p[:, 1:-1] - p[:, :1], p[:, 2:] - p[:, :1]).sum(axis=1)
+        # What np.linalg.norm gives one vector (its dot product with itself), bit for bit.
+        length = np.sqrt((n[:, None, :] @ n[:, :, None])[:, 0, 0])
+        out[which] = n / np.where(length > 0, length, 1.0)[:, None]
     return out
