@@ -727,9 +727,10 @@ def pose_map(
     a: Mesh, b: Mesh, features: list[tuple[int, int]] | None = None, registered: bool = True
 ) -> PoseMap:
     """The functional maps between ``a`` and ``b`` both ways (module description), the
-    vertex maps and their consistency, and (``registered``) A deformed onto B seeded by
-    them; ``features`` (A vertex, B vertex) pairs given by the user add their distance
-    functions' signatures as descriptors and keep their targets in the registration."""
+    vertex maps and their consistency, and (``registered``, and the confidence at least
+    :data:`MINIMUM_CONFIDENCE`) A deformed onto B seeded by them; ``features`` (A vertex, B
+    vertex) pairs given by the user add their distance functions' signatures as descriptors
+    and keep their targets in the registration."""
     with _one_blas_thread():
         return _pose_map(a, b, features, registered)
 
@@ -766,7 +767,9 @@ def _pose_map(
     cycle = np.linalg.norm(a.positions[backward[forward]] - a.positions, axis=1) / diagonal
     confidence = float(np.mean(cycle <= CONSISTENCY_TOLERANCE))
     registration = None
-    if registered:
+    # Below the minimum confidence the map is not used (the shapes are not poses of one
+    # subject): its registration would cost a third of the map's time for nothing.
+    if registered and confidence >= MINIMUM_CONFIDENCE:
         # The guard: the first spectral coordinates of each A vertex carried to B, and
         # B's own.
         size = REGISTRATION_SPECTRAL_SIZE
