@@ -25,6 +25,39 @@ def data_file(*parts: str) -> Path:
     return path
 
 
+#: The truth cases of issue 22: A, B remeshed, and the original B, whose vertex i is the
+#: true image of A's vertex i (it lies on the remeshed surface).
+TRUTH_CASES = {
+    "cheburashka": (
+        ("cheburashka-poses", "cheburashka.obj"),
+        ("remeshed", "cheburashka-01_remeshed.obj"),
+        ("cheburashka-poses", "cheburashka__cheburashka-01.obj"),
+    ),
+    "smpl": (
+        ("smpl-man-woman", "human_man.obj"),
+        ("remeshed", "human_woman_remeshed.obj"),
+        ("smpl-man-woman", "human_woman.obj"),
+    ),
+}
+
+#: The automatic map on the truth cases fits 7 k-vertex pairs, 5-20 s each on two cores:
+#: those tests run with INTRIMORPH_SLOW_TESTS=1 (benchmarks/quality_common.py measures the
+#: same).
+slow_truth_case = pytest.mark.skipif(
+    not os.environ.get("INTRIMORPH_SLOW_TESTS"),
+    reason="the automatic map on the truth cases takes minutes: set INTRIMORPH_SLOW_TESTS=1",
+)
+
+
+def truth_case(name: str) -> tuple[Any, Any, Any]:
+    """The meshes of truth case ``name``: A, the remeshed B and the original B (a skip
+    with the reason when the data is absent)."""
+    import intrimorph as im
+
+    a, b, truth = (im.load(data_file(*parts)) for parts in TRUTH_CASES[name])
+    return a, b, truth
+
+
 CUBE_POSITIONS = np.array(
     [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]],
     dtype=np.float64,

@@ -6,7 +6,6 @@ triangle is turned over by the corners, and `--domain overlay` is the overlay as
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -18,7 +17,15 @@ import intrimorph as im
 from intrimorph.batching import Job, ManifestError, check_job
 from intrimorph.domain import DENSER_BY, DEVIATION_WARNING
 
-from conftest import data_file, random_convex_mesh, random_star_mesh, write_obj
+from conftest import (
+    TRUTH_CASES,
+    data_file,
+    random_convex_mesh,
+    random_star_mesh,
+    slow_truth_case,
+    truth_case,
+    write_obj,
+)
 
 
 def random_pair(seed: int, count_a: int, count_b: int) -> tuple[im.Mesh, im.Mesh]:
@@ -184,21 +191,6 @@ def test_the_cli_reports_the_domain_warns_and_refuses(tmp_path: Path) -> None:
             assert len(refused.stderr.strip().splitlines()) == 1, refused.stderr
 
 
-#: The truth cases of issue 22 (A, B remeshed, the original B whose vertex i is A's vertex i).
-TRUTH_CASES = {
-    "cheburashka": (
-        ("cheburashka-poses", "cheburashka.obj"),
-        ("remeshed", "cheburashka-01_remeshed.obj"),
-        ("cheburashka-poses", "cheburashka__cheburashka-01.obj"),
-    ),
-    "smpl": (
-        ("smpl-man-woman", "human_man.obj"),
-        ("remeshed", "human_woman_remeshed.obj"),
-        ("smpl-man-woman", "human_woman.obj"),
-    ),
-}
-
-
 def rigidly_fitted(moving: np.ndarray, fixed: np.ndarray) -> np.ndarray:
     """``moving`` after the rigid motion that brings it nearest ``fixed`` (Kabsch)."""
     mc, fc = moving.mean(axis=0), fixed.mean(axis=0)
@@ -207,10 +199,7 @@ def rigidly_fitted(moving: np.ndarray, fixed: np.ndarray) -> np.ndarray:
     return (moving - mc) @ (u @ np.diag([1.0, 1.0, d]) @ vt) + fc
 
 
-@pytest.mark.skipif(
-    not os.environ.get("INTRIMORPH_SLOW_TESTS"),
-    reason="the automatic map on the truth cases takes minutes: set INTRIMORPH_SLOW_TESTS=1",
-)
+@slow_truth_case
 @pytest.mark.parametrize("name", sorted(TRUTH_CASES))
 def test_intrinsic_on_the_default_domain_stays_within_the_one_to_one_morph(name: str) -> None:
     """Issue 22 part 2: each in-between of the default method on the default domain lies
@@ -218,7 +207,7 @@ def test_intrinsic_on_the_default_domain_stays_within_the_one_to_one_morph(name:
     (after a rigid fit), volume within 3 % (measured: 0.41 % / 1.38 % at worst)."""
     from intrimorph.domain import closest_points
 
-    a, b, truth = (im.load(data_file(*parts)) for parts in TRUTH_CASES[name])
+    a, b, truth = truth_case(name)
     common = im.correspond(a, b, automatic=True)
     domain = common.domain
     assert domain.side == "a" and domain.at_a.vertex_count <= 2 * b.vertex_count

@@ -6,7 +6,6 @@ diagonal."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -15,33 +14,12 @@ import pytest
 import intrimorph as im
 from intrimorph import functional_map
 
-from conftest import data_file, write_obj
-
-#: The truth cases fit the map on 7 k-vertex pairs, 5-20 s each on two cores (a few minutes
-#: for this file): they run with INTRIMORPH_SLOW_TESTS=1 (benchmarks/quality_common.py
-#: reports the same map errors), the rest of the file always.
-slow = pytest.mark.skipif(
-    not os.environ.get("INTRIMORPH_SLOW_TESTS"),
-    reason="the automatic map on the truth cases takes minutes: set INTRIMORPH_SLOW_TESTS=1",
-)
-
-TRUTH_CASES = {
-    "cheburashka": (
-        ("cheburashka-poses", "cheburashka.obj"),
-        ("remeshed", "cheburashka-01_remeshed.obj"),
-        ("cheburashka-poses", "cheburashka__cheburashka-01.obj"),
-    ),
-    "smpl": (
-        ("smpl-man-woman", "human_man.obj"),
-        ("remeshed", "human_woman_remeshed.obj"),
-        ("smpl-man-woman", "human_woman.obj"),
-    ),
-}
+from conftest import TRUTH_CASES, data_file, slow_truth_case, truth_case, write_obj
 
 
 def load_case(name: str) -> tuple[im.Mesh, im.Mesh, np.ndarray]:
     """A, the remeshed B and the true image of each A vertex."""
-    a, b, truth = (im.load(data_file(*parts)) for parts in TRUTH_CASES[name])
+    a, b, truth = truth_case(name)
     return a, b, truth.positions
 
 
@@ -58,7 +36,7 @@ def mapped_case(request: pytest.FixtureRequest) -> tuple[str, im.Mesh, im.Mesh, 
     return request.param, a, b, truth, functional_map.pose_map(a, b)
 
 
-@slow
+@slow_truth_case
 def test_the_vertex_map_meets_the_error_targets_on_the_truth_cases(mapped_case: tuple) -> None:
     name, a, b, truth, mapped = mapped_case
     mean, p95 = map_error(b.positions[mapped.vertex_map], truth)
@@ -83,7 +61,7 @@ def guided_case() -> tuple[im.Mesh, im.Mesh, np.ndarray, list[tuple[int, int]], 
     return a, b, truth, features, automatic, with_features
 
 
-@slow
+@slow_truth_case
 def test_user_features_are_honoured_exactly(guided_case: tuple) -> None:
     a, b, truth, features, plain, guided = guided_case
     on_b = guided.positions("b")
@@ -93,7 +71,7 @@ def test_user_features_are_honoured_exactly(guided_case: tuple) -> None:
     assert plain.report["map_used"] and guided.report["map_used"]
 
 
-@slow
+@slow_truth_case
 def test_user_features_improve_the_map_through_the_common_mesh(guided_case: tuple) -> None:
     """True features join the map's descriptors, keep their targets in the registration
     and are honoured exactly: the map through the common mesh gets no worse in the mean,
@@ -106,7 +84,7 @@ def test_user_features_improve_the_map_through_the_common_mesh(guided_case: tupl
     assert with_features <= 0.02, with_features
 
 
-@slow
+@slow_truth_case
 @pytest.mark.parametrize("name", sorted(TRUTH_CASES))
 def test_the_automatic_map_through_the_common_mesh_meets_the_targets(name: str) -> None:
     """B's embedding is A's through the registered map, untangled: the common mesh keeps
