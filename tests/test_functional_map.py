@@ -13,6 +13,7 @@ import pytest
 
 import intrimorph as im
 from intrimorph import functional_map
+from intrimorph.nearest import nearest_in_triangles
 
 from conftest import TRUTH_CASES, data_file, slow_truth_case, truth_case, write_obj
 
@@ -223,7 +224,7 @@ def test_the_nearest_point_in_triangles_is_the_explicit_searchs(dimension: int) 
     queries = (
         near + rng.standard_normal(near.shape) * rng.choice([0.01, 0.5, 3.0], len(near))[:, None]
     )
-    weights, distance = functional_map.nearest_in_triangles(points, triangles, queries)
+    weights, distance = nearest_in_triangles(points, triangles, queries)
     expected_weights, expected_distance = explicit_nearest_in_triangles(points, triangles, queries)
     assert (weights >= 0).all()
     np.testing.assert_allclose(weights.sum(axis=1), 1.0, rtol=0, atol=1e-12)

@@ -30,6 +30,7 @@ import numpy.typing as npt
 from .correspondence import Correspondence, SurfacePoint
 from .errors import CorrespondenceError, IntrimorphWarning, InvalidMeshError
 from .mesh import Mesh
+from .nearest import nearest_in_triangles, nearest_point_around, rowwise_dot
 
 #: The domains of meshes of different connectivity: the denser input resampled onto the
 #: other (the default), or the exact overlay M itself (exact ends, slivers, nine times the size).
@@ -131,7 +132,7 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
         "corners_missed": int(far.vertex_count - met.sum()),
         "deviation_mean": float(deviation.mean() / diagonal),
         "deviation_max": float(deviation.max() / diagonal),
-        "turned_triangles": int(np.count_nonzero(_dot(near_normals, far_normals) <= 0)),
+        "turned_triangles": int(np.count_nonzero(rowwise_dot(near_normals, far_normals) <= 0)),
         "domain_seconds": time.perf_counter() - start,
     }
     if report["deviation_max"] > DEVIATION_WARNING:
@@ -203,11 +204,6 @@ def _normals(positions: FloatArray, triangles: IndexArray) -> FloatArray:
     return normals
 
 
-def _dot(x: FloatArray, y: FloatArray) -> FloatArray:
-    dots: FloatArray = np.einsum("ij,ij->i", x, y)
-    return dots
-
-
 def _move_corners(
     far_end: FloatArray,
     far_positions: FloatArray,
@@ -270,41 +266,8 @@ def _turned(
     corners = positions[triangles]
     longest = np.max(np.sum((corners - np.roll(corners, 1, axis=1)) ** 2, axis=2), axis=1)
     flat = 0.5 * np.linalg.norm(normals, axis=1) <= FLAT * longest
-    turned: npt.NDArray[np.bool_] = (_dot(normals, before) <= 0) | flat
+    turned: npt.NDArray[np.bool_] = (rowwise_dot(normals, before) <= 0) | flat
     return turned
-
-
-def closest_points_on_triangles(
-    points: FloatArray, first: FloatArray, second: FloatArray, third: FloatArray
-) -> FloatArray:
-    """(N, 3) float64: each point's nearest point of its triangle (rows of ``first``,
-    ``second``, ``third``): its projection onto the plane where that falls inside, else the
-    nearest point of the nearest side."""
-    normal = np.cross(second - first, third - first)
-    squared = _dot(normal, normal)
-    inside = squared > 0
-    for u, v in ((first, second), (second, third), (third, first)):
-        inside &= _dot(np.cross(v - u, points - u), normal) >= 0
-    height = _dot(points - first, normal) / np.where(squared > 0, squared, 1.0)
-    projected = points - height[:, None] * normal
-    sides = [_closest_on_segments(points, u, v) for u, v in
-             ((first, second), (second, third), (third, first))]  # fmt: skip
-    distances = np.stack([np.linalg.norm(points - side, axis=1) for side in sides])
-    nearest_side = np.take_along_axis(
-        np.stack(sides), np.argmin(distances, axis=0)[None, :, None], axis=0
-    )[0]
-    closest: FloatArray = np.where(inside[:, None], projected, nearest_side)
-    return closest
-
-
-def point_triangle_distances(
-    points: FloatArray, first: FloatArray, second: FloatArray, third: FloatArray
-) -> FloatArray:
-    """(N,) float64: each point's distance to its triangle (see
-    :func:`closest_points_on_triangles`)."""
-    closest = closest_points_on_triangles(points, first, second, third)
-    distances: FloatArray = np.linalg.norm(points - closest, axis=1)
-    return distances
 
 
 def closest_points(points: FloatArray, surface: Mesh, candidates: int = 24) -> FloatArray:
@@ -320,20 +283,13 @@ def closest_points(points: FloatArray, surface: Mesh, candidates: int = 24) -> F
     _, nearest = cKDTree(corners.mean(axis=1)).query(points, k=count)
     nearest = np.asarray(nearest).reshape(len(points), count)
     flat = nearest.reshape(-1)
-    found = closest_points_on_triangles(
-        np.repeat(points, count, axis=0), corners[flat, 0], corners[flat, 1], corners[flat, 2]
-    ).reshape(len(points), count, 3)
-    distances = np.linalg.norm(found - points[:, None, :], axis=2)
-    best: FloatArray = found[np.arange(len(points)), np.argmin(distances, axis=1)]
+    weights, squared = nearest_in_triangles(
+        surface.positions, triangles[flat], np.repeat(points, count, axis=0)
+    )
+    found = np.einsum("nk,nkd->nd", weights, corners[flat]).reshape(len(points), count, 3)
+    nearest_candidate = np.argmin(squared.reshape(len(points), count), axis=1)
+    best: FloatArray = found[np.arange(len(points)), nearest_candidate]
     return best
-
-
-def _closest_on_segments(points: FloatArray, u: FloatArray, v: FloatArray) -> FloatArray:
-    direction = v - u
-    squared = _dot(direction, direction)
-    along = np.clip(_dot(points - u, direction) / np.where(squared > 0, squared, 1.0), 0.0, 1.0)
-    closest: FloatArray = u + along[:, None] * direction
-    return closest
 
 
 def _deviations(
@@ -342,20 +298,10 @@ def _deviations(
     """(V_far,): each far vertex's distance to the far-end triangles around the near
     vertex nearest its mapped point (part of the resampled surface: an upper bound of its
     distance to all of it)."""
-    corner_of = triangles.reshape(-1)
-    by_vertex = np.argsort(corner_of, kind="stable")
-    starts = np.searchsorted(corner_of[by_vertex], np.arange(len(far_end) + 1))
-    counts = starts[chosen + 1] - starts[chosen]
-    owner = np.repeat(np.arange(len(chosen)), counts)
-    steps = np.arange(len(owner)) - np.repeat(np.cumsum(counts) - counts, counts)
-    ring = by_vertex[starts[chosen][owner] + steps] // 3
-    corners = far_end[triangles[ring]]
-    distances = point_triangle_distances(
-        far_positions[owner], corners[:, 0], corners[:, 1], corners[:, 2]
-    )
-    nearest = np.full(len(chosen), np.inf)
-    np.minimum.at(nearest, owner, distances)
-    return nearest
+    corners, weights = nearest_point_around(far_end, triangles, chosen, far_positions)
+    nearest = np.einsum("vk,vkd->vd", weights, far_end[corners])
+    distances: FloatArray = np.linalg.norm(far_positions - nearest, axis=1)
+    return distances
 
 
 __all__ = [
@@ -367,7 +313,5 @@ __all__ = [
     "ResampledDomain",
     "domain_for",
     "closest_points",
-    "closest_points_on_triangles",
-    "point_triangle_distances",
     "resample",
 ]
