@@ -284,6 +284,8 @@ def test_manifests_in_csv_and_json_lines_and_their_errors(tmp_path: Path) -> Non
         "name,a,b,normals\nx,a,b,sideways\n": "normals 'sideways'",
         "name,a,b,volume\nx,a,b,full\n": "volume 'full': 'lerp' or 'none'",
         "name,a,b,snap\nx,a,b,1.5\n": "jobs.csv:2: snap must lie in (0, 1]",
+        "name,a,b,domain\nx,a,b,sphere\n": "jobs.csv:2: domain must be one of resampled, overlay",
+        "name,a,b,domain,snap\nx,a,b,resampled,0.1\n": "jobs.csv:2: snap and compact act on",
         "name,a,b,video\nx,a,b,avi\n": "video 'avi'",
         "name,a,b,html\nx,a,b,maybe\n": "html 'maybe': true or false",
         "name,a,b\nx,a,b\nx,c,d\n": "jobs.csv:3: name 'x' is also the job of line 2",
