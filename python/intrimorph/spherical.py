@@ -20,7 +20,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -30,6 +30,10 @@ from .correspondence import Correspondence, under
 from .domain import RESAMPLED, ResampledDomain, domain_for, resample
 from .errors import CorrespondenceError, EmbeddingError
 from .mesh import Mesh
+
+if TYPE_CHECKING:
+    # Only for the annotation: the map's module needs scipy, imported when the map runs.
+    from .functional_map import PoseMap
 
 #: Improvement steps by default (docs/different-connectivity.md §1.4: at most 60).
 IMPROVE_ITERATIONS = 60
@@ -225,15 +229,9 @@ def correspond(
     if any(i < 0 or j < 0 for i, j in pairs):
         raise CorrespondenceError(f"feature vertices must be 0 or more: {pairs}", "feature")
     found: dict[str, Any] = {}
-    mapped = None
     built: tuple[Any, ...] | None = None
     if preimages is not None:
-        corners, weights = preimages
-        mapped = (
-            np.ascontiguousarray(corners, dtype=np.int64),
-            np.ascontiguousarray(weights, dtype=np.float64),
-        )
-        built = _core.correspond(a._core, b._core, improve, pairs, snap, mapped)
+        built = _core.correspond(a._core, b._core, improve, pairs, snap, _arrays(*preimages))
     else:
         if automatic:
             # Imported here: scipy and robust-laplacian are needed only for the automatic map.
@@ -243,7 +241,8 @@ def correspond(
                 candidates, found = _automatic_preimages(a, b, pairs)
                 earlier = found.pop("map_warning", None)
                 failure: EmbeddingError | None = None
-                for kind, points in candidates:
+                for kind, source in candidates:
+                    points = _arrays(*source.preimages())
                     try:
                         built = _core.correspond(a._core, b._core, improve, pairs, snap, points)
                         found["map_preimages"] = kind
@@ -276,35 +275,33 @@ def correspond(
     return CommonMesh(correspondence, report, resampled)
 
 
-Preimages = tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]
+def _arrays(
+    corners: npt.ArrayLike, weights: npt.ArrayLike
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    """Preimages (corners, weights) as the binding takes them: contiguous int64 and float64."""
+    return (
+        np.ascontiguousarray(corners, dtype=np.int64),
+        np.ascontiguousarray(weights, dtype=np.float64),
+    )
 
 
 def _automatic_preimages(
     a: Mesh, b: Mesh, pairs: list[tuple[int, int]]
-) -> tuple[list[tuple[str, Preimages]], dict[str, Any]]:
-    """Each B vertex's point on A by the automatic map, to try in order (none when the
-    map is not reliable): the registered map's (``"registered"``), then the functional
-    map's own (``"spectral"``: coarser, but where the registered points cannot be
-    untangled it still beats the rigid alignment); and what it found
+) -> tuple[list[tuple[str, PoseMap]], dict[str, Any]]:
+    """The automatic map's candidates for each B vertex's point on A, to try in order
+    (none when the map is not reliable), each a map whose ``preimages()`` give the points
+    (computed only when tried): the registered map (``"registered"``), then the
+    functional map's own (``"spectral"``: coarser, but where the registered points cannot
+    be untangled it still beats the rigid alignment); and what it found
     (``map_confidence``, ``map_seconds``, a ``map_warning`` when it is not reliable)."""
     from . import functional_map
 
     start = time.perf_counter()
     mapped = functional_map.pose_map(a, b, pairs or None)
     found: dict[str, Any] = {"map_confidence": mapped.confidence}
-    preimages: list[tuple[str, Preimages]] = []
+    candidates: list[tuple[str, PoseMap]] = []
     if mapped.confidence >= functional_map.MINIMUM_CONFIDENCE:
-        for kind, source in (
-            ("registered", mapped),
-            ("spectral", replace(mapped, registration=None)),
-        ):
-            corners, weights = source.preimages()
-            preimages.append(
-                (
-                    kind,
-                    (np.ascontiguousarray(corners, dtype=np.int64), np.ascontiguousarray(weights)),
-                )
-            )
+        candidates = [("registered", mapped), ("spectral", replace(mapped, registration=None))]
         if mapped.confidence < functional_map.LOW_CONFIDENCE:
             found["map_warning"] = (
                 f"the automatic correspondence may be unreliable (only {mapped.confidence:.0%} "
@@ -318,7 +315,7 @@ def _automatic_preimages(
             "subject; give matching vertices with --feature I:J"
         )
     found["map_seconds"] = time.perf_counter() - start
-    return preimages, found
+    return candidates, found
 
 
 def snap_fraction(snap: float | None, compact: bool = False) -> float | None:
