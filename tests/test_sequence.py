@@ -246,3 +246,19 @@ def test_the_cli_refuses_what_a_sequence_cannot_do(
     assert message in result.stderr
     assert "Traceback" not in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+@pytest.mark.parametrize(
+    ("key_times", "frames"),
+    [([0.0, 0.5, 1.0], 9), ([0.0, 2 / 7, 1.0], 8), ([0.0, 0.1, 0.2, 0.8, 1.0], 31)],
+)
+def test_a_sequence_strip_shows_every_key(key_times: list[float], frames: int) -> None:
+    from intrimorph.computed import compute_morph
+
+    keys = random_keys(5, len(key_times))
+    times = np.linspace(0.0, 1.0, frames)
+    computed = compute_morph(im.Sequence(keys, times=key_times), times)
+    shown = computed.nearest_frames(6)
+    for key in key_times:
+        assert int(np.abs(times - key).argmin()) in shown, (key, shown)
+    assert len(shown) == 6

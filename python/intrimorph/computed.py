@@ -80,10 +80,22 @@ class ComputedMorph:
 
     def nearest_frames(self, count: int) -> list[int]:
         """The indices of the frames nearest to ``count`` evenly spaced t (for a strip):
-        every one of them when there are no more than ``count``."""
+        every one of them when there are no more than ``count``. A sequence's keys are
+        what its strip must show: each key takes the place of the evenly spaced t nearest
+        to it (with more keys than ``count``, ``count`` evenly chosen keys)."""
         if len(self.times) <= count:
             return list(range(len(self.times)))
         wanted = np.linspace(0.0, 1.0, count)
+        keys = getattr(self.morph, "key_times", None)
+        if keys is not None:
+            keys = np.asarray(keys, dtype=np.float64)
+            if len(keys) >= count:
+                wanted = keys[np.round(np.linspace(0, len(keys) - 1, count)).astype(int)]
+            else:
+                free = np.ones(count, dtype=bool)
+                for key in keys:
+                    slot = int(np.where(free, np.abs(wanted - key), np.inf).argmin())
+                    wanted[slot], free[slot] = key, False
         picked = np.abs(self.times[None, :] - wanted[:, None]).argmin(axis=1)
         return sorted({int(k) for k in picked})
 
