@@ -111,7 +111,11 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
         _deviations(far_end, triangles, far.positions, candidates[:, 0])
         > CORNER_DEVIATION * diagonal
     )
-    met = _move_corners(far_end, far.positions, triangles, candidates, weights, off)
+    met, pinned = _move_corners(far_end, far.positions, triangles, candidates, weights, off)
+    anchors = _corner_candidates(far, [far_points[k] for k in rows])[0][:, 0]
+    crossing_before, crossing_after = _relax_crossings(
+        near.with_positions(far_end), far, triangles, far_end, anchors, pinned
+    )
     deviation = _deviations(far_end, triangles, far.positions, candidates[:, 0])
     try:
         moved = near.with_positions(far_end, name=far.name)
@@ -133,6 +137,8 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
         "deviation_mean": float(deviation.mean() / diagonal),
         "deviation_max": float(deviation.max() / diagonal),
         "turned_triangles": int(np.count_nonzero(rowwise_dot(near_normals, far_normals) <= 0)),
+        "far_crossings_overlay": crossing_before,
+        "far_crossings": crossing_after,
         "domain_seconds": time.perf_counter() - start,
     }
     if report["deviation_max"] > DEVIATION_WARNING:
@@ -211,12 +217,13 @@ def _move_corners(
     candidates: IndexArray,
     weights: FloatArray,
     wanted: npt.NDArray[np.bool_],
-) -> npt.NDArray[np.bool_]:
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
     """Moves near vertices' far ends onto far vertices (in place), in rounds: in round r
     every ``wanted`` far vertex not yet met claims its r-th nearest corner if no other has
     it, the claimant of largest weight winning; the round's moves of every triangle they turn over
     (its normal against the overlay's) are taken back until none is. Returns the mask of
-    far vertices met exactly (moved onto, or merged in the overlay)."""
+    far vertices met exactly (moved onto, or merged in the overlay) and the mask of domain
+    vertices holding one."""
     before = _normals(far_end, triangles)
     original = far_end.copy()
     taken = np.zeros(len(far_end), dtype=bool)
@@ -249,7 +256,77 @@ def _move_corners(
         kept = claimants[moving[vertices[claimants]]]
         taken[vertices[kept]] = True
         met[kept] = True
-    return met
+    return met, taken
+
+
+#: Relaxation of the far end where its triangles cross each other: rounds of moving each
+#: vertex there towards its neighbours' mean and back onto the far surface (among the far
+#: triangles around its nearest far vertex, so it slides along the surface instead of
+#: jumping onto a neighbouring finger), and the rings around the crossing triangles moved.
+RELAX_ITERATIONS = 10
+RELAX_RINGS = 2
+#: Passes: relax, count the crossings again, relax around those left.
+RELAX_PASSES = 2
+
+
+def _relax_crossings(
+    far_mesh: Mesh,
+    far: Mesh,
+    triangles: IndexArray,
+    far_end: FloatArray,
+    anchors: IndexArray,
+    pinned: npt.NDArray[np.bool_],
+) -> tuple[int, int]:
+    """Slides the far end's vertices (in place) along the far surface where its triangles
+    cross each other (self-intersecting pairs; the chords between mapped points cut
+    through thin parts), keeping ``pinned`` vertices (far vertices met exactly) fixed.
+    ``anchors``: each domain vertex's nearest far vertex. Returns the crossing pairs
+    before and after; a pass that adds crossings is taken back."""
+    far_triangles = far.triangulated()[0].face_vertices.reshape(-1, 3)
+    count = len(far_end)
+    # The domain's vertex adjacency, as sparse rows (uniform weights).
+    ends = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    order = np.argsort(ends[:, 0], kind="stable")
+    neighbours = ends[order, 1]
+    offsets = np.concatenate([[0], np.cumsum(np.bincount(ends[:, 0], minlength=count))])
+    degree = np.diff(offsets)
+    owner = np.repeat(np.arange(count), degree)
+    pairs = far_mesh.self_intersections()
+    before = len(pairs)
+    crossings = before
+    for _ in range(RELAX_PASSES):
+        if crossings == 0:
+            break
+        region = np.zeros(count, dtype=bool)
+        region[triangles[np.unique(pairs.ravel())].ravel()] = True
+        for _ in range(RELAX_RINGS):
+            region[neighbours[region[owner]]] = True
+        moving = np.flatnonzero(region & ~pinned)
+        around = triangles[region[triangles].any(axis=1)]
+        saved, saved_anchors = far_end.copy(), anchors.copy()
+        for _ in range(RELAX_ITERATIONS):
+            sums = np.zeros_like(far_end)
+            np.add.at(sums, owner, far_end[neighbours])
+            targets = sums[moving] / degree[moving, None]
+            corners, weights = nearest_point_around(
+                far.positions, far_triangles, anchors[moving], targets
+            )
+            previous = far_end[moving]
+            far_end[moving] = np.einsum("vk,vkd->vd", weights, far.positions[corners])
+            anchors[moving] = corners[np.arange(len(moving)), np.argmax(weights, axis=1)]
+            # A move that leaves a triangle too flat to orient is taken back (the far end
+            # must stay a valid mesh).
+            back = np.isin(moving, around[_flat(far_end, around)])
+            far_end[moving[back]] = previous[back]
+        try:
+            pairs = far_mesh.with_positions(far_end).self_intersections()
+        except InvalidMeshError:
+            pairs = np.zeros((crossings, 2), dtype=np.int64)
+        if len(pairs) >= crossings:
+            far_end[:], anchors[:] = saved, saved_anchors
+            break
+        crossings = len(pairs)
+    return before, crossings
 
 
 #: A triangle whose area over its longest edge squared is below this counts as turned
@@ -263,11 +340,19 @@ def _turned(
 ) -> npt.NDArray[np.bool_]:
     """Triangles facing against their normal ``before``, or too flat to face anywhere."""
     normals = _normals(positions, triangles)
+    turned: npt.NDArray[np.bool_] = (rowwise_dot(normals, before) <= 0) | _flat(
+        positions, triangles
+    )
+    return turned
+
+
+def _flat(positions: FloatArray, triangles: IndexArray) -> npt.NDArray[np.bool_]:
+    """Triangles whose area over their longest edge squared is at most :data:`FLAT`."""
+    normals = _normals(positions, triangles)
     corners = positions[triangles]
     longest = np.max(np.sum((corners - np.roll(corners, 1, axis=1)) ** 2, axis=2), axis=1)
-    flat = 0.5 * np.linalg.norm(normals, axis=1) <= FLAT * longest
-    turned: npt.NDArray[np.bool_] = (rowwise_dot(normals, before) <= 0) | flat
-    return turned
+    flat: npt.NDArray[np.bool_] = 0.5 * np.linalg.norm(normals, axis=1) <= FLAT * longest
+    return flat
 
 
 def closest_points(points: FloatArray, surface: Mesh, candidates: int = 24) -> FloatArray:
