@@ -148,6 +148,14 @@ def surface_distance(points: Any, surface: Any) -> float:
     return float(closest_distances(points, surface).mean() / np.linalg.norm(upper - lower))
 
 
+def diagonal_of(mesh: Any) -> float:
+    """The diagonal of ``mesh``'s bounding box."""
+    import numpy as np
+
+    lower, upper = mesh.bounding_box
+    return float(np.linalg.norm(upper - lower))
+
+
 def closest_distances(points: Any, surface: Any) -> Any:
     """Each point's distance to ``surface`` (a mesh)."""
     import numpy as np
@@ -269,7 +277,7 @@ def domain_reconstruction(a: Any, truth: Any, common: Any) -> dict[str, Any]:
     A → original B at the same t: (i) A's vertices (located in the domain) after a rigid
     fit, (ii) every in-between vertex's distance to the one-to-one in-between's surface
     after the same fit, both mean and p95 over the diagonal, the volume ratio and the
-    self-intersecting face pairs."""
+    self-intersecting face pairs, beside the one-to-one morph's own."""
     import numpy as np
 
     import intrimorph as im
@@ -285,6 +293,7 @@ def domain_reconstruction(a: Any, truth: Any, common: Any) -> dict[str, Any]:
         expected, frames = reference.frames(list(TIMES)), morph.frames(list(TIMES))
         metrics = morph.metrics(list(TIMES), frames, self_intersections=True)
         seconds = time.perf_counter() - start
+        one_to_one = reference.metrics(list(TIMES), expected, self_intersections=True)
         cells = []
         for k, t in enumerate(TIMES):
             mine = located @ frames[k]
@@ -298,15 +307,18 @@ def domain_reconstruction(a: Any, truth: Any, common: Any) -> dict[str, Any]:
                           "shape_mean": float(shape.mean()),
                           "shape_p95": float(np.percentile(shape, 95)),
                           "volume_ratio": volume / reference_volume,
-                          "self_intersections": metrics[k]["self_intersections"]})  # fmt: skip
+                          "self_intersections": metrics[k]["self_intersections"],
+                          "one_to_one_self_intersections":
+                              one_to_one[k]["self_intersections"]})  # fmt: skip
         result[method] = {"frames": cells, "seconds": seconds}
         line = " ".join(
             f"{100 * c['mean']:.2f}/{100 * c['p95']:.2f}|{100 * c['shape_mean']:.2f}/"
             f"{100 * c['shape_p95']:.2f}/{c['volume_ratio']:.3f}/{c['self_intersections']}"
+            f"({c['one_to_one_self_intersections']})"
             for c in cells
         )
         print(f"{'domain':>12} {method:>16}  t=.25 .5 .75 vertex mean%/p95% | shape "
-              f"mean%/p95%/volume/self-int: {line}", flush=True)  # fmt: skip
+              f"mean%/p95%/volume/self-int(one-to-one's): {line}", flush=True)  # fmt: skip
     return result
 
 
@@ -364,13 +376,26 @@ def truth_rows() -> list[dict[str, Any]]:
                 row["reconstruction"] = reconstruction(a, truth, common)
                 domain_keys = ("domain_side", "domain_vertices", "deviation_mean",
                                "deviation_max", "corners_met", "corners_missed",
-                               "turned_triangles", "domain_seconds")  # fmt: skip
+                               "turned_triangles", "far_crossings_overlay", "far_crossings",
+                               "domain_seconds")  # fmt: skip
                 row.update({key: report[key] for key in domain_keys})
+                far_end = common.domain.at_b if report["domain_side"] == "a" else common.domain.at_a
+                own = {"a": len(a.self_intersections()), "b": len(b.self_intersections()),
+                       "truth": len(truth.self_intersections())}  # fmt: skip
+                true_deviation = closest_distances(b.positions, far_end) / diagonal_of(b)
+                row.update({"own_self_intersections": own,
+                            "true_deviation_mean": float(true_deviation.mean()),
+                            "true_deviation_max": float(true_deviation.max())})  # fmt: skip
                 print(f"{'domain':>12} {report['domain_side']}'s connectivity, "
                       f"{report['domain_vertices']} vertices, far end within "
                       f"{100 * report['deviation_mean']:.2f}/{100 * report['deviation_max']:.2f} "
-                      f"% mean/max, {report['corners_met']} far vertices met "
-                      f"({report['domain_seconds']:.2f} s)", flush=True)  # fmt: skip
+                      f"% mean/max (B's vertices' nearest: {100 * true_deviation.mean():.2f}/"
+                      f"{100 * true_deviation.max():.2f} %), {report['corners_met']} far "
+                      f"vertices met, self-intersecting pairs: far end "
+                      f"{report['far_crossings']} (overlay's points "
+                      f"{report['far_crossings_overlay']}), A {own['a']}, B {own['b']}, "
+                      f"original B {own['truth']} ({report['domain_seconds']:.2f} s)",
+                      flush=True)  # fmt: skip
                 row["domain_reconstruction"] = domain_reconstruction(a, truth, common)
             rows.append(row)
     return rows

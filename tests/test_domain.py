@@ -15,7 +15,7 @@ import pytest
 
 import intrimorph as im
 from intrimorph.batching import Job, ManifestError, check_job
-from intrimorph.domain import DENSER_BY, DEVIATION_WARNING
+from intrimorph.domain import DENSER_BY, DEVIATION_WARNING, RELAX_RINGS
 
 from conftest import (
     TRUTH_CASES,
@@ -92,10 +92,75 @@ def test_corners_meet_the_far_vertices_without_turning_a_triangle(
     assert len(set(met)) == len(met)
     assert report["corners_met"] >= len(moved) > 0
     assert report["corners_met"] + report["corners_missed"] == far.vertex_count
+    # These pairs' far ends do not cross themselves: no vertex was relaxed, every move is
+    # a corner's.
+    assert report["far_crossings"] == report["far_crossings_overlay"] == 0
     triangles = near.triangulated()[0].face_vertices.reshape(-1, 3)
     dots = np.einsum("ij,ij->i", normals(far_end, triangles), normals(before, triangles))
     assert (dots > 0).all()
     assert 0 <= report["deviation_mean"] <= report["deviation_max"]
+
+
+def folded_sphere() -> tuple[im.Mesh, np.ndarray, np.ndarray, int]:
+    """An icosphere and a far end on it whose vertex 0 sits on a vertex two rings away
+    (its fan folds through its neighbours), with the anchors such a far end has, and the
+    folded vertex's new far vertex."""
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    far = im.Mesh.from_faces(sphere.vertices, sphere.faces, name="B")
+    triangles = far.face_vertices.reshape(-1, 3)
+    ring = np.unique(triangles[(triangles == 0).any(axis=1)])
+    second = np.setdiff1d(np.unique(triangles[np.isin(triangles, ring).any(axis=1)]), ring)
+    far_end = far.positions.copy()
+    far_end[0] = far.positions[second[0]]
+    anchors = np.arange(far.vertex_count)
+    anchors[0] = second[0]
+    return far, far_end, anchors, int(second[0])
+
+
+def test_a_folded_far_end_slides_back_along_the_far_surface() -> None:
+    """The relaxation of the far end where it crosses itself: the crossings go, every
+    vertex stays on the far surface, pinned vertices and those away from the fold do not
+    move, and no far-end triangle is turned over."""
+    from intrimorph.domain import _relax_crossings, closest_points
+
+    far, far_end, anchors, _ = folded_sphere()
+    triangles = far.face_vertices.reshape(-1, 3)
+    pinned = np.zeros(far.vertex_count, dtype=bool)
+    ring = np.unique(triangles[(triangles == 0).any(axis=1)])
+    pinned[ring[1]] = True
+    folded = far.with_positions(far_end)
+    before = far_end.copy()
+    crossings = _relax_crossings(folded, far, triangles, far_end, anchors, pinned)
+    assert crossings[0] == len(folded.self_intersections()) > 0
+    assert crossings[1] == len(far.with_positions(far_end).self_intersections()) == 0
+    on_far = closest_points(far_end, far, candidates=far.face_count)
+    assert np.abs(on_far - far_end).max() < 1e-12
+    assert np.array_equal(far_end[ring[1]], before[ring[1]])
+    moved = np.flatnonzero((far_end != before).any(axis=1))
+    assert 0 in moved
+    # Only the crossing triangles' vertices (within three rings of vertex 0) and
+    # RELAX_RINGS rings around them move.
+    edge = np.linalg.norm(far.positions[triangles[:, 0]] - far.positions[triangles[:, 1]], axis=1)
+    distance = np.linalg.norm(far.positions - far.positions[0], axis=1)
+    assert distance[moved].max() < (3 + RELAX_RINGS + 1) * edge.max() < 0.5 * distance.max()
+    outward = np.einsum("ij,ij->i", normals(far_end, triangles), far_end[triangles].mean(axis=1))
+    assert (outward > 0).all()
+
+
+def test_relaxing_keeps_the_near_end_and_a_far_end_without_crossings() -> None:
+    """A far end that does not cross itself is left as it is (and the near end is never
+    touched by the relaxation: frame 0 stays the input)."""
+    from intrimorph.domain import _relax_crossings
+
+    far, _, _, _ = folded_sphere()
+    triangles = far.face_vertices.reshape(-1, 3)
+    far_end = far.positions.copy()
+    anchors = np.arange(far.vertex_count)
+    pinned = np.zeros(far.vertex_count, dtype=bool)
+    assert _relax_crossings(far, far, triangles, far_end, anchors, pinned) == (0, 0)
+    assert np.array_equal(far_end, far.positions)
 
 
 @pytest.mark.parametrize(("count_a", "count_b"), [(40, 50), (30, 70)])
@@ -223,3 +288,40 @@ def test_intrinsic_on_the_default_domain_stays_within_the_one_to_one_morph(name:
         assert distance.mean() <= 0.005 and np.percentile(distance, 95) <= 0.015, (name, k)
         volume = a.with_positions(frames[k]).volume / reference.volume
         assert abs(volume - 1.0) <= 0.03, (name, k, volume)
+
+
+@slow_truth_case
+@pytest.mark.parametrize(
+    "name",
+    [
+        "cheburashka",
+        pytest.param(
+            "smpl",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="issue 22 part 2, not met: the SMPL far end still folds at the feet "
+                "and hands (703 crossing pairs against the remeshed woman's 104; "
+                "docs/different-connectivity.md §4.3)",
+            ),
+        ),
+    ],
+)
+def test_intrinsic_on_the_default_domain_crosses_itself_no_more_than_linear(name: str) -> None:
+    """Issue 22 part 2: no more self-intersecting face pairs than `linear` at t = .25, .5,
+    .75 on the default domain, whose far end crosses itself less than the overlay's points
+    did (measured on cheburashka: 0 / 3 / 22 against 0 / 8 / 28, far end 393 → 220)."""
+    a, b, _ = truth_case(name)
+    common = im.correspond(a, b, automatic=True)
+    report = common.report
+    assert report["far_crossings"] < report["far_crossings_overlay"]
+    times = [0.25, 0.5, 0.75]
+    counts = {
+        method: [
+            m["self_intersections"]
+            for m in im.Morph(*common.domain.pair(), method=method).metrics(
+                times, self_intersections=True
+            )
+        ]
+        for method in ("linear", "intrinsic")
+    }
+    assert all(i <= j for i, j in zip(counts["intrinsic"], counts["linear"], strict=True)), counts

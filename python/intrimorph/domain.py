@@ -117,6 +117,10 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
         near.with_positions(far_end), far, triangles, far_end, anchors, pinned
     )
     deviation = _deviations(far_end, triangles, far.positions, candidates[:, 0])
+    if crossing_after < crossing_before:
+        # Relaxed vertices slid away from the cells they were found by: the triangles
+        # around the far end's vertices nearest each far vertex are nearer.
+        deviation = np.minimum(deviation, _nearest_deviations(far_end, triangles, far.positions))
     try:
         moved = near.with_positions(far_end, name=far.name)
     except InvalidMeshError as error:
@@ -319,14 +323,46 @@ def _relax_crossings(
             back = np.isin(moving, around[_flat(far_end, around)])
             far_end[moving[back]] = previous[back]
         try:
-            pairs = far_mesh.with_positions(far_end).self_intersections()
+            relaxed = far_mesh.with_positions(far_end).self_intersections()
         except InvalidMeshError:
-            pairs = np.zeros((crossings, 2), dtype=np.int64)
+            far_end[:], anchors[:] = saved, saved_anchors
+            break
+        # Each connected part of the region is kept only if it crosses less than before
+        # (a finger relaxed well is not undone by another made worse).
+        parts = _parts(region, neighbours, owner)
+        face_part = parts[triangles].max(axis=1)
+        worse = np.bincount(face_part[relaxed].ravel() + 1, minlength=count + 1) >= np.bincount(
+            face_part[pairs].ravel() + 1, minlength=count + 1
+        )
+        undone = np.flatnonzero(worse[parts + 1] & region)
+        far_end[undone], anchors[undone] = saved[undone], saved_anchors[undone]
+        if len(undone) == int(region.sum()):
+            break
+        pairs = far_mesh.with_positions(far_end).self_intersections()
         if len(pairs) >= crossings:
             far_end[:], anchors[:] = saved, saved_anchors
             break
         crossings = len(pairs)
     return before, crossings
+
+
+def _parts(
+    region: npt.NDArray[np.bool_], neighbours: IndexArray, owner: IndexArray
+) -> IndexArray:
+    """(V,): the connected part of ``region`` (through the domain's edges) each vertex
+    belongs to, −1 outside it."""
+    # Imported here: scipy is needed only where the far end crosses itself.
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    inside = region[owner] & region[neighbours]
+    graph = csr_matrix(
+        (np.ones(int(inside.sum())), (owner[inside], neighbours[inside])),
+        shape=(len(region), len(region)),
+    )
+    _, labels = connected_components(graph, directed=False)
+    parts: IndexArray = np.where(region, labels, -1).astype(np.int64)
+    return parts
 
 
 #: A triangle whose area over its longest edge squared is below this counts as turned
@@ -387,6 +423,28 @@ def _deviations(
     nearest = np.einsum("vk,vkd->vd", weights, far_end[corners])
     distances: FloatArray = np.linalg.norm(far_positions - nearest, axis=1)
     return distances
+
+
+
+#: How many of the far end's vertices nearest a far vertex bound its deviation.
+NEAREST_VERTICES = 4
+
+
+def _nearest_deviations(
+    far_end: FloatArray, triangles: IndexArray, far_positions: FloatArray
+) -> FloatArray:
+    """(V_far,): each far vertex's distance to the far-end triangles around the
+    :data:`NEAREST_VERTICES` far-end vertices nearest it (an upper bound as well)."""
+    # Imported here: scipy is needed only where the far end was relaxed.
+    from scipy.spatial import cKDTree
+
+    _, nearest = cKDTree(far_end).query(far_positions, k=NEAREST_VERTICES)
+    nearest = np.asarray(nearest).reshape(len(far_positions), -1)
+    distances = np.stack(
+        [_deviations(far_end, triangles, far_positions, column) for column in nearest.T]
+    )
+    smallest: FloatArray = distances.min(axis=0)
+    return smallest
 
 
 __all__ = [
