@@ -346,9 +346,7 @@ def _relax_crossings(
     return before, crossings
 
 
-def _parts(
-    region: npt.NDArray[np.bool_], neighbours: IndexArray, owner: IndexArray
-) -> IndexArray:
+def _parts(region: npt.NDArray[np.bool_], neighbours: IndexArray, owner: IndexArray) -> IndexArray:
     """(V,): the connected part of ``region`` (through the domain's edges) each vertex
     belongs to, −1 outside it."""
     # Imported here: scipy is needed only where the far end crosses itself.
@@ -423,7 +421,6 @@ def _deviations(
     nearest = np.einsum("vk,vkd->vd", weights, far_end[corners])
     distances: FloatArray = np.linalg.norm(far_positions - nearest, axis=1)
     return distances
-
 
 
 #: How many of the far end's vertices nearest a far vertex bound its deviation.
