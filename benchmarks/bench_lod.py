@@ -8,7 +8,7 @@ dihedral error and self-intersections at t = 0.25, 0.5, 0.75, and whether any va
 is NaN: under the collapse correspondence (``collapse``, the thesis's geomorph) and on the
 default domain of meshes of different connectivity (``resampled``: the spherical pipeline,
 the finer mesh's connectivity resampled onto the level of detail,
-docs/different-connectivity.md §4.3), with its far end's deviation.
+docs/different-connectivity.md §4.3), with its far end's deviation and self-intersections.
 
 Usage: python benchmarks/bench_lod.py [--max-faces N] [--quality-only] [--json PATH]
 """
@@ -105,7 +105,9 @@ def lod_quality(im: Any) -> list[dict[str, Any]]:
             print(
                 f"{name:>12} {fraction:>6.0%} resampled: {report['domain_side']}'s connectivity, "
                 f"far end within {100 * report['deviation_mean']:.3f}/"
-                f"{100 * report['deviation_max']:.3f} % mean/max of the diagonal"
+                f"{100 * report['deviation_max']:.3f} % mean/max of the diagonal, far end "
+                f"crossing itself in {report['far_crossings']} face pairs (the overlay's "
+                f"points: {report['far_crossings_overlay']})"
             )
             for domain, method in [
                 (d, m) for d in ("collapse", "resampled") for m in QUALITY_METHODS

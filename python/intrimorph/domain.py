@@ -13,7 +13,10 @@ the far mesh's vertices that lie off the resampled surface (its corners and crea
 vertex nearest its mapped point (the largest barycentric weight of the domain face it lies
 in; each domain vertex at most once) onto itself, unless that turns an image triangle over
 (then, or when a nearer far vertex has it, the next nearest corner of that face, in rounds).
-Features are merged in the overlay, so they are met as they are. The far end then lies within a
+Features are merged in the overlay, so they are met as they are. Where the far end then
+crosses itself (its chords between mapped points cut through thin parts, or fold where the
+map is distorted), its vertices there slide along the far surface (:func:`_relax_crossings`;
+the near end is untouched, so frame 0 stays A bit for bit). The far end then lies within a
 stated distance of the far surface: the report's ``deviation_mean`` / ``deviation_max``.
 """
 
@@ -77,7 +80,9 @@ class ResampledDomain:
     ``deviation_mean`` / ``deviation_max`` (far vertices' distances to the resampled far
     surface over the far mesh's diagonal, an upper bound: the distance to the triangles
     around the domain vertex nearest each), ``turned_triangles`` (far-end triangles facing
-    against their near-end normal), ``domain_seconds``."""
+    against their near-end normal), ``far_crossings_overlay`` and ``far_crossings`` (the
+    far end's self-intersecting triangle pairs with the overlay's points and after the
+    relaxation; −1 for a far end that is no valid mesh), ``domain_seconds``."""
 
     at_a: Mesh
     at_b: Mesh
@@ -101,7 +106,8 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
     far_rows = _vertex_rows(far_points, far.vertex_count, far.name)
     far_key = "b" if side == "a" else "a"
     far_end = np.array(correspondence.positions(far_key)[rows], dtype=np.float64)
-    triangles = near.triangulated()[0].face_vertices.reshape(-1, 3)
+    split = near.triangulated()[0]
+    triangles = split.face_vertices.reshape(-1, 3)
     candidates, weights = _corner_candidates(near, [near_points[k] for k in far_rows])
     lower, upper = far.bounding_box
     diagonal = float(np.linalg.norm(upper - lower))
@@ -113,9 +119,13 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
     )
     met, pinned = _move_corners(far_end, far.positions, triangles, candidates, weights, off)
     anchors = _corner_candidates(far, [far_points[k] for k in rows])[0][:, 0]
-    crossing_before, crossing_after = _relax_crossings(
-        near.with_positions(far_end), far, triangles, far_end, anchors, pinned
-    )
+    try:
+        crossing_before, crossing_after = _relax_crossings(
+            split.with_positions(far_end), far, triangles, far_end, anchors, pinned
+        )
+    except InvalidMeshError:
+        # Not a valid mesh: refused below, with the reason.
+        crossing_before = crossing_after = -1
     deviation = _deviations(far_end, triangles, far.positions, candidates[:, 0])
     if crossing_after < crossing_before:
         # Relaxed vertices slid away from the cells they were found by: the triangles
@@ -338,7 +348,10 @@ def _relax_crossings(
         far_end[undone], anchors[undone] = saved[undone], saved_anchors[undone]
         if len(undone) == int(region.sum()):
             break
-        pairs = far_mesh.with_positions(far_end).self_intersections()
+        if len(undone) > 0:
+            pairs = far_mesh.with_positions(far_end).self_intersections()
+        else:
+            pairs = relaxed
         if len(pairs) >= crossings:
             far_end[:], anchors[:] = saved, saved_anchors
             break
