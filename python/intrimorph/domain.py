@@ -294,8 +294,9 @@ def _relax_crossings(
     """Slides the far end's vertices (in place) along the far surface where its triangles
     cross each other (self-intersecting pairs; the chords between mapped points cut
     through thin parts), keeping ``pinned`` vertices (far vertices met exactly) fixed.
-    ``anchors``: each domain vertex's nearest far vertex. Returns the crossing pairs
-    before and after; a pass that adds crossings is taken back."""
+    ``anchors``: each domain vertex's nearest far vertex (updated as they slide). Each
+    connected part of the moved region that crosses no less than before is taken back, and
+    so is a pass that adds crossings. Returns the crossing triangle pairs before and after."""
     far_triangles = far.triangulated()[0].face_vertices.reshape(-1, 3)
     count = len(far_end)
     # The domain's vertex adjacency, as sparse rows (uniform weights).
