@@ -135,7 +135,7 @@ def test_a_folded_far_end_slides_back_along_the_far_surface() -> None:
     crossings = _relax_crossings(folded, far, triangles, far_end, anchors, pinned)
     assert crossings[0] == len(folded.self_intersections()) > 0
     assert crossings[1] == len(far.with_positions(far_end).self_intersections()) == 0
-    on_far = closest_points(far_end, far, candidates=far.face_count)
+    on_far = closest_points(far_end, far)
     assert np.abs(on_far - far_end).max() < 1e-12
     assert np.array_equal(far_end[ring[1]], before[ring[1]])
     moved = np.flatnonzero((far_end != before).any(axis=1))
