@@ -13,7 +13,10 @@ the far mesh's vertices that lie off the resampled surface (its corners and crea
 vertex nearest its mapped point (the largest barycentric weight of the domain face it lies
 in; each domain vertex at most once) onto itself, unless that turns an image triangle over
 (then, or when a nearer far vertex has it, the next nearest corner of that face, in rounds).
-Features are merged in the overlay, so they are met as they are. The far end then lies within a
+Features are merged in the overlay, so they are met as they are. Where the far end then
+crosses itself (its chords between mapped points cut through thin parts, or fold where the
+map is distorted), its vertices there slide along the far surface (:func:`_relax_crossings`;
+the near end is untouched, so frame 0 stays A bit for bit). The far end then lies within a
 stated distance of the far surface: the report's ``deviation_mean`` / ``deviation_max``.
 """
 
@@ -77,7 +80,9 @@ class ResampledDomain:
     ``deviation_mean`` / ``deviation_max`` (far vertices' distances to the resampled far
     surface over the far mesh's diagonal, an upper bound: the distance to the triangles
     around the domain vertex nearest each), ``turned_triangles`` (far-end triangles facing
-    against their near-end normal), ``domain_seconds``."""
+    against their near-end normal), ``far_crossings_overlay`` and ``far_crossings`` (the
+    far end's self-intersecting triangle pairs with the overlay's points and after the
+    relaxation; −1 for a far end that is no valid mesh), ``domain_seconds``."""
 
     at_a: Mesh
     at_b: Mesh
@@ -101,7 +106,8 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
     far_rows = _vertex_rows(far_points, far.vertex_count, far.name)
     far_key = "b" if side == "a" else "a"
     far_end = np.array(correspondence.positions(far_key)[rows], dtype=np.float64)
-    triangles = near.triangulated()[0].face_vertices.reshape(-1, 3)
+    split = near.triangulated()[0]
+    triangles = split.face_vertices.reshape(-1, 3)
     candidates, weights = _corner_candidates(near, [near_points[k] for k in far_rows])
     lower, upper = far.bounding_box
     diagonal = float(np.linalg.norm(upper - lower))
@@ -111,8 +117,20 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
         _deviations(far_end, triangles, far.positions, candidates[:, 0])
         > CORNER_DEVIATION * diagonal
     )
-    met = _move_corners(far_end, far.positions, triangles, candidates, weights, off)
+    met, pinned = _move_corners(far_end, far.positions, triangles, candidates, weights, off)
+    anchors = _corner_candidates(far, [far_points[k] for k in rows])[0][:, 0]
+    try:
+        crossing_before, crossing_after = _relax_crossings(
+            split.with_positions(far_end), far, triangles, far_end, anchors, pinned
+        )
+    except InvalidMeshError:
+        # Not a valid mesh: refused below, with the reason.
+        crossing_before = crossing_after = -1
     deviation = _deviations(far_end, triangles, far.positions, candidates[:, 0])
+    if crossing_after < crossing_before:
+        # Relaxed vertices slid away from the cells they were found by: the triangles
+        # around the far end's vertices nearest each far vertex are nearer.
+        deviation = np.minimum(deviation, _nearest_deviations(far_end, triangles, far.positions))
     try:
         moved = near.with_positions(far_end, name=far.name)
     except InvalidMeshError as error:
@@ -133,6 +151,8 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
         "deviation_mean": float(deviation.mean() / diagonal),
         "deviation_max": float(deviation.max() / diagonal),
         "turned_triangles": int(np.count_nonzero(rowwise_dot(near_normals, far_normals) <= 0)),
+        "far_crossings_overlay": crossing_before,
+        "far_crossings": crossing_after,
         "domain_seconds": time.perf_counter() - start,
     }
     if report["deviation_max"] > DEVIATION_WARNING:
@@ -211,12 +231,13 @@ def _move_corners(
     candidates: IndexArray,
     weights: FloatArray,
     wanted: npt.NDArray[np.bool_],
-) -> npt.NDArray[np.bool_]:
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
     """Moves near vertices' far ends onto far vertices (in place), in rounds: in round r
     every ``wanted`` far vertex not yet met claims its r-th nearest corner if no other has
     it, the claimant of largest weight winning; the round's moves of every triangle they turn over
     (its normal against the overlay's) are taken back until none is. Returns the mask of
-    far vertices met exactly (moved onto, or merged in the overlay)."""
+    far vertices met exactly (moved onto, or merged in the overlay) and the mask of domain
+    vertices holding one."""
     before = _normals(far_end, triangles)
     original = far_end.copy()
     taken = np.zeros(len(far_end), dtype=bool)
@@ -249,7 +270,111 @@ def _move_corners(
         kept = claimants[moving[vertices[claimants]]]
         taken[vertices[kept]] = True
         met[kept] = True
-    return met
+    return met, taken
+
+
+#: Relaxation of the far end where its triangles cross each other: rounds of moving each
+#: vertex there towards its neighbours' mean and back onto the far surface (among the far
+#: triangles around its nearest far vertex, so it slides along the surface instead of
+#: jumping onto a neighbouring finger), and the rings around the crossing triangles moved.
+RELAX_ITERATIONS = 10
+RELAX_RINGS = 2
+#: Passes: relax, count the crossings again, relax around those left.
+RELAX_PASSES = 2
+
+
+def _relax_crossings(
+    far_mesh: Mesh,
+    far: Mesh,
+    triangles: IndexArray,
+    far_end: FloatArray,
+    anchors: IndexArray,
+    pinned: npt.NDArray[np.bool_],
+) -> tuple[int, int]:
+    """Slides the far end's vertices (in place) along the far surface where its triangles
+    cross each other (self-intersecting pairs; the chords between mapped points cut
+    through thin parts), keeping ``pinned`` vertices (far vertices met exactly) fixed.
+    ``anchors``: each domain vertex's nearest far vertex (updated as they slide). Each
+    connected part of the moved region that crosses no less than before is taken back, and
+    so is a pass that adds crossings. Returns the crossing triangle pairs before and after."""
+    far_triangles = far.triangulated()[0].face_vertices.reshape(-1, 3)
+    count = len(far_end)
+    # The domain's vertex adjacency, as sparse rows (uniform weights).
+    ends = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    order = np.argsort(ends[:, 0], kind="stable")
+    neighbours = ends[order, 1]
+    offsets = np.concatenate([[0], np.cumsum(np.bincount(ends[:, 0], minlength=count))])
+    degree = np.diff(offsets)
+    owner = np.repeat(np.arange(count), degree)
+    pairs = far_mesh.self_intersections()
+    before = len(pairs)
+    crossings = before
+    for _ in range(RELAX_PASSES):
+        if crossings == 0:
+            break
+        region = np.zeros(count, dtype=bool)
+        region[triangles[np.unique(pairs.ravel())].ravel()] = True
+        for _ in range(RELAX_RINGS):
+            region[neighbours[region[owner]]] = True
+        moving = np.flatnonzero(region & ~pinned)
+        around = triangles[region[triangles].any(axis=1)]
+        saved, saved_anchors = far_end.copy(), anchors.copy()
+        for _ in range(RELAX_ITERATIONS):
+            sums = np.zeros_like(far_end)
+            np.add.at(sums, owner, far_end[neighbours])
+            targets = sums[moving] / degree[moving, None]
+            corners, weights = nearest_point_around(
+                far.positions, far_triangles, anchors[moving], targets
+            )
+            previous = far_end[moving]
+            far_end[moving] = np.einsum("vk,vkd->vd", weights, far.positions[corners])
+            anchors[moving] = corners[np.arange(len(moving)), np.argmax(weights, axis=1)]
+            # A move that leaves a triangle too flat to orient is taken back (the far end
+            # must stay a valid mesh).
+            back = np.isin(moving, around[_flat(far_end, around)])
+            far_end[moving[back]] = previous[back]
+        try:
+            relaxed = far_mesh.with_positions(far_end).self_intersections()
+        except InvalidMeshError:
+            far_end[:], anchors[:] = saved, saved_anchors
+            break
+        # Each connected part of the region is kept only if it crosses less than before
+        # (a finger relaxed well is not undone by another made worse).
+        parts = _parts(region, neighbours, owner)
+        face_part = parts[triangles].max(axis=1)
+        worse = np.bincount(face_part[relaxed].ravel() + 1, minlength=count + 1) >= np.bincount(
+            face_part[pairs].ravel() + 1, minlength=count + 1
+        )
+        undone = np.flatnonzero(worse[parts + 1] & region)
+        far_end[undone], anchors[undone] = saved[undone], saved_anchors[undone]
+        if len(undone) == int(region.sum()):
+            break
+        if len(undone) > 0:
+            pairs = far_mesh.with_positions(far_end).self_intersections()
+        else:
+            pairs = relaxed
+        if len(pairs) >= crossings:
+            far_end[:], anchors[:] = saved, saved_anchors
+            break
+        crossings = len(pairs)
+    return before, crossings
+
+
+def _parts(region: npt.NDArray[np.bool_], neighbours: IndexArray, owner: IndexArray) -> IndexArray:
+    """(V,): the connected part of ``region`` (through the domain's edges) each vertex
+    belongs to, −1 outside it."""
+    # Imported here: scipy is needed only where the far end crosses itself.
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    inside = region[owner] & region[neighbours]
+    graph = csr_matrix(
+        (np.ones(int(inside.sum())), (owner[inside], neighbours[inside])),
+        shape=(len(region), len(region)),
+    )
+    _, labels = connected_components(graph, directed=False)
+    parts: IndexArray = np.where(region, labels, -1).astype(np.int64)
+    return parts
 
 
 #: A triangle whose area over its longest edge squared is below this counts as turned
@@ -263,11 +388,19 @@ def _turned(
 ) -> npt.NDArray[np.bool_]:
     """Triangles facing against their normal ``before``, or too flat to face anywhere."""
     normals = _normals(positions, triangles)
+    turned: npt.NDArray[np.bool_] = (rowwise_dot(normals, before) <= 0) | _flat(
+        positions, triangles
+    )
+    return turned
+
+
+def _flat(positions: FloatArray, triangles: IndexArray) -> npt.NDArray[np.bool_]:
+    """Triangles whose area over their longest edge squared is at most :data:`FLAT`."""
+    normals = _normals(positions, triangles)
     corners = positions[triangles]
     longest = np.max(np.sum((corners - np.roll(corners, 1, axis=1)) ** 2, axis=2), axis=1)
-    flat = 0.5 * np.linalg.norm(normals, axis=1) <= FLAT * longest
-    turned: npt.NDArray[np.bool_] = (rowwise_dot(normals, before) <= 0) | flat
-    return turned
+    flat: npt.NDArray[np.bool_] = 0.5 * np.linalg.norm(normals, axis=1) <= FLAT * longest
+    return flat
 
 
 def closest_points(points: FloatArray, surface: Mesh, candidates: int = 24) -> FloatArray:
@@ -302,6 +435,27 @@ def _deviations(
     nearest = np.einsum("vk,vkd->vd", weights, far_end[corners])
     distances: FloatArray = np.linalg.norm(far_positions - nearest, axis=1)
     return distances
+
+
+#: How many of the far end's vertices nearest a far vertex bound its deviation.
+NEAREST_VERTICES = 4
+
+
+def _nearest_deviations(
+    far_end: FloatArray, triangles: IndexArray, far_positions: FloatArray
+) -> FloatArray:
+    """(V_far,): each far vertex's distance to the far-end triangles around the
+    :data:`NEAREST_VERTICES` far-end vertices nearest it (an upper bound as well)."""
+    # Imported here: scipy is needed only where the far end was relaxed.
+    from scipy.spatial import cKDTree
+
+    _, nearest = cKDTree(far_end).query(far_positions, k=NEAREST_VERTICES)
+    nearest = np.asarray(nearest).reshape(len(far_positions), -1)
+    distances = np.stack(
+        [_deviations(far_end, triangles, far_positions, column) for column in nearest.T]
+    )
+    smallest: FloatArray = distances.min(axis=0)
+    return smallest
 
 
 __all__ = [
