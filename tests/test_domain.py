@@ -241,6 +241,8 @@ def test_the_cli_reports_the_domain_warns_and_refuses(tmp_path: Path) -> None:
     lines = [line for line in morphed.stderr.splitlines() if line.startswith("domain: ")]
     assert len(lines) == 1 and "resampled onto" in lines[0]
     assert f"{100 * report['deviation_max']:.2f} % max" in lines[0]
+    crossings = report["far_crossings"]
+    assert (f"{crossings} self-intersecting face pairs there" in lines[0]) == (crossings > 0)
     warned = "--domain overlay" in morphed.stderr and "intrimorph: warning:" in morphed.stderr
     assert warned == (report["deviation_max"] > DEVIATION_WARNING)
     assert warned  # this pair's domain (A's 40 vertices) smooths B's detail

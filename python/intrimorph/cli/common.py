@@ -472,12 +472,14 @@ def domain_line(a: Mesh, b: Mesh, report: dict[str, Any]) -> str:
     """The resampled domain in one line: whose connectivity, how far its other end lies
     from that surface, how many of that mesh's vertices it meets exactly."""
     near, far = (a, b) if report["domain_side"] == "a" else (b, a)
+    crossings = report.get("far_crossings", -1)
+    crossing = f", {crossings} self-intersecting face pairs there" if crossings > 0 else ""
     return (
         f"domain: {near.name or 'the mesh'}'s connectivity ({report['domain_vertices']} "
         f"vertices) resampled onto {far.name or 'the other'}, within "
         f"{100 * report['deviation_mean']:.2f} % mean / {100 * report['deviation_max']:.2f} % "
         f"max of its diagonal, {report['corners_met']} of its {far.vertex_count} vertices "
-        f"met exactly ({report['domain_seconds']:.2f} s)"
+        f"met exactly{crossing} ({report['domain_seconds']:.2f} s)"
     )
 
 
