@@ -285,9 +285,12 @@ def test_the_registration_keeps_the_features_targets(turned_copy: tuple) -> None
         neighbour = int(b.face_vertices.reshape(-1, 3)[np.argmax(
             (b.face_vertices.reshape(-1, 3) == relabel[100]).any(axis=1))][1])  # fmt: skip
     features = [(100, neighbour), (2000, int(relabel[2000]))]
+    level_a, level_b = mapped.level_a, mapped.level_b
+    assert not level_a.simplified and not level_b.simplified  # spot is small: itself
     registration = functional_map.register(
-        a, b, mapped.forward, guard_a, mapped.target.vectors[:, :size], features, iterations=5
-    )
+        level_a.positions, level_a.triangles, level_b.positions, level_b.triangles,
+        mapped.forward, guard_a, mapped.target.vectors[:, :size], features, iterations=5,
+    )  # fmt: skip
     for i, j in features:
         assert registration.nearest[i] == j
 

@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import contextlib
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -53,12 +54,19 @@ import scipy.linalg  # type: ignore[import-untyped]
 import scipy.sparse  # type: ignore[import-untyped]
 import scipy.sparse.linalg  # type: ignore[import-untyped]
 
+from . import _core
+from .errors import IntrimorphError
 from .mesh import Mesh
-from .nearest import nearest_point_around
+from .nearest import nearest_member, nearest_point_around
 
 FloatArray = npt.NDArray[np.float64]
 IndexArray = npt.NDArray[np.int64]
 
+#: The map is made on copies of both meshes simplified to about this many vertices
+#: (:func:`level`), then lifted to the meshes themselves; meshes of up to
+#: :data:`COARSE_MARGIN` times as many are used as they are.
+COARSE_VERTICES = 3000
+COARSE_MARGIN = 1.25
 #: Eigenpairs computed per mesh: ZoomOut's last size and a margin for the descriptors.
 EIGENPAIRS = 110
 #: Size of the functional map fitted from descriptors (then refined by ZoomOut).
@@ -136,19 +144,37 @@ class Spectrum:
 def spectrum(mesh: Mesh, count: int = EIGENPAIRS) -> Spectrum:
     """The lowest ``count`` (at most V − 1) eigenpairs of ``mesh`` (polygons split into
     triangles), scaled to unit area."""
+    return surface_spectrum(mesh.positions, _triangles(mesh), count)
+
+
+def _triangles(mesh: Mesh) -> IndexArray:
+    """(T, 3) int64: ``mesh``'s faces split into triangles."""
+    return np.ascontiguousarray(mesh.triangulated()[0].face_vertices.reshape(-1, 3), dtype=np.int64)
+
+
+def surface_spectrum(
+    positions: FloatArray, triangles: IndexArray, count: int = EIGENPAIRS
+) -> Spectrum:
+    """:func:`spectrum` of the triangle surface (``positions``, ``triangles``)."""
     import robust_laplacian  # type: ignore[import-untyped]
 
-    triangle_mesh = mesh.triangulated()[0]
-    triangles = np.ascontiguousarray(triangle_mesh.face_vertices.reshape(-1, 3), dtype=np.int64)
-    scale = 1.0 / np.sqrt(triangle_mesh.surface_area)
-    positions = np.ascontiguousarray(mesh.positions * scale)
+    corners = positions[triangles]
+    area = (
+        0.5
+        * np.linalg.norm(
+            np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
+        ).sum()
+    )
+    scale = 1.0 / np.sqrt(area)
+    positions = np.ascontiguousarray(positions * scale)
     stiffness, mass_matrix = robust_laplacian.mesh_laplacian(positions, triangles)
     mass = np.asarray(mass_matrix.diagonal(), dtype=np.float64)
-    count = max(2, min(count, mesh.vertex_count - 2))
+    vertex_count = len(positions)
+    count = max(2, min(count, vertex_count - 2))
     # Shift-invert just below zero: the Laplacian is singular (the constants).
     # A fixed start vector: ARPACK's default is random, and the common mesh through the
     # map is sensitive to the eigenbasis (SMPL 0.73 % to 1.14 % mean error between runs).
-    start = np.random.default_rng(0).standard_normal(mesh.vertex_count)
+    start = np.random.default_rng(0).standard_normal(vertex_count)
     values, vectors = scipy.sparse.linalg.eigsh(
         stiffness.tocsc(), k=count, M=mass_matrix.tocsc(), sigma=-1e-2, which="LM", v0=start
     )
@@ -156,6 +182,79 @@ def spectrum(mesh: Mesh, count: int = EIGENPAIRS) -> Spectrum:
     return Spectrum(
         positions, triangles, mass, np.abs(values[order]), vectors[:, order], float(scale)
     )
+
+
+@dataclass(frozen=True)
+class Level:
+    """A triangle mesh (``positions``, ``triangles``) and the simplified copy the map is
+    made on (``coarse_positions``, ``coarse_triangles``; the mesh itself when it is small):
+    ``collapsed`` (V,) the coarse vertex each vertex collapsed into, ``corners`` and
+    ``weights`` (V, 3) each vertex's nearest point of the coarse surface."""
+
+    positions: FloatArray
+    triangles: IndexArray
+    coarse_positions: FloatArray
+    coarse_triangles: IndexArray
+    collapsed: IndexArray
+    corners: IndexArray
+    weights: FloatArray
+
+    @property
+    def simplified(self) -> bool:
+        return len(self.coarse_positions) < len(self.positions)
+
+    def lift(self, values: FloatArray) -> FloatArray:
+        """(V, ...): per-coarse-vertex ``values`` (V_coarse, ...) at each vertex's point
+        of the coarse surface (barycentric interpolation)."""
+        if not self.simplified:
+            return values
+        lifted: FloatArray = np.einsum("vk,vk...->v...", self.weights, values[self.corners])
+        return lifted
+
+    def to_full(self, corners: IndexArray, weights: FloatArray) -> tuple[IndexArray, FloatArray]:
+        """Points of the coarse surface (corners, weights) as points of the mesh: the
+        nearest, among the triangles around the vertex nearest it of those collapsed into
+        the point's corners (a point on a coarse finger stays on that finger)."""
+        if not self.simplified:
+            return corners, weights
+        points = np.einsum("vk,vkd->vd", weights, self.coarse_positions[corners])
+        start = nearest_member(self.positions, self.collapsed, corners, points)
+        return nearest_point_around(self.positions, self.triangles, start, points)
+
+    def nearest_coarse(self) -> IndexArray:
+        """(V,): the corner of each vertex's coarse point with the largest weight."""
+        return _nearest_corner(self.corners, self.weights)
+
+
+def level(mesh: Mesh, count: int | None = None) -> Level:
+    """``mesh`` and its copy simplified to about ``count`` (:data:`COARSE_VERTICES`)
+    vertices (``simplify``'s edge collapses by quadric error); the mesh itself below
+    :data:`COARSE_MARGIN` times ``count`` vertices or where the simplification fails."""
+    count = COARSE_VERTICES if count is None else count
+    positions, triangles = mesh.positions, _triangles(mesh)
+    vertices = np.arange(len(positions))
+    if len(positions) > COARSE_MARGIN * count:
+        try:
+            coarse_positions, coarse_triangles, collapsed = _core.simplify(
+                mesh.triangulated()[0]._core, 2 * count - 4
+            )
+        except IntrimorphError:
+            pass
+        else:
+            coarse_triangles = np.ascontiguousarray(coarse_triangles, dtype=np.int64)
+            corners, weights = nearest_point_around(
+                coarse_positions, coarse_triangles, collapsed, positions
+            )
+            return Level(
+                positions, triangles, coarse_positions, coarse_triangles, collapsed, corners,
+                weights,
+            )  # fmt: skip
+    weights = np.zeros((len(positions), 3))
+    weights[:, 0] = 1.0
+    return Level(
+        positions, triangles, positions, triangles, vertices,
+        np.repeat(vertices[:, None], 3, axis=1), weights,
+    )  # fmt: skip
 
 
 def wave_kernel_signature(spectrum: Spectrum, count: int = DESCRIPTORS) -> FloatArray:
@@ -458,25 +557,31 @@ def _best_rotations(covariances: FloatArray) -> FloatArray:
 @dataclass(frozen=True)
 class Registration:
     """A deformed onto B (:func:`register`): ``positions`` (V_A, 3), ``nearest`` (V_A,)
-    each deformed A vertex's nearest B vertex, and the k-d tree query's ``features`` of
-    the deformed A and of B (position, weighted normal, weighted spectral guard)."""
+    each deformed A vertex's nearest B vertex, the k-d tree query's ``features`` of the
+    deformed A and of B (position, weighted normal, weighted spectral guard), and the
+    weights of the normal and of the guard in them."""
 
     positions: FloatArray
     nearest: IndexArray
     features_a: FloatArray
     features_b: FloatArray
+    normal_scale: float
+    guard_scale: float
 
 
 def register(
-    a: Mesh,
-    b: Mesh,
+    rest: FloatArray,
+    triangles_a: IndexArray,
+    target_positions: FloatArray,
+    triangles_b: IndexArray,
     seed: IndexArray,
     guard_a: FloatArray,
     guard_b: FloatArray,
     features: list[tuple[int, int]] | None = None,
-    iterations: int = REGISTRATION_ITERATIONS,
+    iterations: int | None = None,
 ) -> Registration:
-    """A deformed onto B's surface, seeded by the vertex map ``seed`` (V_A,): an
+    """A (``rest``, ``triangles_a``) deformed onto B's surface (``target_positions``,
+    ``triangles_b``), seeded by the vertex map ``seed`` (V_A,): an
     as-rigid-as-possible non-rigid ICP. Each iteration fits A's edges, each vertex's
     ring turned by its best rotation (Sorkine and Alexa 2007, uniform weights), to the
     current targets (weight :data:`REGISTRATION_DATA_WEIGHT`), then re-finds each
@@ -489,14 +594,8 @@ def register(
     B vertex) keep their targets."""
     from scipy.spatial import cKDTree  # type: ignore[import-untyped]
 
-    triangles_a = np.ascontiguousarray(
-        a.triangulated()[0].face_vertices.reshape(-1, 3), dtype=np.int64
-    )
-    triangles_b = np.ascontiguousarray(
-        b.triangulated()[0].face_vertices.reshape(-1, 3), dtype=np.int64
-    )
-    rest, target_positions = a.positions, b.positions
-    lower, upper = b.bounding_box
+    iterations = REGISTRATION_ITERATIONS if iterations is None else iterations
+    lower, upper = target_positions.min(axis=0), target_positions.max(axis=0)
     diagonal = float(np.linalg.norm(upper - lower))
     edges = np.unique(np.sort(triangles_a[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
     count = len(edges)
@@ -573,58 +672,120 @@ def register(
         nearest = tree.query(query, workers=2)[1]
         nearest[pinned] = partners
     features_a = np.hstack([deformed, normal_scale * vertex_normals(deformed, triangles_a), guard])
-    return Registration(deformed, nearest, features_a, features_b)
+    return Registration(deformed, nearest, features_a, features_b, normal_scale, float(guard_scale))
 
 
 @dataclass(frozen=True)
 class PoseMap:
-    """Vertex maps both ways between two meshes: ``forward`` (V_A,) the B vertex of each
-    A vertex, ``backward`` (V_B,) the A vertex of each B vertex (the functional maps'
-    pointwise maps); ``cycle_error`` (V_A,) how far each A vertex's forward-then-backward
-    image lands from it, over A's bounding-box diagonal; ``confidence``: the share of
-    A's vertices within :data:`CONSISTENCY_TOLERANCE`; ``to_b`` (size, size) the
-    functional map A → B; ``registration``: A deformed onto B seeded by ``forward``
-    (:func:`register`; None when not asked for), whose ``nearest`` is the refined
-    vertex map."""
+    """Maps both ways between two meshes, made on their simplified copies
+    (:class:`Level`, ``level_a`` and ``level_b``) and lifted to the meshes:
+    ``coarse_forward`` (V_A', ) the coarse B vertex of each coarse A vertex,
+    ``coarse_backward`` (V_B',) the coarse A vertex of each coarse B vertex (the functional
+    maps' pointwise maps); ``cycle_error`` (V_A',) how far each coarse A vertex's
+    forward-then-backward image lands from it, over A's bounding-box diagonal;
+    ``confidence``: the share of them within :data:`CONSISTENCY_TOLERANCE`; ``to_b``
+    (size, size) the functional map A → B, ``to_a`` B → A, between the coarse copies'
+    spectra ``source`` and ``target``; ``registration``: the coarse A deformed onto the
+    coarse B seeded by ``coarse_forward`` (:func:`register`; None when not asked for).
+    :attr:`forward`, :attr:`backward` and :attr:`vertex_map` are on the meshes
+    themselves."""
 
-    forward: IndexArray
-    backward: IndexArray
+    coarse_forward: IndexArray
+    coarse_backward: IndexArray
     cycle_error: FloatArray
     confidence: float
     to_b: FloatArray
+    to_a: FloatArray
     source: Spectrum
     target: Spectrum
+    level_a: Level
+    level_b: Level
     registration: Registration | None = None
 
-    @property
+    @cached_property
+    def forward(self) -> IndexArray:
+        """(V_A,): each A vertex's B vertex by the functional map B → A (``to_a``)."""
+        carried = self.target.vectors[:, : self.to_a.shape[1]] @ self.to_a.T
+        corners, weights = _through_coarse(
+            self.level_a, self.level_b, self.coarse_forward, carried,
+            self.source.vectors[:, : self.to_a.shape[0]],
+        )  # fmt: skip
+        return _nearest_corner(corners, weights)
+
+    @cached_property
+    def backward(self) -> IndexArray:
+        """(V_B,): each B vertex's A vertex by the functional map A → B (``to_b``)."""
+        return _nearest_corner(*self._spectral_preimages())
+
+    @cached_property
     def vertex_map(self) -> IndexArray:
-        """(V_A,): each A vertex's B vertex, the registration's where there is one."""
-        return self.forward if self.registration is None else self.registration.nearest
+        """(V_A,): each A vertex's B vertex, the registration's where there is one: the
+        B vertex nearest the A vertex's point of the registered coarse A."""
+        if self.registration is None:
+            return self.forward
+        from scipy.spatial import cKDTree
+
+        deformed = self.level_a.lift(self.registration.positions)
+        nearest: IndexArray = cKDTree(self.level_b.positions).query(deformed, workers=2)[1]
+        return nearest
+
+    def _spectral_preimages(self) -> tuple[IndexArray, FloatArray]:
+        size = self.to_b.shape[0]
+        carried = self.source.vectors[:, : self.to_b.shape[1]] @ self.to_b.T
+        return _through_coarse(
+            self.level_b, self.level_a, self.coarse_backward, carried,
+            self.target.vectors[:, :size],
+        )  # fmt: skip
 
     def preimages(self) -> tuple[IndexArray, FloatArray]:
         """Each B vertex's point on A's surface: (V_B, 3) A vertices of one of A's
         triangles and (V_B, 3) barycentric weights (a vertex-to-vertex map sends several
         B vertices to one A vertex and turns a quarter of B's triangles over on the
         sphere; these points turn 0.4 %). With the registration: the point of the
-        deformed A nearest the B vertex, among the triangles around the deformed A
-        vertex nearest it in the registration's features (position, normal, spectral
-        guard). Without: of the triangles around the A vertex the map sends to the B
-        vertex (``backward``), the point whose spectral embedding, carried to B by the
-        functional map, is nearest the B vertex's own."""
-        triangles = self.source.triangles
-        if self.registration is not None:
-            from scipy.spatial import cKDTree
+        registered coarse A nearest the B vertex, among the triangles around the
+        registered vertex nearest it in the registration's features (position, normal,
+        spectral guard), carried to A (:meth:`Level.to_full`). Without: of the coarse
+        triangles around the coarse A vertex the map sends to the B vertex's coarse
+        vertex, the point whose spectral embedding, carried to B by the functional map,
+        is nearest the B vertex's own (interpolated), carried to A."""
+        if self.registration is None:
+            return self._spectral_preimages()
+        from scipy.spatial import cKDTree
 
-            registration = self.registration
-            nearest = cKDTree(registration.features_a).query(registration.features_b, workers=2)[1]
-            return nearest_point_around(
-                registration.positions, triangles, nearest, registration.features_b[:, :3]
-            )
-        size = self.to_b.shape[0]
-        carried = self.source.vectors[:, :size] @ self.to_b.T
-        return nearest_point_around(
-            carried, triangles, self.backward, self.target.vectors[:, :size]
+        registration = self.registration
+        nearest = cKDTree(registration.features_a).query(registration.features_b, workers=2)[1]
+        corners, weights = nearest_point_around(
+            registration.positions,
+            self.level_a.coarse_triangles,
+            nearest,
+            registration.features_b[:, :3],
         )
+        return self.level_a.to_full(corners, weights)
+
+
+def _nearest_corner(corners: IndexArray, weights: FloatArray) -> IndexArray:
+    """(N,): the corner of each point (corners, weights) with the largest weight."""
+    chosen: IndexArray = corners[np.arange(len(corners)), weights.argmax(1)]
+    return chosen
+
+
+def _through_coarse(
+    source: Level,
+    target: Level,
+    coarse_map: IndexArray,
+    target_points: FloatArray,
+    source_values: FloatArray,
+) -> tuple[IndexArray, FloatArray]:
+    """For each vertex of the ``source`` mesh, the point of the ``target`` mesh a map
+    between the coarse copies sends it to: its values (``source_values`` per coarse
+    vertex, interpolated at its coarse point) are matched to the nearest point of the
+    coarse ``target_points`` among the triangles around the coarse target vertex
+    ``coarse_map`` sends its nearest coarse vertex to, then carried to the target
+    mesh (:meth:`Level.to_full`)."""
+    queries = source.lift(source_values)
+    start = coarse_map[source.nearest_coarse()]
+    corners, weights = nearest_point_around(target_points, target.coarse_triangles, start, queries)
+    return target.to_full(corners, weights)
 
 
 def _one_blas_thread() -> contextlib.AbstractContextManager[object]:
@@ -655,15 +816,75 @@ def pose_map(
 def _pose_map(
     a: Mesh, b: Mesh, features: list[tuple[int, int]] | None, registered: bool
 ) -> PoseMap:
-    source, target = spectrum(a), spectrum(b)
+    level_a, level_b = level(a), level(b)
+    source = surface_spectrum(level_a.coarse_positions, level_a.coarse_triangles)
+    target = surface_spectrum(level_b.coarse_positions, level_b.coarse_triangles)
     descriptors_a, descriptors_b = wave_kernel_signature(source), wave_kernel_signature(target)
-    if features:
-        extra_a = _landmark_descriptors(source, [i for i, _ in features])
-        extra_b = _landmark_descriptors(target, [j for _, j in features])
-        descriptors_a = np.hstack([descriptors_a, extra_a])
-        descriptors_b = np.hstack([descriptors_b, extra_b])
-    samples_a = farthest_point_sample(source.positions, ZOOMOUT_SAMPLES)
-    samples_b = farthest_point_sample(target.positions, ZOOMOUT_SAMPLES)
+    coarse_features = [
+        (int(level_a.collapsed[i]), int(level_b.collapsed[j])) for i, j in features or []
+    ]
+    samples_a = _samples(source.positions)
+    samples_b = _samples(target.positions)
+    maps = _functional_maps(source, target, descriptors_a, descriptors_b, samples_a, samples_b)
+    cycle, confidence = _consistency(level_a, *maps[2:])
+    if coarse_features and confidence < LOW_CONFIDENCE:
+        # The user's features join the descriptors only where the map without them is
+        # doubtful: where it is good, its seed is kept and the features act in the
+        # registration alone, so that true features cannot make the map worse.
+        extra_a = _landmark_descriptors(source, [i for i, _ in coarse_features])
+        extra_b = _landmark_descriptors(target, [j for _, j in coarse_features])
+        guided = _functional_maps(
+            source, target, np.hstack([descriptors_a, extra_a]),
+            np.hstack([descriptors_b, extra_b]), samples_a, samples_b,
+        )  # fmt: skip
+        guided_cycle, guided_confidence = _consistency(level_a, *guided[2:])
+        if guided_confidence > confidence:
+            maps, cycle, confidence = guided, guided_cycle, guided_confidence
+    to_b, to_a, forward, backward = maps
+    registration = None
+    # Below the minimum confidence the map is not used (the shapes are not poses of one
+    # subject): its registration would cost a third of the map's time for nothing.
+    if registered and confidence >= MINIMUM_CONFIDENCE:
+        # The coarse A registered onto B itself (its vertices the targets: a coarse B's
+        # were too far apart to turn the cheburashka head back), seeded by each coarse A
+        # vertex's B vertex nearest its coarse B vertex; the guard: the first spectral
+        # coordinates of each coarse A vertex carried to B, and B's own (interpolated).
+        size = REGISTRATION_SPECTRAL_SIZE
+        guard_a = source.vectors[:, : to_b.shape[1]] @ to_b[:size].T
+        seed = nearest_member(
+            level_b.positions,
+            level_b.collapsed,
+            forward[:, None],
+            level_b.coarse_positions[forward],
+        )
+        pinned = [(int(level_a.collapsed[i]), j) for i, j in features or []]
+        registration = register(
+            level_a.coarse_positions, level_a.coarse_triangles, level_b.positions,
+            level_b.triangles, seed, guard_a, level_b.lift(target.vectors[:, :size]), pinned,
+        )  # fmt: skip
+    return PoseMap(
+        forward, backward, cycle, confidence, to_b, to_a, source, target, level_a, level_b,
+        registration,
+    )  # fmt: skip
+
+
+def _samples(positions: FloatArray) -> IndexArray:
+    """ZoomOut's vertices: all, or :data:`ZOOMOUT_SAMPLES` farthest points."""
+    if len(positions) <= ZOOMOUT_SAMPLES:
+        return np.arange(len(positions))
+    return farthest_point_sample(positions, ZOOMOUT_SAMPLES)
+
+
+def _functional_maps(
+    source: Spectrum,
+    target: Spectrum,
+    descriptors_a: FloatArray,
+    descriptors_b: FloatArray,
+    samples_a: IndexArray,
+    samples_b: IndexArray,
+) -> tuple[FloatArray, FloatArray, IndexArray, IndexArray]:
+    """The functional maps both ways, fitted and refined by ZoomOut, and their pointwise
+    maps: (to_b, to_a, forward (V_A,) B vertices, backward (V_B,) A vertices)."""
     size = min(FIT_SIZE, source.vectors.shape[1], target.vectors.shape[1])
     terms_a, terms_b = (
         fit_terms(source, descriptors_a, size),
@@ -677,22 +898,18 @@ def _pose_map(
     )
     to_b = zoomout(fitted_to_b, source, target, samples_a, samples_b)
     to_a = zoomout(fitted_to_a, target, source, samples_b, samples_a)
-    backward = pointwise(to_b, source, target)
-    forward = pointwise(to_a, target, source)
-    lower, upper = a.bounding_box
-    diagonal = float(np.linalg.norm(upper - lower))
-    cycle = np.linalg.norm(a.positions[backward[forward]] - a.positions, axis=1) / diagonal
-    confidence = float(np.mean(cycle <= CONSISTENCY_TOLERANCE))
-    registration = None
-    # Below the minimum confidence the map is not used (the shapes are not poses of one
-    # subject): its registration would cost a third of the map's time for nothing.
-    if registered and confidence >= MINIMUM_CONFIDENCE:
-        # The guard: the first spectral coordinates of each A vertex carried to B, and
-        # B's own.
-        size = REGISTRATION_SPECTRAL_SIZE
-        guard_a = source.vectors[:, : to_b.shape[1]] @ to_b[:size].T
-        registration = register(a, b, forward, guard_a, target.vectors[:, :size], features)
-    return PoseMap(forward, backward, cycle, confidence, to_b, source, target, registration)
+    return to_b, to_a, pointwise(to_a, target, source), pointwise(to_b, source, target)
+
+
+def _consistency(
+    level_a: Level, forward: IndexArray, backward: IndexArray
+) -> tuple[FloatArray, float]:
+    """How far each (coarse) A vertex's forward-then-backward image lands from it, over
+    A's bounding-box diagonal, and the share within :data:`CONSISTENCY_TOLERANCE`."""
+    positions = level_a.coarse_positions
+    diagonal = float(np.linalg.norm(positions.max(axis=0) - positions.min(axis=0)))
+    cycle = np.linalg.norm(positions[backward[forward]] - positions, axis=1) / diagonal
+    return cycle, float(np.mean(cycle <= CONSISTENCY_TOLERANCE))
 
 
 def _landmark_descriptors(

@@ -97,4 +97,29 @@ def nearest_point_around(
     return candidates[first], weights[first]
 
 
-__all__ = ["nearest_in_triangles", "nearest_point_around", "rowwise_dot"]
+def nearest_member(
+    points: FloatArray, labels: IndexArray, groups: IndexArray, queries: FloatArray
+) -> IndexArray:
+    """For each query k, the index of the row of ``points`` nearest ``queries[k]`` among
+    those whose label (``labels``, (V,)) is one of ``groups[k]`` ((Q, g) labels, their
+    union searched); a query whose groups are all empty gets −1."""
+    order = np.argsort(labels, kind="stable")
+    counts = np.bincount(labels, minlength=int(groups.max()) + 1)
+    offsets = np.concatenate([[0], np.cumsum(counts)])
+    flat = groups.ravel()
+    per_group = counts[flat]
+    owner = np.repeat(np.arange(len(flat)) // groups.shape[1], per_group)
+    within = np.arange(len(owner)) - np.repeat(np.cumsum(per_group) - per_group, per_group)
+    members = order[np.repeat(offsets[flat], per_group) + within]
+    nearest = np.full(len(queries), -1, dtype=np.int64)
+    if len(members) == 0:
+        return nearest
+    offset = points[members] - queries[owner]
+    distance = rowwise_dot(offset, offset)
+    ranked = np.lexsort((distance, owner))
+    first = ranked[np.concatenate([[True], owner[ranked][1:] != owner[ranked][:-1]])]
+    nearest[owner[first]] = members[first]
+    return nearest
+
+
+__all__ = ["nearest_in_triangles", "nearest_member", "nearest_point_around", "rowwise_dot"]
