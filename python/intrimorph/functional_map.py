@@ -62,25 +62,27 @@ from .nearest import nearest_member, nearest_point_around
 FloatArray = npt.NDArray[np.float64]
 IndexArray = npt.NDArray[np.int64]
 
-#: The map is made on copies of both meshes simplified to about this many vertices
-#: (:func:`level`), then lifted to the meshes themselves; meshes of up to
-#: :data:`COARSE_MARGIN` times as many are used as they are.
-COARSE_VERTICES = 3000
+#: The functional map is made on copies of both meshes simplified to about this many
+#: vertices (:func:`level`), and A's copy registered onto B (:func:`register`) has about
+#: as many as the second; the maps are then lifted to the meshes themselves. Meshes of up
+#: to :data:`COARSE_MARGIN` times as many are used as they are.
+SPECTRAL_VERTICES = 1500
+REGISTRATION_VERTICES = 3000
 COARSE_MARGIN = 1.25
 #: Eigenpairs computed per mesh: ZoomOut's last size and a margin for the descriptors.
-EIGENPAIRS = 110
+EIGENPAIRS = 80
 #: Size of the functional map fitted from descriptors (then refined by ZoomOut).
 FIT_SIZE = 30
 #: ZoomOut's final size and step. The registration (:func:`register`) refines the map in
 #: 3-D, but the SMPL hands need the finer eigenfunctions: at 70 one hand's crowded
 #: fingers untangled far off the map (1.6 % / 10.5 % through the common mesh), at 100
 #: 0.54 % / 2.3 %, at 130 0.58 % / 2.6 % and 1.7 s more.
-ZOOMOUT_SIZE = 100
+ZOOMOUT_SIZE = 80
 #: The step trades the map's time for the common mesh's quality (measured before the
 #: registration, map error through the common mesh, mean / p95 of the diagonal): SMPL
 #: step 4 0.77 % / 3.6 %, step 6 0.98 % / 4.2 %, step 10 1.6 % / 7.0 % (its vertex map is
 #: as good, but it inverts the same B triangles in larger clusters).
-ZOOMOUT_STEP = 4
+ZOOMOUT_STEP = 6
 #: Vertices sampled per mesh for ZoomOut's nearest neighbours, on both sides (the
 #: pointwise maps at full size are made once, after ZoomOut); 1000 lost 0.3 % p95 (SMPL).
 ZOOMOUT_SAMPLES = 2000
@@ -203,13 +205,24 @@ class Level:
     def simplified(self) -> bool:
         return len(self.coarse_positions) < len(self.positions)
 
-    def lift(self, values: FloatArray) -> FloatArray:
-        """(V, ...): per-coarse-vertex ``values`` (V_coarse, ...) at each vertex's point
-        of the coarse surface (barycentric interpolation)."""
+    def lift(self, values: FloatArray, rows: IndexArray | None = None) -> FloatArray:
+        """(V, ...): per-coarse-vertex ``values`` (V_coarse, ...) at each vertex's (of
+        ``rows``, all by default) point of the coarse surface (barycentric
+        interpolation)."""
         if not self.simplified:
-            return values
-        lifted: FloatArray = np.einsum("vk,vk...->v...", self.weights, values[self.corners])
+            return values if rows is None else values[rows]
+        corners, weights = (
+            (self.corners, self.weights) if rows is None else (self.corners[rows], self.weights[rows])
+        )
+        lifted: FloatArray = np.einsum("vk,vk...->v...", weights, values[corners])
         return lifted
+
+    def representatives(self) -> IndexArray:
+        """(V_coarse,): each coarse vertex's nearest vertex among those collapsed into it."""
+        coarse = np.arange(len(self.coarse_positions))
+        if not self.simplified:
+            return coarse
+        return nearest_member(self.positions, self.collapsed, coarse[:, None], self.coarse_positions)
 
     def to_full(self, corners: IndexArray, weights: FloatArray) -> tuple[IndexArray, FloatArray]:
         """Points of the coarse surface (corners, weights) as points of the mesh: the
@@ -221,16 +234,18 @@ class Level:
         start = nearest_member(self.positions, self.collapsed, corners, points)
         return nearest_point_around(self.positions, self.triangles, start, points)
 
-    def nearest_coarse(self) -> IndexArray:
-        """(V,): the corner of each vertex's coarse point with the largest weight."""
-        return _nearest_corner(self.corners, self.weights)
+    def nearest_coarse(self, rows: IndexArray | None = None) -> IndexArray:
+        """(V,): the corner of each vertex's (of ``rows``) coarse point with the largest
+        weight."""
+        if rows is None:
+            return _nearest_corner(self.corners, self.weights)
+        return _nearest_corner(self.corners[rows], self.weights[rows])
 
 
-def level(mesh: Mesh, count: int | None = None) -> Level:
-    """``mesh`` and its copy simplified to about ``count`` (:data:`COARSE_VERTICES`)
-    vertices (``simplify``'s edge collapses by quadric error); the mesh itself below
-    :data:`COARSE_MARGIN` times ``count`` vertices or where the simplification fails."""
-    count = COARSE_VERTICES if count is None else count
+def level(mesh: Mesh, count: int) -> Level:
+    """``mesh`` and its copy simplified to about ``count`` vertices (``simplify``'s edge
+    collapses by quadric error); the mesh itself below :data:`COARSE_MARGIN` times
+    ``count`` vertices or where the simplification fails."""
     positions, triangles = mesh.positions, _triangles(mesh)
     vertices = np.arange(len(positions))
     if len(positions) > COARSE_MARGIN * count:
@@ -685,8 +700,9 @@ class PoseMap:
     forward-then-backward image lands from it, over A's bounding-box diagonal;
     ``confidence``: the share of them within :data:`CONSISTENCY_TOLERANCE`; ``to_b``
     (size, size) the functional map A → B, ``to_a`` B → A, between the coarse copies'
-    spectra ``source`` and ``target``; ``registration``: the coarse A deformed onto the
-    coarse B seeded by ``coarse_forward`` (:func:`register`; None when not asked for).
+    spectra ``source`` and ``target``; ``registration``: A's copy ``frame`` (a
+    :class:`Level` of :data:`REGISTRATION_VERTICES`) deformed onto B seeded by the map
+    (:func:`register`; None when not asked for).
     :attr:`forward`, :attr:`backward` and :attr:`vertex_map` are on the meshes
     themselves."""
 
@@ -701,16 +717,14 @@ class PoseMap:
     level_a: Level
     level_b: Level
     registration: Registration | None = None
+    frame: Level | None = None
 
     @cached_property
     def forward(self) -> IndexArray:
         """(V_A,): each A vertex's B vertex by the functional map B → A (``to_a``)."""
-        carried = self.target.vectors[:, : self.to_a.shape[1]] @ self.to_a.T
-        corners, weights = _through_coarse(
-            self.level_a, self.level_b, self.coarse_forward, carried,
-            self.source.vectors[:, : self.to_a.shape[0]],
-        )  # fmt: skip
-        return _nearest_corner(corners, weights)
+        return _forward(
+            self.level_a, self.level_b, self.coarse_forward, self.to_a, self.source, self.target
+        )
 
     @cached_property
     def backward(self) -> IndexArray:
@@ -725,7 +739,8 @@ class PoseMap:
             return self.forward
         from scipy.spatial import cKDTree
 
-        deformed = self.level_a.lift(self.registration.positions)
+        assert self.frame is not None
+        deformed = self.frame.lift(self.registration.positions)
         nearest: IndexArray = cKDTree(self.level_b.positions).query(deformed, workers=2)[1]
         return nearest
 
@@ -752,15 +767,30 @@ class PoseMap:
             return self._spectral_preimages()
         from scipy.spatial import cKDTree
 
-        registration = self.registration
+        registration, frame = self.registration, self.frame
+        assert frame is not None
         nearest = cKDTree(registration.features_a).query(registration.features_b, workers=2)[1]
         corners, weights = nearest_point_around(
-            registration.positions,
-            self.level_a.coarse_triangles,
-            nearest,
-            registration.features_b[:, :3],
+            registration.positions, frame.coarse_triangles, nearest, registration.features_b[:, :3]
         )
-        return self.level_a.to_full(corners, weights)
+        return frame.to_full(corners, weights)
+
+
+def _forward(
+    level_a: Level,
+    level_b: Level,
+    coarse_forward: IndexArray,
+    to_a: FloatArray,
+    source: Spectrum,
+    target: Spectrum,
+    rows: IndexArray | None = None,
+) -> IndexArray:
+    """Each A vertex's (of ``rows``) B vertex by the functional map B → A ``to_a``."""
+    carried = target.vectors[:, : to_a.shape[1]] @ to_a.T
+    corners, weights = _through_coarse(
+        level_a, level_b, coarse_forward, carried, source.vectors[:, : to_a.shape[0]], rows
+    )
+    return _nearest_corner(corners, weights)
 
 
 def _nearest_corner(corners: IndexArray, weights: FloatArray) -> IndexArray:
@@ -775,15 +805,16 @@ def _through_coarse(
     coarse_map: IndexArray,
     target_points: FloatArray,
     source_values: FloatArray,
+    rows: IndexArray | None = None,
 ) -> tuple[IndexArray, FloatArray]:
-    """For each vertex of the ``source`` mesh, the point of the ``target`` mesh a map
+    """For each vertex of the ``source`` mesh (of ``rows``, all by default), the point of the ``target`` mesh a map
     between the coarse copies sends it to: its values (``source_values`` per coarse
     vertex, interpolated at its coarse point) are matched to the nearest point of the
     coarse ``target_points`` among the triangles around the coarse target vertex
     ``coarse_map`` sends its nearest coarse vertex to, then carried to the target
     mesh (:meth:`Level.to_full`)."""
-    queries = source.lift(source_values)
-    start = coarse_map[source.nearest_coarse()]
+    queries = source.lift(source_values, rows)
+    start = coarse_map[source.nearest_coarse(rows)]
     corners, weights = nearest_point_around(target_points, target.coarse_triangles, start, queries)
     return target.to_full(corners, weights)
 
@@ -816,9 +847,9 @@ def pose_map(
 def _pose_map(
     a: Mesh, b: Mesh, features: list[tuple[int, int]] | None, registered: bool
 ) -> PoseMap:
-    level_a, level_b = level(a), level(b)
-    source = surface_spectrum(level_a.coarse_positions, level_a.coarse_triangles)
-    target = surface_spectrum(level_b.coarse_positions, level_b.coarse_triangles)
+    level_a, level_b = level(a, SPECTRAL_VERTICES), level(b, SPECTRAL_VERTICES)
+    source = surface_spectrum(level_a.coarse_positions, level_a.coarse_triangles, EIGENPAIRS)
+    target = surface_spectrum(level_b.coarse_positions, level_b.coarse_triangles, EIGENPAIRS)
     descriptors_a, descriptors_b = wave_kernel_signature(source), wave_kernel_signature(target)
     coarse_features = [
         (int(level_a.collapsed[i]), int(level_b.collapsed[j])) for i, j in features or []
@@ -841,30 +872,28 @@ def _pose_map(
         if guided_confidence > confidence:
             maps, cycle, confidence = guided, guided_cycle, guided_confidence
     to_b, to_a, forward, backward = maps
-    registration = None
+    registration, frame = None, None
     # Below the minimum confidence the map is not used (the shapes are not poses of one
     # subject): its registration would cost a third of the map's time for nothing.
     if registered and confidence >= MINIMUM_CONFIDENCE:
-        # The coarse A registered onto B itself (its vertices the targets: a coarse B's
-        # were too far apart to turn the cheburashka head back), seeded by each coarse A
-        # vertex's B vertex nearest its coarse B vertex; the guard: the first spectral
-        # coordinates of each coarse A vertex carried to B, and B's own (interpolated).
+        # A's copy of REGISTRATION_VERTICES registered onto B itself (B's vertices the
+        # targets: a coarse B's were too far apart to turn the cheburashka head back),
+        # seeded by the map at the A vertex each coarse vertex stands for; the guard: the
+        # first spectral coordinates of each coarse A vertex carried to B, and B's own
+        # (interpolated).
+        frame = level(a, REGISTRATION_VERTICES)
+        rows = frame.representatives()
+        seed = _forward(level_a, level_b, forward, to_a, source, target, rows)
         size = REGISTRATION_SPECTRAL_SIZE
-        guard_a = source.vectors[:, : to_b.shape[1]] @ to_b[:size].T
-        seed = nearest_member(
-            level_b.positions,
-            level_b.collapsed,
-            forward[:, None],
-            level_b.coarse_positions[forward],
-        )
-        pinned = [(int(level_a.collapsed[i]), j) for i, j in features or []]
+        guard_a = level_a.lift(source.vectors[:, : to_b.shape[1]] @ to_b[:size].T, rows)
+        pinned = [(int(frame.collapsed[i]), j) for i, j in features or []]
         registration = register(
-            level_a.coarse_positions, level_a.coarse_triangles, level_b.positions,
+            frame.coarse_positions, frame.coarse_triangles, level_b.positions,
             level_b.triangles, seed, guard_a, level_b.lift(target.vectors[:, :size]), pinned,
         )  # fmt: skip
     return PoseMap(
         forward, backward, cycle, confidence, to_b, to_a, source, target, level_a, level_b,
-        registration,
+        registration, frame,
     )  # fmt: skip
 
 
@@ -896,8 +925,8 @@ def _functional_maps(
     fitted_to_a = fit_functional_map(
         target, source, descriptors_b, descriptors_a, size, terms=(terms_b, terms_a)
     )
-    to_b = zoomout(fitted_to_b, source, target, samples_a, samples_b)
-    to_a = zoomout(fitted_to_a, target, source, samples_b, samples_a)
+    to_b = zoomout(fitted_to_b, source, target, samples_a, samples_b, ZOOMOUT_SIZE, ZOOMOUT_STEP)
+    to_a = zoomout(fitted_to_a, target, source, samples_b, samples_a, ZOOMOUT_SIZE, ZOOMOUT_STEP)
     return to_b, to_a, pointwise(to_a, target, source), pointwise(to_b, source, target)
 
 
