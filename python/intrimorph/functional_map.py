@@ -212,7 +212,9 @@ class Level:
         if not self.simplified:
             return values if rows is None else values[rows]
         corners, weights = (
-            (self.corners, self.weights) if rows is None else (self.corners[rows], self.weights[rows])
+            (self.corners, self.weights)
+            if rows is None
+            else (self.corners[rows], self.weights[rows])
         )
         lifted: FloatArray = np.einsum("vk,vk...->v...", weights, values[corners])
         return lifted
@@ -222,7 +224,9 @@ class Level:
         coarse = np.arange(len(self.coarse_positions))
         if not self.simplified:
             return coarse
-        return nearest_member(self.positions, self.collapsed, coarse[:, None], self.coarse_positions)
+        return nearest_member(
+            self.positions, self.collapsed, coarse[:, None], self.coarse_positions
+        )
 
     def to_full(self, corners: IndexArray, weights: FloatArray) -> tuple[IndexArray, FloatArray]:
         """Points of the coarse surface (corners, weights) as points of the mesh: the
@@ -807,9 +811,10 @@ def _through_coarse(
     source_values: FloatArray,
     rows: IndexArray | None = None,
 ) -> tuple[IndexArray, FloatArray]:
-    """For each vertex of the ``source`` mesh (of ``rows``, all by default), the point of the ``target`` mesh a map
-    between the coarse copies sends it to: its values (``source_values`` per coarse
-    vertex, interpolated at its coarse point) are matched to the nearest point of the
+    """For each vertex of the ``source`` mesh (of ``rows``, all by default), the point of
+    the ``target`` mesh a map between the coarse copies sends it to: its values
+    (``source_values`` per coarse vertex, interpolated at its coarse point) are matched
+    to the nearest point of the
     coarse ``target_points`` among the triangles around the coarse target vertex
     ``coarse_map`` sends its nearest coarse vertex to, then carried to the target
     mesh (:meth:`Level.to_full`)."""
