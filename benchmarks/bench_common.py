@@ -5,11 +5,13 @@ against 6.6·√(V_A·V_B), and the peak memory of the whole plan, each pair in 
 child process; then what `intrimorph morph A B` does next, the default method's plan on
 M_A → M_B and one frame, with the peak memory after it. Two engine threads (the targets
 are for 2 cores). `map s` is the automatic functional map's share of `plan s` (meshes of
-200 to 30 000 vertices; these pairs are not poses of one subject, so it ends in a
-warning and adds no landmark), `conf` its confidence.
+200 to 30 000 vertices), `conf` its confidence: the first two pairs are not poses of one
+subject, so the map ends in a warning and is not used; the third is.
 
 Pairs: an icosphere against a convex hull of random points, spot (subdivided once)
-against an icosphere, at 10 k + 10 k vertices, and two random hulls at 100 k + 100 k; each
+against an icosphere, the cheburashka rest pose against its pose 01 remeshed (issue 22's
+truth case, each Loop-subdivided once and simplified to 10 k vertices: a pose pair), at
+10 k + 10 k vertices, and two random hulls at 100 k + 100 k; each
 with the default domain (`domain`: the denser input resampled, docs/different-connectivity.md
 §4.3, its `M` column the resampled domain's step), the exact overlay and the compact
 super-graph (`--compact`), whose morph is the general plan (`Morph.general`); `eval ms` is
@@ -32,6 +34,7 @@ from common import DATA, child_environment, high_water_bytes, json_option, write
 PAIRS = [
     ("icosphere-5", "hull-10k"),
     ("spot-subdivided", "icosphere-5"),
+    ("cheburashka-10k", "cheburashka-01-10k"),
     ("hull-100k", "hull-100k-b"),
 ]
 
@@ -57,6 +60,16 @@ def make(im: Any, name: str) -> Any:
                          points[faces[:, 0]]) < 0  # fmt: skip
         faces[flip] = faces[flip][:, ::-1]
         return im.Mesh.from_faces(points, faces, name=name)
+    if name.startswith("cheburashka"):
+        source = {
+            "cheburashka-10k": "cheburashka-poses/cheburashka.obj",
+            "cheburashka-01-10k": "remeshed/cheburashka-01_remeshed.obj",
+        }[name]
+        original = im.load(DATA / source)
+        vertices, faces = trimesh.remesh.subdivide_loop(
+            original.positions, original.face_vertices.reshape(-1, 3), iterations=1
+        )
+        return im.simplify(im.Mesh.from_faces(vertices, faces, name=name), faces=19_996)[0]
     if name == "spot-subdivided":
         spot = im.load(DATA / "spot" / "spot_triangulated.obj")
         triangles = spot.face_vertices.reshape(-1, 3)
@@ -77,17 +90,25 @@ def child(a_name: str, b_name: str, mode: str) -> dict[str, Any]:
     correspondence_peak = high_water_bytes()
     # What `intrimorph morph A B` plans next: the default method on M_A → M_B.
     start = time.perf_counter()
-    if mode == "compact":
-        plan = im.Morph.general(common.correspondence)
-    elif common.domain is not None:
-        plan = im.Morph(*common.domain.pair())
-    else:
-        plan = im.Morph(*common.correspondence.one_to_one_pair())
-    plan.evaluate(0.5)
-    morph_plan = time.perf_counter() - start
-    start = time.perf_counter()
-    plan.evaluate(0.25)
-    evaluate = time.perf_counter() - start
+    morph_plan: float | None = None
+    evaluate: float | None = None
+    morph_error = None
+    try:
+        if mode == "compact":
+            plan = im.Morph.general(common.correspondence)
+        elif common.domain is not None:
+            plan = im.Morph(*common.domain.pair())
+        else:
+            plan = im.Morph(*common.correspondence.one_to_one_pair())
+        plan.evaluate(0.5)
+        morph_plan = time.perf_counter() - start
+        start = time.perf_counter()
+        plan.evaluate(0.25)
+        evaluate = time.perf_counter() - start
+    except im.IntrimorphError as error:
+        # The compact super-graph of a pose pair through the map collapses faces on both
+        # sides, which the default method refuses: the row keeps the correspondence's times.
+        morph_error = str(error)
     expected = 6.6 * (a.vertex_count * b.vertex_count) ** 0.5
     return {
         "a": a_name,
@@ -111,6 +132,7 @@ def child(a_name: str, b_name: str, mode: str) -> dict[str, Any]:
         "peak_bytes": correspondence_peak,
         "morph_plan_s": morph_plan,
         "evaluate_s": evaluate,
+        "morph_error": morph_error,
         "deviation_max": report.get("deviation_max"),
         "morph_peak_bytes": high_water_bytes(),
     }
@@ -133,7 +155,7 @@ def main() -> int:
         f"{'+morph s':>8} {'eval ms':>7} {'MB':>6} {'map s':>6} {'conf':>5}"
     )
     runs = [(a, b, mode) for a, b in PAIRS for mode in ("domain", "exact", "compact")]
-    for a_name, b_name, mode in runs[:6] if args.quick else runs:
+    for a_name, b_name, mode in runs[:9] if args.quick else runs:
         done = subprocess.run(
             [sys.executable, __file__, "--child", a_name, b_name, mode],
             capture_output=True,
@@ -148,9 +170,13 @@ def main() -> int:
             f"{row['embedding_a_s']:>6.2f} {row['embedding_b_s']:>6.2f} "
             f"{row['alignment_s']:>6.3f} {row['overlay_s']:>7.3f} {row['common_mesh_s']:>6.3f} "
             f"{row['plan_s']:>7.2f} {row['peak_bytes'] / 2**20:>6.0f} {row['m_vertices']:>8} "
-            f"{row['crossings_over_buffon']:>7.3f} {row['morph_plan_s']:>8.2f} "
-            f"{1000 * row['evaluate_s']:>7.1f} "
-            f"{row['morph_peak_bytes'] / 2**20:>6.0f} {row['map_s']:>6.2f} "
+            f"{row['crossings_over_buffon']:>7.3f} "
+            + (
+                f"{row['morph_plan_s']:>8.2f} {1000 * row['evaluate_s']:>7.1f} "
+                if row["morph_error"] is None
+                else f"{'refused':>8} {'-':>7} "
+            )
+            + f"{row['morph_peak_bytes'] / 2**20:>6.0f} {row['map_s']:>6.2f} "
             + (f"{row['map_confidence']:>5.2f}" if row["map_confidence"] is not None else "    -")
         )
     write_results(args.json, rows)

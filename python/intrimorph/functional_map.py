@@ -6,6 +6,12 @@ bilateral symmetry makes it a coin toss. Poses of one subject are nearly isometr
 their Laplace–Beltrami eigenfunctions correspond up to a near-diagonal change of basis:
 the functional map C. The steps, each of the field's standard form:
 
+* the copies: everything below runs on both meshes simplified to about
+  :data:`SPECTRAL_VERTICES` vertices (:class:`Level`; the registration on A's copy of
+  :data:`REGISTRATION_VERTICES`), the maps then lifted to the meshes: on the meshes
+  themselves the map took 6 s of CPU at 7 k + 7 k vertices and 10 s at 10 k + 10 k, the
+  eigen-solves, the orientation operators, ZoomOut and the registration each about as
+  much as the whole map now;
 * the spectrum: the cotangent (intrinsic Delaunay, "robust") Laplacian and lumped mass of
   ``robust-laplacian``, each mesh scaled to unit area (poses change the area: the skinned
   cheburashka loses 12 %), the lowest eigenpairs by ``scipy.sparse.linalg.eigsh`` in
@@ -19,17 +25,17 @@ the functional map C. The steps, each of the field's standard form:
   twisted in parts (the cheburashka head). The energy is quadratic in C, so it is solved
   exactly (its normal equations, one 900 × 900 system) rather than by L-BFGS;
 * ZoomOut (Melzi et al. 2019): point-to-point map, the map's functional form one size
-  up, repeated up to 100 eigenfunctions, the nearest neighbours searched between
-  farthest-point samples of both meshes; the pointwise maps at full size once, after it;
-* both directions are computed; a vertex whose forward then backward image comes back
-  near itself is *consistent*: the share of consistent vertices is the map's
-  ``confidence``;
+  up, repeated up to 80 eigenfunctions, the nearest neighbours searched between the
+  copies' vertices (farthest-point samples of larger ones);
+* both directions are computed; a (copy's) vertex whose forward then backward image
+  comes back near itself is *consistent*: the share of consistent vertices is the map's
+  ``confidence``; below :data:`MINIMUM_CONFIDENCE` the map stops there;
 * the registration (:func:`register`): the map is intrinsic, and where a pose is no
-  isometry it slides coherently (the cheburashka head turned 25° off the truth); A is
-  deformed onto B by an as-rigid-as-possible non-rigid ICP seeded by the map and guarded
-  by its spectral coordinates, and each B vertex's preimage is its nearest point of the
-  deformed A (:meth:`PoseMap.preimages`), handed to the spherical pipeline
-  (:func:`intrimorph.correspond`).
+  isometry it slides coherently (the cheburashka head turned 25° off the truth); A's copy
+  is deformed onto B by an as-rigid-as-possible non-rigid ICP seeded by the map and
+  guarded by its spectral coordinates, and each B vertex's preimage is its nearest point
+  of the deformed copy, carried to A (:meth:`PoseMap.preimages`), handed to the spherical
+  pipeline (:func:`intrimorph.correspond`).
 
 Why not a library for the whole of it: ``pyfmaps`` 1.3.1 implements these terms and was
 measured on the shared truth cases (0.40 % mean / 1.00 % p95 of the diagonal on the SMPL
@@ -74,14 +80,14 @@ EIGENPAIRS = 80
 #: Size of the functional map fitted from descriptors (then refined by ZoomOut).
 FIT_SIZE = 30
 #: ZoomOut's final size and step. The registration (:func:`register`) refines the map in
-#: 3-D, but the SMPL hands need the finer eigenfunctions: at 70 one hand's crowded
-#: fingers untangled far off the map (1.6 % / 10.5 % through the common mesh), at 100
-#: 0.54 % / 2.3 %, at 130 0.58 % / 2.6 % and 1.7 s more.
+#: 3-D, but the SMPL hands need the finer eigenfunctions: on the copies, at 70 one hand's
+#: crowded fingers untangled far off the map (1.9 % / 12 % through the common mesh), at
+#: 80 in steps of 6 0.32 % / 0.96 % (on the meshes themselves: 100 in steps of 4).
 ZOOMOUT_SIZE = 80
-#: The step trades the map's time for the common mesh's quality (measured before the
-#: registration, map error through the common mesh, mean / p95 of the diagonal): SMPL
-#: step 4 0.77 % / 3.6 %, step 6 0.98 % / 4.2 %, step 10 1.6 % / 7.0 % (its vertex map is
-#: as good, but it inverts the same B triangles in larger clusters).
+#: The step trades the map's time for the common mesh's quality (measured on the meshes
+#: themselves before the registration, map error through the common mesh, mean / p95 of
+#: the diagonal): SMPL step 4 0.77 % / 3.6 %, step 6 0.98 % / 4.2 %, step 10 1.6 % / 7.0 %
+#: (its vertex map is as good, but it inverts the same B triangles in larger clusters).
 ZOOMOUT_STEP = 6
 #: Vertices sampled per mesh for ZoomOut's nearest neighbours, on both sides (the
 #: pointwise maps at full size are made once, after ZoomOut); 1000 lost 0.3 % p95 (SMPL).
@@ -103,6 +109,11 @@ ORIENTATION_BLOCK = 2048
 #: A vertex is consistent when its forward-then-backward image lands within this share
 #: of A's bounding-box diagonal.
 CONSISTENCY_TOLERANCE = 0.02
+#: The fitted map's consistency is judged within this tolerance before ZoomOut: below
+#: :data:`MINIMUM_CONFIDENCE` there the pair stops (measured on the copies, the share
+#: within 5 %: poses 0.72 cheburashka, 0.98 SMPL; not poses 0.18 an icosphere against a
+#: random hull, 0.007 spot against an icosphere; within 2 % the poses had 0.17 and 0.55).
+EARLY_TOLERANCE = 0.05
 ORIENT_SIGN = 1.0
 #: The registration of A onto B seeded by the map (:func:`register`), calibrated on the
 #: truth cases: iterations; the data term's weight against the rigidity of A's rings
@@ -861,8 +872,10 @@ def _pose_map(
     ]
     samples_a = _samples(source.positions)
     samples_b = _samples(target.positions)
-    maps = _functional_maps(source, target, descriptors_a, descriptors_b, samples_a, samples_b)
-    cycle, confidence = _consistency(level_a, *maps[2:])
+    maps = _functional_maps(
+        source, target, descriptors_a, descriptors_b, samples_a, samples_b, early=True
+    )
+    cycle, confidence = _consistency(level_a.coarse_positions, *maps[2:])
     if coarse_features and confidence < LOW_CONFIDENCE:
         # The user's features join the descriptors only where the map without them is
         # doubtful: where it is good, its seed is kept and the features act in the
@@ -873,7 +886,7 @@ def _pose_map(
             source, target, np.hstack([descriptors_a, extra_a]),
             np.hstack([descriptors_b, extra_b]), samples_a, samples_b,
         )  # fmt: skip
-        guided_cycle, guided_confidence = _consistency(level_a, *guided[2:])
+        guided_cycle, guided_confidence = _consistency(level_a.coarse_positions, *guided[2:])
         if guided_confidence > confidence:
             maps, cycle, confidence = guided, guided_cycle, guided_confidence
     to_b, to_a, forward, backward = maps
@@ -916,9 +929,14 @@ def _functional_maps(
     descriptors_b: FloatArray,
     samples_a: IndexArray,
     samples_b: IndexArray,
+    early: bool = False,
 ) -> tuple[FloatArray, FloatArray, IndexArray, IndexArray]:
     """The functional maps both ways, fitted and refined by ZoomOut, and their pointwise
-    maps: (to_b, to_a, forward (V_A,) B vertices, backward (V_B,) A vertices)."""
+    maps: (to_b, to_a, forward (V_A,) B vertices, backward (V_B,) A vertices). ``early``:
+    the fitted maps themselves when their pointwise maps are not consistent even within
+    :data:`EARLY_TOLERANCE` (:func:`_consistency` below :data:`MINIMUM_CONFIDENCE`, so
+    below it within the usual tolerance too: the map is not used, and ZoomOut is not
+    made)."""
     size = min(FIT_SIZE, source.vectors.shape[1], target.vectors.shape[1])
     terms_a, terms_b = (
         fit_terms(source, descriptors_a, size),
@@ -930,20 +948,32 @@ def _functional_maps(
     fitted_to_a = fit_functional_map(
         target, source, descriptors_b, descriptors_a, size, terms=(terms_b, terms_a)
     )
+    if early:
+        forward, backward = (
+            pointwise(fitted_to_a, target, source),
+            pointwise(fitted_to_b, source, target),
+        )
+        if (
+            _consistency(source.positions, forward, backward, EARLY_TOLERANCE)[1]
+            < MINIMUM_CONFIDENCE
+        ):
+            return fitted_to_b, fitted_to_a, forward, backward
     to_b = zoomout(fitted_to_b, source, target, samples_a, samples_b, ZOOMOUT_SIZE, ZOOMOUT_STEP)
     to_a = zoomout(fitted_to_a, target, source, samples_b, samples_a, ZOOMOUT_SIZE, ZOOMOUT_STEP)
     return to_b, to_a, pointwise(to_a, target, source), pointwise(to_b, source, target)
 
 
 def _consistency(
-    level_a: Level, forward: IndexArray, backward: IndexArray
+    positions: FloatArray,
+    forward: IndexArray,
+    backward: IndexArray,
+    tolerance: float = CONSISTENCY_TOLERANCE,
 ) -> tuple[FloatArray, float]:
-    """How far each (coarse) A vertex's forward-then-backward image lands from it, over
-    A's bounding-box diagonal, and the share within :data:`CONSISTENCY_TOLERANCE`."""
-    positions = level_a.coarse_positions
+    """How far each (copy's) A vertex (``positions``) lands from itself forward then
+    backward, over A's bounding-box diagonal, and the share within ``tolerance``."""
     diagonal = float(np.linalg.norm(positions.max(axis=0) - positions.min(axis=0)))
     cycle = np.linalg.norm(positions[backward[forward]] - positions, axis=1) / diagonal
-    return cycle, float(np.mean(cycle <= CONSISTENCY_TOLERANCE))
+    return cycle, float(np.mean(cycle <= tolerance))
 
 
 def _landmark_descriptors(

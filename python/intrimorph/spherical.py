@@ -190,7 +190,7 @@ def correspond(
     correspondences collapse elements, so they morph under :meth:`Morph.general`
     (``linear``, ``two-phase``, ``two-phase-frames``, ``intrinsic``).
 
-    ``automatic`` (on by default; 5–10 s on a 7 k + 7 k pair), for meshes of
+    ``automatic`` (on by default; about 2 s of CPU for the map of a 7 k + 7 k pair), for meshes of
     200 to 30 000 vertices (:func:`~intrimorph.functional_map.applies`; others keep the
     rigid alignment) that are poses of one subject: the functional map between them,
     refined by a registration of A onto B (:mod:`intrimorph.functional_map`), gives each
