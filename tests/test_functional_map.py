@@ -43,7 +43,7 @@ def test_the_vertex_map_meets_the_error_targets_on_the_truth_cases(mapped_case: 
     mean, p95 = map_error(b.positions[mapped.vertex_map], truth)
     assert mean <= 0.02, (name, mean)
     # Cheburashka's skinned pose is no isometry (12 % less area): the intrinsic map alone
-    # slides the head (5.5 % p95); the registration onto B turns it back (3.1 %).
+    # slides the head (5.1 % p95); the registration onto B turns it back (3.4 %).
     assert p95 <= 0.05, (name, p95)
     # Both poses are of one subject: most vertices come back onto themselves.
     assert mapped.confidence >= 0.5, (name, mapped.confidence)
@@ -74,14 +74,15 @@ def test_user_features_are_honoured_exactly(guided_case: tuple) -> None:
 
 @slow_truth_case
 def test_user_features_improve_the_map_through_the_common_mesh(guided_case: tuple) -> None:
-    """True features join the map's descriptors, keep their targets in the registration
-    and are honoured exactly: the map through the common mesh gets no worse in the mean,
-    within 0.1 % of the diagonal (measured: 0.80 % → 0.89 %: the features change the
-    functional map, the registration's seed; this is the margin's edge)."""
+    """True features keep the map without them (it is reliable: its seed is kept), are
+    pinned in the registration and honoured exactly: the map through the common mesh gets
+    no worse, in the mean and the p95 (measured: 1.07 % / 3.22 % without, 1.06 % / 3.07 %
+    with three)."""
     a, b, truth, features, plain, guided = guided_case
-    without, _ = map_error(plain.positions("b")[: a.vertex_count], truth)
-    with_features, _ = map_error(guided.positions("b")[: a.vertex_count], truth)
-    assert with_features <= without + 1e-3, (with_features, without)
+    without, without_p95 = map_error(plain.positions("b")[: a.vertex_count], truth)
+    with_features, with_p95 = map_error(guided.positions("b")[: a.vertex_count], truth)
+    assert with_features <= without + 1e-4, (with_features, without)
+    assert with_p95 <= without_p95 + 1e-4, (with_p95, without_p95)
     assert with_features <= 0.02, with_features
 
 
@@ -89,7 +90,7 @@ def test_user_features_improve_the_map_through_the_common_mesh(guided_case: tupl
 @pytest.mark.parametrize("name", sorted(TRUTH_CASES))
 def test_the_automatic_map_through_the_common_mesh_meets_the_targets(name: str) -> None:
     """B's embedding is A's through the registered map, untangled: the common mesh keeps
-    the map's quality (measured: SMPL 0.54 % mean / 2.3 % p95, cheburashka 0.80 % / 2.8 %)."""
+    the map's quality (measured: SMPL 0.32 % mean / 0.96 % p95, cheburashka 1.07 % / 3.22 %)."""
     a, b, truth = load_case(name)
     common = im.correspond(a, b)  # the automatic map is the default
     assert common.report["map_used"], common.report.get("map_warning")
