@@ -402,3 +402,28 @@ def test_features_keep_the_map_of_a_good_pair() -> None:
     assert guided.registration is not None and guided.frame is not None
     for i, j in ((10, partner[0]), (200, partner[1])):
         assert guided.registration.nearest[guided.frame.collapsed[i]] == j
+
+
+def test_the_common_mesh_on_an_embedding_made_beforehand_is_the_same() -> None:
+    """The automatic map embeds A in a thread while it finds the preimages, then builds the
+    common mesh on that embedding: bit for bit the common mesh the one-call binding makes,
+    through the map (preimages given) and without it (B's own embedding aligned)."""
+    from intrimorph import _core
+
+    a, b = bumpy_ellipsoid_and_relabelled_copy()
+    corners, weights = functional_map.pose_map(a, b).preimages()
+    points = (np.ascontiguousarray(corners, dtype=np.int64), np.ascontiguousarray(weights))
+    embedding, b_embedding = (
+        _core.embed_for_map(a._core, 60, "A"),
+        _core.embed_for_map(b._core, 60, "B"),
+    )
+    for preimages in (points, None):
+        one_call = _core.correspond(a._core, b._core, 60, [], None, preimages)
+        beforehand = _core.correspond_on_embedding(
+            a._core, embedding, b._core, [], None, preimages, b_embedding
+        )
+        for k in (1, 2):  # the faces (CSR)
+            np.testing.assert_array_equal(one_call[k], beforehand[k])
+        assert one_call[3] == beforehand[3] and one_call[4] == beforehand[4]  # both maps
+        for key in ("vertices", "crossings", "rotation", "rotation_from"):
+            assert one_call[5][key] == beforehand[5][key]

@@ -155,4 +155,25 @@ def correspond(
     list[tuple[Any, ...]],
     dict[str, Any],
 ]: ...
+
+class CoreSphereEmbedding:
+    """A mesh's spherical embedding made beforehand (``embed_for_map``)."""
+
+def embed_for_map(mesh: CoreMesh, iterations: int, side: str) -> CoreSphereEmbedding: ...
+def correspond_on_embedding(
+    a: CoreMesh,
+    embedding: CoreSphereEmbedding,
+    b: CoreMesh,
+    features: list[tuple[int, int]],
+    snap: float | None,
+    preimages: tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]] | None = None,
+    b_embedding: CoreSphereEmbedding | None = None,
+) -> tuple[
+    CoreCorrespondence,
+    npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+    list[tuple[Any, ...]],
+    list[tuple[Any, ...]],
+    dict[str, Any],
+]: ...
 def _panic_for_tests(message: str, on_worker: bool) -> None: ...

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
@@ -190,7 +191,8 @@ def correspond(
     correspondences collapse elements, so they morph under :meth:`Morph.general`
     (``linear``, ``two-phase``, ``two-phase-frames``, ``intrinsic``).
 
-    ``automatic`` (on by default; about 2 s of CPU for the map of a 7 k + 7 k pair), for meshes of
+    ``automatic`` (on by default; about 2 s of CPU for the map of a 7 k + 7 k pair, found while
+    A is embedded in a thread), for meshes of
     200 to 30 000 vertices (:func:`~intrimorph.functional_map.applies`; others keep the
     rigid alignment) that are poses of one subject: the functional map between them,
     refined by a registration of A onto B (:mod:`intrimorph.functional_map`), gives each
@@ -233,18 +235,30 @@ def correspond(
     if preimages is not None:
         built = _core.correspond(a._core, b._core, improve, pairs, snap, _arrays(*preimages))
     else:
+        embedding: Future[Any] | None = None
+        b_embedding: Future[Any] | None = None
         if automatic:
             # Imported here: scipy and robust-laplacian are needed only for the automatic map.
             from . import functional_map
 
             if functional_map.applies(a, b):
+                # A's embedding is the same with the map and without it: made in a thread
+                # (the binding releases the GIL) while the map is found on the other core.
+                pool = ThreadPoolExecutor(2)
+                embedding = pool.submit(_core.embed_for_map, a._core, improve, "A")
                 candidates, found = _automatic_preimages(a, b, pairs)
+                if not candidates:
+                    # The map is not used: B's own embedding beside A's.
+                    b_embedding = pool.submit(_core.embed_for_map, b._core, improve, "B")
+                pool.shutdown(wait=False)
                 earlier = found.pop("map_warning", None)
                 failure: EmbeddingError | None = None
                 for kind, source in candidates:
                     points = _arrays(*source.preimages())
                     try:
-                        built = _core.correspond(a._core, b._core, improve, pairs, snap, points)
+                        built = _core.correspond_on_embedding(
+                            a._core, embedding.result(), b._core, pairs, snap, points
+                        )
                         found["map_preimages"] = kind
                         break
                     except EmbeddingError as error:
@@ -259,6 +273,11 @@ def correspond(
                     found["map_warning"] = earlier
         if "map_confidence" in found:
             found["map_used"] = built is not None
+        made = [e for e in (embedding, b_embedding) if e is not None]
+        if built is None and len(made) == 2 and all(e.exception() is None for e in made):
+            built = _core.correspond_on_embedding(
+                a._core, made[0].result(), b._core, pairs, snap, b_embedding=made[1].result()
+            )
         if built is None:
             built = _core.correspond(a._core, b._core, improve, pairs, snap)
     core, offsets, corner_list, to_a, to_b, report = built

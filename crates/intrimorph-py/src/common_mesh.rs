@@ -35,14 +35,8 @@ pub(crate) fn correspond<'py>(
     preimages: Option<(PyReadonlyArray2<'py, i64>, PyReadonlyArray2<'py, f64>)>,
 ) -> PyResult<Corresponded<'py>> {
     guarded(py, "correspond", || {
-        use intrimorph_core::common_mesh::{self, CommonError};
-        if let Some(epsilon) = snap {
-            if !(epsilon > 0.0 && epsilon <= 1.0) {
-                return Err(pyo3::exceptions::PyValueError::new_err(format!(
-                "snap must lie in (0, 1] (a fraction of an edge; 1 snaps everything), got {epsilon}"
-            )));
-            }
-        }
+        use intrimorph_core::common_mesh;
+        check_snap(snap)?;
         let (ma, mb) = (a.inner.clone(), b.inner.clone());
         let preimages = preimages
             .map(|(corners, weights)| mapped_preimages(&corners, &weights))
@@ -51,75 +45,185 @@ pub(crate) fn correspond<'py>(
             Some(p) => common_mesh::correspond_mapped(&ma, &mb, iterations, &features, snap, p),
             None => common_mesh::correspond(&ma, &mb, iterations, &features, snap),
         });
-        let (inner, report) = built.map_err(|e| match e {
-            CommonError::Correspondence(c) => correspondence_error(py, c),
-            CommonError::Overlay(o) => {
-                python_error(py, "_correspondence_from_core", "overlay", o.to_string())
-            }
-            CommonError::Feature(f) => {
-                python_error(py, "_correspondence_from_core", "feature", f.to_string())
-            }
-            CommonError::Preimages(detail) => PyValueError::new_err(detail),
-            other => python_error(py, "_embedding_from_core", "embedding", other.to_string()),
-        })?;
-        let c = inner.super_graph();
-        let offsets: Vec<i64> = c.face_offsets().iter().map(|&o| o as i64).collect();
-        let vertices: Vec<i64> = c.all_face_vertices().iter().map(|&v| v as i64).collect();
-        let to_a = inner
-            .map(Side::A)
-            .iter()
-            .map(|p| surface_point_object(py, p))
-            .collect::<PyResult<Vec<_>>>()?;
-        let to_b = inner
-            .map(Side::B)
-            .iter()
-            .map(|p| surface_point_object(py, p))
-            .collect::<PyResult<Vec<_>>>()?;
-        let dict = pyo3::types::PyDict::new(py);
-        dict.set_item("embedding_seconds", report.embedding_seconds.to_vec())?;
-        dict.set_item("alignment_seconds", report.alignment_seconds)?;
-        dict.set_item("overlay_seconds", report.overlay_seconds)?;
-        dict.set_item("common_mesh_seconds", report.common_mesh_seconds)?;
-        dict.set_item("rotation", report.rotation.map(|r| r.to_vec()).to_vec())?;
-        dict.set_item("rotation_degrees", report.rotation_degrees)?;
-        dict.set_item(
-            "shape_rotation",
-            report.shape_rotation.map(|r| r.to_vec()).to_vec(),
-        )?;
-        dict.set_item("shape_rotation_degrees", report.shape_rotation_degrees)?;
-        dict.set_item("rotation_from", report.rotation_from)?;
-        dict.set_item("warp_steps", report.warp_steps)?;
-        dict.set_item("min_area_ratio", report.min_area_ratio.to_vec())?;
-        dict.set_item("crossings", report.crossings)?;
-        dict.set_item("merged_vertices", report.merged_vertices)?;
-        dict.set_item("vertices", report.vertices)?;
-        dict.set_item("faces", report.faces)?;
-        if let Some(snapping) = &report.snapping {
-            dict.set_item("snapped_vertices", snapping.snapped.to_vec())?;
-            dict.set_item("repaired_vertices", snapping.repaired.to_vec())?;
-            dict.set_item("contracted_vertices", snapping.contracted)?;
-            dict.set_item("snap_flips", snapping.flips)?;
-            dict.set_item("snap_rounds", snapping.rounds)?;
-        }
-        if let Some(untangling) = &report.untangling {
-            dict.set_item("inverted_by_map", untangling.inverted)?;
-            dict.set_item("untangled_vertices", untangling.moved)?;
-            dict.set_item("untangling_rounds", untangling.rounds)?;
-            dict.set_item("restored_vertices", untangling.restored)?;
-        }
-        Ok((
-            CoreCorrespondence {
-                inner,
-                a: ma,
-                b: mb,
-            },
-            numpy::PyArray1::from_vec(py, offsets),
-            numpy::PyArray1::from_vec(py, vertices),
-            to_a,
-            to_b,
-            dict,
-        ))
+        corresponded(py, built, ma, mb)
     })
+}
+
+/// A mesh's spherical embedding made beforehand for
+/// [`correspond_on_embedding`] (so that the automatic map's preimages are
+/// found while it is made).
+#[pyclass(frozen)]
+pub(crate) struct CoreSphereEmbedding {
+    inner: intrimorph_core::common_mesh::embedding::SphereEmbedding,
+    seconds: f64,
+}
+
+/// The spherical embedding of side `side` ("A" or "B") as `correspond`
+/// makes it (the better start, `iterations` improvement steps, checked), the
+/// GIL released.
+#[pyfunction]
+pub(crate) fn embed_for_map(
+    py: Python<'_>,
+    mesh: &CoreMesh,
+    iterations: usize,
+    side: char,
+) -> PyResult<CoreSphereEmbedding> {
+    guarded(py, "embed_for_map", || {
+        let inner = mesh.inner.clone();
+        let start = std::time::Instant::now();
+        let embedded =
+            py.detach(|| intrimorph_core::common_mesh::embed_side(&inner, iterations, side));
+        let inner = embedded.map_err(|e| common_error(py, e))?;
+        Ok(CoreSphereEmbedding {
+            inner,
+            seconds: start.elapsed().as_secs_f64(),
+        })
+    })
+}
+
+/// `correspond` on A's embedding made by [`embed_for_map`]: with
+/// `preimages`, B's embedding is A's through them; without, B's own
+/// (`b_embedding`, also made by [`embed_for_map`]) aligned to A's.
+#[pyfunction]
+#[pyo3(signature = (a, embedding, b, features, snap, preimages=None, b_embedding=None))]
+#[allow(clippy::too_many_arguments)] // the Python entry's keywords, as `correspond`'s
+pub(crate) fn correspond_on_embedding<'py>(
+    py: Python<'py>,
+    a: &CoreMesh,
+    embedding: &CoreSphereEmbedding,
+    b: &CoreMesh,
+    features: Vec<(u32, u32)>,
+    snap: Option<f64>,
+    preimages: Option<(PyReadonlyArray2<'py, i64>, PyReadonlyArray2<'py, f64>)>,
+    b_embedding: Option<&CoreSphereEmbedding>,
+) -> PyResult<Corresponded<'py>> {
+    guarded(py, "correspond_on_embedding", || {
+        use intrimorph_core::common_mesh;
+        check_snap(snap)?;
+        let (ma, mb) = (a.inner.clone(), b.inner.clone());
+        let ea = &embedding.inner;
+        let built = match (preimages, b_embedding) {
+            (Some((corners, weights)), _) => {
+                let p = mapped_preimages(&corners, &weights)?;
+                let seconds = embedding.seconds;
+                py.detach(|| {
+                    common_mesh::correspond_mapped_on(&ma, ea, seconds, &mb, &features, snap, &p)
+                })
+            }
+            (None, Some(eb)) => {
+                let (eb, seconds) = (eb.inner.clone(), [embedding.seconds, eb.seconds]);
+                py.detach(|| common_mesh::correspond_on(&ma, ea, &mb, eb, seconds, &features, snap))
+            }
+            (None, None) => {
+                return Err(PyValueError::new_err(
+                    "correspond_on_embedding needs preimages or B's embedding",
+                ))
+            }
+        };
+        corresponded(py, built, ma, mb)
+    })
+}
+
+/// `snap` checked: a fraction of an edge in (0, 1].
+fn check_snap(snap: Option<f64>) -> PyResult<()> {
+    if let Some(epsilon) = snap {
+        if !(epsilon > 0.0 && epsilon <= 1.0) {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "snap must lie in (0, 1] (a fraction of an edge; 1 snaps everything), got {epsilon}"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The Python error of a failed common mesh.
+fn common_error(py: Python<'_>, e: intrimorph_core::common_mesh::CommonError) -> PyErr {
+    use intrimorph_core::common_mesh::CommonError;
+    match e {
+        CommonError::Correspondence(c) => correspondence_error(py, c),
+        CommonError::Overlay(o) => {
+            python_error(py, "_correspondence_from_core", "overlay", o.to_string())
+        }
+        CommonError::Feature(f) => {
+            python_error(py, "_correspondence_from_core", "feature", f.to_string())
+        }
+        CommonError::Preimages(detail) => PyValueError::new_err(detail),
+        other => python_error(py, "_embedding_from_core", "embedding", other.to_string()),
+    }
+}
+
+/// A built common mesh (or its error) in the binding's form: the
+/// correspondence, its faces (CSR), both maps, the report.
+fn corresponded<'py>(
+    py: Python<'py>,
+    built: Result<
+        (
+            intrimorph_core::correspondence::Correspondence,
+            intrimorph_core::common_mesh::CommonReport,
+        ),
+        intrimorph_core::common_mesh::CommonError,
+    >,
+    ma: std::sync::Arc<intrimorph_core::mesh::Mesh>,
+    mb: std::sync::Arc<intrimorph_core::mesh::Mesh>,
+) -> PyResult<Corresponded<'py>> {
+    let (inner, report) = built.map_err(|e| common_error(py, e))?;
+    let c = inner.super_graph();
+    let offsets: Vec<i64> = c.face_offsets().iter().map(|&o| o as i64).collect();
+    let vertices: Vec<i64> = c.all_face_vertices().iter().map(|&v| v as i64).collect();
+    let to_a = inner
+        .map(Side::A)
+        .iter()
+        .map(|p| surface_point_object(py, p))
+        .collect::<PyResult<Vec<_>>>()?;
+    let to_b = inner
+        .map(Side::B)
+        .iter()
+        .map(|p| surface_point_object(py, p))
+        .collect::<PyResult<Vec<_>>>()?;
+    let dict = pyo3::types::PyDict::new(py);
+    dict.set_item("embedding_seconds", report.embedding_seconds.to_vec())?;
+    dict.set_item("alignment_seconds", report.alignment_seconds)?;
+    dict.set_item("overlay_seconds", report.overlay_seconds)?;
+    dict.set_item("common_mesh_seconds", report.common_mesh_seconds)?;
+    dict.set_item("rotation", report.rotation.map(|r| r.to_vec()).to_vec())?;
+    dict.set_item("rotation_degrees", report.rotation_degrees)?;
+    dict.set_item(
+        "shape_rotation",
+        report.shape_rotation.map(|r| r.to_vec()).to_vec(),
+    )?;
+    dict.set_item("shape_rotation_degrees", report.shape_rotation_degrees)?;
+    dict.set_item("rotation_from", report.rotation_from)?;
+    dict.set_item("warp_steps", report.warp_steps)?;
+    dict.set_item("min_area_ratio", report.min_area_ratio.to_vec())?;
+    dict.set_item("crossings", report.crossings)?;
+    dict.set_item("merged_vertices", report.merged_vertices)?;
+    dict.set_item("vertices", report.vertices)?;
+    dict.set_item("faces", report.faces)?;
+    if let Some(snapping) = &report.snapping {
+        dict.set_item("snapped_vertices", snapping.snapped.to_vec())?;
+        dict.set_item("repaired_vertices", snapping.repaired.to_vec())?;
+        dict.set_item("contracted_vertices", snapping.contracted)?;
+        dict.set_item("snap_flips", snapping.flips)?;
+        dict.set_item("snap_rounds", snapping.rounds)?;
+    }
+    if let Some(untangling) = &report.untangling {
+        dict.set_item("inverted_by_map", untangling.inverted)?;
+        dict.set_item("untangled_vertices", untangling.moved)?;
+        dict.set_item("untangling_rounds", untangling.rounds)?;
+        dict.set_item("restored_vertices", untangling.restored)?;
+    }
+    Ok((
+        CoreCorrespondence {
+            inner,
+            a: ma,
+            b: mb,
+        },
+        numpy::PyArray1::from_vec(py, offsets),
+        numpy::PyArray1::from_vec(py, vertices),
+        to_a,
+        to_b,
+        dict,
+    ))
 }
 
 /// Each B vertex's point on A from (V_B, 3) A vertices and (V_B, 3) weights.

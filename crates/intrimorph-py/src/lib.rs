@@ -12,7 +12,10 @@ mod plan;
 mod registry;
 mod sequence;
 
-use crate::common_mesh::{correspond, sphere_embedding, sphere_validity};
+use crate::common_mesh::{
+    correspond, correspond_on_embedding, embed_for_map, sphere_embedding, sphere_validity,
+    CoreSphereEmbedding,
+};
 use crate::correspondence::{search, simplify, CoreCorrespondence};
 use crate::errors::record_panics;
 use crate::mesh::CoreMesh;
@@ -28,7 +31,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CorePlan>()?;
     m.add_class::<CoreSequence>()?;
     m.add_class::<CoreCorrespondence>()?;
+    m.add_class::<CoreSphereEmbedding>()?;
     m.add_function(wrap_pyfunction!(correspond, m)?)?;
+    m.add_function(wrap_pyfunction!(embed_for_map, m)?)?;
+    m.add_function(wrap_pyfunction!(correspond_on_embedding, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
     m.add_function(wrap_pyfunction!(metric_keys, m)?)?;
     m.add_function(wrap_pyfunction!(method_capabilities, m)?)?;

@@ -302,7 +302,11 @@ pub struct CommonReport {
 /// The spherical embedding of `mesh`: the better of the Tutte and the
 /// coarse-to-fine starts after at most `iterations` improvement steps each,
 /// checked by the validity predicate.
-fn embed_side(mesh: &Mesh, iterations: usize, side: char) -> Result<SphereEmbedding, CommonError> {
+pub fn embed_side(
+    mesh: &Mesh,
+    iterations: usize,
+    side: char,
+) -> Result<SphereEmbedding, CommonError> {
     let (embedding, _) = embed(
         mesh.connectivity(),
         mesh.positions(),
@@ -365,10 +369,42 @@ pub fn correspond(
         || timed(&|| embed_side(a, iterations, 'A')),
         || timed(&|| embed_side(b, iterations, 'B')),
     );
-    let ((ea, ta), (mut eb, tb)) = (ea?, eb?);
+    let ((ea, ta), (eb, tb)) = (ea?, eb?);
     report.embedding_seconds = [ta, tb];
+    aligned(a, &ea, b, eb, features, snap, report)
+}
+
+/// [`correspond`] on both embeddings made beforehand ([`embed_side`], in
+/// `embedding_seconds`): B's aligned to A's, then the overlay.
+pub fn correspond_on(
+    a: &Mesh,
+    ea: &SphereEmbedding,
+    b: &Mesh,
+    eb: SphereEmbedding,
+    embedding_seconds: [f64; 2],
+    features: &[(u32, u32)],
+    snap: Option<f64>,
+) -> Result<(Correspondence, CommonReport), CommonError> {
+    align::check_features(features, a.vertex_count(), b.vertex_count())?;
+    let report = CommonReport {
+        embedding_seconds,
+        ..Default::default()
+    };
+    aligned(a, ea, b, eb, features, snap, report)
+}
+
+/// B's embedding `eb` aligned to A's `ea`, then the overlay.
+fn aligned(
+    a: &Mesh,
+    ea: &SphereEmbedding,
+    b: &Mesh,
+    mut eb: SphereEmbedding,
+    features: &[(u32, u32)],
+    snap: Option<f64>,
+    mut report: CommonReport,
+) -> Result<(Correspondence, CommonReport), CommonError> {
     let start = std::time::Instant::now();
-    let alignment = align::align(a, &ea, b, &mut eb, features)?;
+    let alignment = align::align(a, ea, b, &mut eb, features)?;
     let angle = |r: &Matrix3| {
         let trace = r[0][0] + r[1][1] + r[2][2];
         ((trace - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees()
@@ -383,7 +419,7 @@ pub fn correspond(
     let vb = check_bijective(&eb.points, &eb.triangles, 'B', "the alignment")?;
     report.min_area_ratio = [va.min_area_ratio, vb.min_area_ratio];
     report.alignment_seconds = start.elapsed().as_secs_f64();
-    overlaid(a, &ea, b, &eb, snap, report)
+    overlaid(a, ea, b, &eb, snap, report)
 }
 
 /// The common mesh of `a` and `b` through a map: B's embedding is A's
@@ -399,12 +435,29 @@ pub fn correspond_mapped(
     preimages: &[mapped::Preimage],
 ) -> Result<(Correspondence, CommonReport), CommonError> {
     align::check_features(features, a.vertex_count(), b.vertex_count())?;
-    let mut report = CommonReport::default();
     let start = std::time::Instant::now();
     let ea = embed_side(a, iterations, 'A')?;
-    report.embedding_seconds[0] = start.elapsed().as_secs_f64();
+    let seconds = start.elapsed().as_secs_f64();
+    correspond_mapped_on(a, &ea, seconds, b, features, snap, preimages)
+}
+
+/// [`correspond_mapped`] on A's embedding `ea` made beforehand
+/// ([`embed_side`], in `embedding_seconds`): the map's preimages can be
+/// found while A is embedded.
+pub fn correspond_mapped_on(
+    a: &Mesh,
+    ea: &SphereEmbedding,
+    embedding_seconds: f64,
+    b: &Mesh,
+    features: &[(u32, u32)],
+    snap: Option<f64>,
+    preimages: &[mapped::Preimage],
+) -> Result<(Correspondence, CommonReport), CommonError> {
+    align::check_features(features, a.vertex_count(), b.vertex_count())?;
+    let mut report = CommonReport::default();
+    report.embedding_seconds[0] = embedding_seconds;
     let start = std::time::Instant::now();
-    let (eb, untangling) = mapped::mapped_embedding(b, &ea, preimages, features)?;
+    let (eb, untangling) = mapped::mapped_embedding(b, ea, preimages, features)?;
     report.untangling = Some(untangling);
     report.rotation = transpose(&crate::geometry::rotation::IDENTITY);
     report.shape_rotation = report.rotation;
@@ -413,7 +466,7 @@ pub fn correspond_mapped(
     let vb = check_bijective(&eb.points, &eb.triangles, 'B', "the untangling")?;
     report.min_area_ratio = [va.min_area_ratio, vb.min_area_ratio];
     report.embedding_seconds[1] = start.elapsed().as_secs_f64();
-    overlaid(a, &ea, b, &eb, snap, report)
+    overlaid(a, ea, b, &eb, snap, report)
 }
 
 /// The exact overlay of two aligned embeddings and M from it, the steps'
