@@ -14,6 +14,7 @@ import pytest
 import intrimorph as im
 from intrimorph import functional_map
 from intrimorph.nearest import nearest_in_triangles
+from intrimorph.registration import REGISTRATION_SPECTRAL_SIZE, register
 
 from conftest import TRUTH_CASES, data_file, slow_truth_case, truth_case, write_obj
 
@@ -279,7 +280,7 @@ def test_the_registration_keeps_the_features_targets(turned_copy: tuple) -> None
     a, b, order, rotation, mapped = turned_copy
     relabel = np.empty_like(order)
     relabel[order] = np.arange(len(order))
-    size = functional_map.REGISTRATION_SPECTRAL_SIZE
+    size = REGISTRATION_SPECTRAL_SIZE
     level_a, level_b = mapped.level_a, mapped.level_b
     # The guards at the meshes' own vertices (the map is made on simplified copies).
     guard_a = level_a.lift(mapped.source.vectors[:, : mapped.to_b.shape[1]] @ mapped.to_b[:size].T)
@@ -290,7 +291,7 @@ def test_the_registration_keeps_the_features_targets(turned_copy: tuple) -> None
         neighbour = int(b.face_vertices.reshape(-1, 3)[np.argmax(
             (b.face_vertices.reshape(-1, 3) == relabel[100]).any(axis=1))][1])  # fmt: skip
     features = [(100, neighbour), (2000, int(relabel[2000]))]
-    registration = functional_map.register(
+    registration = register(
         level_a.positions, level_a.triangles, level_b.positions, level_b.triangles,
         mapped.forward, guard_a, guard_b, features, iterations=5,
     )  # fmt: skip
