@@ -14,6 +14,7 @@ import pytest
 import intrimorph as im
 from intrimorph import functional_map
 from intrimorph.nearest import nearest_in_triangles
+from intrimorph.registration import REGISTRATION_SPECTRAL_SIZE, register
 
 from conftest import TRUTH_CASES, data_file, slow_truth_case, truth_case, write_obj
 
@@ -43,7 +44,7 @@ def test_the_vertex_map_meets_the_error_targets_on_the_truth_cases(mapped_case: 
     mean, p95 = map_error(b.positions[mapped.vertex_map], truth)
     assert mean <= 0.02, (name, mean)
     # Cheburashka's skinned pose is no isometry (12 % less area): the intrinsic map alone
-    # slides the head (5.5 % p95); the registration onto B turns it back (3.1 %).
+    # slides the head (5.1 % p95); the registration onto B turns it back (3.4 %).
     assert p95 <= 0.05, (name, p95)
     # Both poses are of one subject: most vertices come back onto themselves.
     assert mapped.confidence >= 0.5, (name, mapped.confidence)
@@ -74,14 +75,15 @@ def test_user_features_are_honoured_exactly(guided_case: tuple) -> None:
 
 @slow_truth_case
 def test_user_features_improve_the_map_through_the_common_mesh(guided_case: tuple) -> None:
-    """True features join the map's descriptors, keep their targets in the registration
-    and are honoured exactly: the map through the common mesh gets no worse in the mean,
-    within 0.1 % of the diagonal (measured: 0.80 % → 0.89 %: the features change the
-    functional map, the registration's seed; this is the margin's edge)."""
+    """True features keep the map without them (it is reliable: its seed is kept), are
+    pinned in the registration and honoured exactly: the map through the common mesh gets
+    no worse, in the mean and the p95 (measured: 1.07 % / 3.22 % without, 1.06 % / 3.07 %
+    with three)."""
     a, b, truth, features, plain, guided = guided_case
-    without, _ = map_error(plain.positions("b")[: a.vertex_count], truth)
-    with_features, _ = map_error(guided.positions("b")[: a.vertex_count], truth)
-    assert with_features <= without + 1e-3, (with_features, without)
+    without, without_p95 = map_error(plain.positions("b")[: a.vertex_count], truth)
+    with_features, with_p95 = map_error(guided.positions("b")[: a.vertex_count], truth)
+    assert with_features <= without + 1e-4, (with_features, without)
+    assert with_p95 <= without_p95 + 1e-4, (with_p95, without_p95)
     assert with_features <= 0.02, with_features
 
 
@@ -89,7 +91,7 @@ def test_user_features_improve_the_map_through_the_common_mesh(guided_case: tupl
 @pytest.mark.parametrize("name", sorted(TRUTH_CASES))
 def test_the_automatic_map_through_the_common_mesh_meets_the_targets(name: str) -> None:
     """B's embedding is A's through the registered map, untangled: the common mesh keeps
-    the map's quality (measured: SMPL 0.54 % mean / 2.3 % p95, cheburashka 0.80 % / 2.8 %)."""
+    the map's quality (measured: SMPL 0.32 % mean / 0.96 % p95, cheburashka 1.07 % / 3.22 %)."""
     a, b, truth = load_case(name)
     common = im.correspond(a, b)  # the automatic map is the default
     assert common.report["map_used"], common.report.get("map_warning")
@@ -121,11 +123,12 @@ def mirrored_pair() -> tuple[im.Mesh, im.Mesh, np.ndarray]:
 def test_the_map_of_a_mirrored_copy_keeps_left_on_the_left(mirrored_pair: tuple) -> None:
     a, b, left = mirrored_pair
     mapped = functional_map.pose_map(a, b)
-    # The mirror map would keep none (measured: 0.81 kept by the functional map; the
-    # bulge is no isometry), and the registration seeded by it must not turn it over.
-    for vertex_map in (mapped.forward, mapped.vertex_map):
+    # The mirror map would keep none (measured: 0.69 kept by the functional map made on
+    # copies of 1500 vertices, 0.79 by the registration seeded by it; the bulge is no
+    # isometry), and the registration must not turn it over.
+    for vertex_map, least in ((mapped.forward, 0.6), (mapped.vertex_map, 0.75)):
         kept = float(np.mean(b.positions[vertex_map[left], 0] > 0))
-        assert kept >= 0.75, kept
+        assert kept >= least, kept
 
 
 def test_the_common_mesh_through_the_map_keeps_left_on_the_left(mirrored_pair: tuple) -> None:
@@ -277,17 +280,21 @@ def test_the_registration_keeps_the_features_targets(turned_copy: tuple) -> None
     a, b, order, rotation, mapped = turned_copy
     relabel = np.empty_like(order)
     relabel[order] = np.arange(len(order))
-    size = functional_map.REGISTRATION_SPECTRAL_SIZE
-    guard_a = mapped.source.vectors[:, : mapped.to_b.shape[1]] @ mapped.to_b[:size].T
+    size = REGISTRATION_SPECTRAL_SIZE
+    level_a, level_b = mapped.level_a, mapped.level_b
+    # The guards at the meshes' own vertices (the map is made on simplified copies).
+    guard_a = level_a.lift(mapped.source.vectors[:, : mapped.to_b.shape[1]] @ mapped.to_b[:size].T)
+    guard_b = level_b.lift(mapped.target.vectors[:, :size])
     neighbour = int(b.face_vertices.reshape(-1, 3)[np.argmax(
         (b.face_vertices.reshape(-1, 3) == relabel[100]).any(axis=1))][0])  # fmt: skip
     if neighbour == relabel[100]:
         neighbour = int(b.face_vertices.reshape(-1, 3)[np.argmax(
             (b.face_vertices.reshape(-1, 3) == relabel[100]).any(axis=1))][1])  # fmt: skip
     features = [(100, neighbour), (2000, int(relabel[2000]))]
-    registration = functional_map.register(
-        a, b, mapped.forward, guard_a, mapped.target.vectors[:, :size], features, iterations=5
-    )
+    registration = register(
+        level_a.positions, level_a.triangles, level_b.positions, level_b.triangles,
+        mapped.forward, guard_a, guard_b, features, iterations=5,
+    )  # fmt: skip
     for i, j in features:
         assert registration.nearest[i] == j
 
@@ -353,3 +360,71 @@ def test_the_functional_maps_own_points_are_tried_when_the_registered_ones_fold(
     landed = np.linalg.norm(common.positions("b")[: a.vertex_count] - positions, axis=1)
     lower, upper = a.bounding_box
     assert np.median(landed) <= 0.01 * np.linalg.norm(upper - lower)
+
+
+def test_features_are_honoured_exactly_through_the_automatic_map() -> None:
+    """Features on a small pair (an asymmetric ellipsoid against its relabelled copy): one
+    true pair and one that disagrees with the map (a neighbour of the true partner). Both
+    are honoured exactly through the common mesh (the feature's M vertex is B's vertex
+    bitwise), the map is still used, and the other vertices stay on the map."""
+    a, b = bumpy_ellipsoid_and_relabelled_copy()
+    # B's vertex k sits at A's vertex order[k]: the true partner of A's vertex i is the
+    # B vertex at the same position.
+    partner = {
+        i: int(np.argmin(np.linalg.norm(b.positions - a.positions[i], axis=1)))
+        for i in range(a.vertex_count)
+    }
+    triangles_b = b.face_vertices.reshape(-1, 3)
+    around = triangles_b[(triangles_b == partner[300]).any(axis=1)][0]
+    neighbour = int(next(v for v in around if v != partner[300]))
+    features = [(10, partner[10]), (300, neighbour)]
+    common = im.correspond(a, b, features=features)
+    assert common.report["map_used"], common.report.get("map_warning")
+    on_b = common.positions("b")
+    for i, j in features:
+        assert np.array_equal(on_b[i], b.positions[j])
+    landed = np.linalg.norm(on_b[: a.vertex_count] - a.positions, axis=1)
+    lower, upper = a.bounding_box
+    assert np.median(landed) <= 0.01 * np.linalg.norm(upper - lower)
+
+
+def test_features_keep_the_map_of_a_good_pair() -> None:
+    """Where the map without features is reliable, the features do not change the
+    functional map (its seed is kept: true features cannot make it worse); they act in
+    the registration, where they keep their targets."""
+    a, b = bumpy_ellipsoid_and_relabelled_copy()
+    partner = [
+        int(np.argmin(np.linalg.norm(b.positions - a.positions[i], axis=1))) for i in (10, 200)
+    ]
+    plain = functional_map.pose_map(a, b)
+    guided = functional_map.pose_map(a, b, [(10, partner[0]), (200, partner[1])])
+    assert plain.confidence >= functional_map.LOW_CONFIDENCE
+    np.testing.assert_array_equal(plain.to_b, guided.to_b)
+    assert guided.registration is not None and guided.frame is not None
+    for i, j in ((10, partner[0]), (200, partner[1])):
+        assert guided.registration.nearest[guided.frame.collapsed[i]] == j
+
+
+def test_the_common_mesh_on_an_embedding_made_beforehand_is_the_same() -> None:
+    """The automatic map embeds A in a thread while it finds the preimages, then builds the
+    common mesh on that embedding: bit for bit the common mesh the one-call binding makes,
+    through the map (preimages given) and without it (B's own embedding aligned)."""
+    from intrimorph import _core
+
+    a, b = bumpy_ellipsoid_and_relabelled_copy()
+    corners, weights = functional_map.pose_map(a, b).preimages()
+    points = (np.ascontiguousarray(corners, dtype=np.int64), np.ascontiguousarray(weights))
+    embedding, b_embedding = (
+        _core.embed_for_map(a._core, 60, "A"),
+        _core.embed_for_map(b._core, 60, "B"),
+    )
+    for preimages in (points, None):
+        one_call = _core.correspond(a._core, b._core, 60, [], None, preimages)
+        beforehand = _core.correspond_on_embedding(
+            a._core, embedding, b._core, [], None, preimages, b_embedding
+        )
+        for k in (1, 2):  # the faces (CSR)
+            np.testing.assert_array_equal(one_call[k], beforehand[k])
+        assert one_call[3] == beforehand[3] and one_call[4] == beforehand[4]  # both maps
+        for key in ("vertices", "crossings", "rotation", "rotation_from"):
+            assert one_call[5][key] == beforehand[5][key]

@@ -6,6 +6,12 @@ bilateral symmetry makes it a coin toss. Poses of one subject are nearly isometr
 their Laplace–Beltrami eigenfunctions correspond up to a near-diagonal change of basis:
 the functional map C. The steps, each of the field's standard form:
 
+* the copies: everything below runs on both meshes simplified to about
+  :data:`SPECTRAL_VERTICES` vertices (:class:`Level`; the registration on A's copy of
+  :data:`REGISTRATION_VERTICES`), the maps then lifted to the meshes: on the meshes
+  themselves the map took 6 s of CPU at 7 k + 7 k vertices and 10 s at 10 k + 10 k, the
+  eigen-solves, the orientation operators, ZoomOut and the registration each about as
+  much as the whole map now;
 * the spectrum: the cotangent (intrinsic Delaunay, "robust") Laplacian and lumped mass of
   ``robust-laplacian``, each mesh scaled to unit area (poses change the area: the skinned
   cheburashka loses 12 %), the lowest eigenpairs by ``scipy.sparse.linalg.eigsh`` in
@@ -19,17 +25,17 @@ the functional map C. The steps, each of the field's standard form:
   twisted in parts (the cheburashka head). The energy is quadratic in C, so it is solved
   exactly (its normal equations, one 900 × 900 system) rather than by L-BFGS;
 * ZoomOut (Melzi et al. 2019): point-to-point map, the map's functional form one size
-  up, repeated up to 100 eigenfunctions, the nearest neighbours searched between
-  farthest-point samples of both meshes; the pointwise maps at full size once, after it;
-* both directions are computed; a vertex whose forward then backward image comes back
-  near itself is *consistent*: the share of consistent vertices is the map's
-  ``confidence``;
+  up, repeated up to 80 eigenfunctions, the nearest neighbours searched between the
+  copies' vertices (farthest-point samples of larger ones);
+* both directions are computed; a (copy's) vertex whose forward then backward image
+  comes back near itself is *consistent*: the share of consistent vertices is the map's
+  ``confidence``; below :data:`MINIMUM_CONFIDENCE` the map stops there;
 * the registration (:func:`register`): the map is intrinsic, and where a pose is no
-  isometry it slides coherently (the cheburashka head turned 25° off the truth); A is
-  deformed onto B by an as-rigid-as-possible non-rigid ICP seeded by the map and guarded
-  by its spectral coordinates, and each B vertex's preimage is its nearest point of the
-  deformed A (:meth:`PoseMap.preimages`), handed to the spherical pipeline
-  (:func:`intrimorph.correspond`).
+  isometry it slides coherently (the cheburashka head turned 25° off the truth); A's copy
+  is deformed onto B by an as-rigid-as-possible non-rigid ICP seeded by the map and
+  guarded by its spectral coordinates, and each B vertex's preimage is its nearest point
+  of the deformed copy, carried to A (:meth:`PoseMap.preimages`), handed to the spherical
+  pipeline (:func:`intrimorph.correspond`).
 
 Why not a library for the whole of it: ``pyfmaps`` 1.3.1 implements these terms and was
 measured on the shared truth cases (0.40 % mean / 1.00 % p95 of the diagonal on the SMPL
@@ -46,6 +52,7 @@ from __future__ import annotations
 
 import contextlib
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -53,26 +60,40 @@ import scipy.linalg  # type: ignore[import-untyped]
 import scipy.sparse  # type: ignore[import-untyped]
 import scipy.sparse.linalg  # type: ignore[import-untyped]
 
+from . import _core
+from .errors import IntrimorphError
 from .mesh import Mesh
-from .nearest import nearest_point_around
+from .nearest import nearest_member, nearest_point_around
+from .registration import (
+    REGISTRATION_SPECTRAL_SIZE,
+    Registration,
+    register,
+)
 
 FloatArray = npt.NDArray[np.float64]
 IndexArray = npt.NDArray[np.int64]
 
+#: The functional map is made on copies of both meshes simplified to about this many
+#: vertices (:func:`level`), and A's copy registered onto B (:func:`register`) has about
+#: as many as the second; the maps are then lifted to the meshes themselves. Meshes of up
+#: to :data:`COARSE_MARGIN` times as many are used as they are.
+SPECTRAL_VERTICES = 1500
+REGISTRATION_VERTICES = 3000
+COARSE_MARGIN = 1.25
 #: Eigenpairs computed per mesh: ZoomOut's last size and a margin for the descriptors.
-EIGENPAIRS = 110
+EIGENPAIRS = 80
 #: Size of the functional map fitted from descriptors (then refined by ZoomOut).
 FIT_SIZE = 30
 #: ZoomOut's final size and step. The registration (:func:`register`) refines the map in
-#: 3-D, but the SMPL hands need the finer eigenfunctions: at 70 one hand's crowded
-#: fingers untangled far off the map (1.6 % / 10.5 % through the common mesh), at 100
-#: 0.54 % / 2.3 %, at 130 0.58 % / 2.6 % and 1.7 s more.
-ZOOMOUT_SIZE = 100
-#: The step trades the map's time for the common mesh's quality (measured before the
-#: registration, map error through the common mesh, mean / p95 of the diagonal): SMPL
-#: step 4 0.77 % / 3.6 %, step 6 0.98 % / 4.2 %, step 10 1.6 % / 7.0 % (its vertex map is
-#: as good, but it inverts the same B triangles in larger clusters).
-ZOOMOUT_STEP = 4
+#: 3-D, but the SMPL hands need the finer eigenfunctions: on the copies, at 70 one hand's
+#: crowded fingers untangled far off the map (1.9 % / 12 % through the common mesh), at
+#: 80 in steps of 6 0.32 % / 0.96 % (on the meshes themselves: 100 in steps of 4).
+ZOOMOUT_SIZE = 80
+#: The step trades the map's time for the common mesh's quality (measured on the meshes
+#: themselves before the registration, map error through the common mesh, mean / p95 of
+#: the diagonal): SMPL step 4 0.77 % / 3.6 %, step 6 0.98 % / 4.2 %, step 10 1.6 % / 7.0 %
+#: (its vertex map is as good, but it inverts the same B triangles in larger clusters).
+ZOOMOUT_STEP = 6
 #: Vertices sampled per mesh for ZoomOut's nearest neighbours, on both sides (the
 #: pointwise maps at full size are made once, after ZoomOut); 1000 lost 0.3 % p95 (SMPL).
 ZOOMOUT_SAMPLES = 2000
@@ -93,25 +114,12 @@ ORIENTATION_BLOCK = 2048
 #: A vertex is consistent when its forward-then-backward image lands within this share
 #: of A's bounding-box diagonal.
 CONSISTENCY_TOLERANCE = 0.02
+#: The fitted map's consistency is judged within this tolerance before ZoomOut: below
+#: :data:`MINIMUM_CONFIDENCE` there the pair stops (measured on the copies, the share
+#: within 5 %: poses 0.72 cheburashka, 0.98 SMPL; not poses 0.18 an icosphere against a
+#: random hull, 0.007 spot against an icosphere; within 2 % the poses had 0.17 and 0.55).
+EARLY_TOLERANCE = 0.05
 ORIENT_SIGN = 1.0
-#: The registration of A onto B seeded by the map (:func:`register`), calibrated on the
-#: truth cases: iterations; the data term's weight against the rigidity of A's rings
-#: (0.1: stiffer parts turn as a whole and fit B, 1 kept the slide, 0.01 drifted); the
-#: normals' and the spectral guard's weights in the nearest-point query, in diagonals
-#: (the guard at 0.01 kept the cheburashka slide, at 0.001 let the SMPL woman's body
-#: shape pull the man's vertices off the map: 2.7 % p95); the guard's spectral size;
-#: the look-ahead (1 halved the iterations; 2 diverged).
-REGISTRATION_ITERATIONS = 50
-REGISTRATION_DATA_WEIGHT = 0.1
-REGISTRATION_NORMAL_WEIGHT = 0.05
-REGISTRATION_SPECTRAL_WEIGHT = 0.003
-REGISTRATION_SPECTRAL_SIZE = 30
-REGISTRATION_MOMENTUM = 1.0
-#: The final steps onto B's surface (:func:`register`): the data term's weight, steps.
-REGISTRATION_SNAP_WEIGHT = 10.0
-REGISTRATION_SNAP_ITERATIONS = 3
-#: A feature's target's weight, in times the others' (:func:`register`).
-REGISTRATION_FEATURE_WEIGHT = 100.0
 
 
 @dataclass(frozen=True)
@@ -136,19 +144,37 @@ class Spectrum:
 def spectrum(mesh: Mesh, count: int = EIGENPAIRS) -> Spectrum:
     """The lowest ``count`` (at most V − 1) eigenpairs of ``mesh`` (polygons split into
     triangles), scaled to unit area."""
+    return surface_spectrum(mesh.positions, _triangles(mesh), count)
+
+
+def _triangles(mesh: Mesh) -> IndexArray:
+    """(T, 3) int64: ``mesh``'s faces split into triangles."""
+    return np.ascontiguousarray(mesh.triangulated()[0].face_vertices.reshape(-1, 3), dtype=np.int64)
+
+
+def surface_spectrum(
+    positions: FloatArray, triangles: IndexArray, count: int = EIGENPAIRS
+) -> Spectrum:
+    """:func:`spectrum` of the triangle surface (``positions``, ``triangles``)."""
     import robust_laplacian  # type: ignore[import-untyped]
 
-    triangle_mesh = mesh.triangulated()[0]
-    triangles = np.ascontiguousarray(triangle_mesh.face_vertices.reshape(-1, 3), dtype=np.int64)
-    scale = 1.0 / np.sqrt(triangle_mesh.surface_area)
-    positions = np.ascontiguousarray(mesh.positions * scale)
+    corners = positions[triangles]
+    area = (
+        0.5
+        * np.linalg.norm(
+            np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
+        ).sum()
+    )
+    scale = 1.0 / np.sqrt(area)
+    positions = np.ascontiguousarray(positions * scale)
     stiffness, mass_matrix = robust_laplacian.mesh_laplacian(positions, triangles)
     mass = np.asarray(mass_matrix.diagonal(), dtype=np.float64)
-    count = max(2, min(count, mesh.vertex_count - 2))
+    vertex_count = len(positions)
+    count = max(2, min(count, vertex_count - 2))
     # Shift-invert just below zero: the Laplacian is singular (the constants).
     # A fixed start vector: ARPACK's default is random, and the common mesh through the
     # map is sensitive to the eigenbasis (SMPL 0.73 % to 1.14 % mean error between runs).
-    start = np.random.default_rng(0).standard_normal(mesh.vertex_count)
+    start = np.random.default_rng(0).standard_normal(vertex_count)
     values, vectors = scipy.sparse.linalg.eigsh(
         stiffness.tocsc(), k=count, M=mass_matrix.tocsc(), sigma=-1e-2, which="LM", v0=start
     )
@@ -156,6 +182,96 @@ def spectrum(mesh: Mesh, count: int = EIGENPAIRS) -> Spectrum:
     return Spectrum(
         positions, triangles, mass, np.abs(values[order]), vectors[:, order], float(scale)
     )
+
+
+@dataclass(frozen=True)
+class Level:
+    """A triangle mesh (``positions``, ``triangles``) and the simplified copy the map is
+    made on (``coarse_positions``, ``coarse_triangles``; the mesh itself when it is small):
+    ``collapsed`` (V,) the coarse vertex each vertex collapsed into, ``corners`` and
+    ``weights`` (V, 3) each vertex's nearest point of the coarse surface."""
+
+    positions: FloatArray
+    triangles: IndexArray
+    coarse_positions: FloatArray
+    coarse_triangles: IndexArray
+    collapsed: IndexArray
+    corners: IndexArray
+    weights: FloatArray
+
+    @property
+    def simplified(self) -> bool:
+        return len(self.coarse_positions) < len(self.positions)
+
+    def lift(self, values: FloatArray, rows: IndexArray | None = None) -> FloatArray:
+        """(V, ...): per-coarse-vertex ``values`` (V_coarse, ...) at each vertex's (of
+        ``rows``, all by default) point of the coarse surface (barycentric
+        interpolation)."""
+        if not self.simplified:
+            return values if rows is None else values[rows]
+        corners, weights = (
+            (self.corners, self.weights)
+            if rows is None
+            else (self.corners[rows], self.weights[rows])
+        )
+        lifted: FloatArray = np.einsum("vk,vk...->v...", weights, values[corners])
+        return lifted
+
+    def representatives(self) -> IndexArray:
+        """(V_coarse,): each coarse vertex's nearest vertex among those collapsed into it."""
+        coarse = np.arange(len(self.coarse_positions))
+        if not self.simplified:
+            return coarse
+        return nearest_member(
+            self.positions, self.collapsed, coarse[:, None], self.coarse_positions
+        )
+
+    def to_full(self, corners: IndexArray, weights: FloatArray) -> tuple[IndexArray, FloatArray]:
+        """Points of the coarse surface (corners, weights) as points of the mesh: the
+        nearest, among the triangles around the vertex nearest it of those collapsed into
+        the point's corners (a point on a coarse finger stays on that finger)."""
+        if not self.simplified:
+            return corners, weights
+        points = np.einsum("vk,vkd->vd", weights, self.coarse_positions[corners])
+        start = nearest_member(self.positions, self.collapsed, corners, points)
+        return nearest_point_around(self.positions, self.triangles, start, points)
+
+    def nearest_coarse(self, rows: IndexArray | None = None) -> IndexArray:
+        """(V,): the corner of each vertex's (of ``rows``) coarse point with the largest
+        weight."""
+        if rows is None:
+            return _nearest_corner(self.corners, self.weights)
+        return _nearest_corner(self.corners[rows], self.weights[rows])
+
+
+def level(mesh: Mesh, count: int) -> Level:
+    """``mesh`` and its copy simplified to about ``count`` vertices (``simplify``'s edge
+    collapses by quadric error); the mesh itself below :data:`COARSE_MARGIN` times
+    ``count`` vertices or where the simplification fails."""
+    positions, triangles = mesh.positions, _triangles(mesh)
+    vertices = np.arange(len(positions))
+    if len(positions) > COARSE_MARGIN * count:
+        try:
+            coarse_positions, coarse_triangles, collapsed = _core.simplify(
+                mesh.triangulated()[0]._core, 2 * count - 4
+            )
+        except IntrimorphError:
+            pass
+        else:
+            coarse_triangles = np.ascontiguousarray(coarse_triangles, dtype=np.int64)
+            corners, weights = nearest_point_around(
+                coarse_positions, coarse_triangles, collapsed, positions
+            )
+            return Level(
+                positions, triangles, coarse_positions, coarse_triangles, collapsed, corners,
+                weights,
+            )  # fmt: skip
+    weights = np.zeros((len(positions), 3))
+    weights[:, 0] = 1.0
+    return Level(
+        positions, triangles, positions, triangles, vertices,
+        np.repeat(vertices[:, None], 3, axis=1), weights,
+    )  # fmt: skip
 
 
 def wave_kernel_signature(spectrum: Spectrum, count: int = DESCRIPTORS) -> FloatArray:
@@ -424,207 +540,134 @@ def zoomout(
     return current
 
 
-def vertex_normals(positions: FloatArray, triangles: IndexArray) -> FloatArray:
-    """(V, 3) unit normals: the area-weighted sums of the faces' normals."""
-    face_normals = np.cross(
-        positions[triangles[:, 1]] - positions[triangles[:, 0]],
-        positions[triangles[:, 2]] - positions[triangles[:, 0]],
-    )
-    summed = np.zeros_like(positions)
-    for corner in range(3):
-        summed += np.stack(
-            [
-                np.bincount(triangles[:, corner], face_normals[:, c], len(positions))
-                for c in range(3)
-            ],
-            axis=1,
-        )
-    normals: FloatArray = summed / np.maximum(np.linalg.norm(summed, axis=1, keepdims=True), 1e-300)
-    return normals
-
-
-def _best_rotations(covariances: FloatArray) -> FloatArray:
-    """(V, 3, 3): the rotations R maximising tr(R S) of each covariance S (Kabsch)."""
-    u, _, vt = np.linalg.svd(covariances)
-    rotations: FloatArray = np.transpose(vt, (0, 2, 1)) @ np.transpose(u, (0, 2, 1))
-    reflected = np.linalg.det(rotations) < 0
-    vt[reflected, 2, :] *= -1
-    rotations[reflected] = np.transpose(vt[reflected], (0, 2, 1)) @ np.transpose(
-        u[reflected], (0, 2, 1)
-    )
-    return rotations
-
-
-@dataclass(frozen=True)
-class Registration:
-    """A deformed onto B (:func:`register`): ``positions`` (V_A, 3), ``nearest`` (V_A,)
-    each deformed A vertex's nearest B vertex, and the k-d tree query's ``features`` of
-    the deformed A and of B (position, weighted normal, weighted spectral guard)."""
-
-    positions: FloatArray
-    nearest: IndexArray
-    features_a: FloatArray
-    features_b: FloatArray
-
-
-def register(
-    a: Mesh,
-    b: Mesh,
-    seed: IndexArray,
-    guard_a: FloatArray,
-    guard_b: FloatArray,
-    features: list[tuple[int, int]] | None = None,
-    iterations: int = REGISTRATION_ITERATIONS,
-) -> Registration:
-    """A deformed onto B's surface, seeded by the vertex map ``seed`` (V_A,): an
-    as-rigid-as-possible non-rigid ICP. Each iteration fits A's edges, each vertex's
-    ring turned by its best rotation (Sorkine and Alexa 2007, uniform weights), to the
-    current targets (weight :data:`REGISTRATION_DATA_WEIGHT`), then re-finds each
-    vertex's target: the B vertex nearest in position, normal and the functional map's
-    spectral coordinates (``guard_a`` carried to B, ``guard_b`` B's own: the guard
-    against jumping to a touching part), queried one step ahead (momentum: the targets
-    creep over a slide one edge at a time otherwise). The intrinsic map slides where a
-    pose is no isometry (the cheburashka head turned 25° off the truth); a near-rigid
-    part cannot keep that slide and fit B's surface at once. ``features`` (A vertex,
-    B vertex) keep their targets."""
-    from scipy.spatial import cKDTree  # type: ignore[import-untyped]
-
-    triangles_a = np.ascontiguousarray(
-        a.triangulated()[0].face_vertices.reshape(-1, 3), dtype=np.int64
-    )
-    triangles_b = np.ascontiguousarray(
-        b.triangulated()[0].face_vertices.reshape(-1, 3), dtype=np.int64
-    )
-    rest, target_positions = a.positions, b.positions
-    lower, upper = b.bounding_box
-    diagonal = float(np.linalg.norm(upper - lower))
-    edges = np.unique(np.sort(triangles_a[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
-    count = len(edges)
-    rows = np.concatenate([np.arange(count), np.arange(count)])
-    difference = scipy.sparse.csr_matrix(
-        (np.concatenate([np.ones(count), -np.ones(count)]), (rows, edges.T.ravel())),
-        shape=(count, len(rest)),
-    )
-    transposed = difference.T.tocsr()
-    endpoints = abs(difference).T.tocsr()
-    # Features' targets weigh REGISTRATION_FEATURE_WEIGHT times the others', so that a
-    # feature holds against its ring's rigidity (three true cheburashka features, through
-    # the common mesh: 0.89 % / 3.53 % at the common weight, 0.89 % / 3.37 % at 100; without
-    # features 0.80 % / 2.78 %: they change the functional map, the registration's seed).
-    pinned = np.array([i for i, _ in features or []], dtype=np.int64)
-    partners = np.array([j for _, j in features or []], dtype=np.int64)
-    data_weights = np.full(len(rest), REGISTRATION_DATA_WEIGHT)
-    data_weights[pinned] *= REGISTRATION_FEATURE_WEIGHT
-    system = difference.T @ difference + scipy.sparse.diags(data_weights)
-    solve = scipy.sparse.linalg.splu(system.tocsc()).solve
-    rest_edges = difference @ rest
-    # The guard scaled so that the map's typical spectral mismatch weighs
-    # REGISTRATION_SPECTRAL_WEIGHT of the diagonal.
-    mismatch = float(np.sqrt(np.mean(np.sum(np.square(guard_b[seed] - guard_a), axis=1))))
-    guard_scale = REGISTRATION_SPECTRAL_WEIGHT * diagonal / max(mismatch, 1e-300)
-    normal_scale = REGISTRATION_NORMAL_WEIGHT * diagonal
-    features_b = np.hstack(
-        [
-            target_positions,
-            normal_scale * vertex_normals(target_positions, triangles_b),
-            guard_scale * guard_b,
-        ]
-    )
-    tree = cKDTree(features_b)
-    nearest = seed.copy()
-    nearest[pinned] = partners
-    deformed = target_positions[nearest]
-    previous = deformed
-    guard = guard_scale * guard_a
-
-    def turned_edges(positions: FloatArray) -> FloatArray:
-        """Σ over each vertex's edges of the rest edge turned by its ends' rotations."""
-        covariances = endpoints @ (
-            rest_edges[:, :, None] * (difference @ positions)[:, None, :]
-        ).reshape(count, 9)
-        rotations = _best_rotations(covariances.reshape(-1, 3, 3))
-        turned = 0.5 * np.einsum(
-            "eab,eb->ea", rotations[edges[:, 0]] + rotations[edges[:, 1]], rest_edges
-        )
-        summed: FloatArray = transposed @ turned
-        return summed
-
-    for _ in range(iterations):
-        right_side = turned_edges(deformed) + data_weights[:, None] * target_positions[nearest]
-        deformed, previous = solve(right_side), deformed
-        ahead = deformed + REGISTRATION_MOMENTUM * (deformed - previous)
-        query = np.hstack([ahead, normal_scale * vertex_normals(ahead, triangles_a), guard])
-        nearest = tree.query(query, workers=2)[1]
-        nearest[pinned] = partners
-    # Then onto B's surface: a few steps of a stiff data term towards each vertex's
-    # nearest point of B's triangles (not vertices). The deformed A then lies on B
-    # within a small fraction of an edge, and B's vertices' nearest points on it (the
-    # preimages) do not collapse onto its edges where it ran below B in a concave part
-    # (those collapsed B triangles could not be untangled on cheburashka).
-    data_weights *= REGISTRATION_SNAP_WEIGHT / REGISTRATION_DATA_WEIGHT
-    system = difference.T @ difference + scipy.sparse.diags(data_weights)
-    solve = scipy.sparse.linalg.splu(system.tocsc()).solve
-    for _ in range(REGISTRATION_SNAP_ITERATIONS):
-        corners, weights = nearest_point_around(target_positions, triangles_b, nearest, deformed)
-        on_b = np.einsum("vk,vkd->vd", weights, target_positions[corners])
-        on_b[pinned] = target_positions[partners]
-        deformed = solve(turned_edges(deformed) + data_weights[:, None] * on_b)
-        query = np.hstack([deformed, normal_scale * vertex_normals(deformed, triangles_a), guard])
-        nearest = tree.query(query, workers=2)[1]
-        nearest[pinned] = partners
-    features_a = np.hstack([deformed, normal_scale * vertex_normals(deformed, triangles_a), guard])
-    return Registration(deformed, nearest, features_a, features_b)
-
-
 @dataclass(frozen=True)
 class PoseMap:
-    """Vertex maps both ways between two meshes: ``forward`` (V_A,) the B vertex of each
-    A vertex, ``backward`` (V_B,) the A vertex of each B vertex (the functional maps'
-    pointwise maps); ``cycle_error`` (V_A,) how far each A vertex's forward-then-backward
-    image lands from it, over A's bounding-box diagonal; ``confidence``: the share of
-    A's vertices within :data:`CONSISTENCY_TOLERANCE`; ``to_b`` (size, size) the
-    functional map A → B; ``registration``: A deformed onto B seeded by ``forward``
-    (:func:`register`; None when not asked for), whose ``nearest`` is the refined
-    vertex map."""
+    """Maps both ways between two meshes, made on their simplified copies
+    (:class:`Level`, ``level_a`` and ``level_b``) and lifted to the meshes:
+    ``coarse_forward`` (V_A', ) the coarse B vertex of each coarse A vertex,
+    ``coarse_backward`` (V_B',) the coarse A vertex of each coarse B vertex (the functional
+    maps' pointwise maps); ``cycle_error`` (V_A',) how far each coarse A vertex's
+    forward-then-backward image lands from it, over A's bounding-box diagonal;
+    ``confidence``: the share of them within :data:`CONSISTENCY_TOLERANCE`; ``to_b``
+    (size, size) the functional map A → B, ``to_a`` B → A, between the coarse copies'
+    spectra ``source`` and ``target``; ``registration``: A's copy ``frame`` (a
+    :class:`Level` of :data:`REGISTRATION_VERTICES`) deformed onto B seeded by the map
+    (:func:`register`; None when not asked for).
+    :attr:`forward`, :attr:`backward` and :attr:`vertex_map` are on the meshes
+    themselves."""
 
-    forward: IndexArray
-    backward: IndexArray
+    coarse_forward: IndexArray
+    coarse_backward: IndexArray
     cycle_error: FloatArray
     confidence: float
     to_b: FloatArray
+    to_a: FloatArray
     source: Spectrum
     target: Spectrum
+    level_a: Level
+    level_b: Level
     registration: Registration | None = None
+    frame: Level | None = None
 
-    @property
+    @cached_property
+    def forward(self) -> IndexArray:
+        """(V_A,): each A vertex's B vertex by the functional map B → A (``to_a``)."""
+        return _forward(
+            self.level_a, self.level_b, self.coarse_forward, self.to_a, self.source, self.target
+        )
+
+    @cached_property
+    def backward(self) -> IndexArray:
+        """(V_B,): each B vertex's A vertex by the functional map A → B (``to_b``)."""
+        return _nearest_corner(*self._spectral_preimages())
+
+    @cached_property
     def vertex_map(self) -> IndexArray:
-        """(V_A,): each A vertex's B vertex, the registration's where there is one."""
-        return self.forward if self.registration is None else self.registration.nearest
+        """(V_A,): each A vertex's B vertex, the registration's where there is one: the
+        B vertex nearest the A vertex's point of the registered coarse A."""
+        if self.registration is None:
+            return self.forward
+        from scipy.spatial import cKDTree
+
+        assert self.frame is not None
+        deformed = self.frame.lift(self.registration.positions)
+        nearest: IndexArray = cKDTree(self.level_b.positions).query(deformed, workers=2)[1]
+        return nearest
+
+    def _spectral_preimages(self) -> tuple[IndexArray, FloatArray]:
+        size = self.to_b.shape[0]
+        carried = self.source.vectors[:, : self.to_b.shape[1]] @ self.to_b.T
+        return _through_coarse(
+            self.level_b, self.level_a, self.coarse_backward, carried,
+            self.target.vectors[:, :size],
+        )  # fmt: skip
 
     def preimages(self) -> tuple[IndexArray, FloatArray]:
         """Each B vertex's point on A's surface: (V_B, 3) A vertices of one of A's
         triangles and (V_B, 3) barycentric weights (a vertex-to-vertex map sends several
         B vertices to one A vertex and turns a quarter of B's triangles over on the
         sphere; these points turn 0.4 %). With the registration: the point of the
-        deformed A nearest the B vertex, among the triangles around the deformed A
-        vertex nearest it in the registration's features (position, normal, spectral
-        guard). Without: of the triangles around the A vertex the map sends to the B
-        vertex (``backward``), the point whose spectral embedding, carried to B by the
-        functional map, is nearest the B vertex's own."""
-        triangles = self.source.triangles
-        if self.registration is not None:
-            from scipy.spatial import cKDTree
+        registered coarse A nearest the B vertex, among the triangles around the
+        registered vertex nearest it in the registration's features (position, normal,
+        spectral guard), carried to A (:meth:`Level.to_full`). Without: of the coarse
+        triangles around the coarse A vertex the map sends to the B vertex's coarse
+        vertex, the point whose spectral embedding, carried to B by the functional map,
+        is nearest the B vertex's own (interpolated), carried to A."""
+        if self.registration is None:
+            return self._spectral_preimages()
+        from scipy.spatial import cKDTree
 
-            registration = self.registration
-            nearest = cKDTree(registration.features_a).query(registration.features_b, workers=2)[1]
-            return nearest_point_around(
-                registration.positions, triangles, nearest, registration.features_b[:, :3]
-            )
-        size = self.to_b.shape[0]
-        carried = self.source.vectors[:, :size] @ self.to_b.T
-        return nearest_point_around(
-            carried, triangles, self.backward, self.target.vectors[:, :size]
+        registration, frame = self.registration, self.frame
+        assert frame is not None
+        nearest = cKDTree(registration.features_a).query(registration.features_b, workers=2)[1]
+        corners, weights = nearest_point_around(
+            registration.positions, frame.coarse_triangles, nearest, registration.features_b[:, :3]
         )
+        return frame.to_full(corners, weights)
+
+
+def _forward(
+    level_a: Level,
+    level_b: Level,
+    coarse_forward: IndexArray,
+    to_a: FloatArray,
+    source: Spectrum,
+    target: Spectrum,
+    rows: IndexArray | None = None,
+) -> IndexArray:
+    """Each A vertex's (of ``rows``) B vertex by the functional map B → A ``to_a``."""
+    carried = target.vectors[:, : to_a.shape[1]] @ to_a.T
+    corners, weights = _through_coarse(
+        level_a, level_b, coarse_forward, carried, source.vectors[:, : to_a.shape[0]], rows
+    )
+    return _nearest_corner(corners, weights)
+
+
+def _nearest_corner(corners: IndexArray, weights: FloatArray) -> IndexArray:
+    """(N,): the corner of each point (corners, weights) with the largest weight."""
+    chosen: IndexArray = corners[np.arange(len(corners)), weights.argmax(1)]
+    return chosen
+
+
+def _through_coarse(
+    source: Level,
+    target: Level,
+    coarse_map: IndexArray,
+    target_points: FloatArray,
+    source_values: FloatArray,
+    rows: IndexArray | None = None,
+) -> tuple[IndexArray, FloatArray]:
+    """For each vertex of the ``source`` mesh (of ``rows``, all by default), the point of
+    the ``target`` mesh a map between the coarse copies sends it to: its values
+    (``source_values`` per coarse vertex, interpolated at its coarse point) are matched
+    to the nearest point of the
+    coarse ``target_points`` among the triangles around the coarse target vertex
+    ``coarse_map`` sends its nearest coarse vertex to, then carried to the target
+    mesh (:meth:`Level.to_full`)."""
+    queries = source.lift(source_values, rows)
+    start = coarse_map[source.nearest_coarse(rows)]
+    corners, weights = nearest_point_around(target_points, target.coarse_triangles, start, queries)
+    return target.to_full(corners, weights)
 
 
 def _one_blas_thread() -> contextlib.AbstractContextManager[object]:
@@ -655,15 +698,80 @@ def pose_map(
 def _pose_map(
     a: Mesh, b: Mesh, features: list[tuple[int, int]] | None, registered: bool
 ) -> PoseMap:
-    source, target = spectrum(a), spectrum(b)
+    level_a, level_b = level(a, SPECTRAL_VERTICES), level(b, SPECTRAL_VERTICES)
+    source = surface_spectrum(level_a.coarse_positions, level_a.coarse_triangles, EIGENPAIRS)
+    target = surface_spectrum(level_b.coarse_positions, level_b.coarse_triangles, EIGENPAIRS)
     descriptors_a, descriptors_b = wave_kernel_signature(source), wave_kernel_signature(target)
-    if features:
-        extra_a = _landmark_descriptors(source, [i for i, _ in features])
-        extra_b = _landmark_descriptors(target, [j for _, j in features])
-        descriptors_a = np.hstack([descriptors_a, extra_a])
-        descriptors_b = np.hstack([descriptors_b, extra_b])
-    samples_a = farthest_point_sample(source.positions, ZOOMOUT_SAMPLES)
-    samples_b = farthest_point_sample(target.positions, ZOOMOUT_SAMPLES)
+    coarse_features = [
+        (int(level_a.collapsed[i]), int(level_b.collapsed[j])) for i, j in features or []
+    ]
+    samples_a = _samples(source.positions)
+    samples_b = _samples(target.positions)
+    maps = _functional_maps(
+        source, target, descriptors_a, descriptors_b, samples_a, samples_b, early=True
+    )
+    cycle, confidence = _consistency(level_a.coarse_positions, *maps[2:])
+    if coarse_features and confidence < LOW_CONFIDENCE:
+        # The user's features join the descriptors only where the map without them is
+        # doubtful: where it is good, its seed is kept and the features act in the
+        # registration alone, so that true features cannot make the map worse.
+        extra_a = _landmark_descriptors(source, [i for i, _ in coarse_features])
+        extra_b = _landmark_descriptors(target, [j for _, j in coarse_features])
+        guided = _functional_maps(
+            source, target, np.hstack([descriptors_a, extra_a]),
+            np.hstack([descriptors_b, extra_b]), samples_a, samples_b,
+        )  # fmt: skip
+        guided_cycle, guided_confidence = _consistency(level_a.coarse_positions, *guided[2:])
+        if guided_confidence > confidence:
+            maps, cycle, confidence = guided, guided_cycle, guided_confidence
+    to_b, to_a, forward, backward = maps
+    registration, frame = None, None
+    # Below the minimum confidence the map is not used (the shapes are not poses of one
+    # subject): its registration would cost a third of the map's time for nothing.
+    if registered and confidence >= MINIMUM_CONFIDENCE:
+        # A's copy of REGISTRATION_VERTICES registered onto B itself (B's vertices the
+        # targets: a coarse B's were too far apart to turn the cheburashka head back),
+        # seeded by the map at the A vertex each coarse vertex stands for; the guard: the
+        # first spectral coordinates of each coarse A vertex carried to B, and B's own
+        # (interpolated).
+        frame = level(a, REGISTRATION_VERTICES)
+        rows = frame.representatives()
+        seed = _forward(level_a, level_b, forward, to_a, source, target, rows)
+        size = REGISTRATION_SPECTRAL_SIZE
+        guard_a = level_a.lift(source.vectors[:, : to_b.shape[1]] @ to_b[:size].T, rows)
+        pinned = [(int(frame.collapsed[i]), j) for i, j in features or []]
+        registration = register(
+            frame.coarse_positions, frame.coarse_triangles, level_b.positions,
+            level_b.triangles, seed, guard_a, level_b.lift(target.vectors[:, :size]), pinned,
+        )  # fmt: skip
+    return PoseMap(
+        forward, backward, cycle, confidence, to_b, to_a, source, target, level_a, level_b,
+        registration, frame,
+    )  # fmt: skip
+
+
+def _samples(positions: FloatArray) -> IndexArray:
+    """ZoomOut's vertices: all, or :data:`ZOOMOUT_SAMPLES` farthest points."""
+    if len(positions) <= ZOOMOUT_SAMPLES:
+        return np.arange(len(positions))
+    return farthest_point_sample(positions, ZOOMOUT_SAMPLES)
+
+
+def _functional_maps(
+    source: Spectrum,
+    target: Spectrum,
+    descriptors_a: FloatArray,
+    descriptors_b: FloatArray,
+    samples_a: IndexArray,
+    samples_b: IndexArray,
+    early: bool = False,
+) -> tuple[FloatArray, FloatArray, IndexArray, IndexArray]:
+    """The functional maps both ways, fitted and refined by ZoomOut, and their pointwise
+    maps: (to_b, to_a, forward (V_A,) B vertices, backward (V_B,) A vertices). ``early``:
+    the fitted maps themselves when their pointwise maps are not consistent even within
+    :data:`EARLY_TOLERANCE` (:func:`_consistency` below :data:`MINIMUM_CONFIDENCE`, so
+    below it within the usual tolerance too: the map is not used, and ZoomOut is not
+    made)."""
     size = min(FIT_SIZE, source.vectors.shape[1], target.vectors.shape[1])
     terms_a, terms_b = (
         fit_terms(source, descriptors_a, size),
@@ -675,24 +783,32 @@ def _pose_map(
     fitted_to_a = fit_functional_map(
         target, source, descriptors_b, descriptors_a, size, terms=(terms_b, terms_a)
     )
-    to_b = zoomout(fitted_to_b, source, target, samples_a, samples_b)
-    to_a = zoomout(fitted_to_a, target, source, samples_b, samples_a)
-    backward = pointwise(to_b, source, target)
-    forward = pointwise(to_a, target, source)
-    lower, upper = a.bounding_box
-    diagonal = float(np.linalg.norm(upper - lower))
-    cycle = np.linalg.norm(a.positions[backward[forward]] - a.positions, axis=1) / diagonal
-    confidence = float(np.mean(cycle <= CONSISTENCY_TOLERANCE))
-    registration = None
-    # Below the minimum confidence the map is not used (the shapes are not poses of one
-    # subject): its registration would cost a third of the map's time for nothing.
-    if registered and confidence >= MINIMUM_CONFIDENCE:
-        # The guard: the first spectral coordinates of each A vertex carried to B, and
-        # B's own.
-        size = REGISTRATION_SPECTRAL_SIZE
-        guard_a = source.vectors[:, : to_b.shape[1]] @ to_b[:size].T
-        registration = register(a, b, forward, guard_a, target.vectors[:, :size], features)
-    return PoseMap(forward, backward, cycle, confidence, to_b, source, target, registration)
+    if early:
+        forward, backward = (
+            pointwise(fitted_to_a, target, source),
+            pointwise(fitted_to_b, source, target),
+        )
+        if (
+            _consistency(source.positions, forward, backward, EARLY_TOLERANCE)[1]
+            < MINIMUM_CONFIDENCE
+        ):
+            return fitted_to_b, fitted_to_a, forward, backward
+    to_b = zoomout(fitted_to_b, source, target, samples_a, samples_b, ZOOMOUT_SIZE, ZOOMOUT_STEP)
+    to_a = zoomout(fitted_to_a, target, source, samples_b, samples_a, ZOOMOUT_SIZE, ZOOMOUT_STEP)
+    return to_b, to_a, pointwise(to_a, target, source), pointwise(to_b, source, target)
+
+
+def _consistency(
+    positions: FloatArray,
+    forward: IndexArray,
+    backward: IndexArray,
+    tolerance: float = CONSISTENCY_TOLERANCE,
+) -> tuple[FloatArray, float]:
+    """How far each (copy's) A vertex (``positions``) lands from itself forward then
+    backward, over A's bounding-box diagonal, and the share within ``tolerance``."""
+    diagonal = float(np.linalg.norm(positions.max(axis=0) - positions.min(axis=0)))
+    cycle = np.linalg.norm(positions[backward[forward]] - positions, axis=1) / diagonal
+    return cycle, float(np.mean(cycle <= tolerance))
 
 
 def _landmark_descriptors(
