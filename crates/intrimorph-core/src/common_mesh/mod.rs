@@ -25,10 +25,8 @@ use crate::geometry::rotation::{transpose, Matrix3};
 use crate::geometry::vector::Vec3;
 use crate::mesh::{Connectivity, FaceId, Mesh, MeshError, VertexId};
 use coarse_to_fine::{coarse_to_fine_on, steiner_to_south_pole, Relaxation};
-use embedding::{
-    improve, orientation, split_into_triangles, tutte_on, Improvement, SphereEmbedding,
-};
-use overlay::{Origin, Overlay};
+use embedding::{improve, split_into_triangles, tutte_on, Improvement, SphereEmbedding};
+use overlay::{accurate_determinants, Origin, Overlay};
 use snap::{SnapSide, Snapping};
 
 /// How points of one side's sphere triangulation become points of its mesh.
@@ -99,12 +97,8 @@ impl<'a> Surface<'a> {
     fn in_triangle(&self, t: u32, x: Vec3) -> SurfacePoint {
         let tri = self.embedding.triangles[t as usize];
         let p = tri.map(|v| self.points[v as usize]);
-        let terms: Vec<(u32, f64)> = (0..3)
-            .map(|k| {
-                let weight = orientation(x, p[(k + 1) % 3], p[(k + 2) % 3]).max(0.0);
-                (tri[k], weight)
-            })
-            .collect();
+        let weights = accurate_determinants([0, 1, 2].map(|k| [x, p[(k + 1) % 3], p[(k + 2) % 3]]));
+        let terms: Vec<(u32, f64)> = (0..3).map(|k| (tri[k], weights[k].max(0.0))).collect();
         self.face_point(self.embedding.source_face[t as usize], &terms)
     }
 
@@ -197,8 +191,8 @@ pub fn surface_points(
     let sb = Surface::new(b, b_embedding, &overlay.b_points);
     let a_faces = edge_faces(a_embedding, &overlay.a_edge_triangles);
     let b_faces = edge_faces(b_embedding, &overlay.b_edge_triangles);
-    // The adaptive determinants: their signs are exact, so μ lies in [0, 1].
-    let det = orientation;
+    // Their signs are exact, so μ lies in [0, 1]; their values accurate, so
+    // the crossings along an edge lie in the order the predicates found.
     let mut to_a = Vec::with_capacity(overlay.vertices.len());
     let mut to_b = Vec::with_capacity(overlay.vertices.len());
     for origin in &overlay.vertices {
@@ -223,8 +217,8 @@ pub fn surface_points(
                 let [c, d] = overlay.b_edges[b_edge as usize];
                 let (xp, xq) = (overlay.a_points[p as usize], overlay.a_points[q as usize]);
                 let (xc, xd) = (overlay.b_points[c as usize], overlay.b_points[d as usize]);
-                let (dp, dq) = (det(xc, xd, xp), det(xc, xd, xq));
-                let (dc, dd) = (det(xp, xq, xc), det(xp, xq, xd));
+                let [dp, dq] = accurate_determinants([[xc, xd, xp], [xc, xd, xq]]);
+                let [dc, dd] = accurate_determinants([[xp, xq, xc], [xp, xq, xd]]);
                 (
                     sa.on_edge(p, q, crossing_parameter(dp, dq), a_faces[a_edge as usize]),
                     sb.on_edge(c, d, crossing_parameter(dc, dd), b_faces[b_edge as usize]),

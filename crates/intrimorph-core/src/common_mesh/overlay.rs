@@ -113,6 +113,114 @@ pub fn perturbed_sign(a: Vec3, b: Vec3, c: Vec3) -> i8 {
     parity * symbolic_sign(p[0], p[1], p[2])
 }
 
+/// Shewchuk's bound on the error of det[a, b, c] evaluated in floating point,
+/// relative to its permanent (orient3d's first filter, ε = 2⁻⁵³); the value
+/// `orient3d` returns is within it (past the filter it is nearer still).
+const FLOAT_DETERMINANT_ERROR: f64 = (7.0 + 56.0 * (f64::EPSILON / 2.0)) * (f64::EPSILON / 2.0);
+
+/// How far (relative to the sum of their magnitudes) the determinants that
+/// place one point by central projection may be from their exact values: a
+/// hundredth of the face-image tolerance of the validation
+/// (`correspondence`, condition 4), so that two points the exact predicates
+/// ordered one way along an edge, or inside a triangle, cannot be placed the
+/// other way by more than that tolerance.
+const DETERMINANT_TOLERANCE: f64 = 1e-14;
+
+/// det[p, q, r] for each of `triples`, each within [`DETERMINANT_TOLERANCE`]
+/// of the sum of their magnitudes: the adaptive values (`orient3d`) where
+/// their error bound allows it, otherwise each the exact value rounded.
+/// They are the weights of one central projection, whose floating-point
+/// values can be wrong in every digit where the points nearly lie on one
+/// great circle and close together (a mapped B vertex on an A arc in a
+/// crowded part of A's sphere: the M face then came out turned over).
+pub fn accurate_determinants<const N: usize>(triples: [[Vec3; 3]; N]) -> [f64; N] {
+    let adaptive = triples.map(|[p, q, r]| orientation(p, q, r));
+    let bound: f64 = triples
+        .iter()
+        .map(|&[p, q, r]| FLOAT_DETERMINANT_ERROR * permanent(p, q, r))
+        .sum();
+    let size: f64 = adaptive.iter().map(|d| d.abs()).sum();
+    if bound <= DETERMINANT_TOLERANCE * size {
+        adaptive
+    } else {
+        triples.map(|[p, q, r]| exact_determinant(p, q, r))
+    }
+}
+
+/// The permanent of det[a, b, c] as `orient3d` bounds its error by.
+fn permanent(a: Vec3, b: Vec3, c: Vec3) -> f64 {
+    ((b[0] * c[1]).abs() + (c[0] * b[1]).abs()) * a[2].abs()
+        + ((c[0] * a[1]).abs() + (a[0] * c[1]).abs()) * b[2].abs()
+        + ((a[0] * b[1]).abs() + (b[0] * a[1]).abs()) * c[2].abs()
+}
+
+/// det[a, b, c] exactly, rounded: its 24 products of three coordinates, each
+/// an exact sum of four floats, summed without error into a non-overlapping
+/// expansion (Shewchuk's arithmetic), whose components added from the
+/// smallest are the value to within an ulp or so.
+pub fn exact_determinant(a: Vec3, b: Vec3, c: Vec3) -> f64 {
+    const TERMS: [(usize, usize, usize, f64); 6] = [
+        (0, 1, 2, 1.0),
+        (0, 2, 1, -1.0),
+        (1, 2, 0, 1.0),
+        (1, 0, 2, -1.0),
+        (2, 0, 1, 1.0),
+        (2, 1, 0, -1.0),
+    ];
+    let mut expansion: Vec<f64> = Vec::with_capacity(32);
+    for (i, j, k, sign) in TERMS {
+        let (high, low) = two_product(a[i], b[j]);
+        let (hh, hl) = two_product(high, sign * c[k]);
+        let (lh, ll) = two_product(low, sign * c[k]);
+        for term in [hh, hl, lh, ll] {
+            grow_expansion(&mut expansion, term);
+        }
+    }
+    expansion.iter().sum()
+}
+
+/// Adds `term` to a non-overlapping expansion sorted by increasing
+/// magnitude, exactly, dropping zero components.
+fn grow_expansion(expansion: &mut Vec<f64>, term: f64) {
+    let mut carried = term;
+    let mut kept = 0;
+    for k in 0..expansion.len() {
+        let (sum, error) = two_sum(carried, expansion[k]);
+        carried = sum;
+        if error != 0.0 {
+            expansion[kept] = error;
+            kept += 1;
+        }
+    }
+    expansion.truncate(kept);
+    if carried != 0.0 {
+        expansion.push(carried);
+    }
+}
+
+/// a + b = sum + error exactly (Knuth).
+fn two_sum(a: f64, b: f64) -> (f64, f64) {
+    let sum = a + b;
+    let b_virtual = sum - a;
+    let a_virtual = sum - b_virtual;
+    (sum, (a - a_virtual) + (b - b_virtual))
+}
+
+/// a b = product + error exactly (Dekker's splitting: no fused multiply-add,
+/// which without the instruction is a slow library call).
+fn two_product(a: f64, b: f64) -> (f64, f64) {
+    const SPLITTER: f64 = 134_217_729.0; // 2^27 + 1
+    let split = |x: f64| {
+        let c = SPLITTER * x;
+        let high = c - (c - x);
+        (high, x - high)
+    };
+    let product = a * b;
+    let ((a_high, a_low), (b_high, b_low)) = (split(a), split(b));
+    let error = a_low * b_low - (((product - a_high * b_high) - a_low * b_high) - a_high * b_low);
+    (product, error)
+}
+
 fn lexicographic_less(p: Vec3, q: Vec3) -> bool {
     p.iter()
         .zip(&q)
