@@ -663,4 +663,138 @@ mod tests {
             }
         }
     }
+
+    /// A's UV sphere embedded by its own directions, its southern hemisphere
+    /// crowded towards the pole (in stereographic coordinates from the north
+    /// pole, radius r < 1 becomes r⁸; azimuths kept, so every triangle stays
+    /// positive): the triangles at the south pole 4e-7 across, like A's
+    /// fingers on SMPL's embedding (edges of 3e-7).
+    fn crowded_embedding(a: &Mesh) -> SphereEmbedding {
+        let split = split_into_triangles(a.connectivity(), a.positions()).expect("a sphere");
+        let crowded: Vec<Vec3> = a
+            .positions()
+            .iter()
+            .map(|&p| {
+                let p = normalize(p);
+                if p[2] > 0.0 {
+                    return p;
+                }
+                let r = (p[0] * p[0] + p[1] * p[1]).sqrt() / (1.0 - p[2]);
+                if r == 0.0 {
+                    return p;
+                }
+                let (u, v) = (p[0] / (1.0 - p[2]), p[1] / (1.0 - p[2]));
+                let shrink = r.powi(7);
+                let (u, v) = (u * shrink, v * shrink);
+                let s = u * u + v * v;
+                [2.0 * u, 2.0 * v, s - 1.0].map(|x| x / (s + 1.0))
+            })
+            // Turned away from the axes: next to the pole two coordinates are
+            // tiny, and so are the determinants' rounding errors.
+            .map(|p| crate::geometry::rotation::rotate(normalize([1.0, 2.0, 3.0]), 1.0, p))
+            .collect();
+        let t = &split.connectivity;
+        let ring = t.face_vertices(FaceId::new(0));
+        let centre = normalize(
+            ring.iter()
+                .fold([0.0; 3], |sum, &v| add(sum, crowded[v as usize])),
+        );
+        stellated(t, &split.source_face, 0, crowded, centre)
+    }
+
+    /// Each of `b`'s vertices' point of `a` (a convex polyhedron around the
+    /// origin) in the direction of the vertex, with every barycentric weight
+    /// below `on_edge` set to exactly 0: the preimage lies on A's edge (or at
+    /// its vertex), as 828 of SMPL's registered preimages did.
+    fn preimages_on_edges(a: &Mesh, b: &Mesh, on_edge: f64) -> Vec<Preimage> {
+        let x = a.positions();
+        let c = a.connectivity();
+        b.positions()
+            .iter()
+            .map(|&q| {
+                (0..c.face_count())
+                    .find_map(|f| {
+                        let corners = c.face_vertices(FaceId::new(f));
+                        let corners = [corners[0], corners[1], corners[2]];
+                        let p = corners.map(|v| x[v as usize]);
+                        let d = [0, 1, 2].map(|k| dot(q, cross(p[(k + 1) % 3], p[(k + 2) % 3])));
+                        if d.iter().any(|&w| w < 0.0) {
+                            return None;
+                        }
+                        let sum: f64 = d.iter().sum();
+                        let mut weights = d.map(|w| w / sum);
+                        weights.iter_mut().for_each(|w| {
+                            if *w < on_edge {
+                                *w = 0.0
+                            }
+                        });
+                        let kept: f64 = weights.iter().sum();
+                        Some(Preimage {
+                            corners,
+                            weights: weights.map(|w| w / kept),
+                        })
+                    })
+                    .expect("a ray from the centre meets a convex polyhedron")
+            })
+            .collect()
+    }
+
+    /// The mechanism behind issue 22's refused SMPL file: B's vertices mapped
+    /// onto A's arcs in a crowded part of A's sphere, where the determinants
+    /// of the central projection are near 1e-15 and their floating-point
+    /// values have few right digits. The common mesh must pass the validation
+    /// a loaded file gets (every face the right way round), not only the
+    /// overlay's own.
+    #[test]
+    fn preimages_on_crowded_arcs_give_a_common_mesh_that_validates_as_a_file() {
+        use crate::correspondence::{Correspondence, Side};
+        let mesh = |(c, positions): (crate::mesh::Connectivity, Vec<Vec3>)| {
+            let faces: Vec<i64> = (0..c.face_count())
+                .flat_map(|f| c.face_vertices(FaceId::new(f)).to_vec())
+                .map(i64::from)
+                .collect();
+            let offsets: Vec<i64> = (0..=c.face_count() as i64).map(|f| 3 * f).collect();
+            Mesh::from_csr(positions, &offsets, &faces)
+                .expect("a sphere")
+                .0
+        };
+        let a = mesh(sphere(10, 14, 0.0));
+        let b = mesh(sphere(23, 31, 0.01));
+        let a_embedding = crowded_embedding(&a);
+        let verdict = validity(&a_embedding.points, &a_embedding.triangles);
+        assert!(verdict.is_bijective(), "{verdict:?}");
+        let preimages = preimages_on_edges(&a, &b, 0.25);
+        let on_arcs = preimages
+            .iter()
+            .filter(|p| p.weights.iter().filter(|&&w| w == 0.0).count() == 1)
+            .count();
+        assert!(on_arcs > b.vertex_count() / 4, "{on_arcs}");
+        let (b_embedding, _) =
+            mapped_embedding(&b, &a_embedding, &preimages, &[]).expect("untangled");
+        let m = super::super::overlay::overlay(
+            &a_embedding.points,
+            &a_embedding.triangles,
+            &b_embedding.points,
+            &b_embedding.triangles,
+        )
+        .expect("an overlay");
+        let (built, _) =
+            super::super::common_mesh(&m, &a, &a_embedding, &b, &b_embedding, None).expect("M");
+        let g = built.super_graph();
+        let corners: Vec<i64> = (0..g.face_count())
+            .flat_map(|f| g.face_vertices(FaceId::new(f)).to_vec())
+            .map(i64::from)
+            .collect();
+        let offsets: Vec<i64> = (0..=g.face_count() as i64).map(|f| 3 * f).collect();
+        let loaded = Correspondence::new(
+            g.vertex_count(),
+            &offsets,
+            &corners,
+            built.map(Side::A).to_vec(),
+            built.map(Side::B).to_vec(),
+            &a,
+            &b,
+        );
+        assert!(loaded.is_ok(), "{:?}", loaded.err());
+    }
 }

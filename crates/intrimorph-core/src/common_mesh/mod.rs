@@ -174,8 +174,10 @@ pub fn common_mesh(
     };
     let offsets: Vec<i64> = (0..=triangles.len() as i64).map(|k| 3 * k).collect();
     let corners: Vec<i64> = triangles.iter().flatten().map(|&v| v as i64).collect();
-    let correspondence =
-        Correspondence::checked(vertex_count, &offsets, &corners, to_a, to_b, a, b, true)?;
+    // The validation a loaded file gets, every face's orientation included:
+    // built from exact predicates and accurate weights, M passes it by
+    // construction, and a saved M loads back.
+    let correspondence = Correspondence::new(vertex_count, &offsets, &corners, to_a, to_b, a, b)?;
     Ok((correspondence, snapping))
 }
 

@@ -897,3 +897,44 @@ fn b_left_of_a_piece(
         *trace.pieces.last().expect("a trace has a piece")
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// det[a, b, c] of integer points in exact integer arithmetic.
+    fn integer_determinant(a: [i64; 3], b: [i64; 3], c: [i64; 3]) -> i128 {
+        let [a, b, c] = [a, b, c].map(|p| p.map(i128::from));
+        a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+            + a[2] * (b[0] * c[1] - b[1] * c[0])
+    }
+
+    #[test]
+    fn exact_determinants_are_the_exact_value_where_floating_point_cancels() {
+        // Nearly coplanar with the origin: c = a + b + a small offset, with
+        // coordinates near 2^24 so that the products are not exact floats.
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % (1 << 24)) as i64 + (1 << 24)
+        };
+        let mut wrong_in_floating_point = 0;
+        for _ in 0..200 {
+            let a = [next(), next(), next()];
+            let b = [next(), next(), next()];
+            let offset = [(next() % 3) - 1, (next() % 3) - 1, (next() % 3) - 1];
+            let c = [0, 1, 2].map(|k| a[k] + b[k] + offset[k]);
+            let exact = integer_determinant(a, b, c) as f64;
+            let float = |p: [i64; 3]| p.map(|x| x as f64);
+            let (x, y, z) = (float(a), float(b), float(c));
+            assert_eq!(exact_determinant(x, y, z), exact);
+            assert_eq!(accurate_determinants([[x, y, z]])[0], exact);
+            let naive = dot(x, crate::geometry::vector::cross(y, z));
+            wrong_in_floating_point += (naive != exact) as usize;
+        }
+        // The test would not see a difference if the plain products were exact.
+        assert!(wrong_in_floating_point > 100, "{wrong_in_floating_point}");
+    }
+}

@@ -25,7 +25,7 @@ pub mod simplify;
 
 use crate::geometry::newell_vector;
 use crate::geometry::vector::{add, cross, dot, scale, sub, Vec3};
-use crate::mesh::{Connectivity, EdgeId, FaceId, Mesh, MeshError, VertexId};
+use crate::mesh::{triangulate_faces, Connectivity, EdgeId, FaceId, Mesh, MeshError, VertexId};
 use std::sync::Arc;
 use thiserror::Error;
 
@@ -354,6 +354,8 @@ fn validate_map(
     }
     // 4. Face images.
     let x = mesh.positions();
+    // The polygons' split into triangles, made when a face needs it.
+    let mut split: Option<Vec<Vec<[u32; 3]>>> = None;
     for f in 0..m.face_count() {
         let face = FaceId::new(f);
         let corners: Vec<Cell> = m
@@ -399,7 +401,19 @@ fn validate_map(
         // clearly reversed one is refused.
         let normal = newell_vector(c, x, FaceId(target));
         let signed = dot(area, normal);
-        if signed < -1e-12 * dot(normal, normal) {
+        let turns_with = |normal: Vec3| dot(area, normal) >= -1e-12 * dot(normal, normal);
+        if signed < -1e-12 * dot(normal, normal)
+            && !(c.face_degree(FaceId(target)) > 3 && {
+                let split = split.get_or_insert_with(|| split_by_face(c, x));
+                let images: Vec<&SurfacePoint> = m
+                    .face_vertices(face)
+                    .iter()
+                    .map(|&k| &map[k as usize])
+                    .collect();
+                split_triangle_holding(c, &split[target as usize], &images)
+                    .is_some_and(|[p, q, r]| turns_with(cross(sub(x[q], x[p]), sub(x[r], x[p]))))
+            })
+        {
             return Err(fail(format!(
                 "maps into face {} of {side} with the opposite orientation",
                 FaceId(target)
@@ -407,6 +421,42 @@ fn validate_map(
         }
     }
     Ok(())
+}
+
+/// Each face's triangles in the split every method and the spherical
+/// embedding use ([`triangulate_faces`]). A non-planar polygon's triangles can
+/// face away from its mean normal; a face of a common refinement lies in one
+/// of them, and turns the way that one does.
+fn split_by_face(c: &Connectivity, x: &[Vec3]) -> Vec<Vec<[u32; 3]>> {
+    let split = triangulate_faces(c, x, &vec![true; c.face_count()]);
+    let mut by_face = vec![Vec::new(); c.face_count()];
+    for (t, &f) in split.source_face.iter().enumerate() {
+        let corners = &split.face_vertices[split.face_offsets[t] as usize..];
+        by_face[f as usize].push([0, 1, 2].map(|k| corners[k] as u32));
+    }
+    by_face
+}
+
+/// The triangle of `triangles` (one polygon's split) whose closure holds every
+/// one of `images` (points on that polygon), as corner indices.
+fn split_triangle_holding(
+    c: &Connectivity,
+    triangles: &[[u32; 3]],
+    images: &[&SurfacePoint],
+) -> Option<[usize; 3]> {
+    let holds = |t: &[u32; 3], point: &SurfacePoint| match point {
+        SurfacePoint::Vertex(v) => t.contains(&v.0),
+        SurfacePoint::Edge { from, to, .. } => t.contains(&from.0) && t.contains(&to.0),
+        SurfacePoint::Face { face, weights } => c
+            .face_vertices(*face)
+            .iter()
+            .zip(weights)
+            .all(|(v, &w)| w == 0.0 || t.contains(v)),
+    };
+    triangles
+        .iter()
+        .find(|t| images.iter().all(|p| holds(t, p)))
+        .map(|t| t.map(|v| v as usize))
 }
 
 fn cell_of(c: &Connectivity, point: &SurfacePoint) -> Result<Cell, String> {
