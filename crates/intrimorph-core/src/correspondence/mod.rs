@@ -17,7 +17,8 @@
 //! 3. **edge coverage**: every edge of the target is covered by the images of
 //!    M edges;
 //! 4. **face image**: every M face maps into one face of the target with the
-//!    same orientation, or collapses to an edge, a vertex, or a segment
+//!    same orientation (off a polygon's plane: its mean normal's, or that of
+//!    the triangle of its split the face lies in), or collapses to an edge, a vertex, or a segment
 //!    inside one face (an image of no area).
 
 pub mod search;
@@ -157,40 +158,10 @@ impl Correspondence {
         a: &Mesh,
         b: &Mesh,
     ) -> Result<Correspondence, CorrespondenceError> {
-        Correspondence::checked(
-            vertex_count,
-            face_offsets,
-            face_vertices,
-            to_a,
-            to_b,
-            a,
-            b,
-            false,
-        )
-    }
-
-    /// As [`Correspondence::new`]; with `oriented` (a common refinement
-    /// built by exact predicates, whose faces' orientation was decided on the
-    /// sphere) the face-image condition checks only that every face maps into
-    /// one face: in floating point such faces can be too small to orient
-    /// where one side is far finer than the other, and in a non-planar
-    /// polygon the triangle a face lies in can face away from the polygon's
-    /// mean normal.
-    #[allow(clippy::too_many_arguments)]
-    pub fn checked(
-        vertex_count: usize,
-        face_offsets: &[i64],
-        face_vertices: &[i64],
-        to_a: Vec<SurfacePoint>,
-        to_b: Vec<SurfacePoint>,
-        a: &Mesh,
-        b: &Mesh,
-        oriented: bool,
-    ) -> Result<Correspondence, CorrespondenceError> {
         let super_graph = Connectivity::from_csr(vertex_count, face_offsets, face_vertices)
             .map_err(CorrespondenceError::SuperGraph)?;
-        validate_map(&super_graph, &to_a, a, Side::A, oriented)?;
-        validate_map(&super_graph, &to_b, b, Side::B, oriented)?;
+        validate_map(&super_graph, &to_a, a, Side::A)?;
+        validate_map(&super_graph, &to_b, b, Side::B)?;
         Ok(Correspondence {
             super_graph: Arc::new(super_graph),
             to_a,
@@ -248,7 +219,6 @@ fn validate_map(
     map: &[SurfacePoint],
     mesh: &Mesh,
     side: Side,
-    oriented: bool,
 ) -> Result<(), CorrespondenceError> {
     let c = &**mesh.connectivity();
     if map.len() != m.vertex_count() {
@@ -380,9 +350,6 @@ fn validate_map(
                 "spreads over more than one face of {side}: it must map into one face, or collapse to an edge or a vertex"
             )));
         };
-        if oriented {
-            continue;
-        }
         // Orientation: the image polygon turns the way the target face does.
         let points: Vec<Vec3> = m
             .face_vertices(face)
@@ -398,21 +365,22 @@ fn validate_map(
         }
         // An image of no area (a segment inside the face: a snapped common
         // mesh's faces with two corners on one point) collapses; only a
-        // clearly reversed one is refused.
-        let normal = newell_vector(c, x, FaceId(target));
-        let signed = dot(area, normal);
-        let turns_with = |normal: Vec3| dot(area, normal) >= -1e-12 * dot(normal, normal);
-        if signed < -1e-12 * dot(normal, normal)
-            && !(c.face_degree(FaceId(target)) > 3 && {
-                let split = split.get_or_insert_with(|| split_by_face(c, x));
-                let images: Vec<&SurfacePoint> = m
-                    .face_vertices(face)
-                    .iter()
-                    .map(|&k| &map[k as usize])
-                    .collect();
-                split_triangle_holding(c, &split[target as usize], &images)
-                    .is_some_and(|[p, q, r]| turns_with(cross(sub(x[q], x[p]), sub(x[r], x[p]))))
-            })
+        // clearly reversed one is refused. A face inside one triangle of a
+        // polygon's split turns the way that triangle does, which off the
+        // polygon's plane can be against its mean normal.
+        let reversed = |normal: Vec3| dot(area, normal) < -1e-12 * dot(normal, normal);
+        let mut in_split_triangle = || {
+            let split = split.get_or_insert_with(|| split_by_face(c, x));
+            let images: Vec<&SurfacePoint> = m
+                .face_vertices(face)
+                .iter()
+                .map(|&k| &map[k as usize])
+                .collect();
+            split_triangle_holding(c, &split[target as usize], &images)
+                .is_some_and(|[p, q, r]| !reversed(cross(sub(x[q], x[p]), sub(x[r], x[p]))))
+        };
+        if reversed(newell_vector(c, x, FaceId(target)))
+            && !(c.face_degree(FaceId(target)) > 3 && in_split_triangle())
         {
             return Err(fail(format!(
                 "maps into face {} of {side} with the opposite orientation",
