@@ -17,7 +17,8 @@
 //! 3. **edge coverage**: every edge of the target is covered by the images of
 //!    M edges;
 //! 4. **face image**: every M face maps into one face of the target with the
-//!    same orientation, or collapses to an edge, a vertex, or a segment
+//!    same orientation (off a polygon's plane: its mean normal's, or that of
+//!    the triangle of its split the face lies in), or collapses to an edge, a vertex, or a segment
 //!    inside one face (an image of no area).
 
 pub mod search;
@@ -25,7 +26,7 @@ pub mod simplify;
 
 use crate::geometry::newell_vector;
 use crate::geometry::vector::{add, cross, dot, scale, sub, Vec3};
-use crate::mesh::{Connectivity, EdgeId, FaceId, Mesh, MeshError, VertexId};
+use crate::mesh::{triangulate_faces, Connectivity, EdgeId, FaceId, Mesh, MeshError, VertexId};
 use std::sync::Arc;
 use thiserror::Error;
 
@@ -157,40 +158,10 @@ impl Correspondence {
         a: &Mesh,
         b: &Mesh,
     ) -> Result<Correspondence, CorrespondenceError> {
-        Correspondence::checked(
-            vertex_count,
-            face_offsets,
-            face_vertices,
-            to_a,
-            to_b,
-            a,
-            b,
-            false,
-        )
-    }
-
-    /// As [`Correspondence::new`]; with `oriented` (a common refinement
-    /// built by exact predicates, whose faces' orientation was decided on the
-    /// sphere) the face-image condition checks only that every face maps into
-    /// one face: in floating point such faces can be too small to orient
-    /// where one side is far finer than the other, and in a non-planar
-    /// polygon the triangle a face lies in can face away from the polygon's
-    /// mean normal.
-    #[allow(clippy::too_many_arguments)]
-    pub fn checked(
-        vertex_count: usize,
-        face_offsets: &[i64],
-        face_vertices: &[i64],
-        to_a: Vec<SurfacePoint>,
-        to_b: Vec<SurfacePoint>,
-        a: &Mesh,
-        b: &Mesh,
-        oriented: bool,
-    ) -> Result<Correspondence, CorrespondenceError> {
         let super_graph = Connectivity::from_csr(vertex_count, face_offsets, face_vertices)
             .map_err(CorrespondenceError::SuperGraph)?;
-        validate_map(&super_graph, &to_a, a, Side::A, oriented)?;
-        validate_map(&super_graph, &to_b, b, Side::B, oriented)?;
+        validate_map(&super_graph, &to_a, a, Side::A)?;
+        validate_map(&super_graph, &to_b, b, Side::B)?;
         Ok(Correspondence {
             super_graph: Arc::new(super_graph),
             to_a,
@@ -248,7 +219,6 @@ fn validate_map(
     map: &[SurfacePoint],
     mesh: &Mesh,
     side: Side,
-    oriented: bool,
 ) -> Result<(), CorrespondenceError> {
     let c = &**mesh.connectivity();
     if map.len() != m.vertex_count() {
@@ -354,6 +324,8 @@ fn validate_map(
     }
     // 4. Face images.
     let x = mesh.positions();
+    // The polygons' split into triangles, made when a face needs it.
+    let mut split: Option<Vec<Vec<[u32; 3]>>> = None;
     for f in 0..m.face_count() {
         let face = FaceId::new(f);
         let corners: Vec<Cell> = m
@@ -378,9 +350,6 @@ fn validate_map(
                 "spreads over more than one face of {side}: it must map into one face, or collapse to an edge or a vertex"
             )));
         };
-        if oriented {
-            continue;
-        }
         // Orientation: the image polygon turns the way the target face does.
         let points: Vec<Vec3> = m
             .face_vertices(face)
@@ -396,10 +365,23 @@ fn validate_map(
         }
         // An image of no area (a segment inside the face: a snapped common
         // mesh's faces with two corners on one point) collapses; only a
-        // clearly reversed one is refused.
-        let normal = newell_vector(c, x, FaceId(target));
-        let signed = dot(area, normal);
-        if signed < -1e-12 * dot(normal, normal) {
+        // clearly reversed one is refused. A face inside one triangle of a
+        // polygon's split turns the way that triangle does, which off the
+        // polygon's plane can be against its mean normal.
+        let reversed = |normal: Vec3| dot(area, normal) < -1e-12 * dot(normal, normal);
+        let mut in_split_triangle = || {
+            let split = split.get_or_insert_with(|| split_by_face(c, x));
+            let images: Vec<&SurfacePoint> = m
+                .face_vertices(face)
+                .iter()
+                .map(|&k| &map[k as usize])
+                .collect();
+            split_triangle_holding(c, &split[target as usize], &images)
+                .is_some_and(|[p, q, r]| !reversed(cross(sub(x[q], x[p]), sub(x[r], x[p]))))
+        };
+        if reversed(newell_vector(c, x, FaceId(target)))
+            && !(c.face_degree(FaceId(target)) > 3 && in_split_triangle())
+        {
             return Err(fail(format!(
                 "maps into face {} of {side} with the opposite orientation",
                 FaceId(target)
@@ -407,6 +389,42 @@ fn validate_map(
         }
     }
     Ok(())
+}
+
+/// Each face's triangles in the split every method and the spherical
+/// embedding use ([`triangulate_faces`]). A non-planar polygon's triangles can
+/// face away from its mean normal; a face of a common refinement lies in one
+/// of them, and turns the way that one does.
+fn split_by_face(c: &Connectivity, x: &[Vec3]) -> Vec<Vec<[u32; 3]>> {
+    let split = triangulate_faces(c, x, &vec![true; c.face_count()]);
+    let mut by_face = vec![Vec::new(); c.face_count()];
+    for (t, &f) in split.source_face.iter().enumerate() {
+        let corners = &split.face_vertices[split.face_offsets[t] as usize..];
+        by_face[f as usize].push([0, 1, 2].map(|k| corners[k] as u32));
+    }
+    by_face
+}
+
+/// The triangle of `triangles` (one polygon's split) whose closure holds every
+/// one of `images` (points on that polygon), as corner indices.
+fn split_triangle_holding(
+    c: &Connectivity,
+    triangles: &[[u32; 3]],
+    images: &[&SurfacePoint],
+) -> Option<[usize; 3]> {
+    let holds = |t: &[u32; 3], point: &SurfacePoint| match point {
+        SurfacePoint::Vertex(v) => t.contains(&v.0),
+        SurfacePoint::Edge { from, to, .. } => t.contains(&from.0) && t.contains(&to.0),
+        SurfacePoint::Face { face, weights } => c
+            .face_vertices(*face)
+            .iter()
+            .zip(weights)
+            .all(|(v, &w)| w == 0.0 || t.contains(v)),
+    };
+    triangles
+        .iter()
+        .find(|t| images.iter().all(|p| holds(t, p)))
+        .map(|t| t.map(|v| v as usize))
 }
 
 fn cell_of(c: &Connectivity, point: &SurfacePoint) -> Result<Cell, String> {
