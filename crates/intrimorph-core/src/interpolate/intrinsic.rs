@@ -251,8 +251,8 @@ impl IntrinsicPlan {
         // faces), so that it runs before the other factor is held.
         let (face_ordering, vertex_ordering) =
             rayon::join(|| GraphOrdering::faces(c), || GraphOrdering::vertices(c));
-        let solve = VertexSolve::on_graph(vertex_ordering, Some(vertex_weights));
-        let frame_solve = VertexSolve::on_graph(face_ordering, Some(fold_weights));
+        let solve = VertexSolve::on_graph(vertex_ordering, Some(vertex_weights)).with_steps();
+        let frame_solve = VertexSolve::for_steps(face_ordering, Some(fold_weights));
         let ends = MorphPair {
             a: first.clone(),
             b: keys[keys.len() - 1].clone(),
@@ -484,7 +484,7 @@ impl IntrinsicPlan {
         }
         volume.gradient(x, &mut s.volume_gradient);
         self.solve
-            .solve_nodes(&s.volume_gradient, &mut s.solve, &mut s.volume_direction);
+            .solve_nodes_step(&s.volume_gradient, &mut s.solve, &mut s.volume_direction);
         volume.step_to(x, &s.volume_direction, target);
     }
 

@@ -14,7 +14,9 @@ use crate::mesh::{Connectivity, EdgeId};
 use faer::sparse::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_lower_triangular_transpose_in_place,
 };
-use faer::sparse::{SparseColMat, SparseColMatRef, Triplet};
+use faer::sparse::{
+    SparseColMat, SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef, Triplet,
+};
 use faer::{Conj, Mat, Par};
 use std::ops::Range;
 
@@ -52,10 +54,36 @@ pub struct VertexSolve {
     /// Each link's weight in the least squares.
     weight: Vec<f64>,
     /// The Cholesky factor L of the reduced Laplacian, as a plain sparse
-    /// lower-triangular matrix (diagonal first in each column).
-    factor: SparseColMat<u32, f64>,
+    /// lower-triangular matrix (diagonal first in each column): its pattern
+    /// and its values.
+    pattern: SymbolicSparseColMat<u32>,
+    values: FactorValues,
+    /// A single-precision copy of double-precision values, for the
+    /// approximate solves beside exact ones ([`VertexSolve::with_steps`]).
+    step_values: Option<Vec<f32>>,
     halves: Option<Halves>,
 }
+
+/// A factor's values: in double precision, or, for the approximate solves
+/// of a large graph ([`VertexSolve::for_steps`]), in single precision.
+enum FactorValues {
+    Double(Vec<f64>),
+    Single(Vec<f32>),
+}
+
+/// A factor's values, borrowed.
+#[derive(Clone, Copy)]
+enum Values<'a> {
+    Double(&'a [f64]),
+    Single(&'a [f32]),
+}
+
+/// Graphs with more nodes than this keep a factor for approximate solves
+/// ([`VertexSolve::for_steps`]) in single precision: a third less to
+/// stream per solve (8 bytes an entry with its row instead of 12) and a
+/// third less memory. Smaller graphs keep double precision, so that their
+/// results stay those of the exact solve to the bit.
+pub const SINGLE_PRECISION_NODES: usize = 50_000;
 
 /// A graph's links and a fill-reducing order of its nodes: the part of a
 /// [`VertexSolve`] that needs no weights, so that the plan can order two
@@ -139,6 +167,32 @@ impl VertexSolve {
     /// faster than the supernodal ones (measured). The fill-reducing order
     /// is built into the rows, so neither step permutes.
     pub fn on_graph(ordering: GraphOrdering, weight: Option<Vec<f64>>) -> VertexSolve {
+        VertexSolve::factored(ordering, weight, false)
+    }
+
+    /// [`VertexSolve::on_graph`] for a system whose solution need not be
+    /// exact (a Gauss–Newton step): past [`SINGLE_PRECISION_NODES`] nodes
+    /// the factor is kept in single precision (a relative error of about
+    /// 1e-7 in the solution, far below the step's own approximation).
+    pub fn for_steps(ordering: GraphOrdering, weight: Option<Vec<f64>>) -> VertexSolve {
+        let single = ordering.slot.len() > SINGLE_PRECISION_NODES;
+        VertexSolve::factored(ordering, weight, single)
+    }
+
+    /// The solve with, past [`SINGLE_PRECISION_NODES`] nodes, a copy of its
+    /// factor in single precision for [`VertexSolve::solve_nodes_step`]
+    /// (a direction that need not be exact): a third of the factor's
+    /// memory more, a third less to stream for that solve.
+    pub fn with_steps(mut self) -> VertexSolve {
+        if let FactorValues::Double(values) = &self.values {
+            if self.slot.len() > SINGLE_PRECISION_NODES {
+                self.step_values = Some(values.iter().map(|&v| v as f32).collect());
+            }
+        }
+        self
+    }
+
+    fn factored(ordering: GraphOrdering, weight: Option<Vec<f64>>, single: bool) -> VertexSolve {
         let GraphOrdering { ends, slot, halves } = ordering;
         let weight = weight.unwrap_or_else(|| vec![1.0; ends.len()]);
         let rows = slot.len() - 1;
@@ -158,12 +212,21 @@ impl VertexSolve {
         // The plan's peak memory is the factorisation's: no triplets then.
         drop(lower);
         let factor = plain_lower_factor(&matrix);
+        drop(matrix);
         let halves = independent_halves(factor.as_ref(), halves);
+        let (pattern, values) = factor.into_parts();
+        let values = if single {
+            FactorValues::Single(values.iter().map(|&v| v as f32).collect())
+        } else {
+            FactorValues::Double(values)
+        };
         VertexSolve {
             ends,
             slot,
             weight,
-            factor,
+            pattern,
+            values,
+            step_values: None,
             halves,
         }
     }
@@ -200,12 +263,16 @@ impl VertexSolve {
     /// The solution of `L x = b` for a right-hand side `b` given per node
     /// (summing to zero, as the Laplacian's range does, so that holding a
     /// node changes the solution only by a constant), with the held node at
-    /// the origin.
-    pub fn solve_nodes(&self, rhs: &[Vec3], scratch: &mut SolveScratch, out: &mut [Vec3]) {
+    /// the origin: for a direction, on the single-precision copy of the
+    /// factor where there is one ([`VertexSolve::with_steps`]).
+    pub fn solve_nodes_step(&self, rhs: &[Vec3], scratch: &mut SolveScratch, out: &mut [Vec3]) {
         for (&r, b) in self.slot.iter().zip(rhs) {
             scratch.gathered[r as usize] = *b;
         }
-        self.back_substitute(scratch, out);
+        match &self.step_values {
+            Some(values) => self.substitute(Values::Single(values), scratch, out),
+            None => self.back_substitute(scratch, out),
+        }
     }
 
     /// Both triangular solves of the gathered right-hand side, into `out`.
@@ -213,11 +280,21 @@ impl VertexSolve {
     /// million faces (memory, not arithmetic): all three columns in one pass
     /// over it, and the two halves of the outermost cut at once.
     fn back_substitute(&self, scratch: &mut SolveScratch, out: &mut [Vec3]) {
+        let values = match &self.values {
+            FactorValues::Double(values) => Values::Double(values),
+            FactorValues::Single(values) => Values::Single(values),
+        };
+        self.substitute(values, scratch, out);
+    }
+
+    /// [`VertexSolve::back_substitute`] with the factor's values `values`.
+    fn substitute(&self, values: Values<'_>, scratch: &mut SolveScratch, out: &mut [Vec3]) {
         let rows = self.slot.len() - 1;
-        let factor = self.factor.as_ref();
+        let pattern = self.pattern.as_ref();
         let x = &mut scratch.gathered[..rows];
-        match self.halves {
-            None => {
+        match (values, self.halves) {
+            (Values::Double(values), None) => {
+                let factor = SparseColMatRef::new(pattern, values);
                 // faer's triangular solves on the three columns apart, as
                 // before the halves (their results, to the bit, where
                 // minimum degree orders the graph).
@@ -242,59 +319,105 @@ impl VertexSolve {
                     }
                 }
             }
-            Some(Halves {
-                first_end,
-                cut_start,
-            }) => {
-                let [first_updates, second_updates] = &mut scratch.cut_updates;
-                first_updates.fill([0.0; 3]);
-                second_updates.fill([0.0; 3]);
-                {
-                    let (first, rest) = x.split_at_mut(first_end);
-                    let second = &mut rest[..cut_start - first_end];
-                    rayon::join(
-                        || forward(factor, 0..first_end, first, 0, first_updates, cut_start),
-                        || {
-                            let columns = first_end..cut_start;
-                            forward(
-                                factor,
-                                columns,
-                                second,
-                                first_end,
-                                second_updates,
-                                cut_start,
-                            )
-                        },
-                    );
-                }
-                let cut = &mut x[cut_start..];
-                for ((value, a), b) in cut.iter_mut().zip(&*first_updates).zip(&*second_updates) {
-                    *value = add(*value, add(*a, *b));
-                }
-                forward(factor, cut_start..rows, cut, cut_start, &mut [], rows);
-                backward(factor, cut_start..rows, cut, cut_start, &[], rows);
-                let (halves, cut) = x.split_at_mut(cut_start);
-                let (first, second) = halves.split_at_mut(first_end);
-                let cut = &*cut;
-                rayon::join(
-                    || backward(factor, 0..first_end, first, 0, cut, cut_start),
-                    || {
-                        backward(
-                            factor,
-                            first_end..cut_start,
-                            second,
-                            first_end,
-                            cut,
-                            cut_start,
-                        )
-                    },
-                );
+            (Values::Single(values), None) => {
+                let factor = Lower::new(pattern, values);
+                forward(factor, 0..rows, x, 0, &mut [], rows);
+                backward(factor, 0..rows, x, 0, &[], rows);
+            }
+            (Values::Double(values), Some(halves)) => {
+                let factor = Lower::new(pattern, values);
+                in_halves(factor, halves, x, &mut scratch.cut_updates);
+            }
+            (Values::Single(values), Some(halves)) => {
+                let factor = Lower::new(pattern, values);
+                in_halves(factor, halves, x, &mut scratch.cut_updates);
             }
         }
         let x = &scratch.gathered[..rows];
         for (p, &r) in out.iter_mut().zip(&self.slot) {
             let r = r as usize;
             *p = if r < rows { x[r] } else { [0.0; 3] };
+        }
+    }
+}
+
+/// Both triangular solves of `x` in place, the two halves of the outermost
+/// cut at once.
+fn in_halves<V: Value>(
+    factor: Lower<'_, V>,
+    Halves {
+        first_end,
+        cut_start,
+    }: Halves,
+    x: &mut [Vec3],
+    cut_updates: &mut [Vec<Vec3>; 2],
+) {
+    let rows = x.len();
+    let [first_updates, second_updates] = cut_updates;
+    first_updates.fill([0.0; 3]);
+    second_updates.fill([0.0; 3]);
+    {
+        let (first, rest) = x.split_at_mut(first_end);
+        let second = &mut rest[..cut_start - first_end];
+        rayon::join(
+            || forward(factor, 0..first_end, first, 0, first_updates, cut_start),
+            || {
+                let columns = first_end..cut_start;
+                forward(
+                    factor,
+                    columns,
+                    second,
+                    first_end,
+                    second_updates,
+                    cut_start,
+                )
+            },
+        );
+    }
+    let cut = &mut x[cut_start..];
+    for ((value, a), b) in cut.iter_mut().zip(&*first_updates).zip(&*second_updates) {
+        *value = add(*value, add(*a, *b));
+    }
+    forward(factor, cut_start..rows, cut, cut_start, &mut [], rows);
+    backward(factor, cut_start..rows, cut, cut_start, &[], rows);
+    let (halves, cut) = x.split_at_mut(cut_start);
+    let (first, second) = halves.split_at_mut(first_end);
+    let cut = &*cut;
+    rayon::join(
+        || backward(factor, 0..first_end, first, 0, cut, cut_start),
+        || {
+            backward(
+                factor,
+                first_end..cut_start,
+                second,
+                first_end,
+                cut,
+                cut_start,
+            )
+        },
+    );
+}
+
+/// A factor's value type, read as f64.
+trait Value: Copy + Into<f64> + Sync {}
+impl Value for f64 {}
+impl Value for f32 {}
+
+/// A plain lower-triangular factor: per column, its rows (the diagonal
+/// first) and values.
+#[derive(Clone, Copy)]
+struct Lower<'a, V> {
+    col_ptr: &'a [u32],
+    row_idx: &'a [u32],
+    values: &'a [V],
+}
+
+impl<'a, V> Lower<'a, V> {
+    fn new(pattern: SymbolicSparseColMatRef<'a, u32>, values: &'a [V]) -> Lower<'a, V> {
+        Lower {
+            col_ptr: pattern.col_ptr(),
+            row_idx: pattern.row_idx(),
+            values,
         }
     }
 }
@@ -327,30 +450,33 @@ const PARALLEL_ENTRIES: usize = 20_000;
 /// The forward substitution `L y = b` over `columns`, in place: `own` holds
 /// the rows from `own_start` up to `cut_start`, `cut` the rows from there on
 /// (only updated here).
-fn forward(
-    factor: SparseColMatRef<'_, u32, f64>,
+fn forward<V: Value>(
+    factor: Lower<'_, V>,
     columns: Range<usize>,
     own: &mut [Vec3],
     own_start: usize,
     cut: &mut [Vec3],
     cut_start: usize,
 ) {
-    let col_ptr = factor.symbolic().col_ptr();
-    let (row_idx, values) = (factor.symbolic().row_idx(), factor.val());
+    let Lower {
+        col_ptr,
+        row_idx,
+        values,
+    } = factor;
     for j in columns {
         let (begin, end) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
-        let diagonal = values[begin];
+        let diagonal: f64 = values[begin].into();
         let y = own[j - own_start].map(|b| b / diagonal);
         own[j - own_start] = y;
         let (rows, entries) = (&row_idx[begin + 1..end], &values[begin + 1..end]);
         let split = own_rows(rows, cut_start);
         for (&i, &l) in rows[..split].iter().zip(&entries[..split]) {
             let row = &mut own[i as usize - own_start];
-            *row = sub(*row, scale(y, l));
+            *row = sub(*row, scale(y, l.into()));
         }
         for (&i, &l) in rows[split..].iter().zip(&entries[split..]) {
             let row = &mut cut[i as usize - cut_start];
-            *row = sub(*row, scale(y, l));
+            *row = sub(*row, scale(y, l.into()));
         }
     }
 }
@@ -370,16 +496,19 @@ fn own_rows(rows: &[u32], cut_start: usize) -> usize {
 /// The backward substitution `Lᵀ x = y` over `columns` (last first), in
 /// place in `own` (rows from `own_start` up to `cut_start`), reading the
 /// rows from `cut_start` on in `cut`.
-fn backward(
-    factor: SparseColMatRef<'_, u32, f64>,
+fn backward<V: Value>(
+    factor: Lower<'_, V>,
     columns: Range<usize>,
     own: &mut [Vec3],
     own_start: usize,
     cut: &[Vec3],
     cut_start: usize,
 ) {
-    let col_ptr = factor.symbolic().col_ptr();
-    let (row_idx, values) = (factor.symbolic().row_idx(), factor.val());
+    let Lower {
+        col_ptr,
+        row_idx,
+        values,
+    } = factor;
     for j in columns.rev() {
         let (begin, end) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
         let (rows, entries) = (&row_idx[begin + 1..end], &values[begin + 1..end]);
@@ -390,20 +519,20 @@ fn backward(
             .chunks_exact(2)
             .zip(entries[..split].chunks_exact(2));
         for (i, l) in pairs.by_ref() {
-            sums[0] = sub(sums[0], scale(own[i[0] as usize - own_start], l[0]));
-            sums[1] = sub(sums[1], scale(own[i[1] as usize - own_start], l[1]));
+            sums[0] = sub(sums[0], scale(own[i[0] as usize - own_start], l[0].into()));
+            sums[1] = sub(sums[1], scale(own[i[1] as usize - own_start], l[1].into()));
         }
         if split % 2 == 1 {
             let last = split - 1;
             sums[0] = sub(
                 sums[0],
-                scale(own[rows[last] as usize - own_start], entries[last]),
+                scale(own[rows[last] as usize - own_start], entries[last].into()),
             );
         }
         for (&i, &l) in rows[split..].iter().zip(&entries[split..]) {
-            sums[1] = sub(sums[1], scale(cut[i as usize - cut_start], l));
+            sums[1] = sub(sums[1], scale(cut[i as usize - cut_start], l.into()));
         }
-        let diagonal = values[begin];
+        let diagonal: f64 = values[begin].into();
         own[j - own_start] = add(sums[0], sums[1]).map(|s| s / diagonal);
     }
 }
@@ -476,5 +605,55 @@ mod tests {
             .fold(0.0, f64::max);
         assert!(halved.halves.is_some());
         assert!(worst < 1e-12, "largest difference {worst:e}");
+    }
+
+    #[test]
+    fn the_single_precision_factor_gives_the_solution_to_its_precision() {
+        let (c, x) = sphere(120, 160, 0.1);
+        let d: Vec<Vec3> = (0..c.edge_count())
+            .map(|e| {
+                let (u, v) = c.edge_vertices(EdgeId::new(e));
+                let wobble = 0.01 * ((e % 13) as f64 - 6.0);
+                add(
+                    sub(x[v.index()], x[u.index()]),
+                    [wobble, -wobble, 0.5 * wobble],
+                )
+            })
+            .collect();
+        let weights: Vec<f64> = (0..c.edge_count()).map(|e| 0.5 + (e % 7) as f64).collect();
+        let dissected = || {
+            let ordering = GraphOrdering::vertices(&c);
+            let ends = ordering.ends;
+            GraphOrdering::in_order(c.vertex_count(), ends, nested_dissection)
+        };
+        let double = VertexSolve::factored(dissected(), Some(weights.clone()), false);
+        let single = VertexSolve::factored(dissected(), Some(weights.clone()), true);
+        let mut single_whole = VertexSolve::factored(dissected(), Some(weights), true);
+        single_whole.halves = None;
+        assert!(single.halves.is_some());
+        let [exact, halved, whole] = [&double, &single, &single_whole].map(|solve| {
+            let mut out = vec![[0.0; 3]; x.len()];
+            solve.solve(&d, &mut solve.scratch(), &mut out);
+            out
+        });
+        let size = exact
+            .iter()
+            .map(|p| crate::geometry::vector::norm(*p))
+            .fold(0.0, f64::max);
+        for approximate in [&halved, &whole] {
+            let worst = exact
+                .iter()
+                .zip(approximate)
+                .map(|(p, q)| crate::geometry::vector::norm(sub(*p, *q)))
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 1e-5 * size,
+                "largest difference {worst:e} of {size}"
+            );
+            assert!(
+                worst > 0.0,
+                "a single-precision factor changes the solution"
+            );
+        }
     }
 }
