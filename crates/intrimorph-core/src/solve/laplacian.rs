@@ -79,11 +79,14 @@ enum Values<'a> {
 }
 
 /// Graphs with more nodes than this keep a factor for approximate solves
-/// ([`VertexSolve::for_steps`]) in single precision: a third less to
-/// stream per solve (8 bytes an entry with its row instead of 12) and a
-/// third less memory. Smaller graphs keep double precision, so that their
-/// results stay those of the exact solve to the bit.
-pub const SINGLE_PRECISION_NODES: usize = 50_000;
+/// ([`VertexSolve::for_steps`], [`VertexSolve::with_steps`]) in single
+/// precision: 8 bytes an entry with its row instead of 12 to stream per
+/// solve, and a third less memory. Measured on the twisted icospheres (CPU
+/// time per solve, 2 threads): 20–35 % faster at 0.16–1.3 M nodes, no
+/// faster at 41–82 k, where the factor is a few tens of MB and stays in
+/// cache. Smaller graphs keep double precision, so that their results stay
+/// those of the exact solve to the bit.
+pub const SINGLE_PRECISION_NODES: usize = 100_000;
 
 /// A graph's links and a fill-reducing order of its nodes: the part of a
 /// [`VertexSolve`] that needs no weights, so that the plan can order two
