@@ -57,6 +57,7 @@ use crate::solve::laplacian::{GraphOrdering, SolveScratch, VertexSolve};
 use rayon::prelude::*;
 use std::collections::VecDeque;
 use std::sync::Arc;
+use std::time::Instant;
 
 /// The synchronisation's weight of an edge collapsed on one side (not 0:
 /// the face graph's Laplacian must stay connected).
@@ -301,8 +302,9 @@ impl IntrinsicPlan {
 
     /// Step 1: every half-edge's turning angle (cosine, sine) and every
     /// edge's length at t.
-    fn face_shapes(&self, t: f64, s: &mut Scratch) {
+    fn face_shapes(&self, t: f64, s: &mut Scratch, steps: &mut impl Steps) {
         evaluate_path(&self.length, t, &mut s.length);
+        steps.done("lengths");
         let length = &s.length;
         // Triangle k writes the turns of its three half-edges from
         // `triangles[k]` on, in ascending order.
@@ -338,11 +340,12 @@ impl IntrinsicPlan {
                 s.turn[h as usize] = [s.cos[k], s.sin[k]];
             }
         }
+        steps.done("face shapes");
     }
 
     /// Step 2: every face's frame (unit normal, unit direction of its first
     /// half-edge), the root's from A (the orientation is fixed at the end).
-    fn frames(&self, t: f64, s: &mut Scratch) {
+    fn frames(&self, t: f64, s: &mut Scratch, steps: &mut impl Steps) {
         let point = self.bend.at(t);
         pieces3(
             &mut s.bend,
@@ -355,6 +358,7 @@ impl IntrinsicPlan {
                 trig::cos_sin(bend, cos, sin);
             },
         );
+        steps.done("bend trig");
         s.normals[self.root as usize] = self.root_frame.0;
         s.directions[self.root as usize] = self.root_frame.1;
         let crossing = Crossing {
@@ -388,7 +392,8 @@ impl IntrinsicPlan {
                 );
             }
         }
-        self.synchronise(s);
+        steps.done("tree");
+        self.synchronise(s, steps);
     }
 
     /// One Gauss–Newton step of frame synchronisation: every edge's residual
@@ -405,7 +410,7 @@ impl IntrinsicPlan {
     /// digit) at a third of the cost of the whole evaluation. What is left
     /// of the tree is its choice among exact ties of the dihedral change (a
     /// symmetric shape), which further steps shrink by ~0.4 each.
-    fn synchronise(&self, s: &mut Scratch) {
+    fn synchronise(&self, s: &mut Scratch, steps: &mut impl Steps) {
         // Right after the tree, tree edges are exact: only the others have a
         // residual; the tree edges' stay zero from the workspace's creation.
         let crossing = Crossing {
@@ -435,6 +440,7 @@ impl IntrinsicPlan {
                 }
             },
         );
+        steps.done("residuals");
         self.frame_solve
             .solve(&s.corrections, &mut s.frame_scratch, &mut s.rotations);
         // The solve holds one face still; any constant can be added. Taking
@@ -446,6 +452,7 @@ impl IntrinsicPlan {
             gauge = add(gauge, *omega);
         }
         let gauge = scale(gauge, 1.0 / s.rotations.len().max(1) as f64);
+        steps.done("frame solve");
         let rotations = &s.rotations;
         pieces2(
             &mut s.normals,
@@ -467,6 +474,7 @@ impl IntrinsicPlan {
                 }
             },
         );
+        steps.done("cayley");
     }
 
     /// Step 4: the shape moved to the volume `target` along `L⁻¹ ∇V`, the
@@ -538,7 +546,7 @@ impl Crossing<'_> {
     /// face of half-edge `h` (`g` its twin): the edge's turning angle in the
     /// first face, the dihedral angle, the twin's turning angle in the
     /// second.
-    #[inline]
+    #[inline(always)]
     fn cross(&self, (n, u): (Vec3, Vec3), h: usize, g: usize, e: usize) -> (Vec3, Vec3) {
         let [cos, sin] = self.turn[h];
         let tangent = rotate_perpendicular(n, cos, sin, u);
@@ -826,19 +834,7 @@ impl Plan for IntrinsicPlan {
     }
 
     fn evaluate(&self, t: f64, scratch: &mut Scratch, out: &mut [Vec3]) {
-        let tolerance = if self.refinement.is_some() {
-            REFINED_LERP_TOLERANCE
-        } else {
-            LERP_TOLERANCE
-        };
-        let target = self.volume.as_ref().map(|v| Target {
-            volume: match &self.volume_path {
-                Some(path) => path.at(t).value(0),
-                None => v.lerp(t),
-            },
-            tolerance,
-        });
-        self.evaluate_at_volume(t, target, scratch, out);
+        self.evaluate_at_volume(t, self.target(t), scratch, out, &mut Unmarked);
     }
 
     fn evaluate_to_volume(&self, t: f64, volume: f64, scratch: &mut Scratch, out: &mut [Vec3]) {
@@ -846,7 +842,7 @@ impl Plan for IntrinsicPlan {
             volume,
             tolerance: 0.0,
         });
-        self.evaluate_at_volume(t, target, scratch, out);
+        self.evaluate_at_volume(t, target, scratch, out, &mut Unmarked);
     }
 
     fn placement(&self) -> Option<&KeyPlacement> {
@@ -855,25 +851,96 @@ impl Plan for IntrinsicPlan {
 }
 
 impl IntrinsicPlan {
-    /// The in-between at t, moved to the volume `target` where one is given.
+    /// The plan's volume target at t (`None`: the volume is left alone).
+    fn target(&self, t: f64) -> Option<Target> {
+        let tolerance = if self.refinement.is_some() {
+            REFINED_LERP_TOLERANCE
+        } else {
+            LERP_TOLERANCE
+        };
+        self.volume.as_ref().map(|v| Target {
+            volume: match &self.volume_path {
+                Some(path) => path.at(t).value(0),
+                None => v.lerp(t),
+            },
+            tolerance,
+        })
+    }
+
+    /// The in-between at t, moved to the volume `target` where one is given,
+    /// each step's end marked in `steps`.
     fn evaluate_at_volume(
         &self,
         t: f64,
         target: Option<Target>,
         s: &mut Scratch,
         out: &mut [Vec3],
+        steps: &mut impl Steps,
     ) {
-        self.face_shapes(t, s);
-        self.frames(t, s);
+        self.face_shapes(t, s, steps);
+        self.frames(t, s, steps);
         self.edge_vectors(s);
+        steps.done("edge vectors");
         self.solve.solve(&s.edge_vectors, &mut s.solve, out);
+        steps.done("vertex solve");
         let volume = self.volume.as_ref().zip(target);
         if let Some((correction, target)) = volume {
             self.correct_volume(correction, target, s, out);
         }
+        steps.done("volume");
         if let (Some(refinement), Some(scratch)) = (&self.refinement, &mut s.refine) {
             refinement.run(t, scratch, out, volume);
         }
+        steps.done("refine");
         self.orientation.apply(t, out);
+        steps.done("orientation");
+    }
+
+    /// One whole evaluation at t (with the exact keys and the centroid's
+    /// placement, as every caller gets it), and the seconds each step took,
+    /// in order: for benchmarks that split a frame.
+    pub fn step_seconds(
+        &self,
+        t: f64,
+        scratch: &mut Scratch,
+        out: &mut [Vec3],
+    ) -> Vec<(&'static str, f64)> {
+        let mut clock = Clock {
+            last: Instant::now(),
+            seconds: Vec::with_capacity(16),
+        };
+        self.keys.around(t, out, |out| {
+            self.evaluate_at_volume(t, self.target(t), scratch, out, &mut clock)
+        });
+        clock.done("placement");
+        clock.seconds
+    }
+}
+
+/// Where an evaluation marks the end of each of its steps
+/// ([`IntrinsicPlan::step_seconds`]).
+trait Steps {
+    fn done(&mut self, step: &'static str);
+}
+
+/// An evaluation's steps unmarked: nothing to do.
+struct Unmarked;
+
+impl Steps for Unmarked {
+    #[inline(always)]
+    fn done(&mut self, _: &'static str) {}
+}
+
+/// Each step's seconds since the previous step's end.
+struct Clock {
+    last: Instant,
+    seconds: Vec<(&'static str, f64)>,
+}
+
+impl Steps for Clock {
+    fn done(&mut self, step: &'static str) {
+        let now = Instant::now();
+        self.seconds.push((step, (now - self.last).as_secs_f64()));
+        self.last = now;
     }
 }
