@@ -175,16 +175,21 @@ fn quaternion(m: &Matrix3) -> (f64, f64, f64, f64) {
 
 /// The points about their mean, and the mean.
 pub(crate) fn centered(points: &[Vec3]) -> (Vec<Vec3>, Vec3) {
-    let mut mean = [0.0; 3];
-    for p in points {
-        mean = add(mean, *p);
-    }
-    let mean = scale(mean, 1.0 / points.len().max(1) as f64);
+    let mean = mean(points);
     (points.iter().map(|&p| sub(p, mean)).collect(), mean)
 }
 
+/// The mean of the points (the origin for none).
+pub(crate) fn mean(points: &[Vec3]) -> Vec3 {
+    let mut sum = [0.0; 3];
+    for p in points {
+        sum = add(sum, *p);
+    }
+    scale(sum, 1.0 / points.len().max(1) as f64)
+}
+
 /// The rotation R minimising Σ |R a_i − m_i|² (Kabsch): the rotation of the
-/// polar decomposition of Σ m_i a_iᵀ.
+/// polar decomposition of Σ m_i a_iᵀ (each term as [`add_outer`] adds it).
 pub(crate) fn best_rotation(a: &[Vec3], m: &[Vec3]) -> Matrix3 {
     let mut correlation = [[0.0; 3]; 3];
     for (p, q) in a.iter().zip(m) {

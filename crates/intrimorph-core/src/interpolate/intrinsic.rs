@@ -347,15 +347,25 @@ impl IntrinsicPlan {
     /// half-edge), the root's from A (the orientation is fixed at the end).
     fn frames(&self, t: f64, s: &mut Scratch, steps: &mut impl Steps) {
         let point = self.bend.at(t);
+        let lerp = self.bend.lerp_parts();
         pieces3(
             &mut s.bend,
             &mut s.bend_cos,
             &mut s.bend_sin,
-            |first, bend, cos, sin| {
-                for (k, x) in bend.iter_mut().enumerate() {
-                    *x = point.value(first + k);
+            |first, bend, cos, sin| match lerp {
+                // A pair's angles lerped inside the trigonometry's own loop
+                // (the path's formula, so the same bits), not one call per
+                // angle and a pass over them.
+                Some((start, change)) => {
+                    let end = first + cos.len();
+                    trig::cos_sin_lerp(&start[first..end], &change[first..end], t, cos, sin);
                 }
-                trig::cos_sin(bend, cos, sin);
+                None => {
+                    for (k, x) in bend.iter_mut().enumerate() {
+                        *x = point.value(first + k);
+                    }
+                    trig::cos_sin(bend, cos, sin);
+                }
             },
         );
         steps.done("bend trig");
@@ -523,6 +533,15 @@ impl IntrinsicPlan {
 fn evaluate_path(path: &ScalarPath, t: f64, out: &mut [f64]) {
     if out.len() < 2 * PIECE {
         path.evaluate(t, out);
+    } else if let Some((start, change)) = path.lerp_parts() {
+        // A pair's lerp in a loop the compiler vectorises (the path's own
+        // formula, so the same bits).
+        pieces(out, |first, piece| {
+            let parts = start[first..].iter().zip(&change[first..]);
+            for (x, (&a, &d)) in piece.iter_mut().zip(parts) {
+                *x = a + t * d;
+            }
+        });
     } else {
         let point = path.at(t);
         pieces(out, |first, piece| {

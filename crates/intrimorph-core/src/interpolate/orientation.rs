@@ -10,8 +10,10 @@
 //! vector by Q and so the whole curve: rotation invariance holds.
 
 use super::keyframes::RotationPath;
-use crate::geometry::rotation::{apply_transpose, best_rotation, centered, rotate, IDENTITY};
-use crate::geometry::vector::Vec3;
+use crate::geometry::rotation::{
+    add_outer, apply_transpose, best_rotation, centered, mean, polar, rotate_by, IDENTITY,
+};
+use crate::geometry::vector::{sub, Vec3};
 use crate::parameters::KeyTimes;
 
 /// Fixes the in-between's orientation without reference to labels: its best
@@ -41,13 +43,20 @@ impl Orientation {
 
     /// Turns `out` (any position) so that its best rotation from A is the
     /// fraction t of A's best rotation to B (or the keys' curve at t).
+    /// Allocates nothing: the centred positions are formed where they are
+    /// read (as [`centered`] forms them, so the same bits).
     pub(super) fn apply(&self, t: f64, out: &mut [Vec3]) {
-        let (m, _) = centered(out);
-        let r = best_rotation(&self.centered_a, &m);
+        let mean = mean(out);
+        let mut correlation = [[0.0; 3]; 3];
+        for (p, a) in out.iter().zip(&self.centered_a) {
+            add_outer(&mut correlation, sub(*p, mean), *a);
+        }
+        let r = polar(&correlation).0;
         let (axis, angle) = self.turn.at(t);
-        for (p, q) in out.iter_mut().zip(&m) {
+        let (sin, cos) = angle.sin_cos();
+        for p in out.iter_mut() {
             // Rᵀ q, then the rotation at t.
-            *p = rotate(axis, angle, apply_transpose(&r, *q));
+            *p = rotate_by(axis, cos, sin, apply_transpose(&r, sub(*p, mean)));
         }
     }
 }
