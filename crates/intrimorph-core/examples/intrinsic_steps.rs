@@ -3,7 +3,7 @@
 //! evaluation's median, all on the calling process's rayon pool
 //! (`RAYON_NUM_THREADS`).
 //!
-//! Usage: `cargo run --release --example intrinsic_steps -- PREFIX [FRAMES]`
+//! Usage: `cargo run --release --example intrinsic_steps -- PREFIX [FRAMES [REFINE]]`
 //! with `PREFIX.a.npy`, `PREFIX.b.npy` ((V, 3) float64) and
 //! `PREFIX.faces.npy` ((F, 3) int64), as `benchmarks/bench_frame_steps.py`
 //! writes them (it also runs this and keeps the table).
@@ -52,6 +52,24 @@ fn positions(path: &str) -> Vec<Vec3> {
 
 /// The median and the least of `values` (the least is what a loaded
 /// machine disturbs least).
+/// This process's resident memory now and at its peak (VmRSS, VmHWM), in GB.
+fn memory() -> String {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let field = |name: &str| {
+        status
+            .lines()
+            .find(|l| l.starts_with(name))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|kb| kb.parse::<f64>().ok())
+            .map_or(f64::NAN, |kb| kb * 1024.0 / 1e9)
+    };
+    format!(
+        "{:.3} GB now, {:.3} GB peak",
+        field("VmRSS:"),
+        field("VmHWM:")
+    )
+}
+
 fn median_and_least(mut values: Vec<f64>) -> (f64, f64) {
     values.sort_by(f64::total_cmp);
     (values[values.len() / 2], values[0])
@@ -61,6 +79,7 @@ fn main() {
     let arguments: Vec<String> = std::env::args().collect();
     let prefix = arguments.get(1).expect("a file prefix");
     let frames: usize = arguments.get(2).map_or(41, |n| n.parse().expect("a count"));
+    let refine: usize = arguments.get(3).map_or(0, |n| n.parse().expect("a count"));
     let (shape, data) = npy(&format!("{prefix}.faces.npy"));
     let face_vertices: Vec<i64> = words(&data).map(i64::from_le_bytes).collect();
     let offsets: Vec<i64> = (0..=shape[0] as i64).map(|f| shape[1] as i64 * f).collect();
@@ -76,12 +95,16 @@ fn main() {
     )
     .expect("a valid second pose");
     let pair = MorphPair::new(Arc::new(a), Arc::new(b)).expect("a pair");
+    let _ = (pair.a.face_normals(), pair.b.face_normals());
+    eprintln!("inputs: {}", memory());
     let start = Instant::now();
-    let plan = IntrinsicPlan::new(&pair, 0, VolumeTarget::Lerp);
+    let plan = IntrinsicPlan::new(&pair, refine, VolumeTarget::Lerp);
     let plan_seconds = start.elapsed().as_secs_f64();
+    eprintln!("plan: {}", memory());
     let mut scratch = plan.scratch();
     let mut out = vec![[0.0; 3]; pair.a.vertex_count()];
     plan.step_seconds(0.5, &mut scratch, &mut out);
+    eprintln!("a frame: {}", memory());
     let times: Vec<f64> = (0..frames)
         .map(|k| (k as f64 + 0.5) / frames as f64)
         .collect();

@@ -42,7 +42,7 @@
 
 use super::keyframes::KeyPlacement;
 use super::orientation::Orientation;
-use super::pieces::{pieces, pieces2, pieces3, split_by, PIECE};
+use super::pieces::{pieces, pieces2, split_by, PIECE};
 use super::refine::{RefineScratch, Refinement};
 use super::volume::{
     Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
@@ -65,6 +65,10 @@ const COLLAPSED_WEIGHT: f64 = 1e-6;
 
 /// Dihedral changes closer than this (radians) count as equal for the tree.
 const TIE: f64 = 1e-9;
+
+/// A spline's dihedral angles are evaluated this many at a time before
+/// their cosines and sines (a multiple of the trigonometry's eight lanes).
+const ANGLES_AT_ONCE: usize = 256;
 
 /// One step of the frame propagation: `child` from `parent` across `edge`.
 #[derive(Debug, Clone, Copy)]
@@ -130,9 +134,8 @@ pub struct Scratch {
     angle: Vec<f64>,
     cos: Vec<f64>,
     sin: Vec<f64>,
-    /// Per edge: the dihedral angle with its cosine and sine, and the frame
+    /// Per edge: the dihedral angle's cosine and sine, and the frame
     /// synchronisation's residual rotation.
-    bend: Vec<f64>,
     bend_cos: Vec<f64>,
     bend_sin: Vec<f64>,
     corrections: Vec<Vec3>,
@@ -348,23 +351,29 @@ impl IntrinsicPlan {
     fn frames(&self, t: f64, s: &mut Scratch, steps: &mut impl Steps) {
         let point = self.bend.at(t);
         let lerp = self.bend.lerp_parts();
-        pieces3(
-            &mut s.bend,
+        pieces2(
             &mut s.bend_cos,
             &mut s.bend_sin,
-            |first, bend, cos, sin| match lerp {
-                // A pair's angles lerped inside the trigonometry's own loop
-                // (the path's formula, so the same bits), not one call per
-                // angle and a pass over them.
+            |first, cos, sin| match lerp {
+                // A pair's angles lerped inside the trigonometry's own loop (the
+                // path's formula, so the same bits), not one call per angle and
+                // a pass over them.
                 Some((start, change)) => {
                     let end = first + cos.len();
                     trig::cos_sin_lerp(&start[first..end], &change[first..end], t, cos, sin);
                 }
+                // A spline's angles a few at a time (no buffer of every edge's).
                 None => {
-                    for (k, x) in bend.iter_mut().enumerate() {
-                        *x = point.value(first + k);
+                    let mut angles = [0.0; ANGLES_AT_ONCE];
+                    let parts = cos.chunks_mut(ANGLES_AT_ONCE);
+                    for (k, (cos, sin)) in parts.zip(sin.chunks_mut(ANGLES_AT_ONCE)).enumerate() {
+                        let angles = &mut angles[..cos.len()];
+                        let at = first + k * ANGLES_AT_ONCE;
+                        for (j, x) in angles.iter_mut().enumerate() {
+                            *x = point.value(at + j);
+                        }
+                        trig::cos_sin(angles, cos, sin);
                     }
-                    trig::cos_sin(bend, cos, sin);
                 }
             },
         );
@@ -836,7 +845,6 @@ impl Plan for IntrinsicPlan {
             angle: vec![0.0; channel],
             cos: vec![0.0; channel],
             sin: vec![0.0; channel],
-            bend: vec![0.0; c.edge_count()],
             bend_cos: vec![0.0; c.edge_count()],
             bend_sin: vec![0.0; c.edge_count()],
             corrections: vec![[0.0; 3]; c.edge_count()],

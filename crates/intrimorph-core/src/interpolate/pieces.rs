@@ -41,25 +41,6 @@ pub(super) fn pieces2<A: Send, B: Send>(
     }
 }
 
-/// [`pieces`] over three outputs of one length, cut at the same places.
-pub(super) fn pieces3<A: Send, B: Send, C: Send>(
-    a: &mut [A],
-    b: &mut [B],
-    c: &mut [C],
-    work: impl Fn(usize, &mut [A], &mut [B], &mut [C]) + Sync,
-) {
-    debug_assert!(a.len() == b.len() && b.len() == c.len());
-    if a.len() < 2 * PIECE {
-        work(0, a, b, c);
-    } else {
-        a.par_chunks_mut(PIECE)
-            .zip(b.par_chunks_mut(PIECE))
-            .zip(c.par_chunks_mut(PIECE))
-            .enumerate()
-            .for_each(|(k, ((a, b), c))| work(k * PIECE, a, b, c));
-    }
-}
-
 /// `work(items, part, part_start)` over the item indices `items` cut in
 /// halves down to pieces of fewer than `2 ·` [`PIECE`], the halves at once,
 /// for a loop whose item k writes only at indices from `boundary(k)` up to
