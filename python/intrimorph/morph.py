@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
-from .errors import ConnectivityMismatchError, TriangulationWarning
+from .errors import ConnectivityMismatchError, MethodNotApplicableError, TriangulationWarning
 from .mesh import PLANARITY_TOLERANCE, FloatArray, Mesh, TriangulateMode
 
 if TYPE_CHECKING:
@@ -75,6 +75,27 @@ def methods_with(capability: str) -> tuple[str, ...]:
 #: The product's default: order-independent reconstruction from the interpolated
 #: intrinsic parameters (docs/design.md §4.7).
 DEFAULT_METHOD = "intrinsic"
+
+#: The most triangles (polygons counted as their fans) that ``refine`` steps are taken
+#: on. Each frame factors the steps' matrix (3 rows per vertex) anew, in memory that
+#: every worker holds: measured on icospheres, 20 k triangles 0.17 s and 89 MB per frame
+#: and worker, 82 k 1.2–1.6 s and 0.38 GB, 328 k 14–20 s and 1.8 GB; at 1.31 M that
+#: grows to about 8 GB and minutes per frame, which no machine of the targets has.
+REFINE_TRIANGLE_LIMIT = 400_000
+
+
+def check_refine_size(method: str, refine: int, triangles: int) -> None:
+    """:class:`MethodNotApplicableError` for ``refine`` steps of ``method`` on a mesh of
+    more than :data:`REFINE_TRIANGLE_LIMIT` ``triangles`` (nothing when the method does
+    not take ``refine``)."""
+    if refine > 0 and triangles > REFINE_TRIANGLE_LIMIT and CAPABILITIES[method].refine:
+        raise MethodNotApplicableError(
+            f"refine {refine} on {triangles} triangles: the refinement steps are taken on "
+            f"meshes of at most {REFINE_TRIANGLE_LIMIT} triangles (each frame factors a "
+            "matrix of 3 rows per vertex: 14-20 s and 1.8 GB per frame at 328 k triangles, "
+            "minutes and about 8 GB at 1.3 M); morph without refine (the volume is still "
+            "kept within 1.25 % of the lerp), or simplify the meshes first (intrimorph lod)"
+        )
 
 
 def frame_times(count: int) -> FloatArray:
@@ -154,6 +175,7 @@ class Morph:
         self.b = b
         if refine < 0:
             raise ValueError(f"refine must be 0 or more, got {refine}")
+        check_refine_size(method, refine, triangle_count(a))
         self.refine = refine
         if normals not in ("frames", "thesis"):
             raise ValueError(f"normals must be 'frames' or 'thesis', got {normals!r}")
@@ -185,8 +207,13 @@ class Morph:
         morph = cls.__new__(cls)
         morph.method, morph.split_faces, morph.refine, morph.normals = method, 0, refine, "frames"
         morph.volume, core_volume = _volume_option(volume)
+        # The super-graph's size is known once it is built (by the plan); a pair whose
+        # inputs alone are too large is refused before.
+        largest = max(triangle_count(correspondence.a), triangle_count(correspondence.b))
+        check_refine_size(method, refine, largest)
         morph._plan = _core.CorePlan.general(correspondence._core, method, refine, core_volume)
         start, end = morph._plan.ends()
+        check_refine_size(method, refine, triangle_count(Mesh(start)))
         morph.a = Mesh(start, name=correspondence.a.name)
         morph.b = Mesh(end, name=correspondence.b.name)
         return morph
@@ -303,6 +330,11 @@ class Morph:
         ts = checked_times(times)
         positions = self.frames(ts) if frames is None else np.ascontiguousarray(frames)
         return list(self._plan.measure(ts, positions, self_intersections, closure))
+
+
+def triangle_count(mesh: Mesh) -> int:
+    """The triangles of ``mesh`` with each polygon counted as its fan."""
+    return int(mesh.face_sizes.sum()) - 2 * mesh.face_count
 
 
 def frames_in_chunks(

@@ -27,9 +27,11 @@ from .morph import (
     DEFAULT_METHOD,
     METHODS,
     NormalsForm,
+    check_refine_size,
     checked_times,
     frame_times,
     frames_in_chunks,
+    triangle_count,
 )
 
 #: The methods that morph a sequence: every method.
@@ -82,6 +84,7 @@ class Sequence:
                     "the same faces on the same vertices in every key"
                 )
         key_times = None if times is None else _checked_key_times(times, len(keys))
+        check_refine_size(method, refine, triangle_count(keys[0]))
         self.method = method
         self.refine = refine
         self.normals = normals

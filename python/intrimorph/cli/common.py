@@ -19,7 +19,7 @@ from ..computed import Progress
 from ..errors import IntrimorphError, IntrimorphWarning
 from ..io import load_spec, weld_option_named
 from ..mesh import PLANARITY_TOLERANCE, Mesh
-from ..morph import METHODS, methods_with
+from ..morph import METHODS, REFINE_TRIANGLE_LIMIT, methods_with
 
 if TYPE_CHECKING:
     from ..correspondence import Correspondence
@@ -193,7 +193,8 @@ def method_options(p: argparse.ArgumentParser) -> None:
         default=0,
         metavar="K",
         help=f"{', '.join(methods_with('refine'))}: K Gauss-Newton steps per frame towards "
-        "the lerped edge lengths and dihedral angles (default 0)",
+        f"the lerped edge lengths and dihedral angles (default 0; refused above "
+        f"{REFINE_TRIANGLE_LIMIT:,} triangles, where each frame would need gigabytes)",
     )
     p.add_argument(
         "--volume",
