@@ -135,7 +135,10 @@ pub struct Scratch {
     cos: Vec<f64>,
     sin: Vec<f64>,
     /// Per edge: the dihedral angle's cosine and sine, and the frame
-    /// synchronisation's residual rotation.
+    /// synchronisation's residual rotation; that buffer then takes the
+    /// edge vectors (`edge_vectors` below), one after the other, so it is
+    /// held once (47 MB at 1.3 M faces): whichever of the two is not in use
+    /// is empty.
     bend_cos: Vec<f64>,
     bend_sin: Vec<f64>,
     corrections: Vec<Vec3>,
@@ -430,8 +433,12 @@ impl IntrinsicPlan {
     /// of the tree is its choice among exact ties of the dihedral change (a
     /// symmetric shape), which further steps shrink by ~0.4 each.
     fn synchronise(&self, s: &mut Scratch, steps: &mut impl Steps) {
+        if s.corrections.is_empty() {
+            std::mem::swap(&mut s.corrections, &mut s.edge_vectors);
+        }
         // Right after the tree, tree edges are exact: only the others have a
-        // residual; the tree edges' stay zero from the workspace's creation.
+        // residual, the tree edges' are zero (written here, since the buffer
+        // held the edge vectors).
         let crossing = Crossing {
             turn: &s.turn,
             bend_cos: &s.bend_cos,
@@ -444,8 +451,12 @@ impl IntrinsicPlan {
             0,
             &|k| self.off_tree[k] as usize,
             &|edges, corrections, start| {
+                // The part's edges from `start` on, the tree's among them 0.
+                let mut next = 0;
                 for &e in &self.off_tree[edges] {
                     let e = e as usize;
+                    corrections[next..e - start].fill([0.0; 3]);
+                    next = e - start + 1;
                     let sides = self.sides[e];
                     let (f, k) = (sides.face as usize, sides.twin_face as usize);
                     let (h, g) = (sides.halfedge as usize, sides.twin as usize);
@@ -457,6 +468,7 @@ impl IntrinsicPlan {
                     let third = cross(cross(m, w), cross(n, u));
                     corrections[e - start] = scale(add(add(cross(m, n), cross(w, u)), third), 0.5);
                 }
+                corrections[next..].fill([0.0; 3]);
             },
         );
         steps.done("residuals");
@@ -523,6 +535,9 @@ impl IntrinsicPlan {
             let ([cos, sin], f) = (turn[h as usize], f as usize);
             rotate_perpendicular(normals[f], cos, sin, directions[f])
         };
+        if s.edge_vectors.is_empty() {
+            std::mem::swap(&mut s.corrections, &mut s.edge_vectors);
+        }
         let length = &s.length;
         pieces(&mut s.edge_vectors, |first, vectors| {
             let edges = self.sides[first..].iter().zip(&length[first..]);
@@ -847,7 +862,7 @@ impl Plan for IntrinsicPlan {
             sin: vec![0.0; channel],
             bend_cos: vec![0.0; c.edge_count()],
             bend_sin: vec![0.0; c.edge_count()],
-            corrections: vec![[0.0; 3]; c.edge_count()],
+            corrections: Vec::new(),
             normals: vec![[0.0; 3]; c.face_count()],
             directions: vec![[0.0; 3]; c.face_count()],
             rotations: vec![[0.0; 3]; c.face_count()],
