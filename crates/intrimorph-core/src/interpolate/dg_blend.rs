@@ -153,14 +153,14 @@ impl DgBlendPlan {
                 stretch: ScalarPath::through(times, &stretches, Scale::Linear),
             }
         };
-        let positions: Vec<&[Vec3]> = keys.iter().map(|k| k.positions()).collect();
+        let placement = KeyPlacement::new(sequence);
         DgBlendPlan {
             connectivity: connectivity.clone(),
             blend,
             solve: VertexSolve::new(c, None),
-            orientation: Orientation::through(sequence.times(), &positions),
+            orientation: Orientation::through(&placement.positions),
             positions_a: first.positions().to_vec(),
-            keys: KeyPlacement::new(sequence),
+            keys: placement,
         }
     }
 

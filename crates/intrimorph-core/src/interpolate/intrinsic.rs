@@ -264,7 +264,7 @@ impl IntrinsicPlan {
             a: first.clone(),
             b: keys[keys.len() - 1].clone(),
         };
-        let positions: Vec<&[Vec3]> = keys.iter().map(|k| k.positions()).collect();
+        let placement = KeyPlacement::new(sequence);
         IntrinsicPlan {
             connectivity: connectivity.clone(),
             length,
@@ -301,8 +301,8 @@ impl IntrinsicPlan {
                 let volumes = sequence.per_key(|k| vec![k.volume()]);
                 ScalarPath::through(times, &volumes, Scale::Limited)
             }),
-            orientation: Orientation::through(times, &positions),
-            keys: KeyPlacement::new(sequence),
+            orientation: Orientation::through(&placement.positions),
+            keys: placement,
         }
     }
 

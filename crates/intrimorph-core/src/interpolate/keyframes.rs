@@ -14,11 +14,13 @@ use crate::geometry::vector::{dot, lerp_scalar, norm, scale, Vec3};
 use crate::geometry::FanTriangles;
 use crate::parameters::{KeyTimes, MorphSequence, ScalarPath, Scale};
 use std::f64::consts::TAU;
+use std::sync::Arc;
 
-/// The keys' own positions, written at their times.
+/// The keys' own positions, written at their times (shared with the
+/// orientation, which reads key 0's).
 pub(super) struct KeyPositions {
     times: KeyTimes,
-    positions: Vec<Vec<Vec3>>,
+    positions: Vec<Arc<[Vec3]>>,
 }
 
 impl KeyPositions {
@@ -28,9 +30,19 @@ impl KeyPositions {
             positions: sequence
                 .keys()
                 .iter()
-                .map(|k| k.positions().to_vec())
+                .map(|k| Arc::from(k.positions()))
                 .collect(),
         }
+    }
+
+    /// The key times.
+    pub(super) fn times(&self) -> &KeyTimes {
+        &self.times
+    }
+
+    /// Every key's positions.
+    pub(super) fn keys(&self) -> &[Arc<[Vec3]>] {
+        &self.positions
     }
 
     /// Whether t is exactly a key's time.
@@ -56,7 +68,7 @@ impl KeyPositions {
 /// the key itself instead, else the evaluated shape with its volume centroid
 /// put on the keys' path.
 pub struct KeyPlacement {
-    positions: KeyPositions,
+    pub(super) positions: KeyPositions,
     pub(super) centroid: KeyCentroid,
 }
 

@@ -9,25 +9,29 @@
 //! A rotation Q of every key conjugates every `R_j`, turns every rotation
 //! vector by Q and so the whole curve: rotation invariance holds.
 
-use super::keyframes::RotationPath;
+use super::keyframes::{KeyPositions, RotationPath};
 use crate::geometry::rotation::{
     add_outer, apply_transpose, best_rotation, centered, mean, polar, rotate_by, IDENTITY,
 };
 use crate::geometry::vector::{sub, Vec3};
-use crate::parameters::KeyTimes;
+use std::sync::Arc;
 
 /// Fixes the in-between's orientation without reference to labels: its best
 /// rotation from A (Kabsch) is the fraction t of A's best rotation to B.
 pub(super) struct Orientation {
-    centered_a: Vec<Vec3>,
+    /// A's positions (the keys' own, shared) and their mean: A centred is
+    /// formed where it is read (as [`centered`] forms it).
+    a: Arc<[Vec3]>,
+    mean_a: Vec3,
     /// From the identity to the best rotation from A to each key.
     turn: RotationPath,
 }
 
 impl Orientation {
-    /// Through the keys' positions at `times` (two keys: a pair, A and B).
-    pub(super) fn through(times: &KeyTimes, keys: &[&[Vec3]]) -> Orientation {
-        let (centered_a, _) = centered(keys[0]);
+    /// Through the keys' positions at their times (two keys: a pair, A and B).
+    pub(super) fn through(positions: &KeyPositions) -> Orientation {
+        let (times, keys) = (positions.times(), positions.keys());
+        let (centered_a, mean_a) = centered(&keys[0]);
         // A pair's motion needs only B's rotation (key 0's is the identity).
         let skip = usize::from(keys.len() == 2);
         let mut rotations = vec![IDENTITY; skip];
@@ -37,7 +41,8 @@ impl Orientation {
         }
         Orientation {
             turn: RotationPath::through(times, &IDENTITY, &rotations),
-            centered_a,
+            a: keys[0].clone(),
+            mean_a,
         }
     }
 
@@ -48,8 +53,8 @@ impl Orientation {
     pub(super) fn apply(&self, t: f64, out: &mut [Vec3]) {
         let mean = mean(out);
         let mut correlation = [[0.0; 3]; 3];
-        for (p, a) in out.iter().zip(&self.centered_a) {
-            add_outer(&mut correlation, sub(*p, mean), *a);
+        for (p, a) in out.iter().zip(self.a.iter()) {
+            add_outer(&mut correlation, sub(*p, mean), sub(*a, self.mean_a));
         }
         let r = polar(&correlation).0;
         let (axis, angle) = self.turn.at(t);
