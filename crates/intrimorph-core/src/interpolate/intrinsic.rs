@@ -628,7 +628,12 @@ impl FramePointers {
     /// frame is written before (by an earlier step or run), and no other
     /// thread writes or reads the children's frames meanwhile.
     unsafe fn run(self, crossing: &Crossing, steps: &[TreeStep]) {
-        for step in steps {
+        for (k, step) in steps.iter().enumerate() {
+            if let Some(ahead) = steps.get(k + PREFETCH_AHEAD) {
+                // SAFETY: the faces of every step are within both arrays
+                // (the caller's contract); a prefetch only hints.
+                unsafe { self.prefetch(crossing, ahead) };
+            }
             let (b, a) = (step.parent as usize, step.child as usize);
             let parent = (*self.normals.add(b), *self.directions.add(b));
             let (n, u) = crossing.cross(
@@ -641,7 +646,46 @@ impl FramePointers {
             *self.directions.add(a) = u;
         }
     }
+
+    /// Asks for the memory that `step` reads and writes: the tree's steps
+    /// go through the faces far apart, so each of those reads would wait
+    /// for memory on a large mesh (the arithmetic does not change).
+    ///
+    /// # Safety
+    /// The step's faces are within both arrays.
+    #[inline(always)]
+    unsafe fn prefetch(self, crossing: &Crossing, step: &TreeStep) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            let hint = |p: *const f64| {
+                // SAFETY: a prefetch of any address is harmless.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(p.cast()) }
+            };
+            let (b, a) = (step.parent as usize, step.child as usize);
+            let (e, h, g) = (
+                step.edge as usize,
+                step.halfedge_parent as usize,
+                step.halfedge_child as usize,
+            );
+            // SAFETY: within the arrays (the caller's contract).
+            unsafe {
+                hint(self.normals.add(b).cast());
+                hint(self.directions.add(b).cast());
+                hint(self.normals.add(a).cast());
+                hint(self.directions.add(a).cast());
+            }
+            hint(crossing.turn.as_ptr().wrapping_add(h).cast());
+            hint(crossing.turn.as_ptr().wrapping_add(g).cast());
+            hint(crossing.bend_cos.as_ptr().wrapping_add(e));
+            hint(crossing.bend_sin.as_ptr().wrapping_add(e));
+        }
+        let _ = (crossing, step);
+    }
 }
+
+/// How many steps ahead the tree's run asks for the memory a step reads.
+const PREFETCH_AHEAD: usize = 8;
 
 /// Where the plan's tree steps split into runs: `..path_end` the path from
 /// the root to the face whose subtree holds about half the faces, then up to
