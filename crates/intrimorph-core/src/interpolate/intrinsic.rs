@@ -44,6 +44,7 @@ use super::keyframes::KeyPlacement;
 use super::orientation::Orientation;
 use super::pieces::{pieces, pieces2, split_by, PIECE};
 use super::refine::{RefineScratch, Refinement};
+use super::tree::{in_two_runs, spanning_tree, tree_steps, StepRuns, TreeStep};
 use super::volume::{
     Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
 };
@@ -55,7 +56,6 @@ use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
 use crate::parameters::{IntrinsicParameters, MorphSequence, ScalarPath, Scale};
 use crate::solve::laplacian::{GraphOrdering, SolveScratch, VertexSolve};
 use rayon::prelude::*;
-use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -63,23 +63,9 @@ use std::time::Instant;
 /// the face graph's Laplacian must stay connected).
 const COLLAPSED_WEIGHT: f64 = 1e-6;
 
-/// Dihedral changes closer than this (radians) count as equal for the tree.
-const TIE: f64 = 1e-9;
-
 /// A spline's dihedral angles are evaluated this many at a time before
 /// their cosines and sines (a multiple of the trigonometry's eight lanes).
 const ANGLES_AT_ONCE: usize = 256;
-
-/// One step of the frame propagation: `child` from `parent` across `edge`.
-#[derive(Debug, Clone, Copy)]
-struct TreeStep {
-    parent: u32,
-    child: u32,
-    /// The shared edge's half-edge in the parent and its twin in the child.
-    halfedge_parent: u32,
-    halfedge_child: u32,
-    edge: u32,
-}
 
 /// An edge with its two sides, gathered in the plan so that the per-frame
 /// loops read one record instead of chasing the connectivity four times.
@@ -687,83 +673,6 @@ impl FramePointers {
 /// How many steps ahead the tree's run asks for the memory a step reads.
 const PREFETCH_AHEAD: usize = 8;
 
-/// Where the plan's tree steps split into runs: `..path_end` the path from
-/// the root to the face whose subtree holds about half the faces, then up to
-/// `inside_end` the rest of that subtree, then everything else. After the
-/// path, the two other runs read only their own frames and the path's, so
-/// they run at once; every face's frame is computed as in one breadth-first
-/// run, to the bit. A small mesh has one run (`path_end == inside_end`, all
-/// steps).
-#[derive(Debug, Clone, Copy)]
-struct StepRuns {
-    path_end: usize,
-    inside_end: usize,
-}
-
-/// The breadth-first `steps` reordered into [`StepRuns`].
-fn in_two_runs(steps: Vec<TreeStep>, face_count: usize) -> (Vec<TreeStep>, StepRuns) {
-    if steps.len() < 4 * PIECE {
-        let all = steps.len();
-        let runs = StepRuns {
-            path_end: all,
-            inside_end: all,
-        };
-        return (steps, runs);
-    }
-    let mut size = vec![1u32; face_count];
-    let mut step_to = vec![u32::MAX; face_count];
-    for (k, step) in steps.iter().enumerate().rev() {
-        size[step.parent as usize] += size[step.child as usize];
-        step_to[step.child as usize] = k as u32;
-    }
-    let total = (steps.len() + 1) as i64;
-    let middle = steps
-        .iter()
-        .map(|step| step.child)
-        .min_by_key(|&f| (2 * size[f as usize] as i64 - total).abs())
-        .expect("a tree of many steps");
-    let mut on_path = vec![false; steps.len()];
-    let mut face = middle;
-    while step_to[face as usize] != u32::MAX {
-        let k = step_to[face as usize] as usize;
-        on_path[k] = true;
-        face = steps[k].parent;
-    }
-    let mut inside = vec![false; face_count];
-    inside[middle as usize] = true;
-    for step in &steps {
-        if inside[step.parent as usize] {
-            inside[step.child as usize] = true;
-        }
-    }
-    let run = |k: usize, step: &TreeStep| {
-        if on_path[k] {
-            0
-        } else if inside[step.child as usize] {
-            1
-        } else {
-            2
-        }
-    };
-    let mut ordered = Vec::with_capacity(steps.len());
-    let mut ends = [0; 3];
-    for (which, end) in ends.iter_mut().enumerate() {
-        ordered.extend(
-            steps
-                .iter()
-                .enumerate()
-                .filter(|&(k, step)| run(k, step) == which)
-                .map(|(_, step)| *step),
-        );
-        *end = ordered.len();
-    }
-    let runs = StepRuns {
-        path_end: ends[0],
-        inside_end: ends[1],
-    };
-    (ordered, runs)
-}
-
 /// `(cos α, sin α)` of the triangle corner between sides `x` and `y`
 /// opposite side `z`, given four times the triangle's area: the law of
 /// cosines and `sin α = 2·area / (x y)`. No square root: `2xy` is exactly the
@@ -822,66 +731,6 @@ fn collapsed_edges(keys: &[IntrinsicParameters]) -> Vec<bool> {
                 .any(|(k, &tiny)| k.edge_length[e] <= tiny)
         })
         .collect()
-}
-
-/// Kruskal's minimum spanning tree of the face graph, collapsed edges last,
-/// edge cost the dihedral angle's total |change| over the keys (`variation`;
-/// a pair's |B − A|) in steps of [`TIE`] (ties by edge index). Costs equal up to rounding — every edge of a rigid part has a
-/// change of ~1e-16, which a rotated copy of the input rounds differently —
-/// must tie, or the tree, and with it the in-between, would turn with noise.
-fn spanning_tree(c: &Connectivity, variation: &[f64], collapsed: &[bool]) -> Vec<bool> {
-    let mut order: Vec<u32> = (0..c.edge_count() as u32).collect();
-    let cost = |e: u32| (variation[e as usize] / TIE).round() as u64;
-    // The keys are distinct (they end with the edge): any sort gives one order.
-    order.sort_unstable_by_key(|&e| (collapsed[e as usize], cost(e), e));
-    let mut parent: Vec<u32> = (0..c.face_count() as u32).collect();
-    fn root(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            let up = parent[parent[x as usize] as usize];
-            parent[x as usize] = up;
-            x = up;
-        }
-        x
-    }
-    let mut tree = vec![false; c.edge_count()];
-    for e in order {
-        let h = c.edge_halfedge(EdgeId(e));
-        let (a, b) = (c.face(h).0, c.face(c.twin(h)).0);
-        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
-        if ra != rb {
-            parent[ra as usize] = rb;
-            tree[e as usize] = true;
-        }
-    }
-    tree
-}
-
-/// The tree's edges breadth first from `root`, each as a step from the face
-/// already reached to the new one.
-fn tree_steps(c: &Connectivity, tree: &[bool], root: u32) -> Vec<TreeStep> {
-    let mut reached = vec![false; c.face_count()];
-    let mut queue = VecDeque::from([root]);
-    reached[root as usize] = true;
-    let mut steps = Vec::with_capacity(c.face_count().saturating_sub(1));
-    while let Some(b) = queue.pop_front() {
-        for h in c.face_range(FaceId(b)) {
-            let h = HalfedgeId::new(h);
-            let g = c.twin(h);
-            let a = c.face(g).0;
-            if tree[c.edge(h).index()] && !reached[a as usize] {
-                reached[a as usize] = true;
-                queue.push_back(a);
-                steps.push(TreeStep {
-                    parent: b,
-                    child: a,
-                    halfedge_parent: h.0,
-                    halfedge_child: g.0,
-                    edge: c.edge(h).0,
-                });
-            }
-        }
-    }
-    steps
 }
 
 impl Plan for IntrinsicPlan {

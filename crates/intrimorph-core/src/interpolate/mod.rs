@@ -13,6 +13,7 @@ mod pieces;
 mod planes;
 mod propagation;
 mod refine;
+mod tree;
 mod two_phase;
 mod volume;
 

@@ -1,0 +1,158 @@
+//! The spanning tree along which `intrinsic` carries its face frames
+//! (docs/design.md §4.7, step 2): the tree itself, its steps from the root,
+//! and their split into runs that two cores take at once.
+
+use super::pieces::PIECE;
+use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
+use std::collections::VecDeque;
+
+/// Dihedral changes closer than this (radians) count as equal for the tree.
+pub(super) const TIE: f64 = 1e-9;
+
+/// One step of the frame propagation: `child` from `parent` across `edge`.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct TreeStep {
+    pub(super) parent: u32,
+    pub(super) child: u32,
+    /// The shared edge's half-edge in the parent and its twin in the child.
+    pub(super) halfedge_parent: u32,
+    pub(super) halfedge_child: u32,
+    pub(super) edge: u32,
+}
+
+/// Where the plan's tree steps split into runs: `..path_end` the path from
+/// the root to the face whose subtree holds about half the faces, then up to
+/// `inside_end` the rest of that subtree, then everything else. After the
+/// path, the two other runs read only their own frames and the path's, so
+/// they run at once; every face's frame is computed as in one breadth-first
+/// run, to the bit. A small mesh has one run (`path_end == inside_end`, all
+/// steps).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct StepRuns {
+    pub(super) path_end: usize,
+    pub(super) inside_end: usize,
+}
+
+/// The breadth-first `steps` reordered into [`StepRuns`].
+pub(super) fn in_two_runs(steps: Vec<TreeStep>, face_count: usize) -> (Vec<TreeStep>, StepRuns) {
+    if steps.len() < 4 * PIECE {
+        let all = steps.len();
+        let runs = StepRuns {
+            path_end: all,
+            inside_end: all,
+        };
+        return (steps, runs);
+    }
+    let mut size = vec![1u32; face_count];
+    let mut step_to = vec![u32::MAX; face_count];
+    for (k, step) in steps.iter().enumerate().rev() {
+        size[step.parent as usize] += size[step.child as usize];
+        step_to[step.child as usize] = k as u32;
+    }
+    let total = (steps.len() + 1) as i64;
+    let middle = steps
+        .iter()
+        .map(|step| step.child)
+        .min_by_key(|&f| (2 * size[f as usize] as i64 - total).abs())
+        .expect("a tree of many steps");
+    let mut on_path = vec![false; steps.len()];
+    let mut face = middle;
+    while step_to[face as usize] != u32::MAX {
+        let k = step_to[face as usize] as usize;
+        on_path[k] = true;
+        face = steps[k].parent;
+    }
+    let mut inside = vec![false; face_count];
+    inside[middle as usize] = true;
+    for step in &steps {
+        if inside[step.parent as usize] {
+            inside[step.child as usize] = true;
+        }
+    }
+    let run = |k: usize, step: &TreeStep| {
+        if on_path[k] {
+            0
+        } else if inside[step.child as usize] {
+            1
+        } else {
+            2
+        }
+    };
+    let mut ordered = Vec::with_capacity(steps.len());
+    let mut ends = [0; 3];
+    for (which, end) in ends.iter_mut().enumerate() {
+        ordered.extend(
+            steps
+                .iter()
+                .enumerate()
+                .filter(|&(k, step)| run(k, step) == which)
+                .map(|(_, step)| *step),
+        );
+        *end = ordered.len();
+    }
+    let runs = StepRuns {
+        path_end: ends[0],
+        inside_end: ends[1],
+    };
+    (ordered, runs)
+}
+
+/// Kruskal's minimum spanning tree of the face graph, collapsed edges last,
+/// edge cost the dihedral angle's total |change| over the keys (`variation`;
+/// a pair's |B − A|) in steps of [`TIE`] (ties by edge index). Costs equal up to rounding — every edge of a rigid part has a
+/// change of ~1e-16, which a rotated copy of the input rounds differently —
+/// must tie, or the tree, and with it the in-between, would turn with noise.
+pub(super) fn spanning_tree(c: &Connectivity, variation: &[f64], collapsed: &[bool]) -> Vec<bool> {
+    let mut order: Vec<u32> = (0..c.edge_count() as u32).collect();
+    let cost = |e: u32| (variation[e as usize] / TIE).round() as u64;
+    // The keys are distinct (they end with the edge): any sort gives one order.
+    order.sort_unstable_by_key(|&e| (collapsed[e as usize], cost(e), e));
+    let mut parent: Vec<u32> = (0..c.face_count() as u32).collect();
+    fn root(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            let up = parent[parent[x as usize] as usize];
+            parent[x as usize] = up;
+            x = up;
+        }
+        x
+    }
+    let mut tree = vec![false; c.edge_count()];
+    for e in order {
+        let h = c.edge_halfedge(EdgeId(e));
+        let (a, b) = (c.face(h).0, c.face(c.twin(h)).0);
+        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+        if ra != rb {
+            parent[ra as usize] = rb;
+            tree[e as usize] = true;
+        }
+    }
+    tree
+}
+
+/// The tree's edges breadth first from `root`, each as a step from the face
+/// already reached to the new one.
+pub(super) fn tree_steps(c: &Connectivity, tree: &[bool], root: u32) -> Vec<TreeStep> {
+    let mut reached = vec![false; c.face_count()];
+    let mut queue = VecDeque::from([root]);
+    reached[root as usize] = true;
+    let mut steps = Vec::with_capacity(c.face_count().saturating_sub(1));
+    while let Some(b) = queue.pop_front() {
+        for h in c.face_range(FaceId(b)) {
+            let h = HalfedgeId::new(h);
+            let g = c.twin(h);
+            let a = c.face(g).0;
+            if tree[c.edge(h).index()] && !reached[a as usize] {
+                reached[a as usize] = true;
+                queue.push_back(a);
+                steps.push(TreeStep {
+                    parent: b,
+                    child: a,
+                    halfedge_parent: h.0,
+                    halfedge_child: g.0,
+                    edge: c.edge(h).0,
+                });
+            }
+        }
+    }
+    steps
+}
