@@ -42,8 +42,9 @@
 
 use super::keyframes::KeyPlacement;
 use super::orientation::Orientation;
-use super::pieces::{pieces, pieces2, pieces3, split_by, PIECE};
+use super::pieces::{pieces, pieces2, split_by, PIECE};
 use super::refine::{RefineScratch, Refinement};
+use super::tree::{in_two_runs, spanning_tree, tree_steps, StepRuns, TreeStep};
 use super::volume::{
     Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
 };
@@ -55,26 +56,16 @@ use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
 use crate::parameters::{IntrinsicParameters, MorphSequence, ScalarPath, Scale};
 use crate::solve::laplacian::{GraphOrdering, SolveScratch, VertexSolve};
 use rayon::prelude::*;
-use std::collections::VecDeque;
 use std::sync::Arc;
+use std::time::Instant;
 
 /// The synchronisation's weight of an edge collapsed on one side (not 0:
 /// the face graph's Laplacian must stay connected).
 const COLLAPSED_WEIGHT: f64 = 1e-6;
 
-/// Dihedral changes closer than this (radians) count as equal for the tree.
-const TIE: f64 = 1e-9;
-
-/// One step of the frame propagation: `child` from `parent` across `edge`.
-#[derive(Debug, Clone, Copy)]
-struct TreeStep {
-    parent: u32,
-    child: u32,
-    /// The shared edge's half-edge in the parent and its twin in the child.
-    halfedge_parent: u32,
-    halfedge_child: u32,
-    edge: u32,
-}
+/// A spline's dihedral angles are evaluated this many at a time before
+/// their cosines and sines (a multiple of the trigonometry's eight lanes).
+const ANGLES_AT_ONCE: usize = 256;
 
 /// An edge with its two sides, gathered in the plan so that the per-frame
 /// loops read one record instead of chasing the connectivity four times.
@@ -129,9 +120,11 @@ pub struct Scratch {
     angle: Vec<f64>,
     cos: Vec<f64>,
     sin: Vec<f64>,
-    /// Per edge: the dihedral angle with its cosine and sine, and the frame
-    /// synchronisation's residual rotation.
-    bend: Vec<f64>,
+    /// Per edge: the dihedral angle's cosine and sine, and the frame
+    /// synchronisation's residual rotation; that buffer then takes the
+    /// edge vectors (`edge_vectors` below), one after the other, so it is
+    /// held once (47 MB at 1.3 M faces): whichever of the two is not in use
+    /// is empty.
     bend_cos: Vec<f64>,
     bend_sin: Vec<f64>,
     corrections: Vec<Vec3>,
@@ -257,7 +250,7 @@ impl IntrinsicPlan {
             a: first.clone(),
             b: keys[keys.len() - 1].clone(),
         };
-        let positions: Vec<&[Vec3]> = keys.iter().map(|k| k.positions()).collect();
+        let placement = KeyPlacement::new(sequence);
         IntrinsicPlan {
             connectivity: connectivity.clone(),
             length,
@@ -294,15 +287,16 @@ impl IntrinsicPlan {
                 let volumes = sequence.per_key(|k| vec![k.volume()]);
                 ScalarPath::through(times, &volumes, Scale::Limited)
             }),
-            orientation: Orientation::through(times, &positions),
-            keys: KeyPlacement::new(sequence),
+            orientation: Orientation::through(&placement.positions),
+            keys: placement,
         }
     }
 
     /// Step 1: every half-edge's turning angle (cosine, sine) and every
     /// edge's length at t.
-    fn face_shapes(&self, t: f64, s: &mut Scratch) {
+    fn face_shapes(&self, t: f64, s: &mut Scratch, steps: &mut impl Steps) {
         evaluate_path(&self.length, t, &mut s.length);
+        steps.done("lengths");
         let length = &s.length;
         // Triangle k writes the turns of its three half-edges from
         // `triangles[k]` on, in ascending order.
@@ -338,23 +332,41 @@ impl IntrinsicPlan {
                 s.turn[h as usize] = [s.cos[k], s.sin[k]];
             }
         }
+        steps.done("face shapes");
     }
 
     /// Step 2: every face's frame (unit normal, unit direction of its first
     /// half-edge), the root's from A (the orientation is fixed at the end).
-    fn frames(&self, t: f64, s: &mut Scratch) {
+    fn frames(&self, t: f64, s: &mut Scratch, steps: &mut impl Steps) {
         let point = self.bend.at(t);
-        pieces3(
-            &mut s.bend,
+        let lerp = self.bend.lerp_parts();
+        pieces2(
             &mut s.bend_cos,
             &mut s.bend_sin,
-            |first, bend, cos, sin| {
-                for (k, x) in bend.iter_mut().enumerate() {
-                    *x = point.value(first + k);
+            |first, cos, sin| match lerp {
+                // A pair's angles lerped inside the trigonometry's own loop (the
+                // path's formula, so the same bits), not one call per angle and
+                // a pass over them.
+                Some((start, change)) => {
+                    let end = first + cos.len();
+                    trig::cos_sin_lerp(&start[first..end], &change[first..end], t, cos, sin);
                 }
-                trig::cos_sin(bend, cos, sin);
+                // A spline's angles a few at a time (no buffer of every edge's).
+                None => {
+                    let mut angles = [0.0; ANGLES_AT_ONCE];
+                    let parts = cos.chunks_mut(ANGLES_AT_ONCE);
+                    for (k, (cos, sin)) in parts.zip(sin.chunks_mut(ANGLES_AT_ONCE)).enumerate() {
+                        let angles = &mut angles[..cos.len()];
+                        let at = first + k * ANGLES_AT_ONCE;
+                        for (j, x) in angles.iter_mut().enumerate() {
+                            *x = point.value(at + j);
+                        }
+                        trig::cos_sin(angles, cos, sin);
+                    }
+                }
             },
         );
+        steps.done("bend trig");
         s.normals[self.root as usize] = self.root_frame.0;
         s.directions[self.root as usize] = self.root_frame.1;
         let crossing = Crossing {
@@ -388,7 +400,8 @@ impl IntrinsicPlan {
                 );
             }
         }
-        self.synchronise(s);
+        steps.done("tree");
+        self.synchronise(s, steps);
     }
 
     /// One Gauss–Newton step of frame synchronisation: every edge's residual
@@ -405,9 +418,13 @@ impl IntrinsicPlan {
     /// digit) at a third of the cost of the whole evaluation. What is left
     /// of the tree is its choice among exact ties of the dihedral change (a
     /// symmetric shape), which further steps shrink by ~0.4 each.
-    fn synchronise(&self, s: &mut Scratch) {
+    fn synchronise(&self, s: &mut Scratch, steps: &mut impl Steps) {
+        if s.corrections.is_empty() {
+            std::mem::swap(&mut s.corrections, &mut s.edge_vectors);
+        }
         // Right after the tree, tree edges are exact: only the others have a
-        // residual; the tree edges' stay zero from the workspace's creation.
+        // residual, the tree edges' are zero (written here, since the buffer
+        // held the edge vectors).
         let crossing = Crossing {
             turn: &s.turn,
             bend_cos: &s.bend_cos,
@@ -420,8 +437,12 @@ impl IntrinsicPlan {
             0,
             &|k| self.off_tree[k] as usize,
             &|edges, corrections, start| {
+                // The part's edges from `start` on, the tree's among them 0.
+                let mut next = 0;
                 for &e in &self.off_tree[edges] {
                     let e = e as usize;
+                    corrections[next..e - start].fill([0.0; 3]);
+                    next = e - start + 1;
                     let sides = self.sides[e];
                     let (f, k) = (sides.face as usize, sides.twin_face as usize);
                     let (h, g) = (sides.halfedge as usize, sides.twin as usize);
@@ -433,8 +454,10 @@ impl IntrinsicPlan {
                     let third = cross(cross(m, w), cross(n, u));
                     corrections[e - start] = scale(add(add(cross(m, n), cross(w, u)), third), 0.5);
                 }
+                corrections[next..].fill([0.0; 3]);
             },
         );
+        steps.done("residuals");
         self.frame_solve
             .solve(&s.corrections, &mut s.frame_scratch, &mut s.rotations);
         // The solve holds one face still; any constant can be added. Taking
@@ -446,6 +469,7 @@ impl IntrinsicPlan {
             gauge = add(gauge, *omega);
         }
         let gauge = scale(gauge, 1.0 / s.rotations.len().max(1) as f64);
+        steps.done("frame solve");
         let rotations = &s.rotations;
         pieces2(
             &mut s.normals,
@@ -467,6 +491,7 @@ impl IntrinsicPlan {
                 }
             },
         );
+        steps.done("cayley");
     }
 
     /// Step 4: the shape moved to the volume `target` along `L⁻¹ ∇V`, the
@@ -496,6 +521,9 @@ impl IntrinsicPlan {
             let ([cos, sin], f) = (turn[h as usize], f as usize);
             rotate_perpendicular(normals[f], cos, sin, directions[f])
         };
+        if s.edge_vectors.is_empty() {
+            std::mem::swap(&mut s.corrections, &mut s.edge_vectors);
+        }
         let length = &s.length;
         pieces(&mut s.edge_vectors, |first, vectors| {
             let edges = self.sides[first..].iter().zip(&length[first..]);
@@ -515,6 +543,15 @@ impl IntrinsicPlan {
 fn evaluate_path(path: &ScalarPath, t: f64, out: &mut [f64]) {
     if out.len() < 2 * PIECE {
         path.evaluate(t, out);
+    } else if let Some((start, change)) = path.lerp_parts() {
+        // A pair's lerp in a loop the compiler vectorises (the path's own
+        // formula, so the same bits).
+        pieces(out, |first, piece| {
+            let parts = start[first..].iter().zip(&change[first..]);
+            for (x, (&a, &d)) in piece.iter_mut().zip(parts) {
+                *x = a + t * d;
+            }
+        });
     } else {
         let point = path.at(t);
         pieces(out, |first, piece| {
@@ -538,7 +575,7 @@ impl Crossing<'_> {
     /// face of half-edge `h` (`g` its twin): the edge's turning angle in the
     /// first face, the dihedral angle, the twin's turning angle in the
     /// second.
-    #[inline]
+    #[inline(always)]
     fn cross(&self, (n, u): (Vec3, Vec3), h: usize, g: usize, e: usize) -> (Vec3, Vec3) {
         let [cos, sin] = self.turn[h];
         let tangent = rotate_perpendicular(n, cos, sin, u);
@@ -577,7 +614,12 @@ impl FramePointers {
     /// frame is written before (by an earlier step or run), and no other
     /// thread writes or reads the children's frames meanwhile.
     unsafe fn run(self, crossing: &Crossing, steps: &[TreeStep]) {
-        for step in steps {
+        for (k, step) in steps.iter().enumerate() {
+            if let Some(ahead) = steps.get(k + PREFETCH_AHEAD) {
+                // SAFETY: the faces of every step are within both arrays
+                // (the caller's contract); a prefetch only hints.
+                unsafe { self.prefetch(crossing, ahead) };
+            }
             let (b, a) = (step.parent as usize, step.child as usize);
             let parent = (*self.normals.add(b), *self.directions.add(b));
             let (n, u) = crossing.cross(
@@ -590,84 +632,46 @@ impl FramePointers {
             *self.directions.add(a) = u;
         }
     }
+
+    /// Asks for the memory that `step` reads and writes: the tree's steps
+    /// go through the faces far apart, so each of those reads would wait
+    /// for memory on a large mesh (the arithmetic does not change).
+    ///
+    /// # Safety
+    /// The step's faces are within both arrays.
+    #[inline(always)]
+    unsafe fn prefetch(self, crossing: &Crossing, step: &TreeStep) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            let hint = |p: *const f64| {
+                // SAFETY: a prefetch of any address is harmless.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(p.cast()) }
+            };
+            let (b, a) = (step.parent as usize, step.child as usize);
+            let (e, h, g) = (
+                step.edge as usize,
+                step.halfedge_parent as usize,
+                step.halfedge_child as usize,
+            );
+            // SAFETY: within the arrays (the caller's contract).
+            unsafe {
+                hint(self.normals.add(b).cast());
+                hint(self.directions.add(b).cast());
+                hint(self.normals.add(a).cast());
+                hint(self.directions.add(a).cast());
+            }
+            hint(crossing.turn.as_ptr().wrapping_add(h).cast());
+            hint(crossing.turn.as_ptr().wrapping_add(g).cast());
+            hint(crossing.bend_cos.as_ptr().wrapping_add(e));
+            hint(crossing.bend_sin.as_ptr().wrapping_add(e));
+        }
+        let _ = (crossing, step);
+    }
 }
 
-/// Where the plan's tree steps split into runs: `..path_end` the path from
-/// the root to the face whose subtree holds about half the faces, then up to
-/// `inside_end` the rest of that subtree, then everything else. After the
-/// path, the two other runs read only their own frames and the path's, so
-/// they run at once; every face's frame is computed as in one breadth-first
-/// run, to the bit. A small mesh has one run (`path_end == inside_end`, all
-/// steps).
-#[derive(Debug, Clone, Copy)]
-struct StepRuns {
-    path_end: usize,
-    inside_end: usize,
-}
-
-/// The breadth-first `steps` reordered into [`StepRuns`].
-fn in_two_runs(steps: Vec<TreeStep>, face_count: usize) -> (Vec<TreeStep>, StepRuns) {
-    if steps.len() < 4 * PIECE {
-        let all = steps.len();
-        let runs = StepRuns {
-            path_end: all,
-            inside_end: all,
-        };
-        return (steps, runs);
-    }
-    let mut size = vec![1u32; face_count];
-    let mut step_to = vec![u32::MAX; face_count];
-    for (k, step) in steps.iter().enumerate().rev() {
-        size[step.parent as usize] += size[step.child as usize];
-        step_to[step.child as usize] = k as u32;
-    }
-    let total = (steps.len() + 1) as i64;
-    let middle = steps
-        .iter()
-        .map(|step| step.child)
-        .min_by_key(|&f| (2 * size[f as usize] as i64 - total).abs())
-        .expect("a tree of many steps");
-    let mut on_path = vec![false; steps.len()];
-    let mut face = middle;
-    while step_to[face as usize] != u32::MAX {
-        let k = step_to[face as usize] as usize;
-        on_path[k] = true;
-        face = steps[k].parent;
-    }
-    let mut inside = vec![false; face_count];
-    inside[middle as usize] = true;
-    for step in &steps {
-        if inside[step.parent as usize] {
-            inside[step.child as usize] = true;
-        }
-    }
-    let run = |k: usize, step: &TreeStep| {
-        if on_path[k] {
-            0
-        } else if inside[step.child as usize] {
-            1
-        } else {
-            2
-        }
-    };
-    let mut ordered = Vec::with_capacity(steps.len());
-    let mut ends = [0; 3];
-    for (which, end) in ends.iter_mut().enumerate() {
-        ordered.extend(
-            steps
-                .iter()
-                .enumerate()
-                .filter(|&(k, step)| run(k, step) == which)
-                .map(|(_, step)| *step),
-        );
-        *end = ordered.len();
-    }
-    let runs = StepRuns {
-        path_end: ends[0],
-        inside_end: ends[1],
-    };
-    (ordered, runs)
-}
+/// How many steps ahead the tree's run asks for the memory a step reads.
+const PREFETCH_AHEAD: usize = 8;
 
 /// `(cos α, sin α)` of the triangle corner between sides `x` and `y`
 /// opposite side `z`, given four times the triangle's area: the law of
@@ -729,66 +733,6 @@ fn collapsed_edges(keys: &[IntrinsicParameters]) -> Vec<bool> {
         .collect()
 }
 
-/// Kruskal's minimum spanning tree of the face graph, collapsed edges last,
-/// edge cost the dihedral angle's total |change| over the keys (`variation`;
-/// a pair's |B − A|) in steps of [`TIE`] (ties by edge index). Costs equal up to rounding — every edge of a rigid part has a
-/// change of ~1e-16, which a rotated copy of the input rounds differently —
-/// must tie, or the tree, and with it the in-between, would turn with noise.
-fn spanning_tree(c: &Connectivity, variation: &[f64], collapsed: &[bool]) -> Vec<bool> {
-    let mut order: Vec<u32> = (0..c.edge_count() as u32).collect();
-    let cost = |e: u32| (variation[e as usize] / TIE).round() as u64;
-    // The keys are distinct (they end with the edge): any sort gives one order.
-    order.sort_unstable_by_key(|&e| (collapsed[e as usize], cost(e), e));
-    let mut parent: Vec<u32> = (0..c.face_count() as u32).collect();
-    fn root(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            let up = parent[parent[x as usize] as usize];
-            parent[x as usize] = up;
-            x = up;
-        }
-        x
-    }
-    let mut tree = vec![false; c.edge_count()];
-    for e in order {
-        let h = c.edge_halfedge(EdgeId(e));
-        let (a, b) = (c.face(h).0, c.face(c.twin(h)).0);
-        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
-        if ra != rb {
-            parent[ra as usize] = rb;
-            tree[e as usize] = true;
-        }
-    }
-    tree
-}
-
-/// The tree's edges breadth first from `root`, each as a step from the face
-/// already reached to the new one.
-fn tree_steps(c: &Connectivity, tree: &[bool], root: u32) -> Vec<TreeStep> {
-    let mut reached = vec![false; c.face_count()];
-    let mut queue = VecDeque::from([root]);
-    reached[root as usize] = true;
-    let mut steps = Vec::with_capacity(c.face_count().saturating_sub(1));
-    while let Some(b) = queue.pop_front() {
-        for h in c.face_range(FaceId(b)) {
-            let h = HalfedgeId::new(h);
-            let g = c.twin(h);
-            let a = c.face(g).0;
-            if tree[c.edge(h).index()] && !reached[a as usize] {
-                reached[a as usize] = true;
-                queue.push_back(a);
-                steps.push(TreeStep {
-                    parent: b,
-                    child: a,
-                    halfedge_parent: h.0,
-                    halfedge_child: g.0,
-                    edge: c.edge(h).0,
-                });
-            }
-        }
-    }
-    steps
-}
-
 impl Plan for IntrinsicPlan {
     type Scratch = Scratch;
 
@@ -809,10 +753,9 @@ impl Plan for IntrinsicPlan {
             angle: vec![0.0; channel],
             cos: vec![0.0; channel],
             sin: vec![0.0; channel],
-            bend: vec![0.0; c.edge_count()],
             bend_cos: vec![0.0; c.edge_count()],
             bend_sin: vec![0.0; c.edge_count()],
-            corrections: vec![[0.0; 3]; c.edge_count()],
+            corrections: Vec::new(),
             normals: vec![[0.0; 3]; c.face_count()],
             directions: vec![[0.0; 3]; c.face_count()],
             rotations: vec![[0.0; 3]; c.face_count()],
@@ -826,19 +769,7 @@ impl Plan for IntrinsicPlan {
     }
 
     fn evaluate(&self, t: f64, scratch: &mut Scratch, out: &mut [Vec3]) {
-        let tolerance = if self.refinement.is_some() {
-            REFINED_LERP_TOLERANCE
-        } else {
-            LERP_TOLERANCE
-        };
-        let target = self.volume.as_ref().map(|v| Target {
-            volume: match &self.volume_path {
-                Some(path) => path.at(t).value(0),
-                None => v.lerp(t),
-            },
-            tolerance,
-        });
-        self.evaluate_at_volume(t, target, scratch, out);
+        self.evaluate_at_volume(t, self.target(t), scratch, out, &mut Unmarked);
     }
 
     fn evaluate_to_volume(&self, t: f64, volume: f64, scratch: &mut Scratch, out: &mut [Vec3]) {
@@ -846,7 +777,7 @@ impl Plan for IntrinsicPlan {
             volume,
             tolerance: 0.0,
         });
-        self.evaluate_at_volume(t, target, scratch, out);
+        self.evaluate_at_volume(t, target, scratch, out, &mut Unmarked);
     }
 
     fn placement(&self) -> Option<&KeyPlacement> {
@@ -855,25 +786,96 @@ impl Plan for IntrinsicPlan {
 }
 
 impl IntrinsicPlan {
-    /// The in-between at t, moved to the volume `target` where one is given.
+    /// The plan's volume target at t (`None`: the volume is left alone).
+    fn target(&self, t: f64) -> Option<Target> {
+        let tolerance = if self.refinement.is_some() {
+            REFINED_LERP_TOLERANCE
+        } else {
+            LERP_TOLERANCE
+        };
+        self.volume.as_ref().map(|v| Target {
+            volume: match &self.volume_path {
+                Some(path) => path.at(t).value(0),
+                None => v.lerp(t),
+            },
+            tolerance,
+        })
+    }
+
+    /// The in-between at t, moved to the volume `target` where one is given,
+    /// each step's end marked in `steps`.
     fn evaluate_at_volume(
         &self,
         t: f64,
         target: Option<Target>,
         s: &mut Scratch,
         out: &mut [Vec3],
+        steps: &mut impl Steps,
     ) {
-        self.face_shapes(t, s);
-        self.frames(t, s);
+        self.face_shapes(t, s, steps);
+        self.frames(t, s, steps);
         self.edge_vectors(s);
+        steps.done("edge vectors");
         self.solve.solve(&s.edge_vectors, &mut s.solve, out);
+        steps.done("vertex solve");
         let volume = self.volume.as_ref().zip(target);
         if let Some((correction, target)) = volume {
             self.correct_volume(correction, target, s, out);
         }
+        steps.done("volume");
         if let (Some(refinement), Some(scratch)) = (&self.refinement, &mut s.refine) {
             refinement.run(t, scratch, out, volume);
         }
+        steps.done("refine");
         self.orientation.apply(t, out);
+        steps.done("orientation");
+    }
+
+    /// One whole evaluation at t (with the exact keys and the centroid's
+    /// placement, as every caller gets it), and the seconds each step took,
+    /// in order: for benchmarks that split a frame.
+    pub fn step_seconds(
+        &self,
+        t: f64,
+        scratch: &mut Scratch,
+        out: &mut [Vec3],
+    ) -> Vec<(&'static str, f64)> {
+        let mut clock = Clock {
+            last: Instant::now(),
+            seconds: Vec::with_capacity(16),
+        };
+        self.keys.around(t, out, |out| {
+            self.evaluate_at_volume(t, self.target(t), scratch, out, &mut clock)
+        });
+        clock.done("placement");
+        clock.seconds
+    }
+}
+
+/// Where an evaluation marks the end of each of its steps
+/// ([`IntrinsicPlan::step_seconds`]).
+trait Steps {
+    fn done(&mut self, step: &'static str);
+}
+
+/// An evaluation's steps unmarked: nothing to do.
+struct Unmarked;
+
+impl Steps for Unmarked {
+    #[inline(always)]
+    fn done(&mut self, _: &'static str) {}
+}
+
+/// Each step's seconds since the previous step's end.
+struct Clock {
+    last: Instant,
+    seconds: Vec<(&'static str, f64)>,
+}
+
+impl Steps for Clock {
+    fn done(&mut self, step: &'static str) {
+        let now = Instant::now();
+        self.seconds.push((step, (now - self.last).as_secs_f64()));
+        self.last = now;
     }
 }
