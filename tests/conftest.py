@@ -40,14 +40,6 @@ TRUTH_CASES = {
     ),
 }
 
-#: The automatic map on the truth cases fits 7 k-vertex pairs, 5-20 s each on two cores:
-#: those tests run with INTRIMORPH_SLOW_TESTS=1 (benchmarks/quality_common.py measures the
-#: same).
-slow_truth_case = pytest.mark.skipif(
-    not os.environ.get("INTRIMORPH_SLOW_TESTS"),
-    reason="the automatic map on the truth cases takes minutes: set INTRIMORPH_SLOW_TESTS=1",
-)
-
 
 def truth_case(name: str) -> tuple[Any, Any, Any]:
     """The meshes of truth case ``name``: A, the remeshed B and the original B (a skip

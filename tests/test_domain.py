@@ -22,7 +22,6 @@ from conftest import (
     data_file,
     random_convex_mesh,
     random_star_mesh,
-    slow_truth_case,
     truth_case,
     write_obj,
 )
@@ -266,7 +265,6 @@ def rigidly_fitted(moving: np.ndarray, fixed: np.ndarray) -> np.ndarray:
     return (moving - mc) @ (u @ np.diag([1.0, 1.0, d]) @ vt) + fc
 
 
-@slow_truth_case
 @pytest.mark.parametrize("name", sorted(TRUTH_CASES))
 def test_intrinsic_on_the_default_domain_stays_within_the_one_to_one_morph(name: str) -> None:
     """Issue 22 part 2: each in-between of the default method on the default domain lies
@@ -292,7 +290,6 @@ def test_intrinsic_on_the_default_domain_stays_within_the_one_to_one_morph(name:
         assert abs(volume - 1.0) <= 0.03, (name, k, volume)
 
 
-@slow_truth_case
 @pytest.mark.parametrize("name", sorted(TRUTH_CASES))
 def test_the_default_domain_adds_no_self_intersections(name: str) -> None:
     """Issue 22 part 2: `intrinsic` on the default domain crosses itself at t = .25, .5, .75

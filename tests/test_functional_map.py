@@ -16,7 +16,7 @@ from intrimorph import functional_map
 from intrimorph.nearest import nearest_in_triangles
 from intrimorph.registration import REGISTRATION_SPECTRAL_SIZE, register
 
-from conftest import TRUTH_CASES, data_file, slow_truth_case, truth_case, write_obj
+from conftest import TRUTH_CASES, data_file, truth_case, write_obj
 
 
 def load_case(name: str) -> tuple[im.Mesh, im.Mesh, np.ndarray]:
@@ -38,7 +38,6 @@ def mapped_case(request: pytest.FixtureRequest) -> tuple[str, im.Mesh, im.Mesh, 
     return request.param, a, b, truth, functional_map.pose_map(a, b)
 
 
-@slow_truth_case
 def test_the_vertex_map_meets_the_error_targets_on_the_truth_cases(mapped_case: tuple) -> None:
     name, a, b, truth, mapped = mapped_case
     mean, p95 = map_error(b.positions[mapped.vertex_map], truth)
@@ -63,7 +62,6 @@ def guided_case() -> tuple[im.Mesh, im.Mesh, np.ndarray, list[tuple[int, int]], 
     return a, b, truth, features, automatic, with_features
 
 
-@slow_truth_case
 def test_user_features_are_honoured_exactly(guided_case: tuple) -> None:
     a, b, truth, features, plain, guided = guided_case
     on_b = guided.positions("b")
@@ -73,7 +71,6 @@ def test_user_features_are_honoured_exactly(guided_case: tuple) -> None:
     assert plain.report["map_used"] and guided.report["map_used"]
 
 
-@slow_truth_case
 def test_user_features_improve_the_map_through_the_common_mesh(guided_case: tuple) -> None:
     """True features keep the map without them (it is reliable: its seed is kept), are
     pinned in the registration and honoured exactly: the map through the common mesh gets
@@ -87,7 +84,6 @@ def test_user_features_improve_the_map_through_the_common_mesh(guided_case: tupl
     assert with_features <= 0.02, with_features
 
 
-@slow_truth_case
 @pytest.mark.parametrize("name", sorted(TRUTH_CASES))
 def test_the_automatic_map_through_the_common_mesh_meets_the_targets(name: str) -> None:
     """B's embedding is A's through the registered map, untangled: the common mesh keeps

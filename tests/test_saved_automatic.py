@@ -14,7 +14,7 @@ import pytest
 import intrimorph as im
 from intrimorph.correspondence import Correspondence
 
-from conftest import CUBE_FACES, CUBE_POSITIONS, data_file, slow_truth_case, truth_case
+from conftest import CUBE_FACES, CUBE_POSITIONS, data_file, truth_case
 
 
 def assert_round_trip(common: im.spherical.CommonMesh, path: Path) -> None:
@@ -27,7 +27,6 @@ def assert_round_trip(common: im.spherical.CommonMesh, path: Path) -> None:
         np.testing.assert_array_equal(loaded.positions(side), built.positions(side))
 
 
-@slow_truth_case
 @pytest.mark.parametrize("name", ["smpl", "cheburashka"])
 def test_the_automatic_correspondence_of_the_truth_cases_loads_back(
     name: str, tmp_path: Path
