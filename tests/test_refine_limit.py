@@ -41,3 +41,25 @@ def test_refine_above_the_limit_is_refused_with_its_reason(
     im.Morph(a, b, refine=2, method="linear")
     monkeypatch.setattr(MORPH_MODULE, "REFINE_TRIANGLE_LIMIT", 12)
     im.Morph(a, b, refine=1, triangulate="all")
+
+
+def test_a_general_correspondence_counts_its_super_graphs_triangles(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import numpy as np
+
+    from conftest import random_convex_mesh
+
+    a, b = (
+        im.Mesh.from_faces(*random_convex_mesh(np.random.default_rng(seed), count))
+        for seed, count in ((1, 40), (2, 55))
+    )
+    correspondence = im.correspond(a, b, domain="overlay", automatic=False).correspondence
+    triangles = sum(len(face) - 2 for face in correspondence.faces)
+    monkeypatch.setattr(MORPH_MODULE, "REFINE_TRIANGLE_LIMIT", triangles - 1)
+    with pytest.raises(MethodNotApplicableError, match=f"refine 1 on {triangles} triangles"):
+        im.Morph.general(correspondence, refine=1)
+    monkeypatch.setattr(MORPH_MODULE, "REFINE_TRIANGLE_LIMIT", triangles)
+    assert im.Morph.general(correspondence, refine=1).a.vertex_count == len(
+        correspondence.positions("a")
+    )

@@ -183,3 +183,34 @@ def test_the_start_face_goes_around_the_origin() -> None:
 def test_a_negative_improvement_count_is_refused() -> None:
     with pytest.raises(ValueError, match="improve must be 0 or more"):
         im.embed_on_sphere(im.load_example("cubes").a, improve=-1)
+
+
+@pytest.mark.parametrize("automatic", [True, False])
+@pytest.mark.parametrize("feature", [(-1, 0), (0, -1), (0, 10**6), (10**6, 0)])
+def test_a_feature_naming_no_vertex_is_refused(automatic: bool, feature: tuple[int, int]) -> None:
+    from intrimorph.errors import CorrespondenceError
+
+    meshes = [
+        im.Mesh.from_faces(*random_convex_mesh(np.random.default_rng(seed), count))
+        for seed, count in ((3, 300), (4, 320))
+    ]
+    a, b = meshes
+    with pytest.raises(CorrespondenceError, match="feature") as refused:
+        im.correspond(a, b, features=[feature], automatic=automatic)
+    assert refused.value.rule == "feature"
+
+
+def test_an_embedding_is_used_only_with_its_own_mesh() -> None:
+    from intrimorph import _core
+
+    a, b = (
+        im.Mesh.from_faces(*random_convex_mesh(np.random.default_rng(seed), count))
+        for seed, count in ((5, 30), (6, 30))
+    )
+    of_a, of_b = _core.embed_for_map(a._core, 0, "A"), _core.embed_for_map(b._core, 0, "B")
+    with pytest.raises(ValueError, match="given for A was made for another mesh"):
+        _core.correspond_on_embedding(a._core, of_b, b._core, [], None, b_embedding=of_b)
+    with pytest.raises(ValueError, match="given for B was made for another mesh"):
+        _core.correspond_on_embedding(a._core, of_a, b._core, [], None, b_embedding=of_a)
+    built = _core.correspond_on_embedding(a._core, of_a, b._core, [], None, b_embedding=of_b)
+    assert len(built) == 6

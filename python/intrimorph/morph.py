@@ -207,13 +207,11 @@ class Morph:
         morph = cls.__new__(cls)
         morph.method, morph.split_faces, morph.refine, morph.normals = method, 0, refine, "frames"
         morph.volume, core_volume = _volume_option(volume)
-        # The super-graph's size is known once it is built (by the plan); a pair whose
-        # inputs alone are too large is refused before.
-        largest = max(triangle_count(correspondence.a), triangle_count(correspondence.b))
-        check_refine_size(method, refine, largest)
+        # The super-graph's triangles (its polygons as fans), before any planning.
+        offsets = correspondence._offsets
+        check_refine_size(method, refine, int(offsets[-1]) - 2 * (len(offsets) - 1))
         morph._plan = _core.CorePlan.general(correspondence._core, method, refine, core_volume)
         start, end = morph._plan.ends()
-        check_refine_size(method, refine, triangle_count(Mesh(start)))
         morph.a = Mesh(start, name=correspondence.a.name)
         morph.b = Mesh(end, name=correspondence.b.name)
         return morph

@@ -230,8 +230,16 @@ def correspond(
     pairs = [(int(i), int(j)) for i, j in features]
     if any(i < 0 or j < 0 for i, j in pairs):
         raise CorrespondenceError(f"feature vertices must be 0 or more: {pairs}", "feature")
+    for i, j in pairs:
+        if i >= a.vertex_count or j >= b.vertex_count:
+            raise CorrespondenceError(
+                f"feature {i}:{j} names no vertex: A has {a.vertex_count} vertices, B "
+                f"{b.vertex_count}",
+                "feature",
+            )
     found: dict[str, Any] = {}
     built: tuple[Any, ...] | None = None
+    mapped = False
     if preimages is not None:
         built = _core.correspond(a._core, b._core, improve, pairs, snap, _arrays(*preimages))
     else:
@@ -245,39 +253,45 @@ def correspond(
                 # A's embedding is the same with the map and without it: made in a thread
                 # (the binding releases the GIL) while the map is found on the other core.
                 pool = ThreadPoolExecutor(2)
-                embedding = pool.submit(_core.embed_for_map, a._core, improve, "A")
-                candidates, found = _automatic_preimages(a, b, pairs)
-                if not candidates:
-                    # The map is not used: B's own embedding beside A's.
-                    b_embedding = pool.submit(_core.embed_for_map, b._core, improve, "B")
-                pool.shutdown(wait=False)
-                earlier = found.pop("map_warning", None)
-                failure: EmbeddingError | None = None
-                for kind, source in candidates:
-                    points = _arrays(*source.preimages())
-                    try:
-                        built = _core.correspond_on_embedding(
-                            a._core, embedding.result(), b._core, pairs, snap, points
+                try:
+                    embedding = pool.submit(_core.embed_for_map, a._core, improve, "A")
+                    candidates, found = _automatic_preimages(a, b, pairs)
+                    if not candidates:
+                        # The map is not used: B's own embedding beside A's.
+                        b_embedding = pool.submit(_core.embed_for_map, b._core, improve, "B")
+                    # A's own embedding failing is the error of any correspondence of A.
+                    a_embedded = embedding.result()
+                    earlier = found.pop("map_warning", None)
+                    failure: EmbeddingError | None = None
+                    for kind, source in candidates:
+                        points = _arrays(*source.preimages())
+                        try:
+                            built = _core.correspond_on_embedding(
+                                a._core, a_embedded, b._core, pairs, snap, points
+                            )
+                            found["map_preimages"] = kind
+                            mapped = True
+                            break
+                        except EmbeddingError as error:
+                            failure = error
+                    if built is None and failure is not None:
+                        found["map_warning"] = (
+                            f"the automatic map could not be made a bijection ({failure}); "
+                            "B's own embedding is aligned instead: give matching vertices "
+                            "with --feature I:J"
                         )
-                        found["map_preimages"] = kind
-                        break
-                    except EmbeddingError as error:
-                        failure = error
-                if built is None and failure is not None:
-                    found["map_warning"] = (
-                        f"the automatic map could not be made a bijection ({failure}); B's "
-                        "own embedding is aligned instead: give matching vertices with "
-                        "--feature I:J"
-                    )
-                elif earlier is not None:
-                    found["map_warning"] = earlier
+                        b_embedding = pool.submit(_core.embed_for_map, b._core, improve, "B")
+                    elif earlier is not None:
+                        found["map_warning"] = earlier
+                    if built is None and b_embedding is not None:
+                        b_embedded = b_embedding.result()
+                        built = _core.correspond_on_embedding(
+                            a._core, a_embedded, b._core, pairs, snap, b_embedding=b_embedded
+                        )
+                finally:
+                    pool.shutdown(wait=False, cancel_futures=True)
         if "map_confidence" in found:
-            found["map_used"] = built is not None
-        made = [e for e in (embedding, b_embedding) if e is not None]
-        if built is None and len(made) == 2 and all(e.exception() is None for e in made):
-            built = _core.correspond_on_embedding(
-                a._core, made[0].result(), b._core, pairs, snap, b_embedding=made[1].result()
-            )
+            found["map_used"] = mapped
         if built is None:
             built = _core.correspond(a._core, b._core, improve, pairs, snap)
     core, offsets, corner_list, to_a, to_b, report = built

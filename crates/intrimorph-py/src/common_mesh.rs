@@ -56,6 +56,23 @@ pub(crate) fn correspond<'py>(
 pub(crate) struct CoreSphereEmbedding {
     inner: intrimorph_core::common_mesh::embedding::SphereEmbedding,
     seconds: f64,
+    /// The mesh it embeds: an embedding is only ever used with that mesh.
+    mesh: std::sync::Arc<intrimorph_core::mesh::Mesh>,
+}
+
+/// A `ValueError` unless `embedding` was made for `mesh` itself.
+fn check_embedding_of(
+    embedding: &CoreSphereEmbedding,
+    mesh: &CoreMesh,
+    side: &str,
+) -> PyResult<()> {
+    if std::sync::Arc::ptr_eq(&embedding.mesh, &mesh.inner) {
+        Ok(())
+    } else {
+        Err(PyValueError::new_err(format!(
+            "the embedding given for {side} was made for another mesh"
+        )))
+    }
 }
 
 /// The spherical embedding of side `side` ("A" or "B") as `correspond`
@@ -77,6 +94,7 @@ pub(crate) fn embed_for_map(
         Ok(CoreSphereEmbedding {
             inner,
             seconds: start.elapsed().as_secs_f64(),
+            mesh: mesh.inner.clone(),
         })
     })
 }
@@ -100,6 +118,10 @@ pub(crate) fn correspond_on_embedding<'py>(
     guarded(py, "correspond_on_embedding", || {
         use intrimorph_core::common_mesh;
         check_snap(snap)?;
+        check_embedding_of(embedding, a, "A")?;
+        if let Some(eb) = b_embedding {
+            check_embedding_of(eb, b, "B")?;
+        }
         let (ma, mb) = (a.inner.clone(), b.inner.clone());
         let ea = &embedding.inner;
         let built = match (preimages, b_embedding) {

@@ -175,8 +175,9 @@ impl VertexSolve {
 
     /// [`VertexSolve::on_graph`] for a system whose solution need not be
     /// exact (a Gauss–Newton step): past [`SINGLE_PRECISION_NODES`] nodes
-    /// the factor is kept in single precision (a relative error of about
-    /// 1e-7 in the solution, far below the step's own approximation).
+    /// the factor is kept in single precision (a relative error in the
+    /// solution of about 1e-6 at 0.2–1 M nodes, growing with the size as the
+    /// Laplacian's conditioning does: far below the step's own approximation).
     pub fn for_steps(ordering: GraphOrdering, weight: Option<Vec<f64>>) -> VertexSolve {
         let single = ordering.slot.len() > SINGLE_PRECISION_NODES;
         VertexSolve::factored(ordering, weight, single)
