@@ -230,13 +230,15 @@ def correspond(
     pairs = [(int(i), int(j)) for i, j in features]
     if any(i < 0 or j < 0 for i, j in pairs):
         raise CorrespondenceError(f"feature vertices must be 0 or more: {pairs}", "feature")
-    for i, j in pairs:
-        if i >= a.vertex_count or j >= b.vertex_count:
-            raise CorrespondenceError(
-                f"feature {i}:{j} names no vertex: A has {a.vertex_count} vertices, B "
-                f"{b.vertex_count}",
-                "feature",
-            )
+    for index, ends in enumerate(pairs):
+        # The core's own words for it, said before the automatic map indexes with it.
+        for vertex, side, mesh in zip(ends, "AB", (a, b), strict=True):
+            if vertex >= mesh.vertex_count:
+                raise CorrespondenceError(
+                    f"feature {index}: vertex {vertex} is not a vertex of {side} "
+                    f"({mesh.vertex_count} vertices)",
+                    "feature",
+                )
     found: dict[str, Any] = {}
     built: tuple[Any, ...] | None = None
     mapped = False
