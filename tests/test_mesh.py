@@ -139,6 +139,19 @@ def test_non_planarity_and_triangulation() -> None:
     assert split.volume == pytest.approx(mesh.volume, rel=1e-12)
 
 
+@pytest.mark.parametrize(
+    ("positions", "faces"),
+    [(CUBE_POSITIONS, CUBE_FACES), (OCTAHEDRON_POSITIONS, OCTAHEDRON_FACES)],
+)
+def test_the_triangles_are_the_triangulated_meshs_faces(
+    positions: np.ndarray, faces: list[list[int]]
+) -> None:
+    mesh = im.Mesh.from_faces(positions, faces)
+    split = mesh.triangulated()[0]
+    assert mesh.triangles.dtype == np.int64 and mesh.triangles.shape == (split.face_count, 3)
+    assert np.array_equal(mesh.triangles, split.face_vertices.reshape(-1, 3))
+
+
 def test_non_convex_polygon_triangulation_is_valid() -> None:
     """An L-prism: the caps are non-convex hexagons, ear-clipped without folding."""
     corners = [[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]]

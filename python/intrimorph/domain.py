@@ -297,7 +297,7 @@ def _relax_crossings(
     ``anchors``: each domain vertex's nearest far vertex (updated as they slide). Each
     connected part of the moved region that crosses no less than before is taken back, and
     so is a pass that adds crossings. Returns the crossing triangle pairs before and after."""
-    far_triangles = far.triangulated()[0].face_vertices.reshape(-1, 3)
+    far_triangles = far.triangles
     count = len(far_end)
     # The domain's vertex adjacency, as sparse rows (uniform weights).
     ends = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
@@ -410,7 +410,7 @@ def closest_points(points: FloatArray, surface: Mesh, candidates: int = 24) -> F
     # Imported here: scipy is needed only for this search.
     from scipy.spatial import cKDTree
 
-    triangles = surface.triangulated()[0].face_vertices.reshape(-1, 3)
+    triangles = surface.triangles
     corners = surface.positions[triangles]
     count = min(candidates, len(triangles))
     _, nearest = cKDTree(corners.mean(axis=1)).query(points, k=count)

@@ -144,12 +144,7 @@ class Spectrum:
 def spectrum(mesh: Mesh, count: int = EIGENPAIRS) -> Spectrum:
     """The lowest ``count`` (at most V − 1) eigenpairs of ``mesh`` (polygons split into
     triangles), scaled to unit area."""
-    return surface_spectrum(mesh.positions, _triangles(mesh), count)
-
-
-def _triangles(mesh: Mesh) -> IndexArray:
-    """(T, 3) int64: ``mesh``'s faces split into triangles."""
-    return np.ascontiguousarray(mesh.triangulated()[0].face_vertices.reshape(-1, 3), dtype=np.int64)
+    return surface_spectrum(mesh.positions, mesh.triangles, count)
 
 
 def surface_spectrum(
@@ -248,7 +243,7 @@ def level(mesh: Mesh, count: int) -> Level:
     """``mesh`` and its copy simplified to about ``count`` vertices (``simplify``'s edge
     collapses by quadric error); the mesh itself below :data:`COARSE_MARGIN` times
     ``count`` vertices or where the simplification fails."""
-    positions, triangles = mesh.positions, _triangles(mesh)
+    positions, triangles = mesh.positions, mesh.triangles
     vertices = np.arange(len(positions))
     if len(positions) > COARSE_MARGIN * count:
         try:

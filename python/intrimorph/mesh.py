@@ -205,6 +205,16 @@ class Mesh:
         return _readonly(self._core.edge_faces())  # type: ignore[return-value]
 
     @cached_property
+    def triangles(self) -> IndexArray:
+        """(T, 3) int64: the faces split into triangles as :meth:`triangulated` splits them
+        (a triangle mesh's own faces), without building that mesh."""
+        if bool((self.face_sizes == 3).all()):
+            split = self.face_vertices
+        else:
+            _, split, _ = self._core.triangulate(np.ones(self.face_count, dtype=bool))
+        return _readonly(np.ascontiguousarray(np.asarray(split).reshape(-1, 3), dtype=np.int64))  # type: ignore[return-value]
+
+    @cached_property
     def face_normals(self) -> FloatArray:
         """(F, 3) float64 unit outward face normals (Newell's method, polygon-safe)."""
         return _readonly(self._core.face_normals())  # type: ignore[return-value]

@@ -83,12 +83,7 @@ def viewer_bundle() -> str:
 def render_triangles(morph: Morph) -> npt.NDArray[np.uint32]:
     """(T, 3) uint32: the morph's faces split into triangles for drawing (polygons by the
     engine's triangulation of A; the split is for display only)."""
-    mesh = morph.a
-    if bool((mesh.face_sizes == 3).all()):
-        triangles = mesh.face_vertices
-    else:
-        _, triangles, _ = mesh._core.triangulate(np.ones(mesh.face_count, dtype=bool))
-    return np.ascontiguousarray(np.asarray(triangles).reshape(-1, 3), dtype=np.uint32)
+    return np.ascontiguousarray(morph.a.triangles, dtype=np.uint32)
 
 
 def quantisation_box(frames: Sequence[npt.NDArray[np.float64]]) -> tuple[np.ndarray, np.ndarray]:
