@@ -140,6 +140,18 @@ def sphere_embedding(
 def sphere_validity(
     points: npt.NDArray[np.float64], triangles: npt.NDArray[np.int64]
 ) -> tuple[int, int, float, float, float]: ...
+
+#: What ``correspond`` and ``correspond_on_embedding`` return: the correspondence, its
+#: faces' offsets and corners, each M vertex's point on A and on B, and the report.
+Corresponded = tuple[
+    CoreCorrespondence,
+    npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+    list[tuple[Any, ...]],
+    list[tuple[Any, ...]],
+    dict[str, Any],
+]
+
 def correspond(
     a: CoreMesh,
     b: CoreMesh,
@@ -147,14 +159,7 @@ def correspond(
     features: list[tuple[int, int]] = ...,
     snap: float | None = None,
     preimages: tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]] | None = None,
-) -> tuple[
-    CoreCorrespondence,
-    npt.NDArray[np.int64],
-    npt.NDArray[np.int64],
-    list[tuple[Any, ...]],
-    list[tuple[Any, ...]],
-    dict[str, Any],
-]: ...
+) -> Corresponded: ...
 
 class CoreSphereEmbedding:
     """A mesh's spherical embedding made beforehand (``embed_for_map``)."""
@@ -168,12 +173,5 @@ def correspond_on_embedding(
     snap: float | None,
     preimages: tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]] | None = None,
     b_embedding: CoreSphereEmbedding | None = None,
-) -> tuple[
-    CoreCorrespondence,
-    npt.NDArray[np.int64],
-    npt.NDArray[np.int64],
-    list[tuple[Any, ...]],
-    list[tuple[Any, ...]],
-    dict[str, Any],
-]: ...
+) -> Corresponded: ...
 def _panic_for_tests(message: str, on_worker: bool) -> None: ...

@@ -575,11 +575,10 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_halves_give_the_one_pass_solution() {
-        let (c, x) = sphere(120, 160, 0.1);
-        // Inconsistent edge vectors: a least-squares solution, not the shape.
-        let d: Vec<Vec3> = (0..c.edge_count())
+    /// Inconsistent edge vectors of the shape `x`: a least-squares solution,
+    /// not the shape.
+    fn inconsistent_edge_vectors(c: &Connectivity, x: &[Vec3]) -> Vec<Vec3> {
+        (0..c.edge_count())
             .map(|e| {
                 let (u, v) = c.edge_vertices(EdgeId::new(e));
                 let wobble = 0.01 * ((e % 13) as f64 - 6.0);
@@ -588,12 +587,20 @@ mod tests {
                     [wobble, -wobble, 0.5 * wobble],
                 )
             })
-            .collect();
-        let dissected = || {
-            let ordering = GraphOrdering::vertices(&c);
-            let ends = ordering.ends;
-            GraphOrdering::in_order(c.vertex_count(), ends, nested_dissection)
-        };
+            .collect()
+    }
+
+    /// The vertex graph of `c` ordered by nested dissection (which has halves).
+    fn dissected_vertices(c: &Connectivity) -> GraphOrdering {
+        let ordering = GraphOrdering::vertices(c);
+        GraphOrdering::in_order(c.vertex_count(), ordering.ends, nested_dissection)
+    }
+
+    #[test]
+    fn the_halves_give_the_one_pass_solution() {
+        let (c, x) = sphere(120, 160, 0.1);
+        let d = inconsistent_edge_vectors(&c, &x);
+        let dissected = || dissected_vertices(&c);
         let halved = VertexSolve::on_graph(dissected(), None);
         let mut whole = VertexSolve::on_graph(dissected(), None);
         whole.halves = None;
@@ -614,22 +621,9 @@ mod tests {
     #[test]
     fn the_single_precision_factor_gives_the_solution_to_its_precision() {
         let (c, x) = sphere(120, 160, 0.1);
-        let d: Vec<Vec3> = (0..c.edge_count())
-            .map(|e| {
-                let (u, v) = c.edge_vertices(EdgeId::new(e));
-                let wobble = 0.01 * ((e % 13) as f64 - 6.0);
-                add(
-                    sub(x[v.index()], x[u.index()]),
-                    [wobble, -wobble, 0.5 * wobble],
-                )
-            })
-            .collect();
+        let d = inconsistent_edge_vectors(&c, &x);
         let weights: Vec<f64> = (0..c.edge_count()).map(|e| 0.5 + (e % 7) as f64).collect();
-        let dissected = || {
-            let ordering = GraphOrdering::vertices(&c);
-            let ends = ordering.ends;
-            GraphOrdering::in_order(c.vertex_count(), ends, nested_dissection)
-        };
+        let dissected = || dissected_vertices(&c);
         let double = VertexSolve::factored(dissected(), Some(weights.clone()), false);
         let single = VertexSolve::factored(dissected(), Some(weights.clone()), true);
         let mut single_whole = VertexSolve::factored(dissected(), Some(weights), true);
