@@ -191,9 +191,15 @@ pub(crate) fn mean(points: &[Vec3]) -> Vec3 {
 /// The rotation R minimising Σ |R a_i − m_i|² (Kabsch): the rotation of the
 /// polar decomposition of Σ m_i a_iᵀ (each term as [`add_outer`] adds it).
 pub(crate) fn best_rotation(a: &[Vec3], m: &[Vec3]) -> Matrix3 {
+    best_rotation_of(a.iter().copied().zip(m.iter().copied()))
+}
+
+/// [`best_rotation`] of the pairs (a_i, m_i) as they are formed, for a
+/// caller that would otherwise store them.
+pub(crate) fn best_rotation_of(pairs: impl IntoIterator<Item = (Vec3, Vec3)>) -> Matrix3 {
     let mut correlation = [[0.0; 3]; 3];
-    for (p, q) in a.iter().zip(m) {
-        add_outer(&mut correlation, *q, *p);
+    for (p, q) in pairs {
+        add_outer(&mut correlation, q, p);
     }
     polar(&correlation).0
 }

@@ -11,7 +11,7 @@
 
 use super::keyframes::{KeyPositions, RotationPath};
 use crate::geometry::rotation::{
-    add_outer, apply_transpose, best_rotation, centered, mean, polar, rotate_by, IDENTITY,
+    apply_transpose, best_rotation, best_rotation_of, centered, mean, rotate_by, IDENTITY,
 };
 use crate::geometry::vector::{sub, Vec3};
 use std::sync::Arc;
@@ -52,11 +52,8 @@ impl Orientation {
     /// read (as [`centered`] forms them, so the same bits).
     pub(super) fn apply(&self, t: f64, out: &mut [Vec3]) {
         let mean = mean(out);
-        let mut correlation = [[0.0; 3]; 3];
-        for (p, a) in out.iter().zip(self.a.iter()) {
-            add_outer(&mut correlation, sub(*p, mean), sub(*a, self.mean_a));
-        }
-        let r = polar(&correlation).0;
+        let from_a = self.a.iter().zip(out.iter());
+        let r = best_rotation_of(from_a.map(|(a, p)| (sub(*a, self.mean_a), sub(*p, mean))));
         let (axis, angle) = self.turn.at(t);
         let (sin, cos) = angle.sin_cos();
         for p in out.iter_mut() {
