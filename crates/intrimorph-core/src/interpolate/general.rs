@@ -4,9 +4,10 @@
 //! where their normals are undefined; they are approximated from the other
 //! side (§6.5.2): the neighbour's frame on the other side, carried to this
 //! side by the rotation between the neighbour's two frames, turns the other
-//! side's normal of the collapsed face into this side's. Every value so made
-//! is intrinsic (it turns with the shape), so the criteria hold, and at t = 0
-//! and 1 the plans return M_A and M_B themselves. A dihedral angle about an
+//! side's normal of the collapsed face into this side's; a face collapsed on
+//! both sides takes its neighbours' (docs/design.md §4.5). Every value so
+//! made is intrinsic (it turns with the shape), so the criteria hold, and at
+//! t = 0 and 1 the plans return M_A and M_B themselves. A dihedral angle about an
 //! edge that collapses to a point is taken from the other side.
 //!
 //! Interior angles at a corner whose edge collapses to a point are undefined
@@ -61,7 +62,7 @@ pub fn plan_general(
             "intrinsic needs a triangle super-graph (triangulate M)",
         ));
     }
-    let pair = general_pair(correspondence, a, b, method)?;
+    let pair = general_pair(correspondence, a, b)?;
     let plan: Box<dyn Interpolator> = match method {
         Method::Linear => Box::new(LinearPlan::new(&pair)),
         Method::TwoPhase => Box::new(TwoPhasePlan::new(&pair, TwoPhaseForm::Thesis)),
@@ -77,12 +78,11 @@ fn general_pair(
     correspondence: &Correspondence,
     a: &Mesh,
     b: &Mesh,
-    method: Method,
 ) -> Result<MorphPair, MeshError> {
     let m = correspondence.super_graph().clone();
     let xa = correspondence.positions(Side::A, a);
     let xb = correspondence.positions(Side::B, b);
-    let (ma, mb) = approximated_pair(&m, xa, xb, method)?;
+    let (ma, mb) = approximated_pair(&m, xa, xb);
     MorphPair::new(Arc::new(ma), Arc::new(mb))
 }
 
@@ -130,23 +130,12 @@ fn frame(c: &Connectivity, x: &[Vec3], other: &[Vec3], n: Vec3, f: usize) -> Opt
 
 /// Both sides with collapsed faces' normals (and the dihedral angles at
 /// them) approximated from the other side.
-fn approximated_pair(
-    c: &Arc<Connectivity>,
-    xa: Vec<Vec3>,
-    xb: Vec<Vec3>,
-    method: Method,
-) -> Result<(Mesh, Mesh), MeshError> {
+fn approximated_pair(c: &Arc<Connectivity>, xa: Vec<Vec3>, xb: Vec<Vec3>) -> (Mesh, Mesh) {
     let (mut na, ca) = normals(c, &xa);
     let (mut nb, cb) = normals(c, &xb);
-    if let Some(f) = (0..c.face_count()).find(|&f| ca[f] && cb[f]) {
-        return Err(MeshError::MethodNotApplicable {
-            method: method.name(),
-            reason: format!(
-                "super-graph face {} collapses on both sides: simplify the super-graph (collapse it in M)",
-                FaceId::new(f)
-            ),
-        });
-    }
+    // A face collapsed on both sides has no side to take its normal from:
+    // it gets its neighbours' below (spread_normals), as a face out of the
+    // other side's reach does.
     // Alternately: a face collapsed on A next only to faces collapsed on B
     // gets its normal once B's are filled.
     let (mut ka, mut kb): (Vec<bool>, Vec<bool>) = (
@@ -181,10 +170,10 @@ fn approximated_pair(
         corners_a.completed(c, &corners_b),
         corners_b.completed(c, &corners_a),
     );
-    Ok((
+    (
         Mesh::collapsed(c.clone(), xa, na, ba, aa),
         Mesh::collapsed(c.clone(), xb, nb, bb, ab),
-    ))
+    )
 }
 
 /// One side's interior angles (by corner half-edge), with the corners

@@ -63,6 +63,13 @@ use std::time::Instant;
 /// the face graph's Laplacian must stay connected).
 const COLLAPSED_WEIGHT: f64 = 1e-6;
 
+/// An edge shorter than this share of the mean weighs in the vertex solve as
+/// one that long. A snapped common mesh can have edges 0 on one side and
+/// 1e-11 on the other (crossings a mapped embedding crowds together); their
+/// weight, 1e19 times the rest's, breaks the factorisation. The exact
+/// overlays of the truth cases have none below 1.4e-7, so they keep theirs.
+const SHORTEST_WEIGHED: f64 = 1e-7;
+
 /// A spline's dihedral angles are evaluated this many at a time before
 /// their cosines and sines (a multiple of the trigonometry's eight lanes).
 const ANGLES_AT_ONCE: usize = 256;
@@ -709,9 +716,12 @@ fn triangle_area4(l: [f64; 3]) -> f64 {
 /// would let it dominate the solve.
 fn relative_weights(keys: &[IntrinsicParameters]) -> Vec<f64> {
     let count = keys.len() as f64;
+    let shortest =
+        SHORTEST_WEIGHED * keys.iter().map(|k| mean(&k.edge_length)).sum::<f64>() / count;
     (0..keys[0].edge_length.len())
         .map(|e| {
             let l = keys.iter().map(|k| k.edge_length[e]).sum::<f64>() / count;
+            let l = l.max(shortest);
             1.0 / (l * l).max(f64::MIN_POSITIVE)
         })
         .collect()

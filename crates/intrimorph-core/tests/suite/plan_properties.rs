@@ -195,3 +195,64 @@ fn general(method: Method, a: &Mesh, b: &Mesh, along: f64) -> (Box<dyn Interpola
     plan_general(method, &correspondence, a, b, PlanOptions::default())
         .expect("the method applies under a triangle super-graph")
 }
+
+/// A snapped common mesh's worst case (a mapped embedding crowds crossings
+/// together): m4 is one end of edge 0–1 on A and a point 1e-12 from that end
+/// along the edge on B, so the faces at the edge from that end to m4
+/// collapse on both sides (on B to an area far below the collapsed bound)
+/// and that edge is 0 on one side and 1e-12 on the other (a weight 1e24
+/// times the others' in the vertex solve, unless it is bounded). Every
+/// method under a general correspondence plans it, ends bit for bit and
+/// every in-between finite.
+#[test]
+fn faces_collapsed_on_both_sides_are_planned() {
+    let a = jittered_tetrahedron(&[[0.0; 3]; 4]);
+    let b = jittered_tetrahedron(&[
+        [0.05, 0.0, 0.0],
+        [0.0, -0.1, 0.0],
+        [0.0; 3],
+        [0.0, 0.0, 0.2],
+    ]);
+    for (end, s) in [(0, 1e-12), (1, 1.0 - 1e-12)] {
+        let mut at_a: Vec<SurfacePoint> =
+            (0..4).map(|v| SurfacePoint::Vertex(VertexId(v))).collect();
+        let mut at_b = at_a.clone();
+        at_a.push(SurfacePoint::Vertex(VertexId(end)));
+        at_b.push(SurfacePoint::Edge {
+            from: VertexId(0),
+            to: VertexId(1),
+            s,
+        });
+        let (offsets, corners) = csr(&EDGE_SPLIT);
+        let correspondence = Correspondence::new(5, &offsets, &corners, at_a, at_b, &a, &b)
+            .expect("a point at a vertex on one side and on an edge on the other");
+        let (start, finish) = (
+            correspondence.positions(Side::A, &a),
+            correspondence.positions(Side::B, &b),
+        );
+        for method in [
+            Method::Linear,
+            Method::TwoPhase,
+            Method::TwoPhaseFrames,
+            Method::Intrinsic,
+        ] {
+            let (plan, _) = plan_general(method, &correspondence, &a, &b, PlanOptions::default())
+                .unwrap_or_else(|e| panic!("{method} at v{end}: {e}"));
+            assert!(
+                bitwise_equal(&evaluate(&*plan, 0.0), &start),
+                "{method} v{end} at 0"
+            );
+            assert!(
+                bitwise_equal(&evaluate(&*plan, 1.0), &finish),
+                "{method} v{end} at 1"
+            );
+            for t in [0.25, 0.5, 0.75] {
+                let frame = evaluate(&*plan, t);
+                assert!(
+                    frame.iter().flatten().all(|x| x.is_finite()),
+                    "{method} v{end} at {t}"
+                );
+            }
+        }
+    }
+}
