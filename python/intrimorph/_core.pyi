@@ -174,4 +174,16 @@ def correspond_on_embedding(
     preimages: tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]] | None = None,
     b_embedding: CoreSphereEmbedding | None = None,
 ) -> Corresponded: ...
+def nearest_point_around(
+    points: npt.NDArray[np.float64],
+    triangles: npt.NDArray[np.int64],
+    vertices: npt.NDArray[np.int64],
+    queries: npt.NDArray[np.float64],
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]: ...
+def nearest_in_triangles(
+    points: npt.NDArray[np.float64],
+    triangles: npt.NDArray[np.int64],
+    queries: npt.NDArray[np.float64],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+def best_rotations(covariances: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 def _panic_for_tests(message: str, on_worker: bool) -> None: ...

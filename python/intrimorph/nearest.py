@@ -1,13 +1,15 @@
-"""Nearest points of triangle meshes, vectorised over rows (numpy only): each query's
-nearest point of one given triangle, or of the triangles around one given vertex. The
-automatic map (:mod:`intrimorph.functional_map`: preimages, registration onto B) and the
-resampled domain (:mod:`intrimorph.domain`: the far end's deviation, the closest points its
-benchmarks and tests measure) use the same search."""
+"""Nearest points of triangle meshes: each query's nearest point of one given triangle,
+or of the triangles around one given vertex (the engine's search), and the nearest of
+labelled rows (numpy). The automatic map (:mod:`intrimorph.functional_map`: preimages,
+registration onto B) and the resampled domain (:mod:`intrimorph.domain`: the far end's
+deviation, the closest points its benchmarks and tests measure) use the same search."""
 
 from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+
+from . import _core
 
 FloatArray = npt.NDArray[np.float64]
 IndexArray = npt.NDArray[np.int64]
@@ -24,55 +26,12 @@ def nearest_in_triangles(
     """For each row k, the barycentric weights (3,) of the point of triangle
     ``triangles[k]`` (its corners' rows of ``points``, any dimension) nearest
     ``queries[k]``, and the squared distance: the plane's nearest point if it lies
-    inside, else the nearest of the three edges' nearest points. Everything follows from
-    six dot products per row (|q − p₀ − u e₁ − v e₂|² is a quadratic in u, v), so the
-    corners are gathered once (the explicit points and distances of every option took
-    most of the preimages' 4–7 s)."""
-    corner = points[triangles[:, 0]]
-    first, second = points[triangles[:, 1]] - corner, points[triangles[:, 2]] - corner
-    offset = queries - corner
-    oo, of, os_ = (
-        rowwise_dot(offset, offset),
-        rowwise_dot(offset, first),
-        rowwise_dot(offset, second),
+    inside, else the nearest of the three edges' nearest points (six dot products per
+    row, in the engine: row by row in numpy this search was a fifth of the map's time)."""
+    weights, squared = _core.nearest_in_triangles(
+        _rows(points), np.ascontiguousarray(triangles, dtype=np.int64), _rows(queries)
     )
-    ff, fs, ss = (
-        rowwise_dot(first, first),
-        rowwise_dot(first, second),
-        rowwise_dot(second, second),
-    )
-
-    def squared(u: FloatArray, v: FloatArray) -> FloatArray:
-        distance: FloatArray = (
-            oo - 2 * (u * of + v * os_) + u * u * ff + 2 * u * v * fs + v * v * ss
-        )
-        return distance
-
-    determinant = np.maximum(ff * ss - fs * fs, 1e-300)
-    u, v = (ss * of - fs * os_) / determinant, (ff * os_ - fs * of) / determinant
-    inside = (u >= 0) & (v >= 0) & (1 - u - v >= 0)
-    options = [(u, v, np.where(inside, squared(u, v), np.inf))]
-    zero = np.zeros_like(u)
-    along_first = np.clip(of / np.maximum(ff, 1e-300), 0, 1)
-    along_second = np.clip(os_ / np.maximum(ss, 1e-300), 0, 1)
-    opposite = np.maximum(ss - 2 * fs + ff, 1e-300)
-    along_opposite = np.clip((os_ - of - fs + ff) / opposite, 0, 1)
-    for option_u, option_v in (
-        (along_first, zero),
-        (1 - along_opposite, along_opposite),
-        (zero, along_second),
-    ):
-        options.append((option_u, option_v, squared(option_u, option_v)))
-    best_u, best_v, best_distance = options[0]
-    for option_u, option_v, distance in options[1:]:
-        nearer = distance < best_distance
-        best_u = np.where(nearer, option_u, best_u)
-        best_v = np.where(nearer, option_v, best_v)
-        best_distance = np.where(nearer, distance, best_distance)
-    # Rounding may leave 1 − u − v an ulp below zero: weights are non-negative.
-    weights = np.maximum(np.stack([1 - best_u - best_v, best_u, best_v], axis=1), 0.0)
-    weights /= weights.sum(axis=1, keepdims=True)
-    return weights, np.maximum(best_distance, 0.0)
+    return weights, squared
 
 
 def nearest_point_around(
@@ -80,21 +39,21 @@ def nearest_point_around(
 ) -> tuple[IndexArray, FloatArray]:
     """For each query k, of the triangles around vertex ``vertices[k]``, the point
     (corners (3,), barycentric weights (3,)) of the surface ``points`` (rows of
-    any dimension) nearest ``queries[k]``."""
-    # The triangles around each vertex, as compressed rows.
-    order = np.argsort(triangles.ravel(), kind="stable")
-    counts = np.bincount(triangles.ravel(), minlength=len(points))
-    offsets = np.concatenate([[0], np.cumsum(counts)])
-    per_query = counts[vertices]
-    owner = np.repeat(np.arange(len(queries)), per_query)
-    within = np.arange(len(owner)) - np.repeat(np.cumsum(per_query) - per_query, per_query)
-    candidates = triangles[order[offsets[vertices][owner] + within] // 3]
-    weights, distance = nearest_in_triangles(points, candidates, queries[owner])
-    # The nearest candidate of each query: owners are sorted, so the first of each run
-    # after sorting by (owner, distance).
-    ranked = np.lexsort((distance, owner))
-    first = ranked[np.concatenate([[True], owner[ranked][1:] != owner[ranked][:-1]])]
-    return candidates[first], weights[first]
+    any dimension) nearest ``queries[k]`` (the first such triangle among equals)."""
+    corners, weights = _core.nearest_point_around(
+        _rows(points),
+        np.ascontiguousarray(triangles, dtype=np.int64),
+        np.ascontiguousarray(vertices, dtype=np.int64),
+        _rows(queries),
+    )
+    return corners, weights
+
+
+def _rows(values: npt.ArrayLike) -> FloatArray:
+    """Rows as the engine takes them: a (N, d) float64 array (C-contiguous ones are not
+    copied)."""
+    rows: FloatArray = np.asarray(values, dtype=np.float64)
+    return rows
 
 
 def nearest_member(

@@ -17,8 +17,10 @@ every accepted iterate is bijective.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
@@ -243,7 +245,8 @@ def correspond(
     built: tuple[Any, ...] | None = None
     mapped = False
     if preimages is not None:
-        built = _core.correspond(a._core, b._core, improve, pairs, snap, _arrays(*preimages))
+        with _collection_paused():
+            built = _core.correspond(a._core, b._core, improve, pairs, snap, _arrays(*preimages))
     else:
         embedding: Future[Any] | None = None
         b_embedding: Future[Any] | None = None
@@ -261,16 +264,23 @@ def correspond(
                     if not candidates:
                         # The map is not used: B's own embedding beside A's.
                         b_embedding = pool.submit(_core.embed_for_map, b._core, improve, "B")
+                    # The first candidate's points are found while A is still embedded.
+                    first = _arrays(*candidates[0][1].preimages()) if candidates else None
                     # A's own embedding failing is the error of any correspondence of A.
                     a_embedded = embedding.result()
                     earlier = found.pop("map_warning", None)
                     failure: EmbeddingError | None = None
-                    for kind, source in candidates:
-                        points = _arrays(*source.preimages())
+                    for index, (kind, source) in enumerate(candidates):
+                        points = (
+                            first
+                            if index == 0 and first is not None
+                            else _arrays(*source.preimages())
+                        )
                         try:
-                            built = _core.correspond_on_embedding(
-                                a._core, a_embedded, b._core, pairs, snap, points
-                            )
+                            with _collection_paused():
+                                built = _core.correspond_on_embedding(
+                                    a._core, a_embedded, b._core, pairs, snap, points
+                                )
                             found["map_preimages"] = kind
                             mapped = True
                             break
@@ -287,15 +297,17 @@ def correspond(
                         found["map_warning"] = earlier
                     if built is None and b_embedding is not None:
                         b_embedded = b_embedding.result()
-                        built = _core.correspond_on_embedding(
-                            a._core, a_embedded, b._core, pairs, snap, b_embedding=b_embedded
-                        )
+                        with _collection_paused():
+                            built = _core.correspond_on_embedding(
+                                a._core, a_embedded, b._core, pairs, snap, b_embedding=b_embedded
+                            )
                 finally:
                     pool.shutdown(wait=False, cancel_futures=True)
         if "map_confidence" in found:
             found["map_used"] = mapped
         if built is None:
-            built = _core.correspond(a._core, b._core, improve, pairs, snap)
+            with _collection_paused():
+                built = _core.correspond(a._core, b._core, improve, pairs, snap)
     core, offsets, corner_list, to_a, to_b, report = built
     correspondence = Correspondence._from_core(a, b, core, offsets, corner_list, to_a, to_b)
     report = dict(report)
@@ -308,6 +320,21 @@ def correspond(
         except CorrespondenceError as error:
             report["domain_warning"] = f"{error}: morphed on the exact overlay instead"
     return CommonMesh(correspondence, report, resampled)
+
+
+@contextlib.contextmanager
+def _collection_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector paused while the binding hands over M's two maps
+    (a surface point object per M vertex and side, ~2 × 10⁵ at 10 k + 10 k, none of them
+    in a cycle): each few hundred new objects started a collection that walked them all,
+    which more than doubled the hand-over's time."""
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if paused:
+            gc.enable()
 
 
 def _arrays(

@@ -5,7 +5,10 @@ use crate::correspondence::{surface_point_object, CoreCorrespondence};
 use crate::errors::{correspondence_error, guarded, mesh_error, python_error};
 use crate::mesh::CoreMesh;
 use intrimorph_core::correspondence::Side;
-use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
+use numpy::ndarray::Array2;
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -369,5 +372,189 @@ pub(crate) fn sphere_validity(
             v.min_area_ratio,
             v.max_area_ratio,
         ))
+    })
+}
+
+/// A (N, d) float64 array's rows one after another, copied only when the
+/// array is not in row-major order (a Fortran-ordered solve's result, a
+/// column slice).
+fn row_values<'a>(array: &'a PyReadonlyArray2<'_, f64>) -> (std::borrow::Cow<'a, [f64]>, usize) {
+    let view = array.as_array();
+    let columns = view.ncols();
+    let values = match view.to_slice() {
+        Some(flat) => std::borrow::Cow::Borrowed(flat),
+        None => std::borrow::Cow::Owned(view.iter().copied().collect()),
+    };
+    (values, columns)
+}
+
+/// (T, 3) int64 triangles as indices, each checked against `count` rows.
+fn checked_triangles(
+    triangles: &PyReadonlyArray2<'_, i64>,
+    count: usize,
+) -> PyResult<Vec<[u32; 3]>> {
+    let view = triangles.as_array();
+    if view.ncols() != 3 {
+        return Err(PyValueError::new_err("triangles must have shape (T, 3)"));
+    }
+    view.rows()
+        .into_iter()
+        .map(|row| {
+            let mut t = [0u32; 3];
+            for k in 0..3 {
+                t[k] = checked_index(row[k], count, "triangle corner")?;
+            }
+            Ok(t)
+        })
+        .collect()
+}
+
+fn checked_index(value: i64, count: usize, what: &str) -> PyResult<u32> {
+    if value < 0 || value as usize >= count {
+        return Err(PyValueError::new_err(format!(
+            "{what} {value} is not one of the {count} points"
+        )));
+    }
+    Ok(value as u32)
+}
+
+/// For each query row k, the point of the triangles around `vertices[k]`
+/// nearest it: ((Q, 3) int64 corners, (Q, 3) float64 weights). Points and
+/// queries are rows of any one dimension.
+#[pyfunction]
+pub(crate) fn nearest_point_around<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    triangles: PyReadonlyArray2<'py, i64>,
+    vertices: PyReadonlyArray1<'py, i64>,
+    queries: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(Bound<'py, PyArray2<i64>>, Bound<'py, PyArray2<f64>>)> {
+    guarded(py, "nearest_point_around", || {
+        use intrimorph_core::common_mesh::nearest::{self, Rows};
+        let (point_values, dimension) = row_values(&points);
+        let (query_values, query_dimension) = row_values(&queries);
+        let count = points.as_array().nrows();
+        let vertices = vertices
+            .as_array()
+            .iter()
+            .map(|&v| checked_index(v, count, "vertex"))
+            .collect::<PyResult<Vec<u32>>>()?;
+        if query_dimension != dimension || queries.as_array().nrows() != vertices.len() {
+            return Err(PyValueError::new_err(
+                "queries must have one row per vertex, of the points' dimension",
+            ));
+        }
+        let triangles = checked_triangles(&triangles, count)?;
+        let found = py.detach(|| {
+            nearest::nearest_point_around(
+                Rows {
+                    values: &point_values,
+                    dimension,
+                },
+                &triangles,
+                &vertices,
+                Rows {
+                    values: &query_values,
+                    dimension,
+                },
+            )
+        });
+        let corners: Vec<i64> = found.iter().flat_map(|(c, _)| c.map(i64::from)).collect();
+        let weights: Vec<f64> = found.iter().flat_map(|(_, w)| *w).collect();
+        let rows = found.len();
+        Ok((
+            Array2::from_shape_vec((rows, 3), corners)
+                .expect("rows × 3")
+                .into_pyarray(py),
+            Array2::from_shape_vec((rows, 3), weights)
+                .expect("rows × 3")
+                .into_pyarray(py),
+        ))
+    })
+}
+
+/// For each row k, the point of triangle `triangles[k]` (rows of `points`)
+/// nearest query row k: ((Q, 3) float64 weights, (Q,) float64 squared
+/// distances).
+#[pyfunction]
+pub(crate) fn nearest_in_triangles<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    triangles: PyReadonlyArray2<'py, i64>,
+    queries: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>)> {
+    guarded(py, "nearest_in_triangles", || {
+        use intrimorph_core::common_mesh::nearest::{self, Rows};
+        let (point_values, dimension) = row_values(&points);
+        let (query_values, query_dimension) = row_values(&queries);
+        let triangles = checked_triangles(&triangles, points.as_array().nrows())?;
+        if query_dimension != dimension || queries.as_array().nrows() != triangles.len() {
+            return Err(PyValueError::new_err(
+                "queries must have one row per triangle, of the points' dimension",
+            ));
+        }
+        let found: Vec<nearest::Nearest> = py.detach(|| {
+            let (points, queries) = (
+                Rows {
+                    values: &point_values,
+                    dimension,
+                },
+                Rows {
+                    values: &query_values,
+                    dimension,
+                },
+            );
+            triangles
+                .iter()
+                .enumerate()
+                .map(|(k, t)| {
+                    nearest::nearest_in_triangle(points, t.map(|c| c as usize), queries.row(k))
+                })
+                .collect()
+        });
+        let weights: Vec<f64> = found.iter().flat_map(|n| n.weights).collect();
+        let squared: Vec<f64> = found.iter().map(|n| n.squared).collect();
+        Ok((
+            Array2::from_shape_vec((found.len(), 3), weights)
+                .expect("rows × 3")
+                .into_pyarray(py),
+            PyArray1::from_vec(py, squared),
+        ))
+    })
+}
+
+/// (V, 3, 3) float64: for each (3, 3) covariance S = Σ r dᵀ of rest vectors r
+/// and deformed ones d, the rotation R (rows) maximising tr(R S).
+#[pyfunction]
+pub(crate) fn best_rotations<'py>(
+    py: Python<'py>,
+    covariances: PyReadonlyArray3<'py, f64>,
+) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    guarded(py, "best_rotations", || {
+        let view = covariances.as_array();
+        if view.shape()[1] != 3 || view.shape()[2] != 3 {
+            return Err(PyValueError::new_err(
+                "covariances must have shape (V, 3, 3)",
+            ));
+        }
+        let matrices: Vec<[[f64; 3]; 3]> = view
+            .outer_iter()
+            .map(|m| [0, 1, 2].map(|a| [0, 1, 2].map(|b| m[[a, b]])))
+            .collect();
+        let rotations: Vec<f64> = py.detach(|| {
+            matrices
+                .iter()
+                .flat_map(|s| {
+                    intrimorph_core::common_mesh::registration::best_rotation(s)
+                        .into_iter()
+                        .flatten()
+                })
+                .collect()
+        });
+        Ok(
+            numpy::ndarray::Array3::from_shape_vec((matrices.len(), 3, 3), rotations)
+                .expect("V × 3 × 3")
+                .into_pyarray(py),
+        )
     })
 }

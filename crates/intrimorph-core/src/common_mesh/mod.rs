@@ -17,7 +17,9 @@ pub mod align;
 pub mod coarse_to_fine;
 pub mod embedding;
 pub mod mapped;
+pub mod nearest;
 pub mod overlay;
+pub mod registration;
 pub mod snap;
 
 use crate::correspondence::{Correspondence, CorrespondenceError, SurfacePoint};
@@ -181,7 +183,8 @@ pub fn common_mesh(
     Ok((correspondence, snapping))
 }
 
-/// Every M vertex's point on A and on B.
+/// Every M vertex's point on A and on B (each side's on its own thread: M
+/// has about nine times the inputs' vertices, and both cores are free here).
 pub fn surface_points(
     overlay: &Overlay,
     a: &Mesh,
@@ -189,48 +192,76 @@ pub fn surface_points(
     b: &Mesh,
     b_embedding: &SphereEmbedding,
 ) -> (Vec<SurfacePoint>, Vec<SurfacePoint>) {
-    let sa = Surface::new(a, a_embedding, &overlay.a_points);
-    let sb = Surface::new(b, b_embedding, &overlay.b_points);
-    let a_faces = edge_faces(a_embedding, &overlay.a_edge_triangles);
-    let b_faces = edge_faces(b_embedding, &overlay.b_edge_triangles);
+    rayon::join(
+        || side_points(overlay, a, a_embedding, 'A'),
+        || side_points(overlay, b, b_embedding, 'B'),
+    )
+}
+
+/// Every M vertex's point on one side's mesh (`side` 'A' or 'B').
+fn side_points(
+    overlay: &Overlay,
+    mesh: &Mesh,
+    embedding: &SphereEmbedding,
+    side: char,
+) -> Vec<SurfacePoint> {
+    let on_a = side == 'A';
+    let (own_points, other_points) = if on_a {
+        (&overlay.a_points, &overlay.b_points)
+    } else {
+        (&overlay.b_points, &overlay.a_points)
+    };
+    let surface = Surface::new(mesh, embedding, own_points);
+    let edge_triangles = if on_a {
+        &overlay.a_edge_triangles
+    } else {
+        &overlay.b_edge_triangles
+    };
+    let faces = edge_faces(embedding, edge_triangles);
     // Their signs are exact, so μ lies in [0, 1]; their values accurate, so
     // the crossings along an edge lie in the order the predicates found.
-    let mut to_a = Vec::with_capacity(overlay.vertices.len());
-    let mut to_b = Vec::with_capacity(overlay.vertices.len());
-    for origin in &overlay.vertices {
-        let (pa, pb) = match *origin {
-            Origin::A {
-                vertex,
-                b_vertex,
-                b_triangle,
-            } => (
-                sa.vertex(vertex),
-                match b_vertex {
-                    Some(w) => sb.vertex(w),
-                    None => sb.in_triangle(b_triangle, overlay.a_points[vertex as usize]),
+    overlay
+        .vertices
+        .iter()
+        .map(|origin| match (*origin, on_a) {
+            (Origin::A { vertex, .. }, true) => surface.vertex(vertex),
+            (
+                Origin::A {
+                    vertex,
+                    b_vertex,
+                    b_triangle,
                 },
-            ),
-            Origin::B { vertex, a_triangle } => (
-                sa.in_triangle(a_triangle, overlay.b_points[vertex as usize]),
-                sb.vertex(vertex),
-            ),
-            Origin::Crossing { a_edge, b_edge } => {
-                let [p, q] = overlay.a_edges[a_edge as usize];
-                let [c, d] = overlay.b_edges[b_edge as usize];
-                let (xp, xq) = (overlay.a_points[p as usize], overlay.a_points[q as usize]);
-                let (xc, xd) = (overlay.b_points[c as usize], overlay.b_points[d as usize]);
-                let [dp, dq] = accurate_determinants([[xc, xd, xp], [xc, xd, xq]]);
-                let [dc, dd] = accurate_determinants([[xp, xq, xc], [xp, xq, xd]]);
-                (
-                    sa.on_edge(p, q, crossing_parameter(dp, dq), a_faces[a_edge as usize]),
-                    sb.on_edge(c, d, crossing_parameter(dc, dd), b_faces[b_edge as usize]),
-                )
+                false,
+            ) => match b_vertex {
+                Some(w) => surface.vertex(w),
+                None => surface.in_triangle(b_triangle, other_points[vertex as usize]),
+            },
+            (Origin::B { vertex, a_triangle }, true) => {
+                surface.in_triangle(a_triangle, other_points[vertex as usize])
             }
-        };
-        to_a.push(pa);
-        to_b.push(pb);
-    }
-    (to_a, to_b)
+            (Origin::B { vertex, .. }, false) => surface.vertex(vertex),
+            (Origin::Crossing { a_edge, b_edge }, _) => {
+                let (own_edge, other_edge) = if on_a {
+                    (
+                        overlay.a_edges[a_edge as usize],
+                        overlay.b_edges[b_edge as usize],
+                    )
+                } else {
+                    (
+                        overlay.b_edges[b_edge as usize],
+                        overlay.a_edges[a_edge as usize],
+                    )
+                };
+                let [p, q] = own_edge;
+                let [c, d] = other_edge;
+                let (xp, xq) = (own_points[p as usize], own_points[q as usize]);
+                let (xc, xd) = (other_points[c as usize], other_points[d as usize]);
+                let [dp, dq] = accurate_determinants([[xc, xd, xp], [xc, xd, xq]]);
+                let edge = if on_a { a_edge } else { b_edge };
+                surface.on_edge(p, q, crossing_parameter(dp, dq), faces[edge as usize])
+            }
+        })
+        .collect()
 }
 
 /// μ = d_p / (d_p − d_q) for the signed distances of an edge's ends from

@@ -160,8 +160,14 @@ impl Correspondence {
     ) -> Result<Correspondence, CorrespondenceError> {
         let super_graph = Connectivity::from_csr(vertex_count, face_offsets, face_vertices)
             .map_err(CorrespondenceError::SuperGraph)?;
-        validate_map(&super_graph, &to_a, a, Side::A)?;
-        validate_map(&super_graph, &to_b, b, Side::B)?;
+        // Each side on its own thread (a common mesh has ~10⁵ vertices); A's
+        // error is reported first, as when they ran one after the other.
+        let (on_a, on_b) = rayon::join(
+            || validate_map(&super_graph, &to_a, a, Side::A),
+            || validate_map(&super_graph, &to_b, b, Side::B),
+        );
+        on_a?;
+        on_b?;
         Ok(Correspondence {
             super_graph: Arc::new(super_graph),
             to_a,
