@@ -12,8 +12,12 @@ import numpy as np
 import pytest
 
 import intrimorph as im
-from intrimorph import functional_map
-from intrimorph.nearest import nearest_in_triangles
+from intrimorph import _core, functional_map
+from intrimorph.nearest import (
+    nearest_in_triangles,
+    nearest_in_triangles_numpy,
+    nearest_point_around,
+)
 from intrimorph.registration import REGISTRATION_SPECTRAL_SIZE, register
 
 from conftest import TRUTH_CASES, data_file, truth_case, write_obj
@@ -207,11 +211,14 @@ def explicit_nearest_in_triangles(
     return best, best_distance
 
 
+@pytest.mark.parametrize("search", [nearest_in_triangles, nearest_in_triangles_numpy])
 @pytest.mark.parametrize("dimension", [3, 12])
-def test_the_nearest_point_in_triangles_is_the_explicit_searchs(dimension: int) -> None:
+def test_the_nearest_point_in_triangles_is_the_explicit_searchs(
+    dimension: int, search: object
+) -> None:
     """The preimages' search from six dot products per row gives the explicit search's
     points: the same weights and squared distances, inside and outside the triangles,
-    in 3-D (the registration) and in spectral dimensions."""
+    in 3-D (the registration) and in spectral dimensions; the engine's and numpy's alike."""
     rng = np.random.default_rng(dimension)
     points = rng.standard_normal((300, dimension))
     triangles = rng.choice(300, size=(2000, 3))
@@ -223,7 +230,7 @@ def test_the_nearest_point_in_triangles_is_the_explicit_searchs(dimension: int) 
     queries = (
         near + rng.standard_normal(near.shape) * rng.choice([0.01, 0.5, 3.0], len(near))[:, None]
     )
-    weights, distance = nearest_in_triangles(points, triangles, queries)
+    weights, distance = search(points, triangles, queries)  # type: ignore[operator]
     expected_weights, expected_distance = explicit_nearest_in_triangles(points, triangles, queries)
     assert (weights >= 0).all()
     np.testing.assert_allclose(weights.sum(axis=1), 1.0, rtol=0, atol=1e-12)
@@ -233,6 +240,66 @@ def test_the_nearest_point_in_triangles_is_the_explicit_searchs(dimension: int) 
     point = np.einsum("tk,tkd->td", weights, points[triangles])
     expected_point = np.einsum("tk,tkd->td", expected_weights, points[triangles])
     np.testing.assert_allclose(point, expected_point, rtol=0, atol=1e-7)
+
+
+def test_the_nearest_point_around_a_vertex_is_the_nearest_of_its_triangles() -> None:
+    """The engine's search around a vertex gives, for each query, the point of the
+    triangles around its vertex nearest it (each triangle searched on its own as the
+    reference), whatever the arrays' memory order: a Fortran-ordered solve's result and a
+    column slice read as rows, not as their memory."""
+    spot = im.load(data_file("spot/spot_triangulated.obj"))
+    triangles = spot.triangles
+    rng = np.random.default_rng(5)
+    points = np.asfortranarray(
+        np.hstack([spot.positions, rng.standard_normal((len(spot.positions), 2))])
+    )
+    vertices = rng.choice(len(points), 500)
+    queries = points[vertices] + 0.05 * rng.standard_normal((500, 5))
+    corners, weights = nearest_point_around(points, triangles, vertices, queries[:, :])
+    found = np.einsum("vk,vkd->vd", weights, points[corners])
+    for k in range(0, 500, 25):
+        around = triangles[(triangles == vertices[k]).any(axis=1)]
+        candidate_weights, squared = nearest_in_triangles_numpy(
+            np.ascontiguousarray(points), around, np.repeat(queries[None, k], len(around), axis=0)
+        )
+        best = int(np.argmin(squared))
+        expected = candidate_weights[best] @ points[around[best]]
+        np.testing.assert_allclose(found[k], expected, rtol=0, atol=1e-12)
+        assert vertices[k] in corners[k]
+    # Only the first three columns: a strided view, searched as its rows.
+    sliced_corners, sliced_weights = nearest_point_around(
+        points[:, :3], triangles, vertices, np.asfortranarray(queries[:, :3])
+    )
+    expected_corners, expected_weights = nearest_point_around(
+        np.ascontiguousarray(points[:, :3]),
+        triangles,
+        vertices,
+        np.ascontiguousarray(queries[:, :3]),
+    )
+    np.testing.assert_array_equal(sliced_corners, expected_corners)
+    np.testing.assert_array_equal(sliced_weights, expected_weights)
+
+
+def test_the_registrations_rotations_are_the_best_proper_rotations() -> None:
+    """Each covariance's rotation (Horn's quaternion, in the engine) is the polar
+    rotation of the SVD (with the reflection turned out): the proper rotation maximising
+    tr(R S), on rotated point sets with noise and on flat rings (rank two)."""
+    rng = np.random.default_rng(3)
+    u, _, vt = np.linalg.svd(rng.standard_normal((400, 3, 3)))
+    truth = u @ vt
+    truth[np.linalg.det(truth) < 0] *= -1
+    rest = rng.standard_normal((400, 6, 3))
+    rest[200:, :, 2] *= 1e-3
+    deformed = np.einsum("vab,veb->vea", truth, rest) + 1e-3 * rng.standard_normal(rest.shape)
+    covariances = np.einsum("vea,veb->vab", rest, deformed)
+    rotations = _core.best_rotations(covariances)
+    u, _, vt = np.linalg.svd(covariances)
+    flip = np.ones((400, 3))
+    flip[:, 2] = np.sign(np.linalg.det(np.transpose(vt, (0, 2, 1)) @ np.transpose(u, (0, 2, 1))))
+    expected = np.transpose(vt, (0, 2, 1)) @ (flip[:, :, None] * np.transpose(u, (0, 2, 1)))
+    np.testing.assert_allclose(rotations, expected, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.det(rotations), 1.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rotations, truth, rtol=0, atol=0.05)
 
 
 @pytest.fixture(scope="module")
