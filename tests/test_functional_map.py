@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 import intrimorph as im
-from intrimorph import _core, functional_map
+from intrimorph import functional_map
 from intrimorph.nearest import (
     nearest_in_triangles,
-    nearest_in_triangles_numpy,
     nearest_point_around,
+    nearest_point_around_numpy,
 )
 from intrimorph.registration import REGISTRATION_SPECTRAL_SIZE, register
 
@@ -211,14 +211,11 @@ def explicit_nearest_in_triangles(
     return best, best_distance
 
 
-@pytest.mark.parametrize("search", [nearest_in_triangles, nearest_in_triangles_numpy])
 @pytest.mark.parametrize("dimension", [3, 12])
-def test_the_nearest_point_in_triangles_is_the_explicit_searchs(
-    dimension: int, search: object
-) -> None:
+def test_the_nearest_point_in_triangles_is_the_explicit_searchs(dimension: int) -> None:
     """The preimages' search from six dot products per row gives the explicit search's
     points: the same weights and squared distances, inside and outside the triangles,
-    in 3-D (the registration) and in spectral dimensions; the engine's and numpy's alike."""
+    in 3-D (the registration) and in spectral dimensions."""
     rng = np.random.default_rng(dimension)
     points = rng.standard_normal((300, dimension))
     triangles = rng.choice(300, size=(2000, 3))
@@ -230,7 +227,7 @@ def test_the_nearest_point_in_triangles_is_the_explicit_searchs(
     queries = (
         near + rng.standard_normal(near.shape) * rng.choice([0.01, 0.5, 3.0], len(near))[:, None]
     )
-    weights, distance = search(points, triangles, queries)  # type: ignore[operator]
+    weights, distance = nearest_in_triangles(points, triangles, queries)
     expected_weights, expected_distance = explicit_nearest_in_triangles(points, triangles, queries)
     assert (weights >= 0).all()
     np.testing.assert_allclose(weights.sum(axis=1), 1.0, rtol=0, atol=1e-12)
@@ -259,7 +256,7 @@ def test_the_nearest_point_around_a_vertex_is_the_nearest_of_its_triangles() -> 
     found = np.einsum("vk,vkd->vd", weights, points[corners])
     for k in range(0, 500, 25):
         around = triangles[(triangles == vertices[k]).any(axis=1)]
-        candidate_weights, squared = nearest_in_triangles_numpy(
+        candidate_weights, squared = nearest_in_triangles(
             np.ascontiguousarray(points), around, np.repeat(queries[None, k], len(around), axis=0)
         )
         best = int(np.argmin(squared))
@@ -278,28 +275,13 @@ def test_the_nearest_point_around_a_vertex_is_the_nearest_of_its_triangles() -> 
     )
     np.testing.assert_array_equal(sliced_corners, expected_corners)
     np.testing.assert_array_equal(sliced_weights, expected_weights)
-
-
-def test_the_registrations_rotations_are_the_best_proper_rotations() -> None:
-    """Each covariance's rotation (Horn's quaternion, in the engine) is the polar
-    rotation of the SVD (with the reflection turned out): the proper rotation maximising
-    tr(R S), on rotated point sets with noise and on flat rings (rank two)."""
-    rng = np.random.default_rng(3)
-    u, _, vt = np.linalg.svd(rng.standard_normal((400, 3, 3)))
-    truth = u @ vt
-    truth[np.linalg.det(truth) < 0] *= -1
-    rest = rng.standard_normal((400, 6, 3))
-    rest[200:, :, 2] *= 1e-3
-    deformed = np.einsum("vab,veb->vea", truth, rest) + 1e-3 * rng.standard_normal(rest.shape)
-    covariances = np.einsum("vea,veb->vab", rest, deformed)
-    rotations = _core.best_rotations(covariances)
-    u, _, vt = np.linalg.svd(covariances)
-    flip = np.ones((400, 3))
-    flip[:, 2] = np.sign(np.linalg.det(np.transpose(vt, (0, 2, 1)) @ np.transpose(u, (0, 2, 1))))
-    expected = np.transpose(vt, (0, 2, 1)) @ (flip[:, :, None] * np.transpose(u, (0, 2, 1)))
-    np.testing.assert_allclose(rotations, expected, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(np.linalg.det(rotations), 1.0, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(rotations, truth, rtol=0, atol=0.05)
+    # In 3-D the engine's search is numpy's bit for bit (the automatic map's points turn
+    # on their last bits): the same corners, ties included, and the same weights.
+    numpy_corners, numpy_weights = nearest_point_around_numpy(
+        np.ascontiguousarray(points[:, :3]), triangles, vertices, queries[:, :3]
+    )
+    np.testing.assert_array_equal(sliced_corners, numpy_corners)
+    np.testing.assert_array_equal(sliced_weights, numpy_weights)
 
 
 @pytest.fixture(scope="module")

@@ -33,7 +33,7 @@ import numpy.typing as npt
 from .correspondence import Correspondence, SurfacePoint
 from .errors import CorrespondenceError, IntrimorphWarning, InvalidMeshError
 from .mesh import Mesh
-from .nearest import nearest_in_triangles_numpy, nearest_point_around, rowwise_dot
+from .nearest import nearest_in_triangles, nearest_point_around, rowwise_dot
 
 #: The domains of meshes of different connectivity: the denser input resampled onto the
 #: other (the default), or the exact overlay M itself (exact ends, slivers, nine times the size).
@@ -416,7 +416,7 @@ def closest_points(points: FloatArray, surface: Mesh, candidates: int = 24) -> F
     _, nearest = cKDTree(corners.mean(axis=1)).query(points, k=count)
     nearest = np.asarray(nearest).reshape(len(points), count)
     flat = nearest.reshape(-1)
-    weights, squared = nearest_in_triangles_numpy(
+    weights, squared = nearest_in_triangles(
         surface.positions, triangles[flat], np.repeat(points, count, axis=0)
     )
     found = np.einsum("nk,nkd->nd", weights, corners[flat]).reshape(len(points), count, 3)

@@ -63,7 +63,7 @@ import scipy.sparse.linalg  # type: ignore[import-untyped]
 from . import _core
 from .errors import IntrimorphError
 from .mesh import Mesh
-from .nearest import nearest_member, nearest_point_around
+from .nearest import nearest_member, nearest_point_around, nearest_point_around_numpy
 from .registration import (
     REGISTRATION_SPECTRAL_SIZE,
     Registration,
@@ -309,15 +309,12 @@ def orientation_operators(spectrum: Spectrum, descriptors: FloatArray, size: int
     # ⟨n × ∇d, ∇g⟩ averaged onto each face's corners: the operator's (i, j) entry is
     # Σ_faces (φ_i summed over the corners) / 3 · ⟨n × ∇d, ∇φ_j⟩ · area; in the mass inner
     # product the vertex average's 1 / (vertex area) cancels. With the basis gradients
-    # times the area (G: (T, 3, size)), entry (i, j) of descriptor p is
-    # Σ_faces corner_sum_i · Σ_c (n × ∇d_p)_c G_c,j: the inner sums first, (T, p, size),
-    # then one product of (size, T) by (T, p · size) per block of faces (a loop over
-    # descriptors took 0.6 s a mesh; the products per axis of (p, T) by (T, size²), three
-    # times the work of this order, 0.15 s for both meshes at 1500 vertices).
+    # times the area (per axis c, G_c: (T, size)), entry (i, j) of descriptor p is
+    # Σ_c Σ_faces (n × ∇d_p)_c · corner_sum_i · G_c,j: one product of (p, T) by
+    # (T, size²) per axis and block of faces (a loop over descriptors took 0.6 s a mesh).
     corner_sums = basis[triangles].sum(axis=1) / 3.0  # (T, size)
     values = descriptors[triangles]  # (T, 3, p)
-    count = descriptors.shape[1]
-    operators = np.zeros((size, count * size))
+    operators = np.zeros((descriptors.shape[1], size * size))
     for start in range(0, len(triangles), ORIENTATION_BLOCK):
         faces = slice(start, start + ORIENTATION_BLOCK)
         gradient = (
@@ -325,14 +322,15 @@ def orientation_operators(spectrum: Spectrum, descriptors: FloatArray, size: int
             / areas[faces, None, None]
         )  # (t, p, 3)
         rotated = np.cross(normal[faces, None, :], gradient)  # (t, p, 3)
-        basis_gradient = np.add.reduce(
-            [basis[triangles[faces, k], None, :] * directions[k][faces, :, None] for k in range(3)]
-        )  # (t, 3, size)
-        turned = np.einsum("tpc,tcj->tpj", rotated, basis_gradient)  # (t, p, size)
-        operators += corner_sums[faces].T @ turned.reshape(len(turned), -1)
-    stacked: FloatArray = np.ascontiguousarray(
-        operators.reshape(size, count, size).transpose(1, 0, 2)
-    )
+        for c in range(3):
+            basis_gradient: FloatArray = np.add.reduce(
+                [basis[triangles[faces, k]] * directions[k][faces, c, None] for k in range(3)]
+            )
+            products = (corner_sums[faces, :, None] * basis_gradient[:, None, :]).reshape(
+                -1, size * size
+            )
+            operators += rotated[:, :, c].T @ products
+    stacked: FloatArray = operators.reshape(-1, size, size)
     return stacked
 
 
@@ -663,7 +661,10 @@ def _through_coarse(
     mesh (:meth:`Level.to_full`)."""
     queries = source.lift(source_values, rows)
     start = coarse_map[source.nearest_coarse(rows)]
-    corners, weights = nearest_point_around(target_points, target.coarse_triangles, start, queries)
+    # In the spectral dimensions numpy's own search (see nearest_point_around_numpy).
+    corners, weights = nearest_point_around_numpy(
+        target_points, target.coarse_triangles, start, queries
+    )
     return target.to_full(corners, weights)
 
 

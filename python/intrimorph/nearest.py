@@ -56,7 +56,7 @@ def _rows(values: npt.ArrayLike) -> FloatArray:
     return rows
 
 
-def nearest_in_triangles_numpy(
+def _nearest_in_triangles_numpy(
     points: FloatArray, triangles: IndexArray, queries: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
     """For each row k, the barycentric weights (3,) of the point of triangle
@@ -65,13 +65,7 @@ def nearest_in_triangles_numpy(
     inside, else the nearest of the three edges' nearest points. Everything follows from
     six dot products per row (|q − p₀ − u e₁ − v e₂|² is a quadratic in u, v), so the
     corners are gathered once (the explicit points and distances of every option took
-    most of the preimages' 4–7 s). :func:`nearest_in_triangles` in numpy's rounding, kept
-    for :func:`intrimorph.domain.closest_points` alone: the benchmarks remesh their hidden
-    pairs' B with it, and the automatic map on one of them (cheburashka 04,
-    benchmarks/hidden_pairs.py) untangles or not on the last bits of B's vertices (with
-    the engine's search, which rounds differently, B moved by 1e-16 and its registered
-    map no longer untangled: 5.3 % mean error instead of 1.0 %, with the numerics of
-    before and after issue 22's speed work alike), so the pairs measured stay the same."""
+    most of the preimages' 4–7 s)."""
     corner = points[triangles[:, 0]]
     first, second = points[triangles[:, 1]] - corner, points[triangles[:, 2]] - corner
     offset = queries - corner
@@ -119,6 +113,33 @@ def nearest_in_triangles_numpy(
     return weights, np.maximum(best_distance, 0.0)
 
 
+def nearest_point_around_numpy(
+    points: FloatArray, triangles: IndexArray, vertices: IndexArray, queries: FloatArray
+) -> tuple[IndexArray, FloatArray]:
+    """For each query k, of the triangles around vertex ``vertices[k]``, the point
+    (corners (3,), barycentric weights (3,)) of the surface ``points`` (rows of
+    any dimension) nearest ``queries[k]``: :func:`nearest_point_around` in numpy, for the
+    automatic map's search in spectral dimensions. The engine's sums three products in
+    numpy's order, so in 3-D both give the same points bit for bit; in more dimensions
+    numpy's einsum sums in SIMD lanes the engine does not reproduce, and the map's points
+    there must stay numpy's: the untangling of B's mapped embedding turns on their last
+    bits on some pairs (docs/different-connectivity.md §2.4)."""
+    # The triangles around each vertex, as compressed rows.
+    order = np.argsort(triangles.ravel(), kind="stable")
+    counts = np.bincount(triangles.ravel(), minlength=len(points))
+    offsets = np.concatenate([[0], np.cumsum(counts)])
+    per_query = counts[vertices]
+    owner = np.repeat(np.arange(len(queries)), per_query)
+    within = np.arange(len(owner)) - np.repeat(np.cumsum(per_query) - per_query, per_query)
+    candidates = triangles[order[offsets[vertices][owner] + within] // 3]
+    weights, distance = _nearest_in_triangles_numpy(points, candidates, queries[owner])
+    # The nearest candidate of each query: owners are sorted, so the first of each run
+    # after sorting by (owner, distance).
+    ranked = np.lexsort((distance, owner))
+    first = ranked[np.concatenate([[True], owner[ranked][1:] != owner[ranked][:-1]])]
+    return candidates[first], weights[first]
+
+
 def nearest_member(
     points: FloatArray, labels: IndexArray, groups: IndexArray, queries: FloatArray
 ) -> IndexArray:
@@ -146,7 +167,7 @@ def nearest_member(
 
 __all__ = [
     "nearest_in_triangles",
-    "nearest_in_triangles_numpy",
+    "nearest_point_around_numpy",
     "nearest_member",
     "nearest_point_around",
     "rowwise_dot",

@@ -13,7 +13,6 @@ import numpy.typing as npt
 import scipy.sparse  # type: ignore[import-untyped]
 import scipy.sparse.linalg  # type: ignore[import-untyped]
 
-from . import _core
 from .nearest import nearest_point_around
 
 FloatArray = npt.NDArray[np.float64]
@@ -56,6 +55,18 @@ def vertex_normals(positions: FloatArray, triangles: IndexArray) -> FloatArray:
         )
     normals: FloatArray = summed / np.maximum(np.linalg.norm(summed, axis=1, keepdims=True), 1e-300)
     return normals
+
+
+def _best_rotations(covariances: FloatArray) -> FloatArray:
+    """(V, 3, 3): the rotations R maximising tr(R S) of each covariance S (Kabsch)."""
+    u, _, vt = np.linalg.svd(covariances)
+    rotations: FloatArray = np.transpose(vt, (0, 2, 1)) @ np.transpose(u, (0, 2, 1))
+    reflected = np.linalg.det(rotations) < 0
+    vt[reflected, 2, :] *= -1
+    rotations[reflected] = np.transpose(vt[reflected], (0, 2, 1)) @ np.transpose(
+        u[reflected], (0, 2, 1)
+    )
+    return rotations
 
 
 @dataclass(frozen=True)
@@ -145,9 +156,7 @@ def register(
         covariances = endpoints @ (
             rest_edges[:, :, None] * (difference @ positions)[:, None, :]
         ).reshape(count, 9)
-        # The engine's closed form (Horn's quaternion): batched 3 × 3 SVDs in numpy were a
-        # third of the registration's time.
-        rotations = _core.best_rotations(np.ascontiguousarray(covariances.reshape(-1, 3, 3)))
+        rotations = _best_rotations(covariances.reshape(-1, 3, 3))
         turned = 0.5 * np.einsum(
             "eab,eb->ea", rotations[edges[:, 0]] + rotations[edges[:, 1]], rest_edges
         )

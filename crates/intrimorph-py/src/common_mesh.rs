@@ -6,9 +6,7 @@ use crate::errors::{correspondence_error, guarded, mesh_error, python_error};
 use crate::mesh::CoreMesh;
 use intrimorph_core::correspondence::Side;
 use numpy::ndarray::Array2;
-use numpy::{
-    IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
-};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -520,41 +518,5 @@ pub(crate) fn nearest_in_triangles<'py>(
                 .into_pyarray(py),
             PyArray1::from_vec(py, squared),
         ))
-    })
-}
-
-/// (V, 3, 3) float64: for each (3, 3) covariance S = Σ r dᵀ of rest vectors r
-/// and deformed ones d, the rotation R (rows) maximising tr(R S).
-#[pyfunction]
-pub(crate) fn best_rotations<'py>(
-    py: Python<'py>,
-    covariances: PyReadonlyArray3<'py, f64>,
-) -> PyResult<Bound<'py, PyArray3<f64>>> {
-    guarded(py, "best_rotations", || {
-        let view = covariances.as_array();
-        if view.shape()[1] != 3 || view.shape()[2] != 3 {
-            return Err(PyValueError::new_err(
-                "covariances must have shape (V, 3, 3)",
-            ));
-        }
-        let matrices: Vec<[[f64; 3]; 3]> = view
-            .outer_iter()
-            .map(|m| [0, 1, 2].map(|a| [0, 1, 2].map(|b| m[[a, b]])))
-            .collect();
-        let rotations: Vec<f64> = py.detach(|| {
-            matrices
-                .iter()
-                .flat_map(|s| {
-                    intrimorph_core::common_mesh::registration::best_rotation(s)
-                        .into_iter()
-                        .flatten()
-                })
-                .collect()
-        });
-        Ok(
-            numpy::ndarray::Array3::from_shape_vec((matrices.len(), 3, 3), rotations)
-                .expect("V × 3 × 3")
-                .into_pyarray(py),
-        )
     })
 }

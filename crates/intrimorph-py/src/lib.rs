@@ -13,8 +13,8 @@ mod registry;
 mod sequence;
 
 use crate::common_mesh::{
-    best_rotations, correspond, correspond_on_embedding, embed_for_map, nearest_in_triangles,
-    nearest_point_around, sphere_embedding, sphere_validity, CoreSphereEmbedding,
+    correspond, correspond_on_embedding, embed_for_map, nearest_in_triangles, nearest_point_around,
+    sphere_embedding, sphere_validity, CoreSphereEmbedding,
 };
 use crate::correspondence::{search, simplify, CoreCorrespondence};
 use crate::errors::record_panics;
@@ -37,7 +37,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(correspond_on_embedding, m)?)?;
     m.add_function(wrap_pyfunction!(nearest_point_around, m)?)?;
     m.add_function(wrap_pyfunction!(nearest_in_triangles, m)?)?;
-    m.add_function(wrap_pyfunction!(best_rotations, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
     m.add_function(wrap_pyfunction!(metric_keys, m)?)?;
     m.add_function(wrap_pyfunction!(method_capabilities, m)?)?;

@@ -19,7 +19,6 @@ pub mod embedding;
 pub mod mapped;
 pub mod nearest;
 pub mod overlay;
-pub mod registration;
 pub mod snap;
 
 use crate::correspondence::{Correspondence, CorrespondenceError, SurfacePoint};

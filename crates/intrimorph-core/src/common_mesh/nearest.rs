@@ -45,16 +45,20 @@ pub fn nearest_in_triangle(points: Rows<'_>, corners: [usize; 3], query: &[f64])
         points.row(corners[1]),
         points.row(corners[2]),
     );
-    let (mut oo, mut of, mut os, mut ff, mut fs, mut ss) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for k in 0..points.dimension {
-        let (first, second, offset) = (p1[k] - p0[k], p2[k] - p0[k], query[k] - p0[k]);
-        oo += offset * offset;
-        of += offset * first;
-        os += offset * second;
-        ff += first * first;
-        fs += first * second;
-        ss += second * second;
-    }
+    let dimension = points.dimension;
+    let first: Vec<f64> = (0..dimension).map(|k| p1[k] - p0[k]).collect();
+    let second: Vec<f64> = (0..dimension).map(|k| p2[k] - p0[k]).collect();
+    let offset: Vec<f64> = (0..dimension).map(|k| query[k] - p0[k]).collect();
+    let (oo, of, os) = (
+        dot(&offset, &offset),
+        dot(&offset, &first),
+        dot(&offset, &second),
+    );
+    let (ff, fs, ss) = (
+        dot(&first, &first),
+        dot(&first, &second),
+        dot(&second, &second),
+    );
     let squared =
         |u: f64, v: f64| oo - 2.0 * (u * of + v * os) + u * u * ff + 2.0 * u * v * fs + v * v * ss;
     let determinant = (ff * ss - fs * fs).max(1e-300);
@@ -86,6 +90,18 @@ pub fn nearest_in_triangle(points: Rows<'_>, corners: [usize; 3], query: &[f64])
         weights,
         squared: best.2.max(0.0),
     }
+}
+
+/// The dot product, three products summed as (x₀y₀ + x₂y₂) + x₁y₁: the order
+/// of numpy's `einsum` on x86-64 (two SIMD lanes, then their sum), so that
+/// the automatic map's points are those of its numpy search bit for bit
+/// (the untangling of B's mapped embedding turns on their last bits on some
+/// pairs: docs/different-connectivity.md §2.4).
+fn dot(x: &[f64], y: &[f64]) -> f64 {
+    if let ([x0, x1, x2], [y0, y1, y2]) = (x, y) {
+        return (x0 * y0 + x2 * y2) + x1 * y1;
+    }
+    x.iter().zip(y).map(|(a, b)| a * b).sum()
 }
 
 /// Each vertex's triangles (indices into `triangles`), as compressed rows:
