@@ -1,6 +1,7 @@
 """Nearest points of triangle meshes: each query's nearest point of one given triangle,
-or of the triangles around one given vertex (the engine's search), and the nearest of
-labelled rows (numpy). The automatic map (:mod:`intrimorph.functional_map`: preimages,
+or of the triangles around one given vertex (the engine's search; numpy's kept for the
+automatic map's spectral dimensions, :func:`nearest_point_around_numpy`), and the nearest
+of labelled rows (numpy). The automatic map (:mod:`intrimorph.functional_map`: preimages,
 registration onto B) and the resampled domain (:mod:`intrimorph.domain`: the far end's
 deviation, the closest points its benchmarks and tests measure) use the same search."""
 
