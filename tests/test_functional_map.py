@@ -13,7 +13,11 @@ import pytest
 
 import intrimorph as im
 from intrimorph import functional_map
-from intrimorph.nearest import nearest_in_triangles
+from intrimorph.nearest import (
+    nearest_in_triangles,
+    nearest_point_around,
+    nearest_point_around_numpy,
+)
 from intrimorph.registration import REGISTRATION_SPECTRAL_SIZE, register
 
 from conftest import TRUTH_CASES, data_file, truth_case, write_obj
@@ -233,6 +237,51 @@ def test_the_nearest_point_in_triangles_is_the_explicit_searchs(dimension: int) 
     point = np.einsum("tk,tkd->td", weights, points[triangles])
     expected_point = np.einsum("tk,tkd->td", expected_weights, points[triangles])
     np.testing.assert_allclose(point, expected_point, rtol=0, atol=1e-7)
+
+
+def test_the_nearest_point_around_a_vertex_is_the_nearest_of_its_triangles() -> None:
+    """The engine's search around a vertex gives, for each query, the point of the
+    triangles around its vertex nearest it (each triangle searched on its own as the
+    reference), whatever the arrays' memory order: a Fortran-ordered solve's result and a
+    column slice read as rows, not as their memory."""
+    spot = im.load(data_file("spot/spot_triangulated.obj"))
+    triangles = spot.triangles
+    rng = np.random.default_rng(5)
+    points = np.asfortranarray(
+        np.hstack([spot.positions, rng.standard_normal((len(spot.positions), 2))])
+    )
+    vertices = rng.choice(len(points), 500)
+    queries = points[vertices] + 0.05 * rng.standard_normal((500, 5))
+    corners, weights = nearest_point_around(points, triangles, vertices, queries[:, :])
+    found = np.einsum("vk,vkd->vd", weights, points[corners])
+    for k in range(0, 500, 25):
+        around = triangles[(triangles == vertices[k]).any(axis=1)]
+        candidate_weights, squared = nearest_in_triangles(
+            np.ascontiguousarray(points), around, np.repeat(queries[None, k], len(around), axis=0)
+        )
+        best = int(np.argmin(squared))
+        expected = candidate_weights[best] @ points[around[best]]
+        np.testing.assert_allclose(found[k], expected, rtol=0, atol=1e-12)
+        assert vertices[k] in corners[k]
+    # Only the first three columns: a strided view, searched as its rows.
+    sliced_corners, sliced_weights = nearest_point_around(
+        points[:, :3], triangles, vertices, np.asfortranarray(queries[:, :3])
+    )
+    expected_corners, expected_weights = nearest_point_around(
+        np.ascontiguousarray(points[:, :3]),
+        triangles,
+        vertices,
+        np.ascontiguousarray(queries[:, :3]),
+    )
+    np.testing.assert_array_equal(sliced_corners, expected_corners)
+    np.testing.assert_array_equal(sliced_weights, expected_weights)
+    # In 3-D the engine's search is numpy's bit for bit (the automatic map's points turn
+    # on their last bits): the same corners, ties included, and the same weights.
+    numpy_corners, numpy_weights = nearest_point_around_numpy(
+        np.ascontiguousarray(points[:, :3]), triangles, vertices, queries[:, :3]
+    )
+    np.testing.assert_array_equal(sliced_corners, numpy_corners)
+    np.testing.assert_array_equal(sliced_weights, numpy_weights)
 
 
 @pytest.fixture(scope="module")

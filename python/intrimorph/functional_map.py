@@ -63,7 +63,7 @@ import scipy.sparse.linalg  # type: ignore[import-untyped]
 from . import _core
 from .errors import IntrimorphError
 from .mesh import Mesh
-from .nearest import nearest_member, nearest_point_around
+from .nearest import nearest_member, nearest_point_around, nearest_point_around_numpy
 from .registration import (
     REGISTRATION_SPECTRAL_SIZE,
     Registration,
@@ -661,7 +661,10 @@ def _through_coarse(
     mesh (:meth:`Level.to_full`)."""
     queries = source.lift(source_values, rows)
     start = coarse_map[source.nearest_coarse(rows)]
-    corners, weights = nearest_point_around(target_points, target.coarse_triangles, start, queries)
+    # In the spectral dimensions numpy's own search (see nearest_point_around_numpy).
+    corners, weights = nearest_point_around_numpy(
+        target_points, target.coarse_triangles, start, queries
+    )
     return target.to_full(corners, weights)
 
 

@@ -1,13 +1,16 @@
-"""Nearest points of triangle meshes, vectorised over rows (numpy only): each query's
-nearest point of one given triangle, or of the triangles around one given vertex. The
-automatic map (:mod:`intrimorph.functional_map`: preimages, registration onto B) and the
-resampled domain (:mod:`intrimorph.domain`: the far end's deviation, the closest points its
-benchmarks and tests measure) use the same search."""
+"""Nearest points of triangle meshes: each query's nearest point of one given triangle,
+or of the triangles around one given vertex (the engine's search; numpy's kept for the
+automatic map's spectral dimensions, :func:`nearest_point_around_numpy`), and the nearest
+of labelled rows (numpy). The automatic map (:mod:`intrimorph.functional_map`: preimages,
+registration onto B) and the resampled domain (:mod:`intrimorph.domain`: the far end's
+deviation, the closest points its benchmarks and tests measure) use the same search."""
 
 from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+
+from . import _core
 
 FloatArray = npt.NDArray[np.float64]
 IndexArray = npt.NDArray[np.int64]
@@ -19,6 +22,42 @@ def rowwise_dot(x: FloatArray, y: FloatArray) -> FloatArray:
 
 
 def nearest_in_triangles(
+    points: FloatArray, triangles: IndexArray, queries: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """For each row k, the barycentric weights (3,) of the point of triangle
+    ``triangles[k]`` (its corners' rows of ``points``, any dimension) nearest
+    ``queries[k]``, and the squared distance: the plane's nearest point if it lies
+    inside, else the nearest of the three edges' nearest points (six dot products per
+    row, in the engine: row by row in numpy this search was a fifth of the map's time)."""
+    weights, squared = _core.nearest_in_triangles(
+        _rows(points), np.ascontiguousarray(triangles, dtype=np.int64), _rows(queries)
+    )
+    return weights, squared
+
+
+def nearest_point_around(
+    points: FloatArray, triangles: IndexArray, vertices: IndexArray, queries: FloatArray
+) -> tuple[IndexArray, FloatArray]:
+    """For each query k, of the triangles around vertex ``vertices[k]``, the point
+    (corners (3,), barycentric weights (3,)) of the surface ``points`` (rows of
+    any dimension) nearest ``queries[k]`` (the first such triangle among equals)."""
+    corners, weights = _core.nearest_point_around(
+        _rows(points),
+        np.ascontiguousarray(triangles, dtype=np.int64),
+        np.ascontiguousarray(vertices, dtype=np.int64),
+        _rows(queries),
+    )
+    return corners, weights
+
+
+def _rows(values: npt.ArrayLike) -> FloatArray:
+    """Rows as the engine takes them: a (N, d) float64 array (C-contiguous ones are not
+    copied)."""
+    rows: FloatArray = np.asarray(values, dtype=np.float64)
+    return rows
+
+
+def _nearest_in_triangles_numpy(
     points: FloatArray, triangles: IndexArray, queries: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
     """For each row k, the barycentric weights (3,) of the point of triangle
@@ -75,12 +114,17 @@ def nearest_in_triangles(
     return weights, np.maximum(best_distance, 0.0)
 
 
-def nearest_point_around(
+def nearest_point_around_numpy(
     points: FloatArray, triangles: IndexArray, vertices: IndexArray, queries: FloatArray
 ) -> tuple[IndexArray, FloatArray]:
     """For each query k, of the triangles around vertex ``vertices[k]``, the point
     (corners (3,), barycentric weights (3,)) of the surface ``points`` (rows of
-    any dimension) nearest ``queries[k]``."""
+    any dimension) nearest ``queries[k]``: :func:`nearest_point_around` in numpy, for the
+    automatic map's search in spectral dimensions. The engine's sums three products in
+    numpy's order, so in 3-D both give the same points bit for bit; in more dimensions
+    numpy's einsum sums in SIMD lanes the engine does not reproduce, and the map's points
+    there must stay numpy's: the untangling of B's mapped embedding turns on their last
+    bits on some pairs (docs/different-connectivity.md §2.4)."""
     # The triangles around each vertex, as compressed rows.
     order = np.argsort(triangles.ravel(), kind="stable")
     counts = np.bincount(triangles.ravel(), minlength=len(points))
@@ -89,7 +133,7 @@ def nearest_point_around(
     owner = np.repeat(np.arange(len(queries)), per_query)
     within = np.arange(len(owner)) - np.repeat(np.cumsum(per_query) - per_query, per_query)
     candidates = triangles[order[offsets[vertices][owner] + within] // 3]
-    weights, distance = nearest_in_triangles(points, candidates, queries[owner])
+    weights, distance = _nearest_in_triangles_numpy(points, candidates, queries[owner])
     # The nearest candidate of each query: owners are sorted, so the first of each run
     # after sorting by (owner, distance).
     ranked = np.lexsort((distance, owner))
@@ -122,4 +166,10 @@ def nearest_member(
     return nearest
 
 
-__all__ = ["nearest_in_triangles", "nearest_member", "nearest_point_around", "rowwise_dot"]
+__all__ = [
+    "nearest_in_triangles",
+    "nearest_point_around_numpy",
+    "nearest_member",
+    "nearest_point_around",
+    "rowwise_dot",
+]
