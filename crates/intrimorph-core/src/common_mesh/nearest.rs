@@ -177,8 +177,8 @@ mod tests {
         let inside = nearest_in_triangle(rows(&SQUARE), [0, 1, 2], &[0.75, 0.25, 2.0]);
         assert!((inside.squared - 4.0).abs() < 1e-12);
         let expected = [0.25, 0.5, 0.25];
-        for k in 0..3 {
-            assert!((inside.weights[k] - expected[k]).abs() < 1e-12);
+        for (weight, expected) in inside.weights.iter().zip(expected) {
+            assert!((weight - expected).abs() < 1e-12);
         }
         // Beyond the corner (1, 0): that corner, at distance √2.
         let outside = nearest_in_triangle(rows(&SQUARE), [0, 1, 2], &[2.0, -1.0, 0.0]);
