@@ -80,6 +80,21 @@ pub trait Lanes: Copy {
     fn reciprocal(self) -> Self;
     /// The sum of the lanes.
     fn sum(self) -> f64;
+    /// `√self`, correctly rounded in every form (the same bits as `f64::sqrt`).
+    fn sqrt(self) -> Self;
+    /// `self / other`, correctly rounded in every form.
+    fn div(self, other: Self) -> Self;
+    /// `min(self, other)` (operands not NaN).
+    fn min(self, other: Self) -> Self;
+    /// `−self` (the sign flipped, as `-x` does: `−0` from `0`).
+    fn neg(self) -> Self;
+    /// `base[index]` of 32-bit indices in each lane.
+    ///
+    /// # Safety
+    /// `base` is valid for reads at every index.
+    unsafe fn gather_index(base: *const u32, index: Self::Index) -> Self::Index;
+    /// `index · k` in each lane (wrapping, as 32-bit integers).
+    fn index_times(index: Self::Index, k: i32) -> Self::Index;
 }
 
 impl Lanes for f64 {
@@ -207,6 +222,31 @@ impl Lanes for f64 {
     #[inline(always)]
     fn sum(self) -> f64 {
         self
+    }
+    #[inline(always)]
+    fn sqrt(self) -> f64 {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn div(self, other: f64) -> f64 {
+        self / other
+    }
+    #[inline(always)]
+    fn min(self, other: f64) -> f64 {
+        f64::min(self, other)
+    }
+    #[inline(always)]
+    fn neg(self) -> f64 {
+        -self
+    }
+    #[inline(always)]
+    unsafe fn gather_index(base: *const u32, index: usize) -> usize {
+        // SAFETY: the caller's contract.
+        unsafe { base.add(index).read() as usize }
+    }
+    #[inline(always)]
+    fn index_times(index: usize, k: i32) -> usize {
+        (index as u32).wrapping_mul(k as u32) as usize
     }
 }
 
@@ -352,6 +392,30 @@ mod wide {
         fn sum(self) -> f64 {
             unsafe { _mm512_reduce_add_pd(self.0) }
         }
+        #[inline(always)]
+        fn sqrt(self) -> Wide {
+            unsafe { Wide(_mm512_sqrt_pd(self.0)) }
+        }
+        #[inline(always)]
+        fn div(self, other: Wide) -> Wide {
+            unsafe { Wide(_mm512_div_pd(self.0, other.0)) }
+        }
+        #[inline(always)]
+        fn min(self, other: Wide) -> Wide {
+            unsafe { Wide(_mm512_min_pd(self.0, other.0)) }
+        }
+        #[inline(always)]
+        fn neg(self) -> Wide {
+            unsafe { Wide(_mm512_xor_pd(self.0, _mm512_set1_pd(-0.0))) }
+        }
+        #[inline(always)]
+        unsafe fn gather_index(base: *const u32, index: __m256i) -> __m256i {
+            unsafe { _mm256_i32gather_epi32::<4>(base as *const i32, index) }
+        }
+        #[inline(always)]
+        fn index_times(index: __m256i, k: i32) -> __m256i {
+            unsafe { _mm256_mullo_epi32(index, _mm256_set1_epi32(k)) }
+        }
     }
 
     /// Four lanes (AVX2 registers, with AVX-512VL masks), under the same
@@ -492,6 +556,30 @@ mod wide {
                 );
                 _mm_cvtsd_f64(_mm_add_sd(pair, _mm_unpackhi_pd(pair, pair)))
             }
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Half {
+            unsafe { Half(_mm256_sqrt_pd(self.0)) }
+        }
+        #[inline(always)]
+        fn div(self, other: Half) -> Half {
+            unsafe { Half(_mm256_div_pd(self.0, other.0)) }
+        }
+        #[inline(always)]
+        fn min(self, other: Half) -> Half {
+            unsafe { Half(_mm256_min_pd(self.0, other.0)) }
+        }
+        #[inline(always)]
+        fn neg(self) -> Half {
+            unsafe { Half(_mm256_xor_pd(self.0, _mm256_set1_pd(-0.0))) }
+        }
+        #[inline(always)]
+        unsafe fn gather_index(base: *const u32, index: __m128i) -> __m128i {
+            unsafe { _mm_i32gather_epi32::<4>(base as *const i32, index) }
+        }
+        #[inline(always)]
+        fn index_times(index: __m128i, k: i32) -> __m128i {
+            unsafe { _mm_mullo_epi32(index, _mm_set1_epi32(k)) }
         }
     }
 }

@@ -40,6 +40,9 @@
 //! orientation from a C¹ curve through key 0's best rotations to each key
 //! (see [`super::orientation`]). Two keys give the pair's plan, bit for bit.
 
+use super::frame_lanes::{
+    cross_edge, Angles, Cayley, EdgeSides, EdgeVectors, Frames, Kernel, Residuals, TriangleTurns,
+};
 use super::keyframes::KeyPlacement;
 use super::orientation::Orientation;
 use super::pieces::{pieces, pieces2, split_by, PIECE};
@@ -49,9 +52,8 @@ use super::volume::{
     Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
 };
 use super::{fold_weight, mean, Method, MorphPair, Plan, COLLAPSED};
-use crate::geometry::rotation::rotate_perpendicular;
 use crate::geometry::trig;
-use crate::geometry::vector::{add, cross, dot, renormalize, scale, sub, Vec3};
+use crate::geometry::vector::{add, dot, scale, Vec3};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
 use crate::parameters::{IntrinsicParameters, MorphSequence, ScalarPath, Scale};
 use crate::solve::laplacian::{GraphOrdering, SolveScratch, VertexSolve};
@@ -66,18 +68,6 @@ const COLLAPSED_WEIGHT: f64 = 1e-6;
 /// A spline's dihedral angles are evaluated this many at a time before
 /// their cosines and sines (a multiple of the trigonometry's eight lanes).
 const ANGLES_AT_ONCE: usize = 256;
-
-/// An edge with its two sides, gathered in the plan so that the per-frame
-/// loops read one record instead of chasing the connectivity four times.
-#[derive(Debug, Clone, Copy)]
-struct EdgeSides {
-    /// The edge's first half-edge and its twin.
-    halfedge: u32,
-    twin: u32,
-    /// Their faces.
-    face: u32,
-    twin_face: u32,
-}
 
 pub struct IntrinsicPlan {
     connectivity: Arc<Connectivity>,
@@ -100,7 +90,9 @@ pub struct IntrinsicPlan {
     /// tree (the only ones with a residual after it).
     frame_solve: VertexSolve,
     off_tree: Vec<u32>,
-    sides: Vec<EdgeSides>,
+    /// Every edge's sides, gathered in the plan so that the per-frame loops
+    /// read them instead of chasing the connectivity four times.
+    sides: EdgeSides,
     solve: VertexSolve,
     refinement: Option<Refinement>,
     /// `None` when the volume is left as the reconstruction gives it.
@@ -268,18 +260,7 @@ impl IntrinsicPlan {
             bend,
             frame_solve,
             off_tree,
-            sides: (0..c.edge_count())
-                .map(|e| {
-                    let h = c.edge_halfedge(EdgeId::new(e));
-                    let g = c.twin(h);
-                    EdgeSides {
-                        halfedge: h.0,
-                        twin: g.0,
-                        face: c.face(h).0,
-                        twin_face: c.face(g).0,
-                    }
-                })
-                .collect(),
+            sides: edge_sides(c),
             solve,
             refinement: (refine > 0).then(|| Refinement::through(sequence, refine)),
             volume: (volume != VolumeTarget::Unconstrained).then(|| VolumeCorrection::new(&ends)),
@@ -306,22 +287,16 @@ impl IntrinsicPlan {
             0,
             &|k| self.triangles[k] as usize,
             &|triangles, turn, start| {
-                let range = triangles.clone();
-                for (&h0, edges) in self.triangles[range]
-                    .iter()
-                    .zip(&self.triangle_edges[triangles])
-                {
-                    let h = h0 as usize - start;
-                    let l = edges.map(|e| length[e as usize]);
-                    let area4 = triangle_area4(l);
-                    let [c1, s1] = corner(l[0], l[1], l[2], area4);
-                    let [c2, s2] = corner(l[1], l[2], l[0], area4);
-                    // Turning by the exterior angle π − α: (−cos α, sin α).
-                    let (e1, e2) = ([-c1, s1], [-c2, s2]);
-                    turn[h] = [1.0, 0.0];
-                    turn[h + 1] = e1;
-                    turn[h + 2] = [e1[0] * e2[0] - e1[1] * e2[1], e1[0] * e2[1] + e1[1] * e2[0]];
-                }
+                let kernel = TriangleTurns {
+                    first: &self.triangles,
+                    edges: &self.triangle_edges,
+                    length,
+                    turn: turn.as_mut_ptr(),
+                    start,
+                };
+                // SAFETY: the part holds the half-edges of these triangles
+                // from `start` on (`split_by`'s contract).
+                unsafe { kernel.run(triangles) };
             },
         );
         let n = self.polygon_halfedges.len();
@@ -369,7 +344,7 @@ impl IntrinsicPlan {
         steps.done("bend trig");
         s.normals[self.root as usize] = self.root_frame.0;
         s.directions[self.root as usize] = self.root_frame.1;
-        let crossing = Crossing {
+        let crossing = Angles {
             turn: &s.turn,
             bend_cos: &s.bend_cos,
             bend_sin: &s.bend_sin,
@@ -425,12 +400,15 @@ impl IntrinsicPlan {
         // Right after the tree, tree edges are exact: only the others have a
         // residual, the tree edges' are zero (written here, since the buffer
         // held the edge vectors).
-        let crossing = Crossing {
+        let angles = Angles {
             turn: &s.turn,
             bend_cos: &s.bend_cos,
             bend_sin: &s.bend_sin,
         };
-        let (normals, directions) = (&s.normals, &s.directions);
+        let frames = Frames {
+            normals: &s.normals,
+            directions: &s.directions,
+        };
         split_by(
             0..self.off_tree.len(),
             &mut s.corrections,
@@ -438,23 +416,18 @@ impl IntrinsicPlan {
             &|k| self.off_tree[k] as usize,
             &|edges, corrections, start| {
                 // The part's edges from `start` on, the tree's among them 0.
-                let mut next = 0;
-                for &e in &self.off_tree[edges] {
-                    let e = e as usize;
-                    corrections[next..e - start].fill([0.0; 3]);
-                    next = e - start + 1;
-                    let sides = self.sides[e];
-                    let (f, k) = (sides.face as usize, sides.twin_face as usize);
-                    let (h, g) = (sides.halfedge as usize, sides.twin as usize);
-                    let (n, u) = crossing.cross((normals[f], directions[f]), h, g, e);
-                    let (m, w) = (normals[k], directions[k]);
-                    // ½ Σ current × predicted over the frames' three axes:
-                    // the rotation vector taking the one to the other, to
-                    // first order.
-                    let third = cross(cross(m, w), cross(n, u));
-                    corrections[e - start] = scale(add(add(cross(m, n), cross(w, u)), third), 0.5);
-                }
-                corrections[next..].fill([0.0; 3]);
+                corrections.fill([0.0; 3]);
+                let kernel = Residuals {
+                    edges: &self.off_tree,
+                    sides: &self.sides,
+                    angles: &angles,
+                    frames,
+                    corrections: corrections.as_mut_ptr(),
+                    start,
+                };
+                // SAFETY: the part holds these edges from `start` on
+                // (`split_by`'s contract), and they are the mesh's.
+                unsafe { kernel.run(edges) };
             },
         );
         steps.done("residuals");
@@ -475,20 +448,16 @@ impl IntrinsicPlan {
             &mut s.normals,
             &mut s.directions,
             |first, normals, directions| {
-                let faces = normals.iter_mut().zip(directions.iter_mut());
-                for ((normal, direction), omega) in faces.zip(&rotations[first..]) {
-                    let omega = &sub(*omega, gauge);
-                    // The rotation with Gibbs vector ω/2 (Cayley): exactly a
-                    // rotation, by 2·atan(|ω|/2) ≈ |ω| about ω, without
-                    // trigonometry.
-                    let a = scale(*omega, 0.5);
-                    let factor = 2.0 / (1.0 + dot(a, a));
-                    let turn = |v: Vec3| add(v, scale(cross(a, add(v, cross(a, v))), factor));
-                    let n = renormalize(turn(*normal));
-                    let u = turn(*direction);
-                    *normal = n;
-                    *direction = renormalize(sub(u, scale(n, dot(u, n))));
-                }
+                let kernel = Cayley {
+                    rotations,
+                    gauge,
+                    normals: normals.as_mut_ptr(),
+                    directions: directions.as_mut_ptr(),
+                    first,
+                };
+                // SAFETY: the piece holds these faces from `first` on, and
+                // `rotations` has every face's.
+                unsafe { kernel.run(first..first + normals.len()) };
             },
         );
         steps.done("cayley");
@@ -516,25 +485,42 @@ impl IntrinsicPlan {
     /// Step 3's right-hand side: each edge's vector, the mean of its two
     /// faces' predictions.
     fn edge_vectors(&self, s: &mut Scratch) {
-        let (turn, normals, directions) = (&s.turn, &s.normals, &s.directions);
-        let along = |h: u32, f: u32| {
-            let ([cos, sin], f) = (turn[h as usize], f as usize);
-            rotate_perpendicular(normals[f], cos, sin, directions[f])
-        };
         if s.edge_vectors.is_empty() {
             std::mem::swap(&mut s.corrections, &mut s.edge_vectors);
         }
-        let length = &s.length;
+        let frames = Frames {
+            normals: &s.normals,
+            directions: &s.directions,
+        };
+        let (turn, length) = (&s.turn, &s.length);
         pieces(&mut s.edge_vectors, |first, vectors| {
-            let edges = self.sides[first..].iter().zip(&length[first..]);
-            for (d, (sides, &length)) in vectors.iter_mut().zip(edges) {
-                let (h, g) = (
-                    along(sides.halfedge, sides.face),
-                    along(sides.twin, sides.twin_face),
-                );
-                *d = scale(sub(h, g), 0.5 * length);
-            }
+            let kernel = EdgeVectors {
+                sides: &self.sides,
+                turn,
+                frames,
+                length,
+                vectors: vectors.as_mut_ptr(),
+                first,
+            };
+            // SAFETY: the piece holds these edges from `first` on; the
+            // sides are every edge's.
+            unsafe { kernel.run(first..first + vectors.len()) };
         });
+    }
+}
+
+/// Every edge's sides: its first half-edge and twin, and their faces.
+fn edge_sides(c: &Connectivity) -> EdgeSides {
+    let halfedge: Vec<u32> = (0..c.edge_count())
+        .map(|e| c.edge_halfedge(EdgeId::new(e)).0)
+        .collect();
+    let twin: Vec<u32> = halfedge.iter().map(|&h| c.twin(HalfedgeId(h)).0).collect();
+    let face_of = |halfedges: &[u32]| halfedges.iter().map(|&h| c.face(HalfedgeId(h)).0).collect();
+    EdgeSides {
+        face: face_of(&halfedge),
+        twin_face: face_of(&twin),
+        halfedge,
+        twin,
     }
 }
 
@@ -562,36 +548,13 @@ fn evaluate_path(path: &ScalarPath, t: f64, out: &mut [f64]) {
     }
 }
 
-/// What crossing an edge reads of a frame's evaluation: the turning angles
-/// and the dihedral angles.
-struct Crossing<'a> {
-    turn: &'a [[f64; 2]],
-    bend_cos: &'a [f64],
-    bend_sin: &'a [f64],
-}
-
-impl Crossing<'_> {
-    /// The frame of the face across edge `e` from the frame `(n, u)` of the
-    /// face of half-edge `h` (`g` its twin): the edge's turning angle in the
-    /// first face, the dihedral angle, the twin's turning angle in the
-    /// second.
-    #[inline(always)]
-    fn cross(&self, (n, u): (Vec3, Vec3), h: usize, g: usize, e: usize) -> (Vec3, Vec3) {
-        let [cos, sin] = self.turn[h];
-        let tangent = rotate_perpendicular(n, cos, sin, u);
-        // Each crossing scales a deviation from unit length by more than
-        // one: without renormalising, rounding grows without bound along a
-        // deep tree.
-        let m = renormalize(rotate_perpendicular(
-            tangent,
-            self.bend_cos[e],
-            self.bend_sin[e],
-            n,
-        ));
-        let [cos, sin] = self.turn[g];
-        let w = rotate_perpendicular(m, cos, -sin, scale(tangent, -1.0));
-        (m, renormalize(sub(w, scale(m, dot(w, m)))))
-    }
+/// The frame of the face across edge `e` from the frame `(n, u)` of the face
+/// of half-edge `h` (`g` its twin): the edge's turning angle in the first
+/// face, the dihedral angle, the twin's turning angle in the second.
+#[inline(always)]
+fn cross_step(angles: &Angles, frame: (Vec3, Vec3), h: usize, g: usize, e: usize) -> (Vec3, Vec3) {
+    let bend = [angles.bend_cos[e], angles.bend_sin[e]];
+    cross_edge::<f64>(frame, angles.turn[h], bend, angles.turn[g])
 }
 
 /// The per-face frames, written by two runs of tree steps at once.
@@ -613,7 +576,7 @@ impl FramePointers {
     /// Every face of `steps` is an index into both arrays, every parent's
     /// frame is written before (by an earlier step or run), and no other
     /// thread writes or reads the children's frames meanwhile.
-    unsafe fn run(self, crossing: &Crossing, steps: &[TreeStep]) {
+    unsafe fn run(self, crossing: &Angles, steps: &[TreeStep]) {
         for (k, step) in steps.iter().enumerate() {
             if let Some(ahead) = steps.get(k + PREFETCH_AHEAD) {
                 // SAFETY: the faces of every step are within both arrays
@@ -622,7 +585,8 @@ impl FramePointers {
             }
             let (b, a) = (step.parent as usize, step.child as usize);
             let parent = (*self.normals.add(b), *self.directions.add(b));
-            let (n, u) = crossing.cross(
+            let (n, u) = cross_step(
+                crossing,
                 parent,
                 step.halfedge_parent as usize,
                 step.halfedge_child as usize,
@@ -640,7 +604,7 @@ impl FramePointers {
     /// # Safety
     /// The step's faces are within both arrays.
     #[inline(always)]
-    unsafe fn prefetch(self, crossing: &Crossing, step: &TreeStep) {
+    unsafe fn prefetch(self, crossing: &Angles, step: &TreeStep) {
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
@@ -672,33 +636,6 @@ impl FramePointers {
 
 /// How many steps ahead the tree's run asks for the memory a step reads.
 const PREFETCH_AHEAD: usize = 8;
-
-/// `(cos α, sin α)` of the triangle corner between sides `x` and `y`
-/// opposite side `z`, given four times the triangle's area: the law of
-/// cosines and `sin α = 2·area / (x y)`. No square root: `2xy` is exactly the
-/// norm of `(x² + y² − z², 4·area)` for a triangle.
-#[inline]
-fn corner(x: f64, y: f64, z: f64, area4: f64) -> [f64; 2] {
-    let norm = 2.0 * x * y;
-    if norm > 0.0 {
-        let inverse = norm.recip();
-        [(x * x + y * y - z * z) * inverse, area4 * inverse]
-    } else {
-        [1.0, 0.0]
-    }
-}
-
-/// Four times the area of a triangle with sides `l`, by Kahan's formula
-/// (accurate for needles and slivers); 0 for sides that violate the
-/// triangle inequality by rounding.
-#[inline]
-fn triangle_area4(l: [f64; 3]) -> f64 {
-    let (high, low) = (l[0].max(l[1]), l[0].min(l[1]));
-    let (a, c) = (high.max(l[2]), low.min(l[2]));
-    let b = low.max(high.min(l[2]));
-    let product = (a + (b + c)) * (c - (a - b)) * (c + (a - b)) * (a + (b - c));
-    product.max(0.0).sqrt()
-}
 
 /// Edge weights of the vertex solve: `1 / l̄²` for the mean `l̄` of the
 /// edge's lengths over the keys (a pair: at both ends), so that the least

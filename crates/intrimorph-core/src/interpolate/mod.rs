@@ -4,6 +4,7 @@
 //! at different t are independent and are evaluated in parallel.
 
 mod dg_blend;
+mod frame_lanes;
 mod general;
 mod intrinsic;
 mod keyframes;

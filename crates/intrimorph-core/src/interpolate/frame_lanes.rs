@@ -1,0 +1,393 @@
+//! `intrinsic`'s per-frame loops over faces and edges (docs/design.md §4.7)
+//! written once on [`Lanes`]: eight elements at a time in AVX-512 where the
+//! CPU has it, one at a time otherwise and for the remainders. The compiler
+//! does not vectorise these loops itself (every element reads its faces and
+//! half-edges through indices); written on lanes, the gathers do.
+//!
+//! Every lane computes exactly the plain loop's operations in its order,
+//! with correctly rounded square roots and divisions and no fused
+//! multiply-adds, so the eight-lane form gives the one-lane form's bits.
+
+use crate::geometry::lanes::{self, add3, cross3, dot3, scale3, sub3, Lanes, Triple};
+use crate::geometry::vector::Vec3;
+
+/// The frame's per-half-edge and per-edge inputs of a crossing: each
+/// half-edge's turning angle in its face (cosine, sine) and each edge's
+/// dihedral angle.
+pub(super) struct Angles<'a> {
+    pub(super) turn: &'a [[f64; 2]],
+    pub(super) bend_cos: &'a [f64],
+    pub(super) bend_sin: &'a [f64],
+}
+
+/// Per edge, its first half-edge and twin and their faces, one array each
+/// (so that eight edges' sides are four plain loads).
+pub(super) struct EdgeSides {
+    pub(super) halfedge: Vec<u32>,
+    pub(super) twin: Vec<u32>,
+    pub(super) face: Vec<u32>,
+    pub(super) twin_face: Vec<u32>,
+}
+
+/// `cos · v + sin · (axis × v)`: `v` ⟂ `axis` turned about it
+/// ([`crate::geometry::rotation::rotate_perpendicular`], on lanes).
+#[inline(always)]
+fn rotate_perpendicular<L: Lanes>(axis: Triple<L>, cos: L, sin: L, v: Triple<L>) -> Triple<L> {
+    add3(scale3(v, cos), scale3(cross3(axis, v), sin))
+}
+
+/// [`crate::geometry::vector::renormalize`] on lanes.
+#[inline(always)]
+fn renormalize<L: Lanes>(a: Triple<L>) -> Triple<L> {
+    scale3(a, L::splat(1.5).sub(L::splat(0.5).mul(dot3(a, a))))
+}
+
+/// The frame of the face across an edge from the frame `(n, u)` of the face
+/// of half-edge h: h's turning angle `turn_h` in the first face, the
+/// dihedral angle `bend`, the twin's turning angle `turn_g` in the second
+/// (each a cosine and a sine).
+#[inline(always)]
+pub(super) fn cross_edge<L: Lanes>(
+    (n, u): (Triple<L>, Triple<L>),
+    turn_h: [L; 2],
+    bend: [L; 2],
+    turn_g: [L; 2],
+) -> (Triple<L>, Triple<L>) {
+    let tangent = rotate_perpendicular(n, turn_h[0], turn_h[1], u);
+    // Each crossing scales a deviation from unit length by more than one:
+    // without renormalising, rounding grows without bound along a deep tree.
+    let m = renormalize(rotate_perpendicular(tangent, bend[0], bend[1], n));
+    let back = scale3(tangent, L::splat(-1.0));
+    let w = rotate_perpendicular(m, turn_g[0], turn_g[1].neg(), back);
+    (m, renormalize(sub3(w, scale3(m, dot3(w, m)))))
+}
+
+/// ½ Σ current × predicted over the frames' three axes: the rotation vector
+/// taking the frame `(m, w)` to `(n, u)`, to first order.
+#[inline(always)]
+fn residual<L: Lanes>((m, w): (Triple<L>, Triple<L>), (n, u): (Triple<L>, Triple<L>)) -> Triple<L> {
+    let third = cross3(cross3(m, w), cross3(n, u));
+    scale3(add3(add3(cross3(m, n), cross3(w, u)), third), L::splat(0.5))
+}
+
+/// The point at `index` of `points` (indices below 2³¹ / 3).
+///
+/// # Safety
+/// Every index is within `points`.
+#[inline(always)]
+unsafe fn gather_point<L: Lanes>(points: *const Vec3, index: L::Index) -> Triple<L> {
+    // SAFETY: the caller's contract.
+    unsafe { lanes::gather_interleaved(points.cast(), L::index_times(index, 3)) }
+}
+
+/// `points[index] = value` in each lane (indices distinct).
+///
+/// # Safety
+/// Every index is within `points`.
+#[inline(always)]
+unsafe fn scatter_point<L: Lanes>(points: *mut Vec3, index: L::Index, value: Triple<L>) {
+    let base: *mut f64 = points.cast();
+    let offset = L::index_times(index, 3);
+    // SAFETY: the caller's contract.
+    unsafe {
+        value[0].scatter(base, offset);
+        value[1].scatter(base.add(1), offset);
+        value[2].scatter(base.add(2), offset);
+    }
+}
+
+/// The cosine and sine of the angle at `index` of `pairs`.
+///
+/// # Safety
+/// Every index is within `pairs`.
+#[inline(always)]
+unsafe fn gather_pair<L: Lanes>(pairs: *const [f64; 2], index: L::Index) -> [L; 2] {
+    let base: *const f64 = pairs.cast();
+    let offset = L::index_times(index, 2);
+    // SAFETY: the caller's contract.
+    unsafe { [L::gather(base, offset), L::gather(base.add(1), offset)] }
+}
+
+/// The elements `range` of a loop whose element kernel `K` is written on
+/// lanes: eight at a time where the CPU has AVX-512, the rest one at a time.
+pub(super) trait Kernel {
+    /// Elements `i..i + L::WIDTH`.
+    ///
+    /// # Safety
+    /// As the implementation states for its indices.
+    unsafe fn lanes<L: Lanes>(&self, i: usize);
+
+    /// Every element of `range`.
+    ///
+    /// # Safety
+    /// `lanes` is safe at every element of `range`.
+    #[inline(always)]
+    unsafe fn run(&self, range: std::ops::Range<usize>) {
+        let mut i = range.start;
+        #[cfg(target_arch = "x86_64")]
+        if lanes::wide_lanes_available() {
+            #[target_feature(enable = "avx512f,avx512vl,avx512dq,fma")]
+            unsafe fn wide<K: Kernel + ?Sized>(kernel: &K, i: &mut usize, end: usize) {
+                while *i + lanes::Wide::WIDTH <= end {
+                    // SAFETY: the caller's contract, elements within `range`.
+                    unsafe { kernel.lanes::<lanes::Wide>(*i) };
+                    *i += lanes::Wide::WIDTH;
+                }
+            }
+            // SAFETY: the CPU has the features, checked just above.
+            unsafe { wide(self, &mut i, range.end) };
+        }
+        for i in i..range.end {
+            // SAFETY: the caller's contract.
+            unsafe { self.lanes::<f64>(i) };
+        }
+    }
+}
+
+/// Step 1 for the triangles: every half-edge's turning angle from the
+/// face's lerped lengths (see [`super::intrinsic`]).
+pub(super) struct TriangleTurns<'a> {
+    /// Per triangle, its first half-edge and its three edges.
+    pub(super) first: &'a [u32],
+    pub(super) edges: &'a [[u32; 3]],
+    pub(super) length: &'a [f64],
+    /// The turns from half-edge `start` on.
+    pub(super) turn: *mut [f64; 2],
+    pub(super) start: usize,
+}
+
+impl Kernel for TriangleTurns<'_> {
+    /// # Safety
+    /// Triangles `i..i + L::WIDTH` exist, and their half-edges are from
+    /// `start` on within `turn`.
+    #[inline(always)]
+    unsafe fn lanes<L: Lanes>(&self, i: usize) {
+        // SAFETY: the caller's contract for the triangles and half-edges;
+        // the edges are the mesh's (the plan's).
+        unsafe {
+            let h0 = L::load_indices(self.first.as_ptr().add(i));
+            let edges = L::index_times(L::consecutive(i, usize::MAX), 3);
+            let edge_base: *const u32 = self.edges.as_ptr().cast();
+            let mut l = [L::splat(0.0); 3];
+            for (k, l) in l.iter_mut().enumerate() {
+                let edge = L::gather_index(edge_base, L::offset(edges, k as i32));
+                *l = L::gather(self.length.as_ptr(), edge);
+            }
+            let area4 = triangle_area4(l);
+            let [c1, s1] = corner(l[0], l[1], l[2], area4);
+            let [c2, s2] = corner(l[1], l[2], l[0], area4);
+            // Turning by the exterior angle π − α: (−cos α, sin α).
+            let (e1, e2) = ([c1.neg(), s1], [c2.neg(), s2]);
+            let third = [
+                e1[0].mul(e2[0]).sub(e1[1].mul(e2[1])),
+                e1[0].mul(e2[1]).add(e1[1].mul(e2[0])),
+            ];
+            let base: *mut f64 = self.turn.cast::<f64>().wrapping_sub(2 * self.start);
+            let offset = L::index_times(h0, 2);
+            let values = [
+                L::splat(1.0),
+                L::splat(0.0),
+                e1[0],
+                e1[1],
+                third[0],
+                third[1],
+            ];
+            for (k, value) in values.into_iter().enumerate() {
+                value.scatter(base, L::offset(offset, k as i32));
+            }
+        }
+    }
+}
+
+/// `(cos α, sin α)` of the triangle corner between sides `x` and `y`
+/// opposite side `z`, given four times the triangle's area: the law of
+/// cosines and `sin α = 2·area / (x y)`. No square root: `2xy` is exactly the
+/// norm of `(x² + y² − z², 4·area)` for a triangle.
+#[inline(always)]
+fn corner<L: Lanes>(x: L, y: L, z: L, area4: L) -> [L; 2] {
+    let norm = L::splat(2.0).mul(x).mul(y);
+    let inverse = L::splat(1.0).div(norm);
+    let cos = x.mul(x).add(y.mul(y)).sub(z.mul(z)).mul(inverse);
+    let positive = L::splat(0.0).less(norm);
+    [
+        L::select(positive, cos, L::splat(1.0)),
+        L::select(positive, area4.mul(inverse), L::splat(0.0)),
+    ]
+}
+
+/// Four times the area of a triangle with sides `l`, by Kahan's formula
+/// (accurate for needles and slivers); 0 for sides that violate the
+/// triangle inequality by rounding.
+#[inline(always)]
+fn triangle_area4<L: Lanes>(l: [L; 3]) -> L {
+    let (high, low) = (l[0].max(l[1]), l[0].min(l[1]));
+    let (a, c) = (high.max(l[2]), low.min(l[2]));
+    let b = low.max(high.min(l[2]));
+    let product = a
+        .add(b.add(c))
+        .mul(c.sub(a.sub(b)))
+        .mul(c.add(a.sub(b)))
+        .mul(a.add(b.sub(c)));
+    product.max(L::splat(0.0)).sqrt()
+}
+
+/// The frames of the faces, read by the edge loops.
+#[derive(Clone, Copy)]
+pub(super) struct Frames<'a> {
+    pub(super) normals: &'a [Vec3],
+    pub(super) directions: &'a [Vec3],
+}
+
+impl Frames<'_> {
+    /// The frames of the faces at `index`.
+    ///
+    /// # Safety
+    /// Every index is a face.
+    #[inline(always)]
+    unsafe fn gather<L: Lanes>(&self, index: L::Index) -> (Triple<L>, Triple<L>) {
+        // SAFETY: the caller's contract.
+        unsafe {
+            (
+                gather_point(self.normals.as_ptr(), index),
+                gather_point(self.directions.as_ptr(), index),
+            )
+        }
+    }
+}
+
+/// The synchronisation's residuals (see `IntrinsicPlan::synchronise`): per
+/// edge off the tree, the rotation from the twin face's frame to the one its
+/// neighbour predicts across the edge.
+pub(super) struct Residuals<'a> {
+    /// The edges off the tree, ascending.
+    pub(super) edges: &'a [u32],
+    pub(super) sides: &'a EdgeSides,
+    pub(super) angles: &'a Angles<'a>,
+    pub(super) frames: Frames<'a>,
+    /// The residuals from edge `start` on.
+    pub(super) corrections: *mut Vec3,
+    pub(super) start: usize,
+}
+
+impl Kernel for Residuals<'_> {
+    /// # Safety
+    /// Items `i..i + L::WIDTH` of `edges` exist, are edges of the mesh, and
+    /// lie from `start` on within `corrections`.
+    #[inline(always)]
+    unsafe fn lanes<L: Lanes>(&self, i: usize) {
+        let (sides, angles) = (self.sides, self.angles);
+        // SAFETY: the caller's contract; the sides are the mesh's.
+        unsafe {
+            let e = L::load_indices(self.edges.as_ptr().add(i));
+            let f = L::gather_index(sides.face.as_ptr(), e);
+            let k = L::gather_index(sides.twin_face.as_ptr(), e);
+            let h = L::gather_index(sides.halfedge.as_ptr(), e);
+            let g = L::gather_index(sides.twin.as_ptr(), e);
+            let bend = [
+                L::gather(angles.bend_cos.as_ptr(), e),
+                L::gather(angles.bend_sin.as_ptr(), e),
+            ];
+            let predicted = cross_edge(
+                self.frames.gather(f),
+                gather_pair(angles.turn.as_ptr(), h),
+                bend,
+                gather_pair(angles.turn.as_ptr(), g),
+            );
+            let rotation = residual(self.frames.gather(k), predicted);
+            scatter_point(self.corrections.wrapping_sub(self.start), e, rotation);
+        }
+    }
+}
+
+/// Step 3's right-hand side: each edge's vector, the mean of its two faces'
+/// predictions (each the face's frame turned by the turning angle), times
+/// its lerped length.
+pub(super) struct EdgeVectors<'a> {
+    pub(super) sides: &'a EdgeSides,
+    pub(super) turn: &'a [[f64; 2]],
+    pub(super) frames: Frames<'a>,
+    pub(super) length: &'a [f64],
+    /// The vectors from edge `first` on.
+    pub(super) vectors: *mut Vec3,
+    pub(super) first: usize,
+}
+
+impl Kernel for EdgeVectors<'_> {
+    /// # Safety
+    /// Edges `i..i + L::WIDTH` exist and lie from `first` on within
+    /// `vectors`.
+    #[inline(always)]
+    unsafe fn lanes<L: Lanes>(&self, i: usize) {
+        let sides = self.sides;
+        // SAFETY: the caller's contract; the sides are the mesh's.
+        unsafe {
+            let h = L::load_indices(sides.halfedge.as_ptr().add(i));
+            let g = L::load_indices(sides.twin.as_ptr().add(i));
+            let f = L::load_indices(sides.face.as_ptr().add(i));
+            let k = L::load_indices(sides.twin_face.as_ptr().add(i));
+            let ([cos, sin], (n, u)) = (gather_pair(self.turn.as_ptr(), h), self.frames.gather(f));
+            let along_h = rotate_perpendicular(n, cos, sin, u);
+            let ([cos, sin], (n, u)) = (gather_pair(self.turn.as_ptr(), g), self.frames.gather(k));
+            let along_g = rotate_perpendicular(n, cos, sin, u);
+            let half_length = L::splat(0.5).mul(L::load(self.length.as_ptr().add(i)));
+            let vector = scale3(sub3(along_h, along_g), half_length);
+            let edges = L::consecutive(i, usize::MAX);
+            scatter_point(self.vectors.wrapping_sub(self.first), edges, vector);
+        }
+    }
+}
+
+/// The synchronisation's rotations applied (see `IntrinsicPlan::synchronise`):
+/// each face's frame turned by the rotation with Gibbs vector ω/2 (Cayley),
+/// ω its solved rotation less the gauge.
+pub(super) struct Cayley<'a> {
+    pub(super) rotations: &'a [Vec3],
+    pub(super) gauge: Vec3,
+    /// The frames from face `first` on.
+    pub(super) normals: *mut Vec3,
+    pub(super) directions: *mut Vec3,
+    pub(super) first: usize,
+}
+
+impl Kernel for Cayley<'_> {
+    /// # Safety
+    /// Faces `i..i + L::WIDTH` exist and lie from `first` on within both
+    /// frames' arrays.
+    #[inline(always)]
+    unsafe fn lanes<L: Lanes>(&self, i: usize) {
+        let faces = L::consecutive(i, usize::MAX);
+        let gauge = [
+            L::splat(self.gauge[0]),
+            L::splat(self.gauge[1]),
+            L::splat(self.gauge[2]),
+        ];
+        // SAFETY: the caller's contract.
+        unsafe {
+            let (normals, directions) = (
+                self.normals.wrapping_sub(self.first),
+                self.directions.wrapping_sub(self.first),
+            );
+            let omega = sub3(gather_point(self.rotations.as_ptr(), faces), gauge);
+            // Exactly a rotation, by 2·atan(|ω|/2) ≈ |ω| about ω, without
+            // trigonometry.
+            let a = scale3(omega, L::splat(0.5));
+            let factor = L::splat(2.0).div(L::splat(1.0).add(dot3(a, a)));
+            let normal = gather_point(normals, faces);
+            let direction = gather_point(directions, faces);
+            let n = renormalize(cayley_turn(a, factor, normal));
+            let u = cayley_turn(a, factor, direction);
+            scatter_point(normals, faces, n);
+            scatter_point(
+                directions,
+                faces,
+                renormalize(sub3(u, scale3(n, dot3(u, n)))),
+            );
+        }
+    }
+}
+
+/// `v` turned by the rotation with Gibbs vector `a`, `factor` = 2 / (1 + |a|²).
+#[inline(always)]
+fn cayley_turn<L: Lanes>(a: Triple<L>, factor: L, v: Triple<L>) -> Triple<L> {
+    add3(v, scale3(cross3(a, add3(v, cross3(a, v))), factor))
+}
