@@ -8,6 +8,7 @@
 //! with correctly rounded square roots and divisions and no fused
 //! multiply-adds, so the eight-lane form gives the one-lane form's bits.
 
+use super::tree::TreeStep;
 use crate::geometry::lanes::{self, add3, cross3, dot3, scale3, sub3, Lanes, Triple};
 use crate::geometry::vector::Vec3;
 
@@ -390,4 +391,117 @@ impl Kernel for Cayley<'_> {
 #[inline(always)]
 fn cayley_turn<L: Lanes>(a: Triple<L>, factor: L, v: Triple<L>) -> Triple<L> {
     add3(v, scale3(cross3(a, add3(v, cross3(a, v))), factor))
+}
+
+/// Step 2's tree: each step's child frame from its parent's frame, across
+/// their edge (see [`super::tree`]).
+pub(super) struct TreeFrames<'a> {
+    pub(super) steps: &'a [TreeStep],
+    pub(super) angles: &'a Angles<'a>,
+    pub(super) normals: *mut Vec3,
+    pub(super) directions: *mut Vec3,
+}
+
+// SAFETY: shared between the tree's two runs at once only, which write
+// disjoint faces and read only faces written before (see `StepRuns`).
+unsafe impl Sync for TreeFrames<'_> {}
+
+impl TreeFrames<'_> {
+    /// The levels of steps `range` one after the other (`level_ends` as
+    /// [`super::tree::level_ends`] gives them; the range starts and ends
+    /// levels).
+    ///
+    /// # Safety
+    /// Every face of the steps is within both arrays, every parent's frame
+    /// of the range's first level is written, and no other thread writes or
+    /// reads the range's children meanwhile.
+    pub(super) unsafe fn run_levels(&self, range: std::ops::Range<usize>, level_ends: &[u32]) {
+        let mut start = range.start;
+        let first = level_ends.partition_point(|&end| end as usize <= start);
+        for &end in &level_ends[first..] {
+            let end = (end as usize).min(range.end);
+            // SAFETY: a level's steps read only earlier levels' children
+            // (the caller's contract for the first).
+            unsafe { self.run(start..end) };
+            start = end;
+            if end == range.end {
+                break;
+            }
+        }
+    }
+
+    /// Asks for the memory that step `k` reads and writes: the tree's steps
+    /// go through the faces far apart, so each of those reads would wait
+    /// for memory on a large mesh (the arithmetic does not change).
+    #[inline(always)]
+    fn prefetch(&self, k: usize) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(step) = self.steps.get(k) {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            #[inline(always)]
+            fn hint<T>(p: *const T) {
+                // SAFETY: a prefetch of any address is harmless.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(p.cast()) }
+            }
+            let (b, a) = (step.parent as usize, step.child as usize);
+            let (e, h, g) = (
+                step.edge as usize,
+                step.halfedge_parent as usize,
+                step.halfedge_child as usize,
+            );
+            hint(self.normals.wrapping_add(b));
+            hint(self.directions.wrapping_add(b));
+            hint(self.normals.wrapping_add(a));
+            hint(self.directions.wrapping_add(a));
+            hint(self.angles.turn.as_ptr().wrapping_add(h));
+            hint(self.angles.turn.as_ptr().wrapping_add(g));
+            hint(self.angles.bend_cos.as_ptr().wrapping_add(e));
+            hint(self.angles.bend_sin.as_ptr().wrapping_add(e));
+        }
+        let _ = k;
+    }
+}
+
+/// How many steps ahead the tree's one-at-a-time run asks for the memory a
+/// step reads (eight at a time, the gathers wait for their loads together).
+const PREFETCH_AHEAD: usize = 8;
+
+impl Kernel for TreeFrames<'_> {
+    /// # Safety
+    /// Steps `i..i + L::WIDTH` exist, their faces are within both arrays,
+    /// their parents' frames are written and their children are distinct
+    /// (one level's steps).
+    #[inline(always)]
+    unsafe fn lanes<L: Lanes>(&self, i: usize) {
+        if L::WIDTH == 1 {
+            self.prefetch(i + PREFETCH_AHEAD);
+        }
+        let angles = self.angles;
+        let base: *const u32 = self.steps.as_ptr().cast();
+        let fields = L::index_times(L::consecutive(i, usize::MAX), 5);
+        // SAFETY: the caller's contract; a step is five words.
+        unsafe {
+            let parent = L::gather_index(base, fields);
+            let child = L::gather_index(base, L::offset(fields, 1));
+            let h = L::gather_index(base, L::offset(fields, 2));
+            let g = L::gather_index(base, L::offset(fields, 3));
+            let e = L::gather_index(base, L::offset(fields, 4));
+            let frame = (
+                gather_point(self.normals, parent),
+                gather_point(self.directions, parent),
+            );
+            let bend = [
+                L::gather(angles.bend_cos.as_ptr(), e),
+                L::gather(angles.bend_sin.as_ptr(), e),
+            ];
+            let (n, u) = cross_edge(
+                frame,
+                gather_pair(angles.turn.as_ptr(), h),
+                bend,
+                gather_pair(angles.turn.as_ptr(), g),
+            );
+            scatter_point(self.normals, child, n);
+            scatter_point(self.directions, child, u);
+        }
+    }
 }

@@ -41,13 +41,13 @@
 //! (see [`super::orientation`]). Two keys give the pair's plan, bit for bit.
 
 use super::frame_lanes::{
-    cross_edge, Angles, Cayley, EdgeSides, EdgeVectors, Frames, Kernel, Residuals, TriangleTurns,
+    Angles, Cayley, EdgeSides, EdgeVectors, Frames, Kernel, Residuals, TreeFrames, TriangleTurns,
 };
 use super::keyframes::KeyPlacement;
 use super::orientation::Orientation;
 use super::pieces::{pieces, pieces2, split_by, PIECE};
 use super::refine::{RefineScratch, Refinement};
-use super::tree::{in_two_runs, spanning_tree, tree_steps, StepRuns, TreeStep};
+use super::tree::{in_two_runs, level_ends, spanning_tree, tree_steps, StepRuns, TreeStep};
 use super::volume::{
     Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
 };
@@ -86,6 +86,8 @@ pub struct IntrinsicPlan {
     root_frame: (Vec3, Vec3),
     steps: Vec<TreeStep>,
     runs: StepRuns,
+    /// Where each level of the tree's steps ends (see [`level_ends`]).
+    level_ends: Vec<u32>,
     /// The frame synchronisation's face-graph solve, and the edges off the
     /// tree (the only ones with a residual after it).
     frame_solve: VertexSolve,
@@ -255,6 +257,7 @@ impl IntrinsicPlan {
             polygon_turn,
             root,
             root_frame,
+            level_ends: level_ends(&steps, runs, c.face_count()),
             steps,
             runs,
             bend,
@@ -349,7 +352,9 @@ impl IntrinsicPlan {
             bend_cos: &s.bend_cos,
             bend_sin: &s.bend_sin,
         };
-        let frames = FramePointers {
+        let frames = TreeFrames {
+            steps: &self.steps,
+            angles: &crossing,
             normals: s.normals.as_mut_ptr(),
             directions: s.directions.as_mut_ptr(),
         };
@@ -357,21 +362,21 @@ impl IntrinsicPlan {
             path_end,
             inside_end,
         } = self.runs;
-        let (path, rest) = self.steps.split_at(path_end);
-        let (inside, outside) = rest.split_at(inside_end - path_end);
+        let level_ends = &self.level_ends;
         // SAFETY: every step's faces are faces of the mesh (the plan's tree),
         // so both pointers stay inside `normals` and `directions`, which are
         // not otherwise touched until the runs end. The two runs at once
         // write disjoint faces and read only faces of their own run or of
-        // the path, which is done before they start ([`StepRuns`]).
+        // the path, which is done before they start ([`StepRuns`]); every
+        // run ends a level.
         unsafe {
-            frames.run(&crossing, path);
-            if inside.is_empty() {
-                frames.run(&crossing, outside);
+            frames.run_levels(0..path_end, level_ends);
+            if inside_end == path_end {
+                frames.run_levels(path_end..self.steps.len(), level_ends);
             } else {
                 rayon::join(
-                    || frames.run(&crossing, inside),
-                    || frames.run(&crossing, outside),
+                    || frames.run_levels(path_end..inside_end, level_ends),
+                    || frames.run_levels(inside_end..self.steps.len(), level_ends),
                 );
             }
         }
@@ -547,95 +552,6 @@ fn evaluate_path(path: &ScalarPath, t: f64, out: &mut [f64]) {
         });
     }
 }
-
-/// The frame of the face across edge `e` from the frame `(n, u)` of the face
-/// of half-edge `h` (`g` its twin): the edge's turning angle in the first
-/// face, the dihedral angle, the twin's turning angle in the second.
-#[inline(always)]
-fn cross_step(angles: &Angles, frame: (Vec3, Vec3), h: usize, g: usize, e: usize) -> (Vec3, Vec3) {
-    let bend = [angles.bend_cos[e], angles.bend_sin[e]];
-    cross_edge::<f64>(frame, angles.turn[h], bend, angles.turn[g])
-}
-
-/// The per-face frames, written by two runs of tree steps at once.
-#[derive(Clone, Copy)]
-struct FramePointers {
-    normals: *mut Vec3,
-    directions: *mut Vec3,
-}
-
-// SAFETY: shared between the two runs of [`IntrinsicPlan::frames`] only,
-// which write disjoint faces (see [`StepRuns`]).
-unsafe impl Send for FramePointers {}
-unsafe impl Sync for FramePointers {}
-
-impl FramePointers {
-    /// Each step's child frame from its parent's, in order.
-    ///
-    /// # Safety
-    /// Every face of `steps` is an index into both arrays, every parent's
-    /// frame is written before (by an earlier step or run), and no other
-    /// thread writes or reads the children's frames meanwhile.
-    unsafe fn run(self, crossing: &Angles, steps: &[TreeStep]) {
-        for (k, step) in steps.iter().enumerate() {
-            if let Some(ahead) = steps.get(k + PREFETCH_AHEAD) {
-                // SAFETY: the faces of every step are within both arrays
-                // (the caller's contract); a prefetch only hints.
-                unsafe { self.prefetch(crossing, ahead) };
-            }
-            let (b, a) = (step.parent as usize, step.child as usize);
-            let parent = (*self.normals.add(b), *self.directions.add(b));
-            let (n, u) = cross_step(
-                crossing,
-                parent,
-                step.halfedge_parent as usize,
-                step.halfedge_child as usize,
-                step.edge as usize,
-            );
-            *self.normals.add(a) = n;
-            *self.directions.add(a) = u;
-        }
-    }
-
-    /// Asks for the memory that `step` reads and writes: the tree's steps
-    /// go through the faces far apart, so each of those reads would wait
-    /// for memory on a large mesh (the arithmetic does not change).
-    ///
-    /// # Safety
-    /// The step's faces are within both arrays.
-    #[inline(always)]
-    unsafe fn prefetch(self, crossing: &Angles, step: &TreeStep) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-            let hint = |p: *const f64| {
-                // SAFETY: a prefetch of any address is harmless.
-                unsafe { _mm_prefetch::<_MM_HINT_T0>(p.cast()) }
-            };
-            let (b, a) = (step.parent as usize, step.child as usize);
-            let (e, h, g) = (
-                step.edge as usize,
-                step.halfedge_parent as usize,
-                step.halfedge_child as usize,
-            );
-            // SAFETY: within the arrays (the caller's contract).
-            unsafe {
-                hint(self.normals.add(b).cast());
-                hint(self.directions.add(b).cast());
-                hint(self.normals.add(a).cast());
-                hint(self.directions.add(a).cast());
-            }
-            hint(crossing.turn.as_ptr().wrapping_add(h).cast());
-            hint(crossing.turn.as_ptr().wrapping_add(g).cast());
-            hint(crossing.bend_cos.as_ptr().wrapping_add(e));
-            hint(crossing.bend_sin.as_ptr().wrapping_add(e));
-        }
-        let _ = (crossing, step);
-    }
-}
-
-/// How many steps ahead the tree's run asks for the memory a step reads.
-const PREFETCH_AHEAD: usize = 8;
 
 /// Edge weights of the vertex solve: `1 / l̄²` for the mean `l̄` of the
 /// edge's lengths over the keys (a pair: at both ends), so that the least

@@ -9,8 +9,10 @@ use std::collections::VecDeque;
 /// Dihedral changes closer than this (radians) count as equal for the tree.
 pub(super) const TIE: f64 = 1e-9;
 
-/// One step of the frame propagation: `child` from `parent` across `edge`.
+/// One step of the frame propagation: `child` from `parent` across `edge`
+/// (five 32-bit words in this order, as the lanes gather them).
 #[derive(Debug, Clone, Copy)]
+#[repr(C)]
 pub(super) struct TreeStep {
     pub(super) parent: u32,
     pub(super) child: u32,
@@ -95,6 +97,27 @@ pub(super) fn in_two_runs(steps: Vec<TreeStep>, face_count: usize) -> (Vec<TreeS
         inside_end: ends[1],
     };
     (ordered, runs)
+}
+
+/// Where each level of `steps` (in [`StepRuns`]) ends: a level is a stretch
+/// of one run whose children are all at one depth from the root, so that
+/// its steps read only frames of earlier levels and can run at once. Every
+/// run's end is a level's end.
+pub(super) fn level_ends(steps: &[TreeStep], runs: StepRuns, face_count: usize) -> Vec<u32> {
+    let mut depth = vec![0u32; face_count];
+    let mut ends = Vec::new();
+    for (k, step) in steps.iter().enumerate() {
+        depth[step.child as usize] = depth[step.parent as usize] + 1;
+        let run_starts = k == runs.path_end || k == runs.inside_end;
+        if k > 0 && (run_starts || depth[step.child as usize] != depth[steps[k - 1].child as usize])
+        {
+            ends.push(k as u32);
+        }
+    }
+    if !steps.is_empty() {
+        ends.push(steps.len() as u32);
+    }
+    ends
 }
 
 /// Kruskal's minimum spanning tree of the face graph, collapsed edges last,
