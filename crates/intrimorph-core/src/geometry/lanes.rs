@@ -95,6 +95,18 @@ pub trait Lanes: Copy {
     unsafe fn gather_index(base: *const u32, index: Self::Index) -> Self::Index;
     /// `index · k` in each lane (wrapping, as 32-bit integers).
     fn index_times(index: Self::Index, k: i32) -> Self::Index;
+    /// `WIDTH` consecutive points of interleaved coordinates from `p`, one
+    /// per lane (what [`gather_interleaved`] gives at consecutive points,
+    /// from plain loads).
+    ///
+    /// # Safety
+    /// `p` is valid for `3 · WIDTH` reads.
+    unsafe fn load3(p: *const f64) -> Triple<Self>;
+    /// The inverse of [`Lanes::load3`]: one point per lane, interleaved.
+    ///
+    /// # Safety
+    /// `p` is valid for `3 · WIDTH` writes.
+    unsafe fn store3(value: Triple<Self>, p: *mut f64);
 }
 
 impl Lanes for f64 {
@@ -247,6 +259,16 @@ impl Lanes for f64 {
     #[inline(always)]
     fn index_times(index: usize, k: i32) -> usize {
         (index as u32).wrapping_mul(k as u32) as usize
+    }
+    #[inline(always)]
+    unsafe fn load3(p: *const f64) -> [f64; 3] {
+        // SAFETY: the caller's contract.
+        unsafe { p.cast::<[f64; 3]>().read_unaligned() }
+    }
+    #[inline(always)]
+    unsafe fn store3(value: [f64; 3], p: *mut f64) {
+        // SAFETY: the caller's contract.
+        unsafe { p.cast::<[f64; 3]>().write_unaligned(value) }
     }
 }
 
@@ -416,6 +438,81 @@ mod wide {
         fn index_times(index: __m256i, k: i32) -> __m256i {
             unsafe { _mm256_mullo_epi32(index, _mm256_set1_epi32(k)) }
         }
+        #[inline(always)]
+        unsafe fn load3(p: *const f64) -> [Wide; 3] {
+            // Three vectors of x y z x y z x y | z x y z x y z x | y z x y z x y z:
+            // each coordinate from the first two, then completed from the third.
+            unsafe {
+                let (a, b, c) = (
+                    _mm512_loadu_pd(p),
+                    _mm512_loadu_pd(p.add(8)),
+                    _mm512_loadu_pd(p.add(16)),
+                );
+                [
+                    Wide(pick3(
+                        a,
+                        b,
+                        c,
+                        [0, 3, 6, 9, 12, 15, 0, 0],
+                        [0, 1, 2, 3, 4, 5, 10, 13],
+                    )),
+                    Wide(pick3(
+                        a,
+                        b,
+                        c,
+                        [1, 4, 7, 10, 13, 0, 0, 0],
+                        [0, 1, 2, 3, 4, 8, 11, 14],
+                    )),
+                    Wide(pick3(
+                        a,
+                        b,
+                        c,
+                        [2, 5, 8, 11, 14, 0, 0, 0],
+                        [0, 1, 2, 3, 4, 9, 12, 15],
+                    )),
+                ]
+            }
+        }
+        #[inline(always)]
+        unsafe fn store3(value: [Wide; 3], p: *mut f64) {
+            let [x, y, z] = [value[0].0, value[1].0, value[2].0];
+            unsafe {
+                let first = pick3(x, y, z, [0, 8, 0, 1, 9, 0, 2, 10], [0, 1, 8, 3, 4, 9, 6, 7]);
+                let second = pick3(
+                    x,
+                    y,
+                    z,
+                    [0, 3, 11, 0, 4, 12, 0, 5],
+                    [10, 1, 2, 11, 4, 5, 12, 7],
+                );
+                let third = pick3(
+                    x,
+                    y,
+                    z,
+                    [13, 0, 6, 14, 0, 7, 15, 0],
+                    [0, 13, 2, 3, 14, 5, 6, 15],
+                );
+                _mm512_storeu_pd(p, first);
+                _mm512_storeu_pd(p.add(8), second);
+                _mm512_storeu_pd(p.add(16), third);
+            }
+        }
+    }
+
+    /// Lanes `first` of `a` (0–7) and `b` (8–15), then lanes `second` of
+    /// that (0–7) and `c` (8–15).
+    #[inline(always)]
+    unsafe fn pick3(
+        a: __m512d,
+        b: __m512d,
+        c: __m512d,
+        first: [i64; 8],
+        second: [i64; 8],
+    ) -> __m512d {
+        unsafe {
+            let two = _mm512_permutex2var_pd(a, _mm512_loadu_si512(first.as_ptr().cast()), b);
+            _mm512_permutex2var_pd(two, _mm512_loadu_si512(second.as_ptr().cast()), c)
+        }
     }
 
     /// Four lanes (AVX2 registers, with AVX-512VL masks), under the same
@@ -580,6 +677,26 @@ mod wide {
         #[inline(always)]
         fn index_times(index: __m128i, k: i32) -> __m128i {
             unsafe { _mm_mullo_epi32(index, _mm_set1_epi32(k)) }
+        }
+        #[inline(always)]
+        unsafe fn load3(p: *const f64) -> [Half; 3] {
+            unsafe {
+                let index = _mm_setr_epi32(0, 3, 6, 9);
+                [
+                    Half(_mm256_i32gather_pd::<8>(p, index)),
+                    Half(_mm256_i32gather_pd::<8>(p.add(1), index)),
+                    Half(_mm256_i32gather_pd::<8>(p.add(2), index)),
+                ]
+            }
+        }
+        #[inline(always)]
+        unsafe fn store3(value: [Half; 3], p: *mut f64) {
+            unsafe {
+                let index = _mm_setr_epi32(0, 3, 6, 9);
+                _mm256_i32scatter_pd::<8>(p, index, value[0].0);
+                _mm256_i32scatter_pd::<8>(p.add(1), index, value[1].0);
+                _mm256_i32scatter_pd::<8>(p.add(2), index, value[2].0);
+            }
         }
     }
 }
@@ -814,5 +931,56 @@ mod tests {
                 assert!((p - w).abs() <= 1e-14, "{p} against {w}");
             }
         }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn interleaved_loads_and_stores_agree_with_gathers() {
+        if !wide_lanes_available() {
+            return;
+        }
+        #[inline(always)]
+        fn moved<L: Lanes>(points: &[f64], out: &mut [f64]) -> f64 {
+            let mut total = 0.0;
+            for first in (0..points.len() / 3 - L::WIDTH).step_by(L::WIDTH) {
+                // SAFETY: WIDTH points from `first` are within both slices.
+                unsafe {
+                    let loaded = L::load3(points.as_ptr().add(3 * first));
+                    let offsets = L::index_times(L::consecutive(first, usize::MAX), 3);
+                    let gathered: Triple<L> = gather_interleaved(points.as_ptr(), offsets);
+                    for (a, b) in loaded.iter().zip(&gathered) {
+                        total += a.sub(*b).abs().sum();
+                    }
+                    let turned = [loaded[1], loaded[2].mul(L::splat(2.0)), loaded[0]];
+                    L::store3(turned, out.as_mut_ptr().add(3 * first));
+                }
+            }
+            total
+        }
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,fma")]
+        fn wide(points: &[f64], out: &mut [f64]) -> f64 {
+            moved::<Wide>(points, out)
+        }
+        #[target_feature(enable = "avx512f,avx512vl,avx512dq,fma")]
+        fn half(points: &[f64], out: &mut [f64]) -> f64 {
+            moved::<Half>(points, out)
+        }
+        let points: Vec<f64> = (0..3 * 41)
+            .map(|k| (k * k % 37) as f64 - 0.5 * k as f64)
+            .collect();
+        let mut plain = vec![0.0; points.len()];
+        assert_eq!(moved::<f64>(&points, &mut plain), 0.0);
+        // Every point the plain form wrote is its input's, turned.
+        for (p, q) in points.chunks(3).zip(plain.chunks(3)).take(40) {
+            assert_eq!(q, [p[1], 2.0 * p[2], p[0]]);
+        }
+        let (mut eight, mut four) = (vec![0.0; points.len()], vec![0.0; points.len()]);
+        // SAFETY: the CPU has the features, checked above.
+        let totals = unsafe { [wide(&points, &mut eight), half(&points, &mut four)] };
+        assert_eq!(totals, [0.0, 0.0]);
+        // Every point the lanes wrote is where the plain form wrote it.
+        let written = 3 * ((points.len() / 3 - 8) / 8 * 8);
+        assert_eq!(eight[..written], plain[..written]);
+        assert_eq!(four[..written], plain[..written]);
     }
 }

@@ -8,9 +8,10 @@
 //! with correctly rounded square roots and divisions and no fused
 //! multiply-adds, so the eight-lane form gives the one-lane form's bits.
 
-use super::tree::TreeStep;
+use super::tree::StepColumns;
 use crate::geometry::lanes::{self, add3, cross3, dot3, scale3, sub3, Lanes, Triple};
 use crate::geometry::vector::Vec3;
+use std::ops::Range;
 
 /// The frame's per-half-edge and per-edge inputs of a crossing: each
 /// half-edge's turning angle in its face (cosine, sine) and each edge's
@@ -109,8 +110,8 @@ unsafe fn gather_pair<L: Lanes>(pairs: *const [f64; 2], index: L::Index) -> [L; 
     unsafe { [L::gather(base, offset), L::gather(base.add(1), offset)] }
 }
 
-/// The elements `range` of a loop whose element kernel `K` is written on
-/// lanes: eight at a time where the CPU has AVX-512, the rest one at a time.
+/// A loop whose element kernel is written on lanes: eight elements at a
+/// time where the CPU has AVX-512, then four, then one at a time.
 pub(super) trait Kernel {
     /// Elements `i..i + L::WIDTH`.
     ///
@@ -123,25 +124,46 @@ pub(super) trait Kernel {
     /// # Safety
     /// `lanes` is safe at every element of `range`.
     #[inline(always)]
-    unsafe fn run(&self, range: std::ops::Range<usize>) {
-        let mut i = range.start;
+    unsafe fn run(&self, range: Range<usize>) {
         #[cfg(target_arch = "x86_64")]
         if lanes::wide_lanes_available() {
             #[target_feature(enable = "avx512f,avx512vl,avx512dq,fma")]
-            unsafe fn wide<K: Kernel + ?Sized>(kernel: &K, i: &mut usize, end: usize) {
-                while *i + lanes::Wide::WIDTH <= end {
-                    // SAFETY: the caller's contract, elements within `range`.
-                    unsafe { kernel.lanes::<lanes::Wide>(*i) };
-                    *i += lanes::Wide::WIDTH;
-                }
+            unsafe fn wide<K: Kernel + ?Sized>(kernel: &K, range: Range<usize>) {
+                // SAFETY: the caller's contract.
+                unsafe { in_wide_lanes(kernel, range) };
             }
             // SAFETY: the CPU has the features, checked just above.
-            unsafe { wide(self, &mut i, range.end) };
+            unsafe { wide(self, range) };
+            return;
         }
-        for i in i..range.end {
+        for i in range {
             // SAFETY: the caller's contract.
             unsafe { self.lanes::<f64>(i) };
         }
+    }
+}
+
+/// `kernel` over `range` in eight lanes, then four, then one: only inside a
+/// function compiled with the AVX-512 features, on a CPU that has them.
+///
+/// # Safety
+/// As [`Kernel::run`], and the CPU has AVX-512F, VL, DQ and FMA.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn in_wide_lanes<K: Kernel + ?Sized>(kernel: &K, range: Range<usize>) {
+    use lanes::{Half, Wide};
+    let mut i = range.start;
+    // SAFETY (each call): elements within `range`, the caller's contract.
+    while i + Wide::WIDTH <= range.end {
+        unsafe { kernel.lanes::<Wide>(i) };
+        i += Wide::WIDTH;
+    }
+    if i + Half::WIDTH <= range.end {
+        unsafe { kernel.lanes::<Half>(i) };
+        i += Half::WIDTH;
+    }
+    for i in i..range.end {
+        unsafe { kernel.lanes::<f64>(i) };
     }
 }
 
@@ -332,8 +354,7 @@ impl Kernel for EdgeVectors<'_> {
             let along_g = rotate_perpendicular(n, cos, sin, u);
             let half_length = L::splat(0.5).mul(L::load(self.length.as_ptr().add(i)));
             let vector = scale3(sub3(along_h, along_g), half_length);
-            let edges = L::consecutive(i, usize::MAX);
-            scatter_point(self.vectors.wrapping_sub(self.first), edges, vector);
+            L::store3(vector, self.vectors.wrapping_sub(self.first).add(i).cast());
         }
     }
 }
@@ -356,7 +377,6 @@ impl Kernel for Cayley<'_> {
     /// frames' arrays.
     #[inline(always)]
     unsafe fn lanes<L: Lanes>(&self, i: usize) {
-        let faces = L::consecutive(i, usize::MAX);
         let gauge = [
             L::splat(self.gauge[0]),
             L::splat(self.gauge[1]),
@@ -364,25 +384,20 @@ impl Kernel for Cayley<'_> {
         ];
         // SAFETY: the caller's contract.
         unsafe {
-            let (normals, directions) = (
-                self.normals.wrapping_sub(self.first),
-                self.directions.wrapping_sub(self.first),
+            let (normals, directions): (*mut f64, *mut f64) = (
+                self.normals.wrapping_sub(self.first).add(i).cast(),
+                self.directions.wrapping_sub(self.first).add(i).cast(),
             );
-            let omega = sub3(gather_point(self.rotations.as_ptr(), faces), gauge);
+            let omega = sub3(L::load3(self.rotations.as_ptr().add(i).cast()), gauge);
             // Exactly a rotation, by 2·atan(|ω|/2) ≈ |ω| about ω, without
             // trigonometry.
             let a = scale3(omega, L::splat(0.5));
             let factor = L::splat(2.0).div(L::splat(1.0).add(dot3(a, a)));
-            let normal = gather_point(normals, faces);
-            let direction = gather_point(directions, faces);
+            let (normal, direction) = (L::load3(normals), L::load3(directions));
             let n = renormalize(cayley_turn(a, factor, normal));
             let u = cayley_turn(a, factor, direction);
-            scatter_point(normals, faces, n);
-            scatter_point(
-                directions,
-                faces,
-                renormalize(sub3(u, scale3(n, dot3(u, n)))),
-            );
+            L::store3(n, normals);
+            L::store3(renormalize(sub3(u, scale3(n, dot3(u, n)))), directions);
         }
     }
 }
@@ -396,7 +411,7 @@ fn cayley_turn<L: Lanes>(a: Triple<L>, factor: L, v: Triple<L>) -> Triple<L> {
 /// Step 2's tree: each step's child frame from its parent's frame, across
 /// their edge (see [`super::tree`]).
 pub(super) struct TreeFrames<'a> {
-    pub(super) steps: &'a [TreeStep],
+    pub(super) steps: &'a StepColumns,
     pub(super) angles: &'a Angles<'a>,
     pub(super) normals: *mut Vec3,
     pub(super) directions: *mut Vec3,
@@ -415,18 +430,32 @@ impl TreeFrames<'_> {
     /// Every face of the steps is within both arrays, every parent's frame
     /// of the range's first level is written, and no other thread writes or
     /// reads the range's children meanwhile.
-    pub(super) unsafe fn run_levels(&self, range: std::ops::Range<usize>, level_ends: &[u32]) {
-        let mut start = range.start;
-        let first = level_ends.partition_point(|&end| end as usize <= start);
-        for &end in &level_ends[first..] {
-            let end = (end as usize).min(range.end);
-            // SAFETY: a level's steps read only earlier levels' children
-            // (the caller's contract for the first).
-            unsafe { self.run(start..end) };
-            start = end;
-            if end == range.end {
-                break;
+    pub(super) unsafe fn run_levels(&self, range: Range<usize>, level_ends: &[u32]) {
+        #[cfg(target_arch = "x86_64")]
+        if lanes::wide_lanes_available() {
+            #[target_feature(enable = "avx512f,avx512vl,avx512dq,fma")]
+            unsafe fn wide(frames: &TreeFrames, range: Range<usize>, level_ends: &[u32]) {
+                let mut start = range.start;
+                let first = level_ends.partition_point(|&end| end as usize <= start);
+                for &end in &level_ends[first..] {
+                    let end = (end as usize).min(range.end);
+                    // SAFETY: a level's steps read only earlier levels'
+                    // children (the caller's contract for the first).
+                    unsafe { in_wide_lanes(frames, start..end) };
+                    start = end;
+                    if end == range.end {
+                        break;
+                    }
+                }
             }
+            // SAFETY: the CPU has the features, checked just above.
+            unsafe { wide(self, range, level_ends) };
+            return;
+        }
+        // One at a time, every step's parent is written before it.
+        for i in range {
+            // SAFETY: the caller's contract.
+            unsafe { self.lanes::<f64>(i) };
         }
     }
 
@@ -436,18 +465,19 @@ impl TreeFrames<'_> {
     #[inline(always)]
     fn prefetch(&self, k: usize) {
         #[cfg(target_arch = "x86_64")]
-        if let Some(step) = self.steps.get(k) {
+        if k < self.steps.len() {
             use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
             #[inline(always)]
             fn hint<T>(p: *const T) {
                 // SAFETY: a prefetch of any address is harmless.
                 unsafe { _mm_prefetch::<_MM_HINT_T0>(p.cast()) }
             }
-            let (b, a) = (step.parent as usize, step.child as usize);
+            let steps = self.steps;
+            let (b, a) = (steps.parent[k] as usize, steps.child[k] as usize);
             let (e, h, g) = (
-                step.edge as usize,
-                step.halfedge_parent as usize,
-                step.halfedge_child as usize,
+                steps.edge[k] as usize,
+                steps.halfedge_parent[k] as usize,
+                steps.halfedge_child[k] as usize,
             );
             hint(self.normals.wrapping_add(b));
             hint(self.directions.wrapping_add(b));
@@ -476,16 +506,14 @@ impl Kernel for TreeFrames<'_> {
         if L::WIDTH == 1 {
             self.prefetch(i + PREFETCH_AHEAD);
         }
-        let angles = self.angles;
-        let base: *const u32 = self.steps.as_ptr().cast();
-        let fields = L::index_times(L::consecutive(i, usize::MAX), 5);
-        // SAFETY: the caller's contract; a step is five words.
+        let (angles, steps) = (self.angles, self.steps);
+        // SAFETY: the caller's contract.
         unsafe {
-            let parent = L::gather_index(base, fields);
-            let child = L::gather_index(base, L::offset(fields, 1));
-            let h = L::gather_index(base, L::offset(fields, 2));
-            let g = L::gather_index(base, L::offset(fields, 3));
-            let e = L::gather_index(base, L::offset(fields, 4));
+            let parent = L::load_indices(steps.parent.as_ptr().add(i));
+            let child = L::load_indices(steps.child.as_ptr().add(i));
+            let h = L::load_indices(steps.halfedge_parent.as_ptr().add(i));
+            let g = L::load_indices(steps.halfedge_child.as_ptr().add(i));
+            let e = L::load_indices(steps.edge.as_ptr().add(i));
             let frame = (
                 gather_point(self.normals, parent),
                 gather_point(self.directions, parent),

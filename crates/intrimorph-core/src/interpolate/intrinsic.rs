@@ -47,7 +47,7 @@ use super::keyframes::KeyPlacement;
 use super::orientation::Orientation;
 use super::pieces::{pieces, pieces2, split_by, PIECE};
 use super::refine::{RefineScratch, Refinement};
-use super::tree::{in_two_runs, level_ends, spanning_tree, tree_steps, StepRuns, TreeStep};
+use super::tree::{in_two_runs, level_ends, spanning_tree, tree_steps, StepColumns, StepRuns};
 use super::volume::{
     Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
 };
@@ -84,7 +84,7 @@ pub struct IntrinsicPlan {
     /// Over the tree from `root`, in three runs (see [`StepRuns`]).
     root: u32,
     root_frame: (Vec3, Vec3),
-    steps: Vec<TreeStep>,
+    steps: StepColumns,
     runs: StepRuns,
     /// Where each level of the tree's steps ends (see [`level_ends`]).
     level_ends: Vec<u32>,
@@ -258,7 +258,7 @@ impl IntrinsicPlan {
             root,
             root_frame,
             level_ends: level_ends(&steps, runs, c.face_count()),
-            steps,
+            steps: StepColumns::of(&steps),
             runs,
             bend,
             frame_solve,

@@ -9,10 +9,8 @@ use std::collections::VecDeque;
 /// Dihedral changes closer than this (radians) count as equal for the tree.
 pub(super) const TIE: f64 = 1e-9;
 
-/// One step of the frame propagation: `child` from `parent` across `edge`
-/// (five 32-bit words in this order, as the lanes gather them).
+/// One step of the frame propagation: `child` from `parent` across `edge`.
 #[derive(Debug, Clone, Copy)]
-#[repr(C)]
 pub(super) struct TreeStep {
     pub(super) parent: u32,
     pub(super) child: u32,
@@ -20,6 +18,33 @@ pub(super) struct TreeStep {
     pub(super) halfedge_parent: u32,
     pub(super) halfedge_child: u32,
     pub(super) edge: u32,
+}
+
+/// The steps one array per field, as the frame evaluation reads them (eight
+/// steps' fields are five plain loads).
+pub(super) struct StepColumns {
+    pub(super) parent: Vec<u32>,
+    pub(super) child: Vec<u32>,
+    pub(super) halfedge_parent: Vec<u32>,
+    pub(super) halfedge_child: Vec<u32>,
+    pub(super) edge: Vec<u32>,
+}
+
+impl StepColumns {
+    pub(super) fn of(steps: &[TreeStep]) -> StepColumns {
+        let field = |of: fn(&TreeStep) -> u32| steps.iter().map(of).collect();
+        StepColumns {
+            parent: field(|s| s.parent),
+            child: field(|s| s.child),
+            halfedge_parent: field(|s| s.halfedge_parent),
+            halfedge_child: field(|s| s.halfedge_child),
+            edge: field(|s| s.edge),
+        }
+    }
+
+    pub(super) fn len(&self) -> usize {
+        self.edge.len()
+    }
 }
 
 /// Where the plan's tree steps split into runs: `..path_end` the path from
