@@ -255,10 +255,12 @@ class Morph:
         ``out``: an optional C-contiguous (V, 3) float64 array to write into (no
         allocation per call); it is returned.
         """
-        (time,) = checked_times([t])
+        # A float within [0, 1] as it is (the check through numpy costs ~3 µs a call).
+        if not (isinstance(t, float) and 0.0 <= t <= 1.0):
+            (t,) = checked_times([t])
         if out is None:
             out = np.empty((self.vertex_count, 3), dtype=np.float64)
-        t = float(time)
+        t = float(t)
         if callable(self.volume):
             self._plan.evaluate_into(t, out, _target_volume(self.volume, t))
         else:
