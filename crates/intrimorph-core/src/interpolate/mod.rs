@@ -497,9 +497,11 @@ pub(crate) fn move_centroid_to(
     use crate::geometry::vector::{add, sub};
     let (_, centroid) = fan.volume_and_centroid(positions);
     let shift = sub(target, centroid);
-    for p in positions.iter_mut() {
-        *p = add(*p, shift);
-    }
+    pieces::pieces(positions, |_, piece| {
+        for p in piece {
+            *p = add(*p, shift);
+        }
+    });
 }
 
 /// Evaluates every t of `ts` into consecutive blocks of `out`

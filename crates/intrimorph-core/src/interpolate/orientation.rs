@@ -10,6 +10,7 @@
 //! vector by Q and so the whole curve: rotation invariance holds.
 
 use super::keyframes::{KeyPositions, RotationPath};
+use super::pieces::pieces;
 use crate::geometry::rotation::{
     apply_transpose, best_rotation, best_rotation_of, centered, mean, rotate_by, IDENTITY,
 };
@@ -56,9 +57,12 @@ impl Orientation {
         let r = best_rotation_of(from_a.map(|(a, p)| (sub(*a, self.mean_a), sub(*p, mean))));
         let (axis, angle) = self.turn.at(t);
         let (sin, cos) = angle.sin_cos();
-        for p in out.iter_mut() {
-            // Rᵀ q, then the rotation at t.
-            *p = rotate_by(axis, cos, sin, apply_transpose(&r, sub(*p, mean)));
-        }
+        // Each vertex on its own: in pieces at once on a large mesh.
+        pieces(out, |_, piece| {
+            for p in piece {
+                // Rᵀ q, then the rotation at t.
+                *p = rotate_by(axis, cos, sin, apply_transpose(&r, sub(*p, mean)));
+            }
+        });
     }
 }
