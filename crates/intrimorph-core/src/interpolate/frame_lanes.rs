@@ -533,3 +533,172 @@ impl Kernel for TreeFrames<'_> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Pseudo-random numbers in [-1, 1) (xorshift), the same on every run.
+    struct Numbers(u64);
+
+    impl Numbers {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        }
+        fn points(&mut self, count: usize) -> Vec<Vec3> {
+            (0..count)
+                .map(|_| [self.next(), self.next(), self.next()])
+                .collect()
+        }
+        fn indices(&mut self, count: usize, below: usize) -> Vec<u32> {
+            (0..count)
+                .map(|_| ((self.next() + 1.0) * 0.5 * below as f64) as u32)
+                .collect()
+        }
+    }
+
+    /// `run` writes through the kernel it is given: the lanes' form
+    /// ([`Kernel::run`]) and the one-lane loop must write the same bits.
+    fn same_bits<T: Clone + PartialEq + std::fmt::Debug>(
+        start: &[T],
+        run: impl Fn(&mut [T], bool),
+    ) {
+        let (mut wide, mut plain) = (start.to_vec(), start.to_vec());
+        run(&mut wide, true);
+        run(&mut plain, false);
+        assert!(wide != start, "the kernel wrote nothing");
+        assert_eq!(wide, plain);
+    }
+
+    fn run_kernel(kernel: &impl Kernel, range: Range<usize>, in_lanes: bool) {
+        // SAFETY: every test's indices are within its arrays.
+        unsafe {
+            if in_lanes {
+                kernel.run(range);
+            } else {
+                range.for_each(|i| kernel.lanes::<f64>(i));
+            }
+        }
+    }
+
+    /// Every kernel in eight and four lanes gives the one-lane bits (exact
+    /// square roots and divisions, no fused multiply-adds), remainders too.
+    #[test]
+    fn lanes_give_the_plain_loops_bits() {
+        let mut numbers = Numbers(0x9e37_79b9_7f4a_7c15);
+        let (faces, edges, halfedges) = (37, 45, 111);
+        let normals = numbers.points(faces);
+        let directions = numbers.points(faces);
+        let turn: Vec<[f64; 2]> = (0..halfedges)
+            .map(|_| [numbers.next(), numbers.next()])
+            .collect();
+        let bend_cos: Vec<f64> = (0..edges).map(|_| numbers.next()).collect();
+        let bend_sin: Vec<f64> = (0..edges).map(|_| numbers.next()).collect();
+        let length: Vec<f64> = (0..edges).map(|_| 1.5 + numbers.next()).collect();
+        let angles = Angles {
+            turn: &turn,
+            bend_cos: &bend_cos,
+            bend_sin: &bend_sin,
+        };
+        let frames = Frames {
+            normals: &normals,
+            directions: &directions,
+        };
+        let sides = EdgeSides {
+            halfedge: numbers.indices(edges, halfedges),
+            twin: numbers.indices(edges, halfedges),
+            face: numbers.indices(edges, faces),
+            twin_face: numbers.indices(edges, faces),
+        };
+        let zero = vec![[0.0; 3]; edges];
+        same_bits(&zero, |out, in_lanes| {
+            let kernel = EdgeVectors {
+                sides: &sides,
+                turn: &turn,
+                frames,
+                length: &length,
+                vectors: out.as_mut_ptr(),
+                first: 0,
+            };
+            run_kernel(&kernel, 0..edges, in_lanes);
+        });
+        let off_tree: Vec<u32> = (0..edges as u32).filter(|e| e % 3 != 1).collect();
+        same_bits(&zero, |out, in_lanes| {
+            let kernel = Residuals {
+                edges: &off_tree,
+                sides: &sides,
+                angles: &angles,
+                frames,
+                corrections: out.as_mut_ptr(),
+                start: 0,
+            };
+            run_kernel(&kernel, 0..off_tree.len(), in_lanes);
+        });
+        let rotations = numbers.points(faces);
+        let both: Vec<Vec3> = [normals.clone(), directions.clone()].concat();
+        same_bits(&both, |out, in_lanes| {
+            let (n, u) = out.split_at_mut(faces);
+            let kernel = Cayley {
+                rotations: &rotations,
+                gauge: [0.1, -0.2, 0.05],
+                normals: n.as_mut_ptr(),
+                directions: u.as_mut_ptr(),
+                first: 0,
+            };
+            run_kernel(&kernel, 0..faces, in_lanes);
+        });
+        // Triangles with lengths near 1.5 (valid), a needle and a flat one.
+        let triangles = halfedges / 3;
+        let first: Vec<u32> = (0..triangles as u32).map(|k| 3 * k).collect();
+        let mut triangle_edges: Vec<[u32; 3]> = (0..triangles)
+            .map(|_| {
+                let e = numbers.indices(3, edges);
+                [e[0], e[1], e[2]]
+            })
+            .collect();
+        let mut lengths = length.clone();
+        lengths[..3].copy_from_slice(&[1.0, 1e-9, 1.0]);
+        lengths[3..6].copy_from_slice(&[1.0, 2.0, 3.0]);
+        triangle_edges[0] = [0, 1, 2];
+        triangle_edges[9] = [3, 4, 5];
+        same_bits(&turn, |out, in_lanes| {
+            let kernel = TriangleTurns {
+                first: &first,
+                edges: &triangle_edges,
+                length: &lengths,
+                turn: out.as_mut_ptr(),
+                start: 0,
+            };
+            run_kernel(&kernel, 0..triangles, in_lanes);
+        });
+        // A tree of one level from face 0: each other face its child.
+        let children = faces - 1;
+        let steps = StepColumns {
+            parent: vec![0; children],
+            child: (1..faces as u32).collect(),
+            halfedge_parent: numbers.indices(children, halfedges),
+            halfedge_child: numbers.indices(children, halfedges),
+            edge: numbers.indices(children, edges),
+        };
+        same_bits(&both, |out, in_lanes| {
+            let (n, u) = out.split_at_mut(faces);
+            let kernel = TreeFrames {
+                steps: &steps,
+                angles: &angles,
+                normals: n.as_mut_ptr(),
+                directions: u.as_mut_ptr(),
+            };
+            // SAFETY: every step's faces are within both arrays.
+            unsafe {
+                if in_lanes {
+                    kernel.run_levels(0..children, &[children as u32]);
+                } else {
+                    (0..children).for_each(|i| kernel.lanes::<f64>(i));
+                }
+            }
+        });
+    }
+}
