@@ -354,7 +354,8 @@ impl Kernel for EdgeVectors<'_> {
             let along_g = rotate_perpendicular(n, cos, sin, u);
             let half_length = L::splat(0.5).mul(L::load(self.length.as_ptr().add(i)));
             let vector = scale3(sub3(along_h, along_g), half_length);
-            L::store3(vector, self.vectors.wrapping_sub(self.first).add(i).cast());
+            let edges = L::consecutive(i, usize::MAX);
+            scatter_point(self.vectors.wrapping_sub(self.first), edges, vector);
         }
     }
 }
