@@ -65,6 +65,11 @@ use std::time::Instant;
 /// the face graph's Laplacian must stay connected).
 const COLLAPSED_WEIGHT: f64 = 1e-6;
 
+/// Below this many edges the synchronisation's residuals and the edge
+/// vectors have a buffer each (at most 24 MB more), which saves a pass that
+/// zeroes the tree edges' residuals every frame; above, they share one.
+const OWN_CORRECTIONS_BELOW: usize = 1 << 20;
+
 /// A spline's dihedral angles are evaluated this many at a time before
 /// their cosines and sines (a multiple of the trigonometry's eight lanes).
 const ANGLES_AT_ONCE: usize = 256;
@@ -116,12 +121,16 @@ pub struct Scratch {
     sin: Vec<f64>,
     /// Per edge: the dihedral angle's cosine and sine, and the frame
     /// synchronisation's residual rotation; that buffer then takes the
-    /// edge vectors (`edge_vectors` below), one after the other, so it is
-    /// held once (47 MB at 1.3 M faces): whichever of the two is not in use
-    /// is empty.
+    /// edge vectors (`edge_vectors` below), one after the other, so that on
+    /// a large mesh it is held once (47 MB at 1.3 M faces): whichever of the
+    /// two is not in use is empty (see `own_corrections`).
     bend_cos: Vec<f64>,
     bend_sin: Vec<f64>,
     corrections: Vec<Vec3>,
+    /// Whether `corrections` is a buffer of its own (below
+    /// [`OWN_CORRECTIONS_BELOW`] edges): then the tree edges' zeros stay
+    /// from the start and are not written again each frame.
+    own_corrections: bool,
     /// Per face: the frame and the synchronisation's rotation.
     normals: Vec<Vec3>,
     directions: Vec<Vec3>,
@@ -414,6 +423,7 @@ impl IntrinsicPlan {
             normals: &s.normals,
             directions: &s.directions,
         };
+        let own_corrections = s.own_corrections;
         split_by(
             0..self.off_tree.len(),
             &mut s.corrections,
@@ -421,7 +431,9 @@ impl IntrinsicPlan {
             &|k| self.off_tree[k] as usize,
             &|edges, corrections, start| {
                 // The part's edges from `start` on, the tree's among them 0.
-                corrections.fill([0.0; 3]);
+                if !own_corrections {
+                    corrections.fill([0.0; 3]);
+                }
                 let kernel = Residuals {
                     edges: &self.off_tree,
                     sides: &self.sides,
@@ -600,6 +612,7 @@ impl Plan for IntrinsicPlan {
     fn scratch(&self) -> Scratch {
         let c = &*self.connectivity;
         let channel = self.polygon_halfedges.len();
+        let own_corrections = c.edge_count() < OWN_CORRECTIONS_BELOW;
         Scratch {
             length: vec![0.0; c.edge_count()],
             turn: vec![[0.0; 2]; c.halfedge_count()],
@@ -608,7 +621,12 @@ impl Plan for IntrinsicPlan {
             sin: vec![0.0; channel],
             bend_cos: vec![0.0; c.edge_count()],
             bend_sin: vec![0.0; c.edge_count()],
-            corrections: Vec::new(),
+            corrections: if own_corrections {
+                vec![[0.0; 3]; c.edge_count()]
+            } else {
+                Vec::new()
+            },
+            own_corrections,
             normals: vec![[0.0; 3]; c.face_count()],
             directions: vec![[0.0; 3]; c.face_count()],
             rotations: vec![[0.0; 3]; c.face_count()],
