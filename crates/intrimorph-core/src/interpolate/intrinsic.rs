@@ -40,18 +40,20 @@
 //! orientation from a C¹ curve through key 0's best rotations to each key
 //! (see [`super::orientation`]). Two keys give the pair's plan, bit for bit.
 
+use super::frame_lanes::{
+    Angles, Cayley, EdgeSides, EdgeVectors, Frames, Kernel, Residuals, TreeFrames, TriangleTurns,
+};
 use super::keyframes::KeyPlacement;
 use super::orientation::Orientation;
 use super::pieces::{pieces, pieces2, split_by, PIECE};
 use super::refine::{RefineScratch, Refinement};
-use super::tree::{in_two_runs, spanning_tree, tree_steps, StepRuns, TreeStep};
+use super::tree::{in_two_runs, level_ends, spanning_tree, tree_steps, StepColumns, StepRuns};
 use super::volume::{
     Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
 };
 use super::{fold_weight, mean, Method, MorphPair, Plan, COLLAPSED};
-use crate::geometry::rotation::rotate_perpendicular;
 use crate::geometry::trig;
-use crate::geometry::vector::{add, cross, dot, renormalize, scale, sub, Vec3};
+use crate::geometry::vector::{add, dot, scale, Vec3};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
 use crate::parameters::{IntrinsicParameters, MorphSequence, ScalarPath, Scale};
 use crate::solve::laplacian::{GraphOrdering, SolveScratch, VertexSolve};
@@ -70,21 +72,14 @@ const COLLAPSED_WEIGHT: f64 = 1e-6;
 /// overlays of the truth cases have none below 1.4e-7, so they keep theirs.
 const SHORTEST_WEIGHED: f64 = 1e-7;
 
+/// Below this many edges the synchronisation's residuals and the edge
+/// vectors have a buffer each (at most 24 MB more), which saves a pass that
+/// zeroes the tree edges' residuals every frame; above, they share one.
+const OWN_CORRECTIONS_BELOW: usize = 1 << 20;
+
 /// A spline's dihedral angles are evaluated this many at a time before
 /// their cosines and sines (a multiple of the trigonometry's eight lanes).
 const ANGLES_AT_ONCE: usize = 256;
-
-/// An edge with its two sides, gathered in the plan so that the per-frame
-/// loops read one record instead of chasing the connectivity four times.
-#[derive(Debug, Clone, Copy)]
-struct EdgeSides {
-    /// The edge's first half-edge and its twin.
-    halfedge: u32,
-    twin: u32,
-    /// Their faces.
-    face: u32,
-    twin_face: u32,
-}
 
 pub struct IntrinsicPlan {
     connectivity: Arc<Connectivity>,
@@ -101,13 +96,17 @@ pub struct IntrinsicPlan {
     /// Over the tree from `root`, in three runs (see [`StepRuns`]).
     root: u32,
     root_frame: (Vec3, Vec3),
-    steps: Vec<TreeStep>,
+    steps: StepColumns,
     runs: StepRuns,
+    /// Where each level of the tree's steps ends (see [`level_ends`]).
+    level_ends: Vec<u32>,
     /// The frame synchronisation's face-graph solve, and the edges off the
     /// tree (the only ones with a residual after it).
     frame_solve: VertexSolve,
     off_tree: Vec<u32>,
-    sides: Vec<EdgeSides>,
+    /// Every edge's sides, gathered in the plan so that the per-frame loops
+    /// read them instead of chasing the connectivity four times.
+    sides: EdgeSides,
     solve: VertexSolve,
     refinement: Option<Refinement>,
     /// `None` when the volume is left as the reconstruction gives it.
@@ -129,12 +128,16 @@ pub struct Scratch {
     sin: Vec<f64>,
     /// Per edge: the dihedral angle's cosine and sine, and the frame
     /// synchronisation's residual rotation; that buffer then takes the
-    /// edge vectors (`edge_vectors` below), one after the other, so it is
-    /// held once (47 MB at 1.3 M faces): whichever of the two is not in use
-    /// is empty.
+    /// edge vectors (`edge_vectors` below), one after the other, so that on
+    /// a large mesh it is held once (47 MB at 1.3 M faces): whichever of the
+    /// two is not in use is empty (see `own_corrections`).
     bend_cos: Vec<f64>,
     bend_sin: Vec<f64>,
     corrections: Vec<Vec3>,
+    /// Whether `corrections` is a buffer of its own (below
+    /// [`OWN_CORRECTIONS_BELOW`] edges): then the tree edges' zeros stay
+    /// from the start and are not written again each frame.
+    own_corrections: bool,
     /// Per face: the frame and the synchronisation's rotation.
     normals: Vec<Vec3>,
     directions: Vec<Vec3>,
@@ -270,23 +273,13 @@ impl IntrinsicPlan {
             polygon_turn,
             root,
             root_frame,
-            steps,
+            level_ends: level_ends(&steps, runs, c.face_count()),
+            steps: StepColumns::of(&steps),
             runs,
             bend,
             frame_solve,
             off_tree,
-            sides: (0..c.edge_count())
-                .map(|e| {
-                    let h = c.edge_halfedge(EdgeId::new(e));
-                    let g = c.twin(h);
-                    EdgeSides {
-                        halfedge: h.0,
-                        twin: g.0,
-                        face: c.face(h).0,
-                        twin_face: c.face(g).0,
-                    }
-                })
-                .collect(),
+            sides: edge_sides(c),
             solve,
             refinement: (refine > 0).then(|| Refinement::through(sequence, refine)),
             volume: (volume != VolumeTarget::Unconstrained).then(|| VolumeCorrection::new(&ends)),
@@ -313,22 +306,16 @@ impl IntrinsicPlan {
             0,
             &|k| self.triangles[k] as usize,
             &|triangles, turn, start| {
-                let range = triangles.clone();
-                for (&h0, edges) in self.triangles[range]
-                    .iter()
-                    .zip(&self.triangle_edges[triangles])
-                {
-                    let h = h0 as usize - start;
-                    let l = edges.map(|e| length[e as usize]);
-                    let area4 = triangle_area4(l);
-                    let [c1, s1] = corner(l[0], l[1], l[2], area4);
-                    let [c2, s2] = corner(l[1], l[2], l[0], area4);
-                    // Turning by the exterior angle π − α: (−cos α, sin α).
-                    let (e1, e2) = ([-c1, s1], [-c2, s2]);
-                    turn[h] = [1.0, 0.0];
-                    turn[h + 1] = e1;
-                    turn[h + 2] = [e1[0] * e2[0] - e1[1] * e2[1], e1[0] * e2[1] + e1[1] * e2[0]];
-                }
+                let kernel = TriangleTurns {
+                    first: &self.triangles,
+                    edges: &self.triangle_edges,
+                    length,
+                    turn: turn.as_mut_ptr(),
+                    start,
+                };
+                // SAFETY: the part holds the half-edges of these triangles
+                // from `start` on (`split_by`'s contract).
+                unsafe { kernel.run(triangles) };
             },
         );
         let n = self.polygon_halfedges.len();
@@ -376,12 +363,14 @@ impl IntrinsicPlan {
         steps.done("bend trig");
         s.normals[self.root as usize] = self.root_frame.0;
         s.directions[self.root as usize] = self.root_frame.1;
-        let crossing = Crossing {
+        let crossing = Angles {
             turn: &s.turn,
             bend_cos: &s.bend_cos,
             bend_sin: &s.bend_sin,
         };
-        let frames = FramePointers {
+        let frames = TreeFrames {
+            steps: &self.steps,
+            angles: &crossing,
             normals: s.normals.as_mut_ptr(),
             directions: s.directions.as_mut_ptr(),
         };
@@ -389,21 +378,21 @@ impl IntrinsicPlan {
             path_end,
             inside_end,
         } = self.runs;
-        let (path, rest) = self.steps.split_at(path_end);
-        let (inside, outside) = rest.split_at(inside_end - path_end);
+        let level_ends = &self.level_ends;
         // SAFETY: every step's faces are faces of the mesh (the plan's tree),
         // so both pointers stay inside `normals` and `directions`, which are
         // not otherwise touched until the runs end. The two runs at once
         // write disjoint faces and read only faces of their own run or of
-        // the path, which is done before they start ([`StepRuns`]).
+        // the path, which is done before they start ([`StepRuns`]); every
+        // run ends a level.
         unsafe {
-            frames.run(&crossing, path);
-            if inside.is_empty() {
-                frames.run(&crossing, outside);
+            frames.run_levels(0..path_end, level_ends);
+            if inside_end == path_end {
+                frames.run_levels(path_end..self.steps.len(), level_ends);
             } else {
                 rayon::join(
-                    || frames.run(&crossing, inside),
-                    || frames.run(&crossing, outside),
+                    || frames.run_levels(path_end..inside_end, level_ends),
+                    || frames.run_levels(inside_end..self.steps.len(), level_ends),
                 );
             }
         }
@@ -432,12 +421,16 @@ impl IntrinsicPlan {
         // Right after the tree, tree edges are exact: only the others have a
         // residual, the tree edges' are zero (written here, since the buffer
         // held the edge vectors).
-        let crossing = Crossing {
+        let angles = Angles {
             turn: &s.turn,
             bend_cos: &s.bend_cos,
             bend_sin: &s.bend_sin,
         };
-        let (normals, directions) = (&s.normals, &s.directions);
+        let frames = Frames {
+            normals: &s.normals,
+            directions: &s.directions,
+        };
+        let own_corrections = s.own_corrections;
         split_by(
             0..self.off_tree.len(),
             &mut s.corrections,
@@ -445,23 +438,20 @@ impl IntrinsicPlan {
             &|k| self.off_tree[k] as usize,
             &|edges, corrections, start| {
                 // The part's edges from `start` on, the tree's among them 0.
-                let mut next = 0;
-                for &e in &self.off_tree[edges] {
-                    let e = e as usize;
-                    corrections[next..e - start].fill([0.0; 3]);
-                    next = e - start + 1;
-                    let sides = self.sides[e];
-                    let (f, k) = (sides.face as usize, sides.twin_face as usize);
-                    let (h, g) = (sides.halfedge as usize, sides.twin as usize);
-                    let (n, u) = crossing.cross((normals[f], directions[f]), h, g, e);
-                    let (m, w) = (normals[k], directions[k]);
-                    // ½ Σ current × predicted over the frames' three axes:
-                    // the rotation vector taking the one to the other, to
-                    // first order.
-                    let third = cross(cross(m, w), cross(n, u));
-                    corrections[e - start] = scale(add(add(cross(m, n), cross(w, u)), third), 0.5);
+                if !own_corrections {
+                    corrections.fill([0.0; 3]);
                 }
-                corrections[next..].fill([0.0; 3]);
+                let kernel = Residuals {
+                    edges: &self.off_tree,
+                    sides: &self.sides,
+                    angles: &angles,
+                    frames,
+                    corrections: corrections.as_mut_ptr(),
+                    start,
+                };
+                // SAFETY: the part holds these edges from `start` on
+                // (`split_by`'s contract), and they are the mesh's.
+                unsafe { kernel.run(edges) };
             },
         );
         steps.done("residuals");
@@ -482,20 +472,16 @@ impl IntrinsicPlan {
             &mut s.normals,
             &mut s.directions,
             |first, normals, directions| {
-                let faces = normals.iter_mut().zip(directions.iter_mut());
-                for ((normal, direction), omega) in faces.zip(&rotations[first..]) {
-                    let omega = &sub(*omega, gauge);
-                    // The rotation with Gibbs vector ω/2 (Cayley): exactly a
-                    // rotation, by 2·atan(|ω|/2) ≈ |ω| about ω, without
-                    // trigonometry.
-                    let a = scale(*omega, 0.5);
-                    let factor = 2.0 / (1.0 + dot(a, a));
-                    let turn = |v: Vec3| add(v, scale(cross(a, add(v, cross(a, v))), factor));
-                    let n = renormalize(turn(*normal));
-                    let u = turn(*direction);
-                    *normal = n;
-                    *direction = renormalize(sub(u, scale(n, dot(u, n))));
-                }
+                let kernel = Cayley {
+                    rotations,
+                    gauge,
+                    normals: normals.as_mut_ptr(),
+                    directions: directions.as_mut_ptr(),
+                    first,
+                };
+                // SAFETY: the piece holds these faces from `first` on, and
+                // `rotations` has every face's.
+                unsafe { kernel.run(first..first + normals.len()) };
             },
         );
         steps.done("cayley");
@@ -523,25 +509,42 @@ impl IntrinsicPlan {
     /// Step 3's right-hand side: each edge's vector, the mean of its two
     /// faces' predictions.
     fn edge_vectors(&self, s: &mut Scratch) {
-        let (turn, normals, directions) = (&s.turn, &s.normals, &s.directions);
-        let along = |h: u32, f: u32| {
-            let ([cos, sin], f) = (turn[h as usize], f as usize);
-            rotate_perpendicular(normals[f], cos, sin, directions[f])
-        };
         if s.edge_vectors.is_empty() {
             std::mem::swap(&mut s.corrections, &mut s.edge_vectors);
         }
-        let length = &s.length;
+        let frames = Frames {
+            normals: &s.normals,
+            directions: &s.directions,
+        };
+        let (turn, length) = (&s.turn, &s.length);
         pieces(&mut s.edge_vectors, |first, vectors| {
-            let edges = self.sides[first..].iter().zip(&length[first..]);
-            for (d, (sides, &length)) in vectors.iter_mut().zip(edges) {
-                let (h, g) = (
-                    along(sides.halfedge, sides.face),
-                    along(sides.twin, sides.twin_face),
-                );
-                *d = scale(sub(h, g), 0.5 * length);
-            }
+            let kernel = EdgeVectors {
+                sides: &self.sides,
+                turn,
+                frames,
+                length,
+                vectors: vectors.as_mut_ptr(),
+                first,
+            };
+            // SAFETY: the piece holds these edges from `first` on; the
+            // sides are every edge's.
+            unsafe { kernel.run(first..first + vectors.len()) };
         });
+    }
+}
+
+/// Every edge's sides: its first half-edge and twin, and their faces.
+fn edge_sides(c: &Connectivity) -> EdgeSides {
+    let halfedge: Vec<u32> = (0..c.edge_count())
+        .map(|e| c.edge_halfedge(EdgeId::new(e)).0)
+        .collect();
+    let twin: Vec<u32> = halfedge.iter().map(|&h| c.twin(HalfedgeId(h)).0).collect();
+    let face_of = |halfedges: &[u32]| halfedges.iter().map(|&h| c.face(HalfedgeId(h)).0).collect();
+    EdgeSides {
+        face: face_of(&halfedge),
+        twin_face: face_of(&twin),
+        halfedge,
+        twin,
     }
 }
 
@@ -567,144 +570,6 @@ fn evaluate_path(path: &ScalarPath, t: f64, out: &mut [f64]) {
             }
         });
     }
-}
-
-/// What crossing an edge reads of a frame's evaluation: the turning angles
-/// and the dihedral angles.
-struct Crossing<'a> {
-    turn: &'a [[f64; 2]],
-    bend_cos: &'a [f64],
-    bend_sin: &'a [f64],
-}
-
-impl Crossing<'_> {
-    /// The frame of the face across edge `e` from the frame `(n, u)` of the
-    /// face of half-edge `h` (`g` its twin): the edge's turning angle in the
-    /// first face, the dihedral angle, the twin's turning angle in the
-    /// second.
-    #[inline(always)]
-    fn cross(&self, (n, u): (Vec3, Vec3), h: usize, g: usize, e: usize) -> (Vec3, Vec3) {
-        let [cos, sin] = self.turn[h];
-        let tangent = rotate_perpendicular(n, cos, sin, u);
-        // Each crossing scales a deviation from unit length by more than
-        // one: without renormalising, rounding grows without bound along a
-        // deep tree.
-        let m = renormalize(rotate_perpendicular(
-            tangent,
-            self.bend_cos[e],
-            self.bend_sin[e],
-            n,
-        ));
-        let [cos, sin] = self.turn[g];
-        let w = rotate_perpendicular(m, cos, -sin, scale(tangent, -1.0));
-        (m, renormalize(sub(w, scale(m, dot(w, m)))))
-    }
-}
-
-/// The per-face frames, written by two runs of tree steps at once.
-#[derive(Clone, Copy)]
-struct FramePointers {
-    normals: *mut Vec3,
-    directions: *mut Vec3,
-}
-
-// SAFETY: shared between the two runs of [`IntrinsicPlan::frames`] only,
-// which write disjoint faces (see [`StepRuns`]).
-unsafe impl Send for FramePointers {}
-unsafe impl Sync for FramePointers {}
-
-impl FramePointers {
-    /// Each step's child frame from its parent's, in order.
-    ///
-    /// # Safety
-    /// Every face of `steps` is an index into both arrays, every parent's
-    /// frame is written before (by an earlier step or run), and no other
-    /// thread writes or reads the children's frames meanwhile.
-    unsafe fn run(self, crossing: &Crossing, steps: &[TreeStep]) {
-        for (k, step) in steps.iter().enumerate() {
-            if let Some(ahead) = steps.get(k + PREFETCH_AHEAD) {
-                // SAFETY: the faces of every step are within both arrays
-                // (the caller's contract); a prefetch only hints.
-                unsafe { self.prefetch(crossing, ahead) };
-            }
-            let (b, a) = (step.parent as usize, step.child as usize);
-            let parent = (*self.normals.add(b), *self.directions.add(b));
-            let (n, u) = crossing.cross(
-                parent,
-                step.halfedge_parent as usize,
-                step.halfedge_child as usize,
-                step.edge as usize,
-            );
-            *self.normals.add(a) = n;
-            *self.directions.add(a) = u;
-        }
-    }
-
-    /// Asks for the memory that `step` reads and writes: the tree's steps
-    /// go through the faces far apart, so each of those reads would wait
-    /// for memory on a large mesh (the arithmetic does not change).
-    ///
-    /// # Safety
-    /// The step's faces are within both arrays.
-    #[inline(always)]
-    unsafe fn prefetch(self, crossing: &Crossing, step: &TreeStep) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-            let hint = |p: *const f64| {
-                // SAFETY: a prefetch of any address is harmless.
-                unsafe { _mm_prefetch::<_MM_HINT_T0>(p.cast()) }
-            };
-            let (b, a) = (step.parent as usize, step.child as usize);
-            let (e, h, g) = (
-                step.edge as usize,
-                step.halfedge_parent as usize,
-                step.halfedge_child as usize,
-            );
-            // SAFETY: within the arrays (the caller's contract).
-            unsafe {
-                hint(self.normals.add(b).cast());
-                hint(self.directions.add(b).cast());
-                hint(self.normals.add(a).cast());
-                hint(self.directions.add(a).cast());
-            }
-            hint(crossing.turn.as_ptr().wrapping_add(h).cast());
-            hint(crossing.turn.as_ptr().wrapping_add(g).cast());
-            hint(crossing.bend_cos.as_ptr().wrapping_add(e));
-            hint(crossing.bend_sin.as_ptr().wrapping_add(e));
-        }
-        let _ = (crossing, step);
-    }
-}
-
-/// How many steps ahead the tree's run asks for the memory a step reads.
-const PREFETCH_AHEAD: usize = 8;
-
-/// `(cos α, sin α)` of the triangle corner between sides `x` and `y`
-/// opposite side `z`, given four times the triangle's area: the law of
-/// cosines and `sin α = 2·area / (x y)`. No square root: `2xy` is exactly the
-/// norm of `(x² + y² − z², 4·area)` for a triangle.
-#[inline]
-fn corner(x: f64, y: f64, z: f64, area4: f64) -> [f64; 2] {
-    let norm = 2.0 * x * y;
-    if norm > 0.0 {
-        let inverse = norm.recip();
-        [(x * x + y * y - z * z) * inverse, area4 * inverse]
-    } else {
-        [1.0, 0.0]
-    }
-}
-
-/// Four times the area of a triangle with sides `l`, by Kahan's formula
-/// (accurate for needles and slivers); 0 for sides that violate the
-/// triangle inequality by rounding.
-#[inline]
-fn triangle_area4(l: [f64; 3]) -> f64 {
-    let (high, low) = (l[0].max(l[1]), l[0].min(l[1]));
-    let (a, c) = (high.max(l[2]), low.min(l[2]));
-    let b = low.max(high.min(l[2]));
-    let product = (a + (b + c)) * (c - (a - b)) * (c + (a - b)) * (a + (b - c));
-    product.max(0.0).sqrt()
 }
 
 /// Edge weights of the vertex solve: `1 / l̄²` for the mean `l̄` of the
@@ -757,6 +622,7 @@ impl Plan for IntrinsicPlan {
     fn scratch(&self) -> Scratch {
         let c = &*self.connectivity;
         let channel = self.polygon_halfedges.len();
+        let own_corrections = c.edge_count() < OWN_CORRECTIONS_BELOW;
         Scratch {
             length: vec![0.0; c.edge_count()],
             turn: vec![[0.0; 2]; c.halfedge_count()],
@@ -765,7 +631,12 @@ impl Plan for IntrinsicPlan {
             sin: vec![0.0; channel],
             bend_cos: vec![0.0; c.edge_count()],
             bend_sin: vec![0.0; c.edge_count()],
-            corrections: Vec::new(),
+            corrections: if own_corrections {
+                vec![[0.0; 3]; c.edge_count()]
+            } else {
+                Vec::new()
+            },
+            own_corrections,
             normals: vec![[0.0; 3]; c.face_count()],
             directions: vec![[0.0; 3]; c.face_count()],
             rotations: vec![[0.0; 3]; c.face_count()],

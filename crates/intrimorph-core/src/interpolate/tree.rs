@@ -20,6 +20,33 @@ pub(super) struct TreeStep {
     pub(super) edge: u32,
 }
 
+/// The steps one array per field, as the frame evaluation reads them (eight
+/// steps' fields are five plain loads).
+pub(super) struct StepColumns {
+    pub(super) parent: Vec<u32>,
+    pub(super) child: Vec<u32>,
+    pub(super) halfedge_parent: Vec<u32>,
+    pub(super) halfedge_child: Vec<u32>,
+    pub(super) edge: Vec<u32>,
+}
+
+impl StepColumns {
+    pub(super) fn of(steps: &[TreeStep]) -> StepColumns {
+        let field = |of: fn(&TreeStep) -> u32| steps.iter().map(of).collect();
+        StepColumns {
+            parent: field(|s| s.parent),
+            child: field(|s| s.child),
+            halfedge_parent: field(|s| s.halfedge_parent),
+            halfedge_child: field(|s| s.halfedge_child),
+            edge: field(|s| s.edge),
+        }
+    }
+
+    pub(super) fn len(&self) -> usize {
+        self.edge.len()
+    }
+}
+
 /// Where the plan's tree steps split into runs: `..path_end` the path from
 /// the root to the face whose subtree holds about half the faces, then up to
 /// `inside_end` the rest of that subtree, then everything else. After the
@@ -95,6 +122,27 @@ pub(super) fn in_two_runs(steps: Vec<TreeStep>, face_count: usize) -> (Vec<TreeS
         inside_end: ends[1],
     };
     (ordered, runs)
+}
+
+/// Where each level of `steps` (in [`StepRuns`]) ends: a level is a stretch
+/// of one run whose children are all at one depth from the root, so that
+/// its steps read only frames of earlier levels and can run at once. Every
+/// run's end is a level's end.
+pub(super) fn level_ends(steps: &[TreeStep], runs: StepRuns, face_count: usize) -> Vec<u32> {
+    let mut depth = vec![0u32; face_count];
+    let mut ends = Vec::new();
+    for (k, step) in steps.iter().enumerate() {
+        depth[step.child as usize] = depth[step.parent as usize] + 1;
+        let run_starts = k == runs.path_end || k == runs.inside_end;
+        if k > 0 && (run_starts || depth[step.child as usize] != depth[steps[k - 1].child as usize])
+        {
+            ends.push(k as u32);
+        }
+    }
+    if !steps.is_empty() {
+        ends.push(steps.len() as u32);
+    }
+    ends
 }
 
 /// Kruskal's minimum spanning tree of the face graph, collapsed edges last,
