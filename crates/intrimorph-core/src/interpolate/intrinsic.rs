@@ -507,10 +507,33 @@ impl IntrinsicPlan {
         if volume.holds(x, target) {
             return;
         }
-        volume.gradient(x, &mut s.volume_gradient);
-        self.solve
-            .solve_nodes_step(&s.volume_gradient, &mut s.solve, &mut s.volume_direction);
+        // A fused solve gave the direction already (see `solve_vertices`).
+        if !self.solve.fuses_steps() {
+            volume.gradient(x, &mut s.volume_gradient);
+            self.solve
+                .solve_nodes_step(&s.volume_gradient, &mut s.solve, &mut s.volume_direction);
+        }
         volume.step_to(x, &s.volume_direction, target);
+    }
+
+    /// Step 3 into `out`; where the solve fuses steps and the volume has a
+    /// target, with step 4's direction for the gradient predicted from the
+    /// edge vectors, in the same pass over the factor.
+    fn solve_vertices(&self, target: Option<Target>, s: &mut Scratch, out: &mut [Vec3]) {
+        match self.volume.as_ref().filter(|_| target.is_some()) {
+            Some(volume) if self.solve.fuses_steps() => {
+                let c = &*self.connectivity;
+                volume.predicted_gradient(c, &s.edge_vectors, &mut s.volume_gradient);
+                self.solve.solve_with_step(
+                    &s.edge_vectors,
+                    &s.volume_gradient,
+                    &mut s.solve,
+                    out,
+                    &mut s.volume_direction,
+                );
+            }
+            _ => self.solve.solve(&s.edge_vectors, &mut s.solve, out),
+        }
     }
 
     /// Step 3's right-hand side: each edge's vector, the mean of its two
@@ -816,7 +839,7 @@ impl IntrinsicPlan {
         self.frames(t, s, steps);
         self.edge_vectors(s);
         steps.done("edge vectors");
-        self.solve.solve(&s.edge_vectors, &mut s.solve, out);
+        self.solve_vertices(target, s, out);
         steps.done("vertex solve");
         let volume = self.volume.as_ref().zip(target);
         if let Some((correction, target)) = volume {

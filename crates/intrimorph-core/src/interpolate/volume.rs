@@ -25,7 +25,7 @@
 
 use super::MorphPair;
 use crate::geometry::vector::{add, cross, dot, sub, Vec3};
-use crate::mesh::FaceId;
+use crate::mesh::{Connectivity, FaceId, HalfedgeId};
 
 /// The volume an in-between is given.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -138,6 +138,47 @@ impl VolumeCorrection {
         }
     }
 
+    /// [`VolumeCorrection::gradient`] predicted from the edge vectors that
+    /// the vertex solve places the vertices from (`edge_vectors[e]` along
+    /// edge e's first half-edge): each face's fan triangles made of its own
+    /// edge vectors, so that the gradient is known before the positions
+    /// (for a solve that gives the direction in the same pass, past
+    /// [`crate::solve::laplacian::FUSED_STEP_NODES`] vertices). It differs
+    /// from the solved shape's by the least squares' residual, and the
+    /// correction meets the volume exactly along whatever direction it is.
+    pub(super) fn predicted_gradient(
+        &self,
+        c: &Connectivity,
+        edge_vectors: &[Vec3],
+        out: &mut [Vec3],
+    ) {
+        let along = |h: usize| {
+            let e = c.edge(HalfedgeId::new(h));
+            let d = edge_vectors[e.index()];
+            if c.edge_halfedge(e).index() == h {
+                d
+            } else {
+                d.map(|x| -x)
+            }
+        };
+        out.fill([0.0; 3]);
+        let mut triangles = self.triangles.iter();
+        for f in 0..c.face_count() {
+            let range = c.face_range(FaceId::new(f));
+            // The corners from the face's first, by the edge vectors.
+            let mut corner = along(range.start);
+            for h in range.start + 1..range.end - 1 {
+                let next = add(corner, along(h));
+                let n = cross(corner, next);
+                let &[i, j, k] = triangles.next().expect("a fan triangle per corner");
+                for v in [i, j, k] {
+                    out[v as usize] = add(out[v as usize], n);
+                }
+                corner = next;
+            }
+        }
+    }
+
     /// The coefficients of six times the volume of `x + s·d`, a cubic in s
     /// (lowest degree first), and the sum of the linear term's magnitudes
     /// (against which a linear term that cancels to rounding is told).
@@ -213,6 +254,12 @@ mod tests {
 
     fn pair() -> (MorphPair, Vec<Vec3>) {
         let (c, x) = sphere(12, 18, 0.05);
+        let grown: Vec<Vec3> = x.iter().map(|p| p.map(|v| 1.3 * v)).collect();
+        (pair_of(&c, x.clone(), grown), x)
+    }
+
+    /// The pair of the shapes `a` and `b` of the connectivity `c`.
+    fn pair_of(c: &crate::mesh::Connectivity, a: Vec<Vec3>, b: Vec<Vec3>) -> MorphPair {
         let mut offsets = vec![0];
         let mut vertices = Vec::new();
         for f in 0..c.face_count() {
@@ -223,9 +270,7 @@ mod tests {
             let (mesh, _) = Mesh::from_csr(positions, &offsets, &vertices).expect("a sphere");
             Arc::new(mesh)
         };
-        let grown: Vec<Vec3> = x.iter().map(|p| p.map(|v| 1.3 * v)).collect();
-        let (a, b) = (mesh(x.clone()), mesh(grown));
-        (MorphPair::new(a, b).expect("one connectivity"), x)
+        MorphPair::new(mesh(a), mesh(b)).expect("one connectivity")
     }
 
     #[test]
@@ -327,6 +372,79 @@ mod tests {
                 plan.evaluate_to_volume(t, 7.0, &mut workspace, &mut out);
                 assert_eq!(out, end.positions());
             }
+        }
+    }
+
+    /// The volume's direction solved with the vertex solve from the
+    /// predicted gradient (the path of meshes past `FUSED_STEP_NODES`),
+    /// forced on a small twisted sphere: the band's edge and a given volume
+    /// are met, the ends are the inputs, the in-between is that of its own
+    /// pass to a small fraction of the size, and it turns and moves with
+    /// the inputs.
+    #[test]
+    fn the_fused_direction_keeps_volume_ends_and_invariance() {
+        use super::super::{Interpolator, IntrinsicPlan};
+        use crate::geometry::vector::{norm, scale};
+        use crate::solve::laplacian::TEST_FUSED_STEP_NODES;
+        let (c, x) = sphere(24, 36, 0.05);
+        let twisted: Vec<Vec3> = x
+            .iter()
+            .map(|p| {
+                let (sin, cos) = (0.6 * (p[2] + 1.0)).sin_cos();
+                [p[0] * cos - p[1] * sin, p[0] * sin + p[1] * cos, 1.4 * p[2]]
+            })
+            .collect();
+        // A rotation (about (1, 2, 3) by 0.7) and a translation.
+        let axis = scale([1.0, 2.0, 3.0], 1.0 / 14f64.sqrt());
+        let (sin, cos) = 0.7f64.sin_cos();
+        let turn = |p: &Vec3| {
+            let along = scale(axis, dot(axis, *p) * (1.0 - cos));
+            let moved = add(add(scale(*p, cos), scale(cross(axis, *p), sin)), along);
+            add(moved, [3.0, -1.0, 2.0])
+        };
+        let moved = |y: &[Vec3]| y.iter().map(turn).collect::<Vec<Vec3>>();
+        let pair = pair_of(&c, x.clone(), twisted.clone());
+        let own_pass = IntrinsicPlan::new(&pair, 0, VolumeTarget::Lerp);
+        TEST_FUSED_STEP_NODES.with(|nodes| nodes.set(Some(0)));
+        let plan = IntrinsicPlan::new(&pair, 0, VolumeTarget::Lerp);
+        let turned = pair_of(&c, moved(&x), moved(&twisted));
+        let turned_plan = IntrinsicPlan::new(&turned, 0, VolumeTarget::Lerp);
+        TEST_FUSED_STEP_NODES.with(|nodes| nodes.set(None));
+        let lerp = |t: f64| (1.0 - t) * pair.a.volume() + t * pair.b.volume();
+        let mut workspace = plan.workspace();
+        let (mut out, mut exact, mut other) = (vec![[0.0; 3]; x.len()], x.clone(), x.clone());
+        let mut corrected = false;
+        for t in [0.25, 0.5, 0.75] {
+            plan.evaluate_with(t, &mut workspace, &mut out);
+            own_pass.evaluate_into(t, &mut exact);
+            let ratio = volume(&c, &out) / lerp(t);
+            assert!(
+                (ratio - 1.0).abs() <= LERP_TOLERANCE + 1e-12,
+                "t={t}: {ratio}"
+            );
+            corrected |= (ratio - 1.0).abs() > LERP_TOLERANCE - 1e-9;
+            let apart = out.iter().zip(&exact).map(|(p, q)| norm(sub(*p, *q)));
+            let apart = apart.fold(0.0, f64::max);
+            assert!(
+                apart > 0.0 && apart < 1e-3,
+                "t={t}: {apart} from its own pass"
+            );
+            turned_plan.evaluate_into(t, &mut other);
+            let worst = moved(&out)
+                .iter()
+                .zip(&other)
+                .map(|(p, q)| norm(sub(*p, *q)))
+                .fold(0.0, f64::max);
+            assert!(worst < 1e-9, "t={t}: {worst} from the turned inputs' frame");
+            let given = 0.9 * lerp(t);
+            plan.evaluate_to_volume(t, given, &mut workspace, &mut out);
+            let reached = volume(&c, &out) / given;
+            assert!((reached - 1.0).abs() < 1e-12, "t={t}: {reached}");
+        }
+        assert!(corrected, "no frame needed the correction");
+        for (t, end) in [(0.0, &pair.a), (1.0, &pair.b)] {
+            plan.evaluate_to_volume(t, 7.0, &mut workspace, &mut out);
+            assert_eq!(out, end.positions());
         }
     }
 }

@@ -33,6 +33,10 @@ pub struct SolveScratch {
     cut_updates: [Vec<Vec3>; 2],
     /// The right-hand side by columns, for a solve without halves.
     columns: Mat<f64>,
+    /// [`VertexSolve::solve_with_step`]'s six columns per row and their cut
+    /// updates (empty where the solve does not fuse a step).
+    fused: Vec<[f64; 6]>,
+    fused_cut_updates: [Vec<[f64; 6]>; 2],
 }
 
 /// The outermost cut of the nested dissection: the rows `0..first_end` and
@@ -58,10 +62,21 @@ pub struct VertexSolve {
     /// and its values.
     pattern: SymbolicSparseColMat<u32>,
     values: FactorValues,
-    /// A single-precision copy of double-precision values, for the
-    /// approximate solves beside exact ones ([`VertexSolve::with_steps`]).
-    step_values: Option<Vec<f32>>,
+    /// For the approximate solves beside exact ones
+    /// ([`VertexSolve::with_steps`]).
+    steps: Steps,
     halves: Option<Halves>,
+}
+
+/// How a solve gives the approximate solves beside its exact ones.
+enum Steps {
+    /// On its own factor.
+    Exact,
+    /// On a single-precision copy of the factor's values.
+    Single(Vec<f32>),
+    /// Together with an exact solve, in its pass over the factor
+    /// ([`VertexSolve::solve_with_step`]).
+    Fused,
 }
 
 /// A factor's values: in double precision, or, for the approximate solves
@@ -87,6 +102,17 @@ enum Values<'a> {
 /// cache. Smaller graphs keep double precision, so that their results stay
 /// those of the exact solve to the bit.
 pub const SINGLE_PRECISION_NODES: usize = 100_000;
+
+/// Graphs with more nodes than this solve a step's right-hand side together
+/// with the exact solve ([`VertexSolve::solve_with_step`]): one pass over
+/// the factor with six columns instead of two passes with three (a
+/// million-face mesh's solve streams some 0.8 GB of factor per pass, and
+/// the extra columns are arithmetic on values already loaded). A step's
+/// right-hand side must then be known before the exact solution, so the
+/// caller predicts it (the volume's gradient from the edge vectors rather
+/// than from the solved positions): smaller graphs keep their own pass,
+/// and so their results to the bit.
+pub const FUSED_STEP_NODES: usize = 250_000;
 
 /// A graph's links and a fill-reducing order of its nodes: the part of a
 /// [`VertexSolve`] that needs no weights, so that the plan can order two
@@ -187,13 +213,26 @@ impl VertexSolve {
     /// factor in single precision for [`VertexSolve::solve_nodes_step`]
     /// (a direction that need not be exact): a third of the factor's
     /// memory more, a third less to stream for that solve.
+    ///
+    /// Past [`FUSED_STEP_NODES`] nodes no copy: the step is solved with an
+    /// exact solve ([`VertexSolve::solve_with_step`]).
     pub fn with_steps(mut self) -> VertexSolve {
         if let FactorValues::Double(values) = &self.values {
-            if self.slot.len() > SINGLE_PRECISION_NODES {
-                self.step_values = Some(values.iter().map(|&v| v as f32).collect());
+            let nodes = self.slot.len();
+            if nodes > fused_step_nodes() {
+                self.steps = Steps::Fused;
+            } else if nodes > SINGLE_PRECISION_NODES {
+                self.steps = Steps::Single(values.iter().map(|&v| v as f32).collect());
             }
         }
         self
+    }
+
+    /// Whether a step is solved with an exact solve
+    /// ([`VertexSolve::solve_with_step`]) rather than on its own
+    /// ([`VertexSolve::solve_nodes_step`]).
+    pub fn fuses_steps(&self) -> bool {
+        matches!(self.steps, Steps::Fused)
     }
 
     fn factored(ordering: GraphOrdering, weight: Option<Vec<f64>>, single: bool) -> VertexSolve {
@@ -230,7 +269,7 @@ impl VertexSolve {
             weight,
             pattern,
             values,
-            step_values: None,
+            steps: Steps::Exact,
             halves,
         }
     }
@@ -239,10 +278,13 @@ impl VertexSolve {
     pub fn scratch(&self) -> SolveScratch {
         let rows = self.slot.len() - 1;
         let cut = self.halves.map_or(0, |h| rows - h.cut_start);
+        let fused = |length: usize| vec![[0.0; 6]; if self.fuses_steps() { length } else { 0 }];
         SolveScratch {
             gathered: vec![[0.0; 3]; self.slot.len()],
             cut_updates: [vec![[0.0; 3]; cut], vec![[0.0; 3]; cut]],
             columns: Mat::zeros(if self.halves.is_some() { 0 } else { rows }, 3),
+            fused: fused(self.slot.len()),
+            fused_cut_updates: [fused(cut), fused(cut)],
         }
     }
 
@@ -273,9 +315,60 @@ impl VertexSolve {
         for (&r, b) in self.slot.iter().zip(rhs) {
             scratch.gathered[r as usize] = *b;
         }
-        match &self.step_values {
-            Some(values) => self.substitute(Values::Single(values), scratch, out),
-            None => self.back_substitute(scratch, out),
+        match &self.steps {
+            Steps::Single(values) => self.substitute(Values::Single(values), scratch, out),
+            Steps::Exact | Steps::Fused => self.back_substitute(scratch, out),
+        }
+    }
+
+    /// [`VertexSolve::solve`] of `edge_vectors` into `out` and, in the same
+    /// pass over the factor, the solution of `L x = step_rhs` (given per
+    /// node, summing to zero) into `step_out`, both with the held node at
+    /// the origin. `out` is the exact solution (the same arithmetic as
+    /// [`VertexSolve::solve`]'s where the factor has halves, as past
+    /// [`FUSED_STEP_NODES`] nodes it has).
+    pub fn solve_with_step(
+        &self,
+        edge_vectors: &[Vec3],
+        step_rhs: &[Vec3],
+        scratch: &mut SolveScratch,
+        out: &mut [Vec3],
+        step_out: &mut [Vec3],
+    ) {
+        let rows = self.slot.len() - 1;
+        let wide = &mut scratch.fused;
+        wide.fill([0.0; 6]);
+        for ((&[u, v], d), &w) in self.ends.iter().zip(edge_vectors).zip(&self.weight) {
+            let d = scale(*d, w);
+            let (ru, rv) = (
+                self.slot[u as usize] as usize,
+                self.slot[v as usize] as usize,
+            );
+            for k in 0..3 {
+                wide[rv][k] += d[k];
+                wide[ru][k] -= d[k];
+            }
+        }
+        for (&r, b) in self.slot.iter().zip(step_rhs) {
+            wide[r as usize][3..].copy_from_slice(b);
+        }
+        let FactorValues::Double(values) = &self.values else {
+            unreachable!("a fused solve has a double-precision factor")
+        };
+        let factor = Lower::new(self.pattern.as_ref(), values);
+        let x = &mut wide[..rows];
+        match self.halves {
+            Some(halves) => in_halves(factor, halves, x, &mut scratch.fused_cut_updates),
+            None => {
+                forward(factor, 0..rows, x, 0, &mut [], rows);
+                backward(factor, 0..rows, x, 0, &[], rows);
+            }
+        }
+        for ((p, q), &r) in out.iter_mut().zip(step_out.iter_mut()).zip(&self.slot) {
+            let row = wide.get(r as usize).filter(|_| (r as usize) < rows);
+            let row = row.copied().unwrap_or([0.0; 6]);
+            *p = [row[0], row[1], row[2]];
+            *q = [row[3], row[4], row[5]];
         }
     }
 
@@ -347,19 +440,19 @@ impl VertexSolve {
 
 /// Both triangular solves of `x` in place, the two halves of the outermost
 /// cut at once.
-fn in_halves<V: Value>(
+fn in_halves<V: Value, const N: usize>(
     factor: Lower<'_, V>,
     Halves {
         first_end,
         cut_start,
     }: Halves,
-    x: &mut [Vec3],
-    cut_updates: &mut [Vec<Vec3>; 2],
+    x: &mut [[f64; N]],
+    cut_updates: &mut [Vec<[f64; N]>; 2],
 ) {
     let rows = x.len();
     let [first_updates, second_updates] = cut_updates;
-    first_updates.fill([0.0; 3]);
-    second_updates.fill([0.0; 3]);
+    first_updates.fill([0.0; N]);
+    second_updates.fill([0.0; N]);
     {
         let (first, rest) = x.split_at_mut(first_end);
         let second = &mut rest[..cut_start - first_end];
@@ -380,7 +473,7 @@ fn in_halves<V: Value>(
     }
     let cut = &mut x[cut_start..];
     for ((value, a), b) in cut.iter_mut().zip(&*first_updates).zip(&*second_updates) {
-        *value = add(*value, add(*a, *b));
+        *value = plus(*value, plus(*a, *b));
     }
     forward(factor, cut_start..rows, cut, cut_start, &mut [], rows);
     backward(factor, cut_start..rows, cut, cut_start, &[], rows);
@@ -454,12 +547,12 @@ const PARALLEL_ENTRIES: usize = 20_000;
 /// The forward substitution `L y = b` over `columns`, in place: `own` holds
 /// the rows from `own_start` up to `cut_start`, `cut` the rows from there on
 /// (only updated here).
-fn forward<V: Value>(
+fn forward<V: Value, const N: usize>(
     factor: Lower<'_, V>,
     columns: Range<usize>,
-    own: &mut [Vec3],
+    own: &mut [[f64; N]],
     own_start: usize,
-    cut: &mut [Vec3],
+    cut: &mut [[f64; N]],
     cut_start: usize,
 ) {
     let Lower {
@@ -476,11 +569,11 @@ fn forward<V: Value>(
         let split = own_rows(rows, cut_start);
         for (&i, &l) in rows[..split].iter().zip(&entries[..split]) {
             let row = &mut own[i as usize - own_start];
-            *row = sub(*row, scale(y, l.into()));
+            *row = minus(*row, times(y, l.into()));
         }
         for (&i, &l) in rows[split..].iter().zip(&entries[split..]) {
             let row = &mut cut[i as usize - cut_start];
-            *row = sub(*row, scale(y, l.into()));
+            *row = minus(*row, times(y, l.into()));
         }
     }
 }
@@ -500,12 +593,12 @@ fn own_rows(rows: &[u32], cut_start: usize) -> usize {
 /// The backward substitution `Lᵀ x = y` over `columns` (last first), in
 /// place in `own` (rows from `own_start` up to `cut_start`), reading the
 /// rows from `cut_start` on in `cut`.
-fn backward<V: Value>(
+fn backward<V: Value, const N: usize>(
     factor: Lower<'_, V>,
     columns: Range<usize>,
-    own: &mut [Vec3],
+    own: &mut [[f64; N]],
     own_start: usize,
-    cut: &[Vec3],
+    cut: &[[f64; N]],
     cut_start: usize,
 ) {
     let Lower {
@@ -518,32 +611,69 @@ fn backward<V: Value>(
         let (rows, entries) = (&row_idx[begin + 1..end], &values[begin + 1..end]);
         let split = own_rows(rows, cut_start);
         // Two sums, so that each waits on its own additions only.
-        let mut sums = [own[j - own_start], [0.0; 3]];
+        let mut sums = [own[j - own_start], [0.0; N]];
         let mut pairs = rows[..split]
             .chunks_exact(2)
             .zip(entries[..split].chunks_exact(2));
         for (i, l) in pairs.by_ref() {
-            sums[0] = sub(sums[0], scale(own[i[0] as usize - own_start], l[0].into()));
-            sums[1] = sub(sums[1], scale(own[i[1] as usize - own_start], l[1].into()));
+            sums[0] = minus(sums[0], times(own[i[0] as usize - own_start], l[0].into()));
+            sums[1] = minus(sums[1], times(own[i[1] as usize - own_start], l[1].into()));
         }
         if split % 2 == 1 {
             let last = split - 1;
-            sums[0] = sub(
+            sums[0] = minus(
                 sums[0],
-                scale(own[rows[last] as usize - own_start], entries[last].into()),
+                times(own[rows[last] as usize - own_start], entries[last].into()),
             );
         }
         for (&i, &l) in rows[split..].iter().zip(&entries[split..]) {
-            sums[1] = sub(sums[1], scale(cut[i as usize - cut_start], l.into()));
+            sums[1] = minus(sums[1], times(cut[i as usize - cut_start], l.into()));
         }
         let diagonal: f64 = values[begin].into();
-        own[j - own_start] = add(sums[0], sums[1]).map(|s| s / diagonal);
+        own[j - own_start] = plus(sums[0], sums[1]).map(|s| s / diagonal);
     }
+}
+
+/// A row of the substitutions' right-hand sides, `a + b` (as
+/// [`crate::geometry::vector::add`] for three columns).
+#[inline]
+fn plus<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+    std::array::from_fn(|k| a[k] + b[k])
+}
+
+/// `a − b`.
+#[inline]
+fn minus<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+    std::array::from_fn(|k| a[k] - b[k])
+}
+
+/// `a · s`.
+#[inline]
+fn times<const N: usize>(a: [f64; N], s: f64) -> [f64; N] {
+    a.map(|x| x * s)
+}
+
+/// [`FUSED_STEP_NODES`], or the lower size a test gives this thread (to
+/// run the fused path on a small mesh).
+fn fused_step_nodes() -> usize {
+    #[cfg(test)]
+    if let Some(nodes) = TEST_FUSED_STEP_NODES.with(|nodes| nodes.get()) {
+        return nodes;
+    }
+    FUSED_STEP_NODES
+}
+
+#[cfg(test)]
+thread_local! {
+    /// A size gate lower than [`FUSED_STEP_NODES`] for this thread's plans.
+    pub(crate) static TEST_FUSED_STEP_NODES: std::cell::Cell<Option<usize>> =
+        const { std::cell::Cell::new(None) };
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::vector::norm;
     use crate::solve::dissection::nested_dissection;
     use crate::test_meshes::sphere;
 
@@ -653,5 +783,46 @@ mod tests {
                 "a single-precision factor changes the solution"
             );
         }
+    }
+
+    /// A fused solve's exact columns are the solve's to the bit (on a
+    /// factor with halves) and its step's the solution of the node system.
+    #[test]
+    fn a_fused_solve_gives_both_solutions() {
+        let (c, x) = sphere(120, 160, 0.1);
+        let d = inconsistent_edge_vectors(&c, &x);
+        let weights: Vec<f64> = (0..c.edge_count()).map(|e| 0.5 + (e % 7) as f64).collect();
+        let fused = TEST_FUSED_STEP_NODES.with(|nodes| {
+            nodes.set(Some(0));
+            let solve = VertexSolve::on_graph(dissected_vertices(&c), Some(weights)).with_steps();
+            nodes.set(None);
+            solve
+        });
+        assert!(fused.fuses_steps() && fused.halves.is_some());
+        // A right-hand side summing to zero.
+        let mut rhs: Vec<Vec3> = x.iter().map(|p| [p[1], p[2] * p[0], 1.0 - p[2]]).collect();
+        let mean = scale(
+            rhs.iter().fold([0.0; 3], |s, b| add(s, *b)),
+            1.0 / rhs.len() as f64,
+        );
+        rhs.iter_mut().for_each(|b| *b = sub(*b, mean));
+        let mut scratch = fused.scratch();
+        let zero = vec![[0.0; 3]; x.len()];
+        let (mut out, mut step, mut alone, mut step_alone) =
+            (zero.clone(), zero.clone(), zero.clone(), zero);
+        fused.solve_with_step(&d, &rhs, &mut scratch, &mut out, &mut step);
+        fused.solve(&d, &mut scratch, &mut alone);
+        fused.solve_nodes_step(&rhs, &mut scratch, &mut step_alone);
+        assert_eq!(out, alone);
+        let size = step_alone.iter().map(|p| norm(*p)).fold(0.0, f64::max);
+        let worst = step
+            .iter()
+            .zip(&step_alone)
+            .map(|(p, q)| norm(sub(*p, *q)))
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 1e-12 * size,
+            "largest difference {worst:e} of {size}"
+        );
     }
 }
