@@ -237,14 +237,19 @@ impl IntrinsicPlan {
         // The factorisations are the plan's peak memory: the parameters are
         // no longer needed by then.
         drop((parameters, lengths, turns));
-        // The two orderings at once (little memory); the factorisations one
-        // after the other, since they are the plan's peak memory: the vertex
+        // The face graph's ordering (little memory) beside the vertex
+        // graph's ordering and factorisation; the factorisations one after
+        // the other, since they are the plan's peak memory: the vertex
         // graph's first, as its factorisation needs the most memory while
         // it runs (fill per row ~105 against the face graph's ~45 at 1.3 M
-        // faces), so that it runs before the other factor is held.
-        let (face_ordering, vertex_ordering) =
-            rayon::join(|| GraphOrdering::faces(c), || GraphOrdering::vertices(c));
-        let solve = VertexSolve::on_graph(vertex_ordering, Some(vertex_weights)).with_steps();
+        // faces), so that it runs before the other factor is held. (The
+        // face graph's ordering, of twice the nodes, ends about when the
+        // vertex graph's factorisation starts, at 1.3 M faces.)
+        let (face_ordering, solve) = rayon::join(
+            || GraphOrdering::faces(c),
+            || VertexSolve::on_graph(GraphOrdering::vertices(c), Some(vertex_weights)),
+        );
+        let solve = solve.with_steps();
         let frame_solve = VertexSolve::for_steps(face_ordering, Some(fold_weights));
         let ends = MorphPair {
             a: first.clone(),

@@ -826,3 +826,37 @@ mod tests {
         );
     }
 }
+
+#[cfg(test)]
+mod timing_scratch {
+    use super::*;
+    use crate::test_meshes::sphere;
+    #[test]
+    #[ignore]
+    fn time_fused() {
+        let (c, x) = sphere(640, 1024, 0.1);
+        let d: Vec<Vec3> = (0..c.edge_count()).map(|e| { let (u, v) = c.edge_vertices(EdgeId::new(e)); sub(x[v.index()], x[u.index()]) }).collect();
+        let mut solve = VertexSolve::new(&c, None);
+        let FactorValues::Double(values) = &solve.values else { panic!() };
+        let copy: Vec<f32> = values.iter().map(|&v| v as f32).collect();
+        eprintln!("nodes {} entries {} halves {}", x.len(), values.len(), solve.halves.is_some());
+        solve.steps = Steps::Fused;
+        let mut scratch = solve.scratch();
+        let rhs: Vec<Vec3> = vec![[0.0; 3]; x.len()];
+        let (mut out, mut step) = (rhs.clone(), rhs.clone());
+        let mut best = [f64::MAX; 3];
+        for _ in 0..12 {
+            let t = std::time::Instant::now();
+            solve.solve(&d, &mut scratch, &mut out);
+            best[0] = best[0].min(t.elapsed().as_secs_f64());
+            let t = std::time::Instant::now();
+            solve.solve_with_step(&d, &rhs, &mut scratch, &mut out, &mut step);
+            best[1] = best[1].min(t.elapsed().as_secs_f64());
+            let t = std::time::Instant::now();
+            for (&r, b) in solve.slot.iter().zip(&rhs) { scratch.gathered[r as usize] = *b; }
+            solve.substitute(Values::Single(&copy), &mut scratch, &mut step);
+            best[2] = best[2].min(t.elapsed().as_secs_f64());
+        }
+        eprintln!("least ms: solve {:.1}, fused {:.1}, single-precision step {:.1}", best[0] * 1e3, best[1] * 1e3, best[2] * 1e3);
+    }
+}
