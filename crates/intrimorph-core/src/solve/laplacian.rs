@@ -70,10 +70,8 @@ pub struct VertexSolve {
 
 /// How a solve gives the approximate solves beside its exact ones.
 enum Steps {
-    /// On its own factor.
-    Exact,
-    /// On a single-precision copy of the factor's values.
-    Single(Vec<f32>),
+    /// In a pass of their own over the factor.
+    Apart,
     /// Together with an exact solve, in its pass over the factor
     /// ([`VertexSolve::solve_with_step`]).
     Fused,
@@ -94,8 +92,7 @@ enum Values<'a> {
 }
 
 /// Graphs with more nodes than this keep a factor for approximate solves
-/// ([`VertexSolve::for_steps`], [`VertexSolve::with_steps`]) in single
-/// precision: 8 bytes an entry with its row instead of 12 to stream per
+/// ([`VertexSolve::for_steps`]) in single precision: 8 bytes an entry with its row instead of 12 to stream per
 /// solve, and a third less memory. Measured on the twisted icospheres (CPU
 /// time per solve, 2 threads): 20–35 % faster at 0.16–1.3 M nodes, no
 /// faster at 41–82 k, where the factor is a few tens of MB and stays in
@@ -110,9 +107,15 @@ pub const SINGLE_PRECISION_NODES: usize = 100_000;
 /// the extra columns are arithmetic on values already loaded). A step's
 /// right-hand side must then be known before the exact solution, so the
 /// caller predicts it (the volume's gradient from the edge vectors rather
-/// than from the solved positions): smaller graphs keep their own pass,
-/// and so their results to the bit.
-pub const FUSED_STEP_NODES: usize = 250_000;
+/// than from the solved positions). Measured on the twisted icospheres
+/// (1.31 M faces and, with this gate, 164 k vertices): on the vertex graph
+/// of 0.65 M nodes (37 M factor entries, 2 threads) 1.27 times the exact
+/// solve alone, where the exact solve and the step on a single-precision
+/// copy of the factor took 1.75 times (and the copy 0.28 GB); the frame's mean edge error +0.07 % relative, its vertices within
+/// 1.2e-5 of the diagonal of the separate pass's. Smaller graphs keep their
+/// own pass, in double precision (no faster in single precision where the
+/// factor stays in cache), and so their results to the bit.
+pub const FUSED_STEP_NODES: usize = 100_000;
 
 /// A graph's links and a fill-reducing order of its nodes: the part of a
 /// [`VertexSolve`] that needs no weights, so that the plan can order two
@@ -209,21 +212,14 @@ impl VertexSolve {
         VertexSolve::factored(ordering, weight, single)
     }
 
-    /// The solve with, past [`SINGLE_PRECISION_NODES`] nodes, a copy of its
-    /// factor in single precision for [`VertexSolve::solve_nodes_step`]
-    /// (a direction that need not be exact): a third of the factor's
-    /// memory more, a third less to stream for that solve.
-    ///
-    /// Past [`FUSED_STEP_NODES`] nodes no copy: the step is solved with an
-    /// exact solve ([`VertexSolve::solve_with_step`]).
+    /// The solve that, past [`FUSED_STEP_NODES`] nodes, gives a step (a
+    /// direction that need not be exact) together with an exact solve
+    /// ([`VertexSolve::solve_with_step`]) rather than in a pass of its own
+    /// ([`VertexSolve::solve_nodes_step`]).
     pub fn with_steps(mut self) -> VertexSolve {
-        if let FactorValues::Double(values) = &self.values {
-            let nodes = self.slot.len();
-            if nodes > fused_step_nodes() {
-                self.steps = Steps::Fused;
-            } else if nodes > SINGLE_PRECISION_NODES {
-                self.steps = Steps::Single(values.iter().map(|&v| v as f32).collect());
-            }
+        let double = matches!(self.values, FactorValues::Double(_));
+        if double && self.slot.len() > fused_step_nodes() {
+            self.steps = Steps::Fused;
         }
         self
     }
@@ -269,7 +265,7 @@ impl VertexSolve {
             weight,
             pattern,
             values,
-            steps: Steps::Exact,
+            steps: Steps::Apart,
             halves,
         }
     }
@@ -309,16 +305,12 @@ impl VertexSolve {
     /// The solution of `L x = b` for a right-hand side `b` given per node
     /// (summing to zero, as the Laplacian's range does, so that holding a
     /// node changes the solution only by a constant), with the held node at
-    /// the origin: for a direction, on the single-precision copy of the
-    /// factor where there is one ([`VertexSolve::with_steps`]).
+    /// the origin.
     pub fn solve_nodes_step(&self, rhs: &[Vec3], scratch: &mut SolveScratch, out: &mut [Vec3]) {
         for (&r, b) in self.slot.iter().zip(rhs) {
             scratch.gathered[r as usize] = *b;
         }
-        match &self.steps {
-            Steps::Single(values) => self.substitute(Values::Single(values), scratch, out),
-            Steps::Exact | Steps::Fused => self.back_substitute(scratch, out),
-        }
+        self.back_substitute(scratch, out);
     }
 
     /// [`VertexSolve::solve`] of `edge_vectors` into `out` and, in the same
@@ -824,39 +816,5 @@ mod tests {
             worst < 1e-12 * size,
             "largest difference {worst:e} of {size}"
         );
-    }
-}
-
-#[cfg(test)]
-mod timing_scratch {
-    use super::*;
-    use crate::test_meshes::sphere;
-    #[test]
-    #[ignore]
-    fn time_fused() {
-        let (c, x) = sphere(640, 1024, 0.1);
-        let d: Vec<Vec3> = (0..c.edge_count()).map(|e| { let (u, v) = c.edge_vertices(EdgeId::new(e)); sub(x[v.index()], x[u.index()]) }).collect();
-        let mut solve = VertexSolve::new(&c, None);
-        let FactorValues::Double(values) = &solve.values else { panic!() };
-        let copy: Vec<f32> = values.iter().map(|&v| v as f32).collect();
-        eprintln!("nodes {} entries {} halves {}", x.len(), values.len(), solve.halves.is_some());
-        solve.steps = Steps::Fused;
-        let mut scratch = solve.scratch();
-        let rhs: Vec<Vec3> = vec![[0.0; 3]; x.len()];
-        let (mut out, mut step) = (rhs.clone(), rhs.clone());
-        let mut best = [f64::MAX; 3];
-        for _ in 0..12 {
-            let t = std::time::Instant::now();
-            solve.solve(&d, &mut scratch, &mut out);
-            best[0] = best[0].min(t.elapsed().as_secs_f64());
-            let t = std::time::Instant::now();
-            solve.solve_with_step(&d, &rhs, &mut scratch, &mut out, &mut step);
-            best[1] = best[1].min(t.elapsed().as_secs_f64());
-            let t = std::time::Instant::now();
-            for (&r, b) in solve.slot.iter().zip(&rhs) { scratch.gathered[r as usize] = *b; }
-            solve.substitute(Values::Single(&copy), &mut scratch, &mut step);
-            best[2] = best[2].min(t.elapsed().as_secs_f64());
-        }
-        eprintln!("least ms: solve {:.1}, fused {:.1}, single-precision step {:.1}", best[0] * 1e3, best[1] * 1e3, best[2] * 1e3);
     }
 }
