@@ -54,7 +54,7 @@ use crate::geometry::trig;
 use crate::geometry::vector::{add, cross, dot, renormalize, scale, sub, Vec3};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
 use crate::parameters::{IntrinsicParameters, MorphSequence, ScalarPath, Scale};
-use crate::solve::laplacian::{GraphOrdering, SolveScratch, VertexSolve};
+use crate::solve::laplacian::{SolveScratch, VertexSolve};
 use rayon::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
@@ -237,18 +237,12 @@ impl IntrinsicPlan {
         // The factorisations are the plan's peak memory: the parameters are
         // no longer needed by then.
         drop((parameters, lengths, turns));
-        // The face graph's ordering (little memory) beside the vertex
-        // graph's ordering and factorisation; the factorisations one after
-        // the other, since they are the plan's peak memory: the vertex
-        // graph's first, as its factorisation needs the most memory while
-        // it runs (fill per row ~105 against the face graph's ~45 at 1.3 M
-        // faces), so that it runs before the other factor is held. (The
-        // face graph's ordering, of twice the nodes, ends about when the
-        // vertex graph's factorisation starts, at 1.3 M faces.)
-        let (face_ordering, solve) = rayon::join(
-            || GraphOrdering::faces(c),
-            || VertexSolve::on_graph(GraphOrdering::vertices(c), Some(vertex_weights)),
-        );
+        // The factorisations one after the other, since they are the plan's
+        // peak memory: the vertex graph's first, as its factorisation needs
+        // the most memory while it runs (fill per row ~105 against the face
+        // graph's ~45 at 1.3 M faces), so that it runs before the other
+        // factor is held; the face graph's ordering beside it.
+        let (solve, face_ordering) = VertexSolve::beside_face_ordering(c, vertex_weights);
         let solve = solve.with_steps();
         let frame_solve = VertexSolve::for_steps(face_ordering, Some(fold_weights));
         let ends = MorphPair {

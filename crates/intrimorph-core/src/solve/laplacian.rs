@@ -117,6 +117,13 @@ pub const SINGLE_PRECISION_NODES: usize = 100_000;
 /// factor stays in cache), and so their results to the bit.
 pub const FUSED_STEP_NODES: usize = 100_000;
 
+/// Meshes with more faces than this order the face graph beside the vertex
+/// graph's factorisation ([`VertexSolve::beside_face_ordering`]): there
+/// the face graph is ordered by nested dissection alone, which needs
+/// little memory (smaller ones, also ordered by minimum degree at once,
+/// held 10 % more memory after the plan at 82 k faces that way).
+const OVERLAPPED_ORDERING_FACES: usize = 400_000;
+
 /// A graph's links and a fill-reducing order of its nodes: the part of a
 /// [`VertexSolve`] that needs no weights, so that the plan can order two
 /// graphs at once (the ordering is a third of a factorisation's time and
@@ -187,6 +194,28 @@ impl VertexSolve {
     /// weights are part of the factored matrix, so they cannot depend on t.
     pub fn new(c: &Connectivity, weight: Option<Vec<f64>>) -> VertexSolve {
         VertexSolve::on_graph(GraphOrdering::vertices(c), weight)
+    }
+
+    /// [`VertexSolve::new`] with the edge weights `weight`, and the face
+    /// graph's ordering ([`GraphOrdering::faces`]) made beside it: past
+    /// [`OVERLAPPED_ORDERING_FACES`] faces beside the vertex graph's
+    /// ordering and factorisation, so that the larger face ordering does
+    /// not hold the factorisation back; below, beside the vertex graph's
+    /// ordering only.
+    pub fn beside_face_ordering(
+        c: &Connectivity,
+        weight: Vec<f64>,
+    ) -> (VertexSolve, GraphOrdering) {
+        if c.face_count() > OVERLAPPED_ORDERING_FACES {
+            let (faces, solve) = rayon::join(
+                || GraphOrdering::faces(c),
+                || VertexSolve::on_graph(GraphOrdering::vertices(c), Some(weight)),
+            );
+            return (solve, faces);
+        }
+        let (faces, vertices) =
+            rayon::join(|| GraphOrdering::faces(c), || GraphOrdering::vertices(c));
+        (VertexSolve::on_graph(vertices, Some(weight)), faces)
     }
 
     /// Minimise Σ_k w_k |x_j − x_i − d_k|² over the links k = (i, j) of a
