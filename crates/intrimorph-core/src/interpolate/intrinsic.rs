@@ -56,7 +56,7 @@ use crate::geometry::trig;
 use crate::geometry::vector::{add, dot, scale, Vec3};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
 use crate::parameters::{IntrinsicParameters, MorphSequence, ScalarPath, Scale};
-use crate::solve::laplacian::{GraphOrdering, SolveScratch, VertexSolve};
+use crate::solve::laplacian::{SolveScratch, VertexSolve};
 use rayon::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
@@ -247,14 +247,13 @@ impl IntrinsicPlan {
         // The factorisations are the plan's peak memory: the parameters are
         // no longer needed by then.
         drop((parameters, lengths, turns));
-        // The two orderings at once (little memory); the factorisations one
-        // after the other, since they are the plan's peak memory: the vertex
-        // graph's first, as its factorisation needs the most memory while
-        // it runs (fill per row ~105 against the face graph's ~45 at 1.3 M
-        // faces), so that it runs before the other factor is held.
-        let (face_ordering, vertex_ordering) =
-            rayon::join(|| GraphOrdering::faces(c), || GraphOrdering::vertices(c));
-        let solve = VertexSolve::on_graph(vertex_ordering, Some(vertex_weights)).with_steps();
+        // The factorisations one after the other, since they are the plan's
+        // peak memory: the vertex graph's first, as its factorisation needs
+        // the most memory while it runs (fill per row ~105 against the face
+        // graph's ~45 at 1.3 M faces), so that it runs before the other
+        // factor is held; the face graph's ordering beside it.
+        let (solve, face_ordering) = VertexSolve::beside_face_ordering(c, vertex_weights);
+        let solve = solve.with_steps();
         let frame_solve = VertexSolve::for_steps(face_ordering, Some(fold_weights));
         let ends = MorphPair {
             a: first.clone(),
@@ -500,10 +499,33 @@ impl IntrinsicPlan {
         if volume.holds(x, target) {
             return;
         }
-        volume.gradient(x, &mut s.volume_gradient);
-        self.solve
-            .solve_nodes_step(&s.volume_gradient, &mut s.solve, &mut s.volume_direction);
+        // A fused solve gave the direction already (see `solve_vertices`).
+        if !self.solve.fuses_steps() {
+            volume.gradient(x, &mut s.volume_gradient);
+            self.solve
+                .solve_nodes_step(&s.volume_gradient, &mut s.solve, &mut s.volume_direction);
+        }
         volume.step_to(x, &s.volume_direction, target);
+    }
+
+    /// Step 3 into `out`; where the solve fuses steps and the volume has a
+    /// target, with step 4's direction for the gradient predicted from the
+    /// edge vectors, in the same pass over the factor.
+    fn solve_vertices(&self, target: Option<Target>, s: &mut Scratch, out: &mut [Vec3]) {
+        match self.volume.as_ref().filter(|_| target.is_some()) {
+            Some(volume) if self.solve.fuses_steps() => {
+                let c = &*self.connectivity;
+                volume.predicted_gradient(c, &s.edge_vectors, &mut s.volume_gradient);
+                self.solve.solve_with_step(
+                    &s.edge_vectors,
+                    &s.volume_gradient,
+                    &mut s.solve,
+                    out,
+                    &mut s.volume_direction,
+                );
+            }
+            _ => self.solve.solve(&s.edge_vectors, &mut s.solve, out),
+        }
     }
 
     /// Step 3's right-hand side: each edge's vector, the mean of its two
@@ -697,7 +719,7 @@ impl IntrinsicPlan {
         self.frames(t, s, steps);
         self.edge_vectors(s);
         steps.done("edge vectors");
-        self.solve.solve(&s.edge_vectors, &mut s.solve, out);
+        self.solve_vertices(target, s, out);
         steps.done("vertex solve");
         let volume = self.volume.as_ref().zip(target);
         if let Some((correction, target)) = volume {
