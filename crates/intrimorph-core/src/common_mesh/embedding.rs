@@ -51,6 +51,7 @@
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 use crate::mesh::{triangulate_faces, Connectivity, EdgeId, FaceId, HalfedgeId, MeshError};
 use crate::solve::cholesky::SparseCholesky;
+use dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
 use faer::Mat;
 use robust::{orient3d, Coord3D};
@@ -447,70 +448,210 @@ pub fn improve(
     reference: &[Vec3],
     iterations: usize,
 ) -> Improvement {
-    let references = references(embedding, reference);
-    let unit: Vec<Vec3> = embedding.points.iter().map(|&p| normalize(p)).collect();
-    let triangles = &embedding.triangles;
-    let before = total_energy(&unit, triangles, &references);
-    let mut x = balanced(&unit, triangles, &references, embedding.steiner as usize);
-    let (done, energy) = newton(&mut x, triangles, &references, iterations);
-    embedding.points = x;
-    Improvement {
-        iterations: done,
-        energy_before: before,
-        energy_after: energy,
+    let taken = std::mem::replace(
+        embedding,
+        SphereEmbedding {
+            points: Vec::new(),
+            triangles: Vec::new(),
+            source_face: Vec::new(),
+            start_face: 0,
+            steiner: 0,
+        },
+    );
+    let mut improving = Improving::new(taken, reference);
+    while improving.steps() < iterations && improving.step() {}
+    let (improved, report) = improving.finish();
+    *embedding = improved;
+    report
+}
+
+/// One start's improvement under way: its points (unit, bijective), their
+/// energy, and the Newton plan of its triangulation — the proxy's pattern,
+/// its symbolic factorisation and every buffer a step needs — made once, so
+/// that a step allocates nothing and starts can be stepped side by side
+/// (docs/different-connectivity.md §1.5).
+pub(crate) struct Improving {
+    embedding: SphereEmbedding,
+    references: Vec<Reference>,
+    energy_before: f64,
+    energy: f64,
+    /// Each step's relative energy decrease, in order.
+    decreases: Vec<f64>,
+    /// No further step: stalled, or no step kept the predicate.
+    finished: bool,
+    plan: Option<NewtonPlan>,
+}
+
+impl Improving {
+    /// The start `embedding` (any positive lengths), balanced by the Möbius
+    /// dilation of least energy.
+    pub(crate) fn new(mut embedding: SphereEmbedding, reference: &[Vec3]) -> Improving {
+        let references = references(&embedding, reference);
+        let unit: Vec<Vec3> = embedding.points.iter().map(|&p| normalize(p)).collect();
+        let triangles = &embedding.triangles;
+        let energy_before = total_energy(&unit, triangles, &references);
+        let x = balanced(&unit, triangles, &references, embedding.steiner as usize);
+        let energy = total_energy(&x, triangles, &references);
+        let plan = NewtonPlan::new(x.len(), triangles);
+        embedding.points = x;
+        Improving {
+            embedding,
+            references,
+            energy_before,
+            energy,
+            decreases: Vec::new(),
+            finished: plan.is_none(),
+            plan,
+        }
+    }
+
+    pub(crate) fn energy(&self) -> f64 {
+        self.energy
+    }
+
+    pub(crate) fn steps(&self) -> usize {
+        self.decreases.len()
+    }
+
+    pub(crate) fn finished(&self) -> bool {
+        self.finished
+    }
+
+    /// The largest relative energy decrease of a step after the first (the
+    /// first one also undoes the start's crowding, so it says little about
+    /// the pace that follows).
+    pub(crate) fn fastest_decrease(&self) -> Option<f64> {
+        self.decreases.iter().skip(1).copied().reduce(f64::max)
+    }
+
+    /// One Newton-like step, halved until the energy decreases and the
+    /// validity predicate holds; whether one was taken. A step whose
+    /// relative decrease is below [`STALLED`] is the last.
+    pub(crate) fn step(&mut self) -> bool {
+        if self.finished {
+            return false;
+        }
+        let plan = self.plan.as_mut().expect("a plan while not finished");
+        let x = &mut self.embedding.points;
+        match plan.step(x, &self.embedding.triangles, &self.references, self.energy) {
+            Some(e) => {
+                let decrease = (self.energy - e) / self.energy;
+                self.energy = e;
+                self.decreases.push(decrease);
+                self.finished = decrease < STALLED;
+                true
+            }
+            None => {
+                self.finished = true;
+                false
+            }
+        }
+    }
+
+    /// The improved embedding and what the improvement did.
+    pub(crate) fn finish(self) -> (SphereEmbedding, Improvement) {
+        let report = Improvement {
+            iterations: self.decreases.len(),
+            energy_before: self.energy_before,
+            energy_after: self.energy,
+        };
+        (self.embedding, report)
     }
 }
 
-/// At most `iterations` Newton-like steps on the energy of the unit points
-/// `x` (every triangle positive), each halved until the energy decreases
-/// and the validity predicate holds. Returns the steps taken and the energy.
-pub(crate) fn newton(
-    x: &mut Vec<Vec3>,
-    triangles: &[[u32; 3]],
-    references: &[Reference],
-    iterations: usize,
-) -> (usize, f64) {
-    let n = x.len();
-    let mut energy = total_energy(x, triangles, references);
-    // The proxy's pattern: every vertex pair of a triangle, 2 × 2 blocks.
-    let mut pairs: Vec<(usize, usize)> = triangles
-        .iter()
-        .flat_map(|t| {
-            [(0, 1), (1, 2), (2, 0)].map(|(i, j)| {
-                let (a, b) = (t[i] as usize, t[j] as usize);
-                (a.max(b), a.min(b))
+/// What a Newton-like step of one triangulation needs, made once: the
+/// proxy's pattern and symbolic factorisation, where each triangle's terms
+/// go in it, and the buffers of the assembly, the factor and the solve.
+struct NewtonPlan {
+    /// Every vertex pair of a triangle, (larger, smaller), sorted.
+    pairs: Vec<(usize, usize)>,
+    /// Per triangle, the index in `pairs` of its edges opposite corners
+    /// 0, 1, 2 (the edges (1,2), (2,0), (0,1)).
+    edge_pairs: Vec<[u32; 3]>,
+    proxy: ProxyPattern,
+    factor: Vec<f64>,
+    scratch: MemBuffer,
+    rhs: Mat<f64>,
+    coefficient: Vec<f64>,
+    diagonal: Vec<f64>,
+    basis: Vec<[Vec3; 2]>,
+    trial: Vec<Vec3>,
+    frozen: Vec<bool>,
+}
+
+impl NewtonPlan {
+    fn new(n: usize, triangles: &[[u32; 3]]) -> Option<NewtonPlan> {
+        // The proxy's pattern: every vertex pair of a triangle, 2 × 2 blocks.
+        let key = |t: &[u32; 3], i: usize, j: usize| {
+            let (a, b) = (t[i] as usize, t[j] as usize);
+            (a.max(b), a.min(b))
+        };
+        let mut pairs: Vec<(usize, usize)> = triangles
+            .iter()
+            .flat_map(|t| [(1, 2), (2, 0), (0, 1)].map(|(i, j)| key(t, i, j)))
+            .collect();
+        pairs.sort_unstable();
+        pairs.dedup();
+        let edge_pairs = triangles
+            .iter()
+            .map(|t| {
+                [(1, 2), (2, 0), (0, 1)].map(|(i, j)| {
+                    pairs
+                        .binary_search(&key(t, i, j))
+                        .expect("a pair of the pattern") as u32
+                })
             })
+            .collect();
+        let proxy = ProxyPattern::new(n, &pairs)?;
+        let factor = vec![0.0; proxy.cholesky.factor_len()];
+        let scratch = MemBuffer::new(proxy.cholesky.scratch());
+        Some(NewtonPlan {
+            coefficient: vec![0.0; pairs.len()],
+            pairs,
+            edge_pairs,
+            proxy,
+            factor,
+            scratch,
+            rhs: Mat::zeros(2 * n, 1),
+            diagonal: vec![0.0; n],
+            basis: vec![[[0.0; 3]; 2]; n],
+            trial: vec![[0.0; 3]; n],
+            frozen: vec![false; n],
         })
-        .collect();
-    pairs.sort_unstable();
-    pairs.dedup();
-    let Some(mut proxy) = ProxyPattern::new(n, &pairs) else {
-        return (0, energy);
-    };
-    let mut done = 0;
-    for _ in 0..iterations {
-        let basis: Vec<[Vec3; 2]> = x.iter().map(|&p| tangent_basis(p)).collect();
+    }
+
+    /// One step from the unit points `x` of energy `energy`: the new energy
+    /// (and `x` moved) if a halving of it decreased the energy under the
+    /// validity predicate, `None` otherwise (`x` unchanged).
+    fn step(
+        &mut self,
+        x: &mut [Vec3],
+        triangles: &[[u32; 3]],
+        references: &[Reference],
+        energy: f64,
+    ) -> Option<f64> {
+        let n = x.len();
+        for (b, &p) in self.basis.iter_mut().zip(x.iter()) {
+            *b = tangent_basis(p);
+        }
+        let basis = &self.basis;
         let (gradient, weights, curvature) = gradient_and_weights(x, triangles, references);
         // Proxy H = Σ_t w_t Hess(D_t), reduced to the tangent planes.
-        let mut coefficient = vec![0.0; pairs.len()];
-        let mut diagonal = vec![0.0; n];
-        for (t, r) in triangles
-            .iter()
-            .zip(references)
-            .enumerate()
-            .map(|(k, (t, r))| (t, (r, weights[k])))
-        {
-            let (r, w) = r;
+        let coefficient = &mut self.coefficient;
+        let diagonal = &mut self.diagonal;
+        coefficient.fill(0.0);
+        diagonal.fill(0.0);
+        for (k, (t, r)) in triangles.iter().zip(references).enumerate() {
+            let w = weights[k];
             for (e, &(i, j)) in [(1usize, 2usize), (2, 0), (0, 1)].iter().enumerate() {
                 let c = w * r.cot[e];
                 let (a, b) = (t[i] as usize, t[j] as usize);
                 diagonal[a] += c;
                 diagonal[b] += c;
-                let key = (a.max(b), a.min(b));
-                let k = pairs.binary_search(&key).expect("a pair of the pattern");
-                coefficient[k] -= c;
+                coefficient[self.edge_pairs[k][e] as usize] -= c;
             }
         }
+        let proxy = &mut self.proxy;
         let regular = 1e-9 * diagonal.iter().map(|d| d.abs()).sum::<f64>() / n as f64;
         let values = &mut proxy.values;
         values.fill(0.0);
@@ -520,7 +661,7 @@ pub(crate) fn newton(
             values[proxy.diagonal[v][0] as usize] += d;
             values[proxy.diagonal[v][2] as usize] += d;
         }
-        for (k, &(hi, lo)) in pairs.iter().enumerate() {
+        for (k, &(hi, lo)) in self.pairs.iter().enumerate() {
             let c = coefficient[k];
             for a in 0..2 {
                 for b in 0..2 {
@@ -530,7 +671,7 @@ pub(crate) fn newton(
             }
         }
         // The rank-one part c (∂a)(∂a)ᵀ of each triangle, in tangent coordinates.
-        for (t, (c, area_gradient)) in triangles.iter().zip(&curvature) {
+        for (k, (t, (c, area_gradient))) in triangles.iter().zip(&curvature).enumerate() {
             let reduced: [[f64; 2]; 3] = [0, 1, 2].map(|i| {
                 let b = &basis[t[i] as usize];
                 [dot(b[0], area_gradient[i]), dot(b[1], area_gradient[i])]
@@ -548,12 +689,11 @@ pub(crate) fn newton(
                         values[d[2] as usize] += c * reduced[i][1] * reduced[j][1];
                         continue;
                     }
-                    let k = pairs
-                        .binary_search(&(vi, vj))
-                        .expect("a pair of the pattern");
+                    // Corners i ≠ j: the edge opposite the third corner.
+                    let pair = self.edge_pairs[k][3 - i - j] as usize;
                     for a in 0..2 {
                         for b in 0..2 {
-                            values[proxy.pair[k][2 * a + b] as usize] +=
+                            values[proxy.pair[pair][2 * a + b] as usize] +=
                                 c * reduced[i][a] * reduced[j][b];
                         }
                     }
@@ -561,15 +701,19 @@ pub(crate) fn newton(
             }
         }
         let matrix = SparseColMatRef::new(proxy.pattern.as_ref(), &proxy.values);
-        let Some(factor) = proxy.cholesky.factor(matrix) else {
-            break;
-        };
-        let mut rhs = Mat::<f64>::zeros(2 * n, 1);
-        for v in 0..n {
-            rhs[(2 * v, 0)] = -dot(gradient[v], basis[v][0]);
-            rhs[(2 * v + 1, 0)] = -dot(gradient[v], basis[v][1]);
+        let stack = MemStack::new(&mut self.scratch);
+        if !proxy.cholesky.factorize(&mut self.factor, matrix, stack) {
+            return None;
         }
-        let step = factor.solve(&rhs);
+        for v in 0..n {
+            self.rhs[(2 * v, 0)] = -dot(gradient[v], basis[v][0]);
+            self.rhs[(2 * v + 1, 0)] = -dot(gradient[v], basis[v][1]);
+        }
+        let stack = MemStack::new(&mut self.scratch);
+        proxy
+            .cholesky
+            .solve_in_place(&self.factor, self.rhs.as_mut(), stack);
+        let step = &self.rhs;
         let largest = (0..n)
             .map(|v| step[(2 * v, 0)].hypot(step[(2 * v + 1, 0)]))
             .fold(0.0, f64::max);
@@ -578,26 +722,26 @@ pub(crate) fn newton(
         } else {
             1.0
         };
-        let mut accepted = None;
-        let mut frozen = vec![false; n];
+        let frozen = &mut self.frozen;
+        frozen.fill(false);
+        let trial = &mut self.trial;
         for _ in 0..HALVINGS {
             // A step that turns triangles over holds their vertices back and
             // is tried again at the same length, so that one tight spot does
             // not shorten the step of the whole mesh.
-            let mut found = None;
+            let mut found = false;
             for _ in 0..FREEZE_ROUNDS {
-                let trial: Vec<Vec3> = (0..n)
-                    .map(|v| {
-                        if frozen[v] {
-                            return x[v];
-                        }
+                for v in 0..n {
+                    trial[v] = if frozen[v] {
+                        x[v]
+                    } else {
                         let d = add(
                             scale(basis[v][0], step[(2 * v, 0)]),
                             scale(basis[v][1], step[(2 * v + 1, 0)]),
                         );
                         normalize(add(x[v], scale(d, alpha)))
-                    })
-                    .collect();
+                    };
+                }
                 let mut flipped = false;
                 for t in triangles {
                     let [a, b, c] = t.map(|v| trial[v as usize]);
@@ -609,31 +753,23 @@ pub(crate) fn newton(
                     }
                 }
                 if !flipped {
-                    found = Some(trial);
+                    found = true;
                     break;
                 }
             }
             // No triangle turned over (checked exactly above): bijective
             // iff it still covers the sphere once.
-            if let Some(trial) = found {
-                let e = total_energy(&trial, triangles, references);
-                if e < energy && (degree(&trial, triangles) - 1.0).abs() < DEGREE_TOLERANCE {
-                    accepted = Some((trial, e));
-                    break;
+            if found {
+                let e = total_energy(trial, triangles, references);
+                if e < energy && (degree(trial, triangles) - 1.0).abs() < DEGREE_TOLERANCE {
+                    x.copy_from_slice(trial);
+                    return Some(e);
                 }
             }
             alpha *= 0.5;
         }
-        let Some((trial, e)) = accepted else { break };
-        let decrease = (energy - e) / energy;
-        *x = trial;
-        energy = e;
-        done += 1;
-        if decrease < STALLED {
-            break;
-        }
+        None
     }
-    (done, energy)
 }
 
 /// The Tutte start crowds the mesh towards the north pole (the centre of

@@ -25,7 +25,7 @@ use crate::geometry::rotation::{transpose, Matrix3};
 use crate::geometry::vector::Vec3;
 use crate::mesh::{Connectivity, FaceId, Mesh, MeshError, VertexId};
 use coarse_to_fine::{coarse_to_fine_on, steiner_to_south_pole, Relaxation};
-use embedding::{improve, split_into_triangles, tutte_on, Improvement, SphereEmbedding};
+use embedding::{split_into_triangles, tutte_on, Improvement, Improving, SphereEmbedding};
 use overlay::{accurate_determinants, Origin, Overlay};
 use snap::{SnapSide, Snapping};
 
@@ -511,17 +511,18 @@ pub fn embed(
 ) -> Result<(SphereEmbedding, Improvement), MeshError> {
     // Split once: every start embeds the same triangles.
     let triangles = split_into_triangles(c, reference)?;
-    let improved = |mut e: SphereEmbedding, steps: usize| {
-        let report = if steps > 0 {
-            improve(&mut e, reference, steps)
-        } else {
-            Improvement {
+    let improved = |e: SphereEmbedding, steps: usize| {
+        if steps == 0 {
+            let none = Improvement {
                 iterations: 0,
                 energy_before: f64::NAN,
                 energy_after: f64::NAN,
-            }
-        };
-        (e, report)
+            };
+            return (e, none);
+        }
+        let mut improving = Improving::new(e, reference);
+        while improving.steps() < steps && improving.step() {}
+        improving.finish()
     };
     let coarse = |relaxation| {
         coarse_to_fine_on(&triangles, reference, relaxation).map(|mut e| {
@@ -532,38 +533,84 @@ pub fn embed(
     match start {
         Start::Tutte => tutte_on(&triangles).map(|e| improved(e, iterations)),
         Start::CoarseToFine => coarse(Relaxation::AreaWeighted).map(|e| improved(e, iterations)),
+        Start::Best if iterations == 0 => tutte_on(&triangles).map(|e| improved(e, 0)),
         Start::Best => {
-            // Every start gets the first steps; the lowest energy then gets
-            // the rest. Tutte's comes first: among equals it is kept.
-            let trial = iterations.min(TRIAL_STEPS);
-            let mut best = tutte_on(&triangles).map(|e| improved(e, trial));
-            for relaxation in [Relaxation::Uniform, Relaxation::AreaWeighted] {
-                if let Ok(other) = coarse(relaxation).map(|e| improved(e, trial)) {
-                    let better = match &best {
-                        Ok(current) => other.1.energy_after < current.1.energy_after,
-                        Err(_) => true,
-                    };
-                    if better {
-                        best = Ok(other);
+            // Tutte's comes first: among equals it is kept, and its refusal
+            // is the one reported when every start is refused.
+            let starts = [
+                tutte_on(&triangles),
+                coarse(Relaxation::Uniform),
+                coarse(Relaxation::AreaWeighted),
+            ];
+            let mut candidates = Vec::with_capacity(starts.len());
+            let mut refusal = None;
+            for start in starts {
+                match start {
+                    Ok(e) => candidates.push(Improving::new(e, reference)),
+                    Err(error) => {
+                        refusal.get_or_insert(error);
                     }
                 }
             }
-            let (mut e, first) = best?;
-            if iterations > trial && first.iterations == trial {
-                let rest = improve(&mut e, reference, iterations - trial);
-                return Ok((
-                    e,
-                    Improvement {
-                        iterations: first.iterations + rest.iterations,
-                        energy_before: first.energy_before,
-                        energy_after: rest.energy_after,
-                    },
-                ));
+            if candidates.is_empty() {
+                return Err(refusal.expect("a refused start"));
             }
-            Ok((e, first))
+            let best = chosen_start(&mut candidates, iterations.min(TRIAL_STEPS));
+            let mut winner = candidates.swap_remove(best);
+            drop(candidates);
+            while winner.steps() < iterations && winner.step() {}
+            Ok(winner.finish())
         }
     }
 }
 
-/// Improvement steps every start gets before the lowest energy is chosen.
+/// Steps the `candidates` side by side, at most `trial` steps each, and
+/// returns the index of the one of lowest energy (the first among equals:
+/// Tutte's comes first). A candidate is left behind as soon as it cannot
+/// win: stalled above the lowest energy, or still above it after the
+/// remaining trial steps even at its fastest pace so far — the energies
+/// differ by factors on most meshes, so the others stop after a few steps
+/// (docs/different-connectivity.md §1.5).
+fn chosen_start(candidates: &mut [Improving], trial: usize) -> usize {
+    let mut alive = vec![true; candidates.len()];
+    let lowest = |candidates: &[Improving], alive: &[bool]| {
+        (0..candidates.len())
+            .filter(|&k| alive[k])
+            .reduce(|best, k| {
+                if candidates[k].energy() < candidates[best].energy() {
+                    k
+                } else {
+                    best
+                }
+            })
+            .expect("a candidate")
+    };
+    for done in 1..=trial {
+        for (k, candidate) in candidates.iter_mut().enumerate() {
+            if alive[k] {
+                candidate.step();
+            }
+        }
+        let best = lowest(candidates, &alive);
+        let floor = candidates[best].energy();
+        let remaining = (trial - done) as i32;
+        for (k, candidate) in candidates.iter().enumerate() {
+            if !alive[k] || k == best {
+                continue;
+            }
+            let hopeless = candidate.finished()
+                || candidate.fastest_decrease().is_some_and(|pace| {
+                    candidate.energy() * (1.0 - pace.min(1.0)).powi(remaining) > floor
+                });
+            alive[k] &= !hopeless;
+        }
+        if alive.iter().filter(|&&a| a).count() == 1 {
+            break;
+        }
+    }
+    lowest(candidates, &alive)
+}
+
+/// Improvement steps every start gets at most before the lowest energy is
+/// chosen (fewer when it cannot win, [`chosen_start`]).
 const TRIAL_STEPS: usize = 12;
