@@ -62,18 +62,17 @@ pub(crate) fn coarse_to_fine_on(
     let mut alive = vec![true; n];
     let mut remaining = n;
     let mut rounds: Vec<Vec<Collapse>> = Vec::new();
+    let mut length = vec![0.0; n];
     while remaining > 4 {
         let mut locked = vec![false; n];
         let mut round = Vec::new();
         let mut order: Vec<u32> = (0..n as u32).filter(|&v| alive[v as usize]).collect();
-        // Short edges first, so that coarse levels keep the shape's layout.
-        order.sort_by(|&x, &y| {
-            shortest(reference, &rings[x as usize], x).total_cmp(&shortest(
-                reference,
-                &rings[y as usize],
-                y,
-            ))
-        });
+        // Short edges first, so that coarse levels keep the shape's layout
+        // (each vertex's shortest edge measured once, not per comparison).
+        for &v in &order {
+            length[v as usize] = shortest(reference, &rings[v as usize], v);
+        }
+        order.sort_by(|&x, &y| length[x as usize].total_cmp(&length[y as usize]));
         for v in order {
             if remaining <= 4 {
                 break;

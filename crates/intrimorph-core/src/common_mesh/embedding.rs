@@ -50,7 +50,7 @@
 
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 use crate::mesh::{triangulate_faces, Connectivity, EdgeId, FaceId, HalfedgeId, MeshError};
-use crate::solve::cholesky::SparseCholesky;
+use crate::solve::cholesky::{fill_reducing_slots, SparseCholesky};
 use dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
 use faer::Mat;
@@ -422,7 +422,7 @@ const PROXY_WEIGHT_CAP: f64 = 1e12;
 /// Weight of the area term against the conformal (MIPS) term.
 const AREA_WEIGHT: f64 = 1.0;
 /// Relative energy decrease below which the improvement stops.
-const STALLED: f64 = 1e-5;
+const STALLED: f64 = 1e-3;
 /// Largest move of a point per iteration, in radians.
 const LARGEST_TURN: f64 = 0.5;
 /// Rounds of holding back the vertices of turned-over triangles per step.
@@ -458,7 +458,7 @@ pub fn improve(
             steiner: 0,
         },
     );
-    let mut improving = Improving::new(taken, reference);
+    let mut improving = Improving::new(taken, reference, None);
     while improving.steps() < iterations && improving.step() {}
     let (improved, report) = improving.finish();
     *embedding = improved;
@@ -484,15 +484,20 @@ pub(crate) struct Improving {
 
 impl Improving {
     /// The start `embedding` (any positive lengths), balanced by the Möbius
-    /// dilation of least energy.
-    pub(crate) fn new(mut embedding: SphereEmbedding, reference: &[Vec3]) -> Improving {
+    /// dilation of least energy; its vertices eliminated in the order
+    /// `slot` (each vertex's place, [`vertex_order`]) or in one of its own.
+    pub(crate) fn new(
+        mut embedding: SphereEmbedding,
+        reference: &[Vec3],
+        slot: Option<&[u32]>,
+    ) -> Improving {
         let references = references(&embedding, reference);
         let unit: Vec<Vec3> = embedding.points.iter().map(|&p| normalize(p)).collect();
         let triangles = &embedding.triangles;
         let energy_before = total_energy(&unit, triangles, &references);
         let x = balanced(&unit, triangles, &references, embedding.steiner as usize);
         let energy = total_energy(&x, triangles, &references);
-        let plan = NewtonPlan::new(x.len(), triangles);
+        let plan = NewtonPlan::new(x.len(), triangles, slot);
         embedding.points = x;
         Improving {
             embedding,
@@ -580,7 +585,7 @@ struct NewtonPlan {
 }
 
 impl NewtonPlan {
-    fn new(n: usize, triangles: &[[u32; 3]]) -> Option<NewtonPlan> {
+    fn new(n: usize, triangles: &[[u32; 3]], slot: Option<&[u32]>) -> Option<NewtonPlan> {
         // The proxy's pattern: every vertex pair of a triangle, 2 × 2 blocks.
         let key = |t: &[u32; 3], i: usize, j: usize| {
             let (a, b) = (t[i] as usize, t[j] as usize);
@@ -602,7 +607,16 @@ impl NewtonPlan {
                 })
             })
             .collect();
-        let proxy = ProxyPattern::new(n, &pairs)?;
+        let own;
+        let slot = match slot {
+            Some(slot) => slot,
+            None => {
+                // (larger, smaller), as the pairs are.
+                own = vertex_order(n, pairs.iter().map(|&(a, b)| (a as u32, b as u32)));
+                &own
+            }
+        };
+        let proxy = ProxyPattern::new(n, &pairs, slot)?;
         let factor = vec![0.0; proxy.cholesky.factor_len()];
         let scratch = MemBuffer::new(proxy.cholesky.scratch());
         Some(NewtonPlan {
@@ -705,9 +719,10 @@ impl NewtonPlan {
         if !proxy.cholesky.factorize(&mut self.factor, matrix, stack) {
             return None;
         }
+        let row = &proxy.row;
         for v in 0..n {
-            self.rhs[(2 * v, 0)] = -dot(gradient[v], basis[v][0]);
-            self.rhs[(2 * v + 1, 0)] = -dot(gradient[v], basis[v][1]);
+            self.rhs[(row[v], 0)] = -dot(gradient[v], basis[v][0]);
+            self.rhs[(row[v] + 1, 0)] = -dot(gradient[v], basis[v][1]);
         }
         let stack = MemStack::new(&mut self.scratch);
         proxy
@@ -715,7 +730,7 @@ impl NewtonPlan {
             .solve_in_place(&self.factor, self.rhs.as_mut(), stack);
         let step = &self.rhs;
         let largest = (0..n)
-            .map(|v| step[(2 * v, 0)].hypot(step[(2 * v + 1, 0)]))
+            .map(|v| step[(row[v], 0)].hypot(step[(row[v] + 1, 0)]))
             .fold(0.0, f64::max);
         let mut alpha = if largest > LARGEST_TURN {
             LARGEST_TURN / largest
@@ -736,8 +751,8 @@ impl NewtonPlan {
                         x[v]
                     } else {
                         let d = add(
-                            scale(basis[v][0], step[(2 * v, 0)]),
-                            scale(basis[v][1], step[(2 * v + 1, 0)]),
+                            scale(basis[v][0], step[(row[v], 0)]),
+                            scale(basis[v][1], step[(row[v] + 1, 0)]),
                         );
                         normalize(add(x[v], scale(d, alpha)))
                     };
@@ -801,24 +816,44 @@ fn balanced(
             })
             .collect()
     };
-    let mut best = (total_energy(unit, triangles, references), unit.to_vec());
-    for k in 1..=32 {
-        let trial = dilated(f64::powf(2.0, 0.5 * k as f64));
-        let e = total_energy(&trial, triangles, references);
-        if e < best.0 && validity(&trial, triangles).is_bijective() {
-            best = (e, trial);
+    // The valid dilation of least energy (s = 1 is the start itself): the
+    // energies first, then the predicate from the lowest up, so that it is
+    // decided for one or two dilations instead of every record on the way.
+    let scale_of = |k: usize| f64::powf(2.0, 0.5 * k as f64);
+    let mut energies: Vec<(f64, usize)> = (0..=32)
+        .map(|k| {
+            let e = if k == 0 {
+                total_energy(unit, triangles, references)
+            } else {
+                total_energy(&dilated(scale_of(k)), triangles, references)
+            };
+            (e, k)
+        })
+        .collect();
+    energies.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (_, k) in energies {
+        if k == 0 {
+            return unit.to_vec();
+        }
+        let trial = dilated(scale_of(k));
+        if validity(&trial, triangles).is_bijective() {
+            return trial;
         }
     }
-    best.1
+    unit.to_vec()
 }
 
 /// The proxy matrix's fixed lower-triangle pattern in 2 × 2 blocks (one per
-/// vertex and one per vertex pair of a triangle), where each block's
-/// entries sit in the values array, and its symbolic factorisation.
+/// vertex and one per vertex pair of a triangle), its rows already in a
+/// fill-reducing order (vertex v's two rows at `row[v]`, `row[v] + 1`), so
+/// that no factorisation permutes; where each block's entries sit in the
+/// values array, and its symbolic factorisation.
 struct ProxyPattern {
     pattern: SymbolicSparseColMat<usize>,
     cholesky: SparseCholesky,
     values: Vec<f64>,
+    /// Per vertex: its first row.
+    row: Vec<usize>,
     /// Per vertex: (0,0), (1,0), (1,1) of its diagonal block.
     diagonal: Vec<[u32; 3]>,
     /// Per pair (hi, lo): (a, b) at 2a + b.
@@ -826,47 +861,65 @@ struct ProxyPattern {
 }
 
 impl ProxyPattern {
-    fn new(n: usize, pairs: &[(usize, usize)]) -> Option<ProxyPattern> {
+    /// For `n` vertices linked by `pairs`, vertex v eliminated `slot[v]`-th.
+    fn new(n: usize, pairs: &[(usize, usize)], slot: &[u32]) -> Option<ProxyPattern> {
+        let row: Vec<usize> = slot.iter().map(|&k| 2 * k as usize).collect();
+        // Entry ((u, a), (v, b)) of the symmetric matrix, in its lower triangle.
+        let at = |u: usize, a: usize, v: usize, b: usize| {
+            let (r, c) = (row[u] + a, row[v] + b);
+            (r.max(c), r.min(c))
+        };
         let mut triplets = Vec::with_capacity(3 * n + 4 * pairs.len());
         for v in 0..n {
             for (a, b) in [(0, 0), (1, 0), (1, 1)] {
-                triplets.push(Triplet::new(2 * v + a, 2 * v + b, 0.0));
+                let (r, c) = at(v, a, v, b);
+                triplets.push(Triplet::new(r, c, 0.0));
             }
         }
         for &(hi, lo) in pairs {
             for a in 0..2 {
                 for b in 0..2 {
-                    triplets.push(Triplet::new(2 * hi + a, 2 * lo + b, 0.0));
+                    let (r, c) = at(hi, a, lo, b);
+                    triplets.push(Triplet::new(r, c, 0.0));
                 }
             }
         }
         let matrix =
             SparseColMat::<usize, f64>::try_new_from_triplets(2 * n, 2 * n, &triplets).ok()?;
         let pattern = matrix.symbolic().to_owned().ok()?;
-        let position = |row: usize, col: usize| -> u32 {
-            let start = pattern.col_ptr()[col];
-            let rows = &pattern.row_idx()[start..pattern.col_ptr()[col + 1]];
-            (start + rows.binary_search(&row).expect("an entry of the pattern")) as u32
+        let position = |(r, c): (usize, usize)| -> u32 {
+            let start = pattern.col_ptr()[c];
+            let rows = &pattern.row_idx()[start..pattern.col_ptr()[c + 1]];
+            (start + rows.binary_search(&r).expect("an entry of the pattern")) as u32
         };
         let diagonal = (0..n)
-            .map(|v| [(0, 0), (1, 0), (1, 1)].map(|(a, b)| position(2 * v + a, 2 * v + b)))
+            .map(|v| [(0, 0), (1, 0), (1, 1)].map(|(a, b)| position(at(v, a, v, b))))
             .collect();
         let pair = pairs
             .iter()
             .map(|&(hi, lo)| {
-                [(0, 0), (0, 1), (1, 0), (1, 1)].map(|(a, b)| position(2 * hi + a, 2 * lo + b))
+                [(0, 0), (0, 1), (1, 0), (1, 1)].map(|(a, b)| position(at(hi, a, lo, b)))
             })
             .collect();
-        let cholesky = SparseCholesky::ordered(pattern.as_ref());
+        let cholesky = SparseCholesky::presorted(&matrix);
         let values = vec![0.0; pattern.row_idx().len()];
         Some(ProxyPattern {
             pattern,
             cholesky,
             values,
+            row,
             diagonal,
             pair,
         })
     }
+}
+
+/// A fill-reducing elimination order of the vertex graph `pairs` (each
+/// once, larger index first) of `n` vertices, as each vertex's place: nested dissection or minimum degree,
+/// whichever factor is smaller (the proxy's 2 × 2 blocks keep the ratio).
+pub(crate) fn vertex_order(n: usize, pairs: impl Iterator<Item = (u32, u32)>) -> Vec<u32> {
+    let links: Vec<(u32, u32)> = pairs.collect();
+    fill_reducing_slots(n, &links)
 }
 
 /// An orthonormal basis of the tangent plane at the unit point `p`.

@@ -23,10 +23,13 @@ pub mod snap;
 use crate::correspondence::{Correspondence, CorrespondenceError, SurfacePoint};
 use crate::geometry::rotation::{transpose, Matrix3};
 use crate::geometry::vector::Vec3;
-use crate::mesh::{Connectivity, FaceId, Mesh, MeshError, VertexId};
+use crate::mesh::{Connectivity, EdgeId, FaceId, Mesh, MeshError, VertexId};
 use coarse_to_fine::{coarse_to_fine_on, steiner_to_south_pole, Relaxation};
-use embedding::{split_into_triangles, tutte_on, Improvement, Improving, SphereEmbedding};
+use embedding::{
+    split_into_triangles, tutte_on, vertex_order, Improvement, Improving, SphereEmbedding,
+};
 use overlay::{accurate_determinants, Origin, Overlay};
+use rayon::prelude::*;
 use snap::{SnapSide, Snapping};
 
 /// How points of one side's sphere triangulation become points of its mesh.
@@ -520,7 +523,7 @@ pub fn embed(
             };
             return (e, none);
         }
-        let mut improving = Improving::new(e, reference);
+        let mut improving = Improving::new(e, reference, None);
         while improving.steps() < steps && improving.step() {}
         improving.finish()
     };
@@ -535,23 +538,49 @@ pub fn embed(
         Start::CoarseToFine => coarse(Relaxation::AreaWeighted).map(|e| improved(e, iterations)),
         Start::Best if iterations == 0 => tutte_on(&triangles).map(|e| improved(e, 0)),
         Start::Best => {
+            // One elimination order for every start: they differ only in the
+            // start face stellated, and the Steiner vertex eliminated last
+            // adds no fill.
+            let order = || {
+                let t = &triangles.connectivity;
+                let mut slot = vertex_order(
+                    t.vertex_count(),
+                    (0..t.edge_count()).map(|e| {
+                        let (u, v) = t.edge_vertices(EdgeId::new(e));
+                        let (u, v) = (u.index() as u32, v.index() as u32);
+                        (u.max(v), u.min(v))
+                    }),
+                );
+                slot.push(t.vertex_count() as u32);
+                slot
+            };
+            // The starts and the order side by side, then each start's
+            // balancing and plan.
+            let ((tutte, slot), (uniform, area_weighted)) = rayon::join(
+                || (tutte_on(&triangles), order()),
+                || {
+                    rayon::join(
+                        || coarse(Relaxation::Uniform),
+                        || coarse(Relaxation::AreaWeighted),
+                    )
+                },
+            );
             // Tutte's comes first: among equals it is kept, and its refusal
             // is the one reported when every start is refused.
-            let starts = [
-                tutte_on(&triangles),
-                coarse(Relaxation::Uniform),
-                coarse(Relaxation::AreaWeighted),
-            ];
-            let mut candidates = Vec::with_capacity(starts.len());
             let mut refusal = None;
-            for start in starts {
+            let mut started = Vec::with_capacity(3);
+            for start in [tutte, uniform, area_weighted] {
                 match start {
-                    Ok(e) => candidates.push(Improving::new(e, reference)),
+                    Ok(e) => started.push(e),
                     Err(error) => {
                         refusal.get_or_insert(error);
                     }
                 }
             }
+            let mut candidates: Vec<Improving> = started
+                .into_par_iter()
+                .map(|e| Improving::new(e, reference, Some(&slot)))
+                .collect();
             if candidates.is_empty() {
                 return Err(refusal.expect("a refused start"));
             }
@@ -586,11 +615,14 @@ fn chosen_start(candidates: &mut [Improving], trial: usize) -> usize {
             .expect("a candidate")
     };
     for done in 1..=trial {
-        for (k, candidate) in candidates.iter_mut().enumerate() {
-            if alive[k] {
+        // Independent of each other: the steps run side by side.
+        candidates
+            .par_iter_mut()
+            .zip(&alive)
+            .filter(|(_, &alive)| alive)
+            .for_each(|(candidate, _)| {
                 candidate.step();
-            }
-        }
+            });
         let best = lowest(candidates, &alive);
         let floor = candidates[best].energy();
         let remaining = (trial - done) as i32;

@@ -92,3 +92,38 @@ fn coarse_to_fine_embeds_bijectively_and_either_start_can_be_chosen() {
         }
     }
 }
+
+#[test]
+fn the_chosen_start_is_never_worse_than_either_start_alone() {
+    // The starts left behind early must be ones that could not have won:
+    // after the trial steps, the chosen start's energy is at most that of
+    // Tutte's and of the coarse-to-fine start, each improved as long alone
+    // (the tolerance allows the rounding of another elimination order).
+    use intrimorph_core::common_mesh::{embed, Start};
+    let (points, triangles) = icosphere(3);
+    let faces: Vec<Vec<i64>> = triangles
+        .iter()
+        .map(|t| t.iter().map(|&v| v as i64).collect())
+        .collect();
+    let face_refs: Vec<&[i64]> = faces.iter().map(|f| f.as_slice()).collect();
+    for axes in [[3.0, 1.0, 0.5], [12.0, 1.0, 0.3], [1.0, 1.0, 1.0]] {
+        let stretched: Vec<_> = points
+            .iter()
+            .map(|p| [axes[0] * p[0], axes[1] * p[1], axes[2] * p[2]])
+            .collect();
+        let mesh = build(stretched, &face_refs);
+        let energy = |how| {
+            let (e, report) = embed(mesh.connectivity(), mesh.positions(), how, 12).unwrap();
+            assert!(validity(&e.points, &e.triangles).is_bijective(), "{how:?}");
+            report.energy_after
+        };
+        let best = energy(Start::Best);
+        for how in [Start::Tutte, Start::CoarseToFine] {
+            let alone = energy(how);
+            assert!(
+                best <= alone * (1.0 + 1e-9),
+                "axes {axes:?}: chosen {best} against {how:?} {alone}"
+            );
+        }
+    }
+}
