@@ -2,7 +2,9 @@
 the improvement (E2, 60 iterations at most), and the smallest and largest spherical
 triangle area over the mean before and after, on the public meshes and on icospheres
 subdivided 3 to 5 times and stretched onto an ellipsoid (642 to 10 k vertices). One
-engine thread, medians of 3 (E2 once: it is deterministic).
+engine thread, medians of 3 (E2 once: it is deterministic). `cpu s` is the whole embedding's
+processor time (start, choice of start, improvement): on a shared machine it moves far less
+than the wall clock.
 
 Usage: python benchmarks/bench_embedding.py [--json PATH]
 """
@@ -48,7 +50,7 @@ def main() -> int:
     meshes += [(f"ellipsoid-{k}", ellipsoid(im, k)) for k in (3, 4, 5)]
     rows = []
     print(
-        f"{'mesh':>36} {'V':>6} {'E1 s':>6} {'E2 s':>6} {'it':>3} "
+        f"{'mesh':>36} {'V':>6} {'E1 s':>6} {'E2 s':>6} {'cpu s':>6} {'it':>3} "
         f"{'start min/max':>18} {'improved min/max':>18}"
     )
     for name, mesh in meshes:
@@ -57,15 +59,16 @@ def main() -> int:
             t = time.perf_counter()
             start = im.embed_on_sphere(mesh, improve=0)
             starts.append(time.perf_counter() - t)
-        t = time.perf_counter()
+        t, cpu = time.perf_counter(), time.process_time()
         improved = im.embed_on_sphere(mesh)
-        total = time.perf_counter() - t
+        total, cpu = time.perf_counter() - t, time.process_time() - cpu
         before, after = start.validity(), improved.validity()
         row = {
             "mesh": name,
             "vertices": mesh.vertex_count,
             "start_s": statistics.median(starts),
             "improve_s": total - statistics.median(starts),
+            "cpu_s": cpu,
             "iterations": improved.iterations,
             "start_min_area_ratio": before.min_area_ratio,
             "start_max_area_ratio": before.max_area_ratio,
@@ -76,6 +79,7 @@ def main() -> int:
         rows.append(row)
         print(
             f"{name:>36} {mesh.vertex_count:>6} {row['start_s']:>6.3f} {row['improve_s']:>6.2f} "
+            f"{cpu:>6.2f} "
             f"{improved.iterations:>3} {before.min_area_ratio:>8.1e}/{before.max_area_ratio:<9.3g} "
             f"{after.min_area_ratio:>8.1e}/{after.max_area_ratio:<9.3g}"
         )

@@ -421,8 +421,9 @@ pub struct Improvement {
 const PROXY_WEIGHT_CAP: f64 = 1e12;
 /// Weight of the area term against the conformal (MIPS) term.
 const AREA_WEIGHT: f64 = 1.0;
-/// Relative energy decrease below which the improvement stops.
-const STALLED: f64 = 1e-3;
+/// Relative energy decrease below which the improvement stops
+/// (docs/different-connectivity.md §1.4).
+const STALLED: f64 = 1e-4;
 /// Largest move of a point per iteration, in radians.
 const LARGEST_TURN: f64 = 0.5;
 /// Rounds of holding back the vertices of turned-over triangles per step.
