@@ -50,7 +50,8 @@
 
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 use crate::mesh::{triangulate_faces, Connectivity, EdgeId, FaceId, HalfedgeId, MeshError};
-use crate::solve::cholesky::SparseCholesky;
+use crate::solve::cholesky::{fill_reducing_slots, SparseCholesky};
+use dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
 use faer::Mat;
 use robust::{orient3d, Coord3D};
@@ -407,6 +408,9 @@ fn tutte_positions(t: &Connectivity, corners: &[u32]) -> Result<Vec<[f64; 2]>, M
     Ok(positions)
 }
 
+mod newton;
+pub(crate) use newton::{vertex_order, Improving};
+
 /// What [`improve`] did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Improvement {
@@ -420,8 +424,9 @@ pub struct Improvement {
 const PROXY_WEIGHT_CAP: f64 = 1e12;
 /// Weight of the area term against the conformal (MIPS) term.
 const AREA_WEIGHT: f64 = 1.0;
-/// Relative energy decrease below which the improvement stops.
-const STALLED: f64 = 1e-5;
+/// Relative energy decrease below which the improvement stops
+/// (docs/different-connectivity.md §1.4).
+const STALLED: f64 = 1e-4;
 /// Largest move of a point per iteration, in radians.
 const LARGEST_TURN: f64 = 0.5;
 /// Rounds of holding back the vertices of turned-over triangles per step.
@@ -447,290 +452,21 @@ pub fn improve(
     reference: &[Vec3],
     iterations: usize,
 ) -> Improvement {
-    let references = references(embedding, reference);
-    let unit: Vec<Vec3> = embedding.points.iter().map(|&p| normalize(p)).collect();
-    let triangles = &embedding.triangles;
-    let before = total_energy(&unit, triangles, &references);
-    let mut x = balanced(&unit, triangles, &references, embedding.steiner as usize);
-    let (done, energy) = newton(&mut x, triangles, &references, iterations);
-    embedding.points = x;
-    Improvement {
-        iterations: done,
-        energy_before: before,
-        energy_after: energy,
-    }
-}
-
-/// At most `iterations` Newton-like steps on the energy of the unit points
-/// `x` (every triangle positive), each halved until the energy decreases
-/// and the validity predicate holds. Returns the steps taken and the energy.
-pub(crate) fn newton(
-    x: &mut Vec<Vec3>,
-    triangles: &[[u32; 3]],
-    references: &[Reference],
-    iterations: usize,
-) -> (usize, f64) {
-    let n = x.len();
-    let mut energy = total_energy(x, triangles, references);
-    // The proxy's pattern: every vertex pair of a triangle, 2 × 2 blocks.
-    let mut pairs: Vec<(usize, usize)> = triangles
-        .iter()
-        .flat_map(|t| {
-            [(0, 1), (1, 2), (2, 0)].map(|(i, j)| {
-                let (a, b) = (t[i] as usize, t[j] as usize);
-                (a.max(b), a.min(b))
-            })
-        })
-        .collect();
-    pairs.sort_unstable();
-    pairs.dedup();
-    let Some(mut proxy) = ProxyPattern::new(n, &pairs) else {
-        return (0, energy);
-    };
-    let mut done = 0;
-    for _ in 0..iterations {
-        let basis: Vec<[Vec3; 2]> = x.iter().map(|&p| tangent_basis(p)).collect();
-        let (gradient, weights, curvature) = gradient_and_weights(x, triangles, references);
-        // Proxy H = Σ_t w_t Hess(D_t), reduced to the tangent planes.
-        let mut coefficient = vec![0.0; pairs.len()];
-        let mut diagonal = vec![0.0; n];
-        for (t, r) in triangles
-            .iter()
-            .zip(references)
-            .enumerate()
-            .map(|(k, (t, r))| (t, (r, weights[k])))
-        {
-            let (r, w) = r;
-            for (e, &(i, j)) in [(1usize, 2usize), (2, 0), (0, 1)].iter().enumerate() {
-                let c = w * r.cot[e];
-                let (a, b) = (t[i] as usize, t[j] as usize);
-                diagonal[a] += c;
-                diagonal[b] += c;
-                let key = (a.max(b), a.min(b));
-                let k = pairs.binary_search(&key).expect("a pair of the pattern");
-                coefficient[k] -= c;
-            }
-        }
-        let regular = 1e-9 * diagonal.iter().map(|d| d.abs()).sum::<f64>() / n as f64;
-        let values = &mut proxy.values;
-        values.fill(0.0);
-        for (v, &sum) in diagonal.iter().enumerate() {
-            // A little Levenberg–Marquardt damping on each vertex's own stiffness.
-            let d = sum * (1.0 + 1e-3) + regular;
-            values[proxy.diagonal[v][0] as usize] += d;
-            values[proxy.diagonal[v][2] as usize] += d;
-        }
-        for (k, &(hi, lo)) in pairs.iter().enumerate() {
-            let c = coefficient[k];
-            for a in 0..2 {
-                for b in 0..2 {
-                    values[proxy.pair[k][2 * a + b] as usize] +=
-                        c * dot(basis[hi][a], basis[lo][b]);
-                }
-            }
-        }
-        // The rank-one part c (∂a)(∂a)ᵀ of each triangle, in tangent coordinates.
-        for (t, (c, area_gradient)) in triangles.iter().zip(&curvature) {
-            let reduced: [[f64; 2]; 3] = [0, 1, 2].map(|i| {
-                let b = &basis[t[i] as usize];
-                [dot(b[0], area_gradient[i]), dot(b[1], area_gradient[i])]
-            });
-            for i in 0..3 {
-                for j in 0..3 {
-                    let (vi, vj) = (t[i] as usize, t[j] as usize);
-                    if vi < vj {
-                        continue;
-                    }
-                    if vi == vj {
-                        let d = &proxy.diagonal[vi];
-                        values[d[0] as usize] += c * reduced[i][0] * reduced[j][0];
-                        values[d[1] as usize] += c * reduced[i][1] * reduced[j][0];
-                        values[d[2] as usize] += c * reduced[i][1] * reduced[j][1];
-                        continue;
-                    }
-                    let k = pairs
-                        .binary_search(&(vi, vj))
-                        .expect("a pair of the pattern");
-                    for a in 0..2 {
-                        for b in 0..2 {
-                            values[proxy.pair[k][2 * a + b] as usize] +=
-                                c * reduced[i][a] * reduced[j][b];
-                        }
-                    }
-                }
-            }
-        }
-        let matrix = SparseColMatRef::new(proxy.pattern.as_ref(), &proxy.values);
-        let Some(factor) = proxy.cholesky.factor(matrix) else {
-            break;
-        };
-        let mut rhs = Mat::<f64>::zeros(2 * n, 1);
-        for v in 0..n {
-            rhs[(2 * v, 0)] = -dot(gradient[v], basis[v][0]);
-            rhs[(2 * v + 1, 0)] = -dot(gradient[v], basis[v][1]);
-        }
-        let step = factor.solve(&rhs);
-        let largest = (0..n)
-            .map(|v| step[(2 * v, 0)].hypot(step[(2 * v + 1, 0)]))
-            .fold(0.0, f64::max);
-        let mut alpha = if largest > LARGEST_TURN {
-            LARGEST_TURN / largest
-        } else {
-            1.0
-        };
-        let mut accepted = None;
-        let mut frozen = vec![false; n];
-        for _ in 0..HALVINGS {
-            // A step that turns triangles over holds their vertices back and
-            // is tried again at the same length, so that one tight spot does
-            // not shorten the step of the whole mesh.
-            let mut found = None;
-            for _ in 0..FREEZE_ROUNDS {
-                let trial: Vec<Vec3> = (0..n)
-                    .map(|v| {
-                        if frozen[v] {
-                            return x[v];
-                        }
-                        let d = add(
-                            scale(basis[v][0], step[(2 * v, 0)]),
-                            scale(basis[v][1], step[(2 * v + 1, 0)]),
-                        );
-                        normalize(add(x[v], scale(d, alpha)))
-                    })
-                    .collect();
-                let mut flipped = false;
-                for t in triangles {
-                    let [a, b, c] = t.map(|v| trial[v as usize]);
-                    if orientation(a, b, c) <= 0.0 {
-                        flipped = true;
-                        for &v in t {
-                            frozen[v as usize] = true;
-                        }
-                    }
-                }
-                if !flipped {
-                    found = Some(trial);
-                    break;
-                }
-            }
-            // No triangle turned over (checked exactly above): bijective
-            // iff it still covers the sphere once.
-            if let Some(trial) = found {
-                let e = total_energy(&trial, triangles, references);
-                if e < energy && (degree(&trial, triangles) - 1.0).abs() < DEGREE_TOLERANCE {
-                    accepted = Some((trial, e));
-                    break;
-                }
-            }
-            alpha *= 0.5;
-        }
-        let Some((trial, e)) = accepted else { break };
-        let decrease = (energy - e) / energy;
-        *x = trial;
-        energy = e;
-        done += 1;
-        if decrease < STALLED {
-            break;
-        }
-    }
-    (done, energy)
-}
-
-/// The Tutte start crowds the mesh towards the north pole (the centre of
-/// T) and leaves the start face's Steiner triangles most of the south. A
-/// Möbius dilation about the north pole — stereographic projection from the
-/// south pole, scaling by s, back — spreads the north and shrinks the south;
-/// it keeps the Steiner vertex at the south pole. The s of least energy among
-/// 2^(k/2), k = 0…32, whose result passes the validity predicate, is taken.
-fn balanced(
-    unit: &[Vec3],
-    triangles: &[[u32; 3]],
-    references: &[Reference],
-    steiner: usize,
-) -> Vec<Vec3> {
-    let dilated = |s: f64| -> Vec<Vec3> {
-        unit.iter()
-            .enumerate()
-            .map(|(v, p)| {
-                if v == steiner || p[2] <= -1.0 {
-                    return [0.0, 0.0, -1.0];
-                }
-                let (x, y) = (s * p[0] / (1.0 + p[2]), s * p[1] / (1.0 + p[2]));
-                let r2 = x * x + y * y;
-                [
-                    2.0 * x / (1.0 + r2),
-                    2.0 * y / (1.0 + r2),
-                    (1.0 - r2) / (1.0 + r2),
-                ]
-            })
-            .collect()
-    };
-    let mut best = (total_energy(unit, triangles, references), unit.to_vec());
-    for k in 1..=32 {
-        let trial = dilated(f64::powf(2.0, 0.5 * k as f64));
-        let e = total_energy(&trial, triangles, references);
-        if e < best.0 && validity(&trial, triangles).is_bijective() {
-            best = (e, trial);
-        }
-    }
-    best.1
-}
-
-/// The proxy matrix's fixed lower-triangle pattern in 2 × 2 blocks (one per
-/// vertex and one per vertex pair of a triangle), where each block's
-/// entries sit in the values array, and its symbolic factorisation.
-struct ProxyPattern {
-    pattern: SymbolicSparseColMat<usize>,
-    cholesky: SparseCholesky,
-    values: Vec<f64>,
-    /// Per vertex: (0,0), (1,0), (1,1) of its diagonal block.
-    diagonal: Vec<[u32; 3]>,
-    /// Per pair (hi, lo): (a, b) at 2a + b.
-    pair: Vec<[u32; 4]>,
-}
-
-impl ProxyPattern {
-    fn new(n: usize, pairs: &[(usize, usize)]) -> Option<ProxyPattern> {
-        let mut triplets = Vec::with_capacity(3 * n + 4 * pairs.len());
-        for v in 0..n {
-            for (a, b) in [(0, 0), (1, 0), (1, 1)] {
-                triplets.push(Triplet::new(2 * v + a, 2 * v + b, 0.0));
-            }
-        }
-        for &(hi, lo) in pairs {
-            for a in 0..2 {
-                for b in 0..2 {
-                    triplets.push(Triplet::new(2 * hi + a, 2 * lo + b, 0.0));
-                }
-            }
-        }
-        let matrix =
-            SparseColMat::<usize, f64>::try_new_from_triplets(2 * n, 2 * n, &triplets).ok()?;
-        let pattern = matrix.symbolic().to_owned().ok()?;
-        let position = |row: usize, col: usize| -> u32 {
-            let start = pattern.col_ptr()[col];
-            let rows = &pattern.row_idx()[start..pattern.col_ptr()[col + 1]];
-            (start + rows.binary_search(&row).expect("an entry of the pattern")) as u32
-        };
-        let diagonal = (0..n)
-            .map(|v| [(0, 0), (1, 0), (1, 1)].map(|(a, b)| position(2 * v + a, 2 * v + b)))
-            .collect();
-        let pair = pairs
-            .iter()
-            .map(|&(hi, lo)| {
-                [(0, 0), (0, 1), (1, 0), (1, 1)].map(|(a, b)| position(2 * hi + a, 2 * lo + b))
-            })
-            .collect();
-        let cholesky = SparseCholesky::ordered(pattern.as_ref());
-        let values = vec![0.0; pattern.row_idx().len()];
-        Some(ProxyPattern {
-            pattern,
-            cholesky,
-            values,
-            diagonal,
-            pair,
-        })
-    }
+    let taken = std::mem::replace(
+        embedding,
+        SphereEmbedding {
+            points: Vec::new(),
+            triangles: Vec::new(),
+            source_face: Vec::new(),
+            start_face: 0,
+            steiner: 0,
+        },
+    );
+    let mut improving = Improving::new(taken, reference, None);
+    while improving.steps() < iterations && improving.step() {}
+    let (improved, report) = improving.finish();
+    *embedding = improved;
+    report
 }
 
 /// An orthonormal basis of the tangent plane at the unit point `p`.
