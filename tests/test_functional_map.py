@@ -6,6 +6,7 @@ diagonal."""
 
 from __future__ import annotations
 
+import platform
 from pathlib import Path
 
 import numpy as np
@@ -239,6 +240,19 @@ def test_the_nearest_point_in_triangles_is_the_explicit_searchs(dimension: int) 
     np.testing.assert_allclose(point, expected_point, rtol=0, atol=1e-7)
 
 
+def test_the_nearest_point_searches_refuse_bad_arrays() -> None:
+    """Bad shapes and indices are a ValueError naming what is wrong, never an engine
+    error: rows of no coordinates, queries that do not match, a corner out of range."""
+    triangles = np.array([[0, 1, 2]])
+    points = np.eye(3)
+    with pytest.raises(ValueError, match=r"points must have at least one coordinate"):
+        nearest_point_around(np.zeros((3, 0)), triangles, np.array([0]), np.zeros((1, 0)))
+    with pytest.raises(ValueError, match=r"one row per vertex \(1\)"):
+        nearest_point_around(points, triangles, np.array([0]), np.zeros((2, 3)))
+    with pytest.raises(ValueError, match=r"triangle 1's corner 7 is not one of the 3 points"):
+        nearest_in_triangles(points, np.array([[0, 1, 2], [0, 1, 7]]), np.zeros((2, 3)))
+
+
 def test_the_nearest_point_around_a_vertex_is_the_nearest_of_its_triangles() -> None:
     """The engine's search around a vertex gives, for each query, the point of the
     triangles around its vertex nearest it (each triangle searched on its own as the
@@ -275,13 +289,17 @@ def test_the_nearest_point_around_a_vertex_is_the_nearest_of_its_triangles() -> 
     )
     np.testing.assert_array_equal(sliced_corners, expected_corners)
     np.testing.assert_array_equal(sliced_weights, expected_weights)
-    # In 3-D the engine's search is numpy's bit for bit (the automatic map's points turn
-    # on their last bits): the same corners, ties included, and the same weights.
+    # In 3-D the engine's search is numpy's bit for bit on x86-64 (the automatic map's
+    # points turn on their last bits): the same corners, ties included, and the same
+    # weights. Elsewhere numpy's einsum may fuse its multiply-adds: equal to rounding.
     numpy_corners, numpy_weights = nearest_point_around_numpy(
         np.ascontiguousarray(points[:, :3]), triangles, vertices, queries[:, :3]
     )
     np.testing.assert_array_equal(sliced_corners, numpy_corners)
-    np.testing.assert_array_equal(sliced_weights, numpy_weights)
+    if platform.machine().lower() in ("x86_64", "amd64"):
+        np.testing.assert_array_equal(sliced_weights, numpy_weights)
+    else:
+        np.testing.assert_allclose(sliced_weights, numpy_weights, rtol=0, atol=1e-14)
 
 
 @pytest.fixture(scope="module")

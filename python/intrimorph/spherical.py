@@ -264,10 +264,19 @@ def correspond(
                     if not candidates:
                         # The map is not used: B's own embedding beside A's.
                         b_embedding = pool.submit(_core.embed_for_map, b._core, improve, "B")
-                    # The first candidate's points are found while A is still embedded.
-                    first = _arrays(*candidates[0][1].preimages()) if candidates else None
-                    # A's own embedding failing is the error of any correspondence of A.
+                    # The first candidate's points are found while A is still embedded;
+                    # A's own embedding failing is the error of any correspondence of A,
+                    # so a failure here is raised only after A's embedding is known.
+                    first = None
+                    first_failure: Exception | None = None
+                    if candidates:
+                        try:
+                            first = _arrays(*candidates[0][1].preimages())
+                        except Exception as error:  # noqa: BLE001 - raised below
+                            first_failure = error
                     a_embedded = embedding.result()
+                    if first_failure is not None:
+                        raise first_failure
                     earlier = found.pop("map_warning", None)
                     failure: EmbeddingError | None = None
                     for index, (kind, source) in enumerate(candidates):
@@ -327,13 +336,14 @@ def _collection_paused() -> Iterator[None]:
     """Python's cyclic garbage collector paused while the binding hands over M's two maps
     (a surface point object per M vertex and side, ~2 × 10⁵ at 10 k + 10 k, none of them
     in a cycle): each few hundred new objects started a collection that walked them all,
-    which more than doubled the hand-over's time."""
-    paused = gc.isenabled()
+    which more than doubled the hand-over's time. The pause is process-wide and lasts the
+    whole engine call it wraps (the GIL is released for most of it)."""
+    was_enabled = gc.isenabled()
     gc.disable()
     try:
         yield
     finally:
-        if paused:
+        if was_enabled:
             gc.enable()
 
 

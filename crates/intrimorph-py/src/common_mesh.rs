@@ -344,24 +344,7 @@ pub(crate) fn sphere_validity(
 ) -> PyResult<(usize, i64, f64, f64, f64)> {
     guarded(py, "sphere_validity", || {
         let points = to_positions(&points)?;
-        let triangles = triangles.as_array();
-        if triangles.ncols() != 3 {
-            return Err(PyValueError::new_err("triangles must have shape (T, 3)"));
-        }
-        let mut list = Vec::with_capacity(triangles.nrows());
-        for row in triangles.rows() {
-            let mut t = [0u32; 3];
-            for (k, &v) in row.iter().enumerate() {
-                if v < 0 || v as usize >= points.len() {
-                    return Err(PyValueError::new_err(format!(
-                        "triangle vertex {v} is not one of the {} points",
-                        points.len()
-                    )));
-                }
-                t[k] = v as u32;
-            }
-            list.push(t);
-        }
+        let list = checked_triangles(&triangles, points.len())?;
         let v = intrimorph_core::common_mesh::embedding::validity(&points, &list);
         Ok((
             v.inverted,
@@ -376,14 +359,24 @@ pub(crate) fn sphere_validity(
 /// A (N, d) float64 array's rows one after another, copied only when the
 /// array is not in row-major order (a Fortran-ordered solve's result, a
 /// column slice).
-fn row_values<'a>(array: &'a PyReadonlyArray2<'_, f64>) -> (std::borrow::Cow<'a, [f64]>, usize) {
+fn row_values<'a>(
+    array: &'a PyReadonlyArray2<'_, f64>,
+    what: &str,
+) -> PyResult<(std::borrow::Cow<'a, [f64]>, usize)> {
     let view = array.as_array();
     let columns = view.ncols();
+    if columns == 0 {
+        // Rows of no coordinates have no length to count them by.
+        return Err(PyValueError::new_err(format!(
+            "{what} must have at least one coordinate, got shape ({}, 0)",
+            view.nrows()
+        )));
+    }
     let values = match view.to_slice() {
         Some(flat) => std::borrow::Cow::Borrowed(flat),
         None => std::borrow::Cow::Owned(view.iter().copied().collect()),
     };
-    (values, columns)
+    Ok((values, columns))
 }
 
 /// (T, 3) int64 triangles as indices, each checked against `count` rows.
@@ -393,14 +386,19 @@ fn checked_triangles(
 ) -> PyResult<Vec<[u32; 3]>> {
     let view = triangles.as_array();
     if view.ncols() != 3 {
-        return Err(PyValueError::new_err("triangles must have shape (T, 3)"));
+        return Err(PyValueError::new_err(format!(
+            "triangles must have shape (T, 3), got ({}, {})",
+            view.nrows(),
+            view.ncols()
+        )));
     }
     view.rows()
         .into_iter()
-        .map(|row| {
+        .enumerate()
+        .map(|(row_number, row)| {
             let mut t = [0u32; 3];
             for k in 0..3 {
-                t[k] = checked_index(row[k], count, "triangle corner")?;
+                t[k] = checked_index(row[k], count, &format!("triangle {row_number}'s corner"))?;
             }
             Ok(t)
         })
@@ -429,8 +427,8 @@ pub(crate) fn nearest_point_around<'py>(
 ) -> PyResult<(Bound<'py, PyArray2<i64>>, Bound<'py, PyArray2<f64>>)> {
     guarded(py, "nearest_point_around", || {
         use intrimorph_core::common_mesh::nearest::{self, Rows};
-        let (point_values, dimension) = row_values(&points);
-        let (query_values, query_dimension) = row_values(&queries);
+        let (point_values, dimension) = row_values(&points, "points")?;
+        let (query_values, query_dimension) = row_values(&queries, "queries")?;
         let count = points.as_array().nrows();
         let vertices = vertices
             .as_array()
@@ -438,9 +436,11 @@ pub(crate) fn nearest_point_around<'py>(
             .map(|&v| checked_index(v, count, "vertex"))
             .collect::<PyResult<Vec<u32>>>()?;
         if query_dimension != dimension || queries.as_array().nrows() != vertices.len() {
-            return Err(PyValueError::new_err(
-                "queries must have one row per vertex, of the points' dimension",
-            ));
+            return Err(PyValueError::new_err(format!(
+                "queries must have one row per vertex ({}), of the points' dimension ({dimension}): got shape ({}, {query_dimension})",
+                vertices.len(),
+                queries.as_array().nrows()
+            )));
         }
         let triangles = checked_triangles(&triangles, count)?;
         let found = py.detach(|| {
@@ -483,13 +483,15 @@ pub(crate) fn nearest_in_triangles<'py>(
 ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>)> {
     guarded(py, "nearest_in_triangles", || {
         use intrimorph_core::common_mesh::nearest::{self, Rows};
-        let (point_values, dimension) = row_values(&points);
-        let (query_values, query_dimension) = row_values(&queries);
+        let (point_values, dimension) = row_values(&points, "points")?;
+        let (query_values, query_dimension) = row_values(&queries, "queries")?;
         let triangles = checked_triangles(&triangles, points.as_array().nrows())?;
         if query_dimension != dimension || queries.as_array().nrows() != triangles.len() {
-            return Err(PyValueError::new_err(
-                "queries must have one row per triangle, of the points' dimension",
-            ));
+            return Err(PyValueError::new_err(format!(
+                "queries must have one row per triangle ({}), of the points' dimension ({dimension}): got shape ({}, {query_dimension})",
+                triangles.len(),
+                queries.as_array().nrows()
+            )));
         }
         let found: Vec<nearest::Nearest> = py.detach(|| {
             let (points, queries) = (

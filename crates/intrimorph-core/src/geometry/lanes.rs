@@ -193,7 +193,13 @@ impl Lanes for f64 {
     }
     #[inline(always)]
     fn max(self, other: f64) -> f64 {
-        f64::max(self, other)
+        // MAXPD's rule (the other operand for NaN and for ±0), not
+        // `f64::max`'s: one lane gives the wide lanes' bits for any input.
+        if self > other {
+            self
+        } else {
+            other
+        }
     }
     #[inline(always)]
     fn less(self, other: f64) -> bool {
@@ -245,7 +251,12 @@ impl Lanes for f64 {
     }
     #[inline(always)]
     fn min(self, other: f64) -> f64 {
-        f64::min(self, other)
+        // MINPD's rule, as `max`.
+        if self < other {
+            self
+        } else {
+            other
+        }
     }
     #[inline(always)]
     fn neg(self) -> f64 {

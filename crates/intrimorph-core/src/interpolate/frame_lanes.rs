@@ -453,7 +453,10 @@ impl TreeFrames<'_> {
             unsafe { wide(self, range, level_ends) };
             return;
         }
-        // One at a time, every step's parent is written before it.
+        // One at a time, every step's parent is written before it (the
+        // levels matter only to the wide lanes).
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = level_ends;
         for i in range {
             // SAFETY: the caller's contract.
             unsafe { self.lanes::<f64>(i) };

@@ -160,6 +160,13 @@ impl IntrinsicPlan {
     pub fn through(sequence: &MorphSequence, refine: usize, volume: VolumeTarget) -> IntrinsicPlan {
         let connectivity = sequence.connectivity().clone();
         let c = &*connectivity;
+        // The wide lanes gather by 32-bit offsets (three per face, two per
+        // half-edge): past these counts they would wrap and read outside.
+        assert!(
+            c.halfedge_count() < 1 << 30 && c.face_count() < (1 << 31) / 3,
+            "a mesh of {} half-edges is past the frame's 32-bit gathers",
+            c.halfedge_count()
+        );
         let times = sequence.times();
         let keys = sequence.keys();
         let first = &keys[0];

@@ -258,7 +258,7 @@ pub(crate) fn fill_reducing_order(nodes: usize, pairs: &[(u32, u32)]) -> Dissect
 /// graph (a surface's separators have O(√n) nodes), it won on every mesh
 /// measured past 0.3 M nodes, and minimum degree's order with its column
 /// counts was a fifth of the plan's time at 1.31 M faces.
-const DISSECTION_ONLY_NODES: usize = 400_000;
+pub(crate) const DISSECTION_ONLY_NODES: usize = 400_000;
 
 /// [`fill_reducing_order`]'s places alone.
 pub(crate) fn fill_reducing_slots(nodes: usize, pairs: &[(u32, u32)]) -> Vec<u32> {

@@ -7,7 +7,7 @@
 //! the whole shape), which leaves the differences — the shape — independent of
 //! which vertex that is.
 
-use super::cholesky::{fill_reducing_order, plain_lower_factor};
+use super::cholesky::{fill_reducing_order, plain_lower_factor, DISSECTION_ONLY_NODES};
 use super::dissection::Dissected;
 use crate::geometry::vector::{add, scale, sub, Vec3};
 use crate::mesh::{Connectivity, EdgeId};
@@ -117,13 +117,6 @@ pub const SINGLE_PRECISION_NODES: usize = 100_000;
 /// factor stays in cache), and so their results to the bit.
 pub const FUSED_STEP_NODES: usize = 100_000;
 
-/// Meshes with more faces than this order the face graph beside the vertex
-/// graph's factorisation ([`VertexSolve::beside_face_ordering`]): there
-/// the face graph is ordered by nested dissection alone, which needs
-/// little memory (smaller ones, also ordered by minimum degree at once,
-/// held 10 % more memory after the plan at 82 k faces that way).
-const OVERLAPPED_ORDERING_FACES: usize = 400_000;
-
 /// A graph's links and a fill-reducing order of its nodes: the part of a
 /// [`VertexSolve`] that needs no weights, so that the plan can order two
 /// graphs at once (the ordering is a third of a factorisation's time and
@@ -197,16 +190,19 @@ impl VertexSolve {
     }
 
     /// [`VertexSolve::new`] with the edge weights `weight`, and the face
-    /// graph's ordering ([`GraphOrdering::faces`]) made beside it: past
-    /// [`OVERLAPPED_ORDERING_FACES`] faces beside the vertex graph's
-    /// ordering and factorisation, so that the larger face ordering does
-    /// not hold the factorisation back; below, beside the vertex graph's
-    /// ordering only.
+    /// graph's ordering ([`GraphOrdering::faces`]) made beside it: where
+    /// that graph is ordered by nested dissection alone (past
+    /// [`DISSECTION_ONLY_NODES`] rows: little memory), beside the vertex
+    /// graph's ordering and factorisation, so that the larger face ordering
+    /// does not hold the factorisation back; below (also ordered by minimum
+    /// degree at once, which held 10 % more memory after the plan at 82 k
+    /// faces that way), beside the vertex graph's ordering only.
     pub fn beside_face_ordering(
         c: &Connectivity,
         weight: Vec<f64>,
     ) -> (VertexSolve, GraphOrdering) {
-        if c.face_count() > OVERLAPPED_ORDERING_FACES {
+        // The face graph's reduced Laplacian has one row fewer than faces.
+        if c.face_count().saturating_sub(1) > DISSECTION_ONLY_NODES {
             let (faces, solve) = rayon::join(
                 || GraphOrdering::faces(c),
                 || VertexSolve::on_graph(GraphOrdering::vertices(c), Some(weight)),
@@ -246,8 +242,10 @@ impl VertexSolve {
     /// ([`VertexSolve::solve_with_step`]) rather than in a pass of its own
     /// ([`VertexSolve::solve_nodes_step`]).
     pub fn with_steps(mut self) -> VertexSolve {
+        // Without halves the fused pass substitutes on its own, not as the
+        // plain solve does: its exact columns would lose the plain solve's bits.
         let double = matches!(self.values, FactorValues::Double(_));
-        if double && self.slot.len() > fused_step_nodes() {
+        if double && self.halves.is_some() && self.slot.len() > fused_step_nodes() {
             self.steps = Steps::Fused;
         }
         self
