@@ -242,10 +242,11 @@ impl VertexSolve {
     /// ([`VertexSolve::solve_with_step`]) rather than in a pass of its own
     /// ([`VertexSolve::solve_nodes_step`]).
     pub fn with_steps(mut self) -> VertexSolve {
-        // Without halves the fused pass substitutes on its own, not as the
-        // plain solve does: its exact columns would lose the plain solve's bits.
+        // A factor without halves (none past FUSED_STEP_NODES measured so
+        // far; the tests' small meshes) is fused too: its exact columns are
+        // then the plain solve's to rounding, not to the bit.
         let double = matches!(self.values, FactorValues::Double(_));
-        if double && self.halves.is_some() && self.slot.len() > fused_step_nodes() {
+        if double && self.slot.len() > fused_step_nodes() {
             self.steps = Steps::Fused;
         }
         self
