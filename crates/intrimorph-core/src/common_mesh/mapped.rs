@@ -293,6 +293,56 @@ pub fn untangle(points: &mut [Vec3], triangles: &[[u32; 3]]) -> Result<Untanglin
     let targets = points.to_vec();
     let mut report = Untangling::default();
     let mut moved = vec![false; n];
+    let untangled = untangled_in_rounds(
+        points,
+        &targets,
+        triangles,
+        &adjacency,
+        &mut report,
+        &mut moved,
+    );
+    if !untangled {
+        points.copy_from_slice(&targets);
+        moved.iter_mut().for_each(|m| *m = false);
+        let attempts = convexified(points, &targets, triangles, &adjacency, &mut moved)?;
+        report.rounds += attempts;
+    }
+    if (0..triangles.len()).any(|k| !positive(points, triangles[k])) {
+        return Err(format!(
+            "{} triangles still inverted after {ROUNDS} rounds and the convex growth",
+            (0..triangles.len())
+                .filter(|&k| !positive(points, triangles[k]))
+                .count()
+        ));
+    }
+    let moved: Vec<u32> = (0..n as u32).filter(|&v| moved[v as usize]).collect();
+    report.moved = moved.len();
+    pull(points, &targets, triangles, &adjacency, &moved);
+    report.restored = moved
+        .iter()
+        .filter(|&&v| points[v as usize] == targets[v as usize])
+        .count();
+    let verdict = validity(points, triangles);
+    if !verdict.is_bijective() {
+        return Err(format!(
+            "{} inverted triangles, degree {}",
+            verdict.inverted, verdict.degree
+        ));
+    }
+    Ok(report)
+}
+
+/// The untangling's rounds (module description); true when no triangle is
+/// left inverted. `moved` marks the vertices placed.
+fn untangled_in_rounds(
+    points: &mut [Vec3],
+    targets: &[Vec3],
+    triangles: &[[u32; 3]],
+    adjacency: &Adjacency,
+    report: &mut Untangling,
+    moved: &mut [bool],
+) -> bool {
+    let n = points.len();
     for round in 0..ROUNDS {
         let inverted: Vec<usize> = (0..triangles.len())
             .filter(|&k| !positive(points, triangles[k]))
@@ -301,7 +351,7 @@ pub fn untangle(points: &mut [Vec3], triangles: &[[u32; 3]]) -> Result<Untanglin
             report.inverted = inverted.len();
         }
         if inverted.is_empty() {
-            break;
+            return true;
         }
         report.rounds = round + 1;
         let mut free = vec![false; n];
@@ -333,83 +383,339 @@ pub fn untangle(points: &mut [Vec3], triangles: &[[u32; 3]]) -> Result<Untanglin
             }
             layer = next;
         }
-        let mut seen = vec![false; n];
-        for start in 0..n {
-            if !free[start] || seen[start] {
-                continue;
-            }
-            let mut component = vec![start as u32];
-            seen[start] = true;
-            let mut k = 0;
-            while k < component.len() {
-                for &u in adjacency.neighbours_of(component[k] as usize) {
-                    if free[u as usize] && !seen[u as usize] {
-                        seen[u as usize] = true;
-                        component.push(u);
-                    }
-                }
-                k += 1;
-            }
-            // Inverse-distance weights keep the map's scale but, with a
-            // boundary far from convex, fold more often than uniform ones:
-            // the placement leaving fewer of the region's triangles inverted
-            // is kept. Even when that is more than before (the mapped
-            // boundary is noisy, so Tutte's method folds next to it), the
-            // next round untangles the rest from the smoother placement with
-            // a ring more; measured, keeping only improving placements never
-            // converged.
-            let inverted_in = |points: &[Vec3]| {
-                component
-                    .iter()
-                    .flat_map(|&v| adjacency.triangles_of(v as usize))
-                    .filter(|&&k| !positive(points, triangles[k as usize]))
-                    .count()
-            };
-            let mut best: Option<(usize, Weighting)> = None;
-            for weighting in [Weighting::InverseDistance, Weighting::Uniform] {
-                if tutte_region(points, &targets, &adjacency, &free, &component, weighting) {
-                    let count = inverted_in(points);
-                    if best.is_none_or(|(fewest, _)| count < fewest) {
-                        best = Some((count, weighting));
-                    }
-                    if count == 0 {
-                        break;
-                    }
-                }
-            }
-            if let Some((count, weighting)) = best {
-                if count > 0 && weighting == Weighting::InverseDistance {
-                    tutte_region(points, &targets, &adjacency, &free, &component, weighting);
-                }
+        for component in components(&free, adjacency) {
+            if place_region(points, targets, triangles, adjacency, &free, &component) {
                 for &v in &component {
                     moved[v as usize] = true;
                 }
             }
         }
     }
-    if (0..triangles.len()).any(|k| !positive(points, triangles[k])) {
-        return Err(format!(
-            "{} triangles still inverted after {ROUNDS} rounds",
-            (0..triangles.len())
-                .filter(|&k| !positive(points, triangles[k]))
-                .count()
-        ));
+    (0..triangles.len()).all(|k| positive(points, triangles[k]))
+}
+
+/// The connected components of the `free` vertices, each in breadth-first
+/// order from its smallest vertex.
+fn components(free: &[bool], adjacency: &Adjacency) -> Vec<Vec<u32>> {
+    let mut seen = vec![false; free.len()];
+    let mut found = Vec::new();
+    for start in 0..free.len() {
+        if !free[start] || seen[start] {
+            continue;
+        }
+        let mut component = vec![start as u32];
+        seen[start] = true;
+        let mut k = 0;
+        while k < component.len() {
+            for &u in adjacency.neighbours_of(component[k] as usize) {
+                if free[u as usize] && !seen[u as usize] {
+                    seen[u as usize] = true;
+                    component.push(u);
+                }
+            }
+            k += 1;
+        }
+        found.push(component);
     }
-    let moved: Vec<u32> = (0..n as u32).filter(|&v| moved[v as usize]).collect();
-    report.moved = moved.len();
-    pull(points, &targets, triangles, &adjacency, &moved);
-    report.restored = moved
+    found
+}
+
+/// Places one region (`component`, its boundary the non-`free` neighbours)
+/// by [`tutte_region`]; false when it could not be charted.
+fn place_region(
+    points: &mut [Vec3],
+    targets: &[Vec3],
+    triangles: &[[u32; 3]],
+    adjacency: &Adjacency,
+    free: &[bool],
+    component: &[u32],
+) -> bool {
+    // Inverse-distance weights keep the map's scale but, with a boundary far
+    // from convex, fold more often than uniform ones: the placement leaving
+    // fewer of the region's triangles inverted is kept. Even when that is
+    // more than before (the mapped boundary is noisy, so Tutte's method
+    // folds next to it), the next round untangles the rest from the
+    // smoother placement with a ring more; measured, keeping only improving
+    // placements never converged.
+    let inverted_in = |points: &[Vec3]| {
+        component
+            .iter()
+            .flat_map(|&v| adjacency.triangles_of(v as usize))
+            .filter(|&&k| !positive(points, triangles[k as usize]))
+            .count()
+    };
+    let mut best: Option<(usize, Weighting)> = None;
+    for weighting in [Weighting::InverseDistance, Weighting::Uniform] {
+        if tutte_region(points, targets, adjacency, free, component, weighting) {
+            let count = inverted_in(points);
+            if best.is_none_or(|(fewest, _)| count < fewest) {
+                best = Some((count, weighting));
+            }
+            if count == 0 {
+                break;
+            }
+        }
+    }
+    let Some((count, weighting)) = best else {
+        return false;
+    };
+    if count > 0 && weighting == Weighting::InverseDistance {
+        tutte_region(points, targets, adjacency, free, component, weighting);
+    }
+    true
+}
+
+/// Attempts of the convex growth: each starts from what the previous left
+/// inverted (only rounding can), with one ring more.
+const CONVEX_ATTEMPTS: usize = 4;
+/// Growth steps of one attempt before it gives up.
+const CONVEX_STEPS: usize = 500;
+
+/// What the rounds leave inverted (their regions' boundaries stay far from
+/// convex: on cheburashka 04 with B's vertices moved by an ulp, 292
+/// triangles after 60 rounds and after 150): the vertices of the inverted
+/// triangles grow, step by step, by every vertex where a region's boundary
+/// is reflex in the gnomonic chart, pinched, or encloses a hole, until every
+/// region is a disk with a convex boundary; Tutte's method on such a disk is
+/// a bijection (Tutte; Floater 2003, for any positive weights). Returns the
+/// attempts taken; an error when a region outgrows its hemisphere.
+fn convexified(
+    points: &mut [Vec3],
+    targets: &[Vec3],
+    triangles: &[[u32; 3]],
+    adjacency: &Adjacency,
+    moved: &mut [bool],
+) -> Result<usize, String> {
+    let n = points.len();
+    for attempt in 0..CONVEX_ATTEMPTS {
+        let inverted: Vec<usize> = (0..triangles.len())
+            .filter(|&k| !positive(points, triangles[k]))
+            .collect();
+        if inverted.is_empty() {
+            return Ok(attempt);
+        }
+        let mut free = vec![false; n];
+        for &k in &inverted {
+            for &v in &triangles[k] {
+                free[v as usize] = true;
+            }
+        }
+        for _ in 0..attempt {
+            let ring: Vec<u32> = (0..n as u32)
+                .filter(|&v| {
+                    !free[v as usize]
+                        && adjacency
+                            .neighbours_of(v as usize)
+                            .iter()
+                            .any(|&u| free[u as usize])
+                })
+                .collect();
+            for v in ring {
+                free[v as usize] = true;
+            }
+        }
+        // A region's boundary of mesh vertices is rarely convex to the last
+        // corner (it zigzags), and Tutte's method seldom needs it to be: each
+        // step places every region, keeps the placements that leave none of
+        // their triangles inverted, and grows the others where their
+        // boundary is not convex, so every region stops growing at the
+        // latest when its boundary is.
+        let mut placed = false;
+        for _ in 0..CONVEX_STEPS {
+            let mut grow = Vec::new();
+            placed = true;
+            for component in components(&free, adjacency) {
+                let before: Vec<Vec3> = component.iter().map(|&v| points[v as usize]).collect();
+                let charted =
+                    place_region(points, targets, triangles, adjacency, &free, &component);
+                let positive_around = component.iter().all(|&v| {
+                    adjacency
+                        .triangles_of(v as usize)
+                        .iter()
+                        .all(|&k| positive(points, triangles[k as usize]))
+                });
+                if charted && positive_around {
+                    for &v in &component {
+                        moved[v as usize] = true;
+                    }
+                    continue;
+                }
+                placed = false;
+                for (&v, &p) in component.iter().zip(&before) {
+                    points[v as usize] = p;
+                }
+                let Some(mut vertices) =
+                    not_convex(points, triangles, adjacency, &free, &component)
+                else {
+                    return Err(format!(
+                        "a region of {} vertices around vertex {} outgrew its hemisphere \
+                         on its way to a convex boundary",
+                        component.len(),
+                        component[0]
+                    ));
+                };
+                if vertices.is_empty() {
+                    // Convex, and still folded: only rounding can; a ring more.
+                    vertices = component
+                        .iter()
+                        .flat_map(|&v| adjacency.neighbours_of(v as usize))
+                        .copied()
+                        .filter(|&u| !free[u as usize])
+                        .collect();
+                }
+                grow.extend(vertices);
+            }
+            if placed {
+                break;
+            }
+            for v in grow {
+                free[v as usize] = true;
+            }
+        }
+        if !placed {
+            return Err(format!(
+                "the regions were still folded after {CONVEX_STEPS} growth steps"
+            ));
+        }
+    }
+    Ok(CONVEX_ATTEMPTS)
+}
+
+/// The boundary vertices that keep the region `component` (free vertices;
+/// its boundary the fixed ones around it) from being a disk with a convex
+/// boundary in the gnomonic chart: reflex or straight corners of its outer
+/// boundary, vertices where the boundary touches itself, every vertex of a
+/// hole's boundary. Empty when it is one; None when the boundary does not
+/// fit well inside one hemisphere.
+fn not_convex(
+    points: &[Vec3],
+    triangles: &[[u32; 3]],
+    adjacency: &Adjacency,
+    free: &[bool],
+    component: &[u32],
+) -> Option<Vec<u32>> {
+    let mut region: Vec<u32> = component
         .iter()
-        .filter(|&&v| points[v as usize] == targets[v as usize])
-        .count();
-    let verdict = validity(points, triangles);
-    if !verdict.is_bijective() {
-        return Err(format!(
-            "{} inverted triangles, degree {}",
-            verdict.inverted, verdict.degree
-        ));
+        .flat_map(|&v| adjacency.triangles_of(v as usize))
+        .copied()
+        .collect();
+    region.sort_unstable();
+    region.dedup();
+    // The region's boundary edges, directed with the region on their left:
+    // the edges between two fixed vertices that only one region triangle has.
+    let mut fixed_edges = std::collections::HashSet::new();
+    for &k in &region {
+        let t = triangles[k as usize];
+        for c in 0..3 {
+            let (u, w) = (t[c], t[(c + 1) % 3]);
+            if !free[u as usize] && !free[w as usize] {
+                fixed_edges.insert((u, w));
+            }
+        }
     }
-    Ok(report)
+    let mut edges: Vec<(u32, u32)> = fixed_edges
+        .iter()
+        .filter(|&&(u, w)| !fixed_edges.contains(&(w, u)))
+        .copied()
+        .collect();
+    edges.sort_unstable();
+    let mut next = std::collections::HashMap::with_capacity(edges.len());
+    let mut incoming = std::collections::HashSet::with_capacity(edges.len());
+    let mut pinched: Vec<u32> = Vec::new();
+    for &(u, w) in &edges {
+        if next.insert(u, w).is_some() {
+            pinched.push(u);
+        }
+        if !incoming.insert(w) {
+            pinched.push(w);
+        }
+    }
+    if !pinched.is_empty() {
+        pinched.sort_unstable();
+        pinched.dedup();
+        return Some(pinched);
+    }
+    // The boundary's loops. The longest (on the sphere) is the region's
+    // outer boundary; every other fixed vertex next to the region lies in a
+    // hole (where the map folded, anywhere on the sphere): they grow until
+    // the holes are filled.
+    let unit = |v: u32| normalize(points[v as usize]);
+    let mut loops: Vec<(f64, Vec<u32>)> = Vec::new();
+    let mut visited = std::collections::HashSet::with_capacity(edges.len());
+    for &(start, _) in &edges {
+        if visited.contains(&start) {
+            continue;
+        }
+        let mut corners = vec![start];
+        visited.insert(start);
+        let mut v = start;
+        loop {
+            // An open chain cannot bound a region: all of it grows.
+            let Some(&w) = next.get(&v) else {
+                return Some(corners);
+            };
+            if w == start {
+                break;
+            }
+            if !visited.insert(w) {
+                return Some(corners);
+            }
+            corners.push(w);
+            v = w;
+        }
+        let length: f64 = (0..corners.len())
+            .map(|k| {
+                let d = sub(unit(corners[k]), unit(corners[(k + 1) % corners.len()]));
+                dot(d, d).sqrt()
+            })
+            .sum();
+        loops.push((length, corners));
+    }
+    let outer = (0..loops.len()).max_by(|&x, &y| loops[x].0.total_cmp(&loops[y].0))?;
+    let corners = &loops[outer].1;
+    let on_outer: std::collections::HashSet<u32> = corners.iter().copied().collect();
+    let mut grow: Vec<u32> = component
+        .iter()
+        .flat_map(|&v| adjacency.neighbours_of(v as usize))
+        .copied()
+        .filter(|&u| !free[u as usize] && !on_outer.contains(&u))
+        .collect();
+    let centre = normalize(corners.iter().fold([0.0; 3], |sum, &v| add(sum, unit(v))));
+    if corners.iter().any(|&v| dot(unit(v), centre) < CHART_COSINE) {
+        return None;
+    }
+    let helper = if centre[0].abs() < 0.6 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let e1 = normalize(cross(helper, centre));
+    let e2 = cross(centre, e1);
+    let chart = |v: u32| {
+        let p = points[v as usize];
+        let height = dot(p, centre);
+        [dot(p, e1) / height, dot(p, e2) / height]
+    };
+    // Convex and simple: every corner turns left, and all of them once
+    // round (a loop turning the other way round bounds the region's
+    // outside: all of it grows).
+    let m = corners.len();
+    let mut turning = 0.0;
+    for k in 0..m {
+        let [p, q, r] = [corners[(k + m - 1) % m], corners[k], corners[(k + 1) % m]].map(chart);
+        let (a, b) = ([q[0] - p[0], q[1] - p[1]], [r[0] - q[0], r[1] - q[1]]);
+        let turn = a[0] * b[1] - a[1] * b[0];
+        if turn <= 0.0 {
+            grow.push(corners[k]);
+        }
+        turning += turn.atan2(a[0] * b[0] + a[1] * b[1]);
+    }
+    if m < 3 || (turning - std::f64::consts::TAU).abs() > 1e-6 {
+        grow.extend(corners);
+    }
+    grow.sort_unstable();
+    grow.dedup();
+    Some(grow)
 }
 
 /// The edge weights of Tutte's method in [`tutte_region`].
@@ -575,226 +881,5 @@ fn pull(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::test_meshes::sphere;
-
-    /// A UV sphere's unit points (a bijective embedding) and its triangles.
-    fn embedded_sphere() -> (Vec<Vec3>, Vec<[u32; 3]>) {
-        let (c, positions) = sphere(24, 32, 0.0);
-        let triangles = (0..c.face_count())
-            .map(|f| {
-                let ring = c.face_vertices(FaceId::new(f));
-                [ring[0], ring[1], ring[2]]
-            })
-            .collect();
-        (positions.iter().map(|&p| normalize(p)).collect(), triangles)
-    }
-
-    #[test]
-    fn folds_are_untangled_into_a_bijection_and_the_rest_is_kept() {
-        let (mut points, triangles) = embedded_sphere();
-        let original = points.clone();
-        assert!(validity(&points, &triangles).is_bijective());
-        // Two vertices pushed past a neighbour along their ring: their stars fold.
-        for (v, towards) in [(200usize, 202usize), (500, 497)] {
-            points[v] = normalize(add(scale(original[v], 0.2), scale(original[towards], 0.8)));
-        }
-        let folded = (0..triangles.len())
-            .filter(|&k| !positive(&points, triangles[k]))
-            .count();
-        assert!(folded > 0);
-        let report = untangle(&mut points, &triangles).expect("untangled");
-        assert_eq!(report.inverted, folded);
-        assert!(validity(&points, &triangles).is_bijective());
-        // Far from the folds nothing moved, bit for bit.
-        let unchanged = (0..points.len())
-            .filter(|&v| points[v] == original[v] || points[v] == normalize(original[v]))
-            .count();
-        assert!(report.moved < points.len() / 4, "{report:?}");
-        assert!(unchanged >= points.len() - report.moved);
-    }
-
-    #[test]
-    fn a_bijection_is_left_as_it_is() {
-        let (mut points, triangles) = embedded_sphere();
-        let original = points.clone();
-        let report = untangle(&mut points, &triangles).expect("already bijective");
-        assert_eq!((report.inverted, report.moved), (0, 0));
-        assert_eq!(points, original);
-    }
-
-    #[test]
-    fn preimages_at_a_vertex_take_its_point_once_and_the_others_stay_inside() {
-        let (points, triangles) = embedded_sphere();
-        let embedding = SphereEmbedding {
-            points: points.clone(),
-            triangles: triangles.clone(),
-            source_face: (0..triangles.len() as u32).collect(),
-            start_face: 0,
-            steiner: points.len() as u32,
-        };
-        let corners = triangles[20];
-        let at = |weights| Preimage { corners, weights };
-        let mapped = mapped_points(
-            &embedding,
-            &points,
-            &[
-                at([1.0, 0.0, 0.0]),
-                at([1.0 - 1e-9, 1e-9, 0.0]),
-                at([0.0, 1.0 - 1e-7, 1e-7]),
-                at([0.5, 0.5, 0.0]),
-            ],
-        );
-        let (first, second) = (corners[0] as usize, corners[1] as usize);
-        assert_eq!(mapped[0], points[first]);
-        assert_ne!(mapped[1], points[first]);
-        assert_eq!(mapped[2], points[second]);
-        // Off the edge: strictly inside the triangle, on the sphere.
-        let p = corners.map(|c| points[c as usize]);
-        for m in &mapped[1..2]
-            .iter()
-            .chain(&mapped[3..])
-            .copied()
-            .collect::<Vec<_>>()
-        {
-            for k in 0..3 {
-                assert!(orientation(*m, p[(k + 1) % 3], p[(k + 2) % 3]) > 0.0);
-            }
-        }
-    }
-
-    /// A's UV sphere embedded by its own directions, its southern hemisphere
-    /// crowded towards the pole (in stereographic coordinates from the north
-    /// pole, radius r < 1 becomes r⁸; azimuths kept, so every triangle stays
-    /// positive): the triangles at the south pole 4e-7 across, like A's
-    /// fingers on SMPL's embedding (edges of 3e-7).
-    fn crowded_embedding(a: &Mesh) -> SphereEmbedding {
-        let split = split_into_triangles(a.connectivity(), a.positions()).expect("a sphere");
-        let crowded: Vec<Vec3> = a
-            .positions()
-            .iter()
-            .map(|&p| {
-                let p = normalize(p);
-                if p[2] > 0.0 {
-                    return p;
-                }
-                let r = (p[0] * p[0] + p[1] * p[1]).sqrt() / (1.0 - p[2]);
-                if r == 0.0 {
-                    return p;
-                }
-                let (u, v) = (p[0] / (1.0 - p[2]), p[1] / (1.0 - p[2]));
-                let shrink = r.powi(7);
-                let (u, v) = (u * shrink, v * shrink);
-                let s = u * u + v * v;
-                [2.0 * u, 2.0 * v, s - 1.0].map(|x| x / (s + 1.0))
-            })
-            // Turned away from the axes: next to the pole two coordinates are
-            // tiny, and so are the determinants' rounding errors.
-            .map(|p| crate::geometry::rotation::rotate(normalize([1.0, 2.0, 3.0]), 1.0, p))
-            .collect();
-        let t = &split.connectivity;
-        let ring = t.face_vertices(FaceId::new(0));
-        let centre = normalize(
-            ring.iter()
-                .fold([0.0; 3], |sum, &v| add(sum, crowded[v as usize])),
-        );
-        stellated(t, &split.source_face, 0, crowded, centre)
-    }
-
-    /// Each of `b`'s vertices' point of `a` (a convex polyhedron around the
-    /// origin) in the direction of the vertex, with every barycentric weight
-    /// below `on_edge` set to exactly 0: the preimage lies on A's edge (or at
-    /// its vertex), as 828 of SMPL's registered preimages did.
-    fn preimages_on_edges(a: &Mesh, b: &Mesh, on_edge: f64) -> Vec<Preimage> {
-        let x = a.positions();
-        let c = a.connectivity();
-        b.positions()
-            .iter()
-            .map(|&q| {
-                (0..c.face_count())
-                    .find_map(|f| {
-                        let corners = c.face_vertices(FaceId::new(f));
-                        let corners = [corners[0], corners[1], corners[2]];
-                        let p = corners.map(|v| x[v as usize]);
-                        let d = [0, 1, 2].map(|k| dot(q, cross(p[(k + 1) % 3], p[(k + 2) % 3])));
-                        if d.iter().any(|&w| w < 0.0) {
-                            return None;
-                        }
-                        let sum: f64 = d.iter().sum();
-                        let mut weights = d.map(|w| w / sum);
-                        weights.iter_mut().for_each(|w| {
-                            if *w < on_edge {
-                                *w = 0.0
-                            }
-                        });
-                        let kept: f64 = weights.iter().sum();
-                        Some(Preimage {
-                            corners,
-                            weights: weights.map(|w| w / kept),
-                        })
-                    })
-                    .expect("a ray from the centre meets a convex polyhedron")
-            })
-            .collect()
-    }
-
-    /// The mechanism behind issue 22's refused SMPL file: B's vertices mapped
-    /// onto A's arcs in a crowded part of A's sphere, where the determinants
-    /// of the central projection are near 1e-15 and their floating-point
-    /// values have few right digits. The common mesh must pass the validation
-    /// a loaded file gets (every face the right way round), not only the
-    /// overlay's own.
-    #[test]
-    fn preimages_on_crowded_arcs_give_a_common_mesh_that_validates_as_a_file() {
-        use crate::correspondence::{Correspondence, Side};
-        let mesh = |(c, positions): (crate::mesh::Connectivity, Vec<Vec3>)| {
-            let faces: Vec<i64> = (0..c.face_count())
-                .flat_map(|f| c.face_vertices(FaceId::new(f)).to_vec())
-                .map(i64::from)
-                .collect();
-            let offsets: Vec<i64> = (0..=c.face_count() as i64).map(|f| 3 * f).collect();
-            Mesh::from_csr(positions, &offsets, &faces)
-                .expect("a sphere")
-                .0
-        };
-        let a = mesh(sphere(10, 14, 0.0));
-        let b = mesh(sphere(23, 31, 0.01));
-        let a_embedding = crowded_embedding(&a);
-        let verdict = validity(&a_embedding.points, &a_embedding.triangles);
-        assert!(verdict.is_bijective(), "{verdict:?}");
-        let preimages = preimages_on_edges(&a, &b, 0.25);
-        let on_arcs = preimages
-            .iter()
-            .filter(|p| p.weights.iter().filter(|&&w| w == 0.0).count() == 1)
-            .count();
-        assert!(on_arcs > b.vertex_count() / 4, "{on_arcs}");
-        let (b_embedding, _) =
-            mapped_embedding(&b, &a_embedding, &preimages, &[]).expect("untangled");
-        let m = super::super::overlay::overlay(
-            &a_embedding.points,
-            &a_embedding.triangles,
-            &b_embedding.points,
-            &b_embedding.triangles,
-        )
-        .expect("an overlay");
-        let (built, _) =
-            super::super::common_mesh(&m, &a, &a_embedding, &b, &b_embedding, None).expect("M");
-        let g = built.super_graph();
-        let corners: Vec<i64> = (0..g.face_count())
-            .flat_map(|f| g.face_vertices(FaceId::new(f)).to_vec())
-            .map(i64::from)
-            .collect();
-        let offsets: Vec<i64> = (0..=g.face_count() as i64).map(|f| 3 * f).collect();
-        let loaded = Correspondence::new(
-            g.vertex_count(),
-            &offsets,
-            &corners,
-            built.map(Side::A).to_vec(),
-            built.map(Side::B).to_vec(),
-            &a,
-            &b,
-        );
-        assert!(loaded.is_ok(), "{:?}", loaded.err());
-    }
-}
+#[path = "mapped_tests.rs"]
+mod tests;
