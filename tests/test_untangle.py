@@ -10,7 +10,7 @@ import pytest
 
 import intrimorph as im
 
-from conftest import truth_case
+from conftest import data_file, truth_case
 
 
 def map_error(images: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
@@ -34,3 +34,39 @@ def test_noise_in_bs_last_bits_keeps_the_map(seed: int, relative_noise: float) -
     mean, p95 = map_error(common.positions("b")[: a.vertex_count], truth.positions)
     assert mean <= 0.02, (seed, mean, report)
     assert p95 <= 0.05, (seed, p95, report)
+
+
+def loop_remeshed(mesh: im.Mesh) -> im.Mesh:
+    """``benchmarks/hidden_pairs.py``'s remeshing without gpytoolbox: Loop-subdivided once,
+    simplified back to ``mesh``'s faces, every vertex moved onto its nearest point of
+    ``mesh``."""
+    trimesh = pytest.importorskip("trimesh")
+    from intrimorph.domain import closest_points
+
+    vertices, faces = trimesh.remesh.subdivide_loop(
+        mesh.positions, mesh.face_vertices.reshape(-1, 3), iterations=1
+    )
+    simplified, _ = im.simplify(im.Mesh.from_faces(vertices, faces), faces=mesh.face_count)
+    return simplified.with_positions(closest_points(simplified.positions, mesh), name="B")
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_a_pair_whose_noisy_map_the_rounds_left_folded_still_uses_the_map(seed: int) -> None:
+    """The hidden pair cheburashka rest → pose 04, B remeshed as ``hidden_pairs.py`` does
+    without gpytoolbox and moved by noise of 1e-13 of the diagonal: the untangling's rounds
+    left both candidate points folded for these seeds, and the rigid alignment missed the
+    map (5.34 % mean / 14.3 % p95); the convex growth untangles the spectral points
+    (measured 1.35 % / 5.04 %: the registered ones fold beyond a hemisphere there)."""
+    a = im.load(data_file("cheburashka-poses", "cheburashka.obj"))
+    truth = im.load(data_file("cheburashka-poses", "cheburashka__cheburashka-04.obj"))
+    b = loop_remeshed(truth)
+    diagonal = float(np.linalg.norm(b.positions.max(axis=0) - b.positions.min(axis=0)))
+    noise = np.random.default_rng(seed).standard_normal(b.positions.shape)
+    noisy = b.with_positions(b.positions + 1e-13 * diagonal * noise, name="B with noise")
+    common = im.correspond(a, noisy)
+    report = common.report
+    assert report["map_used"], report.get("map_warning")
+    assert report["untangling_rounds"] > 60, report
+    mean, p95 = map_error(common.positions("b")[: a.vertex_count], truth.positions)
+    assert mean <= 0.02, (seed, mean)
+    assert p95 <= 0.055, (seed, p95)
