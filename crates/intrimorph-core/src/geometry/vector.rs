@@ -54,14 +54,6 @@ pub fn normalize_fast(a: Vec3) -> Vec3 {
     }
 }
 
-/// `a / |a|` for a vector already of unit length up to rounding (a product of
-/// rotations of unit vectors): one Newton step of `1/sqrt`, which takes a
-/// deviation ε to ~ε², with neither square root nor division on the path.
-#[inline]
-pub fn renormalize(a: Vec3) -> Vec3 {
-    scale(a, 1.5 - 0.5 * dot(a, a))
-}
-
 /// `(1 − t) a + t b`, exact at both ends.
 #[inline]
 pub fn lerp(a: Vec3, b: Vec3, t: f64) -> Vec3 {

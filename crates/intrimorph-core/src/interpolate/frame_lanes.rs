@@ -38,7 +38,9 @@ fn rotate_perpendicular<L: Lanes>(axis: Triple<L>, cos: L, sin: L, v: Triple<L>)
     add3(scale3(v, cos), scale3(cross3(axis, v), sin))
 }
 
-/// [`crate::geometry::vector::renormalize`] on lanes.
+/// `a / |a|` for vectors already of unit length up to rounding (products of
+/// rotations of unit vectors): one Newton step of `1/sqrt`, which takes a
+/// deviation ε to ~ε², with neither square root nor division on the path.
 #[inline(always)]
 fn renormalize<L: Lanes>(a: Triple<L>) -> Triple<L> {
     scale3(a, L::splat(1.5).sub(L::splat(0.5).mul(dot3(a, a))))
