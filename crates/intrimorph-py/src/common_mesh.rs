@@ -379,6 +379,24 @@ fn row_values<'a>(
     Ok((values, columns))
 }
 
+/// The queries' rows ([`row_values`]), checked to be `count` of the points'
+/// `dimension`, one per `each` (a vertex, a triangle).
+fn checked_queries<'a>(
+    queries: &'a PyReadonlyArray2<'_, f64>,
+    dimension: usize,
+    count: usize,
+    each: &str,
+) -> PyResult<std::borrow::Cow<'a, [f64]>> {
+    let (values, query_dimension) = row_values(queries, "queries")?;
+    let rows = queries.as_array().nrows();
+    if query_dimension != dimension || rows != count {
+        return Err(PyValueError::new_err(format!(
+            "queries must have one row per {each} ({count}), of the points' dimension ({dimension}): got shape ({rows}, {query_dimension})"
+        )));
+    }
+    Ok(values)
+}
+
 /// (T, 3) int64 triangles as indices, each checked against `count` rows.
 fn checked_triangles(
     triangles: &PyReadonlyArray2<'_, i64>,
@@ -428,20 +446,13 @@ pub(crate) fn nearest_point_around<'py>(
     guarded(py, "nearest_point_around", || {
         use intrimorph_core::common_mesh::nearest::{self, Rows};
         let (point_values, dimension) = row_values(&points, "points")?;
-        let (query_values, query_dimension) = row_values(&queries, "queries")?;
         let count = points.as_array().nrows();
         let vertices = vertices
             .as_array()
             .iter()
             .map(|&v| checked_index(v, count, "vertex"))
             .collect::<PyResult<Vec<u32>>>()?;
-        if query_dimension != dimension || queries.as_array().nrows() != vertices.len() {
-            return Err(PyValueError::new_err(format!(
-                "queries must have one row per vertex ({}), of the points' dimension ({dimension}): got shape ({}, {query_dimension})",
-                vertices.len(),
-                queries.as_array().nrows()
-            )));
-        }
+        let query_values = checked_queries(&queries, dimension, vertices.len(), "vertex")?;
         let triangles = checked_triangles(&triangles, count)?;
         let found = py.detach(|| {
             nearest::nearest_point_around(
@@ -484,15 +495,8 @@ pub(crate) fn nearest_in_triangles<'py>(
     guarded(py, "nearest_in_triangles", || {
         use intrimorph_core::common_mesh::nearest::{self, Rows};
         let (point_values, dimension) = row_values(&points, "points")?;
-        let (query_values, query_dimension) = row_values(&queries, "queries")?;
         let triangles = checked_triangles(&triangles, points.as_array().nrows())?;
-        if query_dimension != dimension || queries.as_array().nrows() != triangles.len() {
-            return Err(PyValueError::new_err(format!(
-                "queries must have one row per triangle ({}), of the points' dimension ({dimension}): got shape ({}, {query_dimension})",
-                triangles.len(),
-                queries.as_array().nrows()
-            )));
-        }
+        let query_values = checked_queries(&queries, dimension, triangles.len(), "triangle")?;
         let found: Vec<nearest::Nearest> = py.detach(|| {
             let (points, queries) = (
                 Rows {
