@@ -306,14 +306,15 @@ pub fn untangle(points: &mut [Vec3], triangles: &[[u32; 3]]) -> Result<Untanglin
         moved.iter_mut().for_each(|m| *m = false);
         let attempts = convexified(points, &targets, triangles, &adjacency, &mut moved)?;
         report.rounds += attempts;
-    }
-    if (0..triangles.len()).any(|k| !positive(points, triangles[k])) {
-        return Err(format!(
-            "{} triangles still inverted after {ROUNDS} rounds and the convex growth",
-            (0..triangles.len())
-                .filter(|&k| !positive(points, triangles[k]))
-                .count()
-        ));
+        // The rounds return untangled only with every triangle positive.
+        let inverted = (0..triangles.len())
+            .filter(|&k| !positive(points, triangles[k]))
+            .count();
+        if inverted > 0 {
+            return Err(format!(
+                "{inverted} triangles still inverted after {ROUNDS} rounds and the convex growth"
+            ));
+        }
     }
     let moved: Vec<u32> = (0..n as u32).filter(|&v| moved[v as usize]).collect();
     report.moved = moved.len();
@@ -354,16 +355,6 @@ fn untangled_in_rounds(
             return true;
         }
         report.rounds = round + 1;
-        let mut free = vec![false; n];
-        let mut layer: Vec<u32> = Vec::new();
-        for &k in &inverted {
-            for &v in &triangles[k] {
-                if !free[v as usize] {
-                    free[v as usize] = true;
-                    layer.push(v);
-                }
-            }
-        }
         // One more ring every eighth round: a region whose boundary was not
         // convex enough for Tutte's method grows until it is, but slowly, as
         // most folds come undone from a placement next to them. Measured on
@@ -371,18 +362,7 @@ fn untangled_in_rounds(
         // vertices off the map (error through the common mesh 1.14 % mean /
         // 5.55 % p95), every second round 1729 (0.67 % / 2.78 %), every
         // eighth 1185 (0.58 % / 2.44 %).
-        for _ in 0..=round / 8 {
-            let mut next = Vec::new();
-            for &v in &layer {
-                for &u in adjacency.neighbours_of(v as usize) {
-                    if !free[u as usize] {
-                        free[u as usize] = true;
-                        next.push(u);
-                    }
-                }
-            }
-            layer = next;
-        }
+        let free = around_inverted(&inverted, triangles, adjacency, n, round / 8 + 1);
         for component in components(&free, adjacency) {
             if place_region(points, targets, triangles, adjacency, &free, &component) {
                 for &v in &component {
@@ -392,6 +372,40 @@ fn untangled_in_rounds(
         }
     }
     (0..triangles.len()).all(|k| positive(points, triangles[k]))
+}
+
+/// Marks, of `n` vertices, those of the `inverted` triangles and `rings`
+/// rings of neighbours around them.
+fn around_inverted(
+    inverted: &[usize],
+    triangles: &[[u32; 3]],
+    adjacency: &Adjacency,
+    n: usize,
+    rings: usize,
+) -> Vec<bool> {
+    let mut free = vec![false; n];
+    let mut layer: Vec<u32> = Vec::new();
+    for &k in inverted {
+        for &v in &triangles[k] {
+            if !free[v as usize] {
+                free[v as usize] = true;
+                layer.push(v);
+            }
+        }
+    }
+    for _ in 0..rings {
+        let mut next = Vec::new();
+        for &v in &layer {
+            for &u in adjacency.neighbours_of(v as usize) {
+                if !free[u as usize] {
+                    free[u as usize] = true;
+                    next.push(u);
+                }
+            }
+        }
+        layer = next;
+    }
+    free
 }
 
 /// The connected components of the `free` vertices, each in breadth-first
@@ -494,26 +508,7 @@ fn convexified(
         if inverted.is_empty() {
             return Ok(attempt);
         }
-        let mut free = vec![false; n];
-        for &k in &inverted {
-            for &v in &triangles[k] {
-                free[v as usize] = true;
-            }
-        }
-        for _ in 0..attempt {
-            let ring: Vec<u32> = (0..n as u32)
-                .filter(|&v| {
-                    !free[v as usize]
-                        && adjacency
-                            .neighbours_of(v as usize)
-                            .iter()
-                            .any(|&u| free[u as usize])
-                })
-                .collect();
-            for v in ring {
-                free[v as usize] = true;
-            }
-        }
+        let mut free = around_inverted(&inverted, triangles, adjacency, n, attempt);
         // A region's boundary of mesh vertices is rarely convex to the last
         // corner (it zigzags), and Tutte's method seldom needs it to be: each
         // step places every region, keeps the placements that leave none of
@@ -680,22 +675,8 @@ fn not_convex(
         .copied()
         .filter(|&u| !free[u as usize] && !on_outer.contains(&u))
         .collect();
-    let centre = normalize(corners.iter().fold([0.0; 3], |sum, &v| add(sum, unit(v))));
-    if corners.iter().any(|&v| dot(unit(v), centre) < CHART_COSINE) {
-        return None;
-    }
-    let helper = if centre[0].abs() < 0.6 {
-        [1.0, 0.0, 0.0]
-    } else {
-        [0.0, 1.0, 0.0]
-    };
-    let e1 = normalize(cross(helper, centre));
-    let e2 = cross(centre, e1);
-    let chart = |v: u32| {
-        let p = points[v as usize];
-        let height = dot(p, centre);
-        [dot(p, e1) / height, dot(p, e2) / height]
-    };
+    let chart = GnomonicChart::around(corners.iter().map(|&v| unit(v)))?;
+    let chart = |v: u32| chart.at(points[v as usize]);
     // Convex and simple: every corner turns left, and all of them once
     // round (a loop turning the other way round bounds the region's
     // outside: all of it grows).
@@ -745,36 +726,21 @@ fn tutte_region(
     for (k, &v) in component.iter().enumerate() {
         row.insert(v, k);
     }
-    let mut sum = [0.0; 3];
     let mut boundary = Vec::new();
     for &v in component {
         for &u in adjacency.neighbours_of(v as usize) {
             if !free[u as usize] {
                 boundary.push(u);
-                sum = add(sum, normalize(points[u as usize]));
             }
         }
     }
     if boundary.is_empty() {
         return false;
     }
-    let centre = normalize(sum);
-    if boundary
-        .iter()
-        .any(|&u| dot(normalize(points[u as usize]), centre) < CHART_COSINE)
-    {
+    let Some(chart) =
+        GnomonicChart::around(boundary.iter().map(|&u| normalize(points[u as usize])))
+    else {
         return false;
-    }
-    let helper = if centre[0].abs() < 0.6 {
-        [1.0, 0.0, 0.0]
-    } else {
-        [0.0, 1.0, 0.0]
-    };
-    let e1 = normalize(cross(helper, centre));
-    let e2 = cross(centre, e1);
-    let chart = |p: Vec3| {
-        let height = dot(p, centre);
-        [dot(p, e1) / height, dot(p, e2) / height]
     };
     let size = component.len();
     let mut triplets = Vec::new();
@@ -809,7 +775,7 @@ fn tutte_region(
                 Some(&l) if l < k => triplets.push(Triplet::new(k, l, -w)),
                 Some(_) => {}
                 None => {
-                    let x = chart(points[u as usize]);
+                    let x = chart.at(points[u as usize]);
                     rhs[(k, 0)] += w * x[0];
                     rhs[(k, 1)] += w * x[1];
                 }
@@ -826,12 +792,55 @@ fn tutte_region(
     };
     let solution = factor.solve(&rhs);
     for (k, &v) in component.iter().enumerate() {
-        points[v as usize] = normalize(add(
-            centre,
-            add(scale(e1, solution[(k, 0)]), scale(e2, solution[(k, 1)])),
-        ));
+        points[v as usize] = chart.point([solution[(k, 0)], solution[(k, 1)]]);
     }
     true
+}
+
+/// The gnomonic chart (central projection onto the tangent plane) at the mean
+/// of some unit directions: great arcs map to straight lines, so a triangle
+/// positive in the chart is positive on the sphere.
+struct GnomonicChart {
+    centre: Vec3,
+    e1: Vec3,
+    e2: Vec3,
+}
+
+impl GnomonicChart {
+    /// The chart at the mean of `directions`; None when one of them lies
+    /// outside the cap that [`CHART_COSINE`] bounds (not well inside one
+    /// hemisphere).
+    fn around(mut directions: impl Iterator<Item = Vec3> + Clone) -> Option<GnomonicChart> {
+        let centre = normalize(directions.clone().fold([0.0; 3], add));
+        if directions.any(|d| dot(d, centre) < CHART_COSINE) {
+            return None;
+        }
+        let helper = if centre[0].abs() < 0.6 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
+        let e1 = normalize(cross(helper, centre));
+        Some(GnomonicChart {
+            centre,
+            e1,
+            e2: cross(centre, e1),
+        })
+    }
+
+    /// Where the chart projects the point `p` (any positive length).
+    fn at(&self, p: Vec3) -> [f64; 2] {
+        let height = dot(p, self.centre);
+        [dot(p, self.e1) / height, dot(p, self.e2) / height]
+    }
+
+    /// The unit point that the chart projects to `x`.
+    fn point(&self, x: [f64; 2]) -> Vec3 {
+        normalize(add(
+            self.centre,
+            add(scale(self.e1, x[0]), scale(self.e2, x[1])),
+        ))
+    }
 }
 
 /// Moves each of `vertices` towards its target as far as (in halvings) its

@@ -9,7 +9,7 @@
 
 use super::cholesky::{fill_reducing_order, plain_lower_factor, DISSECTION_ONLY_NODES};
 use super::dissection::Dissected;
-use crate::geometry::vector::{add, scale, sub, Vec3};
+use crate::geometry::vector::{scale, Vec3};
 use crate::mesh::{Connectivity, EdgeId};
 use faer::sparse::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_lower_triangular_transpose_in_place,
@@ -316,18 +316,26 @@ impl VertexSolve {
     /// from its first node to its second), with the held node at the
     /// origin, using `scratch` from [`VertexSolve::scratch`].
     pub fn solve(&self, edge_vectors: &[Vec3], scratch: &mut SolveScratch, out: &mut [Vec3]) {
-        let gathered = &mut scratch.gathered;
-        gathered.fill([0.0; 3]);
+        self.gather(edge_vectors, &mut scratch.gathered);
+        self.back_substitute(scratch, out);
+    }
+
+    /// The right-hand side of [`VertexSolve::solve`]: each link's weighted
+    /// vector added at its second node's row and taken from its first's, in
+    /// the first three columns of `rows` (the others zeroed).
+    fn gather<const N: usize>(&self, edge_vectors: &[Vec3], rows: &mut [[f64; N]]) {
+        rows.fill([0.0; N]);
         for ((&[u, v], d), &w) in self.ends.iter().zip(edge_vectors).zip(&self.weight) {
             let d = scale(*d, w);
             let (ru, rv) = (
                 self.slot[u as usize] as usize,
                 self.slot[v as usize] as usize,
             );
-            gathered[rv] = add(gathered[rv], d);
-            gathered[ru] = sub(gathered[ru], d);
+            for k in 0..3 {
+                rows[rv][k] += d[k];
+                rows[ru][k] -= d[k];
+            }
         }
-        self.back_substitute(scratch, out);
     }
 
     /// The solution of `L x = b` for a right-hand side `b` given per node
@@ -357,18 +365,7 @@ impl VertexSolve {
     ) {
         let rows = self.slot.len() - 1;
         let wide = &mut scratch.fused;
-        wide.fill([0.0; 6]);
-        for ((&[u, v], d), &w) in self.ends.iter().zip(edge_vectors).zip(&self.weight) {
-            let d = scale(*d, w);
-            let (ru, rv) = (
-                self.slot[u as usize] as usize,
-                self.slot[v as usize] as usize,
-            );
-            for k in 0..3 {
-                wide[rv][k] += d[k];
-                wide[ru][k] -= d[k];
-            }
-        }
+        self.gather(edge_vectors, wide);
         for (&r, b) in self.slot.iter().zip(step_rhs) {
             wide[r as usize][3..].copy_from_slice(b);
         }
@@ -693,7 +690,7 @@ thread_local! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::vector::norm;
+    use crate::geometry::vector::{add, norm, sub};
     use crate::solve::dissection::nested_dissection;
     use crate::test_meshes::sphere;
 

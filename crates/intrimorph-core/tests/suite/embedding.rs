@@ -62,18 +62,8 @@ fn improvement_lowers_the_energy_and_keeps_the_embedding_bijective() {
 fn coarse_to_fine_embeds_bijectively_and_either_start_can_be_chosen() {
     use intrimorph_core::common_mesh::coarse_to_fine::{coarse_to_fine_embedding, Relaxation};
     use intrimorph_core::common_mesh::{embed, Start};
-    let (points, triangles) = icosphere(3);
-    let faces: Vec<Vec<i64>> = triangles
-        .iter()
-        .map(|t| t.iter().map(|&v| v as i64).collect())
-        .collect();
-    let face_refs: Vec<&[i64]> = faces.iter().map(|f| f.as_slice()).collect();
     // Stretched, so that the mesh is not its own embedding.
-    let stretched: Vec<_> = points
-        .iter()
-        .map(|p| [3.0 * p[0], p[1], 0.5 * p[2]])
-        .collect();
-    let ellipsoid = build(stretched, &face_refs);
+    let ellipsoid = stretched_icosphere([3.0, 1.0, 0.5]);
     for mesh in [tetrahedron(), cube(), octahedron(), ellipsoid] {
         let c = mesh.connectivity();
         for relaxation in [Relaxation::Uniform, Relaxation::AreaWeighted] {
@@ -100,18 +90,8 @@ fn the_chosen_start_is_never_worse_than_either_start_alone() {
     // Tutte's and of the coarse-to-fine start, each improved as long alone
     // (the tolerance allows the rounding of another elimination order).
     use intrimorph_core::common_mesh::{embed, Start};
-    let (points, triangles) = icosphere(3);
-    let faces: Vec<Vec<i64>> = triangles
-        .iter()
-        .map(|t| t.iter().map(|&v| v as i64).collect())
-        .collect();
-    let face_refs: Vec<&[i64]> = faces.iter().map(|f| f.as_slice()).collect();
     for axes in [[3.0, 1.0, 0.5], [12.0, 1.0, 0.3], [1.0, 1.0, 1.0]] {
-        let stretched: Vec<_> = points
-            .iter()
-            .map(|p| [axes[0] * p[0], axes[1] * p[1], axes[2] * p[2]])
-            .collect();
-        let mesh = build(stretched, &face_refs);
+        let mesh = stretched_icosphere(axes);
         let energy = |how| {
             let (e, report) = embed(mesh.connectivity(), mesh.positions(), how, 12).unwrap();
             assert!(validity(&e.points, &e.triangles).is_bijective(), "{how:?}");
@@ -126,4 +106,19 @@ fn the_chosen_start_is_never_worse_than_either_start_alone() {
             );
         }
     }
+}
+
+/// The icosphere subdivided three times, its axes scaled by `axes`.
+fn stretched_icosphere(axes: [f64; 3]) -> intrimorph_core::Mesh {
+    let (points, triangles) = icosphere(3);
+    let faces: Vec<Vec<i64>> = triangles
+        .iter()
+        .map(|t| t.iter().map(|&v| v as i64).collect())
+        .collect();
+    let face_refs: Vec<&[i64]> = faces.iter().map(|f| f.as_slice()).collect();
+    let stretched: Vec<_> = points
+        .iter()
+        .map(|p| [axes[0] * p[0], axes[1] * p[1], axes[2] * p[2]])
+        .collect();
+    build(stretched, &face_refs)
 }
