@@ -22,7 +22,7 @@
 
 use super::embedding::{orientation, split_into_triangles, stellated, validity, SphereEmbedding};
 use super::CommonError;
-use crate::geometry::vector::{add, cross, dot, normalize, scale, sub, Vec3};
+use crate::geometry::vector::{add, dot, normalize, scale, sub, Vec3};
 use crate::mesh::{FaceId, Mesh};
 use crate::solve::cholesky::SparseCholesky;
 use faer::sparse::{SparseColMat, Triplet};
@@ -300,12 +300,30 @@ pub fn untangle(points: &mut [Vec3], triangles: &[[u32; 3]]) -> Result<Untanglin
         &adjacency,
         &mut report,
         &mut moved,
+        Reach::Hemisphere,
     );
     if !untangled {
         points.copy_from_slice(&targets);
         moved.iter_mut().for_each(|m| *m = false);
-        let attempts = convexified(points, &targets, triangles, &adjacency, &mut moved)?;
-        report.rounds += attempts;
+        match convexified(
+            points,
+            &targets,
+            triangles,
+            &adjacency,
+            &mut moved,
+            Reach::Hemisphere,
+        ) {
+            Ok(attempts) => report.rounds += attempts,
+            Err(refusal) => beyond_hemispheres(
+                points,
+                &targets,
+                triangles,
+                &adjacency,
+                &mut report,
+                &mut moved,
+            )
+            .map_err(|detail| format!("{refusal}; {detail}"))?,
+        }
         // The rounds return untangled only with every triangle positive.
         let inverted = (0..triangles.len())
             .filter(|&k| !positive(points, triangles[k]))
@@ -342,6 +360,7 @@ fn untangled_in_rounds(
     adjacency: &Adjacency,
     report: &mut Untangling,
     moved: &mut [bool],
+    reach: Reach,
 ) -> bool {
     let n = points.len();
     for round in 0..ROUNDS {
@@ -364,7 +383,9 @@ fn untangled_in_rounds(
         // eighth 1185 (0.58 % / 2.44 %).
         let free = around_inverted(&inverted, triangles, adjacency, n, round / 8 + 1);
         for component in components(&free, adjacency) {
-            if place_region(points, targets, triangles, adjacency, &free, &component) {
+            if place_region(
+                points, targets, triangles, adjacency, &free, &component, reach,
+            ) {
                 for &v in &component {
                     moved[v as usize] = true;
                 }
@@ -443,6 +464,7 @@ fn place_region(
     adjacency: &Adjacency,
     free: &[bool],
     component: &[u32],
+    reach: Reach,
 ) -> bool {
     // Inverse-distance weights keep the map's scale but, with a boundary far
     // from convex, fold more often than uniform ones: the placement leaving
@@ -460,7 +482,9 @@ fn place_region(
     };
     let mut best: Option<(usize, Weighting)> = None;
     for weighting in [Weighting::InverseDistance, Weighting::Uniform] {
-        if tutte_region(points, targets, adjacency, free, component, weighting) {
+        if tutte_region(
+            points, targets, adjacency, free, component, weighting, reach,
+        ) {
             let count = inverted_in(points);
             if best.is_none_or(|(fewest, _)| count < fewest) {
                 best = Some((count, weighting));
@@ -474,9 +498,46 @@ fn place_region(
         return false;
     };
     if count > 0 && weighting == Weighting::InverseDistance {
-        tutte_region(points, targets, adjacency, free, component, weighting);
+        tutte_region(
+            points, targets, adjacency, free, component, weighting, reach,
+        );
     }
     true
+}
+
+/// Where neither the rounds nor the convex growth could untangle in
+/// gnomonic charts (a region's boundary does not fit well inside one
+/// hemisphere: on cheburashka 04 with B's vertices moved by noise, a
+/// mirrored patch of 351 vertices whose ring of neighbours reaches round the
+/// sphere, and whose convex growth outgrows its hemisphere), both are taken
+/// up again from the mapped points with the stereographic chart from the
+/// region's complement where the gnomonic one cannot hold a region: the
+/// rounds first, then the convex growth. `report.rounds` counts the rounds
+/// and growth attempts taken here on top of the first rounds. An error
+/// says why neither untangled.
+fn beyond_hemispheres(
+    points: &mut [Vec3],
+    targets: &[Vec3],
+    triangles: &[[u32; 3]],
+    adjacency: &Adjacency,
+    report: &mut Untangling,
+    moved: &mut [bool],
+) -> Result<(), String> {
+    let mut again = Untangling::default();
+    points.copy_from_slice(targets);
+    moved.iter_mut().for_each(|m| *m = false);
+    let reach = Reach::Sphere;
+    if untangled_in_rounds(
+        points, targets, triangles, adjacency, &mut again, moved, reach,
+    ) {
+        report.rounds += again.rounds;
+        return Ok(());
+    }
+    points.copy_from_slice(targets);
+    moved.iter_mut().for_each(|m| *m = false);
+    let attempts = convexified(points, targets, triangles, adjacency, moved, reach)?;
+    report.rounds += ROUNDS + attempts;
+    Ok(())
 }
 
 /// Attempts of the convex growth: each starts from what the previous left
@@ -499,6 +560,7 @@ fn convexified(
     triangles: &[[u32; 3]],
     adjacency: &Adjacency,
     moved: &mut [bool],
+    reach: Reach,
 ) -> Result<usize, String> {
     let n = points.len();
     for attempt in 0..CONVEX_ATTEMPTS {
@@ -521,8 +583,9 @@ fn convexified(
             placed = true;
             for component in components(&free, adjacency) {
                 let before: Vec<Vec3> = component.iter().map(|&v| points[v as usize]).collect();
-                let charted =
-                    place_region(points, targets, triangles, adjacency, &free, &component);
+                let charted = place_region(
+                    points, targets, triangles, adjacency, &free, &component, reach,
+                );
                 let positive_around = component.iter().all(|&v| {
                     adjacency
                         .triangles_of(v as usize)
@@ -540,13 +603,17 @@ fn convexified(
                     points[v as usize] = p;
                 }
                 let Some(mut vertices) =
-                    not_convex(points, triangles, adjacency, &free, &component)
+                    not_convex(points, triangles, adjacency, &free, &component, reach)
                 else {
                     return Err(format!(
-                        "a region of {} vertices around vertex {} outgrew its hemisphere \
+                        "a region of {} vertices around vertex {} outgrew {} \
                          on its way to a convex boundary",
                         component.len(),
-                        component[0]
+                        component[0],
+                        match reach {
+                            Reach::Hemisphere => "its hemisphere",
+                            Reach::Sphere => "the sphere",
+                        }
                     ));
                 };
                 if vertices.is_empty() {
@@ -588,6 +655,7 @@ fn not_convex(
     adjacency: &Adjacency,
     free: &[bool],
     component: &[u32],
+    reach: Reach,
 ) -> Option<Vec<u32>> {
     let mut region: Vec<u32> = component
         .iter()
@@ -675,7 +743,14 @@ fn not_convex(
         .copied()
         .filter(|&u| !free[u as usize] && !on_outer.contains(&u))
         .collect();
-    let chart = GnomonicChart::around(corners.iter().map(|&v| unit(v)))?;
+    let chart = Chart::for_region(
+        corners.iter().map(|&v| unit(v)),
+        reach,
+        points,
+        adjacency,
+        free,
+        component,
+    )?;
     let chart = |v: u32| chart.at(points[v as usize]);
     // Convex and simple: every corner turns left, and all of them once
     // round (a loop turning the other way round bounds the region's
@@ -721,6 +796,7 @@ fn tutte_region(
     free: &[bool],
     component: &[u32],
     weighting: Weighting,
+    reach: Reach,
 ) -> bool {
     let mut row = std::collections::HashMap::with_capacity(component.len());
     for (k, &v) in component.iter().enumerate() {
@@ -737,9 +813,14 @@ fn tutte_region(
     if boundary.is_empty() {
         return false;
     }
-    let Some(chart) =
-        GnomonicChart::around(boundary.iter().map(|&u| normalize(points[u as usize])))
-    else {
+    let Some(chart) = Chart::for_region(
+        boundary.iter().map(|&u| normalize(points[u as usize])),
+        reach,
+        points,
+        adjacency,
+        free,
+        component,
+    ) else {
         return false;
     };
     let size = component.len();
@@ -797,52 +878,6 @@ fn tutte_region(
     true
 }
 
-/// The gnomonic chart (central projection onto the tangent plane) at the mean
-/// of some unit directions: great arcs map to straight lines, so a triangle
-/// positive in the chart is positive on the sphere.
-struct GnomonicChart {
-    centre: Vec3,
-    e1: Vec3,
-    e2: Vec3,
-}
-
-impl GnomonicChart {
-    /// The chart at the mean of `directions`; None when one of them lies
-    /// outside the cap that [`CHART_COSINE`] bounds (not well inside one
-    /// hemisphere).
-    fn around(mut directions: impl Iterator<Item = Vec3> + Clone) -> Option<GnomonicChart> {
-        let centre = normalize(directions.clone().fold([0.0; 3], add));
-        if directions.any(|d| dot(d, centre) < CHART_COSINE) {
-            return None;
-        }
-        let helper = if centre[0].abs() < 0.6 {
-            [1.0, 0.0, 0.0]
-        } else {
-            [0.0, 1.0, 0.0]
-        };
-        let e1 = normalize(cross(helper, centre));
-        Some(GnomonicChart {
-            centre,
-            e1,
-            e2: cross(centre, e1),
-        })
-    }
-
-    /// Where the chart projects the point `p` (any positive length).
-    fn at(&self, p: Vec3) -> [f64; 2] {
-        let height = dot(p, self.centre);
-        [dot(p, self.e1) / height, dot(p, self.e2) / height]
-    }
-
-    /// The unit point that the chart projects to `x`.
-    fn point(&self, x: [f64; 2]) -> Vec3 {
-        normalize(add(
-            self.centre,
-            add(scale(self.e1, x[0]), scale(self.e2, x[1])),
-        ))
-    }
-}
-
 /// Moves each of `vertices` towards its target as far as (in halvings) its
 /// triangles stay positive; a sweep that breaks the embedding's degree is
 /// undone and ends the pull.
@@ -888,6 +923,10 @@ fn pull(
         }
     }
 }
+
+#[path = "mapped_chart.rs"]
+mod chart;
+use chart::{Chart, Reach};
 
 #[cfg(test)]
 #[path = "mapped_tests.rs"]
