@@ -51,12 +51,15 @@ def loop_remeshed(mesh: im.Mesh) -> im.Mesh:
 
 
 @pytest.mark.parametrize("seed", [0, 3])
-def test_a_pair_whose_noisy_map_the_rounds_left_folded_still_uses_the_map(seed: int) -> None:
+def test_a_pair_whose_noisy_map_folds_past_a_hemisphere_uses_the_registered_points(
+    seed: int,
+) -> None:
     """The hidden pair cheburashka rest → pose 04, B remeshed as ``hidden_pairs.py`` does
-    without gpytoolbox and moved by noise of 1e-13 of the diagonal: the untangling's rounds
-    left both candidate points folded for these seeds, and the rigid alignment missed the
-    map (5.34 % mean / 14.3 % p95); the convex growth untangles the spectral points
-    (measured 1.35 % / 5.04 %: the registered ones fold beyond a hemisphere there)."""
+    without gpytoolbox and moved by noise of 1e-13 of the diagonal: the registered points
+    fold a patch whose region no gnomonic chart holds, so the rounds left them folded and
+    the convex growth refused them, and the map fell to the spectral points (measured
+    1.35 % mean / 5.00 % p95); the untangling beyond a hemisphere (stereographic charts)
+    untangles the registered points (measured 1.02 % / 4.14 % and 4.05 %)."""
     a = im.load(data_file("cheburashka-poses", "cheburashka.obj"))
     truth = im.load(data_file("cheburashka-poses", "cheburashka__cheburashka-04.obj"))
     b = loop_remeshed(truth)
@@ -66,7 +69,8 @@ def test_a_pair_whose_noisy_map_the_rounds_left_folded_still_uses_the_map(seed: 
     common = im.correspond(a, noisy)
     report = common.report
     assert report["map_used"], report.get("map_warning")
+    assert report["map_preimages"] == "registered", report
     assert report["untangling_rounds"] > 60, report
     mean, p95 = map_error(common.positions("b")[: a.vertex_count], truth.positions)
     assert mean <= 0.02, (seed, mean)
-    assert p95 <= 0.055, (seed, p95)
+    assert p95 <= 0.05, (seed, p95)

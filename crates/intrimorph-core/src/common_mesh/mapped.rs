@@ -12,7 +12,11 @@
 //! region with the region's boundary fixed (central projection maps great
 //! arcs to straight lines, so positive triangles in the chart are positive
 //! on the sphere); what a non-convex boundary leaves inverted is untangled
-//! in the next round from that placement.
+//! in the next round from that placement. Where the rounds, and then a
+//! growth of the regions to convex boundaries, cannot untangle in gnomonic
+//! charts (a region's boundary not well inside one hemisphere), both are
+//! taken up again with the stereographic chart from a point of the region's
+//! complement for the regions no gnomonic chart holds ([`chart`]).
 //! Then every moved vertex is pulled back towards its mapped point as far
 //! as its triangles stay positive, so the untangled regions keep as much of
 //! the map as bijectivity allows. A feature's mapped point is its partner's
@@ -507,9 +511,9 @@ fn place_region(
 
 /// Where neither the rounds nor the convex growth could untangle in
 /// gnomonic charts (a region's boundary does not fit well inside one
-/// hemisphere: on cheburashka 04 with B's vertices moved by noise, a
-/// mirrored patch of 351 vertices whose ring of neighbours reaches round the
-/// sphere, and whose convex growth outgrows its hemisphere), both are taken
+/// hemisphere: on cheburashka 04 with B's vertices moved by noise, the
+/// region of a mirrored patch of 351 vertices, whose convex growth outgrows
+/// its hemisphere as well), both are taken
 /// up again from the mapped points with the stereographic chart from the
 /// region's complement where the gnomonic one cannot hold a region: the
 /// rounds first, then the convex growth. `report.rounds` counts the rounds
@@ -647,8 +651,8 @@ fn convexified(
 /// its boundary the fixed ones around it) from being a disk with a convex
 /// boundary in the gnomonic chart: reflex or straight corners of its outer
 /// boundary, vertices where the boundary touches itself, every vertex of a
-/// hole's boundary. Empty when it is one; None when the boundary does not
-/// fit well inside one hemisphere.
+/// hole's boundary. Empty when it is one; None when the boundary has no
+/// chart within `reach` ([`Chart::for_region`]).
 fn not_convex(
     points: &[Vec3],
     triangles: &[[u32; 3]],
@@ -788,7 +792,7 @@ enum Weighting {
 /// exactly, so a region spanning parts that A's embedding crowds (fingers)
 /// and parts it does not keeps each part's scale (uniform weights spread
 /// the crowded part's vertices over the rest). False, leaving the points,
-/// when the boundary does not fit well inside one hemisphere.
+/// when the boundary has no chart within `reach` ([`Chart::for_region`]).
 fn tutte_region(
     points: &mut [Vec3],
     targets: &[Vec3],

@@ -1,6 +1,7 @@
 //! The tests of [`super`], B's embedding through a map (docs/different-connectivity.md §2.4).
 
 use super::*;
+use crate::geometry::vector::cross;
 use crate::test_meshes::sphere;
 
 /// A UV sphere's unit points (a bijective embedding) and its triangles.
@@ -274,8 +275,15 @@ fn the_convex_growth_untangles_a_fold_in_a_spiral_on_its_own() {
     assert!(folded > 100, "{folded}");
     let adjacency = Adjacency::new(points.len(), &triangles);
     let mut moved = vec![false; points.len()];
-    let attempts = convexified(&mut points, &mapped, &triangles, &adjacency, &mut moved)
-        .expect("convex regions");
+    let attempts = convexified(
+        &mut points,
+        &mapped,
+        &triangles,
+        &adjacency,
+        &mut moved,
+        Reach::Hemisphere,
+    )
+    .expect("convex regions");
     assert!(attempts >= 1);
     let verdict = validity(&points, &triangles);
     assert!(verdict.is_bijective(), "{verdict:?}");
@@ -300,7 +308,14 @@ fn a_region_with_a_hole_or_a_reflex_corner_is_not_convex() {
     free[centre] = true;
     let star = vec![centre as u32];
     assert_eq!(
-        not_convex(&points, &triangles, &adjacency, &free, &star),
+        not_convex(
+            &points,
+            &triangles,
+            &adjacency,
+            &free,
+            &star,
+            Reach::Hemisphere
+        ),
         Some(Vec::new())
     );
     // The star's ring and the ring around it, without the centre: an
@@ -314,7 +329,105 @@ fn a_region_with_a_hole_or_a_reflex_corner_is_not_convex() {
     }
     let component = components(&annulus, &adjacency);
     assert_eq!(component.len(), 1);
-    let grow =
-        not_convex(&points, &triangles, &adjacency, &annulus, &component[0]).expect("charted");
+    let grow = not_convex(
+        &points,
+        &triangles,
+        &adjacency,
+        &annulus,
+        &component[0],
+        Reach::Hemisphere,
+    )
+    .expect("charted");
     assert!(grow.contains(&(centre as u32)), "{grow:?}");
+}
+
+/// A UV sphere's points with a cap of 100° radius around (1, 1, 1)/√3
+/// mirrored across a plane through its centre: every triangle inside the
+/// cap is inverted, and the ring around the cap lies beyond a hemisphere of
+/// its centre, so no gnomonic chart holds the region.
+fn mirrored_cap() -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let (mut points, triangles) = embedded_sphere();
+    let centre = normalize([1.0, 1.0, 1.0]);
+    let mirror = normalize([1.0, -1.0, 0.0]);
+    let edge = 100f64.to_radians().cos();
+    for p in &mut points {
+        if dot(*p, centre) > edge {
+            *p = sub(*p, scale(mirror, 2.0 * dot(*p, mirror)));
+        }
+    }
+    (points, triangles)
+}
+
+#[test]
+fn a_fold_past_a_hemisphere_refused_in_gnomonic_charts_untangles_in_stereographic_ones() {
+    let (mut points, triangles) = mirrored_cap();
+    let mapped = points.clone();
+    let folded = (0..triangles.len())
+        .filter(|&k| !positive(&points, triangles[k]))
+        .count();
+    assert!(folded > triangles.len() / 3, "{folded}");
+    // Within a hemisphere's reach the rounds leave it folded and the convex
+    // growth refuses it.
+    let adjacency = Adjacency::new(points.len(), &triangles);
+    let mut moved = vec![false; points.len()];
+    let mut report = Untangling::default();
+    let reach = Reach::Hemisphere;
+    let rounds = untangled_in_rounds(
+        &mut points,
+        &mapped,
+        &triangles,
+        &adjacency,
+        &mut report,
+        &mut moved,
+        reach,
+    );
+    assert!(!rounds);
+    points.copy_from_slice(&mapped);
+    let refusal = convexified(
+        &mut points,
+        &mapped,
+        &triangles,
+        &adjacency,
+        &mut moved,
+        reach,
+    )
+    .expect_err("beyond a hemisphere");
+    assert!(refusal.contains("hemisphere"), "{refusal}");
+    // The whole untangling goes on beyond them, to a bijection.
+    let mut points = mapped.clone();
+    let report = untangle(&mut points, &triangles).expect("untangled");
+    assert!(report.rounds > ROUNDS, "{report:?}");
+    assert_eq!(report.inverted, folded);
+    let verdict = validity(&points, &triangles);
+    assert!(verdict.is_bijective(), "{verdict:?}");
+    // Outside the freed regions nothing moved.
+    let kept = (0..points.len())
+        .filter(|&v| points[v] == mapped[v])
+        .count();
+    assert!(kept >= points.len() - report.moved, "{report:?}");
+}
+
+#[test]
+fn the_stereographic_chart_lifts_back_its_points_and_keeps_the_orientation() {
+    let pole = normalize([0.3, -0.5, 0.8]);
+    let chart = Chart::stereographic(pole);
+    let (points, triangles) = embedded_sphere();
+    for &p in &points {
+        if dot(p, pole) > 0.9 {
+            continue;
+        }
+        let back = chart.point(chart.at(p));
+        let d = sub(back, p);
+        assert!(dot(d, d).sqrt() < 1e-12, "{p:?} -> {back:?}");
+    }
+    // Conformal and oriented as seen from outside: the sphere's small
+    // triangles away from the pole are positive in the chart too.
+    for t in triangles {
+        if t.iter().any(|&v| dot(points[v as usize], pole) > 0.5) {
+            continue;
+        }
+        let [a, b, c] = t.map(|v| chart.at(points[v as usize]));
+        let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+        assert!(area > 0.0, "{t:?}");
+    }
 }
