@@ -219,14 +219,16 @@ class Morph:
     def _split(
         self, a: Mesh, b: Mesh, mode: TriangulateMode, tolerance: float
     ) -> tuple[Mesh, Mesh]:
-        if mode == "none":
+        if mode not in ("nonplanar", "all", "none"):
+            raise ValueError(f"triangulate must be 'nonplanar', 'all' or 'none', got {mode!r}")
+        # A mesh of triangles has nothing to split (its faces' non-planarity,
+        # computed for the check, would be 0 everywhere: 0.1 s at 1.3 M faces).
+        if mode == "none" or a.halfedge_count == 3 * a.face_count:
             return a, b
         if mode == "all":
             mask = a.face_sizes > 3
-        elif mode == "nonplanar":
-            mask = (a.face_nonplanarity > tolerance) | (b.face_nonplanarity > tolerance)
         else:
-            raise ValueError(f"triangulate must be 'nonplanar', 'all' or 'none', got {mode!r}")
+            mask = (a.face_nonplanarity > tolerance) | (b.face_nonplanarity > tolerance)
         count = int(mask.sum())
         if count == 0:
             return a, b
@@ -333,8 +335,9 @@ class Morph:
 
 
 def triangle_count(mesh: Mesh) -> int:
-    """The triangles of ``mesh`` with each polygon counted as its fan."""
-    return int(mesh.face_sizes.sum()) - 2 * mesh.face_count
+    """The triangles of ``mesh`` with each polygon counted as its fan: a face of k corners
+    is k − 2 triangles (from the counts; no per-face array is made)."""
+    return mesh.halfedge_count - 2 * mesh.face_count
 
 
 def frames_in_chunks(

@@ -47,7 +47,7 @@ use super::keyframes::KeyPlacement;
 use super::orientation::Orientation;
 use super::pieces::{pieces, pieces2, split_by, PIECE};
 use super::refine::{RefineScratch, Refinement};
-use super::tree::{in_two_runs, level_ends, spanning_tree, tree_steps, StepColumns, StepRuns};
+use super::tree::{FrameTree, StepColumns, StepRuns};
 use super::volume::{
     Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
 };
@@ -221,11 +221,6 @@ impl IntrinsicPlan {
             .collect();
         let bend = ScalarPath::through_angles(times, &bends);
         let collapsed = collapsed_edges(&parameters);
-        let tree = spanning_tree(c, bend.variation(), &collapsed);
-        let (steps, runs) = in_two_runs(tree_steps(c, &tree, root), c.face_count());
-        let off_tree = (0..c.edge_count() as u32)
-            .filter(|&e| !tree[e as usize])
-            .collect();
         // An edge collapsed to a point on one side has no direction there:
         // its transition is made of filled-in angles and the other side's
         // bend, so the synchronisation must not believe it.
@@ -261,40 +256,40 @@ impl IntrinsicPlan {
         // factor is held; the face graph's ordering beside it.
         let (solve, face_ordering) = VertexSolve::beside_face_ordering(c, vertex_weights);
         let solve = solve.with_steps();
-        let frame_solve = VertexSolve::for_steps(face_ordering, Some(fold_weights));
-        let ends = MorphPair {
-            a: first.clone(),
-            b: keys[keys.len() - 1].clone(),
-        };
-        let placement = KeyPlacement::new(sequence);
+        // The face graph's factorisation runs alone, so what needs no factor
+        // is made on the other core meanwhile.
+        let (frame_solve, rest) = rayon::join(
+            || VertexSolve::for_steps(face_ordering, Some(fold_weights)),
+            || {
+                let tree = (bend.variation(), collapsed.as_slice(), root);
+                BesideFactors::new(sequence, &triangles, tree, refine, volume)
+            },
+        );
         IntrinsicPlan {
             connectivity: connectivity.clone(),
             length,
-            triangle_edges: triangles
-                .iter()
-                .map(|&h| [0, 1, 2].map(|k| c.edge(HalfedgeId(h + k)).0))
-                .collect(),
+            triangle_edges: rest.triangle_edges,
             triangles,
             polygon_halfedges,
             polygon_turn,
             root,
             root_frame,
-            level_ends: level_ends(&steps, runs, c.face_count()),
-            steps: StepColumns::of(&steps),
-            runs,
+            level_ends: rest.tree.level_ends,
+            steps: rest.tree.steps,
+            runs: rest.tree.runs,
             bend,
             frame_solve,
-            off_tree,
-            sides: edge_sides(c),
+            off_tree: rest.tree.off_tree,
+            sides: rest.sides,
             solve,
-            refinement: (refine > 0).then(|| Refinement::through(sequence, refine)),
-            volume: (volume != VolumeTarget::Unconstrained).then(|| VolumeCorrection::new(&ends)),
+            refinement: rest.refinement,
             volume_path: (keys.len() > 2 && volume != VolumeTarget::Unconstrained).then(|| {
                 let volumes = sequence.per_key(|k| vec![k.volume()]);
                 ScalarPath::through(times, &volumes, Scale::Limited)
             }),
-            orientation: Orientation::through(&placement.positions),
-            keys: placement,
+            volume: rest.volume,
+            orientation: rest.orientation,
+            keys: rest.placement,
         }
     }
 
@@ -559,6 +554,59 @@ impl IntrinsicPlan {
             // sides are every edge's.
             unsafe { kernel.run(first..first + vectors.len()) };
         });
+    }
+}
+
+/// What the plan holds that needs no factor, made beside the
+/// factorisations ([`IntrinsicPlan::through`]).
+struct BesideFactors {
+    tree: FrameTree,
+    sides: EdgeSides,
+    triangle_edges: Vec<[u32; 3]>,
+    refinement: Option<Refinement>,
+    volume: Option<VolumeCorrection>,
+    placement: KeyPlacement,
+    orientation: Orientation,
+}
+
+impl BesideFactors {
+    /// For the keys of `sequence`, the triangles by their first half-edge,
+    /// the tree from its edges' dihedral variation, which are collapsed and
+    /// its root face, `refine` steps and the volume target.
+    fn new(
+        sequence: &MorphSequence,
+        triangles: &[u32],
+        (variation, collapsed, root): (&[f64], &[bool], u32),
+        refine: usize,
+        volume: VolumeTarget,
+    ) -> BesideFactors {
+        let c = &**sequence.connectivity();
+        let sides = edge_sides(c);
+        let tree = FrameTree::new(
+            c,
+            (&sides.face, &sides.twin_face),
+            variation,
+            collapsed,
+            root,
+        );
+        let keys = sequence.keys();
+        let ends = MorphPair {
+            a: keys[0].clone(),
+            b: keys[keys.len() - 1].clone(),
+        };
+        let placement = KeyPlacement::new(sequence);
+        BesideFactors {
+            tree,
+            sides,
+            triangle_edges: triangles
+                .iter()
+                .map(|&h| [0, 1, 2].map(|k| c.edge(HalfedgeId(h + k)).0))
+                .collect(),
+            refinement: (refine > 0).then(|| Refinement::through(sequence, refine)),
+            volume: (volume != VolumeTarget::Unconstrained).then(|| VolumeCorrection::new(&ends)),
+            orientation: Orientation::through(&placement.positions),
+            placement,
+        }
     }
 }
 

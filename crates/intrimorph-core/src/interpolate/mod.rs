@@ -405,6 +405,11 @@ fn plan_keys(
 /// The polygons off their plane in any key split, as in key 0.
 fn split_nonplanar_keys(sequence: &MorphSequence) -> Option<MorphSequence> {
     let c = sequence.connectivity();
+    // Triangles have no polygon to split: their non-planarity (0) is not
+    // computed, nor kept in the keys (8 bytes a face each).
+    if c.halfedge_count() == 3 * c.face_count() {
+        return None;
+    }
     let keys = sequence.keys();
     let mut worst = keys[0].face_nonplanarities().to_vec();
     for key in &keys[1..] {

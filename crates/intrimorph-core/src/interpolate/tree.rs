@@ -3,7 +3,7 @@
 //! and their split into runs that two cores take at once.
 
 use super::pieces::PIECE;
-use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
+use crate::mesh::{Connectivity, FaceId, HalfedgeId};
 use std::collections::VecDeque;
 
 /// Dihedral changes closer than this (radians) count as equal for the tree.
@@ -61,7 +61,7 @@ pub(super) struct StepRuns {
 }
 
 /// The breadth-first `steps` reordered into [`StepRuns`].
-pub(super) fn in_two_runs(steps: Vec<TreeStep>, face_count: usize) -> (Vec<TreeStep>, StepRuns) {
+fn in_two_runs(steps: Vec<TreeStep>, face_count: usize) -> (Vec<TreeStep>, StepRuns) {
     if steps.len() < 4 * PIECE {
         let all = steps.len();
         let runs = StepRuns {
@@ -145,17 +145,67 @@ pub(super) fn level_ends(steps: &[TreeStep], runs: StepRuns, face_count: usize) 
     ends
 }
 
-/// Kruskal's minimum spanning tree of the face graph, collapsed edges last,
+/// The plan's spanning tree as a frame reads it: its steps from the root in
+/// runs and levels, and the edges off it (the only ones with a residual
+/// after the frames are carried).
+pub(super) struct FrameTree {
+    pub(super) steps: StepColumns,
+    pub(super) runs: StepRuns,
+    pub(super) level_ends: Vec<u32>,
+    pub(super) off_tree: Vec<u32>,
+}
+
+impl FrameTree {
+    /// The tree of [`spanning_tree`] from the face `root`, each edge between
+    /// the faces `face[e]` and `twin_face[e]` (those of its half-edge and
+    /// twin).
+    pub(super) fn new(
+        c: &Connectivity,
+        (face, twin_face): (&[u32], &[u32]),
+        variation: &[f64],
+        collapsed: &[bool],
+        root: u32,
+    ) -> FrameTree {
+        let tree = spanning_tree(c.face_count(), (face, twin_face), variation, collapsed);
+        let (steps, runs) = in_two_runs(tree_steps(c, &tree, root), c.face_count());
+        FrameTree {
+            level_ends: level_ends(&steps, runs, c.face_count()),
+            steps: StepColumns::of(&steps),
+            runs,
+            off_tree: (0..tree.len() as u32)
+                .filter(|&e| !tree[e as usize])
+                .collect(),
+        }
+    }
+}
+
+/// Kruskal's minimum spanning tree of the face graph (`face_count` faces,
+/// edge e between `face[e]` and `twin_face[e]`), collapsed edges last,
 /// edge cost the dihedral angle's total |change| over the keys (`variation`;
 /// a pair's |B − A|) in steps of [`TIE`] (ties by edge index). Costs equal up to rounding — every edge of a rigid part has a
 /// change of ~1e-16, which a rotated copy of the input rounds differently —
 /// must tie, or the tree, and with it the in-between, would turn with noise.
-pub(super) fn spanning_tree(c: &Connectivity, variation: &[f64], collapsed: &[bool]) -> Vec<bool> {
-    let mut order: Vec<u32> = (0..c.edge_count() as u32).collect();
-    let cost = |e: u32| (variation[e as usize] / TIE).round() as u64;
-    // The keys are distinct (they end with the edge): any sort gives one order.
-    order.sort_unstable_by_key(|&e| (collapsed[e as usize], cost(e), e));
-    let mut parent: Vec<u32> = (0..c.face_count() as u32).collect();
+fn spanning_tree(
+    face_count: usize,
+    (face, twin_face): (&[u32], &[u32]),
+    variation: &[f64],
+    collapsed: &[bool],
+) -> Vec<bool> {
+    // Each edge's key (collapsed, cost, edge) packed once into one integer,
+    // in that order of significance, rather than recomputed in every
+    // comparison (a third of the tree's time at 1.31 M faces). The keys are
+    // distinct (they end with the edge): any sort gives one order.
+    let mut order: Vec<u128> = variation
+        .iter()
+        .zip(collapsed)
+        .enumerate()
+        .map(|(e, (&change, &gone))| {
+            let cost = (change / TIE).round() as u64;
+            (u128::from(gone) << 127) | (u128::from(cost) << 32) | e as u128
+        })
+        .collect();
+    order.sort_unstable();
+    let mut parent: Vec<u32> = (0..face_count as u32).collect();
     fn root(parent: &mut [u32], mut x: u32) -> u32 {
         while parent[x as usize] != x {
             let up = parent[parent[x as usize] as usize];
@@ -164,14 +214,13 @@ pub(super) fn spanning_tree(c: &Connectivity, variation: &[f64], collapsed: &[bo
         }
         x
     }
-    let mut tree = vec![false; c.edge_count()];
-    for e in order {
-        let h = c.edge_halfedge(EdgeId(e));
-        let (a, b) = (c.face(h).0, c.face(c.twin(h)).0);
-        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+    let mut tree = vec![false; variation.len()];
+    for key in order {
+        let e = key as u32 as usize;
+        let (ra, rb) = (root(&mut parent, face[e]), root(&mut parent, twin_face[e]));
         if ra != rb {
             parent[ra as usize] = rb;
-            tree[e as usize] = true;
+            tree[e] = true;
         }
     }
     tree
@@ -179,7 +228,7 @@ pub(super) fn spanning_tree(c: &Connectivity, variation: &[f64], collapsed: &[bo
 
 /// The tree's edges breadth first from `root`, each as a step from the face
 /// already reached to the new one.
-pub(super) fn tree_steps(c: &Connectivity, tree: &[bool], root: u32) -> Vec<TreeStep> {
+fn tree_steps(c: &Connectivity, tree: &[bool], root: u32) -> Vec<TreeStep> {
     let mut reached = vec![false; c.face_count()];
     let mut queue = VecDeque::from([root]);
     reached[root as usize] = true;
