@@ -1,7 +1,7 @@
 """A frame of ``intrinsic`` split into its steps (issue 26), from the core's example
 ``intrinsic_steps`` (built here with cargo in release): per step the median and the least
 time over ``--frames`` frames at distinct t, the plan's time, the memory after the inputs,
-the plan and one frame, and a hash of three frames' bits (a reorganisation that keeps
+the plan and one frame, the CPU time per frame of the whole evaluations (all threads), and a hash of three frames' bits (a reorganisation that keeps
 them gives the same hash).
 
 Usage: python benchmarks/bench_frame_steps.py [--meshes cheburashka,icosphere-6]
@@ -50,6 +50,8 @@ def parse(text: str) -> dict[str, object]:
         words = line.split()
         if "plan" in words and line.endswith(" s"):
             row["plan_s"] = float(words[-2])
+        elif line.startswith("CPU per frame"):
+            row["cpu_ms_per_frame"] = float(words[-2])
         elif line.startswith("frames' hash"):
             row["hash"] = words[-1]
         elif line.endswith("GB peak"):

@@ -70,6 +70,22 @@ fn memory() -> String {
     )
 }
 
+/// The CPU time this process has used (user and system, all threads), in
+/// seconds, from `/proc/self/stat` (clock ticks of 1/100 s); NaN elsewhere.
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // The fields after the command's closing parenthesis; utime and stime
+    // are the 14th and 15th of the whole line.
+    let fields: Vec<&str> = stat
+        .rsplit_once(')')
+        .map_or(vec![], |(_, rest)| rest.split_whitespace().collect());
+    let ticks = |k: usize| fields.get(k).and_then(|f| f.parse::<f64>().ok());
+    match (ticks(11), ticks(12)) {
+        (Some(user), Some(system)) => (user + system) / 100.0,
+        _ => f64::NAN,
+    }
+}
+
 fn median_and_least(mut values: Vec<f64>) -> (f64, f64) {
     values.sort_by(f64::total_cmp);
     (values[values.len() / 2], values[0])
@@ -122,6 +138,7 @@ fn main() {
         }
     }
     let mut workspace = plan.workspace();
+    let cpu_start = cpu_seconds();
     let whole: Vec<f64> = times
         .iter()
         .map(|&t| {
@@ -130,6 +147,7 @@ fn main() {
             start.elapsed().as_secs_f64()
         })
         .collect();
+    let cpu_per_frame = (cpu_seconds() - cpu_start) / times.len() as f64;
     println!(
         "{} vertices, {} faces, {} threads: plan {:.3} s",
         pair.a.vertex_count(),
@@ -167,4 +185,5 @@ fn main() {
         1e3 * median,
         1e3 * least
     );
+    println!("CPU per frame: {:.3} ms", 1e3 * cpu_per_frame);
 }

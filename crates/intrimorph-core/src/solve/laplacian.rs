@@ -9,6 +9,7 @@
 
 use super::cholesky::{fill_reducing_order, plain_lower_factor, DISSECTION_ONLY_NODES};
 use super::dissection::Dissected;
+use super::supernodal::{Supernodes, SupernodesRef, RELAXATION};
 use crate::geometry::vector::{scale, Vec3};
 use crate::mesh::{Connectivity, EdgeId};
 use faer::sparse::linalg::triangular_solve::{
@@ -57,11 +58,8 @@ pub struct VertexSolve {
     slot: Vec<u32>,
     /// Each link's weight in the least squares.
     weight: Vec<f64>,
-    /// The Cholesky factor L of the reduced Laplacian, as a plain sparse
-    /// lower-triangular matrix (diagonal first in each column): its pattern
-    /// and its values.
-    pattern: SymbolicSparseColMat<u32>,
-    values: FactorValues,
+    /// The Cholesky factor L of the reduced Laplacian.
+    factor: StoredFactor,
     /// For the approximate solves beside exact ones
     /// ([`VertexSolve::with_steps`]).
     steps: Steps,
@@ -77,19 +75,27 @@ enum Steps {
     Fused,
 }
 
-/// A factor's values: in double precision, or, for the approximate solves
-/// of a large graph ([`VertexSolve::for_steps`]), in single precision.
-enum FactorValues {
-    Double(Vec<f64>),
-    Single(Vec<f32>),
+/// A factor in double precision, or, for the approximate solves of a large
+/// graph ([`VertexSolve::for_steps`]), in single precision: as a plain
+/// sparse lower-triangular matrix (diagonal first in each column: its
+/// pattern and values), or, on a mesh of more than [`SUPERNODAL_VERTICES`]
+/// vertices, by supernodes.
+enum StoredFactor {
+    Double(SymbolicSparseColMat<u32>, Vec<f64>),
+    Single(SymbolicSparseColMat<u32>, Vec<f32>),
+    SupernodalDouble(Supernodes<f64>),
+    SupernodalSingle(Supernodes<f32>),
 }
 
-/// A factor's values, borrowed.
-#[derive(Clone, Copy)]
-enum Values<'a> {
-    Double(&'a [f64]),
-    Single(&'a [f32]),
-}
+/// Meshes with more vertices than this solve both their graphs (vertices
+/// and faces) on the factor's supernodes ([`super::supernodal`]): at 41 k
+/// vertices, where the factors stay in cache and the column-by-column
+/// substitution waits on its scattered updates, XXX. Smaller meshes keep
+/// the plain factor and so their results to the bit (the supernodal
+/// substitution sums in another order); the gate is on the mesh, not the
+/// graph, so that a mesh's face graph (twice its vertices) is on the same
+/// side as its vertex graph.
+pub const SUPERNODAL_VERTICES: usize = 30_000;
 
 /// Graphs with more nodes than this keep a factor for approximate solves
 /// ([`VertexSolve::for_steps`]) in single precision: 8 bytes an entry with its row instead of 12 to stream per
@@ -114,8 +120,16 @@ pub const SINGLE_PRECISION_NODES: usize = 100_000;
 /// copy of the factor took 1.75 times (and the copy 0.28 GB); the frame's mean edge error +0.07 % relative, its vertices within
 /// 1.2e-5 of the diagonal of the separate pass's. Smaller graphs keep their
 /// own pass, in double precision (no faster in single precision where the
-/// factor stays in cache), and so their results to the bit.
-pub const FUSED_STEP_NODES: usize = 100_000;
+/// factor stays in cache), and so their results to the bit. At 41 k
+/// vertices (twisted icosphere-6) the gate saves the frames that correct
+/// their volume (most of them) a whole solve, with the same quality change
+/// as at 164 k and 655 k: the mean edge error at t = 0.5 5.109e-3 →
+/// 5.113e-3 (+0.07 %; +0.04 % and +0.03 % at t = 0.25 and 0.75), the
+/// vertices within 1.2e-5 of the diagonal of the separate pass's (mean
+/// 8.1e-6), the volume at the band's edge as before. The gate is below the
+/// common-domain truth cases' and `benchmarks/quality.py`'s meshes (at most
+/// ~25 k vertices), which keep their results to the bit.
+pub const FUSED_STEP_NODES: usize = 30_000;
 
 /// A graph's links and a fill-reducing order of its nodes: the part of a
 /// [`VertexSolve`] that needs no weights, so that the plan can order two
@@ -126,6 +140,9 @@ pub struct GraphOrdering {
     slot: Vec<u32>,
     /// The sizes of the outermost cut's two parts, in rows.
     halves: [usize; 2],
+    /// Whether the factor is kept by supernodes (the mesh has more than
+    /// [`SUPERNODAL_VERTICES`] vertices).
+    supernodal: bool,
 }
 
 impl GraphOrdering {
@@ -137,7 +154,7 @@ impl GraphOrdering {
                 [u.0, v.0]
             })
             .collect();
-        GraphOrdering::new(c.vertex_count(), ends)
+        GraphOrdering::new(c.vertex_count(), ends, supernodal(c))
     }
 
     /// The dual graph: one node per face, one link per edge from the face of
@@ -149,13 +166,17 @@ impl GraphOrdering {
                 [c.face(h).0, c.face(c.twin(h)).0]
             })
             .collect();
-        GraphOrdering::new(c.face_count(), ends)
+        GraphOrdering::new(c.face_count(), ends, supernodal(c))
     }
 
     /// Each node's row in the system reduced by node 0 (which is held), in
     /// a fill-reducing order; node 0 gets the row past the end.
-    fn new(nodes: usize, ends: Vec<[u32; 2]>) -> GraphOrdering {
-        GraphOrdering::in_order(nodes, ends, fill_reducing_order)
+    fn new(nodes: usize, ends: Vec<[u32; 2]>, supernodal: bool) -> GraphOrdering {
+        let ordering = GraphOrdering::in_order(nodes, ends, fill_reducing_order);
+        GraphOrdering {
+            supernodal,
+            ..ordering
+        }
     }
 
     /// [`GraphOrdering::new`] with the fill-reducing order `order`.
@@ -177,8 +198,14 @@ impl GraphOrdering {
             ends,
             slot,
             halves: dissected.halves,
+            supernodal: false,
         }
     }
+}
+
+/// Whether the solves on `c`'s graphs keep their factors by supernodes.
+fn supernodal(c: &Connectivity) -> bool {
+    c.vertex_count() > supernodal_vertices()
 }
 
 impl VertexSolve {
@@ -245,7 +272,10 @@ impl VertexSolve {
         // A factor without halves (none past FUSED_STEP_NODES measured so
         // far; the tests' small meshes) is fused too: its exact columns are
         // then the plain solve's to rounding, not to the bit.
-        let double = matches!(self.values, FactorValues::Double(_));
+        let double = matches!(
+            self.factor,
+            StoredFactor::Double(..) | StoredFactor::SupernodalDouble(_)
+        );
         if double && self.slot.len() > fused_step_nodes() {
             self.steps = Steps::Fused;
         }
@@ -260,7 +290,12 @@ impl VertexSolve {
     }
 
     fn factored(ordering: GraphOrdering, weight: Option<Vec<f64>>, single: bool) -> VertexSolve {
-        let GraphOrdering { ends, slot, halves } = ordering;
+        let GraphOrdering {
+            ends,
+            slot,
+            halves,
+            supernodal,
+        } = ordering;
         let weight = weight.unwrap_or_else(|| vec![1.0; ends.len()]);
         let rows = slot.len() - 1;
         let mut lower = Vec::with_capacity(ends.len() + rows);
@@ -278,21 +313,33 @@ impl VertexSolve {
             .expect("a Laplacian is a valid sparse matrix");
         // The plan's peak memory is the factorisation's: no triplets then.
         drop(lower);
-        let factor = plain_lower_factor(&matrix);
-        drop(matrix);
-        let halves = independent_halves(factor.as_ref(), halves);
-        let (pattern, values) = factor.into_parts();
-        let values = if single {
-            FactorValues::Single(values.iter().map(|&v| v as f32).collect())
+        let (factor, halves) = if supernodal {
+            let factor = Supernodes::factor(&matrix, RELAXATION, halves);
+            drop(matrix);
+            let halves = independent_supernodal_halves(&factor, halves);
+            let factor = if single {
+                StoredFactor::SupernodalSingle(factor.map(|v| v as f32))
+            } else {
+                StoredFactor::SupernodalDouble(factor)
+            };
+            (factor, halves)
         } else {
-            FactorValues::Double(values)
+            let factor = plain_lower_factor(&matrix);
+            drop(matrix);
+            let halves = independent_halves(factor.as_ref(), halves);
+            let (pattern, values) = factor.into_parts();
+            let factor = if single {
+                StoredFactor::Single(pattern, values.iter().map(|&v| v as f32).collect())
+            } else {
+                StoredFactor::Double(pattern, values)
+            };
+            (factor, halves)
         };
         VertexSolve {
             ends,
             slot,
             weight,
-            pattern,
-            values,
+            factor,
             steps: Steps::Apart,
             halves,
         }
@@ -306,7 +353,7 @@ impl VertexSolve {
         SolveScratch {
             gathered: vec![[0.0; 3]; self.slot.len()],
             cut_updates: [vec![[0.0; 3]; cut], vec![[0.0; 3]; cut]],
-            columns: Mat::zeros(if self.halves.is_some() { 0 } else { rows }, 3),
+            columns: Mat::zeros(if self.faer_solves() { rows } else { 0 }, 3),
             fused: fused(self.slot.len()),
             fused_cut_updates: [fused(cut), fused(cut)],
         }
@@ -369,17 +416,21 @@ impl VertexSolve {
         for (&r, b) in self.slot.iter().zip(step_rhs) {
             wide[r as usize][3..].copy_from_slice(b);
         }
-        let FactorValues::Double(values) = &self.values else {
-            unreachable!("a fused solve has a double-precision factor")
-        };
-        let factor = Lower::new(self.pattern.as_ref(), values);
         let x = &mut wide[..rows];
-        match self.halves {
-            Some(halves) => in_halves(factor, halves, x, &mut scratch.fused_cut_updates),
-            None => {
-                forward(factor, 0..rows, x, 0, &mut [], rows);
-                backward(factor, 0..rows, x, 0, &[], rows);
+        let cut_updates = &mut scratch.fused_cut_updates;
+        match &self.factor {
+            StoredFactor::Double(pattern, values) => {
+                substitute(
+                    Lower::new(pattern.as_ref(), values),
+                    self.halves,
+                    x,
+                    cut_updates,
+                );
             }
+            StoredFactor::SupernodalDouble(factor) => {
+                substitute(factor.as_ref(), self.halves, x, cut_updates);
+            }
+            _ => unreachable!("a fused solve has a double-precision factor"),
         }
         for ((p, q), &r) in out.iter_mut().zip(step_out.iter_mut()).zip(&self.slot) {
             let row = wide.get(r as usize).filter(|_| (r as usize) < rows);
@@ -394,21 +445,12 @@ impl VertexSolve {
     /// million faces (memory, not arithmetic): all three columns in one pass
     /// over it, and the two halves of the outermost cut at once.
     fn back_substitute(&self, scratch: &mut SolveScratch, out: &mut [Vec3]) {
-        let values = match &self.values {
-            FactorValues::Double(values) => Values::Double(values),
-            FactorValues::Single(values) => Values::Single(values),
-        };
-        self.substitute(values, scratch, out);
-    }
-
-    /// [`VertexSolve::back_substitute`] with the factor's values `values`.
-    fn substitute(&self, values: Values<'_>, scratch: &mut SolveScratch, out: &mut [Vec3]) {
         let rows = self.slot.len() - 1;
-        let pattern = self.pattern.as_ref();
         let x = &mut scratch.gathered[..rows];
-        match (values, self.halves) {
-            (Values::Double(values), None) => {
-                let factor = SparseColMatRef::new(pattern, values);
+        let cut_updates = &mut scratch.cut_updates;
+        match &self.factor {
+            StoredFactor::Double(pattern, values) if self.halves.is_none() => {
+                let factor = SparseColMatRef::new(pattern.as_ref(), values);
                 // faer's triangular solves on the three columns apart, as
                 // before the halves (their results, to the bit, where
                 // minimum degree orders the graph).
@@ -433,18 +475,27 @@ impl VertexSolve {
                     }
                 }
             }
-            (Values::Single(values), None) => {
-                let factor = Lower::new(pattern, values);
-                forward(factor, 0..rows, x, 0, &mut [], rows);
-                backward(factor, 0..rows, x, 0, &[], rows);
+            StoredFactor::Double(pattern, values) => {
+                substitute(
+                    Lower::new(pattern.as_ref(), values),
+                    self.halves,
+                    x,
+                    cut_updates,
+                );
             }
-            (Values::Double(values), Some(halves)) => {
-                let factor = Lower::new(pattern, values);
-                in_halves(factor, halves, x, &mut scratch.cut_updates);
+            StoredFactor::Single(pattern, values) => {
+                substitute(
+                    Lower::new(pattern.as_ref(), values),
+                    self.halves,
+                    x,
+                    cut_updates,
+                );
             }
-            (Values::Single(values), Some(halves)) => {
-                let factor = Lower::new(pattern, values);
-                in_halves(factor, halves, x, &mut scratch.cut_updates);
+            StoredFactor::SupernodalDouble(factor) => {
+                substitute(factor.as_ref(), self.halves, x, cut_updates);
+            }
+            StoredFactor::SupernodalSingle(factor) => {
+                substitute(factor.as_ref(), self.halves, x, cut_updates);
             }
         }
         let x = &scratch.gathered[..rows];
@@ -453,12 +504,36 @@ impl VertexSolve {
             *p = if r < rows { x[r] } else { [0.0; 3] };
         }
     }
+
+    /// Whether the solve runs faer's triangular solves (a plain
+    /// double-precision factor without halves).
+    fn faer_solves(&self) -> bool {
+        matches!(self.factor, StoredFactor::Double(..)) && self.halves.is_none()
+    }
+}
+
+/// Both triangular solves of `x` in place: in halves where the factor has
+/// them, else in one pass.
+fn substitute<T: Triangular, const N: usize>(
+    factor: T,
+    halves: Option<Halves>,
+    x: &mut [[f64; N]],
+    cut_updates: &mut [Vec<[f64; N]>; 2],
+) {
+    let rows = x.len();
+    match halves {
+        Some(halves) => in_halves(factor, halves, x, cut_updates),
+        None => {
+            factor.forward(0..rows, x, 0, &mut [], rows);
+            factor.backward(0..rows, x, 0, &[], rows);
+        }
+    }
 }
 
 /// Both triangular solves of `x` in place, the two halves of the outermost
 /// cut at once.
-fn in_halves<V: Value, const N: usize>(
-    factor: Lower<'_, V>,
+fn in_halves<T: Triangular, const N: usize>(
+    factor: T,
     Halves {
         first_end,
         cut_start,
@@ -474,17 +549,10 @@ fn in_halves<V: Value, const N: usize>(
         let (first, rest) = x.split_at_mut(first_end);
         let second = &mut rest[..cut_start - first_end];
         rayon::join(
-            || forward(factor, 0..first_end, first, 0, first_updates, cut_start),
+            || factor.forward(0..first_end, first, 0, first_updates, cut_start),
             || {
                 let columns = first_end..cut_start;
-                forward(
-                    factor,
-                    columns,
-                    second,
-                    first_end,
-                    second_updates,
-                    cut_start,
-                )
+                factor.forward(columns, second, first_end, second_updates, cut_start)
             },
         );
     }
@@ -492,23 +560,14 @@ fn in_halves<V: Value, const N: usize>(
     for ((value, a), b) in cut.iter_mut().zip(&*first_updates).zip(&*second_updates) {
         *value = plus(*value, plus(*a, *b));
     }
-    forward(factor, cut_start..rows, cut, cut_start, &mut [], rows);
-    backward(factor, cut_start..rows, cut, cut_start, &[], rows);
+    factor.forward(cut_start..rows, cut, cut_start, &mut [], rows);
+    factor.backward(cut_start..rows, cut, cut_start, &[], rows);
     let (halves, cut) = x.split_at_mut(cut_start);
     let (first, second) = halves.split_at_mut(first_end);
     let cut = &*cut;
     rayon::join(
-        || backward(factor, 0..first_end, first, 0, cut, cut_start),
-        || {
-            backward(
-                factor,
-                first_end..cut_start,
-                second,
-                first_end,
-                cut,
-                cut_start,
-            )
-        },
+        || factor.backward(0..first_end, first, 0, cut, cut_start),
+        || factor.backward(first_end..cut_start, second, first_end, cut, cut_start),
     );
 }
 
@@ -516,6 +575,73 @@ fn in_halves<V: Value, const N: usize>(
 trait Value: Copy + Into<f64> + Sync {}
 impl Value for f64 {}
 impl Value for f32 {}
+
+/// A lower-triangular factor's two substitutions over a range of its
+/// columns (see [`forward`] and [`backward`]).
+trait Triangular: Copy + Sync + Send {
+    fn forward<const N: usize>(
+        self,
+        columns: Range<usize>,
+        own: &mut [[f64; N]],
+        own_start: usize,
+        cut: &mut [[f64; N]],
+        cut_start: usize,
+    );
+    fn backward<const N: usize>(
+        self,
+        columns: Range<usize>,
+        own: &mut [[f64; N]],
+        own_start: usize,
+        cut: &[[f64; N]],
+        cut_start: usize,
+    );
+}
+
+impl<V: Value> Triangular for Lower<'_, V> {
+    fn forward<const N: usize>(
+        self,
+        columns: Range<usize>,
+        own: &mut [[f64; N]],
+        own_start: usize,
+        cut: &mut [[f64; N]],
+        cut_start: usize,
+    ) {
+        forward(self, columns, own, own_start, cut, cut_start);
+    }
+    fn backward<const N: usize>(
+        self,
+        columns: Range<usize>,
+        own: &mut [[f64; N]],
+        own_start: usize,
+        cut: &[[f64; N]],
+        cut_start: usize,
+    ) {
+        backward(self, columns, own, own_start, cut, cut_start);
+    }
+}
+
+impl<V: Value> Triangular for SupernodesRef<'_, V> {
+    fn forward<const N: usize>(
+        self,
+        columns: Range<usize>,
+        own: &mut [[f64; N]],
+        own_start: usize,
+        cut: &mut [[f64; N]],
+        cut_start: usize,
+    ) {
+        SupernodesRef::forward(self, columns, own, own_start, cut, cut_start);
+    }
+    fn backward<const N: usize>(
+        self,
+        columns: Range<usize>,
+        own: &mut [[f64; N]],
+        own_start: usize,
+        cut: &[[f64; N]],
+        cut_start: usize,
+    ) {
+        SupernodesRef::backward(self, columns, own, own_start, cut, cut_start);
+    }
+}
 
 /// A plain lower-triangular factor: per column, its rows (the diagonal
 /// first) and values.
@@ -552,6 +678,22 @@ fn independent_halves(
         .iter()
         .any(|&r| (first_end..cut_start).contains(&(r as usize)));
     (first > 0 && second > 0 && smaller >= PARALLEL_ENTRIES && !touching).then_some(Halves {
+        first_end,
+        cut_start,
+    })
+}
+
+/// [`independent_halves`] on a factor by supernodes.
+fn independent_supernodal_halves<V: Copy>(
+    factor: &Supernodes<V>,
+    [first, second]: [usize; 2],
+) -> Option<Halves> {
+    let (first_end, cut_start) = (first, first + second);
+    let smaller = factor
+        .entries(0..first_end)
+        .min(factor.entries(first_end..cut_start));
+    let independent = factor.independent(0..first_end, first_end..cut_start);
+    (first > 0 && second > 0 && smaller >= PARALLEL_ENTRIES && independent).then_some(Halves {
         first_end,
         cut_start,
     })
@@ -598,7 +740,7 @@ fn forward<V: Value, const N: usize>(
 /// How many of a column's `rows` (ascending) come before `cut_start`: all
 /// but in the few columns next to the cut.
 #[inline]
-fn own_rows(rows: &[u32], cut_start: usize) -> usize {
+pub(super) fn own_rows(rows: &[u32], cut_start: usize) -> usize {
     match rows.last() {
         Some(&last) if last as usize >= cut_start => {
             rows.partition_point(|&i| (i as usize) < cut_start)
@@ -654,19 +796,19 @@ fn backward<V: Value, const N: usize>(
 /// A row of the substitutions' right-hand sides, `a + b` (as
 /// [`crate::geometry::vector::add`] for three columns).
 #[inline]
-fn plus<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+pub(super) fn plus<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
     std::array::from_fn(|k| a[k] + b[k])
 }
 
 /// `a − b`.
 #[inline]
-fn minus<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+pub(super) fn minus<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
     std::array::from_fn(|k| a[k] - b[k])
 }
 
 /// `a · s`.
 #[inline]
-fn times<const N: usize>(a: [f64; N], s: f64) -> [f64; N] {
+pub(super) fn times<const N: usize>(a: [f64; N], s: f64) -> [f64; N] {
     a.map(|x| x * s)
 }
 
@@ -680,166 +822,25 @@ fn fused_step_nodes() -> usize {
     FUSED_STEP_NODES
 }
 
+/// [`SUPERNODAL_VERTICES`], or the lower size a test gives this thread.
+fn supernodal_vertices() -> usize {
+    #[cfg(test)]
+    if let Some(vertices) = TEST_SUPERNODAL_VERTICES.with(|vertices| vertices.get()) {
+        return vertices;
+    }
+    SUPERNODAL_VERTICES
+}
+
 #[cfg(test)]
 thread_local! {
+    /// A size gate lower than [`SUPERNODAL_VERTICES`] for this thread's plans.
+    pub(crate) static TEST_SUPERNODAL_VERTICES: std::cell::Cell<Option<usize>> =
+        const { std::cell::Cell::new(None) };
     /// A size gate lower than [`FUSED_STEP_NODES`] for this thread's plans.
     pub(crate) static TEST_FUSED_STEP_NODES: std::cell::Cell<Option<usize>> =
         const { std::cell::Cell::new(None) };
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::geometry::vector::{add, norm, sub};
-    use crate::solve::dissection::nested_dissection;
-    use crate::test_meshes::sphere;
-
-    #[test]
-    fn consistent_edge_vectors_give_back_the_shape_for_any_weights() {
-        for (rings, segments) in [(40, 60), (120, 160)] {
-            let (c, x) = sphere(rings, segments, 0.1);
-            let d: Vec<Vec3> = (0..c.edge_count())
-                .map(|e| {
-                    let (u, v) = c.edge_vertices(EdgeId::new(e));
-                    sub(x[v.index()], x[u.index()])
-                })
-                .collect();
-            let weights = (0..c.edge_count()).map(|e| 0.5 + (e % 7) as f64).collect();
-            for solve in [
-                VertexSolve::new(&c, None),
-                VertexSolve::new(&c, Some(weights)),
-            ] {
-                let mut scratch = solve.scratch();
-                let mut out = vec![[0.0; 3]; x.len()];
-                solve.solve(&d, &mut scratch, &mut out);
-                let worst = x
-                    .iter()
-                    .zip(&out)
-                    .map(|(p, q)| crate::geometry::vector::norm(sub(sub(*p, x[0]), *q)))
-                    .fold(0.0, f64::max);
-                assert!(worst < 1e-11, "largest position error {worst:e}");
-            }
-        }
-    }
-
-    /// Inconsistent edge vectors of the shape `x`: a least-squares solution,
-    /// not the shape.
-    fn inconsistent_edge_vectors(c: &Connectivity, x: &[Vec3]) -> Vec<Vec3> {
-        (0..c.edge_count())
-            .map(|e| {
-                let (u, v) = c.edge_vertices(EdgeId::new(e));
-                let wobble = 0.01 * ((e % 13) as f64 - 6.0);
-                add(
-                    sub(x[v.index()], x[u.index()]),
-                    [wobble, -wobble, 0.5 * wobble],
-                )
-            })
-            .collect()
-    }
-
-    /// The vertex graph of `c` ordered by nested dissection (which has halves).
-    fn dissected_vertices(c: &Connectivity) -> GraphOrdering {
-        let ordering = GraphOrdering::vertices(c);
-        GraphOrdering::in_order(c.vertex_count(), ordering.ends, nested_dissection)
-    }
-
-    #[test]
-    fn the_halves_give_the_one_pass_solution() {
-        let (c, x) = sphere(120, 160, 0.1);
-        let d = inconsistent_edge_vectors(&c, &x);
-        let dissected = || dissected_vertices(&c);
-        let halved = VertexSolve::on_graph(dissected(), None);
-        let mut whole = VertexSolve::on_graph(dissected(), None);
-        whole.halves = None;
-        let solutions = [&halved, &whole].map(|solve| {
-            let mut out = vec![[0.0; 3]; x.len()];
-            solve.solve(&d, &mut solve.scratch(), &mut out);
-            out
-        });
-        let worst = solutions[0]
-            .iter()
-            .zip(&solutions[1])
-            .map(|(p, q)| crate::geometry::vector::norm(sub(*p, *q)))
-            .fold(0.0, f64::max);
-        assert!(halved.halves.is_some());
-        assert!(worst < 1e-12, "largest difference {worst:e}");
-    }
-
-    #[test]
-    fn the_single_precision_factor_gives_the_solution_to_its_precision() {
-        let (c, x) = sphere(120, 160, 0.1);
-        let d = inconsistent_edge_vectors(&c, &x);
-        let weights: Vec<f64> = (0..c.edge_count()).map(|e| 0.5 + (e % 7) as f64).collect();
-        let dissected = || dissected_vertices(&c);
-        let double = VertexSolve::factored(dissected(), Some(weights.clone()), false);
-        let single = VertexSolve::factored(dissected(), Some(weights.clone()), true);
-        let mut single_whole = VertexSolve::factored(dissected(), Some(weights), true);
-        single_whole.halves = None;
-        assert!(single.halves.is_some());
-        let [exact, halved, whole] = [&double, &single, &single_whole].map(|solve| {
-            let mut out = vec![[0.0; 3]; x.len()];
-            solve.solve(&d, &mut solve.scratch(), &mut out);
-            out
-        });
-        let size = exact
-            .iter()
-            .map(|p| crate::geometry::vector::norm(*p))
-            .fold(0.0, f64::max);
-        for approximate in [&halved, &whole] {
-            let worst = exact
-                .iter()
-                .zip(approximate)
-                .map(|(p, q)| crate::geometry::vector::norm(sub(*p, *q)))
-                .fold(0.0, f64::max);
-            assert!(
-                worst < 1e-5 * size,
-                "largest difference {worst:e} of {size}"
-            );
-            assert!(
-                worst > 0.0,
-                "a single-precision factor changes the solution"
-            );
-        }
-    }
-
-    /// A fused solve's exact columns are the solve's to the bit (on a
-    /// factor with halves) and its step's the solution of the node system.
-    #[test]
-    fn a_fused_solve_gives_both_solutions() {
-        let (c, x) = sphere(120, 160, 0.1);
-        let d = inconsistent_edge_vectors(&c, &x);
-        let weights: Vec<f64> = (0..c.edge_count()).map(|e| 0.5 + (e % 7) as f64).collect();
-        let fused = TEST_FUSED_STEP_NODES.with(|nodes| {
-            nodes.set(Some(0));
-            let solve = VertexSolve::on_graph(dissected_vertices(&c), Some(weights)).with_steps();
-            nodes.set(None);
-            solve
-        });
-        assert!(fused.fuses_steps() && fused.halves.is_some());
-        // A right-hand side summing to zero.
-        let mut rhs: Vec<Vec3> = x.iter().map(|p| [p[1], p[2] * p[0], 1.0 - p[2]]).collect();
-        let mean = scale(
-            rhs.iter().fold([0.0; 3], |s, b| add(s, *b)),
-            1.0 / rhs.len() as f64,
-        );
-        rhs.iter_mut().for_each(|b| *b = sub(*b, mean));
-        let mut scratch = fused.scratch();
-        let zero = vec![[0.0; 3]; x.len()];
-        let (mut out, mut step, mut alone, mut step_alone) =
-            (zero.clone(), zero.clone(), zero.clone(), zero);
-        fused.solve_with_step(&d, &rhs, &mut scratch, &mut out, &mut step);
-        fused.solve(&d, &mut scratch, &mut alone);
-        fused.solve_nodes_step(&rhs, &mut scratch, &mut step_alone);
-        assert_eq!(out, alone);
-        let size = step_alone.iter().map(|p| norm(*p)).fold(0.0, f64::max);
-        let worst = step
-            .iter()
-            .zip(&step_alone)
-            .map(|(p, q)| norm(sub(*p, *q)))
-            .fold(0.0, f64::max);
-        assert!(
-            worst < 1e-12 * size,
-            "largest difference {worst:e} of {size}"
-        );
-    }
-}
+#[path = "laplacian_tests.rs"]
+mod tests;

@@ -9,3 +9,4 @@ pub(crate) mod laplacian;
 pub(crate) mod minimum_degree;
 #[cfg(test)]
 mod ordering_tests;
+pub(crate) mod supernodal;
