@@ -13,7 +13,7 @@ use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
     SymbolicCholeskyRaw, SymmetricOrdering,
 };
-use faer::sparse::linalg::{SupernodalThreshold, SymbolicSupernodalParams};
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
 use faer::{Conj, Mat, MatMut, Par, Side};
 
@@ -27,21 +27,7 @@ impl SparseCholesky {
     /// plan built the order into the pattern): supernodal, not permuted.
     pub(crate) fn presorted(lower: &SparseColMat<usize, f64>) -> SparseCholesky {
         SparseCholesky {
-            symbolic: presorted_symbolic(lower, Default::default()),
-        }
-    }
-
-    /// [`SparseCholesky::presorted`] with the supernodes amalgamated by the
-    /// rules `relaxation` (faer's `SymbolicSupernodalParams::relax`).
-    pub(crate) fn presorted_relaxed(
-        lower: &SparseColMat<usize, f64>,
-        relaxation: &[(usize, f64)],
-    ) -> SparseCholesky {
-        let supernodal = SymbolicSupernodalParams {
-            relax: Some(relaxation),
-        };
-        SparseCholesky {
-            symbolic: presorted_symbolic(lower, supernodal),
+            symbolic: presorted_symbolic(lower),
         }
     }
 
@@ -218,10 +204,7 @@ pub(crate) fn plain_lower_factor(lower: &SparseColMat<usize, f64>) -> SparseColM
 /// identity order faer's analysis reads the upper triangle whatever side is
 /// named, so it gets the transposed pattern; the supernodal numeric
 /// factorisation then reads the lower values as they are, without permuting.
-fn presorted_symbolic(
-    lower: &SparseColMat<usize, f64>,
-    supernodal: SymbolicSupernodalParams<'_>,
-) -> SymbolicCholesky<usize> {
+fn presorted_symbolic(lower: &SparseColMat<usize, f64>) -> SymbolicCholesky<usize> {
     let upper = lower
         .as_ref()
         .transpose()
@@ -233,7 +216,6 @@ fn presorted_symbolic(
         SymmetricOrdering::Identity,
         CholeskySymbolicParams {
             supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
-            supernodal_params: supernodal,
             ..Default::default()
         },
     )

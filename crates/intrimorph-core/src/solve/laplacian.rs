@@ -9,7 +9,7 @@
 
 use super::cholesky::{fill_reducing_order, plain_lower_factor, DISSECTION_ONLY_NODES};
 use super::dissection::Dissected;
-use super::supernodal::{Supernodes, SupernodesRef, RELAXATION};
+use super::supernodal::{minus, own_rows, plus, times, Supernodes, SupernodesRef};
 use crate::geometry::vector::{scale, Vec3};
 use crate::mesh::{Connectivity, EdgeId};
 use faer::sparse::linalg::triangular_solve::{
@@ -314,7 +314,7 @@ impl VertexSolve {
         // The plan's peak memory is the factorisation's: no triplets then.
         drop(lower);
         let (factor, halves) = if supernodal {
-            let factor = Supernodes::factor(&matrix, RELAXATION, halves);
+            let factor = Supernodes::factor(&matrix, halves);
             drop(matrix);
             let halves = independent_supernodal_halves(&factor, halves);
             let factor = if single {
@@ -737,18 +737,6 @@ fn forward<V: Value, const N: usize>(
     }
 }
 
-/// How many of a column's `rows` (ascending) come before `cut_start`: all
-/// but in the few columns next to the cut.
-#[inline]
-pub(super) fn own_rows(rows: &[u32], cut_start: usize) -> usize {
-    match rows.last() {
-        Some(&last) if last as usize >= cut_start => {
-            rows.partition_point(|&i| (i as usize) < cut_start)
-        }
-        _ => rows.len(),
-    }
-}
-
 /// The backward substitution `Lᵀ x = y` over `columns` (last first), in
 /// place in `own` (rows from `own_start` up to `cut_start`), reading the
 /// rows from `cut_start` on in `cut`.
@@ -791,25 +779,6 @@ fn backward<V: Value, const N: usize>(
         let diagonal: f64 = values[begin].into();
         own[j - own_start] = plus(sums[0], sums[1]).map(|s| s / diagonal);
     }
-}
-
-/// A row of the substitutions' right-hand sides, `a + b` (as
-/// [`crate::geometry::vector::add`] for three columns).
-#[inline]
-pub(super) fn plus<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
-    std::array::from_fn(|k| a[k] + b[k])
-}
-
-/// `a − b`.
-#[inline]
-pub(super) fn minus<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
-    std::array::from_fn(|k| a[k] - b[k])
-}
-
-/// `a · s`.
-#[inline]
-pub(super) fn times<const N: usize>(a: [f64; N], s: f64) -> [f64; N] {
-    a.map(|x| x * s)
 }
 
 /// [`FUSED_STEP_NODES`], or the lower size a test gives this thread (to

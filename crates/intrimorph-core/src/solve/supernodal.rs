@@ -7,7 +7,6 @@
 //! read once per supernode instead of once per column.
 
 use super::cholesky::SparseCholesky;
-use super::laplacian::{minus, own_rows, plus, times};
 #[cfg(target_arch = "x86_64")]
 use crate::geometry::cpu::cpu_features;
 use dyn_stack::{MemBuffer, MemStack};
@@ -57,22 +56,17 @@ pub(crate) struct Fill {
     pub(crate) zeros: usize,
 }
 
-/// The relaxed amalgamation of supernodes with explicit zeros: as faer's
-/// default (merge two supernodes of up to 4 columns whatever the zeros, of
-/// up to 16 with under 80 % zeros, 48 with 10 %, any with 5 %) but without
-/// its first rule, which at 41 k nodes made 30 % of the values zeros, and
-/// with 16 columns at 50 %: measured on the twisted icospheres, see
-/// docs/design.md's solver section.
-pub(crate) const RELAXATION: &[(usize, f64)] = &[(16, 0.5), (48, 0.1), (usize::MAX, 0.05)];
-
 impl Supernodes<f64> {
     /// The lower Cholesky factor of a positive definite matrix given by its
     /// lower triangle, already in a fill-reducing order, by supernodes, with
     /// a supernode boundary where each of the outermost cut's halves (their
-    /// sizes in rows, `[0, 0]` for none) begins and ends.
+    /// sizes in rows, `[0, 0]` for none) begins and ends. The supernodes are
+    /// faer's, amalgamated by its default rules: against fundamental
+    /// supernodes (no explicit zeros) they hold 4–9 % of their values as
+    /// zeros, but 35–41 % fewer row indices, and at 1.31 M faces the solves
+    /// were faster and the plan shorter (docs/design.md's solver section).
     pub(crate) fn factor(
         lower: &SparseColMat<usize, f64>,
-        relaxation: &[(usize, f64)],
         [first, second]: [usize; 2],
     ) -> Supernodes<f64> {
         let boundaries = [first, first + second];
@@ -81,7 +75,7 @@ impl Supernodes<f64> {
         } else {
             lower.nrows()
         };
-        let cholesky = SparseCholesky::presorted_relaxed(lower, relaxation);
+        let cholesky = SparseCholesky::presorted(lower);
         let mut values = vec![0.0; cholesky.factor_len()];
         let mut stack = MemBuffer::new(cholesky.factorize_scratch());
         assert!(
@@ -510,4 +504,35 @@ fn add_products<V: Copy + Into<f64>, const N: usize>(
             *sum = minus(*sum, times(solved, l.into()));
         }
     }
+}
+
+/// How many of a column's (or a supernode's) `rows` (ascending) come before
+/// `cut_start`: all but in the few columns next to the cut.
+#[inline]
+pub(super) fn own_rows(rows: &[u32], cut_start: usize) -> usize {
+    match rows.last() {
+        Some(&last) if last as usize >= cut_start => {
+            rows.partition_point(|&i| (i as usize) < cut_start)
+        }
+        _ => rows.len(),
+    }
+}
+
+/// A row of the substitutions' right-hand sides, `a + b` (as
+/// [`crate::geometry::vector::add`] for three columns).
+#[inline]
+pub(super) fn plus<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+    std::array::from_fn(|k| a[k] + b[k])
+}
+
+/// `a − b`.
+#[inline]
+pub(super) fn minus<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+    std::array::from_fn(|k| a[k] - b[k])
+}
+
+/// `a · s`.
+#[inline]
+pub(super) fn times<const N: usize>(a: [f64; N], s: f64) -> [f64; N] {
+    a.map(|x| x * s)
 }
