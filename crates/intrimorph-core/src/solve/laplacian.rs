@@ -451,29 +451,7 @@ impl VertexSolve {
         match &self.factor {
             StoredFactor::Double(pattern, values) if self.halves.is_none() => {
                 let factor = SparseColMatRef::new(pattern.as_ref(), values);
-                // faer's triangular solves on the three columns apart, as
-                // before the halves (their results, to the bit, where
-                // minimum degree orders the graph).
-                let rhs = &mut scratch.columns;
-                for k in 0..3 {
-                    for (value, row) in rhs.col_as_slice_mut(k).iter_mut().zip(x.iter()) {
-                        *value = row[k];
-                    }
-                }
-                solve_lower_triangular_in_place(factor, Conj::No, rhs.as_mut(), Par::Seq);
-                solve_lower_triangular_transpose_in_place(factor, Conj::No, rhs.as_mut(), Par::Seq);
-                for (k, column) in [
-                    rhs.col_as_slice(0),
-                    rhs.col_as_slice(1),
-                    rhs.col_as_slice(2),
-                ]
-                .into_iter()
-                .enumerate()
-                {
-                    for (row, &value) in x.iter_mut().zip(column) {
-                        row[k] = value;
-                    }
-                }
+                faer_substitute(factor, &mut scratch.columns, x);
             }
             StoredFactor::Double(pattern, values) => {
                 substitute(
@@ -509,6 +487,31 @@ impl VertexSolve {
     /// double-precision factor without halves).
     fn faer_solves(&self) -> bool {
         matches!(self.factor, StoredFactor::Double(..)) && self.halves.is_none()
+    }
+}
+
+/// faer's triangular solves of `x` in place, on the three columns apart
+/// (in `columns`), as before the halves: their results, to the bit, where
+/// minimum degree orders the graph.
+fn faer_substitute(factor: SparseColMatRef<'_, u32, f64>, rhs: &mut Mat<f64>, x: &mut [Vec3]) {
+    for k in 0..3 {
+        for (value, row) in rhs.col_as_slice_mut(k).iter_mut().zip(x.iter()) {
+            *value = row[k];
+        }
+    }
+    solve_lower_triangular_in_place(factor, Conj::No, rhs.as_mut(), Par::Seq);
+    solve_lower_triangular_transpose_in_place(factor, Conj::No, rhs.as_mut(), Par::Seq);
+    for (k, column) in [
+        rhs.col_as_slice(0),
+        rhs.col_as_slice(1),
+        rhs.col_as_slice(2),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        for (row, &value) in x.iter_mut().zip(column) {
+            row[k] = value;
+        }
     }
 }
 
