@@ -1,8 +1,8 @@
 """A frame of ``intrinsic`` split into its steps (issue 26), from the core's example
 ``intrinsic_steps`` (built here with cargo in release): per step the median and the least
 time over ``--frames`` frames at distinct t, the plan's time, the memory after the inputs,
-the plan and one frame, the CPU time per frame of the whole evaluations (all threads), and a hash of three frames' bits (a reorganisation that keeps
-them gives the same hash).
+the plan and one frame, the CPU time per frame of the whole evaluations (all threads), and
+a hash of three frames' bits (a reorganisation that keeps them gives the same hash).
 
 Usage: python benchmarks/bench_frame_steps.py [--meshes cheburashka,icosphere-6]
                                               [--threads N] [--frames N] [--json PATH]

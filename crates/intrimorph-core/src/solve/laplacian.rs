@@ -88,9 +88,13 @@ enum StoredFactor {
 }
 
 /// Meshes with more vertices than this solve both their graphs (vertices
-/// and faces) on the factor's supernodes ([`super::supernodal`]): at 41 k
-/// vertices, where the factors stay in cache and the column-by-column
-/// substitution waits on its scattered updates, XXX. Smaller meshes keep
+/// and faces) on the factor's supernodes ([`super::supernodal`]): a quarter
+/// fewer bytes per pass in double precision and two fifths fewer in single
+/// (the row indices once per supernode row, not once per entry). Measured
+/// (2 threads, a loaded machine, least / median): at 41 k vertices the
+/// synchronisation's solve 7.9 / 9.4 → 6.8 / 8.2 ms; at 1.31 M faces the
+/// frame's least 609–664 → 587 ms and the peak 2.15 → 1.98 GB (see
+/// docs/design.md's solver section). Smaller meshes keep
 /// the plain factor and so their results to the bit (the supernodal
 /// substitution sums in another order); the gate is on the mesh, not the
 /// graph, so that a mesh's face graph (twice its vertices) is on the same
@@ -246,10 +250,11 @@ impl VertexSolve {
     /// frame corrections, [`GraphOrdering::faces`]).
     ///
     /// The factorisation is faer's supernodal Cholesky (dense kernels: the
-    /// plan's cost), unpacked once into a plain sparse L, because per frame
-    /// the simplicial triangular solves with three right-hand sides are
-    /// faster than the supernodal ones (measured). The fill-reducing order
-    /// is built into the rows, so neither step permutes.
+    /// plan's cost), unpacked once into a plain sparse L (per frame faer's
+    /// own supernodal triangular solves were slower than the plain ones,
+    /// measured), or, on a mesh of more than [`SUPERNODAL_VERTICES`]
+    /// vertices, repacked into [`super::supernodal`]'s layout. The
+    /// fill-reducing order is built into the rows, so neither step permutes.
     pub fn on_graph(ordering: GraphOrdering, weight: Option<Vec<f64>>) -> VertexSolve {
         VertexSolve::factored(ordering, weight, false)
     }
