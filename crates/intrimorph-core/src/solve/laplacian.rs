@@ -12,13 +12,9 @@ use super::dissection::Dissected;
 use super::supernodal::{minus, own_rows, plus, times, Supernodes, SupernodesRef};
 use crate::geometry::vector::{scale, Vec3};
 use crate::mesh::{Connectivity, EdgeId};
-use faer::sparse::linalg::triangular_solve::{
-    solve_lower_triangular_in_place, solve_lower_triangular_transpose_in_place,
-};
 use faer::sparse::{
     SparseColMat, SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef, Triplet,
 };
-use faer::{Conj, Mat, Par};
 use std::ops::Range;
 
 /// The scratch of one solve, kept in the interpolator's workspace so that a
@@ -32,8 +28,6 @@ pub struct SolveScratch {
     /// The forward substitution's updates of the cut's rows from each half
     /// (see [`Halves`]), summed after both.
     cut_updates: [Vec<Vec3>; 2],
-    /// The right-hand side by columns, for a solve without halves.
-    columns: Mat<f64>,
     /// [`VertexSolve::solve_with_step`]'s six columns per row and their cut
     /// updates (empty where the solve does not fuse a step).
     fused: Vec<[f64; 6]>,
@@ -358,7 +352,6 @@ impl VertexSolve {
         SolveScratch {
             gathered: vec![[0.0; 3]; self.slot.len()],
             cut_updates: [vec![[0.0; 3]; cut], vec![[0.0; 3]; cut]],
-            columns: Mat::zeros(if self.faer_solves() { rows } else { 0 }, 3),
             fused: fused(self.slot.len()),
             fused_cut_updates: [fused(cut), fused(cut)],
         }
@@ -455,8 +448,7 @@ impl VertexSolve {
         let cut_updates = &mut scratch.cut_updates;
         match &self.factor {
             StoredFactor::Double(pattern, values) if self.halves.is_none() => {
-                let factor = SparseColMatRef::new(pattern.as_ref(), values);
-                faer_substitute(factor, &mut scratch.columns, x);
+                substitute_as_faer(Lower::new(pattern.as_ref(), values), x);
             }
             StoredFactor::Double(pattern, values) => {
                 substitute(
@@ -487,36 +479,50 @@ impl VertexSolve {
             *p = if r < rows { x[r] } else { [0.0; 3] };
         }
     }
-
-    /// Whether the solve runs faer's triangular solves (a plain
-    /// double-precision factor without halves).
-    fn faer_solves(&self) -> bool {
-        matches!(self.factor, StoredFactor::Double(..)) && self.halves.is_none()
-    }
 }
 
-/// faer's triangular solves of `x` in place, on the three columns apart
-/// (in `columns`), as before the halves: their results, to the bit, where
-/// minimum degree orders the graph.
-fn faer_substitute(factor: SparseColMatRef<'_, u32, f64>, rhs: &mut Mat<f64>, x: &mut [Vec3]) {
-    for k in 0..3 {
-        for (value, row) in rhs.col_as_slice_mut(k).iter_mut().zip(x.iter()) {
-            *value = row[k];
+/// Both triangular solves of `x` in place in faer's arithmetic (its
+/// `solve_lower_triangular_in_place` and its transpose on three columns:
+/// each column's diagonal applied as its reciprocal, the backward sums over
+/// a column's rows last first), so that a factor without halves (where
+/// minimum degree orders the graph) gives the results it gave when faer's
+/// solves ran on the columns apart, to the bit; on the interleaved rows,
+/// without copying them into columns and back.
+fn substitute_as_faer(factor: Lower<'_, f64>, x: &mut [Vec3]) {
+    let Lower {
+        col_ptr,
+        row_idx,
+        values,
+    } = factor;
+    let column = |j: usize| {
+        let (begin, end) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
+        (
+            1.0 / values[begin],
+            &row_idx[begin + 1..end],
+            &values[begin + 1..end],
+        )
+    };
+    for j in 0..x.len() {
+        let (reciprocal, rows, entries) = column(j);
+        let y = x[j].map(|v| v * reciprocal);
+        x[j] = y;
+        for (&i, &l) in rows.iter().zip(entries) {
+            let row = &mut x[i as usize];
+            for k in 0..3 {
+                row[k] -= l * y[k];
+            }
         }
     }
-    solve_lower_triangular_in_place(factor, Conj::No, rhs.as_mut(), Par::Seq);
-    solve_lower_triangular_transpose_in_place(factor, Conj::No, rhs.as_mut(), Par::Seq);
-    for (k, column) in [
-        rhs.col_as_slice(0),
-        rhs.col_as_slice(1),
-        rhs.col_as_slice(2),
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        for (row, &value) in x.iter_mut().zip(column) {
-            row[k] = value;
+    for j in (0..x.len()).rev() {
+        let (reciprocal, rows, entries) = column(j);
+        let mut sum = [0.0; 3];
+        for (&i, &l) in rows.iter().zip(entries).rev() {
+            let row = x[i as usize];
+            for k in 0..3 {
+                sum[k] += l * row[k];
+            }
         }
+        x[j] = std::array::from_fn(|k| (x[j][k] - sum[k]) * reciprocal);
     }
 }
 
