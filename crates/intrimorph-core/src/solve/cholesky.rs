@@ -31,6 +31,11 @@ impl SparseCholesky {
         }
     }
 
+    /// The symbolic factorisation.
+    pub(crate) fn symbolic(&self) -> &SymbolicCholesky<usize> {
+        &self.symbolic
+    }
+
     /// For a symmetric pattern in any order (its lower triangle is read):
     /// ordered by approximate minimum degree.
     pub(crate) fn ordered(pattern: SymbolicSparseColMatRef<'_, usize>) -> SparseCholesky {
