@@ -61,7 +61,7 @@ def remeshed(mesh: Any) -> tuple[Any, str]:
         # gpytoolbox's package imports scikit-image for other tools: its binding is enough.
         from gpytoolbox_bindings import _remesh_botsch_cpp_impl
     except ImportError:
-        return quality_common.remeshed_spot(mesh), "loop+simplify"
+        return quality_common.remeshed_copy(mesh), "loop+simplify"
     vertices, triangles = _remesh_botsch_cpp_impl(
         mesh.positions.copy(), faces.astype(np.int32), 10, length,
         np.zeros(0, dtype=np.int32), np.zeros((0, 2), dtype=np.int32), True,

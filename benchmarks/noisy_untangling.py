@@ -69,7 +69,7 @@ def main() -> int:
     # The resampled domain's deviation warning is not what is measured here.
     warnings.simplefilter("ignore", im.IntrimorphWarning)
     a, truth = im.load(DATA / A_FILE), im.load(DATA / B_FILE)
-    b = quality_common.remeshed_spot(truth)
+    b = quality_common.remeshed_copy(truth)
     print(f"{'noise':>7} {'seed':>4} {'points':>10} {'mean%':>6} {'p95%':>6} "
           f"{'inverted':>8} {'moved':>8} {'rounds':>6} {'s':>6}")  # fmt: skip
     rows = []

@@ -59,7 +59,7 @@ def pairs() -> list[tuple[str, Any, Any]]:
     scale = np.sqrt(triangles.surface_area / sphere.area)
     ball = im.Mesh.from_faces(sphere.vertices * scale, sphere.faces, name="icosphere-4")
     result.append(("spot-sphere", triangles, ball))
-    result.append(("spot-remeshed", triangles, remeshed_spot(triangles)))
+    result.append(("spot-remeshed", triangles, remeshed_copy(triangles)))
     smpl = DATA / "smpl-man-woman"
     try:
         import gpytoolbox
@@ -75,21 +75,22 @@ def pairs() -> list[tuple[str, Any, Any]]:
     return result
 
 
-def remeshed_spot(spot: Any) -> Any:
-    """Another meshing of spot's surface: Loop-subdivided once, simplified back to spot's
-    faces (quadric error), every vertex then moved onto its nearest point of spot."""
+def remeshed_copy(mesh: Any) -> Any:
+    """Another meshing of ``mesh``'s surface (first used on spot): Loop-subdivided once,
+    simplified back to its faces (quadric error), every vertex then moved onto its nearest
+    point of ``mesh``; named after it."""
     import trimesh
 
     import intrimorph as im
 
     vertices, faces = trimesh.remesh.subdivide_loop(
-        spot.positions, spot.face_vertices.reshape(-1, 3), iterations=1
+        mesh.positions, mesh.face_vertices.reshape(-1, 3), iterations=1
     )
-    simplified, _ = im.simplify(im.Mesh.from_faces(vertices, faces), faces=spot.face_count)
+    simplified, _ = im.simplify(im.Mesh.from_faces(vertices, faces), faces=mesh.face_count)
     from intrimorph.domain import closest_points
 
-    on_spot = closest_points(simplified.positions, spot)
-    return simplified.with_positions(on_spot, name="spot remeshed")
+    on_surface = closest_points(simplified.positions, mesh)
+    return simplified.with_positions(on_surface, name=f"{mesh.name} remeshed")
 
 
 def displacement(a: Any, b: Any, correspondence: Any) -> float:
