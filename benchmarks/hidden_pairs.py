@@ -16,7 +16,8 @@ to 1 per axis, and the share whose image is nearer the truth's mirror image acro
 plane x = centre than the truth itself: a left-right swap); then the default domain's
 ``intrinsic`` against the one-to-one morph A → original B at t = .25/.5/.75 (shape
 distance mean/p95 over the diagonal and the volume ratio; quality_common.py's measure,
-imported, not copied).
+imported, not copied), after the domain's far end: its self-intersecting face pairs beside
+the remeshed B's and the original B's own.
 
 Usage: python benchmarks/hidden_pairs.py [--json PATH] [--pairs NAME,NAME]
 """
@@ -92,6 +93,28 @@ def gross_errors(a: Any, images: Any, truth: Any) -> dict[str, Any]:
     return found
 
 
+def far_end(common: Any, b: Any, truth: Any) -> dict[str, Any]:
+    """The default domain's far end (the domain at t = 1): its self-intersecting face pairs
+    with the overlay's points and after the relaxation, beside the remeshed B's and the
+    original B's own, its triangles turned against the near end's and its deviation."""
+    report = common.report
+    found = {
+        "far_crossings_overlay": report["far_crossings_overlay"],
+        "far_crossings": report["far_crossings"],
+        "b_crossings": len(b.self_intersections()),
+        "truth_crossings": len(truth.self_intersections()),
+        "turned_triangles": report["turned_triangles"],
+        "deviation_mean": report["deviation_mean"],
+        "deviation_max": report["deviation_max"],
+    }
+    print(f"{'far end':>16} self-intersecting pairs {found['far_crossings']} "
+          f"({found['far_crossings_overlay']} with the overlay's points; B {found['b_crossings']}"
+          f", the original B {found['truth_crossings']}), {found['turned_triangles']} triangles "
+          f"turned, within {100 * found['deviation_mean']:.2f} % mean / "
+          f"{100 * found['deviation_max']:.2f} % max of the diagonal", flush=True)  # fmt: skip
+    return found
+
+
 def run(name: str) -> dict[str, Any]:
     import intrimorph as im
 
@@ -120,6 +143,7 @@ def run(name: str) -> dict[str, Any]:
              f"{100 * row['gross_nearer_mirror']:.0f} % of them nearer the mirror image"
              if where else ""), flush=True)  # fmt: skip
     if common.domain is not None:
+        row.update(far_end(common, b, truth))
         quality_common.RECONSTRUCTION_METHODS = ("intrinsic",)
         row["domain_reconstruction"] = quality_common.domain_reconstruction(a, truth, common)
     return row

@@ -37,6 +37,7 @@ import argparse
 import os
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 from common import DATA, json_option, write_results
@@ -78,7 +79,7 @@ def pairs() -> list[tuple[str, Any, Any]]:
 def remeshed_copy(mesh: Any) -> Any:
     """Another meshing of ``mesh``'s surface (first used on spot): Loop-subdivided once,
     simplified back to its faces (quadric error), every vertex then moved onto its nearest
-    point of ``mesh``; named after it."""
+    point of ``mesh``; named after its file ("human_man remeshed")."""
     import trimesh
 
     import intrimorph as im
@@ -90,7 +91,7 @@ def remeshed_copy(mesh: Any) -> Any:
     from intrimorph.domain import closest_points
 
     on_surface = closest_points(simplified.positions, mesh)
-    return simplified.with_positions(on_surface, name=f"{mesh.name} remeshed")
+    return simplified.with_positions(on_surface, name=f"{Path(mesh.name).stem} remeshed")
 
 
 def displacement(a: Any, b: Any, correspondence: Any) -> float:
