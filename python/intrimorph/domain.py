@@ -119,18 +119,31 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
     )
     met, pinned = _move_corners(far_end, far.positions, triangles, candidates, weights, off)
     anchors = _corner_candidates(far, [far_points[k] for k in rows])[0][:, 0]
+    # Merged points (features) stay; moved corners may be filled over where the far end
+    # folds (held, they kept the fold: 2209 crossing pairs left on the SMPL woman → a
+    # remeshed man against 580).
+    merged = np.zeros(len(far_end), dtype=bool)
+    merged[candidates[weights[:, 0] > 1.0, 0]] = True
+    cornered = far_end.copy()
     try:
-        crossing_before, crossing_after = _relax_crossings(
-            split.with_positions(far_end), far, triangles, far_end, anchors, pinned
+        crossing_before, filled = _fill_crossings(
+            split.with_positions(far_end), far, triangles, far_end, near.positions, anchors, merged
         )
+        pinned &= np.all(far_end == cornered, axis=1)
+        crossing_after = _relax_crossings(
+            split.with_positions(far_end), far, triangles, far_end, anchors, pinned
+        )[1]
     except InvalidMeshError:
         # Not a valid mesh: refused below, with the reason.
         crossing_before = crossing_after = -1
     deviation = _deviations(far_end, triangles, far.positions, candidates[:, 0])
-    if crossing_after < crossing_before:
+    if crossing_after < crossing_before or filled:
         # Relaxed vertices slid away from the cells they were found by: the triangles
         # around the far end's vertices nearest each far vertex are nearer.
         deviation = np.minimum(deviation, _nearest_deviations(far_end, triangles, far.positions))
+    # Far vertices met exactly still (the fill may have moved corners off them).
+    held = {point.tobytes() for point in far_end[pinned | merged]}
+    still_met = met & np.array([point.tobytes() in held for point in far.positions])
     try:
         moved = near.with_positions(far_end, name=far.name)
     except InvalidMeshError as error:
@@ -146,8 +159,8 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
         "domain_side": side,
         "domain_vertices": near.vertex_count,
         "domain_faces": near.face_count,
-        "corners_met": int(met.sum()),
-        "corners_missed": int(far.vertex_count - met.sum()),
+        "corners_met": int(still_met.sum()),
+        "corners_missed": int(far.vertex_count - still_met.sum()),
         "deviation_mean": float(deviation.mean() / diagonal),
         "deviation_max": float(deviation.max() / diagonal),
         "turned_triangles": int(np.count_nonzero(rowwise_dot(near_normals, far_normals) <= 0)),
@@ -358,6 +371,105 @@ def _relax_crossings(
             break
         crossings = len(pairs)
     return before, crossings
+
+
+#: The fill of the far end where it folds or crosses itself (issue 22: the SMPL woman onto
+#: a remeshed man, whose map squeezes and turns the hands' images: 3195 crossing pairs,
+#: nearly all between triangles sharing a vertex, which sliding along the surface cannot
+#: undo). Pass k fills the crossing and turned triangles grown by FILL_RINGS · 2^k rings,
+#: so that a region whose boundary still lay on the folded map is taken up again with its
+#: boundary farther out (measured there: rings 1, 2, 4, 8, 16 left 136 pairs; 2–16, 167;
+#: 3–24, 298; 4–32, 376; a fixed 8 rings, 550).
+FILL_RINGS = 1
+FILL_PASSES = 5
+FILL_GROWTH = 2
+
+
+def _fill_crossings(
+    far_mesh: Mesh,
+    far: Mesh,
+    triangles: IndexArray,
+    far_end: FloatArray,
+    near_positions: FloatArray,
+    anchors: IndexArray,
+    pinned: npt.NDArray[np.bool_],
+) -> tuple[int, bool]:
+    """Where the far end crosses itself, replaces it (in place) around the crossing
+    triangles and those turned against their near-end normal (:data:`FILL_RINGS`) by the
+    near end carried by the harmonic fill of the far end's displacement (far − near,
+    uniform weights) from the region's boundary, projected onto the nearest point of the
+    far surface: the near end's own shape, which does not fold, laid onto the far surface
+    instead of the map's folded points. ``pinned`` vertices (merged points) are part of the
+    boundary. Each connected part of the filled region is kept only if it crosses less
+    than before; ``anchors`` (each vertex's nearest far vertex) follow. A far end that
+    does not cross itself is untouched. Returns the crossing triangle pairs before, and
+    whether any part was kept."""
+    # Imported here: scipy is needed only where the far end crosses itself.
+    from scipy.sparse import csr_matrix, diags
+    from scipy.sparse.linalg import splu
+    from scipy.spatial import cKDTree
+
+    count = len(far_end)
+    neighbours, owner = _adjacency(triangles, count)
+    pairs = far_mesh.self_intersections()
+    before = len(pairs)
+    kept = False
+    adjacency = csr_matrix((np.ones(len(owner)), (owner, neighbours)), shape=(count, count))
+    adjacency = ((adjacency + adjacency.T) > 0).astype(np.float64)
+    laplacian = (diags(np.asarray(adjacency.sum(axis=1)).ravel()) - adjacency).tocsr()
+    near_normals = _normals(near_positions, triangles)
+    for fill_pass in range(FILL_PASSES):
+        if len(pairs) == 0:
+            break
+        region = np.zeros(count, dtype=bool)
+        region[triangles[np.unique(pairs.ravel())].ravel()] = True
+        turned = rowwise_dot(_normals(far_end, triangles), near_normals) <= 0
+        region[triangles[turned].ravel()] = True
+        for _ in range(FILL_RINGS * (FILL_GROWTH**fill_pass)):
+            region[neighbours[region[owner]]] = True
+        region &= ~pinned
+        inside, outside = np.flatnonzero(region), np.flatnonzero(~region)
+        if len(inside) == 0:
+            break
+        displacement = far_end - near_positions
+        interior = laplacian[inside][:, inside].tocsc()
+        filled = splu(interior).solve(-(laplacian[inside][:, outside] @ displacement[outside]))
+        carried = near_positions[inside] + filled
+        saved, saved_anchors = far_end.copy(), anchors.copy()
+        far_end[inside] = closest_points(carried, far)
+        # A vertex whose projection leaves a triangle too flat to orient keeps its carried
+        # point (a far end still not a valid mesh takes the pass back below).
+        flat = np.unique(triangles[_flat(far_end, triangles)])
+        flat = flat[region[flat]]
+        far_end[flat] = carried[np.searchsorted(inside, flat)]
+        anchors[inside] = cKDTree(far.positions).query(far_end[inside])[1]
+        try:
+            replaced = far_mesh.with_positions(far_end).self_intersections()
+        except InvalidMeshError:
+            far_end[:], anchors[:] = saved, saved_anchors
+            continue
+        parts = _parts(region, neighbours, owner)
+        face_part = parts[triangles].max(axis=1)
+        worse = np.bincount(face_part[replaced].ravel() + 1, minlength=count + 1) >= np.bincount(
+            face_part[pairs].ravel() + 1, minlength=count + 1
+        )
+        undone = np.flatnonzero(worse[parts + 1] & region)
+        far_end[undone], anchors[undone] = saved[undone], saved_anchors[undone]
+        if len(undone) == len(inside):
+            continue
+        kept = True
+        pairs = far_mesh.with_positions(far_end).self_intersections() if len(undone) else replaced
+    return before, kept
+
+
+def _adjacency(triangles: IndexArray, count: int) -> tuple[IndexArray, IndexArray]:
+    """The domain's vertex adjacency as rows: each directed edge's ``neighbours`` end,
+    grouped by its ``owner`` end (ascending)."""
+    ends = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    order = np.argsort(ends[:, 0], kind="stable")
+    neighbours: IndexArray = ends[order, 1]
+    owner: IndexArray = ends[order, 0]
+    return neighbours, owner
 
 
 def _parts(region: npt.NDArray[np.bool_], neighbours: IndexArray, owner: IndexArray) -> IndexArray:
