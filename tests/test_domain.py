@@ -316,3 +316,55 @@ def test_the_default_domain_adds_no_self_intersections(name: str) -> None:
     for k, count in enumerate(mine):
         allowed = max(linear[k], 1.05 * one_to_one[k] + 2)
         assert count <= allowed, (name, times[k], mine, linear, one_to_one)
+
+
+def loop_remeshed(mesh: im.Mesh) -> im.Mesh:
+    """Another meshing of ``mesh``'s surface, no vertex shared: Loop-subdivided once,
+    simplified back to its faces, every vertex moved onto its nearest point of ``mesh``
+    (the hidden pairs' remesher, benchmarks/quality_common.py)."""
+    import trimesh
+
+    from intrimorph.domain import closest_points
+
+    vertices, faces = trimesh.remesh.subdivide_loop(
+        mesh.positions, mesh.face_vertices.reshape(-1, 3), iterations=1
+    )
+    simplified, _ = im.simplify(im.Mesh.from_faces(vertices, faces), faces=mesh.face_count)
+    return simplified.with_positions(closest_points(simplified.positions, mesh))
+
+
+def test_the_default_domain_adds_no_self_intersections_where_the_map_folds() -> None:
+    """Issue 22's hidden pair "smpl woman-man'" (the SMPL woman → the man Loop-remeshed):
+    the map squeezes and turns the hands' images, so the far end with the overlay's points
+    folds there (3195 self-intersecting pairs; the remeshed man 37, the man 76), which
+    sliding along the surface left at 3134 and `intrinsic` on the domain at 105 / 594 /
+    1679 against the one-to-one morph's 107 / 88 / 79. Filled (`_fill_crossings`), the far
+    end crosses itself in 136 pairs, and `intrinsic` stays within the bound of
+    test_the_default_domain_adds_no_self_intersections (measured 66 / 67 / 81 against
+    `linear` 58 / 60 / 57 and that bound 114 / 94 / 85) and the shape targets."""
+    from intrimorph.domain import closest_points
+
+    a = im.load(data_file("smpl-man-woman", "human_woman.obj"))
+    truth = im.load(data_file("smpl-man-woman", "human_man.obj"))
+    common = im.correspond(a, loop_remeshed(truth))
+    report = common.report
+    assert report["far_crossings"] <= report["far_crossings_overlay"] / 10
+    times = [0.25, 0.5, 0.75]
+    morph = im.Morph(*common.domain.pair())
+    mine = [m["self_intersections"] for m in morph.metrics(times, self_intersections=True)]
+    linear = im.Morph(*common.domain.pair(), method="linear")
+    lines = [m["self_intersections"] for m in linear.metrics(times, self_intersections=True)]
+    reference = im.Morph(a, truth)
+    one_to_one = [
+        m["self_intersections"] for m in reference.metrics(times, self_intersections=True)
+    ]
+    expected, frames = reference.frames(times), morph.frames(times)
+    lower, upper = truth.bounding_box
+    diagonal = np.linalg.norm(upper - lower)
+    for k, count in enumerate(mine):
+        assert count <= max(lines[k], 1.05 * one_to_one[k] + 2), (times[k], mine, lines, one_to_one)
+        fitted = rigidly_fitted(frames[k], expected[k])
+        surface = a.with_positions(expected[k])
+        distance = np.linalg.norm(closest_points(fitted, surface) - fitted, axis=1) / diagonal
+        assert distance.mean() <= 0.005 and np.percentile(distance, 95) <= 0.015, k
+        assert abs(a.with_positions(frames[k]).volume / surface.volume - 1.0) <= 0.03, k
