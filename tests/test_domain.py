@@ -162,6 +162,42 @@ def test_relaxing_keeps_the_near_end_and_a_far_end_without_crossings() -> None:
     assert np.array_equal(far_end, far.positions)
 
 
+def test_a_folded_far_end_is_filled_with_the_near_ends_shape() -> None:
+    """The fill of the far end where it folds: the near end (here the far surface itself)
+    carried by the harmonic fill of the displacement from the region's boundary (zero) and
+    projected onto the far surface gives the unfolded far end back (to rounding); merged
+    vertices and those beyond the filled rings do not move. A far end that does not cross
+    itself is untouched."""
+    from intrimorph.domain import FILL_RINGS, _fill_crossings
+
+    far, far_end, anchors, moved_to = folded_sphere()
+    triangles = far.face_vertices.reshape(-1, 3)
+    merged = np.zeros(far.vertex_count, dtype=bool)
+    ring = np.unique(triangles[(triangles == 0).any(axis=1)])
+    merged[ring[1]] = True
+    folded = far.with_positions(far_end)
+    before = far_end.copy()
+    crossed, kept, pairs = _fill_crossings(
+        folded, far, triangles, far_end, far.positions, anchors, merged
+    )
+    assert crossed == len(folded.self_intersections()) > 0 and kept
+    assert len(pairs) == len(far.with_positions(far_end).self_intersections()) == 0
+    assert np.array_equal(far_end[ring[1]], before[ring[1]])
+    assert np.abs(far_end - far.positions).max() < 1e-12
+    assert anchors[0] == 0 != moved_to
+    # The first pass's rings around the crossing triangles (within three rings of vertex 0).
+    edge = np.linalg.norm(far.positions[triangles[:, 0]] - far.positions[triangles[:, 1]], axis=1)
+    distance = np.linalg.norm(far.positions - far.positions[0], axis=1)
+    moved = np.flatnonzero((far_end != before).any(axis=1))
+    assert distance[moved].max() < (3 + FILL_RINGS + 1) * edge.max() < 0.5 * distance.max()
+    unfolded = far.positions.copy()
+    assert _fill_crossings(far, far, triangles, unfolded, far.positions, anchors, merged)[:2] == (
+        0,
+        False,
+    )
+    assert np.array_equal(unfolded, far.positions)
+
+
 @pytest.mark.parametrize(("count_a", "count_b"), [(40, 50), (30, 70)])
 def test_features_land_exactly(count_a: int, count_b: int) -> None:
     a, b = random_pair(5, count_a, count_b)

@@ -126,12 +126,12 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
     merged[candidates[weights[:, 0] > 1.0, 0]] = True
     cornered = far_end.copy()
     try:
-        crossing_before, filled = _fill_crossings(
+        crossing_before, filled, pairs = _fill_crossings(
             split.with_positions(far_end), far, triangles, far_end, near.positions, anchors, merged
         )
         pinned &= np.all(far_end == cornered, axis=1)
         crossing_after = _relax_crossings(
-            split.with_positions(far_end), far, triangles, far_end, anchors, pinned
+            split.with_positions(far_end), far, triangles, far_end, anchors, pinned, pairs
         )[1]
     except InvalidMeshError:
         # Not a valid mesh: refused below, with the reason.
@@ -303,13 +303,15 @@ def _relax_crossings(
     far_end: FloatArray,
     anchors: IndexArray,
     pinned: npt.NDArray[np.bool_],
+    pairs: IndexArray | None = None,
 ) -> tuple[int, int]:
     """Slides the far end's vertices (in place) along the far surface where its triangles
     cross each other (self-intersecting pairs; the chords between mapped points cut
     through thin parts), keeping ``pinned`` vertices (far vertices met exactly) fixed.
     ``anchors``: each domain vertex's nearest far vertex (updated as they slide). Each
     connected part of the moved region that crosses no less than before is taken back, and
-    so is a pass that adds crossings. Returns the crossing triangle pairs before and after."""
+    so is a pass that adds crossings. ``pairs``: the far end's crossing triangle pairs when
+    known. Returns the crossing triangle pairs before and after."""
     far_triangles = far.triangles
     count = len(far_end)
     # The domain's vertex adjacency, as sparse rows (uniform weights).
@@ -319,7 +321,8 @@ def _relax_crossings(
     offsets = np.concatenate([[0], np.cumsum(np.bincount(ends[:, 0], minlength=count))])
     degree = np.diff(offsets)
     owner = np.repeat(np.arange(count), degree)
-    pairs = far_mesh.self_intersections()
+    if pairs is None:
+        pairs = far_mesh.self_intersections()
     before = len(pairs)
     crossings = before
     for _ in range(RELAX_PASSES):
@@ -393,7 +396,7 @@ def _fill_crossings(
     near_positions: FloatArray,
     anchors: IndexArray,
     pinned: npt.NDArray[np.bool_],
-) -> tuple[int, bool]:
+) -> tuple[int, bool, IndexArray]:
     """Where the far end crosses itself, replaces it (in place) around the crossing
     triangles and those turned against their near-end normal (:data:`FILL_RINGS`) by the
     near end carried by the harmonic fill of the far end's displacement (far − near,
@@ -402,8 +405,8 @@ def _fill_crossings(
     instead of the map's folded points. ``pinned`` vertices (merged points) are part of the
     boundary. Each connected part of the filled region is kept only if it crosses less
     than before; ``anchors`` (each vertex's nearest far vertex) follow. A far end that
-    does not cross itself is untouched. Returns the crossing triangle pairs before, and
-    whether any part was kept."""
+    does not cross itself is untouched. Returns the number of crossing triangle pairs
+    before, whether any part was kept, and the pairs after."""
     # Imported here: scipy is needed only where the far end crosses itself.
     from scipy.sparse import csr_matrix, diags
     from scipy.sparse.linalg import splu
@@ -459,7 +462,7 @@ def _fill_crossings(
             continue
         kept = True
         pairs = far_mesh.with_positions(far_end).self_intersections() if len(undone) else replaced
-    return before, kept
+    return before, kept, pairs
 
 
 def _adjacency(triangles: IndexArray, count: int) -> tuple[IndexArray, IndexArray]:
