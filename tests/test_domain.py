@@ -331,9 +331,10 @@ def test_the_default_domain_adds_no_self_intersections(name: str) -> None:
     """Issue 22 part 2: `intrinsic` on the default domain crosses itself at t = .25, .5, .75
     no more than `linear` does there or than `intrinsic` does on the one-to-one morph A →
     original B (5 % and two pairs of slack: the far end is another surface). Measured:
-    cheburashka 0 / 0 / 11 against linear 0 / 0 / 0 and the one-to-one 0 / 16 / 72; SMPL
-    76 / 89 / 88 against 49 / 51 / 102 and 79 / 88 / 107 (before the far end's relaxation and
-    the map on simplified copies: 68 / 96 / 597). The ends cross themselves (cheburashka 01:
+    cheburashka 0 / 0 / 11 against linear 0 / 0 / 12 and the one-to-one 0 / 16 / 72; SMPL
+    79 / 73 / 52 against 49 / 44 / 49 and 79 / 88 / 107 (before the far end's fill: 79 / 84 / 88
+    against 49 / 51 / 102; before its relaxation and the map on simplified copies:
+    68 / 96 / 597). The ends cross themselves (cheburashka 01:
     131 pairs, the man 76, the woman 122): that `intrinsic` keeps a limb's shape where `linear`
     shrinks it out of contact is the method's, as the one-to-one morph shows, not the
     domain's."""

@@ -15,9 +15,12 @@ in; each domain vertex at most once) onto itself, unless that turns an image tri
 (then, or when a nearer far vertex has it, the next nearest corner of that face, in rounds).
 Features are merged in the overlay, so they are met as they are. Where the far end then
 crosses itself (its chords between mapped points cut through thin parts, or fold where the
-map is distorted), its vertices there slide along the far surface (:func:`_relax_crossings`;
-the near end is untouched, so frame 0 stays A bit for bit). The far end then lies within a
-stated distance of the far surface: the report's ``deviation_mean`` / ``deviation_max``.
+map is distorted), it is first filled with the near end's shape laid onto the far surface
+(:func:`_fill_crossings`: where the map turns and squeezes a hand's images, sliding cannot
+undo the fold), then its vertices there slide along the far surface
+(:func:`_relax_crossings`; the near end is untouched, so frame 0 stays A bit for bit). The
+far end then lies within a stated distance of the far surface: the report's
+``deviation_mean`` / ``deviation_max``.
 """
 
 from __future__ import annotations
