@@ -318,12 +318,8 @@ def _relax_crossings(
     far_triangles = far.triangles
     count = len(far_end)
     # The domain's vertex adjacency, as sparse rows (uniform weights).
-    ends = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    order = np.argsort(ends[:, 0], kind="stable")
-    neighbours = ends[order, 1]
-    offsets = np.concatenate([[0], np.cumsum(np.bincount(ends[:, 0], minlength=count))])
-    degree = np.diff(offsets)
-    owner = np.repeat(np.arange(count), degree)
+    neighbours, owner = _adjacency(triangles, count)
+    degree = np.bincount(owner, minlength=count)
     if pairs is None:
         pairs = far_mesh.self_intersections()
     before = len(pairs)
