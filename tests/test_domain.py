@@ -162,6 +162,42 @@ def test_relaxing_keeps_the_near_end_and_a_far_end_without_crossings() -> None:
     assert np.array_equal(far_end, far.positions)
 
 
+def test_a_folded_far_end_is_filled_with_the_near_ends_shape() -> None:
+    """The fill of the far end where it folds: the near end (here the far surface itself)
+    carried by the harmonic fill of the displacement from the region's boundary (zero) and
+    projected onto the far surface gives the unfolded far end back (to rounding); merged
+    vertices and those beyond the filled rings do not move. A far end that does not cross
+    itself is untouched."""
+    from intrimorph.domain import FILL_RINGS, _fill_crossings
+
+    far, far_end, anchors, moved_to = folded_sphere()
+    triangles = far.face_vertices.reshape(-1, 3)
+    merged = np.zeros(far.vertex_count, dtype=bool)
+    ring = np.unique(triangles[(triangles == 0).any(axis=1)])
+    merged[ring[1]] = True
+    folded = far.with_positions(far_end)
+    before = far_end.copy()
+    crossed, kept, pairs = _fill_crossings(
+        folded, far, triangles, far_end, far.positions, anchors, merged
+    )
+    assert crossed == len(folded.self_intersections()) > 0 and kept
+    assert len(pairs) == len(far.with_positions(far_end).self_intersections()) == 0
+    assert np.array_equal(far_end[ring[1]], before[ring[1]])
+    assert np.abs(far_end - far.positions).max() < 1e-12
+    assert anchors[0] == 0 != moved_to
+    # The first pass's rings around the crossing triangles (within three rings of vertex 0).
+    edge = np.linalg.norm(far.positions[triangles[:, 0]] - far.positions[triangles[:, 1]], axis=1)
+    distance = np.linalg.norm(far.positions - far.positions[0], axis=1)
+    moved = np.flatnonzero((far_end != before).any(axis=1))
+    assert distance[moved].max() < (3 + FILL_RINGS + 1) * edge.max() < 0.5 * distance.max()
+    unfolded = far.positions.copy()
+    assert _fill_crossings(far, far, triangles, unfolded, far.positions, anchors, merged)[:2] == (
+        0,
+        False,
+    )
+    assert np.array_equal(unfolded, far.positions)
+
+
 @pytest.mark.parametrize(("count_a", "count_b"), [(40, 50), (30, 70)])
 def test_features_land_exactly(count_a: int, count_b: int) -> None:
     a, b = random_pair(5, count_a, count_b)
@@ -295,9 +331,10 @@ def test_the_default_domain_adds_no_self_intersections(name: str) -> None:
     """Issue 22 part 2: `intrinsic` on the default domain crosses itself at t = .25, .5, .75
     no more than `linear` does there or than `intrinsic` does on the one-to-one morph A →
     original B (5 % and two pairs of slack: the far end is another surface). Measured:
-    cheburashka 0 / 0 / 11 against linear 0 / 0 / 0 and the one-to-one 0 / 16 / 72; SMPL
-    76 / 89 / 88 against 49 / 51 / 102 and 79 / 88 / 107 (before the far end's relaxation and
-    the map on simplified copies: 68 / 96 / 597). The ends cross themselves (cheburashka 01:
+    cheburashka 0 / 0 / 11 against linear 0 / 0 / 12 and the one-to-one 0 / 16 / 72; SMPL
+    79 / 73 / 52 against 49 / 44 / 49 and 79 / 88 / 107 (before the far end's fill: 79 / 84 / 88
+    against 49 / 51 / 102; before its relaxation and the map on simplified copies:
+    68 / 96 / 597). The ends cross themselves (cheburashka 01:
     131 pairs, the man 76, the woman 122): that `intrinsic` keeps a limb's shape where `linear`
     shrinks it out of contact is the method's, as the one-to-one morph shows, not the
     domain's."""
@@ -316,3 +353,55 @@ def test_the_default_domain_adds_no_self_intersections(name: str) -> None:
     for k, count in enumerate(mine):
         allowed = max(linear[k], 1.05 * one_to_one[k] + 2)
         assert count <= allowed, (name, times[k], mine, linear, one_to_one)
+
+
+def loop_remeshed(mesh: im.Mesh) -> im.Mesh:
+    """Another meshing of ``mesh``'s surface, no vertex shared: Loop-subdivided once,
+    simplified back to its faces, every vertex moved onto its nearest point of ``mesh``
+    (the hidden pairs' remesher, benchmarks/quality_common.py)."""
+    import trimesh
+
+    from intrimorph.domain import closest_points
+
+    vertices, faces = trimesh.remesh.subdivide_loop(
+        mesh.positions, mesh.face_vertices.reshape(-1, 3), iterations=1
+    )
+    simplified, _ = im.simplify(im.Mesh.from_faces(vertices, faces), faces=mesh.face_count)
+    return simplified.with_positions(closest_points(simplified.positions, mesh))
+
+
+def test_the_default_domain_adds_no_self_intersections_where_the_map_folds() -> None:
+    """Issue 22's hidden pair "smpl woman-man'" (the SMPL woman → the man Loop-remeshed):
+    the map squeezes and turns the hands' images, so the far end with the overlay's points
+    folds there (3195 self-intersecting pairs; the remeshed man 37, the man 76), which
+    sliding along the surface left at 3134 and `intrinsic` on the domain at 105 / 594 /
+    1679 against the one-to-one morph's 107 / 88 / 79. Filled (`_fill_crossings`), the far
+    end crosses itself in 136 pairs, and `intrinsic` stays within the bound of
+    test_the_default_domain_adds_no_self_intersections (measured 66 / 67 / 81 against
+    `linear` 58 / 60 / 57 and that bound 114 / 94 / 85) and the shape targets."""
+    from intrimorph.domain import closest_points
+
+    a = im.load(data_file("smpl-man-woman", "human_woman.obj"))
+    truth = im.load(data_file("smpl-man-woman", "human_man.obj"))
+    common = im.correspond(a, loop_remeshed(truth))
+    report = common.report
+    assert report["far_crossings"] <= report["far_crossings_overlay"] / 10
+    times = [0.25, 0.5, 0.75]
+    morph = im.Morph(*common.domain.pair())
+    mine = [m["self_intersections"] for m in morph.metrics(times, self_intersections=True)]
+    linear = im.Morph(*common.domain.pair(), method="linear")
+    lines = [m["self_intersections"] for m in linear.metrics(times, self_intersections=True)]
+    reference = im.Morph(a, truth)
+    one_to_one = [
+        m["self_intersections"] for m in reference.metrics(times, self_intersections=True)
+    ]
+    expected, frames = reference.frames(times), morph.frames(times)
+    lower, upper = truth.bounding_box
+    diagonal = np.linalg.norm(upper - lower)
+    for k, count in enumerate(mine):
+        assert count <= max(lines[k], 1.05 * one_to_one[k] + 2), (times[k], mine, lines, one_to_one)
+        fitted = rigidly_fitted(frames[k], expected[k])
+        surface = a.with_positions(expected[k])
+        distance = np.linalg.norm(closest_points(fitted, surface) - fitted, axis=1) / diagonal
+        assert distance.mean() <= 0.005 and np.percentile(distance, 95) <= 0.015, k
+        assert abs(a.with_positions(frames[k]).volume / surface.volume - 1.0) <= 0.03, k
