@@ -254,12 +254,12 @@ impl IntrinsicPlan {
         // the most memory while it runs (fill per row ~105 against the face
         // graph's ~45 at 1.3 M faces), so that it runs before the other
         // factor is held; the face graph's ordering beside it.
-        let (solve, face_ordering) = VertexSolve::beside_face_ordering(c, vertex_weights);
+        let (solve, face_system) = VertexSolve::beside_face_system(c, vertex_weights, fold_weights);
         let solve = solve.with_steps();
         // The face graph's factorisation runs alone, so what needs no factor
         // is made on the other core meanwhile.
         let (frame_solve, rest) = rayon::join(
-            || VertexSolve::for_steps(face_ordering, Some(fold_weights)),
+            || VertexSolve::for_steps(face_system),
             || {
                 let tree = (bend.variation(), collapsed.as_slice(), root);
                 BesideFactors::new(sequence, &triangles, tree, refine, volume)

@@ -138,14 +138,17 @@ impl Factor<'_> {
 }
 
 /// The lower Cholesky factor of a positive definite matrix given by its
-/// lower triangle, already in a fill-reducing order: faer's supernodal
+/// lower triangle, already in a fill-reducing order, with its symbolic
+/// factorisation `cholesky` ([`SparseCholesky::presorted`]): faer's supernodal
 /// numeric factorisation, unpacked into a plain sparse L whose columns start
 /// with their diagonal. Its indices are 32-bit: a third less memory than
 /// `usize` ones, and the per-frame triangular solves, which stream the whole
 /// factor, read that much less (at 1.3 M faces the two factors hold 128 M
 /// entries; a factor past 2³² entries would not fit in memory anyway).
-pub(crate) fn plain_lower_factor(lower: &SparseColMat<usize, f64>) -> SparseColMat<u32, f64> {
-    let cholesky = SparseCholesky::presorted(lower);
+pub(crate) fn plain_lower_factor(
+    cholesky: SparseCholesky,
+    lower: &SparseColMat<usize, f64>,
+) -> SparseColMat<u32, f64> {
     let mut values = vec![0.0; cholesky.factor_len()];
     let mut stack = MemBuffer::new(cholesky.factorize_scratch());
     assert!(

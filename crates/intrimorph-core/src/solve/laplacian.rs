@@ -7,7 +7,9 @@
 //! the whole shape), which leaves the differences — the shape — independent of
 //! which vertex that is.
 
-use super::cholesky::{fill_reducing_order, plain_lower_factor, DISSECTION_ONLY_NODES};
+use super::cholesky::{
+    fill_reducing_order, plain_lower_factor, SparseCholesky, DISSECTION_ONLY_NODES,
+};
 use super::dissection::Dissected;
 use super::supernodal::{minus, own_rows, plus, times, Supernodes, SupernodesRef};
 use crate::geometry::vector::{scale, Vec3};
@@ -124,10 +126,107 @@ pub const SINGLE_PRECISION_NODES: usize = 100_000;
 /// as at 164 k and 655 k: the mean edge error at t = 0.5 5.109e-3 →
 /// 5.113e-3 (+0.07 %; +0.04 % and +0.03 % at t = 0.25 and 0.75), the
 /// vertices within 1.2e-5 of the diagonal of the separate pass's (mean
-/// 8.1e-6), the volume at the band's edge as before. The gate is below the
-/// common-domain truth cases' and `benchmarks/quality.py`'s meshes (at most
-/// ~25 k vertices), which keep their results to the bit.
+/// 8.1e-6), the volume at the band's edge as before. The common-domain
+/// truth cases' and `benchmarks/quality.py`'s meshes (at most ~25 k
+/// vertices) are below the gate and keep their results to the bit.
 pub const FUSED_STEP_NODES: usize = 30_000;
+
+/// A graph's system before its factor's values: its links, order and
+/// weights, the reduced Laplacian and its symbolic factorisation. Made apart
+/// from the numeric factorisation so that a plan can analyse one system
+/// beside another's factorisation ([`VertexSolve::beside_face_system`]).
+pub struct AnalysedSystem {
+    ends: Vec<[u32; 2]>,
+    slot: Vec<u32>,
+    halves: [usize; 2],
+    supernodal: bool,
+    weight: Vec<f64>,
+    matrix: SparseColMat<usize, f64>,
+    cholesky: SparseCholesky,
+}
+
+impl AnalysedSystem {
+    /// The weighted Laplacian of an ordered graph (`None`: equal weights),
+    /// reduced by its held node, and its symbolic factorisation.
+    pub fn new(ordering: GraphOrdering, weight: Option<Vec<f64>>) -> AnalysedSystem {
+        let GraphOrdering {
+            ends,
+            slot,
+            halves,
+            supernodal,
+        } = ordering;
+        let weight = weight.unwrap_or_else(|| vec![1.0; ends.len()]);
+        let rows = slot.len() - 1;
+        let mut lower = Vec::with_capacity(ends.len() + rows);
+        let mut degree = vec![0.0; rows + 1];
+        for (&[u, v], &w) in ends.iter().zip(&weight) {
+            let (ru, rv) = (slot[u as usize] as usize, slot[v as usize] as usize);
+            degree[ru] += w;
+            degree[rv] += w;
+            if ru < rows && rv < rows {
+                lower.push(Triplet::new(ru.max(rv), ru.min(rv), -w));
+            }
+        }
+        lower.extend((0..rows).map(|r| Triplet::new(r, r, degree[r])));
+        let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(rows, rows, &lower)
+            .expect("a Laplacian is a valid sparse matrix");
+        // The plan's peak memory is the factorisation's: no triplets then.
+        drop(lower);
+        let cholesky = SparseCholesky::presorted(&matrix);
+        AnalysedSystem {
+            ends,
+            slot,
+            halves,
+            supernodal,
+            weight,
+            matrix,
+            cholesky,
+        }
+    }
+
+    /// The solve of this system, its factor in single precision or not.
+    fn factored(self, single: bool) -> VertexSolve {
+        let AnalysedSystem {
+            ends,
+            slot,
+            halves,
+            supernodal,
+            weight,
+            matrix,
+            cholesky,
+        } = self;
+        let (factor, halves) = if supernodal {
+            let factor = Supernodes::factor(cholesky, &matrix, halves);
+            drop(matrix);
+            let halves = independent_supernodal_halves(&factor, halves);
+            let factor = if single {
+                StoredFactor::SupernodalSingle(factor.map(|v| v as f32))
+            } else {
+                StoredFactor::SupernodalDouble(factor)
+            };
+            (factor, halves)
+        } else {
+            let factor = plain_lower_factor(cholesky, &matrix);
+            drop(matrix);
+            let halves = independent_halves(factor.as_ref(), halves);
+            let (pattern, values) = factor.into_parts();
+            let factor = if single {
+                StoredFactor::Single(pattern, values.iter().map(|&v| v as f32).collect())
+            } else {
+                StoredFactor::Double(pattern, values)
+            };
+            (factor, halves)
+        };
+        VertexSolve {
+            ends,
+            slot,
+            weight,
+            factor,
+            steps: Steps::Apart,
+            halves,
+        }
+    }
+}
 
 /// A graph's links and a fill-reducing order of its nodes: the part of a
 /// [`VertexSolve`] that needs no weights, so that the plan can order two
@@ -215,28 +314,34 @@ impl VertexSolve {
     }
 
     /// [`VertexSolve::new`] with the edge weights `weight`, and the face
-    /// graph's ordering ([`GraphOrdering::faces`]) made beside it: where
-    /// that graph is ordered by nested dissection alone (past
-    /// [`DISSECTION_ONLY_NODES`] rows: little memory), beside the vertex
-    /// graph's ordering and factorisation, so that the larger face ordering
-    /// does not hold the factorisation back; below (also ordered by minimum
-    /// degree at once, which held 10 % more memory after the plan at 82 k
-    /// faces that way), beside the vertex graph's ordering only.
-    pub fn beside_face_ordering(
+    /// graph's system ([`GraphOrdering::faces`] with the link weights
+    /// `face_weight`) ordered and analysed beside it ([`AnalysedSystem`]:
+    /// its matrix and symbolic factorisation, little memory next to a
+    /// numeric factorisation): where that graph is ordered by nested
+    /// dissection alone (past [`DISSECTION_ONLY_NODES`] rows), beside the
+    /// vertex graph's ordering and factorisation, so that neither the larger
+    /// face ordering nor the face graph's analysis (0.6 s at 1.31 M faces,
+    /// which ran after the vertex factorisation) waits for the other core;
+    /// below (also ordered by minimum degree at once, which held 10 % more
+    /// memory after the plan at 82 k faces that way), beside the vertex
+    /// graph's ordering only.
+    pub fn beside_face_system(
         c: &Connectivity,
         weight: Vec<f64>,
-    ) -> (VertexSolve, GraphOrdering) {
+        face_weight: Vec<f64>,
+    ) -> (VertexSolve, AnalysedSystem) {
         // The face graph's reduced Laplacian has one row fewer than faces.
         if c.face_count().saturating_sub(1) > DISSECTION_ONLY_NODES {
             let (faces, solve) = rayon::join(
-                || GraphOrdering::faces(c),
+                || AnalysedSystem::new(GraphOrdering::faces(c), Some(face_weight)),
                 || VertexSolve::on_graph(GraphOrdering::vertices(c), Some(weight)),
             );
             return (solve, faces);
         }
         let (faces, vertices) =
             rayon::join(|| GraphOrdering::faces(c), || GraphOrdering::vertices(c));
-        (VertexSolve::on_graph(vertices, Some(weight)), faces)
+        let solve = VertexSolve::on_graph(vertices, Some(weight));
+        (solve, AnalysedSystem::new(faces, Some(face_weight)))
     }
 
     /// Minimise Σ_k w_k |x_j − x_i − d_k|² over the links k = (i, j) of a
@@ -258,9 +363,9 @@ impl VertexSolve {
     /// the factor is kept in single precision (a relative error in the
     /// solution of about 1e-6 at 0.2–1 M nodes, growing with the size as the
     /// Laplacian's conditioning does: far below the step's own approximation).
-    pub fn for_steps(ordering: GraphOrdering, weight: Option<Vec<f64>>) -> VertexSolve {
-        let single = ordering.slot.len() > SINGLE_PRECISION_NODES;
-        VertexSolve::factored(ordering, weight, single)
+    pub fn for_steps(system: AnalysedSystem) -> VertexSolve {
+        let single = system.slot.len() > SINGLE_PRECISION_NODES;
+        system.factored(single)
     }
 
     /// The solve that, past [`FUSED_STEP_NODES`] nodes, gives a step (a
@@ -268,9 +373,10 @@ impl VertexSolve {
     /// ([`VertexSolve::solve_with_step`]) rather than in a pass of its own
     /// ([`VertexSolve::solve_nodes_step`]).
     pub fn with_steps(mut self) -> VertexSolve {
-        // A factor without halves (none past FUSED_STEP_NODES measured so
-        // far; the tests' small meshes) is fused too: its exact columns are
-        // then the plain solve's to rounding, not to the bit.
+        // A factor without halves (the tests' small meshes; a graph that
+        // minimum degree orders, as on scanned meshes of about 100 k
+        // vertices) is fused too: its exact columns are then the plain
+        // solve's to rounding, not to the bit, and it runs on one thread.
         let double = matches!(
             self.factor,
             StoredFactor::Double(..) | StoredFactor::SupernodalDouble(_)
@@ -289,59 +395,7 @@ impl VertexSolve {
     }
 
     fn factored(ordering: GraphOrdering, weight: Option<Vec<f64>>, single: bool) -> VertexSolve {
-        let GraphOrdering {
-            ends,
-            slot,
-            halves,
-            supernodal,
-        } = ordering;
-        let weight = weight.unwrap_or_else(|| vec![1.0; ends.len()]);
-        let rows = slot.len() - 1;
-        let mut lower = Vec::with_capacity(ends.len() + rows);
-        let mut degree = vec![0.0; rows + 1];
-        for (&[u, v], &w) in ends.iter().zip(&weight) {
-            let (ru, rv) = (slot[u as usize] as usize, slot[v as usize] as usize);
-            degree[ru] += w;
-            degree[rv] += w;
-            if ru < rows && rv < rows {
-                lower.push(Triplet::new(ru.max(rv), ru.min(rv), -w));
-            }
-        }
-        lower.extend((0..rows).map(|r| Triplet::new(r, r, degree[r])));
-        let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(rows, rows, &lower)
-            .expect("a Laplacian is a valid sparse matrix");
-        // The plan's peak memory is the factorisation's: no triplets then.
-        drop(lower);
-        let (factor, halves) = if supernodal {
-            let factor = Supernodes::factor(&matrix, halves);
-            drop(matrix);
-            let halves = independent_supernodal_halves(&factor, halves);
-            let factor = if single {
-                StoredFactor::SupernodalSingle(factor.map(|v| v as f32))
-            } else {
-                StoredFactor::SupernodalDouble(factor)
-            };
-            (factor, halves)
-        } else {
-            let factor = plain_lower_factor(&matrix);
-            drop(matrix);
-            let halves = independent_halves(factor.as_ref(), halves);
-            let (pattern, values) = factor.into_parts();
-            let factor = if single {
-                StoredFactor::Single(pattern, values.iter().map(|&v| v as f32).collect())
-            } else {
-                StoredFactor::Double(pattern, values)
-            };
-            (factor, halves)
-        };
-        VertexSolve {
-            ends,
-            slot,
-            weight,
-            factor,
-            steps: Steps::Apart,
-            halves,
-        }
+        AnalysedSystem::new(ordering, weight).factored(single)
     }
 
     /// Scratch for [`VertexSolve::solve`]: the (nodes − 1) × 3 right-hand side.
@@ -398,8 +452,8 @@ impl VertexSolve {
     /// pass over the factor, the solution of `L x = step_rhs` (given per
     /// node, summing to zero) into `step_out`, both with the held node at
     /// the origin. `out` is the exact solution (the same arithmetic as
-    /// [`VertexSolve::solve`]'s where the factor has halves, as past
-    /// [`FUSED_STEP_NODES`] nodes it has).
+    /// [`VertexSolve::solve`]'s where the factor has halves or is stored by
+    /// supernodes; to rounding on a plain factor without halves).
     pub fn solve_with_step(
         &self,
         edge_vectors: &[Vec3],

@@ -58,14 +58,16 @@ pub(crate) struct Fill {
 
 impl Supernodes<f64> {
     /// The lower Cholesky factor of a positive definite matrix given by its
-    /// lower triangle, already in a fill-reducing order, by supernodes, with
-    /// a supernode boundary where each of the outermost cut's halves (their
+    /// lower triangle, already in a fill-reducing order, with its symbolic
+    /// factorisation `cholesky` ([`SparseCholesky::presorted`]), by
+    /// supernodes, with a supernode boundary where each of the outermost cut's halves (their
     /// sizes in rows, `[0, 0]` for none) begins and ends. The supernodes are
     /// faer's, amalgamated by its default rules: against fundamental
     /// supernodes (no explicit zeros) they hold 4–9 % of their values as
     /// zeros, but 35–41 % fewer row indices, and at 1.31 M faces the solves
     /// were faster and the plan shorter (docs/design.md's solver section).
     pub(crate) fn factor(
+        cholesky: SparseCholesky,
         lower: &SparseColMat<usize, f64>,
         [first, second]: [usize; 2],
     ) -> Supernodes<f64> {
@@ -75,7 +77,6 @@ impl Supernodes<f64> {
         } else {
             lower.nrows()
         };
-        let cholesky = SparseCholesky::presorted(lower);
         let mut values = vec![0.0; cholesky.factor_len()];
         let mut stack = MemBuffer::new(cholesky.factorize_scratch());
         assert!(
@@ -110,12 +111,15 @@ impl Supernodes<f64> {
                 .collect();
             // The pieces between the boundaries inside this supernode.
             let mut cuts = vec![0];
+            // (Both boundaries are one row when a half is empty: a piece
+            // of no columns would be empty, so repeats are dropped.)
             cuts.extend(
                 boundaries
                     .iter()
                     .filter(|&&b| b > begin && b < begin + width)
                     .map(|&b| b - begin),
             );
+            cuts.dedup();
             cuts.push(width);
             let split = end_of_run(&all_rows, cut);
             for piece in cuts.windows(2) {
