@@ -90,7 +90,7 @@ enum StoredFactor {
 /// (2 threads, a loaded machine, least / median): at 41 k vertices the
 /// synchronisation's solve 7.9 / 9.4 → 6.8 / 8.2 ms in the quietest round;
 /// at 1.31 M faces the frame 471 / 629 → 434 / 509 ms and the peak 2.15 →
-/// 1.98 GB (see docs/design.md's solver section). Smaller meshes keep
+/// 1.98 GB (see docs/large-meshes.md). Smaller meshes keep
 /// the plain factor and so their results to the bit (the supernodal
 /// substitution sums in another order); the gate is on the mesh, not the
 /// graph, so that a mesh's face graph (twice its vertices) is on the same

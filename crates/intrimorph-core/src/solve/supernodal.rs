@@ -65,7 +65,7 @@ impl Supernodes<f64> {
     /// faer's, amalgamated by its default rules: against fundamental
     /// supernodes (no explicit zeros) they hold 4–9 % of their values as
     /// zeros, but 35–41 % fewer row indices, and at 1.31 M faces the solves
-    /// were faster and the plan shorter (docs/design.md's solver section).
+    /// were faster and the plan shorter (docs/large-meshes.md).
     pub(crate) fn factor(
         cholesky: SparseCholesky,
         lower: &SparseColMat<usize, f64>,
