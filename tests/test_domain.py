@@ -198,6 +198,121 @@ def test_a_folded_far_end_is_filled_with_the_near_ends_shape() -> None:
     assert np.array_equal(unfolded, far.positions)
 
 
+def test_the_fill_carries_another_near_end_onto_the_far_surface() -> None:
+    """Near ≠ far: the near end is the far sphere stretched and moved, so the fill carries
+    its own shape by the displacement from the boundary; the fold goes, every vertex lies
+    on the far surface, those beyond the filled rings and the merged one do not move."""
+    from intrimorph.domain import FILL_RINGS, _fill_crossings, closest_points
+
+    far, far_end, anchors, _ = folded_sphere()
+    triangles = far.face_vertices.reshape(-1, 3)
+    near = far.positions * np.array([1.3, 1.0, 0.7]) + np.array([0.2, -0.1, 0.3])
+    merged = np.zeros(far.vertex_count, dtype=bool)
+    ring = np.unique(triangles[(triangles == 0).any(axis=1)])
+    merged[ring[1]] = True
+    before = far_end.copy()
+    crossed, kept, pairs = _fill_crossings(
+        far.with_positions(far_end), far, triangles, far_end, near, anchors, merged
+    )
+    assert crossed > 0 and kept
+    assert len(pairs) == len(far.with_positions(far_end).self_intersections()) == 0
+    assert np.abs(closest_points(far_end, far) - far_end).max() < 1e-12
+    assert np.array_equal(far_end[ring[1]], before[ring[1]])
+    edge = np.linalg.norm(far.positions[triangles[:, 0]] - far.positions[triangles[:, 1]], axis=1)
+    distance = np.linalg.norm(far.positions - far.positions[0], axis=1)
+    moved = np.flatnonzero((far_end != before).any(axis=1))
+    assert 0 in moved
+    assert distance[moved].max() < (3 + FILL_RINGS + 1) * edge.max() < 0.5 * distance.max()
+    # The filled fan lies near the unfolded sphere's (within an edge), not elsewhere.
+    assert np.linalg.norm(far_end[moved] - far.positions[moved], axis=1).max() < edge.max()
+
+
+def test_a_part_the_fill_cannot_mend_is_taken_back() -> None:
+    """Two folds: at vertex 0 (mended) and at the far side's vertex, where the near end
+    folds the same way, so its fill carries the fold again and crosses no less: that part
+    is taken back exactly while the other is kept."""
+    from intrimorph.domain import _fill_crossings
+
+    far, far_end, anchors, _ = folded_sphere()
+    triangles = far.face_vertices.reshape(-1, 3)
+    opposite = int(np.argmin(far.positions @ far.positions[0]))
+    ring = np.unique(triangles[(triangles == opposite).any(axis=1)])
+    second = np.setdiff1d(np.unique(triangles[np.isin(triangles, ring).any(axis=1)]), ring)
+    far_end[opposite] = far.positions[second[0]]
+    near = far.positions.copy()
+    near[opposite] = far_end[opposite]
+    before = far_end.copy()
+    folded = far.with_positions(far_end)
+    crossed, kept, pairs = _fill_crossings(
+        folded, far, triangles, far_end, near, anchors, np.zeros(far.vertex_count, dtype=bool)
+    )
+    assert kept and 0 < len(pairs) < crossed
+    assert len(pairs) == len(far.with_positions(far_end).self_intersections())
+    distance = np.linalg.norm(far.positions - far.positions[opposite], axis=1)
+    half = distance < distance.max() / 2
+    assert np.array_equal(far_end[half], before[half])
+    assert np.abs(far_end[~half] - far.positions[~half]).max() < 1e-12
+
+
+def test_a_fill_region_covering_the_mesh_is_left_as_it_is() -> None:
+    """A region with no boundary (it covers the mesh, nothing pinned) has nothing to fill
+    it from: its system is singular, so it is left as it is instead of being replaced by
+    the near end laid onto the far surface (which would throw the map away); a
+    factorisation that fails skips its pass instead of escaping."""
+    import trimesh
+
+    from intrimorph.domain import _adjacency, _crossing_region, _fill_crossings
+
+    sphere = trimesh.creation.icosphere(subdivisions=1)
+    far = im.Mesh.from_faces(sphere.vertices, sphere.faces, name="B")
+    triangles = far.face_vertices.reshape(-1, 3)
+    count = far.vertex_count
+    # The near end: the sphere turned half a turn about z and a quarter about x (another
+    # map, no fold of its own); the far end: the sphere with every fourth vertex pushed
+    # through the centre, its fans crossing the sphere everywhere.
+    turn = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, -1.0, 0.0]])
+    near = far.positions @ turn.T
+    far_end = far.positions.copy()
+    far_end[::4] *= -0.3
+    folded = far.with_positions(far_end)
+    pairs = folded.self_intersections()
+    assert len(pairs) > 0
+    neighbours, owner = _adjacency(triangles, count)
+    turned = np.einsum("ij,ij->i", normals(far_end, triangles), normals(near, triangles)) <= 0
+    assert _crossing_region(pairs, triangles, count, 1, neighbours, owner, turned).all()
+    before = far_end.copy()
+    anchors = np.arange(count)
+    unpinned = np.zeros(count, dtype=bool)
+    assert _fill_crossings(folded, far, triangles, far_end, near, anchors, unpinned)[:2] == (
+        len(pairs),
+        False,
+    )
+    assert np.array_equal(far_end, before) and np.array_equal(anchors, np.arange(count))
+
+
+def test_a_failed_factorisation_skips_the_fill(monkeypatch: pytest.MonkeyPatch) -> None:
+    """scipy's "Factor is exactly singular" (RuntimeError) does not escape the fill: the
+    pass is skipped and the far end left as it is."""
+    import scipy.sparse.linalg
+
+    from intrimorph.domain import _fill_crossings
+
+    def singular(matrix: object) -> object:
+        raise RuntimeError("Factor is exactly singular")
+
+    monkeypatch.setattr(scipy.sparse.linalg, "splu", singular)
+    far, far_end, anchors, _ = folded_sphere()
+    triangles = far.face_vertices.reshape(-1, 3)
+    before = far_end.copy()
+    unpinned = np.zeros(far.vertex_count, dtype=bool)
+    folded = far.with_positions(far_end)
+    crossed, kept, pairs = _fill_crossings(
+        folded, far, triangles, far_end, far.positions, anchors, unpinned
+    )
+    assert crossed == len(pairs) > 0 and not kept
+    assert np.array_equal(far_end, before)
+
+
 @pytest.mark.parametrize(("count_a", "count_b"), [(40, 50), (30, 70)])
 def test_features_land_exactly(count_a: int, count_b: int) -> None:
     a, b = random_pair(5, count_a, count_b)

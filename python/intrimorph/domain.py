@@ -120,13 +120,16 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
         _deviations(far_end, triangles, far.positions, candidates[:, 0])
         > CORNER_DEVIATION * diagonal
     )
-    met, pinned = _move_corners(far_end, far.positions, triangles, candidates, weights, off)
+    merged_far = _merged(weights)
+    holders = _move_corners(far_end, far.positions, triangles, candidates, weights, off, merged_far)
+    pinned = np.zeros(len(far_end), dtype=bool)
+    pinned[holders[holders >= 0]] = True
     anchors = _corner_candidates(far, [far_points[k] for k in rows])[0][:, 0]
     # Merged points (features) stay; moved corners may be filled over where the far end
     # folds (held, they kept the fold: 2209 crossing pairs left on the SMPL woman → a
     # remeshed man against 580).
     merged = np.zeros(len(far_end), dtype=bool)
-    merged[candidates[weights[:, 0] > 1.0, 0]] = True
+    merged[candidates[merged_far, 0]] = True
     cornered = far_end.copy()
     try:
         crossing_before, filled, pairs = _fill_crossings(
@@ -144,9 +147,10 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
         # Relaxed vertices slid away from the cells they were found by: the triangles
         # around the far end's vertices nearest each far vertex are nearer.
         deviation = np.minimum(deviation, _nearest_deviations(far_end, triangles, far.positions))
-    # Far vertices met exactly still (the fill may have moved corners off them).
-    held = {point.tobytes() for point in far_end[pinned | merged]}
-    still_met = met & np.array([point.tobytes() in held for point in far.positions])
+    # Far vertices met exactly still: their holding domain vertex is on them (the fill may
+    # have moved corners off them).
+    still_met = holders >= 0
+    still_met[still_met] = np.all(far_end[holders[still_met]] == far.positions[still_met], axis=1)
     try:
         moved = near.with_positions(far_end, name=far.name)
     except InvalidMeshError as error:
@@ -233,6 +237,13 @@ def _corner_candidates(near: Mesh, points: list[SurfacePoint]) -> tuple[IndexArr
     return candidates, weights
 
 
+def _merged(weights: FloatArray) -> npt.NDArray[np.bool_]:
+    """The far vertices merged in the overlay (features): their point is a vertex point,
+    ranked above every barycentric weight by :func:`_corner_candidates`."""
+    merged: npt.NDArray[np.bool_] = weights[:, 0] > 1.0
+    return merged
+
+
 def _normals(positions: FloatArray, triangles: IndexArray) -> FloatArray:
     """(T, 3): each triangle's cross product (not normalised; its sign is what counts)."""
     p = positions[triangles]
@@ -247,18 +258,22 @@ def _move_corners(
     candidates: IndexArray,
     weights: FloatArray,
     wanted: npt.NDArray[np.bool_],
-) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    merged: npt.NDArray[np.bool_],
+) -> IndexArray:
     """Moves near vertices' far ends onto far vertices (in place), in rounds: in round r
     every ``wanted`` far vertex not yet met claims its r-th nearest corner if no other has
     it, the claimant of largest weight winning; the round's moves of every triangle they turn over
-    (its normal against the overlay's) are taken back until none is. Returns the mask of
-    far vertices met exactly (moved onto, or merged in the overlay) and the mask of domain
-    vertices holding one."""
+    (its normal against the overlay's) are taken back until none is. ``merged``: the far
+    vertices merged in the overlay (:func:`_merged`), met already by their vertex. Returns
+    each far vertex's domain vertex that meets it exactly (moved onto it, or merged), −1
+    for those not met."""
     before = _normals(far_end, triangles)
     original = far_end.copy()
     taken = np.zeros(len(far_end), dtype=bool)
+    holders = np.full(len(far_positions), -1, dtype=np.int64)
+    holders[merged] = candidates[merged, 0]
     # Merged points (features) are met already; they keep their domain vertex.
-    met: npt.NDArray[np.bool_] = np.all(original[candidates[:, 0]] == far_positions, axis=1)
+    met = merged.copy()
     taken[candidates[met, 0]] = True
     for rank in range(candidates.shape[1]):
         vertices = candidates[:, rank]
@@ -286,7 +301,8 @@ def _move_corners(
         kept = claimants[moving[vertices[claimants]]]
         taken[vertices[kept]] = True
         met[kept] = True
-    return met, taken
+        holders[kept] = vertices[kept]
+    return holders
 
 
 #: Relaxation of the far end where its triangles cross each other: rounds of moving each
@@ -327,10 +343,7 @@ def _relax_crossings(
     for _ in range(RELAX_PASSES):
         if crossings == 0:
             break
-        region = np.zeros(count, dtype=bool)
-        region[triangles[np.unique(pairs.ravel())].ravel()] = True
-        for _ in range(RELAX_RINGS):
-            region[neighbours[region[owner]]] = True
+        region = _crossing_region(pairs, triangles, count, RELAX_RINGS, neighbours, owner)
         moving = np.flatnonzero(region & ~pinned)
         around = triangles[region[triangles].any(axis=1)]
         saved, saved_anchors = far_end.copy(), anchors.copy()
@@ -353,15 +366,10 @@ def _relax_crossings(
         except InvalidMeshError:
             far_end[:], anchors[:] = saved, saved_anchors
             break
-        # Each connected part of the region is kept only if it crosses less than before
-        # (a finger relaxed well is not undone by another made worse).
         parts = _parts(region, neighbours, owner)
-        face_part = parts[triangles].max(axis=1)
-        worse = np.bincount(face_part[relaxed].ravel() + 1, minlength=count + 1) >= np.bincount(
-            face_part[pairs].ravel() + 1, minlength=count + 1
+        undone = _undo_worse_parts(
+            parts, triangles, pairs, relaxed, far_end, anchors, saved, saved_anchors
         )
-        undone = np.flatnonzero(worse[parts + 1] & region)
-        far_end[undone], anchors[undone] = saved[undone], saved_anchors[undone]
         if len(undone) == int(region.sum()):
             break
         if len(undone) > 0:
@@ -402,10 +410,12 @@ def _fill_crossings(
     uniform weights) from the region's boundary, projected onto the nearest point of the
     far surface: the near end's own shape, which does not fold, laid onto the far surface
     instead of the map's folded points. ``pinned`` vertices (merged points) are part of the
-    boundary. Each connected part of the filled region is kept only if it crosses less
-    than before; ``anchors`` (each vertex's nearest far vertex) follow. A far end that
-    does not cross itself is untouched. Returns the number of crossing triangle pairs
-    before, whether any part was kept, and the pairs after."""
+    boundary; a connected part of the region without a boundary (a whole closed component:
+    nothing to fill it from) is left as it is. Each connected part of the filled region is
+    kept only if it crosses less than before, and the pass only if the far end as a whole
+    then crosses less and turns no more triangles; ``anchors`` (each vertex's nearest far
+    vertex) follow. A far end that does not cross itself is untouched. Returns the number
+    of crossing triangle pairs before, whether any pass was kept, and the pairs after."""
     # Imported here: scipy is needed only where the far end crosses itself.
     from scipy.sparse import csr_matrix, diags
     from scipy.sparse.linalg import splu
@@ -416,52 +426,132 @@ def _fill_crossings(
     pairs = far_mesh.self_intersections()
     before = len(pairs)
     kept = False
+    if before == 0:
+        return before, kept, pairs
     adjacency = csr_matrix((np.ones(len(owner)), (owner, neighbours)), shape=(count, count))
     adjacency = ((adjacency + adjacency.T) > 0).astype(np.float64)
     laplacian = (diags(np.asarray(adjacency.sum(axis=1)).ravel()) - adjacency).tocsr()
     near_normals = _normals(near_positions, triangles)
+    # Built once: every pass searches the same far surface.
+    vertex_tree = cKDTree(far.positions)
+    centroid_tree = _centroid_tree(far)
+    turned = rowwise_dot(_normals(far_end, triangles), near_normals) <= 0
+    grown_before: npt.NDArray[np.bool_] | None = None
     for fill_pass in range(FILL_PASSES):
         if len(pairs) == 0:
             break
-        region = np.zeros(count, dtype=bool)
-        region[triangles[np.unique(pairs.ravel())].ravel()] = True
-        turned = rowwise_dot(_normals(far_end, triangles), near_normals) <= 0
-        region[triangles[turned].ravel()] = True
-        for _ in range(FILL_RINGS * (FILL_GROWTH**fill_pass)):
-            region[neighbours[region[owner]]] = True
-        region &= ~pinned
+        rings = FILL_RINGS * (FILL_GROWTH**fill_pass)
+        grown = _crossing_region(pairs, triangles, count, rings, neighbours, owner, turned)
+        # Unchanged since a pass that kept nothing, the region has stopped growing (it
+        # covers its components): every pass left would be that pass again.
+        if grown_before is not None and np.array_equal(grown, grown_before):
+            break
+        region = grown & ~pinned
+        parts = _bounded_parts(region, neighbours, owner)
+        region = parts >= 0
         inside, outside = np.flatnonzero(region), np.flatnonzero(~region)
         if len(inside) == 0:
             break
         displacement = far_end - near_positions
         interior = laplacian[inside][:, inside].tocsc()
-        filled = splu(interior).solve(-(laplacian[inside][:, outside] @ displacement[outside]))
+        try:
+            filled = splu(interior).solve(-(laplacian[inside][:, outside] @ displacement[outside]))
+        except RuntimeError:
+            # A bounded part's system is regular; one still singular to the factorisation
+            # (a degenerate domain) is left as it is, this pass skipped.
+            grown_before = grown
+            continue
         carried = near_positions[inside] + filled
         saved, saved_anchors = far_end.copy(), anchors.copy()
-        far_end[inside] = closest_points(carried, far)
+        far_end[inside] = closest_points(carried, far, centroids=centroid_tree)
         # A vertex whose projection leaves a triangle too flat to orient keeps its carried
         # point (a far end still not a valid mesh takes the pass back below).
         flat = np.unique(triangles[_flat(far_end, triangles)])
         flat = flat[region[flat]]
         far_end[flat] = carried[np.searchsorted(inside, flat)]
-        anchors[inside] = cKDTree(far.positions).query(far_end[inside])[1]
+        anchors[inside] = vertex_tree.query(far_end[inside])[1]
         try:
             replaced = far_mesh.with_positions(far_end).self_intersections()
         except InvalidMeshError:
             far_end[:], anchors[:] = saved, saved_anchors
+            grown_before = grown
             continue
-        parts = _parts(region, neighbours, owner)
-        face_part = parts[triangles].max(axis=1)
-        worse = np.bincount(face_part[replaced].ravel() + 1, minlength=count + 1) >= np.bincount(
-            face_part[pairs].ravel() + 1, minlength=count + 1
+        undone = _undo_worse_parts(
+            parts, triangles, pairs, replaced, far_end, anchors, saved, saved_anchors
         )
-        undone = np.flatnonzero(worse[parts + 1] & region)
-        far_end[undone], anchors[undone] = saved[undone], saved_anchors[undone]
-        if len(undone) == len(inside):
+        after = replaced
+        if 0 < len(undone) < len(inside):
+            after = far_mesh.with_positions(far_end).self_intersections()
+        now_turned = rowwise_dot(_normals(far_end, triangles), near_normals) <= 0
+        # The parts kept may still cross each other or what was undone: the pass stays only
+        # if the far end as a whole crosses less and turns no more triangles than before it.
+        if len(undone) == len(inside) or not (
+            len(after) < len(pairs) and now_turned.sum() <= turned.sum()
+        ):
+            far_end[:], anchors[:] = saved, saved_anchors
+            grown_before = grown
             continue
         kept = True
-        pairs = far_mesh.with_positions(far_end).self_intersections() if len(undone) else replaced
+        grown_before = None
+        pairs, turned = after, now_turned
     return before, kept, pairs
+
+
+def _crossing_region(
+    pairs: IndexArray,
+    triangles: IndexArray,
+    count: int,
+    rings: int,
+    neighbours: IndexArray,
+    owner: IndexArray,
+    turned: npt.NDArray[np.bool_] | None = None,
+) -> npt.NDArray[np.bool_]:
+    """(V,): the domain vertices of the crossing triangle ``pairs`` (and of the ``turned``
+    triangles), grown by ``rings`` rings of neighbours."""
+    region = np.zeros(count, dtype=bool)
+    region[triangles[np.unique(pairs.ravel())].ravel()] = True
+    if turned is not None:
+        region[triangles[turned].ravel()] = True
+    for _ in range(rings):
+        region[neighbours[region[owner]]] = True
+    return region
+
+
+def _bounded_parts(
+    region: npt.NDArray[np.bool_], neighbours: IndexArray, owner: IndexArray
+) -> IndexArray:
+    """:func:`_parts` of ``region`` without the parts that have no neighbour outside the
+    region (nothing to fill them from: their system would be singular), −1 there too."""
+    parts = _parts(region, neighbours, owner)
+    bounded = np.zeros(len(region) + 1, dtype=bool)
+    leaving = region[owner] & ~region[neighbours]
+    bounded[parts[owner[leaving]] + 1] = True
+    bounded[0] = True
+    result: IndexArray = np.where(bounded[parts + 1], parts, -1)
+    return result
+
+
+def _undo_worse_parts(
+    parts: IndexArray,
+    triangles: IndexArray,
+    pairs_before: IndexArray,
+    pairs_after: IndexArray,
+    far_end: FloatArray,
+    anchors: IndexArray,
+    saved: FloatArray,
+    saved_anchors: IndexArray,
+) -> IndexArray:
+    """Takes back (in place, from ``saved``) each connected part of the moved region
+    (``parts``, −1 outside it) whose triangles are in no fewer crossing pairs than before
+    (a finger mended is not undone by another made worse). Returns the vertices taken back."""
+    count = len(parts)
+    face_part = parts[triangles].max(axis=1)
+    worse = np.bincount(face_part[pairs_after].ravel() + 1, minlength=count + 1) >= np.bincount(
+        face_part[pairs_before].ravel() + 1, minlength=count + 1
+    )
+    undone: IndexArray = np.flatnonzero(worse[parts + 1] & (parts >= 0))
+    far_end[undone], anchors[undone] = saved[undone], saved_anchors[undone]
+    return undone
 
 
 def _adjacency(triangles: IndexArray, count: int) -> tuple[IndexArray, IndexArray]:
@@ -517,17 +607,20 @@ def _flat(positions: FloatArray, triangles: IndexArray) -> npt.NDArray[np.bool_]
     return flat
 
 
-def closest_points(points: FloatArray, surface: Mesh, candidates: int = 24) -> FloatArray:
+def closest_points(
+    points: FloatArray, surface: Mesh, candidates: int = 24, centroids: Any = None
+) -> FloatArray:
     """(N, 3) float64: each point's nearest point of ``surface``, among the ``candidates``
     triangles whose centroids are nearest (exact where the nearest point's triangle is among
-    them: on well-shaped meshes, for points near the surface). For benchmarks and tests."""
-    # Imported here: scipy is needed only for this search.
-    from scipy.spatial import cKDTree
-
+    them: on well-shaped meshes, for points near the surface). The far end's fill lays its
+    points onto the far surface with it; benchmarks and tests measure distances with it.
+    ``centroids``: :func:`_centroid_tree` of ``surface`` when already built."""
     triangles = surface.triangles
     corners = surface.positions[triangles]
     count = min(candidates, len(triangles))
-    _, nearest = cKDTree(corners.mean(axis=1)).query(points, k=count)
+    if centroids is None:
+        centroids = _centroid_tree(surface)
+    _, nearest = centroids.query(points, k=count)
     nearest = np.asarray(nearest).reshape(len(points), count)
     flat = nearest.reshape(-1)
     weights, squared = nearest_in_triangles(
@@ -537,6 +630,14 @@ def closest_points(points: FloatArray, surface: Mesh, candidates: int = 24) -> F
     nearest_candidate = np.argmin(squared.reshape(len(points), count), axis=1)
     best: FloatArray = found[np.arange(len(points)), nearest_candidate]
     return best
+
+
+def _centroid_tree(surface: Mesh) -> Any:
+    """A KD-tree (scipy's cKDTree) of ``surface``'s triangle centroids."""
+    # Imported here: scipy is needed only for this search.
+    from scipy.spatial import cKDTree
+
+    return cKDTree(surface.positions[surface.triangles].mean(axis=1))
 
 
 def _deviations(
