@@ -79,7 +79,8 @@ def pairs() -> list[tuple[str, Any, Any]]:
 def remeshed_copy(mesh: Any) -> Any:
     """Another meshing of ``mesh``'s surface (first used on spot): Loop-subdivided once,
     simplified back to its faces (quadric error), every vertex then moved onto its nearest
-    point of ``mesh``; named after its file ("human_man remeshed")."""
+    point of ``mesh``; named after its file ("human_man remeshed"). The tests' copy is
+    tests/conftest.py's ``loop_remeshed`` (benchmarks cannot import the tests)."""
     import trimesh
 
     import intrimorph as im

@@ -175,3 +175,20 @@ def random_convex_mesh_from(points: np.ndarray) -> tuple[np.ndarray, list[list[i
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261213)
+
+
+def loop_remeshed(mesh: Any) -> Any:
+    """Another meshing of ``mesh``'s surface, no vertex shared: Loop-subdivided once,
+    simplified back to its faces, every vertex moved onto its nearest point of ``mesh``
+    (the hidden pairs' remesher: benchmarks/quality_common.py's ``remeshed_copy``, kept
+    there too since benchmarks do not import the tests)."""
+    import trimesh
+
+    import intrimorph as im
+    from intrimorph.domain import closest_points
+
+    vertices, faces = trimesh.remesh.subdivide_loop(
+        mesh.positions, mesh.face_vertices.reshape(-1, 3), iterations=1
+    )
+    simplified, _ = im.simplify(im.Mesh.from_faces(vertices, faces), faces=mesh.face_count)
+    return simplified.with_positions(closest_points(simplified.positions, mesh))

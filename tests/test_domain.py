@@ -20,6 +20,7 @@ from intrimorph.domain import DENSER_BY, DEVIATION_WARNING, RELAX_RINGS
 from conftest import (
     TRUTH_CASES,
     data_file,
+    loop_remeshed,
     random_convex_mesh,
     random_star_mesh,
     truth_case,
@@ -468,21 +469,6 @@ def test_the_default_domain_adds_no_self_intersections(name: str) -> None:
     for k, count in enumerate(mine):
         allowed = max(linear[k], 1.05 * one_to_one[k] + 2)
         assert count <= allowed, (name, times[k], mine, linear, one_to_one)
-
-
-def loop_remeshed(mesh: im.Mesh) -> im.Mesh:
-    """Another meshing of ``mesh``'s surface, no vertex shared: Loop-subdivided once,
-    simplified back to its faces, every vertex moved onto its nearest point of ``mesh``
-    (the hidden pairs' remesher, benchmarks/quality_common.py)."""
-    import trimesh
-
-    from intrimorph.domain import closest_points
-
-    vertices, faces = trimesh.remesh.subdivide_loop(
-        mesh.positions, mesh.face_vertices.reshape(-1, 3), iterations=1
-    )
-    simplified, _ = im.simplify(im.Mesh.from_faces(vertices, faces), faces=mesh.face_count)
-    return simplified.with_positions(closest_points(simplified.positions, mesh))
 
 
 def test_the_default_domain_adds_no_self_intersections_where_the_map_folds() -> None:

@@ -465,8 +465,10 @@ def _fill_crossings(
         saved, saved_anchors = far_end.copy(), anchors.copy()
         far_end[inside] = closest_points(carried, far, centroids=centroid_tree)
         # A vertex whose projection leaves a triangle too flat to orient keeps its carried
-        # point (a far end still not a valid mesh takes the pass back below).
-        flat = np.unique(triangles[_flat(far_end, triangles)])
+        # point (a far end still not a valid mesh takes the pass back below). Only the
+        # triangles touching the region moved.
+        touching = np.flatnonzero(region[triangles].any(axis=1))
+        flat = np.unique(triangles[touching[_flat(far_end, triangles[touching])]])
         flat = flat[region[flat]]
         far_end[flat] = carried[np.searchsorted(inside, flat)]
         anchors[inside] = vertex_tree.query(far_end[inside])[1]
@@ -482,7 +484,10 @@ def _fill_crossings(
         after = replaced
         if 0 < len(undone) < len(inside):
             after = far_mesh.with_positions(far_end).self_intersections()
-        now_turned = rowwise_dot(_normals(far_end, triangles), near_normals) <= 0
+        now_turned = turned.copy()
+        now_turned[touching] = (
+            rowwise_dot(_normals(far_end, triangles[touching]), near_normals[touching]) <= 0
+        )
         # The parts kept may still cross each other or what was undone: the pass stays only
         # if the far end as a whole crosses less and turns no more triangles than before it.
         if len(undone) == len(inside) or not (
