@@ -78,14 +78,15 @@ class ResampledDomain:
     one-to-one pair every method morphs. ``side`` is ``"a"`` or ``"b"``, whose
     connectivity it is (that end is the input bit for bit). ``report``: ``domain_side``,
     ``domain_vertices``, ``domain_faces``, ``corners_met`` (far vertices met exactly:
-    moved corners and merged ones such as features), ``corners_missed`` (the others: near
-    the resampled surface already, or whose corners were taken or would turn a triangle over),
+    moved corners still met after the fill, and merged ones such as features),
+    ``corners_missed`` (the others: near the resampled surface already, or whose corners
+    were taken, would turn a triangle over or were filled over),
     ``deviation_mean`` / ``deviation_max`` (far vertices' distances to the resampled far
     surface over the far mesh's diagonal, an upper bound: the distance to the triangles
     around the domain vertex nearest each), ``turned_triangles`` (far-end triangles facing
     against their near-end normal), ``far_crossings_overlay`` and ``far_crossings`` (the
     far end's self-intersecting triangle pairs with the overlay's points and after the
-    relaxation; −1 for a far end that is no valid mesh), ``domain_seconds``."""
+    fill and relaxation; −1 for a far end that is no valid mesh), ``domain_seconds``."""
 
     at_a: Mesh
     at_b: Mesh
@@ -388,8 +389,9 @@ def _relax_crossings(
 #: nearly all between triangles sharing a vertex, which sliding along the surface cannot
 #: undo). Pass k fills the crossing and turned triangles grown by FILL_RINGS · 2^k rings,
 #: so that a region whose boundary still lay on the folded map is taken up again with its
-#: boundary farther out (measured there: rings 1, 2, 4, 8, 16 left 136 pairs; 2–16, 167;
-#: 3–24, 298; 4–32, 376; a fixed 8 rings, 550).
+#: boundary farther out (measured there, FILL_PASSES = 5 passes from FILL_RINGS = 1, 2, 3,
+#: 4, that is rings 1–16, 2–32, 3–48, 4–64: 136, 167, 298, 376 pairs left; a fixed 8 rings,
+#: 550).
 FILL_RINGS = 1
 FILL_PASSES = 5
 FILL_GROWTH = 2
@@ -413,7 +415,7 @@ def _fill_crossings(
     boundary; a connected part of the region without a boundary (a whole closed component:
     nothing to fill it from) is left as it is. Each connected part of the filled region is
     kept only if it crosses less than before, and the pass only if the far end as a whole
-    then crosses less and turns no more triangles; ``anchors`` (each vertex's nearest far
+    then crosses less; ``anchors`` (each vertex's nearest far
     vertex) follow. A far end that does not cross itself is untouched. Returns the number
     of crossing triangle pairs before, whether any pass was kept, and the pairs after."""
     # Imported here: scipy is needed only where the far end crosses itself.
@@ -484,21 +486,20 @@ def _fill_crossings(
         after = replaced
         if 0 < len(undone) < len(inside):
             after = far_mesh.with_positions(far_end).self_intersections()
-        now_turned = turned.copy()
-        now_turned[touching] = (
-            rowwise_dot(_normals(far_end, triangles[touching]), near_normals[touching]) <= 0
-        )
         # The parts kept may still cross each other or what was undone: the pass stays only
-        # if the far end as a whole crosses less and turns no more triangles than before it.
-        if len(undone) == len(inside) or not (
-            len(after) < len(pairs) and now_turned.sum() <= turned.sum()
-        ):
+        # if the far end as a whole crosses less than before it. (Asking also for no more
+        # turned triangles left more crossings on the SMPL woman → a remeshed man with rings
+        # from 3 and 4: 331 and 395 pairs against 298 and 376; from 1 and 2 the same.)
+        if len(undone) == len(inside) or len(after) >= len(pairs):
             far_end[:], anchors[:] = saved, saved_anchors
             grown_before = grown
             continue
         kept = True
         grown_before = None
-        pairs, turned = after, now_turned
+        pairs = after
+        turned[touching] = (
+            rowwise_dot(_normals(far_end, triangles[touching]), near_normals[touching]) <= 0
+        )
     return before, kept, pairs
 
 
