@@ -15,7 +15,8 @@
 //! in the next round from that placement. Where the rounds cannot untangle
 //! in gnomonic charts (a region's boundary not well inside one hemisphere),
 //! they are taken up again with the stereographic chart from a point of the
-//! region's complement for the regions no gnomonic chart holds ([`chart`]);
+//! region's complement for the regions no gnomonic chart holds, or whose
+//! gnomonic chart would be centred on their complement ([`chart`]);
 //! where that fails too, a growth of the regions to convex boundaries.
 //! Then every moved vertex is pulled back towards its mapped point as far
 //! as its triangles stay positive, so the untangled regions keep as much of
@@ -321,7 +322,8 @@ pub fn untangle(points: &mut [Vec3], triangles: &[[u32; 3]]) -> Result<Untanglin
             .count();
         if inverted > 0 {
             return Err(format!(
-                "{inverted} triangles still inverted after {ROUNDS} rounds and the convex growth"
+                "{inverted} triangles still inverted after the rounds in gnomonic charts, \
+                 again beyond a hemisphere and the convex growth"
             ));
         }
     }
@@ -447,7 +449,8 @@ fn components(free: &[bool], adjacency: &Adjacency) -> Vec<Vec<u32>> {
 }
 
 /// Places one region (`component`, its boundary the non-`free` neighbours)
-/// by [`tutte_region`]; false when it could not be charted.
+/// by [`tutte_region`] in its chart within `reach` ([`Chart::for_region`]);
+/// false when it could not be charted.
 fn place_region(
     points: &mut [Vec3],
     targets: &[Vec3],
@@ -471,11 +474,23 @@ fn place_region(
             .filter(|&&k| !positive(points, triangles[k as usize]))
             .count()
     };
+    // The boundary's points stay while the region is placed: one chart for
+    // every weighting.
+    let boundary: Vec<u32> = component
+        .iter()
+        .flat_map(|&v| adjacency.neighbours_of(v as usize))
+        .copied()
+        .filter(|&u| !free[u as usize])
+        .collect();
+    if boundary.is_empty() {
+        return false;
+    }
+    let Some(chart) = Chart::for_region(&boundary, points, adjacency, free, reach) else {
+        return false;
+    };
     let mut best: Option<(usize, Weighting)> = None;
     for weighting in [Weighting::InverseDistance, Weighting::Uniform] {
-        if tutte_region(
-            points, targets, adjacency, free, component, weighting, reach,
-        ) {
+        if tutte_region(points, targets, adjacency, component, weighting, &chart) {
             let count = inverted_in(points);
             if best.is_none_or(|(fewest, _)| count < fewest) {
                 best = Some((count, weighting));
@@ -489,9 +504,7 @@ fn place_region(
         return false;
     };
     if count > 0 && weighting == Weighting::InverseDistance {
-        tutte_region(
-            points, targets, adjacency, free, component, weighting, reach,
-        );
+        tutte_region(points, targets, adjacency, component, weighting, &chart);
     }
     true
 }
@@ -501,13 +514,15 @@ fn place_region(
 /// B's vertices moved by noise, the region of a mirrored patch of 351
 /// vertices), they are taken up again from the mapped points with the
 /// stereographic chart from the region's complement where the gnomonic one
-/// cannot hold a region; where that fails too, the convex growth, in
+/// cannot hold a region or is centred on its complement; where that fails too, the convex growth, in
 /// gnomonic charts, then in either. The rounds come before the convex
 /// growth because they move fewer vertices off the map: on the noisy seeds
 /// of that pair that the gnomonic convex growth untangled, 1.19–1.22 % mean
 /// / 5.05–5.19 % p95 map error became 1.02–1.04 % / 4.11–4.13 %.
-/// `report.rounds` counts the rounds and growth attempts taken here on top
-/// of the first rounds. An error says why none untangled.
+/// `report.rounds` counts, on top of the first rounds, the stereographic
+/// rounds when they untangle, else all [`ROUNDS`] of them and the attempts
+/// of the convex growth that untangled (a refused growth's attempts are not
+/// counted). An error says why none untangled.
 fn beyond_hemispheres(
     points: &mut [Vec3],
     targets: &[Vec3],
@@ -566,10 +581,12 @@ const CONVEX_STEPS: usize = 500;
 /// convex: on cheburashka 04 with B's vertices moved by an ulp, 292
 /// triangles after 60 rounds and after 150): the vertices of the inverted
 /// triangles grow, step by step, by every vertex where a region's boundary
-/// is reflex in the gnomonic chart, pinched, or encloses a hole, until every
-/// region is a disk with a convex boundary; Tutte's method on such a disk is
-/// a bijection (Tutte; Floater 2003, for any positive weights). Returns the
-/// attempts taken; an error when a region outgrows its hemisphere.
+/// is reflex in the region's chart within `reach` ([`Chart::for_region`]),
+/// pinched, or encloses a hole, until every region is a disk with a convex
+/// boundary; Tutte's method on such a disk is a bijection in a gnomonic
+/// chart (Tutte; Floater 2003, for any positive weights), and judged in a
+/// stereographic one. Returns the attempts taken; an error when a region
+/// outgrows the charts within `reach`.
 fn convexified(
     points: &mut [Vec3],
     targets: &[Vec3],
@@ -661,7 +678,7 @@ fn convexified(
 
 /// The boundary vertices that keep the region `component` (free vertices;
 /// its boundary the fixed ones around it) from being a disk with a convex
-/// boundary in the gnomonic chart: reflex or straight corners of its outer
+/// boundary in the chart of its outer boundary within `reach`: reflex or straight corners of its outer
 /// boundary, vertices where the boundary touches itself, every vertex of a
 /// hole's boundary. Empty when it is one; None when the boundary has no
 /// chart within `reach` ([`Chart::for_region`]).
@@ -759,14 +776,9 @@ fn not_convex(
         .copied()
         .filter(|&u| !free[u as usize] && !on_outer.contains(&u))
         .collect();
-    let chart = Chart::for_region(
-        corners.iter().map(|&v| unit(v)),
-        reach,
-        points,
-        adjacency,
-        free,
-        component,
-    )?;
+    // With the sphere's reach the complement's pole is searched from this
+    // outer loop, so it lies outside it, not in a hole.
+    let chart = Chart::for_region(corners, points, adjacency, free, reach)?;
     let chart = |v: u32| chart.at(points[v as usize]);
     // Convex and simple: every corner turns left, and all of them once
     // round (a loop turning the other way round bounds the region's
@@ -797,48 +809,27 @@ enum Weighting {
     Uniform,
 }
 
-/// Places the `component`'s vertices by Tutte's method in the gnomonic
-/// chart of the region, its boundary fixed. The weights are uniform or the
-/// inverse distances between the mapped points (`targets`): positive, as Tutte's
-/// theorem needs, and in one dimension they reproduce the mapped spacing
-/// exactly, so a region spanning parts that A's embedding crowds (fingers)
-/// and parts it does not keeps each part's scale (uniform weights spread
-/// the crowded part's vertices over the rest). False, leaving the points,
-/// when the boundary has no chart within `reach` ([`Chart::for_region`]).
+/// Places the `component`'s vertices by Tutte's method in the `chart` of
+/// the region (gnomonic or stereographic, [`Chart::for_region`]), its
+/// boundary fixed. The weights are uniform or the inverse distances between
+/// the mapped points (`targets`): positive, as Tutte's theorem needs, and in
+/// one dimension they reproduce the mapped spacing exactly, so a region
+/// spanning parts that A's embedding crowds (fingers) and parts it does not
+/// keeps each part's scale (uniform weights spread the crowded part's
+/// vertices over the rest). False, leaving the points, when the system
+/// cannot be factored.
 fn tutte_region(
     points: &mut [Vec3],
     targets: &[Vec3],
     adjacency: &Adjacency,
-    free: &[bool],
     component: &[u32],
     weighting: Weighting,
-    reach: Reach,
+    chart: &Chart,
 ) -> bool {
     let mut row = std::collections::HashMap::with_capacity(component.len());
     for (k, &v) in component.iter().enumerate() {
         row.insert(v, k);
     }
-    let mut boundary = Vec::new();
-    for &v in component {
-        for &u in adjacency.neighbours_of(v as usize) {
-            if !free[u as usize] {
-                boundary.push(u);
-            }
-        }
-    }
-    if boundary.is_empty() {
-        return false;
-    }
-    let Some(chart) = Chart::for_region(
-        boundary.iter().map(|&u| normalize(points[u as usize])),
-        reach,
-        points,
-        adjacency,
-        free,
-        component,
-    ) else {
-        return false;
-    };
     let size = component.len();
     let mut triplets = Vec::new();
     let mut rhs = Mat::<f64>::zeros(size, 2);

@@ -51,22 +51,33 @@ impl Chart {
         Chart::at_centre(scale(pole, -1.0), true)
     }
 
-    /// The chart for a region whose boundary points are `directions`: the
-    /// gnomonic one, or with [`Reach::Sphere`] where that cannot hold them
-    /// the stereographic one from [`complement_pole`].
+    /// The chart for a region (the `free` vertices' component) that must
+    /// hold its `boundary` vertices' points: the gnomonic one at their mean,
+    /// or with [`Reach::Sphere`] the stereographic one from
+    /// [`complement_pole`] where the gnomonic one cannot hold them, and also
+    /// where its centre lies on the complement's side (a region larger than a
+    /// hemisphere with a compact boundary: the gnomonic chart at the
+    /// boundary's mean is centred on the region's complement, and Tutte's
+    /// method would fold the whole region; on a UV sphere's mirrored cap of
+    /// 100° radius, 525 of 738 vertices).
     pub(super) fn for_region(
-        directions: impl Iterator<Item = Vec3> + Clone,
-        reach: Reach,
+        boundary: &[u32],
         points: &[Vec3],
         adjacency: &Adjacency,
         free: &[bool],
-        component: &[u32],
+        reach: Reach,
     ) -> Option<Chart> {
-        Chart::gnomonic(directions).or_else(|| match reach {
-            Reach::Hemisphere => None,
-            Reach::Sphere => complement_pole(points, adjacency, free, component)
-                .map(|pole| Chart::stereographic(normalize(points[pole as usize]))),
-        })
+        let gnomonic = Chart::gnomonic(boundary.iter().map(|&v| normalize(points[v as usize])));
+        if reach == Reach::Hemisphere {
+            return gnomonic;
+        }
+        let Some(pole) = complement_pole(points, adjacency, free, boundary) else {
+            return gnomonic;
+        };
+        match gnomonic {
+            Some(chart) if dot(pole, chart.centre) <= 0.0 => Some(chart),
+            _ => Some(Chart::stereographic(pole)),
+        }
     }
 
     fn at_centre(centre: Vec3, stereographic: bool) -> Chart {
@@ -86,12 +97,12 @@ impl Chart {
 
     /// Where the chart projects the point `p` (any positive length).
     pub(super) fn at(&self, p: Vec3) -> [f64; 2] {
-        if self.stereographic {
+        let (p, height) = if self.stereographic {
             let p = normalize(p);
-            let height = 1.0 + dot(p, self.centre);
-            return [dot(p, self.e1) / height, dot(p, self.e2) / height];
-        }
-        let height = dot(p, self.centre);
+            (p, 1.0 + dot(p, self.centre))
+        } else {
+            (p, dot(p, self.centre))
+        };
         [dot(p, self.e1) / height, dot(p, self.e2) / height]
     }
 
@@ -111,30 +122,33 @@ impl Chart {
     }
 }
 
-/// The fixed vertex deepest inside the complement of the region `component`
-/// (free vertices): the last one a breadth-first search over the fixed
-/// vertices from the region's boundary reaches (the smallest of the last
-/// layer). A hole of the region is small beside its outer complement, so the
-/// vertex lies there, and the stereographic chart from its point sends the
-/// region's outer boundary round the region the right way. None when every
-/// fixed vertex touches the region.
+/// How far from the pole of a stereographic chart every point it projects
+/// stays, as 1 − cosine (about 8°): at the pole the projection divides by
+/// zero, and a point lifted back from NaN would be the origin.
+const POLE_CLEARANCE: f64 = 1e-2;
+
+/// The unit point of the fixed vertex deepest inside the complement of a
+/// region (the `free` vertices) that `boundary` (fixed vertices next to it)
+/// bounds: the last one a breadth-first search over the fixed vertices from
+/// `boundary` reaches (the smallest of the last layer). Searched from the
+/// region's outer boundary, it lies in the outer complement, not in a hole,
+/// and the stereographic chart from its point sends that boundary round the
+/// region the right way. Mapped points may lie anywhere, so a vertex whose
+/// point is within [`POLE_CLEARANCE`] of a boundary point is passed over for
+/// the next-deepest. None when the search reaches no other fixed vertex or
+/// none clear of the boundary.
 pub(super) fn complement_pole(
     points: &[Vec3],
     adjacency: &Adjacency,
     free: &[bool],
-    component: &[u32],
-) -> Option<u32> {
+    boundary: &[u32],
+) -> Option<Vec3> {
     let mut reached = vec![false; points.len()];
-    let mut layer: Vec<u32> = Vec::new();
-    for &v in component {
-        for &u in adjacency.neighbours_of(v as usize) {
-            if !free[u as usize] && !reached[u as usize] {
-                reached[u as usize] = true;
-                layer.push(u);
-            }
-        }
+    for &v in boundary {
+        reached[v as usize] = true;
     }
-    let mut depth = 0;
+    let mut layers: Vec<Vec<u32>> = Vec::new();
+    let mut layer: Vec<u32> = boundary.to_vec();
     loop {
         let mut next = Vec::new();
         for &v in &layer {
@@ -148,11 +162,21 @@ pub(super) fn complement_pole(
         if next.is_empty() {
             break;
         }
+        layers.push(next.clone());
         layer = next;
-        depth += 1;
     }
-    if depth == 0 {
-        return None;
-    }
-    layer.into_iter().min()
+    let directions: Vec<Vec3> = boundary
+        .iter()
+        .map(|&v| normalize(points[v as usize]))
+        .collect();
+    layers.into_iter().rev().find_map(|mut layer| {
+        layer.sort_unstable();
+        layer.into_iter().find_map(|v| {
+            let pole = normalize(points[v as usize]);
+            directions
+                .iter()
+                .all(|&d| 1.0 - dot(d, pole) >= POLE_CLEARANCE)
+                .then_some(pole)
+        })
+    })
 }
