@@ -1,5 +1,6 @@
 //! The tests of [`super`], B's embedding through a map (docs/different-connectivity.md §2.4).
 
+use super::chart::complement_pole;
 use super::*;
 use crate::geometry::vector::cross;
 use crate::test_meshes::sphere;
@@ -341,15 +342,14 @@ fn a_region_with_a_hole_or_a_reflex_corner_is_not_convex() {
     assert!(grow.contains(&(centre as u32)), "{grow:?}");
 }
 
-/// A UV sphere's points with a cap of 100° radius around (1, 1, 1)/√3
-/// mirrored across a plane through its centre: every triangle inside the
-/// cap is inverted, and the ring around the cap lies beyond a hemisphere of
-/// its centre, so no gnomonic chart holds the region.
-fn mirrored_cap() -> (Vec<Vec3>, Vec<[u32; 3]>) {
+/// A UV sphere's points with a cap of `degrees` radius around the unit
+/// `centre` mirrored across the plane through it normal to `mirror`
+/// (perpendicular to `centre`): every triangle inside the cap is inverted,
+/// and past 90° the ring around the cap lies beyond a hemisphere of its
+/// centre, so no gnomonic chart holds the region.
+fn mirrored_cap(degrees: f64, centre: Vec3, mirror: Vec3) -> (Vec<Vec3>, Vec<[u32; 3]>) {
     let (mut points, triangles) = embedded_sphere();
-    let centre = normalize([1.0, 1.0, 1.0]);
-    let mirror = normalize([1.0, -1.0, 0.0]);
-    let edge = 100f64.to_radians().cos();
+    let edge = degrees.to_radians().cos();
     for p in &mut points {
         if dot(*p, centre) > edge {
             *p = sub(*p, scale(mirror, 2.0 * dot(*p, mirror)));
@@ -360,7 +360,11 @@ fn mirrored_cap() -> (Vec<Vec3>, Vec<[u32; 3]>) {
 
 #[test]
 fn a_fold_past_a_hemisphere_refused_in_gnomonic_charts_untangles_in_stereographic_ones() {
-    let (mut points, triangles) = mirrored_cap();
+    let (mut points, triangles) = mirrored_cap(
+        100.0,
+        normalize([1.0, 1.0, 1.0]),
+        normalize([1.0, -1.0, 0.0]),
+    );
     let mapped = points.clone();
     let folded = (0..triangles.len())
         .filter(|&k| !positive(&points, triangles[k]))
@@ -393,10 +397,12 @@ fn a_fold_past_a_hemisphere_refused_in_gnomonic_charts_untangles_in_stereographi
     )
     .expect_err("beyond a hemisphere");
     assert!(refusal.contains("hemisphere"), "{refusal}");
-    // The whole untangling goes on beyond them, to a bijection.
+    // The whole untangling goes on beyond them, to a bijection, in the
+    // stereographic rounds (not the convex growth after them).
     let mut points = mapped.clone();
     let report = untangle(&mut points, &triangles).expect("untangled");
     assert!(report.rounds > ROUNDS, "{report:?}");
+    assert!(report.rounds <= 2 * ROUNDS, "{report:?}");
     assert_eq!(report.inverted, folded);
     let verdict = validity(&points, &triangles);
     assert!(verdict.is_bijective(), "{verdict:?}");
@@ -429,5 +435,64 @@ fn the_stereographic_chart_lifts_back_its_points_and_keeps_the_orientation() {
         let [a, b, c] = t.map(|v| chart.at(points[v as usize]));
         let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
         assert!(area > 0.0, "{t:?}");
+    }
+}
+
+#[test]
+fn mirrored_caps_past_a_hemisphere_untangle_in_the_stereographic_rounds() {
+    // A region larger than a hemisphere with a compact boundary: its gnomonic
+    // chart would be centred on its complement and fold all of it.
+    let axes = [
+        (normalize([1.0, 1.0, 1.0]), normalize([1.0, -1.0, 0.0])),
+        (normalize([0.2, -0.3, 0.9]), normalize([0.0, 0.9, 0.3])),
+    ];
+    for (centre, mirror) in axes {
+        for degrees in [95.0, 110.0, 130.0] {
+            let (mut points, triangles) = mirrored_cap(degrees, centre, mirror);
+            let mapped = points.clone();
+            let adjacency = Adjacency::new(points.len(), &triangles);
+            let mut moved = vec![false; points.len()];
+            let mut report = Untangling::default();
+            let untangled = untangled_in_rounds(
+                &mut points,
+                &mapped,
+                &triangles,
+                &adjacency,
+                &mut report,
+                &mut moved,
+                Reach::Sphere,
+            );
+            assert!(untangled, "{degrees}° about {centre:?}: {report:?}");
+            let verdict = validity(&points, &triangles);
+            assert!(
+                verdict.is_bijective(),
+                "{degrees}° about {centre:?}: {verdict:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_complement_pole_stays_clear_of_the_boundary_points() {
+    let (mut points, triangles) = embedded_sphere();
+    let adjacency = Adjacency::new(points.len(), &triangles);
+    let centre = 400usize;
+    let mut free = vec![false; points.len()];
+    free[centre] = true;
+    let boundary: Vec<u32> = adjacency.neighbours_of(centre).to_vec();
+    let deepest = complement_pole(&points, &adjacency, &free, &boundary).expect("a pole");
+    // A folded map put a boundary vertex's point onto the deepest vertex's:
+    // the chart from there would divide by zero at that boundary point.
+    points[boundary[0] as usize] = deepest;
+    let pole = complement_pole(&points, &adjacency, &free, &boundary).expect("another pole");
+    assert_ne!(pole, deepest);
+    let chart = Chart::stereographic(pole);
+    for &v in &boundary {
+        let d = normalize(points[v as usize]);
+        assert!(1.0 - dot(d, pole) >= 1e-2, "{v}");
+        let x = chart.at(points[v as usize]);
+        assert!(x.iter().all(|c| c.is_finite()), "{v}: {x:?}");
+        let back = sub(chart.point(x), d);
+        assert!(dot(back, back).sqrt() < 1e-9, "{v}");
     }
 }
