@@ -194,11 +194,25 @@ def test_a_video_inside_the_output_folder_is_part_of_it(project: Path, tmp_path:
 
 def start_long_morph(project: Path, out: Path) -> subprocess.Popen[str]:
     """A morph whose writing lasts long enough to be interrupted: many frames."""
+    # With the fault handler, a run that hangs can be made to print its threads' stacks
+    # (communicate_or_dump).
     return subprocess.Popen(
-        [sys.executable, "-m", "intrimorph.cli", "morph", str(project / "a.obj"),
-         str(project / "b.obj"), "--frames", "50000", "-o", str(out)],
+        [sys.executable, "-X", "faulthandler", "-m", "intrimorph.cli", "morph",
+         str(project / "a.obj"), str(project / "b.obj"), "--frames", "50000", "-o", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
+
+
+def communicate_or_dump(process: subprocess.Popen[str], timeout: float) -> str:
+    """The stopped run's stderr; a run still alive after ``timeout`` seconds is aborted
+    so that the fault handler prints where each of its threads waits (a hang once seen in
+    a fresh clone's run, after SIGINT, not reproduced since)."""
+    try:
+        return process.communicate(timeout=timeout)[1]
+    except subprocess.TimeoutExpired:
+        process.send_signal(signal.SIGABRT)
+        _, stderr = process.communicate(timeout=60)
+        raise AssertionError(f"still running {timeout:g} s after the signal:\n{stderr}") from None
 
 
 def wait_for_staging(folder: Path, process: subprocess.Popen[str]) -> Path:
@@ -219,7 +233,7 @@ def test_a_terminated_run_removes_its_staging(
     process = start_long_morph(project, out)
     wait_for_staging(tmp_path, process)
     process.send_signal(getattr(signal, name))
-    _, stderr = process.communicate(timeout=120)
+    stderr = communicate_or_dump(process, timeout=120)
     assert process.returncode == code, stderr
     assert len(stderr.strip().splitlines()) == 1 and "Traceback" not in stderr, stderr
     assert not out.exists() and not list(tmp_path.glob(STAGING_GLOB))
