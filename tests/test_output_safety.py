@@ -192,12 +192,21 @@ def test_a_video_inside_the_output_folder_is_part_of_it(project: Path, tmp_path:
     assert (out / "m.gif").stat().st_size > 0 and (out / "frame_0002.obj").exists()
 
 
+#: The CLI's entry, with Ctrl-C raising KeyboardInterrupt whatever the inherited handling.
+INTERRUPTIBLE_CLI = (
+    "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "sys.argv[0] = 'intrimorph'; runpy.run_module('intrimorph.cli', run_name='__main__')"
+)
+
+
 def start_long_morph(project: Path, out: Path) -> subprocess.Popen[str]:
     """A morph whose writing lasts long enough to be interrupted: many frames."""
-    # With the fault handler, a run that hangs can be made to print its threads' stacks
-    # (communicate_or_dump).
+    # Ctrl-C raises in the run even where the test runner was started with SIGINT ignored
+    # (a shell's background job without job control): Python then ignores it too, as a
+    # user's background run should. With the fault handler, a run that hangs can be made
+    # to print its threads' stacks (communicate_or_dump).
     return subprocess.Popen(
-        [sys.executable, "-X", "faulthandler", "-m", "intrimorph.cli", "morph",
+        [sys.executable, "-X", "faulthandler", "-c", INTERRUPTIBLE_CLI, "morph",
          str(project / "a.obj"), str(project / "b.obj"), "--frames", "50000", "-o", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
@@ -206,7 +215,7 @@ def start_long_morph(project: Path, out: Path) -> subprocess.Popen[str]:
 def communicate_or_dump(process: subprocess.Popen[str], timeout: float) -> str:
     """The stopped run's stderr; a run still alive after ``timeout`` seconds is aborted
     so that the fault handler prints where each of its threads waits (a hang once seen in
-    a fresh clone's run, after SIGINT, not reproduced since)."""
+    a fresh clone's run started with SIGINT ignored, before the run's own handler)."""
     try:
         return process.communicate(timeout=timeout)[1]
     except subprocess.TimeoutExpired:
