@@ -468,22 +468,8 @@ impl VertexSolve {
         for (&r, b) in self.slot.iter().zip(step_rhs) {
             wide[r as usize][3..].copy_from_slice(b);
         }
-        let x = &mut wide[..rows];
-        let cut_updates = &mut scratch.fused_cut_updates;
-        match &self.factor {
-            StoredFactor::Double(pattern, values) => {
-                substitute(
-                    Lower::new(pattern.as_ref(), values),
-                    self.halves,
-                    x,
-                    cut_updates,
-                );
-            }
-            StoredFactor::SupernodalDouble(factor) => {
-                substitute(factor.as_ref(), self.halves, x, cut_updates);
-            }
-            _ => unreachable!("a fused solve has a double-precision factor"),
-        }
+        // A fused solve has a double-precision factor (`with_steps`).
+        self.substitute_stored(&mut wide[..rows], &mut scratch.fused_cut_updates);
         for ((p, q), &r) in out.iter_mut().zip(step_out.iter_mut()).zip(&self.slot) {
             let row = wide.get(r as usize).filter(|_| (r as usize) < rows);
             let row = row.copied().unwrap_or([0.0; 6]);
@@ -499,26 +485,34 @@ impl VertexSolve {
     fn back_substitute(&self, scratch: &mut SolveScratch, out: &mut [Vec3]) {
         let rows = self.slot.len() - 1;
         let x = &mut scratch.gathered[..rows];
-        let cut_updates = &mut scratch.cut_updates;
         match &self.factor {
             StoredFactor::Double(pattern, values) if self.halves.is_none() => {
                 substitute_as_faer(Lower::new(pattern.as_ref(), values), x);
             }
+            _ => self.substitute_stored(x, &mut scratch.cut_updates),
+        }
+        let x = &scratch.gathered[..rows];
+        for (p, &r) in out.iter_mut().zip(&self.slot) {
+            let r = r as usize;
+            *p = if r < rows { x[r] } else { [0.0; 3] };
+        }
+    }
+
+    /// Both triangular solves of `x` (N columns per row) in place on the
+    /// stored factor, whatever its layout and precision, the halves at once.
+    fn substitute_stored<const N: usize>(
+        &self,
+        x: &mut [[f64; N]],
+        cut_updates: &mut [Vec<[f64; N]>; 2],
+    ) {
+        match &self.factor {
             StoredFactor::Double(pattern, values) => {
-                substitute(
-                    Lower::new(pattern.as_ref(), values),
-                    self.halves,
-                    x,
-                    cut_updates,
-                );
+                let factor = Lower::new(pattern.as_ref(), values);
+                substitute(factor, self.halves, x, cut_updates);
             }
             StoredFactor::Single(pattern, values) => {
-                substitute(
-                    Lower::new(pattern.as_ref(), values),
-                    self.halves,
-                    x,
-                    cut_updates,
-                );
+                let factor = Lower::new(pattern.as_ref(), values);
+                substitute(factor, self.halves, x, cut_updates);
             }
             StoredFactor::SupernodalDouble(factor) => {
                 substitute(factor.as_ref(), self.halves, x, cut_updates);
@@ -526,11 +520,6 @@ impl VertexSolve {
             StoredFactor::SupernodalSingle(factor) => {
                 substitute(factor.as_ref(), self.halves, x, cut_updates);
             }
-        }
-        let x = &scratch.gathered[..rows];
-        for (p, &r) in out.iter_mut().zip(&self.slot) {
-            let r = r as usize;
-            *p = if r < rows { x[r] } else { [0.0; 3] };
         }
     }
 }
