@@ -415,6 +415,34 @@ def test_the_glb_animation_grows_linearly_with_the_frames(tmp_path: Path) -> Non
     assert (tmp_path / "m.glb").stat().st_size < 3e6
 
 
+def test_a_morph_stages_its_folder_once_whatever_its_frame_count(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Frames are written in place inside the staged folder: a staging folder per frame
+    listed the growing folder for each one (4 000 frames took 25 s, 50 000 hours)."""
+    import intrimorph.outputs as outputs
+
+    made: list[Path] = []
+    staging = outputs._staging
+
+    def counted(target: Path, shown: str | os.PathLike[str]) -> object:
+        made.append(target)
+        return staging(target, shown)
+
+    monkeypatch.setattr(outputs, "_staging", counted)
+    mesh = im.Mesh.from_faces(CUBE_POSITIONS, CUBE_FACES)
+    morph = im.Morph(mesh, mesh.with_positions(CUBE_POSITIONS * 2.0), method="linear")
+    counts = []
+    for frames in (3, 40):
+        made.clear()
+        im.write_morph(morph, tmp_path / f"m{frames}", frames=frames)
+        counts.append(len(made))
+        written = sorted(p.name for p in (tmp_path / f"m{frames}").glob("frame_*.obj"))
+        assert written == [f"frame_{k:04d}.obj" for k in range(frames)]
+    assert counts[0] == counts[1], counts
+    assert not list(tmp_path.glob(".*intrimorph-staging*"))
+
+
 def test_outputs_that_would_not_fit_on_the_disk_are_refused_first(
     project: Path,
     tmp_path: Path,

@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .computed import ComputedMorph, Progress, check_frame_rate, compute_morph, jsonable
-from .io import write_raw
+from .io import check_write_format, write_staged
 from .mesh import Mesh
 from .morph import Morph
 from .outputs import atomic_directory, atomic_file
@@ -33,11 +33,15 @@ def write_frames(
     suffix: str = ".obj",
 ) -> list[Path]:
     """Writes ``frame_0000.obj`` … one file per (V, 3) frame of ``frames`` (N, V, 3),
-    with ``mesh``'s faces and coordinates at round-trip precision."""
+    with ``mesh``'s faces and coordinates at round-trip precision, into ``directory``: a
+    folder being staged by :func:`~intrimorph.outputs.atomic_directory` (the files are
+    written in place; the folder becomes the output whole)."""
     paths = []
     for k, positions in enumerate(frames):
         path = directory / f"frame_{k:04d}{suffix}"
-        write_raw(path, positions, mesh.face_offsets, mesh.face_vertices)
+        if k == 0:
+            check_write_format(path)
+        write_staged(path, positions, mesh.face_offsets, mesh.face_vertices, suffix)
         paths.append(path)
         if progress:
             progress("frames", k + 1, len(frames))

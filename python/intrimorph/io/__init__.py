@@ -26,12 +26,14 @@ One module per format (``obj``, ``ply``, ``stl``, ``off``, ``gltf``), what they 
 from .files import (
     READ_FORMATS,
     WRITE_FORMATS,
+    check_write_format,
     load,
     load_poses,
     load_spec,
     read_raw,
     save,
     write_raw,
+    write_staged,
 )
 from .gltf import gltf_resource
 from .shared import RawMesh
@@ -41,6 +43,7 @@ __all__ = [
     "READ_FORMATS",
     "WRITE_FORMATS",
     "RawMesh",
+    "check_write_format",
     "gltf_resource",
     "load",
     "load_poses",
@@ -49,4 +52,5 @@ __all__ = [
     "save",
     "weld_option_named",
     "write_raw",
+    "write_staged",
 ]

@@ -139,15 +139,31 @@ def check_file(path: Path) -> None:
 
 def write_raw(path: Path, positions: FloatArray, offsets: IndexArray, indices: IndexArray) -> None:
     """Writes CSR faces in the format of ``path``'s suffix, atomically."""
-    suffix = path.suffix.lower()
-    if suffix not in WRITE_FORMATS:
-        raise MeshFormatError(
-            f"{path}: cannot write '{suffix}': intrimorph writes {', '.join(WRITE_FORMATS)}"
-        )
+    check_write_format(path)
     with atomic_file(path) as temporary:
-        if suffix == ".off":
-            write_off(temporary, positions, offsets, indices)
-        elif suffix == ".ply":
-            write_ply(temporary, positions, offsets, indices)
-        else:
-            write_obj(temporary, positions, offsets, indices)
+        write_staged(temporary, positions, offsets, indices, path.suffix)
+
+
+def check_write_format(path: Path) -> None:
+    """Refuses a suffix intrimorph does not write (before anything is computed or written)."""
+    if path.suffix.lower() not in WRITE_FORMATS:
+        raise MeshFormatError(
+            f"{path}: cannot write '{path.suffix.lower()}': intrimorph writes "
+            f"{', '.join(WRITE_FORMATS)}"
+        )
+
+
+def write_staged(
+    path: Path, positions: FloatArray, offsets: IndexArray, indices: IndexArray, suffix: str
+) -> None:
+    """Writes CSR faces to ``path`` in the format of ``suffix``, in place: only for a path
+    inside a folder being staged (:func:`~intrimorph.outputs.atomic_directory`), which is
+    renamed into place whole. A staging folder per file would list the growing folder for
+    every file written: 4 000 frames took 25 s."""
+    suffix = suffix.lower()
+    if suffix == ".off":
+        write_off(path, positions, offsets, indices)
+    elif suffix == ".ply":
+        write_ply(path, positions, offsets, indices)
+    else:
+        write_obj(path, positions, offsets, indices)
