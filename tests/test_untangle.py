@@ -10,7 +10,7 @@ import pytest
 
 import intrimorph as im
 
-from conftest import data_file, truth_case
+from conftest import data_file, loop_remeshed, truth_case
 
 
 def map_error(images: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
@@ -34,20 +34,6 @@ def test_noise_in_bs_last_bits_keeps_the_map(seed: int, relative_noise: float) -
     mean, p95 = map_error(common.positions("b")[: a.vertex_count], truth.positions)
     assert mean <= 0.02, (seed, mean, report)
     assert p95 <= 0.05, (seed, p95, report)
-
-
-def loop_remeshed(mesh: im.Mesh) -> im.Mesh:
-    """``benchmarks/hidden_pairs.py``'s remeshing without gpytoolbox: Loop-subdivided once,
-    simplified back to ``mesh``'s faces, every vertex moved onto its nearest point of
-    ``mesh``."""
-    trimesh = pytest.importorskip("trimesh")
-    from intrimorph.domain import closest_points
-
-    vertices, faces = trimesh.remesh.subdivide_loop(
-        mesh.positions, mesh.face_vertices.reshape(-1, 3), iterations=1
-    )
-    simplified, _ = im.simplify(im.Mesh.from_faces(vertices, faces), faces=mesh.face_count)
-    return simplified.with_positions(closest_points(simplified.positions, mesh), name="B")
 
 
 @pytest.mark.parametrize("seed", [0, 3])
