@@ -346,7 +346,8 @@ def _relax_crossings(
             break
         region = _crossing_region(pairs, triangles, count, RELAX_RINGS, neighbours, owner)
         moving = np.flatnonzero(region & ~pinned)
-        around = triangles[region[triangles].any(axis=1)]
+        touching = np.flatnonzero(region[triangles].any(axis=1))
+        around = triangles[touching]
         saved, saved_anchors = far_end.copy(), anchors.copy()
         for _ in range(RELAX_ITERATIONS):
             sums = np.zeros_like(far_end)
@@ -363,7 +364,7 @@ def _relax_crossings(
             back = np.isin(moving, around[_flat(far_end, around)])
             far_end[moving[back]] = previous[back]
         try:
-            relaxed = far_mesh.with_positions(far_end).self_intersections()
+            relaxed = _crossings_after_move(far_mesh.with_positions(far_end), pairs, touching)
         except InvalidMeshError:
             far_end[:], anchors[:] = saved, saved_anchors
             break
@@ -374,7 +375,7 @@ def _relax_crossings(
         if len(undone) == int(region.sum()):
             break
         if len(undone) > 0:
-            pairs = far_mesh.with_positions(far_end).self_intersections()
+            pairs = _crossings_after_move(far_mesh.with_positions(far_end), pairs, touching)
         else:
             pairs = relaxed
         if len(pairs) >= crossings:
@@ -395,6 +396,14 @@ def _relax_crossings(
 FILL_RINGS = 1
 FILL_PASSES = 5
 FILL_GROWTH = 2
+#: A pass that takes away less than this share of the far end's crossing pairs (or none: a
+#: pass not kept) ends the fill; the larger regions after it took away nothing on the
+#: pairs measured. Passes' shares there: the SMPL woman → a remeshed man 37, 84, 26, 18 %;
+#: the SMPL man → the remeshed woman 54, 35, 16, 10 %, so their five passes all run; the
+#: cheburashka truth case 9.6, 0.7 %, the hidden poses 04 and 08 27, 1.7 % and 6.8, 0 %,
+#: the 10 k pose pair of bench_common.py 0.7 %, and no pass after those kept anything: the
+#: same far ends, without their last passes (0.36 s of the 10 k pair's 0.63 s fill).
+FILL_LEAST_GAIN = 0.05
 
 
 def _fill_crossings(
@@ -415,9 +424,10 @@ def _fill_crossings(
     boundary; a connected part of the region without a boundary (a whole closed component:
     nothing to fill it from) is left as it is. Each connected part of the filled region is
     kept only if it crosses less than before, and the pass only if the far end as a whole
-    then crosses less; ``anchors`` (each vertex's nearest far
-    vertex) follow. A far end that does not cross itself is untouched. Returns the number
-    of crossing triangle pairs before, whether any pass was kept, and the pairs after."""
+    then crosses less; a pass that gains less than :data:`FILL_LEAST_GAIN` ends the fill.
+    ``anchors`` (each vertex's nearest far vertex) follow. A far end that does not cross
+    itself is untouched. Returns the number of crossing triangle pairs before, whether any
+    pass was kept, and the pairs after."""
     # Imported here: scipy is needed only where the far end crosses itself.
     from scipy.sparse import csr_matrix, diags
     from scipy.sparse.linalg import splu
@@ -438,16 +448,11 @@ def _fill_crossings(
     vertex_tree = cKDTree(far.positions)
     centroid_tree = _centroid_tree(far)
     turned = rowwise_dot(_normals(far_end, triangles), near_normals) <= 0
-    grown_before: npt.NDArray[np.bool_] | None = None
     for fill_pass in range(FILL_PASSES):
         if len(pairs) == 0:
             break
         rings = FILL_RINGS * (FILL_GROWTH**fill_pass)
         grown = _crossing_region(pairs, triangles, count, rings, neighbours, owner, turned)
-        # Unchanged since a pass that kept nothing, the region has stopped growing (it
-        # covers its components): every pass left would be that pass again.
-        if grown_before is not None and np.array_equal(grown, grown_before):
-            break
         region = grown & ~pinned
         parts = _bounded_parts(region, neighbours, owner)
         region = parts >= 0
@@ -460,9 +465,8 @@ def _fill_crossings(
             filled = splu(interior).solve(-(laplacian[inside][:, outside] @ displacement[outside]))
         except RuntimeError:
             # A bounded part's system is regular; one still singular to the factorisation
-            # (a degenerate domain) is left as it is, this pass skipped.
-            grown_before = grown
-            continue
+            # (a degenerate domain) is left as it is, and the fill ends.
+            break
         carried = near_positions[inside] + filled
         saved, saved_anchors = far_end.copy(), anchors.copy()
         far_end[inside] = closest_points(carried, far, centroids=centroid_tree)
@@ -475,32 +479,45 @@ def _fill_crossings(
         far_end[flat] = carried[np.searchsorted(inside, flat)]
         anchors[inside] = vertex_tree.query(far_end[inside])[1]
         try:
-            replaced = far_mesh.with_positions(far_end).self_intersections()
+            replaced = _crossings_after_move(far_mesh.with_positions(far_end), pairs, touching)
         except InvalidMeshError:
             far_end[:], anchors[:] = saved, saved_anchors
-            grown_before = grown
-            continue
+            break
         undone = _undo_worse_parts(
             parts, triangles, pairs, replaced, far_end, anchors, saved, saved_anchors
         )
         after = replaced
         if 0 < len(undone) < len(inside):
-            after = far_mesh.with_positions(far_end).self_intersections()
+            after = _crossings_after_move(far_mesh.with_positions(far_end), pairs, touching)
         # The parts kept may still cross each other or what was undone: the pass stays only
         # if the far end as a whole crosses less than before it. (Asking also for no more
         # turned triangles left more crossings on the SMPL woman → a remeshed man with rings
         # from 3 and 4: 331 and 395 pairs against 298 and 376; from 1 and 2 the same.)
         if len(undone) == len(inside) or len(after) >= len(pairs):
             far_end[:], anchors[:] = saved, saved_anchors
-            grown_before = grown
-            continue
+            break
         kept = True
-        grown_before = None
+        gained = len(pairs) - len(after)
         pairs = after
+        if gained < FILL_LEAST_GAIN * (len(pairs) + gained):
+            break
         turned[touching] = (
             rowwise_dot(_normals(far_end, triangles[touching]), near_normals[touching]) <= 0
         )
     return before, kept, pairs
+
+
+def _crossings_after_move(moved: Mesh, pairs: IndexArray, touching: IndexArray) -> IndexArray:
+    """The crossing triangle pairs of the far end ``moved`` (sorted, as the whole count
+    gives them) where only the triangles ``touching`` (indices) moved since it had
+    ``pairs``: those of ``pairs`` between the other triangles, which did not move, and the
+    engine's pairs touching the moved ones (searched around them only)."""
+    changed = np.zeros(moved.face_count, dtype=bool)
+    changed[touching] = True
+    found = moved.self_intersections(touching=touching)
+    merged = np.concatenate([pairs[~changed[pairs].any(axis=1)], found])
+    result: IndexArray = merged[np.lexsort((merged[:, 1], merged[:, 0]))]
+    return result
 
 
 def _crossing_region(

@@ -312,11 +312,16 @@ class Mesh:
         core, _ = _core.CoreMesh.build(self.positions, offsets, indices)
         return Mesh(core, self.name), source
 
-    def self_intersections(self) -> IndexArray:
-        """(k, 2) int64 pairs of faces (smaller index first) that intersect other than
-        where they meet: exact predicates; touching counts, sharing an edge or vertex
-        does not."""
-        return self._core.self_intersections()
+    def self_intersections(self, touching: npt.ArrayLike | None = None) -> IndexArray:
+        """(k, 2) int64 pairs of faces (smaller index first, sorted) that intersect other
+        than where they meet: exact predicates; touching counts, sharing an edge or vertex
+        does not. ``touching``: face indices; then only the pairs with at least one of
+        them (searched around those faces only: where only they moved, the pairs among
+        the others are as before)."""
+        if touching is None:
+            return self._core.self_intersections()
+        faces = np.ascontiguousarray(touching, dtype=np.int64).reshape(-1)
+        return self._core.self_intersections_touching(faces)
 
     def face_size_histogram(self) -> dict[int, int]:
         """Number of faces of each size, e.g. ``{3: 120, 4: 6}``."""

@@ -227,19 +227,42 @@ impl CoreMesh {
     /// (k, 2) face pairs that intersect other than where they meet.
     fn self_intersections<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
         guarded(py, "self_intersections", || {
-            Ok({
-                let m = &self.inner;
-                let pairs = py.detach(|| {
-                    intersections::intersecting_face_pairs(m.connectivity(), m.positions())
-                });
-                let flat: Vec<i64> = pairs
-                    .iter()
-                    .flat_map(|&(a, b)| [a as i64, b as i64])
-                    .collect();
-                Array2::from_shape_vec((pairs.len(), 2), flat)
-                    .expect("k × 2")
-                    .into_pyarray(py)
-            })
+            let m = &self.inner;
+            let pairs = py
+                .detach(|| intersections::intersecting_face_pairs(m.connectivity(), m.positions()));
+            Ok(pair_array(py, &pairs))
+        })
+    }
+
+    /// The same pairs, only those with at least one of `faces`.
+    fn self_intersections_touching<'py>(
+        &self,
+        py: Python<'py>,
+        faces: PyReadonlyArray1<'_, i64>,
+    ) -> PyResult<Bound<'py, PyArray2<i64>>> {
+        guarded(py, "self_intersections_touching", || {
+            let m = &self.inner;
+            let count = m.connectivity().face_count();
+            let faces = faces
+                .as_array()
+                .iter()
+                .map(|&f| {
+                    if f < 0 || f as usize >= count {
+                        return Err(PyValueError::new_err(format!(
+                            "face {f} is not one of the mesh's {count} faces"
+                        )));
+                    }
+                    Ok(f as u32)
+                })
+                .collect::<PyResult<Vec<u32>>>()?;
+            let pairs = py.detach(|| {
+                intersections::intersecting_face_pairs_touching(
+                    m.connectivity(),
+                    m.positions(),
+                    &faces,
+                )
+            });
+            Ok(pair_array(py, &pairs))
         })
     }
 
@@ -269,4 +292,15 @@ impl CoreMesh {
             ))
         })
     }
+}
+
+/// (k, 2) int64 rows of face pairs.
+fn pair_array<'py>(py: Python<'py>, pairs: &[(u32, u32)]) -> Bound<'py, PyArray2<i64>> {
+    let flat: Vec<i64> = pairs
+        .iter()
+        .flat_map(|&(a, b)| [a as i64, b as i64])
+        .collect();
+    Array2::from_shape_vec((pairs.len(), 2), flat)
+        .expect("k × 2")
+        .into_pyarray(py)
 }

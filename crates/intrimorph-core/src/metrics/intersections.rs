@@ -18,6 +18,7 @@ use crate::mesh::{ring_triangles, Connectivity};
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::Vector;
 use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhWorkspace};
+use rayon::prelude::*;
 use robust::{orient2d, orient3d, Coord, Coord3D};
 use std::collections::HashSet;
 
@@ -135,6 +136,21 @@ pub fn intersecting_face_pairs(connectivity: &Connectivity, positions: &[Vec3]) 
     )
 }
 
+/// The intersecting face pairs of a mesh of which at least one face is in
+/// `faces` (see [`intersecting_polygon_pairs_touching`]), sorted.
+pub fn intersecting_face_pairs_touching(
+    connectivity: &Connectivity,
+    positions: &[Vec3],
+    faces: &[u32],
+) -> Vec<(u32, u32)> {
+    intersecting_polygon_pairs_touching(
+        connectivity.face_offsets(),
+        connectivity.all_face_vertices(),
+        positions,
+        faces,
+    )
+}
+
 /// The same for any polygon soup in CSR form (no validity assumed: two
 /// separate boxes are fine), so that constructed cases can be counted.
 pub fn intersecting_polygon_pairs(
@@ -142,51 +158,130 @@ pub fn intersecting_polygon_pairs(
     face_vertices: &[u32],
     positions: &[Vec3],
 ) -> Vec<(u32, u32)> {
-    let mut corners: Vec<[u32; 3]> = Vec::with_capacity(face_vertices.len());
-    let mut source_face: Vec<u32> = Vec::with_capacity(face_vertices.len());
-    let mut ring_points = Vec::new();
-    for f in 0..face_offsets.len().saturating_sub(1) {
-        let ring = &face_vertices[face_offsets[f] as usize..face_offsets[f + 1] as usize];
-        ring_points.clear();
-        ring_points.extend(ring.iter().map(|&v| positions[v as usize]));
-        for t in ring_triangles(&ring_points) {
-            corners.push(t.map(|i| ring[i]));
-            source_face.push(f as u32);
-        }
-    }
-    let boxes: Vec<Aabb> = corners
-        .iter()
-        .map(|t| {
-            let p = t.map(|v| positions[v as usize]);
-            let lo = Vector::new(
-                p[0][0].min(p[1][0]).min(p[2][0]),
-                p[0][1].min(p[1][1]).min(p[2][1]),
-                p[0][2].min(p[1][2]).min(p[2][2]),
-            );
-            let hi = Vector::new(
-                p[0][0].max(p[1][0]).max(p[2][0]),
-                p[0][1].max(p[1][1]).max(p[2][1]),
-                p[0][2].max(p[1][2]).max(p[2][2]),
-            );
-            Aabb::new(lo, hi)
-        })
-        .collect();
-    let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &boxes);
+    let split = SplitFaces::new(face_offsets, face_vertices, positions);
+    let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &split.boxes);
     let mut workspace = BvhWorkspace::default();
     let mut found: HashSet<(u32, u32)> = HashSet::new();
     bvh.traverse_bvtt_single_tree::<false>(&mut workspace, &mut |i, j| {
-        let (fi, fj) = (source_face[i as usize], source_face[j as usize]);
-        if fi == fj {
+        let (fi, fj) = (split.source_face[i as usize], split.source_face[j as usize]);
+        // A face pair found already is not decided again.
+        if fi == fj || found.contains(&(fi.min(fj), fi.max(fj))) {
             return;
         }
-        let key = (fi.min(fj), fi.max(fj));
-        if found.contains(&key) {
-            return;
-        }
-        if triangle_pair_intersects(corners[i as usize], corners[j as usize], positions) {
+        if let Some(key) = split.meeting_faces(i, j, positions) {
             found.insert(key);
         }
     });
+    sorted(found)
+}
+
+/// The pairs of [`intersecting_polygon_pairs`] with at least one face in
+/// `faces` (any order, repeats allowed). Only those faces' triangles get a
+/// tree, which every triangle's box is searched in (in parallel): where only
+/// some faces moved, the pairs among the others are unchanged, and a tree
+/// over the whole surface costs more than the search.
+pub fn intersecting_polygon_pairs_touching(
+    face_offsets: &[u32],
+    face_vertices: &[u32],
+    positions: &[Vec3],
+    faces: &[u32],
+) -> Vec<(u32, u32)> {
+    let split = SplitFaces::new(face_offsets, face_vertices, positions);
+    let mut chosen = vec![false; face_offsets.len().saturating_sub(1)];
+    for &f in faces {
+        chosen[f as usize] = true;
+    }
+    let member: Vec<bool> = split
+        .source_face
+        .iter()
+        .map(|&f| chosen[f as usize])
+        .collect();
+    let members: Vec<u32> = (0..member.len() as u32)
+        .filter(|&i| member[i as usize])
+        .collect();
+    if members.is_empty() {
+        return Vec::new();
+    }
+    let member_boxes: Vec<Aabb> = members.iter().map(|&i| split.boxes[i as usize]).collect();
+    let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &member_boxes);
+    let mut pairs: Vec<(u32, u32)> = (0..member.len() as u32)
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            let (split, bvh, members, member) = (&split, &bvh, &members, &member);
+            bvh.intersect_aabb(&split.boxes[i as usize])
+                .map(move |leaf| members[leaf as usize])
+                // Two members meet in both searches: the pair is decided in one.
+                .filter(move |&j| !member[i as usize] || j > i)
+                .filter_map(move |j| split.meeting_faces(i, j, positions))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    pairs.sort_unstable();
+    pairs.dedup();
+    pairs
+}
+
+/// A polygon soup's faces split into triangles (the morph's split), with
+/// each triangle's face and bounding box.
+struct SplitFaces {
+    corners: Vec<[u32; 3]>,
+    source_face: Vec<u32>,
+    boxes: Vec<Aabb>,
+}
+
+impl SplitFaces {
+    fn new(face_offsets: &[u32], face_vertices: &[u32], positions: &[Vec3]) -> SplitFaces {
+        let mut corners: Vec<[u32; 3]> = Vec::with_capacity(face_vertices.len());
+        let mut source_face: Vec<u32> = Vec::with_capacity(face_vertices.len());
+        let mut ring_points = Vec::new();
+        for f in 0..face_offsets.len().saturating_sub(1) {
+            let ring = &face_vertices[face_offsets[f] as usize..face_offsets[f + 1] as usize];
+            ring_points.clear();
+            ring_points.extend(ring.iter().map(|&v| positions[v as usize]));
+            for t in ring_triangles(&ring_points) {
+                corners.push(t.map(|i| ring[i]));
+                source_face.push(f as u32);
+            }
+        }
+        let boxes = corners
+            .iter()
+            .map(|t| {
+                let p = t.map(|v| positions[v as usize]);
+                let lo = Vector::new(
+                    p[0][0].min(p[1][0]).min(p[2][0]),
+                    p[0][1].min(p[1][1]).min(p[2][1]),
+                    p[0][2].min(p[1][2]).min(p[2][2]),
+                );
+                let hi = Vector::new(
+                    p[0][0].max(p[1][0]).max(p[2][0]),
+                    p[0][1].max(p[1][1]).max(p[2][1]),
+                    p[0][2].max(p[1][2]).max(p[2][2]),
+                );
+                Aabb::new(lo, hi)
+            })
+            .collect();
+        SplitFaces {
+            corners,
+            source_face,
+            boxes,
+        }
+    }
+
+    /// The face pair (smaller first) of triangles `i` and `j` when they are
+    /// of two faces and intersect.
+    fn meeting_faces(&self, i: u32, j: u32, positions: &[Vec3]) -> Option<(u32, u32)> {
+        let (fi, fj) = (self.source_face[i as usize], self.source_face[j as usize]);
+        (fi != fj
+            && triangle_pair_intersects(
+                self.corners[i as usize],
+                self.corners[j as usize],
+                positions,
+            ))
+        .then(|| (fi.min(fj), fi.max(fj)))
+    }
+}
+
+fn sorted(found: HashSet<(u32, u32)>) -> Vec<(u32, u32)> {
     let mut pairs: Vec<_> = found.into_iter().collect();
     pairs.sort_unstable();
     pairs
@@ -227,5 +322,96 @@ fn triangle_pair_intersects(s: [u32; 3], t: [u32; 3], positions: &[Vec3]) -> boo
             (side_s > 0.0 && side_t > 0.0) || (side_s < 0.0 && side_t < 0.0)
         }
         _ => false, // the same triangle twice cannot come from two faces
+    }
+}
+
+#[cfg(test)]
+mod touching {
+    use super::*;
+
+    /// A soup of `count` triangles with corners uniform in the unit cube
+    /// (many cross, some share corners), from a fixed linear congruential
+    /// sequence.
+    fn random_soup(count: usize, seed: u64) -> (Vec<u32>, Vec<u32>, Vec<Vec3>) {
+        let mut state = seed;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let positions: Vec<Vec3> = (0..count).map(|_| [next(), next(), next()]).collect();
+        let mut vertices = Vec::new();
+        let mut offsets = vec![0u32];
+        for _ in 0..count {
+            // Corners drawn among the points, so that faces share vertices
+            // and edges too; a triangle with a repeated corner is skipped.
+            let corners = [0; 3].map(|_| (next() * count as f64) as u32);
+            if corners[0] == corners[1] || corners[1] == corners[2] || corners[0] == corners[2] {
+                continue;
+            }
+            vertices.extend_from_slice(&corners);
+            offsets.push(vertices.len() as u32);
+        }
+        (offsets, vertices, positions)
+    }
+
+    fn restricted(pairs: &[(u32, u32)], faces: &[u32]) -> Vec<(u32, u32)> {
+        let chosen: HashSet<u32> = faces.iter().copied().collect();
+        pairs
+            .iter()
+            .copied()
+            .filter(|(a, b)| chosen.contains(a) || chosen.contains(b))
+            .collect()
+    }
+
+    #[test]
+    fn the_touching_pairs_are_the_whole_count_restricted_to_the_faces() {
+        for seed in 1..6 {
+            let (offsets, vertices, positions) = random_soup(120, seed);
+            let whole = intersecting_polygon_pairs(&offsets, &vertices, &positions);
+            assert!(whole.len() > 50, "a soup that barely crosses tests little");
+            let face_count = offsets.len() as u32 - 1;
+            for stride in [1, 3, 7, face_count] {
+                let faces: Vec<u32> = (0..face_count).step_by(stride as usize).collect();
+                assert_eq!(
+                    intersecting_polygon_pairs_touching(&offsets, &vertices, &positions, &faces),
+                    restricted(&whole, &faces),
+                    "seed {seed}, every {stride}th face"
+                );
+            }
+            assert!(
+                intersecting_polygon_pairs_touching(&offsets, &vertices, &positions, &[])
+                    .is_empty()
+            );
+        }
+    }
+
+    #[test]
+    fn a_known_crossing_is_found_from_either_face_and_not_from_others() {
+        // Two triangles through each other, and one far away.
+        let positions: Vec<Vec3> = vec![
+            [0.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [0.0, 2.0, 0.0],
+            [0.5, 0.5, -1.0],
+            [0.5, 0.5, 1.0],
+            [3.0, 3.0, 0.0],
+            [5.0, 5.0, 5.0],
+            [6.0, 5.0, 5.0],
+            [5.0, 6.0, 5.0],
+        ];
+        let offsets = [0, 3, 6, 9];
+        let vertices = [0, 1, 2, 3, 4, 5, 6, 7, 8];
+        let touching = |faces: &[u32]| {
+            intersecting_polygon_pairs_touching(&offsets, &vertices, &positions, faces)
+        };
+        assert_eq!(touching(&[0]), vec![(0, 1)]);
+        assert_eq!(touching(&[1, 1]), vec![(0, 1)]);
+        assert_eq!(touching(&[2]), vec![]);
+        assert_eq!(
+            touching(&[0, 1, 2]),
+            intersecting_polygon_pairs(&offsets, &vertices, &positions)
+        );
     }
 }
