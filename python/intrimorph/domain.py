@@ -349,12 +349,25 @@ def _relax_crossings(
         touching = np.flatnonzero(region[triangles].any(axis=1))
         around = triangles[touching]
         saved, saved_anchors = far_end.copy(), anchors.copy()
+        # The moving vertices' rows of the adjacency (their neighbours summed in its
+        # order).
+        rows = np.isin(owner, moving)
+        row_owner, row_neighbours = owner[rows], neighbours[rows]
         for _ in range(RELAX_ITERATIONS):
-            sums = np.zeros_like(far_end)
-            np.add.at(sums, owner, far_end[neighbours])
+            sums = np.stack(
+                [np.bincount(row_owner, far_end[row_neighbours, axis], count) for axis in range(3)],
+                axis=1,
+            )
             targets = sums[moving] / degree[moving, None]
+            # Only the far triangles around the anchors are searched: passed alone (in
+            # their order), they are found as fast as their few vertices need.
+            anchored = np.zeros(len(far.positions), dtype=bool)
+            anchored[anchors[moving]] = True
             corners, weights = nearest_point_around(
-                far.positions, far_triangles, anchors[moving], targets
+                far.positions,
+                far_triangles[anchored[far_triangles].any(axis=1)],
+                anchors[moving],
+                targets,
             )
             previous = far_end[moving]
             far_end[moving] = np.einsum("vk,vkd->vd", weights, far.positions[corners])
