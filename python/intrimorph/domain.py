@@ -218,23 +218,42 @@ CORNER_DEVIATION = 0.002
 def _corner_candidates(near: Mesh, points: list[SurfacePoint]) -> tuple[IndexArray, FloatArray]:
     """For each far vertex (its point on the near mesh), the near vertices of the cell it
     lies in by decreasing barycentric weight (at most :data:`CORNER_CHOICES`, −1 past the
-    cell's corners) and their weights; a merged point (a vertex point, such as a feature)
-    has its vertex alone, above every weight."""
+    cell's corners; equal weights the larger vertex first) and their weights; a merged
+    point (a vertex point, such as a feature) has its vertex alone, above every weight."""
     offsets, corners = near.face_offsets, near.face_vertices
     candidates = np.full((len(points), CORNER_CHOICES), -1, dtype=np.int64)
     weights = np.full((len(points), CORNER_CHOICES), -np.inf)
-    for k, point in enumerate(points):
-        if point[0] == "vertex":
-            candidates[k, 0], weights[k, 0] = point[1], 2.0
-            continue
-        if point[0] == "edge":
-            cell, cell_weights = [point[1], point[2]], [1.0 - point[3], point[3]]
-        else:
-            cell = corners[offsets[point[1]] : offsets[point[1] + 1]].tolist()
-            cell_weights = point[2]
-        ranked = sorted(zip(cell_weights, cell, strict=True), reverse=True)[:CORNER_CHOICES]
-        for rank, (weight, vertex) in enumerate(ranked):
-            candidates[k, rank], weights[k, rank] = vertex, weight
+    kinds = [point[0] for point in points]
+    merged = [k for k, kind in enumerate(kinds) if kind == "vertex"]
+    candidates[merged, 0] = [points[k][1] for k in merged]
+    weights[merged, 0] = 2.0
+    # Every cell's corners and weights as one flat list, each entry with its point.
+    edges = [k for k, kind in enumerate(kinds) if kind == "edge"]
+    faces = [k for k, kind in enumerate(kinds) if kind not in ("vertex", "edge")]
+    along = np.array([points[k][3] for k in edges], dtype=np.float64)
+    edge_ends = np.array([points[k][1:3] for k in edges], dtype=np.int64).reshape(-1, 2)
+    face_index = np.array([points[k][1] for k in faces], dtype=np.int64)
+    sizes = offsets[face_index + 1] - offsets[face_index]
+    starts = np.repeat(offsets[face_index] - np.cumsum(sizes) + sizes, sizes)
+    owner = np.concatenate(
+        [np.repeat(np.array(edges, dtype=np.int64), 2), np.repeat(np.array(faces), sizes)]
+    ).astype(np.int64)
+    vertex = np.concatenate([edge_ends.ravel(), corners[starts + np.arange(int(sizes.sum()))]])
+    weight = np.concatenate(
+        [
+            np.stack([1.0 - along, along], axis=1).ravel(),
+            np.fromiter(
+                (w for k in faces for w in points[k][2]), dtype=np.float64, count=int(sizes.sum())
+            ),
+        ]
+    )
+    order = np.lexsort((-vertex, -weight, owner))
+    owner, vertex, weight = owner[order], vertex[order], weight[order]
+    first = np.searchsorted(owner, owner)
+    rank = np.arange(len(owner)) - first
+    chosen = rank < CORNER_CHOICES
+    candidates[owner[chosen], rank[chosen]] = vertex[chosen]
+    weights[owner[chosen], rank[chosen]] = weight[chosen]
     return candidates, weights
 
 
