@@ -308,9 +308,11 @@ def _move_corners(
         moving = np.zeros(len(far_end), dtype=bool)
         moving[vertices[claimants]] = True
         far_end[vertices[claimants]] = far_positions[claimants]
+        # Only triangles with a moved vertex can turn in this round.
+        around = np.flatnonzero(moving[triangles].any(axis=1))
         while True:
-            turned = _turned(far_end, triangles, before)
-            back = np.unique(triangles[turned])
+            turned = _turned(far_end, triangles[around], before[around])
+            back = np.unique(triangles[around[turned]])
             back = back[moving[back]]
             # A triangle turned with none of this round's vertices was turned before
             # (by the overlay's chords): reported, not resolved here.
@@ -721,10 +723,11 @@ def _nearest_deviations(
 
     _, nearest = cKDTree(far_end).query(far_positions, k=NEAREST_VERTICES)
     nearest = np.asarray(nearest).reshape(len(far_positions), -1)
-    distances = np.stack(
-        [_deviations(far_end, triangles, far_positions, column) for column in nearest.T]
+    # One search for all the columns (each query's result is its own).
+    distances = _deviations(
+        far_end, triangles, np.tile(far_positions, (nearest.shape[1], 1)), nearest.T.ravel()
     )
-    smallest: FloatArray = distances.min(axis=0)
+    smallest: FloatArray = distances.reshape(nearest.shape[1], -1).min(axis=0)
     return smallest
 
 
