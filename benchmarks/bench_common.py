@@ -13,7 +13,8 @@ against an icosphere, the cheburashka rest pose against its pose 01 remeshed (is
 truth case, each Loop-subdivided once and simplified to 10 k vertices: a pose pair), at
 10 k + 10 k vertices, and two random hulls at 100 k + 100 k; each
 with the default domain (`domain`: the denser input resampled, docs/different-connectivity.md
-§4.3, its `M` column the resampled domain's step), the exact overlay and the compact
+§4.3, its `M` column the common mesh's step and the resampled domain's, `dom` the domain's
+alone), the exact overlay and the compact
 super-graph (`--compact`), whose morph is the general plan (`Morph.general`); `eval ms` is
 one more frame of the default method.
 
@@ -121,6 +122,7 @@ def child(a_name: str, b_name: str, mode: str) -> dict[str, Any]:
         "alignment_s": report["alignment_seconds"],
         "overlay_s": report["overlay_seconds"],
         "common_mesh_s": report["common_mesh_seconds"] + report.get("domain_seconds", 0.0),
+        "domain_s": report.get("domain_seconds", 0.0),
         "plan_s": total,
         "m_vertices": common.domain.at_a.vertex_count if common.domain else report["vertices"],
         "m_triangles": common.domain.at_a.face_count if common.domain else report["faces"],
@@ -151,7 +153,7 @@ def main() -> int:
     print(
         f"{'A':>16} {'B':>12} {'mode':>7} {'V_A':>7} {'V_B':>7} {'emb A':>6} {'emb B':>6} "
         f"{'align':>6} "
-        f"{'overlay':>7} {'M':>6} {'plan s':>7} {'MB':>6} {'V_M':>8} {'K/6.6√':>7} "
+        f"{'overlay':>7} {'M':>6} {'dom':>5} {'plan s':>7} {'MB':>6} {'V_M':>8} {'K/6.6√':>7} "
         f"{'+morph s':>8} {'eval ms':>7} {'MB':>6} {'map s':>6} {'conf':>5}"
     )
     runs = [(a, b, mode) for a, b in PAIRS for mode in ("domain", "exact", "compact")]
@@ -169,6 +171,7 @@ def main() -> int:
             f"{a_name:>16} {b_name:>12} {mode:>7} {row['a_vertices']:>7} {row['b_vertices']:>7} "
             f"{row['embedding_a_s']:>6.2f} {row['embedding_b_s']:>6.2f} "
             f"{row['alignment_s']:>6.3f} {row['overlay_s']:>7.3f} {row['common_mesh_s']:>6.3f} "
+            f"{row['domain_s']:>5.2f} "
             f"{row['plan_s']:>7.2f} {row['peak_bytes'] / 2**20:>6.0f} {row['m_vertices']:>8} "
             f"{row['crossings_over_buffon']:>7.3f} "
             + (
