@@ -191,9 +191,10 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
 def _vertex_rows(points: list[SurfacePoint], count: int, name: str) -> IndexArray:
     """(count,) int64: the M vertex that is each vertex of the mesh (its vertex point)."""
     rows = np.full(count, -1, dtype=np.int64)
-    for k, point in enumerate(points):
-        if point[0] == "vertex":
-            rows[point[1]] = k
+    found = [(point[1], k) for k, point in enumerate(points) if point[0] == "vertex"]
+    if found:
+        vertices, found_rows = zip(*found, strict=True)
+        rows[list(vertices)] = found_rows
     if (rows < 0).any():
         missing = int(np.flatnonzero(rows < 0)[0])
         raise CorrespondenceError(
