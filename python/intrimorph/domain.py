@@ -459,10 +459,10 @@ def _fill_crossings(
     boundary; a connected part of the region without a boundary (a whole closed component:
     nothing to fill it from) is left as it is. Each connected part of the filled region is
     kept only if it crosses less than before, and the pass only if the far end as a whole
-    then crosses less; a pass that gains less than :data:`FILL_LEAST_GAIN` ends the fill.
-    ``anchors`` (each vertex's nearest far vertex) follow. A far end that does not cross
-    itself is untouched. Returns the number of crossing triangle pairs before, whether any
-    pass was kept, and the pairs after."""
+    then crosses less; a pass that takes away less than :data:`FILL_LEAST_GAIN` of the
+    crossings (or is not kept) ends the fill. ``anchors`` (each vertex's nearest far
+    vertex) follow. A far end that does not cross itself is untouched. Returns the number
+    of crossing triangle pairs before, whether any pass was kept, and the pairs after."""
     # Imported here: scipy is needed only where the far end crosses itself.
     from scipy.sparse import csr_matrix, diags
     from scipy.sparse.linalg import splu
