@@ -191,9 +191,10 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
 def _vertex_rows(points: list[SurfacePoint], count: int, name: str) -> IndexArray:
     """(count,) int64: the M vertex that is each vertex of the mesh (its vertex point)."""
     rows = np.full(count, -1, dtype=np.int64)
-    for k, point in enumerate(points):
-        if point[0] == "vertex":
-            rows[point[1]] = k
+    found = [(point[1], k) for k, point in enumerate(points) if point[0] == "vertex"]
+    if found:
+        vertices, found_rows = zip(*found, strict=True)
+        rows[list(vertices)] = found_rows
     if (rows < 0).any():
         missing = int(np.flatnonzero(rows < 0)[0])
         raise CorrespondenceError(
@@ -218,23 +219,42 @@ CORNER_DEVIATION = 0.002
 def _corner_candidates(near: Mesh, points: list[SurfacePoint]) -> tuple[IndexArray, FloatArray]:
     """For each far vertex (its point on the near mesh), the near vertices of the cell it
     lies in by decreasing barycentric weight (at most :data:`CORNER_CHOICES`, −1 past the
-    cell's corners) and their weights; a merged point (a vertex point, such as a feature)
-    has its vertex alone, above every weight."""
+    cell's corners; equal weights the larger vertex first) and their weights; a merged
+    point (a vertex point, such as a feature) has its vertex alone, above every weight."""
     offsets, corners = near.face_offsets, near.face_vertices
     candidates = np.full((len(points), CORNER_CHOICES), -1, dtype=np.int64)
     weights = np.full((len(points), CORNER_CHOICES), -np.inf)
-    for k, point in enumerate(points):
-        if point[0] == "vertex":
-            candidates[k, 0], weights[k, 0] = point[1], 2.0
-            continue
-        if point[0] == "edge":
-            cell, cell_weights = [point[1], point[2]], [1.0 - point[3], point[3]]
-        else:
-            cell = corners[offsets[point[1]] : offsets[point[1] + 1]].tolist()
-            cell_weights = point[2]
-        ranked = sorted(zip(cell_weights, cell, strict=True), reverse=True)[:CORNER_CHOICES]
-        for rank, (weight, vertex) in enumerate(ranked):
-            candidates[k, rank], weights[k, rank] = vertex, weight
+    kinds = [point[0] for point in points]
+    merged = [k for k, kind in enumerate(kinds) if kind == "vertex"]
+    candidates[merged, 0] = [points[k][1] for k in merged]
+    weights[merged, 0] = 2.0
+    # Every cell's corners and weights as one flat list, each entry with its point.
+    edges = [k for k, kind in enumerate(kinds) if kind == "edge"]
+    faces = [k for k, kind in enumerate(kinds) if kind not in ("vertex", "edge")]
+    along = np.array([points[k][3] for k in edges], dtype=np.float64)
+    edge_ends = np.array([points[k][1:3] for k in edges], dtype=np.int64).reshape(-1, 2)
+    face_index = np.array([points[k][1] for k in faces], dtype=np.int64)
+    sizes = offsets[face_index + 1] - offsets[face_index]
+    starts = np.repeat(offsets[face_index] - np.cumsum(sizes) + sizes, sizes)
+    owner = np.concatenate(
+        [np.repeat(np.array(edges, dtype=np.int64), 2), np.repeat(np.array(faces), sizes)]
+    ).astype(np.int64)
+    vertex = np.concatenate([edge_ends.ravel(), corners[starts + np.arange(int(sizes.sum()))]])
+    weight = np.concatenate(
+        [
+            np.stack([1.0 - along, along], axis=1).ravel(),
+            np.fromiter(
+                (w for k in faces for w in points[k][2]), dtype=np.float64, count=int(sizes.sum())
+            ),
+        ]
+    )
+    order = np.lexsort((-vertex, -weight, owner))
+    owner, vertex, weight = owner[order], vertex[order], weight[order]
+    first = np.searchsorted(owner, owner)
+    rank = np.arange(len(owner)) - first
+    chosen = rank < CORNER_CHOICES
+    candidates[owner[chosen], rank[chosen]] = vertex[chosen]
+    weights[owner[chosen], rank[chosen]] = weight[chosen]
     return candidates, weights
 
 
@@ -289,9 +309,11 @@ def _move_corners(
         moving = np.zeros(len(far_end), dtype=bool)
         moving[vertices[claimants]] = True
         far_end[vertices[claimants]] = far_positions[claimants]
+        # Only triangles with a moved vertex can turn in this round.
+        around = np.flatnonzero(moving[triangles].any(axis=1))
         while True:
-            turned = _turned(far_end, triangles, before)
-            back = np.unique(triangles[turned])
+            turned = _turned(far_end, triangles[around], before[around])
+            back = np.unique(triangles[around[turned]])
             back = back[moving[back]]
             # A triangle turned with none of this round's vertices was turned before
             # (by the overlay's chords): reported, not resolved here.
@@ -346,14 +368,28 @@ def _relax_crossings(
             break
         region = _crossing_region(pairs, triangles, count, RELAX_RINGS, neighbours, owner)
         moving = np.flatnonzero(region & ~pinned)
-        around = triangles[region[triangles].any(axis=1)]
+        touching = np.flatnonzero(region[triangles].any(axis=1))
+        around = triangles[touching]
         saved, saved_anchors = far_end.copy(), anchors.copy()
+        # The moving vertices' rows of the adjacency (their neighbours summed in its
+        # order).
+        rows = np.isin(owner, moving)
+        row_owner, row_neighbours = owner[rows], neighbours[rows]
         for _ in range(RELAX_ITERATIONS):
-            sums = np.zeros_like(far_end)
-            np.add.at(sums, owner, far_end[neighbours])
+            sums = np.stack(
+                [np.bincount(row_owner, far_end[row_neighbours, axis], count) for axis in range(3)],
+                axis=1,
+            )
             targets = sums[moving] / degree[moving, None]
+            # Only the far triangles around the anchors are searched: passed alone (in
+            # their order), they are found as fast as their few vertices need.
+            anchored = np.zeros(len(far.positions), dtype=bool)
+            anchored[anchors[moving]] = True
             corners, weights = nearest_point_around(
-                far.positions, far_triangles, anchors[moving], targets
+                far.positions,
+                far_triangles[anchored[far_triangles].any(axis=1)],
+                anchors[moving],
+                targets,
             )
             previous = far_end[moving]
             far_end[moving] = np.einsum("vk,vkd->vd", weights, far.positions[corners])
@@ -363,7 +399,7 @@ def _relax_crossings(
             back = np.isin(moving, around[_flat(far_end, around)])
             far_end[moving[back]] = previous[back]
         try:
-            relaxed = far_mesh.with_positions(far_end).self_intersections()
+            relaxed = _crossings_after_move(far_mesh.with_positions(far_end), pairs, touching)
         except InvalidMeshError:
             far_end[:], anchors[:] = saved, saved_anchors
             break
@@ -374,7 +410,7 @@ def _relax_crossings(
         if len(undone) == int(region.sum()):
             break
         if len(undone) > 0:
-            pairs = far_mesh.with_positions(far_end).self_intersections()
+            pairs = _crossings_after_move(far_mesh.with_positions(far_end), pairs, touching)
         else:
             pairs = relaxed
         if len(pairs) >= crossings:
@@ -395,6 +431,14 @@ def _relax_crossings(
 FILL_RINGS = 1
 FILL_PASSES = 5
 FILL_GROWTH = 2
+#: A pass that takes away less than this share of the far end's crossing pairs (or none: a
+#: pass not kept) ends the fill; the larger regions after it took away nothing on the
+#: pairs measured. Passes' shares there: the SMPL woman → a remeshed man 37, 84, 26, 18 %;
+#: the SMPL man → the remeshed woman 54, 35, 16, 10 %, so their five passes all run; the
+#: cheburashka truth case 9.6, 0.7 %, the hidden poses 04 and 08 27, 1.7 % and 6.8, 0 %,
+#: the 10 k pose pair of bench_common.py 0.7 %, and no pass after those kept anything: the
+#: same far ends, without their last passes (0.36 s of the 10 k pair's 0.63 s fill).
+FILL_LEAST_GAIN = 0.05
 
 
 def _fill_crossings(
@@ -415,7 +459,8 @@ def _fill_crossings(
     boundary; a connected part of the region without a boundary (a whole closed component:
     nothing to fill it from) is left as it is. Each connected part of the filled region is
     kept only if it crosses less than before, and the pass only if the far end as a whole
-    then crosses less; ``anchors`` (each vertex's nearest far
+    then crosses less; a pass that takes away less than :data:`FILL_LEAST_GAIN` of the
+    crossings (or is not kept) ends the fill. ``anchors`` (each vertex's nearest far
     vertex) follow. A far end that does not cross itself is untouched. Returns the number
     of crossing triangle pairs before, whether any pass was kept, and the pairs after."""
     # Imported here: scipy is needed only where the far end crosses itself.
@@ -438,16 +483,11 @@ def _fill_crossings(
     vertex_tree = cKDTree(far.positions)
     centroid_tree = _centroid_tree(far)
     turned = rowwise_dot(_normals(far_end, triangles), near_normals) <= 0
-    grown_before: npt.NDArray[np.bool_] | None = None
     for fill_pass in range(FILL_PASSES):
         if len(pairs) == 0:
             break
         rings = FILL_RINGS * (FILL_GROWTH**fill_pass)
         grown = _crossing_region(pairs, triangles, count, rings, neighbours, owner, turned)
-        # Unchanged since a pass that kept nothing, the region has stopped growing (it
-        # covers its components): every pass left would be that pass again.
-        if grown_before is not None and np.array_equal(grown, grown_before):
-            break
         region = grown & ~pinned
         parts = _bounded_parts(region, neighbours, owner)
         region = parts >= 0
@@ -460,9 +500,8 @@ def _fill_crossings(
             filled = splu(interior).solve(-(laplacian[inside][:, outside] @ displacement[outside]))
         except RuntimeError:
             # A bounded part's system is regular; one still singular to the factorisation
-            # (a degenerate domain) is left as it is, this pass skipped.
-            grown_before = grown
-            continue
+            # (a degenerate domain) is left as it is, and the fill ends.
+            break
         carried = near_positions[inside] + filled
         saved, saved_anchors = far_end.copy(), anchors.copy()
         far_end[inside] = closest_points(carried, far, centroids=centroid_tree)
@@ -475,32 +514,45 @@ def _fill_crossings(
         far_end[flat] = carried[np.searchsorted(inside, flat)]
         anchors[inside] = vertex_tree.query(far_end[inside])[1]
         try:
-            replaced = far_mesh.with_positions(far_end).self_intersections()
+            replaced = _crossings_after_move(far_mesh.with_positions(far_end), pairs, touching)
         except InvalidMeshError:
             far_end[:], anchors[:] = saved, saved_anchors
-            grown_before = grown
-            continue
+            break
         undone = _undo_worse_parts(
             parts, triangles, pairs, replaced, far_end, anchors, saved, saved_anchors
         )
         after = replaced
         if 0 < len(undone) < len(inside):
-            after = far_mesh.with_positions(far_end).self_intersections()
+            after = _crossings_after_move(far_mesh.with_positions(far_end), pairs, touching)
         # The parts kept may still cross each other or what was undone: the pass stays only
         # if the far end as a whole crosses less than before it. (Asking also for no more
         # turned triangles left more crossings on the SMPL woman → a remeshed man with rings
         # from 3 and 4: 331 and 395 pairs against 298 and 376; from 1 and 2 the same.)
         if len(undone) == len(inside) or len(after) >= len(pairs):
             far_end[:], anchors[:] = saved, saved_anchors
-            grown_before = grown
-            continue
+            break
         kept = True
-        grown_before = None
+        gained = len(pairs) - len(after)
         pairs = after
+        if gained < FILL_LEAST_GAIN * (len(pairs) + gained):
+            break
         turned[touching] = (
             rowwise_dot(_normals(far_end, triangles[touching]), near_normals[touching]) <= 0
         )
     return before, kept, pairs
+
+
+def _crossings_after_move(moved: Mesh, pairs: IndexArray, touching: IndexArray) -> IndexArray:
+    """The crossing triangle pairs of the far end ``moved`` (sorted, as the whole count
+    gives them) where only the triangles ``touching`` (indices) moved since it had
+    ``pairs``: those of ``pairs`` between the other triangles, which did not move, and the
+    engine's pairs touching the moved ones (searched around them only)."""
+    changed = np.zeros(moved.face_count, dtype=bool)
+    changed[touching] = True
+    found = moved.self_intersections(touching=touching)
+    merged = np.concatenate([pairs[~changed[pairs].any(axis=1)], found])
+    result: IndexArray = merged[np.lexsort((merged[:, 1], merged[:, 0]))]
+    return result
 
 
 def _crossing_region(
@@ -672,10 +724,11 @@ def _nearest_deviations(
 
     _, nearest = cKDTree(far_end).query(far_positions, k=NEAREST_VERTICES)
     nearest = np.asarray(nearest).reshape(len(far_positions), -1)
-    distances = np.stack(
-        [_deviations(far_end, triangles, far_positions, column) for column in nearest.T]
+    # One search for all the columns (each query's result is its own).
+    distances = _deviations(
+        far_end, triangles, np.tile(far_positions, (nearest.shape[1], 1)), nearest.T.ravel()
     )
-    smallest: FloatArray = distances.min(axis=0)
+    smallest: FloatArray = distances.reshape(nearest.shape[1], -1).min(axis=0)
     return smallest
 
 
