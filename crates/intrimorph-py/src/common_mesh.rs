@@ -432,6 +432,12 @@ fn checked_index(value: i64, count: usize, what: &str) -> PyResult<u32> {
     Ok(value as u32)
 }
 
+/// (Q, 3) int64 corners and (Q, 3) float64 weights of the nearest points.
+pub(crate) type NearestAround<'py> = (Bound<'py, PyArray2<i64>>, Bound<'py, PyArray2<f64>>);
+
+/// (Q, 3) float64 weights and (Q,) float64 squared distances of the nearest points.
+pub(crate) type NearestInTriangles<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
+
 /// For each query row k, the point of the triangles around `vertices[k]`
 /// nearest it: ((Q, 3) int64 corners, (Q, 3) float64 weights). Points and
 /// queries are rows of any one dimension.
@@ -442,7 +448,7 @@ pub(crate) fn nearest_point_around<'py>(
     triangles: PyReadonlyArray2<'py, i64>,
     vertices: PyReadonlyArray1<'py, i64>,
     queries: PyReadonlyArray2<'py, f64>,
-) -> PyResult<(Bound<'py, PyArray2<i64>>, Bound<'py, PyArray2<f64>>)> {
+) -> PyResult<NearestAround<'py>> {
     guarded(py, "nearest_point_around", || {
         use intrimorph_core::common_mesh::nearest::{self, Rows};
         let (point_values, dimension) = row_values(&points, "points")?;
@@ -491,7 +497,7 @@ pub(crate) fn nearest_in_triangles<'py>(
     points: PyReadonlyArray2<'py, f64>,
     triangles: PyReadonlyArray2<'py, i64>,
     queries: PyReadonlyArray2<'py, f64>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>)> {
+) -> PyResult<NearestInTriangles<'py>> {
     guarded(py, "nearest_in_triangles", || {
         use intrimorph_core::common_mesh::nearest::{self, Rows};
         let (point_values, dimension) = row_values(&points, "points")?;
