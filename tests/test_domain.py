@@ -255,6 +255,50 @@ def test_a_part_the_fill_cannot_mend_is_taken_back() -> None:
     assert np.abs(far_end[~half] - far.positions[~half]).max() < 1e-12
 
 
+def test_a_fill_pass_not_kept_is_taken_up_again_farther_out(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A patch of seven rings turned across the sphere: the first pass mends most of its
+    crossings, the passes from 2 and 4 rings cross more and are not kept, and the pass from
+    8 rings (its boundary off the fold) mends the rest; the pairs returned are the whole
+    far end's."""
+    import trimesh
+
+    import intrimorph.domain as domain
+    from intrimorph.examples import rotation
+
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    far = im.Mesh.from_faces(sphere.vertices, sphere.faces, name="B")
+    triangles = far.face_vertices.reshape(-1, 3)
+    count = far.vertex_count
+    neighbours, owner = domain._adjacency(triangles, count)
+    patch = np.zeros(count, dtype=bool)
+    patch[560] = True
+    for _ in range(7):
+        patch[neighbours[patch[owner]]] = True
+    far_end = far.positions.copy()
+    far_end[patch] = far_end[patch] @ rotation([0.0756, -1.4268, -0.1350], 0.7622).T
+    folded = far.with_positions(far_end)
+    seen: list[tuple[int, int]] = []
+    counted = domain._crossings_after_move
+
+    def spy(moved: im.Mesh, pairs: np.ndarray, touching: np.ndarray) -> np.ndarray:
+        found = counted(moved, pairs, touching)
+        seen.append((len(pairs), len(found)))
+        return found
+
+    anchors = np.arange(count)
+    unpinned = np.zeros(count, dtype=bool)
+    monkeypatch.setattr(domain, "_crossings_after_move", spy)
+    crossed, kept, pairs = domain._fill_crossings(
+        folded, far, triangles, far_end, far.positions, anchors, unpinned
+    )
+    assert crossed == len(folded.self_intersections()) > 0 and kept
+    assert any(after >= before > 0 for before, after in seen), seen
+    assert np.array_equal(pairs, far.with_positions(far_end).self_intersections())
+    assert len(pairs) == 0, seen
+
+
 def test_a_fill_region_covering_the_mesh_is_left_as_it_is() -> None:
     """A region with no boundary (it covers the mesh, nothing pinned) has nothing to fill
     it from: its system is singular, so it is left as it is instead of being replaced by

@@ -108,3 +108,19 @@ def test_a_face_outside_the_mesh_is_refused() -> None:
     mesh = noisy_sphere(1)
     with pytest.raises(ValueError, match=f"face {mesh.face_count} is not one of"):
         mesh.self_intersections(touching=[0, mesh.face_count])
+
+
+def test_a_mask_of_faces_is_taken_as_its_indices_and_other_kinds_are_refused() -> None:
+    mesh = noisy_sphere(2)
+    mask = np.zeros(mesh.face_count, dtype=bool)
+    mask[::3] = True
+    np.testing.assert_array_equal(
+        mesh.self_intersections(touching=mask),
+        mesh.self_intersections(touching=np.flatnonzero(mask)),
+    )
+    np.testing.assert_array_equal(
+        mesh.self_intersections(touching=np.ones(mesh.face_count, dtype=bool)),
+        mesh.self_intersections(),
+    )
+    with pytest.raises(TypeError, match="face indices"):
+        mesh.self_intersections(touching=np.array([0.0, 1.5]))

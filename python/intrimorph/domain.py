@@ -431,13 +431,15 @@ def _relax_crossings(
 FILL_RINGS = 1
 FILL_PASSES = 5
 FILL_GROWTH = 2
-#: A pass that takes away less than this share of the far end's crossing pairs (or none: a
-#: pass not kept) ends the fill; the larger regions after it took away nothing on the
-#: pairs measured. Passes' shares there: the SMPL woman → a remeshed man 37, 84, 26, 18 %;
-#: the SMPL man → the remeshed woman 54, 35, 16, 10 %, so their five passes all run; the
-#: cheburashka truth case 9.6, 0.7 %, the hidden poses 04 and 08 27, 1.7 % and 6.8, 0 %,
-#: the 10 k pose pair of bench_common.py 0.7 %, and no pass after those kept anything: the
-#: same far ends, without their last passes (0.36 s of the 10 k pair's 0.63 s fill).
+#: A pass kept that takes away less than this share of the far end's crossing pairs ends
+#: the fill; the larger regions after it took away nothing on the pairs measured (a pass
+#: not kept is taken up again with the doubled rings: a region whose boundary still lay
+#: on the fold may mend from farther out). Passes' shares there: the SMPL woman → a
+#: remeshed man 37, 84, 26, 18 %; the SMPL man → the remeshed woman 54, 35, 16, 10 %, so
+#: their five passes all run; the cheburashka truth case 9.6, 0.7 %, the hidden poses 04
+#: and 08 27, 1.7 % and 6.8, 0 %, the 10 k pose pair of bench_common.py 0.7 %, and no
+#: pass after those kept anything: the same far ends, without their last passes (0.36 s
+#: of the 10 k pair's 0.63 s fill).
 FILL_LEAST_GAIN = 0.05
 
 
@@ -459,10 +461,11 @@ def _fill_crossings(
     boundary; a connected part of the region without a boundary (a whole closed component:
     nothing to fill it from) is left as it is. Each connected part of the filled region is
     kept only if it crosses less than before, and the pass only if the far end as a whole
-    then crosses less; a pass that takes away less than :data:`FILL_LEAST_GAIN` of the
-    crossings (or is not kept) ends the fill. ``anchors`` (each vertex's nearest far
-    vertex) follow. A far end that does not cross itself is untouched. Returns the number
-    of crossing triangle pairs before, whether any pass was kept, and the pairs after."""
+    then crosses less; a pass not kept is taken up again with the doubled rings, a kept one
+    that takes away less than :data:`FILL_LEAST_GAIN` of the crossings ends the fill.
+    ``anchors`` (each vertex's nearest far vertex) follow. A far end that does not cross
+    itself is untouched. Returns the number of crossing triangle pairs before, whether any
+    pass was kept, and the pairs after."""
     # Imported here: scipy is needed only where the far end crosses itself.
     from scipy.sparse import csr_matrix, diags
     from scipy.sparse.linalg import splu
@@ -483,11 +486,17 @@ def _fill_crossings(
     vertex_tree = cKDTree(far.positions)
     centroid_tree = _centroid_tree(far)
     turned = rowwise_dot(_normals(far_end, triangles), near_normals) <= 0
+    grown_before: npt.NDArray[np.bool_] | None = None
     for fill_pass in range(FILL_PASSES):
         if len(pairs) == 0:
             break
         rings = FILL_RINGS * (FILL_GROWTH**fill_pass)
         grown = _crossing_region(pairs, triangles, count, rings, neighbours, owner, turned)
+        # Unchanged since a pass that kept nothing, the region has stopped growing (it
+        # covers its components): every pass left would be that pass again.
+        if grown_before is not None and np.array_equal(grown, grown_before):
+            break
+        grown_before = grown
         region = grown & ~pinned
         parts = _bounded_parts(region, neighbours, owner)
         region = parts >= 0
@@ -500,8 +509,8 @@ def _fill_crossings(
             filled = splu(interior).solve(-(laplacian[inside][:, outside] @ displacement[outside]))
         except RuntimeError:
             # A bounded part's system is regular; one still singular to the factorisation
-            # (a degenerate domain) is left as it is, and the fill ends.
-            break
+            # (a degenerate domain) is left as it is, this pass skipped.
+            continue
         carried = near_positions[inside] + filled
         saved, saved_anchors = far_end.copy(), anchors.copy()
         far_end[inside] = closest_points(carried, far, centroids=centroid_tree)
@@ -517,7 +526,7 @@ def _fill_crossings(
             replaced = _crossings_after_move(far_mesh.with_positions(far_end), pairs, touching)
         except InvalidMeshError:
             far_end[:], anchors[:] = saved, saved_anchors
-            break
+            continue
         undone = _undo_worse_parts(
             parts, triangles, pairs, replaced, far_end, anchors, saved, saved_anchors
         )
@@ -530,8 +539,9 @@ def _fill_crossings(
         # from 3 and 4: 331 and 395 pairs against 298 and 376; from 1 and 2 the same.)
         if len(undone) == len(inside) or len(after) >= len(pairs):
             far_end[:], anchors[:] = saved, saved_anchors
-            break
+            continue
         kept = True
+        grown_before = None
         gained = len(pairs) - len(after)
         pairs = after
         if gained < FILL_LEAST_GAIN * (len(pairs) + gained):

@@ -317,10 +317,15 @@ class Mesh:
         than where they meet: exact predicates; touching counts, sharing an edge or vertex
         does not. ``touching``: face indices; then only the pairs with at least one of
         them (searched around those faces only: where only they moved, the pairs among
-        the others are as before)."""
+        the others are as before); a (F,) bool mask of them is taken as its indices."""
         if touching is None:
             return self._core.self_intersections()
-        faces = np.ascontiguousarray(touching, dtype=np.int64).reshape(-1)
+        chosen = np.asarray(touching)
+        if chosen.dtype == np.bool_:
+            chosen = np.flatnonzero(chosen)
+        elif chosen.size and not np.issubdtype(chosen.dtype, np.integer):
+            raise TypeError(f"touching: face indices (integers), not {chosen.dtype}")
+        faces = np.ascontiguousarray(chosen, dtype=np.int64).reshape(-1)
         return self._core.self_intersections_touching(faces)
 
     def face_size_histogram(self) -> dict[int, int]:

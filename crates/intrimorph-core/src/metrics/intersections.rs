@@ -176,7 +176,8 @@ pub fn intersecting_polygon_pairs(
 }
 
 /// The pairs of [`intersecting_polygon_pairs`] with at least one face in
-/// `faces` (any order, repeats allowed). Only those faces' triangles get a
+/// `faces` (any order, repeats allowed; each below the face count, which
+/// callers check: the binding refuses others). Only those faces' triangles get a
 /// tree, which every triangle's box is searched in (in parallel): where only
 /// some faces moved, the pairs among the others are unchanged, and a tree
 /// over the whole surface costs more than the search.
