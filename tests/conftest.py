@@ -192,3 +192,23 @@ def loop_remeshed(mesh: Any) -> Any:
     )
     simplified, _ = im.simplify(im.Mesh.from_faces(vertices, faces), faces=mesh.face_count)
     return simplified.with_positions(closest_points(simplified.positions, mesh))
+
+
+def folded_sphere() -> tuple[Any, np.ndarray, np.ndarray, int]:
+    """An icosphere and a far end on it whose vertex 0 sits on a vertex two rings away
+    (its fan folds through its neighbours), with the anchors such a far end has, and the
+    folded vertex's new far vertex."""
+    import trimesh
+
+    import intrimorph as im
+
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    far = im.Mesh.from_faces(sphere.vertices, sphere.faces, name="B")
+    triangles = far.face_vertices.reshape(-1, 3)
+    ring = np.unique(triangles[(triangles == 0).any(axis=1)])
+    second = np.setdiff1d(np.unique(triangles[np.isin(triangles, ring).any(axis=1)]), ring)
+    far_end = far.positions.copy()
+    far_end[0] = far.positions[second[0]]
+    anchors = np.arange(far.vertex_count)
+    anchors[0] = second[0]
+    return far, far_end, anchors, int(second[0])

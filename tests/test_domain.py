@@ -20,6 +20,7 @@ from intrimorph.domain import DENSER_BY, DEVIATION_WARNING, RELAX_RINGS
 from conftest import (
     TRUTH_CASES,
     data_file,
+    folded_sphere,
     loop_remeshed,
     random_convex_mesh,
     random_star_mesh,
@@ -99,24 +100,6 @@ def test_corners_meet_the_far_vertices_without_turning_a_triangle(
     dots = np.einsum("ij,ij->i", normals(far_end, triangles), normals(before, triangles))
     assert (dots > 0).all()
     assert 0 <= report["deviation_mean"] <= report["deviation_max"]
-
-
-def folded_sphere() -> tuple[im.Mesh, np.ndarray, np.ndarray, int]:
-    """An icosphere and a far end on it whose vertex 0 sits on a vertex two rings away
-    (its fan folds through its neighbours), with the anchors such a far end has, and the
-    folded vertex's new far vertex."""
-    import trimesh
-
-    sphere = trimesh.creation.icosphere(subdivisions=3)
-    far = im.Mesh.from_faces(sphere.vertices, sphere.faces, name="B")
-    triangles = far.face_vertices.reshape(-1, 3)
-    ring = np.unique(triangles[(triangles == 0).any(axis=1)])
-    second = np.setdiff1d(np.unique(triangles[np.isin(triangles, ring).any(axis=1)]), ring)
-    far_end = far.positions.copy()
-    far_end[0] = far.positions[second[0]]
-    anchors = np.arange(far.vertex_count)
-    anchors[0] = second[0]
-    return far, far_end, anchors, int(second[0])
 
 
 def test_a_folded_far_end_slides_back_along_the_far_surface() -> None:

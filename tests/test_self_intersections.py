@@ -12,6 +12,8 @@ import pytest
 
 import intrimorph as im
 
+from conftest import folded_sphere
+
 
 def restricted(pairs: np.ndarray, faces: np.ndarray) -> np.ndarray:
     chosen = np.zeros(int(pairs.max(initial=0)) + 1 + int(faces.max(initial=0)) + 1, dtype=bool)
@@ -86,15 +88,8 @@ def test_a_known_fold_is_found_from_its_fan_and_not_from_afar() -> None:
     """An icosphere whose vertex 0 sits on a vertex two rings away: its fan folds through
     its neighbours. The pairs touching the fan are all the crossing pairs; the faces on the
     other side of the sphere touch none."""
-    import trimesh
-
-    sphere = trimesh.creation.icosphere(subdivisions=3)
-    mesh = im.Mesh.from_faces(sphere.vertices, sphere.faces, name="sphere")
+    mesh, positions, _, _ = folded_sphere()
     triangles = mesh.face_vertices.reshape(-1, 3)
-    ring = np.unique(triangles[(triangles == 0).any(axis=1)])
-    second = np.setdiff1d(np.unique(triangles[np.isin(triangles, ring).any(axis=1)]), ring)
-    positions = mesh.positions.copy()
-    positions[0] = mesh.positions[second[0]]
     folded = mesh.with_positions(positions)
     whole = folded.self_intersections()
     assert len(whole) > 0 and len(mesh.self_intersections()) == 0
