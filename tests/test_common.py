@@ -134,6 +134,8 @@ def test_the_cli_builds_the_correspondence_by_itself_and_writes_it_for_reuse(
             "3",
             "--correspondence",
             str(tmp_path / "c.json"),
+            "--domain",
+            "overlay",
             "--quiet",
         ],
         capture_output=True,
@@ -465,6 +467,16 @@ def test_the_cli_snaps_and_compacts(tmp_path: Path) -> None:
         assert morphed.returncode == 0, morphed.stderr
         # Frames of a snapped M have degenerate faces at the ends: files, not meshes.
         assert (out / "frame_0000.obj").stat().st_size > 0
+        assert "warning" not in morphed.stderr, morphed.stderr
+    # A compact file has no resampled domain: asked for, it is refused, nothing written.
+    refused_domain = subprocess.run(
+        [*run, "morph", str(a_file), str(b_file), "-o", str(tmp_path / "r"), "--domain",
+         "resampled", "--correspondence", str(tmp_path / "c.json")],
+        capture_output=True,
+        text=True,
+    )  # fmt: skip
+    assert refused_domain.returncode == 2 and "exact overlay" in refused_domain.stderr
+    assert "Traceback" not in refused_domain.stderr and not (tmp_path / "r").exists()
     for bad in (["--snap", "0"], ["--snap", "2"], ["--snap", "0.1", "--compact"]):
         refused = subprocess.run(
             [*run, "correspond", str(a_file), str(b_file), "-o", str(tmp_path / "x.json"), *bad],

@@ -6,6 +6,7 @@ triangle is turned over by the corners, and `--domain overlay` is the overlay as
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -368,7 +369,7 @@ def test_two_meshings_of_spot_resample_onto_each_other() -> None:
     common = im.correspond(quads, triangles)
     report = common.report
     assert common.domain.side == "a" and common.domain.at_a is quads
-    assert report["deviation_mean"] < 1e-3 and report["deviation_max"] < DEVIATION_WARNING
+    assert report["deviation_mean"] < 1e-3 and report["deviation_max"] < 2 * DEVIATION_WARNING
     morph = im.Morph(*common.domain.pair(), method="intrinsic")
     for m in morph.metrics([0.25, 0.5, 0.75]):
         assert abs(m["volume_ratio"] - 1.0) < 0.005, m
@@ -422,8 +423,18 @@ def test_the_cli_reports_the_domain_warns_and_refuses(tmp_path: Path) -> None:
     crossings = report["far_crossings"]
     assert (f"{crossings} self-intersecting face pairs there" in lines[0]) == (crossings > 0)
     warned = "--domain overlay" in morphed.stderr and "intrimorph: warning:" in morphed.stderr
-    assert warned == (report["deviation_max"] > DEVIATION_WARNING)
-    assert warned  # this pair's domain (A's 40 vertices) smooths B's detail
+    assert warned == (report["deviation_mean"] > DEVIATION_WARNING)
+    assert not warned  # 0.06 % mean: only a vertex or two of B lie farther off (1.1 %)
+    coarse, detailed = random_pair(3, 20, 60)
+    coarse_file = write_obj(tmp_path / "coarse.obj", coarse.positions, coarse.faces)
+    detailed_file = write_obj(tmp_path / "detailed.obj", detailed.positions, detailed.faces)
+    smoothed = cli(
+        "morph", str(coarse_file), str(detailed_file), "-o", str(tmp_path / "s"), "--frames", "3"
+    )  # fmt: skip
+    assert smoothed.returncode == 0, smoothed.stderr
+    # A's 20 vertices smooth B's detail: 1.2 % of its diagonal on average.
+    warning = [line for line in smoothed.stderr.splitlines() if "warning" in line]
+    assert len(warning) == 1 and "--domain overlay" in warning[0] and "smoothed" in warning[0]
     first = im.load(out / "frame_0000.obj")
     assert np.array_equal(first.positions, a.positions)
     for bad in (["--domain", "resampled", "--snap", "0.1"], ["--domain", "sphere"]):
@@ -434,6 +445,64 @@ def test_the_cli_reports_the_domain_warns_and_refuses(tmp_path: Path) -> None:
         assert "--domain" in refused.stderr.strip().splitlines()[-1], refused.stderr
         if "--snap" in bad:
             assert len(refused.stderr.strip().splitlines()) == 1, refused.stderr
+
+
+def test_a_saved_overlay_is_morphed_on_its_resampled_domain(tmp_path: Path) -> None:
+    """`correspond`'s file morphed with --correspondence: the same resampled domain as the
+    correspondence built in the morph (frame 0 is A bit for bit, A's vertex count, the
+    domain's line), `--domain overlay` the overlay itself; metrics.json keeps the domain's
+    report; options that shape a correspondence built here are refused with a file."""
+    a, b = random_pair(7, 40, 55)
+    a_file = write_obj(tmp_path / "a.obj", a.positions, a.faces)
+    b_file = write_obj(tmp_path / "b.obj", b.positions, b.faces)
+    saved = tmp_path / "corr.json"
+    written = cli("correspond", str(a_file), str(b_file), "-o", str(saved))
+    assert written.returncode == 0, written.stderr
+    built = tmp_path / "built"
+    assert cli("morph", str(a_file), str(b_file), "-o", str(built), "--frames", "3").returncode == 0
+    out = tmp_path / "given"
+    morphed = cli(
+        "morph", str(a_file), str(b_file), "--correspondence", str(saved), "-o", str(out),
+        "--frames", "3",
+    )  # fmt: skip
+    assert morphed.returncode == 0, morphed.stderr
+    assert sum(line.startswith("domain: ") for line in morphed.stderr.splitlines()) == 1
+    for k in range(3):
+        given = im.load(out / f"frame_{k:04d}.obj")
+        assert given.vertex_count == a.vertex_count
+        assert np.array_equal(given.positions, im.load(built / f"frame_{k:04d}.obj").positions)
+    assert np.array_equal(im.load(out / "frame_0000.obj").positions, a.positions)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["correspondence"]["domain_vertices"] == a.vertex_count
+    assert 0 <= metrics["correspondence"]["deviation_mean"] <= 1
+    overlay = tmp_path / "overlay"
+    on_overlay = cli(
+        "morph", str(a_file), str(b_file), "--correspondence", str(saved), "--domain",
+        "overlay", "-o", str(overlay), "--frames", "3",
+    )  # fmt: skip
+    assert on_overlay.returncode == 0, on_overlay.stderr
+    assert im.load(overlay / "frame_0000.obj").vertex_count > max(a.vertex_count, b.vertex_count)
+    refused = cli(
+        "morph", str(a_file), str(b_file), "--correspondence", str(saved), "--feature", "1:1",
+        "-o", str(tmp_path / "x"),
+    )  # fmt: skip
+    assert refused.returncode == 2 and "--feature" in refused.stderr, refused.stderr
+    assert "Traceback" not in refused.stderr and not (tmp_path / "x").exists()
+
+
+def test_options_for_different_connectivity_on_one_connectivity_are_said_to_be_ignored(
+    tmp_path: Path,
+) -> None:
+    a, _ = random_pair(7, 40, 55)
+    a_file = write_obj(tmp_path / "a.obj", a.positions, a.faces)
+    b_file = write_obj(tmp_path / "b.obj", 1.5 * a.positions, a.faces)
+    morphed = cli(
+        "morph", str(a_file), str(b_file), "--feature", "1:1", "--domain", "overlay", "-o",
+        str(tmp_path / "m"), "--frames", "3",
+    )  # fmt: skip
+    assert morphed.returncode == 0, morphed.stderr
+    warning = [line for line in morphed.stderr.splitlines() if "warning" in line]
+    assert len(warning) == 1 and "--feature, --domain" in warning[0] and "ignored" in warning[0]
 
 
 def rigidly_fitted(moving: np.ndarray, fixed: np.ndarray) -> np.ndarray:

@@ -162,10 +162,14 @@ def test_dissimilar_shapes_get_a_warning_and_the_map_is_not_used() -> None:
     trimesh = pytest.importorskip("trimesh")
     spot = im.load(data_file("spot", "spot_triangulated.obj"))
     ball = trimesh.creation.icosphere(subdivisions=3)
-    common = im.correspond(spot, im.Mesh.from_faces(ball.vertices, ball.faces), automatic=True)
+    ball_mesh = im.Mesh.from_faces(ball.vertices, ball.faces)
+    with pytest.warns(im.IntrimorphWarning, match="unreliable") as caught:
+        common = im.correspond(spot, ball_mesh, automatic=True)
     report = common.report
     assert report["map_confidence"] < functional_map.MINIMUM_CONFIDENCE
-    assert "--feature" in report["map_warning"]
+    # Said to the API's callers too, in both the command line's and the API's words.
+    assert str(caught[0].message) == report["map_warning"]
+    assert "give matching vertices (--feature I:J, or features=" in report["map_warning"]
     assert not report["map_used"] and report["rotation_from"] != "map"
 
 

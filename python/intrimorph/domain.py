@@ -48,9 +48,13 @@ DOMAINS = (RESAMPLED, OVERLAY)
 #: otherwise A's (frames keep A's connectivity, like shape keys on A).
 DENSER_BY = 1.5
 
-#: The far end's largest deviation (over the far mesh's bounding-box diagonal) above which
-#: a warning points to the exact overlay.
-DEVIATION_WARNING = 0.01
+#: The far mesh's mean deviation from the domain's far end (over its bounding-box
+#: diagonal) above which a warning says that its detail is smoothed there. The mean, not
+#: the largest: a few vertices at a crease lie 1–2 % off where the far surface is followed
+#: closely everywhere else (the truth cases: 0.05 % mean, 1.2 and 1.8 % max), and the
+#: overlay, which meets them, morphs far worse on such pairs (cheburashka's truth case at
+#: t = 0.5: 4.9 % mean of the diagonal from the one-to-one in-between, against 0.57 %).
+DEVIATION_WARNING = 0.005
 
 FloatArray = npt.NDArray[np.float64]
 IndexArray = npt.NDArray[np.int64]
@@ -99,8 +103,9 @@ class ResampledDomain:
 
 def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomain:
     """The resampled domain of ``a`` and ``b`` from their exact overlay ``correspondence``
-    (see the module's description); a warning (:class:`IntrimorphWarning`) when the far end
-    deviates from the far surface by more than :data:`DEVIATION_WARNING` of its diagonal."""
+    (see the module's description); a warning (:class:`IntrimorphWarning`) when the far
+    mesh deviates from the far end by more than :data:`DEVIATION_WARNING` of its diagonal
+    on average."""
     start = time.perf_counter()
     side = "b" if b.vertex_count > DENSER_BY * a.vertex_count else "a"
     near, far = (a, b) if side == "a" else (b, a)
@@ -143,6 +148,7 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
     except InvalidMeshError:
         # Not a valid mesh: refused below, with the reason.
         crossing_before = crossing_after = -1
+        filled = False
     deviation = _deviations(far_end, triangles, far.positions, candidates[:, 0])
     if crossing_after < crossing_before or filled:
         # Relaxed vertices slid away from the cells they were found by: the triangles
@@ -176,12 +182,13 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
         "far_crossings": crossing_after,
         "domain_seconds": time.perf_counter() - start,
     }
-    if report["deviation_max"] > DEVIATION_WARNING:
+    if report["deviation_mean"] > DEVIATION_WARNING:
         warnings.warn(
-            f"the resampled domain ({near.name}'s {near.vertex_count} vertices) lies within "
-            f"{report['deviation_max']:.2%} of the diagonal of {far.name} (mean "
-            f"{report['deviation_mean']:.2%}): {far.name}'s finer detail is smoothed at its "
-            "end; --domain overlay morphs on the exact overlay (exact ends, more vertices)",
+            f"{far.name}'s vertices lie {report['deviation_mean']:.2%} of its diagonal on "
+            f"average (at most {report['deviation_max']:.2%}) off the morph's end on it, "
+            f"which has {near.name}'s {near.vertex_count} vertices: {far.name}'s finer detail "
+            "is smoothed there; the exact overlay (--domain overlay, domain='overlay') keeps "
+            "it, with many more vertices and in-betweens usually farther from the shapes",
             IntrimorphWarning,
             stacklevel=2,
         )

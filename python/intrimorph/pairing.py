@@ -6,10 +6,13 @@ takes."""
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Callable
-from typing import Literal
+from typing import Any, Literal
 
 from .correspondence import Correspondence, match, under
+from .domain import RESAMPLED, domain_for, resample
+from .errors import CorrespondenceError, IntrimorphWarning
 from .mesh import Mesh
 from .spherical import CommonMesh, correspond
 
@@ -29,6 +32,7 @@ def prepare_pair(
     *,
     domain: str | None = None,
     build: BuildCommon | None = None,
+    reports: list[dict[str, Any]] | None = None,
 ) -> MorphPair:
     """What to morph from ``a`` to ``b``.
 
@@ -37,16 +41,64 @@ def prepare_pair(
     file, or None: vertex i of A is vertex i of B when they share connectivity, otherwise
     ``build(a, b)`` makes their common mesh (by default :func:`~intrimorph.spherical.correspond`
     with ``domain``) and what it gives is morphed (:meth:`~intrimorph.spherical.CommonMesh.pair`):
-    the resampled domain by default, or with ``domain="overlay"`` the overlay as below. Under a
+    the resampled domain by default, or with ``domain="overlay"`` the overlay as below. A
+    given exact overlay of meshes of different connectivity (``intrimorph correspond``'s
+    file) is morphed the same way: on the resampled domain made from it
+    (:func:`~intrimorph.domain.resample`), unless ``domain="overlay"``. Under a
     correspondence, M_A and M_B are the one-to-one pair when nothing collapses (every method
-    applies), otherwise ``a``, ``b`` and the correspondence are."""
+    applies), otherwise ``a``, ``b`` and the correspondence are. ``reports``: where given,
+    the report of the common mesh built or of the domain resampled is appended to it."""
     if isinstance(correspondence, str) and correspondence == "search":
         return a, match(a, b).relabelled_b(), None
-    if isinstance(correspondence, Correspondence):
-        return under(correspondence, a, b)
+    if correspondence is not None and not isinstance(correspondence, Correspondence):
+        correspondence = Correspondence.load(correspondence, a, b)
     if correspondence is not None:
-        return under(Correspondence.load(correspondence, a, b), a, b)
+        return _under_given(correspondence, a, b, domain, reports)
     if a.same_connectivity(b):
         return a, b, None
     common = build(a, b) if build is not None else correspond(a, b, domain=domain)
+    if reports is not None:
+        reports.append(common.report)
     return common.pair()
+
+
+def _under_given(
+    correspondence: Correspondence,
+    a: Mesh,
+    b: Mesh,
+    domain: str | None,
+    reports: list[dict[str, Any]] | None,
+) -> MorphPair:
+    """What to morph under a correspondence given: an exact overlay larger than either
+    mesh (meshes of different connectivity) on its resampled domain, as a correspondence
+    built here would be (its in-betweens are far from the one-to-one morph's on the
+    overlay's slivers: cheburashka's truth case at t = 0.5 4.9 % mean of the diagonal on
+    the overlay against 0.57 % on the domain); any other on M_A and M_B."""
+    chosen = domain_for(domain, None)
+    overlay = len(correspondence.to_a) > max(a.vertex_count, b.vertex_count)
+    own = under(correspondence, a, b)
+    # A snapped or compact correspondence (faces collapsed at an end) has no domain to
+    # resample: it is morphed as it is, as asked when it was made.
+    if domain == RESAMPLED and own[2] is not None:
+        raise CorrespondenceError(
+            "the correspondence collapses faces at an end (written with snap or compact): "
+            "the resampled domain needs an exact overlay; leave out domain='resampled' "
+            "(--domain resampled) to morph it as it is",
+            "domain",
+        )
+    if chosen != RESAMPLED or not overlay or own[2] is not None:
+        return own
+    try:
+        resampled = resample(a, b, correspondence)
+    except CorrespondenceError as error:
+        if domain == RESAMPLED:
+            raise
+        warnings.warn(
+            f"{error}: morphed on the correspondence's own common mesh instead",
+            IntrimorphWarning,
+            stacklevel=3,
+        )
+        return own
+    if reports is not None:
+        reports.append(resampled.report)
+    return resampled.at_a, resampled.at_b, None

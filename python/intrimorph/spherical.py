@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import time
+import warnings
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
@@ -31,7 +32,7 @@ import numpy.typing as npt
 from . import _core
 from .correspondence import Correspondence, under
 from .domain import RESAMPLED, ResampledDomain, domain_for, resample
-from .errors import CorrespondenceError, EmbeddingError
+from .errors import CorrespondenceError, EmbeddingError, IntrimorphWarning
 from .mesh import Mesh
 
 if TYPE_CHECKING:
@@ -298,8 +299,7 @@ def correspond(
                     if built is None and failure is not None:
                         found["map_warning"] = (
                             f"the automatic map could not be made a bijection ({failure}); "
-                            "B's own embedding is aligned instead: give matching vertices "
-                            "with --feature I:J"
+                            f"B's own embedding is aligned instead: {_features_hint(pairs)}"
                         )
                         b_embedding = pool.submit(_core.embed_for_map, b._core, improve, "B")
                     elif earlier is not None:
@@ -328,7 +328,18 @@ def correspond(
             report.update(resampled.report)
         except CorrespondenceError as error:
             report["domain_warning"] = f"{error}: morphed on the exact overlay instead"
+    # Said where it is found, so that the API's callers see it as the command line's do.
+    for key in ("map_warning", "domain_warning"):
+        if key in report:
+            warnings.warn(str(report[key]), IntrimorphWarning, stacklevel=2)
     return CommonMesh(correspondence, report, resampled)
+
+
+def _features_hint(pairs: Sequence[tuple[int, int]]) -> str:
+    """What to give where the automatic map falls short, in the command line's and the
+    API's words; with features given, more of them."""
+    more = "more " if pairs else ""
+    return f"give {more}matching vertices (--feature I:J, or features=[(i, j), …])"
 
 
 @contextlib.contextmanager
@@ -377,14 +388,14 @@ def _automatic_preimages(
         if mapped.confidence < functional_map.LOW_CONFIDENCE:
             found["map_warning"] = (
                 f"the automatic correspondence may be unreliable (only {mapped.confidence:.0%} "
-                "of A's vertices map back onto themselves): check the morph, or give "
-                "matching vertices with --feature I:J"
+                "of A's vertices map back onto themselves): check the morph, or "
+                + _features_hint(pairs)
             )
     else:
         found["map_warning"] = (
             f"the automatic correspondence is unreliable (only {mapped.confidence:.0%} of A's "
             "vertices map back onto themselves): the shapes may not be poses of one "
-            "subject; give matching vertices with --feature I:J"
+            f"subject; {_features_hint(pairs)}"
         )
     found["map_seconds"] = time.perf_counter() - start
     return candidates, found

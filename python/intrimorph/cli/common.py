@@ -454,9 +454,6 @@ def build_common(args: Namespace, a: Mesh, b: Mesh, *, domain: str | None) -> Co
             )
         if "domain_side" in report:
             print(domain_line(a, b, report), file=sys.stderr)
-    for key in ("map_warning", "domain_warning"):
-        if key in report:
-            warnings.warn(str(report[key]), IntrimorphWarning, stacklevel=2)
     if "domain_side" not in report and report["vertices"] > LARGE_COMMON_MESH:
         hint = "; --compact makes it about the size of the inputs together" if snap is None else ""
         warnings.warn(
@@ -484,17 +481,69 @@ def domain_line(a: Mesh, b: Mesh, report: dict[str, Any]) -> str:
     )
 
 
-def pair(args: Namespace) -> MorphPair:
+def pair(args: Namespace, reports: list[dict[str, Any]] | None = None) -> MorphPair:
     """A and B as --correspondence says (:func:`~intrimorph.pairing.prepare_pair`), the
-    correspondence of meshes of different connectivity built with the command's options."""
+    correspondence of meshes of different connectivity built with the command's options;
+    a correspondence file's exact overlay is morphed on its resampled domain (as one built
+    here), with its line on the domain. ``reports``: the common mesh's or the domain's
+    report is appended to it."""
     from ..pairing import prepare_pair
 
     a = load(args.a, args)
     b = load(args.b, args)
     domain = getattr(args, "domain", None)
-    return prepare_pair(
-        a, b, args.correspondence, build=lambda a, b: build_common(args, a, b, domain=domain)
+    given = args.correspondence is not None and args.correspondence != "search"
+    built_options = [
+        ("--feature", bool(args.feature)),
+        ("--features", bool(args.features)),
+        ("--snap", getattr(args, "snap", None) is not None),
+        ("--compact", bool(getattr(args, "compact", False))),
+    ]
+    for option, used in built_options:
+        if used and args.correspondence is not None:
+            raise UsageError(
+                f"{option} shapes a correspondence built here: it does not apply with "
+                "--correspondence (a file has its own; leave one of them out)"
+            )
+    if args.correspondence is None and a.same_connectivity(b):
+        ignored = [option for option, used in built_options if used]
+        if domain is not None:
+            ignored.append("--domain")
+        if ignored:
+            warnings.warn(
+                f"{', '.join(ignored)} apply to meshes of different connectivity: ignored "
+                f"({a.name or 'A'} and {b.name or 'B'} share theirs: vertex i is vertex i)",
+                IntrimorphWarning,
+                stacklevel=2,
+            )
+    found: list[dict[str, Any]] = [] if reports is None else reports
+    morphed = prepare_pair(
+        a,
+        b,
+        args.correspondence,
+        domain=domain,
+        build=lambda a, b: build_common(args, a, b, domain=domain),
+        reports=found,
     )
+    if given and found and "domain_side" in found[-1] and not args.quiet:
+        print(domain_line(a, b, found[-1]), file=sys.stderr)
+    return morphed
+
+
+def correspondence_metrics(reports: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """What ``metrics.json`` keeps of the correspondence built or the domain resampled
+    (the map's confidence and use, the domain's size and deviation, the warnings): the
+    report's numbers, flags and texts, under ``"correspondence"``; None without one."""
+    if not reports:
+        return None
+    import numpy as np
+
+    kept = {
+        key: value
+        for key, value in reports[-1].items()
+        if isinstance(value, bool | int | float | str | np.integer | np.floating)
+    }
+    return {"correspondence": kept}
 
 
 @contextmanager

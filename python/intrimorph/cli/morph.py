@@ -15,6 +15,7 @@ from .common import (
     UsageError,
     check_video_option,
     checked_output_folder,
+    correspondence_metrics,
     correspondence_option,
     fps_option,
     frames_option,
@@ -112,7 +113,8 @@ def run(args: Namespace) -> int:
     if args.key_frames is not None:
         raise UsageError("--key-frames places the keys of a sequence: give three or more poses")
     with progress_display(args.quiet) as progress:
-        a, b, general = pair(args)
+        reports: list[dict[str, Any]] = []
+        a, b, general = pair(args, reports)
         plan = plan_morph(
             a,
             b,
@@ -126,7 +128,7 @@ def run(args: Namespace) -> int:
         )
         progress("plan", 1, 1)
         title = f"{args.method}: {Path(args.a).name} → {Path(args.b).name}"
-        _write(args, plan, output, title, progress)
+        _write(args, plan, output, title, progress, correspondence_metrics(reports))
     if not args.quiet:
         print(
             f"wrote {', '.join(_written(args))} to {output}"
