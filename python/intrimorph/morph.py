@@ -166,7 +166,9 @@ class Morph:
             raise ConnectivityMismatchError(
                 f"{a.name} ({a.vertex_count} vertices, {a.face_count} faces) and {b.name} "
                 f"({b.vertex_count} vertices, {b.face_count} faces) do not share "
-                "connectivity: a one-to-one morph needs the same faces on the same vertices"
+                "connectivity: a one-to-one morph needs the same faces on the same vertices "
+                "(for meshes of different connectivity, morph the pair that "
+                "intrimorph.correspond(a, b).pair() gives)"
             )
         self.method = method
         self.split_faces = 0

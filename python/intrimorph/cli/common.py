@@ -108,7 +108,8 @@ def frames_option(parser: argparse.ArgumentParser, default: int) -> None:
         default=default,
         metavar="N",
         help=f"number of frames, t = k/(N-1), 2 to {MOST_FRAMES} (default {default}); the "
-        "end frames are the inputs exactly",
+        "end frames are the inputs exactly (for meshes of different connectivity, the end "
+        "whose connectivity the frames have; the other lies on its surface)",
     )
 
 
@@ -279,7 +280,7 @@ def improve_option(parser: argparse.ArgumentParser) -> None:
         help="for meshes of different connectivity that are poses of one subject (200 to "
         "30 000 vertices each): fit a functional map between them, refine it by "
         "registering A onto B, and build the common mesh through it; where the map is "
-        "unreliable it is not used, with a warning (on by default, 5-10 s at 7 k "
+        "unreliable it is not used, with a warning (on by default, 2-4 s at 7 k "
         "vertices; --no-automatic-map aligns the spherical embeddings rigidly instead)",
     )
     size = parser.add_mutually_exclusive_group()
@@ -417,8 +418,14 @@ def build_common(args: Namespace, a: Mesh, b: Mesh, *, domain: str | None) -> Co
     if not args.quiet:
         print(
             f"{a.name or 'A'} ({a.vertex_count} vertices) and {b.name or 'B'} "
-            f"({b.vertex_count} vertices) have different connectivity: building their "
-            f"correspondence (spherical embeddings, alignment, {mode})",
+            f"({b.vertex_count} vertices) "
+            + (
+                "share their connectivity (a morph needs no correspondence: vertex i is "
+                "vertex i); building their common mesh as asked"
+                if a.same_connectivity(b)
+                else "have different connectivity: building their correspondence"
+            )
+            + f" (spherical embeddings, alignment, {mode})",
             file=sys.stderr,
         )
     status: AbstractContextManager[Any] = nullcontext()
