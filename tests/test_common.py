@@ -468,6 +468,15 @@ def test_the_cli_snaps_and_compacts(tmp_path: Path) -> None:
         # Frames of a snapped M have degenerate faces at the ends: files, not meshes.
         assert (out / "frame_0000.obj").stat().st_size > 0
         assert "warning" not in morphed.stderr, morphed.stderr
+    # A method that cannot morph collapsed faces is refused before any work.
+    early = subprocess.run(
+        [*run, "morph", str(a_file), str(b_file), "-o", str(tmp_path / "e"), "--compact",
+         "--method", "dg-blend"],
+        capture_output=True,
+        text=True,
+    )  # fmt: skip
+    assert early.returncode == 2 and "--compact" in early.stderr and "dg-blend" in early.stderr
+    assert "building" not in early.stderr and not (tmp_path / "e").exists()
     # A compact file has no resampled domain: asked for, it is refused, nothing written.
     refused_domain = subprocess.run(
         [*run, "morph", str(a_file), str(b_file), "-o", str(tmp_path / "r"), "--domain",
