@@ -463,6 +463,8 @@ def test_obj_relative_indices_read_as_the_absolute_ones(tmp_path: Path) -> None:
         ("f 1 x 2", "bad.obj:9: face entry 'x' does not start with a whole number"),
         ("f 1/2/3 /2 3", "face entry '/2' does not start"),
         ("v 1 2", "bad.obj:9: a vertex needs x, y and z"),
+        ("v np.float64(1) 0 0", "bad.obj:9: vertex coordinate 'np.float64(1)' is not a number"),
+        ("v 1 0 0,5", "bad.obj:9: vertex coordinate '0,5' is not a number"),
     ],
 )  # fmt: skip
 def test_bad_obj_indices_name_the_line_and_the_rule(

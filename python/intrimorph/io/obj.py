@@ -24,6 +24,12 @@ def read_obj(path: Path) -> RawMesh:
     except MeshFormatError:
         raise
     except Exception as error:  # meshio raises many kinds; all mean "cannot read"
+        bad = _first_bad_coordinate(path)
+        if bad is not None:
+            number, token = bad
+            raise MeshFormatError(
+                f"{path}:{number}: vertex coordinate {quoted(token)} is not a number"
+            ) from None
         raise MeshFormatError(f"{path}: cannot read the file: {reason_of(error)}") from None
     positions = np.ascontiguousarray(mesh.points, dtype=np.float64)
     if positions.ndim != 2 or positions.shape[0] == 0:
@@ -43,6 +49,22 @@ def read_obj(path: Path) -> RawMesh:
     np.cumsum(sizes, out=offsets[1:])
     indices = np.concatenate([b.reshape(-1) for b in blocks])
     return positions, offsets, indices
+
+
+def _first_bad_coordinate(path: Path) -> tuple[int, str] | None:
+    """The line number and token of the first vertex coordinate that is no number: looked
+    for only once meshio has refused the file (which names no line), so that reading a
+    good file pays nothing for it."""
+    for number, line in enumerate(read_text(path).splitlines(), start=1):
+        tokens = line.split()
+        if tokens[:1] != ["v"]:
+            continue
+        for token in tokens[1:4]:
+            try:
+                float(token)
+            except ValueError:
+                return number, token
+    return None
 
 
 def _obj_geometry(path: Path) -> io.StringIO:
