@@ -125,7 +125,10 @@ class CommonMesh:
     ``rotation`` applied to B's embedding (3 × 3 rows) and its ``rotation_degrees``, each
     embedding's ``min_area_ratio``, the number of ``crossings``, ``merged_vertices``,
     and M's ``vertices`` and ``faces``; with snapping, ``snapped_vertices`` and
-    ``repaired_vertices`` (on A and on B) and ``contracted_vertices``."""
+    ``repaired_vertices`` (on A and on B) and ``contracted_vertices``; the automatic
+    map's and the domain's keys (:func:`correspond`). ``domain``: the resampled domain
+    (:class:`~intrimorph.domain.ResampledDomain`: ``at_a``, ``at_b``, ``side``, its own
+    ``report``), which :meth:`pair` morphs; None on the overlay."""
 
     correspondence: Correspondence
     report: dict[str, Any]
@@ -422,18 +425,20 @@ def pair_for(
     snap: float | None = None,
     compact: bool = False,
     domain: str | None = None,
+    automatic: bool = True,
 ) -> tuple[Mesh, Mesh, Correspondence | None]:
     """What to morph from ``a`` to ``b``: the pair itself when they share connectivity;
     otherwise (:func:`correspond`, :meth:`CommonMesh.pair`) the resampled domain at A and
     at B by default, or with ``domain="overlay"`` (implied by ``snap`` and ``compact``)
     the common mesh as the one-to-one pair (M_A, M_B) when nothing collapses (every method
     applies), else ``a``, ``b`` and the correspondence to morph under
-    (:meth:`Morph.general`)."""
+    (:meth:`Morph.general`); ``automatic``: :func:`correspond`'s."""
     if a.same_connectivity(b):
         return a, b, None
     common = correspond(
-        a, b, features=features, improve=improve, snap=snap, compact=compact, domain=domain
-    )
+        a, b, features=features, improve=improve, snap=snap, compact=compact, domain=domain,
+        automatic=automatic,
+    )  # fmt: skip
     return common.pair()
 
 
