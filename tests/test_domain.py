@@ -401,6 +401,33 @@ def test_a_batch_job_names_its_domain() -> None:
                 Job("j", "a.obj", "b.obj", snap=0.2, domain="resampled")):  # fmt: skip
         with pytest.raises(ManifestError, match="domain"):
             check_job(bad)
+    with pytest.raises(ManifestError, match="snap shapes a correspondence"):
+        check_job(Job("j", "a.obj", "b.obj", snap=0.2, correspondence="c.json"))
+
+
+def test_a_batch_job_with_a_correspondence_file_morphs_the_domain_it_names(
+    tmp_path: Path,
+) -> None:
+    """A job with `correspondence`'s exact overlay: its resampled domain by default (A's
+    vertices), the overlay with domain "overlay", as on the command line."""
+    from intrimorph.batching import run_serially
+
+    a, b = random_pair(7, 40, 55)
+    a_file = write_obj(tmp_path / "a.obj", a.positions, a.faces)
+    b_file = write_obj(tmp_path / "b.obj", b.positions, b.faces)
+    saved = tmp_path / "c.json"
+    im.correspond(im.load(a_file), im.load(b_file)).correspondence.save(saved)
+    jobs = [
+        Job(name, str(a_file), str(b_file), correspondence=str(saved), domain=domain, frames=3)
+        for name, domain in (("default", None), ("overlay", "overlay"))
+    ]
+    summary = run_serially(jobs, tmp_path / "batch")
+    assert summary.status_counts() == {"done": 2}, summary.rows
+    first = {
+        job.name: im.load(tmp_path / "batch" / job.name / "frame_0000.obj").vertex_count
+        for job in jobs
+    }
+    assert first["default"] == a.vertex_count < first["overlay"]
 
 
 def cli(*arguments: str) -> subprocess.CompletedProcess[str]:
@@ -503,6 +530,13 @@ def test_options_for_different_connectivity_on_one_connectivity_are_said_to_be_i
     assert morphed.returncode == 0, morphed.stderr
     warning = [line for line in morphed.stderr.splitlines() if "warning" in line]
     assert len(warning) == 1 and "--feature, --domain" in warning[0] and "ignored" in warning[0]
+    # --compact is ignored there too, whatever the method (it collapses only what it builds).
+    compact = cli(
+        "morph", str(a_file), str(b_file), "--compact", "--method", "dg-blend", "-o",
+        str(tmp_path / "c"), "--frames", "3",
+    )  # fmt: skip
+    assert compact.returncode == 0, compact.stderr
+    assert "--compact applies to meshes of different connectivity: ignored" in compact.stderr
 
 
 def rigidly_fitted(moving: np.ndarray, fixed: np.ndarray) -> np.ndarray:

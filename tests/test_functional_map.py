@@ -168,7 +168,7 @@ def test_dissimilar_shapes_get_a_warning_and_the_map_is_not_used() -> None:
     report = common.report
     assert report["map_confidence"] < functional_map.MINIMUM_CONFIDENCE
     # Said to the API's callers too, in both the command line's and the API's words.
-    assert str(caught[0].message) == report["map_warning"]
+    assert report["map_warning"] in [str(warning.message) for warning in caught]
     assert "give matching vertices (--feature I:J, or features=" in report["map_warning"]
     assert not report["map_used"] and report["rotation_from"] != "map"
 

@@ -176,6 +176,11 @@ def check_job(job: Job, where: str = "") -> None:
         domain_for(job.domain, snap_fraction(job.snap))
     except ValueError as error:
         raise ManifestError(f"{prefix}{error}") from None
+    if job.snap is not None and job.correspondence:
+        raise ManifestError(
+            f"{prefix}snap shapes a correspondence built for the job: it does not apply with "
+            "correspondence (a file has its own; leave one of them out)"
+        )
     if job.video not in (None, "mp4", "gif"):
         raise ManifestError(f"{prefix}video {job.video!r}: 'mp4' or 'gif'")
 
@@ -485,6 +490,7 @@ def _morph(
         a,
         b,
         specs.get("correspondence"),
+        domain=job.domain,
         build=lambda a, b: correspond(a, b, snap=job.snap, domain=job.domain),
     )
     plan = plan_morph(

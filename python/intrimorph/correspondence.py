@@ -157,14 +157,13 @@ class Correspondence:
         valid (no degenerate face). Then any method morphs them, as a one-to-one pair.
         Otherwise :class:`CorrespondenceError` (rule ``not_one_to_one``): collapses need
         the interpolation under a general correspondence (:meth:`Morph.general`)."""
-        for side, points in (("A", self.to_a), ("B", self.to_b)):
-            keys = {_point_key(p) for p in points}
-            if len(keys) != len(points):
-                raise CorrespondenceError(
-                    f"the map to {side} collapses elements (two super-graph vertices map to "
-                    "one point): morph under it with Morph.general",
-                    "not_one_to_one",
-                )
+        side = self.collapsed_side()
+        if side is not None:
+            raise CorrespondenceError(
+                f"the map to {side} collapses elements (two super-graph vertices map to "
+                "one point): morph under it with Morph.general",
+                "not_one_to_one",
+            )
         try:
             a = Mesh.from_faces(self.positions("a"), self.faces, name=self.a.name)
             b = Mesh.from_faces(self.positions("b"), self.faces, name=self.b.name)
@@ -175,6 +174,15 @@ class Correspondence:
                 "not_one_to_one",
             ) from None
         return a, b
+
+    def collapsed_side(self) -> str | None:
+        """``"A"`` or ``"B"`` when two super-graph vertices map to one point of that mesh
+        (a snapped, compact or level-of-detail correspondence), else None: the quick half
+        of :meth:`one_to_one_pair`'s test, without building the meshes."""
+        for side, points in (("A", self.to_a), ("B", self.to_b)):
+            if len({_point_key(p) for p in points}) != len(points):
+                return side
+        return None
 
     def to_json(self) -> dict[str, Any]:
         """The file's document (see the module's description)."""

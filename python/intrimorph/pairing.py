@@ -76,18 +76,17 @@ def _under_given(
     the overlay against 0.57 % on the domain); any other on M_A and M_B."""
     chosen = domain_for(domain, None)
     overlay = len(correspondence.to_a) > max(a.vertex_count, b.vertex_count)
-    own = under(correspondence, a, b)
-    # A snapped or compact correspondence (faces collapsed at an end) has no domain to
-    # resample: it is morphed as it is, as asked when it was made.
-    if domain == RESAMPLED and own[2] is not None:
+    collapsed = correspondence.collapsed_side() is not None
+    if domain == RESAMPLED and collapsed:
         raise CorrespondenceError(
-            "the correspondence collapses faces at an end (written with snap or compact): "
-            "the resampled domain needs an exact overlay; leave out domain='resampled' "
-            "(--domain resampled) to morph it as it is",
+            "the correspondence collapses faces at an end (a snapped, compact or "
+            "level-of-detail correspondence): the resampled domain needs an exact overlay; "
+            "leave out domain='resampled' (--domain resampled) to morph it as it is",
             "domain",
         )
-    if chosen != RESAMPLED or not overlay or own[2] is not None:
-        return own
+    # A correspondence that collapses is morphed as it is, as asked when it was made.
+    if chosen != RESAMPLED or not overlay or collapsed:
+        return under(correspondence, a, b)
     try:
         resampled = resample(a, b, correspondence)
     except CorrespondenceError as error:
@@ -98,7 +97,7 @@ def _under_given(
             IntrimorphWarning,
             stacklevel=3,
         )
-        return own
+        return under(correspondence, a, b)
     if reports is not None:
         reports.append(resampled.report)
     return resampled.at_a, resampled.at_b, None

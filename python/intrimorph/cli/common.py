@@ -499,7 +499,8 @@ def pair(args: Namespace, reports: list[dict[str, Any]] | None = None) -> MorphP
     a = load(args.a, args)
     b = load(args.b, args)
     domain = getattr(args, "domain", None)
-    given = args.correspondence is not None and args.correspondence != "search"
+    search = args.correspondence == "search"
+    given = args.correspondence is not None and not search
     built_options = [
         ("--feature", bool(args.feature)),
         ("--features", bool(args.features)),
@@ -510,19 +511,39 @@ def pair(args: Namespace, reports: list[dict[str, Any]] | None = None) -> MorphP
         if used and args.correspondence is not None:
             raise UsageError(
                 f"{option} shapes a correspondence built here: it does not apply with "
-                "--correspondence (a file has its own; leave one of them out)"
+                + (
+                    "--correspondence search (the exact search relabels B onto A)"
+                    if search
+                    else "--correspondence (a file has its own; leave one of them out)"
+                )
             )
+    ignored = []
     if args.correspondence is None and a.same_connectivity(b):
         ignored = [option for option, used in built_options if used]
-        if domain is not None:
-            ignored.append("--domain")
-        if ignored:
-            warnings.warn(
-                f"{', '.join(ignored)} apply to meshes of different connectivity: ignored "
-                f"({a.name or 'A'} and {b.name or 'B'} share theirs: vertex i is vertex i)",
-                IntrimorphWarning,
-                stacklevel=2,
-            )
+    if domain is not None and (search or (args.correspondence is None and a.same_connectivity(b))):
+        ignored.append("--domain")
+    if ignored:
+        why = (
+            "the exact search gives a one-to-one pair"
+            if search
+            else f"{a.name or 'A'} and {b.name or 'B'} share theirs: vertex i is vertex i"
+        )
+        warnings.warn(
+            f"{', '.join(ignored)} {'applies' if len(ignored) == 1 else 'apply'} to meshes of "
+            f"different connectivity: ignored ({why})",
+            IntrimorphWarning,
+            stacklevel=2,
+        )
+    method = getattr(args, "method", None)
+    collapsing = methods_with("general_correspondence")
+    building = args.correspondence is None and not a.same_connectivity(b)
+    if building and getattr(args, "compact", False) and method and method not in collapsing:
+        # Compact always collapses faces at an end, so it is morphed under the general
+        # correspondence: refused here rather than after the correspondence is built.
+        raise UsageError(
+            f"--compact collapses faces at an end, which --method {method} cannot "
+            f"morph: use one of {', '.join(collapsing)} (or leave out --compact)"
+        )
     found: list[dict[str, Any]] = [] if reports is None else reports
     morphed = prepare_pair(
         a,
@@ -546,7 +567,7 @@ def correspondence_metrics(reports: list[dict[str, Any]]) -> dict[str, Any] | No
     import numpy as np
 
     kept = {
-        key: value
+        key: value.item() if isinstance(value, np.generic) else value
         for key, value in reports[-1].items()
         if isinstance(value, bool | int | float | str | np.integer | np.floating)
     }

@@ -9,7 +9,7 @@ from typing import Any, cast
 
 from ..computed import Progress
 from ..export import write_morph
-from ..morph import DEFAULT_METHOD, METHODS, Morph, methods_with, plan_morph
+from ..morph import DEFAULT_METHOD, METHODS, Morph, plan_morph
 from ..sequence import Sequence
 from .common import (
     UsageError,
@@ -103,14 +103,6 @@ def run(args: Namespace) -> int:
     # Refused before any work: what would fail or destroy something at the end.
     checked_output_folder(args)
     check_video_option(args)
-    collapsing = methods_with("general_correspondence")
-    if getattr(args, "compact", False) and args.method not in collapsing:
-        # Compact always collapses faces at an end, so it is morphed under the general
-        # correspondence: refused here rather than after the correspondence is built.
-        raise UsageError(
-            f"--compact collapses faces at an end, which --method {args.method} cannot "
-            f"morph: use one of {', '.join(collapsing)} (or leave out --compact)"
-        )
     if args.blend:
         from ..blender import require_bpy
 
