@@ -58,12 +58,13 @@ for k in range(repeats):
 start = time.perf_counter()
 morph.frames(np.linspace(0.0, 1.0, frame_count + 2)[1:-1])  # interior frames: no copied ends
 throughput = frame_count / (time.perf_counter() - start)
+frames_peak = high_water_bytes()  # the whole process's, the frames' workspaces and output too
 metrics = morph.metrics([0.5])[0]
 print(json.dumps({"plan_s": plan, "plan_cpu_s": plan_cpu, "evaluate_s": statistics.median(times),
                   "evaluate_cpu_s": statistics.median(cpu_times),
                   "frames_per_s": throughput,
                   "peak_bytes_per_face": (peak - baseline) / a.face_count,
-                  "peak_bytes": peak,
+                  "peak_bytes": peak, "frames_peak_bytes": frames_peak,
                   "finite": bool(np.isfinite(out).all()),
                   "edge_error_t05": metrics["mean_edge_error"]}))
 """
@@ -128,7 +129,7 @@ def main() -> int:
     rows = []
     header = (
         f"{'mesh':>14} {'faces':>8} {'method':>17} {'plan ms':>9} {'plan cpu':>9} {'eval ms':>8} "
-        f"{'cpu ms':>8} {'frame/s':>8} {'B/face':>7} {'peak GB':>7} {'plan/lin':>8} "
+        f"{'cpu ms':>8} {'frame/s':>8} {'B/face':>7} {'peak GB':>7} {'at end':>6} {'plan/lin':>8} "
         f"{'eval/lin':>8} {'edge err':>9}"
     )
     print(header)
@@ -175,7 +176,7 @@ def main() -> int:
                     f"{row['plan_cpu_s'] * 1e3:>9.1f} "
                     f"{row['evaluate_s'] * 1e3:>8.2f} {row['evaluate_cpu_s'] * 1e3:>8.2f} "
                     f"{row['frames_per_s']:>8.1f} {row['peak_bytes_per_face']:>7.0f} "
-                    f"{row['peak_bytes'] / 1e9:>7.2f} "
+                    f"{row['peak_bytes'] / 1e9:>7.2f} {row['frames_peak_bytes'] / 1e9:>6.2f} "
                     f"{row['plan_ratio_to_linear']:>8.1f} "
                     f"{row['evaluate_ratio_to_linear']:>8.1f} "
                     f"{100 * row['edge_error_t05']:>8.3f}%",
