@@ -447,6 +447,8 @@ def test_the_cli_reports_the_domain_warns_and_refuses(tmp_path: Path) -> None:
     lines = [line for line in morphed.stderr.splitlines() if line.startswith("domain: ")]
     assert len(lines) == 1 and "resampled onto" in lines[0]
     assert f"{100 * report['deviation_max']:.2f} % max" in lines[0]
+    # 40 and 55 vertices are below the automatic map's sizes: said, not silently skipped.
+    assert "automatic map: skipped (the automatic map takes meshes of 200" in morphed.stderr
     crossings = report["far_crossings"]
     assert (f"{crossings} self-intersecting face pairs there" in lines[0]) == (crossings > 0)
     warned = "--domain overlay" in morphed.stderr and "intrimorph: warning:" in morphed.stderr
@@ -515,6 +517,13 @@ def test_a_saved_overlay_is_morphed_on_its_resampled_domain(tmp_path: Path) -> N
     )  # fmt: skip
     assert refused.returncode == 2 and "--feature" in refused.stderr, refused.stderr
     assert "Traceback" not in refused.stderr and not (tmp_path / "x").exists()
+    compared = cli(
+        "compare", str(a_file), str(b_file), "--methods", "linear", "--frames", "3", "-o",
+        str(tmp_path / "compared"),
+    )  # fmt: skip
+    assert compared.returncode == 0, compared.stderr
+    kept = json.loads((tmp_path / "compared" / "metrics.json").read_text())["correspondence"]
+    assert kept["domain_vertices"] == a.vertex_count and kept["vertices"] > a.vertex_count
 
 
 def test_options_for_different_connectivity_on_one_connectivity_are_said_to_be_ignored(

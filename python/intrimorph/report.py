@@ -66,6 +66,7 @@ def compare(
     correspondence: Correspondence | None = None,
     overwrite: bool = False,
     inputs: Sequence[str | os.PathLike[str]] = (),
+    extra: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Runs every method on the same t samples and writes, atomically (the rules of
     :mod:`intrimorph.outputs`; ``overwrite``, ``inputs``), ``metrics.json``,
@@ -74,7 +75,8 @@ def compare(
     With ``correspondence`` (a general one between ``a`` and ``b``) the methods morph
     under it (:meth:`Morph.general`); those that do not apply there are left out.
     ``refine``, ``normals`` and ``volume`` are :class:`Morph`'s, for the methods that
-    take them: the frames measured are those ``morph`` would write."""
+    take them: the frames measured are those ``morph`` would write. ``extra``: more keys
+    of ``metrics.json`` (the command line's ``correspondence`` report)."""
     from .computed import compute_morph
     from .outputs import check_output_folder, input_paths
     from .render import render_strip
@@ -126,6 +128,7 @@ def compare(
         "frames": results,
         "worst": table,
         "skipped": skipped,
+        **(extra or {}),
     }
     strip_times = times[shown].tolist()
     with atomic_directory(

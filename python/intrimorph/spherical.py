@@ -211,7 +211,8 @@ def correspond(
     ``map_used``, ``map_preimages`` (``"registered"``, or ``"spectral"``: the functional
     map's own points, where the registered ones could not be untangled), the
     untangling's ``inverted_by_map``, ``untangled_vertices`` and ``restored_vertices``,
-    and a ``map_warning`` when the map is not used: below
+    a ``map_skipped`` where the meshes are outside its sizes, and a ``map_warning`` when
+    the map is not used: below
     :data:`~intrimorph.functional_map.MINIMUM_CONFIDENCE` (the shapes are not poses of
     one subject) or when it could not be untangled; then B's own embedding is aligned
     as with ``automatic=False`` (the rigid alignment, also for pairs outside
@@ -315,6 +316,13 @@ def correspond(
                             )
                 finally:
                     pool.shutdown(wait=False, cancel_futures=True)
+            else:
+                found["map_skipped"] = (
+                    f"the automatic map takes meshes of {functional_map.MINIMUM_VERTICES} to "
+                    f"{functional_map.MAXIMUM_VERTICES} vertices each (these have "
+                    f"{a.vertex_count} and {b.vertex_count}): the spherical embeddings are "
+                    "aligned rigidly"
+                )
         if "map_confidence" in found:
             found["map_used"] = mapped
         if built is None:

@@ -459,6 +459,8 @@ def build_common(args: Namespace, a: Mesh, b: Mesh, *, domain: str | None) -> Co
                 f"{'used' if report['map_used'] else 'not used'} ({report['map_seconds']:.1f} s)",
                 file=sys.stderr,
             )
+        elif "map_skipped" in report:
+            print(f"automatic map: skipped ({report['map_skipped']})", file=sys.stderr)
         if "domain_side" in report:
             print(domain_line(a, b, report), file=sys.stderr)
     if "domain_side" not in report and report["vertices"] > LARGE_COMMON_MESH:

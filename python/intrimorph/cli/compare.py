@@ -9,6 +9,7 @@ from typing import Any
 from ..morph import METHODS
 from .common import (
     checked_output_folder,
+    correspondence_metrics,
     correspondence_option,
     frames_option,
     inputs_of,
@@ -54,7 +55,8 @@ def run(args: Namespace) -> int:
     checked_output_folder(args)
     methods = parse_methods(args.methods)
     with progress_display(args.quiet) as progress:
-        a, b, general = pair(args)
+        reports: list[dict[str, Any]] = []
+        a, b, general = pair(args, reports)
         document = compare(
             a,
             b,
@@ -70,6 +72,7 @@ def run(args: Namespace) -> int:
             volume=args.volume,
             overwrite=args.overwrite,
             inputs=inputs_of(args),
+            extra=correspondence_metrics(reports),
         )
     if not args.quiet:
         # Only what was written: the methods that do not apply were left out (and said so).
