@@ -519,10 +519,10 @@ def pair(args: Namespace, reports: list[dict[str, Any]] | None = None) -> MorphP
                     else "--correspondence (a file has its own; leave one of them out)"
                 )
             )
-    ignored = []
-    if args.correspondence is None and a.same_connectivity(b):
-        ignored = [option for option, used in built_options if used]
-    if domain is not None and (search or (args.correspondence is None and a.same_connectivity(b))):
+    # Checked once: a pair of meshes is compared vertex by vertex.
+    one_connectivity = args.correspondence is None and a.same_connectivity(b)
+    ignored = [option for option, used in built_options if used] if one_connectivity else []
+    if domain is not None and (search or one_connectivity):
         ignored.append("--domain")
     if ignored:
         why = (
@@ -538,7 +538,7 @@ def pair(args: Namespace, reports: list[dict[str, Any]] | None = None) -> MorphP
         )
     method = getattr(args, "method", None)
     collapsing = methods_with("general_correspondence")
-    building = args.correspondence is None and not a.same_connectivity(b)
+    building = args.correspondence is None and not one_connectivity
     if building and getattr(args, "compact", False) and method and method not in collapsing:
         # Compact always collapses faces at an end, so it is morphed under the general
         # correspondence: refused here rather than after the correspondence is built.
