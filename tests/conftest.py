@@ -194,6 +194,11 @@ def loop_remeshed(mesh: Any) -> Any:
     return simplified.with_positions(closest_points(simplified.positions, mesh))
 
 
+def one_ring(triangles: np.ndarray, vertex: int) -> np.ndarray:
+    """(k,) int64, sorted: ``vertex`` and its neighbours in ``triangles`` (T, 3)."""
+    return np.unique(triangles[(triangles == vertex).any(axis=1)])
+
+
 def folded_sphere() -> tuple[Any, np.ndarray, np.ndarray, int]:
     """An icosphere and a far end on it whose vertex 0 sits on a vertex two rings away
     (its fan folds through its neighbours), with the anchors such a far end has, and the
@@ -205,7 +210,7 @@ def folded_sphere() -> tuple[Any, np.ndarray, np.ndarray, int]:
     sphere = trimesh.creation.icosphere(subdivisions=3)
     far = im.Mesh.from_faces(sphere.vertices, sphere.faces, name="B")
     triangles = far.face_vertices.reshape(-1, 3)
-    ring = np.unique(triangles[(triangles == 0).any(axis=1)])
+    ring = one_ring(triangles, 0)
     second = np.setdiff1d(np.unique(triangles[np.isin(triangles, ring).any(axis=1)]), ring)
     far_end = far.positions.copy()
     far_end[0] = far.positions[second[0]]

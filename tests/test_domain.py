@@ -23,6 +23,7 @@ from conftest import (
     data_file,
     folded_sphere,
     loop_remeshed,
+    one_ring,
     random_convex_mesh,
     random_star_mesh,
     truth_case,
@@ -112,7 +113,7 @@ def test_a_folded_far_end_slides_back_along_the_far_surface() -> None:
     far, far_end, anchors, _ = folded_sphere()
     triangles = far.face_vertices.reshape(-1, 3)
     pinned = np.zeros(far.vertex_count, dtype=bool)
-    ring = np.unique(triangles[(triangles == 0).any(axis=1)])
+    ring = one_ring(triangles, 0)
     pinned[ring[1]] = True
     folded = far.with_positions(far_end)
     before = far_end.copy()
@@ -158,7 +159,7 @@ def test_a_folded_far_end_is_filled_with_the_near_ends_shape() -> None:
     far, far_end, anchors, moved_to = folded_sphere()
     triangles = far.face_vertices.reshape(-1, 3)
     merged = np.zeros(far.vertex_count, dtype=bool)
-    ring = np.unique(triangles[(triangles == 0).any(axis=1)])
+    ring = one_ring(triangles, 0)
     merged[ring[1]] = True
     folded = far.with_positions(far_end)
     before = far_end.copy()
@@ -193,7 +194,7 @@ def test_the_fill_carries_another_near_end_onto_the_far_surface() -> None:
     triangles = far.face_vertices.reshape(-1, 3)
     near = far.positions * np.array([1.3, 1.0, 0.7]) + np.array([0.2, -0.1, 0.3])
     merged = np.zeros(far.vertex_count, dtype=bool)
-    ring = np.unique(triangles[(triangles == 0).any(axis=1)])
+    ring = one_ring(triangles, 0)
     merged[ring[1]] = True
     before = far_end.copy()
     crossed, kept, pairs = _fill_crossings(
@@ -221,7 +222,7 @@ def test_a_part_the_fill_cannot_mend_is_taken_back() -> None:
     far, far_end, anchors, _ = folded_sphere()
     triangles = far.face_vertices.reshape(-1, 3)
     opposite = int(np.argmin(far.positions @ far.positions[0]))
-    ring = np.unique(triangles[(triangles == opposite).any(axis=1)])
+    ring = one_ring(triangles, opposite)
     second = np.setdiff1d(np.unique(triangles[np.isin(triangles, ring).any(axis=1)]), ring)
     far_end[opposite] = far.positions[second[0]]
     near = far.positions.copy()
