@@ -367,6 +367,8 @@ def test_manifest_names_that_collide_or_are_too_long_and_bad_cells(
         ('{"name": "x", "a": "a.obj", "b": "b.obj", "frames": NaN}', "NaN is not a number"),
         ('{"name": "x", "a": "a.obj", "b": "b.obj", "times": [true]}', "times [True]: numbers"),
         ('{"name": "x", "a": "a.obj", "b": "b.obj", "weld": "maybe"}', "weld 'maybe': true or"),
+        ('{"name": "x", "a": "a.obj", "b": "b.obj", "sampling": "yes"}',
+         "sampling 'yes': 'auto', 'on' or 'off'"),
         ("[" * 100_000, "jobs.jsonl:1: the JSON is nested too deeply"),
         ("\udcff", "not UTF-8 text"),
     ],

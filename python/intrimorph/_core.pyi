@@ -67,14 +67,21 @@ class CorePlan:
         refine: int = 0,
         normals: str = "frames",
         volume: str = "lerp",
+        sampling: str = "auto",
     ) -> None: ...
     @staticmethod
     def general(
-        correspondence: CoreCorrespondence, method: str, refine: int = 0, volume: str = "lerp"
+        correspondence: CoreCorrespondence,
+        method: str,
+        refine: int = 0,
+        volume: str = "lerp",
+        sampling: str = "auto",
     ) -> CorePlan: ...
     def ends(self) -> tuple[CoreMesh, CoreMesh]: ...
     @property
     def method(self) -> str: ...
+    @property
+    def sampling_deviation(self) -> float | None: ...
     def evaluate_into(
         self, t: float, out: npt.NDArray[np.float64], volume: float | None = None
     ) -> None: ...

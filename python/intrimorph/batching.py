@@ -104,7 +104,8 @@ class Job:
     different connectivity, ``"resampled"`` (the default, or ``"overlay"`` with ``snap``) or
     ``"overlay"`` (docs/different-connectivity.md §4.3); ``volume``: ``"lerp"`` (each
     in-between's volume kept near the lerp of the end volumes) or ``"none"``, as the CLI's
-    ``--volume``."""
+    ``--volume``; ``sampling``: ``"auto"``, ``"on"`` or ``"off"``, as the CLI's
+    ``--sampling``."""
 
     name: str
     a: str
@@ -115,6 +116,7 @@ class Job:
     refine: int = 0
     normals: str = "frames"
     volume: str = "lerp"
+    sampling: str = "auto"
     weld: bool = False
     weld_tolerance: float = 0.0
     correspondence: str | None = None
@@ -172,6 +174,8 @@ def check_job(job: Job, where: str = "") -> None:
         raise ManifestError(f"{prefix}normals {job.normals!r}: 'frames' or 'thesis'")
     if job.volume not in ("lerp", "none"):
         raise ManifestError(f"{prefix}volume {job.volume!r}: 'lerp' or 'none'")
+    if job.sampling not in ("auto", "on", "off"):
+        raise ManifestError(f"{prefix}sampling {job.sampling!r}: 'auto', 'on' or 'off'")
     try:
         domain_for(job.domain, snap_fraction(job.snap))
     except ValueError as error:
@@ -496,6 +500,7 @@ def _morph(
     plan = plan_morph(
         a, b, job.method, correspondence=general, refine=job.refine,
         normals=job.normals, volume=job.volume,  # type: ignore[arg-type]
+        sampling=job.sampling,  # type: ignore[arg-type]
     )  # fmt: skip
     planned = time.perf_counter()
     title = f"{job.method}: {Path(job.a).name} → {Path(job.b).name}"

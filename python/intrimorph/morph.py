@@ -31,6 +31,11 @@ NormalsForm = Literal["frames", "thesis"]
 #: returning the target volume.
 VolumeProfile = Literal["lerp", "none"] | Callable[[float], float]
 
+#: Whether ``intrinsic``'s frames are sampled in the plan (docs/large-meshes.md, "Sampled
+#: frames"): ``"auto"`` (from 30 000 vertices on), ``"on"`` (whatever the size) or ``"off"``
+#: (every frame reconstructed).
+SamplingMode = Literal["auto", "on", "off"]
+
 #: Names of the interpolation methods, in the order they are documented.
 METHODS: tuple[str, ...] = tuple(_core.methods())
 
@@ -144,6 +149,16 @@ class Morph:
     correction, one inside is untouched), ``"none"`` (the reconstruction's own, bit for bit
     as before the correction), or a function of t returning the target volume, met
     exactly (called once per frame; the ends stay A and B); ignored by the other methods.
+    ``sampling``: for ``intrinsic`` without ``refine``, whether the plan reconstructs the
+    in-between at seven evenly spaced times and every frame is the cubic through the four
+    nearest (then moved into the volume band and placed as a reconstructed frame is):
+    ``"auto"`` (default: from 30 000 vertices on), ``"on"`` (any size) or ``"off"``. The
+    plan keeps the samples only when its own estimate of their largest deviation from the
+    reconstruction is within 2e-5 of the bounding box's diagonal
+    (:attr:`sampling_deviation`); on the twisted icospheres of ``bench_interpolators.py``
+    it is about 1e-6. A frame then costs a few reads of the positions instead of two
+    sparse solves (a million faces: milliseconds instead of half a second), for five
+    reconstructions more in the plan. Ignored by the other methods.
 
     Raises :class:`MethodNotApplicableError` when the method cannot morph this pair.
     """
@@ -159,6 +174,7 @@ class Morph:
         refine: int = 0,
         normals: NormalsForm = "frames",
         volume: VolumeProfile = "lerp",
+        sampling: SamplingMode = "auto",
     ) -> None:
         if method not in METHODS:
             raise ValueError(f"unknown method '{method}': choose one of {', '.join(METHODS)}")
@@ -183,7 +199,10 @@ class Morph:
             raise ValueError(f"normals must be 'frames' or 'thesis', got {normals!r}")
         self.normals = normals
         self.volume, core_volume = _volume_option(volume)
-        self._plan = _core.CorePlan(a._core, b._core, method, refine, normals, core_volume)
+        check_sampling(sampling)
+        self._plan = _core.CorePlan(
+            a._core, b._core, method, refine, normals, core_volume, sampling
+        )
 
     @classmethod
     def general(
@@ -193,13 +212,14 @@ class Morph:
         method: str = DEFAULT_METHOD,
         refine: int = 0,
         volume: VolumeProfile = "lerp",
+        sampling: SamplingMode = "auto",
     ) -> Morph:
         """A morph under a general correspondence (thesis ch. 6.5): from the super-graph's
         node values on A (M_A) to those on B (M_B), on the super-graph's connectivity, with
         the normals and angles of elements that collapse on one side approximated from the
         other. Methods: those of ``methods_with("general_correspondence")`` (``intrinsic``
-        on triangle super-graphs; ``refine`` Gauss–Newton steps, ``volume`` as for
-        :class:`Morph`); the others raise
+        on triangle super-graphs; ``refine`` Gauss–Newton steps, ``volume`` and
+        ``sampling`` as for :class:`Morph`); the others raise
         :class:`MethodNotApplicableError`. t = 0 gives M_A and t = 1 gives M_B exactly
         (collapsed elements at their collapsed positions)."""
         if method not in METHODS:
@@ -212,7 +232,10 @@ class Morph:
         # The super-graph's triangles (its polygons as fans), before any planning.
         offsets = correspondence._offsets
         check_refine_size(method, refine, int(offsets[-1]) - 2 * (len(offsets) - 1))
-        morph._plan = _core.CorePlan.general(correspondence._core, method, refine, core_volume)
+        check_sampling(sampling)
+        morph._plan = _core.CorePlan.general(
+            correspondence._core, method, refine, core_volume, sampling
+        )
         start, end = morph._plan.ends()
         morph.a = Mesh(start, name=correspondence.a.name)
         morph.b = Mesh(end, name=correspondence.b.name)
@@ -251,6 +274,14 @@ class Morph:
     @property
     def vertex_count(self) -> int:
         return self.a.vertex_count
+
+    @property
+    def sampling_deviation(self) -> float | None:
+        """For frames sampled in the plan (``sampling``), the plan's estimate of the largest
+        distance of a frame's vertex from the reconstructed frame's, over the bounding
+        box's diagonal; ``None`` when every frame is reconstructed."""
+        deviation: float | None = self._plan.sampling_deviation
+        return deviation
 
     def evaluate(self, t: float, out: FloatArray | None = None) -> FloatArray:
         """(V, 3) float64 vertex positions of the in-between at time ``t`` (0 ≤ t ≤ 1,
@@ -363,6 +394,12 @@ def frames_in_chunks(
     return out
 
 
+def check_sampling(sampling: str) -> None:
+    """A ValueError naming the choices for an unknown ``sampling``."""
+    if sampling not in ("auto", "on", "off"):
+        raise ValueError(f"sampling must be 'auto', 'on' or 'off', got {sampling!r}")
+
+
 def _volume_option(volume: VolumeProfile) -> tuple[VolumeProfile, str]:
     """The checked ``volume`` option and the engine's name for it (a function's targets
     are handed over frame by frame, on a plan that corrects the volume)."""
@@ -394,14 +431,26 @@ def plan_morph(
     refine: int = 0,
     normals: NormalsForm = "frames",
     volume: VolumeProfile = "lerp",
+    sampling: SamplingMode = "auto",
     **options: Any,
 ) -> Morph:
     """``Morph(a, b, ...)``, or under ``correspondence`` (a general one between them)
     ``Morph.general(...)``, where the one-to-one options (``options``, ``normals``) do
     not apply."""
     if correspondence is None:
-        return Morph(a, b, method=method, refine=refine, normals=normals, volume=volume, **options)
-    return Morph.general(correspondence, method=method, refine=refine, volume=volume)
+        return Morph(
+            a,
+            b,
+            method=method,
+            refine=refine,
+            normals=normals,
+            volume=volume,
+            sampling=sampling,
+            **options,
+        )
+    return Morph.general(
+        correspondence, method=method, refine=refine, volume=volume, sampling=sampling
+    )
 
 
 def morph(

@@ -23,7 +23,7 @@ import numpy.typing as npt
 from .computed import METRIC_KEYS, jsonable
 from .errors import MethodNotApplicableError, MethodSkippedWarning
 from .mesh import Mesh
-from .morph import Morph, NormalsForm, VolumeProfile, frame_times, plan_morph
+from .morph import Morph, NormalsForm, SamplingMode, VolumeProfile, frame_times, plan_morph
 from .outputs import atomic_directory
 
 if TYPE_CHECKING:
@@ -63,6 +63,7 @@ def compare(
     refine: int = 0,
     normals: NormalsForm = "frames",
     volume: VolumeProfile = "lerp",
+    sampling: SamplingMode = "auto",
     correspondence: Correspondence | None = None,
     overwrite: bool = False,
     inputs: Sequence[str | os.PathLike[str]] = (),
@@ -74,9 +75,10 @@ def compare(
     ``comparison.png`` (one row per method) and ``index.html``. Returns the document.
     With ``correspondence`` (a general one between ``a`` and ``b``) the methods morph
     under it (:meth:`Morph.general`); those that do not apply there are left out.
-    ``refine``, ``normals`` and ``volume`` are :class:`Morph`'s, for the methods that
-    take them: the frames measured are those ``morph`` would write. ``extra``: more keys
-    of ``metrics.json`` (the command line's ``correspondence`` report)."""
+    ``refine``, ``normals``, ``volume`` and ``sampling`` are :class:`Morph`'s, for the
+    methods that take them: the frames measured are those ``morph`` would write.
+    ``extra``: more keys of ``metrics.json`` (the command line's ``correspondence``
+    report)."""
     from .computed import compute_morph
     from .outputs import check_output_folder, input_paths
     from .render import render_strip
@@ -99,6 +101,7 @@ def compare(
                 refine=refine,
                 normals=normals,
                 volume=volume,
+                sampling=sampling,
             )
         except MethodNotApplicableError as error:
             if len(methods) == 1:
@@ -310,19 +313,22 @@ def check(
     refine: int = 0,
     normals: NormalsForm = "frames",
     volume: VolumeProfile = "lerp",
+    sampling: SamplingMode = "auto",
 ) -> dict[str, float]:
     """The criteria errors of ``method`` on (A, B), relative to the bounding-box diagonal
     of both inputs, the largest over ``trials`` random rigid motions (half turns
     included) and ``times``: ``identity`` (A → A against A), ``translation`` and
     ``rotation`` (moving the inputs moves the in-between rigidly). ``refine``,
-    ``normals`` and ``volume`` are :class:`Morph`'s."""
+    ``normals``, ``volume`` and ``sampling`` are :class:`Morph`'s."""
     rng = np.random.default_rng(seed)
     both = np.vstack([a.positions, b.positions])
     scale = float(np.linalg.norm(both.max(axis=0) - both.min(axis=0))) or 1.0
     ts = np.asarray(times, dtype=np.float64)
 
     def morph(x: Mesh, y: Mesh) -> Morph:
-        return Morph(x, y, method=method, refine=refine, normals=normals, volume=volume)
+        return Morph(
+            x, y, method=method, refine=refine, normals=normals, volume=volume, sampling=sampling
+        )
 
     reference = morph(a, b).frames(ts)
     identity = morph(a, a).frames(ts)

@@ -45,6 +45,7 @@ pub(crate) fn plan_options(
     refine: usize,
     normals: &str,
     volume: &str,
+    sampling: &str,
 ) -> PyResult<(Method, interpolate::PlanOptions)> {
     let method: Method = method.parse().map_err(PyValueError::new_err)?;
     let normals = match normals {
@@ -57,10 +58,12 @@ pub(crate) fn plan_options(
         }
     };
     let volume: VolumeTarget = volume.parse().map_err(PyValueError::new_err)?;
+    let sampling: interpolate::Sampling = sampling.parse().map_err(PyValueError::new_err)?;
     let options = interpolate::PlanOptions {
         refine,
         normals,
         volume,
+        sampling,
     };
     Ok((method, options))
 }
@@ -92,7 +95,8 @@ impl CorePlan {
 #[pymethods]
 impl CorePlan {
     #[new]
-    #[pyo3(signature = (a, b, method, refine=0, normals="frames", volume="lerp"))]
+    #[pyo3(signature = (a, b, method, refine=0, normals="frames", volume="lerp", sampling="auto"))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         a: &CoreMesh,
@@ -101,9 +105,10 @@ impl CorePlan {
         refine: usize,
         normals: &str,
         volume: &str,
+        sampling: &str,
     ) -> PyResult<CorePlan> {
         guarded(py, "CorePlan.new", || {
-            let (method, options) = plan_options(method, refine, normals, volume)?;
+            let (method, options) = plan_options(method, refine, normals, volume, sampling)?;
             let pair =
                 MorphPair::new(a.inner.clone(), b.inner.clone()).map_err(|e| mesh_error(py, e))?;
             let interpolator = py
@@ -116,16 +121,17 @@ impl CorePlan {
     /// A plan under a general correspondence: between the super-graph's
     /// node values on A and on B (thesis ch. 6.5).
     #[staticmethod]
-    #[pyo3(signature = (correspondence, method, refine=0, volume="lerp"))]
+    #[pyo3(signature = (correspondence, method, refine=0, volume="lerp", sampling="auto"))]
     fn general(
         py: Python<'_>,
         correspondence: &CoreCorrespondence,
         method: &str,
         refine: usize,
         volume: &str,
+        sampling: &str,
     ) -> PyResult<CorePlan> {
         guarded(py, "general", || {
-            let (method, options) = plan_options(method, refine, "frames", volume)?;
+            let (method, options) = plan_options(method, refine, "frames", volume, sampling)?;
             let (c, a, b) = (&correspondence.inner, &correspondence.a, &correspondence.b);
             let (interpolator, pair) = py
                 .detach(|| interpolate::plan_general(method, c, a, b, options))
@@ -153,6 +159,16 @@ impl CorePlan {
     #[getter]
     fn method(&self, py: Python<'_>) -> PyResult<&'static str> {
         guarded(py, "method", || Ok(self.interpolator.method().name()))
+    }
+
+    /// For frames sampled in the plan, the estimated largest distance of a
+    /// frame's vertex from the reconstructed frame's over the bounding box's
+    /// diagonal; `None` when every frame is reconstructed.
+    #[getter]
+    fn sampling_deviation(&self, py: Python<'_>) -> PyResult<Option<f64>> {
+        guarded(py, "sampling_deviation", || {
+            Ok(self.interpolator.sampling_deviation())
+        })
     }
 
     /// Writes the vertex positions of M(t) into `out`, a C-contiguous (V, 3)

@@ -35,7 +35,7 @@ impl CoreSequence {
         volume: &str,
     ) -> PyResult<CoreSequence> {
         guarded(py, "CoreSequence.new", || {
-            let (method, options) = plan_options(method, refine, normals, volume)?;
+            let (method, options) = plan_options(method, refine, normals, volume, "auto")?;
             let keys = keys.iter().map(|k| k.inner.clone()).collect();
             let sequence = MorphSequence::new(keys, times).map_err(|e| match e {
                 SequenceError::Mesh(e) => mesh_error(py, e),

@@ -58,6 +58,7 @@ def run(args: Namespace) -> int:
             refine=args.refine,
             normals=args.normals,
             volume=args.volume,
+            sampling=args.sampling,
         )
     failed = [name for name, value in errors.items() if value > args.tolerance]
     print(

@@ -206,6 +206,15 @@ def method_options(p: argparse.ArgumentParser) -> None:
         "as the reconstruction gives it",
     )
     p.add_argument(
+        "--sampling",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="intrinsic without --refine: reconstruct the in-between at 7 times in the plan "
+        "and make every frame the cubic through the nearest (a frame then costs milliseconds "
+        "instead of two sparse solves); kept only where the plan's estimate of the frames' "
+        "deviation is within 2e-5 of the diagonal. auto (default): from 30,000 vertices on",
+    )
+    p.add_argument(
         "--normals",
         choices=("frames", "thesis"),
         default="frames",

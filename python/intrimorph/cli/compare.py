@@ -70,6 +70,7 @@ def run(args: Namespace) -> int:
             refine=args.refine,
             normals=args.normals,
             volume=args.volume,
+            sampling=args.sampling,
             overwrite=args.overwrite,
             inputs=inputs_of(args),
             extra=correspondence_metrics(reports),

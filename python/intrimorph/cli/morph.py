@@ -123,6 +123,7 @@ def run(args: Namespace) -> int:
             refine=args.refine,
             normals=args.normals,
             volume=args.volume,
+            sampling=args.sampling,
             triangulate=args.triangulate,
             planarity_tolerance=args.planarity_tolerance,
         )
@@ -188,6 +189,11 @@ def _run_sequence(args: Namespace, output: Path) -> int:
                 f"{option} does not apply to a keyframe sequence (every pose must share A's "
                 "connectivity; its non-planar polygons are split for the morph by itself)"
             )
+    if args.sampling == "on":
+        raise UsageError(
+            "--sampling on does not apply to a keyframe sequence: its frames are reconstructed "
+            "(sampled frames are made for a pair)"
+        )
     with progress_display(args.quiet) as progress:
         keys = [load(spec, args) for spec in specs]
         times = _sequence_times(args, len(keys))

@@ -67,6 +67,7 @@ def run(args: Namespace) -> int:
                 refine=args.refine,
                 normals=args.normals,
                 volume=args.volume,
+                sampling=args.sampling,
             )
             for method in methods
         ]

@@ -67,7 +67,7 @@ pub fn plan_general(
         Method::Linear => Box::new(LinearPlan::new(&pair)),
         Method::TwoPhase => Box::new(TwoPhasePlan::new(&pair, TwoPhaseForm::Thesis)),
         Method::TwoPhaseFrames => Box::new(TwoPhasePlan::new(&pair, TwoPhaseForm::Frames)),
-        _ => Box::new(IntrinsicPlan::new(&pair, options.refine, options.volume)),
+        _ => IntrinsicPlan::new(&pair, options.refine, options.volume).sampled(options.sampling),
     };
     Ok((plan, pair))
 }

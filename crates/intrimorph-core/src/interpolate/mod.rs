@@ -14,6 +14,7 @@ mod pieces;
 mod planes;
 mod propagation;
 mod refine;
+mod sampled;
 mod tree;
 mod two_phase;
 mod volume;
@@ -24,6 +25,7 @@ pub use intrinsic::IntrinsicPlan;
 pub use linear::LinearPlan;
 pub use planes::{FaceScalar, PlanePlan, AREA_CONVERGED, AREA_SETTLED};
 pub use refine::DIHEDRAL_WEIGHT;
+pub use sampled::{SampledPlan, Sampling, SAMPLED_VERTICES, SAMPLE_INTERVALS, SAMPLING_TOLERANCE};
 pub use two_phase::{TwoPhaseForm, TwoPhasePlan};
 pub use volume::VolumeTarget;
 
@@ -245,6 +247,13 @@ pub trait Plan: Send + Sync {
     fn defects(&self, _t: f64) -> Option<Defects> {
         None
     }
+    /// For frames sampled in the plan ([`SampledPlan`]), the estimated
+    /// largest distance of a frame's vertex from the reconstructed frame's,
+    /// over the bounding box's diagonal; `None` when every frame is
+    /// reconstructed.
+    fn sampling_deviation(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// Scratch memory of one evaluation of a `dyn` [`Interpolator`], made by
@@ -277,6 +286,8 @@ pub trait Interpolator: Send + Sync {
     fn closure(&self, t: f64) -> Option<Closure>;
     /// [`Plan::defects`].
     fn defects(&self, t: f64) -> Option<Defects>;
+    /// [`Plan::sampling_deviation`].
+    fn sampling_deviation(&self) -> Option<f64>;
     /// One evaluation with its own workspace.
     fn evaluate_into(&self, t: f64, out: &mut [Vec3]) {
         let mut workspace = self.workspace();
@@ -310,6 +321,9 @@ impl<P: Plan> Interpolator for P {
     fn defects(&self, t: f64) -> Option<Defects> {
         Plan::defects(self, t)
     }
+    fn sampling_deviation(&self) -> Option<f64> {
+        Plan::sampling_deviation(self)
+    }
 }
 
 /// `evaluate`'s output with the plan's [`Plan::placement`] around it.
@@ -330,6 +344,9 @@ pub struct PlanOptions {
     pub normals: TwoPhaseForm,
     /// `intrinsic`: the volume the in-betweens are given.
     pub volume: VolumeTarget,
+    /// `intrinsic`: whether its frames are sampled in the plan
+    /// ([`SampledPlan`]).
+    pub sampling: Sampling,
 }
 
 impl Default for PlanOptions {
@@ -338,6 +355,7 @@ impl Default for PlanOptions {
             refine: 0,
             normals: TwoPhaseForm::Frames,
             volume: VolumeTarget::Lerp,
+            sampling: Sampling::Automatic,
         }
     }
 }
@@ -439,7 +457,9 @@ fn plan_faces(
         Method::Linear => Box::new(LinearPlan::through(keys)),
         Method::TwoPhase => two_phase(TwoPhaseForm::Thesis),
         Method::TwoPhaseFrames => two_phase(TwoPhaseForm::Frames),
-        Method::Intrinsic => Box::new(IntrinsicPlan::through(keys, options.refine, options.volume)),
+        Method::Intrinsic => {
+            IntrinsicPlan::through(keys, options.refine, options.volume).sampled(options.sampling)
+        }
         Method::DgBlend => Box::new(DgBlendPlan::through(keys)),
         Method::FagEdi => planes(FaceScalar::Distance)?,
         Method::FagEgi => planes(FaceScalar::Area)?,

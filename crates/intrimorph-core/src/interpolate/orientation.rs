@@ -10,9 +10,9 @@
 //! vector by Q and so the whole curve: rotation invariance holds.
 
 use super::keyframes::{KeyPositions, RotationPath};
-use super::pieces::pieces;
+use super::pieces::{pieces, pieces2};
 use crate::geometry::rotation::{
-    apply_transpose, best_rotation, best_rotation_of, centered, mean, rotate_by, IDENTITY,
+    apply_transpose, best_rotation, best_rotation_of, centered, mean, rotate_by, Matrix3, IDENTITY,
 };
 use crate::geometry::vector::{sub, Vec3};
 use std::sync::Arc;
@@ -52,17 +52,60 @@ impl Orientation {
     /// Allocates nothing: the centred positions are formed where they are
     /// read (as [`centered`] forms them, so the same bits).
     pub(super) fn apply(&self, t: f64, out: &mut [Vec3]) {
+        let turn = self.turn_of(t, out);
+        // Each vertex on its own: in pieces at once on a large mesh.
+        pieces(out, |_, piece| {
+            for p in piece {
+                *p = turn.position(*p);
+            }
+        });
+    }
+
+    /// [`Orientation::apply`], and `field` (one vector per vertex, e.g. a
+    /// direction in which the shape may move) turned by the same rotation.
+    pub(super) fn apply_with(&self, t: f64, out: &mut [Vec3], field: &mut [Vec3]) {
+        let turn = self.turn_of(t, out);
+        pieces2(out, field, |_, out, field| {
+            for (p, d) in out.iter_mut().zip(field) {
+                *p = turn.position(*p);
+                *d = turn.vector(*d);
+            }
+        });
+    }
+
+    /// The motion that [`Orientation::apply`] gives `out` at t.
+    fn turn_of(&self, t: f64, out: &[Vec3]) -> Turn {
         let mean = mean(out);
         let from_a = self.a.iter().zip(out.iter());
         let r = best_rotation_of(from_a.map(|(a, p)| (sub(*a, self.mean_a), sub(*p, mean))));
         let (axis, angle) = self.turn.at(t);
         let (sin, cos) = angle.sin_cos();
-        // Each vertex on its own: in pieces at once on a large mesh.
-        pieces(out, |_, piece| {
-            for p in piece {
-                // Rᵀ q, then the rotation at t.
-                *p = rotate_by(axis, cos, sin, apply_transpose(&r, sub(*p, mean)));
-            }
-        });
+        Turn {
+            mean,
+            r,
+            axis,
+            cos,
+            sin,
+        }
+    }
+}
+
+/// A shape's turn: about its mean, Rᵀ (its best rotation from A undone),
+/// then the rotation at t.
+struct Turn {
+    mean: Vec3,
+    r: Matrix3,
+    axis: Vec3,
+    cos: f64,
+    sin: f64,
+}
+
+impl Turn {
+    fn position(&self, p: Vec3) -> Vec3 {
+        self.vector(sub(p, self.mean))
+    }
+
+    fn vector(&self, d: Vec3) -> Vec3 {
+        rotate_by(self.axis, self.cos, self.sin, apply_transpose(&self.r, d))
     }
 }

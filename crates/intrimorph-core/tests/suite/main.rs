@@ -12,6 +12,7 @@ mod module_cycles;
 mod numeric_robustness;
 mod overlay;
 mod plan_properties;
+mod sampled;
 mod search;
 mod sequence;
 mod sign_conventions;

@@ -7,7 +7,7 @@
 
 use crate::common::*;
 use intrimorph_core::correspondence::{Correspondence, Side, SurfacePoint};
-use intrimorph_core::interpolate::{plan_general, plan_with, PlanOptions, VolumeTarget};
+use intrimorph_core::interpolate::{plan_general, plan_with, PlanOptions, Sampling, VolumeTarget};
 use intrimorph_core::metrics::{MeasureOptions, MetricsPlan};
 use intrimorph_core::{Interpolator, Mesh, Method, MorphPair, Vec3, VertexId};
 use proptest::prelude::*;
@@ -28,8 +28,14 @@ fn options() -> Vec<(Method, PlanOptions)> {
         refine: 3,
         ..PlanOptions::default()
     };
+    // Sampled where the estimate allows (A → A and rigid pairs always are).
+    let sampled = PlanOptions {
+        sampling: Sampling::Always,
+        ..PlanOptions::default()
+    };
     vec![
         (Method::Intrinsic, PlanOptions::default()),
+        (Method::Intrinsic, sampled),
         (Method::Intrinsic, volume_free),
         (Method::Intrinsic, refined),
         (Method::DgBlend, PlanOptions::default()),
