@@ -14,7 +14,8 @@ process's (inputs, plan and one frame's workspace; VmHWM). One engine thread by 
 gives a single frame (its independent parts) and a batch of ``--frames`` frames (frames in
 parallel, ``Morph.frames``). Times are medians; the per-frame CPU time (all threads) is
 given too (and the plan's), since on a shared machine it varies less with the load than the
-wall time.
+wall time. A method named ``intrinsic/off`` (or ``/on``) runs with that ``sampling``
+(docs/large-meshes.md, "Sampled frames"); ``intrinsic`` alone with the default, ``auto``.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ import numpy as np
 import intrimorph as im
 from common import high_water_bytes
 
-prefix, method = sys.argv[1], sys.argv[2]
+prefix, (method, _, sampling) = sys.argv[1], sys.argv[2].partition("/")
 repeats, frame_count = int(sys.argv[3]), int(sys.argv[4])
 a_points = np.load(prefix + ".a.npy"); b_points = np.load(prefix + ".b.npy")
 faces = np.load(prefix + ".faces.npy")
@@ -43,7 +44,7 @@ b = a.with_positions(b_points)
 a.face_normals, b.face_normals  # inputs' own quantities are not the plan's cost
 baseline = high_water_bytes()
 start, cpu_start = time.perf_counter(), time.process_time()
-morph = im.Morph(a, b, method=method)
+morph = im.Morph(a, b, method=method, sampling=sampling or "auto")
 plan, plan_cpu = time.perf_counter() - start, time.process_time() - cpu_start
 out = np.empty((a.vertex_count, 3))
 morph.evaluate(0.5, out)  # first call makes the workspace
@@ -66,6 +67,7 @@ print(json.dumps({"plan_s": plan, "plan_cpu_s": plan_cpu, "evaluate_s": statisti
                   "peak_bytes_per_face": (peak - baseline) / a.face_count,
                   "peak_bytes": peak, "frames_peak_bytes": frames_peak,
                   "finite": bool(np.isfinite(out).all()),
+                  "sampling_deviation": morph.sampling_deviation,
                   "edge_error_t05": metrics["mean_edge_error"]}))
 """
 

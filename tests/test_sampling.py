@@ -5,6 +5,7 @@ vertices on, and the option is checked where it is taken."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -109,6 +110,8 @@ def test_the_command_line_takes_sampling_for_a_pair_but_not_for_a_sequence(
     done = run("morph", paths[0], paths[1], "-o", str(tmp_path / "pair"), "--frames", "3",
                "--sampling", "on", "--quiet")  # fmt: skip
     assert done.returncode == 0, done.stderr
+    document = json.loads((tmp_path / "pair" / "metrics.json").read_text())
+    assert 0 < document["sampling_deviation"] <= 2e-5
     frame = im.load(tmp_path / "pair" / "frame_0001.obj")
     expected = im.Morph(a, b, sampling="on").evaluate(0.5)
     assert np.allclose(frame.positions, expected, atol=1e-6 * diagonal(a))
