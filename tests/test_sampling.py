@@ -111,7 +111,8 @@ def test_the_command_line_takes_sampling_for_a_pair_but_not_for_a_sequence(
                "--sampling", "on", "--quiet")  # fmt: skip
     assert done.returncode == 0, done.stderr
     document = json.loads((tmp_path / "pair" / "metrics.json").read_text())
-    assert 0 < document["sampling_deviation"] <= 2e-5
+    assert document["sampling"]["intervals"] == 6
+    assert 0 < document["sampling"]["deviation"] <= 2e-5
     frame = im.load(tmp_path / "pair" / "frame_0001.obj")
     expected = im.Morph(a, b, sampling="on").evaluate(0.5)
     assert np.allclose(frame.positions, expected, atol=1e-6 * diagonal(a))

@@ -346,8 +346,8 @@ def write_morph(
     document: dict[str, Any] = {
         "method": computed.method,
         "n_frames": len(computed.times),
-        # Frames sampled in the plan: its estimate of their deviation (None: reconstructed).
-        "sampling_deviation": getattr(computed.morph, "sampling_deviation", None),
+        # How the plan sampled the frames (None: every frame reconstructed).
+        "sampling": getattr(computed.morph, "sampling", None),
         "frames": computed.metrics,
     }
     if extra_metrics:

@@ -280,8 +280,18 @@ class Morph:
         """For frames sampled in the plan (``sampling``), the plan's estimate of the largest
         distance of a frame's vertex from the reconstructed frame's, over the bounding
         box's diagonal; ``None`` when every frame is reconstructed."""
-        deviation: float | None = self._plan.sampling_deviation
-        return deviation
+        sampled = self._plan.sampled_frames
+        return None if sampled is None else sampled[1]
+
+    @property
+    def sampling(self) -> dict[str, Any] | None:
+        """For frames sampled in the plan, ``{"intervals": K, "deviation": d}``: the samples
+        are at t = k / K, and ``d`` is :attr:`sampling_deviation`; ``None`` when every frame
+        is reconstructed (what ``metrics.json`` records as ``sampling``)."""
+        sampled = self._plan.sampled_frames
+        if sampled is None:
+            return None
+        return {"intervals": sampled[0], "deviation": sampled[1]}
 
     def evaluate(self, t: float, out: FloatArray | None = None) -> FloatArray:
         """(V, 3) float64 vertex positions of the in-between at time ``t`` (0 ≤ t ≤ 1,

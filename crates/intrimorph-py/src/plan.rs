@@ -161,13 +161,17 @@ impl CorePlan {
         guarded(py, "method", || Ok(self.interpolator.method().name()))
     }
 
-    /// For frames sampled in the plan, the estimated largest distance of a
-    /// frame's vertex from the reconstructed frame's over the bounding box's
-    /// diagonal; `None` when every frame is reconstructed.
+    /// For frames sampled in the plan, the intervals between the samples and
+    /// the estimated largest distance of a frame's vertex from the
+    /// reconstructed frame's over the bounding box's diagonal; `None` when
+    /// every frame is reconstructed.
     #[getter]
-    fn sampling_deviation(&self, py: Python<'_>) -> PyResult<Option<f64>> {
-        guarded(py, "sampling_deviation", || {
-            Ok(self.interpolator.sampling_deviation())
+    fn sampled_frames(&self, py: Python<'_>) -> PyResult<Option<(usize, f64)>> {
+        guarded(py, "sampled_frames", || {
+            Ok(self
+                .interpolator
+                .sampled_frames()
+                .map(|s| (s.intervals, s.deviation)))
         })
     }
 

@@ -48,7 +48,8 @@ use super::orientation::Orientation;
 use super::pieces::{pieces, pieces2, split_by, PIECE};
 use super::refine::{RefineScratch, Refinement};
 use super::sampled::{
-    narrow, SampledPlan, Samples, Sampling, SAMPLE_INTERVALS, SAMPLING_TOLERANCE,
+    narrow, SampledPlan, Samples, Sampling, MOST_SAMPLE_INTERVALS, REFINABLE, SAMPLES_BYTES,
+    SAMPLE_BYTES_PER_VERTEX, SAMPLE_INTERVALS, SAMPLING_TOLERANCE,
 };
 use super::tree::{FrameTree, StepColumns, StepRuns};
 use super::volume::{
@@ -563,19 +564,31 @@ impl IntrinsicPlan {
 impl IntrinsicPlan {
     /// This plan, or its frames sampled ([`SampledPlan`]) where `sampling`
     /// wants them and they can be: a pair without refinement whose samples'
-    /// estimated deviation is within [`SAMPLING_TOLERANCE`]. The sampled plan
-    /// keeps no factor.
+    /// estimated deviation is within [`SAMPLING_TOLERANCE`], at
+    /// [`SAMPLE_INTERVALS`] intervals or, where that is not but within
+    /// [`REFINABLE`] times, at twice as many (within [`SAMPLES_BYTES`]).
+    /// The sampled plan keeps no factor.
     pub fn sampled(self, sampling: Sampling) -> Box<dyn Interpolator> {
         let pair = self.keys.positions.keys().len() == 2;
         let vertices = self.connectivity.vertex_count();
         if !pair || self.refinement.is_some() || !sampling.wanted(vertices) {
             return Box::new(self);
         }
-        let samples = self.samples(SAMPLE_INTERVALS);
-        let deviation = samples.deviation(self.diagonal());
-        if deviation > SAMPLING_TOLERANCE {
-            return Box::new(self);
-        }
+        let diagonal = self.diagonal();
+        let mut samples = self.samples(SAMPLE_INTERVALS, None);
+        let deviation = loop {
+            let deviation = samples.deviation(diagonal);
+            if deviation <= SAMPLING_TOLERANCE {
+                break deviation;
+            }
+            let finer = 2 * samples.intervals;
+            let bytes = (finer + 1) * vertices * SAMPLE_BYTES_PER_VERTEX;
+            let within_reach = deviation <= REFINABLE * SAMPLING_TOLERANCE;
+            if !within_reach || finer > MOST_SAMPLE_INTERVALS || bytes > SAMPLES_BYTES {
+                return Box::new(self);
+            }
+            samples = self.samples(finer, Some(samples));
+        };
         let IntrinsicPlan {
             connectivity,
             volume,
@@ -594,12 +607,24 @@ impl IntrinsicPlan {
     }
 
     /// The samples at `intervals + 1` evenly spaced times from 0 to 1, one
-    /// per worker at once as a batch of frames is evaluated.
-    fn samples(&self, intervals: usize) -> Samples {
+    /// per worker at once as a batch of frames is evaluated; those of
+    /// `coarser` (at half as many intervals) are taken over.
+    fn samples(&self, intervals: usize, coarser: Option<Samples>) -> Samples {
         let v = self.connectivity.vertex_count();
         let count = intervals + 1;
         let mut shapes = vec![[0.0; 3]; count * v];
         let mut directions = vec![[0.0f32; 3]; if self.volume.is_some() { count * v } else { 0 }];
+        let taken_over = coarser.is_some();
+        if let Some(coarser) = &coarser {
+            debug_assert_eq!(2 * coarser.intervals, intervals);
+            for (k, shape) in coarser.shapes.chunks(v.max(1)).enumerate() {
+                shapes[2 * k * v..][..v].copy_from_slice(shape);
+            }
+            for (k, direction) in coarser.directions.chunks(v.max(1)).enumerate() {
+                directions[2 * k * v..][..v].copy_from_slice(direction);
+            }
+        }
+        drop(coarser);
         let mut direction_parts: Vec<&mut [[f32; 3]]> = directions.chunks_mut(v.max(1)).collect();
         direction_parts.resize_with(count, Default::default);
         if v > 0 {
@@ -614,8 +639,10 @@ impl IntrinsicPlan {
                 .for_each_init(
                     || self.scratch(),
                     |s, (k, (shape, direction))| {
-                        self.sample(k as f64 / intervals as f64, s, shape);
-                        narrow(&s.volume_direction, direction);
+                        if !(taken_over && k % 2 == 0) {
+                            self.sample(k as f64 / intervals as f64, s, shape);
+                            narrow(&s.volume_direction, direction);
+                        }
                     },
                 );
         }

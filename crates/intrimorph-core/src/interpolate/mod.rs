@@ -25,7 +25,10 @@ pub use intrinsic::IntrinsicPlan;
 pub use linear::LinearPlan;
 pub use planes::{FaceScalar, PlanePlan, AREA_CONVERGED, AREA_SETTLED};
 pub use refine::DIHEDRAL_WEIGHT;
-pub use sampled::{SampledPlan, Sampling, SAMPLED_VERTICES, SAMPLE_INTERVALS, SAMPLING_TOLERANCE};
+pub use sampled::{
+    SampledFrames, SampledPlan, Sampling, MOST_SAMPLE_INTERVALS, REFINABLE, SAMPLED_VERTICES,
+    SAMPLES_BYTES, SAMPLE_BYTES_PER_VERTEX, SAMPLE_INTERVALS, SAMPLING_TOLERANCE,
+};
 pub use two_phase::{TwoPhaseForm, TwoPhasePlan};
 pub use volume::VolumeTarget;
 
@@ -247,11 +250,9 @@ pub trait Plan: Send + Sync {
     fn defects(&self, _t: f64) -> Option<Defects> {
         None
     }
-    /// For frames sampled in the plan ([`SampledPlan`]), the estimated
-    /// largest distance of a frame's vertex from the reconstructed frame's,
-    /// over the bounding box's diagonal; `None` when every frame is
-    /// reconstructed.
-    fn sampling_deviation(&self) -> Option<f64> {
+    /// For frames sampled in the plan ([`SampledPlan`]), how; `None` when
+    /// every frame is reconstructed.
+    fn sampled_frames(&self) -> Option<SampledFrames> {
         None
     }
 }
@@ -286,8 +287,8 @@ pub trait Interpolator: Send + Sync {
     fn closure(&self, t: f64) -> Option<Closure>;
     /// [`Plan::defects`].
     fn defects(&self, t: f64) -> Option<Defects>;
-    /// [`Plan::sampling_deviation`].
-    fn sampling_deviation(&self) -> Option<f64>;
+    /// [`Plan::sampled_frames`].
+    fn sampled_frames(&self) -> Option<SampledFrames>;
     /// One evaluation with its own workspace.
     fn evaluate_into(&self, t: f64, out: &mut [Vec3]) {
         let mut workspace = self.workspace();
@@ -321,8 +322,8 @@ impl<P: Plan> Interpolator for P {
     fn defects(&self, t: f64) -> Option<Defects> {
         Plan::defects(self, t)
     }
-    fn sampling_deviation(&self) -> Option<f64> {
-        Plan::sampling_deviation(self)
+    fn sampled_frames(&self) -> Option<SampledFrames> {
+        Plan::sampled_frames(self)
     }
 }
 

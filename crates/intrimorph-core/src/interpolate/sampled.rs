@@ -12,12 +12,14 @@
 //! frame is, and turned and placed by the same rules (§6.3). Its cost is four
 //! reads of the positions instead of two sparse solves.
 //!
-//! The error of the cubic falls like the fourth power of the spacing. The plan
+//! On a smooth morph the error of the cubic falls like the fourth power of the
+//! spacing (near slivers that fold far, only in proportion to it). The plan
 //! estimates it from the samples themselves — the cubic through every other
 //! sample against the samples between — and keeps the samples only when that
-//! estimate, taken as if the error fell only like the square, is within
-//! [`SAMPLING_TOLERANCE`] of the bounding box's diagonal; otherwise every
-//! frame is reconstructed.
+//! estimate, taken as if the error fell only in proportion to the spacing, is
+//! within [`SAMPLING_TOLERANCE`] of the bounding box's diagonal; else it
+//! doubles the intervals once where it is within [`REFINABLE`] times of it
+//! (within [`SAMPLES_BYTES`]), and failing that every frame is reconstructed.
 //!
 //! The criteria hold as for the reconstruction: the ends are the keys (the
 //! wrapper's rule); A → A, and any rigid pair, samples A's shape at every
@@ -46,6 +48,28 @@ pub const SAMPLED_VERTICES: usize = 30_000;
 /// reconstruction on average and 1.8e-6 at most (estimated 5.9e-6), eight
 /// 1.1e-7 and 5.7e-7, for two reconstructions more.
 pub const SAMPLE_INTERVALS: usize = 6;
+
+/// The most intervals the plan refines its samples to, doubling them from
+/// [`SAMPLE_INTERVALS`] while the estimate is beyond the tolerance: a frame
+/// with slivers that fold far changes fast in t near them. Estimates on
+/// cheburashka's rest pose → poses 01, 04 and 08 (6.7 k vertices, dihedral
+/// changes up to 178°): at six intervals 3.9e-4, 2.2e-4 and 5.4e-5 of the
+/// diagonal, at twelve 1.0e-4, 7.5e-5 and 1.2e-5 (kept), at twenty-four
+/// 4.4e-5 and 3.4e-5; the twisted icospheres 1.2e-5 at six.
+pub const MOST_SAMPLE_INTERVALS: usize = 12;
+
+/// Samples whose estimate is more than this many times the tolerance are not
+/// refined (a doubling divided the estimates measured by 2–23; the
+/// reconstructions for it would be lost).
+pub const REFINABLE: f64 = 8.0;
+
+/// What a sample holds per vertex: its position in double precision and its
+/// direction in single.
+pub const SAMPLE_BYTES_PER_VERTEX: usize = 36;
+
+/// The samples are refined only while they take at most this much memory
+/// (at 1.31 M faces, 655 k vertices, twelve intervals take 307 MB).
+pub const SAMPLES_BYTES: usize = 400 << 20;
 
 /// Largest estimated distance (over the bounding box's diagonal) of a sampled
 /// frame's vertex from the reconstructed frame's for which the samples are
@@ -108,8 +132,9 @@ pub(super) struct Samples {
 impl Samples {
     /// The estimated largest distance of a sampled frame's vertex from the
     /// reconstructed one, over `diagonal`: the cubic through every other
-    /// sample against each sample between, divided by 4 (the error at half
-    /// the spacing if it fell only like the square).
+    /// sample against each sample between, halved (the error at half the
+    /// spacing if it fell only in proportion to it: near a sliver that folds
+    /// far it falls that slowly, on smooth shapes like its fourth power).
     pub(super) fn deviation(&self, diagonal: f64) -> f64 {
         let v = self.shapes.len() / (self.intervals + 1);
         let coarse = self.intervals / 2;
@@ -131,7 +156,7 @@ impl Samples {
                 };
             }
         }
-        worst / 4.0 / diagonal.max(f64::MIN_POSITIVE)
+        worst / 2.0 / diagonal.max(f64::MIN_POSITIVE)
     }
 }
 
@@ -161,6 +186,16 @@ fn combine(weights: &[f64; 4], points: [Vec3; 4]) -> Vec3 {
         }
     }
     p
+}
+
+/// How a plan's frames are sampled ([`super::Plan::sampled_frames`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SampledFrames {
+    /// The intervals between the samples (evenly spaced over [0, 1]).
+    pub intervals: usize,
+    /// The estimated largest distance of a frame's vertex from the
+    /// reconstructed frame's, over the keys' largest bounding-box diagonal.
+    pub deviation: f64,
 }
 
 /// `intrinsic` through its samples (see the module's text).
@@ -299,7 +334,10 @@ impl Plan for SampledPlan {
         Some(&self.keys)
     }
 
-    fn sampling_deviation(&self) -> Option<f64> {
-        Some(self.deviation)
+    fn sampled_frames(&self) -> Option<SampledFrames> {
+        Some(SampledFrames {
+            intervals: self.samples.intervals,
+            deviation: self.deviation,
+        })
     }
 }

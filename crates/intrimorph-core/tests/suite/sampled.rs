@@ -6,7 +6,9 @@
 //! reconstruction's, bit for bit.
 
 use crate::common::*;
-use intrimorph_core::interpolate::{plan_with, PlanOptions, Sampling, SAMPLING_TOLERANCE};
+use intrimorph_core::interpolate::{
+    plan_with, PlanOptions, Sampling, SAMPLE_INTERVALS, SAMPLING_TOLERANCE,
+};
 use intrimorph_core::metrics::{MeasureOptions, MetricsPlan};
 use intrimorph_core::{Interpolator, Mesh, Method, MorphPair, Vec3};
 use std::sync::Arc;
@@ -60,11 +62,11 @@ fn sampled_frames_stay_within_the_estimate_of_the_reconstruction() {
     let pair = twisted_pair(4, 1.2);
     let sampled = planned(&pair, Sampling::Always);
     let reconstructed = planned(&pair, Sampling::Never);
-    let deviation = sampled
-        .sampling_deviation()
-        .expect("a gentle twist is sampled");
+    let frames = sampled.sampled_frames().expect("a gentle twist is sampled");
+    assert_eq!(frames.intervals, SAMPLE_INTERVALS);
+    let deviation = frames.deviation;
     assert!(deviation <= SAMPLING_TOLERANCE);
-    assert_eq!(reconstructed.sampling_deviation(), None);
+    assert_eq!(reconstructed.sampled_frames(), None);
     let size = diagonal(pair.a.positions());
     let mut largest: f64 = 0.0;
     for t in TIMES {
@@ -82,10 +84,25 @@ fn sampled_frames_stay_within_the_estimate_of_the_reconstruction() {
 }
 
 #[test]
+fn samples_too_far_apart_are_refined_once() {
+    // Two radians of twist: six intervals miss the tolerance, twelve meet it.
+    let pair = twisted_pair(3, 2.0);
+    let sampled = planned(&pair, Sampling::Always);
+    let frames = sampled.sampled_frames().expect("refined samples are kept");
+    assert_eq!(frames.intervals, 2 * SAMPLE_INTERVALS);
+    let reconstructed = planned(&pair, Sampling::Never);
+    let size = diagonal(pair.a.positions());
+    for t in TIMES {
+        let off = largest_distance(&evaluate(&*sampled, t), &evaluate(&*reconstructed, t));
+        assert!(off / size <= frames.deviation, "t = {t}: {off}");
+    }
+}
+
+#[test]
 fn sampled_frames_hold_the_volume_as_reconstructed_ones_do() {
     let pair = twisted_pair(4, 1.2);
     let sampled = planned(&pair, Sampling::Always);
-    assert!(sampled.sampling_deviation().is_some());
+    assert!(sampled.sampled_frames().is_some());
     let metrics = MetricsPlan::new(&pair);
     let mut workspace = sampled.workspace();
     let mut out = vec![[0.0; 3]; pair.a.vertex_count()];
@@ -123,7 +140,7 @@ fn a_rigid_motion_of_both_keys_moves_every_sampled_frame() {
         planned(&pair, Sampling::Always),
         planned(&moved, Sampling::Always),
     );
-    assert!(plan.sampling_deviation().is_some() && moved_plan.sampling_deviation().is_some());
+    assert!(plan.sampled_frames().is_some() && moved_plan.sampled_frames().is_some());
     let size = diagonal(pair.a.positions());
     for t in TIMES {
         let expected = motion.apply_all(&evaluate(&*plan, t));
@@ -138,7 +155,7 @@ fn a_pair_too_far_apart_for_its_samples_is_reconstructed() {
     // samples miss the in-between by far more than the tolerance.
     let pair = twisted_pair(3, 6.0 * std::f64::consts::PI);
     let sampled = planned(&pair, Sampling::Always);
-    assert_eq!(sampled.sampling_deviation(), None);
+    assert_eq!(sampled.sampled_frames(), None);
     let reconstructed = planned(&pair, Sampling::Never);
     for t in TIMES {
         assert!(bitwise_equal(
@@ -151,10 +168,7 @@ fn a_pair_too_far_apart_for_its_samples_is_reconstructed() {
 #[test]
 fn small_meshes_are_reconstructed_unless_sampling_is_asked_for() {
     let pair = twisted_pair(3, 1.0);
-    assert_eq!(
-        planned(&pair, Sampling::Automatic).sampling_deviation(),
-        None
-    );
+    assert_eq!(planned(&pair, Sampling::Automatic).sampled_frames(), None);
     let refined = PlanOptions {
         sampling: Sampling::Always,
         refine: 2,
@@ -162,7 +176,7 @@ fn small_meshes_are_reconstructed_unless_sampling_is_asked_for() {
     };
     let plan = plan_with(Method::Intrinsic, &pair, refined).expect("intrinsic applies");
     assert_eq!(
-        plan.sampling_deviation(),
+        plan.sampled_frames(),
         None,
         "a refined plan is reconstructed"
     );
