@@ -596,14 +596,14 @@ impl IntrinsicPlan {
             keys,
             ..
         } = self;
-        Box::new(SampledPlan::new(
+        Box::new(SampledPlan {
             connectivity,
             samples,
             deviation,
             volume,
             orientation,
             keys,
-        ))
+        })
     }
 
     /// The samples at `intervals + 1` evenly spaced times from 0 to 1, one

@@ -198,14 +198,15 @@ pub struct SampledFrames {
     pub deviation: f64,
 }
 
-/// `intrinsic` through its samples (see the module's text).
+/// `intrinsic` through its samples (see the module's text), made by
+/// [`super::IntrinsicPlan::sampled`].
 pub struct SampledPlan {
-    connectivity: Arc<Connectivity>,
-    samples: Samples,
-    deviation: f64,
-    volume: Option<VolumeCorrection>,
-    orientation: Orientation,
-    keys: KeyPlacement,
+    pub(super) connectivity: Arc<Connectivity>,
+    pub(super) samples: Samples,
+    pub(super) deviation: f64,
+    pub(super) volume: Option<VolumeCorrection>,
+    pub(super) orientation: Orientation,
+    pub(super) keys: KeyPlacement,
 }
 
 /// Per-evaluation memory: the volume correction's direction at t.
@@ -214,49 +215,23 @@ pub struct SampledScratch {
 }
 
 impl SampledPlan {
-    pub(super) fn new(
-        connectivity: Arc<Connectivity>,
-        samples: Samples,
-        deviation: f64,
-        volume: Option<VolumeCorrection>,
-        orientation: Orientation,
-        keys: KeyPlacement,
-    ) -> SampledPlan {
-        SampledPlan {
-            connectivity,
-            samples,
-            deviation,
-            volume,
-            orientation,
-            keys,
-        }
-    }
-
-    /// Every vertex's cubic at t into `out`.
-    fn shape(&self, t: f64, out: &mut [Vec3]) {
+    /// Every vertex's cubic at t through `values` (the samples' one after
+    /// the other, V each, read as vectors by `read`) into `out`.
+    fn cubic_at<T: Copy + Sync>(
+        &self,
+        values: &[T],
+        t: f64,
+        out: &mut [Vec3],
+        read: impl Fn(T) -> Vec3 + Sync,
+    ) {
         let v = out.len();
         let (first, weights) = cubic(self.samples.intervals, t);
-        let node = |i: usize| &self.samples.shapes[(first + i) * v..][..v];
+        let node = |i: usize| &values[(first + i) * v..][..v];
         let nodes = [node(0), node(1), node(2), node(3)];
         pieces(out, |start, piece| {
             for (j, p) in piece.iter_mut().enumerate() {
                 let at = start + j;
-                *p = combine(&weights, [0, 1, 2, 3].map(|i| nodes[i][at]));
-            }
-        });
-    }
-
-    /// Every vertex's direction at t into `out`.
-    fn direction(&self, t: f64, out: &mut [Vec3]) {
-        let v = out.len();
-        let (first, weights) = cubic(self.samples.intervals, t);
-        let node = |i: usize| &self.samples.directions[(first + i) * v..][..v];
-        let nodes = [node(0), node(1), node(2), node(3)];
-        let wide = |d: [f32; 3]| d.map(f64::from);
-        pieces(out, |start, piece| {
-            for (j, p) in piece.iter_mut().enumerate() {
-                let at = start + j;
-                *p = combine(&weights, [0, 1, 2, 3].map(|i| wide(nodes[i][at])));
+                *p = combine(&weights, [0, 1, 2, 3].map(|i| read(nodes[i][at])));
             }
         });
     }
@@ -268,10 +243,11 @@ impl SampledPlan {
         s: &mut SampledScratch,
         out: &mut [Vec3],
     ) {
-        self.shape(t, out);
+        self.cubic_at(&self.samples.shapes, t, out, |p| p);
         if let (Some(volume), Some(target)) = (&self.volume, target) {
             if !volume.holds(out, target) {
-                self.direction(t, &mut s.direction);
+                let wide = |d: [f32; 3]| d.map(f64::from);
+                self.cubic_at(&self.samples.directions, t, &mut s.direction, wide);
                 volume.step_to(out, &s.direction, target);
             }
         }
