@@ -67,9 +67,11 @@ pub const REFINABLE: f64 = 8.0;
 /// direction in single.
 pub const SAMPLE_BYTES_PER_VERTEX: usize = 36;
 
-/// The samples are refined only while they take at most this much memory
-/// (at 1.31 M faces, 655 k vertices, twelve intervals take 307 MB).
-pub const SAMPLES_BYTES: usize = 400 << 20;
+/// The samples are refined only while they take at most this much memory:
+/// twelve intervals up to 547 k vertices. At 1.31 M faces (655 k vertices)
+/// six intervals take 165 MB and the process's peak is 2.41 GB; twelve would
+/// take 307 MB, past issue 26's 2.5 GB.
+pub const SAMPLES_BYTES: usize = 256 << 20;
 
 /// Largest estimated distance (over the bounding box's diagonal) of a sampled
 /// frame's vertex from the reconstructed frame's for which the samples are
