@@ -71,9 +71,10 @@ def test_a_volume_function_is_met_by_sampled_frames() -> None:
 
 
 def test_sampling_is_automatic_from_30000_vertices_and_never_with_refine() -> None:
+    """``auto`` from 30 000 vertices on, never with ``refine`` nor for another method."""
     a, b = twisted_pair(3, 1.0)
     assert im.Morph(a, b).sampling_deviation is None  # 642 vertices: reconstructed
-    assert im.Morph(a, b, sampling="on", refine=1).sampling_deviation is None
+    assert im.Morph(a, b, refine=1).sampling_deviation is None
     assert im.Morph(a, b, method="linear", sampling="on").sampling_deviation is None
     large_a, large_b = twisted_pair(6, 1.2)  # 40 962 vertices
     assert large_a.vertex_count >= 30_000
@@ -82,7 +83,8 @@ def test_sampling_is_automatic_from_30000_vertices_and_never_with_refine() -> No
 
 def test_a_morph_too_far_for_its_samples_is_reconstructed() -> None:
     a, b = twisted_pair(3, 6 * np.pi)
-    sampled = im.Morph(a, b, sampling="on")
+    with pytest.warns(im.IntrimorphWarning, match="every frame is reconstructed"):
+        sampled = im.Morph(a, b, sampling="on")
     assert sampled.sampling_deviation is None
     assert np.array_equal(sampled.frames(TIMES), im.Morph(a, b, sampling="off").frames(TIMES))
 
@@ -116,7 +118,43 @@ def test_the_command_line_takes_sampling_for_a_pair_but_not_for_a_sequence(
     frame = im.load(tmp_path / "pair" / "frame_0001.obj")
     expected = im.Morph(a, b, sampling="on").evaluate(0.5)
     assert np.allclose(frame.positions, expected, atol=1e-6 * diagonal(a))
+    off = run("morph", paths[0], paths[1], "-o", str(tmp_path / "off"), "--frames", "3",
+              "--sampling", "off", "--quiet")  # fmt: skip
+    assert off.returncode == 0, off.stderr
+    assert json.loads((tmp_path / "off" / "metrics.json").read_text())["sampling"] is None
+    refined = run("morph", paths[0], paths[1], "-o", str(tmp_path / "refined"), "--refine", "1",
+                  "--sampling", "on")  # fmt: skip
+    assert refined.returncode == 2 and "does not apply with --refine" in refined.stderr
+    assert "Traceback" not in refined.stderr
     refused = run("morph", *paths, "-o", str(tmp_path / "sequence"), "--sampling", "on")
     assert refused.returncode == 2
     assert "--sampling on does not apply to a keyframe sequence" in refused.stderr
     assert "Traceback" not in refused.stderr
+
+
+def test_sampling_on_is_refused_with_refine_and_warned_when_nothing_is_kept() -> None:
+    a, b = twisted_pair(3, 1.0)
+    with pytest.raises(ValueError, match="does not apply with refine"):
+        im.Morph(a, b, sampling="on", refine=1)
+    far_a, far_b = twisted_pair(3, 6 * np.pi)
+    with pytest.warns(im.IntrimorphWarning, match="every frame is reconstructed"):
+        assert im.Morph(far_a, far_b, sampling="on").sampling is None
+
+
+def test_a_two_key_sequence_is_the_pair_sampled_or_not() -> None:
+    a, b = twisted_pair(3, 1.0)
+    for mode in ("on", "off"):
+        pair, sequence = im.Morph(a, b, sampling=mode), im.Sequence([a, b], sampling=mode)
+        assert sequence.sampling == pair.sampling
+        assert np.array_equal(sequence.frames(TIMES), pair.frames(TIMES))
+    assert im.Sequence([a, b], sampling="on").sampling is not None
+    with pytest.raises(ValueError, match="more than two keys"):
+        im.Sequence([a, b, a], sampling="on")
+
+
+def test_a_geomorph_collapsing_edges_is_reconstructed() -> None:
+    a, _ = twisted_pair(3, 1.0)
+    _, correspondence = im.simplify(a, faces=300)
+    with pytest.warns(im.IntrimorphWarning, match="collapses edges"):
+        morph = im.Morph.general(correspondence, sampling="on")
+    assert morph.sampling is None

@@ -17,7 +17,12 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
-from .errors import ConnectivityMismatchError, MethodNotApplicableError, TriangulationWarning
+from .errors import (
+    ConnectivityMismatchError,
+    IntrimorphWarning,
+    MethodNotApplicableError,
+    TriangulationWarning,
+)
 from .mesh import PLANARITY_TOLERANCE, FloatArray, Mesh, TriangulateMode
 
 if TYPE_CHECKING:
@@ -150,15 +155,18 @@ class Morph:
     as before the correction), or a function of t returning the target volume, met
     exactly (called once per frame; the ends stay A and B); ignored by the other methods.
     ``sampling``: for ``intrinsic`` without ``refine``, whether the plan reconstructs the
-    in-between at seven evenly spaced times and every frame is the cubic through the four
-    nearest (then moved into the volume band and placed as a reconstructed frame is):
-    ``"auto"`` (default: from 30 000 vertices on), ``"on"`` (any size) or ``"off"``. The
-    plan keeps the samples only when its own estimate of their largest deviation from the
-    reconstruction is within 2e-5 of the bounding box's diagonal
-    (:attr:`sampling_deviation`); on the twisted icospheres of ``bench_interpolators.py``
-    it is about 1e-6. A frame then costs a few reads of the positions instead of two
-    sparse solves (a million faces: milliseconds instead of half a second), for five
-    reconstructions more in the plan. Ignored by the other methods.
+    in-between at seven evenly spaced times (thirteen where seven are near but not within
+    its tolerance) and every frame is the cubic through the four nearest samples (then
+    moved into the volume band and placed as a reconstructed frame is): ``"auto"``
+    (default: from 30 000 vertices on), ``"on"`` (any size; :class:`ValueError` with
+    ``refine``, an :class:`IntrimorphWarning` when the plan keeps no samples) or ``"off"``.
+    The plan keeps the samples only when its own estimate of their largest deviation from
+    the reconstruction is within 2e-5 of the keys' size, twice a vertex's largest distance
+    from their mean (:attr:`sampling`); on the twisted icospheres of
+    ``bench_interpolators.py`` the estimate is 1.2e-5 and the frames are 1.5e-6 away at
+    most. A frame then costs a few reads of the positions instead of two sparse solves (a
+    million faces: 50–60 ms instead of half a second), for five reconstructions more in the
+    plan. Levels of detail (collapsed edges) are not sampled. Ignored by the other methods.
 
     Raises :class:`MethodNotApplicableError` when the method cannot morph this pair.
     """
@@ -199,10 +207,11 @@ class Morph:
             raise ValueError(f"normals must be 'frames' or 'thesis', got {normals!r}")
         self.normals = normals
         self.volume, core_volume = _volume_option(volume)
-        check_sampling(sampling)
+        check_sampling(sampling, refine)
         self._plan = _core.CorePlan(
             a._core, b._core, method, refine, normals, core_volume, sampling
         )
+        warn_unsampled(sampling, self._plan.sampled_frames, method)
 
     @classmethod
     def general(
@@ -232,10 +241,11 @@ class Morph:
         # The super-graph's triangles (its polygons as fans), before any planning.
         offsets = correspondence._offsets
         check_refine_size(method, refine, int(offsets[-1]) - 2 * (len(offsets) - 1))
-        check_sampling(sampling)
+        check_sampling(sampling, refine)
         morph._plan = _core.CorePlan.general(
             correspondence._core, method, refine, core_volume, sampling
         )
+        warn_unsampled(sampling, morph._plan.sampled_frames, method)
         start, end = morph._plan.ends()
         morph.a = Mesh(start, name=correspondence.a.name)
         morph.b = Mesh(end, name=correspondence.b.name)
@@ -288,10 +298,7 @@ class Morph:
         """For frames sampled in the plan, ``{"intervals": K, "deviation": d}``: the samples
         are at t = k / K, and ``d`` is :attr:`sampling_deviation`; ``None`` when every frame
         is reconstructed (what ``metrics.json`` records as ``sampling``)."""
-        sampled = self._plan.sampled_frames
-        if sampled is None:
-            return None
-        return {"intervals": sampled[0], "deviation": sampled[1]}
+        return sampling_report(self._plan.sampled_frames)
 
     def evaluate(self, t: float, out: FloatArray | None = None) -> FloatArray:
         """(V, 3) float64 vertex positions of the in-between at time ``t`` (0 ≤ t ≤ 1,
@@ -404,10 +411,33 @@ def frames_in_chunks(
     return out
 
 
-def check_sampling(sampling: str) -> None:
-    """A ValueError naming the choices for an unknown ``sampling``."""
+def check_sampling(sampling: str, refine: int) -> None:
+    """A ValueError naming the choices for an unknown ``sampling``, or for ``"on"`` with
+    ``refine`` (a refined frame is always reconstructed)."""
     if sampling not in ("auto", "on", "off"):
         raise ValueError(f"sampling must be 'auto', 'on' or 'off', got {sampling!r}")
+    if sampling == "on" and refine > 0:
+        raise ValueError("sampling='on' does not apply with refine: every refined frame is solved")
+
+
+def sampling_report(sampled: tuple[int, float] | None) -> dict[str, Any] | None:
+    """The engine's ``(intervals, deviation)`` as :attr:`Morph.sampling` gives it."""
+    if sampled is None:
+        return None
+    return {"intervals": sampled[0], "deviation": sampled[1]}
+
+
+def warn_unsampled(sampling: str, sampled: tuple[int, float] | None, method: str) -> None:
+    """An :class:`IntrimorphWarning` when ``sampling="on"`` was asked of ``intrinsic`` and
+    the plan kept no samples."""
+    if sampling == "on" and method == "intrinsic" and sampled is None:
+        warnings.warn(
+            "sampling='on': the plan's samples missed the reconstruction by more than its "
+            "tolerance (2e-5 of the keys' size), or the pair collapses edges: every frame is "
+            "reconstructed",
+            IntrimorphWarning,
+            stacklevel=3,
+        )
 
 
 def _volume_option(volume: VolumeProfile) -> tuple[VolumeProfile, str]:

@@ -91,6 +91,7 @@ def compare(
     shown: list[int] = []
     plan = None
     skipped: dict[str, str] = {}
+    sampled: dict[str, dict[str, Any] | None] = {}
     for k, method in enumerate(methods):
         try:
             plan = plan_morph(
@@ -111,6 +112,7 @@ def compare(
             continue
         computed = compute_morph(plan, times, self_intersections=True, closure=True)
         results[method] = computed.metrics
+        sampled[method] = plan.sampling
         shown = computed.nearest_frames(6)
         strips.append(computed.positions[shown])
         if progress:
@@ -127,6 +129,10 @@ def compare(
         "b": b.name,
         "n_frames": frames,
         "volume": volume if isinstance(volume, str) else "function",
+        # The option; each method's frames say whether they were sampled by their
+        # plan's record (``Morph.sampling``), and only intrinsic's can be.
+        "sampling": sampling,
+        "sampled": sampled,
         "methods": list(methods),
         "frames": results,
         "worst": table,

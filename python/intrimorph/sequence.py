@@ -27,10 +27,13 @@ from .morph import (
     DEFAULT_METHOD,
     METHODS,
     NormalsForm,
+    SamplingMode,
     check_refine_size,
+    check_sampling,
     checked_times,
     frame_times,
     frames_in_chunks,
+    sampling_report,
     triangle_count,
 )
 
@@ -46,7 +49,9 @@ class Sequence:
     ``"intrinsic"``); any other raises :class:`ValueError` naming these.
     ``refine`` and ``volume`` (``"lerp"``: within the band of :class:`Morph` around the
     spline of the keys' volumes, or ``"none"``) as for :class:`Morph`'s ``intrinsic``;
-    ``normals`` as for its ``fag-edi`` and ``fag-egi``. Meshes that do not share
+    ``normals`` as for its ``fag-edi`` and ``fag-egi``; ``sampling`` as for :class:`Morph`
+    (two keys, a pair's morph, only: a sequence through more keys is reconstructed, and
+    ``"on"`` is refused for it). Meshes that do not share
     connectivity raise :class:`ConnectivityMismatchError`; a method that does not apply
     to a key (``fag-egi`` with a non-convex face) raises
     :class:`~intrimorph.errors.MethodNotApplicableError`.
@@ -61,6 +66,7 @@ class Sequence:
         refine: int = 0,
         normals: NormalsForm = "frames",
         volume: Literal["lerp", "none"] = "lerp",
+        sampling: SamplingMode = "auto",
     ) -> None:
         keys = list(meshes)
         if len(keys) < 2:
@@ -75,6 +81,12 @@ class Sequence:
             raise ValueError(f"normals must be 'frames' or 'thesis', got {normals!r}")
         if volume not in ("lerp", "none"):
             raise ValueError(f"volume must be 'lerp' or 'none', got {volume!r}")
+        check_sampling(sampling, refine)
+        if sampling == "on" and len(keys) > 2:
+            raise ValueError(
+                "sampling='on' does not apply to a sequence through more than two keys: its "
+                "frames are reconstructed"
+            )
         for j, key in enumerate(keys[1:], start=1):
             if not keys[0].same_connectivity(key):
                 raise ConnectivityMismatchError(
@@ -92,9 +104,14 @@ class Sequence:
         self.keys = keys
         self.a = keys[0]
         self._plan = _core.CoreSequence(
-            [k._core for k in keys], key_times, method, refine, normals, volume
+            [k._core for k in keys], key_times, method, refine, normals, volume, sampling
         )
         self._segments: list[_core.CorePlan] | None = None
+
+    @property
+    def sampling(self) -> dict[str, Any] | None:
+        """As :attr:`Morph.sampling` (only a two-key sequence can be sampled)."""
+        return sampling_report(self._plan.sampled_frames)
 
     @property
     def key_times(self) -> FloatArray:

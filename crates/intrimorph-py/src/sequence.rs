@@ -23,7 +23,7 @@ pub(crate) struct CoreSequence {
 #[pymethods]
 impl CoreSequence {
     #[new]
-    #[pyo3(signature = (keys, times=None, method="intrinsic", refine=0, normals="frames", volume="lerp"))]
+    #[pyo3(signature = (keys, times=None, method="intrinsic", refine=0, normals="frames", volume="lerp", sampling="auto"))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -33,9 +33,10 @@ impl CoreSequence {
         refine: usize,
         normals: &str,
         volume: &str,
+        sampling: &str,
     ) -> PyResult<CoreSequence> {
         guarded(py, "CoreSequence.new", || {
-            let (method, options) = plan_options(method, refine, normals, volume, "auto")?;
+            let (method, options) = plan_options(method, refine, normals, volume, sampling)?;
             let keys = keys.iter().map(|k| k.inner.clone()).collect();
             let sequence = MorphSequence::new(keys, times).map_err(|e| match e {
                 SequenceError::Mesh(e) => mesh_error(py, e),
@@ -55,6 +56,17 @@ impl CoreSequence {
     #[getter]
     fn method(&self, py: Python<'_>) -> PyResult<&'static str> {
         guarded(py, "method", || Ok(self.interpolator.method().name()))
+    }
+
+    /// As `CorePlan.sampled_frames` (two keys only are ever sampled).
+    #[getter]
+    fn sampled_frames(&self, py: Python<'_>) -> PyResult<Option<(usize, f64)>> {
+        guarded(py, "sampled_frames", || {
+            Ok(self
+                .interpolator
+                .sampled_frames()
+                .map(|s| (s.intervals, s.deviation)))
+        })
     }
 
     /// The key times, (n + 1,) float64 from 0 to 1.

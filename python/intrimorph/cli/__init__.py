@@ -19,7 +19,7 @@ from types import FrameType
 from .._version import __version__
 from ..errors import IntrimorphError, MeshFormatError
 from . import batch, check, compare, correspond, demo, info, lod, match, morph, validate, view
-from .common import UsageError, warnings_to_stderr
+from .common import UsageError, check_method_options, warnings_to_stderr
 
 #: The commands in the order ``intrimorph --help`` lists them.
 COMMANDS = (info, validate, morph, compare, view, batch, check, match, correspond, lod, demo)
@@ -33,6 +33,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     with warnings_to_stderr(), terminations_as_interrupts():
         try:
+            check_method_options(args)
             result: int = args.run(args)
             return result
         except IntrimorphError as error:

@@ -210,9 +210,10 @@ def method_options(p: argparse.ArgumentParser) -> None:
         choices=("auto", "on", "off"),
         default="auto",
         help="intrinsic without --refine: reconstruct the in-between at 7 times in the plan "
-        "and make every frame the cubic through the nearest (a frame then costs milliseconds "
-        "instead of two sparse solves); kept only where the plan's estimate of the frames' "
-        "deviation is within 2e-5 of the diagonal. auto (default): from 30,000 vertices on",
+        "(13 where 7 are near enough) and make every frame the cubic through the 4 nearest "
+        "samples (a frame then costs milliseconds instead of two sparse solves); kept only "
+        "where the plan's estimate of the frames' deviation is within 2e-5 of the keys' size. "
+        "auto (default): from 30,000 vertices on; on: any size; off: never",
     )
     p.add_argument(
         "--normals",
@@ -221,6 +222,14 @@ def method_options(p: argparse.ArgumentParser) -> None:
         help=f"{', '.join(methods_with('normals'))}: face normals from the frame form of the "
         "FAG interpolation (default) or the thesis's rule",
     )
+
+
+def check_method_options(args: Namespace) -> None:
+    """The method options that exclude each other, refused before any work."""
+    if getattr(args, "sampling", None) == "on" and getattr(args, "refine", 0) > 0:
+        raise UsageError(
+            "--sampling on does not apply with --refine: every refined frame is solved"
+        )
 
 
 def video_options(p: argparse.ArgumentParser) -> None:

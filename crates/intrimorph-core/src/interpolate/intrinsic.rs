@@ -40,6 +40,8 @@
 //! orientation from a C¹ curve through key 0's best rotations to each key
 //! (see [`super::orientation`]). Two keys give the pair's plan, bit for bit.
 
+pub(super) mod sampled;
+
 use super::frame_lanes::{
     Angles, Cayley, EdgeSides, EdgeVectors, Frames, Kernel, Residuals, TreeFrames, TriangleTurns,
 };
@@ -47,15 +49,11 @@ use super::keyframes::KeyPlacement;
 use super::orientation::Orientation;
 use super::pieces::{pieces, pieces2, split_by, PIECE};
 use super::refine::{RefineScratch, Refinement};
-use super::sampled::{
-    narrow, SampledPlan, Samples, Sampling, MOST_SAMPLE_INTERVALS, REFINABLE, SAMPLES_BYTES,
-    SAMPLE_BYTES_PER_VERTEX, SAMPLE_INTERVALS, SAMPLING_TOLERANCE,
-};
 use super::tree::{FrameTree, StepColumns, StepRuns};
 use super::volume::{
     Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
 };
-use super::{fold_weight, mean, Interpolator, Method, MorphPair, Plan, COLLAPSED};
+use super::{fold_weight, mean, Method, MorphPair, Plan, COLLAPSED};
 use crate::geometry::trig;
 use crate::geometry::vector::{add, dot, scale, Vec3};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
@@ -558,154 +556,6 @@ impl IntrinsicPlan {
             // sides are every edge's.
             unsafe { kernel.run(first..first + vectors.len()) };
         });
-    }
-}
-
-impl IntrinsicPlan {
-    /// This plan, or its frames sampled ([`SampledPlan`]) where `sampling`
-    /// wants them and they can be: a pair without refinement whose samples'
-    /// estimated deviation is within [`SAMPLING_TOLERANCE`], at
-    /// [`SAMPLE_INTERVALS`] intervals or, where that is not but within
-    /// [`REFINABLE`] times, at twice as many (within [`SAMPLES_BYTES`]).
-    /// The sampled plan keeps no factor.
-    pub fn sampled(self, sampling: Sampling) -> Box<dyn Interpolator> {
-        let pair = self.keys.positions.keys().len() == 2;
-        let vertices = self.connectivity.vertex_count();
-        if !pair || self.refinement.is_some() || !sampling.wanted(vertices) {
-            return Box::new(self);
-        }
-        let diagonal = self.diagonal();
-        let mut samples = self.samples(SAMPLE_INTERVALS, None);
-        let deviation = loop {
-            let deviation = samples.deviation(diagonal);
-            if deviation <= SAMPLING_TOLERANCE {
-                break deviation;
-            }
-            let finer = 2 * samples.intervals;
-            let bytes = (finer + 1) * vertices * SAMPLE_BYTES_PER_VERTEX;
-            let within_reach = deviation <= REFINABLE * SAMPLING_TOLERANCE;
-            if !within_reach || finer > MOST_SAMPLE_INTERVALS || bytes > SAMPLES_BYTES {
-                return Box::new(self);
-            }
-            samples = self.samples(finer, Some(samples));
-        };
-        let IntrinsicPlan {
-            connectivity,
-            volume,
-            orientation,
-            keys,
-            ..
-        } = self;
-        Box::new(SampledPlan {
-            connectivity,
-            samples,
-            deviation,
-            volume,
-            orientation,
-            keys,
-        })
-    }
-
-    /// The samples at `intervals + 1` evenly spaced times from 0 to 1, one
-    /// per worker at once as a batch of frames is evaluated; those of
-    /// `coarser` (at half as many intervals) are taken over.
-    fn samples(&self, intervals: usize, coarser: Option<Samples>) -> Samples {
-        let v = self.connectivity.vertex_count();
-        let count = intervals + 1;
-        let mut shapes = vec![[0.0; 3]; count * v];
-        let mut directions = vec![[0.0f32; 3]; if self.volume.is_some() { count * v } else { 0 }];
-        let taken_over = coarser.is_some();
-        if let Some(coarser) = &coarser {
-            debug_assert_eq!(2 * coarser.intervals, intervals);
-            for (k, shape) in coarser.shapes.chunks(v.max(1)).enumerate() {
-                shapes[2 * k * v..][..v].copy_from_slice(shape);
-            }
-            for (k, direction) in coarser.directions.chunks(v.max(1)).enumerate() {
-                directions[2 * k * v..][..v].copy_from_slice(direction);
-            }
-        }
-        drop(coarser);
-        let mut direction_parts: Vec<&mut [[f32; 3]]> = directions.chunks_mut(v.max(1)).collect();
-        direction_parts.resize_with(count, Default::default);
-        if v > 0 {
-            // One scratch per worker (a scratch is ~0.35 GB at 1.3 M faces,
-            // and a job of its own would make one per sample).
-            let per_worker = (count / rayon::current_num_threads()).max(1);
-            shapes
-                .par_chunks_mut(v)
-                .zip(direction_parts.into_par_iter())
-                .enumerate()
-                .with_min_len(per_worker)
-                .for_each_init(
-                    || self.scratch(),
-                    |s, (k, (shape, direction))| {
-                        if !(taken_over && k % 2 == 0) {
-                            self.sample(k as f64 / intervals as f64, s, shape);
-                            narrow(&s.volume_direction, direction);
-                        }
-                    },
-                );
-        }
-        Samples {
-            intervals,
-            shapes,
-            directions,
-        }
-    }
-
-    /// The unconstrained in-between at t, centred and with its best rotation
-    /// from A undone (the turn of §6.3 at t = 0, so that a rigid pair's
-    /// samples are all A's shape and every sample's motion is its change of
-    /// shape alone), and where the plan corrects the volume, the
-    /// correction's direction for it turned alike, in `s.volume_direction`. At t = 0 and 1 the shape is the
-    /// key's, which is what the reconstruction gives there but for rounding
-    /// (the interpolated parameters are the key's own): two reconstructions
-    /// fewer, at the cost of the direction's pass of its own.
-    fn sample(&self, t: f64, s: &mut Scratch, out: &mut [Vec3]) {
-        let keys = self.keys.positions.keys();
-        let key = match t {
-            0.0 => Some(&keys[0]),
-            1.0 => Some(&keys[keys.len() - 1]),
-            _ => None,
-        };
-        let solved_direction = match key {
-            Some(key) => {
-                out.copy_from_slice(key);
-                false
-            }
-            None => {
-                self.face_shapes(t, s, &mut Unmarked);
-                self.frames(t, s, &mut Unmarked);
-                self.edge_vectors(s);
-                self.solve_vertices(self.target(t), s, out);
-                self.solve.fuses_steps()
-            }
-        };
-        match &self.volume {
-            Some(volume) => {
-                if !solved_direction {
-                    volume.gradient(out, &mut s.volume_gradient);
-                    self.solve.solve_nodes_step(
-                        &s.volume_gradient,
-                        &mut s.solve,
-                        &mut s.volume_direction,
-                    );
-                }
-                self.orientation
-                    .apply_with(0.0, out, &mut s.volume_direction);
-            }
-            None => self.orientation.apply(0.0, out),
-        }
-    }
-
-    /// The larger of the keys' bounding-box diagonals.
-    fn diagonal(&self) -> f64 {
-        let diagonal = |x: &[Vec3]| {
-            let (lo, hi) = crate::geometry::bounding_box(x);
-            crate::geometry::vector::norm(crate::geometry::vector::sub(hi, lo))
-        };
-        let keys = self.keys.positions.keys();
-        keys.iter().map(|k| diagonal(k)).fold(0.0, f64::max)
     }
 }
 

@@ -14,21 +14,20 @@ mod pieces;
 mod planes;
 mod propagation;
 mod refine;
-mod sampled;
 mod tree;
 mod two_phase;
 mod volume;
 
 pub use dg_blend::DgBlendPlan;
 pub use general::plan_general;
+pub use intrinsic::sampled::{
+    SampledFrames, SampledPlan, Sampling, MOST_SAMPLE_INTERVALS, REFINABLE, SAMPLED_VERTICES,
+    SAMPLES_BYTES, SAMPLE_BYTES_PER_VERTEX, SAMPLE_INTERVALS, SAMPLING_TOLERANCE,
+};
 pub use intrinsic::IntrinsicPlan;
 pub use linear::LinearPlan;
 pub use planes::{FaceScalar, PlanePlan, AREA_CONVERGED, AREA_SETTLED};
 pub use refine::DIHEDRAL_WEIGHT;
-pub use sampled::{
-    SampledFrames, SampledPlan, Sampling, MOST_SAMPLE_INTERVALS, REFINABLE, SAMPLED_VERTICES,
-    SAMPLES_BYTES, SAMPLE_BYTES_PER_VERTEX, SAMPLE_INTERVALS, SAMPLING_TOLERANCE,
-};
 pub use two_phase::{TwoPhaseForm, TwoPhasePlan};
 pub use volume::VolumeTarget;
 

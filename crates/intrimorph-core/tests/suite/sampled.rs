@@ -18,6 +18,13 @@ use std::sync::Arc;
 /// twists its meshes).
 fn twisted_pair(level: usize, twist: f64) -> MorphPair {
     let (points, triangles) = icosphere(level);
+    let (a, b) = twisted(points, &triangles, twist);
+    MorphPair::new(Arc::new(a), Arc::new(b)).expect("one connectivity")
+}
+
+/// The icosphere `points` stretched, and its copy twisted as [`twisted_pair`]
+/// twists it.
+fn twisted(points: Vec<Vec3>, triangles: &[[u32; 3]], twist: f64) -> (Mesh, Mesh) {
     let (offsets, indices): (Vec<i64>, Vec<i64>) = {
         let offsets = (0..=triangles.len() as i64).map(|k| 3 * k).collect();
         let indices = triangles.iter().flatten().map(|&v| v as i64).collect();
@@ -37,7 +44,7 @@ fn twisted_pair(level: usize, twist: f64) -> MorphPair {
         })
         .collect();
     let b = Mesh::with_connectivity(a.connectivity().clone(), turned).expect("a twisted icosphere");
-    MorphPair::new(Arc::new(a), Arc::new(b)).expect("one connectivity")
+    (a, b)
 }
 
 fn planned(pair: &MorphPair, sampling: Sampling) -> Box<dyn Interpolator> {
@@ -180,4 +187,121 @@ fn small_meshes_are_reconstructed_unless_sampling_is_asked_for() {
         None,
         "a refined plan is reconstructed"
     );
+}
+
+#[test]
+fn the_decision_and_its_estimate_do_not_turn_with_the_keys() {
+    let pair = twisted_pair(3, 1.9);
+    let frames = planned(&pair, Sampling::Always).sampled_frames();
+    let frames = frames.expect("1.9 rad of twist is sampled");
+    for q in [
+        [0.3, -0.5, 0.7, 0.2],
+        [1.0, 2.0, -0.5, 0.1],
+        [0.0, 0.0, 1.0, 1.0],
+    ] {
+        let motion = RigidMotion::from_quaternion(q, [2.0, -1.0, 0.5]);
+        let moved = MorphPair::new(
+            Arc::new(motion.moved(&pair.a)),
+            Arc::new(motion.moved(&pair.b)),
+        )
+        .expect("one connectivity");
+        let turned = planned(&moved, Sampling::Always).sampled_frames();
+        let turned = turned.expect("the same decision");
+        assert_eq!(turned.intervals, frames.intervals);
+        assert!(
+            (turned.deviation / frames.deviation - 1.0).abs() <= 1e-9,
+            "{turned:?} {frames:?}"
+        );
+    }
+}
+
+#[test]
+fn sampled_frames_are_the_same_on_one_thread_and_two() {
+    let pair = twisted_pair(4, 1.2);
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a pool");
+        pool.install(|| {
+            let plan = planned(&pair, Sampling::Always);
+            assert!(plan.sampled_frames().is_some());
+            TIMES.map(|t| evaluate(&*plan, t))
+        })
+    };
+    let (one, two) = (on(1), on(2));
+    for (p, q) in one.iter().zip(&two) {
+        assert!(bitwise_equal(p, q));
+    }
+}
+
+/// A triangle nearly flat in A opens like √t: where the plan keeps its samples
+/// for such a pair, no frame near the end is farther from the reconstruction
+/// than its estimate.
+#[test]
+fn a_nearly_flat_triangle_in_a_key_is_checked_near_that_key() {
+    let (points, triangles) = icosphere(3);
+    let &[_, n1, n2] = triangles
+        .iter()
+        .find(|f| f[0] == 0)
+        .expect("a triangle of vertex 0");
+    let toward_edge = |share: f64| {
+        let mut x: Vec<Vec3> = points
+            .iter()
+            .map(|p| [p[0], 0.8 * p[1], 1.3 * p[2]])
+            .collect();
+        let middle: Vec3 = std::array::from_fn(|d| 0.5 * (x[n1 as usize][d] + x[n2 as usize][d]));
+        x[0] = std::array::from_fn(|d| (1.0 - share) * x[0][d] + share * middle[d]);
+        x
+    };
+    let near_key: Vec<f64> = (1..=40).map(|k| k as f64 * 0.001).collect();
+    let mut kept = 0;
+    for flat_in_b in [0.003, 0.01, 0.03, 0.3] {
+        let (a, _) = twisted(toward_edge(1.0 - 1e-7), &triangles, 0.0);
+        let b = Mesh::with_connectivity(a.connectivity().clone(), toward_edge(1.0 - flat_in_b))
+            .expect("a mesh");
+        let pair = MorphPair::new(Arc::new(a), Arc::new(b)).expect("one connectivity");
+        let sampled = planned(&pair, Sampling::Always);
+        let Some(frames) = sampled.sampled_frames() else {
+            continue;
+        };
+        kept += 1;
+        let reconstructed = planned(&pair, Sampling::Never);
+        let size = diagonal(pair.a.positions());
+        for &t in &near_key {
+            let off = largest_distance(&evaluate(&*sampled, t), &evaluate(&*reconstructed, t));
+            assert!(
+                off / size <= frames.deviation,
+                "B {flat_in_b}, t = {t}: {off} for {frames:?}"
+            );
+        }
+    }
+    assert!(kept > 0, "some of these pairs are sampled");
+}
+
+#[test]
+fn sampled_frames_hold_the_volume_at_any_scale() {
+    let (points, triangles) = icosphere(3);
+    let (a, b) = twisted(points, &triangles, 1.0);
+    for scale in [1e-11, 1e11] {
+        let scaled = |mesh: &Mesh, by: f64| {
+            let x = mesh.positions().iter().map(|p| p.map(|x| by * x)).collect();
+            Mesh::with_connectivity(a.connectivity().clone(), x).expect("a mesh")
+        };
+        // B three times larger: the volume's step is large.
+        let (a, b) = (scaled(&a, scale), scaled(&b, 3.0 * scale));
+        let pair = MorphPair::new(Arc::new(a), Arc::new(b)).expect("one connectivity");
+        let sampled = planned(&pair, Sampling::Always);
+        assert!(sampled.sampled_frames().is_some(), "at scale {scale}");
+        let metrics = MetricsPlan::new(&pair);
+        for t in TIMES {
+            let ratio = metrics
+                .measure(t, &evaluate(&*sampled, t), MeasureOptions::default())
+                .volume_ratio();
+            assert!(
+                (ratio - 1.0).abs() <= 0.0125 + 1e-9,
+                "scale {scale}, t = {t}: {ratio}"
+            );
+        }
+    }
 }
