@@ -2,7 +2,8 @@
 docs/large-meshes.md "Sampled frames"): per pair, what the plan kept (the intervals between
 its samples, or ``reconstructed`` where its estimate was beyond the tolerance), its
 estimate, and — against the same pair with ``sampling="off"`` at t = 0.03, 0.1, 0.25, 0.5,
-0.61, 0.75, 0.9, 0.97 — the vertices' mean and largest distance over the diagonal and the
+0.61, 0.75, 0.9, 0.97 — the vertices' mean and largest distance over the keys' size (the
+plan's measure: twice a vertex's largest distance from their mean) and the
 largest relative change of the mean edge error. ``sampling="on"`` throughout, so that the
 smaller pairs are sampled too.
 
@@ -76,9 +77,11 @@ def measure(a: Any, b: Any) -> dict[str, Any]:
     if sampled.sampling is None:
         return row
     reconstructed = im.Morph(a, b, sampling="off")
-    diagonal = float(np.linalg.norm(np.ptp(a.positions, axis=0)))
+    # The plan's own measure of size: twice a key's vertex's largest distance from its mean.
+    size = max(2 * float(np.linalg.norm(m.positions - m.positions.mean(axis=0), axis=1).max())
+               for m in (a, b))  # fmt: skip
     frames, exact = sampled.frames(TIMES), reconstructed.frames(TIMES)
-    distance = np.linalg.norm(frames - exact, axis=2) / diagonal
+    distance = np.linalg.norm(frames - exact, axis=2) / size
     errors = zip(sampled.metrics(TIMES, frames), reconstructed.metrics(TIMES, exact), strict=True)
     change = max(abs(s["mean_edge_error"] / r["mean_edge_error"] - 1) for s, r in errors)
     row.update(mean=float(distance.mean()), largest=float(distance.max()), edge_error=change)

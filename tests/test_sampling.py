@@ -41,15 +41,24 @@ def diagonal(mesh: im.Mesh) -> float:
     return float(np.linalg.norm(np.ptp(mesh.positions, axis=0)))
 
 
+def size(*meshes: im.Mesh) -> float:
+    """The plan's measure of the keys' size: twice a vertex's largest distance from its
+    key's mean, the largest over the keys."""
+    return max(
+        2 * float(np.linalg.norm(m.positions - m.positions.mean(axis=0), axis=1).max())
+        for m in meshes
+    )
+
+
 def test_sampled_frames_stay_within_their_estimate_and_keep_the_ends() -> None:
     a, b = twisted_pair(4, 1.2)
     sampled = im.Morph(a, b, sampling="on")
     reconstructed = im.Morph(a, b, sampling="off")
     deviation = sampled.sampling_deviation
-    assert deviation is not None and 0 < deviation <= 2e-5
+    assert deviation is not None and 0 < deviation <= 4e-5
     assert reconstructed.sampling_deviation is None
     frames = sampled.frames(TIMES)
-    off = np.linalg.norm(frames - reconstructed.frames(TIMES), axis=2).max() / diagonal(a)
+    off = np.linalg.norm(frames - reconstructed.frames(TIMES), axis=2).max() / size(a, b)
     assert 0 < off <= deviation
     ends = sampled.frames([0.0, 1.0])
     assert np.array_equal(ends[0], a.positions) and np.array_equal(ends[1], b.positions)
@@ -114,7 +123,7 @@ def test_the_command_line_takes_sampling_for_a_pair_but_not_for_a_sequence(
     assert done.returncode == 0, done.stderr
     document = json.loads((tmp_path / "pair" / "metrics.json").read_text())
     assert document["sampling"]["intervals"] == 6
-    assert 0 < document["sampling"]["deviation"] <= 2e-5
+    assert 0 < document["sampling"]["deviation"] <= 4e-5
     frame = im.load(tmp_path / "pair" / "frame_0001.obj")
     expected = im.Morph(a, b, sampling="on").evaluate(0.5)
     assert np.allclose(frame.positions, expected, atol=1e-6 * diagonal(a))

@@ -161,9 +161,9 @@ class Morph:
     (default: from 30 000 vertices on), ``"on"`` (any size; :class:`ValueError` with
     ``refine``, an :class:`IntrimorphWarning` when the plan keeps no samples) or ``"off"``.
     The plan keeps the samples only when its own estimate of their largest deviation from
-    the reconstruction is within 2e-5 of the keys' size, twice a vertex's largest distance
+    the reconstruction is within 4e-5 of the keys' size, twice a vertex's largest distance
     from their mean (:attr:`sampling`); on the twisted icospheres of
-    ``bench_interpolators.py`` the estimate is 1.2e-5 and the frames are 1.5e-6 away at
+    ``bench_interpolators.py`` the estimate is 1.8e-5 and the frames are 2.0e-6 away at
     most. A frame then costs a few reads of the positions instead of two sparse solves (a
     million faces: 50–60 ms instead of half a second), for five reconstructions more in the
     plan. Levels of detail (collapsed edges) are not sampled. Ignored by the other methods.
@@ -433,7 +433,7 @@ def warn_unsampled(sampling: str, sampled: tuple[int, float] | None, method: str
     if sampling == "on" and method == "intrinsic" and sampled is None:
         warnings.warn(
             "sampling='on': the plan's samples missed the reconstruction by more than its "
-            "tolerance (2e-5 of the keys' size), or the pair collapses edges: every frame is "
+            "tolerance (4e-5 of the keys' size), or the pair collapses edges: every frame is "
             "reconstructed",
             IntrimorphWarning,
             stacklevel=3,

@@ -212,7 +212,7 @@ def method_options(p: argparse.ArgumentParser) -> None:
         help="intrinsic without --refine: reconstruct the in-between at 7 times in the plan "
         "(13 where 7 are near enough) and make every frame the cubic through the 4 nearest "
         "samples (a frame then costs milliseconds instead of two sparse solves); kept only "
-        "where the plan's estimate of the frames' deviation is within 2e-5 of the keys' size. "
+        "where the plan's estimate of the frames' deviation is within 4e-5 of the keys' size. "
         "auto (default): from 30,000 vertices on; on: any size; off: never",
     )
     p.add_argument(

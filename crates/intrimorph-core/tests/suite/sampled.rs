@@ -47,6 +47,20 @@ fn twisted(points: Vec<Vec3>, triangles: &[[u32; 3]], twist: f64) -> (Mesh, Mesh
     (a, b)
 }
 
+/// The plan's measure of the keys' size: twice a key's vertex's largest
+/// distance from the key's mean, the larger over both keys.
+fn size(pair: &MorphPair) -> f64 {
+    let of = |x: &[Vec3]| {
+        let n = x.len() as f64;
+        let mean: Vec3 = std::array::from_fn(|d| x.iter().map(|p| p[d]).sum::<f64>() / n);
+        let far = x
+            .iter()
+            .map(|p| (0..3).map(|d| (p[d] - mean[d]).powi(2)).sum::<f64>());
+        2.0 * far.fold(0.0, f64::max).sqrt()
+    };
+    of(pair.a.positions()).max(of(pair.b.positions()))
+}
+
 fn planned(pair: &MorphPair, sampling: Sampling) -> Box<dyn Interpolator> {
     let options = PlanOptions {
         sampling,
@@ -74,7 +88,7 @@ fn sampled_frames_stay_within_the_estimate_of_the_reconstruction() {
     let deviation = frames.deviation;
     assert!(deviation <= SAMPLING_TOLERANCE);
     assert_eq!(reconstructed.sampled_frames(), None);
-    let size = diagonal(pair.a.positions());
+    let size = size(&pair);
     let mut largest: f64 = 0.0;
     for t in TIMES {
         let off = largest_distance(&evaluate(&*sampled, t), &evaluate(&*reconstructed, t));
@@ -98,7 +112,7 @@ fn samples_too_far_apart_are_refined_once() {
     let frames = sampled.sampled_frames().expect("refined samples are kept");
     assert_eq!(frames.intervals, 2 * SAMPLE_INTERVALS);
     let reconstructed = planned(&pair, Sampling::Never);
-    let size = diagonal(pair.a.positions());
+    let size = size(&pair);
     for t in TIMES {
         let off = largest_distance(&evaluate(&*sampled, t), &evaluate(&*reconstructed, t));
         assert!(off / size <= frames.deviation, "t = {t}: {off}");
@@ -267,7 +281,7 @@ fn a_nearly_flat_triangle_in_a_key_is_checked_near_that_key() {
         };
         kept += 1;
         let reconstructed = planned(&pair, Sampling::Never);
-        let size = diagonal(pair.a.positions());
+        let size = size(&pair);
         for &t in &near_key {
             let off = largest_distance(&evaluate(&*sampled, t), &evaluate(&*reconstructed, t));
             assert!(

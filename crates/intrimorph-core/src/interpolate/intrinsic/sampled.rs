@@ -53,8 +53,8 @@ pub const SAMPLED_VERTICES: usize = 30_000;
 
 /// Intervals between the samples (the plan reconstructs one frame fewer than
 /// the samples: the ends are the keys). On the twisted icospheres of 10 k and
-/// 41 k vertices six intervals leave the frames 5.4e-7 of the diagonal from
-/// the reconstruction on average and 1.5e-6 at most (estimated 1.2e-5).
+/// 41 k vertices six intervals leave the frames 7.4e-7 of the keys' size from
+/// the reconstruction on average and 2.0e-6 at most (estimated 1.8e-5).
 pub const SAMPLE_INTERVALS: usize = 6;
 
 /// The most intervals the plan refines its samples to, doubling them from
@@ -82,8 +82,11 @@ pub const SAMPLE_BYTES_PER_VERTEX: usize = 48;
 pub const SAMPLES_BYTES: usize = 512 << 20;
 
 /// Largest estimated distance (over the keys' size) of a sampled frame's
-/// vertex from the reconstructed frame's for which the samples are kept.
-pub const SAMPLING_TOLERANCE: f64 = 2e-5;
+/// vertex from the reconstructed frame's for which the samples are kept. The
+/// estimate is conservative (on the twisted icospheres 1.8e-5 for frames at
+/// most 2.0e-6 away); a frame 1.4e-4 of the diagonal off at a sliver moved
+/// cheburashka 01's mean edge error by 1.4 %, one 5e-6 off by 0.1 %.
+pub const SAMPLING_TOLERANCE: f64 = 4e-5;
 
 /// A triangle whose two shorter sides exceed the longest by less than this
 /// share of it in a key is nearly flat there: its corners open like √t.
