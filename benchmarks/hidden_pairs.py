@@ -17,15 +17,21 @@ plane x = centre than the truth itself: a left-right swap); then the default dom
 ``intrinsic`` against the one-to-one morph A → original B at t = .25/.5/.75 (shape
 distance mean/p95 over the diagonal and the volume ratio; quality_common.py's measure,
 imported, not copied), after the domain's far end: its self-intersecting face pairs beside
-the remeshed B's and the original B's own.
+the remeshed B's and the original B's own; `linear` on the domain beside it (its
+self-intersecting pairs are issue 22's bound), then both methods' self-intersecting pairs
+at t = .05, .10, …, .95 (the contact step's plan samples k / 8 and 1 / 16, 15 / 16: most
+of these lie between) and the time of a frame of `intrinsic` on the domain at those t
+(median and least). With ``--pose-pair`` also bench_common.py's 10 k cheburashka pose pair
+(issue 22's frame-time size: 10 k vertices).
 
-Usage: python benchmarks/hidden_pairs.py [--json PATH] [--pairs NAME,NAME]
+Usage: python benchmarks/hidden_pairs.py [--json PATH] [--pairs NAME,NAME] [--pose-pair]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import time
 from typing import Any
@@ -46,6 +52,9 @@ PAIRS = {
 
 #: Beyond this share of the diagonal an A vertex's image is a gross error.
 GROSS = 0.05
+
+#: The in-betweens whose self-intersections and frame times are measured.
+DENSE_TIMES = tuple(round(0.05 * k, 2) for k in range(1, 20))
 
 
 def remeshed(mesh: Any) -> tuple[Any, str]:
@@ -144,20 +153,73 @@ def run(name: str) -> dict[str, Any]:
              if where else ""), flush=True)  # fmt: skip
     if common.domain is not None:
         row.update(far_end(common, b, truth))
-        quality_common.RECONSTRUCTION_METHODS = ("intrinsic",)
+        quality_common.RECONSTRUCTION_METHODS = ("linear", "intrinsic")
         row["domain_reconstruction"] = quality_common.domain_reconstruction(a, truth, common)
+        row["dense"] = dense(name, *common.domain.pair())
     return row
+
+
+def dense(name: str, near: Any, far: Any) -> dict[str, Any]:
+    """Self-intersecting face pairs of `intrinsic` and `linear` on the domain at
+    :data:`DENSE_TIMES`, the times at which `intrinsic` has more, and `intrinsic`'s
+    frame times there (median and least, seconds; the plan's time before)."""
+    import intrimorph as im
+
+    start = time.perf_counter()
+    morph = im.Morph(near, far)
+    morph.evaluate(0.5)
+    plan = time.perf_counter() - start
+    seconds = []
+    for t in DENSE_TIMES:
+        start = time.perf_counter()
+        morph.evaluate(t)
+        seconds.append(time.perf_counter() - start)
+    linear = im.Morph(near, far, method="linear")
+
+    def crossings(plan: Any) -> list[int]:
+        return [
+            len(near.with_positions(plan.evaluate(t)).self_intersections()) for t in DENSE_TIMES
+        ]
+
+    mine, lines = crossings(morph), crossings(linear)
+    more = [t for t, m, n in zip(DENSE_TIMES, mine, lines, strict=True) if m > n]
+    found = {"times": list(DENSE_TIMES), "intrinsic": mine, "linear": lines,
+             "more_than_linear": more, "plan_and_frame_s": plan,
+             "frame_s_median": statistics.median(seconds), "frame_s_least": min(seconds),
+             "vertices": near.vertex_count}  # fmt: skip
+    print(f"{name:>16} self-intersecting pairs at t = .05 … .95: intrinsic {mine}, linear {lines};"
+          f" intrinsic more at {more or 'none'}; frame {1e3 * found['frame_s_median']:.2f} ms "
+          f"median / {1e3 * found['frame_s_least']:.2f} ms least ({near.vertex_count} vertices),"
+          f" plan and a frame {plan:.3f} s", flush=True)  # fmt: skip
+    return found
+
+
+def pose_pair() -> dict[str, Any]:
+    """bench_common.py's 10 k cheburashka pose pair on its default domain: :func:`dense`."""
+    import bench_common
+
+    import intrimorph as im
+
+    a, b = bench_common.make(im, "cheburashka-10k"), bench_common.make(im, "cheburashka-01-10k")
+    common = im.correspond(a, b)
+    return {
+        "pair": "cheburashka 10k pose pair",
+        "dense": dense("cheburashka 10k", *common.domain.pair()),
+    }
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pairs", default=",".join(PAIRS), help="comma-separated names")
+    parser.add_argument("--pose-pair", action="store_true", help="also the 10 k pose pair")
     json_option(parser, "hidden_pairs")
     args = parser.parse_args()
     os.environ.setdefault("RAYON_NUM_THREADS", "2")
     print(f"{'pair':>16} {'B remeshed by':>13} {'V_A/V_B':>13} {'mean%':>6} {'p95%':>6} "
           f"{'conf':>5} {'s':>6}  verdict")  # fmt: skip
-    rows = [run(name) for name in args.pairs.split(",")]
+    rows = [run(name) for name in args.pairs.split(",") if name]
+    if args.pose_pair:
+        rows.append(pose_pair())
     write_results(args.json, rows)
     return 0
 

@@ -68,6 +68,7 @@ class CorePlan:
         normals: str = "frames",
         volume: str = "lerp",
         sampling: str = "auto",
+        contacts: bool = False,
     ) -> None: ...
     @staticmethod
     def general(

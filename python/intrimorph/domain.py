@@ -165,6 +165,9 @@ def resample(a: Mesh, b: Mesh, correspondence: Correspondence) -> ResampledDomai
             f"the resampled domain is not a valid mesh on {far.name} ({error})",
             "domain",
         ) from None
+    # A morph of the domain takes apart the crossings that neither end has (the contact
+    # step of docs/different-connectivity.md §7), a one-to-one morph by default does not.
+    moved.takes_contacts_apart = True
     at_a, at_b = (a, moved) if side == "a" else (moved, b)
     near_normals = _normals(near.positions, triangles)
     far_normals = _normals(far_end, triangles)

@@ -84,6 +84,10 @@ class Mesh:
 
     __slots__ = ("__dict__", "_core", "name")
 
+    #: Whether a :class:`~intrimorph.Morph` of this mesh takes apart by default the
+    #: in-betweens' crossings that neither end has (a resampled domain's far end: issue 22).
+    takes_contacts_apart: bool = False
+
     def __init__(self, core: _core.CoreMesh, name: str = "mesh") -> None:
         self._core = core
         self.name = name

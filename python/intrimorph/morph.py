@@ -167,6 +167,9 @@ class Morph:
     most. A frame then costs a few reads of the positions instead of two sparse solves (a
     million faces: 50–60 ms instead of half a second), for five reconstructions more in the
     plan. Levels of detail (collapsed edges) are not sampled. Ignored by the other methods.
+    ``contacts``: for ``intrinsic``, take apart the in-betweens' self-intersections that
+    neither end has (docs/different-connectivity.md §7); by default (None) on for a
+    resampled domain's pair (:meth:`~intrimorph.spherical.CommonMesh.pair`), off otherwise.
 
     Raises :class:`MethodNotApplicableError` when the method cannot morph this pair.
     """
@@ -183,6 +186,7 @@ class Morph:
         normals: NormalsForm = "frames",
         volume: VolumeProfile = "lerp",
         sampling: SamplingMode = "auto",
+        contacts: bool | None = None,
     ) -> None:
         if method not in METHODS:
             raise ValueError(f"unknown method '{method}': choose one of {', '.join(METHODS)}")
@@ -196,6 +200,9 @@ class Morph:
             )
         self.method = method
         self.split_faces = 0
+        if contacts is None:
+            contacts = a.takes_contacts_apart or b.takes_contacts_apart
+        self.contacts = contacts
         a, b = self._split(a, b, triangulate, planarity_tolerance)
         self.a = a
         self.b = b
@@ -209,7 +216,7 @@ class Morph:
         self.volume, core_volume = _volume_option(volume)
         check_sampling(sampling, refine)
         self._plan = _core.CorePlan(
-            a._core, b._core, method, refine, normals, core_volume, sampling
+            a._core, b._core, method, refine, normals, core_volume, sampling, contacts
         )
         warn_unsampled(sampling, self._plan.sampled_frames, method)
 

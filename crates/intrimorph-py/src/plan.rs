@@ -46,6 +46,7 @@ pub(crate) fn plan_options(
     normals: &str,
     volume: &str,
     sampling: &str,
+    contacts: bool,
 ) -> PyResult<(Method, interpolate::PlanOptions)> {
     let method: Method = method.parse().map_err(PyValueError::new_err)?;
     let normals = match normals {
@@ -64,6 +65,7 @@ pub(crate) fn plan_options(
         normals,
         volume,
         sampling,
+        contacts,
     };
     Ok((method, options))
 }
@@ -95,7 +97,7 @@ impl CorePlan {
 #[pymethods]
 impl CorePlan {
     #[new]
-    #[pyo3(signature = (a, b, method, refine=0, normals="frames", volume="lerp", sampling="auto"))]
+    #[pyo3(signature = (a, b, method, refine=0, normals="frames", volume="lerp", sampling="auto", contacts=false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -106,9 +108,11 @@ impl CorePlan {
         normals: &str,
         volume: &str,
         sampling: &str,
+        contacts: bool,
     ) -> PyResult<CorePlan> {
         guarded(py, "CorePlan.new", || {
-            let (method, options) = plan_options(method, refine, normals, volume, sampling)?;
+            let (method, options) =
+                plan_options(method, refine, normals, volume, sampling, contacts)?;
             let pair =
                 MorphPair::new(a.inner.clone(), b.inner.clone()).map_err(|e| mesh_error(py, e))?;
             let interpolator = py
@@ -131,7 +135,8 @@ impl CorePlan {
         sampling: &str,
     ) -> PyResult<CorePlan> {
         guarded(py, "general", || {
-            let (method, options) = plan_options(method, refine, "frames", volume, sampling)?;
+            let (method, options) =
+                plan_options(method, refine, "frames", volume, sampling, false)?;
             let (c, a, b) = (&correspondence.inner, &correspondence.a, &correspondence.b);
             let (interpolator, pair) = py
                 .detach(|| interpolate::plan_general(method, c, a, b, options))

@@ -36,7 +36,7 @@ impl CoreSequence {
         sampling: &str,
     ) -> PyResult<CoreSequence> {
         guarded(py, "CoreSequence.new", || {
-            let (method, options) = plan_options(method, refine, normals, volume, sampling)?;
+            let (method, options) = plan_options(method, refine, normals, volume, sampling, false)?;
             let keys = keys.iter().map(|k| k.inner.clone()).collect();
             let sequence = MorphSequence::new(keys, times).map_err(|e| match e {
                 SequenceError::Mesh(e) => mesh_error(py, e),

@@ -42,6 +42,7 @@
 
 pub(super) mod sampled;
 
+use super::contact::{ContactPlan, ContactScratch};
 use super::frame_lanes::{
     Angles, Cayley, EdgeSides, EdgeVectors, Frames, Kernel, Residuals, TreeFrames, TriangleTurns,
 };
@@ -118,6 +119,9 @@ pub struct IntrinsicPlan {
     volume_path: Option<ScalarPath>,
     orientation: Orientation,
     keys: KeyPlacement,
+    /// The contact step ([`super::contact`]); `None` where no sampled
+    /// in-between crosses itself where no key does.
+    contacts: Option<ContactPlan>,
 }
 
 /// Per-evaluation memory, made once per thread.
@@ -151,6 +155,7 @@ pub struct Scratch {
     /// Per vertex: the volume's gradient and the correction's direction.
     volume_gradient: Vec<Vec3>,
     volume_direction: Vec<Vec3>,
+    contacts: Option<ContactScratch>,
 }
 
 impl IntrinsicPlan {
@@ -292,7 +297,17 @@ impl IntrinsicPlan {
             volume: rest.volume,
             orientation: rest.orientation,
             keys: rest.placement,
+            contacts: None,
         }
+    }
+
+    /// The plan with the contact step ([`super::contact`]) for `sequence`,
+    /// the keys it was planned through: its samples are this plan's frames.
+    pub fn with_contacts(mut self, sequence: &MorphSequence) -> IntrinsicPlan {
+        self.contacts = ContactPlan::new(sequence, |t, out| {
+            self.evaluate_at_volume(t, self.target(t), &mut self.scratch(), out, &mut Unmarked)
+        });
+        self
     }
 
     /// Step 1: every half-edge's turning angle (cosine, sine) and every
@@ -725,6 +740,7 @@ impl Plan for IntrinsicPlan {
             refine: self.refinement.as_ref().map(Refinement::scratch),
             volume_gradient: vec![[0.0; 3]; c.vertex_count()],
             volume_direction: vec![[0.0; 3]; c.vertex_count()],
+            contacts: self.contacts.as_ref().map(ContactPlan::scratch),
         }
     }
 
@@ -789,6 +805,12 @@ impl IntrinsicPlan {
         steps.done("refine");
         self.orientation.apply(t, out);
         steps.done("orientation");
+        // After the orientation: the samples' moves are kept in the frames'
+        // placed coordinates (a refined frame's own are its solve's).
+        if let (Some(contacts), Some(scratch)) = (&self.contacts, &mut s.contacts) {
+            contacts.resolve(t, scratch, out);
+        }
+        steps.done("contacts");
     }
 
     /// One whole evaluation at t (with the exact keys and the centroid's

@@ -3,6 +3,7 @@
 //! not depend on t, and an allocation-free `evaluate_into(t, out)`. Frames
 //! at different t are independent and are evaluated in parallel.
 
+mod contact;
 mod dg_blend;
 mod frame_lanes;
 mod general;
@@ -347,6 +348,9 @@ pub struct PlanOptions {
     /// `intrinsic`: whether its frames are sampled in the plan
     /// ([`SampledPlan`]).
     pub sampling: Sampling,
+    /// `intrinsic`: the contact step (see `contact.rs`): off by default, on
+    /// for a resampled domain (issue 22).
+    pub contacts: bool,
 }
 
 impl Default for PlanOptions {
@@ -356,6 +360,7 @@ impl Default for PlanOptions {
             normals: TwoPhaseForm::Frames,
             volume: VolumeTarget::Lerp,
             sampling: Sampling::Automatic,
+            contacts: false,
         }
     }
 }
@@ -458,7 +463,13 @@ fn plan_faces(
         Method::TwoPhase => two_phase(TwoPhaseForm::Thesis),
         Method::TwoPhaseFrames => two_phase(TwoPhaseForm::Frames),
         Method::Intrinsic => {
-            IntrinsicPlan::through(keys, options.refine, options.volume).sampled(options.sampling)
+            let plan = IntrinsicPlan::through(keys, options.refine, options.volume);
+            let plan = if options.contacts {
+                plan.with_contacts(keys)
+            } else {
+                plan
+            };
+            plan.sampled(options.sampling)
         }
         Method::DgBlend => Box::new(DgBlendPlan::through(keys)),
         Method::FagEdi => planes(FaceScalar::Distance)?,

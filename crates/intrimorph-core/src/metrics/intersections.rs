@@ -288,13 +288,33 @@ fn sorted(found: HashSet<(u32, u32)>) -> Vec<(u32, u32)> {
     pairs
 }
 
-fn triangle_pair_intersects(s: [u32; 3], t: [u32; 3], positions: &[Vec3]) -> bool {
+/// Whether triangles `s` and `t` (corner indices into `positions`) meet other
+/// than at what they share (the rules of the module's documentation).
+pub(crate) fn triangle_pair_intersects(s: [u32; 3], t: [u32; 3], positions: &[Vec3]) -> bool {
     let p = |v: u32| positions[v as usize];
-    let shared: Vec<(usize, usize)> = (0..3)
-        .flat_map(|i| (0..3).filter(move |&j| s[i] == t[j]).map(move |j| (i, j)))
-        .collect();
-    match shared.len() {
-        0 => triangles_meet(s.map(p), t.map(p)),
+    // The corners they share (at most three; no allocation: the contact
+    // step decides many pairs per frame).
+    let mut shared = [(0usize, 0usize); 3];
+    let mut count = 0;
+    for (i, corner) in s.iter().enumerate() {
+        for (j, other) in t.iter().enumerate() {
+            if corner == other && count < 3 {
+                shared[count] = (i, j);
+                count += 1;
+            }
+        }
+    }
+    match count {
+        0 => {
+            let (q, r) = (s.map(p), t.map(p));
+            // Each wholly on one side of the other's plane: apart (exact, the
+            // same predicates as the edge tests, which would all say so).
+            let side = |a: [Vec3; 3], b: [Vec3; 3]| {
+                let o = b.map(|x| orient(a[0], a[1], a[2], x));
+                o.iter().all(|&d| d > 0.0) || o.iter().all(|&d| d < 0.0)
+            };
+            !side(q, r) && !side(r, q) && triangles_meet(q, r)
+        }
         1 => {
             // The edges opposite the shared vertex against the other triangle.
             let (i, j) = shared[0];
