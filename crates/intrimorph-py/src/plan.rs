@@ -70,6 +70,13 @@ pub(crate) fn plan_options(
     Ok((method, options))
 }
 
+/// [`Interpolator::sampled_frames`] as Python takes it: (intervals, deviation).
+pub(crate) fn sampled_frames(interpolator: &dyn Interpolator) -> Option<(usize, f64)> {
+    interpolator
+        .sampled_frames()
+        .map(|s| (s.intervals, s.deviation))
+}
+
 /// A planned morph of one pair by one method.
 #[pyclass(name = "CorePlan", module = "intrimorph._core", frozen)]
 pub(crate) struct CorePlan {
@@ -168,15 +175,12 @@ impl CorePlan {
 
     /// For frames sampled in the plan, the intervals between the samples and
     /// the estimated largest distance of a frame's vertex from the
-    /// reconstructed frame's over the bounding box's diagonal; `None` when
-    /// every frame is reconstructed.
+    /// reconstructed frame's over the keys' size; `None` when every frame is
+    /// reconstructed.
     #[getter]
     fn sampled_frames(&self, py: Python<'_>) -> PyResult<Option<(usize, f64)>> {
         guarded(py, "sampled_frames", || {
-            Ok(self
-                .interpolator
-                .sampled_frames()
-                .map(|s| (s.intervals, s.deviation)))
+            Ok(sampled_frames(&*self.interpolator))
         })
     }
 

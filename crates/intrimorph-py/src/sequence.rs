@@ -62,10 +62,7 @@ impl CoreSequence {
     #[getter]
     fn sampled_frames(&self, py: Python<'_>) -> PyResult<Option<(usize, f64)>> {
         guarded(py, "sampled_frames", || {
-            Ok(self
-                .interpolator
-                .sampled_frames()
-                .map(|s| (s.intervals, s.deviation)))
+            Ok(crate::plan::sampled_frames(&*self.interpolator))
         })
     }
 
