@@ -717,21 +717,28 @@ mod tests {
         ContactPlan::new(&sequence, |_, out| out.copy_from_slice(&frame))
     }
 
+    /// `frame` (which crosses itself in more than ten pairs) taken apart by a
+    /// plan of the pair `key` → `key` that sampled it: it crosses nowhere.
+    fn taken_apart(c: &Connectivity, key: &[Vec3], frame: &[Vec3]) -> Vec<Vec3> {
+        let before = intersecting_face_pairs(c, frame).len();
+        assert!(before > 10, "a case that does not cross tests nothing");
+        let plan = plan_for(c.clone(), key.to_vec(), frame.to_vec()).expect("the sample crosses");
+        let mut x = frame.to_vec();
+        plan.take_apart(&mut plan.scratch(), &mut x);
+        assert_eq!(
+            intersecting_face_pairs(c, &x),
+            vec![],
+            "from {before} pairs"
+        );
+        x
+    }
+
     #[test]
     fn two_fingers_pushed_through_each_other_are_taken_apart_locally() {
         // Keys 0.1 apart; the in-between 0.1 through each other (a third
         // of their thickness) along their upper half.
         let (c, key, frame) = fingers(0.2);
-        let before = intersecting_face_pairs(&c, &frame).len();
-        assert!(before > 10, "a case that does not cross tests nothing");
-        let plan = plan_for(c.clone(), key.clone(), frame.clone()).expect("the sample crosses");
-        let mut x = frame.clone();
-        plan.take_apart(&mut plan.scratch(), &mut x);
-        assert_eq!(
-            intersecting_face_pairs(&c, &x),
-            vec![],
-            "from {before} pairs"
-        );
+        let x = taken_apart(&c, &key, &frame);
         let moved: Vec<f64> = x
             .iter()
             .zip(&frame)
@@ -822,16 +829,7 @@ mod tests {
                 [p[0], p[1], p[2] - dent]
             })
             .collect();
-        let before = intersecting_face_pairs(&c, &frame).len();
-        assert!(before > 10, "a case that does not cross tests nothing");
-        let plan = plan_for(c.clone(), key.clone(), frame.clone()).expect("the sample crosses");
-        let mut x = frame.clone();
-        plan.take_apart(&mut plan.scratch(), &mut x);
-        assert_eq!(
-            intersecting_face_pairs(&c, &x),
-            vec![],
-            "from {before} pairs"
-        );
+        let x = taken_apart(&c, &key, &frame);
         // The top went up where it was pressed through, the bottom down.
         let centre_top = (0..x.len())
             .filter(|&v| frame[v][2] < -0.1 && key[v][2] > 0.0)
