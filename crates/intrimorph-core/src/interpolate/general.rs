@@ -31,6 +31,7 @@ use crate::geometry::rotation::{apply, apply_transpose};
 use crate::geometry::vector::{add, cross, dot, norm, normalize, scale, sub, Vec3};
 use crate::geometry::{halfedge_vector, interior_angles, newell_vector};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId, Mesh, MeshError};
+use crate::parameters::MorphSequence;
 use std::sync::Arc;
 
 /// Plans `method` between M_A and M_B; returns the plan and the pair it was
@@ -67,7 +68,8 @@ pub fn plan_general(
         Method::Linear => Box::new(LinearPlan::new(&pair)),
         Method::TwoPhase => Box::new(TwoPhasePlan::new(&pair, TwoPhaseForm::Thesis)),
         Method::TwoPhaseFrames => Box::new(TwoPhasePlan::new(&pair, TwoPhaseForm::Frames)),
-        _ => IntrinsicPlan::new(&pair, options.refine, options.volume).sampled(options.sampling),
+        _ => IntrinsicPlan::new(&pair, options.refine, options.volume)
+            .finished(&MorphSequence::of_pair(&pair), &options),
     };
     Ok((plan, pair))
 }

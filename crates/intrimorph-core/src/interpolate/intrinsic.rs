@@ -54,7 +54,7 @@ use super::tree::{FrameTree, StepColumns, StepRuns};
 use super::volume::{
     Target, VolumeCorrection, VolumeTarget, LERP_TOLERANCE, REFINED_LERP_TOLERANCE,
 };
-use super::{fold_weight, mean, Method, MorphPair, Plan, COLLAPSED};
+use super::{fold_weight, mean, Interpolator, Method, MorphPair, Plan, PlanOptions, COLLAPSED};
 use crate::geometry::trig;
 use crate::geometry::vector::{add, dot, scale, Vec3};
 use crate::mesh::{Connectivity, EdgeId, FaceId, HalfedgeId};
@@ -122,6 +122,9 @@ pub struct IntrinsicPlan {
     /// The contact step ([`super::contact`]); `None` where no sampled
     /// in-between crosses itself where no key does.
     contacts: Option<ContactPlan>,
+    /// Whether a general correspondence collapses an edge in a key (whose
+    /// faces open from nothing: not sampled).
+    collapses: bool,
 }
 
 /// Per-evaluation memory, made once per thread.
@@ -228,6 +231,7 @@ impl IntrinsicPlan {
             .collect();
         let bend = ScalarPath::through_angles(times, &bends);
         let collapsed = collapsed_edges(&parameters);
+        let collapses = collapsed.contains(&true);
         // An edge collapsed to a point on one side has no direction there:
         // its transition is made of filled-in angles and the other side's
         // bend, so the synchronisation must not believe it.
@@ -298,6 +302,23 @@ impl IntrinsicPlan {
             orientation: rest.orientation,
             keys: rest.placement,
             contacts: None,
+            collapses,
+        }
+    }
+
+    /// This plan as `options` ask for it through `sequence`, the keys it was
+    /// planned through: its frames sampled where they can be
+    /// ([`IntrinsicPlan::sampled`]), else reconstructed, with the contact
+    /// step where asked (a sampled plan would not use it).
+    pub fn finished(
+        self,
+        sequence: &MorphSequence,
+        options: &PlanOptions,
+    ) -> Box<dyn Interpolator> {
+        match self.sampled(options.sampling) {
+            Ok(sampled) => Box::new(sampled),
+            Err(plan) if options.contacts => Box::new(plan.with_contacts(sequence)),
+            Err(plan) => plan,
         }
     }
 

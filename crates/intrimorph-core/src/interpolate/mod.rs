@@ -463,13 +463,7 @@ fn plan_faces(
         Method::TwoPhase => two_phase(TwoPhaseForm::Thesis),
         Method::TwoPhaseFrames => two_phase(TwoPhaseForm::Frames),
         Method::Intrinsic => {
-            let plan = IntrinsicPlan::through(keys, options.refine, options.volume);
-            let plan = if options.contacts {
-                plan.with_contacts(keys)
-            } else {
-                plan
-            };
-            plan.sampled(options.sampling)
+            IntrinsicPlan::through(keys, options.refine, options.volume).finished(keys, &options)
         }
         Method::DgBlend => Box::new(DgBlendPlan::through(keys)),
         Method::FagEdi => planes(FaceScalar::Distance)?,

@@ -40,7 +40,7 @@ use crate::interpolate::keyframes::KeyPlacement;
 use crate::interpolate::orientation::Orientation;
 use crate::interpolate::pieces::pieces;
 use crate::interpolate::volume::{Target, VolumeCorrection, LERP_TOLERANCE};
-use crate::interpolate::{mean, Interpolator, Method, Plan, COLLAPSED};
+use crate::interpolate::{Method, Plan};
 use crate::mesh::Connectivity;
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -334,27 +334,21 @@ impl IntrinsicPlan {
     /// edges whose samples' estimated deviation is within
     /// [`SAMPLING_TOLERANCE`], at [`SAMPLE_INTERVALS`] intervals or, where
     /// that is not but within [`REFINABLE`] times, at twice as many (within
-    /// [`SAMPLES_BYTES`]). The sampled plan keeps no factor.
-    pub fn sampled(self, sampling: Sampling) -> Box<dyn Interpolator> {
+    /// [`SAMPLES_BYTES`]); else the plan itself. The sampled plan keeps no
+    /// factor.
+    pub fn sampled(self, sampling: Sampling) -> Result<SampledPlan, Box<IntrinsicPlan>> {
         let vertices = self.connectivity.vertex_count();
         let bytes = |count: usize| count * vertices * SAMPLE_BYTES_PER_VERTEX;
         let Some((start, change)) = self.length.lerp_parts() else {
-            return Box::new(self); // more keys than a pair's
+            return Err(Box::new(self)); // more keys than a pair's
         };
-        // A general correspondence's collapsed edges (length 0 in a key).
-        let b_lengths: Vec<f64> = start.iter().zip(change).map(|(a, d)| a + d).collect();
-        let collapsed = [start, &b_lengths].iter().any(|lengths| {
-            let tiny = COLLAPSED * mean(lengths);
-            lengths.iter().any(|&l| l <= tiny)
-        });
-        drop(b_lengths);
         if self.refinement.is_some()
-            || collapsed
+            || self.collapses
             || !sampling.wanted(vertices)
             || bytes(SAMPLE_INTERVALS + 1) > SAMPLES_BYTES
             || vertices == 0
         {
-            return Box::new(self);
+            return Err(Box::new(self));
         }
         let size = self.size();
         let near_flat = self.near_flat(start, change);
@@ -371,7 +365,7 @@ impl IntrinsicPlan {
             let within_reach = deviation <= REFINABLE * SAMPLING_TOLERANCE;
             let both_levels = bytes(samples.intervals + 1) + bytes(finer + 1);
             if !within_reach || finer > MOST_SAMPLE_INTERVALS || both_levels > SAMPLES_BYTES {
-                return Box::new(self);
+                return Err(Box::new(self));
             }
             samples = self.samples(finer, Some(samples));
         };
@@ -382,7 +376,7 @@ impl IntrinsicPlan {
             keys,
             ..
         } = self;
-        Box::new(SampledPlan {
+        Ok(SampledPlan {
             connectivity,
             samples,
             deviation,
