@@ -295,10 +295,11 @@ class Morph:
     @property
     def sampling_deviation(self) -> float | None:
         """For frames sampled in the plan (``sampling``), the plan's estimate of the largest
-        distance of a frame's vertex from the reconstructed frame's, over the bounding
-        box's diagonal; ``None`` when every frame is reconstructed."""
-        sampled = self._plan.sampled_frames
-        return None if sampled is None else sampled[1]
+        distance of a frame's vertex from the reconstructed frame's, over the keys' size
+        (twice a vertex's largest distance from their mean); ``None`` when every frame is
+        reconstructed."""
+        report = self.sampling
+        return None if report is None else float(report["deviation"])
 
     @property
     def sampling(self) -> dict[str, Any] | None:
